@@ -1,0 +1,5 @@
+"""`python -m handeye`."""
+
+from handeye.cli.main import main
+
+raise SystemExit(main())

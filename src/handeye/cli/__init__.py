@@ -1,0 +1,1 @@
+"""The `handeye` command line (STYLE §10): one module per subcommand."""

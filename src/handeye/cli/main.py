@@ -1,0 +1,70 @@
+"""Entry point of the `handeye` console script."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from handeye import __version__
+from handeye.errors import HandEyeError
+
+# Subcommand modules, in the order `--help` lists them. Each has add_parser() and run().
+COMMANDS: tuple[str, ...] = ()
+
+EPILOG = """examples:
+  handeye demo
+  handeye import tabb DS1/ my-set/
+  handeye solve my-set/ --method all
+  handeye export result.json --format urdf
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="handeye",
+        description="Hand-eye calibration for robot arms with cameras.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"handeye {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress or log output")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        module = importlib.import_module(f"handeye.cli.{name}")
+        module.add_parser(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit code (0 ok, 1 handeye error, 2 usage)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = (
+        logging.ERROR
+        if args.quiet
+        else (logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)]
+    )
+    logging.basicConfig(
+        level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr
+    )
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args))
+    except HandEyeError as err:
+        message = " ".join(str(err).split())
+        sys.stderr.write(f"handeye: error: {message}\n")
+        return 1
+    except KeyboardInterrupt:
+        sys.stderr.write("handeye: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
