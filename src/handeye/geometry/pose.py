@@ -106,7 +106,7 @@ class Pose:
     def from_rotvec(cls, rotvec: Any, translation: Any) -> Pose:
         """Build from an axis-angle vector (radians) and a translation (metres)."""
         rv = _checked_vector(rotvec, 3, "rotvec")
-        return cls(Rotation.from_rotvec(rv).as_matrix(), translation)
+        return cls(Rotation.from_rotvec(np.array(rv)).as_matrix(), translation)
 
     @classmethod
     def from_quat_wxyz(cls, quat_wxyz: Any, translation: Any) -> Pose:
@@ -125,7 +125,7 @@ class Pose:
         if abs(norm - 1.0) > 1e-3:
             msg = f"quaternion: expected unit norm (1 +- 1e-3), got norm {norm:.6f}"
             raise InvalidInputError(msg)
-        return cls(Rotation.from_quat(q / norm).as_matrix(), translation)
+        return cls(Rotation.from_quat(np.array(q) / norm).as_matrix(), translation)
 
     # ---- conversions --------------------------------------------------------------------
     def as_matrix(self) -> Mat4:
@@ -138,7 +138,9 @@ class Pose:
     @property
     def rotvec(self) -> Vec3:
         """Axis-angle vector in radians, |rotvec| <= pi."""
-        return np.asarray(Rotation.from_matrix(self.rotation).as_rotvec(), dtype=np.float64)
+        return np.asarray(
+            Rotation.from_matrix(np.array(self.rotation)).as_rotvec(), dtype=np.float64
+        )
 
     @property
     def quat_wxyz(self) -> np.ndarray[Any, np.dtype[np.float64]]:
@@ -149,7 +151,7 @@ class Pose:
     @property
     def quat_xyzw(self) -> np.ndarray[Any, np.dtype[np.float64]]:
         """Unit quaternion (x, y, z, w) with w >= 0."""
-        q = np.asarray(Rotation.from_matrix(self.rotation).as_quat(), dtype=np.float64)
+        q = np.asarray(Rotation.from_matrix(np.array(self.rotation)).as_quat(), dtype=np.float64)
         return -q if q[3] < 0 else q
 
     # ---- algebra ------------------------------------------------------------------------
@@ -200,7 +202,9 @@ class Pose:
 
 def rotation_angle(rotation: Mat3) -> float:
     """Angle of a rotation matrix, radians in [0, pi] (robust near 0 and pi)."""
-    return float(np.linalg.norm(Rotation.from_matrix(np.asarray(rotation)).as_rotvec()))
+    return float(
+        np.linalg.norm(Rotation.from_matrix(np.array(rotation, dtype=np.float64)).as_rotvec())
+    )
 
 
 def poses_from_matrices(matrices: Sequence[Any] | np.ndarray[Any, Any]) -> tuple[Pose, ...]:

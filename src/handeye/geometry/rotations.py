@@ -87,12 +87,14 @@ def matrix_from_rpy(rpy_rad: Sequence[float]) -> Mat3:
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         msg = f"rpy: expected 3 finite angles in radians, got {list(rpy_rad)}"
         raise InvalidInputError(msg)
-    return np.asarray(Rotation.from_euler("xyz", v).as_matrix(), dtype=np.float64)
+    return np.asarray(Rotation.from_euler("xyz", np.array(v)).as_matrix(), dtype=np.float64)
 
 
 def rpy_from_matrix(rotation: Mat3) -> Vec3:
     """Convert a rotation matrix to URDF roll, pitch, yaw (fixed axes X, Y, Z; radians)."""
-    return np.asarray(Rotation.from_matrix(rotation).as_euler("xyz"), dtype=np.float64)
+    return np.asarray(
+        Rotation.from_matrix(np.array(rotation, dtype=np.float64)).as_euler("xyz"), dtype=np.float64
+    )
 
 
 def project_to_rotation(matrix: Mat3) -> Mat3:
