@@ -12,7 +12,15 @@ from handeye import __version__
 from handeye.errors import HandEyeError
 
 # Subcommand modules, in the order `--help` lists them. Each has add_parser() and run().
-COMMANDS: tuple[str, ...] = ()
+COMMANDS: tuple[str, ...] = (
+    "demo",
+    "solve",
+    "intrinsics",
+    "export",
+    "import_",
+    "target",
+    "generate_poses",
+)
 
 EPILOG = """examples:
   handeye demo
@@ -44,11 +52,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code (0 ok, 1 handeye error, 2 usage)."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = (
-        logging.ERROR
-        if args.quiet
-        else (logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)]
-    )
+    # Warnings that matter are part of each command's output; -v shows the log as well.
+    levels = (logging.ERROR, logging.WARNING, logging.INFO, logging.DEBUG)
+    level = logging.ERROR if args.quiet else levels[min(args.verbose, 3)]
     logging.basicConfig(
         level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr
     )

@@ -1,0 +1,161 @@
+"""`handeye solve DATASET [--solver ...] [--method NAME|all] [--json] [--out RESULT.json]`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+EPILOG = """examples:
+  handeye solve my-set/
+  handeye solve my-set/ --method all
+  handeye solve my-set/ --solver robot-world --method SHAH --json > result.json
+  handeye export result.json --format urdf
+"""
+
+SOLVERS = ("opencv", "robot-world")
+DEFAULT_SOLVER = "opencv"
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register the `solve` subcommand."""
+    parser = subparsers.add_parser(
+        "solve",
+        help="calibrate a recorded data set",
+        description=(
+            "Detect the target, calibrate intrinsics when the data set has none, solve the "
+            "hand-eye problem and report every quality measure."
+        ),
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("dataset", help="data set folder (or its dataset.json)")
+    parser.add_argument("--solver", default=DEFAULT_SOLVER, help=f"one of {', '.join(SOLVERS)}")
+    parser.add_argument(
+        "--method",
+        default="all",
+        help="closed-form method (TSAI, PARK, HORAUD, ANDREFF, DANIILIDIS, SHAH, LI) or 'all'",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON result document")
+    parser.add_argument("--out", help="also write the JSON result document to this file")
+    parser.add_argument("--workers", type=int, default=2, help="detection threads (default 2)")
+    parser.set_defaults(func=run)
+
+
+def _fmt_pose(pose: Any) -> tuple[str, str]:
+    import numpy as np
+
+    t_mm = pose.translation * 1000.0
+    rv = pose.rotvec
+    angle = float(np.degrees(np.linalg.norm(rv)))
+    axis = rv / np.linalg.norm(rv) if angle > 0 else np.array([0.0, 0.0, 1.0])
+    return (
+        f"({t_mm[0]:8.2f}, {t_mm[1]:8.2f}, {t_mm[2]:8.2f})",
+        f"{angle:7.3f} deg about ({axis[0]:+.3f}, {axis[1]:+.3f}, {axis[2]:+.3f})",
+    )
+
+
+def render_table(cal: Any, doc: dict[str, Any]) -> str:
+    """Human-readable report of a calibration."""
+    from handeye.cli._common import format_table
+
+    setup = cal.setup
+    lines = [
+        f"setup: {setup.value}   solver: {cal.solver.value}   method: "
+        f"{cal.method.value if cal.method else '-'}",
+    ]
+    used = sum(1 for s in cal.frames if s.used)
+    lines.append(f"frames: {used}/{len(cal.frames)} used")
+    for s in cal.frames:
+        if not s.used:
+            lines.append(f"  frame {s.index}: not used — {s.reason}")
+    if cal.camera is not None:
+        c = cal.camera
+        source = "calibrated from the data set" if cal.prepared.intrinsics else "given"
+        extra = f", RMS {cal.prepared.intrinsics.rms_px:.3f} px" if cal.prepared.intrinsics else ""
+        lines.append(
+            f"camera ({source}{extra}): {c.width}x{c.height} fx {c.fx:.2f} fy {c.fy:.2f} "
+            f"cx {c.cx:.2f} cy {c.cy:.2f}"
+        )
+    lines.append("")
+    rows = []
+    for name, entry in doc["methods"].items():
+        if entry["failed"] and setup.mount_name not in entry:
+            rows.append([name, "FAILED", "", "", "", entry.get("reason", "")[:60]])
+            continue
+        from handeye.geometry import Pose
+
+        pose = Pose.from_matrix(entry[setup.mount_name])
+        t, r = _fmt_pose(pose)
+        dev = (
+            f"{entry.get('rotation_from_median_deg', 0.0):.3f} / "
+            f"{entry.get('translation_from_median_mm', 0.0):.2f}"
+            if "rotation_from_median_deg" in entry
+            else ""
+        )
+        status = (
+            "FAILED: " + entry.get("reason", "")[:50]
+            if entry["failed"]
+            else ("<- result" if cal.method and name == cal.method.value else "")
+        )
+        rows.append([name, t, r, dev, "", status])
+    lines.append(f"{setup.mount_name} per method (translation mm, rotation):")
+    lines.append(
+        format_table(
+            ["method", "translation (mm)", "rotation", "from median deg/mm", "", ""],
+            rows,
+        )
+    )
+    agreement = doc["agreement"]
+    lines.append(
+        f"agreement: methods within {agreement['max_rotation_spread_deg']:.3f} deg and "
+        f"{agreement['max_translation_spread_mm']:.2f} mm"
+    )
+    summary = doc["residuals"]["summary"]
+    lines.append(
+        f"target consistency ({setup.target_name} per frame vs mean): translation mean "
+        f"{summary['translation_mean_mm']:.2f} mm, max {summary['translation_max_mm']:.2f} mm; "
+        f"rotation mean {summary['rotation_mean_deg']:.3f} deg, max {summary['rotation_max_deg']:.3f} deg"
+    )
+    if cal.reprojection_rmse_px is not None:
+        lines.append(f"reprojection through the robot chain: {cal.reprojection_rmse_px:.3f} px RMS")
+    div = doc["diversity"]
+    ct = div.get("translation_condition_number")
+    lines.append(
+        f"pose diversity: {div['n_poses']} poses, mean rotation between poses "
+        f"{div.get('mean_rotation_angle_deg', 0.0):.1f} deg, translation condition number "
+        f"{'inf' if ct is None and 'translation_condition_number' in div else (f'{ct:.2f}' if ct else '-')}"
+    )
+    lines.append(f"feedback: {div['feedback']}")
+    for w in cal.warnings:
+        lines.append(f"warning: {w}")
+    lines.append("")
+    lines.append(f"verdict: {cal.verdict}")
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Solve a data set and print the table or JSON."""
+    from pathlib import Path
+
+    from handeye.calibration import calibrate_prepared
+    from handeye.cli._common import print_json, progress_callback, to_jsonable
+    from handeye.dataset import load_dataset
+    from handeye.io._atomic import atomic_write_text
+    from handeye.io.results import calibration_document
+    from handeye.pipeline import prepare_dataset
+
+    dataset = load_dataset(args.dataset)
+    prepared = prepare_dataset(
+        dataset, workers=args.workers, progress=progress_callback("detecting", args)
+    )
+    cal = calibrate_prepared(prepared, solver=args.solver, method=args.method)
+    doc = calibration_document(cal)
+    if args.out:
+        atomic_write_text(Path(args.out), json.dumps(to_jsonable(doc), indent=2) + "\n")
+    if args.json:
+        print_json(doc)
+    else:
+        sys.stdout.write(render_table(cal, doc))
+    return 0

@@ -1,0 +1,114 @@
+"""Build the `handeye.result/1` JSON document from a `Calibration`.
+
+Keys (a contract other tools read): `format`, `setup`, `solver`, `method`, the mount
+(`flange_T_camera` or `base_T_camera`, 4x4 metres), the target pose (`base_T_target` or
+`flange_T_target`), `camera`, `frames` (`index`, `used`, `reason`, ...), `residuals`,
+`diversity`, `methods` (every closed-form method that ran, keyed by name), plus
+`agreement`, `reprojection_rmse_px`, `warnings` and `verdict`. Refining solvers add their
+own blocks (`std`, `covariance`, `noise`, `refinement`, ...).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from handeye.calibration import Calibration
+from handeye.io.export import RESULT_FORMAT, pose_to_list
+from handeye.io.quality_json import diversity_to_dict, residuals_to_dict
+from handeye.units import deg_from_rad, mm_from_m
+
+
+def _frames(cal: Calibration) -> list[dict[str, Any]]:
+    position = {index: k for k, index in enumerate(cal.prepared.indices)}
+    out = []
+    for status in cal.frames:
+        entry: dict[str, Any] = {
+            "index": status.index,
+            "used": status.used,
+            "reason": status.reason,
+            "kind": status.kind,
+            "n_corners": status.n_corners,
+        }
+        k = position.get(status.index)
+        if k is not None:
+            entry["pnp_rms_px"] = cal.prepared.pnp_rms_px[k]
+            entry["reprojection_rmse_px"] = cal.per_frame_rmse_px[k]
+        out.append(entry)
+    return out
+
+
+def _methods(cal: Calibration) -> dict[str, Any]:
+    setup = cal.setup
+    deviations = {d.method: d for d in cal.agreement.deviations}
+    out: dict[str, Any] = {}
+    for outcome in cal.comparison.outcomes:
+        entry: dict[str, Any] = {"failed": outcome.failed}
+        if outcome.result is not None:
+            entry[setup.mount_name] = pose_to_list(outcome.result.mount)
+            entry[setup.target_name] = pose_to_list(outcome.result.target_pose)
+        if outcome.failed:
+            entry["reason"] = outcome.reason
+        dev = deviations.get(outcome.method)
+        if dev is not None:
+            entry["rotation_from_median_deg"] = deg_from_rad(dev.rotation_deviation_rad)
+            entry["translation_from_median_mm"] = mm_from_m(dev.translation_deviation_m)
+        out[outcome.method.value] = entry
+    return out
+
+
+def calibration_document(cal: Calibration) -> dict[str, Any]:
+    """Return the result document of a calibration (plain JSON types, no NaN/inf)."""
+    camera: dict[str, Any] | None = None
+    if cal.camera is not None:
+        camera = cal.camera.as_dict()
+        camera["calibrated_from_data"] = cal.prepared.intrinsics is not None
+        if cal.prepared.intrinsics is not None:
+            camera["rms_px"] = cal.prepared.intrinsics.rms_px
+    doc: dict[str, Any] = {
+        "format": RESULT_FORMAT,
+        "setup": cal.setup.value,
+        "solver": cal.solver.value,
+        "method": None if cal.method is None else cal.method.value,
+        cal.setup.mount_name: pose_to_list(cal.mount),
+        cal.setup.target_name: pose_to_list(cal.target_pose),
+        "camera": camera,
+        "frames": _frames(cal),
+        "residuals": residuals_to_dict(cal.residuals),
+        "diversity": diversity_to_dict(cal.diversity),
+        "methods": _methods(cal),
+        "agreement": {
+            "max_rotation_spread_deg": deg_from_rad(cal.agreement.max_pairwise_rotation_rad),
+            "max_translation_spread_mm": mm_from_m(cal.agreement.max_pairwise_translation_m),
+            "failed": [o.method.value for o in cal.agreement.failed],
+        },
+        "rotation_variety": {
+            "axis_span_ratio": cal.variety.axis_span_ratio,
+            "mean_angle_deg": deg_from_rad(cal.variety.mean_angle_rad),
+        },
+        "reprojection_rmse_px": cal.reprojection_rmse_px,
+        "warnings": list(cal.warnings),
+        "verdict": cal.verdict,
+    }
+    if cal.refinement is not None and hasattr(cal.refinement, "document"):
+        doc.update(cal.refinement.document())
+    cleaned: dict[str, Any] = _clean(doc)
+    return cleaned
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _clean(value.tolist())
+    if isinstance(value, np.generic):
+        return _clean(value.item())
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+__all__ = ["calibration_document"]

@@ -1,0 +1,349 @@
+"""The one path every front end shares: frames -> detections -> intrinsics -> target poses.
+
+`prepare_frames` turns robot poses plus images, pre-detected corners or tracker poses into
+the per-frame inputs of the solvers: a camera model (given or calibrated from the same
+images), `camera_T_target` per usable frame (planar PnP ambiguity and symmetric-board
+numbering resolved against the other frames), and a status with a reason for every frame
+that cannot be used. Nothing in here fails the whole run because of one bad frame.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from handeye._types import Image
+from handeye.camera import CameraModel
+from handeye.dataset import Dataset, FrameKind
+from handeye.errors import HandEyeError, InvalidInputError
+from handeye.geometry import Pose
+from handeye.intrinsics import IntrinsicsResult, calibrate_intrinsics
+from handeye.setup import Setup
+from handeye.solvers import pnp_candidates, resolve_pnp, resolve_symmetric_flips
+from handeye.solvers.pnp import PnPCandidates
+from handeye.targets import Chessboard, Detection, Target, detect_images
+
+logger = logging.getLogger(__name__)
+
+MIN_INTRINSICS_VIEWS = 3
+"""Fewest views with detections needed to calibrate intrinsics from the data set itself."""
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FrameStatus:
+    """What happened to one input frame.
+
+    Attributes:
+        index: Position of the frame in the input (data set order).
+        used: True when the frame reached the solvers.
+        reason: Why it was not used (or a note, e.g. renumbered), else None.
+        kind: 'image', 'corners' or 'pose'.
+        n_corners: Corners detected or given (0 for pose-only frames).
+    """
+
+    index: int
+    used: bool
+    reason: str | None = None
+    kind: str = "image"
+    n_corners: int = 0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PreparedFrames:
+    """Solver inputs for the usable frames, plus the status of every input frame.
+
+    Sequences `indices`, `base_T_flange`, `camera_T_target`, `detections` and `pnp_rms_px`
+    are parallel (one entry per usable frame); `detections[i]` is None for pose-only frames.
+    """
+
+    setup: Setup
+    target: Target | None
+    camera: CameraModel | None
+    intrinsics: IntrinsicsResult | None
+    indices: tuple[int, ...]
+    base_T_flange: tuple[Pose, ...]
+    camera_T_target: tuple[Pose, ...]
+    detections: tuple[Detection | None, ...]
+    pnp_rms_px: tuple[float | None, ...]
+    status: tuple[FrameStatus, ...]
+    image_paths: tuple[Path | None, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def n_used(self) -> int:
+        """Number of frames that reach the solvers."""
+        return len(self.indices)
+
+
+ImageSource = str | Path | Image
+
+
+def _camera_for_size(
+    camera: CameraModel, size: tuple[int, int], warnings: list[str]
+) -> CameraModel:
+    if (camera.width, camera.height) == size:
+        return camera
+    warnings.append(
+        f"camera intrinsics are for {camera.width}x{camera.height} but the images are "
+        f"{size[0]}x{size[1]}; rescaled the intrinsics"
+    )
+    return camera.rescaled(*size)
+
+
+def prepare_frames(
+    *,
+    setup: Setup | str,
+    target: Target | None,
+    camera: CameraModel | None,
+    base_T_flange: Sequence[Pose],
+    images: Sequence[ImageSource | None] | None = None,
+    corners: Sequence[Detection | None] | None = None,
+    poses: Sequence[Pose | None] | None = None,
+    image_paths: Sequence[Path | None] | None = None,
+    workers: int = 2,
+    progress: Progress | None = None,
+) -> PreparedFrames:
+    """Detect, calibrate intrinsics if needed, and estimate `camera_T_target` per frame.
+
+    Each frame has exactly one source: `images[i]` (path or array), `corners[i]` or
+    `poses[i]` (a tracker's `camera_T_target`).
+
+    Raises:
+        InvalidInputError: If the inputs disagree in length, a frame has no source, the
+            camera cannot be calibrated (fewer than 3 usable views) or is needed but unknown.
+    """
+    setup = Setup.parse(setup)
+    n = len(base_T_flange)
+    sources: dict[str, Sequence[Any]] = {}
+    for name, seq in (("images", images), ("corners", corners), ("poses", poses)):
+        if seq is not None:
+            if len(seq) != n:
+                msg = f"{name}: expected {n} entries (one per robot pose), got {len(seq)}"
+                raise InvalidInputError(msg)
+            sources[name] = seq
+    kinds: list[str] = []
+    for i in range(n):
+        given = [k for k, seq in sources.items() if seq[i] is not None]
+        if len(given) != 1:
+            msg = f"frame {i}: expected exactly one of image, corners, pose, got {given or 'none'}"
+            raise InvalidInputError(msg)
+        kinds.append({"images": "image", "corners": "corners", "poses": "pose"}[given[0]])
+    needs_target = any(k != "pose" for k in kinds)
+    if needs_target and target is None:
+        msg = "target: missing; frames with images or corners need a target"
+        raise InvalidInputError(msg)
+
+    reasons: dict[int, str] = {}
+    detections: dict[int, Detection] = {}
+    sizes: dict[int, tuple[int, int]] = {}
+    warnings: list[str] = []
+    image_indices = [i for i, k in enumerate(kinds) if k == "image"]
+    if image_indices and target is not None:
+        outcomes = detect_images(
+            target,
+            [sources["images"][i] for i in image_indices],
+            workers=workers,
+            progress=progress,
+        )
+        for i, outcome in zip(image_indices, outcomes, strict=True):
+            if outcome.detection is None:
+                reasons[i] = outcome.reason or "target not found"
+            else:
+                detections[i] = outcome.detection
+            if outcome.image_size is not None:
+                sizes[i] = outcome.image_size
+    for i, k in enumerate(kinds):
+        if k == "corners":
+            detections[i] = sources["corners"][i]
+    if target is not None:
+        for i, det in list(detections.items()):
+            if len(det) < target.min_corners:
+                reasons[i] = f"only {len(det)} corners, need >= {target.min_corners}"
+                del detections[i]
+
+    intrinsics = None
+    if detections:
+        image_sizes = {sizes[i] for i in detections if i in sizes}
+        if len(image_sizes) > 1:
+            common = max(image_sizes, key=lambda s: sum(1 for i in detections if sizes.get(i) == s))
+            for i in list(detections):
+                if i in sizes and sizes[i] != common:
+                    reasons[i] = (
+                        f"image size {sizes[i][0]}x{sizes[i][1]} differs from {common[0]}x{common[1]}"
+                    )
+                    del detections[i]
+            image_sizes = {common}
+        if camera is not None:
+            if image_sizes:
+                camera = _camera_for_size(camera, next(iter(image_sizes)), warnings)
+        else:
+            if not image_sizes:
+                msg = (
+                    "camera: missing; pre-detected corners without images need the data set's "
+                    "`camera` intrinsics"
+                )
+                raise InvalidInputError(msg)
+            if len(detections) < MIN_INTRINSICS_VIEWS:
+                msg = (
+                    f"camera: cannot calibrate intrinsics from {len(detections)} usable views; "
+                    f"expected >= {MIN_INTRINSICS_VIEWS} (or give `camera` in the data set)"
+                )
+                raise InvalidInputError(msg)
+            order = sorted(detections)
+            intrinsics = calibrate_intrinsics(
+                [detections[i] for i in order], next(iter(image_sizes))
+            )
+            camera = intrinsics.camera
+            logger.info(
+                "calibrated intrinsics from %d views: RMS %.3f px", len(order), intrinsics.rms_px
+            )
+
+    # Symmetric chessboards: make the numbering consistent across frames.
+    if camera is not None and isinstance(target, Chessboard) and target.symmetric and detections:
+        order = sorted(detections)
+        try:
+            flips = resolve_symmetric_flips(
+                setup,
+                [base_T_flange[i] for i in order],
+                camera,
+                [detections[i] for i in order],
+                target=target,
+            )
+        except HandEyeError as err:
+            warnings.append(f"could not check the symmetric board numbering: {err}")
+        else:
+            for local, det in enumerate(flips.detections):
+                detections[order[local]] = det
+            for local in flips.flipped_indices:
+                warnings.append(
+                    f"frame {order[local]}: board numbered from the opposite corner; renumbered"
+                )
+            for rejection in flips.rejected:
+                i = order[rejection.index]
+                reasons[i] = rejection.reason
+                detections.pop(i, None)
+
+    candidates: dict[int, PnPCandidates] = {}
+    if camera is not None:
+        for i in sorted(detections):
+            try:
+                candidates[i] = pnp_candidates(camera, detections[i])
+            except HandEyeError as err:
+                reasons[i] = f"pose estimation failed: {err}"
+                del detections[i]
+    camera_T_target: dict[int, Pose] = {}
+    pnp_rms: dict[int, float | None] = {}
+    if candidates:
+        order = sorted(candidates)
+        try:
+            resolution = resolve_pnp(
+                setup, [base_T_flange[i] for i in order], [candidates[i] for i in order]
+            )
+            chosen = resolution.camera_T_target
+            branches = resolution.branch
+        except HandEyeError as err:
+            warnings.append(f"planar PnP ambiguity not resolved across frames: {err}")
+            chosen = tuple(candidates[i].best for i in order)
+            branches = tuple(0 for _ in order)
+        for local, i in enumerate(order):
+            camera_T_target[i] = chosen[local]
+            pnp_rms[i] = float(candidates[i].rms_px[branches[local]])
+    for i, k in enumerate(kinds):
+        if k == "pose":
+            camera_T_target[i] = sources["poses"][i]
+            pnp_rms[i] = None
+
+    used = sorted(camera_T_target)
+    status = []
+    for i, k in enumerate(kinds):
+        found = detections.get(i)
+        status.append(
+            FrameStatus(
+                index=i,
+                used=i in camera_T_target,
+                reason=reasons.get(i),
+                kind=k,
+                n_corners=0 if found is None else len(found),
+            )
+        )
+    paths = tuple(image_paths[i] if image_paths is not None else None for i in used)
+    return PreparedFrames(
+        setup=setup,
+        target=target,
+        camera=camera,
+        intrinsics=intrinsics,
+        indices=tuple(used),
+        base_T_flange=tuple(base_T_flange[i] for i in used),
+        camera_T_target=tuple(camera_T_target[i] for i in used),
+        detections=tuple(detections.get(i) for i in used),
+        pnp_rms_px=tuple(pnp_rms[i] for i in used),
+        status=tuple(status),
+        image_paths=paths,
+        warnings=tuple(warnings),
+    )
+
+
+def prepare_dataset(
+    dataset: Dataset, *, workers: int = 2, progress: Progress | None = None
+) -> PreparedFrames:
+    """Run `prepare_frames` on a loaded data set (image paths resolved against its folder)."""
+    images: list[ImageSource | None] = []
+    corners: list[Detection | None] = []
+    poses: list[Pose | None] = []
+    paths: list[Path | None] = []
+    for index, frame in enumerate(dataset.frames):
+        is_image = frame.kind is FrameKind.IMAGE
+        path = dataset.image_path(index) if is_image else None
+        images.append(path)
+        paths.append(path)
+        corners.append(frame.corners)
+        poses.append(frame.camera_T_target)
+    return prepare_frames(
+        setup=dataset.setup,
+        target=dataset.target,
+        camera=dataset.camera,
+        base_T_flange=[f.base_T_flange for f in dataset.frames],
+        images=images if any(p is not None for p in images) else None,
+        corners=corners if any(c is not None for c in corners) else None,
+        poses=poses if any(p is not None for p in poses) else None,
+        image_paths=paths,
+        workers=workers,
+        progress=progress,
+    )
+
+
+def subset(prepared: PreparedFrames, keep: Sequence[int]) -> PreparedFrames:
+    """Return the prepared frames restricted to positions `keep` (0-based among used frames)."""
+    keep = list(keep)
+    idx = np.asarray(keep, dtype=int)
+    if idx.size and (idx.min() < 0 or idx.max() >= prepared.n_used):
+        msg = f"keep: expected positions in 0..{prepared.n_used - 1}, got {keep}"
+        raise InvalidInputError(msg)
+
+    def pick(seq: Sequence[Any]) -> tuple[Any, ...]:
+        return tuple(seq[i] for i in keep)
+
+    return PreparedFrames(
+        setup=prepared.setup,
+        target=prepared.target,
+        camera=prepared.camera,
+        intrinsics=prepared.intrinsics,
+        indices=pick(prepared.indices),
+        base_T_flange=pick(prepared.base_T_flange),
+        camera_T_target=pick(prepared.camera_T_target),
+        detections=pick(prepared.detections),
+        pnp_rms_px=pick(prepared.pnp_rms_px),
+        status=prepared.status,
+        image_paths=pick(prepared.image_paths) if prepared.image_paths else (),
+        warnings=prepared.warnings,
+    )
+
+
+__all__ = ["FrameStatus", "PreparedFrames", "prepare_dataset", "prepare_frames", "subset"]
