@@ -101,6 +101,15 @@ class Target(ABC):
     def as_dict(self) -> dict[str, Any]:
         """Serialise as the data set format's `target` object."""
 
+    @property
+    def symmetric(self) -> bool:
+        """True when the target looks the same after a 180° turn (see Chessboard)."""
+        return False
+
+    def describe(self) -> str:
+        """One line for people, e.g. 'chessboard 9x6 inner corners, 25 mm squares'."""
+        return repr(self)
+
     def detection_from_corners(self, ids: Any, pixels: Any) -> Detection:
         """Build a detection from pre-detected ids and pixels (the data set's `corners`)."""
         ids_arr = np.asarray(ids).reshape(-1)

@@ -1,0 +1,201 @@
+"""`handeye target`: write a printable calibration target (PDF, SVG or PNG) at exact size."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+EPILOG = """examples:
+  handeye target chessboard --cols 9 --rows 6 --square-size-mm 25 --out board.pdf
+  handeye target charuco --squares-x 12 --squares-y 9 --square-size-mm 60 \\
+      --marker-size-mm 45 --dictionary DICT_5X5_100 --out charuco.svg
+  handeye target aprilgrid --tags-x 6 --tags-y 6 --tag-size-mm 40 --spacing-mm 12 --out grid.png
+  handeye target --target chessboard:9x6:0.025 --out board.png --dpi 600
+  handeye target --target my-set/dataset.json --out board.pdf
+"""
+
+DEFAULT_DPI = 300.0
+
+
+def _add_output_options(parser: argparse.ArgumentParser) -> None:
+    # SUPPRESS: options may be given before or after the target kind without one
+    # overwriting the other with its default.
+    parser.add_argument(
+        "--out",
+        "-o",
+        metavar="FILE",
+        default=argparse.SUPPRESS,
+        help="output file: .pdf, .svg (vector, mm) or .png",
+    )
+    parser.add_argument(
+        "--dpi",
+        type=float,
+        default=argparse.SUPPRESS,
+        help=f"resolution of PDF/PNG output (default {DEFAULT_DPI:g})",
+    )
+    parser.add_argument(
+        "--json", action="store_true", default=argparse.SUPPRESS, help="print one JSON document"
+    )
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register the `target` subcommand."""
+    parser = subparsers.add_parser(
+        "target",
+        help="write a printable calibration target (PDF, SVG or PNG)",
+        description=(
+            "Write a chessboard, ChArUco board or AprilGrid at exact physical size, with a "
+            "scale bar to check the print. Give the target as a kind with its flags, or as "
+            "--target SPEC (short form, inline JSON, or a JSON file / data set)."
+        ),
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--target",
+        metavar="SPEC",
+        default=None,
+        help="target spec, e.g. chessboard:9x6:0.025 (metres) or a dataset.json",
+    )
+    _add_output_options(parser)
+    kinds = parser.add_subparsers(dest="kind", metavar="KIND")
+
+    chess = kinds.add_parser(
+        "chessboard",
+        help="chessboard (counts are inner corners)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=EPILOG,
+    )
+    chess.add_argument("--cols", type=int, required=True, help="inner corners along x")
+    chess.add_argument("--rows", type=int, required=True, help="inner corners along y")
+    chess.add_argument("--square-size-mm", type=float, required=True, help="square side, mm")
+    _add_output_options(chess)
+
+    charuco = kinds.add_parser(
+        "charuco",
+        help="ChArUco board (counts are squares)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=EPILOG,
+    )
+    charuco.add_argument("--squares-x", type=int, required=True, help="squares along x")
+    charuco.add_argument("--squares-y", type=int, required=True, help="squares along y")
+    charuco.add_argument("--square-size-mm", type=float, required=True, help="square side, mm")
+    charuco.add_argument("--marker-size-mm", type=float, required=True, help="marker side, mm")
+    charuco.add_argument(
+        "--dictionary", default="DICT_5X5_100", help="ArUco dictionary (default DICT_5X5_100)"
+    )
+    charuco.add_argument(
+        "--legacy-pattern",
+        action="store_true",
+        help="OpenCV < 4.6 square colours (boards with an even number of rows)",
+    )
+    _add_output_options(charuco)
+
+    grid = kinds.add_parser(
+        "aprilgrid",
+        help="grid of AprilTags (counts are tags)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=EPILOG,
+    )
+    grid.add_argument("--tags-x", type=int, required=True, help="tags along x")
+    grid.add_argument("--tags-y", type=int, required=True, help="tags along y")
+    grid.add_argument("--tag-size-mm", type=float, required=True, help="tag side, mm")
+    grid.add_argument("--spacing-mm", type=float, required=True, help="gap between tags, mm")
+    grid.add_argument("--family", default="tag36h11", help="AprilTag family (default tag36h11)")
+    _add_output_options(grid)
+
+    parser.set_defaults(func=run, _target_parser=parser)
+
+
+def _target_from_args(args: argparse.Namespace) -> Any:
+    from handeye.errors import InvalidInputError
+    from handeye.targets import AprilGrid, Charuco, Chessboard, parse_target
+    from handeye.units import m_from_mm
+
+    kind = getattr(args, "kind", None)
+    spec = getattr(args, "target", None)
+    parser: argparse.ArgumentParser | None = getattr(args, "_target_parser", None)
+    if kind is not None and spec is not None:
+        msg = (
+            "give either --target SPEC or a target kind (chessboard, charuco, aprilgrid), not both"
+        )
+        if parser is not None:
+            parser.error(msg)
+        raise InvalidInputError(msg)
+    if kind is None and spec is None:
+        msg = "expected a target kind (chessboard, charuco, aprilgrid) or --target SPEC"
+        if parser is not None:
+            parser.error(msg)
+        raise InvalidInputError(msg)
+    if spec is not None:
+        return parse_target(spec)
+    if kind == "chessboard":
+        return Chessboard((args.cols, args.rows), m_from_mm(args.square_size_mm))
+    if kind == "charuco":
+        return Charuco(
+            (args.squares_x, args.squares_y),
+            m_from_mm(args.square_size_mm),
+            m_from_mm(args.marker_size_mm),
+            args.dictionary,
+            bool(args.legacy_pattern),
+        )
+    return AprilGrid(
+        (args.tags_x, args.tags_y),
+        m_from_mm(args.tag_size_mm),
+        m_from_mm(args.spacing_mm),
+        args.family,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run `handeye target`; return the exit code."""
+    from handeye.cli._common import print_json
+    from handeye.targets import format_target, write_printable
+    from handeye.units import mm_from_m
+
+    out = getattr(args, "out", None)
+    parser: argparse.ArgumentParser | None = getattr(args, "_target_parser", None)
+    if out is None:
+        if parser is not None:
+            parser.error("--out FILE is required (.pdf, .svg or .png)")
+        from handeye.errors import InvalidInputError
+
+        msg = "out: expected an output file (.pdf, .svg or .png), got none"
+        raise InvalidInputError(msg)
+    target = _target_from_args(args)
+    dpi = float(getattr(args, "dpi", DEFAULT_DPI))
+    written = write_printable(target, out, dpi=dpi)
+    width_mm, height_mm = mm_from_m(written.width_m), mm_from_m(written.height_m)
+    if getattr(args, "json", False):
+        print_json(
+            {
+                "path": str(written.path),
+                "format": written.format,
+                "width_mm": round(width_mm, 3),
+                "height_mm": round(height_mm, 3),
+                "dpi": written.dpi,
+                "scale_bar_mm": round(mm_from_m(written.scale_bar_m), 3),
+                "target": target.as_dict(),
+                "spec": format_target(target),
+            }
+        )
+        return 0
+    resolution = "vector" if written.dpi is None else f"{written.dpi:g} dpi"
+    rows = [
+        ("format", f"{written.format.upper()}, {resolution}"),
+        ("page", f"{width_mm:.1f} x {height_mm:.1f} mm"),
+        ("target", target.describe()),
+        ("spec", format_target(target)),
+        (
+            "check",
+            f"print at 100% / actual size; the scale bar must measure "
+            f"{mm_from_m(written.scale_bar_m):g} mm",
+        ),
+    ]
+    lines = [f"wrote {written.path}"] + [f"  {key:<7} {value}" for key, value in rows]
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0
+
+
+__all__ = ["add_parser", "run"]

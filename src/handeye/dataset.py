@@ -1,0 +1,574 @@
+"""Frames, data sets and the on-disk data set format `handeye.dataset/1`.
+
+A data set is a folder holding `dataset.json` (and usually the images it names):
+
+```
+{"format": "handeye.dataset/1", "setup": "eye-in-hand" | "eye-to-hand",
+ "target": {"type": "chessboard", ...},       # optional only if every frame is pose-only
+ "camera": {"width", "height", "K", "dist"},  # optional: then intrinsics are calibrated
+ "meta": {...},                               # optional, free-form, preserved
+ "frames": [{"base_T_flange": 4x4, "image": "images/000.png"},
+            {"base_T_flange": 4x4, "corners": {"ids": [...], "pixels": [[u, v], ...]}},
+            {"base_T_flange": 4x4, "camera_T_target": 4x4}]}
+```
+
+Frames may also carry `name`, `time_s` and `meta`; unknown keys (top level and per frame) are
+kept in `extra` and written back unchanged.
+
+Conventions:
+    `base_T_flange` is the pose of the flange (or TCP) in the robot base, metres; eye-in-hand
+    has the camera on the flange and the target fixed, eye-to-hand the reverse.
+    `camera_T_target` is the target pose in the camera frame (from an external tracker).
+    Corner ids follow the target's numbering. Image paths are relative to the data set folder
+    (with `/` separators) or absolute.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import logging
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from handeye.camera import CameraModel
+from handeye.errors import InvalidInputError
+from handeye.geometry import Pose, project_to_rotation
+from handeye.setup import Setup
+from handeye.targets import Target, target_from_dict
+from handeye.targets.base import Detection
+
+logger = logging.getLogger(__name__)
+
+FORMAT_TAG = "handeye.dataset/1"
+DATASET_FILE = "dataset.json"
+MAX_TRANSLATION_M = 10.0
+"""Largest accepted |translation| of a stored pose; beyond it the value is probably in mm."""
+ROUNDED_ROTATION_TOL = 1e-4
+"""Largest |R^T R - I| accepted (and projected onto SO(3)) for rotations printed with few digits."""
+TARGET_TYPES = ("chessboard", "charuco", "aprilgrid")
+_TOP_KEYS = ("format", "setup", "target", "camera", "meta", "frames")
+_FRAME_KEYS = ("name", "time_s", "base_T_flange", "image", "corners", "camera_T_target", "meta")
+
+
+class FrameKind(str, Enum):
+    """What a frame carries besides the robot pose."""
+
+    IMAGE = "image"
+    CORNERS = "corners"
+    POSE = "pose"
+
+
+def _frozen_mapping(value: Mapping[str, Any] | None, where: str) -> Mapping[str, Any]:
+    if value is None:
+        value = {}
+    if not isinstance(value, Mapping):
+        msg = f"{where}: expected an object, got {type(value).__name__}"
+        raise InvalidInputError(msg)
+    return MappingProxyType(copy.deepcopy(dict(value)))
+
+
+def _expect(value: Any, kind: Any, name: str, what: str) -> None:
+    if not isinstance(value, kind) or (isinstance(value, str) and not value):
+        msg = f"{name}: expected {what}, got {value!r:.60}"
+        raise InvalidInputError(msg)
+
+
+def _check_translation(pose: Pose, name: str) -> None:
+    norm_m = float(np.linalg.norm(pose.translation))
+    if norm_m > MAX_TRANSLATION_M:
+        msg = (
+            f"{name} translation is {norm_m:.1f} m; expected metres — this looks like "
+            f"millimetres (divide by 1000)"
+        )
+        raise InvalidInputError(msg)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class Frame:
+    """One robot stop: the flange pose plus exactly one of image, corners or target pose.
+
+    Attributes:
+        base_T_flange: Flange (or TCP) pose in the robot base, metres.
+        image: Image path, relative to the data set folder or absolute.
+        corners: Pre-detected corners (ids in the target's numbering).
+        camera_T_target: Target pose in the camera frame from an external tracker.
+        name: Optional label (e.g. the source file's stem).
+        time_s: Optional capture time, seconds.
+        meta: The frame's free-form `meta` object.
+        extra: Other keys of the frame object, kept verbatim for round trips.
+    """
+
+    base_T_flange: Pose
+    image: str | None = None
+    corners: Detection | None = None
+    camera_T_target: Pose | None = None
+    name: str | None = None
+    time_s: float | None = None
+    meta: Mapping[str, Any] = field(default_factory=dict)
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _expect(self.base_T_flange, Pose, "base_T_flange", "a Pose")
+        _check_translation(self.base_T_flange, "base_T_flange")
+        given = [k for k in ("image", "corners", "camera_T_target") if getattr(self, k) is not None]
+        if len(given) != 1:
+            got = " and ".join(given) if given else "none"
+            msg = f"expected exactly one of image, corners, camera_T_target, got {got}"
+            raise InvalidInputError(msg)
+        if self.image is not None:
+            _expect(self.image, str | os.PathLike, "image", "a path string")
+            object.__setattr__(self, "image", str(self.image))
+        _expect(self.corners, Detection | None, "corners", "a Detection")
+        if self.camera_T_target is not None:
+            _expect(self.camera_T_target, Pose, "camera_T_target", "a Pose")
+            _check_translation(self.camera_T_target, "camera_T_target")
+        _expect(self.name, str | None, "name", "a non-empty string")
+        if self.time_s is not None:
+            ok = not isinstance(self.time_s, bool) and isinstance(self.time_s, int | float)
+            if not ok or not math.isfinite(self.time_s):
+                msg = f"time_s: expected a finite number of seconds, got {self.time_s!r}"
+                raise InvalidInputError(msg)
+            object.__setattr__(self, "time_s", float(self.time_s))
+        object.__setattr__(self, "meta", _frozen_mapping(self.meta, "meta"))
+        object.__setattr__(self, "extra", _frozen_mapping(self.extra, "extra"))
+
+    @property
+    def kind(self) -> FrameKind:
+        """`FrameKind.IMAGE`, `CORNERS` or `POSE` (compares equal to 'image', 'corners', 'pose')."""
+        if self.image is not None:
+            return FrameKind.IMAGE
+        return FrameKind.CORNERS if self.corners is not None else FrameKind.POSE
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class Dataset:
+    """A hand-eye data set: setup, target, optional intrinsics and frames.
+
+    Attributes:
+        setup: Where the camera is mounted.
+        target: The calibration target; None only if every frame is pose-only.
+        camera: Known intrinsics, or None to calibrate them from the frames.
+        frames: The robot stops, in capture order.
+        root: Folder that relative image paths are resolved against (None: not on disk).
+        meta: The top-level free-form `meta` object.
+        extra: Other top-level keys, kept verbatim for round trips.
+    """
+
+    setup: Setup
+    target: Target | None
+    camera: CameraModel | None = None
+    frames: tuple[Frame, ...] = ()
+    root: Path | None = None
+    meta: Mapping[str, Any] = field(default_factory=dict)
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "setup", Setup.parse(self.setup))
+        _expect(self.target, Target | None, "target", "a Target")
+        _expect(self.camera, CameraModel | None, "camera", "a CameraModel")
+        frames = tuple(self.frames)
+        for index, frame in enumerate(frames):
+            _expect(frame, Frame, f"frame {index}", "a Frame")
+            if frame.kind is not FrameKind.POSE and self.target is None:
+                msg = (
+                    f"target: missing; expected a target because frame {index} has "
+                    f"{frame.kind.value} (only pose-only data sets may omit it)"
+                )
+                raise InvalidInputError(msg)
+            if frame.corners is not None and self.target is not None:
+                _check_ids(frame.corners.ids, self.target, f"frame {index}: corners.ids")
+        object.__setattr__(self, "frames", frames)
+        if self.root is not None:
+            object.__setattr__(self, "root", Path(self.root))
+        object.__setattr__(self, "meta", _frozen_mapping(self.meta, "meta"))
+        object.__setattr__(self, "extra", _frozen_mapping(self.extra, "extra"))
+
+    def image_path(self, index: int) -> Path:
+        """Return the path of frame `index`'s image, resolved against `root`.
+
+        Raises:
+            InvalidInputError: If the index is out of range, the frame has no image, or its
+                path is relative and the data set has no root folder.
+        """
+        if not -len(self.frames) <= index < len(self.frames):
+            msg = f"frame index: expected 0 .. {len(self.frames) - 1}, got {index}"
+            raise InvalidInputError(msg)
+        frame = self.frames[index]
+        if frame.image is None:
+            msg = f"frame {index}: expected an image frame, got a {frame.kind.value} frame"
+            raise InvalidInputError(msg)
+        path = Path(frame.image)
+        if path.is_absolute():
+            return path
+        if self.root is None:
+            msg = f"frame {index}: image {frame.image!r} is relative, but the data set has no root"
+            raise InvalidInputError(msg)
+        return self.root / path
+
+
+def pose_from_rounded_matrix(matrix: Any, *, tol: float = ROUNDED_ROTATION_TOL) -> Pose:
+    """Build a pose from a 4x4 matrix whose rotation was printed with few digits.
+
+    A rotation block within `tol` of orthonormal (and with det > 0) is projected onto SO(3);
+    anything else goes to `Pose.from_matrix` unchanged and fails there.
+
+    Raises:
+        InvalidInputError: If the matrix is not a rigid transform.
+    """
+    m = np.array(matrix, dtype=np.float64)
+    if m.shape == (4, 4) and np.all(np.isfinite(m)):
+        r = m[:3, :3]
+        if np.max(np.abs(r.T @ r - np.eye(3))) <= tol and np.linalg.det(r) > 0:
+            m[:3, :3] = project_to_rotation(r)
+    return Pose.from_matrix(m)
+
+
+def _check_ids(ids: Any, target: Target, where: str) -> None:
+    ids_arr = np.asarray(ids).reshape(-1)
+    bad = ids_arr[(ids_arr < 0) | (ids_arr >= target.n_corners)]
+    if bad.size:
+        msg = (
+            f"{where}: expected ids in 0 .. {target.n_corners - 1} for this {target.kind} "
+            f"target, got {sorted(set(bad.tolist()))[:10]}"
+        )
+        raise InvalidInputError(msg)
+
+
+# ---- dict <-> objects -------------------------------------------------------------------------
+
+
+def _pose_field(value: Any, where: str) -> Pose:
+    try:
+        matrix = np.asarray(value, dtype=np.float64)
+    except (ValueError, TypeError):
+        msg = f"{where}: expected a 4x4 matrix of numbers, got {value!r:.60}"
+        raise InvalidInputError(msg) from None
+    try:
+        return pose_from_rounded_matrix(matrix)
+    except InvalidInputError as err:
+        msg = f"{where}: {err}"
+        raise InvalidInputError(msg) from None
+
+
+def _corners_from_dict(value: Any, target: Target | None, where: str) -> Detection:
+    if not isinstance(value, Mapping) or "ids" not in value or "pixels" not in value:
+        msg = f"{where}: expected an object with 'ids' and 'pixels', got {value!r:.80}"
+        raise InvalidInputError(msg)
+    ids, pixels = value["ids"], value["pixels"]
+    if not isinstance(ids, list) or not all(
+        isinstance(i, int) and not isinstance(i, bool) for i in ids
+    ):
+        msg = f"{where}.ids: expected a list of integers, got {ids!r:.80}"
+        raise InvalidInputError(msg)
+    try:
+        px = np.asarray(pixels, dtype=np.float64)
+    except (ValueError, TypeError):
+        px = np.zeros((0, 0))
+    if px.ndim != 2 or px.shape[1] != 2 or (px.size and not np.all(np.isfinite(px))):
+        shape = px.shape if px.size else np.shape(pixels) if isinstance(pixels, list) else "?"
+        msg = f"{where}.pixels: expected finite [[u, v], ...] of shape (N, 2), got shape {shape}"
+        raise InvalidInputError(msg)
+    if len(ids) != len(px):
+        msg = f"{where}: expected as many pixels as ids, got {len(ids)} ids and {len(px)} pixels"
+        raise InvalidInputError(msg)
+    values, counts = np.unique(np.asarray(ids, dtype=np.int64), return_counts=True)
+    if np.any(counts > 1):
+        msg = f"{where}.ids: expected unique ids, got duplicates {values[counts > 1].tolist()}"
+        raise InvalidInputError(msg)
+    if target is None:
+        msg = f"{where}: corners need a target, but the data set has none"
+        raise InvalidInputError(msg)
+    _check_ids(ids, target, f"{where}.ids")
+    return target.detection_from_corners(np.asarray(ids, dtype=np.int64), px)
+
+
+def _frame_from_dict(data: Any, target: Target | None, index: int) -> Frame:
+    where = f"frame {index}"
+    if not isinstance(data, Mapping):
+        msg = f"{where}: expected an object, got {type(data).__name__}"
+        raise InvalidInputError(msg)
+    if "base_T_flange" not in data:
+        msg = f"{where}: missing base_T_flange (expected a 4x4 matrix in metres)"
+        raise InvalidInputError(msg)
+    extra = {k: v for k, v in data.items() if k not in _FRAME_KEYS}
+    kinds = [k for k in ("image", "corners", "camera_T_target") if k in data]
+    if len(kinds) != 1:
+        got = " and ".join(kinds) if kinds else "none"
+        hint = f" (unknown keys: {', '.join(map(str, extra))})" if extra and not kinds else ""
+        msg = f"{where}: expected exactly one of image, corners, camera_T_target, got {got}{hint}"
+        raise InvalidInputError(msg)
+    image = data.get("image")
+    if "image" in data and (not isinstance(image, str) or not image):
+        msg = f"{where}: image: expected a non-empty path string, got {image!r}"
+        raise InvalidInputError(msg)
+    try:
+        return Frame(
+            base_T_flange=_pose_field(data["base_T_flange"], f"{where}: base_T_flange"),
+            image=image,
+            corners=_corners_from_dict(data["corners"], target, f"{where}: corners")
+            if "corners" in data
+            else None,
+            camera_T_target=_pose_field(data["camera_T_target"], f"{where}: camera_T_target")
+            if "camera_T_target" in data
+            else None,
+            name=data.get("name"),
+            time_s=data.get("time_s"),
+            meta=data.get("meta", {}),
+            extra=extra,
+        )
+    except InvalidInputError as err:
+        text = str(err)
+        msg = text if text.startswith(where) else f"{where}: {text}"
+        raise InvalidInputError(msg) from None
+
+
+def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
+    """Parse and validate a `handeye.dataset/1` document.
+
+    Args:
+        data: The decoded JSON document.
+        root: Folder relative image paths refer to; when given, every image must exist there.
+
+    Returns:
+        The validated data set.
+
+    Raises:
+        InvalidInputError: Naming the frame and field, the expected and the given value.
+    """
+    if not isinstance(data, Mapping):
+        msg = f"data set: expected a JSON object, got {type(data).__name__}"
+        raise InvalidInputError(msg)
+    if "format" not in data:
+        msg = f'format: missing; expected "format": "{FORMAT_TAG}"'
+        raise InvalidInputError(msg)
+    if data["format"] != FORMAT_TAG:
+        msg = f"format: expected {FORMAT_TAG!r}, got {data['format']!r}"
+        raise InvalidInputError(msg)
+    if "setup" not in data:
+        msg = "setup: missing; expected 'eye-in-hand' or 'eye-to-hand'"
+        raise InvalidInputError(msg)
+    setup = Setup.parse(data["setup"], where="setup")
+    target = None
+    if data.get("target") is not None:
+        spec = data["target"]
+        if not isinstance(spec, Mapping):
+            msg = f"target: expected an object with 'type', got {spec!r:.60}"
+            raise InvalidInputError(msg)
+        kind = spec.get("type")
+        if kind not in TARGET_TYPES:
+            msg = f"target.type: expected one of {', '.join(TARGET_TYPES)}, got {kind!r}"
+            raise InvalidInputError(msg)
+        target = target_from_dict(spec, where="target")
+    camera = None
+    if data.get("camera") is not None:
+        camera = CameraModel.from_dict(data["camera"], where="camera")
+    frames_data = data.get("frames")
+    if not isinstance(frames_data, list) or not frames_data:
+        got = "an empty list" if frames_data == [] else repr(frames_data)[:40]
+        msg = f"frames: expected a non-empty list of frames, got {got}"
+        raise InvalidInputError(msg)
+    if target is None:
+        for index, frame in enumerate(frames_data):
+            needs = [k for k in ("image", "corners") if isinstance(frame, Mapping) and k in frame]
+            if needs:
+                msg = (
+                    f"target: missing; expected a target because frame {index} has {needs[0]} "
+                    f"(only pose-only data sets may omit it)"
+                )
+                raise InvalidInputError(msg)
+    frames = tuple(_frame_from_dict(f, target, i) for i, f in enumerate(frames_data))
+    extra = {k: v for k, v in data.items() if k not in _TOP_KEYS}
+    for key in extra:
+        logger.warning("data set: unrecognised top-level key %r kept as is", key)
+    dataset = Dataset(
+        setup=setup,
+        target=target,
+        camera=camera,
+        frames=frames,
+        root=Path(root) if root is not None else None,
+        meta=data.get("meta", {}),
+        extra=extra,
+    )
+    _check_images(dataset)
+    return dataset
+
+
+def _check_images(dataset: Dataset) -> None:
+    for index, frame in enumerate(dataset.frames):
+        if frame.image is None or (dataset.root is None and not Path(frame.image).is_absolute()):
+            continue
+        path = dataset.image_path(index)
+        if not path.is_file():
+            msg = (
+                f"frame {index}: image {frame.image!r} not found at {path} (expected a file "
+                f"relative to the data set folder, or an absolute path)"
+            )
+            raise InvalidInputError(msg)
+
+
+def _frame_to_dict(frame: Frame) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if frame.name is not None:
+        out["name"] = frame.name
+    if frame.time_s is not None:
+        out["time_s"] = frame.time_s
+    out["base_T_flange"] = frame.base_T_flange.as_matrix().tolist()
+    if frame.image is not None:
+        out["image"] = frame.image
+    elif frame.corners is not None:
+        out["corners"] = {
+            "ids": frame.corners.ids.tolist(),
+            "pixels": frame.corners.pixels.tolist(),
+        }
+    elif frame.camera_T_target is not None:
+        out["camera_T_target"] = frame.camera_T_target.as_matrix().tolist()
+    if frame.meta:
+        out["meta"] = copy.deepcopy(dict(frame.meta))
+    out.update(copy.deepcopy(dict(frame.extra)))
+    return out
+
+
+def dataset_to_dict(dataset: Dataset) -> dict[str, Any]:
+    """Serialise a data set as a `handeye.dataset/1` document (JSON types only)."""
+    out: dict[str, Any] = {"format": FORMAT_TAG, "setup": dataset.setup.value}
+    if dataset.target is not None:
+        out["target"] = dataset.target.as_dict()
+    if dataset.camera is not None:
+        out["camera"] = dataset.camera.as_dict()
+    if dataset.meta:
+        out["meta"] = copy.deepcopy(dict(dataset.meta))
+    out.update(copy.deepcopy(dict(dataset.extra)))
+    out["frames"] = [_frame_to_dict(f) for f in dataset.frames]
+    return out
+
+
+# ---- files ------------------------------------------------------------------------------------
+
+
+def _dataset_file(path: Path | str) -> Path:
+    p = Path(path)
+    return p / DATASET_FILE if p.is_dir() or not p.suffix else p
+
+
+def _reject_constant(name: str) -> Any:
+    msg = f"{name} is not valid JSON (expected a finite number)"
+    raise ValueError(msg)
+
+
+def load_dataset(path: Path | str) -> Dataset:
+    """Load and validate a data set from its folder or its `dataset.json`.
+
+    Raises:
+        InvalidInputError: If the file is missing, is not valid JSON (with line and column) or
+            fails validation; the message starts with the file name.
+    """
+    file = _dataset_file(path)
+    if not file.is_file():
+        msg = (
+            f"data set: no {file.name} at {file} (expected a data set folder or its {DATASET_FILE})"
+        )
+        raise InvalidInputError(msg)
+    try:
+        data = json.loads(file.read_text(encoding="utf-8"), parse_constant=_reject_constant)
+    except json.JSONDecodeError as err:
+        msg = f"{file}: invalid JSON at line {err.lineno}, column {err.colno}: {err.msg}"
+        raise InvalidInputError(msg) from None
+    except (UnicodeDecodeError, ValueError) as err:
+        msg = f"{file}: invalid JSON: {err}"
+        raise InvalidInputError(msg) from None
+    try:
+        return dataset_from_dict(data, root=file.parent)
+    except InvalidInputError as err:
+        msg = f"{file}: {err}"
+        raise InvalidInputError(msg) from None
+
+
+def _rerooted(dataset: Dataset, folder: Path) -> Dataset:
+    """Rewrite relative image paths so that they resolve from `folder` as they did from root."""
+    root = dataset.root
+    if root is None or root.resolve() == folder.resolve():
+        return dataset
+    frames = []
+    for frame in dataset.frames:
+        if frame.image is not None and not Path(frame.image).is_absolute():
+            rel = os.path.relpath((root / frame.image).resolve(), folder.resolve())
+            frame = Frame(
+                base_T_flange=frame.base_T_flange,
+                image=Path(rel).as_posix(),
+                name=frame.name,
+                time_s=frame.time_s,
+                meta=frame.meta,
+                extra=frame.extra,
+            )
+        frames.append(frame)
+    return dataclasses.replace(dataset, frames=tuple(frames))
+
+
+def save_dataset(dataset: Dataset, folder: Path | str) -> Path:
+    """Write `dataset.json` into `folder` atomically and return its path.
+
+    Relative image paths are rewritten to resolve from `folder` when the data set's root is
+    another folder. The file is written to a temporary file in `folder`, fsynced and renamed.
+
+    Raises:
+        InvalidInputError: If the data set has no frames, or an image file does not exist.
+    """
+    # Imported here: io sits above the core, and `_atomic` only needs the standard library.
+    from handeye.io._atomic import atomic_write_json
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    if not dataset.frames:
+        msg = "frames: expected at least one frame to save, got none"
+        raise InvalidInputError(msg)
+    saved = dataclasses.replace(_rerooted(dataset, out), root=out)
+    _check_images(saved)
+    return atomic_write_json(out / DATASET_FILE, dataset_to_dict(saved))
+
+
+def append_frame(folder: Path | str, frame: Frame) -> Dataset:
+    """Add one frame to the data set in `folder`, rewriting `dataset.json` atomically.
+
+    Returns:
+        The data set with the new frame.
+
+    Raises:
+        InvalidInputError: If the folder holds no valid data set or the frame does not fit it.
+    """
+    dataset = load_dataset(folder)
+    index = len(dataset.frames)
+    try:
+        grown = dataclasses.replace(dataset, frames=(*dataset.frames, frame))
+    except InvalidInputError as err:
+        msg = f"frame {index}: {err}" if not str(err).startswith("frame") else str(err)
+        raise InvalidInputError(msg) from None
+    save_dataset(grown, Path(folder))
+    return grown
+
+
+__all__ = [
+    "DATASET_FILE",
+    "FORMAT_TAG",
+    "MAX_TRANSLATION_M",
+    "ROUNDED_ROTATION_TOL",
+    "TARGET_TYPES",
+    "Dataset",
+    "Frame",
+    "FrameKind",
+    "append_frame",
+    "dataset_from_dict",
+    "dataset_to_dict",
+    "load_dataset",
+    "pose_from_rounded_matrix",
+    "save_dataset",
+]

@@ -1,0 +1,582 @@
+"""The measurement model of the hand-eye bundle adjustment: residuals and analytic Jacobians.
+
+Maths (see also `handeye.solvers.bundle`):
+
+One chain for both setups, `Y = G_i X C_i`, so the target in the camera is
+`C_i = X^-1 G_i^-1 Y`. Eye-in-hand: `G_i = base_T_flange[i]`, `X = flange_T_camera`,
+`Y = base_T_target`; eye-to-hand: `G_i = inv(base_T_flange[i])`, `X = base_T_camera`,
+`Y = flange_T_target`. The true flange pose is the measured one corrected in the flange frame,
+`base_T_flange_i = M_i (Exp(d_r), d_t)`, i.e. rotation `R_M Exp(d_r)` and translation
+`t_M + R_M d_t`; `d_i = (d_r, d_t)` is a plain vector in R^6 (rad, m).
+
+Perturbations (the covariance convention): `X <- (Exp(w) R_X, t_X + v)`, same for `Y`
+(rotation about the parent frame's axes, additive translation); `d_i <- d_i + Dd`.
+
+Every parameter moves `C_i` by a small left twist `(a, b)` in the camera frame,
+`C_i <- (Exp(a), b) C_i`, i.e. a camera point moves by `dp = a x p + b = [-[p]x, I] (a; b)`.
+With `Ad_L = [[R_L, 0], [[t_L]x R_L, R_L]]` for `L = (R_L, t_L)` the twist Jacobians are
+
+- X: `(a; b) = -blockdiag(R_X^T, R_X^T) (w; v)`;
+- Y: `(a; b) = Ad_Z (w; v - w x t_Y)`, which simplifies to `a = R_Z w`,
+  `b = [t_C]x R_Z w + R_Z v`, with `Z = X^-1 G_i^-1` and `t_C` the translation of `C_i`;
+- d_i: a body twist `eta` of the true flange pose, `eta_r = J_r(d_r) Dd_r`,
+  `eta_t = Exp(d_r)^T Dd_t`, maps to `-Ad_{X^-1} eta` (eye-in-hand, because `G^-1` moves by
+  `Exp(-eta)`) or `Ad_{X^-1 H} eta` (eye-to-hand, `G^-1 = H = base_T_flange`).
+
+Pixels: `u = project(K, dist, p)` with `du/dp` and the intrinsics derivatives from
+`cv2.projectPoints` (its Jacobian with respect to `tvec` at `rvec = tvec = 0` is `du/dp`).
+Pose observations: residual `e = (log R_D, t_D)` of `D = C~^-1 C` with Jacobian
+`blockdiag(J_r^-1(e_r), R_D) Ad_{C^-1}` with respect to the twist. Everything is vectorised
+over frames and corners.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from handeye._types import FloatArray, IntArray
+from handeye.camera import CameraModel
+from handeye.errors import InvalidInputError
+from handeye.geometry import Pose
+from handeye.setup import Setup
+from handeye.targets.base import Detection
+
+N_INTRINSICS = 9
+"""Refinable intrinsics: fx, fy, cx, cy, k1, k2, p1, p2, k3."""
+
+SMALL_ANGLE_RAD = 1e-7
+"""Below this angle the SO(3) series expansions are used."""
+
+
+# ---- SO(3) helpers (batched) ----------------------------------------------------------------
+def hat(v: FloatArray) -> FloatArray:
+    """Skew matrices of vectors, (..., 3) -> (..., 3, 3)."""
+    v = np.asarray(v, dtype=np.float64)
+    out = np.zeros((*v.shape[:-1], 3, 3))
+    out[..., 0, 1] = -v[..., 2]
+    out[..., 0, 2] = v[..., 1]
+    out[..., 1, 0] = v[..., 2]
+    out[..., 1, 2] = -v[..., 0]
+    out[..., 2, 0] = -v[..., 1]
+    out[..., 2, 1] = v[..., 0]
+    return out
+
+
+def so3_exp(rotvec: FloatArray) -> FloatArray:
+    """Rotation matrices of rotation vectors (radians), (..., 3) -> (..., 3, 3)."""
+    v = np.asarray(rotvec, dtype=np.float64)
+    theta = np.linalg.norm(v, axis=-1)[..., None, None]
+    k = hat(v)
+    k2 = k @ k
+    small = theta < SMALL_ANGLE_RAD
+    safe = np.where(small, 1.0, theta)
+    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    return np.asarray(np.eye(3) + a * k + b * k2, dtype=np.float64)
+
+
+def so3_log(rotation: FloatArray) -> FloatArray:
+    """Rotation vectors of rotation matrices, (..., 3, 3) -> (..., 3)."""
+    r = np.asarray(rotation, dtype=np.float64)
+    flat = r.reshape(-1, 3, 3)
+    out = Rotation.from_matrix(np.array(flat)).as_rotvec()
+    return np.asarray(out.reshape(*r.shape[:-2], 3), dtype=np.float64)
+
+
+def right_jacobian(rotvec: FloatArray) -> FloatArray:
+    """SO(3) right Jacobian `J_r(phi)`: `Exp(phi + d) ~ Exp(phi) Exp(J_r d)`, (..., 3, 3)."""
+    v = np.asarray(rotvec, dtype=np.float64)
+    theta = np.linalg.norm(v, axis=-1)[..., None, None]
+    k = hat(v)
+    small = theta < SMALL_ANGLE_RAD
+    safe = np.where(small, 1.0, theta)
+    a = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    b = np.where(small, 1.0 / 6.0 - theta**2 / 120.0, (safe - np.sin(safe)) / safe**3)
+    return np.asarray(np.eye(3) - a * k + b * (k @ k), dtype=np.float64)
+
+
+def right_jacobian_inv(rotvec: FloatArray) -> FloatArray:
+    """Inverse of the SO(3) right Jacobian, (..., 3) -> (..., 3, 3)."""
+    v = np.asarray(rotvec, dtype=np.float64)
+    theta = np.linalg.norm(v, axis=-1)[..., None, None]
+    k = hat(v)
+    small = theta < 1e-5
+    safe = np.where(small, 1.0, theta)
+    c = np.where(
+        small,
+        1.0 / 12.0 + theta**2 / 720.0,
+        1.0 / safe**2 - (1.0 + np.cos(safe)) / (2.0 * safe * np.sin(safe)),
+    )
+    return np.asarray(np.eye(3) + 0.5 * k + c * (k @ k), dtype=np.float64)
+
+
+def adjoint(rotation: FloatArray, translation: FloatArray) -> FloatArray:
+    """Adjoint `[[R, 0], [[t]x R, R]]` of poses, (..., 6, 6), twist order (rotation, translation)."""
+    r = np.asarray(rotation, dtype=np.float64)
+    out = np.zeros((*r.shape[:-2], 6, 6))
+    out[..., :3, :3] = r
+    out[..., 3:, 3:] = r
+    out[..., 3:, :3] = hat(translation) @ r
+    return out
+
+
+# ---- data and state ---------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class ModelData:
+    """Observations of the active frames (frames are numbered 0 .. n_frames - 1 here).
+
+    Attributes:
+        setup: Eye-in-hand or eye-to-hand.
+        meas_R: Measured `base_T_flange` rotations, (n, 3, 3).
+        meas_t: Measured `base_T_flange` translations, metres, (n, 3).
+        corner_frame: Frame index of every corner, sorted ascending, (Nc,).
+        corner_obj: Corner positions in the target frame, metres, (Nc, 3).
+        corner_uv: Observed pixels, (Nc, 2).
+        pose_frame: Frame index of every pose observation, (Np,).
+        pose_R: Observed `camera_T_target` rotations, (Np, 3, 3).
+        pose_t: Observed `camera_T_target` translations, metres, (Np, 3).
+        camera: Camera model (fixed intrinsics, or the starting point of their refinement).
+    """
+
+    setup: Setup
+    meas_R: FloatArray
+    meas_t: FloatArray
+    corner_frame: IntArray
+    corner_obj: FloatArray
+    corner_uv: FloatArray
+    pose_frame: IntArray
+    pose_R: FloatArray
+    pose_t: FloatArray
+    camera: CameraModel
+    _pixel_frames: IntArray = field(init=False, repr=False)
+    _corner_starts: IntArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        frames = np.asarray(np.unique(self.corner_frame), dtype=np.int64)
+        object.__setattr__(self, "_pixel_frames", frames)
+        starts = np.asarray(np.searchsorted(self.corner_frame, frames), dtype=np.int64)
+        object.__setattr__(self, "_corner_starts", starts)
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames."""
+        return int(self.meas_R.shape[0])
+
+    @property
+    def n_corners(self) -> int:
+        """Number of corners over all frames."""
+        return int(self.corner_frame.shape[0])
+
+    @property
+    def n_poses(self) -> int:
+        """Number of pose-only observations."""
+        return int(self.pose_frame.shape[0])
+
+    @property
+    def pixel_frames(self) -> IntArray:
+        """Frames with at least one corner, ascending."""
+        return self._pixel_frames
+
+    @property
+    def corner_starts(self) -> IntArray:
+        """Start offset of each pixel frame's corners (for `np.add.reduceat`)."""
+        return self._corner_starts
+
+    def corners_per_frame(self) -> IntArray:
+        """Number of corners of every frame, (n,)."""
+        return np.asarray(np.bincount(self.corner_frame, minlength=self.n_frames), dtype=np.int64)
+
+    def subset(self, frames: Sequence[int]) -> ModelData:
+        """Data restricted to `frames` (renumbered 0 .. len(frames) - 1, in the given order)."""
+        frames = np.asarray(frames, dtype=np.int64)
+        remap = -np.ones(self.n_frames, dtype=np.int64)
+        remap[frames] = np.arange(len(frames))
+        keep_c = remap[self.corner_frame] >= 0
+        new_cf = remap[self.corner_frame[keep_c]]
+        order = np.argsort(new_cf, kind="stable")
+        keep_p = remap[self.pose_frame] >= 0
+        return ModelData(
+            setup=self.setup,
+            meas_R=self.meas_R[frames],
+            meas_t=self.meas_t[frames],
+            corner_frame=new_cf[order],
+            corner_obj=self.corner_obj[keep_c][order],
+            corner_uv=self.corner_uv[keep_c][order],
+            pose_frame=remap[self.pose_frame[keep_p]],
+            pose_R=self.pose_R[keep_p],
+            pose_t=self.pose_t[keep_p],
+            camera=self.camera,
+        )
+
+
+def build_data(
+    setup: Setup,
+    base_T_flange: Sequence[Pose],
+    observations: Sequence[Detection | Pose],
+    camera: CameraModel,
+) -> ModelData:
+    """Pack poses and observations into the model's arrays.
+
+    Raises:
+        InvalidInputError: If the lengths differ or an observation has the wrong type.
+    """
+    if len(base_T_flange) != len(observations):
+        msg = (
+            f"base_T_flange and observations: expected equal lengths, got "
+            f"{len(base_T_flange)} and {len(observations)}"
+        )
+        raise InvalidInputError(msg)
+    meas_R = np.array([p.rotation for p in base_T_flange], dtype=np.float64).reshape(-1, 3, 3)
+    meas_t = np.array([p.translation for p in base_T_flange], dtype=np.float64).reshape(-1, 3)
+    cf: list[IntArray] = []
+    obj: list[FloatArray] = []
+    uv: list[FloatArray] = []
+    pf: list[int] = []
+    pr: list[FloatArray] = []
+    pt: list[FloatArray] = []
+    for index, (pose, obs) in enumerate(zip(base_T_flange, observations, strict=True)):
+        if not isinstance(pose, Pose):
+            msg = f"base_T_flange[{index}]: expected a Pose, got {type(pose).__name__}"
+            raise InvalidInputError(msg)
+        if isinstance(obs, Detection):
+            if len(obs) == 0:
+                continue
+            cf.append(np.full(len(obs), index, dtype=np.int64))
+            obj.append(np.asarray(obs.object_points))
+            uv.append(np.asarray(obs.pixels))
+        elif isinstance(obs, Pose):
+            pf.append(index)
+            pr.append(np.asarray(obs.rotation))
+            pt.append(np.asarray(obs.translation))
+        else:
+            msg = (
+                f"observations[{index}]: expected a Detection (corners) or a Pose "
+                f"(camera_T_target), got {type(obs).__name__}"
+            )
+            raise InvalidInputError(msg)
+    return ModelData(
+        setup=setup,
+        meas_R=meas_R,
+        meas_t=meas_t,
+        corner_frame=np.concatenate(cf) if cf else np.zeros(0, dtype=np.int64),
+        corner_obj=np.concatenate(obj) if obj else np.zeros((0, 3)),
+        corner_uv=np.concatenate(uv) if uv else np.zeros((0, 2)),
+        pose_frame=np.asarray(pf, dtype=np.int64),
+        pose_R=np.asarray(pr, dtype=np.float64).reshape(-1, 3, 3),
+        pose_t=np.asarray(pt, dtype=np.float64).reshape(-1, 3),
+        camera=camera,
+    )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class ModelState:
+    """Current estimate: mount X, target pose Y, robot corrections, optional intrinsics.
+
+    Attributes:
+        x_R, x_t: Rotation (3, 3) and translation (3,) of X.
+        y_R, y_t: Rotation (3, 3) and translation (3,) of Y.
+        delta: Robot corrections (rotation rad, translation m), (n, 6).
+        intrinsics: fx, fy, cx, cy, k1, k2, p1, p2, k3 when refined, else None.
+    """
+
+    x_R: FloatArray
+    x_t: FloatArray
+    y_R: FloatArray
+    y_t: FloatArray
+    delta: FloatArray
+    intrinsics: FloatArray | None = None
+
+    @classmethod
+    def from_poses(
+        cls, mount: Pose, target_pose: Pose, n_frames: int, intrinsics: FloatArray | None = None
+    ) -> ModelState:
+        """Start from poses with zero robot corrections."""
+        return cls(
+            x_R=np.array(mount.rotation),
+            x_t=np.array(mount.translation),
+            y_R=np.array(target_pose.rotation),
+            y_t=np.array(target_pose.translation),
+            delta=np.zeros((n_frames, 6)),
+            intrinsics=None if intrinsics is None else np.array(intrinsics, dtype=np.float64),
+        )
+
+    @property
+    def mount(self) -> Pose:
+        """X as a Pose."""
+        return Pose(self.x_R, self.x_t)
+
+    @property
+    def target_pose(self) -> Pose:
+        """Y as a Pose."""
+        return Pose(self.y_R, self.y_t)
+
+    @property
+    def n_global(self) -> int:
+        """Number of global parameters (12, or 21 with intrinsics)."""
+        return 12 if self.intrinsics is None else 12 + N_INTRINSICS
+
+    def retract(self, step_global: FloatArray, step_local: FloatArray) -> ModelState:
+        """Apply a step (global (12 [+9]), local (n, 6)) on the manifold."""
+        g = np.asarray(step_global, dtype=np.float64)
+        intr = None if self.intrinsics is None else self.intrinsics + g[12:]
+        return ModelState(
+            x_R=so3_exp(g[0:3]) @ self.x_R,
+            x_t=self.x_t + g[3:6],
+            y_R=so3_exp(g[6:9]) @ self.y_R,
+            y_t=self.y_t + g[9:12],
+            delta=self.delta + step_local,
+            intrinsics=intr,
+        )
+
+    def with_delta(self, delta: FloatArray) -> ModelState:
+        """Same poses, other robot corrections."""
+        return ModelState(
+            x_R=self.x_R,
+            x_t=self.x_t,
+            y_R=self.y_R,
+            y_t=self.y_t,
+            delta=np.array(delta, dtype=np.float64),
+            intrinsics=self.intrinsics,
+        )
+
+
+def intrinsics_vector(camera: CameraModel) -> FloatArray:
+    """fx, fy, cx, cy, k1, k2, p1, p2, k3 of a camera (distortion padded to 5 terms)."""
+    d = np.zeros(5)
+    d[: min(5, camera.dist.size)] = camera.dist[:5]
+    return np.array([camera.fx, camera.fy, camera.cx, camera.cy, *d])
+
+
+def camera_matrices(data: ModelData, state: ModelState) -> tuple[FloatArray, FloatArray]:
+    """K (3, 3) and the distortion vector used for projection in this state."""
+    if state.intrinsics is None:
+        dist = np.array(data.camera.dist) if data.camera.dist.size else np.zeros(5)
+        return np.array(data.camera.K), dist
+    fx, fy, cx, cy = state.intrinsics[:4]
+    k = np.array([[fx, data.camera.K[0, 1], cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+    return k, np.array(state.intrinsics[4:])
+
+
+def camera_of(data: ModelData, state: ModelState) -> CameraModel:
+    """The camera model of this state (the given one when intrinsics are fixed)."""
+    if state.intrinsics is None:
+        return data.camera
+    k, dist = camera_matrices(data, state)
+    return CameraModel(data.camera.width, data.camera.height, k, dist)
+
+
+# ---- chain ------------------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class Chain:
+    """Per-frame chain quantities and twist Jacobians (module docstring)."""
+
+    c_R: FloatArray  # (n, 3, 3) camera_T_target rotation
+    c_t: FloatArray  # (n, 3)
+    t_x: FloatArray  # (6, 6) twist Jacobian of X (same for every frame)
+    t_y: FloatArray  # (n, 6, 6)
+    t_d: FloatArray  # (n, 6, 6)
+
+
+def chain(data: ModelData, state: ModelState) -> Chain:
+    """Evaluate `C_i = X^-1 G_i^-1 Y` and its twist Jacobians for every frame."""
+    e_r = so3_exp(state.delta[:, :3])
+    h_R = data.meas_R @ e_r  # true base_T_flange
+    h_t = data.meas_t + np.einsum("nij,nj->ni", data.meas_R, state.delta[:, 3:])
+    xi_R = state.x_R.T
+    xi_t = -xi_R @ state.x_t
+    if data.setup is Setup.EYE_IN_HAND:
+        ginv_R = np.transpose(h_R, (0, 2, 1))
+        ginv_t = -np.einsum("nij,nj->ni", ginv_R, h_t)
+    else:
+        ginv_R, ginv_t = h_R, h_t
+    z_R = xi_R @ ginv_R
+    z_t = np.einsum("ij,nj->ni", xi_R, ginv_t) + xi_t
+    c_R = z_R @ state.y_R
+    c_t = np.einsum("nij,j->ni", z_R, state.y_t) + z_t
+    t_x = np.zeros((6, 6))
+    t_x[:3, :3] = -xi_R
+    t_x[3:, 3:] = -xi_R
+    n = data.n_frames
+    t_y = np.zeros((n, 6, 6))
+    t_y[:, :3, :3] = z_R
+    t_y[:, 3:, 3:] = z_R
+    t_y[:, 3:, :3] = hat(c_t) @ z_R
+    d = np.zeros((n, 6, 6))
+    d[:, :3, :3] = right_jacobian(state.delta[:, :3])
+    d[:, 3:, 3:] = np.transpose(e_r, (0, 2, 1))
+    if data.setup is Setup.EYE_IN_HAND:
+        t_d = -adjoint(xi_R, xi_t) @ d
+    else:
+        t_d = adjoint(z_R, z_t) @ d
+    return Chain(c_R=c_R, c_t=c_t, t_x=t_x, t_y=t_y, t_d=t_d)
+
+
+# ---- linearisation ----------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class Linearization:
+    """Residuals and Jacobians at one state.
+
+    Attributes:
+        pix_res: Predicted minus observed pixels, (Nc, 2).
+        pix_jg: d pixel / d global parameters, (Nc, 2, ng).
+        pix_jl: d pixel / d own frame's correction, (Nc, 2, 6).
+        pose_res: Pose residuals (log R_D, t_D), (Np, 6).
+        pose_jg: (Np, 6, ng); pose_jl: (Np, 6, 6).
+        camera_points: Corners in the camera frame, (Nc, 3).
+    """
+
+    pix_res: FloatArray
+    pix_jg: FloatArray | None
+    pix_jl: FloatArray | None
+    pose_res: FloatArray
+    pose_jg: FloatArray | None
+    pose_jl: FloatArray | None
+    camera_points: FloatArray
+
+
+def project(
+    points: FloatArray, k: FloatArray, dist: FloatArray, *, jacobian: bool
+) -> tuple[FloatArray, FloatArray | None]:
+    """Project camera-frame points; with `jacobian`, also cv2's (Nc, 2, 10 + nd) Jacobian."""
+    if points.shape[0] == 0:
+        return np.zeros((0, 2)), (np.zeros((0, 2, 10 + dist.size)) if jacobian else None)
+    img, jac = cv2.projectPoints(np.ascontiguousarray(points), np.zeros(3), np.zeros(3), k, dist)
+    uv = np.asarray(img.reshape(-1, 2), dtype=np.float64)
+    if not jacobian:
+        return uv, None
+    return uv, np.asarray(jac, dtype=np.float64).reshape(points.shape[0], 2, -1)
+
+
+def linearize(data: ModelData, state: ModelState, *, jacobian: bool = True) -> Linearization:
+    """Residuals (and, with `jacobian`, their Jacobians) of all observations at `state`."""
+    ch = chain(data, state)
+    ng = state.n_global
+    f = data.corner_frame
+    p = np.einsum("cij,cj->ci", ch.c_R[f], data.corner_obj) + ch.c_t[f]
+    k, dist = camera_matrices(data, state)
+    uv, jac = project(p, k, dist, jacobian=jacobian)
+    pix_res = uv - data.corner_uv
+    pix_jg = pix_jl = None
+    if jacobian and jac is not None:
+        du_dp = jac[:, :, 3:6]
+        jc = np.empty((len(f), 2, 6))
+        jc[:, :, :3] = -du_dp @ hat(p)
+        jc[:, :, 3:] = du_dp
+        pix_jg = np.empty((len(f), 2, ng))
+        pix_jg[:, :, :6] = jc @ ch.t_x
+        pix_jg[:, :, 6:12] = jc @ ch.t_y[f]
+        if state.intrinsics is not None:
+            pix_jg[:, :, 12:] = jac[:, :, 6 : 6 + N_INTRINSICS]
+        pix_jl = jc @ ch.t_d[f]
+    # Pose observations.
+    pf = data.pose_frame
+    r_d = np.transpose(data.pose_R, (0, 2, 1)) @ ch.c_R[pf]
+    t_d = np.einsum("nji,nj->ni", data.pose_R, ch.c_t[pf] - data.pose_t)
+    e_r = so3_log(r_d) if len(pf) else np.zeros((0, 3))
+    pose_res = np.concatenate([e_r, t_d], axis=1)
+    pose_jg = pose_jl = None
+    if jacobian:
+        m = np.zeros((len(pf), 6, 6))
+        m[:, :3, :3] = right_jacobian_inv(e_r)
+        m[:, 3:, 3:] = r_d
+        ci_R = np.transpose(ch.c_R[pf], (0, 2, 1))
+        ci_t = -np.einsum("nij,nj->ni", ci_R, ch.c_t[pf])
+        je = m @ adjoint(ci_R, ci_t)
+        pose_jg = np.zeros((len(pf), 6, ng))
+        pose_jg[:, :, :6] = je @ ch.t_x
+        pose_jg[:, :, 6:12] = je @ ch.t_y[pf]
+        pose_jl = je @ ch.t_d[pf]
+    return Linearization(
+        pix_res=pix_res,
+        pix_jg=pix_jg,
+        pix_jl=pix_jl,
+        pose_res=pose_res,
+        pose_jg=pose_jg,
+        pose_jl=pose_jl,
+        camera_points=p,
+    )
+
+
+def predicted_pixels(
+    setup: Setup,
+    mount: Pose,
+    target_pose: Pose,
+    base_T_flange: Pose,
+    camera: CameraModel,
+    object_points: FloatArray,
+) -> FloatArray:
+    """Pixels of target points seen through the chain at a measured robot pose, (N, 2)."""
+    g_inv = base_T_flange.inverse() if setup is Setup.EYE_IN_HAND else base_T_flange
+    camera_T_target = mount.inverse() @ g_inv @ target_pose
+    return camera.project_target(camera_T_target, object_points)
+
+
+def camera_T_target_from_chain(
+    setup: Setup, mount: Pose, target_pose: Pose, base_T_flange: Pose
+) -> Pose:
+    """`C = X^-1 G^-1 Y` for a measured flange pose."""
+    g_inv = base_T_flange.inverse() if setup is Setup.EYE_IN_HAND else base_T_flange
+    return mount.inverse() @ g_inv @ target_pose
+
+
+def corrections_from_poses(
+    data: ModelData, state: ModelState, frames: IntArray, c_R: FloatArray, c_t: FloatArray
+) -> FloatArray:
+    """Robot corrections that make frames' chains reproduce given `camera_T_target` exactly.
+
+    Solves `C_i = X^-1 G_i^-1 Y` for the true flange pose and expresses it as `d_i`, (k, 6).
+    """
+    # base_T_flange_true: eye-in-hand G = Y C^-1 X^-1, eye-to-hand G^-1 = X C Y^-1 = base_T_flange.
+    ci_R = np.transpose(c_R, (0, 2, 1))
+    ci_t = -np.einsum("nij,nj->ni", ci_R, c_t)
+    if data.setup is Setup.EYE_IN_HAND:
+        # G = Y C^-1 X^-1
+        a_R = state.y_R @ ci_R
+        a_t = np.einsum("ij,nj->ni", state.y_R, ci_t) + state.y_t
+        xi_R = state.x_R.T
+        xi_t = -xi_R @ state.x_t
+        h_R = a_R @ xi_R
+        h_t = np.einsum("nij,j->ni", a_R, xi_t) + a_t
+    else:
+        # H = X C Y^-1
+        yi_R = state.y_R.T
+        yi_t = -yi_R @ state.y_t
+        a_R = state.x_R @ c_R
+        a_t = np.einsum("ij,nj->ni", state.x_R, c_t) + state.x_t
+        h_R = a_R @ yi_R
+        h_t = np.einsum("nij,j->ni", a_R, yi_t) + a_t
+    m_R = data.meas_R[frames]
+    m_t = data.meas_t[frames]
+    rel_R = np.transpose(m_R, (0, 2, 1)) @ h_R
+    d_t = np.einsum("nji,nj->ni", m_R, h_t - m_t)
+    return np.concatenate([so3_log(rel_R), d_t], axis=1)
+
+
+__all__ = [
+    "N_INTRINSICS",
+    "Chain",
+    "Linearization",
+    "ModelData",
+    "ModelState",
+    "adjoint",
+    "build_data",
+    "camera_T_target_from_chain",
+    "camera_matrices",
+    "camera_of",
+    "chain",
+    "corrections_from_poses",
+    "hat",
+    "intrinsics_vector",
+    "linearize",
+    "predicted_pixels",
+    "project",
+    "right_jacobian",
+    "right_jacobian_inv",
+    "so3_exp",
+    "so3_log",
+]

@@ -1,0 +1,356 @@
+"""Levenberg-Marquardt on the bundle's block structure, with a Schur complement.
+
+The normal matrix has one dense global block (X, Y [, intrinsics]: 12 or 21 parameters) and one
+6x6 block per frame (its robot correction), coupled only through the global block:
+
+    [ U    W_1 ... W_n ] [dg  ]     [bg  ]
+    [ W_1^T V_1        ] [dl_1]  = -[bl_1]
+    [ ...        ...   ] [... ]     [... ]
+
+Eliminating every `dl_i` gives the reduced system `S dg = -bg + sum W_i V_i^-1 bl_i` with
+`S = U - sum W_i V_i^-1 W_i^T`, then `dl_i = -V_i^-1 (bl_i + W_i^T dg)`; the cost is linear in
+the number of frames. Damping is Marquardt's (`lambda diag(N)`), adapted by Nielsen's rule.
+
+Pixel residuals carry a Huber loss on each corner's 2-vector norm `s` (threshold `k`):
+`rho(s) = s^2` for `s <= k`, `2 k s - k^2` beyond, applied by iteratively re-weighting
+(`w = min(1, k / s)`) at every linearisation.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from handeye._types import FloatArray
+from handeye.errors import SolverError
+from handeye.solvers._bundle_model import Linearization, ModelData, ModelState, linearize
+
+logger = logging.getLogger(__name__)
+
+INITIAL_DAMPING = 1e-4
+"""Starting Marquardt factor (relative to the normal matrix diagonal)."""
+
+STEP_TOL = 1e-10
+"""Stop when the largest step component falls below this (radians, metres; intrinsics relative)."""
+
+COST_RTOL = 1e-10
+"""Stop when an accepted step lowers the cost by less than this fraction."""
+
+SINGULAR_RCOND = 1e-13
+"""Reciprocal condition number (of the scaled reduced system) below which it is singular."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Weights:
+    """The noise model as the normal equations see it.
+
+    Attributes:
+        pixel_sigma_px: Corner noise, pixels (per coordinate).
+        huber_k: Huber threshold in units of `pixel_sigma_px` (inf: plain least squares).
+        pose_sigma_rad: Rotation noise of pose-only observations (radians per axis).
+        pose_sigma_m: Translation noise of pose-only observations (metres per axis).
+        robot_sigma: Prior standard deviation of each correction component (rad x3, m x3);
+            0 means that component is exact (fixed at zero).
+    """
+
+    pixel_sigma_px: float
+    huber_k: float
+    pose_sigma_rad: float
+    pose_sigma_m: float
+    robot_sigma: tuple[float, float, float, float, float, float]
+
+    @property
+    def robot_free(self) -> FloatArray:
+        """Boolean mask (6,) of the correction components that are estimated."""
+        return np.asarray(np.asarray(self.robot_sigma) > 0.0)
+
+    @property
+    def prior_info(self) -> FloatArray:
+        """Prior information (inverse variance) per component, 0 for exact ones, (6,)."""
+        s = np.asarray(self.robot_sigma, dtype=np.float64)
+        return np.where(s > 0.0, 1.0 / np.where(s > 0.0, s, 1.0) ** 2, 0.0)
+
+    @property
+    def pose_info(self) -> FloatArray:
+        """Information per pose-residual component, (6,)."""
+        return np.array([1.0 / self.pose_sigma_rad**2] * 3 + [1.0 / self.pose_sigma_m**2] * 3)
+
+    @property
+    def huber_threshold_px(self) -> float:
+        """Huber threshold in pixels."""
+        return float(self.huber_k * self.pixel_sigma_px)
+
+
+def huber_weights(norms: FloatArray, threshold: float) -> FloatArray:
+    """IRLS weights `min(1, k / s)` of residual norms."""
+    if not np.isfinite(threshold):
+        return np.ones_like(norms)
+    return np.asarray(np.where(norms <= threshold, 1.0, threshold / np.maximum(norms, 1e-300)))
+
+
+def huber_cost(norms: FloatArray, threshold: float) -> FloatArray:
+    """Huber loss of residual norms (equals the squared norm inside the threshold)."""
+    if not np.isfinite(threshold):
+        return np.asarray(norms**2)
+    return np.asarray(
+        np.where(norms <= threshold, norms**2, 2.0 * threshold * norms - threshold**2)
+    )
+
+
+def cost(data: ModelData, state: ModelState, lin: Linearization, weights: Weights) -> float:
+    """Total objective: robust pixel cost + pose cost + robot prior (all divided by variances)."""
+    norms = np.linalg.norm(lin.pix_res, axis=1)
+    total = float(huber_cost(norms, weights.huber_threshold_px).sum()) / weights.pixel_sigma_px**2
+    if lin.pose_res.size:
+        total += float(np.sum(lin.pose_res**2 * weights.pose_info))
+    total += float(np.sum(state.delta**2 * weights.prior_info))
+    return total
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class NormalEquations:
+    """Blocks of the Gauss-Newton normal equations (module docstring).
+
+    Attributes:
+        U: Global block, (ng, ng).
+        W: Global-local coupling per frame, (n, ng, 6).
+        V: Local blocks including the prior, (n, 6, 6).
+        bg: Global gradient half, (ng,).
+        bl: Local gradient halves, (n, 6).
+        pixel_weights: Robust weight of every corner (without 1/sigma^2), (Nc,).
+        free: Mask of estimated correction components, (6,).
+    """
+
+    U: FloatArray
+    W: FloatArray
+    V: FloatArray
+    bg: FloatArray
+    bl: FloatArray
+    pixel_weights: FloatArray
+    free: FloatArray
+
+
+def _segment_sum(data: ModelData, values: FloatArray) -> FloatArray:
+    """Sum per-corner arrays (Nc, ...) into per-frame arrays (n, ...)."""
+    out = np.zeros((data.n_frames, *values.shape[1:]))
+    if values.shape[0]:
+        out[data.pixel_frames] = np.add.reduceat(values, data.corner_starts, axis=0)
+    return out
+
+
+def normal_equations(
+    data: ModelData, state: ModelState, lin: Linearization, weights: Weights
+) -> NormalEquations:
+    """Assemble the normal equations at a linearisation (robust weights from its residuals)."""
+    if lin.pix_jg is None or lin.pix_jl is None or lin.pose_jg is None or lin.pose_jl is None:
+        msg = "normal equations need a linearisation with Jacobians"
+        raise SolverError(msg)
+    ng = state.n_global
+    n = data.n_frames
+    free = weights.robot_free
+    norms = np.linalg.norm(lin.pix_res, axis=1)
+    rw = huber_weights(norms, weights.huber_threshold_px)
+    w = rw / weights.pixel_sigma_px**2
+    jg = lin.pix_jg
+    jl = lin.pix_jl * free
+    jg_w = jg * w[:, None, None]
+    jl_w = jl * w[:, None, None]
+    jg2 = jg.reshape(-1, ng)
+    U = jg_w.reshape(-1, ng).T @ jg2
+    bg = jg_w.reshape(-1, ng).T @ lin.pix_res.reshape(-1)
+    W = _segment_sum(data, np.matmul(np.transpose(jg_w, (0, 2, 1)), jl))
+    V = _segment_sum(data, np.matmul(np.transpose(jl_w, (0, 2, 1)), jl))
+    bl = _segment_sum(data, np.einsum("cik,ci->ck", jl_w, lin.pix_res))
+    if data.n_poses:
+        info = weights.pose_info
+        pjg = lin.pose_jg
+        pjl = lin.pose_jl * free
+        pjg_w = pjg * info[None, :, None]
+        pjl_w = pjl * info[None, :, None]
+        U = U + np.einsum("pig,pih->gh", pjg_w, pjg)
+        bg = bg + np.einsum("pig,pi->g", pjg_w, lin.pose_res)
+        pf = data.pose_frame
+        np.add.at(W, pf, np.matmul(np.transpose(pjg_w, (0, 2, 1)), pjl))
+        np.add.at(V, pf, np.matmul(np.transpose(pjl_w, (0, 2, 1)), pjl))
+        np.add.at(bl, pf, np.einsum("pik,pi->pk", pjl_w, lin.pose_res))
+    prior = weights.prior_info
+    idx = np.arange(6)
+    V[:, idx, idx] += np.where(free, prior, 1.0)
+    bl = (bl + state.delta * prior) * free
+    if n == 0:
+        W = np.zeros((0, ng, 6))
+    return NormalEquations(U=U, W=W, V=V, bg=bg, bl=bl, pixel_weights=rw, free=free)
+
+
+def solve_spd(matrix: FloatArray, rhs: FloatArray) -> FloatArray:
+    """Solve a symmetric positive definite system after Jacobi scaling.
+
+    Raises:
+        SolverError: If the matrix is not positive definite or numerically singular.
+    """
+    d = np.sqrt(np.maximum(np.diag(matrix), 1e-300))
+    scaled = matrix / np.outer(d, d)
+    try:
+        c = np.linalg.cholesky(scaled)
+    except np.linalg.LinAlgError:
+        msg = (
+            "the reduced normal matrix is not positive definite (the data do not constrain X and Y)"
+        )
+        raise SolverError(msg) from None
+    diag = np.diag(c)
+    if diag.min() ** 2 < SINGULAR_RCOND * diag.max() ** 2:
+        msg = (
+            f"the reduced normal matrix is singular (scaled rcond ~ "
+            f"{(diag.min() / diag.max()) ** 2:.2e}); the data do not constrain X and Y"
+        )
+        raise SolverError(msg)
+    scale = d if rhs.ndim == 1 else d[:, None]
+    y = np.linalg.solve(c, rhs / scale)
+    return np.asarray(np.linalg.solve(c.T, y) / scale, dtype=np.float64)
+
+
+def reduced_system(
+    neq: NormalEquations, damping: float = 0.0
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Schur complement: (S, rhs, V_damped^-1, W V^-1) for a Marquardt factor `damping`."""
+    U = neq.U + damping * np.diag(np.diag(neq.U))
+    V = neq.V.copy()
+    if damping > 0.0:
+        idx = np.arange(6)
+        V[:, idx, idx] *= 1.0 + damping
+    v_inv = np.linalg.inv(V)
+    wv = neq.W @ v_inv
+    S = U - np.einsum("ngk,nhk->gh", wv, neq.W)
+    rhs = -neq.bg + np.einsum("ngk,nk->g", wv, neq.bl)
+    return S, rhs, v_inv, wv
+
+
+def solve_step(neq: NormalEquations, damping: float) -> tuple[FloatArray, FloatArray]:
+    """Damped Gauss-Newton step (global (ng,), local (n, 6)).
+
+    Raises:
+        SolverError: If the reduced system is singular.
+    """
+    S, rhs, v_inv, _ = reduced_system(neq, damping)
+    dg = solve_spd(S, rhs)
+    dl = -np.einsum("nkl,nl->nk", v_inv, neq.bl + np.einsum("ngk,g->nk", neq.W, dg))
+    return dg, dl * neq.free
+
+
+def covariance_blocks(neq: NormalEquations) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Inverse-information blocks: (S^-1 (ng, ng), Cov(dl_i) (n, 6, 6), Cov(g, dl_i) (n, ng, 6)).
+
+    Raises:
+        SolverError: If the reduced system is singular.
+    """
+    S, _, v_inv, wv = reduced_system(neq, 0.0)
+    s_inv = solve_spd(S, np.eye(S.shape[0]))
+    s_inv = 0.5 * (s_inv + s_inv.T)
+    cross = -np.einsum("gh,nhk->ngk", s_inv, wv)
+    local = v_inv + np.einsum("ngk,gh,nhl->nkl", wv, s_inv, wv)
+    local = local * np.outer(neq.free, neq.free)
+    cross = cross * neq.free
+    return s_inv, local, cross
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LMInfo:
+    """Outcome of one Levenberg-Marquardt run."""
+
+    iterations: int
+    cost: float
+    success: bool
+    message: str
+
+
+def levenberg_marquardt(
+    data: ModelData,
+    state: ModelState,
+    weights: Weights,
+    *,
+    max_iterations: int = 100,
+) -> tuple[ModelState, LMInfo]:
+    """Minimise the bundle objective from `state`.
+
+    Raises:
+        SolverError: If the reduced system is singular at the start.
+    """
+    # Exact correction components are zero, whatever the starting state says.
+    state = state.with_delta(state.delta * weights.robot_free)
+    lin = linearize(data, state)
+    f = cost(data, state, lin, weights)
+    lam = INITIAL_DAMPING
+    nu = 2.0
+    message = f"reached the iteration limit ({max_iterations})"
+    success = False
+    it = 0
+    intr_scale = (
+        np.maximum(np.abs(state.intrinsics), 1.0) if state.intrinsics is not None else np.ones(0)
+    )
+    for it in range(1, max_iterations + 1):
+        neq = normal_equations(data, state, lin, weights)
+        dg, dl = solve_step(neq, lam)
+        step = max(
+            float(np.max(np.abs(dg[:12]))),
+            float(np.max(np.abs(dl))) if dl.size else 0.0,
+            float(np.max(np.abs(dg[12:]) / intr_scale)) if dg.size > 12 else 0.0,
+        )
+        if step < STEP_TOL:
+            message = "converged (step below tolerance)"
+            success = True
+            break
+        grad_dot = float(neq.bg @ dg + np.sum(neq.bl * dl))
+        diag_term = float(
+            np.sum(np.diag(neq.U) * dg**2) + np.sum(np.diagonal(neq.V, axis1=1, axis2=2) * dl**2)
+        )
+        predicted = -grad_dot + lam * diag_term
+        if 0.0 <= predicted <= COST_RTOL * f and lam < 1.0:
+            message = "converged (predicted decrease below tolerance)"
+            success = True
+            break
+        new_state = state.retract(dg, dl)
+        new_lin = linearize(data, new_state)
+        f_new = cost(data, new_state, new_lin, weights)
+        actual = f - f_new
+        if predicted > 0 and actual > 0:
+            rho = actual / predicted
+            state, lin = new_state, new_lin
+            f_old = f
+            f = f_new
+            lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+            nu = 2.0
+            if actual <= COST_RTOL * f_old:
+                message = "converged (cost change below tolerance)"
+                success = True
+                break
+        else:
+            if actual >= 0 and abs(actual) <= COST_RTOL * max(f, 1e-300):
+                message = "converged (no further decrease)"
+                success = True
+                break
+            lam *= nu
+            nu *= 2.0
+            if lam > 1e16:
+                message = "converged (damping limit: no decrease possible)"
+                success = True
+                break
+        logger.debug("lm %d: cost %.6g lambda %.2e", it, f, lam)
+    return state, LMInfo(iterations=it, cost=f, success=success, message=message)
+
+
+__all__ = [
+    "LMInfo",
+    "NormalEquations",
+    "Weights",
+    "cost",
+    "covariance_blocks",
+    "huber_cost",
+    "huber_weights",
+    "levenberg_marquardt",
+    "normal_equations",
+    "reduced_system",
+    "solve_spd",
+    "solve_step",
+]

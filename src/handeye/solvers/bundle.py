@@ -1,0 +1,1098 @@
+"""Hand-eye bundle adjustment with pixel noise and robot-pose noise (`solve_bundle`).
+
+Model:
+    One chain for both setups, `Y = G_i X C_i` with `C_i = camera_T_target[i]`:
+    eye-in-hand `G_i = base_T_flange[i]`, `X = flange_T_camera`, `Y = base_T_target`;
+    eye-to-hand `G_i = inv(base_T_flange[i])`, `X = base_T_camera`, `Y = flange_T_target`.
+
+    The measured flange pose `M_i` is corrected in the flange frame, `base_T_flange_i =
+    M_i (Exp(d_r), d_t)`, with prior `d_i = (d_r, d_t) ~ N(0, diag(s_r^2 I3, s_t^2 I3))`.
+    Corner j of frame i is observed at `u_ij = project(K, dist, C_i(X, Y, d_i) P_j) + e`,
+    `e ~ N(0, s_px^2 I2)`, with a Huber loss on each corner's residual norm (threshold
+    `huber_k s_px`, applied by iterative re-weighting). Pose-only frames (`camera_T_target`
+    given without corners) contribute `log(C~_i^-1 C_i(X, Y, d_i))` with their own rotation and
+    translation noise. The estimate is the MAP over X (6), Y (6), every d_i (6) and optionally
+    the intrinsics (fx, fy, cx, cy, k1, k2, p1, p2, k3):
+
+        min  sum_ij rho(|u_ij - u^_ij|) / s_px^2 + sum_i |pose res_i|^2_W + sum_i d_i^T P d_i.
+
+    Solver: Levenberg-Marquardt on the manifold (`X <- (Exp(w) R_X, t_X + v)`) with analytic
+    Jacobians and a Schur complement eliminating each frame's 6x6 correction block
+    (`handeye.solvers._bundle_model`, `handeye.solvers._lm`); cost linear in frames.
+
+Stages of `solve_bundle`:
+    1. Robust start: per-frame free fits (the PnP floor) give the pixel noise (median over
+       frames) and an upper-biased robot noise; a warm-up fit starts from the given X, Y.
+    2. Noise levels by variance-component estimation (`handeye.solvers.noise`), robust variant
+       (medians over frames) while outliers may be present.
+    3. Outlier frames (`handeye.solvers.robust`): the worst frame failing the robot-pose or
+       pixel test is rejected, then refit; repeated, within the caps.
+    4. Plain variance components on the kept frames; optional intrinsics.
+    5. Robot-noise model choice: internal K-fold cross-validation over candidate models
+       (exact robot, the VCE estimate, the estimate inflated, an isotropic variant), each fitted
+       on the training frames and scored by the held-out frames' corners predicted through their
+       measured robot poses. The VCE estimate stays unless another candidate predicts
+       significantly better (paired over frames, by more than `SELECTION_Z` standard errors).
+    6. Covariance of the fitted model: the mount block of the inverse reduced information
+       matrix (Y, d and intrinsics marginalised by the Schur complement), with the estimated
+       noise levels and robot priors.
+
+Conventions:
+    Covariances are of the perturbation `X_true = (Exp(w) R^, t^ + v)`: `w` in radians about the
+    parent frame's axes (flange for eye-in-hand, base for eye-to-hand), `v` in metres; order
+    (w, v). `std_rot_rad`, `std_trans_m` are the square roots of the diagonal.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+
+import cv2
+import numpy as np
+
+from handeye._types import FloatArray, Mat6, Vec3
+from handeye.camera import CameraModel
+from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
+from handeye.geometry import Pose, chordal_mean
+from handeye.setup import Setup
+from handeye.solvers import _bundle_model as bm
+from handeye.solvers._lm import (
+    LMInfo,
+    covariance_blocks,
+    levenberg_marquardt,
+    normal_equations,
+)
+from handeye.solvers.noise import (
+    CHI2_3_MEDIAN_RATIO,
+    GroupEstimate,
+    NoiseLevels,
+    updated_levels,
+    variance_components,
+)
+from handeye.solvers.robust import (
+    FrameReason,
+    FrameTests,
+    failing_frames,
+    frame_tests,
+    free_corrections,
+    max_rejections,
+    robust_robot_sigma,
+)
+from handeye.targets.base import Detection
+
+logger = logging.getLogger(__name__)
+
+MIN_FRAMES = 3
+"""Fewest frames a bundle adjustment accepts."""
+
+VCE_TOL = 1e-2
+"""Variance-component iterations stop when no sigma changes by more than this fraction."""
+
+SELECTION_Z = 3.0
+"""Standard errors by which a candidate must beat the VCE model to be chosen instead."""
+
+INFLATION_FACTOR = 3.0
+"""Robot sigma multiplier of the inflated candidate model."""
+
+MIN_CV_FRAMES = 6
+"""Fewest corner frames for the robot-model cross-validation."""
+
+CV_MAX_ITERATIONS = 8
+"""Levenberg-Marquardt iterations of each cross-validation fit (warm-started)."""
+
+INTRINSICS_MIN_EIGEN = 1e-8
+"""Smallest eigenvalue of the correlation-scaled intrinsics information below which the views
+do not determine the intrinsics."""
+
+INTRINSICS_MAX_REL_STD = 0.05
+"""Largest relative standard deviation of a focal length accepted for intrinsics refinement."""
+
+MIN_START_ROBOT_ROT_RAD = 1e-5
+"""Smallest starting robot rotation noise (unless the free fits show exact data)."""
+
+MIN_START_ROBOT_TRANS_M = 1e-5
+"""Smallest starting robot translation noise (unless the free fits show exact data)."""
+
+EXACT_DATA_TOL = 1e-12
+"""Free corrections below this (rad, m) mean noise-free robot data."""
+
+
+class RobotModel(str, Enum):
+    """How the robot poses' noise is modelled in the fit."""
+
+    EXACT = "exact"
+    ESTIMATED = "estimated"
+    INFLATED = "inflated"
+    ISOTROPIC = "isotropic"
+    GIVEN = "given"
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BundleOptions:
+    """Options of `solve_bundle` (noise levels None: estimated from the data).
+
+    Attributes:
+        pixel_noise_px: Corner noise per coordinate, pixels.
+        robot_trans_noise_m: Robot translation noise per axis, metres (0: exact).
+        robot_rot_noise_rad: Robot rotation noise per axis, radians (0: exact).
+        pose_trans_noise_m: Translation noise of pose-only observations, metres.
+        pose_rot_noise_rad: Rotation noise of pose-only observations, radians.
+        huber_k: Huber threshold in units of the pixel noise (inf: plain least squares).
+        reject_outliers: Test and reject inconsistent frames.
+        select_robot_model: Choose the robot-noise model by internal cross-validation.
+        cv_folds: Folds of that cross-validation.
+        refine_intrinsics: Also estimate fx, fy, cx, cy, k1, k2, p1, p2, k3 (when the views
+            determine them).
+        max_iterations: Levenberg-Marquardt iterations per fit.
+        max_vce_iterations: Variance-component iterations per stage.
+    """
+
+    pixel_noise_px: float | None = None
+    robot_trans_noise_m: float | None = None
+    robot_rot_noise_rad: float | None = None
+    pose_trans_noise_m: float | None = None
+    pose_rot_noise_rad: float | None = None
+    huber_k: float = 1.345
+    reject_outliers: bool = True
+    select_robot_model: bool = True
+    cv_folds: int = 5
+    refine_intrinsics: bool = False
+    max_iterations: int = 100
+    max_vce_iterations: int = 40
+
+    def __post_init__(self) -> None:
+        for name in (
+            "pixel_noise_px",
+            "robot_trans_noise_m",
+            "robot_rot_noise_rad",
+            "pose_trans_noise_m",
+            "pose_rot_noise_rad",
+        ):
+            value = getattr(self, name)
+            if value is not None and (not math.isfinite(float(value)) or float(value) < 0.0):
+                msg = f"bundle options: expected {name} None or finite >= 0, got {value!r}"
+                raise InvalidInputError(msg)
+        if self.pixel_noise_px is not None and self.pixel_noise_px <= 0.0:
+            msg = (
+                f"bundle options: expected pixel_noise_px > 0 or None, got {self.pixel_noise_px!r}"
+            )
+            raise InvalidInputError(msg)
+        if not (self.huber_k > 0.0):
+            msg = f"bundle options: expected huber_k > 0 (inf for none), got {self.huber_k!r}"
+            raise InvalidInputError(msg)
+        if self.cv_folds < 2:
+            msg = f"bundle options: expected cv_folds >= 2, got {self.cv_folds}"
+            raise InvalidInputError(msg)
+        if self.max_iterations < 1 or self.max_vce_iterations < 1:
+            msg = (
+                f"bundle options: expected max_iterations and max_vce_iterations >= 1, got "
+                f"{self.max_iterations} and {self.max_vce_iterations}"
+            )
+            raise InvalidInputError(msg)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FrameStatus:
+    """One frame's use and the evidence behind it.
+
+    Attributes:
+        index: Frame index in the input.
+        used: Whether the frame is in the final fit.
+        reason: `ok`, or why it was rejected / is suspect.
+        message: One-line explanation.
+        correction_trans_m: Norm of the robot translation correction the frame's own
+            observations ask for (free fit, X and Y fixed), metres.
+        correction_rot_rad: Norm of that rotation correction, radians.
+        mahalanobis_sq: Its squared Mahalanobis distance under the noise model (chi-square, 6).
+        log_p_value: Natural log of the robot test's p-value.
+        rmse_px: Pixel RMS per coordinate under the final fit (with the frame's estimated
+            robot correction when used, through the measured pose otherwise); None for pose-only.
+        chain_rmse_px: Pixel RMS through the measured robot pose (no correction); None for
+            pose-only.
+        pnp_rmse_px: Pixel RMS of the frame's own best pose (PnP floor); None for pose-only.
+    """
+
+    index: int
+    used: bool
+    reason: FrameReason
+    message: str
+    correction_trans_m: float
+    correction_rot_rad: float
+    mahalanobis_sq: float
+    log_p_value: float
+    rmse_px: float | None
+    chain_rmse_px: float | None
+    pnp_rmse_px: float | None
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ModelCandidate:
+    """One robot-noise model scored by the internal cross-validation.
+
+    Attributes:
+        model: Which candidate.
+        robot_trans_noise_m: Its translation sigma (0: exact).
+        robot_rot_noise_rad: Its rotation sigma (0: exact).
+        heldout_rmse_px: Held-out corner RMS per coordinate, predicted through measured poses.
+        diff_vs_estimated_px2: Mean per-frame MSE minus the VCE model's, px^2 (negative: better).
+        diff_se_px2: Standard error of that paired difference.
+    """
+
+    model: RobotModel
+    robot_trans_noise_m: float
+    robot_rot_noise_rad: float
+    heldout_rmse_px: float
+    diff_vs_estimated_px2: float
+    diff_se_px2: float
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ModelSelection:
+    """Outcome of the robot-noise model choice.
+
+    Attributes:
+        chosen: The model used for the final fit.
+        folds: Cross-validation folds (0 when no cross-validation ran).
+        candidates: Scores of every candidate.
+        reason: One-line explanation.
+    """
+
+    chosen: RobotModel
+    folds: int
+    candidates: tuple[ModelCandidate, ...]
+    reason: str
+
+
+def _readonly(a: FloatArray) -> FloatArray:
+    arr = np.array(a, dtype=np.float64, copy=True)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BundleResult:
+    """Result of `solve_bundle` (module docstring for conventions).
+
+    Attributes:
+        setup: Eye-in-hand (`mount = flange_T_camera`, `target_pose = base_T_target`) or
+            eye-to-hand (`mount = base_T_camera`, `target_pose = flange_T_target`).
+        mount: The solved camera pose X.
+        target_pose: The solved target pose Y.
+        covariance: 6x6 covariance of the mount, (w rad, v m).
+        target_covariance: 6x6 covariance of the target pose, same convention.
+        std_rot_rad: Rotation standard deviation per axis of the mount, (3,).
+        std_trans_m: Translation standard deviation per axis of the mount, (3,).
+        noise: Noise levels of the final fit.
+        noise_estimated: Names of the `NoiseLevels` fields estimated from the data.
+        robot_model: The robot-noise model of the final fit.
+        model_selection: Evidence of that choice (None when the robot noise was given).
+        frames: Status of every input frame.
+        robot_corrections: Estimated correction of every frame's flange pose (flange frame,
+            identity for unused frames).
+        rmse_px: Pixel RMS per coordinate over the used frames' corners (0 without corners).
+        iterations: Levenberg-Marquardt iterations over all stages.
+        success: Whether the final fit converged.
+        message: The final fit's stopping reason.
+        warnings: Degraded-result notes (also logged).
+        camera: The camera model used (refined when `intrinsics_refined`).
+        intrinsics_refined: Whether the intrinsics were estimated.
+    """
+
+    setup: Setup
+    mount: Pose
+    target_pose: Pose
+    covariance: Mat6
+    target_covariance: Mat6
+    std_rot_rad: Vec3
+    std_trans_m: Vec3
+    noise: NoiseLevels
+    noise_estimated: tuple[str, ...]
+    robot_model: RobotModel
+    model_selection: ModelSelection | None
+    frames: tuple[FrameStatus, ...]
+    robot_corrections: tuple[Pose, ...]
+    rmse_px: float
+    iterations: int
+    success: bool
+    message: str
+    warnings: tuple[str, ...] = ()
+    camera: CameraModel = field(
+        default_factory=lambda: CameraModel.from_focal(1, 1, 1.0, 1.0, 0.0, 0.0)
+    )
+    intrinsics_refined: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("covariance", "target_covariance", "std_rot_rad", "std_trans_m"):
+            object.__setattr__(self, name, _readonly(getattr(self, name)))
+
+    @property
+    def perframe_rmse_px(self) -> tuple[float | None, ...]:
+        """Pixel RMS per coordinate of every input frame under the final fit."""
+        return tuple(f.rmse_px for f in self.frames)
+
+    @property
+    def used_frames(self) -> tuple[int, ...]:
+        """Indices of the frames in the final fit."""
+        return tuple(f.index for f in self.frames if f.used)
+
+    @property
+    def rejected_frames(self) -> tuple[int, ...]:
+        """Indices of the frames left out."""
+        return tuple(f.index for f in self.frames if not f.used)
+
+
+# ---- helpers --------------------------------------------------------------------------------
+def pnp_pose(camera: CameraModel, detection: Detection) -> Pose:
+    """Best single-view pose of a detection (planar: IPPE, then iterative refinement).
+
+    Raises:
+        SolverError: If OpenCV finds no pose.
+    """
+    obj = np.ascontiguousarray(detection.object_points, dtype=np.float64)
+    img = np.ascontiguousarray(detection.pixels, dtype=np.float64)
+    k, dist = np.array(camera.K), np.array(camera.dist)
+    planar = len(obj) >= 4 and float(np.ptp(obj[:, 2])) < 1e-9
+    ok = False
+    rvec = tvec = None
+    if planar:
+        ok, rvec, tvec = cv2.solvePnP(obj, img, k, dist, flags=cv2.SOLVEPNP_IPPE)
+    if not ok and len(obj) >= 6:
+        ok, rvec, tvec = cv2.solvePnP(obj, img, k, dist, flags=cv2.SOLVEPNP_ITERATIVE)
+    if not ok or rvec is None or tvec is None:
+        msg = f"PnP: expected a pose from {len(obj)} corners, OpenCV found none"
+        raise SolverError(msg)
+    rvec, tvec = cv2.solvePnPRefineLM(obj, img, k, dist, rvec, tvec)
+    return Pose.from_rotvec(np.asarray(rvec).reshape(3), np.asarray(tvec).reshape(3))
+
+
+def _consensus_target(
+    setup: Setup, base_T_flange: Sequence[Pose], camera_T_target: Sequence[Pose], mount: Pose
+) -> Pose:
+    chain = [p if setup is Setup.EYE_IN_HAND else p.inverse() for p in base_T_flange]
+    ys = [g @ mount @ c for g, c in zip(chain, camera_T_target, strict=True)]
+    rotation = chordal_mean([y.rotation for y in ys])
+    return Pose(rotation, np.median([y.translation for y in ys], axis=0))
+
+
+def _check_motion(setup: Setup, base_T_flange: Sequence[Pose]) -> None:
+    """Refuse pure translations and single-axis rotations (shared closed-form checks)."""
+    from handeye.solvers._common import chain_poses, check_motion
+
+    check_motion(setup, chain_poses(setup, base_T_flange))
+
+
+@dataclass(slots=True)
+class _Fit:
+    """Mutable bookkeeping of one solve (internal)."""
+
+    data: bm.ModelData
+    state: bm.ModelState
+    levels: NoiseLevels
+    estimate: frozenset[str]
+    huber_k: float
+    iterations: int = 0
+    info: LMInfo | None = None
+    groups: dict[str, GroupEstimate] = field(default_factory=dict)
+
+
+def _run_lm(fit: _Fit, max_iterations: int) -> None:
+    fit.state, fit.info = levenberg_marquardt(
+        fit.data, fit.state, fit.levels.weights(fit.huber_k), max_iterations=max_iterations
+    )
+    fit.iterations += fit.info.iterations
+
+
+def _vce(fit: _Fit, *, robust: bool, max_vce: int, max_iterations: int) -> None:
+    """Alternate fits and variance-component updates until the levels settle."""
+    _run_lm(fit, max_iterations)
+    for _ in range(max_vce):
+        if not fit.estimate:
+            break
+        weights = fit.levels.weights(fit.huber_k)
+        lin = bm.linearize(fit.data, fit.state)
+        neq = normal_equations(fit.data, fit.state, lin, weights)
+        fit.groups = variance_components(fit.data, fit.state, lin, neq, weights, robust=robust)
+        new_levels, change = updated_levels(fit.levels, fit.groups, fit.estimate)
+        exact = {
+            name
+            for name in fit.estimate
+            if name.startswith("robot") and float(getattr(new_levels, name)) == 0.0
+        }
+        fit.estimate = fit.estimate - exact
+        fit.levels = new_levels
+        _run_lm(fit, max_iterations)
+        if change < VCE_TOL:
+            break
+
+
+def _frame_tests(fit: _Fit, pnp_local: dict[int, Pose]) -> FrameTests:
+    """Frame tests at the current fit."""
+    weights = fit.levels.weights(fit.huber_k)
+    lin = bm.linearize(fit.data, fit.state)
+    neq = normal_equations(fit.data, fit.state, lin, weights)
+    s_inv, _, _ = covariance_blocks(neq)
+    start = _pnp_corrections(fit.data, fit.state, pnp_local)
+    return frame_tests(fit.data, fit.state, weights, neq, s_inv, start=start)
+
+
+ROBUST_ITERATIONS = 5
+"""Alternations of fit and robust robot sigma in the screening stage."""
+
+ROBUST_TOL = 0.05
+"""The screening stage stops when the robust sigmas change by less than this fraction."""
+
+
+def _robust_levels(
+    fit: _Fit, robot_estimated: set[str], pnp_local: dict[int, Pose], options: BundleOptions
+) -> FrameTests:
+    """Screening stage: alternate the fit and the median-based robot sigmas (pixels fixed).
+
+    Returns:
+        The frame tests at the final fit.
+    """
+    _run_lm(fit, options.max_iterations)
+    tests = _frame_tests(fit, pnp_local)
+    for _ in range(ROBUST_ITERATIONS):
+        changes: dict[str, float] = {}
+        if "robot_rot_noise_rad" in robot_estimated:
+            changes["robot_rot_noise_rad"] = robust_robot_sigma(tests, slice(0, 3))
+        if "robot_trans_noise_m" in robot_estimated:
+            changes["robot_trans_noise_m"] = robust_robot_sigma(tests, slice(3, 6))
+        if not changes:
+            break
+        worst = max(
+            abs(v - float(getattr(fit.levels, k))) / max(float(getattr(fit.levels, k)), 1e-300)
+            for k, v in changes.items()
+        )
+        fit.levels = fit.levels.replace(**changes)
+        _run_lm(fit, options.max_iterations)
+        tests = _frame_tests(fit, pnp_local)
+        if worst < ROBUST_TOL:
+            break
+    return tests
+
+
+def _robust_scale(values: FloatArray, dof: float = 3.0) -> float:
+    """Robust sigma per component from squared norms of dof-vectors (median based)."""
+    if values.size == 0:
+        return 0.0
+    ratio = CHI2_3_MEDIAN_RATIO if dof == 3.0 else 1.0
+    return math.sqrt(max(float(np.median(values)) / (dof * ratio), 0.0))
+
+
+def _pnp_corrections(data: bm.ModelData, state: bm.ModelState, pnp: dict[int, Pose]) -> FloatArray:
+    """Robot corrections implied by per-frame PnP poses (zero where none)."""
+    out = np.zeros((data.n_frames, 6))
+    if not pnp:
+        return out
+    frames = np.array(sorted(pnp), dtype=np.int64)
+    c_R = np.array([pnp[int(i)].rotation for i in frames])
+    c_t = np.array([pnp[int(i)].translation for i in frames])
+    out[frames] = bm.corrections_from_poses(data, state, frames, c_R, c_t)
+    return out
+
+
+# ---- the solver ---------------------------------------------------------------------------
+def solve_bundle(
+    *,
+    setup: Setup | str,
+    base_T_flange: Sequence[Pose],
+    observations: Sequence[Detection | Pose],
+    camera: CameraModel,
+    init_mount: Pose,
+    init_target: Pose | None = None,
+    camera_T_target: Sequence[Pose | None] | None = None,
+    options: BundleOptions = BundleOptions(),  # noqa: B008 - frozen value object
+) -> BundleResult:
+    """Solve the hand-eye calibration by bundle adjustment with robot-pose noise.
+
+    Args:
+        setup: Eye-in-hand or eye-to-hand.
+        base_T_flange: Measured flange poses, one per frame (metres).
+        observations: Per frame either a `Detection` (corners) or a `Pose` (`camera_T_target`,
+            pose-only frame).
+        camera: Camera model (refined too with `options.refine_intrinsics`).
+        init_mount: Starting mount X (e.g. a closed-form solution).
+        init_target: Starting target pose Y; default the consensus of `G_i X C_i` over frames.
+        camera_T_target: Per-frame PnP poses if already known (else computed for corner
+            frames); used for the start and the free fits.
+        options: Noise levels and algorithm switches.
+
+    Returns:
+        The mount, target pose, covariance, noise levels, robot model and per-frame evidence.
+
+    Raises:
+        InvalidInputError: If the inputs are malformed.
+        DegenerateMotionError: Fewer than 3 usable frames, pure translations or rotations
+            about one axis.
+        SolverError: If the data do not constrain the mount.
+    """
+    setup = Setup.parse(setup)
+    if len(base_T_flange) != len(observations):
+        msg = (
+            f"base_T_flange and observations: expected equal lengths, got "
+            f"{len(base_T_flange)} and {len(observations)}"
+        )
+        raise InvalidInputError(msg)
+    if camera_T_target is not None and len(camera_T_target) != len(observations):
+        msg = (
+            f"camera_T_target: expected one pose (or None) per frame ({len(observations)}), "
+            f"got {len(camera_T_target)}"
+        )
+        raise InvalidInputError(msg)
+    for name, value in (("init_mount", init_mount), ("init_target", init_target)):
+        if value is not None and not isinstance(value, Pose):
+            msg = f"{name}: expected a Pose, got {type(value).__name__}"
+            raise InvalidInputError(msg)
+    data_all = bm.build_data(setup, base_T_flange, observations, camera)
+    n_all = len(observations)
+    empty = [
+        i for i, obs in enumerate(observations) if isinstance(obs, Detection) and len(obs) == 0
+    ]
+    usable = [i for i in range(n_all) if i not in set(empty)]
+    if len(usable) < MIN_FRAMES:
+        msg = (
+            f"bundle adjustment: expected >= {MIN_FRAMES} frames with corners or poses, got "
+            f"{len(usable)}; add views rotated about two non-parallel axes"
+        )
+        raise DegenerateMotionError(
+            msg, rotation_spread_rad=0.0, n_pairs=len(usable) * (len(usable) - 1) // 2
+        )
+    _check_motion(setup, [base_T_flange[i] for i in usable])
+    warnings: list[str] = []
+
+    # PnP poses of corner frames (for the start and the free fits).
+    pnp: dict[int, Pose] = {}
+    for i in usable:
+        obs = observations[i]
+        given = camera_T_target[i] if camera_T_target is not None else None
+        if isinstance(obs, Pose):
+            pnp[i] = obs
+        elif given is not None:
+            pnp[i] = given
+        elif isinstance(obs, Detection) and len(obs) >= 4:
+            try:
+                pnp[i] = pnp_pose(camera, obs)
+            except SolverError as err:
+                logger.info("frame %d: %s", i, err)
+    if init_target is None:
+        keys = sorted(pnp)
+        if len(keys) < 1:
+            msg = "bundle adjustment: expected init_target or frames with a PnP pose, got neither"
+            raise InvalidInputError(msg)
+        init_target = _consensus_target(
+            setup, [base_T_flange[i] for i in keys], [pnp[i] for i in keys], init_mount
+        )
+
+    intr0 = bm.intrinsics_vector(camera) if options.refine_intrinsics else None
+    active = list(usable)
+    data = data_all.subset(active)
+    state = bm.ModelState.from_poses(init_mount, init_target, data.n_frames)
+    pnp_local = {k: pnp[i] for k, i in enumerate(active) if i in pnp}
+    has_pixels = data.n_corners > 0
+    pose_only = data.n_poses > 0
+
+    # ---- 1. robust start ----------------------------------------------------------------
+    start = _pnp_corrections(data, state, pnp_local)
+    given = NoiseLevels(
+        pixel_noise_px=options.pixel_noise_px or 1.0,
+        robot_trans_noise_m=options.robot_trans_noise_m or 0.0,
+        robot_rot_noise_rad=options.robot_rot_noise_rad or 0.0,
+        pose_trans_noise_m=options.pose_trans_noise_m or 1e-3,
+        pose_rot_noise_rad=options.pose_rot_noise_rad or 1e-3,
+    )
+    probe = given.replace(pixel_noise_px=1.0).weights(math.inf)
+    free_delta, free_ssr, free_rms = free_corrections(data, state, probe, start)
+    counts = data.corners_per_frame()
+    if options.pixel_noise_px is None and has_pixels:
+        ok = counts >= 4
+        dof = np.maximum(2 * counts[ok] - 6, 1)
+        per_frame = free_ssr[ok] / dof
+        # Median of chi2(d)/d is about (1 - 2/(9d))^3 (Wilson-Hilferty).
+        median_ratio = float(np.median((1.0 - 2.0 / (9.0 * dof)) ** 3)) if dof.size else 1.0
+        var0 = float(np.median(per_frame)) / median_ratio if per_frame.size else 1.0
+        sigma_px0 = math.sqrt(var0) if var0 > 0.0 and math.isfinite(var0) else 1e-6
+    else:
+        sigma_px0 = given.pixel_noise_px
+    estimate: set[str] = set()
+    if options.pixel_noise_px is None and has_pixels:
+        estimate.add("pixel_noise_px")
+    robot_rot0 = given.robot_rot_noise_rad
+    robot_trans0 = given.robot_trans_noise_m
+    if pose_only:
+        # Robot and pose noise are confounded per frame: estimate the pose noise only.
+        frames = data.pose_frame
+        if options.pose_rot_noise_rad is None:
+            s = _robust_scale(np.sum(free_delta[frames, :3] ** 2, axis=1))
+            given = given.replace(pose_rot_noise_rad=max(s, 1e-12))
+            estimate.add("pose_rot_noise_rad")
+        if options.pose_trans_noise_m is None:
+            s = _robust_scale(np.sum(free_delta[frames, 3:] ** 2, axis=1))
+            given = given.replace(pose_trans_noise_m=max(s, 1e-12))
+            estimate.add("pose_trans_noise_m")
+        if has_pixels:
+            warnings.append(
+                "mixed corner and pose-only frames: robot noise is estimated from all frames"
+            )
+    if not pose_only or has_pixels:
+        pix = data.pixel_frames if not pose_only else np.arange(data.n_frames)
+        if options.robot_rot_noise_rad is None:
+            s = _robust_scale(np.sum(free_delta[pix, :3] ** 2, axis=1))
+            robot_rot0 = 0.0 if s < EXACT_DATA_TOL else max(s, MIN_START_ROBOT_ROT_RAD)
+            if robot_rot0 > 0.0:
+                estimate.add("robot_rot_noise_rad")
+        if options.robot_trans_noise_m is None:
+            s = _robust_scale(np.sum(free_delta[pix, 3:] ** 2, axis=1))
+            robot_trans0 = 0.0 if s < EXACT_DATA_TOL else max(s, MIN_START_ROBOT_TRANS_M)
+            if robot_trans0 > 0.0:
+                estimate.add("robot_trans_noise_m")
+    levels0 = given.replace(
+        pixel_noise_px=sigma_px0, robot_rot_noise_rad=robot_rot0, robot_trans_noise_m=robot_trans0
+    )
+    estimated_names = tuple(sorted(estimate))
+    # Warm-up with a pixel scale matching the starting residuals (Huber stays quadratic).
+    lin0 = bm.linearize(data, state, jacobian=False)
+    warm_px = sigma_px0
+    if has_pixels:
+        norms = np.linalg.norm(lin0.pix_res, axis=1)
+        warm_px = max(sigma_px0, float(np.median(norms)) / 1.1774)
+    fit = _Fit(
+        data=data,
+        state=state,
+        levels=levels0.replace(pixel_noise_px=warm_px),
+        estimate=frozenset(estimate),
+        huber_k=options.huber_k,
+    )
+    _run_lm(fit, options.max_iterations)
+    fit.levels = levels0
+
+    # ---- 2-3. robust noise levels and outlier frames ---------------------------------------
+    rejected: dict[int, tuple[FrameReason, FrameTests, int]] = {}
+    cap = max_rejections(len(usable))
+    suspects: list[tuple[int, FrameReason]] = []
+    robot_estimated = {name for name in estimate if name.startswith("robot")}
+
+    def reject(tests: FrameTests, local: int, reason: FrameReason) -> None:
+        nonlocal active, pnp_local
+        frame = active[local]
+        rejected[frame] = (reason, tests, local)
+        logger.info(
+            "rejecting frame %d (%s): m^2 = %.1f",
+            frame,
+            reason.value,
+            float(tests.mahalanobis_sq[local]),
+        )
+        keep = [k for k in range(len(active)) if k != local]
+        active = [active[k] for k in keep]
+        fit.data = data_all.subset(active)
+        fit.state = fit.state.with_delta(fit.state.delta[keep])
+        pnp_local = {k: pnp[i] for k, i in enumerate(active) if i in pnp}
+
+    if options.reject_outliers:
+        while True:
+            tests = _robust_levels(fit, robot_estimated, pnp_local, options)
+            bad = failing_frames(tests, fit.levels.pixel_noise_px)
+            if not bad:
+                break
+            if len(rejected) >= cap:
+                suspects = [(active[i], reason) for i, reason, _ in bad]
+                break
+            reject(tests, bad[0][0], bad[0][1])
+            fit.levels = fit.levels.replace(
+                **{name: float(getattr(levels0, name)) for name in robot_estimated}
+            )
+    fit.estimate = frozenset(
+        name
+        for name in estimate
+        if not name.startswith("robot") or float(getattr(fit.levels, name)) > 0.0
+    )
+    _vce(
+        fit, robust=False, max_vce=options.max_vce_iterations, max_iterations=options.max_iterations
+    )
+    if options.reject_outliers and not suspects:
+        # A last check at the plain estimates (they can be tighter than the robust ones).
+        while True:
+            tests = _frame_tests(fit, pnp_local)
+            bad = failing_frames(tests, fit.levels.pixel_noise_px)
+            if not bad:
+                break
+            if len(rejected) >= cap:
+                suspects = [(active[i], reason) for i, reason, _ in bad]
+                break
+            reject(tests, bad[0][0], bad[0][1])
+            _vce(
+                fit,
+                robust=False,
+                max_vce=options.max_vce_iterations,
+                max_iterations=options.max_iterations,
+            )
+    if suspects:
+        names = ", ".join(f"{i} ({r.value})" for i, r in suspects)
+        msg = (
+            f"{len(suspects)} more frame(s) look inconsistent but were kept: {names}; rejecting "
+            f"them would drop more than {cap} of {len(usable)} frames. Check the robot-pose/"
+            f"image pairing, the intrinsics and the noise model"
+        )
+        logger.warning(msg)
+        warnings.append(msg)
+
+    # ---- 4. intrinsics ------------------------------------------------------------------
+    intrinsics_refined = False
+    if options.refine_intrinsics:
+        intrinsics_refined = _try_intrinsics(fit, intr0, options, warnings)
+
+    # ---- 5. robot-noise model ------------------------------------------------------------
+    selection: ModelSelection | None = None
+    robot_model = RobotModel.GIVEN
+    robot_given = (
+        options.robot_rot_noise_rad is not None and options.robot_trans_noise_m is not None
+    )
+    if not robot_given and not pose_only and options.select_robot_model:
+        selection = _select_robot_model(fit, options)
+        robot_model = selection.chosen
+        chosen = next(c for c in selection.candidates if c.model is selection.chosen)
+        if chosen.model is not RobotModel.ESTIMATED:
+            fit.levels = fit.levels.replace(
+                robot_rot_noise_rad=chosen.robot_rot_noise_rad,
+                robot_trans_noise_m=chosen.robot_trans_noise_m,
+            )
+            _run_lm(fit, options.max_iterations)
+    elif not robot_given:
+        robot_model = RobotModel.EXACT if fit.levels.robot_exact else RobotModel.ESTIMATED
+
+    # ---- 6. covariance and evidence ----------------------------------------------------------
+    weights = fit.levels.weights(fit.huber_k)
+    lin = bm.linearize(fit.data, fit.state)
+    neq = normal_equations(fit.data, fit.state, lin, weights)
+    try:
+        s_inv, _, _ = covariance_blocks(neq)
+    except SolverError as err:
+        msg = f"bundle adjustment: {err}"
+        raise SolverError(msg) from None
+    info = fit.info
+    if info is not None and not info.success:
+        warnings.append(f"final fit did not converge: {info.message}")
+    final_tests = _frame_tests(fit, pnp_local)
+    frames = _frame_statuses(
+        data_all=data_all,
+        fit=fit,
+        active=active,
+        empty=empty,
+        rejected=rejected,
+        suspects=dict(suspects),
+        final_tests=final_tests,
+        pnp=pnp,
+    )
+    corrections = [Pose.identity()] * n_all
+    for k, i in enumerate(active):
+        d = fit.state.delta[k]
+        corrections[i] = Pose.from_rotvec(d[:3], d[3:])
+    rmse = float(np.sqrt(np.mean(lin.pix_res**2))) if fit.data.n_corners else 0.0
+    cov = s_inv[:6, :6]
+    result = BundleResult(
+        setup=setup,
+        mount=fit.state.mount,
+        target_pose=fit.state.target_pose,
+        covariance=cov,
+        target_covariance=s_inv[6:12, 6:12],
+        std_rot_rad=np.sqrt(np.maximum(np.diag(cov)[:3], 0.0)),
+        std_trans_m=np.sqrt(np.maximum(np.diag(cov)[3:6], 0.0)),
+        noise=fit.levels,
+        noise_estimated=estimated_names,
+        robot_model=robot_model,
+        model_selection=selection,
+        frames=frames,
+        robot_corrections=tuple(corrections),
+        rmse_px=rmse,
+        iterations=fit.iterations,
+        success=bool(info.success) if info is not None else False,
+        message=info.message if info is not None else "",
+        warnings=tuple(warnings),
+        camera=bm.camera_of(fit.data, fit.state),
+        intrinsics_refined=intrinsics_refined,
+    )
+    logger.info(
+        "bundle (%s): %d/%d frames, rmse %.3f px, robot model %s",
+        setup.value,
+        len(active),
+        n_all,
+        rmse,
+        robot_model.value,
+    )
+    return result
+
+
+def _try_intrinsics(
+    fit: _Fit, intr0: FloatArray | None, options: BundleOptions, warnings: list[str]
+) -> bool:
+    """Add the intrinsics to the fit when the views determine them; warn otherwise."""
+    if intr0 is None or fit.data.n_corners == 0:
+        warnings.append("refine_intrinsics: no corner frames; intrinsics kept fixed")
+        return False
+    if fit.data.camera.dist.size > 5:
+        msg = (
+            f"refine_intrinsics: expected <= 5 distortion terms, got {fit.data.camera.dist.size}; "
+            f"intrinsics kept fixed"
+        )
+        warnings.append(msg)
+        return False
+    trial = bm.ModelState(
+        x_R=fit.state.x_R,
+        x_t=fit.state.x_t,
+        y_R=fit.state.y_R,
+        y_t=fit.state.y_t,
+        delta=fit.state.delta,
+        intrinsics=intr0,
+    )
+    weights = fit.levels.weights(fit.huber_k)
+    lin = bm.linearize(fit.data, trial)
+    neq = normal_equations(fit.data, trial, lin, weights)
+    try:
+        s_inv, _, _ = covariance_blocks(neq)
+    except SolverError:
+        s_inv = None
+    ok = s_inv is not None
+    if s_inv is not None:
+        block = s_inv[12:, 12:]
+        d = np.sqrt(np.maximum(np.diag(block), 1e-300))
+        corr = block / np.outer(d, d)
+        eig = np.linalg.eigvalsh(np.linalg.inv(corr))
+        rel_f = d[:2] / np.abs(intr0[:2])
+        ok = bool(eig.min() > INTRINSICS_MIN_EIGEN and rel_f.max() < INTRINSICS_MAX_REL_STD)
+    if not ok:
+        msg = (
+            "refine_intrinsics: the views do not determine the intrinsics (ill-conditioned); "
+            "intrinsics kept fixed"
+        )
+        logger.warning(msg)
+        warnings.append(msg)
+        return False
+    fit.state = trial
+    _vce(
+        fit, robust=False, max_vce=options.max_vce_iterations, max_iterations=options.max_iterations
+    )
+    return True
+
+
+def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
+    """Choose the robot-noise model by K-fold cross-validation (module docstring, stage 5)."""
+    levels = fit.levels
+    r, t = levels.robot_rot_noise_rad, levels.robot_trans_noise_m
+    if levels.robot_exact:
+        cand = ModelCandidate(
+            model=RobotModel.EXACT,
+            robot_trans_noise_m=0.0,
+            robot_rot_noise_rad=0.0,
+            heldout_rmse_px=float("nan"),
+            diff_vs_estimated_px2=0.0,
+            diff_se_px2=0.0,
+        )
+        return ModelSelection(
+            chosen=RobotModel.EXACT,
+            folds=0,
+            candidates=(cand,),
+            reason="variance components found no robot noise the pixels can resolve",
+        )
+    data = fit.data
+    pix = data.pixel_frames
+    specs: list[tuple[RobotModel, float, float]] = [
+        (RobotModel.ESTIMATED, r, t),
+        (RobotModel.EXACT, 0.0, 0.0),
+        (RobotModel.INFLATED, INFLATION_FACTOR * r, INFLATION_FACTOR * t),
+    ]
+    lever = float(np.median(np.linalg.norm(bm.chain(data, fit.state).c_t, axis=1)))
+    if r > 0.0 and t > 0.0 and lever > 0.0:
+        specs.append((RobotModel.ISOTROPIC, max(r, t / lever), max(t, r * lever)))
+    if len(pix) < MIN_CV_FRAMES:
+        cands = tuple(
+            ModelCandidate(
+                model=m,
+                robot_trans_noise_m=tt,
+                robot_rot_noise_rad=rr,
+                heldout_rmse_px=float("nan"),
+                diff_vs_estimated_px2=0.0,
+                diff_se_px2=0.0,
+            )
+            for m, rr, tt in specs
+        )
+        return ModelSelection(
+            chosen=RobotModel.ESTIMATED,
+            folds=0,
+            candidates=cands,
+            reason=f"too few corner frames for cross-validation ({len(pix)} < {MIN_CV_FRAMES})",
+        )
+    folds = min(options.cv_folds, len(pix))
+    fold_of = np.full(data.n_frames, -1)
+    fold_of[pix] = np.arange(len(pix)) % folds
+    mse: dict[RobotModel, FloatArray] = {}
+    for model, rr, tt in specs:
+        lv = levels.replace(robot_rot_noise_rad=rr, robot_trans_noise_m=tt)
+        weights = lv.weights(fit.huber_k)
+        per_frame = np.zeros(data.n_frames)
+        for f in range(folds):
+            test = np.flatnonzero(fold_of == f)
+            train = np.flatnonzero(fold_of != f)
+            d_tr = data.subset(train)
+            st_tr = fit.state.with_delta(fit.state.delta[train])
+            try:
+                st_fit, _ = levenberg_marquardt(
+                    d_tr, st_tr, weights, max_iterations=min(CV_MAX_ITERATIONS, options.max_iterations)
+                )
+            except SolverError:
+                st_fit = st_tr
+            d_te = data.subset(test)
+            lin = bm.linearize(d_te, st_fit.with_delta(np.zeros((len(test), 6))), jacobian=False)
+            counts = d_te.corners_per_frame()
+            sq = np.add.reduceat(np.sum(lin.pix_res**2, axis=1), d_te.corner_starts)
+            per_frame[test[d_te.pixel_frames]] = sq / (2.0 * counts[d_te.pixel_frames])
+        mse[model] = per_frame[pix]
+    base = mse[RobotModel.ESTIMATED]
+    cands_list: list[ModelCandidate] = []
+    for model, rr, tt in specs:
+        diff = mse[model] - base
+        se = float(np.std(diff, ddof=1) / math.sqrt(len(diff))) if len(diff) > 1 else 0.0
+        cands_list.append(
+            ModelCandidate(
+                model=model,
+                robot_trans_noise_m=tt,
+                robot_rot_noise_rad=rr,
+                heldout_rmse_px=float(np.sqrt(np.mean(mse[model]))),
+                diff_vs_estimated_px2=float(np.mean(diff)),
+                diff_se_px2=se,
+            )
+        )
+    best = min(cands_list, key=lambda c: c.diff_vs_estimated_px2)
+    if best.model is not RobotModel.ESTIMATED and (
+        -best.diff_vs_estimated_px2 > SELECTION_Z * best.diff_se_px2
+    ):
+        chosen = best.model
+        reason = (
+            f"{best.model.value} predicts held-out corners better than the VCE estimate by "
+            f"{-best.diff_vs_estimated_px2:.3g} px^2 per frame (> {SELECTION_Z:g} SE = "
+            f"{SELECTION_Z * best.diff_se_px2:.3g})"
+        )
+    else:
+        chosen = RobotModel.ESTIMATED
+        reason = "no candidate predicts held-out corners significantly better than the VCE estimate"
+    return ModelSelection(chosen=chosen, folds=folds, candidates=tuple(cands_list), reason=reason)
+
+
+def _frame_statuses(
+    *,
+    data_all: bm.ModelData,
+    fit: _Fit,
+    active: list[int],
+    empty: list[int],
+    rejected: dict[int, tuple[FrameReason, FrameTests, int]],
+    suspects: dict[int, FrameReason],
+    final_tests: FrameTests,
+    pnp: dict[int, Pose],
+) -> tuple[FrameStatus, ...]:
+    """Status and evidence of every input frame."""
+    n_all = data_all.n_frames
+    # Chain residuals of every frame through its measured pose at the final X, Y.
+    chain_state = fit.state.with_delta(np.zeros((n_all, 6)))
+    if fit.state.intrinsics is not None:
+        chain_state = bm.ModelState(
+            x_R=chain_state.x_R,
+            x_t=chain_state.x_t,
+            y_R=chain_state.y_R,
+            y_t=chain_state.y_t,
+            delta=chain_state.delta,
+            intrinsics=fit.state.intrinsics,
+        )
+    chain_lin = bm.linearize(data_all, chain_state, jacobian=False)
+    from handeye.solvers.robust import frame_rms
+
+    chain_rms = frame_rms(data_all, chain_lin.pix_res)
+    fit_lin = bm.linearize(fit.data, fit.state, jacobian=False)
+    fit_rms = frame_rms(fit.data, fit_lin.pix_res)
+    local_of = {i: k for k, i in enumerate(active)}
+    out: list[FrameStatus] = []
+
+    def _opt(value: float) -> float | None:
+        return float(value) if np.isfinite(value) else None
+
+    for i in range(n_all):
+        if i in empty:
+            out.append(
+                FrameStatus(
+                    index=i,
+                    used=False,
+                    reason=FrameReason.NO_CORNERS,
+                    message="no corners detected",
+                    correction_trans_m=0.0,
+                    correction_rot_rad=0.0,
+                    mahalanobis_sq=0.0,
+                    log_p_value=0.0,
+                    rmse_px=None,
+                    chain_rmse_px=None,
+                    pnp_rmse_px=None,
+                )
+            )
+            continue
+        if i in local_of:
+            k = local_of[i]
+            tests, row = final_tests, k
+            reason = suspects.get(i, FrameReason.OK)
+            reason = FrameReason.SUSPECT if i in suspects else reason
+            used = True
+            rmse = _opt(fit_rms[k])
+        else:
+            why, tests, row = rejected[i]
+            reason = why
+            used = False
+            rmse = _opt(chain_rms[i])
+        d = tests.correction[row]
+        corr_t = float(np.linalg.norm(d[3:]))
+        corr_r = float(np.linalg.norm(d[:3]))
+        m2 = float(tests.mahalanobis_sq[row])
+        log_p = float(tests.log_p_robot[row])
+        pnp_rms = _opt(tests.free_rmse_px[row])
+        if reason is FrameReason.OK:
+            message = "consistent with the other frames"
+        elif reason is FrameReason.PIXELS:
+            message = (
+                f"own pose fit leaves {pnp_rms if pnp_rms is not None else float('nan'):.3g} px "
+                f"RMS, far above the other frames' (bad detection?)"
+            )
+        else:
+            verb = "rejected" if not used else "kept although it"
+            message = (
+                f"{verb}: robot pose disagrees with the rest, needs a {corr_t:.4g} m / "
+                f"{corr_r:.4g} rad correction (m^2 = {m2:.1f}, log p = {log_p:.1f})"
+            )
+        out.append(
+            FrameStatus(
+                index=i,
+                used=used,
+                reason=reason,
+                message=message,
+                correction_trans_m=corr_t,
+                correction_rot_rad=corr_r,
+                mahalanobis_sq=m2,
+                log_p_value=log_p,
+                rmse_px=rmse,
+                chain_rmse_px=_opt(chain_rms[i]),
+                pnp_rmse_px=pnp_rms,
+            )
+        )
+    return tuple(out)
+
+
+__all__ = [
+    "BundleOptions",
+    "BundleResult",
+    "FrameReason",
+    "FrameStatus",
+    "ModelCandidate",
+    "ModelSelection",
+    "NoiseLevels",
+    "RobotModel",
+    "pnp_pose",
+    "solve_bundle",
+]

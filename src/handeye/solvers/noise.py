@@ -1,0 +1,311 @@
+"""Noise levels of the bundle adjustment and their estimation by variance components.
+
+Method (Foerstner / Helmert variance-component estimation, iterated with the fit):
+
+The observations fall into groups g: corner pixels (one sigma for both coordinates),
+pose-only observations (rotation, translation) and the robot-pose pseudo-observations
+`d_i = 0` (rotation, translation), each with weight `W_g = I / sigma_g^2`. With the normal
+matrix `N = sum_g J_g^T W_g J_g` at the current fit, group g's redundancy is
+
+    r_g = n_g - tr(W_g J_g N^-1 J_g^T),        sum_g r_g = n_obs - n_params,
+
+and its variance is re-estimated as `sigma_g^2 <- v_g^T v_g / r_g` (v: the group's residuals).
+The fit and the estimates are alternated until they stop changing. Details:
+
+- The robot groups' traces come from the diagonal 6x6 blocks of `N^-1` for each frame's
+  correction (Schur complement, `handeye.solvers._lm.covariance_blocks`); the pixel group's
+  trace is what remains of `n_params`.
+- Pixels carry a Huber loss (threshold `k sigma`, on each corner's 2-vector norm); their
+  estimate uses the weighted residuals `sum w_c |e_c|^2` divided by `kappa(k) r_px`, where
+  `kappa(k) = (E[s^2; s < k] + k E[s; s > k]) / 2` for a Rayleigh-distributed `s` makes the
+  estimate consistent for Gaussian noise.
+- The fixed-point map converges linearly, slowly for a group the data barely resolve (rate
+  about `1 - r_g / n_g`), so it starts from robust estimates (`handeye.solvers.robust`).
+- A robot group whose redundancy share `r_g / n_g` falls below `EXACT_REDUNDANCY_SHARE` (the
+  pixels cannot see that noise) or whose sigma falls below the floor is declared exact
+  (`sigma = 0`: the correction component is fixed at zero).
+- The robust variant (used while outlier frames may still be present) weights each frame's
+  contribution to a robot group by `min(1, c^2 / z_i)` with `z_i = |d_i|^2 / (sigma^2 r_{g,i})`
+  (expected 1; `c^2 = ROBUST_FRAME_C2`), a Huber-type bounded-influence estimate:
+  `sigma^2 = sum w_i |d_i|^2 / sum w_i r_{g,i}`.
+
+Robot noise and pose-only-observation noise are confounded frame by frame (both are a 6-DoF
+error per frame); with pose-only data the robot noise stays at its given value (default exact).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from handeye._types import FloatArray
+from handeye.errors import InvalidInputError
+from handeye.solvers._bundle_model import Linearization, ModelData, ModelState
+from handeye.solvers._lm import NormalEquations, Weights, covariance_blocks
+
+PIXEL_NOISE_FLOOR_PX = 1e-6
+"""Smallest pixel noise used in the weights (noise-free data)."""
+
+POSE_NOISE_FLOOR_RAD = 1e-10
+"""Smallest rotation noise of pose-only observations used in the weights."""
+
+POSE_NOISE_FLOOR_M = 1e-10
+"""Smallest translation noise of pose-only observations used in the weights."""
+
+ROBOT_EXACT_TRANS_M = 1e-7
+"""Robot translation noise at or below this counts as exact (0.1 micrometre)."""
+
+ROBOT_EXACT_ROT_RAD = 1e-8
+"""Robot rotation noise at or below this counts as exact."""
+
+EXACT_REDUNDANCY_SHARE = 0.05
+"""A robot group whose redundancy share r/n falls below this is declared exact."""
+
+MAX_LOG_STEP = math.log(100.0)
+"""Largest change of a variance in one update (factor 100)."""
+
+CHI2_3_MEDIAN_RATIO = float(stats.chi2.median(3) / 3.0)
+"""Median of chi-square(3) / 3 (robust starting scales)."""
+
+ROBUST_FRAME_C2 = 9.0
+"""Robust variant: a frame whose `|d_i|^2 / (sigma^2 r_i)` exceeds this is down-weighted."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class NoiseLevels:
+    """Standard deviations of the bundle's noise model (per coordinate or axis).
+
+    Attributes:
+        pixel_noise_px: Corner detection noise, pixels per coordinate.
+        robot_trans_noise_m: Robot flange translation noise per axis (flange frame), metres;
+            0 means the robot translation is treated as exact.
+        robot_rot_noise_rad: Robot flange rotation noise per axis (flange frame), radians;
+            0 means exact.
+        pose_trans_noise_m: Translation noise of pose-only observations (`camera_T_target`
+            expressed in the target frame), metres per axis.
+        pose_rot_noise_rad: Rotation noise of pose-only observations, radians per axis.
+    """
+
+    pixel_noise_px: float = 0.5
+    robot_trans_noise_m: float = 0.0
+    robot_rot_noise_rad: float = 0.0
+    pose_trans_noise_m: float = 1e-3
+    pose_rot_noise_rad: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for name in (
+            "pixel_noise_px",
+            "robot_trans_noise_m",
+            "robot_rot_noise_rad",
+            "pose_trans_noise_m",
+            "pose_rot_noise_rad",
+        ):
+            value = float(getattr(self, name))
+            if not math.isfinite(value) or value < 0.0:
+                msg = f"noise levels: expected {name} finite and >= 0, got {value!r}"
+                raise InvalidInputError(msg)
+            object.__setattr__(self, name, value)
+
+    @property
+    def robot_exact(self) -> bool:
+        """True when both robot noise levels are zero."""
+        return self.robot_trans_noise_m == 0.0 and self.robot_rot_noise_rad == 0.0
+
+    def weights(self, huber_k: float) -> Weights:
+        """The normal equations' view of these levels (floors applied)."""
+        r = self.robot_rot_noise_rad if self.robot_rot_noise_rad > ROBOT_EXACT_ROT_RAD else 0.0
+        t = self.robot_trans_noise_m if self.robot_trans_noise_m > ROBOT_EXACT_TRANS_M else 0.0
+        return Weights(
+            pixel_sigma_px=max(self.pixel_noise_px, PIXEL_NOISE_FLOOR_PX),
+            huber_k=huber_k,
+            pose_sigma_rad=max(self.pose_rot_noise_rad, POSE_NOISE_FLOOR_RAD),
+            pose_sigma_m=max(self.pose_trans_noise_m, POSE_NOISE_FLOOR_M),
+            robot_sigma=(r, r, r, t, t, t),
+        )
+
+    def replace(self, **changes: float) -> NoiseLevels:
+        """Return a copy with some levels changed."""
+        values = {
+            "pixel_noise_px": self.pixel_noise_px,
+            "robot_trans_noise_m": self.robot_trans_noise_m,
+            "robot_rot_noise_rad": self.robot_rot_noise_rad,
+            "pose_trans_noise_m": self.pose_trans_noise_m,
+            "pose_rot_noise_rad": self.pose_rot_noise_rad,
+        }
+        values.update(changes)
+        return NoiseLevels(**values)
+
+
+def huber_consistency(k: float) -> float:
+    """`kappa(k)`: expected Huber-weighted squared norm per coordinate for unit 2-D Gaussians."""
+    if not math.isfinite(k):
+        return 1.0
+    tail = math.exp(-0.5 * k * k)
+    inner = 2.0 - (k * k + 2.0) * tail
+    outer = k * (k * tail + math.sqrt(2.0 * math.pi) * float(stats.norm.sf(k)))
+    return 0.5 * (inner + outer)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class GroupEstimate:
+    """One variance component: observations, redundancy and weighted residual sum.
+
+    Attributes:
+        name: Field of `NoiseLevels` the group estimates.
+        n_obs: Number of scalar observations.
+        redundancy: `r_g`.
+        ssr: Sum of squared residuals (robust-weighted for pixels, unweighted units otherwise).
+        sigma: The group's new standard deviation estimate.
+    """
+
+    name: str
+    n_obs: int
+    redundancy: float
+    ssr: float
+    sigma: float
+
+
+def variance_components(
+    data: ModelData,
+    state: ModelState,
+    lin: Linearization,
+    neq: NormalEquations,
+    weights: Weights,
+    *,
+    robust: bool,
+) -> dict[str, GroupEstimate]:
+    """Estimate every group's variance at a converged fit (module docstring).
+
+    Returns:
+        Group name (a `NoiseLevels` field) -> estimate.
+    """
+    s_inv, local, cross = covariance_blocks(neq)
+    out: dict[str, GroupEstimate] = {}
+    free = neq.free
+    prior = weights.prior_info
+    n = data.n_frames
+    used = 0.0
+    for name, sl in (("robot_rot_noise_rad", slice(0, 3)), ("robot_trans_noise_m", slice(3, 6))):
+        if not free[sl].all() or n == 0:
+            continue
+        trace_i = np.einsum("nkk->n", local[:, sl, sl]) * prior[sl][0]
+        r_i = 3.0 - trace_i
+        red = float(r_i.sum())
+        used += float(trace_i.sum())
+        sq = np.sum(state.delta[:, sl] ** 2, axis=1)
+        ssr = float(sq.sum())
+        if robust:
+            sigma_old = float(weights.robot_sigma[sl.start])
+            z = sq / np.maximum(sigma_old**2 * r_i, 1e-300)
+            omega = np.minimum(1.0, ROBUST_FRAME_C2 / np.maximum(z, 1e-300))
+            var = float(np.sum(omega * sq)) / max(float(np.sum(omega * r_i)), 1e-12)
+        else:
+            var = ssr / max(red, 1e-12)
+        out[name] = GroupEstimate(
+            name=name, n_obs=3 * n, redundancy=red, ssr=ssr, sigma=math.sqrt(max(var, 0.0))
+        )
+    if data.n_poses and lin.pose_jg is not None and lin.pose_jl is not None:
+        pf = data.pose_frame
+        jg = lin.pose_jg
+        jl = lin.pose_jl * free
+        q = (
+            np.einsum("pig,gh,pjh->pij", jg, s_inv, jg)
+            + np.einsum("pig,pgk,pjk->pij", jg, cross[pf], jl)
+            + np.einsum("pik,pgk,pjg->pij", jl, cross[pf], jg)
+            + np.einsum("pik,pkl,pjl->pij", jl, local[pf], jl)
+        )
+        info = weights.pose_info
+        for name, sl in (("pose_rot_noise_rad", slice(0, 3)), ("pose_trans_noise_m", slice(3, 6))):
+            trace = float(np.einsum("pkk->", q[:, sl, sl]) * info[sl][0])
+            used += trace
+            red = 3.0 * data.n_poses - trace
+            ssr = float(np.sum(lin.pose_res[:, sl] ** 2))
+            out[name] = GroupEstimate(
+                name=name,
+                n_obs=3 * data.n_poses,
+                redundancy=red,
+                ssr=ssr,
+                sigma=math.sqrt(ssr / max(red, 1e-12)),
+            )
+    if data.n_corners:
+        n_params = state.n_global + n * int(free.sum())
+        red = 2.0 * data.n_corners - (n_params - used)
+        norms2 = np.sum(lin.pix_res**2, axis=1)
+        ssr = float(np.sum(neq.pixel_weights * norms2))
+        kappa = huber_consistency(weights.huber_k)
+        var = ssr / (kappa * max(red, 1e-12))
+        out["pixel_noise_px"] = GroupEstimate(
+            name="pixel_noise_px",
+            n_obs=2 * data.n_corners,
+            redundancy=red,
+            ssr=ssr,
+            sigma=math.sqrt(var),
+        )
+    return out
+
+
+def updated_levels(
+    levels: NoiseLevels,
+    estimates: dict[str, GroupEstimate],
+    estimate: frozenset[str],
+) -> tuple[NoiseLevels, float]:
+    """Apply the update to the groups in `estimate`.
+
+    Args:
+        levels: Current levels.
+        estimates: This iteration's group estimates.
+        estimate: Groups to update.
+
+    Returns:
+        (new levels, largest relative change of a standard deviation).
+    """
+    changes: dict[str, float] = {}
+    worst = 0.0
+    for name in estimate:
+        est = estimates.get(name)
+        old = float(getattr(levels, name))
+        if est is None or old <= 0.0:
+            continue
+        if est.sigma <= 0.0:
+            changes[name] = 0.0
+            worst = max(worst, 1.0)
+            continue
+        share = est.redundancy / max(est.n_obs, 1)
+        log_step = math.log(est.sigma**2 / old**2)
+        log_step = max(-MAX_LOG_STEP, min(MAX_LOG_STEP, log_step))
+        new = old * math.exp(0.5 * log_step)
+        if name.startswith("robot"):
+            floor = ROBOT_EXACT_ROT_RAD if name == "robot_rot_noise_rad" else ROBOT_EXACT_TRANS_M
+            if new <= floor or share < EXACT_REDUNDANCY_SHARE:
+                new = 0.0
+        changes[name] = new
+        worst = max(worst, abs(new - old) / old)
+    return levels.replace(**changes), worst
+
+
+def redundancy_shares(estimates: dict[str, GroupEstimate]) -> dict[str, float]:
+    """`r_g / n_g` per group (how much of a group's information is its own)."""
+    return {k: v.redundancy / max(v.n_obs, 1) for k, v in estimates.items()}
+
+
+def as_array(levels: NoiseLevels) -> FloatArray:
+    """Robot prior standard deviations (rad x3, m x3) of a level set."""
+    r, t = levels.robot_rot_noise_rad, levels.robot_trans_noise_m
+    return np.array([r, r, r, t, t, t])
+
+
+__all__ = [
+    "EXACT_REDUNDANCY_SHARE",
+    "PIXEL_NOISE_FLOOR_PX",
+    "ROBOT_EXACT_ROT_RAD",
+    "ROBOT_EXACT_TRANS_M",
+    "GroupEstimate",
+    "NoiseLevels",
+    "huber_consistency",
+    "redundancy_shares",
+    "updated_levels",
+    "variance_components",
+]

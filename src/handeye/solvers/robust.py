@@ -1,0 +1,337 @@
+"""Outlier frames of the bundle adjustment: tests, evidence and the rejection rule.
+
+Test for frame i (robot pose vs. the rest), at the current fit (X, Y, noise levels):
+
+1. Free correction: the robot correction `d_i^free` that frame i's own observations ask for
+   with X and Y fixed and no prior (a per-frame 6-DoF Gauss-Newton on the corners, Huber
+   weighted, started from the PnP-implied correction; exact for pose-only observations).
+2. Its covariance under "frame i is fine": the prior `Sigma_d` plus the observation noise
+   `V_obs^-1` plus the propagated uncertainty of (X, Y), `V_obs^-1 W_i^T S^-1 W_i V_obs^-1`
+   (`V_obs`, `W_i`: frame i's observation blocks of the normal equations, `S^-1`: covariance of
+   the global parameters).
+3. `m_i^2 = d^T Sigma^-1 d` is chi-square with 6 degrees of freedom; its p-value (Bonferroni
+   over the frames) and `m_i^2` relative to the median over frames decide. The median guard
+   keeps a mis-scaled noise model (heavy-tailed real robots) from rejecting frames wholesale.
+
+A second test flags frames whose own PnP fit is much worse than the others' (bad detections):
+free-fit pixel sigma above `PIXEL_OUTLIER_FACTOR` times the pixel noise with a chi-square
+p-value below the same threshold.
+
+Rejection is one frame at a time, worst first, refitting in between, keeping at least
+`MIN_FRAMES_KEPT` frames and never more than `MAX_REJECT_FRACTION` of them; frames still failing
+at that cap stay in and are reported as suspect with a warning.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+from scipy import stats
+
+from handeye._types import FloatArray
+from handeye.solvers._bundle_model import (
+    ModelData,
+    ModelState,
+    corrections_from_poses,
+    linearize,
+)
+from handeye.solvers._lm import (
+    NormalEquations,
+    Weights,
+    huber_weights,
+    normal_equations,
+)
+from handeye.solvers.noise import huber_consistency
+
+OUTLIER_ALPHA = 1e-3
+"""Family-wise false-rejection probability of the frame tests (Bonferroni over frames)."""
+
+MEDIAN_FACTOR = 6.0
+"""A frame must also exceed this multiple of the median statistic over frames."""
+
+PIXEL_OUTLIER_FACTOR = 3.0
+"""A frame's own pixel sigma must exceed this multiple of the pixel noise to count as bad."""
+
+MIN_FRAMES_KEPT = 3
+"""Fewest frames left after rejection."""
+
+MAX_REJECT_FRACTION = 1.0 / 3.0
+"""Largest fraction of frames rejected automatically."""
+
+MIN_CORNERS_TESTED = 4
+"""Frames with fewer corners are not tested (their free correction is not determined)."""
+
+FREE_FIT_ITERATIONS = 4
+"""Gauss-Newton iterations of the per-frame free fits."""
+
+FREE_FIT_STEP_TOL = 1e-9
+"""The free fits stop when no correction component moves by more than this (rad, m)."""
+
+LOOSE_PRIOR_SIGMA = 1e6
+"""Prior sigma used to switch every correction component on when assembling frame blocks."""
+
+
+class FrameReason(str, Enum):
+    """Why a frame is (not) used."""
+
+    OK = "ok"
+    ROBOT_POSE = "robot-pose-disagrees"
+    PIXELS = "pixel-residual"
+    NO_CORNERS = "no-corners"
+    SUSPECT = "suspect-kept"
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class FrameTests:
+    """Per-frame evidence at one fit (arrays over the data's frames).
+
+    Attributes:
+        correction: Free robot correction `d_i^free` (rotation rad, translation m), (n, 6).
+        mahalanobis_sq: `m_i^2`, (n,).
+        log_p_robot: Natural log of the robot test's p-value, (n,).
+        log_p_pixels: Natural log of the pixel test's p-value (0 for pose frames), (n,).
+        free_rmse_px: Pixel RMS per coordinate of the free fit (PnP floor), NaN for pose frames.
+        fit_rmse_px: Pixel RMS per coordinate of the current fit, NaN for pose frames.
+        tested: Frames the tests apply to, (n,) bool.
+        base_covariance: Covariance of `d_i^free` without the robot prior: observation noise
+            plus propagated (X, Y) uncertainty, (n, 6, 6).
+    """
+
+    correction: FloatArray
+    mahalanobis_sq: FloatArray
+    log_p_robot: FloatArray
+    log_p_pixels: FloatArray
+    free_rmse_px: FloatArray
+    fit_rmse_px: FloatArray
+    tested: FloatArray
+    base_covariance: FloatArray
+
+
+def frame_rms(data: ModelData, residuals: FloatArray) -> FloatArray:
+    """Pixel RMS per coordinate per frame (NaN without corners)."""
+    counts = data.corners_per_frame()
+    sq = np.zeros(data.n_frames)
+    if data.n_corners:
+        sq[data.pixel_frames] = np.add.reduceat(np.sum(residuals**2, axis=1), data.corner_starts)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.asarray(np.where(counts > 0, np.sqrt(sq / (2.0 * counts)), np.nan))
+
+
+def free_corrections(
+    data: ModelData,
+    state: ModelState,
+    weights: Weights,
+    start: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per-frame free robot corrections with X, Y fixed (no prior).
+
+    Args:
+        data: Observations.
+        state: X, Y (its corrections are the default start).
+        weights: Pixel noise and Huber threshold.
+        start: Starting corrections (n, 6), e.g. implied by PnP poses.
+
+    Returns:
+        (corrections (n, 6), Huber-weighted pixel SSR per frame (n,), pixel RMS per frame (n,)).
+    """
+    delta = np.array(state.delta if start is None else start, dtype=np.float64)
+    if data.n_poses:
+        delta[data.pose_frame] = corrections_from_poses(
+            data, state, data.pose_frame, data.pose_R, data.pose_t
+        )
+    pix = data.pixel_frames
+    k = weights.huber_threshold_px
+    lin = linearize(data, state.with_delta(delta))
+    for _ in range(FREE_FIT_ITERATIONS):
+        if lin.pix_jl is None or not data.n_corners:
+            break
+        w = huber_weights(np.linalg.norm(lin.pix_res, axis=1), k)
+        jl_w = lin.pix_jl * w[:, None, None]
+        v = np.add.reduceat(
+            np.matmul(np.transpose(jl_w, (0, 2, 1)), lin.pix_jl), data.corner_starts
+        )
+        b = np.add.reduceat(np.einsum("cik,ci->ck", jl_w, lin.pix_res), data.corner_starts)
+        v = v + 1e-12 * np.trace(v, axis1=1, axis2=2)[:, None, None] * np.eye(6)
+        step = -np.linalg.solve(v, b[..., None])[..., 0]
+        delta[pix] += step
+        lin = linearize(data, state.with_delta(delta))
+        if float(np.max(np.abs(step))) < FREE_FIT_STEP_TOL:
+            break
+    norms = np.linalg.norm(lin.pix_res, axis=1)
+    w = huber_weights(norms, k)
+    ssr = np.zeros(data.n_frames)
+    if data.n_corners:
+        ssr[pix] = np.add.reduceat(w * norms**2, data.corner_starts)
+    return delta, ssr, frame_rms(data, lin.pix_res)
+
+
+def frame_tests(
+    data: ModelData,
+    state: ModelState,
+    weights: Weights,
+    neq: NormalEquations,
+    s_inv: FloatArray,
+    *,
+    start: FloatArray | None = None,
+) -> FrameTests:
+    """Run the robot-pose and pixel tests on every frame (module docstring).
+
+    Args:
+        data: Observations of the frames in the fit.
+        state: The current fit.
+        weights: Its noise model.
+        neq: Its normal equations (for the fitted model's global covariance).
+        s_inv: Covariance of the global parameters, (ng, ng).
+        start: Starting corrections for the free fits (PnP-implied), (n, 6).
+    """
+    n = data.n_frames
+    delta_free, ssr, free_rms = free_corrections(data, state, weights, start)
+    lin = linearize(data, state)
+    fit_rms = frame_rms(data, lin.pix_res)
+    loose = Weights(
+        pixel_sigma_px=weights.pixel_sigma_px,
+        huber_k=weights.huber_k,
+        pose_sigma_rad=weights.pose_sigma_rad,
+        pose_sigma_m=weights.pose_sigma_m,
+        robot_sigma=(LOOSE_PRIOR_SIGMA,) * 6,
+    )
+    blocks = normal_equations(data, state, lin, loose)
+    idx = np.arange(6)
+    v_obs = blocks.V.copy()
+    v_obs[:, idx, idx] -= 1.0 / LOOSE_PRIOR_SIGMA**2
+    counts = data.corners_per_frame()
+    has_pose = np.zeros(n, dtype=bool)
+    has_pose[data.pose_frame] = True
+    tested = (counts >= MIN_CORNERS_TESTED) | has_pose
+    reg = 1e-12 * np.maximum(np.trace(v_obs, axis1=1, axis2=2), 1e-300)
+    v_obs_reg = v_obs + reg[:, None, None] * np.eye(6)
+    v_inv = np.linalg.inv(v_obs_reg)
+    prop = v_inv @ np.transpose(blocks.W, (0, 2, 1)) @ s_inv @ blocks.W @ v_inv
+    base = v_inv + prop
+    base = 0.5 * (base + np.transpose(base, (0, 2, 1)))
+    sigma_d = np.asarray(weights.robot_sigma, dtype=np.float64) ** 2
+    m2 = np.where(tested, mahalanobis_sq(delta_free, base + np.diag(sigma_d)[None]), 0.0)
+    log_p_robot = np.asarray(stats.chi2.logsf(m2, 6), dtype=np.float64)
+    dof = np.maximum(2 * counts - 6, 1)
+    kappa = huber_consistency(weights.huber_k)
+    t_pix = ssr / (kappa * weights.pixel_sigma_px**2)
+    log_p_pix = np.where(counts >= MIN_CORNERS_TESTED, stats.chi2.logsf(t_pix, dof), 0.0).astype(
+        np.float64
+    )
+    return FrameTests(
+        correction=delta_free,
+        mahalanobis_sq=m2,
+        log_p_robot=log_p_robot,
+        log_p_pixels=log_p_pix,
+        free_rmse_px=free_rms,
+        fit_rmse_px=fit_rms,
+        tested=tested,
+        base_covariance=base,
+    )
+
+
+def mahalanobis_sq(vectors: FloatArray, covariances: FloatArray) -> FloatArray:
+    """`v_i^T C_i^-1 v_i` for stacks (n, k) and (n, k, k), solved after Jacobi scaling."""
+    d = np.sqrt(np.maximum(np.diagonal(covariances, axis1=1, axis2=2), 1e-300))
+    scaled = covariances / (d[:, :, None] * d[:, None, :])
+    z = vectors / d
+    return np.asarray(np.einsum("ni,ni->n", z, np.linalg.solve(scaled, z[..., None])[..., 0]))
+
+
+ROBUST_SIGMA_BOUNDS = (1e-9, 1.0)
+"""Search interval of the robust robot sigma (radians or metres)."""
+
+CHI2_3_MEDIAN = float(stats.chi2.median(3))
+"""Median of chi-square(3)."""
+
+
+def robust_robot_sigma(tests: FrameTests, block: slice) -> float:
+    """Robust robot sigma of one block (rotation 0:3 or translation 3:6) from free corrections.
+
+    Solves `median_i(d_i^T (C_i + s^2 I)^-1 d_i) = median(chi2(3))` for `s` (bisection in
+    log s), with `d_i` the block of frame i's free correction and `C_i` the block of its
+    prior-free covariance: a 50 %-breakdown estimate that uses each frame's own geometry.
+
+    Returns:
+        The sigma, 0 when even `s = 0` leaves the median below the chi-square median.
+    """
+    mask = tests.tested.astype(bool)
+    if mask.sum() < 2:
+        return 0.0
+    d = tests.correction[mask][:, block]
+    c = tests.base_covariance[mask][:, block, block]
+    eye = np.eye(3)
+
+    def excess(sigma: float) -> float:
+        return float(np.median(mahalanobis_sq(d, c + sigma**2 * eye))) - CHI2_3_MEDIAN
+
+    lo, hi = math.log(ROBUST_SIGMA_BOUNDS[0]), math.log(ROBUST_SIGMA_BOUNDS[1])
+    if excess(0.0) <= 0.0:
+        return 0.0
+    if excess(math.exp(hi)) > 0.0:
+        return math.exp(hi)
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if excess(math.exp(mid)) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return math.exp(0.5 * (lo + hi))
+
+
+def failing_frames(
+    tests: FrameTests, pixel_sigma_px: float
+) -> list[tuple[int, FrameReason, float]]:
+    """Frames that fail a test, worst first.
+
+    Returns:
+        (frame, reason, log p-value) sorted by log p-value ascending.
+    """
+    n = len(tests.mahalanobis_sq)
+    if n == 0:
+        return []
+    log_alpha = math.log(OUTLIER_ALPHA / n)
+    tested = tests.tested.astype(bool)
+    median_m2 = float(np.median(tests.mahalanobis_sq[tested])) if tested.any() else 0.0
+    out: list[tuple[int, FrameReason, float]] = []
+    for i in range(n):
+        if not tested[i]:
+            continue
+        robot_bad = (
+            tests.log_p_robot[i] < log_alpha and tests.mahalanobis_sq[i] > MEDIAN_FACTOR * median_m2
+        )
+        pix_bad = (
+            tests.log_p_pixels[i] < log_alpha
+            and np.isfinite(tests.free_rmse_px[i])
+            and tests.free_rmse_px[i] > PIXEL_OUTLIER_FACTOR * pixel_sigma_px
+        )
+        if robot_bad and (not pix_bad or tests.log_p_robot[i] <= tests.log_p_pixels[i]):
+            out.append((i, FrameReason.ROBOT_POSE, float(tests.log_p_robot[i])))
+        elif pix_bad:
+            out.append((i, FrameReason.PIXELS, float(tests.log_p_pixels[i])))
+    out.sort(key=lambda item: item[2])
+    return out
+
+
+def max_rejections(n_frames: int) -> int:
+    """Most frames the automatic rejection may remove from `n_frames`."""
+    return max(0, min(int(math.floor(MAX_REJECT_FRACTION * n_frames)), n_frames - MIN_FRAMES_KEPT))
+
+
+__all__ = [
+    "MAX_REJECT_FRACTION",
+    "MIN_FRAMES_KEPT",
+    "OUTLIER_ALPHA",
+    "FrameReason",
+    "FrameTests",
+    "failing_frames",
+    "frame_rms",
+    "frame_tests",
+    "free_corrections",
+    "mahalanobis_sq",
+    "max_rejections",
+    "robust_robot_sigma",
+]
