@@ -18,7 +18,27 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __version__ = "0.1.0"
 
+_LAZY = {
+    "calibrate": "handeye.api",
+    "compare_methods": "handeye.api",
+    "rotation_variety": "handeye.api",
+    "Calibration": "handeye.calibration",
+    "Setup": "handeye.setup",
+}
+
+
+def __getattr__(name: str) -> object:
+    """Import the facade lazily so that `import handeye` stays light."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    msg = f"module 'handeye' has no attribute {name!r}"
+    raise AttributeError(msg)
+
+
 __all__ = [
+    "Calibration",
     "CameraModel",
     "ConfigError",
     "DegenerateMotionError",
@@ -27,7 +47,11 @@ __all__ = [
     "HandEyeError",
     "InvalidInputError",
     "Pose",
+    "Setup",
     "SolverError",
     "TargetNotFoundError",
     "__version__",
+    "calibrate",
+    "compare_methods",
+    "rotation_variety",
 ]

@@ -24,9 +24,11 @@ from handeye.quality import (
     MethodAgreement,
     PoseResiduals,
     RotationVariety,
+    TargetConsistency,
     analyze_rotation_variety,
     compare_methods,
     compute_pose_diversity,
+    target_consistency,
     target_residuals,
 )
 from handeye.setup import Setup
@@ -73,6 +75,7 @@ class Calibration:
         residuals: Per-frame target-pose consistency with this result.
         diversity: Pose-set diagnostics of the used robot poses.
         variety: Spread of the relative rotation axes.
+        consistency: Largest deviations of the per-frame target pose estimates.
         frames: Status of every input frame.
         reprojection_rmse_px: Corner RMSE predicted through the chain, pixels (None: pose-only).
         per_frame_rmse_px: The same per used frame.
@@ -93,6 +96,7 @@ class Calibration:
     residuals: PoseResiduals
     diversity: DiversityReport
     variety: RotationVariety
+    consistency: TargetConsistency
     frames: tuple[FrameStatus, ...]
     reprojection_rmse_px: float | None
     per_frame_rmse_px: tuple[float | None, ...]
@@ -289,6 +293,9 @@ def calibrate_prepared(
         residuals=residuals,
         diversity=diversity,
         variety=variety,
+        consistency=target_consistency(
+            prepared.base_T_flange, prepared.camera_T_target, setup=prepared.setup, mount=mount
+        ),
         frames=prepared.status,
         reprojection_rmse_px=rmse,
         per_frame_rmse_px=per_frame,

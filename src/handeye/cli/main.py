@@ -16,6 +16,7 @@ COMMANDS: tuple[str, ...] = (
     "demo",
     "solve",
     "intrinsics",
+    "diagnose",
     "export",
     "import_",
     "target",

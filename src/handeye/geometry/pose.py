@@ -17,8 +17,9 @@ from scipy.spatial.transform import Rotation
 from handeye._types import Mat3, Mat4, Points3, Vec3
 from handeye.errors import FrameMismatchError, InvalidInputError
 
-ORTHONORMAL_TOL = 1e-6
-"""Largest accepted deviation |R^T R - I| (max element) for a rotation matrix."""
+ORTHONORMAL_TOL = 1e-4
+"""Largest accepted deviation |R^T R - I| (max element): rotations printed with 4+ decimals pass
+(and are re-orthonormalised); scaled or sheared matrices fail."""
 
 HOMOGENEOUS_ROW_TOL = 1e-9
 """Largest accepted deviation of a 4x4 matrix's last row from (0, 0, 0, 1)."""

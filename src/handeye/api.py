@@ -1,0 +1,119 @@
+"""The Python facade for people who script: `handeye.calibrate(...)` and friends.
+
+Example:
+    >>> import handeye
+    >>> result = handeye.calibrate(
+    ...     base_T_flange=robot_poses,          # 4x4 matrices (metres) or Poses
+    ...     images=image_paths,                 # paths or arrays
+    ...     target="chessboard:9x6:0.025",
+    ...     setup="eye-in-hand",
+    ... )
+    >>> result.flange_T_camera.as_matrix()
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from handeye.calibration import Calibration, Solver, calibrate_prepared
+from handeye.camera import CameraModel
+from handeye.errors import InvalidInputError
+from handeye.geometry import Pose
+from handeye.pipeline import ImageSource, prepare_frames
+from handeye.quality import MethodAgreement, RotationVariety, analyze_rotation_variety
+from handeye.setup import Setup
+from handeye.targets import Detection, Target, parse_target, target_from_dict
+
+
+def _poses(values: Sequence[Any], name: str) -> list[Pose]:
+    out = []
+    for index, value in enumerate(values):
+        if isinstance(value, Pose):
+            out.append(value)
+            continue
+        try:
+            out.append(Pose.from_matrix(np.asarray(value, dtype=np.float64)))
+        except InvalidInputError as err:
+            msg = f"{name}[{index}]: {err}"
+            raise InvalidInputError(msg) from None
+    return out
+
+
+def _target(value: Target | str | Mapping[str, Any] | None) -> Target | None:
+    if value is None or isinstance(value, Target):
+        return value
+    if isinstance(value, Mapping):
+        return target_from_dict(value)
+    return parse_target(str(value))
+
+
+def calibrate(
+    *,
+    base_T_flange: Sequence[Any],
+    images: Sequence[ImageSource] | None = None,
+    corners: Sequence[Detection] | None = None,
+    camera_T_target: Sequence[Any] | None = None,
+    target: Target | str | Mapping[str, Any] | None = None,
+    setup: Setup | str = Setup.EYE_IN_HAND,
+    method: str = "all",
+    solver: Solver | str = Solver.OPENCV,
+    camera: CameraModel | None = None,
+    workers: int = 2,
+) -> Calibration:
+    """Calibrate from robot poses plus images (or corners, or tracker poses).
+
+    Args:
+        base_T_flange: Flange pose in the robot base per frame: Pose or 4x4 (metres).
+        images: One image per frame (path or array); or give `corners` or `camera_T_target`.
+        corners: Pre-detected corners per frame.
+        camera_T_target: Target pose in the camera per frame (pose-only, from a tracker).
+        target: Target object, data set target dict or short form ("chessboard:9x6:0.025").
+        setup: "eye-in-hand" or "eye-to-hand".
+        method: Closed-form method name or "all" (the most central of all methods).
+        solver: Which estimate becomes the result.
+        camera: Known intrinsics; calibrated from the same images when None.
+        workers: Detection threads.
+
+    Returns:
+        A frozen `Calibration`: `.flange_T_camera` / `.base_T_camera`, `.target_pose`,
+        `.camera`, `.reprojection_rmse_px`, `.consistency`, `.frames`, `.agreement`, ...
+
+    Raises:
+        InvalidInputError: Malformed inputs, or too few usable frames.
+        DegenerateMotionError: Motions that do not constrain the mount.
+        SolverError: If no method produces a result.
+    """
+    poses = _poses(base_T_flange, "base_T_flange")
+    tracker = None if camera_T_target is None else _poses(camera_T_target, "camera_T_target")
+    prepared = prepare_frames(
+        setup=Setup.parse(setup),
+        target=_target(target),
+        camera=camera,
+        base_T_flange=poses,
+        images=images,
+        corners=corners,
+        poses=tracker,
+        workers=workers,
+    )
+    return calibrate_prepared(prepared, solver=solver, method=method)
+
+
+def compare_methods(**kwargs: Any) -> MethodAgreement:
+    """Run every closed-form method (same arguments as `calibrate`) and return their spread."""
+    kwargs["method"] = "all"
+    return calibrate(**kwargs).agreement
+
+
+def rotation_variety(
+    base_T_flange: Sequence[Any], *, setup: Setup | str = Setup.EYE_IN_HAND
+) -> RotationVariety:
+    """Spread of the relative motion axes (`axis_span_ratio` near 0: coplanar motions)."""
+    return analyze_rotation_variety(
+        _poses(base_T_flange, "base_T_flange"), setup=Setup.parse(setup)
+    )
+
+
+__all__ = ["calibrate", "compare_methods", "rotation_variety"]
