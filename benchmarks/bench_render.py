@@ -36,13 +36,15 @@ TARGETS: dict[str, Target] = {
 }
 
 
-def _views(target: Target, n: int, rng: np.random.Generator) -> list[Pose]:
+def _views(
+    target: Target, n: int, rng: np.random.Generator, distance_m: tuple[float, float] = (0.4, 0.9)
+) -> list[Pose]:
     x0, y0, x1, y1 = target_extent_m(target)
     centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
     views = []
     for _ in range(n):
         rotation = Pose.from_rotvec(rng.uniform(-0.5, 0.5, 3), np.zeros(3)).rotation
-        distance = rng.uniform(0.4, 0.9)
+        distance = rng.uniform(*distance_m)
         views.append(Pose(rotation, np.array([0.0, 0.0, distance]) - rotation @ centre))
     return views
 
@@ -80,6 +82,12 @@ def main() -> int:
         noisy_ms, noisy_ok = _time(target, views, ImageNoise.realistic())
         rows.append((name, sharp_ms, noisy_ms, sharp_ok, noisy_ok))
         print(f"{name}: sharp {sharp_ms:.1f} ms, realistic noise {noisy_ms:.1f} ms", file=sys.stderr)
+    # Worst case: the board covers the whole frame (every pixel is looked up).
+    board = TARGETS["ChArUco 8x6, 40/30 mm"]
+    close = _views(board, args.repeats, rng, distance_m=(0.2, 0.25))
+    render_target(board, CAMERA, close[0], rng=rng)
+    full_ms, _ = _time(board, close, None)
+    full_noisy_ms, _ = _time(board, close, ImageNoise.realistic())
     command = "  .venv/bin/python benchmarks/bench_render.py" + (
         f" --repeats {args.repeats}" if args.repeats != 30 else ""
     )
@@ -104,6 +112,8 @@ def main() -> int:
         )
     lines += [
         "",
+        f"Board filling the whole frame (ChArUco at 0.20-0.25 m, every pixel textured): "
+        f"{full_ms:.1f} ms sharp, {full_noisy_ms:.1f} ms with realistic noise.",
         f"First frame of a new camera model (per-pixel undistortion, then cached): {cold_ms:.0f} ms.",
         "`realistic noise` is `ImageNoise.realistic()` (blur 0.7 px, read noise 2, shot noise, "
         "20 % vignetting).",

@@ -197,7 +197,7 @@ INVALID_CASES = [
     ("missing_image", _set_frame(0, "image", "images/404.png"),
      r"frame 0: image 'images/404\.png' not found at .*404\.png"),
     ("unknown_target", lambda d: d["target"].__setitem__("type", "circlegrid"),
-     r"target\.type: expected one of chessboard, charuco, aprilgrid, got 'circlegrid'"),
+     r"target\.type: expected one of 'chessboard', 'charuco', 'aprilgrid', got 'circlegrid'"),
     ("duplicate_ids", lambda d: d["frames"][1]["corners"].__setitem__("ids", [0, 1, 1]),
      r"frame 1: corners\.ids: expected unique ids, got duplicates \[1\]"),
     ("ids_outside", lambda d: d["frames"][1]["corners"].__setitem__("ids", [0, 48, 60]),

@@ -295,13 +295,6 @@ def test_calibrate_intrinsics_reproduces_opencv_left_chessboard():
     assert max(result.per_image_rms_px) < 0.3
 
 
-CHESSBOARD_OUTLIER_REASON = (
-    "Chessboard.detect finds these 640x480 boards on the half-size pyramid level and some corners "
-    "are not recovered (Tabb images 4, 9, 54 off by 5-8 px): RMS 0.277 px and fx 1050.0, against "
-    "0.200 px and 1080.2 with full-resolution detection"
-)
-
-
 def test_calibrate_intrinsics_reproduces_opencv_left_with_chessboard_target():
     chessboard = pytest.importorskip("handeye.targets.chessboard")
     root = shared_data("opencv_left_right_chessboard")
@@ -322,9 +315,9 @@ def _tabb_images() -> list[np.ndarray]:
     return [cv2.imread(str(root / f"image{k:02d}.png"), cv2.IMREAD_GRAYSCALE) for k in range(88)]
 
 
-def _assert_tabb_intrinsics(result: IntrinsicsResult) -> None:
+def _assert_tabb_intrinsics(result: IntrinsicsResult, *, max_rms_px: float) -> None:
     assert result.n_images == 88
-    assert result.rms_px == pytest.approx(0.2004, abs=0.01)
+    assert result.rms_px <= max_rms_px
     assert result.camera.fx == pytest.approx(1080.20, abs=3.0)
     assert result.camera.fy == pytest.approx(1081.58, abs=3.0)
     # Tabb's own model (fx 1081.59, fy 1083.49) lies within the reported 1-sigma band.
@@ -350,16 +343,19 @@ def test_calibrate_intrinsics_tabb_ds1_matches_source_numbers():
         corners = cv2.cornerSubPix(image, corners, (5, 5), (-1, -1), criteria)
         detections.append(Detection(ids, corners.reshape(-1, 2), object_points))
 
-    _assert_tabb_intrinsics(calibrate_intrinsics(detections, (640, 480)))
+    result = calibrate_intrinsics(detections, (640, 480))
+
+    assert result.rms_px == pytest.approx(0.2004, abs=0.01)
+    _assert_tabb_intrinsics(result, max_rms_px=0.21)
 
 
-@pytest.mark.xfail(strict=True, reason=CHESSBOARD_OUTLIER_REASON)
 def test_calibrate_intrinsics_tabb_ds1_with_chessboard_target():
     chessboard = pytest.importorskip("handeye.targets.chessboard")
     target = chessboard.Chessboard((8, 6), 0.0285)
     detections = [target.detect(image) for image in _tabb_images()]
 
-    _assert_tabb_intrinsics(calibrate_intrinsics(detections, (640, 480)))
+    # At least as good as plain OpenCV detection (SOURCE.md: 0.2004 px).
+    _assert_tabb_intrinsics(calibrate_intrinsics(detections, (640, 480)), max_rms_px=0.21)
 
 
 def test_calibrate_intrinsics_industrial_charuco_partial_views_near_repo_intrinsics():

@@ -88,8 +88,23 @@ def test_style_core_has_no_non_si_identifiers():
     )
 
 
+def _lazy_names(tree: ast.Module) -> set[str]:
+    """String keys of module-level dicts, when the module resolves names in `__getattr__`."""
+    has_getattr = any(
+        isinstance(node, ast.FunctionDef) and node.name == "__getattr__" for node in tree.body
+    )
+    if not has_getattr:
+        return set()
+    keys: set[str] = set()
+    for node in tree.body:
+        value = node.value if isinstance(node, ast.Assign | ast.AnnAssign) else None
+        if isinstance(value, ast.Dict):
+            keys.update(k.value for k in value.keys if isinstance(k, ast.Constant))
+    return {k for k in keys if isinstance(k, str)}
+
+
 def _module_bindings(tree: ast.Module) -> set[str]:
-    names: set[str] = set()
+    names: set[str] = _lazy_names(tree)
     for node in tree.body:
         if isinstance(node, ast.Import | ast.ImportFrom):
             names.update((a.asname or a.name).split(".")[0] for a in node.names)

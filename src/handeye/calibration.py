@@ -38,6 +38,9 @@ from handeye.targets import Detection
 
 logger = logging.getLogger(__name__)
 
+RECOMMENDED_FRAMES = 10
+"""Fewer used frames than this makes the verdict ask for more poses."""
+
 
 class Solver(str, Enum):
     """Which estimate becomes the result."""
@@ -191,15 +194,16 @@ def _verdict(
     n_used: int,
     n_total: int,
 ) -> str:
-    scatter_mm = residuals.summary.translation_max_m * 1000.0
-    spread_deg = float(np.degrees(agreement.max_pairwise_rotation_rad))
-    spread_mm = agreement.max_pairwise_translation_m * 1000.0
+    """One line a user can act on (text in mm and degrees)."""
+    scatter = residuals.summary.translation_max_m
+    spread_rad = agreement.max_pairwise_rotation_rad
+    spread_m = agreement.max_pairwise_translation_m
     facts = (
-        f"{n_used}/{n_total} frames used; methods agree within {spread_deg:.2f} deg / "
-        f"{spread_mm:.1f} mm; target scatter up to {scatter_mm:.1f} mm"
+        f"{n_used}/{n_total} frames used; methods agree within {np.degrees(spread_rad):.2f} deg / "
+        f"{spread_m * 1000.0:.1f} mm; target scatter up to {scatter * 1000.0:.1f} mm"
     )
-    if n_used < 10:
-        return f"CHECK: only {facts}; capture at least 10-15 diverse poses"
+    if n_used < RECOMMENDED_FRAMES:
+        return f"CHECK: only {facts}; capture at least {RECOMMENDED_FRAMES}-15 diverse poses"
     if agreement.warnings or cal_warnings:
         return f"CHECK: {facts}; see the warnings and the pose diversity feedback"
     return f"GOOD: {facts}"

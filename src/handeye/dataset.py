@@ -55,7 +55,6 @@ MAX_TRANSLATION_M = 10.0
 """Largest accepted |translation| of a stored pose; beyond it the value is probably in mm."""
 ROUNDED_ROTATION_TOL = 1e-4
 """Largest |R^T R - I| accepted (and projected onto SO(3)) for rotations printed with few digits."""
-TARGET_TYPES = ("chessboard", "charuco", "aprilgrid")
 _TOP_KEYS = ("format", "setup", "target", "camera", "meta", "frames")
 _FRAME_KEYS = ("name", "time_s", "base_T_flange", "image", "corners", "camera_T_target", "meta")
 
@@ -361,13 +360,6 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
     target = None
     if data.get("target") is not None:
         spec = data["target"]
-        if not isinstance(spec, Mapping):
-            msg = f"target: expected an object with 'type', got {spec!r:.60}"
-            raise InvalidInputError(msg)
-        kind = spec.get("type")
-        if kind not in TARGET_TYPES:
-            msg = f"target.type: expected one of {', '.join(TARGET_TYPES)}, got {kind!r}"
-            raise InvalidInputError(msg)
         target = target_from_dict(spec, where="target")
     camera = None
     if data.get("camera") is not None:
@@ -502,14 +494,7 @@ def _rerooted(dataset: Dataset, folder: Path) -> Dataset:
     for frame in dataset.frames:
         if frame.image is not None and not Path(frame.image).is_absolute():
             rel = os.path.relpath((root / frame.image).resolve(), folder.resolve())
-            frame = Frame(
-                base_T_flange=frame.base_T_flange,
-                image=Path(rel).as_posix(),
-                name=frame.name,
-                time_s=frame.time_s,
-                meta=frame.meta,
-                extra=frame.extra,
-            )
+            frame = dataclasses.replace(frame, image=Path(rel).as_posix())
         frames.append(frame)
     return dataclasses.replace(dataset, frames=tuple(frames))
 
@@ -527,10 +512,10 @@ def save_dataset(dataset: Dataset, folder: Path | str) -> Path:
     from handeye.io._atomic import atomic_write_json
 
     out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
     if not dataset.frames:
         msg = "frames: expected at least one frame to save, got none"
         raise InvalidInputError(msg)
+    out.mkdir(parents=True, exist_ok=True)  # before checks: `../` needs existing folders
     saved = dataclasses.replace(_rerooted(dataset, out), root=out)
     _check_images(saved)
     return atomic_write_json(out / DATASET_FILE, dataset_to_dict(saved))
@@ -561,7 +546,6 @@ __all__ = [
     "FORMAT_TAG",
     "MAX_TRANSLATION_M",
     "ROUNDED_ROTATION_TOL",
-    "TARGET_TYPES",
     "Dataset",
     "Frame",
     "FrameKind",

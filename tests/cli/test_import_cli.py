@@ -111,7 +111,6 @@ def test_import_cli_rwhe_with_target(
     assert (tmp_path / "out" / "images" / "02.png").is_file()
 
 
-@pytest.mark.slow
 def test_import_cli_tabb_real(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     source = shared_data("tabb_rwhec_ds1")
     assert cli_main.main(["import", "tabb", str(source), str(tmp_path / "ds1")]) == 0

@@ -172,10 +172,10 @@ def test_parse_target_file_errors(tmp_path):
     with pytest.raises(InvalidInputError, match="is not valid JSON"):
         parse_target(str(bad))
     with pytest.raises(
-        InvalidInputError, match="expected a target object .* or a data set with a 'target' key"
+        InvalidInputError, match=r"expected a target object .* or a data set with a 'target' key"
     ):
         parse_target(str(other))
-    with pytest.raises(InvalidInputError, match="is a folder without dataset.json"):
+    with pytest.raises(InvalidInputError, match=r"is a folder without dataset\.json"):
         parse_target(str(empty))
     with pytest.raises(InvalidInputError, match="the data set has no target"):
         parse_target(str(pose_only))

@@ -34,7 +34,8 @@ def test_write_printable_pdf_page_has_the_board_plus_margin_size(tmp_path):
     assert width_mm == pytest.approx(info.width_m * 1000, abs=0.01)
     assert height_mm == pytest.approx(info.height_m * 1000, abs=0.01)
     assert height_mm > 175.0 + 20.0  # board, margins and the footer
-    assert info.format == "pdf" and info.dpi == 300
+    assert info.format == "pdf"
+    assert info.dpi == 300
 
 
 def test_write_printable_png_carries_its_dpi_and_detects_as_the_target(tmp_path):

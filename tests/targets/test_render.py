@@ -33,7 +33,7 @@ def test_render_texture_edges_are_exact_to_the_grey_level_quantisation():
     board = Chessboard((9, 6), 0.025)
     tex = render_texture(board, pixels_per_m=PPM, margin_m=0.01)
     image = tex.image.astype(np.float64) / 255.0
-    row = int(round((-0.0125 - tex.origin_m[1]) * PPM))  # middle of the first row of squares
+    row = round((-0.0125 - tex.origin_m[1]) * PPM)  # middle of the first row of squares
 
     darkness = 1.0 - image[row]
     # Left edge of the first (black) square at x = -s: pixel k holds k + 1 - e of black.
@@ -74,7 +74,8 @@ def test_render_texture_covers_the_target_extent_plus_margin():
 
     assert extent == pytest.approx((0.0, 0.0, 0.14, 0.09))
     assert tex.image.shape == (100, 150)
-    assert tex.image[:5].min() == 255 and tex.image[:, :5].min() == 255  # white margin
+    assert tex.image[:5].min() == 255
+    assert tex.image[:, :5].min() == 255
     assert tex.image[5:10, 5:10].max() == 0  # tag 0's black border starts at the margin
 
 
@@ -84,7 +85,7 @@ def test_target_texture_is_read_only_and_validated():
     with pytest.raises(ValueError, match="read-only"):
         tex.image[0, 0] = 1
     with pytest.raises(
-        InvalidInputError, match="texture.pixels_per_m: expected a finite value > 0"
+        InvalidInputError, match=r"texture\.pixels_per_m: expected a finite value > 0"
     ):
         TargetTexture(tex.image, 0.0, (0.0, 0.0))
     with pytest.raises(InvalidInputError, match=r"texture.image: expected a grey \(H, W\) image"):
@@ -111,4 +112,6 @@ def test_rasterize_overlapping_rectangles_do_not_double_darken():
 
     assert image.min() == 0
     assert image[0, :4].tolist() == [0, 0, 0, 0]
-    assert image[3, 5] == 0 and image[0, 5] == 255 and image[7, 7] == 255
+    assert image[3, 5] == 0
+    assert image[0, 5] == 255
+    assert image[7, 7] == 255

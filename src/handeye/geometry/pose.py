@@ -73,6 +73,8 @@ class Pose:
     rotation: Mat3
     translation: Vec3
 
+    __array_ufunc__ = None  # `Pose @ ndarray` raises TypeError instead of numpy's broadcasting
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "rotation", _checked_rotation(self.rotation))
         object.__setattr__(self, "translation", _checked_vector(self.translation, 3, "translation"))

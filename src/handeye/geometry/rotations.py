@@ -57,7 +57,7 @@ def matrix_from_orientation_vector(axis: Sequence[float], theta_rad: float) -> M
         msg = "orientation vector: expected a non-zero (o_x, o_y, o_z), got (0, 0, 0)"
         raise InvalidInputError(msg)
     ox, oy, oz = o / norm
-    lat = float(np.arccos(np.clip(oz, -1.0, 1.0)))
+    lat = float(np.arctan2(np.hypot(ox, oy), oz))  # precise near the poles, unlike arccos
     lon = 0.0 if 1.0 - abs(oz) <= OV_POLE_TOL else float(np.arctan2(oy, ox))
     return _rz(lon) @ _ry(lat) @ _rz(theta_rad)
 

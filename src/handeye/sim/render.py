@@ -65,6 +65,9 @@ WINDOW_EDGE_SAMPLES = 32
 WINDOW_PAD_PX = 3
 """Pixels added around that window."""
 
+MAX_BLEND_LEVELS = 3
+"""Most pyramid levels sampled per frame (pixels needing coarser ones are under-filtered)."""
+
 LEVEL_GRID_STEP_PX = 8
 """Pixel spacing of the grid on which the mip level is estimated."""
 
@@ -106,8 +109,8 @@ def _pyramid(
 @functools.lru_cache(maxsize=4)
 def _rays(
     width: int, height: int, k_bytes: bytes, dist_bytes: bytes
-) -> tuple[Float32Array, Float32Array, Float32Array]:
-    """Undistorted normalised coordinates (x, y) of every pixel, and the vignetting radius."""
+) -> tuple[Float32Array, Float32Array]:
+    """Undistorted normalised (x, y) of every pixel, (H, W, 2), and the vignetting radius^2."""
     k = np.frombuffer(k_bytes, dtype=np.float64).reshape(3, 3)
     dist = np.frombuffer(dist_bytes, dtype=np.float64)
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
@@ -116,14 +119,12 @@ def _rays(
         normalised = cv2.undistortPoints(pixels, k, dist, criteria=UNDISTORT_CRITERIA)
     else:
         normalised = cv2.undistortPoints(pixels, k, np.zeros(5))
-    xy = normalised.reshape(height, width, 2)
+    xy = np.ascontiguousarray(normalised.reshape(height, width, 2), dtype=np.float32)
     radius2 = ((u - k[0, 2]) ** 2 + (v - k[1, 2]) ** 2).astype(np.float32)
     radius2 /= max(float(radius2.max()), 1.0)
-    return (
-        np.ascontiguousarray(xy[:, :, 0], dtype=np.float32),
-        np.ascontiguousarray(xy[:, :, 1], dtype=np.float32),
-        radius2,
-    )
+    xy.setflags(write=False)
+    radius2.setflags(write=False)
+    return xy, radius2
 
 
 def camera_rays(camera: CameraModel) -> tuple[Float32Array, Float32Array]:
@@ -132,8 +133,8 @@ def camera_rays(camera: CameraModel) -> tuple[Float32Array, Float32Array]:
     Cached per camera model (size, K, dist); the first call for a camera undistorts every
     pixel, later calls are free.
     """
-    x, y, _ = _rays(camera.width, camera.height, camera.K.tobytes(), camera.dist.tobytes())
-    return x, y
+    xy, _ = _rays(camera.width, camera.height, camera.K.tobytes(), camera.dist.tobytes())
+    return np.ascontiguousarray(xy[:, :, 0]), np.ascontiguousarray(xy[:, :, 1])
 
 
 @functools.lru_cache(maxsize=32)
@@ -144,11 +145,12 @@ def _extent(target: Target) -> tuple[float, float, float, float]:
 
 def _image_window(
     camera: CameraModel, camera_T_target: Pose, target: Target, margin_m: float
-) -> tuple[int, int, int, int] | None:
+) -> tuple[int, int, int, int, bool] | None:
     """Pixel rows and columns (r0, r1, c0, c1) that can show the board, or None for none.
 
     Projects densely sampled edges of the board plus margin; when part of it lies behind the
-    camera the whole image is returned.
+    camera the whole image is returned. The flag is True when the whole board is in front of
+    the camera (then no ray that meets the plane behind the camera can meet the board).
     """
     x0, y0, x1, y1 = _extent(target)
     pad = margin_m + 1e-3
@@ -164,15 +166,15 @@ def _image_window(
     if np.all(points[:, 2] <= 0.0):
         return None
     if np.any(points[:, 2] <= 1e-3):
-        return 0, camera.height, 0, camera.width
+        return 0, camera.height, 0, camera.width, False
     uv = camera.project(points)
-    c0 = max(int(math.floor(float(uv[:, 0].min()))) - WINDOW_PAD_PX, 0)
-    c1 = min(int(math.ceil(float(uv[:, 0].max()))) + WINDOW_PAD_PX + 1, camera.width)
-    r0 = max(int(math.floor(float(uv[:, 1].min()))) - WINDOW_PAD_PX, 0)
-    r1 = min(int(math.ceil(float(uv[:, 1].max()))) + WINDOW_PAD_PX + 1, camera.height)
+    c0 = max(math.floor(float(uv[:, 0].min())) - WINDOW_PAD_PX, 0)
+    c1 = min(math.ceil(float(uv[:, 0].max())) + WINDOW_PAD_PX + 1, camera.width)
+    r0 = max(math.floor(float(uv[:, 1].min())) - WINDOW_PAD_PX, 0)
+    r1 = min(math.ceil(float(uv[:, 1].max())) + WINDOW_PAD_PX + 1, camera.height)
     if c1 - c0 < 2 or r1 - r0 < 2:
         return None
-    return r0, r1, c0, c1
+    return r0, r1, c0, c1, True
 
 
 def _texture_ppm(
@@ -235,87 +237,90 @@ def render_target(
     background = int(background_level)
     ppm_wanted = _texture_ppm(camera, camera_T_target, target, margin_m)
     levels, ppm, origin_x, origin_y = _pyramid(target, ppm_wanted, float(margin_m), background)
-    xs_all, ys_all, radius2 = _rays(
-        camera.width, camera.height, camera.K.tobytes(), camera.dist.tobytes()
-    )
-    out = np.full(xs_all.shape, float(background), np.float32)
+    xy_all, radius2 = _rays(camera.width, camera.height, camera.K.tobytes(), camera.dist.tobytes())
+    out = np.full(radius2.shape, float(background), np.float32)
     window = _image_window(camera, camera_T_target, target, margin_m)
-    # Plane homography: lambda (x, y, 1) = [r1 r2 t] (X, Y, 1)  =>  (X, Y, 1) ~ H^-1 (x, y, 1).
+    # Plane homography: lambda (x, y, 1) = [r1 r2 t] (X, Y, 1)  =>  (X, Y, 1) ~ H^-1 (x, y, 1),
+    # then texture pixels (u, v, 1) = A (X, Y, 1).
     r = camera_T_target.rotation
     h = np.column_stack([r[:, 0], r[:, 1], camera_T_target.translation])
     if window is None or abs(float(np.linalg.det(h))) < 1e-15:
         # Nothing of the board in front of the camera, or the camera in its plane.
         return _finish(out, effects, radius2, rng)
-    r0, r1, c0, c1 = window
-    xs, ys = xs_all[r0:r1, c0:c1], ys_all[r0:r1, c0:c1]
-    hi = np.linalg.inv(h).astype(np.float32)
-    w = hi[2, 0] * xs + hi[2, 1] * ys + hi[2, 2]
-    valid = w > MIN_RAY_DEPTH
-    inv_w = np.where(valid, 1.0 / np.where(valid, w, 1.0), 0.0).astype(np.float32)
-    scale = np.float32(ppm)
-    tu = ((hi[0, 0] * xs + hi[0, 1] * ys + hi[0, 2]) * inv_w - np.float32(origin_x)) * scale
-    tv = ((hi[1, 0] * xs + hi[1, 1] * ys + hi[1, 2]) * inv_w - np.float32(origin_y)) * scale
-    tu -= np.float32(0.5)
-    tv -= np.float32(0.5)
-    tu[~valid] = _FAR
-    tv[~valid] = _FAR
-
-    level = _mip_level(tu, tv, valid, len(levels) - 1)
-    out[r0:r1, c0:c1] = _sample(levels, tu, tv, level, valid, background)
+    r0, r1, c0, c1, in_front = window
+    to_texture = np.array(
+        [[ppm, 0.0, -origin_x * ppm - 0.5], [0.0, ppm, -origin_y * ppm - 0.5], [0.0, 0.0, 1.0]]
+    )
+    hom = to_texture @ np.linalg.inv(h)
+    rays = np.ascontiguousarray(xy_all[r0:r1, c0:c1])
+    shape = rays.shape
+    if in_front:
+        maps = cv2.perspectiveTransform(rays.reshape(-1, 1, 2), hom).reshape(shape)
+        valid = None
+    else:
+        w = hom[2, 0] * rays[:, :, 0] + hom[2, 1] * rays[:, :, 1] + hom[2, 2]
+        valid = w > MIN_RAY_DEPTH
+        maps = cv2.perspectiveTransform(rays.reshape(-1, 1, 2), hom).reshape(shape)
+        maps[~valid] = _FAR
+    maps = np.asarray(maps, dtype=np.float32).reshape(shape)
+    level = _mip_level(maps, valid, len(levels) - 1)
+    out[r0:r1, c0:c1] = _sample(levels, maps, level, valid, background)
     return _finish(out, effects, radius2, rng)
 
 
-def _mip_level(tu: Float32Array, tv: Float32Array, valid: Any, top: int) -> Float32Array:
+def _mip_level(maps: Float32Array, valid: Any, top: int) -> Float32Array:
     """Per-pixel pyramid level log2(texels per pixel), estimated on a coarse grid."""
     s = LEVEL_GRID_STEP_PX
-    height, width = tu.shape
-    gu, gv, gok = tu[::s, ::s], tv[::s, ::s], valid[::s, ::s]
-    if gu.shape[0] < 2 or gu.shape[1] < 2:
-        return np.zeros(tu.shape, np.float32)
-    # Forward differences between grid points s pixels apart (last row/column repeated).
-    du_x = np.diff(gu, axis=1, append=2 * gu[:, -1:] - gu[:, -2:-1])
-    dv_x = np.diff(gv, axis=1, append=2 * gv[:, -1:] - gv[:, -2:-1])
-    du_y = np.diff(gu, axis=0, append=2 * gu[-1:, :] - gu[-2:-1, :])
-    dv_y = np.diff(gv, axis=0, append=2 * gv[-1:, :] - gv[-2:-1, :])
-    foot = np.maximum(np.hypot(du_x, dv_x), np.hypot(du_y, dv_y)) / np.float32(s)
-    ok = gok & np.roll(gok, -1, axis=0) & np.roll(gok, -1, axis=1)
-    lv = np.where(ok, np.log2(np.maximum(foot, np.float32(1e-6))), np.float32(top))
-    lv = np.clip(lv.astype(np.float32), 0.0, float(top))
+    height, width = maps.shape[:2]
+    grid = maps[::s, ::s].astype(np.float64)
+    if grid.shape[0] < 2 or grid.shape[1] < 2:
+        return np.zeros((height, width), np.float32)
+    # Forward differences between grid points s pixels apart (last row/column extrapolated).
+    dx = np.diff(grid, axis=1, append=2 * grid[:, -1:] - grid[:, -2:-1])
+    dy = np.diff(grid, axis=0, append=2 * grid[-1:, :] - grid[-2:-1, :])
+    foot = np.maximum(np.hypot(dx[..., 0], dx[..., 1]), np.hypot(dy[..., 0], dy[..., 1])) / s
+    lv = np.log2(np.maximum(foot, 1e-6))
+    if valid is not None:
+        ok = valid[::s, ::s]
+        ok = ok & np.roll(ok, -1, axis=0) & np.roll(ok, -1, axis=1)
+        lv = np.where(ok, lv, float(top))
+    lv = np.clip(lv, 0.0, float(top)).astype(np.float32)
     return np.asarray(cv2.resize(lv, (width, height), interpolation=cv2.INTER_LINEAR))
 
 
 def _sample(
     levels: tuple[Image, ...],
-    tu: Float32Array,
-    tv: Float32Array,
+    maps: Float32Array,
     level: Float32Array,
     valid: Any,
     background: int,
 ) -> Float32Array:
-    """Trilinear texture lookup: bilinear on the two pyramid levels nearest `level`."""
-    if not valid.any():
-        return np.full(tu.shape, float(background), np.float32)
-    lo = math.floor(float(level[valid].min()))
-    hi = min(math.ceil(float(level[valid].max())), len(levels) - 1)
-    out = np.zeros(tu.shape, np.float32)
-    weight_sum = np.zeros(tu.shape, np.float32)
+    """Trilinear texture lookup: bilinear on the two pyramid levels nearest `level`.
+
+    At most MAX_BLEND_LEVELS consecutive levels are sampled (from the finest one a pixel
+    needs); the level map is clamped to them, so the blend weights sum to one.
+    """
+    lo = math.floor(float(level.min()))
+    hi = min(math.ceil(float(level.max())), len(levels) - 1, lo + MAX_BLEND_LEVELS - 1)
+    if hi > lo:
+        level = np.clip(level, float(lo), float(hi))
+    out = np.zeros(level.shape, np.float32)
     for k in range(lo, hi + 1):
-        weight = np.maximum(np.float32(0.0), np.float32(1.0) - np.abs(level - np.float32(k)))
-        if not np.any(weight > 0):
-            continue
-        factor = np.float32(0.5**k)
         sampled = cv2.remap(
             levels[k],
-            tu * factor,
-            tv * factor,
+            maps * np.float32(0.5**k),
+            None,
             cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_CONSTANT,
             borderValue=float(background),
         )
-        out += weight * sampled.astype(np.float32)
-        weight_sum += weight
-    out /= np.maximum(weight_sum, np.float32(1e-6))
-    out[~valid] = float(background)
+        if hi == lo:
+            out = sampled.astype(np.float32)
+            break
+        weight = np.maximum(np.float32(0.0), np.float32(1.0) - np.abs(level - np.float32(k)))
+        out += weight * sampled
+    if valid is not None:
+        out[~valid] = float(background)
     return out
 
 

@@ -429,13 +429,18 @@ def _vce(fit: _Fit, *, robust: bool, max_vce: int, max_iterations: int) -> None:
             break
 
 
-def _frame_tests(fit: _Fit, pnp_local: dict[int, Pose]) -> FrameTests:
-    """Frame tests at the current fit."""
+def _frame_tests(
+    fit: _Fit, pnp_local: dict[int, Pose], previous: FrameTests | None = None
+) -> FrameTests:
+    """Frame tests at the current fit (free fits start from `previous` when it matches)."""
     weights = fit.levels.weights(fit.huber_k)
     lin = bm.linearize(fit.data, fit.state)
     neq = normal_equations(fit.data, fit.state, lin, weights)
     s_inv, _, _ = covariance_blocks(neq)
-    start = _pnp_corrections(fit.data, fit.state, pnp_local)
+    if previous is not None and previous.correction.shape[0] == fit.data.n_frames:
+        start = previous.correction
+    else:
+        start = _pnp_corrections(fit.data, fit.state, pnp_local)
     return frame_tests(fit.data, fit.state, weights, neq, s_inv, start=start)
 
 
@@ -470,7 +475,7 @@ def _robust_levels(
         )
         fit.levels = fit.levels.replace(**changes)
         _run_lm(fit, options.max_iterations)
-        tests = _frame_tests(fit, pnp_local)
+        tests = _frame_tests(fit, pnp_local, tests)
         if worst < ROBUST_TOL:
             break
     return tests
@@ -702,9 +707,6 @@ def solve_bundle(
                 suspects = [(active[i], reason) for i, reason, _ in bad]
                 break
             reject(tests, bad[0][0], bad[0][1])
-            fit.levels = fit.levels.replace(
-                **{name: float(getattr(levels0, name)) for name in robot_estimated}
-            )
     fit.estimate = frozenset(
         name
         for name in estimate
@@ -713,10 +715,12 @@ def solve_bundle(
     _vce(
         fit, robust=False, max_vce=options.max_vce_iterations, max_iterations=options.max_iterations
     )
+    last_tests: FrameTests | None = None
     if options.reject_outliers and not suspects:
         # A last check at the plain estimates (they can be tighter than the robust ones).
         while True:
             tests = _frame_tests(fit, pnp_local)
+            last_tests = tests
             bad = failing_frames(tests, fit.levels.pixel_noise_px)
             if not bad:
                 break
@@ -776,7 +780,7 @@ def solve_bundle(
     info = fit.info
     if info is not None and not info.success:
         warnings.append(f"final fit did not converge: {info.message}")
-    final_tests = _frame_tests(fit, pnp_local)
+    final_tests = _frame_tests(fit, pnp_local, last_tests)
     frames = _frame_statuses(
         data_all=data_all,
         fit=fit,

@@ -6,9 +6,10 @@ Test for frame i (robot pose vs. the rest), at the current fit (X, Y, noise leve
    with X and Y fixed and no prior (a per-frame 6-DoF Gauss-Newton on the corners, Huber
    weighted, started from the PnP-implied correction; exact for pose-only observations).
 2. Its covariance under "frame i is fine": the prior `Sigma_d` plus the observation noise
-   `V_obs^-1` plus the propagated uncertainty of (X, Y), `V_obs^-1 W_i^T S^-1 W_i V_obs^-1`
-   (`V_obs`, `W_i`: frame i's observation blocks of the normal equations, `S^-1`: covariance of
-   the global parameters).
+   `V_obs^-1` minus what the fit of (X, Y) absorbs because frame i is part of it,
+   `V_obs^-1 W_i^T S^-1 W_i V_obs^-1` (`V_obs`, `W_i`: frame i's observation blocks of the
+   normal equations, `S^-1`: covariance of the global parameters) - an internally studentised
+   residual, as in Baarda's w-test.
 3. `m_i^2 = d^T Sigma^-1 d` is chi-square with 6 degrees of freedom; its p-value (Bonferroni
    over the frames) and `m_i^2` relative to the median over frames decide. The median guard
    keeps a mis-scaled noise model (heavy-tailed real robots) from rejecting frames wholesale.
@@ -96,8 +97,10 @@ class FrameTests:
         free_rmse_px: Pixel RMS per coordinate of the free fit (PnP floor), NaN for pose frames.
         fit_rmse_px: Pixel RMS per coordinate of the current fit, NaN for pose frames.
         tested: Frames the tests apply to, (n,) bool.
-        base_covariance: Covariance of `d_i^free` without the robot prior: observation noise
-            plus propagated (X, Y) uncertainty, (n, 6, 6).
+        obs_covariance: Covariance of `d_i^free` from the frame's own observation noise,
+            `V_obs^-1`, (n, 6, 6).
+        leverage: The part of it the fit of (X, Y) absorbs because the frame is in the fit,
+            `V_obs^-1 W_i^T S^-1 W_i V_obs^-1`, (n, 6, 6).
     """
 
     correction: FloatArray
@@ -107,7 +110,8 @@ class FrameTests:
     free_rmse_px: FloatArray
     fit_rmse_px: FloatArray
     tested: FloatArray
-    base_covariance: FloatArray
+    obs_covariance: FloatArray
+    leverage: FloatArray
 
 
 def frame_rms(data: ModelData, residuals: FloatArray) -> FloatArray:
@@ -210,10 +214,10 @@ def frame_tests(
     v_obs_reg = v_obs + reg[:, None, None] * np.eye(6)
     v_inv = np.linalg.inv(v_obs_reg)
     prop = v_inv @ np.transpose(blocks.W, (0, 2, 1)) @ s_inv @ blocks.W @ v_inv
-    base = v_inv + prop
-    base = 0.5 * (base + np.transpose(base, (0, 2, 1)))
-    sigma_d = np.asarray(weights.robot_sigma, dtype=np.float64) ** 2
-    m2 = np.where(tested, mahalanobis_sq(delta_free, base + np.diag(sigma_d)[None]), 0.0)
+    v_inv = 0.5 * (v_inv + np.transpose(v_inv, (0, 2, 1)))
+    prop = 0.5 * (prop + np.transpose(prop, (0, 2, 1)))
+    sigma_d = np.asarray(weights.robot_sigma, dtype=np.float64)
+    m2 = np.where(tested, residual_mahalanobis_sq(delta_free, v_inv, prop, sigma_d), 0.0)
     log_p_robot = np.asarray(stats.chi2.logsf(m2, 6), dtype=np.float64)
     dof = np.maximum(2 * counts - 6, 1)
     kappa = huber_consistency(weights.huber_k)
@@ -229,7 +233,8 @@ def frame_tests(
         free_rmse_px=free_rms,
         fit_rmse_px=fit_rms,
         tested=tested,
-        base_covariance=base,
+        obs_covariance=v_inv,
+        leverage=prop,
     )
 
 
@@ -241,8 +246,47 @@ def mahalanobis_sq(vectors: FloatArray, covariances: FloatArray) -> FloatArray:
     return np.asarray(np.einsum("ni,ni->n", z, np.linalg.solve(scaled, z[..., None])[..., 0]))
 
 
+MAX_LEVERAGE = 0.95
+"""Largest share of a frame's residual variance the fit may absorb in one direction."""
+
+
+def residual_mahalanobis_sq(
+    residuals: FloatArray, obs_cov: FloatArray, leverage: FloatArray, sigma: FloatArray
+) -> FloatArray:
+    """Internally studentised squared residuals of the free corrections.
+
+    With `C = obs_cov + diag(sigma^2)` the residual covariance of a frame that is part of the
+    fit is `C - leverage` (linear model, GLS); in `C`-whitened coordinates it is
+    `I - L^-1 leverage L^-T`, whose eigenvalues are clipped to `1 - MAX_LEVERAGE` so that
+    directions the frame alone determines do not blow the statistic up.
+
+    Args:
+        residuals: (n, k) free corrections.
+        obs_cov: (n, k, k) observation covariances.
+        leverage: (n, k, k) absorbed parts.
+        sigma: (k,) prior standard deviations.
+    """
+    c = obs_cov + np.diag(np.asarray(sigma, dtype=np.float64) ** 2)[None]
+    d = np.sqrt(np.maximum(np.diagonal(c, axis1=1, axis2=2), 1e-300))
+    c_s = c / (d[:, :, None] * d[:, None, :])
+    lev_s = leverage / (d[:, :, None] * d[:, None, :])
+    k = residuals.shape[1]
+    c_s = c_s + 1e-12 * np.eye(k)
+    chol = np.linalg.cholesky(c_s)
+    inv_l = np.linalg.inv(chol)
+    m = np.eye(k) - inv_l @ lev_s @ np.transpose(inv_l, (0, 2, 1))
+    evals, evecs = np.linalg.eigh(0.5 * (m + np.transpose(m, (0, 2, 1))))
+    evals = np.clip(evals, 1.0 - MAX_LEVERAGE, None)
+    z = np.einsum("nij,nj->ni", inv_l, residuals / d)
+    proj = np.einsum("nji,nj->ni", evecs, z)
+    return np.asarray(np.sum(proj**2 / evals, axis=1))
+
+
 ROBUST_SIGMA_BOUNDS = (1e-9, 1.0)
 """Search interval of the robust robot sigma (radians or metres)."""
+
+ROBUST_BISECTIONS = 24
+"""Bisection steps of the robust sigma in log space (relative precision ~1e-6)."""
 
 CHI2_3_MEDIAN = float(stats.chi2.median(3))
 """Median of chi-square(3)."""
@@ -251,9 +295,9 @@ CHI2_3_MEDIAN = float(stats.chi2.median(3))
 def robust_robot_sigma(tests: FrameTests, block: slice) -> float:
     """Robust robot sigma of one block (rotation 0:3 or translation 3:6) from free corrections.
 
-    Solves `median_i(d_i^T (C_i + s^2 I)^-1 d_i) = median(chi2(3))` for `s` (bisection in
-    log s), with `d_i` the block of frame i's free correction and `C_i` the block of its
-    prior-free covariance: a 50 %-breakdown estimate that uses each frame's own geometry.
+    Solves `median_i(m_i^2(s)) = median(chi2(3))` for `s` (bisection in log s), with `m_i^2`
+    the internally studentised squared block of frame i's free correction
+    (`residual_mahalanobis_sq`): a 50 %-breakdown estimate that uses each frame's geometry.
 
     Returns:
         The sigma, 0 when even `s = 0` leaves the median below the chi-square median.
@@ -262,18 +306,19 @@ def robust_robot_sigma(tests: FrameTests, block: slice) -> float:
     if mask.sum() < 2:
         return 0.0
     d = tests.correction[mask][:, block]
-    c = tests.base_covariance[mask][:, block, block]
-    eye = np.eye(3)
+    c = tests.obs_covariance[mask][:, block, block]
+    lev = tests.leverage[mask][:, block, block]
 
     def excess(sigma: float) -> float:
-        return float(np.median(mahalanobis_sq(d, c + sigma**2 * eye))) - CHI2_3_MEDIAN
+        m2 = residual_mahalanobis_sq(d, c, lev, np.full(3, sigma))
+        return float(np.median(m2)) - CHI2_3_MEDIAN
 
     lo, hi = math.log(ROBUST_SIGMA_BOUNDS[0]), math.log(ROBUST_SIGMA_BOUNDS[1])
     if excess(0.0) <= 0.0:
         return 0.0
     if excess(math.exp(hi)) > 0.0:
         return math.exp(hi)
-    for _ in range(50):
+    for _ in range(ROBUST_BISECTIONS):
         mid = 0.5 * (lo + hi)
         if excess(math.exp(mid)) > 0.0:
             lo = mid
@@ -332,6 +377,7 @@ __all__ = [
     "frame_tests",
     "free_corrections",
     "mahalanobis_sq",
+    "residual_mahalanobis_sq",
     "max_rejections",
     "robust_robot_sigma",
 ]
