@@ -120,17 +120,24 @@ def rejection_rows(repeats: int) -> list[str]:
         str(DATA / "opencv_left_right_chessboard" / "left01.jpg"), cv2.IMREAD_GRAYSCALE
     )
     tabb = cv2.imread(str(DATA / "tabb_rwhec_ds1" / "image00.png"), cv2.IMREAD_GRAYSCALE)
+    industrial = cv2.imread(
+        str(DATA / "industrial_calibration_charuco_eye_to_hand" / "images" / "0.png"),
+        cv2.IMREAD_GRAYSCALE,
+    )
     cases = {
         "blank 640x480": (np.full((480, 640), 200, np.uint8), (9, 6)),
         "noise 640x480": (rng.integers(0, 256, (480, 640), dtype=np.uint8), (9, 6)),
         "left01 cropped off the board (200x480)": (np.ascontiguousarray(left[:, :200]), (9, 6)),
         "Tabb image00, board cut in half (640x240)": (np.ascontiguousarray(tabb[:240]), (8, 6)),
-        "noise 1600x1200": (rng.integers(0, 256, (1200, 1600), dtype=np.uint8), (9, 6)),
+        "industrial image 0, no chessboard 9x6 (1600x1200)": (industrial, (9, 6)),
     }
     rows = []
     for name, (image, size) in cases.items():
         board = Chessboard(size, 1.0)
-        t_plain, plain = per_image_ms(lambda g, s=size: plain_chessboard(g, s), [image], repeats)
+        slow = image.size > 1_000_000  # plain OpenCV takes seconds here: time it once
+        t_plain, plain = per_image_ms(
+            lambda g, s=size: plain_chessboard(g, s), [image], 1 if slow else repeats
+        )
         t_ours, found = per_image_ms(lambda g, b=board: ours(b, g), [image], repeats)
         missed = plain[0] is None and found[0] is None
         rows.append(f"| {name} | {t_plain:.2f} | {t_ours:.2f} | {'yes' if missed else 'NO'} |")
@@ -205,7 +212,8 @@ def main() -> int:
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} CPUs, CPython {platform.python_version()}, "
         f"OpenCV {cv2.__version__} ({cv2.getNumThreads()} OpenCV threads). Per-image time = minimum of "
-        f"{repeats} repeats, median over the images; images decoded before timing.",
+        f"{repeats} repeats, median over the images; images decoded before timing. "
+        f"Load average at start: {os.getloadavg()[0]:.2f} (other processes share the CPUs).",
         "",
         "## Chessboard: handeye `Chessboard.detect` vs plain OpenCV",
         "",

@@ -32,7 +32,7 @@ from handeye.planning import (
 )
 from handeye.planning.nbv import DEFAULT_NOISE
 from handeye.setup import Setup
-from handeye.sim import make_sim_scene
+from handeye.sim import make_sim_scene, target_outline
 from handeye.solvers.bundle import BundleOptions, solve_bundle
 from handeye.targets.base import Detection
 
@@ -115,10 +115,13 @@ def main() -> int:
         object_points=points,
         mount=scene.mount,
         target_pose=scene.target_pose,
+        visibility_points=target_outline(scene.target, margin_m=scene.camera.margin_m),
     )
     centre = scene.look_at_point
     bounds = WorkspaceBounds.from_limits(
-        (centre[0] - 0.3, centre[0] + 0.3), (centre[1] - 0.3, centre[1] + 0.3), (centre[2] + 0.3, centre[2] + 0.6)
+        (centre[0] - 0.3, centre[0] + 0.3),
+        (centre[1] - 0.3, centre[1] + 0.3),
+        (centre[2] + 0.3, centre[2] + 0.6),
     )
     drawn = sample_pose_set(800, bounds, centre, rng=np.random.default_rng(1))
     candidates = [p for p in drawn if geometry.sees_target(p) and scene.robot.is_reachable(p)]
@@ -126,10 +129,12 @@ def main() -> int:
 
     plan = plan_next_best_poses(candidates, MAX_POSES, geometry=geometry)
     nbv_t = [
-        _rms_trans(predicted_mount_covariance(geometry, plan.poses[:n])) for n in range(1, MAX_POSES + 1)
+        _rms_trans(predicted_mount_covariance(geometry, plan.poses[:n]))
+        for n in range(1, MAX_POSES + 1)
     ]
     nbv_r = [
-        _rms_rot(predicted_mount_covariance(geometry, plan.poses[:n])) for n in range(1, MAX_POSES + 1)
+        _rms_rot(predicted_mount_covariance(geometry, plan.poses[:n]))
+        for n in range(1, MAX_POSES + 1)
     ]
     random_t, random_r, orderings = [], [], []
     for _ in range(args.orderings):
@@ -145,7 +150,9 @@ def main() -> int:
     rows_needed = []
     for count in TARGET_COUNTS:
         goal_t, goal_r = med_t[count - 1], med_r[count - 1]
-        rows_needed.append((count, goal_t, _poses_needed(nbv_t, goal_t), goal_r, _poses_needed(nbv_r, goal_r)))
+        rows_needed.append(
+            (count, goal_t, _poses_needed(nbv_t, goal_t), goal_r, _poses_needed(nbv_r, goal_r))
+        )
 
     mc_rows = []
     for count in MC_COUNTS:
@@ -157,9 +164,16 @@ def main() -> int:
             )
         rand_t = math.sqrt(float(np.mean([a[0] ** 2 for a in random_actual])))
         rand_r = math.sqrt(float(np.mean([a[1] ** 2 for a in random_actual])))
-        rand_pred_t = math.sqrt(float(np.mean(np.square(np.array(random_t)[: len(random_actual), count - 1]))))
-        mc_rows.append((count, nbv_t[count - 1], nbv_actual[0], rand_pred_t, rand_t, nbv_actual[1], rand_r))
-        print(f"n={count}: nbv actual {nbv_actual[0] * 1e3:.3f} mm, random {rand_t * 1e3:.3f} mm", file=sys.stderr)
+        rand_pred_t = math.sqrt(
+            float(np.mean(np.square(np.array(random_t)[: len(random_actual), count - 1])))
+        )
+        mc_rows.append(
+            (count, nbv_t[count - 1], nbv_actual[0], rand_pred_t, rand_t, nbv_actual[1], rand_r)
+        )
+        print(
+            f"n={count}: nbv actual {nbv_actual[0] * 1e3:.3f} mm, random {rand_t * 1e3:.3f} mm",
+            file=sys.stderr,
+        )
 
     extra = f" --trials {args.trials}" if args.trials != 40 else ""
     extra += f" --orderings {args.orderings}" if args.orderings != 50 else ""

@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from handeye.camera import CameraModel
+from handeye.errors import TargetNotFoundError
 from handeye.geometry import Pose
 from handeye.sim import ImageNoise, render_target
 from handeye.targets.aprilgrid import AprilGrid
@@ -60,7 +61,7 @@ def _time(target: Target, views: list[Pose], noise: ImageNoise | None) -> tuple[
         try:
             target.detect(image)
             detected += 1
-        except Exception:  # noqa: BLE001 - a benchmark counts failures, whatever they are
+        except TargetNotFoundError:
             pass
     return statistics.median(times) * 1e3, detected / len(views)
 
@@ -72,7 +73,12 @@ def main() -> int:
     rng = np.random.default_rng(1)
     # Cold start: the first frame also undistorts every pixel of the camera (cached after).
     first = time.perf_counter()
-    render_target(TARGETS["chessboard 9x6, 30 mm"], CAMERA, _views(Chessboard((9, 6), 0.03), 1, rng)[0], rng=rng)
+    render_target(
+        TARGETS["chessboard 9x6, 30 mm"],
+        CAMERA,
+        _views(Chessboard((9, 6), 0.03), 1, rng)[0],
+        rng=rng,
+    )
     cold_ms = (time.perf_counter() - first) * 1e3
     rows = []
     for name, target in TARGETS.items():
@@ -81,7 +87,9 @@ def main() -> int:
         sharp_ms, sharp_ok = _time(target, views, None)
         noisy_ms, noisy_ok = _time(target, views, ImageNoise.realistic())
         rows.append((name, sharp_ms, noisy_ms, sharp_ok, noisy_ok))
-        print(f"{name}: sharp {sharp_ms:.1f} ms, realistic noise {noisy_ms:.1f} ms", file=sys.stderr)
+        print(
+            f"{name}: sharp {sharp_ms:.1f} ms, realistic noise {noisy_ms:.1f} ms", file=sys.stderr
+        )
     # Worst case: the board covers the whole frame (every pixel is looked up).
     board = TARGETS["ChArUco 8x6, 40/30 mm"]
     close = _views(board, args.repeats, rng, distance_m=(0.2, 0.25))

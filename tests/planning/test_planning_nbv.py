@@ -35,10 +35,14 @@ MOUNT = Pose.from_rotvec([0.02, -0.03, 0.05], [0.01, 0.05, 0.03])
 
 def _geometry(setup: Setup = Setup.EYE_IN_HAND) -> ViewGeometry:
     if setup is Setup.EYE_IN_HAND:
-        return ViewGeometry(setup=setup, camera=CAMERA, object_points=CORNERS, mount=MOUNT, target_pose=TABLE_TARGET)
+        return ViewGeometry(
+            setup=setup, camera=CAMERA, object_points=CORNERS, mount=MOUNT, target_pose=TABLE_TARGET
+        )
     tripod = Pose(np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]), [-0.2, 0.0, 0.4])
     held = Pose(np.diag([1.0, -1.0, -1.0]), [-0.12, 0.08, 0.02])
-    return ViewGeometry(setup=setup, camera=CAMERA, object_points=CORNERS, mount=tripod, target_pose=held)
+    return ViewGeometry(
+        setup=setup, camera=CAMERA, object_points=CORNERS, mount=tripod, target_pose=held
+    )
 
 
 def _candidates(n: int, seed: int) -> tuple[Pose, ...]:
@@ -52,7 +56,11 @@ def _candidates(n: int, seed: int) -> tuple[Pose, ...]:
 def test_nbv_prediction_is_the_estimators_covariance(setup: Setup) -> None:
     scene = make_sim_scene(rng=np.random.default_rng(5), setup=setup)
     geometry = ViewGeometry(
-        setup=setup, camera=CAMERA, object_points=CORNERS, mount=scene.mount, target_pose=scene.target_pose
+        setup=setup,
+        camera=CAMERA,
+        object_points=CORNERS,
+        mount=scene.mount,
+        target_pose=scene.target_pose,
     )
     poses = list(sample_views(scene, 6, rng=np.random.default_rng(6)))
     ours = predicted_mount_covariance(geometry, poses, noise=DEFAULT_NOISE)
@@ -99,7 +107,9 @@ def test_nbv_beats_random_selection_for_the_same_number_of_poses(criterion: NbvC
     random_sigmas = []
     for _ in range(20):
         pick = rng.choice(len(candidates), size=n, replace=False)
-        cov = predicted_mount_covariance(geometry, [candidates[i] for i in pick], noise=DEFAULT_NOISE)
+        cov = predicted_mount_covariance(
+            geometry, [candidates[i] for i in pick], noise=DEFAULT_NOISE
+        )
         random_sigmas.append(sigmas(cov)[1])
     assert nbv_sigma < 0.8 * float(np.median(random_sigmas))
     assert nbv_sigma <= min(random_sigmas)
@@ -121,7 +131,9 @@ def test_nbv_counts_already_chosen_poses_and_skips_invisible_ones() -> None:
     for a, b in zip(rest.poses, first.poses[1:], strict=True):
         assert a.is_close(b, rot_tol_rad=0.0, trans_tol_m=0.0)
     assert rest.objective[-1] == pytest.approx(first.objective[-1], rel=1e-9)
-    with pytest.raises(InvalidInputError, match="expected at least 4 candidates with the target in view"):
+    with pytest.raises(
+        InvalidInputError, match="expected at least 4 candidates with the target in view"
+    ):
         plan_next_best_poses([away] * 5, 4, geometry=geometry)
     with pytest.raises(InvalidInputError, match="n_poses >= 1"):
         plan_next_best_poses(candidates, 0, geometry=geometry)

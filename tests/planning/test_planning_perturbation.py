@@ -40,7 +40,10 @@ def test_perturbation_pivot_keeps_the_pivot_fixed() -> None:
     pivot = np.array([0.0, 0.0, 0.4])  # e.g. the target on the optical axis
     for pose in perturbation_poses(HOME, translation_steps=0, pivot_m=pivot, include_home=False):
         assert np.allclose(pose.apply(pivot), HOME.apply(pivot), atol=1e-12)
-    assert len(perturbation_poses(HOME, rotation_steps=1, translation_steps=0, include_home=False)) == 6
+    assert (
+        len(perturbation_poses(HOME, rotation_steps=1, translation_steps=0, include_home=False))
+        == 6
+    )
 
 
 def test_perturbation_validates_its_arguments() -> None:

@@ -13,7 +13,11 @@ from handeye.geometry import Pose, matrix_from_orientation_vector
 from handeye.io.pose_sampling import generate_poses, parse_pose_sampling, pose_to_viam_dict
 
 BLOCK: dict[str, Any] = {
-    "workspace_bounds": {"x": {"min": 200, "max": 600}, "y": {"min": -300, "max": 300}, "z": {"min": 200, "max": 500}},
+    "workspace_bounds": {
+        "x": {"min": 200, "max": 600},
+        "y": {"min": -300, "max": 300},
+        "z": {"min": 200, "max": 500},
+    },
     "look_at_point": [400, 0, 0],
     "n_poses": 12,
     "roll_range_deg": [-180, 180],
@@ -28,14 +32,20 @@ def _with(**changes: Any) -> dict[str, Any]:
 
 
 def test_pose_sampling_block_converts_to_si() -> None:
-    config = parse_pose_sampling(_with(roll_range_deg=[-90, 45], roll_reference=[1, 0, 0], max_attempts=80))
+    config = parse_pose_sampling(
+        _with(roll_range_deg=[-90, 45], roll_reference=[1, 0, 0], max_attempts=80)
+    )
     assert np.allclose(config.bounds.lower_m, [0.2, -0.3, 0.2])
     assert np.allclose(config.bounds.upper_m, [0.6, 0.3, 0.5])
     assert np.allclose(config.look_at_point_m, [0.4, 0.0, 0.0])
     assert config.roll_range_rad == pytest.approx((-np.pi / 2, np.pi / 4))
-    assert config.n_poses == 12 and config.max_attempts == 80 and config.seed == 42
+    assert config.n_poses == 12
+    assert config.max_attempts == 80
+    assert config.seed == 42
     assert np.allclose(config.roll_reference, [1.0, 0.0, 0.0])
-    defaults = parse_pose_sampling({"workspace_bounds": BLOCK["workspace_bounds"], "look_at_point": [0, 0, 0]})
+    defaults = parse_pose_sampling(
+        {"workspace_bounds": BLOCK["workspace_bounds"], "look_at_point": [0, 0, 0]}
+    )
     assert (defaults.n_poses, defaults.max_attempts, defaults.seed) == (20, 60, None)
     assert defaults.roll_range_rad == pytest.approx((-np.pi, np.pi))
     assert defaults.roll_reference is None
@@ -44,15 +54,44 @@ def test_pose_sampling_block_converts_to_si() -> None:
 @pytest.mark.parametrize(
     ("block", "message"),
     [
-        (_with(workspace_bounds=None), r"'pose_sampling.workspace_bounds' must be a dict with x/y/z keys"),
-        (_with(workspace_bounds={"x": {"min": 0, "max": 1}, "y": {"min": 0, "max": 1}}), r"'pose_sampling.workspace_bounds' missing 'z' axis"),
-        (_with(workspace_bounds={"x": [0, 1], "y": {"min": 0, "max": 1}, "z": {"min": 0, "max": 1}}), r"workspace_bounds\['x'\]' must be a dict with 'min' and 'max' keys"),
-        (_with(workspace_bounds={"x": {"min": 0, "max": 1}, "y": {"min": 1, "max": 1}, "z": {"min": 0, "max": 1}}), r"workspace_bounds\['y'\]' must have min < max"),
-        (_with(look_at_point=[1, 2]), r"'pose_sampling.look_at_point' must be a length-3 list \[x, y, z\]"),
-        (_with(roll_range_deg=[10]), r"'pose_sampling.roll_range_deg' must be \[min_deg, max_deg\]"),
+        (
+            _with(workspace_bounds=None),
+            r"'pose_sampling.workspace_bounds' must be a dict with x/y/z keys",
+        ),
+        (
+            _with(workspace_bounds={"x": {"min": 0, "max": 1}, "y": {"min": 0, "max": 1}}),
+            r"'pose_sampling.workspace_bounds' missing 'z' axis",
+        ),
+        (
+            _with(
+                workspace_bounds={"x": [0, 1], "y": {"min": 0, "max": 1}, "z": {"min": 0, "max": 1}}
+            ),
+            r"workspace_bounds\['x'\]' must be a dict with 'min' and 'max' keys",
+        ),
+        (
+            _with(
+                workspace_bounds={
+                    "x": {"min": 0, "max": 1},
+                    "y": {"min": 1, "max": 1},
+                    "z": {"min": 0, "max": 1},
+                }
+            ),
+            r"workspace_bounds\['y'\]' must have min < max",
+        ),
+        (
+            _with(look_at_point=[1, 2]),
+            r"'pose_sampling.look_at_point' must be a length-3 list \[x, y, z\]",
+        ),
+        (
+            _with(roll_range_deg=[10]),
+            r"'pose_sampling.roll_range_deg' must be \[min_deg, max_deg\]",
+        ),
         (_with(roll_range_deg=[10, -10]), r"'pose_sampling.roll_range_deg' must have min <= max"),
         (_with(roll_reference=[1, 0]), r"'pose_sampling.roll_reference' must be a length-3 vector"),
-        (_with(roll_reference=[0, 0, 0]), r"'pose_sampling.roll_reference' must be a non-zero vector"),
+        (
+            _with(roll_reference=[0, 0, 0]),
+            r"'pose_sampling.roll_reference' must be a non-zero vector",
+        ),
         (_with(n_poses=0), r"n_poses must be >= 1, got 0"),
         (_with(n_poses=2.5), r"'pose_sampling.n_poses' must be an integer"),
         ("not a dict", r"expected a dict with 'workspace_bounds' and 'look_at_point'"),
@@ -76,5 +115,7 @@ def test_pose_sampling_viam_dict_round_trips_the_pose() -> None:
     pose = Pose.from_rotvec([0.3, -1.2, 2.0], [0.1, -0.2, 0.3])
     d = pose_to_viam_dict(pose)
     assert [d["x"], d["y"], d["z"]] == pytest.approx([100.0, -200.0, 300.0])
-    rotation = matrix_from_orientation_vector([d["o_x"], d["o_y"], d["o_z"]], np.deg2rad(d["theta"]))
+    rotation = matrix_from_orientation_vector(
+        [d["o_x"], d["o_y"], d["o_z"]], np.deg2rad(d["theta"])
+    )
     assert np.allclose(rotation, pose.rotation, atol=1e-12)

@@ -45,7 +45,11 @@ def test_sampler_reference_diversity_numbers(
     roll_range_rad: tuple[float, float], c_t: float, density_ratio: float | None
 ) -> None:
     poses = sample_pose_set(
-        15, DIVERSITY_BOUNDS, DIVERSITY_LOOK_AT, rng=np.random.default_rng(7), roll_range_rad=roll_range_rad
+        15,
+        DIVERSITY_BOUNDS,
+        DIVERSITY_LOOK_AT,
+        rng=np.random.default_rng(7),
+        roll_range_rad=roll_range_rad,
     )
     report = compute_pose_diversity(list(poses))
     assert report.translation_condition_number == pytest.approx(c_t, abs=0.01)
@@ -85,7 +89,10 @@ def test_sampler_anchored_roll_does_not_flip_across_the_target() -> None:
     target = np.array([0.4, 0.0, 0.0])
     left, right = np.array([0.2, 0.0, 0.3]), np.array([0.6, 0.0, 0.3])
     per_pose = [look_at_rotation(p, target, 0.0)[:, 0] for p in (left, right)]
-    anchored = [look_at_rotation(p, target, 0.0, roll_reference=[0.0, 1.0, 0.0])[:, 0] for p in (left, right)]
+    anchored = [
+        look_at_rotation(p, target, 0.0, roll_reference=[0.0, 1.0, 0.0])[:, 0]
+        for p in (left, right)
+    ]
     assert float(per_pose[0] @ per_pose[1]) < -0.9  # the per-pose reference flips
     assert float(anchored[0] @ anchored[1]) > 0.9  # the anchored one does not
     assert np.allclose(anchored[0], [0.0, 1.0, 0.0])
@@ -120,11 +127,15 @@ def test_sampler_rejects_degenerate_references_and_positions() -> None:
     # Every look direction is nearly vertical: a vertical reference exhausts the retries.
     column = WorkspaceBounds.from_limits((0.399, 0.401), (-0.001, 0.001), (0.3, 0.5))
     with pytest.raises(InvalidInputError, match="after 32 attempts"):
-        sample_look_at_pose(column, README_LOOK_AT, rng=np.random.default_rng(0), roll_reference=[0.0, 0.0, 1.0])
+        sample_look_at_pose(
+            column, README_LOOK_AT, rng=np.random.default_rng(0), roll_reference=[0.0, 0.0, 1.0]
+        )
     with pytest.raises(InvalidInputError, match="n_poses must be >= 1"):
         sample_pose_set(0, README_BOUNDS, README_LOOK_AT, rng=np.random.default_rng(0))
     with pytest.raises(InvalidInputError, match=r"roll_range_rad min > max"):
-        sample_look_at_pose(README_BOUNDS, README_LOOK_AT, rng=np.random.default_rng(0), roll_range_rad=(1.0, 0.0))
+        sample_look_at_pose(
+            README_BOUNDS, README_LOOK_AT, rng=np.random.default_rng(0), roll_range_rad=(1.0, 0.0)
+        )
 
 
 def test_sampler_rejects_parallel_positions_then_succeeds() -> None:
@@ -146,12 +157,17 @@ def test_sampler_config_validates_in_si() -> None:
     with pytest.raises(InvalidInputError, match=r"workspace_bounds\['y'\]: expected min < max"):
         WorkspaceBounds.from_limits((0.0, 1.0), (0.5, 0.5), (0.0, 1.0))
     config = PoseSamplingConfig(bounds=README_BOUNDS, look_at_point_m=README_LOOK_AT, seed=42)
-    assert config.n_poses == 20 and config.max_attempts == 60
+    assert config.n_poses == 20
+    assert config.max_attempts == 60
     assert config.roll_range_rad == (-np.pi, np.pi)
     assert config.rng().uniform() == np.random.default_rng(42).uniform()
     with pytest.raises(InvalidInputError, match="n_poses: expected >= 1"):
         PoseSamplingConfig(bounds=README_BOUNDS, look_at_point_m=README_LOOK_AT, n_poses=0)
     with pytest.raises(InvalidInputError, match="roll_reference: expected a non-zero vector"):
-        PoseSamplingConfig(bounds=README_BOUNDS, look_at_point_m=README_LOOK_AT, roll_reference=np.zeros(3))
+        PoseSamplingConfig(
+            bounds=README_BOUNDS, look_at_point_m=README_LOOK_AT, roll_reference=np.zeros(3)
+        )
     with pytest.raises(InvalidInputError, match="roll_range_rad: expected finite min <= max"):
-        PoseSamplingConfig(bounds=README_BOUNDS, look_at_point_m=README_LOOK_AT, roll_range_rad=(1.0, -1.0))
+        PoseSamplingConfig(
+            bounds=README_BOUNDS, look_at_point_m=README_LOOK_AT, roll_range_rad=(1.0, -1.0)
+        )

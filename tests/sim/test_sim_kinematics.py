@@ -115,7 +115,11 @@ def test_kinematics_models_validate_their_tables() -> None:
 
 def test_sim_robot_measured_pose_differs_from_truth_by_a_bounded_amount() -> None:
     rng = np.random.default_rng(3)
-    robot = SimRobot(UR5E, rng=rng, noise=RobotNoise(repeatability_trans_sigma_m=0.0, repeatability_rot_sigma_rad=0.0))
+    robot = SimRobot(
+        UR5E,
+        rng=rng,
+        noise=RobotNoise(repeatability_trans_sigma_m=0.0, repeatability_rot_sigma_rad=0.0),
+    )
     errors = []
     for _ in range(6):
         goal = UR5E.flange_pose(_random_joints(UR5E, rng))
@@ -134,7 +138,9 @@ def test_sim_robot_without_noise_reports_the_truth() -> None:
     robot = SimRobot(PANDA, rng=np.random.default_rng(0), noise=RobotNoise.none())
     goal = PANDA.flange_pose(PANDA.home_rad + 0.2)
     robot.move_to_pose(goal)
-    assert_pose_close(robot.true_flange_pose(), robot.measured_flange_pose(), rot_tol_rad=1e-12, trans_tol_m=1e-12)
+    assert_pose_close(
+        robot.true_flange_pose(), robot.measured_flange_pose(), rot_tol_rad=1e-12, trans_tol_m=1e-12
+    )
 
 
 def test_sim_robot_repeatability_scatters_the_true_pose_per_move() -> None:
@@ -150,7 +156,9 @@ def test_sim_robot_repeatability_scatters_the_true_pose_per_move() -> None:
     offsets = []
     for _ in range(200):
         robot.move_to_pose(goal)
-        offsets.append(robot.true_flange_pose().translation - robot.measured_flange_pose().translation)
+        offsets.append(
+            robot.true_flange_pose().translation - robot.measured_flange_pose().translation
+        )
     std = np.std(np.array(offsets), axis=0)
     assert np.all((0.8 * sigma < std) & (std < 1.2 * sigma))
     assert robot.n_moves == 200
@@ -187,7 +195,9 @@ def test_sim_robot_linear_move_follows_a_straight_line() -> None:
     goal = Pose.from_rotvec([0.0, 0.2, 0.1], [0.0, 0.0, 0.0])
     goal = Pose(start.rotation @ goal.rotation, start.translation + np.array([0.1, 0.05, -0.08]))
     path = robot.move_linear(goal)
-    direction = (goal.translation - start.translation) / np.linalg.norm(goal.translation - start.translation)
+    direction = (goal.translation - start.translation) / np.linalg.norm(
+        goal.translation - start.translation
+    )
     for q in path:
         offset = UR5E.flange_pose(q).translation - start.translation
         assert np.linalg.norm(offset - (offset @ direction) * direction) < 1e-7

@@ -63,7 +63,9 @@ def test_render_sharp_views_give_corners_within_a_tenth_of_a_pixel(
 
 def test_render_aprilgrid_is_detected() -> None:
     view = _view(APRILGRID, 0.6, 0.3)
-    n, rms = _rms_error(APRILGRID, render_target(APRILGRID, CAMERA, view, rng=np.random.default_rng(0)), view)
+    n, rms = _rms_error(
+        APRILGRID, render_target(APRILGRID, CAMERA, view, rng=np.random.default_rng(0)), view
+    )
     assert n == APRILGRID.n_corners
     assert rms < 0.3
 
@@ -94,7 +96,9 @@ def test_render_exposure_vignetting_and_blur_act_as_named() -> None:
     view = _view(CHESSBOARD, 0.6, 0.0)
     rng = np.random.default_rng(0)
     sharp = render_target(CHESSBOARD, CAMERA, view, rng=rng).astype(float)
-    dark = render_target(CHESSBOARD, CAMERA, view, rng=rng, noise=ImageNoise(exposure=0.5)).astype(float)
+    dark = render_target(CHESSBOARD, CAMERA, view, rng=rng, noise=ImageNoise(exposure=0.5)).astype(
+        float
+    )
     assert np.allclose(dark, np.clip(np.rint(sharp * 0.5), 0, 255), atol=1.0)
     vignetted = render_target(CHESSBOARD, CAMERA, view, rng=rng, noise=ImageNoise(vignetting=0.3))
     assert vignetted[0, 0] < 0.75 * sharp[0, 0]  # background in the corner dims by ~30 %
@@ -110,7 +114,7 @@ def test_render_anti_aliases_a_distant_board() -> None:
     view = _view(tiny, 3.0, 0.0, roll_rad=0.0)
     image = render_target(tiny, CAMERA, view, rng=np.random.default_rng(0))
     centre = CAMERA.project_target(view, np.array([[0.024, 0.015, 0.0]]))[0]
-    u, v = int(round(centre[0])), int(round(centre[1]))
+    u, v = round(float(centre[0])), round(float(centre[1]))
     patch = image[v - 3 : v + 4, u - 3 : u + 4].astype(float)
     assert abs(float(patch.mean()) - 127.5) < 20.0
     assert float(patch.std()) < 40.0
@@ -133,7 +137,9 @@ def test_render_views_without_the_target_fail_detection() -> None:
 
 
 def test_render_image_is_png_encodable() -> None:
-    image = render_target(CHESSBOARD, CAMERA, _view(CHESSBOARD, 0.5, 0.2), rng=np.random.default_rng(0))
+    image = render_target(
+        CHESSBOARD, CAMERA, _view(CHESSBOARD, 0.5, 0.2), rng=np.random.default_rng(0)
+    )
     ok, buffer = cv2.imencode(".png", image)
     assert ok
     assert np.array_equal(cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED), image)
@@ -143,7 +149,9 @@ def test_render_camera_rays_invert_the_distortion() -> None:
     xs, ys = camera_rays(CAMERA)
     assert xs.shape == (CAMERA.height, CAMERA.width)
     pixels = np.array([[0, 0], [1279, 719], [640, 100], [10, 700]])
-    rays = np.column_stack([xs[pixels[:, 1], pixels[:, 0]], ys[pixels[:, 1], pixels[:, 0]], np.ones(4)])
+    rays = np.column_stack(
+        [xs[pixels[:, 1], pixels[:, 0]], ys[pixels[:, 1], pixels[:, 0]], np.ones(4)]
+    )
     assert np.allclose(CAMERA.project(rays), pixels, atol=1e-3)
 
 
@@ -151,9 +159,27 @@ def test_render_rejects_bad_settings() -> None:
     view = _view(CHESSBOARD, 0.5, 0.0)
     with pytest.raises(InvalidInputError, match="margin_m >= 0"):
         render_target(CHESSBOARD, CAMERA, view, rng=np.random.default_rng(0), margin_m=-0.01)
-    with pytest.raises(InvalidInputError, match="background_level in 0..255"):
+    with pytest.raises(InvalidInputError, match=r"background_level in 0\.\.255"):
         render_target(CHESSBOARD, CAMERA, view, rng=np.random.default_rng(0), background_level=300)
     with pytest.raises(InvalidInputError, match="vignetting"):
         ImageNoise(vignetting=1.5)
     with pytest.raises(InvalidInputError, match="blur_sigma_px"):
         ImageNoise(blur_sigma_px=-1.0)
+
+
+def test_render_board_partly_behind_the_camera_shows_only_the_front_part() -> None:
+    view = Pose.from_rotvec([np.deg2rad(60.0), 0.0, 0.0], [-0.12, -0.1, -0.03])
+    depth = view.apply(CHESSBOARD.object_points(np.arange(CHESSBOARD.n_corners)))[:, 2]
+    assert depth.min() < 0.0 < depth.max()  # the board straddles the camera plane
+    image = render_target(CHESSBOARD, CAMERA, view, rng=np.random.default_rng(0))
+    points = CHESSBOARD.object_points(np.arange(CHESSBOARD.n_corners))
+    front = points[depth > 0.08]
+    middle = front[np.argmin(np.abs(view.apply(front)[:, 0]))]
+    corner = CAMERA.project_target(view, middle[None])[0]
+    u, v = round(float(corner[0])), round(float(corner[1]))
+    assert 5 <= u < CAMERA.width - 5
+    assert 5 <= v < CAMERA.height - 5
+    patch = image[v - 4 : v + 5, u - 4 : u + 5]
+    assert patch.min() < 40 < 215 < patch.max()  # a chessboard corner is there
+    with pytest.raises(TargetNotFoundError):
+        CHESSBOARD.detect(image)

@@ -45,7 +45,9 @@ def test_scene_capture_shows_the_true_view(setup: Setup, model) -> None:
         else:
             expected = scene.mount.inverse() @ true_flange @ scene.target_pose
         assert_pose_close(view, expected, rot_tol_rad=1e-12, trans_tol_m=1e-12)
-        assert_pose_close(_pnp(scene, scene.camera.capture()), view, rot_tol_rad=2e-3, trans_tol_m=1e-3)
+        assert_pose_close(
+            _pnp(scene, scene.camera.capture()), view, rot_tol_rad=2e-3, trans_tol_m=1e-3
+        )
 
 
 def test_scene_renders_from_the_true_not_the_measured_pose() -> None:
@@ -96,4 +98,6 @@ def test_scene_camera_fails_the_first_captures_on_request() -> None:
 def test_scene_sample_views_reports_when_none_fit() -> None:
     scene = make_sim_scene(rng=np.random.default_rng(0))
     with pytest.raises(InvalidInputError, match="found 0 reachable views"):
-        sample_views(scene, 2, rng=np.random.default_rng(0), distance_range_m=(5.0, 6.0), max_draws=20)
+        sample_views(
+            scene, 2, rng=np.random.default_rng(0), distance_range_m=(5.0, 6.0), max_draws=20
+        )

@@ -151,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
         dataset, workers=args.workers, progress=progress_callback("detecting", args)
     )
     cal = calibrate_prepared(prepared, solver=args.solver, method=args.method)
-    doc = calibration_document(cal)
+    doc = calibration_document(cal, dataset=str(Path(args.dataset).resolve()))
     if args.out:
         atomic_write_text(Path(args.out), json.dumps(to_jsonable(doc), indent=2) + "\n")
     if args.json:

@@ -58,8 +58,14 @@ def _methods(cal: Calibration) -> dict[str, Any]:
     return out
 
 
-def calibration_document(cal: Calibration) -> dict[str, Any]:
-    """Return the result document of a calibration (plain JSON types, no NaN/inf)."""
+def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dict[str, Any]:
+    """Return the result document of a calibration (plain JSON types, no NaN/inf).
+
+    Args:
+        cal: The calibration.
+        dataset: Path of the data set it was solved from (stored as `"dataset"`, so that
+            reports can find the images), or None.
+    """
     camera: dict[str, Any] | None = None
     if cal.camera is not None:
         camera = cal.camera.as_dict()
@@ -91,6 +97,8 @@ def calibration_document(cal: Calibration) -> dict[str, Any]:
         "warnings": list(cal.warnings),
         "verdict": cal.verdict,
     }
+    if dataset is not None:
+        doc["dataset"] = dataset
     if cal.refinement is not None and hasattr(cal.refinement, "document"):
         doc.update(cal.refinement.document())
     cleaned: dict[str, Any] = _clean(doc)

@@ -72,6 +72,9 @@ class ViewGeometry:
         object_points: Target corners in the target frame, metres, shape (N, 3).
         mount: `flange_T_camera` (eye-in-hand) or `base_T_camera` (eye-to-hand).
         target_pose: `base_T_target` (eye-in-hand) or `flange_T_target` (eye-to-hand).
+        visibility_points: Target-frame points that must all be in the image for a view to
+            count (e.g. the board's outline, which detectors need); the object points when
+            None.
     """
 
     setup: Setup
@@ -79,6 +82,7 @@ class ViewGeometry:
     object_points: Points3
     mount: Pose
     target_pose: Pose
+    visibility_points: Points3 | None = None
 
     def __post_init__(self) -> None:
         points = np.array(self.object_points, dtype=np.float64).reshape(-1, 3)
@@ -87,6 +91,13 @@ class ViewGeometry:
             raise InvalidInputError(msg)
         points.setflags(write=False)
         object.__setattr__(self, "object_points", points)
+        if self.visibility_points is not None:
+            outline = np.array(self.visibility_points, dtype=np.float64).reshape(-1, 3)
+            if len(outline) < 1 or not np.all(np.isfinite(outline)):
+                msg = f"view geometry: expected finite visibility points, got {len(outline)}"
+                raise InvalidInputError(msg)
+            outline.setflags(write=False)
+            object.__setattr__(self, "visibility_points", outline)
 
     def camera_T_target(self, base_T_flange: Pose) -> Pose:
         """The view predicted for a flange pose."""
@@ -95,12 +106,10 @@ class ViewGeometry:
         return self.mount.inverse() @ base_T_flange @ self.target_pose
 
     def sees_target(self, base_T_flange: Pose, *, margin_px: float = 10.0) -> bool:
-        """True when every object point is predicted inside the image at that flange pose."""
+        """True when every visibility point is predicted inside the image at that flange pose."""
+        points = self.object_points if self.visibility_points is None else self.visibility_points
         return target_in_view(
-            self.camera,
-            self.camera_T_target(base_T_flange),
-            self.object_points,
-            margin_px=margin_px,
+            self.camera, self.camera_T_target(base_T_flange), points, margin_px=margin_px
         )
 
 

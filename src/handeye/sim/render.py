@@ -47,7 +47,7 @@ DEFAULT_MARGIN_M = 0.01
 DEFAULT_BACKGROUND_LEVEL = 70
 """Grey level of everything that is not the target."""
 
-TEXTURE_MAX_SIDE_PX = 8192
+TEXTURE_MAX_SIDE_PX = 4096
 """Largest texture side; closer views are magnified from the finest texture allowed."""
 
 TEXTURE_MIN_PPM = 256.0
@@ -81,7 +81,7 @@ _FAR = -1.0e7
 """Texture coordinate that is certainly outside every texture (remap gives the border)."""
 
 
-@functools.lru_cache(maxsize=8)
+@functools.lru_cache(maxsize=6)
 def _pyramid(
     target: Target, pixels_per_m: float, margin_m: float, background: int
 ) -> tuple[tuple[Image, ...], float, float, float]:

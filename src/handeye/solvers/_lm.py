@@ -184,6 +184,39 @@ def normal_equations(
     return NormalEquations(U=U, W=W, V=V, bg=bg, bl=bl, pixel_weights=rw, free=free)
 
 
+def frame_reduced_blocks(
+    data: ModelData, lin: Linearization, weights: Weights, neq: NormalEquations
+) -> tuple[FloatArray, FloatArray]:
+    """Each frame's contribution to the reduced system: `S_i` (n, ng, ng) and `b_i` (n, ng).
+
+    `S_i = U_i - W_i V_i^-1 W_i^T` and `b_i = bg_i - W_i V_i^-1 bl_i`, with `U_i`, `bg_i` the
+    frame's own part of the global block and gradient; `sum_i S_i = S` and `sum_i b_i` is the
+    reduced gradient. Removing frames from a fit removes exactly their terms.
+    """
+    if lin.pix_jg is None or lin.pose_jg is None:
+        msg = "frame blocks need a linearisation with Jacobians"
+        raise SolverError(msg)
+    ng = lin.pix_jg.shape[2]
+    w = neq.pixel_weights / weights.pixel_sigma_px**2
+    jg_w = lin.pix_jg * w[:, None, None]
+    u_c = np.matmul(np.transpose(jg_w, (0, 2, 1)), lin.pix_jg)
+    ui = _segment_sum(data, u_c)
+    bgi = _segment_sum(data, np.einsum("cig,ci->cg", jg_w, lin.pix_res))
+    if data.n_poses:
+        info = weights.pose_info
+        pjg_w = lin.pose_jg * info[None, :, None]
+        np.add.at(ui, data.pose_frame, np.matmul(np.transpose(pjg_w, (0, 2, 1)), lin.pose_jg))
+        np.add.at(bgi, data.pose_frame, np.einsum("pig,pi->pg", pjg_w, lin.pose_res))
+    v_inv = np.linalg.inv(neq.V)
+    wv = neq.W @ v_inv
+    si = ui - wv @ np.transpose(neq.W, (0, 2, 1))
+    bi = bgi - np.einsum("ngk,nk->ng", wv, neq.bl)
+    if si.shape[1:] != (ng, ng):
+        msg = "frame blocks: inconsistent global dimension"
+        raise SolverError(msg)
+    return si, bi
+
+
 def solve_spd(matrix: FloatArray, rhs: FloatArray) -> FloatArray:
     """Solve a symmetric positive definite system after Jacobi scaling.
 
@@ -346,6 +379,7 @@ __all__ = [
     "Weights",
     "cost",
     "covariance_blocks",
+    "frame_reduced_blocks",
     "huber_cost",
     "huber_weights",
     "levenberg_marquardt",

@@ -54,7 +54,7 @@ from enum import Enum
 import cv2
 import numpy as np
 
-from handeye._types import FloatArray, Mat6, Vec3
+from handeye._types import FloatArray, IntArray, Mat6, Vec3
 from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
 from handeye.geometry import Pose, chordal_mean
@@ -62,9 +62,12 @@ from handeye.setup import Setup
 from handeye.solvers import _bundle_model as bm
 from handeye.solvers._lm import (
     LMInfo,
+    Weights,
     covariance_blocks,
+    frame_reduced_blocks,
     levenberg_marquardt,
     normal_equations,
+    solve_spd,
 )
 from handeye.solvers.noise import (
     CHI2_3_MEDIAN_RATIO,
@@ -100,9 +103,6 @@ INFLATION_FACTOR = 3.0
 
 MIN_CV_FRAMES = 6
 """Fewest corner frames for the robot-model cross-validation."""
-
-CV_MAX_ITERATIONS = 8
-"""Levenberg-Marquardt iterations of each cross-validation fit (warm-started)."""
 
 INTRINSICS_MIN_EIGEN = 1e-8
 """Smallest eigenvalue of the correlation-scaled intrinsics information below which the views
@@ -444,10 +444,10 @@ def _frame_tests(
     return frame_tests(fit.data, fit.state, weights, neq, s_inv, start=start)
 
 
-ROBUST_ITERATIONS = 5
+ROBUST_ITERATIONS = 3
 """Alternations of fit and robust robot sigma in the screening stage."""
 
-ROBUST_TOL = 0.05
+ROBUST_TOL = 0.1
 """The screening stage stops when the robust sigmas change by less than this fraction."""
 
 
@@ -780,7 +780,17 @@ def solve_bundle(
     info = fit.info
     if info is not None and not info.success:
         warnings.append(f"final fit did not converge: {info.message}")
-    final_tests = _frame_tests(fit, pnp_local, last_tests)
+    unchanged = (
+        last_tests is not None
+        and robot_model in (RobotModel.ESTIMATED, RobotModel.EXACT, RobotModel.GIVEN)
+        and (selection is None or selection.chosen is RobotModel.ESTIMATED or selection.folds == 0)
+        and not intrinsics_refined
+    )
+    final_tests = (
+        last_tests
+        if unchanged and last_tests is not None
+        else _frame_tests(fit, pnp_local, last_tests)
+    )
     frames = _frame_statuses(
         data_all=data_all,
         fit=fit,
@@ -935,25 +945,7 @@ def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
     mse: dict[RobotModel, FloatArray] = {}
     for model, rr, tt in specs:
         lv = levels.replace(robot_rot_noise_rad=rr, robot_trans_noise_m=tt)
-        weights = lv.weights(fit.huber_k)
-        per_frame = np.zeros(data.n_frames)
-        for f in range(folds):
-            test = np.flatnonzero(fold_of == f)
-            train = np.flatnonzero(fold_of != f)
-            d_tr = data.subset(train)
-            st_tr = fit.state.with_delta(fit.state.delta[train])
-            try:
-                st_fit, _ = levenberg_marquardt(
-                    d_tr, st_tr, weights, max_iterations=min(CV_MAX_ITERATIONS, options.max_iterations)
-                )
-            except SolverError:
-                st_fit = st_tr
-            d_te = data.subset(test)
-            lin = bm.linearize(d_te, st_fit.with_delta(np.zeros((len(test), 6))), jacobian=False)
-            counts = d_te.corners_per_frame()
-            sq = np.add.reduceat(np.sum(lin.pix_res**2, axis=1), d_te.corner_starts)
-            per_frame[test[d_te.pixel_frames]] = sq / (2.0 * counts[d_te.pixel_frames])
-        mse[model] = per_frame[pix]
+        mse[model] = _cv_scores(fit, lv.weights(fit.huber_k), fold_of, folds, options)[pix]
     base = mse[RobotModel.ESTIMATED]
     cands_list: list[ModelCandidate] = []
     for model, rr, tt in specs:
@@ -983,6 +975,45 @@ def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
         chosen = RobotModel.ESTIMATED
         reason = "no candidate predicts held-out corners significantly better than the VCE estimate"
     return ModelSelection(chosen=chosen, folds=folds, candidates=tuple(cands_list), reason=reason)
+
+
+def _cv_scores(
+    fit: _Fit, weights: Weights, fold_of: IntArray, folds: int, options: BundleOptions
+) -> FloatArray:
+    """Held-out mean squared pixel error per frame for one noise model (K-fold).
+
+    The model is fitted on all frames, then each fold's training fit is one exact Gauss-Newton
+    step from there on the reduced system with the held-out frames' terms removed
+    (`frame_reduced_blocks`); held-out corners are predicted through their measured robot
+    poses (no correction).
+    """
+    data = fit.data
+    try:
+        state, _ = levenberg_marquardt(data, fit.state, weights, max_iterations=options.max_iterations)
+    except SolverError:
+        state = fit.state
+    lin = bm.linearize(data, state)
+    neq = normal_equations(data, state, lin, weights)
+    si, bi = frame_reduced_blocks(data, lin, weights, neq)
+    s_all = si.sum(axis=0)
+    b_all = bi.sum(axis=0)
+    out = np.full(data.n_frames, np.nan)
+    for f in range(folds):
+        test = np.flatnonzero(fold_of == f)
+        s_tr = s_all - si[test].sum(axis=0)
+        b_tr = b_all - bi[test].sum(axis=0)
+        try:
+            step = -solve_spd(s_tr, b_tr)
+        except SolverError:
+            step = np.zeros(state.n_global)
+        moved = state.retract(step, np.zeros_like(state.delta))
+        d_te = data.subset(test)
+        pred = bm.linearize(d_te, moved.with_delta(np.zeros((len(test), 6))), jacobian=False)
+        counts = d_te.corners_per_frame()
+        sq = np.add.reduceat(np.sum(pred.pix_res**2, axis=1), d_te.corner_starts)
+        frames = d_te.pixel_frames
+        out[test[frames]] = sq / (2.0 * counts[frames])
+    return out
 
 
 def _frame_statuses(

@@ -68,7 +68,7 @@ MIN_CORNERS_TESTED = 4
 FREE_FIT_ITERATIONS = 4
 """Gauss-Newton iterations of the per-frame free fits."""
 
-FREE_FIT_STEP_TOL = 1e-9
+FREE_FIT_STEP_TOL = 1e-8
 """The free fits stop when no correction component moves by more than this (rad, m)."""
 
 LOOSE_PRIOR_SIGMA = 1e6
@@ -285,8 +285,8 @@ def residual_mahalanobis_sq(
 ROBUST_SIGMA_BOUNDS = (1e-9, 1.0)
 """Search interval of the robust robot sigma (radians or metres)."""
 
-ROBUST_BISECTIONS = 24
-"""Bisection steps of the robust sigma in log space (relative precision ~1e-6)."""
+ROBUST_BISECTIONS = 18
+"""Bisection steps of the robust sigma in log space (relative precision ~1e-4)."""
 
 CHI2_3_MEDIAN = float(stats.chi2.median(3))
 """Median of chi-square(3)."""

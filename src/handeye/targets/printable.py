@@ -94,15 +94,17 @@ class _Page:
 
 
 def _feature_text(target: Target) -> str:
-    def mm(value_m: float) -> str:
+    def millimetres(value_m: float) -> str:
         return fmt_m(round(mm_from_m(value_m), 4))
 
     if isinstance(target, Chessboard):
-        return f"squares {mm(target.square_size_m)} mm"
+        return f"squares {millimetres(target.square_size_m)} mm"
     if isinstance(target, Charuco):
-        return f"squares {mm(target.square_size_m)} mm, markers {mm(target.marker_size_m)} mm"
+        return f"squares {millimetres(target.square_size_m)} mm, markers {millimetres(target.marker_size_m)} mm"
     if isinstance(target, AprilGrid):
-        return f"tags {mm(target.tag_size_m)} mm, gaps {mm(target.tag_spacing_m)} mm"
+        return (
+            f"tags {millimetres(target.tag_size_m)} mm, gaps {millimetres(target.tag_spacing_m)} mm"
+        )
     return ""
 
 
@@ -244,21 +246,22 @@ def _raster(page: _Page, dpi: float) -> np.ndarray[Any, Any]:
 
 
 def _svg(page: _Page) -> str:
-    def mm(v: float) -> str:
+    def user_units(v: float) -> str:
         return f"{v * MM_PER_M:.4f}".rstrip("0").rstrip(".")
 
     path = " ".join(
-        f"M{mm(x0)} {mm(y0)}H{mm(x1)}V{mm(y1)}H{mm(x0)}Z" for x0, y0, x1, y1 in page.rects_m
+        f"M{user_units(x0)} {user_units(y0)}H{user_units(x1)}V{user_units(y1)}H{user_units(x0)}Z"
+        for x0, y0, x1, y1 in page.rects_m
     )
-    font = mm(page.font_m)
+    font = user_units(page.font_m)
     texts = "\n".join(
-        f'  <text x="{mm(page.text_x_m)}" '
-        f'y="{mm(page.text_top_m + (k + 0.8) * page.font_m * LINE_SPACING)}" '
+        f'  <text x="{user_units(page.text_x_m)}" '
+        f'y="{user_units(page.text_top_m + (k + 0.8) * page.font_m * LINE_SPACING)}" '
         f'font-family="DejaVu Sans, Helvetica, Arial, sans-serif" font-size="{font}">'
         f"{_escape(line)}</text>"
         for k, line in enumerate(page.lines)
     )
-    w, h = mm(page.width_m), mm(page.height_m)
+    w, h = user_units(page.width_m), user_units(page.height_m)
     return (
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         f'<svg xmlns="http://www.w3.org/2000/svg" version="1.1" width="{w}mm" height="{h}mm" '
