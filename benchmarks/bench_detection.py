@@ -255,6 +255,23 @@ def main() -> int:
         "|---|---:|---:|---:|---:|",
     ]
     lines += workers_rows(max(1, repeats // 2))
+    lines += [
+        "",
+        "## Reading the tables",
+        "",
+        "- Chessboard speed: the board is usually found on a half-size copy (faster than plain at",
+        "  full resolution); the two-pass sub-pixel refinement at full resolution costs about a",
+        "  millisecond, which shows on images where plain detection is very fast (OpenCV left) and",
+        "  buys a lower calibration RMS. Large images gain most from the downscaled detection.",
+        "- Rejection: images without a board fail the quick check (`cv2.checkChessboard`) on every",
+        "  pyramid level. A busy scene holding another board (the industrial ChArUco photo) passes",
+        "  the check, so the full detector runs and fails on up to three levels: the worst case.",
+        "- ChArUco: `tryRefineMarkers` costs a little time and recovers the industrial set's",
+        "  missing markers (all 16 images, 382 corners).",
+        "- Threads: OpenCV releases the GIL, so chessboard detection scales with the second core;",
+        "  ArUco detection already runs OpenCV's own worker threads, so a second Python worker adds",
+        "  less there. Numbers vary with the machine's load (given above).",
+    ]
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text("\n".join(lines) + "\n", encoding="utf-8")
     sys.stdout.write("\n".join(lines) + "\n")

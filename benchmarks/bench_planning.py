@@ -121,7 +121,7 @@ def main() -> int:
     bounds = WorkspaceBounds.from_limits(
         (centre[0] - 0.3, centre[0] + 0.3),
         (centre[1] - 0.3, centre[1] + 0.3),
-        (centre[2] + 0.3, centre[2] + 0.6),
+        (centre[2] + 0.4, centre[2] + 0.75),
     )
     drawn = sample_pose_set(800, bounds, centre, rng=np.random.default_rng(1))
     candidates = [p for p in drawn if geometry.sees_target(p) and scene.robot.is_reachable(p)]

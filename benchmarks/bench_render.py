@@ -7,6 +7,7 @@ Writes benchmarks/results/bench_render.md.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import sys
@@ -125,6 +126,7 @@ def main() -> int:
         f"First frame of a new camera model (per-pixel undistortion, then cached): {cold_ms:.0f} ms.",
         "`realistic noise` is `ImageNoise.realistic()` (blur 0.7 px, read noise 2, shot noise, "
         "20 % vignetting).",
+        f"Load average during the run: {os.getloadavg()[0]:.1f} (other jobs share the CPUs).",
         "",
     ]
     RESULTS.parent.mkdir(parents=True, exist_ok=True)

@@ -82,6 +82,9 @@ class Calibration:
         frames: Status of every input frame.
         reprojection_rmse_px: Corner RMSE predicted through the chain, pixels (None: pose-only).
         per_frame_rmse_px: The same per used frame.
+        covariance: 6x6 covariance of the mount, (rotation rad about the parent frame's axes,
+            translation m), from the fitted model's information matrix; None when the solver
+            does not model its noise (closed forms).
         refinement: Solver-specific diagnostics (None for closed-form solvers).
         warnings: Everything worth a look, in plain words.
         verdict: One line a user can act on.
@@ -103,9 +106,24 @@ class Calibration:
     frames: tuple[FrameStatus, ...]
     reprojection_rmse_px: float | None
     per_frame_rmse_px: tuple[float | None, ...]
+    covariance: Any = None
     refinement: Any = None
     warnings: tuple[str, ...] = ()
     verdict: str = ""
+
+    @property
+    def std_rotation_rad(self) -> Any:
+        """Standard deviation of the mount rotation about each parent axis (3,), or None."""
+        if self.covariance is None:
+            return None
+        return np.sqrt(np.diag(np.asarray(self.covariance))[:3])
+
+    @property
+    def std_translation_m(self) -> Any:
+        """Standard deviation of the mount translation along each parent axis (3,), or None."""
+        if self.covariance is None:
+            return None
+        return np.sqrt(np.diag(np.asarray(self.covariance))[3:])
 
     def _named(self, setup: Setup, name: str, pose: Pose) -> Pose:
         if self.setup is not setup:

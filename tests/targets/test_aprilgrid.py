@@ -124,3 +124,16 @@ def test_aprilgrid_detect_ignores_tags_outside_the_grid():
 def test_aprilgrid_detect_raises_when_no_tags(rng):
     with pytest.raises(TargetNotFoundError, match="no tag36h11 tags of the AprilGrid 6x5 found"):
         AprilGrid((6, 5), 0.04, 0.012).detect(np.full((480, 640), 255, np.uint8))
+
+
+def test_aprilgrid_detect_stays_accurate_on_noisy_blurred_views(rng):
+    grid = AprilGrid((6, 5), 0.04, 0.012)
+    tex = texture(grid, pixels_per_m=4000.0)
+    homography = homography_to_quad(tex, STRONG)
+    clean = warped_view(tex, homography, (640, 480), blur_px=0.7).astype(np.float64)
+    image = np.clip(clean + rng.normal(0.0, 5.0, clean.shape), 0, 255).astype(np.uint8)
+
+    detection = grid.detect(image)
+
+    assert len(detection) == grid.n_corners
+    assert rms_px(detection.pixels, truth_pixels(tex, homography, detection.object_points)) <= 0.1

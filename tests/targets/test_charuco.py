@@ -129,6 +129,15 @@ def test_charuco_detect_reports_too_few_corners():
         board.detect(crop)
 
 
+def test_charuco_detect_rejects_corners_on_one_line():
+    board = Charuco((12, 9), 0.04, 0.03)
+    tex = render_texture(board, pixels_per_m=3000.0, margin_m=0.02)
+    strip = tex.image[: int((0.02 + 0.08) * 3000)].copy()  # the first two rows of squares
+
+    with pytest.raises(TargetNotFoundError, match="the 11 ChArUco corners found lie on one line"):
+        board.detect(strip)
+
+
 def test_charuco_detect_raises_when_no_markers(rng):
     with pytest.raises(TargetNotFoundError, match="no ArUco markers of DICT_5X5_100 found"):
         Charuco((8, 6), 0.04, 0.03).detect(rng.integers(0, 256, (480, 640), dtype=np.uint8))

@@ -17,14 +17,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-EPILOG = """examples:
+EPILOG = """Values starting with '-' need the '=' form, e.g. --roll-range-deg=-90,90.
+
+examples:
   handeye generate-poses --bounds 200,600,-300,300,200,500 --look-at 400,0,0 --seed 42
   handeye generate-poses --bounds 200,600,-300,300,200,500 --look-at 400,0,0 --n 15 \\
       --roll-range-deg=-90,90 --roll-reference 1,0,0 --json > poses.json
   handeye generate-poses --bounds 200,600,-300,300,250,500 --look-at 400,0,0 --plan best \\
       --max-attempts 300 --camera camera.json
-
-Values starting with '-' need the '=' form: --roll-range-deg=-90,90.
 """
 
 DEFAULT_N = 12

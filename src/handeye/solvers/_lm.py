@@ -35,7 +35,7 @@ INITIAL_DAMPING = 1e-4
 STEP_TOL = 1e-10
 """Stop when the largest step component falls below this (radians, metres; intrinsics relative)."""
 
-COST_RTOL = 1e-10
+COST_RTOL = 1e-8
 """Stop when an accepted step lowers the cost by less than this fraction."""
 
 SINGULAR_RCOND = 1e-13

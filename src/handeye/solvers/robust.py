@@ -65,10 +65,10 @@ MAX_REJECT_FRACTION = 1.0 / 3.0
 MIN_CORNERS_TESTED = 4
 """Frames with fewer corners are not tested (their free correction is not determined)."""
 
-FREE_FIT_ITERATIONS = 4
+FREE_FIT_ITERATIONS = 3
 """Gauss-Newton iterations of the per-frame free fits."""
 
-FREE_FIT_STEP_TOL = 1e-8
+FREE_FIT_STEP_TOL = 1e-7
 """The free fits stop when no correction component moves by more than this (rad, m)."""
 
 LOOSE_PRIOR_SIGMA = 1e6

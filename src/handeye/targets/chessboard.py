@@ -9,9 +9,15 @@ Detection runs OpenCV's classic detector on an image pyramid:
 2. `cv2.findChessboardCorners(ADAPTIVE_THRESH | NORMALIZE_IMAGE)` runs one level coarser
    than the level that passed, then at that level, then one finer: the board is usually found
    on a half-size copy, which is faster than full resolution.
-3. The corners are mapped to full resolution and refined there with `cv2.cornerSubPix`
-   (`refine_corners`: a wide converging pass, then a final pass with a window scaled to the
-   corner spacing on a lightly smoothed copy).
+3. Corners found on a reduced copy get a wide converging cornerSubPix pass there; if any
+   corner cannot be confirmed (OpenCV's outer corners on small copies are sometimes pixels
+   off) the board is detected again at full resolution. The final cornerSubPix pass runs at
+   full resolution on a lightly smoothed copy with a window scaled to the corner spacing
+   (see `_subpix`); on the Tabb and OpenCV sample images this lowers the calibration RMS
+   below that of plain cornerSubPix.
+
+On very large images the check never looks at full resolution, so a board whose squares are
+smaller than about 10 px on the finest checked level (CHECK_MAX_SIDE_PX) is not found.
 
 Conventions:
     Corner id k is at column k mod cols and row k div cols of the inner-corner grid, object

@@ -1,0 +1,340 @@
+"""The seed's `hybrid` / `reprojection` refinement: robot poses trusted, pixels minimised.
+
+Behaviour (viam-labs/opencv, `hybrid` and `reprojection` are the same code there):
+
+1. A closed-form method gives `X_init`; `Y_init` is the consensus of the per-frame
+   `G_i X_init C_i` (the seed used frame 0 only; its later robust bootstrap uses a consensus).
+2. Parameters (12): X and Y, each as a rotation vector and a translation, here as increments
+   `(w, v)` about the start (`X = (Exp(w) R0, t0 + v)`), scaled by the Jacobian
+   (`x_scale="jac"`, the seed's fix for mixing radians and millimetres).
+3. Residuals: every corner's predicted minus detected pixel through `C_i = X^-1 G_i^-1 Y`
+   with the measured robot pose (robot exact), both coordinates stacked.
+4. `scipy.optimize.least_squares(method="trf", loss="huber", f_scale=1 px)`; scipy's Huber acts
+   on each scalar residual. Jacobians are analytic (`handeye.solvers._bundle_model`).
+5. Diagnostics as the seed's `refinement` block: `rmse_pixels` (RMS over all scalar residuals),
+   `per_pose_rmse_pixels`, `iterations` (function evaluations), `success`, `message`; plus the
+   mount covariance of this model, `s^2 (J^T J)^-1` with `s^2 = SSR / (m - n)` (optimistic when
+   the robot poses are noisy: it ignores robot noise).
+
+Conventions:
+    Chain and covariance as in `handeye.solvers.bundle`: covariance of `(w, v)` of the mount,
+    `w` in radians about the parent frame's axes, `v` in metres.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from handeye._types import FloatArray, Mat6, Vec3
+from handeye.camera import CameraModel
+from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
+from handeye.geometry import Pose
+from handeye.setup import Setup
+from handeye.solvers import _bundle_model as bm
+from handeye.solvers.bundle import pnp_pose
+from handeye.targets.base import Detection
+
+logger = logging.getLogger(__name__)
+
+HUBER_PX = 1.0
+"""The seed's Huber scale (`huber_pixels`), pixels."""
+
+MAX_NFEV = 200
+"""The seed's evaluation limit."""
+
+MIN_FRAMES = 3
+"""Fewest frames the refinement accepts (as the seed)."""
+
+
+class RefineSolver(str, Enum):
+    """The seed's two names for the same refinement."""
+
+    HYBRID = "hybrid"
+    REPROJECTION = "reprojection"
+
+
+def _readonly(a: Any) -> FloatArray:
+    arr = np.array(a, dtype=np.float64, copy=True)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RefinementResult:
+    """Result of the seed-style refinement.
+
+    Attributes:
+        setup: Eye-in-hand (`mount = flange_T_camera`) or eye-to-hand (`base_T_camera`).
+        solver: `hybrid` or `reprojection`.
+        mount: The refined camera pose X.
+        target_pose: The refined target pose Y.
+        init_mount: The closed-form start.
+        rmse_px: RMS over all scalar residuals (the seed's `rmse_pixels`).
+        per_frame_rmse_px: RMS per frame over its 2N residuals.
+        iterations: Function evaluations (the seed's `iterations`).
+        success: scipy's `status > 0`.
+        message: scipy's message.
+        covariance: 6x6 mount covariance `s^2 (J^T J)^-1` block (w rad, v m).
+        std_rot_rad: Its rotation standard deviations, (3,).
+        std_trans_m: Its translation standard deviations, (3,).
+        warnings: Notes such as frames far above the median error.
+    """
+
+    setup: Setup
+    solver: RefineSolver
+    mount: Pose
+    target_pose: Pose
+    init_mount: Pose
+    rmse_px: float
+    per_frame_rmse_px: tuple[float, ...]
+    iterations: int
+    success: bool
+    message: str
+    covariance: Mat6
+    std_rot_rad: Vec3
+    std_trans_m: Vec3
+    warnings: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("covariance", "std_rot_rad", "std_trans_m"):
+            object.__setattr__(self, name, _readonly(getattr(self, name)))
+
+    def refinement_dict(self) -> dict[str, Any]:
+        """The seed's `refinement` block (keys as in the Viam module's response)."""
+        return {
+            "rmse_pixels": self.rmse_px,
+            "per_pose_rmse_pixels": list(self.per_frame_rmse_px),
+            "iterations": self.iterations,
+            "success": self.success,
+            "message": self.message,
+        }
+
+
+def _consensus(setup: Setup, base_T_flange: Sequence[Pose], cams: Sequence[Pose], x: Pose) -> Pose:
+    from handeye.solvers.bundle import _consensus_target
+
+    return _consensus_target(setup, base_T_flange, cams, x)
+
+
+def refine_reprojection(
+    *,
+    setup: Setup | str,
+    base_T_flange: Sequence[Pose],
+    detections: Sequence[Detection],
+    camera: CameraModel,
+    init_mount: Pose,
+    init_target: Pose | None = None,
+    camera_T_target: Sequence[Pose] | None = None,
+    huber_px: float = HUBER_PX,
+    max_nfev: int = MAX_NFEV,
+    solver: RefineSolver = RefineSolver.HYBRID,
+) -> RefinementResult:
+    """Refine X and Y on corner reprojection with the robot poses taken as exact.
+
+    Args:
+        setup: Eye-in-hand or eye-to-hand.
+        base_T_flange: Measured flange poses, one per frame (metres).
+        detections: Corners per frame.
+        camera: Camera model (fixed).
+        init_mount: Starting mount (closed form).
+        init_target: Starting target pose; default the consensus of `G_i X C_i`.
+        camera_T_target: Per-frame PnP poses for that consensus (computed when missing).
+        huber_px: Huber scale in pixels (scipy's per-residual Huber).
+        max_nfev: Function-evaluation limit.
+        solver: Label of the result (`hybrid` or `reprojection`).
+
+    Returns:
+        The refined poses with the seed's diagnostics and this model's covariance.
+
+    Raises:
+        InvalidInputError: If the inputs are malformed.
+        DegenerateMotionError: With fewer than 3 frames.
+        SolverError: If the least-squares problem is singular.
+    """
+    setup = Setup.parse(setup)
+    if len(base_T_flange) != len(detections):
+        msg = (
+            f"base_T_flange and detections: expected equal lengths, got {len(base_T_flange)} "
+            f"and {len(detections)}"
+        )
+        raise InvalidInputError(msg)
+    if not (huber_px > 0.0) or max_nfev < 1:
+        msg = f"refinement: expected huber_px > 0 and max_nfev >= 1, got {huber_px}, {max_nfev}"
+        raise InvalidInputError(msg)
+    frames = [i for i, d in enumerate(detections) if isinstance(d, Detection) and len(d) > 0]
+    if len(frames) < MIN_FRAMES:
+        msg = f"refinement: expected >= {MIN_FRAMES} frames with corners, got {len(frames)}"
+        raise DegenerateMotionError(
+            msg, rotation_spread_rad=0.0, n_pairs=len(frames) * (len(frames) - 1) // 2
+        )
+    for i, d in enumerate(detections):
+        if not isinstance(d, Detection):
+            msg = f"detections[{i}]: expected a Detection, got {type(d).__name__}"
+            raise InvalidInputError(msg)
+    if init_target is None:
+        cams = (
+            [camera_T_target[i] for i in frames]
+            if camera_T_target is not None
+            else [pnp_pose(camera, detections[i]) for i in frames]
+        )
+        init_target = _consensus(setup, [base_T_flange[i] for i in frames], cams, init_mount)
+    data = bm.build_data(
+        setup, [base_T_flange[i] for i in frames], [detections[i] for i in frames], camera
+    )
+    state0 = bm.ModelState.from_poses(init_mount, init_target, data.n_frames)
+    zeros = np.zeros((data.n_frames, 6))
+
+    def at(x: FloatArray) -> bm.ModelState:
+        return state0.retract(x, zeros)
+
+    def fun(x: FloatArray) -> FloatArray:
+        return np.asarray(bm.linearize(data, at(x), jacobian=False).pix_res.reshape(-1))
+
+    def jac(x: FloatArray) -> FloatArray:
+        lin = bm.linearize(data, at(x))
+        if lin.pix_jg is None:
+            msg = "refinement: Jacobian unavailable"
+            raise SolverError(msg)
+        # Chart about the start: R = Exp(w) R0, so d/dw = (left twist Jacobian) J_l(w) with
+        # J_l(w) = J_r(w)^T.
+        chart = np.eye(12)
+        chart[0:3, 0:3] = bm.right_jacobian(x[0:3]).T
+        chart[6:9, 6:9] = bm.right_jacobian(x[6:9]).T
+        return np.asarray(lin.pix_jg.reshape(-1, 12) @ chart)
+
+    try:
+        sol = least_squares(
+            fun,
+            np.zeros(12),
+            jac=jac,
+            method="trf",
+            loss="huber",
+            f_scale=huber_px,
+            x_scale="jac",
+            max_nfev=max_nfev,
+        )
+    except (ValueError, np.linalg.LinAlgError) as err:
+        msg = f"refinement: least squares failed: {err}"
+        raise SolverError(msg) from err
+    state = at(np.asarray(sol.x))
+    lin = bm.linearize(data, state)
+    res = lin.pix_res
+    m = res.size
+    rmse = float(np.sqrt(np.mean(res**2)))
+    counts = data.corners_per_frame()
+    sq = np.add.reduceat(np.sum(res**2, axis=1), data.corner_starts)
+    per_frame = np.sqrt(sq / (2.0 * counts[data.pixel_frames]))
+    per_frame_all = [float("nan")] * len(detections)
+    for k, i in enumerate(frames):
+        per_frame_all[i] = float(per_frame[k])
+    if lin.pix_jg is None:
+        msg = "refinement: Jacobian unavailable"
+        raise SolverError(msg)
+    j = lin.pix_jg.reshape(-1, 12)
+    jtj = j.T @ j
+    dof = max(m - 12, 1)
+    s2 = float(np.sum(res**2)) / dof
+    try:
+        from handeye.solvers._lm import solve_spd
+
+        cov = s2 * solve_spd(jtj, np.eye(12))
+    except SolverError as err:
+        msg = f"refinement: {err}"
+        raise SolverError(msg) from None
+    mount_cov = 0.5 * (cov[:6, :6] + cov[:6, :6].T)
+    warnings: list[str] = []
+    median = float(np.median(per_frame))
+    for k, i in enumerate(frames):
+        if per_frame[k] > 3.0 * median:
+            warnings.append(
+                f"frame {i}: reprojection RMS {per_frame[k]:.3g} px is > 3x the median "
+                f"({median:.3g} px)"
+            )
+    for w in warnings:
+        logger.warning("%s: %s", solver.value, w)
+    return RefinementResult(
+        setup=setup,
+        solver=solver,
+        mount=state.mount,
+        target_pose=state.target_pose,
+        init_mount=init_mount,
+        rmse_px=rmse,
+        per_frame_rmse_px=tuple(per_frame_all),
+        iterations=int(sol.nfev),
+        success=bool(sol.status > 0),
+        message=str(sol.message),
+        covariance=mount_cov,
+        std_rot_rad=np.sqrt(np.maximum(np.diag(mount_cov)[:3], 0.0)),
+        std_trans_m=np.sqrt(np.maximum(np.diag(mount_cov)[3:], 0.0)),
+        warnings=tuple(warnings),
+    )
+
+
+def solve_hybrid(
+    *,
+    setup: Setup | str,
+    base_T_flange: Sequence[Pose],
+    detections: Sequence[Detection],
+    camera: CameraModel,
+    method: Any = "PARK",
+    camera_T_target: Sequence[Pose] | None = None,
+    huber_px: float = HUBER_PX,
+    max_nfev: int = MAX_NFEV,
+    solver: RefineSolver = RefineSolver.HYBRID,
+) -> RefinementResult:
+    """Bootstrap with a closed-form method, then `refine_reprojection` (the seed's solver).
+
+    Args:
+        setup: Eye-in-hand or eye-to-hand.
+        base_T_flange: Measured flange poses (metres).
+        detections: Corners per frame.
+        camera: Camera model.
+        method: Closed-form method for the start (`handeye.solvers.classic.Method` or name).
+        camera_T_target: Per-frame PnP poses (computed when missing).
+        huber_px: Huber scale, pixels.
+        max_nfev: Function-evaluation limit.
+        solver: `hybrid` or `reprojection` (same computation; the label differs).
+
+    Returns:
+        The refinement result.
+
+    Raises:
+        InvalidInputError: If the inputs are malformed.
+        DegenerateMotionError: Too few frames or degenerate motions.
+        SolverError: If the closed form or the refinement fails.
+    """
+    from handeye.solvers.classic import solve_classic
+
+    setup = Setup.parse(setup)
+    if camera_T_target is None:
+        camera_T_target = [pnp_pose(camera, d) for d in detections]
+    classic = solve_classic(base_T_flange, camera_T_target, setup=setup, method=method)
+    return refine_reprojection(
+        setup=setup,
+        base_T_flange=base_T_flange,
+        detections=detections,
+        camera=camera,
+        init_mount=classic.mount,
+        init_target=None,
+        camera_T_target=camera_T_target,
+        huber_px=huber_px,
+        max_nfev=max_nfev,
+        solver=solver,
+    )
+
+
+__all__ = [
+    "HUBER_PX",
+    "MAX_NFEV",
+    "RefineSolver",
+    "RefinementResult",
+    "refine_reprojection",
+    "solve_hybrid",
+]
