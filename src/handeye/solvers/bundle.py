@@ -101,6 +101,12 @@ SELECTION_Z = 3.0
 INFLATION_FACTOR = 3.0
 """Robot sigma multiplier of the inflated candidate model."""
 
+DEFLATION_FACTORS = (0.1, 0.3)
+"""Robot sigma multipliers of the deflated candidate models (trusting the robot more)."""
+
+CANDIDATE_VCE_ITERATIONS = 10
+"""Pixel-noise re-estimation iterations of each candidate model's full fit."""
+
 MIN_CV_FRAMES = 6
 """Fewest corner frames for the robot-model cross-validation."""
 
@@ -125,6 +131,7 @@ class RobotModel(str, Enum):
     """How the robot poses' noise is modelled in the fit."""
 
     EXACT = "exact"
+    DEFLATED = "deflated"
     ESTIMATED = "estimated"
     INFLATED = "inflated"
     ISOTROPIC = "isotropic"
@@ -235,16 +242,20 @@ class ModelCandidate:
 
     Attributes:
         model: Which candidate.
+        scale: Its robot sigmas relative to the VCE estimate (0: exact).
         robot_trans_noise_m: Its translation sigma (0: exact).
         robot_rot_noise_rad: Its rotation sigma (0: exact).
+        pixel_noise_px: Pixel noise re-estimated under this model.
         heldout_rmse_px: Held-out corner RMS per coordinate, predicted through measured poses.
         diff_vs_estimated_px2: Mean per-frame MSE minus the VCE model's, px^2 (negative: better).
         diff_se_px2: Standard error of that paired difference.
     """
 
     model: RobotModel
+    scale: float
     robot_trans_noise_m: float
     robot_rot_noise_rad: float
+    pixel_noise_px: float
     heldout_rmse_px: float
     diff_vs_estimated_px2: float
     diff_se_px2: float
@@ -758,13 +769,6 @@ def solve_bundle(
     if not robot_given and not pose_only and options.select_robot_model:
         selection = _select_robot_model(fit, options)
         robot_model = selection.chosen
-        chosen = next(c for c in selection.candidates if c.model is selection.chosen)
-        if chosen.model is not RobotModel.ESTIMATED:
-            fit.levels = fit.levels.replace(
-                robot_rot_noise_rad=chosen.robot_rot_noise_rad,
-                robot_trans_noise_m=chosen.robot_trans_noise_m,
-            )
-            _run_lm(fit, options.max_iterations)
     elif not robot_given:
         robot_model = RobotModel.EXACT if fit.levels.robot_exact else RobotModel.ESTIMATED
 
@@ -893,14 +897,20 @@ def _try_intrinsics(
 
 
 def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
-    """Choose the robot-noise model by K-fold cross-validation (module docstring, stage 5)."""
+    """Choose the robot-noise model by K-fold cross-validation (module docstring, stage 5).
+
+    Every candidate is fitted on all frames with its own re-estimated pixel noise (so that its
+    Huber threshold matches its residuals); the chosen candidate's fit replaces `fit`'s.
+    """
     levels = fit.levels
     r, t = levels.robot_rot_noise_rad, levels.robot_trans_noise_m
     if levels.robot_exact:
         cand = ModelCandidate(
             model=RobotModel.EXACT,
+            scale=0.0,
             robot_trans_noise_m=0.0,
             robot_rot_noise_rad=0.0,
+            pixel_noise_px=levels.pixel_noise_px,
             heldout_rmse_px=float("nan"),
             diff_vs_estimated_px2=0.0,
             diff_se_px2=0.0,
@@ -913,25 +923,28 @@ def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
         )
     data = fit.data
     pix = data.pixel_frames
-    specs: list[tuple[RobotModel, float, float]] = [
-        (RobotModel.ESTIMATED, r, t),
-        (RobotModel.EXACT, 0.0, 0.0),
-        (RobotModel.INFLATED, INFLATION_FACTOR * r, INFLATION_FACTOR * t),
+    specs: list[tuple[RobotModel, float, float, float]] = [
+        (RobotModel.ESTIMATED, 1.0, r, t),
+        (RobotModel.EXACT, 0.0, 0.0, 0.0),
+        *((RobotModel.DEFLATED, f, f * r, f * t) for f in DEFLATION_FACTORS),
+        (RobotModel.INFLATED, INFLATION_FACTOR, INFLATION_FACTOR * r, INFLATION_FACTOR * t),
     ]
     lever = float(np.median(np.linalg.norm(bm.chain(data, fit.state).c_t, axis=1)))
     if r > 0.0 and t > 0.0 and lever > 0.0:
-        specs.append((RobotModel.ISOTROPIC, max(r, t / lever), max(t, r * lever)))
+        specs.append((RobotModel.ISOTROPIC, 1.0, max(r, t / lever), max(t, r * lever)))
     if len(pix) < MIN_CV_FRAMES:
         cands = tuple(
             ModelCandidate(
                 model=m,
+                scale=f,
                 robot_trans_noise_m=tt,
                 robot_rot_noise_rad=rr,
+                pixel_noise_px=levels.pixel_noise_px,
                 heldout_rmse_px=float("nan"),
                 diff_vs_estimated_px2=0.0,
                 diff_se_px2=0.0,
             )
-            for m, rr, tt in specs
+            for m, f, rr, tt in specs
         )
         return ModelSelection(
             chosen=RobotModel.ESTIMATED,
@@ -942,56 +955,73 @@ def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
     folds = min(options.cv_folds, len(pix))
     fold_of = np.full(data.n_frames, -1)
     fold_of[pix] = np.arange(len(pix)) % folds
-    mse: dict[RobotModel, FloatArray] = {}
-    for model, rr, tt in specs:
-        lv = levels.replace(robot_rot_noise_rad=rr, robot_trans_noise_m=tt)
-        mse[model] = _cv_scores(fit, lv.weights(fit.huber_k), fold_of, folds, options)[pix]
-    base = mse[RobotModel.ESTIMATED]
+    pixel_estimated = "pixel_noise_px" in fit.estimate or "pixel_noise_px" in fit.groups
+    fits: list[_Fit] = []
+    mse: list[FloatArray] = []
+    for k, (_, _, rr, tt) in enumerate(specs):
+        cand_fit = _Fit(
+            data=data,
+            state=fit.state,
+            levels=levels.replace(robot_rot_noise_rad=rr, robot_trans_noise_m=tt),
+            estimate=frozenset({"pixel_noise_px"}) if pixel_estimated and k > 0 else frozenset(),
+            huber_k=fit.huber_k,
+        )
+        if k == 0:
+            cand_fit.info = fit.info
+        else:
+            _vce(
+                cand_fit,
+                robust=False,
+                max_vce=CANDIDATE_VCE_ITERATIONS,
+                max_iterations=options.max_iterations,
+            )
+        fit.iterations += cand_fit.iterations
+        fits.append(cand_fit)
+        mse.append(_cv_scores(cand_fit, fold_of, folds)[pix])
+    base = mse[0]
     cands_list: list[ModelCandidate] = []
-    for model, rr, tt in specs:
-        diff = mse[model] - base
+    for (model, factor, rr, tt), cf, m in zip(specs, fits, mse, strict=True):
+        diff = m - base
         se = float(np.std(diff, ddof=1) / math.sqrt(len(diff))) if len(diff) > 1 else 0.0
         cands_list.append(
             ModelCandidate(
                 model=model,
+                scale=factor,
                 robot_trans_noise_m=tt,
                 robot_rot_noise_rad=rr,
-                heldout_rmse_px=float(np.sqrt(np.mean(mse[model]))),
+                pixel_noise_px=cf.levels.pixel_noise_px,
+                heldout_rmse_px=float(np.sqrt(np.mean(m))),
                 diff_vs_estimated_px2=float(np.mean(diff)),
                 diff_se_px2=se,
             )
         )
-    best = min(cands_list, key=lambda c: c.diff_vs_estimated_px2)
-    if best.model is not RobotModel.ESTIMATED and (
-        -best.diff_vs_estimated_px2 > SELECTION_Z * best.diff_se_px2
-    ):
-        chosen = best.model
+    best = min(range(len(cands_list)), key=lambda i: cands_list[i].diff_vs_estimated_px2)
+    cb = cands_list[best]
+    if best != 0 and -cb.diff_vs_estimated_px2 > SELECTION_Z * cb.diff_se_px2:
         reason = (
-            f"{best.model.value} predicts held-out corners better than the VCE estimate by "
-            f"{-best.diff_vs_estimated_px2:.3g} px^2 per frame (> {SELECTION_Z:g} SE = "
-            f"{SELECTION_Z * best.diff_se_px2:.3g})"
+            f"{cb.model.value} (x{cb.scale:g}) predicts held-out corners better than the VCE "
+            f"estimate by {-cb.diff_vs_estimated_px2:.3g} px^2 per frame "
+            f"(> {SELECTION_Z:g} SE = {SELECTION_Z * cb.diff_se_px2:.3g})"
         )
+        chosen_fit = fits[best]
+        fit.state, fit.levels, fit.info = chosen_fit.state, chosen_fit.levels, chosen_fit.info
+        chosen = cb.model
     else:
         chosen = RobotModel.ESTIMATED
         reason = "no candidate predicts held-out corners significantly better than the VCE estimate"
     return ModelSelection(chosen=chosen, folds=folds, candidates=tuple(cands_list), reason=reason)
 
 
-def _cv_scores(
-    fit: _Fit, weights: Weights, fold_of: IntArray, folds: int, options: BundleOptions
-) -> FloatArray:
-    """Held-out mean squared pixel error per frame for one noise model (K-fold).
+def _cv_scores(fit: _Fit, fold_of: IntArray, folds: int) -> FloatArray:
+    """Held-out mean squared pixel error per frame of a fitted model (K-fold).
 
-    The model is fitted on all frames, then each fold's training fit is one exact Gauss-Newton
-    step from there on the reduced system with the held-out frames' terms removed
-    (`frame_reduced_blocks`); held-out corners are predicted through their measured robot
-    poses (no correction).
+    Each fold's training fit is one exact Gauss-Newton step from the all-frames fit on the
+    reduced system with the held-out frames' terms removed (`frame_reduced_blocks`); held-out
+    corners are predicted through their measured robot poses (no correction).
     """
     data = fit.data
-    try:
-        state, _ = levenberg_marquardt(data, fit.state, weights, max_iterations=options.max_iterations)
-    except SolverError:
-        state = fit.state
+    state = fit.state
+    weights = fit.levels.weights(fit.huber_k)
     lin = bm.linearize(data, state)
     neq = normal_equations(data, state, lin, weights)
     si, bi = frame_reduced_blocks(data, lin, weights, neq)
