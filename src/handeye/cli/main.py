@@ -21,6 +21,7 @@ COMMANDS: tuple[str, ...] = (
     "import_",
     "target",
     "generate_poses",
+    "report",
 )
 
 EPILOG = """examples:

@@ -9,7 +9,7 @@ that the page worked from its dumped DOM.
 Conventions:
     Scene coordinates are the robot base frame, metres, z up. Segments are
     `[x1, y1, z1, x2, y2, z2, color_index, line_width_px]`; labels `[x, y, z, text,
-    color_index]`.
+    color_index, dy_px]`.
 """
 
 from __future__ import annotations
@@ -31,7 +31,9 @@ h3 { font-size: 14px; margin: 0 0 6px; }
   border: 1px solid transparent; }
 .verdict.good { background: var(--good-bg); color: var(--good); border-color: #b7e0c3; }
 .verdict.check { background: var(--check-bg); color: var(--check); border-color: #f0d58c; }
-.cards { display: grid; grid-template-columns: repeat(auto-fit, minmax(330px, 1fr)); gap: 14px; }
+.cards { display: grid; grid-template-columns: repeat(auto-fit, minmax(500px, 1fr)); gap: 14px; }
+#quality { grid-column: 1 / -1; }
+table.pose th:first-child { width: 40%; }
 .card { background: var(--panel); border: 1px solid var(--line); border-radius: 6px; padding: 12px 14px; }
 .card.mount { border-color: var(--accent); border-width: 2px; }
 table { border-collapse: collapse; width: 100%; }
@@ -67,6 +69,9 @@ figure { margin: 0; }
 .legend span { display: inline-block; margin-right: 14px; color: var(--muted); font-size: 12px; }
 .swatch { display: inline-block; width: 10px; height: 10px; margin-right: 4px; vertical-align: -1px; }
 .images { display: grid; grid-template-columns: repeat(auto-fit, minmax(380px, 1fr)); gap: 14px; }
+.images figure.wide { grid-column: 1 / -1; }
+.images svg { cursor: zoom-in; }
+.images figure.wide svg { cursor: zoom-out; }
 .images figure { background: var(--panel); border: 1px solid var(--line); border-radius: 6px; padding: 8px; }
 .images svg { width: 100%; height: auto; display: block; background: #000; }
 .images figcaption { margin-top: 6px; font-size: 13px; }
@@ -112,7 +117,7 @@ SCRIPT = r"""
     var ctx = canvas.getContext("2d");
     var segs = scene.segments, labels = scene.labels, colors = scene.colors;
     var radius = Math.max(scene.radius, 1e-3);
-    var home = { yaw: -0.9, pitch: 0.5, dist: 3.2 * radius };
+    var home = { yaw: -0.9, pitch: 0.5, dist: 2.5 * radius };
     var view = { yaw: home.yaw, pitch: home.pitch, dist: home.dist,
                  cx: scene.center[0], cy: scene.center[1], cz: scene.center[2] };
     var width = 1, height = 1;
@@ -156,7 +161,7 @@ SCRIPT = r"""
         var p = project(l[0], l[1], l[2]);
         if (p[2] < near) { continue; }
         ctx.fillStyle = colors[l[4]];
-        ctx.fillText(l[3], p[0] + 5, p[1] - 5);
+        ctx.fillText(l[3], p[0] + 5, p[1] - 5 + (l[5] || 0));
       }
       canvas.setAttribute("data-segments", String(items.length));
     }
@@ -230,6 +235,13 @@ SCRIPT = r"""
     }
     select.addEventListener("change", apply);
     apply();
+    var figures = document.querySelectorAll("figure.frame-image");
+    for (var k = 0; k < figures.length; k++) {
+      (function (fig) {
+        var svg = fig.querySelector("svg");
+        if (svg) { svg.addEventListener("click", function () { fig.classList.toggle("wide"); }); }
+      })(figures[k]);
+    }
   }
 
   try { initViewer(); } catch (err) { fail("3d view", err); }

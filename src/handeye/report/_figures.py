@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import base64
 import html
+import itertools
 import logging
 import math
 from collections.abc import Mapping, Sequence
@@ -119,12 +120,12 @@ def residual_chart(frames: Sequence[Mapping[str, Any]]) -> str:
         'aria-label="reprojection RMSE per frame">'
     ]
     for k in range(5):
-        value = top * k / 4
-        y = y_of(value)
+        tick = top * k / 4
+        y = y_of(tick)
         parts.append(
             f'<line class="grid" x1="{_CHART_LEFT:.1f}" y1="{y:.1f}" x2="{CHART_WIDTH - _CHART_RIGHT:.1f}" '
             f'y2="{y:.1f}"/><text x="{_CHART_LEFT - 6:.1f}" y="{y + 4:.1f}" text-anchor="end">'
-            f"{value:.3g}</text>"
+            f"{tick:.3g}</text>"
         )
     parts.append(
         f'<text x="12" y="{_CHART_TOP + plot_h / 2:.1f}" transform="rotate(-90 12 '
@@ -266,7 +267,8 @@ def image_figure(overlay: FrameOverlay, *, max_side_px: int = IMAGE_MAX_SIDE_PX)
     if overlay.predicted is not None:
         predicted = np.asarray(overlay.predicted) + 0.5
         crosses = "".join(
-            f"M{u - r:.2f} {v:.2f}H{u + r:.2f}M{u:.2f} {v - r:.2f}V{v + r:.2f}" for u, v in predicted
+            f"M{u - r:.2f} {v:.2f}H{u + r:.2f}M{u:.2f} {v - r:.2f}V{v + r:.2f}"
+            for u, v in predicted
         )
         parts.append(
             f'<path class="pred" d="{crosses}" stroke-width="1.6" vector-effect="non-scaling-stroke"/>'
@@ -317,15 +319,22 @@ class _Scene:
         for a, b in zip(pts, pts[1:] + pts[:1], strict=True):
             self.line(a, b, color, width)
 
-    def label(self, point: Any, text: str, color: int = 6) -> None:
-        self.labels.append([*(round(float(v), 5) for v in point), text, color])
+    def label(self, point: Any, text: str, color: int = 6, dy_px: float = 0.0) -> None:
+        self.labels.append([*(round(float(v), 5) for v in point), text, color, dy_px])
 
 
-def _frustum(scene: _Scene, pose: Pose, depth: float, aspect: float, color: int, width: float) -> None:
+def _frustum(
+    scene: _Scene, pose: Pose, depth: float, aspect: float, color: int, width: float
+) -> None:
     half_w = depth * 0.5
     half_h = half_w / aspect
     corners = np.array(
-        [[-half_w, -half_h, depth], [half_w, -half_h, depth], [half_w, half_h, depth], [-half_w, half_h, depth]]
+        [
+            [-half_w, -half_h, depth],
+            [half_w, -half_h, depth],
+            [half_w, half_h, depth],
+            [-half_w, half_h, depth],
+        ]
     )
     world = pose.apply(corners)
     for c in world:
@@ -341,7 +350,7 @@ def scene_data(
     *,
     setup: Setup,
     mount: Pose,
-    target_pose: Pose,
+    target_pose: Pose | None,
     base_T_flange: Sequence[Pose],
     used: Sequence[bool],
     camera: CameraModel | None,
@@ -352,7 +361,7 @@ def scene_data(
     Args:
         setup: Eye-in-hand or eye-to-hand.
         mount: `flange_T_camera` or `base_T_camera`.
-        target_pose: `base_T_target` or `flange_T_target`.
+        target_pose: `base_T_target` or `flange_T_target` (None: not drawn).
         base_T_flange: Flange poses of the frames to draw (may be empty).
         used: Parallel to `base_T_flange`: whether the frame reached the solver.
         camera: Intrinsics (for the frustum's aspect ratio), or None.
@@ -362,12 +371,14 @@ def scene_data(
     flange_points = [p.translation for p in base_T_flange]
     if setup is Setup.EYE_IN_HAND:
         cameras = [p @ mount for p, u in zip(base_T_flange, used, strict=True) if u]
-        targets = [target_pose]
+        targets = [] if target_pose is None else [target_pose]
     else:
         cameras = [mount]
-        targets = [p @ target_pose for p, u in zip(base_T_flange, used, strict=True) if u]
-        if not targets:
-            targets = []
+        targets = (
+            []
+            if target_pose is None
+            else [p @ target_pose for p, u in zip(base_T_flange, used, strict=True) if u]
+        )
     points = [np.zeros(3), *flange_points, *(c.translation for c in cameras)]
     points += [t.translation for t in targets]
     cloud = np.array(points)
@@ -378,7 +389,7 @@ def scene_data(
     scene.label([0.0, 0.0, 0.0], "base")
     for k in range(3):
         scene.label(np.eye(3)[k] * 0.13 * size, "xyz"[k], k)
-    for a, b in zip(flange_points, flange_points[1:], strict=False):
+    for a, b in itertools.pairwise(flange_points):
         scene.line(a, b, 3, 0.8)
     for pose, is_used in zip(base_T_flange, used, strict=True):
         scene.axes(pose, 0.035 * size, 1.4, faded=not is_used)
@@ -389,14 +400,14 @@ def scene_data(
         scene.polygon(target.apply(outline), 4, 2.0 if k == 0 else 1.0)
         if k == 0:
             scene.axes(target, 0.06 * size, 2.2)
-            scene.label(target.translation, "target")
+            scene.label(target.translation, "target", 4)
     depth = (0.07 if setup is Setup.EYE_TO_HAND else 0.035) * size
     for k, cam in enumerate(cameras):
         _frustum(scene, cam, depth, aspect, 5, 2.0 if setup is Setup.EYE_TO_HAND else 1.2)
         if k == 0:
             if setup is Setup.EYE_TO_HAND:
                 scene.axes(cam, 0.05 * size, 2.2)
-            scene.label(cam.translation, "camera")
+            scene.label(cam.translation, "camera", 5, 16.0)
     center = (low + high) / 2.0
     return {
         "segments": scene.segments,
@@ -408,7 +419,9 @@ def scene_data(
 
 
 def _default_outline(half: float) -> Points3:
-    return np.array([[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]])
+    return np.array(
+        [[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]]
+    )
 
 
 def board_outline_from_points(object_points: Points3) -> Points3:

@@ -32,7 +32,10 @@ Stages of `solve_bundle`:
        (exact robot, the VCE estimate, the estimate inflated, an isotropic variant), each fitted
        on the training frames and scored by the held-out frames' corners predicted through their
        measured robot poses. The VCE estimate stays unless another candidate predicts
-       significantly better (paired over frames, by more than `SELECTION_Z` standard errors).
+       clearly better: by `SELECTION_MIN_GAIN` of its mean squared error and by more than
+       `SELECTION_Z` standard errors of the paired per-frame differences. Random robot noise
+       (the VCE model is then right) gives a few per cent at most; systematic errors of real
+       robots tens of per cent, in favour of trusting the robot more.
     6. Covariance of the fitted model: the mount block of the inverse reduced information
        matrix (Y, d and intrinsics marginalised by the Schur complement), with the estimated
        noise levels and robot priors.
@@ -95,8 +98,13 @@ MIN_FRAMES = 3
 VCE_TOL = 1e-2
 """Variance-component iterations stop when no sigma changes by more than this fraction."""
 
-SELECTION_Z = 3.0
+SELECTION_Z = 2.0
 """Standard errors by which a candidate must beat the VCE model to be chosen instead."""
+
+SELECTION_MIN_GAIN = 0.10
+"""Smallest relative reduction of the held-out mean squared error for a candidate to replace
+the VCE model (random robot noise gives a few per cent at most; systematic real-robot errors
+tens of per cent)."""
 
 INFLATION_FACTOR = 3.0
 """Robot sigma multiplier of the inflated candidate model."""
@@ -110,18 +118,18 @@ CANDIDATE_VCE_ITERATIONS = 10
 MIN_CV_FRAMES = 6
 """Fewest corner frames for the robot-model cross-validation."""
 
-INTRINSICS_MIN_EIGEN = 1e-8
-"""Smallest eigenvalue of the correlation-scaled intrinsics information below which the views
-do not determine the intrinsics."""
-
-INTRINSICS_MAX_REL_STD = 0.05
-"""Largest relative standard deviation of a focal length accepted for intrinsics refinement."""
+INTRINSICS_MAX_PIXEL_STD_PX = 0.3
+"""Intrinsics are refined only if their uncertainty moves no observed corner by more than this
+or the pixel noise, whichever is larger (1 sigma)."""
 
 MIN_START_ROBOT_ROT_RAD = 1e-5
 """Smallest starting robot rotation noise (unless the free fits show exact data)."""
 
 MIN_START_ROBOT_TRANS_M = 1e-5
 """Smallest starting robot translation noise (unless the free fits show exact data)."""
+
+WARM_MIN_PX = 1e-3
+"""Smallest pixel scale of the warm-up fit."""
 
 EXACT_DATA_TOL = 1e-12
 """Free corrections below this (rad, m) mean noise-free robot data."""
@@ -341,7 +349,7 @@ class BundleResult:
             object.__setattr__(self, name, _readonly(getattr(self, name)))
 
     @property
-    def perframe_rmse_px(self) -> tuple[float | None, ...]:
+    def per_frame_rmse_px(self) -> tuple[float | None, ...]:
         """Pixel RMS per coordinate of every input frame under the final fit."""
         return tuple(f.rmse_px for f in self.frames)
 
@@ -613,7 +621,6 @@ def solve_bundle(
     pose_only = data.n_poses > 0
 
     # ---- 1. robust start ----------------------------------------------------------------
-    start = _pnp_corrections(data, state, pnp_local)
     given = NoiseLevels(
         pixel_noise_px=options.pixel_noise_px or 1.0,
         robot_trans_noise_m=options.robot_trans_noise_m or 0.0,
@@ -621,6 +628,20 @@ def solve_bundle(
         pose_trans_noise_m=options.pose_trans_noise_m or 1e-3,
         pose_rot_noise_rad=options.pose_rot_noise_rad or 1e-3,
     )
+    # Warm-up: robot as given (exact when unknown), a pixel scale matching the starting
+    # residuals (so that the Huber loss stays quadratic far from the solution).
+    warm_iterations = 0
+    if has_pixels:
+        norms = np.linalg.norm(bm.linearize(data, state, jacobian=False).pix_res, axis=1)
+        warm_px = max(float(np.median(norms)) / 1.1774, WARM_MIN_PX)
+        state, warm_info = levenberg_marquardt(
+            data,
+            state,
+            given.replace(pixel_noise_px=warm_px).weights(options.huber_k),
+            max_iterations=options.max_iterations,
+        )
+        warm_iterations = warm_info.iterations
+    start = _pnp_corrections(data, state, pnp_local)
     probe = given.replace(pixel_noise_px=1.0).weights(math.inf)
     free_delta, free_ssr, free_rms = free_corrections(data, state, probe, start)
     counts = data.corners_per_frame()
@@ -670,21 +691,14 @@ def solve_bundle(
         pixel_noise_px=sigma_px0, robot_rot_noise_rad=robot_rot0, robot_trans_noise_m=robot_trans0
     )
     estimated_names = tuple(sorted(estimate))
-    # Warm-up with a pixel scale matching the starting residuals (Huber stays quadratic).
-    lin0 = bm.linearize(data, state, jacobian=False)
-    warm_px = sigma_px0
-    if has_pixels:
-        norms = np.linalg.norm(lin0.pix_res, axis=1)
-        warm_px = max(sigma_px0, float(np.median(norms)) / 1.1774)
     fit = _Fit(
         data=data,
         state=state,
-        levels=levels0.replace(pixel_noise_px=warm_px),
+        levels=levels0,
         estimate=frozenset(estimate),
         huber_k=options.huber_k,
+        iterations=warm_iterations,
     )
-    _run_lm(fit, options.max_iterations)
-    fit.levels = levels0
 
     # ---- 2-3. robust noise levels and outlier frames ---------------------------------------
     rejected: dict[int, tuple[FrameReason, FrameTests, int]] = {}
@@ -718,6 +732,18 @@ def solve_bundle(
                 suspects = [(active[i], reason) for i, reason, _ in bad]
                 break
             reject(tests, bad[0][0], bad[0][1])
+        # Plain variance components next. A robot group the (noisier, median-based) screening
+        # put at zero restarts where the pixels resolve half of it, so that the plain estimate
+        # decides (it declares the group exact if the data do not support it).
+        restart: dict[str, float] = {}
+        for name in robot_estimated:
+            if float(getattr(fit.levels, name)) == 0.0:
+                block = slice(0, 3) if name == "robot_rot_noise_rad" else slice(3, 6)
+                mask = tests.tested.astype(bool)
+                if mask.any():
+                    var = np.trace(tests.obs_covariance[mask][:, block, block], axis1=1, axis2=2)
+                    restart[name] = math.sqrt(max(float(np.median(var)) / 3.0, 0.0))
+        fit.levels = fit.levels.replace(**restart)
     fit.estimate = frozenset(
         name
         for name in estimate
@@ -874,17 +900,15 @@ def _try_intrinsics(
     except SolverError:
         s_inv = None
     ok = s_inv is not None
+    worst_px = float("inf")
     if s_inv is not None:
-        block = s_inv[12:, 12:]
-        d = np.sqrt(np.maximum(np.diag(block), 1e-300))
-        corr = block / np.outer(d, d)
-        eig = np.linalg.eigvalsh(np.linalg.inv(corr))
-        rel_f = d[:2] / np.abs(intr0[:2])
-        ok = bool(eig.min() > INTRINSICS_MIN_EIGEN and rel_f.max() < INTRINSICS_MAX_REL_STD)
+        worst_px = _intrinsics_pixel_std(fit.data, intr0, s_inv[12:, 12:])
+        ok = worst_px <= max(INTRINSICS_MAX_PIXEL_STD_PX, fit.levels.pixel_noise_px)
     if not ok:
         msg = (
-            "refine_intrinsics: the views do not determine the intrinsics (ill-conditioned); "
-            "intrinsics kept fixed"
+            f"refine_intrinsics: the views do not determine the intrinsics (they would move "
+            f"pixels by up to {worst_px:.3g} px, 1 sigma, expected <= "
+            f"{max(INTRINSICS_MAX_PIXEL_STD_PX, fit.levels.pixel_noise_px):.3g} px); intrinsics kept fixed"
         )
         logger.warning(msg)
         warnings.append(msg)
@@ -894,6 +918,20 @@ def _try_intrinsics(
         fit, robust=False, max_vce=options.max_vce_iterations, max_iterations=options.max_iterations
     )
     return True
+
+
+def _intrinsics_pixel_std(data: bm.ModelData, intrinsics: FloatArray, cov: FloatArray) -> float:
+    """Largest 1-sigma pixel displacement over the observed corners due to the intrinsics'
+    uncertainty (their rays at unit depth)."""
+    rays = data.camera.undistort_points(data.corner_uv)
+    points = np.column_stack([rays, np.ones(len(rays))])
+    k = np.array([[intrinsics[0], 0.0, intrinsics[2]], [0.0, intrinsics[1], intrinsics[3]], [0, 0, 1]])
+    _, jac = bm.project(points, k, np.array(intrinsics[4:]), jacobian=True)
+    if jac is None:
+        return float("inf")
+    g = jac[:, :, 6 : 6 + bm.N_INTRINSICS]
+    var = np.einsum("pik,kl,pil->pi", g, cov, g)
+    return float(np.sqrt(np.max(np.sum(np.maximum(var, 0.0), axis=1))))
 
 
 def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
@@ -997,11 +1035,17 @@ def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
         )
     best = min(range(len(cands_list)), key=lambda i: cands_list[i].diff_vs_estimated_px2)
     cb = cands_list[best]
-    if best != 0 and -cb.diff_vs_estimated_px2 > SELECTION_Z * cb.diff_se_px2:
+    base_mse = float(np.mean(base))
+    gain = -cb.diff_vs_estimated_px2 / base_mse if base_mse > 0.0 else 0.0
+    if (
+        best != 0
+        and -cb.diff_vs_estimated_px2 > SELECTION_Z * cb.diff_se_px2
+        and gain >= SELECTION_MIN_GAIN
+    ):
         reason = (
             f"{cb.model.value} (x{cb.scale:g}) predicts held-out corners better than the VCE "
-            f"estimate by {-cb.diff_vs_estimated_px2:.3g} px^2 per frame "
-            f"(> {SELECTION_Z:g} SE = {SELECTION_Z * cb.diff_se_px2:.3g})"
+            f"estimate by {-cb.diff_vs_estimated_px2:.3g} px^2 per frame ({100 * gain:.0f} % of "
+            f"its MSE, > {SELECTION_Z:g} SE = {SELECTION_Z * cb.diff_se_px2:.3g})"
         )
         chosen_fit = fits[best]
         fit.state, fit.levels, fit.info = chosen_fit.state, chosen_fit.levels, chosen_fit.info

@@ -46,8 +46,9 @@ from handeye.errors import InvalidInputError
 from handeye.solvers._bundle_model import Linearization, ModelData, ModelState
 from handeye.solvers._lm import NormalEquations, Weights, covariance_blocks
 
-PIXEL_NOISE_FLOOR_PX = 1e-6
-"""Smallest pixel noise used in the weights (noise-free data)."""
+PIXEL_NOISE_FLOOR_PX = 1e-4
+"""Smallest pixel noise used in the weights (noise-free data; keeps the pixel and robot
+information within ~1e10 of each other so that the Schur complement stays accurate)."""
 
 POSE_NOISE_FLOOR_RAD = 1e-10
 """Smallest rotation noise of pose-only observations used in the weights."""

@@ -1,0 +1,558 @@
+"""`handeye calibrate`: capture a data set through a robot and camera, then solve it.
+
+`--sim` drives the simulator (a rendered camera on a simulated arm with realistic noise);
+`--resume DIR` continues an interrupted session in DIR with the backend recorded there.
+Each backend supplies a `Robot`, a `Camera`, a target and a pose plan; the capture loop
+(`handeye.session`) and the solve are shared. A backend is registered in `BACKENDS` with a
+`from_meta` constructor (what `--resume` calls on the `session.json` meta block); a
+hardware backend adds its own flag next to `--sim`.
+
+The simulator's poses come from the look-at sampler around the target (`--plan random`) or
+from next-best-pose selection over the sampler's candidates (`--plan best`). Both plan with
+a rough guess of the cell (the true mount and target pose off by a few millimetres and
+degrees, as a tape measure would give), so a few poses miss the target, as on a real cell.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from handeye.calibration import Calibration
+    from handeye.geometry import Pose
+    from handeye.session import Camera, Robot, SessionProgress, SessionResult
+    from handeye.setup import Setup
+    from handeye.sim import SimScene
+    from handeye.targets import Target
+
+logger = logging.getLogger(__name__)
+
+EPILOG = """examples:
+  handeye calibrate --sim --out sim-run/
+  handeye calibrate --sim --setup eye-to-hand --robot panda --n-poses 20 --plan best --out e2h/
+  handeye calibrate --resume sim-run/
+  handeye calibrate --resume sim-run/ --n-poses 25      # extend a finished session
+  handeye solve sim-run/
+"""
+
+DEFAULT_N_POSES = 15
+ATTEMPTS_PER_POSE = 3
+"""Default `--max-attempts` is this many times `--n-poses`."""
+
+SIM_BACKEND = "sim"
+
+
+class PlanKind(str, Enum):
+    """How the simulator's poses are planned."""
+
+    RANDOM = "random"
+    BEST = "best"
+
+
+# ---- the simulator backend ------------------------------------------------------------------
+
+SIM_META_VERSION = 1
+GUESS_TRANS_ERROR_M = 0.005
+"""Per-axis error of the planner's guess of the mount and target positions, metres."""
+GUESS_ROT_ERROR_RAD = 0.03
+"""Rotation error of the planner's guess of the mount and target orientations, radians."""
+PLAN_MARGIN_PX = 40.0
+"""Predicted distance of the target from the image border that a planned view keeps, pixels."""
+MAX_DRAWS_PER_POSE = 200
+"""The random plan gives up after this many sampler draws per yielded pose."""
+BEST_CANDIDATES = 240
+"""Candidates (predicted visible and reachable) the next-best-pose plan chooses from."""
+EYE_IN_HAND_LATERAL_M = 0.2
+"""Eye-in-hand: flange positions within this distance of the target centre along x and y."""
+EYE_IN_HAND_HEIGHT_M = (0.33, 0.55)
+"""Eye-in-hand: flange heights above the target, metres."""
+EYE_TO_HAND_BOX_M = 0.12
+"""Eye-to-hand: flange positions within this distance of the presenting point, per axis."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SimSettings:
+    """Everything that re-creates a simulated cell and its plan (stored in `session.json`).
+
+    Attributes:
+        setup: Eye-in-hand or eye-to-hand.
+        robot: Built-in arm name.
+        seed: Seed of every random stream (cell, noise, plan, the planner's guess).
+        plan: Random look-at poses or next-best-pose selection.
+        view_distance_m: Camera-to-target distance of the nominal view, metres.
+        realistic_noise: Image blur/noise/vignetting and robot repeatability + DH error;
+            False gives a perfect robot and sharp noise-free images.
+        fail_first: The first captures that fail (tests the retries).
+    """
+
+    setup: Setup
+    robot: str
+    seed: int
+    plan: PlanKind = PlanKind.RANDOM
+    view_distance_m: float = 0.42
+    realistic_noise: bool = True
+    fail_first: int = 0
+
+    def to_meta(self) -> dict[str, Any]:
+        """The JSON block stored under `meta.sim`."""
+        return {
+            "version": SIM_META_VERSION,
+            "setup": self.setup.value,
+            "robot": self.robot,
+            "seed": self.seed,
+            "plan": self.plan.value,
+            "view_distance_m": self.view_distance_m,
+            "realistic_noise": self.realistic_noise,
+            "fail_first": self.fail_first,
+        }
+
+    @classmethod
+    def from_meta(cls, data: Any, *, where: str) -> SimSettings:
+        """Parse the `meta.sim` block.
+
+        Raises:
+            InvalidInputError: Naming the field that is missing or invalid.
+        """
+        from handeye.errors import InvalidInputError
+        from handeye.setup import Setup
+
+        if not isinstance(data, Mapping) or data.get("version") != SIM_META_VERSION:
+            msg = f"{where}: expected a simulator block of version {SIM_META_VERSION}, got {data!r:.80}"
+            raise InvalidInputError(msg)
+        try:
+            return cls(
+                setup=Setup.parse(data["setup"], where=f"{where}.setup"),
+                robot=str(data["robot"]),
+                seed=int(data["seed"]),
+                plan=PlanKind(data["plan"]),
+                view_distance_m=float(data["view_distance_m"]),
+                realistic_noise=bool(data["realistic_noise"]),
+                fail_first=int(data["fail_first"]),
+            )
+        except (KeyError, ValueError, TypeError) as err:
+            msg = f"{where}: expected setup, robot, seed, plan, view_distance_m, realistic_noise, fail_first; {err!r}"
+            raise InvalidInputError(msg) from None
+
+
+def _perturbed(pose: Pose, rng: Any) -> Pose:
+    import numpy as np
+
+    from handeye.geometry import Pose
+
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    offset = Pose.from_rotvec(
+        axis * GUESS_ROT_ERROR_RAD, rng.uniform(-GUESS_TRANS_ERROR_M, GUESS_TRANS_ERROR_M, 3)
+    )
+    return pose @ offset
+
+
+class SimBackend:
+    """A simulated cell: robot, camera, target, the planner's guess and the pose plan."""
+
+    name = SIM_BACKEND
+
+    def __init__(self, settings: SimSettings) -> None:
+        import numpy as np
+
+        from handeye.planning import ViewGeometry
+        from handeye.sim import ImageNoise, RobotNoise, make_sim_scene, robot_model
+        from handeye.sim.adapters import scene_devices
+        from handeye.sim.scene import target_outline
+
+        self.settings = settings
+        scene_seq, plan_seq, guess_seq = np.random.SeedSequence(settings.seed).spawn(3)
+        self.scene: SimScene = make_sim_scene(
+            rng=np.random.default_rng(scene_seq),
+            setup=settings.setup,
+            robot_model=robot_model(settings.robot),
+            robot_noise=RobotNoise() if settings.realistic_noise else RobotNoise.none(),
+            image_noise=ImageNoise.realistic() if settings.realistic_noise else None,
+            view_distance_m=settings.view_distance_m,
+            fail_first=settings.fail_first,
+        )
+        self._plan_seed = plan_seq
+        guess_rng = np.random.default_rng(guess_seq)
+        scene = self.scene
+        target = scene.target
+        self.geometry = ViewGeometry(
+            setup=settings.setup,
+            camera=scene.camera_model,
+            object_points=target.object_points(np.arange(target.n_corners)),
+            mount=_perturbed(scene.mount, guess_rng),
+            target_pose=_perturbed(scene.target_pose, guess_rng),
+            visibility_points=target_outline(target, margin_m=scene.camera.margin_m),
+        )
+        self.robot: Robot
+        self.camera: Camera
+        self.robot, self.camera = scene_devices(scene)
+
+    @classmethod
+    def from_meta(cls, meta: Mapping[str, Any], *, where: str) -> SimBackend:
+        """Re-create the backend from a session's meta block."""
+        return cls(SimSettings.from_meta(meta.get(SIM_BACKEND), where=f"{where}: meta.sim"))
+
+    @property
+    def target(self) -> Target:
+        """The calibration target."""
+        return self.scene.target
+
+    @property
+    def setup(self) -> Setup:
+        """Eye-in-hand or eye-to-hand."""
+        return self.settings.setup
+
+    def meta(self) -> dict[str, Any]:
+        """The block stored in `session.json` so that `--resume` can re-create the backend."""
+        return {"backend": SIM_BACKEND, SIM_BACKEND: self.settings.to_meta()}
+
+    def describe(self) -> str:
+        """One line about the cell."""
+        s = self.settings
+        noise = (
+            "realistic image noise, robot repeatability and DH error"
+            if s.realistic_noise
+            else "no noise"
+        )
+        cam = self.scene.camera_model
+        return (
+            f"simulated {s.setup.value} cell: {s.robot} arm, {self.target.describe()}, "
+            f"{cam.width}x{cam.height} camera, {noise}, seed {s.seed}"
+        )
+
+    def _sampler(self) -> tuple[Any, Any]:
+        import numpy as np
+
+        from handeye.planning import WorkspaceBounds
+        from handeye.setup import Setup
+
+        scene = self.scene
+        if self.setup is Setup.EYE_IN_HAND:
+            centre = scene.look_at_point
+            lat = EYE_IN_HAND_LATERAL_M
+            low, high = EYE_IN_HAND_HEIGHT_M
+            bounds = WorkspaceBounds.from_limits(
+                (centre[0] - lat, centre[0] + lat),
+                (centre[1] - lat, centre[1] + lat),
+                (centre[2] + low, centre[2] + high),
+            )
+            return bounds, np.asarray(centre)
+        # Eye-to-hand: the flange presents the target near the home pose, its +z (the target's
+        # back) turned towards where the camera is guessed to be.
+        centre = scene.look_at_point
+        box = EYE_TO_HAND_BOX_M
+        bounds = WorkspaceBounds(lower_m=centre - box, upper_m=centre + box)
+        return bounds, np.asarray(self.geometry.mount.translation)
+
+    def _visible_candidates(self, *, reachable: bool) -> Iterator[Pose]:
+        import numpy as np
+
+        from handeye.planning import sample_look_at_pose
+
+        bounds, look_at = self._sampler()
+        rng = np.random.default_rng(self._plan_seed)
+        while True:
+            for _ in range(MAX_DRAWS_PER_POSE):
+                pose = sample_look_at_pose(bounds, look_at, rng=rng)
+                if not self.geometry.sees_target(pose, margin_px=PLAN_MARGIN_PX):
+                    continue
+                if reachable and not self.scene.robot.is_reachable(pose):
+                    continue
+                yield pose
+                break
+            else:
+                return
+
+    def plan(self, *, max_attempts: int) -> Iterable[Pose]:
+        """The pose plan (the same sequence every time for the same settings).
+
+        Random: sampler poses the guess predicts in view (reachability is left to the robot,
+        so some are skipped as unreachable). Best: the next-best-pose order over
+        `BEST_CANDIDATES` predicted-visible, reachable candidates.
+        """
+        if self.settings.plan is PlanKind.RANDOM:
+            return self._visible_candidates(reachable=False)
+        import itertools
+
+        from handeye.planning import plan_next_best_poses
+
+        candidates = list(
+            itertools.islice(self._visible_candidates(reachable=True), BEST_CANDIDATES)
+        )
+        n = min(len(candidates), max(BEST_CANDIDATES // 4, max_attempts))
+        plan = plan_next_best_poses(
+            candidates, n, geometry=self.geometry, require_visible=False
+        )
+        return plan.poses
+
+
+Backend = SimBackend
+BACKENDS: dict[str, Callable[..., Backend]] = {SIM_BACKEND: SimBackend.from_meta}
+"""Backend name (as stored in `session.json` meta) -> constructor from that meta block."""
+
+
+# ---- progress -------------------------------------------------------------------------------
+
+
+class SessionReporter:
+    """Render session progress on stderr: a bar on a terminal, skip lines beside it."""
+
+    def __init__(self, args: argparse.Namespace, *, label: str = "capturing") -> None:
+        from handeye.cli._common import ProgressBar, is_terminal
+
+        quiet = bool(getattr(args, "quiet", False))
+        self.stream = sys.stderr
+        self.enabled = not quiet and is_terminal(self.stream)
+        self.bar = ProgressBar(label, stream=self.stream, enabled=self.enabled)
+
+    def __call__(self, progress: SessionProgress) -> None:
+        """Show one progress report."""
+        attempt = progress.attempt
+        if attempt is not None and attempt.reason is not None and self.enabled:
+            self.stream.write(
+                f"\r  pose {attempt.plan_index}: skipped, {attempt.reason.value}: "
+                f"{attempt.detail[:70]}\x1b[K\n"
+            )
+        self.bar(progress.kept, progress.n_poses)
+
+
+# ---- shared steps (also used by `handeye demo`) ----------------------------------------------
+
+
+def session_summary(result: SessionResult) -> str:
+    """Lines about what the session kept and skipped."""
+    from collections import Counter
+
+    counts = Counter(a.reason.value for a in result.skipped if a.reason is not None)
+    skipped = ", ".join(f"{n} {reason}" for reason, n in sorted(counts.items()))
+    retried = sum(a.camera_failures for a in result.attempts)
+    lines = [
+        f"session: {len(result.frames)}/{result.n_poses} frames kept from "
+        f"{len(result.attempts)} planned poses ({result.status.value}) in {result.folder}",
+    ]
+    if skipped:
+        lines.append(f"  skipped: {skipped}")
+    if retried:
+        lines.append(f"  camera retries: {retried} failed captures retried")
+    return "\n".join(lines) + "\n"
+
+
+def solve_folder(folder: Path, args: argparse.Namespace, *, solver: str) -> tuple[Any, Any]:
+    """Detect and solve the data set in `folder`; return (prepared frames, calibration).
+
+    Raises:
+        InvalidInputError: If fewer than 3 frames are usable.
+    """
+    from handeye.calibration import calibrate_prepared
+    from handeye.cli._common import progress_callback
+    from handeye.dataset import load_dataset
+    from handeye.pipeline import prepare_dataset
+
+    dataset = load_dataset(folder)
+    prepared = prepare_dataset(dataset, progress=progress_callback("detecting", args))
+    cal: Calibration = calibrate_prepared(prepared, solver=solver, method="all")
+    return prepared, cal
+
+
+def write_result(folder: Path, cal: Calibration) -> dict[str, Any]:
+    """Write `folder/result.json` and return the document."""
+    from handeye.cli._common import to_jsonable
+    from handeye.io._atomic import atomic_write_text
+    from handeye.io.results import calibration_document
+
+    doc = calibration_document(cal, dataset=str(folder.resolve()))
+    atomic_write_text(folder / "result.json", json.dumps(to_jsonable(doc), indent=2) + "\n")
+    return doc
+
+
+def _check_min_frames(result: SessionResult) -> None:
+    from handeye.errors import InvalidInputError
+
+    if len(result.frames) < 3:
+        reasons = "; ".join(
+            f"pose {a.plan_index}: {a.reason.value}" for a in result.skipped[-5:] if a.reason
+        )
+        msg = (
+            f"session {result.folder}: expected >= 3 kept frames to solve, got "
+            f"{len(result.frames)} ({reasons}); raise --max-attempts and resume"
+        )
+        raise InvalidInputError(msg)
+
+
+# ---- command ----------------------------------------------------------------------------------
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register the `calibrate` subcommand."""
+    from handeye.cli.solve import DEFAULT_SOLVER
+
+    parser = subparsers.add_parser(
+        "calibrate",
+        help="capture a data set with a robot and camera, then solve it",
+        description=(
+            "Move the robot through a pose plan, capture and check an image at each pose "
+            "(every kept frame is written to the output folder at once, so the folder is "
+            "always a valid data set), then solve it and write result.json. An interrupted "
+            "session continues with --resume."
+        ),
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--sim", action="store_true", help="use the simulator")
+    source.add_argument(
+        "--resume", metavar="DIR", type=Path, help="continue the session in DIR and solve"
+    )
+    parser.add_argument("--out", type=Path, metavar="DIR", help="session folder (with --sim)")
+    parser.add_argument(
+        "--setup", default="eye-in-hand", choices=("eye-in-hand", "eye-to-hand"), help="(--sim)"
+    )
+    parser.add_argument(
+        "--robot", default="ur5e", choices=("ur5e", "ur10e", "panda"), help="(--sim)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="random seed (--sim, default 0)")
+    parser.add_argument(
+        "--plan",
+        default=PlanKind.RANDOM.value,
+        choices=[p.value for p in PlanKind],
+        help="random look-at poses or next-best-pose selection (--sim, default random)",
+    )
+    parser.add_argument(
+        "--n-poses",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"frames to keep (default {DEFAULT_N_POSES}; with --resume: as stored)",
+    )
+    parser.add_argument(
+        "--max-attempts",
+        type=int,
+        default=None,
+        metavar="M",
+        help=f"planned poses to try at most (default {ATTEMPTS_PER_POSE} x N; with --resume: "
+        "as stored)",
+    )
+    parser.add_argument(
+        "--solver", default=DEFAULT_SOLVER, help=f"solver of the result (default {DEFAULT_SOLVER})"
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON result document")
+    parser.set_defaults(func=run)
+
+
+def _start_sim(args: argparse.Namespace) -> tuple[Backend, SessionResult]:
+    from handeye.errors import InvalidInputError
+    from handeye.session import run_session
+    from handeye.setup import Setup
+
+    if args.out is None:
+        msg = "--out: expected the session folder to write, got none (--sim needs --out DIR)"
+        raise InvalidInputError(msg)
+    n_poses = DEFAULT_N_POSES if args.n_poses is None else args.n_poses
+    max_attempts = ATTEMPTS_PER_POSE * n_poses if args.max_attempts is None else args.max_attempts
+    backend = SimBackend(
+        SimSettings(
+            setup=Setup.parse(args.setup),
+            robot=args.robot,
+            seed=args.seed,
+            plan=PlanKind(args.plan),
+        )
+    )
+    if not getattr(args, "quiet", False):
+        sys.stderr.write(backend.describe() + "\n")
+    result = run_session(
+        backend.robot,
+        backend.camera,
+        backend.plan(max_attempts=max_attempts),
+        target=backend.target,
+        setup=backend.setup,
+        folder=args.out,
+        n_poses=n_poses,
+        max_attempts=max_attempts,
+        progress=SessionReporter(args),
+        meta=backend.meta(),
+    )
+    return backend, result
+
+
+def resume(
+    folder: Path, args: argparse.Namespace, *, n_poses: int | None, max_attempts: int | None
+) -> tuple[Backend, SessionResult]:
+    """Re-create the backend recorded in `folder` and continue its session."""
+    from handeye.errors import InvalidInputError
+    from handeye.session import SESSION_FILE, load_session, resume_session
+
+    state = load_session(folder)
+    where = str(folder / SESSION_FILE)
+    name = state.meta.get("backend")
+    if name not in BACKENDS:
+        known = ", ".join(sorted(BACKENDS))
+        msg = f"{where}: meta.backend: expected one of {known}, got {name!r}"
+        raise InvalidInputError(msg)
+    backend = BACKENDS[name](state.meta, where=where)
+    if not getattr(args, "quiet", False):
+        sys.stderr.write(
+            f"resuming {folder}: {state.n_kept} frames kept, continuing at planned pose "
+            f"{state.next_plan_index}\n{backend.describe()}\n"
+        )
+    total_attempts = state.max_attempts if max_attempts is None else max_attempts
+    result = resume_session(
+        folder,
+        backend.robot,
+        backend.camera,
+        backend.plan(max_attempts=total_attempts),
+        n_poses=n_poses,
+        max_attempts=max_attempts,
+        progress=SessionReporter(args),
+    )
+    return backend, result
+
+
+def run(args: argparse.Namespace) -> int:
+    """Capture (or resume), solve, print the result and write `result.json`."""
+    from handeye.cli._common import print_json
+    from handeye.cli.solve import render_table
+    from handeye.errors import InvalidInputError
+
+    if args.resume is not None:
+        if args.out is not None:
+            msg = f"--out: the resumed session writes to its own folder {args.resume}, got --out {args.out}"
+            raise InvalidInputError(msg)
+        _, result = resume(
+            args.resume, args, n_poses=args.n_poses, max_attempts=args.max_attempts
+        )
+    else:
+        _, result = _start_sim(args)
+    _check_min_frames(result)
+    _, cal = solve_folder(result.folder, args, solver=args.solver)
+    doc = write_result(result.folder, cal)
+    if args.json:
+        print_json(doc)
+        return 0
+    out = sys.stdout
+    out.write(session_summary(result))
+    out.write("\n")
+    out.write(render_table(cal, doc))
+    out.write(f"\nwrote {result.folder / 'result.json'}\n")
+    return 0
+
+
+__all__ = [
+    "BACKENDS",
+    "PlanKind",
+    "SessionReporter",
+    "SimBackend",
+    "SimSettings",
+    "add_parser",
+    "run",
+    "session_summary",
+    "solve_folder",
+    "write_result",
+]
