@@ -287,8 +287,12 @@ def test_bundle_refines_intrinsics_on_exact_data(setup: Setup) -> None:
 
 
 def test_bundle_intrinsics_kept_fixed_when_views_do_not_determine_them() -> None:
-    scene = _scene(Setup.EYE_IN_HAND, 62, n_frames=3, pixel_noise_px=0.5, tilt_max_rad=0.05)
-    result = _solve(scene, refine_intrinsics=True, reject_outliers=False)
+    scene = _scene(Setup.EYE_IN_HAND, 62, n_frames=4, pixel_noise_px=0.5)
+    keep = np.array([21, 22, 23, 30, 31, 32])  # a small patch in the middle of the board
+    patches: list[Detection | Pose] = [
+        Detection(d.ids[keep], d.pixels[keep], d.object_points[keep]) for d in scene.detections
+    ]
+    result = _solve(scene, observations=patches, refine_intrinsics=True, reject_outliers=False)
     assert not result.intrinsics_refined
     assert any("intrinsics kept fixed" in w for w in result.warnings)
     assert result.camera is scene.camera
