@@ -143,7 +143,8 @@ def test_bundle_estimates_robot_noise_when_present() -> None:
     assert 2.5e-4 < result.noise.robot_trans_noise_m < 1e-3
     assert np.deg2rad(0.025) < result.noise.robot_rot_noise_rad < np.deg2rad(0.1)
     assert result.robot_model is RobotModel.ESTIMATED
-    assert result.model_selection is not None and result.model_selection.folds == 5
+    assert result.model_selection is not None
+    assert result.model_selection.folds == 5
 
 
 def test_bundle_given_noise_levels_are_used_as_is() -> None:
@@ -202,8 +203,10 @@ def test_bundle_rejects_frames_with_20mm_robot_error(setup: Setup) -> None:
         assert status.reason is FrameReason.ROBOT_POSE
         assert 0.01 < status.correction_trans_m < 0.03
         assert status.log_p_value < np.log(1e-6)
-        assert status.pnp_rmse_px is not None and status.pnp_rmse_px < 1.0
-        assert status.chain_rmse_px is not None and status.chain_rmse_px > 5.0
+        assert status.pnp_rmse_px is not None
+        assert status.pnp_rmse_px < 1.0
+        assert status.chain_rmse_px is not None
+        assert status.chain_rmse_px > 5.0
         assert "robot pose disagrees" in status.message
     assert_pose_close(
         result.mount, scene.mount, rot_tol_rad=float(np.deg2rad(0.3)), trans_tol_m=2e-3
@@ -217,7 +220,9 @@ def test_bundle_rejects_swapped_image_pairing() -> None:
     result = _solve(scene, observations=detections)
     assert set(result.rejected_frames) == {4, 9}
     assert all(result.frames[i].reason is FrameReason.ROBOT_POSE for i in (4, 9))
-    assert_pose_close(result.mount, scene.mount, rot_tol_rad=float(np.deg2rad(0.1)), trans_tol_m=1e-3)
+    assert_pose_close(
+        result.mount, scene.mount, rot_tol_rad=float(np.deg2rad(0.1)), trans_tol_m=1e-3
+    )
 
 
 def test_bundle_keeps_clean_frames() -> None:
@@ -235,12 +240,18 @@ def test_bundle_keeps_clean_frames() -> None:
 
 
 def test_bundle_never_drops_more_than_a_third_and_warns() -> None:
-    bad = tuple(range(0, 16, 2))  # 8 of 16 frames
+    bad = (0, 2, 5, 8, 11, 13, 16)  # 7 of 18 frames, more than a third
     scene = _scene(
-        Setup.EYE_IN_HAND, 44, n_frames=16, pixel_noise_px=0.3, outlier_frames=bad, outlier_trans_m=0.03
+        Setup.EYE_IN_HAND,
+        44,
+        n_frames=18,
+        pixel_noise_px=0.3,
+        outlier_frames=bad,
+        outlier_trans_m=0.03,
     )
     result = _solve(scene)
-    assert len(result.rejected_frames) <= 16 // 3
+    assert len(result.rejected_frames) == 18 // 3
+    assert set(result.rejected_frames) <= set(bad)
     assert any("look inconsistent but were kept" in w for w in result.warnings)
     assert any(f.reason is FrameReason.SUSPECT and f.used for f in result.frames)
 
@@ -260,7 +271,9 @@ def test_bundle_pose_only_frames_solve(setup: Setup) -> None:
     noisy = _scene(setup, 52, n_frames=15, pixel_noise_px=0.5)
     poses = [pnp_pose(noisy.camera, d) for d in noisy.detections]
     result = _solve(noisy, observations=list(poses))
-    assert_pose_close(result.mount, noisy.mount, rot_tol_rad=float(np.deg2rad(0.3)), trans_tol_m=3e-3)
+    assert_pose_close(
+        result.mount, noisy.mount, rot_tol_rad=float(np.deg2rad(0.3)), trans_tol_m=3e-3
+    )
     assert {"pose_rot_noise_rad", "pose_trans_noise_m"} <= set(result.noise_estimated)
     assert all(f.rmse_px is None for f in result.frames)
 
@@ -340,9 +353,9 @@ def test_bundle_rejects_malformed_inputs() -> None:
     }
     with pytest.raises(InvalidInputError, match="equal lengths"):
         solve_bundle(base_T_flange=scene.base_T_flange[:4], observations=scene.detections, **kwargs)
+    obs: list[object] = list(scene.detections)
+    obs[1] = "corners"
     with pytest.raises(InvalidInputError, match=r"observations\[1\]"):
-        obs: list[object] = list(scene.detections)
-        obs[1] = "corners"
         solve_bundle(base_T_flange=scene.base_T_flange, observations=obs, **kwargs)  # type: ignore[arg-type]
     with pytest.raises(InvalidInputError, match="setup"):
         solve_bundle(

@@ -23,7 +23,7 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 if TYPE_CHECKING:
     from handeye.calibration import Calibration
@@ -71,11 +71,11 @@ MAX_DRAWS_PER_POSE = 200
 BEST_CANDIDATES = 240
 """Candidates (predicted visible and reachable) the next-best-pose plan chooses from."""
 EYE_IN_HAND_LATERAL_M = 0.2
-"""Eye-in-hand: flange positions within this distance of the target centre along x and y."""
-EYE_IN_HAND_HEIGHT_M = (0.33, 0.55)
-"""Eye-in-hand: flange heights above the target, metres."""
+"""Eye-in-hand: camera positions within this distance of the target centre along x and y."""
+EYE_IN_HAND_HEIGHT_M = (0.3, 0.5)
+"""Eye-in-hand: camera heights above the target, metres."""
 EYE_TO_HAND_BOX_M = 0.12
-"""Eye-to-hand: flange positions within this distance of the presenting point, per axis."""
+"""Eye-to-hand: target-centre positions within this distance of the presenting point, per axis."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -228,40 +228,50 @@ class SimBackend:
             f"{cam.width}x{cam.height} camera, {noise}, seed {s.seed}"
         )
 
-    def _sampler(self) -> tuple[Any, Any]:
+    def _draw(self, rng: Any) -> Pose:
+        """One look-at sample, aimed with the planner's guess of the cell.
+
+        Eye-in-hand: the camera (guessed mount) is placed in a box above the target and looks
+        at the target centre. Eye-to-hand: the target centre is placed in a box around the
+        presenting point, its back (-z) turned towards the guessed camera position.
+        """
         import numpy as np
 
-        from handeye.planning import WorkspaceBounds
+        from handeye.geometry import Pose
+        from handeye.planning import WorkspaceBounds, sample_look_at_pose
         from handeye.setup import Setup
+        from handeye.sim.scene import target_outline
 
         scene = self.scene
+        geometry = self.geometry
+        outline = target_outline(scene.target)
+        centre = 0.5 * (outline.min(axis=0) + outline.max(axis=0))
         if self.setup is Setup.EYE_IN_HAND:
-            centre = scene.look_at_point
+            point = geometry.target_pose.apply(centre[None])[0]
             lat = EYE_IN_HAND_LATERAL_M
             low, high = EYE_IN_HAND_HEIGHT_M
             bounds = WorkspaceBounds.from_limits(
-                (centre[0] - lat, centre[0] + lat),
-                (centre[1] - lat, centre[1] + lat),
-                (centre[2] + low, centre[2] + high),
+                (point[0] - lat, point[0] + lat),
+                (point[1] - lat, point[1] + lat),
+                (point[2] + low, point[2] + high),
             )
-            return bounds, np.asarray(centre)
-        # Eye-to-hand: the flange presents the target near the home pose, its +z (the target's
-        # back) turned towards where the camera is guessed to be.
-        centre = scene.look_at_point
+            base_T_camera = sample_look_at_pose(bounds, point, rng=rng)
+            return base_T_camera @ geometry.mount.inverse()
         box = EYE_TO_HAND_BOX_M
-        bounds = WorkspaceBounds(lower_m=centre - box, upper_m=centre + box)
-        return bounds, np.asarray(self.geometry.mount.translation)
+        bounds = WorkspaceBounds(
+            lower_m=scene.look_at_point - box, upper_m=scene.look_at_point + box
+        )
+        facing = sample_look_at_pose(bounds, geometry.mount.translation, rng=rng)
+        base_T_target = facing @ Pose(np.diag([1.0, -1.0, -1.0]), -centre * [1.0, -1.0, -1.0])
+        return base_T_target @ geometry.target_pose.inverse()
 
     def _visible_candidates(self, *, reachable: bool) -> Iterator[Pose]:
         import numpy as np
 
-        from handeye.planning import sample_look_at_pose
-
-        bounds, look_at = self._sampler()
         rng = np.random.default_rng(self._plan_seed)
         while True:
             for _ in range(MAX_DRAWS_PER_POSE):
-                pose = sample_look_at_pose(bounds, look_at, rng=rng)
+                pose = self._draw(rng)
                 if not self.geometry.sees_target(pose, margin_px=PLAN_MARGIN_PX):
                     continue
                 if reachable and not self.scene.robot.is_reachable(pose):
@@ -288,15 +298,41 @@ class SimBackend:
             itertools.islice(self._visible_candidates(reachable=True), BEST_CANDIDATES)
         )
         n = min(len(candidates), max(BEST_CANDIDATES // 4, max_attempts))
-        plan = plan_next_best_poses(
-            candidates, n, geometry=self.geometry, require_visible=False
-        )
+        plan = plan_next_best_poses(candidates, n, geometry=self.geometry, require_visible=False)
         return plan.poses
 
 
-Backend = SimBackend
+class Backend(Protocol):
+    """What `calibrate` needs from a source of robot poses and images (sim, hardware)."""
+
+    robot: Robot
+    camera: Camera
+
+    @property
+    def target(self) -> Target:
+        """The calibration target."""
+        ...
+
+    @property
+    def setup(self) -> Setup:
+        """Eye-in-hand or eye-to-hand."""
+        ...
+
+    def plan(self, *, max_attempts: int) -> Iterable[Pose]:
+        """The pose plan; the same sequence on every call with the same stored settings."""
+        ...
+
+    def meta(self) -> dict[str, Any]:
+        """JSON block for `session.json`: `{"backend": NAME, ...}` that `from_meta` reads."""
+        ...
+
+    def describe(self) -> str:
+        """One line about the cell."""
+        ...
+
+
 BACKENDS: dict[str, Callable[..., Backend]] = {SIM_BACKEND: SimBackend.from_meta}
-"""Backend name (as stored in `session.json` meta) -> constructor from that meta block."""
+"""Backend name (`meta.backend` in `session.json`) -> `from_meta(meta, *, where)` constructor."""
 
 
 # ---- progress -------------------------------------------------------------------------------
@@ -525,9 +561,7 @@ def run(args: argparse.Namespace) -> int:
         if args.out is not None:
             msg = f"--out: the resumed session writes to its own folder {args.resume}, got --out {args.out}"
             raise InvalidInputError(msg)
-        _, result = resume(
-            args.resume, args, n_poses=args.n_poses, max_attempts=args.max_attempts
-        )
+        _, result = resume(args.resume, args, n_poses=args.n_poses, max_attempts=args.max_attempts)
     else:
         _, result = _start_sim(args)
     _check_min_frames(result)
@@ -546,6 +580,7 @@ def run(args: argparse.Namespace) -> int:
 
 __all__ = [
     "BACKENDS",
+    "Backend",
     "PlanKind",
     "SessionReporter",
     "SimBackend",

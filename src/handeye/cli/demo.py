@@ -1,46 +1,375 @@
-"""`handeye demo`: solve a synthetic scene with known truth and compare every solver with it."""
+"""`handeye demo`: calibrate a simulated robot end to end and compare every solver with the truth.
+
+A simulated arm with a camera (realistic image noise, robot repeatability and DH error)
+moves through auto-planned poses; the capture session renders and checks each image and
+writes a real data set to `--out` (default `./handeye-demo/`). Every solver then runs on it
+and the table shows each one's error against the true mount, with its reported standard
+deviation where it has one. The folder ends with `dataset.json` + `images/` (re-solve with
+`handeye solve handeye-demo`), `session.json`, `truth.json` (the true mount, written only
+here and never read by a solver), `result.json` and `report.html`.
+
+`--synthetic` keeps the quick in-memory variant: corners projected with Gaussian noise,
+no images, nothing written.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from handeye.calibration import Calibration
+    from handeye.geometry import Pose
 
 EPILOG = """examples:
   handeye demo
-  handeye demo --setup eye-to-hand --n-poses 20 --seed 3
+  handeye demo --setup eye-to-hand --robot panda --n-poses 25 --seed 3
+  handeye demo --plan best --out /tmp/demo
+  handeye solve handeye-demo
+  handeye demo --synthetic --setup eye-to-hand --n-poses 20 --seed 3
 """
+
+DEFAULT_OUT = "handeye-demo"
+DEFAULT_SIM_POSES = 20
+DEFAULT_SYNTHETIC_POSES = 15
+DEMO_FILES = ("truth.json", "session.json", "dataset.json", "result.json", "report.html")
+"""Files a previous demo run leaves in its folder (removed before a new run)."""
 
 
 def add_parser(subparsers: Any) -> None:
     """Register the `demo` subcommand."""
     parser = subparsers.add_parser(
         "demo",
-        help="calibrate a synthetic scene with known truth",
+        help="calibrate a simulated robot and camera end to end, compared with the truth",
         description=(
-            "Generate a synthetic scene in memory (known camera mount, robot poses, target "
-            "corners projected with noise), solve it with every method and print each "
-            "method's error against the known truth."
+            "Simulate a robot arm and camera with realistic noise, capture rendered images at "
+            "auto-planned poses into a real data set folder, solve it with every solver and "
+            "compare each with the known true camera mount. --synthetic runs the quick "
+            "in-memory variant (projected corners, no images, no files)."
         ),
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--setup", default="eye-in-hand", choices=("eye-in-hand", "eye-to-hand"))
-    parser.add_argument("--n-poses", type=int, default=15, help="robot poses (default 15)")
+    parser.add_argument(
+        "--robot", default="ur5e", choices=("ur5e", "ur10e", "panda"), help="simulated arm"
+    )
+    parser.add_argument(
+        "--n-poses",
+        type=int,
+        default=None,
+        help=f"robot poses (default {DEFAULT_SIM_POSES}; {DEFAULT_SYNTHETIC_POSES} with --synthetic)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument(
-        "--pixel-noise-px", type=float, default=0.5, help="corner noise sigma (default 0.5 px)"
+        "--plan",
+        default="random",
+        choices=("random", "best"),
+        help="random look-at poses or next-best-pose selection (default random)",
     )
     parser.add_argument(
-        "--robot-noise-mm", type=float, default=0.0, help="robot translation noise sigma, mm"
+        "--out",
+        type=Path,
+        default=Path(DEFAULT_OUT),
+        metavar="DIR",
+        help=f"folder for the data set and results (default ./{DEFAULT_OUT}; a previous demo "
+        "there is replaced)",
+    )
+    parser.add_argument("--synthetic", action="store_true", help="in-memory synthetic scene")
+    parser.add_argument(
+        "--pixel-noise-px",
+        type=float,
+        default=0.5,
+        help="corner noise sigma (--synthetic, default 0.5 px)",
     )
     parser.add_argument(
-        "--robot-noise-deg", type=float, default=0.0, help="robot rotation noise sigma, deg"
+        "--robot-noise-mm",
+        type=float,
+        default=0.0,
+        help="robot translation noise sigma, mm (--synthetic)",
+    )
+    parser.add_argument(
+        "--robot-noise-deg",
+        type=float,
+        default=0.0,
+        help="robot rotation noise sigma, deg (--synthetic)",
     )
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the demo (simulated by default, `--synthetic` in memory)."""
+    if args.synthetic:
+        return run_synthetic(args)
+    return run_simulated(args)
+
+
+# ---- the simulated demo -----------------------------------------------------------------------
+
+
+def _prepare_folder(out: Path) -> None:
+    """Make `out` ready: new, empty, or a previous demo (whose files are removed)."""
+    import json
+
+    from handeye.errors import InvalidInputError
+
+    if not out.exists():
+        return
+    if not out.is_dir():
+        msg = f"--out: expected a folder, got the file {out}"
+        raise InvalidInputError(msg)
+    entries = list(out.iterdir())
+    if not entries:
+        return
+    session = out / "session.json"
+    previous = False
+    if (out / "truth.json").is_file() and session.is_file():
+        try:
+            previous = bool(json.loads(session.read_text(encoding="utf-8"))["meta"]["demo"])
+        except (OSError, ValueError, KeyError, TypeError):
+            previous = False
+    if not previous:
+        msg = (
+            f"--out: expected a new or empty folder (or a previous demo's), got {out} holding "
+            f"{len(entries)} other entries; choose another --out"
+        )
+        raise InvalidInputError(msg)
+    for name in DEMO_FILES:
+        (out / name).unlink(missing_ok=True)
+    images = out / "images"
+    if images.is_dir():
+        for png in images.glob("*.png"):
+            png.unlink()
+        if not any(images.iterdir()):
+            images.rmdir()
+
+
+def _truth_document(setup: Any, mount: Pose) -> dict[str, Any]:
+    from handeye.io.export import pose_to_list
+
+    return {"setup": setup.value, setup.mount_name: pose_to_list(mount)}
+
+
+def _rss(values: Any) -> float:
+    import numpy as np
+
+    return float(np.sqrt(np.sum(np.square(np.asarray(values, dtype=np.float64)))))
+
+
+def _errors(pose: Pose, truth: Pose) -> tuple[str, str]:
+    from handeye.units import deg_from_rad, mm_from_m
+
+    return (
+        f"{deg_from_rad(pose.rotation_angle_to(truth)):.4f}",
+        f"{mm_from_m(pose.translation_distance_to(truth)):.3f}",
+    )
+
+
+def comparison_rows(
+    cals: dict[str, Calibration | str], truth: Pose, *, result_solver: str
+) -> list[list[str]]:
+    """Table rows: every closed-form method, then every solver, each against the truth.
+
+    Args:
+        cals: Solver name -> its calibration, or the reason it failed.
+        truth: The true mount.
+        result_solver: The solver whose calibration is `result.json`.
+    """
+    from handeye.units import deg_from_rad, mm_from_m
+
+    rows: list[list[str]] = []
+    first = next((c for c in cals.values() if not isinstance(c, str)), None)
+    if first is not None:
+        for outcome in first.comparison.outcomes:
+            if outcome.result is None:
+                rows.append([outcome.method.value, "-", "-", "-", f"failed: {outcome.reason}"])
+                continue
+            note = f"failed: {outcome.reason}" if outcome.failed else "closed form"
+            rows.append([outcome.method.value, *_errors(outcome.result.mount, truth), "-", note])
+    for name, cal in cals.items():
+        if isinstance(cal, str):
+            rows.append([name, "-", "-", "-", f"failed: {cal[:60]}"])
+            continue
+        std = "-"
+        if cal.covariance is not None:
+            std = (
+                f"{deg_from_rad(_rss(cal.std_rotation_rad)):.4f} / "
+                f"{mm_from_m(_rss(cal.std_translation_m)):.3f}"
+            )
+        notes = ["solver"]
+        if cal.method is not None and cal.covariance is None:
+            notes.append(f"picked {cal.method.value}")
+        if name == result_solver:
+            notes.append("<- result.json")
+        rows.append([name, *_errors(cal.mount, truth), std, ", ".join(notes)])
+    # format_table right-aligns every column after the first: pad the notes to read left.
+    width = max((len(r[-1]) for r in rows), default=0)
+    return [[*r[:-1], r[-1].ljust(width)] for r in rows]
+
+
+def _write_report(folder: Path, doc: dict[str, Any], dataset: Any, prepared: Any) -> str:
+    """Write `report.html` when `handeye.report` is available; return a line about it."""
+    try:
+        from handeye.report import render_report
+    except ImportError:
+        return "report: skipped (handeye.report is not available in this build)"
+    from handeye.io._atomic import atomic_write_text
+
+    html = render_report(doc, dataset=dataset, prepared=prepared)
+    atomic_write_text(folder / "report.html", html)
+    return f"report: {folder / 'report.html'}"
+
+
+NEXT_STEPS = """next, on your own robot:
+  1. print a target:   handeye target chessboard --cols 9 --rows 6 --square-size-mm 25 --out board.pdf
+  2. plan poses:       handeye generate-poses --bounds XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX --look-at X,Y,Z --plan best
+  3. record at each pose an image and the robot's flange pose into a data set folder
+     (README: data set format), or import one: handeye import --help
+  4. solve:            handeye solve my-set/
+re-solve this demo's data set: handeye solve {out}
+"""
+
+
+def run_simulated(args: argparse.Namespace) -> int:
+    """Capture a simulated data set through the session loop, solve it with every solver."""
+    import numpy as np
+
+    from handeye.calibration import Solver
+    from handeye.cli._common import format_table
+    from handeye.cli.calibrate import (
+        ATTEMPTS_PER_POSE,
+        PlanKind,
+        SessionReporter,
+        SimBackend,
+        SimSettings,
+        session_summary,
+        write_result,
+    )
+    from handeye.cli.solve import DEFAULT_SOLVER
+    from handeye.dataset import load_dataset
+    from handeye.errors import HandEyeError, InvalidInputError
+    from handeye.io._atomic import atomic_write_json
+    from handeye.pipeline import prepare_dataset
+    from handeye.session import run_session
+    from handeye.setup import Setup
+    from handeye.units import deg_from_rad, mm_from_m
+
+    started = time.perf_counter()
+    quiet = bool(getattr(args, "quiet", False))
+    n_poses = DEFAULT_SIM_POSES if args.n_poses is None else int(args.n_poses)
+    if n_poses < 3:
+        msg = f"--n-poses: expected >= 3 poses, got {n_poses}"
+        raise InvalidInputError(msg)
+    out: Path = args.out
+    _prepare_folder(out)
+
+    def note(text: str) -> None:
+        if not quiet:
+            sys.stderr.write(text + "\n")
+            sys.stderr.flush()
+
+    backend = SimBackend(
+        SimSettings(
+            setup=Setup.parse(args.setup),
+            robot=args.robot,
+            seed=int(args.seed),
+            plan=PlanKind(args.plan),
+        )
+    )
+    setup = backend.setup
+    truth = backend.scene.mount
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "truth.json", _truth_document(setup, truth))
+    max_attempts = ATTEMPTS_PER_POSE * n_poses
+    note(f"{backend.describe()}")
+    note(f"capturing {n_poses} poses ({args.plan} plan) into {out}/ ...")
+    session = run_session(
+        backend.robot,
+        backend.camera,
+        backend.plan(max_attempts=max_attempts),
+        target=backend.target,
+        setup=setup,
+        folder=out,
+        n_poses=n_poses,
+        max_attempts=max_attempts,
+        progress=SessionReporter(args),
+        meta={**backend.meta(), "demo": True},
+    )
+    if len(session.frames) < 3:
+        msg = (
+            f"demo: expected >= 3 kept frames, got {len(session.frames)} of "
+            f"{len(session.attempts)} planned poses; try another --seed"
+        )
+        raise InvalidInputError(msg)
+    captured = time.perf_counter()
+
+    dataset = load_dataset(out)
+    from handeye.cli._common import progress_callback
+
+    prepared = prepare_dataset(dataset, progress=progress_callback("detecting", args))
+    from handeye.calibration import calibrate_prepared
+
+    names = [s.value for s in Solver]
+    note(f"solving with every solver: {', '.join(names)} ...")
+    cals: dict[str, Any] = {}
+    for solver in Solver:
+        try:
+            cals[solver.value] = calibrate_prepared(prepared, solver=solver, method="all")
+        except HandEyeError as err:
+            cals[solver.value] = " ".join(str(err).split())
+    result_solver = DEFAULT_SOLVER if DEFAULT_SOLVER in cals else names[0]
+    result = cals[result_solver]
+    if isinstance(result, str):
+        result_solver = next((n for n, c in cals.items() if not isinstance(c, str)), result_solver)
+        result = cals[result_solver]
+    if isinstance(result, str):
+        msg = f"demo: every solver failed (first: {result})"
+        raise InvalidInputError(msg)
+    doc = write_result(out, result)
+    report_line = _write_report(out, doc, dataset, prepared)
+    solved = time.perf_counter()
+
+    o = sys.stdout
+    o.write(backend.describe() + "\n")
+    o.write(session_summary(session))
+    t = [mm_from_m(float(v)) for v in truth.translation]
+    o.write(
+        f"true {setup.mount_name}: translation ({t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f}) mm, "
+        f"rotation {deg_from_rad(float(np.linalg.norm(truth.rotvec))):.3f} deg "
+        f"(truth.json)\n\n"
+    )
+    rows = comparison_rows(cals, truth, result_solver=result_solver)
+    o.write(
+        format_table(
+            [
+                "method",
+                "rotation error (deg)",
+                "translation error (mm)",
+                "reported 1-sigma (deg / mm)",
+                "",
+            ],
+            rows,
+        )
+    )
+    o.write("\n(errors against the true mount; 1-sigma: root sum of the per-axis std devs)\n\n")
+    o.write(f"verdict of the {result_solver} result: {result.verdict}\n")
+    o.write(f"files: {out}/dataset.json + images/, truth.json, result.json\n")
+    o.write(report_line + "\n")
+    o.write(
+        f"time: {solved - started:.1f} s (capture {captured - started:.1f} s, "
+        f"detect and solve {solved - captured:.1f} s)\n\n"
+    )
+    o.write(NEXT_STEPS.format(out=out))
+    return 0
+
+
+# ---- the synthetic in-memory demo -------------------------------------------------------------
+
+
+def run_synthetic(args: argparse.Namespace) -> int:
     """Run the synthetic demo and print the truth table."""
     import numpy as np
 
@@ -53,9 +382,10 @@ def run(args: argparse.Namespace) -> int:
     from handeye.units import m_from_mm, rad_from_deg
 
     setup = Setup.parse(args.setup)
+    n_poses = DEFAULT_SYNTHETIC_POSES if args.n_poses is None else args.n_poses
     config = SceneConfig(
         setup=setup,
-        n_frames=args.n_poses,
+        n_frames=n_poses,
         pixel_noise_px=args.pixel_noise_px,
         robot_trans_noise_m=m_from_mm(args.robot_noise_mm),
         robot_rot_noise_rad=rad_from_deg(args.robot_noise_deg),
@@ -100,3 +430,6 @@ def run(args: argparse.Namespace) -> int:
         "(see README: data set format) and run `handeye solve DATASET`.\n"
     )
     return 0
+
+
+__all__ = ["add_parser", "comparison_rows", "run", "run_simulated", "run_synthetic"]

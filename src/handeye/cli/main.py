@@ -15,6 +15,7 @@ from handeye.errors import HandEyeError
 COMMANDS: tuple[str, ...] = (
     "demo",
     "solve",
+    "calibrate",
     "intrinsics",
     "diagnose",
     "export",

@@ -86,7 +86,9 @@ def _chain_target(
 ) -> Pose:
     g = [p if setup is Setup.EYE_IN_HAND else p.inverse() for p in base_T_flange]
     ys = [gi @ mount @ c for gi, c in zip(g, camera_T_target, strict=True)]
-    return Pose(chordal_mean([y.rotation for y in ys]), np.mean([y.translation for y in ys], axis=0))
+    return Pose(
+        chordal_mean([y.rotation for y in ys]), np.mean([y.translation for y in ys], axis=0)
+    )
 
 
 def fisher_information(

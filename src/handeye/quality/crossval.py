@@ -285,7 +285,9 @@ def cross_validate(
     n = len(keep)
     fold_of = fold_assignment(n, folds)
     if n - int(np.max(np.bincount(fold_of))) < MIN_TRAIN_FRAMES:
-        msg = f"cross-validation: expected >= {MIN_TRAIN_FRAMES} training frames per fold, got fewer"
+        msg = (
+            f"cross-validation: expected >= {MIN_TRAIN_FRAMES} training frames per fold, got fewer"
+        )
         raise InvalidInputError(msg)
     # PnP floor.
     pnp_sq = np.zeros(n)

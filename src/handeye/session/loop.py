@@ -421,7 +421,9 @@ def run_session(
     _fresh_folder(root)
     intrinsics = camera.intrinsics()
     if intrinsics is not None and not isinstance(intrinsics, CameraModel):
-        msg = f"camera.intrinsics(): expected a CameraModel or None, got {type(intrinsics).__name__}"
+        msg = (
+            f"camera.intrinsics(): expected a CameraModel or None, got {type(intrinsics).__name__}"
+        )
         raise InvalidInputError(msg)
     root.mkdir(parents=True, exist_ok=True)
     state = SessionState(

@@ -249,7 +249,9 @@ def read_state(folder: Path | str) -> SessionState:
     root = Path(folder)
     file = root / SESSION_FILE
     if not file.is_file():
-        msg = f"session: no {SESSION_FILE} in {root} (expected a folder written by a capture session)"
+        msg = (
+            f"session: no {SESSION_FILE} in {root} (expected a folder written by a capture session)"
+        )
         raise InvalidInputError(msg)
     try:
         data = json.loads(file.read_text(encoding="utf-8"))

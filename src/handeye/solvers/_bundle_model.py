@@ -191,7 +191,7 @@ class ModelData:
         """Number of corners of every frame, (n,)."""
         return np.asarray(np.bincount(self.corner_frame, minlength=self.n_frames), dtype=np.int64)
 
-    def subset(self, frames: Sequence[int]) -> ModelData:
+    def subset(self, frames: Sequence[int] | IntArray) -> ModelData:
         """Data restricted to `frames` (renumbered 0 .. len(frames) - 1, in the given order)."""
         frames = np.asarray(frames, dtype=np.int64)
         remap = -np.ones(self.n_frames, dtype=np.int64)
@@ -382,8 +382,8 @@ class Chain:
     t_d: FloatArray  # (n, 6, 6)
 
 
-def chain(data: ModelData, state: ModelState) -> Chain:
-    """Evaluate `C_i = X^-1 G_i^-1 Y` and its twist Jacobians for every frame."""
+def chain(data: ModelData, state: ModelState, *, jacobian: bool = True) -> Chain:
+    """Evaluate `C_i = X^-1 G_i^-1 Y` and (with `jacobian`) its twist Jacobians per frame."""
     e_r = so3_exp(state.delta[:, :3])
     h_R = data.meas_R @ e_r  # true base_T_flange
     h_t = data.meas_t + np.einsum("nij,nj->ni", data.meas_R, state.delta[:, 3:])
@@ -398,6 +398,9 @@ def chain(data: ModelData, state: ModelState) -> Chain:
     z_t = np.einsum("ij,nj->ni", xi_R, ginv_t) + xi_t
     c_R = z_R @ state.y_R
     c_t = np.einsum("nij,j->ni", z_R, state.y_t) + z_t
+    if not jacobian:
+        none = np.zeros((0, 6, 6))
+        return Chain(c_R=c_R, c_t=c_t, t_x=np.zeros((6, 6)), t_y=none, t_d=none)
     t_x = np.zeros((6, 6))
     t_x[:3, :3] = -xi_R
     t_x[3:, 3:] = -xi_R
@@ -409,10 +412,7 @@ def chain(data: ModelData, state: ModelState) -> Chain:
     d = np.zeros((n, 6, 6))
     d[:, :3, :3] = right_jacobian(state.delta[:, :3])
     d[:, 3:, 3:] = np.transpose(e_r, (0, 2, 1))
-    if data.setup is Setup.EYE_IN_HAND:
-        t_d = -adjoint(xi_R, xi_t) @ d
-    else:
-        t_d = adjoint(z_R, z_t) @ d
+    t_d = -adjoint(xi_R, xi_t) @ d if data.setup is Setup.EYE_IN_HAND else adjoint(z_R, z_t) @ d
     return Chain(c_R=c_R, c_t=c_t, t_x=t_x, t_y=t_y, t_d=t_d)
 
 
@@ -454,7 +454,7 @@ def project(
 
 def linearize(data: ModelData, state: ModelState, *, jacobian: bool = True) -> Linearization:
     """Residuals (and, with `jacobian`, their Jacobians) of all observations at `state`."""
-    ch = chain(data, state)
+    ch = chain(data, state, jacobian=jacobian)
     ng = state.n_global
     f = data.corner_frame
     p = np.einsum("cij,cj->ci", ch.c_R[f], data.corner_obj) + ch.c_t[f]
@@ -475,9 +475,20 @@ def linearize(data: ModelData, state: ModelState, *, jacobian: bool = True) -> L
         pix_jl = jc @ ch.t_d[f]
     # Pose observations.
     pf = data.pose_frame
+    if len(pf) == 0:
+        empty_jac = np.zeros((0, 6, ng)) if jacobian else None
+        return Linearization(
+            pix_res=pix_res,
+            pix_jg=pix_jg,
+            pix_jl=pix_jl,
+            pose_res=np.zeros((0, 6)),
+            pose_jg=empty_jac,
+            pose_jl=np.zeros((0, 6, 6)) if jacobian else None,
+            camera_points=p,
+        )
     r_d = np.transpose(data.pose_R, (0, 2, 1)) @ ch.c_R[pf]
     t_d = np.einsum("nji,nj->ni", data.pose_R, ch.c_t[pf] - data.pose_t)
-    e_r = so3_log(r_d) if len(pf) else np.zeros((0, 3))
+    e_r = so3_log(r_d)
     pose_res = np.concatenate([e_r, t_d], axis=1)
     pose_jg = pose_jl = None
     if jacobian:

@@ -35,8 +35,11 @@ INITIAL_DAMPING = 1e-4
 STEP_TOL = 1e-10
 """Stop when the largest step component falls below this (radians, metres; intrinsics relative)."""
 
-COST_RTOL = 1e-8
-"""Stop when an accepted step lowers the cost by less than this fraction."""
+COST_RTOL = 1e-10
+"""Stop when an accepted step lowers the cost by less than this fraction (final fits)."""
+
+LOOSE_COST_RTOL = 1e-6
+"""The same for intermediate fits (noise levels still changing)."""
 
 SINGULAR_RCOND = 1e-13
 """Reciprocal condition number (of the scaled reduced system) below which it is singular."""
@@ -257,7 +260,7 @@ def reduced_system(
     wv = neq.W @ v_inv
     S = U - np.einsum("ngk,nhk->gh", wv, neq.W)
     rhs = -neq.bg + np.einsum("ngk,nk->g", wv, neq.bl)
-    return S, rhs, v_inv, wv
+    return np.asarray(S), np.asarray(rhs), np.asarray(v_inv), np.asarray(wv)
 
 
 def solve_step(neq: NormalEquations, damping: float) -> tuple[FloatArray, FloatArray]:
@@ -304,11 +307,12 @@ def levenberg_marquardt(
     weights: Weights,
     *,
     max_iterations: int = 100,
+    cost_rtol: float = COST_RTOL,
 ) -> tuple[ModelState, LMInfo]:
-    """Minimise the bundle objective from `state`.
+    """Minimise the bundle objective from `state` (damping keeps every step solvable).
 
     Raises:
-        SolverError: If the reduced system is singular at the start.
+        SolverError: If a damped reduced system is still not positive definite.
     """
     # Exact correction components are zero, whatever the starting state says.
     state = state.with_delta(state.delta * weights.robot_free)
@@ -339,7 +343,7 @@ def levenberg_marquardt(
             np.sum(np.diag(neq.U) * dg**2) + np.sum(np.diagonal(neq.V, axis1=1, axis2=2) * dl**2)
         )
         predicted = -grad_dot + lam * diag_term
-        if 0.0 <= predicted <= COST_RTOL * f and lam < 1.0:
+        if 0.0 <= predicted <= cost_rtol * f and lam < 1.0:
             message = "converged (predicted decrease below tolerance)"
             success = True
             break
@@ -354,12 +358,12 @@ def levenberg_marquardt(
             f = f_new
             lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
             nu = 2.0
-            if actual <= COST_RTOL * f_old:
+            if actual <= cost_rtol * f_old:
                 message = "converged (cost change below tolerance)"
                 success = True
                 break
         else:
-            if actual >= 0 and abs(actual) <= COST_RTOL * max(f, 1e-300):
+            if actual >= 0 and abs(actual) <= cost_rtol * max(f, 1e-300):
                 message = "converged (no further decrease)"
                 success = True
                 break
@@ -374,6 +378,8 @@ def levenberg_marquardt(
 
 
 __all__ = [
+    "COST_RTOL",
+    "LOOSE_COST_RTOL",
     "LMInfo",
     "NormalEquations",
     "Weights",

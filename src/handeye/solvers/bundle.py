@@ -64,8 +64,9 @@ from handeye.geometry import Pose, chordal_mean
 from handeye.setup import Setup
 from handeye.solvers import _bundle_model as bm
 from handeye.solvers._lm import (
+    COST_RTOL,
+    LOOSE_COST_RTOL,
     LMInfo,
-    Weights,
     covariance_blocks,
     frame_reduced_blocks,
     levenberg_marquardt,
@@ -109,18 +110,23 @@ tens of per cent)."""
 INFLATION_FACTOR = 3.0
 """Robot sigma multiplier of the inflated candidate model."""
 
-DEFLATION_FACTORS = (0.1, 0.3)
-"""Robot sigma multipliers of the deflated candidate models (trusting the robot more)."""
+DEFLATION_FACTOR = 0.1
+"""Robot sigma multiplier of the deflated candidate model (trusting the robot more)."""
 
-CANDIDATE_VCE_ITERATIONS = 10
+CANDIDATE_VCE_ITERATIONS = 3
 """Pixel-noise re-estimation iterations of each candidate model's full fit."""
+
+CANDIDATE_VCE_TOL = 0.1
+"""A candidate's pixel noise is refitted only while it changes by more than this fraction."""
 
 MIN_CV_FRAMES = 6
 """Fewest corner frames for the robot-model cross-validation."""
 
-INTRINSICS_MAX_PIXEL_STD_PX = 0.3
-"""Intrinsics are refined only if their uncertainty moves no observed corner by more than this
-or the pixel noise, whichever is larger (1 sigma)."""
+INTRINSICS_MAX_REL_FOCAL_STD = 0.01
+"""Refined intrinsics are kept only if the focal lengths' relative std is at most this."""
+
+INTRINSICS_MAX_REL_CENTRE_STD = 0.02
+"""... and the principal point's std is at most this fraction of the image size."""
 
 MIN_START_ROBOT_ROT_RAD = 1e-5
 """Smallest starting robot rotation noise (unless the free fits show exact data)."""
@@ -418,15 +424,21 @@ class _Fit:
     groups: dict[str, GroupEstimate] = field(default_factory=dict)
 
 
-def _run_lm(fit: _Fit, max_iterations: int) -> None:
+def _run_lm(fit: _Fit, max_iterations: int, *, final: bool = False) -> None:
     fit.state, fit.info = levenberg_marquardt(
-        fit.data, fit.state, fit.levels.weights(fit.huber_k), max_iterations=max_iterations
+        fit.data,
+        fit.state,
+        fit.levels.weights(fit.huber_k),
+        max_iterations=max_iterations,
+        cost_rtol=COST_RTOL if final else LOOSE_COST_RTOL,
     )
     fit.iterations += fit.info.iterations
 
 
-def _vce(fit: _Fit, *, robust: bool, max_vce: int, max_iterations: int) -> None:
-    """Alternate fits and variance-component updates until the levels settle."""
+def _vce(
+    fit: _Fit, *, robust: bool, max_vce: int, max_iterations: int, tol: float = VCE_TOL
+) -> None:
+    """Alternate fits and variance-component updates until the levels settle (`tol`)."""
     _run_lm(fit, max_iterations)
     for _ in range(max_vce):
         if not fit.estimate:
@@ -443,9 +455,9 @@ def _vce(fit: _Fit, *, robust: bool, max_vce: int, max_iterations: int) -> None:
         }
         fit.estimate = fit.estimate - exact
         fit.levels = new_levels
-        _run_lm(fit, max_iterations)
-        if change < VCE_TOL:
+        if change < tol:
             break
+        _run_lm(fit, max_iterations)
 
 
 def _frame_tests(
@@ -463,7 +475,7 @@ def _frame_tests(
     return frame_tests(fit.data, fit.state, weights, neq, s_inv, start=start)
 
 
-ROBUST_ITERATIONS = 3
+ROBUST_ITERATIONS = 2
 """Alternations of fit and robust robot sigma in the screening stage."""
 
 ROBUST_TOL = 0.1
@@ -473,12 +485,14 @@ ROBUST_TOL = 0.1
 def _robust_levels(
     fit: _Fit, robot_estimated: set[str], pnp_local: dict[int, Pose], options: BundleOptions
 ) -> FrameTests:
-    """Screening stage: alternate the fit and the median-based robot sigmas (pixels fixed).
+    """Screening stage: alternate the median-based robot sigmas and the fit (pixels fixed).
+
+    The first robust sigmas come from the free corrections at the current state (the warm-up
+    or the previous screening fit).
 
     Returns:
         The frame tests at the final fit.
     """
-    _run_lm(fit, options.max_iterations)
     tests = _frame_tests(fit, pnp_local)
     for _ in range(ROBUST_ITERATIONS):
         changes: dict[str, float] = {}
@@ -530,7 +544,7 @@ def solve_bundle(
     init_mount: Pose,
     init_target: Pose | None = None,
     camera_T_target: Sequence[Pose | None] | None = None,
-    options: BundleOptions = BundleOptions(),  # noqa: B008 - frozen value object
+    options: BundleOptions = BundleOptions(),
 ) -> BundleResult:
     """Solve the hand-eye calibration by bundle adjustment with robot-pose noise.
 
@@ -593,11 +607,11 @@ def solve_bundle(
     pnp: dict[int, Pose] = {}
     for i in usable:
         obs = observations[i]
-        given = camera_T_target[i] if camera_T_target is not None else None
+        known = camera_T_target[i] if camera_T_target is not None else None
         if isinstance(obs, Pose):
             pnp[i] = obs
-        elif given is not None:
-            pnp[i] = given
+        elif known is not None:
+            pnp[i] = known
         elif isinstance(obs, Detection) and len(obs) >= 4:
             try:
                 pnp[i] = pnp_pose(camera, obs)
@@ -643,7 +657,7 @@ def solve_bundle(
         warm_iterations = warm_info.iterations
     start = _pnp_corrections(data, state, pnp_local)
     probe = given.replace(pixel_noise_px=1.0).weights(math.inf)
-    free_delta, free_ssr, free_rms = free_corrections(data, state, probe, start)
+    free_delta, free_ssr, _free_rms = free_corrections(data, state, probe, start)
     counts = data.corners_per_frame()
     if options.pixel_noise_px is None and has_pixels:
         ok = counts >= 4
@@ -799,6 +813,7 @@ def solve_bundle(
         robot_model = RobotModel.EXACT if fit.levels.robot_exact else RobotModel.ESTIMATED
 
     # ---- 6. covariance and evidence ----------------------------------------------------------
+    _run_lm(fit, options.max_iterations, final=True)
     weights = fit.levels.weights(fit.huber_k)
     lin = bm.linearize(fit.data, fit.state)
     neq = normal_equations(fit.data, fit.state, lin, weights)
@@ -821,7 +836,7 @@ def solve_bundle(
         if unchanged and last_tests is not None
         else _frame_tests(fit, pnp_local, last_tests)
     )
-    frames = _frame_statuses(
+    statuses = _frame_statuses(
         data_all=data_all,
         fit=fit,
         active=active,
@@ -849,7 +864,7 @@ def solve_bundle(
         noise_estimated=estimated_names,
         robot_model=robot_model,
         model_selection=selection,
-        frames=frames,
+        frames=statuses,
         robot_corrections=tuple(corrections),
         rmse_px=rmse,
         iterations=fit.iterations,
@@ -892,46 +907,54 @@ def _try_intrinsics(
         delta=fit.state.delta,
         intrinsics=intr0,
     )
-    weights = fit.levels.weights(fit.huber_k)
-    lin = bm.linearize(fit.data, trial)
-    neq = normal_equations(fit.data, trial, lin, weights)
+    # Fit tentatively, then check that the refined intrinsics are determined.
+    saved = (fit.state, fit.levels, fit.estimate, fit.info)
+    fit.state = trial
+    fit.estimate = (
+        frozenset(
+            name
+            for name in fit.estimate | {"pixel_noise_px"}
+            if not name.startswith("robot") or float(getattr(fit.levels, name)) > 0.0
+        )
+        if "pixel_noise_px" in fit.groups
+        else fit.estimate
+    )
+    reason = ""
     try:
+        _vce(
+            fit,
+            robust=False,
+            max_vce=options.max_vce_iterations,
+            max_iterations=options.max_iterations,
+        )
+        weights = fit.levels.weights(fit.huber_k)
+        lin = bm.linearize(fit.data, fit.state)
+        neq = normal_equations(fit.data, fit.state, lin, weights)
         s_inv, _, _ = covariance_blocks(neq)
-    except SolverError:
-        s_inv = None
-    ok = s_inv is not None
-    worst_px = float("inf")
-    if s_inv is not None:
-        worst_px = _intrinsics_pixel_std(fit.data, intr0, s_inv[12:, 12:])
-        ok = worst_px <= max(INTRINSICS_MAX_PIXEL_STD_PX, fit.levels.pixel_noise_px)
-    if not ok:
+    except SolverError as err:
+        reason = str(err)
+    else:
+        std = np.sqrt(np.maximum(np.diag(s_inv)[12:], 0.0))
+        values = fit.state.intrinsics if fit.state.intrinsics is not None else intr0
+        rel_f = float(np.max(std[:2] / np.abs(values[:2])))
+        rel_c = max(std[2] / fit.data.camera.width, std[3] / fit.data.camera.height)
+        if rel_f > INTRINSICS_MAX_REL_FOCAL_STD or rel_c > INTRINSICS_MAX_REL_CENTRE_STD:
+            reason = (
+                f"focal length std {100 * rel_f:.2g} % (expected <= "
+                f"{100 * INTRINSICS_MAX_REL_FOCAL_STD:g} %), principal point std "
+                f"{100 * rel_c:.2g} % of the image (expected <= "
+                f"{100 * INTRINSICS_MAX_REL_CENTRE_STD:g} %)"
+            )
+    if reason:
+        fit.state, fit.levels, fit.estimate, fit.info = saved
         msg = (
-            f"refine_intrinsics: the views do not determine the intrinsics (they would move "
-            f"pixels by up to {worst_px:.3g} px, 1 sigma, expected <= "
-            f"{max(INTRINSICS_MAX_PIXEL_STD_PX, fit.levels.pixel_noise_px):.3g} px); intrinsics kept fixed"
+            f"refine_intrinsics: the views do not determine the intrinsics ({reason}); "
+            f"intrinsics kept fixed"
         )
         logger.warning(msg)
         warnings.append(msg)
         return False
-    fit.state = trial
-    _vce(
-        fit, robust=False, max_vce=options.max_vce_iterations, max_iterations=options.max_iterations
-    )
     return True
-
-
-def _intrinsics_pixel_std(data: bm.ModelData, intrinsics: FloatArray, cov: FloatArray) -> float:
-    """Largest 1-sigma pixel displacement over the observed corners due to the intrinsics'
-    uncertainty (their rays at unit depth)."""
-    rays = data.camera.undistort_points(data.corner_uv)
-    points = np.column_stack([rays, np.ones(len(rays))])
-    k = np.array([[intrinsics[0], 0.0, intrinsics[2]], [0.0, intrinsics[1], intrinsics[3]], [0, 0, 1]])
-    _, jac = bm.project(points, k, np.array(intrinsics[4:]), jacobian=True)
-    if jac is None:
-        return float("inf")
-    g = jac[:, :, 6 : 6 + bm.N_INTRINSICS]
-    var = np.einsum("pik,kl,pil->pi", g, cov, g)
-    return float(np.sqrt(np.max(np.sum(np.maximum(var, 0.0), axis=1))))
 
 
 def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
@@ -964,7 +987,7 @@ def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
     specs: list[tuple[RobotModel, float, float, float]] = [
         (RobotModel.ESTIMATED, 1.0, r, t),
         (RobotModel.EXACT, 0.0, 0.0, 0.0),
-        *((RobotModel.DEFLATED, f, f * r, f * t) for f in DEFLATION_FACTORS),
+        (RobotModel.DEFLATED, DEFLATION_FACTOR, DEFLATION_FACTOR * r, DEFLATION_FACTOR * t),
         (RobotModel.INFLATED, INFLATION_FACTOR, INFLATION_FACTOR * r, INFLATION_FACTOR * t),
     ]
     lever = float(np.median(np.linalg.norm(bm.chain(data, fit.state).c_t, axis=1)))
@@ -1012,6 +1035,7 @@ def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
                 robust=False,
                 max_vce=CANDIDATE_VCE_ITERATIONS,
                 max_iterations=options.max_iterations,
+                tol=CANDIDATE_VCE_TOL,
             )
         fit.iterations += cand_fit.iterations
         fits.append(cand_fit)

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import stats
 
 from handeye._types import FloatArray
@@ -46,6 +47,8 @@ from handeye.solvers._lm import (
     normal_equations,
 )
 from handeye.solvers.noise import huber_consistency
+
+BoolArray = NDArray[np.bool_]
 
 OUTLIER_ALPHA = 1e-3
 """Family-wise false-rejection probability of the frame tests (Bonferroni over frames)."""
@@ -109,7 +112,7 @@ class FrameTests:
     log_p_pixels: FloatArray
     free_rmse_px: FloatArray
     fit_rmse_px: FloatArray
-    tested: FloatArray
+    tested: BoolArray
     obs_covariance: FloatArray
     leverage: FloatArray
 
@@ -363,7 +366,7 @@ def failing_frames(
 
 def max_rejections(n_frames: int) -> int:
     """Most frames the automatic rejection may remove from `n_frames`."""
-    return max(0, min(int(math.floor(MAX_REJECT_FRACTION * n_frames)), n_frames - MIN_FRAMES_KEPT))
+    return max(0, min(math.floor(MAX_REJECT_FRACTION * n_frames), n_frames - MIN_FRAMES_KEPT))
 
 
 __all__ = [
@@ -377,7 +380,7 @@ __all__ = [
     "frame_tests",
     "free_corrections",
     "mahalanobis_sq",
-    "residual_mahalanobis_sq",
     "max_rejections",
+    "residual_mahalanobis_sq",
     "robust_robot_sigma",
 ]

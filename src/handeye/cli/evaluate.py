@@ -1,0 +1,153 @@
+"""`handeye evaluate DATASET [--folds K | --leave-one-out] [--solvers LIST] [--json]`.
+
+K-fold cross-validation on a recorded data set: every solver is fitted on the training frames
+and predicts the held-out frames' corners through their measured robot poses; the table shows
+the held-out reprojection RMS per solver beside the PnP floor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+EPILOG = """examples:
+  handeye evaluate my-set/
+  handeye evaluate my-set/ --folds 10 --solvers PARK,hybrid,bundle
+  handeye evaluate my-set/ --leave-one-out --json > evaluation.json
+"""
+
+DEFAULT_FOLDS = 5
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register the `evaluate` subcommand."""
+    parser = subparsers.add_parser(
+        "evaluate",
+        help="cross-validate the solvers on a recorded data set",
+        description=(
+            "K-fold cross-validation: fit each solver on the training frames, predict the "
+            "held-out frames' target corners through their measured robot poses and report "
+            "the held-out reprojection RMS (px) per solver beside the per-frame PnP floor."
+        ),
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("dataset", help="data set folder (or its dataset.json)")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument(
+        "--folds",
+        type=int,
+        default=DEFAULT_FOLDS,
+        help=f"number of folds (default {DEFAULT_FOLDS})",
+    )
+    group.add_argument(
+        "--leave-one-out", action="store_true", help="one fold per frame (K = number of frames)"
+    )
+    parser.add_argument(
+        "--solvers",
+        default="all",
+        help="comma-separated: TSAI, PARK, HORAUD, ANDREFF, DANIILIDIS, SHAH, LI, hybrid, bundle "
+        "(default all)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON document")
+    parser.add_argument("--workers", type=int, default=2, help="detection threads (default 2)")
+    parser.set_defaults(func=run)
+
+
+def parse_solvers(text: str) -> tuple[str, ...]:
+    """Parse `--solvers` (case-insensitive for the closed-form names).
+
+    Raises:
+        InvalidInputError: If a name is unknown.
+    """
+    from handeye.errors import InvalidInputError
+    from handeye.quality.crossval import CLASSIC_SOLVERS, DEFAULT_SOLVERS
+
+    if text.strip().lower() == "all":
+        return DEFAULT_SOLVERS
+    out: list[str] = []
+    for raw in text.split(","):
+        name = raw.strip()
+        if not name:
+            continue
+        key = name.upper() if name.upper() in CLASSIC_SOLVERS else name.lower()
+        if key not in DEFAULT_SOLVERS:
+            msg = f"--solvers: expected names from {', '.join(DEFAULT_SOLVERS)}, got {name!r}"
+            raise InvalidInputError(msg)
+        if key not in out:
+            out.append(key)
+    if not out:
+        msg = "--solvers: expected at least one solver name, got none"
+        raise InvalidInputError(msg)
+    return tuple(out)
+
+
+def render_table(document: dict[str, Any]) -> str:
+    """Human-readable table of an evaluation document."""
+    from handeye.cli._common import format_table
+
+    floor = document["pnp_floor_rmse_px"]
+    rows = []
+    for name, entry in document["solvers"].items():
+        rmse = entry["heldout_rmse_px"]
+        ok = rmse is not None and rmse == rmse
+        rows.append(
+            [
+                name,
+                f"{rmse:.3f}" if ok else "failed",
+                f"{rmse / floor:.2f}" if ok and floor else "",
+                str(entry["failed_folds"]),
+            ]
+        )
+    head = (
+        f"{document['setup']}: {document['n_frames']} frames, {document['folds']}-fold "
+        f"cross-validation (held-out corners predicted through the measured robot poses)\n"
+    )
+    table = format_table(["solver", "held-out RMS (px)", "x PnP floor", "failed folds"], rows)
+    return head + table + f"\nPnP floor (each frame's own pose): {floor:.3f} px\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Cross-validate the solvers on a data set and print the table or JSON."""
+    from pathlib import Path
+
+    from handeye.cli._common import print_json, progress_callback, to_jsonable
+    from handeye.dataset import load_dataset
+    from handeye.errors import InvalidInputError
+    from handeye.pipeline import prepare_dataset
+    from handeye.quality.crossval import cross_validate
+    from handeye.targets.base import Detection
+
+    solvers = parse_solvers(args.solvers)
+    dataset = load_dataset(args.dataset)
+    prepared = prepare_dataset(
+        dataset, workers=args.workers, progress=progress_callback("detecting", args)
+    )
+    keep = [i for i, d in enumerate(prepared.detections) if isinstance(d, Detection)]
+    if prepared.camera is None or len(keep) < 3:
+        msg = (
+            f"evaluate: expected >= 3 frames with detected corners and a camera model, got "
+            f"{len(keep)} corner frames"
+        )
+        raise InvalidInputError(msg)
+    detections = [prepared.detections[i] for i in keep]
+    folds = len(keep) if args.leave_one_out else int(args.folds)
+    result = cross_validate(
+        setup=prepared.setup,
+        base_T_flange=[prepared.base_T_flange[i] for i in keep],
+        detections=[d for d in detections if d is not None],
+        camera=prepared.camera,
+        camera_T_target=[prepared.camera_T_target[i] for i in keep],
+        folds=folds,
+        solvers=solvers,
+        progress=progress_callback("fitting", args),
+    )
+    document = result.as_dict()
+    document["dataset"] = str(Path(args.dataset).resolve())
+    document["frame_indices"] = [prepared.indices[i] for i in keep]
+    if args.json:
+        print_json(to_jsonable(document))
+    else:
+        sys.stdout.write(render_table(to_jsonable(document)))
+    return 0
