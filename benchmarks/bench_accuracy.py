@@ -125,9 +125,7 @@ def run_regime(name: str, params: dict[str, object], n_scenes: int, seed: int) -
         )
         bundle_time.append(time.perf_counter() - t0)
         results["bundle"] = bundle.mount
-        pred_sq.append(
-            (float(np.sum(bundle.std_rot_rad**2)), float(np.sum(bundle.std_trans_m**2)))
-        )
+        pred_sq.append((float(np.sum(bundle.std_rot_rad**2)), float(np.sum(bundle.std_trans_m**2))))
         models[bundle.robot_model.value] += 1
         rejected = set(bundle.rejected_frames)
         truth = set(config.outlier_frames)
@@ -209,7 +207,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", type=int, default=50)
     parser.add_argument("--seed", type=int, default=2024)
-    parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "bench_accuracy.md"))
+    parser.add_argument(
+        "--out", default=str(Path(__file__).parent / "results" / "bench_accuracy.md")
+    )
     args = parser.parse_args(argv)
     command = "python benchmarks/bench_accuracy.py" + (
         f" --scenes {args.scenes}" if args.scenes != 50 else ""

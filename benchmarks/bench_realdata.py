@@ -73,7 +73,7 @@ def evaluate(name: str, kind: str, folds: int) -> list[str]:
         init_target=start.target_pose,
         camera_T_target=cams,
     )
-    classic = [s for s in cv.solvers if s.name not in ("hybrid", "bundle")]
+    classic = [s for s in cv.solvers if s.name not in ("hybrid", "bundle", "bundle-intrinsics")]
     best = min(classic, key=lambda s: s.heldout_rmse_px)
     lines = [
         f"### {name} ({prepared.setup.value}, {len(keep)} frames, "
@@ -87,18 +87,20 @@ def evaluate(name: str, kind: str, folds: int) -> list[str]:
         "|---|---|---|---|",
     ]
     for s in cv.solvers:
-        label = f"**{s.name}**" if s.name == "bundle" else s.name
+        label = f"**{s.name}**" if s.name.startswith("bundle") else s.name
         lines.append(
             f"| {label} | {s.heldout_rmse_px:.3f} | {s.heldout_rmse_px / cv.pnp_floor_rmse_px:.1f} | "
             f"{s.failed_folds} |"
         )
     bundle = cv.score("bundle").heldout_rmse_px
+    bundle_k = cv.score("bundle-intrinsics").heldout_rmse_px
+    hybrid = cv.score("hybrid").heldout_rmse_px
     lines += [
         f"| PnP floor | {cv.pnp_floor_rmse_px:.3f} | 1.0 | |",
         "",
         f"Best closed form: {best.name} {best.heldout_rmse_px:.3f} px; bundle / best classic = "
-        f"{bundle / best.heldout_rmse_px:.2f}; bundle / hybrid = "
-        f"{bundle / cv.score('hybrid').heldout_rmse_px:.2f}.",
+        f"{bundle / best.heldout_rmse_px:.2f} (with intrinsics {bundle_k / best.heldout_rmse_px:.2f}); "
+        f"bundle / hybrid = {bundle / hybrid:.2f} (with intrinsics {bundle_k / hybrid:.2f}).",
         "",
         f"Bundle on all frames: robot model `{full.robot_model.value}`, noise: pixel "
         f"{full.noise.pixel_noise_px:.3f} px, robot {1e3 * full.noise.robot_trans_noise_m:.3f} mm / "
@@ -124,7 +126,9 @@ def evaluate(name: str, kind: str, folds: int) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=str(Path(__file__).parent / "results" / "bench_realdata.md"))
+    parser.add_argument(
+        "--out", default=str(Path(__file__).parent / "results" / "bench_realdata.md")
+    )
     args = parser.parse_args(argv)
     lines = [
         "## bench_realdata",

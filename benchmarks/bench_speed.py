@@ -95,7 +95,9 @@ def main(argv: list[str] | None = None) -> int:
             (n, n * 54, full_t, full.iterations, fast_t, fast.iterations, it_t)  # type: ignore[attr-defined]
         )
         sys.stderr.write(f"{n} frames: {1e3 * full_t:.0f} ms\n")
-    cmd = "python benchmarks/bench_speed.py" + (f" --repeat {args.repeat}" if args.repeat != 5 else "")
+    cmd = "python benchmarks/bench_speed.py" + (
+        f" --repeat {args.repeat}" if args.repeat != 5 else ""
+    )
     lines = [
         "## bench_speed",
         "",

@@ -59,7 +59,7 @@ def calibrate(
     target: Target | str | Mapping[str, Any] | None = None,
     setup: Setup | str = Setup.EYE_IN_HAND,
     method: str = "all",
-    solver: Solver | str = Solver.OPENCV,
+    solver: Solver | str = Solver.BUNDLE,
     camera: CameraModel | None = None,
     workers: int = 2,
 ) -> Calibration:
@@ -72,8 +72,10 @@ def calibrate(
         camera_T_target: Target pose in the camera per frame (pose-only, from a tracker).
         target: Target object, data set target dict or short form ("chessboard:9x6:0.025").
         setup: "eye-in-hand" or "eye-to-hand".
-        method: Closed-form method name or "all" (the most central of all methods).
-        solver: Which estimate becomes the result.
+        method: Closed-form method name or "all" (the most central of all methods); with a
+            refining solver, the start.
+        solver: Which estimate becomes the result (default "bundle": pixel and robot noise
+            modelled, outlier frames rejected, covariance reported).
         camera: Known intrinsics; calibrated from the same images when None.
         workers: Detection threads.
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
 from typing import Any
 
@@ -33,6 +33,8 @@ from handeye.quality import (
 )
 from handeye.setup import Setup
 from handeye.solvers import MethodComparison, chain_poses, solve_all
+from handeye.solvers.bundle import BundleOptions, BundleResult, solve_bundle
+from handeye.solvers.refine import RefineSolver, solve_hybrid
 from handeye.solvers.results import Method, MethodFamily
 from handeye.targets import Detection
 
@@ -41,12 +43,34 @@ logger = logging.getLogger(__name__)
 RECOMMENDED_FRAMES = 10
 """Fewer used frames than this makes the verdict ask for more poses."""
 
+LOOSE_STD_M = 0.002
+"""A mount translation 1-sigma above this makes the verdict ask for better poses."""
+
+LOOSE_STD_RAD = float(np.deg2rad(0.2))
+"""A mount rotation 1-sigma above this makes the verdict ask for better poses."""
+
+POSE_ONLY_CAMERA = CameraModel.from_focal(1, 1, 1.0, 1.0, 0.0, 0.0)
+"""Placeholder camera for data sets without pixels (the bundle then uses poses only)."""
+
 
 class Solver(str, Enum):
-    """Which estimate becomes the result."""
+    """Which estimate becomes the result.
+
+    OPENCV / ROBOT_WORLD: a closed-form method. HYBRID / REPROJECTION: the seed's corner
+    reprojection refinement with the robot poses taken as exact. BUNDLE: the maximum-likelihood
+    bundle adjustment with pixel and robot-pose noise, outlier frames and a covariance.
+    """
 
     OPENCV = "opencv"
     ROBOT_WORLD = "robot-world"
+    HYBRID = "hybrid"
+    REPROJECTION = "reprojection"
+    BUNDLE = "bundle"
+
+    @property
+    def refines(self) -> bool:
+        """True for the solvers that refine a closed-form start."""
+        return self in (Solver.HYBRID, Solver.REPROJECTION, Solver.BUNDLE)
 
     @classmethod
     def parse(cls, value: str | Solver, *, where: str = "solver") -> Solver:
@@ -164,6 +188,8 @@ def chain_reprojection_px(
     """Corner RMSE when each frame's target pose is predicted through the robot chain.
 
     `camera_T_target_i = inv(X) @ inv(G_i) @ Y` (one chain for both setups, see solvers).
+    RMSE is per pixel coordinate (the seed's `rmse_pixels` convention; a corner's 2-D error
+    is sqrt(2) times that on average).
 
     Returns:
         (overall RMSE over all corners or None, per-frame RMSE or None for pose-only frames).
@@ -179,9 +205,9 @@ def chain_reprojection_px(
             continue
         predicted = camera.project_target(x_inv @ g.inverse() @ target_pose, det.object_points)
         sq = np.sum((predicted - det.pixels) ** 2, axis=1)
-        per_frame.append(float(np.sqrt(sq.mean())))
+        per_frame.append(float(np.sqrt(sq.mean() / 2.0)))
         total_sq += float(sq.sum())
-        total_n += len(sq)
+        total_n += 2 * len(sq)
     overall = float(np.sqrt(total_sq / total_n)) if total_n else None
     return overall, tuple(per_frame)
 
@@ -227,11 +253,87 @@ def _verdict(
     return f"GOOD: {facts}"
 
 
+def _refine(
+    prepared: PreparedFrames,
+    solver: Solver,
+    method: Method,
+    start: Any,
+    options: BundleOptions | None,
+) -> tuple[Any, list[bool], tuple[FrameStatus, ...]]:
+    """Run a refining solver from a closed-form start.
+
+    Returns:
+        (its result, per used frame whether it is in the final fit, every frame's status).
+    """
+    detections = prepared.detections
+    if solver is not Solver.BUNDLE:
+        if prepared.camera is None or any(d is None for d in detections):
+            msg = (
+                f"solver {solver.value}: expected corners in every frame (it minimises pixel "
+                "reprojection error); this data set has pose-only frames: use --solver bundle"
+            )
+            raise InvalidInputError(msg)
+        hybrid = solve_hybrid(
+            setup=prepared.setup,
+            base_T_flange=prepared.base_T_flange,
+            detections=[d for d in detections if d is not None],
+            camera=prepared.camera,
+            method=method,
+            camera_T_target=prepared.camera_T_target,
+            solver=RefineSolver(solver.value),
+        )
+        return hybrid, [True] * prepared.n_used, prepared.status
+    observations: list[Detection | Pose] = [
+        d if d is not None else c for d, c in zip(detections, prepared.camera_T_target, strict=True)
+    ]
+    camera = prepared.camera if prepared.camera is not None else POSE_ONLY_CAMERA
+    bundle = solve_bundle(
+        setup=prepared.setup,
+        base_T_flange=prepared.base_T_flange,
+        observations=observations,
+        camera=camera,
+        init_mount=start.mount,
+        init_target=start.target_pose,
+        camera_T_target=prepared.camera_T_target,
+        options=options if options is not None else BundleOptions(),
+    )
+    in_fit = [f.used for f in bundle.frames]
+    rejected = {prepared.indices[f.index]: f.message for f in bundle.frames if not f.used}
+    status = tuple(
+        replace(s, used=False, reason=rejected[s.index]) if s.index in rejected else s
+        for s in prepared.status
+    )
+    return bundle, in_fit, status
+
+
+def _bundle_verdict(
+    bundle: BundleResult, n_used: int, n_total: int, warnings: Sequence[str]
+) -> str:
+    """One line a user can act on, from the bundle's error bar (text in mm and degrees)."""
+    rot = float(np.degrees(np.sqrt(np.sum(bundle.std_rot_rad**2))))
+    trans = float(np.sqrt(np.sum(bundle.std_trans_m**2))) * 1000.0
+    rejected = n_total - n_used
+    facts = (
+        f"mount known to {trans:.2f} mm / {rot:.3f} deg (1 sigma); {n_used}/{n_total} frames "
+        f"used; corners fit to {bundle.rmse_px:.2f} px"
+    )
+    if not bundle.success:
+        return f"CHECK: the bundle adjustment did not converge ({bundle.message}); {facts}"
+    if trans > LOOSE_STD_M * 1000.0 or rot > np.degrees(LOOSE_STD_RAD):
+        return f"CHECK: {facts}; add poses with larger rotations about different axes"
+    if rejected:
+        return f"CHECK: {facts}; {rejected} frame(s) rejected, see their reasons"
+    if n_used < RECOMMENDED_FRAMES or warnings:
+        return f"CHECK: {facts}; see the warnings and the pose diversity feedback"
+    return f"GOOD: {facts}"
+
+
 def calibrate_prepared(
     prepared: PreparedFrames,
     *,
-    solver: Solver | str = Solver.OPENCV,
+    solver: Solver | str = Solver.BUNDLE,
     method: Method | str = "all",
+    bundle_options: BundleOptions | None = None,
 ) -> Calibration:
     """Solve prepared frames.
 
@@ -239,7 +341,9 @@ def calibrate_prepared(
         prepared: Output of `handeye.pipeline.prepare_frames` / `prepare_dataset`.
         solver: Which estimate becomes the result.
         method: A closed-form method name, or "all" to run every method and pick the one
-            closest to their consensus (within the solver's family).
+            closest to their consensus (within the solver's family; any family as the start
+            of a refining solver).
+        bundle_options: Noise levels and switches of the bundle solver.
 
     Raises:
         DegenerateMotionError: If the motions do not constrain the mount.
@@ -264,7 +368,11 @@ def calibrate_prepared(
     )
     agreement = compare_methods(comparison)
     lever = float(np.median([np.linalg.norm(c.translation) for c in prepared.camera_T_target]))
-    family = MethodFamily.ROBOT_WORLD if solver is Solver.ROBOT_WORLD else MethodFamily.HAND_EYE
+    family: MethodFamily | None = (
+        MethodFamily.ROBOT_WORLD if solver is Solver.ROBOT_WORLD else MethodFamily.HAND_EYE
+    )
+    if solver.refines:
+        family = None
     if wanted is not None:
         outcome = comparison.outcome(wanted)
         if outcome.failed or outcome.result is None:
@@ -278,6 +386,17 @@ def calibrate_prepared(
         msg = f"method {chosen.value} produced no result"
         raise SolverError(msg)
     mount, target_pose = result.mount, result.target_pose
+    covariance = None
+    refinement: Any = None
+    frames = prepared.status
+    solver_warnings: list[str] = list(result.warnings)
+    in_fit = [True] * prepared.n_used
+    if solver.refines:
+        refinement, in_fit, frames = _refine(prepared, solver, chosen, result, bundle_options)
+        mount, target_pose = refinement.mount, refinement.target_pose
+        covariance = np.asarray(refinement.covariance)
+        solver_warnings.extend(refinement.warnings)
+    fit_positions = [k for k, keep in enumerate(in_fit) if keep]
     residuals = target_residuals(
         prepared.base_T_flange, prepared.camera_T_target, setup=prepared.setup, mount=mount
     )
@@ -285,30 +404,47 @@ def calibrate_prepared(
     variety = analyze_rotation_variety(prepared.base_T_flange, setup=prepared.setup)
     rmse: float | None = None
     per_frame: tuple[float | None, ...] = tuple(None for _ in prepared.indices)
-    if prepared.camera is not None:
-        rmse, per_frame = chain_reprojection_px(
+    camera = prepared.camera
+    if isinstance(refinement, BundleResult) and refinement.intrinsics_refined:
+        camera = refinement.camera
+    if camera is not None:
+        _, per_frame = chain_reprojection_px(
             setup=prepared.setup,
-            camera=prepared.camera,
+            camera=camera,
             mount=mount,
             target_pose=target_pose,
             base_T_flange=prepared.base_T_flange,
             detections=prepared.detections,
         )
-    warnings = [*prepared.warnings, *result.warnings, *agreement.warnings, *diversity.warnings]
-    verdict = _verdict(
-        [*result.warnings, *diversity.warnings],
-        agreement,
-        residuals,
-        prepared.n_used,
-        len(prepared.status),
-    )
+        rmse, _ = chain_reprojection_px(
+            setup=prepared.setup,
+            camera=camera,
+            mount=mount,
+            target_pose=target_pose,
+            base_T_flange=[prepared.base_T_flange[k] for k in fit_positions],
+            detections=[prepared.detections[k] for k in fit_positions],
+        )
+    warnings = [*prepared.warnings, *solver_warnings, *agreement.warnings, *diversity.warnings]
+    n_fit = len(fit_positions)
+    if isinstance(refinement, BundleResult):
+        verdict = _bundle_verdict(
+            refinement, n_fit, len(prepared.status), [*solver_warnings, *diversity.warnings]
+        )
+    else:
+        verdict = _verdict(
+            [*solver_warnings, *diversity.warnings],
+            agreement,
+            residuals,
+            n_fit,
+            len(prepared.status),
+        )
     return Calibration(
         setup=prepared.setup,
         solver=solver,
         method=chosen,
         mount=mount,
         target_pose=target_pose,
-        camera=prepared.camera,
+        camera=camera,
         prepared=prepared,
         comparison=comparison,
         agreement=agreement,
@@ -318,9 +454,11 @@ def calibrate_prepared(
         consistency=target_consistency(
             prepared.base_T_flange, prepared.camera_T_target, setup=prepared.setup, mount=mount
         ),
-        frames=prepared.status,
+        frames=frames,
         reprojection_rmse_px=rmse,
         per_frame_rmse_px=per_frame,
+        covariance=covariance,
+        refinement=refinement,
         warnings=tuple(dict.fromkeys(warnings)),
         verdict=verdict,
     )

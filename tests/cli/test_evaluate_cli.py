@@ -111,6 +111,6 @@ def test_evaluate_cli_rejects_too_many_folds(corner_dataset: Path) -> None:
 
 def test_evaluate_parse_solvers_is_case_insensitive_and_deduplicates() -> None:
     assert evaluate_cli.parse_solvers("park, PARK ,Bundle") == ("PARK", "bundle")
-    assert len(evaluate_cli.parse_solvers("all")) == 9
+    assert len(evaluate_cli.parse_solvers("all")) == 10
     with pytest.raises(InvalidInputError, match="at least one"):
         evaluate_cli.parse_solvers(" , ")

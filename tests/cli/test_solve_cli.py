@@ -45,7 +45,9 @@ def import_set(kind: str, source: Path, out: Path, capsys: pytest.CaptureFixture
 @pytest.mark.slow
 def test_solve_tabb_all_methods_match_published_reference(tmp_path, capsys):
     data = import_set("tabb", shared_data("tabb_rwhec_ds1"), tmp_path / "tabb", capsys)
-    doc = run_json(capsys, ["-q", "solve", str(data), "--method", "all", "--json"])
+    doc = run_json(
+        capsys, ["-q", "solve", str(data), "--solver", "opencv", "--method", "all", "--json"]
+    )
     assert doc["format"] == "handeye.result/1"
     assert doc["setup"] == "eye-in-hand"
     assert sum(f["used"] for f in doc["frames"]) == 88
@@ -68,9 +70,9 @@ def test_solve_tabb_all_methods_match_published_reference(tmp_path, capsys):
 def test_solve_industrial_eye_to_hand_methods_agree(tmp_path, capsys):
     source = shared_data("industrial_calibration_charuco_eye_to_hand") / "cal_data.yaml"
     data = import_set("industrial-calibration", source, tmp_path / "ind", capsys)
-    doc = run_json(capsys, ["-q", "solve", str(data), "--json"])
+    doc = run_json(capsys, ["-q", "solve", str(data), "--solver", "opencv", "--json"])
     assert doc["setup"] == "eye-to-hand"
-    assert sum(f["used"] for f in doc["frames"]) == 16
+    assert sum(f["used"] for f in doc["frames"]) == 16  # all detected, all used by the closed forms
     assert sum(f["n_corners"] for f in doc["frames"]) == 382
     mounts = [
         Pose.from_matrix(doc["methods"][m]["base_T_camera"])
@@ -106,7 +108,7 @@ def test_solve_bad_frames_get_reasons_and_the_rest_solves(tmp_path, capsys):
     doc["frames"][3]["image"] = str(corrupt)
     doc["frames"][5]["image"] = str(blank)
     (data / "dataset.json").write_text(json.dumps(doc))
-    out = run_json(capsys, ["-q", "solve", str(data), "--json"])
+    out = run_json(capsys, ["-q", "solve", str(data), "--solver", "opencv", "--json"])
     frames = {f["index"]: f for f in out["frames"]}
     assert frames[3]["used"] is False
     assert "decode" in frames[3]["reason"] or "corrupt" in frames[3]["reason"]

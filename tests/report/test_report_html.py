@@ -208,9 +208,10 @@ def test_render_report_shows_std_covariance_and_solver_blocks_when_present(tabb:
     assert "± 0.63" in text
     assert "± 0.033" in text
     assert "Covariance of the mount" in text
-    assert "Other result fields (noise)" in text
+    assert re.search(r"Other result fields \([^)]*noise", text)
     assert "pixel_sigma_px" in text
-    plain = render_report(tabb.document, dataset=None)
+    closed_form = {k: v for k, v in tabb.document.items() if k not in ("std", "covariance")}
+    plain = render_report(closed_form, dataset=None)
     assert "±" not in plain
     assert "Covariance" not in plain
 

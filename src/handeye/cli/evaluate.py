@@ -47,8 +47,8 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--solvers",
         default="all",
-        help="comma-separated: TSAI, PARK, HORAUD, ANDREFF, DANIILIDIS, SHAH, LI, hybrid, bundle "
-        "(default all)",
+        help="comma-separated: TSAI, PARK, HORAUD, ANDREFF, DANIILIDIS, SHAH, LI, hybrid, bundle, "
+        "bundle-intrinsics (default all)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON document")
     parser.add_argument("--workers", type=int, default=2, help="detection threads (default 2)")

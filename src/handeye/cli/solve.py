@@ -11,11 +11,12 @@ EPILOG = """examples:
   handeye solve my-set/
   handeye solve my-set/ --method all
   handeye solve my-set/ --solver robot-world --method SHAH --json > result.json
+  handeye solve my-set/ --robot-noise-mm 0.2 --robot-noise-deg 0.02
   handeye export result.json --format urdf
 """
 
-SOLVERS = ("opencv", "robot-world")
-DEFAULT_SOLVER = "opencv"
+SOLVERS = ("bundle", "opencv", "robot-world", "hybrid", "reprojection")
+DEFAULT_SOLVER = "bundle"
 
 
 def add_parser(subparsers: Any) -> None:
@@ -37,6 +38,29 @@ def add_parser(subparsers: Any) -> None:
         default="all",
         help="closed-form method (TSAI, PARK, HORAUD, ANDREFF, DANIILIDIS, SHAH, LI) or 'all'",
     )
+    parser.add_argument(
+        "--robot-noise-mm",
+        type=float,
+        help="bundle: robot translation noise sigma per axis (default: estimated from the data)",
+    )
+    parser.add_argument(
+        "--robot-noise-deg",
+        type=float,
+        help="bundle: robot rotation noise sigma per axis (default: estimated from the data)",
+    )
+    parser.add_argument(
+        "--pixel-noise-px",
+        type=float,
+        help="bundle: corner noise sigma (default: estimated from the data)",
+    )
+    parser.add_argument(
+        "--refine-intrinsics",
+        action="store_true",
+        help="bundle: also refine fx, fy, cx, cy and distortion when the views allow it",
+    )
+    parser.add_argument(
+        "--keep-outliers", action="store_true", help="bundle: do not reject inconsistent frames"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON result document")
     parser.add_argument("--out", help="also write the JSON result document to this file")
     parser.add_argument("--workers", type=int, default=2, help="detection threads (default 2)")
@@ -54,6 +78,56 @@ def _fmt_pose(pose: Any) -> tuple[str, str]:
         f"({t_mm[0]:8.2f}, {t_mm[1]:8.2f}, {t_mm[2]:8.2f})",
         f"{angle:7.3f} deg about ({axis[0]:+.3f}, {axis[1]:+.3f}, {axis[2]:+.3f})",
     )
+
+
+def _mount_lines(cal: Any, doc: dict[str, Any]) -> list[str]:
+    """The result mount with its error bar, noise levels and rejected frames."""
+    import numpy as np
+
+    from handeye.geometry import rpy_from_matrix
+
+    setup = cal.setup
+    t_mm = cal.mount.translation * 1000.0
+    rpy = np.degrees(rpy_from_matrix(cal.mount.rotation))
+    std = doc.get("std")
+    if std:
+        st, sr = std["translation_mm"], std["rotation_deg"]
+        lines = [
+            f"{setup.mount_name} ({cal.solver.value}): translation mm "
+            f"x {t_mm[0]:.2f} ± {st[0]:.2f}, y {t_mm[1]:.2f} ± {st[1]:.2f}, z {t_mm[2]:.2f} ± {st[2]:.2f}",
+            f"  rotation rpy deg {rpy[0]:.3f}, {rpy[1]:.3f}, {rpy[2]:.3f}; 1-sigma about x, y, z "
+            f"{sr[0]:.3f}, {sr[1]:.3f}, {sr[2]:.3f} deg",
+        ]
+    else:
+        lines = [
+            f"{setup.mount_name} ({cal.solver.value}): translation mm "
+            f"({t_mm[0]:.2f}, {t_mm[1]:.2f}, {t_mm[2]:.2f}), rotation rpy deg "
+            f"({rpy[0]:.3f}, {rpy[1]:.3f}, {rpy[2]:.3f})"
+        ]
+    noise = doc.get("noise")
+    if noise:
+        est = set(noise.get("estimated", []))
+
+        def tag(name: str) -> str:
+            return "estimated" if name in est else "given"
+
+        lines.append(
+            f"  noise: corners {noise['pixel_px']:.3f} px ({tag('pixel_noise_px')}), robot "
+            f"{noise['robot_translation_mm']:.3f} mm ({tag('robot_trans_noise_m')}) / "
+            f"{noise['robot_rotation_deg']:.4f} deg ({tag('robot_rot_noise_rad')}); robot model "
+            f"{doc.get('robot_model', {}).get('chosen', '-')}"
+        )
+    refinement = doc.get("refinement")
+    if refinement:
+        lines.append(
+            f"  fit: {refinement['rmse_pixels']:.3f} px RMS, {refinement['iterations']} iterations, "
+            f"{'converged' if refinement['success'] else 'NOT converged: ' + str(refinement['message'])}"
+        )
+    for frame in doc["frames"]:
+        bundle = frame.get("bundle")
+        if bundle and not bundle["used"]:
+            lines.append(f"  rejected frame {frame['index']}: {bundle['message']}")
+    return lines
 
 
 def render_table(cal: Any, doc: dict[str, Any]) -> str:
@@ -78,6 +152,8 @@ def render_table(cal: Any, doc: dict[str, Any]) -> str:
             f"camera ({source}{extra}): {c.width}x{c.height} fx {c.fx:.2f} fy {c.fy:.2f} "
             f"cx {c.cx:.2f} cy {c.cy:.2f}"
         )
+    lines.append("")
+    lines.extend(_mount_lines(cal, doc))
     lines.append("")
     rows = []
     for name, entry in doc["methods"].items():
@@ -135,6 +211,27 @@ def render_table(cal: Any, doc: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def bundle_options(args: argparse.Namespace) -> Any:
+    """Bundle options from the command-line flags (mm/deg converted here)."""
+    from handeye.solvers.bundle import BundleOptions
+    from handeye.units import m_from_mm, rad_from_deg
+
+    def given(name: str) -> Any:
+        return getattr(args, name, None)
+
+    return BundleOptions(
+        pixel_noise_px=given("pixel_noise_px"),
+        robot_trans_noise_m=None
+        if given("robot_noise_mm") is None
+        else m_from_mm(given("robot_noise_mm")),
+        robot_rot_noise_rad=None
+        if given("robot_noise_deg") is None
+        else rad_from_deg(given("robot_noise_deg")),
+        refine_intrinsics=bool(given("refine_intrinsics")),
+        reject_outliers=not bool(given("keep_outliers")),
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     """Solve a data set and print the table or JSON."""
     from pathlib import Path
@@ -150,7 +247,9 @@ def run(args: argparse.Namespace) -> int:
     prepared = prepare_dataset(
         dataset, workers=args.workers, progress=progress_callback("detecting", args)
     )
-    cal = calibrate_prepared(prepared, solver=args.solver, method=args.method)
+    cal = calibrate_prepared(
+        prepared, solver=args.solver, method=args.method, bundle_options=bundle_options(args)
+    )
     doc = calibration_document(cal, dataset=str(Path(args.dataset).resolve()))
     if args.out:
         atomic_write_text(Path(args.out), json.dumps(to_jsonable(doc), indent=2) + "\n")

@@ -17,6 +17,8 @@ import numpy as np
 from handeye.calibration import Calibration
 from handeye.io.export import RESULT_FORMAT, pose_to_list
 from handeye.io.quality_json import diversity_to_dict, residuals_to_dict
+from handeye.solvers.bundle import BundleResult
+from handeye.solvers.refine import RefinementResult
 from handeye.units import deg_from_rad, mm_from_m
 
 
@@ -99,10 +101,84 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
     }
     if dataset is not None:
         doc["dataset"] = dataset
-    if cal.refinement is not None and hasattr(cal.refinement, "document"):
-        doc.update(cal.refinement.document())
+    doc.update(_refinement_blocks(cal, doc["frames"]))
     cleaned: dict[str, Any] = _clean(doc)
     return cleaned
+
+
+def _std_block(covariance: Any) -> dict[str, Any]:
+    diag = np.sqrt(np.maximum(np.diag(np.asarray(covariance)), 0.0))
+    return {
+        "rotation_deg": [deg_from_rad(float(v)) for v in diag[:3]],
+        "translation_mm": [mm_from_m(float(v)) for v in diag[3:]],
+    }
+
+
+def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[str, Any]:
+    """`std`, `covariance`, `refinement`, `noise`, `robot_model` and per-frame evidence."""
+    ref = cal.refinement
+    if ref is None or cal.covariance is None:
+        return {}
+    out: dict[str, Any] = {
+        "std": _std_block(cal.covariance),
+        "covariance": np.asarray(cal.covariance).tolist(),
+        "covariance_order": ["rx_rad", "ry_rad", "rz_rad", "tx_m", "ty_m", "tz_m"],
+    }
+    if isinstance(ref, RefinementResult):
+        out["refinement"] = ref.refinement_dict()
+        return out
+    if not isinstance(ref, BundleResult):
+        return out
+    per_frame = ref.per_frame_rmse_px
+    out["refinement"] = {
+        "rmse_pixels": ref.rmse_px,
+        "per_pose_rmse_pixels": list(per_frame),
+        "iterations": ref.iterations,
+        "success": ref.success,
+        "message": ref.message,
+    }
+    noise = ref.noise
+    out["noise"] = {
+        "pixel_px": noise.pixel_noise_px,
+        "robot_translation_mm": mm_from_m(noise.robot_trans_noise_m),
+        "robot_rotation_deg": deg_from_rad(noise.robot_rot_noise_rad),
+        "estimated": list(ref.noise_estimated),
+    }
+    selection = ref.model_selection
+    out["robot_model"] = {
+        "chosen": ref.robot_model.value,
+        "reason": None if selection is None else selection.reason,
+        "candidates": []
+        if selection is None
+        else [
+            {
+                "model": c.model.value,
+                "robot_translation_mm": mm_from_m(c.robot_trans_noise_m),
+                "robot_rotation_deg": deg_from_rad(c.robot_rot_noise_rad),
+                "heldout_rmse_px": c.heldout_rmse_px,
+            }
+            for c in selection.candidates
+        ],
+    }
+    out["intrinsics_refined"] = ref.intrinsics_refined
+    by_index = {f["index"]: f for f in frames}
+    for status in ref.frames:
+        entry = by_index.get(cal.prepared.indices[status.index])
+        if entry is None:
+            continue
+        entry["bundle"] = {
+            "used": status.used,
+            "reason": status.reason.value,
+            "message": status.message,
+            "robot_correction_mm": mm_from_m(status.correction_trans_m),
+            "robot_correction_deg": deg_from_rad(status.correction_rot_rad),
+            "mahalanobis_sq": status.mahalanobis_sq,
+            "log_p_value": status.log_p_value,
+            "rmse_px": status.rmse_px,
+            "chain_rmse_px": status.chain_rmse_px,
+            "pnp_rmse_px": status.pnp_rmse_px,
+        }
+    return out
 
 
 def _clean(value: Any) -> Any:

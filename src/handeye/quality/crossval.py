@@ -3,7 +3,8 @@
 Protocol: frames are split into K folds (frame i in fold `i mod K`; K = n is leave-one-out).
 Each solver is fitted on the other folds - the closed-form methods on the training frames' PnP
 poses, with their target pose from those frames; `hybrid` (robot-exact reprojection
-refinement) and `bundle` (`handeye.solvers.bundle`) on the training frames' corners - and then
+refinement), `bundle` (`handeye.solvers.bundle`) and `bundle-intrinsics` (the same with joint
+intrinsics refinement, predicting with its refined camera) on the training frames' corners - and then
 predicts the held-out frames' corners through their measured robot poses,
 `C_i = X^-1 G_i^-1 Y` (no correction). The score is the held-out reprojection RMS per
 coordinate over all held-out corners, beside the PnP floor (each frame's own best pose).
@@ -14,6 +15,7 @@ measures exactly what a user of the calibration sees when moving to new poses.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable, Sequence
@@ -39,8 +41,9 @@ FORMAT_TAG = "handeye.evaluation/1"
 CLASSIC_SOLVERS = ("TSAI", "PARK", "HORAUD", "ANDREFF", "DANIILIDIS", "SHAH", "LI")
 """The seven closed-form methods (names of `handeye.solvers.classic.Method`)."""
 
-DEFAULT_SOLVERS = (*CLASSIC_SOLVERS, "hybrid", "bundle")
-"""Solvers evaluated by default."""
+DEFAULT_SOLVERS = (*CLASSIC_SOLVERS, "hybrid", "bundle", "bundle-intrinsics")
+"""Solvers evaluated by default (`bundle-intrinsics`: the bundle with `refine_intrinsics=True`,
+which keeps the refined intrinsics only when they predict held-out corners clearly better)."""
 
 BOOTSTRAP_METHODS = ("PARK", "TSAI", "HORAUD")
 """Closed-form methods tried in turn to start `hybrid` and `bundle`."""
@@ -190,8 +193,8 @@ def fit_solver(
     camera_T_target: Sequence[Pose],
     camera: CameraModel,
     bundle_options: BundleOptions,
-) -> tuple[Pose, Pose]:
-    """Fit one solver on frames; return its (mount X, target pose Y).
+) -> tuple[Pose, Pose, CameraModel]:
+    """Fit one solver on frames; return its (mount X, target pose Y, camera model).
 
     Raises:
         HandEyeError: If the solver fails.
@@ -201,7 +204,7 @@ def fit_solver(
         from handeye.solvers.classic import solve_classic
 
         r = solve_classic(base_T_flange, camera_T_target, setup=setup, method=name)
-        return r.mount, r.target_pose
+        return r.mount, r.target_pose, camera
     if name == "hybrid":
         from handeye.solvers.refine import refine_reprojection
 
@@ -214,9 +217,14 @@ def fit_solver(
             init_mount=x0,
             camera_T_target=camera_T_target,
         )
-        return h.mount, h.target_pose
-    if name == "bundle":
+        return h.mount, h.target_pose, camera
+    if name in ("bundle", "bundle-intrinsics"):
         x0, y0 = _bootstrap(setup, base_T_flange, camera_T_target)
+        options = (
+            dataclasses.replace(bundle_options, refine_intrinsics=True)
+            if name == "bundle-intrinsics"
+            else bundle_options
+        )
         b = solve_bundle(
             setup=setup,
             base_T_flange=base_T_flange,
@@ -225,9 +233,9 @@ def fit_solver(
             init_mount=x0,
             init_target=y0,
             camera_T_target=camera_T_target,
-            options=bundle_options,
+            options=options,
         )
-        return b.mount, b.target_pose
+        return b.mount, b.target_pose, b.camera
     msg = f"cross-validation: expected a solver in {', '.join(DEFAULT_SOLVERS)}, got {name!r}"
     raise InvalidInputError(msg)
 
@@ -304,7 +312,7 @@ def cross_validate(
             test = np.flatnonzero(fold_of == f)
             train = np.flatnonzero(fold_of != f)
             try:
-                mount, target = fit_solver(
+                mount, target, fitted_camera = fit_solver(
                     name,
                     setup=setup,
                     base_T_flange=[flange[i] for i in train],
@@ -323,7 +331,7 @@ def cross_validate(
                     target_pose=target,
                     base_T_flange=[flange[i] for i in test],
                     detections=[dets[i] for i in test],
-                    camera=camera,
+                    camera=fitted_camera,
                 )
                 sq[test] = s
             done += 1

@@ -95,7 +95,8 @@ def _overlays(
                 base_T_flange=prepared.base_T_flange[k],
                 object_points=det.object_points,
             )
-            rmse = float(np.sqrt(np.mean(np.sum((predicted - det.pixels) ** 2, axis=1))))
+            # Per pixel coordinate, as the result document (`chain_reprojection_px`).
+            rmse = float(np.sqrt(np.mean((predicted - det.pixels) ** 2)))
         candidates.append((index, Path(path), det, predicted, rmse))
     if max_images <= 0 or not candidates:
         return []

@@ -48,6 +48,7 @@ Conventions:
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Sequence
@@ -797,10 +798,14 @@ def solve_bundle(
 
     # ---- 4. intrinsics ------------------------------------------------------------------
     intrinsics_refined = False
+    fixed_fit: _Fit | None = None
     if options.refine_intrinsics:
+        fixed_fit = dataclasses.replace(fit, groups=dict(fit.groups))
         intrinsics_refined = _try_intrinsics(fit, intr0, options, warnings)
+        if not intrinsics_refined:
+            fixed_fit = None
 
-    # ---- 5. robot-noise model ------------------------------------------------------------
+    # ---- 5. robot-noise model (and whether refined intrinsics predict better) -------------
     selection: ModelSelection | None = None
     robot_model = RobotModel.GIVEN
     robot_given = (
@@ -809,6 +814,23 @@ def solve_bundle(
     if not robot_given and not pose_only and options.select_robot_model:
         selection = _select_robot_model(fit, options)
         robot_model = selection.chosen
+        if fixed_fit is not None:
+            fixed_selection = _select_robot_model(fixed_fit, options)
+            refined_score = _selection_score(fit, selection, options)
+            fixed_score = _selection_score(fixed_fit, fixed_selection, options)
+            if refined_score**2 > (1.0 - SELECTION_MIN_GAIN) * fixed_score**2:
+                fixed_fit.iterations += fit.iterations
+                fit = fixed_fit
+                selection = fixed_selection
+                robot_model = selection.chosen
+                intrinsics_refined = False
+                msg = (
+                    f"refine_intrinsics: refined intrinsics do not predict held-out corners clearly "
+                    f"better ({refined_score:.3f} px vs {fixed_score:.3f} px, expected a "
+                    f"{100 * SELECTION_MIN_GAIN:.0f} % lower MSE); the given intrinsics are kept"
+                )
+                logger.info(msg)
+                warnings.append(msg)
     elif not robot_given:
         robot_model = RobotModel.EXACT if fit.levels.robot_exact else RobotModel.ESTIMATED
 
@@ -1078,6 +1100,21 @@ def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
         chosen = RobotModel.ESTIMATED
         reason = "no candidate predicts held-out corners significantly better than the VCE estimate"
     return ModelSelection(chosen=chosen, folds=folds, candidates=tuple(cands_list), reason=reason)
+
+
+def _selection_score(fit: _Fit, selection: ModelSelection, options: BundleOptions) -> float:
+    """Held-out RMS of a selection's chosen candidate; cross-validates `fit` itself when the
+    selection ran none (robot exact); inf with too few frames."""
+    for c in selection.candidates:
+        if c.model is selection.chosen and math.isfinite(c.heldout_rmse_px):
+            return float(c.heldout_rmse_px)
+    pix = fit.data.pixel_frames
+    if len(pix) < MIN_CV_FRAMES:
+        return float("inf")
+    folds = min(options.cv_folds, len(pix))
+    fold_of = np.full(fit.data.n_frames, -1)
+    fold_of[pix] = np.arange(len(pix)) % folds
+    return float(np.sqrt(np.mean(_cv_scores(fit, fold_of, folds)[pix])))
 
 
 def _cv_scores(fit: _Fit, fold_of: IntArray, folds: int) -> FloatArray:
