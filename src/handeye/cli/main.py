@@ -16,6 +16,7 @@ COMMANDS: tuple[str, ...] = (
     "demo",
     "solve",
     "calibrate",
+    "evaluate",
     "intrinsics",
     "diagnose",
     "export",
