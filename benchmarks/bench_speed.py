@@ -85,9 +85,11 @@ def main(argv: list[str] | None = None) -> int:
             pixel_noise_px=0.5, robot_trans_noise_m=2e-4, robot_rot_noise_rad=3.5e-4
         ).weights(1.345)
 
-        def one_iteration(data: bm.ModelData = data, state: bm.ModelState = state) -> None:
+        def one_iteration(
+            data: bm.ModelData = data, state: bm.ModelState = state, weights: object = weights
+        ) -> None:
             lin = bm.linearize(data, state)
-            neq = _lm.normal_equations(data, state, lin, weights)
+            neq = _lm.normal_equations(data, state, lin, weights)  # type: ignore[arg-type]
             _lm.solve_step(neq, 1e-4)
 
         it_t, _ = _time(one_iteration, max(3, repeat))
@@ -102,8 +104,9 @@ def main(argv: list[str] | None = None) -> int:
         "## bench_speed",
         "",
         f"Command: `{cmd}`; {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-        f"Python {platform.python_version()}, numpy {np.__version__}. Median wall-clock of "
-        f"{args.repeat} runs (half as many above 100 frames).",
+        f"Python {platform.python_version()}, numpy {np.__version__}, load average at the end "
+        f"{os.getloadavg()[0]:.1f} (other work on the machine slows the timings). Median "
+        f"wall-clock of {args.repeat} runs (half as many above 100 frames).",
         "",
         "| frames | corners | full solve (ms) | LM its | without model CV (ms) | LM its | one LM iteration (ms) | full ms / frame |",
         "|---|---|---|---|---|---|---|---|",

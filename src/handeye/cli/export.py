@@ -1,48 +1,139 @@
-"""`handeye export RESULT.json --format urdf|viam-frame|json [--optical-to-body]`."""
+"""`handeye export RESULT.json --format FORMAT [--optical-to-body]`.
+
+Formats: urdf, viam-frame, json, ros-static-tf (static_transform_publisher arguments, the ROS 2
+command, optionally a ROS 2 launch file), easy-handeye-yaml, moveit-samples (the data set's
+robot and target poses in moveit_calibration's samples YAML).
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
 from typing import Any
 
 EPILOG = """examples:
   handeye export result.json --format urdf
   handeye export result.json --format urdf --optical-to-body --parent-link tool0
   handeye export result.json --format viam-frame --parent my-arm
+  handeye export result.json --format ros-static-tf --launch-file camera_tf.launch.py
+  handeye export result.json --format easy-handeye-yaml --tracking-marker-frame tag_20
+  handeye export result.json --format moveit-samples > samples.yaml
+  handeye export my-set/ --format moveit-samples > samples.yaml
 """
+
+FORMATS = ("urdf", "viam-frame", "json", "ros-static-tf", "easy-handeye-yaml", "moveit-samples")
 
 
 def add_parser(subparsers: Any) -> None:
     """Register the `export` subcommand."""
     parser = subparsers.add_parser(
         "export",
-        help="print a result as a URDF origin, a Viam frame or JSON",
-        description="Convert a handeye result (handeye solve --json) into a paste-ready frame.",
+        help="print a result as a URDF origin, a Viam frame, ROS formats or JSON",
+        description=(
+            "Convert a handeye result (handeye solve --json) into a paste-ready frame. "
+            "moveit-samples exports the robot and target poses of the result's data set "
+            "(or of a data set folder given instead of the result)."
+        ),
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("result", help="result JSON written by `handeye solve --json`")
-    parser.add_argument(
-        "--format", choices=("urdf", "viam-frame", "json"), default="urdf", help="output format"
-    )
+    parser.add_argument("--format", choices=FORMATS, default="urdf", help="output format")
     parser.add_argument(
         "--optical-to-body",
         action="store_true",
         help="report the camera body frame instead of the optical frame (ROS convention)",
     )
-    parser.add_argument("--parent-link", help="URDF parent link (default tool0 / base_link)")
+    parser.add_argument("--parent-link", help="URDF / TF parent frame (default tool0 / base_link)")
     parser.add_argument(
-        "--child-link", help="URDF child link (default camera_optical_frame / camera_link)"
+        "--child-link",
+        help="URDF / TF child frame (default camera_optical_frame / camera_link)",
     )
     parser.add_argument("--joint-name", default="camera_joint", help="URDF joint name")
     parser.add_argument("--parent", help="Viam frame parent (default: arm / world)")
+    ros = parser.add_argument_group("ROS formats")
+    ros.add_argument(
+        "--launch-file",
+        metavar="PATH",
+        help="ros-static-tf: also write a ROS 2 Python launch file publishing the transform",
+    )
+    ros.add_argument(
+        "--robot-base-frame", default="base_link", help="easy-handeye-yaml (default base_link)"
+    )
+    ros.add_argument(
+        "--robot-effector-frame",
+        help="easy-handeye-yaml (default: --parent-link for eye-in-hand, else tool0)",
+    )
+    ros.add_argument(
+        "--tracking-marker-frame",
+        default="marker",
+        help="easy-handeye-yaml: the target's TF frame (default marker)",
+    )
+    ros.add_argument("--namespace", help="easy-handeye-yaml calibration namespace")
+    ros.add_argument(
+        "--dataset",
+        metavar="DIR",
+        help="moveit-samples: the data set (default: the one the result names)",
+    )
     parser.set_defaults(func=run)
+
+
+def _frames(args: argparse.Namespace, eye_in_hand: bool) -> tuple[str, str]:
+    parent = args.parent_link or ("tool0" if eye_in_hand else "base_link")
+    child = args.child_link or ("camera_link" if args.optical_to_body else "camera_optical_frame")
+    return parent, child
+
+
+def _is_dataset(path: Path) -> bool:
+    if path.is_dir():
+        return True
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and data.get("format") == "handeye.dataset/1"
+
+
+def _moveit_samples(args: argparse.Namespace) -> str:
+    from handeye.dataset import FrameKind, load_dataset
+    from handeye.errors import InvalidInputError
+    from handeye.io.export import load_result
+    from handeye.io.export_ros import moveit_samples_yaml
+    from handeye.pipeline import prepare_dataset
+
+    source = Path(args.result)
+    if args.dataset:
+        folder = Path(args.dataset)
+    elif _is_dataset(source):
+        folder = source
+    else:
+        doc = load_result(source)
+        named = doc.raw.get("dataset")
+        if not named:
+            msg = f"result file '{source}': no 'dataset' path recorded; pass --dataset DIR"
+            raise InvalidInputError(msg)
+        folder = Path(str(named))
+    dataset = load_dataset(folder)
+    if all(f.kind is FrameKind.POSE for f in dataset.frames):
+        robot = [f.base_T_flange for f in dataset.frames]
+        tracked = [f.camera_T_target for f in dataset.frames if f.camera_T_target is not None]
+    else:
+        prepared = prepare_dataset(dataset)
+        robot, tracked = list(prepared.base_T_flange), list(prepared.camera_T_target)
+    return moveit_samples_yaml(robot, tracked)
 
 
 def run(args: argparse.Namespace) -> int:
     """Print the export."""
     from handeye.cli._common import print_json
+
+    if args.format == "moveit-samples":
+        sys.stdout.write(_moveit_samples(args))
+        return 0
+
+    from handeye.io._atomic import atomic_write_text
     from handeye.io.export import (
         load_result,
         optical_to_body,
@@ -51,16 +142,19 @@ def run(args: argparse.Namespace) -> int:
         urdf_origin,
         viam_frame,
     )
+    from handeye.io.export_ros import (
+        easy_handeye_yaml,
+        ros2_static_transform_command,
+        ros2_static_transform_launch,
+        static_transform_arguments,
+    )
     from handeye.setup import Setup
 
     doc = load_result(args.result)
     mount = optical_to_body(doc.mount) if args.optical_to_body else doc.mount
     eye_in_hand = doc.setup is Setup.EYE_IN_HAND
     if args.format == "urdf":
-        parent = args.parent_link or ("tool0" if eye_in_hand else "base_link")
-        child = args.child_link or (
-            "camera_link" if args.optical_to_body else "camera_optical_frame"
-        )
+        parent, child = _frames(args, eye_in_hand)
         sys.stdout.write(urdf_origin(mount) + "\n\n")
         sys.stdout.write(
             urdf_joint(mount, parent_link=parent, child_link=child, name=args.joint_name) + "\n"
@@ -68,6 +162,41 @@ def run(args: argparse.Namespace) -> int:
     elif args.format == "viam-frame":
         parent = args.parent or ("arm" if eye_in_hand else "world")
         print_json(viam_frame(mount, parent=parent))
+    elif args.format == "ros-static-tf":
+        parent, child = _frames(args, eye_in_hand)
+        positional = " ".join(static_transform_arguments(mount, parent=parent, child=child))
+        sys.stdout.write(
+            f"# {doc.setup.mount_name}: {parent} -> {child} (metres, quaternion x y z w)\n"
+            f"# static_transform_publisher arguments (x y z qx qy qz qw parent child):\n"
+            f"# {positional}\n"
+            + ros2_static_transform_command(mount, parent=parent, child=child)
+            + "\n"
+        )
+        if args.launch_file:
+            text = ros2_static_transform_launch(
+                mount, parent=parent, child=child, source=str(args.result)
+            )
+            atomic_write_text(Path(args.launch_file), text)
+            sys.stderr.write(f"wrote the ROS 2 launch file {args.launch_file}\n")
+    elif args.format == "easy-handeye-yaml":
+        _, child = _frames(args, eye_in_hand)
+        effector = args.robot_effector_frame or (
+            args.parent_link if eye_in_hand and args.parent_link else "tool0"
+        )
+        base = args.robot_base_frame
+        if not eye_in_hand and args.parent_link and args.robot_base_frame == "base_link":
+            base = args.parent_link
+        sys.stdout.write(
+            easy_handeye_yaml(
+                mount,
+                setup=doc.setup,
+                robot_base_frame=base,
+                robot_effector_frame=effector,
+                tracking_base_frame=child,
+                tracking_marker_frame=args.tracking_marker_frame,
+                namespace=args.namespace,
+            )
+        )
     else:
         print_json({"setup": doc.setup.value, doc.setup.mount_name: pose_json(mount)})
     return 0

@@ -14,14 +14,25 @@ EPILOG = """examples:
   handeye import rwhe kuka_1/ kuka-set/ --target chessboard:9x6:0.02 --copy-images
   handeye import npz calib_samples.npz npz-set/
   handeye import industrial-calibration test_set_charuco/ ic-set/
+  handeye import moveit-samples samples.yaml moveit-set/
+  handeye import rosbag run.bag bag-set/ --base-frame base_link --flange-frame tool0 \
+      --image-topic /camera/image_raw --camera-info-topic /camera/camera_info \
+      --target chessboard:9x6:0.025
+  handeye import rosbag run/ tag-set/ --base-frame base_link --flange-frame tool0 \
+      --tracker-frame camera_optical_frame --target-frame tag_20
   handeye solve my-set/
 """
+
+NO_COPY_IMAGES = ("npz", "rosbag", "moveit-samples")
+"""Kinds without --copy-images (pose-only, or images always written by the importer)."""
 
 KINDS = {
     "tabb": "Tabb & Ahmad Yousef RWHE folder (robot_cali.txt, imageNN.png)",
     "rwhe": "RWHE-Calib / KUKA folder (RobotPosesVec.txt, NN.png); needs --target",
     "npz": "arm-demos calib_samples.npz (pose-only samples)",
     "industrial-calibration": "ros-industrial industrial_calibration cal_data.yaml",
+    "rosbag": "ROS 1 .bag or ROS 2 bag folder (TF + images or a tracker's TF); still moments",
+    "moveit-samples": "moveit_calibration samples .yaml (pose-only samples)",
 }
 
 
@@ -61,7 +72,9 @@ def add_parser(subparsers: Any) -> None:
             choices=("eye-in-hand", "eye-to-hand"),
             help="camera mounting (default: from the source, else eye-in-hand)",
         )
-        if kind != "npz":
+        if kind == "rosbag":
+            _add_rosbag_arguments(sub)
+        if kind not in NO_COPY_IMAGES:
             sub.add_argument(
                 "--copy-images",
                 action="store_true",
@@ -76,6 +89,62 @@ def add_parser(subparsers: Any) -> None:
             )
         sub.add_argument("--json", action="store_true", help="print one JSON document")
         sub.set_defaults(func=run)
+
+
+def _add_rosbag_arguments(sub: argparse.ArgumentParser) -> None:
+    frames = sub.add_argument_group("TF frames and topics")
+    frames.add_argument("--base-frame", required=True, help="robot base TF frame, e.g. base_link")
+    frames.add_argument("--flange-frame", required=True, help="robot tool TF frame, e.g. tool0")
+    frames.add_argument("--image-topic", help="sensor_msgs/Image or CompressedImage topic")
+    frames.add_argument("--camera-info-topic", help="sensor_msgs/CameraInfo topic (intrinsics)")
+    frames.add_argument(
+        "--tracker-frame", help="tracker camera frame for pose-only frames, e.g. camera_optical"
+    )
+    frames.add_argument("--target-frame", help="frame the tracker publishes, e.g. tag_20")
+    still = sub.add_argument_group("stillness (only still moments are imported)")
+    still.add_argument(
+        "--still-speed-mm-s",
+        type=float,
+        default=1.0,
+        help="largest flange speed counted as still, mm/s (default 1)",
+    )
+    still.add_argument(
+        "--still-rotation-deg-s",
+        type=float,
+        default=0.1,
+        help="largest flange angular speed counted as still, deg/s (default 0.1)",
+    )
+    still.add_argument(
+        "--still-window-s",
+        type=float,
+        default=0.25,
+        help="the robot must be still this long before and after a sample, s (default 0.25)",
+    )
+    still.add_argument(
+        "--all-still-frames",
+        action="store_true",
+        help="keep every still sample (default: one per still moment)",
+    )
+
+
+def _rosbag_options(args: argparse.Namespace) -> Any:
+    from handeye.ros.bag import RosbagOptions, StillnessCriteria
+    from handeye.units import m_from_mm, rad_from_deg
+
+    return RosbagOptions(
+        base_frame=args.base_frame,
+        flange_frame=args.flange_frame,
+        image_topic=args.image_topic,
+        camera_info_topic=args.camera_info_topic,
+        tracker_frame=args.tracker_frame,
+        target_frame=args.target_frame,
+        stillness=StillnessCriteria(
+            max_speed_m_per_s=m_from_mm(args.still_speed_mm_s),
+            max_angular_speed_rad_per_s=rad_from_deg(args.still_rotation_deg_s),
+            window_s=args.still_window_s,
+        ),
+        one_per_still_moment=not args.all_still_frames,
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -96,13 +165,38 @@ def run(args: argparse.Namespace) -> int:
         setup=args.setup,
         copy_images=bool(getattr(args, "copy_images", False)),
         use_given_intrinsics=bool(getattr(args, "use_given_intrinsics", False)),
+        rosbag=_rosbag_options(args) if args.import_kind == "rosbag" else None,
     )
     written = out_dir / "dataset.json"
     if args.json:
         print_json(summary_document(dataset, args.import_kind, args.source, str(written)))
     else:
-        sys.stdout.write(summary_text(dataset, args.import_kind, args.source, str(written)) + "\n")
+        text = summary_text(dataset, args.import_kind, args.source, str(written))
+        stillness = stillness_text(dataset)
+        sys.stdout.write(text + "\n" + (stillness + "\n" if stillness else ""))
     return 0
+
+
+def stillness_text(dataset: Dataset) -> str:
+    """The rosbag importer's stillness criterion and counts as one line ('' for other kinds)."""
+    from collections.abc import Mapping
+
+    from handeye.units import deg_from_rad, mm_from_m
+
+    info = dataset.meta.get("rosbag")
+    if not isinstance(info, Mapping) or "counts" not in info:
+        return ""
+    crit, n = info["stillness"], info["counts"]
+    per_moment = "one per still moment" if info.get("one_per_still_moment") else "every still one"
+    return (
+        f"Still moments: {n['still_moments']} (flange below "
+        f"{mm_from_m(crit['max_speed_m_per_s']):g} mm/s and "
+        f"{deg_from_rad(crit['max_angular_speed_rad_per_s']):g} deg/s within "
+        f"+-{crit['window_s']:g} s of the sample); kept {n['kept']} of {n['samples']} samples "
+        f"({per_moment}): skipped {n['moving']} while moving, {n['same_still_moment']} more of "
+        f"the same still moments, {n['no_tf']} without TF around their time, "
+        f"{n['undecodable']} undecodable."
+    )
 
 
 def _kind_counts(dataset: Dataset) -> dict[str, int]:
@@ -136,6 +230,7 @@ def summary_document(dataset: Dataset, kind: str, source: str, written: str) -> 
         "target": dataset.target.as_dict() if dataset.target is not None else None,
         "camera": dataset.camera.as_dict() if dataset.camera is not None else None,
         "warnings": list(dataset.meta.get("import", {}).get("warnings", [])),
+        **({"rosbag": dataset.meta["rosbag"]} if "rosbag" in dataset.meta else {}),
     }
 
 
@@ -153,4 +248,4 @@ def summary_text(dataset: Dataset, kind: str, source: str, written: str) -> str:
     )
 
 
-__all__ = ["add_parser", "run", "summary_document", "summary_text"]
+__all__ = ["add_parser", "run", "stillness_text", "summary_document", "summary_text"]

@@ -122,11 +122,17 @@ def optical_to_body(parent_T_optical: Pose) -> Pose:
     return parent_T_optical @ Pose(BODY_R_OPTICAL, np.zeros(3)).inverse()
 
 
+def _fixed6(value: float) -> str:
+    """Six decimals, without the sign of a value that rounds to zero (no "-0.000000")."""
+    text = f"{float(value):.6f}"
+    return text[1:] if text == "-0.000000" else text
+
+
 def urdf_origin(pose: Pose) -> str:
     """Return the URDF `<origin xyz=".." rpy=".."/>` tag for a pose (metres, radians)."""
-    x, y, z = pose.translation
-    r, p, yaw = rpy_from_matrix(pose.rotation)
-    return f'<origin xyz="{x:.6f} {y:.6f} {z:.6f}" rpy="{r:.6f} {p:.6f} {yaw:.6f}" />'
+    xyz = " ".join(_fixed6(v) for v in pose.translation)
+    rpy = " ".join(_fixed6(v) for v in rpy_from_matrix(pose.rotation))
+    return f'<origin xyz="{xyz}" rpy="{rpy}" />'
 
 
 def urdf_joint(pose: Pose, *, parent_link: str, child_link: str, name: str) -> str:

@@ -1,9 +1,12 @@
-"""Quality of a calibration and of its data: residuals, pose diversity, method agreement.
+"""Quality of a calibration and of its data.
 
-Covariance, cross-validation and the estimator's diagnostics are re-exported here as they land.
+Residuals, pose diversity, method agreement, predicted covariance (Fisher information) and
+K-fold cross-validation.
 """
 
 from handeye.quality.comparison import MethodAgreement, MethodDeviation, compare_methods
+from handeye.quality.covariance import MountCovariance, fisher_information, predicted_covariance
+from handeye.quality.crossval import CrossValidation, SolverScore, cross_validate, fold_assignment
 from handeye.quality.diversity import DiversityReport, compute_pose_diversity
 from handeye.quality.residuals import (
     CalibrationLike,
@@ -21,16 +24,23 @@ from handeye.quality.variety import (
 
 __all__ = [
     "CalibrationLike",
+    "CrossValidation",
     "DiversityReport",
     "MethodAgreement",
     "MethodDeviation",
+    "MountCovariance",
     "PoseResiduals",
     "ResidualSummary",
     "RotationVariety",
+    "SolverScore",
     "TargetConsistency",
     "analyze_rotation_variety",
     "compare_methods",
     "compute_pose_diversity",
+    "cross_validate",
+    "fisher_information",
+    "fold_assignment",
+    "predicted_covariance",
     "result_residuals",
     "target_consistency",
     "target_residuals",

@@ -1,16 +1,18 @@
-"""Hand-eye solvers: PnP with planar ambiguity, OpenCV's closed-form methods, SHAH/LI.
+"""Hand-eye solvers.
 
-Refinement (bundle adjustment), robust estimation and noise models live in sibling modules
-and are re-exported here as they land.
+PnP with planar ambiguity, OpenCV's closed-form methods, SHAH/LI, the seed's reprojection
+refinement (`hybrid`) and the bundle adjustment (`bundle`).
 """
 
 from handeye.solvers._common import chain_poses, target_poses
+from handeye.solvers.bundle import BundleOptions, BundleResult, RobotModel, solve_bundle
 from handeye.solvers.classic import (
     MethodComparison,
     MethodOutcome,
     solve_all,
     solve_classic,
 )
+from handeye.solvers.noise import NoiseLevels
 from handeye.solvers.pnp import (
     FlippableTarget,
     FlipResolution,
@@ -21,6 +23,7 @@ from handeye.solvers.pnp import (
     resolve_pnp,
     resolve_symmetric_flips,
 )
+from handeye.solvers.refine import RefinementResult, RefineSolver, refine_reprojection, solve_hybrid
 from handeye.solvers.results import (
     EyeInHandResult,
     EyeToHandResult,
@@ -31,6 +34,8 @@ from handeye.solvers.results import (
 from handeye.solvers.robot_world import solve_robot_world
 
 __all__ = [
+    "BundleOptions",
+    "BundleResult",
     "EyeInHandResult",
     "EyeToHandResult",
     "FlipResolution",
@@ -41,14 +46,21 @@ __all__ = [
     "MethodComparison",
     "MethodFamily",
     "MethodOutcome",
+    "NoiseLevels",
     "PnPCandidates",
     "PnPResolution",
+    "RefineSolver",
+    "RefinementResult",
+    "RobotModel",
     "chain_poses",
     "pnp_candidates",
+    "refine_reprojection",
     "resolve_pnp",
     "resolve_symmetric_flips",
     "solve_all",
+    "solve_bundle",
     "solve_classic",
+    "solve_hybrid",
     "solve_robot_world",
     "target_poses",
 ]

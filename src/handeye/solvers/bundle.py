@@ -21,21 +21,31 @@ Model:
     (`handeye.solvers._bundle_model`, `handeye.solvers._lm`); cost linear in frames.
 
 Stages of `solve_bundle`:
-    1. Robust start: per-frame free fits (the PnP floor) give the pixel noise (median over
-       frames) and an upper-biased robot noise; a warm-up fit starts from the given X, Y.
-    2. Noise levels by variance-component estimation (`handeye.solvers.noise`), robust variant
-       (medians over frames) while outliers may be present.
+    1. Start: a warm-up fit from the given X, Y with the robot exact (unless its noise is
+       given) and a pixel scale matching the residuals; per-frame free fits (each frame's own
+       best correction, the PnP floor) give a robust pixel noise (median over frames) and an
+       upper-biased robot noise.
+    2. Screening: robust robot noise levels from the free corrections (`robust_robot_sigma`,
+       a median equation with 50 % breakdown), alternated with the fit, pixel noise fixed.
     3. Outlier frames (`handeye.solvers.robust`): the worst frame failing the robot-pose or
-       pixel test is rejected, then refit; repeated, within the caps.
-    4. Plain variance components on the kept frames; optional intrinsics.
-    5. Robot-noise model choice: internal K-fold cross-validation over candidate models
-       (exact robot, the VCE estimate, the estimate inflated, an isotropic variant), each fitted
-       on the training frames and scored by the held-out frames' corners predicted through their
-       measured robot poses. The VCE estimate stays unless another candidate predicts
-       clearly better: by `SELECTION_MIN_GAIN` of its mean squared error and by more than
-       `SELECTION_Z` standard errors of the paired per-frame differences. Random robot noise
-       (the VCE model is then right) gives a few per cent at most; systematic errors of real
-       robots tens of per cent, in favour of trusting the robot more.
+       pixel test is rejected, then stages 2-3 repeat, within the caps; a last check follows
+       stage 4.
+    4. Plain variance components (`handeye.solvers.noise`) on the kept frames, started from the
+       screening estimates; optional intrinsics (fx, fy, cx, cy, k1,
+       k2, p1, p2, k3 as global parameters), kept only if the views determine them (focal and
+       principal-point standard deviations) and - when the robot model is cross-validated -
+       only if they predict held-out corners clearly better than the given intrinsics.
+    5. Robot-noise model choice: internal K-fold cross-validation over candidate models (exact
+       robot, the VCE estimate deflated x0.1, the estimate, inflated x3, and an isotropic
+       variant with rotation and translation noise matched at the target distance). Each is
+       fitted on all frames with its own re-estimated pixel noise; each fold's training fit is
+       then one exact Gauss-Newton step on the reduced system without the held-out frames'
+       terms, and the held-out corners are predicted through their measured robot poses. The
+       VCE estimate stays unless another candidate predicts clearly better: by
+       `SELECTION_MIN_GAIN` of its mean squared error and by more than `SELECTION_Z` standard
+       errors of the paired per-frame differences. Random robot noise (the VCE model is then
+       right) gives a few per cent at most; systematic errors of real robots tens of per cent,
+       in favour of trusting the robot more.
     6. Covariance of the fitted model: the mount block of the inverse reduced information
        matrix (Y, d and intrinsics marginalised by the Schur complement), with the estimated
        noise levels and robot priors.
@@ -53,42 +63,45 @@ import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from enum import Enum
 
 import cv2
 import numpy as np
 
-from handeye._types import FloatArray, IntArray, Mat6, Vec3
+from handeye._types import FloatArray, Mat6, Vec3
 from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
 from handeye.geometry import Pose, chordal_mean
 from handeye.setup import Setup
 from handeye.solvers import _bundle_model as bm
 from handeye.solvers._lm import (
-    COST_RTOL,
-    LOOSE_COST_RTOL,
-    LMInfo,
     covariance_blocks,
-    frame_reduced_blocks,
     levenberg_marquardt,
     normal_equations,
-    solve_spd,
 )
 from handeye.solvers.noise import (
     CHI2_3_MEDIAN_RATIO,
-    GroupEstimate,
+    SELECTION_MIN_GAIN,
+    ModelCandidate,
+    ModelSelection,
+    NoiseFit,
     NoiseLevels,
-    updated_levels,
-    variance_components,
+    RobotModel,
+    iterate_variance_components,
+    run_fit,
+    select_robot_model,
+    selection_score,
 )
 from handeye.solvers.robust import (
     FrameReason,
+    FrameStatus,
     FrameTests,
     failing_frames,
-    frame_tests,
+    fit_frame_tests,
+    frame_statuses,
     free_corrections,
     max_rejections,
-    robust_robot_sigma,
+    pnp_corrections,
+    screen_robot_noise,
 )
 from handeye.targets.base import Detection
 
@@ -96,32 +109,6 @@ logger = logging.getLogger(__name__)
 
 MIN_FRAMES = 3
 """Fewest frames a bundle adjustment accepts."""
-
-VCE_TOL = 1e-2
-"""Variance-component iterations stop when no sigma changes by more than this fraction."""
-
-SELECTION_Z = 2.0
-"""Standard errors by which a candidate must beat the VCE model to be chosen instead."""
-
-SELECTION_MIN_GAIN = 0.10
-"""Smallest relative reduction of the held-out mean squared error for a candidate to replace
-the VCE model (random robot noise gives a few per cent at most; systematic real-robot errors
-tens of per cent)."""
-
-INFLATION_FACTOR = 3.0
-"""Robot sigma multiplier of the inflated candidate model."""
-
-DEFLATION_FACTOR = 0.1
-"""Robot sigma multiplier of the deflated candidate model (trusting the robot more)."""
-
-CANDIDATE_VCE_ITERATIONS = 3
-"""Pixel-noise re-estimation iterations of each candidate model's full fit."""
-
-CANDIDATE_VCE_TOL = 0.1
-"""A candidate's pixel noise is refitted only while it changes by more than this fraction."""
-
-MIN_CV_FRAMES = 6
-"""Fewest corner frames for the robot-model cross-validation."""
 
 INTRINSICS_MAX_REL_FOCAL_STD = 0.01
 """Refined intrinsics are kept only if the focal lengths' relative std is at most this."""
@@ -140,17 +127,6 @@ WARM_MIN_PX = 1e-3
 
 EXACT_DATA_TOL = 1e-12
 """Free corrections below this (rad, m) mean noise-free robot data."""
-
-
-class RobotModel(str, Enum):
-    """How the robot poses' noise is modelled in the fit."""
-
-    EXACT = "exact"
-    DEFLATED = "deflated"
-    ESTIMATED = "estimated"
-    INFLATED = "inflated"
-    ISOTROPIC = "isotropic"
-    GIVEN = "given"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -215,82 +191,6 @@ class BundleOptions:
                 f"{self.max_iterations} and {self.max_vce_iterations}"
             )
             raise InvalidInputError(msg)
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class FrameStatus:
-    """One frame's use and the evidence behind it.
-
-    Attributes:
-        index: Frame index in the input.
-        used: Whether the frame is in the final fit.
-        reason: `ok`, or why it was rejected / is suspect.
-        message: One-line explanation.
-        correction_trans_m: Norm of the robot translation correction the frame's own
-            observations ask for (free fit, X and Y fixed), metres.
-        correction_rot_rad: Norm of that rotation correction, radians.
-        mahalanobis_sq: Its squared Mahalanobis distance under the noise model (chi-square, 6).
-        log_p_value: Natural log of the robot test's p-value.
-        rmse_px: Pixel RMS per coordinate under the final fit (with the frame's estimated
-            robot correction when used, through the measured pose otherwise); None for pose-only.
-        chain_rmse_px: Pixel RMS through the measured robot pose (no correction); None for
-            pose-only.
-        pnp_rmse_px: Pixel RMS of the frame's own best pose (PnP floor); None for pose-only.
-    """
-
-    index: int
-    used: bool
-    reason: FrameReason
-    message: str
-    correction_trans_m: float
-    correction_rot_rad: float
-    mahalanobis_sq: float
-    log_p_value: float
-    rmse_px: float | None
-    chain_rmse_px: float | None
-    pnp_rmse_px: float | None
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class ModelCandidate:
-    """One robot-noise model scored by the internal cross-validation.
-
-    Attributes:
-        model: Which candidate.
-        scale: Its robot sigmas relative to the VCE estimate (0: exact).
-        robot_trans_noise_m: Its translation sigma (0: exact).
-        robot_rot_noise_rad: Its rotation sigma (0: exact).
-        pixel_noise_px: Pixel noise re-estimated under this model.
-        heldout_rmse_px: Held-out corner RMS per coordinate, predicted through measured poses.
-        diff_vs_estimated_px2: Mean per-frame MSE minus the VCE model's, px^2 (negative: better).
-        diff_se_px2: Standard error of that paired difference.
-    """
-
-    model: RobotModel
-    scale: float
-    robot_trans_noise_m: float
-    robot_rot_noise_rad: float
-    pixel_noise_px: float
-    heldout_rmse_px: float
-    diff_vs_estimated_px2: float
-    diff_se_px2: float
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class ModelSelection:
-    """Outcome of the robot-noise model choice.
-
-    Attributes:
-        chosen: The model used for the final fit.
-        folds: Cross-validation folds (0 when no cross-validation ran).
-        candidates: Scores of every candidate.
-        reason: One-line explanation.
-    """
-
-    chosen: RobotModel
-    folds: int
-    candidates: tuple[ModelCandidate, ...]
-    reason: str
 
 
 def _readonly(a: FloatArray) -> FloatArray:
@@ -411,110 +311,6 @@ def _check_motion(setup: Setup, base_T_flange: Sequence[Pose]) -> None:
     check_motion(setup, chain_poses(setup, base_T_flange))
 
 
-@dataclass(slots=True)
-class _Fit:
-    """Mutable bookkeeping of one solve (internal)."""
-
-    data: bm.ModelData
-    state: bm.ModelState
-    levels: NoiseLevels
-    estimate: frozenset[str]
-    huber_k: float
-    iterations: int = 0
-    info: LMInfo | None = None
-    groups: dict[str, GroupEstimate] = field(default_factory=dict)
-
-
-def _run_lm(fit: _Fit, max_iterations: int, *, final: bool = False) -> None:
-    fit.state, fit.info = levenberg_marquardt(
-        fit.data,
-        fit.state,
-        fit.levels.weights(fit.huber_k),
-        max_iterations=max_iterations,
-        cost_rtol=COST_RTOL if final else LOOSE_COST_RTOL,
-    )
-    fit.iterations += fit.info.iterations
-
-
-def _vce(
-    fit: _Fit, *, robust: bool, max_vce: int, max_iterations: int, tol: float = VCE_TOL
-) -> None:
-    """Alternate fits and variance-component updates until the levels settle (`tol`)."""
-    _run_lm(fit, max_iterations)
-    for _ in range(max_vce):
-        if not fit.estimate:
-            break
-        weights = fit.levels.weights(fit.huber_k)
-        lin = bm.linearize(fit.data, fit.state)
-        neq = normal_equations(fit.data, fit.state, lin, weights)
-        fit.groups = variance_components(fit.data, fit.state, lin, neq, weights, robust=robust)
-        new_levels, change = updated_levels(fit.levels, fit.groups, fit.estimate)
-        exact = {
-            name
-            for name in fit.estimate
-            if name.startswith("robot") and float(getattr(new_levels, name)) == 0.0
-        }
-        fit.estimate = fit.estimate - exact
-        fit.levels = new_levels
-        if change < tol:
-            break
-        _run_lm(fit, max_iterations)
-
-
-def _frame_tests(
-    fit: _Fit, pnp_local: dict[int, Pose], previous: FrameTests | None = None
-) -> FrameTests:
-    """Frame tests at the current fit (free fits start from `previous` when it matches)."""
-    weights = fit.levels.weights(fit.huber_k)
-    lin = bm.linearize(fit.data, fit.state)
-    neq = normal_equations(fit.data, fit.state, lin, weights)
-    s_inv, _, _ = covariance_blocks(neq)
-    if previous is not None and previous.correction.shape[0] == fit.data.n_frames:
-        start = previous.correction
-    else:
-        start = _pnp_corrections(fit.data, fit.state, pnp_local)
-    return frame_tests(fit.data, fit.state, weights, neq, s_inv, start=start)
-
-
-ROBUST_ITERATIONS = 2
-"""Alternations of fit and robust robot sigma in the screening stage."""
-
-ROBUST_TOL = 0.1
-"""The screening stage stops when the robust sigmas change by less than this fraction."""
-
-
-def _robust_levels(
-    fit: _Fit, robot_estimated: set[str], pnp_local: dict[int, Pose], options: BundleOptions
-) -> FrameTests:
-    """Screening stage: alternate the median-based robot sigmas and the fit (pixels fixed).
-
-    The first robust sigmas come from the free corrections at the current state (the warm-up
-    or the previous screening fit).
-
-    Returns:
-        The frame tests at the final fit.
-    """
-    tests = _frame_tests(fit, pnp_local)
-    for _ in range(ROBUST_ITERATIONS):
-        changes: dict[str, float] = {}
-        if "robot_rot_noise_rad" in robot_estimated:
-            changes["robot_rot_noise_rad"] = robust_robot_sigma(tests, slice(0, 3))
-        if "robot_trans_noise_m" in robot_estimated:
-            changes["robot_trans_noise_m"] = robust_robot_sigma(tests, slice(3, 6))
-        if not changes:
-            break
-        worst = max(
-            abs(v - float(getattr(fit.levels, k))) / max(float(getattr(fit.levels, k)), 1e-300)
-            for k, v in changes.items()
-        )
-        fit.levels = fit.levels.replace(**changes)
-        _run_lm(fit, options.max_iterations)
-        tests = _frame_tests(fit, pnp_local, tests)
-        if worst < ROBUST_TOL:
-            break
-    return tests
-
-
 def _robust_scale(values: FloatArray, dof: float = 3.0) -> float:
     """Robust sigma per component from squared norms of dof-vectors (median based)."""
     if values.size == 0:
@@ -523,19 +319,6 @@ def _robust_scale(values: FloatArray, dof: float = 3.0) -> float:
     return math.sqrt(max(float(np.median(values)) / (dof * ratio), 0.0))
 
 
-def _pnp_corrections(data: bm.ModelData, state: bm.ModelState, pnp: dict[int, Pose]) -> FloatArray:
-    """Robot corrections implied by per-frame PnP poses (zero where none)."""
-    out = np.zeros((data.n_frames, 6))
-    if not pnp:
-        return out
-    frames = np.array(sorted(pnp), dtype=np.int64)
-    c_R = np.array([pnp[int(i)].rotation for i in frames])
-    c_t = np.array([pnp[int(i)].translation for i in frames])
-    out[frames] = bm.corrections_from_poses(data, state, frames, c_R, c_t)
-    return out
-
-
-# ---- the solver ---------------------------------------------------------------------------
 def solve_bundle(
     *,
     setup: Setup | str,
@@ -656,7 +439,7 @@ def solve_bundle(
             max_iterations=options.max_iterations,
         )
         warm_iterations = warm_info.iterations
-    start = _pnp_corrections(data, state, pnp_local)
+    start = pnp_corrections(data, state, pnp_local)
     probe = given.replace(pixel_noise_px=1.0).weights(math.inf)
     free_delta, free_ssr, _free_rms = free_corrections(data, state, probe, start)
     counts = data.corners_per_frame()
@@ -706,7 +489,7 @@ def solve_bundle(
         pixel_noise_px=sigma_px0, robot_rot_noise_rad=robot_rot0, robot_trans_noise_m=robot_trans0
     )
     estimated_names = tuple(sorted(estimate))
-    fit = _Fit(
+    fit = NoiseFit(
         data=data,
         state=state,
         levels=levels0,
@@ -739,7 +522,7 @@ def solve_bundle(
 
     if options.reject_outliers:
         while True:
-            tests = _robust_levels(fit, robot_estimated, pnp_local, options)
+            tests = screen_robot_noise(fit, robot_estimated, pnp_local, options.max_iterations)
             bad = failing_frames(tests, fit.levels.pixel_noise_px)
             if not bad:
                 break
@@ -764,14 +547,14 @@ def solve_bundle(
         for name in estimate
         if not name.startswith("robot") or float(getattr(fit.levels, name)) > 0.0
     )
-    _vce(
+    iterate_variance_components(
         fit, robust=False, max_vce=options.max_vce_iterations, max_iterations=options.max_iterations
     )
     last_tests: FrameTests | None = None
     if options.reject_outliers and not suspects:
         # A last check at the plain estimates (they can be tighter than the robust ones).
         while True:
-            tests = _frame_tests(fit, pnp_local)
+            tests = fit_frame_tests(fit, pnp_local)
             last_tests = tests
             bad = failing_frames(tests, fit.levels.pixel_noise_px)
             if not bad:
@@ -780,7 +563,7 @@ def solve_bundle(
                 suspects = [(active[i], reason) for i, reason, _ in bad]
                 break
             reject(tests, bad[0][0], bad[0][1])
-            _vce(
+            iterate_variance_components(
                 fit,
                 robust=False,
                 max_vce=options.max_vce_iterations,
@@ -798,7 +581,7 @@ def solve_bundle(
 
     # ---- 4. intrinsics ------------------------------------------------------------------
     intrinsics_refined = False
-    fixed_fit: _Fit | None = None
+    fixed_fit: NoiseFit | None = None
     if options.refine_intrinsics:
         fixed_fit = dataclasses.replace(fit, groups=dict(fit.groups))
         intrinsics_refined = _try_intrinsics(fit, intr0, options, warnings)
@@ -812,12 +595,16 @@ def solve_bundle(
         options.robot_rot_noise_rad is not None and options.robot_trans_noise_m is not None
     )
     if not robot_given and not pose_only and options.select_robot_model:
-        selection = _select_robot_model(fit, options)
+        selection = select_robot_model(
+            fit, cv_folds=options.cv_folds, max_iterations=options.max_iterations
+        )
         robot_model = selection.chosen
         if fixed_fit is not None:
-            fixed_selection = _select_robot_model(fixed_fit, options)
-            refined_score = _selection_score(fit, selection, options)
-            fixed_score = _selection_score(fixed_fit, fixed_selection, options)
+            fixed_selection = select_robot_model(
+                fixed_fit, cv_folds=options.cv_folds, max_iterations=options.max_iterations
+            )
+            refined_score = selection_score(fit, selection, cv_folds=options.cv_folds)
+            fixed_score = selection_score(fixed_fit, fixed_selection, cv_folds=options.cv_folds)
             if refined_score**2 > (1.0 - SELECTION_MIN_GAIN) * fixed_score**2:
                 fixed_fit.iterations += fit.iterations
                 fit = fixed_fit
@@ -835,7 +622,7 @@ def solve_bundle(
         robot_model = RobotModel.EXACT if fit.levels.robot_exact else RobotModel.ESTIMATED
 
     # ---- 6. covariance and evidence ----------------------------------------------------------
-    _run_lm(fit, options.max_iterations, final=True)
+    run_fit(fit, options.max_iterations, final=True)
     weights = fit.levels.weights(fit.huber_k)
     lin = bm.linearize(fit.data, fit.state)
     neq = normal_equations(fit.data, fit.state, lin, weights)
@@ -856,9 +643,9 @@ def solve_bundle(
     final_tests = (
         last_tests
         if unchanged and last_tests is not None
-        else _frame_tests(fit, pnp_local, last_tests)
+        else fit_frame_tests(fit, pnp_local, last_tests)
     )
-    statuses = _frame_statuses(
+    statuses = frame_statuses(
         data_all=data_all,
         fit=fit,
         active=active,
@@ -882,7 +669,7 @@ def solve_bundle(
         target_covariance=s_inv[6:12, 6:12],
         std_rot_rad=np.sqrt(np.maximum(np.diag(cov)[:3], 0.0)),
         std_trans_m=np.sqrt(np.maximum(np.diag(cov)[3:6], 0.0)),
-        noise=fit.levels,
+        noise=fit.levels if has_pixels else fit.levels.replace(pixel_noise_px=0.0),
         noise_estimated=estimated_names,
         robot_model=robot_model,
         model_selection=selection,
@@ -908,7 +695,7 @@ def solve_bundle(
 
 
 def _try_intrinsics(
-    fit: _Fit, intr0: FloatArray | None, options: BundleOptions, warnings: list[str]
+    fit: NoiseFit, intr0: FloatArray | None, options: BundleOptions, warnings: list[str]
 ) -> bool:
     """Add the intrinsics to the fit when the views determine them; warn otherwise."""
     if intr0 is None or fit.data.n_corners == 0:
@@ -943,7 +730,7 @@ def _try_intrinsics(
     )
     reason = ""
     try:
-        _vce(
+        iterate_variance_components(
             fit,
             robust=False,
             max_vce=options.max_vce_iterations,
@@ -977,281 +764,6 @@ def _try_intrinsics(
         warnings.append(msg)
         return False
     return True
-
-
-def _select_robot_model(fit: _Fit, options: BundleOptions) -> ModelSelection:
-    """Choose the robot-noise model by K-fold cross-validation (module docstring, stage 5).
-
-    Every candidate is fitted on all frames with its own re-estimated pixel noise (so that its
-    Huber threshold matches its residuals); the chosen candidate's fit replaces `fit`'s.
-    """
-    levels = fit.levels
-    r, t = levels.robot_rot_noise_rad, levels.robot_trans_noise_m
-    if levels.robot_exact:
-        cand = ModelCandidate(
-            model=RobotModel.EXACT,
-            scale=0.0,
-            robot_trans_noise_m=0.0,
-            robot_rot_noise_rad=0.0,
-            pixel_noise_px=levels.pixel_noise_px,
-            heldout_rmse_px=float("nan"),
-            diff_vs_estimated_px2=0.0,
-            diff_se_px2=0.0,
-        )
-        return ModelSelection(
-            chosen=RobotModel.EXACT,
-            folds=0,
-            candidates=(cand,),
-            reason="variance components found no robot noise the pixels can resolve",
-        )
-    data = fit.data
-    pix = data.pixel_frames
-    specs: list[tuple[RobotModel, float, float, float]] = [
-        (RobotModel.ESTIMATED, 1.0, r, t),
-        (RobotModel.EXACT, 0.0, 0.0, 0.0),
-        (RobotModel.DEFLATED, DEFLATION_FACTOR, DEFLATION_FACTOR * r, DEFLATION_FACTOR * t),
-        (RobotModel.INFLATED, INFLATION_FACTOR, INFLATION_FACTOR * r, INFLATION_FACTOR * t),
-    ]
-    lever = float(np.median(np.linalg.norm(bm.chain(data, fit.state).c_t, axis=1)))
-    if r > 0.0 and t > 0.0 and lever > 0.0:
-        specs.append((RobotModel.ISOTROPIC, 1.0, max(r, t / lever), max(t, r * lever)))
-    if len(pix) < MIN_CV_FRAMES:
-        cands = tuple(
-            ModelCandidate(
-                model=m,
-                scale=f,
-                robot_trans_noise_m=tt,
-                robot_rot_noise_rad=rr,
-                pixel_noise_px=levels.pixel_noise_px,
-                heldout_rmse_px=float("nan"),
-                diff_vs_estimated_px2=0.0,
-                diff_se_px2=0.0,
-            )
-            for m, f, rr, tt in specs
-        )
-        return ModelSelection(
-            chosen=RobotModel.ESTIMATED,
-            folds=0,
-            candidates=cands,
-            reason=f"too few corner frames for cross-validation ({len(pix)} < {MIN_CV_FRAMES})",
-        )
-    folds = min(options.cv_folds, len(pix))
-    fold_of = np.full(data.n_frames, -1)
-    fold_of[pix] = np.arange(len(pix)) % folds
-    pixel_estimated = "pixel_noise_px" in fit.estimate or "pixel_noise_px" in fit.groups
-    fits: list[_Fit] = []
-    mse: list[FloatArray] = []
-    for k, (_, _, rr, tt) in enumerate(specs):
-        cand_fit = _Fit(
-            data=data,
-            state=fit.state,
-            levels=levels.replace(robot_rot_noise_rad=rr, robot_trans_noise_m=tt),
-            estimate=frozenset({"pixel_noise_px"}) if pixel_estimated and k > 0 else frozenset(),
-            huber_k=fit.huber_k,
-        )
-        if k == 0:
-            cand_fit.info = fit.info
-        else:
-            _vce(
-                cand_fit,
-                robust=False,
-                max_vce=CANDIDATE_VCE_ITERATIONS,
-                max_iterations=options.max_iterations,
-                tol=CANDIDATE_VCE_TOL,
-            )
-        fit.iterations += cand_fit.iterations
-        fits.append(cand_fit)
-        mse.append(_cv_scores(cand_fit, fold_of, folds)[pix])
-    base = mse[0]
-    cands_list: list[ModelCandidate] = []
-    for (model, factor, rr, tt), cf, m in zip(specs, fits, mse, strict=True):
-        diff = m - base
-        se = float(np.std(diff, ddof=1) / math.sqrt(len(diff))) if len(diff) > 1 else 0.0
-        cands_list.append(
-            ModelCandidate(
-                model=model,
-                scale=factor,
-                robot_trans_noise_m=tt,
-                robot_rot_noise_rad=rr,
-                pixel_noise_px=cf.levels.pixel_noise_px,
-                heldout_rmse_px=float(np.sqrt(np.mean(m))),
-                diff_vs_estimated_px2=float(np.mean(diff)),
-                diff_se_px2=se,
-            )
-        )
-    best = min(range(len(cands_list)), key=lambda i: cands_list[i].diff_vs_estimated_px2)
-    cb = cands_list[best]
-    base_mse = float(np.mean(base))
-    gain = -cb.diff_vs_estimated_px2 / base_mse if base_mse > 0.0 else 0.0
-    if (
-        best != 0
-        and -cb.diff_vs_estimated_px2 > SELECTION_Z * cb.diff_se_px2
-        and gain >= SELECTION_MIN_GAIN
-    ):
-        reason = (
-            f"{cb.model.value} (x{cb.scale:g}) predicts held-out corners better than the VCE "
-            f"estimate by {-cb.diff_vs_estimated_px2:.3g} px^2 per frame ({100 * gain:.0f} % of "
-            f"its MSE, > {SELECTION_Z:g} SE = {SELECTION_Z * cb.diff_se_px2:.3g})"
-        )
-        chosen_fit = fits[best]
-        fit.state, fit.levels, fit.info = chosen_fit.state, chosen_fit.levels, chosen_fit.info
-        chosen = cb.model
-    else:
-        chosen = RobotModel.ESTIMATED
-        reason = "no candidate predicts held-out corners significantly better than the VCE estimate"
-    return ModelSelection(chosen=chosen, folds=folds, candidates=tuple(cands_list), reason=reason)
-
-
-def _selection_score(fit: _Fit, selection: ModelSelection, options: BundleOptions) -> float:
-    """Held-out RMS of a selection's chosen candidate; cross-validates `fit` itself when the
-    selection ran none (robot exact); inf with too few frames."""
-    for c in selection.candidates:
-        if c.model is selection.chosen and math.isfinite(c.heldout_rmse_px):
-            return float(c.heldout_rmse_px)
-    pix = fit.data.pixel_frames
-    if len(pix) < MIN_CV_FRAMES:
-        return float("inf")
-    folds = min(options.cv_folds, len(pix))
-    fold_of = np.full(fit.data.n_frames, -1)
-    fold_of[pix] = np.arange(len(pix)) % folds
-    return float(np.sqrt(np.mean(_cv_scores(fit, fold_of, folds)[pix])))
-
-
-def _cv_scores(fit: _Fit, fold_of: IntArray, folds: int) -> FloatArray:
-    """Held-out mean squared pixel error per frame of a fitted model (K-fold).
-
-    Each fold's training fit is one exact Gauss-Newton step from the all-frames fit on the
-    reduced system with the held-out frames' terms removed (`frame_reduced_blocks`); held-out
-    corners are predicted through their measured robot poses (no correction).
-    """
-    data = fit.data
-    state = fit.state
-    weights = fit.levels.weights(fit.huber_k)
-    lin = bm.linearize(data, state)
-    neq = normal_equations(data, state, lin, weights)
-    si, bi = frame_reduced_blocks(data, lin, weights, neq)
-    s_all = si.sum(axis=0)
-    b_all = bi.sum(axis=0)
-    out = np.full(data.n_frames, np.nan)
-    for f in range(folds):
-        test = np.flatnonzero(fold_of == f)
-        s_tr = s_all - si[test].sum(axis=0)
-        b_tr = b_all - bi[test].sum(axis=0)
-        try:
-            step = -solve_spd(s_tr, b_tr)
-        except SolverError:
-            step = np.zeros(state.n_global)
-        moved = state.retract(step, np.zeros_like(state.delta))
-        d_te = data.subset(test)
-        pred = bm.linearize(d_te, moved.with_delta(np.zeros((len(test), 6))), jacobian=False)
-        counts = d_te.corners_per_frame()
-        sq = np.add.reduceat(np.sum(pred.pix_res**2, axis=1), d_te.corner_starts)
-        frames = d_te.pixel_frames
-        out[test[frames]] = sq / (2.0 * counts[frames])
-    return out
-
-
-def _frame_statuses(
-    *,
-    data_all: bm.ModelData,
-    fit: _Fit,
-    active: list[int],
-    empty: list[int],
-    rejected: dict[int, tuple[FrameReason, FrameTests, int]],
-    suspects: dict[int, FrameReason],
-    final_tests: FrameTests,
-    pnp: dict[int, Pose],
-) -> tuple[FrameStatus, ...]:
-    """Status and evidence of every input frame."""
-    n_all = data_all.n_frames
-    # Chain residuals of every frame through its measured pose at the final X, Y.
-    chain_state = fit.state.with_delta(np.zeros((n_all, 6)))
-    if fit.state.intrinsics is not None:
-        chain_state = bm.ModelState(
-            x_R=chain_state.x_R,
-            x_t=chain_state.x_t,
-            y_R=chain_state.y_R,
-            y_t=chain_state.y_t,
-            delta=chain_state.delta,
-            intrinsics=fit.state.intrinsics,
-        )
-    chain_lin = bm.linearize(data_all, chain_state, jacobian=False)
-    from handeye.solvers.robust import frame_rms
-
-    chain_rms = frame_rms(data_all, chain_lin.pix_res)
-    fit_lin = bm.linearize(fit.data, fit.state, jacobian=False)
-    fit_rms = frame_rms(fit.data, fit_lin.pix_res)
-    local_of = {i: k for k, i in enumerate(active)}
-    out: list[FrameStatus] = []
-
-    def _opt(value: float) -> float | None:
-        return float(value) if np.isfinite(value) else None
-
-    for i in range(n_all):
-        if i in empty:
-            out.append(
-                FrameStatus(
-                    index=i,
-                    used=False,
-                    reason=FrameReason.NO_CORNERS,
-                    message="no corners detected",
-                    correction_trans_m=0.0,
-                    correction_rot_rad=0.0,
-                    mahalanobis_sq=0.0,
-                    log_p_value=0.0,
-                    rmse_px=None,
-                    chain_rmse_px=None,
-                    pnp_rmse_px=None,
-                )
-            )
-            continue
-        if i in local_of:
-            k = local_of[i]
-            tests, row = final_tests, k
-            reason = suspects.get(i, FrameReason.OK)
-            reason = FrameReason.SUSPECT if i in suspects else reason
-            used = True
-            rmse = _opt(fit_rms[k])
-        else:
-            why, tests, row = rejected[i]
-            reason = why
-            used = False
-            rmse = _opt(chain_rms[i])
-        d = tests.correction[row]
-        corr_t = float(np.linalg.norm(d[3:]))
-        corr_r = float(np.linalg.norm(d[:3]))
-        m2 = float(tests.mahalanobis_sq[row])
-        log_p = float(tests.log_p_robot[row])
-        pnp_rms = _opt(tests.free_rmse_px[row])
-        if reason is FrameReason.OK:
-            message = "consistent with the other frames"
-        elif reason is FrameReason.PIXELS:
-            message = (
-                f"own pose fit leaves {pnp_rms if pnp_rms is not None else float('nan'):.3g} px "
-                f"RMS, far above the other frames' (bad detection?)"
-            )
-        else:
-            verb = "rejected" if not used else "kept although it"
-            message = (
-                f"{verb}: robot pose disagrees with the rest, needs a {corr_t:.4g} m / "
-                f"{corr_r:.4g} rad correction (m^2 = {m2:.1f}, log p = {log_p:.1f})"
-            )
-        out.append(
-            FrameStatus(
-                index=i,
-                used=used,
-                reason=reason,
-                message=message,
-                correction_trans_m=corr_t,
-                correction_rot_rad=corr_r,
-                mahalanobis_sq=m2,
-                log_p_value=log_p,
-                rmse_px=rmse,
-                chain_rmse_px=_opt(chain_rms[i]),
-                pnp_rmse_px=pnp_rms,
-            )
-        )
-    return tuple(out)
 
 
 __all__ = [

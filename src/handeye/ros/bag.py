@@ -1,0 +1,618 @@
+"""Import a ROS 1 or ROS 2 bag (TF, images, camera_info) as a handeye data set.
+
+Robot poses come from `/tf` and `/tf_static` (chain lookup `base -> flange` through every
+intermediate frame, interpolated at each sample time, see `handeye.ros.tf`). Samples are either
+images (`--image-topic`, decoded and written as PNG into `OUT/images/`, intrinsics from
+`camera_info` when given) or a tracker's TF (`camera_T_target` = tracker frame -> target
+frame, e.g. an AprilTag node's `camera_optical_frame -> tag_20`), giving pose-only frames.
+
+Only still moments are used: a sample is kept when the flange's speed in the base frame stays
+below `StillnessCriteria` (default 1 mm/s and 0.1 deg/s) over +- `window_s` (0.25 s) around
+its time; the others are counted as moving. Consecutive still samples with no motion between
+them form one still moment, and by default one sample (the middle one) is kept per moment.
+
+Conventions:
+    Sample times are the messages' `header.stamp` (the bag's receive time when a stamp is
+    zero), seconds. `base_T_flange` is tf's `base -> flange` transform (pose of the flange in
+    the base); `camera_T_target` is tf's `tracker -> target` transform. The `rosbags` package
+    (the `ros` extra) reads both bag versions; it is imported only when a bag is read.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from handeye.camera import CameraModel
+from handeye.dataset import Dataset, Frame
+from handeye.errors import InvalidInputError
+from handeye.io._atomic import atomic_write_bytes
+from handeye.io.import_common import IMAGES_DIR, import_meta, resolve_setup, write_dataset
+from handeye.ros.images import camera_from_info, png_from_message
+from handeye.ros.tf import DEFAULT_MAX_GAP_S, TfBuffer, TransformUnavailableError, frame_name
+from handeye.setup import Setup
+from handeye.targets import Target
+
+logger = logging.getLogger(__name__)
+
+KIND = "rosbag"
+
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
+
+DEFAULT_MAX_SPEED_M_PER_S = 1e-3
+"""Stillness: largest flange speed, metres per second (1 mm/s)."""
+
+DEFAULT_MAX_ANGULAR_SPEED_RAD_PER_S = float(np.deg2rad(0.1))
+"""Stillness: largest flange angular speed, radians per second (0.1 deg/s)."""
+
+DEFAULT_WINDOW_S = 0.25
+"""Stillness: half-width of the interval around a sample that must be still, seconds."""
+
+DEFAULT_STEP_S = 0.05
+"""Stillness: spacing of the poses whose finite differences give the speeds, seconds."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StillnessCriteria:
+    """When the robot counts as still around a sample time.
+
+    Attributes:
+        max_speed_m_per_s: Largest flange speed in the base frame, metres per second.
+        max_angular_speed_rad_per_s: Largest flange angular speed, radians per second.
+        window_s: Half-width of the interval around the sample time, seconds.
+        step_s: Spacing of the poses whose differences give the speeds, seconds.
+    """
+
+    max_speed_m_per_s: float = DEFAULT_MAX_SPEED_M_PER_S
+    max_angular_speed_rad_per_s: float = DEFAULT_MAX_ANGULAR_SPEED_RAD_PER_S
+    window_s: float = DEFAULT_WINDOW_S
+    step_s: float = DEFAULT_STEP_S
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed_m_per_s", "max_angular_speed_rad_per_s", "step_s"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value <= 0.0:
+                msg = f"stillness.{name}: expected a positive number, got {value!r}"
+                raise InvalidInputError(msg)
+        if not math.isfinite(self.window_s) or self.window_s < 0.0:
+            msg = f"stillness.window_s: expected >= 0, got {self.window_s!r}"
+            raise InvalidInputError(msg)
+
+    def as_dict(self) -> dict[str, float]:
+        """The criteria as JSON (SI units in the keys)."""
+        return {
+            "max_speed_m_per_s": self.max_speed_m_per_s,
+            "max_angular_speed_rad_per_s": self.max_angular_speed_rad_per_s,
+            "window_s": self.window_s,
+            "step_s": self.step_s,
+        }
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RosbagOptions:
+    """What to read from a bag.
+
+    Attributes:
+        base_frame: Robot base TF frame (e.g. base_link).
+        flange_frame: Flange / tool TF frame (e.g. tool0).
+        image_topic: sensor_msgs/Image or CompressedImage topic (image frames).
+        camera_info_topic: sensor_msgs/CameraInfo topic (intrinsics), with image_topic.
+        tracker_frame: Tracker's camera frame (pose-only frames), with target_frame.
+        target_frame: Frame the tracker publishes for the target (e.g. tag_20).
+        stillness: When the robot counts as still.
+        one_per_still_moment: Keep one sample per still moment (else every still sample).
+        tf_topics: Topics with dynamic transforms.
+        tf_static_topics: Topics with static transforms.
+        max_gap_s: Longest gap between TF samples that is interpolated, seconds.
+    """
+
+    base_frame: str
+    flange_frame: str
+    image_topic: str | None = None
+    camera_info_topic: str | None = None
+    tracker_frame: str | None = None
+    target_frame: str | None = None
+    stillness: StillnessCriteria = field(default_factory=StillnessCriteria)
+    one_per_still_moment: bool = True
+    tf_topics: tuple[str, ...] = ("/tf",)
+    tf_static_topics: tuple[str, ...] = ("/tf_static",)
+    max_gap_s: float = DEFAULT_MAX_GAP_S
+
+    def __post_init__(self) -> None:
+        for name in ("base_frame", "flange_frame"):
+            if not isinstance(getattr(self, name), str) or not frame_name(getattr(self, name)):
+                msg = f"{KIND}: {name}: expected a TF frame name, got {getattr(self, name)!r}"
+                raise InvalidInputError(msg)
+        tracker = (self.tracker_frame, self.target_frame)
+        if (tracker[0] is None) != (tracker[1] is None):
+            msg = (
+                f"{KIND}: tracker_frame and target_frame go together, got tracker_frame "
+                f"{tracker[0]!r} and target_frame {tracker[1]!r}"
+            )
+            raise InvalidInputError(msg)
+        if (self.image_topic is None) == (tracker[0] is None):
+            msg = f"{KIND}: expected either an image topic or tracker and target frames, got " + (
+                "both" if self.image_topic is not None else "neither"
+            )
+            raise InvalidInputError(msg)
+        if self.camera_info_topic is not None and self.image_topic is None:
+            msg = f"{KIND}: camera_info_topic needs image_topic (intrinsics are for images)"
+            raise InvalidInputError(msg)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class _Candidate:
+    index: int  # position among the image messages (image mode) or tracker stamps
+    time_s: float
+
+
+@dataclass(slots=True)
+class _Counts:
+    candidates: int = 0
+    moving: int = 0
+    no_tf: int = 0
+    same_moment: int = 0
+    undecodable: int = 0
+    moments: int = 0
+    kept: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return {
+            "samples": self.candidates,
+            "moving": self.moving,
+            "no_tf": self.no_tf,
+            "same_still_moment": self.same_moment,
+            "undecodable": self.undecodable,
+            "still_moments": self.moments,
+            "kept": self.kept,
+        }
+
+
+def _bag_path(source: Path | str) -> Path:
+    path = Path(source)
+    if not path.exists():
+        msg = f"{KIND}: {path} not found (expected a ROS 1 .bag file or a ROS 2 bag folder)"
+        raise InvalidInputError(msg)
+    if path.is_file() and path.suffix in (".db3", ".mcap"):
+        return path.parent  # a ROS 2 bag's storage file: read the bag folder
+    return path
+
+
+def _stamp_s(header: Any) -> float:
+    """A header's stamp in seconds (0.0 when unset)."""
+    stamp = header.stamp
+    return float(stamp.sec) + float(stamp.nanosec) * 1e-9
+
+
+def _open_reader(path: Path) -> tuple[Any, tuple[type[BaseException], ...]]:
+    """A rosbags AnyReader for the bag, and the exception types rosbags raises."""
+    try:
+        from rosbags.highlevel import AnyReader, AnyReaderError
+        from rosbags.rosbag1 import ReaderError as Reader1Error
+        from rosbags.rosbag2 import ReaderError as Reader2Error
+        from rosbags.serde import SerdeError
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:  # pragma: no cover - rosbags is installed with the `ros` extra
+        msg = (
+            f"{KIND}: reading bags needs the rosbags package (install handeye with the 'ros' extra)"
+        )
+        raise InvalidInputError(msg) from None
+    errors = (AnyReaderError, Reader1Error, Reader2Error, SerdeError, OSError)
+    try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+    except errors as err:
+        msg = f"{KIND}: cannot read {path}: {err}"
+        raise InvalidInputError(msg) from None
+    return reader, errors
+
+
+def _pick(connections: list[Any], topic: str, types: tuple[str, ...], role: str) -> list[Any]:
+    chosen = [c for c in connections if c.topic == topic]
+    if not chosen:
+        offered = sorted({c.topic for c in connections if c.msgtype in types})
+        shown = ", ".join(offered) or "none"
+        msg = f"{KIND}: {role} topic {topic!r} not in the bag (topics of that type: {shown})"
+        raise InvalidInputError(msg)
+    wrong = [c.msgtype for c in chosen if c.msgtype not in types]
+    if wrong:
+        msg = f"{KIND}: {role} topic {topic!r}: expected {' or '.join(types)}, got {wrong[0]}"
+        raise InvalidInputError(msg)
+    return chosen
+
+
+class _BagContents:
+    """What the first pass collects: the TF buffer, image stamps, the camera model."""
+
+    def __init__(self, max_gap_s: float) -> None:
+        self.tf = TfBuffer(max_gap_s=max_gap_s)
+        self.image_times: list[float] = []
+        self.camera: CameraModel | None = None
+        self.camera_info_seen = 0
+        self.warnings: list[str] = []
+        self.zero_stamps = 0
+        self.bad_transforms = 0
+        self.info_changed = False
+
+
+def _add_transform(
+    contents: _BagContents, transform: Any, received_s: float, *, static: bool
+) -> None:
+    t, q = transform.transform.translation, transform.transform.rotation
+    try:
+        contents.tf.add(
+            parent=transform.header.frame_id,
+            child=transform.child_frame_id,
+            time_s=_stamp_s(transform.header) or received_s,
+            translation=(t.x, t.y, t.z),
+            quat_xyzw=(q.x, q.y, q.z, q.w),
+            static=static,
+        )
+    except InvalidInputError as err:
+        contents.bad_transforms += 1
+        logger.debug("%s: ignored a transform: %s", KIND, err)
+
+
+def _read_first_pass(reader: Any, options: RosbagOptions) -> _BagContents:
+    contents = _BagContents(options.max_gap_s)
+    connections = list(reader.connections)
+    tf_conns = [c for c in connections if c.topic in options.tf_topics and c.msgtype == TF_TYPE]
+    static_conns = [
+        c for c in connections if c.topic in options.tf_static_topics and c.msgtype == TF_TYPE
+    ]
+    if not tf_conns and not static_conns:
+        shown = ", ".join(sorted({c.topic for c in connections})) or "none"
+        msg = (
+            f"{KIND}: no {TF_TYPE} messages on {', '.join(options.tf_topics)} or "
+            f"{', '.join(options.tf_static_topics)} (topics in the bag: {shown})"
+        )
+        raise InvalidInputError(msg)
+    image_conns = (
+        _pick(connections, options.image_topic, IMAGE_TYPES, "image")
+        if options.image_topic is not None
+        else []
+    )
+    info_conns = (
+        _pick(connections, options.camera_info_topic, (CAMERA_INFO_TYPE,), "camera_info")
+        if options.camera_info_topic is not None
+        else []
+    )
+    static_ids = {id(c) for c in static_conns}
+    image_ids = {id(c) for c in image_conns}
+    info_ids = {id(c) for c in info_conns}
+    wanted = [*tf_conns, *static_conns, *image_conns, *info_conns]
+    first_info: tuple[Any, Any] | None = None
+    for connection, bag_time, raw in reader.messages(connections=wanted):
+        msg = reader.deserialize(raw, connection.msgtype)
+        received_s = bag_time * 1e-9
+        if id(connection) in image_ids:
+            stamp = _stamp_s(msg.header)
+            contents.zero_stamps += stamp <= 0.0
+            contents.image_times.append(stamp if stamp > 0.0 else received_s)
+        elif id(connection) in info_ids:
+            contents.camera_info_seen += 1
+            key = (np.asarray(getattr(msg, "k", getattr(msg, "K", ()))).tobytes(), msg.width)
+            if first_info is None:
+                first_info = (key, msg)
+            elif key != first_info[0] and not contents.info_changed:
+                contents.info_changed = True
+                contents.warnings.append(
+                    "camera_info changes during the bag; using its first message"
+                )
+        else:
+            static = id(connection) in static_ids
+            for transform in msg.transforms:
+                _add_transform(contents, transform, received_s, static=static)
+    if contents.bad_transforms:
+        contents.warnings.append(
+            f"{contents.bad_transforms} TF transform(s) with a non-unit quaternion or "
+            "non-finite values were ignored"
+        )
+
+    if options.camera_info_topic is not None:
+        if first_info is None:
+            contents.warnings.append(
+                f"no camera_info message on {options.camera_info_topic}; intrinsics will be "
+                "calibrated from the images"
+            )
+        else:
+            contents.camera = camera_from_info(first_info[1], where=options.camera_info_topic)
+            if contents.camera is None:
+                contents.warnings.append(
+                    "camera_info K is all zero (uncalibrated camera); intrinsics will be "
+                    "calibrated from the images"
+                )
+    if contents.zero_stamps:
+        contents.warnings.append(
+            f"{contents.zero_stamps} image(s) have a zero header stamp; used the bag's "
+            "receive time for them"
+        )
+    return contents
+
+
+def _check_frames(tf: TfBuffer, options: RosbagOptions) -> None:
+    names = [options.base_frame, options.flange_frame]
+    if options.tracker_frame is not None and options.target_frame is not None:
+        names += [options.tracker_frame, options.target_frame]
+    known = set(tf.frames)
+    for name in names:
+        if frame_name(name) not in known:
+            shown = ", ".join(sorted(known)[:30]) or "none"
+            msg = f"{KIND}: frame {name!r} not in the bag's TF (frames: {shown})"
+            raise InvalidInputError(msg)
+    try:
+        tf.stamps(options.base_frame, options.flange_frame)
+    except TransformUnavailableError as err:
+        msg = f"{KIND}: {err}"
+        raise InvalidInputError(msg) from None
+
+
+def _still_speeds(
+    tf: TfBuffer, options: RosbagOptions, time_s: float
+) -> tuple[float, float] | None:
+    """Flange speeds around `time_s`, or None when TF does not cover the window."""
+    crit = options.stillness
+    try:
+        tf.lookup(options.base_frame, options.flange_frame, time_s)
+        return tf.max_speeds(
+            options.base_frame,
+            options.flange_frame,
+            time_s - crit.window_s,
+            time_s + crit.window_s,
+            step_s=crit.step_s,
+        )
+    except TransformUnavailableError:
+        return None
+
+
+def _classify(
+    tf: TfBuffer, options: RosbagOptions, candidates: list[_Candidate], counts: _Counts
+) -> tuple[list[_Candidate], dict[int, tuple[float, float]]]:
+    """Keep the still samples; return them (time order) and their speeds by index."""
+    crit = options.stillness
+    still: list[_Candidate] = []
+    speeds: dict[int, tuple[float, float]] = {}
+    for candidate in sorted(candidates, key=lambda c: c.time_s):
+        result = _still_speeds(tf, options, candidate.time_s)
+        if result is None:
+            counts.no_tf += 1
+            continue
+        if options.tracker_frame is not None and options.target_frame is not None:
+            try:
+                tf.lookup(options.tracker_frame, options.target_frame, candidate.time_s)
+            except TransformUnavailableError:
+                counts.no_tf += 1
+                continue
+        linear, angular = result
+        if linear >= crit.max_speed_m_per_s or angular >= crit.max_angular_speed_rad_per_s:
+            counts.moving += 1
+            continue
+        still.append(candidate)
+        speeds[candidate.index] = result
+    return still, speeds
+
+
+def _select(
+    tf: TfBuffer, options: RosbagOptions, candidates: list[_Candidate], counts: _Counts
+) -> tuple[list[_Candidate], dict[int, tuple[float, float]]]:
+    still, speeds = _classify(tf, options, candidates, counts)
+    groups = _group(tf, options, still)
+    counts.moments = len(groups)
+    if not options.one_per_still_moment:
+        return still, speeds
+    chosen = [group[len(group) // 2] for group in groups]
+    counts.same_moment = len(still) - len(chosen)
+    return chosen, speeds
+
+
+def _group(tf: TfBuffer, options: RosbagOptions, still: list[_Candidate]) -> list[list[_Candidate]]:
+    """Still moments: consecutive still samples with the robot still between them."""
+    crit = options.stillness
+    groups: list[list[_Candidate]] = []
+    for candidate in still:
+        if groups:
+            previous = groups[-1][-1]
+            try:
+                linear, angular = tf.max_speeds(
+                    options.base_frame,
+                    options.flange_frame,
+                    previous.time_s,
+                    candidate.time_s,
+                    step_s=crit.step_s,
+                )
+                same = (
+                    linear < crit.max_speed_m_per_s and angular < crit.max_angular_speed_rad_per_s
+                )
+            except TransformUnavailableError:
+                same = False
+            if same:
+                groups[-1].append(candidate)
+                continue
+        groups.append([candidate])
+    return groups
+
+
+def _image_messages(reader: Any, topic: str) -> Iterator[tuple[int, Any, bytes]]:
+    """(position, connection, raw bytes) of every image message, in bag order."""
+    conns = _pick(list(reader.connections), topic, IMAGE_TYPES, "image")
+    for index, (connection, _, raw) in enumerate(reader.messages(connections=conns)):
+        yield index, connection, raw
+
+
+def _frame_meta(speeds: tuple[float, float]) -> dict[str, Any]:
+    return {
+        "flange_speed_m_per_s": speeds[0],
+        "flange_angular_speed_rad_per_s": speeds[1],
+    }
+
+
+def import_rosbag(
+    source: Path | str,
+    out_dir: Path | str,
+    *,
+    options: RosbagOptions,
+    target: Target | None = None,
+    setup: Setup | str | None = None,
+) -> Dataset:
+    """Import the still moments of a ROS 1 or ROS 2 bag as a data set in `out_dir`.
+
+    Args:
+        source: A ROS 1 `.bag` file or a ROS 2 bag folder (or its .db3 / .mcap file).
+        out_dir: Folder to write `dataset.json` (and `images/`) into; created if missing.
+        options: Frames, topics and the stillness criteria.
+        target: The calibration target (required with an image topic).
+        setup: Eye-in-hand (default) or eye-to-hand.
+
+    Returns:
+        The written data set; its `meta["rosbag"]` holds the criteria and the counts of
+        samples kept and skipped (moving, without TF, same still moment, undecodable).
+
+    Raises:
+        InvalidInputError: If the bag, a topic or a frame is missing, the options conflict,
+            or no still sample remains.
+    """
+    path = _bag_path(source)
+    if options.image_topic is not None and target is None:
+        msg = f"{KIND}: target: required with an image topic (the bag does not say which board)"
+        raise InvalidInputError(msg)
+    chosen_setup = resolve_setup(setup, Setup.EYE_IN_HAND, kind=KIND, source_says=False)
+    out = Path(out_dir)
+    counts = _Counts()
+    reader, errors = _open_reader(path)
+    try:
+        with reader:
+            contents = _read_first_pass(reader, options)
+            _check_frames(contents.tf, options)
+            tf = contents.tf
+            if options.image_topic is not None:
+                candidates = [
+                    _Candidate(index=i, time_s=t) for i, t in enumerate(contents.image_times)
+                ]
+            else:
+                tracker = (options.tracker_frame or "", options.target_frame or "")
+                stamps = tf.stamps(*tracker)
+                if stamps.size == 0:
+                    msg = (
+                        f"{KIND}: tracker {tracker[0]} -> {tracker[1]} is static in the bag; "
+                        "expected the tracker's detections on /tf"
+                    )
+                    raise InvalidInputError(msg)
+                candidates = [_Candidate(index=i, time_s=float(t)) for i, t in enumerate(stamps)]
+            counts.candidates = len(candidates)
+            chosen, speeds = _select(tf, options, candidates, counts)
+            if not chosen:
+                msg = (
+                    f"{KIND}: no still sample among {counts.candidates} ({counts.moving} moving, "
+                    f"{counts.no_tf} without TF around their time); expected the flange below "
+                    f"{options.stillness.max_speed_m_per_s:g} m/s and "
+                    f"{options.stillness.max_angular_speed_rad_per_s:g} rad/s within "
+                    f"+-{options.stillness.window_s:g} s of a sample"
+                )
+                raise InvalidInputError(msg)
+            frames = _build_frames(reader, tf, options, chosen, speeds, out, counts)
+    except errors as err:
+        msg = f"{KIND}: cannot read {path}: {err}"
+        raise InvalidInputError(msg) from None
+    counts.kept = len(frames)
+    logger.info(
+        "%s: kept %d of %d samples (%d moving, %d without TF, %d in the same still moment)",
+        KIND,
+        counts.kept,
+        counts.candidates,
+        counts.moving,
+        counts.no_tf,
+        counts.same_moment,
+    )
+    warnings = list(contents.warnings)
+    if counts.undecodable:
+        warnings.append(f"{counts.undecodable} image(s) could not be decoded and were skipped")
+    meta = import_meta(
+        KIND,
+        path,
+        warnings,
+        rosbag={
+            "base_frame": frame_name(options.base_frame),
+            "flange_frame": frame_name(options.flange_frame),
+            "image_topic": options.image_topic,
+            "camera_info_topic": options.camera_info_topic,
+            "tracker_frame": options.tracker_frame,
+            "target_frame": options.target_frame,
+            "stillness": options.stillness.as_dict(),
+            "one_per_still_moment": options.one_per_still_moment,
+            "counts": counts.as_dict(),
+        },
+    )
+    return write_dataset(
+        out, setup=chosen_setup, target=target, frames=frames, camera=contents.camera, meta=meta
+    )
+
+
+def _build_frames(
+    reader: Any,
+    tf: TfBuffer,
+    options: RosbagOptions,
+    chosen: list[_Candidate],
+    speeds: dict[int, tuple[float, float]],
+    out: Path,
+    counts: _Counts,
+) -> list[Frame]:
+    poses = {c.index: tf.lookup(options.base_frame, options.flange_frame, c.time_s) for c in chosen}
+    times = {c.index: c.time_s for c in chosen}
+    frames: list[Frame] = []
+    if options.image_topic is None:
+        tracker, marker = options.tracker_frame or "", options.target_frame or ""
+        for c in chosen:
+            frames.append(
+                Frame(
+                    base_T_flange=poses[c.index],
+                    camera_T_target=tf.lookup(tracker, marker, c.time_s),
+                    name=f"sample{len(frames):03d}",
+                    time_s=c.time_s,
+                    meta=_frame_meta(speeds[c.index]),
+                )
+            )
+        return frames
+    wanted = {c.index for c in chosen}
+    for index, connection, raw in _image_messages(reader, options.image_topic):
+        if index not in wanted:
+            continue
+        name = f"{len(frames):03d}"
+        try:
+            png = png_from_message(reader.deserialize(raw, connection.msgtype))
+        except InvalidInputError as err:
+            counts.undecodable += 1
+            logger.warning("%s: image %d at t = %.3f s skipped: %s", KIND, index, times[index], err)
+            continue
+        relative = f"{IMAGES_DIR}/{name}.png"
+        atomic_write_bytes(out / relative, png)
+        frames.append(
+            Frame(
+                base_T_flange=poses[index],
+                image=relative,
+                name=name,
+                time_s=times[index],
+                meta=_frame_meta(speeds[index]),
+            )
+        )
+    if not frames:
+        msg = f"{KIND}: none of the {len(chosen)} still images could be decoded"
+        raise InvalidInputError(msg)
+    return frames
+
+
+__all__ = [
+    "DEFAULT_MAX_ANGULAR_SPEED_RAD_PER_S",
+    "DEFAULT_MAX_SPEED_M_PER_S",
+    "DEFAULT_STEP_S",
+    "DEFAULT_WINDOW_S",
+    "RosbagOptions",
+    "StillnessCriteria",
+    "import_rosbag",
+]
