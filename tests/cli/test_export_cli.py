@@ -102,3 +102,138 @@ def test_export_bad_result_is_one_line_error(tmp_path, capsys, content, match):
     err = capsys.readouterr().err
     assert err.startswith("handeye: error:")
     assert match in err
+
+
+# ---- ROS formats ------------------------------------------------------------------------------
+
+
+def _pose_from_flags(tokens: list[str]) -> tuple[Pose, dict[str, str]]:
+    flags = {tokens[i].lstrip("-"): tokens[i + 1] for i in range(0, len(tokens), 2)}
+    quat = [float(flags[k]) for k in ("qx", "qy", "qz", "qw")]
+    return Pose.from_quat_xyzw(quat, [float(flags[k]) for k in "xyz"]), flags
+
+
+def test_export_ros_static_tf_command_and_arguments_parse_back(tmp_path, capsys):
+    import shlex
+
+    assert main(["export", str(write_result(tmp_path)), "--format", "ros-static-tf"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    command = next(line for line in lines if line.startswith("ros2 run "))
+    tokens = shlex.split(command)
+    assert tokens[:4] == ["ros2", "run", "tf2_ros", "static_transform_publisher"]
+    pose, flags = _pose_from_flags(tokens[4:])
+    assert pose.is_close(MOUNT, rot_tol_rad=1e-8, trans_tol_m=1e-8)
+    assert (flags["frame-id"], flags["child-frame-id"]) == ("tool0", "camera_optical_frame")
+    positional = lines[lines.index(next(x for x in lines if "(x y z qx qy qz qw" in x)) + 1]
+    values = positional.lstrip("# ").split()
+    assert values[7:] == ["tool0", "camera_optical_frame"]
+    x, y, z, qx, qy, qz, qw = (float(v) for v in values[:7])
+    assert Pose.from_quat_xyzw([qx, qy, qz, qw], [x, y, z]).is_close(
+        MOUNT, rot_tol_rad=1e-8, trans_tol_m=1e-8
+    )
+
+
+def test_export_ros2_launch_file_runs_with_stub_launch_modules(tmp_path, capsys, monkeypatch):
+    import sys
+    import types
+
+    launch_file = tmp_path / "camera_tf.launch.py"
+    path = write_result(tmp_path, "eye-to-hand")
+    code = main(
+        [
+            "export",
+            str(path),
+            "--format",
+            "ros-static-tf",
+            "--optical-to-body",
+            "--launch-file",
+            str(launch_file),
+        ]
+    )
+    assert code == 0
+    assert "wrote the ROS 2 launch file" in capsys.readouterr().err
+    nodes: list[dict] = []
+    launch = types.ModuleType("launch")
+    launch.LaunchDescription = lambda actions: list(actions)
+    actions = types.ModuleType("launch_ros.actions")
+    actions.Node = lambda **kwargs: nodes.append(kwargs) or kwargs
+    monkeypatch.setitem(sys.modules, "launch", launch)
+    monkeypatch.setitem(sys.modules, "launch_ros", types.ModuleType("launch_ros"))
+    monkeypatch.setitem(sys.modules, "launch_ros.actions", actions)
+    namespace: dict = {}
+    exec(compile(launch_file.read_text(), str(launch_file), "exec"), namespace)
+    description = namespace["generate_launch_description"]()
+    assert len(description) == 1
+    node = nodes[0]
+    assert (node["package"], node["executable"]) == ("tf2_ros", "static_transform_publisher")
+    pose, flags = _pose_from_flags(node["arguments"])
+    assert pose.is_close(optical_to_body(MOUNT), rot_tol_rad=1e-8, trans_tol_m=1e-8)
+    assert (flags["frame-id"], flags["child-frame-id"]) == ("base_link", "camera_link")
+
+
+@pytest.mark.parametrize("setup", ["eye-in-hand", "eye-to-hand"])
+def test_export_easy_handeye_yaml_parses_back(tmp_path, capsys, setup):
+    import yaml
+
+    path = write_result(tmp_path, setup)
+    code = main(
+        ["export", str(path), "--format", "easy-handeye-yaml", "--tracking-marker-frame", "tag_20"]
+    )
+    assert code == 0
+    doc = yaml.safe_load(capsys.readouterr().out)
+    params = doc["parameters"]
+    assert params["eye_on_hand"] is (setup == "eye-in-hand")
+    assert (params["robot_base_frame"], params["robot_effector_frame"]) == ("base_link", "tool0")
+    assert params["tracking_base_frame"] == "camera_optical_frame"
+    assert params["tracking_marker_frame"] == "tag_20"
+    assert params["namespace"].startswith("/easy_handeye_eye_on_")
+    t = doc["transformation"]
+    pose = Pose.from_quat_xyzw([t["qx"], t["qy"], t["qz"], t["qw"]], [t["x"], t["y"], t["z"]])
+    assert pose.is_close(MOUNT, rot_tol_rad=1e-12, trans_tol_m=1e-12)
+
+
+def _pose_only_set(tmp_path, rng_seed: int = 3):
+    rng = np.random.default_rng(rng_seed)
+    poses = [Pose.from_rotvec(rng.uniform(-1, 1, 3), rng.uniform(-0.5, 0.5, 3)) for _ in range(8)]
+    npz = tmp_path / "calib_samples.npz"
+    np.savez(
+        npz,
+        arm_rotations=np.array([p.rotation for p in poses[:4]]),
+        arm_translations=np.array([p.translation for p in poses[:4]]),
+        tag_rotations=np.array([p.rotation for p in poses[4:]]),
+        tag_translations=np.array([p.translation for p in poses[4:]]),
+    )
+    assert main(["import", "npz", str(npz), str(tmp_path / "set")]) == 0
+    return tmp_path / "set", poses[:4], poses[4:]
+
+
+def test_export_moveit_samples_parse_back_from_a_set_and_a_result(tmp_path, capsys):
+    import yaml
+
+    folder, robot, tracked = _pose_only_set(tmp_path)
+    capsys.readouterr()
+    assert main(["export", str(folder), "--format", "moveit-samples"]) == 0
+    samples = yaml.safe_load(capsys.readouterr().out)
+    assert len(samples) == 4
+    for sample, g, c in zip(samples, robot, tracked, strict=True):
+        assert sorted(sample) == ["effector_wrt_world", "object_wrt_sensor"]
+        row_major = [g.as_matrix().reshape(-1), c.as_matrix().reshape(-1)]
+        np.testing.assert_allclose(sample["effector_wrt_world"], row_major[0], atol=1e-12)
+        np.testing.assert_allclose(sample["object_wrt_sensor"], row_major[1], atol=1e-12)
+    result = tmp_path / "result.json"
+    result.write_text(
+        json.dumps(
+            {
+                "format": RESULT_FORMAT,
+                "setup": "eye-in-hand",
+                "flange_T_camera": pose_to_list(MOUNT),
+                "dataset": str(folder),
+            }
+        )
+    )
+    assert main(["export", str(result), "--format", "moveit-samples"]) == 0
+    assert yaml.safe_load(capsys.readouterr().out) == samples
+    (tmp_path / "bare").mkdir()
+    bare = write_result(tmp_path / "bare")
+    assert main(["export", str(bare), "--format", "moveit-samples"]) == 1
+    assert "no 'dataset' path recorded; pass --dataset DIR" in capsys.readouterr().err

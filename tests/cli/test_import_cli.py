@@ -152,3 +152,50 @@ def test_import_cli_help_ends_with_examples(capsys: pytest.CaptureFixture[str]) 
     text = capsys.readouterr().out.rstrip()
     assert "examples:" in text
     assert text.splitlines()[-1].strip() == "handeye solve my-set/"
+
+
+def test_import_cli_moveit_samples_round_trip(
+    tmp_path: Path, rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from handeye.io.export_ros import moveit_samples_yaml
+
+    robot = [Pose.from_rotvec(rng.uniform(-1, 1, 3), rng.uniform(-0.5, 0.5, 3)) for _ in range(5)]
+    tracked = [Pose.from_rotvec(rng.uniform(-1, 1, 3), rng.uniform(-0.5, 0.5, 3)) for _ in range(5)]
+    source = tmp_path / "samples.yaml"
+    source.write_text(moveit_samples_yaml(robot, tracked))
+    code = cli_main.main(["import", "moveit-samples", str(source), str(tmp_path / "out")])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert out.startswith("Imported 5 frames (5 pose) from moveit-samples source")
+    dataset = load_dataset(tmp_path / "out")
+    for frame, g, c in zip(dataset.frames, robot, tracked, strict=True):
+        assert frame.base_T_flange.is_close(g, rot_tol_rad=1e-12, trans_tol_m=1e-12)
+        assert frame.camera_T_target is not None
+        assert frame.camera_T_target.is_close(c, rot_tol_rad=1e-12, trans_tol_m=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("content", "match"),
+    [
+        (
+            "- effector_wrt_world: [1, 0, 0]\n  object_wrt_sensor: []\n",
+            "expected a row-major list of 16 numbers, got 3 entries",
+        ),
+        ("- object_wrt_sensor: []\n", r"samples.yaml\[0\].effector_wrt_world: missing"),
+        ("{}", "expected a non-empty list of samples"),
+        ("- [", "invalid YAML"),
+    ],
+)
+def test_import_cli_moveit_samples_errors_are_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str, match: str
+) -> None:
+    source = tmp_path / "samples.yaml"
+    source.write_text(content)
+    code = cli_main.main(["import", "moveit-samples", str(source), str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert err.startswith("handeye: error: moveit-samples: ") or err.startswith(
+        "handeye: error: samples.yaml"
+    )
+    assert err.count("\n") == 1
+    assert __import__("re").search(match, err)

@@ -453,7 +453,7 @@ def test_dictionary_names_match_opencv_enum() -> None:
 def test_import_dataset_rejects_unknown_kind_and_options(tmp_path: Path) -> None:
     with pytest.raises(
         InvalidInputError,
-        match="import format: expected one of tabb, rwhe, npz, industrial-calibration, got 'bag'",
+        match=r"import format: expected one of tabb, rwhe, npz, industrial-calibration.*, got 'bag'",
     ):
         import_dataset("bag", tmp_path, tmp_path / "out")
     with pytest.raises(

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from _rosbag_sim import CAMERA, STILL_S, T0_S, TARGET, expected_class, image_times, write_sim_bag
-from conftest import assert_pose_close
 
 import handeye.cli.main as cli_main
+from conftest import assert_pose_close
 from handeye.calibration import calibrate_prepared
 from handeye.dataset import load_dataset
 from handeye.errors import InvalidInputError
@@ -175,7 +175,9 @@ def test_rosbag_cli_states_the_criterion_and_counts(
     assert lines[0].startswith("Imported 4 frames (4 image) from rosbag source")
     assert "camera 640x480 intrinsics given" in lines[0]
     moving = sum(expected_class(t, 4) == "moving" for t in image_times(4))
-    assert lines[1].startswith("Still moments: 4 (flange below 1 mm/s and 0.1 deg/s within +-0.25 s")
+    assert lines[1].startswith(
+        "Still moments: 4 (flange below 1 mm/s and 0.1 deg/s within +-0.25 s"
+    )
     assert f"skipped {moving} while moving" in lines[1]
     assert load_dataset(tmp_path / "out").meta["rosbag"]["counts"]["kept"] == 4
 
@@ -189,7 +191,9 @@ def test_rosbag_cli_states_the_criterion_and_counts(
             r"image topic '/nope' not in the bag \(topics of that type: /camera/image_raw\)",
         ),
         (
-            RosbagOptions(base_frame="base_link", flange_frame="wrist", image_topic="/camera/image_raw"),
+            RosbagOptions(
+                base_frame="base_link", flange_frame="wrist", image_topic="/camera/image_raw"
+            ),
             TARGET,
             r"frame 'wrist' not in the bag's TF \(frames: base_link, base_link_inertia, flange, tool0\)",
         ),
@@ -204,7 +208,9 @@ def test_rosbag_errors_name_what_is_missing(
 
 
 def test_rosbag_options_validation_and_dispatch(tmp_path: Path) -> None:
-    with pytest.raises(InvalidInputError, match="either an image topic or tracker and target frames, got neither"):
+    with pytest.raises(
+        InvalidInputError, match="either an image topic or tracker and target frames, got neither"
+    ):
         RosbagOptions(base_frame="base_link", flange_frame="tool0")
     with pytest.raises(InvalidInputError, match="got both"):
         RosbagOptions(

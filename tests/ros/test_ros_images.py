@@ -67,7 +67,7 @@ def test_image_compressed_decodes_and_png_passes_through(grey: np.ndarray, fmt: 
 
 
 def test_image_rejects_unknown_encoding_and_short_data(grey: np.ndarray) -> None:
-    with pytest.raises(InvalidInputError, match="image encoding: expected one of .*got 'yuv422'"):
+    with pytest.raises(InvalidInputError, match=r"image encoding: expected one of .*got 'yuv422'"):
         image_from_message(_raw(grey, "yuv422"))
     short = _raw(grey, "mono8")
     short.data = short.data[:-1]
@@ -103,5 +103,7 @@ def test_camera_info_rational_polynomial_zero_k_and_fisheye() -> None:
     fisheye = SimpleNamespace(
         k=K, d=[0.1, 0.0, 0.0, 0.0], width=640, height=480, distortion_model="equidistant"
     )
-    with pytest.raises(InvalidInputError, match="distortion_model: expected one of .*'equidistant'"):
+    with pytest.raises(
+        InvalidInputError, match=r"distortion_model: expected one of .*'equidistant'"
+    ):
         camera_from_info(fisheye, where="/cam/camera_info")

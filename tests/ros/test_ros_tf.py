@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_pose_close
 
+from conftest import assert_pose_close
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.ros.tf import TfBuffer, TransformUnavailableError
@@ -55,10 +55,12 @@ def test_tf_lookup_composes_static_and_dynamic_edges(rng: np.random.Generator) -
 
 
 def test_tf_lookup_interpolates_lerp_and_slerp(rng: np.random.Generator) -> None:
-    buf, base_T_a, b0, b1, _ = _chain(rng)
+    buf, _, b0, b1, _ = _chain(rng)
     middle = buf.lookup("a", "b", 10.25)
     # b0 and b1 rotate about the same z axis: slerp at 1/4 is 0.2 + 0.25 * 0.8 rad.
-    expected = Pose.from_rotvec([0.0, 0.0, 0.4], b0.translation + 0.25 * (b1.translation - b0.translation))
+    expected = Pose.from_rotvec(
+        [0.0, 0.0, 0.4], b0.translation + 0.25 * (b1.translation - b0.translation)
+    )
     assert_pose_close(middle, expected, rot_tol_rad=1e-12, trans_tol_m=1e-12)
 
 
@@ -82,7 +84,12 @@ def test_tf_add_rejects_bad_quaternions_and_cycles() -> None:
     buf = TfBuffer()
     with pytest.raises(InvalidInputError, match="unit quaternion"):
         buf.add(
-            parent="a", child="b", time_s=0.0, translation=[0, 0, 0], quat_xyzw=[0, 0, 0, 2], static=True
+            parent="a",
+            child="b",
+            time_s=0.0,
+            translation=[0, 0, 0],
+            quat_xyzw=[0, 0, 0, 2],
+            static=True,
         )
     _add(buf, "a", "b", 0.0, Pose.identity(), static=True)
     with pytest.raises(InvalidInputError, match="own ancestor"):

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import assert_pose_close
 
 import handeye.cli.main as cli_main
+from conftest import assert_pose_close
 from handeye.calibration import calibrate_prepared
 from handeye.dataset import load_dataset
 from handeye.errors import InvalidInputError
@@ -40,7 +40,9 @@ def _blocks(text: str) -> dict[str, str]:
     return {lines[i]: lines[i + 1] for i in range(2, len(lines) - 1) if lines[i] and lines[i + 1]}
 
 
-def _npz_workflow(tmp_path: Path, rng: np.random.Generator, *, tag_noise_m: float) -> tuple[dict, Pose]:
+def _npz_workflow(
+    tmp_path: Path, rng: np.random.Generator, *, tag_noise_m: float
+) -> tuple[dict, Pose]:
     scene = make_scene(SceneConfig(n_frames=14, pixel_noise_px=0.0), rng=rng)
     tags = [
         c @ Pose.from_rotvec(rng.normal(0.0, tag_noise_m * 2.0, 3), rng.normal(0.0, tag_noise_m, 3))
@@ -77,7 +79,9 @@ def test_urdf_report_reproduces_the_seed_output_shape(
         Pose.from_matrix(document["flange_T_camera"]), rot_tol_rad=2e-6, trans_tol_m=2e-6
     )
     agreement = next(line for line in lines if line.startswith("agreement:"))
-    assert re.match(r"agreement: the 7 methods agree within \d+\.\d\d mm and \d+\.\d{3} deg", agreement)
+    assert re.match(
+        r"agreement: the 7 methods agree within \d+\.\d\d mm and \d+\.\d{3} deg", agreement
+    )
     assert not any(line.startswith("warning:") for line in lines)
 
 
@@ -97,7 +101,8 @@ def test_urdf_report_optical_to_body_and_disagreement_warning(
     )
     doctored["methods"]["PARK"]["flange_T_camera"] = pose_to_list(moved)
     warning = [
-        line for line in urdf_report(doctored, optical_to_body=False).splitlines()
+        line
+        for line in urdf_report(doctored, optical_to_body=False).splitlines()
         if line.startswith("warning:")
     ]
     assert len(warning) == 1
@@ -106,7 +111,9 @@ def test_urdf_report_optical_to_body_and_disagreement_warning(
 
 def test_urdf_report_hand_computed_body_frame_and_pose_only_label() -> None:
     # Optical axis along flange x, image x along -y: the body frame is aligned with the flange.
-    optical = Pose(np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]), [0.1, 0.0, 0.05])
+    optical = Pose(
+        np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]), [0.1, 0.0, 0.05]
+    )
     document = {
         "format": "handeye.result/1",
         "setup": "eye-in-hand",
@@ -120,12 +127,15 @@ def test_urdf_report_hand_computed_body_frame_and_pose_only_label() -> None:
         },
     }
     blocks = _blocks(urdf_report(document, optical_to_body=True))
-    assert blocks["TSAI"] == '<origin xyz="0.100000 0.000000 0.050000" rpy="0.000000 0.000000 0.000000" />'
+    assert (
+        blocks["TSAI"]
+        == '<origin xyz="0.100000 0.000000 0.050000" rpy="0.000000 0.000000 0.000000" />'
+    )
     assert blocks["PARK"] == "(failed: degenerate)"
     assert blocks["BUNDLE (pose-only refinement, from TSAI; the result)"].startswith("<origin")
     assert "only 1 method(s) produced a result" in urdf_report(document, optical_to_body=False)
 
 
 def test_urdf_report_rejects_a_non_result() -> None:
-    with pytest.raises(InvalidInputError, match="result.format: expected 'handeye.result/1'"):
+    with pytest.raises(InvalidInputError, match=r"result\.format: expected 'handeye\.result/1'"):
         urdf_report({"format": "handeye.dataset/1"}, optical_to_body=False)

@@ -23,6 +23,7 @@ Conventions:
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 from collections.abc import Mapping, Sequence
@@ -80,8 +81,8 @@ def ros2_static_transform_launch(
         source: Where the pose came from (a comment line), e.g. the result file.
     """
     args = _ros2_flags(pose, parent=parent, child=child)
-    pairs = [f"{args[i]!r}, {args[i + 1]!r}," for i in range(0, len(args), 2)]
-    body = "\n".join(f"                {p}" for p in pairs)
+    pairs = [f"{json.dumps(args[i])}, {json.dumps(args[i + 1])}," for i in range(0, len(args), 2)]
+    body = "\n".join(f"                    {p}" for p in pairs)
     origin = f" from {source}" if source else ""
     return f'''"""Publish the hand-eye calibration {parent} -> {child} as a static transform.
 
@@ -98,7 +99,7 @@ def generate_launch_description():
             Node(
                 package="tf2_ros",
                 executable="static_transform_publisher",
-                name={node_name!r},
+                name={json.dumps(node_name)},
                 arguments=[
 {body}
                 ],

@@ -9,7 +9,8 @@ set with images, re-solvable offline with `handeye solve FOLDER`); with another 
 Conventions:
     The reply keeps the reference module's keys and units: `frame` in millimetres and an
     orientation vector in degrees, residuals in mm / degrees with 1-based `pose_index` over
-    the frames used, `std` 1-sigma per axis of the mount's parent frame in mm / degrees.
+    the frames used, `std` (solvers with a covariance: hybrid, reprojection, bundle) 1-sigma
+    per axis of the mount's parent frame in mm / degrees.
 """
 
 from __future__ import annotations
@@ -122,6 +123,7 @@ class RunStatus:
                 f.name: getattr(self, f.name)
                 for f in dataclasses.fields(self)
                 if f.name not in ("lock", "started_s", "finished_s")
+                and getattr(self, f.name) is not None
             }
             if self.started_s is not None:
                 end = self.finished_s if self.finished_s is not None else time.monotonic()
@@ -446,14 +448,11 @@ class CaptureRun:
                 "captured_n_poses": capture.n_kept,
             }
         std_t, std_r = cal.std_translation_m, cal.std_rotation_rad
-        reply["std"] = (
-            None
-            if std_t is None or std_r is None
-            else {
+        if std_t is not None and std_r is not None:
+            reply["std"] = {
                 "translation_mm": [mm_from_m(float(v)) for v in std_t],
                 "rotation_deg": [deg_from_rad(float(v)) for v in std_r],
             }
-        )
         reply["session_dir"] = str(capture.folder)
         reply["calibration_type"] = config.calibration_type.value
         reply["method"] = config.method_name

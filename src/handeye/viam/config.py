@@ -193,7 +193,8 @@ class AdapterConfig(ABC):
         Raises:
             ConfigError: Naming the attribute, what was expected and what was given.
         """
-        attrs = attributes if isinstance(attributes, Mapping) else struct_to_dict(attributes)
+        is_struct = hasattr(attributes, "DESCRIPTOR") and hasattr(attributes, "fields")
+        attrs = struct_to_dict(attributes) if is_struct else attributes
         if not isinstance(attrs, Mapping):
             msg = f"attributes: expected an object, got {type(attrs).__name__}"
             raise ConfigError(msg)
