@@ -74,21 +74,29 @@ class SimCameraResource(Camera):
         properties: "brown_conrady" (Viam order k1 k2 k3 p1 p2), "half_res" (the same at
             half the image size), "none" (no focal length: fall back to get_camera_params).
         fail_first: The first captures raise (USB drop-outs).
+        fail_captures: 1-based numbers of further captures that raise.
     """
 
     def __init__(
-        self, name: str, scene: SimScene, *, properties: str = "brown_conrady", fail_first: int = 0
+        self,
+        name: str,
+        scene: SimScene,
+        *,
+        properties: str = "brown_conrady",
+        fail_first: int = 0,
+        fail_captures: Sequence[int] = (),
     ) -> None:
         super().__init__(name)
         self.scene = scene
         self.properties_mode = properties
         self.fail_remaining = fail_first
+        self.fail_captures = set(fail_captures)
         self.captures = 0
 
     async def get_images(self, *, filter_source_names: Any = None, extra: Any = None, timeout: Any = None, **kwargs: Any):
         self.captures += 1
-        if self.fail_remaining > 0:
-            self.fail_remaining -= 1
+        if self.fail_remaining > 0 or self.captures in self.fail_captures:
+            self.fail_remaining = max(0, self.fail_remaining - 1)
             msg = "simulated camera drop-out"
             raise RuntimeError(msg)
         image = self.scene.camera.capture()
@@ -193,6 +201,7 @@ def make_cell(
     n_views: int = 8,
     properties: str = "brown_conrady",
     fail_first: int = 0,
+    fail_captures: Sequence[int] = (),
     arm_name: str = ARM,
     camera_name: str = CAMERA,
     motion_name: str = MOTION,
@@ -204,7 +213,13 @@ def make_cell(
     return SimCell(
         scene=scene,
         arm=SimArm(arm_name, scene),
-        camera=SimCameraResource(camera_name, scene, properties=properties, fail_first=fail_first),
+        camera=SimCameraResource(
+            camera_name,
+            scene,
+            properties=properties,
+            fail_first=fail_first,
+            fail_captures=fail_captures,
+        ),
         motion=SimMotion(motion_name, scene, arm_name=arm_name),
         views=views,
     )

@@ -12,6 +12,7 @@ EPILOG = """examples:
   handeye solve my-set/ --method all
   handeye solve my-set/ --solver robot-world --method SHAH --json > result.json
   handeye solve my-set/ --robot-noise-mm 0.2 --robot-noise-deg 0.02
+  handeye solve calib_samples/ --method all --urdf --optical-to-body
   handeye export result.json --format urdf
 """
 
@@ -62,6 +63,16 @@ def add_parser(subparsers: Any) -> None:
         "--keep-outliers", action="store_true", help="bundle: do not reject inconsistent frames"
     )
     parser.add_argument("--json", action="store_true", help="print one JSON result document")
+    parser.add_argument(
+        "--urdf",
+        action="store_true",
+        help="print the URDF <origin> of every method and of the result, with their agreement",
+    )
+    parser.add_argument(
+        "--optical-to-body",
+        action="store_true",
+        help="with --urdf: report the camera body frame instead of the optical frame",
+    )
     parser.add_argument("--out", help="also write the JSON result document to this file")
     parser.add_argument("--workers", type=int, default=2, help="detection threads (default 2)")
     parser.set_defaults(func=run)
@@ -253,7 +264,11 @@ def run(args: argparse.Namespace) -> int:
     doc = calibration_document(cal, dataset=str(Path(args.dataset).resolve()))
     if args.out:
         atomic_write_text(Path(args.out), json.dumps(to_jsonable(doc), indent=2) + "\n")
-    if args.json:
+    if args.urdf:
+        from handeye.ros.urdf import urdf_report
+
+        sys.stdout.write(urdf_report(doc, optical_to_body=args.optical_to_body))
+    elif args.json:
         print_json(doc)
     else:
         sys.stdout.write(render_table(cal, doc))

@@ -4,7 +4,7 @@ Nothing here imports ROS at import time: `rosbags` (the `ros` extra) is imported
 read, `rclpy` only when `handeye-ros2-capture` runs.
 """
 
-from handeye.ros.bag import RosbagOptions, StillnessCriteria, import_rosbag
+from handeye.ros.bag import RosbagOptions, import_rosbag
 from handeye.ros.capture import (
     CaptureConfig,
     CaptureUnavailableError,
@@ -13,6 +13,7 @@ from handeye.ros.capture import (
     run_capture,
 )
 from handeye.ros.images import camera_from_info, image_from_message, png_from_message
+from handeye.ros.stillness import StillnessCriteria, select_still
 from handeye.ros.tf import TfBuffer, TransformUnavailableError
 from handeye.ros.urdf import urdf_report
 
@@ -30,5 +31,6 @@ __all__ = [
     "import_rosbag",
     "png_from_message",
     "run_capture",
+    "select_still",
     "urdf_report",
 ]

@@ -21,8 +21,7 @@ Conventions:
 from __future__ import annotations
 
 import logging
-import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,6 +34,7 @@ from handeye.errors import InvalidInputError
 from handeye.io._atomic import atomic_write_bytes
 from handeye.io.import_common import IMAGES_DIR, import_meta, resolve_setup, write_dataset
 from handeye.ros.images import camera_from_info, png_from_message
+from handeye.ros.stillness import Sample, Selection, StillnessCriteria, select_still
 from handeye.ros.tf import DEFAULT_MAX_GAP_S, TfBuffer, TransformUnavailableError, frame_name
 from handeye.setup import Setup
 from handeye.targets import Target
@@ -46,54 +46,6 @@ KIND = "rosbag"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
-
-DEFAULT_MAX_SPEED_M_PER_S = 1e-3
-"""Stillness: largest flange speed, metres per second (1 mm/s)."""
-
-DEFAULT_MAX_ANGULAR_SPEED_RAD_PER_S = float(np.deg2rad(0.1))
-"""Stillness: largest flange angular speed, radians per second (0.1 deg/s)."""
-
-DEFAULT_WINDOW_S = 0.25
-"""Stillness: half-width of the interval around a sample that must be still, seconds."""
-
-DEFAULT_STEP_S = 0.05
-"""Stillness: spacing of the poses whose finite differences give the speeds, seconds."""
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class StillnessCriteria:
-    """When the robot counts as still around a sample time.
-
-    Attributes:
-        max_speed_m_per_s: Largest flange speed in the base frame, metres per second.
-        max_angular_speed_rad_per_s: Largest flange angular speed, radians per second.
-        window_s: Half-width of the interval around the sample time, seconds.
-        step_s: Spacing of the poses whose differences give the speeds, seconds.
-    """
-
-    max_speed_m_per_s: float = DEFAULT_MAX_SPEED_M_PER_S
-    max_angular_speed_rad_per_s: float = DEFAULT_MAX_ANGULAR_SPEED_RAD_PER_S
-    window_s: float = DEFAULT_WINDOW_S
-    step_s: float = DEFAULT_STEP_S
-
-    def __post_init__(self) -> None:
-        for name in ("max_speed_m_per_s", "max_angular_speed_rad_per_s", "step_s"):
-            value = getattr(self, name)
-            if not math.isfinite(value) or value <= 0.0:
-                msg = f"stillness.{name}: expected a positive number, got {value!r}"
-                raise InvalidInputError(msg)
-        if not math.isfinite(self.window_s) or self.window_s < 0.0:
-            msg = f"stillness.window_s: expected >= 0, got {self.window_s!r}"
-            raise InvalidInputError(msg)
-
-    def as_dict(self) -> dict[str, float]:
-        """The criteria as JSON (SI units in the keys)."""
-        return {
-            "max_speed_m_per_s": self.max_speed_m_per_s,
-            "max_angular_speed_rad_per_s": self.max_angular_speed_rad_per_s,
-            "window_s": self.window_s,
-            "step_s": self.step_s,
-        }
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -146,34 +98,6 @@ class RosbagOptions:
         if self.camera_info_topic is not None and self.image_topic is None:
             msg = f"{KIND}: camera_info_topic needs image_topic (intrinsics are for images)"
             raise InvalidInputError(msg)
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class _Candidate:
-    index: int  # position among the image messages (image mode) or tracker stamps
-    time_s: float
-
-
-@dataclass(slots=True)
-class _Counts:
-    candidates: int = 0
-    moving: int = 0
-    no_tf: int = 0
-    same_moment: int = 0
-    undecodable: int = 0
-    moments: int = 0
-    kept: int = 0
-
-    def as_dict(self) -> dict[str, int]:
-        return {
-            "samples": self.candidates,
-            "moving": self.moving,
-            "no_tf": self.no_tf,
-            "same_still_moment": self.same_moment,
-            "undecodable": self.undecodable,
-            "still_moments": self.moments,
-            "kept": self.kept,
-        }
 
 
 def _bag_path(source: Path | str) -> Path:
@@ -354,91 +278,6 @@ def _check_frames(tf: TfBuffer, options: RosbagOptions) -> None:
         raise InvalidInputError(msg) from None
 
 
-def _still_speeds(
-    tf: TfBuffer, options: RosbagOptions, time_s: float
-) -> tuple[float, float] | None:
-    """Flange speeds around `time_s`, or None when TF does not cover the window."""
-    crit = options.stillness
-    try:
-        tf.lookup(options.base_frame, options.flange_frame, time_s)
-        return tf.max_speeds(
-            options.base_frame,
-            options.flange_frame,
-            time_s - crit.window_s,
-            time_s + crit.window_s,
-            step_s=crit.step_s,
-        )
-    except TransformUnavailableError:
-        return None
-
-
-def _classify(
-    tf: TfBuffer, options: RosbagOptions, candidates: list[_Candidate], counts: _Counts
-) -> tuple[list[_Candidate], dict[int, tuple[float, float]]]:
-    """Keep the still samples; return them (time order) and their speeds by index."""
-    crit = options.stillness
-    still: list[_Candidate] = []
-    speeds: dict[int, tuple[float, float]] = {}
-    for candidate in sorted(candidates, key=lambda c: c.time_s):
-        result = _still_speeds(tf, options, candidate.time_s)
-        if result is None:
-            counts.no_tf += 1
-            continue
-        if options.tracker_frame is not None and options.target_frame is not None:
-            try:
-                tf.lookup(options.tracker_frame, options.target_frame, candidate.time_s)
-            except TransformUnavailableError:
-                counts.no_tf += 1
-                continue
-        linear, angular = result
-        if linear >= crit.max_speed_m_per_s or angular >= crit.max_angular_speed_rad_per_s:
-            counts.moving += 1
-            continue
-        still.append(candidate)
-        speeds[candidate.index] = result
-    return still, speeds
-
-
-def _select(
-    tf: TfBuffer, options: RosbagOptions, candidates: list[_Candidate], counts: _Counts
-) -> tuple[list[_Candidate], dict[int, tuple[float, float]]]:
-    still, speeds = _classify(tf, options, candidates, counts)
-    groups = _group(tf, options, still)
-    counts.moments = len(groups)
-    if not options.one_per_still_moment:
-        return still, speeds
-    chosen = [group[len(group) // 2] for group in groups]
-    counts.same_moment = len(still) - len(chosen)
-    return chosen, speeds
-
-
-def _group(tf: TfBuffer, options: RosbagOptions, still: list[_Candidate]) -> list[list[_Candidate]]:
-    """Still moments: consecutive still samples with the robot still between them."""
-    crit = options.stillness
-    groups: list[list[_Candidate]] = []
-    for candidate in still:
-        if groups:
-            previous = groups[-1][-1]
-            try:
-                linear, angular = tf.max_speeds(
-                    options.base_frame,
-                    options.flange_frame,
-                    previous.time_s,
-                    candidate.time_s,
-                    step_s=crit.step_s,
-                )
-                same = (
-                    linear < crit.max_speed_m_per_s and angular < crit.max_angular_speed_rad_per_s
-                )
-            except TransformUnavailableError:
-                same = False
-            if same:
-                groups[-1].append(candidate)
-                continue
-        groups.append([candidate])
-    return groups
-
-
 def _image_messages(reader: Any, topic: str) -> Iterator[tuple[int, Any, bytes]]:
     """(position, connection, raw bytes) of every image message, in bag order."""
     conns = _pick(list(reader.connections), topic, IMAGE_TYPES, "image")
@@ -484,7 +323,6 @@ def import_rosbag(
         raise InvalidInputError(msg)
     chosen_setup = resolve_setup(setup, Setup.EYE_IN_HAND, kind=KIND, source_says=False)
     out = Path(out_dir)
-    counts = _Counts()
     reader, errors = _open_reader(path)
     try:
         with reader:
@@ -492,9 +330,7 @@ def import_rosbag(
             _check_frames(contents.tf, options)
             tf = contents.tf
             if options.image_topic is not None:
-                candidates = [
-                    _Candidate(index=i, time_s=t) for i, t in enumerate(contents.image_times)
-                ]
+                candidates = [Sample(index=i, time_s=t) for i, t in enumerate(contents.image_times)]
             else:
                 tracker = (options.tracker_frame or "", options.target_frame or "")
                 stamps = tf.stamps(*tracker)
@@ -504,19 +340,27 @@ def import_rosbag(
                         "expected the tracker's detections on /tf"
                     )
                     raise InvalidInputError(msg)
-                candidates = [_Candidate(index=i, time_s=float(t)) for i, t in enumerate(stamps)]
-            counts.candidates = len(candidates)
-            chosen, speeds = _select(tf, options, candidates, counts)
-            if not chosen:
+                candidates = [Sample(index=i, time_s=float(t)) for i, t in enumerate(stamps)]
+            selection = select_still(
+                tf,
+                candidates,
+                base_frame=options.base_frame,
+                flange_frame=options.flange_frame,
+                criteria=options.stillness,
+                one_per_moment=options.one_per_still_moment,
+                available=_tracker_check(tf, options),
+            )
+            counts = selection.counts
+            if not selection.chosen:
                 msg = (
-                    f"{KIND}: no still sample among {counts.candidates} ({counts.moving} moving, "
+                    f"{KIND}: no still sample among {counts.samples} ({counts.moving} moving, "
                     f"{counts.no_tf} without TF around their time); expected the flange below "
                     f"{options.stillness.max_speed_m_per_s:g} m/s and "
                     f"{options.stillness.max_angular_speed_rad_per_s:g} rad/s within "
                     f"+-{options.stillness.window_s:g} s of a sample"
                 )
                 raise InvalidInputError(msg)
-            frames = _build_frames(reader, tf, options, chosen, speeds, out, counts)
+            frames = _build_frames(reader, tf, options, selection, out)
     except errors as err:
         msg = f"{KIND}: cannot read {path}: {err}"
         raise InvalidInputError(msg) from None
@@ -525,7 +369,7 @@ def import_rosbag(
         "%s: kept %d of %d samples (%d moving, %d without TF, %d in the same still moment)",
         KIND,
         counts.kept,
-        counts.candidates,
+        counts.samples,
         counts.moving,
         counts.no_tf,
         counts.same_moment,
@@ -554,15 +398,26 @@ def import_rosbag(
     )
 
 
+def _tracker_check(tf: TfBuffer, options: RosbagOptions) -> Callable[[float], bool] | None:
+    """Whether the tracker's transform exists at a time (None without a tracker)."""
+    if options.tracker_frame is None or options.target_frame is None:
+        return None
+    tracker, marker = options.tracker_frame, options.target_frame
+
+    def available(time_s: float) -> bool:
+        try:
+            tf.lookup(tracker, marker, time_s)
+        except TransformUnavailableError:
+            return False
+        return True
+
+    return available
+
+
 def _build_frames(
-    reader: Any,
-    tf: TfBuffer,
-    options: RosbagOptions,
-    chosen: list[_Candidate],
-    speeds: dict[int, tuple[float, float]],
-    out: Path,
-    counts: _Counts,
+    reader: Any, tf: TfBuffer, options: RosbagOptions, selection: Selection, out: Path
 ) -> list[Frame]:
+    chosen, speeds, counts = selection.chosen, selection.speeds, selection.counts
     poses = {c.index: tf.lookup(options.base_frame, options.flange_frame, c.time_s) for c in chosen}
     times = {c.index: c.time_s for c in chosen}
     frames: list[Frame] = []
@@ -608,10 +463,6 @@ def _build_frames(
 
 
 __all__ = [
-    "DEFAULT_MAX_ANGULAR_SPEED_RAD_PER_S",
-    "DEFAULT_MAX_SPEED_M_PER_S",
-    "DEFAULT_STEP_S",
-    "DEFAULT_WINDOW_S",
     "RosbagOptions",
     "StillnessCriteria",
     "import_rosbag",

@@ -48,7 +48,9 @@ Stages of `solve_bundle`:
        in favour of trusting the robot more.
     6. Covariance of the fitted model: the mount block of the inverse reduced information
        matrix (Y, d and intrinsics marginalised by the Schur complement), with the estimated
-       noise levels and robot priors.
+       noise levels and robot priors; its rotation / translation blocks are scaled up when a
+       frame-level jackknife shows the frames disagreeing more than the noise model predicts
+       (systematic robot errors; `handeye.solvers._honesty`).
 
 Conventions:
     Covariances are of the perturbation `X_true = (Exp(w) R^, t^ + v)`: `w` in radians about the
@@ -62,34 +64,42 @@ import dataclasses
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
-from handeye._types import FloatArray, Mat6, Vec3
 from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
-from handeye.geometry import Pose, chordal_mean
+from handeye.geometry import Pose
 from handeye.setup import Setup
 from handeye.solvers import _bundle_model as bm
+from handeye.solvers._bundle_stages import (
+    check_bundle_motion,
+    consensus_target,
+    pnp_pose,
+    robust_scale,
+    try_intrinsics,
+)
+from handeye.solvers._bundle_types import BundleOptions, BundleResult
+from handeye.solvers._honesty import honest_covariance
 from handeye.solvers._lm import (
     covariance_blocks,
+    frame_reduced_blocks,
     levenberg_marquardt,
     normal_equations,
 )
-from handeye.solvers.noise import (
-    CHI2_3_MEDIAN_RATIO,
+from handeye.solvers._selection import (
     SELECTION_MIN_GAIN,
     ModelCandidate,
     ModelSelection,
-    NoiseFit,
-    NoiseLevels,
     RobotModel,
-    iterate_variance_components,
-    run_fit,
     select_robot_model,
     selection_score,
+)
+from handeye.solvers.noise import (
+    NoiseFit,
+    NoiseLevels,
+    iterate_variance_components,
+    run_fit,
 )
 from handeye.solvers.robust import (
     FrameReason,
@@ -110,12 +120,6 @@ logger = logging.getLogger(__name__)
 MIN_FRAMES = 3
 """Fewest frames a bundle adjustment accepts."""
 
-INTRINSICS_MAX_REL_FOCAL_STD = 0.01
-"""Refined intrinsics are kept only if the focal lengths' relative std is at most this."""
-
-INTRINSICS_MAX_REL_CENTRE_STD = 0.02
-"""... and the principal point's std is at most this fraction of the image size."""
-
 MIN_START_ROBOT_ROT_RAD = 1e-5
 """Smallest starting robot rotation noise (unless the free fits show exact data)."""
 
@@ -129,196 +133,7 @@ EXACT_DATA_TOL = 1e-12
 """Free corrections below this (rad, m) mean noise-free robot data."""
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
-class BundleOptions:
-    """Options of `solve_bundle` (noise levels None: estimated from the data).
-
-    Attributes:
-        pixel_noise_px: Corner noise per coordinate, pixels.
-        robot_trans_noise_m: Robot translation noise per axis, metres (0: exact).
-        robot_rot_noise_rad: Robot rotation noise per axis, radians (0: exact).
-        pose_trans_noise_m: Translation noise of pose-only observations, metres.
-        pose_rot_noise_rad: Rotation noise of pose-only observations, radians.
-        huber_k: Huber threshold in units of the pixel noise (inf: plain least squares).
-        reject_outliers: Test and reject inconsistent frames.
-        select_robot_model: Choose the robot-noise model by internal cross-validation.
-        cv_folds: Folds of that cross-validation.
-        refine_intrinsics: Also estimate fx, fy, cx, cy, k1, k2, p1, p2, k3 (when the views
-            determine them).
-        max_iterations: Levenberg-Marquardt iterations per fit.
-        max_vce_iterations: Variance-component iterations per stage.
-    """
-
-    pixel_noise_px: float | None = None
-    robot_trans_noise_m: float | None = None
-    robot_rot_noise_rad: float | None = None
-    pose_trans_noise_m: float | None = None
-    pose_rot_noise_rad: float | None = None
-    huber_k: float = 1.345
-    reject_outliers: bool = True
-    select_robot_model: bool = True
-    cv_folds: int = 5
-    refine_intrinsics: bool = False
-    max_iterations: int = 100
-    max_vce_iterations: int = 40
-
-    def __post_init__(self) -> None:
-        for name in (
-            "pixel_noise_px",
-            "robot_trans_noise_m",
-            "robot_rot_noise_rad",
-            "pose_trans_noise_m",
-            "pose_rot_noise_rad",
-        ):
-            value = getattr(self, name)
-            if value is not None and (not math.isfinite(float(value)) or float(value) < 0.0):
-                msg = f"bundle options: expected {name} None or finite >= 0, got {value!r}"
-                raise InvalidInputError(msg)
-        if self.pixel_noise_px is not None and self.pixel_noise_px <= 0.0:
-            msg = (
-                f"bundle options: expected pixel_noise_px > 0 or None, got {self.pixel_noise_px!r}"
-            )
-            raise InvalidInputError(msg)
-        if not (self.huber_k > 0.0):
-            msg = f"bundle options: expected huber_k > 0 (inf for none), got {self.huber_k!r}"
-            raise InvalidInputError(msg)
-        if self.cv_folds < 2:
-            msg = f"bundle options: expected cv_folds >= 2, got {self.cv_folds}"
-            raise InvalidInputError(msg)
-        if self.max_iterations < 1 or self.max_vce_iterations < 1:
-            msg = (
-                f"bundle options: expected max_iterations and max_vce_iterations >= 1, got "
-                f"{self.max_iterations} and {self.max_vce_iterations}"
-            )
-            raise InvalidInputError(msg)
-
-
-def _readonly(a: FloatArray) -> FloatArray:
-    arr = np.array(a, dtype=np.float64, copy=True)
-    arr.setflags(write=False)
-    return arr
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class BundleResult:
-    """Result of `solve_bundle` (module docstring for conventions).
-
-    Attributes:
-        setup: Eye-in-hand (`mount = flange_T_camera`, `target_pose = base_T_target`) or
-            eye-to-hand (`mount = base_T_camera`, `target_pose = flange_T_target`).
-        mount: The solved camera pose X.
-        target_pose: The solved target pose Y.
-        covariance: 6x6 covariance of the mount, (w rad, v m).
-        target_covariance: 6x6 covariance of the target pose, same convention.
-        std_rot_rad: Rotation standard deviation per axis of the mount, (3,).
-        std_trans_m: Translation standard deviation per axis of the mount, (3,).
-        noise: Noise levels of the final fit.
-        noise_estimated: Names of the `NoiseLevels` fields estimated from the data.
-        robot_model: The robot-noise model of the final fit.
-        model_selection: Evidence of that choice (None when the robot noise was given).
-        frames: Status of every input frame.
-        robot_corrections: Estimated correction of every frame's flange pose (flange frame,
-            identity for unused frames).
-        rmse_px: Pixel RMS per coordinate over the used frames' corners (0 without corners).
-        iterations: Levenberg-Marquardt iterations over all stages.
-        success: Whether the final fit converged.
-        message: The final fit's stopping reason.
-        warnings: Degraded-result notes (also logged).
-        camera: The camera model used (refined when `intrinsics_refined`).
-        intrinsics_refined: Whether the intrinsics were estimated.
-    """
-
-    setup: Setup
-    mount: Pose
-    target_pose: Pose
-    covariance: Mat6
-    target_covariance: Mat6
-    std_rot_rad: Vec3
-    std_trans_m: Vec3
-    noise: NoiseLevels
-    noise_estimated: tuple[str, ...]
-    robot_model: RobotModel
-    model_selection: ModelSelection | None
-    frames: tuple[FrameStatus, ...]
-    robot_corrections: tuple[Pose, ...]
-    rmse_px: float
-    iterations: int
-    success: bool
-    message: str
-    warnings: tuple[str, ...] = ()
-    camera: CameraModel = field(
-        default_factory=lambda: CameraModel.from_focal(1, 1, 1.0, 1.0, 0.0, 0.0)
-    )
-    intrinsics_refined: bool = False
-
-    def __post_init__(self) -> None:
-        for name in ("covariance", "target_covariance", "std_rot_rad", "std_trans_m"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
-
-    @property
-    def per_frame_rmse_px(self) -> tuple[float | None, ...]:
-        """Pixel RMS per coordinate of every input frame under the final fit."""
-        return tuple(f.rmse_px for f in self.frames)
-
-    @property
-    def used_frames(self) -> tuple[int, ...]:
-        """Indices of the frames in the final fit."""
-        return tuple(f.index for f in self.frames if f.used)
-
-    @property
-    def rejected_frames(self) -> tuple[int, ...]:
-        """Indices of the frames left out."""
-        return tuple(f.index for f in self.frames if not f.used)
-
-
 # ---- helpers --------------------------------------------------------------------------------
-def pnp_pose(camera: CameraModel, detection: Detection) -> Pose:
-    """Best single-view pose of a detection (planar: IPPE, then iterative refinement).
-
-    Raises:
-        SolverError: If OpenCV finds no pose.
-    """
-    obj = np.ascontiguousarray(detection.object_points, dtype=np.float64)
-    img = np.ascontiguousarray(detection.pixels, dtype=np.float64)
-    k, dist = np.array(camera.K), np.array(camera.dist)
-    planar = len(obj) >= 4 and float(np.ptp(obj[:, 2])) < 1e-9
-    ok = False
-    rvec = tvec = None
-    if planar:
-        ok, rvec, tvec = cv2.solvePnP(obj, img, k, dist, flags=cv2.SOLVEPNP_IPPE)
-    if not ok and len(obj) >= 6:
-        ok, rvec, tvec = cv2.solvePnP(obj, img, k, dist, flags=cv2.SOLVEPNP_ITERATIVE)
-    if not ok or rvec is None or tvec is None:
-        msg = f"PnP: expected a pose from {len(obj)} corners, OpenCV found none"
-        raise SolverError(msg)
-    rvec, tvec = cv2.solvePnPRefineLM(obj, img, k, dist, rvec, tvec)
-    return Pose.from_rotvec(np.asarray(rvec).reshape(3), np.asarray(tvec).reshape(3))
-
-
-def _consensus_target(
-    setup: Setup, base_T_flange: Sequence[Pose], camera_T_target: Sequence[Pose], mount: Pose
-) -> Pose:
-    chain = [p if setup is Setup.EYE_IN_HAND else p.inverse() for p in base_T_flange]
-    ys = [g @ mount @ c for g, c in zip(chain, camera_T_target, strict=True)]
-    rotation = chordal_mean([y.rotation for y in ys])
-    return Pose(rotation, np.median([y.translation for y in ys], axis=0))
-
-
-def _check_motion(setup: Setup, base_T_flange: Sequence[Pose]) -> None:
-    """Refuse pure translations and single-axis rotations (shared closed-form checks)."""
-    from handeye.solvers._common import chain_poses, check_motion
-
-    check_motion(setup, chain_poses(setup, base_T_flange))
-
-
-def _robust_scale(values: FloatArray, dof: float = 3.0) -> float:
-    """Robust sigma per component from squared norms of dof-vectors (median based)."""
-    if values.size == 0:
-        return 0.0
-    ratio = CHI2_3_MEDIAN_RATIO if dof == 3.0 else 1.0
-    return math.sqrt(max(float(np.median(values)) / (dof * ratio), 0.0))
-
-
 def solve_bundle(
     *,
     setup: Setup | str,
@@ -328,7 +143,7 @@ def solve_bundle(
     init_mount: Pose,
     init_target: Pose | None = None,
     camera_T_target: Sequence[Pose | None] | None = None,
-    options: BundleOptions = BundleOptions(),
+    options: BundleOptions = DEFAULT_OPTIONS,
 ) -> BundleResult:
     """Solve the hand-eye calibration by bundle adjustment with robot-pose noise.
 
@@ -384,7 +199,7 @@ def solve_bundle(
         raise DegenerateMotionError(
             msg, rotation_spread_rad=0.0, n_pairs=len(usable) * (len(usable) - 1) // 2
         )
-    _check_motion(setup, [base_T_flange[i] for i in usable])
+    check_bundle_motion(setup, [base_T_flange[i] for i in usable])
     warnings: list[str] = []
 
     # PnP poses of corner frames (for the start and the free fits).
@@ -406,7 +221,7 @@ def solve_bundle(
         if len(keys) < 1:
             msg = "bundle adjustment: expected init_target or frames with a PnP pose, got neither"
             raise InvalidInputError(msg)
-        init_target = _consensus_target(
+        init_target = consensus_target(
             setup, [base_T_flange[i] for i in keys], [pnp[i] for i in keys], init_mount
         )
 
@@ -462,11 +277,11 @@ def solve_bundle(
         # Robot and pose noise are confounded per frame: estimate the pose noise only.
         frames = data.pose_frame
         if options.pose_rot_noise_rad is None:
-            s = _robust_scale(np.sum(free_delta[frames, :3] ** 2, axis=1))
+            s = robust_scale(np.sum(free_delta[frames, :3] ** 2, axis=1))
             given = given.replace(pose_rot_noise_rad=max(s, 1e-12))
             estimate.add("pose_rot_noise_rad")
         if options.pose_trans_noise_m is None:
-            s = _robust_scale(np.sum(free_delta[frames, 3:] ** 2, axis=1))
+            s = robust_scale(np.sum(free_delta[frames, 3:] ** 2, axis=1))
             given = given.replace(pose_trans_noise_m=max(s, 1e-12))
             estimate.add("pose_trans_noise_m")
         if has_pixels:
@@ -476,12 +291,12 @@ def solve_bundle(
     if not pose_only or has_pixels:
         pix = data.pixel_frames if not pose_only else np.arange(data.n_frames)
         if options.robot_rot_noise_rad is None:
-            s = _robust_scale(np.sum(free_delta[pix, :3] ** 2, axis=1))
+            s = robust_scale(np.sum(free_delta[pix, :3] ** 2, axis=1))
             robot_rot0 = 0.0 if s < EXACT_DATA_TOL else max(s, MIN_START_ROBOT_ROT_RAD)
             if robot_rot0 > 0.0:
                 estimate.add("robot_rot_noise_rad")
         if options.robot_trans_noise_m is None:
-            s = _robust_scale(np.sum(free_delta[pix, 3:] ** 2, axis=1))
+            s = robust_scale(np.sum(free_delta[pix, 3:] ** 2, axis=1))
             robot_trans0 = 0.0 if s < EXACT_DATA_TOL else max(s, MIN_START_ROBOT_TRANS_M)
             if robot_trans0 > 0.0:
                 estimate.add("robot_trans_noise_m")
@@ -584,7 +399,7 @@ def solve_bundle(
     fixed_fit: NoiseFit | None = None
     if options.refine_intrinsics:
         fixed_fit = dataclasses.replace(fit, groups=dict(fit.groups))
-        intrinsics_refined = _try_intrinsics(fit, intr0, options, warnings)
+        intrinsics_refined = try_intrinsics(fit, intr0, options, warnings)
         if not intrinsics_refined:
             fixed_fit = None
 
@@ -660,7 +475,16 @@ def solve_bundle(
         d = fit.state.delta[k]
         corrections[i] = Pose.from_rotvec(d[:3], d[3:])
     rmse = float(np.sqrt(np.mean(lin.pix_res**2))) if fit.data.n_corners else 0.0
-    cov = s_inv[:6, :6]
+    try:
+        si, bi = frame_reduced_blocks(fit.data, lin, weights, neq)
+    except SolverError:
+        si = bi = None
+    cov, inflation = honest_covariance(s_inv[:6, :6], si, bi)
+    if inflation != (1.0, 1.0):
+        logger.info(
+            "covariance scaled by the frame jackknife: rotation x%.2f, translation x%.2f (variance)",
+            *inflation,
+        )
     result = BundleResult(
         setup=setup,
         mount=fit.state.mount,
@@ -682,6 +506,7 @@ def solve_bundle(
         warnings=tuple(warnings),
         camera=bm.camera_of(fit.data, fit.state),
         intrinsics_refined=intrinsics_refined,
+        covariance_inflation=inflation,
     )
     logger.info(
         "bundle (%s): %d/%d frames, rmse %.3f px, robot model %s",
@@ -692,78 +517,6 @@ def solve_bundle(
         robot_model.value,
     )
     return result
-
-
-def _try_intrinsics(
-    fit: NoiseFit, intr0: FloatArray | None, options: BundleOptions, warnings: list[str]
-) -> bool:
-    """Add the intrinsics to the fit when the views determine them; warn otherwise."""
-    if intr0 is None or fit.data.n_corners == 0:
-        warnings.append("refine_intrinsics: no corner frames; intrinsics kept fixed")
-        return False
-    if fit.data.camera.dist.size > 5:
-        msg = (
-            f"refine_intrinsics: expected <= 5 distortion terms, got {fit.data.camera.dist.size}; "
-            f"intrinsics kept fixed"
-        )
-        warnings.append(msg)
-        return False
-    trial = bm.ModelState(
-        x_R=fit.state.x_R,
-        x_t=fit.state.x_t,
-        y_R=fit.state.y_R,
-        y_t=fit.state.y_t,
-        delta=fit.state.delta,
-        intrinsics=intr0,
-    )
-    # Fit tentatively, then check that the refined intrinsics are determined.
-    saved = (fit.state, fit.levels, fit.estimate, fit.info)
-    fit.state = trial
-    fit.estimate = (
-        frozenset(
-            name
-            for name in fit.estimate | {"pixel_noise_px"}
-            if not name.startswith("robot") or float(getattr(fit.levels, name)) > 0.0
-        )
-        if "pixel_noise_px" in fit.groups
-        else fit.estimate
-    )
-    reason = ""
-    try:
-        iterate_variance_components(
-            fit,
-            robust=False,
-            max_vce=options.max_vce_iterations,
-            max_iterations=options.max_iterations,
-        )
-        weights = fit.levels.weights(fit.huber_k)
-        lin = bm.linearize(fit.data, fit.state)
-        neq = normal_equations(fit.data, fit.state, lin, weights)
-        s_inv, _, _ = covariance_blocks(neq)
-    except SolverError as err:
-        reason = str(err)
-    else:
-        std = np.sqrt(np.maximum(np.diag(s_inv)[12:], 0.0))
-        values = fit.state.intrinsics if fit.state.intrinsics is not None else intr0
-        rel_f = float(np.max(std[:2] / np.abs(values[:2])))
-        rel_c = max(std[2] / fit.data.camera.width, std[3] / fit.data.camera.height)
-        if rel_f > INTRINSICS_MAX_REL_FOCAL_STD or rel_c > INTRINSICS_MAX_REL_CENTRE_STD:
-            reason = (
-                f"focal length std {100 * rel_f:.2g} % (expected <= "
-                f"{100 * INTRINSICS_MAX_REL_FOCAL_STD:g} %), principal point std "
-                f"{100 * rel_c:.2g} % of the image (expected <= "
-                f"{100 * INTRINSICS_MAX_REL_CENTRE_STD:g} %)"
-            )
-    if reason:
-        fit.state, fit.levels, fit.estimate, fit.info = saved
-        msg = (
-            f"refine_intrinsics: the views do not determine the intrinsics ({reason}); "
-            f"intrinsics kept fixed"
-        )
-        logger.warning(msg)
-        warnings.append(msg)
-        return False
-    return True
 
 
 __all__ = [
@@ -778,3 +531,5 @@ __all__ = [
     "pnp_pose",
     "solve_bundle",
 ]
+
+_consensus_target = consensus_target  # kept for handeye.solvers.refine

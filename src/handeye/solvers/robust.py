@@ -53,7 +53,7 @@ from handeye.solvers.noise import NoiseFit, huber_consistency, run_fit
 
 BoolArray = NDArray[np.bool_]
 
-OUTLIER_ALPHA = 1e-3
+OUTLIER_ALPHA = 1e-4
 """Family-wise false-rejection probability of the frame tests (Bonferroni over frames)."""
 
 MEDIAN_FACTOR = 6.0

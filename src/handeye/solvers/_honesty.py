@@ -1,0 +1,109 @@
+"""Covariance of the bundle adjustment that stays honest when the noise model is wrong.
+
+The model-based covariance (the mount block of `S^-1`, S the reduced information matrix)
+is right when every frame's robot error is an independent draw from the fitted noise model.
+Real robots are systematically wrong (kinematic, DH-parameter errors): the per-frame errors
+are then neither Gaussian with the fitted levels nor equally sized, and `S^-1` can be several
+times too small.
+
+Method (frame-level delete-one jackknife, linearised):
+    Each frame's contribution to the reduced system is `S_i`, `b_i` (`frame_reduced_blocks`,
+    the frame's robot correction eliminated). Without frame i the fit moves by the exact
+    Gauss-Newton step `delta_i = -(S - S_i)^-1 (b - b_i)`; at the optimum `b = 0`, so
+    `delta_i = (S - S_i)^-1 b_i` (no refit). The jackknife covariance is
+
+        C_jk = (n - 1) / n * sum_i (delta_i - mean)(delta_i - mean)^T,
+
+    a sandwich-type estimate that relies only on the frames being exchangeable, not on the
+    noise levels. For the mount's rotation and translation blocks separately the variance
+    ratio `r = tr(C_jk) / tr(C_model)` is formed; when it exceeds `JACKKNIFE_MIN_RATIO` (the
+    noise model then under-predicts how much the frames disagree) the block is scaled by `r`
+    (`C = D C_model D`, `D = diag(sqrt(r_rot) I3, sqrt(r_trans) I3)`, which keeps the
+    correlations of the model). With i.i.d. per-frame noise `r` scatters about 1 (its
+    relative spread with 20 frames is ~ 30 %), below the threshold, and the model-based
+    covariance is kept.
+
+Limit: a robot error common to every pose (the configuration-independent part of a
+kinematic error) is indistinguishable from the mount itself; no data-driven estimate sees it,
+and it is not in this covariance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from handeye._types import FloatArray
+from handeye.errors import SolverError
+from handeye.solvers._lm import solve_spd
+
+JACKKNIFE_MIN_RATIO = 1.5
+"""A mount block's covariance is scaled only when the jackknife variance exceeds the
+model's by this factor (i.i.d. noise: the ratio scatters about 1)."""
+
+MIN_JACKKNIFE_FRAMES = 8
+"""Fewest frames for the jackknife (fewer: the model-based covariance is kept)."""
+
+
+def jackknife_covariance(si: FloatArray, bi: FloatArray) -> FloatArray:
+    """Linearised delete-one-frame jackknife covariance of the global parameters.
+
+    Args:
+        si: Per-frame reduced information blocks `S_i`, (n, ng, ng).
+        bi: Per-frame reduced gradients `b_i` at the optimum, (n, ng).
+
+    Returns:
+        `C_jk`, (ng, ng).
+
+    Raises:
+        SolverError: If the system without a frame is singular.
+    """
+    n = si.shape[0]
+    s_all = si.sum(axis=0)
+    steps = np.array([solve_spd(s_all - si[k], bi[k]) for k in range(n)])
+    centred = steps - steps.mean(axis=0)
+    cov = (n - 1) / n * centred.T @ centred
+    return np.asarray(0.5 * (cov + cov.T))
+
+
+def inflation_factors(model_cov: FloatArray, jackknife_cov: FloatArray) -> tuple[float, float]:
+    """Variance factors (rotation, translation) of the mount's 6x6 covariance (module docs)."""
+    out: list[float] = []
+    for block in (slice(0, 3), slice(3, 6)):
+        model = float(np.trace(model_cov[block, block]))
+        jack = float(np.trace(jackknife_cov[block, block]))
+        ratio = jack / model if model > 0.0 else 1.0
+        out.append(ratio if ratio > JACKKNIFE_MIN_RATIO and np.isfinite(ratio) else 1.0)
+    return out[0], out[1]
+
+
+def honest_covariance(
+    model_cov: FloatArray, si: FloatArray | None, bi: FloatArray | None
+) -> tuple[FloatArray, tuple[float, float]]:
+    """The mount covariance to report: the model's, scaled per block by the jackknife.
+
+    Args:
+        model_cov: Model-based 6x6 mount covariance (w, v).
+        si: Per-frame reduced blocks (None: no jackknife).
+        bi: Per-frame reduced gradients (None: no jackknife).
+
+    Returns:
+        (6x6 covariance, (rotation factor, translation factor) applied to the variances).
+    """
+    if si is None or bi is None or si.shape[0] < MIN_JACKKNIFE_FRAMES:
+        return model_cov, (1.0, 1.0)
+    try:
+        jk = jackknife_covariance(si, bi)[:6, :6]
+    except SolverError:
+        return model_cov, (1.0, 1.0)
+    f_rot, f_trans = inflation_factors(model_cov, jk)
+    d = np.sqrt(np.array([f_rot] * 3 + [f_trans] * 3))
+    return model_cov * np.outer(d, d), (f_rot, f_trans)
+
+
+__all__ = [
+    "JACKKNIFE_MIN_RATIO",
+    "MIN_JACKKNIFE_FRAMES",
+    "honest_covariance",
+    "inflation_factors",
+    "jackknife_covariance",
+]

@@ -1,0 +1,180 @@
+"""The module as viam-server runs it: a subprocess on a unix socket, driven by ModuleService.
+
+The test process plays viam-server: it serves the simulated arm, camera and motion service
+with the SDK's gRPC services on a second socket (`SimParent`), sends Ready with that address,
+validates and adds resources, proxies the module's own pose tracker back to it (as the
+server does), and calls the hand-eye service through the SDK's generic-service client.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import shutil
+import sys
+import tempfile
+from collections.abc import AsyncIterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from grpclib import GRPCError
+from viam.proto.module import ModuleServiceStub
+from viam.services.generic import GenericClient
+from viam_parent import (
+    ModuleProcess,
+    ModuleTrackerProxy,
+    ReadyRequest,
+    ReconfigureResourceRequest,
+    RemoveResourceRequest,
+    SimParent,
+    ValidateConfigRequest,
+    add_request,
+)
+from viam_sim import (
+    MOTION,
+    TRACKER,
+    SimCell,
+    component_config,
+    frame_pose,
+    hand_eye_attributes,
+    make_cell,
+    tracker_attributes,
+)
+
+from handeye.dataset import load_dataset
+from handeye.setup import Setup
+
+pytestmark = pytest.mark.slow
+
+TRACKER_API = "rdk:component:pose_tracker"
+GENERIC_API = "rdk:service:generic"
+HAND_EYE = "hand-eye"
+DEPS = ["rdk:component:arm/arm", f"rdk:component:pose_tracker/{TRACKER}", f"rdk:service:motion/{MOTION}"]
+
+
+@contextlib.asynccontextmanager
+async def module_and_parent(cell: SimCell) -> AsyncIterator[tuple[SimParent, ModuleProcess, ModuleServiceStub, Path]]:
+    """Start the parent and the module, send Ready; stop both afterwards."""
+    # Unix socket paths are limited to ~100 characters: keep them short.
+    folder = Path(tempfile.mkdtemp(prefix="he-", dir="/tmp"))
+    parent = SimParent([cell.arm, cell.camera, cell.motion], folder / "parent.sock")
+    await parent.start()
+    module = ModuleProcess(folder / "module.sock", data_dir=folder / "data")
+    output = ""
+    try:
+        stub = await module.connect()
+        ready = await stub.Ready(ReadyRequest(parent_address=str(parent.path)))
+        assert ready.ready
+        models = sorted(m for handler in ready.handlermap.handlers for m in handler.models)
+        assert models == [
+            "handeye:calibration:camera_calibration",
+            "handeye:calibration:charuco",
+            "handeye:calibration:chessboard",
+            "handeye:calibration:hand_eye_calibration",
+        ]
+        yield parent, module, stub, folder / "data"
+    except BaseException:
+        output = module.close()
+        sys.stderr.write(f"--- module output ---\n{output}\n")
+        raise
+    finally:
+        module.close()
+        await parent.stop()
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+async def _add_tracker(parent: SimParent, module: ModuleProcess, stub: ModuleServiceStub) -> None:
+    config = component_config(TRACKER, TRACKER_API, "handeye:calibration:chessboard", tracker_attributes())
+    validated = await stub.ValidateConfig(ValidateConfigRequest(config=config))
+    assert list(validated.dependencies) == ["cam"]
+    await stub.AddResource(add_request(config, ["rdk:component:camera/cam"]))
+    assert module.channel is not None
+    parent.add(ModuleTrackerProxy(TRACKER, module.channel))
+
+
+def _hand_eye_config(cell: SimCell, **attrs: Any) -> Any:
+    attributes = {k: v for k, v in hand_eye_attributes(cell, **attrs).items() if v is not None}
+    return component_config(HAND_EYE, GENERIC_API, "handeye:calibration:hand_eye_calibration", attributes)
+
+
+@pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND])
+def test_module_protocol_run_calibration_recovers_the_true_mount(setup: Setup) -> None:
+    cell = make_cell(seed=6 if setup is Setup.EYE_IN_HAND else 4, setup=setup, n_views=8)
+    if setup is Setup.EYE_IN_HAND:
+        attrs: dict[str, Any] = {"motion": MOTION}  # motion planning mode
+    else:
+        attrs = {"poses": None, "joint_positions": cell.joint_positions}  # joint mode
+
+    async def scenario() -> None:
+        async with module_and_parent(cell) as (parent, module, stub, data_dir):
+            await _add_tracker(parent, module, stub)
+            config = _hand_eye_config(cell, calibration_type=setup.value, solver="bundle", **attrs)
+            validated = await stub.ValidateConfig(ValidateConfigRequest(config=config))
+            assert list(validated.dependencies) == ["arm", TRACKER]
+            assert list(validated.optional_dependencies) == ([MOTION] if "motion" in attrs else [])
+            await stub.AddResource(add_request(config, DEPS if "motion" in attrs else DEPS[:2]))
+            assert module.channel is not None
+            client = GenericClient(HAND_EYE, module.channel)
+            reply = await client.do_command({"run_calibration": True})
+            result = reply["run_calibration"]
+            estimate = frame_pose(result["frame"])
+            assert estimate.translation_distance_to(cell.scene.mount) * 1000.0 <= 0.5
+            assert math.degrees(estimate.rotation_angle_to(cell.scene.mount)) <= 0.05
+            expected_parent = "arm" if setup is Setup.EYE_IN_HAND else "arm_origin"
+            assert result["frame"]["parent"] == expected_parent
+            assert result["solver"] == "bundle"
+            assert len(result["std"]["translation_mm"]) == 3
+            # The session folder is a data set in the module's data directory.
+            session = Path(result["session_dir"])
+            assert session.parent == data_dir / "sessions"
+            assert len(load_dataset(session).frames) == 8
+            status = await client.get_status()
+            assert status["state"] == "done"
+            assert status["kept"] == 8.0  # a Struct carries every number as a float
+            # The module's logs reach the parent (as viam-server collects them).
+            for _ in range(50):
+                if any("calibration done" in line for line in parent.logs):
+                    break
+                await asyncio.sleep(0.05)
+            assert any("calibration done" in line for line in parent.logs)
+
+    asyncio.run(scenario())
+
+
+def test_module_protocol_bad_config_reconfigure_and_remove() -> None:
+    cell = make_cell(seed=6, n_views=4)
+
+    async def scenario() -> None:
+        async with module_and_parent(cell) as (parent, module, stub, _):
+            bad = _hand_eye_config(cell, arm_name=None)
+            with pytest.raises(GRPCError, match=r"Missing required arm_name attribute\."):
+                await stub.ValidateConfig(ValidateConfigRequest(config=bad))
+            with pytest.raises(GRPCError, match=r"'magic' is not a valid solver"):
+                await stub.AddResource(add_request(_hand_eye_config(cell, solver="magic"), DEPS[:2]))
+            await _add_tracker(parent, module, stub)
+            await stub.AddResource(add_request(_hand_eye_config(cell), DEPS[:2]))
+            assert module.channel is not None
+            client = GenericClient(HAND_EYE, module.channel)
+            assert (await client.get_status())["solver"] == "opencv"
+            changed = _hand_eye_config(cell, solver="hybrid", sleep_seconds=0.25)
+            await stub.ReconfigureResource(ReconfigureResourceRequest(config=changed, dependencies=DEPS[:2]))
+            status = await client.get_status()
+            assert (status["solver"], status["sleep_seconds"]) == ("hybrid", 0.25)
+            reply = await client.do_command({"check_bodies": True})
+            assert reply["check_bodies"].startswith("Number of tracked bodies seen:") or reply[
+                "check_bodies"
+            ] == "No tracked bodies found in image"
+            await stub.RemoveResource(RemoveResourceRequest(name=f"{GENERIC_API}/{HAND_EYE}"))
+            with pytest.raises(GRPCError, match=r"not found|NotFound|ResourceNotFound"):
+                await client.do_command({"get_status": True})
+            # The module keeps serving its other resources.
+            camcal = component_config(
+                "camcal", GENERIC_API, "handeye:calibration:camera_calibration", {"pattern_size": [9, 6], "square_size_mm": 30}
+            )
+            await stub.AddResource(add_request(camcal, []))
+            reply = await GenericClient("camcal", module.channel).do_command({"calibrate_camera": {"images": []}})
+            assert reply == {"success": False, "error": "At least one image is required for calibration."}
+
+    asyncio.run(scenario())
