@@ -26,7 +26,6 @@ from handeye.dataset import (
     dataset_from_dict,
     dataset_to_dict,
     load_dataset,
-    pose_from_rounded_matrix,
     save_dataset,
 )
 from handeye.errors import InvalidInputError
@@ -148,12 +147,12 @@ def test_dataset_camera_is_optional(folder: Path) -> None:
 def test_dataset_rounded_rotation_is_accepted_and_projected() -> None:
     m = _pose().as_matrix()
     rounded = np.round(m, 6)
-    pose = pose_from_rounded_matrix(rounded)
+    pose = Pose.from_matrix(rounded)
     assert_pose_close(pose, _pose(), rot_tol_rad=1e-5, trans_tol_m=1e-6)
     skewed = m.copy()
     skewed[0, 0] += 0.01
     with pytest.raises(InvalidInputError, match="orthonormal"):
-        pose_from_rounded_matrix(skewed)
+        Pose.from_matrix(skewed)
 
 
 # ---- invalid data sets: each fails with a message naming frame, field, expected, got ------------

@@ -42,7 +42,7 @@ import numpy as np
 
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
-from handeye.geometry import Pose, project_to_rotation
+from handeye.geometry import Pose
 from handeye.setup import Setup
 from handeye.targets import Target, target_from_dict
 from handeye.targets.base import Detection
@@ -53,8 +53,6 @@ FORMAT_TAG = "handeye.dataset/1"
 DATASET_FILE = "dataset.json"
 MAX_TRANSLATION_M = 10.0
 """Largest accepted |translation| of a stored pose; beyond it the value is probably in mm."""
-ROUNDED_ROTATION_TOL = 1e-4
-"""Largest |R^T R - I| accepted (and projected onto SO(3)) for rotations printed with few digits."""
 _TOP_KEYS = ("format", "setup", "target", "camera", "meta", "frames")
 _FRAME_KEYS = ("name", "time_s", "base_T_flange", "image", "corners", "camera_T_target", "meta")
 
@@ -215,23 +213,6 @@ class Dataset:
         return self.root / path
 
 
-def pose_from_rounded_matrix(matrix: Any, *, tol: float = ROUNDED_ROTATION_TOL) -> Pose:
-    """Build a pose from a 4x4 matrix whose rotation was printed with few digits.
-
-    A rotation block within `tol` of orthonormal (and with det > 0) is projected onto SO(3);
-    anything else goes to `Pose.from_matrix` unchanged and fails there.
-
-    Raises:
-        InvalidInputError: If the matrix is not a rigid transform.
-    """
-    m = np.array(matrix, dtype=np.float64)
-    if m.shape == (4, 4) and np.all(np.isfinite(m)):
-        r = m[:3, :3]
-        if np.max(np.abs(r.T @ r - np.eye(3))) <= tol and np.linalg.det(r) > 0:
-            m[:3, :3] = project_to_rotation(r)
-    return Pose.from_matrix(m)
-
-
 def _check_ids(ids: Any, target: Target, where: str) -> None:
     ids_arr = np.asarray(ids).reshape(-1)
     bad = ids_arr[(ids_arr < 0) | (ids_arr >= target.n_corners)]
@@ -253,7 +234,7 @@ def _pose_field(value: Any, where: str) -> Pose:
         msg = f"{where}: expected a 4x4 matrix of numbers, got {value!r:.60}"
         raise InvalidInputError(msg) from None
     try:
-        return pose_from_rounded_matrix(matrix)
+        return Pose.from_matrix(matrix)
     except InvalidInputError as err:
         msg = f"{where}: {err}"
         raise InvalidInputError(msg) from None
@@ -545,7 +526,6 @@ __all__ = [
     "DATASET_FILE",
     "FORMAT_TAG",
     "MAX_TRANSLATION_M",
-    "ROUNDED_ROTATION_TOL",
     "Dataset",
     "Frame",
     "FrameKind",
@@ -553,6 +533,5 @@ __all__ = [
     "dataset_from_dict",
     "dataset_to_dict",
     "load_dataset",
-    "pose_from_rounded_matrix",
     "save_dataset",
 ]

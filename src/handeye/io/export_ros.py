@@ -32,7 +32,7 @@ from typing import Any
 
 import yaml
 
-from handeye.dataset import Dataset, pose_from_rounded_matrix
+from handeye.dataset import Dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.io.import_common import import_meta, make_frame, resolve_setup, write_dataset
@@ -190,7 +190,7 @@ def _sample_pose(value: Any, where: str) -> Pose:
         raise InvalidInputError(msg)
     rows = [[float(v) for v in value[4 * r : 4 * r + 4]] for r in range(4)]
     try:
-        return pose_from_rounded_matrix(rows)
+        return Pose.from_matrix(rows)
     except InvalidInputError as err:
         msg = f"{where}: {err}"
         raise InvalidInputError(msg) from None

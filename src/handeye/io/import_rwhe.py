@@ -14,8 +14,9 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-from handeye.dataset import Dataset, pose_from_rounded_matrix
+from handeye.dataset import Dataset
 from handeye.errors import InvalidInputError
+from handeye.geometry import Pose
 from handeye.io.import_common import (
     check_unique_names,
     image_reference,
@@ -149,7 +150,7 @@ def import_rwhe(
             continue
         where = f"{POSES_FILE} line {line_no}"
         try:
-            base_T_flange = pose_from_rounded_matrix([values[r * 4 : r * 4 + 4] for r in range(4)])
+            base_T_flange = Pose.from_matrix([values[r * 4 : r * 4 + 4] for r in range(4)])
         except InvalidInputError as err:
             msg = f"{where}: {err}"
             raise InvalidInputError(msg) from None

@@ -20,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from handeye.dataset import Dataset, pose_from_rounded_matrix
+from handeye.dataset import Dataset
 from handeye.errors import InvalidInputError
+from handeye.geometry import Pose
 from handeye.io.import_common import (
     check_unique_names,
     image_reference,
@@ -160,7 +161,7 @@ def import_tabb(
         b_m = b_mm.copy()
         b_m[:3, 3] /= MM_PER_M
         try:
-            flange_T_base = pose_from_rounded_matrix(b_m)
+            flange_T_base = Pose.from_matrix(b_m)
         except InvalidInputError as err:
             msg = f"{where}: {err}"
             raise InvalidInputError(msg) from None

@@ -22,7 +22,6 @@ from typing import Any
 
 import numpy as np
 
-from handeye.dataset import pose_from_rounded_matrix
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose, chordal_mean
 from handeye.io.export import optical_to_body as to_body
@@ -46,7 +45,7 @@ REFINING_SOLVERS = {
 
 def _mount(entry: Mapping[str, Any], key: str, where: str) -> Pose:
     try:
-        return pose_from_rounded_matrix(entry[key])
+        return Pose.from_matrix(entry[key])
     except (InvalidInputError, ValueError, TypeError) as err:
         msg = f"{where}.{key}: {err}"
         raise InvalidInputError(msg) from None
