@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import json
-from collections.abc import Sequence
+import shutil
+import sys
+import tempfile
+import threading
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -141,7 +148,7 @@ def test_calibrate_needs_a_source(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exit_info:
         _main(["calibrate", "--out", "x"])
     assert exit_info.value.code == 2
-    assert "one of the arguments --sim --resume is required" in capsys.readouterr().err
+    assert "one of the arguments --sim --viam --resume is required" in capsys.readouterr().err
 
 
 def test_calibrate_refuses_an_existing_session_folder(
@@ -151,3 +158,180 @@ def test_calibrate_refuses_an_existing_session_folder(
     assert _main(["calibrate", "--sim", "--n-poses", "3", "--out", str(out)]) == 0
     assert _main(["calibrate", "--sim", "--n-poses", "3", "--out", str(out)]) == 1
     assert "already holds session.json" in capsys.readouterr().err
+
+
+# ---- --viam: a Viam machine (the simulated parent of tests/viam, served on a unix socket) ----
+
+VIAM_HELPERS = Path(__file__).resolve().parents[1] / "viam"
+KEY_ID = "0b8e1f1e-3c1d-4a5e-9f00-2f6b1b9c1a11"
+SECRET = "not-a-real-key-3f9a"
+
+
+@contextlib.contextmanager
+def _served_cell(tmp_path: Path, **cell_args: Any) -> Iterator[tuple[Any, Path]]:
+    """A simulated cell served by the SDK's gRPC services on a unix socket, in a thread."""
+    if str(VIAM_HELPERS) not in sys.path:
+        sys.path.insert(0, str(VIAM_HELPERS))
+    from viam_parent import SimParent
+    from viam_sim import TRACKER, component_config, make_cell, tracker_attributes
+
+    from handeye.viam.service import ChessboardTracker
+
+    cell = make_cell(**cell_args)
+    tracker = ChessboardTracker.new(
+        component_config(
+            TRACKER, "rdk:component:pose_tracker", "handeye:calibration:chessboard", tracker_attributes()
+        ),
+        cell.dependencies(),
+    )
+    folder = Path(tempfile.mkdtemp(prefix="he-cli-", dir="/tmp"))
+    loop = asyncio.new_event_loop()
+    thread = threading.Thread(target=loop.run_forever, daemon=True)
+    thread.start()
+    parent = SimParent([cell.arm, cell.camera, cell.motion, tracker], folder / "machine.sock")
+    asyncio.run_coroutine_threadsafe(parent.start(), loop).result(10)
+    try:
+        yield cell, parent.path
+    finally:
+        asyncio.run_coroutine_threadsafe(parent.stop(), loop).result(10)
+        loop.call_soon_threadsafe(loop.stop)
+        thread.join(5)
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _viam_config(tmp_path: Path, cell: Any, **overrides: Any) -> Path:
+    config: dict[str, Any] = {
+        "arm_name": "arm",
+        "calibration_type": cell.scene.setup.value,
+        "poses": cell.pose_dicts,
+        "motion": "motion",
+        "camera_name": "cam",
+        "pattern_size": [9, 6],
+        "square_size_mm": 30,
+        "sleep_seconds": 0,
+        "camera_retry_sleep_seconds": 0,
+        "solver": "bundle",
+        "method": "CALIB_HAND_EYE_PARK",
+    }
+    config.update(overrides)
+    config = {k: v for k, v in config.items() if v is not None}
+    path = tmp_path / "cell.json"
+    path.write_text(json.dumps(config))
+    return path
+
+
+def _machine_env(monkeypatch: pytest.MonkeyPatch, address: Path) -> None:
+    monkeypatch.setenv("VIAM_MACHINE_ADDRESS", str(address))
+    monkeypatch.setenv("VIAM_MACHINE_API_KEY_ID", KEY_ID)
+    monkeypatch.setenv("VIAM_MACHINE_API_KEY", SECRET)
+
+
+def _no_secret_in(folder: Path, *texts: str) -> None:
+    for text in texts:
+        assert SECRET not in text
+    for path in folder.rglob("*.json"):
+        assert SECRET not in path.read_text()
+
+
+@pytest.mark.slow
+def test_calibrate_viam_captures_solves_and_resumes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from handeye.viam._devices import ViamRobot
+
+    with _served_cell(tmp_path, seed=3, n_views=6) as (cell, address):
+        _machine_env(monkeypatch, address)
+        config = _viam_config(tmp_path, cell)
+        out = tmp_path / "viam-run"
+        real_move = ViamRobot.move_to_pose
+        calls = {"n": 0}
+
+        def interrupted(self: ViamRobot, pose: Pose) -> None:
+            calls["n"] += 1
+            if calls["n"] == 4:
+                raise KeyboardInterrupt
+            real_move(self, pose)
+
+        monkeypatch.setattr(ViamRobot, "move_to_pose", interrupted)
+        assert cli_main.main(["calibrate", "--viam", str(config), "--out", str(out)]) == 130
+        first = capsys.readouterr()
+        assert _plan_indices(out) == [0, 1, 2]
+        meta = load_session(out).meta
+        assert meta["backend"] == "viam"
+        assert meta["viam"]["config"]["arm_name"] == "arm"
+
+        monkeypatch.setattr(ViamRobot, "move_to_pose", real_move)
+        assert cli_main.main(["calibrate", "--resume", str(out), "--json"]) == 0
+        second = capsys.readouterr()
+        document = json.loads(second.out)
+        assert _plan_indices(out) == list(range(6))
+        assert document["solver"] == "bundle"
+        mount = Pose.from_matrix(document["flange_T_camera"])
+        assert mount.translation_distance_to(cell.scene.mount) < 5e-4
+        assert mount.rotation_angle_to(cell.scene.mount) < np.deg2rad(0.05)
+        _no_secret_in(out, first.out, first.err, second.out, second.err)
+
+
+@pytest.mark.slow
+def test_calibrate_viam_with_a_pose_tracker_and_a_dotenv_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with _served_cell(tmp_path, seed=4, n_views=5) as (cell, address):
+        for name in ("VIAM_MACHINE_ADDRESS", "VIAM_MACHINE_API_KEY_ID", "VIAM_MACHINE_API_KEY"):
+            monkeypatch.delenv(name, raising=False)
+        work = tmp_path / "work"
+        work.mkdir()
+        (work / ".env").write_text(
+            f"VIAM_MACHINE_ADDRESS={address}\nexport VIAM_MACHINE_API_KEY_ID='{KEY_ID}'\n"
+            f'VIAM_MACHINE_API_KEY="{SECRET}"\n'
+        )
+        monkeypatch.chdir(work)
+        config = _viam_config(
+            tmp_path,
+            cell,
+            camera_name=None,
+            pattern_size=None,
+            square_size_mm=None,
+            pose_tracker="tracker",
+            motion=None,
+            poses=None,
+            joint_positions=cell.joint_positions,
+            solver=None,
+            method=None,
+        )
+        out = tmp_path / "tracker-run"
+        argv = ["-v", "calibrate", "--viam", str(config), "--out", str(out), "--solver", "opencv"]
+        assert cli_main.main(argv) == 0
+        captured = capsys.readouterr()
+        assert "session: 5/5 frames kept" in captured.out
+        assert "pose tracker tracker" in captured.err
+        document = json.loads((out / "result.json").read_text())
+        mount = Pose.from_matrix(document["flange_T_camera"])
+        assert mount.translation_distance_to(cell.scene.mount) < 1e-3
+        _no_secret_in(out, captured.out, captured.err)
+
+
+def test_calibrate_viam_needs_an_address(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for name in ("VIAM_MACHINE_ADDRESS", "VIAM_MACHINE_API_KEY_ID", "VIAM_MACHINE_API_KEY"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.chdir(tmp_path)
+    config = tmp_path / "cell.json"
+    config.write_text(
+        json.dumps(
+            {
+                "arm_name": "arm",
+                "calibration_type": "eye-in-hand",
+                "joint_positions": [[0, 0, 0, 0, 0, 0]],
+                "camera_name": "cam",
+                "pattern_size": [9, 6],
+                "square_size_mm": 30,
+            }
+        )
+    )
+    assert _main(["calibrate", "--viam", str(config), "--out", str(tmp_path / "o")]) == 1
+    assert "VIAM_MACHINE_ADDRESS: expected the machine address" in capsys.readouterr().err
+    config.write_text(json.dumps({"arm_name": "arm"}))
+    assert _main(["calibrate", "--viam", str(config), "--out", str(tmp_path / "o")]) == 1
+    assert "expected exactly one image source" in capsys.readouterr().err

@@ -151,9 +151,9 @@ def test_module_protocol_bad_config_reconfigure_and_remove() -> None:
             bad = _hand_eye_config(cell, arm_name=None)
             with pytest.raises(GRPCError, match=r"Missing required arm_name attribute\."):
                 await stub.ValidateConfig(ValidateConfigRequest(config=bad))
+            await _add_tracker(parent, module, stub)
             with pytest.raises(GRPCError, match=r"'magic' is not a valid solver"):
                 await stub.AddResource(add_request(_hand_eye_config(cell, solver="magic"), DEPS[:2]))
-            await _add_tracker(parent, module, stub)
             await stub.AddResource(add_request(_hand_eye_config(cell), DEPS[:2]))
             assert module.channel is not None
             client = GenericClient(HAND_EYE, module.channel)
@@ -167,7 +167,7 @@ def test_module_protocol_bad_config_reconfigure_and_remove() -> None:
                 "check_bodies"
             ] == "No tracked bodies found in image"
             await stub.RemoveResource(RemoveResourceRequest(name=f"{GENERIC_API}/{HAND_EYE}"))
-            with pytest.raises(GRPCError, match=r"not found|NotFound|ResourceNotFound"):
+            with pytest.raises(GRPCError, match=r"No resource with name \"hand-eye\" found"):
                 await client.do_command({"get_status": True})
             # The module keeps serving its other resources.
             camcal = component_config(

@@ -99,6 +99,7 @@ class ModuleProcess:
             stderr=subprocess.STDOUT,
         )
         self.channel: Channel | None = None
+        self._closed_output: str | None = None
 
     async def connect(self, timeout_s: float = 30.0) -> ModuleServiceStub:
         """Wait for the socket, then return a stub."""
@@ -119,7 +120,9 @@ class ModuleProcess:
         return self._log.read().decode(errors="replace")[-4000:]
 
     def close(self) -> str:
-        """Stop the module; return the tail of its output."""
+        """Stop the module (once); return the tail of its output."""
+        if self._closed_output is not None:
+            return self._closed_output
         if self.channel is not None:
             self.channel.close()
         if self.process.poll() is None:
@@ -131,6 +134,7 @@ class ModuleProcess:
                 self.process.wait()
         out = self.output()
         self._log.close()
+        self._closed_output = out
         return out
 
 

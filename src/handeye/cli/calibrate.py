@@ -1,6 +1,8 @@
 """`handeye calibrate`: capture a data set through a robot and camera, then solve it.
 
 `--sim` drives the simulator (a rendered camera on a simulated arm with realistic noise);
+`--viam CONFIG.json` drives a Viam machine (`handeye.viam.backend`: address and API key from
+`VIAM_MACHINE_ADDRESS`, `VIAM_MACHINE_API_KEY_ID`, `VIAM_MACHINE_API_KEY` or a `.env` file);
 `--resume DIR` continues an interrupted session in DIR with the backend recorded there.
 Each backend supplies a `Robot`, a `Camera`, a target and a pose plan; the capture loop
 (`handeye.session`) and the solve are shared. A backend is registered in `BACKENDS` with a
@@ -37,6 +39,7 @@ logger = logging.getLogger(__name__)
 
 EPILOG = """examples:
   handeye calibrate --sim --out sim-run/
+  handeye calibrate --viam cell.json --out viam-run/   # VIAM_MACHINE_ADDRESS etc. or .env
   handeye calibrate --sim --setup eye-to-hand --robot panda --n-poses 20 --plan best --out e2h/
   handeye calibrate --resume sim-run/
   handeye calibrate --resume sim-run/ --n-poses 25      # extend a finished session
@@ -48,6 +51,7 @@ ATTEMPTS_PER_POSE = 3
 """Default `--max-attempts` is this many times `--n-poses`."""
 
 SIM_BACKEND = "sim"
+VIAM_BACKEND = "viam"
 
 
 class PlanKind(str, Enum):
@@ -331,8 +335,28 @@ class Backend(Protocol):
         ...
 
 
-BACKENDS: dict[str, Callable[..., Backend]] = {SIM_BACKEND: SimBackend.from_meta}
-"""Backend name (`meta.backend` in `session.json`) -> `from_meta(meta, *, where)` constructor."""
+def _viam_from_meta(meta: Mapping[str, Any], *, where: str) -> Backend:
+    from handeye.viam.backend import ViamBackend
+
+    return ViamBackend.from_meta(meta, where=where)
+
+
+BACKENDS: dict[str, Callable[..., Backend]] = {
+    SIM_BACKEND: SimBackend.from_meta,
+    VIAM_BACKEND: _viam_from_meta,
+}
+"""Backend name (`meta.backend` in `session.json`) -> `from_meta(meta, *, where)` constructor.
+
+Optional backend members the command uses when present: `session_settings()` (settling and
+camera-retry keywords of `run_session`), `default_n_poses` / `default_max_attempts`,
+`solver` / `method` (preferences for the solve) and `close()`.
+"""
+
+
+def _close(backend: Any) -> None:
+    close = getattr(backend, "close", None)
+    if close is not None:
+        close()
 
 
 # ---- progress -------------------------------------------------------------------------------
@@ -381,7 +405,9 @@ def session_summary(result: SessionResult) -> str:
     return "\n".join(lines) + "\n"
 
 
-def solve_folder(folder: Path, args: argparse.Namespace, *, solver: str) -> tuple[Any, Any]:
+def solve_folder(
+    folder: Path, args: argparse.Namespace, *, solver: str, method: str = "all"
+) -> tuple[Any, Any]:
     """Detect and solve the data set in `folder`; return (prepared frames, calibration).
 
     Raises:
@@ -394,7 +420,7 @@ def solve_folder(folder: Path, args: argparse.Namespace, *, solver: str) -> tupl
 
     dataset = load_dataset(folder)
     prepared = prepare_dataset(dataset, progress=progress_callback("detecting", args))
-    cal: Calibration = calibrate_prepared(prepared, solver=solver, method="all")
+    cal: Calibration = calibrate_prepared(prepared, solver=solver, method=method)
     return prepared, cal
 
 
@@ -445,9 +471,19 @@ def add_parser(subparsers: Any) -> None:
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--sim", action="store_true", help="use the simulator")
     source.add_argument(
+        "--viam",
+        metavar="CONFIG",
+        type=Path,
+        help="use a Viam machine: CONFIG.json holds the hand-eye service's attributes and "
+        "the image source (pose_tracker, or camera_name and the target); the connection comes "
+        "from VIAM_MACHINE_ADDRESS, VIAM_MACHINE_API_KEY_ID, VIAM_MACHINE_API_KEY or .env",
+    )
+    source.add_argument(
         "--resume", metavar="DIR", type=Path, help="continue the session in DIR and solve"
     )
-    parser.add_argument("--out", type=Path, metavar="DIR", help="session folder (with --sim)")
+    parser.add_argument(
+        "--out", type=Path, metavar="DIR", help="session folder (with --sim or --viam)"
+    )
     parser.add_argument(
         "--setup", default="eye-in-hand", choices=("eye-in-hand", "eye-to-hand"), help="(--sim)"
     )
@@ -466,7 +502,8 @@ def add_parser(subparsers: Any) -> None:
         type=int,
         default=None,
         metavar="N",
-        help=f"frames to keep (default {DEFAULT_N_POSES}; with --resume: as stored)",
+        help=f"frames to keep (default {DEFAULT_N_POSES}, --viam: the configured positions or "
+        "pose_sampling.n_poses; with --resume: as stored)",
     )
     parser.add_argument(
         "--max-attempts",
@@ -477,7 +514,9 @@ def add_parser(subparsers: Any) -> None:
         "as stored)",
     )
     parser.add_argument(
-        "--solver", default=DEFAULT_SOLVER, help=f"solver of the result (default {DEFAULT_SOLVER})"
+        "--solver",
+        default=None,
+        help=f"solver of the result (default {DEFAULT_SOLVER}; --viam: CONFIG's solver if set)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON result document")
     parser.set_defaults(func=run)
@@ -518,6 +557,42 @@ def _start_sim(args: argparse.Namespace) -> tuple[Backend, SessionResult]:
     return backend, result
 
 
+def _start_viam(args: argparse.Namespace) -> tuple[Backend, SessionResult]:
+    from handeye.errors import InvalidInputError
+    from handeye.session import run_session
+    from handeye.viam.backend import ViamBackend
+
+    if args.out is None:
+        msg = "--out: expected the session folder to write, got none (--viam needs --out DIR)"
+        raise InvalidInputError(msg)
+    backend = ViamBackend.from_config_file(args.viam)
+    try:
+        n_poses = backend.default_n_poses if args.n_poses is None else args.n_poses
+        max_attempts = (
+            max(backend.default_max_attempts, n_poses)
+            if args.max_attempts is None
+            else args.max_attempts
+        )
+        if not getattr(args, "quiet", False):
+            sys.stderr.write(backend.describe() + "\n")
+        result = run_session(
+            backend.robot,
+            backend.camera,
+            backend.plan(max_attempts=max_attempts),
+            target=backend.target,
+            setup=backend.setup,
+            folder=args.out,
+            n_poses=n_poses,
+            max_attempts=max_attempts,
+            progress=SessionReporter(args),
+            meta=backend.meta(),
+            **backend.session_settings(),
+        )
+    finally:
+        backend.close()
+    return backend, result
+
+
 def resume(
     folder: Path, args: argparse.Namespace, *, n_poses: int | None, max_attempts: int | None
 ) -> tuple[Backend, SessionResult]:
@@ -539,33 +614,42 @@ def resume(
             f"{state.next_plan_index}\n{backend.describe()}\n"
         )
     total_attempts = state.max_attempts if max_attempts is None else max_attempts
-    result = resume_session(
-        folder,
-        backend.robot,
-        backend.camera,
-        backend.plan(max_attempts=total_attempts),
-        n_poses=n_poses,
-        max_attempts=max_attempts,
-        progress=SessionReporter(args),
-    )
+    try:
+        result = resume_session(
+            folder,
+            backend.robot,
+            backend.camera,
+            backend.plan(max_attempts=total_attempts),
+            n_poses=n_poses,
+            max_attempts=max_attempts,
+            progress=SessionReporter(args),
+        )
+    finally:
+        _close(backend)
     return backend, result
 
 
 def run(args: argparse.Namespace) -> int:
     """Capture (or resume), solve, print the result and write `result.json`."""
     from handeye.cli._common import print_json
-    from handeye.cli.solve import render_table
+    from handeye.cli.solve import DEFAULT_SOLVER, render_table
     from handeye.errors import InvalidInputError
 
     if args.resume is not None:
         if args.out is not None:
             msg = f"--out: the resumed session writes to its own folder {args.resume}, got --out {args.out}"
             raise InvalidInputError(msg)
-        _, result = resume(args.resume, args, n_poses=args.n_poses, max_attempts=args.max_attempts)
+        backend, result = resume(
+            args.resume, args, n_poses=args.n_poses, max_attempts=args.max_attempts
+        )
+    elif args.viam is not None:
+        backend, result = _start_viam(args)
     else:
-        _, result = _start_sim(args)
+        backend, result = _start_sim(args)
     _check_min_frames(result)
-    _, cal = solve_folder(result.folder, args, solver=args.solver)
+    solver = args.solver or getattr(backend, "solver", None) or DEFAULT_SOLVER
+    method = getattr(backend, "method", None) or "all"
+    _, cal = solve_folder(result.folder, args, solver=solver, method=method)
     doc = write_result(result.folder, cal)
     if args.json:
         print_json(doc)
@@ -580,6 +664,7 @@ def run(args: argparse.Namespace) -> int:
 
 __all__ = [
     "BACKENDS",
+    "VIAM_BACKEND",
     "Backend",
     "PlanKind",
     "SessionReporter",

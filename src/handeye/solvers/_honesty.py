@@ -77,20 +77,21 @@ def inflation_factors(model_cov: FloatArray, jackknife_cov: FloatArray) -> tuple
 
 
 def honest_covariance(
-    model_cov: FloatArray, si: FloatArray | None, bi: FloatArray | None
+    model_cov: FloatArray, blocks: tuple[FloatArray, FloatArray] | None
 ) -> tuple[FloatArray, tuple[float, float]]:
     """The mount covariance to report: the model's, scaled per block by the jackknife.
 
     Args:
         model_cov: Model-based 6x6 mount covariance (w, v).
-        si: Per-frame reduced blocks (None: no jackknife).
-        bi: Per-frame reduced gradients (None: no jackknife).
+        blocks: Per-frame reduced blocks `S_i` (n, ng, ng) and gradients `b_i` (n, ng) at the
+            optimum (`frame_reduced_blocks`); None: no jackknife.
 
     Returns:
         (6x6 covariance, (rotation factor, translation factor) applied to the variances).
     """
-    if si is None or bi is None or si.shape[0] < MIN_JACKKNIFE_FRAMES:
+    if blocks is None or blocks[0].shape[0] < MIN_JACKKNIFE_FRAMES:
         return model_cov, (1.0, 1.0)
+    si, bi = blocks
     try:
         jk = jackknife_covariance(si, bi)[:6, :6]
     except SolverError:

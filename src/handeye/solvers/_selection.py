@@ -32,6 +32,12 @@ SELECTION_MIN_GAIN = 0.10
 the VCE model (random robot noise gives a few per cent at most; systematic real-robot errors
 tens of per cent)."""
 
+SELECTION_MIN_GAIN_EXACT = 0.15
+"""Smallest relative gain for the robot-exact candidate. Trusting the robot fully gives the
+smallest error bars, so it must earn its place more clearly than the other candidates: on
+the real sets it gains 21 % (Tabb) and 57 % (industrial); on simulated arms with kinematic
+error it gains less and the estimated noise is kept."""
+
 INFLATION_FACTOR = 3.0
 """Robot sigma multiplier of the inflated candidate model."""
 
@@ -132,6 +138,7 @@ def select_robot_model(fit: NoiseFit, *, cv_folds: int, max_iterations: int) -> 
         (RobotModel.ESTIMATED, 1.0, r, t),
         (RobotModel.DEFLATED, DEFLATION_FACTOR, DEFLATION_FACTOR * r, DEFLATION_FACTOR * t),
         (RobotModel.INFLATED, INFLATION_FACTOR, INFLATION_FACTOR * r, INFLATION_FACTOR * t),
+        (RobotModel.EXACT, 0.0, 0.0, 0.0),
     ]
     lever = float(np.median(np.linalg.norm(bm.chain(data, fit.state).c_t, axis=1)))
     if r > 0.0 and t > 0.0 and lever > 0.0:
@@ -200,19 +207,23 @@ def select_robot_model(fit: NoiseFit, *, cv_folds: int, max_iterations: int) -> 
                 diff_se_px2=se,
             )
         )
-    best = min(range(len(cands_list)), key=lambda i: cands_list[i].diff_vs_estimated_px2)
-    cb = cands_list[best]
     base_mse = float(np.mean(base))
-    gain = -cb.diff_vs_estimated_px2 / base_mse if base_mse > 0.0 else 0.0
-    if (
-        best != 0
-        and -cb.diff_vs_estimated_px2 > SELECTION_Z * cb.diff_se_px2
-        and gain >= SELECTION_MIN_GAIN
-    ):
+
+    def gain_of(c: ModelCandidate) -> float:
+        return -c.diff_vs_estimated_px2 / base_mse if base_mse > 0.0 else 0.0
+
+    def qualifies(c: ModelCandidate) -> bool:
+        needed = SELECTION_MIN_GAIN_EXACT if c.model is RobotModel.EXACT else SELECTION_MIN_GAIN
+        return -c.diff_vs_estimated_px2 > SELECTION_Z * c.diff_se_px2 and gain_of(c) >= needed
+
+    eligible = [i for i in range(1, len(cands_list)) if qualifies(cands_list[i])]
+    if eligible:
+        best = min(eligible, key=lambda i: cands_list[i].diff_vs_estimated_px2)
+        cb = cands_list[best]
         reason = (
             f"{cb.model.value} (x{cb.scale:g}) predicts held-out corners better than the VCE "
-            f"estimate by {-cb.diff_vs_estimated_px2:.3g} px^2 per frame ({100 * gain:.0f} % of "
-            f"its MSE, > {SELECTION_Z:g} SE = {SELECTION_Z * cb.diff_se_px2:.3g})"
+            f"estimate by {-cb.diff_vs_estimated_px2:.3g} px^2 per frame ({100 * gain_of(cb):.0f} % "
+            f"of its MSE, > {SELECTION_Z:g} SE = {SELECTION_Z * cb.diff_se_px2:.3g})"
         )
         chosen_fit = fits[best]
         fit.state, fit.levels, fit.info = chosen_fit.state, chosen_fit.levels, chosen_fit.info

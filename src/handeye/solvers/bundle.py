@@ -35,9 +35,11 @@ Stages of `solve_bundle`:
        k2, p1, p2, k3 as global parameters), kept only if the views determine them (focal and
        principal-point standard deviations) and - when the robot model is cross-validated -
        only if they predict held-out corners clearly better than the given intrinsics.
-    5. Robot-noise model choice: internal K-fold cross-validation over candidate models (exact
-       robot, the VCE estimate deflated x0.1, the estimate, inflated x3, and an isotropic
-       variant with rotation and translation noise matched at the target distance). Each is
+    5. Robot-noise model choice (`handeye.solvers._selection`): internal K-fold
+       cross-validation over candidate models (the VCE estimate, deflated x0.1, inflated x3,
+       and an isotropic variant with rotation and translation noise matched at the target
+       distance; not the exact robot, which pushes a systematic kinematic error wholly into
+       the mount). Each is
        fitted on all frames with its own re-estimated pixel noise; each fold's training fit is
        then one exact Gauss-Newton step on the reduced system without the held-out frames'
        terms, and the held-out corners are predicted through their measured robot poses. The
@@ -45,7 +47,7 @@ Stages of `solve_bundle`:
        `SELECTION_MIN_GAIN` of its mean squared error and by more than `SELECTION_Z` standard
        errors of the paired per-frame differences. Random robot noise (the VCE model is then
        right) gives a few per cent at most; systematic errors of real robots tens of per cent,
-       in favour of trusting the robot more.
+       in favour of trusting the robot more (the deflated model).
     6. Covariance of the fitted model: the mount block of the inverse reduced information
        matrix (Y, d and intrinsics marginalised by the Schur complement), with the estimated
        noise levels and robot priors; its rotation / translation blocks are scaled up when a
@@ -67,6 +69,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from handeye._types import FloatArray
 from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
 from handeye.geometry import Pose
@@ -133,7 +136,10 @@ EXACT_DATA_TOL = 1e-12
 """Free corrections below this (rad, m) mean noise-free robot data."""
 
 
-# ---- helpers --------------------------------------------------------------------------------
+DEFAULT_OPTIONS = BundleOptions()
+"""Options used when none are given."""
+
+
 def solve_bundle(
     *,
     setup: Setup | str,
@@ -475,11 +481,12 @@ def solve_bundle(
         d = fit.state.delta[k]
         corrections[i] = Pose.from_rotvec(d[:3], d[3:])
     rmse = float(np.sqrt(np.mean(lin.pix_res**2))) if fit.data.n_corners else 0.0
+    blocks: tuple[FloatArray, FloatArray] | None
     try:
-        si, bi = frame_reduced_blocks(fit.data, lin, weights, neq)
+        blocks = frame_reduced_blocks(fit.data, lin, weights, neq)
     except SolverError:
-        si = bi = None
-    cov, inflation = honest_covariance(s_inv[:6, :6], si, bi)
+        blocks = None
+    cov, inflation = honest_covariance(s_inv[:6, :6], blocks)
     if inflation != (1.0, 1.0):
         logger.info(
             "covariance scaled by the frame jackknife: rotation x%.2f, translation x%.2f (variance)",

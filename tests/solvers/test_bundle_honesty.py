@@ -1,0 +1,102 @@
+"""Tests of the misspecification-robust bundle covariance (`handeye.solvers._honesty`)."""
+
+from __future__ import annotations
+
+import numpy as np
+from test_bundle import _scene, _solve
+
+from handeye.geometry import Pose
+from handeye.setup import Setup
+from handeye.solvers._honesty import (
+    JACKKNIFE_MIN_RATIO,
+    MIN_JACKKNIFE_FRAMES,
+    honest_covariance,
+    inflation_factors,
+    jackknife_covariance,
+)
+from handeye.solvers._selection import RobotModel
+
+
+def _linear_blocks(rng: np.random.Generator, n: int, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Frames of a linear model with unit information each and gradients of std `scale`."""
+    si = np.repeat(np.eye(12)[None], n, axis=0)
+    bi = scale * rng.standard_normal((n, 12))
+    bi -= bi.mean(axis=0)  # the optimum: sum_i b_i = 0
+    return si, bi
+
+
+def test_jackknife_covariance_matches_the_sandwich_of_a_linear_model(
+    rng: np.random.Generator,
+) -> None:
+    si, bi = _linear_blocks(rng, 40, 1.0)
+    jk = jackknife_covariance(si, bi)
+    n = len(bi)
+    # Delete-one steps are b_i / (n - 1); their scatter is the sandwich up to (n/(n-1)).
+    expected = bi.T @ bi / (n * (n - 1))
+    np.testing.assert_allclose(jk, expected, rtol=1e-9, atol=1e-15)
+
+
+def test_honest_covariance_keeps_a_model_that_explains_the_scatter(
+    rng: np.random.Generator,
+) -> None:
+    si, bi = _linear_blocks(rng, 400, 1.0)
+    model = np.eye(6) / 400.0
+    cov, factors = honest_covariance(model, (si, bi))
+    assert factors == (1.0, 1.0)
+    np.testing.assert_array_equal(cov, model)
+
+
+def test_honest_covariance_scales_blocks_by_the_jackknife_ratio(rng: np.random.Generator) -> None:
+    si, bi = _linear_blocks(rng, 400, 3.0)
+    model = np.eye(6) / 400.0
+    cov, (f_rot, f_trans) = honest_covariance(model, (si, bi))
+    assert 6.0 < f_rot < 12.0
+    assert 6.0 < f_trans < 12.0
+    jk = jackknife_covariance(si, bi)[:6, :6]
+    assert inflation_factors(model, jk) == (f_rot, f_trans)
+    np.testing.assert_allclose(np.trace(cov[:3, :3]), np.trace(jk[:3, :3]), rtol=1e-12)
+
+
+def test_honest_covariance_needs_enough_frames(rng: np.random.Generator) -> None:
+    si, bi = _linear_blocks(rng, MIN_JACKKNIFE_FRAMES - 1, 10.0)
+    model = np.eye(6)
+    cov, factors = honest_covariance(model, (si, bi))
+    assert factors == (1.0, 1.0)
+    assert cov is model
+    assert honest_covariance(model, None)[1] == (1.0, 1.0)
+
+
+def test_inflation_factors_ignore_ratios_below_the_threshold() -> None:
+    model = np.eye(6)
+    jk = np.diag([JACKKNIFE_MIN_RATIO * 0.99] * 3 + [JACKKNIFE_MIN_RATIO * 2.0] * 3)
+    f_rot, f_trans = inflation_factors(model, jk)
+    assert f_rot == 1.0
+    assert np.isclose(f_trans, 2.0 * JACKKNIFE_MIN_RATIO)
+
+
+def test_bundle_iid_noise_inflates_covariance_at_most_mildly() -> None:
+    scene = _scene(
+        Setup.EYE_IN_HAND,
+        43,
+        n_frames=20,
+        pixel_noise_px=0.5,
+        robot_trans_noise_m=2e-4,
+        robot_rot_noise_rad=float(np.deg2rad(0.02)),
+    )
+    result = _solve(scene)
+    # The jackknife ratio scatters about 1 (~30 % with 20 frames): no large inflation.
+    assert max(result.covariance_inflation) < 2.0
+
+
+def test_bundle_inflates_covariance_under_systematic_robot_error() -> None:
+    scene = _scene(Setup.EYE_IN_HAND, 32, n_frames=25, pixel_noise_px=0.2)
+    centre = np.mean([p.translation for p in scene.base_T_flange_true], axis=0)
+    # A configuration-dependent error: the workspace scaled about its centre (link lengths).
+    flange = [
+        Pose(p.rotation, p.translation + 0.015 * (p.translation - centre))
+        for p in scene.base_T_flange_true
+    ]
+    result = _solve(scene, base_T_flange=flange)
+    assert result.robot_model is not RobotModel.EXACT
+    assert max(result.covariance_inflation) > JACKKNIFE_MIN_RATIO
+    assert result.rejected_frames == ()
