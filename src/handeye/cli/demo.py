@@ -354,7 +354,12 @@ def run_simulated(args: argparse.Namespace) -> int:
             rows,
         )
     )
-    o.write("\n(errors against the true mount; 1-sigma: root sum of the per-axis std devs)\n\n")
+    o.write(
+        "\n(errors against the true mount; 1-sigma: root sum of the per-axis std devs. The\n"
+        " simulated arm has a fixed kinematic (DH) error: the part of it shared by all poses\n"
+        " moves every solver's mount alike and no data-driven 1-sigma can see it; see README,\n"
+        " 'The estimator'.)\n\n"
+    )
     o.write(f"verdict of the {result_solver} result: {result.verdict}\n")
     o.write(f"files: {out}/dataset.json + images/, truth.json, result.json\n")
     o.write(report_line + "\n")
