@@ -416,14 +416,14 @@ def calibrate_prepared(
             base_T_flange=prepared.base_T_flange,
             detections=prepared.detections,
         )
-        rmse, _ = chain_reprojection_px(
-            setup=prepared.setup,
-            camera=camera,
-            mount=mount,
-            target_pose=target_pose,
-            base_T_flange=[prepared.base_T_flange[k] for k in fit_positions],
-            detections=[prepared.detections[k] for k in fit_positions],
-        )
+        # Overall RMSE over the frames in the final fit, pooled by corner count.
+        pooled = [
+            (value**2, len(det))
+            for k in fit_positions
+            if (det := prepared.detections[k]) is not None and (value := per_frame[k]) is not None
+        ]
+        if pooled:
+            rmse = float(np.sqrt(sum(m * n for m, n in pooled) / sum(n for _, n in pooled)))
     warnings = [*prepared.warnings, *solver_warnings, *agreement.warnings, *diversity.warnings]
     n_fit = len(fit_positions)
     if isinstance(refinement, BundleResult):
