@@ -106,6 +106,7 @@ def calibrate(
 def compare_methods(**kwargs: Any) -> MethodAgreement:
     """Run every closed-form method (same arguments as `calibrate`) and return their spread."""
     kwargs["method"] = "all"
+    kwargs.setdefault("solver", Solver.OPENCV)  # the agreement needs the closed forms only
     return calibrate(**kwargs).agreement
 
 

@@ -242,13 +242,15 @@ def _verdict(
     scatter = residuals.summary.translation_max_m
     spread_rad = agreement.max_pairwise_rotation_rad
     spread_m = agreement.max_pairwise_translation_m
-    facts = (
-        f"{n_used}/{n_total} frames used; methods agree within {np.degrees(spread_rad):.2f} deg / "
-        f"{spread_m * 1000.0:.1f} mm; target scatter up to {scatter * 1000.0:.1f} mm"
+    agree = (
+        f"methods agree within {np.degrees(spread_rad):.2f} deg / {spread_m * 1000.0:.1f} mm; "
+        if len(agreement.deviations) > 1
+        else "one method run (use --method all to compare); "
     )
+    facts = f"{n_used}/{n_total} frames used; {agree}target scatter up to {scatter * 1000.0:.1f} mm"
     if n_used < RECOMMENDED_FRAMES:
         return f"CHECK: only {facts}; capture at least {RECOMMENDED_FRAMES}-15 diverse poses"
-    if agreement.warnings or cal_warnings:
+    if agreement.warnings or cal_warnings or len(agreement.deviations) < 2:
         return f"CHECK: {facts}; see the warnings and the pose diversity feedback"
     return f"GOOD: {facts}"
 
@@ -315,7 +317,7 @@ def _bundle_verdict(
     rejected = n_total - n_used
     facts = (
         f"mount known to {trans:.2f} mm / {rot:.3f} deg (1 sigma); {n_used}/{n_total} frames "
-        f"used; corners fit to {bundle.rmse_px:.2f} px"
+        f"used; corners fit to {bundle.rmse_px:.2f} px after the robot-pose corrections"
     )
     if not bundle.success:
         return f"CHECK: the bundle adjustment did not converge ({bundle.message}); {facts}"
@@ -373,6 +375,12 @@ def calibrate_prepared(
     )
     if solver.refines:
         family = None
+    if wanted is not None and family is not None and wanted.family is not family:
+        msg = (
+            f"method: {wanted.value} is a {wanted.family.value} method, but solver "
+            f"{solver.value} takes {family.value} methods (or 'all')"
+        )
+        raise InvalidInputError(msg)
     if wanted is not None:
         outcome = comparison.outcome(wanted)
         if outcome.failed or outcome.result is None:

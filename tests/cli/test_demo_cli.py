@@ -62,7 +62,8 @@ def test_demo_simulated_run_writes_a_data_set_truth_and_results(
         assert (out / "report.html").read_text().lstrip().lower().startswith("<!doctype html")
 
     rows = _table(stdout)
-    for name in [*(m.value for m in Method), *(s.value for s in Solver)]:
+    solvers = [s.value for s in Solver if s is not Solver.REPROJECTION]  # alias of hybrid
+    for name in [*(m.value for m in Method), *solvers]:
         assert name in rows, f"{name} missing from the table"
     for method in Method:
         rot_deg, trans_mm = (float(v) for v in rows[method.value][:2])

@@ -67,6 +67,25 @@ def test_solve_tabb_all_methods_match_published_reference(tmp_path, capsys):
 
 
 @pytest.mark.slow
+def test_solve_tabb_bundle_lands_near_published_reference(tmp_path, capsys):
+    data = import_set("tabb", shared_data("tabb_rwhec_ds1"), tmp_path / "tabb", capsys)
+    doc = run_json(capsys, ["-q", "solve", str(data), "--json"])
+    assert doc["solver"] == "bundle"
+    mount = Pose.from_matrix(doc["flange_T_camera"])
+    reference = tabb_reference()
+    # Closed forms land 37-62 mm away on this set (weak translation); the bundle ~7 mm.
+    assert mount.translation_distance_to(reference) <= 0.010
+    assert np.degrees(mount.rotation_angle_to(reference)) <= 1.0
+    closed = [Pose.from_matrix(m["flange_T_camera"]) for m in doc["methods"].values()]
+    assert mount.translation_distance_to(reference) < min(
+        c.translation_distance_to(reference) for c in closed
+    )
+    # Its error bar is reported per axis and covers that distance within 3 sigma.
+    sigma_m = np.linalg.norm(doc["std"]["translation_mm"]) / 1000.0
+    assert mount.translation_distance_to(reference) <= 3.0 * sigma_m
+
+
+@pytest.mark.slow
 def test_solve_industrial_eye_to_hand_methods_agree(tmp_path, capsys):
     source = shared_data("industrial_calibration_charuco_eye_to_hand") / "cal_data.yaml"
     data = import_set("industrial-calibration", source, tmp_path / "ind", capsys)
@@ -111,11 +130,17 @@ def test_solve_bad_frames_get_reasons_and_the_rest_solves(tmp_path, capsys):
     out = run_json(capsys, ["-q", "solve", str(data), "--solver", "opencv", "--json"])
     frames = {f["index"]: f for f in out["frames"]}
     assert frames[3]["used"] is False
-    assert "decode" in frames[3]["reason"] or "corrupt" in frames[3]["reason"]
+    assert "cannot be decoded" in frames[3]["reason"]
     assert frames[5]["used"] is False
-    assert "not found" in frames[5]["reason"] or "no chessboard" in frames[5]["reason"]
+    assert "no chessboard 8x6 found" in frames[5]["reason"]
     assert sum(f["used"] for f in out["frames"]) == len(doc["frames"]) - 2
-    assert out["methods"]["PARK"]["failed"] is False
+    # The rest solves exactly as the same set without the two bad frames does.
+    doc["frames"] = [f for i, f in enumerate(doc["frames"]) if i not in (3, 5)]
+    (data / "dataset.json").write_text(json.dumps(doc))
+    clean = run_json(capsys, ["-q", "solve", str(data), "--solver", "opencv", "--json"])
+    a = Pose.from_matrix(out["flange_T_camera"])
+    b = Pose.from_matrix(clean["flange_T_camera"])
+    assert a.is_close(b, rot_tol_rad=1e-9, trans_tol_m=1e-9)
 
 
 def solve_error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:

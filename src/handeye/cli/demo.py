@@ -312,10 +312,12 @@ def run_simulated(args: argparse.Namespace) -> int:
     prepared = prepare_dataset(dataset, progress=progress_callback("detecting", args))
     from handeye.calibration import calibrate_prepared
 
-    names = [s.value for s in Solver]
+    # `reprojection` is the seed's second name for `hybrid` (same computation): solve it once.
+    solvers = [s for s in Solver if s is not Solver.REPROJECTION]
+    names = [s.value for s in solvers]
     note(f"solving with every solver: {', '.join(names)} ...")
     cals: dict[str, Any] = {}
-    for solver in Solver:
+    for solver in solvers:
         try:
             cals[solver.value] = calibrate_prepared(prepared, solver=solver, method="all")
         except HandEyeError as err:

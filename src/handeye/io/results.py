@@ -41,6 +41,17 @@ def _frames(cal: Calibration) -> list[dict[str, Any]]:
     return out
 
 
+def _residuals(cal: Calibration) -> dict[str, Any]:
+    """The seed's residuals block; each per-pose entry also names its data set frame."""
+    block = residuals_to_dict(cal.residuals)
+    used = {s.index: s.used for s in cal.frames}
+    for k, entry in enumerate(block.get("per_pose", [])):
+        index = cal.prepared.indices[k]
+        entry["frame_index"] = index
+        entry["used_in_fit"] = used.get(index, True)
+    return block
+
+
 def _methods(cal: Calibration) -> dict[str, Any]:
     setup = cal.setup
     deviations = {d.method: d for d in cal.agreement.deviations}
@@ -83,7 +94,7 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
         cal.setup.target_name: pose_to_list(cal.target_pose),
         "camera": camera,
         "frames": _frames(cal),
-        "residuals": residuals_to_dict(cal.residuals),
+        "residuals": _residuals(cal),
         "diversity": diversity_to_dict(cal.diversity),
         "methods": _methods(cal),
         "agreement": {

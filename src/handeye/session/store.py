@@ -230,13 +230,17 @@ def _attempt_from_dict(data: Any, index: int, where: str) -> Attempt:
     except InvalidInputError as err:
         msg = f"{at}: commanded_base_T_flange: {err}"
         raise InvalidInputError(msg) from None
+    failures = data.get("camera_failures", 0)
+    if isinstance(failures, bool) or not isinstance(failures, int) or failures < 0:
+        msg = f"{at}: expected camera_failures an integer >= 0, got {failures!r}"
+        raise InvalidInputError(msg)
     return Attempt(
         plan_index=index,
         commanded_base_T_flange=commanded,
         reason=reason,
         detail=str(data.get("detail") or ""),
         frame_index=frame,
-        camera_failures=int(data.get("camera_failures", 0)),
+        camera_failures=failures,
     )
 
 
