@@ -180,7 +180,10 @@ def _served_cell(tmp_path: Path, **cell_args: Any) -> Iterator[tuple[Any, Path]]
     cell = make_cell(**cell_args)
     tracker = ChessboardTracker.new(
         component_config(
-            TRACKER, "rdk:component:pose_tracker", "handeye:calibration:chessboard", tracker_attributes()
+            TRACKER,
+            "rdk:component:pose_tracker",
+            "handeye:calibration:chessboard",
+            tracker_attributes(),
         ),
         cell.dependencies(),
     )
@@ -188,8 +191,14 @@ def _served_cell(tmp_path: Path, **cell_args: Any) -> Iterator[tuple[Any, Path]]
     loop = asyncio.new_event_loop()
     thread = threading.Thread(target=loop.run_forever, daemon=True)
     thread.start()
-    parent = SimParent([cell.arm, cell.camera, cell.motion, tracker], folder / "machine.sock")
-    asyncio.run_coroutine_threadsafe(parent.start(), loop).result(10)
+
+    async def serve() -> SimParent:
+        # grpclib binds a server to the event loop it is created on: create it in the thread.
+        parent = SimParent([cell.arm, cell.camera, cell.motion, tracker], folder / "machine.sock")
+        await parent.start()
+        return parent
+
+    parent = asyncio.run_coroutine_threadsafe(serve(), loop).result(10)
     try:
         yield cell, parent.path
     finally:

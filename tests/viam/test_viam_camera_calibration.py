@@ -18,7 +18,9 @@ MODEL = "handeye:calibration:camera_calibration"
 
 def _service(**attrs: Any) -> CameraCalibration:
     attributes = {"pattern_size": [9, 6], "square_size_mm": 30, **attrs}
-    return CameraCalibration.new(component_config("camcal", "rdk:service:generic", MODEL, attributes), {})
+    return CameraCalibration.new(
+        component_config("camcal", "rdk:service:generic", MODEL, attributes), {}
+    )
 
 
 def _b64(image: np.ndarray, ext: str = ".png") -> str:
@@ -76,8 +78,14 @@ def test_camera_calibration_needs_three_valid_images(views):
 @pytest.mark.parametrize(
     ("params", "error"),
     [
-        (None, "Missing required 'images' parameter. Must be a list of base64 encoded image strings."),
-        ({"images": "abc"}, "Missing required 'images' parameter. Must be a list of base64 encoded image strings."),
+        (
+            None,
+            "Missing required 'images' parameter. Must be a list of base64 encoded image strings.",
+        ),
+        (
+            {"images": "abc"},
+            "Missing required 'images' parameter. Must be a list of base64 encoded image strings.",
+        ),
         ({"images": []}, "At least one image is required for calibration."),
     ],
 )

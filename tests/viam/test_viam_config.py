@@ -31,7 +31,11 @@ SAMPLING = {
 
 
 def _validate(model: Any, attrs: dict[str, Any]) -> tuple[Any, Any]:
-    api = "rdk:component:pose_tracker" if model in (ChessboardTracker, CharucoTracker) else "rdk:service:generic"
+    api = (
+        "rdk:component:pose_tracker"
+        if model in (ChessboardTracker, CharucoTracker)
+        else "rdk:service:generic"
+    )
     return model.validate_config(component_config("x", api, str(model.MODEL), attrs))
 
 
@@ -49,16 +53,28 @@ def test_config_chessboard_valid_returns_the_camera_dependency():
 @pytest.mark.parametrize(
     ("change", "match"),
     [
-        ({"camera_name": None}, r"Missing required camera_name attribute\. Expected the camera component's name"),
+        (
+            {"camera_name": None},
+            r"Missing required camera_name attribute\. Expected the camera component's name",
+        ),
         ({"camera_name": 12}, r"'camera_name' must be a non-empty string .*, got 12\.0"),
         ({"pattern_size": None}, r"Missing required pattern_size attribute\."),
         ({"pattern_size": [9]}, r"'pattern_size' must be a list of 2 integers .*, got \[9\.0\]"),
         ({"pattern_size": "9x6"}, r"'pattern_size' must be a list of 2 integers .*, got '9x6'"),
-        ({"pattern_size": [9.5, 6]}, r"'pattern_size' must be a list of 2 integers .*, got \[9\.5, 6\.0\]"),
+        (
+            {"pattern_size": [9.5, 6]},
+            r"'pattern_size' must be a list of 2 integers .*, got \[9\.5, 6\.0\]",
+        ),
         ({"pattern_size": [1, 6]}, r"'pattern_size' must have both counts >= 2 .*, got \[1, 6\]"),
-        ({"square_size_mm": None}, r"Missing required square_size_mm attribute\. Expected a number \(millimetres\)"),
+        (
+            {"square_size_mm": None},
+            r"Missing required square_size_mm attribute\. Expected a number \(millimetres\)",
+        ),
         ({"square_size_mm": -3}, r"'square_size_mm' must be > 0 \(millimetres\), got -3\.0"),
-        ({"square_size_mm": "big"}, r"'square_size_mm' must be a number \(millimetres\), got 'big'"),
+        (
+            {"square_size_mm": "big"},
+            r"'square_size_mm' must be a number \(millimetres\), got 'big'",
+        ),
     ],
 )
 def test_config_chessboard_rejects(change, match):
@@ -83,12 +99,27 @@ GOOD_INTRINSICS = {
     [
         ("yes", r"'camera_intrinsics' must be a dict with K"),
         ({"dist": GOOD_INTRINSICS["dist"]}, r"Missing required K for camera intrinsics\."),
-        ({"K": {"fy": 1, "cx": 1, "cy": 1}, "dist": GOOD_INTRINSICS["dist"]}, r"Missing required key fx for K camera intrinsics\."),
-        ({"K": {**GOOD_INTRINSICS["K"], "cy": "c"}, "dist": GOOD_INTRINSICS["dist"]}, r"'camera_intrinsics\.K\.cy' must be a number \(pixels\), got 'c'"),
-        ({"K": {**GOOD_INTRINSICS["K"], "fx": 0}, "dist": GOOD_INTRINSICS["dist"]}, r"'camera_intrinsics\.K\.fx' must be > 0 \(pixels\), got 0\.0"),
+        (
+            {"K": {"fy": 1, "cx": 1, "cy": 1}, "dist": GOOD_INTRINSICS["dist"]},
+            r"Missing required key fx for K camera intrinsics\.",
+        ),
+        (
+            {"K": {**GOOD_INTRINSICS["K"], "cy": "c"}, "dist": GOOD_INTRINSICS["dist"]},
+            r"'camera_intrinsics\.K\.cy' must be a number \(pixels\), got 'c'",
+        ),
+        (
+            {"K": {**GOOD_INTRINSICS["K"], "fx": 0}, "dist": GOOD_INTRINSICS["dist"]},
+            r"'camera_intrinsics\.K\.fx' must be > 0 \(pixels\), got 0\.0",
+        ),
         ({"K": GOOD_INTRINSICS["K"]}, r"Missing required dist for camera intrinsics\."),
-        ({"K": GOOD_INTRINSICS["K"], "dist": {"k1": 0, "k2": 0, "p1": 0, "p2": 0}}, r"Missing required key k3 for dist camera intrinsics\."),
-        ({"K": GOOD_INTRINSICS["K"], "dist": {**GOOD_INTRINSICS["dist"], "p2": [1]}}, r"'camera_intrinsics\.dist\.p2' must be a number, got \[1\.0\]"),
+        (
+            {"K": GOOD_INTRINSICS["K"], "dist": {"k1": 0, "k2": 0, "p1": 0, "p2": 0}},
+            r"Missing required key k3 for dist camera intrinsics\.",
+        ),
+        (
+            {"K": GOOD_INTRINSICS["K"], "dist": {**GOOD_INTRINSICS["dist"], "p2": [1]}},
+            r"'camera_intrinsics\.dist\.p2' must be a number, got \[1\.0\]",
+        ),
     ],
 )
 def test_config_chessboard_camera_intrinsics_checks_every_key(intrinsics, match):
@@ -97,12 +128,21 @@ def test_config_chessboard_camera_intrinsics_checks_every_key(intrinsics, match)
 
 
 def test_config_chessboard_accepts_valid_intrinsics():
-    assert _validate(ChessboardTracker, tracker_attributes(camera_intrinsics=GOOD_INTRINSICS)) == (["cam"], [])
+    assert _validate(ChessboardTracker, tracker_attributes(camera_intrinsics=GOOD_INTRINSICS)) == (
+        ["cam"],
+        [],
+    )
 
 
 # ---- ChArUco tracker ----------------------------------------------------------------------
 
-CHARUCO = {"camera_name": "cam", "squares_x": 7, "squares_y": 5, "square_size_mm": 30, "marker_size_mm": 22}
+CHARUCO = {
+    "camera_name": "cam",
+    "squares_x": 7,
+    "squares_y": 5,
+    "square_size_mm": 30,
+    "marker_size_mm": 22,
+}
 
 
 def test_config_charuco_valid_and_defaults():
@@ -117,9 +157,15 @@ def test_config_charuco_valid_and_defaults():
         ({"square_size_mm": None}, r"Missing required square_size_mm attribute\."),
         ({"marker_size_mm": None}, r"Missing required marker_size_mm attribute\."),
         ({"squares_x": 1}, r"'squares_x' must be >= 2 \(squares\), got 1\.0"),
-        ({"marker_size_mm": 30}, r"marker_size_mm must be smaller than square_size_mm\. Expected < 30 mm, got 30 mm"),
+        (
+            {"marker_size_mm": 30},
+            r"marker_size_mm must be smaller than square_size_mm\. Expected < 30 mm, got 30 mm",
+        ),
         ({"dictionary": "DICT_9X9_1"}, r"'dictionary': .*DICT_9X9_1"),
-        ({"squares_x": 12, "squares_y": 9}, r"12x9 squares need 54 markers, DICT_4X4_50 has only 50"),
+        (
+            {"squares_x": 12, "squares_y": 9},
+            r"12x9 squares need 54 markers, DICT_4X4_50 has only 50",
+        ),
         ({"legacy_pattern": "no"}, r"'legacy_pattern' must be true or false, got 'no'"),
     ],
 )
@@ -153,7 +199,10 @@ def _hand_eye(**overrides: Any) -> dict[str, Any]:
 
 
 def test_config_hand_eye_valid_dependencies_and_parsing():
-    assert _validate(HandEyeCalibration, _hand_eye(motion="motion")) == (["arm", "tracker"], ["motion"])
+    assert _validate(HandEyeCalibration, _hand_eye(motion="motion")) == (
+        ["arm", "tracker"],
+        ["motion"],
+    )
     config = HandEyeConfig.from_struct(
         component_config("h", "rdk:service:generic", "x:y:z", _hand_eye(solver="bundle")).attributes
     )
@@ -187,36 +236,111 @@ def test_config_hand_eye_poses_win_over_joint_positions():
     [
         ({"arm_name": None}, r"Missing required arm_name attribute\."),
         ({"arm_name": ["a"]}, r"'arm_name' must be a non-empty string"),
-        ({"pose_selection": "random"}, r"'random' is not a valid pose_selection; must be one of \['manual', 'auto'\]\."),
-        ({"pose_selection": "auto", "motion": "motion"}, r"'pose_sampling' must be provided as a dict when pose_selection='auto'\. Got None"),
-        ({"pose_selection": "auto", "motion": "motion", "pose_sampling": {**SAMPLING, "look_at_point": [1, 2]}}, r"'pose_sampling\.look_at_point' must be a length-3 list"),
-        ({"pose_selection": "auto", "motion": "motion", "pose_sampling": {**SAMPLING, "workspace_bounds": {"x": {"min": 5, "max": 5}, "y": {"min": 0, "max": 1}, "z": {"min": 0, "max": 1}}}}, r"workspace_bounds\['x'\]' must have min < max"),
-        ({"poses": None}, r"Must provide either joint_positions or poses attribute \(or set pose_selection='auto'\)\. Got none\."),
+        (
+            {"pose_selection": "random"},
+            r"'random' is not a valid pose_selection; must be one of \['manual', 'auto'\]\.",
+        ),
+        (
+            {"pose_selection": "auto", "motion": "motion"},
+            r"'pose_sampling' must be provided as a dict when pose_selection='auto'\. Got None",
+        ),
+        (
+            {
+                "pose_selection": "auto",
+                "motion": "motion",
+                "pose_sampling": {**SAMPLING, "look_at_point": [1, 2]},
+            },
+            r"'pose_sampling\.look_at_point' must be a length-3 list",
+        ),
+        (
+            {
+                "pose_selection": "auto",
+                "motion": "motion",
+                "pose_sampling": {
+                    **SAMPLING,
+                    "workspace_bounds": {
+                        "x": {"min": 5, "max": 5},
+                        "y": {"min": 0, "max": 1},
+                        "z": {"min": 0, "max": 1},
+                    },
+                },
+            },
+            r"workspace_bounds\['x'\]' must have min < max",
+        ),
+        (
+            {"poses": None},
+            r"Must provide either joint_positions or poses attribute \(or set pose_selection='auto'\)\. Got none\.",
+        ),
         ({"poses": []}, r"Must provide either joint_positions or poses .* Got empty lists\."),
-        ({"poses": None, "joint_positions": "home"}, r"'joint_positions' must be a list of lists of joint angles \(radians\), got 'home'"),
-        ({"poses": None, "joint_positions": [[0, 1], 3]}, r"'joint_positions\[1\]' must be a non-empty list of joint angles"),
-        ({"poses": None, "joint_positions": [[0, 1], [0, 1, 2]]}, r"'joint_positions\[1\]' must have 2 joint angles like joint_positions\[0\], got 3"),
-        ({"poses": None, "joint_positions": [[0, "a"]]}, r"'joint_positions\[0\]' must be a non-empty list"),
+        (
+            {"poses": None, "joint_positions": "home"},
+            r"'joint_positions' must be a list of lists of joint angles \(radians\), got 'home'",
+        ),
+        (
+            {"poses": None, "joint_positions": [[0, 1], 3]},
+            r"'joint_positions\[1\]' must be a non-empty list of joint angles",
+        ),
+        (
+            {"poses": None, "joint_positions": [[0, 1], [0, 1, 2]]},
+            r"'joint_positions\[1\]' must have 2 joint angles like joint_positions\[0\], got 3",
+        ),
+        (
+            {"poses": None, "joint_positions": [[0, "a"]]},
+            r"'joint_positions\[0\]' must be a non-empty list",
+        ),
         ({"poses": {"x": 1}}, r"'poses' must be a list of poses"),
         ({"poses": [POSE, 7]}, r"'poses\[1\]' must be a pose \{x, y, z \(mm\)"),
         ({"poses": [{**POSE, "z": "high"}]}, r"'poses\[0\]'\.z: expected a number, got 'high'"),
         ({"poses": [{**POSE, "o_z": 0}]}, r"'poses\[0\]': expected a non-zero orientation vector"),
         ({"pose_tracker": None}, r"Missing required pose_tracker attribute\."),
         ({"calibration_type": None}, r"Missing required calibration_type attribute\."),
-        ({"calibration_type": "hand-in-eye"}, r"hand-in-eye is not an available calibration\. Expected one of \['eye-in-hand', 'eye-to-hand'\]"),
-        ({"method": None}, r"None is not an available method for calibration\. Expected one of \['CALIB_HAND_EYE_TSAI'"),
-        ({"method": "CALIB_HAND_EYE_SHAH"}, r"CALIB_HAND_EYE_SHAH is not an available method for calibration\."),
-        ({"solver": "magic"}, r"'magic' is not a valid solver; must be one of \['opencv', 'hybrid', 'reprojection', 'bundle'\]\."),
+        (
+            {"calibration_type": "hand-in-eye"},
+            r"hand-in-eye is not an available calibration\. Expected one of \['eye-in-hand', 'eye-to-hand'\]",
+        ),
+        (
+            {"method": None},
+            r"None is not an available method for calibration\. Expected one of \['CALIB_HAND_EYE_TSAI'",
+        ),
+        (
+            {"method": "CALIB_HAND_EYE_SHAH"},
+            r"CALIB_HAND_EYE_SHAH is not an available method for calibration\.",
+        ),
+        (
+            {"solver": "magic"},
+            r"'magic' is not a valid solver; must be one of \['opencv', 'hybrid', 'reprojection', 'bundle'\]\.",
+        ),
         ({"body_name": 3}, r"'body_name' must be a string, got <class 'float'> \(3\.0\)"),
-        ({"motion": 5}, r"'motion' must be a non-empty string \(the motion service's name\), got 5\.0"),
-        ({"use_motion_service_for_poses": True}, r"'use_motion_service_for_poses' is set to true but 'motion' is not configured\."),
-        ({"use_motion_service_for_poses": "yes", "motion": "motion"}, r"'use_motion_service_for_poses' must be true or false, got 'yes'"),
-        ({"pose_selection": "auto", "pose_sampling": SAMPLING}, r"'pose_selection=\"auto\"' requires a 'motion' service for reachability validation\."),
+        (
+            {"motion": 5},
+            r"'motion' must be a non-empty string \(the motion service's name\), got 5\.0",
+        ),
+        (
+            {"use_motion_service_for_poses": True},
+            r"'use_motion_service_for_poses' is set to true but 'motion' is not configured\.",
+        ),
+        (
+            {"use_motion_service_for_poses": "yes", "motion": "motion"},
+            r"'use_motion_service_for_poses' must be true or false, got 'yes'",
+        ),
+        (
+            {"pose_selection": "auto", "pose_sampling": SAMPLING},
+            r"'pose_selection=\"auto\"' requires a 'motion' service for reachability validation\.",
+        ),
         ({"sleep_seconds": -1}, r"'sleep_seconds' must be >= 0 \(seconds\), got -1\.0"),
         ({"sleep_seconds": "slow"}, r"'sleep_seconds' must be a number \(seconds\), got 'slow'"),
-        ({"camera_retry_attempts": 0}, r"'camera_retry_attempts' must be >= 1 \(tries per pose\), got 0\.0"),
-        ({"camera_retry_attempts": 2.5}, r"'camera_retry_attempts' must be an integer \(tries per pose\), got 2\.5"),
-        ({"camera_retry_sleep_seconds": -0.5}, r"'camera_retry_sleep_seconds' must be >= 0 \(seconds\), got -0\.5"),
+        (
+            {"camera_retry_attempts": 0},
+            r"'camera_retry_attempts' must be >= 1 \(tries per pose\), got 0\.0",
+        ),
+        (
+            {"camera_retry_attempts": 2.5},
+            r"'camera_retry_attempts' must be an integer \(tries per pose\), got 2\.5",
+        ),
+        (
+            {"camera_retry_sleep_seconds": -0.5},
+            r"'camera_retry_sleep_seconds' must be >= 0 \(seconds\), got -0\.5",
+        ),
     ],
 )
 def test_config_hand_eye_rejects(change, match):
@@ -231,7 +355,14 @@ def test_config_hand_eye_rejects(change, match):
 
 
 def test_config_hand_eye_auto_mode_ignores_manual_positions():
-    attrs = _without(_hand_eye(pose_selection="auto", motion="motion", pose_sampling={**SAMPLING, "n_poses": 7, "seed": 3}), "poses")
+    attrs = _without(
+        _hand_eye(
+            pose_selection="auto",
+            motion="motion",
+            pose_sampling={**SAMPLING, "n_poses": 7, "seed": 3},
+        ),
+        "poses",
+    )
     config = HandEyeConfig.from_struct(attrs)
     assert config.pose_selection is PoseSelection.AUTO
     assert config.pose_sampling is not None
@@ -239,3 +370,44 @@ def test_config_hand_eye_auto_mode_ignores_manual_positions():
     assert config.pose_sampling.seed == 3
     assert config.pose_sampling.look_at_point_m.tolist() == pytest.approx([0.4, 0.0, 0.0])
     assert config.pose_sampling.roll_range_rad == pytest.approx((-math.pi, math.pi))
+
+
+@pytest.mark.parametrize(
+    ("name", "method"),
+    [
+        ("CALIB_HAND_EYE_TSAI", Method.TSAI),
+        ("CALIB_HAND_EYE_PARK", Method.PARK),
+        ("CALIB_HAND_EYE_HORAUD", Method.HORAUD),
+        ("CALIB_HAND_EYE_ANDREFF", Method.ANDREFF),
+        ("CALIB_HAND_EYE_DANIILIDIS", Method.DANIILIDIS),
+    ],
+)
+def test_config_hand_eye_accepts_every_opencv_method(name, method):
+    config = HandEyeConfig.from_struct(_hand_eye(method=name))
+    assert config.method is method
+    assert config.method_name == name
+
+
+def test_config_hand_eye_roll_reference_is_parsed_and_checked():
+    sampling = {**SAMPLING, "roll_reference": [2, 0, 0], "roll_range_deg": [-30, 30]}
+    attrs = _hand_eye(pose_selection="auto", motion="motion", pose_sampling=sampling)
+    config = HandEyeConfig.from_struct(attrs)
+    assert config.pose_sampling is not None
+    assert config.pose_sampling.roll_reference.tolist() == [2.0, 0.0, 0.0]
+    assert config.pose_sampling.roll_range_rad == pytest.approx((-math.pi / 6, math.pi / 6))
+    bad = _hand_eye(
+        pose_selection="auto",
+        motion="motion",
+        pose_sampling={**SAMPLING, "roll_reference": [0, 0, 0]},
+    )
+    with pytest.raises(
+        ConfigError, match=r"'pose_sampling\.roll_reference' must be a non-zero vector"
+    ):
+        _validate(HandEyeCalibration, bad)
+    reversed_roll = _hand_eye(
+        pose_selection="auto",
+        motion="motion",
+        pose_sampling={**SAMPLING, "roll_range_deg": [10, -10]},
+    )
+    with pytest.raises(ConfigError, match=r"'pose_sampling\.roll_range_deg' must have min <= max"):
+        _validate(HandEyeCalibration, reversed_roll)

@@ -9,11 +9,11 @@ import math
 import cv2
 import numpy as np
 import pytest
-from conftest import assert_pose_close
 from viam.components.camera import Camera
 from viam.proto.common import Pose as ViamPose
 from viam.proto.component.camera import DistortionParameters, IntrinsicParameters
 
+from conftest import assert_pose_close
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.viam.convert import (
@@ -34,7 +34,15 @@ SQRT_HALF = math.sqrt(0.5)
 def test_convert_pose_from_viam_matches_rdk_golden_vector():
     # rdk spatialmath test: OV (0, -sqrt(1/2), sqrt(1/2)), theta 90 deg == 45 deg about +X.
     pose = pose_from_viam(
-        {"x": 100.0, "y": -20.0, "z": 5.0, "o_x": 0.0, "o_y": -SQRT_HALF, "o_z": SQRT_HALF, "theta": 90.0}
+        {
+            "x": 100.0,
+            "y": -20.0,
+            "z": 5.0,
+            "o_x": 0.0,
+            "o_y": -SQRT_HALF,
+            "o_z": SQRT_HALF,
+            "theta": 90.0,
+        }
     )
     expected = Pose.from_rotvec([math.radians(45.0), 0.0, 0.0], [0.1, -0.02, 0.005])
     assert_pose_close(pose, expected, rot_tol_rad=1e-12, trans_tol_m=1e-12)
@@ -51,11 +59,16 @@ def test_convert_pose_to_viam_uses_millimetres_and_degrees():
 def test_convert_pose_round_trip_proto(rng):
     for _ in range(50):
         axis = rng.normal(size=3)
-        pose = Pose.from_rotvec(axis / np.linalg.norm(axis) * rng.uniform(0, 3.1), rng.uniform(-1, 1, 3))
+        pose = Pose.from_rotvec(
+            axis / np.linalg.norm(axis) * rng.uniform(0, 3.1), rng.uniform(-1, 1, 3)
+        )
         back = pose_from_viam(pose_to_viam(pose))
         assert_pose_close(back, pose, rot_tol_rad=1e-10, trans_tol_m=1e-12)
         assert_pose_close(
-            pose_from_viam(viam_pose_dict(pose_to_viam(pose))), pose, rot_tol_rad=1e-10, trans_tol_m=1e-12
+            pose_from_viam(viam_pose_dict(pose_to_viam(pose))),
+            pose,
+            rot_tol_rad=1e-10,
+            trans_tol_m=1e-12,
         )
 
 
@@ -95,16 +108,25 @@ def test_convert_distortion_k6_and_empty_and_unknown():
     assert zeros.tolist() == [0.0] * 5
     (four,) = distortion_candidates("opencv", [1.0, 2.0, 3.0, 4.0])
     assert four.tolist() == [1.0, 2.0, 3.0, 4.0]
-    with pytest.raises(InvalidInputError, match=r"expected \[4, 5, 8, 12, 14\] coefficients.*got 3"):
+    with pytest.raises(
+        InvalidInputError, match=r"expected \[4, 5, 8, 12, 14\] coefficients.*got 3"
+    ):
         distortion_candidates("mystery", [1.0, 2.0, 3.0])
 
 
 def _properties(width: int, height: int, fx: float, cx: float) -> Camera.Properties:
     return Camera.Properties(
         intrinsic_parameters=IntrinsicParameters(
-            width_px=width, height_px=height, focal_x_px=fx, focal_y_px=fx, center_x_px=cx, center_y_px=cx * height / width
+            width_px=width,
+            height_px=height,
+            focal_x_px=fx,
+            focal_y_px=fx,
+            center_x_px=cx,
+            center_y_px=cx * height / width,
         ),
-        distortion_parameters=DistortionParameters(model="brown_conrady", parameters=[0.1, 0.0, 0.0, 0.0, 0.0]),
+        distortion_parameters=DistortionParameters(
+            model="brown_conrady", parameters=[0.1, 0.0, 0.0, 0.0, 0.0]
+        ),
     )
 
 
@@ -117,7 +139,9 @@ def test_convert_camera_from_properties_rescales_to_the_image_size():
 
 
 def test_convert_camera_from_properties_refuses_an_aspect_change():
-    with pytest.raises(InvalidInputError, match=r"cannot rescale intrinsics from 640x480 to 1280x720"):
+    with pytest.raises(
+        InvalidInputError, match=r"cannot rescale intrinsics from 640x480 to 1280x720"
+    ):
         camera_from_properties(_properties(640, 480, 450.0, 319.5), (1280, 720))
 
 
@@ -149,7 +173,7 @@ def test_convert_decode_images_png_jpeg_data_url_and_rgba():
     image = np.zeros((8, 12, 3), dtype=np.uint8)
     image[:, :, 2] = 200  # red in BGR
     assert np.array_equal(decode_image_bytes(_png(image), "image/png"), image)
-    ok, jpeg = cv2.imencode(".jpg", image)
+    _ok, jpeg = cv2.imencode(".jpg", image)
     assert decode_image_bytes(jpeg.tobytes(), "image/jpeg").shape == (8, 12, 3)
     text = base64.b64encode(_png(image)).decode()
     assert np.array_equal(decode_base64_image("data:image/png;base64," + text), image)
@@ -163,7 +187,10 @@ def test_convert_decode_images_png_jpeg_data_url_and_rgba():
 def test_convert_decode_rejects_garbage_and_unknown_types():
     with pytest.raises(InvalidInputError, match=r"could not decode 3 bytes"):
         decode_image_bytes(b"abc", "image/png")
-    with pytest.raises(InvalidInputError, match=r"expected image/jpeg, image/png or image/vnd.viam.rgba, got 'pointcloud/pcd'"):
+    with pytest.raises(
+        InvalidInputError,
+        match=r"expected image/jpeg, image/png or image/vnd.viam.rgba, got 'pointcloud/pcd'",
+    ):
         decode_image_bytes(b"abc", "pointcloud/pcd")
     with pytest.raises(InvalidInputError, match=r"expected a base64 string, got int"):
         decode_base64_image(3)  # type: ignore[arg-type]
@@ -180,7 +207,9 @@ def test_convert_jsonable_gives_plain_json_types():
     }
     out = jsonable(value)
     assert out == {"a": 1.5, "b": [0, 1, 2], "c": [1, 2], "d": None, "e": [None, True], "f": None}
-    assert type(out["a"]) is float and type(out["b"][0]) is int and type(out["e"][1]) is bool
+    assert type(out["a"]) is float
+    assert type(out["b"][0]) is int
+    assert type(out["e"][1]) is bool
     json.dumps(out, allow_nan=False)
     with pytest.raises(TypeError, match=r"object has no JSON form"):
         jsonable({"x": object()})

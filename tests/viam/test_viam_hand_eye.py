@@ -38,13 +38,18 @@ FAR_POSE = {"x": 5000, "y": 0, "z": 0, "o_x": 0, "o_y": 0, "o_z": 1, "theta": 0}
 
 
 @pytest.fixture(autouse=True)
-def _data_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+def data_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     monkeypatch.setenv("VIAM_MODULE_DATA", str(tmp_path / "module-data"))
     return tmp_path / "module-data"
 
 
 def _tracker(cell: SimCell) -> ChessboardTracker:
-    config = component_config(TRACKER, "rdk:component:pose_tracker", "handeye:calibration:chessboard", tracker_attributes())
+    config = component_config(
+        TRACKER,
+        "rdk:component:pose_tracker",
+        "handeye:calibration:chessboard",
+        tracker_attributes(),
+    )
     return ChessboardTracker.new(config, cell.dependencies())
 
 
@@ -52,7 +57,9 @@ def _service(cell: SimCell, *, tracker: Any = None, **attrs: Any) -> HandEyeCali
     attributes = hand_eye_attributes(cell, **attrs)
     attributes = {k: v for k, v in attributes.items() if v is not None}
     config = component_config("hand-eye", "rdk:service:generic", MODEL, attributes)
-    return HandEyeCalibration.new(config, cell.dependencies(tracker if tracker is not None else _tracker(cell)))
+    return HandEyeCalibration.new(
+        config, cell.dependencies(tracker if tracker is not None else _tracker(cell))
+    )
 
 
 def _command(service: HandEyeCalibration, command: dict[str, Any]) -> dict[str, Any]:
@@ -80,7 +87,9 @@ def assert_plain_json(value: Any) -> None:
 
 def _error(result: dict[str, Any], truth: Pose) -> tuple[float, float]:
     estimate = frame_pose(result["frame"])
-    return estimate.translation_distance_to(truth) * 1000.0, math.degrees(estimate.rotation_angle_to(truth))
+    return estimate.translation_distance_to(truth) * 1000.0, math.degrees(
+        estimate.rotation_angle_to(truth)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +100,9 @@ def eye_in_hand() -> SimCell:
 # ---- run_calibration --------------------------------------------------------------------------
 
 
-def test_hand_eye_run_motion_planning_mode_writes_a_session_and_recovers_the_mount(eye_in_hand, _data_dir):
+def test_hand_eye_run_motion_planning_mode_writes_a_session_and_recovers_the_mount(
+    eye_in_hand, data_dir
+):
     cell = eye_in_hand
     moves_before = cell.motion.moves
     service = _service(cell, motion=MOTION)
@@ -99,18 +110,26 @@ def test_hand_eye_run_motion_planning_mode_writes_a_session_and_recovers_the_mou
     assert_plain_json(result)
     assert cell.motion.moves - moves_before == 8
     assert result["solver"] == "opencv"
-    assert "refinement" not in result and "auto_sampling" not in result and "std" not in result
+    assert "refinement" not in result
+    assert "auto_sampling" not in result
+    assert "std" not in result
     assert result["frame"]["parent"] == ARM
     assert result["frame"]["orientation"]["type"] == "ov_degrees"
     assert set(result["frame"]["orientation"]["value"]) == {"x", "y", "z", "th"}
     trans_mm, rot_deg = _error(result, cell.scene.mount)
-    assert trans_mm < 0.5 and rot_deg < 0.05
+    assert trans_mm < 0.5
+    assert rot_deg < 0.05
     summary = result["residuals"]["summary"]
-    assert set(summary) == {"translation_mean_mm", "translation_max_mm", "rotation_mean_deg", "rotation_max_deg"}
+    assert set(summary) == {
+        "translation_mean_mm",
+        "translation_max_mm",
+        "rotation_mean_deg",
+        "rotation_max_deg",
+    }
     assert summary["translation_max_mm"] < 0.5
     assert [p["pose_index"] for p in result["residuals"]["per_pose"]] == list(range(1, 9))
     folder = Path(result["session_dir"])
-    assert folder.parent == _data_dir / "sessions"
+    assert folder.parent == data_dir / "sessions"
     assert len(load_dataset(folder).frames) == 8
     assert json.loads((folder / RESULT_FILE).read_text()) == result
     assert result["skipped"] == []
@@ -122,7 +141,8 @@ def test_hand_eye_run_direct_pose_mode_uses_move_to_position(eye_in_hand):
     result = _run(_service(cell))
     assert cell.arm.moves == ["pose"] * 8
     trans_mm, rot_deg = _error(result, cell.scene.mount)
-    assert trans_mm < 0.5 and rot_deg < 0.05
+    assert trans_mm < 0.5
+    assert rot_deg < 0.05
 
 
 def test_hand_eye_run_joint_position_mode(eye_in_hand):
@@ -131,7 +151,8 @@ def test_hand_eye_run_joint_position_mode(eye_in_hand):
     result = _run(_service(cell, poses=None, joint_positions=cell.joint_positions))
     assert cell.arm.moves == ["joints"] * 8
     trans_mm, rot_deg = _error(result, cell.scene.mount)
-    assert trans_mm < 0.5 and rot_deg < 0.05
+    assert trans_mm < 0.5
+    assert rot_deg < 0.05
 
 
 @pytest.mark.parametrize("solver", ["hybrid", "reprojection", "bundle"])
@@ -140,15 +161,28 @@ def test_hand_eye_run_refining_solvers_report_refinement_and_std(eye_in_hand, so
     assert_plain_json(result)
     assert result["solver"] == solver
     refinement = result["refinement"]
-    assert {"rmse_pixels", "per_pose_rmse_pixels", "iterations", "success", "message"} <= set(refinement)
+    assert {"rmse_pixels", "per_pose_rmse_pixels", "iterations", "success", "message"} <= set(
+        refinement
+    )
     assert refinement["success"] is True
     assert refinement["rmse_pixels"] < 0.1
     assert len(refinement["per_pose_rmse_pixels"]) == 8
     std = result["std"]
-    assert len(std["translation_mm"]) == 3 and len(std["rotation_deg"]) == 3
+    assert len(std["translation_mm"]) == 3
+    assert len(std["rotation_deg"]) == 3
     assert 0.0 < max(std["translation_mm"]) < 0.1
     trans_mm, rot_deg = _error(result, eye_in_hand.scene.mount)
-    assert trans_mm < 0.05 and rot_deg < 0.02
+    assert trans_mm < 0.05
+    assert rot_deg < 0.02
+
+
+@pytest.mark.parametrize("method", ["CALIB_HAND_EYE_TSAI", "CALIB_HAND_EYE_DANIILIDIS"])
+def test_hand_eye_run_opencv_uses_the_configured_method(eye_in_hand, method):
+    result = _run(_service(eye_in_hand, method=method))
+    assert result["method"] == method
+    trans_mm, rot_deg = _error(result, eye_in_hand.scene.mount)
+    assert trans_mm < 0.5
+    assert rot_deg < 0.05
 
 
 def test_hand_eye_run_eye_to_hand_reports_the_camera_in_the_arm_base():
@@ -157,7 +191,8 @@ def test_hand_eye_run_eye_to_hand_reports_the_camera_in_the_arm_base():
     assert result["frame"]["parent"] == f"{ARM}_origin"
     assert result["calibration_type"] == "eye-to-hand"
     trans_mm, rot_deg = _error(result, cell.scene.mount)
-    assert trans_mm < 0.5 and rot_deg < 0.05
+    assert trans_mm < 0.5
+    assert rot_deg < 0.05
 
 
 def test_hand_eye_run_auto_mode_samples_reachable_visible_poses():
@@ -166,7 +201,8 @@ def test_hand_eye_run_auto_mode_samples_reachable_visible_poses():
     home = cell.scene.nominal_flange_pose.translation * 1000.0
     sampling = {
         "workspace_bounds": {
-            axis: {"min": float(home[k] - 60.0), "max": float(home[k] + 60.0)} for k, axis in enumerate("xyz")
+            axis: {"min": float(home[k] - 60.0), "max": float(home[k] + 60.0)}
+            for k, axis in enumerate("xyz")
         },
         "look_at_point": look_at.tolist(),
         "n_poses": 6,
@@ -174,13 +210,23 @@ def test_hand_eye_run_auto_mode_samples_reachable_visible_poses():
         "roll_range_deg": [-25, 25],
         "seed": 1,
     }
-    service = _service(cell, poses=None, pose_selection="auto", pose_sampling=sampling, motion=MOTION, solver="bundle")
+    service = _service(
+        cell,
+        poses=None,
+        pose_selection="auto",
+        pose_sampling=sampling,
+        motion=MOTION,
+        solver="bundle",
+    )
     result = _run(service)
     assert result["auto_sampling"] == {"requested_n_poses": 6, "captured_n_poses": 6}
     trans_mm, rot_deg = _error(result, cell.scene.mount)
-    assert trans_mm < 1.0 and rot_deg < 0.1
+    assert trans_mm < 1.0
+    assert rot_deg < 0.1
     status = _command(service, {"get_status": True})["get_status"]
-    assert status["kept"] == 6 and status["attempts"] >= 6 and status["pose_selection"] == "auto"
+    assert status["kept"] == 6
+    assert status["attempts"] >= 6
+    assert status["pose_selection"] == "auto"
 
 
 def test_hand_eye_run_reads_poses_from_the_motion_service_when_asked(eye_in_hand, monkeypatch):
@@ -216,7 +262,9 @@ def test_hand_eye_run_skips_with_reasons_and_needs_three_frames():
     assert with_motion["skipped"][0]["reason"] == "planning-failed"
 
     service = _service(cell, poses=[FAR_POSE, *cell.pose_dicts[:2]])
-    with pytest.raises(SolverError, match=r"not enough valid measurements collected\. Got 2, need at least 3\."):
+    with pytest.raises(
+        SolverError, match=r"not enough valid measurements collected\. Got 2, need at least 3\."
+    ):
         _run(service)
     status = _command(service, {"get_status": True})["get_status"]
     assert status["state"] == "failed"
@@ -227,24 +275,33 @@ def test_hand_eye_get_status_reports_progress_while_running(eye_in_hand):
     service = _service(eye_in_hand, sleep_seconds=0.05)
     seen: list[dict[str, Any]] = []
 
-    async def scenario() -> Any:
+    async def scenario() -> str:
         task = asyncio.create_task(service.do_command({"run_calibration": True}))
+        refused = ""
         while not task.done():
-            seen.append(dict(await service.get_status()))
+            status = dict(await service.get_status())
+            seen.append(status)
+            if status["state"] == "running" and not refused:
+                try:
+                    await service.do_command({"run_calibration": True})
+                except HandEyeError as err:
+                    refused = str(err)
             await asyncio.sleep(0.02)
-        with pytest.raises(HandEyeError, match=r"a calibration is already running"):
-            service._running = True  # as if a second request arrived during the run
-            await service.do_command({"run_calibration": True})
-        service._running = False
-        return await task
+        await task
+        return refused
 
-    asyncio.run(scenario())
+    refused = asyncio.run(scenario())
+    assert "a calibration is already running" in refused
     running = [s for s in seen if s["state"] == "running"]
-    assert running and any(s.get("phase") == "capturing" for s in running)
+    assert running
+    assert any(s.get("phase") == "capturing" for s in running)
     kept = [s["kept"] for s in running]
-    assert kept == sorted(kept) and max(kept) >= 1
+    assert kept == sorted(kept)
+    assert max(kept) >= 1
     final = _command(service, {"get_status": True})["get_status"]
-    assert final["state"] == "done" and final["kept"] == 8 and final["session_dir"]
+    assert final["state"] == "done"
+    assert final["kept"] == 8
+    assert final["session_dir"]
     assert_plain_json(final)
 
 
@@ -264,7 +321,9 @@ def test_hand_eye_close_cancels_a_running_calibration(eye_in_hand):
 
 def test_hand_eye_session_folder_solves_offline(eye_in_hand, capsys, monkeypatch):
     result = _run(_service(eye_in_hand, solver="bundle"))
-    assert cli_main.main(["-q", "solve", result["session_dir"], "--solver", "bundle", "--json"]) == 0
+    assert (
+        cli_main.main(["-q", "solve", result["session_dir"], "--solver", "bundle", "--json"]) == 0
+    )
     document = json.loads(capsys.readouterr().out)
     offline = Pose.from_matrix(document["flange_T_camera"])
     online = frame_pose(result["frame"])
@@ -283,7 +342,9 @@ class ForeignTracker(PoseTracker):
         super().__init__(name)
         self.inner = inner
 
-    async def get_poses(self, body_names: list[str], *, extra: Any = None, timeout: Any = None, **kwargs: Any) -> Any:
+    async def get_poses(
+        self, body_names: list[str], *, extra: Any = None, timeout: Any = None, **kwargs: Any
+    ) -> Any:
         return await self.inner.get_poses(body_names)
 
     async def do_command(self, command: Any, *, timeout: Any = None, **kwargs: Any) -> Any:
@@ -294,9 +355,11 @@ def test_hand_eye_run_with_a_pose_only_tracker(eye_in_hand):
     foreign = ForeignTracker(TRACKER, _tracker(eye_in_hand))
     result = _run(_service(eye_in_hand, tracker=foreign, body_name="corner_0"))
     trans_mm, rot_deg = _error(result, eye_in_hand.scene.mount)
-    assert trans_mm < 1.0 and rot_deg < 0.1
+    assert trans_mm < 1.0
+    assert rot_deg < 0.1
     frames = load_dataset(result["session_dir"]).frames
-    assert len(frames) == 8 and all(f.camera_T_target is not None for f in frames)
+    assert len(frames) == 8
+    assert all(f.camera_T_target is not None for f in frames)
 
 
 def test_hand_eye_pose_only_tracker_needs_one_body_and_a_pose_solver(eye_in_hand):
@@ -315,7 +378,10 @@ def test_hand_eye_pose_only_skip_message_names_the_bodies(eye_in_hand):
     service = _service(eye_in_hand, tracker=foreign, poses=eye_in_hand.pose_dicts[:3])
     with pytest.raises(SolverError):
         _run(service)
-    assert "more than 1 body detected was returned from the pose tracker" in service.status.last_skip["detail"]
+    assert (
+        "more than 1 body detected was returned from the pose tracker"
+        in service.status.last_skip["detail"]
+    )
 
 
 # ---- the other commands -----------------------------------------------------------------
@@ -325,7 +391,11 @@ def _rotations_about_axes() -> list[dict[str, float]]:
     poses = []
     for k in range(3):
         for angle in (0.0, 40.0, 80.0):
-            poses.append(viam_pose_dict(pose_to_viam(Pose.from_rotvec(np.eye(3)[k] * math.radians(angle), [0, 0, 0]))))
+            poses.append(
+                viam_pose_dict(
+                    pose_to_viam(Pose.from_rotvec(np.eye(3)[k] * math.radians(angle), [0, 0, 0]))
+                )
+            )
     return poses
 
 
@@ -336,22 +406,32 @@ def test_hand_eye_compute_pose_diversity_matches_the_reference_numbers(eye_in_ha
     assert configured["translation_condition_number"] == pytest.approx(1.3089, abs=1e-4)
     assert configured["mean_rotation_angle_deg"] == pytest.approx(61.66, abs=0.01)
     assert configured["feedback"] == "Pose set looks well-conditioned."
-    explicit = _command(_service(eye_in_hand), {"compute_pose_diversity": {"poses": _rotations_about_axes()}})
+    explicit = _command(
+        _service(eye_in_hand), {"compute_pose_diversity": {"poses": _rotations_about_axes()}}
+    )
     assert explicit["compute_pose_diversity"] == configured
 
 
 def test_hand_eye_compute_pose_diversity_errors(eye_in_hand):
     joints_only = _service(eye_in_hand, poses=None, joint_positions=eye_in_hand.joint_positions)
     reply = _command(joints_only, {"compute_pose_diversity": True})["compute_pose_diversity"]
-    assert reply["error"].startswith("no poses available. Configure 'poses' on the service or pass {'poses': [...]} in the command.")
+    assert reply["error"].startswith(
+        "no poses available. Configure 'poses' on the service or pass {'poses': [...]} in the command."
+    )
     assert "Joint-position-only configurations are not supported" in reply["error"]
-    bad = _command(joints_only, {"compute_pose_diversity": {"poses": [{"o_x": 0, "o_y": 0, "o_z": 0}]}})
+    bad = _command(
+        joints_only, {"compute_pose_diversity": {"poses": [{"o_x": 0, "o_y": 0, "o_z": 0}]}}
+    )
     assert "expected a non-zero orientation vector" in bad["compute_pose_diversity"]["error"]
 
 
 def test_hand_eye_generate_poses_reproduces_the_reference_sampler(eye_in_hand):
     block = {
-        "workspace_bounds": {"x": {"min": 200, "max": 600}, "y": {"min": -300, "max": 300}, "z": {"min": 200, "max": 500}},
+        "workspace_bounds": {
+            "x": {"min": 200, "max": 600},
+            "y": {"min": -300, "max": 300},
+            "z": {"min": 200, "max": 500},
+        },
         "look_at_point": [400, 0, 0],
         "n_poses": 12,
         "seed": 42,
@@ -364,7 +444,9 @@ def test_hand_eye_generate_poses_reproduces_the_reference_sampler(eye_in_hand):
     assert set(first) == {"x", "y", "z", "o_x", "o_y", "o_z", "theta"}
     assert reply["diversity"]["n_poses"] == 12
     assert "error" in _command(_service(eye_in_hand), {"generate_poses": True})["generate_poses"]
-    bad = _command(_service(eye_in_hand), {"generate_poses": {**block, "look_at_point": [1]}})["generate_poses"]
+    bad = _command(_service(eye_in_hand), {"generate_poses": {**block, "look_at_point": [1]}})[
+        "generate_poses"
+    ]
     assert bad["error"].startswith("'pose_sampling.look_at_point' must be a length-3 list")
 
 
@@ -372,9 +454,13 @@ def test_hand_eye_get_current_arm_pose(eye_in_hand):
     cell = eye_in_hand
     cell.scene.robot.move_to_pose(cell.views[2])
     for attrs in ({}, {"motion": MOTION, "use_motion_service_for_poses": True}):
-        pose = _command(_service(cell, **attrs), {"get_current_arm_pose": True})["get_current_arm_pose"]
+        pose = _command(_service(cell, **attrs), {"get_current_arm_pose": True})[
+            "get_current_arm_pose"
+        ]
         assert set(pose) == {"x", "y", "z", "o_x", "o_y", "o_z", "theta"}
-        assert [pose["x"], pose["y"], pose["z"]] == pytest.approx((cell.views[2].translation * 1000).tolist(), abs=1e-6)
+        assert [pose["x"], pose["y"], pose["z"]] == pytest.approx(
+            (cell.views[2].translation * 1000).tolist(), abs=1e-6
+        )
 
 
 def test_hand_eye_move_arm_to_position_and_check_bodies(eye_in_hand):
@@ -382,17 +468,28 @@ def test_hand_eye_move_arm_to_position_and_check_bodies(eye_in_hand):
     service = _service(cell, motion=MOTION)
     assert _command(service, {"move_arm_to_position": 1.0}) == {"move_arm_to_position": 54}
     assert cell.scene.robot.measured_flange_pose().translation_distance_to(cell.views[1]) < 1e-9
-    assert _command(service, {"check_bodies": None}) == {"check_bodies": "Number of tracked bodies seen: 54"}
-    assert _command(_service(cell, body_name="corner_5"), {"check_bodies": True}) == {"check_bodies": "Number of tracked bodies seen: 1"}
-    assert _command(service, {"move_arm_to_position": 8}) == {"move_arm_to_position": "pose 8 invalid since there are only 8 poses"}
-    assert "non-negative integer" in _command(service, {"move_arm_to_position": 1.5})["move_arm_to_position"]
+    assert _command(service, {"check_bodies": None}) == {
+        "check_bodies": "Number of tracked bodies seen: 54"
+    }
+    assert _command(_service(cell, body_name="corner_5"), {"check_bodies": True}) == {
+        "check_bodies": "Number of tracked bodies seen: 1"
+    }
+    assert _command(service, {"move_arm_to_position": 8}) == {
+        "move_arm_to_position": "pose 8 invalid since there are only 8 poses"
+    }
+    assert (
+        "non-negative integer"
+        in _command(service, {"move_arm_to_position": 1.5})["move_arm_to_position"]
+    )
     joints = _service(cell, poses=None, joint_positions=cell.joint_positions)
     assert _command(joints, {"move_arm_to_position": 9}) == {
         "move_arm_to_position": "joint position 9 invalid since there are only 8 joint positions"
     }
     away = Pose.from_rotvec([0.0, 2.5, 0.0], [0.0, 0.0, 0.0])
     cell.scene.robot.move_to_pose(cell.views[0] @ away)
-    assert _command(service, {"check_bodies": True}) == {"check_bodies": "No tracked bodies found in image"}
+    assert _command(service, {"check_bodies": True}) == {
+        "check_bodies": "No tracked bodies found in image"
+    }
 
 
 def test_hand_eye_unsupported_and_unimplemented_commands(eye_in_hand):
@@ -405,6 +502,8 @@ def test_hand_eye_unsupported_and_unimplemented_commands(eye_in_hand):
 
 
 def test_hand_eye_needs_its_dependencies(eye_in_hand):
-    config = component_config("h", "rdk:service:generic", MODEL, hand_eye_attributes(eye_in_hand, arm_name="other"))
+    config = component_config(
+        "h", "rdk:service:generic", MODEL, hand_eye_attributes(eye_in_hand, arm_name="other")
+    )
     with pytest.raises(ConfigError, match=r"Could not find arm resource other"):
         HandEyeCalibration.new(config, eye_in_hand.dependencies(_tracker(eye_in_hand)))

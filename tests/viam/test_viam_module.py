@@ -51,11 +51,17 @@ pytestmark = pytest.mark.slow
 TRACKER_API = "rdk:component:pose_tracker"
 GENERIC_API = "rdk:service:generic"
 HAND_EYE = "hand-eye"
-DEPS = ["rdk:component:arm/arm", f"rdk:component:pose_tracker/{TRACKER}", f"rdk:service:motion/{MOTION}"]
+DEPS = [
+    "rdk:component:arm/arm",
+    f"rdk:component:pose_tracker/{TRACKER}",
+    f"rdk:service:motion/{MOTION}",
+]
 
 
 @contextlib.asynccontextmanager
-async def module_and_parent(cell: SimCell) -> AsyncIterator[tuple[SimParent, ModuleProcess, ModuleServiceStub, Path]]:
+async def module_and_parent(
+    cell: SimCell,
+) -> AsyncIterator[tuple[SimParent, ModuleProcess, ModuleServiceStub, Path]]:
     """Start the parent and the module, send Ready; stop both afterwards."""
     # Unix socket paths are limited to ~100 characters: keep them short.
     folder = Path(tempfile.mkdtemp(prefix="he-", dir="/tmp"))
@@ -86,7 +92,9 @@ async def module_and_parent(cell: SimCell) -> AsyncIterator[tuple[SimParent, Mod
 
 
 async def _add_tracker(parent: SimParent, module: ModuleProcess, stub: ModuleServiceStub) -> None:
-    config = component_config(TRACKER, TRACKER_API, "handeye:calibration:chessboard", tracker_attributes())
+    config = component_config(
+        TRACKER, TRACKER_API, "handeye:calibration:chessboard", tracker_attributes()
+    )
     validated = await stub.ValidateConfig(ValidateConfigRequest(config=config))
     assert list(validated.dependencies) == ["cam"]
     await stub.AddResource(add_request(config, ["rdk:component:camera/cam"]))
@@ -96,7 +104,9 @@ async def _add_tracker(parent: SimParent, module: ModuleProcess, stub: ModuleSer
 
 def _hand_eye_config(cell: SimCell, **attrs: Any) -> Any:
     attributes = {k: v for k, v in hand_eye_attributes(cell, **attrs).items() if v is not None}
-    return component_config(HAND_EYE, GENERIC_API, "handeye:calibration:hand_eye_calibration", attributes)
+    return component_config(
+        HAND_EYE, GENERIC_API, "handeye:calibration:hand_eye_calibration", attributes
+    )
 
 
 @pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND])
@@ -153,28 +163,41 @@ def test_module_protocol_bad_config_reconfigure_and_remove() -> None:
                 await stub.ValidateConfig(ValidateConfigRequest(config=bad))
             await _add_tracker(parent, module, stub)
             with pytest.raises(GRPCError, match=r"'magic' is not a valid solver"):
-                await stub.AddResource(add_request(_hand_eye_config(cell, solver="magic"), DEPS[:2]))
+                await stub.AddResource(
+                    add_request(_hand_eye_config(cell, solver="magic"), DEPS[:2])
+                )
             await stub.AddResource(add_request(_hand_eye_config(cell), DEPS[:2]))
             assert module.channel is not None
             client = GenericClient(HAND_EYE, module.channel)
             assert (await client.get_status())["solver"] == "opencv"
             changed = _hand_eye_config(cell, solver="hybrid", sleep_seconds=0.25)
-            await stub.ReconfigureResource(ReconfigureResourceRequest(config=changed, dependencies=DEPS[:2]))
+            await stub.ReconfigureResource(
+                ReconfigureResourceRequest(config=changed, dependencies=DEPS[:2])
+            )
             status = await client.get_status()
             assert (status["solver"], status["sleep_seconds"]) == ("hybrid", 0.25)
             reply = await client.do_command({"check_bodies": True})
-            assert reply["check_bodies"].startswith("Number of tracked bodies seen:") or reply[
-                "check_bodies"
-            ] == "No tracked bodies found in image"
+            assert (
+                reply["check_bodies"].startswith("Number of tracked bodies seen:")
+                or reply["check_bodies"] == "No tracked bodies found in image"
+            )
             await stub.RemoveResource(RemoveResourceRequest(name=f"{GENERIC_API}/{HAND_EYE}"))
             with pytest.raises(GRPCError, match=r"No resource with name \"hand-eye\" found"):
                 await client.do_command({"get_status": True})
             # The module keeps serving its other resources.
             camcal = component_config(
-                "camcal", GENERIC_API, "handeye:calibration:camera_calibration", {"pattern_size": [9, 6], "square_size_mm": 30}
+                "camcal",
+                GENERIC_API,
+                "handeye:calibration:camera_calibration",
+                {"pattern_size": [9, 6], "square_size_mm": 30},
             )
             await stub.AddResource(add_request(camcal, []))
-            reply = await GenericClient("camcal", module.channel).do_command({"calibrate_camera": {"images": []}})
-            assert reply == {"success": False, "error": "At least one image is required for calibration."}
+            reply = await GenericClient("camcal", module.channel).do_command(
+                {"calibrate_camera": {"images": []}}
+            )
+            assert reply == {
+                "success": False,
+                "error": "At least one image is required for calibration.",
+            }
 
     asyncio.run(scenario())

@@ -10,9 +10,9 @@ from typing import Any
 import cv2
 import numpy as np
 import pytest
-from conftest import assert_pose_close
-from viam_sim import CAMERA, TRACKER, make_cell, component_config, tracker_attributes
+from viam_sim import CAMERA, TRACKER, component_config, make_cell, tracker_attributes
 
+from conftest import assert_pose_close
 from handeye.errors import ConfigError, TargetNotFoundError
 from handeye.geometry import Pose
 from handeye.sim import make_sim_scene
@@ -25,7 +25,9 @@ API = "rdk:component:pose_tracker"
 
 
 def _tracker(cell: Any, **attrs: Any) -> ChessboardTracker:
-    config = component_config(TRACKER, API, "handeye:calibration:chessboard", tracker_attributes(**attrs))
+    config = component_config(
+        TRACKER, API, "handeye:calibration:chessboard", tracker_attributes(**attrs)
+    )
     return ChessboardTracker.new(config, cell.dependencies())
 
 
@@ -72,7 +74,9 @@ def test_tracker_get_poses_filters_and_rejects_unknown_bodies(cell):
     tracker = _tracker(cell)
     poses = asyncio.run(tracker.get_poses(["corner_3", "corner_0"]))
     assert list(poses) == ["corner_3", "corner_0"]
-    with pytest.raises(TargetNotFoundError, match=r"requested body name 'corner_99' not found in detected corners"):
+    with pytest.raises(
+        TargetNotFoundError, match=r"requested body name 'corner_99' not found in detected corners"
+    ):
         asyncio.run(tracker.get_poses(["corner_99"]))
 
 
@@ -81,7 +85,16 @@ def test_tracker_observation_keeps_the_reference_keys_and_units(cell):
     assert reply["bogus"] == "unsupported key"
     obs = reply["get_chessboard_observation"]
     _plain_json(reply)
-    for key in ("corners_2d", "corners_3d", "K", "dist", "rvec", "tvec", "pattern_size", "square_size_mm"):
+    for key in (
+        "corners_2d",
+        "corners_3d",
+        "K",
+        "dist",
+        "rvec",
+        "tvec",
+        "pattern_size",
+        "square_size_mm",
+    ):
         assert key in obs
     assert np.asarray(obs["corners_2d"]).shape == (54, 2)
     assert np.asarray(obs["corners_3d"])[10].tolist() == pytest.approx([30.0, 30.0, 0.0])
@@ -104,7 +117,11 @@ def test_tracker_capture_image_and_get_target(cell):
     assert (shot["width"], shot["height"]) == (1280, 720)
     assert decode_base64_image(shot["image"]).shape[:2] == (720, 1280)
     target = reply["get_target"]
-    assert target["target"] == {"type": "chessboard", "inner_corners": [9, 6], "square_size_m": 0.03}
+    assert target["target"] == {
+        "type": "chessboard",
+        "inner_corners": [9, 6],
+        "square_size_m": 0.03,
+    }
     np.testing.assert_allclose(target["camera"]["K"], cell.scene.camera_model.K)
     assert target["camera_name"] == CAMERA
 
@@ -114,7 +131,9 @@ def test_tracker_intrinsics_from_config_override_the_camera(cell):
         "K": {"fx": 850.0, "fy": 851.0, "cx": 640.0, "cy": 360.0},
         "dist": {"k1": 0.0, "k2": 0.0, "k3": 0.0, "p1": 0.0, "p2": 0.0},
     }
-    reply = asyncio.run(_tracker(cell, camera_intrinsics=override).do_command({"get_chessboard_observation": 0}))
+    reply = asyncio.run(
+        _tracker(cell, camera_intrinsics=override).do_command({"get_chessboard_observation": 0})
+    )
     assert reply["get_chessboard_observation"]["K"][0][0] == 850.0
     assert reply["get_chessboard_observation"]["dist"] == [0.0] * 5
 
@@ -135,10 +154,13 @@ def test_tracker_distortion_order_is_checked_against_the_view():
 
     # Strong distortion with p1/p2 != k3, reported by a camera module in OpenCV order under the
     # brown_conrady name: the view reveals the real order.
-    camera = CameraModel.from_focal(1280, 720, 900.0, 900.0, 639.5, 359.5, dist=[-0.25, 0.1, 0.004, -0.003, 0.03])
+    camera = CameraModel.from_focal(
+        1280, 720, 900.0, 900.0, 639.5, 359.5, dist=[-0.25, 0.1, 0.004, -0.003, 0.03]
+    )
     cell = make_cell(seed=5, n_views=1)
     scene = make_sim_scene(rng=rng, camera=camera, robot_noise=cell.scene.robot.noise)
     from viam_sim import SimArm, SimCameraResource, SimCell, SimMotion
+
     from handeye.sim import sample_views
 
     views = sample_views(scene, 1, rng=rng)
@@ -151,14 +173,22 @@ def test_tracker_distortion_order_is_checked_against_the_view():
         return props
 
     cam.get_properties = opencv_order  # type: ignore[method-assign]
-    sim_cell = SimCell(scene=scene, arm=SimArm("arm", scene), camera=cam, motion=SimMotion("motion", scene), views=views)
+    sim_cell = SimCell(
+        scene=scene,
+        arm=SimArm("arm", scene),
+        camera=cam,
+        motion=SimMotion("motion", scene),
+        views=views,
+    )
     obs = asyncio.run(_tracker(sim_cell).do_command({"get_chessboard_observation": True}))
     assert obs["get_chessboard_observation"]["dist"] == pytest.approx(camera.dist5.tolist())
 
 
 def test_tracker_reports_the_reference_not_found_message():
     cell = make_cell(seed=5, n_views=1)
-    cell.scene.robot.move_to_pose(cell.views[0] @ Pose.from_rotvec([0.0, 2.5, 0.0], [0.0, 0.0, 0.0]))
+    cell.scene.robot.move_to_pose(
+        cell.views[0] @ Pose.from_rotvec([0.0, 2.5, 0.0], [0.0, 0.0, 0.0])
+    )
     with pytest.raises(TargetNotFoundError, match=r"Could not find chessboard pattern in image"):
         asyncio.run(_tracker(cell).get_poses([]))
 
@@ -169,7 +199,9 @@ def test_tracker_get_geometries_is_not_implemented(cell):
 
 
 def test_tracker_needs_its_camera_among_the_dependencies(cell):
-    config = component_config(TRACKER, API, "handeye:calibration:chessboard", tracker_attributes(camera_name="other"))
+    config = component_config(
+        TRACKER, API, "handeye:calibration:chessboard", tracker_attributes(camera_name="other")
+    )
     with pytest.raises(ConfigError, match=r"Could not find camera resource other"):
         ChessboardTracker.new(config, cell.dependencies())
 
@@ -177,21 +209,41 @@ def test_tracker_needs_its_camera_among_the_dependencies(cell):
 def test_tracker_charuco_partial_view_keeps_board_ids():
     rng = np.random.default_rng(4)
     board = Charuco((8, 6), m_from_mm(30.0), m_from_mm(22.0), dictionary="DICT_4X4_50")
-    scene = make_sim_scene(rng=rng, target=board, robot_noise=make_cell(n_views=1).scene.robot.noise)
+    scene = make_sim_scene(
+        rng=rng, target=board, robot_noise=make_cell(n_views=1).scene.robot.noise
+    )
     from viam_sim import SimArm, SimCameraResource, SimCell, SimMotion
 
     # Shift the camera sideways so that part of the board leaves the image.
     pose = scene.nominal_flange_pose @ Pose(np.eye(3), [0.3, 0.0, 0.0])
     scene.robot.move_to_pose(pose)
-    cell = SimCell(scene=scene, arm=SimArm("arm", scene), camera=SimCameraResource(CAMERA, scene), motion=SimMotion("motion", scene), views=(pose,))
-    attrs = {"camera_name": CAMERA, "squares_x": 8, "squares_y": 6, "square_size_mm": 30, "marker_size_mm": 22}
-    tracker = CharucoTracker.new(component_config(TRACKER, API, "handeye:calibration:charuco", attrs), cell.dependencies())
-    reply = asyncio.run(tracker.do_command({"get_charuco_observation": True, "get_chessboard_observation": True}))
+    cell = SimCell(
+        scene=scene,
+        arm=SimArm("arm", scene),
+        camera=SimCameraResource(CAMERA, scene),
+        motion=SimMotion("motion", scene),
+        views=(pose,),
+    )
+    attrs = {
+        "camera_name": CAMERA,
+        "squares_x": 8,
+        "squares_y": 6,
+        "square_size_mm": 30,
+        "marker_size_mm": 22,
+    }
+    tracker = CharucoTracker.new(
+        component_config(TRACKER, API, "handeye:calibration:charuco", attrs), cell.dependencies()
+    )
+    reply = asyncio.run(
+        tracker.do_command({"get_charuco_observation": True, "get_chessboard_observation": True})
+    )
     assert reply["get_chessboard_observation"] == "unsupported key"
     obs = reply["get_charuco_observation"]
     ids = obs["ids"]
     assert 6 <= len(ids) < board.n_corners
-    assert obs["squares_x"] == 8 and obs["marker_size_mm"] == 22.0 and obs["dictionary"] == "DICT_4X4_50"
+    assert obs["squares_x"] == 8
+    assert obs["marker_size_mm"] == 22.0
+    assert obs["dictionary"] == "DICT_4X4_50"
     expected = board.object_points(np.array(ids)) * 1000.0
     np.testing.assert_allclose(obs["corners_3d"], expected, atol=1e-9)
     poses = asyncio.run(tracker.get_poses([]))

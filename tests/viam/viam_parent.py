@@ -91,7 +91,7 @@ class ModuleProcess:
         env["VIAM_MODULE_NAME"] = "handeye-test"
         env["PYTHONPATH"] = str(REPO / "src")
         env.update(extra_env or {})
-        self._log = tempfile.TemporaryFile()
+        self._log = tempfile.TemporaryFile()  # noqa: SIM115 - open while the module runs; close() closes it
         self.process = subprocess.Popen(
             [sys.executable, "-m", "handeye.viam", str(socket), "--log-level=info"],
             env=env,
@@ -164,8 +164,8 @@ def add_request(config: Any, dependencies: Sequence[str]) -> AddResourceRequest:
 
 __all__ = [
     "AddResourceRequest",
-    "ModuleTrackerProxy",
     "ModuleProcess",
+    "ModuleTrackerProxy",
     "ReadyRequest",
     "ReconfigureResourceRequest",
     "RemoveResourceRequest",

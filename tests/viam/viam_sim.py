@@ -46,7 +46,9 @@ class SimArm(Arm):
     async def get_end_position(self, *, extra: Any = None, timeout: Any = None, **kwargs: Any):
         return pose_to_viam(self.scene.robot.measured_flange_pose())
 
-    async def move_to_position(self, pose: Any, *, extra: Any = None, timeout: Any = None, **kwargs: Any):
+    async def move_to_position(
+        self, pose: Any, *, extra: Any = None, timeout: Any = None, **kwargs: Any
+    ):
         self.moves.append("pose")
         self.scene.robot.move_to_pose(pose_from_viam(pose))
 
@@ -93,7 +95,14 @@ class SimCameraResource(Camera):
         self.fail_captures = set(fail_captures)
         self.captures = 0
 
-    async def get_images(self, *, filter_source_names: Any = None, extra: Any = None, timeout: Any = None, **kwargs: Any):
+    async def get_images(
+        self,
+        *,
+        filter_source_names: Any = None,
+        extra: Any = None,
+        timeout: Any = None,
+        **kwargs: Any,
+    ):
         self.captures += 1
         if self.fail_remaining > 0 or self.captures in self.fail_captures:
             self.fail_remaining = max(0, self.fail_remaining - 1)
@@ -148,14 +157,33 @@ class SimMotion(Motion):
         self.arm_name = arm_name
         self.moves = 0
 
-    async def move(self, component_name: Any, destination: PoseInFrame, world_state: Any = None, constraints: Any = None, *, extra: Any = None, timeout: Any = None, **kwargs: Any) -> bool:
+    async def move(
+        self,
+        component_name: Any,
+        destination: PoseInFrame,
+        world_state: Any = None,
+        constraints: Any = None,
+        *,
+        extra: Any = None,
+        timeout: Any = None,
+        **kwargs: Any,
+    ) -> bool:
         assert component_name == self.arm_name
         assert destination.reference_frame == f"{self.arm_name}_origin"
         self.moves += 1
         self.scene.robot.move_to_pose(pose_from_viam(destination.pose))
         return True
 
-    async def get_pose(self, component_name: Any, destination_frame: str, supplemental_transforms: Any = None, *, extra: Any = None, timeout: Any = None, **kwargs: Any) -> PoseInFrame:
+    async def get_pose(
+        self,
+        component_name: Any,
+        destination_frame: str,
+        supplemental_transforms: Any = None,
+        *,
+        extra: Any = None,
+        timeout: Any = None,
+        **kwargs: Any,
+    ) -> PoseInFrame:
         assert destination_frame == f"{self.arm_name}_origin"
         return PoseInFrame(
             reference_frame=destination_frame,
@@ -225,7 +253,9 @@ def make_cell(
     )
 
 
-def component_config(name: str, api: str, model: str, attributes: Mapping[str, Any]) -> ComponentConfig:
+def component_config(
+    name: str, api: str, model: str, attributes: Mapping[str, Any]
+) -> ComponentConfig:
     """A `ComponentConfig` as viam-server sends it (attributes through a protobuf Struct)."""
     return ComponentConfig(
         name=name, api=api, model=model, attributes=dict_to_struct(dict(attributes))
@@ -258,7 +288,15 @@ def frame_pose(frame: Mapping[str, Any]) -> Pose:
     t = frame["translation"]
     o = frame["orientation"]["value"]
     return pose_from_viam(
-        {"x": t["x"], "y": t["y"], "z": t["z"], "o_x": o["x"], "o_y": o["y"], "o_z": o["z"], "theta": o["th"]}
+        {
+            "x": t["x"],
+            "y": t["y"],
+            "z": t["z"],
+            "o_x": o["x"],
+            "o_y": o["y"],
+            "o_z": o["z"],
+            "theta": o["th"],
+        }
     )
 
 

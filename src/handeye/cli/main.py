@@ -24,6 +24,8 @@ COMMANDS: tuple[str, ...] = (
     "target",
     "generate_poses",
     "report",
+    "touch_test",
+    "capture_intrinsics",
 )
 
 EPILOG = """examples:

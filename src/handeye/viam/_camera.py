@@ -8,11 +8,11 @@ target, intrinsics rescaled to the delivered image size), or the camera-module c
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from viam import logging as viam_logging
 from viam.media.video import CameraMimeType
 
 from handeye._types import Image
@@ -27,7 +27,7 @@ from handeye.viam.convert import (
     decode_image_bytes,
 )
 
-logger = viam_logging.getLogger(__name__)
+logger = logging.getLogger(__name__)
 
 IMAGE_MIME_TYPES = (CameraMimeType.JPEG, CameraMimeType.PNG, CameraMimeType.VIAM_RGBA)
 """Image types taken from `get_images`, in the order the camera lists them."""

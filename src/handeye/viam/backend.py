@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import json
+import logging
 import os
 import secrets
 from collections.abc import Iterable, Mapping
@@ -127,7 +128,8 @@ async def connect(connection: Connection) -> Any:
     from viam.robot.client import RobotClient
     from viam.rpc.dial import Credentials, DialOptions
 
-    options = RobotClient.Options()
+    # The SDK's loggers print below ERROR to stdout, which carries the commands' results.
+    options = RobotClient.Options(log_level=logging.ERROR)
     dial = DialOptions(disable_webrtc=connection.is_local, insecure=connection.is_local)
     if connection.api_key and connection.api_key_id:
         dial.credentials = Credentials(type="api-key", payload=connection.api_key)

@@ -8,7 +8,6 @@ millimetres, `*_deg` degrees, `*_seconds` seconds, joint positions in radians.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -26,6 +25,17 @@ from handeye.setup import Setup
 from handeye.solvers.results import Method
 from handeye.targets import Charuco, Chessboard, Target
 from handeye.units import m_from_mm
+from handeye.viam._attrs import (
+    as_config_error,
+    boolean,
+    count_pair,
+    integer,
+    is_number,
+    missing,
+    number,
+    optional_string,
+    string,
+)
 from handeye.viam.convert import KEYS_DIST, KEYS_K, dist_from_opencv5, pose_from_viam
 
 C = TypeVar("C", bound="AdapterConfig")
@@ -63,112 +73,6 @@ class PoseSelection(str, Enum):
 
 SOLVERS = [s.value for s in SolverName]
 POSE_SELECTIONS = [p.value for p in PoseSelection]
-
-
-# ---- attribute readers ---------------------------------------------------------------------
-
-
-def _missing(name: str, *, expected: str) -> ConfigError:
-    return ConfigError(f"Missing required {name} attribute. Expected {expected}, got none.")
-
-
-def _string(attrs: Mapping[str, Any], name: str, *, what: str) -> str:
-    value = attrs.get(name)
-    if value is None:
-        raise _missing(name, expected=what)
-    if not isinstance(value, str) or not value.strip():
-        msg = f"'{name}' must be a non-empty string ({what}), got {value!r}"
-        raise ConfigError(msg)
-    return value
-
-
-def _optional_string(attrs: Mapping[str, Any], name: str, *, what: str) -> str | None:
-    value = attrs.get(name)
-    if value is None:
-        return None
-    if not isinstance(value, str) or not value.strip():
-        msg = f"'{name}' must be a non-empty string ({what}), got {value!r}"
-        raise ConfigError(msg)
-    return value
-
-
-def _is_number(value: Any) -> bool:
-    return (
-        not isinstance(value, bool)
-        and isinstance(value, int | float)
-        and math.isfinite(float(value))
-    )
-
-
-def _number(
-    attrs: Mapping[str, Any],
-    name: str,
-    *,
-    default: float | None,
-    minimum: float | None = None,
-    positive: bool = False,
-    unit: str,
-) -> float:
-    value = attrs.get(name, default)
-    if value is None:
-        raise _missing(name, expected=f"a number ({unit})")
-    if not _is_number(value):
-        msg = f"'{name}' must be a number ({unit}), got {value!r}"
-        raise ConfigError(msg)
-    number = float(value)
-    if positive and not number > 0.0:
-        msg = f"'{name}' must be > 0 ({unit}), got {value!r}"
-        raise ConfigError(msg)
-    if minimum is not None and number < minimum:
-        msg = f"'{name}' must be >= {minimum:g} ({unit}), got {value!r}"
-        raise ConfigError(msg)
-    return number
-
-
-def _integer(
-    attrs: Mapping[str, Any], name: str, *, default: int | None, minimum: int, what: str
-) -> int:
-    value = attrs.get(name, default)
-    if value is None:
-        raise _missing(name, expected=f"an integer ({what})")
-    if not _is_number(value) or not float(value).is_integer():
-        msg = f"'{name}' must be an integer ({what}), got {value!r}"
-        raise ConfigError(msg)
-    if int(value) < minimum:
-        msg = f"'{name}' must be >= {minimum} ({what}), got {value!r}"
-        raise ConfigError(msg)
-    return int(value)
-
-
-def _boolean(attrs: Mapping[str, Any], name: str, *, default: bool) -> bool:
-    value = attrs.get(name, default)
-    if not isinstance(value, bool):
-        msg = f"'{name}' must be true or false, got {value!r}"
-        raise ConfigError(msg)
-    return value
-
-
-def _count_pair(attrs: Mapping[str, Any], name: str, *, what: str, minimum: int) -> tuple[int, int]:
-    value = attrs.get(name)
-    if value is None:
-        raise _missing(name, expected=f"a list of 2 integers ({what})")
-    ok = (
-        isinstance(value, list | tuple)
-        and len(value) == 2
-        and all(_is_number(v) and float(v).is_integer() for v in value)
-    )
-    if not ok:
-        msg = f"'{name}' must be a list of 2 integers ({what}), got {value!r}"
-        raise ConfigError(msg)
-    pair = (int(value[0]), int(value[1]))
-    if min(pair) < minimum:
-        msg = f"'{name}' must have both counts >= {minimum} ({what}), got {list(pair)}"
-        raise ConfigError(msg)
-    return pair
-
-
-def _as_config_error(err: HandEyeError, name: str) -> ConfigError:
-    return ConfigError(f"'{name}': {err}")
 
 
 # ---- the base ------------------------------------------------------------------------------
@@ -227,7 +131,7 @@ def _intrinsics(attrs: Mapping[str, Any]) -> tuple[float, ...] | None:
         if k.get(key) is None:
             msg = f"Missing required key {key} for K camera intrinsics. Expected a number (pixels), got none."
             raise ConfigError(msg)
-        if not _is_number(k[key]):
+        if not is_number(k[key]):
             msg = f"'camera_intrinsics.K.{key}' must be a number (pixels), got {k[key]!r}"
             raise ConfigError(msg)
     for key in ("fx", "fy"):
@@ -242,7 +146,7 @@ def _intrinsics(attrs: Mapping[str, Any]) -> tuple[float, ...] | None:
         if dist.get(key) is None:
             msg = f"Missing required key {key} for dist camera intrinsics. Expected a number, got none."
             raise ConfigError(msg)
-        if not _is_number(dist[key]):
+        if not is_number(dist[key]):
             msg = f"'camera_intrinsics.dist.{key}' must be a number, got {dist[key]!r}"
             raise ConfigError(msg)
     return tuple(float(k[key]) for key in KEYS_K) + tuple(
@@ -296,7 +200,7 @@ class ChessboardConfig(TrackerConfig):
     @classmethod
     def from_attributes(cls, attributes: Mapping[str, Any]) -> ChessboardConfig:
         """Parse the chessboard tracker's attributes."""
-        camera = _string(attributes, "camera_name", what="the camera component's name")
+        camera = string(attributes, "camera_name", what="the camera component's name")
         pattern, square = _chessboard_fields(attributes)
         return cls(
             camera_name=camera,
@@ -311,14 +215,14 @@ class ChessboardConfig(TrackerConfig):
 
 
 def _chessboard_fields(attributes: Mapping[str, Any]) -> tuple[tuple[int, int], float]:
-    pattern = _count_pair(
+    pattern = count_pair(
         attributes, "pattern_size", what="inner corners [columns, rows]", minimum=2
     )
-    square = _number(attributes, "square_size_mm", default=None, positive=True, unit="millimetres")
+    square = number(attributes, "square_size_mm", default=None, positive=True, unit="millimetres")
     try:
         Chessboard(pattern, m_from_mm(square))
     except HandEyeError as err:
-        raise _as_config_error(err, "pattern_size") from None
+        raise as_config_error(err, "pattern_size") from None
     return pattern, square
 
 
@@ -345,15 +249,15 @@ class CharucoConfig(TrackerConfig):
     @classmethod
     def from_attributes(cls, attributes: Mapping[str, Any]) -> CharucoConfig:
         """Parse the ChArUco tracker's attributes."""
-        camera = _string(attributes, "camera_name", what="the camera component's name")
+        camera = string(attributes, "camera_name", what="the camera component's name")
         for name in ("squares_x", "squares_y", "square_size_mm", "marker_size_mm"):
             if attributes.get(name) is None:
                 unit = "squares" if name.startswith("squares") else "millimetres"
-                raise _missing(name, expected=f"a number ({unit})")
-        squares_x = _integer(attributes, "squares_x", default=None, minimum=2, what="squares")
-        squares_y = _integer(attributes, "squares_y", default=None, minimum=2, what="squares")
-        square = _number(attributes, "square_size_mm", default=None, positive=True, unit="mm")
-        marker = _number(attributes, "marker_size_mm", default=None, positive=True, unit="mm")
+                raise missing(name, expected=f"a number ({unit})")
+        squares_x = integer(attributes, "squares_x", default=None, minimum=2, what="squares")
+        squares_y = integer(attributes, "squares_y", default=None, minimum=2, what="squares")
+        square = number(attributes, "square_size_mm", default=None, positive=True, unit="mm")
+        marker = number(attributes, "marker_size_mm", default=None, positive=True, unit="mm")
         if marker >= square:
             msg = (
                 f"marker_size_mm must be smaller than square_size_mm. Expected < {square:g} mm, "
@@ -364,7 +268,7 @@ class CharucoConfig(TrackerConfig):
         if not isinstance(dictionary, str):
             msg = f"Unknown ArUco dictionary {dictionary!r}. Expected a name such as 'DICT_4X4_50'."
             raise ConfigError(msg)
-        legacy = _boolean(attributes, "legacy_pattern", default=False)
+        legacy = boolean(attributes, "legacy_pattern", default=False)
         try:
             board = Charuco(
                 (squares_x, squares_y),
@@ -375,7 +279,7 @@ class CharucoConfig(TrackerConfig):
             )
         except HandEyeError as err:
             name = "dictionary" if "dictionary" in str(err) else "squares_x"
-            raise _as_config_error(err, name) from None
+            raise as_config_error(err, name) from None
         return cls(
             camera_name=camera,
             intrinsics=_intrinsics(attributes),
@@ -440,7 +344,7 @@ def _joint_positions(value: Any) -> tuple[tuple[float, ...], ...]:
         if (
             not isinstance(joints, list | tuple)
             or not joints
-            or not all(_is_number(v) for v in joints)
+            or not all(is_number(v) for v in joints)
         ):
             msg = (
                 f"'joint_positions[{i}]' must be a non-empty list of joint angles (radians), "
@@ -523,7 +427,7 @@ class HandEyeConfig(AdapterConfig):
     def from_attributes(cls, attributes: Mapping[str, Any]) -> HandEyeConfig:
         """Parse the hand-eye service's attributes (checks in the reference module's order)."""
         a = attributes
-        arm = _string(a, "arm_name", what="the arm component's name")
+        arm = string(a, "arm_name", what="the arm component's name")
         selection_value = a.get("pose_selection", PoseSelection.MANUAL.value)
         try:
             selection = PoseSelection(selection_value)
@@ -560,11 +464,11 @@ class HandEyeConfig(AdapterConfig):
                 f"pose_selection='auto'). Got {got}."
             )
             raise ConfigError(msg)
-        tracker = _string(a, "pose_tracker", what="the pose tracker component's name")
+        tracker = string(a, "pose_tracker", what="the pose tracker component's name")
         calib = a.get("calibration_type")
         if calib is None:
             name = "calibration_type"
-            raise _missing(name, expected="'eye-in-hand' or 'eye-to-hand'")
+            raise missing(name, expected="'eye-in-hand' or 'eye-to-hand'")
         if calib not in CALIBRATION_TYPES:
             msg = (
                 f"{calib} is not an available calibration. Expected one of "
@@ -586,8 +490,8 @@ class HandEyeConfig(AdapterConfig):
         if body is not None and not isinstance(body, str):
             msg = f"'body_name' must be a string, got {type(body)} ({body!r})"
             raise ConfigError(msg)
-        motion = _optional_string(a, "motion", what="the motion service's name")
-        use_motion = _boolean(a, "use_motion_service_for_poses", default=False)
+        motion = optional_string(a, "motion", what="the motion service's name")
+        use_motion = boolean(a, "use_motion_service_for_poses", default=False)
         if use_motion and motion is None:
             msg = (
                 "'use_motion_service_for_poses' is set to true but 'motion' is not configured. "
@@ -601,17 +505,17 @@ class HandEyeConfig(AdapterConfig):
                 "validation. Got no 'motion'."
             )
             raise ConfigError(msg)
-        sleep = _number(
+        sleep = number(
             a, "sleep_seconds", default=DEFAULT_SLEEP_SECONDS, minimum=0.0, unit="seconds"
         )
-        retries = _integer(
+        retries = integer(
             a,
             "camera_retry_attempts",
             default=DEFAULT_CAMERA_RETRY_ATTEMPTS,
             minimum=1,
             what="tries per pose",
         )
-        retry_sleep = _number(
+        retry_sleep = number(
             a,
             "camera_retry_sleep_seconds",
             default=DEFAULT_CAMERA_RETRY_SLEEP_SECONDS,
