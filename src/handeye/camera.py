@@ -9,6 +9,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from handeye._arrays import readonly
 from handeye._types import FloatArray, Mat3, Points2, Points3
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
@@ -18,12 +19,6 @@ DIST_LENGTHS = (0, 4, 5, 8, 12, 14)
 
 RESCALE_ASPECT_TOL = 0.02
 """Largest relative difference between x and y scale factors accepted when rescaling."""
-
-
-def _readonly(a: Any) -> FloatArray:
-    arr = np.array(a, dtype=np.float64, copy=True)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -62,8 +57,8 @@ class CameraModel:
         if d.size not in DIST_LENGTHS or not np.all(np.isfinite(d)):
             msg = f"camera.dist: expected {DIST_LENGTHS} finite coefficients, got {d.tolist()}"
             raise InvalidInputError(msg)
-        object.__setattr__(self, "K", _readonly(k))
-        object.__setattr__(self, "dist", _readonly(d))
+        object.__setattr__(self, "K", readonly(k))
+        object.__setattr__(self, "dist", readonly(d))
 
     @classmethod
     def from_focal(

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from handeye._arrays import readonly
 from handeye._types import Mat3, Mat4, Points3, Vec3
 from handeye.errors import FrameMismatchError, InvalidInputError
 
@@ -23,12 +24,6 @@ ORTHONORMAL_TOL = 1e-4
 
 HOMOGENEOUS_ROW_TOL = 1e-9
 """Largest accepted deviation of a 4x4 matrix's last row from (0, 0, 0, 1)."""
-
-
-def _readonly(array: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
-    array = np.array(array, dtype=np.float64, copy=True)
-    array.setflags(write=False)
-    return array
 
 
 def _checked_rotation(value: Any) -> Mat3:
@@ -52,7 +47,7 @@ def _checked_rotation(value: Any) -> Mat3:
         raise InvalidInputError(msg)
     # Re-orthonormalise the tiny residual so that compositions stay exact.
     u, _, vt = np.linalg.svd(rotation)
-    return _readonly(u @ vt)
+    return readonly(u @ vt)
 
 
 def _checked_vector(value: Any, size: int, name: str) -> Vec3:
@@ -63,7 +58,7 @@ def _checked_vector(value: Any, size: int, name: str) -> Vec3:
     if not np.all(np.isfinite(vector)):
         msg = f"{name}: expected finite values, got {vector.tolist()}"
         raise InvalidInputError(msg)
-    return _readonly(vector)
+    return readonly(vector)
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handeye._arrays import readonly
 from handeye._types import FloatArray, Mat6, Points3, Vec3
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
@@ -30,12 +31,6 @@ from handeye.solvers import _bundle_model as bm
 from handeye.solvers._lm import normal_equations, reduced_system, solve_spd
 from handeye.solvers.noise import NoiseLevels
 from handeye.targets.base import Detection
-
-
-def _readonly(a: FloatArray) -> FloatArray:
-    arr = np.array(a, dtype=np.float64, copy=True)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -58,7 +53,7 @@ class MountCovariance:
 
     def __post_init__(self) -> None:
         for name in ("covariance", "std_rot_rad", "std_trans_m"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
+            object.__setattr__(self, name, readonly(getattr(self, name)))
 
     @classmethod
     def from_matrix(cls, covariance: FloatArray) -> MountCovariance:

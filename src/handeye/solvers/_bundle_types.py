@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
-from handeye._types import FloatArray, Mat6, Vec3
+from handeye._arrays import readonly
+from handeye._types import Mat6, Vec3
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
@@ -81,12 +80,6 @@ class BundleOptions:
             raise InvalidInputError(msg)
 
 
-def _readonly(a: FloatArray) -> FloatArray:
-    arr = np.array(a, dtype=np.float64, copy=True)
-    arr.setflags(write=False)
-    return arr
-
-
 @dataclass(frozen=True, slots=True, kw_only=True)
 class BundleResult:
     """Result of `solve_bundle` (module docstring for conventions).
@@ -144,7 +137,7 @@ class BundleResult:
 
     def __post_init__(self) -> None:
         for name in ("covariance", "target_covariance", "std_rot_rad", "std_trans_m"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
+            object.__setattr__(self, name, readonly(getattr(self, name)))
 
     @property
     def per_frame_rmse_px(self) -> tuple[float | None, ...]:

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
+from handeye._arrays import readonly
 from handeye._types import FloatArray, Mat6, Vec3
 from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
@@ -58,12 +59,6 @@ class RefineSolver(str, Enum):
 
     HYBRID = "hybrid"
     REPROJECTION = "reprojection"
-
-
-def _readonly(a: Any) -> FloatArray:
-    arr = np.array(a, dtype=np.float64, copy=True)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -104,7 +99,7 @@ class RefinementResult:
 
     def __post_init__(self) -> None:
         for name in ("covariance", "std_rot_rad", "std_trans_m"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
+            object.__setattr__(self, name, readonly(getattr(self, name)))
 
     def refinement_dict(self) -> dict[str, Any]:
         """The seed's `refinement` block (keys as in the Viam module's response)."""

@@ -8,14 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from handeye._arrays import readonly
 from handeye._types import Image, IntArray, Points2, Points3
 from handeye.errors import InvalidInputError
-
-
-def _readonly(a: Any, dtype: Any) -> Any:
-    arr = np.array(a, dtype=dtype, copy=True)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -49,9 +44,9 @@ class Detection:
         if not (np.all(np.isfinite(pixels)) and np.all(np.isfinite(points))):
             msg = "detection: expected finite pixels and object points, got NaN or inf"
             raise InvalidInputError(msg)
-        object.__setattr__(self, "ids", _readonly(ids, np.int64))
-        object.__setattr__(self, "pixels", _readonly(pixels, np.float64))
-        object.__setattr__(self, "object_points", _readonly(points, np.float64))
+        object.__setattr__(self, "ids", readonly(ids, np.int64))
+        object.__setattr__(self, "pixels", readonly(pixels, np.float64))
+        object.__setattr__(self, "object_points", readonly(points, np.float64))
 
     def __len__(self) -> int:
         return len(self.ids)
