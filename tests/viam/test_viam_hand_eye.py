@@ -321,6 +321,7 @@ def test_hand_eye_close_cancels_a_running_calibration(eye_in_hand):
 
 def test_hand_eye_session_folder_solves_offline(eye_in_hand, capsys, monkeypatch):
     result = _run(_service(eye_in_hand, solver="bundle"))
+    capsys.readouterr()  # the SDK logger writes the service's log lines to stdout
     assert (
         cli_main.main(["-q", "solve", result["session_dir"], "--solver", "bundle", "--json"]) == 0
     )

@@ -18,7 +18,6 @@ degrees, as a tape measure would give), so a few poses miss the target, as on a 
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 from collections.abc import Callable, Iterable, Iterator, Mapping
@@ -27,8 +26,9 @@ from enum import Enum
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
+from handeye.cli.solve import solve_folder, write_result
+
 if TYPE_CHECKING:
-    from handeye.calibration import Calibration
     from handeye.geometry import Pose
     from handeye.session import Camera, Robot, SessionProgress, SessionResult
     from handeye.setup import Setup
@@ -403,36 +403,6 @@ def session_summary(result: SessionResult) -> str:
     if retried:
         lines.append(f"  camera retries: {retried} failed captures retried")
     return "\n".join(lines) + "\n"
-
-
-def solve_folder(
-    folder: Path, args: argparse.Namespace, *, solver: str, method: str = "all"
-) -> tuple[Any, Any]:
-    """Detect and solve the data set in `folder`; return (prepared frames, calibration).
-
-    Raises:
-        InvalidInputError: If fewer than 3 frames are usable.
-    """
-    from handeye.calibration import calibrate_prepared
-    from handeye.cli._common import progress_callback
-    from handeye.dataset import load_dataset
-    from handeye.pipeline import prepare_dataset
-
-    dataset = load_dataset(folder)
-    prepared = prepare_dataset(dataset, progress=progress_callback("detecting", args))
-    cal: Calibration = calibrate_prepared(prepared, solver=solver, method=method)
-    return prepared, cal
-
-
-def write_result(folder: Path, cal: Calibration) -> dict[str, Any]:
-    """Write `folder/result.json` and return the document."""
-    from handeye.cli._common import to_jsonable
-    from handeye.io._atomic import atomic_write_text
-    from handeye.io.results import calibration_document
-
-    doc = calibration_document(cal, dataset=str(folder.resolve()))
-    atomic_write_text(folder / "result.json", json.dumps(to_jsonable(doc), indent=2) + "\n")
-    return doc
 
 
 def _check_min_frames(result: SessionResult) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 EPILOG = """examples:
@@ -243,27 +244,55 @@ def bundle_options(args: argparse.Namespace) -> Any:
     )
 
 
-def run(args: argparse.Namespace) -> int:
-    """Solve a data set and print the table or JSON."""
-    from pathlib import Path
+def solve_folder(
+    folder: Path, args: argparse.Namespace, *, solver: str, method: str = "all"
+) -> tuple[Any, Any]:
+    """Detect and solve the data set in `folder` with the command's flags.
 
+    Returns:
+        (prepared frames, calibration).
+    """
     from handeye.calibration import calibrate_prepared
-    from handeye.cli._common import print_json, progress_callback, to_jsonable
+    from handeye.cli._common import progress_callback
     from handeye.dataset import load_dataset
-    from handeye.io._atomic import atomic_write_text
-    from handeye.io.results import calibration_document
     from handeye.pipeline import prepare_dataset
 
-    dataset = load_dataset(args.dataset)
     prepared = prepare_dataset(
-        dataset, workers=args.workers, progress=progress_callback("detecting", args)
+        load_dataset(folder),
+        workers=int(getattr(args, "workers", 2)),
+        progress=progress_callback("detecting", args),
     )
     cal = calibrate_prepared(
-        prepared, solver=args.solver, method=args.method, bundle_options=bundle_options(args)
+        prepared, solver=solver, method=method, bundle_options=bundle_options(args)
     )
-    doc = calibration_document(cal, dataset=str(Path(args.dataset).resolve()))
+    return prepared, cal
+
+
+def write_result(folder: Path, cal: Any, *, path: Path | None = None) -> dict[str, Any]:
+    """Write the result document (default `folder/result.json`) and return it."""
+    from handeye.cli._common import to_jsonable
+    from handeye.io._atomic import atomic_write_text
+    from handeye.io.results import calibration_document
+
+    doc: dict[str, Any] = calibration_document(cal, dataset=str(folder.resolve()))
+    target = path if path is not None else folder / "result.json"
+    atomic_write_text(target, json.dumps(to_jsonable(doc), indent=2) + "\n")
+    return doc
+
+
+def run(args: argparse.Namespace) -> int:
+    """Solve a data set and print the table or JSON."""
+    from handeye.cli._common import print_json
+    from handeye.io.results import calibration_document
+
+    folder = Path(args.dataset)
+    if folder.name == "dataset.json":
+        folder = folder.parent
+    _, cal = solve_folder(folder, args, solver=args.solver, method=args.method)
     if args.out:
-        atomic_write_text(Path(args.out), json.dumps(to_jsonable(doc), indent=2) + "\n")
+        doc = write_result(folder, cal, path=Path(args.out))
+    else:
+        doc = calibration_document(cal, dataset=str(folder.resolve()))
     if args.urdf:
         from handeye.ros.urdf import urdf_report
 
