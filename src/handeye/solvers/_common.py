@@ -24,6 +24,7 @@ from handeye._types import Mat3, Vec3
 from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
 from handeye.geometry import Pose, chordal_mean
 from handeye.setup import Setup
+from handeye.solvers.results import HandEyeResult, Method, make_result
 
 logger = logging.getLogger(__name__)
 
@@ -268,6 +269,30 @@ def conditioning_warnings(stats: MotionStats) -> tuple[str, ...]:
     return ()
 
 
+def solved_result(
+    setup: Setup,
+    *,
+    method: Method,
+    mount: Pose,
+    target_pose: Pose,
+    n_frames: int,
+    stats: MotionStats,
+) -> HandEyeResult:
+    """Wrap a closed-form solution in its result, with the motion set's conditioning warnings."""
+    warnings = conditioning_warnings(stats)
+    for w in warnings:
+        logger.warning("%s: %s", method.value, w)
+    logger.info("solved %s (%s) on %d frames", method.value, setup.value, n_frames)
+    return make_result(
+        setup,
+        mount=mount,
+        target_pose=target_pose,
+        method=method,
+        n_frames=n_frames,
+        warnings=warnings,
+    )
+
+
 __all__ = [
     "CT_WARN_THRESHOLD",
     "MIN_AXIS_SPREAD_RAD",
@@ -284,6 +309,7 @@ __all__ = [
     "motion_stats",
     "pose_from_rt",
     "relative_axis_angles",
+    "solved_result",
     "target_poses",
     "validate_frames",
 ]

@@ -36,10 +36,10 @@ from handeye.solvers._common import (
     MotionStats,
     chain_poses,
     check_motion,
-    conditioning_warnings,
     mean_pose,
     medoid_rotation,
     pose_from_rt,
+    solved_result,
     validate_frames,
 )
 from handeye.solvers.results import (
@@ -48,7 +48,6 @@ from handeye.solvers.results import (
     HandEyeResult,
     Method,
     MethodFamily,
-    make_result,
 )
 from handeye.solvers.robot_world import robot_world_chain
 
@@ -149,17 +148,8 @@ def _solve_checked(
     stats: MotionStats,
 ) -> HandEyeResult:
     mount, target_pose = solve_chain(chain, camera_T_target, method)
-    warnings = conditioning_warnings(stats)
-    for w in warnings:
-        logger.warning("%s: %s", method.value, w)
-    logger.info("solved %s (%s) on %d frames", method.value, setup.value, len(chain))
-    return make_result(
-        setup,
-        mount=mount,
-        target_pose=target_pose,
-        method=method,
-        n_frames=len(chain),
-        warnings=warnings,
+    return solved_result(
+        setup, method=method, mount=mount, target_pose=target_pose, n_frames=len(chain), stats=stats
     )
 
 

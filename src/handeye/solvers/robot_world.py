@@ -18,7 +18,6 @@ Conventions:
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Sequence
 
 import cv2
@@ -31,13 +30,11 @@ from handeye.solvers._common import (
     MIN_FRAMES,
     chain_poses,
     check_motion,
-    conditioning_warnings,
     pose_from_rt,
+    solved_result,
     validate_frames,
 )
-from handeye.solvers.results import HandEyeResult, Method, MethodFamily, make_result
-
-logger = logging.getLogger(__name__)
+from handeye.solvers.results import HandEyeResult, Method, MethodFamily
 
 
 def robot_world_chain(
@@ -105,17 +102,8 @@ def solve_robot_world(
     chain = chain_poses(setup, base_T_flange)
     stats = check_motion(setup, chain)
     mount, target_pose = robot_world_chain(chain, camera_T_target, method)
-    warnings = conditioning_warnings(stats)
-    for w in warnings:
-        logger.warning("%s: %s", method.value, w)
-    logger.info("solved %s (%s) on %d frames", method.value, setup.value, len(chain))
-    return make_result(
-        setup,
-        mount=mount,
-        target_pose=target_pose,
-        method=method,
-        n_frames=len(chain),
-        warnings=warnings,
+    return solved_result(
+        setup, method=method, mount=mount, target_pose=target_pose, n_frames=len(chain), stats=stats
     )
 
 
