@@ -494,7 +494,6 @@ def add_parser(subparsers: Any) -> None:
 
 def _start_sim(args: argparse.Namespace) -> tuple[Backend, SessionResult]:
     from handeye.errors import InvalidInputError
-    from handeye.session import run_session
     from handeye.setup import Setup
 
     if args.out is None:
@@ -510,9 +509,18 @@ def _start_sim(args: argparse.Namespace) -> tuple[Backend, SessionResult]:
             plan=PlanKind(args.plan),
         )
     )
+    return backend, _capture(backend, args, n_poses=n_poses, max_attempts=max_attempts)
+
+
+def _capture(
+    backend: Any, args: argparse.Namespace, *, n_poses: int, max_attempts: int, **settings: Any
+) -> SessionResult:
+    """Run a new capture session with a backend into `args.out`."""
+    from handeye.session import run_session
+
     if not getattr(args, "quiet", False):
         sys.stderr.write(backend.describe() + "\n")
-    result = run_session(
+    return run_session(
         backend.robot,
         backend.camera,
         backend.plan(max_attempts=max_attempts),
@@ -523,13 +531,12 @@ def _start_sim(args: argparse.Namespace) -> tuple[Backend, SessionResult]:
         max_attempts=max_attempts,
         progress=SessionReporter(args),
         meta=backend.meta(),
+        **settings,
     )
-    return backend, result
 
 
 def _start_viam(args: argparse.Namespace) -> tuple[Backend, SessionResult]:
     from handeye.errors import InvalidInputError
-    from handeye.session import run_session
     from handeye.viam.backend import ViamBackend
 
     if args.out is None:
@@ -543,19 +550,11 @@ def _start_viam(args: argparse.Namespace) -> tuple[Backend, SessionResult]:
             if args.max_attempts is None
             else args.max_attempts
         )
-        if not getattr(args, "quiet", False):
-            sys.stderr.write(backend.describe() + "\n")
-        result = run_session(
-            backend.robot,
-            backend.camera,
-            backend.plan(max_attempts=max_attempts),
-            target=backend.target,
-            setup=backend.setup,
-            folder=args.out,
+        result = _capture(
+            backend,
+            args,
             n_poses=n_poses,
             max_attempts=max_attempts,
-            progress=SessionReporter(args),
-            meta=backend.meta(),
             **backend.session_settings(),
         )
     finally:
