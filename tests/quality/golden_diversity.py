@@ -31,6 +31,37 @@ def _pose(rotvec: list[float], translation: list[float]) -> dict[str, list[float
 BANDWIDTH_RAD = {"z_axis_over_represented_sigma_0.1": 0.1}
 """Cases run with a non-default density bandwidth."""
 
+DEG_DECIMALS = 6
+"""Angles are stored to 1e-6 deg: below that a value is rounding noise (arccos near 1)."""
+
+MM_DECIMALS = 6
+"""Lengths are stored to 1e-6 mm."""
+
+UNDETERMINED = {
+    "xyz_axes_0_40_80_deg": {
+        "clustered_axis_direction": {
+            "orthogonal_to": [float(v) for v in np.ones(3) / np.sqrt(3.0)],
+            "why": (
+                "the pose set is symmetric under the cyclic permutation x -> y -> z, so the "
+                "smallest eigenvalue of the translation normal matrix is double: any unit "
+                "vector orthogonal to (1, 1, 1) is a valid answer and LAPACK picks one"
+            ),
+        }
+    }
+}
+"""Outputs their input does not determine, with the property that it does determine."""
+
+
+def _rounded(expected: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in expected.items():
+        if isinstance(value, float) and key.endswith("_deg"):
+            value = round(value, DEG_DECIMALS) + 0.0
+        elif isinstance(value, float) and key.endswith("_mm"):
+            value = round(value, MM_DECIMALS) + 0.0
+        out[key] = value
+    return out
+
 
 def cases() -> dict[str, list[dict[str, list[float]]]]:
     """The input pose sets, keyed by case name."""
@@ -104,6 +135,15 @@ def build() -> dict[str, Any]:
                 "an infinite translation_condition_number is written as null; "
                 "clustered_axis_direction is a unit vector in the input frame."
             ),
+            "tolerances": (
+                "angles (keys ending _deg) abs 1e-5 deg, lengths (_mm) abs 1e-5 mm, "
+                "unit vectors abs 1e-9, other numbers rel 1e-9; angles and lengths are stored "
+                "rounded to 1e-6 of their unit, since below that they are rounding noise"
+            ),
+            "undetermined": (
+                "a case's 'undetermined' block names outputs that its input does not fix "
+                "(a degenerate eigenvalue); the test checks the stated property instead"
+            ),
             "regenerate": ".venv/bin/python tests/quality/golden_diversity.py",
         },
         "cases": {},
@@ -111,10 +151,15 @@ def build() -> dict[str, Any]:
     for name, case in cases().items():
         bandwidth = BANDWIDTH_RAD.get(name, DEFAULT_DENSITY_BANDWIDTH_RAD)
         report = compute_pose_diversity(poses_of(case), density_bandwidth_rad=bandwidth)
+        expected = _rounded(diversity_to_dict(report))
+        undetermined = UNDETERMINED.get(name, {})
+        for key in undetermined:
+            expected.pop(key)
         doc["cases"][name] = {
             "density_bandwidth_rad": bandwidth,
             "poses": case,
-            "expected": diversity_to_dict(report),
+            "expected": expected,
+            **({"undetermined": undetermined} if undetermined else {}),
         }
     return doc
 

@@ -113,13 +113,25 @@ def test_compute_pose_diversity_frame_invariant_condition_number() -> None:
     assert a.mean_rotation_angle_rad == pytest.approx(b.mean_rotation_angle_rad)
 
 
-def _close(actual: object, expected: object) -> bool:
-    if isinstance(expected, float) and isinstance(actual, float):
-        return math.isclose(actual, expected, rel_tol=1e-9, abs_tol=1e-9)
+DEG_TOL = 1e-5
+"""Angles: far below any physical meaning, far above rounding noise (see the golden _meta)."""
+MM_TOL = 1e-5
+UNIT_TOL = 1e-9
+
+
+def _close(key: str, actual: object, expected: object) -> bool:
     if isinstance(expected, list) and isinstance(actual, list):
         return len(actual) == len(expected) and all(
-            _close(a, e) for a, e in zip(actual, expected, strict=True)
+            _close(key, a, e) for a, e in zip(actual, expected, strict=True)
         )
+    if isinstance(expected, float) and isinstance(actual, float):
+        if key.endswith("_deg"):
+            return abs(actual - expected) <= DEG_TOL
+        if key.endswith("_mm"):
+            return abs(actual - expected) <= MM_TOL
+        if key == "clustered_axis_direction":
+            return abs(actual - expected) <= UNIT_TOL
+        return math.isclose(actual, expected, rel_tol=1e-9, abs_tol=1e-12)
     return actual == expected
 
 
@@ -133,9 +145,14 @@ def test_compute_pose_diversity_matches_golden(name: str) -> None:
     report = compute_pose_diversity(poses, density_bandwidth_rad=case["density_bandwidth_rad"])
     got = diversity_to_dict(report)
     expected = case["expected"]
-    assert list(got) == list(expected)
+    undetermined = case.get("undetermined", {})
+    assert [k for k in got if k not in undetermined] == list(expected)
     for key, value in expected.items():
-        assert _close(got[key], value), (key, got[key], value)
+        assert _close(key, got[key], value), (key, got[key], value)
+    for key, rule in undetermined.items():
+        vector = np.asarray(got[key])
+        assert np.linalg.norm(vector) == pytest.approx(1.0, abs=UNIT_TOL)
+        assert abs(float(vector @ np.asarray(rule["orthogonal_to"]))) <= UNIT_TOL, rule["why"]
 
 
 def test_golden_diversity_has_meta_block() -> None:
