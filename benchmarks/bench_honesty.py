@@ -74,7 +74,7 @@ def rss(values: Any) -> float:
 
 def solve_scene(prepared: Any, truth: Any) -> dict[str, Any]:
     """Every solver on one scene: errors, reported sigmas, rejections, timing."""
-    from handeye.calibration import Solver, calibrate_prepared
+    from handeye.calibration import CalibrationOptions, Solver, calibrate_prepared
     from handeye.errors import HandEyeError
 
     out: dict[str, Any] = {}
@@ -82,7 +82,7 @@ def solve_scene(prepared: Any, truth: Any) -> dict[str, Any]:
     for solver in Solver:
         start = time.perf_counter()
         try:
-            cal = calibrate_prepared(prepared, solver=solver, method="all")
+            cal = calibrate_prepared(prepared, CalibrationOptions(solver=solver))
         except HandEyeError as err:
             out[solver.value] = {"failed": str(err)}
             continue

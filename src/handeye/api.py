@@ -18,13 +18,20 @@ from typing import Any
 
 import numpy as np
 
-from handeye.calibration import Calibration, Solver, calibrate_prepared
+from handeye.calibration import (
+    Calibration,
+    CalibrationOptions,
+    Solver,
+    calibrate_prepared,
+    parse_method,
+)
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.pipeline import ImageSource, prepare_frames
 from handeye.quality import MethodAgreement, RotationVariety, analyze_rotation_variety
 from handeye.setup import Setup
+from handeye.solvers.results import MethodFamily
 from handeye.targets import Detection, Target, parse_target, target_from_dict
 
 
@@ -50,6 +57,28 @@ def _target(value: Target | str | Mapping[str, Any] | None) -> Target | None:
     return parse_target(str(value))
 
 
+def _options(
+    options: CalibrationOptions | None,
+    *,
+    solver: Solver | str | None,
+    method: str | None,
+    workers: int,
+) -> CalibrationOptions:
+    """The facade's options: `method` alone means that closed-form method's result."""
+    if options is not None:
+        if solver is not None or method is not None:
+            msg = "options: give either options or solver/method, got both"
+            raise InvalidInputError(msg)
+        return options
+    wanted = parse_method(method)
+    if solver is None:
+        if wanted is None:
+            return CalibrationOptions(workers=workers)
+        closed = Solver.ROBOT_WORLD if wanted.family is MethodFamily.ROBOT_WORLD else Solver.OPENCV
+        return CalibrationOptions(solver=closed, method=wanted, workers=workers)
+    return CalibrationOptions(solver=Solver.parse(solver), method=wanted, workers=workers)
+
+
 def calibrate(
     *,
     base_T_flange: Sequence[Any],
@@ -58,8 +87,9 @@ def calibrate(
     camera_T_target: Sequence[Any] | None = None,
     target: Target | str | Mapping[str, Any] | None = None,
     setup: Setup | str = Setup.EYE_IN_HAND,
-    method: str = "all",
-    solver: Solver | str = Solver.BUNDLE,
+    method: str | None = None,
+    solver: Solver | str | None = None,
+    options: CalibrationOptions | None = None,
     camera: CameraModel | None = None,
     workers: int = 2,
 ) -> Calibration:
@@ -72,10 +102,13 @@ def calibrate(
         camera_T_target: Target pose in the camera per frame (pose-only, from a tracker).
         target: Target object, data set target dict or short form ("chessboard:9x6:0.025").
         setup: "eye-in-hand" or "eye-to-hand".
-        method: Closed-form method name or "all" (the most central of all methods); with a
-            refining solver, the start.
-        solver: Which estimate becomes the result (default "bundle": pixel and robot noise
-            modelled, outlier frames rejected, covariance reported).
+        method: A closed-form method name ("PARK", ...): without `solver`, its result is
+            returned (solver `opencv`, or `robot-world` for SHAH and LI); with a refining
+            `solver` it is that solver's start. None or "all": the most central of all methods.
+        solver: Which estimate becomes the result; None: "bundle" (pixel and robot noise
+            modelled, outlier frames rejected, covariance reported) unless `method` names a
+            closed-form method.
+        options: Full calibration options (instead of `solver` and `method`).
         camera: Known intrinsics; calibrated from the same images when None.
         workers: Detection threads.
 
@@ -88,6 +121,7 @@ def calibrate(
         DegenerateMotionError: Motions that do not constrain the mount.
         SolverError: If no method produces a result.
     """
+    options = _options(options, solver=solver, method=method, workers=workers)
     poses = _poses(base_T_flange, "base_T_flange")
     tracker = None if camera_T_target is None else _poses(camera_T_target, "camera_T_target")
     prepared = prepare_frames(
@@ -98,9 +132,9 @@ def calibrate(
         images=images,
         corners=corners,
         poses=tracker,
-        workers=workers,
+        workers=options.workers,
     )
-    return calibrate_prepared(prepared, solver=solver, method=method)
+    return calibrate_prepared(prepared, options)
 
 
 def compare_methods(**kwargs: Any) -> MethodAgreement:

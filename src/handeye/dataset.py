@@ -490,7 +490,7 @@ def save_dataset(dataset: Dataset, folder: Path | str) -> Path:
         InvalidInputError: If the data set has no frames, or an image file does not exist.
     """
     # Imported here: io sits above the core, and `_atomic` only needs the standard library.
-    from handeye.io._atomic import atomic_write_json
+    from handeye.files import atomic_write_json
 
     out = Path(folder)
     if not dataset.frames:

@@ -114,9 +114,11 @@ def test_demo_synthetic_prints_the_truth_table(
     assert stdout.startswith("synthetic eye-in-hand scene: 15 robot poses")
     assert "true flange_T_camera: translation (" in stdout
     rows = _table(stdout)
-    assert set(rows) == {m.value for m in Method}
+    assert set(rows) == {m.value for m in Method} | {"bundle"}
+    assert rows["bundle"][2] == "<- result"
+    assert sum(1 for cells in rows.values() if cells[2:] == ["start"]) == 1
     for cells in rows.values():
         assert float(cells[0]) < 0.5
         assert float(cells[1]) < 5.0
-    assert "verdict of the" in stdout
+    assert "verdict of the bundle result: " in stdout
     assert not any(tmp_path.iterdir())  # the synthetic variant writes nothing

@@ -13,9 +13,9 @@ import pytest
 from conftest import shared_data
 from handeye.calibration import calibrate_prepared
 from handeye.cli import report
-from handeye.cli._common import to_jsonable
 from handeye.dataset import load_dataset, save_dataset
 from handeye.errors import InvalidInputError
+from handeye.files import jsonable
 from handeye.io.importers import import_dataset
 from handeye.io.results import calibration_document
 from handeye.pipeline import prepare_dataset
@@ -43,7 +43,7 @@ def small_set(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def result_file(small_set: Path) -> Path:
     cal = calibrate_prepared(prepare_dataset(load_dataset(small_set)))
     path = small_set.parent / "result.json"
-    doc = to_jsonable(calibration_document(cal, dataset=str(small_set.resolve())))
+    doc = jsonable(calibration_document(cal, dataset=str(small_set.resolve())))
     path.write_text(json.dumps(doc), encoding="utf-8")
     return path
 

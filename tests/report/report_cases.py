@@ -17,8 +17,8 @@ import numpy as np
 
 from conftest import shared_data
 from handeye.calibration import calibrate_prepared
-from handeye.cli._common import to_jsonable
 from handeye.dataset import Dataset, Frame
+from handeye.files import jsonable
 from handeye.io.importers import import_dataset
 from handeye.io.results import calibration_document
 from handeye.pipeline import PreparedFrames, prepare_dataset
@@ -53,7 +53,7 @@ def solve_case(dataset: Dataset) -> Case:
     prepared = prepare_dataset(dataset)
     cal = calibrate_prepared(prepared)
     root = str(dataset.root) if dataset.root is not None else None
-    document = to_jsonable(calibration_document(cal, dataset=root))
+    document = jsonable(calibration_document(cal, dataset=root))
     return Case(dataset=dataset, prepared=prepared, document=document)
 
 

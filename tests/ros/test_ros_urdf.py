@@ -57,7 +57,7 @@ def _npz_workflow(
     )
     out = tmp_path / "set"
     assert cli_main.main(["import", "npz", str(tmp_path / "calib_samples.npz"), str(out)]) == 0
-    cal = calibrate_prepared(prepare_dataset(load_dataset(out)), method="all")
+    cal = calibrate_prepared(prepare_dataset(load_dataset(out)))
     return calibration_document(cal, dataset=str(out)), scene.mount
 
 

@@ -8,10 +8,11 @@ from typing import Any
 import pytest
 from viam_sim import component_config, hand_eye_attributes, tracker_attributes
 
+from handeye.calibration import Solver
 from handeye.errors import ConfigError
 from handeye.setup import Setup
 from handeye.solvers.results import Method
-from handeye.viam.config import HandEyeConfig, PoseSelection, SolverName
+from handeye.viam.config import HandEyeConfig, PoseSelection
 from handeye.viam.service import (
     CameraCalibration,
     CharucoTracker,
@@ -208,10 +209,27 @@ def test_config_hand_eye_valid_dependencies_and_parsing():
     )
     assert config.calibration_type is Setup.EYE_IN_HAND
     assert config.method is Method.PARK
-    assert config.solver is SolverName.BUNDLE
+    assert config.solver is Solver.BUNDLE
     assert config.pose_selection is PoseSelection.MANUAL
     assert config.poses[1].translation.tolist() == pytest.approx([0.1, 0.2, 0.3])
     assert config.camera_retry_attempts == 5
+
+
+def test_config_hand_eye_bundle_options_are_the_cli_options():
+    config = HandEyeConfig.from_struct(
+        _hand_eye(solver="bundle", robot_noise_mm=0.2, robot_noise_deg=0.02, refine_intrinsics=True)
+    )
+    options = config.calibration_options
+    assert options.solver is Solver.BUNDLE
+    assert options.method is Method.PARK
+    assert options.bundle.robot_trans_noise_m == pytest.approx(2e-4)
+    assert options.bundle.robot_rot_noise_rad == pytest.approx(math.radians(0.02))
+    assert options.bundle.refine_intrinsics is True
+    assert options.bundle.reject_outliers is True
+    with pytest.raises(ConfigError, match=r"^'robot_noise_mm': expected >= 0 mm, got -1"):
+        HandEyeConfig.from_struct(_hand_eye(robot_noise_mm=-1))
+    with pytest.raises(ConfigError, match=r"^'keep_outliers': expected true or false, got 'yes'"):
+        HandEyeConfig.from_struct(_hand_eye(keep_outliers="yes"))
 
 
 def test_config_hand_eye_defaults_follow_the_reference_module():
@@ -221,7 +239,7 @@ def test_config_hand_eye_defaults_follow_the_reference_module():
     config = HandEyeConfig.from_struct(attrs)
     assert config.sleep_seconds == 2.0
     assert config.camera_retry_sleep_seconds == 1.0
-    assert config.solver is SolverName.OPENCV
+    assert config.solver is Solver.OPENCV
     assert config.use_motion_service_for_poses is False
     assert config.body_names == []
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import base64
-import json
 import math
 
 import cv2
@@ -22,7 +21,6 @@ from handeye.viam.convert import (
     decode_base64_image,
     decode_image_bytes,
     distortion_candidates,
-    jsonable,
     pose_from_viam,
     pose_to_viam,
     viam_pose_dict,
@@ -194,22 +192,3 @@ def test_convert_decode_rejects_garbage_and_unknown_types():
         decode_image_bytes(b"abc", "pointcloud/pcd")
     with pytest.raises(InvalidInputError, match=r"expected a base64 string, got int"):
         decode_base64_image(3)  # type: ignore[arg-type]
-
-
-def test_convert_jsonable_gives_plain_json_types():
-    value = {
-        "a": np.float32(1.5),
-        "b": np.arange(3),
-        "c": (1, np.int64(2)),
-        "d": float("inf"),
-        "e": [float("nan"), np.bool_(True)],
-        "f": None,
-    }
-    out = jsonable(value)
-    assert out == {"a": 1.5, "b": [0, 1, 2], "c": [1, 2], "d": None, "e": [None, True], "f": None}
-    assert type(out["a"]) is float
-    assert type(out["b"][0]) is int
-    assert type(out["e"][1]) is bool
-    json.dumps(out, allow_nan=False)
-    with pytest.raises(TypeError, match=r"object has no JSON form"):
-        jsonable({"x": object()})

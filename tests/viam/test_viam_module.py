@@ -113,7 +113,8 @@ def _hand_eye_config(cell: SimCell, **attrs: Any) -> Any:
 def test_module_protocol_run_calibration_recovers_the_true_mount(setup: Setup) -> None:
     cell = make_cell(seed=6 if setup is Setup.EYE_IN_HAND else 4, setup=setup, n_views=8)
     if setup is Setup.EYE_IN_HAND:
-        attrs: dict[str, Any] = {"motion": MOTION}  # motion planning mode
+        # Motion planning mode, with the bundle options the CLI also takes.
+        attrs: dict[str, Any] = {"motion": MOTION, "robot_noise_mm": 0.05, "keep_outliers": True}
     else:
         attrs = {"poses": None, "joint_positions": cell.joint_positions}  # joint mode
 
@@ -136,6 +137,13 @@ def test_module_protocol_run_calibration_recovers_the_true_mount(setup: Setup) -
             assert result["frame"]["parent"] == expected_parent
             assert result["solver"] == "bundle"
             assert len(result["std"]["translation_mm"]) == 3
+            if "robot_noise_mm" in attrs:  # the bundle ran with the configured options
+                assert result["options"]["robot_noise_mm"] == pytest.approx(0.05)
+                assert result["options"]["keep_outliers"] is True
+                assert result["noise"]["robot_translation_mm"] == pytest.approx(0.05)
+                assert "robot_trans_noise_m" not in result["noise"]["estimated"]
+            else:
+                assert "robot_trans_noise_m" in result["noise"]["estimated"]
             # The session folder is a data set in the module's data directory.
             session = Path(result["session_dir"])
             assert session.parent == data_dir / "sessions"

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, TextIO
-
-import numpy as np
 
 
 def is_terminal(stream: TextIO) -> bool:
@@ -51,28 +48,89 @@ def progress_callback(label: str, args: argparse.Namespace) -> Callable[[int, in
     return ProgressBar(label, enabled=False if quiet else None)
 
 
-def to_jsonable(value: Any) -> Any:
-    """Convert numpy values, tuples and non-finite floats into plain JSON types.
+def add_calibration_flags(
+    parser: argparse.ArgumentParser,
+    *,
+    solver_default_help: str | None = None,
+    with_solver: bool = True,
+) -> None:
+    """Add the calibration option flags (`handeye.io.options`) shared by every solving command.
 
-    Non-finite floats become None (JSON has no inf/NaN).
+    Defaults are None (the option's own default, or a configuration file's value), so that a
+    command can tell a given flag from a missing one.
+
+    Args:
+        parser: The subcommand's parser.
+        solver_default_help: What `--solver` defaults to, in its help.
+        with_solver: Add `--solver` and `--method` (not for `evaluate`, which runs every
+            candidate).
     """
-    if isinstance(value, dict):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [to_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return to_jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        return to_jsonable(value.item())
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    return value
+    from handeye.calibration import Solver
+
+    group = parser.add_argument_group("calibration options")
+    if with_solver:
+        group.add_argument(
+            "--solver",
+            default=None,
+            help=f"one of {', '.join(Solver.names())} ({solver_default_help or 'default bundle'})",
+        )
+        group.add_argument(
+            "--method",
+            default=None,
+            help="closed-form method (TSAI, PARK, HORAUD, ANDREFF, DANIILIDIS, SHAH, LI) or "
+            "'all' (default): the result of opencv / robot-world, the start of the refining "
+            "solvers",
+        )
+    group.add_argument(
+        "--robot-noise-mm",
+        type=float,
+        help="bundle: robot translation noise sigma per axis (default: estimated from the data)",
+    )
+    group.add_argument(
+        "--robot-noise-deg",
+        type=float,
+        help="bundle: robot rotation noise sigma per axis (default: estimated from the data)",
+    )
+    group.add_argument(
+        "--pixel-noise-px",
+        type=float,
+        help="bundle: corner noise sigma (default: estimated from the data)",
+    )
+    group.add_argument(
+        "--refine-intrinsics",
+        action="store_true",
+        default=None,
+        help="bundle: also refine fx, fy, cx, cy and distortion when the views allow it",
+    )
+    group.add_argument(
+        "--keep-outliers",
+        action="store_true",
+        default=None,
+        help="bundle: do not reject inconsistent frames",
+    )
+    group.add_argument("--workers", type=int, default=2, help="detection threads (default 2)")
+
+
+def given_flags(args: argparse.Namespace) -> dict[str, Any]:
+    """The calibration option flags the user gave (`handeye.io.options` keys, None dropped)."""
+    from handeye.io.options import OPTION_KEYS
+
+    return {k: v for k in OPTION_KEYS if (v := getattr(args, k, None)) is not None}
+
+
+def calibration_options(args: argparse.Namespace, base: Mapping[str, Any] | None = None) -> Any:
+    """`CalibrationOptions` from the flags; given flags override `base` (recorded values)."""
+    from handeye.io.options import flag_name, options_from_values
+
+    return options_from_values({**(base or {}), **given_flags(args)}, name=flag_name)
 
 
 def print_json(document: Any, *, stream: TextIO | None = None) -> None:
     """Print one JSON document to stdout."""
+    from handeye.files import jsonable
+
     out = stream if stream is not None else sys.stdout
-    out.write(json.dumps(to_jsonable(document), indent=2, allow_nan=False) + "\n")
+    out.write(json.dumps(jsonable(document), indent=2, allow_nan=False) + "\n")
 
 
 def format_table(headers: list[str], rows: list[list[str]]) -> str:
@@ -91,9 +149,11 @@ def format_table(headers: list[str], rows: list[list[str]]) -> str:
 
 __all__ = [
     "ProgressBar",
+    "add_calibration_flags",
+    "calibration_options",
     "format_table",
+    "given_flags",
     "is_terminal",
     "print_json",
     "progress_callback",
-    "to_jsonable",
 ]

@@ -406,17 +406,18 @@ def session_summary(result: SessionResult) -> str:
 
 
 def _check_min_frames(result: SessionResult) -> None:
-    from handeye.errors import InvalidInputError
+    from handeye.calibration import NotEnoughFramesError, require_frames
 
-    if len(result.frames) < 3:
-        reasons = "; ".join(
-            f"pose {a.plan_index}: {a.reason.value}" for a in result.skipped[-5:] if a.reason
+    try:
+        require_frames(
+            len(result.frames),
+            n_total=len(result.attempts),
+            what="kept frames",
+            reasons=[f"pose {a.plan_index}: {a.reason.value}" for a in result.skipped if a.reason],
         )
-        msg = (
-            f"session {result.folder}: expected >= 3 kept frames to solve, got "
-            f"{len(result.frames)} ({reasons}); raise --max-attempts and resume"
-        )
-        raise InvalidInputError(msg)
+    except NotEnoughFramesError as err:
+        msg = f"session {result.folder}: {err}; raise --max-attempts and resume"
+        raise NotEnoughFramesError(msg, n_used=err.n_used, n_total=err.n_total) from None
 
 
 # ---- command ----------------------------------------------------------------------------------
@@ -424,7 +425,7 @@ def _check_min_frames(result: SessionResult) -> None:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `calibrate` subcommand."""
-    from handeye.cli.solve import DEFAULT_SOLVER
+    from handeye.cli._common import add_calibration_flags
 
     parser = subparsers.add_parser(
         "calibrate",
@@ -483,11 +484,7 @@ def add_parser(subparsers: Any) -> None:
         help=f"planned poses to try at most (default {ATTEMPTS_PER_POSE} x N; with --resume: "
         "as stored)",
     )
-    parser.add_argument(
-        "--solver",
-        default=None,
-        help=f"solver of the result (default {DEFAULT_SOLVER}; --viam: CONFIG's solver if set)",
-    )
+    add_calibration_flags(parser, solver_default_help="default bundle; --viam: CONFIG's solver")
     parser.add_argument("--json", action="store_true", help="print one JSON result document")
     parser.set_defaults(func=run)
 
@@ -600,8 +597,8 @@ def resume(
 
 def run(args: argparse.Namespace) -> int:
     """Capture (or resume), solve, print the result and write `result.json`."""
-    from handeye.cli._common import print_json
-    from handeye.cli.solve import DEFAULT_SOLVER, render_table
+    from handeye.cli._common import calibration_options, print_json, progress_callback
+    from handeye.cli.solve import render_table
     from handeye.errors import InvalidInputError
 
     if args.resume is not None:
@@ -616,9 +613,12 @@ def run(args: argparse.Namespace) -> int:
     else:
         backend, result = _start_sim(args)
     _check_min_frames(result)
-    solver = args.solver or getattr(backend, "solver", None) or DEFAULT_SOLVER
-    method = getattr(backend, "method", None) or "all"
-    _, cal = solve_folder(result.folder, args, solver=solver, method=method)
+    configured = {
+        "solver": getattr(backend, "solver", None),
+        "method": getattr(backend, "method", None),
+    }
+    options = calibration_options(args, {k: v for k, v in configured.items() if v is not None})
+    cal = solve_folder(result.folder, options, progress=progress_callback("detecting", args))
     doc = write_result(result.folder, cal)
     if args.json:
         print_json(doc)

@@ -216,7 +216,7 @@ def _write_report(folder: Path, doc: dict[str, Any], dataset: Any, prepared: Any
         from handeye.report import render_report
     except ImportError:
         return "report: skipped (handeye.report is not available in this build)"
-    from handeye.io._atomic import atomic_write_text
+    from handeye.files import atomic_write_text
 
     html = render_report(doc, dataset=dataset, prepared=prepared)
     atomic_write_text(folder / "report.html", html)
@@ -237,7 +237,7 @@ def run_simulated(args: argparse.Namespace) -> int:
     """Capture a simulated data set through the session loop, solve it with every solver."""
     import numpy as np
 
-    from handeye.calibration import Solver
+    from handeye.calibration import DEFAULT_SOLVER, CalibrationOptions, Solver, calibrate_prepared
     from handeye.cli._common import format_table
     from handeye.cli.calibrate import (
         ATTEMPTS_PER_POSE,
@@ -248,10 +248,9 @@ def run_simulated(args: argparse.Namespace) -> int:
         session_summary,
         write_result,
     )
-    from handeye.cli.solve import DEFAULT_SOLVER
     from handeye.dataset import load_dataset
     from handeye.errors import HandEyeError, InvalidInputError
-    from handeye.io._atomic import atomic_write_json
+    from handeye.files import atomic_write_json
     from handeye.pipeline import prepare_dataset
     from handeye.session import run_session
     from handeye.setup import Setup
@@ -310,8 +309,6 @@ def run_simulated(args: argparse.Namespace) -> int:
     from handeye.cli._common import progress_callback
 
     prepared = prepare_dataset(dataset, progress=progress_callback("detecting", args))
-    from handeye.calibration import calibrate_prepared
-
     # `reprojection` is the seed's second name for `hybrid` (same computation): solve it once.
     solvers = [s for s in Solver if s is not Solver.REPROJECTION]
     names = [s.value for s in solvers]
@@ -319,10 +316,10 @@ def run_simulated(args: argparse.Namespace) -> int:
     cals: dict[str, Any] = {}
     for solver in solvers:
         try:
-            cals[solver.value] = calibrate_prepared(prepared, solver=solver, method="all")
+            cals[solver.value] = calibrate_prepared(prepared, CalibrationOptions(solver=solver))
         except HandEyeError as err:
             cals[solver.value] = " ".join(str(err).split())
-    result_solver = DEFAULT_SOLVER if DEFAULT_SOLVER in cals else names[0]
+    result_solver = DEFAULT_SOLVER.value if DEFAULT_SOLVER.value in cals else names[0]
     result = cals[result_solver]
     if isinstance(result, str):
         result_solver = next((n for n, c in cals.items() if not isinstance(c, str)), result_solver)
@@ -406,7 +403,7 @@ def run_synthetic(args: argparse.Namespace) -> int:
         base_T_flange=scene.base_T_flange,
         corners=scene.detections,
     )
-    cal = calibrate_prepared(prepared, method="all")
+    cal = calibrate_prepared(prepared)
     out = sys.stdout
     out.write(
         f"synthetic {setup.value} scene: {config.n_frames} robot poses, "
@@ -428,10 +425,15 @@ def run_synthetic(args: argparse.Namespace) -> int:
         rot_err = np.degrees(mount.rotation_angle_to(scene.mount))
         trans_err = mount.translation_distance_to(scene.mount) * 1000.0
         note = f"failed: {outcome.reason}" if outcome.failed else ""
+        if outcome.method is cal.start_method:
+            note = "start"
         rows.append([outcome.method.value, f"{rot_err:.4f}", f"{trans_err:.3f}", note])
+    rot_err = np.degrees(cal.mount.rotation_angle_to(scene.mount))
+    trans_err = cal.mount.translation_distance_to(scene.mount) * 1000.0
+    rows.append([cal.result_label, f"{rot_err:.4f}", f"{trans_err:.3f}", "<- result"])
     out.write(format_table(["method", "rotation error (deg)", "translation error (mm)", ""], rows))
     out.write("\n\n")
-    out.write(f"verdict of the {cal.method.value if cal.method else ''} result: {cal.verdict}\n")
+    out.write(f"verdict of the {cal.result_label} result: {cal.verdict}\n")
     out.write(
         "next: record your own robot poses and images into a data set "
         "(see README: data set format) and run `handeye solve DATASET`.\n"

@@ -22,6 +22,8 @@ DEFAULT_FOLDS = 5
 
 def add_parser(subparsers: Any) -> None:
     """Register the `evaluate` subcommand."""
+    from handeye.cli._common import add_calibration_flags
+
     parser = subparsers.add_parser(
         "evaluate",
         help="cross-validate the solvers on a recorded data set",
@@ -51,7 +53,7 @@ def add_parser(subparsers: Any) -> None:
         "bundle-intrinsics (default all)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON document")
-    parser.add_argument("--workers", type=int, default=2, help="detection threads (default 2)")
+    add_calibration_flags(parser, with_solver=False)
     parser.set_defaults(func=run)
 
 
@@ -62,18 +64,18 @@ def parse_solvers(text: str) -> tuple[str, ...]:
         InvalidInputError: If a name is unknown.
     """
     from handeye.errors import InvalidInputError
-    from handeye.quality.crossval import CLASSIC_SOLVERS, DEFAULT_SOLVERS
+    from handeye.evaluation import CANDIDATES, CLASSIC_CANDIDATES
 
     if text.strip().lower() == "all":
-        return DEFAULT_SOLVERS
+        return CANDIDATES
     out: list[str] = []
     for raw in text.split(","):
         name = raw.strip()
         if not name:
             continue
-        key = name.upper() if name.upper() in CLASSIC_SOLVERS else name.lower()
-        if key not in DEFAULT_SOLVERS:
-            msg = f"--solvers: expected names from {', '.join(DEFAULT_SOLVERS)}, got {name!r}"
+        key = name.upper() if name.upper() in CLASSIC_CANDIDATES else name.lower()
+        if key not in CANDIDATES:
+            msg = f"--solvers: expected names from {', '.join(CANDIDATES)}, got {name!r}"
             raise InvalidInputError(msg)
         if key not in out:
             out.append(key)
@@ -94,7 +96,7 @@ def render_table(document: dict[str, Any]) -> str:
         ok = rmse is not None and rmse == rmse
         rows.append(
             [
-                name,
+                f"{name} (default)" if name == document.get("default") else name,
                 f"{rmse:.3f}" if ok else "failed",
                 f"{rmse / floor:.2f}" if ok and floor else "",
                 str(entry["failed_folds"]),
@@ -109,45 +111,33 @@ def render_table(document: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Cross-validate the solvers on a data set and print the table or JSON."""
+    """Cross-validate the candidates on a data set and print the table or JSON."""
     from pathlib import Path
 
-    from handeye.cli._common import print_json, progress_callback, to_jsonable
+    from handeye.cli._common import calibration_options, print_json, progress_callback
     from handeye.dataset import load_dataset
-    from handeye.errors import InvalidInputError
+    from handeye.evaluation import cross_validate
+    from handeye.files import jsonable
     from handeye.pipeline import prepare_dataset
-    from handeye.quality.crossval import cross_validate
-    from handeye.targets.base import Detection
 
-    solvers = parse_solvers(args.solvers)
-    dataset = load_dataset(args.dataset)
+    candidates = parse_solvers(args.solvers)
+    options = calibration_options(args)
     prepared = prepare_dataset(
-        dataset, workers=args.workers, progress=progress_callback("detecting", args)
+        load_dataset(args.dataset),
+        workers=options.workers,
+        progress=progress_callback("detecting", args),
     )
-    keep = [i for i, d in enumerate(prepared.detections) if isinstance(d, Detection)]
-    if prepared.camera is None or len(keep) < 3:
-        msg = (
-            f"evaluate: expected >= 3 frames with detected corners and a camera model, got "
-            f"{len(keep)} corner frames"
-        )
-        raise InvalidInputError(msg)
-    detections = [prepared.detections[i] for i in keep]
-    folds = len(keep) if args.leave_one_out else int(args.folds)
     result = cross_validate(
-        setup=prepared.setup,
-        base_T_flange=[prepared.base_T_flange[i] for i in keep],
-        detections=[d for d in detections if d is not None],
-        camera=prepared.camera,
-        camera_T_target=[prepared.camera_T_target[i] for i in keep],
-        folds=folds,
-        solvers=solvers,
+        prepared,
+        folds=None if args.leave_one_out else int(args.folds),
+        candidates=candidates,
+        options=options,
         progress=progress_callback("fitting", args),
     )
     document = result.as_dict()
     document["dataset"] = str(Path(args.dataset).resolve())
-    document["frame_indices"] = [prepared.indices[i] for i in keep]
     if args.json:
-        print_json(to_jsonable(document))
+        print_json(document)
     else:
-        sys.stdout.write(render_table(to_jsonable(document)))
+        sys.stdout.write(render_table(jsonable(document)))
     return 0

@@ -133,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(_moveit_samples(args))
         return 0
 
-    from handeye.io._atomic import atomic_write_text
+    from handeye.files import atomic_write_text
     from handeye.io.export import (
         load_result,
         optical_to_body,

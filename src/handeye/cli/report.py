@@ -18,6 +18,8 @@ DEFAULT_OUT = "report.html"
 
 def add_parser(subparsers: Any) -> None:
     """Register the `report` subcommand."""
+    from handeye.cli._common import add_calibration_flags
+
     parser = subparsers.add_parser(
         "report",
         help="write a self-contained HTML calibration report",
@@ -40,7 +42,7 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--max-images", type=int, default=4, help="frames shown with corner overlays (default 4)"
     )
-    parser.add_argument("--workers", type=int, default=2, help="detection threads (default 2)")
+    add_calibration_flags(parser, solver_default_help="default bundle; for a data set source")
     parser.set_defaults(func=run)
 
 
@@ -59,11 +61,11 @@ def _is_result_file(path: Path) -> bool:
 
 def run(args: argparse.Namespace) -> int:
     """Build the report and print where it was written."""
-    from handeye.calibration import calibrate_prepared
-    from handeye.cli._common import progress_callback
-    from handeye.cli.solve import DEFAULT_SOLVER
+    from handeye.calibration import calibrate_dataset
+    from handeye.cli._common import calibration_options, progress_callback
     from handeye.dataset import Dataset, load_dataset
     from handeye.errors import HandEyeError, InvalidInputError
+    from handeye.files import check_output_file
     from handeye.io.export import load_result
     from handeye.io.results import calibration_document
     from handeye.pipeline import PreparedFrames, prepare_dataset
@@ -72,6 +74,8 @@ def run(args: argparse.Namespace) -> int:
     if args.max_images < 0:
         msg = f"--max-images: expected an integer >= 0, got {args.max_images}"
         raise InvalidInputError(msg)
+    options = calibration_options(args)
+    check_output_file(args.out, name="--out")
     source = Path(args.source)
     if not source.exists():
         msg = f"source '{source}': not found (expected a result JSON or a data set folder)"
@@ -89,16 +93,14 @@ def run(args: argparse.Namespace) -> int:
         if dataset is not None and args.max_images > 0:
             try:
                 prepared = prepare_dataset(
-                    dataset, workers=args.workers, progress=progress_callback("detecting", args)
+                    dataset, workers=options.workers, progress=progress_callback("detecting", args)
                 )
             except HandEyeError as err:
                 sys.stderr.write(f"handeye report: images left out: {' '.join(str(err).split())}\n")
     else:
         dataset = load_dataset(source)
-        prepared = prepare_dataset(
-            dataset, workers=args.workers, progress=progress_callback("detecting", args)
-        )
-        cal = calibrate_prepared(prepared, solver=DEFAULT_SOLVER)
+        cal = calibrate_dataset(dataset, options, progress=progress_callback("detecting", args))
+        prepared = cal.prepared
         document = calibration_document(cal, dataset=str(source.resolve()))
     out = write_report(
         document, args.out, dataset=dataset, prepared=prepared, max_images=args.max_images

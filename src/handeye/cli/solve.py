@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -16,9 +17,6 @@ EPILOG = """examples:
   handeye solve calib_samples/ --method all --urdf --optical-to-body
   handeye export result.json --format urdf
 """
-
-SOLVERS = ("bundle", "opencv", "robot-world", "hybrid", "reprojection")
-DEFAULT_SOLVER = "bundle"
 
 
 def add_parser(subparsers: Any) -> None:
@@ -34,35 +32,9 @@ def add_parser(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("dataset", help="data set folder (or its dataset.json)")
-    parser.add_argument("--solver", default=DEFAULT_SOLVER, help=f"one of {', '.join(SOLVERS)}")
-    parser.add_argument(
-        "--method",
-        default="all",
-        help="closed-form method (TSAI, PARK, HORAUD, ANDREFF, DANIILIDIS, SHAH, LI) or 'all'",
-    )
-    parser.add_argument(
-        "--robot-noise-mm",
-        type=float,
-        help="bundle: robot translation noise sigma per axis (default: estimated from the data)",
-    )
-    parser.add_argument(
-        "--robot-noise-deg",
-        type=float,
-        help="bundle: robot rotation noise sigma per axis (default: estimated from the data)",
-    )
-    parser.add_argument(
-        "--pixel-noise-px",
-        type=float,
-        help="bundle: corner noise sigma (default: estimated from the data)",
-    )
-    parser.add_argument(
-        "--refine-intrinsics",
-        action="store_true",
-        help="bundle: also refine fx, fy, cx, cy and distortion when the views allow it",
-    )
-    parser.add_argument(
-        "--keep-outliers", action="store_true", help="bundle: do not reject inconsistent frames"
-    )
+    from handeye.cli._common import add_calibration_flags
+
+    add_calibration_flags(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON result document")
     parser.add_argument(
         "--urdf",
@@ -75,7 +47,6 @@ def add_parser(subparsers: Any) -> None:
         help="with --urdf: report the camera body frame instead of the optical frame",
     )
     parser.add_argument("--out", help="also write the JSON result document to this file")
-    parser.add_argument("--workers", type=int, default=2, help="detection threads (default 2)")
     parser.set_defaults(func=run)
 
 
@@ -147,9 +118,10 @@ def render_table(cal: Any, doc: dict[str, Any]) -> str:
     from handeye.cli._common import format_table
 
     setup = cal.setup
+    start = cal.start_method
     lines = [
-        f"setup: {setup.value}   solver: {cal.solver.value}   method: "
-        f"{cal.method.value if cal.method else '-'}",
+        f"setup: {setup.value}   result: {cal.result_label}"
+        + (f"   start: {start.value}" if start is not None else ""),
     ]
     used = sum(1 for s in cal.frames if s.used)
     lines.append(f"frames: {used}/{len(cal.frames)} used")
@@ -182,13 +154,17 @@ def render_table(cal: Any, doc: dict[str, Any]) -> str:
             if "rotation_from_median_deg" in entry
             else ""
         )
+        marker = "<- start" if cal.solver.refines else "<- result"
         status = (
             "FAILED: " + entry.get("reason", "")[:50]
             if entry["failed"]
-            else ("<- result" if cal.method and name == cal.method.value else "")
+            else (marker if cal.method and name == cal.method.value else "")
         )
         rows.append([name, t, r, dev, "", status])
-    lines.append(f"{setup.mount_name} per method (translation mm, rotation):")
+    if cal.solver.refines:
+        t, r = _fmt_pose(cal.mount)
+        rows.append([cal.solver.value, t, r, "", "", "<- result"])
+    lines.append(f"{setup.mount_name} per method and the result (translation mm, rotation):")
     lines.append(
         format_table(
             ["method", "translation (mm)", "rotation", "from median deg/mm", "", ""],
@@ -223,72 +199,48 @@ def render_table(cal: Any, doc: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def bundle_options(args: argparse.Namespace) -> Any:
-    """Bundle options from the command-line flags (mm/deg converted here)."""
-    from handeye.solvers.bundle import BundleOptions
-    from handeye.units import m_from_mm, rad_from_deg
-
-    def given(name: str) -> Any:
-        return getattr(args, name, None)
-
-    return BundleOptions(
-        pixel_noise_px=given("pixel_noise_px"),
-        robot_trans_noise_m=None
-        if given("robot_noise_mm") is None
-        else m_from_mm(given("robot_noise_mm")),
-        robot_rot_noise_rad=None
-        if given("robot_noise_deg") is None
-        else rad_from_deg(given("robot_noise_deg")),
-        refine_intrinsics=bool(given("refine_intrinsics")),
-        reject_outliers=not bool(given("keep_outliers")),
-    )
-
-
 def solve_folder(
-    folder: Path, args: argparse.Namespace, *, solver: str, method: str = "all"
-) -> tuple[Any, Any]:
-    """Detect and solve the data set in `folder` with the command's flags.
+    folder: Path, options: Any, *, progress: Callable[[int, int], None] | None = None
+) -> Any:
+    """Load and calibrate the data set in `folder` (the one library call, with these options).
 
     Returns:
-        (prepared frames, calibration).
+        The calibration.
     """
-    from handeye.calibration import calibrate_prepared
-    from handeye.cli._common import progress_callback
+    from handeye.calibration import calibrate_dataset
     from handeye.dataset import load_dataset
-    from handeye.pipeline import prepare_dataset
 
-    prepared = prepare_dataset(
-        load_dataset(folder),
-        workers=int(getattr(args, "workers", 2)),
-        progress=progress_callback("detecting", args),
-    )
-    cal = calibrate_prepared(
-        prepared, solver=solver, method=method, bundle_options=bundle_options(args)
-    )
-    return prepared, cal
+    return calibrate_dataset(load_dataset(folder), options, progress=progress)
 
 
 def write_result(folder: Path, cal: Any, *, path: Path | None = None) -> dict[str, Any]:
     """Write the result document (default `folder/result.json`) and return it."""
-    from handeye.cli._common import to_jsonable
-    from handeye.io._atomic import atomic_write_text
+    from handeye.files import atomic_write_text, jsonable
     from handeye.io.results import calibration_document
 
     doc: dict[str, Any] = calibration_document(cal, dataset=str(folder.resolve()))
     target = path if path is not None else folder / "result.json"
-    atomic_write_text(target, json.dumps(to_jsonable(doc), indent=2) + "\n")
+    atomic_write_text(target, json.dumps(jsonable(doc), indent=2) + "\n")
     return doc
+
+
+def dataset_folder(value: str | Path) -> Path:
+    """The data set folder named by an argument (the folder or its dataset.json)."""
+    folder = Path(value)
+    return folder.parent if folder.name == "dataset.json" else folder
 
 
 def run(args: argparse.Namespace) -> int:
     """Solve a data set and print the table or JSON."""
-    from handeye.cli._common import print_json
+    from handeye.cli._common import calibration_options, print_json, progress_callback
+    from handeye.files import check_output_file
     from handeye.io.results import calibration_document
 
-    folder = Path(args.dataset)
-    if folder.name == "dataset.json":
-        folder = folder.parent
-    _, cal = solve_folder(folder, args, solver=args.solver, method=args.method)
+    folder = dataset_folder(args.dataset)
+    options = calibration_options(args)
+    if args.out:
+        check_output_file(args.out, name="--out")
+    cal = solve_folder(folder, options, progress=progress_callback("detecting", args))
     if args.out:
         doc = write_result(folder, cal, path=Path(args.out))
     else:

@@ -11,7 +11,7 @@ from typing import Any
 from handeye.camera import CameraModel
 from handeye.dataset import Dataset, Frame, save_dataset
 from handeye.errors import InvalidInputError
-from handeye.io._atomic import atomic_copy_file
+from handeye.files import atomic_copy_file
 from handeye.setup import Setup
 from handeye.targets import Target
 

@@ -1,6 +1,9 @@
 """Build the `handeye.result/1` JSON document from a `Calibration`.
 
-Keys (a contract other tools read): `format`, `setup`, `solver`, `method`, the mount
+Keys (a contract other tools read): `format`, `setup`, `solver` (made the result), `method`
+(the closed-form method: the result of `opencv` / `robot-world`, the start of a refining
+solver; `start_method` is set only then), `result` (a label such as `bundle` or
+`PARK (opencv)`), `options` (what it ran with, `handeye.io.options` keys), the mount
 (`flange_T_camera` or `base_T_camera`, 4x4 metres), the target pose (`base_T_target` or
 `flange_T_target`), `camera`, `frames` (`index`, `used`, `reason`, ...), `residuals`,
 `diversity`, `methods` (every closed-form method that ran, keyed by name), plus
@@ -15,7 +18,9 @@ from typing import Any
 import numpy as np
 
 from handeye.calibration import Calibration
+from handeye.files import jsonable
 from handeye.io.export import RESULT_FORMAT, pose_to_list
+from handeye.io.options import options_to_values
 from handeye.io.quality_json import diversity_to_dict, residuals_to_dict
 from handeye.solvers.bundle import BundleResult
 from handeye.solvers.refine import RefinementResult
@@ -90,6 +95,9 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
         "setup": cal.setup.value,
         "solver": cal.solver.value,
         "method": None if cal.method is None else cal.method.value,
+        "start_method": None if cal.start_method is None else cal.start_method.value,
+        "result": cal.result_label,
+        "options": options_to_values(cal.options),
         cal.setup.mount_name: pose_to_list(cal.mount),
         cal.setup.target_name: pose_to_list(cal.target_pose),
         "camera": camera,
@@ -113,7 +121,7 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
     if dataset is not None:
         doc["dataset"] = dataset
     doc.update(_refinement_blocks(cal, doc["frames"]))
-    cleaned: dict[str, Any] = _clean(doc)
+    cleaned: dict[str, Any] = jsonable(doc)
     return cleaned
 
 
@@ -190,20 +198,6 @@ def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[s
             "pnp_rmse_px": status.pnp_rmse_px,
         }
     return out
-
-
-def _clean(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _clean(value.tolist())
-    if isinstance(value, np.generic):
-        return _clean(value.item())
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value
 
 
 __all__ = ["calibration_document"]

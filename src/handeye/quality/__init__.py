@@ -1,12 +1,12 @@
 """Quality of a calibration and of its data.
 
 Residuals, pose diversity, method agreement, predicted covariance (Fisher information) and
-K-fold cross-validation.
+held-out scoring (`handeye.evaluation` runs the cross-validation through the calibration path).
 """
 
 from handeye.quality.comparison import MethodAgreement, MethodDeviation, compare_methods
 from handeye.quality.covariance import MountCovariance, fisher_information, predicted_covariance
-from handeye.quality.crossval import CrossValidation, SolverScore, cross_validate, fold_assignment
+from handeye.quality.crossval import fold_assignment, heldout_squared_errors
 from handeye.quality.diversity import DiversityReport, compute_pose_diversity
 from handeye.quality.residuals import (
     CalibrationLike,
@@ -24,7 +24,6 @@ from handeye.quality.variety import (
 
 __all__ = [
     "CalibrationLike",
-    "CrossValidation",
     "DiversityReport",
     "MethodAgreement",
     "MethodDeviation",
@@ -32,14 +31,13 @@ __all__ = [
     "PoseResiduals",
     "ResidualSummary",
     "RotationVariety",
-    "SolverScore",
     "TargetConsistency",
     "analyze_rotation_variety",
     "compare_methods",
     "compute_pose_diversity",
-    "cross_validate",
     "fisher_information",
     "fold_assignment",
+    "heldout_squared_errors",
     "predicted_covariance",
     "result_residuals",
     "target_consistency",

@@ -259,7 +259,7 @@ def write_report(
     Raises:
         InvalidInputError: As `render_report`.
     """
-    from handeye.io._atomic import atomic_write_text
+    from handeye.files import atomic_write_text
 
     text = render_report(document, dataset=dataset, prepared=prepared, max_images=max_images)
     path = Path(out)

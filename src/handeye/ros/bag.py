@@ -31,7 +31,7 @@ import numpy as np
 from handeye.camera import CameraModel
 from handeye.dataset import Dataset, Frame
 from handeye.errors import InvalidInputError
-from handeye.io._atomic import atomic_write_bytes
+from handeye.files import atomic_write_bytes
 from handeye.io.import_common import IMAGES_DIR, import_meta, resolve_setup, write_dataset
 from handeye.ros.images import camera_from_info, png_from_message
 from handeye.ros.stillness import Sample, Selection, StillnessCriteria, select_still

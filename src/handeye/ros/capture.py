@@ -128,7 +128,7 @@ def _check_out_dir(config: CaptureConfig) -> int:
 def _write_png(path: Path, image: NDArray[Any]) -> None:
     import cv2
 
-    from handeye.io._atomic import atomic_write_bytes
+    from handeye.files import atomic_write_bytes
 
     ok, data = cv2.imencode(".png", np.asarray(image))
     if not ok:

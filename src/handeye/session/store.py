@@ -192,7 +192,7 @@ def state_to_dict(state: SessionState) -> dict[str, Any]:
 
 def write_state(state: SessionState) -> Path:
     """Replace `session.json` atomically and return its path."""
-    from handeye.io._atomic import atomic_write_json  # io sits above; stdlib-only module
+    from handeye.files import atomic_write_json
 
     return atomic_write_json(state.folder / SESSION_FILE, state_to_dict(state))
 
@@ -325,7 +325,7 @@ def write_image(folder: Path, frame_index: int, image: Image) -> str:
     """
     import cv2
 
-    from handeye.io._atomic import atomic_write_bytes
+    from handeye.files import atomic_write_bytes
 
     ok, buffer = cv2.imencode(".png", image)
     if not ok:

@@ -18,9 +18,8 @@ from handeye.viam.config import (
     ChessboardConfig,
     HandEyeConfig,
     PoseSelection,
-    SolverName,
 )
-from handeye.viam.convert import jsonable, pose_from_viam, pose_to_viam
+from handeye.viam.convert import pose_from_viam, pose_to_viam
 
 __all__ = [
     "AdapterConfig",
@@ -29,8 +28,6 @@ __all__ = [
     "ChessboardConfig",
     "HandEyeConfig",
     "PoseSelection",
-    "SolverName",
-    "jsonable",
     "pose_from_viam",
     "pose_to_viam",
 ]

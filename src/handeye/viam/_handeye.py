@@ -18,15 +18,17 @@ from viam.components.arm import Arm
 from viam.components.pose_tracker import PoseTracker
 from viam.services.motion import Motion
 
+from handeye.calibration import Solver
 from handeye.errors import ConfigError, HandEyeError
+from handeye.files import jsonable
 from handeye.geometry import Pose
 from handeye.io.pose_sampling import generate_poses
 from handeye.io.quality_json import diversity_to_dict
 from handeye.quality import compute_pose_diversity
 from handeye.viam._devices import Bridge, JointTarget, ViamRobot, describe_tracker, with_retries
 from handeye.viam._run import CaptureRun, RunStatus, new_session_folder
-from handeye.viam.config import HandEyeConfig, SolverName
-from handeye.viam.convert import jsonable, pose_from_viam, viam_pose_dict
+from handeye.viam.config import HandEyeConfig
+from handeye.viam.convert import pose_from_viam, viam_pose_dict
 
 NO_BODIES = "No tracked bodies found in image"
 
@@ -114,8 +116,8 @@ class HandEyeLogic:
                 logger=self.logger,
             )
             if described is None and settings.solver in (
-                SolverName.HYBRID,
-                SolverName.REPROJECTION,
+                Solver.HYBRID,
+                Solver.REPROJECTION,
             ):
                 msg = (
                     f"solver '{settings.solver.value}' needs corner observations: expected "

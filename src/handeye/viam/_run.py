@@ -28,14 +28,14 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from handeye.calibration import Calibration, calibrate_prepared
+from handeye.calibration import MIN_FRAMES, Calibration, calibrate_dataset
 from handeye.dataset import Dataset, Frame, append_frame, load_dataset, save_dataset
 from handeye.errors import HandEyeError, InvalidInputError, SolverError, TargetNotFoundError
+from handeye.files import atomic_write_text, jsonable
 from handeye.geometry import Pose
-from handeye.io._atomic import atomic_write_text
 from handeye.io.export import viam_frame
 from handeye.io.quality_json import residuals_to_dict
-from handeye.pipeline import prepare_dataset
+from handeye.io.results import calibration_document
 from handeye.planning import sample_look_at_pose
 from handeye.session import (
     MotionPlanningError,
@@ -46,8 +46,6 @@ from handeye.session import (
 )
 from handeye.setup import Setup
 from handeye.solvers.bundle import BundleResult
-from handeye.solvers.refine import RefinementResult
-from handeye.units import deg_from_rad, mm_from_m
 from handeye.viam._devices import (
     Bridge,
     JointTarget,
@@ -59,15 +57,13 @@ from handeye.viam._devices import (
     with_retries,
 )
 from handeye.viam.config import HandEyeConfig, PoseSelection
-from handeye.viam.convert import jsonable, pose_from_viam
+from handeye.viam.convert import pose_from_viam
 
 DATA_ENV = "VIAM_MODULE_DATA"
 """viam-server's per-module data directory (sessions are written below it)."""
 
 RESULT_FILE = "calibration.json"
 """The `run_calibration` reply, written into the session folder."""
-
-MIN_FRAMES = 3
 
 
 class CalibrationCancelledError(HandEyeError):
@@ -413,8 +409,7 @@ class CaptureRun:
             config.solver.value,
             config.method_name,
         )
-        prepared = prepare_dataset(load_dataset(capture.folder))
-        return calibrate_prepared(prepared, solver=config.solver.value, method=config.method)
+        return calibrate_dataset(load_dataset(capture.folder), config.calibration_options)
 
     def reply(self, capture: Capture, cal: Calibration) -> dict[str, Any]:
         """The `run_calibration` reply (also written to the session folder)."""
@@ -424,35 +419,32 @@ class CaptureRun:
             if config.calibration_type is Setup.EYE_IN_HAND
             else f"{config.arm_name}_origin"
         )
+        doc = calibration_document(cal, dataset=str(capture.folder))
         reply: dict[str, Any] = {
             "frame": viam_frame(cal.mount, parent=parent),
             "residuals": residuals_to_dict(cal.residuals),
             "solver": config.solver.value,
         }
-        refinement = cal.refinement
-        if isinstance(refinement, RefinementResult):
-            reply["refinement"] = refinement.refinement_dict()
-        elif isinstance(refinement, BundleResult):
-            reply["refinement"] = {
-                "rmse_pixels": refinement.rmse_px,
-                "per_pose_rmse_pixels": [f.rmse_px for f in refinement.frames],
-                "iterations": refinement.iterations,
-                "success": refinement.success,
-                "message": refinement.message,
-                "robot_model": refinement.robot_model.value,
-                "rejected_pose_indices": [i + 1 for i in refinement.rejected_frames],
-            }
+        if "refinement" in doc:
+            reply["refinement"] = dict(doc["refinement"])
+        if isinstance(cal.refinement, BundleResult):
+            reply["refinement"]["robot_model"] = cal.refinement.robot_model.value
+            reply["refinement"]["rejected_pose_indices"] = [
+                i + 1 for i in cal.refinement.rejected_frames
+            ]
         if config.pose_selection is PoseSelection.AUTO and config.pose_sampling is not None:
             reply["auto_sampling"] = {
                 "requested_n_poses": config.pose_sampling.n_poses,
                 "captured_n_poses": capture.n_kept,
             }
-        std_t, std_r = cal.std_translation_m, cal.std_rotation_rad
-        if std_t is not None and std_r is not None:
+        if "std" in doc:
             reply["std"] = {
-                "translation_mm": [mm_from_m(float(v)) for v in std_t],
-                "rotation_deg": [deg_from_rad(float(v)) for v in std_r],
+                "translation_mm": doc["std"]["translation_mm"],
+                "rotation_deg": doc["std"]["rotation_deg"],
             }
+        if "noise" in doc:
+            reply["noise"] = doc["noise"]
+        reply["options"] = doc["options"]
         reply["session_dir"] = str(capture.folder)
         reply["calibration_type"] = config.calibration_type.value
         reply["method"] = config.method_name

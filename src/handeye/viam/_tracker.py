@@ -27,6 +27,7 @@ from viam.proto.common import PoseInFrame
 
 from handeye.camera import CameraModel
 from handeye.errors import ConfigError, TargetNotFoundError
+from handeye.files import jsonable
 from handeye.geometry import Pose
 from handeye.solvers import PnPCandidates, pnp_candidates
 from handeye.targets import Detection, Target
@@ -38,7 +39,7 @@ from handeye.viam._camera import (
     choose_distortion,
 )
 from handeye.viam.config import CharucoConfig, ChessboardConfig, TrackerConfig
-from handeye.viam.convert import encode_png_base64, jsonable, pose_to_viam
+from handeye.viam.convert import encode_png_base64, pose_to_viam
 
 CAPTURE_IMAGE_KEY = "capture_image"
 """do_command key: the current image (base64) as the camera delivered it."""

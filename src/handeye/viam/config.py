@@ -16,12 +16,15 @@ from typing import Any, TypeVar
 
 from viam.utils import struct_to_dict
 
+from handeye.calibration import CalibrationOptions, Solver
 from handeye.camera import CameraModel
-from handeye.errors import ConfigError, HandEyeError
+from handeye.errors import ConfigError, HandEyeError, InvalidInputError
 from handeye.geometry import Pose
+from handeye.io.options import bundle_options_from_values
 from handeye.io.pose_sampling import parse_pose_sampling
 from handeye.planning import PoseSamplingConfig
 from handeye.setup import Setup
+from handeye.solvers.bundle import BundleOptions
 from handeye.solvers.results import Method
 from handeye.targets import Charuco, Chessboard, Target
 from handeye.units import m_from_mm
@@ -55,15 +58,6 @@ DEFAULT_CHARUCO_DICTIONARY = "DICT_4X4_50"
 """The reference module's ChArUco default (handeye's own default differs)."""
 
 
-class SolverName(str, Enum):
-    """The hand-eye service's `solver` attribute."""
-
-    OPENCV = "opencv"
-    HYBRID = "hybrid"
-    REPROJECTION = "reprojection"
-    BUNDLE = "bundle"
-
-
 class PoseSelection(str, Enum):
     """The hand-eye service's `pose_selection` attribute."""
 
@@ -71,7 +65,8 @@ class PoseSelection(str, Enum):
     AUTO = "auto"
 
 
-SOLVERS = [s.value for s in SolverName]
+SOLVERS = [s.value for s in (Solver.OPENCV, Solver.HYBRID, Solver.REPROJECTION, Solver.BUNDLE)]
+"""The hand-eye service's `solver` values (the reference module's three, plus `bundle`)."""
 POSE_SELECTIONS = [p.value for p in PoseSelection]
 
 
@@ -393,6 +388,9 @@ class HandEyeConfig(AdapterConfig):
         calibration_type: Eye-in-hand or eye-to-hand.
         method: The closed-form method (result of `opencv`, start of the refining solvers).
         solver: `opencv`, `hybrid`, `reprojection` or `bundle`.
+        bundle: The bundle options, from the attributes `robot_noise_mm`, `robot_noise_deg`,
+            `pixel_noise_px`, `refine_intrinsics`, `keep_outliers` (the CLI's options,
+            `handeye.io.options`).
         pose_selection: `manual` (configured positions) or `auto` (sampled poses).
         joint_positions: Joint-space positions, radians (manual mode).
         poses: Cartesian flange poses in the arm's base frame (manual mode; win over joints).
@@ -410,7 +408,8 @@ class HandEyeConfig(AdapterConfig):
     pose_tracker: str
     calibration_type: Setup
     method: Method
-    solver: SolverName
+    solver: Solver
+    bundle: BundleOptions
     pose_selection: PoseSelection
     joint_positions: tuple[tuple[float, ...], ...]
     poses: tuple[Pose, ...]
@@ -482,10 +481,14 @@ class HandEyeConfig(AdapterConfig):
                 f"{list(METHODS)} for 'method', got {method_value!r}."
             )
             raise ConfigError(msg)
-        solver_value = a.get("solver", SolverName.OPENCV.value)
+        solver_value = a.get("solver", Solver.OPENCV.value)
         if solver_value not in SOLVERS:
             msg = f"'{solver_value}' is not a valid solver; must be one of {SOLVERS}."
             raise ConfigError(msg)
+        try:
+            bundle = bundle_options_from_values(a, name=lambda key: f"'{key}'")
+        except InvalidInputError as err:
+            raise ConfigError(str(err)) from None
         body = a.get("body_name")
         if body is not None and not isinstance(body, str):
             msg = f"'body_name' must be a string, got {type(body)} ({body!r})"
@@ -527,7 +530,8 @@ class HandEyeConfig(AdapterConfig):
             pose_tracker=tracker,
             calibration_type=Setup(calib),
             method=Method.parse(method_value),
-            solver=SolverName(solver_value),
+            solver=Solver(solver_value),
+            bundle=bundle,
             pose_selection=selection,
             joint_positions=joints,
             poses=poses,
@@ -544,6 +548,11 @@ class HandEyeConfig(AdapterConfig):
     def dependencies(self) -> tuple[list[str], list[str]]:
         """Required: the arm and the pose tracker; optional: the motion service."""
         return [self.arm_name, self.pose_tracker], [self.motion] if self.motion else []
+
+    @property
+    def calibration_options(self) -> CalibrationOptions:
+        """What `run_calibration` solves with (the same options as `handeye solve`)."""
+        return CalibrationOptions(solver=self.solver, method=self.method, bundle=self.bundle)
 
     @property
     def method_name(self) -> str:
@@ -576,6 +585,5 @@ __all__ = [
     "ChessboardConfig",
     "HandEyeConfig",
     "PoseSelection",
-    "SolverName",
     "TrackerConfig",
 ]

@@ -306,37 +306,6 @@ def encode_png_base64(image: Image) -> str:
     return base64.b64encode(buffer.tobytes()).decode("ascii")
 
 
-# ---- replies ------------------------------------------------------------------------------
-
-
-def jsonable(value: Any) -> Any:
-    """Convert a reply to plain JSON types (what a protobuf Struct carries without loss).
-
-    Numpy scalars and arrays become Python numbers and lists, tuples become lists, and
-    non-finite floats become None (JSON has no inf or NaN).
-
-    Raises:
-        TypeError: For values that have no JSON form.
-    """
-    if value is None or isinstance(value, bool | str):
-        return value
-    if isinstance(value, Mapping):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, int | np.integer):
-        return int(value)
-    if isinstance(value, float | np.floating):
-        number = float(value)
-        return number if math.isfinite(number) else None
-    msg = f"reply: {type(value).__name__} has no JSON form"
-    raise TypeError(msg)
-
-
 __all__ = [
     "BROWN_CONRADY_K6_ORDER",
     "BROWN_CONRADY_ORDER",
@@ -352,7 +321,6 @@ __all__ = [
     "dist_from_opencv5",
     "distortion_candidates",
     "encode_png_base64",
-    "jsonable",
     "pose_from_viam",
     "pose_to_viam",
     "viam_pose_dict",

@@ -27,6 +27,7 @@ from viam.resource.easy_resource import EasyResource
 from viam.resource.types import Model, ModelFamily
 from viam.services.generic import Generic
 
+from handeye.files import jsonable
 from handeye.viam._camcal import calibrate_command
 from handeye.viam._handeye import HandEyeLogic
 from handeye.viam._tracker import CharucoLogic, TrackerLogic
@@ -36,7 +37,6 @@ from handeye.viam.config import (
     ChessboardConfig,
     HandEyeConfig,
 )
-from handeye.viam.convert import jsonable
 
 FAMILY = ModelFamily("handeye", "calibration")
 """Namespace `handeye`, family `calibration`."""

@@ -1,0 +1,215 @@
+"""The solve stage: closed-form methods (always, as comparison and start), then the solver.
+
+`fit_prepared` returns a frozen `Fit`: the mount and target pose of the chosen solver, the
+closed-form comparison, and which frames the final fit kept. Cross-validation fits its
+training folds through this same function, so a held-out score is the score of exactly what
+`handeye solve` runs.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions, Solver, require_frames
+from handeye.camera import CameraModel
+from handeye.errors import InvalidInputError, SolverError
+from handeye.geometry import Pose
+from handeye.pipeline import FrameStatus, PreparedFrames
+from handeye.quality import MethodAgreement, compare_methods
+from handeye.solvers import MethodComparison, solve_all
+from handeye.solvers.bundle import BundleResult, solve_bundle
+from handeye.solvers.refine import RefineSolver, solve_hybrid
+from handeye.solvers.results import HandEyeResult, Method, MethodFamily
+from handeye.targets import Detection
+
+logger = logging.getLogger(__name__)
+
+POSE_ONLY_CAMERA = CameraModel.from_focal(1, 1, 1.0, 1.0, 0.0, 0.0)
+"""Placeholder camera for data sets without pixels (the bundle then uses poses only)."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Fit:
+    """What the solve stage produced.
+
+    Attributes:
+        options: The options it ran with.
+        method: The closed-form method taken (the result of a closed-form solver, the start
+            of a refining one).
+        mount: The solver's `flange_T_camera` / `base_T_camera`.
+        target_pose: The solver's `base_T_target` / `flange_T_target`.
+        camera: The camera model of the result (refined intrinsics when the bundle kept them).
+        comparison: Every closed-form method's outcome.
+        agreement: Their spread.
+        covariance: 6x6 mount covariance (None for closed forms).
+        refinement: The refining solver's own result (None for closed forms).
+        in_fit: Per used frame, whether the final fit kept it.
+        frames: Status of every input frame (rejections by the solver included).
+        warnings: The solver's warnings.
+    """
+
+    options: CalibrationOptions
+    method: Method
+    mount: Pose
+    target_pose: Pose
+    camera: CameraModel | None
+    comparison: MethodComparison
+    agreement: MethodAgreement
+    covariance: Any = None
+    refinement: Any = None
+    in_fit: tuple[bool, ...] = ()
+    frames: tuple[FrameStatus, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+
+def _choose_method(
+    comparison: MethodComparison,
+    agreement: MethodAgreement,
+    *,
+    family: MethodFamily | None,
+    lever_m: float,
+) -> Method:
+    """Pick the successful method closest to the median of all methods (lever-weighted)."""
+    candidates = [d for d in agreement.deviations if family is None or d.method.family is family]
+    if not candidates:
+        reasons = "; ".join(f"{o.method.value}: {o.reason}" for o in comparison.failed)
+        msg = f"every method of the {family.value if family else 'closed-form'} family failed ({reasons})"
+        raise SolverError(msg)
+    best = min(
+        candidates, key=lambda d: d.rotation_deviation_rad * lever_m + d.translation_deviation_m
+    )
+    return best.method
+
+
+def _closed_forms(
+    prepared: PreparedFrames, options: CalibrationOptions
+) -> tuple[MethodComparison, MethodAgreement, Method, HandEyeResult]:
+    """Run the closed-form methods and take the configured (or the most central) one."""
+    wanted = options.method
+    methods = tuple(Method) if wanted is None else (wanted,)
+    comparison = solve_all(
+        prepared.base_T_flange, prepared.camera_T_target, setup=prepared.setup, methods=methods
+    )
+    agreement = compare_methods(comparison)
+    if wanted is not None:
+        outcome = comparison.outcome(wanted)
+        if outcome.failed or outcome.result is None:
+            msg = f"method {wanted.value} failed: {outcome.reason}"
+            raise SolverError(msg)
+        return comparison, agreement, wanted, outcome.result
+    lever = float(np.median([np.linalg.norm(c.translation) for c in prepared.camera_T_target]))
+    chosen = _choose_method(comparison, agreement, family=options.solver.family, lever_m=lever)
+    result = comparison.outcome(chosen).result
+    if result is None:  # pragma: no cover - _choose_method only returns successful methods
+        msg = f"method {chosen.value} produced no result"
+        raise SolverError(msg)
+    return comparison, agreement, chosen, result
+
+
+def _hybrid(
+    prepared: PreparedFrames, options: CalibrationOptions, method: Method
+) -> tuple[Any, tuple[bool, ...], tuple[FrameStatus, ...]]:
+    detections = prepared.detections
+    if prepared.camera is None or any(d is None for d in detections):
+        msg = (
+            f"solver {options.solver.value}: expected corners in every frame (it minimises pixel "
+            "reprojection error); this data set has pose-only frames: use --solver bundle"
+        )
+        raise InvalidInputError(msg)
+    hybrid = solve_hybrid(
+        setup=prepared.setup,
+        base_T_flange=prepared.base_T_flange,
+        detections=[d for d in detections if d is not None],
+        camera=prepared.camera,
+        method=method,
+        camera_T_target=prepared.camera_T_target,
+        solver=RefineSolver(options.solver.value),
+    )
+    return hybrid, (True,) * prepared.n_used, prepared.status
+
+
+def _bundle(
+    prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult
+) -> tuple[BundleResult, tuple[bool, ...], tuple[FrameStatus, ...]]:
+    observations: list[Detection | Pose] = [
+        d if d is not None else c
+        for d, c in zip(prepared.detections, prepared.camera_T_target, strict=True)
+    ]
+    bundle = solve_bundle(
+        setup=prepared.setup,
+        base_T_flange=prepared.base_T_flange,
+        observations=observations,
+        camera=prepared.camera if prepared.camera is not None else POSE_ONLY_CAMERA,
+        init_mount=start.mount,
+        init_target=start.target_pose,
+        camera_T_target=prepared.camera_T_target,
+        options=options.bundle,
+    )
+    rejected = {prepared.indices[f.index]: f.message for f in bundle.frames if not f.used}
+    status = tuple(
+        replace(s, used=False, reason=rejected[s.index]) if s.index in rejected else s
+        for s in prepared.status
+    )
+    return bundle, tuple(f.used for f in bundle.frames), status
+
+
+def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT_OPTIONS) -> Fit:
+    """Solve prepared frames with the configured solver.
+
+    Raises:
+        NotEnoughFramesError: With fewer than 3 usable frames.
+        DegenerateMotionError: If the motions do not constrain the mount.
+        SolverError: If no method produces a result.
+        InvalidInputError: If the solver cannot run on these frames.
+    """
+    require_frames(
+        prepared.n_used,
+        n_total=len(prepared.status),
+        reasons=[
+            f"frame {s.index}: {s.reason}" for s in prepared.status if not s.used and s.reason
+        ],
+    )
+    comparison, agreement, method, start = _closed_forms(prepared, options)
+    solver = options.solver
+    if not solver.refines:
+        return Fit(
+            options=options,
+            method=method,
+            mount=start.mount,
+            target_pose=start.target_pose,
+            camera=prepared.camera,
+            comparison=comparison,
+            agreement=agreement,
+            in_fit=(True,) * prepared.n_used,
+            frames=prepared.status,
+            warnings=tuple(start.warnings),
+        )
+    camera = prepared.camera
+    if solver is Solver.BUNDLE:
+        refinement, in_fit, frames = _bundle(prepared, options, start)
+        if refinement.intrinsics_refined:
+            camera = refinement.camera
+    else:
+        refinement, in_fit, frames = _hybrid(prepared, options, method)
+    logger.info("%s solved %d of %d frames", solver.value, sum(in_fit), len(in_fit))
+    return Fit(
+        options=options,
+        method=method,
+        mount=refinement.mount,
+        target_pose=refinement.target_pose,
+        camera=camera,
+        comparison=comparison,
+        agreement=agreement,
+        covariance=np.asarray(refinement.covariance),
+        refinement=refinement,
+        in_fit=in_fit,
+        frames=frames,
+        warnings=(*start.warnings, *refinement.warnings),
+    )
+
+
+__all__ = ["POSE_ONLY_CAMERA", "Fit", "fit_prepared"]

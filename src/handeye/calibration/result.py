@@ -1,0 +1,316 @@
+"""The result of a calibration and the assess stage that fills in every quality measure.
+
+`assess` takes the solve stage's `Fit` and adds what a user needs to trust it: per-frame
+target residuals, pose diversity, rotation variety, reprojection through the robot chain,
+warnings and a one-line verdict. The result names which number is the result: `solver` made
+`mount`; `method` is the closed-form method that is the result of a closed-form solver and
+only the start of a refining one (`start_method`).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from handeye.calibration.fit import Fit
+from handeye.calibration.options import CalibrationOptions, Solver
+from handeye.camera import CameraModel
+from handeye.errors import InvalidInputError
+from handeye.geometry import Pose
+from handeye.pipeline import FrameStatus, PreparedFrames
+from handeye.quality import (
+    DiversityReport,
+    MethodAgreement,
+    PoseResiduals,
+    RotationVariety,
+    TargetConsistency,
+    analyze_rotation_variety,
+    compute_pose_diversity,
+    target_consistency,
+    target_residuals,
+)
+from handeye.setup import Setup
+from handeye.solvers import MethodComparison, chain_poses
+from handeye.solvers.bundle import BundleResult
+from handeye.solvers.results import Method
+from handeye.targets import Detection
+
+logger = logging.getLogger(__name__)
+
+RECOMMENDED_FRAMES = 10
+"""Fewer used frames than this makes the verdict ask for more poses."""
+
+LOOSE_STD_M = 0.002
+"""A mount translation 1-sigma above this makes the verdict ask for better poses."""
+
+LOOSE_STD_RAD = float(np.deg2rad(0.2))
+"""A mount rotation 1-sigma above this makes the verdict ask for better poses."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Calibration:
+    """The result of one calibration run.
+
+    Attributes:
+        setup: Eye-in-hand or eye-to-hand.
+        solver: The solver whose estimate is `mount` (the result).
+        method: The closed-form method: the result of `opencv` / `robot-world`, the start of
+            a refining solver (see `start_method`).
+        mount: `flange_T_camera` (eye-in-hand) or `base_T_camera` (eye-to-hand).
+        target_pose: `base_T_target` (eye-in-hand) or `flange_T_target` (eye-to-hand).
+        options: The options it ran with.
+        camera: The camera model used (given or calibrated).
+        prepared: The solver inputs and per-frame status from the pipeline.
+        comparison: Every closed-form method's outcome.
+        agreement: Spread of the closed-form methods.
+        residuals: Per-frame target-pose consistency with this result.
+        diversity: Pose-set diagnostics of the used robot poses.
+        variety: Spread of the relative rotation axes.
+        consistency: Largest deviations of the per-frame target pose estimates.
+        frames: Status of every input frame.
+        reprojection_rmse_px: Corner RMSE predicted through the chain, pixels (None: pose-only).
+        per_frame_rmse_px: The same per used frame.
+        covariance: 6x6 covariance of the mount, (rotation rad about the parent frame's axes,
+            translation m), from the fitted model's information matrix; None when the solver
+            does not model its noise (closed forms).
+        refinement: Solver-specific diagnostics (None for closed-form solvers).
+        warnings: Everything worth a look, in plain words.
+        verdict: One line a user can act on.
+    """
+
+    setup: Setup
+    solver: Solver
+    method: Method | None
+    options: CalibrationOptions
+    mount: Pose
+    target_pose: Pose
+    camera: CameraModel | None
+    prepared: PreparedFrames
+    comparison: MethodComparison
+    agreement: MethodAgreement
+    residuals: PoseResiduals
+    diversity: DiversityReport
+    variety: RotationVariety
+    consistency: TargetConsistency
+    frames: tuple[FrameStatus, ...]
+    reprojection_rmse_px: float | None
+    per_frame_rmse_px: tuple[float | None, ...]
+    covariance: Any = None
+    refinement: Any = None
+    warnings: tuple[str, ...] = ()
+    verdict: str = ""
+
+    @property
+    def start_method(self) -> Method | None:
+        """The closed-form method a refining solver started from (None for closed forms)."""
+        return self.method if self.solver.refines else None
+
+    @property
+    def result_label(self) -> str:
+        """What made `mount`, e.g. `bundle` or `PARK (opencv)`."""
+        if self.solver.refines or self.method is None:
+            return self.solver.value
+        return f"{self.method.value} ({self.solver.value})"
+
+    @property
+    def std_rotation_rad(self) -> Any:
+        """Standard deviation of the mount rotation about each parent axis (3,), or None."""
+        if self.covariance is None:
+            return None
+        return np.sqrt(np.diag(np.asarray(self.covariance))[:3])
+
+    @property
+    def std_translation_m(self) -> Any:
+        """Standard deviation of the mount translation along each parent axis (3,), or None."""
+        if self.covariance is None:
+            return None
+        return np.sqrt(np.diag(np.asarray(self.covariance))[3:])
+
+    def _named(self, setup: Setup, name: str, pose: Pose) -> Pose:
+        if self.setup is not setup:
+            msg = f"{name}: not defined for an {self.setup.value} calibration (use .mount / .target_pose)"
+            raise InvalidInputError(msg)
+        return pose
+
+    @property
+    def flange_T_camera(self) -> Pose:
+        """The camera mount of an eye-in-hand calibration."""
+        return self._named(Setup.EYE_IN_HAND, "flange_T_camera", self.mount)
+
+    @property
+    def base_T_target(self) -> Pose:
+        """The target pose of an eye-in-hand calibration."""
+        return self._named(Setup.EYE_IN_HAND, "base_T_target", self.target_pose)
+
+    @property
+    def base_T_camera(self) -> Pose:
+        """The camera pose of an eye-to-hand calibration."""
+        return self._named(Setup.EYE_TO_HAND, "base_T_camera", self.mount)
+
+    @property
+    def flange_T_target(self) -> Pose:
+        """The target pose of an eye-to-hand calibration."""
+        return self._named(Setup.EYE_TO_HAND, "flange_T_target", self.target_pose)
+
+
+def chain_reprojection_px(
+    *,
+    setup: Setup,
+    camera: CameraModel,
+    mount: Pose,
+    target_pose: Pose,
+    base_T_flange: Sequence[Pose],
+    detections: Sequence[Detection | None],
+) -> tuple[float | None, tuple[float | None, ...]]:
+    """Corner RMSE when each frame's target pose is predicted through the robot chain.
+
+    `camera_T_target_i = inv(X) @ inv(G_i) @ Y` (one chain for both setups, see solvers).
+    RMSE is per pixel coordinate (the seed's `rmse_pixels` convention; a corner's 2-D error
+    is sqrt(2) times that on average).
+
+    Returns:
+        (overall RMSE over all corners or None, per-frame RMSE or None for pose-only frames).
+    """
+    chain = chain_poses(setup, base_T_flange)
+    x_inv = mount.inverse()
+    per_frame: list[float | None] = []
+    total_sq = 0.0
+    total_n = 0
+    for g, det in zip(chain, detections, strict=True):
+        if det is None:
+            per_frame.append(None)
+            continue
+        predicted = camera.project_target(x_inv @ g.inverse() @ target_pose, det.object_points)
+        sq = np.sum((predicted - det.pixels) ** 2, axis=1)
+        per_frame.append(float(np.sqrt(sq.mean() / 2.0)))
+        total_sq += float(sq.sum())
+        total_n += 2 * len(sq)
+    overall = float(np.sqrt(total_sq / total_n)) if total_n else None
+    return overall, tuple(per_frame)
+
+
+def _verdict(
+    cal_warnings: Sequence[str],
+    agreement: MethodAgreement,
+    residuals: PoseResiduals,
+    n_used: int,
+    n_total: int,
+) -> str:
+    """One line a user can act on (text in mm and degrees)."""
+    scatter = residuals.summary.translation_max_m
+    spread_rad = agreement.max_pairwise_rotation_rad
+    spread_m = agreement.max_pairwise_translation_m
+    agree = (
+        f"methods agree within {np.degrees(spread_rad):.2f} deg / {spread_m * 1000.0:.1f} mm; "
+        if len(agreement.deviations) > 1
+        else "one method run (use --method all to compare); "
+    )
+    facts = f"{n_used}/{n_total} frames used; {agree}target scatter up to {scatter * 1000.0:.1f} mm"
+    if n_used < RECOMMENDED_FRAMES:
+        return f"CHECK: only {facts}; capture at least {RECOMMENDED_FRAMES}-15 diverse poses"
+    if agreement.warnings or cal_warnings or len(agreement.deviations) < 2:
+        return f"CHECK: {facts}; see the warnings and the pose diversity feedback"
+    return f"GOOD: {facts}"
+
+
+def _bundle_verdict(
+    bundle: BundleResult, n_used: int, n_total: int, warnings: Sequence[str]
+) -> str:
+    """One line a user can act on, from the bundle's error bar (text in mm and degrees)."""
+    rot = float(np.degrees(np.sqrt(np.sum(bundle.std_rot_rad**2))))
+    trans = float(np.sqrt(np.sum(bundle.std_trans_m**2))) * 1000.0
+    rejected = n_total - n_used
+    facts = (
+        f"mount known to {trans:.2f} mm / {rot:.3f} deg (1 sigma); {n_used}/{n_total} frames "
+        f"used; corners fit to {bundle.rmse_px:.2f} px after the robot-pose corrections"
+    )
+    if not bundle.success:
+        return f"CHECK: the bundle adjustment did not converge ({bundle.message}); {facts}"
+    if trans > LOOSE_STD_M * 1000.0 or rot > np.degrees(LOOSE_STD_RAD):
+        return f"CHECK: {facts}; add poses with larger rotations about different axes"
+    if rejected:
+        return f"CHECK: {facts}; {rejected} frame(s) rejected, see their reasons"
+    if n_used < RECOMMENDED_FRAMES or warnings:
+        return f"CHECK: {facts}; see the warnings and the pose diversity feedback"
+    return f"GOOD: {facts}"
+
+
+def _chain_rmse(
+    prepared: PreparedFrames, fit: Fit, camera: CameraModel | None
+) -> tuple[float | None, tuple[float | None, ...]]:
+    """Chain reprojection per used frame, and pooled over the final fit's frames."""
+    if camera is None:
+        return None, tuple(None for _ in prepared.indices)
+    _, per_frame = chain_reprojection_px(
+        setup=prepared.setup,
+        camera=camera,
+        mount=fit.mount,
+        target_pose=fit.target_pose,
+        base_T_flange=prepared.base_T_flange,
+        detections=prepared.detections,
+    )
+    pooled = [
+        (value**2, len(det))
+        for k, keep in enumerate(fit.in_fit)
+        if keep
+        and (det := prepared.detections[k]) is not None
+        and (value := per_frame[k]) is not None
+    ]
+    if not pooled:
+        return None, per_frame
+    return float(np.sqrt(sum(m * n for m, n in pooled) / sum(n for _, n in pooled))), per_frame
+
+
+def assess(prepared: PreparedFrames, fit: Fit) -> Calibration:
+    """Add every quality measure and the verdict to a fit."""
+    residuals = target_residuals(
+        prepared.base_T_flange, prepared.camera_T_target, setup=prepared.setup, mount=fit.mount
+    )
+    diversity = compute_pose_diversity(prepared.base_T_flange)
+    rmse, per_frame = _chain_rmse(prepared, fit, fit.camera)
+    n_fit = sum(fit.in_fit)
+    concerns = [*fit.warnings, *diversity.warnings]
+    if isinstance(fit.refinement, BundleResult):
+        verdict = _bundle_verdict(fit.refinement, n_fit, len(prepared.status), concerns)
+    else:
+        verdict = _verdict(concerns, fit.agreement, residuals, n_fit, len(prepared.status))
+    warnings = [*prepared.warnings, *fit.warnings, *fit.agreement.warnings, *diversity.warnings]
+    return Calibration(
+        setup=prepared.setup,
+        solver=fit.options.solver,
+        method=fit.method,
+        options=fit.options,
+        mount=fit.mount,
+        target_pose=fit.target_pose,
+        camera=fit.camera,
+        prepared=prepared,
+        comparison=fit.comparison,
+        agreement=fit.agreement,
+        residuals=residuals,
+        diversity=diversity,
+        variety=analyze_rotation_variety(prepared.base_T_flange, setup=prepared.setup),
+        consistency=target_consistency(
+            prepared.base_T_flange, prepared.camera_T_target, setup=prepared.setup, mount=fit.mount
+        ),
+        frames=fit.frames,
+        reprojection_rmse_px=rmse,
+        per_frame_rmse_px=per_frame,
+        covariance=fit.covariance,
+        refinement=fit.refinement,
+        warnings=tuple(dict.fromkeys(warnings)),
+        verdict=verdict,
+    )
+
+
+__all__ = [
+    "LOOSE_STD_M",
+    "LOOSE_STD_RAD",
+    "RECOMMENDED_FRAMES",
+    "Calibration",
+    "assess",
+    "chain_reprojection_px",
+]

@@ -1,0 +1,62 @@
+"""The one library call every front end makes: `calibrate_dataset(dataset, options)`.
+
+Stages, each a function of the previous stage's frozen value:
+
+    prepare (`handeye.pipeline`: detect, intrinsics, PnP)  ->  PreparedFrames
+    fit     (`handeye.calibration.fit`: closed forms, solver) ->  Fit
+    assess  (`handeye.calibration.result`: quality, verdict)  ->  Calibration
+
+The CLI (`solve`, `calibrate`, `demo`, `report`), the Viam services, ROS and the Python facade
+all come through here; cross-validation (`handeye.evaluation`) fits its folds with `fit_prepared`
+on the same options.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from handeye.calibration.fit import fit_prepared
+from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions
+from handeye.calibration.result import Calibration, assess
+from handeye.dataset import Dataset
+from handeye.pipeline import PreparedFrames, prepare_dataset
+
+Progress = Callable[[int, int], None]
+
+
+def calibrate_prepared(
+    prepared: PreparedFrames, options: CalibrationOptions = DEFAULT_OPTIONS
+) -> Calibration:
+    """Solve prepared frames and assess the result.
+
+    Raises:
+        NotEnoughFramesError: With fewer than 3 usable frames.
+        DegenerateMotionError: If the motions do not constrain the mount.
+        SolverError: If no method produces a result.
+    """
+    return assess(prepared, fit_prepared(prepared, options))
+
+
+def calibrate_dataset(
+    dataset: Dataset,
+    options: CalibrationOptions = DEFAULT_OPTIONS,
+    *,
+    progress: Progress | None = None,
+) -> Calibration:
+    """Calibrate a data set: detect, calibrate intrinsics if needed, solve, assess.
+
+    Args:
+        dataset: The data set (images resolved against its folder).
+        options: Solver, method, bundle options, detection threads.
+        progress: Called with (done, total) while images are detected.
+
+    Raises:
+        InvalidInputError: Unusable input, or too few usable frames.
+        DegenerateMotionError: If the motions do not constrain the mount.
+        SolverError: If no method produces a result.
+    """
+    prepared = prepare_dataset(dataset, workers=options.workers, progress=progress)
+    return calibrate_prepared(prepared, options)
+
+
+__all__ = ["calibrate_dataset", "calibrate_prepared"]

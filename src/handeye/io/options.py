@@ -1,0 +1,160 @@
+"""Calibration options at the edges: one parser for CLI flags, Viam attributes and ROS parameters.
+
+Every front end accepts the same option names, in the units a person types:
+
+| key                 | unit / values                      | becomes                                |
+|---------------------|------------------------------------|----------------------------------------|
+| `solver`            | bundle, opencv, robot-world, ...   | `CalibrationOptions.solver`            |
+| `method`            | TSAI ... LI, CALIB_* names, `all`  | `CalibrationOptions.method`            |
+| `robot_noise_mm`    | mm per axis (None: estimated)      | `BundleOptions.robot_trans_noise_m`    |
+| `robot_noise_deg`   | degrees per axis (None: estimated) | `BundleOptions.robot_rot_noise_rad`    |
+| `pixel_noise_px`    | pixels (None: estimated)           | `BundleOptions.pixel_noise_px`         |
+| `refine_intrinsics` | bool                               | `BundleOptions.refine_intrinsics`      |
+| `keep_outliers`     | bool                               | `not BundleOptions.reject_outliers`    |
+| `workers`           | detection threads                  | `CalibrationOptions.workers`           |
+
+CLI flags are the kebab-case keys (`--robot-noise-mm`); Viam attributes and ROS parameters the
+keys themselves. Millimetres and degrees are converted here and nowhere else.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from handeye.calibration import DEFAULT_SOLVER, CalibrationOptions, Solver, parse_method
+from handeye.errors import InvalidInputError
+from handeye.solvers.bundle import BundleOptions
+from handeye.units import deg_from_rad, m_from_mm, mm_from_m, rad_from_deg
+
+BUNDLE_KEYS = (
+    "robot_noise_mm",
+    "robot_noise_deg",
+    "pixel_noise_px",
+    "refine_intrinsics",
+    "keep_outliers",
+)
+"""Option keys that set the bundle adjustment."""
+
+OPTION_KEYS = ("solver", "method", *BUNDLE_KEYS, "workers")
+"""Every option key, in the order of the module docstring's table."""
+
+Namer = Callable[[str], str]
+
+
+def _plain(key: str) -> str:
+    return key
+
+
+def flag_name(key: str) -> str:
+    """The command-line flag of an option key: `robot_noise_mm` -> `--robot-noise-mm`."""
+    return "--" + key.replace("_", "-")
+
+
+def _number(values: Mapping[str, Any], key: str, name: Namer, unit: str) -> float | None:
+    value = values.get(key)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        msg = f"{name(key)}: expected a number in {unit} (or nothing: estimated), got {value!r}"
+        raise InvalidInputError(msg)
+    if value < 0 or (key == "pixel_noise_px" and value == 0):
+        bound = "> 0" if key == "pixel_noise_px" else ">= 0"
+        msg = f"{name(key)}: expected {bound} {unit}, got {value!r}"
+        raise InvalidInputError(msg)
+    return float(value)
+
+
+def _flag(values: Mapping[str, Any], key: str, name: Namer) -> bool:
+    value = values.get(key, False)
+    if value is None:
+        return False
+    if not isinstance(value, bool):
+        msg = f"{name(key)}: expected true or false, got {value!r}"
+        raise InvalidInputError(msg)
+    return value
+
+
+def bundle_options_from_values(values: Mapping[str, Any], *, name: Namer = _plain) -> BundleOptions:
+    """Bundle options from the edge keys (`BUNDLE_KEYS`; missing keys keep the defaults).
+
+    Raises:
+        InvalidInputError: Naming the key (as `name` spells it), the expectation and the value.
+    """
+    trans_mm = _number(values, "robot_noise_mm", name, "mm")
+    rot_deg = _number(values, "robot_noise_deg", name, "degrees")
+    return BundleOptions(
+        pixel_noise_px=_number(values, "pixel_noise_px", name, "pixels"),
+        robot_trans_noise_m=None if trans_mm is None else m_from_mm(trans_mm),
+        robot_rot_noise_rad=None if rot_deg is None else rad_from_deg(rot_deg),
+        refine_intrinsics=_flag(values, "refine_intrinsics", name),
+        reject_outliers=not _flag(values, "keep_outliers", name),
+    )
+
+
+def options_from_values(
+    values: Mapping[str, Any],
+    *,
+    name: Namer = _plain,
+    default_solver: Solver = DEFAULT_SOLVER,
+) -> CalibrationOptions:
+    """Calibration options from the edge keys (`OPTION_KEYS`; unknown keys are ignored).
+
+    Args:
+        values: Flag values (`vars(args)`), Viam attributes or ROS parameters.
+        name: How the front end spells a key in its messages (`flag_name` for the CLI).
+        default_solver: The solver when `solver` is missing or None.
+
+    Raises:
+        InvalidInputError: Naming the key, the expectation and the value.
+    """
+    solver_value = values.get("solver")
+    solver = (
+        default_solver if solver_value is None else Solver.parse(solver_value, where=name("solver"))
+    )
+    workers = values.get("workers", 2)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        msg = f"{name('workers')}: expected an integer >= 1, got {workers!r}"
+        raise InvalidInputError(msg)
+    try:
+        return CalibrationOptions(
+            solver=solver,
+            method=parse_method(values.get("method"), where=name("method")),
+            bundle=bundle_options_from_values(values, name=name),
+            workers=workers,
+        )
+    except InvalidInputError as err:
+        if str(err).startswith("method:"):
+            msg = f"{name('method')}{str(err)[len('method') :]}"
+            raise InvalidInputError(msg) from None
+        raise
+
+
+def options_to_values(options: CalibrationOptions) -> dict[str, Any]:
+    """The edge keys of options (mm, degrees): what a result or a session records."""
+    bundle = options.bundle
+    return {
+        "solver": options.solver.value,
+        "method": options.method_name,
+        "robot_noise_mm": None
+        if bundle.robot_trans_noise_m is None
+        else mm_from_m(bundle.robot_trans_noise_m),
+        "robot_noise_deg": None
+        if bundle.robot_rot_noise_rad is None
+        else deg_from_rad(bundle.robot_rot_noise_rad),
+        "pixel_noise_px": bundle.pixel_noise_px,
+        "refine_intrinsics": bundle.refine_intrinsics,
+        "keep_outliers": not bundle.reject_outliers,
+        "workers": options.workers,
+    }
+
+
+__all__ = [
+    "BUNDLE_KEYS",
+    "OPTION_KEYS",
+    "bundle_options_from_values",
+    "flag_name",
+    "options_from_values",
+    "options_to_values",
+]
