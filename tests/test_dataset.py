@@ -63,6 +63,7 @@ def _document() -> dict[str, Any]:
                 "camera_T_target": _pose((0.0, 0.0, 1.0), (0.0, 0.1, 0.8)).as_matrix().tolist(),
                 "meta": {"tracker": "optitrack"},
                 "joints_rad": [0.1, 0.2],
+                "vendor_frame_key": 7,
             },
         ],
     }
@@ -115,16 +116,46 @@ def test_dataset_round_trip_preserves_meta_and_extra_keys(folder: Path, tmp_path
     _write(folder, document)
     dataset = load_dataset(folder)
     assert dataset.extra == {"vendor_block": {"x": [1, 2]}}
-    assert dataset.frames[2].extra == {"joints_rad": [0.1, 0.2]}
+    assert dataset.frames[2].extra == {"vendor_frame_key": 7}
+    assert dataset.frames[2].joints_rad == (0.1, 0.2)
     assert dataset.frames[2].meta == {"tracker": "optitrack"}
     save_dataset(dataset, folder)
     again = json.loads((folder / DATASET_FILE).read_text())
     assert again["meta"] == document["meta"]
     assert again["vendor_block"] == {"x": [1, 2]}
     assert again["frames"][2]["joints_rad"] == [0.1, 0.2]
+    assert again["frames"][2]["vendor_frame_key"] == 7
     assert again["frames"][2]["meta"] == {"tracker": "optitrack"}
     assert again["frames"][1]["time_s"] == 12.5
     assert again["frames"][0]["name"] == "a"
+
+
+def test_dataset_robot_and_joints_round_trip(folder: Path, tmp_path: Path) -> None:
+    from handeye.kinematics import UR5E
+
+    document = _document()
+    dh = [
+        [a, al, d, th]
+        for a, al, d, th in zip(
+            UR5E.a_m, UR5E.alpha_rad, UR5E.d_m, UR5E.theta_offset_rad, strict=True
+        )
+    ]
+    document["robot"] = {"dh": dh, "convention": "standard"}
+    q = [0.1, -1.2, 1.0, -0.5, -1.4, 0.3]
+    document["frames"][2]["joints_rad"] = q
+    _write(folder, document)
+    dataset = load_dataset(folder)
+    assert dataset.frames[2].joints_rad == tuple(q)
+    assert dataset.frames[0].joints_rad is None
+    arm = dataset.robot.arm()
+    assert_pose_close(arm.flange_pose(q), UR5E.flange_pose(q), rot_tol_rad=1e-12, trans_tol_m=1e-12)
+    save_dataset(dataset, tmp_path / "copy")
+    again = json.loads((tmp_path / "copy" / DATASET_FILE).read_text())
+    assert again["robot"] == {"dh": dh, "convention": "standard"}
+    assert again["frames"][2]["joints_rad"] == q
+    assert "joints_rad" not in again["frames"][0]
+    named = dataset_from_dict({**document, "robot": {"model": "ur5e"}}, root=None)
+    assert named.robot.arm() is UR5E
 
 
 def test_dataset_target_may_be_absent_when_all_frames_are_pose_only(folder: Path) -> None:
@@ -230,6 +261,18 @@ INVALID_CASES = [
     ("bad_time", _set_frame(1, "time_s", "noon"),
      r"frame 1: time_s: expected a finite number of seconds, got 'noon'"),
     ("bad_meta", lambda d: d.__setitem__("meta", [1, 2]), r"meta: expected an object, got list"),
+    ("bad_joints", _set_frame(2, "joints_rad", [0.1, "x"]),
+     r"frame 2: joints_rad: expected a list of finite joint positions in radians"),
+    ("joint_count", lambda d: d.__setitem__("robot", {"model": "ur5e"}),
+     r"frame 2: joints_rad: expected 6 values \(one per joint of the data set's robot\), got 2"),
+    ("unknown_robot", lambda d: d.__setitem__("robot", {"model": "kuka"}),
+     r"robot: expected one of 'ur3e', 'ur5e', 'ur10e', 'ur16e', 'panda', got 'kuka'"),
+    ("bad_dh", lambda d: d.__setitem__("robot", {"dh": [[0.1, 0.2, 0.3]]}),
+     r"robot\.dh: expected rows of 4 finite numbers"),
+    ("bad_convention", lambda d: d.__setitem__("robot", {"dh": [[0, 0, 0, 0]] * 2, "convention": "craig"}),
+     r"robot\.convention: expected 'standard' or 'modified', got 'craig'"),
+    ("robot_both", lambda d: d.__setitem__("robot", {"model": "ur5e", "dh": [[0, 0, 0, 0]]}),
+     r"robot: expected exactly one of 'model' or 'dh'"),
 ]  # fmt: skip
 
 

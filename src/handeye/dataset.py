@@ -6,17 +6,21 @@ A data set is a folder holding `dataset.json` (and usually the images it names):
 {"format": "handeye.dataset/1", "setup": "eye-in-hand" | "eye-to-hand",
  "target": {"type": "chessboard", ...},       # optional only if every frame is pose-only
  "camera": {"width", "height", "K", "dist"},  # optional: then intrinsics are calibrated
+ "robot": {"model": "ur5e"} | {"dh": [...], "convention": ..., "flange": 4x4},  # optional
  "meta": {...},                               # optional, free-form, preserved
- "frames": [{"base_T_flange": 4x4, "image": "images/000.png"},
+ "frames": [{"base_T_flange": 4x4, "image": "images/000.png", "joints_rad": [q1, ...]},
             {"base_T_flange": 4x4, "corners": {"ids": [...], "pixels": [[u, v], ...]}},
             {"base_T_flange": 4x4, "camera_T_target": 4x4}]}
 ```
 
-Frames may also carry `name`, `time_s` and `meta`; unknown keys (top level and per frame) are
-kept in `extra` and written back unchanged.
+Frames may also carry `name`, `time_s`, `joints_rad` (the joint positions the controller
+reported, radians) and `meta`; unknown keys (top level and per frame) are kept in `extra` and
+written back unchanged. `robot` names the arm (`handeye.kinematics.description`); with it,
+every frame's `joints_rad` must have one value per joint.
 
 Conventions:
-    `base_T_flange` is the pose of the flange (or TCP) in the robot base, metres; eye-in-hand
+    `base_T_flange` is the pose of the flange (or TCP) in the robot base, metres, as the
+    controller reports it (its nominal model applied to `joints_rad`); eye-in-hand
     has the camera on the flange and the target fixed, eye-to-hand the reverse.
     `camera_T_target` is the target pose in the camera frame (from an external tracker).
     Corner ids follow the target's numbering. Image paths are relative to the data set folder
@@ -43,6 +47,7 @@ import numpy as np
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
+from handeye.kinematics.description import RobotDescription, robot_from_dict
 from handeye.setup import Setup
 from handeye.targets import Target, target_from_dict
 from handeye.targets.base import Detection
@@ -53,8 +58,17 @@ FORMAT_TAG = "handeye.dataset/1"
 DATASET_FILE = "dataset.json"
 MAX_TRANSLATION_M = 10.0
 """Largest accepted |translation| of a stored pose; beyond it the value is probably in mm."""
-_TOP_KEYS = ("format", "setup", "target", "camera", "meta", "frames")
-_FRAME_KEYS = ("name", "time_s", "base_T_flange", "image", "corners", "camera_T_target", "meta")
+_TOP_KEYS = ("format", "setup", "target", "camera", "robot", "meta", "frames")
+_FRAME_KEYS = (
+    "name",
+    "time_s",
+    "base_T_flange",
+    "joints_rad",
+    "image",
+    "corners",
+    "camera_T_target",
+    "meta",
+)
 
 
 class FrameKind(str, Enum):
@@ -80,6 +94,20 @@ def _expect(value: Any, kind: Any, name: str, what: str) -> None:
         raise InvalidInputError(msg)
 
 
+def _joints(values: Any) -> tuple[float, ...]:
+    try:
+        joints = tuple(float(v) for v in np.asarray(values, dtype=np.float64).reshape(-1))
+    except (TypeError, ValueError):
+        joints = ()
+    ok = joints and not isinstance(values, str | bytes) and all(map(math.isfinite, joints))
+    if not ok:
+        msg = (
+            f"joints_rad: expected a list of finite joint positions in radians, got {values!r:.60}"
+        )
+        raise InvalidInputError(msg)
+    return joints
+
+
 def _check_translation(pose: Pose, name: str) -> None:
     norm_m = float(np.linalg.norm(pose.translation))
     if norm_m > MAX_TRANSLATION_M:
@@ -101,6 +129,7 @@ class Frame:
         camera_T_target: Target pose in the camera frame from an external tracker.
         name: Optional label (e.g. the source file's stem).
         time_s: Optional capture time, seconds.
+        joints_rad: Joint positions the controller reported, radians (None: not recorded).
         meta: The frame's free-form `meta` object.
         extra: Other keys of the frame object, kept verbatim for round trips.
     """
@@ -111,11 +140,14 @@ class Frame:
     camera_T_target: Pose | None = None
     name: str | None = None
     time_s: float | None = None
+    joints_rad: tuple[float, ...] | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _expect(self.base_T_flange, Pose, "base_T_flange", "a Pose")
+        if self.joints_rad is not None:
+            object.__setattr__(self, "joints_rad", _joints(self.joints_rad))
         _check_translation(self.base_T_flange, "base_T_flange")
         given = [k for k in ("image", "corners", "camera_T_target") if getattr(self, k) is not None]
         if len(given) != 1:
@@ -156,6 +188,7 @@ class Dataset:
         target: The calibration target; None only if every frame is pose-only.
         camera: Known intrinsics, or None to calibrate them from the frames.
         frames: The robot stops, in capture order.
+        robot: The arm (for kinematic calibration from `joints_rad`), or None.
         root: Folder that relative image paths are resolved against (None: not on disk).
         meta: The top-level free-form `meta` object.
         extra: Other top-level keys, kept verbatim for round trips.
@@ -165,6 +198,7 @@ class Dataset:
     target: Target | None
     camera: CameraModel | None = None
     frames: tuple[Frame, ...] = ()
+    robot: RobotDescription | None = None
     root: Path | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
     extra: Mapping[str, Any] = field(default_factory=dict)
@@ -173,6 +207,8 @@ class Dataset:
         object.__setattr__(self, "setup", Setup.parse(self.setup))
         _expect(self.target, Target | None, "target", "a Target")
         _expect(self.camera, CameraModel | None, "camera", "a CameraModel")
+        _expect(self.robot, RobotDescription | None, "robot", "a RobotDescription")
+        n_joints = None if self.robot is None else self.robot.n_joints
         frames = tuple(self.frames)
         for index, frame in enumerate(frames):
             _expect(frame, Frame, f"frame {index}", "a Frame")
@@ -184,6 +220,13 @@ class Dataset:
                 raise InvalidInputError(msg)
             if frame.corners is not None and self.target is not None:
                 _check_ids(frame.corners.ids, self.target, f"frame {index}: corners.ids")
+            joints = frame.joints_rad
+            if n_joints is not None and joints is not None and len(joints) != n_joints:
+                msg = (
+                    f"frame {index}: joints_rad: expected {n_joints} values (one per joint "
+                    f"of the data set's robot), got {len(joints)}"
+                )
+                raise InvalidInputError(msg)
         object.__setattr__(self, "frames", frames)
         if self.root is not None:
             object.__setattr__(self, "root", Path(self.root))
@@ -303,6 +346,7 @@ def _frame_from_dict(data: Any, target: Target | None, index: int) -> Frame:
             else None,
             name=data.get("name"),
             time_s=data.get("time_s"),
+            joints_rad=data.get("joints_rad"),
             meta=data.get("meta", {}),
             extra=extra,
         )
@@ -345,6 +389,9 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
     camera = None
     if data.get("camera") is not None:
         camera = CameraModel.from_dict(data["camera"], where="camera")
+    robot = None
+    if data.get("robot") is not None:
+        robot = robot_from_dict(data["robot"], where="robot")
     frames_data = data.get("frames")
     if not isinstance(frames_data, list) or not frames_data:
         got = "an empty list" if frames_data == [] else repr(frames_data)[:40]
@@ -368,6 +415,7 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
         target=target,
         camera=camera,
         frames=frames,
+        robot=robot,
         root=Path(root) if root is not None else None,
         meta=data.get("meta", {}),
         extra=extra,
@@ -396,6 +444,8 @@ def _frame_to_dict(frame: Frame) -> dict[str, Any]:
     if frame.time_s is not None:
         out["time_s"] = frame.time_s
     out["base_T_flange"] = frame.base_T_flange.as_matrix().tolist()
+    if frame.joints_rad is not None:
+        out["joints_rad"] = list(frame.joints_rad)
     if frame.image is not None:
         out["image"] = frame.image
     elif frame.corners is not None:
@@ -418,6 +468,8 @@ def dataset_to_dict(dataset: Dataset) -> dict[str, Any]:
         out["target"] = dataset.target.as_dict()
     if dataset.camera is not None:
         out["camera"] = dataset.camera.as_dict()
+    if dataset.robot is not None:
+        out["robot"] = dataset.robot.as_dict()
     if dataset.meta:
         out["meta"] = copy.deepcopy(dict(dataset.meta))
     out.update(copy.deepcopy(dict(dataset.extra)))

@@ -9,10 +9,9 @@ import pytest
 from conftest import assert_pose_close
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
+from handeye.kinematics import PANDA, UR5E
 from handeye.setup import Setup
 from handeye.sim import (
-    PANDA,
-    UR5E,
     CaptureFailedError,
     RobotNoise,
     make_sim_scene,

@@ -167,8 +167,9 @@ class SimBackend:
     def __init__(self, settings: SimSettings) -> None:
         import numpy as np
 
+        from handeye.kinematics import arm_model
         from handeye.planning import ViewGeometry
-        from handeye.sim import ImageNoise, RobotNoise, make_sim_scene, robot_model
+        from handeye.sim import ImageNoise, RobotNoise, make_sim_scene
         from handeye.sim.adapters import scene_devices
         from handeye.sim.scene import target_outline
 
@@ -177,7 +178,7 @@ class SimBackend:
         self.scene: SimScene = make_sim_scene(
             rng=np.random.default_rng(scene_seq),
             setup=settings.setup,
-            robot_model=robot_model(settings.robot),
+            robot_model=arm_model(settings.robot),
             robot_noise=RobotNoise() if settings.realistic_noise else RobotNoise.none(),
             image_noise=ImageNoise.realistic() if settings.realistic_noise else None,
             view_distance_m=settings.view_distance_m,

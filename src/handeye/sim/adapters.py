@@ -12,8 +12,8 @@ from collections.abc import Sequence
 from handeye._types import Image, Vector
 from handeye.camera import CameraModel
 from handeye.geometry import Pose
+from handeye.kinematics.arm import UnreachablePoseError, UnreachableReason
 from handeye.session.devices import CaptureError, MotionPlanningError, PoseUnreachableError
-from handeye.sim.kinematics import UnreachablePoseError, UnreachableReason
 from handeye.sim.robot import SimRobot
 from handeye.sim.scene import CaptureFailedError, SimCamera, SimScene
 

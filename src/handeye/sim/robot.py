@@ -18,9 +18,9 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from handeye._types import Vector
 from handeye.geometry import Pose
-from handeye.sim.kinematics import (
+from handeye.kinematics.arm import (
+    ArmModel,
     IKSolution,
-    RobotModel,
     UnreachablePoseError,
     UnreachableReason,
     solve_ik,
@@ -57,7 +57,7 @@ class SimRobot:
 
     def __init__(
         self,
-        model: RobotModel,
+        model: ArmModel,
         *,
         rng: np.random.Generator,
         noise: RobotNoise | None = None,
@@ -94,7 +94,7 @@ class SimRobot:
         return self._measured.copy()
 
     @property
-    def true_model(self) -> RobotModel:
+    def true_model(self) -> ArmModel:
         """The perturbed kinematics the arm really has (ground truth)."""
         return self._true_model
 

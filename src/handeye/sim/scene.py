@@ -22,13 +22,13 @@ from handeye._types import Image, Vec3
 from handeye.camera import CameraModel
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
+from handeye.kinematics.arm import ArmModel, UnreachablePoseError
+from handeye.kinematics.models import UR5E
 from handeye.planning.visibility import target_in_view
 from handeye.setup import Setup
-from handeye.sim.kinematics import RobotModel, UnreachablePoseError
 from handeye.sim.noise import ImageNoise, RobotNoise
 from handeye.sim.render import DEFAULT_BACKGROUND_LEVEL, DEFAULT_MARGIN_M, render_target
 from handeye.sim.robot import SimRobot
-from handeye.sim.robots import UR5E
 from handeye.targets.base import Target
 from handeye.targets.chessboard import Chessboard
 from handeye.targets.render import target_extent_m
@@ -230,7 +230,7 @@ def make_sim_scene(
     *,
     rng: np.random.Generator,
     setup: Setup = Setup.EYE_IN_HAND,
-    robot_model: RobotModel = UR5E,
+    robot_model: ArmModel = UR5E,
     target: Target | None = None,
     camera: CameraModel | None = None,
     robot_noise: RobotNoise | None = None,

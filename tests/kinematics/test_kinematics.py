@@ -1,4 +1,4 @@
-"""Robot models, forward/inverse kinematics, reachability and the simulated robot's noise."""
+"""Arm models, forward/inverse kinematics, reachability and the simulated robot's noise."""
 
 from __future__ import annotations
 
@@ -10,24 +10,26 @@ import pytest
 from conftest import assert_pose_close
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.sim import (
+from handeye.kinematics import (
     PANDA,
+    UR3E,
     UR5E,
     UR10E,
-    RobotModel,
-    RobotNoise,
-    SimRobot,
+    UR16E,
+    ArmModel,
+    ArmName,
     UnreachablePoseError,
     UnreachableReason,
-    robot_model,
+    arm_model,
     solve_ik,
 )
+from handeye.sim import RobotNoise, SimRobot
 
-ROBOTS = [UR5E, UR10E, PANDA]
+ROBOTS = [UR3E, UR5E, UR10E, UR16E, PANDA]
 TOOL_DOWN = np.diag([1.0, -1.0, -1.0])
 
 
-def _random_joints(model: RobotModel, rng: np.random.Generator) -> np.ndarray:
+def _random_joints(model: ArmModel, rng: np.random.Generator) -> np.ndarray:
     lower = np.maximum(model.joint_lower_rad, -np.pi)
     upper = np.minimum(model.joint_upper_rad, np.pi)
     inset = 0.05 * (upper - lower)
@@ -45,7 +47,7 @@ def test_kinematics_zero_configuration_matches_published_geometry() -> None:
 
 
 @pytest.mark.parametrize("model", ROBOTS, ids=lambda m: m.name)
-def test_kinematics_fk_ik_round_trip(model: RobotModel) -> None:
+def test_kinematics_fk_ik_round_trip(model: ArmModel) -> None:
     rng = np.random.default_rng(4)
     for _ in range(8):
         goal = model.flange_pose(_random_joints(model, rng))
@@ -57,7 +59,7 @@ def test_kinematics_fk_ik_round_trip(model: RobotModel) -> None:
 
 
 @pytest.mark.parametrize("model", ROBOTS, ids=lambda m: m.name)
-def test_kinematics_jacobian_matches_finite_differences(model: RobotModel) -> None:
+def test_kinematics_jacobian_matches_finite_differences(model: ArmModel) -> None:
     q = _random_joints(model, np.random.default_rng(1))
     jac = model.jacobian(q)
     base = model.flange_pose(q)
@@ -108,9 +110,10 @@ def test_kinematics_models_validate_their_tables() -> None:
         replace(UR5E, d_m=np.zeros(5))
     with pytest.raises(InvalidInputError, match="expected 6 finite joint angles"):
         UR5E.flange_pose([0.0, 0.0, np.nan, 0.0, 0.0, 0.0])
-    with pytest.raises(InvalidInputError, match="expected one of 'ur5e', 'ur10e', 'panda'"):
-        robot_model("kuka")
-    assert robot_model("panda") is PANDA
+    with pytest.raises(InvalidInputError, match="expected one of 'ur3e', 'ur5e', 'ur10e', 'ur16e', 'panda'"):
+        arm_model("kuka")
+    assert arm_model("panda") is PANDA
+    assert [arm_model(n).name for n in ArmName] == ["ur3e", "ur5e", "ur10e", "ur16e", "panda"]
 
 
 def test_sim_robot_measured_pose_differs_from_truth_by_a_bounded_amount() -> None:

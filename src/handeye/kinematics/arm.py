@@ -93,7 +93,7 @@ def _readonly(values: Any, size: int | None = None, name: str = "values") -> Flo
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class RobotModel:
+class ArmModel:
     """A revolute serial arm: DH table, joint limits and flange offset.
 
     Attributes:
@@ -239,7 +239,7 @@ class RobotModel:
         rng: np.random.Generator,
         length_sigma_m: float,
         angle_sigma_rad: float,
-    ) -> RobotModel:
+    ) -> ArmModel:
         """Return this model with every DH parameter perturbed once (a kinematic error).
 
         Args:
@@ -305,7 +305,7 @@ def _dls_step(jac: FloatArray, e: FloatArray, lam2: float) -> FloatArray:
 
 
 def _solve_from(
-    model: RobotModel,
+    model: ArmModel,
     goal: Mat4,
     seed: Vector,
     *,
@@ -362,7 +362,7 @@ def _solve_from(
     return q, err, max_iterations
 
 
-def _random_configuration(model: RobotModel, rng: np.random.Generator) -> Vector:
+def _random_configuration(model: ArmModel, rng: np.random.Generator) -> Vector:
     # Stay within +-pi where the limits allow it: wide (+-2 pi) limits add no new poses.
     lower = np.maximum(model.joint_lower_rad, -np.pi)
     upper = np.minimum(model.joint_upper_rad, np.pi)
@@ -371,7 +371,7 @@ def _random_configuration(model: RobotModel, rng: np.random.Generator) -> Vector
 
 
 def solve_ik(
-    model: RobotModel,
+    model: ArmModel,
     base_T_flange: Pose,
     *,
     seeds: Sequence[Any],
@@ -451,9 +451,9 @@ def solve_ik(
 __all__ = [
     "IK_POSITION_TOL_M",
     "IK_ROTATION_TOL_RAD",
+    "ArmModel",
     "DHConvention",
     "IKSolution",
-    "RobotModel",
     "UnreachablePoseError",
     "UnreachableReason",
     "solve_ik",
