@@ -110,7 +110,9 @@ def test_kinematics_models_validate_their_tables() -> None:
         replace(UR5E, d_m=np.zeros(5))
     with pytest.raises(InvalidInputError, match="expected 6 finite joint angles"):
         UR5E.flange_pose([0.0, 0.0, np.nan, 0.0, 0.0, 0.0])
-    with pytest.raises(InvalidInputError, match="expected one of 'ur3e', 'ur5e', 'ur10e', 'ur16e', 'panda'"):
+    with pytest.raises(
+        InvalidInputError, match="expected one of 'ur3e', 'ur5e', 'ur10e', 'ur16e', 'panda'"
+    ):
         arm_model("kuka")
     assert arm_model("panda") is PANDA
     assert [arm_model(n).name for n in ArmName] == ["ur3e", "ur5e", "ur10e", "ur16e", "panda"]
