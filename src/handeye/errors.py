@@ -27,6 +27,17 @@ class SolverError(HandEyeError):
     """A solver could not produce a trustworthy result; the message gives the reason."""
 
 
+class InputMistakeError(HandEyeError):
+    """The doctor found a mistake in the input that makes any result wrong (CLI exit 3).
+
+    `findings` holds the doctor's findings (`handeye.calibration.doctor.Finding`).
+    """
+
+    def __init__(self, msg: str, *, findings: tuple[object, ...]) -> None:
+        super().__init__(msg)
+        self.findings = findings
+
+
 class DegenerateMotionError(SolverError):
     """The robot motions do not constrain the calibration (too few, or rotations about one axis)."""
 
@@ -41,6 +52,7 @@ __all__ = [
     "DegenerateMotionError",
     "FrameMismatchError",
     "HandEyeError",
+    "InputMistakeError",
     "InvalidInputError",
     "SolverError",
     "TargetNotFoundError",

@@ -35,6 +35,7 @@ from handeye.calibration import (
     Solver,
     fit_prepared,
 )
+from handeye.calibration.doctor import examine
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.pipeline import PreparedFrames, subset
 from handeye.quality.crossval import fold_assignment, heldout_squared_errors
@@ -249,7 +250,7 @@ def cross_validate(
         InvalidInputError: If a candidate is unknown or there are too few frames for the folds.
     """
     chosen = {key: candidate_options(key, options) for key in candidates}
-    frames = _corner_frames(prepared)
+    frames = _corner_frames(examine(prepared).prepared)  # a duplicate must not score itself
     n = frames.n_used
     folds = n if folds is None else folds
     fold_of = fold_assignment(n, folds)

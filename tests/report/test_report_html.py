@@ -63,7 +63,7 @@ def test_render_report_shows_mount_and_verdict_up_top(tabb: Case, tabb_html: str
         assert re.search(rf'id="mount-t{axis}">{re.escape(value)}\b', tabb_html)
     verdict = tabb_html.index('id="verdict"')
     assert verdict < tabb_html.index('id="mount"') < tabb_html.index('id="residuals"')
-    assert tabb.document["verdict"].split(";")[0] in tabb_html
+    assert tabb.document["verdict"]["text"].split(";")[0] in tabb_html
     assert "flange_T_camera" in tabb_html
     assert "base_T_target" in tabb_html
 
@@ -174,7 +174,8 @@ def test_render_report_redetects_when_only_the_dataset_is_given(tabb: Case, tabb
 def test_render_report_escapes_document_text(tabb: Case):
     doc = copy.deepcopy(tabb.document)
     evil = "</script><script>alert(1)</script><img src=x onerror=alert(2)>"
-    doc["verdict"] = "CHECK " + evil
+    doc["verdict"] = {"level": "CHECK", "text": "CHECK " + evil}
+    doc["diagnosis"] = [{"code": evil, "level": "FAIL", "message": evil, "fix": evil}]
     doc["warnings"] = [evil]
     doc["diversity"]["feedback"] = evil
     doc["frames"][0]["reason"] = evil

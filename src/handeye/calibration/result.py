@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from handeye.calibration.doctor import Examination, Finding, Level, worst_level
 from handeye.calibration.fit import Fit
 from handeye.calibration.options import CalibrationOptions, Solver
 from handeye.camera import CameraModel
@@ -79,7 +80,13 @@ class Calibration:
             does not model its noise (closed forms).
         refinement: Solver-specific diagnostics (None for closed-form solvers).
         warnings: Everything worth a look, in plain words.
-        verdict: One line a user can act on.
+        verdict: One line a user can act on, starting with its level (`GOOD:`, `CHECK:`,
+            `FAIL:`).
+        level: GOOD, CHECK or FAIL (`handeye.calibration.doctor.Level`; thresholds in the
+            verdict functions and the doctor's module docstring).
+        diagnosis: The doctor's findings (codes, messages, fixes).
+        target_scale: The target's size measured against the robot's metres (1: as given).
+        target_scale_std: Its standard deviation.
     """
 
     setup: Setup
@@ -103,6 +110,10 @@ class Calibration:
     refinement: Any = None
     warnings: tuple[str, ...] = ()
     verdict: str = ""
+    level: Level = Level.CHECK
+    diagnosis: tuple[Finding, ...] = ()
+    target_scale: float | None = None
+    target_scale_std: float | None = None
 
     @property
     def start_method(self) -> Method | None:
@@ -199,8 +210,8 @@ def _verdict(
     residuals: PoseResiduals,
     n_used: int,
     n_total: int,
-) -> str:
-    """One line a user can act on (text in mm and degrees)."""
+) -> tuple[Level, str]:
+    """The closed-form verdict: level and one line a user can act on (mm and degrees)."""
     scatter = residuals.summary.translation_max_m
     spread_rad = agreement.max_pairwise_rotation_rad
     spread_m = agreement.max_pairwise_translation_m
@@ -211,16 +222,16 @@ def _verdict(
     )
     facts = f"{n_used}/{n_total} frames used; {agree}target scatter up to {scatter * 1000.0:.1f} mm"
     if n_used < RECOMMENDED_FRAMES:
-        return f"CHECK: only {facts}; capture at least {RECOMMENDED_FRAMES}-15 diverse poses"
+        return Level.CHECK, f"only {facts}; capture at least {RECOMMENDED_FRAMES}-15 diverse poses"
     if agreement.warnings or cal_warnings or len(agreement.deviations) < 2:
-        return f"CHECK: {facts}; see the warnings and the pose diversity feedback"
-    return f"GOOD: {facts}"
+        return Level.CHECK, f"{facts}; see the warnings and the pose diversity feedback"
+    return Level.GOOD, facts
 
 
 def _bundle_verdict(
     bundle: BundleResult, n_used: int, n_total: int, warnings: Sequence[str]
-) -> str:
-    """One line a user can act on, from the bundle's error bar (text in mm and degrees)."""
+) -> tuple[Level, str]:
+    """The bundle's verdict from its error bar: level and one line (mm and degrees)."""
     rot = float(np.degrees(np.sqrt(np.sum(bundle.std_rot_rad**2))))
     trans = float(np.sqrt(np.sum(bundle.std_trans_m**2))) * 1000.0
     rejected = n_total - n_used
@@ -229,14 +240,26 @@ def _bundle_verdict(
         f"used; corners fit to {bundle.rmse_px:.2f} px after the robot-pose corrections"
     )
     if not bundle.success:
-        return f"CHECK: the bundle adjustment did not converge ({bundle.message}); {facts}"
+        return Level.CHECK, f"the bundle adjustment did not converge ({bundle.message}); {facts}"
     if trans > LOOSE_STD_M * 1000.0 or rot > np.degrees(LOOSE_STD_RAD):
-        return f"CHECK: {facts}; add poses with larger rotations about different axes"
+        return Level.CHECK, f"{facts}; add poses with larger rotations about different axes"
     if rejected:
-        return f"CHECK: {facts}; {rejected} frame(s) rejected, see their reasons"
+        return Level.CHECK, f"{facts}; {rejected} frame(s) not used, see their reasons"
     if n_used < RECOMMENDED_FRAMES or warnings:
-        return f"CHECK: {facts}; see the warnings and the pose diversity feedback"
-    return f"GOOD: {facts}"
+        return Level.CHECK, f"{facts}; see the warnings and the pose diversity feedback"
+    return Level.GOOD, facts
+
+
+def verdict_line(level: Level, text: str, findings: Sequence[Finding]) -> tuple[Level, str]:
+    """Combine the solver's verdict with the doctor's findings (a FAIL comes first)."""
+    worst = worst_level(findings)
+    if worst is Level.FAIL:
+        first = next(f for f in findings if f.level is Level.FAIL)
+        return Level.FAIL, f"FAIL: {first.message}; fix: {first.fix}"
+    notes = "; ".join(f.message for f in findings if f.level is Level.CHECK)
+    if notes:
+        return Level.CHECK, f"CHECK: {text}; {notes}"
+    return level, f"{level.value}: {text}"
 
 
 def _chain_rmse(
@@ -265,8 +288,17 @@ def _chain_rmse(
     return float(np.sqrt(sum(m * n for m, n in pooled) / sum(n for _, n in pooled))), per_frame
 
 
-def assess(prepared: PreparedFrames, fit: Fit) -> Calibration:
-    """Add every quality measure and the verdict to a fit."""
+def assess(
+    prepared: PreparedFrames, fit: Fit, examination: Examination | None = None
+) -> Calibration:
+    """Add every quality measure and the verdict to a fit.
+
+    Args:
+        prepared: The frames the fit solved (after the doctor's examination).
+        fit: The solve stage's result.
+        examination: The doctor's findings (None: not examined).
+    """
+    findings = () if examination is None else examination.findings
     residuals = target_residuals(
         prepared.base_T_flange, prepared.camera_T_target, setup=prepared.setup, mount=fit.mount
     )
@@ -275,9 +307,10 @@ def assess(prepared: PreparedFrames, fit: Fit) -> Calibration:
     n_fit = sum(fit.in_fit)
     concerns = [*fit.warnings, *diversity.warnings]
     if isinstance(fit.refinement, BundleResult):
-        verdict = _bundle_verdict(fit.refinement, n_fit, len(prepared.status), concerns)
+        level, text = _bundle_verdict(fit.refinement, n_fit, len(prepared.status), concerns)
     else:
-        verdict = _verdict(concerns, fit.agreement, residuals, n_fit, len(prepared.status))
+        level, text = _verdict(concerns, fit.agreement, residuals, n_fit, len(prepared.status))
+    level, verdict = verdict_line(level, text, findings)
     warnings = [*prepared.warnings, *fit.warnings, *fit.agreement.warnings, *diversity.warnings]
     return Calibration(
         setup=prepared.setup,
@@ -303,6 +336,10 @@ def assess(prepared: PreparedFrames, fit: Fit) -> Calibration:
         refinement=fit.refinement,
         warnings=tuple(dict.fromkeys(warnings)),
         verdict=verdict,
+        level=level,
+        diagnosis=findings,
+        target_scale=None if examination is None else examination.scale,
+        target_scale_std=None if examination is None else examination.scale_std,
     )
 
 
@@ -313,4 +350,5 @@ __all__ = [
     "Calibration",
     "assess",
     "chain_reprojection_px",
+    "verdict_line",
 ]

@@ -2,9 +2,10 @@
 
 Stages, each a function of the previous stage's frozen value:
 
-    prepare (`handeye.pipeline`: detect, intrinsics, PnP)  ->  PreparedFrames
-    fit     (`handeye.calibration.fit`: closed forms, solver) ->  Fit
-    assess  (`handeye.calibration.result`: quality, verdict)  ->  Calibration
+    prepare  (`handeye.pipeline`: detect, intrinsics, PnP)       ->  PreparedFrames
+    examine  (`handeye.calibration.doctor`: the user's mistakes)  ->  Examination
+    fit      (`handeye.calibration.fit`: closed forms, solver)     ->  Fit
+    assess   (`handeye.calibration.result`: quality, verdict)      ->  Calibration
 
 The CLI (`solve`, `calibrate`, `demo`, `report`), the Viam services, ROS and the Python facade
 all come through here; cross-validation (`handeye.evaluation`) fits its folds with `fit_prepared`
@@ -15,10 +16,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from handeye.calibration.doctor import Level, examine
 from handeye.calibration.fit import fit_prepared
 from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions
 from handeye.calibration.result import Calibration, assess
 from handeye.dataset import Dataset
+from handeye.errors import HandEyeError, InputMistakeError
 from handeye.pipeline import PreparedFrames, prepare_dataset
 
 Progress = Callable[[int, int], None]
@@ -27,14 +30,24 @@ Progress = Callable[[int, int], None]
 def calibrate_prepared(
     prepared: PreparedFrames, options: CalibrationOptions = DEFAULT_OPTIONS
 ) -> Calibration:
-    """Solve prepared frames and assess the result.
+    """Examine prepared frames for input mistakes, solve them and assess the result.
 
     Raises:
+        InputMistakeError: If the solve fails on data the doctor FAILs (the findings say why).
         NotEnoughFramesError: With fewer than 3 usable frames.
         DegenerateMotionError: If the motions do not constrain the mount.
         SolverError: If no method produces a result.
     """
-    return assess(prepared, fit_prepared(prepared, options))
+    examination = examine(prepared)
+    try:
+        fit = fit_prepared(examination.prepared, options)
+    except HandEyeError as err:
+        if examination.level is not Level.FAIL:
+            raise
+        first = next(f for f in examination.findings if f.level is Level.FAIL)
+        msg = f"{first.message}; fix: {first.fix} (the solve failed too: {err})"
+        raise InputMistakeError(msg, findings=examination.findings) from err
+    return assess(examination.prepared, fit, examination)
 
 
 def calibrate_dataset(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TextIO
 
 
@@ -125,6 +125,24 @@ def calibration_options(args: argparse.Namespace, base: Mapping[str, Any] | None
     return options_from_values({**(base or {}), **given_flags(args)}, name=flag_name)
 
 
+FAIL_EXIT = 3
+"""Exit status when the verdict is FAIL (the doctor found a mistake in the input)."""
+
+
+def diagnosis_lines(findings: Sequence[Any]) -> list[str]:
+    """The doctor's findings as text lines (level, code, message, fix)."""
+    lines: list[str] = []
+    for f in findings:
+        lines.append(f"{f.level.value} {f.code.value}: {f.message}")
+        lines.append(f"  fix: {f.fix}")
+    return lines
+
+
+def exit_status(cal: Any) -> int:
+    """0, or `FAIL_EXIT` when the calibration's verdict is FAIL."""
+    return FAIL_EXIT if cal.level.value == "FAIL" else 0
+
+
 def print_json(document: Any, *, stream: TextIO | None = None) -> None:
     """Print one JSON document to stdout."""
     from handeye.files import jsonable
@@ -148,9 +166,12 @@ def format_table(headers: list[str], rows: list[list[str]]) -> str:
 
 
 __all__ = [
+    "FAIL_EXIT",
     "ProgressBar",
     "add_calibration_flags",
     "calibration_options",
+    "diagnosis_lines",
+    "exit_status",
     "format_table",
     "given_flags",
     "is_terminal",

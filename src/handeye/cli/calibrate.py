@@ -598,7 +598,12 @@ def resume(
 
 def run(args: argparse.Namespace) -> int:
     """Capture (or resume), solve, print the result and write `result.json`."""
-    from handeye.cli._common import calibration_options, print_json, progress_callback
+    from handeye.cli._common import (
+        calibration_options,
+        exit_status,
+        print_json,
+        progress_callback,
+    )
     from handeye.cli.solve import render_table
     from handeye.errors import InvalidInputError
 
@@ -623,13 +628,13 @@ def run(args: argparse.Namespace) -> int:
     doc = write_result(result.folder, cal)
     if args.json:
         print_json(doc)
-        return 0
+        return exit_status(cal)
     out = sys.stdout
     out.write(session_summary(result))
     out.write("\n")
     out.write(render_table(cal, doc))
     out.write(f"\nwrote {result.folder / 'result.json'}\n")
-    return 0
+    return exit_status(cal)
 
 
 __all__ = [

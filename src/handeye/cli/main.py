@@ -9,7 +9,7 @@ import sys
 from collections.abc import Sequence
 
 from handeye import __version__
-from handeye.errors import HandEyeError
+from handeye.errors import HandEyeError, InputMistakeError
 
 # Subcommand modules, in the order `--help` lists them. Each has add_parser() and run().
 COMMANDS: tuple[str, ...] = (
@@ -55,7 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; return the exit code (0 ok, 1 handeye error, 2 usage)."""
+    """Run the command line; return the exit code.
+
+    0 ok, 1 handeye error, 2 usage, 3 FAIL (the doctor found a mistake in the input: the
+    diagnosis is printed first).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     # Warnings that matter are part of each command's output; -v shows the log as well.
@@ -69,6 +73,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args))
+    except InputMistakeError as err:
+        from handeye.cli._common import FAIL_EXIT, diagnosis_lines
+
+        sys.stderr.write(f"handeye: FAIL: {' '.join(str(err).split())}\n")
+        for line in diagnosis_lines(err.findings):
+            sys.stderr.write(f"handeye: {line}\n")
+        return FAIL_EXIT
     except HandEyeError as err:
         message = " ".join(str(err).split())
         sys.stderr.write(f"handeye: error: {message}\n")

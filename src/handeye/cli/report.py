@@ -62,12 +62,12 @@ def _is_result_file(path: Path) -> bool:
 def run(args: argparse.Namespace) -> int:
     """Build the report and print where it was written."""
     from handeye.calibration import calibrate_dataset
-    from handeye.cli._common import calibration_options, progress_callback
+    from handeye.cli._common import FAIL_EXIT, calibration_options, progress_callback
     from handeye.dataset import Dataset, load_dataset
     from handeye.errors import HandEyeError, InvalidInputError
     from handeye.files import check_output_file
     from handeye.io.export import load_result
-    from handeye.io.results import calibration_document
+    from handeye.io.results import calibration_document, verdict_of
     from handeye.pipeline import PreparedFrames, prepare_dataset
     from handeye.report import write_report
 
@@ -107,4 +107,8 @@ def run(args: argparse.Namespace) -> int:
     )
     size_kb = out.stat().st_size / 1024.0
     sys.stdout.write(f"report written to {out} ({size_kb:.0f} kB)\n")
+    level, text = verdict_of(document)
+    if level == "FAIL":
+        sys.stderr.write(f"handeye: {text}\n")
+        return FAIL_EXIT
     return 0

@@ -118,11 +118,16 @@ def render_table(cal: Any, doc: dict[str, Any]) -> str:
     from handeye.cli._common import format_table
 
     setup = cal.setup
+    from handeye.cli._common import diagnosis_lines
+
     start = cal.start_method
-    lines = [
+    lines = []
+    if cal.diagnosis:
+        lines.extend(["diagnosis:", *(f"  {line}" for line in diagnosis_lines(cal.diagnosis)), ""])
+    lines.append(
         f"setup: {setup.value}   result: {cal.result_label}"
-        + (f"   start: {start.value}" if start is not None else ""),
-    ]
+        + (f"   start: {start.value}" if start is not None else "")
+    )
     used = sum(1 for s in cal.frames if s.used)
     lines.append(f"frames: {used}/{len(cal.frames)} used")
     for s in cal.frames:
@@ -232,7 +237,12 @@ def dataset_folder(value: str | Path) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Solve a data set and print the table or JSON."""
-    from handeye.cli._common import calibration_options, print_json, progress_callback
+    from handeye.cli._common import (
+        calibration_options,
+        exit_status,
+        print_json,
+        progress_callback,
+    )
     from handeye.files import check_output_file
     from handeye.io.results import calibration_document
 
@@ -253,4 +263,4 @@ def run(args: argparse.Namespace) -> int:
         print_json(doc)
     else:
         sys.stdout.write(render_table(cal, doc))
-    return 0
+    return exit_status(cal)

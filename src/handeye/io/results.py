@@ -7,17 +7,22 @@ solver; `start_method` is set only then), `result` (a label such as `bundle` or
 (`flange_T_camera` or `base_T_camera`, 4x4 metres), the target pose (`base_T_target` or
 `flange_T_target`), `camera`, `frames` (`index`, `used`, `reason`, ...), `residuals`,
 `diversity`, `methods` (every closed-form method that ran, keyed by name), plus
-`agreement`, `reprojection_rmse_px`, `warnings` and `verdict`. Refining solvers add their
-own blocks (`std`, `covariance`, `noise`, `refinement`, ...).
+`agreement`, `reprojection_rmse_px`, `warnings`, `verdict` (`{"level": "GOOD" | "CHECK" |
+"FAIL", "text": ...}`) and `diagnosis` (the doctor's findings: `code`, `level`, `message`,
+`fix`, `frames`), plus `target_scale` (`scale`, `std`: the target's size measured against the
+robot, 1 = as given) when measured. Refining solvers add their own blocks (`std`,
+`covariance`, `noise`, `refinement`, ...).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from handeye.calibration import Calibration
+from handeye.calibration.doctor import Finding
 from handeye.files import jsonable
 from handeye.io.export import RESULT_FORMAT, pose_to_list
 from handeye.io.options import options_to_values
@@ -116,13 +121,40 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
         },
         "reprojection_rmse_px": cal.reprojection_rmse_px,
         "warnings": list(cal.warnings),
-        "verdict": cal.verdict,
+        "verdict": {"level": cal.level.value, "text": cal.verdict},
+        "diagnosis": diagnosis_to_list(cal.diagnosis),
     }
+    if cal.target_scale is not None:
+        doc["target_scale"] = {"scale": cal.target_scale, "std": cal.target_scale_std}
     if dataset is not None:
         doc["dataset"] = dataset
     doc.update(_refinement_blocks(cal, doc["frames"]))
     cleaned: dict[str, Any] = jsonable(doc)
     return cleaned
+
+
+def diagnosis_to_list(findings: Sequence[Finding]) -> list[dict[str, Any]]:
+    """The doctor's findings as the result document's `diagnosis` list."""
+    return [
+        {
+            "code": f.code.value,
+            "level": f.level.value,
+            "message": f.message,
+            "fix": f.fix,
+            "frames": list(f.frames),
+        }
+        for f in findings
+    ]
+
+
+def verdict_of(doc: Mapping[str, Any]) -> tuple[str, str]:
+    """(level, text) of a result document's verdict (older documents hold only the text)."""
+    verdict = doc.get("verdict")
+    if isinstance(verdict, Mapping):
+        return str(verdict.get("level", "CHECK")), str(verdict.get("text", ""))
+    text = str(verdict or "")
+    level = text.split(":", 1)[0] if text.split(":", 1)[0] in ("GOOD", "CHECK", "FAIL") else "CHECK"
+    return level, text
 
 
 def _std_block(covariance: Any) -> dict[str, Any]:
@@ -200,4 +232,4 @@ def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[s
     return out
 
 
-__all__ = ["calibration_document"]
+__all__ = ["calibration_document", "diagnosis_to_list", "verdict_of"]

@@ -31,6 +31,9 @@ h3 { font-size: 14px; margin: 0 0 6px; }
   border: 1px solid transparent; }
 .verdict.good { background: var(--good-bg); color: var(--good); border-color: #b7e0c3; }
 .verdict.check { background: var(--check-bg); color: var(--check); border-color: #f0d58c; }
+.verdict.fail { background: #fde2e1; color: #9b1c1c; border-color: #f5b5b2; }
+ul.diagnosis { margin: 0 0 16px; padding-left: 20px; }
+ul.diagnosis li.fail { color: #9b1c1c; }
 .cards { display: grid; grid-template-columns: repeat(auto-fit, minmax(500px, 1fr)); gap: 14px; }
 #quality { grid-column: 1 / -1; }
 table.pose th:first-child { width: 40%; }

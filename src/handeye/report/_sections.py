@@ -17,6 +17,7 @@ import numpy as np
 
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose, rpy_from_matrix
+from handeye.io.results import verdict_of
 from handeye.report._figures import residual_chart
 from handeye.setup import Setup
 from handeye.units import deg_from_rad, mm_from_m
@@ -161,21 +162,37 @@ def _matrix_details(pose: Pose) -> str:
 # ---- sections ----------------------------------------------------------------------------------
 
 
+def _diagnosis(doc: Mapping[str, Any]) -> str:
+    findings = [f for f in doc.get("diagnosis") or [] if isinstance(f, Mapping)]
+    if not findings:
+        return ""
+    items = "".join(
+        f'<li class="{_e(str(f.get("level", "CHECK")).lower())}"><b>{_e(f.get("level"))} '
+        f"<code>{_e(f.get('code'))}</code></b>: {_e(f.get('message'))}. "
+        f"<i>Fix:</i> {_e(f.get('fix'))}</li>"
+        for f in findings
+    )
+    return f'<ul class="diagnosis" id="diagnosis">{items}</ul>'
+
+
 def header(doc: Mapping[str, Any], setup: Setup) -> str:
-    """Title, setup/solver/method line and the verdict banner."""
-    verdict = str(doc.get("verdict") or "no verdict in the result")
-    kind = "good" if verdict.startswith("GOOD") else "check"
+    """Title, setup/result/start line, the verdict banner and the doctor's findings."""
+    level, verdict = verdict_of(doc)
+    verdict = verdict or "no verdict in the result"
+    kind = {"GOOD": "good", "FAIL": "fail"}.get(level, "check")
     facts = [
         f"<b>{_e(setup.value)}</b>",
-        f"solver <b>{_e(doc.get('solver', '–'))}</b>",
-        f"method <b>{_e(doc.get('method') or '–')}</b>",
+        f"result <b>{_e(doc.get('result') or doc.get('solver', '–'))}</b>",
     ]
+    if doc.get("start_method"):
+        facts.append(f"start <b>{_e(doc['start_method'])}</b>")
     if doc.get("dataset"):
         facts.append(f"data set <code>{_e(doc['dataset'])}</code>")
     return (
         "<header><h1>Hand-eye calibration report</h1>"
         f'<p class="sub">{" · ".join(facts)}</p>'
-        f'<div class="verdict {kind}" id="verdict">{_e(verdict)}</div></header>'
+        f'<div class="verdict {kind}" id="verdict">{_e(verdict)}</div>'
+        f"{_diagnosis(doc)}</header>"
     )
 
 

@@ -31,6 +31,7 @@ from handeye.dataset import Dataset
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.io.export import parse_result
+from handeye.io.results import verdict_of
 from handeye.pipeline import PreparedFrames, prepare_dataset
 from handeye.report._assets import SCRIPT, STYLE
 from handeye.report._figures import (
@@ -231,7 +232,7 @@ def render_report(
             "document. Self-contained: works offline.</footer>",
         ]
     )
-    title = f"Hand-eye calibration — {setup.value} — {document.get('verdict') or ''}"
+    title = f"Hand-eye calibration — {setup.value} — {verdict_of(document)[1]}"
     return (
         "<!DOCTYPE html>\n"
         '<html lang="en"><head><meta charset="utf-8">'

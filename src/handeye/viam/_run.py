@@ -453,7 +453,8 @@ class CaptureRun:
             {"position": s.position, "reason": s.reason, "detail": s.detail}
             for s in capture.skipped
         ]
-        reply["verdict"] = cal.verdict
+        reply["verdict"] = doc["verdict"]
+        reply["diagnosis"] = doc["diagnosis"]
         reply["warnings"] = list(cal.warnings)
         out = jsonable(reply)
         atomic_write_text(capture.folder / RESULT_FILE, json.dumps(out, indent=2) + "\n")

@@ -1,0 +1,183 @@
+"""Model-light consistency tests of a data set's robot and target poses (the doctor's math).
+
+`fit_chain` solves the chain `Y = G_i X C_i` (`handeye.solvers` conventions) with one extra
+unknown, a scale `s` of the camera-side translations, `t_Y = R_Gi (R_X s t_Ci + t_X) + t_Gi`:
+rotations by a Kabsch fit of the relative-motion rotation vectors (`log R_A = R_X log R_B`),
+then translations and `s` by linear least squares (a second pass leaves out frames far off
+the first). Its residuals score how well an
+interpretation of the data (as given, poses inverted, rotations transposed, ...) explains them,
+and `s` measures the target's size (and unit mistakes) against the robot's metres.
+
+`rotation_angle_mismatch` is the screw-congruence test: the angle of a robot motion equals the
+angle of the camera motion it causes, whatever the mount (`theta(A_ij) = theta(B_ij)`). It is
+invariant to the conventions above and tests only which image belongs to which pose.
+
+Conventions:
+    Arrays of 4x4 matrices, shape (n, 4, 4), metres. Angles in radians.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+Mats = NDArray[np.float64]
+
+MAX_PAIRS = 3000
+"""Relative motions used for the rotation fit (all pairs up to this many, else a fixed sample)."""
+
+OUTLIER_FACTOR = 5.0
+"""Frames whose translation residual exceeds this many times the median are left out of the
+translation and scale fit's second pass (their residuals still count in the score)."""
+
+MIN_KEPT = 5
+"""The second pass runs only if it keeps at least this many frames."""
+
+NULL_SPACE_RTOL = 1e-9
+"""Singular values of the translation design matrix below this (relative) span its null space."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ChainFit:
+    """The chain fitted with a free camera-side scale.
+
+    Attributes:
+        rotation_x: R_X, shape (3, 3).
+        rotation_y: R_Y, shape (3, 3).
+        t_x_m: t_X, metres, shape (3,).
+        t_y_m: t_Y, metres, shape (3,).
+        scale: s, the factor the camera-side translations need (1: consistent).
+        scale_std: Its standard deviation from the residual scatter.
+        rot_res_rad: Per-frame rotation residual, shape (n,).
+        trans_res_m: Per-frame translation residual, shape (n,).
+        score_m: RMS translation residual plus the lever times the RMS rotation residual.
+    """
+
+    rotation_x: Mats
+    rotation_y: Mats
+    t_x_m: Mats
+    t_y_m: Mats
+    scale: float
+    scale_std: float
+    rot_res_rad: Mats
+    trans_res_m: Mats
+    score_m: float
+
+
+def _pairs(n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    i, j = np.triu_indices(n, k=1)
+    if len(i) > MAX_PAIRS:
+        pick = np.random.default_rng(0).choice(len(i), size=MAX_PAIRS, replace=False)
+        pick.sort()
+        i, j = i[pick], j[pick]
+    return i.astype(np.int64), j.astype(np.int64)
+
+
+def _project(m: Mats) -> Mats:
+    u, _, vt = np.linalg.svd(m)
+    d = np.sign(np.linalg.det(u @ vt))
+    return np.asarray(u @ np.diag([1.0, 1.0, d]) @ vt)
+
+
+def _scale_and_std(a: Mats, residual: Mats, scale: float) -> tuple[float, float]:
+    """The scale and its standard deviation; NaN and inf when the motions do not determine it.
+
+    Rotations about one axis leave the mount's translation along it free; when that freedom
+    reaches the scale (a null vector of the design matrix with a scale component), the scale
+    is not measured.
+    """
+    _, sv, vt = np.linalg.svd(a, full_matrices=False)
+    if sv[0] <= 0.0:
+        return math.nan, math.inf
+    null = sv < NULL_SPACE_RTOL * sv[0]
+    if np.any(np.abs(vt[null, 6]) > 1e-3):
+        return math.nan, math.inf
+    dof = max(len(a) - 7, 1)
+    sigma2 = float(np.sum(residual**2)) / dof
+    var = sigma2 * float(np.sum(vt[~null, 6] ** 2 / sv[~null] ** 2))
+    return scale, math.sqrt(max(var, 0.0))
+
+
+def fit_chain(g: Mats, c: Mats, *, lever_m: float) -> ChainFit:
+    """Fit `Y = G_i X C_i` with a free camera-side translation scale (module docstring).
+
+    Args:
+        g: Chain poses `G_i`, shape (n, 4, 4), n >= 3.
+        c: Camera-side poses `C_i`, shape (n, 4, 4).
+        lever_m: Length that weighs rotation residuals against translation residuals.
+    """
+    n = len(g)
+    rg, tg, rc, tc = g[:, :3, :3], g[:, :3, 3], c[:, :3, :3], c[:, :3, 3]
+    i, j = _pairs(n)
+    alpha = Rotation.from_matrix(np.einsum("kba,kbc->kac", rg[i], rg[j])).as_rotvec()
+    beta = Rotation.from_matrix(np.einsum("kab,kcb->kac", rc[i], rc[j])).as_rotvec()
+    # alpha = R_X beta: Kabsch.
+    r_x = _project(np.einsum("ka,kb->ab", alpha, beta))
+    r_y = _project(np.einsum("kab,bc,kcd->ad", rg, r_x, rc))
+    chain_r = np.einsum("ab,kbc,cd,kde->kae", r_y.T, rg, r_x, rc)
+    rot_res = np.linalg.norm(Rotation.from_matrix(chain_r).as_rotvec(), axis=1)
+    a = np.zeros((3 * n, 7))
+    a[:, :3] = rg.reshape(3 * n, 3)
+    a[:, 3:6] = -np.tile(np.eye(3), (n, 1))
+    a[:, 6] = np.einsum("kab,bc,kc->ka", rg, r_x, tc).reshape(3 * n)
+    b = -tg.reshape(3 * n)
+    keep = np.ones(n, dtype=bool)
+    for _ in range(2):  # a second pass without the frames far off the first fit
+        rows = np.repeat(keep, 3)
+        sol = np.asarray(np.linalg.lstsq(a[rows], b[rows], rcond=None)[0], dtype=np.float64)
+        res = (a @ sol - b).reshape(n, 3)
+        trans_res = np.linalg.norm(res, axis=1)
+        cut = OUTLIER_FACTOR * float(np.median(trans_res))
+        if keep.sum() - np.count_nonzero(trans_res > cut) < MIN_KEPT or cut <= 0.0:
+            break
+        keep = trans_res <= cut
+    kept = np.repeat(keep, 3)
+    scale, scale_std = _scale_and_std(a[kept], (a @ sol - b)[kept], float(sol[6]))
+    score = math.sqrt(float(np.mean(trans_res**2)) + lever_m**2 * float(np.mean(rot_res**2)))
+    return ChainFit(
+        rotation_x=r_x,
+        rotation_y=r_y,
+        t_x_m=sol[:3],
+        t_y_m=sol[3:6],
+        scale=scale,
+        scale_std=scale_std,
+        rot_res_rad=rot_res,
+        trans_res_m=trans_res,
+        score_m=score,
+    )
+
+
+def relative_angles(rotations: Mats) -> Mats:
+    """Angles of every relative rotation `R_i^T R_j`, shape (n, n), radians."""
+    traces = np.einsum("iab,jab->ij", rotations, rotations)
+    return np.asarray(np.arccos(np.clip((traces - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def rotation_angle_mismatch(
+    robot_angles: Mats, camera_angles: Mats, pairing: NDArray[np.int64]
+) -> Mats:
+    """|theta(A_ij) - theta(B_ij)| with robot frame i paired with camera frame `pairing[i]`.
+
+    Args:
+        robot_angles: `relative_angles` of the robot rotations, shape (n, n).
+        camera_angles: `relative_angles` of the camera-side rotations, shape (m, m).
+        pairing: Camera frame of each robot frame, shape (k,), or -1 where unpaired.
+
+    Returns:
+        Shape (k, k); NaN where a frame is unpaired and on the diagonal.
+    """
+    k = len(pairing)
+    ok = pairing >= 0
+    out = np.full((k, k), np.nan)
+    idx = np.flatnonzero(ok)
+    p = pairing[idx]
+    out[np.ix_(idx, idx)] = np.abs(robot_angles[np.ix_(idx, idx)] - camera_angles[np.ix_(p, p)])
+    np.fill_diagonal(out, np.nan)
+    return out
+
+
+__all__ = ["ChainFit", "fit_chain", "relative_angles", "rotation_angle_mismatch"]
