@@ -20,13 +20,15 @@ import numpy as np
 from handeye._types import Image
 from handeye.camera import CameraModel
 from handeye.dataset import Dataset, FrameKind
-from handeye.errors import HandEyeError, InvalidInputError
+from handeye.diagnosis import Code, Finding, Level
+from handeye.errors import HandEyeError, InputMistakeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.intrinsics import IntrinsicsResult, calibrate_intrinsics
 from handeye.setup import Setup
 from handeye.solvers import pnp_candidates, resolve_pnp, resolve_symmetric_flips
 from handeye.solvers.pnp import PnPCandidates
 from handeye.targets import Chessboard, Detection, Target, detect_images
+from handeye.targets.layout import probe_chessboard_layout
 
 logger = logging.getLogger(__name__)
 
@@ -97,6 +99,32 @@ def _camera_for_size(
     return camera.rescaled(*size)
 
 
+def check_board_layout(target: Chessboard, images: Sequence[ImageSource]) -> None:
+    """Fail at once when the first images show another chessboard layout than the given one.
+
+    Raises:
+        InputMistakeError: With a `pattern_size` finding naming the layout found.
+    """
+    probe = probe_chessboard_layout(target, images)
+    if not probe.mismatch or probe.found is None:
+        return
+    (cols, rows), (gc, gr) = probe.found, probe.given
+    finding = Finding(
+        code=Code.PATTERN_SIZE,
+        level=Level.FAIL,
+        message=(
+            f"found a {cols}x{rows} board in {probe.n_found} of {probe.n_probed} images "
+            f"checked; the data set says {gc}x{gr}"
+        ),
+        fix=(
+            f"set the target's inner_corners to [{cols}, {rows}] (inner corners: one less than "
+            "the squares along each side)"
+        ),
+    )
+    msg = f"{finding.message}; fix: {finding.fix}"
+    raise InputMistakeError(msg, findings=(finding,))
+
+
 def prepare_frames(
     *,
     setup: Setup | str,
@@ -145,6 +173,8 @@ def prepare_frames(
     sizes: dict[int, tuple[int, int]] = {}
     warnings: list[str] = []
     image_indices = [i for i, k in enumerate(kinds) if k == "image"]
+    if image_indices and isinstance(target, Chessboard):
+        check_board_layout(target, [sources["images"][i] for i in image_indices])
     if image_indices and target is not None:
         outcomes = detect_images(
             target,
@@ -346,4 +376,11 @@ def subset(prepared: PreparedFrames, keep: Sequence[int]) -> PreparedFrames:
     )
 
 
-__all__ = ["FrameStatus", "PreparedFrames", "prepare_dataset", "prepare_frames", "subset"]
+__all__ = [
+    "FrameStatus",
+    "PreparedFrames",
+    "check_board_layout",
+    "prepare_dataset",
+    "prepare_frames",
+    "subset",
+]

@@ -35,15 +35,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
-from enum import Enum
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from handeye.calibration._consistency import ChainFit, Mats, fit_chain
+from handeye.diagnosis import Code, Finding, Level, worst_level
 from handeye.pipeline import PreparedFrames
 from handeye.setup import Setup
 from handeye.targets import Target
@@ -85,60 +85,6 @@ DUPLICATE_TOL = 1e-9
 """Poses (metres, rotation matrix entries) and corners (pixels / 1e3) equal within this repeat."""
 
 
-class Level(str, Enum):
-    """How sure the tool is that the result can be used: GOOD < CHECK < FAIL."""
-
-    GOOD = "GOOD"
-    CHECK = "CHECK"
-    FAIL = "FAIL"
-
-    @property
-    def rank(self) -> int:
-        """0, 1, 2 for GOOD, CHECK, FAIL."""
-        return ("GOOD", "CHECK", "FAIL").index(self.value)
-
-
-class Code(str, Enum):
-    """Stable codes of the doctor's findings (module docstring)."""
-
-    TARGET_SCALE = "target_scale"
-    POSES_INVERTED = "poses_inverted"
-    ROTATION_TRANSPOSED = "rotation_transposed"
-    QUATERNION_ORDER = "quaternion_order"
-    CAMERA_POSES_INVERTED = "camera_poses_inverted"
-    UNITS_MILLIMETRES_AS_METRES = "units_mm_as_m"
-    UNITS_METRES_AS_MILLIMETRES = "units_m_as_mm"
-    SETUP_SWAPPED = "setup_swapped"
-    PAIRING_SHIFTED = "pairing_shifted"
-    PAIRING_SWAPPED = "pairing_swapped"
-    DUPLICATE_FRAMES = "duplicate_frames"
-    PATTERN_SIZE = "pattern_size"
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class Finding:
-    """One thing the doctor found.
-
-    Attributes:
-        code: Stable code.
-        level: CHECK or FAIL.
-        message: What the data show, with the numbers.
-        fix: What to change (the field or flag).
-        frames: Data set indices of the frames concerned.
-    """
-
-    code: Code
-    level: Level
-    message: str
-    fix: str
-    frames: tuple[int, ...] = ()
-
-
-def worst_level(findings: Sequence[Finding]) -> Level:
-    """The highest level among findings (GOOD when there are none)."""
-    return max((f.level for f in findings), key=lambda lv: lv.rank, default=Level.GOOD)
-
-
 # ---- duplicates ---------------------------------------------------------------------------------
 
 
@@ -174,9 +120,6 @@ def drop_frames(prepared: PreparedFrames, reasons: dict[int, str]) -> PreparedFr
         dataclasses.replace(s, used=False, reason=by_index[s.index]) if s.index in by_index else s
         for s in prepared.status
     )
-
-    def pick(seq: Sequence[object]) -> tuple[object, ...]:
-        return tuple(seq[k] for k in keep)
 
     return dataclasses.replace(
         prepared,

@@ -76,9 +76,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputMistakeError as err:
         from handeye.cli._common import FAIL_EXIT, diagnosis_lines
 
-        sys.stderr.write(f"handeye: FAIL: {' '.join(str(err).split())}\n")
         for line in diagnosis_lines(err.findings):
             sys.stderr.write(f"handeye: {line}\n")
+        if err.__cause__ is not None:
+            sys.stderr.write(f"handeye: no result: {' '.join(str(err.__cause__).split())}\n")
         return FAIL_EXIT
     except HandEyeError as err:
         message = " ".join(str(err).split())

@@ -1,0 +1,149 @@
+"""Find the board layout the images show when it is not the one the data set gives.
+
+A chessboard given with the wrong number of inner corners is never found, and a detector that
+searches hard for it spends seconds per image before giving up. `probe_chessboard_layout`
+looks at a few images with OpenCV's sector-based detector allowed to grow past a small seed
+pattern (`findChessboardCornersSBWithMeta` with `CALIB_CB_LARGER`), which reports the grid it
+found, and with the given layout; when the images agree on another layout the caller can say
+so at once ("found a 9x6 board in 3 of 3 images; the data set says 8x5").
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+from handeye.errors import HandEyeError
+from handeye.targets._common import to_gray
+from handeye.targets.chessboard import Chessboard
+from handeye.targets.detect_many import ImageSource
+from handeye.targets.images import load_image
+
+logger = logging.getLogger(__name__)
+
+PROBE_IMAGES = 3
+"""Images looked at (the first ones that can be read)."""
+
+SEED_PATTERN = (3, 3)
+"""The smallest grid the grown detector starts from."""
+
+PROBE_WIDTH_PX = 800
+"""Wider images are halved (repeatedly) before probing: the layout does not need detail."""
+
+_GROWN_FLAGS = cv2.CALIB_CB_LARGER | cv2.CALIB_CB_EXHAUSTIVE
+_CLASSIC_FLAGS = (
+    cv2.CALIB_CB_FAST_CHECK | cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LayoutProbe:
+    """What the probe saw.
+
+    Attributes:
+        given: The data set's (cols, rows) inner corners.
+        found: The layout most probed images show, oriented like `given`, or None.
+        n_found: Images showing `found`.
+        n_given: Images where the given layout was found.
+        n_probed: Images looked at.
+    """
+
+    given: tuple[int, int]
+    found: tuple[int, int] | None
+    n_found: int
+    n_given: int
+    n_probed: int
+
+    @property
+    def mismatch(self) -> bool:
+        """True when most probed images show another layout and none the given one."""
+        return (
+            self.found is not None
+            and sorted(self.found) != sorted(self.given)
+            and self.n_given == 0
+            and 2 * self.n_found > self.n_probed
+        )
+
+
+def _grown_layout(gray: Any) -> tuple[int, int] | None:
+    ok, _, meta = cv2.findChessboardCornersSBWithMeta(gray, SEED_PATTERN, _GROWN_FLAGS)
+    if not ok or meta is None:
+        return None
+    rows, cols = meta.shape[:2]
+    if (rows, cols) == SEED_PATTERN:
+        return None  # it did not grow: no layout seen
+    return int(cols), int(rows)
+
+
+def _reduced(gray: Any) -> Any:
+    while gray.shape[1] > PROBE_WIDTH_PX:
+        gray = cv2.pyrDown(gray)
+    return gray
+
+
+def _has_layout(gray: Any, layout: tuple[int, int]) -> bool:
+    ok, _ = cv2.findChessboardCorners(gray, layout, flags=_CLASSIC_FLAGS)
+    return bool(ok)
+
+
+def _oriented(found: tuple[int, int], given: tuple[int, int]) -> tuple[int, int]:
+    """`found` with its larger count where `given` has its larger count."""
+    big, small = max(found), min(found)
+    return (big, small) if given[0] >= given[1] else (small, big)
+
+
+def probe_chessboard_layout(
+    target: Chessboard, images: Sequence[ImageSource], *, max_images: int = PROBE_IMAGES
+) -> LayoutProbe:
+    """Look at the first readable images for the given layout and for the layout they show.
+
+    Args:
+        target: The chessboard the data set gives.
+        images: Image paths or arrays, in data set order.
+        max_images: How many readable images to look at.
+
+    Returns:
+        The probe; `mismatch` says whether the layout looks wrong.
+    """
+    given = target.inner_corners
+    grown: list[tuple[tuple[int, int], Any]] = []
+    n_given = n_probed = 0
+    for source in images:
+        if n_probed >= max_images:
+            break
+        try:
+            image = load_image(source) if isinstance(source, str | os.PathLike) else source
+            gray = to_gray(np.asarray(image))
+        except HandEyeError:
+            continue
+        n_probed += 1
+        small = _reduced(gray)
+        layout = _grown_layout(small)
+        if layout is not None and sorted(layout) == sorted(given):
+            n_given += 1
+        elif layout is not None:
+            grown.append((_oriented(layout, given), small))
+    layouts = [layout for layout, _ in grown]
+    if n_given == 0:
+        # The grown detector can overshoot by a row or stop short of the board's edge: confirm
+        # that the given layout is absent (slower, so only when the layout looks wrong).
+        for _, small in grown:
+            if _has_layout(small, given):
+                n_given += 1
+                break
+    found, n_found = Counter(layouts).most_common(1)[0] if layouts else (None, 0)
+    probe = LayoutProbe(
+        given=given, found=found, n_found=n_found, n_given=n_given, n_probed=n_probed
+    )
+    logger.debug("chessboard layout probe: %s", probe)
+    return probe
+
+
+__all__ = ["PROBE_IMAGES", "LayoutProbe", "probe_chessboard_layout"]
