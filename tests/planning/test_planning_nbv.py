@@ -22,7 +22,7 @@ from handeye.planning.nbv import sigmas
 from handeye.quality.covariance import predicted_covariance
 from handeye.setup import Setup
 from handeye.sim import make_sim_scene, sample_views
-from handeye.solvers.noise import NoiseLevels
+from handeye.solvers.bundle import NoiseLevels
 
 CAMERA = CameraModel.from_focal(1280, 720, 900.0, 900.0, 639.5, 359.5, dist=[-0.05, 0.01, 0, 0, 0])
 CORNERS = np.array([[x * 0.03, y * 0.03, 0.0] for y in range(6) for x in range(9)])

@@ -34,7 +34,7 @@ from handeye.geometry import Pose
 from handeye.planning.visibility import target_in_view
 from handeye.quality.covariance import fisher_information
 from handeye.setup import Setup
-from handeye.solvers.noise import NoiseLevels
+from handeye.solvers.bundle import NoiseLevels
 
 logger = logging.getLogger(__name__)
 

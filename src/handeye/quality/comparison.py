@@ -21,7 +21,7 @@ import numpy as np
 from handeye.errors import SolverError
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers._common import medoid_rotation
+from handeye.solvers.chain import median_pose
 from handeye.solvers.classic import MethodComparison, MethodOutcome
 from handeye.solvers.results import Method
 
@@ -93,10 +93,7 @@ def compare_methods(
         msg = f"method comparison: expected at least one successful method, got none ({reasons})"
         raise SolverError(msg)
     mounts = [o.result.mount for o in successful if o.result is not None]
-    median = Pose(
-        medoid_rotation([m.rotation for m in mounts]),
-        np.median([m.translation for m in mounts], axis=0),
-    )
+    median = median_pose(mounts)
     deviations = tuple(
         MethodDeviation(
             method=o.method,

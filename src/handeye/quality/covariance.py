@@ -7,9 +7,9 @@ Conventions:
 
 Prediction (for pose planning and Cramer-Rao bounds): for hypothetical robot poses and a
 current estimate of the mount and target pose, the corners are projected exactly and the
-Fisher information of the bundle model (`handeye.solvers.bundle`) is assembled with the given
-noise levels - pixel noise, and robot noise as a prior on each frame's correction - without a
-robust loss. Marginalising the target pose and the corrections (Schur complement) and
+Fisher information of the bundle model (`handeye.solvers.bundle.reduced_information`) is
+assembled with the given noise levels - pixel noise, and robot noise as a prior on each
+frame's correction - without a robust loss. Marginalising the target pose and the corrections (Schur complement) and
 inverting gives the covariance an efficient estimator reaches on such data.
 """
 
@@ -25,11 +25,15 @@ from handeye._arrays import readonly
 from handeye._types import FloatArray, Mat6, Points3, Vec3
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
-from handeye.geometry import Pose, chordal_mean
+from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers import _bundle_model as bm
-from handeye.solvers._lm import normal_equations, reduced_system, solve_spd
-from handeye.solvers.noise import NoiseLevels
+from handeye.solvers.bundle import (
+    NoiseLevels,
+    mount_covariance_from_information,
+    reduced_information,
+)
+from handeye.solvers.chain import camera_T_target_from_chain, mean_pose, target_poses
+from handeye.solvers.classic import solve_classic
 from handeye.targets.base import Detection
 
 
@@ -76,14 +80,19 @@ class MountCovariance:
         )
 
 
-def _chain_target(
-    setup: Setup, base_T_flange: Sequence[Pose], camera_T_target: Sequence[Pose], mount: Pose
-) -> Pose:
-    g = [p if setup is Setup.EYE_IN_HAND else p.inverse() for p in base_T_flange]
-    ys = [gi @ mount @ c for gi, c in zip(g, camera_T_target, strict=True)]
-    return Pose(
-        chordal_mean([y.rotation for y in ys]), np.mean([y.translation for y in ys], axis=0)
-    )
+def _filled_poses(
+    setup: Setup,
+    base_T_flange: Sequence[Pose],
+    camera_T_target: Sequence[Pose],
+    mount: Pose | None,
+    target_pose: Pose | None,
+) -> tuple[Pose, Pose]:
+    """The mount (PARK if missing) and target pose (mean of `G_i X C_i` if missing)."""
+    if mount is None:
+        mount = solve_classic(base_T_flange, camera_T_target, setup=setup, method="PARK").mount
+    if target_pose is None:
+        target_pose = mean_pose(target_poses(setup, base_T_flange, camera_T_target, mount))
+    return mount, target_pose
 
 
 def fisher_information(
@@ -125,22 +134,18 @@ def fisher_information(
     """
     setup = Setup.parse(setup)
     points = np.asarray(object_points, dtype=np.float64).reshape(-1, 3)
-    if mount is None:
-        if camera_T_target is None:
-            msg = "fisher information: expected a mount or camera_T_target, got neither"
-            raise InvalidInputError(msg)
-        from handeye.solvers.classic import solve_classic
-
-        mount = solve_classic(base_T_flange, camera_T_target, setup=setup, method="PARK").mount
-    if target_pose is None:
-        if camera_T_target is None:
-            msg = "fisher information: expected a target pose or camera_T_target, got neither"
-            raise InvalidInputError(msg)
-        target_pose = _chain_target(setup, base_T_flange, camera_T_target, mount)
+    if camera_T_target is not None:
+        mount, target_pose = _filled_poses(
+            setup, base_T_flange, camera_T_target, mount, target_pose
+        )
+    elif mount is None or target_pose is None:
+        missing = "a mount" if mount is None else "a target pose"
+        msg = f"fisher information: expected {missing} or camera_T_target, got neither"
+        raise InvalidInputError(msg)
     detections: list[Detection] = []
     ids = np.arange(len(points))
     for index, flange in enumerate(base_T_flange):
-        c = bm.camera_T_target_from_chain(setup, mount, target_pose, flange)
+        c = camera_T_target_from_chain(setup, mount, target_pose, flange)
         p_cam = c.apply(points)
         keep = p_cam[:, 2] > 1e-6
         uv = np.zeros((len(points), 2))
@@ -157,13 +162,15 @@ def fisher_information(
             msg = f"fisher information: frame {index} sees no corner of the target"
             raise InvalidInputError(msg)
         detections.append(Detection(ids[keep], uv[keep], points[keep]))
-    data = bm.build_data(setup, base_T_flange, detections, camera)
-    state = bm.ModelState.from_poses(mount, target_pose, data.n_frames)
-    weights = noise.weights(math.inf)
-    lin = bm.linearize(data, state)
-    neq = normal_equations(data, state, lin, weights)
-    S, _, _, _ = reduced_system(neq, 0.0)
-    return np.asarray(0.5 * (S + S.T), dtype=np.float64)
+    return reduced_information(
+        setup=setup,
+        mount=mount,
+        target_pose=target_pose,
+        base_T_flange=base_T_flange,
+        detections=detections,
+        camera=camera,
+        noise=noise,
+    )
 
 
 def predicted_covariance(
@@ -193,12 +200,9 @@ def predicted_covariance(
         if camera_T_target is None:
             msg = "predicted covariance: expected mount and target_pose, or camera_T_target"
             raise InvalidInputError(msg)
-        if mount is None:
-            from handeye.solvers.classic import solve_classic
-
-            mount = solve_classic(base_T_flange, camera_T_target, setup=setup, method="PARK").mount
-        if target_pose is None:
-            target_pose = _chain_target(setup, base_T_flange, camera_T_target, mount)
+        mount, target_pose = _filled_poses(
+            setup, base_T_flange, camera_T_target, mount, target_pose
+        )
     info = fisher_information(
         setup=setup,
         base_T_flange=base_T_flange,
@@ -209,8 +213,7 @@ def predicted_covariance(
         target_pose=target_pose,
         visible_only=visible_only,
     )
-    cov = solve_spd(info, np.eye(12))
-    return MountCovariance.from_matrix(0.5 * (cov[:6, :6] + cov[:6, :6].T))
+    return MountCovariance.from_matrix(mount_covariance_from_information(info))
 
 
 __all__ = [

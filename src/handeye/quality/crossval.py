@@ -29,8 +29,7 @@ from handeye.camera import CameraModel
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers import _bundle_model as bm
-from handeye.solvers.bundle import BundleOptions, pnp_pose, solve_bundle
+from handeye.solvers.bundle import BundleOptions, chain_squared_errors, pnp_pose, solve_bundle
 from handeye.targets.base import Detection
 
 logger = logging.getLogger(__name__)
@@ -151,13 +150,14 @@ def heldout_squared_errors(
     Returns:
         (sum of squared scalar residuals per frame (n,), number of corners per frame (n,)).
     """
-    data = bm.build_data(setup, base_T_flange, detections, camera)
-    state = bm.ModelState.from_poses(mount, target_pose, data.n_frames)
-    lin = bm.linearize(data, state, jacobian=False)
-    sq = np.zeros(data.n_frames)
-    if data.n_corners:
-        sq[data.pixel_frames] = np.add.reduceat(np.sum(lin.pix_res**2, axis=1), data.corner_starts)
-    return sq, data.corners_per_frame()
+    return chain_squared_errors(
+        setup=setup,
+        mount=mount,
+        target_pose=target_pose,
+        base_T_flange=base_T_flange,
+        detections=detections,
+        camera=camera,
+    )
 
 
 def _pooled_rmse(sq: FloatArray, counts: IntArray) -> float:

@@ -1,7 +1,7 @@
 """Per-frame consistency of the fixed target pose through the calibrated chain.
 
 Conventions:
-    For each frame `Y_i = G_i @ X @ C_i` (chain of `handeye.solvers._common`): `base_T_target`
+    For each frame `Y_i = G_i @ X @ C_i` (chain of `handeye.solvers.chain`): `base_T_target`
     per frame for eye-in-hand, `flange_T_target` for eye-to-hand. The reference is their mean:
     arithmetic-mean translation, SVD projection of the element-wise mean rotation matrix (det
     forced to +1). Residuals: `|t_i - t_mean|` (metres) and the geodesic angle between `R_i` and
@@ -19,7 +19,7 @@ import numpy as np
 from handeye._types import Vector
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers._common import mean_pose, target_poses, validate_frames
+from handeye.solvers.chain import mean_pose, target_poses, validate_frames
 
 
 class CalibrationLike(Protocol):

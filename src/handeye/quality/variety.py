@@ -2,7 +2,7 @@
 
 Conventions:
     Relative motions are those that enter `A X = X B`: `A_ij = inv(G_i) @ G_j` over all pairs
-    i < j, with `G_i` the chain poses of `handeye.solvers._common` (flange frame for eye-in-hand,
+    i < j, with `G_i` the chain poses of `handeye.solvers.chain` (flange frame for eye-in-hand,
     base frame for eye-to-hand). Each motion contributes its rotation vector `theta * n`
     (radians) as one row; the singular values of that (P, 3) stack measure how the axes span
     space. `axis_span_ratio = s_min / s_max`: near 0 the axes are coplanar (or parallel), 1 is
@@ -22,7 +22,7 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality.residuals import target_residuals
 from handeye.setup import Setup
-from handeye.solvers._common import chain_poses, relative_axis_angles
+from handeye.solvers.chain import chain_poses, relative_axis_angles
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -4,15 +4,20 @@ PnP with planar ambiguity, OpenCV's closed-form methods, SHAH/LI, the seed's rep
 refinement (`hybrid`) and the bundle adjustment (`bundle`).
 """
 
-from handeye.solvers._common import chain_poses, target_poses
-from handeye.solvers.bundle import BundleOptions, BundleResult, RobotModel, solve_bundle
+from handeye.solvers.bundle import (
+    BundleOptions,
+    BundleResult,
+    NoiseLevels,
+    RobotModel,
+    solve_bundle,
+)
+from handeye.solvers.chain import MIN_FRAMES, chain_poses, target_poses
 from handeye.solvers.classic import (
     MethodComparison,
     MethodOutcome,
     solve_all,
     solve_classic,
 )
-from handeye.solvers.noise import NoiseLevels
 from handeye.solvers.pnp import (
     FlippableTarget,
     FlipResolution,
@@ -20,6 +25,7 @@ from handeye.solvers.pnp import (
     PnPCandidates,
     PnPResolution,
     pnp_candidates,
+    pnp_pose,
     resolve_pnp,
     resolve_symmetric_flips,
 )
@@ -34,6 +40,7 @@ from handeye.solvers.results import (
 from handeye.solvers.robot_world import solve_robot_world
 
 __all__ = [
+    "MIN_FRAMES",
     "BundleOptions",
     "BundleResult",
     "EyeInHandResult",
@@ -54,6 +61,7 @@ __all__ = [
     "RobotModel",
     "chain_poses",
     "pnp_candidates",
+    "pnp_pose",
     "refine_reprojection",
     "resolve_pnp",
     "resolve_symmetric_flips",

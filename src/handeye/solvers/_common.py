@@ -1,15 +1,9 @@
-"""Shared pieces of the closed-form solvers: the chain, input checks, motion diagnostics.
+"""Shared pieces of the solvers: OpenCV pose lists, motion diagnostics, result wrapping.
 
 Conventions:
-    Both setups reduce to one chain, `Y = G_i @ X @ C_i` with `C_i = camera_T_target[i]`:
-
-    - eye-in-hand: `G_i = base_T_flange[i]`, `X = flange_T_camera`, `Y = base_T_target`;
-    - eye-to-hand: `G_i = inv(base_T_flange[i]) = flange_T_base[i]`, `X = base_T_camera`,
-      `Y = flange_T_target`.
-
-    Relative motions are `A_ij = inv(G_i) @ G_j` (robot) and `B_ij = C_i @ inv(C_j)` (camera),
-    with `A_ij @ X == X @ B_ij`. For eye-in-hand `A_ij = flange_i_T_flange_j` (flange frame);
-    for eye-to-hand `A_ij = base_T_flange_i @ flange_j_T_base` (base frame).
+    The chain `Y = G_i @ X @ C_i` and the relative motions `A_ij = inv(G_i) @ G_j` are those
+    of `handeye.solvers.chain`; the motion statistics are over the `A_ij` of all pairs i < j,
+    in the frame of `A_ij` (flange for eye-in-hand, base for eye-to-hand).
 """
 
 from __future__ import annotations
@@ -20,16 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handeye._types import Mat3, Vec3
+from handeye._types import FloatArray, Mat3, Vec3
 from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
-from handeye.geometry import Pose, chordal_mean
+from handeye.geometry import Pose
 from handeye.setup import Setup
+from handeye.solvers.chain import relative_axis_angles
 from handeye.solvers.results import HandEyeResult, Method, make_result
 
 logger = logging.getLogger(__name__)
-
-MIN_FRAMES = 3
-"""Fewest frames (robot pose + target pose) a closed-form solve accepts."""
 
 MIN_ROTATION_ANGLE_RAD = float(np.deg2rad(2.0))
 """Largest relative robot rotation below which the motions count as pure translations."""
@@ -44,67 +36,11 @@ CT_WARN_THRESHOLD = 100.0
 """Translation condition number above which a solve carries a conditioning warning."""
 
 
-def chain_poses(setup: Setup, base_T_flange: Sequence[Pose]) -> tuple[Pose, ...]:
-    """Return the chain's `G_i` for a setup (module docstring).
-
-    Args:
-        setup: Eye-in-hand or eye-to-hand.
-        base_T_flange: Measured flange poses, one per frame.
-
-    Returns:
-        `base_T_flange` (eye-in-hand) or its inverses `flange_T_base` (eye-to-hand).
-    """
-    if setup is Setup.EYE_IN_HAND:
-        return tuple(base_T_flange)
-    return tuple(p.inverse() for p in base_T_flange)
-
-
-def target_poses(
-    setup: Setup, base_T_flange: Sequence[Pose], camera_T_target: Sequence[Pose], mount: Pose
-) -> tuple[Pose, ...]:
-    """Per-frame estimates of the fixed target pose, `Y_i = G_i @ X @ C_i`.
-
-    Args:
-        setup: Eye-in-hand (`Y = base_T_target`) or eye-to-hand (`Y = flange_T_target`).
-        base_T_flange: Flange poses, one per frame.
-        camera_T_target: Target poses in the camera, one per frame.
-        mount: `flange_T_camera` (eye-in-hand) or `base_T_camera` (eye-to-hand).
-
-    Returns:
-        One pose per frame.
-    """
-    chain = chain_poses(setup, base_T_flange)
-    return tuple(g @ mount @ c for g, c in zip(chain, camera_T_target, strict=True))
-
-
-def validate_frames(
-    base_T_flange: Sequence[Pose], camera_T_target: Sequence[Pose], *, min_frames: int = 1
-) -> None:
-    """Check that both sequences hold poses, have equal lengths and at least `min_frames`.
-
-    Raises:
-        InvalidInputError: If the lengths differ or an element is not a `Pose`.
-        DegenerateMotionError: If there are fewer than `min_frames` frames.
-    """
-    if len(base_T_flange) != len(camera_T_target):
-        msg = (
-            f"base_T_flange and camera_T_target: expected equal lengths, got "
-            f"{len(base_T_flange)} and {len(camera_T_target)}"
-        )
-        raise InvalidInputError(msg)
-    for name, seq in (("base_T_flange", base_T_flange), ("camera_T_target", camera_T_target)):
-        for index, pose in enumerate(seq):
-            if not isinstance(pose, Pose):
-                msg = f"{name}[{index}]: expected a Pose, got {type(pose).__name__}"
-                raise InvalidInputError(msg)
-    n = len(base_T_flange)
-    if n < min_frames:
-        n_pairs = n * (n - 1) // 2
-        msg = (
-            f"expected >= {min_frames} frames (robot pose + target pose) for a hand-eye solve, "
-            f"got {n}; add poses rotated about two non-parallel axes"
-        )
-        raise DegenerateMotionError(msg, rotation_spread_rad=0.0, n_pairs=n_pairs)
+def opencv_rt(poses: Sequence[Pose]) -> tuple[list[Mat3], list[FloatArray]]:
+    """Split poses into the rotation and (3, 1) translation lists OpenCV's solvers take."""
+    rotations = [np.array(p.rotation) for p in poses]
+    translations = [np.array(p.translation).reshape(3, 1) for p in poses]
+    return rotations, translations
 
 
 def pose_from_rt(rotation: object, translation: object, *, what: str) -> Pose:
@@ -127,47 +63,6 @@ def pose_from_rt(rotation: object, translation: object, *, what: str) -> Pose:
     except InvalidInputError as err:
         msg = f"{what}: solver returned an invalid rotation ({err})"
         raise SolverError(msg) from None
-
-
-def mean_pose(poses: Sequence[Pose]) -> Pose:
-    """Chordal-mean rotation and arithmetic-mean translation of poses."""
-    rotation = chordal_mean([p.rotation for p in poses])
-    return Pose(rotation, np.mean([p.translation for p in poses], axis=0))
-
-
-def consensus_pose(poses: Sequence[Pose]) -> Pose:
-    """Robust-ish consensus: per-axis median translation and chordal-mean rotation."""
-    rotation = chordal_mean([p.rotation for p in poses])
-    return Pose(rotation, np.median([p.translation for p in poses], axis=0))
-
-
-def medoid_rotation(rotations: Sequence[Mat3]) -> Mat3:
-    """The input rotation with the smallest summed geodesic distance to all others."""
-    poses = [Pose(r, np.zeros(3)) for r in rotations]
-    costs = [sum(p.rotation_angle_to(q) for q in poses) for p in poses]
-    return np.asarray(rotations[int(np.argmin(costs))], dtype=np.float64)
-
-
-def relative_axis_angles(rotations: Sequence[Mat3]) -> tuple[np.ndarray, np.ndarray]:
-    """Axes and angles of all relative rotations `R_i^T R_j`, i < j.
-
-    Returns:
-        (axes (P, 3) unit vectors, angles (P,) radians in [0, pi]); axis (0, 0, 1) for a zero
-        rotation.
-    """
-    from scipy.spatial.transform import Rotation
-
-    stack = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
-    first, second = np.triu_indices(len(stack), k=1)
-    if len(first) == 0:
-        return np.zeros((0, 3)), np.zeros(0)
-    relative = np.einsum("pji,pjk->pik", stack[first], stack[second])
-    rotvecs = np.asarray(Rotation.from_matrix(relative).as_rotvec(), dtype=np.float64)
-    angles = np.linalg.norm(rotvecs, axis=1)
-    axes = np.tile(np.array([0.0, 0.0, 1.0]), (len(angles), 1))
-    moving = angles > 1e-12
-    axes[moving] = rotvecs[moving] / angles[moving, None]
-    return axes, angles
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -296,20 +191,13 @@ def solved_result(
 __all__ = [
     "CT_WARN_THRESHOLD",
     "MIN_AXIS_SPREAD_RAD",
-    "MIN_FRAMES",
     "MIN_ROTATION_ANGLE_RAD",
     "TRIVIAL_ROTATION_RAD",
     "MotionStats",
-    "chain_poses",
     "check_motion",
     "conditioning_warnings",
-    "consensus_pose",
-    "mean_pose",
-    "medoid_rotation",
     "motion_stats",
+    "opencv_rt",
     "pose_from_rt",
-    "relative_axis_angles",
     "solved_result",
-    "target_poses",
-    "validate_frames",
 ]

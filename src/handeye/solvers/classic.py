@@ -32,16 +32,13 @@ from handeye.errors import HandEyeError, InvalidInputError, SolverError
 from handeye.geometry import Pose
 from handeye.setup import Setup
 from handeye.solvers._common import (
-    MIN_FRAMES,
     MotionStats,
-    chain_poses,
     check_motion,
-    mean_pose,
-    medoid_rotation,
+    opencv_rt,
     pose_from_rt,
     solved_result,
-    validate_frames,
 )
+from handeye.solvers.chain import MIN_FRAMES, chain_poses, mean_pose, median_pose, validate_frames
 from handeye.solvers.results import (
     EyeInHandResult,
     EyeToHandResult,
@@ -79,12 +76,14 @@ def hand_eye_chain(chain: Sequence[Pose], camera_T_target: Sequence[Pose], metho
     Raises:
         SolverError: If OpenCV fails or returns non-finite values.
     """
+    r_chain, t_chain = opencv_rt(chain)
+    r_cam, t_cam = opencv_rt(camera_T_target)
     try:
         rotation, translation = cv2.calibrateHandEye(
-            R_gripper2base=[np.array(g.rotation) for g in chain],
-            t_gripper2base=[np.array(g.translation).reshape(3, 1) for g in chain],
-            R_target2cam=[np.array(c.rotation) for c in camera_T_target],
-            t_target2cam=[np.array(c.translation).reshape(3, 1) for c in camera_T_target],
+            R_gripper2base=r_chain,
+            t_gripper2base=t_chain,
+            R_target2cam=r_cam,
+            t_target2cam=t_cam,
             method=method.opencv_flag,
         )
     except cv2.error as err:
@@ -212,10 +211,7 @@ def _consensus_reasons(
     if len(results) < MIN_METHODS_FOR_CONSENSUS:
         return {}
     mounts = [r.mount for r in results.values()]
-    centre = Pose(
-        medoid_rotation([m.rotation for m in mounts]),
-        np.median([m.translation for m in mounts], axis=0),
-    )
+    centre = median_pose(mounts)
     distances = np.array([m.translation_distance_to(centre) for m in mounts])
     trans_tol = max(
         CONSENSUS_TRANS_FLOOR_M,

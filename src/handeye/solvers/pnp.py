@@ -29,10 +29,16 @@ import numpy as np
 
 from handeye._types import Points2, Points3
 from handeye.camera import CameraModel
-from handeye.errors import DegenerateMotionError, InvalidInputError
+from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose, rotation_angle
 from handeye.setup import Setup
-from handeye.solvers._common import MIN_FRAMES, chain_poses, consensus_pose
+from handeye.solvers.chain import (
+    MIN_FRAMES,
+    chain_poses,
+    consensus_pose,
+    require_equal_lengths,
+    require_frames,
+)
 from handeye.solvers.classic import solve_chain
 from handeye.solvers.results import Method
 from handeye.targets.base import Detection
@@ -76,6 +82,9 @@ _LM_CRITERIA = (
 
 PLANAR_TOL_M = 1e-9
 """Largest out-of-plane spread of object points for IPPE."""
+
+MIN_ITERATIVE_PNP_CORNERS = 6
+"""Fewest corners for OpenCV's iterative (non-planar) PnP in `pnp_pose`."""
 
 FLIP_PAIR_ANGLE_TOL_RAD = float(np.deg2rad(3.0))
 """Relative robot and camera motions agree when their rotation angles differ by less."""
@@ -194,6 +203,32 @@ def pnp_candidates(camera: CameraModel, detection: Detection) -> PnPCandidates:
     return PnPCandidates(candidates=tuple(poses), rms_px=rms, ambiguous=bool(ambiguous))
 
 
+def pnp_pose(camera: CameraModel, detection: Detection) -> Pose:
+    """Best single-view pose of a detection (planar: IPPE, then iterative refinement).
+
+    Unlike `pnp_candidates` this keeps one branch (OpenCV's best) and falls back to the
+    iterative solver for non-planar points (>= 6 corners); the bundle adjustment starts from it.
+
+    Raises:
+        SolverError: If OpenCV finds no pose.
+    """
+    obj = np.ascontiguousarray(detection.object_points, dtype=np.float64)
+    img = np.ascontiguousarray(detection.pixels, dtype=np.float64)
+    k, dist = np.array(camera.K), np.array(camera.dist)
+    planar = len(obj) >= MIN_PNP_CORNERS and float(np.ptp(obj[:, 2])) < PLANAR_TOL_M
+    ok = False
+    rvec = tvec = None
+    if planar:
+        ok, rvec, tvec = cv2.solvePnP(obj, img, k, dist, flags=cv2.SOLVEPNP_IPPE)
+    if not ok and len(obj) >= MIN_ITERATIVE_PNP_CORNERS:
+        ok, rvec, tvec = cv2.solvePnP(obj, img, k, dist, flags=cv2.SOLVEPNP_ITERATIVE)
+    if not ok or rvec is None or tvec is None:
+        msg = f"PnP: expected a pose from {len(obj)} corners, OpenCV found none"
+        raise SolverError(msg)
+    rvec, tvec = cv2.solvePnPRefineLM(obj, img, k, dist, rvec, tvec)
+    return Pose.from_rotvec(np.asarray(rvec).reshape(3), np.asarray(tvec).reshape(3))
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class PnPResolution:
     """The branch chosen per frame by `resolve_pnp`.
@@ -254,15 +289,8 @@ def resolve_pnp(
     """
     setup = Setup.parse(setup)
     n = len(candidates)
-    if len(base_T_flange) != n:
-        msg = (
-            f"base_T_flange and candidates: expected equal lengths, got {len(base_T_flange)} "
-            f"and {n}"
-        )
-        raise InvalidInputError(msg)
-    if n < MIN_FRAMES:
-        msg = f"expected >= {MIN_FRAMES} frames to resolve PnP branches, got {n}"
-        raise DegenerateMotionError(msg, rotation_spread_rad=0.0, n_pairs=n * (n - 1) // 2)
+    require_equal_lengths(base_T_flange, candidates, other_name="candidates")
+    require_frames(n, what="frames to resolve PnP branches")
     chain = chain_poses(setup, base_T_flange)
     ambiguous = tuple(i for i, c in enumerate(candidates) if c.ambiguous)
     branch = [0] * n
@@ -384,17 +412,10 @@ def resolve_symmetric_flips(
     """
     setup = Setup.parse(setup)
     n = len(detections)
-    if len(base_T_flange) != n:
-        msg = (
-            f"base_T_flange and detections: expected equal lengths, got {len(base_T_flange)} "
-            f"and {n}"
-        )
-        raise InvalidInputError(msg)
+    require_equal_lengths(base_T_flange, detections, other_name="detections")
     if not target.symmetric:
         return FlipResolution(detections=tuple(detections), flipped_indices=())
-    if n < MIN_FRAMES:
-        msg = f"expected >= {MIN_FRAMES} frames to resolve symmetric flips, got {n}"
-        raise DegenerateMotionError(msg, rotation_spread_rad=0.0, n_pairs=n * (n - 1) // 2)
+    require_frames(n, what="frames to resolve symmetric flips")
     chain = chain_poses(setup, base_T_flange)
     flipped_dets = [target.flip_detection(d) for d in detections]
     options = [
@@ -448,6 +469,7 @@ __all__ = [
     "PnPCandidates",
     "PnPResolution",
     "pnp_candidates",
+    "pnp_pose",
     "resolve_pnp",
     "resolve_symmetric_flips",
 ]

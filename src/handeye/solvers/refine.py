@@ -10,7 +10,7 @@ Behaviour (viam-labs/opencv, `hybrid` and `reprojection` are the same code there
 3. Residuals: every corner's predicted minus detected pixel through `C_i = X^-1 G_i^-1 Y`
    with the measured robot pose (robot exact), both coordinates stacked.
 4. `scipy.optimize.least_squares(method="trf", loss="huber", f_scale=1 px)`; scipy's Huber acts
-   on each scalar residual. Jacobians are analytic (`handeye.solvers._bundle_model`).
+   on each scalar residual. Jacobians are analytic (the bundle model, `handeye.solvers.bundle`).
 5. Diagnostics as the seed's `refinement` block: `rmse_pixels` (RMS over all scalar residuals),
    `per_pose_rmse_pixels`, `iterations` (function evaluations), `success`, `message`; plus the
    mount covariance of this model, `s^2 (J^T J)^-1` with `s^2 = SSR / (m - n)` (optimistic when
@@ -35,11 +35,20 @@ from scipy.optimize import least_squares
 from handeye._arrays import readonly
 from handeye._types import FloatArray, Mat6, Vec3
 from handeye.camera import CameraModel
-from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
+from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers import _bundle_model as bm
-from handeye.solvers.bundle import pnp_pose
+from handeye.solvers.bundle import mount_covariance_from_information
+from handeye.solvers.bundle._model import ModelData, ModelState, build_data, linearize
+from handeye.solvers.bundle._so3 import right_jacobian
+from handeye.solvers.chain import (
+    consensus_pose,
+    require_equal_lengths,
+    require_frames,
+    target_poses,
+)
+from handeye.solvers.classic import solve_classic
+from handeye.solvers.pnp import pnp_pose
 from handeye.targets.base import Detection
 
 logger = logging.getLogger(__name__)
@@ -50,8 +59,8 @@ HUBER_PX = 1.0
 MAX_NFEV = 200
 """The seed's evaluation limit."""
 
-MIN_FRAMES = 3
-"""Fewest frames the refinement accepts (as the seed)."""
+FRAME_WARN_FACTOR = 3.0
+"""Frames whose reprojection RMS exceeds this multiple of the median get a warning."""
 
 
 class RefineSolver(str, Enum):
@@ -112,10 +121,95 @@ class RefinementResult:
         }
 
 
-def _consensus(setup: Setup, base_T_flange: Sequence[Pose], cams: Sequence[Pose], x: Pose) -> Pose:
-    from handeye.solvers.bundle import _consensus_target
+def _frames_with_corners(
+    base_T_flange: Sequence[Pose], detections: Sequence[Detection], huber_px: float, max_nfev: int
+) -> list[int]:
+    """Check the inputs; return the frames that have corners.
 
-    return _consensus_target(setup, base_T_flange, cams, x)
+    Raises:
+        InvalidInputError: If the inputs are malformed.
+        DegenerateMotionError: With fewer than `MIN_FRAMES` frames with corners.
+    """
+    require_equal_lengths(base_T_flange, detections, other_name="detections")
+    if not (huber_px > 0.0) or max_nfev < 1:
+        msg = f"refinement: expected huber_px > 0 and max_nfev >= 1, got {huber_px}, {max_nfev}"
+        raise InvalidInputError(msg)
+    frames = [i for i, d in enumerate(detections) if isinstance(d, Detection) and len(d) > 0]
+    require_frames(len(frames), what="frames with corners", context="refinement")
+    for i, d in enumerate(detections):
+        if not isinstance(d, Detection):
+            msg = f"detections[{i}]: expected a Detection, got {type(d).__name__}"
+            raise InvalidInputError(msg)
+    return frames
+
+
+def _least_squares(
+    data: ModelData, start: ModelState, huber_px: float, max_nfev: int
+) -> tuple[ModelState, Any]:
+    """Run scipy's robust least squares on the 12 increments of X and Y about `start`.
+
+    Returns:
+        (the refined state, scipy's result).
+
+    Raises:
+        SolverError: If scipy fails.
+    """
+    zeros = np.zeros((data.n_frames, 6))
+
+    def at(x: FloatArray) -> ModelState:
+        return start.retract(x, zeros)
+
+    def fun(x: FloatArray) -> FloatArray:
+        return np.asarray(linearize(data, at(x), jacobian=False).pix_res.reshape(-1))
+
+    def jac(x: FloatArray) -> FloatArray:
+        lin = linearize(data, at(x))
+        if lin.pix_jg is None:
+            msg = "refinement: Jacobian unavailable"
+            raise SolverError(msg)
+        # Chart about the start: R = Exp(w) R0, so d/dw = (left twist Jacobian) J_l(w) with
+        # J_l(w) = J_r(w)^T.
+        chart = np.eye(12)
+        chart[0:3, 0:3] = right_jacobian(x[0:3]).T
+        chart[6:9, 6:9] = right_jacobian(x[6:9]).T
+        return np.asarray(lin.pix_jg.reshape(-1, 12) @ chart)
+
+    try:
+        sol = least_squares(
+            fun,
+            np.zeros(12),
+            jac=jac,
+            method="trf",
+            loss="huber",
+            f_scale=huber_px,
+            x_scale="jac",
+            max_nfev=max_nfev,
+        )
+    except (ValueError, np.linalg.LinAlgError) as err:
+        msg = f"refinement: least squares failed: {err}"
+        raise SolverError(msg) from err
+    return at(np.asarray(sol.x)), sol
+
+
+def _mount_covariance(data: ModelData, state: ModelState) -> tuple[Mat6, FloatArray]:
+    """`s^2 (J^T J)^-1` mount block with `s^2 = SSR / (m - 12)`, and the pixel residuals.
+
+    Raises:
+        SolverError: If `J^T J` is singular.
+    """
+    lin = linearize(data, state)
+    if lin.pix_jg is None:
+        msg = "refinement: Jacobian unavailable"
+        raise SolverError(msg)
+    res = lin.pix_res
+    j = lin.pix_jg.reshape(-1, 12)
+    s2 = float(np.sum(res**2)) / max(res.size - 12, 1)
+    try:
+        cov = mount_covariance_from_information(j.T @ j, scale=s2)
+    except SolverError as err:
+        msg = f"refinement: {err}"
+        raise SolverError(msg) from None
+    return cov, res
 
 
 def refine_reprojection(
@@ -154,104 +248,29 @@ def refine_reprojection(
         SolverError: If the least-squares problem is singular.
     """
     setup = Setup.parse(setup)
-    if len(base_T_flange) != len(detections):
-        msg = (
-            f"base_T_flange and detections: expected equal lengths, got {len(base_T_flange)} "
-            f"and {len(detections)}"
-        )
-        raise InvalidInputError(msg)
-    if not (huber_px > 0.0) or max_nfev < 1:
-        msg = f"refinement: expected huber_px > 0 and max_nfev >= 1, got {huber_px}, {max_nfev}"
-        raise InvalidInputError(msg)
-    frames = [i for i, d in enumerate(detections) if isinstance(d, Detection) and len(d) > 0]
-    if len(frames) < MIN_FRAMES:
-        msg = f"refinement: expected >= {MIN_FRAMES} frames with corners, got {len(frames)}"
-        raise DegenerateMotionError(
-            msg, rotation_spread_rad=0.0, n_pairs=len(frames) * (len(frames) - 1) // 2
-        )
-    for i, d in enumerate(detections):
-        if not isinstance(d, Detection):
-            msg = f"detections[{i}]: expected a Detection, got {type(d).__name__}"
-            raise InvalidInputError(msg)
+    frames = _frames_with_corners(base_T_flange, detections, huber_px, max_nfev)
+    flange = [base_T_flange[i] for i in frames]
     if init_target is None:
         cams = (
             [camera_T_target[i] for i in frames]
             if camera_T_target is not None
             else [pnp_pose(camera, detections[i]) for i in frames]
         )
-        init_target = _consensus(setup, [base_T_flange[i] for i in frames], cams, init_mount)
-    data = bm.build_data(
-        setup, [base_T_flange[i] for i in frames], [detections[i] for i in frames], camera
-    )
-    state0 = bm.ModelState.from_poses(init_mount, init_target, data.n_frames)
-    zeros = np.zeros((data.n_frames, 6))
-
-    def at(x: FloatArray) -> bm.ModelState:
-        return state0.retract(x, zeros)
-
-    def fun(x: FloatArray) -> FloatArray:
-        return np.asarray(bm.linearize(data, at(x), jacobian=False).pix_res.reshape(-1))
-
-    def jac(x: FloatArray) -> FloatArray:
-        lin = bm.linearize(data, at(x))
-        if lin.pix_jg is None:
-            msg = "refinement: Jacobian unavailable"
-            raise SolverError(msg)
-        # Chart about the start: R = Exp(w) R0, so d/dw = (left twist Jacobian) J_l(w) with
-        # J_l(w) = J_r(w)^T.
-        chart = np.eye(12)
-        chart[0:3, 0:3] = bm.right_jacobian(x[0:3]).T
-        chart[6:9, 6:9] = bm.right_jacobian(x[6:9]).T
-        return np.asarray(lin.pix_jg.reshape(-1, 12) @ chart)
-
-    try:
-        sol = least_squares(
-            fun,
-            np.zeros(12),
-            jac=jac,
-            method="trf",
-            loss="huber",
-            f_scale=huber_px,
-            x_scale="jac",
-            max_nfev=max_nfev,
-        )
-    except (ValueError, np.linalg.LinAlgError) as err:
-        msg = f"refinement: least squares failed: {err}"
-        raise SolverError(msg) from err
-    state = at(np.asarray(sol.x))
-    lin = bm.linearize(data, state)
-    res = lin.pix_res
-    m = res.size
-    rmse = float(np.sqrt(np.mean(res**2)))
-    counts = data.corners_per_frame()
-    sq = np.add.reduceat(np.sum(res**2, axis=1), data.corner_starts)
-    per_frame = np.sqrt(sq / (2.0 * counts[data.pixel_frames]))
+        init_target = consensus_pose(target_poses(setup, flange, cams, init_mount))
+    data = build_data(setup, flange, [detections[i] for i in frames], camera)
+    start = ModelState.from_poses(init_mount, init_target, data.n_frames)
+    state, sol = _least_squares(data, start, huber_px, max_nfev)
+    mount_cov, res = _mount_covariance(data, state)
+    per_frame = data.frame_rms_px(res)
     per_frame_all = [float("nan")] * len(detections)
     for k, i in enumerate(frames):
         per_frame_all[i] = float(per_frame[k])
-    if lin.pix_jg is None:
-        msg = "refinement: Jacobian unavailable"
-        raise SolverError(msg)
-    j = lin.pix_jg.reshape(-1, 12)
-    jtj = j.T @ j
-    dof = max(m - 12, 1)
-    s2 = float(np.sum(res**2)) / dof
-    try:
-        from handeye.solvers._lm import solve_spd
-
-        cov = s2 * solve_spd(jtj, np.eye(12))
-    except SolverError as err:
-        msg = f"refinement: {err}"
-        raise SolverError(msg) from None
-    mount_cov = 0.5 * (cov[:6, :6] + cov[:6, :6].T)
-    warnings: list[str] = []
     median = float(np.median(per_frame))
-    for k, i in enumerate(frames):
-        if per_frame[k] > 3.0 * median:
-            warnings.append(
-                f"frame {i}: reprojection RMS {per_frame[k]:.3g} px is > 3x the median "
-                f"({median:.3g} px)"
-            )
+    warnings = tuple(
+        f"frame {i}: reprojection RMS {per_frame[k]:.3g} px is > 3x the median ({median:.3g} px)"
+        for k, i in enumerate(frames)
+        if per_frame[k] > FRAME_WARN_FACTOR * median
+    )
     for w in warnings:
         logger.warning("%s: %s", solver.value, w)
     return RefinementResult(
@@ -260,7 +279,7 @@ def refine_reprojection(
         mount=state.mount,
         target_pose=state.target_pose,
         init_mount=init_mount,
-        rmse_px=rmse,
+        rmse_px=float(np.sqrt(np.mean(res**2))),
         per_frame_rmse_px=tuple(per_frame_all),
         iterations=int(sol.nfev),
         success=bool(sol.status > 0),
@@ -268,7 +287,7 @@ def refine_reprojection(
         covariance=mount_cov,
         std_rot_rad=np.sqrt(np.maximum(np.diag(mount_cov)[:3], 0.0)),
         std_trans_m=np.sqrt(np.maximum(np.diag(mount_cov)[3:], 0.0)),
-        warnings=tuple(warnings),
+        warnings=warnings,
     )
 
 
@@ -305,8 +324,6 @@ def solve_hybrid(
         DegenerateMotionError: Too few frames or degenerate motions.
         SolverError: If the closed form or the refinement fails.
     """
-    from handeye.solvers.classic import solve_classic
-
     setup = Setup.parse(setup)
     if camera_T_target is None:
         camera_T_target = [pnp_pose(camera, d) for d in detections]

@@ -3,7 +3,7 @@
 These solve the mount and the target pose together from absolute poses (no relative motions).
 
 Conventions:
-    The chain is `Y = G_i @ X @ C_i` (see `handeye.solvers._common`). Rearranged,
+    The chain is `Y = G_i @ X @ C_i` (see `handeye.solvers.chain`). Rearranged,
     `C_i @ inv(Y) = inv(X) @ inv(G_i)`, which is OpenCV's `A_i X' = Z' B_i` with
 
     - `A_i` = `R/t_world2cam` = `C_i = camera_T_target[i]` (OpenCV's "world" is the target),
@@ -21,19 +21,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import cv2
-import numpy as np
 
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers._common import (
-    MIN_FRAMES,
-    chain_poses,
-    check_motion,
-    pose_from_rt,
-    solved_result,
-    validate_frames,
-)
+from handeye.solvers._common import check_motion, opencv_rt, pose_from_rt, solved_result
+from handeye.solvers.chain import MIN_FRAMES, chain_poses, validate_frames
 from handeye.solvers.results import HandEyeResult, Method, MethodFamily
 
 
@@ -53,13 +46,14 @@ def robot_world_chain(
     Raises:
         SolverError: If OpenCV fails or returns non-finite values.
     """
-    inv_chain = [g.inverse() for g in chain]
+    r_cam, t_cam = opencv_rt(camera_T_target)
+    r_inv, t_inv = opencv_rt([g.inverse() for g in chain])
     try:
         r_b2w, t_b2w, r_g2c, t_g2c = cv2.calibrateRobotWorldHandEye(
-            R_world2cam=[np.array(c.rotation) for c in camera_T_target],
-            t_world2cam=[np.array(c.translation).reshape(3, 1) for c in camera_T_target],
-            R_base2gripper=[np.array(b.rotation) for b in inv_chain],
-            t_base2gripper=[np.array(b.translation).reshape(3, 1) for b in inv_chain],
+            R_world2cam=r_cam,
+            t_world2cam=t_cam,
+            R_base2gripper=r_inv,
+            t_base2gripper=t_inv,
             method=method.opencv_flag,
         )
     except cv2.error as err:

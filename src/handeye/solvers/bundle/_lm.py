@@ -25,7 +25,7 @@ import numpy as np
 
 from handeye._types import FloatArray
 from handeye.errors import SolverError
-from handeye.solvers._bundle_model import Linearization, ModelData, ModelState, linearize
+from handeye.solvers.bundle._model import Linearization, ModelData, ModelState, linearize
 
 logger = logging.getLogger(__name__)
 
@@ -135,14 +135,6 @@ class NormalEquations:
     free: FloatArray
 
 
-def _segment_sum(data: ModelData, values: FloatArray) -> FloatArray:
-    """Sum per-corner arrays (Nc, ...) into per-frame arrays (n, ...)."""
-    out = np.zeros((data.n_frames, *values.shape[1:]))
-    if values.shape[0]:
-        out[data.pixel_frames] = np.add.reduceat(values, data.corner_starts, axis=0)
-    return out
-
-
 def normal_equations(
     data: ModelData, state: ModelState, lin: Linearization, weights: Weights
 ) -> NormalEquations:
@@ -163,9 +155,9 @@ def normal_equations(
     jg2 = jg.reshape(-1, ng)
     U = jg_w.reshape(-1, ng).T @ jg2
     bg = jg_w.reshape(-1, ng).T @ lin.pix_res.reshape(-1)
-    W = _segment_sum(data, np.matmul(np.transpose(jg_w, (0, 2, 1)), jl))
-    V = _segment_sum(data, np.matmul(np.transpose(jl_w, (0, 2, 1)), jl))
-    bl = _segment_sum(data, np.einsum("cik,ci->ck", jl_w, lin.pix_res))
+    W = data.frame_sums(np.matmul(np.transpose(jg_w, (0, 2, 1)), jl))
+    V = data.frame_sums(np.matmul(np.transpose(jl_w, (0, 2, 1)), jl))
+    bl = data.frame_sums(np.einsum("cik,ci->ck", jl_w, lin.pix_res))
     if data.n_poses:
         info = weights.pose_info
         pjg = lin.pose_jg
@@ -203,8 +195,8 @@ def frame_reduced_blocks(
     w = neq.pixel_weights / weights.pixel_sigma_px**2
     jg_w = lin.pix_jg * w[:, None, None]
     u_c = np.matmul(np.transpose(jg_w, (0, 2, 1)), lin.pix_jg)
-    ui = _segment_sum(data, u_c)
-    bgi = _segment_sum(data, np.einsum("cig,ci->cg", jg_w, lin.pix_res))
+    ui = data.frame_sums(u_c)
+    bgi = data.frame_sums(np.einsum("cig,ci->cg", jg_w, lin.pix_res))
     if data.n_poses:
         info = weights.pose_info
         pjg_w = lin.pose_jg * info[None, :, None]

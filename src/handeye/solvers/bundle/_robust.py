@@ -19,15 +19,16 @@ free-fit pixel sigma above `PIXEL_OUTLIER_FACTOR` times the pixel noise with a c
 p-value below the same threshold.
 
 Rejection is one frame at a time, worst first, refitting in between, keeping at least
-`MIN_FRAMES_KEPT` frames and never more than `MAX_REJECT_FRACTION` of them; frames still failing
+`MIN_FRAMES` frames (`handeye.solvers.chain`) and never more than `MAX_REJECT_FRACTION` of them; frames still failing
 at that cap stay in and are reported as suspect with a warning.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from enum import Enum
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,21 +36,22 @@ from scipy import stats
 
 from handeye._types import FloatArray
 from handeye.geometry import Pose
-from handeye.solvers import _bundle_model as bm
-from handeye.solvers._bundle_model import (
-    ModelData,
-    ModelState,
-    corrections_from_poses,
-    linearize,
-)
-from handeye.solvers._lm import (
+from handeye.solvers.bundle._lm import (
     NormalEquations,
     Weights,
     covariance_blocks,
     huber_weights,
     normal_equations,
 )
-from handeye.solvers.noise import NoiseFit, huber_consistency, run_fit
+from handeye.solvers.bundle._model import (
+    ModelData,
+    ModelState,
+    corrections_from_poses,
+    linearize,
+)
+from handeye.solvers.bundle._noise import NoiseFit, huber_consistency, linearize_fit, run_fit
+from handeye.solvers.bundle._types import FrameReason
+from handeye.solvers.chain import MIN_FRAMES
 
 BoolArray = NDArray[np.bool_]
 
@@ -61,9 +63,6 @@ MEDIAN_FACTOR = 6.0
 
 PIXEL_OUTLIER_FACTOR = 3.0
 """A frame's own pixel sigma must exceed this multiple of the pixel noise to count as bad."""
-
-MIN_FRAMES_KEPT = 3
-"""Fewest frames left after rejection."""
 
 MAX_REJECT_FRACTION = 1.0 / 3.0
 """Largest fraction of frames rejected automatically."""
@@ -79,16 +78,6 @@ FREE_FIT_STEP_TOL = 1e-7
 
 LOOSE_PRIOR_SIGMA = 1e6
 """Prior sigma used to switch every correction component on when assembling frame blocks."""
-
-
-class FrameReason(str, Enum):
-    """Why a frame is (not) used."""
-
-    OK = "ok"
-    ROBOT_POSE = "robot-pose-disagrees"
-    PIXELS = "pixel-residual"
-    NO_CORNERS = "no-corners"
-    SUSPECT = "suspect-kept"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
@@ -118,16 +107,6 @@ class FrameTests:
     tested: BoolArray
     obs_covariance: FloatArray
     leverage: FloatArray
-
-
-def frame_rms(data: ModelData, residuals: FloatArray) -> FloatArray:
-    """Pixel RMS per coordinate per frame (NaN without corners)."""
-    counts = data.corners_per_frame()
-    sq = np.zeros(data.n_frames)
-    if data.n_corners:
-        sq[data.pixel_frames] = np.add.reduceat(np.sum(residuals**2, axis=1), data.corner_starts)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.asarray(np.where(counts > 0, np.sqrt(sq / (2.0 * counts)), np.nan))
 
 
 def free_corrections(
@@ -172,10 +151,7 @@ def free_corrections(
             break
     norms = np.linalg.norm(lin.pix_res, axis=1)
     w = huber_weights(norms, k)
-    ssr = np.zeros(data.n_frames)
-    if data.n_corners:
-        ssr[pix] = np.add.reduceat(w * norms**2, data.corner_starts)
-    return delta, ssr, frame_rms(data, lin.pix_res)
+    return delta, data.frame_sums(w * norms**2), data.frame_rms_px(lin.pix_res)
 
 
 def frame_tests(
@@ -200,7 +176,7 @@ def frame_tests(
     n = data.n_frames
     delta_free, ssr, free_rms = free_corrections(data, state, weights, start)
     lin = linearize(data, state)
-    fit_rms = frame_rms(data, lin.pix_res)
+    fit_rms = data.frame_rms_px(lin.pix_res)
     loose = Weights(
         pixel_sigma_px=weights.pixel_sigma_px,
         huber_k=weights.huber_k,
@@ -242,14 +218,6 @@ def frame_tests(
         obs_covariance=v_inv,
         leverage=prop,
     )
-
-
-def mahalanobis_sq(vectors: FloatArray, covariances: FloatArray) -> FloatArray:
-    """`v_i^T C_i^-1 v_i` for stacks (n, k) and (n, k, k), solved after Jacobi scaling."""
-    d = np.sqrt(np.maximum(np.diagonal(covariances, axis1=1, axis2=2), 1e-300))
-    scaled = covariances / (d[:, :, None] * d[:, None, :])
-    z = vectors / d
-    return np.asarray(np.einsum("ni,ni->n", z, np.linalg.solve(scaled, z[..., None])[..., 0]))
 
 
 MAX_LEVERAGE = 0.95
@@ -368,51 +336,15 @@ def failing_frames(
 
 
 def max_rejections(n_frames: int) -> int:
-    """Most frames the automatic rejection may remove from `n_frames`."""
-    return max(0, min(math.floor(MAX_REJECT_FRACTION * n_frames), n_frames - MIN_FRAMES_KEPT))
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class FrameStatus:
-    """One frame's use and the evidence behind it.
-
-    Attributes:
-        index: Frame index in the input.
-        used: Whether the frame is in the final fit.
-        reason: `ok`, or why it was rejected / is suspect.
-        message: One-line explanation.
-        correction_trans_m: Norm of the robot translation correction the frame's own
-            observations ask for (free fit, X and Y fixed), metres.
-        correction_rot_rad: Norm of that rotation correction, radians.
-        mahalanobis_sq: Its squared Mahalanobis distance under the noise model (chi-square, 6).
-        log_p_value: Natural log of the robot test's p-value.
-        rmse_px: Pixel RMS per coordinate under the final fit (with the frame's estimated
-            robot correction when used, through the measured pose otherwise); None for pose-only.
-        chain_rmse_px: Pixel RMS through the measured robot pose (no correction); None for
-            pose-only.
-        pnp_rmse_px: Pixel RMS of the frame's own best pose (PnP floor); None for pose-only.
-    """
-
-    index: int
-    used: bool
-    reason: FrameReason
-    message: str
-    correction_trans_m: float
-    correction_rot_rad: float
-    mahalanobis_sq: float
-    log_p_value: float
-    rmse_px: float | None
-    chain_rmse_px: float | None
-    pnp_rmse_px: float | None
+    """Most frames the automatic rejection may remove from `n_frames` (keeping `MIN_FRAMES`)."""
+    return max(0, min(math.floor(MAX_REJECT_FRACTION * n_frames), n_frames - MIN_FRAMES))
 
 
 def fit_frame_tests(
-    fit: NoiseFit, pnp_local: dict[int, Pose], previous: FrameTests | None = None
+    fit: NoiseFit, pnp_local: Mapping[int, Pose], previous: FrameTests | None = None
 ) -> FrameTests:
     """Frame tests at the current fit (free fits start from `previous` when it matches)."""
-    weights = fit.levels.weights(fit.huber_k)
-    lin = bm.linearize(fit.data, fit.state)
-    neq = normal_equations(fit.data, fit.state, lin, weights)
+    weights, _, neq = linearize_fit(fit)
     s_inv, _, _ = covariance_blocks(neq)
     if previous is not None and previous.correction.shape[0] == fit.data.n_frames:
         start = previous.correction
@@ -429,15 +361,18 @@ ROBUST_TOL = 0.1
 
 
 def screen_robot_noise(
-    fit: NoiseFit, robot_estimated: set[str], pnp_local: dict[int, Pose], max_iterations: int
-) -> FrameTests:
+    fit: NoiseFit,
+    robot_estimated: frozenset[str],
+    pnp_local: Mapping[int, Pose],
+    max_iterations: int,
+) -> tuple[NoiseFit, FrameTests]:
     """Screening stage: alternate the median-based robot sigmas and the fit (pixels fixed).
 
     The first robust sigmas come from the free corrections at the current state (the warm-up
     or the previous screening fit).
 
     Returns:
-        The frame tests at the final fit.
+        The screened fit and the frame tests at it.
     """
     tests = fit_frame_tests(fit, pnp_local)
     for _ in range(ROBUST_ITERATIONS):
@@ -452,15 +387,16 @@ def screen_robot_noise(
             abs(v - float(getattr(fit.levels, k))) / max(float(getattr(fit.levels, k)), 1e-300)
             for k, v in changes.items()
         )
-        fit.levels = fit.levels.replace(**changes)
-        run_fit(fit, max_iterations)
+        fit = run_fit(
+            dataclasses.replace(fit, levels=fit.levels.replace(**changes)), max_iterations
+        )
         tests = fit_frame_tests(fit, pnp_local, tests)
         if worst < ROBUST_TOL:
             break
-    return tests
+    return fit, tests
 
 
-def pnp_corrections(data: bm.ModelData, state: bm.ModelState, pnp: dict[int, Pose]) -> FloatArray:
+def pnp_corrections(data: ModelData, state: ModelState, pnp: Mapping[int, Pose]) -> FloatArray:
     """Robot corrections implied by per-frame PnP poses (zero where none)."""
     out = np.zeros((data.n_frames, 6))
     if not pnp:
@@ -468,128 +404,18 @@ def pnp_corrections(data: bm.ModelData, state: bm.ModelState, pnp: dict[int, Pos
     frames = np.array(sorted(pnp), dtype=np.int64)
     c_R = np.array([pnp[int(i)].rotation for i in frames])
     c_t = np.array([pnp[int(i)].translation for i in frames])
-    out[frames] = bm.corrections_from_poses(data, state, frames, c_R, c_t)
+    out[frames] = corrections_from_poses(data, state, frames, c_R, c_t)
     return out
-
-
-# ---- the solver ---------------------------------------------------------------------------
-def frame_statuses(
-    *,
-    data_all: bm.ModelData,
-    fit: NoiseFit,
-    active: list[int],
-    empty: list[int],
-    rejected: dict[int, tuple[FrameReason, FrameTests, int]],
-    suspects: dict[int, FrameReason],
-    final_tests: FrameTests,
-    pnp: dict[int, Pose],
-) -> tuple[FrameStatus, ...]:
-    """Status and evidence of every input frame."""
-    n_all = data_all.n_frames
-    # Chain residuals of every frame through its measured pose at the final X, Y.
-    chain_state = fit.state.with_delta(np.zeros((n_all, 6)))
-    if fit.state.intrinsics is not None:
-        chain_state = bm.ModelState(
-            x_R=chain_state.x_R,
-            x_t=chain_state.x_t,
-            y_R=chain_state.y_R,
-            y_t=chain_state.y_t,
-            delta=chain_state.delta,
-            intrinsics=fit.state.intrinsics,
-        )
-    chain_lin = bm.linearize(data_all, chain_state, jacobian=False)
-    from handeye.solvers.robust import frame_rms
-
-    chain_rms = frame_rms(data_all, chain_lin.pix_res)
-    fit_lin = bm.linearize(fit.data, fit.state, jacobian=False)
-    fit_rms = frame_rms(fit.data, fit_lin.pix_res)
-    local_of = {i: k for k, i in enumerate(active)}
-    out: list[FrameStatus] = []
-
-    def _opt(value: float) -> float | None:
-        return float(value) if np.isfinite(value) else None
-
-    for i in range(n_all):
-        if i in empty:
-            out.append(
-                FrameStatus(
-                    index=i,
-                    used=False,
-                    reason=FrameReason.NO_CORNERS,
-                    message="no corners detected",
-                    correction_trans_m=0.0,
-                    correction_rot_rad=0.0,
-                    mahalanobis_sq=0.0,
-                    log_p_value=0.0,
-                    rmse_px=None,
-                    chain_rmse_px=None,
-                    pnp_rmse_px=None,
-                )
-            )
-            continue
-        if i in local_of:
-            k = local_of[i]
-            tests, row = final_tests, k
-            reason = suspects.get(i, FrameReason.OK)
-            reason = FrameReason.SUSPECT if i in suspects else reason
-            used = True
-            rmse = _opt(fit_rms[k])
-        else:
-            why, tests, row = rejected[i]
-            reason = why
-            used = False
-            rmse = _opt(chain_rms[i])
-        d = tests.correction[row]
-        corr_t = float(np.linalg.norm(d[3:]))
-        corr_r = float(np.linalg.norm(d[:3]))
-        m2 = float(tests.mahalanobis_sq[row])
-        log_p = float(tests.log_p_robot[row])
-        pnp_rms = _opt(tests.free_rmse_px[row])
-        if reason is FrameReason.OK:
-            message = "consistent with the other frames"
-        elif reason is FrameReason.PIXELS:
-            message = (
-                f"own pose fit leaves {pnp_rms if pnp_rms is not None else float('nan'):.3g} px "
-                f"RMS, far above the other frames' (bad detection?)"
-            )
-        else:
-            verb = "rejected" if not used else "kept although it"
-            message = (
-                f"{verb}: robot pose disagrees with the rest, needs a {corr_t:.4g} m / "
-                f"{corr_r:.4g} rad correction (m^2 = {m2:.1f}, log p = {log_p:.1f})"
-            )
-        out.append(
-            FrameStatus(
-                index=i,
-                used=used,
-                reason=reason,
-                message=message,
-                correction_trans_m=corr_t,
-                correction_rot_rad=corr_r,
-                mahalanobis_sq=m2,
-                log_p_value=log_p,
-                rmse_px=rmse,
-                chain_rmse_px=_opt(chain_rms[i]),
-                pnp_rmse_px=pnp_rms,
-            )
-        )
-    return tuple(out)
 
 
 __all__ = [
     "MAX_REJECT_FRACTION",
-    "MIN_FRAMES_KEPT",
     "OUTLIER_ALPHA",
-    "FrameReason",
-    "FrameStatus",
     "FrameTests",
     "failing_frames",
     "fit_frame_tests",
-    "frame_rms",
-    "frame_statuses",
     "frame_tests",
     "free_corrections",
-    "mahalanobis_sq",
     "max_rejections",
     "pnp_corrections",
     "residual_mahalanobis_sq",

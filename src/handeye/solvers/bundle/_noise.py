@@ -1,4 +1,4 @@
-"""Noise levels of the bundle adjustment: variance components and the robot-noise model choice.
+"""Noise levels of the bundle adjustment: variance components iterated with the fit.
 
 Method (Foerstner / Helmert variance-component estimation, iterated with the fit):
 
@@ -13,14 +13,14 @@ and its variance is re-estimated as `sigma_g^2 <- v_g^T v_g / r_g` (v: the group
 The fit and the estimates are alternated until they stop changing. Details:
 
 - The robot groups' traces come from the diagonal 6x6 blocks of `N^-1` for each frame's
-  correction (Schur complement, `handeye.solvers._lm.covariance_blocks`); the pixel group's
+  correction (Schur complement, `._lm.covariance_blocks`); the pixel group's
   trace is what remains of `n_params`.
 - Pixels carry a Huber loss (threshold `k sigma`, on each corner's 2-vector norm); their
   estimate uses the weighted residuals `sum w_c |e_c|^2` divided by `kappa(k) r_px`, where
   `kappa(k) = (E[s^2; s < k] + k E[s; s > k]) / 2` for a Rayleigh-distributed `s` makes the
   estimate consistent for Gaussian noise.
 - The fixed-point map converges linearly, slowly for a group the data barely resolve (rate
-  about `1 - r_g / n_g`), so it starts from robust estimates (`handeye.solvers.robust`).
+  about `1 - r_g / n_g`), so it starts from robust estimates (`._robust`).
 - A robot group whose redundancy share `r_g / n_g` falls below `EXACT_REDUNDANCY_SHARE` (the
   pixels cannot see that noise) or whose sigma falls below the floor is declared exact
   (`sigma = 0`: the correction component is fixed at zero).
@@ -29,7 +29,7 @@ The fit and the estimates are alternated until they stop changing. Details:
   (expected 1; `c^2 = ROBUST_FRAME_C2`), a Huber-type bounded-influence estimate:
   `sigma^2 = sum w_i |d_i|^2 / sum w_i r_{g,i}`.
 
-The robot-noise model choice by cross-validation lives in `handeye.solvers._selection`.
+The robot-noise model choice by cross-validation lives in `._selection`.
 
 Robot noise and pose-only-observation noise are confounded frame by frame (both are a 6-DoF
 error per frame); with pose-only data the robot noise stays at its given value (default exact).
@@ -37,17 +37,16 @@ error per frame); with pose-only data the robot noise stays at its given value (
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import stats
 
 from handeye._types import FloatArray
-from handeye.errors import InvalidInputError
-from handeye.solvers import _bundle_model as bm
-from handeye.solvers._bundle_model import Linearization, ModelData, ModelState
-from handeye.solvers._lm import (
+from handeye.solvers.bundle._lm import (
     COST_RTOL,
     LOOSE_COST_RTOL,
     LMInfo,
@@ -57,22 +56,8 @@ from handeye.solvers._lm import (
     levenberg_marquardt,
     normal_equations,
 )
-
-PIXEL_NOISE_FLOOR_PX = 1e-4
-"""Smallest pixel noise used in the weights (noise-free data; keeps the pixel and robot
-information within ~1e10 of each other so that the Schur complement stays accurate)."""
-
-POSE_NOISE_FLOOR_RAD = 1e-10
-"""Smallest rotation noise of pose-only observations used in the weights."""
-
-POSE_NOISE_FLOOR_M = 1e-10
-"""Smallest translation noise of pose-only observations used in the weights."""
-
-ROBOT_EXACT_TRANS_M = 1e-7
-"""Robot translation noise at or below this counts as exact (0.1 micrometre)."""
-
-ROBOT_EXACT_ROT_RAD = 1e-8
-"""Robot rotation noise at or below this counts as exact."""
+from handeye.solvers.bundle._model import Linearization, ModelData, ModelState, linearize
+from handeye.solvers.bundle._types import ROBOT_EXACT_ROT_RAD, ROBOT_EXACT_TRANS_M, NoiseLevels
 
 EXACT_REDUNDANCY_SHARE = 0.05
 """A robot group whose redundancy share r/n falls below this is declared exact."""
@@ -85,71 +70,6 @@ CHI2_3_MEDIAN_RATIO = float(stats.chi2.median(3) / 3.0)
 
 ROBUST_FRAME_C2 = 9.0
 """Robust variant: a frame whose `|d_i|^2 / (sigma^2 r_i)` exceeds this is down-weighted."""
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class NoiseLevels:
-    """Standard deviations of the bundle's noise model (per coordinate or axis).
-
-    Attributes:
-        pixel_noise_px: Corner detection noise, pixels per coordinate.
-        robot_trans_noise_m: Robot flange translation noise per axis (flange frame), metres;
-            0 means the robot translation is treated as exact.
-        robot_rot_noise_rad: Robot flange rotation noise per axis (flange frame), radians;
-            0 means exact.
-        pose_trans_noise_m: Translation noise of pose-only observations (`camera_T_target`
-            expressed in the target frame), metres per axis.
-        pose_rot_noise_rad: Rotation noise of pose-only observations, radians per axis.
-    """
-
-    pixel_noise_px: float = 0.5
-    robot_trans_noise_m: float = 0.0
-    robot_rot_noise_rad: float = 0.0
-    pose_trans_noise_m: float = 1e-3
-    pose_rot_noise_rad: float = 1e-3
-
-    def __post_init__(self) -> None:
-        for name in (
-            "pixel_noise_px",
-            "robot_trans_noise_m",
-            "robot_rot_noise_rad",
-            "pose_trans_noise_m",
-            "pose_rot_noise_rad",
-        ):
-            value = float(getattr(self, name))
-            if not math.isfinite(value) or value < 0.0:
-                msg = f"noise levels: expected {name} finite and >= 0, got {value!r}"
-                raise InvalidInputError(msg)
-            object.__setattr__(self, name, value)
-
-    @property
-    def robot_exact(self) -> bool:
-        """True when both robot noise levels are zero."""
-        return self.robot_trans_noise_m == 0.0 and self.robot_rot_noise_rad == 0.0
-
-    def weights(self, huber_k: float) -> Weights:
-        """The normal equations' view of these levels (floors applied)."""
-        r = self.robot_rot_noise_rad if self.robot_rot_noise_rad > ROBOT_EXACT_ROT_RAD else 0.0
-        t = self.robot_trans_noise_m if self.robot_trans_noise_m > ROBOT_EXACT_TRANS_M else 0.0
-        return Weights(
-            pixel_sigma_px=max(self.pixel_noise_px, PIXEL_NOISE_FLOOR_PX),
-            huber_k=huber_k,
-            pose_sigma_rad=max(self.pose_rot_noise_rad, POSE_NOISE_FLOOR_RAD),
-            pose_sigma_m=max(self.pose_trans_noise_m, POSE_NOISE_FLOOR_M),
-            robot_sigma=(r, r, r, t, t, t),
-        )
-
-    def replace(self, **changes: float) -> NoiseLevels:
-        """Return a copy with some levels changed."""
-        values = {
-            "pixel_noise_px": self.pixel_noise_px,
-            "robot_trans_noise_m": self.robot_trans_noise_m,
-            "robot_rot_noise_rad": self.robot_rot_noise_rad,
-            "pose_trans_noise_m": self.pose_trans_noise_m,
-            "pose_rot_noise_rad": self.pose_rot_noise_rad,
-        }
-        values.update(changes)
-        return NoiseLevels(**values)
 
 
 def huber_consistency(k: float) -> float:
@@ -262,7 +182,7 @@ def variance_components(
 
 def updated_levels(
     levels: NoiseLevels,
-    estimates: dict[str, GroupEstimate],
+    estimates: Mapping[str, GroupEstimate],
     estimate: frozenset[str],
 ) -> tuple[NoiseLevels, float]:
     """Apply the update to the groups in `estimate`.
@@ -299,87 +219,130 @@ def updated_levels(
     return levels.replace(**changes), worst
 
 
-def redundancy_shares(estimates: dict[str, GroupEstimate]) -> dict[str, float]:
-    """`r_g / n_g` per group (how much of a group's information is its own)."""
-    return {k: v.redundancy / max(v.n_obs, 1) for k, v in estimates.items()}
-
-
-def as_array(levels: NoiseLevels) -> FloatArray:
-    """Robot prior standard deviations (rad x3, m x3) of a level set."""
-    r, t = levels.robot_rot_noise_rad, levels.robot_trans_noise_m
-    return np.array([r, r, r, t, t, t])
-
-
 VCE_TOL = 1e-2
 """Variance-component iterations stop when no sigma changes by more than this fraction."""
 
 
-@dataclass(slots=True)
+def robust_scale(values: FloatArray, dof: float = 3.0) -> float:
+    """Robust sigma per component from squared norms of dof-vectors (median based)."""
+    if values.size == 0:
+        return 0.0
+    ratio = CHI2_3_MEDIAN_RATIO if dof == 3.0 else 1.0
+    return math.sqrt(max(float(np.median(values)) / (dof * ratio), 0.0))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class NoiseFit:
-    """Mutable bookkeeping of one solve: data, state, levels and what is being estimated."""
+    """One fit with its noise model: data, state, levels and which levels are estimated.
 
-    """Mutable bookkeeping of one solve (internal)."""
+    Attributes:
+        data: Observations of the frames in the fit.
+        state: The current estimate.
+        levels: The current noise levels.
+        estimate: Names of the levels still re-estimated from the data.
+        huber_k: Huber threshold in units of the pixel noise.
+        iterations: Levenberg-Marquardt iterations spent on this fit so far.
+        info: Outcome of the last Levenberg-Marquardt run (None before the first).
+        groups: The last variance-component estimates, by level name.
+    """
 
-    data: bm.ModelData
-    state: bm.ModelState
+    data: ModelData
+    state: ModelState
     levels: NoiseLevels
     estimate: frozenset[str]
     huber_k: float
     iterations: int = 0
     info: LMInfo | None = None
-    groups: dict[str, GroupEstimate] = field(default_factory=dict)
+    groups: Mapping[str, GroupEstimate] = field(default_factory=dict)
 
 
-def run_fit(fit: NoiseFit, max_iterations: int, *, final: bool = False) -> None:
+def run_fit(fit: NoiseFit, max_iterations: int, *, final: bool = False) -> NoiseFit:
     """Levenberg-Marquardt at the fit's current levels (loose tolerance unless `final`)."""
-    fit.state, fit.info = levenberg_marquardt(
+    state, info = levenberg_marquardt(
         fit.data,
         fit.state,
         fit.levels.weights(fit.huber_k),
         max_iterations=max_iterations,
         cost_rtol=COST_RTOL if final else LOOSE_COST_RTOL,
     )
-    fit.iterations += fit.info.iterations
+    return dataclasses.replace(
+        fit, state=state, info=info, iterations=fit.iterations + info.iterations
+    )
+
+
+def linearize_fit(fit: NoiseFit) -> tuple[Weights, Linearization, NormalEquations]:
+    """The weights, linearisation and normal equations at a fit's state and levels."""
+    weights = fit.levels.weights(fit.huber_k)
+    lin = linearize(fit.data, fit.state)
+    return weights, lin, normal_equations(fit.data, fit.state, lin, weights)
+
+
+def update_levels(fit: NoiseFit, *, robust: bool) -> tuple[NoiseFit, float]:
+    """One variance-component update at the current fit (robot groups found exact leave it).
+
+    Returns:
+        (the fit with new levels and group estimates, largest relative change of a sigma).
+    """
+    weights, lin, neq = linearize_fit(fit)
+    groups = variance_components(fit.data, fit.state, lin, neq, weights, robust=robust)
+    new_levels, change = updated_levels(fit.levels, groups, fit.estimate)
+    exact = {
+        name
+        for name in fit.estimate
+        if name.startswith("robot") and float(getattr(new_levels, name)) == 0.0
+    }
+    updated = dataclasses.replace(
+        fit, groups=groups, estimate=fit.estimate - exact, levels=new_levels
+    )
+    return updated, change
+
+
+def variance_component_fits(
+    fit: NoiseFit, *, robust: bool, max_vce: int, max_iterations: int, tol: float = VCE_TOL
+) -> Iterator[NoiseFit]:
+    """Alternate fits and variance-component updates, yielding the fit after every step.
+
+    The last value is the settled fit (no sigma changes by more than `tol`, or `max_vce`
+    updates). A caller that gives up on an attempt midway (an error) keeps the last value, with
+    the iterations spent so far.
+    """
+    fit = run_fit(fit, max_iterations)
+    yield fit
+    for _ in range(max_vce):
+        if not fit.estimate:
+            break
+        fit, change = update_levels(fit, robust=robust)
+        yield fit
+        if change < tol:
+            break
+        fit = run_fit(fit, max_iterations)
+        yield fit
 
 
 def iterate_variance_components(
     fit: NoiseFit, *, robust: bool, max_vce: int, max_iterations: int, tol: float = VCE_TOL
-) -> None:
+) -> NoiseFit:
     """Alternate fits and variance-component updates until the levels settle (`tol`)."""
-    run_fit(fit, max_iterations)
-    for _ in range(max_vce):
-        if not fit.estimate:
-            break
-        weights = fit.levels.weights(fit.huber_k)
-        lin = bm.linearize(fit.data, fit.state)
-        neq = normal_equations(fit.data, fit.state, lin, weights)
-        fit.groups = variance_components(fit.data, fit.state, lin, neq, weights, robust=robust)
-        new_levels, change = updated_levels(fit.levels, fit.groups, fit.estimate)
-        exact = {
-            name
-            for name in fit.estimate
-            if name.startswith("robot") and float(getattr(new_levels, name)) == 0.0
-        }
-        fit.estimate = fit.estimate - exact
-        fit.levels = new_levels
-        if change < tol:
-            break
-        run_fit(fit, max_iterations)
+    for step in variance_component_fits(
+        fit, robust=robust, max_vce=max_vce, max_iterations=max_iterations, tol=tol
+    ):
+        fit = step
+    return fit
 
 
 __all__ = [
+    "CHI2_3_MEDIAN_RATIO",
     "EXACT_REDUNDANCY_SHARE",
-    "PIXEL_NOISE_FLOOR_PX",
-    "ROBOT_EXACT_ROT_RAD",
-    "ROBOT_EXACT_TRANS_M",
     "VCE_TOL",
     "GroupEstimate",
     "NoiseFit",
-    "NoiseLevels",
     "huber_consistency",
     "iterate_variance_components",
-    "redundancy_shares",
+    "linearize_fit",
+    "robust_scale",
     "run_fit",
+    "update_levels",
     "updated_levels",
+    "variance_component_fits",
     "variance_components",
 ]

@@ -1,4 +1,4 @@
-"""Tests of the misspecification-robust bundle covariance (`handeye.solvers._honesty`)."""
+"""Tests of the misspecification-robust bundle covariance (`handeye.solvers.bundle._honesty`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from test_bundle import _scene, _solve
 
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers._honesty import (
+from handeye.solvers.bundle._honesty import (
     JACKKNIFE_MIN_RATIO,
     MIN_JACKKNIFE_FRAMES,
     honest_covariance,

@@ -9,9 +9,10 @@ from handeye.camera import CameraModel
 from handeye.errors import SolverError
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers import _bundle_model as bm
-from handeye.solvers import _lm
-from handeye.solvers.noise import NoiseLevels, huber_consistency
+from handeye.solvers.bundle import NoiseLevels, _lm, _so3
+from handeye.solvers.bundle import _model as bm
+from handeye.solvers.bundle._noise import huber_consistency
+from handeye.solvers.chain import camera_T_target_from_chain
 from handeye.synthetic import SceneConfig, make_scene
 
 CAMERA = CameraModel.from_focal(
@@ -68,20 +69,20 @@ def test_bundle_model_so3_helpers_are_consistent() -> None:
     rng = np.random.default_rng(3)
     v = rng.normal(0.0, 1.0, (20, 3))
     v = v / np.linalg.norm(v, axis=1)[:, None] * rng.uniform(0.0, 3.0, (20, 1))
-    np.testing.assert_allclose(bm.so3_log(bm.so3_exp(v)), v, atol=1e-12)
+    np.testing.assert_allclose(_so3.so3_log(_so3.so3_exp(v)), v, atol=1e-12)
     small = rng.normal(0.0, 1e-9, (5, 3))
-    np.testing.assert_allclose(bm.so3_exp(small), np.eye(3) + bm.hat(small), atol=1e-15)
+    np.testing.assert_allclose(_so3.so3_exp(small), np.eye(3) + _so3.hat(small), atol=1e-15)
     # Exp(phi + d) ~ Exp(phi) Exp(J_r d)
     phi, d = rng.normal(0.0, 0.5, 3), rng.normal(0.0, 1e-6, 3)
-    lhs = bm.so3_exp(phi + d)
-    rhs = bm.so3_exp(phi) @ bm.so3_exp(bm.right_jacobian(phi) @ d)
+    lhs = _so3.so3_exp(phi + d)
+    rhs = _so3.so3_exp(phi) @ _so3.so3_exp(_so3.right_jacobian(phi) @ d)
     np.testing.assert_allclose(lhs, rhs, atol=1e-11)
     np.testing.assert_allclose(
-        bm.right_jacobian(phi) @ bm.right_jacobian_inv(phi), np.eye(3), atol=1e-12
+        _so3.right_jacobian(phi) @ _so3.right_jacobian_inv(phi), np.eye(3), atol=1e-12
     )
     for angle in (0.3, 2.5):
         w = np.array([angle, 0.0, 0.0])
-        np.testing.assert_allclose(bm.so3_log(bm.so3_exp(w)), w, atol=1e-12)
+        np.testing.assert_allclose(_so3.so3_log(_so3.so3_exp(w)), w, atol=1e-12)
 
 
 def test_bundle_model_corrections_from_poses_reproduce_the_chain() -> None:
@@ -196,7 +197,7 @@ def test_bundle_model_predicted_pixels_match_camera_projection() -> None:
             scene.object_points,
         )
         np.testing.assert_allclose(uv, scene.detections[0].pixels, atol=1e-8)
-        c = bm.camera_T_target_from_chain(
+        c = camera_T_target_from_chain(
             setup, scene.mount, scene.target_pose, scene.base_T_flange[1]
         )
         assert c.is_close(scene.camera_T_target_true[1], rot_tol_rad=1e-10, trans_tol_m=1e-10)

@@ -10,7 +10,6 @@ from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers import _bundle_model as bm
 from handeye.solvers.bundle import (
     BundleOptions,
     FrameReason,
@@ -18,6 +17,7 @@ from handeye.solvers.bundle import (
     pnp_pose,
     solve_bundle,
 )
+from handeye.solvers.bundle._so3 import so3_log
 from handeye.solvers.classic import solve_classic
 from handeye.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.targets.base import Detection
@@ -97,7 +97,7 @@ def test_bundle_seeded_scene_with_robot_noise_within_tolerance(setup: Setup, see
     # The error is consistent with the reported covariance (chi-square 6, generous bound).
     err = np.concatenate(
         [
-            bm.so3_log(scene.mount.rotation @ result.mount.rotation.T),
+            so3_log(scene.mount.rotation @ result.mount.rotation.T),
             scene.mount.translation - result.mount.translation,
         ]
     )

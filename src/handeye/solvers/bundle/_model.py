@@ -1,6 +1,6 @@
 """The measurement model of the hand-eye bundle adjustment: residuals and analytic Jacobians.
 
-Maths (see also `handeye.solvers.bundle`):
+Maths (see also `handeye.solvers.bundle`; SO(3) helpers in `._so3`):
 
 One chain for both setups, `Y = G_i X C_i`, so the target in the camera is
 `C_i = X^-1 G_i^-1 Y`. Eye-in-hand: `G_i = base_T_flange[i]`, `X = flange_T_camera`,
@@ -37,92 +37,25 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from handeye._types import FloatArray, IntArray
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
+from handeye.solvers.bundle._so3 import (
+    adjoint,
+    hat,
+    right_jacobian,
+    right_jacobian_inv,
+    so3_exp,
+    so3_log,
+)
+from handeye.solvers.chain import camera_T_target_from_chain, require_equal_lengths
 from handeye.targets.base import Detection
 
 N_INTRINSICS = 9
 """Refinable intrinsics: fx, fy, cx, cy, k1, k2, p1, p2, k3."""
-
-SMALL_ANGLE_RAD = 1e-7
-"""Below this angle the SO(3) series expansions are used."""
-
-
-# ---- SO(3) helpers (batched) ----------------------------------------------------------------
-def hat(v: FloatArray) -> FloatArray:
-    """Skew matrices of vectors, (..., 3) -> (..., 3, 3)."""
-    v = np.asarray(v, dtype=np.float64)
-    out = np.zeros((*v.shape[:-1], 3, 3))
-    out[..., 0, 1] = -v[..., 2]
-    out[..., 0, 2] = v[..., 1]
-    out[..., 1, 0] = v[..., 2]
-    out[..., 1, 2] = -v[..., 0]
-    out[..., 2, 0] = -v[..., 1]
-    out[..., 2, 1] = v[..., 0]
-    return out
-
-
-def so3_exp(rotvec: FloatArray) -> FloatArray:
-    """Rotation matrices of rotation vectors (radians), (..., 3) -> (..., 3, 3)."""
-    v = np.asarray(rotvec, dtype=np.float64)
-    theta = np.linalg.norm(v, axis=-1)[..., None, None]
-    k = hat(v)
-    k2 = k @ k
-    small = theta < SMALL_ANGLE_RAD
-    safe = np.where(small, 1.0, theta)
-    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
-    return np.asarray(np.eye(3) + a * k + b * k2, dtype=np.float64)
-
-
-def so3_log(rotation: FloatArray) -> FloatArray:
-    """Rotation vectors of rotation matrices, (..., 3, 3) -> (..., 3)."""
-    r = np.asarray(rotation, dtype=np.float64)
-    flat = r.reshape(-1, 3, 3)
-    out = Rotation.from_matrix(np.array(flat)).as_rotvec()
-    return np.asarray(out.reshape(*r.shape[:-2], 3), dtype=np.float64)
-
-
-def right_jacobian(rotvec: FloatArray) -> FloatArray:
-    """SO(3) right Jacobian `J_r(phi)`: `Exp(phi + d) ~ Exp(phi) Exp(J_r d)`, (..., 3, 3)."""
-    v = np.asarray(rotvec, dtype=np.float64)
-    theta = np.linalg.norm(v, axis=-1)[..., None, None]
-    k = hat(v)
-    small = theta < SMALL_ANGLE_RAD
-    safe = np.where(small, 1.0, theta)
-    a = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
-    b = np.where(small, 1.0 / 6.0 - theta**2 / 120.0, (safe - np.sin(safe)) / safe**3)
-    return np.asarray(np.eye(3) - a * k + b * (k @ k), dtype=np.float64)
-
-
-def right_jacobian_inv(rotvec: FloatArray) -> FloatArray:
-    """Inverse of the SO(3) right Jacobian, (..., 3) -> (..., 3, 3)."""
-    v = np.asarray(rotvec, dtype=np.float64)
-    theta = np.linalg.norm(v, axis=-1)[..., None, None]
-    k = hat(v)
-    small = theta < 1e-5
-    safe = np.where(small, 1.0, theta)
-    c = np.where(
-        small,
-        1.0 / 12.0 + theta**2 / 720.0,
-        1.0 / safe**2 - (1.0 + np.cos(safe)) / (2.0 * safe * np.sin(safe)),
-    )
-    return np.asarray(np.eye(3) + 0.5 * k + c * (k @ k), dtype=np.float64)
-
-
-def adjoint(rotation: FloatArray, translation: FloatArray) -> FloatArray:
-    """Adjoint `[[R, 0], [[t]x R, R]]` of poses, (..., 6, 6), twist order (rotation, translation)."""
-    r = np.asarray(rotation, dtype=np.float64)
-    out = np.zeros((*r.shape[:-2], 6, 6))
-    out[..., :3, :3] = r
-    out[..., 3:, 3:] = r
-    out[..., 3:, :3] = hat(translation) @ r
-    return out
 
 
 # ---- data and state ---------------------------------------------------------------------------
@@ -191,6 +124,20 @@ class ModelData:
         """Number of corners of every frame, (n,)."""
         return np.asarray(np.bincount(self.corner_frame, minlength=self.n_frames), dtype=np.int64)
 
+    def frame_sums(self, values: FloatArray) -> FloatArray:
+        """Sum per-corner values (Nc, ...) over each frame's corners, (n, ...) (0 without)."""
+        out = np.zeros((self.n_frames, *values.shape[1:]))
+        if values.shape[0]:
+            out[self.pixel_frames] = np.add.reduceat(values, self.corner_starts, axis=0)
+        return out
+
+    def frame_rms_px(self, pixel_residuals: FloatArray) -> FloatArray:
+        """Pixel RMS per coordinate of every frame from (Nc, 2) residuals (NaN without corners)."""
+        counts = self.corners_per_frame()
+        sq = self.frame_sums(np.sum(pixel_residuals**2, axis=1))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.asarray(np.where(counts > 0, np.sqrt(sq / (2.0 * counts)), np.nan))
+
     def subset(self, frames: Sequence[int] | IntArray) -> ModelData:
         """Data restricted to `frames` (renumbered 0 .. len(frames) - 1, in the given order)."""
         frames = np.asarray(frames, dtype=np.int64)
@@ -225,12 +172,7 @@ def build_data(
     Raises:
         InvalidInputError: If the lengths differ or an observation has the wrong type.
     """
-    if len(base_T_flange) != len(observations):
-        msg = (
-            f"base_T_flange and observations: expected equal lengths, got "
-            f"{len(base_T_flange)} and {len(observations)}"
-        )
-        raise InvalidInputError(msg)
+    require_equal_lengths(base_T_flange, observations, other_name="observations")
     meas_R = np.array([p.rotation for p in base_T_flange], dtype=np.float64).reshape(-1, 3, 3)
     meas_t = np.array([p.translation for p in base_T_flange], dtype=np.float64).reshape(-1, 3)
     cf: list[IntArray] = []
@@ -342,6 +284,17 @@ class ModelState:
             y_t=self.y_t,
             delta=np.array(delta, dtype=np.float64),
             intrinsics=self.intrinsics,
+        )
+
+    def with_intrinsics(self, intrinsics: FloatArray | None) -> ModelState:
+        """Same poses and corrections, intrinsics refined from `intrinsics` (None: fixed)."""
+        return ModelState(
+            x_R=self.x_R,
+            x_t=self.x_t,
+            y_R=self.y_R,
+            y_t=self.y_t,
+            delta=self.delta,
+            intrinsics=intrinsics,
         )
 
 
@@ -522,17 +475,8 @@ def predicted_pixels(
     object_points: FloatArray,
 ) -> FloatArray:
     """Pixels of target points seen through the chain at a measured robot pose, (N, 2)."""
-    g_inv = base_T_flange.inverse() if setup is Setup.EYE_IN_HAND else base_T_flange
-    camera_T_target = mount.inverse() @ g_inv @ target_pose
+    camera_T_target = camera_T_target_from_chain(setup, mount, target_pose, base_T_flange)
     return camera.project_target(camera_T_target, object_points)
-
-
-def camera_T_target_from_chain(
-    setup: Setup, mount: Pose, target_pose: Pose, base_T_flange: Pose
-) -> Pose:
-    """`C = X^-1 G^-1 Y` for a measured flange pose."""
-    g_inv = base_T_flange.inverse() if setup is Setup.EYE_IN_HAND else base_T_flange
-    return mount.inverse() @ g_inv @ target_pose
 
 
 def corrections_from_poses(
@@ -574,20 +518,13 @@ __all__ = [
     "Linearization",
     "ModelData",
     "ModelState",
-    "adjoint",
     "build_data",
-    "camera_T_target_from_chain",
     "camera_matrices",
     "camera_of",
     "chain",
     "corrections_from_poses",
-    "hat",
     "intrinsics_vector",
     "linearize",
     "predicted_pixels",
     "project",
-    "right_jacobian",
-    "right_jacobian_inv",
-    "so3_exp",
-    "so3_log",
 ]

@@ -9,9 +9,8 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality.covariance import MountCovariance, fisher_information, predicted_covariance
 from handeye.setup import Setup
-from handeye.solvers import _bundle_model as bm
-from handeye.solvers.bundle import BundleOptions, solve_bundle
-from handeye.solvers.noise import NoiseLevels
+from handeye.solvers.bundle import BundleOptions, NoiseLevels, solve_bundle
+from handeye.solvers.bundle._so3 import so3_log
 from handeye.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.targets.base import Detection
 
@@ -38,7 +37,7 @@ def _redraw(scene: SyntheticScene, rng: np.random.Generator) -> tuple[list[Pose]
 def _error(result_mount: Pose, truth: Pose) -> np.ndarray:
     return np.concatenate(
         [
-            bm.so3_log(truth.rotation @ result_mount.rotation.T),
+            so3_log(truth.rotation @ result_mount.rotation.T),
             truth.translation - result_mount.translation,
         ]
     )

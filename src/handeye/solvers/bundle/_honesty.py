@@ -34,7 +34,7 @@ import numpy as np
 
 from handeye._types import FloatArray
 from handeye.errors import SolverError
-from handeye.solvers._lm import solve_spd
+from handeye.solvers.bundle._lm import solve_spd
 
 JACKKNIFE_MIN_RATIO = 1.5
 """A mount block's covariance is scaled only when the jackknife variance exceeds the

@@ -1,0 +1,222 @@
+"""Stage 6 of the bundle adjustment: the final fit, its covariance and every frame's evidence.
+
+The covariance is the mount block of the inverse reduced information matrix (target pose,
+robot corrections and intrinsics marginalised by the Schur complement) at the estimated noise
+levels, scaled up per block when the frame jackknife shows the frames disagreeing more than
+the noise model predicts (`._honesty`).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from handeye._types import FloatArray
+from handeye.errors import SolverError
+from handeye.geometry import Pose
+from handeye.solvers.bundle._honesty import honest_covariance
+from handeye.solvers.bundle._lm import covariance_blocks, frame_reduced_blocks
+from handeye.solvers.bundle._model import camera_of, linearize
+from handeye.solvers.bundle._noise import NoiseFit, linearize_fit, run_fit
+from handeye.solvers.bundle._problem import Progress
+from handeye.solvers.bundle._robust import FrameTests, fit_frame_tests
+from handeye.solvers.bundle._types import BundleResult, FrameReason, FrameStatus, RobotModel
+
+logger = logging.getLogger(__name__)
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def _no_corners_status(index: int) -> FrameStatus:
+    return FrameStatus(
+        index=index,
+        used=False,
+        reason=FrameReason.NO_CORNERS,
+        message="no corners detected",
+        correction_trans_m=0.0,
+        correction_rot_rad=0.0,
+        mahalanobis_sq=0.0,
+        log_p_value=0.0,
+        rmse_px=None,
+        chain_rmse_px=None,
+        pnp_rmse_px=None,
+    )
+
+
+def _tested_status(
+    index: int,
+    *,
+    used: bool,
+    reason: FrameReason,
+    tests: FrameTests,
+    row: int,
+    rmse_px: float | None,
+    chain_rmse_px: float | None,
+) -> FrameStatus:
+    """A frame's status from row `row` of the frame tests that judged it."""
+    d = tests.correction[row]
+    corr_t = float(np.linalg.norm(d[3:]))
+    corr_r = float(np.linalg.norm(d[:3]))
+    m2 = float(tests.mahalanobis_sq[row])
+    log_p = float(tests.log_p_robot[row])
+    pnp_rms = _finite_or_none(tests.free_rmse_px[row])
+    if reason is FrameReason.OK:
+        message = "consistent with the other frames"
+    elif reason is FrameReason.PIXELS:
+        message = (
+            f"own pose fit leaves {pnp_rms if pnp_rms is not None else float('nan'):.3g} px "
+            f"RMS, far above the other frames' (bad detection?)"
+        )
+    else:
+        verb = "rejected" if not used else "kept although it"
+        message = (
+            f"{verb}: robot pose disagrees with the rest, needs a {corr_t:.4g} m / "
+            f"{corr_r:.4g} rad correction (m^2 = {m2:.1f}, log p = {log_p:.1f})"
+        )
+    return FrameStatus(
+        index=index,
+        used=used,
+        reason=reason,
+        message=message,
+        correction_trans_m=corr_t,
+        correction_rot_rad=corr_r,
+        mahalanobis_sq=m2,
+        log_p_value=log_p,
+        rmse_px=rmse_px,
+        chain_rmse_px=chain_rmse_px,
+        pnp_rmse_px=pnp_rms,
+    )
+
+
+def frame_statuses(
+    progress: Progress, fit: NoiseFit, final_tests: FrameTests
+) -> tuple[FrameStatus, ...]:
+    """Status and evidence of every input frame under the final fit.
+
+    Used frames are judged by `final_tests`, rejected ones by the tests that rejected them;
+    `chain_rmse_px` predicts every frame through its measured robot pose.
+    """
+    data_all = progress.problem.data_all
+    chain_state = fit.state.with_delta(np.zeros((data_all.n_frames, 6)))
+    chain_rms = data_all.frame_rms_px(linearize(data_all, chain_state, jacobian=False).pix_res)
+    fit_rms = fit.data.frame_rms_px(linearize(fit.data, fit.state, jacobian=False).pix_res)
+    row_of = {i: k for k, i in enumerate(progress.active)}
+    suspects = dict(progress.suspects)
+    out: list[FrameStatus] = []
+    for i in range(data_all.n_frames):
+        if i in progress.problem.empty:
+            out.append(_no_corners_status(i))
+            continue
+        if i in row_of:
+            reason = FrameReason.SUSPECT if i in suspects else FrameReason.OK
+            tests, row, used, rmse = final_tests, row_of[i], True, fit_rms[row_of[i]]
+        else:
+            rejection = progress.rejected[i]
+            reason, tests, row = rejection.reason, rejection.tests, rejection.row
+            used, rmse = False, chain_rms[i]
+        status = _tested_status(
+            i,
+            used=used,
+            reason=reason,
+            tests=tests,
+            row=row,
+            rmse_px=_finite_or_none(rmse),
+            chain_rmse_px=_finite_or_none(chain_rms[i]),
+        )
+        out.append(status)
+    return tuple(out)
+
+
+def _final_tests(progress: Progress, fit: NoiseFit) -> FrameTests:
+    """The last outlier check's tests when the fit did not change since, else new ones."""
+    selection = progress.selection
+    unchanged = (
+        progress.last_tests is not None
+        and progress.robot_model in (RobotModel.ESTIMATED, RobotModel.EXACT, RobotModel.GIVEN)
+        and (selection is None or selection.chosen is RobotModel.ESTIMATED or selection.folds == 0)
+        and not progress.intrinsics_refined
+    )
+    if unchanged and progress.last_tests is not None:
+        return progress.last_tests
+    return fit_frame_tests(fit, progress.pnp_local, progress.last_tests)
+
+
+def _covariances(fit: NoiseFit) -> tuple[FloatArray, FloatArray, tuple[float, float], float]:
+    """Mount covariance, target covariance, jackknife inflation and pixel RMSE of a fit.
+
+    Raises:
+        SolverError: If the data do not constrain the mount.
+    """
+    weights, lin, neq = linearize_fit(fit)
+    try:
+        s_inv, _, _ = covariance_blocks(neq)
+    except SolverError as err:
+        msg = f"bundle adjustment: {err}"
+        raise SolverError(msg) from None
+    blocks: tuple[FloatArray, FloatArray] | None
+    try:
+        blocks = frame_reduced_blocks(fit.data, lin, weights, neq)
+    except SolverError:
+        blocks = None
+    cov, inflation = honest_covariance(s_inv[:6, :6], blocks)
+    if inflation != (1.0, 1.0):
+        logger.info(
+            "covariance scaled by the frame jackknife: rotation x%.2f, translation x%.2f (variance)",
+            *inflation,
+        )
+    rmse = float(np.sqrt(np.mean(lin.pix_res**2))) if fit.data.n_corners else 0.0
+    return cov, s_inv[6:12, 6:12], inflation, rmse
+
+
+def finish(progress: Progress) -> BundleResult:
+    """Stage 6: final fit, covariance and per-frame evidence of the solve."""
+    problem = progress.problem
+    fit = run_fit(progress.fit, problem.options.max_iterations, final=True)
+    cov, target_cov, inflation, rmse = _covariances(fit)
+    info = fit.info
+    if info is not None and not info.success:
+        progress = progress.warned(f"final fit did not converge: {info.message}")
+    statuses = frame_statuses(progress, fit, _final_tests(progress, fit))
+    corrections = [Pose.identity()] * problem.data_all.n_frames
+    for k, i in enumerate(progress.active):
+        d = fit.state.delta[k]
+        corrections[i] = Pose.from_rotvec(d[:3], d[3:])
+    levels = fit.levels if problem.has_pixels else fit.levels.replace(pixel_noise_px=0.0)
+    result = BundleResult(
+        setup=problem.setup,
+        mount=fit.state.mount,
+        target_pose=fit.state.target_pose,
+        covariance=cov,
+        target_covariance=target_cov,
+        std_rot_rad=np.sqrt(np.maximum(np.diag(cov)[:3], 0.0)),
+        std_trans_m=np.sqrt(np.maximum(np.diag(cov)[3:6], 0.0)),
+        noise=levels,
+        noise_estimated=tuple(sorted(progress.estimated)),
+        robot_model=progress.robot_model,
+        model_selection=progress.selection,
+        frames=statuses,
+        robot_corrections=tuple(corrections),
+        rmse_px=rmse,
+        iterations=fit.iterations,
+        success=bool(info.success) if info is not None else False,
+        message=info.message if info is not None else "",
+        warnings=progress.warnings,
+        camera=camera_of(fit.data, fit.state),
+        intrinsics_refined=progress.intrinsics_refined,
+        covariance_inflation=inflation,
+    )
+    logger.info(
+        "bundle (%s): %d/%d frames, rmse %.3f px, robot model %s",
+        problem.setup.value,
+        len(progress.active),
+        problem.data_all.n_frames,
+        rmse,
+        progress.robot_model.value,
+    )
+    return result
+
+
+__all__ = ["finish", "frame_statuses"]

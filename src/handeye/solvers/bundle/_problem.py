@@ -1,0 +1,258 @@
+"""The values the bundle adjustment's stages pass on: the validated problem and the progress.
+
+`prepare_problem` checks the inputs once and finds the starting poses; every stage then takes a
+`Progress` and returns a new one (`dataclasses.replace`), so a stage's effect is its return
+value. Frames are numbered as in the input (`Problem`) or as rows of the current fit
+(`Progress.active[row]` is the input index of row `row`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+from handeye.camera import CameraModel
+from handeye.errors import InvalidInputError, SolverError
+from handeye.geometry import Pose
+from handeye.setup import Setup
+from handeye.solvers._common import check_motion
+from handeye.solvers.bundle._model import ModelData, build_data
+from handeye.solvers.bundle._noise import NoiseFit
+from handeye.solvers.bundle._robust import FrameTests
+from handeye.solvers.bundle._types import (
+    BundleOptions,
+    FrameReason,
+    ModelSelection,
+    RobotModel,
+)
+from handeye.solvers.chain import (
+    chain_poses,
+    consensus_pose,
+    require_equal_lengths,
+    require_frames,
+    target_poses,
+)
+from handeye.solvers.pnp import MIN_PNP_CORNERS, pnp_pose
+from handeye.targets.base import Detection
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class Problem:
+    """The validated inputs of one solve.
+
+    Attributes:
+        setup: Eye-in-hand or eye-to-hand.
+        options: Noise levels and algorithm switches.
+        data_all: Observations of every input frame.
+        empty: Frames whose detection has no corners (never used).
+        usable: All other frames, ascending.
+        pnp: `camera_T_target` of the usable frames where known (pose-only observation, given,
+            or PnP of the corners).
+        init_mount: Starting mount X.
+        init_target: Starting target pose Y.
+    """
+
+    setup: Setup
+    options: BundleOptions
+    data_all: ModelData
+    empty: tuple[int, ...]
+    usable: tuple[int, ...]
+    pnp: Mapping[int, Pose]
+    init_mount: Pose
+    init_target: Pose
+
+    @property
+    def has_pixels(self) -> bool:
+        """Whether any frame has corners."""
+        return self.data_all.n_corners > 0
+
+    @property
+    def pose_only(self) -> bool:
+        """Whether any frame is a pose-only observation."""
+        return self.data_all.n_poses > 0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class Rejection:
+    """A frame left out: why, and the tests that decided (row `row` of `tests`)."""
+
+    reason: FrameReason
+    tests: FrameTests
+    row: int
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class Progress:
+    """The solve after a stage.
+
+    Attributes:
+        problem: The inputs.
+        fit: The current fit of the active frames.
+        active: Input index of every row of the fit.
+        estimated: Noise levels estimated from the data (reported in the result).
+        rejected: Frames rejected so far, in rejection order.
+        suspects: Frames still failing when the rejection cap was reached, with the reason.
+        last_tests: Frame tests of the final outlier check (None when it did not run).
+        fixed_fit: The fit with the given intrinsics while refined ones are on trial.
+        intrinsics_refined: Whether the fit refines the intrinsics.
+        selection: Evidence of the robot-noise model choice (None: not cross-validated).
+        robot_model: The robot-noise model of the fit.
+        warnings: Degraded-result notes so far.
+    """
+
+    problem: Problem
+    fit: NoiseFit
+    active: tuple[int, ...]
+    estimated: frozenset[str]
+    rejected: Mapping[int, Rejection] = field(default_factory=dict)
+    suspects: tuple[tuple[int, FrameReason], ...] = ()
+    last_tests: FrameTests | None = None
+    fixed_fit: NoiseFit | None = None
+    intrinsics_refined: bool = False
+    selection: ModelSelection | None = None
+    robot_model: RobotModel = RobotModel.GIVEN
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def pnp_local(self) -> dict[int, Pose]:
+        """PnP poses by row of the fit."""
+        pnp = self.problem.pnp
+        return {k: pnp[i] for k, i in enumerate(self.active) if i in pnp}
+
+    @property
+    def robot_estimated(self) -> frozenset[str]:
+        """The robot noise levels among `estimated`."""
+        return frozenset(name for name in self.estimated if name.startswith("robot"))
+
+    def warned(self, message: str) -> Progress:
+        """The same progress with one more warning."""
+        return dataclasses.replace(self, warnings=(*self.warnings, message))
+
+    def without(self, row: int, reason: FrameReason, tests: FrameTests) -> Progress:
+        """Reject the frame of fit row `row` (its correction dropped, the others kept)."""
+        frame = self.active[row]
+        logger.info(
+            "rejecting frame %d (%s): m^2 = %.1f",
+            frame,
+            reason.value,
+            float(tests.mahalanobis_sq[row]),
+        )
+        keep = [k for k in range(len(self.active)) if k != row]
+        active = tuple(self.active[k] for k in keep)
+        fit = dataclasses.replace(
+            self.fit,
+            data=self.problem.data_all.subset(list(active)),
+            state=self.fit.state.with_delta(self.fit.state.delta[keep]),
+        )
+        rejected = {**self.rejected, frame: Rejection(reason=reason, tests=tests, row=row)}
+        return dataclasses.replace(self, fit=fit, active=active, rejected=rejected)
+
+
+def _pnp_poses(
+    camera: CameraModel,
+    observations: Sequence[Detection | Pose],
+    camera_T_target: Sequence[Pose | None] | None,
+    frames: Sequence[int],
+) -> dict[int, Pose]:
+    """`camera_T_target` of the frames where known: pose-only, given, or PnP of the corners."""
+    pnp: dict[int, Pose] = {}
+    for i in frames:
+        obs = observations[i]
+        known = camera_T_target[i] if camera_T_target is not None else None
+        if isinstance(obs, Pose):
+            pnp[i] = obs
+        elif known is not None:
+            pnp[i] = known
+        elif isinstance(obs, Detection) and len(obs) >= MIN_PNP_CORNERS:
+            try:
+                pnp[i] = pnp_pose(camera, obs)
+            except SolverError as err:
+                logger.info("frame %d: %s", i, err)
+    return pnp
+
+
+def _check_inputs(
+    base_T_flange: Sequence[Pose],
+    observations: Sequence[Detection | Pose],
+    camera_T_target: Sequence[Pose | None] | None,
+    poses: Mapping[str, Pose | None],
+) -> None:
+    """Refuse mismatched lengths and starting poses that are not poses."""
+    require_equal_lengths(base_T_flange, observations, other_name="observations")
+    if camera_T_target is not None and len(camera_T_target) != len(observations):
+        msg = (
+            f"camera_T_target: expected one pose (or None) per frame ({len(observations)}), "
+            f"got {len(camera_T_target)}"
+        )
+        raise InvalidInputError(msg)
+    for name, value in poses.items():
+        if value is not None and not isinstance(value, Pose):
+            msg = f"{name}: expected a Pose, got {type(value).__name__}"
+            raise InvalidInputError(msg)
+
+
+def prepare_problem(
+    *,
+    setup: Setup | str,
+    base_T_flange: Sequence[Pose],
+    observations: Sequence[Detection | Pose],
+    camera: CameraModel,
+    init_mount: Pose,
+    init_target: Pose | None,
+    camera_T_target: Sequence[Pose | None] | None,
+    options: BundleOptions,
+) -> Problem:
+    """Validate the inputs of `solve_bundle`, find the PnP poses and the starting target pose.
+
+    Raises:
+        InvalidInputError: If the inputs are malformed.
+        DegenerateMotionError: Fewer than `MIN_FRAMES` usable frames, pure translations or
+            rotations about one axis.
+    """
+    setup = Setup.parse(setup)
+    _check_inputs(
+        base_T_flange,
+        observations,
+        camera_T_target,
+        {"init_mount": init_mount, "init_target": init_target},
+    )
+    data_all = build_data(setup, base_T_flange, observations, camera)
+    empty = tuple(
+        i for i, obs in enumerate(observations) if isinstance(obs, Detection) and len(obs) == 0
+    )
+    usable = tuple(i for i in range(len(observations)) if i not in set(empty))
+    require_frames(
+        len(usable),
+        what="frames with corners or poses",
+        context="bundle adjustment",
+        hint="add views rotated about two non-parallel axes",
+    )
+    check_motion(setup, chain_poses(setup, [base_T_flange[i] for i in usable]))
+    pnp = _pnp_poses(camera, observations, camera_T_target, usable)
+    if init_target is None:
+        keys = sorted(pnp)
+        if len(keys) < 1:
+            msg = "bundle adjustment: expected init_target or frames with a PnP pose, got neither"
+            raise InvalidInputError(msg)
+        init_target = consensus_pose(
+            target_poses(
+                setup, [base_T_flange[i] for i in keys], [pnp[i] for i in keys], init_mount
+            )
+        )
+    return Problem(
+        setup=setup,
+        options=options,
+        data_all=data_all,
+        empty=empty,
+        usable=usable,
+        pnp=pnp,
+        init_mount=init_mount,
+        init_target=init_target,
+    )
+
+
+__all__ = ["Problem", "Progress", "Rejection", "prepare_problem"]

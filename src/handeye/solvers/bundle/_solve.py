@@ -1,0 +1,80 @@
+"""`solve_bundle`: the bundle adjustment as a sequence of stages (`handeye.solvers.bundle`)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from handeye.camera import CameraModel
+from handeye.geometry import Pose
+from handeye.setup import Setup
+from handeye.solvers.bundle._finish import finish
+from handeye.solvers.bundle._problem import prepare_problem
+from handeye.solvers.bundle._stages import (
+    add_intrinsics,
+    choose_robot_model,
+    fit_variance_components,
+    recheck_frames,
+    robust_start,
+    screen_frames,
+)
+from handeye.solvers.bundle._types import BundleOptions, BundleResult
+from handeye.targets.base import Detection
+
+DEFAULT_OPTIONS = BundleOptions()
+"""Options used when none are given."""
+
+
+def solve_bundle(
+    *,
+    setup: Setup | str,
+    base_T_flange: Sequence[Pose],
+    observations: Sequence[Detection | Pose],
+    camera: CameraModel,
+    init_mount: Pose,
+    init_target: Pose | None = None,
+    camera_T_target: Sequence[Pose | None] | None = None,
+    options: BundleOptions = DEFAULT_OPTIONS,
+) -> BundleResult:
+    """Solve the hand-eye calibration by bundle adjustment with robot-pose noise.
+
+    Args:
+        setup: Eye-in-hand or eye-to-hand.
+        base_T_flange: Measured flange poses, one per frame (metres).
+        observations: Per frame either a `Detection` (corners) or a `Pose` (`camera_T_target`,
+            pose-only frame).
+        camera: Camera model (refined too with `options.refine_intrinsics`).
+        init_mount: Starting mount X (e.g. a closed-form solution).
+        init_target: Starting target pose Y; default the consensus of `G_i X C_i` over frames.
+        camera_T_target: Per-frame PnP poses if already known (else computed for corner
+            frames); used for the start and the free fits.
+        options: Noise levels and algorithm switches.
+
+    Returns:
+        The mount, target pose, covariance, noise levels, robot model and per-frame evidence.
+
+    Raises:
+        InvalidInputError: If the inputs are malformed.
+        DegenerateMotionError: Fewer than 3 usable frames, pure translations or rotations
+            about one axis.
+        SolverError: If the data do not constrain the mount.
+    """
+    problem = prepare_problem(
+        setup=setup,
+        base_T_flange=base_T_flange,
+        observations=observations,
+        camera=camera,
+        init_mount=init_mount,
+        init_target=init_target,
+        camera_T_target=camera_T_target,
+        options=options,
+    )
+    progress = robust_start(problem)
+    progress = screen_frames(progress)
+    progress = fit_variance_components(progress)
+    progress = recheck_frames(progress)
+    progress = add_intrinsics(progress)
+    progress = choose_robot_model(progress)
+    return finish(progress)
+
+
+__all__ = ["DEFAULT_OPTIONS", "solve_bundle"]
