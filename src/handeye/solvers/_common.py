@@ -9,9 +9,11 @@ Conventions:
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
+import cv2
 import numpy as np
 
 from handeye._types import FloatArray, Mat3, Vec3
@@ -41,6 +43,25 @@ def opencv_rt(poses: Sequence[Pose]) -> tuple[list[Mat3], list[FloatArray]]:
     rotations = [np.array(p.rotation) for p in poses]
     translations = [np.array(p.translation).reshape(3, 1) for p in poses]
     return rotations, translations
+
+
+def opencv_solve(function: Callable[..., Any], method: Method, **poses: Sequence[Pose]) -> Any:
+    """Call an OpenCV hand-eye solver with pose lists split by `opencv_rt`, `method=` by keyword.
+
+    Each keyword `X` becomes OpenCV's `R_X` and `t_X` (e.g. `gripper2base` ->
+    `R_gripper2base`, `t_gripper2base`).
+
+    Raises:
+        SolverError: If OpenCV fails.
+    """
+    arrays: dict[str, list[FloatArray]] = {}
+    for name, value in poses.items():
+        arrays[f"R_{name}"], arrays[f"t_{name}"] = opencv_rt(value)
+    try:
+        return function(**arrays, method=method.opencv_flag)
+    except cv2.error as err:
+        msg = f"{method.value}: OpenCV {function.__name__} failed: {str(err).strip()}"
+        raise SolverError(msg) from err
 
 
 def pose_from_rt(rotation: object, translation: object, *, what: str) -> Pose:
@@ -198,6 +219,7 @@ __all__ = [
     "conditioning_warnings",
     "motion_stats",
     "opencv_rt",
+    "opencv_solve",
     "pose_from_rt",
     "solved_result",
 ]

@@ -177,7 +177,7 @@ def require_equal_lengths(base_T_flange: Sized, other: Sized, *, other_name: str
 
 
 def validate_frames(
-    base_T_flange: Sequence[Pose], camera_T_target: Sequence[Pose], *, min_frames: int = 1
+    base_T_flange: Sequence[Pose], camera_T_target: Sequence[Pose], *, min_frames: int = MIN_FRAMES
 ) -> None:
     """Check that both sequences hold poses, have equal lengths and at least `min_frames`.
 

@@ -28,17 +28,17 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from handeye.errors import HandEyeError, InvalidInputError, SolverError
+from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
 from handeye.solvers._common import (
     MotionStats,
     check_motion,
-    opencv_rt,
+    opencv_solve,
     pose_from_rt,
     solved_result,
 )
-from handeye.solvers.chain import MIN_FRAMES, chain_poses, mean_pose, median_pose, validate_frames
+from handeye.solvers.chain import chain_poses, mean_pose, median_pose, validate_frames
 from handeye.solvers.results import (
     EyeInHandResult,
     EyeToHandResult,
@@ -76,19 +76,9 @@ def hand_eye_chain(chain: Sequence[Pose], camera_T_target: Sequence[Pose], metho
     Raises:
         SolverError: If OpenCV fails or returns non-finite values.
     """
-    r_chain, t_chain = opencv_rt(chain)
-    r_cam, t_cam = opencv_rt(camera_T_target)
-    try:
-        rotation, translation = cv2.calibrateHandEye(
-            R_gripper2base=r_chain,
-            t_gripper2base=t_chain,
-            R_target2cam=r_cam,
-            t_target2cam=t_cam,
-            method=method.opencv_flag,
-        )
-    except cv2.error as err:
-        msg = f"{method.value}: OpenCV calibrateHandEye failed: {str(err).strip()}"
-        raise SolverError(msg) from err
+    rotation, translation = opencv_solve(
+        cv2.calibrateHandEye, method, gripper2base=chain, target2cam=camera_T_target
+    )
     return pose_from_rt(rotation, translation, what=f"{method.value} cam2gripper")
 
 
@@ -134,7 +124,7 @@ def solve_classic(
     """
     method = Method.parse(method)
     setup = Setup.parse(setup)
-    validate_frames(base_T_flange, camera_T_target, min_frames=MIN_FRAMES)
+    validate_frames(base_T_flange, camera_T_target)
     chain = chain_poses(setup, base_T_flange)
     return _solve_checked(setup, chain, camera_T_target, method, check_motion(setup, chain))
 
@@ -264,7 +254,7 @@ def solve_all(
     if len(set(parsed)) != len(parsed) or not parsed:
         msg = f"methods: expected distinct method names, got {[m.value for m in parsed]}"
         raise InvalidInputError(msg)
-    validate_frames(base_T_flange, camera_T_target, min_frames=MIN_FRAMES)
+    validate_frames(base_T_flange, camera_T_target)
     chain = chain_poses(setup, base_T_flange)
     stats = check_motion(setup, chain)
     results: dict[Method, HandEyeResult] = {}

@@ -22,11 +22,11 @@ from collections.abc import Sequence
 
 import cv2
 
-from handeye.errors import InvalidInputError, SolverError
+from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers._common import check_motion, opencv_rt, pose_from_rt, solved_result
-from handeye.solvers.chain import MIN_FRAMES, chain_poses, validate_frames
+from handeye.solvers._common import check_motion, opencv_solve, pose_from_rt, solved_result
+from handeye.solvers.chain import chain_poses, validate_frames
 from handeye.solvers.results import HandEyeResult, Method, MethodFamily
 
 
@@ -46,19 +46,12 @@ def robot_world_chain(
     Raises:
         SolverError: If OpenCV fails or returns non-finite values.
     """
-    r_cam, t_cam = opencv_rt(camera_T_target)
-    r_inv, t_inv = opencv_rt([g.inverse() for g in chain])
-    try:
-        r_b2w, t_b2w, r_g2c, t_g2c = cv2.calibrateRobotWorldHandEye(
-            R_world2cam=r_cam,
-            t_world2cam=t_cam,
-            R_base2gripper=r_inv,
-            t_base2gripper=t_inv,
-            method=method.opencv_flag,
-        )
-    except cv2.error as err:
-        msg = f"{method.value}: OpenCV calibrateRobotWorldHandEye failed: {str(err).strip()}"
-        raise SolverError(msg) from err
+    r_b2w, t_b2w, r_g2c, t_g2c = opencv_solve(
+        cv2.calibrateRobotWorldHandEye,
+        method,
+        world2cam=camera_T_target,
+        base2gripper=[g.inverse() for g in chain],
+    )
     y_inv = pose_from_rt(r_b2w, t_b2w, what=f"{method.value} base2world")
     x_inv = pose_from_rt(r_g2c, t_g2c, what=f"{method.value} gripper2cam")
     return x_inv.inverse(), y_inv.inverse()
@@ -92,7 +85,7 @@ def solve_robot_world(
     if method.family is not MethodFamily.ROBOT_WORLD:
         msg = f"method: expected a robot-world method (SHAH or LI), got {method.value}"
         raise InvalidInputError(msg)
-    validate_frames(base_T_flange, camera_T_target, min_frames=MIN_FRAMES)
+    validate_frames(base_T_flange, camera_T_target)
     chain = chain_poses(setup, base_T_flange)
     stats = check_motion(setup, chain)
     mount, target_pose = robot_world_chain(chain, camera_T_target, method)

@@ -32,6 +32,7 @@ over frames and corners.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -277,25 +278,11 @@ class ModelState:
 
     def with_delta(self, delta: FloatArray) -> ModelState:
         """Same poses, other robot corrections."""
-        return ModelState(
-            x_R=self.x_R,
-            x_t=self.x_t,
-            y_R=self.y_R,
-            y_t=self.y_t,
-            delta=np.array(delta, dtype=np.float64),
-            intrinsics=self.intrinsics,
-        )
+        return dataclasses.replace(self, delta=np.array(delta, dtype=np.float64))
 
     def with_intrinsics(self, intrinsics: FloatArray | None) -> ModelState:
         """Same poses and corrections, intrinsics refined from `intrinsics` (None: fixed)."""
-        return ModelState(
-            x_R=self.x_R,
-            x_t=self.x_t,
-            y_R=self.y_R,
-            y_t=self.y_t,
-            delta=self.delta,
-            intrinsics=intrinsics,
-        )
+        return dataclasses.replace(self, intrinsics=intrinsics)
 
 
 def intrinsics_vector(camera: CameraModel) -> FloatArray:

@@ -19,8 +19,9 @@ free-fit pixel sigma above `PIXEL_OUTLIER_FACTOR` times the pixel noise with a c
 p-value below the same threshold.
 
 Rejection is one frame at a time, worst first, refitting in between, keeping at least
-`MIN_FRAMES` frames (`handeye.solvers.chain`) and never more than `MAX_REJECT_FRACTION` of them; frames still failing
-at that cap stay in and are reported as suspect with a warning.
+`MIN_FRAMES` frames (`handeye.solvers.chain`) and never rejecting more than
+`MAX_REJECT_FRACTION` of them; frames still failing at that cap stay in and are reported as
+suspect with a warning.
 """
 
 from __future__ import annotations

@@ -34,14 +34,25 @@ def hat(v: FloatArray) -> FloatArray:
     return out
 
 
-def so3_exp(rotvec: FloatArray) -> FloatArray:
-    """Rotation matrices of rotation vectors (radians), (..., 3) -> (..., 3, 3)."""
+def _angle_terms(
+    rotvec: FloatArray, small_angle_rad: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Common terms of the closed forms: angle, skew matrix, small-angle mask, safe angle.
+
+    Returns:
+        (theta (..., 1, 1), hat(rotvec) (..., 3, 3), theta < small_angle_rad, theta with the
+        small angles replaced by 1 (safe to divide by)).
+    """
     v = np.asarray(rotvec, dtype=np.float64)
     theta = np.linalg.norm(v, axis=-1)[..., None, None]
-    k = hat(v)
+    small = theta < small_angle_rad
+    return theta, hat(v), small, np.where(small, 1.0, theta)
+
+
+def so3_exp(rotvec: FloatArray) -> FloatArray:
+    """Rotation matrices of rotation vectors (radians), (..., 3) -> (..., 3, 3)."""
+    theta, k, small, safe = _angle_terms(rotvec, SMALL_ANGLE_RAD)
     k2 = k @ k
-    small = theta < SMALL_ANGLE_RAD
-    safe = np.where(small, 1.0, theta)
     a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(safe) / safe)
     b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
     return np.asarray(np.eye(3) + a * k + b * k2, dtype=np.float64)
@@ -57,11 +68,7 @@ def so3_log(rotation: FloatArray) -> FloatArray:
 
 def right_jacobian(rotvec: FloatArray) -> FloatArray:
     """SO(3) right Jacobian `J_r(phi)`: `Exp(phi + d) ~ Exp(phi) Exp(J_r d)`, (..., 3, 3)."""
-    v = np.asarray(rotvec, dtype=np.float64)
-    theta = np.linalg.norm(v, axis=-1)[..., None, None]
-    k = hat(v)
-    small = theta < SMALL_ANGLE_RAD
-    safe = np.where(small, 1.0, theta)
+    theta, k, small, safe = _angle_terms(rotvec, SMALL_ANGLE_RAD)
     a = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
     b = np.where(small, 1.0 / 6.0 - theta**2 / 120.0, (safe - np.sin(safe)) / safe**3)
     return np.asarray(np.eye(3) - a * k + b * (k @ k), dtype=np.float64)
@@ -69,11 +76,7 @@ def right_jacobian(rotvec: FloatArray) -> FloatArray:
 
 def right_jacobian_inv(rotvec: FloatArray) -> FloatArray:
     """Inverse of the SO(3) right Jacobian, (..., 3) -> (..., 3, 3)."""
-    v = np.asarray(rotvec, dtype=np.float64)
-    theta = np.linalg.norm(v, axis=-1)[..., None, None]
-    k = hat(v)
-    small = theta < SMALL_ANGLE_INV_JACOBIAN_RAD
-    safe = np.where(small, 1.0, theta)
+    theta, k, small, safe = _angle_terms(rotvec, SMALL_ANGLE_INV_JACOBIAN_RAD)
     c = np.where(
         small,
         1.0 / 12.0 + theta**2 / 720.0,
