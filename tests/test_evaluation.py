@@ -9,7 +9,13 @@ import pytest
 
 from handeye.calibration import CalibrationOptions, Solver
 from handeye.errors import InvalidInputError
-from handeye.evaluation import CANDIDATES, FORMAT_TAG, candidate_options, cross_validate
+from handeye.evaluation import (
+    CANDIDATES,
+    FORMAT_TAG,
+    candidate_options,
+    cross_validate,
+    fold_assignment,
+)
 from handeye.pipeline import PreparedFrames, prepare_frames
 from handeye.setup import Setup
 from handeye.solvers.bundle import BundleOptions
@@ -111,3 +117,12 @@ def test_crossval_fits_folds_through_the_calibration_path(monkeypatch: pytest.Mo
     cross_validate(_prepared(scene), folds=3, candidates=("bundle",), options=options)
     assert [n for n, _ in seen] == [4, 4, 4]
     assert all(o == options for _, o in seen)
+
+
+def test_crossval_fold_assignment_interleaves() -> None:
+    np.testing.assert_array_equal(fold_assignment(7, 3), [0, 1, 2, 0, 1, 2, 0])
+    np.testing.assert_array_equal(fold_assignment(4, 4), [0, 1, 2, 3])
+    with pytest.raises(InvalidInputError, match="folds"):
+        fold_assignment(4, 5)
+    with pytest.raises(InvalidInputError, match="folds"):
+        fold_assignment(4, 1)

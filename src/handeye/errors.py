@@ -47,6 +47,19 @@ class DegenerateMotionError(SolverError):
         self.n_pairs = n_pairs
 
 
+class NotEnoughFramesError(DegenerateMotionError, InvalidInputError):
+    """Fewer usable frames than a solve needs (the one "at least 3 frames" rule).
+
+    A `DegenerateMotionError` (`rotation_spread_rad` 0, `n_pairs` the pairs of the frames
+    there are) and an `InvalidInputError` (frames were lost to detection or capture).
+    """
+
+    def __init__(self, msg: str, *, n_used: int, n_total: int) -> None:
+        super().__init__(msg, rotation_spread_rad=0.0, n_pairs=n_used * (n_used - 1) // 2)
+        self.n_used = n_used
+        self.n_total = n_total
+
+
 __all__ = [
     "ConfigError",
     "DegenerateMotionError",
@@ -54,6 +67,7 @@ __all__ = [
     "HandEyeError",
     "InputMistakeError",
     "InvalidInputError",
+    "NotEnoughFramesError",
     "SolverError",
     "TargetNotFoundError",
 ]

@@ -13,8 +13,8 @@ with no flags) and `bundle-intrinsics` (the same with intrinsics refinement, pre
 its refined camera). A robot with systematic errors makes held-out frames disagree with any
 fixed (X, Y); the score measures what a user of the calibration sees when moving to new poses.
 
-This module sits above `handeye.calibration` (it fits through it); the low-level scoring
-(`fold_assignment`, `heldout_squared_errors`) stays in `handeye.quality.crossval`.
+This module sits above `handeye.calibration` (it fits through it); the held-out corners are
+scored by `handeye.solvers.bundle.chain_squared_errors`.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ import numpy as np
 from handeye._types import FloatArray, IntArray
 from handeye.calibration import (
     DEFAULT_OPTIONS,
+    MIN_FRAMES,
     CalibrationOptions,
     Solver,
     fit_prepared,
@@ -38,8 +39,8 @@ from handeye.calibration import (
 from handeye.calibration.doctor import examine
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.pipeline import PreparedFrames, subset
-from handeye.quality.crossval import fold_assignment, heldout_squared_errors
 from handeye.setup import Setup
+from handeye.solvers.bundle import chain_squared_errors
 from handeye.solvers.results import Method, MethodFamily
 from handeye.targets.base import Detection
 
@@ -166,6 +167,18 @@ class CrossValidation:
         }
 
 
+def fold_assignment(n_frames: int, folds: int) -> IntArray:
+    """Fold of every frame, `i mod folds`.
+
+    Raises:
+        InvalidInputError: If `folds` is not in 2 .. n_frames.
+    """
+    if not 2 <= folds <= n_frames:
+        msg = f"cross-validation: expected 2 <= folds <= {n_frames} frames, got {folds}"
+        raise InvalidInputError(msg)
+    return np.asarray(np.arange(n_frames) % folds, dtype=np.int64)
+
+
 def _pooled_rmse(sq: FloatArray, counts: IntArray) -> float:
     ok = np.isfinite(sq) & (counts > 0)
     if not ok.any():
@@ -179,9 +192,9 @@ def _corner_frames(prepared: PreparedFrames) -> PreparedFrames:
         for k, d in enumerate(prepared.detections)
         if isinstance(d, Detection) and len(d) >= MIN_CORNERS
     ]
-    if prepared.camera is None or len(keep) < 3:
+    if prepared.camera is None or len(keep) < MIN_FRAMES:
         msg = (
-            f"cross-validation: expected >= 3 frames with >= {MIN_CORNERS} corners and a camera "
+            f"cross-validation: expected >= {MIN_FRAMES} frames with >= {MIN_CORNERS} corners and a camera "
             f"model, got {len(keep)} corner frames"
         )
         raise InvalidInputError(msg)
@@ -212,7 +225,7 @@ def _score_candidate(
             if camera is None:  # pragma: no cover - _corner_frames guarantees a camera
                 msg = "cross-validation: no camera model"
                 raise InvalidInputError(msg)
-            s, _ = heldout_squared_errors(
+            s, _ = chain_squared_errors(
                 setup=prepared.setup,
                 mount=fit.mount,
                 target_pose=fit.target_pose,
@@ -254,8 +267,8 @@ def cross_validate(
     n = frames.n_used
     folds = n if folds is None else folds
     fold_of = fold_assignment(n, folds)
-    if n - int(np.max(np.bincount(fold_of))) < 3:
-        msg = "cross-validation: expected >= 3 training frames per fold, got fewer"
+    if n - int(np.max(np.bincount(fold_of))) < MIN_FRAMES:
+        msg = f"cross-validation: expected >= {MIN_FRAMES} training frames per fold, got fewer"
         raise InvalidInputError(msg)
     dets = [d for d in frames.detections if d is not None]
     counts = np.array([len(d) for d in dets])
@@ -309,4 +322,5 @@ __all__ = [
     "SolverScore",
     "candidate_options",
     "cross_validate",
+    "fold_assignment",
 ]

@@ -20,7 +20,7 @@ from handeye.calibration import (
     require_frames,
 )
 from handeye.dataset import Dataset, Frame
-from handeye.errors import InvalidInputError
+from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.io.options import flag_name, options_from_values, options_to_values
 from handeye.io.results import calibration_document
 from handeye.pipeline import prepare_frames
@@ -100,14 +100,16 @@ def test_edge_options_convert_units_once_and_name_the_flag() -> None:
 
 
 def test_the_frame_rule_is_one_rule() -> None:
-    require_frames(MIN_FRAMES, n_total=5)
+    require_frames(MIN_FRAMES, what="frames", n_total=5)
     with pytest.raises(
-        NotEnoughFramesError, match=r"expected >= 3 kept frames, got 2 of 9 \(a; b\)"
+        NotEnoughFramesError, match=r"^s: expected >= 3 kept frames, got 2 of 9 \(a; b\); go$"
     ):
-        require_frames(2, n_total=9, what="kept frames", reasons=["a", "b"])
+        require_frames(2, what="kept frames", context="s", n_total=9, reasons=["a", "b"], hint="go")
     with pytest.raises(NotEnoughFramesError) as caught:
-        require_frames(1, n_total=4)
+        require_frames(1, what="frames", n_total=4)
     assert (caught.value.n_used, caught.value.n_total) == (1, 4)
+    assert isinstance(caught.value, DegenerateMotionError)
+    assert isinstance(caught.value, InvalidInputError)
 
 
 def test_calibrate_prepared_labels_the_result_and_the_start(prepared) -> None:  # type: ignore[no-untyped-def]

@@ -168,10 +168,12 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
     """
     require_frames(
         prepared.n_used,
+        what="usable frames",
         n_total=len(prepared.status),
         reasons=[
             f"frame {s.index}: {s.reason}" for s in prepared.status if not s.used and s.reason
         ],
+        hint="capture more poses with the target fully in view",
     )
     comparison, agreement, method, start = _closed_forms(prepared, options)
     solver = options.solver

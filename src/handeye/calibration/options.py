@@ -1,5 +1,7 @@
 """How to calibrate: the solver, the closed-form method, the bundle options, the frame rule.
 
+`require_frames` (from `handeye.solvers.chain`) is the one frame-count rule.
+
 `CalibrationOptions` is the one value every front end builds (CLI flags, Viam attributes, ROS
 parameters, the Python facade; `handeye.io.options` converts their millimetres and degrees)
 and `handeye.calibration.calibrate_dataset` takes.
@@ -7,13 +9,12 @@ and `handeye.calibration.calibrate_dataset` takes.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 
-from handeye.errors import InvalidInputError
-from handeye.solvers._common import MIN_FRAMES
+from handeye.errors import InvalidInputError, NotEnoughFramesError
 from handeye.solvers.bundle import BundleOptions
+from handeye.solvers.chain import MIN_FRAMES, require_frames
 from handeye.solvers.results import Method, MethodFamily
 
 
@@ -123,40 +124,6 @@ class CalibrationOptions:
 
 DEFAULT_OPTIONS = CalibrationOptions()
 """What `handeye solve DATASET` runs with no flags."""
-
-
-class NotEnoughFramesError(InvalidInputError):
-    """Fewer usable frames than a calibration needs."""
-
-    def __init__(self, msg: str, *, n_used: int, n_total: int) -> None:
-        super().__init__(msg)
-        self.n_used = n_used
-        self.n_total = n_total
-
-
-def require_frames(
-    n_used: int, *, n_total: int, what: str = "usable frames", reasons: Sequence[str] = ()
-) -> None:
-    """The one frame-count rule: a calibration needs at least `MIN_FRAMES` frames.
-
-    Args:
-        n_used: Frames available.
-        n_total: Frames given.
-        what: What was counted, in the message ("usable frames", "kept frames").
-        reasons: Why frames were lost (at most the last five are named).
-
-    Raises:
-        NotEnoughFramesError: With fewer than `MIN_FRAMES`.
-    """
-    if n_used >= MIN_FRAMES:
-        return
-    named = "; ".join(reasons[-5:])
-    msg = (
-        f"expected >= {MIN_FRAMES} {what}, got {n_used} of {n_total}"
-        + (f" ({named})" if named else "")
-        + "; capture more poses with the target fully in view"
-    )
-    raise NotEnoughFramesError(msg, n_used=n_used, n_total=n_total)
 
 
 __all__ = [

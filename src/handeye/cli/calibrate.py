@@ -407,18 +407,16 @@ def session_summary(result: SessionResult) -> str:
 
 
 def _check_min_frames(result: SessionResult) -> None:
-    from handeye.calibration import NotEnoughFramesError, require_frames
+    from handeye.calibration import require_frames
 
-    try:
-        require_frames(
-            len(result.frames),
-            n_total=len(result.attempts),
-            what="kept frames",
-            reasons=[f"pose {a.plan_index}: {a.reason.value}" for a in result.skipped if a.reason],
-        )
-    except NotEnoughFramesError as err:
-        msg = f"session {result.folder}: {err}; raise --max-attempts and resume"
-        raise NotEnoughFramesError(msg, n_used=err.n_used, n_total=err.n_total) from None
+    require_frames(
+        len(result.frames),
+        what="kept frames",
+        context=f"session {result.folder}",
+        n_total=len(result.attempts),
+        reasons=[f"pose {a.plan_index}: {a.reason.value}" for a in result.skipped if a.reason],
+        hint="raise --max-attempts and resume",
+    )
 
 
 # ---- command ----------------------------------------------------------------------------------

@@ -1,12 +1,12 @@
 """Quality of a calibration and of its data.
 
 Residuals, pose diversity, method agreement, predicted covariance (Fisher information) and
-held-out scoring (`handeye.evaluation` runs the cross-validation through the calibration path).
+the rest of what a user needs to trust a result (`handeye.evaluation` cross-validates through
+the calibration path).
 """
 
 from handeye.quality.comparison import MethodAgreement, MethodDeviation, compare_methods
 from handeye.quality.covariance import MountCovariance, fisher_information, predicted_covariance
-from handeye.quality.crossval import fold_assignment, heldout_squared_errors
 from handeye.quality.diversity import DiversityReport, compute_pose_diversity
 from handeye.quality.residuals import (
     CalibrationLike,
@@ -36,8 +36,6 @@ __all__ = [
     "compare_methods",
     "compute_pose_diversity",
     "fisher_information",
-    "fold_assignment",
-    "heldout_squared_errors",
     "predicted_covariance",
     "result_residuals",
     "target_consistency",

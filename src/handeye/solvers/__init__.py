@@ -1,18 +1,25 @@
 """Hand-eye solvers.
 
-PnP with planar ambiguity, OpenCV's closed-form methods, SHAH/LI, the seed's reprojection
-refinement (`hybrid`) and the bundle adjustment (`bundle`).
+PnP with planar ambiguity (`pnp`), OpenCV's closed-form methods (`classic`) and SHAH/LI
+(`robot_world`), the seed's reprojection refinement (`refine`, `hybrid`) and the bundle
+adjustment (the subpackage `bundle`). All share the robot chain, the pose means and the
+"at least `MIN_FRAMES` frames" rule of `chain`.
 """
 
-from handeye.solvers._common import chain_poses, target_poses
-from handeye.solvers.bundle import BundleOptions, BundleResult, RobotModel, solve_bundle
+from handeye.solvers.bundle import (
+    BundleOptions,
+    BundleResult,
+    NoiseLevels,
+    RobotModel,
+    solve_bundle,
+)
+from handeye.solvers.chain import MIN_FRAMES, chain_poses, target_poses
 from handeye.solvers.classic import (
     MethodComparison,
     MethodOutcome,
     solve_all,
     solve_classic,
 )
-from handeye.solvers.noise import NoiseLevels
 from handeye.solvers.pnp import (
     FlippableTarget,
     FlipResolution,
@@ -20,6 +27,7 @@ from handeye.solvers.pnp import (
     PnPCandidates,
     PnPResolution,
     pnp_candidates,
+    pnp_pose,
     resolve_pnp,
     resolve_symmetric_flips,
 )
@@ -34,6 +42,7 @@ from handeye.solvers.results import (
 from handeye.solvers.robot_world import solve_robot_world
 
 __all__ = [
+    "MIN_FRAMES",
     "BundleOptions",
     "BundleResult",
     "EyeInHandResult",
@@ -54,6 +63,7 @@ __all__ = [
     "RobotModel",
     "chain_poses",
     "pnp_candidates",
+    "pnp_pose",
     "refine_reprojection",
     "resolve_pnp",
     "resolve_symmetric_flips",

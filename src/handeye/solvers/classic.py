@@ -28,20 +28,17 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from handeye.errors import HandEyeError, InvalidInputError, SolverError
+from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
 from handeye.solvers._common import (
-    MIN_FRAMES,
     MotionStats,
-    chain_poses,
     check_motion,
-    mean_pose,
-    medoid_rotation,
+    opencv_solve,
     pose_from_rt,
     solved_result,
-    validate_frames,
 )
+from handeye.solvers.chain import chain_poses, mean_pose, median_pose, validate_frames
 from handeye.solvers.results import (
     EyeInHandResult,
     EyeToHandResult,
@@ -79,17 +76,9 @@ def hand_eye_chain(chain: Sequence[Pose], camera_T_target: Sequence[Pose], metho
     Raises:
         SolverError: If OpenCV fails or returns non-finite values.
     """
-    try:
-        rotation, translation = cv2.calibrateHandEye(
-            R_gripper2base=[np.array(g.rotation) for g in chain],
-            t_gripper2base=[np.array(g.translation).reshape(3, 1) for g in chain],
-            R_target2cam=[np.array(c.rotation) for c in camera_T_target],
-            t_target2cam=[np.array(c.translation).reshape(3, 1) for c in camera_T_target],
-            method=method.opencv_flag,
-        )
-    except cv2.error as err:
-        msg = f"{method.value}: OpenCV calibrateHandEye failed: {str(err).strip()}"
-        raise SolverError(msg) from err
+    rotation, translation = opencv_solve(
+        cv2.calibrateHandEye, method, gripper2base=chain, target2cam=camera_T_target
+    )
     return pose_from_rt(rotation, translation, what=f"{method.value} cam2gripper")
 
 
@@ -135,7 +124,7 @@ def solve_classic(
     """
     method = Method.parse(method)
     setup = Setup.parse(setup)
-    validate_frames(base_T_flange, camera_T_target, min_frames=MIN_FRAMES)
+    validate_frames(base_T_flange, camera_T_target)
     chain = chain_poses(setup, base_T_flange)
     return _solve_checked(setup, chain, camera_T_target, method, check_motion(setup, chain))
 
@@ -212,10 +201,7 @@ def _consensus_reasons(
     if len(results) < MIN_METHODS_FOR_CONSENSUS:
         return {}
     mounts = [r.mount for r in results.values()]
-    centre = Pose(
-        medoid_rotation([m.rotation for m in mounts]),
-        np.median([m.translation for m in mounts], axis=0),
-    )
+    centre = median_pose(mounts)
     distances = np.array([m.translation_distance_to(centre) for m in mounts])
     trans_tol = max(
         CONSENSUS_TRANS_FLOOR_M,
@@ -268,7 +254,7 @@ def solve_all(
     if len(set(parsed)) != len(parsed) or not parsed:
         msg = f"methods: expected distinct method names, got {[m.value for m in parsed]}"
         raise InvalidInputError(msg)
-    validate_frames(base_T_flange, camera_T_target, min_frames=MIN_FRAMES)
+    validate_frames(base_T_flange, camera_T_target)
     chain = chain_poses(setup, base_T_flange)
     stats = check_motion(setup, chain)
     results: dict[Method, HandEyeResult] = {}

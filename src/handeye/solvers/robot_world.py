@@ -3,7 +3,7 @@
 These solve the mount and the target pose together from absolute poses (no relative motions).
 
 Conventions:
-    The chain is `Y = G_i @ X @ C_i` (see `handeye.solvers._common`). Rearranged,
+    The chain is `Y = G_i @ X @ C_i` (see `handeye.solvers.chain`). Rearranged,
     `C_i @ inv(Y) = inv(X) @ inv(G_i)`, which is OpenCV's `A_i X' = Z' B_i` with
 
     - `A_i` = `R/t_world2cam` = `C_i = camera_T_target[i]` (OpenCV's "world" is the target),
@@ -21,19 +21,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import cv2
-import numpy as np
 
-from handeye.errors import InvalidInputError, SolverError
+from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers._common import (
-    MIN_FRAMES,
-    chain_poses,
-    check_motion,
-    pose_from_rt,
-    solved_result,
-    validate_frames,
-)
+from handeye.solvers._common import check_motion, opencv_solve, pose_from_rt, solved_result
+from handeye.solvers.chain import chain_poses, validate_frames
 from handeye.solvers.results import HandEyeResult, Method, MethodFamily
 
 
@@ -53,18 +46,12 @@ def robot_world_chain(
     Raises:
         SolverError: If OpenCV fails or returns non-finite values.
     """
-    inv_chain = [g.inverse() for g in chain]
-    try:
-        r_b2w, t_b2w, r_g2c, t_g2c = cv2.calibrateRobotWorldHandEye(
-            R_world2cam=[np.array(c.rotation) for c in camera_T_target],
-            t_world2cam=[np.array(c.translation).reshape(3, 1) for c in camera_T_target],
-            R_base2gripper=[np.array(b.rotation) for b in inv_chain],
-            t_base2gripper=[np.array(b.translation).reshape(3, 1) for b in inv_chain],
-            method=method.opencv_flag,
-        )
-    except cv2.error as err:
-        msg = f"{method.value}: OpenCV calibrateRobotWorldHandEye failed: {str(err).strip()}"
-        raise SolverError(msg) from err
+    r_b2w, t_b2w, r_g2c, t_g2c = opencv_solve(
+        cv2.calibrateRobotWorldHandEye,
+        method,
+        world2cam=camera_T_target,
+        base2gripper=[g.inverse() for g in chain],
+    )
     y_inv = pose_from_rt(r_b2w, t_b2w, what=f"{method.value} base2world")
     x_inv = pose_from_rt(r_g2c, t_g2c, what=f"{method.value} gripper2cam")
     return x_inv.inverse(), y_inv.inverse()
@@ -98,7 +85,7 @@ def solve_robot_world(
     if method.family is not MethodFamily.ROBOT_WORLD:
         msg = f"method: expected a robot-world method (SHAH or LI), got {method.value}"
         raise InvalidInputError(msg)
-    validate_frames(base_T_flange, camera_T_target, min_frames=MIN_FRAMES)
+    validate_frames(base_T_flange, camera_T_target)
     chain = chain_poses(setup, base_T_flange)
     stats = check_motion(setup, chain)
     mount, target_pose = robot_world_chain(chain, camera_T_target, method)
