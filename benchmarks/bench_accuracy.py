@@ -29,11 +29,11 @@ import numpy as np
 from handeye.errors import HandEyeError
 from handeye.quality.covariance import predicted_covariance
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import pnp_pose, solve_bundle
 from handeye.solvers.classic import solve_classic
 from handeye.solvers.noise import NoiseLevels
 from handeye.solvers.refine import refine_reprojection
-from handeye.synthetic import SceneConfig, make_scene
 
 CLASSIC = ("TSAI", "PARK", "HORAUD", "ANDREFF", "DANIILIDIS", "SHAH", "LI")
 SOLVERS = (*CLASSIC, "hybrid", "bundle")

@@ -20,12 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers import _bundle_model as bm
 from handeye.solvers import _lm
 from handeye.solvers.bundle import BundleOptions, pnp_pose, solve_bundle
 from handeye.solvers.classic import solve_classic
 from handeye.solvers.noise import NoiseLevels
-from handeye.synthetic import SceneConfig, make_scene
 
 SIZES = (20, 25, 50, 88, 100, 200, 300, 500)
 

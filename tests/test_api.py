@@ -7,7 +7,7 @@ import pytest
 
 import handeye
 from conftest import assert_pose_close
-from handeye.synthetic import SceneConfig, make_scene
+from handeye.sim.synthetic import SceneConfig, make_scene
 
 
 @pytest.mark.parametrize("setup", ["eye-in-hand", "eye-to-hand"])

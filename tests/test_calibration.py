@@ -24,9 +24,9 @@ from handeye.errors import InvalidInputError
 from handeye.io.options import flag_name, options_from_values, options_to_values
 from handeye.io.results import calibration_document
 from handeye.pipeline import prepare_frames
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import BundleOptions
 from handeye.solvers.results import Method
-from handeye.synthetic import SceneConfig, make_scene
 from handeye.targets import Chessboard
 
 

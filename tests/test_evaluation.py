@@ -12,8 +12,8 @@ from handeye.errors import InvalidInputError
 from handeye.evaluation import CANDIDATES, FORMAT_TAG, candidate_options, cross_validate
 from handeye.pipeline import PreparedFrames, prepare_frames
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers.bundle import BundleOptions
-from handeye.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.targets import Chessboard
 
 

@@ -14,7 +14,7 @@ from handeye.cli import evaluate as evaluate_cli
 from handeye.dataset import Dataset, Frame, save_dataset
 from handeye.errors import InvalidInputError
 from handeye.setup import Setup
-from handeye.synthetic import SceneConfig, make_scene
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.targets.chessboard import Chessboard
 
 

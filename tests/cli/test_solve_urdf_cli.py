@@ -7,7 +7,7 @@ import re
 import numpy as np
 
 from handeye.cli.main import main
-from handeye.synthetic import SceneConfig, make_scene
+from handeye.sim.synthetic import SceneConfig, make_scene
 
 ORIGIN = re.compile(r'<origin xyz="[-0-9. ]+" rpy="[-0-9. ]+" />')
 

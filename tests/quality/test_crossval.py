@@ -9,7 +9,7 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality.crossval import fold_assignment, heldout_squared_errors
 from handeye.setup import Setup
-from handeye.synthetic import SceneConfig, make_scene
+from handeye.sim.synthetic import SceneConfig, make_scene
 
 
 def test_crossval_fold_assignment_interleaves() -> None:

@@ -9,9 +9,9 @@ from handeye.errors import SolverError
 from handeye.geometry import Pose
 from handeye.quality import compare_methods
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers import Method, MethodComparison, MethodOutcome, pnp_candidates, solve_all
 from handeye.solvers.results import EyeInHandResult
-from handeye.synthetic import SceneConfig, make_scene
 
 
 def test_compare_methods_noise_free_agree_without_warnings() -> None:

@@ -9,8 +9,8 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality import result_residuals, target_residuals
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers import Method, pnp_candidates, solve_classic
-from handeye.synthetic import SceneConfig, make_scene
 
 
 @pytest.mark.parametrize("setup", list(Setup))

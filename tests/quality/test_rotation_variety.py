@@ -9,7 +9,7 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality import analyze_rotation_variety, target_consistency
 from handeye.setup import Setup
-from handeye.synthetic import SceneConfig, make_scene
+from handeye.sim.synthetic import SceneConfig, make_scene
 
 
 def _about(axis: int, angle_rad: float) -> Pose:

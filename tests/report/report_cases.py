@@ -23,7 +23,7 @@ from handeye.io.importers import import_dataset
 from handeye.io.results import calibration_document
 from handeye.pipeline import PreparedFrames, prepare_dataset
 from handeye.setup import Setup
-from handeye.synthetic import SceneConfig, make_scene
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.targets import target_from_dict
 
 TABB_FRAMES = 12

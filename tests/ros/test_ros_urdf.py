@@ -20,7 +20,7 @@ from handeye.io.export import optical_to_body, pose_to_list
 from handeye.io.results import calibration_document
 from handeye.pipeline import prepare_dataset
 from handeye.ros.urdf import urdf_report
-from handeye.synthetic import SceneConfig, make_scene
+from handeye.sim.synthetic import SceneConfig, make_scene
 
 TAG = re.compile(r'^<origin xyz="([^"]+)" rpy="([^"]+)" />$')
 OPENCV_METHODS = ("TSAI", "PARK", "HORAUD", "ANDREFF", "DANIILIDIS")

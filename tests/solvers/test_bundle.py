@@ -10,6 +10,7 @@ from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers import _bundle_model as bm
 from handeye.solvers.bundle import (
     BundleOptions,
@@ -19,7 +20,6 @@ from handeye.solvers.bundle import (
     solve_bundle,
 )
 from handeye.solvers.classic import solve_classic
-from handeye.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.targets.base import Detection
 
 ROBOT_T_M = 2e-4

@@ -9,10 +9,10 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality.covariance import MountCovariance, fisher_information, predicted_covariance
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers import _bundle_model as bm
 from handeye.solvers.bundle import BundleOptions, solve_bundle
 from handeye.solvers.noise import NoiseLevels
-from handeye.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.targets.base import Detection
 
 PIXEL_PX = 0.5

@@ -9,10 +9,10 @@ from handeye.camera import CameraModel
 from handeye.errors import SolverError
 from handeye.geometry import Pose
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers import _bundle_model as bm
 from handeye.solvers import _lm
 from handeye.solvers.noise import NoiseLevels, huber_consistency
-from handeye.synthetic import SceneConfig, make_scene
 
 CAMERA = CameraModel.from_focal(
     1280, 1024, 1000.0, 1010.0, 640.0, 512.0, [0.1, -0.05, 1e-3, 2e-3, 0.01]

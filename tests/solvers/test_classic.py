@@ -13,6 +13,7 @@ from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
 from handeye.geometry import Pose, project_to_rotation
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers import (
     EyeInHandResult,
     EyeToHandResult,
@@ -23,7 +24,6 @@ from handeye.solvers import (
     solve_all,
     solve_classic,
 )
-from handeye.synthetic import SceneConfig, make_scene
 from handeye.targets.base import Detection
 
 EXACT_TOL = 1e-8

@@ -12,13 +12,13 @@ from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, board_points, make_scene
 from handeye.solvers import (
     PnPCandidates,
     pnp_candidates,
     resolve_pnp,
     resolve_symmetric_flips,
 )
-from handeye.synthetic import SceneConfig, board_points, make_scene
 from handeye.targets.base import Detection
 
 CAMERA = CameraModel.from_focal(1280, 1024, 1000.0, 1000.0, 640.0, 512.0)

@@ -10,6 +10,7 @@ from conftest import assert_pose_close
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers import (
     EyeInHandResult,
     EyeToHandResult,
@@ -18,7 +19,6 @@ from handeye.solvers import (
     solve_robot_world,
 )
 from handeye.solvers.robot_world import robot_world_chain
-from handeye.synthetic import SceneConfig, make_scene
 
 EXACT_TOL = 1e-8
 

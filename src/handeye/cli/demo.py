@@ -381,7 +381,7 @@ def run_synthetic(args: argparse.Namespace) -> int:
     from handeye.cli._common import format_table
     from handeye.pipeline import prepare_frames
     from handeye.setup import Setup
-    from handeye.synthetic import SceneConfig, make_scene
+    from handeye.sim.synthetic import SceneConfig, make_scene
     from handeye.targets import Chessboard
     from handeye.units import m_from_mm, rad_from_deg
 
