@@ -70,3 +70,14 @@ def test_check_output_folder_rules(tmp_path: Path) -> None:
         check_output_folder(tmp_path / "full", name="OUT", must_be_new=True)
     assert check_output_folder(tmp_path / "full", name="OUT") == tmp_path / "full"
     assert check_output_folder(tmp_path / "new" / "deeper", name="OUT", must_be_new=True)
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="no /proc on this system")
+def test_check_output_names_a_folder_that_takes_no_files() -> None:
+    with pytest.raises(
+        InvalidInputError,
+        match=r"^--out /proc/x\.json: cannot write there \(/proc does not accept new files\)$",
+    ):
+        check_output_file("/proc/x.json", name="--out")
+    with pytest.raises(InvalidInputError, match=r"^OUT /proc/set: cannot write there \(/proc"):
+        check_output_folder("/proc/set", name="OUT")

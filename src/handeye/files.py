@@ -157,11 +157,13 @@ def jsonable(value: Any) -> Any:
     raise TypeError(msg)
 
 
-def _reason(err: OSError) -> str:
+def _reason(err: OSError, folder: Path) -> str:
     if err.errno == errno.EROFS:
         return "read-only file system"
     if err.errno in (errno.EACCES, errno.EPERM):
         return "permission denied"
+    if err.errno == errno.ENOENT and folder.is_dir():  # /proc, /sys: folders that take no files
+        return f"{folder} does not accept new files"
     return (err.strerror or str(err)).lower()
 
 
@@ -182,7 +184,7 @@ def _probe_folder(folder: Path, name: str, shown: Path) -> None:
     try:
         fd, probe = tempfile.mkstemp(prefix=".handeye-probe-", dir=folder)
     except OSError as err:
-        msg = f"{name} {shown}: cannot write there ({_reason(err)})"
+        msg = f"{name} {shown}: cannot write there ({_reason(err, folder)})"
         raise InvalidInputError(msg) from None
     os.close(fd)
     with contextlib.suppress(OSError):

@@ -158,10 +158,13 @@ def run(args: argparse.Namespace) -> int:
 
     from handeye.cli._common import print_json
     from handeye.errors import HandEyeError
+    from handeye.files import check_output_folder
 
     _check(args)
     stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
     folder = args.out_dir if args.out_dir is not None else Path(f"calibration_images_{stamp}")
+    if args.from_dir is None:
+        check_output_folder(folder, name="--out-dir")
     reply = asyncio.run(_session(args, folder))
     if not reply.get("success"):
         msg = f"camera calibration failed: {reply.get('error', reply)}"

@@ -111,16 +111,16 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _prepare_folder(out: Path) -> None:
-    """Make `out` ready: new, empty, or a previous demo (whose files are removed)."""
+    """Make `out` (a writable folder or none yet) ready: new, empty, or a previous demo's.
+
+    A previous demo's files are removed; any other content is refused.
+    """
     import json
 
     from handeye.errors import InvalidInputError
 
-    if not out.exists():
-        return
     if not out.is_dir():
-        msg = f"--out: expected a folder, got the file {out}"
-        raise InvalidInputError(msg)
+        return
     entries = list(out.iterdir())
     if not entries:
         return
@@ -250,7 +250,7 @@ def run_simulated(args: argparse.Namespace) -> int:
     )
     from handeye.dataset import load_dataset
     from handeye.errors import HandEyeError, InvalidInputError
-    from handeye.files import atomic_write_json
+    from handeye.files import atomic_write_json, check_output_folder
     from handeye.pipeline import prepare_dataset
     from handeye.session import run_session
     from handeye.setup import Setup
@@ -263,6 +263,7 @@ def run_simulated(args: argparse.Namespace) -> int:
         msg = f"--n-poses: expected >= 3 poses, got {n_poses}"
         raise InvalidInputError(msg)
     out: Path = args.out
+    check_output_folder(out, name="--out")
     _prepare_folder(out)
 
     def note(text: str) -> None:

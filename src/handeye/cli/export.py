@@ -128,12 +128,14 @@ def _moveit_samples(args: argparse.Namespace) -> str:
 def run(args: argparse.Namespace) -> int:
     """Print the export."""
     from handeye.cli._common import print_json
+    from handeye.files import atomic_write_text, check_output_file
 
+    if args.launch_file and args.format == "ros-static-tf":
+        check_output_file(args.launch_file, name="--launch-file")
     if args.format == "moveit-samples":
         sys.stdout.write(_moveit_samples(args))
         return 0
 
-    from handeye.files import atomic_write_text
     from handeye.io.export import (
         load_result,
         optical_to_body,

@@ -151,6 +151,7 @@ def _target_from_args(args: argparse.Namespace) -> Any:
 def run(args: argparse.Namespace) -> int:
     """Run `handeye target`; return the exit code."""
     from handeye.cli._common import print_json
+    from handeye.files import check_output_file
     from handeye.targets import format_target, write_printable
     from handeye.units import mm_from_m
 
@@ -165,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidInputError(msg)
     target = _target_from_args(args)
     dpi = float(getattr(args, "dpi", DEFAULT_DPI))
+    check_output_file(out, name="--out")
     written = write_printable(target, out, dpi=dpi)
     width_mm, height_mm = mm_from_m(written.width_m), mm_from_m(written.height_m)
     if getattr(args, "json", False):
