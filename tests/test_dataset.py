@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from handeye.dataset import (
     dataset_to_dict,
     load_dataset,
     save_dataset,
+    stored_image_path,
 )
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
@@ -74,6 +76,12 @@ def folder(tmp_path: Path) -> Path:
     (tmp_path / "images").mkdir()
     (tmp_path / "images" / "000.png").write_bytes(b"not really a png")
     return tmp_path
+
+
+def _png(path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(b"not really a png")
+    return path
 
 
 def _write(folder: Path, document: Any) -> Path:
@@ -370,7 +378,7 @@ def test_dataset_is_immutable(folder: Path) -> None:
 # ---- saving -------------------------------------------------------------------------------------
 
 
-def test_save_dataset_rewrites_relative_images_for_another_folder(
+def test_save_dataset_stores_images_outside_another_folder_by_absolute_path(
     folder: Path, tmp_path: Path
 ) -> None:
     _write(folder, _document())
@@ -379,8 +387,54 @@ def test_save_dataset_rewrites_relative_images_for_another_folder(
     path = save_dataset(dataset, other)
     assert path == other / DATASET_FILE
     moved = load_dataset(other)
-    assert moved.frames[0].image == "../../images/000.png"
-    assert moved.image_path(0).resolve() == (folder / "images" / "000.png").resolve()
+    image = folder / "images" / "000.png"
+    assert moved.frames[0].image == str(image)
+    assert moved.image_path(0) == image
+    # The saved folder survives a move: its images are named absolutely.
+    shutil.move(other, tmp_path / "moved")
+    assert load_dataset(tmp_path / "moved").image_path(0) == image
+
+
+def test_save_dataset_stores_images_inside_the_folder_relative_to_it(tmp_path: Path) -> None:
+    inside = tmp_path / "set"
+    _png(inside / "shots" / "a.png")
+    elsewhere = tmp_path / "work"
+    elsewhere.mkdir()
+    frames = (
+        Frame(base_T_flange=_pose(), image="../set/shots/a.png"),
+        Frame(base_T_flange=_pose(), image=str(inside / "shots" / "a.png")),
+    )
+    dataset = Dataset(setup=Setup.EYE_IN_HAND, target=BOARD, frames=frames, root=elsewhere)
+    save_dataset(dataset, inside)
+    saved = json.loads((inside / DATASET_FILE).read_text())
+    assert [f["image"] for f in saved["frames"]] == ["shots/a.png", "shots/a.png"]
+    shutil.copytree(inside, tmp_path / "copy")
+    shutil.rmtree(inside)
+    copy = load_dataset(tmp_path / "copy")
+    assert copy.image_path(0) == tmp_path / "copy" / "shots" / "a.png"
+
+
+def test_stored_image_path_rule(tmp_path: Path) -> None:
+    _png(tmp_path / "set" / "images" / "0.png")
+    _png(tmp_path / "other" / "1.png")
+    assert stored_image_path(tmp_path / "set" / "images" / "0.png", tmp_path / "set") == (
+        "images/0.png"
+    )
+    assert stored_image_path(tmp_path / "other" / "1.png", tmp_path / "set") == str(
+        tmp_path / "other" / "1.png"
+    )
+    assert stored_image_path(tmp_path / "set" / ".." / "other" / "1.png", tmp_path / "set") == (
+        str(tmp_path / "set" / ".." / "other" / "1.png")
+    )
+
+
+def test_load_dataset_missing_image_names_copy_images(folder: Path) -> None:
+    _write(folder, _document())
+    (folder / "images" / "000.png").unlink()
+    with pytest.raises(
+        InvalidInputError, match=r"image 'images/000\.png' not found.*--copy-images"
+    ):
+        load_dataset(folder)
 
 
 def test_save_dataset_refuses_missing_images_and_empty(tmp_path: Path) -> None:

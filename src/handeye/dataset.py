@@ -24,7 +24,9 @@ Conventions:
     has the camera on the flange and the target fixed, eye-to-hand the reverse.
     `camera_T_target` is the target pose in the camera frame (from an external tracker).
     Corner ids follow the target's numbering. Image paths are relative to the data set folder
-    (with `/` separators) or absolute.
+    (with `/` separators) or absolute. Written data sets follow one rule
+    (`stored_image_path`): an image inside the folder is stored relative to it, any other by
+    its absolute path, so that the folder can be moved or copied without breaking it.
 """
 
 from __future__ import annotations
@@ -432,7 +434,8 @@ def _check_images(dataset: Dataset) -> None:
         if not path.is_file():
             msg = (
                 f"frame {index}: image {frame.image!r} not found at {path} (expected a file "
-                f"relative to the data set folder, or an absolute path)"
+                f"relative to the data set folder, or an absolute path; import with "
+                f"--copy-images for a self-contained data set that carries its images)"
             )
             raise InvalidInputError(msg)
 
@@ -518,16 +521,35 @@ def load_dataset(path: Path | str) -> Dataset:
         raise InvalidInputError(msg) from None
 
 
+def stored_image_path(image: Path | str, folder: Path | str) -> str:
+    """Return how a data set in `folder` stores the path of `image` (an existing file).
+
+    Inside `folder` (after resolving links and `..`), the path relative to it with `/`
+    separators, so that the folder can be moved; anywhere else, the absolute path (as given
+    when it is absolute), so that a moved or copied data set still finds it.
+    """
+    path = Path(image)
+    resolved = path.resolve()
+    try:
+        return resolved.relative_to(Path(folder).resolve()).as_posix()
+    except ValueError:
+        return str(path if path.is_absolute() else resolved)
+
+
 def _rerooted(dataset: Dataset, folder: Path) -> Dataset:
-    """Rewrite relative image paths so that they resolve from `folder` as they did from root."""
+    """Rewrite image paths for a data set saved in `folder` when its root is another folder.
+
+    Each image keeps pointing at the same file, stored by `stored_image_path`'s rule.
+    """
     root = dataset.root
     if root is None or root.resolve() == folder.resolve():
         return dataset
     frames = []
     for frame in dataset.frames:
-        if frame.image is not None and not Path(frame.image).is_absolute():
-            rel = os.path.relpath((root / frame.image).resolve(), folder.resolve())
-            frame = dataclasses.replace(frame, image=Path(rel).as_posix())
+        if frame.image is not None:
+            image = Path(frame.image)
+            where = image if image.is_absolute() else root / image
+            frame = dataclasses.replace(frame, image=stored_image_path(where, folder))
         frames.append(frame)
     return dataclasses.replace(dataset, frames=tuple(frames))
 
@@ -535,8 +557,9 @@ def _rerooted(dataset: Dataset, folder: Path) -> Dataset:
 def save_dataset(dataset: Dataset, folder: Path | str) -> Path:
     """Write `dataset.json` into `folder` atomically and return its path.
 
-    Relative image paths are rewritten to resolve from `folder` when the data set's root is
-    another folder. The file is written to a temporary file in `folder`, fsynced and renamed.
+    When the data set's root is another folder, image paths are rewritten to name the same
+    files from `folder`: relative when inside it, else absolute (`stored_image_path`). The file
+    is written to a temporary file in `folder`, fsynced and renamed.
 
     Raises:
         InvalidInputError: If the data set has no frames, or an image file does not exist.
@@ -586,4 +609,5 @@ __all__ = [
     "dataset_to_dict",
     "load_dataset",
     "save_dataset",
+    "stored_image_path",
 ]

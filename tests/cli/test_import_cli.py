@@ -199,3 +199,138 @@ def test_import_cli_moveit_samples_errors_are_one_line(
     )
     assert err.count("\n") == 1
     assert __import__("re").search(match, err)
+
+
+# ---- an existing data set, and where the images are -------------------------------------------
+
+
+def _tabb_source(folder: Path, rng: np.random.Generator, n: int = 3) -> Path:
+    from PIL import Image
+
+    folder.mkdir(parents=True)
+    blocks = []
+    for k in range(n):
+        b = Pose.from_rotvec(rng.uniform(-1, 1, 3), rng.uniform(-0.5, 0.5, 3)).as_matrix()
+        b[:3, 3] *= 1000.0
+        blocks.append("\n".join(" ".join(f"{v:.9f}" for v in row) for row in b))
+        Image.fromarray(np.full((6, 8), 10 * k, dtype=np.uint8)).save(folder / f"image{k}.png")
+    (folder / "robot_cali.txt").write_text(f"{n}\n" + "\n\n".join(blocks) + "\n")
+    (folder / "calibration_object.txt").write_text("tile size: 30 mm\n7x5 chessboard\n")
+    return folder
+
+
+def _images_resolve(folder: Path) -> list[Path]:
+    dataset = load_dataset(folder)
+    paths = [dataset.image_path(i) for i in range(len(dataset.frames))]
+    assert all(p.is_file() for p in paths)
+    return paths
+
+
+def test_import_cli_refuses_an_existing_data_set_unless_force(
+    tmp_path: Path, rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
+) -> None:
+    source = _npz(tmp_path / "calib_samples.npz", rng)
+    out = tmp_path / "set"
+    assert cli_main.main(["import", "npz", str(source), str(out)]) == 0
+    before = (out / "dataset.json").read_bytes()
+    capsys.readouterr()
+
+    again = ["import", "npz", str(source), str(out), "--setup", "eye-to-hand"]
+    assert cli_main.main(again) == 1
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == (
+        f"handeye: error: OUT_DIR {out}: expected a new or empty folder, got one holding a data "
+        "set (dataset.json); give --force to replace it\n"
+    )
+    assert (out / "dataset.json").read_bytes() == before
+
+    assert cli_main.main([*again, "--force"]) == 0
+    assert load_dataset(out).setup.value == "eye-to-hand"
+
+
+def test_import_cli_refuses_a_non_empty_folder_unless_force(
+    tmp_path: Path, rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
+) -> None:
+    source = _npz(tmp_path / "calib_samples.npz", rng)
+    out = tmp_path / "notes"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    assert cli_main.main(["import", "npz", str(source), str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err == (
+        f"handeye: error: OUT_DIR {out}: expected a new or empty folder, got one holding 1 "
+        "entries; give --force to write the data set into it\n"
+    )
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    assert cli_main.main(["import", "npz", str(source), str(out), "--force"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["dataset.json", "notes.txt"]
+    assert (out / "notes.txt").read_text() == "mine"
+
+
+def test_import_cli_empty_folder_needs_no_force(
+    tmp_path: Path, rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
+) -> None:
+    source = _npz(tmp_path / "calib_samples.npz", rng)
+    (tmp_path / "empty").mkdir()
+    assert cli_main.main(["import", "npz", str(source), str(tmp_path / "empty")]) == 0
+
+
+def test_import_cli_tabb_real_survives_moving_the_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    source = shared_data("tabb_rwhec_ds1")
+    out = tmp_path / "a" / "b" / "ds1"
+    assert cli_main.main(["import", "tabb", str(source), str(out)]) == 0
+    moved = tmp_path / "elsewhere" / "ds1"
+    moved.parent.mkdir()
+    out.rename(moved)
+    paths = _images_resolve(moved)
+    assert len(paths) == 88
+    assert paths[5].resolve() == (source / "image05.png").resolve()
+
+
+def test_import_cli_copy_images_makes_a_self_contained_data_set(
+    tmp_path: Path, rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import shutil
+
+    source = _tabb_source(tmp_path / "src", rng)
+    out = tmp_path / "set"
+    assert cli_main.main(["import", "tabb", str(source), str(out), "--copy-images"]) == 0
+    stored = [f["image"] for f in json.loads((out / "dataset.json").read_text())["frames"]]
+    assert stored == ["images/image0.png", "images/image1.png", "images/image2.png"]
+    copy = tmp_path / "far" / "away" / "copy"
+    shutil.copytree(out, copy)
+    shutil.rmtree(source)
+    shutil.rmtree(out)
+    assert _images_resolve(copy) == [copy / s for s in stored]
+
+
+def test_import_cli_images_inside_out_dir_are_stored_relative(
+    tmp_path: Path, rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
+) -> None:
+    source = _tabb_source(tmp_path / "src", rng)
+    # Importing into the source folder itself: it is not empty, so --force.
+    assert cli_main.main(["import", "tabb", str(source), str(source), "--force"]) == 0
+    stored = [f["image"] for f in json.loads((source / "dataset.json").read_text())["frames"]]
+    assert stored == ["image0.png", "image1.png", "image2.png"]
+    moved = tmp_path / "moved"
+    source.rename(moved)
+    assert _images_resolve(moved) == [moved / s for s in stored]
+
+
+def test_import_cli_missing_image_error_names_copy_images(
+    tmp_path: Path, rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
+) -> None:
+    source = _tabb_source(tmp_path / "src", rng)
+    out = tmp_path / "set"
+    assert cli_main.main(["import", "tabb", str(source), str(out)]) == 0
+    (source / "image1.png").unlink()
+    capsys.readouterr()
+    assert cli_main.main(["solve", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("handeye: error: ")
+    assert f"frame 1: image '{source / 'image1.png'}' not found" in err
+    assert "--copy-images" in err
+    assert err.count("\n") == 1

@@ -66,7 +66,8 @@ def test_import_tabb_real_dataset_1(tmp_path: Path) -> None:
     loaded = load_dataset(out)
     assert len(loaded.frames) == 88
     assert loaded.frames[5].image is not None
-    assert not Path(loaded.frames[5].image).is_absolute()
+    # The images are outside the data set folder: named absolutely, so the folder can move.
+    assert Path(loaded.frames[5].image).is_absolute()
     assert loaded.image_path(5).resolve() == (source / "image05.png").resolve()
     assert loaded.image_path(87).resolve() == (source / "image87.png").resolve()
     assert_pose_close(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -43,8 +44,10 @@ def add_parser(subparsers: Any) -> None:
         help="convert another tool's data set into a handeye data set",
         description=(
             "Read a data set in another tool's layout and write OUT_DIR/dataset.json "
-            "(format handeye.dataset/1). Images are referenced by a path relative to OUT_DIR, "
-            "or copied unchanged with --copy-images."
+            "(format handeye.dataset/1). OUT_DIR must be new or empty (--force writes into a "
+            "non-empty one, replacing its data set). Images inside OUT_DIR are referenced "
+            "relative to it, others by absolute path; --copy-images copies them unchanged "
+            "into OUT_DIR/images/, for a data set that can be moved or shared."
         ),
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -78,7 +81,8 @@ def add_parser(subparsers: Any) -> None:
             sub.add_argument(
                 "--copy-images",
                 action="store_true",
-                help="copy the images into OUT_DIR/images/ instead of referencing them",
+                help="copy the images into OUT_DIR/images/ instead of referencing them "
+                "(a self-contained data set, valid wherever the folder goes)",
             )
         if kind == "industrial-calibration":
             sub.add_argument(
@@ -87,6 +91,11 @@ def add_parser(subparsers: Any) -> None:
                 help="store the file's distortion-free intrinsics as the camera model "
                 "(default: leave them out and calibrate intrinsics from the images)",
             )
+        sub.add_argument(
+            "--force",
+            action="store_true",
+            help="write into a non-empty OUT_DIR, replacing the data set it holds",
+        )
         sub.add_argument("--json", action="store_true", help="print one JSON document")
         sub.set_defaults(func=run)
 
@@ -147,26 +156,68 @@ def _rosbag_options(args: argparse.Namespace) -> Any:
     )
 
 
+def check_out_dir(out_dir: Path, *, force: bool, writes_images: bool) -> None:
+    """Refuse, before any work, an OUT_DIR that cannot be written or holds something.
+
+    Raises:
+        InvalidInputError: If OUT_DIR (or its `images/`, when images are written) cannot be
+            written, or it is a non-empty folder and `force` is not given.
+    """
+    from handeye.dataset import DATASET_FILE
+    from handeye.errors import InvalidInputError
+    from handeye.files import check_output_folder
+    from handeye.io.import_common import IMAGES_DIR
+
+    check_output_folder(out_dir, name="OUT_DIR")
+    if writes_images:
+        check_output_folder(out_dir / IMAGES_DIR, name="OUT_DIR")
+    if force or not out_dir.is_dir():
+        return
+    entries = list(out_dir.iterdir())
+    if not entries:
+        return
+    if (out_dir / DATASET_FILE).is_file():
+        msg = (
+            f"OUT_DIR {out_dir}: expected a new or empty folder, got one holding a data set "
+            f"({DATASET_FILE}); give --force to replace it"
+        )
+    else:
+        msg = (
+            f"OUT_DIR {out_dir}: expected a new or empty folder, got one holding "
+            f"{len(entries)} entries; give --force to write the data set into it"
+        )
+    raise InvalidInputError(msg)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run `handeye import`; return the exit code."""
-    from pathlib import Path
-
     from handeye.cli._common import print_json
-    from handeye.io import import_dataset
     from handeye.targets import parse_target
 
+    copy_images = bool(getattr(args, "copy_images", False))
+    rosbag = args.import_kind == "rosbag"
+    options = _rosbag_options(args) if rosbag else None
     target = parse_target(args.target) if args.target else None
     out_dir = Path(args.out_dir)
-    dataset = import_dataset(
-        args.import_kind,
-        args.source,
-        out_dir,
-        target=target,
-        setup=args.setup,
-        copy_images=bool(getattr(args, "copy_images", False)),
-        use_given_intrinsics=bool(getattr(args, "use_given_intrinsics", False)),
-        rosbag=_rosbag_options(args) if args.import_kind == "rosbag" else None,
-    )
+    check_out_dir(out_dir, force=args.force, writes_images=copy_images or rosbag)
+    if options is not None:
+        from handeye.ros.bag import import_rosbag  # the ROS layer: bags are not in handeye.io
+
+        dataset = import_rosbag(
+            args.source, out_dir, options=options, target=target, setup=args.setup
+        )
+    else:
+        from handeye.io import import_dataset
+
+        dataset = import_dataset(
+            args.import_kind,
+            args.source,
+            out_dir,
+            target=target,
+            setup=args.setup,
+            copy_images=copy_images,
+            use_given_intrinsics=bool(getattr(args, "use_given_intrinsics", False)),
+        )
     written = out_dir / "dataset.json"
     if args.json:
         print_json(summary_document(dataset, args.import_kind, args.source, str(written)))
@@ -248,4 +299,11 @@ def summary_text(dataset: Dataset, kind: str, source: str, written: str) -> str:
     )
 
 
-__all__ = ["add_parser", "run", "stillness_text", "summary_document", "summary_text"]
+__all__ = [
+    "add_parser",
+    "check_out_dir",
+    "run",
+    "stillness_text",
+    "summary_document",
+    "summary_text",
+]

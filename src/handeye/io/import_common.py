@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 from handeye.camera import CameraModel
-from handeye.dataset import Dataset, Frame, save_dataset
+from handeye.dataset import Dataset, Frame, save_dataset, stored_image_path
 from handeye.errors import InvalidInputError
 from handeye.files import atomic_copy_file
 from handeye.setup import Setup
@@ -77,16 +76,15 @@ def make_frame(where: str, **fields: Any) -> Frame:
 def image_reference(image: Path, out_dir: Path, *, copy_images: bool) -> str:
     """Return how the data set in `out_dir` refers to `image`, copying it if asked.
 
-    Without copying, the path is relative to `out_dir` (absolute when no relative path exists,
-    e.g. another drive). With copying, the file is copied byte for byte to `out_dir/images/`.
+    Without copying, the data set's rule (`handeye.dataset.stored_image_path`): relative to
+    `out_dir` when the image is inside it, else absolute, so that moving the data set folder
+    does not break it. With copying, the file is copied byte for byte to `out_dir/images/`
+    and referenced there (a self-contained data set).
     """
     if copy_images:
         atomic_copy_file(image, out_dir / IMAGES_DIR / image.name)
         return f"{IMAGES_DIR}/{image.name}"
-    try:
-        return Path(os.path.relpath(image.resolve(), out_dir.resolve())).as_posix()
-    except ValueError:
-        return str(image.resolve())
+    return stored_image_path(image, out_dir)
 
 
 def check_unique_names(images: Iterable[Path], *, kind: str) -> None:
