@@ -12,7 +12,7 @@ from conftest import assert_pose_close, shared_data
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.intrinsics import IntrinsicsResult, calibrate_intrinsics
+from handeye.intrinsics import IntrinsicsResult, calibrate_intrinsics, select_views
 from handeye.targets.base import Detection
 
 TRUE_CAMERA = CameraModel.from_focal(
@@ -269,6 +269,44 @@ def test_calibrate_intrinsics_wraps_opencv_rejection():
 
 
 # ---- real data: OpenCV's published result and Tabb DS1 ---------------------------------------
+# ---- select_views: which views calibrate together ---------------------------------------------
+
+
+def test_select_views_keeps_enough_corners_at_the_most_common_size(rng: np.random.Generator):
+    full = _detections(_random_views(rng, 5), rng)
+    few = Detection(full[0].ids[:3], full[0].pixels[:3], full[0].object_points[:3])
+    detections = {0: full[0], 1: full[1], 2: few, 4: full[3], 5: full[4], 7: full[2]}
+    sizes = {0: (640, 480), 1: (1280, 960), 2: (640, 480), 4: (640, 480), 5: (640, 480)}
+
+    selection = select_views(detections, sizes, min_corners=4)
+
+    # 7 has no image size (corners given): kept whatever the others' size.
+    assert list(selection.detections) == [0, 4, 5, 7]
+    assert selection.detections[7] is full[2]
+    assert selection.image_size == (640, 480)
+    assert dict(selection.rejected) == {
+        1: "image size 1280x960 differs from 640x480",
+        2: "only 3 corners, need >= 4",
+    }
+    with pytest.raises(TypeError):
+        selection.rejected[3] = "x"  # type: ignore[index]
+
+
+def test_select_views_tie_goes_to_the_earliest_view_and_sizeless_views_have_none(
+    rng: np.random.Generator,
+):
+    views = _detections(_random_views(rng, 4), rng)
+    sizes = {3: (640, 480), 1: (800, 600), 0: (640, 480), 2: (800, 600)}
+    selection = select_views(dict(enumerate(views)), sizes)
+    assert selection.image_size == (640, 480)
+    assert list(selection.detections) == [0, 3]
+    assert list(selection.rejected) == [1, 2]
+    corners_only = select_views(dict(enumerate(views)), {})
+    assert corners_only.image_size is None
+    assert list(corners_only.detections) == [0, 1, 2, 3]
+    assert select_views({}, {}).detections == {}
+
+
 def _opencv_left_detections_plain_cv2() -> list[Detection]:
     """Detect exactly as OpenCV's test_calibration.py does (SOURCE.md), unit squares."""
     root = shared_data("opencv_left_right_chessboard")

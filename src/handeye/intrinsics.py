@@ -5,6 +5,11 @@ over intrinsics and one pose per view). This module adds validation with message
 the offending view, per-view reprojection errors computed from the returned poses, and the
 standard deviations of the intrinsics in a typed result.
 
+`select_views` is the one rule for which detected views can be calibrated together (enough
+corners, one image size: the most common), shared by the data path (`pipeline`), `handeye
+intrinsics` and the Viam camera calibration service: detect (`targets.detect_images`), select,
+then `calibrate_intrinsics(list(selection.detections.values()), selection.image_size)`.
+
 Conventions:
     `camera_T_target[i]` is the pose of the target in the camera frame for view i, in the
     units of the detections' object points (metres for every `handeye` target). Pixel (0, 0)
@@ -15,8 +20,10 @@ Conventions:
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections import Counter
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 import cv2
@@ -108,6 +115,67 @@ class IntrinsicsResult:
     camera_T_target: tuple[Pose, ...]
     n_images: int
     n_points: int
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ViewSelection:
+    """The views that can be calibrated together, and why the others cannot.
+
+    Attributes:
+        detections: The usable views by input index, in ascending index order.
+        image_size: Their common (width, height), pixels; None when no usable view has a known
+            size (pre-detected corners only).
+        rejected: The reason for each view left out, by input index, ascending.
+    """
+
+    detections: Mapping[int, Detection]
+    image_size: tuple[int, int] | None
+    rejected: Mapping[int, str]
+
+
+def select_views(
+    detections: Mapping[int, Detection],
+    image_sizes: Mapping[int, tuple[int, int]],
+    *,
+    min_corners: int = MIN_CORNERS_PER_VIEW,
+) -> ViewSelection:
+    """Keep the views with at least `min_corners` corners and the most common image size.
+
+    Args:
+        detections: Detected (or given) corners by view index.
+        image_sizes: (width, height) in pixels by view index; a view without one (corners given
+            without an image) is kept whatever the others' size.
+        min_corners: Fewest corners a view needs (the target's own minimum, at least 4 for
+            calibrating intrinsics).
+
+    Returns:
+        The usable views, their common size (ties go to the earliest view's size) and a
+        reason for each view left out: `only N corners, need >= M` or `image size WxH
+        differs from WxH`.
+    """
+    rejected: dict[int, str] = {}
+    kept: dict[int, Detection] = {}
+    for index in sorted(detections):
+        detection = detections[index]
+        if len(detection) < min_corners:
+            rejected[index] = f"only {len(detection)} corners, need >= {min_corners}"
+        else:
+            kept[index] = detection
+    votes = Counter(
+        (int(image_sizes[i][0]), int(image_sizes[i][1])) for i in kept if i in image_sizes
+    )
+    size = votes.most_common(1)[0][0] if votes else None
+    if size is not None:
+        for index in [i for i in kept if i in image_sizes]:
+            width, height = (int(v) for v in image_sizes[index])
+            if (width, height) != size:
+                rejected[index] = f"image size {width}x{height} differs from {size[0]}x{size[1]}"
+                del kept[index]
+    return ViewSelection(
+        detections=MappingProxyType(kept),
+        image_size=size,
+        rejected=MappingProxyType(dict(sorted(rejected.items()))),
+    )
 
 
 def _validated_size(image_size: Any) -> tuple[int, int]:
@@ -280,5 +348,7 @@ __all__ = [
     "N_DIST_FLAGS",
     "IntrinsicsResult",
     "IntrinsicsStd",
+    "ViewSelection",
     "calibrate_intrinsics",
+    "select_views",
 ]

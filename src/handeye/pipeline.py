@@ -22,7 +22,7 @@ from handeye.camera import CameraModel
 from handeye.dataset import Dataset, FrameKind
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
-from handeye.intrinsics import IntrinsicsResult, calibrate_intrinsics
+from handeye.intrinsics import MIN_VIEWS, IntrinsicsResult, calibrate_intrinsics, select_views
 from handeye.setup import Setup
 from handeye.solvers import pnp_candidates, resolve_pnp, resolve_symmetric_flips
 from handeye.solvers.pnp import PnPCandidates
@@ -30,7 +30,7 @@ from handeye.targets import Chessboard, Detection, Target, detect_images
 
 logger = logging.getLogger(__name__)
 
-MIN_INTRINSICS_VIEWS = 3
+MIN_INTRINSICS_VIEWS = MIN_VIEWS
 """Fewest views with detections needed to calibrate intrinsics from the data set itself."""
 
 Progress = Callable[[int, int], None]
@@ -162,29 +162,17 @@ def prepare_frames(
     for i, k in enumerate(kinds):
         if k == "corners":
             detections[i] = sources["corners"][i]
-    if target is not None:
-        for i, det in list(detections.items()):
-            if len(det) < target.min_corners:
-                reasons[i] = f"only {len(det)} corners, need >= {target.min_corners}"
-                del detections[i]
-
     intrinsics = None
-    if detections:
-        image_sizes = {sizes[i] for i in detections if i in sizes}
-        if len(image_sizes) > 1:
-            common = max(image_sizes, key=lambda s: sum(1 for i in detections if sizes.get(i) == s))
-            for i in list(detections):
-                if i in sizes and sizes[i] != common:
-                    reasons[i] = (
-                        f"image size {sizes[i][0]}x{sizes[i][1]} differs from {common[0]}x{common[1]}"
-                    )
-                    del detections[i]
-            image_sizes = {common}
-        if camera is not None:
-            if image_sizes:
-                camera = _camera_for_size(camera, next(iter(image_sizes)), warnings)
-        else:
-            if not image_sizes:
+    if target is not None and detections:
+        selection = select_views(detections, sizes, min_corners=target.min_corners)
+        reasons.update(selection.rejected)
+        detections = dict(selection.detections)
+        size = selection.image_size
+        if detections and camera is not None:
+            if size is not None:
+                camera = _camera_for_size(camera, size, warnings)
+        elif detections:
+            if size is None:
                 msg = (
                     "camera: missing; pre-detected corners without images need the data set's "
                     "`camera` intrinsics"
@@ -196,13 +184,12 @@ def prepare_frames(
                     f"expected >= {MIN_INTRINSICS_VIEWS} (or give `camera` in the data set)"
                 )
                 raise InvalidInputError(msg)
-            order = sorted(detections)
-            intrinsics = calibrate_intrinsics(
-                [detections[i] for i in order], next(iter(image_sizes))
-            )
+            intrinsics = calibrate_intrinsics(list(detections.values()), size)
             camera = intrinsics.camera
             logger.info(
-                "calibrated intrinsics from %d views: RMS %.3f px", len(order), intrinsics.rms_px
+                "calibrated intrinsics from %d views: RMS %.3f px",
+                len(detections),
+                intrinsics.rms_px,
             )
 
     # Symmetric chessboards: make the numbering consistent across frames.

@@ -129,7 +129,7 @@ def test_intrinsics_cli_json_document_with_skipped_images(
     assert len(doc["std"]["dist"]) == 5
     assert doc["std"]["fx"] > 0.0
     assert "skipped " + images[10] + ": no chessboard corners" in err
-    assert "skipped " + images[11] + ": only 3 corners (need 4)" in err
+    assert "skipped " + images[11] + ": only 3 corners, need >= 4" in err
     assert [s["image"] for s in doc["skipped"]] == images[10:]
 
 
@@ -168,11 +168,36 @@ def test_intrinsics_cli_too_few_found_raises(
     assert capsys.readouterr().out == ""
 
 
-def test_intrinsics_cli_mixed_image_sizes_raise(tmp_path: Path, fake_detector: dict[str, object]):
-    images = _files(tmp_path, ["a.png", "b.png", "c.png", "big.png"])
+def test_intrinsics_cli_skips_images_of_another_size(
+    tmp_path: Path, fake_detector: dict[str, object], capsys: pytest.CaptureFixture[str]
+):
+    # The data path's rule (intrinsics.select_views): the most common size wins.
+    images = _files(tmp_path, ["a.png", "big.png", "b.png", "c.png"])
 
-    with pytest.raises(InvalidInputError, match=r"one image size, got 640x480, 1280x960"):
+    code = _run(["intrinsics", *images, "--target", "chessboard:9x6:0.03", "--json"])
+
+    out, err = capsys.readouterr()
+    assert code == 0
+    doc = json.loads(out)
+    assert (doc["width"], doc["height"]) == (640, 480)
+    assert doc["images"] == [images[0], images[2], images[3]]
+    assert doc["skipped"] == [
+        {"image": images[1], "reason": "image size 1280x960 differs from 640x480"}
+    ]
+    assert f"skipped {images[1]}: image size 1280x960 differs from 640x480" in err
+
+
+def test_intrinsics_cli_too_few_of_one_size_raises(
+    tmp_path: Path, fake_detector: dict[str, object], capsys: pytest.CaptureFixture[str]
+):
+    images = _files(tmp_path, ["a.png", "b.png", "big1.png", "big2.png"])
+
+    with pytest.raises(InvalidInputError, match=r"at least 3 images, found it in 2 of 4"):
         _run(["intrinsics", *images, "--target", "chessboard:9x6:0.03"])
+
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert "differs from 640x480" in err
 
 
 def test_intrinsics_cli_missing_file_raises(tmp_path: Path, fake_detector: dict[str, object]):

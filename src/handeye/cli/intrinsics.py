@@ -56,7 +56,12 @@ def run(args: argparse.Namespace) -> int:
     """Run `handeye intrinsics`; return the exit code."""
     from handeye.cli._common import format_table, print_json, progress_callback
     from handeye.errors import InvalidInputError
-    from handeye.intrinsics import MIN_CORNERS_PER_VIEW, MIN_VIEWS, calibrate_intrinsics
+    from handeye.intrinsics import (
+        MIN_CORNERS_PER_VIEW,
+        MIN_VIEWS,
+        calibrate_intrinsics,
+        select_views,
+    )
     from handeye.targets import detect_images, parse_target
 
     quiet = bool(getattr(args, "quiet", False))
@@ -70,38 +75,28 @@ def run(args: argparse.Namespace) -> int:
     outcomes = detect_images(
         target, paths, workers=args.workers, progress=progress_callback("detecting", args)
     )
-    min_corners = max(MIN_CORNERS_PER_VIEW, int(target.min_corners))
-    used, detections, skipped = [], [], []
-    for outcome in outcomes:
-        path = paths[outcome.index]
-        if outcome.detection is None:
-            skipped.append((path, str(outcome.reason)))
-        elif outcome.image_size is None:
-            skipped.append((path, "image size unknown"))
-        elif len(outcome.detection) < min_corners:
-            reason = f"only {len(outcome.detection)} corners (need {min_corners})"
-            skipped.append((path, reason))
-        else:
-            used.append(outcome)
-            detections.append(outcome.detection)
+    selection = select_views(
+        {o.index: o.detection for o in outcomes if o.detection is not None},
+        {o.index: o.image_size for o in outcomes if o.image_size is not None},
+        min_corners=max(MIN_CORNERS_PER_VIEW, int(target.min_corners)),
+    )
+    reasons = {o.index: o.reason or "target not found" for o in outcomes if o.detection is None}
+    skipped = [
+        (paths[i], reason) for i, reason in sorted({**reasons, **selection.rejected}.items())
+    ]
     if not quiet:
         for path, reason in skipped:
             sys.stderr.write(f"skipped {path}: {reason}\n")
-
-    sizes = sorted({(int(o.image_size[0]), int(o.image_size[1])) for o in used if o.image_size})
-    if len(sizes) > 1:
-        listing = ", ".join(f"{w}x{h}" for w, h in sizes)
-        msg = f"images: expected one image size, got {listing}"
-        raise InvalidInputError(msg)
-    if len(used) < MIN_VIEWS:
+    if len(selection.detections) < MIN_VIEWS or selection.image_size is None:
         msg = (
             f"intrinsics: expected the target in at least {MIN_VIEWS} images, "
-            f"found it in {len(used)} of {len(paths)}"
+            f"found it in {len(selection.detections)} of {len(paths)}"
         )
         raise InvalidInputError(msg)
-    width, height = sizes[0]
-    result = calibrate_intrinsics(detections, (width, height), n_dist=args.n_dist)
-    used_paths = [str(paths[o.index]) for o in used]
+    result = calibrate_intrinsics(
+        list(selection.detections.values()), selection.image_size, n_dist=args.n_dist
+    )
+    used_paths = [str(paths[i]) for i in selection.detections]
 
     if args.json:
         document: dict[str, Any] = {
