@@ -1,4 +1,4 @@
-"""Helpers shared by the subcommands: progress bars, JSON output, argument types."""
+"""Helpers shared by the subcommands: parsers, progress bars, JSON output, argument types."""
 
 from __future__ import annotations
 
@@ -7,6 +7,28 @@ import json
 import sys
 from collections.abc import Callable, Mapping
 from typing import Any, TextIO
+
+
+def add_command(
+    subparsers: Any,
+    name: str,
+    *,
+    help: str,
+    epilog: str,
+    description: str | None = None,
+) -> argparse.ArgumentParser:
+    """Add a subcommand (or a kind under one) whose `--help` ends with its examples (STYLE §10).
+
+    The epilog keeps its line breaks (the examples are laid out by hand).
+    """
+    parser: argparse.ArgumentParser = subparsers.add_parser(
+        name,
+        help=help,
+        description=description,
+        epilog=epilog,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    return parser
 
 
 def is_terminal(stream: TextIO) -> bool:
@@ -150,6 +172,7 @@ def format_table(headers: list[str], rows: list[list[str]]) -> str:
 __all__ = [
     "ProgressBar",
     "add_calibration_flags",
+    "add_command",
     "calibration_options",
     "format_table",
     "given_flags",

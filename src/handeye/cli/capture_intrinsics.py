@@ -28,7 +28,10 @@ IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 
 def add_parser(subparsers: Any) -> None:
     """Register the `capture-intrinsics` subcommand."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_command
+
+    parser = add_command(
+        subparsers,
         "capture-intrinsics",
         help="capture chessboard images on a Viam machine and calibrate the camera",
         description=(
@@ -38,7 +41,6 @@ def add_parser(subparsers: Any) -> None:
             "a .env file."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--camera-name", help="camera to capture with (not with --from-dir)")
     parser.add_argument(

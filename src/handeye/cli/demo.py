@@ -41,7 +41,10 @@ DEMO_FILES = ("truth.json", "session.json", "dataset.json", "result.json", "repo
 
 def add_parser(subparsers: Any) -> None:
     """Register the `demo` subcommand."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_command
+
+    parser = add_command(
+        subparsers,
         "demo",
         help="calibrate a simulated robot and camera end to end, compared with the truth",
         description=(
@@ -51,7 +54,6 @@ def add_parser(subparsers: Any) -> None:
             "in-memory variant (projected corners, no images, no files)."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--setup", default="eye-in-hand", choices=("eye-in-hand", "eye-to-hand"))
     parser.add_argument(

@@ -22,7 +22,10 @@ VIAM_POSE_KEYS = ("x", "y", "z", "o_x", "o_y", "o_z", "theta")
 
 def add_parser(subparsers: Any) -> None:
     """Register the `diagnose` subcommand."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_command
+
+    parser = add_command(
+        subparsers,
         "diagnose",
         help="check a pose set before (or after) calibrating",
         description=(
@@ -30,7 +33,6 @@ def add_parser(subparsers: Any) -> None:
             "plain-words feedback for the robot poses of a data set or a list of Viam poses."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("source", help="data set folder / dataset.json, or a JSON list of poses")
     parser.add_argument("--json", action="store_true", help="print the diagnostics as JSON")

@@ -22,9 +22,10 @@ DEFAULT_FOLDS = 5
 
 def add_parser(subparsers: Any) -> None:
     """Register the `evaluate` subcommand."""
-    from handeye.cli._common import add_calibration_flags
+    from handeye.cli._common import add_calibration_flags, add_command
 
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "evaluate",
         help="cross-validate the solvers on a recorded data set",
         description=(
@@ -33,7 +34,6 @@ def add_parser(subparsers: Any) -> None:
             "the held-out reprojection RMS (px) per solver beside the per-frame PnP floor."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("dataset", help="data set folder (or its dataset.json)")
     group = parser.add_mutually_exclusive_group()

@@ -28,7 +28,10 @@ FORMATS = ("urdf", "viam-frame", "json", "ros-static-tf", "easy-handeye-yaml", "
 
 def add_parser(subparsers: Any) -> None:
     """Register the `export` subcommand."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_command
+
+    parser = add_command(
+        subparsers,
         "export",
         help="print a result as a URDF origin, a Viam frame, ROS formats or JSON",
         description=(
@@ -37,7 +40,6 @@ def add_parser(subparsers: Any) -> None:
             "(or of a data set folder given instead of the result)."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("result", help="result JSON written by `handeye solve --json`")
     parser.add_argument("--format", choices=FORMATS, default="urdf", help="output format")

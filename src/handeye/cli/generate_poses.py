@@ -52,7 +52,10 @@ def _floats(count: int, what: str) -> Any:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `generate-poses` subcommand."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_command
+
+    parser = add_command(
+        subparsers,
         "generate-poses",
         help="sample look-at calibration poses (Viam pose dicts) and diagnose them",
         description=(
@@ -61,7 +64,6 @@ def add_parser(subparsers: Any) -> None:
             "in degrees) with the pose-diversity report."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
         "--bounds",

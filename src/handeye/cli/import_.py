@@ -39,7 +39,10 @@ KINDS = {
 
 def add_parser(subparsers: Any) -> None:
     """Register the `import` subcommand and its `tabb`, `rwhe`, `npz`, ... sub-subcommands."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_command
+
+    parser = add_command(
+        subparsers,
         "import",
         help="convert another tool's data set into a handeye data set",
         description=(
@@ -50,16 +53,15 @@ def add_parser(subparsers: Any) -> None:
             "into OUT_DIR/images/, for a data set that can be moved or shared."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     kinds = parser.add_subparsers(dest="import_kind", metavar="KIND", required=True)
     for kind, help_text in KINDS.items():
-        sub = kinds.add_parser(
+        sub = add_command(
+            kinds,
             kind,
             help=help_text,
             description=f"Import a {help_text}.",
             epilog=EPILOG,
-            formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         sub.add_argument("source", metavar="SOURCE", help="source folder or file")
         sub.add_argument("out_dir", metavar="OUT_DIR", help="folder to write dataset.json into")

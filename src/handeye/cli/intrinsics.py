@@ -21,7 +21,10 @@ DIST_NAMES = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", 
 
 def add_parser(subparsers: Any) -> None:
     """Register the `intrinsics` subcommand."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_command
+
+    parser = add_command(
+        subparsers,
         "intrinsics",
         help="calibrate camera intrinsics from images of a target",
         description=(
@@ -29,7 +32,6 @@ def add_parser(subparsers: Any) -> None:
             "and print K, distortion with standard deviations, and per-image errors."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("images", nargs="+", metavar="IMAGE", help="image files")
     parser.add_argument(

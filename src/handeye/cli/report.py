@@ -18,9 +18,10 @@ DEFAULT_OUT = "report.html"
 
 def add_parser(subparsers: Any) -> None:
     """Register the `report` subcommand."""
-    from handeye.cli._common import add_calibration_flags
+    from handeye.cli._common import add_calibration_flags, add_command
 
-    parser = subparsers.add_parser(
+    parser = add_command(
+        subparsers,
         "report",
         help="write a self-contained HTML calibration report",
         description=(
@@ -31,7 +32,6 @@ def add_parser(subparsers: Any) -> None:
             "set folder (solved first with the default solver)."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
         "source", help="result JSON (from `handeye solve --out`) or data set folder"

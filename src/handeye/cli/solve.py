@@ -21,7 +21,10 @@ EPILOG = """examples:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `solve` subcommand."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_calibration_flags, add_command
+
+    parser = add_command(
+        subparsers,
         "solve",
         help="calibrate a recorded data set",
         description=(
@@ -29,11 +32,8 @@ def add_parser(subparsers: Any) -> None:
             "hand-eye problem and report every quality measure."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("dataset", help="data set folder (or its dataset.json)")
-    from handeye.cli._common import add_calibration_flags
-
     add_calibration_flags(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON result document")
     parser.add_argument(

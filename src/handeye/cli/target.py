@@ -17,6 +17,36 @@ EPILOG = """examples:
 
 DEFAULT_DPI = 300.0
 
+KINDS: dict[str, tuple[str, tuple[tuple[str, type, str], ...]]] = {
+    "chessboard": (
+        "chessboard (counts are inner corners)",
+        (
+            ("--cols", int, "inner corners along x"),
+            ("--rows", int, "inner corners along y"),
+            ("--square-size-mm", float, "square side, mm"),
+        ),
+    ),
+    "charuco": (
+        "ChArUco board (counts are squares)",
+        (
+            ("--squares-x", int, "squares along x"),
+            ("--squares-y", int, "squares along y"),
+            ("--square-size-mm", float, "square side, mm"),
+            ("--marker-size-mm", float, "marker side, mm"),
+        ),
+    ),
+    "aprilgrid": (
+        "grid of AprilTags (counts are tags)",
+        (
+            ("--tags-x", int, "tags along x"),
+            ("--tags-y", int, "tags along y"),
+            ("--tag-size-mm", float, "tag side, mm"),
+            ("--spacing-mm", float, "gap between tags, mm"),
+        ),
+    ),
+}
+"""Target kinds: help, and their required counts and sizes (flag, type, help)."""
+
 
 def _add_output_options(parser: argparse.ArgumentParser) -> None:
     # SUPPRESS: options may be given before or after the target kind without one
@@ -41,7 +71,10 @@ def _add_output_options(parser: argparse.ArgumentParser) -> None:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `target` subcommand."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_command
+
+    parser = add_command(
+        subparsers,
         "target",
         help="write a printable calibration target (PDF, SVG or PNG)",
         description=(
@@ -50,7 +83,6 @@ def add_parser(subparsers: Any) -> None:
             "--target SPEC (short form, inline JSON, or a JSON file / data set)."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
         "--target",
@@ -61,49 +93,26 @@ def add_parser(subparsers: Any) -> None:
     _add_output_options(parser)
     kinds = parser.add_subparsers(dest="kind", metavar="KIND")
 
-    chess = kinds.add_parser(
-        "chessboard",
-        help="chessboard (counts are inner corners)",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog=EPILOG,
-    )
-    chess.add_argument("--cols", type=int, required=True, help="inner corners along x")
-    chess.add_argument("--rows", type=int, required=True, help="inner corners along y")
-    chess.add_argument("--square-size-mm", type=float, required=True, help="square side, mm")
-    _add_output_options(chess)
-
-    charuco = kinds.add_parser(
-        "charuco",
-        help="ChArUco board (counts are squares)",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog=EPILOG,
-    )
-    charuco.add_argument("--squares-x", type=int, required=True, help="squares along x")
-    charuco.add_argument("--squares-y", type=int, required=True, help="squares along y")
-    charuco.add_argument("--square-size-mm", type=float, required=True, help="square side, mm")
-    charuco.add_argument("--marker-size-mm", type=float, required=True, help="marker side, mm")
-    charuco.add_argument(
-        "--dictionary", default="DICT_5X5_100", help="ArUco dictionary (default DICT_5X5_100)"
-    )
-    charuco.add_argument(
-        "--legacy-pattern",
-        action="store_true",
-        help="OpenCV < 4.6 square colours (boards with an even number of rows)",
-    )
-    _add_output_options(charuco)
-
-    grid = kinds.add_parser(
-        "aprilgrid",
-        help="grid of AprilTags (counts are tags)",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog=EPILOG,
-    )
-    grid.add_argument("--tags-x", type=int, required=True, help="tags along x")
-    grid.add_argument("--tags-y", type=int, required=True, help="tags along y")
-    grid.add_argument("--tag-size-mm", type=float, required=True, help="tag side, mm")
-    grid.add_argument("--spacing-mm", type=float, required=True, help="gap between tags, mm")
-    grid.add_argument("--family", default="tag36h11", help="AprilTag family (default tag36h11)")
-    _add_output_options(grid)
+    for kind, (help_text, sizes) in KINDS.items():
+        sub = add_command(kinds, kind, help=help_text, epilog=EPILOG)
+        for flag, kind_type, flag_help in sizes:
+            sub.add_argument(flag, type=kind_type, required=True, help=flag_help)
+        if kind == "charuco":
+            sub.add_argument(
+                "--dictionary",
+                default="DICT_5X5_100",
+                help="ArUco dictionary (default DICT_5X5_100)",
+            )
+            sub.add_argument(
+                "--legacy-pattern",
+                action="store_true",
+                help="OpenCV < 4.6 square colours (boards with an even number of rows)",
+            )
+        elif kind == "aprilgrid":
+            sub.add_argument(
+                "--family", default="tag36h11", help="AprilTag family (default tag36h11)"
+            )
+        _add_output_options(sub)
 
     parser.set_defaults(func=run, _target_parser=parser)
 

@@ -34,7 +34,10 @@ EPILOG = """examples:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `touch-test` subcommand."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_command
+
+    parser = add_command(
+        subparsers,
         "touch-test",
         help="check a hand-eye calibration by touching tracked corners with a probe",
         description=(
@@ -43,7 +46,6 @@ def add_parser(subparsers: Any) -> None:
             "calibration's error along the approach axis."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     required = parser.add_argument_group("required")
     required.add_argument("--arm-name", required=True, help="name of the arm component")

@@ -55,6 +55,14 @@ def pose_to_list(pose: Pose) -> list[list[float]]:
     return [[float(v) for v in row] for row in pose.as_matrix()]
 
 
+def _pose_at(data: Mapping[str, Any], key: str, where: str) -> Pose:
+    try:
+        return Pose.from_matrix(data[key])
+    except InvalidInputError as err:
+        msg = f"{where}.{key}: {err}"
+        raise InvalidInputError(msg) from None
+
+
 def parse_result(data: Mapping[str, Any], *, where: str = "result") -> ResultDocument:
     """Parse a `handeye.result/1` document.
 
@@ -71,18 +79,10 @@ def parse_result(data: Mapping[str, Any], *, where: str = "result") -> ResultDoc
     if setup.mount_name not in data:
         msg = f"{where}.{setup.mount_name}: missing (required for a {setup.value} result)"
         raise InvalidInputError(msg)
-    try:
-        mount = Pose.from_matrix(data[setup.mount_name])
-    except InvalidInputError as err:
-        msg = f"{where}.{setup.mount_name}: {err}"
-        raise InvalidInputError(msg) from None
+    mount = _pose_at(data, setup.mount_name, where)
     target = None
     if data.get(setup.target_name) is not None:
-        try:
-            target = Pose.from_matrix(data[setup.target_name])
-        except InvalidInputError as err:
-            msg = f"{where}.{setup.target_name}: {err}"
-            raise InvalidInputError(msg) from None
+        target = _pose_at(data, setup.target_name, where)
     camera = None
     if data.get("camera") is not None:
         camera = CameraModel.from_dict(data["camera"], where=f"{where}.camera")

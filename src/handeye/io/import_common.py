@@ -11,6 +11,7 @@ from handeye.camera import CameraModel
 from handeye.dataset import Dataset, Frame, save_dataset, stored_image_path
 from handeye.errors import InvalidInputError
 from handeye.files import atomic_copy_file
+from handeye.geometry import Pose
 from handeye.setup import Setup
 from handeye.targets import Target
 
@@ -87,6 +88,18 @@ def image_reference(image: Path, out_dir: Path, *, copy_images: bool) -> str:
     return stored_image_path(image, out_dir)
 
 
+def image_frame(
+    where: str, image: Path, *, base_T_flange: Pose, out_dir: Path, copy_images: bool
+) -> Frame:
+    """An image frame named after the image file's stem (`image_reference` says how it is stored).
+
+    Raises:
+        InvalidInputError: Prefixed with `where`, if the frame is not valid.
+    """
+    reference = image_reference(image, out_dir, copy_images=copy_images)
+    return make_frame(where, base_T_flange=base_T_flange, image=reference, name=image.stem)
+
+
 def check_unique_names(images: Iterable[Path], *, kind: str) -> None:
     """Refuse to copy two images with the same file name into one folder."""
     seen: dict[str, Path] = {}
@@ -153,6 +166,7 @@ def import_meta(kind: str, source: Path, warnings: list[str], **more: Any) -> di
 __all__ = [
     "IMAGES_DIR",
     "check_unique_names",
+    "image_frame",
     "image_reference",
     "import_meta",
     "make_frame",

@@ -30,9 +30,8 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.io.import_common import (
     check_unique_names,
-    image_reference,
+    image_frame,
     import_meta,
-    make_frame,
     read_text,
     resolve_setup,
     source_file,
@@ -298,12 +297,7 @@ def import_industrial_calibration(
             _load_yaml(pose_path), where=f"{pose_path.parent.name}/{pose_path.name}"
         )
         frames.append(
-            make_frame(
-                where,
-                base_T_flange=pose,
-                image=image_reference(image, out, copy_images=copy_images),
-                name=image.stem,
-            )
+            image_frame(where, image, base_T_flange=pose, out_dir=out, copy_images=copy_images)
         )
     repo = {
         key: cal[key]

@@ -19,9 +19,8 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.io.import_common import (
     check_unique_names,
-    image_reference,
+    image_frame,
     import_meta,
-    make_frame,
     parse_floats,
     read_text,
     resolve_setup,
@@ -155,11 +154,8 @@ def import_rwhe(
             msg = f"{where}: {err}"
             raise InvalidInputError(msg) from None
         frames.append(
-            make_frame(
-                where,
-                base_T_flange=base_T_flange,
-                image=image_reference(image, out, copy_images=copy_images),
-                name=image.stem,
+            image_frame(
+                where, image, base_T_flange=base_T_flange, out_dir=out, copy_images=copy_images
             )
         )
     chosen = resolve_setup(setup, Setup.EYE_IN_HAND, kind=KIND, source_says=False)

@@ -25,9 +25,8 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.io.import_common import (
     check_unique_names,
-    image_reference,
+    image_frame,
     import_meta,
-    make_frame,
     parse_floats,
     read_text,
     resolve_setup,
@@ -166,11 +165,12 @@ def import_tabb(
             msg = f"{where}: {err}"
             raise InvalidInputError(msg) from None
         frames.append(
-            make_frame(
+            image_frame(
                 where,
+                image,
                 base_T_flange=flange_T_base.inverse(),
-                image=image_reference(image, out, copy_images=copy_images),
-                name=image.stem,
+                out_dir=out,
+                copy_images=copy_images,
             )
         )
     meta = import_meta(KIND, folder, [])

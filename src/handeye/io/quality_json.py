@@ -11,6 +11,7 @@ Conventions:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 from handeye.quality.diversity import DiversityReport
@@ -20,6 +21,10 @@ from handeye.units import deg_from_rad, mm_from_m
 
 def _finite_or_none(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
+
+
+def _float_list(values: Any) -> list[float]:
+    return [float(v) for v in values]
 
 
 def diversity_to_dict(report: DiversityReport) -> dict[str, Any]:
@@ -34,38 +39,23 @@ def diversity_to_dict(report: DiversityReport) -> dict[str, Any]:
         early return; infinity as None.
     """
     out: dict[str, Any] = {"n_poses": report.n_poses, "n_pairs": report.n_pairs}
-    angles = (
-        ("mean_rotation_angle_deg", report.mean_rotation_angle_rad),
-        ("min_rotation_angle_deg", report.min_rotation_angle_rad),
-        ("max_rotation_angle_deg", report.max_rotation_angle_rad),
+    # Key, SI value (None: absent after an early return), conversion; in the reference's order.
+    fields: tuple[tuple[str, Any, Callable[[Any], Any]], ...] = (
+        ("mean_rotation_angle_deg", report.mean_rotation_angle_rad, deg_from_rad),
+        ("min_rotation_angle_deg", report.min_rotation_angle_rad, deg_from_rad),
+        ("max_rotation_angle_deg", report.max_rotation_angle_rad, deg_from_rad),
+        ("mean_pair_translation_mm", report.mean_pair_translation_m, mm_from_m),
+        ("max_pair_translation_mm", report.max_pair_translation_m, mm_from_m),
+        ("translation_condition_number", report.translation_condition_number, _finite_or_none),
+        ("clustered_axis_direction", report.clustered_axis_direction, _float_list),
+        ("mean_axis_pair_angle_deg", report.mean_axis_pair_angle_rad, deg_from_rad),
+        ("min_axis_pair_angle_deg", report.min_axis_pair_angle_rad, deg_from_rad),
+        ("max_axis_pair_angle_deg", report.max_axis_pair_angle_rad, deg_from_rad),
+        ("mean_axis_density", report.mean_axis_density, _finite_or_none),
+        ("max_axis_density", report.max_axis_density, _finite_or_none),
+        ("axis_density_ratio", report.axis_density_ratio, _finite_or_none),
     )
-    for key, rad in angles:
-        if rad is not None:
-            out[key] = deg_from_rad(rad)
-    for key, metres in (
-        ("mean_pair_translation_mm", report.mean_pair_translation_m),
-        ("max_pair_translation_mm", report.max_pair_translation_m),
-    ):
-        if metres is not None:
-            out[key] = mm_from_m(metres)
-    if report.translation_condition_number is not None:
-        out["translation_condition_number"] = _finite_or_none(report.translation_condition_number)
-    if report.clustered_axis_direction is not None:
-        out["clustered_axis_direction"] = [float(v) for v in report.clustered_axis_direction]
-    for key, rad in (
-        ("mean_axis_pair_angle_deg", report.mean_axis_pair_angle_rad),
-        ("min_axis_pair_angle_deg", report.min_axis_pair_angle_rad),
-        ("max_axis_pair_angle_deg", report.max_axis_pair_angle_rad),
-    ):
-        if rad is not None:
-            out[key] = deg_from_rad(rad)
-    for key, value in (
-        ("mean_axis_density", report.mean_axis_density),
-        ("max_axis_density", report.max_axis_density),
-        ("axis_density_ratio", report.axis_density_ratio),
-    ):
-        if value is not None:
-            out[key] = _finite_or_none(value)
+    out.update({key: convert(value) for key, value, convert in fields if value is not None})
     out["warnings"] = list(report.warnings)
     out["feedback"] = report.feedback
     return out
