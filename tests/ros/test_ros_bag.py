@@ -218,7 +218,9 @@ def test_rosbag_options_validation_and_dispatch(tmp_path: Path) -> None:
         )
     with pytest.raises(InvalidInputError, match="tracker_frame and target_frame go together"):
         RosbagOptions(base_frame="b", flange_frame="f", tracker_frame="c")
-    with pytest.raises(InvalidInputError, match=r"rosbag is read by handeye\.ros\.import_rosbag"):
+    with pytest.raises(
+        InvalidInputError, match=r"got 'rosbag' \(bags are read by handeye\.ros\.import_rosbag"
+    ):
         import_dataset("rosbag", tmp_path, tmp_path / "out")
     with pytest.raises(InvalidInputError, match=r"rosbag: .*missing\.bag not found"):
         import_rosbag(tmp_path / "missing.bag", tmp_path / "out", options=IMAGE_OPTIONS)

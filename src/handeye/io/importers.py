@@ -47,11 +47,10 @@ def _format(kind: ImportFormat | str) -> ImportFormat:
         return ImportFormat(kind)
     except ValueError:
         pass
-    if kind == "rosbag":
-        msg = "import format: rosbag is read by handeye.ros.import_rosbag (the ROS layer)"
-        raise InvalidInputError(msg)
     names = ", ".join(f.value for f in ImportFormat)
     msg = f"import format: expected one of {names}, got {kind!r}"
+    if kind == "rosbag":
+        msg += " (bags are read by handeye.ros.import_rosbag, in the ROS layer)"
     raise InvalidInputError(msg)
 
 
