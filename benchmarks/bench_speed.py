@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import BundleOptions, NoiseLevels, _lm, pnp_pose, solve_bundle
 from handeye.solvers.bundle import _model as bm
 from handeye.solvers.classic import solve_classic
-from handeye.synthetic import SceneConfig, make_scene
 
 SIZES = (20, 25, 50, 88, 100, 200, 300, 500)
 

@@ -18,8 +18,8 @@ from handeye.evaluation import (
 )
 from handeye.pipeline import PreparedFrames, prepare_frames
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers.bundle import BundleOptions
-from handeye.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.targets import Chessboard
 
 

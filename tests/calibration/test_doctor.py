@@ -18,7 +18,7 @@ from handeye.errors import InputMistakeError, SolverError
 from handeye.geometry import Pose
 from handeye.pipeline import PreparedFrames, prepare_frames
 from handeye.setup import Setup
-from handeye.synthetic import SceneConfig, make_scene
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.targets import Chessboard
 
 BOARD = Chessboard((9, 6), 0.03)

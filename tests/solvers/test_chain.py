@@ -11,6 +11,7 @@ from conftest import assert_pose_close
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers import (
     MIN_FRAMES,
     pnp_candidates,
@@ -30,7 +31,6 @@ from handeye.solvers.chain import (
     require_frames,
     target_poses,
 )
-from handeye.synthetic import SceneConfig, SyntheticScene, make_scene
 
 
 def _scene(setup: Setup, n_frames: int = 4) -> SyntheticScene:

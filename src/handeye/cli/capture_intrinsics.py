@@ -28,7 +28,10 @@ IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 
 def add_parser(subparsers: Any) -> None:
     """Register the `capture-intrinsics` subcommand."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_command
+
+    parser = add_command(
+        subparsers,
         "capture-intrinsics",
         help="capture chessboard images on a Viam machine and calibrate the camera",
         description=(
@@ -38,7 +41,6 @@ def add_parser(subparsers: Any) -> None:
             "a .env file."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--camera-name", help="camera to capture with (not with --from-dir)")
     parser.add_argument(
@@ -158,10 +160,13 @@ def run(args: argparse.Namespace) -> int:
 
     from handeye.cli._common import print_json
     from handeye.errors import HandEyeError
+    from handeye.files import check_output_folder
 
     _check(args)
     stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
     folder = args.out_dir if args.out_dir is not None else Path(f"calibration_images_{stamp}")
+    if args.from_dir is None:
+        check_output_folder(folder, name="--out-dir")
     reply = asyncio.run(_session(args, folder))
     if not reply.get("success"):
         msg = f"camera calibration failed: {reply.get('error', reply)}"

@@ -41,7 +41,10 @@ DEMO_FILES = ("truth.json", "session.json", "dataset.json", "result.json", "repo
 
 def add_parser(subparsers: Any) -> None:
     """Register the `demo` subcommand."""
-    parser = subparsers.add_parser(
+    from handeye.cli._common import add_command
+
+    parser = add_command(
+        subparsers,
         "demo",
         help="calibrate a simulated robot and camera end to end, compared with the truth",
         description=(
@@ -51,7 +54,6 @@ def add_parser(subparsers: Any) -> None:
             "in-memory variant (projected corners, no images, no files)."
         ),
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--setup", default="eye-in-hand", choices=("eye-in-hand", "eye-to-hand"))
     parser.add_argument(
@@ -111,16 +113,16 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _prepare_folder(out: Path) -> None:
-    """Make `out` ready: new, empty, or a previous demo (whose files are removed)."""
+    """Make `out` (a writable folder or none yet) ready: new, empty, or a previous demo's.
+
+    A previous demo's files are removed; any other content is refused.
+    """
     import json
 
     from handeye.errors import InvalidInputError
 
-    if not out.exists():
-        return
     if not out.is_dir():
-        msg = f"--out: expected a folder, got the file {out}"
-        raise InvalidInputError(msg)
+        return
     entries = list(out.iterdir())
     if not entries:
         return
@@ -250,7 +252,7 @@ def run_simulated(args: argparse.Namespace) -> int:
     )
     from handeye.dataset import load_dataset
     from handeye.errors import HandEyeError, InvalidInputError
-    from handeye.files import atomic_write_json
+    from handeye.files import atomic_write_json, check_output_folder
     from handeye.pipeline import prepare_dataset
     from handeye.session import run_session
     from handeye.setup import Setup
@@ -263,6 +265,7 @@ def run_simulated(args: argparse.Namespace) -> int:
         msg = f"--n-poses: expected >= 3 poses, got {n_poses}"
         raise InvalidInputError(msg)
     out: Path = args.out
+    check_output_folder(out, name="--out")
     _prepare_folder(out)
 
     def note(text: str) -> None:
@@ -381,7 +384,7 @@ def run_synthetic(args: argparse.Namespace) -> int:
     from handeye.cli._common import format_table
     from handeye.pipeline import prepare_frames
     from handeye.setup import Setup
-    from handeye.synthetic import SceneConfig, make_scene
+    from handeye.sim.synthetic import SceneConfig, make_scene
     from handeye.targets import Chessboard
     from handeye.units import m_from_mm, rad_from_deg
 

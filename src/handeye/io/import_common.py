@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 from handeye.camera import CameraModel
-from handeye.dataset import Dataset, Frame, save_dataset
+from handeye.dataset import Dataset, Frame, save_dataset, stored_image_path
 from handeye.errors import InvalidInputError
 from handeye.files import atomic_copy_file
+from handeye.geometry import Pose
 from handeye.setup import Setup
 from handeye.targets import Target
 
@@ -77,16 +77,27 @@ def make_frame(where: str, **fields: Any) -> Frame:
 def image_reference(image: Path, out_dir: Path, *, copy_images: bool) -> str:
     """Return how the data set in `out_dir` refers to `image`, copying it if asked.
 
-    Without copying, the path is relative to `out_dir` (absolute when no relative path exists,
-    e.g. another drive). With copying, the file is copied byte for byte to `out_dir/images/`.
+    Without copying, the data set's rule (`handeye.dataset.stored_image_path`): relative to
+    `out_dir` when the image is inside it, else absolute, so that moving the data set folder
+    does not break it. With copying, the file is copied byte for byte to `out_dir/images/`
+    and referenced there (a self-contained data set).
     """
     if copy_images:
         atomic_copy_file(image, out_dir / IMAGES_DIR / image.name)
         return f"{IMAGES_DIR}/{image.name}"
-    try:
-        return Path(os.path.relpath(image.resolve(), out_dir.resolve())).as_posix()
-    except ValueError:
-        return str(image.resolve())
+    return stored_image_path(image, out_dir)
+
+
+def image_frame(
+    where: str, image: Path, *, base_T_flange: Pose, out_dir: Path, copy_images: bool
+) -> Frame:
+    """An image frame named after the image file's stem (`image_reference` says how it is stored).
+
+    Raises:
+        InvalidInputError: Prefixed with `where`, if the frame is not valid.
+    """
+    reference = image_reference(image, out_dir, copy_images=copy_images)
+    return make_frame(where, base_T_flange=base_T_flange, image=reference, name=image.stem)
 
 
 def check_unique_names(images: Iterable[Path], *, kind: str) -> None:
@@ -155,6 +166,7 @@ def import_meta(kind: str, source: Path, warnings: list[str], **more: Any) -> di
 __all__ = [
     "IMAGES_DIR",
     "check_unique_names",
+    "image_frame",
     "image_reference",
     "import_meta",
     "make_frame",

@@ -9,9 +9,9 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality.covariance import MountCovariance, fisher_information, predicted_covariance
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers.bundle import BundleOptions, NoiseLevels, solve_bundle
 from handeye.solvers.bundle._so3 import so3_log
-from handeye.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.targets.base import Detection
 
 PIXEL_PX = 0.5

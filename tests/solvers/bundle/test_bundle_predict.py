@@ -8,6 +8,7 @@ import pytest
 from handeye.errors import SolverError
 from handeye.geometry import Pose
 from handeye.setup import Setup
+from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import (
     NoiseLevels,
     chain_squared_errors,
@@ -15,7 +16,6 @@ from handeye.solvers.bundle import (
     reduced_information,
 )
 from handeye.solvers.bundle import _model as bm
-from handeye.synthetic import SceneConfig, make_scene
 
 
 @pytest.mark.parametrize("setup", list(Setup))
