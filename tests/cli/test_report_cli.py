@@ -75,6 +75,33 @@ def test_report_cli_from_dataset_solves_first(small_set, result_file, tmp_path, 
     assert f'id="mount-tx">{mount_x_text(result_file)}' in text
     assert text.count("data:image/jpeg;base64,") == 4
     assert re.search(r"data set <code>[^<]*small</code>", text)
+    # A data set source is verified held out: the prediction section and its symptom table.
+    assert 'id="verification"' in text
+    assert "held out: 5 folds" in text
+    assert text.index('id="verdict"') < text.index('id="verification"')
+
+
+def test_report_cli_embeds_a_verification_document(result_file, small_set, tmp_path, capsys):
+    from handeye.cli.main import main as cli_main
+
+    assert cli_main(["verify", str(result_file), str(small_set), "--json"]) == 0
+    verification = tmp_path / "verify.json"
+    verification.write_text(capsys.readouterr().out, encoding="utf-8")
+    out = tmp_path / "with-verify.html"
+    argv = [
+        "-q",
+        "report",
+        str(result_file),
+        "--out",
+        str(out),
+        "--verification",
+        str(verification),
+    ]
+    assert run_report(argv) == 0
+    assert 'id="verification"' in out.read_text(encoding="utf-8")
+    verification.write_text("{}", encoding="utf-8")
+    with pytest.raises(InvalidInputError, match=r"expected a handeye.verification/1 document"):
+        run_report(argv)
 
 
 def test_report_cli_result_with_unreadable_dataset_reports_without_images(

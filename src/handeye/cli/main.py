@@ -17,6 +17,7 @@ COMMANDS: tuple[str, ...] = (
     "solve",
     "calibrate",
     "evaluate",
+    "verify",
     "intrinsics",
     "diagnose",
     "export",

@@ -42,8 +42,31 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--max-images", type=int, default=4, help="frames shown with corner overlays (default 4)"
     )
+    parser.add_argument(
+        "--verification",
+        metavar="VERIFY.json",
+        help="include this `handeye verify --json` document (a data set source is verified "
+        "held out by itself)",
+    )
     add_calibration_flags(parser, solver_default_help="default bundle; for a data set source")
     parser.set_defaults(func=run)
+
+
+def _load_verification(path: Path) -> dict[str, Any]:
+    import json
+
+    from handeye.errors import InvalidInputError
+    from handeye.io.results import VERIFICATION_FORMAT
+
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        msg = f"--verification {path}: cannot read a JSON document ({err})"
+        raise InvalidInputError(msg) from None
+    if not isinstance(doc, dict) or doc.get("format") != VERIFICATION_FORMAT:
+        msg = f"--verification {path}: expected a {VERIFICATION_FORMAT} document (handeye verify --json)"
+        raise InvalidInputError(msg)
+    return doc
 
 
 def _is_result_file(path: Path) -> bool:
@@ -67,9 +90,10 @@ def run(args: argparse.Namespace) -> int:
     from handeye.errors import HandEyeError, InvalidInputError
     from handeye.files import check_output_file
     from handeye.io.export import load_result
-    from handeye.io.results import calibration_document, verdict_of
+    from handeye.io.results import calibration_document, verdict_of, verification_document
     from handeye.pipeline import PreparedFrames, prepare_dataset
     from handeye.report import write_report
+    from handeye.verification import verify_heldout
 
     if args.max_images < 0:
         msg = f"--max-images: expected an integer >= 0, got {args.max_images}"
@@ -102,6 +126,9 @@ def run(args: argparse.Namespace) -> int:
         cal = calibrate_dataset(dataset, options, progress=progress_callback("detecting", args))
         prepared = cal.prepared
         document = calibration_document(cal, dataset=str(source.resolve()))
+        document["verification"] = verification_document(verify_heldout(prepared, options))
+    if args.verification:
+        document["verification"] = _load_verification(Path(args.verification))
     out = write_report(
         document, args.out, dataset=dataset, prepared=prepared, max_images=args.max_images
     )

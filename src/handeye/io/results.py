@@ -30,6 +30,7 @@ from handeye.io.quality_json import diversity_to_dict, residuals_to_dict
 from handeye.solvers.bundle import BundleResult
 from handeye.solvers.refine import RefinementResult
 from handeye.units import deg_from_rad, mm_from_m
+from handeye.verification import Verification
 
 
 def _frames(cal: Calibration) -> list[dict[str, Any]]:
@@ -157,6 +158,46 @@ def verdict_of(doc: Mapping[str, Any]) -> tuple[str, str]:
     return level, text
 
 
+VERIFICATION_FORMAT = "handeye.verification/1"
+"""Schema tag of the verification document (`handeye verify --json`)."""
+
+
+def verification_document(verification: Verification) -> dict[str, Any]:
+    """The `handeye.verification/1` JSON document (millimetres and degrees)."""
+    return {
+        "format": VERIFICATION_FORMAT,
+        "heldout": verification.heldout,
+        "folds": verification.folds,
+        "rmse_px": verification.rmse_px,
+        "pnp_floor_px": verification.pnp_floor_px,
+        "corner_rms_mm": mm_from_m(verification.corner_rms_m),
+        "failed_folds": list(verification.failed_folds),
+        "frames": [
+            {
+                "index": f.index,
+                "rmse_px": f.rmse_px,
+                "pnp_rmse_px": f.pnp_rmse_px,
+                "error_mm": [mm_from_m(v) for v in f.error_m],
+                "corner_error_mm": mm_from_m(f.corner_error_m),
+                "rotation_error_deg": deg_from_rad(f.rotation_error_rad),
+                "distance_mm": mm_from_m(f.distance_m),
+            }
+            for f in verification.frames
+        ],
+        "symptoms": [
+            {
+                "name": s.name,
+                "symptom": s.symptom,
+                "measured": s.measured,
+                "seen": s.seen,
+                "cause": s.cause,
+                "action": s.action,
+            }
+            for s in verification.symptoms
+        ],
+    }
+
+
 def _std_block(covariance: Any) -> dict[str, Any]:
     diag = np.sqrt(np.maximum(np.diag(np.asarray(covariance)), 0.0))
     return {
@@ -232,4 +273,10 @@ def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[s
     return out
 
 
-__all__ = ["calibration_document", "diagnosis_to_list", "verdict_of"]
+__all__ = [
+    "VERIFICATION_FORMAT",
+    "calibration_document",
+    "diagnosis_to_list",
+    "verdict_of",
+    "verification_document",
+]

@@ -424,6 +424,47 @@ def methods_section(doc: Mapping[str, Any], setup: Setup) -> str:
     )
 
 
+def verification_section(doc: Mapping[str, Any]) -> str:
+    """Held-out (or new-pose) prediction of the target, and the symptom table."""
+    ver = _block(doc, "verification")
+    frames = [f for f in ver.get("frames") or [] if isinstance(f, Mapping)]
+    if not frames:
+        return ""
+    how = (
+        f"held out: {_e(ver.get('folds'))} folds, each frame predicted from a fit of the others"
+        if ver.get("heldout")
+        else "frames the calibration did not fit, predicted with it"
+    )
+    rows = "".join(
+        f'<tr><td>{_e(f.get("index"))}</td><td class="num">{_e(_f(f.get("rmse_px"), 3))}</td>'
+        f'<td class="num">{_e(_f(f.get("pnp_rmse_px"), 3))}</td>'
+        f'<td class="num">{_e(_f(f.get("corner_error_mm"), 2))}</td>'
+        f'<td class="num">{_e(_f(f.get("rotation_error_deg"), 3))}</td></tr>'
+        for f in frames
+    )
+    symptoms = "".join(
+        f'<tr class="{"seen" if s.get("seen") else ""}"><td>{"✔" if s.get("seen") else ""}</td>'
+        f"<td>{_e(s.get('symptom'))}</td><td>{_e(s.get('measured'))}</td>"
+        f"<td>{_e(s.get('cause') if s.get('seen') else '')}</td>"
+        f"<td>{_e(s.get('action') if s.get('seen') else '')}</td></tr>"
+        for s in ver.get("symptoms") or []
+        if isinstance(s, Mapping)
+    )
+    return (
+        '<section id="verification"><h2>Prediction of frames it did not fit</h2>'
+        f'<p class="sub">{how}: corners {_e(_f(ver.get("rmse_px"), 3))} px RMS (PnP floor '
+        f"{_e(_f(ver.get('pnp_floor_px'), 3))} px), target corners "
+        f"{_e(_f(ver.get('corner_rms_mm'), 2))} mm RMS</p>"
+        '<table class="grid-table"><thead><tr><th>symptom seen</th><th>symptom</th>'
+        "<th>measured</th><th>likely cause</th><th>what to do</th></tr></thead>"
+        f"<tbody>{symptoms}</tbody></table>"
+        "<details><summary>per frame</summary><table><thead><tr><th>frame</th>"
+        '<th class="num">corners (px)</th><th class="num">PnP floor (px)</th>'
+        '<th class="num">target (mm)</th><th class="num">rotation (°)</th></tr></thead>'
+        f"<tbody>{rows}</tbody></table></details></section>"
+    )
+
+
 def extra_section(doc: Mapping[str, Any]) -> str:
     """Covariance and solver blocks the page does not render otherwise."""
     parts = []

@@ -52,6 +52,7 @@ from handeye.report._sections import (
     scene_section,
     script_json,
     summary,
+    verification_section,
     warnings_section,
 )
 from handeye.setup import Setup
@@ -225,6 +226,7 @@ def render_report(
             residual_section(document),
             images_section(figures, image_note),
             scene_section(scene, scene_note),
+            verification_section(document),
             diversity_section(document),
             methods_section(document, setup),
             extra_section(document),

@@ -1,0 +1,428 @@
+"""Verify a calibration beyond its residuals: predict the target in frames it did not see.
+
+Two ways, one report:
+
+- `verify_result(prepared, mount=..., target_pose=..., camera=...)`: a result checked on
+  frames taken for the purpose (another data set, or new poses of the same cell): every frame's
+  target is predicted through its measured robot pose.
+- `verify_heldout(prepared, options)`: the result's own data set, honestly: K folds, each fitted
+  by `handeye.calibration.fit_prepared` (the very solve `handeye solve` runs) on the other folds,
+  predict the held-out frames.
+
+A prediction is `camera_T_target = X^-1 G_i^-1 Y` (the chain of `handeye.solvers.chain`) with no
+correction; it is compared with the frame's own PnP pose: the corners in pixels, the target's
+corners in the camera frame in metres. What the errors look like points at a cause:
+
+| symptom (measured) | likely cause |
+|---|---|
+| the errors share one direction in the camera frame (mean >> scatter / sqrt(n)) | the flange/TCP frame differs from the one calibrated, or the camera mount moved |
+| predicted distances are off by a common factor | wrong target size or units |
+| the errors grow with the frame's distance from the other frames' poses | robot kinematic error (accuracy varies over the workspace) |
+| the errors drift with capture order | a loose mount or a target that moved during the run |
+| the pixel errors are much larger along the image rows than across | rolling shutter (motion during readout) or image/pose timing |
+| held-out corners within 2x of the PnP floor | nothing wrong: noise dominates |
+
+Conventions:
+    Errors are predicted minus measured, in the frame's camera frame, metres; angles radians.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from handeye.calibration import DEFAULT_OPTIONS, CalibrationOptions, fit_prepared
+from handeye.camera import CameraModel
+from handeye.errors import HandEyeError, InvalidInputError
+from handeye.evaluation import fold_assignment
+from handeye.geometry import Pose
+from handeye.pipeline import PreparedFrames, subset
+from handeye.solvers.chain import MIN_FRAMES, chain_poses
+from handeye.targets.base import Detection
+
+OFFSET_Z = 3.0
+"""A mean error this many standard errors from zero is a common offset."""
+
+SCALE_TOLERANCE = 0.01
+"""Predicted distances off by more than this fraction (and 3 standard errors) are a scale error."""
+
+CORRELATION_MIN = 0.5
+"""A rank correlation above this (with p < 0.01) links the errors to distance or capture order."""
+
+ROW_RATIO_MIN = 2.0
+"""Pixel errors this many times larger along the rows than across suggest a rolling shutter."""
+
+FLOOR_RATIO_OK = 2.0
+"""Held-out corners within this factor of the PnP floor: noise dominates."""
+
+DEFAULT_FOLDS = 5
+"""Folds of `verify_heldout`."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FramePrediction:
+    """One frame's predicted target against its measured one.
+
+    Attributes:
+        index: Data set index.
+        rmse_px: Predicted corners against detected, RMS per coordinate (None: pose-only).
+        pnp_rmse_px: The frame's own PnP fit (the floor), RMS per coordinate.
+        error_m: Predicted minus measured target origin, camera frame, metres, shape (3,).
+        corner_error_m: Mean distance of predicted and measured target corners, metres.
+        rotation_error_rad: Angle between predicted and measured target orientation.
+        distance_m: Camera-target distance measured.
+        predicted_distance_m: The same predicted.
+        row_rms_px: Pixel error RMS along the image rows (u), across them (v): (u, v).
+    """
+
+    index: int
+    rmse_px: float | None
+    pnp_rmse_px: float | None
+    error_m: tuple[float, float, float]
+    corner_error_m: float
+    rotation_error_rad: float
+    distance_m: float
+    predicted_distance_m: float
+    row_rms_px: tuple[float, float] | None
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Symptom:
+    """One row of the symptom -> likely cause table.
+
+    Attributes:
+        name: Short name (`offset`, `scale`, `workspace`, `drift`, `rows`, `noise`).
+        symptom: What is looked for.
+        measured: What was measured, in words with numbers.
+        seen: Whether the data show it.
+        cause: The likely cause.
+        action: What to do.
+    """
+
+    name: str
+    symptom: str
+    measured: str
+    seen: bool
+    cause: str
+    action: str
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Verification:
+    """Predictions of the target in frames the calibration did not fit.
+
+    Attributes:
+        heldout: True for `verify_heldout` (folds refitted), False for `verify_result`.
+        folds: Number of folds (0 for `verify_result`).
+        frames: Per-frame predictions.
+        failed_folds: Messages of folds whose fit failed.
+        rmse_px: Pooled predicted-corner RMS per coordinate (None: pose-only).
+        pnp_floor_px: Pooled PnP RMS per coordinate (None: pose-only).
+        corner_rms_m: RMS over frames of the mean corner distance, metres.
+        symptoms: The symptom table.
+    """
+
+    heldout: bool
+    folds: int
+    frames: tuple[FramePrediction, ...]
+    failed_folds: tuple[str, ...]
+    rmse_px: float | None
+    pnp_floor_px: float | None
+    corner_rms_m: float
+    symptoms: tuple[Symptom, ...]
+
+
+def _predict_frame(
+    index: int,
+    predicted: Pose,
+    measured: Pose,
+    detection: Detection | None,
+    camera: CameraModel | None,
+    points: np.ndarray,
+) -> FramePrediction:
+    error = predicted.translation - measured.translation
+    corner = float(
+        np.mean(np.linalg.norm(predicted.apply(points) - measured.apply(points), axis=1))
+    )
+    rmse = pnp = None
+    rows = None
+    if detection is not None and camera is not None:
+        pred_px = camera.project_target(predicted, detection.object_points)
+        pnp_px = camera.project_target(measured, detection.object_points)
+        diff = pred_px - detection.pixels
+        rmse = float(np.sqrt(np.mean(diff**2)))
+        pnp = float(np.sqrt(np.mean((pnp_px - detection.pixels) ** 2)))
+        rows = (float(np.sqrt(np.mean(diff[:, 0] ** 2))), float(np.sqrt(np.mean(diff[:, 1] ** 2))))
+    return FramePrediction(
+        index=index,
+        rmse_px=rmse,
+        pnp_rmse_px=pnp,
+        error_m=(float(error[0]), float(error[1]), float(error[2])),
+        corner_error_m=corner,
+        rotation_error_rad=predicted.rotation_angle_to(measured),
+        distance_m=float(np.linalg.norm(measured.translation)),
+        predicted_distance_m=float(np.linalg.norm(predicted.translation)),
+        row_rms_px=rows,
+    )
+
+
+def _target_points(prepared: PreparedFrames) -> np.ndarray:
+    dets = [d for d in prepared.detections if d is not None]
+    if dets:
+        return np.asarray(dets[0].object_points)
+    return np.zeros((1, 3))
+
+
+def _predictions(
+    prepared: PreparedFrames,
+    positions: Sequence[int],
+    mount: Pose,
+    target_pose: Pose,
+    camera: CameraModel | None,
+) -> list[FramePrediction]:
+    chain = chain_poses(prepared.setup, [prepared.base_T_flange[k] for k in positions])
+    points = _target_points(prepared)
+    out = []
+    for g, k in zip(chain, positions, strict=True):
+        predicted = mount.inverse() @ g.inverse() @ target_pose
+        out.append(
+            _predict_frame(
+                prepared.indices[k],
+                predicted,
+                prepared.camera_T_target[k],
+                prepared.detections[k],
+                camera,
+                points,
+            )
+        )
+    return out
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    from scipy.stats import spearmanr
+
+    if len(a) < 5 or np.ptp(a) == 0 or np.ptp(b) == 0:
+        return 0.0, 1.0
+    rho, p = spearmanr(a, b)
+    return float(rho), float(p)
+
+
+def _offset_symptom(errors: np.ndarray) -> Symptom:
+    n = len(errors)
+    mean = errors.mean(axis=0)
+    se = errors.std(axis=0, ddof=1) / math.sqrt(n) if n > 1 else np.full(3, math.inf)
+    z = float(np.max(np.abs(mean) / np.maximum(se, 1e-12)))
+    seen = z > OFFSET_Z and n >= MIN_FRAMES
+    mm = 1000.0 * mean
+    return Symptom(
+        name="offset",
+        symptom="the errors share one direction in the camera frame",
+        measured=(
+            f"mean error ({mm[0]:+.2f}, {mm[1]:+.2f}, {mm[2]:+.2f}) mm, {z:.1f} standard errors "
+            "from zero"
+        ),
+        seen=seen,
+        cause="the flange/TCP frame differs from the one calibrated, or the camera mount moved",
+        action="check the controller's TCP setting and the mount's screws, then recalibrate",
+    )
+
+
+def _scale_symptom(frames: Sequence[FramePrediction]) -> Symptom:
+    ratio = np.array([f.predicted_distance_m / f.distance_m for f in frames if f.distance_m > 0])
+    mean = float(np.mean(ratio))
+    se = float(np.std(ratio, ddof=1) / math.sqrt(len(ratio))) if len(ratio) > 1 else math.inf
+    seen = abs(mean - 1.0) > SCALE_TOLERANCE and abs(mean - 1.0) > 3.0 * se
+    return Symptom(
+        name="scale",
+        symptom="predicted distances are off by a common factor",
+        measured=f"predicted / measured distance {mean:.4f} +- {se:.4f}",
+        seen=seen,
+        cause="wrong target size (square_size) or units in the robot poses",
+        action="measure the printed target; check that robot translations are metres",
+    )
+
+
+def _workspace_symptom(
+    prepared: PreparedFrames, positions: Sequence[int], errors: np.ndarray
+) -> Symptom:
+    places = np.array([prepared.base_T_flange[k].translation for k in positions])
+    spread = np.linalg.norm(places - places.mean(axis=0), axis=1)
+    rho, p = _spearman(spread, np.linalg.norm(errors, axis=1))
+    seen = rho > CORRELATION_MIN and p < 0.01
+    return Symptom(
+        name="workspace",
+        symptom="the errors grow with the frame's distance from the middle of the poses",
+        measured=f"rank correlation {rho:+.2f} (p = {p:.2g})",
+        seen=seen,
+        cause="robot kinematic error: the arm's accuracy varies over the workspace",
+        action="calibrate with poses where you work; give joints_rad and the robot model so "
+        "the kinematics can be calibrated",
+    )
+
+
+def _drift_symptom(frames: Sequence[FramePrediction], errors: np.ndarray) -> Symptom:
+    order = np.array([f.index for f in frames], dtype=float)
+    rho, p = _spearman(order, np.linalg.norm(errors, axis=1))
+    seen = rho > CORRELATION_MIN and p < 0.01
+    return Symptom(
+        name="drift",
+        symptom="the errors drift with capture order",
+        measured=f"rank correlation with frame order {rho:+.2f} (p = {p:.2g})",
+        seen=seen,
+        cause="a loose camera mount, or a target that moved during the run",
+        action="fix the mount and the target rigidly, then capture again",
+    )
+
+
+def _rows_symptom(frames: Sequence[FramePrediction]) -> Symptom:
+    rows = np.array([f.row_rms_px for f in frames if f.row_rms_px is not None])
+    if rows.size == 0:
+        return Symptom(
+            name="rows",
+            symptom="pixel errors larger along the image rows than across",
+            measured="no corners (pose-only frames)",
+            seen=False,
+            cause="rolling shutter or image/pose timing",
+            action="-",
+        )
+    u, v = (float(np.sqrt(np.mean(rows[:, i] ** 2))) for i in (0, 1))
+    ratio = max(u, v) / max(min(u, v), 1e-12)
+    return Symptom(
+        name="rows",
+        symptom="pixel errors much larger in one image direction than the other",
+        measured=f"RMS along u {u:.2f} px, along v {v:.2f} px",
+        seen=ratio > ROW_RATIO_MIN and max(u, v) > 1.0,
+        cause="rolling shutter (motion during readout) or images and poses taken at different times",
+        action="let the robot settle before each image (longer settle time) or use a global "
+        "shutter; check the time offset between the streams",
+    )
+
+
+def _noise_symptom(rmse: float | None, floor: float | None) -> Symptom:
+    if rmse is None or floor is None or floor <= 0:
+        return Symptom(
+            name="noise",
+            symptom="held-out corners near the PnP floor",
+            measured="no corners (pose-only frames)",
+            seen=False,
+            cause="-",
+            action="-",
+        )
+    ratio = rmse / floor
+    return Symptom(
+        name="noise",
+        symptom=f"held-out corners within {FLOOR_RATIO_OK:.0f}x of the PnP floor",
+        measured=f"{rmse:.3f} px against a floor of {floor:.3f} px ({ratio:.1f}x)",
+        seen=ratio <= FLOOR_RATIO_OK,
+        cause="nothing wrong: detection noise dominates the error",
+        action="none needed",
+    )
+
+
+def _pooled(values: Sequence[tuple[float | None, int]]) -> float | None:
+    pairs = [(v, n) for v, n in values if v is not None and n > 0]
+    if not pairs:
+        return None
+    return math.sqrt(sum(v * v * n for v, n in pairs) / sum(n for _, n in pairs))
+
+
+def _summarise(
+    prepared: PreparedFrames,
+    positions: Sequence[int],
+    frames: list[FramePrediction],
+    *,
+    heldout: bool,
+    folds: int,
+    failed: Sequence[str],
+) -> Verification:
+    if not frames:
+        msg = f"verification: no frame could be predicted ({'; '.join(failed) or 'no frames'})"
+        raise InvalidInputError(msg)
+    kept = list(positions)
+    errors = np.array([f.error_m for f in frames])
+    counts = [len(d) if (d := prepared.detections[k]) is not None else 0 for k in kept]
+    rmse = _pooled([(f.rmse_px, n) for f, n in zip(frames, counts, strict=True)])
+    floor = _pooled([(f.pnp_rmse_px, n) for f, n in zip(frames, counts, strict=True)])
+    symptoms = (
+        _offset_symptom(errors),
+        _scale_symptom(frames),
+        _workspace_symptom(prepared, kept, errors),
+        _drift_symptom(frames, errors),
+        _rows_symptom(frames),
+        _noise_symptom(rmse, floor),
+    )
+    return Verification(
+        heldout=heldout,
+        folds=folds,
+        frames=tuple(frames),
+        failed_folds=tuple(failed),
+        rmse_px=rmse,
+        pnp_floor_px=floor,
+        corner_rms_m=float(np.sqrt(np.mean([f.corner_error_m**2 for f in frames]))),
+        symptoms=symptoms,
+    )
+
+
+def verify_result(
+    prepared: PreparedFrames, *, mount: Pose, target_pose: Pose, camera: CameraModel | None
+) -> Verification:
+    """Predict every frame of a verification set with a calibration (module docstring).
+
+    Raises:
+        InvalidInputError: If no frame is usable.
+    """
+    positions = list(range(prepared.n_used))
+    frames = _predictions(prepared, positions, mount, target_pose, camera)
+    return _summarise(prepared, positions, frames, heldout=False, folds=0, failed=())
+
+
+def verify_heldout(
+    prepared: PreparedFrames,
+    options: CalibrationOptions = DEFAULT_OPTIONS,
+    *,
+    folds: int = DEFAULT_FOLDS,
+) -> Verification:
+    """Predict each fold's frames from a fit of the other folds (module docstring).
+
+    Raises:
+        InvalidInputError: If there are too few frames for the folds.
+    """
+    n = prepared.n_used
+    folds = min(folds, n)
+    fold_of = fold_assignment(n, folds)
+    frames: dict[int, FramePrediction] = {}
+    failed: list[str] = []
+    for f in range(folds):
+        test = np.flatnonzero(fold_of == f).tolist()
+        train = np.flatnonzero(fold_of != f).tolist()
+        try:
+            fit = fit_prepared(subset(prepared, train), options)
+        except HandEyeError as err:
+            failed.append(f"fold {f}: {' '.join(str(err).split())}")
+            continue
+        for k, pred in zip(
+            test, _predictions(prepared, test, fit.mount, fit.target_pose, fit.camera), strict=True
+        ):
+            frames[k] = pred
+    positions = sorted(frames)
+    return _summarise(
+        prepared,
+        positions,
+        [frames[k] for k in positions],
+        heldout=True,
+        folds=folds,
+        failed=failed,
+    )
+
+
+__all__ = [
+    "DEFAULT_FOLDS",
+    "FramePrediction",
+    "Symptom",
+    "Verification",
+    "verify_heldout",
+    "verify_result",
+]
