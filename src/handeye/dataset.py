@@ -47,7 +47,8 @@ from typing import Any
 import numpy as np
 
 from handeye.camera import CameraModel
-from handeye.errors import InvalidInputError
+from handeye.diagnosis import Code, Finding, Level
+from handeye.errors import InputMistakeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics.description import RobotDescription, robot_from_dict
 from handeye.setup import Setup
@@ -117,7 +118,13 @@ def _check_translation(pose: Pose, name: str) -> None:
             f"{name} translation is {norm_m:.1f} m; expected metres — this looks like "
             f"millimetres (divide by 1000)"
         )
-        raise InvalidInputError(msg)
+        finding = Finding(
+            code=Code.UNITS_MILLIMETRES_AS_METRES,
+            level=Level.FAIL,
+            message=msg,
+            fix=f"give {name} translations in metres (divide by 1000)",
+        )
+        raise InputMistakeError(msg, findings=(finding,))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
@@ -352,6 +359,8 @@ def _frame_from_dict(data: Any, target: Target | None, index: int) -> Frame:
             meta=data.get("meta", {}),
             extra=extra,
         )
+    except InputMistakeError as err:
+        raise (err if str(err).startswith(where) else err.prefixed(where)) from None
     except InvalidInputError as err:
         text = str(err)
         msg = text if text.startswith(where) else f"{where}: {text}"
@@ -516,6 +525,8 @@ def load_dataset(path: Path | str) -> Dataset:
         raise InvalidInputError(msg) from None
     try:
         return dataset_from_dict(data, root=file.parent)
+    except InputMistakeError as err:
+        raise err.prefixed(str(file)) from None
     except InvalidInputError as err:
         msg = f"{file}: {err}"
         raise InvalidInputError(msg) from None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 
 class HandEyeError(Exception):
     """Base class for every error raised by handeye."""
@@ -27,15 +29,25 @@ class SolverError(HandEyeError):
     """A solver could not produce a trustworthy result; the message gives the reason."""
 
 
-class InputMistakeError(HandEyeError):
+class InputMistakeError(InvalidInputError):
     """The doctor found a mistake in the input that makes any result wrong (CLI exit 3).
 
-    `findings` holds the doctor's findings (`handeye.calibration.doctor.Finding`).
+    `findings` holds the doctor's findings (`handeye.diagnosis.Finding`).
     """
 
     def __init__(self, msg: str, *, findings: tuple[object, ...]) -> None:
         super().__init__(msg)
         self.findings = findings
+
+    def prefixed(self, prefix: str) -> InputMistakeError:
+        """The same error with `prefix: ` before its message and its findings' messages."""
+        findings = tuple(
+            dataclasses.replace(f, message=f"{prefix}: {f.message}")  # type: ignore[type-var]
+            if dataclasses.is_dataclass(f) and hasattr(f, "message")
+            else f
+            for f in self.findings
+        )
+        return InputMistakeError(f"{prefix}: {self}", findings=findings)
 
 
 class DegenerateMotionError(SolverError):

@@ -9,8 +9,9 @@ that cannot be used. Nothing in here fails the whole run because of one bad fram
 
 from __future__ import annotations
 
+import dataclasses
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -125,6 +126,190 @@ def check_board_layout(target: Chessboard, images: Sequence[ImageSource]) -> Non
     raise InputMistakeError(msg, findings=(finding,))
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class _Found:
+    """What the stages have found so far, by input frame index (each stage returns a new one)."""
+
+    detections: Mapping[int, Detection]
+    reasons: Mapping[int, str]
+    sizes: Mapping[int, tuple[int, int]]
+    warnings: tuple[str, ...] = ()
+
+    def dropping(self, rejected: Mapping[int, str], *, warnings: Sequence[str] = ()) -> _Found:
+        """Without the frames in `rejected` (their reasons recorded), plus `warnings`."""
+        return _Found(
+            detections={i: d for i, d in self.detections.items() if i not in rejected},
+            reasons={**self.reasons, **rejected},
+            sizes=self.sizes,
+            warnings=(*self.warnings, *warnings),
+        )
+
+
+_KIND = {"images": "image", "corners": "corners", "poses": "pose"}
+
+
+def _frame_kinds(
+    n: int, given: Mapping[str, Sequence[Any] | None]
+) -> tuple[list[str], dict[str, Sequence[Any]]]:
+    """Each frame's one source ('image', 'corners' or 'pose') and the source sequences."""
+    sources: dict[str, Sequence[Any]] = {}
+    for name, seq in given.items():
+        if seq is not None:
+            if len(seq) != n:
+                msg = f"{name}: expected {n} entries (one per robot pose), got {len(seq)}"
+                raise InvalidInputError(msg)
+            sources[name] = seq
+    kinds: list[str] = []
+    for i in range(n):
+        present = [k for k, seq in sources.items() if seq[i] is not None]
+        if len(present) != 1:
+            msg = (
+                f"frame {i}: expected exactly one of image, corners, pose, got {present or 'none'}"
+            )
+            raise InvalidInputError(msg)
+        kinds.append(_KIND[present[0]])
+    return kinds, sources
+
+
+def _detected(
+    target: Target | None,
+    kinds: Sequence[str],
+    sources: Mapping[str, Sequence[Any]],
+    *,
+    workers: int,
+    progress: Progress | None,
+) -> _Found:
+    """Detections of the image frames (the board layout checked first) and the given corners."""
+    reasons: dict[int, str] = {}
+    detections: dict[int, Detection] = {}
+    sizes: dict[int, tuple[int, int]] = {}
+    image_indices = [i for i, k in enumerate(kinds) if k == "image"]
+    if image_indices and isinstance(target, Chessboard):
+        check_board_layout(target, [sources["images"][i] for i in image_indices])
+    if image_indices and target is not None:
+        images = [sources["images"][i] for i in image_indices]
+        outcomes = detect_images(target, images, workers=workers, progress=progress)
+        for i, outcome in zip(image_indices, outcomes, strict=True):
+            if outcome.detection is None:
+                reasons[i] = outcome.reason or "target not found"
+            else:
+                detections[i] = outcome.detection
+            if outcome.image_size is not None:
+                sizes[i] = outcome.image_size
+    for i, k in enumerate(kinds):
+        if k == "corners":
+            detections[i] = sources["corners"][i]
+    return _Found(detections=detections, reasons=reasons, sizes=sizes)
+
+
+def _with_camera(
+    target: Target | None, camera: CameraModel | None, found: _Found
+) -> tuple[CameraModel | None, IntrinsicsResult | None, _Found]:
+    """The camera model: given (rescaled to the images) or calibrated from the detections."""
+    if target is None or not found.detections:
+        return camera, None, found
+    selection = select_views(found.detections, found.sizes, min_corners=target.min_corners)
+    found = found.dropping(selection.rejected)
+    size = selection.image_size
+    if not found.detections:
+        return camera, None, found
+    if camera is not None:
+        warnings: list[str] = []
+        if size is not None:
+            camera = _camera_for_size(camera, size, warnings)
+        return camera, None, found.dropping({}, warnings=warnings)
+    if size is None:
+        msg = (
+            "camera: missing; pre-detected corners without images need the data set's "
+            "`camera` intrinsics"
+        )
+        raise InvalidInputError(msg)
+    if len(found.detections) < MIN_INTRINSICS_VIEWS:
+        msg = (
+            f"camera: cannot calibrate intrinsics from {len(found.detections)} usable views; "
+            f"expected >= {MIN_INTRINSICS_VIEWS} (or give `camera` in the data set)"
+        )
+        raise InvalidInputError(msg)
+    intrinsics = calibrate_intrinsics(list(found.detections.values()), size)
+    logger.info(
+        "calibrated intrinsics from %d views: RMS %.3f px",
+        len(found.detections),
+        intrinsics.rms_px,
+    )
+    return intrinsics.camera, intrinsics, found
+
+
+def _renumbered(
+    setup: Setup,
+    base_T_flange: Sequence[Pose],
+    camera: CameraModel | None,
+    target: Target | None,
+    found: _Found,
+) -> _Found:
+    """Symmetric chessboards: one numbering for every frame (flipped frames renumbered)."""
+    if camera is None or not isinstance(target, Chessboard) or not target.symmetric:
+        return found
+    order = sorted(found.detections)
+    if not order:
+        return found
+    try:
+        flips = resolve_symmetric_flips(
+            setup,
+            [base_T_flange[i] for i in order],
+            camera,
+            [found.detections[i] for i in order],
+            target=target,
+        )
+    except HandEyeError as err:
+        return found.dropping(
+            {}, warnings=[f"could not check the symmetric board numbering: {err}"]
+        )
+    renumbered = dict(found.detections)
+    for local, det in enumerate(flips.detections):
+        renumbered[order[local]] = det
+    notes = [
+        f"frame {order[local]}: board numbered from the opposite corner; renumbered"
+        for local in flips.flipped_indices
+    ]
+    rejected = {order[r.index]: r.reason for r in flips.rejected}
+    return dataclasses.replace(found, detections=renumbered).dropping(rejected, warnings=notes)
+
+
+def _target_poses(
+    setup: Setup, base_T_flange: Sequence[Pose], camera: CameraModel | None, found: _Found
+) -> tuple[dict[int, Pose], dict[int, float | None], _Found]:
+    """`camera_T_target` of every detected frame, the planar PnP ambiguity resolved."""
+    if camera is None:
+        return {}, {}, found
+    candidates: dict[int, PnPCandidates] = {}
+    failed: dict[int, str] = {}
+    for i in sorted(found.detections):
+        try:
+            candidates[i] = pnp_candidates(camera, found.detections[i])
+        except HandEyeError as err:
+            failed[i] = f"pose estimation failed: {err}"
+    found = found.dropping(failed)
+    if not candidates:
+        return {}, {}, found
+    order = sorted(candidates)
+    try:
+        resolution = resolve_pnp(
+            setup, [base_T_flange[i] for i in order], [candidates[i] for i in order]
+        )
+        chosen, branches = resolution.camera_T_target, resolution.branch
+    except HandEyeError as err:
+        found = found.dropping(
+            {}, warnings=[f"planar PnP ambiguity not resolved across frames: {err}"]
+        )
+        chosen = tuple(candidates[i].best for i in order)
+        branches = tuple(0 for _ in order)
+    poses = {i: chosen[k] for k, i in enumerate(order)}
+    rms: dict[int, float | None] = {
+        i: float(candidates[i].rms_px[branches[k]]) for k, i in enumerate(order)
+    }
+    return poses, rms, found
+
+
 def prepare_frames(
     *,
     setup: Setup | str,
@@ -141,156 +326,41 @@ def prepare_frames(
     """Detect, calibrate intrinsics if needed, and estimate `camera_T_target` per frame.
 
     Each frame has exactly one source: `images[i]` (path or array), `corners[i]` or
-    `poses[i]` (a tracker's `camera_T_target`).
+    `poses[i]` (a tracker's `camera_T_target`). Stages: frame kinds -> detection (board layout
+    checked first) -> camera model -> symmetric-board numbering -> PnP with the planar
+    ambiguity resolved across frames.
 
     Raises:
+        InputMistakeError: If the images show another chessboard layout than the target's.
         InvalidInputError: If the inputs disagree in length, a frame has no source, the
             camera cannot be calibrated (fewer than 3 usable views) or is needed but unknown.
     """
     setup = Setup.parse(setup)
-    n = len(base_T_flange)
-    sources: dict[str, Sequence[Any]] = {}
-    for name, seq in (("images", images), ("corners", corners), ("poses", poses)):
-        if seq is not None:
-            if len(seq) != n:
-                msg = f"{name}: expected {n} entries (one per robot pose), got {len(seq)}"
-                raise InvalidInputError(msg)
-            sources[name] = seq
-    kinds: list[str] = []
-    for i in range(n):
-        given = [k for k, seq in sources.items() if seq[i] is not None]
-        if len(given) != 1:
-            msg = f"frame {i}: expected exactly one of image, corners, pose, got {given or 'none'}"
-            raise InvalidInputError(msg)
-        kinds.append({"images": "image", "corners": "corners", "poses": "pose"}[given[0]])
-    needs_target = any(k != "pose" for k in kinds)
-    if needs_target and target is None:
+    kinds, sources = _frame_kinds(
+        len(base_T_flange), {"images": images, "corners": corners, "poses": poses}
+    )
+    if target is None and any(k != "pose" for k in kinds):
         msg = "target: missing; frames with images or corners need a target"
         raise InvalidInputError(msg)
-
-    reasons: dict[int, str] = {}
-    detections: dict[int, Detection] = {}
-    sizes: dict[int, tuple[int, int]] = {}
-    warnings: list[str] = []
-    image_indices = [i for i, k in enumerate(kinds) if k == "image"]
-    if image_indices and isinstance(target, Chessboard):
-        check_board_layout(target, [sources["images"][i] for i in image_indices])
-    if image_indices and target is not None:
-        outcomes = detect_images(
-            target,
-            [sources["images"][i] for i in image_indices],
-            workers=workers,
-            progress=progress,
-        )
-        for i, outcome in zip(image_indices, outcomes, strict=True):
-            if outcome.detection is None:
-                reasons[i] = outcome.reason or "target not found"
-            else:
-                detections[i] = outcome.detection
-            if outcome.image_size is not None:
-                sizes[i] = outcome.image_size
-    for i, k in enumerate(kinds):
-        if k == "corners":
-            detections[i] = sources["corners"][i]
-    intrinsics = None
-    if target is not None and detections:
-        selection = select_views(detections, sizes, min_corners=target.min_corners)
-        reasons.update(selection.rejected)
-        detections = dict(selection.detections)
-        size = selection.image_size
-        if detections and camera is not None:
-            if size is not None:
-                camera = _camera_for_size(camera, size, warnings)
-        elif detections:
-            if size is None:
-                msg = (
-                    "camera: missing; pre-detected corners without images need the data set's "
-                    "`camera` intrinsics"
-                )
-                raise InvalidInputError(msg)
-            if len(detections) < MIN_INTRINSICS_VIEWS:
-                msg = (
-                    f"camera: cannot calibrate intrinsics from {len(detections)} usable views; "
-                    f"expected >= {MIN_INTRINSICS_VIEWS} (or give `camera` in the data set)"
-                )
-                raise InvalidInputError(msg)
-            intrinsics = calibrate_intrinsics(list(detections.values()), size)
-            camera = intrinsics.camera
-            logger.info(
-                "calibrated intrinsics from %d views: RMS %.3f px",
-                len(detections),
-                intrinsics.rms_px,
-            )
-
-    # Symmetric chessboards: make the numbering consistent across frames.
-    if camera is not None and isinstance(target, Chessboard) and target.symmetric and detections:
-        order = sorted(detections)
-        try:
-            flips = resolve_symmetric_flips(
-                setup,
-                [base_T_flange[i] for i in order],
-                camera,
-                [detections[i] for i in order],
-                target=target,
-            )
-        except HandEyeError as err:
-            warnings.append(f"could not check the symmetric board numbering: {err}")
-        else:
-            for local, det in enumerate(flips.detections):
-                detections[order[local]] = det
-            for local in flips.flipped_indices:
-                warnings.append(
-                    f"frame {order[local]}: board numbered from the opposite corner; renumbered"
-                )
-            for rejection in flips.rejected:
-                i = order[rejection.index]
-                reasons[i] = rejection.reason
-                detections.pop(i, None)
-
-    candidates: dict[int, PnPCandidates] = {}
-    if camera is not None:
-        for i in sorted(detections):
-            try:
-                candidates[i] = pnp_candidates(camera, detections[i])
-            except HandEyeError as err:
-                reasons[i] = f"pose estimation failed: {err}"
-                del detections[i]
-    camera_T_target: dict[int, Pose] = {}
-    pnp_rms: dict[int, float | None] = {}
-    if candidates:
-        order = sorted(candidates)
-        try:
-            resolution = resolve_pnp(
-                setup, [base_T_flange[i] for i in order], [candidates[i] for i in order]
-            )
-            chosen = resolution.camera_T_target
-            branches = resolution.branch
-        except HandEyeError as err:
-            warnings.append(f"planar PnP ambiguity not resolved across frames: {err}")
-            chosen = tuple(candidates[i].best for i in order)
-            branches = tuple(0 for _ in order)
-        for local, i in enumerate(order):
-            camera_T_target[i] = chosen[local]
-            pnp_rms[i] = float(candidates[i].rms_px[branches[local]])
+    found = _detected(target, kinds, sources, workers=workers, progress=progress)
+    camera, intrinsics, found = _with_camera(target, camera, found)
+    found = _renumbered(setup, base_T_flange, camera, target, found)
+    camera_T_target, pnp_rms, found = _target_poses(setup, base_T_flange, camera, found)
     for i, k in enumerate(kinds):
         if k == "pose":
             camera_T_target[i] = sources["poses"][i]
             pnp_rms[i] = None
-
     used = sorted(camera_T_target)
-    status = []
-    for i, k in enumerate(kinds):
-        found = detections.get(i)
-        status.append(
-            FrameStatus(
-                index=i,
-                used=i in camera_T_target,
-                reason=reasons.get(i),
-                kind=k,
-                n_corners=0 if found is None else len(found),
-            )
+    status = tuple(
+        FrameStatus(
+            index=i,
+            used=i in camera_T_target,
+            reason=found.reasons.get(i),
+            kind=k,
+            n_corners=len(d) if (d := found.detections.get(i)) is not None else 0,
         )
-    paths = tuple(image_paths[i] if image_paths is not None else None for i in used)
+        for i, k in enumerate(kinds)
+    )
     return PreparedFrames(
         setup=setup,
         target=target,
@@ -299,11 +369,11 @@ def prepare_frames(
         indices=tuple(used),
         base_T_flange=tuple(base_T_flange[i] for i in used),
         camera_T_target=tuple(camera_T_target[i] for i in used),
-        detections=tuple(detections.get(i) for i in used),
+        detections=tuple(found.detections.get(i) for i in used),
         pnp_rms_px=tuple(pnp_rms[i] for i in used),
-        status=tuple(status),
-        image_paths=paths,
-        warnings=tuple(warnings),
+        status=status,
+        image_paths=tuple(image_paths[i] if image_paths is not None else None for i in used),
+        warnings=found.warnings,
     )
 
 

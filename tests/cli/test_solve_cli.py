@@ -180,7 +180,10 @@ def test_solve_millimetres_in_metres_field_is_named(tmp_path, capsys):
     m[:3, 3] *= 1000.0
     doc["frames"][4]["base_T_flange"] = m.tolist()
     (data / "dataset.json").write_text(json.dumps(doc))
-    err = solve_error(capsys, ["solve", str(data)])
+    capsys.readouterr()
+    assert main(["solve", str(data)]) == 3  # a FAIL: the doctor names the mistake
+    err = capsys.readouterr().err
+    assert "handeye: FAIL units_mm_as_m: " in err
     assert "frame 4" in err
     assert "millimetres" in err
 

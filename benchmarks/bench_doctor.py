@@ -1,0 +1,266 @@
+"""The doctor on the mistakes users make: every mistake named, no clean set FAILed.
+
+Run: .venv/bin/python benchmarks/bench_doctor.py [--clean-seeds N]
+Writes benchmarks/results/bench_doctor.md.
+
+Clean sets: the simulated demo cell at seeds 0, 1, 2 (rendered images, UR5e with DH error),
+Tabb DS1 (88 real images, eye-in-hand) and the industrial_calibration ChArUco set (16 real
+images, eye-to-hand). Each mistake is made on a copy of each set's dataset.json, which is then
+solved as a user would: `handeye solve SET --json` (in-process, default solver), recording the
+exit status, the verdict level and the diagnosis codes. A mistake counts as detected when the
+expected code is among them (and the exit status is 3 for FAIL codes). Finally N more clean
+demo cells (seeds 100..) and the clean sets themselves must get no FAIL.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import copy
+import io
+import json
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from handeye.cli.main import main as cli_main
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "bench_doctor.md"
+DATA = ROOT.parent / "shared" / "data"
+
+Doc = dict[str, Any]
+
+
+def _frames_poses(doc: Doc, change: Callable[[np.ndarray], np.ndarray]) -> Doc:
+    out = copy.deepcopy(doc)
+    for frame in out["frames"]:
+        frame["base_T_flange"] = change(np.asarray(frame["base_T_flange"])).tolist()
+    return out
+
+
+def _transposed(m: np.ndarray) -> np.ndarray:
+    out = m.copy()
+    out[:3, :3] = m[:3, :3].T
+    return out
+
+
+def _requat(m: np.ndarray) -> np.ndarray:
+    out = m.copy()
+    q = Rotation.from_matrix(m[:3, :3]).as_quat()  # x, y, z, w read as w, x, y, z
+    out[:3, :3] = Rotation.from_quat(np.roll(q, 1)).as_matrix()
+    return out
+
+
+def _scaled(m: np.ndarray, factor: float) -> np.ndarray:
+    out = m.copy()
+    out[:3, 3] *= factor
+    return out
+
+
+def _square_25_for_30(doc: Doc) -> Doc:
+    out = copy.deepcopy(doc)
+    target = out["target"]
+    for key in ("square_size_m", "marker_size_m", "tag_size_m", "tag_spacing_m"):
+        if key in target:
+            target[key] *= 25.0 / 30.0
+    return out
+
+
+def _shifted(doc: Doc) -> Doc:
+    out = copy.deepcopy(doc)
+    frames = out["frames"]
+    payload = [{k: f[k] for k in ("image", "corners", "camera_T_target") if k in f} for f in frames]
+    for frame, new in zip(frames[:-1], payload[1:], strict=True):
+        for k in ("image", "corners", "camera_T_target"):
+            frame.pop(k, None)
+        frame.update(new)
+    out["frames"] = frames[:-1]
+    return out
+
+
+def _doubled(doc: Doc) -> Doc:
+    out = copy.deepcopy(doc)
+    out["frames"] = out["frames"] + copy.deepcopy(out["frames"])
+    return out
+
+
+def _other_setup(doc: Doc) -> Doc:
+    out = copy.deepcopy(doc)
+    out["setup"] = "eye-to-hand" if doc["setup"] == "eye-in-hand" else "eye-in-hand"
+    return out
+
+
+def _smaller_board(doc: Doc) -> Doc | None:
+    if doc["target"]["type"] != "chessboard":
+        return None
+    out = copy.deepcopy(doc)
+    cols, rows = out["target"]["inner_corners"]
+    out["target"]["inner_corners"] = [cols - 1, rows - 1]
+    return out
+
+
+MISTAKES: list[tuple[str, str, Callable[[Doc], Doc | None]]] = [
+    ("square size 25 mm for a 30 mm board", "target_scale", _square_25_for_30),
+    (
+        "robot poses inverted (flange_T_base)",
+        "poses_inverted",
+        lambda d: _frames_poses(d, np.linalg.inv),
+    ),
+    ("solved as the other setup", "setup_swapped", _other_setup),
+    ("rotations transposed", "rotation_transposed", lambda d: _frames_poses(d, _transposed)),
+    ("quaternion read w-last as w-first", "quaternion_order", lambda d: _frames_poses(d, _requat)),
+    (
+        "robot translations in mm as metres",
+        "units_mm_as_m",
+        lambda d: _frames_poses(d, lambda m: _scaled(m, 1000.0)),
+    ),
+    (
+        "robot translations in m where mm expected",
+        "units_m_as_mm",
+        lambda d: _frames_poses(d, lambda m: _scaled(m, 0.001)),
+    ),
+    ("images paired with the next pose", "pairing_shifted", _shifted),
+    ("every frame twice", "duplicate_frames", _doubled),
+    ("chessboard one corner smaller each way", "pattern_size", _smaller_board),
+]
+
+FAIL_CODES = {code for _, code, _ in MISTAKES} - {"duplicate_frames"}
+
+
+def _solve(folder: Path) -> tuple[int, str, list[str], float]:
+    out, err = io.StringIO(), io.StringIO()
+    t0 = time.perf_counter()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli_main(["-q", "solve", str(folder), "--json"])
+    elapsed = time.perf_counter() - t0
+    try:
+        doc = json.loads(out.getvalue())
+    except json.JSONDecodeError:  # FAIL before a result: the diagnosis is on stderr
+        codes = [
+            line.split()[2].rstrip(":")
+            for line in err.getvalue().splitlines()
+            if line.startswith("handeye: FAIL ") or line.startswith("handeye: CHECK ")
+        ]
+        return code, "FAIL" if code == 3 else "ERROR", codes, elapsed
+    return code, doc["verdict"]["level"], [d["code"] for d in doc["diagnosis"]], elapsed
+
+
+def _with_doc(source: Path, doc: Doc, work: Path) -> Path:
+    folder = work / "set"
+    if folder.exists():
+        shutil.rmtree(folder)
+    shutil.copytree(source, folder)
+    (folder / "dataset.json").write_text(json.dumps(doc), encoding="utf-8")
+    return folder
+
+
+def clean_sets(work: Path) -> dict[str, Path]:
+    sets: dict[str, Path] = {}
+    for seed in (0, 1, 2):
+        out = work / f"demo{seed}"
+        with contextlib.redirect_stdout(io.StringIO()):
+            cli_main(["-q", "demo", "--seed", str(seed), "--out", str(out)])
+        sets[f"demo seed {seed}"] = out
+    for name, kind, source in (
+        ("Tabb DS1", "tabb", DATA / "tabb_rwhec_ds1"),
+        (
+            "industrial ChArUco (eye-to-hand)",
+            "industrial-calibration",
+            DATA / "industrial_calibration_charuco_eye_to_hand",
+        ),
+    ):
+        if source.is_dir():
+            out = work / kind
+            with contextlib.redirect_stdout(io.StringIO()):
+                cli_main(["-q", "import", kind, str(source), str(out), "--copy-images"])
+            sets[name] = out
+    return sets
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--clean-seeds", type=int, default=20)
+    args = parser.parse_args()
+    rows: list[str] = []
+    misses: list[str] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        sets = clean_sets(work)
+        clean_rows = []
+        for name, folder in sets.items():
+            code, level, codes, t = _solve(folder)
+            clean_rows.append(
+                f"| {name} | {code} | {level} | {', '.join(codes) or '-'} | {t:.1f} |"
+            )
+            if level == "FAIL":
+                misses.append(f"false FAIL on clean {name}")
+        for label, expected, make in MISTAKES:
+            cells = []
+            for name, folder in sets.items():
+                doc = json.loads((folder / "dataset.json").read_text(encoding="utf-8"))
+                mutated = make(doc)
+                if mutated is None:
+                    cells.append("n/a")
+                    continue
+                code, level, codes, t = _solve(_with_doc(folder, mutated, work))
+                ok = expected in codes and (code == 3) == (expected in FAIL_CODES)
+                cells.append(f"{'yes' if ok else 'NO'} ({level}, exit {code}, {t:.1f} s)")
+                if not ok:
+                    misses.append(f"{label} on {name}: got {codes} exit {code}")
+            rows.append(f"| {label} | `{expected}` | " + " | ".join(cells) + " |")
+        extra = []
+        for seed in range(100, 100 + args.clean_seeds):
+            out = work / f"clean{seed}"
+            setup = "eye-in-hand" if seed % 2 == 0 else "eye-to-hand"
+            with contextlib.redirect_stdout(io.StringIO()):
+                cli_main(["-q", "demo", "--seed", str(seed), "--setup", setup, "--out", str(out)])
+            code, level, codes, _ = _solve(out)
+            extra.append(level)
+            if level == "FAIL":
+                misses.append(f"false FAIL on clean demo seed {seed} ({setup}): {codes}")
+            shutil.rmtree(out)
+    names = list(sets)
+    lines = [
+        "## bench_doctor: the doctor on users' mistakes",
+        "",
+        f"Command: `.venv/bin/python benchmarks/bench_doctor.py --clean-seeds {args.clean_seeds}`",
+        "",
+        "Each mistake is made on each clean set's dataset.json and solved with `handeye solve "
+        "SET --json` (default solver). A cell reads: named with the right code (and exit 3 for a "
+        "FAIL code), the verdict level, the exit status, the wall time of the solve.",
+        "",
+        "| mistake | code | " + " | ".join(names) + " |",
+        "|---|---|" + "---|" * len(names),
+        *rows,
+        "",
+        "Clean sets as given:",
+        "",
+        "| set | exit | verdict | diagnosis | time (s) |",
+        "|---|---|---|---|---|",
+        *clean_rows,
+        "",
+        f"{len(extra)} more clean simulated cells (demo seeds 100-{99 + len(extra)}, alternating "
+        f"eye-in-hand / eye-to-hand, rendered images, DH error): verdicts "
+        + ", ".join(
+            f"{lv} {extra.count(lv)}" for lv in ("GOOD", "CHECK", "FAIL") if extra.count(lv)
+        )
+        + ".",
+        "",
+        "Missed or false: " + ("; ".join(misses) if misses else "none."),
+        "",
+    ]
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text("\n".join(lines), encoding="utf-8")
+    sys.stdout.write("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
