@@ -450,7 +450,7 @@ def regenerate(expected: Sequence[str], actual: Sequence[str]) -> list[str]:
     if len(segments) == 1:
         return actual
     head, tail, middle = segments[0], segments[-1], segments[1:-1]
-    if sum(len(s) for s in segments) >= len(actual):
+    if sum(len(s) for s in segments) > len(actual):
         return actual
     out = actual[: len(head)]
     cursor = len(head)

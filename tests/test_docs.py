@@ -138,6 +138,11 @@ def test_regenerate_keeps_the_authors_elisions() -> None:
     middle = ["a", "...", "line 5 shaped", "...", "z"]
     assert regenerate(middle, ["a", "b", "c", "line 5 shaped", "d", "z"]) == middle
     assert regenerate(["a", "...", "z"], ["only"]) == ["only"]
+    assert regenerate(["Traceback", "...", "Error: old"], ["Traceback", "Error: new"]) == [
+        "Traceback",
+        "...",
+        "Error: new",
+    ]
     assert regenerate(["a"], ["x", "y"]) == ["x", "y"]
 
 
