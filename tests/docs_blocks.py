@@ -34,6 +34,10 @@ PLACEHOLDER = "/path/to"
 ELISION = "..."
 """An expected-output line that matches any run of lines (also none)."""
 
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+"""Set to 1 unless given: BLAS threads spinning beside handeye's own workers triple the CPU
+time of `evaluate` on two busy cores, and one thread keeps the rounding the same everywhere."""
+
 DEFAULT_TIMEOUT_S = 600.0
 """Longest a single command may run."""
 
@@ -69,6 +73,128 @@ for line in sys.stdin:
         outputs.append(buffer.getvalue())
     channel.write(json.dumps(outputs) + "\n")
     channel.flush()
+"""
+
+
+FORK_ENV = "HANDEYE_DOCS_FORK"
+"""Set to 0 to run every `handeye` command as a fresh `python -m handeye` process."""
+
+# `handeye` in a session is a small client of one server per document that has imported the
+# CLI once and forks a child per command: the child takes the client's stdin/stdout/stderr (file
+# descriptors passed over a Unix socket), working directory, environment and arguments and runs
+# `handeye.cli.main.main(argv)`, so pipes and redirections behave as with a fresh process, minus
+# a second of imports per command.
+_FORK_SERVER = r"""
+import json, os, select, socket, sys, traceback
+path = sys.argv[1]
+try:
+    from handeye.cli import main as cli
+    cli.build_parser()
+except BaseException:
+    traceback.print_exc()
+    open(path + ".failed", "w").close()
+    raise SystemExit(1)
+listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+listener.bind(path + ".new")
+listener.listen(16)
+os.rename(path + ".new", path)
+children = {}
+
+def run(request):
+    os.chdir(request["cwd"])
+    os.environ.clear()
+    os.environ.update(request["env"])
+    if os.environ.get("PYTHONUNBUFFERED"):
+        sys.stdout = open(1, "w", encoding="utf-8", closefd=False, buffering=1)
+        sys.stdout.reconfigure(write_through=True)
+    sys.argv = ["handeye", *request["argv"]]
+    try:
+        code = cli.main(request["argv"])
+    except SystemExit as stop:
+        code = stop.code
+        if code is None:
+            code = 0
+        elif not isinstance(code, int):
+            print(code, file=sys.stderr)
+            code = 1
+    except BaseException:
+        traceback.print_exc()
+        code = 1
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:
+            pass
+    return int(code) & 0xFF
+
+def serve(conn):
+    header, fds, _, _ = socket.recv_fds(conn, 8, 3)
+    size = int.from_bytes(header, "big")
+    data = b""
+    while len(data) < size:
+        chunk = conn.recv(size - len(data))
+        if not chunk:
+            raise EOFError("client went away")
+        data += chunk
+    request = json.loads(data)
+    pid = os.fork()
+    if pid == 0:
+        listener.close()
+        conn.close()
+        for target, fd in enumerate(fds):
+            os.dup2(fd, target)
+            os.close(fd)
+        os._exit(run(request))
+    for fd in fds:
+        os.close(fd)
+    children[pid] = conn
+
+while True:
+    ready, _, _ = select.select([listener], [], [], 0.02 if children else None)
+    if ready:
+        conn, _ = listener.accept()
+        try:
+            serve(conn)
+        except Exception:
+            traceback.print_exc()
+            conn.close()
+    while children:
+        pid, status = os.waitpid(-1, os.WNOHANG)
+        if pid == 0:
+            break
+        conn = children.pop(pid, None)
+        if conn is not None:
+            code = os.waitstatus_to_exitcode(status)
+            try:
+                conn.sendall((code if code >= 0 else 128 - code).to_bytes(4, "big"))
+            except OSError:
+                pass
+            conn.close()
+"""
+
+_FORK_CLIENT = r"""
+import json, os, socket, sys, time
+path, argv = sys.argv[1], sys.argv[2:]
+sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+deadline = time.monotonic() + 300.0
+while True:
+    try:
+        sock.connect(path)
+        break
+    except (FileNotFoundError, ConnectionRefusedError):
+        if os.path.exists(path + ".failed") or time.monotonic() > deadline:
+            sys.exit("handeye (docs session): the command server did not start")
+        time.sleep(0.02)
+data = json.dumps({"argv": argv, "cwd": os.getcwd(), "env": dict(os.environ)}).encode()
+socket.send_fds(sock, [len(data).to_bytes(8, "big")], [0, 1, 2])
+sock.sendall(data)
+reply = b""
+while len(reply) < 4:
+    chunk = sock.recv(4 - len(reply))
+    if not chunk:
+        sys.exit("handeye (docs session): the command server went away")
+    reply += chunk
+sys.exit(int.from_bytes(reply, "big"))
 """
 
 
@@ -519,6 +645,7 @@ class Session:
     shared: Path | None
     env: dict[str, str] = field(default_factory=dict)
     python: subprocess.Popen[str] | None = None
+    server: subprocess.Popen[bytes] | None = None
 
     @property
     def work(self) -> Path:
@@ -543,6 +670,7 @@ class Session:
             ["bash", "-o", "pipefail", "-c", command],
             cwd=self.work,
             env=env,
+            stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT if options.stderr else subprocess.PIPE,
             timeout=options.timeout_s,
@@ -577,17 +705,26 @@ class Session:
         return [self.placeholders(text) for text in json.loads(reply)]
 
     def close(self) -> None:
-        """Stop the Python session."""
+        """Stop the Python session and the command server."""
         if self.python is not None:
             if self.python.stdin is not None:
                 self.python.stdin.close()
             self.python.wait(timeout=60)
             self.python = None
+        if self.server is not None:
+            self.server.terminate()
+            self.server.wait(timeout=60)
+            self.server = None
 
 
 def _write_shim(path: Path, command: str) -> None:
     path.write_text(f'#!/bin/sh\nexec {command} "$@"\n', encoding="utf-8")
     path.chmod(0o755)
+
+
+def fork_enabled() -> bool:
+    """Whether `handeye` commands go through the forking command server (the default)."""
+    return os.environ.get(FORK_ENV, "1") != "0"
 
 
 @contextmanager
@@ -602,7 +739,15 @@ def session(keep: bool = False) -> Iterator[Session]:
     bin_dir = root / "bin"
     bin_dir.mkdir()
     python = shlex.quote(sys.executable)
-    _write_shim(bin_dir / "handeye", f"{python} -m handeye")
+    socket_path = root / "handeye.sock"
+    fork = fork_enabled()
+    if fork:
+        client = bin_dir / "handeye-client.py"
+        client.write_text(_FORK_CLIENT, encoding="utf-8")
+        quoted = f"{shlex.quote(str(client))} {shlex.quote(str(socket_path))}"
+        _write_shim(bin_dir / "handeye", f"{python} -S {quoted}")
+    else:
+        _write_shim(bin_dir / "handeye", f"{python} -m handeye")
     _write_shim(bin_dir / "python", python)
     _write_shim(bin_dir / "python3", python)
     env = dict(os.environ)
@@ -614,7 +759,16 @@ def session(keep: bool = False) -> Iterator[Session]:
         PYTHONDONTWRITEBYTECODE="1",
     )
     env.pop("PYTHONUNBUFFERED", None)
+    for name in THREAD_VARIABLES:
+        env.setdefault(name, "1")
     state = Session(root=root, shared=shared, env=env)
+    if fork:
+        state.server = subprocess.Popen(
+            [sys.executable, "-c", _FORK_SERVER, str(socket_path)],
+            cwd=root / "work",
+            env=env,
+            stdin=subprocess.DEVNULL,
+        )
     try:
         yield state
     finally:
