@@ -10,6 +10,7 @@ Each document's blocks run in one temporary session folder, in document order, e
 matches within its block's tolerance is left as written; one that does not is replaced by what
 the command printed now, keeping the author's `...` elisions. Commands that exit with another
 status than the block expects are reported and left alone. Prose is never touched.
+HANDEYE_DOCS_FORK=0 runs every `handeye` command as a fresh process (slower; same output).
 """
 
 from __future__ import annotations

@@ -21,7 +21,11 @@ Session
     shared data sets ($HANDEYE_SHARED_DATA, else `../shared/data` beside the checkout or
     beside the main git worktree; a document that needs them is skipped when they are
     missing). `handeye`, `python` and `python3` run this interpreter with this checkout's
-    `src/`; COLUMNS=100 for every command. T's absolute path prints as `/path/to`.
+    `src/`; COLUMNS=100 and OPENBLAS/OMP/MKL_NUM_THREADS=1 (unless set) for every command.
+    T's absolute path prints as `/path/to`. `handeye` goes through one command server per
+    document that imported the CLI once and forks a child per command, which takes over the
+    command's stdin/stdout/stderr, directory, environment and arguments (pipes and redirections
+    work as usual); HANDEYE_DOCS_FORK=0 runs a fresh `python -m handeye` per command instead.
 
 Comparison
     Trailing spaces and trailing blank lines are ignored. A line matches when it is equal, or
@@ -46,7 +50,9 @@ Directive
     - `skip=REASON`: do not run the block.
     - `timeout=SECONDS`: per command (default 600).
 
-Regenerate with `python scripts/update_docs.py [FILE...]` (`--check` reports without writing).
+Regenerate with `python scripts/update_docs.py [FILE...]`: outputs that still match are left as
+written, the others are replaced by what the command printed, keeping each `...` elision with as
+many lines before, between and after as the author showed; `--check` reports without writing.
 """
 
 from __future__ import annotations
@@ -221,6 +227,30 @@ def test_python_blocks_share_one_interpreter_and_show_exceptions(tmp_path: Path)
     )
     run = docs.run_document(doc)
     assert [o.ok for o in run.outcomes] == [True, True, True, True]
+
+
+def _session_results(fork: str, monkeypatch: pytest.MonkeyPatch) -> list[tuple[int, str, str]]:
+    monkeypatch.setenv(docs.FORK_ENV, fork)
+    plain, merged = Options(), Options(stderr=True)
+    with docs.session() as state:
+        return [
+            state.run_shell("handeye --version", plain),
+            state.run_shell("handeye demo --help | head -n 2 && echo piped", plain),
+            state.run_shell("handeye solve missing/; echo after", merged),
+            state.run_shell("handeye solve", plain),
+        ]
+
+
+@pytest.mark.slow
+def test_session_command_server_behaves_like_a_fresh_process(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    forked = _session_results("1", monkeypatch)
+    fresh = _session_results("0", monkeypatch)
+    assert forked == fresh
+    assert [status for status, _, _ in forked] == [0, 0, 0, 2]
+    assert forked[2][1].startswith("handeye: error: data set: no dataset.json")
+    assert forked[2][1].endswith("after\n")
 
 
 # ---- structure ------------------------------------------------------------------------------
