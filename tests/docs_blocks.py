@@ -38,6 +38,9 @@ THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"
 """Set to 1 unless given: BLAS threads spinning beside handeye's own workers triple the CPU
 time of `evaluate` on two busy cores, and one thread keeps the rounding the same everywhere."""
 
+SOCKET_PATH_MAX = 100
+"""Longer Unix socket paths do not bind everywhere (then commands run as fresh processes)."""
+
 DEFAULT_TIMEOUT_S = 600.0
 """Longest a single command may run."""
 
@@ -99,6 +102,7 @@ listener.bind(path + ".new")
 listener.listen(16)
 os.rename(path + ".new", path)
 children = {}
+parent = os.getppid()
 
 def run(request):
     os.chdir(request["cwd"])
@@ -150,7 +154,9 @@ def serve(conn):
     children[pid] = conn
 
 while True:
-    ready, _, _ = select.select([listener], [], [], 0.02 if children else None)
+    ready, _, _ = select.select([listener], [], [], 0.02 if children else 1.0)
+    if os.getppid() != parent:
+        break  # the harness is gone
     if ready:
         conn, _ = listener.accept()
         try:
@@ -740,7 +746,7 @@ def session(keep: bool = False) -> Iterator[Session]:
     bin_dir.mkdir()
     python = shlex.quote(sys.executable)
     socket_path = root / "handeye.sock"
-    fork = fork_enabled()
+    fork = fork_enabled() and len(str(socket_path)) < SOCKET_PATH_MAX
     if fork:
         client = bin_dir / "handeye-client.py"
         client.write_text(_FORK_CLIENT, encoding="utf-8")
