@@ -480,7 +480,7 @@ class Difference:
 
     Attributes:
         expected_index: Index into the expected lines (None: the actual output is longer).
-        actual_index: Index into the compared actual lines (None: the actual output ended).
+        actual_index: Index into the actual lines (None: the actual output ended).
         note: What went wrong, in words.
     """
 
@@ -501,7 +501,8 @@ def compare(
     pattern = [re.compile(r) for r in options.ignore]
     kept = [i for i, line in enumerate(expected) if not any(p.search(line) for p in pattern)]
     want = [expected[i] for i in kept]
-    got = [line for line in actual if not any(p.search(line) for p in pattern)]
+    got_at = [i for i, line in enumerate(actual) if not any(p.search(line) for p in pattern)]
+    got = [actual[i] for i in got_at]
     tol = options.tolerances
 
     def mismatch(seg: Sequence[int], at: int) -> Difference | None:
@@ -513,7 +514,9 @@ def compare(
                 )
             if not lines_match(want[index], got[at + offset], tol):
                 return Difference(
-                    expected_index=kept[index], actual_index=at + offset, note="line differs"
+                    expected_index=kept[index],
+                    actual_index=got_at[at + offset],
+                    note="line differs",
                 )
         return None
 
@@ -523,7 +526,7 @@ def compare(
     if found is not None or len(segments) == 1:
         if found is None and len(got) > len(head):
             return Difference(
-                expected_index=None, actual_index=len(head), note="output has more lines"
+                expected_index=None, actual_index=got_at[len(head)], note="output has more lines"
             )
         return found
     cursor = len(head)

@@ -10,10 +10,14 @@ Output blocks
     stderr is not compared (it is shown when a command fails) unless the block says
     `stderr=merge`. Every command must exit 0 unless the block says `exit=N`.
 
-    Python: `>>> ` starts a statement, `... ` continues it, the lines up to the next `>>> ` are
-    what it prints (expression values are echoed as in the interactive interpreter). An
-    exception prints `Traceback (most recent call last):` and `module.Error: message`, so an
-    unexpected one is a mismatch. All Python blocks of a document share one interpreter.
+    Python: `>>> ` starts a statement, `... ` continues it (with the space: a bare `...` line
+    is an elision), the lines up to the next `>>> ` are what it prints (expression values are
+    echoed as in the interactive interpreter). An exception prints `Traceback (most recent call
+    last):` and `module.Error: message` (write `...` between them for the stack, as the REPL
+    would show it), so an unexpected one is a mismatch. All Python blocks of a document share
+    one interpreter; a Python block is run when its fence says `python` and it has `>>> ` lines.
+
+    Numbers in prose are not checked: cite a block's output, or benchmarks/RESULTS.md.
 
 Session
     Each document runs in order in its own temporary folder T: commands run in T/work, so a
@@ -125,6 +129,9 @@ def test_compare_elision_and_ignore() -> None:
     missing = compare(["head", "...", "d 4", "...", "tail"], out)
     assert missing is not None
     assert missing.expected_index == 2
+    timed = compare(["head", "a 1", "b 9", "...", "tail"], out, Options(ignore=("^time:",)))
+    assert timed is not None
+    assert (timed.expected_index, timed.actual_index) == (2, 2)
     longer = compare(["head"], out)
     assert longer is not None
     assert longer.note == "output has more lines"
