@@ -912,7 +912,12 @@ def describe(outcome: Outcome, path: Path) -> str:
         want = "(nothing)"
     got = outcome.output[diff.actual_index] if diff.actual_index is not None else "(nothing)"
     lines = difflib.unified_diff(
-        list(command.expected), list(outcome.output), "documented", "printed", lineterm="", n=2
+        list(command.expected),
+        regenerate(command.expected, outcome.output),
+        "documented",
+        "regenerated",
+        lineterm="",
+        n=2,
     )
     shown = list(lines)[:60]
     return (

@@ -15,7 +15,7 @@ Output blocks
     echoed as in the interactive interpreter). An exception prints `Traceback (most recent call
     last):` and `module.Error: message` (write `...` between them for the stack, as the REPL
     would show it), so an unexpected one is a mismatch. All Python blocks of a document share
-    one interpreter; a Python block is run when its fence says `python` and it has `>>> ` lines.
+    one interpreter.
 
     Numbers in prose are not checked: cite a block's output, or benchmarks/RESULTS.md.
 
