@@ -4,6 +4,7 @@ Usage:
     python scripts/update_docs.py             # every document; rewrite what drifted
     python scripts/update_docs.py --check     # report drift, write nothing (exit 1 on drift)
     python scripts/update_docs.py README.md docs/cli.md
+    python scripts/update_docs.py --all README.md   # also refresh outputs within tolerance
 
 Each document's blocks run in one temporary session folder, in document order, exactly as
 `tests/test_docs.py` runs them (the block syntax is documented there). An output that still
@@ -37,6 +38,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("files", nargs="*", help="documents (default: README.md docs/*.md)")
     parser.add_argument("--check", action="store_true", help="report drift, do not write")
     parser.add_argument("--jobs", type=int, default=2, help="documents run at once (default 2)")
+    parser.add_argument(
+        "--all",
+        action="store_true",
+        help="rewrite every output, also those within tolerance (e.g. to refresh wall times)",
+    )
     parser.add_argument("--keep", action="store_true", help="keep the session folders")
     parser.add_argument("-q", "--quiet", action="store_true", help="do not list the blocks run")
     args = parser.parse_args(argv)
@@ -63,9 +69,12 @@ def main(argv: list[str] | None = None) -> int:
             print(docs.describe(outcome, result.path) + "\n")
         if shown:
             status = 1
-        rewritten = 0 if args.check else len(failures) - len(broken)
+        changed = result.outcomes if args.all else failures
+        rewritten = 0 if args.check else len(changed) - len(broken)
         if rewritten:
-            result.path.write_text(docs.updated_text(result), encoding="utf-8")
+            text = docs.updated_text(result, every=args.all)
+            rewritten = rewritten if text != result.text else 0
+            result.path.write_text(text, encoding="utf-8")
         n_commands = len(result.outcomes)
         if args.check:
             state = f"{len(failures)} of {n_commands} outputs differ" if failures else "up to date"

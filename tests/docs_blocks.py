@@ -945,14 +945,14 @@ def _render_body(block: Block, outputs: dict[int, list[str]], lines: Sequence[st
     return body
 
 
-def updated_text(run: DocumentRun) -> str:
-    """The document with every mismatching output replaced by what was printed.
+def updated_text(run: DocumentRun, *, every: bool = False) -> str:
+    """The document with every mismatching output (or, with `every`, every output) replaced.
 
     A command whose exit status is not the expected one is left alone (it needs a person).
     """
     lines = run.text.split("\n")
     changes: dict[int, dict[int, list[str]]] = {}
-    for outcome in run.failures:
+    for outcome in run.outcomes if every else run.failures:
         if outcome.status != outcome.block.options.exit:
             continue
         index = outcome.block.commands.index(outcome.command)
