@@ -92,7 +92,7 @@ import json, os, select, socket, sys, traceback
 path = sys.argv[1]
 try:
     from handeye.cli import main as cli
-    cli.build_parser()
+    getattr(cli, "build_parser", lambda: None)()  # imports every subcommand module
 except BaseException:
     traceback.print_exc()
     open(path + ".failed", "w").close()
@@ -189,7 +189,7 @@ while True:
         break
     except (FileNotFoundError, ConnectionRefusedError):
         if os.path.exists(path + ".failed") or time.monotonic() > deadline:
-            sys.exit("handeye (docs session): the command server did not start")
+            os.execv(sys.executable, [sys.executable, "-m", "handeye", *argv])  # no server
         time.sleep(0.02)
 data = json.dumps({"argv": argv, "cwd": os.getcwd(), "env": dict(os.environ)}).encode()
 socket.send_fds(sock, [len(data).to_bytes(8, "big")], [0, 1, 2])
