@@ -19,7 +19,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import IO, Any
+from typing import IO
 
 REPO = Path(__file__).resolve().parents[1]
 DOC_FILES = ("README.md", "docs/*.md")
@@ -982,36 +982,6 @@ def iter_failures(run: DocumentRun) -> Iterator[str]:
         yield describe(outcome, run.path)
 
 
-def anchors(text: str) -> set[str]:
-    """GitHub's heading anchors of a Markdown text (fenced blocks skipped)."""
-    out: set[str] = set()
-    seen: dict[str, int] = {}
-    fence: str | None = None
-    for line in text.split("\n"):
-        match = _FENCE.match(line)
-        if match:
-            marker = match["fence"][0] * 3
-            if fence is None:
-                fence = marker
-            elif line.startswith(fence):
-                fence = None
-            continue
-        if fence is not None or not line.startswith("#"):
-            continue
-        title = line.lstrip("#").strip().lower()
-        slug = re.sub(r"[^\w\- ]", "", title).replace(" ", "-")
-        count = seen.get(slug, 0)
-        seen[slug] = count + 1
-        out.add(slug if count == 0 else f"{slug}-{count}")
-    return out
-
-
-def markdown_links(text: str) -> list[str]:
-    """Relative link targets `[..](target)` of a Markdown text (no URLs)."""
-    targets = re.findall(r"\]\(([^)\s]+)\)", text)
-    return [t for t in targets if not re.match(r"^[a-z]+:", t)]
-
-
 __all__ = [
     "Block",
     "Command",
@@ -1021,13 +991,11 @@ __all__ = [
     "Options",
     "Outcome",
     "Session",
-    "anchors",
     "compare",
     "describe",
     "document_paths",
     "iter_failures",
     "lines_match",
-    "markdown_links",
     "numbers_match",
     "parse_blocks",
     "regenerate",
@@ -1036,13 +1004,3 @@ __all__ = [
     "shared_data_dir",
     "updated_text",
 ]
-
-
-def _main(argv: Sequence[str]) -> Any:  # pragma: no cover - convenience for debugging
-    for name in argv:
-        for block in parse_blocks(Path(name).read_text(encoding="utf-8"), name):
-            print(block.line, block.kind, [c.source for c in block.commands])
-
-
-if __name__ == "__main__":  # pragma: no cover
-    _main(sys.argv[1:])

@@ -62,6 +62,7 @@ many lines before, between and after as the author showed; `--check` reports wit
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -263,6 +264,39 @@ def test_session_command_server_behaves_like_a_fresh_process(
 # ---- structure ------------------------------------------------------------------------------
 
 
+FENCE = re.compile(r"^(?P<fence>`{3,}|~{3,})")
+
+
+def _anchors(text: str) -> set[str]:
+    """GitHub's heading anchors of a Markdown text (fenced blocks skipped)."""
+    out: set[str] = set()
+    seen: dict[str, int] = {}
+    fence: str | None = None
+    for line in text.split("\n"):
+        match = FENCE.match(line)
+        if match:
+            marker = match["fence"][0] * 3
+            if fence is None:
+                fence = marker
+            elif line.startswith(fence):
+                fence = None
+            continue
+        if fence is not None or not line.startswith("#"):
+            continue
+        title = line.lstrip("#").strip().lower()
+        slug = re.sub(r"[^\w\- ]", "", title).replace(" ", "-")
+        count = seen.get(slug, 0)
+        seen[slug] = count + 1
+        out.add(slug if count == 0 else f"{slug}-{count}")
+    return out
+
+
+def _markdown_links(text: str) -> list[str]:
+    """Relative link targets `[..](target)` of a Markdown text (no URLs)."""
+    targets = re.findall(r"\]\(([^)\s]+)\)", text)
+    return [t for t in targets if not re.match(r"^[a-z]+:", t)]
+
+
 def test_readme_is_short_and_shows_the_two_commands() -> None:
     readme = (REPO / "README.md").read_text(encoding="utf-8")
     assert len(readme.encode("utf-8")) <= README_MAX_BYTES
@@ -272,7 +306,7 @@ def test_readme_is_short_and_shows_the_two_commands() -> None:
 
 def test_readme_links_every_document() -> None:
     readme = (REPO / "README.md").read_text(encoding="utf-8")
-    linked = {link.partition("#")[0] for link in docs.markdown_links(readme)}
+    linked = {link.partition("#")[0] for link in _markdown_links(readme)}
     for path in sorted((REPO / "docs").glob("*.md")):
         assert f"docs/{path.name}" in linked, f"README does not link docs/{path.name}"
 
@@ -282,11 +316,7 @@ def _link_problems(source: Path, link: str) -> list[str]:
     path = (source.parent / target).resolve() if target else source
     if not path.exists():
         return [f"{docs.display_name(source)}: link {link}: no file {path}"]
-    if (
-        anchor
-        and path.suffix == ".md"
-        and anchor not in docs.anchors(path.read_text(encoding="utf-8"))
-    ):
+    if anchor and path.suffix == ".md" and anchor not in _anchors(path.read_text(encoding="utf-8")):
         return [f"{docs.display_name(source)}: link {link}: no heading #{anchor}"]
     return []
 
@@ -294,7 +324,7 @@ def _link_problems(source: Path, link: str) -> list[str]:
 def test_links_in_the_docs_and_meta_json_resolve() -> None:
     problems = []
     for path in docs.document_paths():
-        for link in docs.markdown_links(path.read_text(encoding="utf-8")):
+        for link in _markdown_links(path.read_text(encoding="utf-8")):
             problems += _link_problems(path, link)
     meta = json.loads((REPO / "meta.json").read_text(encoding="utf-8"))
     links = [meta["markdown_link"], *(m["markdown_link"] for m in meta["models"])]
