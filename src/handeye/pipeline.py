@@ -38,6 +38,10 @@ MIN_INTRINSICS_VIEWS = MIN_VIEWS
 
 Progress = Callable[[int, int], None]
 
+MAX_FLIP_REJECTIONS = 2
+"""A symmetric-board renumbering that would reject more frames than this (and a third of them)
+is not applied: so many disagreeing frames point at the data, not at a few outliers."""
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class FrameStatus:
@@ -263,6 +267,16 @@ def _renumbered(
     except HandEyeError as err:
         return found.dropping(
             {}, warnings=[f"could not check the symmetric board numbering: {err}"]
+        )
+    if len(flips.rejected) > max(MAX_FLIP_REJECTIONS, len(order) // 3):
+        # Far more frames than a few outliers disagree with every numbering: the robot poses and
+        # the images do not fit together at all (the doctor looks for why). Keep the detections.
+        return found.dropping(
+            {},
+            warnings=[
+                f"could not number the symmetric board consistently: {len(flips.rejected)} of "
+                f"{len(order)} frames fit no numbering through the robot poses"
+            ],
         )
     renumbered = dict(found.detections)
     for local, det in enumerate(flips.detections):

@@ -73,7 +73,7 @@ def test_solve_fails_fast_on_a_wrong_pattern_size(
     assert cli_main(["solve", str(tmp_path / "tabb")]) == 3
     err = capsys.readouterr().err
     assert (
-        "FAIL pattern_size: found a 8x6 board in 3 of 3 images checked; the data set says 7x5"
+        "FAIL pattern_size: found a 8x6 board in 5 of 5 images checked; the data set says 7x5"
         in err
     )
     assert "inner_corners to [8, 6]" in err

@@ -102,21 +102,67 @@ def _scale_and_std(a: Mats, residual: Mats, scale: float) -> tuple[float, float]
     return scale, math.sqrt(max(var, 0.0))
 
 
-def fit_chain(g: Mats, c: Mats, *, lever_m: float) -> ChainFit:
+_RZ_PI = np.diag([-1.0, -1.0, 1.0])
+"""A half turn about the target's z axis: how a symmetric board's other numbering rotates it."""
+
+
+def _relative_rotvecs(
+    rg: Mats, rc: Mats, i: NDArray[np.int64], j: NDArray[np.int64], *, symmetric: bool
+) -> tuple[Mats, Mats]:
+    """Rotation vectors of the robot and camera motions of frame pairs.
+
+    For a symmetric board a frame may be numbered from the opposite corner (its target frame
+    turned by a half turn about z); of the two camera motions a pair can then have, the one
+    whose angle matches the robot motion's angle is taken (screw congruence).
+    """
+    a_mats = np.einsum("kba,kbc->kac", rg[i], rg[j])
+    b_mats = np.einsum("kab,kcb->kac", rc[i], rc[j])
+    if symmetric:
+        other = np.einsum("kab,bc,kdc->kad", rc[i], _RZ_PI, rc[j])
+        theta_a = np.arccos(np.clip((np.einsum("kaa->k", a_mats) - 1.0) / 2.0, -1.0, 1.0))
+        theta_b = np.arccos(np.clip((np.einsum("kaa->k", b_mats) - 1.0) / 2.0, -1.0, 1.0))
+        theta_o = np.arccos(np.clip((np.einsum("kaa->k", other) - 1.0) / 2.0, -1.0, 1.0))
+        swap = np.abs(theta_o - theta_a) < np.abs(theta_b - theta_a)
+        b_mats = np.where(swap[:, None, None], other, b_mats)
+    return (
+        Rotation.from_matrix(a_mats).as_rotvec(),
+        Rotation.from_matrix(b_mats).as_rotvec(),
+    )
+
+
+def _flipped(c: Mats, rg: Mats, r_x: Mats, r_y: Mats, flip: Mats) -> Mats:
+    """Each frame's camera-side pose with the board numbering that fits the rotations best."""
+    chain = np.einsum("ab,kbc,cd,kde->kae", r_y.T, rg, r_x, c[:, :3, :3])
+    turned = np.einsum("kab,bc->kac", chain, flip[:3, :3])
+    angle = np.linalg.norm(Rotation.from_matrix(chain).as_rotvec(), axis=1)
+    angle_turned = np.linalg.norm(Rotation.from_matrix(turned).as_rotvec(), axis=1)
+    use = angle_turned < angle
+    out = c.copy()
+    out[use] = np.einsum("kab,bc->kac", c[use], flip)
+    return out
+
+
+def fit_chain(g: Mats, c: Mats, *, lever_m: float, flip: Mats | None = None) -> ChainFit:
     """Fit `Y = G_i X C_i` with a free camera-side translation scale (module docstring).
 
     Args:
         g: Chain poses `G_i`, shape (n, 4, 4), n >= 3.
         c: Camera-side poses `C_i`, shape (n, 4, 4).
         lever_m: Length that weighs rotation residuals against translation residuals.
+        flip: For a symmetric board, the 4x4 transform from its other numbering's target frame
+            to the given one (a half turn about z plus the board's extent); each frame then
+            takes the numbering that fits.
     """
     n = len(g)
-    rg, tg, rc, tc = g[:, :3, :3], g[:, :3, 3], c[:, :3, :3], c[:, :3, 3]
+    rg, tg, rc = g[:, :3, :3], g[:, :3, 3], c[:, :3, :3]
     i, j = _pairs(n)
-    alpha = Rotation.from_matrix(np.einsum("kba,kbc->kac", rg[i], rg[j])).as_rotvec()
-    beta = Rotation.from_matrix(np.einsum("kab,kcb->kac", rc[i], rc[j])).as_rotvec()
+    alpha, beta = _relative_rotvecs(rg, rc, i, j, symmetric=flip is not None)
     # alpha = R_X beta: Kabsch.
     r_x = _project(np.einsum("ka,kb->ab", alpha, beta))
+    if flip is not None:
+        c = _flipped(c, rg, r_x, _project(np.einsum("kab,bc,kcd->ad", rg, r_x, rc)), flip)
+        rc = c[:, :3, :3]
+    tc = c[:, :3, 3]
     r_y = _project(np.einsum("kab,bc,kcd->ad", rg, r_x, rc))
     chain_r = np.einsum("ab,kbc,cd,kde->kae", r_y.T, rg, r_x, rc)
     rot_res = np.linalg.norm(Rotation.from_matrix(chain_r).as_rotvec(), axis=1)

@@ -46,7 +46,7 @@ from handeye.calibration._consistency import ChainFit, Mats, fit_chain
 from handeye.diagnosis import Code, Finding, Level, worst_level
 from handeye.pipeline import PreparedFrames
 from handeye.setup import Setup
-from handeye.targets import Target
+from handeye.targets import Chessboard, Target
 
 MIN_FRAMES_FOR_CONVENTIONS = 5
 """Fewer frames leave too few residual degrees of freedom to compare interpretations."""
@@ -80,6 +80,8 @@ MAX_SHIFT = 3
 
 MAX_PAIRS = 5000
 """Frame pairs used by the pairing test (all pairs up to this many, else a fixed sample)."""
+
+_HALF_TURN_Z = np.diag([-1.0, -1.0, 1.0])
 
 DUPLICATE_TOL = 1e-9
 """Poses (metres, rotation matrix entries) and corners (pixels / 1e3) equal within this repeat."""
@@ -176,20 +178,31 @@ def _angles(r: Mats, i: NDArray[np.int64], j: NDArray[np.int64]) -> Mats:
 
 
 class _Pairing:
-    """Angle mismatch of candidate pairings over a fixed sample of frame pairs."""
+    """Angle mismatch of candidate pairings over a fixed sample of frame pairs.
 
-    def __init__(self, robot: Mats, camera: Mats) -> None:
+    For a symmetric board a frame's numbering may start from either end (its target frame
+    turned by a half turn about z), so a pair's camera motion is one of two; the one closer to
+    the robot motion's angle counts.
+    """
+
+    def __init__(self, robot: Mats, camera: Mats, *, symmetric: bool = False) -> None:
         self.n = len(robot)
         self.i, self.j = _pair_sample(self.n)
         self.robot = _angles(robot, self.i, self.j)
         self.camera_r = camera
+        self.turned = np.einsum("kab,bc->kac", camera, _HALF_TURN_Z) if symmetric else None
 
     def mismatch(self, pairing: NDArray[np.int64]) -> Mats:
         """Per sampled pair |theta_A - theta_B| (NaN where a frame is unpaired)."""
         pi, pj = pairing[self.i], pairing[self.j]
         ok = (pi >= 0) & (pj >= 0)
         out = np.full(len(self.i), np.nan)
-        out[ok] = np.abs(self.robot[ok] - _angles(self.camera_r, pi[ok], pj[ok]))
+        d = np.abs(self.robot[ok] - _angles(self.camera_r, pi[ok], pj[ok]))
+        if self.turned is not None:
+            cross = np.einsum("kab,kab->k", self.camera_r[pi[ok]], self.turned[pj[ok]])
+            other = np.arccos(np.clip((cross - 1.0) / 2.0, -1.0, 1.0))
+            d = np.minimum(d, np.abs(self.robot[ok] - other))
+        out[ok] = d
         return out
 
     def per_frame(self, d: Mats) -> Mats:
@@ -235,7 +248,7 @@ def _pairing(prepared: PreparedFrames) -> list[Finding]:
         return []
     robot = np.array([p.rotation for p in prepared.base_T_flange])
     camera = np.array([p.rotation for p in prepared.camera_T_target])
-    test = _Pairing(robot, camera)
+    test = _Pairing(robot, camera, symmetric=_board_flip(prepared.target) is not None)
     d0 = test.mismatch(np.arange(n))
     m0 = float(np.nanmedian(d0))
     if m0 > PAIRING_MIN_MISMATCH_RAD:
@@ -302,6 +315,21 @@ def _swaps(test: _Pairing, d0: Mats, prepared: PreparedFrames) -> list[Finding]:
 
 def _inv(m: Mats) -> Mats:
     return np.asarray(np.linalg.inv(m), dtype=np.float64)
+
+
+def _board_flip(target: Target | None) -> Mats | None:
+    """A symmetric chessboard's other numbering as a transform of its target frame, or None.
+
+    Renumbering id k as n - 1 - k maps the corner (x, y) to (W - x, H - y), W and H the
+    board's extent: `C_other = C @ F` with F a half turn about z plus (W, H, 0).
+    """
+    if not isinstance(target, Chessboard) or not target.symmetric:
+        return None
+    flip = np.eye(4)
+    flip[:3, :3] = _HALF_TURN_Z
+    flip[0, 3] = (target.cols - 1) * target.square_size_m
+    flip[1, 3] = (target.rows - 1) * target.square_size_m
+    return flip
 
 
 def _chain(setup: Setup, b: Mats) -> Mats:
@@ -382,14 +410,15 @@ def _conventions(prepared: PreparedFrames) -> tuple[list[Finding], ChainFit | No
     b = np.array([p.as_matrix() for p in prepared.base_T_flange])
     c = np.array([p.as_matrix() for p in prepared.camera_T_target])
     lever = float(np.median(np.linalg.norm(c[:, :3, 3], axis=1)))
-    given = fit_chain(_chain(setup, b), c, lever_m=lever)
+    flip = _board_flip(prepared.target)
+    given = fit_chain(_chain(setup, b), c, lever_m=lever, flip=flip)
     if given.score_m <= MIN_BAD_SCORE_M:
         return [], given
     pose_only = np.array([d is None for d in prepared.detections])
     best: tuple[Code, ChainFit] | None = None
     for code, interpret in _interpretations(pose_only):
         bb, cc = interpret(b, c)
-        fit = fit_chain(_chain(setup, bb), cc, lever_m=lever)
+        fit = fit_chain(_chain(setup, bb), cc, lever_m=lever, flip=flip)
         if best is None or fit.score_m < best[1].score_m:
             best = (code, fit)
     if best is None or best[1].score_m * FAR_BETTER > given.score_m:

@@ -28,8 +28,9 @@ from handeye.targets.images import load_image
 
 logger = logging.getLogger(__name__)
 
-PROBE_IMAGES = 3
-"""Images looked at (the first ones that can be read)."""
+PROBE_IMAGES = 5
+"""Images looked at (the first ones that can be read): the grown detector sometimes stops
+short of the board's edge, so the layout is the one most of them agree on."""
 
 SEED_PATTERN = (3, 3)
 """The smallest grid the grown detector starts from."""
@@ -51,6 +52,7 @@ class LayoutProbe:
         given: The data set's (cols, rows) inner corners.
         found: The layout most probed images show, oriented like `given`, or None.
         n_found: Images showing `found`.
+        n_seen: Images showing some layout other than the given one.
         n_given: Images where the given layout was found.
         n_probed: Images looked at.
     """
@@ -58,17 +60,19 @@ class LayoutProbe:
     given: tuple[int, int]
     found: tuple[int, int] | None
     n_found: int
+    n_seen: int
     n_given: int
     n_probed: int
 
     @property
     def mismatch(self) -> bool:
-        """True when most probed images show another layout and none the given one."""
+        """True when no image shows the given layout and most that show one agree on another."""
         return (
             self.found is not None
             and sorted(self.found) != sorted(self.given)
             and self.n_given == 0
-            and 2 * self.n_found > self.n_probed
+            and self.n_found >= 2
+            and 2 * self.n_found > self.n_seen
         )
 
 
@@ -138,9 +142,16 @@ def probe_chessboard_layout(
             if _has_layout(small, given):
                 n_given += 1
                 break
-    found, n_found = Counter(layouts).most_common(1)[0] if layouts else (None, 0)
+    counts = Counter(tuple(sorted(layout)) for layout in layouts)
+    common, n_found = counts.most_common(1)[0] if counts else (None, 0)
+    found = None if common is None else _oriented((common[1], common[0]), given)
     probe = LayoutProbe(
-        given=given, found=found, n_found=n_found, n_given=n_given, n_probed=n_probed
+        given=given,
+        found=found,
+        n_found=n_found,
+        n_seen=len(layouts),
+        n_given=n_given,
+        n_probed=n_probed,
     )
     logger.debug("chessboard layout probe: %s", probe)
     return probe
