@@ -39,27 +39,18 @@ MARGIN_ABS_M = 0.05e-3
 
 def capture(setup_name: str, seed: int, folder: Path) -> tuple[Any, Any]:
     """Capture one demo cell into `folder`; return (prepared frames, true mount)."""
-    from handeye.cli.calibrate import ATTEMPTS_PER_POSE, PlanKind, SimBackend, SimSettings
+    from handeye.cli.calibrate import ATTEMPTS_PER_POSE
     from handeye.dataset import load_dataset
     from handeye.pipeline import prepare_dataset
-    from handeye.session import run_session
+    from handeye.session import start_capture
     from handeye.setup import Setup
+    from handeye.sim.backend import PlanKind, SimBackend, SimSettings
 
     backend = SimBackend(
         SimSettings(setup=Setup.parse(setup_name), robot="ur5e", seed=seed, plan=PlanKind.RANDOM)
     )
     max_attempts = ATTEMPTS_PER_POSE * N_POSES
-    run_session(
-        backend.robot,
-        backend.camera,
-        backend.plan(max_attempts=max_attempts),
-        target=backend.target,
-        setup=backend.setup,
-        folder=folder,
-        n_poses=N_POSES,
-        max_attempts=max_attempts,
-        meta={**backend.meta(), "demo": True},
-    )
+    start_capture(backend, folder, n_poses=N_POSES, max_attempts=max_attempts, meta={"demo": True})
     prepared = prepare_dataset(load_dataset(folder))
     return prepared, backend.scene.mount
 

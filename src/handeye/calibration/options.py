@@ -37,6 +37,11 @@ class Solver(str, Enum):
         return self in (Solver.HYBRID, Solver.REPROJECTION, Solver.BUNDLE)
 
     @property
+    def needs_corners(self) -> bool:
+        """True for the solvers that need corners in every frame (not tracked poses)."""
+        return self in (Solver.HYBRID, Solver.REPROJECTION)
+
+    @property
     def family(self) -> MethodFamily | None:
         """The closed-form family whose result this solver returns (None: a refining solver)."""
         if self is Solver.OPENCV:

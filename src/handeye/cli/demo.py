@@ -241,10 +241,7 @@ def run_simulated(args: argparse.Namespace) -> int:
     from handeye.cli._common import format_table
     from handeye.cli.calibrate import (
         ATTEMPTS_PER_POSE,
-        PlanKind,
         SessionReporter,
-        SimBackend,
-        SimSettings,
         session_summary,
         write_result,
     )
@@ -252,8 +249,9 @@ def run_simulated(args: argparse.Namespace) -> int:
     from handeye.errors import HandEyeError, InvalidInputError
     from handeye.files import atomic_write_json
     from handeye.pipeline import prepare_dataset
-    from handeye.session import run_session
+    from handeye.session import start_capture
     from handeye.setup import Setup
+    from handeye.sim.backend import PlanKind, SimBackend, SimSettings
     from handeye.units import deg_from_rad, mm_from_m
 
     started = time.perf_counter()
@@ -285,17 +283,13 @@ def run_simulated(args: argparse.Namespace) -> int:
     max_attempts = ATTEMPTS_PER_POSE * n_poses
     note(f"{backend.describe()}")
     note(f"capturing {n_poses} poses ({args.plan} plan) into {out}/ ...")
-    session = run_session(
-        backend.robot,
-        backend.camera,
-        backend.plan(max_attempts=max_attempts),
-        target=backend.target,
-        setup=setup,
-        folder=out,
+    session = start_capture(
+        backend,
+        out,
         n_poses=n_poses,
         max_attempts=max_attempts,
         progress=SessionReporter(args),
-        meta={**backend.meta(), "demo": True},
+        meta={"demo": True},
     )
     if len(session.frames) < 3:
         msg = (

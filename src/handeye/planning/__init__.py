@@ -1,4 +1,4 @@
-"""Pose planning: the look-at sampler, perturbation sets, next-best-pose selection."""
+"""Pose planning: the look-at sampler, perturbation sets, next-best-pose selection, plans."""
 
 from handeye.planning.nbv import (
     DEFAULT_NOISE,
@@ -10,6 +10,7 @@ from handeye.planning.nbv import (
     view_information,
 )
 from handeye.planning.perturbation import easy_handeye_poses, perturbation_poses
+from handeye.planning.plans import LookAtPlanner, sampled_plan
 from handeye.planning.sampler import (
     PoseSamplingConfig,
     WorkspaceBounds,
@@ -22,6 +23,7 @@ from handeye.planning.visibility import target_in_view
 
 __all__ = [
     "DEFAULT_NOISE",
+    "LookAtPlanner",
     "NbvCriterion",
     "NbvPlan",
     "PoseSamplingConfig",
@@ -35,6 +37,7 @@ __all__ = [
     "sample_from_config",
     "sample_look_at_pose",
     "sample_pose_set",
+    "sampled_plan",
     "target_in_view",
     "view_information",
 ]

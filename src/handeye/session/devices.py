@@ -1,12 +1,15 @@
-"""What a capture session needs from a robot and a camera: two small protocols and their errors.
+"""What the capture engine needs from a robot and a camera: small protocols and their errors.
 
-The simulator (`handeye.sim.adapters`), a Viam machine and ROS plug into one capture loop by
-implementing `Robot` and `Camera`. Backends translate their own failures into the errors
-below, so that the loop can tell a pose to skip from a fault that must stop the session:
+The simulator (`handeye.sim.adapters`), a Viam machine (`handeye.viam.devices`) and ROS
+(`handeye.ros.capture`) plug into the one capture engine by implementing `Robot` and either a
+`Camera` (images, detected by `handeye.session.observers.ImageObserver`) or a pose tracker.
+Backends translate their own failures into the errors below, so that the engine can tell a
+pose to skip from a fault that must stop the session:
 
 - `PoseUnreachableError`: no joint configuration reaches the pose (the pose is skipped);
 - `MotionPlanningError`: the pose may be reachable but no collision-free path was found
   (skipped);
+- `RobotStateError`: the robot cannot report where it is right now (skipped);
 - `CaptureError`: one capture failed (retried, then the pose is skipped).
 
 Anything else a backend raises (a lost connection, an emergency stop, Ctrl-C) ends the
@@ -14,7 +17,7 @@ session; everything captured so far is already on disk and `resume_session` cont
 
 Conventions:
     `base_T_flange` is the pose of the flange (or TCP) in the robot base, metres. Joint
-    angles in radians. Images are 8-bit grey (H, W) or BGR (H, W, 3).
+    positions in radians. Images are 8-bit grey (H, W) or BGR (H, W, 3).
 """
 
 from __future__ import annotations
@@ -41,6 +44,10 @@ class MotionPlanningError(RobotMotionError):
     """No acceptable path to the commanded pose was found (collisions, path breaks, timeouts)."""
 
 
+class RobotStateError(HandEyeError):
+    """The robot's pose (or joints) could not be read for this stop (e.g. a stale TF tree)."""
+
+
 class CaptureError(HandEyeError):
     """One camera capture failed (a timeout, a dropped frame); a retry may succeed."""
 
@@ -50,6 +57,7 @@ class SkipReason(str, Enum):
 
     UNREACHABLE = "unreachable"
     PLANNING_FAILED = "planning-failed"
+    ROBOT_STATE_UNAVAILABLE = "robot-state-unavailable"
     TARGET_NOT_VISIBLE = "target-not-visible"
     CAMERA_ERROR = "camera-error"
 
@@ -80,7 +88,19 @@ class Robot(Protocol):
         ...
 
     def flange_pose(self) -> Pose:
-        """Return the measured `base_T_flange` as the controller reports it (metres)."""
+        """Return the measured `base_T_flange` as the controller reports it (metres).
+
+        Raises:
+            RobotStateError: If the pose cannot be read now (the stop is skipped).
+        """
+        ...
+
+    def joint_positions(self) -> tuple[float, ...] | None:
+        """Return the joint positions the controller reports, radians; None if it cannot.
+
+        Raises:
+            RobotStateError: If they cannot be read now (the stop is skipped).
+        """
         ...
 
 
@@ -108,5 +128,6 @@ __all__ = [
     "PoseUnreachableError",
     "Robot",
     "RobotMotionError",
+    "RobotStateError",
     "SkipReason",
 ]

@@ -3,313 +3,52 @@
 ```
 FOLDER/
   dataset.json      handeye.dataset/1, written with the first kept frame, one frame per keep
-  images/000.png    one image per kept frame, written before the frame enters dataset.json
-  session.json      handeye.session/1: settings, plan position, every attempt and its outcome
+  images/000.png    one image per kept image frame, written before the frame enters dataset.json
+  session.json      handeye.session/1 (`handeye.session.state`): settings, every attempt
 ```
 
-`session.json`:
-
-```
-{"format": "handeye.session/1", "setup": "eye-in-hand", "target": {...}, "camera": {...} | null,
- "n_poses": 15, "max_attempts": 45, "settle_s": 0.0, "camera_retries": 3, "retry_sleep_s": 0.0,
- "status": "in-progress" | "complete" | "attempts-exhausted" | "plan-exhausted",
- "next_plan_index": 7, "n_kept": 5,
- "attempts": [{"plan_index": 0, "commanded_base_T_flange": 4x4, "outcome": "kept" | reason,
-               "frame": 0 | null, "detail": "...", "camera_failures": 0}, ...],
- "meta": {...}}                      # the caller's (e.g. how to re-create the simulator)
-```
-
-Write order (each file replaced atomically): image, then `dataset.json`, then `session.json`.
-Each kept frame also records its `plan_index` and commanded pose in its own `meta`, so a stop
-between the last two writes is repaired on resume from `dataset.json` alone: nothing taken is
-lost and no plan entry is taken twice.
+`SessionStore` writes frame by frame. Write order (each file replaced atomically): image,
+then `dataset.json`, then `session.json`. Each kept frame also records its `plan_index` and
+plan entry in its own `meta`, so a stop between the last two writes is repaired when the
+folder is opened again (`SessionStore.open`) from `dataset.json` alone: nothing taken is lost
+and no plan entry is taken twice.
 """
 
 from __future__ import annotations
 
-import json
-import math
+import dataclasses
+import logging
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-from enum import Enum
 from pathlib import Path
-from types import MappingProxyType
 from typing import Any
-
-import numpy as np
 
 from handeye._types import Image
 from handeye.camera import CameraModel
-from handeye.dataset import DATASET_FILE, Frame
+from handeye.dataset import (
+    DATASET_FILE,
+    Dataset,
+    Frame,
+    append_frame,
+    load_dataset,
+    save_dataset,
+)
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.session.devices import SkipReason
-from handeye.setup import Setup
-from handeye.targets import Target, target_from_dict
+from handeye.session.observers import Observation
+from handeye.session.plan import PlanEntry, entry_from_dict, entry_to_dict
+from handeye.session.state import (
+    SESSION_FILE,
+    Attempt,
+    SessionState,
+    read_state,
+    write_state,
+)
 
-SESSION_FILE = "session.json"
-SESSION_FORMAT = "handeye.session/1"
+logger = logging.getLogger(__name__)
+
 IMAGES_DIR = "images"
-KEPT = "kept"
-"""The `outcome` of an attempt that produced a frame."""
-
-
-class SessionStatus(str, Enum):
-    """Where a session stands."""
-
-    IN_PROGRESS = "in-progress"
-    COMPLETE = "complete"
-    ATTEMPTS_EXHAUSTED = "attempts-exhausted"
-    PLAN_EXHAUSTED = "plan-exhausted"
-
-
-@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
-class Attempt:
-    """One plan entry the session tried.
-
-    Attributes:
-        plan_index: Position of the entry in the plan (0-based).
-        commanded_base_T_flange: The pose the robot was sent to, metres.
-        reason: Why it was skipped, or None when it produced a frame.
-        detail: The backend's or detector's message (empty when kept).
-        frame_index: Index of the frame in the data set when kept, else None.
-        camera_failures: Captures that failed (and were retried) at this pose.
-    """
-
-    plan_index: int
-    commanded_base_T_flange: Pose
-    reason: SkipReason | None = None
-    detail: str = ""
-    frame_index: int | None = None
-    camera_failures: int = 0
-
-    @property
-    def kept(self) -> bool:
-        """True when the attempt produced a frame."""
-        return self.reason is None
-
-
-@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
-class SessionState:
-    """The contents of `session.json`.
-
-    Attributes:
-        folder: The session folder.
-        setup: Eye-in-hand or eye-to-hand.
-        target: The calibration target.
-        camera: Intrinsics reported by the camera at the start, or None.
-        n_poses: Frames to keep.
-        max_attempts: Plan entries to try at most.
-        settle_s: Wait after each move before capturing, seconds.
-        camera_retries: Retries after a failed capture.
-        retry_sleep_s: Wait between capture retries, seconds.
-        status: Where the session stands.
-        attempts: Every attempt, in plan order (`attempts[k].plan_index == k`).
-        meta: The caller's free-form block.
-    """
-
-    folder: Path
-    setup: Setup
-    target: Target
-    camera: CameraModel | None
-    n_poses: int
-    max_attempts: int
-    settle_s: float
-    camera_retries: int
-    retry_sleep_s: float
-    status: SessionStatus
-    attempts: tuple[Attempt, ...] = ()
-    meta: Mapping[str, Any] = field(default_factory=dict)
-
-    @property
-    def next_plan_index(self) -> int:
-        """The plan entry the session continues with."""
-        return len(self.attempts)
-
-    @property
-    def n_kept(self) -> int:
-        """Frames kept so far."""
-        return sum(1 for a in self.attempts if a.kept)
-
-
-def check_settings(
-    *,
-    n_poses: int,
-    max_attempts: int,
-    settle_s: float,
-    camera_retries: int,
-    retry_sleep_s: float,
-) -> None:
-    """Validate the session settings.
-
-    Raises:
-        InvalidInputError: Naming the setting, the expected and the given value.
-    """
-    for name, value, low in (
-        ("n_poses", n_poses, 1),
-        ("max_attempts", max_attempts, 1),
-        ("camera_retries", camera_retries, 0),
-    ):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
-            msg = f"session: expected {name} an integer >= {low}, got {value!r}"
-            raise InvalidInputError(msg)
-    for name, seconds in (("sleep_seconds", settle_s), ("retry_sleep_seconds", retry_sleep_s)):
-        if not isinstance(seconds, int | float) or not math.isfinite(seconds) or seconds < 0:
-            msg = f"session: expected {name} a finite number of seconds >= 0, got {seconds!r}"
-            raise InvalidInputError(msg)
-
-
-def _attempt_to_dict(attempt: Attempt) -> dict[str, Any]:
-    return {
-        "plan_index": attempt.plan_index,
-        "commanded_base_T_flange": attempt.commanded_base_T_flange.as_matrix().tolist(),
-        "outcome": KEPT if attempt.reason is None else attempt.reason.value,
-        "frame": attempt.frame_index,
-        "detail": attempt.detail,
-        "camera_failures": attempt.camera_failures,
-    }
-
-
-def state_to_dict(state: SessionState) -> dict[str, Any]:
-    """Serialise a session state as the `handeye.session/1` document."""
-    return {
-        "format": SESSION_FORMAT,
-        "setup": state.setup.value,
-        "target": state.target.as_dict(),
-        "camera": None if state.camera is None else state.camera.as_dict(),
-        "n_poses": int(state.n_poses),
-        "max_attempts": int(state.max_attempts),
-        "settle_s": float(state.settle_s),
-        "camera_retries": int(state.camera_retries),
-        "retry_sleep_s": float(state.retry_sleep_s),
-        "status": state.status.value,
-        "next_plan_index": state.next_plan_index,
-        "n_kept": state.n_kept,
-        "attempts": [_attempt_to_dict(a) for a in state.attempts],
-        "meta": dict(state.meta),
-    }
-
-
-def write_state(state: SessionState) -> Path:
-    """Replace `session.json` atomically and return its path."""
-    from handeye.files import atomic_write_json
-
-    return atomic_write_json(state.folder / SESSION_FILE, state_to_dict(state))
-
-
-def _field(data: Mapping[str, Any], key: str, where: str) -> Any:
-    if key not in data:
-        msg = f"{where}: missing {key!r}"
-        raise InvalidInputError(msg)
-    return data[key]
-
-
-def _attempt_from_dict(data: Any, index: int, where: str) -> Attempt:
-    at = f"{where}: attempts[{index}]"
-    if not isinstance(data, Mapping):
-        msg = f"{at}: expected an object, got {type(data).__name__}"
-        raise InvalidInputError(msg)
-    if _field(data, "plan_index", at) != index:
-        msg = f"{at}: expected plan_index {index}, got {data['plan_index']!r}"
-        raise InvalidInputError(msg)
-    outcome = _field(data, "outcome", at)
-    reason: SkipReason | None = None
-    if outcome != KEPT:
-        try:
-            reason = SkipReason(outcome)
-        except ValueError:
-            names = ", ".join([KEPT, *(r.value for r in SkipReason)])
-            msg = f"{at}: expected outcome one of {names}, got {outcome!r}"
-            raise InvalidInputError(msg) from None
-    frame = data.get("frame")
-    if (reason is None) != isinstance(frame, int):
-        msg = f"{at}: expected a frame index exactly when the outcome is 'kept', got {frame!r}"
-        raise InvalidInputError(msg)
-    try:
-        commanded = Pose.from_matrix(_field(data, "commanded_base_T_flange", at))
-    except InvalidInputError as err:
-        msg = f"{at}: commanded_base_T_flange: {err}"
-        raise InvalidInputError(msg) from None
-    failures = data.get("camera_failures", 0)
-    if isinstance(failures, bool) or not isinstance(failures, int) or failures < 0:
-        msg = f"{at}: expected camera_failures an integer >= 0, got {failures!r}"
-        raise InvalidInputError(msg)
-    return Attempt(
-        plan_index=index,
-        commanded_base_T_flange=commanded,
-        reason=reason,
-        detail=str(data.get("detail") or ""),
-        frame_index=frame,
-        camera_failures=failures,
-    )
-
-
-def read_state(folder: Path | str) -> SessionState:
-    """Read and validate `session.json` in `folder`.
-
-    Raises:
-        InvalidInputError: If the file is missing, not JSON or malformed (naming the field).
-    """
-    root = Path(folder)
-    file = root / SESSION_FILE
-    if not file.is_file():
-        msg = (
-            f"session: no {SESSION_FILE} in {root} (expected a folder written by a capture session)"
-        )
-        raise InvalidInputError(msg)
-    try:
-        data = json.loads(file.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as err:
-        msg = f"{file}: expected a JSON document, got unreadable content ({err})"
-        raise InvalidInputError(msg) from None
-    if not isinstance(data, Mapping) or data.get("format") != SESSION_FORMAT:
-        got = data.get("format") if isinstance(data, Mapping) else type(data).__name__
-        msg = f"{file}: format: expected {SESSION_FORMAT!r}, got {got!r}"
-        raise InvalidInputError(msg)
-    where = str(file)
-    try:
-        status = SessionStatus(_field(data, "status", where))
-    except ValueError:
-        names = ", ".join(s.value for s in SessionStatus)
-        msg = f"{where}: status: expected one of {names}, got {data['status']!r}"
-        raise InvalidInputError(msg) from None
-    attempts_data = _field(data, "attempts", where)
-    if not isinstance(attempts_data, list):
-        msg = f"{where}: attempts: expected a list, got {type(attempts_data).__name__}"
-        raise InvalidInputError(msg)
-    camera_data = data.get("camera")
-    meta = data.get("meta") or {}
-    if not isinstance(meta, Mapping):
-        msg = f"{where}: meta: expected an object, got {type(meta).__name__}"
-        raise InvalidInputError(msg)
-    state = SessionState(
-        folder=root,
-        setup=Setup.parse(_field(data, "setup", where), where=f"{where}: setup"),
-        target=target_from_dict(_field(data, "target", where), where=f"{where}: target"),
-        camera=None
-        if camera_data is None
-        else CameraModel.from_dict(camera_data, where=f"{where}: camera"),
-        n_poses=_field(data, "n_poses", where),
-        max_attempts=_field(data, "max_attempts", where),
-        settle_s=_field(data, "settle_s", where),
-        camera_retries=_field(data, "camera_retries", where),
-        retry_sleep_s=_field(data, "retry_sleep_s", where),
-        status=status,
-        attempts=tuple(_attempt_from_dict(a, i, where) for i, a in enumerate(attempts_data)),
-        meta=MappingProxyType(dict(meta)),
-    )
-    try:
-        check_settings(
-            n_poses=state.n_poses,
-            max_attempts=state.max_attempts,
-            settle_s=state.settle_s,
-            camera_retries=state.camera_retries,
-            retry_sleep_s=state.retry_sleep_s,
-        )
-    except InvalidInputError as err:
-        msg = f"{where}: {err}"
-        raise InvalidInputError(msg) from None
-    return state
+CREATED_BY = "handeye.session"
 
 
 def image_name(frame_index: int) -> str:
@@ -352,31 +91,221 @@ def frame_plan_index(frame: Frame, index: int) -> int:
     return value
 
 
-def frame_commanded_pose(frame: Frame, index: int) -> Pose:
-    """The commanded pose recorded in a kept frame's `meta` (the measured one if absent)."""
-    value = frame.meta.get("commanded_base_T_flange")
-    if value is None:
-        return frame.base_T_flange
-    try:
-        return Pose.from_matrix(value)
-    except InvalidInputError as err:
-        msg = f"{DATASET_FILE}: frame {index}: meta.commanded_base_T_flange: {err}"
-        raise InvalidInputError(msg) from None
+def frame_entry(frame: Frame, index: int) -> PlanEntry:
+    """The plan entry recorded in a kept frame's `meta`."""
+    return entry_from_dict(frame.meta, f"{DATASET_FILE}: frame {index}: meta")
+
+
+def _check_fresh(folder: Path) -> None:
+    if folder.exists() and not folder.is_dir():
+        msg = f"session folder: expected a folder, got the file {folder}"
+        raise InvalidInputError(msg)
+    for name in (SESSION_FILE, DATASET_FILE):
+        if (folder / name).exists():
+            msg = (
+                f"session folder: {folder} already holds {name}; resume that session or choose "
+                f"an empty folder"
+            )
+            raise InvalidInputError(msg)
+
+
+def _mismatch(folder: Path, text: str) -> InvalidInputError:
+    return InvalidInputError(f"session folder {folder}: {text}; the folder was edited by hand")
+
+
+def _reconciled(state: SessionState, dataset: Dataset | None) -> SessionState:
+    """Match `session.json` with `dataset.json`; add kept frames the session file missed."""
+    folder = state.folder
+    frames = () if dataset is None else dataset.frames
+    attempts = list(state.attempts)
+    kept = [a for a in attempts if a.kept]
+    if len(kept) > len(frames):
+        text = (
+            f"{SESSION_FILE} records {len(kept)} kept frames but {DATASET_FILE} holds {len(frames)}"
+        )
+        raise _mismatch(folder, text)
+    for index, (attempt, frame) in enumerate(zip(kept, frames, strict=False)):
+        if attempt.frame_index != index or frame_plan_index(frame, index) != attempt.plan_index:
+            text = (
+                f"frame {index} of {DATASET_FILE} does not match the kept attempt of plan entry "
+                f"{attempt.plan_index} in {SESSION_FILE}"
+            )
+            raise _mismatch(folder, text)
+    for index in range(len(kept), len(frames)):
+        # Written to dataset.json, stopped before session.json: recover the attempt.
+        plan_index = frame_plan_index(frames[index], index)
+        if plan_index != len(attempts):
+            msg = (
+                f"session folder {folder}: frame {index} comes from plan entry {plan_index}, "
+                f"expected {len(attempts)} (the next one {SESSION_FILE} has no outcome for)"
+            )
+            raise InvalidInputError(msg)
+        entry = frame_entry(frames[index], index)
+        attempts.append(Attempt(plan_index=plan_index, entry=entry, frame_index=index))
+        logger.info("session %s: recovered kept frame %d from %s", folder, index, DATASET_FILE)
+    camera = state.camera if dataset is None else dataset.camera
+    return dataclasses.replace(state, attempts=tuple(attempts), camera=camera)
+
+
+class SessionStore:
+    """A session folder being written (see the module docstring).
+
+    Build with `create` (a new folder) or `open` (an existing session); every method that
+    records an attempt writes it to disk before it returns.
+    """
+
+    def __init__(self, state: SessionState, dataset: Dataset | None) -> None:
+        self.state = state
+        self.dataset = dataset
+
+    @staticmethod
+    def check_new(folder: Path | str) -> None:
+        """Check that a new session can start in `folder` (before any robot moves).
+
+        Raises:
+            InvalidInputError: If it is a file or already holds a session or a data set.
+        """
+        _check_fresh(Path(folder))
+
+    @classmethod
+    def create(cls, state: SessionState) -> SessionStore:
+        """Start a session in `state.folder` (created; must hold no session or data set).
+
+        Raises:
+            InvalidInputError: If the folder is a file or already holds a session or data set.
+        """
+        _check_fresh(state.folder)
+        state.folder.mkdir(parents=True, exist_ok=True)
+        write_state(state)
+        return cls(state, None)
+
+    @classmethod
+    def open(cls, folder: Path | str) -> SessionStore:
+        """Open an existing session folder, repairing a stop between the last two writes.
+
+        Raises:
+            InvalidInputError: If the folder holds no valid session or its files disagree.
+        """
+        state = read_state(folder)
+        dataset = None
+        if (state.folder / DATASET_FILE).is_file():
+            dataset = load_dataset(state.folder)
+            if dataset.setup is not state.setup:
+                msg = (
+                    f"{state.folder / DATASET_FILE}: setup: expected {state.setup.value} as in "
+                    f"{SESSION_FILE}, got {dataset.setup.value}"
+                )
+                raise InvalidInputError(msg)
+        return cls(_reconciled(state, dataset), dataset)
+
+    @property
+    def frames(self) -> tuple[Frame, ...]:
+        """The kept frames, in data set order."""
+        return () if self.dataset is None else self.dataset.frames
+
+    def update(self, **changes: Any) -> None:
+        """Change settings of the state (e.g. a resumed session's limits) and write it."""
+        self.state = dataclasses.replace(self.state, **changes)
+        write_state(self.state)
+
+    def skip(
+        self,
+        plan_index: int,
+        entry: PlanEntry,
+        reason: SkipReason,
+        detail: str,
+        failures: int = 0,
+    ) -> Attempt:
+        """Record a plan entry that produced no frame."""
+        logger.info("plan entry %d skipped (%s): %s", plan_index, reason.value, detail)
+        attempt = Attempt(
+            plan_index=plan_index,
+            entry=entry,
+            reason=reason,
+            detail=" ".join(detail.split()),
+            camera_failures=failures,
+        )
+        self._record(attempt)
+        return attempt
+
+    def keep(
+        self,
+        plan_index: int,
+        entry: PlanEntry,
+        *,
+        base_T_flange: Pose,
+        joints_rad: tuple[float, ...] | None,
+        observation: Observation,
+        camera: CameraModel | None,
+        failures: int = 0,
+    ) -> Attempt:
+        """Write a kept frame (image, then `dataset.json`), then record its attempt.
+
+        Args:
+            plan_index: The plan entry's position.
+            entry: The plan entry.
+            base_T_flange: The pose the robot reported, metres.
+            joints_rad: The joints the robot reported, radians (None: not reported).
+            observation: What was observed.
+            camera: Intrinsics stored when this is the first frame (later ones keep the data
+                set's).
+            failures: Failed captures retried at this stop.
+        """
+        index = len(self.frames)
+        image = None
+        if observation.image is not None:
+            image = write_image(self.state.folder, index, observation.image)
+        frame = Frame(
+            base_T_flange=base_T_flange,
+            image=image,
+            camera_T_target=observation.camera_T_target,
+            name=f"{index:03d}",
+            joints_rad=joints_rad,
+            meta={"plan_index": plan_index, **entry_to_dict(entry), **observation.meta},
+        )
+        self._write_frame(frame, camera)
+        logger.info("plan entry %d kept as frame %d", plan_index, index)
+        attempt = Attempt(
+            plan_index=plan_index, entry=entry, frame_index=index, camera_failures=failures
+        )
+        self._record(attempt)
+        return attempt
+
+    def _write_frame(self, frame: Frame, camera: CameraModel | None) -> None:
+        state = self.state
+        if self.dataset is None:
+            meta: Mapping[str, Any] = {
+                "created_by": CREATED_BY,
+                "session": SESSION_FILE,
+                **state.dataset_meta,
+            }
+            dataset = Dataset(
+                setup=state.setup,
+                target=state.target,
+                camera=camera,
+                frames=(frame,),
+                robot=state.robot,
+                root=state.folder,
+                meta=meta,
+            )
+            self.state = dataclasses.replace(state, camera=camera)
+            save_dataset(dataset, state.folder)
+            self.dataset = dataset
+        else:
+            # From the file, as a reader sees it (not the copy in memory).
+            self.dataset = append_frame(state.folder, frame)
+
+    def _record(self, attempt: Attempt) -> None:
+        self.state = dataclasses.replace(self.state, attempts=(*self.state.attempts, attempt))
+        write_state(self.state)
 
 
 __all__ = [
+    "CREATED_BY",
     "IMAGES_DIR",
-    "KEPT",
-    "SESSION_FILE",
-    "SESSION_FORMAT",
-    "Attempt",
-    "SessionState",
-    "SessionStatus",
-    "check_settings",
-    "frame_commanded_pose",
+    "SessionStore",
+    "frame_entry",
     "frame_plan_index",
     "image_name",
-    "read_state",
-    "state_to_dict",
     "write_image",
 ]

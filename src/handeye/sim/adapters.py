@@ -1,5 +1,8 @@
 """The simulator behind the session protocols: `SimRobot` as a `Robot`, `SimCamera` as a `Camera`.
 
+The robot reports the measured flange pose and the encoder readings (`joint_positions`), as a
+real controller does.
+
 The adapters translate the simulator's failures into the session's: an unreachable pose
 (out of reach, joint limits, no IK solution) becomes `PoseUnreachableError`, a broken
 straight-line path `MotionPlanningError`, an injected capture failure `CaptureError`.
@@ -67,6 +70,10 @@ class SimRobotAdapter:
         """The measured `base_T_flange` (nominal kinematics of the encoder readings)."""
         return self.robot.measured_flange_pose()
 
+    def joint_positions(self) -> tuple[float, ...]:
+        """The encoder readings, radians (what `flange_pose` is computed from)."""
+        return tuple(float(v) for v in self.robot.measured_joints_rad)
+
     def __repr__(self) -> str:
         return f"SimRobotAdapter({self.robot!r})"
 
@@ -106,7 +113,7 @@ class SimCameraAdapter:
 def scene_devices(
     scene: SimScene, *, linear: bool = False, report_intrinsics: bool = True
 ) -> tuple[SimRobotAdapter, SimCameraAdapter]:
-    """The robot and camera of a simulated cell, ready for `handeye.session.run_session`."""
+    """The robot and camera of a simulated cell (observe with `handeye.session.ImageObserver`)."""
     return (
         SimRobotAdapter(scene.robot, linear=linear),
         SimCameraAdapter(scene.camera, report_intrinsics=report_intrinsics),

@@ -1,4 +1,4 @@
-"""Capture sessions: every kept frame is on disk at once, skips carry reasons, resume loses nothing."""
+"""The capture engine: every kept frame is on disk at once, skips carry reasons, resume loses nothing."""
 
 from __future__ import annotations
 
@@ -12,10 +12,13 @@ from handeye.camera import CameraModel
 from handeye.dataset import load_dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
+from handeye.kinematics import RobotDescription, arm_model
 from handeye.session import (
     SESSION_FILE,
     Camera,
     CaptureError,
+    CaptureSettings,
+    ImageObserver,
     MotionPlanningError,
     PoseUnreachableError,
     Robot,
@@ -83,6 +86,11 @@ class FakeRobot:
     def flange_pose(self) -> Pose:
         return self.pose
 
+    def joint_positions(self) -> tuple[float, ...]:
+        # Six joints that encode the plan position (what a controller would report).
+        k = round(self.pose.translation[0] / 0.1)
+        return (0.1 * k, -1.0, 1.0, 0.0, 0.5, 0.0)
+
 
 class FakeCamera:
     """Returns the board image; `failures` CaptureErrors first; blank images for some poses."""
@@ -132,8 +140,12 @@ class FakeCamera:
 def _run(folder: Path, robot, camera, plan, **kwargs):
     options = {"n_poses": 4, "max_attempts": 10, **kwargs}
     return run_session(
-        robot, camera, plan, target=BOARD, setup="eye-in-hand", folder=folder, **options
+        robot, ImageObserver(camera, BOARD), plan, setup="eye-in-hand", folder=folder, **options
     )
+
+
+def _resume(folder: Path, robot, camera, plan, **kwargs):
+    return resume_session(folder, robot, ImageObserver(camera, BOARD), plan, **kwargs)
 
 
 def _plan_indices(folder: Path) -> list[int]:
@@ -220,9 +232,7 @@ def test_session_retries_a_camera_that_fails_twice(tmp_path, board_image) -> Non
         camera,
         _plan(2),
         n_poses=2,
-        sleep_seconds=0.25,
-        camera_retries=3,
-        retry_sleep_seconds=0.5,
+        settings=CaptureSettings(settle_s=0.25, camera_retries=3, retry_sleep_s=0.5),
         sleep=slept.append,
     )
     assert result.complete
@@ -241,7 +251,13 @@ def test_session_skips_a_pose_after_the_camera_retries_run_out(tmp_path, board_i
     robot = FakeRobot()
     camera = FakeCamera(board_image, robot, always_fail=(1,))
     result = _run(
-        tmp_path / "s", robot, camera, _plan(4), n_poses=3, camera_retries=2, sleep=lambda s: None
+        tmp_path / "s",
+        robot,
+        camera,
+        _plan(4),
+        n_poses=3,
+        settings=CaptureSettings(camera_retries=2),
+        sleep=lambda s: None,
     )
     (skip,) = result.skipped
     assert skip.plan_index == 1
@@ -278,7 +294,7 @@ def test_session_interrupted_by_the_robot_resumes_without_loss_or_duplicates(
     assert state.n_kept == 3
 
     robot = FakeRobot(unreachable=(1,))
-    result = resume_session(folder, robot, FakeCamera(board_image, robot), plan)
+    result = _resume(folder, robot, FakeCamera(board_image, robot), plan)
     assert result.complete
     assert robot.moves == 3  # plan entries 4, 5, 6 only
     assert _plan_indices(folder) == [0, 2, 3, 4, 5, 6]
@@ -300,7 +316,7 @@ def test_session_keyboard_interrupt_from_the_camera_resumes(tmp_path, board_imag
     assert _plan_indices(folder) == [0, 1]
     # The interrupted entry (2) had no outcome: it is tried again, nothing else is.
     robot = FakeRobot()
-    result = resume_session(folder, robot, FakeCamera(board_image, robot), plan)
+    result = _resume(folder, robot, FakeCamera(board_image, robot), plan)
     assert result.complete
     assert robot.moves == 2
     assert _plan_indices(folder) == [0, 1, 2, 3]
@@ -320,7 +336,7 @@ def test_session_recovers_a_frame_written_just_before_the_stop(tmp_path, board_i
     assert recovered.next_plan_index == 3
     assert recovered.n_kept == 3
     robot = FakeRobot()
-    result = resume_session(folder, robot, FakeCamera(board_image, robot), plan, n_poses=4)
+    result = _resume(folder, robot, FakeCamera(board_image, robot), plan, n_poses=4)
     assert robot.moves == 1
     assert _plan_indices(folder) == [0, 1, 2, 3]
     assert result.attempts[2].kept
@@ -332,10 +348,10 @@ def test_session_resume_extends_a_finished_session(tmp_path, board_image) -> Non
     plan = _plan(6)
     robot = FakeRobot()
     _run(folder, robot, FakeCamera(board_image, robot), plan, n_poses=2)
-    again = resume_session(folder, robot, FakeCamera(board_image, robot), plan)
+    again = _resume(folder, robot, FakeCamera(board_image, robot), plan)
     assert again.complete
     assert robot.moves == 2
-    more = resume_session(folder, robot, FakeCamera(board_image, robot), plan, n_poses=4)
+    more = _resume(folder, robot, FakeCamera(board_image, robot), plan, n_poses=4)
     assert more.complete
     assert robot.moves == 4
     assert _plan_indices(folder) == [0, 1, 2, 3]
@@ -348,9 +364,9 @@ def test_session_resume_rejects_a_different_plan(tmp_path, board_image) -> None:
     _run(folder, robot, FakeCamera(board_image, robot), _plan(4), n_poses=2)
     other = [Pose.from_rotvec([0.0, 0.0, 0.3], [0.0, 0.2, 0.5]), *_plan(4)[1:]]
     with pytest.raises(InvalidInputError, match="plan entry 0: expected the pose the session"):
-        resume_session(folder, robot, FakeCamera(board_image, robot), other, n_poses=3)
+        _resume(folder, robot, FakeCamera(board_image, robot), other, n_poses=3)
     with pytest.raises(InvalidInputError, match="expected at least the 2 entries"):
-        resume_session(folder, robot, FakeCamera(board_image, robot), _plan(1), n_poses=3)
+        _resume(folder, robot, FakeCamera(board_image, robot), _plan(1), n_poses=3)
 
 
 def test_session_refuses_a_folder_that_holds_a_session(tmp_path, board_image) -> None:
@@ -365,17 +381,29 @@ def test_session_refuses_a_folder_that_holds_a_session(tmp_path, board_image) ->
 @pytest.mark.parametrize(
     ("option", "value", "match"),
     [
-        ("n_poses", 0, "n_poses an integer >= 1, got 0"),
-        ("max_attempts", 2.5, "max_attempts an integer >= 1, got 2.5"),
-        ("camera_retries", -1, "camera_retries an integer >= 0"),
-        ("sleep_seconds", float("nan"), "sleep_seconds a finite number of seconds"),
+        ("n_poses", 0, r"n_poses an integer >= 1 or none \(no limit\), got 0"),
+        ("max_attempts", 2.5, r"max_attempts an integer >= 1 or none \(no limit\), got 2.5"),
     ],
 )
-def test_session_validates_its_settings(tmp_path, board_image, option, value, match) -> None:
+def test_session_validates_its_limits(tmp_path, board_image, option, value, match) -> None:
     robot = FakeRobot()
     with pytest.raises(InvalidInputError, match=match):
         _run(tmp_path / "s", robot, FakeCamera(board_image, robot), _plan(2), **{option: value})
     assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "match"),
+    [
+        ("camera_retries", -1, "camera_retries an integer >= 0"),
+        ("camera_retries", True, "camera_retries an integer >= 0, got True"),
+        ("settle_s", float("nan"), "settle_s a finite number of seconds"),
+        ("retry_sleep_s", -0.5, "retry_sleep_s a finite number of seconds >= 0, got -0.5"),
+    ],
+)
+def test_session_capture_settings_are_validated(option, value, match) -> None:
+    with pytest.raises(InvalidInputError, match=match):
+        CaptureSettings(**{option: value})
 
 
 def test_session_without_intrinsics_writes_a_data_set_without_camera(tmp_path, board_image) -> None:
@@ -416,17 +444,27 @@ def test_session_with_the_simulator_recovers_the_mount(tmp_path) -> None:
     robot, camera = scene_devices(scene)
     result = run_session(
         robot,
-        camera,
+        ImageObserver(camera, scene.target),
         plan,
-        target=scene.target,
         setup=scene.setup,
         folder=tmp_path / "sim",
         n_poses=6,
         max_attempts=6,
+        robot_description=RobotDescription(model="ur5e"),
         sleep=lambda s: None,
     )
     assert result.complete
     assert result.attempts[0].camera_failures == 2
+    dataset = load_dataset(tmp_path / "sim")
+    assert dataset.robot is not None
+    assert dataset.robot.model == "ur5e"
+    # Every frame records the encoder readings the reported flange pose was computed from.
+    model = arm_model("ur5e")
+    for frame in dataset.frames:
+        assert frame.joints_rad is not None
+        assert len(frame.joints_rad) == 6
+        fk = model.flange_pose(np.array(frame.joints_rad))
+        assert fk.is_close(frame.base_T_flange, rot_tol_rad=1e-9, trans_tol_m=1e-9)
     cal = calibrate_prepared(prepare_dataset(load_dataset(tmp_path / "sim")))
     assert cal.mount.rotation_angle_to(scene.mount) < np.deg2rad(0.1)
     assert cal.mount.translation_distance_to(scene.mount) < 1e-3

@@ -1,0 +1,245 @@
+"""The simulator as a capture backend: a simulated cell, the planner's guess of it, its plan.
+
+`SimBackend(SimSettings(...))` builds a cell (`make_sim_scene`) and a pose plan from its
+settings alone, so that `handeye calibrate --resume` re-creates the same cell and plan from
+the settings stored in `session.json` (`meta.sim`). Poses come from the look-at planner
+around the target (`PlanKind.RANDOM`) or from next-best-pose selection over its candidates
+(`PlanKind.BEST`). Both plan with a rough guess of the cell (the true mount and target pose
+off by a few millimetres and degrees, as a tape measure would give), so a few poses miss the
+target, as on a real cell.
+
+Frames record the measured flange pose and encoder readings; the data set names the arm
+(`robot: {"model": ...}`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+
+from handeye.errors import InvalidInputError
+from handeye.geometry import Pose
+from handeye.kinematics import RobotDescription, arm_model
+from handeye.planning import LookAtPlanner, ViewGeometry
+from handeye.planning.plans import BEST_CANDIDATES
+from handeye.session import CaptureSettings, ImageObserver
+from handeye.setup import Setup
+from handeye.sim.adapters import SimCameraAdapter, SimRobotAdapter, scene_devices
+from handeye.sim.noise import ImageNoise, RobotNoise
+from handeye.sim.scene import SimScene, make_sim_scene, target_outline
+from handeye.targets import Target
+
+BACKEND = "sim"
+"""The backend's name in `session.json` (`meta.backend`)."""
+
+META_VERSION = 1
+
+GUESS_TRANS_ERROR_M = 0.005
+"""Per-axis error of the planner's guess of the mount and target positions, metres."""
+
+GUESS_ROT_ERROR_RAD = 0.03
+"""Rotation error of the planner's guess of the mount and target orientations, radians."""
+
+
+class PlanKind(str, Enum):
+    """How the simulator's poses are planned."""
+
+    RANDOM = "random"
+    BEST = "best"
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SimSettings:
+    """Everything that re-creates a simulated cell and its plan (stored in `session.json`).
+
+    Attributes:
+        setup: Eye-in-hand or eye-to-hand.
+        robot: Built-in arm name.
+        seed: Seed of every random stream (cell, noise, plan, the planner's guess).
+        plan: Random look-at poses or next-best-pose selection.
+        view_distance_m: Camera-to-target distance of the nominal view, metres.
+        realistic_noise: Image blur/noise/vignetting and robot repeatability + DH error;
+            False gives a perfect robot and sharp noise-free images.
+        fail_first: The first captures that fail (tests the retries).
+    """
+
+    setup: Setup
+    robot: str
+    seed: int
+    plan: PlanKind = PlanKind.RANDOM
+    view_distance_m: float = 0.42
+    realistic_noise: bool = True
+    fail_first: int = 0
+
+    def to_meta(self) -> dict[str, Any]:
+        """The JSON block stored under `meta.sim`."""
+        return {
+            "version": META_VERSION,
+            "setup": self.setup.value,
+            "robot": self.robot,
+            "seed": self.seed,
+            "plan": self.plan.value,
+            "view_distance_m": self.view_distance_m,
+            "realistic_noise": self.realistic_noise,
+            "fail_first": self.fail_first,
+        }
+
+    @classmethod
+    def from_meta(cls, data: Any, *, where: str) -> SimSettings:
+        """Parse the `meta.sim` block.
+
+        Raises:
+            InvalidInputError: Naming the field that is missing or invalid.
+        """
+        if not isinstance(data, Mapping) or data.get("version") != META_VERSION:
+            msg = f"{where}: expected a simulator block of version {META_VERSION}, got {data!r:.80}"
+            raise InvalidInputError(msg)
+        try:
+            return cls(
+                setup=Setup.parse(data["setup"], where=f"{where}.setup"),
+                robot=str(data["robot"]),
+                seed=int(data["seed"]),
+                plan=PlanKind(data["plan"]),
+                view_distance_m=float(data["view_distance_m"]),
+                realistic_noise=bool(data["realistic_noise"]),
+                fail_first=int(data["fail_first"]),
+            )
+        except (KeyError, ValueError, TypeError) as err:
+            msg = f"{where}: expected setup, robot, seed, plan, view_distance_m, realistic_noise, fail_first; {err!r}"
+            raise InvalidInputError(msg) from None
+
+
+def perturbed(pose: Pose, rng: np.random.Generator) -> Pose:
+    """`pose` moved by the planner's guess error (`GUESS_ROT_ERROR_RAD`, `GUESS_TRANS_ERROR_M`)."""
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    offset = Pose.from_rotvec(
+        axis * GUESS_ROT_ERROR_RAD, rng.uniform(-GUESS_TRANS_ERROR_M, GUESS_TRANS_ERROR_M, 3)
+    )
+    return pose @ offset
+
+
+class SimBackend:
+    """A simulated cell: robot, camera, target, the planner's guess and the pose plan.
+
+    Implements `handeye.session.Backend`.
+    """
+
+    name = BACKEND
+    replays_plan = True
+
+    def __init__(self, settings: SimSettings) -> None:
+        self.sim_settings = settings
+        scene_seq, plan_seq, guess_seq = np.random.SeedSequence(settings.seed).spawn(3)
+        self.scene: SimScene = make_sim_scene(
+            rng=np.random.default_rng(scene_seq),
+            setup=settings.setup,
+            robot_model=arm_model(settings.robot),
+            robot_noise=RobotNoise() if settings.realistic_noise else RobotNoise.none(),
+            image_noise=ImageNoise.realistic() if settings.realistic_noise else None,
+            view_distance_m=settings.view_distance_m,
+            fail_first=settings.fail_first,
+        )
+        self._plan_seed = plan_seq
+        guess_rng = np.random.default_rng(guess_seq)
+        scene = self.scene
+        target = scene.target
+        self.geometry = ViewGeometry(
+            setup=settings.setup,
+            camera=scene.camera_model,
+            object_points=target.object_points(np.arange(target.n_corners)),
+            mount=perturbed(scene.mount, guess_rng),
+            target_pose=perturbed(scene.target_pose, guess_rng),
+            visibility_points=target_outline(target, margin_m=scene.camera.margin_m),
+        )
+        outline = target_outline(target)
+        self.planner = LookAtPlanner(
+            geometry=self.geometry,
+            target_centre_m=0.5 * (outline.min(axis=0) + outline.max(axis=0)),
+            present_at_m=scene.look_at_point,
+        )
+        self.robot: SimRobotAdapter
+        self.camera: SimCameraAdapter
+        self.robot, self.camera = scene_devices(scene)
+        self.observer = ImageObserver(self.camera, target)
+
+    @classmethod
+    def from_meta(cls, meta: Mapping[str, Any], *, where: str) -> SimBackend:
+        """Re-create the backend from a session's meta block."""
+        return cls(SimSettings.from_meta(meta.get(BACKEND), where=f"{where}: meta.sim"))
+
+    @property
+    def target(self) -> Target:
+        """The calibration target."""
+        return self.scene.target
+
+    @property
+    def setup(self) -> Setup:
+        """Eye-in-hand or eye-to-hand."""
+        return self.sim_settings.setup
+
+    @property
+    def robot_description(self) -> RobotDescription:
+        """The simulated arm's model (the controller's nominal kinematics)."""
+        return RobotDescription(model=self.sim_settings.robot)
+
+    @property
+    def settings(self) -> CaptureSettings:
+        """No settling; the default camera retries, without waiting."""
+        return CaptureSettings()
+
+    def meta(self) -> dict[str, Any]:
+        """The block stored in `session.json` so that `--resume` can re-create the backend."""
+        return {"backend": BACKEND, BACKEND: self.sim_settings.to_meta()}
+
+    def dataset_meta(self) -> dict[str, Any]:
+        """Nothing beyond the session's own data set meta."""
+        return {}
+
+    def describe(self) -> str:
+        """One line about the cell."""
+        s = self.sim_settings
+        noise = (
+            "realistic image noise, robot repeatability and DH error"
+            if s.realistic_noise
+            else "no noise"
+        )
+        cam = self.scene.camera_model
+        return (
+            f"simulated {s.setup.value} cell: {s.robot} arm, {self.target.describe()}, "
+            f"{cam.width}x{cam.height} camera, {noise}, seed {s.seed}"
+        )
+
+    def plan(self, *, max_attempts: int | None) -> Iterable[Pose]:
+        """The pose plan (the same sequence every time for the same settings).
+
+        Random: views the guess predicts in view (reachability is left to the robot, so some
+        are skipped as unreachable). Best: the next-best-pose order over `BEST_CANDIDATES`
+        predicted-visible, reachable candidates.
+        """
+        rng = np.random.default_rng(self._plan_seed)
+        if self.sim_settings.plan is PlanKind.RANDOM:
+            return self.planner.views(rng)
+        return self.planner.best_plan(
+            rng,
+            reachable=self.scene.robot.is_reachable,
+            n_poses=max(BEST_CANDIDATES // 4, max_attempts or 0),
+        )
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+__all__ = [
+    "BACKEND",
+    "GUESS_ROT_ERROR_RAD",
+    "GUESS_TRANS_ERROR_M",
+    "PlanKind",
+    "SimBackend",
+    "SimSettings",
+    "perturbed",
+]
