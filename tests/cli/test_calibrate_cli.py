@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 
 import handeye.cli.main as cli_main
-from handeye.cli.calibrate import PlanKind, SimBackend, SimSettings
 from handeye.dataset import load_dataset
 from handeye.geometry import Pose
 from handeye.session import load_session
 from handeye.setup import Setup
 from handeye.sim.adapters import SimCameraAdapter
+from handeye.sim.backend import PlanKind, SimBackend, SimSettings
 
 
 @pytest.fixture(autouse=True)
@@ -167,18 +167,12 @@ KEY_ID = "0b8e1f1e-3c1d-4a5e-9f00-2f6b1b9c1a11"
 SECRET = "not-a-real-key-3f9a"
 
 
-@contextlib.contextmanager
-def _served_cell(tmp_path: Path, **cell_args: Any) -> Iterator[tuple[Any, Path]]:
-    """A simulated cell served by the SDK's gRPC services on a unix socket, in a thread."""
-    if str(VIAM_HELPERS) not in sys.path:
-        sys.path.insert(0, str(VIAM_HELPERS))
-    from viam_parent import SimParent
-    from viam_sim import TRACKER, component_config, make_cell, tracker_attributes
+def _chessboard_tracker(cell: Any) -> Any:
+    from viam_sim import TRACKER, component_config, tracker_attributes
 
-    from handeye.viam.service import ChessboardTracker
+    from handeye.viam.module.service import ChessboardTracker
 
-    cell = make_cell(**cell_args)
-    tracker = ChessboardTracker.new(
+    return ChessboardTracker.new(
         component_config(
             TRACKER,
             "rdk:component:pose_tracker",
@@ -187,6 +181,25 @@ def _served_cell(tmp_path: Path, **cell_args: Any) -> Iterator[tuple[Any, Path]]
         ),
         cell.dependencies(),
     )
+
+
+@contextlib.contextmanager
+def _served_cell(
+    tmp_path: Path, *, foreign: bool = False, **cell_args: Any
+) -> Iterator[tuple[Any, Path]]:
+    """A simulated cell served by the SDK's gRPC services on a unix socket, in a thread.
+
+    `foreign`: the pose tracker is one of another module (poses only, no images).
+    """
+    if str(VIAM_HELPERS) not in sys.path:
+        sys.path.insert(0, str(VIAM_HELPERS))
+    from viam_parent import SimParent
+    from viam_sim import TRACKER, ForeignTracker, make_cell
+
+    cell = make_cell(**cell_args)
+    tracker = _chessboard_tracker(cell)
+    if foreign:
+        tracker = ForeignTracker(TRACKER, tracker)
     folder = Path(tempfile.mkdtemp(prefix="he-cli-", dir="/tmp"))
     loop = asyncio.new_event_loop()
     thread = threading.Thread(target=loop.run_forever, daemon=True)
@@ -246,7 +259,7 @@ def _no_secret_in(folder: Path, *texts: str) -> None:
 def test_calibrate_viam_captures_solves_and_resumes(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from handeye.viam._devices import ViamRobot
+    from handeye.viam.devices import ViamRobot
 
     with _served_cell(tmp_path, seed=3, n_views=6) as (cell, address):
         _machine_env(monkeypatch, address)
@@ -344,3 +357,89 @@ def test_calibrate_viam_needs_an_address(
     config.write_text(json.dumps({"arm_name": "arm"}))
     assert _main(["calibrate", "--viam", str(config), "--out", str(tmp_path / "o")]) == 1
     assert "expected exactly one image source" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_calibrate_viam_with_a_pose_only_tracker_records_poses_and_joints(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with _served_cell(tmp_path, foreign=True, seed=4, n_views=6) as (cell, address):
+        _machine_env(monkeypatch, address)
+        config = _viam_config(
+            tmp_path,
+            cell,
+            camera_name=None,
+            pattern_size=None,
+            square_size_mm=None,
+            pose_tracker="tracker",
+            body_name="corner_0",
+            solver=None,
+        )
+        moves = cell.motion.moves
+        hybrid = ["calibrate", "--viam", str(config), "--out", str(tmp_path / "h")]
+        assert _main([*hybrid, "--solver", "hybrid"]) == 1
+        assert "--solver hybrid: expected images of the target" in capsys.readouterr().err
+        assert cell.motion.moves == moves  # refused before the arm moved
+        assert not (tmp_path / "h" / "session.json").exists()
+
+        out = tmp_path / "poses-run"
+        assert _main(["calibrate", "--viam", str(config), "--out", str(out), "--json"]) == 0
+        document = json.loads(capsys.readouterr().out)
+        dataset = load_dataset(out)
+        assert dataset.target is None
+        assert [f.kind.value for f in dataset.frames] == ["pose"] * 6
+        model = cell.scene.robot.model
+        for frame in dataset.frames:
+            assert frame.joints_rad is not None
+            fk = model.flange_pose(np.array(frame.joints_rad))
+            assert fk.is_close(frame.base_T_flange, rot_tol_rad=1e-9, trans_tol_m=1e-9)
+        assert document["solver"] == "bundle"
+        mount = Pose.from_matrix(document["flange_T_camera"])
+        assert mount.translation_distance_to(cell.scene.mount) < 1e-3
+        assert mount.rotation_angle_to(cell.scene.mount) < np.deg2rad(0.1)
+
+
+@pytest.mark.slow
+def test_calibrate_resume_continues_a_session_the_viam_module_wrote(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from viam_sim import MOTION, component_config, hand_eye_attributes
+
+    from handeye.viam.devices import ViamRobot
+    from handeye.viam.module.service import HandEyeCalibration
+
+    monkeypatch.setenv("VIAM_MODULE_DATA", str(tmp_path / "module-data"))
+    with _served_cell(tmp_path, seed=3, n_views=6) as (cell, address):
+        attributes = hand_eye_attributes(cell, motion=MOTION, solver="bundle")
+        config = component_config(
+            "hand-eye",
+            "rdk:service:generic",
+            "handeye:calibration:hand_eye_calibration",
+            attributes,
+        )
+        service = HandEyeCalibration.new(config, cell.dependencies(_chessboard_tracker(cell)))
+        real_move = ViamRobot.move_to_pose
+        calls = {"n": 0}
+
+        def dropped(self: ViamRobot, pose: Pose) -> None:
+            calls["n"] += 1
+            if calls["n"] == 4:
+                msg = "machine connection lost"
+                raise ConnectionError(msg)
+            real_move(self, pose)
+
+        monkeypatch.setattr(ViamRobot, "move_to_pose", dropped)
+        with pytest.raises(ConnectionError):
+            asyncio.run(service.do_command({"run_calibration": True}))
+        folder = Path(service.status_reply()["session_dir"])
+        assert _plan_indices(folder) == [0, 1, 2]
+
+        monkeypatch.setattr(ViamRobot, "move_to_pose", real_move)
+        _machine_env(monkeypatch, address)
+        assert _main(["calibrate", "--resume", str(folder), "--json"]) == 0
+        document = json.loads(capsys.readouterr().out)
+        assert _plan_indices(folder) == list(range(6))
+        assert document["solver"] == "bundle"
+        mount = Pose.from_matrix(document["flange_T_camera"])
+        assert mount.translation_distance_to(cell.scene.mount) < 5e-4
+        assert all(f.joints_rad is not None for f in load_dataset(folder).frames)

@@ -11,10 +11,10 @@ import pytest
 
 import handeye.cli.main as cli_main
 from handeye.calibration import Solver
-from handeye.cli.calibrate import SimBackend, SimSettings
 from handeye.dataset import load_dataset
 from handeye.geometry import Pose
 from handeye.setup import Setup
+from handeye.sim.backend import SimBackend, SimSettings
 from handeye.solvers import Method
 
 BUNDLE_MAX_TRANS_MM = 0.5

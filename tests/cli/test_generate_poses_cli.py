@@ -13,7 +13,7 @@ import pytest
 from handeye.cli import generate_poses as generate_poses_cli
 from handeye.errors import ConfigError, InvalidInputError
 from handeye.geometry import matrix_from_orientation_vector
-from handeye.io.pose_sampling import generate_poses
+from handeye.io.viam import generate_poses
 
 README_ARGS = ["--bounds", "200,600,-300,300,200,500", "--look-at", "400,0,0"]
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from viam.components.camera import Camera
 from viam.proto.common import Pose as ViamPose
+from viam.proto.component.arm import JointPositions
 from viam.proto.component.camera import DistortionParameters, IntrinsicParameters
 
 from conftest import assert_pose_close
@@ -21,6 +22,8 @@ from handeye.viam.convert import (
     decode_base64_image,
     decode_image_bytes,
     distortion_candidates,
+    joints_rad_from_viam,
+    joints_to_viam,
     pose_from_viam,
     pose_to_viam,
     viam_pose_dict,
@@ -192,3 +195,12 @@ def test_convert_decode_rejects_garbage_and_unknown_types():
         decode_image_bytes(b"abc", "pointcloud/pcd")
     with pytest.raises(InvalidInputError, match=r"expected a base64 string, got int"):
         decode_base64_image(3)  # type: ignore[arg-type]
+
+
+def test_convert_joint_positions_are_degrees_on_the_wire():
+    assert joints_rad_from_viam(JointPositions(values=[90.0, -45.0, 0.0])) == pytest.approx(
+        (math.pi / 2, -math.pi / 4, 0.0), abs=1e-15
+    )
+    assert list(joints_to_viam([math.pi, -math.pi / 6]).values) == pytest.approx([180.0, -30.0])
+    with pytest.raises(InvalidInputError, match=r"arm\[1\]: expected a finite number"):
+        joints_rad_from_viam(JointPositions(values=[1.0, float("nan")]), where="arm")

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from viam.resource.registry import Registry
 
-import handeye.viam.service  # noqa: F401 - registers the models
+import handeye.viam.module.service  # noqa: F401 - registers the models
 
 REPO = Path(__file__).resolve().parents[2]
 

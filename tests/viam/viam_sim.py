@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 from viam.components.arm import Arm, JointPositions
 from viam.components.camera import Camera
+from viam.components.pose_tracker import PoseTracker
 from viam.media.video import CameraMimeType, NamedImage
 from viam.proto.app.robot import ComponentConfig
 from viam.proto.common import PoseInFrame, ResponseMetadata
@@ -24,6 +25,7 @@ from viam.services.motion import Motion
 from viam.utils import dict_to_struct
 
 from handeye.geometry import Pose
+from handeye.io.viam import pose_from_viam_frame
 from handeye.setup import Setup
 from handeye.sim import RobotNoise, SimScene, make_sim_scene, sample_views
 from handeye.viam.convert import pose_from_viam, pose_to_viam, viam_pose_dict
@@ -191,6 +193,23 @@ class SimMotion(Motion):
         )
 
 
+@stub_model
+class ForeignTracker(PoseTracker):
+    """A pose tracker of another module: `get_poses` only (like an AprilTag tracker)."""
+
+    def __init__(self, name: str, inner: Any) -> None:
+        super().__init__(name)
+        self.inner = inner
+
+    async def get_poses(
+        self, body_names: list[str], *, extra: Any = None, timeout: Any = None, **kwargs: Any
+    ) -> Any:
+        return await self.inner.get_poses(body_names)
+
+    async def do_command(self, command: Any, *, timeout: Any = None, **kwargs: Any) -> Any:
+        raise NotImplementedError
+
+
 @dataclass
 class SimCell:
     """A simulated cell as Viam resources, with its ground truth and a view plan."""
@@ -285,19 +304,7 @@ def hand_eye_attributes(cell: SimCell | None = None, **overrides: Any) -> dict[s
 
 def frame_pose(frame: Mapping[str, Any]) -> Pose:
     """The `frame` block of a run_calibration reply as a Pose (metres)."""
-    t = frame["translation"]
-    o = frame["orientation"]["value"]
-    return pose_from_viam(
-        {
-            "x": t["x"],
-            "y": t["y"],
-            "z": t["z"],
-            "o_x": o["x"],
-            "o_y": o["y"],
-            "o_z": o["z"],
-            "theta": o["th"],
-        }
-    )
+    return pose_from_viam_frame(frame)
 
 
 def views_as(cell: SimCell, kind: str) -> Sequence[Any]:

@@ -95,7 +95,7 @@ async def _capture(camera: Any, args: argparse.Namespace, folder: Path) -> list[
     import cv2
 
     from handeye.errors import InvalidInputError
-    from handeye.viam._camera import capture_image
+    from handeye.viam.camera import capture_image
 
     folder.mkdir(parents=True, exist_ok=True)
     shots: list[bytes] = []
@@ -124,7 +124,7 @@ async def _session(args: argparse.Namespace, folder: Path) -> dict[str, Any]:
     from viam.components.camera import Camera
     from viam.services.generic import Generic
 
-    from handeye.viam.backend import connect, connection_from_env
+    from handeye.viam.client.connection import connect, connection_from_env
 
     machine = await connect(connection_from_env(search=(Path.cwd(),)))
     try:

@@ -140,7 +140,6 @@ def run(args: argparse.Namespace) -> int:
         pose_json,
         urdf_joint,
         urdf_origin,
-        viam_frame,
     )
     from handeye.io.export_ros import (
         easy_handeye_yaml,
@@ -148,6 +147,7 @@ def run(args: argparse.Namespace) -> int:
         ros2_static_transform_launch,
         static_transform_arguments,
     )
+    from handeye.io.viam import viam_frame
     from handeye.setup import Setup
 
     doc = load_result(args.result)

@@ -213,7 +213,7 @@ def run(args: argparse.Namespace) -> int:
     """Run `handeye generate-poses`; return the exit code."""
     from handeye.cli._common import format_table, print_json
     from handeye.errors import InvalidInputError
-    from handeye.io.pose_sampling import parse_pose_sampling, poses_response
+    from handeye.io.viam import parse_pose_sampling, poses_response
     from handeye.planning.sampler import sample_from_config
 
     if args.n < 1:

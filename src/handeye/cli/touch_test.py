@@ -1,6 +1,6 @@
 """`handeye touch-test`: measure a calibration by touching tracked corners with a probe.
 
-The viam-labs/opencv touch-test procedure (`handeye.viam.touch`) as a command: connect to the
+The viam-labs/opencv touch-test procedure (`handeye.viam.client.touch`) as a command: connect to the
 machine (VIAM_MACHINE_ADDRESS, VIAM_MACHINE_API_KEY_ID, VIAM_MACHINE_API_KEY or `.env`),
 optionally move to a scanning pose, read the bodies from the pose tracker, put them in the
 world frame, and approach each from its pretouch pose (typed increments, or `--force-sense`).
@@ -125,7 +125,7 @@ def add_parser(subparsers: Any) -> None:
 
 
 def _options(args: argparse.Namespace) -> Any:
-    from handeye.viam.touch import TouchOptions
+    from handeye.viam.client.touch import TouchOptions
 
     return TouchOptions(
         arm_name=args.arm_name,
@@ -159,8 +159,8 @@ async def _session(args: argparse.Namespace, options: Any) -> list[Any]:
     from viam.components.pose_tracker import PoseTracker
     from viam.services.motion import Motion
 
-    from handeye.viam.backend import connect, connection_from_env
-    from handeye.viam.touch import TouchTest
+    from handeye.viam.client.connection import connect, connection_from_env
+    from handeye.viam.client.touch import TouchTest
 
     machine = await connect(connection_from_env(search=(Path.cwd(),)))
     try:
@@ -183,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
     import asyncio
 
     from handeye.cli._common import format_table, print_json
-    from handeye.viam.touch import summary
+    from handeye.viam.client.touch import summary
 
     options = _options(args)
     results = asyncio.run(_session(args, options))

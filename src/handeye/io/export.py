@@ -2,8 +2,8 @@
 
 Conventions:
     Result documents store 4x4 matrices in metres. Exports convert to the units of their
-    consumer: URDF uses metres and fixed-axis XYZ roll/pitch/yaw in radians; a Viam frame uses
-    millimetres and an orientation vector in degrees (`ov_degrees`).
+    consumer: URDF uses metres and fixed-axis XYZ roll/pitch/yaw in radians; a Viam frame
+    (`handeye.io.viam.viam_frame`) uses millimetres and an orientation vector in degrees.
 
     Optical to body: ROS camera drivers publish an optical frame (z forward, x right, y down)
     rotated from the camera body frame (x forward, y left, z up) by
@@ -27,11 +27,9 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import (
     Pose,
     matrix_from_rpy,
-    orientation_vector_from_matrix,
     rpy_from_matrix,
 )
 from handeye.setup import Setup
-from handeye.units import deg_from_rad, mm_from_m
 
 RESULT_FORMAT = "handeye.result/1"
 BODY_R_OPTICAL = matrix_from_rpy([-math.pi / 2, 0.0, -math.pi / 2])
@@ -148,25 +146,6 @@ def urdf_joint(pose: Pose, *, parent_link: str, child_link: str, name: str) -> s
     )
 
 
-def viam_frame(pose: Pose, *, parent: str) -> dict[str, Any]:
-    """Return the Viam frame-system JSON for a pose (mm, orientation vector in degrees)."""
-    axis, theta = orientation_vector_from_matrix(pose.rotation)
-    x, y, z = (mm_from_m(float(v)) for v in pose.translation)
-    return {
-        "translation": {"x": x, "y": y, "z": z},
-        "orientation": {
-            "type": "ov_degrees",
-            "value": {
-                "x": float(axis[0]),
-                "y": float(axis[1]),
-                "z": float(axis[2]),
-                "th": deg_from_rad(theta),
-            },
-        },
-        "parent": parent,
-    }
-
-
 def pose_json(pose: Pose) -> dict[str, Any]:
     """Return a pose as plain JSON with units in the keys."""
     return {
@@ -188,5 +167,4 @@ __all__ = [
     "pose_to_list",
     "urdf_joint",
     "urdf_origin",
-    "viam_frame",
 ]

@@ -8,7 +8,7 @@ import logging
 from viam import logging as viam_logging
 from viam.module.module import Module
 
-import handeye.viam.service  # noqa: F401 - registers the models with the SDK
+import handeye.viam.module.service  # noqa: F401 - registers the models with the SDK
 
 
 def main() -> None:

@@ -1,15 +1,19 @@
-"""Viam <-> core conversions: poses (mm, degrees), intrinsics, images, JSON-able replies.
+"""Viam SDK types <-> core: Pose protos, joint positions, camera intrinsics, images.
 
-`pose_from_viam` and `pose_to_viam` are the only places the adapter converts millimetres and
-degrees to and from the core's metres and radians. Rotations use `handeye.geometry`'s
+The SDK-typed half of the Viam edge; plain dicts (pose dicts, frames, `pose_sampling`) are
+converted in `handeye.io.viam`, and the proto conversions here go through it, so millimetres
+and degrees are converted in one place. Joint positions are converted here and nowhere else
+(`joints_rad_from_viam`, `joints_to_viam`). Rotations use `handeye.geometry`'s
 orientation-vector rule (rdk's convention), never `viam.spatialmath`.
 
 Conventions:
     A Viam pose is (x, y, z) in millimetres plus an orientation vector (o_x, o_y, o_z) and a
     twist theta in degrees; it is the pose of the child (end effector, target corner) in the
-    parent frame named by the call (`a_T_b`). Viam distortion parameters are listed per
-    model: `brown_conrady` is (k1, k2, k3, p1, p2), `brown_conrady_k6` is (k1..k6, p1, p2);
-    `CameraModel.dist` is OpenCV order (k1, k2, p1, p2, k3, k4, k5, k6).
+    parent frame named by the call (`a_T_b`). Viam reports joint positions in degrees for
+    revolute joints (millimetres for prismatic ones; handeye's arms are revolute). Viam
+    distortion parameters are listed per model: `brown_conrady` is (k1, k2, k3, p1, p2),
+    `brown_conrady_k6` is (k1..k6, p1, p2); `CameraModel.dist` is OpenCV order (k1, k2, p1,
+    p2, k3, k4, k5, k6).
 """
 
 from __future__ import annotations
@@ -23,18 +27,14 @@ from typing import Any
 import cv2
 import numpy as np
 from viam.proto.common import Pose as ViamPose
+from viam.proto.component.arm import JointPositions
 
 from handeye._types import FloatArray, Image
 from handeye.camera import DIST_LENGTHS, CameraModel
 from handeye.errors import InvalidInputError
-from handeye.geometry import Pose, matrix_from_orientation_vector, orientation_vector_from_matrix
-from handeye.units import deg_from_rad, m_from_mm, mm_from_m, rad_from_deg
-
-POSE_KEYS = ("x", "y", "z", "o_x", "o_y", "o_z", "theta")
-"""Keys of a Viam pose dict (mm, orientation vector, degrees)."""
-
-POSE_DEFAULTS = {"x": 0.0, "y": 0.0, "z": 0.0, "o_x": 0.0, "o_y": 0.0, "o_z": 1.0, "theta": 0.0}
-"""Values of missing pose keys, as the reference module fills them."""
+from handeye.geometry import Pose
+from handeye.io.viam import POSE_KEYS, pose_from_viam_dict, pose_to_viam_dict
+from handeye.units import deg_from_rad, rad_from_deg
 
 BROWN_CONRADY_ORDER = (0, 1, 3, 4, 2)
 """`brown_conrady` (k1, k2, k3, p1, p2) -> OpenCV (k1, k2, p1, p2, k3)."""
@@ -46,7 +46,7 @@ DIST_ORDER_BETTER_RATIO = 1.2
 """Another distortion ordering replaces the name-based one only if its PnP RMS is this much lower."""
 
 
-# ---- poses --------------------------------------------------------------------------------
+# ---- poses and joints -----------------------------------------------------------------------
 
 
 def _number(value: Any, where: str) -> float:
@@ -58,6 +58,11 @@ def _number(value: Any, where: str) -> float:
         msg = f"{where}: expected a finite number, got {value!r}"
         raise InvalidInputError(msg)
     return number
+
+
+def viam_pose_dict(pose: ViamPose) -> dict[str, float]:
+    """The fields of a Viam pose proto as a plain dict (same units)."""
+    return {key: float(getattr(pose, key)) for key in POSE_KEYS}
 
 
 def pose_from_viam(pose: ViamPose | Mapping[str, Any], *, where: str = "pose") -> Pose:
@@ -79,41 +84,34 @@ def pose_from_viam(pose: ViamPose | Mapping[str, Any], *, where: str = "pose") -
         Orientation vector per `handeye.geometry.matrix_from_orientation_vector`.
     """
     if isinstance(pose, ViamPose):
-        values = {key: float(getattr(pose, key)) for key in POSE_KEYS}
-    elif isinstance(pose, Mapping):
-        values = {
-            key: _number(pose.get(key, POSE_DEFAULTS[key]), f"{where}.{key}") for key in POSE_KEYS
-        }
-    else:
-        msg = f"{where}: expected a pose {{x, y, z, o_x, o_y, o_z, theta}}, got {pose!r:.80}"
-        raise InvalidInputError(msg)
-    axis = (values["o_x"], values["o_y"], values["o_z"])
-    if math.hypot(*axis) < 1e-12:
-        msg = f"{where}: expected a non-zero orientation vector (o_x, o_y, o_z), got (0, 0, 0)"
-        raise InvalidInputError(msg)
-    rotation = matrix_from_orientation_vector(axis, rad_from_deg(values["theta"]))
-    translation = [m_from_mm(values[k]) for k in ("x", "y", "z")]
-    return Pose(rotation, np.array(translation))
+        return pose_from_viam_dict(viam_pose_dict(pose), where=where)
+    if isinstance(pose, Mapping):
+        return pose_from_viam_dict(pose, where=where)
+    msg = f"{where}: expected a pose {{x, y, z, o_x, o_y, o_z, theta}}, got {pose!r:.80}"
+    raise InvalidInputError(msg)
 
 
 def pose_to_viam(pose: Pose) -> ViamPose:
     """Convert a core `Pose` (m, rad) to a Viam pose proto (mm, orientation vector, degrees)."""
-    axis, theta_rad = orientation_vector_from_matrix(pose.rotation)
-    x, y, z = (mm_from_m(float(v)) for v in pose.translation)
-    return ViamPose(
-        x=x,
-        y=y,
-        z=z,
-        o_x=float(axis[0]),
-        o_y=float(axis[1]),
-        o_z=float(axis[2]),
-        theta=deg_from_rad(theta_rad),
-    )
+    return ViamPose(**pose_to_viam_dict(pose))
 
 
-def viam_pose_dict(pose: ViamPose) -> dict[str, float]:
-    """The fields of a Viam pose proto as a plain dict (same units)."""
-    return {key: float(getattr(pose, key)) for key in POSE_KEYS}
+def joints_rad_from_viam(
+    positions: JointPositions, *, where: str = "joint positions"
+) -> tuple[float, ...]:
+    """Joint positions as an arm reports them (degrees) in radians.
+
+    Raises:
+        InvalidInputError: If a value is not a finite number.
+    """
+    values = [_number(v, f"{where}[{i}]") for i, v in enumerate(positions.values)]
+    return tuple(rad_from_deg(v) for v in values)
+
+
+def joints_to_viam(joints_rad: Sequence[float] | FloatArray) -> JointPositions:
+    """Joint positions in radians as the `JointPositions` an arm takes (degrees)."""
+    values = np.asarray(joints_rad, dtype=np.float64).reshape(-1)
+    return JointPositions(values=[deg_from_rad(float(v)) for v in values])
 
 
 # ---- intrinsics ---------------------------------------------------------------------------
@@ -312,8 +310,6 @@ __all__ = [
     "DIST_ORDER_BETTER_RATIO",
     "KEYS_DIST",
     "KEYS_K",
-    "POSE_DEFAULTS",
-    "POSE_KEYS",
     "camera_from_legacy_params",
     "camera_from_properties",
     "decode_base64_image",
@@ -321,6 +317,8 @@ __all__ = [
     "dist_from_opencv5",
     "distortion_candidates",
     "encode_png_base64",
+    "joints_rad_from_viam",
+    "joints_to_viam",
     "pose_from_viam",
     "pose_to_viam",
     "viam_pose_dict",

@@ -12,8 +12,8 @@ from handeye.calibration import Solver
 from handeye.errors import ConfigError
 from handeye.setup import Setup
 from handeye.solvers.results import Method
-from handeye.viam.config import HandEyeConfig, PoseSelection
-from handeye.viam.service import (
+from handeye.viam.module.config import HandEyeConfig, PoseSelection
+from handeye.viam.module.service import (
     CameraCalibration,
     CharucoTracker,
     ChessboardTracker,

@@ -32,20 +32,15 @@ from handeye.geometry import Pose
 from handeye.solvers import PnPCandidates, pnp_candidates
 from handeye.targets import Detection, Target
 from handeye.units import mm_from_m
-from handeye.viam._camera import (
+from handeye.viam.camera import (
     CapturedImage,
     camera_model_from_camera,
     capture_image,
     choose_distortion,
 )
-from handeye.viam.config import CharucoConfig, ChessboardConfig, TrackerConfig
 from handeye.viam.convert import encode_png_base64, pose_to_viam
-
-CAPTURE_IMAGE_KEY = "capture_image"
-"""do_command key: the current image (base64) as the camera delivered it."""
-
-GET_TARGET_KEY = "get_target"
-"""do_command key: the target (data set format) and the intrinsics in use."""
+from handeye.viam.devices import CAPTURE_IMAGE_KEY, GET_TARGET_KEY
+from handeye.viam.module.config import CharucoConfig, ChessboardConfig, TrackerConfig
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
@@ -290,8 +285,6 @@ class CharucoLogic(TrackerLogic):
 
 
 __all__ = [
-    "CAPTURE_IMAGE_KEY",
-    "GET_TARGET_KEY",
     "CharucoLogic",
     "Observation",
     "TrackerLogic",

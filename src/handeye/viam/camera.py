@@ -1,4 +1,4 @@
-"""Images and intrinsics from a Viam camera (shared by the trackers and `calibrate --viam`).
+"""Images and intrinsics from a Viam camera (the trackers, `calibrate --viam`, capture-intrinsics).
 
 Intrinsics come, in this order, from the configured `camera_intrinsics`, the camera's
 `get_properties` (distortion reordered by model name, then checked against a view of the

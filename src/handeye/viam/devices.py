@@ -1,43 +1,64 @@
-"""Session `Robot` and `Camera` protocols over Viam resources (async clients, sync protocols).
+"""The capture engine's protocols over Viam resources (async clients, sync protocols).
 
-The capture loop (`handeye.session`) is synchronous; Viam resources are asyncio clients. The
-loop runs in a worker thread and every call is sent to the event loop that owns the clients
-(`Bridge`), so the event loop keeps serving other requests (status queries, logs) while the
-arm moves. Failures become the session's errors: a refused move skips the pose
-(`PoseUnreachableError` / `MotionPlanningError`), a failed capture is retried (`CaptureError`),
-a lost connection ends the session (its folder keeps everything taken so far).
+Shared by the module's `run_calibration` (`handeye.viam.module.run`) and the workstation's
+`handeye calibrate --viam` (`handeye.viam.client.backend`). The engine (`handeye.session`) is
+synchronous; Viam resources are asyncio clients. The engine runs in a worker thread and every
+call is sent to the event loop that owns the clients (`Bridge`), so the event loop keeps
+serving other requests (status queries, logs) while the arm moves. Failures become the
+engine's errors: a refused move skips the pose (`PoseUnreachableError` /
+`MotionPlanningError`), a failed capture is retried (`CaptureError`), a tracker that sees no
+single body skips it (`TargetNotFoundError`), a lost connection ends the session (its folder
+keeps everything taken so far).
+
+Observers: a handeye pose tracker (it answers `get_target`) gives images (`capture_image`),
+detected here against its target; any other pose tracker gives `camera_T_target` poses of
+one body (`get_poses`, `body_name`), as the reference module records.
 
 Conventions:
     `base_T_flange` is the arm's end-effector pose in the arm's base frame (Viam's
-    `get_end_position`, or `motion.get_pose(arm, arm + "_origin")`), metres inside.
-    Goals for the motion service are expressed in `<arm>_origin` (the arm's base frame).
+    `get_end_position`, or `motion.get_pose(arm, arm + "_origin")`), metres inside. Goals
+    for the motion service are expressed in `<arm>_origin` (the arm's base frame). Joint
+    positions are radians inside, degrees on the wire (`handeye.viam.convert`).
 """
 
 from __future__ import annotations
 
 import asyncio
+import logging
 import threading
 import time
 from collections.abc import Awaitable, Callable, Coroutine, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-import numpy as np
 from grpclib import GRPCError, Status
 from grpclib.exceptions import StreamTerminatedError
+from viam.errors import MethodNotImplementedError
 from viam.proto.common import PoseInFrame
-from viam.proto.component.arm import JointPositions
 
 from handeye._types import Image, Vector
 from handeye.camera import CameraModel
-from handeye.errors import HandEyeError, InvalidInputError
+from handeye.errors import HandEyeError, InvalidInputError, TargetNotFoundError
 from handeye.geometry import Pose
-from handeye.session import CaptureError, MotionPlanningError, PoseUnreachableError
+from handeye.session import (
+    CaptureError,
+    ImageObserver,
+    MotionPlanningError,
+    Observer,
+    PoseObserver,
+    PoseUnreachableError,
+)
 from handeye.targets import Target, target_from_dict
-from handeye.units import deg_from_rad
-from handeye.viam._camera import capture_image
-from handeye.viam._tracker import CAPTURE_IMAGE_KEY, GET_TARGET_KEY
-from handeye.viam.convert import decode_base64_image, pose_from_viam, pose_to_viam
+from handeye.viam.camera import capture_image
+from handeye.viam.convert import (
+    decode_base64_image,
+    joints_rad_from_viam,
+    joints_to_viam,
+    pose_from_viam,
+    pose_to_viam,
+)
+
+logger = logging.getLogger(__name__)
 
 T = TypeVar("T")
 
@@ -47,12 +68,39 @@ MOVE_POLL_SECONDS = 0.05
 LOST_CONNECTION = (Status.UNAVAILABLE, Status.CANCELLED)
 """gRPC statuses that mean the machine is gone (the session stops instead of skipping)."""
 
+CAPTURE_IMAGE_KEY = "capture_image"
+"""Tracker do_command key: the current image (base64) as the camera delivered it."""
+
+GET_TARGET_KEY = "get_target"
+"""Tracker do_command key: the target (data set format) and the intrinsics in use."""
+
 
 def is_connection_error(err: BaseException) -> bool:
     """True when `err` means the connection to the machine is lost."""
     if isinstance(err, GRPCError):
         return err.status in LOST_CONNECTION
     return isinstance(err, ConnectionError | StreamTerminatedError | TimeoutError)
+
+
+SDK_NOT_IMPLEMENTED_PREFIX = "NotImplementedError"
+"""How the SDK's servers send a resource's `NotImplementedError` (status UNKNOWN, this prefix)."""
+
+
+def is_unimplemented(err: BaseException) -> bool:
+    """True when a resource does not implement the method called (in process or over gRPC).
+
+    Over gRPC the SDK sends `MethodNotImplementedError` as status UNIMPLEMENTED, but a plain
+    `NotImplementedError` (the SDK's default `do_command`) as UNKNOWN with the exception's
+    name first in the message: that wire form is the only way to tell it.
+    """
+    if isinstance(err, NotImplementedError | MethodNotImplementedError):
+        return True
+    if not isinstance(err, GRPCError):
+        return False
+    message = str(err.message or "")
+    return err.status is Status.UNIMPLEMENTED or (
+        err.status is Status.UNKNOWN and message.startswith(SDK_NOT_IMPLEMENTED_PREFIX)
+    )
 
 
 def one_line(err: BaseException) -> str:
@@ -89,6 +137,14 @@ class Bridge:
             raise RuntimeError(msg)
         return asyncio.run_coroutine_threadsafe(coro, self.loop).result(self.timeout_s)
 
+    def call(self, make: Callable[[], Awaitable[T]]) -> T:
+        """Await `make()` on the loop (for SDK methods that are not plain coroutines)."""
+
+        async def call() -> T:
+            return await make()
+
+        return self.run(call())
+
 
 class LoopThread:
     """An event loop running in a daemon thread (for synchronous callers such as the CLI)."""
@@ -107,24 +163,6 @@ class LoopThread:
         self._thread.join(timeout=5.0)
         if not self._thread.is_alive():
             self.loop.close()
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class JointTarget(Pose):
-    """A plan entry given in joint space (radians).
-
-    Viam reports no forward kinematics for arbitrary joints, so the commanded flange pose of
-    such an entry is unknown: it carries the identity pose (what the session records as the
-    commanded pose) and the joints; `ViamRobot.move_to_pose` moves in joint space. The kept
-    frame records the pose the arm reports after the move.
-    """
-
-    joints_rad: tuple[float, ...] = ()
-
-    @classmethod
-    def of(cls, joints_rad: Sequence[float]) -> JointTarget:
-        """A joint-space entry."""
-        return cls(np.eye(3), np.zeros(3), tuple(float(v) for v in joints_rad))
 
 
 class ViamRobot:
@@ -156,6 +194,7 @@ class ViamRobot:
         self.motion = motion
         self.read_with_motion = read_with_motion
         self.sleep = sleep
+        self.reports_joints = True
 
     @property
     def origin_frame(self) -> str:
@@ -163,11 +202,8 @@ class ViamRobot:
         return f"{self.arm_name}_origin"
 
     def _call(self, make: Callable[[], Awaitable[T]], wrap: type[HandEyeError], what: str) -> T:
-        async def call() -> T:
-            return await make()
-
         try:
-            return self.bridge.run(call())
+            return self.bridge.call(make)
         except Exception as err:
             if is_connection_error(err):
                 raise
@@ -185,9 +221,6 @@ class ViamRobot:
             MotionPlanningError: If the motion service refuses or fails the move.
             PoseUnreachableError: If the arm refuses a direct move.
         """
-        if isinstance(base_T_flange, JointTarget):
-            self.move_to_joints(base_T_flange.joints_rad)
-            return
         goal = pose_to_viam(base_T_flange)
         if self.motion is not None:
             destination = PoseInFrame(reference_frame=self.origin_frame, pose=goal)
@@ -213,9 +246,9 @@ class ViamRobot:
         Raises:
             PoseUnreachableError: If the arm refuses the move.
         """
-        values = [deg_from_rad(float(v)) for v in np.asarray(joints_rad, dtype=float).reshape(-1)]
+        positions = joints_to_viam(joints_rad)
         self._call(
-            lambda: self.arm.move_to_joint_positions(positions=JointPositions(values=values)),
+            lambda: self.arm.move_to_joint_positions(positions=positions),
             PoseUnreachableError,
             "arm.move_to_joint_positions",
         )
@@ -233,6 +266,23 @@ class ViamRobot:
     def flange_pose(self) -> Pose:
         """The achieved end-effector pose, metres (from the worker thread)."""
         return self.bridge.run(self.read_pose())
+
+    def joint_positions(self) -> tuple[float, ...] | None:
+        """The joints the arm reports (`get_joint_positions`), radians; None if it cannot."""
+        if not self.reports_joints:
+            return None
+        try:
+            positions = self.bridge.call(self.arm.get_joint_positions)
+            return joints_rad_from_viam(positions, where="arm.get_joint_positions")
+        except Exception as err:
+            if is_connection_error(err):
+                raise
+            if is_unimplemented(err):
+                logger.info("%s reports no joint positions; frames keep none", self.arm_name)
+                self.reports_joints = False
+            else:
+                logger.warning("arm.get_joint_positions failed: %s", one_line(err))
+            return None
 
 
 def _decoded_capture(reply: Any) -> Image:
@@ -266,12 +316,8 @@ class TrackerCamera:
         Raises:
             CaptureError: If the tracker or its camera fails.
         """
-
-        async def call() -> Any:
-            return await self.tracker.do_command({CAPTURE_IMAGE_KEY: True})
-
         try:
-            reply = self.bridge.run(call())
+            reply = self.bridge.call(lambda: self.tracker.do_command({CAPTURE_IMAGE_KEY: True}))
         except Exception as err:
             if is_connection_error(err):
                 raise
@@ -311,6 +357,62 @@ class DirectCamera:
         return self.model
 
 
+def tracked_body_pose(poses: Any, body_names: Sequence[str]) -> Pose:
+    """The one body of a `get_poses` reply (the reference module's rule and messages).
+
+    Raises:
+        TargetNotFoundError: If no body, or more than one, was reported.
+    """
+    if not poses:
+        msg = "could not find any tracked bodies in camera frame"
+        if body_names:
+            msg += f" (looking for: {list(body_names)})"
+        raise TargetNotFoundError(msg + ". Check to make sure a calibration target is in view.")
+    if len(poses) > 1:
+        msg = (
+            f"more than 1 body detected was returned from the pose tracker: {sorted(poses)}. "
+            "Ensure only one calibration target is visible or set the 'body_name' config "
+            "attribute to one of the aforementioned body names to filter for a specific "
+            "tracked body."
+        )
+        raise TargetNotFoundError(msg)
+    framed = next(iter(poses.values()))
+    return pose_from_viam(framed.pose, where="pose tracker body")
+
+
+class TrackerPoses:
+    """Any Viam pose tracker as a session `Tracker`: the pose of one tracked body.
+
+    Args:
+        bridge: Runs the async client calls.
+        tracker: The pose tracker client or resource.
+        body_names: `[body_name]` or `[]` (all bodies; then exactly one must be reported).
+    """
+
+    def __init__(self, bridge: Bridge, tracker: Any, body_names: Sequence[str]) -> None:
+        self.bridge = bridge
+        self.tracker = tracker
+        self.body_names = list(body_names)
+
+    def camera_T_target(self) -> Pose:
+        """The tracked body's pose in the camera frame, metres.
+
+        Raises:
+            CaptureError: If `get_poses` fails.
+            TargetNotFoundError: If it reports no body or several.
+        """
+        try:
+            poses = self.bridge.call(lambda: self.tracker.get_poses(body_names=self.body_names))
+        except TargetNotFoundError:
+            raise
+        except Exception as err:
+            if is_connection_error(err):
+                raise
+            msg = f"pose tracker get_poses: {one_line(err)}"
+            raise CaptureError(msg) from err
+        return tracked_body_pose(poses, self.body_names)
+
+
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class TrackerTarget:
     """What a handeye pose tracker reports about itself (`get_target`)."""
@@ -328,10 +430,8 @@ async def describe_tracker(tracker: Any) -> TrackerTarget | None:
     """
     try:
         reply = await tracker.do_command({GET_TARGET_KEY: True})
-    except NotImplementedError:
-        return None
-    except GRPCError as err:
-        if err.status is Status.UNIMPLEMENTED:
+    except Exception as err:
+        if is_unimplemented(err):
             return None
         raise
     block = reply.get(GET_TARGET_KEY) if isinstance(reply, Mapping) else None
@@ -344,6 +444,16 @@ async def describe_tracker(tracker: Any) -> TrackerTarget | None:
         ),
         camera_name=str(block.get("camera_name", "")),
     )
+
+
+def tracker_observer(
+    bridge: Bridge, tracker: Any, described: TrackerTarget | None, body_names: Sequence[str]
+) -> Observer:
+    """Images from a handeye tracker (`described`), else the poses of one tracked body."""
+    if described is not None:
+        camera = TrackerCamera(bridge, tracker, described.camera)
+        return ImageObserver(camera, described.target)
+    return PoseObserver(TrackerPoses(bridge, tracker, body_names))
 
 
 async def with_retries(
@@ -376,16 +486,22 @@ async def with_retries(
 
 
 __all__ = [
+    "CAPTURE_IMAGE_KEY",
+    "GET_TARGET_KEY",
     "MOVE_POLL_SECONDS",
+    "SDK_NOT_IMPLEMENTED_PREFIX",
     "Bridge",
     "DirectCamera",
-    "JointTarget",
     "LoopThread",
     "TrackerCamera",
+    "TrackerPoses",
     "TrackerTarget",
     "ViamRobot",
     "describe_tracker",
     "is_connection_error",
+    "is_unimplemented",
     "one_line",
+    "tracked_body_pose",
+    "tracker_observer",
     "with_retries",
 ]

@@ -21,9 +21,9 @@ from viam.services.motion import Motion
 from viam_sim import SimCameraResource, component_config, make_cell
 
 import handeye.cli.main as cli_main
-import handeye.viam.backend as backend
-from handeye.viam.service import CameraCalibration
-from handeye.viam.touch import TouchOptions, TouchTest, advanced, pretouch_pose
+import handeye.viam.client.connection as connection
+from handeye.viam.client.touch import TouchOptions, TouchTest, advanced, pretouch_pose
+from handeye.viam.module.service import CameraCalibration
 
 PROBE_MM = 113.0
 OFFSET_MM = 30.0
@@ -239,7 +239,7 @@ def test_touch_test_command_prints_json(monkeypatch, capsys):
     async def fake_connect(connection: Any) -> FakeMachine:
         return machine
 
-    monkeypatch.setattr(backend, "connect", fake_connect)
+    monkeypatch.setattr(connection, "connect", fake_connect)
     monkeypatch.setenv("VIAM_MACHINE_ADDRESS", "machine.local")
     argv = [
         "-q",
@@ -286,7 +286,7 @@ def test_touch_test_command_rejects_a_count_mismatch(monkeypatch, capsys):
     async def fake_connect(connection: Any) -> FakeMachine:
         return machine
 
-    monkeypatch.setattr(backend, "connect", fake_connect)
+    monkeypatch.setattr(connection, "connect", fake_connect)
     monkeypatch.setenv("VIAM_MACHINE_ADDRESS", "machine.local")
     argv = [
         "-q",
@@ -350,7 +350,7 @@ def test_capture_intrinsics_captures_saves_and_calibrates(tmp_path, monkeypatch,
     async def fake_connect(connection: Any) -> FakeMachine:
         return machine
 
-    monkeypatch.setattr(backend, "connect", fake_connect)
+    monkeypatch.setattr(connection, "connect", fake_connect)
     monkeypatch.setenv("VIAM_MACHINE_ADDRESS", "machine.local")
     out = tmp_path / "shots"
     argv = [
@@ -383,7 +383,7 @@ def test_capture_intrinsics_captures_saves_and_calibrates(tmp_path, monkeypatch,
     async def fake_connect2(connection: Any) -> FakeMachine:
         return machine2
 
-    monkeypatch.setattr(backend, "connect", fake_connect2)
+    monkeypatch.setattr(connection, "connect", fake_connect2)
     assert (
         cli_main.main(
             [
@@ -423,7 +423,7 @@ def test_capture_intrinsics_reports_user_errors(argv, message, monkeypatch, caps
     async def fake_connect(connection: Any) -> FakeMachine:
         return machine
 
-    monkeypatch.setattr(backend, "connect", fake_connect)
+    monkeypatch.setattr(connection, "connect", fake_connect)
     monkeypatch.setenv("VIAM_MACHINE_ADDRESS", "machine.local")
     assert cli_main.main(["-q", "capture-intrinsics", *argv]) == 1
     assert message in capsys.readouterr().err
@@ -437,7 +437,7 @@ def test_capture_intrinsics_reports_a_failed_calibration(tmp_path, monkeypatch, 
     async def fake_connect(connection: Any) -> FakeMachine:
         return machine
 
-    monkeypatch.setattr(backend, "connect", fake_connect)
+    monkeypatch.setattr(connection, "connect", fake_connect)
     monkeypatch.setenv("VIAM_MACHINE_ADDRESS", "machine.local")
     assert (
         cli_main.main(

@@ -18,6 +18,7 @@ from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from grpclib import GRPCError
 from viam.proto.module import ModuleServiceStub
@@ -147,7 +148,14 @@ def test_module_protocol_run_calibration_recovers_the_true_mount(setup: Setup) -
             # The session folder is a data set in the module's data directory.
             session = Path(result["session_dir"])
             assert session.parent == data_dir / "sessions"
-            assert len(load_dataset(session).frames) == 8
+            frames = load_dataset(session).frames
+            assert len(frames) == 8
+            # The arm's joints reached the module over gRPC in degrees; frames hold radians.
+            model = cell.scene.robot.model
+            for frame in frames:
+                assert frame.joints_rad is not None
+                fk = model.flange_pose(np.array(frame.joints_rad))
+                assert fk.is_close(frame.base_T_flange, rot_tol_rad=1e-6, trans_tol_m=1e-6)
             status = await client.get_status()
             assert status["state"] == "done"
             assert status["kept"] == 8.0  # a Struct carries every number as a float

@@ -19,7 +19,7 @@ from handeye.sim import make_sim_scene
 from handeye.targets import Charuco
 from handeye.units import m_from_mm
 from handeye.viam.convert import decode_base64_image, pose_from_viam
-from handeye.viam.service import CharucoTracker, ChessboardTracker
+from handeye.viam.module.service import CharucoTracker, ChessboardTracker
 
 API = "rdk:component:pose_tracker"
 

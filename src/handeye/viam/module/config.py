@@ -8,10 +8,14 @@ millimetres, `*_deg` degrees, `*_seconds` seconds, joint positions in radians.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import secrets
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum
+from types import MappingProxyType
 from typing import Any, TypeVar
 
 from viam.utils import struct_to_dict
@@ -21,14 +25,16 @@ from handeye.camera import CameraModel
 from handeye.errors import ConfigError, HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.io.options import bundle_options_from_values
-from handeye.io.pose_sampling import parse_pose_sampling
-from handeye.planning import PoseSamplingConfig
+from handeye.io.viam import parse_pose_sampling
+from handeye.planning import PoseSamplingConfig, sampled_plan
+from handeye.session import CaptureSettings, JointTarget, PlanEntry
 from handeye.setup import Setup
 from handeye.solvers.bundle import BundleOptions
 from handeye.solvers.results import Method
 from handeye.targets import Charuco, Chessboard, Target
 from handeye.units import m_from_mm
-from handeye.viam._attrs import (
+from handeye.viam.convert import KEYS_DIST, KEYS_K, dist_from_opencv5, pose_from_viam
+from handeye.viam.module._attrs import (
     as_config_error,
     boolean,
     count_pair,
@@ -39,7 +45,6 @@ from handeye.viam._attrs import (
     optional_string,
     string,
 )
-from handeye.viam.convert import KEYS_DIST, KEYS_K, dist_from_opencv5, pose_from_viam
 
 C = TypeVar("C", bound="AdapterConfig")
 
@@ -107,6 +112,28 @@ class AdapterConfig(ABC):
 # ---- trackers ------------------------------------------------------------------------------
 
 
+def _intrinsics_block(
+    block: Mapping[str, Any], name: str, keys: Sequence[str], unit: str
+) -> Mapping[str, Any]:
+    """One of `camera_intrinsics.K` / `.dist`, every key a number (the reference messages)."""
+    values = block.get(name)
+    names = "{" + ", ".join(keys) + "}"
+    if not isinstance(values, Mapping):
+        msg = f"Missing required {name} for camera intrinsics. Expected {names}{unit}, got {values!r}."
+        raise ConfigError(msg)
+    for key in keys:
+        if values.get(key) is None:
+            msg = (
+                f"Missing required key {key} for {name} camera intrinsics. Expected a "
+                f"number{unit}, got none."
+            )
+            raise ConfigError(msg)
+        if not is_number(values[key]):
+            msg = f"'camera_intrinsics.{name}.{key}' must be a number{unit}, got {values[key]!r}"
+            raise ConfigError(msg)
+    return values
+
+
 def _intrinsics(attrs: Mapping[str, Any]) -> tuple[float, ...] | None:
     """`camera_intrinsics` -> (fx, fy, cx, cy, k1, k2, p1, p2, k3), validated."""
     block = attrs.get("camera_intrinsics")
@@ -118,32 +145,12 @@ def _intrinsics(attrs: Mapping[str, Any]) -> tuple[float, ...] | None:
             f"{{k1, k2, k3, p1, p2}}, got {block!r}"
         )
         raise ConfigError(msg)
-    k = block.get("K")
-    if not isinstance(k, Mapping):
-        msg = f"Missing required K for camera intrinsics. Expected {{fx, fy, cx, cy}} (pixels), got {k!r}."
-        raise ConfigError(msg)
-    for key in KEYS_K:
-        if k.get(key) is None:
-            msg = f"Missing required key {key} for K camera intrinsics. Expected a number (pixels), got none."
-            raise ConfigError(msg)
-        if not is_number(k[key]):
-            msg = f"'camera_intrinsics.K.{key}' must be a number (pixels), got {k[key]!r}"
-            raise ConfigError(msg)
+    k = _intrinsics_block(block, "K", KEYS_K, " (pixels)")
     for key in ("fx", "fy"):
         if float(k[key]) <= 0.0:
             msg = f"'camera_intrinsics.K.{key}' must be > 0 (pixels), got {k[key]!r}"
             raise ConfigError(msg)
-    dist = block.get("dist")
-    if not isinstance(dist, Mapping):
-        msg = f"Missing required dist for camera intrinsics. Expected {{k1, k2, k3, p1, p2}}, got {dist!r}."
-        raise ConfigError(msg)
-    for key in KEYS_DIST:
-        if dist.get(key) is None:
-            msg = f"Missing required key {key} for dist camera intrinsics. Expected a number, got none."
-            raise ConfigError(msg)
-        if not is_number(dist[key]):
-            msg = f"'camera_intrinsics.dist.{key}' must be a number, got {dist[key]!r}"
-            raise ConfigError(msg)
+    dist = _intrinsics_block(block, "dist", KEYS_DIST, "")
     return tuple(float(k[key]) for key in KEYS_K) + tuple(
         float(dist[key]) for key in ("k1", "k2", "p1", "p2", "k3")
     )
@@ -378,6 +385,111 @@ def _poses(value: Any) -> tuple[Pose, ...]:
     return tuple(out)
 
 
+def _pose_selection(a: Mapping[str, Any]) -> PoseSelection:
+    value = a.get("pose_selection", PoseSelection.MANUAL.value)
+    try:
+        return PoseSelection(value)
+    except ValueError:
+        msg = f"'{value}' is not a valid pose_selection; must be one of {POSE_SELECTIONS}."
+        raise ConfigError(msg) from None
+
+
+def _sampling(a: Mapping[str, Any], selection: PoseSelection) -> PoseSamplingConfig | None:
+    if selection is not PoseSelection.AUTO:
+        return None
+    block = a.get("pose_sampling")
+    if not isinstance(block, Mapping):
+        msg = (
+            "'pose_sampling' must be provided as a dict when pose_selection='auto'. "
+            f"Got {block!r:.80}."
+        )
+        raise ConfigError(msg)
+    return parse_pose_sampling(block)
+
+
+def _positions(
+    a: Mapping[str, Any], selection: PoseSelection
+) -> tuple[tuple[tuple[float, ...], ...], tuple[Pose, ...]]:
+    joints = () if a.get("joint_positions") is None else _joint_positions(a["joint_positions"])
+    poses = () if a.get("poses") is None else _poses(a["poses"])
+    if selection is PoseSelection.MANUAL and not joints and not poses:
+        given = a.get("joint_positions") is None and a.get("poses") is None
+        msg = (
+            "Must provide either joint_positions or poses attribute (or set "
+            f"pose_selection='auto'). Got {'none' if given else 'empty lists'}."
+        )
+        raise ConfigError(msg)
+    return joints, poses
+
+
+def _choices(a: Mapping[str, Any]) -> tuple[Setup, Method, Solver, BundleOptions]:
+    """`calibration_type`, `method`, `solver` and the bundle options (in the module's order)."""
+    calib = a.get("calibration_type")
+    if calib is None:
+        name = "calibration_type"
+        raise missing(name, expected="'eye-in-hand' or 'eye-to-hand'")
+    if calib not in CALIBRATION_TYPES:
+        msg = (
+            f"{calib} is not an available calibration. Expected one of "
+            f"{list(CALIBRATION_TYPES)} for 'calibration_type', got {calib!r}."
+        )
+        raise ConfigError(msg)
+    method = a.get("method")
+    if method not in METHODS:
+        msg = (
+            f"{method} is not an available method for calibration. Expected one of "
+            f"{list(METHODS)} for 'method', got {method!r}."
+        )
+        raise ConfigError(msg)
+    solver = a.get("solver", Solver.OPENCV.value)
+    if solver not in SOLVERS:
+        msg = f"'{solver}' is not a valid solver; must be one of {SOLVERS}."
+        raise ConfigError(msg)
+    try:
+        bundle = bundle_options_from_values(a, name=lambda key: f"'{key}'")
+    except InvalidInputError as err:
+        raise ConfigError(str(err)) from None
+    return Setup(calib), Method.parse(method), Solver(solver), bundle
+
+
+def _motion(a: Mapping[str, Any], selection: PoseSelection) -> tuple[str | None, bool]:
+    motion = optional_string(a, "motion", what="the motion service's name")
+    use_motion = boolean(a, "use_motion_service_for_poses", default=False)
+    if use_motion and motion is None:
+        msg = (
+            "'use_motion_service_for_poses' is set to true but 'motion' is not configured. "
+            "Either set 'use_motion_service_for_poses' to false or provide a 'motion' "
+            "service name."
+        )
+        raise ConfigError(msg)
+    if selection is PoseSelection.AUTO and motion is None:
+        msg = (
+            "'pose_selection=\"auto\"' requires a 'motion' service for reachability "
+            "validation. Got no 'motion'."
+        )
+        raise ConfigError(msg)
+    return motion, use_motion
+
+
+def _timing(a: Mapping[str, Any]) -> tuple[float, int, float]:
+    sleep = number(a, "sleep_seconds", default=DEFAULT_SLEEP_SECONDS, minimum=0.0, unit="seconds")
+    retries = integer(
+        a,
+        "camera_retry_attempts",
+        default=DEFAULT_CAMERA_RETRY_ATTEMPTS,
+        minimum=1,
+        what="tries per pose",
+    )
+    retry_sleep = number(
+        a,
+        "camera_retry_sleep_seconds",
+        default=DEFAULT_CAMERA_RETRY_SLEEP_SECONDS,
+        minimum=0.0,
+        unit="seconds",
+    )
+    return sleep, retries, retry_sleep
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class HandEyeConfig(AdapterConfig):
     """`handeye:calibration:hand_eye_calibration` attributes.
@@ -402,6 +514,7 @@ class HandEyeConfig(AdapterConfig):
         use_motion_service_for_poses: Read the achieved pose with `motion.get_pose`.
         camera_retry_attempts: Tries of each observation before a pose is skipped.
         camera_retry_sleep_seconds: Wait between those tries, seconds.
+        attributes: The attributes as given (plain JSON), recorded in session folders.
     """
 
     arm_name: str
@@ -421,116 +534,31 @@ class HandEyeConfig(AdapterConfig):
     use_motion_service_for_poses: bool
     camera_retry_attempts: int
     camera_retry_sleep_seconds: float
+    attributes: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def from_attributes(cls, attributes: Mapping[str, Any]) -> HandEyeConfig:
         """Parse the hand-eye service's attributes (checks in the reference module's order)."""
         a = attributes
         arm = string(a, "arm_name", what="the arm component's name")
-        selection_value = a.get("pose_selection", PoseSelection.MANUAL.value)
-        try:
-            selection = PoseSelection(selection_value)
-        except ValueError:
-            msg = (
-                f"'{selection_value}' is not a valid pose_selection; must be one of "
-                f"{POSE_SELECTIONS}."
-            )
-            raise ConfigError(msg) from None
-        sampling: PoseSamplingConfig | None = None
-        block = a.get("pose_sampling")
-        if selection is PoseSelection.AUTO:
-            if not isinstance(block, Mapping):
-                msg = (
-                    "'pose_sampling' must be provided as a dict when pose_selection='auto'. "
-                    f"Got {block!r:.80}."
-                )
-                raise ConfigError(msg)
-            sampling = parse_pose_sampling(block)
-        joints: tuple[tuple[float, ...], ...] = ()
-        poses: tuple[Pose, ...] = ()
-        if a.get("joint_positions") is not None:
-            joints = _joint_positions(a["joint_positions"])
-        if a.get("poses") is not None:
-            poses = _poses(a["poses"])
-        if selection is PoseSelection.MANUAL and not joints and not poses:
-            got = (
-                "none"
-                if a.get("joint_positions") is None and a.get("poses") is None
-                else "empty lists"
-            )
-            msg = (
-                "Must provide either joint_positions or poses attribute (or set "
-                f"pose_selection='auto'). Got {got}."
-            )
-            raise ConfigError(msg)
+        selection = _pose_selection(a)
+        sampling = _sampling(a, selection)
+        joints, poses = _positions(a, selection)
         tracker = string(a, "pose_tracker", what="the pose tracker component's name")
-        calib = a.get("calibration_type")
-        if calib is None:
-            name = "calibration_type"
-            raise missing(name, expected="'eye-in-hand' or 'eye-to-hand'")
-        if calib not in CALIBRATION_TYPES:
-            msg = (
-                f"{calib} is not an available calibration. Expected one of "
-                f"{list(CALIBRATION_TYPES)} for 'calibration_type', got {calib!r}."
-            )
-            raise ConfigError(msg)
-        method_value = a.get("method")
-        if method_value not in METHODS:
-            msg = (
-                f"{method_value} is not an available method for calibration. Expected one of "
-                f"{list(METHODS)} for 'method', got {method_value!r}."
-            )
-            raise ConfigError(msg)
-        solver_value = a.get("solver", Solver.OPENCV.value)
-        if solver_value not in SOLVERS:
-            msg = f"'{solver_value}' is not a valid solver; must be one of {SOLVERS}."
-            raise ConfigError(msg)
-        try:
-            bundle = bundle_options_from_values(a, name=lambda key: f"'{key}'")
-        except InvalidInputError as err:
-            raise ConfigError(str(err)) from None
+        setup, method, solver, bundle = _choices(a)
         body = a.get("body_name")
         if body is not None and not isinstance(body, str):
             msg = f"'body_name' must be a string, got {type(body)} ({body!r})"
             raise ConfigError(msg)
-        motion = optional_string(a, "motion", what="the motion service's name")
-        use_motion = boolean(a, "use_motion_service_for_poses", default=False)
-        if use_motion and motion is None:
-            msg = (
-                "'use_motion_service_for_poses' is set to true but 'motion' is not configured. "
-                "Either set 'use_motion_service_for_poses' to false or provide a 'motion' "
-                "service name."
-            )
-            raise ConfigError(msg)
-        if selection is PoseSelection.AUTO and motion is None:
-            msg = (
-                "'pose_selection=\"auto\"' requires a 'motion' service for reachability "
-                "validation. Got no 'motion'."
-            )
-            raise ConfigError(msg)
-        sleep = number(
-            a, "sleep_seconds", default=DEFAULT_SLEEP_SECONDS, minimum=0.0, unit="seconds"
-        )
-        retries = integer(
-            a,
-            "camera_retry_attempts",
-            default=DEFAULT_CAMERA_RETRY_ATTEMPTS,
-            minimum=1,
-            what="tries per pose",
-        )
-        retry_sleep = number(
-            a,
-            "camera_retry_sleep_seconds",
-            default=DEFAULT_CAMERA_RETRY_SLEEP_SECONDS,
-            minimum=0.0,
-            unit="seconds",
-        )
+        motion, use_motion = _motion(a, selection)
+        sleep, retries, retry_sleep = _timing(a)
+        block = a.get("pose_sampling")
         return cls(
             arm_name=arm,
             pose_tracker=tracker,
-            calibration_type=Setup(calib),
-            method=Method.parse(method_value),
-            solver=Solver(solver_value),
+            calibration_type=setup,
+            method=method,
+            solver=solver,
             bundle=bundle,
             pose_selection=selection,
             joint_positions=joints,
@@ -543,7 +571,19 @@ class HandEyeConfig(AdapterConfig):
             use_motion_service_for_poses=use_motion,
             camera_retry_attempts=retries,
             camera_retry_sleep_seconds=retry_sleep,
+            attributes=MappingProxyType(copy.deepcopy(dict(a))),
         )
+
+    def seeded(self) -> HandEyeConfig:
+        """This configuration with a fixed `pose_sampling.seed` (auto mode without one).
+
+        A session records the seeded attributes, so that a resumed run samples the same plan.
+        """
+        if self.pose_sampling is None or self.pose_sampling.seed is not None:
+            return self
+        attrs = copy.deepcopy(dict(self.attributes))
+        attrs["pose_sampling"] = {**attrs["pose_sampling"], "seed": secrets.randbelow(2**31)}
+        return HandEyeConfig.from_attributes(attrs)
 
     def dependencies(self) -> tuple[list[str], list[str]]:
         """Required: the arm and the pose tracker; optional: the motion service."""
@@ -553,6 +593,15 @@ class HandEyeConfig(AdapterConfig):
     def calibration_options(self) -> CalibrationOptions:
         """What `run_calibration` solves with (the same options as `handeye solve`)."""
         return CalibrationOptions(solver=self.solver, method=self.method, bundle=self.bundle)
+
+    @property
+    def capture_settings(self) -> CaptureSettings:
+        """Settling and camera retries of the capture engine."""
+        return CaptureSettings(
+            settle_s=self.sleep_seconds,
+            camera_retries=self.camera_retry_attempts - 1,
+            retry_sleep_s=self.camera_retry_sleep_seconds,
+        )
 
     @property
     def method_name(self) -> str:
@@ -565,9 +614,72 @@ class HandEyeConfig(AdapterConfig):
         return [self.body_name] if self.body_name else []
 
     @property
-    def positions(self) -> Sequence[Pose] | Sequence[tuple[float, ...]]:
+    def positions(self) -> tuple[PlanEntry, ...]:
         """Manual-mode positions: the poses if configured, else the joint positions."""
-        return self.poses if self.poses else self.joint_positions
+        if self.poses:
+            return self.poses
+        return tuple(JointTarget(joints) for joints in self.joint_positions)
+
+    def plan(self) -> Iterable[PlanEntry]:
+        """The plan: the manual positions, or the seeded sampler's draws (auto)."""
+        if self.pose_sampling is not None:
+            return sampled_plan(self.pose_sampling)
+        return self.positions
+
+    @property
+    def n_poses(self) -> int:
+        """Frames wanted: every manual position, or `pose_sampling.n_poses`."""
+        if self.pose_sampling is not None:
+            return self.pose_sampling.n_poses
+        return len(self.positions)
+
+    @property
+    def max_attempts(self) -> int:
+        """Plan entries to try: every manual position, or `pose_sampling.max_attempts`."""
+        if self.pose_sampling is not None:
+            return self.pose_sampling.max_attempts
+        return len(self.positions)
+
+
+# ---- session folders ---------------------------------------------------------------------
+
+SESSION_BACKEND = "viam"
+"""`meta.backend` of a session captured on a Viam machine (by the module or by the CLI)."""
+
+SESSION_META_VERSION = 1
+
+
+def session_meta(attributes: Mapping[str, Any], *, address: str | None) -> dict[str, Any]:
+    """The `session.json` meta block that re-creates a Viam capture (never an API key).
+
+    Args:
+        attributes: The hand-eye attributes (plus a CONFIG.json's image source), as given.
+        address: The machine address the CLI connected to (None: the module's own machine).
+    """
+    from handeye.files import jsonable
+
+    block = {"version": SESSION_META_VERSION, "config": jsonable(attributes), "address": address}
+    return {"backend": SESSION_BACKEND, SESSION_BACKEND: block}
+
+
+def attributes_from_session_meta(meta: Mapping[str, Any], *, where: str) -> dict[str, Any]:
+    """The attributes a Viam session recorded (`session_meta`'s inverse).
+
+    Raises:
+        InvalidInputError: If the block is missing or of another version.
+    """
+    block = meta.get(SESSION_BACKEND)
+    if not isinstance(block, Mapping) or block.get("version") != SESSION_META_VERSION:
+        msg = (
+            f"{where}: meta.viam: expected a Viam block of version {SESSION_META_VERSION}, "
+            f"got {block!r:.80}"
+        )
+        raise InvalidInputError(msg)
+    config = block.get("config")
+    if not isinstance(config, Mapping):
+        msg = f"{where}: meta.viam.config: expected the attributes, got {config!r:.80}"
+        raise InvalidInputError(msg)
+    return copy.deepcopy(dict(config))
 
 
 __all__ = [
@@ -578,6 +690,8 @@ __all__ = [
     "DEFAULT_SLEEP_SECONDS",
     "METHODS",
     "POSE_SELECTIONS",
+    "SESSION_BACKEND",
+    "SESSION_META_VERSION",
     "SOLVERS",
     "AdapterConfig",
     "CameraCalibrationConfig",
@@ -586,4 +700,6 @@ __all__ = [
     "HandEyeConfig",
     "PoseSelection",
     "TrackerConfig",
+    "attributes_from_session_meta",
+    "session_meta",
 ]

@@ -10,7 +10,7 @@
 Each class parses its attributes once with its `AdapterConfig` (`validate_config` returns
 the dependencies, `new` builds a configured resource: SDK 0.85 no longer calls
 `reconfigure`, and a changed configuration makes the module re-create the resource).
-Behaviour lives in `_tracker`, `_handeye` and `_camcal`.
+Behaviour lives in `tracker`, `hand_eye` and `camcal`.
 """
 
 from __future__ import annotations
@@ -28,15 +28,15 @@ from viam.resource.types import Model, ModelFamily
 from viam.services.generic import Generic
 
 from handeye.files import jsonable
-from handeye.viam._camcal import calibrate_command
-from handeye.viam._handeye import HandEyeLogic
-from handeye.viam._tracker import CharucoLogic, TrackerLogic
-from handeye.viam.config import (
+from handeye.viam.module.camcal import calibrate_command
+from handeye.viam.module.config import (
     CameraCalibrationConfig,
     CharucoConfig,
     ChessboardConfig,
     HandEyeConfig,
 )
+from handeye.viam.module.hand_eye import HandEyeLogic
+from handeye.viam.module.tracker import CharucoLogic, TrackerLogic
 
 FAMILY = ModelFamily("handeye", "calibration")
 """Namespace `handeye`, family `calibration`."""
@@ -108,7 +108,7 @@ class HandEyeCalibration(HandEyeLogic, Generic, EasyResource):  # type: ignore[m
         timeout: float | None = None,
         **kwargs: Any,
     ) -> Mapping[str, Any]:
-        """Run one of the service's commands (see `handeye.viam._handeye`)."""
+        """Run one of the service's commands (see `handeye.viam.module.hand_eye`)."""
         return await self.handle(command)
 
     async def get_status(self, *, timeout: float | None = None, **kwargs: Any) -> Mapping[str, Any]:

@@ -10,7 +10,7 @@ import pytest
 
 from handeye.errors import ConfigError
 from handeye.geometry import Pose, matrix_from_orientation_vector
-from handeye.io.pose_sampling import generate_poses, parse_pose_sampling, pose_to_viam_dict
+from handeye.io.viam import generate_poses, parse_pose_sampling, pose_to_viam_dict
 
 BLOCK: dict[str, Any] = {
     "workspace_bounds": {

@@ -10,12 +10,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-from viam.components.pose_tracker import PoseTracker
-from viam.resource.easy_resource import stub_model
 from viam_sim import (
     ARM,
     MOTION,
     TRACKER,
+    ForeignTracker,
     SimCell,
     component_config,
     frame_pose,
@@ -29,9 +28,9 @@ from handeye.dataset import load_dataset
 from handeye.errors import ConfigError, HandEyeError, SolverError
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.viam._run import RESULT_FILE, CalibrationCancelledError
 from handeye.viam.convert import pose_to_viam, viam_pose_dict
-from handeye.viam.service import ChessboardTracker, HandEyeCalibration
+from handeye.viam.module.run import RESULT_FILE, CalibrationCancelledError
+from handeye.viam.module.service import ChessboardTracker, HandEyeCalibration
 
 MODEL = "handeye:calibration:hand_eye_calibration"
 FAR_POSE = {"x": 5000, "y": 0, "z": 0, "o_x": 0, "o_y": 0, "o_z": 1, "theta": 0}
@@ -335,23 +334,6 @@ def test_hand_eye_session_folder_solves_offline(eye_in_hand, capsys, monkeypatch
 # ---- pose trackers that report poses only -------------------------------------------------------
 
 
-@stub_model
-class ForeignTracker(PoseTracker):
-    """A pose tracker of another module: `get_poses` only (like an AprilTag tracker)."""
-
-    def __init__(self, name: str, inner: ChessboardTracker) -> None:
-        super().__init__(name)
-        self.inner = inner
-
-    async def get_poses(
-        self, body_names: list[str], *, extra: Any = None, timeout: Any = None, **kwargs: Any
-    ) -> Any:
-        return await self.inner.get_poses(body_names)
-
-    async def do_command(self, command: Any, *, timeout: Any = None, **kwargs: Any) -> Any:
-        raise NotImplementedError
-
-
 def test_hand_eye_run_with_a_pose_only_tracker(eye_in_hand):
     foreign = ForeignTracker(TRACKER, _tracker(eye_in_hand))
     result = _run(_service(eye_in_hand, tracker=foreign, body_name="corner_0"))
@@ -383,6 +365,72 @@ def test_hand_eye_pose_only_skip_message_names_the_bodies(eye_in_hand):
         "more than 1 body detected was returned from the pose tracker"
         in service.status.last_skip["detail"]
     )
+
+
+# ---- joints and resume -------------------------------------------------------------------
+
+
+def test_hand_eye_run_records_the_arm_joints_and_a_resumable_session(eye_in_hand):
+    from handeye.session import load_session
+
+    cell = eye_in_hand
+    result = _run(_service(cell, motion=MOTION))
+    folder = Path(result["session_dir"])
+    frames = load_dataset(folder).frames
+    # SimArm reports degrees (as Viam does); the frames hold radians, one value per joint.
+    model = cell.scene.robot.model
+    for frame in frames:
+        assert frame.joints_rad is not None
+        assert len(frame.joints_rad) == 6
+        fk = model.flange_pose(np.array(frame.joints_rad))
+        assert fk.is_close(frame.base_T_flange, rot_tol_rad=1e-9, trans_tol_m=1e-9)
+    meta = load_session(folder).meta
+    assert meta["backend"] == "viam"
+    assert meta["viam"]["config"]["arm_name"] == ARM
+    assert meta["viam"]["config"]["pose_tracker"] == TRACKER
+
+
+def test_hand_eye_run_resumes_an_interrupted_session(eye_in_hand, monkeypatch, data_dir):
+    from handeye.viam.devices import ViamRobot
+
+    cell = eye_in_hand
+    real = ViamRobot.move_to_pose
+    calls = {"n": 0}
+
+    def dropped(self: ViamRobot, pose: Pose) -> None:
+        calls["n"] += 1
+        if calls["n"] == 4:
+            msg = "machine connection lost"
+            raise ConnectionError(msg)
+        real(self, pose)
+
+    monkeypatch.setattr(ViamRobot, "move_to_pose", dropped)
+    service = _service(cell, motion=MOTION, solver="bundle")
+    with pytest.raises(ConnectionError, match="connection lost"):
+        _run(service)
+    status = _command(service, {"get_status": True})["get_status"]
+    folder = Path(status["session_dir"])
+    assert [f.meta["plan_index"] for f in load_dataset(folder).frames] == [0, 1, 2]
+
+    monkeypatch.setattr(ViamRobot, "move_to_pose", real)
+    moves_before = cell.motion.moves
+    reply = _command(service, {"run_calibration": {"resume": str(folder)}})["run_calibration"]
+    assert cell.motion.moves - moves_before == 5  # only the positions not yet taken
+    assert reply["session_dir"] == str(folder)
+    assert [f.meta["plan_index"] for f in load_dataset(folder).frames] == list(range(8))
+    trans_mm, rot_deg = _error(reply, cell.scene.mount)
+    assert trans_mm < 0.05
+    assert rot_deg < 0.02
+    with pytest.raises(ConfigError, match="'resume': expected a session folder below"):
+        _command(service, {"run_calibration": {"resume": str(data_dir.parent)}})
+    from viam.components.arm import Arm
+
+    deps = {**cell.dependencies(_tracker(cell)), Arm.get_resource_name("arm2"): cell.arm}
+    attributes = hand_eye_attributes(cell, motion=MOTION, arm_name="arm2")
+    config = component_config("hand-eye", "rdk:service:generic", MODEL, attributes)
+    other = HandEyeCalibration.new(config, deps)
+    with pytest.raises(ConfigError, match="expected a session of arm 'arm2'"):
+        _command(other, {"run_calibration": {"resume": str(folder)}})
 
 
 # ---- the other commands -----------------------------------------------------------------

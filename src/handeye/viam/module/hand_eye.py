@@ -4,6 +4,10 @@
 `compute_pose_diversity`, `generate_poses`, `get_current_arm_pose`, `move_arm_to_position`,
 `check_bodies`, `get_status`; `move_arm` and `auto_calibrate` raise NotImplementedError;
 anything else answers "unsupported key". Replies are plain JSON types.
+
+`run_calibration` takes any value (the reference module's `true`) for a new session, or
+`{"resume": SESSION_DIR}` to continue an interrupted one (a folder below the module's data
+directory, as `session_dir` reported it), with the configuration it was captured with.
 """
 
 from __future__ import annotations
@@ -12,23 +16,29 @@ import asyncio
 import threading
 import time
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from viam.components.arm import Arm
 from viam.components.pose_tracker import PoseTracker
 from viam.services.motion import Motion
 
-from handeye.calibration import Solver
 from handeye.errors import ConfigError, HandEyeError
 from handeye.files import jsonable
-from handeye.geometry import Pose
-from handeye.io.pose_sampling import generate_poses
 from handeye.io.quality_json import diversity_to_dict
+from handeye.io.viam import generate_poses
 from handeye.quality import compute_pose_diversity
-from handeye.viam._devices import Bridge, JointTarget, ViamRobot, describe_tracker, with_retries
-from handeye.viam._run import CaptureRun, RunStatus, new_session_folder
-from handeye.viam.config import HandEyeConfig
+from handeye.session import SESSION_FILE, load_session, move_to
 from handeye.viam.convert import pose_from_viam, viam_pose_dict
+from handeye.viam.devices import (
+    Bridge,
+    TrackerTarget,
+    ViamRobot,
+    describe_tracker,
+    with_retries,
+)
+from handeye.viam.module.config import HandEyeConfig, attributes_from_session_meta
+from handeye.viam.module.run import CaptureRun, RunStatus, data_directory, new_session_folder
 
 NO_BODIES = "No tracked bodies found in image"
 
@@ -94,8 +104,56 @@ class HandEyeLogic:
 
     # ---- run_calibration --------------------------------------------------------------------
 
-    async def run_calibration(self) -> dict[str, Any]:
+    async def _describe(self, settings: HandEyeConfig) -> TrackerTarget | None:
+        described = await with_retries(
+            lambda: describe_tracker(self.tracker),
+            attempts=settings.camera_retry_attempts,
+            sleep_s=settings.camera_retry_sleep_seconds,
+            what="pose tracker get_target",
+            logger=self.logger,
+        )
+        if described is None and settings.solver.needs_corners:
+            msg = (
+                f"solver '{settings.solver.value}' needs corner observations: expected "
+                f"'pose_tracker' {settings.pose_tracker!r} to be a handeye:calibration:"
+                "chessboard or charuco tracker, got one without them (use solver 'opencv' "
+                "or 'bundle')"
+            )
+            raise ConfigError(msg)
+        return described
+
+    def _resumed(self, value: Any) -> tuple[Path, HandEyeConfig] | None:
+        """The session folder and recorded configuration of `{"resume": DIR}`, else None.
+
+        Raises:
+            ConfigError: If the folder is not a session of this service's arm and tracker.
+        """
+        folder_value = value.get("resume") if isinstance(value, Mapping) else None
+        if folder_value is None:
+            return None
+        root = data_directory().resolve()
+        folder = Path(str(folder_value)).resolve()
+        if root not in folder.parents:
+            msg = f"'resume': expected a session folder below {root}, got {folder_value!r}"
+            raise ConfigError(msg)
+        meta = load_session(folder).meta
+        stored = HandEyeConfig.from_attributes(
+            attributes_from_session_meta(meta, where=str(folder / SESSION_FILE))
+        )
+        now = self.settings
+        if (stored.arm_name, stored.pose_tracker) != (now.arm_name, now.pose_tracker):
+            msg = (
+                f"'resume': expected a session of arm {now.arm_name!r} and pose tracker "
+                f"{now.pose_tracker!r}, got one of {stored.arm_name!r} and {stored.pose_tracker!r}"
+            )
+            raise ConfigError(msg)
+        return folder, stored
+
+    async def run_calibration(self, value: Any = True) -> dict[str, Any]:
         """Move through the poses, record the session folder, solve it.
+
+        Args:
+            value: The command's value: `{"resume": SESSION_DIR}` continues that session.
 
         Raises:
             HandEyeError: If a calibration is already running, the solver needs corners the
@@ -105,28 +163,12 @@ class HandEyeLogic:
             msg = "a calibration is already running; poll it with {'get_status': true}"
             raise HandEyeError(msg)
         self._running = True
-        settings = self.settings
         self.status = RunStatus(state="running", phase="starting", started_s=time.monotonic())
         try:
-            described = await with_retries(
-                lambda: describe_tracker(self.tracker),
-                attempts=settings.camera_retry_attempts,
-                sleep_s=settings.camera_retry_sleep_seconds,
-                what="pose tracker get_target",
-                logger=self.logger,
-            )
-            if described is None and settings.solver in (
-                Solver.HYBRID,
-                Solver.REPROJECTION,
-            ):
-                msg = (
-                    f"solver '{settings.solver.value}' needs corner observations: expected "
-                    f"'pose_tracker' {settings.pose_tracker!r} to be a handeye:calibration:"
-                    "chessboard or charuco tracker, got one without them (use solver 'opencv' "
-                    "or 'bundle')"
-                )
-                raise ConfigError(msg)
-            folder = new_session_folder(self.name)
+            resumed = self._resumed(value)
+            settings = self.settings.seeded() if resumed is None else resumed[1]
+            described = await self._describe(settings)
+            folder = new_session_folder(self.name) if resumed is None else resumed[0]
             self.status.update(session_dir=str(folder))
             self.logger.info("calibration session %s (%s)", folder, settings.solver.value)
             bridge = Bridge(asyncio.get_running_loop())
@@ -140,6 +182,7 @@ class HandEyeLogic:
                 status=self.status,
                 logger=self.logger,
                 cancel=self._cancel,
+                resume=resumed is not None,
             )
             reply = await asyncio.to_thread(run.run)
         except Exception as err:
@@ -216,12 +259,8 @@ class HandEyeLogic:
 
     async def _move_to_position(self, value: Any) -> Any:
         settings = self.settings
-        if settings.poses:
-            positions: list[Pose] = list(settings.poses)
-            kind = "pose"
-        else:
-            positions = [JointTarget.of(j) for j in settings.joint_positions]
-            kind = "joint position"
+        positions = settings.positions
+        kind = "pose" if settings.poses else "joint position"
         if (
             isinstance(value, bool)
             or not isinstance(value, int | float)
@@ -232,7 +271,7 @@ class HandEyeLogic:
         if index < 0 or index >= len(positions):
             return f"{kind} {index} invalid since there are only {len(positions)} {kind}s"
         robot = self._robot(Bridge(asyncio.get_running_loop()))
-        await asyncio.to_thread(robot.move_to_pose, positions[index])
+        await asyncio.to_thread(move_to, robot, positions[index])
         if settings.sleep_seconds > 0:
             await asyncio.sleep(settings.sleep_seconds)
         count = await self._count_bodies()
@@ -243,7 +282,7 @@ class HandEyeLogic:
         reply: dict[str, Any] = {}
         for key, value in command.items():
             if key == "run_calibration":
-                reply[key] = await self.run_calibration()
+                reply[key] = await self.run_calibration(value)
             elif key == "compute_pose_diversity":
                 reply[key] = self._diversity(value)
             elif key == "generate_poses":

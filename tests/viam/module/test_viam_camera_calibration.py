@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from viam_sim import component_config, make_cell
 
-from handeye.viam.service import CameraCalibration
+from handeye.viam.module.service import CameraCalibration
 
 MODEL = "handeye:calibration:camera_calibration"
 

@@ -1,0 +1,341 @@
+"""One `run_calibration`: capture a session folder with the capture engine, solve it, reply.
+
+Runs in a worker thread (the service awaits it with `asyncio.to_thread`); robot and camera
+calls go to the event loop through a `Bridge`. The capture is `handeye.session`'s engine:
+with a handeye pose tracker it observes the tracker's images (the folder is then a complete
+data set with images, re-solvable offline with `handeye solve FOLDER`); with another pose
+tracker (e.g. AprilTags) each kept frame stores the tracked body's pose (`camera_T_target`).
+Every frame records the arm's end-effector pose and its joint positions. The folder is a
+session folder like the CLI's: `handeye calibrate --resume FOLDER` continues it from a
+workstation, and `{"run_calibration": {"resume": FOLDER}}` continues it on the machine.
+
+Conventions:
+    The reply keeps the reference module's keys and units: `frame` in millimetres and an
+    orientation vector in degrees, residuals in mm / degrees with 1-based `pose_index` over
+    the frames used, `std` (solvers with a covariance: hybrid, reprojection, bundle) 1-sigma
+    per axis of the mount's parent frame in mm / degrees.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import tempfile
+import threading
+import time
+import uuid
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from handeye.calibration import MIN_FRAMES, Calibration, calibrate_dataset
+from handeye.dataset import load_dataset
+from handeye.errors import HandEyeError, SolverError
+from handeye.files import atomic_write_text, jsonable
+from handeye.io.quality_json import residuals_to_dict
+from handeye.io.results import calibration_document
+from handeye.io.viam import viam_frame
+from handeye.session import (
+    PlanEntry,
+    SessionProgress,
+    SessionResult,
+    resume_session,
+    run_session,
+)
+from handeye.setup import Setup
+from handeye.solvers.bundle import BundleResult
+from handeye.viam.devices import Bridge, TrackerTarget, ViamRobot, tracker_observer
+from handeye.viam.module.config import HandEyeConfig, PoseSelection, session_meta
+
+DATA_ENV = "VIAM_MODULE_DATA"
+"""viam-server's per-module data directory (sessions are written below it)."""
+
+RESULT_FILE = "calibration.json"
+"""The `run_calibration` reply, written into the session folder."""
+
+
+class CalibrationCancelledError(HandEyeError):
+    """The service was closed or reconfigured while a calibration was running."""
+
+
+def data_directory() -> Path:
+    """`$VIAM_MODULE_DATA/sessions`, else `<tmp>/handeye-viam/sessions`."""
+    root = os.environ.get(DATA_ENV)
+    base = Path(root) if root else Path(tempfile.gettempdir()) / "handeye-viam"
+    return base / "sessions"
+
+
+def new_session_folder(service_name: str) -> Path:
+    """A fresh folder for one run: `<data>/sessions/<service>-<UTC time>-<id>`."""
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in service_name) or "hand-eye"
+    folder = data_directory() / f"{safe}-{stamp}-{uuid.uuid4().hex[:6]}"
+    folder.mkdir(parents=True, exist_ok=False)
+    return folder
+
+
+# ---- progress -------------------------------------------------------------------------------
+
+
+@dataclass(slots=True)
+class RunStatus:
+    """Progress of the current (or last) run, shared between the worker and `get_status`."""
+
+    state: str = "idle"
+    phase: str = ""
+    kept: int = 0
+    n_poses: int = 0
+    attempts: int = 0
+    max_attempts: int = 0
+    session_dir: str | None = None
+    error: str | None = None
+    started_s: float | None = None
+    finished_s: float | None = None
+    last_skip: dict[str, Any] | None = None
+    lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def update(self, **values: Any) -> None:
+        """Set fields atomically."""
+        with self.lock:
+            for key, value in values.items():
+                setattr(self, key, value)
+
+    def snapshot(self) -> dict[str, Any]:
+        """A JSON-able copy."""
+        with self.lock:
+            out = {
+                f.name: getattr(self, f.name)
+                for f in dataclasses.fields(self)
+                if f.name not in ("lock", "started_s", "finished_s")
+                and getattr(self, f.name) is not None
+            }
+            if self.started_s is not None:
+                end = self.finished_s if self.finished_s is not None else time.monotonic()
+                out["elapsed_seconds"] = end - self.started_s
+        return out
+
+
+# ---- one run ------------------------------------------------------------------------------
+
+
+class CaptureRun:
+    """The thread-side work of one run (capture, solve, reply).
+
+    Args:
+        config: The (seeded) configuration the session is captured with.
+        bridge: Runs the async client calls.
+        robot: The arm.
+        tracker: The pose tracker resource.
+        described: What a handeye tracker reported (`get_target`), None for another tracker.
+        folder: The session folder (new and empty, or the session to continue).
+        status: Shared progress.
+        logger: The service's logger.
+        cancel: Set when the service closes.
+        resume: Continue the session in `folder` instead of starting one.
+        sleep: Sleep function (settling, camera retries).
+    """
+
+    def __init__(
+        self,
+        *,
+        config: HandEyeConfig,
+        bridge: Bridge,
+        robot: ViamRobot,
+        tracker: Any,
+        described: TrackerTarget | None,
+        folder: Path,
+        status: RunStatus,
+        logger: Any,
+        cancel: threading.Event,
+        resume: bool = False,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        self.config = config
+        self.bridge = bridge
+        self.robot = robot
+        self.tracker = tracker
+        self.described = described
+        self.folder = folder
+        self.status = status
+        self.logger = logger
+        self.cancel = cancel
+        self.resume = resume
+        self.sleep = sleep
+
+    def _check_cancel(self) -> None:
+        if self.cancel.is_set():
+            msg = f"calibration cancelled (service closed or reconfigured); kept frames are in {self.folder}"
+            raise CalibrationCancelledError(msg)
+
+    def _progress(self, progress: SessionProgress) -> None:
+        attempt = progress.attempt
+        values: dict[str, Any] = {
+            "kept": progress.kept,
+            "n_poses": progress.total,
+            "attempts": progress.attempts,
+            "max_attempts": progress.max_attempts or 0,
+        }
+        if attempt is not None and attempt.reason is not None:
+            values["last_skip"] = {
+                "position": attempt.plan_index + 1,
+                "reason": attempt.reason.value,
+                "detail": attempt.detail,
+            }
+            self.logger.info(
+                "position %d skipped (%s): %s",
+                attempt.plan_index + 1,
+                attempt.reason.value,
+                attempt.detail,
+            )
+        elif attempt is not None:
+            self.logger.info(
+                "position %d captured (%d/%d frames)",
+                attempt.plan_index + 1,
+                progress.kept,
+                progress.total,
+            )
+        self.status.update(**values)
+        self._check_cancel()
+
+    def _guarded(self, plan: Iterable[PlanEntry]) -> Iterator[PlanEntry]:
+        for entry in plan:
+            self._check_cancel()
+            yield entry
+
+    def capture(self) -> SessionResult:
+        """Walk the plan, keeping a frame wherever the target is seen."""
+        config = self.config
+        observer = tracker_observer(self.bridge, self.tracker, self.described, config.body_names)
+        plan = self._guarded(config.plan())
+        self.status.update(
+            phase="capturing", n_poses=config.n_poses, max_attempts=config.max_attempts
+        )
+        if self.resume:
+            return resume_session(
+                self.folder, self.robot, observer, plan, progress=self._progress, sleep=self.sleep
+            )
+        return run_session(
+            self.robot,
+            observer,
+            plan,
+            setup=config.calibration_type,
+            folder=self.folder,
+            n_poses=config.n_poses,
+            max_attempts=config.max_attempts,
+            settings=config.capture_settings,
+            progress=self._progress,
+            sleep=self.sleep,
+            meta=session_meta(config.attributes, address=None),
+            dataset_meta={"pose_tracker": config.pose_tracker},
+        )
+
+    # ---- solve ------------------------------------------------------------------------------
+
+    def solve(self, capture: SessionResult) -> Calibration:
+        """Solve the session folder with the configured solver.
+
+        Raises:
+            SolverError: With fewer than 3 kept frames (the reference module's message).
+        """
+        config = self.config
+        n_kept = len(capture.frames)
+        if n_kept < MIN_FRAMES:
+            reasons = "; ".join(
+                f"position {a.plan_index + 1}: {a.reason.value}"
+                for a in capture.skipped[-5:]
+                if a.reason is not None
+            )
+            if config.pose_selection is PoseSelection.AUTO:
+                msg = (
+                    f"auto sampling collected only {n_kept} reachable poses (need >= 3). "
+                    "Widen workspace_bounds or check look_at_point."
+                )
+            else:
+                msg = (
+                    f"not enough valid measurements collected. Got {n_kept}, need at "
+                    "least 3. Make sure the pose tracker can see exactly one target in each "
+                    "calibration position."
+                )
+            raise SolverError(msg + (f" ({reasons})" if reasons else ""))
+        self.status.update(phase="solving")
+        self.logger.info(
+            "solving %d frames of %s with %s (%s)",
+            n_kept,
+            capture.folder,
+            config.solver.value,
+            config.method_name,
+        )
+        return calibrate_dataset(load_dataset(capture.folder), config.calibration_options)
+
+    def _refinement(self, cal: Calibration, doc: dict[str, Any]) -> dict[str, Any] | None:
+        if "refinement" not in doc:
+            return None
+        refinement = dict(doc["refinement"])
+        if isinstance(cal.refinement, BundleResult):
+            refinement["robot_model"] = cal.refinement.robot_model.value
+            refinement["rejected_pose_indices"] = [i + 1 for i in cal.refinement.rejected_frames]
+        return refinement
+
+    def reply(self, capture: SessionResult, cal: Calibration) -> dict[str, Any]:
+        """The `run_calibration` reply (also written to the session folder)."""
+        config = self.config
+        eye_in_hand = config.calibration_type is Setup.EYE_IN_HAND
+        parent = config.arm_name if eye_in_hand else f"{config.arm_name}_origin"
+        doc = calibration_document(cal, dataset=str(capture.folder))
+        reply: dict[str, Any] = {
+            "frame": viam_frame(cal.mount, parent=parent),
+            "residuals": residuals_to_dict(cal.residuals),
+            "solver": config.solver.value,
+        }
+        refinement = self._refinement(cal, doc)
+        if refinement is not None:
+            reply["refinement"] = refinement
+        if config.pose_selection is PoseSelection.AUTO and config.pose_sampling is not None:
+            reply["auto_sampling"] = {
+                "requested_n_poses": config.pose_sampling.n_poses,
+                "captured_n_poses": len(capture.frames),
+            }
+        if "std" in doc:
+            reply["std"] = {
+                "translation_mm": doc["std"]["translation_mm"],
+                "rotation_deg": doc["std"]["rotation_deg"],
+            }
+        if "noise" in doc:
+            reply["noise"] = doc["noise"]
+        reply["options"] = doc["options"]
+        reply["session_dir"] = str(capture.folder)
+        reply["calibration_type"] = config.calibration_type.value
+        reply["method"] = config.method_name
+        reply["n_poses_used"] = cal.prepared.n_used
+        reply["skipped"] = [
+            {"position": a.plan_index + 1, "reason": a.reason.value, "detail": a.detail}
+            for a in capture.skipped
+            if a.reason is not None
+        ]
+        reply["verdict"] = cal.verdict
+        reply["warnings"] = list(cal.warnings)
+        out = jsonable(reply)
+        atomic_write_text(capture.folder / RESULT_FILE, json.dumps(out, indent=2) + "\n")
+        return out  # type: ignore[no-any-return]
+
+    def run(self) -> dict[str, Any]:
+        """Capture, solve, reply."""
+        capture = self.capture()
+        cal = self.solve(capture)
+        out = self.reply(capture, cal)
+        self.logger.info("calibration done: %s (session %s)", cal.verdict, capture.folder)
+        return out
+
+
+__all__ = [
+    "DATA_ENV",
+    "RESULT_FILE",
+    "CalibrationCancelledError",
+    "CaptureRun",
+    "RunStatus",
+    "data_directory",
+    "new_session_folder",
+]
