@@ -53,7 +53,12 @@ def test_calibrate_sim_captures_solves_and_writes_the_result(
     assert "session: 6/6 frames kept" in stdout
     assert "flange_T_camera per method" in stdout
     assert "verdict:" in stdout
-    assert len(load_dataset(out).frames) == 6
+    dataset = load_dataset(out)
+    assert len(dataset.frames) == 6
+    # What the robot reports: the flange pose and the encoder readings, and the arm's model.
+    assert dataset.robot is not None
+    assert dataset.robot.model == "ur5e"
+    assert all(f.joints_rad is not None and len(f.joints_rad) == 6 for f in dataset.frames)
     document = json.loads((out / "result.json").read_text())
     assert document["format"] == "handeye.result/1"
     assert document["dataset"] == str(out.resolve())
@@ -142,6 +147,27 @@ def test_calibrate_reports_user_errors_in_one_line(
     err = capsys.readouterr().err
     assert err.startswith("handeye: error: ")
     assert message in err
+
+
+def test_calibrate_checks_the_out_folder_before_anything_moves(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert _main(["calibrate", "--sim", "--out", str(blocker)]) == 1
+    err = capsys.readouterr().err
+    assert (
+        err
+        == f"handeye: error: --out {blocker}: cannot write there (it is a file, expected a folder)\n"
+    )
+    # --viam: refused before connecting (no machine address is set here).
+    for name in ("VIAM_MACHINE_ADDRESS", "VIAM_MACHINE_API_KEY_ID", "VIAM_MACHINE_API_KEY"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.chdir(tmp_path)
+    config = tmp_path / "cell.json"
+    config.write_text(json.dumps({"arm_name": "arm"}))
+    assert _main(["calibrate", "--viam", str(config), "--out", str(blocker)]) == 1
+    assert "--out" in capsys.readouterr().err
 
 
 def test_calibrate_needs_a_source(capsys: pytest.CaptureFixture[str]) -> None:

@@ -1,9 +1,10 @@
-"""The capture node's loop, with a fake TF buffer, a fake camera and a fake stdin (no ROS)."""
+"""The capture node on the engine, with a fake TF buffer, camera, joint states and stdin (no ROS)."""
 
 from __future__ import annotations
 
 import importlib.util
 import io
+import json
 from pathlib import Path
 
 import cv2
@@ -21,8 +22,12 @@ from handeye.ros.capture import (
     config_from_args,
     main,
     run_capture,
+    solve_options,
+    solve_session,
 )
+from handeye.session import SkipReason, load_session
 from handeye.setup import Setup
+from handeye.sim import render_target
 from handeye.targets import Chessboard
 
 
@@ -46,10 +51,17 @@ class FakeTf:
         raise CaptureUnavailableError(msg)
 
 
+BOARD = Chessboard((5, 4), 0.03)
+
+
 class FakeCamera:
-    def __init__(self, rng: np.random.Generator) -> None:
-        self.image = rng.integers(0, 256, size=(48, 64), dtype=np.uint8)
-        self.model = CameraModel.from_focal(64, 48, 50.0, 50.0, 31.5, 23.5)
+    """The board rendered 0.35 m in front of the camera (blank when `blank`)."""
+
+    def __init__(self, rng: np.random.Generator, *, blank: bool = False) -> None:
+        self.model = CameraModel.from_focal(480, 360, 420.0, 420.0, 239.5, 179.5)
+        view = Pose.from_rotvec([0.1, -0.05, 0.02], [-0.06, -0.045, 0.35])
+        image = render_target(BOARD, self.model, view, rng=rng)
+        self.image = np.full_like(image, 90) if blank else image
 
     def latest_image(self) -> np.ndarray:
         return self.image
@@ -123,7 +135,7 @@ def test_capture_persists_each_sample_before_the_next(
 def test_capture_images_and_intrinsics(tmp_path: Path, rng: np.random.Generator) -> None:
     robot, tracked = _poses(rng, 2), _poses(rng, 2)
     camera = FakeCamera(rng)
-    config = _config(tmp_path, target=Chessboard((7, 5), 0.03), setup=Setup.EYE_TO_HAND)
+    config = _config(tmp_path, target=BOARD, setup=Setup.EYE_TO_HAND)
     run_capture(
         config,
         FakeTf(robot, tracked),
@@ -196,3 +208,191 @@ def test_capture_command_line_checks_without_ros(
     assert err.startswith("handeye-ros2-capture: error: rclpy is not available; source your ROS 2")
     assert main(["--out", str(tmp_path)]) == 1
     assert "expected --image-topic" in capsys.readouterr().err
+
+
+class FakeJoints:
+    """Joint states: one configuration per sample, in the order the driver sends them."""
+
+    def __init__(self, joints: list[tuple[float, ...]]) -> None:
+        self.joints = joints
+        self.calls = 0
+
+    def joint_positions(self) -> tuple[float, ...] | None:
+        self.calls += 1
+        return self.joints[self.calls - 1]
+
+
+def test_capture_records_joint_states_and_the_robot_model(
+    tmp_path: Path, rng: np.random.Generator
+) -> None:
+    robot, tracked = _poses(rng, 2), _poses(rng, 2)
+    joints = [tuple(rng.uniform(-1.0, 1.0, 6).tolist()) for _ in range(2)]
+    config = _config(tmp_path, robot_model="ur5e")
+    run_capture(
+        config,
+        FakeTf(robot, tracked),
+        images=None,
+        joints=FakeJoints(joints),
+        stdin=io.StringIO("\n\nq\n"),
+        stdout=io.StringIO(),
+    )
+    dataset = load_dataset(tmp_path / "set")
+    assert [f.joints_rad for f in dataset.frames] == joints
+    assert dataset.robot is not None
+    assert dataset.robot.model == "ur5e"
+    with pytest.raises(InvalidInputError, match="expected one of"):
+        _config(tmp_path, robot_model="r2d2")
+
+
+def test_capture_checks_each_image_for_the_target(tmp_path: Path, rng: np.random.Generator) -> None:
+    robot, tracked = _poses(rng, 2), _poses(rng, 2)
+    config = CaptureConfig(
+        out_dir=tmp_path / "set", base_frame="base_link", flange_frame="tool0", target=BOARD
+    )
+    out = io.StringIO()
+    saved = run_capture(
+        config,
+        FakeTf(robot, tracked),
+        images=FakeCamera(rng, blank=True),
+        stdin=io.StringIO("\n"),
+        stdout=out,
+    )
+    assert saved == 0
+    assert "skipped: " in out.getvalue()
+    assert not (tmp_path / "set" / "dataset.json").exists()
+    assert load_session(tmp_path / "set").attempts[0].reason is SkipReason.TARGET_NOT_VISIBLE
+
+
+def test_capture_checks_the_out_dir_before_anything_starts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    argv = ["--out", str(blocker), "--tracker-frame", "cam", "--target-frame", "tag_20"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"handeye-ros2-capture: error: --out {blocker}: cannot write there")
+    assert err.count("\n") == 1
+    # A data set that no capture session wrote is not continued.
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "dataset.json").write_text("{}")
+    with pytest.raises(InvalidInputError, match="no capture session wrote"):
+        run_capture(
+            CaptureConfig(out_dir=other, base_frame="b", flange_frame="f", append=True),
+            FakeTf([], []),
+            images=None,
+            stdin=io.StringIO(""),
+            stdout=io.StringIO(),
+        )
+
+
+def _sim_samples(rng: np.random.Generator, n: int):
+    """Robot poses and tracked target poses of a noise-free simulated cell."""
+    from handeye.sim import RobotNoise, make_sim_scene, sample_views
+
+    scene = make_sim_scene(rng=rng, robot_noise=RobotNoise.none())
+    robot, tracked = [], []
+    for view in sample_views(scene, n, rng=rng):
+        scene.robot.move_to_pose(view)
+        robot.append(scene.robot.measured_flange_pose())
+        tracked.append(scene.camera.true_camera_T_target())
+    return scene, robot, tracked
+
+
+def test_capture_takes_the_calibration_flags_and_solves(
+    tmp_path: Path, rng: np.random.Generator
+) -> None:
+    scene, robot, tracked = _sim_samples(rng, 6)
+    frames = ["--tracker-frame", "camera_optical", "--target-frame", "tag_20"]
+    flags = ["--solve", "--solver", "opencv", "--method", "PARK"]
+    args = build_parser().parse_args(["--out", str(tmp_path / "set"), *frames, *flags])
+    config = config_from_args(args)
+    options = solve_options(args, config)
+    assert (options.solver.value, options.method_name) == ("opencv", "PARK")
+    run_capture(
+        config,
+        FakeTf(robot, tracked),
+        images=None,
+        stdin=io.StringIO("\n" * 6),
+        stdout=io.StringIO(),
+    )
+    out = io.StringIO()
+    doc = solve_session(config.out_dir, options, out)
+    assert "verdict:" in out.getvalue()
+    assert (config.out_dir / "result.json").is_file()
+    mount = Pose.from_matrix(doc["flange_T_camera"])
+    assert mount.translation_distance_to(scene.mount) < 1e-6
+    hybrid = build_parser().parse_args(
+        ["--tracker-frame", "c", "--target-frame", "t", "--solve", "--solver", "hybrid"]
+    )
+    with pytest.raises(InvalidInputError, match="--solver hybrid: expected images of the target"):
+        solve_options(hybrid, config_from_args(hybrid))
+    with pytest.raises(InvalidInputError, match="--robot-noise-mm: expected >= 0 mm"):
+        solve_options(build_parser().parse_args(["--robot-noise-mm", "-1"]), config)
+
+
+def test_capture_session_resumes_through_calibrate(
+    tmp_path: Path, rng: np.random.Generator, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    import handeye.cli.main as cli_main
+    from handeye.ros import live
+
+    scene, robot, tracked = _sim_samples(rng, 6)
+    folder = tmp_path / "set"
+    run_capture(
+        _config(tmp_path),
+        FakeTf(robot, tracked),
+        images=None,
+        stdin=io.StringIO("\n\nq\n"),
+        stdout=io.StringIO(),
+    )
+    assert load_session(folder).meta["backend"] == "ros"
+    closed: list[bool] = []
+
+    def fake_sources(**kwargs: object) -> live.RosSources:
+        assert kwargs["joint_states_topic"] == "joint_states"
+        closed.append(False)
+        return live.RosSources(
+            tf=FakeTf(robot[2:], tracked[2:]),  # type: ignore[arg-type]
+            images=None,
+            joints=None,
+            close=lambda: closed.append(True),
+        )
+
+    monkeypatch.setattr(live, "open_ros_sources", fake_sources)
+    monkeypatch.setattr("sys.stdin", io.StringIO("\n\n\n\nq\n"))
+    if "calibrate" not in cli_main.COMMANDS:
+        monkeypatch.setattr(cli_main, "COMMANDS", (*cli_main.COMMANDS, "calibrate"))
+    argv = ["-q", "calibrate", "--resume", str(folder), "--solver", "opencv", "--json"]
+    assert cli_main.main(argv) == 0
+    captured = capsys.readouterr()
+    assert closed == [False, True]
+    assert "enter to save a sample" in captured.err  # prompts on stderr, the result on stdout
+    names = [f.name for f in load_dataset(folder).frames]
+    assert names == [f"{i:03d}" for i in range(6)]
+    mount = Pose.from_matrix(json.loads(captured.out)["flange_T_camera"])
+    assert mount.translation_distance_to(scene.mount) < 1e-6
+
+
+def test_capture_session_resume_without_ros_2_is_one_line(
+    tmp_path: Path, rng: np.random.Generator, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    import handeye.cli.main as cli_main
+
+    if importlib.util.find_spec("rclpy") is not None:
+        pytest.skip("rclpy is installed here; the no-ROS message cannot be checked")
+    robot, tracked = _poses(rng, 1), _poses(rng, 1)
+    run_capture(
+        _config(tmp_path),
+        FakeTf(robot, tracked),
+        images=None,
+        stdin=io.StringIO("\n"),
+        stdout=io.StringIO(),
+    )
+    if "calibrate" not in cli_main.COMMANDS:
+        monkeypatch.setattr(cli_main, "COMMANDS", (*cli_main.COMMANDS, "calibrate"))
+    assert cli_main.main(["-q", "calibrate", "--resume", str(tmp_path / "set")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("handeye: error: rclpy is not available; source your ROS 2 setup")
+    assert err.count("\n") == 1

@@ -1,7 +1,7 @@
 """ROS interop: rosbag import, URDF report, TF buffer, ROS image messages, capture node.
 
 Nothing here imports ROS at import time: `rosbags` (the `ros` extra) is imported when a bag is
-read, `rclpy` only when `handeye-ros2-capture` runs.
+read, `rclpy` only when `handeye-ros2-capture` runs (`handeye.ros.live`).
 """
 
 from handeye.ros.bag import RosbagOptions, import_rosbag
@@ -9,6 +9,8 @@ from handeye.ros.capture import (
     CaptureConfig,
     CaptureUnavailableError,
     ImageSource,
+    JointSource,
+    RosBackend,
     TransformSource,
     run_capture,
 )
@@ -21,6 +23,8 @@ __all__ = [
     "CaptureConfig",
     "CaptureUnavailableError",
     "ImageSource",
+    "JointSource",
+    "RosBackend",
     "RosbagOptions",
     "StillnessCriteria",
     "TfBuffer",
