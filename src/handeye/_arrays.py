@@ -15,4 +15,23 @@ def readonly(value: Any, dtype: Any = np.float64) -> NDArray[Any]:
     return array
 
 
-__all__ = ["readonly"]
+def checked_values(value: Any, *, size: int | None = None, name: str = "values") -> NDArray[Any]:
+    """Return `value` flattened as a read-only float64 array of finite values.
+
+    Raises:
+        InvalidInputError: Naming `name`, if it has not `size` values or one is not finite.
+    """
+    from handeye.errors import InvalidInputError
+
+    arr = np.array(value, dtype=np.float64, copy=True).reshape(-1)
+    if size is not None and arr.shape != (size,):
+        msg = f"{name}: expected {size} values, got {arr.size}"
+        raise InvalidInputError(msg)
+    if not np.all(np.isfinite(arr)):
+        msg = f"{name}: expected finite values, got {arr.tolist()}"
+        raise InvalidInputError(msg)
+    arr.setflags(write=False)
+    return arr
+
+
+__all__ = ["checked_values", "readonly"]

@@ -15,16 +15,8 @@ from handeye.camera import CameraModel
 from handeye.dataset import load_dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.ros.capture import (
-    CaptureConfig,
-    CaptureUnavailableError,
-    build_parser,
-    config_from_args,
-    main,
-    run_capture,
-    solve_options,
-    solve_session,
-)
+from handeye.ros.capture import CaptureConfig, CaptureUnavailableError, run_capture
+from handeye.ros.node import build_parser, config_from_args, main, solve_options, solve_session
 from handeye.session import SkipReason, load_session
 from handeye.setup import Setup
 from handeye.sim import render_target

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from handeye._arrays import checked_values
 from handeye._types import FloatArray, Mat3, Mat4, Vector
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
@@ -81,15 +82,7 @@ class UnreachablePoseError(HandEyeError):
 
 
 def _readonly(values: Any, size: int | None = None, name: str = "values") -> FloatArray:
-    arr = np.array(values, dtype=np.float64, copy=True).reshape(-1)
-    if size is not None and arr.shape != (size,):
-        msg = f"{name}: expected {size} values, got {arr.size}"
-        raise InvalidInputError(msg)
-    if not np.all(np.isfinite(arr)):
-        msg = f"{name}: expected finite values, got {arr.tolist()}"
-        raise InvalidInputError(msg)
-    arr.setflags(write=False)
-    return arr
+    return checked_values(values, size=size, name=name)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from handeye._arrays import checked_values
 from handeye._types import Mat3, Vec3
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
@@ -51,12 +52,7 @@ DEFAULT_ROLL_RANGE_RAD = (-math.pi, math.pi)
 
 
 def _vector3(value: Any, name: str) -> Vec3:
-    v = np.asarray(value, dtype=np.float64).reshape(-1)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        msg = f"{name}: expected 3 finite values, got {np.asarray(value).tolist()}"
-        raise InvalidInputError(msg)
-    v.setflags(write=False)
-    return v
+    return checked_values(value, size=3, name=name)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

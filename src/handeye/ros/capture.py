@@ -1,22 +1,20 @@
-"""`handeye-ros2-capture`: the ROS 2 capture node, recording a session folder with the engine.
+"""The ROS 2 capture node's capture: a session folder recorded with the engine (no ROS needed).
 
-Press Enter to save a sample, `q` (then Enter) to quit. The node runs the capture engine
-(`handeye.session`) with a plan made of the operator's key presses (`STAY` entries: the arm
-is where the operator moved it): each sample is the robot pose (TF `base -> flange`), the
-joint positions (`sensor_msgs/JointState` on `joint_states`), and either the tracker's TF
-(`tracker -> target`, pose-only frames, as arm-demos records) or, with an image topic, the
-latest image checked for the target and written as `OUT/images/NNN.png` (intrinsics from the
-camera_info topic; the tracker pose, when its frames are given too, is kept in the frame's
-`meta`). Every sample is persisted as it is taken; the folder is a session folder:
-`--append` continues it (here, or with `handeye calibrate --resume OUT`), `--solve` solves
-it at the end through `handeye.calibration.calibrate_dataset` and writes `OUT/result.json`,
-taking the same calibration flags as `handeye calibrate`.
+The node (`handeye.ros.node`, `handeye-ros2-capture`) runs the capture engine
+(`handeye.session`) on a `RosBackend`, with a plan made of the operator's key presses (Enter
+gives a `STAY` entry: the arm is where the operator moved it; `q` ends the plan). Each sample
+is the robot pose (TF `base -> flange`), the joint positions (`sensor_msgs/JointState` on
+`joint_states`), and either the tracker's TF (`tracker -> target`, pose-only frames, as
+arm-demos records) or, with an image topic, the latest image checked for the target and
+written as `OUT/images/NNN.png` (intrinsics from the camera_info topic; the tracker pose,
+when its frames are given too, is kept in the frame's `meta`). Every sample is persisted as
+it is taken; the folder is a session folder that `--append` (or `handeye calibrate --resume
+OUT`) continues.
 
-The engine only talks to small interfaces, so the node is tested without ROS:
-`TransformSource.lookup(parent, child) -> Pose` (latest transform), `ImageSource`
-(`latest_image()`, `camera_model()`) and `JointSource` (`joint_positions()`). `main` builds
-their rclpy / tf2_ros implementations (`handeye.ros.live`); rclpy is imported only when the
-node runs.
+The backend only talks to small interfaces (`handeye.ros.live`), so the capture is tested
+without ROS: `TransformSource.lookup(parent, child) -> Pose` (latest transform),
+`ImageSource` (`latest_image()`, `camera_model()`) and `JointSource` (`joint_positions()`);
+`RosBackend.open` builds their rclpy / tf2_ros implementations (rclpy is imported only then).
 
 Conventions:
     `lookup(parent, child)` returns `parent_T_child` (tf2's `lookup_transform(parent,
@@ -26,35 +24,32 @@ Conventions:
 
 from __future__ import annotations
 
-import argparse
 import logging
 import sys
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, TextIO
+from typing import Any, TextIO
 
-import numpy as np
-from numpy.typing import NDArray
-
-from handeye.camera import CameraModel
 from handeye.dataset import DATASET_FILE
-from handeye.errors import HandEyeError, InvalidInputError, TargetNotFoundError
-from handeye.geometry import Pose
+from handeye.errors import InvalidInputError
 from handeye.kinematics import RobotDescription
-from handeye.ros.live import CaptureUnavailableError
+from handeye.ros.devices import RosRobot, TfTracker, TopicCamera, TrackedImageObserver
+from handeye.ros.live import (
+    CaptureUnavailableError,
+    ImageSource,
+    JointSource,
+    RosSources,
+    TransformSource,
+)
 from handeye.session import (
     SESSION_FILE,
     STAY,
-    CaptureError,
     CaptureSettings,
     ImageObserver,
-    MotionPlanningError,
-    Observation,
     Observer,
     PlanEntry,
     PoseObserver,
-    RobotStateError,
     SessionProgress,
     SessionResult,
     load_session,
@@ -72,34 +67,6 @@ BACKEND = "ros"
 META_VERSION = 1
 QUIT_WORDS = ("q", "quit", "exit")
 DEFAULT_JOINT_STATES_TOPIC = "joint_states"
-
-
-class TransformSource(Protocol):
-    """The latest transforms of a TF tree."""
-
-    def lookup(self, parent: str, child: str) -> Pose:
-        """Return the latest `parent_T_child`; raise CaptureUnavailableError when unknown."""
-        ...
-
-
-class ImageSource(Protocol):
-    """The latest image of a camera topic and the camera's intrinsics."""
-
-    def latest_image(self) -> NDArray[Any]:
-        """Return the latest image (grey, or BGR); raise CaptureUnavailableError if none."""
-        ...
-
-    def camera_model(self) -> CameraModel | None:
-        """Return the camera's intrinsics (camera_info), or None when not known (yet)."""
-        ...
-
-
-class JointSource(Protocol):
-    """The latest joint positions the robot driver published."""
-
-    def joint_positions(self) -> tuple[float, ...] | None:
-        """Return them in radians (None: none received); CaptureUnavailableError if unusable."""
-        ...
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -212,143 +179,6 @@ class CaptureConfig:
         }
 
 
-# ---- the engine's protocols over TF and topics --------------------------------------------------
-
-
-class RosRobot:
-    """The arm as TF and joint states report it (a session `Robot` that never moves)."""
-
-    def __init__(self, tf: TransformSource, config: CaptureConfig, joints: JointSource | None):
-        self.tf = tf
-        self.base_frame = config.base_frame
-        self.flange_frame = config.flange_frame
-        self.joints = joints
-
-    def move_to_pose(self, base_T_flange: Pose) -> None:
-        """Refuse: the operator moves the arm (the node's plan only holds STAY entries).
-
-        Raises:
-            MotionPlanningError: Always.
-        """
-        msg = f"{PROG} does not move the arm; move it, then press Enter"
-        raise MotionPlanningError(msg)
-
-    def move_to_joints(self, joints_rad: Sequence[float] | NDArray[Any]) -> None:
-        """Refuse, as `move_to_pose`.
-
-        Raises:
-            MotionPlanningError: Always.
-        """
-        self.move_to_pose(Pose.identity())
-
-    def flange_pose(self) -> Pose:
-        """`base_T_flange` from TF.
-
-        Raises:
-            RobotStateError: If TF does not know it.
-        """
-        try:
-            return self.tf.lookup(self.base_frame, self.flange_frame)
-        except CaptureUnavailableError as err:
-            raise RobotStateError(str(err)) from None
-
-    def joint_positions(self) -> tuple[float, ...] | None:
-        """The latest joint state, radians (None without a joint_states topic or message).
-
-        Raises:
-            RobotStateError: If the joint state lacks a configured joint.
-        """
-        if self.joints is None:
-            return None
-        try:
-            return self.joints.joint_positions()
-        except CaptureUnavailableError as err:
-            raise RobotStateError(str(err)) from None
-
-
-class TfTracker:
-    """A tag detector's TF as a session `Tracker` (`tracker -> target`)."""
-
-    def __init__(self, tf: TransformSource, tracker_frame: str, target_frame: str) -> None:
-        self.tf = tf
-        self.tracker_frame = tracker_frame
-        self.target_frame = target_frame
-
-    def camera_T_target(self) -> Pose:
-        """The tracked target pose.
-
-        Raises:
-            TargetNotFoundError: If TF has no such transform (the tracker does not see it).
-        """
-        try:
-            return self.tf.lookup(self.tracker_frame, self.target_frame)
-        except CaptureUnavailableError as err:
-            raise TargetNotFoundError(str(err)) from None
-
-
-def _eight_bit(image: NDArray[Any]) -> NDArray[Any]:
-    """A topic's image as 8-bit grey or BGR (16-bit scaled, alpha dropped)."""
-    import cv2
-
-    array = np.asarray(image)
-    if array.dtype != np.uint8:
-        array = cv2.convertScaleAbs(array, alpha=255.0 / max(float(array.max()), 1.0))
-    if array.ndim == 3 and array.shape[2] == 4:
-        array = cv2.cvtColor(array, cv2.COLOR_BGRA2BGR)
-    return np.asarray(array, dtype=np.uint8)
-
-
-class TopicCamera:
-    """An image topic as a session `Camera`."""
-
-    def __init__(self, images: ImageSource) -> None:
-        self.images = images
-
-    def capture(self) -> NDArray[Any]:
-        """The latest image.
-
-        Raises:
-            CaptureError: If none is available.
-        """
-        try:
-            return _eight_bit(self.images.latest_image())
-        except CaptureUnavailableError as err:
-            raise CaptureError(str(err)) from None
-
-    def intrinsics(self) -> CameraModel | None:
-        """The latest camera_info's intrinsics."""
-        return self.images.camera_model()
-
-
-class TrackedImageObserver:
-    """Images checked for the target, with the tracker's pose of it kept in the frame's meta."""
-
-    def __init__(self, images: ImageObserver, tracker: TfTracker) -> None:
-        self.images = images
-        self.tracker = tracker
-
-    @property
-    def target(self) -> Target:
-        """The target detected in the images."""
-        return self.images.target
-
-    def intrinsics(self) -> CameraModel | None:
-        """The camera's intrinsics."""
-        return self.images.intrinsics()
-
-    def observe(self) -> Observation:
-        """An image with the target, plus `meta.tracker_camera_T_target`.
-
-        Raises:
-            CaptureError: If no image is available.
-            TargetNotFoundError: If the image or the tracker misses the target.
-        """
-        tracked = self.tracker.camera_T_target()
-        shot = self.images.observe()
-        meta = {"tracker_camera_T_target": tracked.as_matrix().tolist()}
-        return Observation(image=shot.image, meta=meta)
-
-
 def observer_for(
     config: CaptureConfig, tf: TransformSource, images: ImageSource | None
 ) -> Observer:
@@ -388,70 +218,67 @@ class RosBackend:
 
     Args:
         config: What to record.
-        tf: Latest transforms.
-        images: Latest images and intrinsics (None: pose-only frames from the tracker).
-        joints: Latest joint states (None: no joints recorded).
+        sources: Latest transforms, images, joint states, and how to stop them.
         stdin: Where the key presses come from.
         stdout: Where the prompts go.
-        close: Called by `close()` (stops the node).
     """
 
     name = BACKEND
     replays_plan = False
 
     def __init__(
-        self,
-        config: CaptureConfig,
-        *,
-        tf: TransformSource,
-        images: ImageSource | None,
-        joints: JointSource | None = None,
-        stdin: TextIO,
-        stdout: TextIO,
-        close: Any = None,
+        self, config: CaptureConfig, sources: RosSources, *, stdin: TextIO, stdout: TextIO
     ) -> None:
         self.config = config
-        self.robot = RosRobot(tf, config, joints)
-        self.observer = observer_for(config, tf, images)
+        self.sources = sources
+        self.robot = RosRobot(
+            sources.tf,
+            base_frame=config.base_frame,
+            flange_frame=config.flange_frame,
+            joints=sources.joints,
+        )
+        self.observer = observer_for(config, sources.tf, sources.images)
         self.stdin = stdin
         self.stdout = stdout
-        self._close = close
 
     @classmethod
-    def from_meta(cls, meta: Mapping[str, Any], *, where: str) -> RosBackend:
-        """Re-create the node's sources for a session (needs ROS 2).
-
-        Args:
-            meta: The session's meta block.
-            where: Its `session.json` (the session folder is its parent).
-
-        Prompts go to stderr (stdout carries the command's results).
+    def open(cls, config: CaptureConfig, *, stdin: TextIO, stdout: TextIO) -> RosBackend:
+        """Start a node with the sources `config` names (`handeye.ros.live`; needs ROS 2).
 
         Raises:
-            InvalidInputError: If the block is missing or malformed.
             HandEyeError: If rclpy is not available.
         """
         from handeye.ros import live
 
-        folder = Path(where).parent
-        config = CaptureConfig.from_meta(
-            meta.get(BACKEND), out_dir=folder, where=f"{where}: meta.ros"
-        )
         sources = live.open_ros_sources(
             image_topic=config.image_topic,
             camera_info_topic=config.camera_info_topic,
             joint_states_topic=config.joint_states_topic,
             joint_names=config.joint_names,
         )
-        return cls(
-            config,
-            tf=sources.tf,
-            images=sources.images,
-            joints=sources.joints,
-            stdin=sys.stdin,
-            stdout=sys.stderr,
-            close=sources.close,
+        try:
+            return cls(config, sources, stdin=stdin, stdout=stdout)
+        except BaseException:
+            sources.close()
+            raise
+
+    @classmethod
+    def from_meta(cls, meta: Mapping[str, Any], *, where: str) -> RosBackend:
+        """Re-create the node for a session (needs ROS 2); prompts go to stderr.
+
+        Args:
+            meta: The session's meta block.
+            where: Its `session.json` (the session folder is its parent).
+
+        Raises:
+            InvalidInputError: If the block is missing or malformed.
+            HandEyeError: If rclpy is not available.
+        """
+        folder = Path(where).parent
+        config = CaptureConfig.from_meta(
+            meta.get(BACKEND), out_dir=folder, where=f"{where}: meta.ros"
         )
+        return cls.open(config, stdin=sys.stdin, stdout=sys.stderr)
 
     @property
     def setup(self) -> Setup:
@@ -493,8 +320,7 @@ class RosBackend:
 
     def close(self) -> None:
         """Stop the node (if this backend started it)."""
-        if self._close is not None:
-            self._close()
+        self.sources.close()
 
 
 # ---- the loop -----------------------------------------------------------------------------------
@@ -562,6 +388,23 @@ def capture(backend: RosBackend, *, progress: Any = None) -> SessionResult:
     return start_capture(backend, folder, n_poses=None, max_attempts=None, progress=progress)
 
 
+def record(backend: RosBackend) -> int:
+    """Run the interactive loop on a backend; return the samples saved in this run.
+
+    Raises:
+        InvalidInputError: If the output folder cannot take this session (`check_out_dir`).
+    """
+    config = backend.config
+    before = check_out_dir(config)
+    result = capture(backend, progress=_Printer(backend.stdout, config.out_dir))
+    total = len(result.frames)
+    backend.stdout.write(
+        f"saved {total - before} samples this run ({total} in {config.out_dir / DATASET_FILE})\n"
+    )
+    backend.stdout.flush()
+    return total - before
+
+
 def run_capture(
     config: CaptureConfig,
     tf: TransformSource,
@@ -588,200 +431,9 @@ def run_capture(
         InvalidInputError: If the configuration is inconsistent or `out_dir` holds another
             data set.
     """
-    before = check_out_dir(config)
-    backend = RosBackend(config, tf=tf, images=images, joints=joints, stdin=stdin, stdout=stdout)
-    result = capture(backend, progress=_Printer(stdout, config.out_dir))
-    total = len(result.frames)
-    stdout.write(
-        f"saved {total - before} samples this run ({total} in {config.out_dir / DATASET_FILE})\n"
-    )
-    stdout.flush()
-    return total - before
-
-
-# ---- the command line ---------------------------------------------------------------------------
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The command line of `handeye-ros2-capture`."""
-    from handeye.cli._common import add_calibration_flags
-
-    parser = argparse.ArgumentParser(
-        prog=PROG,
-        description=(
-            "Record hand-eye samples from a running ROS 2 system into a handeye session "
-            "folder: press Enter to save a sample (keep the arm still), q to quit. With "
-            "--solve, solve it at the end as handeye calibrate does."
-        ),
-        epilog=(
-            "examples:\n"
-            f"  {PROG} --out calib-set --tracker-frame oakd_pro_camera_rgb_optical_frame_wrist "
-            "--target-frame tag_20\n"
-            f"  {PROG} --out calib-set --image-topic /camera/image_raw "
-            "--camera-info-topic /camera/camera_info --target chessboard:9x6:0.025 --solve\n"
-            f"  {PROG} --out calib-set --append ...   # continue the session\n"
-            "  handeye solve calib-set/ --method all"
-        ),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    parser.add_argument("--out", default="calib-set", help="session folder (default calib-set)")
-    parser.add_argument("--base-frame", default="base_link", help="robot base TF frame")
-    parser.add_argument("--flange-frame", default="tool0", help="robot tool TF frame")
-    parser.add_argument("--tracker-frame", help="tracker camera frame (pose-only samples)")
-    parser.add_argument("--target-frame", help="target frame the tracker publishes, e.g. tag_20")
-    parser.add_argument("--image-topic", help="sensor_msgs/Image or CompressedImage topic")
-    parser.add_argument("--camera-info-topic", help="sensor_msgs/CameraInfo topic")
-    parser.add_argument(
-        "--joint-states-topic",
-        default=DEFAULT_JOINT_STATES_TOPIC,
-        help=f"sensor_msgs/JointState topic (default {DEFAULT_JOINT_STATES_TOPIC}; '' for none)",
-    )
-    parser.add_argument(
-        "--joint-names", help="comma-separated joint names in kinematic order (default: as sent)"
-    )
-    parser.add_argument(
-        "--robot-model", help="built-in arm model stored in the data set (ur5e, panda, ...)"
-    )
-    parser.add_argument(
-        "--target", help="target spec (with --image-topic), e.g. chessboard:9x6:0.025"
-    )
-    parser.add_argument(
-        "--setup", choices=("eye-in-hand", "eye-to-hand"), default="eye-in-hand", help="mounting"
-    )
-    parser.add_argument("--append", action="store_true", help="continue the session in --out")
-    parser.add_argument(
-        "--solve", action="store_true", help="solve the folder at the end and write result.json"
-    )
-    add_calibration_flags(parser)
-    return parser
-
-
-def config_from_args(args: argparse.Namespace) -> CaptureConfig:
-    """Build the capture configuration from parsed arguments.
-
-    Raises:
-        InvalidInputError: If the arguments are inconsistent or the target spec is invalid.
-    """
-    from handeye.targets import parse_target
-
-    if args.image_topic is None and (args.tracker_frame is None or args.target_frame is None):
-        msg = "expected --image-topic, or --tracker-frame with --target-frame"
-        raise InvalidInputError(msg)
-    if args.camera_info_topic is not None and args.image_topic is None:
-        msg = "--camera-info-topic needs --image-topic"
-        raise InvalidInputError(msg)
-    if args.image_topic is not None and not args.target:
-        msg = "--target: required with --image-topic (e.g. chessboard:9x6:0.025)"
-        raise InvalidInputError(msg)
-    names = getattr(args, "joint_names", None)
-    return CaptureConfig(
-        out_dir=Path(args.out),
-        base_frame=args.base_frame,
-        flange_frame=args.flange_frame,
-        tracker_frame=args.tracker_frame,
-        target_frame=args.target_frame,
-        setup=Setup.parse(args.setup),
-        target=parse_target(args.target) if args.target else None,
-        append=bool(args.append),
-        image_topic=args.image_topic,
-        camera_info_topic=args.camera_info_topic,
-        joint_states_topic=getattr(args, "joint_states_topic", DEFAULT_JOINT_STATES_TOPIC) or None,
-        joint_names=tuple(n.strip() for n in names.split(",") if n.strip()) if names else None,
-        robot_model=getattr(args, "robot_model", None),
-    )
-
-
-def solve_options(args: argparse.Namespace, config: CaptureConfig) -> Any:
-    """The calibration options of `--solve` (checked before anything is recorded).
-
-    Raises:
-        InvalidInputError: If a flag is invalid, or the solver needs corners and the node
-            records tracked poses only.
-    """
-    from handeye.cli._common import calibration_options
-
-    options = calibration_options(args)
-    if args.solve and options.solver.needs_corners and config.image_topic is None:
-        msg = (
-            f"--solver {options.solver.value}: expected images of the target (--image-topic), "
-            "got tracked poses only; use --solver bundle or opencv"
-        )
-        raise InvalidInputError(msg)
-    return options
-
-
-def solve_session(folder: Path, options: Any, stdout: TextIO) -> dict[str, Any]:
-    """Solve the session folder through `calibrate_dataset` and write `result.json`.
-
-    Raises:
-        NotEnoughFramesError: With fewer than 3 samples.
-    """
-    from handeye.calibration import require_frames
-    from handeye.cli.solve import render_table, solve_folder, write_result
-    from handeye.dataset import load_dataset
-
-    n_frames = len(load_dataset(folder).frames)
-    require_frames(n_frames, n_total=n_frames, what="samples")
-    cal = solve_folder(folder, options)
-    doc = write_result(folder, cal)
-    stdout.write(render_table(cal, doc))
-    stdout.write(f"wrote {folder / 'result.json'}\n")
-    return doc
-
-
-def _run_node(config: CaptureConfig, options: Any, solve: bool) -> int:  # pragma: no cover - ROS
-    from handeye.ros import live
-
-    sources = live.open_ros_sources(
-        image_topic=config.image_topic,
-        camera_info_topic=config.camera_info_topic,
-        joint_states_topic=config.joint_states_topic,
-        joint_names=config.joint_names,
-    )
-    try:
-        run_capture(
-            config,
-            sources.tf,
-            images=sources.images,
-            joints=sources.joints,
-            stdin=sys.stdin,
-            stdout=sys.stdout,
-        )
-    finally:
-        sources.close()
-    if solve:
-        solve_session(config.out_dir, options, sys.stdout)
-    return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the capture node; return the exit code (1 on a handeye error or without ROS 2)."""
-    from handeye.ros.live import rclpy_available
-
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        config = config_from_args(args)
-        options = solve_options(args, config)
-        check_out_dir(config)
-    except HandEyeError as err:
-        sys.stderr.write(f"{PROG}: error: {' '.join(str(err).split())}\n")
-        return 1
-    if not rclpy_available():
-        sys.stderr.write(
-            f"{PROG}: error: rclpy is not available; source your ROS 2 setup "
-            "(e.g. /opt/ros/humble/setup.bash) and run again\n"
-        )
-        return 1
-    try:  # pragma: no cover - needs ROS
-        return _run_node(config, options, bool(args.solve))
-    except HandEyeError as err:  # pragma: no cover - needs ROS
-        sys.stderr.write(f"{PROG}: error: {' '.join(str(err).split())}\n")
-        return 1
-    except KeyboardInterrupt:  # pragma: no cover - needs ROS
-        sys.stderr.write(f"{PROG}: interrupted; continue with --append\n")
-        return 130
+    check_out_dir(config)
+    sources = RosSources(tf=tf, images=images, joints=joints)
+    return record(RosBackend(config, sources, stdin=stdin, stdout=stdout))
 
 
 __all__ = [
@@ -792,18 +444,11 @@ __all__ = [
     "ImageSource",
     "JointSource",
     "RosBackend",
-    "RosRobot",
-    "TfTracker",
-    "TopicCamera",
     "TransformSource",
-    "build_parser",
     "capture",
     "check_out_dir",
-    "config_from_args",
     "keypress_plan",
-    "main",
     "observer_for",
+    "record",
     "run_capture",
-    "solve_options",
-    "solve_session",
 ]

@@ -16,8 +16,8 @@ import importlib
 import importlib.util
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 from numpy.typing import NDArray
 
@@ -28,6 +28,34 @@ from handeye.geometry import Pose
 
 class CaptureUnavailableError(HandEyeError):
     """A transform, image or joint state needed for a sample is not available (now)."""
+
+
+class TransformSource(Protocol):
+    """The latest transforms of a TF tree."""
+
+    def lookup(self, parent: str, child: str) -> Pose:
+        """Return the latest `parent_T_child`; raise CaptureUnavailableError when unknown."""
+        ...
+
+
+class ImageSource(Protocol):
+    """The latest image of a camera topic and the camera's intrinsics."""
+
+    def latest_image(self) -> NDArray[Any]:
+        """Return the latest image (grey, or BGR); raise CaptureUnavailableError if none."""
+        ...
+
+    def camera_model(self) -> CameraModel | None:
+        """Return the camera's intrinsics (camera_info), or None when not known (yet)."""
+        ...
+
+
+class JointSource(Protocol):
+    """The latest joint positions the robot driver published."""
+
+    def joint_positions(self) -> tuple[float, ...] | None:
+        """Return them in radians (None: none received); CaptureUnavailableError if unusable."""
+        ...
 
 
 def rclpy_available() -> bool:
@@ -145,14 +173,25 @@ class JointStates:
         return tuple(positions[index[name]] for name in self.names)
 
 
+def _nothing() -> None:
+    return None
+
+
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class RosSources:
-    """The live sources of a running node and how to stop it."""
+    """The sources a capture records from, and how to stop them.
 
-    tf: Tf2Source
-    images: TopicImages | None
-    joints: JointStates | None
-    close: Callable[[], None]
+    Attributes:
+        tf: Latest transforms.
+        images: Latest images and intrinsics (None: pose-only frames from a tracker).
+        joints: Latest joint states (None: no joints recorded).
+        close: Stops the node that feeds them (nothing for test fakes).
+    """
+
+    tf: TransformSource
+    images: ImageSource | None = None
+    joints: JointSource | None = None
+    close: Callable[[], None] = field(default=_nothing)
 
 
 def open_ros_sources(
@@ -217,10 +256,13 @@ def open_ros_sources(
 
 __all__ = [
     "CaptureUnavailableError",
+    "ImageSource",
+    "JointSource",
     "JointStates",
     "RosSources",
     "Tf2Source",
     "TopicImages",
+    "TransformSource",
     "open_ros_sources",
     "rclpy_available",
 ]

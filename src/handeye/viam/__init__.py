@@ -3,10 +3,12 @@
 - `handeye.viam.module`: what viam-server runs as `python -m handeye.viam SOCKET_PATH` (see
   `docs/viam.md`): the chessboard/ChArUco pose trackers, the hand-eye and camera calibration
   services (`module.service` registers them with the SDK when imported), their attribute
-  parsing (`module.config`) and one `run_calibration` (`module.run`).
+  parsing (`module.config`, `module.hand_eye_config`) and one `run_calibration`
+  (`module.run`).
 - `handeye.viam.client`: the workstation side: the connection (`client.connection`), the
   `handeye calibrate --viam` backend (`client.backend`) and the touch test (`client.touch`).
-- Shared by both: `devices` (the capture engine's Robot / observers over Viam resources),
+- Shared by both: `cell` (a Viam machine as a capture backend), `devices` (the capture
+  engine's Robot / observers over Viam resources),
   `camera` (images and intrinsics from a Viam camera, also used by
   `handeye capture-intrinsics`) and `convert` (SDK types <-> core; plain dicts are converted
   in `handeye.io.viam`).
@@ -25,9 +27,8 @@ from handeye.viam.module.config import (
     CameraCalibrationConfig,
     CharucoConfig,
     ChessboardConfig,
-    HandEyeConfig,
-    PoseSelection,
 )
+from handeye.viam.module.hand_eye_config import HandEyeConfig, PoseSelection
 
 __all__ = [
     "AdapterConfig",

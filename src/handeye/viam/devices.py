@@ -165,6 +165,29 @@ class LoopThread:
             self.loop.close()
 
 
+def call_or_raise(
+    bridge: Bridge,
+    make: Callable[[], Awaitable[T]],
+    *,
+    wrap: type[HandEyeError],
+    what: str,
+    passthrough: tuple[type[BaseException], ...] = (),
+) -> T:
+    """Await `make()` through the bridge; a failure becomes `wrap("what: message")`.
+
+    A lost connection and the `passthrough` errors propagate unchanged.
+    """
+    try:
+        return bridge.call(make)
+    except passthrough:
+        raise
+    except Exception as err:
+        if is_connection_error(err):
+            raise
+        msg = f"{what}: {one_line(err)}"
+        raise wrap(msg) from err
+
+
 class ViamRobot:
     """A Viam arm (optionally with the motion service) as a session `Robot`.
 
@@ -202,13 +225,7 @@ class ViamRobot:
         return f"{self.arm_name}_origin"
 
     def _call(self, make: Callable[[], Awaitable[T]], wrap: type[HandEyeError], what: str) -> T:
-        try:
-            return self.bridge.call(make)
-        except Exception as err:
-            if is_connection_error(err):
-                raise
-            msg = f"{what}: {one_line(err)}"
-            raise wrap(msg) from err
+        return call_or_raise(self.bridge, make, wrap=wrap, what=what)
 
     def _wait_stopped(self) -> None:
         while self._call(self.arm.is_moving, PoseUnreachableError, "arm.is_moving"):
@@ -316,13 +333,12 @@ class TrackerCamera:
         Raises:
             CaptureError: If the tracker or its camera fails.
         """
-        try:
-            reply = self.bridge.call(lambda: self.tracker.do_command({CAPTURE_IMAGE_KEY: True}))
-        except Exception as err:
-            if is_connection_error(err):
-                raise
-            msg = f"pose tracker capture_image: {one_line(err)}"
-            raise CaptureError(msg) from err
+        reply = call_or_raise(
+            self.bridge,
+            lambda: self.tracker.do_command({CAPTURE_IMAGE_KEY: True}),
+            wrap=CaptureError,
+            what="pose tracker capture_image",
+        )
         return _decoded_capture(reply)
 
     def intrinsics(self) -> CameraModel | None:
@@ -344,13 +360,13 @@ class DirectCamera:
         Raises:
             CaptureError: If the camera fails or sends no usable image.
         """
-        try:
-            return self.bridge.run(capture_image(self.camera)).image
-        except Exception as err:
-            if is_connection_error(err):
-                raise
-            msg = f"camera get_images: {one_line(err)}"
-            raise CaptureError(msg) from err
+        captured = call_or_raise(
+            self.bridge,
+            lambda: capture_image(self.camera),
+            wrap=CaptureError,
+            what="camera get_images",
+        )
+        return captured.image
 
     def intrinsics(self) -> CameraModel | None:
         """The camera's intrinsics."""
@@ -401,15 +417,13 @@ class TrackerPoses:
             CaptureError: If `get_poses` fails.
             TargetNotFoundError: If it reports no body or several.
         """
-        try:
-            poses = self.bridge.call(lambda: self.tracker.get_poses(body_names=self.body_names))
-        except TargetNotFoundError:
-            raise
-        except Exception as err:
-            if is_connection_error(err):
-                raise
-            msg = f"pose tracker get_poses: {one_line(err)}"
-            raise CaptureError(msg) from err
+        poses = call_or_raise(
+            self.bridge,
+            lambda: self.tracker.get_poses(body_names=self.body_names),
+            wrap=CaptureError,
+            what="pose tracker get_poses",
+            passthrough=(TargetNotFoundError,),
+        )
         return tracked_body_pose(poses, self.body_names)
 
 
@@ -497,6 +511,7 @@ __all__ = [
     "TrackerPoses",
     "TrackerTarget",
     "ViamRobot",
+    "call_or_raise",
     "describe_tracker",
     "is_connection_error",
     "is_unimplemented",

@@ -12,7 +12,7 @@ from handeye.calibration import Solver
 from handeye.errors import ConfigError
 from handeye.setup import Setup
 from handeye.solvers.results import Method
-from handeye.viam.module.config import HandEyeConfig, PoseSelection
+from handeye.viam.module.hand_eye_config import HandEyeConfig, PoseSelection
 from handeye.viam.module.service import (
     CameraCalibration,
     CharucoTracker,

@@ -23,17 +23,16 @@ from __future__ import annotations
 
 import copy
 import json
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from handeye.camera import CameraModel
 from handeye.errors import ConfigError, HandEyeError, InvalidInputError
-from handeye.kinematics import RobotDescription
-from handeye.session import CaptureSettings, ImageObserver, Observer, PlanEntry
-from handeye.setup import Setup
+from handeye.session import ImageObserver, Observer
 from handeye.targets import Target
+from handeye.viam.cell import ViamCell
 from handeye.viam.client.connection import (
     ENV_ADDRESS,
     Connection,
@@ -48,15 +47,8 @@ from handeye.viam.devices import (
     one_line,
     tracker_observer,
 )
-from handeye.viam.module.config import (
-    SESSION_BACKEND,
-    CharucoConfig,
-    ChessboardConfig,
-    HandEyeConfig,
-    TrackerConfig,
-    attributes_from_session_meta,
-    session_meta,
-)
+from handeye.viam.module.config import CharucoConfig, ChessboardConfig, TrackerConfig
+from handeye.viam.module.hand_eye_config import HandEyeConfig, attributes_from_session_meta
 
 PLACEHOLDER_METHOD = "CALIB_HAND_EYE_PARK"
 """`method` used for validating a CONFIG.json that leaves it out (the solve uses --method)."""
@@ -168,31 +160,13 @@ _TRACKER_KEYS = frozenset(
 )
 
 
-_TRACKER_KEYS = frozenset(
-    {
-        "pattern_size",
-        "square_size_mm",
-        "squares_x",
-        "squares_y",
-        "marker_size_mm",
-        "dictionary",
-        "legacy_pattern",
-        "camera_intrinsics",
-        "camera_name",
-    }
-)
-
-
-class ViamBackend:
-    """A Viam machine as a capture backend (`handeye.session.Backend`; module docstring).
+class ViamBackend(ViamCell):
+    """A Viam machine as a capture backend, over a `RobotClient` (the module docstring).
 
     Args:
         settings: The parsed CONFIG.json.
         connection: Where to connect.
     """
-
-    name = SESSION_BACKEND
-    replays_plan = True
 
     def __init__(self, settings: RemoteSettings, connection: Connection) -> None:
         self.remote = settings.seeded()
@@ -205,11 +179,23 @@ class ViamBackend:
             msg = f"{ENV_ADDRESS}: could not connect to {connection.address}: {one_line(err)}"
             raise HandEyeError(msg) from None
         try:
-            self.robot = self._robot()
-            self.observer: Observer = self._observer()
+            robot = self._robot()
+            observer, source = self._observer()
         except BaseException:
             self.close()
             raise
+        camera = self.remote.camera_source
+        super().__init__(
+            config=self.remote.hand_eye,
+            robot=robot,
+            observer=observer,
+            source=source,
+            attributes=self.remote.attributes,
+            address=connection.address,
+            dataset_meta={"pose_tracker": self.remote.hand_eye.pose_tracker}
+            if camera is None
+            else {"camera": camera.camera_name},
+        )
 
     def _robot(self) -> ViamRobot:
         from viam.components.arm import Arm
@@ -225,7 +211,7 @@ class ViamBackend:
             read_with_motion=hand_eye.use_motion_service_for_poses,
         )
 
-    def _observer(self) -> Observer:
+    def _observer(self) -> tuple[Observer, str]:
         from viam.components.camera import Camera as ViamCamera
         from viam.components.pose_tracker import PoseTracker
 
@@ -236,13 +222,13 @@ class ViamBackend:
             tracker = PoseTracker.from_robot(self.machine, hand_eye.pose_tracker)
             described = bridge.run(describe_tracker(tracker))
             kind = "images" if described is not None else "poses only"
-            self._source = f"pose tracker {hand_eye.pose_tracker} ({kind})"
-            return tracker_observer(bridge, tracker, described, hand_eye.body_names)
+            observer = tracker_observer(bridge, tracker, described, hand_eye.body_names)
+            return observer, f"pose tracker {hand_eye.pose_tracker} ({kind})"
         camera = ViamCamera.from_robot(self.machine, source.camera_name)
         target = source.target()
-        self._source = f"camera {source.camera_name}"
         model = bridge.run(_intrinsics(camera, source, target))
-        return ImageObserver(DirectCamera(bridge, camera, model), target)
+        observer = ImageObserver(DirectCamera(bridge, camera, model), target)
+        return observer, f"camera {source.camera_name}"
 
     @classmethod
     def from_config_file(cls, path: Path | str) -> ViamBackend:
@@ -267,42 +253,6 @@ class ViamBackend:
         search = [Path.cwd(), Path(where).resolve().parent]
         return cls(settings, connection_from_env(search=search))
 
-    # ---- the Backend protocol ---------------------------------------------------------------
-
-    @property
-    def target(self) -> Target | None:
-        """The calibration target (None: a pose tracker that reports poses only)."""
-        return self.observer.target
-
-    @property
-    def setup(self) -> Setup:
-        """Eye-in-hand or eye-to-hand."""
-        return self.remote.hand_eye.calibration_type
-
-    @property
-    def robot_description(self) -> RobotDescription | None:
-        """Unknown: Viam does not name the arm's kinematic model."""
-        return None
-
-    @property
-    def settings(self) -> CaptureSettings:
-        """Settling time and camera retries from CONFIG.json."""
-        return self.remote.hand_eye.capture_settings
-
-    def plan(self, *, max_attempts: int | None) -> Iterable[PlanEntry]:
-        """The configured positions or the seeded sampler (the same on every call)."""
-        return self.remote.hand_eye.plan()
-
-    @property
-    def default_n_poses(self) -> int:
-        """Frames to keep unless --n-poses says otherwise."""
-        return self.remote.hand_eye.n_poses
-
-    @property
-    def default_max_attempts(self) -> int:
-        """Plan entries to try unless --max-attempts says otherwise."""
-        return self.remote.hand_eye.max_attempts
-
     @property
     def solver(self) -> str | None:
         """CONFIG's `solver`, if given (the default of `--solver`)."""
@@ -312,27 +262,6 @@ class ViamBackend:
     def method(self) -> str | None:
         """CONFIG's `method`, if given (else every method is compared)."""
         return self.remote.method
-
-    def meta(self) -> dict[str, Any]:
-        """The block stored in `session.json` (the CONFIG attributes; never the API key)."""
-        return session_meta(self.remote.attributes, address=self.connection.address)
-
-    def dataset_meta(self) -> dict[str, Any]:
-        """The image source, recorded in the data set."""
-        source = self.remote.camera_source
-        if source is None:
-            return {"pose_tracker": self.remote.hand_eye.pose_tracker}
-        return {"camera": source.camera_name}
-
-    def describe(self) -> str:
-        """One line about the machine (no secrets)."""
-        hand_eye = self.remote.hand_eye
-        motion = f", motion {hand_eye.motion}" if hand_eye.motion else ""
-        target = self.target.describe() if self.target is not None else "tracked poses"
-        return (
-            f"Viam machine {self.connection.address}: {self.setup.value}, arm "
-            f"{hand_eye.arm_name}{motion}, {self._source}, {target}"
-        )
 
     def close(self) -> None:
         """Disconnect and stop the event loop thread."""

@@ -37,7 +37,7 @@ from handeye.viam.devices import (
     describe_tracker,
     with_retries,
 )
-from handeye.viam.module.config import HandEyeConfig, attributes_from_session_meta
+from handeye.viam.module.hand_eye_config import HandEyeConfig, attributes_from_session_meta
 from handeye.viam.module.run import CaptureRun, RunStatus, data_directory, new_session_folder
 
 NO_BODIES = "No tracked bodies found in image"

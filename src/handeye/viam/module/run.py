@@ -25,7 +25,7 @@ import tempfile
 import threading
 import time
 import uuid
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -38,17 +38,12 @@ from handeye.files import atomic_write_text, jsonable
 from handeye.io.quality_json import residuals_to_dict
 from handeye.io.results import calibration_document
 from handeye.io.viam import viam_frame
-from handeye.session import (
-    PlanEntry,
-    SessionProgress,
-    SessionResult,
-    resume_session,
-    run_session,
-)
+from handeye.session import SessionProgress, SessionResult, resume_capture, start_capture
 from handeye.setup import Setup
 from handeye.solvers.bundle import BundleResult
+from handeye.viam.cell import ViamCell
 from handeye.viam.devices import Bridge, TrackerTarget, ViamRobot, tracker_observer
-from handeye.viam.module.config import HandEyeConfig, PoseSelection, session_meta
+from handeye.viam.module.hand_eye_config import HandEyeConfig, PoseSelection
 
 DATA_ENV = "VIAM_MODULE_DATA"
 """viam-server's per-module data directory (sessions are written below it)."""
@@ -200,36 +195,35 @@ class CaptureRun:
         self.status.update(**values)
         self._check_cancel()
 
-    def _guarded(self, plan: Iterable[PlanEntry]) -> Iterator[PlanEntry]:
-        for entry in plan:
-            self._check_cancel()
-            yield entry
-
     def capture(self) -> SessionResult:
-        """Walk the plan, keeping a frame wherever the target is seen."""
+        """Walk the plan, keeping a frame wherever the target is seen.
+
+        The progress callback checks for a cancel before the first entry and after each.
+        """
         config = self.config
         observer = tracker_observer(self.bridge, self.tracker, self.described, config.body_names)
-        plan = self._guarded(config.plan())
+        kind = "images" if self.described is not None else "poses only"
+        cell = ViamCell(
+            config=config,
+            robot=self.robot,
+            observer=observer,
+            source=f"pose tracker {config.pose_tracker} ({kind})",
+            attributes=config.attributes,
+            address=None,
+            dataset_meta={"pose_tracker": config.pose_tracker},
+        )
         self.status.update(
             phase="capturing", n_poses=config.n_poses, max_attempts=config.max_attempts
         )
         if self.resume:
-            return resume_session(
-                self.folder, self.robot, observer, plan, progress=self._progress, sleep=self.sleep
-            )
-        return run_session(
-            self.robot,
-            observer,
-            plan,
-            setup=config.calibration_type,
-            folder=self.folder,
+            return resume_capture(cell, self.folder, progress=self._progress, sleep=self.sleep)
+        return start_capture(
+            cell,
+            self.folder,
             n_poses=config.n_poses,
             max_attempts=config.max_attempts,
-            settings=config.capture_settings,
             progress=self._progress,
             sleep=self.sleep,
-            meta=session_meta(config.attributes, address=None),
-            dataset_meta={"pose_tracker": config.pose_tracker},
         )
 
     # ---- solve ------------------------------------------------------------------------------

@@ -33,9 +33,9 @@ from handeye.viam.module.config import (
     CameraCalibrationConfig,
     CharucoConfig,
     ChessboardConfig,
-    HandEyeConfig,
 )
 from handeye.viam.module.hand_eye import HandEyeLogic
+from handeye.viam.module.hand_eye_config import HandEyeConfig
 from handeye.viam.module.tracker import CharucoLogic, TrackerLogic
 
 FAMILY = ModelFamily("handeye", "calibration")
