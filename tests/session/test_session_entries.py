@@ -212,3 +212,20 @@ def test_session_observation_meta_lands_in_the_frame_and_bad_entries_are_refused
         Observation()
     with pytest.raises(InvalidInputError, match="joint target: expected finite joint positions"):
         JointTarget((float("nan"),))
+
+
+def test_session_reads_folders_written_before_joints_and_targets_were_optional(tmp_path) -> None:
+    # The first handeye.session/1 files had no robot / dataset_meta keys and a pose per attempt.
+    folder = tmp_path / "s"
+    plan = [Pose.from_rotvec([0.0, 0.0, 0.0], [0.1 * k, 0.0, 0.5]) for k in range(3)]
+    _session(folder, JointRobot(), PoseObserver(FakeTracker()), plan, n_poses=2, max_attempts=3)
+    state = json.loads((folder / SESSION_FILE).read_text())
+    for key in ("robot", "dataset_meta"):
+        del state[key]
+    (folder / SESSION_FILE).write_text(json.dumps(state))
+    loaded = load_session(folder)
+    assert loaded.robot is None
+    assert loaded.dataset_meta == {}
+    assert all(isinstance(a.entry, Pose) for a in loaded.attempts)
+    result = resume_session(folder, JointRobot(), PoseObserver(FakeTracker()), plan, n_poses=3)
+    assert [a.plan_index for a in result.attempts] == [0, 1, 2]

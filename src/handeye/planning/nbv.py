@@ -62,6 +62,15 @@ DEFAULT_NOISE = NoiseLevels(pixel_noise_px=0.3, robot_trans_noise_m=1e-4, robot_
 """Noise levels of the prediction when none are given: 0.3 px corners, 0.1 mm / 0.1 mrad robot."""
 
 
+def _points(value: Points3, *, minimum: int, what: str) -> Points3:
+    points = np.array(value, dtype=np.float64).reshape(-1, 3)
+    if len(points) < minimum or not np.all(np.isfinite(points)):
+        msg = f"view geometry: expected {what}, got {len(points)}"
+        raise InvalidInputError(msg)
+    points.setflags(write=False)
+    return points
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ViewGeometry:
     """What the prediction assumes about the cell (a guess, or the truth in simulations).
@@ -85,18 +94,10 @@ class ViewGeometry:
     visibility_points: Points3 | None = None
 
     def __post_init__(self) -> None:
-        points = np.array(self.object_points, dtype=np.float64).reshape(-1, 3)
-        if len(points) < 4 or not np.all(np.isfinite(points)):
-            msg = f"view geometry: expected >= 4 finite object points, got {len(points)}"
-            raise InvalidInputError(msg)
-        points.setflags(write=False)
+        points = _points(self.object_points, minimum=4, what=">= 4 finite object points")
         object.__setattr__(self, "object_points", points)
         if self.visibility_points is not None:
-            outline = np.array(self.visibility_points, dtype=np.float64).reshape(-1, 3)
-            if len(outline) < 1 or not np.all(np.isfinite(outline)):
-                msg = f"view geometry: expected finite visibility points, got {len(outline)}"
-                raise InvalidInputError(msg)
-            outline.setflags(write=False)
+            outline = _points(self.visibility_points, minimum=1, what="finite visibility points")
             object.__setattr__(self, "visibility_points", outline)
 
     def camera_T_target(self, base_T_flange: Pose) -> Pose:
