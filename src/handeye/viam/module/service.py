@@ -30,6 +30,7 @@ from viam.services.generic import Generic
 from handeye.files import jsonable
 from handeye.viam.module.camcal import calibrate_command
 from handeye.viam.module.config import (
+    AdapterConfig,
     CameraCalibrationConfig,
     CharucoConfig,
     ChessboardConfig,
@@ -42,64 +43,48 @@ FAMILY = ModelFamily("handeye", "calibration")
 """Namespace `handeye`, family `calibration`."""
 
 
-class ChessboardTracker(TrackerLogic, PoseTracker, EasyResource):  # type: ignore[misc, no-untyped-call]  # SDK: EasyResource is untyped, API is Final in the API class
+class Configured:
+    """`new` and `validate_config` of a model whose attributes `SETTINGS` parses.
+
+    SDK 0.85's `EasyResource.new` no longer configures: `new` builds the resource and
+    `configure`s it with the parsed attributes (the module calls it for every configuration).
+    """
+
+    SETTINGS: ClassVar[type[AdapterConfig]]
+    """Parses the model's attributes; the behaviour class provides `configure(settings, deps)`."""
+
+    @classmethod
+    def new(cls, config: ComponentConfig, dependencies: Mapping[ResourceName, ResourceBase]) -> Any:
+        """Build a configured resource."""
+        resource: Any = cls(config.name)  # type: ignore[call-arg]  # the SDK resource's __init__
+        resource.configure(cls.SETTINGS.from_struct(config.attributes), dependencies)
+        return resource
+
+    @classmethod
+    def validate_config(cls, config: ComponentConfig) -> tuple[Sequence[str], Sequence[str]]:
+        """Check the attributes; return `(required, optional)` dependencies."""
+        return cls.SETTINGS.from_struct(config.attributes).dependencies()
+
+
+class ChessboardTracker(Configured, TrackerLogic, PoseTracker, EasyResource):  # type: ignore[misc, no-untyped-call]  # SDK: EasyResource is untyped, API is Final in the API class
     """Pose tracker of a chessboard: bodies `corner_0 .. corner_{n-1}`, board pose at corner_0."""
 
     MODEL: ClassVar[Model] = Model(FAMILY, "chessboard")
-
-    @classmethod
-    def new(
-        cls, config: ComponentConfig, dependencies: Mapping[ResourceName, ResourceBase]
-    ) -> ChessboardTracker:
-        """Build a configured tracker (the module calls this for every (re)configuration)."""
-        self = cls(config.name)
-        self.configure(ChessboardConfig.from_struct(config.attributes), dependencies)
-        return self
-
-    @classmethod
-    def validate_config(cls, config: ComponentConfig) -> tuple[Sequence[str], Sequence[str]]:
-        """Check the attributes; the camera is the dependency."""
-        return ChessboardConfig.from_struct(config.attributes).dependencies()
+    SETTINGS = ChessboardConfig
 
 
-class CharucoTracker(CharucoLogic, PoseTracker, EasyResource):  # type: ignore[misc, no-untyped-call]  # SDK: EasyResource is untyped, API is Final in the API class
+class CharucoTracker(Configured, CharucoLogic, PoseTracker, EasyResource):  # type: ignore[misc, no-untyped-call]  # SDK: EasyResource is untyped, API is Final in the API class
     """Pose tracker of a ChArUco board (partial views allowed; bodies `corner_<id>`)."""
 
     MODEL: ClassVar[Model] = Model(FAMILY, "charuco")
-
-    @classmethod
-    def new(
-        cls, config: ComponentConfig, dependencies: Mapping[ResourceName, ResourceBase]
-    ) -> CharucoTracker:
-        """Build a configured tracker."""
-        self = cls(config.name)
-        self.configure(CharucoConfig.from_struct(config.attributes), dependencies)
-        return self
-
-    @classmethod
-    def validate_config(cls, config: ComponentConfig) -> tuple[Sequence[str], Sequence[str]]:
-        """Check the attributes; the camera is the dependency."""
-        return CharucoConfig.from_struct(config.attributes).dependencies()
+    SETTINGS = CharucoConfig
 
 
-class HandEyeCalibration(HandEyeLogic, Generic, EasyResource):  # type: ignore[misc, no-untyped-call]  # SDK: EasyResource is untyped, API is Final in the API class
+class HandEyeCalibration(Configured, HandEyeLogic, Generic, EasyResource):  # type: ignore[misc, no-untyped-call]  # SDK: EasyResource is untyped, API is Final in the API class
     """Hand-eye calibration service (eye-in-hand and eye-to-hand)."""
 
     MODEL: ClassVar[Model] = Model(FAMILY, "hand_eye_calibration")
-
-    @classmethod
-    def new(
-        cls, config: ComponentConfig, dependencies: Mapping[ResourceName, ResourceBase]
-    ) -> HandEyeCalibration:
-        """Build a configured service."""
-        self = cls(config.name)
-        self.configure(HandEyeConfig.from_struct(config.attributes), dependencies)
-        return self
-
-    @classmethod
-    def validate_config(cls, config: ComponentConfig) -> tuple[Sequence[str], Sequence[str]]:
-        """Check the attributes; arm and pose tracker required, motion optional."""
-        return HandEyeConfig.from_struct(config.attributes).dependencies()
+    SETTINGS = HandEyeConfig
 
     async def do_command(
         self,
@@ -120,25 +105,16 @@ class HandEyeCalibration(HandEyeLogic, Generic, EasyResource):  # type: ignore[m
         self.cancel()
 
 
-class CameraCalibration(Generic, EasyResource):  # type: ignore[misc, no-untyped-call]  # SDK: EasyResource is untyped, API is Final in the API class
+class CameraCalibration(Configured, Generic, EasyResource):  # type: ignore[misc, no-untyped-call]  # SDK: EasyResource is untyped, API is Final in the API class
     """Camera intrinsics from base64 chessboard images (`calibrate_camera`)."""
 
     MODEL: ClassVar[Model] = Model(FAMILY, "camera_calibration")
+    SETTINGS = CameraCalibrationConfig
     settings: CameraCalibrationConfig
 
-    @classmethod
-    def new(
-        cls, config: ComponentConfig, dependencies: Mapping[ResourceName, ResourceBase]
-    ) -> CameraCalibration:
-        """Build a configured service."""
-        self = cls(config.name)
-        self.settings = CameraCalibrationConfig.from_struct(config.attributes)
-        return self
-
-    @classmethod
-    def validate_config(cls, config: ComponentConfig) -> tuple[Sequence[str], Sequence[str]]:
-        """Check the attributes; no dependencies."""
-        return CameraCalibrationConfig.from_struct(config.attributes).dependencies()
+    def configure(self, settings: Any, dependencies: Mapping[Any, Any]) -> None:
+        """Take the parsed attributes (no dependencies)."""
+        self.settings = settings
 
     async def do_command(
         self,
@@ -170,5 +146,6 @@ __all__ = [
     "CameraCalibration",
     "CharucoTracker",
     "ChessboardTracker",
+    "Configured",
     "HandEyeCalibration",
 ]
