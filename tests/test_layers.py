@@ -50,6 +50,7 @@ CORE = frozenset(
         "solvers",
         "targets",
         "units",
+        "verification",
     }
 )
 """Top-level modules and packages of the core (the package root is imported with any of them)."""

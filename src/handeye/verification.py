@@ -216,13 +216,13 @@ def _offset_symptom(errors: np.ndarray) -> Symptom:
     se = errors.std(axis=0, ddof=1) / math.sqrt(n) if n > 1 else np.full(3, math.inf)
     z = float(np.max(np.abs(mean) / np.maximum(se, 1e-12)))
     seen = z > OFFSET_Z and n >= MIN_FRAMES
-    mm = 1000.0 * mean
+    shown = 1000.0 * mean  # millimetres in the text
     return Symptom(
         name="offset",
         symptom="the errors share one direction in the camera frame",
         measured=(
-            f"mean error ({mm[0]:+.2f}, {mm[1]:+.2f}, {mm[2]:+.2f}) mm, {z:.1f} standard errors "
-            "from zero"
+            f"mean error ({shown[0]:+.2f}, {shown[1]:+.2f}, {shown[2]:+.2f}) mm, {z:.1f} "
+            "standard errors from zero"
         ),
         seen=seen,
         cause="the flange/TCP frame differs from the one calibrated, or the camera mount moved",

@@ -164,6 +164,6 @@ def test_cli_every_writing_command_is_covered() -> None:
     parser = cli_main.build_parser()
     text = parser.format_help()
     listed = set(re.findall(r"^    ([a-z-]+)\s", text, flags=re.MULTILINE))
-    no_files = {"evaluate", "intrinsics", "diagnose", "generate-poses", "touch-test"}
+    no_files = {"evaluate", "verify", "intrinsics", "diagnose", "generate-poses", "touch-test"}
     capture_engine = {"calibrate"}  # checks its own folder (the capture engine)
     assert listed == set(FILE_COMMANDS) | set(FOLDER_COMMANDS) | no_files | capture_engine

@@ -1,90 +1,92 @@
-"""`handeye-ros2-capture`: the arm-demos capture node, writing a handeye data set directly.
+"""The ROS 2 capture node's capture: a session folder recorded with the engine (no ROS needed).
 
-Press Enter to save a sample, `q` (then Enter) to quit. Each sample is persisted as it is
-taken: the first creates `OUT/dataset.json` (`handeye.dataset.save_dataset`), later ones are
-appended (`handeye.dataset.append_frame`), so nothing is lost when the node dies. A sample is
-the robot pose (TF `base -> flange`) plus either the tracker's TF (`tracker -> target`,
-pose-only frames, as arm-demos records) or, with an image topic, the latest image written
-as `OUT/images/NNN.png` (intrinsics from the camera_info topic; the tracker pose, when its
-frames are given too, is kept in the frame's `meta`).
+The node (`handeye.ros.node`, `handeye-ros2-capture`) runs the capture engine
+(`handeye.session`) on a `RosBackend`, with a plan made of the operator's key presses (Enter
+gives a `STAY` entry: the arm is where the operator moved it; `q` ends the plan). Each sample
+is the robot pose (TF `base -> flange`), the joint positions (`sensor_msgs/JointState` on
+`joint_states`), and either the tracker's TF (`tracker -> target`, pose-only frames, as
+arm-demos records) or, with an image topic, the latest image checked for the target and
+written as `OUT/images/NNN.png` (intrinsics from the camera_info topic; the tracker pose,
+when its frames are given too, is kept in the frame's `meta`). Every sample is persisted as
+it is taken; the folder is a session folder that `--append` (or `handeye calibrate --resume
+OUT`) continues.
 
-The loop (`run_capture`) only talks to two small interfaces, so it is tested without ROS:
-`TransformSource.lookup(parent, child) -> Pose` (latest transform) and `ImageSource`
-(`latest_image()`, `camera_model()`). `main` builds their rclpy / tf2_ros implementations;
-rclpy is imported only when the node runs.
+The backend only talks to small interfaces (`handeye.ros.live`), so the capture is tested
+without ROS: `TransformSource.lookup(parent, child) -> Pose` (latest transform),
+`ImageSource` (`latest_image()`, `camera_model()`) and `JointSource` (`joint_positions()`);
+`RosBackend.open` builds their rclpy / tf2_ros implementations (rclpy is imported only then).
 
 Conventions:
     `lookup(parent, child)` returns `parent_T_child` (tf2's `lookup_transform(parent,
     child, Time())`), so `base_T_flange = lookup(base, flange)` and `camera_T_target =
-    lookup(tracker, target)`.
+    lookup(tracker, target)`. Joint positions in radians.
 """
 
 from __future__ import annotations
 
-import argparse
-import importlib.util
 import logging
 import sys
-import threading
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, TextIO
+from typing import Any, TextIO
 
-import numpy as np
-from numpy.typing import NDArray
-
-from handeye.camera import CameraModel
-from handeye.dataset import DATASET_FILE, Dataset, Frame, append_frame, load_dataset, save_dataset
-from handeye.errors import HandEyeError, InvalidInputError
-from handeye.geometry import Pose
+from handeye.dataset import DATASET_FILE
+from handeye.errors import InvalidInputError
+from handeye.kinematics import RobotDescription
+from handeye.ros.devices import RosRobot, TfTracker, TopicCamera, TrackedImageObserver
+from handeye.ros.live import (
+    CaptureUnavailableError,
+    ImageSource,
+    JointSource,
+    RosSources,
+    TransformSource,
+)
+from handeye.session import (
+    SESSION_FILE,
+    STAY,
+    CaptureSettings,
+    ImageObserver,
+    Observer,
+    PlanEntry,
+    PoseObserver,
+    SessionProgress,
+    SessionResult,
+    load_session,
+    resume_capture,
+    start_capture,
+)
 from handeye.setup import Setup
-from handeye.targets import Target
+from handeye.targets import Target, target_from_dict
 
 logger = logging.getLogger(__name__)
 
 PROG = "handeye-ros2-capture"
-IMAGES_DIR = "images"
+BACKEND = "ros"
+"""`meta.backend` of the sessions this node writes."""
+META_VERSION = 1
 QUIT_WORDS = ("q", "quit", "exit")
-
-
-class CaptureUnavailableError(HandEyeError):
-    """A transform or image needed for a sample is not available (the sample is skipped)."""
-
-
-class TransformSource(Protocol):
-    """The latest transforms of a TF tree."""
-
-    def lookup(self, parent: str, child: str) -> Pose:
-        """Return the latest `parent_T_child`; raise CaptureUnavailableError when unknown."""
-        ...
-
-
-class ImageSource(Protocol):
-    """The latest image of a camera topic and the camera's intrinsics."""
-
-    def latest_image(self) -> NDArray[Any]:
-        """Return the latest image (grey, or BGR); raise CaptureUnavailableError if none."""
-        ...
-
-    def camera_model(self) -> CameraModel | None:
-        """Return the camera's intrinsics (camera_info), or None when not known (yet)."""
-        ...
+DEFAULT_JOINT_STATES_TOPIC = "joint_states"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class CaptureConfig:
-    """What the node records.
+    """What the node records (stored in `session.json` so that a resume re-creates it).
 
     Attributes:
-        out_dir: Data set folder (created; must not hold a data set unless `append`).
+        out_dir: Session folder (created; must not hold a session unless `append`).
         base_frame: Robot base TF frame.
         flange_frame: Robot tool TF frame.
         tracker_frame: Tracker camera frame (pose-only frames), with target_frame.
         target_frame: Target frame the tracker publishes.
         setup: Eye-in-hand or eye-to-hand.
         target: The calibration target (required for image frames).
-        append: Add to an existing data set in `out_dir` instead of refusing.
+        append: Continue the session in `out_dir` instead of refusing it.
+        image_topic: `sensor_msgs/Image` or `CompressedImage` topic (None: pose-only frames).
+        camera_info_topic: `sensor_msgs/CameraInfo` topic.
+        joint_states_topic: `sensor_msgs/JointState` topic (None: no joints recorded).
+        joint_names: Joint names in kinematic order (None: the message's order).
+        robot_model: Built-in arm model stored as the data set's `robot` (e.g. "ur5e").
     """
 
     out_dir: Path
@@ -95,6 +97,11 @@ class CaptureConfig:
     setup: Setup = Setup.EYE_IN_HAND
     target: Target | None = None
     append: bool = False
+    image_topic: str | None = None
+    camera_info_topic: str | None = None
+    joint_states_topic: str | None = DEFAULT_JOINT_STATES_TOPIC
+    joint_names: tuple[str, ...] | None = None
+    robot_model: str | None = None
 
     def __post_init__(self) -> None:
         if (self.tracker_frame is None) != (self.target_frame is None):
@@ -103,93 +110,299 @@ class CaptureConfig:
                 f"and {self.target_frame!r}"
             )
             raise InvalidInputError(msg)
+        if self.robot_model is not None:
+            RobotDescription(model=self.robot_model)  # validates the name
+
+    def to_meta(self) -> dict[str, Any]:
+        """The JSON block stored under `meta.ros` (no output folder: the session knows it)."""
+        return {
+            "version": META_VERSION,
+            "base_frame": self.base_frame,
+            "flange_frame": self.flange_frame,
+            "tracker_frame": self.tracker_frame,
+            "target_frame": self.target_frame,
+            "setup": self.setup.value,
+            "target": None if self.target is None else self.target.as_dict(),
+            "image_topic": self.image_topic,
+            "camera_info_topic": self.camera_info_topic,
+            "joint_states_topic": self.joint_states_topic,
+            "joint_names": None if self.joint_names is None else list(self.joint_names),
+            "robot_model": self.robot_model,
+        }
+
+    @classmethod
+    def from_meta(cls, data: Any, *, out_dir: Path, where: str) -> CaptureConfig:
+        """Parse the `meta.ros` block of a session in `out_dir` (continued: `append`).
+
+        Raises:
+            InvalidInputError: Naming the field that is missing or invalid.
+        """
+        if not isinstance(data, Mapping) or data.get("version") != META_VERSION:
+            msg = (
+                f"{where}: expected a ROS capture block of version {META_VERSION}, got {data!r:.80}"
+            )
+            raise InvalidInputError(msg)
+        try:
+            target = data.get("target")
+            names = data.get("joint_names")
+            return cls(
+                out_dir=out_dir,
+                base_frame=str(data["base_frame"]),
+                flange_frame=str(data["flange_frame"]),
+                tracker_frame=data.get("tracker_frame"),
+                target_frame=data.get("target_frame"),
+                setup=Setup.parse(data["setup"], where=f"{where}.setup"),
+                target=None
+                if target is None
+                else target_from_dict(target, where=f"{where}.target"),
+                append=True,
+                image_topic=data.get("image_topic"),
+                camera_info_topic=data.get("camera_info_topic"),
+                joint_states_topic=data.get("joint_states_topic"),
+                joint_names=None if names is None else tuple(str(n) for n in names),
+                robot_model=data.get("robot_model"),
+            )
+        except (KeyError, TypeError) as err:
+            msg = f"{where}: expected base_frame, flange_frame, setup, ...; {err!r}"
+            raise InvalidInputError(msg) from None
+
+    def dataset_meta(self) -> dict[str, Any]:
+        """The data set's `meta.capture` block."""
+        return {
+            "capture": {
+                "tool": PROG,
+                "base_frame": self.base_frame,
+                "flange_frame": self.flange_frame,
+                "tracker_frame": self.tracker_frame,
+                "target_frame": self.target_frame,
+            }
+        }
 
 
-def _check_out_dir(config: CaptureConfig) -> int:
-    """Return the number of frames already in `out_dir` (0 for a new data set)."""
-    if not (config.out_dir / DATASET_FILE).exists():
-        return 0
-    if not config.append:
-        msg = (
-            f"capture: {config.out_dir} already holds a data set; pass --append to add to it "
-            "or choose another folder"
-        )
-        raise InvalidInputError(msg)
-    existing = load_dataset(config.out_dir)
-    if existing.setup is not config.setup:
-        msg = (
-            f"capture: {config.out_dir} holds a {existing.setup.value} data set, expected "
-            f"{config.setup.value}"
-        )
-        raise InvalidInputError(msg)
-    return len(existing.frames)
-
-
-def _write_png(path: Path, image: NDArray[Any]) -> None:
-    import cv2
-
-    from handeye.files import atomic_write_bytes
-
-    ok, data = cv2.imencode(".png", np.asarray(image))
-    if not ok:
-        msg = f"capture: cannot encode a {np.shape(image)} image as PNG"
-        raise CaptureUnavailableError(msg)
-    atomic_write_bytes(path, bytes(data.tobytes()))
-
-
-def take_sample(
-    config: CaptureConfig, tf: TransformSource, images: ImageSource | None, index: int
-) -> tuple[Frame, CameraModel | None]:
-    """Look up the transforms (and grab the image) of one sample; write its image.
-
-    Returns:
-        The frame and the camera model known at that moment.
+def observer_for(
+    config: CaptureConfig, tf: TransformSource, images: ImageSource | None
+) -> Observer:
+    """Images (checked for the target), tracked poses, or both, as the configuration says.
 
     Raises:
-        CaptureUnavailableError: If a transform or the image is not available.
+        InvalidInputError: If neither an image source nor tracker frames are configured, or
+            images come without a target.
     """
-    base_T_flange = tf.lookup(config.base_frame, config.flange_frame)
-    tracked = None
+    tracker = None
     if config.tracker_frame is not None and config.target_frame is not None:
-        tracked = tf.lookup(config.tracker_frame, config.target_frame)
-    name = f"{index:03d}"
+        tracker = TfTracker(tf, config.tracker_frame, config.target_frame)
     if images is None:
-        if tracked is None:  # pragma: no cover - run_capture checks the configuration
-            msg = "capture: expected an image source or tracker frames"
+        if tracker is None:
+            msg = "capture: expected an image topic or tracker and target frames, got neither"
             raise InvalidInputError(msg)
-        return Frame(base_T_flange=base_T_flange, camera_T_target=tracked, name=name), None
-    image = images.latest_image()
-    relative = f"{IMAGES_DIR}/{name}.png"
-    _write_png(config.out_dir / relative, image)
-    meta: dict[str, Any] = {}
-    if tracked is not None:
-        meta["tracker_camera_T_target"] = tracked.as_matrix().tolist()
-    frame = Frame(base_T_flange=base_T_flange, image=relative, name=name, meta=meta)
-    return frame, images.camera_model()
+        return PoseObserver(tracker)
+    if config.target is None:
+        msg = "capture: target: required with an image topic (the data set must name the board)"
+        raise InvalidInputError(msg)
+    observer = ImageObserver(TopicCamera(images), config.target)
+    return observer if tracker is None else TrackedImageObserver(observer, tracker)
 
 
-def persist(config: CaptureConfig, frame: Frame, camera: CameraModel | None, index: int) -> None:
-    """Write the first frame as a new data set, append later ones."""
-    if index == 0:
-        dataset = Dataset(
-            setup=config.setup,
-            target=config.target,
-            camera=camera,
-            frames=(frame,),
-            root=config.out_dir,
-            meta={
-                "capture": {
-                    "tool": PROG,
-                    "base_frame": config.base_frame,
-                    "flange_frame": config.flange_frame,
-                    "tracker_frame": config.tracker_frame,
-                    "target_frame": config.target_frame,
-                }
-            },
+def keypress_plan(stdin: TextIO, stdout: TextIO) -> Iterator[PlanEntry]:
+    """One `STAY` entry per Enter; `q` (or the end of input) ends the plan."""
+    stdout.write("enter to save a sample, q to quit\n")
+    stdout.flush()
+    for line in stdin:
+        if line.strip().lower() in QUIT_WORDS:
+            return
+        yield STAY
+
+
+class RosBackend:
+    """A ROS 2 system as a capture backend (`handeye.session.Backend`; the module docstring).
+
+    Args:
+        config: What to record.
+        sources: Latest transforms, images, joint states, and how to stop them.
+        stdin: Where the key presses come from.
+        stdout: Where the prompts go.
+    """
+
+    name = BACKEND
+    replays_plan = False
+
+    def __init__(
+        self, config: CaptureConfig, sources: RosSources, *, stdin: TextIO, stdout: TextIO
+    ) -> None:
+        self.config = config
+        self.sources = sources
+        self.robot = RosRobot(
+            sources.tf,
+            base_frame=config.base_frame,
+            flange_frame=config.flange_frame,
+            joints=sources.joints,
         )
-        save_dataset(dataset, config.out_dir)
-    else:
-        append_frame(config.out_dir, frame)
+        self.observer = observer_for(config, sources.tf, sources.images)
+        self.stdin = stdin
+        self.stdout = stdout
+
+    @classmethod
+    def open(cls, config: CaptureConfig, *, stdin: TextIO, stdout: TextIO) -> RosBackend:
+        """Start a node with the sources `config` names (`handeye.ros.live`; needs ROS 2).
+
+        Raises:
+            HandEyeError: If rclpy is not available.
+        """
+        from handeye.ros import live
+
+        sources = live.open_ros_sources(
+            image_topic=config.image_topic,
+            camera_info_topic=config.camera_info_topic,
+            joint_states_topic=config.joint_states_topic,
+            joint_names=config.joint_names,
+        )
+        try:
+            return cls(config, sources, stdin=stdin, stdout=stdout)
+        except BaseException:
+            sources.close()
+            raise
+
+    @classmethod
+    def from_meta(cls, meta: Mapping[str, Any], *, where: str) -> RosBackend:
+        """Re-create the node for a session (needs ROS 2); prompts go to stderr.
+
+        Args:
+            meta: The session's meta block.
+            where: Its `session.json` (the session folder is its parent).
+
+        Raises:
+            InvalidInputError: If the block is missing or malformed.
+            HandEyeError: If rclpy is not available.
+        """
+        folder = Path(where).parent
+        config = CaptureConfig.from_meta(
+            meta.get(BACKEND), out_dir=folder, where=f"{where}: meta.ros"
+        )
+        return cls.open(config, stdin=sys.stdin, stdout=sys.stderr)
+
+    @property
+    def setup(self) -> Setup:
+        """Eye-in-hand or eye-to-hand."""
+        return self.config.setup
+
+    @property
+    def robot_description(self) -> RobotDescription | None:
+        """`--robot-model`, when given."""
+        model = self.config.robot_model
+        return None if model is None else RobotDescription(model=model)
+
+    @property
+    def settings(self) -> CaptureSettings:
+        """No settling or retries: the operator presses Enter again."""
+        return CaptureSettings(camera_retries=0)
+
+    def plan(self, *, max_attempts: int | None) -> Iterable[PlanEntry]:
+        """The operator's key presses."""
+        return keypress_plan(self.stdin, self.stdout)
+
+    def meta(self) -> dict[str, Any]:
+        """The block stored in `session.json` so that a resume re-creates the node's sources."""
+        return {"backend": BACKEND, BACKEND: self.config.to_meta()}
+
+    def dataset_meta(self) -> dict[str, Any]:
+        """The frames the samples come from."""
+        return self.config.dataset_meta()
+
+    def describe(self) -> str:
+        """One line about what is recorded."""
+        c = self.config
+        source = (
+            f"images on {c.image_topic}"
+            if c.image_topic
+            else f"tf {c.tracker_frame} -> {c.target_frame}"
+        )
+        return f"ROS 2 capture: {c.setup.value}, tf {c.base_frame} -> {c.flange_frame}, {source}"
+
+    def close(self) -> None:
+        """Stop the node (if this backend started it)."""
+        self.sources.close()
+
+
+# ---- the loop -----------------------------------------------------------------------------------
+
+
+class _Printer:
+    """Progress as the node's lines on stdout."""
+
+    def __init__(self, stdout: TextIO, folder: Path) -> None:
+        self.stdout = stdout
+        self.file = folder / DATASET_FILE
+
+    def __call__(self, progress: SessionProgress) -> None:
+        attempt = progress.attempt
+        if attempt is None:
+            return
+        if attempt.reason is not None:
+            self.stdout.write(f"skipped: {attempt.detail}\n")
+            logger.warning("skipped a sample (%s): %s", attempt.reason.value, attempt.detail)
+        else:
+            self.stdout.write(f"saved sample {progress.kept} to {self.file}\n")
+        self.stdout.flush()
+
+
+def check_out_dir(config: CaptureConfig) -> int:
+    """Check `out_dir` before anything starts; return the frames already kept there.
+
+    Raises:
+        InvalidInputError: If it cannot be written, holds a session without `append` (or of
+            another setup), or holds a data set no capture session wrote.
+    """
+    from handeye.files import check_output_folder
+
+    folder = config.out_dir
+    check_output_folder(folder, name="--out")
+    if (folder / SESSION_FILE).exists():
+        if not config.append:
+            msg = (
+                f"capture: {folder} already holds a data set; pass --append to continue its "
+                "session or choose another folder"
+            )
+            raise InvalidInputError(msg)
+        state = load_session(folder)
+        if state.setup is not config.setup:
+            msg = (
+                f"capture: {folder} holds a {state.setup.value} session, expected "
+                f"{config.setup.value}"
+            )
+            raise InvalidInputError(msg)
+        return state.n_kept
+    if (folder / DATASET_FILE).exists():
+        msg = (
+            f"capture: {folder} already holds a data set that no capture session wrote (no "
+            f"{SESSION_FILE}); choose another folder"
+        )
+        raise InvalidInputError(msg)
+    return 0
+
+
+def capture(backend: RosBackend, *, progress: Any = None) -> SessionResult:
+    """Start the session in the backend's folder, or continue it (`append`)."""
+    folder = backend.config.out_dir
+    if (folder / SESSION_FILE).exists():
+        return resume_capture(backend, folder, progress=progress)
+    return start_capture(backend, folder, n_poses=None, max_attempts=None, progress=progress)
+
+
+def record(backend: RosBackend) -> int:
+    """Run the interactive loop on a backend; return the samples saved in this run.
+
+    Raises:
+        InvalidInputError: If the output folder cannot take this session (`check_out_dir`).
+    """
+    config = backend.config
+    before = check_out_dir(config)
+    result = capture(backend, progress=_Printer(backend.stdout, config.out_dir))
+    total = len(result.frames)
+    backend.stdout.write(
+        f"saved {total - before} samples this run ({total} in {config.out_dir / DATASET_FILE})\n"
+    )
+    backend.stdout.flush()
+    return total - before
 
 
 def run_capture(
@@ -197,15 +410,17 @@ def run_capture(
     tf: TransformSource,
     *,
     images: ImageSource | None,
+    joints: JointSource | None = None,
     stdin: TextIO,
     stdout: TextIO,
 ) -> int:
     """Run the interactive loop: Enter saves a sample, `q` quits (so does end of input).
 
     Args:
-        config: Frames, output folder, setup and target.
+        config: Frames, topics, output folder, setup and target.
         tf: Latest transforms.
         images: Latest images and intrinsics (None: pose-only frames from the tracker).
+        joints: Latest joint states (None: no joints recorded).
         stdin: Where the key presses come from.
         stdout: Where the prompts and confirmations go.
 
@@ -216,242 +431,24 @@ def run_capture(
         InvalidInputError: If the configuration is inconsistent or `out_dir` holds another
             data set.
     """
-    if images is None and config.tracker_frame is None:
-        msg = "capture: expected an image topic or tracker and target frames, got neither"
-        raise InvalidInputError(msg)
-    if images is not None and config.target is None:
-        msg = "capture: target: required with an image topic (the data set must name the board)"
-        raise InvalidInputError(msg)
-    index = _check_out_dir(config)
-    config.out_dir.mkdir(parents=True, exist_ok=True)
-    saved = 0
-    stdout.write("enter to save a sample, q to quit\n")
-    stdout.flush()
-    for line in stdin:
-        if line.strip().lower() in QUIT_WORDS:
-            break
-        try:
-            frame, camera = take_sample(config, tf, images, index)
-        except CaptureUnavailableError as err:
-            stdout.write(f"skipped: {err}\n")
-            stdout.flush()
-            logger.warning("skipped a sample: %s", err)
-            continue
-        persist(config, frame, camera, index)
-        index += 1
-        saved += 1
-        stdout.write(f"saved sample {index} to {config.out_dir / DATASET_FILE}\n")
-        stdout.flush()
-    total = index
-    stdout.write(f"saved {saved} samples this run ({total} in {config.out_dir / DATASET_FILE})\n")
-    stdout.flush()
-    return saved
-
-
-# ---- the ROS 2 node ---------------------------------------------------------------------------
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The command line of `handeye-ros2-capture`."""
-    parser = argparse.ArgumentParser(
-        prog=PROG,
-        description=(
-            "Record hand-eye samples from a running ROS 2 system into a handeye data set: "
-            "press Enter to save a sample (keep the arm still), q to quit."
-        ),
-        epilog=(
-            "examples:\n"
-            f"  {PROG} --out calib-set --tracker-frame oakd_pro_camera_rgb_optical_frame_wrist "
-            "--target-frame tag_20\n"
-            f"  {PROG} --out calib-set --image-topic /camera/image_raw "
-            "--camera-info-topic /camera/camera_info --target chessboard:9x6:0.025\n"
-            "  handeye solve calib-set/ --method all"
-        ),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    parser.add_argument("--out", default="calib-set", help="data set folder (default calib-set)")
-    parser.add_argument("--base-frame", default="base_link", help="robot base TF frame")
-    parser.add_argument("--flange-frame", default="tool0", help="robot tool TF frame")
-    parser.add_argument("--tracker-frame", help="tracker camera frame (pose-only samples)")
-    parser.add_argument("--target-frame", help="target frame the tracker publishes, e.g. tag_20")
-    parser.add_argument("--image-topic", help="sensor_msgs/Image or CompressedImage topic")
-    parser.add_argument("--camera-info-topic", help="sensor_msgs/CameraInfo topic")
-    parser.add_argument(
-        "--target", help="target spec (with --image-topic), e.g. chessboard:9x6:0.025"
-    )
-    parser.add_argument(
-        "--setup", choices=("eye-in-hand", "eye-to-hand"), default="eye-in-hand", help="mounting"
-    )
-    parser.add_argument("--append", action="store_true", help="add to an existing data set")
-    return parser
-
-
-def config_from_args(args: argparse.Namespace) -> CaptureConfig:
-    """Build the capture configuration from parsed arguments.
-
-    Raises:
-        InvalidInputError: If the arguments are inconsistent or the target spec is invalid.
-    """
-    from handeye.targets import parse_target
-
-    if args.image_topic is None and (args.tracker_frame is None or args.target_frame is None):
-        msg = "expected --image-topic, or --tracker-frame with --target-frame"
-        raise InvalidInputError(msg)
-    if args.camera_info_topic is not None and args.image_topic is None:
-        msg = "--camera-info-topic needs --image-topic"
-        raise InvalidInputError(msg)
-    if args.image_topic is not None and not args.target:
-        msg = "--target: required with --image-topic (e.g. chessboard:9x6:0.025)"
-        raise InvalidInputError(msg)
-    return CaptureConfig(
-        out_dir=Path(args.out),
-        base_frame=args.base_frame,
-        flange_frame=args.flange_frame,
-        tracker_frame=args.tracker_frame,
-        target_frame=args.target_frame,
-        setup=Setup.parse(args.setup),
-        target=parse_target(args.target) if args.target else None,
-        append=bool(args.append),
-    )
-
-
-def _pose_from_transform(transform: Any) -> Pose:
-    t, q = transform.translation, transform.rotation
-    return Pose.from_quat_xyzw([q.x, q.y, q.z, q.w], [t.x, t.y, t.z])
-
-
-class _Tf2Source:
-    """TransformSource over a tf2_ros Buffer (latest transforms)."""
-
-    def __init__(self, buffer: Any, time_zero: Any, errors: type[BaseException]) -> None:
-        self._buffer = buffer
-        self._time_zero = time_zero
-        self._errors = errors  # tf2_ros.TransformException
-
-    def lookup(self, parent: str, child: str) -> Pose:
-        try:
-            stamped = self._buffer.lookup_transform(parent, child, self._time_zero)
-        except self._errors as err:
-            msg = f"tf {parent} -> {child}: {err}"
-            raise CaptureUnavailableError(" ".join(msg.split())) from None
-        return _pose_from_transform(stamped.transform)
-
-
-class _TopicImages:
-    """ImageSource over an image subscription and an optional camera_info subscription."""
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._image: Any = None
-        self._info: Any = None
-
-    def on_image(self, msg: Any) -> None:
-        with self._lock:
-            self._image = msg
-
-    def on_info(self, msg: Any) -> None:
-        with self._lock:
-            self._info = msg
-
-    def latest_image(self) -> NDArray[Any]:
-        from handeye.ros.images import image_from_message
-
-        with self._lock:
-            msg = self._image
-        if msg is None:
-            text = "no image received yet on the image topic"
-            raise CaptureUnavailableError(text)
-        try:
-            return image_from_message(msg)
-        except InvalidInputError as err:
-            raise CaptureUnavailableError(str(err)) from None
-
-    def camera_model(self) -> CameraModel | None:
-        from handeye.ros.images import camera_from_info
-
-        with self._lock:
-            info = self._info
-        return None if info is None else camera_from_info(info)
-
-
-def _run_node(config: CaptureConfig, args: argparse.Namespace) -> int:  # pragma: no cover - ROS
-    # Imported by name: ROS 2's Python packages come from the sourced ROS environment, not
-    # from this distribution's dependencies (and have no type information).
-    rclpy = importlib.import_module("rclpy")
-    executors = importlib.import_module("rclpy.executors")
-    rclpy_node = importlib.import_module("rclpy.node")
-    rclpy_time = importlib.import_module("rclpy.time")
-    tf2_ros = importlib.import_module("tf2_ros")
-
-    rclpy.init()
-    node = rclpy_node.Node("handeye_capture")
-    buffer = tf2_ros.Buffer()
-    tf2_ros.TransformListener(buffer, node)
-    images: _TopicImages | None = None
-    if args.image_topic:
-        qos = importlib.import_module("rclpy.qos")
-        sensor_msgs = importlib.import_module("sensor_msgs.msg")
-        images = _TopicImages()
-        compressed = args.image_topic.rstrip("/").endswith("compressed")
-        msg_type = sensor_msgs.CompressedImage if compressed else sensor_msgs.Image
-        node.create_subscription(
-            msg_type, args.image_topic, images.on_image, qos.qos_profile_sensor_data
-        )
-        if args.camera_info_topic:
-            node.create_subscription(
-                sensor_msgs.CameraInfo, args.camera_info_topic, images.on_info, 10
-            )
-    executor = executors.MultiThreadedExecutor()
-    executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
-    try:
-        tf = _Tf2Source(buffer, rclpy_time.Time(), tf2_ros.TransformException)
-        run_capture(config, tf, images=images, stdin=sys.stdin, stdout=sys.stdout)
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the capture node; return the exit code (1 on a handeye error or without ROS 2)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        config = config_from_args(args)
-        _check_out_dir(config)
-    except HandEyeError as err:
-        sys.stderr.write(f"{PROG}: error: {' '.join(str(err).split())}\n")
-        return 1
-    if importlib.util.find_spec("rclpy") is None:
-        sys.stderr.write(
-            f"{PROG}: error: rclpy is not available; source your ROS 2 setup "
-            "(e.g. /opt/ros/humble/setup.bash) and run again\n"
-        )
-        return 1
-    try:
-        return _run_node(config, args)
-    except HandEyeError as err:  # pragma: no cover - needs ROS
-        sys.stderr.write(f"{PROG}: error: {' '.join(str(err).split())}\n")
-        return 1
-    except KeyboardInterrupt:  # pragma: no cover - needs ROS
-        sys.stderr.write(f"{PROG}: interrupted\n")
-        return 130
+    check_out_dir(config)
+    sources = RosSources(tf=tf, images=images, joints=joints)
+    return record(RosBackend(config, sources, stdin=stdin, stdout=stdout))
 
 
 __all__ = [
+    "BACKEND",
     "PROG",
     "CaptureConfig",
     "CaptureUnavailableError",
     "ImageSource",
+    "JointSource",
+    "RosBackend",
     "TransformSource",
-    "build_parser",
-    "config_from_args",
-    "main",
-    "persist",
+    "capture",
+    "check_out_dir",
+    "keypress_plan",
+    "observer_for",
+    "record",
     "run_capture",
-    "take_sample",
 ]
