@@ -44,5 +44,20 @@ def test_diagnose_bad_pose_names_the_pose(tmp_path, capsys):
     path.write_text(json.dumps([{"x": 1, "q": 2}]))
     assert main(["diagnose", str(path)]) == 1
     err = capsys.readouterr().err
-    assert "pose 0" in err
+    assert "poses[0]" in err
     assert "unknown keys" in err
+
+
+def test_diagnose_poses_in_metres_fail_with_the_code(tmp_path, capsys):
+    from handeye.cli.main import main as cli_main
+
+    poses = [
+        {"x": 0.4 + 0.01 * k, "y": 0.1, "z": 0.3, "o_x": 0, "o_y": 0, "o_z": 1, "theta": 10 * k}
+        for k in range(4)
+    ]
+    path = tmp_path / "poses.json"
+    path.write_text(json.dumps(poses))
+    assert cli_main(["diagnose", str(path)]) == 3
+    err = capsys.readouterr().err
+    assert "handeye: FAIL units_m_as_mm: " in err
+    assert "look like metres where millimetres are expected" in err

@@ -175,3 +175,13 @@ def test_generate_poses_bad_flag_format_is_a_usage_error(
         _run(["--bounds", "1,2,3", "--look-at", "400,0,0"])
     assert exit_info.value.code == 2
     assert "XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX" in capsys.readouterr().err
+
+
+def test_generate_poses_bounds_in_metres_fail_with_the_code(capsys):
+    from handeye.cli.main import main as cli_main
+
+    code = cli_main(
+        ["generate-poses", "--bounds", "0.2,0.6,-0.3,0.3,0.2,0.5", "--look-at", "0.4,0,0"]
+    )
+    assert code == 3
+    assert "FAIL units_m_as_mm: pose_sampling.workspace_bounds" in capsys.readouterr().err

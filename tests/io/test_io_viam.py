@@ -119,3 +119,27 @@ def test_pose_sampling_viam_dict_round_trips_the_pose() -> None:
         [d["o_x"], d["o_y"], d["o_z"]], np.deg2rad(d["theta"])
     )
     assert np.allclose(rotation, pose.rotation, atol=1e-12)
+
+
+def test_io_viam_refuses_metres_where_millimetres_belong() -> None:
+    from handeye.diagnosis import Code
+    from handeye.errors import InputMistakeError
+    from handeye.io.viam import check_millimetres, parse_pose_sampling, poses_from_viam_dicts
+
+    metres = [{"x": 0.4, "y": 0.1, "z": 0.3, "o_x": 0, "o_y": 0, "o_z": 1, "theta": 0}] * 3
+    with pytest.raises(
+        InputMistakeError, match=r"^poses: every value is within 0.4 mm of zero"
+    ) as info:
+        poses_from_viam_dicts(metres)
+    assert [f.code for f in info.value.findings] == [Code.UNITS_METRES_AS_MILLIMETRES]
+    assert "multiply by 1000" in info.value.findings[0].fix
+    millimetres = [{**p, "x": 400.0, "y": 100.0, "z": 300.0} for p in metres]
+    assert len(poses_from_viam_dicts(millimetres)) == 3
+    check_millimetres([0.0, 0.0, 0.0], what="poses")  # all at the origin: not a unit mistake
+    block = {
+        "workspace_bounds": {"x": {"min": 0.2, "max": 0.6}, "y": {"min": -0.3, "max": 0.3},
+                             "z": {"min": 0.2, "max": 0.5}},
+        "look_at_point": [0.4, 0.0, 0.0],
+    }  # fmt: skip
+    with pytest.raises(InputMistakeError, match=r"pose_sampling.workspace_bounds: every value"):
+        parse_pose_sampling(block)

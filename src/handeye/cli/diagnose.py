@@ -17,8 +17,6 @@ EPILOG = """examples:
    millimetres and degrees, as Viam's compute_pose_diversity takes them)
 """
 
-VIAM_POSE_KEYS = ("x", "y", "z", "o_x", "o_y", "o_z", "theta")
-
 
 def add_parser(subparsers: Any) -> None:
     """Register the `diagnose` subcommand."""
@@ -37,31 +35,6 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument("source", help="data set folder / dataset.json, or a JSON list of poses")
     parser.add_argument("--json", action="store_true", help="print the diagnostics as JSON")
     parser.set_defaults(func=run)
-
-
-def viam_pose(entry: Any, where: str) -> Any:
-    """Convert one Viam pose dict (mm, orientation vector with theta in degrees) to a Pose."""
-    import numpy as np
-
-    from handeye.geometry import Pose, matrix_from_orientation_vector
-    from handeye.units import m_from_mm, rad_from_deg
-
-    if not isinstance(entry, dict):
-        msg = f"{where}: expected an object with {', '.join(VIAM_POSE_KEYS)}, got {entry!r}"
-        raise InvalidInputError(msg)
-    unknown = set(entry) - set(VIAM_POSE_KEYS)
-    if unknown:
-        msg = f"{where}: unknown keys {sorted(unknown)}; expected {', '.join(VIAM_POSE_KEYS)}"
-        raise InvalidInputError(msg)
-    try:
-        values = {k: float(entry.get(k, 1.0 if k == "o_z" else 0.0)) for k in VIAM_POSE_KEYS}
-    except (TypeError, ValueError):
-        msg = f"{where}: expected numbers for {', '.join(VIAM_POSE_KEYS)}, got {entry!r}"
-        raise InvalidInputError(msg) from None
-    rotation = matrix_from_orientation_vector(
-        [values["o_x"], values["o_y"], values["o_z"]], rad_from_deg(values["theta"])
-    )
-    return Pose(rotation, np.array([m_from_mm(values[k]) for k in ("x", "y", "z")]))
 
 
 def load_poses(source: str) -> list[Any]:
@@ -86,7 +59,9 @@ def load_poses(source: str) -> list[Any]:
     if not isinstance(data, list):
         msg = f"'{source}': expected a list of poses or {{\"poses\": [...]}}, got {type(data).__name__}"
         raise InvalidInputError(msg)
-    return [viam_pose(entry, f"'{source}' pose {i}") for i, entry in enumerate(data)]
+    from handeye.io.viam import poses_from_viam_dicts
+
+    return poses_from_viam_dicts(data, what=f"'{source}' poses")
 
 
 def run(args: argparse.Namespace) -> int:

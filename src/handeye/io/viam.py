@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from handeye.errors import ConfigError, InvalidInputError
+from handeye.diagnosis import Code, Finding, Level
+from handeye.errors import ConfigError, InputMistakeError, InvalidInputError
 from handeye.geometry import Pose, matrix_from_orientation_vector, orientation_vector_from_matrix
 from handeye.io.quality_json import diversity_to_dict
 from handeye.planning.sampler import (
@@ -178,6 +179,62 @@ def _integer(sampling: Mapping[str, Any], key: str, default: int | None) -> int 
     return int(number)
 
 
+METRES_AS_MM_LIMIT_MM = 5.0
+"""Millimetre values all within this of zero are metres typed where millimetres belong: no
+robot works in a 5 mm box, nor puts its calibration poses within 5 mm of its base."""
+
+
+def check_millimetres(values_mm: Sequence[float], *, what: str) -> None:
+    """Refuse millimetre values that are metres (units at the Viam / CLI edges).
+
+    Args:
+        values_mm: The values given as millimetres (positions, bounds).
+        what: What they are, named in the error ("workspace_bounds", "poses").
+
+    Raises:
+        InputMistakeError: With a `units_m_as_mm` finding when the values are not all zero
+            and every one is within `METRES_AS_MM_LIMIT_MM` of zero.
+    """
+    arr = np.abs(np.asarray(values_mm, dtype=np.float64))
+    if arr.size == 0 or not np.any(arr > 0.0) or float(arr.max()) >= METRES_AS_MM_LIMIT_MM:
+        return
+    msg = (
+        f"{what}: every value is within {float(arr.max()):.3g} mm of zero; these look like "
+        "metres where millimetres are expected"
+    )
+    finding = Finding(
+        code=Code.UNITS_METRES_AS_MILLIMETRES,
+        level=Level.FAIL,
+        message=msg,
+        fix=f"give {what} in millimetres (multiply by 1000)",
+    )
+    raise InputMistakeError(msg, findings=(finding,))
+
+
+def poses_from_viam_dicts(entries: Any, *, what: str = "poses") -> list[Pose]:
+    """Convert a list of Viam pose dicts (mm, degrees), refusing a list given in metres.
+
+    Raises:
+        InvalidInputError: If an entry is malformed (naming it).
+        InputMistakeError: If every position is within a few millimetres of zero (metres).
+    """
+    if not isinstance(entries, Sequence) or isinstance(entries, str | bytes):
+        msg = f"{what}: expected a list of pose dicts, got {type(entries).__name__}"
+        raise InvalidInputError(msg)
+    poses = []
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, Mapping):
+            msg = f"{what}[{i}]: expected an object with {', '.join(POSE_KEYS)}, got {entry!r:.60}"
+            raise InvalidInputError(msg)
+        unknown = sorted(set(entry) - set(POSE_KEYS))
+        if unknown:
+            msg = f"{what}[{i}]: unknown keys {unknown}; expected {', '.join(POSE_KEYS)}"
+            raise InvalidInputError(msg)
+        poses.append(pose_from_viam_dict(entry, where=f"{what}[{i}]"))
+    check_millimetres([mm_from_m(float(v)) for p in poses for v in p.translation], what=what)
+    return poses
+
+
 def parse_workspace_bounds(bounds: Any) -> WorkspaceBounds:
     """Validate `pose_sampling.workspace_bounds` (`{x,y,z: {min, max}}`, mm) and convert it.
 
@@ -213,6 +270,9 @@ def parse_workspace_bounds(bounds: Any) -> WorkspaceBounds:
             )
             raise ConfigError(msg)
         limits.append((m_from_mm(lo), m_from_mm(hi)))
+    check_millimetres(
+        [mm_from_m(v) for lim in limits for v in lim], what="pose_sampling.workspace_bounds"
+    )
     return WorkspaceBounds.from_limits(limits[0], limits[1], limits[2])
 
 

@@ -429,3 +429,11 @@ def test_config_hand_eye_roll_reference_is_parsed_and_checked():
     )
     with pytest.raises(ConfigError, match=r"'pose_sampling\.roll_range_deg' must have min <= max"):
         _validate(HandEyeCalibration, reversed_roll)
+
+
+def test_config_hand_eye_poses_in_metres_are_named():
+    metres = [{"x": 0.1, "y": 0.2, "z": 0.3, "o_x": 0, "o_y": 0, "o_z": 1, "theta": 0}] * 2
+    with pytest.raises(
+        ConfigError, match=r"'poses': every value is within 0.3 mm of zero; these look like metres"
+    ):
+        HandEyeConfig.from_struct(hand_eye_attributes(poses=metres))

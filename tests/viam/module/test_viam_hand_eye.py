@@ -472,6 +472,12 @@ def test_hand_eye_compute_pose_diversity_errors(eye_in_hand):
         joints_only, {"compute_pose_diversity": {"poses": [{"o_x": 0, "o_y": 0, "o_z": 0}]}}
     )
     assert "expected a non-zero orientation vector" in bad["compute_pose_diversity"]["error"]
+    metres = [{"x": 0.4, "y": 0.1 * k, "z": 0.3, "o_z": 1, "theta": 20 * k} for k in range(4)]
+    reply = _command(joints_only, {"compute_pose_diversity": {"poses": metres}})
+    assert (
+        "look like metres where millimetres are expected"
+        in reply["compute_pose_diversity"]["error"]
+    )
 
 
 def test_hand_eye_generate_poses_reproduces_the_reference_sampler(eye_in_hand):

@@ -26,9 +26,10 @@ from viam.services.motion import Motion
 from handeye.errors import ConfigError, HandEyeError
 from handeye.files import jsonable
 from handeye.io.quality_json import diversity_to_dict
-from handeye.io.viam import generate_poses
+from handeye.io.viam import check_millimetres, generate_poses
 from handeye.quality import compute_pose_diversity
 from handeye.session import SESSION_FILE, load_session, move_to
+from handeye.units import mm_from_m
 from handeye.viam.convert import pose_from_viam, viam_pose_dict
 from handeye.viam.devices import (
     Bridge,
@@ -203,6 +204,9 @@ class HandEyeLogic:
                 return {"error": f"'poses' must be a list of pose dicts, got {poses_input!r:.60}"}
             try:
                 poses = [pose_from_viam(p, where=f"poses[{i}]") for i, p in enumerate(poses_input)]
+                check_millimetres(
+                    [mm_from_m(float(v)) for p in poses for v in p.translation], what="poses"
+                )
             except HandEyeError as err:
                 return {"error": str(err)}
         else:

@@ -21,12 +21,13 @@ from handeye.calibration import CalibrationOptions, Solver
 from handeye.errors import ConfigError, HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.io.options import bundle_options_from_values
-from handeye.io.viam import parse_pose_sampling
+from handeye.io.viam import check_millimetres, parse_pose_sampling
 from handeye.planning import PoseSamplingConfig, sampled_plan
 from handeye.session import CaptureSettings, JointTarget, PlanEntry
 from handeye.setup import Setup
 from handeye.solvers.bundle import BundleOptions
 from handeye.solvers.results import Method
+from handeye.units import mm_from_m
 from handeye.viam.convert import pose_from_viam
 from handeye.viam.module._attrs import (
     boolean,
@@ -109,6 +110,10 @@ def _poses(value: Any) -> tuple[Pose, ...]:
             out.append(pose_from_viam(entry, where=f"'poses[{i}]'"))
         except HandEyeError as err:
             raise ConfigError(str(err)) from None
+    try:
+        check_millimetres([mm_from_m(float(v)) for p in out for v in p.translation], what="'poses'")
+    except HandEyeError as err:
+        raise ConfigError(str(err)) from None
     return tuple(out)
 
 
