@@ -17,6 +17,7 @@ ORDER = (
     "bench_render",
     "bench_planning",
     "bench_demo",
+    "bench_doctor",
 )
 
 

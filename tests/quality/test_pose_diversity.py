@@ -158,3 +158,24 @@ def test_compute_pose_diversity_matches_golden(name: str) -> None:
 def test_golden_diversity_has_meta_block() -> None:
     meta = json.loads(GOLDEN.read_text())["_meta"]
     assert {"description", "source", "conventions", "regenerate"} <= set(meta)
+
+
+def test_compute_pose_diversity_samples_axes_of_large_sets_with_stable_estimates() -> None:
+    from handeye.quality.diversity import EXACT_AXES_MAX
+
+    rng = np.random.default_rng(11)
+    poses = [Pose.from_rotvec(rng.normal(0, 0.6, 3), rng.uniform(-0.2, 0.2, 3)) for _ in range(120)]
+    big = compute_pose_diversity(poses)  # 7140 motions: sampled
+    small = compute_pose_diversity(poses[:60])  # 1770 motions: exact
+    assert big.axis_sample_size == EXACT_AXES_MAX
+    assert small.axis_sample_size is None
+    assert "axis_sample_size" in diversity_to_dict(big)
+    assert "axis_sample_size" not in diversity_to_dict(small)
+    # The same distribution of poses: the sampled estimates agree with the exact ones.
+    assert np.degrees(big.mean_axis_pair_angle_rad) == pytest.approx(
+        np.degrees(small.mean_axis_pair_angle_rad), abs=2.0
+    )
+    assert big.axis_density_ratio == pytest.approx(small.axis_density_ratio, rel=0.15)
+    assert big.n_pairs == 120 * 119 // 2
+    again = compute_pose_diversity(poses)  # a fixed sample: the same numbers every time
+    assert again.mean_axis_pair_angle_rad == big.mean_axis_pair_angle_rad

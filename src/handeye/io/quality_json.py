@@ -36,7 +36,8 @@ def diversity_to_dict(report: DiversityReport) -> dict[str, Any]:
         translation_condition_number, clustered_axis_direction, mean_axis_pair_angle_deg,
         min_axis_pair_angle_deg, max_axis_pair_angle_deg, mean_axis_density,
         max_axis_density, axis_density_ratio, warnings, feedback`, minus those absent after an
-        early return; infinity as None.
+        early return; infinity as None. `axis_sample_size` (not in the reference module) is
+        added when the axis statistics were estimated from a sample.
     """
     out: dict[str, Any] = {"n_poses": report.n_poses, "n_pairs": report.n_pairs}
     # Key, SI value (None: absent after an early return), conversion; in the reference's order.
@@ -54,6 +55,7 @@ def diversity_to_dict(report: DiversityReport) -> dict[str, Any]:
         ("mean_axis_density", report.mean_axis_density, _finite_or_none),
         ("max_axis_density", report.max_axis_density, _finite_or_none),
         ("axis_density_ratio", report.axis_density_ratio, _finite_or_none),
+        ("axis_sample_size", report.axis_sample_size, int),
     )
     out.update({key: convert(value) for key, value, convert in fields if value is not None})
     out["warnings"] = list(report.warnings)

@@ -45,6 +45,11 @@ DENSITY_RATIO_WARN_THRESHOLD = 3.0
 DEFAULT_DENSITY_BANDWIDTH_RAD = 0.3
 """Sigma of the Gaussian kernel of the axis density (about 17°)."""
 
+EXACT_AXES_MAX = 2000
+"""Up to this many non-trivial relative-motion axes the axis statistics are exact (all pairs of
+axes); beyond, they come from a fixed sample of this many axes (`axis_sample_size` says so), so
+the cost stays O(n^2) in poses instead of O(n^4)."""
+
 _ZERO_ANGLE_RAD = 1e-9
 _NEAR_PI_SIN = 1e-6
 _MU_MIN_FLOOR = 1e-12
@@ -82,6 +87,8 @@ class DiversityReport:
         mean_axis_density: Mean kernel density of the axes.
         max_axis_density: Largest kernel density.
         axis_density_ratio: max / mean density.
+        axis_sample_size: None when the axis statistics are exact, else the number of axes
+            they were estimated from (a fixed sample, `EXACT_AXES_MAX`).
         warnings: Problems found, human-readable.
         feedback: One actionable sentence (or several joined with a space).
     """
@@ -101,6 +108,7 @@ class DiversityReport:
     mean_axis_density: float | None = None
     max_axis_density: float | None = None
     axis_density_ratio: float | None = None
+    axis_sample_size: int | None = None
     warnings: tuple[str, ...] = ()
     feedback: str = ""
 
@@ -129,26 +137,60 @@ def axis_distance(n1: Vec3, n2: Vec3) -> float:
     return float(np.arccos(np.clip(abs(float(np.dot(n1, n2))), 0.0, 1.0)))
 
 
-def _axis_pair_stats(axes: np.ndarray, sigma: float) -> tuple[float, float, float, np.ndarray]:
-    """Mean/min/max axis distance over pairs i < j and the kernel density of each axis.
+def _relative_motions(poses: Sequence[Pose]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Axes, angles and origin distances of every pair i < j (the rules of `axis_angle`)."""
+    rotations = np.array([p.rotation for p in poses])
+    origins = np.array([p.translation for p in poses])
+    i, j = np.triu_indices(len(poses), k=1)
+    rel = np.einsum("pab,pcb->pac", rotations[j], rotations[i])  # R_j R_i^T
+    trace = np.einsum("paa->p", rel)
+    theta = np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0))
+    sin_theta = np.sin(theta)
+    axes = np.tile(np.array([0.0, 0.0, 1.0]), (len(theta), 1))
+    regular = (theta >= _ZERO_ANGLE_RAD) & (sin_theta >= _NEAR_PI_SIN)
+    vee = np.stack(
+        [rel[:, 2, 1] - rel[:, 1, 2], rel[:, 0, 2] - rel[:, 2, 0], rel[:, 1, 0] - rel[:, 0, 1]],
+        axis=1,
+    )
+    axes[regular] = vee[regular] / (2.0 * sin_theta[regular, None])
+    for k in np.flatnonzero((theta >= _ZERO_ANGLE_RAD) & (sin_theta < _NEAR_PI_SIN)):
+        axes[k], _ = axis_angle(rel[k])  # half turns: the eigenvector rule, rare
+    theta[theta < _ZERO_ANGLE_RAD] = 0.0
+    dists = np.linalg.norm(origins[j] - origins[i], axis=1)
+    return axes, theta, dists
 
-    Works in row blocks so that thousands of axes do not need an (M, M) matrix at once.
+
+def _axis_pair_stats(
+    axes: np.ndarray, sigma: float
+) -> tuple[float, float, float, np.ndarray, int | None]:
+    """Mean/min/max axis distance over pairs and the kernel density of each (sampled) axis.
+
+    Works in row blocks so that thousands of axes do not need an (M, M) matrix at once. With
+    more than `EXACT_AXES_MAX` axes, a fixed sample of that many stands for all of them (the
+    densities scaled by M / sample); the last value is the sample size, or None when exact.
     """
     m = len(axes)
-    densities = np.zeros(m)
+    sample_size: int | None = None
+    if m > EXACT_AXES_MAX:
+        pick = np.sort(np.random.default_rng(0).choice(m, size=EXACT_AXES_MAX, replace=False))
+        axes, sample_size = axes[pick], EXACT_AXES_MAX
+    k = len(axes)
+    densities = np.zeros(k)
     total, low, high = 0.0, np.inf, -np.inf
-    for start in range(0, m, _BLOCK_ROWS):
+    for start in range(0, k, _BLOCK_ROWS):
         block = np.arccos(np.clip(np.abs(axes[start : start + _BLOCK_ROWS] @ axes.T), 0.0, 1.0))
         densities[start : start + len(block)] = np.exp(-(block**2) / (2.0 * sigma * sigma)).sum(
             axis=1
         )
-        rows, cols = np.nonzero(np.arange(m)[None, :] > (start + np.arange(len(block)))[:, None])
+        rows, cols = np.nonzero(np.arange(k)[None, :] > (start + np.arange(len(block)))[:, None])
         upper = block[rows, cols]
         if upper.size:
             total += float(upper.sum())
             low, high = min(low, float(upper.min())), max(high, float(upper.max()))
-    n_pairs = m * (m - 1) // 2
-    return total / n_pairs, low, high, densities
+    if sample_size is not None:
+        densities *= m / sample_size
+    n_pairs = k * (k - 1) // 2
+    return total / n_pairs, low, high, densities, sample_size
 
 
 def compute_pose_diversity(
@@ -185,18 +227,7 @@ def compute_pose_diversity(
             warnings=(f"need at least 3 poses for diagnostics, got {n}",),
             feedback=FEEDBACK_TOO_FEW,
         )
-    axes_list: list[Vec3] = []
-    angle_list: list[float] = []
-    dist_list: list[float] = []
-    for i in range(n):
-        for j in range(i + 1, n):
-            axis, angle = axis_angle(poses[j].rotation @ poses[i].rotation.T)
-            axes_list.append(axis)
-            angle_list.append(angle)
-            dist_list.append(float(np.linalg.norm(poses[j].translation - poses[i].translation)))
-    axes = np.asarray(axes_list)
-    angles = np.asarray(angle_list)
-    dists = np.asarray(dist_list)
+    axes, angles, dists = _relative_motions(poses)
     mean_angle = float(np.mean(angles))
     base = DiversityReport(
         n_poses=n,
@@ -225,7 +256,9 @@ def compute_pose_diversity(
         direction = -direction
     direction.setflags(write=False)
 
-    pair_mean, pair_min, pair_max, densities = _axis_pair_stats(axes_nz, density_bandwidth_rad)
+    pair_mean, pair_min, pair_max, densities, sample_size = _axis_pair_stats(
+        axes_nz, density_bandwidth_rad
+    )
     mean_density = float(np.mean(densities))
     max_density = float(np.max(densities))
     ratio = max_density / mean_density if mean_density > 0 else float("inf")
@@ -265,6 +298,7 @@ def compute_pose_diversity(
         mean_axis_density=mean_density,
         max_axis_density=max_density,
         axis_density_ratio=ratio,
+        axis_sample_size=sample_size,
         warnings=tuple(warnings),
         feedback=" ".join(feedback),
     )
@@ -274,6 +308,7 @@ __all__ = [
     "CT_WARN_THRESHOLD",
     "DEFAULT_DENSITY_BANDWIDTH_RAD",
     "DENSITY_RATIO_WARN_THRESHOLD",
+    "EXACT_AXES_MAX",
     "MIN_ROTATION_RAD",
     "TSAI_MIN_MEAN_ANGLE_RAD",
     "DiversityReport",
