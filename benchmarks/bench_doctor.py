@@ -185,6 +185,42 @@ def clean_sets(work: Path) -> dict[str, Path]:
     return sets
 
 
+EDGE_CASES: list[tuple[str, list[str], Callable[[Path], None]]] = [
+    (
+        "generate-poses workspace bounds in metres",
+        ["generate-poses", "--bounds", "0.2,0.6,-0.3,0.3,0.2,0.5", "--look-at", "0.4,0,0"],
+        lambda work: None,
+    ),
+    (
+        "diagnose Viam poses in metres",
+        ["diagnose", "POSES"],
+        lambda work: (work / "poses.json").write_text(
+            json.dumps(
+                [
+                    {"x": 0.4 + 0.01 * k, "y": 0.1, "z": 0.3, "o_z": 1, "theta": 15 * k}
+                    for k in range(5)
+                ]
+            )
+        ),
+    ),
+]
+
+
+def _edge_rows(work: Path) -> tuple[list[str], list[str]]:
+    rows, misses = [], []
+    for label, argv, prepare in EDGE_CASES:
+        prepare(work)
+        argv = [str(work / "poses.json") if a == "POSES" else a for a in argv]
+        err = io.StringIO()
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+            code = cli_main(["-q", *argv])
+        ok = code == 3 and "units_m_as_mm" in err.getvalue()
+        rows.append(f"| {label} | `units_m_as_mm` | {'yes' if ok else 'NO'} (exit {code}) |")
+        if not ok:
+            misses.append(f"{label}: exit {code}")
+    return rows, misses
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--clean-seeds", type=int, default=20)
@@ -227,6 +263,8 @@ def main() -> None:
             if level == "FAIL":
                 misses.append(f"false FAIL on clean demo seed {seed} ({setup}): {codes}")
             shutil.rmtree(out)
+        edge_rows, edge_misses = _edge_rows(work)
+        misses.extend(edge_misses)
     names = list(sets)
     lines = [
         "## bench_doctor: the doctor on users' mistakes",
@@ -240,6 +278,12 @@ def main() -> None:
         "| mistake | code | " + " | ".join(names) + " |",
         "|---|---|" + "---|" * len(names),
         *rows,
+        "",
+        "Units at the millimetre edges (the commands that take Viam's mm):",
+        "",
+        "| mistake | code | named (exit) |",
+        "|---|---|---|",
+        *edge_rows,
         "",
         "Clean sets as given:",
         "",
