@@ -29,7 +29,7 @@ Conventions:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -384,8 +384,11 @@ def verify_heldout(
     options: CalibrationOptions = DEFAULT_OPTIONS,
     *,
     folds: int = DEFAULT_FOLDS,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Verification:
     """Predict each fold's frames from a fit of the other folds (module docstring).
+
+    `progress` is called with (folds fitted, folds).
 
     Raises:
         InvalidInputError: If there are too few frames for the folds.
@@ -402,11 +405,15 @@ def verify_heldout(
             fit = fit_prepared(subset(prepared, train), options)
         except HandEyeError as err:
             failed.append(f"fold {f}: {' '.join(str(err).split())}")
+            if progress is not None:
+                progress(f + 1, folds)
             continue
         for k, pred in zip(
             test, _predictions(prepared, test, fit.mount, fit.target_pose, fit.camera), strict=True
         ):
             frames[k] = pred
+        if progress is not None:
+            progress(f + 1, folds)
     positions = sorted(frames)
     return _summarise(
         prepared,

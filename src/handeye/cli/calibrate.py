@@ -74,20 +74,23 @@ Optional backend members the command uses when present: `default_n_poses` /
 
 
 class SessionReporter:
-    """Render session progress on stderr: a bar on a terminal, skip lines beside it."""
+    """Render session progress on stderr: a bar on a terminal, timed lines off it.
+
+    On a terminal each skipped pose gets a line beside the bar (`ProgressBar`).
+    """
 
     def __init__(self, args: argparse.Namespace, *, label: str = "capturing") -> None:
         from handeye.cli._common import ProgressBar, is_terminal
 
         quiet = bool(getattr(args, "quiet", False))
         self.stream = sys.stderr
-        self.enabled = not quiet and is_terminal(self.stream)
-        self.bar = ProgressBar(label, stream=self.stream, enabled=self.enabled)
+        self.skips = not quiet and is_terminal(self.stream)
+        self.bar = ProgressBar(label, stream=self.stream, enabled=not quiet)
 
     def __call__(self, progress: SessionProgress) -> None:
         """Show one progress report."""
         attempt = progress.attempt
-        if attempt is not None and attempt.reason is not None and self.enabled:
+        if attempt is not None and attempt.reason is not None and self.skips:
             self.stream.write(
                 f"\r  pose {attempt.plan_index}: skipped, {attempt.reason.value}: "
                 f"{attempt.detail[:70]}\x1b[K\n"

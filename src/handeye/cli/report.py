@@ -126,7 +126,10 @@ def run(args: argparse.Namespace) -> int:
         cal = calibrate_dataset(dataset, options, progress=progress_callback("detecting", args))
         prepared = cal.prepared
         document = calibration_document(cal, dataset=str(source.resolve()))
-        document["verification"] = verification_document(verify_heldout(prepared, options))
+        verification = verify_heldout(
+            prepared, options, progress=progress_callback("verifying", args)
+        )
+        document["verification"] = verification_document(verification)
     if args.verification:
         document["verification"] = _load_verification(Path(args.verification))
     out = write_report(

@@ -120,7 +120,9 @@ def run(args: argparse.Namespace) -> int:
     own = result.raw.get("dataset")
     if own is not None and Path(str(own)).resolve() == folder.resolve():
         options = options_from_values(dict(result.raw.get("options") or {}))
-        verification = verify_heldout(prepared, options, folds=int(args.folds))
+        verification = verify_heldout(
+            prepared, options, folds=int(args.folds), progress=progress_callback("verifying", args)
+        )
     else:
         if result.target_pose is None:
             msg = f"{args.result}: no {result.setup.target_name} to predict the target with"
