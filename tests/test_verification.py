@@ -145,3 +145,10 @@ def test_cli_verify_held_out_and_on_new_poses(
     assert doc["heldout"] is False
     assert len(doc["frames"]) == 16
     assert {"name", "symptom", "measured", "seen", "cause", "action"} <= set(doc["symptoms"][0])
+
+
+def test_cli_verify_default_folds_match_the_library() -> None:
+    from handeye.cli import verify as cli_verify
+    from handeye.verification import DEFAULT_FOLDS
+
+    assert cli_verify.DEFAULT_FOLDS == DEFAULT_FOLDS

@@ -2,7 +2,6 @@
 
 import logging
 
-from handeye.camera import CameraModel
 from handeye.errors import (
     ConfigError,
     DegenerateMotionError,
@@ -12,13 +11,15 @@ from handeye.errors import (
     SolverError,
     TargetNotFoundError,
 )
-from handeye.geometry import FramedPose, Pose
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __version__ = "0.1.0"
 
 _LAZY = {
+    "CameraModel": "handeye.camera",
+    "FramedPose": "handeye.geometry",
+    "Pose": "handeye.geometry",
     "calibrate": "handeye.api",
     "compare_methods": "handeye.api",
     "rotation_variety": "handeye.api",
@@ -28,7 +29,10 @@ _LAZY = {
 
 
 def __getattr__(name: str) -> object:
-    """Import the facade lazily so that `import handeye` stays light."""
+    """Import the facade and the value types lazily so that `import handeye` stays light.
+
+    (The command line starts with it: `handeye --help` must not load OpenCV or SciPy.)
+    """
     if name in _LAZY:
         import importlib
 

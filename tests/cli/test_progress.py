@@ -83,3 +83,17 @@ def test_progress_lines_reach_stderr_when_stdout_is_a_pipe(tmp_path: Path) -> No
         env=env, capture_output=True, text=True, check=True,
     )  # fmt: skip
     assert "fitting" not in quiet.stderr
+
+
+def test_cli_help_starts_without_numpy_opencv_or_scipy() -> None:
+    # `handeye --help` must be instant: building the parser loads no heavy library.
+    code = (
+        "import sys, handeye.cli.main as m; m.build_parser(); "
+        "print(sorted(n for n in ('numpy', 'cv2', 'scipy') if n in sys.modules))"
+    )
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": str(root / "src")}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    assert out.stdout.strip() == "[]"

@@ -10,66 +10,12 @@ and `handeye.calibration.calibrate_dataset` takes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
 
+from handeye.choices import DEFAULT_SOLVER, Solver
 from handeye.errors import InvalidInputError, NotEnoughFramesError
 from handeye.solvers.bundle import BundleOptions
 from handeye.solvers.chain import MIN_FRAMES, require_frames
-from handeye.solvers.results import Method, MethodFamily
-
-
-class Solver(str, Enum):
-    """Which estimate becomes the result.
-
-    OPENCV / ROBOT_WORLD: a closed-form method. HYBRID / REPROJECTION: the seed's corner
-    reprojection refinement with the robot poses taken as exact. BUNDLE: the maximum-likelihood
-    bundle adjustment with pixel and robot-pose noise, outlier frames and a covariance.
-    """
-
-    OPENCV = "opencv"
-    ROBOT_WORLD = "robot-world"
-    HYBRID = "hybrid"
-    REPROJECTION = "reprojection"
-    BUNDLE = "bundle"
-
-    @property
-    def refines(self) -> bool:
-        """True for the solvers that refine a closed-form start."""
-        return self in (Solver.HYBRID, Solver.REPROJECTION, Solver.BUNDLE)
-
-    @property
-    def needs_corners(self) -> bool:
-        """True for the solvers that need corners in every frame (not tracked poses)."""
-        return self in (Solver.HYBRID, Solver.REPROJECTION)
-
-    @property
-    def family(self) -> MethodFamily | None:
-        """The closed-form family whose result this solver returns (None: a refining solver)."""
-        if self is Solver.OPENCV:
-            return MethodFamily.HAND_EYE
-        if self is Solver.ROBOT_WORLD:
-            return MethodFamily.ROBOT_WORLD
-        return None
-
-    @classmethod
-    def parse(cls, value: str | Solver, *, where: str = "solver") -> Solver:
-        """Parse a solver name, naming `where` in the error."""
-        if isinstance(value, Solver):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            msg = f"{where}: expected one of {', '.join(cls.names())}, got {value!r}"
-            raise InvalidInputError(msg) from None
-
-    @classmethod
-    def names(cls) -> tuple[str, ...]:
-        """Every solver name, the default first."""
-        return (DEFAULT_SOLVER.value, *(s.value for s in cls if s is not DEFAULT_SOLVER))
-
-
-DEFAULT_SOLVER = Solver.BUNDLE
-"""The solver `handeye solve DATASET` runs with no flags."""
+from handeye.solvers.results import Method
 
 ALL_METHODS = "all"
 """The method name that runs every closed-form method and takes the most central one."""

@@ -144,7 +144,7 @@ def add_calibration_flags(
         with_solver: Add `--solver` and `--method` (not for `evaluate`, which runs every
             candidate).
     """
-    from handeye.calibration import Solver
+    from handeye.choices import Solver
 
     group = parser.add_argument_group("calibration options")
     if with_solver:

@@ -14,6 +14,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+DEFAULT_FOLDS = 5
+"""Folds on the result's own data set (`handeye.verification.DEFAULT_FOLDS`, not imported here:
+building the parser must stay light)."""
+
 EPILOG = """examples:
   handeye verify result.json my-set/                 (held-out: each fold from the others)
   handeye verify result.json verification-set/       (new poses, predicted with result.json)
@@ -24,7 +28,6 @@ EPILOG = """examples:
 def add_parser(subparsers: Any) -> None:
     """Register the `verify` subcommand."""
     from handeye.cli._common import add_command
-    from handeye.verification import DEFAULT_FOLDS
 
     parser = add_command(
         subparsers,
