@@ -1,4 +1,4 @@
-"""The data path's frame preparation: which detected views it keeps (intrinsics.select_views)."""
+"""The data path's frame preparation (`handeye.pipeline`): sources, views kept, camera, numbering."""
 
 from __future__ import annotations
 
@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 import handeye.pipeline as pipeline
+from handeye.errors import InvalidInputError
+from handeye.geometry import Pose
 from handeye.pipeline import prepare_frames
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.targets import Chessboard, DetectionOutcome
@@ -61,3 +63,83 @@ def test_prepare_frames_leaves_out_too_few_corners_and_the_odd_image_size(
             scene.camera.height,
         )
         assert (prepared.intrinsics is None) == (camera is not None)
+
+
+def test_prepare_frames_takes_exactly_one_source_per_frame() -> None:
+    scene = make_scene(CONFIG, rng=np.random.default_rng(1))
+    board = Chessboard((CONFIG.board_cols, CONFIG.board_rows), CONFIG.square_size_m)
+    common = {"setup": scene.setup, "target": board, "camera": scene.camera}
+    with pytest.raises(
+        InvalidInputError, match=r"^corners: expected 8 entries \(one per robot pose\), got 7"
+    ):
+        prepare_frames(**common, base_T_flange=scene.base_T_flange, corners=scene.detections[:7])
+    both = list(scene.camera_T_target_true)
+    with pytest.raises(
+        InvalidInputError, match=r"^frame 0: expected exactly one of image, corners, pose"
+    ):
+        prepare_frames(
+            **common, base_T_flange=scene.base_T_flange, corners=scene.detections, poses=both
+        )
+    with pytest.raises(InvalidInputError, match=r"^target: missing"):
+        prepare_frames(setup=scene.setup, target=None, camera=scene.camera,
+                       base_T_flange=scene.base_T_flange, corners=scene.detections)  # fmt: skip
+
+
+def test_prepare_frames_pose_only_frames_pass_through() -> None:
+    scene = make_scene(CONFIG, rng=np.random.default_rng(2))
+    prepared = prepare_frames(
+        setup=scene.setup,
+        target=None,
+        camera=None,
+        base_T_flange=scene.base_T_flange,
+        poses=scene.camera_T_target_true,
+    )
+    assert prepared.n_used == 8
+    assert prepared.camera is None
+    assert all(d is None for d in prepared.detections)
+    assert all(p is None for p in prepared.pnp_rms_px)
+    assert [s.kind for s in prepared.status] == ["pose"] * 8
+    assert prepared.camera_T_target[3] is scene.camera_T_target_true[3]
+
+
+def test_prepare_frames_rescales_a_camera_given_for_another_image_size(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    scene = _scene_with_fake_images(monkeypatch, {}, few=set())
+    board = Chessboard((CONFIG.board_cols, CONFIG.board_rows), CONFIG.square_size_m)
+    half = scene.camera.rescaled(scene.camera.width // 2, scene.camera.height // 2)
+    prepared = prepare_frames(
+        setup=scene.setup,
+        target=board,
+        camera=half,
+        base_T_flange=scene.base_T_flange,
+        images=[Path(f"{i}.png") for i in range(CONFIG.n_frames)],
+    )
+    assert (prepared.camera.width, prepared.camera.height) == (
+        scene.camera.width,
+        scene.camera.height,
+    )
+    assert any("rescaled the intrinsics" in w for w in prepared.warnings)
+
+
+def test_prepare_frames_numbers_a_symmetric_board_consistently() -> None:
+    config = SceneConfig(n_frames=10, pixel_noise_px=0.1, board_cols=8, board_rows=6)
+    scene = make_scene(config, rng=np.random.default_rng(4))
+    board = Chessboard((8, 6), config.square_size_m)
+    assert board.symmetric
+    flipped = [board.flip_detection(d) if k % 3 == 0 else d for k, d in enumerate(scene.detections)]
+    common = {"setup": scene.setup, "target": board, "camera": scene.camera, "corners": flipped}
+    prepared = prepare_frames(**common, base_T_flange=scene.base_T_flange)
+    assert prepared.n_used == 10
+    renumbered = sorted(
+        int(w.split()[1].rstrip(":")) for w in prepared.warnings if "renumbered" in w
+    )
+    assert renumbered == [0, 3, 6, 9]
+    for pose, truth in zip(prepared.camera_T_target, scene.camera_T_target_true, strict=True):
+        assert pose.translation_distance_to(truth) < 2e-3
+    # Robot poses that fit no numbering (transposed rotations): every frame is kept as detected,
+    # for the doctor to name the mistake, instead of most frames being rejected.
+    wrong = [Pose(g.rotation.T, g.translation) for g in scene.base_T_flange]
+    kept = prepare_frames(**common, base_T_flange=wrong)
+    assert kept.n_used == 10
+    assert any("symmetric board" in w for w in kept.warnings)
