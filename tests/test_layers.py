@@ -35,6 +35,7 @@ CORE = frozenset(
         "_types",
         "calibration",
         "camera",
+        "choices",
         "dataset",
         "diagnosis",
         "errors",

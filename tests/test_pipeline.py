@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import handeye.pipeline as pipeline
+import handeye.targets.cache as cache
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.pipeline import prepare_frames
@@ -33,7 +33,7 @@ def _scene_with_fake_images(
             outcomes.append(DetectionOutcome(i, d, None, sizes.get(i, (width, height))))
         return tuple(outcomes)
 
-    monkeypatch.setattr(pipeline, "detect_images", detect_images)
+    monkeypatch.setattr(cache, "detect_images", detect_images)
     return scene
 
 

@@ -28,7 +28,8 @@ from handeye.intrinsics import MIN_VIEWS, IntrinsicsResult, calibrate_intrinsics
 from handeye.setup import Setup
 from handeye.solvers import pnp_candidates, resolve_pnp, resolve_symmetric_flips
 from handeye.solvers.pnp import PnPCandidates
-from handeye.targets import Chessboard, Detection, Target, detect_images
+from handeye.targets import Chessboard, Detection, Target
+from handeye.targets.cache import cached_success, detect_images_cached
 from handeye.targets.layout import probe_chessboard_layout
 
 logger = logging.getLogger(__name__)
@@ -182,17 +183,29 @@ def _detected(
     *,
     workers: int,
     progress: Progress | None,
+    cache_folder: Path | None,
 ) -> _Found:
-    """Detections of the image frames (the board layout checked first) and the given corners."""
+    """Detections of the image frames (the board layout checked first) and the given corners.
+
+    With a `cache_folder` (the data set folder) the detections come from its cache where it
+    has them (`handeye.targets.cache`); a cached detection of the first image means the
+    layout is right, and the layout probe is skipped.
+    """
     reasons: dict[int, str] = {}
     detections: dict[int, Detection] = {}
     sizes: dict[int, tuple[int, int]] = {}
     image_indices = [i for i, k in enumerate(kinds) if k == "image"]
-    if image_indices and isinstance(target, Chessboard):
-        check_board_layout(target, [sources["images"][i] for i in image_indices])
+    images = [sources["images"][i] for i in image_indices]
+    if (
+        images
+        and isinstance(target, Chessboard)
+        and not cached_success(target, images[0], cache_folder=cache_folder)
+    ):
+        check_board_layout(target, images)
     if image_indices and target is not None:
-        images = [sources["images"][i] for i in image_indices]
-        outcomes = detect_images(target, images, workers=workers, progress=progress)
+        outcomes = detect_images_cached(
+            target, images, cache_folder=cache_folder, workers=workers, progress=progress
+        )
         for i, outcome in zip(image_indices, outcomes, strict=True):
             if outcome.detection is None:
                 reasons[i] = outcome.reason or "target not found"
@@ -336,13 +349,14 @@ def prepare_frames(
     image_paths: Sequence[Path | None] | None = None,
     workers: int = 2,
     progress: Progress | None = None,
+    cache_folder: Path | None = None,
 ) -> PreparedFrames:
     """Detect, calibrate intrinsics if needed, and estimate `camera_T_target` per frame.
 
     Each frame has exactly one source: `images[i]` (path or array), `corners[i]` or
     `poses[i]` (a tracker's `camera_T_target`). Stages: frame kinds -> detection (board layout
-    checked first) -> camera model -> symmetric-board numbering -> PnP with the planar
-    ambiguity resolved across frames.
+    checked first; from the detection cache of `cache_folder` where it has them) -> camera
+    model -> symmetric-board numbering -> PnP with the planar ambiguity resolved across frames.
 
     Raises:
         InputMistakeError: If the images show another chessboard layout than the target's.
@@ -356,7 +370,9 @@ def prepare_frames(
     if target is None and any(k != "pose" for k in kinds):
         msg = "target: missing; frames with images or corners need a target"
         raise InvalidInputError(msg)
-    found = _detected(target, kinds, sources, workers=workers, progress=progress)
+    found = _detected(
+        target, kinds, sources, workers=workers, progress=progress, cache_folder=cache_folder
+    )
     camera, intrinsics, found = _with_camera(target, camera, found)
     found = _renumbered(setup, base_T_flange, camera, target, found)
     camera_T_target, pnp_rms, found = _target_poses(setup, base_T_flange, camera, found)
@@ -394,7 +410,11 @@ def prepare_frames(
 def prepare_dataset(
     dataset: Dataset, *, workers: int = 2, progress: Progress | None = None
 ) -> PreparedFrames:
-    """Run `prepare_frames` on a loaded data set (image paths resolved against its folder)."""
+    """Run `prepare_frames` on a loaded data set (image paths resolved against its folder).
+
+    The data set's folder keeps the detection cache (`.handeye/detections.json`), so a second
+    solve, a report or an evaluation of the same images detects nothing again.
+    """
     images: list[ImageSource | None] = []
     corners: list[Detection | None] = []
     poses: list[Pose | None] = []
@@ -417,6 +437,7 @@ def prepare_dataset(
         image_paths=paths,
         workers=workers,
         progress=progress,
+        cache_folder=dataset.root,
     )
 
 
