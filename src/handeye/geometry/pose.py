@@ -199,10 +199,14 @@ class Pose:
 
 
 def rotation_angle(rotation: Mat3) -> float:
-    """Angle of a rotation matrix, radians in [0, pi] (robust near 0 and pi)."""
-    return float(
-        np.linalg.norm(Rotation.from_matrix(np.array(rotation, dtype=np.float64)).as_rotvec())
-    )
+    """Angle of a rotation matrix, radians in [0, pi] (robust near 0 and pi).
+
+    `atan2(|vee(R - R^T)| / 2, (tr R - 1) / 2)`: sine and cosine of the angle, so that neither
+    end loses precision as `arccos` of the trace alone would near 0.
+    """
+    r = np.asarray(rotation, dtype=np.float64)
+    sin2 = np.hypot(np.hypot(r[2, 1] - r[1, 2], r[0, 2] - r[2, 0]), r[1, 0] - r[0, 1])
+    return float(np.arctan2(sin2 / 2.0, (r[0, 0] + r[1, 1] + r[2, 2] - 1.0) / 2.0))
 
 
 def poses_from_matrices(matrices: Sequence[Any] | np.ndarray[Any, Any]) -> tuple[Pose, ...]:

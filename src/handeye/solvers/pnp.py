@@ -30,7 +30,7 @@ import numpy as np
 from handeye._types import Points2, Points3
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError, SolverError
-from handeye.geometry import Pose, rotation_angle
+from handeye.geometry import Pose
 from handeye.setup import Setup
 from handeye.solvers.chain import (
     MIN_FRAMES,
@@ -365,12 +365,17 @@ class FlipResolution:
 def _seed_frames(chain: Sequence[Pose], poses: Sequence[Pose]) -> list[int]:
     """Largest set of frames whose relative motions agree (rotation angle is conjugation-invariant)."""
     n = len(poses)
-    agree = np.zeros((n, n), dtype=bool)
-    for i in range(n):
-        for j in range(i + 1, n):
-            angle_a = rotation_angle(chain[i].rotation.T @ chain[j].rotation)
-            angle_b = rotation_angle(poses[i].rotation @ poses[j].rotation.T)
-            agree[i, j] = agree[j, i] = abs(angle_a - angle_b) < FLIP_PAIR_ANGLE_TOL_RAD
+    robot = np.array([g.rotation for g in chain])
+    camera = np.array([c.rotation for c in poses])
+
+    def angles(r: np.ndarray) -> np.ndarray:
+        # tr(R_i^T R_j) = tr(R_i R_j^T): the entry-wise product sum serves both motions.
+        return np.asarray(
+            np.arccos(np.clip((np.einsum("iab,jab->ij", r, r) - 1.0) / 2.0, -1.0, 1.0))
+        )
+
+    agree = np.abs(angles(robot) - angles(camera)) < FLIP_PAIR_ANGLE_TOL_RAD
+    np.fill_diagonal(agree, False)
     counts = agree.sum(axis=1)
     ref = int(np.argmax(counts))
     seed = [ref] + [j for j in range(n) if agree[ref, j] and counts[j] > counts[ref] / 2]
