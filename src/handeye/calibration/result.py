@@ -229,15 +229,25 @@ def _verdict(
 
 
 def _bundle_verdict(
-    bundle: BundleResult, n_used: int, n_total: int, warnings: Sequence[str]
+    bundle: BundleResult,
+    n_used: int,
+    n_total: int,
+    warnings: Sequence[str],
+    *,
+    has_corners: bool,
 ) -> tuple[Level, str]:
     """The bundle's verdict from its error bar: level and one line (mm and degrees)."""
     rot = float(np.degrees(np.sqrt(np.sum(bundle.std_rot_rad**2))))
     trans = float(np.sqrt(np.sum(bundle.std_trans_m**2))) * 1000.0
     rejected = n_total - n_used
+    fit = (
+        f"; corners fit to {bundle.rmse_px:.2f} px after the robot-pose corrections"
+        if has_corners
+        else "; pose-only frames (no corners)"
+    )
     facts = (
         f"mount known to {trans:.2f} mm / {rot:.3f} deg (1 sigma); {n_used}/{n_total} frames "
-        f"used; corners fit to {bundle.rmse_px:.2f} px after the robot-pose corrections"
+        f"used{fit}"
     )
     if not bundle.success:
         return Level.CHECK, f"the bundle adjustment did not converge ({bundle.message}); {facts}"
@@ -307,7 +317,13 @@ def assess(
     n_fit = sum(fit.in_fit)
     concerns = [*fit.warnings, *diversity.warnings]
     if isinstance(fit.refinement, BundleResult):
-        level, text = _bundle_verdict(fit.refinement, n_fit, len(prepared.status), concerns)
+        level, text = _bundle_verdict(
+            fit.refinement,
+            n_fit,
+            len(prepared.status),
+            concerns,
+            has_corners=any(d is not None for d in prepared.detections),
+        )
     else:
         level, text = _verdict(concerns, fit.agreement, residuals, n_fit, len(prepared.status))
     level, verdict = verdict_line(level, text, findings)
