@@ -124,6 +124,10 @@ def test_calibrate_prepared_labels_the_result_and_the_start(prepared) -> None:  
         bundle.method.value,
     )
     assert doc["options"]["solver"] == "bundle"
+    assert doc["covariance_inflation"] == {
+        "rotation": bundle.refinement.covariance_inflation[0],
+        "translation": bundle.refinement.covariance_inflation[1],
+    }
     park = calibrate_prepared(prepared, CalibrationOptions(solver="opencv", method="PARK"))
     assert park.start_method is None
     assert park.result_label == "PARK (opencv)"

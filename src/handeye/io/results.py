@@ -253,6 +253,10 @@ def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[s
         ],
     }
     out["intrinsics_refined"] = ref.intrinsics_refined
+    out["covariance_inflation"] = {
+        "rotation": ref.covariance_inflation[0],
+        "translation": ref.covariance_inflation[1],
+    }
     by_index = {f["index"]: f for f in frames}
     for status in ref.frames:
         entry = by_index.get(cal.prepared.indices[status.index])
