@@ -23,7 +23,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -144,23 +144,16 @@ class _Skip(Exception):  # noqa: N818 - control flow inside one attempt, never e
         self.failures = failures
 
 
+@dataclass(frozen=True, slots=True)
 class _Engine:
     """One run of the loop over a store (private; results are frozen values)."""
 
-    def __init__(
-        self,
-        store: SessionStore,
-        robot: Robot,
-        observer: Observer,
-        *,
-        progress: SessionCallback | None,
-        sleep: Callable[[float], None],
-    ) -> None:
-        self.store = store
-        self.robot = robot
-        self.observer = observer
-        self.progress = progress
-        self.sleep = sleep
+    store: SessionStore
+    robot: Robot
+    observer: Observer
+    _: KW_ONLY
+    progress: SessionCallback | None
+    sleep: Callable[[float], None]
 
     def _report(self, attempt: Attempt | None) -> None:
         if self.progress is not None:

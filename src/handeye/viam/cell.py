@@ -9,7 +9,8 @@ Both capture with the configured plan and settings and record the same `session.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 from handeye.kinematics import RobotDescription
 from handeye.session import CaptureSettings, Observer, PlanEntry
@@ -19,40 +20,30 @@ from handeye.viam.devices import ViamRobot
 from handeye.viam.module.hand_eye_config import SESSION_BACKEND, HandEyeConfig, session_meta
 
 
+@dataclass(kw_only=True, eq=False)
 class ViamCell:
     """The capture backend of a Viam machine.
 
-    Args:
+    Attributes:
         config: The hand-eye attributes (seeded: the plan is the same on every call).
         robot: The arm.
         observer: The tracker's images, the poses of one tracked body, or a camera's images.
         source: A few words about the observer, for `describe`.
         attributes: What `session.json` records to re-create the cell (never an API key).
         address: The machine address (None: the module's own machine).
-        dataset_meta: Merged into the data set's `meta`.
+        source_meta: The image source, merged into the data set's `meta`.
     """
 
-    name = SESSION_BACKEND
-    replays_plan = True
+    name: ClassVar[str] = SESSION_BACKEND
+    replays_plan: ClassVar[bool] = True
 
-    def __init__(
-        self,
-        *,
-        config: HandEyeConfig,
-        robot: ViamRobot,
-        observer: Observer,
-        source: str,
-        attributes: Mapping[str, Any],
-        address: str | None,
-        dataset_meta: Mapping[str, Any],
-    ) -> None:
-        self.config = config
-        self.robot = robot
-        self.observer = observer
-        self.source = source
-        self.attributes = attributes
-        self.address = address
-        self._dataset_meta = dict(dataset_meta)
+    config: HandEyeConfig
+    robot: ViamRobot
+    observer: Observer
+    source: str
+    attributes: Mapping[str, Any]
+    address: str | None
+    source_meta: Mapping[str, Any]
 
     @property
     def target(self) -> Target | None:
@@ -94,7 +85,7 @@ class ViamCell:
 
     def dataset_meta(self) -> dict[str, Any]:
         """The image source, recorded in the data set."""
-        return dict(self._dataset_meta)
+        return dict(self.source_meta)
 
     def describe(self) -> str:
         """One line about the machine (no secrets)."""

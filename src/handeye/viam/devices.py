@@ -28,7 +28,7 @@ import logging
 import threading
 import time
 from collections.abc import Awaitable, Callable, Coroutine, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any, TypeVar
 
 from grpclib import GRPCError, Status
@@ -188,10 +188,11 @@ def call_or_raise(
         raise wrap(msg) from err
 
 
+@dataclass(slots=True, eq=False)
 class ViamRobot:
     """A Viam arm (optionally with the motion service) as a session `Robot`.
 
-    Args:
+    Attributes:
         bridge: Runs the async client calls.
         arm: The arm client or resource.
         arm_name: Its component name.
@@ -201,23 +202,15 @@ class ViamRobot:
         sleep: Sleep function for the `is_moving` polls.
     """
 
-    def __init__(
-        self,
-        bridge: Bridge,
-        *,
-        arm: Any,
-        arm_name: str,
-        motion: Any = None,
-        read_with_motion: bool = False,
-        sleep: Callable[[float], None] = time.sleep,
-    ) -> None:
-        self.bridge = bridge
-        self.arm = arm
-        self.arm_name = arm_name
-        self.motion = motion
-        self.read_with_motion = read_with_motion
-        self.sleep = sleep
-        self.reports_joints = True
+    bridge: Bridge
+    _: KW_ONLY
+    arm: Any
+    arm_name: str
+    motion: Any = None
+    read_with_motion: bool = False
+    sleep: Callable[[float], None] = time.sleep
+    reports_joints: bool = field(default=True, init=False)
+    """False once the arm said it does not report joint positions (not asked again)."""
 
     @property
     def origin_frame(self) -> str:
@@ -313,19 +306,19 @@ def _decoded_capture(reply: Any) -> Image:
         raise CaptureError(str(err)) from err
 
 
+@dataclass(frozen=True, slots=True, eq=False)
 class TrackerCamera:
     """A handeye pose tracker's camera as a session `Camera` (images via `capture_image`).
 
-    Args:
+    Attributes:
         bridge: Runs the async client calls.
         tracker: The pose tracker client or resource.
         camera: The intrinsics the tracker uses.
     """
 
-    def __init__(self, bridge: Bridge, tracker: Any, camera: CameraModel | None) -> None:
-        self.bridge = bridge
-        self.tracker = tracker
-        self.camera = camera
+    bridge: Bridge
+    tracker: Any
+    camera: CameraModel | None
 
     def capture(self) -> Image:
         """One image.
@@ -346,13 +339,19 @@ class TrackerCamera:
         return self.camera
 
 
+@dataclass(frozen=True, slots=True, eq=False)
 class DirectCamera:
-    """A Viam camera as a session `Camera` (for `handeye calibrate --viam`)."""
+    """A Viam camera as a session `Camera` (for `handeye calibrate --viam`).
 
-    def __init__(self, bridge: Bridge, camera: Any, model: CameraModel | None) -> None:
-        self.bridge = bridge
-        self.camera = camera
-        self.model = model
+    Attributes:
+        bridge: Runs the async client calls.
+        camera: The camera client or resource.
+        model: Its intrinsics.
+    """
+
+    bridge: Bridge
+    camera: Any
+    model: CameraModel | None
 
     def capture(self) -> Image:
         """One image.

@@ -192,7 +192,7 @@ class ViamBackend(ViamCell):
             source=source,
             attributes=self.remote.attributes,
             address=connection.address,
-            dataset_meta={"pose_tracker": self.remote.hand_eye.pose_tracker}
+            source_meta={"pose_tracker": self.remote.hand_eye.pose_tracker}
             if camera is None
             else {"camera": camera.camera_name},
         )

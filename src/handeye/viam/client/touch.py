@@ -150,10 +150,11 @@ def _force_norm(reply: Mapping[str, Any]) -> float:
     return math.sqrt(sum(float(forces.get(k, 0.0)) ** 2 for k in ("Fx_N", "Fy_N", "Fz_N")))
 
 
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class TouchTest:
     """The procedure over a machine's clients (see the module docstring).
 
-    Args:
+    Attributes:
         machine: The `RobotClient` (for `transform_pose`).
         arm: The arm client (`do_command` set_vel / get_tcp_forces_tool).
         motion: The motion service client.
@@ -163,24 +164,13 @@ class TouchTest:
         say: Report a line of progress.
     """
 
-    def __init__(
-        self,
-        *,
-        machine: Any,
-        arm: Any,
-        motion: Any,
-        tracker: Any,
-        options: TouchOptions,
-        ask: Callable[[str], str],
-        say: Callable[[str], None],
-    ) -> None:
-        self.machine = machine
-        self.arm = arm
-        self.motion = motion
-        self.tracker = tracker
-        self.options = options
-        self.ask = ask
-        self.say = say
+    machine: Any
+    arm: Any
+    motion: Any
+    tracker: Any
+    options: TouchOptions
+    ask: Callable[[str], str]
+    say: Callable[[str], None]
 
     async def _set_velocity(self, velocity: float) -> None:
         try:

@@ -116,10 +116,11 @@ class RunStatus:
 # ---- one run ------------------------------------------------------------------------------
 
 
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class CaptureRun:
     """The thread-side work of one run (capture, solve, reply).
 
-    Args:
+    Attributes:
         config: The (seeded) configuration the session is captured with.
         bridge: Runs the async client calls.
         robot: The arm.
@@ -133,32 +134,17 @@ class CaptureRun:
         sleep: Sleep function (settling, camera retries).
     """
 
-    def __init__(
-        self,
-        *,
-        config: HandEyeConfig,
-        bridge: Bridge,
-        robot: ViamRobot,
-        tracker: Any,
-        described: TrackerTarget | None,
-        folder: Path,
-        status: RunStatus,
-        logger: Any,
-        cancel: threading.Event,
-        resume: bool = False,
-        sleep: Callable[[float], None] = time.sleep,
-    ) -> None:
-        self.config = config
-        self.bridge = bridge
-        self.robot = robot
-        self.tracker = tracker
-        self.described = described
-        self.folder = folder
-        self.status = status
-        self.logger = logger
-        self.cancel = cancel
-        self.resume = resume
-        self.sleep = sleep
+    config: HandEyeConfig
+    bridge: Bridge
+    robot: ViamRobot
+    tracker: Any
+    described: TrackerTarget | None
+    folder: Path
+    status: RunStatus
+    logger: Any
+    cancel: threading.Event
+    resume: bool = False
+    sleep: Callable[[float], None] = time.sleep
 
     def _check_cancel(self) -> None:
         if self.cancel.is_set():
@@ -210,7 +196,7 @@ class CaptureRun:
             source=f"pose tracker {config.pose_tracker} ({kind})",
             attributes=config.attributes,
             address=None,
-            dataset_meta={"pose_tracker": config.pose_tracker},
+            source_meta={"pose_tracker": config.pose_tracker},
         )
         self.status.update(
             phase="capturing", n_poses=config.n_poses, max_attempts=config.max_attempts
