@@ -50,6 +50,28 @@ def _floats(count: int, what: str) -> Any:
     return parse
 
 
+def _add_numbers(
+    parser: Any,
+    flag: str,
+    metavar: str,
+    *,
+    unit: str = "",
+    required: bool = False,
+    default: list[float] | None = None,
+    help_text: str,
+) -> None:
+    """Add an option of comma-separated numbers, one for each name in `metavar`."""
+    what = f"{metavar} in {unit}" if unit else metavar
+    parser.add_argument(
+        flag,
+        required=required,
+        type=_floats(metavar.count(",") + 1, what),
+        default=default,
+        metavar=metavar,
+        help=help_text,
+    )
+
+
 def add_parser(subparsers: Any) -> None:
     """Register the `generate-poses` subcommand."""
     from handeye.cli._common import add_command
@@ -65,35 +87,36 @@ def add_parser(subparsers: Any) -> None:
         ),
         epilog=EPILOG,
     )
-    parser.add_argument(
+    _add_numbers(
+        parser,
         "--bounds",
+        "XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
+        unit="mm",
         required=True,
-        type=_floats(6, "XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX in mm"),
-        metavar="XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
-        help="workspace box of flange positions in the base frame, mm",
+        help_text="workspace box of flange positions in the base frame, mm",
     )
-    parser.add_argument(
+    _add_numbers(
+        parser,
         "--look-at",
+        "X,Y,Z",
+        unit="mm",
         required=True,
-        type=_floats(3, "X,Y,Z in mm"),
-        metavar="X,Y,Z",
-        help="point every pose looks at (the target centre) in the base frame, mm",
+        help_text="point every pose looks at (the target centre) in the base frame, mm",
     )
     parser.add_argument("--n", type=int, default=DEFAULT_N, help=f"poses (default {DEFAULT_N})")
     parser.add_argument("--seed", type=int, default=None, help="random seed (default: fresh)")
-    parser.add_argument(
+    _add_numbers(
+        parser,
         "--roll-range-deg",
-        type=_floats(2, "LO,HI in degrees"),
-        default=None,
-        metavar="LO,HI",
-        help="roll about the look axis, degrees (default -180,180)",
+        "LO,HI",
+        unit="degrees",
+        help_text="roll about the look axis, degrees (default -180,180)",
     )
-    parser.add_argument(
+    _add_numbers(
+        parser,
         "--roll-reference",
-        type=_floats(3, "X,Y,Z"),
-        default=None,
-        metavar="X,Y,Z",
-        help="base-frame vector that anchors roll 0 (default: per-pose reference)",
+        "X,Y,Z",
+        help_text="base-frame vector that anchors roll 0 (default: per-pose reference)",
     )
     parser.add_argument(
         "--max-attempts",
@@ -116,12 +139,13 @@ def add_parser(subparsers: Any) -> None:
         metavar="FILE",
         help="camera JSON (width, height, K, dist) for --plan best",
     )
-    parser.add_argument(
+    _add_numbers(
+        parser,
         "--target-size-mm",
-        type=_floats(2, "W,H in mm"),
+        "W,H",
+        unit="mm",
         default=list(DEFAULT_TARGET_SIZE_MM),
-        metavar="W,H",
-        help="target extent for --plan best, mm (default 250,180)",
+        help_text="target extent for --plan best, mm (default 250,180)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON document")
     parser.set_defaults(func=run)

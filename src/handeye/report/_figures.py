@@ -30,6 +30,7 @@ import numpy as np
 from handeye._types import Points2, Points3
 from handeye.camera import CameraModel
 from handeye.geometry import Pose
+from handeye.io.export import ResultDocument
 from handeye.setup import Setup
 from handeye.solvers import chain_poses
 from handeye.targets import Detection
@@ -347,10 +348,8 @@ def _frustum(
 
 
 def scene_data(
+    solution: ResultDocument,
     *,
-    setup: Setup,
-    mount: Pose,
-    target_pose: Pose | None,
     base_T_flange: Sequence[Pose],
     used: Sequence[bool],
     camera: CameraModel | None,
@@ -359,14 +358,13 @@ def scene_data(
     """Return the 3D view's data: segments and labels in the base frame, plus the framing.
 
     Args:
-        setup: Eye-in-hand or eye-to-hand.
-        mount: `flange_T_camera` or `base_T_camera`.
-        target_pose: `base_T_target` or `flange_T_target` (None: not drawn).
+        solution: The result's setup, mount and target pose (none: the target is not drawn).
         base_T_flange: Flange poses of the frames to draw (may be empty).
         used: Parallel to `base_T_flange`: whether the frame reached the solver.
         camera: Intrinsics (for the frustum's aspect ratio), or None.
         board_outline: Target-frame corners of the board outline, metres, (4, 3), or None.
     """
+    setup, mount, target_pose = solution.setup, solution.mount, solution.target_pose
     aspect = camera.width / camera.height if camera is not None else 4.0 / 3.0
     flange_points = [p.translation for p in base_T_flange]
     if setup is Setup.EYE_IN_HAND:

@@ -30,7 +30,7 @@ from handeye.camera import CameraModel
 from handeye.dataset import Dataset
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
-from handeye.io.export import parse_result
+from handeye.io.export import ResultDocument, parse_result
 from handeye.io.results import verdict_of
 from handeye.pipeline import PreparedFrames, prepare_dataset
 from handeye.report._assets import SCRIPT, STYLE
@@ -55,7 +55,6 @@ from handeye.report._sections import (
     verification_section,
     warnings_section,
 )
-from handeye.setup import Setup
 
 logger = logging.getLogger(__name__)
 
@@ -70,12 +69,11 @@ def _overlays(
     prepared: PreparedFrames,
     *,
     dataset: Dataset | None,
-    setup: Setup,
+    solution: ResultDocument,
     camera: CameraModel | None,
-    mount: Pose,
-    target: Pose | None,
     max_images: int,
 ) -> list[FrameOverlay]:
+    target = solution.target_pose
     candidates = []
     for k, index in enumerate(prepared.indices):
         det = prepared.detections[k]
@@ -90,9 +88,9 @@ def _overlays(
         rmse = None
         if camera is not None and target is not None:
             predicted = predicted_corners(
-                setup=setup,
+                setup=solution.setup,
                 camera=camera,
-                mount=mount,
+                mount=solution.mount,
                 target_pose=target,
                 base_T_flange=prepared.base_T_flange[k],
                 object_points=det.object_points,
@@ -176,13 +174,7 @@ def render_report(
     figures: list[str] = []
     if prepared is not None:
         for overlay in _overlays(
-            prepared,
-            dataset=dataset,
-            setup=setup,
-            camera=camera,
-            mount=mount,
-            target=target,
-            max_images=max_images,
+            prepared, dataset=dataset, solution=parsed, camera=camera, max_images=max_images
         ):
             figure = image_figure(overlay)
             if figure is not None:
@@ -205,13 +197,7 @@ def render_report(
             dataset.target.object_points(np.arange(dataset.target.n_corners))
         )
     scene = scene_data(
-        setup=setup,
-        mount=mount,
-        target_pose=target,
-        base_T_flange=flanges,
-        used=used,
-        camera=camera,
-        board_outline=outline,
+        parsed, base_T_flange=flanges, used=used, camera=camera, board_outline=outline
     )
     scene_note = (
         None

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
@@ -62,13 +62,8 @@ class StillnessCriteria:
         return speeds[0] < self.max_speed_m_per_s and speeds[1] < self.max_angular_speed_rad_per_s
 
     def as_dict(self) -> dict[str, float]:
-        """The criteria as JSON (SI units in the keys)."""
-        return {
-            "max_speed_m_per_s": self.max_speed_m_per_s,
-            "max_angular_speed_rad_per_s": self.max_angular_speed_rad_per_s,
-            "window_s": self.window_s,
-            "step_s": self.step_s,
-        }
+        """The criteria as JSON (the field names, which carry the SI units)."""
+        return asdict(self)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -77,6 +72,10 @@ class Sample:
 
     index: int
     time_s: float
+
+
+_COUNT_KEYS = {"same_moment": "same_still_moment", "moments": "still_moments"}
+"""JSON keys of the `SelectionCounts` fields whose key is not the field name."""
 
 
 @dataclass(slots=True)
@@ -92,16 +91,8 @@ class SelectionCounts:
     kept: int = 0
 
     def as_dict(self) -> dict[str, int]:
-        """The counts as JSON."""
-        return {
-            "samples": self.samples,
-            "moving": self.moving,
-            "no_tf": self.no_tf,
-            "same_still_moment": self.same_moment,
-            "undecodable": self.undecodable,
-            "still_moments": self.moments,
-            "kept": self.kept,
-        }
+        """The counts as JSON (the field names; the two about still moments say so)."""
+        return {_COUNT_KEYS.get(f.name, f.name): getattr(self, f.name) for f in fields(self)}
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -11,7 +11,8 @@ Conventions:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Iterable
+from dataclasses import dataclass, fields
 
 from handeye.errors import InvalidInputError
 
@@ -19,8 +20,10 @@ UR_REPEATABILITY_M = 3e-5
 """Pose repeatability Universal Robots specify for the e-Series UR5e (+-0.03 mm)."""
 
 
-def _check_non_negative(owner: str, **values: float) -> None:
-    for name, value in values.items():
+def _check_non_negative(noise: object, owner: str, names: Iterable[str]) -> None:
+    """Refuse a field of `noise` named in `names` that is negative or not finite."""
+    for name in names:
+        value = getattr(noise, name)
         if not math.isfinite(value) or value < 0.0:
             msg = f"{owner}.{name}: expected a finite value >= 0, got {value!r}"
             raise InvalidInputError(msg)
@@ -46,14 +49,7 @@ class RobotNoise:
     encoder_sigma_rad: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_non_negative(
-            "robot_noise",
-            repeatability_trans_sigma_m=self.repeatability_trans_sigma_m,
-            repeatability_rot_sigma_rad=self.repeatability_rot_sigma_rad,
-            dh_length_sigma_m=self.dh_length_sigma_m,
-            dh_angle_sigma_rad=self.dh_angle_sigma_rad,
-            encoder_sigma_rad=self.encoder_sigma_rad,
-        )
+        _check_non_negative(self, "robot_noise", (f.name for f in fields(self)))
 
     @classmethod
     def none(cls) -> RobotNoise:
@@ -93,11 +89,7 @@ class ImageNoise:
 
     def __post_init__(self) -> None:
         _check_non_negative(
-            "image_noise",
-            blur_sigma_px=self.blur_sigma_px,
-            read_noise_std=self.read_noise_std,
-            shot_noise_gain=self.shot_noise_gain,
-            exposure=self.exposure,
+            self, "image_noise", ("blur_sigma_px", "read_noise_std", "shot_noise_gain", "exposure")
         )
         if not math.isfinite(self.vignetting) or not 0.0 <= self.vignetting < 1.0:
             msg = f"image_noise.vignetting: expected a value in [0, 1), got {self.vignetting!r}"

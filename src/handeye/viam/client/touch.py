@@ -18,7 +18,7 @@ import asyncio
 import copy
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 from viam.proto.common import Pose as ViamPose
@@ -88,14 +88,8 @@ class TouchResult:
     detail: str
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain JSON."""
-        return {
-            "body": self.body,
-            "touched": self.touched,
-            "travelled_mm": self.travelled_mm,
-            "error_mm": self.error_mm,
-            "detail": self.detail,
-        }
+        """Plain JSON (the field names)."""
+        return asdict(self)
 
 
 def pretouch_pose(corner: PoseInFrame, *, probe_length_mm: float, offset_mm: float) -> PoseInFrame:
