@@ -1,7 +1,8 @@
-"""Read-only array copies for frozen values (STYLE §5: arrays in results are read-only)."""
+"""Read-only array copies for frozen values (STYLE §5) and the checks values share (STYLE §7)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -34,4 +35,30 @@ def checked_values(value: Any, *, size: int | None = None, name: str = "values")
     return arr
 
 
-__all__ = ["checked_values", "readonly"]
+def checked_mapping(
+    value: Any,
+    *,
+    where: str,
+    expected: str = "an object",
+    error: type[Exception] | None = None,
+) -> Mapping[str, Any]:
+    """Return `value` if it is a mapping (a JSON or YAML object).
+
+    Args:
+        value: The decoded value.
+        where: What it is, named first in the message (e.g. "frame 3", "data set").
+        expected: What was expected, in the message (default "an object").
+        error: The error type (default `InvalidInputError`; `ConfigError` for attributes).
+
+    Raises:
+        InvalidInputError: `{where}: expected {expected}, got {type name}` (or `error`).
+    """
+    if not isinstance(value, Mapping):
+        from handeye.errors import InvalidInputError
+
+        msg = f"{where}: expected {expected}, got {type(value).__name__}"
+        raise (error or InvalidInputError)(msg)
+    return value
+
+
+__all__ = ["checked_mapping", "checked_values", "readonly"]

@@ -9,7 +9,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from handeye._arrays import readonly
+from handeye._arrays import checked_mapping, readonly
 from handeye._types import FloatArray, Mat3, Points2, Points3
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
@@ -146,9 +146,7 @@ class CameraModel:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, where: str = "camera") -> CameraModel:
         """Parse the data set format's `camera` object, naming `where` in errors."""
-        if not isinstance(data, Mapping):
-            msg = f"{where}: expected an object with width, height, K, dist, got {type(data).__name__}"
-            raise InvalidInputError(msg)
+        data = checked_mapping(data, where=where, expected="an object with width, height, K, dist")
         for key in ("width", "height", "K"):
             if key not in data:
                 msg = f"{where}.{key}: missing (expected width, height, K and optional dist)"

@@ -46,8 +46,9 @@ from typing import Any
 
 import numpy as np
 
+from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
-from handeye.diagnosis import Code, Finding, Level
+from handeye.diagnosis import Code, input_mistake
 from handeye.errors import InputMistakeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics.description import RobotDescription, robot_from_dict
@@ -85,10 +86,7 @@ class FrameKind(str, Enum):
 def _frozen_mapping(value: Mapping[str, Any] | None, where: str) -> Mapping[str, Any]:
     if value is None:
         value = {}
-    if not isinstance(value, Mapping):
-        msg = f"{where}: expected an object, got {type(value).__name__}"
-        raise InvalidInputError(msg)
-    return MappingProxyType(copy.deepcopy(dict(value)))
+    return MappingProxyType(copy.deepcopy(dict(checked_mapping(value, where=where))))
 
 
 def _expect(value: Any, kind: Any, name: str, what: str) -> None:
@@ -118,13 +116,8 @@ def _check_translation(pose: Pose, name: str) -> None:
             f"{name} translation is {norm_m:.1f} m; expected metres — this looks like "
             f"millimetres (divide by 1000)"
         )
-        finding = Finding(
-            code=Code.UNITS_MILLIMETRES_AS_METRES,
-            level=Level.FAIL,
-            message=msg,
-            fix=f"give {name} translations in metres (divide by 1000)",
-        )
-        raise InputMistakeError(msg, findings=(finding,))
+        fix = f"give {name} translations in metres (divide by 1000)"
+        raise input_mistake(Code.UNITS_MILLIMETRES_AS_METRES, msg, fix=fix)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
@@ -326,9 +319,7 @@ def _corners_from_dict(value: Any, target: Target | None, where: str) -> Detecti
 
 def _frame_from_dict(data: Any, target: Target | None, index: int) -> Frame:
     where = f"frame {index}"
-    if not isinstance(data, Mapping):
-        msg = f"{where}: expected an object, got {type(data).__name__}"
-        raise InvalidInputError(msg)
+    data = checked_mapping(data, where=where)
     if "base_T_flange" not in data:
         msg = f"{where}: missing base_T_flange (expected a 4x4 matrix in metres)"
         raise InvalidInputError(msg)
@@ -380,9 +371,7 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
     Raises:
         InvalidInputError: Naming the frame and field, the expected and the given value.
     """
-    if not isinstance(data, Mapping):
-        msg = f"data set: expected a JSON object, got {type(data).__name__}"
-        raise InvalidInputError(msg)
+    data = checked_mapping(data, where="data set", expected="a JSON object")
     if "format" not in data:
         msg = f'format: missing; expected "format": "{FORMAT_TAG}"'
         raise InvalidInputError(msg)

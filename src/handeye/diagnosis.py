@@ -10,6 +10,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
+from handeye.errors import InputMistakeError
+
 
 class Level(str, Enum):
     """How sure the tool is that the result can be used: GOOD < CHECK < FAIL."""
@@ -60,9 +62,15 @@ class Finding:
     frames: tuple[int, ...] = ()
 
 
+def input_mistake(code: Code, message: str, *, fix: str) -> InputMistakeError:
+    """The error for one FAIL finding: its message, and the finding for the doctor's report."""
+    finding = Finding(code=code, level=Level.FAIL, message=message, fix=fix)
+    return InputMistakeError(message, findings=(finding,))
+
+
 def worst_level(findings: Sequence[Finding]) -> Level:
     """The highest level among findings (GOOD when there are none)."""
     return max((f.level for f in findings), key=lambda lv: lv.rank, default=Level.GOOD)
 
 
-__all__ = ["Code", "Finding", "Level", "worst_level"]
+__all__ = ["Code", "Finding", "Level", "input_mistake", "worst_level"]

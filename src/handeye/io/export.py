@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import (
@@ -67,9 +68,7 @@ def parse_result(data: Mapping[str, Any], *, where: str = "result") -> ResultDoc
     Raises:
         InvalidInputError: If the format tag, setup or mount is missing or malformed.
     """
-    if not isinstance(data, Mapping):
-        msg = f"{where}: expected a JSON object, got {type(data).__name__}"
-        raise InvalidInputError(msg)
+    data = checked_mapping(data, where=where, expected="a JSON object")
     if data.get("format") != RESULT_FORMAT:
         msg = f"{where}.format: expected '{RESULT_FORMAT}', got {data.get('format')!r}"
         raise InvalidInputError(msg)

@@ -24,6 +24,7 @@ from typing import Any
 
 import yaml
 
+from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
 from handeye.dataset import Dataset
 from handeye.errors import InvalidInputError
@@ -262,10 +263,7 @@ def import_industrial_calibration(
     """
     cal_path = source_file(source, CAL_FILE, kind=KIND)
     folder = cal_path.parent
-    cal = _load_yaml(cal_path)
-    if not isinstance(cal, Mapping):
-        msg = f"{cal_path.name}: expected a YAML mapping, got {type(cal).__name__}"
-        raise InvalidInputError(msg)
+    cal = checked_mapping(_load_yaml(cal_path), where=cal_path.name, expected="a YAML mapping")
     static = cal.get("static_camera")
     if static not in (True, False, None):
         msg = f"{CAL_FILE} static_camera: expected true or false, got {static!r}"

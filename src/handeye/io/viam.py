@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from handeye.diagnosis import Code, Finding, Level
-from handeye.errors import ConfigError, InputMistakeError, InvalidInputError
+from handeye.diagnosis import Code, input_mistake
+from handeye.errors import ConfigError, InvalidInputError
 from handeye.geometry import Pose, matrix_from_orientation_vector, orientation_vector_from_matrix
 from handeye.io.quality_json import diversity_to_dict
 from handeye.planning.sampler import (
@@ -202,13 +202,8 @@ def check_millimetres(values_mm: Sequence[float], *, what: str) -> None:
         f"{what}: every value is within {float(arr.max()):.3g} mm of zero; these look like "
         "metres where millimetres are expected"
     )
-    finding = Finding(
-        code=Code.UNITS_METRES_AS_MILLIMETRES,
-        level=Level.FAIL,
-        message=msg,
-        fix=f"give {what} in millimetres (multiply by 1000)",
-    )
-    raise InputMistakeError(msg, findings=(finding,))
+    fix = f"give {what} in millimetres (multiply by 1000)"
+    raise input_mistake(Code.UNITS_METRES_AS_MILLIMETRES, msg, fix=fix)
 
 
 def poses_from_viam_dicts(entries: Any, *, what: str = "poses") -> list[Pose]:
@@ -276,16 +271,19 @@ def parse_workspace_bounds(bounds: Any) -> WorkspaceBounds:
     return WorkspaceBounds.from_limits(limits[0], limits[1], limits[2])
 
 
+def _sampling_numbers(sampling: Mapping[str, Any], key: str, n: int, expected: str) -> list[float]:
+    """`pose_sampling[key]` as `n` numbers (the reference module's message otherwise)."""
+    parsed = _numbers(sampling[key], n)
+    if parsed is None:
+        msg = f"'pose_sampling.{key}' must be {expected}. Got {sampling[key]!r}."
+        raise ConfigError(msg)
+    return parsed
+
+
 def _roll_range_rad(sampling: Mapping[str, Any]) -> tuple[float, float]:
     roll_deg: Sequence[float] = DEFAULT_ROLL_RANGE_DEG
     if sampling.get("roll_range_deg") is not None:
-        parsed = _numbers(sampling["roll_range_deg"], 2)
-        if parsed is None:
-            msg = (
-                "'pose_sampling.roll_range_deg' must be [min_deg, max_deg]. "
-                f"Got {sampling['roll_range_deg']!r}."
-            )
-            raise ConfigError(msg)
+        parsed = _sampling_numbers(sampling, "roll_range_deg", 2, "[min_deg, max_deg]")
         if parsed[0] > parsed[1]:
             msg = (
                 "'pose_sampling.roll_range_deg' must have min <= max. "
@@ -299,13 +297,9 @@ def _roll_range_rad(sampling: Mapping[str, Any]) -> tuple[float, float]:
 def _roll_reference(sampling: Mapping[str, Any]) -> Any:
     if sampling.get("roll_reference") is None:
         return None
-    parsed = _numbers(sampling["roll_reference"], 3)
-    if parsed is None:
-        msg = (
-            "'pose_sampling.roll_reference' must be a length-3 vector [x, y, z] in robot "
-            f"base frame. Got {sampling['roll_reference']!r}."
-        )
-        raise ConfigError(msg)
+    parsed = _sampling_numbers(
+        sampling, "roll_reference", 3, "a length-3 vector [x, y, z] in robot base frame"
+    )
     if float(np.linalg.norm(parsed)) < 1e-9:
         msg = "'pose_sampling.roll_reference' must be a non-zero vector. Got [0, 0, 0]."
         raise ConfigError(msg)

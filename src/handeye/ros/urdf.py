@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from handeye._arrays import checked_mapping
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose, chordal_mean
 from handeye.io.export import optical_to_body as to_body
@@ -107,10 +108,9 @@ def urdf_report(document: Mapping[str, Any], *, optical_to_body: bool) -> str:
     parent = "flange" if setup is Setup.EYE_IN_HAND else "base"
     child = "camera body frame" if optical_to_body else "camera optical frame"
     lines = [f"{key} as URDF <origin> ({parent} -> {child}; metres, radians):", ""]
-    methods = document.get("methods") or {}
-    if not isinstance(methods, Mapping):
-        msg = f"result.methods: expected an object keyed by method, got {type(methods).__name__}"
-        raise InvalidInputError(msg)
+    methods = checked_mapping(
+        document.get("methods") or {}, where="result.methods", expected="an object keyed by method"
+    )
     mounts: list[Pose] = []
     for name, entry in methods.items():
         lines.append(str(name).upper())

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.kinematics import RobotDescription, robot_from_dict
@@ -241,9 +242,7 @@ def _reason(outcome: Any, at: str) -> SkipReason | None:
 
 def _attempt_from_dict(data: Any, index: int, where: str) -> Attempt:
     at = f"{where}: attempts[{index}]"
-    if not isinstance(data, Mapping):
-        msg = f"{at}: expected an object, got {type(data).__name__}"
-        raise InvalidInputError(msg)
+    data = checked_mapping(data, where=at)
     if _field(data, "plan_index", at) != index:
         msg = f"{at}: expected plan_index {index}, got {data['plan_index']!r}"
         raise InvalidInputError(msg)
@@ -267,10 +266,7 @@ def _attempt_from_dict(data: Any, index: int, where: str) -> Attempt:
 
 
 def _mapping(data: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
-    value = data.get(key) or {}
-    if not isinstance(value, Mapping):
-        msg = f"{where}: {key}: expected an object, got {type(value).__name__}"
-        raise InvalidInputError(msg)
+    value = checked_mapping(data.get(key) or {}, where=f"{where}: {key}")
     return MappingProxyType(dict(value))
 
 

@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from handeye._arrays import checked_mapping
 from handeye.errors import InvalidInputError
 from handeye.targets._common import fmt_m
 from handeye.targets.aprilgrid import DEFAULT_FAMILY, AprilGrid
@@ -59,9 +60,7 @@ def target_from_dict(data: Any, *, where: str = "target") -> Target:
         InvalidInputError: If the type is unknown, a key is missing or unknown, or a value is
             invalid; the message names the field.
     """
-    if not isinstance(data, Mapping):
-        msg = f"{where}: expected an object with a 'type' field, got {type(data).__name__}"
-        raise InvalidInputError(msg)
+    data = checked_mapping(data, where=where, expected="an object with a 'type' field")
     kind = data.get("type")
     if kind not in _KEYS:
         allowed = ", ".join(repr(t) for t in TARGET_TYPES)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
 from handeye.errors import ConfigError, HandEyeError, InvalidInputError
 from handeye.session import ImageObserver, Observer
@@ -79,10 +80,14 @@ class RemoteSettings:
         Raises:
             ConfigError: Naming the attribute, what was expected and what was given.
         """
-        if not isinstance(attributes, Mapping):
-            msg = f"CONFIG: expected a JSON object of attributes, got {type(attributes).__name__}"
-            raise ConfigError(msg)
-        attrs = dict(attributes)
+        attrs = dict(
+            checked_mapping(
+                attributes,
+                where="CONFIG",
+                expected="a JSON object of attributes",
+                error=ConfigError,
+            )
+        )
         has_tracker = attrs.get("pose_tracker") is not None
         has_camera = attrs.get("camera_name") is not None
         if has_tracker == has_camera:

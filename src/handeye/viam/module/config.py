@@ -16,6 +16,7 @@ from typing import Any, TypeVar
 
 from viam.utils import struct_to_dict
 
+from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
 from handeye.errors import ConfigError, HandEyeError
 from handeye.targets import Charuco, Chessboard, Target
@@ -62,10 +63,9 @@ class AdapterConfig(ABC):
         """
         is_struct = hasattr(attributes, "DESCRIPTOR") and hasattr(attributes, "fields")
         attrs = struct_to_dict(attributes) if is_struct else attributes
-        if not isinstance(attrs, Mapping):
-            msg = f"attributes: expected an object, got {type(attrs).__name__}"
-            raise ConfigError(msg)
-        return cls.from_attributes(dict(attrs))
+        return cls.from_attributes(
+            dict(checked_mapping(attrs, where="attributes", error=ConfigError))
+        )
 
     @abstractmethod
     def dependencies(self) -> tuple[list[str], list[str]]:
