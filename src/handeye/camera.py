@@ -11,7 +11,7 @@ import numpy as np
 
 from handeye._arrays import checked_mapping, readonly
 from handeye._types import FloatArray, Mat3, Points2, Points3
-from handeye.errors import InvalidInputError
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 
 DIST_LENGTHS = (0, 4, 5, 8, 12, 14)
@@ -151,11 +151,8 @@ class CameraModel:
             if key not in data:
                 msg = f"{where}.{key}: missing (expected width, height, K and optional dist)"
                 raise InvalidInputError(msg)
-        try:
+        with prefixed_errors(where, catch=(TypeError, ValueError)):
             return cls(int(data["width"]), int(data["height"]), data["K"], data.get("dist", []))
-        except (TypeError, ValueError) as err:
-            msg = f"{where}: {err}"
-            raise InvalidInputError(msg) from None
 
     def __repr__(self) -> str:
         return (

@@ -49,7 +49,7 @@ import numpy as np
 from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
 from handeye.diagnosis import Code, input_mistake
-from handeye.errors import InputMistakeError, InvalidInputError
+from handeye.errors import InputMistakeError, InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 from handeye.kinematics.description import RobotDescription, robot_from_dict
 from handeye.setup import Setup
@@ -278,11 +278,8 @@ def _pose_field(value: Any, where: str) -> Pose:
     except (ValueError, TypeError):
         msg = f"{where}: expected a 4x4 matrix of numbers, got {value!r:.60}"
         raise InvalidInputError(msg) from None
-    try:
+    with prefixed_errors(where):
         return Pose.from_matrix(matrix)
-    except InvalidInputError as err:
-        msg = f"{where}: {err}"
-        raise InvalidInputError(msg) from None
 
 
 def _corners_from_dict(value: Any, target: Target | None, where: str) -> Detection:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 
 class HandEyeError(Exception):
@@ -72,6 +74,24 @@ class NotEnoughFramesError(DegenerateMotionError, InvalidInputError):
         self.n_total = n_total
 
 
+@contextmanager
+def prefixed_errors(
+    where: str,
+    *,
+    catch: type[Exception] | tuple[type[Exception], ...] = InvalidInputError,
+    error: type[HandEyeError] = InvalidInputError,
+) -> Iterator[None]:
+    """Re-raise a `catch` error of the block as `error("{where}: {message}")`, cause hidden.
+
+    For parsers that build a value whose own message does not say which field it came from.
+    """
+    try:
+        yield
+    except catch as err:
+        msg = f"{where}: {err}"
+        raise error(msg) from None
+
+
 __all__ = [
     "ConfigError",
     "DegenerateMotionError",
@@ -82,4 +102,5 @@ __all__ = [
     "NotEnoughFramesError",
     "SolverError",
     "TargetNotFoundError",
+    "prefixed_errors",
 ]

@@ -24,7 +24,7 @@ import numpy as np
 
 from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
-from handeye.errors import InvalidInputError
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import (
     Pose,
     matrix_from_rpy,
@@ -55,11 +55,8 @@ def pose_to_list(pose: Pose) -> list[list[float]]:
 
 
 def _pose_at(data: Mapping[str, Any], key: str, where: str) -> Pose:
-    try:
+    with prefixed_errors(f"{where}.{key}"):
         return Pose.from_matrix(data[key])
-    except InvalidInputError as err:
-        msg = f"{where}.{key}: {err}"
-        raise InvalidInputError(msg) from None
 
 
 def parse_result(data: Mapping[str, Any], *, where: str = "result") -> ResultDocument:

@@ -33,7 +33,7 @@ from typing import Any
 import yaml
 
 from handeye.dataset import Dataset
-from handeye.errors import InvalidInputError
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 from handeye.io.import_common import import_meta, make_frame, resolve_setup, write_dataset
 from handeye.setup import Setup
@@ -189,11 +189,8 @@ def _sample_pose(value: Any, where: str) -> Pose:
         msg = f"{where}: expected finite numbers, got {value!r:.80}"
         raise InvalidInputError(msg)
     rows = [[float(v) for v in value[4 * r : 4 * r + 4]] for r in range(4)]
-    try:
+    with prefixed_errors(where):
         return Pose.from_matrix(rows)
-    except InvalidInputError as err:
-        msg = f"{where}: {err}"
-        raise InvalidInputError(msg) from None
 
 
 def parse_moveit_samples(data: Any, *, where: str = "samples") -> tuple[list[Pose], list[Pose]]:

@@ -9,7 +9,7 @@ from typing import Any
 
 from handeye.camera import CameraModel
 from handeye.dataset import Dataset, Frame, save_dataset, stored_image_path
-from handeye.errors import InvalidInputError
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.files import atomic_copy_file
 from handeye.geometry import Pose
 from handeye.setup import Setup
@@ -67,11 +67,8 @@ def parse_floats(tokens: Iterable[str], *, where: str) -> list[float]:
 
 def make_frame(where: str, **fields: Any) -> Frame:
     """Build a frame, prefixing a validation error with `where` (file and line or index)."""
-    try:
+    with prefixed_errors(where):
         return Frame(**fields)
-    except InvalidInputError as err:
-        msg = f"{where}: {err}"
-        raise InvalidInputError(msg) from None
 
 
 def image_reference(image: Path, out_dir: Path, *, copy_images: bool) -> str:

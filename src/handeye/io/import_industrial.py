@@ -27,7 +27,7 @@ import yaml
 from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
 from handeye.dataset import Dataset
-from handeye.errors import InvalidInputError
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 from handeye.io.import_common import (
     check_unique_names,
@@ -104,11 +104,8 @@ def pose_from_mapping(mapping: Any, *, where: str) -> Pose:
         msg = f"{where}: missing {', '.join(missing)} (expected keys {', '.join(POSE_KEYS)})"
         raise InvalidInputError(msg)
     v = {k: _number(mapping, k, where) for k in POSE_KEYS}
-    try:
+    with prefixed_errors(where):
         return Pose.from_quat_xyzw([v["qx"], v["qy"], v["qz"], v["qw"]], [v["x"], v["y"], v["z"]])
-    except InvalidInputError as err:
-        msg = f"{where}: {err}"
-        raise InvalidInputError(msg) from None
 
 
 def dictionary_name(value: Any, *, where: str = "target_finder.dictionary") -> str:

@@ -15,7 +15,7 @@ import logging
 from pathlib import Path
 
 from handeye.dataset import Dataset
-from handeye.errors import InvalidInputError
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 from handeye.io.import_common import (
     check_unique_names,
@@ -148,11 +148,8 @@ def import_rwhe(
         if image is None:
             continue
         where = f"{POSES_FILE} line {line_no}"
-        try:
+        with prefixed_errors(where):
             base_T_flange = Pose.from_matrix([values[r * 4 : r * 4 + 4] for r in range(4)])
-        except InvalidInputError as err:
-            msg = f"{where}: {err}"
-            raise InvalidInputError(msg) from None
         frames.append(
             image_frame(
                 where, image, base_T_flange=base_T_flange, out_dir=out, copy_images=copy_images

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from handeye.dataset import Dataset
-from handeye.errors import InvalidInputError
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 from handeye.io.import_common import (
     check_unique_names,
@@ -159,11 +159,8 @@ def import_tabb(
         where = f"{POSES_FILE} pose {k}"
         b_m = b_mm.copy()
         b_m[:3, 3] /= MM_PER_M
-        try:
+        with prefixed_errors(where):
             flange_T_base = Pose.from_matrix(b_m)
-        except InvalidInputError as err:
-            msg = f"{where}: {err}"
-            raise InvalidInputError(msg) from None
         frames.append(
             image_frame(
                 where,

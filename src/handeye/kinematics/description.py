@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from handeye.errors import InvalidInputError
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel, DHConvention
 from handeye.kinematics.models import arm_model
@@ -135,13 +135,10 @@ def robot_from_dict(data: Any, *, where: str = "robot") -> RobotDescription:
         except (InvalidInputError, ValueError, TypeError) as err:
             msg = f"{where}.flange: expected a 4x4 rigid transform in metres ({err})"
             raise InvalidInputError(msg) from None
-    try:
+    with prefixed_errors(where, catch=(TypeError, ValueError)):
         return RobotDescription(
             model=model, dh=data.get("dh"), convention=DHConvention(convention), flange=flange
         )
-    except (TypeError, ValueError) as err:
-        msg = f"{where}: {err}"
-        raise InvalidInputError(msg) from None
 
 
 __all__ = ["DH_JOINT_LIMIT_RAD", "RobotDescription", "robot_from_dict"]

@@ -30,7 +30,7 @@ from typing import Any
 
 from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
-from handeye.errors import ConfigError, HandEyeError, InvalidInputError
+from handeye.errors import ConfigError, HandEyeError, InvalidInputError, prefixed_errors
 from handeye.session import ImageObserver, Observer
 from handeye.targets import Target
 from handeye.viam.cell import ViamCell
@@ -143,11 +143,8 @@ class RemoteSettings:
         except json.JSONDecodeError as err:
             msg = f"{file}: expected JSON, got an error at line {err.lineno}: {err.msg}"
             raise ConfigError(msg) from None
-        try:
+        with prefixed_errors(str(file), catch=ConfigError, error=ConfigError):
             return cls.from_attributes(data)
-        except ConfigError as err:
-            msg = f"{file}: {err}"
-            raise ConfigError(msg) from None
 
 
 _TRACKER_KEYS = frozenset(
