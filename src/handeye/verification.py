@@ -210,6 +210,28 @@ def _spearman(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return float(rho), float(p)
 
 
+def _trend_symptom(
+    values: np.ndarray,
+    errors: np.ndarray,
+    *,
+    name: str,
+    symptom: str,
+    correlation: str,
+    cause: str,
+    action: str,
+) -> Symptom:
+    """Seen when the error sizes rise with `values` (Spearman rank correlation, p < 0.01)."""
+    rho, p = _spearman(values, np.linalg.norm(errors, axis=1))
+    return Symptom(
+        name=name,
+        symptom=symptom,
+        measured=f"{correlation} {rho:+.2f} (p = {p:.2g})",
+        seen=rho > CORRELATION_MIN and p < 0.01,
+        cause=cause,
+        action=action,
+    )
+
+
 def _offset_symptom(errors: np.ndarray) -> Symptom:
     n = len(errors)
     mean = errors.mean(axis=0)
@@ -250,13 +272,12 @@ def _workspace_symptom(
 ) -> Symptom:
     places = np.array([prepared.base_T_flange[k].translation for k in positions])
     spread = np.linalg.norm(places - places.mean(axis=0), axis=1)
-    rho, p = _spearman(spread, np.linalg.norm(errors, axis=1))
-    seen = rho > CORRELATION_MIN and p < 0.01
-    return Symptom(
+    return _trend_symptom(
+        spread,
+        errors,
         name="workspace",
         symptom="the errors grow with the frame's distance from the middle of the poses",
-        measured=f"rank correlation {rho:+.2f} (p = {p:.2g})",
-        seen=seen,
+        correlation="rank correlation",
         cause="robot kinematic error: the arm's accuracy varies over the workspace",
         action="calibrate with poses where you work; give joints_rad and the robot model so "
         "the kinematics can be calibrated",
@@ -265,28 +286,36 @@ def _workspace_symptom(
 
 def _drift_symptom(frames: Sequence[FramePrediction], errors: np.ndarray) -> Symptom:
     order = np.array([f.index for f in frames], dtype=float)
-    rho, p = _spearman(order, np.linalg.norm(errors, axis=1))
-    seen = rho > CORRELATION_MIN and p < 0.01
-    return Symptom(
+    return _trend_symptom(
+        order,
+        errors,
         name="drift",
         symptom="the errors drift with capture order",
-        measured=f"rank correlation with frame order {rho:+.2f} (p = {p:.2g})",
-        seen=seen,
+        correlation="rank correlation with frame order",
         cause="a loose camera mount, or a target that moved during the run",
         action="fix the mount and the target rigidly, then capture again",
+    )
+
+
+def _without_corners(name: str, *, symptom: str, cause: str) -> Symptom:
+    """A symptom that only corners show, for pose-only frames (not seen, nothing to do)."""
+    return Symptom(
+        name=name,
+        symptom=symptom,
+        measured="no corners (pose-only frames)",
+        seen=False,
+        cause=cause,
+        action="-",
     )
 
 
 def _rows_symptom(frames: Sequence[FramePrediction]) -> Symptom:
     rows = np.array([f.row_rms_px for f in frames if f.row_rms_px is not None])
     if rows.size == 0:
-        return Symptom(
-            name="rows",
+        return _without_corners(
+            "rows",
             symptom="pixel errors larger along the image rows than across",
-            measured="no corners (pose-only frames)",
-            seen=False,
             cause="rolling shutter or image/pose timing",
-            action="-",
         )
     u, v = (float(np.sqrt(np.mean(rows[:, i] ** 2))) for i in (0, 1))
     ratio = max(u, v) / max(min(u, v), 1e-12)
@@ -303,14 +332,7 @@ def _rows_symptom(frames: Sequence[FramePrediction]) -> Symptom:
 
 def _noise_symptom(rmse: float | None, floor: float | None) -> Symptom:
     if rmse is None or floor is None or floor <= 0:
-        return Symptom(
-            name="noise",
-            symptom="held-out corners near the PnP floor",
-            measured="no corners (pose-only frames)",
-            seen=False,
-            cause="-",
-            action="-",
-        )
+        return _without_corners("noise", symptom="held-out corners near the PnP floor", cause="-")
     ratio = rmse / floor
     return Symptom(
         name="noise",

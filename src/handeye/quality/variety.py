@@ -22,7 +22,7 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality.residuals import target_residuals
 from handeye.setup import Setup
-from handeye.solvers.chain import chain_poses, relative_axis_angles
+from handeye.solvers.chain import chain_poses, relative_axis_angles, require_poses
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -61,10 +61,7 @@ def analyze_rotation_variety(base_T_flange: Sequence[Pose], *, setup: Setup) -> 
     if len(base_T_flange) < 2:
         msg = f"base_T_flange: expected >= 2 poses for rotation variety, got {len(base_T_flange)}"
         raise InvalidInputError(msg)
-    for index, pose in enumerate(base_T_flange):
-        if not isinstance(pose, Pose):
-            msg = f"base_T_flange[{index}]: expected a Pose, got {type(pose).__name__}"
-            raise InvalidInputError(msg)
+    require_poses(base_T_flange, name="base_T_flange")
     axes, angles = relative_axis_angles([g.rotation for g in chain_poses(setup, base_T_flange)])
     stack = axes * angles[:, None]
     singular = np.zeros(3)

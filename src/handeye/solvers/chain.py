@@ -187,6 +187,18 @@ def require_equal_lengths(base_T_flange: Sized, other: Sized, *, other_name: str
         raise InvalidInputError(msg)
 
 
+def require_poses(poses: Sequence[object], *, name: str) -> None:
+    """Refuse an element of `poses` that is not a `Pose`.
+
+    Raises:
+        InvalidInputError: `{name}[{index}]: expected a Pose, got {type name}`.
+    """
+    for index, pose in enumerate(poses):
+        if not isinstance(pose, Pose):
+            msg = f"{name}[{index}]: expected a Pose, got {type(pose).__name__}"
+            raise InvalidInputError(msg)
+
+
 def validate_frames(
     base_T_flange: Sequence[Pose], camera_T_target: Sequence[Pose], *, min_frames: int = MIN_FRAMES
 ) -> None:
@@ -197,11 +209,8 @@ def validate_frames(
         DegenerateMotionError: If there are fewer than `min_frames` frames.
     """
     require_equal_lengths(base_T_flange, camera_T_target, other_name="camera_T_target")
-    for name, seq in (("base_T_flange", base_T_flange), ("camera_T_target", camera_T_target)):
-        for index, pose in enumerate(seq):
-            if not isinstance(pose, Pose):
-                msg = f"{name}[{index}]: expected a Pose, got {type(pose).__name__}"
-                raise InvalidInputError(msg)
+    require_poses(base_T_flange, name="base_T_flange")
+    require_poses(camera_T_target, name="camera_T_target")
     require_frames(
         len(base_T_flange),
         what="frames (robot pose + target pose) for a hand-eye solve",
@@ -221,6 +230,7 @@ __all__ = [
     "relative_axis_angles",
     "require_equal_lengths",
     "require_frames",
+    "require_poses",
     "target_poses",
     "validate_frames",
 ]
