@@ -61,4 +61,22 @@ def checked_mapping(
     return value
 
 
-__all__ = ["checked_mapping", "checked_values", "readonly"]
+def checked_integer(value: Any, *, where: str, expected: str, minimum: int | None = None) -> int:
+    """Return `value` if it is an `int` (not a bool), at least `minimum` when one is given.
+
+    Raises:
+        InvalidInputError: `{where}: expected {expected}, got {value!r}`.
+    """
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int)
+        or (minimum is not None and value < minimum)
+    ):
+        from handeye.errors import InvalidInputError
+
+        msg = f"{where}: expected {expected}, got {value!r}"
+        raise InvalidInputError(msg)
+    return value
+
+
+__all__ = ["checked_integer", "checked_mapping", "checked_values", "readonly"]

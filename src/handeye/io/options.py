@@ -23,6 +23,7 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from handeye._arrays import checked_integer
 from handeye.calibration import DEFAULT_SOLVER, CalibrationOptions, Solver, parse_method
 from handeye.errors import InvalidInputError
 from handeye.solvers.bundle import BundleOptions
@@ -113,10 +114,9 @@ def options_from_values(
     solver = (
         default_solver if solver_value is None else Solver.parse(solver_value, where=name("solver"))
     )
-    workers = values.get("workers", 2)
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        msg = f"{name('workers')}: expected an integer >= 1, got {workers!r}"
-        raise InvalidInputError(msg)
+    workers = checked_integer(
+        values.get("workers", 2), where=name("workers"), expected="an integer >= 1", minimum=1
+    )
     try:
         return CalibrationOptions(
             solver=solver,

@@ -26,9 +26,10 @@ from typing import Any
 import numpy as np
 
 from handeye import __version__
+from handeye._arrays import checked_integer
 from handeye.camera import CameraModel
 from handeye.dataset import Dataset
-from handeye.errors import HandEyeError, InvalidInputError
+from handeye.errors import HandEyeError
 from handeye.geometry import Pose
 from handeye.io.export import ResultDocument, parse_result
 from handeye.io.results import verdict_of
@@ -146,9 +147,7 @@ def render_report(
     Raises:
         InvalidInputError: If the document is not a result document, or `max_images` < 0.
     """
-    if isinstance(max_images, bool) or not isinstance(max_images, int) or max_images < 0:
-        msg = f"max_images: expected an integer >= 0, got {max_images!r}"
-        raise InvalidInputError(msg)
+    checked_integer(max_images, where="max_images", expected="an integer >= 0", minimum=0)
     parsed = parse_result(document)
     setup, mount, target = parsed.setup, parsed.mount, parsed.target_pose
     frames = [f for f in document.get("frames") or [] if isinstance(f, Mapping)]

@@ -43,9 +43,8 @@ from handeye.session.devices import (
 from handeye.session.observers import Observation, Observer
 from handeye.session.plan import (
     PlanEntry,
+    check_replayed,
     checked_entry,
-    entries_match,
-    mismatch_detail,
     move_to,
 )
 from handeye.session.state import (
@@ -347,13 +346,7 @@ def _replayed(plan: Iterable[Any], attempts: tuple[Attempt, ...]) -> Iterator[An
                 f"tried, got {attempt.plan_index}"
             )
             raise InvalidInputError(msg)
-        entry = checked_entry(entry, attempt.plan_index)
-        if not entries_match(entry, attempt.entry):
-            msg = (
-                f"plan entry {attempt.plan_index}: expected the pose the session commanded "
-                f"before (resume with the same plan), got {mismatch_detail(entry, attempt.entry)}"
-            )
-            raise InvalidInputError(msg)
+        check_replayed(checked_entry(entry, attempt.plan_index), attempt.entry, attempt.plan_index)
     return it
 
 

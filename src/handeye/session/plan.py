@@ -153,6 +153,20 @@ def entries_match(entry: PlanEntry, recorded: PlanEntry) -> bool:
     return isinstance(entry, Stay) and isinstance(recorded, Stay)
 
 
+def check_replayed(entry: PlanEntry, recorded: PlanEntry, plan_index: int) -> None:
+    """Refuse a replayed entry that is not the one the session tried at `plan_index`.
+
+    Raises:
+        InvalidInputError: Saying how far the entry is from the recorded one.
+    """
+    if not entries_match(entry, recorded):
+        msg = (
+            f"plan entry {plan_index}: expected the pose the session commanded "
+            f"before (resume with the same plan), got {mismatch_detail(entry, recorded)}"
+        )
+        raise InvalidInputError(msg)
+
+
 def mismatch_detail(entry: PlanEntry, recorded: PlanEntry) -> str:
     """How far a replayed entry is from the recorded one."""
     if isinstance(entry, Pose) and isinstance(recorded, Pose):
@@ -173,6 +187,7 @@ __all__ = [
     "JointTarget",
     "PlanEntry",
     "Stay",
+    "check_replayed",
     "checked_entry",
     "describe_entry",
     "entries_match",

@@ -22,6 +22,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from handeye._arrays import checked_integer
 from handeye._types import Image
 from handeye.camera import CameraModel
 from handeye.dataset import (
@@ -81,14 +82,11 @@ def frame_plan_index(frame: Frame, index: int) -> int:
     Raises:
         InvalidInputError: If the frame carries no plan index (not written by a session).
     """
-    value = frame.meta.get("plan_index")
-    if isinstance(value, bool) or not isinstance(value, int):
-        msg = (
-            f"{DATASET_FILE}: frame {index}: expected meta.plan_index (an integer written by "
-            f"the capture session), got {value!r}"
-        )
-        raise InvalidInputError(msg)
-    return value
+    return checked_integer(
+        frame.meta.get("plan_index"),
+        where=f"{DATASET_FILE}: frame {index}",
+        expected="meta.plan_index (an integer written by the capture session)",
+    )
 
 
 def frame_entry(frame: Frame, index: int) -> PlanEntry:
