@@ -194,23 +194,18 @@ def predicted_covariance(
         SolverError: If the poses do not determine the mount (singular information).
     """
     setup = Setup.parse(setup)
-    points = np.asarray(object_points, dtype=np.float64).reshape(-1, 3)
-    if mount is None or target_pose is None:
-        # Resolve once so that the information below uses the same X, Y.
-        if camera_T_target is None:
-            msg = "predicted covariance: expected mount and target_pose, or camera_T_target"
-            raise InvalidInputError(msg)
-        mount, target_pose = _filled_poses(
-            setup, base_T_flange, camera_T_target, mount, target_pose
-        )
+    if (mount is None or target_pose is None) and camera_T_target is None:
+        msg = "predicted covariance: expected mount and target_pose, or camera_T_target"
+        raise InvalidInputError(msg)
     info = fisher_information(
         setup=setup,
         base_T_flange=base_T_flange,
         camera=camera,
-        object_points=points,
+        object_points=object_points,
         noise=noise,
         mount=mount,
         target_pose=target_pose,
+        camera_T_target=camera_T_target,
         visible_only=visible_only,
     )
     return MountCovariance.from_matrix(mount_covariance_from_information(info))

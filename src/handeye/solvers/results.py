@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
-from typing import TypeAlias
+from typing import ClassVar, TypeAlias
 
 import cv2
 
@@ -95,71 +95,59 @@ ROBOT_WORLD_METHODS = tuple(m for m in Method if m.family is MethodFamily.ROBOT_
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class EyeInHandResult:
+class _ClosedFormResult:
+    """What both result types carry; `setup` names the fields holding the mount and target.
+
+    Attributes:
+        method: The method that produced it.
+        n_frames: Number of frames used.
+        warnings: Recoverable numerical concerns (also logged).
+    """
+
+    setup: ClassVar[Setup]
+    method: Method
+    n_frames: int
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def mount(self) -> Pose:
+        """The solved camera pose, `flange_T_camera` or `base_T_camera` (`setup.mount_name`)."""
+        pose: Pose = getattr(self, self.setup.mount_name)
+        return pose
+
+    @property
+    def target_pose(self) -> Pose:
+        """The solved target pose, `base_T_target` or `flange_T_target` (`setup.target_name`)."""
+        pose: Pose = getattr(self, self.setup.target_name)
+        return pose
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class EyeInHandResult(_ClosedFormResult):
     """Eye-in-hand closed-form result: the camera on the flange, the target fixed in the base.
 
     Attributes:
         flange_T_camera: Pose of the camera in the flange frame.
         base_T_target: Pose of the target in the base frame.
-        method: The method that produced it.
-        n_frames: Number of frames used.
-        warnings: Recoverable numerical concerns (also logged).
     """
 
+    setup: ClassVar[Setup] = Setup.EYE_IN_HAND
     flange_T_camera: Pose
     base_T_target: Pose
-    method: Method
-    n_frames: int
-    warnings: tuple[str, ...] = ()
-
-    @property
-    def setup(self) -> Setup:
-        """Always `Setup.EYE_IN_HAND`."""
-        return Setup.EYE_IN_HAND
-
-    @property
-    def mount(self) -> Pose:
-        """The solved camera pose, `flange_T_camera`."""
-        return self.flange_T_camera
-
-    @property
-    def target_pose(self) -> Pose:
-        """The solved target pose, `base_T_target`."""
-        return self.base_T_target
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class EyeToHandResult:
+class EyeToHandResult(_ClosedFormResult):
     """Eye-to-hand closed-form result: the camera fixed in the base, the target on the flange.
 
     Attributes:
         base_T_camera: Pose of the camera in the base frame.
         flange_T_target: Pose of the target in the flange frame.
-        method: The method that produced it.
-        n_frames: Number of frames used.
-        warnings: Recoverable numerical concerns (also logged).
     """
 
+    setup: ClassVar[Setup] = Setup.EYE_TO_HAND
     base_T_camera: Pose
     flange_T_target: Pose
-    method: Method
-    n_frames: int
-    warnings: tuple[str, ...] = ()
-
-    @property
-    def setup(self) -> Setup:
-        """Always `Setup.EYE_TO_HAND`."""
-        return Setup.EYE_TO_HAND
-
-    @property
-    def mount(self) -> Pose:
-        """The solved camera pose, `base_T_camera`."""
-        return self.base_T_camera
-
-    @property
-    def target_pose(self) -> Pose:
-        """The solved target pose, `flange_T_target`."""
-        return self.flange_T_target
 
 
 HandEyeResult: TypeAlias = EyeInHandResult | EyeToHandResult
