@@ -235,41 +235,18 @@ re-solve this demo's data set: handeye solve {out}
 """
 
 
-def run_simulated(args: argparse.Namespace) -> int:
-    """Capture a simulated data set through the session loop, solve it with every solver."""
-    import numpy as np
+def _capture(args: argparse.Namespace, out: Path, n_poses: int, note: Any) -> tuple[Any, Any]:
+    """Build the simulated cell, write `truth.json`, capture the session into `out`.
 
-    from handeye.calibration import DEFAULT_SOLVER, CalibrationOptions, Solver, calibrate_prepared
-    from handeye.cli._common import format_table
-    from handeye.cli.calibrate import (
-        ATTEMPTS_PER_POSE,
-        SessionReporter,
-        session_summary,
-        write_result,
-    )
-    from handeye.dataset import load_dataset
-    from handeye.errors import HandEyeError, InvalidInputError
-    from handeye.files import atomic_write_json, check_output_folder
-    from handeye.pipeline import prepare_dataset
+    Returns:
+        (the `SimBackend`, the `SessionResult`).
+    """
+    from handeye.cli.calibrate import ATTEMPTS_PER_POSE, SessionReporter
+    from handeye.errors import InvalidInputError
+    from handeye.files import atomic_write_json
     from handeye.session import start_capture
     from handeye.setup import Setup
     from handeye.sim.backend import PlanKind, SimBackend, SimSettings
-    from handeye.units import deg_from_rad, mm_from_m
-
-    started = time.perf_counter()
-    quiet = bool(getattr(args, "quiet", False))
-    n_poses = DEFAULT_SIM_POSES if args.n_poses is None else int(args.n_poses)
-    if n_poses < 3:
-        msg = f"--n-poses: expected >= 3 poses, got {n_poses}"
-        raise InvalidInputError(msg)
-    out: Path = args.out
-    check_output_folder(out, name="--out")
-    _prepare_folder(out)
-
-    def note(text: str) -> None:
-        if not quiet:
-            sys.stderr.write(text + "\n")
-            sys.stderr.flush()
 
     backend = SimBackend(
         SimSettings(
@@ -279,10 +256,8 @@ def run_simulated(args: argparse.Namespace) -> int:
             plan=PlanKind(args.plan),
         )
     )
-    setup = backend.setup
-    truth = backend.scene.mount
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "truth.json", _truth_document(setup, truth))
+    atomic_write_json(out / "truth.json", _truth_document(backend.setup, backend.scene.mount))
     max_attempts = ATTEMPTS_PER_POSE * n_poses
     note(f"{backend.describe()}")
     note(f"capturing {n_poses} poses ({args.plan} plan) into {out}/ ...")
@@ -300,12 +275,21 @@ def run_simulated(args: argparse.Namespace) -> int:
             f"{len(session.attempts)} planned poses; try another --seed"
         )
         raise InvalidInputError(msg)
-    captured = time.perf_counter()
+    return backend, session
 
-    dataset = load_dataset(out)
-    from handeye.cli._common import progress_callback
 
-    prepared = prepare_dataset(dataset, progress=progress_callback("detecting", args))
+def _solve_all(prepared: Any, note: Any) -> tuple[dict[str, Any], str, Calibration]:
+    """Calibrate with every solver (a failure becomes its one-line message).
+
+    Returns:
+        (calibration or failure text by solver name, the solver of `result.json`, its result).
+
+    Raises:
+        InvalidInputError: If every solver failed.
+    """
+    from handeye.calibration import DEFAULT_SOLVER, CalibrationOptions, Solver, calibrate_prepared
+    from handeye.errors import HandEyeError, InvalidInputError
+
     # `reprojection` is the seed's second name for `hybrid` (same computation): solve it once.
     solvers = [s for s in Solver if s is not Solver.REPROJECTION]
     names = [s.value for s in solvers]
@@ -324,16 +308,21 @@ def run_simulated(args: argparse.Namespace) -> int:
     if isinstance(result, str):
         msg = f"demo: every solver failed (first: {result})"
         raise InvalidInputError(msg)
-    doc = write_result(out, result)
-    report_line = _write_report(out, doc, dataset, prepared)
-    solved = time.perf_counter()
+    return cals, result_solver, result
 
-    o = sys.stdout
-    o.write(backend.describe() + "\n")
-    o.write(session_summary(session))
+
+def _print_comparison(backend: Any, cals: dict[str, Any], result_solver: str) -> None:
+    """The true mount, then every method's and solver's error against it (stdout)."""
+    import numpy as np
+
+    from handeye.cli._common import format_table
+    from handeye.units import deg_from_rad, mm_from_m
+
+    truth = backend.scene.mount
     t = [mm_from_m(float(v)) for v in truth.translation]
+    o = sys.stdout
     o.write(
-        f"true {setup.mount_name}: translation ({t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f}) mm, "
+        f"true {backend.setup.mount_name}: translation ({t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f}) mm, "
         f"rotation {deg_from_rad(float(np.linalg.norm(truth.rotvec))):.3f} deg "
         f"(truth.json)\n\n"
     )
@@ -356,6 +345,46 @@ def run_simulated(args: argparse.Namespace) -> int:
         " moves every solver's mount alike and no data-driven 1-sigma can see it; see README,\n"
         " 'The estimator'.)\n\n"
     )
+
+
+def run_simulated(args: argparse.Namespace) -> int:
+    """Capture a simulated data set through the session loop, solve it with every solver."""
+    from handeye.cli._common import progress_callback
+    from handeye.cli.calibrate import session_summary, write_result
+    from handeye.dataset import load_dataset
+    from handeye.errors import InvalidInputError
+    from handeye.files import check_output_folder
+    from handeye.pipeline import prepare_dataset
+
+    started = time.perf_counter()
+    quiet = bool(getattr(args, "quiet", False))
+    n_poses = DEFAULT_SIM_POSES if args.n_poses is None else int(args.n_poses)
+    if n_poses < 3:
+        msg = f"--n-poses: expected >= 3 poses, got {n_poses}"
+        raise InvalidInputError(msg)
+    out: Path = args.out
+    check_output_folder(out, name="--out")
+    _prepare_folder(out)
+
+    def note(text: str) -> None:
+        if not quiet:
+            sys.stderr.write(text + "\n")
+            sys.stderr.flush()
+
+    backend, session = _capture(args, out, n_poses, note)
+    captured = time.perf_counter()
+
+    dataset = load_dataset(out)
+    prepared = prepare_dataset(dataset, progress=progress_callback("detecting", args))
+    cals, result_solver, result = _solve_all(prepared, note)
+    doc = write_result(out, result)
+    report_line = _write_report(out, doc, dataset, prepared)
+    solved = time.perf_counter()
+
+    o = sys.stdout
+    o.write(backend.describe() + "\n")
+    o.write(session_summary(session))
+    _print_comparison(backend, cals, result_solver)
     o.write(f"verdict of the {result_solver} result: {result.verdict}\n")
     o.write(f"files: {out}/dataset.json + images/, truth.json, result.json\n")
     o.write(report_line + "\n")
