@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import cv2
 import numpy as np
@@ -24,7 +24,7 @@ from handeye.errors import InvalidInputError, TargetNotFoundError
 from handeye.targets import _aruco
 from handeye.targets._common import check_count_pair, check_ids, check_length_m, fmt_m, to_gray
 from handeye.targets._edges import refine_quad_corners
-from handeye.targets.base import Detection, Target
+from handeye.targets.base import Detection, GridTarget
 from handeye.units import mm_from_m
 
 logger = logging.getLogger(__name__)
@@ -39,7 +39,7 @@ DEFAULT_FAMILY = "tag36h11"
 
 
 @dataclass(frozen=True, slots=True, repr=False)
-class AprilGrid(Target):
+class AprilGrid(GridTarget):
     """A grid of `cols x rows` AprilTags with ids 0 .. cols * rows - 1 in row-major order.
 
     Attributes:
@@ -49,6 +49,8 @@ class AprilGrid(Target):
         family: AprilTag family, e.g. "tag36h11".
     """
 
+    kind: ClassVar[str] = "aprilgrid"
+    grid_field: ClassVar[str] = "tags"
     tags: tuple[int, int]
     tag_size_m: float
     tag_spacing_m: float
@@ -72,21 +74,6 @@ class AprilGrid(Target):
                 f"aprilgrid.tags: {cols}x{rows} needs {cols * rows} tags, {family} has {available}"
             )
             raise InvalidInputError(msg)
-
-    @property
-    def kind(self) -> str:
-        """Type name in the data set format."""
-        return "aprilgrid"
-
-    @property
-    def cols(self) -> int:
-        """Tags along the board's x axis."""
-        return self.tags[0]
-
-    @property
-    def rows(self) -> int:
-        """Tags along the board's y axis."""
-        return self.tags[1]
 
     @property
     def n_tags(self) -> int:
@@ -197,16 +184,6 @@ class AprilGrid(Target):
         ids_arr = (4 * tags[:, None] + np.arange(4)[None, :]).reshape(-1)
         pixels = quads.reshape(-1, 2)
         return Detection(ids_arr, pixels, self.object_points(ids_arr))
-
-    def as_dict(self) -> dict[str, Any]:
-        """Serialise as the data set format's target object."""
-        return {
-            "type": "aprilgrid",
-            "tags": [self.cols, self.rows],
-            "tag_size_m": self.tag_size_m,
-            "tag_spacing_m": self.tag_spacing_m,
-            "family": self.family,
-        }
 
     def describe(self) -> str:
         """One line for people, e.g. 'AprilGrid 6x6 tag36h11 tags, 40 mm tags, 12 mm gaps'."""

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -114,4 +114,34 @@ class Target(ABC):
         return f"{type(self).__name__}({self.as_dict()})"
 
 
-__all__ = ["Detection", "Target"]
+@dataclass(frozen=True, slots=True, repr=False)
+class GridTarget(Target):
+    """A target laid out on a (cols, rows) grid: of inner corners, squares or tags.
+
+    Subclasses name their `kind` and the field holding the grid (`grid_field`); the data set
+    format's object is the kind as `type` and every field, in order (pairs as lists).
+    """
+
+    kind: ClassVar[str]
+    grid_field: ClassVar[str]
+
+    @property
+    def cols(self) -> int:
+        """Grid count along the board's x axis."""
+        return int(getattr(self, self.grid_field)[0])
+
+    @property
+    def rows(self) -> int:
+        """Grid count along the board's y axis."""
+        return int(getattr(self, self.grid_field)[1])
+
+    def as_dict(self) -> dict[str, Any]:
+        """Serialise as the data set format's target object: `type` and the fields."""
+        out: dict[str, Any] = {"type": self.kind}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = list(value) if isinstance(value, tuple) else value
+        return out
+
+
+__all__ = ["Detection", "GridTarget", "Target"]

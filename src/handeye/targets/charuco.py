@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import cv2
 import numpy as np
@@ -22,7 +22,7 @@ from handeye._types import Image, Points3
 from handeye.errors import InvalidInputError, TargetNotFoundError
 from handeye.targets import _aruco
 from handeye.targets._common import check_count_pair, check_ids, check_length_m, fmt_m, to_gray
-from handeye.targets.base import Detection, Target
+from handeye.targets.base import Detection, GridTarget
 from handeye.units import mm_from_m
 
 logger = logging.getLogger(__name__)
@@ -34,7 +34,7 @@ DEFAULT_DICTIONARY = "DICT_5X5_100"
 
 
 @dataclass(frozen=True, slots=True, repr=False)
-class Charuco(Target):
+class Charuco(GridTarget):
     """A ChArUco board of `cols x rows` squares.
 
     Attributes:
@@ -45,6 +45,8 @@ class Charuco(Target):
         legacy_pattern: True for boards made by OpenCV before 4.6 (matters for even rows).
     """
 
+    kind: ClassVar[str] = "charuco"
+    grid_field: ClassVar[str] = "squares"
     squares: tuple[int, int]
     square_size_m: float
     marker_size_m: float
@@ -83,21 +85,6 @@ class Charuco(Target):
                 f"{name} has only {_aruco.dictionary_size(name)}"
             )
             raise InvalidInputError(msg)
-
-    @property
-    def kind(self) -> str:
-        """Type name in the data set format."""
-        return "charuco"
-
-    @property
-    def cols(self) -> int:
-        """Squares along the board's x axis."""
-        return self.squares[0]
-
-    @property
-    def rows(self) -> int:
-        """Squares along the board's y axis."""
-        return self.squares[1]
 
     @property
     def n_corners(self) -> int:
@@ -186,17 +173,6 @@ class Charuco(Target):
         order = np.argsort(ids_arr, kind="stable")
         ids_arr, pixels = ids_arr[order], pixels[order]
         return Detection(ids_arr, pixels, self.object_points(ids_arr))
-
-    def as_dict(self) -> dict[str, Any]:
-        """Serialise as the data set format's target object."""
-        return {
-            "type": "charuco",
-            "squares": [self.cols, self.rows],
-            "square_size_m": self.square_size_m,
-            "marker_size_m": self.marker_size_m,
-            "dictionary": self.dictionary,
-            "legacy_pattern": self.legacy_pattern,
-        }
 
     def describe(self) -> str:
         """One line for people, e.g. 'ChArUco 12x9 squares, 60 mm squares, 45 mm markers'."""

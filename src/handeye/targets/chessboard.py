@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import cv2
 import numpy as np
@@ -43,7 +43,7 @@ from handeye._types import Image, Points2, Points3
 from handeye.errors import InvalidInputError, TargetNotFoundError
 from handeye.targets._common import check_count_pair, check_ids, check_length_m, fmt_m, to_gray
 from handeye.targets._subpix import converge_x_corners, refine_x_corners
-from handeye.targets.base import Detection, Target
+from handeye.targets.base import Detection, GridTarget
 from handeye.units import mm_from_m
 
 logger = logging.getLogger(__name__)
@@ -65,7 +65,7 @@ MIN_CORNERS = 6
 
 
 @dataclass(frozen=True, slots=True, repr=False)
-class Chessboard(Target):
+class Chessboard(GridTarget):
     """A chessboard with `cols x rows` inner corners and square side `square_size_m`.
 
     Attributes:
@@ -74,6 +74,8 @@ class Chessboard(Target):
         square_size_m: Side of one square, metres.
     """
 
+    kind: ClassVar[str] = "chessboard"
+    grid_field: ClassVar[str] = "inner_corners"
     inner_corners: tuple[int, int]
     square_size_m: float
 
@@ -87,21 +89,6 @@ class Chessboard(Target):
         object.__setattr__(self, "inner_corners", (cols, rows))
         size = check_length_m(self.square_size_m, name="chessboard.square_size_m")
         object.__setattr__(self, "square_size_m", size)
-
-    @property
-    def kind(self) -> str:
-        """Type name in the data set format."""
-        return "chessboard"
-
-    @property
-    def cols(self) -> int:
-        """Inner corners along the board's x axis."""
-        return self.inner_corners[0]
-
-    @property
-    def rows(self) -> int:
-        """Inner corners along the board's y axis."""
-        return self.inner_corners[1]
 
     @property
     def n_corners(self) -> int:
@@ -182,14 +169,6 @@ class Chessboard(Target):
             pixels = _canonical_even_order(pixels, self.cols, self.rows)
         ids = np.arange(self.n_corners)
         return Detection(ids, pixels, self.object_points(ids))
-
-    def as_dict(self) -> dict[str, Any]:
-        """Serialise as the data set format's target object."""
-        return {
-            "type": "chessboard",
-            "inner_corners": [self.cols, self.rows],
-            "square_size_m": self.square_size_m,
-        }
 
     def describe(self) -> str:
         """One line for people, e.g. 'chessboard 9x6 inner corners, 25 mm squares'."""
