@@ -37,12 +37,12 @@ import json
 import logging
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -57,6 +57,8 @@ from handeye.targets import Target, target_from_dict
 from handeye.targets.base import Detection
 
 logger = logging.getLogger(__name__)
+
+T = TypeVar("T")
 
 FORMAT_TAG = "handeye.dataset/1"
 DATASET_FILE = "dataset.json"
@@ -355,6 +357,12 @@ def _frame_from_dict(data: Any, target: Target | None, index: int) -> Frame:
         raise InvalidInputError(msg) from None
 
 
+def _optional(data: Mapping[str, Any], key: str, parse: Callable[..., T]) -> T | None:
+    """`parse(data[key], where=key)`, or None when the key is missing or null."""
+    value = data.get(key)
+    return None if value is None else parse(value, where=key)
+
+
 def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
     """Parse and validate a `handeye.dataset/1` document.
 
@@ -379,16 +387,9 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
         msg = "setup: missing; expected 'eye-in-hand' or 'eye-to-hand'"
         raise InvalidInputError(msg)
     setup = Setup.parse(data["setup"], where="setup")
-    target = None
-    if data.get("target") is not None:
-        spec = data["target"]
-        target = target_from_dict(spec, where="target")
-    camera = None
-    if data.get("camera") is not None:
-        camera = CameraModel.from_dict(data["camera"], where="camera")
-    robot = None
-    if data.get("robot") is not None:
-        robot = robot_from_dict(data["robot"], where="robot")
+    target = _optional(data, "target", target_from_dict)
+    camera = _optional(data, "camera", CameraModel.from_dict)
+    robot = _optional(data, "robot", robot_from_dict)
     frames_data = data.get("frames")
     if not isinstance(frames_data, list) or not frames_data:
         got = "an empty list" if frames_data == [] else repr(frames_data)[:40]
