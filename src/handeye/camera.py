@@ -9,9 +9,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from handeye._arrays import readonly
+from handeye._arrays import checked_mapping, readonly
 from handeye._types import FloatArray, Mat3, Points2, Points3
-from handeye.errors import InvalidInputError
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 
 DIST_LENGTHS = (0, 4, 5, 8, 12, 14)
@@ -146,18 +146,13 @@ class CameraModel:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, where: str = "camera") -> CameraModel:
         """Parse the data set format's `camera` object, naming `where` in errors."""
-        if not isinstance(data, Mapping):
-            msg = f"{where}: expected an object with width, height, K, dist, got {type(data).__name__}"
-            raise InvalidInputError(msg)
+        data = checked_mapping(data, where=where, expected="an object with width, height, K, dist")
         for key in ("width", "height", "K"):
             if key not in data:
                 msg = f"{where}.{key}: missing (expected width, height, K and optional dist)"
                 raise InvalidInputError(msg)
-        try:
+        with prefixed_errors(where, catch=(TypeError, ValueError)):
             return cls(int(data["width"]), int(data["height"]), data["K"], data.get("dist", []))
-        except (TypeError, ValueError) as err:
-            msg = f"{where}: {err}"
-            raise InvalidInputError(msg) from None
 
     def __repr__(self) -> str:
         return (

@@ -37,18 +37,19 @@ import json
 import logging
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
+from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
-from handeye.diagnosis import Code, Finding, Level
-from handeye.errors import InputMistakeError, InvalidInputError
+from handeye.diagnosis import Code, input_mistake
+from handeye.errors import InputMistakeError, InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 from handeye.kinematics.description import RobotDescription, robot_from_dict
 from handeye.setup import Setup
@@ -56,6 +57,8 @@ from handeye.targets import Target, target_from_dict
 from handeye.targets.base import Detection
 
 logger = logging.getLogger(__name__)
+
+T = TypeVar("T")
 
 FORMAT_TAG = "handeye.dataset/1"
 DATASET_FILE = "dataset.json"
@@ -85,10 +88,7 @@ class FrameKind(str, Enum):
 def _frozen_mapping(value: Mapping[str, Any] | None, where: str) -> Mapping[str, Any]:
     if value is None:
         value = {}
-    if not isinstance(value, Mapping):
-        msg = f"{where}: expected an object, got {type(value).__name__}"
-        raise InvalidInputError(msg)
-    return MappingProxyType(copy.deepcopy(dict(value)))
+    return MappingProxyType(copy.deepcopy(dict(checked_mapping(value, where=where))))
 
 
 def _expect(value: Any, kind: Any, name: str, what: str) -> None:
@@ -118,13 +118,8 @@ def _check_translation(pose: Pose, name: str) -> None:
             f"{name} translation is {norm_m:.1f} m; expected metres — this looks like "
             f"millimetres (divide by 1000)"
         )
-        finding = Finding(
-            code=Code.UNITS_MILLIMETRES_AS_METRES,
-            level=Level.FAIL,
-            message=msg,
-            fix=f"give {name} translations in metres (divide by 1000)",
-        )
-        raise InputMistakeError(msg, findings=(finding,))
+        fix = f"give {name} translations in metres (divide by 1000)"
+        raise input_mistake(Code.UNITS_MILLIMETRES_AS_METRES, msg, fix=fix)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
@@ -285,11 +280,8 @@ def _pose_field(value: Any, where: str) -> Pose:
     except (ValueError, TypeError):
         msg = f"{where}: expected a 4x4 matrix of numbers, got {value!r:.60}"
         raise InvalidInputError(msg) from None
-    try:
+    with prefixed_errors(where):
         return Pose.from_matrix(matrix)
-    except InvalidInputError as err:
-        msg = f"{where}: {err}"
-        raise InvalidInputError(msg) from None
 
 
 def _corners_from_dict(value: Any, target: Target | None, where: str) -> Detection:
@@ -326,9 +318,7 @@ def _corners_from_dict(value: Any, target: Target | None, where: str) -> Detecti
 
 def _frame_from_dict(data: Any, target: Target | None, index: int) -> Frame:
     where = f"frame {index}"
-    if not isinstance(data, Mapping):
-        msg = f"{where}: expected an object, got {type(data).__name__}"
-        raise InvalidInputError(msg)
+    data = checked_mapping(data, where=where)
     if "base_T_flange" not in data:
         msg = f"{where}: missing base_T_flange (expected a 4x4 matrix in metres)"
         raise InvalidInputError(msg)
@@ -367,6 +357,12 @@ def _frame_from_dict(data: Any, target: Target | None, index: int) -> Frame:
         raise InvalidInputError(msg) from None
 
 
+def _optional(data: Mapping[str, Any], key: str, parse: Callable[..., T]) -> T | None:
+    """`parse(data[key], where=key)`, or None when the key is missing or null."""
+    value = data.get(key)
+    return None if value is None else parse(value, where=key)
+
+
 def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
     """Parse and validate a `handeye.dataset/1` document.
 
@@ -380,9 +376,7 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
     Raises:
         InvalidInputError: Naming the frame and field, the expected and the given value.
     """
-    if not isinstance(data, Mapping):
-        msg = f"data set: expected a JSON object, got {type(data).__name__}"
-        raise InvalidInputError(msg)
+    data = checked_mapping(data, where="data set", expected="a JSON object")
     if "format" not in data:
         msg = f'format: missing; expected "format": "{FORMAT_TAG}"'
         raise InvalidInputError(msg)
@@ -393,16 +387,9 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
         msg = "setup: missing; expected 'eye-in-hand' or 'eye-to-hand'"
         raise InvalidInputError(msg)
     setup = Setup.parse(data["setup"], where="setup")
-    target = None
-    if data.get("target") is not None:
-        spec = data["target"]
-        target = target_from_dict(spec, where="target")
-    camera = None
-    if data.get("camera") is not None:
-        camera = CameraModel.from_dict(data["camera"], where="camera")
-    robot = None
-    if data.get("robot") is not None:
-        robot = robot_from_dict(data["robot"], where="robot")
+    target = _optional(data, "target", target_from_dict)
+    camera = _optional(data, "camera", CameraModel.from_dict)
+    robot = _optional(data, "robot", robot_from_dict)
     frames_data = data.get("frames")
     if not isinstance(frames_data, list) or not frames_data:
         got = "an empty list" if frames_data == [] else repr(frames_data)[:40]

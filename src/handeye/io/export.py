@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
-from handeye.errors import InvalidInputError
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import (
     Pose,
     matrix_from_rpy,
@@ -54,11 +55,8 @@ def pose_to_list(pose: Pose) -> list[list[float]]:
 
 
 def _pose_at(data: Mapping[str, Any], key: str, where: str) -> Pose:
-    try:
+    with prefixed_errors(f"{where}.{key}"):
         return Pose.from_matrix(data[key])
-    except InvalidInputError as err:
-        msg = f"{where}.{key}: {err}"
-        raise InvalidInputError(msg) from None
 
 
 def parse_result(data: Mapping[str, Any], *, where: str = "result") -> ResultDocument:
@@ -67,9 +65,7 @@ def parse_result(data: Mapping[str, Any], *, where: str = "result") -> ResultDoc
     Raises:
         InvalidInputError: If the format tag, setup or mount is missing or malformed.
     """
-    if not isinstance(data, Mapping):
-        msg = f"{where}: expected a JSON object, got {type(data).__name__}"
-        raise InvalidInputError(msg)
+    data = checked_mapping(data, where=where, expected="a JSON object")
     if data.get("format") != RESULT_FORMAT:
         msg = f"{where}.format: expected '{RESULT_FORMAT}', got {data.get('format')!r}"
         raise InvalidInputError(msg)

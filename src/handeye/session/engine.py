@@ -23,7 +23,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,9 +43,8 @@ from handeye.session.devices import (
 from handeye.session.observers import Observation, Observer
 from handeye.session.plan import (
     PlanEntry,
+    check_replayed,
     checked_entry,
-    entries_match,
-    mismatch_detail,
     move_to,
 )
 from handeye.session.state import (
@@ -144,23 +143,16 @@ class _Skip(Exception):  # noqa: N818 - control flow inside one attempt, never e
         self.failures = failures
 
 
+@dataclass(frozen=True, slots=True)
 class _Engine:
     """One run of the loop over a store (private; results are frozen values)."""
 
-    def __init__(
-        self,
-        store: SessionStore,
-        robot: Robot,
-        observer: Observer,
-        *,
-        progress: SessionCallback | None,
-        sleep: Callable[[float], None],
-    ) -> None:
-        self.store = store
-        self.robot = robot
-        self.observer = observer
-        self.progress = progress
-        self.sleep = sleep
+    store: SessionStore
+    robot: Robot
+    observer: Observer
+    _: KW_ONLY
+    progress: SessionCallback | None
+    sleep: Callable[[float], None]
 
     def _report(self, attempt: Attempt | None) -> None:
         if self.progress is not None:
@@ -354,13 +346,7 @@ def _replayed(plan: Iterable[Any], attempts: tuple[Attempt, ...]) -> Iterator[An
                 f"tried, got {attempt.plan_index}"
             )
             raise InvalidInputError(msg)
-        entry = checked_entry(entry, attempt.plan_index)
-        if not entries_match(entry, attempt.entry):
-            msg = (
-                f"plan entry {attempt.plan_index}: expected the pose the session commanded "
-                f"before (resume with the same plan), got {mismatch_detail(entry, attempt.entry)}"
-            )
-            raise InvalidInputError(msg)
+        check_replayed(checked_entry(entry, attempt.plan_index), attempt.entry, attempt.plan_index)
     return it
 
 

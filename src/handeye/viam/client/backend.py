@@ -28,8 +28,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
-from handeye.errors import ConfigError, HandEyeError, InvalidInputError
+from handeye.errors import ConfigError, HandEyeError, InvalidInputError, prefixed_errors
 from handeye.session import ImageObserver, Observer
 from handeye.targets import Target
 from handeye.viam.cell import ViamCell
@@ -79,10 +80,14 @@ class RemoteSettings:
         Raises:
             ConfigError: Naming the attribute, what was expected and what was given.
         """
-        if not isinstance(attributes, Mapping):
-            msg = f"CONFIG: expected a JSON object of attributes, got {type(attributes).__name__}"
-            raise ConfigError(msg)
-        attrs = dict(attributes)
+        attrs = dict(
+            checked_mapping(
+                attributes,
+                where="CONFIG",
+                expected="a JSON object of attributes",
+                error=ConfigError,
+            )
+        )
         has_tracker = attrs.get("pose_tracker") is not None
         has_camera = attrs.get("camera_name") is not None
         if has_tracker == has_camera:
@@ -138,11 +143,8 @@ class RemoteSettings:
         except json.JSONDecodeError as err:
             msg = f"{file}: expected JSON, got an error at line {err.lineno}: {err.msg}"
             raise ConfigError(msg) from None
-        try:
+        with prefixed_errors(str(file), catch=ConfigError, error=ConfigError):
             return cls.from_attributes(data)
-        except ConfigError as err:
-            msg = f"{file}: {err}"
-            raise ConfigError(msg) from None
 
 
 _TRACKER_KEYS = frozenset(
@@ -192,7 +194,7 @@ class ViamBackend(ViamCell):
             source=source,
             attributes=self.remote.attributes,
             address=connection.address,
-            dataset_meta={"pose_tracker": self.remote.hand_eye.pose_tracker}
+            source_meta={"pose_tracker": self.remote.hand_eye.pose_tracker}
             if camera is None
             else {"camera": camera.camera_name},
         )
