@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from handeye.errors import HandEyeError
-from handeye.quality.covariance import predicted_covariance
+from handeye.quality.covariance import MountCovariance, fisher_information
 from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import NoiseLevels, pnp_pose, solve_bundle
@@ -80,18 +80,20 @@ def run_regime(name: str, params: dict[str, object], n_scenes: int, seed: int) -
         scene = make_scene(config, rng=rng)
         setup = config.setup
         inliers = [i for i in range(20) if i not in config.outlier_frames]
-        bound = predicted_covariance(
-            setup=setup,
-            base_T_flange=[scene.base_T_flange_true[i] for i in inliers],
-            camera=scene.camera,
-            object_points=scene.object_points,
-            noise=NoiseLevels(
-                pixel_noise_px=0.5,
-                robot_trans_noise_m=config.robot_trans_noise_m,
-                robot_rot_noise_rad=config.robot_rot_noise_rad,
-            ),
-            mount=scene.mount,
-            target_pose=scene.target_pose,
+        bound = MountCovariance.from_information(
+            fisher_information(
+                setup=setup,
+                base_T_flange=[scene.base_T_flange_true[i] for i in inliers],
+                camera=scene.camera,
+                object_points=scene.object_points,
+                noise=NoiseLevels(
+                    pixel_noise_px=0.5,
+                    robot_trans_noise_m=config.robot_trans_noise_m,
+                    robot_rot_noise_rad=config.robot_rot_noise_rad,
+                ),
+                mount=scene.mount,
+                target_pose=scene.target_pose,
+            )
         )
         bound_sq.append((bound.rot_rms_rad**2, bound.trans_rms_m**2))
         cams = [pnp_pose(scene.camera, d) for d in scene.detections]

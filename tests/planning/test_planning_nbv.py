@@ -19,7 +19,7 @@ from handeye.planning import (
     view_information,
 )
 from handeye.planning.nbv import sigmas
-from handeye.quality.covariance import predicted_covariance
+from handeye.quality.covariance import MountCovariance, fisher_information
 from handeye.setup import Setup
 from handeye.sim import make_sim_scene, sample_views
 from handeye.solvers.bundle import NoiseLevels
@@ -64,14 +64,16 @@ def test_nbv_prediction_is_the_estimators_covariance(setup: Setup) -> None:
     )
     poses = list(sample_views(scene, 6, rng=np.random.default_rng(6)))
     ours = predicted_mount_covariance(geometry, poses, noise=DEFAULT_NOISE)
-    theirs = predicted_covariance(
-        setup=setup,
-        base_T_flange=poses,
-        camera=CAMERA,
-        object_points=CORNERS,
-        noise=DEFAULT_NOISE,
-        mount=geometry.mount,
-        target_pose=geometry.target_pose,
+    theirs = MountCovariance.from_information(
+        fisher_information(
+            setup=setup,
+            base_T_flange=poses,
+            camera=CAMERA,
+            object_points=CORNERS,
+            noise=DEFAULT_NOISE,
+            mount=geometry.mount,
+            target_pose=geometry.target_pose,
+        )
     )
     # Equal up to the weak prior (1 rad, 1 m) that keeps small sets invertible.
     assert np.linalg.norm(ours - theirs.covariance) <= 1e-4 * np.linalg.norm(theirs.covariance)

@@ -7,7 +7,7 @@ import pytest
 
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.quality import analyze_rotation_variety, target_consistency
+from handeye.quality import analyze_rotation_variety, target_consistency, target_residuals
 from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 
@@ -48,7 +48,7 @@ def test_target_consistency_reports_worst_frames() -> None:
     cams[4] = cams[4] @ Pose(np.eye(3), [0.0, 0.02, 0.0])
     cams[9] = cams[9] @ Pose.from_rotvec([0.05, 0.0, 0.0], np.zeros(3))
     stats = target_consistency(
-        scene.base_T_flange, cams, setup=Setup.EYE_IN_HAND, mount=scene.mount
+        target_residuals(scene.base_T_flange, cams, setup=Setup.EYE_IN_HAND, mount=scene.mount)
     )
     assert stats.n_frames == 15
     assert stats.worst_translation_frame == 4

@@ -176,20 +176,21 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
         hint="capture more poses with the target fully in view",
     )
     comparison, agreement, method, start = _closed_forms(prepared, options)
+    closed_form = Fit(
+        options=options,
+        method=method,
+        mount=start.mount,
+        target_pose=start.target_pose,
+        camera=prepared.camera,
+        comparison=comparison,
+        agreement=agreement,
+        in_fit=(True,) * prepared.n_used,
+        frames=prepared.status,
+        warnings=tuple(start.warnings),
+    )
     solver = options.solver
     if not solver.refines:
-        return Fit(
-            options=options,
-            method=method,
-            mount=start.mount,
-            target_pose=start.target_pose,
-            camera=prepared.camera,
-            comparison=comparison,
-            agreement=agreement,
-            in_fit=(True,) * prepared.n_used,
-            frames=prepared.status,
-            warnings=tuple(start.warnings),
-        )
+        return closed_form
     camera = prepared.camera
     if solver is Solver.BUNDLE:
         refinement, in_fit, frames = _bundle(prepared, options, start)
@@ -198,14 +199,11 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
     else:
         refinement, in_fit, frames = _hybrid(prepared, options, method)
     logger.info("%s solved %d of %d frames", solver.value, sum(in_fit), len(in_fit))
-    return Fit(
-        options=options,
-        method=method,
+    return replace(
+        closed_form,
         mount=refinement.mount,
         target_pose=refinement.target_pose,
         camera=camera,
-        comparison=comparison,
-        agreement=agreement,
         covariance=np.asarray(refinement.covariance),
         refinement=refinement,
         in_fit=in_fit,

@@ -52,6 +52,33 @@ LOOSE_STD_RAD = float(np.deg2rad(0.2))
 """A mount rotation 1-sigma above this makes the verdict ask for better poses."""
 
 
+class _SetupNamed:
+    """`mount` or `target_pose` under the name its setup gives it (`flange_T_camera`, ...).
+
+    Reading the other setup's name (`base_T_camera` of an eye-in-hand calibration) raises.
+    """
+
+    def __init__(self, setup: Setup, field: str) -> None:
+        self.setup = setup
+        self.field = field
+        self.name = field
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Calibration | None, owner: type | None = None) -> Pose:
+        if obj is None:
+            raise AttributeError(self.name)
+        if obj.setup is not self.setup:
+            msg = (
+                f"{self.name}: not defined for an {obj.setup.value} calibration "
+                "(use .mount / .target_pose)"
+            )
+            raise InvalidInputError(msg)
+        pose: Pose = getattr(obj, self.field)
+        return pose
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Calibration:
     """The result of one calibration run.
@@ -84,9 +111,8 @@ class Calibration:
             `FAIL:`).
         level: GOOD, CHECK or FAIL (`handeye.calibration.doctor.Level`; thresholds in the
             verdict functions and the doctor's module docstring).
-        diagnosis: The doctor's findings (codes, messages, fixes).
-        target_scale: The target's size measured against the robot's metres (1: as given).
-        target_scale_std: Its standard deviation.
+        examination: What the doctor found before the solve (None: not examined); see
+            `diagnosis`, `target_scale`, `target_scale_std`.
     """
 
     setup: Setup
@@ -111,9 +137,22 @@ class Calibration:
     warnings: tuple[str, ...] = ()
     verdict: str = ""
     level: Level = Level.CHECK
-    diagnosis: tuple[Finding, ...] = ()
-    target_scale: float | None = None
-    target_scale_std: float | None = None
+    examination: Examination | None = None
+
+    @property
+    def diagnosis(self) -> tuple[Finding, ...]:
+        """The doctor's findings (codes, messages, fixes)."""
+        return () if self.examination is None else self.examination.findings
+
+    @property
+    def target_scale(self) -> float | None:
+        """The target's size measured against the robot's metres (1: as given), or None."""
+        return None if self.examination is None else self.examination.scale
+
+    @property
+    def target_scale_std(self) -> float | None:
+        """The standard deviation of `target_scale`."""
+        return None if self.examination is None else self.examination.scale_std
 
     @property
     def start_method(self) -> Method | None:
@@ -141,31 +180,10 @@ class Calibration:
             return None
         return np.sqrt(np.diag(np.asarray(self.covariance))[3:])
 
-    def _named(self, setup: Setup, name: str, pose: Pose) -> Pose:
-        if self.setup is not setup:
-            msg = f"{name}: not defined for an {self.setup.value} calibration (use .mount / .target_pose)"
-            raise InvalidInputError(msg)
-        return pose
-
-    @property
-    def flange_T_camera(self) -> Pose:
-        """The camera mount of an eye-in-hand calibration."""
-        return self._named(Setup.EYE_IN_HAND, "flange_T_camera", self.mount)
-
-    @property
-    def base_T_target(self) -> Pose:
-        """The target pose of an eye-in-hand calibration."""
-        return self._named(Setup.EYE_IN_HAND, "base_T_target", self.target_pose)
-
-    @property
-    def base_T_camera(self) -> Pose:
-        """The camera pose of an eye-to-hand calibration."""
-        return self._named(Setup.EYE_TO_HAND, "base_T_camera", self.mount)
-
-    @property
-    def flange_T_target(self) -> Pose:
-        """The target pose of an eye-to-hand calibration."""
-        return self._named(Setup.EYE_TO_HAND, "flange_T_target", self.target_pose)
+    flange_T_camera = _SetupNamed(Setup.EYE_IN_HAND, "mount")
+    base_T_target = _SetupNamed(Setup.EYE_IN_HAND, "target_pose")
+    base_T_camera = _SetupNamed(Setup.EYE_TO_HAND, "mount")
+    flange_T_target = _SetupNamed(Setup.EYE_TO_HAND, "target_pose")
 
 
 def chain_reprojection_px(
@@ -342,9 +360,7 @@ def assess(
         residuals=residuals,
         diversity=diversity,
         variety=analyze_rotation_variety(prepared.base_T_flange, setup=prepared.setup),
-        consistency=target_consistency(
-            prepared.base_T_flange, prepared.camera_T_target, setup=prepared.setup, mount=fit.mount
-        ),
+        consistency=target_consistency(residuals),
         frames=fit.frames,
         reprojection_rmse_px=rmse,
         per_frame_rmse_px=per_frame,
@@ -353,9 +369,7 @@ def assess(
         warnings=tuple(dict.fromkeys(warnings)),
         verdict=verdict,
         level=level,
-        diagnosis=findings,
-        target_scale=None if examination is None else examination.scale,
-        target_scale_std=None if examination is None else examination.scale_std,
+        examination=examination,
     )
 
 

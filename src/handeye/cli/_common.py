@@ -127,6 +127,17 @@ def progress_callback(label: str, args: argparse.Namespace) -> Callable[[int, in
     return ProgressBar(label, enabled=not quiet)
 
 
+def add_optical_to_body_flag(
+    parser: argparse.ArgumentParser, *, before: str = "", after: str = ""
+) -> None:
+    """`--optical-to-body`: report the camera body frame instead of the optical frame."""
+    parser.add_argument(
+        "--optical-to-body",
+        action="store_true",
+        help=f"{before}report the camera body frame instead of the optical frame{after}",
+    )
+
+
 def add_calibration_flags(
     parser: argparse.ArgumentParser,
     *,
@@ -249,6 +260,7 @@ __all__ = [
     "ProgressBar",
     "add_calibration_flags",
     "add_command",
+    "add_optical_to_body_flag",
     "calibration_options",
     "diagnosis_lines",
     "exit_status",

@@ -28,7 +28,7 @@ FORMATS = ("urdf", "viam-frame", "json", "ros-static-tf", "easy-handeye-yaml", "
 
 def add_parser(subparsers: Any) -> None:
     """Register the `export` subcommand."""
-    from handeye.cli._common import add_command
+    from handeye.cli._common import add_command, add_optical_to_body_flag
 
     parser = add_command(
         subparsers,
@@ -43,11 +43,7 @@ def add_parser(subparsers: Any) -> None:
     )
     parser.add_argument("result", help="result JSON written by `handeye solve --json`")
     parser.add_argument("--format", choices=FORMATS, default="urdf", help="output format")
-    parser.add_argument(
-        "--optical-to-body",
-        action="store_true",
-        help="report the camera body frame instead of the optical frame (ROS convention)",
-    )
+    add_optical_to_body_flag(parser, after=" (ROS convention)")
     parser.add_argument("--parent-link", help="URDF / TF parent frame (default tool0 / base_link)")
     parser.add_argument(
         "--child-link",

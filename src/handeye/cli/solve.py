@@ -21,7 +21,7 @@ EPILOG = """examples:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `solve` subcommand."""
-    from handeye.cli._common import add_calibration_flags, add_command
+    from handeye.cli._common import add_calibration_flags, add_command, add_optical_to_body_flag
 
     parser = add_command(
         subparsers,
@@ -41,11 +41,7 @@ def add_parser(subparsers: Any) -> None:
         action="store_true",
         help="print the URDF <origin> of every method and of the result, with their agreement",
     )
-    parser.add_argument(
-        "--optical-to-body",
-        action="store_true",
-        help="with --urdf: report the camera body frame instead of the optical frame",
-    )
+    add_optical_to_body_flag(parser, before="with --urdf: ")
     parser.add_argument("--out", help="also write the JSON result document to this file")
     parser.set_defaults(func=run)
 

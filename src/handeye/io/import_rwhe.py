@@ -17,16 +17,7 @@ from pathlib import Path
 from handeye.dataset import Dataset
 from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
-from handeye.io.import_common import (
-    check_unique_names,
-    image_frame,
-    import_meta,
-    parse_floats,
-    read_text,
-    resolve_setup,
-    source_file,
-    write_dataset,
-)
+from handeye.io import import_common as common
 from handeye.setup import Setup
 from handeye.targets import Target
 
@@ -44,12 +35,12 @@ def read_poses_vec(path: Path) -> list[tuple[int, list[float]]]:
         (line number, 16 values) per pose, in file order.
     """
     rows = []
-    for line_no, line in enumerate(read_text(path, kind=KIND).splitlines(), start=1):
+    for line_no, line in enumerate(common.read_text(path, kind=KIND).splitlines(), start=1):
         tokens = line.replace(",", " ").replace(";", " ").split()
         if not tokens:
             continue
         where = f"{path.name} line {line_no}"
-        values = parse_floats(tokens, where=where)
+        values = common.parse_floats(tokens, where=where)
         if len(values) != 16:
             msg = f"{where}: expected 16 numbers (a row-major 4x4), got {len(values)}"
             raise InvalidInputError(msg)
@@ -128,14 +119,14 @@ def import_rwhe(
     if not isinstance(target, Target):
         msg = f"{KIND}: target: expected a Target (the files do not name the board), got {target!r}"
         raise InvalidInputError(msg)
-    poses_path = source_file(source, POSES_FILE, kind=KIND)
+    poses_path = common.source_file(source, POSES_FILE, kind=KIND)
     folder = poses_path.parent
     rows = read_poses_vec(poses_path)
     images = numbered_images(folder)
     first = detect_first_number(set(images), len(rows))
     logger.info("%s: %d poses, %d images numbered from %d", KIND, len(rows), len(images), first)
     if copy_images:
-        check_unique_names(images.values(), kind=KIND)
+        common.check_unique_names(images.values(), kind=KIND)
     warnings = []
     missing = [index + first for index in range(len(rows)) if index + first not in images]
     if missing:
@@ -151,13 +142,13 @@ def import_rwhe(
         with prefixed_errors(where):
             base_T_flange = Pose.from_matrix([values[r * 4 : r * 4 + 4] for r in range(4)])
         frames.append(
-            image_frame(
+            common.image_frame(
                 where, image, base_T_flange=base_T_flange, out_dir=out, copy_images=copy_images
             )
         )
-    chosen = resolve_setup(setup, Setup.EYE_IN_HAND, kind=KIND, source_says=False)
-    meta = import_meta(KIND, folder, warnings, image_numbering_starts_at=first)
-    return write_dataset(out, setup=chosen, target=target, frames=frames, meta=meta)
+    chosen = common.resolve_setup(setup, Setup.EYE_IN_HAND, kind=KIND, source_says=False)
+    meta = common.import_meta(KIND, folder, warnings, image_numbering_starts_at=first)
+    return common.write_dataset(out, setup=chosen, target=target, frames=frames, meta=meta)
 
 
 __all__ = ["detect_first_number", "import_rwhe", "numbered_images", "read_poses_vec"]

@@ -23,16 +23,7 @@ import numpy as np
 from handeye.dataset import Dataset
 from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
-from handeye.io.import_common import (
-    check_unique_names,
-    image_frame,
-    import_meta,
-    parse_floats,
-    read_text,
-    resolve_setup,
-    source_file,
-    write_dataset,
-)
+from handeye.io import import_common as common
 from handeye.setup import Setup
 from handeye.targets import Chessboard, Target
 from handeye.units import MM_PER_M
@@ -51,7 +42,7 @@ def read_robot_cali(path: Path) -> list[np.ndarray]:
     Raises:
         InvalidInputError: If the count is missing or the number of values does not match it.
     """
-    tokens = read_text(path, kind=KIND).split()
+    tokens = common.read_text(path, kind=KIND).split()
     if not tokens:
         msg = f"{path.name}: empty file (expected a pose count and 4x4 matrices)"
         raise InvalidInputError(msg)
@@ -60,7 +51,7 @@ def read_robot_cali(path: Path) -> list[np.ndarray]:
     except ValueError:
         msg = f"{path.name}: expected the number of poses as first token, got {tokens[0]!r}"
         raise InvalidInputError(msg) from None
-    values = parse_floats(tokens[1:], where=path.name)
+    values = common.parse_floats(tokens[1:], where=path.name)
     if count <= 0 or len(values) != 16 * count:
         msg = (
             f"{path.name}: expected {count} 4x4 matrices ({16 * count} numbers) after the "
@@ -142,17 +133,17 @@ def import_tabb(
         InvalidInputError: If a file is missing or malformed, naming the file and the pose.
     """
     folder = Path(source)
-    poses_path = source_file(folder, POSES_FILE, kind=KIND)
+    poses_path = common.source_file(folder, POSES_FILE, kind=KIND)
     folder = poses_path.parent
     if target is None:
-        object_path = source_file(folder, OBJECT_FILE, kind=KIND)
-        target = parse_calibration_object(read_text(object_path, kind=KIND))
+        object_path = common.source_file(folder, OBJECT_FILE, kind=KIND)
+        target = parse_calibration_object(common.read_text(object_path, kind=KIND))
     else:
         logger.info("%s: using the given target %r", KIND, target)
     matrices = read_robot_cali(poses_path)
     images = [_image_for(folder, k) for k in range(len(matrices))]
     if copy_images:
-        check_unique_names(images, kind=KIND)
+        common.check_unique_names(images, kind=KIND)
     out = Path(out_dir)
     frames = []
     for k, (b_mm, image) in enumerate(zip(matrices, images, strict=True)):
@@ -162,7 +153,7 @@ def import_tabb(
         with prefixed_errors(where):
             flange_T_base = Pose.from_matrix(b_m)
         frames.append(
-            image_frame(
+            common.image_frame(
                 where,
                 image,
                 base_T_flange=flange_T_base.inverse(),
@@ -170,9 +161,9 @@ def import_tabb(
                 copy_images=copy_images,
             )
         )
-    meta = import_meta(KIND, folder, [])
-    chosen = resolve_setup(setup, Setup.EYE_IN_HAND, kind=KIND, source_says=True)
-    return write_dataset(out, setup=chosen, target=target, frames=frames, meta=meta)
+    meta = common.import_meta(KIND, folder, [])
+    chosen = common.resolve_setup(setup, Setup.EYE_IN_HAND, kind=KIND, source_says=True)
+    return common.write_dataset(out, setup=chosen, target=target, frames=frames, meta=meta)
 
 
 __all__ = ["import_tabb", "parse_calibration_object", "read_robot_cali"]

@@ -6,7 +6,7 @@ the calibration path).
 """
 
 from handeye.quality.comparison import MethodAgreement, MethodDeviation, compare_methods
-from handeye.quality.covariance import MountCovariance, fisher_information, predicted_covariance
+from handeye.quality.covariance import MountCovariance, fisher_information
 from handeye.quality.diversity import DiversityReport, compute_pose_diversity
 from handeye.quality.residuals import (
     CalibrationLike,
@@ -36,7 +36,6 @@ __all__ = [
     "compare_methods",
     "compute_pose_diversity",
     "fisher_information",
-    "predicted_covariance",
     "result_residuals",
     "target_consistency",
     "target_residuals",

@@ -79,6 +79,18 @@ class MountCovariance:
             trans_rms_m=math.sqrt(float(d[3:].sum())),
         )
 
+    @classmethod
+    def from_information(cls, information: FloatArray) -> MountCovariance:
+        """The Cramer-Rao bound of the mount from a reduced Fisher information.
+
+        The mount block of the inverse of `fisher_information`'s matrix: the covariance an
+        efficient estimator reaches on those poses.
+
+        Raises:
+            SolverError: If the poses do not determine the mount (singular information).
+        """
+        return cls.from_matrix(mount_covariance_from_information(information))
+
 
 def _filled_poses(
     setup: Setup,
@@ -173,46 +185,7 @@ def fisher_information(
     )
 
 
-def predicted_covariance(
-    *,
-    setup: Setup | str,
-    base_T_flange: Sequence[Pose],
-    camera: CameraModel,
-    object_points: Points3,
-    noise: NoiseLevels,
-    mount: Pose | None = None,
-    target_pose: Pose | None = None,
-    camera_T_target: Sequence[Pose] | None = None,
-    visible_only: bool = True,
-) -> MountCovariance:
-    """Covariance an efficient estimator reaches on hypothetical poses (Cramer-Rao bound).
-
-    Same arguments as `fisher_information`; the mount block of its inverse.
-
-    Raises:
-        InvalidInputError: As `fisher_information`.
-        SolverError: If the poses do not determine the mount (singular information).
-    """
-    setup = Setup.parse(setup)
-    if (mount is None or target_pose is None) and camera_T_target is None:
-        msg = "predicted covariance: expected mount and target_pose, or camera_T_target"
-        raise InvalidInputError(msg)
-    info = fisher_information(
-        setup=setup,
-        base_T_flange=base_T_flange,
-        camera=camera,
-        object_points=object_points,
-        noise=noise,
-        mount=mount,
-        target_pose=target_pose,
-        camera_T_target=camera_T_target,
-        visible_only=visible_only,
-    )
-    return MountCovariance.from_matrix(mount_covariance_from_information(info))
-
-
 __all__ = [
     "MountCovariance",
     "fisher_information",
-    "predicted_covariance",
 ]

@@ -20,7 +20,7 @@ import numpy as np
 from handeye._types import Vec3
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.quality.residuals import target_residuals
+from handeye.quality.residuals import PoseResiduals
 from handeye.setup import Setup
 from handeye.solvers.chain import chain_poses, relative_axis_angles, require_poses
 
@@ -101,36 +101,23 @@ class TargetConsistency:
     worst_rotation_frame: int
 
 
-def target_consistency(
-    base_T_flange: Sequence[Pose],
-    camera_T_target: Sequence[Pose],
-    *,
-    setup: Setup,
-    mount: Pose,
-) -> TargetConsistency:
-    """Summarise how well the frames agree on the fixed target pose for a given mount.
+def target_consistency(residuals: PoseResiduals) -> TargetConsistency:
+    """Summarise how well the frames agree on the fixed target pose (from its residuals).
 
     Args:
-        base_T_flange: Flange poses, one per frame.
-        camera_T_target: Target poses in the camera, one per frame.
-        setup: Eye-in-hand or eye-to-hand.
-        mount: `flange_T_camera` (eye-in-hand) or `base_T_camera` (eye-to-hand).
+        residuals: `target_residuals` of the frames for a mount.
 
     Returns:
         Mean and largest deviations and the frames that cause them.
-
-    Raises:
-        InvalidInputError: If the lengths differ or an element is not a `Pose`.
     """
-    res = target_residuals(base_T_flange, camera_T_target, setup=setup, mount=mount)
     return TargetConsistency(
-        n_frames=len(res.translation_m),
-        mean_translation_m=res.summary.translation_mean_m,
-        max_translation_m=res.summary.translation_max_m,
-        mean_rotation_rad=res.summary.rotation_mean_rad,
-        max_rotation_rad=res.summary.rotation_max_rad,
-        worst_translation_frame=int(np.argmax(res.translation_m)),
-        worst_rotation_frame=int(np.argmax(res.rotation_rad)),
+        n_frames=len(residuals.translation_m),
+        mean_translation_m=residuals.summary.translation_mean_m,
+        max_translation_m=residuals.summary.translation_max_m,
+        mean_rotation_rad=residuals.summary.rotation_mean_rad,
+        max_rotation_rad=residuals.summary.rotation_max_rad,
+        worst_translation_frame=int(np.argmax(residuals.translation_m)),
+        worst_rotation_frame=int(np.argmax(residuals.rotation_rad)),
     )
 
 

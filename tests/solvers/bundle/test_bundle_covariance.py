@@ -7,7 +7,7 @@ import pytest
 
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.quality.covariance import MountCovariance, fisher_information, predicted_covariance
+from handeye.quality.covariance import MountCovariance, fisher_information
 from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers.bundle import BundleOptions, NoiseLevels, solve_bundle
@@ -71,16 +71,20 @@ def test_bundle_covariance_matches_monte_carlo(setup: Setup) -> None:
     assert 0.7 < ratio_rot < 1.3, f"rotation predicted/observed {ratio_rot:.3f}"
     assert 0.7 < ratio_trans < 1.3, f"translation predicted/observed {ratio_trans:.3f}"
     # And the Cramer-Rao bound of the true noise model is close to both.
-    bound = predicted_covariance(
-        setup=setup,
-        base_T_flange=scene.base_T_flange_true,
-        camera=scene.camera,
-        object_points=scene.object_points,
-        noise=NoiseLevels(
-            pixel_noise_px=PIXEL_PX, robot_trans_noise_m=ROBOT_T_M, robot_rot_noise_rad=ROBOT_R_RAD
-        ),
-        mount=scene.mount,
-        target_pose=scene.target_pose,
+    bound = MountCovariance.from_information(
+        fisher_information(
+            setup=setup,
+            base_T_flange=scene.base_T_flange_true,
+            camera=scene.camera,
+            object_points=scene.object_points,
+            noise=NoiseLevels(
+                pixel_noise_px=PIXEL_PX,
+                robot_trans_noise_m=ROBOT_T_M,
+                robot_rot_noise_rad=ROBOT_R_RAD,
+            ),
+            mount=scene.mount,
+            target_pose=scene.target_pose,
+        )
     )
     assert 0.7 < float(np.sqrt(np.sum(mc[:3] ** 2))) / bound.rot_rms_rad < 1.3
     assert 0.7 < float(np.sqrt(np.sum(mc[3:] ** 2))) / bound.trans_rms_m < 1.3
@@ -104,14 +108,16 @@ def test_bundle_covariance_equals_prediction_when_noise_is_given() -> None:
             reject_outliers=False,
         ),
     )
-    pred = predicted_covariance(
-        setup=Setup.EYE_IN_HAND,
-        base_T_flange=scene.base_T_flange,
-        camera=scene.camera,
-        object_points=scene.object_points,
-        noise=noise,
-        mount=scene.mount,
-        target_pose=scene.target_pose,
+    pred = MountCovariance.from_information(
+        fisher_information(
+            setup=Setup.EYE_IN_HAND,
+            base_T_flange=scene.base_T_flange,
+            camera=scene.camera,
+            object_points=scene.object_points,
+            noise=noise,
+            mount=scene.mount,
+            target_pose=scene.target_pose,
+        )
     )
     np.testing.assert_allclose(result.covariance, pred.covariance, rtol=1e-5, atol=1e-16)
 
@@ -125,12 +131,18 @@ def test_predicted_covariance_shrinks_with_more_poses_and_grows_with_robot_noise
         "mount": scene.mount,
         "target_pose": scene.target_pose,
     }
-    few = predicted_covariance(base_T_flange=scene.base_T_flange[:8], noise=NoiseLevels(), **kwargs)
-    many = predicted_covariance(base_T_flange=scene.base_T_flange, noise=NoiseLevels(), **kwargs)
-    noisy = predicted_covariance(
-        base_T_flange=scene.base_T_flange,
-        noise=NoiseLevels(robot_trans_noise_m=5e-4, robot_rot_noise_rad=5e-4),
-        **kwargs,
+    few = MountCovariance.from_information(
+        fisher_information(base_T_flange=scene.base_T_flange[:8], noise=NoiseLevels(), **kwargs)
+    )
+    many = MountCovariance.from_information(
+        fisher_information(base_T_flange=scene.base_T_flange, noise=NoiseLevels(), **kwargs)
+    )
+    noisy = MountCovariance.from_information(
+        fisher_information(
+            base_T_flange=scene.base_T_flange,
+            noise=NoiseLevels(robot_trans_noise_m=5e-4, robot_rot_noise_rad=5e-4),
+            **kwargs,
+        )
     )
     assert many.trans_rms_m < few.trans_rms_m
     assert many.rot_rms_rad < few.rot_rms_rad
@@ -150,11 +162,15 @@ def test_predicted_covariance_from_camera_poses_matches_from_mount() -> None:
         "object_points": scene.object_points,
         "noise": NoiseLevels(),
     }
-    a = predicted_covariance(mount=scene.mount, target_pose=scene.target_pose, **common)
-    b = predicted_covariance(camera_T_target=scene.camera_T_target_true, **common)
+    a = MountCovariance.from_information(
+        fisher_information(mount=scene.mount, target_pose=scene.target_pose, **common)
+    )
+    b = MountCovariance.from_information(
+        fisher_information(camera_T_target=scene.camera_T_target_true, **common)
+    )
     np.testing.assert_allclose(a.covariance, b.covariance, rtol=1e-6)
     with pytest.raises(InvalidInputError, match="camera_T_target"):
-        predicted_covariance(**common)
+        MountCovariance.from_information(fisher_information(**common))
 
 
 def test_mount_covariance_summary_and_validation() -> None:

@@ -155,40 +155,36 @@ class ChessboardConfig(TrackerConfig):
     """`handeye:calibration:chessboard` attributes.
 
     Attributes:
-        pattern_size: Inner corners (columns, rows), OpenCV's `patternSize`.
-        square_size_mm: Side of one square, millimetres.
+        board: The chessboard of `pattern_size` (inner corners, OpenCV's `patternSize`) and
+            `square_size_mm` (metres inside).
     """
 
-    pattern_size: tuple[int, int]
-    square_size_mm: float
+    board: Chessboard
 
     @classmethod
     def from_attributes(cls, attributes: Mapping[str, Any]) -> ChessboardConfig:
         """Parse the chessboard tracker's attributes."""
         camera = string(attributes, "camera_name", what="the camera component's name")
-        pattern, square = _chessboard_fields(attributes)
         return cls(
-            camera_name=camera,
-            intrinsics=_intrinsics(attributes),
-            pattern_size=pattern,
-            square_size_mm=square,
+            camera_name=camera, intrinsics=_intrinsics(attributes), board=_chessboard(attributes)
         )
 
     def target(self) -> Chessboard:
-        """The chessboard (metres inside)."""
-        return Chessboard(self.pattern_size, m_from_mm(self.square_size_mm))
+        """The chessboard."""
+        return self.board
 
 
-def _chessboard_fields(attributes: Mapping[str, Any]) -> tuple[tuple[int, int], float]:
+def _chessboard(attributes: Mapping[str, Any]) -> Chessboard:
     pattern = count_pair(
         attributes, "pattern_size", what="inner corners [columns, rows]", minimum=2
     )
-    square = number(attributes, "square_size_mm", default=None, positive=True, unit="millimetres")
+    square_mm = number(
+        attributes, "square_size_mm", default=None, positive=True, unit="millimetres"
+    )
     try:
-        Chessboard(pattern, m_from_mm(square))
+        return Chessboard(pattern, m_from_mm(square_mm))
     except HandEyeError as err:
         raise as_config_error(err, "pattern_size") from None
-    return pattern, square
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -196,20 +192,12 @@ class CharucoConfig(TrackerConfig):
     """`handeye:calibration:charuco` attributes (the reference module's ChArUco names).
 
     Attributes:
-        squares_x: Chessboard squares along the board's x axis.
-        squares_y: Chessboard squares along its y axis.
-        square_size_mm: Side of one square, millimetres.
-        marker_size_mm: Side of one ArUco marker, millimetres (< square_size_mm).
-        dictionary: OpenCV predefined dictionary name.
-        legacy_pattern: Boards made by OpenCV before 4.6 (and calib.io).
+        board: The ChArUco board of `squares_x`, `squares_y`, `square_size_mm`,
+            `marker_size_mm` (< `square_size_mm`), `dictionary` and `legacy_pattern` (boards
+            made by OpenCV before 4.6, and calib.io); metres inside.
     """
 
-    squares_x: int
-    squares_y: int
-    square_size_mm: float
-    marker_size_mm: float
-    dictionary: str
-    legacy_pattern: bool
+    board: Charuco
 
     @classmethod
     def from_attributes(cls, attributes: Mapping[str, Any]) -> CharucoConfig:
@@ -221,50 +209,34 @@ class CharucoConfig(TrackerConfig):
                 raise missing(name, expected=f"a number ({unit})")
         squares_x = integer(attributes, "squares_x", default=None, minimum=2, what="squares")
         squares_y = integer(attributes, "squares_y", default=None, minimum=2, what="squares")
-        square = number(attributes, "square_size_mm", default=None, positive=True, unit="mm")
-        marker = number(attributes, "marker_size_mm", default=None, positive=True, unit="mm")
-        if marker >= square:
+        square_mm = number(attributes, "square_size_mm", default=None, positive=True, unit="mm")
+        marker_mm = number(attributes, "marker_size_mm", default=None, positive=True, unit="mm")
+        if marker_mm >= square_mm:
             msg = (
-                f"marker_size_mm must be smaller than square_size_mm. Expected < {square:g} mm, "
-                f"got {marker:g} mm."
+                f"marker_size_mm must be smaller than square_size_mm. Expected < {square_mm:g} "
+                f"mm, got {marker_mm:g} mm."
             )
             raise ConfigError(msg)
         dictionary = attributes.get("dictionary", DEFAULT_CHARUCO_DICTIONARY)
         if not isinstance(dictionary, str):
             msg = f"Unknown ArUco dictionary {dictionary!r}. Expected a name such as 'DICT_4X4_50'."
             raise ConfigError(msg)
-        legacy = boolean(attributes, "legacy_pattern", default=False)
         try:
             board = Charuco(
                 (squares_x, squares_y),
-                m_from_mm(square),
-                m_from_mm(marker),
+                m_from_mm(square_mm),
+                m_from_mm(marker_mm),
                 dictionary=dictionary,
-                legacy_pattern=legacy,
+                legacy_pattern=boolean(attributes, "legacy_pattern", default=False),
             )
         except HandEyeError as err:
             name = "dictionary" if "dictionary" in str(err) else "squares_x"
             raise as_config_error(err, name) from None
-        return cls(
-            camera_name=camera,
-            intrinsics=_intrinsics(attributes),
-            squares_x=squares_x,
-            squares_y=squares_y,
-            square_size_mm=square,
-            marker_size_mm=marker,
-            dictionary=board.dictionary,
-            legacy_pattern=legacy,
-        )
+        return cls(camera_name=camera, intrinsics=_intrinsics(attributes), board=board)
 
     def target(self) -> Charuco:
-        """The ChArUco board (metres inside)."""
-        return Charuco(
-            (self.squares_x, self.squares_y),
-            m_from_mm(self.square_size_mm),
-            m_from_mm(self.marker_size_mm),
-            dictionary=self.dictionary,
-            legacy_pattern=self.legacy_pattern,
-        )
+        """The ChArUco board."""
+        return self.board
 
 
 # ---- camera calibration --------------------------------------------------------------------
@@ -275,22 +247,19 @@ class CameraCalibrationConfig(AdapterConfig):
     """`handeye:calibration:camera_calibration` attributes.
 
     Attributes:
-        pattern_size: Inner corners (columns, rows).
-        square_size_mm: Side of one square, millimetres.
+        board: The chessboard of `pattern_size` and `square_size_mm` (metres inside).
     """
 
-    pattern_size: tuple[int, int]
-    square_size_mm: float
+    board: Chessboard
 
     @classmethod
     def from_attributes(cls, attributes: Mapping[str, Any]) -> CameraCalibrationConfig:
         """Parse the camera calibration service's attributes."""
-        pattern, square = _chessboard_fields(attributes)
-        return cls(pattern_size=pattern, square_size_mm=square)
+        return cls(board=_chessboard(attributes))
 
     def target(self) -> Chessboard:
-        """The chessboard (metres inside)."""
-        return Chessboard(self.pattern_size, m_from_mm(self.square_size_mm))
+        """The chessboard."""
+        return self.board
 
     def dependencies(self) -> tuple[list[str], list[str]]:
         """No dependencies."""

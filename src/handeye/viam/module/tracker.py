@@ -181,21 +181,24 @@ class TrackerLogic:
         return {name: poses[name] for name in body_names}
 
     def observation_metadata(self) -> dict[str, Any]:
-        """Target fields added to the observation reply."""
+        """Target fields added to the observation reply (millimetres, as configured)."""
         settings = self.settings
         if isinstance(settings, ChessboardConfig):
+            board = settings.board
             return {
-                "pattern_size": list(settings.pattern_size),
-                "square_size_mm": settings.square_size_mm,
+                "pattern_size": list(board.inner_corners),
+                "square_size_mm": _config_mm(board.square_size_m),
             }
         if isinstance(settings, CharucoConfig):
+            charuco = settings.board
+            cols, rows = charuco.squares
             return {
-                "squares_x": settings.squares_x,
-                "squares_y": settings.squares_y,
-                "square_size_mm": settings.square_size_mm,
-                "marker_size_mm": settings.marker_size_mm,
-                "dictionary": settings.dictionary,
-                "legacy_pattern": settings.legacy_pattern,
+                "squares_x": cols,
+                "squares_y": rows,
+                "square_size_mm": _config_mm(charuco.square_size_m),
+                "marker_size_mm": _config_mm(charuco.marker_size_m),
+                "dictionary": charuco.dictionary,
+                "legacy_pattern": charuco.legacy_pattern,
             }
         return {}
 
@@ -282,6 +285,11 @@ class CharucoLogic(TrackerLogic):
 
     OBSERVATION_KEY = "get_charuco_observation"
     NOT_FOUND_MESSAGE = "Could not find ChArUco board in image"
+
+
+def _config_mm(value_m: float) -> float:
+    """Millimetres as the user typed them: 63.7 mm is stored as 0.0637 m and echoed as 63.7."""
+    return round(mm_from_m(value_m), 9)
 
 
 __all__ = [
