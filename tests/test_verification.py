@@ -145,6 +145,11 @@ def test_cli_verify_held_out_and_on_new_poses(
     assert doc["heldout"] is False
     assert len(doc["frames"]) == 16
     assert {"name", "symptom", "measured", "seen", "cause", "action"} <= set(doc["symptoms"][0])
+    swapped = Dataset(setup="eye-to-hand", target=BOARD, camera=other.camera, frames=moved)
+    save_dataset(swapped, tmp_path / "swapped")
+    assert cli_main(["verify", str(tmp_path / "r.json"), str(tmp_path / "swapped")]) != 0
+    err = capsys.readouterr().err
+    assert "dataset: setup: expected eye-in-hand (as the result was solved), got eye-to-hand" in err
 
 
 def test_cli_verify_default_folds_match_the_library() -> None:

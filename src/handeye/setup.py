@@ -29,6 +29,18 @@ class Setup(str, Enum):
             msg = f"{where}: expected 'eye-in-hand' or 'eye-to-hand', got {value!r}"
             raise InvalidInputError(msg) from None
 
+    def require(self, given: Setup, *, where: str, because: str) -> None:
+        """Raise unless `given` is this setup: `where: setup: expected <this> (because), got ...`.
+
+        Args:
+            given: The setup found in the input.
+            where: What holds `given` (a file, a session, a data set).
+            because: Why this setup is expected (e.g. "as the result was solved").
+        """
+        if given is not self:
+            msg = f"{where}: setup: expected {self.value} ({because}), got {given.value}"
+            raise InvalidInputError(msg)
+
     @property
     def mount_name(self) -> str:
         """Name of the solved camera mount: `flange_T_camera` or `base_T_camera`."""

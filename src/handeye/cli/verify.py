@@ -111,12 +111,7 @@ def run(args: argparse.Namespace) -> int:
     result = load_result(args.result)
     folder = dataset_folder(args.dataset)
     dataset = load_dataset(folder)
-    if dataset.setup is not result.setup:
-        msg = (
-            f"dataset: expected a {result.setup.value} data set for this result, got "
-            f"{dataset.setup.value}"
-        )
-        raise InvalidInputError(msg)
+    result.setup.require(dataset.setup, where="dataset", because="as the result was solved")
     prepared = prepare_dataset(
         dataset, workers=args.workers, progress=progress_callback("detecting", args)
     )

@@ -364,12 +364,9 @@ def check_out_dir(config: CaptureConfig) -> int:
             )
             raise InvalidInputError(msg)
         state = load_session(folder)
-        if state.setup is not config.setup:
-            msg = (
-                f"capture: {folder} holds a {state.setup.value} session, expected "
-                f"{config.setup.value}"
-            )
-            raise InvalidInputError(msg)
+        config.setup.require(
+            state.setup, where=f"capture: session {folder}", because="as configured"
+        )
         return state.n_kept
     if (folder / DATASET_FILE).exists():
         msg = (

@@ -188,12 +188,11 @@ class SessionStore:
         dataset = None
         if (state.folder / DATASET_FILE).is_file():
             dataset = load_dataset(state.folder)
-            if dataset.setup is not state.setup:
-                msg = (
-                    f"{state.folder / DATASET_FILE}: setup: expected {state.setup.value} as in "
-                    f"{SESSION_FILE}, got {dataset.setup.value}"
-                )
-                raise InvalidInputError(msg)
+            state.setup.require(
+                dataset.setup,
+                where=str(state.folder / DATASET_FILE),
+                because=f"as in {SESSION_FILE}",
+            )
         return cls(_reconciled(state, dataset), dataset)
 
     @property
