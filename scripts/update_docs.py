@@ -27,9 +27,9 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _harness() -> Any:
-    """Import `tests/docs_blocks.py` (the harness the docs test uses)."""
+    """Import `tests/helpers/docs_blocks.py` (the harness the docs test uses)."""
     sys.path.insert(0, str(REPO / "tests"))
-    return importlib.import_module("docs_blocks")
+    return importlib.import_module("helpers.docs_blocks")
 
 
 def main(argv: list[str] | None = None) -> int:

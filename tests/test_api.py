@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import handeye
-from conftest import assert_pose_close
 from handeye.sim.synthetic import SceneConfig, make_scene
+from helpers import assert_pose_close
 
 
 @pytest.mark.parametrize("setup", ["eye-in-hand", "eye-to-hand"])

@@ -15,7 +15,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import assert_pose_close
 from handeye.camera import CameraModel
 from handeye.dataset import (
     DATASET_FILE,
@@ -34,6 +33,7 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
 from handeye.targets import Chessboard
+from helpers import assert_pose_close
 
 BOARD = Chessboard(inner_corners=(8, 6), square_size_m=0.025)
 CAMERA = CameraModel.from_focal(

@@ -67,8 +67,15 @@ from pathlib import Path
 
 import pytest
 
-import docs_blocks as docs
-from docs_blocks import Options, compare, lines_match, numbers_match, parse_blocks, regenerate
+from helpers import docs_blocks as docs
+from helpers.docs_blocks import (
+    Options,
+    compare,
+    lines_match,
+    numbers_match,
+    parse_blocks,
+    regenerate,
+)
 
 REPO = docs.REPO
 README_MAX_BYTES = 10_000

@@ -8,12 +8,12 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import assert_pose_close, shared_data
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.intrinsics import IntrinsicsResult, calibrate_intrinsics, select_views
 from handeye.targets.base import Detection
+from helpers import assert_pose_close, shared_data
 
 TRUE_CAMERA = CameraModel.from_focal(
     640, 480, 800.0, 805.0, 322.0, 241.0, dist=[-0.2, 0.05, 0.001, -0.0005, 0.0]

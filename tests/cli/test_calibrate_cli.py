@@ -194,9 +194,8 @@ SECRET = "not-a-real-key-3f9a"
 
 
 def _chessboard_tracker(cell: Any) -> Any:
-    from viam_sim import TRACKER, component_config, tracker_attributes
-
     from handeye.viam.module.service import ChessboardTracker
+    from helpers.viam_sim import TRACKER, component_config, tracker_attributes
 
     return ChessboardTracker.new(
         component_config(
@@ -219,8 +218,8 @@ def _served_cell(
     """
     if str(VIAM_HELPERS) not in sys.path:
         sys.path.insert(0, str(VIAM_HELPERS))
-    from viam_parent import SimParent
-    from viam_sim import TRACKER, ForeignTracker, make_cell
+    from helpers.viam_parent import SimParent
+    from helpers.viam_sim import TRACKER, ForeignTracker, make_cell
 
     cell = make_cell(**cell_args)
     tracker = _chessboard_tracker(cell)
@@ -429,10 +428,9 @@ def test_calibrate_viam_with_a_pose_only_tracker_records_poses_and_joints(
 def test_calibrate_resume_continues_a_session_the_viam_module_wrote(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from viam_sim import MOTION, component_config, hand_eye_attributes
-
     from handeye.viam.devices import ViamRobot
     from handeye.viam.module.service import HandEyeCalibration
+    from helpers.viam_sim import MOTION, component_config, hand_eye_attributes
 
     monkeypatch.setenv("VIAM_MODULE_DATA", str(tmp_path / "module-data"))
     with _served_cell(tmp_path, seed=3, n_views=6) as (cell, address):

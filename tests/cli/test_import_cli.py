@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import handeye.cli.main as cli_main
-from conftest import shared_data
 from handeye.dataset import load_dataset
 from handeye.geometry import Pose
+from helpers import shared_data
 
 
 @pytest.fixture(autouse=True)

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 
-from conftest import shared_data
 from handeye.calibration import calibrate_prepared
 from handeye.cli import report
 from handeye.dataset import load_dataset, save_dataset
@@ -19,6 +18,7 @@ from handeye.files import jsonable
 from handeye.io.importers import import_dataset
 from handeye.io.results import calibration_document
 from handeye.pipeline import prepare_dataset
+from helpers import shared_data
 
 
 def run_report(argv: list[str]) -> int:

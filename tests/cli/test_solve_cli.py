@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import shared_data
 from handeye.cli.main import main
 from handeye.geometry import Pose
+from helpers import shared_data
 
 # Tabb's published hand->camera Z (SOURCE.md); the eye-in-hand answer is inv(Z), mm -> m.
 TABB_Z = np.array(

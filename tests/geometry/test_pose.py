@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from conftest import assert_pose_close
 from handeye.errors import FrameMismatchError, InvalidInputError
 from handeye.geometry import FramedPose, Pose, poses_from_matrices, rotation_angle
+from helpers import assert_pose_close
 
 MAX_ANGLE_RAD = np.pi - 1e-3
 """Rotation angles drawn strictly below pi (rotvec is ambiguous in sign at pi)."""

@@ -9,7 +9,6 @@ import pytest
 from PIL import Image
 from scipy.spatial.transform import Rotation
 
-from conftest import assert_pose_close, shared_data
 from handeye.dataset import DATASET_FILE, load_dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
@@ -24,6 +23,7 @@ from handeye.io.import_industrial import ARUCO_DICTIONARIES, dictionary_name
 from handeye.io.import_tabb import parse_calibration_object
 from handeye.setup import Setup
 from handeye.targets import Charuco, Chessboard
+from helpers import assert_pose_close, shared_data
 
 BOARD = Chessboard(inner_corners=(9, 6), square_size_m=0.02)
 

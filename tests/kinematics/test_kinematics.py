@@ -7,7 +7,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from conftest import assert_pose_close
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics import (
@@ -24,6 +23,7 @@ from handeye.kinematics import (
     solve_ik,
 )
 from handeye.sim import RobotNoise, SimRobot
+from helpers import assert_pose_close
 
 ROBOTS = [UR3E, UR5E, UR10E, UR16E, PANDA]
 TOOL_DOWN = np.diag([1.0, -1.0, -1.0])

@@ -14,10 +14,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from report_cases import Case, mount_translation_text, solve_case, tabb_dataset
 
 from handeye.report import write_report
 from handeye.setup import Setup
+from helpers.report_cases import Case, mount_translation_text, solve_case, tabb_dataset
 
 CHROMIUM_CANDIDATES = ("/usr/bin/chromium", "chromium", "chromium-browser")
 BROWSER_TIMEOUT_S = 120.0

@@ -11,7 +11,12 @@ import re
 import cv2
 import numpy as np
 import pytest
-from report_cases import (
+
+from handeye.errors import InvalidInputError
+from handeye.report import render_report, write_report
+from handeye.report.html import script_json
+from handeye.setup import Setup
+from helpers.report_cases import (
     NETWORK_REFERENCE,
     TABB_FRAMES,
     Case,
@@ -21,11 +26,6 @@ from report_cases import (
     synthetic_eye_to_hand,
     tabb_dataset,
 )
-
-from handeye.errors import InvalidInputError
-from handeye.report import render_report, write_report
-from handeye.report.html import script_json
-from handeye.setup import Setup
 
 DATA_URL = re.compile(r'href="data:image/jpeg;base64,([A-Za-z0-9+/=]+)"')
 

@@ -8,16 +8,24 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _rosbag_sim import CAMERA, STILL_S, T0_S, TARGET, expected_class, image_times, write_sim_bag
 
 import handeye.cli.main as cli_main
-from conftest import assert_pose_close
 from handeye.calibration import calibrate_prepared
 from handeye.dataset import load_dataset
 from handeye.errors import InvalidInputError
 from handeye.io import import_dataset
 from handeye.pipeline import prepare_dataset
 from handeye.ros.bag import RosbagOptions, StillnessCriteria, import_rosbag
+from helpers import assert_pose_close
+from helpers.rosbag_sim import (
+    CAMERA,
+    STILL_S,
+    T0_S,
+    TARGET,
+    expected_class,
+    image_times,
+    write_sim_bag,
+)
 
 pytest.importorskip("rosbags")
 

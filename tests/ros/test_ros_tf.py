@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from conftest import assert_pose_close
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.ros.tf import TfBuffer, TransformUnavailableError
+from helpers import assert_pose_close
 
 
 def _add(buf: TfBuffer, parent: str, child: str, t: float, pose: Pose, *, static: bool = False):

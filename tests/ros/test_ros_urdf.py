@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 import handeye.cli.main as cli_main
-from conftest import assert_pose_close
 from handeye.calibration import calibrate_prepared
 from handeye.dataset import load_dataset
 from handeye.errors import InvalidInputError
@@ -21,6 +20,7 @@ from handeye.io.results import calibration_document
 from handeye.pipeline import prepare_dataset
 from handeye.ros.urdf import urdf_report
 from handeye.sim.synthetic import SceneConfig, make_scene
+from helpers import assert_pose_close
 
 TAG = re.compile(r'^<origin xyz="([^"]+)" rpy="([^"]+)" />$')
 OPENCV_METHODS = ("TSAI", "PARK", "HORAUD", "ANDREFF", "DANIILIDIS")

@@ -6,7 +6,6 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import assert_pose_close
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics import PANDA, UR5E
@@ -17,6 +16,7 @@ from handeye.sim import (
     make_sim_scene,
     sample_views,
 )
+from helpers import assert_pose_close
 
 
 def _pnp(scene, image) -> Pose:

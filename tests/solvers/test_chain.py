@@ -7,7 +7,6 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from conftest import assert_pose_close
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
@@ -31,6 +30,7 @@ from handeye.solvers.chain import (
     require_frames,
     target_poses,
 )
+from helpers import assert_pose_close
 
 
 def _scene(setup: Setup, n_frames: int = 4) -> SyntheticScene:

@@ -8,7 +8,6 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import assert_pose_close, shared_data
 from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
 from handeye.geometry import Pose, project_to_rotation
@@ -25,6 +24,7 @@ from handeye.solvers import (
     solve_classic,
 )
 from handeye.targets.base import Detection
+from helpers import assert_pose_close, shared_data
 
 EXACT_TOL = 1e-8
 """Noise-free recovery tolerance, radians and metres (STYLE §9)."""

@@ -7,7 +7,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from conftest import assert_pose_close
 from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
@@ -20,6 +19,7 @@ from handeye.solvers import (
     resolve_symmetric_flips,
 )
 from handeye.targets.base import Detection
+from helpers import assert_pose_close
 
 CAMERA = CameraModel.from_focal(1280, 1024, 1000.0, 1000.0, 640.0, 512.0)
 

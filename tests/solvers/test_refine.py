@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import assert_pose_close
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
@@ -13,6 +12,7 @@ from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import pnp_pose
 from handeye.solvers.classic import solve_classic
 from handeye.solvers.refine import RefineSolver, refine_reprojection, solve_hybrid
+from helpers import assert_pose_close
 
 REFINEMENT_KEYS = {"rmse_pixels", "per_pose_rmse_pixels", "iterations", "success", "message"}
 

@@ -6,7 +6,6 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import assert_pose_close
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
@@ -19,6 +18,7 @@ from handeye.solvers import (
     solve_robot_world,
 )
 from handeye.solvers.robot_world import robot_world_chain
+from helpers import assert_pose_close
 
 EXACT_TOL = 1e-8
 

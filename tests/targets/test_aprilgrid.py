@@ -5,10 +5,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from _target_views import homography_to_quad, rms_px, texture, truth_pixels, warped_view
 
 from handeye.errors import InvalidInputError, TargetNotFoundError
 from handeye.targets import AprilGrid, render_texture
+from helpers.target_views import homography_to_quad, rms_px, texture, truth_pixels, warped_view
 
 TILTED = [[100, 80], [560, 120], [540, 420], [90, 400]]
 STRONG = [[150, 60], [500, 100], [600, 430], [40, 380]]

@@ -5,11 +5,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from _target_views import homography_to_quad, rms_px, texture, truth_pixels, warped_view
 
-from conftest import shared_data
 from handeye.errors import InvalidInputError, TargetNotFoundError
 from handeye.targets import Charuco, render_texture
+from helpers import shared_data
+from helpers.target_views import homography_to_quad, rms_px, texture, truth_pixels, warped_view
 
 TILTED = [[100, 80], [560, 120], [540, 420], [90, 400]]
 FRONTAL = [[60, 60], [600, 60], [600, 420], [60, 420]]

@@ -5,11 +5,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from _target_views import homography_to_quad, rms_px, texture, truth_pixels, warped_view
 
-from conftest import shared_data
 from handeye.errors import InvalidInputError, TargetNotFoundError
 from handeye.targets import Chessboard, Detection, render_texture
+from helpers import shared_data
+from helpers.target_views import homography_to_quad, rms_px, texture, truth_pixels, warped_view
 
 PLAIN_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
 SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)

@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import shared_data
 from handeye.errors import InvalidInputError
 from handeye.targets import Chessboard, DetectionOutcome, detect_images, render_texture
+from helpers import shared_data
 
 BOARD = Chessboard((9, 6), 0.025)
 

@@ -8,14 +8,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _target_views import homography_to_quad, texture, warped_view
 
-from conftest import shared_data
 from handeye.cli.main import main as cli_main
 from handeye.errors import InputMistakeError
 from handeye.pipeline import check_board_layout
 from handeye.targets import Chessboard
 from handeye.targets.layout import probe_chessboard_layout
+from helpers import shared_data
+from helpers.target_views import homography_to_quad, texture, warped_view
 
 TRUE_BOARD = Chessboard((9, 6), 0.03)
 QUADS = [

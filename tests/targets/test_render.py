@@ -5,11 +5,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from _target_views import rms_px
 
 from handeye.errors import InvalidInputError
 from handeye.targets import AprilGrid, Charuco, Chessboard, TargetTexture, render_texture
 from handeye.targets.render import MAX_TEXTURE_PIXELS, rasterize, target_extent_m
+from helpers.target_views import rms_px
 
 PPM = 1234.567  # deliberately not a divisor of any square size: edges fall inside pixels
 

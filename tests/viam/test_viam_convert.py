@@ -13,7 +13,6 @@ from viam.proto.common import Pose as ViamPose
 from viam.proto.component.arm import JointPositions
 from viam.proto.component.camera import DistortionParameters, IntrinsicParameters
 
-from conftest import assert_pose_close
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.viam.convert import (
@@ -28,6 +27,7 @@ from handeye.viam.convert import (
     pose_to_viam,
     viam_pose_dict,
 )
+from helpers import assert_pose_close
 
 SQRT_HALF = math.sqrt(0.5)
 

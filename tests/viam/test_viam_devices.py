@@ -12,13 +12,13 @@ from viam.components.pose_tracker import PoseTracker
 from viam.errors import MethodNotImplementedError
 from viam.proto.common import PoseInFrame
 from viam.resource.easy_resource import stub_model
-from viam_sim import make_cell
 
 from handeye.errors import TargetNotFoundError
 from handeye.geometry import Pose
 from handeye.session import CaptureError, PoseObserver, Robot
 from handeye.viam.convert import pose_to_viam
 from handeye.viam.devices import LoopThread, TrackerPoses, ViamRobot, is_unimplemented
+from helpers.viam_sim import make_cell
 
 
 @pytest.fixture

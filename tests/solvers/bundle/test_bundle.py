@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import assert_pose_close
 from handeye.camera import CameraModel
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
@@ -21,6 +20,7 @@ from handeye.solvers.bundle import (
 from handeye.solvers.bundle._so3 import so3_log
 from handeye.solvers.classic import solve_classic
 from handeye.targets.base import Detection
+from helpers import assert_pose_close
 
 ROBOT_T_M = 2e-4
 ROBOT_R_RAD = float(np.deg2rad(0.02))

@@ -18,12 +18,12 @@ from viam.proto.common import PoseInFrame
 from viam.resource.easy_resource import stub_model
 from viam.services.generic import Generic
 from viam.services.motion import Motion
-from viam_sim import SimCameraResource, component_config, make_cell
 
 import handeye.cli.main as cli_main
 import handeye.viam.client.connection as connection
 from handeye.viam.client.touch import TouchOptions, TouchTest, advanced, pretouch_pose
 from handeye.viam.module.service import CameraCalibration
+from helpers.viam_sim import SimCameraResource, component_config, make_cell
 
 PROBE_MM = 113.0
 OFFSET_MM = 30.0

@@ -9,9 +9,9 @@ from typing import Any
 import cv2
 import numpy as np
 import pytest
-from viam_sim import component_config, make_cell
 
 from handeye.viam.module.service import CameraCalibration
+from helpers.viam_sim import component_config, make_cell
 
 MODEL = "handeye:calibration:camera_calibration"
 

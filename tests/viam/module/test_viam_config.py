@@ -6,7 +6,6 @@ import math
 from typing import Any
 
 import pytest
-from viam_sim import component_config, hand_eye_attributes, tracker_attributes
 
 from handeye.calibration import Solver
 from handeye.errors import ConfigError
@@ -19,6 +18,7 @@ from handeye.viam.module.service import (
     ChessboardTracker,
     HandEyeCalibration,
 )
+from helpers.viam_sim import component_config, hand_eye_attributes, tracker_attributes
 
 POSE = {"x": 100, "y": 200, "z": 300, "o_x": 0, "o_y": 0, "o_z": 1, "theta": 0}
 SAMPLING = {

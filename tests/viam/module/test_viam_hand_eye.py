@@ -10,7 +10,16 @@ from typing import Any
 
 import numpy as np
 import pytest
-from viam_sim import (
+
+import handeye.cli.main as cli_main
+from handeye.dataset import load_dataset
+from handeye.errors import ConfigError, HandEyeError, SolverError
+from handeye.geometry import Pose
+from handeye.setup import Setup
+from handeye.viam.convert import pose_to_viam, viam_pose_dict
+from handeye.viam.module.run import RESULT_FILE, CalibrationCancelledError
+from handeye.viam.module.service import ChessboardTracker, HandEyeCalibration
+from helpers.viam_sim import (
     ARM,
     MOTION,
     TRACKER,
@@ -22,15 +31,6 @@ from viam_sim import (
     make_cell,
     tracker_attributes,
 )
-
-import handeye.cli.main as cli_main
-from handeye.dataset import load_dataset
-from handeye.errors import ConfigError, HandEyeError, SolverError
-from handeye.geometry import Pose
-from handeye.setup import Setup
-from handeye.viam.convert import pose_to_viam, viam_pose_dict
-from handeye.viam.module.run import RESULT_FILE, CalibrationCancelledError
-from handeye.viam.module.service import ChessboardTracker, HandEyeCalibration
 
 MODEL = "handeye:calibration:hand_eye_calibration"
 FAR_POSE = {"x": 5000, "y": 0, "z": 0, "o_x": 0, "o_y": 0, "o_z": 1, "theta": 0}

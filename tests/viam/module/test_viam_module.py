@@ -23,7 +23,10 @@ import pytest
 from grpclib import GRPCError
 from viam.proto.module import ModuleServiceStub
 from viam.services.generic import GenericClient
-from viam_parent import (
+
+from handeye.dataset import load_dataset
+from handeye.setup import Setup
+from helpers.viam_parent import (
     ModuleProcess,
     ModuleTrackerProxy,
     ReadyRequest,
@@ -33,7 +36,7 @@ from viam_parent import (
     ValidateConfigRequest,
     add_request,
 )
-from viam_sim import (
+from helpers.viam_sim import (
     MOTION,
     TRACKER,
     SimCell,
@@ -43,9 +46,6 @@ from viam_sim import (
     make_cell,
     tracker_attributes,
 )
-
-from handeye.dataset import load_dataset
-from handeye.setup import Setup
 
 pytestmark = pytest.mark.slow
 

@@ -10,9 +10,7 @@ from typing import Any
 import cv2
 import numpy as np
 import pytest
-from viam_sim import CAMERA, TRACKER, component_config, make_cell, tracker_attributes
 
-from conftest import assert_pose_close
 from handeye.errors import ConfigError, TargetNotFoundError
 from handeye.geometry import Pose
 from handeye.sim import make_sim_scene
@@ -20,6 +18,8 @@ from handeye.targets import Charuco
 from handeye.units import m_from_mm
 from handeye.viam.convert import decode_base64_image, pose_from_viam
 from handeye.viam.module.service import CharucoTracker, ChessboardTracker
+from helpers import assert_pose_close
+from helpers.viam_sim import CAMERA, TRACKER, component_config, make_cell, tracker_attributes
 
 API = "rdk:component:pose_tracker"
 
@@ -159,9 +159,8 @@ def test_tracker_distortion_order_is_checked_against_the_view():
     )
     cell = make_cell(seed=5, n_views=1)
     scene = make_sim_scene(rng=rng, camera=camera, robot_noise=cell.scene.robot.noise)
-    from viam_sim import SimArm, SimCameraResource, SimCell, SimMotion
-
     from handeye.sim import sample_views
+    from helpers.viam_sim import SimArm, SimCameraResource, SimCell, SimMotion
 
     views = sample_views(scene, 1, rng=rng)
     scene.robot.move_to_pose(views[0])
@@ -212,7 +211,7 @@ def test_tracker_charuco_partial_view_keeps_board_ids():
     scene = make_sim_scene(
         rng=rng, target=board, robot_noise=make_cell(n_views=1).scene.robot.noise
     )
-    from viam_sim import SimArm, SimCameraResource, SimCell, SimMotion
+    from helpers.viam_sim import SimArm, SimCameraResource, SimCell, SimMotion
 
     # Shift the camera sideways so that part of the board leaves the image.
     pose = scene.nominal_flange_pose @ Pose(np.eye(3), [0.3, 0.0, 0.0])

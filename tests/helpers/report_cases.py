@@ -15,7 +15,6 @@ from typing import Any
 import cv2
 import numpy as np
 
-from conftest import shared_data
 from handeye.calibration import calibrate_prepared
 from handeye.dataset import Dataset, Frame
 from handeye.files import jsonable
@@ -25,6 +24,7 @@ from handeye.pipeline import PreparedFrames, prepare_dataset
 from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.targets import target_from_dict
+from helpers import shared_data
 
 TABB_FRAMES = 12
 """Tabb frames used (plus one blank image that the detector must reject)."""
