@@ -204,9 +204,9 @@ def test_pose_reorthonormalises_small_deviation():
 @pytest.mark.parametrize(
     ("rotation", "translation", "match"),
     [
-        (np.eye(2), np.zeros(3), r"rotation: expected shape \(3, 3\), got \(2, 2\)"),
+        (np.eye(2), np.zeros(3), r"rotation: expected a 3x3 matrix, got shape \(2, 2\)"),
         (np.eye(3), np.zeros(4), r"translation: expected 3 values, got shape \(4,\)"),
-        (np.full((3, 3), np.nan), np.zeros(3), r"rotation: expected finite values"),
+        (np.full((3, 3), np.nan), np.zeros(3), r"rotation: expected a 3x3 matrix of finite values"),
         (np.eye(3), [0.0, np.inf, 0.0], r"translation: expected finite values"),
         (np.diag([1.0, 1.0, -1.0]), np.zeros(3), r"expected det = \+1 .*reflection"),
         (np.diag([1.0, 2.0, 1.0]), np.zeros(3), r"expected an orthonormal matrix"),

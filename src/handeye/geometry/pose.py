@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from handeye._arrays import readonly
@@ -26,14 +27,20 @@ HOMOGENEOUS_ROW_TOL = 1e-9
 """Largest accepted deviation of a 4x4 matrix's last row from (0, 0, 0, 1)."""
 
 
+def _checked_matrix(value: Any, size: int, *, where: str = "") -> NDArray[np.float64]:
+    """`value` as a float64 `size` x `size` matrix of finite numbers (`where`: message prefix)."""
+    matrix = np.asarray(value, dtype=np.float64)
+    if matrix.shape != (size, size):
+        msg = f"{where}expected a {size}x{size} matrix, got shape {matrix.shape}"
+        raise InvalidInputError(msg)
+    if not np.all(np.isfinite(matrix)):
+        msg = f"{where}expected a {size}x{size} matrix of finite values, got NaN or inf"
+        raise InvalidInputError(msg)
+    return matrix
+
+
 def _checked_rotation(value: Any) -> Mat3:
-    rotation = np.asarray(value, dtype=np.float64)
-    if rotation.shape != (3, 3):
-        msg = f"rotation: expected shape (3, 3), got {rotation.shape}"
-        raise InvalidInputError(msg)
-    if not np.all(np.isfinite(rotation)):
-        msg = "rotation: expected finite values, got NaN or inf"
-        raise InvalidInputError(msg)
+    rotation = _checked_matrix(value, 3, where="rotation: ")
     deviation = float(np.max(np.abs(rotation.T @ rotation - np.eye(3))))
     if deviation > ORTHONORMAL_TOL:
         msg = (
@@ -88,13 +95,7 @@ class Pose:
             InvalidInputError: If the shape is not (4, 4), the last row is not (0, 0, 0, 1),
                 or the rotation block is not a proper rotation.
         """
-        m = np.asarray(matrix, dtype=np.float64)
-        if m.shape != (4, 4):
-            msg = f"expected a 4x4 matrix, got shape {m.shape}"
-            raise InvalidInputError(msg)
-        if not np.all(np.isfinite(m)):
-            msg = "expected a 4x4 matrix of finite values, got NaN or inf"
-            raise InvalidInputError(msg)
+        m = _checked_matrix(matrix, 4)
         if float(np.max(np.abs(m[3] - np.array([0.0, 0.0, 0.0, 1.0])))) > HOMOGENEOUS_ROW_TOL:
             msg = f"expected last row [0, 0, 0, 1], got {m[3].tolist()}; not a rigid transform"
             raise InvalidInputError(msg)
