@@ -182,3 +182,14 @@ def test_facade_method_alone_returns_that_method(scene) -> None:  # type: ignore
     assert handeye.calibrate(**kwargs).solver is Solver.BUNDLE
     with pytest.raises(InvalidInputError, match="either options or solver/method"):
         handeye.calibrate(method="PARK", options=CalibrationOptions(), **kwargs)
+
+
+def test_setup_names_read_the_mount_and_refuse_the_other_setup(prepared) -> None:  # type: ignore[no-untyped-def]
+    cal = calibrate_prepared(prepared, CalibrationOptions(solver="opencv", method="PARK"))
+    assert cal.flange_T_camera is cal.mount
+    assert cal.base_T_target is cal.target_pose
+    with pytest.raises(InvalidInputError, match=r"^base_T_camera: not defined for an eye-in-hand"):
+        _ = cal.base_T_camera
+    with pytest.raises(InvalidInputError, match=r"^flange_T_target: not defined for an eye-in-h"):
+        _ = cal.flange_T_target
+    assert "camera pose of an eye-in-hand" in (type(cal).flange_T_camera.__doc__ or "")

@@ -12,7 +12,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -62,13 +62,21 @@ class _SetupNamed:
         self.setup = setup
         self.field = field
         self.name = field
+        what = "camera" if field == "mount" else "target"
+        self.__doc__ = f"The {what} pose of an {setup.value} calibration (`.{field}`)."
 
     def __set_name__(self, owner: type, name: str) -> None:
         self.name = name
 
-    def __get__(self, obj: Calibration | None, owner: type | None = None) -> Pose:
+    @overload
+    def __get__(self, obj: None, owner: type | None = None) -> _SetupNamed: ...
+
+    @overload
+    def __get__(self, obj: Calibration, owner: type | None = None) -> Pose: ...
+
+    def __get__(self, obj: Calibration | None, owner: type | None = None) -> Pose | _SetupNamed:
         if obj is None:
-            raise AttributeError(self.name)
+            return self
         if obj.setup is not self.setup:
             msg = (
                 f"{self.name}: not defined for an {obj.setup.value} calibration "
