@@ -229,7 +229,7 @@ NEXT_STEPS = """next, on your own robot:
   1. print a target:   handeye target chessboard --cols 9 --rows 6 --square-size-mm 25 --out board.pdf
   2. plan poses:       handeye generate-poses --bounds XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX --look-at X,Y,Z --plan best
   3. record at each pose an image and the robot's flange pose into a data set folder
-     (README: data set format), or import one: handeye import --help
+     (docs/formats.md), or import one: handeye import --help
   4. solve:            handeye solve my-set/
 re-solve this demo's data set: handeye solve {out}
 """
@@ -342,8 +342,8 @@ def _print_comparison(backend: Any, cals: dict[str, Any], result_solver: str) ->
     o.write(
         "\n(errors against the true mount; 1-sigma: root sum of the per-axis std devs. The\n"
         " simulated arm has a fixed kinematic (DH) error: the part of it shared by all poses\n"
-        " moves every solver's mount alike and no data-driven 1-sigma can see it; see README,\n"
-        " 'The estimator'.)\n\n"
+        " moves every solver's mount alike and no data-driven 1-sigma can see it; see\n"
+        " docs/estimator.md, 'What the error bar cannot see'.)\n\n"
     )
 
 
@@ -462,7 +462,7 @@ def run_synthetic(args: argparse.Namespace) -> int:
     out.write(f"verdict of the {cal.result_label} result: {cal.verdict}\n")
     out.write(
         "next: record your own robot poses and images into a data set "
-        "(see README: data set format) and run `handeye solve DATASET`.\n"
+        "(docs/formats.md) and run `handeye solve DATASET`.\n"
     )
     return 0
 
