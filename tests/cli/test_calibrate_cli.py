@@ -284,22 +284,13 @@ def _no_secret_in(folder: Path, *texts: str) -> None:
 def test_calibrate_viam_captures_solves_and_resumes(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from handeye.viam.devices import ViamRobot
+    from helpers.viam_sim import interrupt_move
 
     with _served_cell(tmp_path, seed=3, n_views=6) as (cell, address):
         _machine_env(monkeypatch, address)
         config = _viam_config(tmp_path, cell)
         out = tmp_path / "viam-run"
-        real_move = ViamRobot.move_to_pose
-        calls = {"n": 0}
-
-        def interrupted(self: ViamRobot, pose: Pose) -> None:
-            calls["n"] += 1
-            if calls["n"] == 4:
-                raise KeyboardInterrupt
-            real_move(self, pose)
-
-        monkeypatch.setattr(ViamRobot, "move_to_pose", interrupted)
+        reconnect = interrupt_move(monkeypatch, 4, KeyboardInterrupt())
         assert cli_main.main(["calibrate", "--viam", str(config), "--out", str(out)]) == 130
         first = capsys.readouterr()
         assert _plan_indices(out) == [0, 1, 2]
@@ -307,7 +298,7 @@ def test_calibrate_viam_captures_solves_and_resumes(
         assert meta["backend"] == "viam"
         assert meta["viam"]["config"]["arm_name"] == "arm"
 
-        monkeypatch.setattr(ViamRobot, "move_to_pose", real_move)
+        reconnect()
         assert cli_main.main(["calibrate", "--resume", str(out), "--json"]) == 0
         second = capsys.readouterr()
         document = json.loads(second.out)
@@ -428,9 +419,13 @@ def test_calibrate_viam_with_a_pose_only_tracker_records_poses_and_joints(
 def test_calibrate_resume_continues_a_session_the_viam_module_wrote(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from handeye.viam.devices import ViamRobot
     from handeye.viam.module.service import HandEyeCalibration
-    from helpers.viam_sim import MOTION, component_config, hand_eye_attributes
+    from helpers.viam_sim import (
+        MOTION,
+        component_config,
+        hand_eye_attributes,
+        interrupt_move,
+    )
 
     monkeypatch.setenv("VIAM_MODULE_DATA", str(tmp_path / "module-data"))
     with _served_cell(tmp_path, seed=3, n_views=6) as (cell, address):
@@ -442,23 +437,13 @@ def test_calibrate_resume_continues_a_session_the_viam_module_wrote(
             attributes,
         )
         service = HandEyeCalibration.new(config, cell.dependencies(_chessboard_tracker(cell)))
-        real_move = ViamRobot.move_to_pose
-        calls = {"n": 0}
-
-        def dropped(self: ViamRobot, pose: Pose) -> None:
-            calls["n"] += 1
-            if calls["n"] == 4:
-                msg = "machine connection lost"
-                raise ConnectionError(msg)
-            real_move(self, pose)
-
-        monkeypatch.setattr(ViamRobot, "move_to_pose", dropped)
+        reconnect = interrupt_move(monkeypatch, 4)
         with pytest.raises(ConnectionError):
             asyncio.run(service.do_command({"run_calibration": True}))
         folder = Path(service.status_reply()["session_dir"])
         assert _plan_indices(folder) == [0, 1, 2]
 
-        monkeypatch.setattr(ViamRobot, "move_to_pose", real_move)
+        reconnect()
         _machine_env(monkeypatch, address)
         assert _main(["calibrate", "--resume", str(folder), "--json"]) == 0
         document = json.loads(capsys.readouterr().out)

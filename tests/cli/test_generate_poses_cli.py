@@ -14,6 +14,7 @@ from handeye.cli import generate_poses as generate_poses_cli
 from handeye.errors import ConfigError, InvalidInputError
 from handeye.geometry import matrix_from_orientation_vector
 from handeye.io.viam import generate_poses
+from helpers.viam_sim import REFERENCE_POSE_SAMPLING
 
 README_ARGS = ["--bounds", "200,600,-300,300,200,500", "--look-at", "400,0,0"]
 
@@ -50,17 +51,7 @@ def test_generate_poses_json_matches_the_reference_command(
     )
     assert document["plan"] == {"method": "random", "seed": 42}
     # The same document as the service-side generate_poses for the same block.
-    block = {
-        "workspace_bounds": {
-            "x": {"min": 200, "max": 600},
-            "y": {"min": -300, "max": 300},
-            "z": {"min": 200, "max": 500},
-        },
-        "look_at_point": [400, 0, 0],
-        "n_poses": 12,
-        "seed": 42,
-    }
-    reference = generate_poses(block)
+    reference = generate_poses(REFERENCE_POSE_SAMPLING)
     for ours, theirs in zip(poses, reference["poses"], strict=True):
         assert ours == pytest.approx(theirs)
     assert diversity["translation_condition_number"] == pytest.approx(

@@ -7,7 +7,7 @@ abstract methods are stubbed with `viam.resource.easy_resource.stub_model`.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,6 +34,18 @@ ARM = "arm"
 CAMERA = "cam"
 MOTION = "motion"
 TRACKER = "tracker"
+
+REFERENCE_POSE_SAMPLING: dict[str, Any] = {
+    "workspace_bounds": {
+        "x": {"min": 200, "max": 600},
+        "y": {"min": -300, "max": 300},
+        "z": {"min": 200, "max": 500},
+    },
+    "look_at_point": [400, 0, 0],
+    "n_poses": 12,
+    "seed": 42,
+}
+"""A `pose_sampling` block as the reference module's README writes one (millimetres)."""
 
 
 @stub_model
@@ -309,3 +321,27 @@ def frame_pose(frame: Mapping[str, Any]) -> Pose:
 
 def views_as(cell: SimCell, kind: str) -> Sequence[Any]:
     return cell.pose_dicts if kind == "poses" else cell.joint_positions
+
+
+def interrupt_move(
+    monkeypatch: Any, move: int, error: BaseException | None = None
+) -> Callable[[], None]:
+    """Make the `move`-th `ViamRobot.move_to_pose` raise `error` (default: the machine drops
+    the connection, ConnectionError; KeyboardInterrupt for Ctrl-C).
+
+    Returns:
+        A function that restores the real move (reconnects).
+    """
+    from handeye.viam.devices import ViamRobot
+
+    real = ViamRobot.move_to_pose
+    calls = {"n": 0}
+
+    def interrupted(self: ViamRobot, pose: Pose) -> None:
+        calls["n"] += 1
+        if calls["n"] == move:
+            raise error or ConnectionError("machine connection lost")
+        real(self, pose)
+
+    monkeypatch.setattr(ViamRobot, "move_to_pose", interrupted)
+    return lambda: monkeypatch.setattr(ViamRobot, "move_to_pose", real)

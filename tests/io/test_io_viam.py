@@ -11,18 +11,9 @@ import pytest
 from handeye.errors import ConfigError
 from handeye.geometry import Pose, matrix_from_orientation_vector
 from handeye.io.viam import generate_poses, parse_pose_sampling, pose_to_viam_dict
+from helpers.viam_sim import REFERENCE_POSE_SAMPLING
 
-BLOCK: dict[str, Any] = {
-    "workspace_bounds": {
-        "x": {"min": 200, "max": 600},
-        "y": {"min": -300, "max": 300},
-        "z": {"min": 200, "max": 500},
-    },
-    "look_at_point": [400, 0, 0],
-    "n_poses": 12,
-    "roll_range_deg": [-180, 180],
-    "seed": 42,
-}
+BLOCK: dict[str, Any] = {**REFERENCE_POSE_SAMPLING, "roll_range_deg": [-180, 180]}
 
 
 def _with(**changes: Any) -> dict[str, Any]:

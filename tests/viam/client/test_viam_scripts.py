@@ -233,46 +233,43 @@ def test_touch_manual_inching_asks_for_increments():
     assert results[1].travelled_mm == pytest.approx(32.0)
 
 
-def test_touch_test_command_prints_json(monkeypatch, capsys):
-    _arm, _motion, machine = _probe_cell()
+def _connect_to(machine: FakeMachine, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make the CLI's `connect` return `machine` (the address comes from the environment)."""
 
     async def fake_connect(connection: Any) -> FakeMachine:
         return machine
 
     monkeypatch.setattr(connection, "connect", fake_connect)
     monkeypatch.setenv("VIAM_MACHINE_ADDRESS", "machine.local")
-    argv = [
+
+
+def _touch_argv(body_names: list[str], *extra: str) -> list[str]:
+    """`handeye -q touch-test` on the probe cell's resources, touching `body_names`."""
+    return [
         "-q",
         "touch-test",
-        "--arm-name",
-        "arm",
-        "--pose-tracker-name",
-        "tracker",
-        "--motion-service-name",
-        "motion",
-        "--body-names",
-        "corner_0",
-        "corner_1",
-        "--probe-collision-frame",
-        "probe",
-        "--allowed-collision-frames",
-        "board",
+        *("--arm-name", "arm", "--pose-tracker-name", "tracker"),
+        *("--motion-service-name", "motion", "--body-names", *body_names),
+        *("--probe-collision-frame", "probe", "--allowed-collision-frames", "board"),
+        *extra,
+        "--yes",
+    ]
+
+
+def test_touch_test_command_prints_json(monkeypatch, capsys):
+    _arm, _motion, machine = _probe_cell()
+    _connect_to(machine, monkeypatch)
+    argv = _touch_argv(
+        ["corner_0", "corner_1"],
         "--force-sense",
         "--force-check-step-mm",
         "0.5",
         "--force-check-delay-s",
         "0",
         "--scanning-pose",
-        "400",
-        "0",
-        "300",
-        "0",
-        "0",
-        "-1",
-        "0",
-        "--yes",
+        *("400", "0", "300", "0", "0", "-1", "0"),
         "--json",
-    ]
+    )
     assert cli_main.main(argv) == 0
     document = json.loads(capsys.readouterr().out)
     assert document["summary"]["touched"] == 2
@@ -282,30 +279,8 @@ def test_touch_test_command_prints_json(monkeypatch, capsys):
 
 def test_touch_test_command_rejects_a_count_mismatch(monkeypatch, capsys):
     _arm, _motion, machine = _probe_cell()
-
-    async def fake_connect(connection: Any) -> FakeMachine:
-        return machine
-
-    monkeypatch.setattr(connection, "connect", fake_connect)
-    monkeypatch.setenv("VIAM_MACHINE_ADDRESS", "machine.local")
-    argv = [
-        "-q",
-        "touch-test",
-        "--arm-name",
-        "arm",
-        "--pose-tracker-name",
-        "tracker",
-        "--motion-service-name",
-        "motion",
-        "--body-names",
-        "corner_0",
-        "corner_7",
-        "--probe-collision-frame",
-        "probe",
-        "--allowed-collision-frames",
-        "board",
-        "--yes",
-    ]
+    _connect_to(machine, monkeypatch)
+    argv = _touch_argv(["corner_0", "corner_7"])
     assert cli_main.main(argv) == 1
     assert "does not match number of body names (2)" in capsys.readouterr().err
 
@@ -346,12 +321,7 @@ def _camcal_machine() -> tuple[Any, FakeMachine]:
 
 def test_capture_intrinsics_captures_saves_and_calibrates(tmp_path, monkeypatch, capsys):
     cell, machine = _camcal_machine()
-
-    async def fake_connect(connection: Any) -> FakeMachine:
-        return machine
-
-    monkeypatch.setattr(connection, "connect", fake_connect)
-    monkeypatch.setenv("VIAM_MACHINE_ADDRESS", "machine.local")
+    _connect_to(machine, monkeypatch)
     out = tmp_path / "shots"
     argv = [
         "-q",
@@ -380,10 +350,7 @@ def test_capture_intrinsics_captures_saves_and_calibrates(tmp_path, monkeypatch,
     # The saved folder can be sent again; the reply then matches.
     _, machine2 = _camcal_machine()
 
-    async def fake_connect2(connection: Any) -> FakeMachine:
-        return machine2
-
-    monkeypatch.setattr(connection, "connect", fake_connect2)
+    _connect_to(machine2, monkeypatch)
     assert (
         cli_main.main(
             [
@@ -419,12 +386,7 @@ def test_capture_intrinsics_captures_saves_and_calibrates(tmp_path, monkeypatch,
 )
 def test_capture_intrinsics_reports_user_errors(argv, message, monkeypatch, capsys):
     _, machine = _camcal_machine()
-
-    async def fake_connect(connection: Any) -> FakeMachine:
-        return machine
-
-    monkeypatch.setattr(connection, "connect", fake_connect)
-    monkeypatch.setenv("VIAM_MACHINE_ADDRESS", "machine.local")
+    _connect_to(machine, monkeypatch)
     assert cli_main.main(["-q", "capture-intrinsics", *argv]) == 1
     assert message in capsys.readouterr().err
 
@@ -434,11 +396,7 @@ def test_capture_intrinsics_reports_a_failed_calibration(tmp_path, monkeypatch, 
     for i in range(3):
         (tmp_path / f"blank_{i}.png").write_bytes(_blank_png())
 
-    async def fake_connect(connection: Any) -> FakeMachine:
-        return machine
-
-    monkeypatch.setattr(connection, "connect", fake_connect)
-    monkeypatch.setenv("VIAM_MACHINE_ADDRESS", "machine.local")
+    _connect_to(machine, monkeypatch)
     assert (
         cli_main.main(
             ["-q", "capture-intrinsics", "--service-name", "camcal", "--from-dir", str(tmp_path)]

@@ -22,12 +22,14 @@ from handeye.viam.module.service import ChessboardTracker, HandEyeCalibration
 from helpers.viam_sim import (
     ARM,
     MOTION,
+    REFERENCE_POSE_SAMPLING,
     TRACKER,
     ForeignTracker,
     SimCell,
     component_config,
     frame_pose,
     hand_eye_attributes,
+    interrupt_move,
     make_cell,
     tracker_attributes,
 )
@@ -391,20 +393,8 @@ def test_hand_eye_run_records_the_arm_joints_and_a_resumable_session(eye_in_hand
 
 
 def test_hand_eye_run_resumes_an_interrupted_session(eye_in_hand, monkeypatch, data_dir):
-    from handeye.viam.devices import ViamRobot
-
     cell = eye_in_hand
-    real = ViamRobot.move_to_pose
-    calls = {"n": 0}
-
-    def dropped(self: ViamRobot, pose: Pose) -> None:
-        calls["n"] += 1
-        if calls["n"] == 4:
-            msg = "machine connection lost"
-            raise ConnectionError(msg)
-        real(self, pose)
-
-    monkeypatch.setattr(ViamRobot, "move_to_pose", dropped)
+    reconnect = interrupt_move(monkeypatch, 4)
     service = _service(cell, motion=MOTION, solver="bundle")
     with pytest.raises(ConnectionError, match="connection lost"):
         _run(service)
@@ -412,7 +402,7 @@ def test_hand_eye_run_resumes_an_interrupted_session(eye_in_hand, monkeypatch, d
     folder = Path(status["session_dir"])
     assert [f.meta["plan_index"] for f in load_dataset(folder).frames] == [0, 1, 2]
 
-    monkeypatch.setattr(ViamRobot, "move_to_pose", real)
+    reconnect()
     moves_before = cell.motion.moves
     reply = _command(service, {"run_calibration": {"resume": str(folder)}})["run_calibration"]
     assert cell.motion.moves - moves_before == 5  # only the positions not yet taken
@@ -481,16 +471,7 @@ def test_hand_eye_compute_pose_diversity_errors(eye_in_hand):
 
 
 def test_hand_eye_generate_poses_reproduces_the_reference_sampler(eye_in_hand):
-    block = {
-        "workspace_bounds": {
-            "x": {"min": 200, "max": 600},
-            "y": {"min": -300, "max": 300},
-            "z": {"min": 200, "max": 500},
-        },
-        "look_at_point": [400, 0, 0],
-        "n_poses": 12,
-        "seed": 42,
-    }
+    block = REFERENCE_POSE_SAMPLING
     reply = _command(_service(eye_in_hand), {"generate_poses": block})["generate_poses"]
     assert_plain_json(reply)
     assert len(reply["poses"]) == 12
