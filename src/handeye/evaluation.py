@@ -14,7 +14,7 @@ its refined camera). A robot with systematic errors makes held-out frames disagr
 fixed (X, Y); the score measures what a user of the calibration sees when moving to new poses.
 
 This module sits above `handeye.calibration` (it fits through it); the held-out corners are
-scored by `handeye.solvers.bundle.chain_squared_errors`.
+scored by `handeye.solvers.bundle.ChainAt.squared_errors`.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from handeye.calibration.doctor import examine
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.pipeline import PreparedFrames, subset
 from handeye.setup import Setup
-from handeye.solvers.bundle import chain_squared_errors
+from handeye.solvers.bundle import ChainAt
 from handeye.solvers.results import Method, MethodFamily
 from handeye.targets.base import Detection
 
@@ -225,14 +225,14 @@ def _score_candidate(
             if camera is None:  # pragma: no cover - _corner_frames guarantees a camera
                 msg = "cross-validation: no camera model"
                 raise InvalidInputError(msg)
-            s, _ = chain_squared_errors(
+            s, _ = ChainAt(
                 setup=prepared.setup,
                 mount=fit.mount,
                 target_pose=fit.target_pose,
                 base_T_flange=[prepared.base_T_flange[i] for i in test],
                 detections=[dets[i] for i in test],
                 camera=camera,
-            )
+            ).squared_errors()
             sq[test] = s
         tick()
     return sq, failures

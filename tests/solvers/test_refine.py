@@ -11,7 +11,7 @@ from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import pnp_pose
 from handeye.solvers.classic import solve_classic
-from handeye.solvers.refine import RefineSolver, refine_reprojection, solve_hybrid
+from handeye.solvers.refine import RefineSolver, refine_reprojection
 from helpers import assert_pose_close
 
 REFINEMENT_KEYS = {"rmse_pixels", "per_pose_rmse_pixels", "iterations", "success", "message"}
@@ -22,7 +22,7 @@ def test_hybrid_noise_free_recovers_truth(setup: Setup) -> None:
     scene = make_scene(
         SceneConfig(setup=setup, n_frames=8, pixel_noise_px=0.0), rng=np.random.default_rng(1)
     )
-    result = solve_hybrid(
+    result = refine_reprojection(
         setup=setup,
         base_T_flange=scene.base_T_flange,
         detections=scene.detections,
@@ -39,7 +39,7 @@ def test_hybrid_diagnostics_have_the_seed_keys(setup: Setup) -> None:
     scene = make_scene(
         SceneConfig(setup=setup, n_frames=10, pixel_noise_px=0.5), rng=np.random.default_rng(2)
     )
-    result = solve_hybrid(
+    result = refine_reprojection(
         setup=setup,
         base_T_flange=scene.base_T_flange,
         detections=scene.detections,
@@ -90,7 +90,7 @@ def test_hybrid_warns_about_frames_far_above_the_median() -> None:
         SceneConfig(n_frames=10, pixel_noise_px=0.3, outlier_frames=(4,), outlier_trans_m=0.02),
         rng=np.random.default_rng(3),
     )
-    result = solve_hybrid(
+    result = refine_reprojection(
         setup=Setup.EYE_IN_HAND,
         base_T_flange=scene.base_T_flange,
         detections=scene.detections,

@@ -22,7 +22,7 @@ from handeye.pipeline import FrameStatus, PreparedFrames
 from handeye.quality import MethodAgreement, compare_methods
 from handeye.solvers import MethodComparison, solve_all
 from handeye.solvers.bundle import BundleResult, solve_bundle
-from handeye.solvers.refine import RefineSolver, solve_hybrid
+from handeye.solvers.refine import RefineSolver, refine_reprojection
 from handeye.solvers.results import HandEyeResult, Method, MethodFamily
 from handeye.targets import Detection
 
@@ -120,7 +120,7 @@ def _hybrid(
             "reprojection error); this data set has pose-only frames: use --solver bundle"
         )
         raise InvalidInputError(msg)
-    hybrid = solve_hybrid(
+    hybrid = refine_reprojection(
         setup=prepared.setup,
         base_T_flange=prepared.base_T_flange,
         detections=[d for d in detections if d is not None],

@@ -7,7 +7,7 @@ Conventions:
 
 Prediction (for pose planning and Cramer-Rao bounds): for hypothetical robot poses and a
 current estimate of the mount and target pose, the corners are projected exactly and the
-Fisher information of the bundle model (`handeye.solvers.bundle.reduced_information`) is
+Fisher information of the bundle model (`handeye.solvers.bundle.ChainAt.reduced_information`) is
 assembled with the given noise levels - pixel noise, and robot noise as a prior on each
 frame's correction - without a robust loss. Marginalising the target pose and the corrections (Schur complement) and
 inverting gives the covariance an efficient estimator reaches on such data.
@@ -27,11 +27,7 @@ from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.setup import Setup
-from handeye.solvers.bundle import (
-    NoiseLevels,
-    mount_covariance_from_information,
-    reduced_information,
-)
+from handeye.solvers.bundle import ChainAt, NoiseLevels, mount_covariance_from_information
 from handeye.solvers.chain import camera_T_target_from_chain, mean_pose, target_poses
 from handeye.solvers.classic import solve_classic
 from handeye.targets.base import Detection
@@ -174,15 +170,14 @@ def fisher_information(
             msg = f"fisher information: frame {index} sees no corner of the target"
             raise InvalidInputError(msg)
         detections.append(Detection(ids[keep], uv[keep], points[keep]))
-    return reduced_information(
+    return ChainAt(
         setup=setup,
         mount=mount,
         target_pose=target_pose,
         base_T_flange=base_T_flange,
         detections=detections,
         camera=camera,
-        noise=noise,
-    )
+    ).reduced_information(noise)
 
 
 __all__ = [

@@ -31,7 +31,7 @@ from handeye.solvers.pnp import (
     resolve_pnp,
     resolve_symmetric_flips,
 )
-from handeye.solvers.refine import RefinementResult, RefineSolver, refine_reprojection, solve_hybrid
+from handeye.solvers.refine import RefinementResult, RefineSolver, refine_reprojection
 from handeye.solvers.results import (
     EyeInHandResult,
     EyeToHandResult,
@@ -70,7 +70,6 @@ __all__ = [
     "solve_all",
     "solve_bundle",
     "solve_classic",
-    "solve_hybrid",
     "solve_robot_world",
     "target_poses",
 ]

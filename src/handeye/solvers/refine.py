@@ -218,7 +218,8 @@ def refine_reprojection(
     base_T_flange: Sequence[Pose],
     detections: Sequence[Detection],
     camera: CameraModel,
-    init_mount: Pose,
+    init_mount: Pose | None = None,
+    method: Any = "PARK",
     init_target: Pose | None = None,
     camera_T_target: Sequence[Pose] | None = None,
     huber_px: float = HUBER_PX,
@@ -232,7 +233,10 @@ def refine_reprojection(
         base_T_flange: Measured flange poses, one per frame (metres).
         detections: Corners per frame.
         camera: Camera model (fixed).
-        init_mount: Starting mount (closed form).
+        init_mount: Starting mount; default the closed form `method` on all frames (the
+            seed's `hybrid`).
+        method: Closed-form method for that start (`handeye.solvers.classic.Method` or name);
+            unused when `init_mount` is given.
         init_target: Starting target pose; default the consensus of `G_i X C_i`.
         camera_T_target: Per-frame PnP poses for that consensus (computed when missing).
         huber_px: Huber scale in pixels (scipy's per-residual Huber).
@@ -244,10 +248,14 @@ def refine_reprojection(
 
     Raises:
         InvalidInputError: If the inputs are malformed.
-        DegenerateMotionError: With fewer than 3 frames.
-        SolverError: If the least-squares problem is singular.
+        DegenerateMotionError: With fewer than 3 frames, or degenerate motions for the start.
+        SolverError: If the closed form or the least-squares problem fails.
     """
     setup = Setup.parse(setup)
+    if init_mount is None:
+        if camera_T_target is None:
+            camera_T_target = [pnp_pose(camera, d) for d in detections]
+        init_mount = solve_classic(base_T_flange, camera_T_target, setup=setup, method=method).mount
     frames = _frames_with_corners(base_T_flange, detections, huber_px, max_nfev)
     flange = [base_T_flange[i] for i in frames]
     if init_target is None:
@@ -291,62 +299,10 @@ def refine_reprojection(
     )
 
 
-def solve_hybrid(
-    *,
-    setup: Setup | str,
-    base_T_flange: Sequence[Pose],
-    detections: Sequence[Detection],
-    camera: CameraModel,
-    method: Any = "PARK",
-    camera_T_target: Sequence[Pose] | None = None,
-    huber_px: float = HUBER_PX,
-    max_nfev: int = MAX_NFEV,
-    solver: RefineSolver = RefineSolver.HYBRID,
-) -> RefinementResult:
-    """Bootstrap with a closed-form method, then `refine_reprojection` (the seed's solver).
-
-    Args:
-        setup: Eye-in-hand or eye-to-hand.
-        base_T_flange: Measured flange poses (metres).
-        detections: Corners per frame.
-        camera: Camera model.
-        method: Closed-form method for the start (`handeye.solvers.classic.Method` or name).
-        camera_T_target: Per-frame PnP poses (computed when missing).
-        huber_px: Huber scale, pixels.
-        max_nfev: Function-evaluation limit.
-        solver: `hybrid` or `reprojection` (same computation; the label differs).
-
-    Returns:
-        The refinement result.
-
-    Raises:
-        InvalidInputError: If the inputs are malformed.
-        DegenerateMotionError: Too few frames or degenerate motions.
-        SolverError: If the closed form or the refinement fails.
-    """
-    setup = Setup.parse(setup)
-    if camera_T_target is None:
-        camera_T_target = [pnp_pose(camera, d) for d in detections]
-    classic = solve_classic(base_T_flange, camera_T_target, setup=setup, method=method)
-    return refine_reprojection(
-        setup=setup,
-        base_T_flange=base_T_flange,
-        detections=detections,
-        camera=camera,
-        init_mount=classic.mount,
-        init_target=None,
-        camera_T_target=camera_T_target,
-        huber_px=huber_px,
-        max_nfev=max_nfev,
-        solver=solver,
-    )
-
-
 __all__ = [
     "HUBER_PX",
     "MAX_NFEV",
     "RefineSolver",
     "RefinementResult",
     "refine_reprojection",
-    "solve_hybrid",
 ]

@@ -9,12 +9,7 @@ from handeye.errors import SolverError
 from handeye.geometry import Pose
 from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
-from handeye.solvers.bundle import (
-    NoiseLevels,
-    chain_squared_errors,
-    mount_covariance_from_information,
-    reduced_information,
-)
+from handeye.solvers.bundle import ChainAt, NoiseLevels, mount_covariance_from_information
 from handeye.solvers.bundle import _model as bm
 
 
@@ -24,14 +19,14 @@ def test_bundle_chain_squared_errors_match_camera_projection(setup: Setup) -> No
         SceneConfig(setup=setup, n_frames=3, pixel_noise_px=0.5), rng=np.random.default_rng(2)
     )
     mount = scene.mount @ Pose.from_rotvec([0.0, 0.002, 0.0], [0.001, 0.0, 0.0])
-    sq, counts = chain_squared_errors(
+    sq, counts = ChainAt(
         setup=setup,
         mount=mount,
         target_pose=scene.target_pose,
         base_T_flange=scene.base_T_flange,
         detections=scene.detections,
         camera=scene.camera,
-    )
+    ).squared_errors()
     np.testing.assert_array_equal(counts, [54, 54, 54])
     for i, (flange, det) in enumerate(zip(scene.base_T_flange, scene.detections, strict=True)):
         g_inv = flange.inverse() if setup is Setup.EYE_IN_HAND else flange
@@ -45,15 +40,14 @@ def test_bundle_reduced_information_is_the_pixel_information_for_an_exact_robot(
     scene = make_scene(SceneConfig(n_frames=5, pixel_noise_px=0.0), rng=np.random.default_rng(3))
 
     def information(noise: NoiseLevels) -> np.ndarray:
-        return reduced_information(
+        return ChainAt(
             setup=scene.setup,
             mount=scene.mount,
             target_pose=scene.target_pose,
             base_T_flange=scene.base_T_flange,
             detections=scene.detections,
             camera=scene.camera,
-            noise=noise,
-        )
+        ).reduced_information(noise)
 
     exact = information(NoiseLevels(pixel_noise_px=0.5))
     data = bm.build_data(scene.setup, scene.base_T_flange, scene.detections, scene.camera)

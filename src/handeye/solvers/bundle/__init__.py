@@ -66,11 +66,7 @@ Conventions:
     (w, v). `std_rot_rad`, `std_trans_m` are the square roots of the diagonal.
 """
 
-from handeye.solvers.bundle._predict import (
-    chain_squared_errors,
-    mount_covariance_from_information,
-    reduced_information,
-)
+from handeye.solvers.bundle._predict import ChainAt, mount_covariance_from_information
 from handeye.solvers.bundle._solve import solve_bundle
 from handeye.solvers.bundle._types import (
     BundleOptions,
@@ -87,15 +83,14 @@ from handeye.solvers.pnp import pnp_pose
 __all__ = [
     "BundleOptions",
     "BundleResult",
+    "ChainAt",
     "FrameReason",
     "FrameStatus",
     "ModelCandidate",
     "ModelSelection",
     "NoiseLevels",
     "RobotModel",
-    "chain_squared_errors",
     "mount_covariance_from_information",
     "pnp_pose",
-    "reduced_information",
     "solve_bundle",
 ]

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -21,78 +22,70 @@ from handeye.camera import CameraModel
 from handeye.geometry import Pose
 from handeye.setup import Setup
 from handeye.solvers.bundle._lm import normal_equations, reduced_system, solve_spd
-from handeye.solvers.bundle._model import ModelState, build_data, linearize
+from handeye.solvers.bundle._model import ModelData, ModelState, build_data, linearize
 from handeye.solvers.bundle._types import NoiseLevels
 from handeye.targets.base import Detection
 
 
-def chain_squared_errors(
-    *,
-    setup: Setup,
-    mount: Pose,
-    target_pose: Pose,
-    base_T_flange: Sequence[Pose],
-    detections: Sequence[Detection],
-    camera: CameraModel,
-) -> tuple[FloatArray, IntArray]:
-    """Squared pixel errors of corners predicted through the measured robot poses.
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class ChainAt:
+    """The bundle model at given poses, the robot poses taken as measured.
 
-    Args:
+    Attributes:
         setup: Eye-in-hand or eye-to-hand.
-        mount: X (`flange_T_camera` or `base_T_camera`).
+        mount: X (`flange_T_camera` or `base_T_camera`) at which the model is evaluated.
         target_pose: Y (`base_T_target` or `flange_T_target`).
-        base_T_flange: Measured flange poses, one per frame.
-        detections: Corners per frame.
-        camera: Camera model used for the prediction.
-
-    Returns:
-        (sum of squared scalar residuals per frame (n,), pixels squared; number of corners per
-        frame (n,)).
-
-    Raises:
-        InvalidInputError: If the lengths differ or an element has the wrong type.
-    """
-    data = build_data(setup, base_T_flange, detections, camera)
-    state = ModelState.from_poses(mount, target_pose, data.n_frames)
-    lin = linearize(data, state, jacobian=False)
-    return data.frame_sums(np.sum(lin.pix_res**2, axis=1)), data.corners_per_frame()
-
-
-def reduced_information(
-    *,
-    setup: Setup,
-    mount: Pose,
-    target_pose: Pose,
-    base_T_flange: Sequence[Pose],
-    detections: Sequence[Detection],
-    camera: CameraModel,
-    noise: NoiseLevels,
-) -> FloatArray:
-    """Fisher information of (X, Y) with every frame's robot correction marginalised, 12x12.
-
-    The bundle model's normal equations at the given poses (zero corrections, no robust loss),
-    with the pixel noise and the robot noise as a prior on each correction (robot noise 0:
-    exact); the corrections are eliminated by the Schur complement.
-
-    Args:
-        setup: Eye-in-hand or eye-to-hand.
-        mount: X at which the model is linearised.
-        target_pose: Y at which the model is linearised.
         base_T_flange: Robot flange poses, one per frame.
         detections: The corners of every frame (their pixels set the residuals).
-        camera: Camera model.
-        noise: Noise levels.
-
-    Returns:
-        The symmetric information matrix, order (w_X, v_X, w_Y, v_Y) (rad^-2, m^-2).
+        camera: Camera model used for the prediction.
     """
-    data = build_data(setup, base_T_flange, detections, camera)
-    state = ModelState.from_poses(mount, target_pose, data.n_frames)
-    weights = noise.weights(math.inf)
-    lin = linearize(data, state)
-    neq = normal_equations(data, state, lin, weights)
-    information, _, _, _ = reduced_system(neq, 0.0)
-    return np.asarray(0.5 * (information + information.T), dtype=np.float64)
+
+    setup: Setup
+    mount: Pose
+    target_pose: Pose
+    base_T_flange: Sequence[Pose]
+    detections: Sequence[Detection]
+    camera: CameraModel
+
+    def _model(self) -> tuple[ModelData, ModelState]:
+        data = build_data(self.setup, self.base_T_flange, self.detections, self.camera)
+        return data, ModelState.from_poses(self.mount, self.target_pose, data.n_frames)
+
+    def squared_errors(self) -> tuple[FloatArray, IntArray]:
+        """Squared pixel errors of the corners predicted through the measured robot poses.
+
+        Returns:
+            (sum of squared scalar residuals per frame (n,), pixels squared; number of corners
+            per frame (n,)).
+
+        Raises:
+            InvalidInputError: If the lengths differ or an element has the wrong type.
+        """
+        data, state = self._model()
+        lin = linearize(data, state, jacobian=False)
+        return data.frame_sums(np.sum(lin.pix_res**2, axis=1)), data.corners_per_frame()
+
+    def reduced_information(self, noise: NoiseLevels) -> FloatArray:
+        """Fisher information of (X, Y) with every frame's robot correction marginalised, 12x12.
+
+        The normal equations at these poses (zero corrections, no robust loss), with the pixel
+        noise and the robot noise as a prior on each correction (robot noise 0: exact); the
+        corrections are eliminated by the Schur complement.
+
+        Args:
+            noise: Noise levels.
+
+        Returns:
+            The symmetric information matrix, order (w_X, v_X, w_Y, v_Y) (rad^-2, m^-2).
+
+        Raises:
+            InvalidInputError: If the lengths differ or an element has the wrong type.
+        """
+        data, state = self._model()
+        lin = linearize(data, state)
+        neq = normal_equations(data, state, lin, noise.weights(math.inf))
+        information, _, _, _ = reduced_system(neq, 0.0)
+        return np.asarray(0.5 * (information + information.T), dtype=np.float64)
 
 
 def mount_covariance_from_information(information: FloatArray, *, scale: float = 1.0) -> Mat6:
@@ -112,4 +105,4 @@ def mount_covariance_from_information(information: FloatArray, *, scale: float =
     return np.asarray(0.5 * (cov[:6, :6] + cov[:6, :6].T))
 
 
-__all__ = ["chain_squared_errors", "mount_covariance_from_information", "reduced_information"]
+__all__ = ["ChainAt", "mount_covariance_from_information"]

@@ -328,21 +328,3 @@ class BundleResult:
     def rejected_frames(self) -> tuple[int, ...]:
         """Indices of the frames left out."""
         return tuple(f.index for f in self.frames if not f.used)
-
-
-__all__ = [
-    "NOISE_FIELDS",
-    "PIXEL_NOISE_FLOOR_PX",
-    "POSE_NOISE_FLOOR_M",
-    "POSE_NOISE_FLOOR_RAD",
-    "ROBOT_EXACT_ROT_RAD",
-    "ROBOT_EXACT_TRANS_M",
-    "BundleOptions",
-    "BundleResult",
-    "FrameReason",
-    "FrameStatus",
-    "ModelCandidate",
-    "ModelSelection",
-    "NoiseLevels",
-    "RobotModel",
-]
