@@ -20,7 +20,14 @@ from handeye.geometry import (
     rotation_angle,
     rpy_from_matrix,
 )
-from handeye.geometry.rotations import OV_POLE_TOL
+from handeye.geometry.rotations import (
+    OV_POLE_TOL,
+    SMALL_ROTATION_RAD,
+    matrix_from_quat_xyzw,
+    matrix_from_rotvec,
+    quat_xyzw_from_matrix,
+    rotvec_from_matrix,
+)
 
 MAX_ANGLE_RAD = np.pi - 1e-3
 TOL = 1e-9
@@ -210,7 +217,84 @@ def test_orientation_vector_poles_match_viam_spatialmath(oz: float, theta: float
     np.testing.assert_allclose(_viam_matrix(spatialmath, axis, theta), ours, atol=1e-12)
 
 
+# ---- quaternions and rotation vectors (numpy; scipy is the reference) ---------------------
+EDGE_ROTVECS = [
+    np.zeros(3),
+    np.array([1e-9, 0.0, 0.0]),
+    np.array([0.0, 0.5 * SMALL_ROTATION_RAD, 0.0]),
+    np.array([0.0, 0.0, 2.0 * SMALL_ROTATION_RAD]),
+    np.array([math.pi, 0.0, 0.0]),
+    np.array([0.0, math.pi, 0.0]),
+    np.array([0.0, 0.0, math.pi]),
+    np.array([1.0, 1.0, 1.0]) / math.sqrt(3.0) * (math.pi - 1e-7),
+    np.array([0.3, -2.0, 0.7]),
+]
+
+
+def _same_rotvec(a: np.ndarray, b: np.ndarray) -> None:
+    """Equal as rotations (a half turn has two rotation vectors, +-axis * pi)."""
+    np.testing.assert_allclose(
+        Rotation.from_rotvec(a).as_matrix(), Rotation.from_rotvec(b).as_matrix(), atol=1e-12
+    )
+    assert np.linalg.norm(a) <= math.pi + 1e-12
+
+
+@pytest.mark.parametrize("rotvec", EDGE_ROTVECS, ids=lambda v: f"{np.linalg.norm(v):.3g}rad")
+def test_rotvec_conversions_match_scipy_at_the_edges(rotvec: np.ndarray):
+    reference = Rotation.from_rotvec(rotvec)
+    np.testing.assert_allclose(matrix_from_rotvec(rotvec), reference.as_matrix(), atol=1e-15)
+    _same_rotvec(rotvec_from_matrix(reference.as_matrix()), reference.as_rotvec())
+    expected = reference.as_quat()
+    expected = -expected if expected[3] < 0 else expected
+    ours = quat_xyzw_from_matrix(reference.as_matrix())
+    assert ours[3] >= 0.0
+    if abs(expected[3]) < 1e-12:  # half turn: q and -q are both w = 0
+        ours = ours * np.sign(ours @ expected)
+    np.testing.assert_allclose(ours, expected, atol=1e-15)
+
+
+@given(rotvecs())
+def test_rotvec_conversions_match_scipy(rotvec: np.ndarray):
+    reference = Rotation.from_rotvec(rotvec)
+    np.testing.assert_allclose(matrix_from_rotvec(rotvec), reference.as_matrix(), atol=1e-14)
+    np.testing.assert_allclose(rotvec_from_matrix(reference.as_matrix()), rotvec, atol=1e-12)
+    expected = reference.as_quat()
+    np.testing.assert_allclose(
+        quat_xyzw_from_matrix(reference.as_matrix()),
+        -expected if expected[3] < 0 else expected,
+        atol=1e-14,
+    )
+
+
+@given(st.tuples(_unit, _unit, _unit, _unit))
+def test_quaternion_round_trip_normalises(q: tuple[float, float, float, float]):
+    assume(np.linalg.norm(q) > 1e-3)
+    rotation = matrix_from_quat_xyzw(q)
+    np.testing.assert_allclose(rotation, Rotation.from_quat(q).as_matrix(), atol=1e-14)
+    unit = np.asarray(q) / np.linalg.norm(q)
+    ours = quat_xyzw_from_matrix(rotation)
+    np.testing.assert_allclose(np.abs(ours @ unit), 1.0, atol=1e-12)
+
+
 # ---- URDF rpy -------------------------------------------------------------------------------
+@pytest.mark.parametrize("pitch", [math.pi / 2, -math.pi / 2])
+@pytest.mark.parametrize("roll", [0.0, 0.4, -2.0])
+def test_rpy_at_gimbal_lock_round_trips_with_zero_yaw(pitch: float, roll: float):
+    rotation = matrix_from_rpy([roll, pitch, 0.7])
+    rpy = rpy_from_matrix(rotation)
+    assert rpy[2] == 0.0
+    np.testing.assert_allclose(matrix_from_rpy(rpy), rotation, atol=1e-12)
+
+
+@given(rotations)
+def test_rpy_matches_scipy_fixed_axis_xyz(rotation: np.ndarray):
+    expected = Rotation.from_matrix(rotation).as_euler("xyz")
+    assume(abs(abs(expected[1]) - math.pi / 2) > 1e-6)
+    ours = rpy_from_matrix(rotation)
+    # Equal angle by angle, up to the +-pi wrap (both are the same angle).
+    assert max(_angle_diff(a, b) for a, b in zip(ours, expected, strict=True)) < 1e-9
+
+
 @given(rotations)
 def test_rpy_matrix_round_trip(rotation: np.ndarray):
     rpy = rpy_from_matrix(rotation)

@@ -5,9 +5,13 @@ from handeye.geometry.pose import FramedPose, Pose, poses_from_matrices, rotatio
 from handeye.geometry.rotations import (
     chordal_mean,
     matrix_from_orientation_vector,
+    matrix_from_quat_xyzw,
+    matrix_from_rotvec,
     matrix_from_rpy,
     orientation_vector_from_matrix,
     project_to_rotation,
+    quat_xyzw_from_matrix,
+    rotvec_from_matrix,
     rpy_from_matrix,
 )
 
@@ -21,10 +25,14 @@ __all__ = [
     "Pose",
     "chordal_mean",
     "matrix_from_orientation_vector",
+    "matrix_from_quat_xyzw",
+    "matrix_from_rotvec",
     "matrix_from_rpy",
     "orientation_vector_from_matrix",
     "poses_from_matrices",
     "project_to_rotation",
+    "quat_xyzw_from_matrix",
     "rotation_angle",
+    "rotvec_from_matrix",
     "rpy_from_matrix",
 ]

@@ -13,11 +13,16 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from handeye._arrays import readonly
 from handeye._types import Mat3, Mat4, Points3, Vec3
 from handeye.errors import FrameMismatchError, InvalidInputError
+from handeye.geometry.rotations import (
+    matrix_from_quat_xyzw,
+    matrix_from_rotvec,
+    quat_xyzw_from_matrix,
+    rotvec_from_matrix,
+)
 
 ORTHONORMAL_TOL = 1e-4
 """Largest accepted deviation |R^T R - I| (max element): rotations printed with 4+ decimals pass
@@ -105,7 +110,7 @@ class Pose:
     def from_rotvec(cls, rotvec: Any, translation: Any) -> Pose:
         """Build from an axis-angle vector (radians) and a translation (metres)."""
         rv = _checked_vector(rotvec, 3, "rotvec")
-        return cls(Rotation.from_rotvec(np.array(rv)).as_matrix(), translation)
+        return cls(matrix_from_rotvec(rv), translation)
 
     @classmethod
     def from_quat_wxyz(cls, quat_wxyz: Any, translation: Any) -> Pose:
@@ -124,7 +129,7 @@ class Pose:
         if abs(norm - 1.0) > 1e-3:
             msg = f"quaternion: expected unit norm (1 +- 1e-3), got norm {norm:.6f}"
             raise InvalidInputError(msg)
-        return cls(Rotation.from_quat(np.array(q) / norm).as_matrix(), translation)
+        return cls(matrix_from_quat_xyzw(q), translation)
 
     # ---- conversions --------------------------------------------------------------------
     def as_matrix(self) -> Mat4:
@@ -137,9 +142,7 @@ class Pose:
     @property
     def rotvec(self) -> Vec3:
         """Axis-angle vector in radians, |rotvec| <= pi."""
-        return np.asarray(
-            Rotation.from_matrix(np.array(self.rotation)).as_rotvec(), dtype=np.float64
-        )
+        return rotvec_from_matrix(self.rotation)
 
     @property
     def quat_wxyz(self) -> np.ndarray[Any, np.dtype[np.float64]]:
@@ -150,8 +153,7 @@ class Pose:
     @property
     def quat_xyzw(self) -> np.ndarray[Any, np.dtype[np.float64]]:
         """Unit quaternion (x, y, z, w) with w >= 0."""
-        q = np.asarray(Rotation.from_matrix(np.array(self.rotation)).as_quat(), dtype=np.float64)
-        return -q if q[3] < 0 else q
+        return quat_xyzw_from_matrix(self.rotation)
 
     # ---- algebra ------------------------------------------------------------------------
     def __matmul__(self, other: Pose) -> Pose:

@@ -1,4 +1,9 @@
-"""Rotation conversions used at the edges: Viam orientation vectors, URDF rpy, means.
+"""Rotation conversions: quaternions, rotation vectors, Viam orientation vectors, URDF rpy, means.
+
+numpy only: `scipy.spatial` costs 0.3 s to import (it loads its k-d tree, hull and sparse
+modules), which every command that touches a pose would pay, `handeye export` included. The
+formulas are the textbook ones (Markley's largest-component quaternion; the small-angle series
+of the rotation vector); tests check them against `scipy.spatial.transform.Rotation`.
 
 Conventions:
     All matrices are active rotations mapping child (body) coordinates to parent coordinates
@@ -16,13 +21,83 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from handeye._types import Mat3, Vec3
+from handeye._types import FloatArray, Mat3, Vec3
 from handeye.errors import InvalidInputError
 
 OV_POLE_TOL = 1e-4
 """Viam treats an orientation vector with 1 - |o_z| <= this as pointing at a pole."""
+
+SMALL_ROTATION_RAD = 1e-3
+"""Below this angle the rotation-vector conversions use their Taylor series (no 0/0)."""
+
+GIMBAL_LOCK_TOL = 1e-9
+"""`cos(pitch)` below this is gimbal lock for `rpy_from_matrix` (yaw is then set to 0)."""
+
+
+def quat_xyzw_from_matrix(rotation: Mat3) -> FloatArray:
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (Markley's method).
+
+    The component of largest magnitude is computed from the diagonal, the others from the
+    off-diagonal sums and differences, so no branch divides by a small number.
+    """
+    r = np.asarray(rotation, dtype=np.float64)
+    trace = r[0, 0] + r[1, 1] + r[2, 2]
+    k = int(np.argmax([r[0, 0], r[1, 1], r[2, 2], trace]))
+    q = np.empty(4)
+    if k == 3:
+        q[3] = 1.0 + trace
+        q[0] = r[2, 1] - r[1, 2]
+        q[1] = r[0, 2] - r[2, 0]
+        q[2] = r[1, 0] - r[0, 1]
+    else:
+        i, j, m = k, (k + 1) % 3, (k + 2) % 3
+        q[i] = 1.0 - trace + 2.0 * r[i, i]
+        q[j] = r[j, i] + r[i, j]
+        q[m] = r[m, i] + r[i, m]
+        q[3] = r[m, j] - r[j, m]
+    q /= np.linalg.norm(q)
+    return -q if q[3] < 0 else q
+
+
+def matrix_from_quat_xyzw(quat_xyzw: Sequence[float] | FloatArray) -> Mat3:
+    """Rotation matrix of a quaternion (x, y, z, w) (normalised here; must be non-zero)."""
+    x, y, z, w = np.asarray(quat_xyzw, dtype=np.float64) / np.linalg.norm(quat_xyzw)
+    return np.array(
+        [
+            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+            [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+            [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
+        ]
+    )
+
+
+def rotvec_from_matrix(rotation: Mat3) -> Vec3:
+    """Rotation vector (axis times angle, radians, |angle| <= pi) of a rotation matrix."""
+    q = quat_xyzw_from_matrix(rotation)
+    half_sin = float(np.linalg.norm(q[:3]))
+    angle = 2.0 * float(np.arctan2(half_sin, q[3]))
+    if angle <= SMALL_ROTATION_RAD:
+        scale = 2.0 + angle**2 / 12.0 + 7.0 * angle**4 / 2880.0
+    else:
+        scale = angle / half_sin
+    return np.asarray(scale * q[:3], dtype=np.float64)
+
+
+def matrix_from_rotvec(rotvec: Sequence[float] | FloatArray) -> Mat3:
+    """Rotation matrix of a rotation vector (axis times angle, radians)."""
+    v = np.asarray(rotvec, dtype=np.float64)
+    angle = float(np.linalg.norm(v))
+    if angle <= SMALL_ROTATION_RAD:
+        scale = 0.5 - angle**2 / 48.0 + angle**4 / 3840.0
+    else:
+        scale = float(np.sin(angle / 2.0)) / angle
+    return matrix_from_quat_xyzw([*(scale * v), float(np.cos(angle / 2.0))])
+
+
+def _rx(angle_rad: float) -> Mat3:
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _rz(angle_rad: float) -> Mat3:
@@ -87,14 +162,23 @@ def matrix_from_rpy(rpy_rad: Sequence[float]) -> Mat3:
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         msg = f"rpy: expected 3 finite angles in radians, got {list(rpy_rad)}"
         raise InvalidInputError(msg)
-    return np.asarray(Rotation.from_euler("xyz", np.array(v)).as_matrix(), dtype=np.float64)
+    return np.asarray(_rz(v[2]) @ _ry(v[1]) @ _rx(v[0]), dtype=np.float64)
 
 
 def rpy_from_matrix(rotation: Mat3) -> Vec3:
-    """Convert a rotation matrix to URDF roll, pitch, yaw (fixed axes X, Y, Z; radians)."""
-    return np.asarray(
-        Rotation.from_matrix(np.array(rotation, dtype=np.float64)).as_euler("xyz"), dtype=np.float64
-    )
+    """Convert a rotation matrix to URDF roll, pitch, yaw (fixed axes X, Y, Z; radians).
+
+    Pitch is in [-pi/2, pi/2]; at gimbal lock (pitch +-pi/2) yaw is set to 0 and roll carries
+    the whole remaining rotation.
+    """
+    r = np.asarray(rotation, dtype=np.float64)
+    cos_pitch = float(np.hypot(r[0, 0], r[1, 0]))
+    pitch = float(np.arctan2(-r[2, 0], cos_pitch))
+    if cos_pitch < GIMBAL_LOCK_TOL:
+        return np.array([float(np.arctan2(-r[1, 2], r[1, 1])), pitch, 0.0])
+    roll = float(np.arctan2(r[2, 1], r[2, 2]))
+    yaw = float(np.arctan2(r[1, 0], r[0, 0]))
+    return np.array([roll, pitch, yaw])
 
 
 def project_to_rotation(matrix: Mat3) -> Mat3:
@@ -125,11 +209,17 @@ def chordal_mean(rotations: Sequence[Mat3], weights: Sequence[float] | None = No
 
 
 __all__ = [
+    "GIMBAL_LOCK_TOL",
     "OV_POLE_TOL",
+    "SMALL_ROTATION_RAD",
     "chordal_mean",
     "matrix_from_orientation_vector",
+    "matrix_from_quat_xyzw",
+    "matrix_from_rotvec",
     "matrix_from_rpy",
     "orientation_vector_from_matrix",
     "project_to_rotation",
+    "quat_xyzw_from_matrix",
+    "rotvec_from_matrix",
     "rpy_from_matrix",
 ]

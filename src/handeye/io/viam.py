@@ -34,7 +34,6 @@ import numpy as np
 from handeye.diagnosis import Code, input_mistake
 from handeye.errors import ConfigError, InvalidInputError
 from handeye.geometry import Pose, matrix_from_orientation_vector, orientation_vector_from_matrix
-from handeye.io.quality_json import diversity_to_dict
 from handeye.planning.sampler import (
     DEFAULT_MAX_ATTEMPTS,
     DEFAULT_N_POSES,
@@ -42,7 +41,6 @@ from handeye.planning.sampler import (
     WorkspaceBounds,
     sample_from_config,
 )
-from handeye.quality.diversity import compute_pose_diversity
 from handeye.units import deg_from_rad, m_from_mm, mm_from_m, rad_from_deg
 
 POSE_KEYS = ("x", "y", "z", "o_x", "o_y", "o_z", "theta")
@@ -367,11 +365,20 @@ def parse_pose_sampling(sampling: Any) -> PoseSamplingConfig:
 # ---- the generate_poses reply -------------------------------------------------------------------
 
 
+def _diversity(poses: Sequence[Pose]) -> dict[str, Any]:
+    # Imported here: the quality package loads the solvers (scipy.optimize, scipy.stats), which
+    # the frame conversions of this module (used by `handeye export`) do not need.
+    from handeye.io.quality_json import diversity_to_dict
+    from handeye.quality.diversity import compute_pose_diversity
+
+    return diversity_to_dict(compute_pose_diversity(list(poses)))
+
+
 def poses_response(poses: Sequence[Pose]) -> dict[str, Any]:
     """`{"poses": [Viam pose dicts], "diversity": {...}}` for a pose set (the module's reply)."""
     return {
         "poses": [pose_to_viam_dict(p) for p in poses],
-        "diversity": diversity_to_dict(compute_pose_diversity(list(poses))),
+        "diversity": _diversity(poses),
     }
 
 

@@ -23,12 +23,11 @@ from enum import Enum
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from handeye._arrays import checked_values
 from handeye._types import FloatArray, Mat3, Mat4, Vector
 from handeye.errors import HandEyeError, InvalidInputError
-from handeye.geometry import Pose
+from handeye.geometry import Pose, rotvec_from_matrix
 
 logger = logging.getLogger(__name__)
 
@@ -281,7 +280,7 @@ def _rotation_log(r: Mat3) -> FloatArray:
     if cos > 0.999999:
         return 0.5 * vee
     if cos < -0.99:
-        return np.asarray(Rotation.from_matrix(r).as_rotvec(), dtype=np.float64)
+        return rotvec_from_matrix(r)
     angle = math.acos(cos)
     return vee * (angle / (2.0 * math.sin(angle)))
 

@@ -1,16 +1,13 @@
-"""Pose planning: the look-at sampler, perturbation sets, next-best-pose selection, plans."""
+"""Pose planning: the look-at sampler, perturbation sets, next-best-pose selection, plans.
 
-from handeye.planning.nbv import (
-    DEFAULT_NOISE,
-    NbvCriterion,
-    NbvPlan,
-    ViewGeometry,
-    plan_next_best_poses,
-    predicted_mount_covariance,
-    view_information,
-)
+The next-best-pose names (and the plans built on them) are imported on first use: they load
+the estimator (SciPy's optimize and stats), which the sampler's users - the Viam pose
+generation, `handeye export` through the Viam frame conversions - do not need.
+"""
+
+from typing import TYPE_CHECKING
+
 from handeye.planning.perturbation import easy_handeye_poses, perturbation_poses
-from handeye.planning.plans import LookAtPlanner, sampled_plan
 from handeye.planning.sampler import (
     PoseSamplingConfig,
     WorkspaceBounds,
@@ -20,6 +17,41 @@ from handeye.planning.sampler import (
     sample_pose_set,
 )
 from handeye.planning.visibility import target_in_view
+
+if TYPE_CHECKING:
+    from handeye.planning.nbv import (
+        DEFAULT_NOISE,
+        NbvCriterion,
+        NbvPlan,
+        ViewGeometry,
+        plan_next_best_poses,
+        predicted_mount_covariance,
+        view_information,
+    )
+    from handeye.planning.plans import LookAtPlanner, sampled_plan
+
+_LAZY = {
+    "DEFAULT_NOISE": "handeye.planning.nbv",
+    "NbvCriterion": "handeye.planning.nbv",
+    "NbvPlan": "handeye.planning.nbv",
+    "ViewGeometry": "handeye.planning.nbv",
+    "plan_next_best_poses": "handeye.planning.nbv",
+    "predicted_mount_covariance": "handeye.planning.nbv",
+    "view_information": "handeye.planning.nbv",
+    "LookAtPlanner": "handeye.planning.plans",
+    "sampled_plan": "handeye.planning.plans",
+}
+
+
+def __getattr__(name: str) -> object:
+    """Import the next-best-pose names on first use (module docstring)."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    msg = f"module 'handeye.planning' has no attribute {name!r}"
+    raise AttributeError(msg)
+
 
 __all__ = [
     "DEFAULT_NOISE",

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import sparse
 
 from handeye._types import FloatArray, Image, Points2
 from handeye.errors import InvalidInputError
@@ -178,6 +177,8 @@ def _aprilgrid_rects(grid: AprilGrid) -> tuple[tuple[float, float, float, float]
 
 def _coverage(edges_m: FloatArray, origin_m: float, pixels_per_m: float, n_px: int) -> Any:
     """Sparse (n_px, len(edges) - 1) matrix: area of pixel i inside interval c, in pixels."""
+    from scipy import sparse  # 0.1 s to import; only rendering needs it
+
     e = (edges_m - origin_m) * pixels_per_m
     rows, cols, vals = [], [], []
     for c in range(len(e) - 1):
