@@ -12,7 +12,7 @@ $(BIN)/python:
 # Reinstall only when the project metadata or the pins change.
 $(STAMP): $(BIN)/python pyproject.toml constraints.txt
 	$(BIN)/python -m pip install -q --disable-pip-version-check -c constraints.txt pip setuptools wheel
-	$(BIN)/python -m pip install -q --disable-pip-version-check --no-build-isolation -c constraints.txt -e ".[viam,ros,dev]"
+	$(BIN)/python -m pip install -q --disable-pip-version-check --no-build-isolation -c constraints.txt -e ".[viam,ros,dev,bench]"
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -82,6 +82,29 @@ def test_crossval_leave_one_out_and_subsets_of_solvers() -> None:
         cv.score("bundle")
 
 
+def test_crossval_in_worker_processes_scores_exactly_as_in_one() -> None:
+    scene = make_scene(
+        SceneConfig(n_frames=8, pixel_noise_px=0.3, robot_trans_noise_m=2e-4),
+        rng=np.random.default_rng(6),
+    )
+    prepared = _prepared(scene)
+    docs = []
+    for workers in (1, 2):
+        done: list[tuple[int, int]] = []
+        cv = cross_validate(
+            prepared,
+            folds=4,
+            candidates=("PARK", "bundle"),
+            options=CalibrationOptions(workers=workers),
+            progress=lambda d, t, done=done: done.append((d, t)),
+        )
+        assert done[-1] == (8, 8)
+        assert [d for d, _ in done] == list(range(1, 9))
+        docs.append(cv.as_dict())
+    assert docs[0] == docs[1]
+    assert np.isfinite(docs[0]["solvers"]["bundle"]["heldout_rmse_px"])
+
+
 def test_crossval_input_errors() -> None:
     scene = make_scene(SceneConfig(n_frames=5), rng=np.random.default_rng(4))
     with pytest.raises(InvalidInputError, match="candidate"):
@@ -113,7 +136,8 @@ def test_crossval_fits_folds_through_the_calibration_path(monkeypatch: pytest.Mo
 
     monkeypatch.setattr(evaluation, "fit_prepared", spy)
     scene = make_scene(SceneConfig(n_frames=6, pixel_noise_px=0.2), rng=np.random.default_rng(5))
-    options = CalibrationOptions(bundle=BundleOptions(robot_trans_noise_m=1e-4))
+    # One process: the spy sees the fits (worker processes would not report to it).
+    options = CalibrationOptions(bundle=BundleOptions(robot_trans_noise_m=1e-4), workers=1)
     cross_validate(_prepared(scene), folds=3, candidates=("bundle",), options=options)
     assert [n for n, _ in seen] == [4, 4, 4]
     assert all(o == options for _, o in seen)

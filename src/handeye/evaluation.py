@@ -201,41 +201,89 @@ def _corner_frames(prepared: PreparedFrames) -> PreparedFrames:
     return subset(prepared, keep)
 
 
-def _score_candidate(
-    key: str,
-    prepared: PreparedFrames,
-    options: CalibrationOptions,
-    fold_of: IntArray,
-    tick: Callable[[], None],
-) -> tuple[FloatArray, list[str]]:
-    """Held-out squared errors per frame (NaN where a fold failed) and the failures."""
-    sq = np.full(prepared.n_used, np.nan)
-    failures: list[str] = []
+def _fold_heldout(
+    prepared: PreparedFrames, options: CalibrationOptions, fold_of: IntArray, fold: int
+) -> tuple[FloatArray | None, str | None]:
+    """One candidate's fit without `fold`: the held-out frames' squared errors, or the failure."""
+    test = np.flatnonzero(fold_of == fold)
+    train = np.flatnonzero(fold_of != fold)
+    try:
+        fit = fit_prepared(subset(prepared, train.tolist()), options)
+    except HandEyeError as err:
+        return None, f"fold {fold}: {err}"
+    camera = fit.camera if fit.camera is not None else prepared.camera
+    if camera is None:  # pragma: no cover - _corner_frames guarantees a camera
+        msg = "cross-validation: no camera model"
+        raise InvalidInputError(msg)
     dets = [d for d in prepared.detections if d is not None]
-    for f in range(int(fold_of.max()) + 1):
-        test = np.flatnonzero(fold_of == f)
-        train = np.flatnonzero(fold_of != f)
-        try:
-            fit = fit_prepared(subset(prepared, train.tolist()), options)
-        except HandEyeError as err:
-            failures.append(f"fold {f}: {err}")
-            logger.info("%s fold %d failed: %s", key, f, err)
-        else:
-            camera = fit.camera if fit.camera is not None else prepared.camera
-            if camera is None:  # pragma: no cover - _corner_frames guarantees a camera
-                msg = "cross-validation: no camera model"
-                raise InvalidInputError(msg)
-            s, _ = ChainAt(
-                setup=prepared.setup,
-                mount=fit.mount,
-                target_pose=fit.target_pose,
-                base_T_flange=[prepared.base_T_flange[i] for i in test],
-                detections=[dets[i] for i in test],
-                camera=camera,
-            ).squared_errors()
-            sq[test] = s
-        tick()
-    return sq, failures
+    squared, _ = ChainAt(
+        setup=prepared.setup,
+        mount=fit.mount,
+        target_pose=fit.target_pose,
+        base_T_flange=[prepared.base_T_flange[i] for i in test],
+        detections=[dets[i] for i in test],
+        camera=camera,
+    ).squared_errors()
+    return squared, None
+
+
+_WORKER: dict[str, Any] = {}
+"""A fold process's frames and fold assignment (set once by `_start_worker`)."""
+
+
+def _start_worker(prepared: PreparedFrames, fold_of: IntArray) -> None:
+    # One BLAS thread per process: the processes already fill the cores, and the bundle's
+    # small matrices run slower on several BLAS threads than on one.
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")
+    _WORKER.update(prepared=prepared, fold_of=fold_of)
+
+
+def _worker_fold(options: CalibrationOptions, fold: int) -> tuple[FloatArray | None, str | None]:
+    return _fold_heldout(_WORKER["prepared"], options, _WORKER["fold_of"], fold)
+
+
+FoldTask = tuple[str, int]
+"""(candidate key, fold)."""
+
+
+def _run_folds(
+    prepared: PreparedFrames,
+    chosen: dict[str, CalibrationOptions],
+    fold_of: IntArray,
+    *,
+    processes: int,
+    tick: Callable[[], None],
+) -> dict[FoldTask, tuple[FloatArray | None, str | None]]:
+    """Every (candidate, fold) fit, in `processes` worker processes (1: in this process).
+
+    The fits are independent, so the results do not depend on the order they finish in. The
+    refining candidates (seconds per fit) go first and the closed forms (milliseconds) fill in
+    behind them, so the processes finish together.
+    """
+    tasks = [(key, f) for key in chosen for f in range(int(fold_of.max()) + 1)]
+    tasks.sort(key=lambda task: task[0].upper() in CLASSIC_CANDIDATES)
+    results: dict[FoldTask, tuple[FloatArray | None, str | None]] = {}
+    if processes <= 1:
+        for key, f in tasks:
+            results[key, f] = _fold_heldout(prepared, chosen[key], fold_of, f)
+            tick()
+        return results
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(
+        max_workers=min(processes, len(tasks)),
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_start_worker,
+        initargs=(prepared, fold_of),
+    ) as pool:
+        futures = {pool.submit(_worker_fold, chosen[key], f): (key, f) for key, f in tasks}
+        for future in as_completed(futures):
+            results[futures[future]] = future.result()
+            tick()
+    return results
 
 
 def cross_validate(
@@ -255,6 +303,9 @@ def cross_validate(
         options: The options `handeye solve` would run with; the `bundle` candidate is exactly
             these, the others change the solver (and method) only.
         progress: Called with (done, total) fits.
+
+    The fits run in `options.workers` processes (each with one BLAS thread); the scores do not
+    depend on the number.
 
     Returns:
         The scores and the PnP floor.
@@ -288,9 +339,18 @@ def cross_validate(
         if progress is not None:
             progress(done, total)
 
+    fits = _run_folds(frames, chosen, fold_of, processes=options.workers, tick=tick)
     scores = []
-    for key, candidate in chosen.items():
-        sq, failures = _score_candidate(key, frames, candidate, fold_of, tick)
+    for key in chosen:
+        sq = np.full(n, np.nan)
+        failures = []
+        for f in range(folds):
+            squared, failure = fits[key, f]
+            if squared is None:
+                failures.append(str(failure))
+                logger.info("%s %s failed", key, failure)
+            else:
+                sq[fold_of == f] = squared
         scores.append(
             SolverScore(
                 name=key,

@@ -198,7 +198,12 @@ def add_calibration_flags(
         default=None,
         help="bundle: do not reject inconsistent frames",
     )
-    group.add_argument("--workers", type=int, default=2, help="detection threads (default 2)")
+    group.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="detection threads, and the processes evaluate fits its folds in (default 2)",
+    )
 
 
 def given_flags(args: argparse.Namespace) -> dict[str, Any]:

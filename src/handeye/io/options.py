@@ -11,7 +11,7 @@ Every front end accepts the same option names, in the units a person types:
 | `pixel_noise_px`    | pixels (None: estimated)           | `BundleOptions.pixel_noise_px`         |
 | `refine_intrinsics` | bool                               | `BundleOptions.refine_intrinsics`      |
 | `keep_outliers`     | bool                               | `not BundleOptions.reject_outliers`    |
-| `workers`           | detection threads                  | `CalibrationOptions.workers`           |
+| `workers`           | detection threads, fold processes  | `CalibrationOptions.workers`           |
 
 CLI flags are the kebab-case keys (`--robot-noise-mm`); Viam attributes and ROS parameters the
 keys themselves. Millimetres and degrees are converted here and nowhere else.
