@@ -1,7 +1,7 @@
 """Adapter that runs the peer library `vision-calibration` on handeye's own detections.
 
 Peer: `vision-calibration` 0.9.0 (Python bindings of calibration-rs, MIT, Rust extension,
-no runtime dependencies; to be pinned in constraints.txt). Imported lazily: `available()`
+no runtime dependencies; pinned in constraints.txt, installed by the `bench` extra). Imported lazily: `available()`
 is False when it is not installed, and nothing else in handeye depends on it.
 
 Peer function called: `vision_calibration.run_single_cam_handeye(SingleCamHandeyeDataset,

@@ -22,6 +22,7 @@ from handeye.pipeline import FrameStatus, PreparedFrames
 from handeye.quality import MethodAgreement, compare_methods
 from handeye.solvers import MethodComparison, solve_all
 from handeye.solvers.bundle import BundleResult, solve_bundle
+from handeye.solvers.chain import spread_indices
 from handeye.solvers.refine import RefineSolver, refine_reprojection
 from handeye.solvers.results import HandEyeResult, Method, MethodFamily
 from handeye.targets import Detection
@@ -88,11 +89,28 @@ def _choose_method(
 def _closed_forms(
     prepared: PreparedFrames, options: CalibrationOptions
 ) -> tuple[MethodComparison, MethodAgreement, Method, HandEyeResult]:
-    """Run the closed-form methods and take the configured (or the most central) one."""
+    """Run the closed-form methods and take the configured (or the most central) one.
+
+    When they only start a refinement, they run on at most `START_MAX_FRAMES` frames, evenly
+    spread (`handeye.solvers.chain.START_MAX_FRAMES`); the refinement uses every frame.
+    """
     wanted = options.method
     methods = tuple(Method) if wanted is None else (wanted,)
+    frames = (
+        spread_indices(prepared.n_used) if options.solver.refines else list(range(prepared.n_used))
+    )
+    if len(frames) < prepared.n_used:
+        logger.info(
+            "closed forms on %d of %d frames, evenly spread (the %s refinement uses all)",
+            len(frames),
+            prepared.n_used,
+            options.solver.value,
+        )
     comparison = solve_all(
-        prepared.base_T_flange, prepared.camera_T_target, setup=prepared.setup, methods=methods
+        [prepared.base_T_flange[i] for i in frames],
+        [prepared.camera_T_target[i] for i in frames],
+        setup=prepared.setup,
+        methods=methods,
     )
     agreement = compare_methods(comparison)
     if wanted is not None:
@@ -111,7 +129,7 @@ def _closed_forms(
 
 
 def _hybrid(
-    prepared: PreparedFrames, options: CalibrationOptions, method: Method
+    prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult
 ) -> tuple[Any, tuple[bool, ...], tuple[FrameStatus, ...]]:
     detections = prepared.detections
     if prepared.camera is None or any(d is None for d in detections):
@@ -125,7 +143,7 @@ def _hybrid(
         base_T_flange=prepared.base_T_flange,
         detections=[d for d in detections if d is not None],
         camera=prepared.camera,
-        method=method,
+        init_mount=start.mount,
         camera_T_target=prepared.camera_T_target,
         solver=RefineSolver(options.solver.value),
     )
@@ -197,7 +215,7 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
         if refinement.intrinsics_refined:
             camera = refinement.camera
     else:
-        refinement, in_fit, frames = _hybrid(prepared, options, method)
+        refinement, in_fit, frames = _hybrid(prepared, options, start)
     logger.info("%s solved %d of %d frames", solver.value, sum(in_fit), len(in_fit))
     return replace(
         closed_form,

@@ -202,7 +202,7 @@ def add_calibration_flags(
         "--workers",
         type=int,
         default=2,
-        help="detection threads, and the processes evaluate fits its folds in (default 2)",
+        help="detection threads; evaluate: fold processes (default 2)",
     )
 
 

@@ -34,6 +34,22 @@ MIN_FRAMES = 3
 ZERO_ROTATION_RAD = 1e-12
 """Relative rotations at or below this angle get the placeholder axis (0, 0, 1)."""
 
+START_MAX_FRAMES = 100
+"""Most frames a closed-form *start* is computed on (evenly spread over the set).
+
+OpenCV's hand-eye methods use every pair of frames: 0.5 s for the seven methods at 100 frames,
+40 s at 1000. Where a closed form only starts a refinement (the PnP branch seed, the bundle's
+and the hybrid's start) 100 frames are plenty; the refinement uses every frame. A closed form
+that is the result (`--solver opencv`) uses every frame.
+"""
+
+
+def spread_indices(n: int, most: int = START_MAX_FRAMES) -> list[int]:
+    """`min(n, most)` indices evenly spread over `0 .. n - 1` (all of them when n <= most)."""
+    if n <= most:
+        return list(range(n))
+    return sorted({round(k * (n - 1) / (most - 1)) for k in range(most)})
+
 
 def chain_poses(setup: Setup, base_T_flange: Sequence[Pose]) -> tuple[Pose, ...]:
     """Return the chain's `G_i` for a setup (module docstring).
@@ -221,6 +237,7 @@ def validate_frames(
 
 __all__ = [
     "MIN_FRAMES",
+    "START_MAX_FRAMES",
     "camera_T_target_from_chain",
     "chain_poses",
     "consensus_pose",
@@ -231,6 +248,7 @@ __all__ = [
     "require_equal_lengths",
     "require_frames",
     "require_poses",
+    "spread_indices",
     "target_poses",
     "validate_frames",
 ]

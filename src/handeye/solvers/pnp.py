@@ -38,6 +38,7 @@ from handeye.solvers.chain import (
     consensus_pose,
     require_equal_lengths,
     require_frames,
+    spread_indices,
 )
 from handeye.solvers.classic import solve_chain
 from handeye.solvers.results import Method
@@ -255,7 +256,8 @@ def _deviation(pose: Pose, reference: Pose) -> float:
 def _solve_mount(
     chain: Sequence[Pose], camera_T_target: Sequence[Pose], frames: Sequence[int], method: Method
 ) -> Pose:
-    mount, _ = solve_chain([chain[i] for i in frames], [camera_T_target[i] for i in frames], method)
+    seed = [frames[k] for k in spread_indices(len(frames))]  # a seed: START_MAX_FRAMES suffice
+    mount, _ = solve_chain([chain[i] for i in seed], [camera_T_target[i] for i in seed], method)
     return mount
 
 
@@ -272,6 +274,8 @@ def resolve_pnp(
     than 3 are unambiguous), forms the consensus target pose, and re-picks every frame's branch
     by minimum deviation from it. Later rounds re-solve on all frames with the current choices;
     at least RESOLVE_ROUNDS rounds, more (up to RESOLVE_MAX_ROUNDS) while a choice changes.
+    Each closed-form solve uses at most `START_MAX_FRAMES` of those frames, evenly spread (its
+    cost grows with the square of the frames).
 
     Args:
         setup: Eye-in-hand or eye-to-hand.
