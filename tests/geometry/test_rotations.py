@@ -23,10 +23,13 @@ from handeye.geometry import (
 from handeye.geometry.rotations import (
     OV_POLE_TOL,
     SMALL_ROTATION_RAD,
+    matrices_from_quats_xyzw,
     matrix_from_quat_xyzw,
     matrix_from_rotvec,
     quat_xyzw_from_matrix,
+    quats_xyzw_from_matrices,
     rotvec_from_matrix,
+    rotvecs_from_matrices,
 )
 
 MAX_ANGLE_RAD = np.pi - 1e-3
@@ -274,6 +277,26 @@ def test_quaternion_round_trip_normalises(q: tuple[float, float, float, float]):
     unit = np.asarray(q) / np.linalg.norm(q)
     ours = quat_xyzw_from_matrix(rotation)
     np.testing.assert_allclose(np.abs(ours @ unit), 1.0, atol=1e-12)
+
+
+def test_batched_conversions_match_scipy_on_every_branch() -> None:
+    # Random rotations plus the half turns, where each of x, y, z, w is the largest component.
+    rng = np.random.default_rng(7)
+    reference = Rotation.concatenate(
+        [Rotation.random(500, random_state=rng), Rotation.from_rotvec(np.array(EDGE_ROTVECS))]
+    )
+    mats = reference.as_matrix().reshape(-1, 1, 3, 3)  # an extra batch axis is kept
+    quats = quats_xyzw_from_matrices(mats)
+    assert quats.shape == (len(reference), 1, 4)
+    expected = reference.as_quat()
+    expected[expected[:, 3] < 0] *= -1.0
+    # q and -q are the same rotation; compare up to that sign (only ambiguous at w = 0).
+    signs = np.sign(np.einsum("ki,ki->k", quats[:, 0], expected))
+    np.testing.assert_allclose(quats[:, 0] * signs[:, None], expected, atol=1e-14)
+    np.testing.assert_allclose(matrices_from_quats_xyzw(quats)[:, 0], mats[:, 0], atol=1e-14)
+    rotvecs = rotvecs_from_matrices(mats)[:, 0]
+    np.testing.assert_allclose(Rotation.from_rotvec(rotvecs).as_matrix(), mats[:, 0], atol=1e-12)
+    assert np.all(np.linalg.norm(rotvecs, axis=1) <= math.pi + 1e-12)
 
 
 # ---- URDF rpy -------------------------------------------------------------------------------

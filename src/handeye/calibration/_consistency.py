@@ -23,7 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
+
+from handeye.geometry import rotvecs_from_matrices
 
 Mats = NDArray[np.float64]
 
@@ -125,8 +126,8 @@ def _relative_rotvecs(
         swap = np.abs(theta_o - theta_a) < np.abs(theta_b - theta_a)
         b_mats = np.where(swap[:, None, None], other, b_mats)
     return (
-        Rotation.from_matrix(a_mats).as_rotvec(),
-        Rotation.from_matrix(b_mats).as_rotvec(),
+        rotvecs_from_matrices(a_mats),
+        rotvecs_from_matrices(b_mats),
     )
 
 
@@ -134,8 +135,8 @@ def _flipped(c: Mats, rg: Mats, r_x: Mats, r_y: Mats, flip: Mats) -> Mats:
     """Each frame's camera-side pose with the board numbering that fits the rotations best."""
     chain = np.einsum("ab,kbc,cd,kde->kae", r_y.T, rg, r_x, c[:, :3, :3])
     turned = np.einsum("kab,bc->kac", chain, flip[:3, :3])
-    angle = np.linalg.norm(Rotation.from_matrix(chain).as_rotvec(), axis=1)
-    angle_turned = np.linalg.norm(Rotation.from_matrix(turned).as_rotvec(), axis=1)
+    angle = np.linalg.norm(rotvecs_from_matrices(chain), axis=1)
+    angle_turned = np.linalg.norm(rotvecs_from_matrices(turned), axis=1)
     use = angle_turned < angle
     out = c.copy()
     out[use] = np.einsum("kab,bc->kac", c[use], flip)
@@ -165,7 +166,7 @@ def fit_chain(g: Mats, c: Mats, *, lever_m: float, flip: Mats | None = None) -> 
     tc = c[:, :3, 3]
     r_y = _project(np.einsum("kab,bc,kcd->ad", rg, r_x, rc))
     chain_r = np.einsum("ab,kbc,cd,kde->kae", r_y.T, rg, r_x, rc)
-    rot_res = np.linalg.norm(Rotation.from_matrix(chain_r).as_rotvec(), axis=1)
+    rot_res = np.linalg.norm(rotvecs_from_matrices(chain_r), axis=1)
     a = np.zeros((3 * n, 7))
     a[:, :3] = rg.reshape(3 * n, 3)
     a[:, 3:6] = -np.tile(np.eye(3), (n, 1))

@@ -40,10 +40,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from handeye.calibration._consistency import ChainFit, Mats, fit_chain
 from handeye.diagnosis import Code, Finding, Level, worst_level
+from handeye.geometry import matrices_from_quats_xyzw, quats_xyzw_from_matrices
 from handeye.pipeline import PreparedFrames
 from handeye.setup import Setup
 from handeye.targets import Chessboard, Target
@@ -344,8 +344,8 @@ def _transposed(b: Mats) -> Mats:
 
 def _requat(b: Mats, shift: int) -> Mats:
     out = b.copy()
-    q = Rotation.from_matrix(b[:, :3, :3]).as_quat()
-    out[:, :3, :3] = Rotation.from_quat(np.roll(q, shift, axis=1)).as_matrix()
+    q = quats_xyzw_from_matrices(b[:, :3, :3])
+    out[:, :3, :3] = matrices_from_quats_xyzw(np.roll(q, shift, axis=1))
     return out
 
 

@@ -4,6 +4,7 @@ from handeye.geometry.frames import BASE, CAMERA, FLANGE, TARGET, WORLD
 from handeye.geometry.pose import FramedPose, Pose, poses_from_matrices, rotation_angle
 from handeye.geometry.rotations import (
     chordal_mean,
+    matrices_from_quats_xyzw,
     matrix_from_orientation_vector,
     matrix_from_quat_xyzw,
     matrix_from_rotvec,
@@ -11,7 +12,9 @@ from handeye.geometry.rotations import (
     orientation_vector_from_matrix,
     project_to_rotation,
     quat_xyzw_from_matrix,
+    quats_xyzw_from_matrices,
     rotvec_from_matrix,
+    rotvecs_from_matrices,
     rpy_from_matrix,
 )
 
@@ -24,6 +27,7 @@ __all__ = [
     "FramedPose",
     "Pose",
     "chordal_mean",
+    "matrices_from_quats_xyzw",
     "matrix_from_orientation_vector",
     "matrix_from_quat_xyzw",
     "matrix_from_rotvec",
@@ -32,7 +36,9 @@ __all__ = [
     "poses_from_matrices",
     "project_to_rotation",
     "quat_xyzw_from_matrix",
+    "quats_xyzw_from_matrices",
     "rotation_angle",
     "rotvec_from_matrix",
+    "rotvecs_from_matrices",
     "rpy_from_matrix",
 ]

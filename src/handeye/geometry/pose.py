@@ -28,6 +28,12 @@ ORTHONORMAL_TOL = 1e-4
 """Largest accepted deviation |R^T R - I| (max element): rotations printed with 4+ decimals pass
 (and are re-orthonormalised); scaled or sheared matrices fail."""
 
+COMPOSED_DRIFT_TOL = 1e-12
+"""A product of poses is re-orthonormalised once its |R^T R - I| exceeds this (round-off drift
+of chained products; below it the product is kept as computed)."""
+
+_EYE3 = readonly(np.eye(3))
+
 HOMOGENEOUS_ROW_TOL = 1e-9
 """Largest accepted deviation of a 4x4 matrix's last row from (0, 0, 0, 1)."""
 
@@ -156,17 +162,34 @@ class Pose:
         return quat_xyzw_from_matrix(self.rotation)
 
     # ---- algebra ------------------------------------------------------------------------
+    @classmethod
+    def _composed(cls, rotation: Mat3, translation: Vec3) -> Pose:
+        """A pose computed from valid poses (fresh arrays): no input checks, only the drift.
+
+        Products and inverses dominate the cost of chains over many frames; the full checks
+        of the constructor (shape, finiteness, orthonormality, det, an SVD) are for input.
+        """
+        if float(np.max(np.abs(rotation.T @ rotation - _EYE3))) > COMPOSED_DRIFT_TOL:
+            u, _, vt = np.linalg.svd(rotation)
+            rotation = u @ vt
+        pose = object.__new__(cls)
+        rotation.flags.writeable = False
+        translation.flags.writeable = False
+        object.__setattr__(pose, "rotation", rotation)
+        object.__setattr__(pose, "translation", translation)
+        return pose
+
     def __matmul__(self, other: Pose) -> Pose:
         if not isinstance(other, Pose):
             return NotImplemented
-        return Pose(
+        return Pose._composed(
             self.rotation @ other.rotation, self.rotation @ other.translation + self.translation
         )
 
     def inverse(self) -> Pose:
         """Return b_T_a for a pose a_T_b."""
-        rt = self.rotation.T
-        return Pose(rt, -rt @ self.translation)
+        rt = np.ascontiguousarray(self.rotation.T)
+        return Pose._composed(rt, -rt @ self.translation)
 
     def apply(self, points: Points3) -> Points3:
         """Map points from frame b to frame a: (N, 3) -> (N, 3), or (3,) -> (3,)."""

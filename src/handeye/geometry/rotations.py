@@ -35,53 +35,80 @@ GIMBAL_LOCK_TOL = 1e-9
 """`cos(pitch)` below this is gimbal lock for `rpy_from_matrix` (yaw is then set to 0)."""
 
 
-def quat_xyzw_from_matrix(rotation: Mat3) -> FloatArray:
-    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (Markley's method).
+def quats_xyzw_from_matrices(rotations: FloatArray) -> FloatArray:
+    """Unit quaternions (x, y, z, w), w >= 0, of rotation matrices, (..., 3, 3) -> (..., 4).
 
-    The component of largest magnitude is computed from the diagonal, the others from the
-    off-diagonal sums and differences, so no branch divides by a small number.
+    Markley's method: per matrix, the component of largest magnitude comes from the diagonal
+    and the others from the off-diagonal sums and differences, so no branch divides by a small
+    number (a slightly non-orthonormal input gives the quaternion of a nearby rotation).
     """
-    r = np.asarray(rotation, dtype=np.float64)
-    trace = r[0, 0] + r[1, 1] + r[2, 2]
-    k = int(np.argmax([r[0, 0], r[1, 1], r[2, 2], trace]))
-    q = np.empty(4)
-    if k == 3:
-        q[3] = 1.0 + trace
-        q[0] = r[2, 1] - r[1, 2]
-        q[1] = r[0, 2] - r[2, 0]
-        q[2] = r[1, 0] - r[0, 1]
-    else:
-        i, j, m = k, (k + 1) % 3, (k + 2) % 3
-        q[i] = 1.0 - trace + 2.0 * r[i, i]
-        q[j] = r[j, i] + r[i, j]
-        q[m] = r[m, i] + r[i, m]
-        q[3] = r[m, j] - r[j, m]
-    q /= np.linalg.norm(q)
-    return -q if q[3] < 0 else q
+    r = np.asarray(rotations, dtype=np.float64)
+    shape = r.shape[:-2]
+    r = r.reshape(-1, 3, 3)
+    n = len(r)
+    diag = np.stack([r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1)
+    trace = diag.sum(axis=1)
+    k = np.argmax(np.column_stack([diag, trace]), axis=1)
+    q = np.empty((n, 4))
+    w_big = k == 3
+    q[w_big, 0] = r[w_big, 2, 1] - r[w_big, 1, 2]
+    q[w_big, 1] = r[w_big, 0, 2] - r[w_big, 2, 0]
+    q[w_big, 2] = r[w_big, 1, 0] - r[w_big, 0, 1]
+    q[w_big, 3] = 1.0 + trace[w_big]
+    rows = np.flatnonzero(~w_big)
+    i = k[rows]
+    j, m = (i + 1) % 3, (i + 2) % 3
+    q[rows, i] = 1.0 - trace[rows] + 2.0 * r[rows, i, i]
+    q[rows, j] = r[rows, j, i] + r[rows, i, j]
+    q[rows, m] = r[rows, m, i] + r[rows, i, m]
+    q[rows, 3] = r[rows, m, j] - r[rows, j, m]
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q[q[:, 3] < 0] *= -1.0
+    return q.reshape(*shape, 4)
+
+
+def matrices_from_quats_xyzw(quats_xyzw: FloatArray) -> FloatArray:
+    """Rotation matrices of quaternions (x, y, z, w) (normalised here), (..., 4) -> (..., 3, 3)."""
+    q = np.asarray(quats_xyzw, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty((*q.shape[:-1], 3, 3))
+    out[..., 0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[..., 0, 1] = 2.0 * (x * y - z * w)
+    out[..., 0, 2] = 2.0 * (x * z + y * w)
+    out[..., 1, 0] = 2.0 * (x * y + z * w)
+    out[..., 1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[..., 1, 2] = 2.0 * (y * z - x * w)
+    out[..., 2, 0] = 2.0 * (x * z - y * w)
+    out[..., 2, 1] = 2.0 * (y * z + x * w)
+    out[..., 2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return out
+
+
+def rotvecs_from_matrices(rotations: FloatArray) -> FloatArray:
+    """Rotation vectors (axis times angle, radians, angle <= pi), (..., 3, 3) -> (..., 3)."""
+    q = quats_xyzw_from_matrices(rotations)
+    half_sin = np.linalg.norm(q[..., :3], axis=-1)
+    angle = 2.0 * np.arctan2(half_sin, q[..., 3])
+    small = angle <= SMALL_ROTATION_RAD
+    series = 2.0 + angle**2 / 12.0 + 7.0 * angle**4 / 2880.0
+    scale = np.where(small, series, angle / np.where(small, 1.0, half_sin))
+    return np.asarray(scale[..., None] * q[..., :3], dtype=np.float64)
+
+
+def quat_xyzw_from_matrix(rotation: Mat3) -> FloatArray:
+    """Unit quaternion (x, y, z, w), w >= 0, of one rotation matrix (`quats_xyzw_from_matrices`)."""
+    return np.asarray(quats_xyzw_from_matrices(np.asarray(rotation)[None])[0], dtype=np.float64)
 
 
 def matrix_from_quat_xyzw(quat_xyzw: Sequence[float] | FloatArray) -> Mat3:
     """Rotation matrix of a quaternion (x, y, z, w) (normalised here; must be non-zero)."""
-    x, y, z, w = np.asarray(quat_xyzw, dtype=np.float64) / np.linalg.norm(quat_xyzw)
-    return np.array(
-        [
-            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
-            [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
-            [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
-        ]
-    )
+    return matrices_from_quats_xyzw(np.asarray(quat_xyzw, dtype=np.float64))
 
 
 def rotvec_from_matrix(rotation: Mat3) -> Vec3:
     """Rotation vector (axis times angle, radians, |angle| <= pi) of a rotation matrix."""
-    q = quat_xyzw_from_matrix(rotation)
-    half_sin = float(np.linalg.norm(q[:3]))
-    angle = 2.0 * float(np.arctan2(half_sin, q[3]))
-    if angle <= SMALL_ROTATION_RAD:
-        scale = 2.0 + angle**2 / 12.0 + 7.0 * angle**4 / 2880.0
-    else:
-        scale = angle / half_sin
-    return np.asarray(scale * q[:3], dtype=np.float64)
+    return np.asarray(rotvecs_from_matrices(np.asarray(rotation)[None])[0], dtype=np.float64)
 
 
 def matrix_from_rotvec(rotvec: Sequence[float] | FloatArray) -> Mat3:
@@ -213,6 +240,7 @@ __all__ = [
     "OV_POLE_TOL",
     "SMALL_ROTATION_RAD",
     "chordal_mean",
+    "matrices_from_quats_xyzw",
     "matrix_from_orientation_vector",
     "matrix_from_quat_xyzw",
     "matrix_from_rotvec",
@@ -220,6 +248,8 @@ __all__ = [
     "orientation_vector_from_matrix",
     "project_to_rotation",
     "quat_xyzw_from_matrix",
+    "quats_xyzw_from_matrices",
     "rotvec_from_matrix",
+    "rotvecs_from_matrices",
     "rpy_from_matrix",
 ]

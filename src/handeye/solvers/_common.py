@@ -38,6 +38,11 @@ CT_WARN_THRESHOLD = 100.0
 """Translation condition number above which a solve carries a conditioning warning."""
 
 
+def _axis_text(axis: FloatArray) -> str:
+    """A unit axis as "+0.00, -0.71, +0.71" (round-off below 0.005 prints as +0.00, not -0.00)."""
+    return ", ".join(f"{round(float(v), 2) + 0.0:+.2f}" for v in axis)
+
+
 def opencv_rt(poses: Sequence[Pose]) -> tuple[list[Mat3], list[FloatArray]]:
     """Split poses into the rotation and (3, 1) translation lists OpenCV's solvers take."""
     rotations = [np.array(p.rotation) for p in poses]
@@ -160,7 +165,7 @@ def check_motion(setup: Setup, chain: Sequence[Pose]) -> MotionStats:
             msg, rotation_spread_rad=stats.max_angle_rad, n_pairs=stats.n_pairs
         )
     if stats.axis_spread_rad < MIN_AXIS_SPREAD_RAD:
-        ax = ", ".join(f"{v:+.2f}" for v in stats.principal_axis)
+        ax = _axis_text(stats.principal_axis)
         msg = (
             f"expected relative rotation axes spread >= {MIN_AXIS_SPREAD_RAD:.3f} rad, got "
             f"{stats.axis_spread_rad:.3g} rad over {stats.n_pairs} pairs (all rotations about one "
@@ -176,7 +181,7 @@ def check_motion(setup: Setup, chain: Sequence[Pose]) -> MotionStats:
 def conditioning_warnings(stats: MotionStats) -> tuple[str, ...]:
     """Warnings for a motion set that is solvable but poorly conditioned."""
     if stats.translation_condition_number > CT_WARN_THRESHOLD:
-        ax = ", ".join(f"{v:+.2f}" for v in stats.principal_axis)
+        ax = _axis_text(stats.principal_axis)
         return (
             f"translation condition number is {stats.translation_condition_number:.1f} "
             f"(> {CT_WARN_THRESHOLD:.0f}): rotation axes cluster along [{ax}]; the mount "

@@ -21,11 +21,10 @@ from __future__ import annotations
 from collections.abc import Sequence, Sized
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from handeye._types import FloatArray, Mat3
 from handeye.errors import InvalidInputError, NotEnoughFramesError
-from handeye.geometry import Pose, chordal_mean
+from handeye.geometry import Pose, chordal_mean, rotvecs_from_matrices
 from handeye.setup import Setup
 
 MIN_FRAMES = 3
@@ -141,7 +140,7 @@ def relative_axis_angles(rotations: Sequence[Mat3]) -> tuple[FloatArray, FloatAr
     if len(first) == 0:
         return np.zeros((0, 3)), np.zeros(0)
     relative = np.einsum("pji,pjk->pik", stack[first], stack[second])
-    rotvecs = np.asarray(Rotation.from_matrix(relative).as_rotvec(), dtype=np.float64)
+    rotvecs = rotvecs_from_matrices(relative)
     angles = np.linalg.norm(rotvecs, axis=1)
     axes = np.tile(np.array([0.0, 0.0, 1.0]), (len(angles), 1))
     moving = angles > ZERO_ROTATION_RAD

@@ -43,7 +43,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from handeye._types import FloatArray
 from handeye.solvers.bundle._lm import (
@@ -65,7 +65,7 @@ EXACT_REDUNDANCY_SHARE = 0.05
 MAX_LOG_STEP = math.log(100.0)
 """Largest change of a variance in one update (factor 100)."""
 
-CHI2_3_MEDIAN_RATIO = float(stats.chi2.median(3) / 3.0)
+CHI2_3_MEDIAN_RATIO = float(special.chdtri(3, 0.5) / 3.0)
 """Median of chi-square(3) / 3 (robust starting scales)."""
 
 ROBUST_FRAME_C2 = 9.0
@@ -78,7 +78,7 @@ def huber_consistency(k: float) -> float:
         return 1.0
     tail = math.exp(-0.5 * k * k)
     inner = 2.0 - (k * k + 2.0) * tail
-    outer = k * (k * tail + math.sqrt(2.0 * math.pi) * float(stats.norm.sf(k)))
+    outer = k * (k * tail + math.sqrt(2.0 * math.pi) * float(special.ndtr(-k)))
     return 0.5 * (inner + outer)
 
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
+from scipy import special
 
 from handeye._types import FloatArray
 from handeye.geometry import Pose
@@ -108,6 +108,16 @@ class FrameTests:
     tested: BoolArray
     obs_covariance: FloatArray
     leverage: FloatArray
+
+
+def _chi2_logsf(x: FloatArray, dof: float | FloatArray) -> FloatArray:
+    """Log P(chi2_dof > x), elementwise (-inf where it underflows, as `scipy.stats` gives).
+
+    `scipy.special` rather than `scipy.stats`: the same function (`chdtrc`), without the
+    0.4 s that importing `scipy.stats` adds to every command.
+    """
+    with np.errstate(divide="ignore"):
+        return np.asarray(np.log(special.chdtrc(dof, x)), dtype=np.float64)
 
 
 def free_corrections(
@@ -201,11 +211,11 @@ def frame_tests(
     prop = 0.5 * (prop + np.transpose(prop, (0, 2, 1)))
     sigma_d = np.asarray(weights.robot_sigma, dtype=np.float64)
     m2 = np.where(tested, residual_mahalanobis_sq(delta_free, v_inv, prop, sigma_d), 0.0)
-    log_p_robot = np.asarray(stats.chi2.logsf(m2, 6), dtype=np.float64)
+    log_p_robot = _chi2_logsf(m2, 6)
     dof = np.maximum(2 * counts - 6, 1)
     kappa = huber_consistency(weights.huber_k)
     t_pix = ssr / (kappa * weights.pixel_sigma_px**2)
-    log_p_pix = np.where(counts >= MIN_CORNERS_TESTED, stats.chi2.logsf(t_pix, dof), 0.0).astype(
+    log_p_pix = np.where(counts >= MIN_CORNERS_TESTED, _chi2_logsf(t_pix, dof), 0.0).astype(
         np.float64
     )
     return FrameTests(
@@ -263,7 +273,7 @@ ROBUST_SIGMA_BOUNDS = (1e-9, 1.0)
 ROBUST_BISECTIONS = 18
 """Bisection steps of the robust sigma in log space (relative precision ~1e-4)."""
 
-CHI2_3_MEDIAN = float(stats.chi2.median(3))
+CHI2_3_MEDIAN = float(special.chdtri(3, 0.5))
 """Median of chi-square(3)."""
 
 

@@ -9,9 +9,9 @@ Conventions:
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from handeye._types import FloatArray
+from handeye.geometry import rotvecs_from_matrices
 
 SMALL_ANGLE_RAD = 1e-7
 """Below this angle the SO(3) series expansions are used."""
@@ -62,7 +62,7 @@ def so3_log(rotation: FloatArray) -> FloatArray:
     """Rotation vectors of rotation matrices, (..., 3, 3) -> (..., 3)."""
     r = np.asarray(rotation, dtype=np.float64)
     flat = r.reshape(-1, 3, 3)
-    out = Rotation.from_matrix(np.array(flat)).as_rotvec()
+    out = rotvecs_from_matrices(flat)
     return np.asarray(out.reshape(*r.shape[:-2], 3), dtype=np.float64)
 
 
