@@ -259,7 +259,7 @@ def commands_section(repeat: int, work: Path) -> list[str]:
     lines = [
         "### Every command on Tabb DS1 (whole process, start-up included)",
         "",
-        f"88 images 1280x1024 (`{TABB.name}`), eye-in-hand, 2 detection threads / fold processes "
+        f"88 images 640x480 (`{TABB.name}`), eye-in-hand, 2 detection threads / fold processes "
         f"(`--workers 2`, the default); median of {repeat} runs (1 for evaluate and report DIR).",
         "",
         "| command | seconds | goal |",

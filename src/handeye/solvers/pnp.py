@@ -247,6 +247,15 @@ class PnPResolution:
     ambiguous: tuple[int, ...]
 
 
+SEED_MAX_FRAMES = 40
+"""Most frames (evenly spread) the mount that picks PnP branches and board flips is solved on.
+
+The mount only has to be good enough to tell a branch or a half turn (degrees, centimetres)
+from the right one; 40 frames give that, and the closed form's cost grows with the square of
+the frames (0.05 s per solve at 88 frames, 0.01 s at 40).
+"""
+
+
 def _deviation(pose: Pose, reference: Pose) -> float:
     return pose.rotation_angle_to(reference) + BRANCH_TRANS_WEIGHT_RAD_PER_M * (
         pose.translation_distance_to(reference)
@@ -256,7 +265,7 @@ def _deviation(pose: Pose, reference: Pose) -> float:
 def _solve_mount(
     chain: Sequence[Pose], camera_T_target: Sequence[Pose], frames: Sequence[int], method: Method
 ) -> Pose:
-    seed = [frames[k] for k in spread_indices(len(frames))]  # a seed: START_MAX_FRAMES suffice
+    seed = [frames[k] for k in spread_indices(len(frames), SEED_MAX_FRAMES)]
     mount, _ = solve_chain([chain[i] for i in seed], [camera_T_target[i] for i in seed], method)
     return mount
 
@@ -274,8 +283,7 @@ def resolve_pnp(
     than 3 are unambiguous), forms the consensus target pose, and re-picks every frame's branch
     by minimum deviation from it. Later rounds re-solve on all frames with the current choices;
     at least RESOLVE_ROUNDS rounds, more (up to RESOLVE_MAX_ROUNDS) while a choice changes.
-    Each closed-form solve uses at most `START_MAX_FRAMES` of those frames, evenly spread (its
-    cost grows with the square of the frames).
+    Each closed-form solve uses at most `SEED_MAX_FRAMES` of those frames, evenly spread.
 
     Args:
         setup: Eye-in-hand or eye-to-hand.
@@ -472,6 +480,7 @@ __all__ = [
     "AMBIGUITY_FLOOR_PX",
     "AMBIGUITY_RATIO",
     "BRANCH_TRANS_WEIGHT_RAD_PER_M",
+    "SEED_MAX_FRAMES",
     "FlipResolution",
     "FlippableTarget",
     "FrameRejection",

@@ -30,7 +30,6 @@ from enum import Enum
 from typing import Any
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from handeye._arrays import readonly
 from handeye._types import FloatArray, Mat6, Vec3
@@ -154,6 +153,8 @@ def _least_squares(
     Raises:
         SolverError: If scipy fails.
     """
+    from scipy.optimize import least_squares  # 0.2 s to import; only this solver uses it
+
     zeros = np.zeros((data.n_frames, 6))
 
     def at(x: FloatArray) -> ModelState:
