@@ -43,7 +43,6 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import special
 
 from handeye._types import FloatArray
 from handeye.solvers.bundle._lm import (
@@ -65,7 +64,11 @@ EXACT_REDUNDANCY_SHARE = 0.05
 MAX_LOG_STEP = math.log(100.0)
 """Largest change of a variance in one update (factor 100)."""
 
-CHI2_3_MEDIAN_RATIO = float(special.chdtri(3, 0.5) / 3.0)
+CHI2_3_MEDIAN = 2.3659738843753377
+"""Median of chi-square(3) (`scipy.special.chdtri(3, 0.5)`, a test checks it; a constant here
+because `scipy.special` costs 0.2 s to import)."""
+
+CHI2_3_MEDIAN_RATIO = CHI2_3_MEDIAN / 3.0
 """Median of chi-square(3) / 3 (robust starting scales)."""
 
 ROBUST_FRAME_C2 = 9.0
@@ -78,7 +81,8 @@ def huber_consistency(k: float) -> float:
         return 1.0
     tail = math.exp(-0.5 * k * k)
     inner = 2.0 - (k * k + 2.0) * tail
-    outer = k * (k * tail + math.sqrt(2.0 * math.pi) * float(special.ndtr(-k)))
+    normal_sf = 0.5 * math.erfc(k / math.sqrt(2.0))  # P(N(0, 1) > k)
+    outer = k * (k * tail + math.sqrt(2.0 * math.pi) * normal_sf)
     return 0.5 * (inner + outer)
 
 
@@ -331,6 +335,7 @@ def iterate_variance_components(
 
 
 __all__ = [
+    "CHI2_3_MEDIAN",
     "CHI2_3_MEDIAN_RATIO",
     "EXACT_REDUNDANCY_SHARE",
     "VCE_TOL",

@@ -33,9 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import special
 
-from handeye._types import FloatArray
+from handeye._types import FloatArray, IntArray
 from handeye.geometry import Pose
 from handeye.solvers.bundle._lm import (
     NormalEquations,
@@ -50,7 +49,13 @@ from handeye.solvers.bundle._model import (
     corrections_from_poses,
     linearize,
 )
-from handeye.solvers.bundle._noise import NoiseFit, huber_consistency, linearize_fit, run_fit
+from handeye.solvers.bundle._noise import (
+    CHI2_3_MEDIAN,
+    NoiseFit,
+    huber_consistency,
+    linearize_fit,
+    run_fit,
+)
 from handeye.solvers.bundle._types import FrameReason
 from handeye.solvers.chain import MIN_FRAMES
 
@@ -110,14 +115,37 @@ class FrameTests:
     leverage: FloatArray
 
 
-def _chi2_logsf(x: FloatArray, dof: float | FloatArray) -> FloatArray:
-    """Log P(chi2_dof > x), elementwise (-inf where it underflows, as `scipy.stats` gives).
+def chi2_logsf_even(x: FloatArray, dof: int | IntArray) -> FloatArray:
+    """Chi-square tail `log P(chi2_dof > x)`, even `dof`: `-x/2 + log sum_{j<dof/2} (x/2)^j/j!`.
 
-    `scipy.special` rather than `scipy.stats`: the same function (`chdtrc`), without the
-    0.4 s that importing `scipy.stats` adds to every command.
+    The closed form of the even-dof chi-square tail, summed in log space, so it stays finite
+    far into the tail (where `scipy.stats.chi2.logsf` underflows to -inf and severe outliers
+    would tie); a test checks it against scipy where scipy is finite. Not `scipy.special`:
+    importing it costs every command 0.2 s, and the tests here only need even dof (6 for a
+    robot correction, 2 x corners - 6 for a frame's pixels).
+
+    Raises:
+        ValueError: If a dof is odd or below 2.
     """
-    with np.errstate(divide="ignore"):
-        return np.asarray(np.log(special.chdtrc(dof, x)), dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    dofs = np.asarray(dof, dtype=np.int64)
+    if np.any(dofs % 2) or np.any(dofs < 2):
+        msg = f"chi-square tail: expected even dof >= 2, got {np.unique(dofs).tolist()}"
+        raise ValueError(msg)
+    half_dof, shape = np.broadcast_to(dofs // 2, x.shape).reshape(-1), x.shape
+    half_x = np.maximum(x.reshape(-1), 0.0) / 2.0
+    if half_x.size == 0:
+        return np.zeros(shape)
+    j = np.arange(int(half_dof.max()))
+    log_fact = np.concatenate([[0.0], np.cumsum(np.log(np.arange(1, len(j))))])
+    with np.errstate(divide="ignore", invalid="ignore"):  # x = 0: log 0, and 0 * -inf unused
+        log_half = np.log(half_x)
+        powers = np.where(j[None, :] == 0, 0.0, j[None, :] * log_half[:, None])
+    terms = powers - log_fact[None, :]
+    terms = np.where(j[None, :] < half_dof[:, None], terms, -np.inf)
+    top = terms.max(axis=1)
+    log_sum = top + np.log(np.exp(terms - top[:, None]).sum(axis=1))
+    return np.asarray((log_sum - half_x).reshape(shape), dtype=np.float64)
 
 
 def free_corrections(
@@ -211,13 +239,13 @@ def frame_tests(
     prop = 0.5 * (prop + np.transpose(prop, (0, 2, 1)))
     sigma_d = np.asarray(weights.robot_sigma, dtype=np.float64)
     m2 = np.where(tested, residual_mahalanobis_sq(delta_free, v_inv, prop, sigma_d), 0.0)
-    log_p_robot = _chi2_logsf(m2, 6)
+    log_p_robot = chi2_logsf_even(m2, 6)
     dof = np.maximum(2 * counts - 6, 1)
     kappa = huber_consistency(weights.huber_k)
     t_pix = ssr / (kappa * weights.pixel_sigma_px**2)
-    log_p_pix = np.where(counts >= MIN_CORNERS_TESTED, _chi2_logsf(t_pix, dof), 0.0).astype(
-        np.float64
-    )
+    pix_tested = counts >= MIN_CORNERS_TESTED
+    log_p_pix = np.zeros(len(counts))
+    log_p_pix[pix_tested] = chi2_logsf_even(t_pix[pix_tested], dof[pix_tested])
     return FrameTests(
         correction=delta_free,
         mahalanobis_sq=m2,
@@ -273,7 +301,6 @@ ROBUST_SIGMA_BOUNDS = (1e-9, 1.0)
 ROBUST_BISECTIONS = 18
 """Bisection steps of the robust sigma in log space (relative precision ~1e-4)."""
 
-CHI2_3_MEDIAN = float(special.chdtri(3, 0.5))
 """Median of chi-square(3)."""
 
 
@@ -423,6 +450,7 @@ __all__ = [
     "MAX_REJECT_FRACTION",
     "OUTLIER_ALPHA",
     "FrameTests",
+    "chi2_logsf_even",
     "failing_frames",
     "fit_frame_tests",
     "frame_tests",
