@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +31,7 @@ from handeye.solvers import pnp_candidates, resolve_pnp, resolve_symmetric_flips
 from handeye.solvers.pnp import PnPCandidates
 from handeye.targets import Chessboard, Detection, Target
 from handeye.targets.cache import cached_success, detect_images_cached
+from handeye.targets.images import load_image
 from handeye.targets.layout import probe_chessboard_layout
 
 logger = logging.getLogger(__name__)
@@ -105,12 +107,27 @@ def _camera_for_size(
     return camera.rescaled(*size)
 
 
+def _shows_given_board(target: Chessboard, image: ImageSource) -> bool:
+    """Whether one image shows the board as given (a cheap detection; errors count as no)."""
+    try:
+        source = load_image(image) if isinstance(image, str | os.PathLike) else image
+        target.detect(np.asarray(source))
+    except HandEyeError:
+        return False
+    return True
+
+
 def check_board_layout(target: Chessboard, images: Sequence[ImageSource]) -> None:
     """Fail at once when the first images show another chessboard layout than the given one.
+
+    The first image is detected with the given layout first (milliseconds); only when that
+    fails are the first images probed for the layout they show (a quarter of a second).
 
     Raises:
         InputMistakeError: With a `pattern_size` finding naming the layout found.
     """
+    if images and _shows_given_board(target, images[0]):
+        return
     probe = probe_chessboard_layout(target, images)
     if not probe.mismatch or probe.found is None:
         return

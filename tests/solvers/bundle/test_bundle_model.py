@@ -65,6 +65,28 @@ def test_bundle_model_jacobians_match_finite_differences(setup: Setup) -> None:
         assert np.abs(lin.pose_jl[:, :, k] - num_pose).max() < 1e-6, f"pose local column {k}"
 
 
+def test_bundle_model_per_frame_products_with_unequal_corner_counts() -> None:
+    # Frames with different corner counts (partial views) take the padded path; equal counts
+    # take the reshape path. Both must equal one product per corner.
+    rng = np.random.default_rng(4)
+    scene = make_scene(SceneConfig(n_frames=5, camera=CAMERA), rng=rng)
+    from handeye.targets.base import Detection
+
+    partial = [
+        Detection(d.ids[:keep], d.pixels[:keep], d.object_points[:keep])
+        for d, keep in zip(scene.detections, (54, 20, 37, 54, 5), strict=True)
+    ]
+    for detections in (partial, list(scene.detections)):
+        data = bm.build_data(Setup.EYE_IN_HAND, scene.base_T_flange, detections, CAMERA)
+        a = rng.normal(size=(data.n_corners, 2, 7))
+        b = rng.normal(size=(data.n_corners, 2, 3))
+        m = rng.normal(size=(data.n_frames, 7, 4))
+        naive_gram = data.frame_sums(np.matmul(np.transpose(a, (0, 2, 1)), b))
+        np.testing.assert_allclose(data.frame_gram(a, b), naive_gram, rtol=1e-12, atol=1e-12)
+        naive_apply = a @ m[data.corner_frame]
+        np.testing.assert_allclose(data.frame_apply(a, m), naive_apply, rtol=1e-12, atol=1e-12)
+
+
 def test_bundle_model_so3_helpers_are_consistent() -> None:
     rng = np.random.default_rng(3)
     v = rng.normal(0.0, 1.0, (20, 3))

@@ -155,8 +155,8 @@ def normal_equations(
     jg2 = jg.reshape(-1, ng)
     U = jg_w.reshape(-1, ng).T @ jg2
     bg = jg_w.reshape(-1, ng).T @ lin.pix_res.reshape(-1)
-    W = data.frame_sums(np.matmul(np.transpose(jg_w, (0, 2, 1)), jl))
-    V = data.frame_sums(np.matmul(np.transpose(jl_w, (0, 2, 1)), jl))
+    W = data.frame_gram(jg_w, jl)
+    V = data.frame_gram(jl_w, jl)
     bl = data.frame_sums(np.einsum("cik,ci->ck", jl_w, lin.pix_res))
     if data.n_poses:
         info = weights.pose_info
@@ -194,8 +194,7 @@ def frame_reduced_blocks(
     ng = lin.pix_jg.shape[2]
     w = neq.pixel_weights / weights.pixel_sigma_px**2
     jg_w = lin.pix_jg * w[:, None, None]
-    u_c = np.matmul(np.transpose(jg_w, (0, 2, 1)), lin.pix_jg)
-    ui = data.frame_sums(u_c)
+    ui = data.frame_gram(jg_w, lin.pix_jg)
     bgi = data.frame_sums(np.einsum("cig,ci->cg", jg_w, lin.pix_res))
     if data.n_poses:
         info = weights.pose_info

@@ -89,12 +89,20 @@ class ModelData:
     camera: CameraModel
     _pixel_frames: IntArray = field(init=False, repr=False)
     _corner_starts: IntArray = field(init=False, repr=False)
+    _slot: tuple[IntArray, IntArray, int, bool] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         frames = np.asarray(np.unique(self.corner_frame), dtype=np.int64)
         object.__setattr__(self, "_pixel_frames", frames)
         starts = np.asarray(np.searchsorted(self.corner_frame, frames), dtype=np.int64)
         object.__setattr__(self, "_corner_starts", starts)
+        # Each corner's slot in a (pixel frame, corner) grid padded to the largest frame; a
+        # grid without padding (every frame with the same number of corners) is a reshape.
+        counts = np.diff(np.append(starts, len(self.corner_frame)))
+        row = np.repeat(np.arange(len(frames)), counts)
+        col = np.arange(len(self.corner_frame)) - np.repeat(starts, counts)
+        width = int(counts.max()) if len(counts) else 0
+        object.__setattr__(self, "_slot", (row, col, width, bool(np.all(counts == width))))
 
     @property
     def n_frames(self) -> int:
@@ -124,6 +132,40 @@ class ModelData:
     def corners_per_frame(self) -> IntArray:
         """Number of corners of every frame, (n,)."""
         return np.asarray(np.bincount(self.corner_frame, minlength=self.n_frames), dtype=np.int64)
+
+    def _grid(self, values: FloatArray) -> FloatArray:
+        """Per-corner values (Nc, r, k) as (pixel frames, width * r, k), zero-padded."""
+        row, col, width, uniform = self._slot
+        r, k = values.shape[1:]
+        if uniform:
+            return values.reshape(len(self._pixel_frames), width * r, k)
+        grid = np.zeros((len(self._pixel_frames), width, r, k))
+        grid[row, col] = values
+        return grid.reshape(len(self._pixel_frames), width * r, k)
+
+    def frame_gram(self, a: FloatArray, b: FloatArray) -> FloatArray:
+        """`sum_c a_c^T b_c` over each frame's corners, (n, ka, kb) (0 without corners).
+
+        `a` (Nc, r, ka), `b` (Nc, r, kb): one matrix product per frame instead of one per
+        corner (the corners are grouped by frame).
+        """
+        out = np.zeros((self.n_frames, a.shape[2], b.shape[2]))
+        if a.shape[0]:
+            out[self._pixel_frames] = np.matmul(
+                np.transpose(self._grid(a), (0, 2, 1)), self._grid(b)
+            )
+        return out
+
+    def frame_apply(self, a: FloatArray, per_frame: FloatArray) -> FloatArray:
+        """`a_c @ per_frame[frame of c]` for every corner, (Nc, r, k2); `per_frame` (n, k, k2)."""
+        if a.shape[0] == 0:
+            return np.zeros((0, a.shape[1], per_frame.shape[2]))
+        row, col, width, uniform = self._slot
+        r = a.shape[1]
+        product = np.matmul(self._grid(a), per_frame[self._pixel_frames])
+        product = product.reshape(len(self._pixel_frames), width, r, -1)
+        out = product.reshape(-1, r, product.shape[3]) if uniform else product[row, col]
+        return np.asarray(out, dtype=np.float64)
 
     def frame_sums(self, values: FloatArray) -> FloatArray:
         """Sum per-corner values (Nc, ...) over each frame's corners, (n, ...) (0 without)."""
@@ -405,14 +447,19 @@ def linearize(data: ModelData, state: ModelState, *, jacobian: bool = True) -> L
     if jacobian and jac is not None:
         du_dp = jac[:, :, 3:6]
         jc = np.empty((len(f), 2, 6))
-        jc[:, :, :3] = -du_dp @ hat(p)
+        # -du_dp @ hat(p), row by row: -(a^T hat(p)) = -(a x p) = p x a.
+        a0, a1, a2 = du_dp[:, :, 0], du_dp[:, :, 1], du_dp[:, :, 2]
+        p0, p1, p2 = p[:, 0:1], p[:, 1:2], p[:, 2:3]
+        jc[:, :, 0] = p1 * a2 - p2 * a1
+        jc[:, :, 1] = p2 * a0 - p0 * a2
+        jc[:, :, 2] = p0 * a1 - p1 * a0
         jc[:, :, 3:] = du_dp
         pix_jg = np.empty((len(f), 2, ng))
-        pix_jg[:, :, :6] = jc @ ch.t_x
-        pix_jg[:, :, 6:12] = jc @ ch.t_y[f]
+        pix_jg[:, :, :6] = (jc.reshape(-1, 6) @ ch.t_x).reshape(-1, 2, 6)
+        pix_jg[:, :, 6:12] = data.frame_apply(jc, ch.t_y)
         if state.intrinsics is not None:
             pix_jg[:, :, 12:] = jac[:, :, 6 : 6 + N_INTRINSICS]
-        pix_jl = jc @ ch.t_d[f]
+        pix_jl = data.frame_apply(jc, ch.t_d)
     # Pose observations.
     pf = data.pose_frame
     if len(pf) == 0:

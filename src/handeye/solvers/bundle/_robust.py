@@ -178,9 +178,7 @@ def free_corrections(
             break
         w = huber_weights(np.linalg.norm(lin.pix_res, axis=1), k)
         jl_w = lin.pix_jl * w[:, None, None]
-        v = np.add.reduceat(
-            np.matmul(np.transpose(jl_w, (0, 2, 1)), lin.pix_jl), data.corner_starts
-        )
+        v = data.frame_gram(jl_w, lin.pix_jl)[pix]
         b = np.add.reduceat(np.einsum("cik,ci->ck", jl_w, lin.pix_res), data.corner_starts)
         v = v + 1e-12 * np.trace(v, axis1=1, axis2=2)[:, None, None] * np.eye(6)
         step = -np.linalg.solve(v, b[..., None])[..., 0]
