@@ -167,8 +167,19 @@ def _process(argv: list[str], repeat: int = 1, before: Any = None) -> float:
     return float(np.median(times))
 
 
-def _peer_row(folder: Path) -> tuple[float, float, float, str]:
-    """Peer time on our detections, and its mount against ours with intrinsics refined."""
+TABB_PUBLISHED_FLANGE_T_CAMERA = np.array(
+    [
+        [0.997365, -0.0725279, 0.00171889, 8.98549e-3],
+        [0.072544, 0.997283, -0.0128158, 29.718e-3],
+        [-0.000784715, 0.0129068, 0.999916, -2.96242e-3],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
+)
+"""Tabb's published AA_RPI hand-to-camera transform for DS1 (SOURCE.md there; mm -> m)."""
+
+
+def _peer_row(folder: Path) -> tuple[float, float, str, str]:
+    """Peer time on our detections; its mount and ours (intrinsics refined) vs the published."""
     from handeye.calibration import CalibrationOptions, calibrate_dataset
     from handeye.solvers.bundle import BundleOptions
 
@@ -200,10 +211,14 @@ def _peer_row(folder: Path) -> tuple[float, float, float, str]:
     ours_s = time.perf_counter() - t0
     from handeye.geometry import Pose
 
+    published = Pose(TABB_PUBLISHED_FLANGE_T_CAMERA[:3, :3], TABB_PUBLISHED_FLANGE_T_CAMERA[:3, 3])
+
+    def off(mount: Pose) -> str:
+        deg = np.degrees(mount.rotation_angle_to(published))
+        return f"{1e3 * mount.translation_distance_to(published):.1f} mm / {deg:.2f} deg"
+
     theirs = Pose.from_matrix(result["mount"])
-    drot = np.degrees(theirs.rotation_angle_to(ours.mount))
-    dtrans = 1e3 * theirs.translation_distance_to(ours.mount)
-    return float(result["seconds"]), ours_s, float(dtrans), f"{drot:.3f}"
+    return float(result["seconds"]), ours_s, off(theirs), off(ours.mount)
 
 
 def commands_section(repeat: int, work: Path) -> list[str]:
@@ -273,14 +288,16 @@ def commands_section(repeat: int, work: Path) -> list[str]:
         "adjustment with its robot-model cross-validation, and every diagnostic.",
     ]
     if peer.available():
-        peer_s, ours_s, dtrans, drot = _peer_row(folder)
+        peer_s, ours_s, peer_off, ours_off = _peer_row(folder)
         lines += [
             "",
             f"Peer `vision-calibration` {peer.version()} (`run_single_cam_handeye`, intrinsics "
             f"always calibrated, per-view robot corrections) on the same detections: "
             f"{peer_s:.2f} s for its call alone; handeye's bundle with `--refine-intrinsics` "
-            f"on the same set, in process, detections cached: {ours_s:.2f} s. The two mounts "
-            f"differ by {dtrans:.2f} mm / {drot} deg.",
+            f"on the same set, in process, detections cached: {ours_s:.2f} s. Mount against "
+            f"Tabb's published AA_RPI solution: peer {peer_off}, handeye {ours_off} (Tabb's "
+            "stations differ by small rotations, so the published mount is itself uncertain by "
+            "centimetres along y; see the estimator docs).",
         ]
     else:
         lines += ["", "Peer `vision-calibration` not installed: no peer row."]

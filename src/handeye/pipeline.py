@@ -156,6 +156,7 @@ class _Found:
     reasons: Mapping[int, str]
     sizes: Mapping[int, tuple[int, int]]
     warnings: tuple[str, ...] = ()
+    candidates: Mapping[int, PnPCandidates] = dataclasses.field(default_factory=dict)
 
     def dropping(self, rejected: Mapping[int, str], *, warnings: Sequence[str] = ()) -> _Found:
         """Without the frames in `rejected` (their reasons recorded), plus `warnings`."""
@@ -164,6 +165,7 @@ class _Found:
             reasons={**self.reasons, **rejected},
             sizes=self.sizes,
             warnings=(*self.warnings, *warnings),
+            candidates={i: c for i, c in self.candidates.items() if i not in rejected},
         )
 
 
@@ -316,7 +318,10 @@ def _renumbered(
         for local in flips.flipped_indices
     ]
     rejected = {order[r.index]: r.reason for r in flips.rejected}
-    return dataclasses.replace(found, detections=renumbered).dropping(rejected, warnings=notes)
+    candidates = {order[local]: c for local, c in enumerate(flips.candidates)}
+    return dataclasses.replace(found, detections=renumbered, candidates=candidates).dropping(
+        rejected, warnings=notes
+    )
 
 
 def _target_poses(
@@ -328,6 +333,10 @@ def _target_poses(
     candidates: dict[int, PnPCandidates] = {}
     failed: dict[int, str] = {}
     for i in sorted(found.detections):
+        known = found.candidates.get(i)  # computed while resolving a symmetric board
+        if known is not None:
+            candidates[i] = known
+            continue
         try:
             candidates[i] = pnp_candidates(camera, found.detections[i])
         except HandEyeError as err:

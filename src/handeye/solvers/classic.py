@@ -22,7 +22,9 @@ Conventions:
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import cv2
@@ -259,12 +261,23 @@ def solve_all(
     stats = check_motion(setup, chain)
     results: dict[Method, HandEyeResult] = {}
     errors: dict[Method, str] = {}
-    for method in parsed:
+
+    def solve(method: Method) -> HandEyeResult | str:
         try:
-            results[method] = _solve_checked(setup, chain, camera_T_target, method, stats)
+            return _solve_checked(setup, chain, camera_T_target, method, stats)
         except HandEyeError as err:
-            errors[method] = str(err)
-            logger.warning("%s failed: %s", method.value, err)
+            return str(err)
+
+    # OpenCV releases the GIL, so the methods run side by side on the cores (each is
+    # independent: the results do not depend on the threads).
+    with ThreadPoolExecutor(max_workers=max(1, min(len(parsed), os.cpu_count() or 1))) as pool:
+        solved = list(pool.map(solve, parsed))
+    for method, outcome in zip(parsed, solved, strict=True):
+        if isinstance(outcome, str):
+            errors[method] = outcome
+            logger.warning("%s failed: %s", method.value, outcome)
+        else:
+            results[method] = outcome
     viewing_distance_m = float(np.median([np.linalg.norm(c.translation) for c in camera_T_target]))
     reasons = _consensus_reasons(results, viewing_distance_m)
     outcomes = []

@@ -362,11 +362,14 @@ class FlipResolution:
             input detection; leave them out downstream).
         flipped_indices: Frames whose detection was renumbered.
         rejected: Frames consistent with neither numbering.
+        candidates: The PnP candidates of each returned detection (computed on the way; empty
+            when nothing was resolved), for the caller's own PnP step.
     """
 
     detections: tuple[Detection, ...]
     flipped_indices: tuple[int, ...]
     rejected: tuple[FrameRejection, ...] = ()
+    candidates: tuple[PnPCandidates, ...] = ()
 
     @property
     def rejected_indices(self) -> tuple[int, ...]:
@@ -435,10 +438,11 @@ def resolve_symmetric_flips(
     require_frames(n, what="frames to resolve symmetric flips")
     chain = chain_poses(setup, base_T_flange)
     flipped_dets = [target.flip_detection(d) for d in detections]
-    options = [
-        (pnp_candidates(camera, d).best, pnp_candidates(camera, f).best)
+    both = [
+        (pnp_candidates(camera, d), pnp_candidates(camera, f))
         for d, f in zip(detections, flipped_dets, strict=True)
     ]
+    options = [(given.best, flipped.best) for given, flipped in both]
     flip = [False] * n
     frames = _seed_frames(chain, [o[0] for o in options])
     if len(frames) < MIN_FRAMES:
@@ -473,6 +477,7 @@ def resolve_symmetric_flips(
         detections=tuple(flipped_dets[i] if i in flipped else detections[i] for i in range(n)),
         flipped_indices=flipped,
         rejected=tuple(FrameRejection(index=i, reason=r) for i, r in sorted(rejected.items())),
+        candidates=tuple(both[i][int(i in flipped)] for i in range(n)),
     )
 
 
