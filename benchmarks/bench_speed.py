@@ -167,7 +167,7 @@ def _process(argv: list[str], repeat: int = 1, before: Any = None) -> float:
     return float(np.median(times))
 
 
-TABB_PUBLISHED_FLANGE_T_CAMERA = np.array(
+TABB_PUBLISHED_CAMERA_T_FLANGE = np.array(
     [
         [0.997365, -0.0725279, 0.00171889, 8.98549e-3],
         [0.072544, 0.997283, -0.0128158, 29.718e-3],
@@ -175,7 +175,9 @@ TABB_PUBLISHED_FLANGE_T_CAMERA = np.array(
         [0.0, 0.0, 0.0, 1.0],
     ]
 )
-"""Tabb's published AA_RPI hand-to-camera transform for DS1 (SOURCE.md there; mm -> m)."""
+"""Tabb's published AA_RPI "hand to camera" Z for DS1 (SOURCE.md there; mm -> m): it maps flange
+points into the camera, so it is `camera_T_flange`, the inverse of our mount (as in
+docs/estimator.md)."""
 
 
 def _peer_row(folder: Path) -> tuple[float, float, str, str]:
@@ -211,14 +213,19 @@ def _peer_row(folder: Path) -> tuple[float, float, str, str]:
     ours_s = time.perf_counter() - t0
     from handeye.geometry import Pose
 
-    published = Pose(TABB_PUBLISHED_FLANGE_T_CAMERA[:3, :3], TABB_PUBLISHED_FLANGE_T_CAMERA[:3, 3])
+    published = Pose.from_matrix(TABB_PUBLISHED_CAMERA_T_FLANGE).inverse()
 
     def off(mount: Pose) -> str:
         deg = np.degrees(mount.rotation_angle_to(published))
         return f"{1e3 * mount.translation_distance_to(published):.1f} mm / {deg:.2f} deg"
 
     theirs = Pose.from_matrix(result["mount"])
-    return float(result["seconds"]), ours_s, off(theirs), off(ours.mount)
+    default = calibrate_dataset(dataset)
+    ours_text = (
+        f"{off(ours.mount)} (principal point moved to {ours.camera.cx:.0f}, "
+        f"{ours.camera.cy:.0f} px), handeye's default {off(default.mount)}"
+    )
+    return float(result["seconds"]), ours_s, off(theirs), ours_text
 
 
 def commands_section(repeat: int, work: Path) -> list[str]:
@@ -241,13 +248,35 @@ def commands_section(repeat: int, work: Path) -> list[str]:
     row("`handeye --help`", _process([HANDEYE, "--help"], repeat), "<= 0.5 s")
     imp = [HANDEYE, "import", "tabb", str(TABB), str(folder)]
     row("`handeye import tabb SRC DIR`", _process(imp, repeat, clean_import))
-    first = _process([HANDEYE, "solve", str(folder)], repeat, drop_cache)
+    plain_argv = [PYTHON, str(ROOT / "benchmarks" / "plain_opencv_pipeline.py"), str(folder)]
+    # The first solve and the plain pipeline alternate, so that both see the same machine load;
+    # the ratio is the median of the pairs.
+    pairs = [
+        (
+            _process([HANDEYE, "solve", str(folder)], 1, drop_cache),
+            _process(plain_argv, 1),
+        )
+        for _ in range(max(5, repeat))
+    ]
+    first = float(np.median([a for a, _ in pairs]))
+    plain = float(np.median([b for _, b in pairs]))
+    ratio = float(np.median([a / b for a, b in pairs]))
     row("`handeye solve DIR` (first: detects 88 images)", first, "<= 2x plain OpenCV")
     row(
         "`handeye solve DIR --out result.json` (detections cached)",
         _process([HANDEYE, "solve", str(folder), "--out", str(result)], repeat),
     )
     row("`handeye diagnose DIR`", _process([HANDEYE, "diagnose", str(folder)], repeat))
+    images = sorted(str(p) for p in TABB.glob("image*.png"))
+    intrinsics = [HANDEYE, "intrinsics", "--target", "chessboard:8x6:0.0285", *images]
+    row(
+        "`handeye intrinsics --target chessboard:8x6:0.0285 IMAGES` (88 images)",
+        _process(intrinsics, repeat),
+    )
+    row(
+        "`handeye verify result.json DIR` (5 folds on its own set)",
+        _process([HANDEYE, "verify", str(result), str(folder)]),
+    )
     row(
         "`handeye evaluate DIR` (5 folds x 10 candidates)",
         _process([HANDEYE, "evaluate", str(folder)]),
@@ -265,8 +294,6 @@ def commands_section(repeat: int, work: Path) -> list[str]:
     for fmt in ("json", "urdf", "ros-static-tf", "viam-frame"):
         seconds = _process([HANDEYE, "export", str(result), "--format", fmt], repeat)
         row(f"`handeye export result.json --format {fmt}`", seconds, "<= 0.5 s")
-    plain_argv = [PYTHON, str(ROOT / "benchmarks" / "plain_opencv_pipeline.py"), str(folder)]
-    plain = _process(plain_argv, repeat)
     row("plain OpenCV pipeline (own process: detect, calibrateCamera, PnP, PARK)", plain)
     stages = json.loads(
         subprocess.run(plain_argv, capture_output=True, text=True, check=True).stdout
@@ -283,7 +310,9 @@ def commands_section(repeat: int, work: Path) -> list[str]:
         "",
         f"Plain pipeline stages: detect {stages['detect']:.2f} s (one thread), calibrateCamera "
         f"{stages['calibrate_camera']:.2f} s, PnP + calibrateHandEye {stages['hand_eye']:.2f} s. "
-        f"`handeye solve` (first run) / plain = {first / plain:.2f}x; it also calibrates the "
+        f"`handeye solve` (first run) / plain = {ratio:.2f}x (median of {len(pairs)} alternating "
+        f"pairs, each {min(a / b for a, b in pairs):.2f}-{max(a / b for a, b in pairs):.2f}x); "
+        "it also calibrates the "
         "intrinsics, resolves PnP branches, runs the doctor, seven closed forms, the bundle "
         "adjustment with its robot-model cross-validation, and every diagnostic.",
     ]
@@ -295,9 +324,10 @@ def commands_section(repeat: int, work: Path) -> list[str]:
             f"always calibrated, per-view robot corrections) on the same detections: "
             f"{peer_s:.2f} s for its call alone; handeye's bundle with `--refine-intrinsics` "
             f"on the same set, in process, detections cached: {ours_s:.2f} s. Mount against "
-            f"Tabb's published AA_RPI solution: peer {peer_off}, handeye {ours_off} (Tabb's "
-            "stations differ by small rotations, so the published mount is itself uncertain by "
-            "centimetres along y; see the estimator docs).",
+            f"Tabb's published AA_RPI solution: peer {peer_off}; handeye with "
+            f"`--refine-intrinsics` {ours_off}. The stations differ by small rotations, so the "
+            "principal point trades against the mount's rotation: refining the intrinsics "
+            "predicts held-out corners better (`handeye evaluate`) with a mount degrees away.",
         ]
     else:
         lines += ["", "Peer `vision-calibration` not installed: no peer row."]
