@@ -86,6 +86,22 @@ def test_solve_tabb_bundle_lands_near_published_reference(tmp_path, capsys):
 
 
 @pytest.mark.slow
+def test_solve_tabb_refuses_intrinsics_the_robot_pulls_away(tmp_path, capsys):
+    # Tabb's stations differ by small rotations: refining the intrinsics through the robot chain
+    # moves cx by ~108 px (43 sigma of the image-only calibration) and the mount by ~6 deg while
+    # predicting held-out corners better. That is robot error, not the camera: refused.
+    data = import_set("tabb", shared_data("tabb_rwhec_ds1"), tmp_path / "tabb", capsys)
+    plain = run_json(capsys, ["-q", "solve", str(data), "--json"])
+    doc = run_json(capsys, ["-q", "solve", str(data), "--refine-intrinsics", "--json"])
+    np.testing.assert_allclose(doc["camera"]["K"], plain["camera"]["K"], atol=1e-9)
+    warning = next(w for w in doc["warnings"] if w.startswith("refine_intrinsics:"))
+    assert "pull cx" in warning
+    assert "robot error, not the camera" in warning
+    mount = Pose.from_matrix(doc["flange_T_camera"])
+    assert np.degrees(mount.rotation_angle_to(tabb_reference())) <= 1.0
+
+
+@pytest.mark.slow
 def test_solve_industrial_eye_to_hand_methods_agree(tmp_path, capsys):
     source = shared_data("industrial_calibration_charuco_eye_to_hand") / "cal_data.yaml"
     data = import_set("industrial-calibration", source, tmp_path / "ind", capsys)

@@ -21,7 +21,7 @@ from handeye.geometry import Pose
 from handeye.pipeline import FrameStatus, PreparedFrames
 from handeye.quality import MethodAgreement, compare_methods
 from handeye.solvers import MethodComparison, solve_all
-from handeye.solvers.bundle import BundleResult, solve_bundle
+from handeye.solvers.bundle import BundleOptions, BundleResult, solve_bundle
 from handeye.solvers.chain import spread_indices
 from handeye.solvers.refine import RefineSolver, refine_reprojection
 from handeye.solvers.results import HandEyeResult, Method, MethodFamily
@@ -150,6 +150,15 @@ def _hybrid(
     return hybrid, (True,) * prepared.n_used, prepared.status
 
 
+def _bundle_options(prepared: PreparedFrames, options: CalibrationOptions) -> BundleOptions:
+    """The bundle's options, with the image-only intrinsics' std when they were calibrated here."""
+    bundle = options.bundle
+    if not bundle.refine_intrinsics or prepared.intrinsics is None or bundle.intrinsics_std:
+        return bundle
+    std = prepared.intrinsics.std
+    return replace(bundle, intrinsics_std=(std.fx, std.fy, std.cx, std.cy))
+
+
 def _bundle(
     prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult
 ) -> tuple[BundleResult, tuple[bool, ...], tuple[FrameStatus, ...]]:
@@ -165,7 +174,7 @@ def _bundle(
         init_mount=start.mount,
         init_target=start.target_pose,
         camera_T_target=prepared.camera_T_target,
-        options=options.bundle,
+        options=_bundle_options(prepared, options),
     )
     rejected = {prepared.indices[f.index]: f.message for f in bundle.frames if not f.used}
     status = tuple(

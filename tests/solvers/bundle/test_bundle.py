@@ -375,6 +375,8 @@ def test_bundle_rejects_malformed_inputs() -> None:
         ("robot_trans_noise_m", float("nan"), "robot_trans_noise_m"),
         ("huber_k", 0.0, "huber_k"),
         ("cv_folds", 1, "cv_folds"),
+        ("intrinsics_std", (1.0, 1.0, 1.0), "intrinsics_std"),
+        ("intrinsics_std", (1.0, 1.0, -1.0, 1.0), "intrinsics_std"),
     ],
 )
 def test_bundle_options_validate(field: str, value: float, match: str) -> None:

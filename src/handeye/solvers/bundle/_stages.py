@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -86,6 +86,12 @@ INTRINSICS_MAX_REL_FOCAL_STD = 0.01
 
 INTRINSICS_MAX_REL_CENTRE_STD = 0.02
 """... and the principal point's std is at most this fraction of the image size."""
+
+INTRINSICS_MAX_SHIFT_SIGMA = 10.0
+"""Refined fx, fy, cx or cy further than this many standard deviations of the image-only
+calibration from it are refused: the images alone determine them that well, so what pulls
+them is the robot chain (kinematic error), not the camera. Image-only standard deviations are
+optimistic by a factor of 2-3, hence the wide margin (Tabb DS1: cx pulled by 108 px)."""
 
 MAX_REFINED_DISTORTION_TERMS = 5
 """Refinable distortion terms (k1, k2, p1, p2, k3)."""
@@ -331,6 +337,27 @@ def _undetermined_intrinsics(fit: NoiseFit, s_inv: FloatArray, start: FloatArray
     return ""
 
 
+_INTRINSIC_NAMES = ("fx", "fy", "cx", "cy")
+
+
+def _pulled_intrinsics(fit: NoiseFit, start: FloatArray, image_std: Sequence[float]) -> str:
+    """Why refined intrinsics disagree with the image-only calibration ("" when they agree)."""
+    if fit.state.intrinsics is None:
+        return ""
+    shift = np.asarray(fit.state.intrinsics[:4]) - np.asarray(start[:4])
+    std = np.maximum(np.asarray(image_std, dtype=np.float64), 1e-9)
+    z = np.abs(shift) / std
+    k = int(np.argmax(z))
+    if z[k] <= INTRINSICS_MAX_SHIFT_SIGMA:
+        return ""
+    name = _INTRINSIC_NAMES[k]
+    return (
+        f"the robot poses pull {name} from {start[k]:.1f} to {start[k] + shift[k]:.1f} px, "
+        f"{z[k]:.0f} standard deviations of the image-only calibration (expected <= "
+        f"{INTRINSICS_MAX_SHIFT_SIGMA:g}): robot error, not the camera"
+    )
+
+
 def try_intrinsics(fit: NoiseFit, options: BundleOptions) -> tuple[NoiseFit, str | None]:
     """Add the intrinsics to the fit when the views determine them.
 
@@ -369,15 +396,18 @@ def try_intrinsics(fit: NoiseFit, options: BundleOptions) -> tuple[NoiseFit, str
         _, _, neq = linearize_fit(latest)
         s_inv, _, _ = covariance_blocks(neq)
     except SolverError as err:
-        reason = str(err)
+        reason, pulled = str(err), ""
     else:
         reason = _undetermined_intrinsics(latest, s_inv, start)
-    if not reason:
+        pulled = (
+            ""
+            if reason or options.intrinsics_std is None
+            else (_pulled_intrinsics(latest, start, options.intrinsics_std))
+        )
+    if not reason and not pulled:
         return latest, None
-    msg = (
-        f"refine_intrinsics: the views do not determine the intrinsics ({reason}); "
-        f"intrinsics kept fixed"
-    )
+    why = f"the views do not determine the intrinsics ({reason})" if reason else pulled
+    msg = f"refine_intrinsics: {why}; intrinsics kept fixed"
     logger.warning(msg)
     kept = dataclasses.replace(
         latest, state=fit.state, levels=fit.levels, estimate=fit.estimate, info=fit.info
@@ -410,12 +440,20 @@ def _keep_given_intrinsics(progress: Progress) -> Progress:
     fixed_fit, fixed_selection = select_robot_model(
         fixed_fit, cv_folds=options.cv_folds, max_iterations=options.max_iterations
     )
+    # The chosen robot model can pull the intrinsics further than the tentative fit did
+    # (trusting the robot more moves its error into the camera): check them again.
+    start = intrinsics_vector(progress.fit.data.camera)
+    std = options.intrinsics_std
+    pulled = "" if std is None else _pulled_intrinsics(progress.fit, start, std)
     refined_score = selection_score(progress.fit, selection, cv_folds=options.cv_folds)
     fixed_score = selection_score(fixed_fit, fixed_selection, cv_folds=options.cv_folds)
-    if not refined_score**2 > (1.0 - SELECTION_MIN_GAIN) * fixed_score**2:
+    if not pulled and not refined_score**2 > (1.0 - SELECTION_MIN_GAIN) * fixed_score**2:
         return progress
     msg = (
-        f"refine_intrinsics: refined intrinsics do not predict held-out corners clearly "
+        f"refine_intrinsics: {pulled} (held-out corners {refined_score:.3f} px refined vs "
+        f"{fixed_score:.3f} px given); the given intrinsics are kept"
+        if pulled
+        else f"refine_intrinsics: refined intrinsics do not predict held-out corners clearly "
         f"better ({refined_score:.3f} px vs {fixed_score:.3f} px, expected a "
         f"{100 * SELECTION_MIN_GAIN:.0f} % lower MSE); the given intrinsics are kept"
     )

@@ -213,6 +213,9 @@ class BundleOptions:
         cv_folds: Folds of that cross-validation.
         refine_intrinsics: Also estimate fx, fy, cx, cy, k1, k2, p1, p2, k3 (when the views
             determine them).
+        intrinsics_std: Standard deviations of the given fx, fy, cx, cy (pixels) when they come
+            from an image-only calibration of the same views; refined values further from
+            them than `INTRINSICS_MAX_SHIFT_SIGMA` of these are refused. None: not checked.
         max_iterations: Levenberg-Marquardt iterations per fit.
         max_vce_iterations: Variance-component iterations per stage.
     """
@@ -227,6 +230,7 @@ class BundleOptions:
     select_robot_model: bool = True
     cv_folds: int = 5
     refine_intrinsics: bool = False
+    intrinsics_std: tuple[float, float, float, float] | None = None
     max_iterations: int = 100
     max_vce_iterations: int = 40
 
@@ -246,6 +250,15 @@ class BundleOptions:
             raise InvalidInputError(msg)
         if self.cv_folds < 2:
             msg = f"bundle options: expected cv_folds >= 2, got {self.cv_folds}"
+            raise InvalidInputError(msg)
+        std = self.intrinsics_std
+        if std is not None and (
+            len(std) != 4 or not all(math.isfinite(float(v)) and float(v) >= 0.0 for v in std)
+        ):
+            msg = (
+                "bundle options: expected intrinsics_std None or 4 finite values >= 0 "
+                f"(fx, fy, cx, cy), got {std!r}"
+            )
             raise InvalidInputError(msg)
         if self.max_iterations < 1 or self.max_vce_iterations < 1:
             msg = (
