@@ -4,10 +4,11 @@
 - `industrial_calibration_charuco_eye_to_hand` (eye-to-hand, 16 frames), leave-one-out.
 
 Each data set is imported into a temporary folder, its corners detected and the intrinsics
-calibrated from its own images (`handeye.pipeline`), then `handeye.quality.crossval` fits every
-solver on the training frames and predicts the held-out frames' corners through their measured
-robot poses. Also reported: the bundle's choice on all frames (noise levels, robot model,
-rejected frames).
+calibrated from its own images (`handeye.pipeline`), then `handeye.evaluation.cross_validate`
+(what `handeye evaluate` runs) fits every candidate on the training frames and predicts the
+held-out frames' corners through their measured robot poses. Also reported: the default
+bundle's choice on all frames (noise levels, robot model, rejected frames), as `handeye solve`
+makes it.
 
 Run: .venv/bin/python benchmarks/bench_realdata.py
 """
@@ -22,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from handeye.calibration import fit_prepared
+from handeye.calibration.doctor import examine
+from handeye.evaluation import cross_validate
 from handeye.io.importers import import_dataset
 from handeye.pipeline import prepare_dataset
-from handeye.quality.crossval import cross_validate
-from handeye.solvers.bundle import solve_bundle
-from handeye.solvers.classic import solve_classic
+from handeye.solvers.bundle import BundleResult
 from handeye.targets.base import Detection
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
@@ -46,33 +48,15 @@ def evaluate(name: str, kind: str, folds: int) -> list[str]:
         prepared = prepare_dataset(dataset)
         t_prep = time.perf_counter() - t0
     keep = [i for i, d in enumerate(prepared.detections) if isinstance(d, Detection)]
-    flange = [prepared.base_T_flange[i] for i in keep]
-    dets = [prepared.detections[i] for i in keep]
-    cams = [prepared.camera_T_target[i] for i in keep]
     camera = prepared.camera
     if camera is None:
         return [f"### {name}", "", "no camera model; skipped", ""]
     k = len(keep) if folds == 0 else folds
     t0 = time.perf_counter()
-    cv = cross_validate(
-        setup=prepared.setup,
-        base_T_flange=flange,
-        detections=[d for d in dets if d is not None],
-        camera=camera,
-        camera_T_target=cams,
-        folds=k,
-    )
+    cv = cross_validate(prepared, folds=None if folds == 0 else folds)
     t_cv = time.perf_counter() - t0
-    start = solve_classic(flange, cams, setup=prepared.setup, method="PARK")
-    full = solve_bundle(
-        setup=prepared.setup,
-        base_T_flange=flange,
-        observations=[d for d in dets if d is not None],
-        camera=camera,
-        init_mount=start.mount,
-        init_target=start.target_pose,
-        camera_T_target=cams,
-    )
+    full = fit_prepared(examine(prepared).prepared).refinement
+    assert isinstance(full, BundleResult)
     classic = [s for s in cv.solvers if s.name not in ("hybrid", "bundle", "bundle-intrinsics")]
     best = min(classic, key=lambda s: s.heldout_rmse_px)
     lines = [
