@@ -44,9 +44,10 @@ def test_import_cli_npz_summary(
     )
     out = capsys.readouterr().out
     assert code == 0
-    assert out.startswith("Imported 4 frames (4 pose) from npz source")
+    assert out.startswith("Imported 4 frames (4 pose-only) from npz source")
     assert "eye-to-hand" in out
     assert "no target (pose-only frames)" in out
+    assert "no camera model (none needed: the frames are pose-only)" in out
     assert str(tmp_path / "out" / "dataset.json") in out
     assert out.count("\n") == 1
     assert load_dataset(tmp_path / "out").setup.value == "eye-to-hand"
@@ -106,7 +107,7 @@ def test_import_cli_rwhe_with_target(
     ]
     assert cli_main.main(argv) == 0
     out = capsys.readouterr().out
-    assert "Imported 3 frames (3 image)" in out
+    assert "Imported 3 frames (3 images)" in out
     assert "chessboard" in out
     assert (tmp_path / "out" / "images" / "02.png").is_file()
 
@@ -115,7 +116,7 @@ def test_import_cli_tabb_real(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     source = shared_data("tabb_rwhec_ds1")
     assert cli_main.main(["import", "tabb", str(source), str(tmp_path / "ds1")]) == 0
     out = capsys.readouterr().out
-    assert "Imported 88 frames (88 image) from tabb source" in out
+    assert "Imported 88 frames (88 images) from tabb source" in out
     assert "eye-in-hand" in out
     assert "no camera model" in out
 
@@ -128,7 +129,7 @@ def test_import_cli_industrial_warns_about_intrinsics(
         cli_main.main(["import", "industrial-calibration", str(source), str(tmp_path / "ic")]) == 0
     )
     captured = capsys.readouterr()
-    assert "Imported 16 frames (16 image)" in captured.out
+    assert "Imported 16 frames (16 images)" in captured.out
     assert "eye-to-hand" in captured.out
     assert "intrinsics are not used" in caplog.text  # a WARNING log record: stderr in a shell
     argv = [
@@ -166,7 +167,7 @@ def test_import_cli_moveit_samples_round_trip(
     code = cli_main.main(["import", "moveit-samples", str(source), str(tmp_path / "out")])
     out = capsys.readouterr().out
     assert code == 0
-    assert out.startswith("Imported 5 frames (5 pose) from moveit-samples source")
+    assert out.startswith("Imported 5 frames (5 pose-only) from moveit-samples source")
     dataset = load_dataset(tmp_path / "out")
     for frame, g, c in zip(dataset.frames, robot, tracked, strict=True):
         assert frame.base_T_flange.is_close(g, rot_tol_rad=1e-12, trans_tol_m=1e-12)

@@ -180,7 +180,7 @@ def test_rosbag_cli_states_the_criterion_and_counts(
     out = capsys.readouterr().out
     assert code == 0
     lines = out.splitlines()
-    assert lines[0].startswith("Imported 4 frames (4 image) from rosbag source")
+    assert lines[0].startswith("Imported 4 frames (4 images) from rosbag source")
     assert "camera 640x480 intrinsics given" in lines[0]
     moving = sum(expected_class(t, 4) == "moving" for t in image_times(4))
     assert lines[1].startswith(

@@ -252,6 +252,14 @@ def stillness_text(dataset: Dataset) -> str:
     )
 
 
+_KIND_LABELS = {
+    "image": ("image", "images"),
+    "corners": ("frame with corners", "frames with corners"),
+    "pose": ("pose-only", "pose-only"),
+}
+"""How the import summary names each frame kind (one, several)."""
+
+
 def _kind_counts(dataset: Dataset) -> dict[str, int]:
     counts: dict[str, int] = {}
     for frame in dataset.frames:
@@ -289,10 +297,13 @@ def summary_document(dataset: Dataset, kind: str, source: str, written: str) -> 
 
 def summary_text(dataset: Dataset, kind: str, source: str, written: str) -> str:
     """The import summary as one paragraph."""
-    kinds = ", ".join(f"{n} {k}" for k, n in _kind_counts(dataset).items())
+    counts = _kind_counts(dataset)
+    kinds = ", ".join(f"{n} {_KIND_LABELS[k][n != 1]}" for k, n in counts.items())
     target = _describe_target(dataset)
     if dataset.camera is not None:
         camera = f"camera {dataset.camera.width}x{dataset.camera.height} intrinsics given"
+    elif set(counts) == {"pose"}:
+        camera = "no camera model (none needed: the frames are pose-only)"
     else:
         camera = "no camera model (intrinsics will be calibrated from the data)"
     return (
