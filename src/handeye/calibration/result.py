@@ -10,6 +10,7 @@ only the start of a refining one (`start_method`).
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, overload
@@ -260,15 +261,20 @@ def _bundle_verdict(
     n_total: int,
     warnings: Sequence[str],
     *,
-    has_corners: bool,
+    chain_rmse_px: float | None,
 ) -> tuple[Level, str]:
-    """The bundle's verdict from its error bar: level and one line (mm and degrees)."""
+    """The bundle's verdict from its error bar: level and one line (mm and degrees).
+
+    The corner fit is stated both ways: through the measured robot poses (what a user of the
+    calibration sees at new poses) and with each pose corrected (the bundle's own residual).
+    """
     rot = float(np.degrees(np.sqrt(np.sum(bundle.std_rot_rad**2))))
     trans = float(np.sqrt(np.sum(bundle.std_trans_m**2))) * 1000.0
     rejected = n_total - n_used
     fit = (
-        f"; corners fit to {bundle.rmse_px:.2f} px after the robot-pose corrections"
-        if has_corners
+        f"; corners fit to {chain_rmse_px:.2f} px through the measured robot poses "
+        f"({bundle.rmse_px:.2f} px with each pose corrected)"
+        if chain_rmse_px is not None and math.isfinite(chain_rmse_px)
         else "; pose-only frames (no corners)"
     )
     facts = (
@@ -348,7 +354,7 @@ def assess(
             n_fit,
             len(prepared.status),
             concerns,
-            has_corners=any(d is not None for d in prepared.detections),
+            chain_rmse_px=rmse if any(d is not None for d in prepared.detections) else None,
         )
     else:
         level, text = _verdict(concerns, fit.agreement, residuals, n_fit, len(prepared.status))
