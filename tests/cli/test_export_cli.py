@@ -171,6 +171,33 @@ def test_export_ros2_launch_file_runs_with_stub_launch_modules(tmp_path, capsys,
     assert (flags["frame-id"], flags["child-frame-id"]) == ("base_link", "camera_link")
 
 
+@pytest.mark.parametrize(
+    ("flags", "fmt", "named"),
+    [
+        (
+            ["--launch-file", "x.launch.py"],
+            "urdf",
+            "--launch-file applies to --format ros-static-tf",
+        ),
+        (
+            ["--namespace", "ns"],
+            "ros-static-tf",
+            "--namespace applies to --format easy-handeye-yaml",
+        ),
+        (["--parent", "my-arm"], "urdf", "--parent applies to --format viam-frame"),
+        (["--dataset", "d/"], "json", "--dataset applies to --format moveit-samples"),
+    ],
+)
+def test_export_refuses_a_flag_its_format_does_not_read(tmp_path, capsys, flags, fmt, named):
+    path = write_result(tmp_path, "eye-in-hand")
+    code = main(["export", str(path), "--format", fmt, *flags])
+    captured = capsys.readouterr()
+    assert code != 0
+    assert named in captured.err
+    assert captured.out == ""
+    assert not (tmp_path / "x.launch.py").exists()
+
+
 @pytest.mark.parametrize("setup", ["eye-in-hand", "eye-to-hand"])
 def test_export_easy_handeye_yaml_parses_back(tmp_path, capsys, setup):
     import yaml

@@ -26,6 +26,16 @@ EPILOG = """examples:
 FORMATS = ("urdf", "viam-frame", "json", "ros-static-tf", "easy-handeye-yaml", "moveit-samples")
 
 
+FORMAT_ONLY_FLAGS = (
+    ("--launch-file", "launch_file", ("ros-static-tf",)),
+    ("--namespace", "namespace", ("easy-handeye-yaml",)),
+    ("--robot-effector-frame", "robot_effector_frame", ("easy-handeye-yaml",)),
+    ("--dataset", "dataset", ("moveit-samples",)),
+    ("--parent", "parent", ("viam-frame",)),
+)
+"""Flags (without a default) that only one format reads: given with another, refused."""
+
+
 def add_parser(subparsers: Any) -> None:
     """Register the `export` subcommand."""
     from handeye.cli._common import add_command, add_optical_to_body_flag
@@ -126,9 +136,14 @@ def _moveit_samples(args: argparse.Namespace) -> str:
 def run(args: argparse.Namespace) -> int:
     """Print the export."""
     from handeye.cli._common import print_json
+    from handeye.errors import InvalidInputError
     from handeye.files import atomic_write_text, check_output_file
 
-    if args.launch_file and args.format == "ros-static-tf":
+    for flag, dest, formats in FORMAT_ONLY_FLAGS:
+        if getattr(args, dest) is not None and args.format not in formats:
+            msg = f"{flag} applies to --format {' / '.join(formats)}, got --format {args.format}"
+            raise InvalidInputError(msg)
+    if args.launch_file:
         check_output_file(args.launch_file, name="--launch-file")
     if args.format == "moveit-samples":
         sys.stdout.write(_moveit_samples(args))
