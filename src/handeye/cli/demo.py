@@ -334,7 +334,7 @@ def _print_comparison(backend: Any, cals: dict[str, Any], result_solver: str) ->
                 "rotation error (deg)",
                 "translation error (mm)",
                 "reported 1-sigma (deg / mm)",
-                "",
+                "kind",
             ],
             rows,
         )

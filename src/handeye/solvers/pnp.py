@@ -43,6 +43,7 @@ from handeye.solvers.chain import (
 from handeye.solvers.classic import solve_chain
 from handeye.solvers.results import Method
 from handeye.targets.base import Detection
+from handeye.units import deg_from_rad, mm_from_m
 
 logger = logging.getLogger(__name__)
 
@@ -463,9 +464,9 @@ def resolve_symmetric_flips(
             if angle > FLIP_REJECT_ROT_RAD or dist > FLIP_REJECT_TRANS_M:
                 rejected[i] = (
                     f"frame {i}: target pose under either corner numbering is far from the other "
-                    f"frames' consensus: expected <= {FLIP_REJECT_ROT_RAD:.3f} rad and "
-                    f"<= {FLIP_REJECT_TRANS_M:.3f} m, got {angle:.3f} rad and {dist:.3f} m "
-                    f"(closer numbering)"
+                    f"frames' consensus: expected <= {deg_from_rad(FLIP_REJECT_ROT_RAD):.1f} deg "
+                    f"and <= {mm_from_m(FLIP_REJECT_TRANS_M):.0f} mm, got "
+                    f"{deg_from_rad(angle):.1f} deg and {mm_from_m(dist):.0f} mm (closer numbering)"
                 )
         frames = [i for i in range(n) if i not in rejected]
         if len(frames) < MIN_FRAMES:

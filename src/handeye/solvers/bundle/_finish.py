@@ -22,6 +22,7 @@ from handeye.solvers.bundle._noise import NoiseFit, linearize_fit, run_fit
 from handeye.solvers.bundle._problem import Progress
 from handeye.solvers.bundle._robust import FrameTests, fit_frame_tests
 from handeye.solvers.bundle._types import BundleResult, FrameReason, FrameStatus, RobotModel
+from handeye.units import deg_from_rad, mm_from_m
 
 logger = logging.getLogger(__name__)
 
@@ -73,8 +74,8 @@ def _tested_status(
     else:
         verb = "rejected" if not used else "kept although it"
         message = (
-            f"{verb}: robot pose disagrees with the rest, needs a {corr_t:.4g} m / "
-            f"{corr_r:.4g} rad correction (m^2 = {m2:.1f}, log p = {log_p:.1f})"
+            f"{verb}: robot pose disagrees with the rest, needs a {mm_from_m(corr_t):.3g} mm / "
+            f"{deg_from_rad(corr_r):.3g} deg correction (m^2 = {m2:.1f}, log p = {log_p:.1f})"
         )
     return FrameStatus(
         index=index,
