@@ -32,6 +32,7 @@ CORE = frozenset(
     {
         "__init__",
         "_arrays",
+        "_lazy",
         "_types",
         "calibration",
         "camera",

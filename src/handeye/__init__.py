@@ -2,6 +2,7 @@
 
 import logging
 
+from handeye._lazy import lazy_attribute
 from handeye.errors import (
     ConfigError,
     DegenerateMotionError,
@@ -29,16 +30,8 @@ _LAZY = {
 
 
 def __getattr__(name: str) -> object:
-    """Import the facade and the value types lazily so that `import handeye` stays light.
-
-    (The command line starts with it: `handeye --help` must not load OpenCV or SciPy.)
-    """
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    msg = f"module 'handeye' has no attribute {name!r}"
-    raise AttributeError(msg)
+    """The facade and value types, imported on first use (`handeye --help` loads no OpenCV)."""
+    return lazy_attribute(__name__, _LAZY, name)
 
 
 __all__ = [

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from handeye.geometry import rotvecs_from_matrices
+from handeye.geometry.rotations import rotvecs_from_matrices
 
 Mats = NDArray[np.float64]
 

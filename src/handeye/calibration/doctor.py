@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 
 from handeye.calibration._consistency import ChainFit, Mats, fit_chain
 from handeye.diagnosis import Code, Finding, Level, worst_level
-from handeye.geometry import matrices_from_quats_xyzw, quats_xyzw_from_matrices
+from handeye.geometry.rotations import matrices_from_quats_xyzw, quats_xyzw_from_matrices
 from handeye.pipeline import PreparedFrames
 from handeye.setup import Setup
 from handeye.targets import Chessboard, Target

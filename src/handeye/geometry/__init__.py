@@ -1,20 +1,17 @@
-"""Rigid transforms and rotation conversions."""
+"""Rigid transforms and rotation conversions.
+
+The quaternion and rotation-vector conversions behind `Pose` (single and batched) are in
+`handeye.geometry.rotations`.
+"""
 
 from handeye.geometry.frames import BASE, CAMERA, FLANGE, TARGET, WORLD
 from handeye.geometry.pose import FramedPose, Pose, poses_from_matrices, rotation_angle
 from handeye.geometry.rotations import (
     chordal_mean,
-    matrices_from_quats_xyzw,
     matrix_from_orientation_vector,
-    matrix_from_quat_xyzw,
-    matrix_from_rotvec,
     matrix_from_rpy,
     orientation_vector_from_matrix,
     project_to_rotation,
-    quat_xyzw_from_matrix,
-    quats_xyzw_from_matrices,
-    rotvec_from_matrix,
-    rotvecs_from_matrices,
     rpy_from_matrix,
 )
 
@@ -27,18 +24,11 @@ __all__ = [
     "FramedPose",
     "Pose",
     "chordal_mean",
-    "matrices_from_quats_xyzw",
     "matrix_from_orientation_vector",
-    "matrix_from_quat_xyzw",
-    "matrix_from_rotvec",
     "matrix_from_rpy",
     "orientation_vector_from_matrix",
     "poses_from_matrices",
     "project_to_rotation",
-    "quat_xyzw_from_matrix",
-    "quats_xyzw_from_matrices",
     "rotation_angle",
-    "rotvec_from_matrix",
-    "rotvecs_from_matrices",
     "rpy_from_matrix",
 ]

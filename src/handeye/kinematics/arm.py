@@ -27,7 +27,8 @@ import numpy as np
 from handeye._arrays import checked_values
 from handeye._types import FloatArray, Mat3, Mat4, Vector
 from handeye.errors import HandEyeError, InvalidInputError
-from handeye.geometry import Pose, rotvec_from_matrix
+from handeye.geometry import Pose
+from handeye.geometry.rotations import rotvec_from_matrix
 
 logger = logging.getLogger(__name__)
 

@@ -7,6 +7,7 @@ generation, `handeye export` through the Viam frame conversions - do not need.
 
 from typing import TYPE_CHECKING
 
+from handeye._lazy import lazy_attribute
 from handeye.planning.perturbation import easy_handeye_poses, perturbation_poses
 from handeye.planning.sampler import (
     PoseSamplingConfig,
@@ -44,13 +45,8 @@ _LAZY = {
 
 
 def __getattr__(name: str) -> object:
-    """Import the next-best-pose names on first use (module docstring)."""
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    msg = f"module 'handeye.planning' has no attribute {name!r}"
-    raise AttributeError(msg)
+    """The next-best-pose names, imported on first use (module docstring)."""
+    return lazy_attribute(__name__, _LAZY, name)
 
 
 __all__ = [

@@ -24,7 +24,8 @@ import numpy as np
 
 from handeye._types import FloatArray, Mat3
 from handeye.errors import InvalidInputError, NotEnoughFramesError
-from handeye.geometry import Pose, chordal_mean, rotvecs_from_matrices
+from handeye.geometry import Pose, chordal_mean
+from handeye.geometry.rotations import rotvecs_from_matrices
 from handeye.setup import Setup
 
 MIN_FRAMES = 3

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from handeye._types import FloatArray
-from handeye.geometry import rotvecs_from_matrices
+from handeye.geometry.rotations import rotvecs_from_matrices
 
 SMALL_ANGLE_RAD = 1e-7
 """Below this angle the SO(3) series expansions are used."""
