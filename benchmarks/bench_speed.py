@@ -221,10 +221,13 @@ def _peer_row(folder: Path) -> tuple[float, float, str, str]:
 
     theirs = Pose.from_matrix(result["mount"])
     default = calibrate_dataset(dataset)
-    ours_text = (
-        f"{off(ours.mount)} (principal point moved to {ours.camera.cx:.0f}, "
-        f"{ours.camera.cy:.0f} px), handeye's default {off(default.mount)}"
+    refused = next((w for w in ours.warnings if w.startswith("refine_intrinsics:")), None)
+    kept = (
+        f"refuses the refinement ({refused.split(';')[0].removeprefix('refine_intrinsics: ')})"
+        if refused
+        else f"moves the principal point to {ours.camera.cx:.0f}, {ours.camera.cy:.0f} px"
     )
+    ours_text = f"{off(ours.mount)}: it {kept}; handeye's default {off(default.mount)}"
     return float(result["seconds"]), ours_s, off(theirs), ours_text
 
 
@@ -326,8 +329,8 @@ def commands_section(repeat: int, work: Path) -> list[str]:
             f"on the same set, in process, detections cached: {ours_s:.2f} s. Mount against "
             f"Tabb's published AA_RPI solution: peer {peer_off}; handeye with "
             f"`--refine-intrinsics` {ours_off}. The stations differ by small rotations, so the "
-            "principal point trades against the mount's rotation: refining the intrinsics "
-            "predicts held-out corners better (`handeye evaluate`) with a mount degrees away.",
+            "principal point trades against the mount's rotation through the robot chain "
+            "(refined freely, cx moves 108 px and the mount 6 deg).",
         ]
     else:
         lines += ["", "Peer `vision-calibration` not installed: no peer row."]
