@@ -366,7 +366,7 @@ def parse_pose_sampling(sampling: Any) -> PoseSamplingConfig:
 
 
 def _diversity(poses: Sequence[Pose]) -> dict[str, Any]:
-    # Imported here: the quality package loads the solvers (scipy.optimize, scipy.stats), which
+    # Imported here: the quality package loads every solver and the bundle adjustment, which
     # the frame conversions of this module (used by `handeye export`) do not need.
     from handeye.io.quality_json import diversity_to_dict
     from handeye.quality.diversity import compute_pose_diversity
