@@ -53,7 +53,7 @@ def evaluate(name: str, kind: str, folds: int) -> list[str]:
         return [f"### {name}", "", "no camera model; skipped", ""]
     k = len(keep) if folds == 0 else folds
     t0 = time.perf_counter()
-    cv = cross_validate(prepared, folds=None if folds == 0 else folds)
+    cv = cross_validate(prepared, folds=None if folds == 0 else folds, processes=2)
     t_cv = time.perf_counter() - t0
     full = fit_prepared(examine(prepared).prepared).refinement
     assert isinstance(full, BundleResult)

@@ -95,8 +95,8 @@ def test_crossval_in_worker_processes_scores_exactly_as_in_one() -> None:
             prepared,
             folds=4,
             candidates=("PARK", "bundle"),
-            options=CalibrationOptions(workers=workers),
             progress=lambda d, t, done=done: done.append((d, t)),
+            processes=workers,
         )
         assert done[-1] == (8, 8)
         assert [d for d, _ in done] == list(range(1, 9))
@@ -136,8 +136,8 @@ def test_crossval_fits_folds_through_the_calibration_path(monkeypatch: pytest.Mo
 
     monkeypatch.setattr(evaluation, "fit_prepared", spy)
     scene = make_scene(SceneConfig(n_frames=6, pixel_noise_px=0.2), rng=np.random.default_rng(5))
-    # One process: the spy sees the fits (worker processes would not report to it).
-    options = CalibrationOptions(bundle=BundleOptions(robot_trans_noise_m=1e-4), workers=1)
+    # One process (the default): the spy sees the fits.
+    options = CalibrationOptions(bundle=BundleOptions(robot_trans_noise_m=1e-4))
     cross_validate(_prepared(scene), folds=3, candidates=("bundle",), options=options)
     assert [n for n, _ in seen] == [4, 4, 4]
     assert all(o == options for _, o in seen)

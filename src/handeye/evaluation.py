@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -231,12 +232,17 @@ _WORKER: dict[str, Any] = {}
 """A fold process's frames and fold assignment (set once by `_start_worker`)."""
 
 
-def _start_worker(prepared: PreparedFrames, fold_of: IntArray) -> None:
+def _start_worker(prepared: PreparedFrames, fold_of: IntArray, log_level: int | None) -> None:
     # One BLAS thread per process: the processes already fill the cores, and the bundle's
-    # small matrices run slower on several BLAS threads than on one.
+    # small matrices run slower on several BLAS threads than on one (the in-process path
+    # runs on one too, so the numbers are the same either way).
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=1, user_api="blas")
+    if log_level is not None:  # the parent logs: so do the fold fits, to the same stderr
+        logging.basicConfig(
+            level=log_level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr
+        )
     _WORKER.update(prepared=prepared, fold_of=fold_of)
 
 
@@ -265,19 +271,24 @@ def _run_folds(
     tasks = [(key, f) for key in chosen for f in range(int(fold_of.max()) + 1)]
     tasks.sort(key=lambda task: task[0].upper() in CLASSIC_CANDIDATES)
     results: dict[FoldTask, tuple[FloatArray | None, str | None]] = {}
-    if processes <= 1:
-        for key, f in tasks:
-            results[key, f] = _fold_heldout(prepared, chosen[key], fold_of, f)
-            tick()
+    if processes <= 1 or len(tasks) <= 1:
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1, user_api="blas"):
+            for key, f in tasks:
+                results[key, f] = _fold_heldout(prepared, chosen[key], fold_of, f)
+                tick()
         return results
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
+    root = logging.getLogger()
+    log_level = root.getEffectiveLevel() if root.handlers else None
     with ProcessPoolExecutor(
         max_workers=min(processes, len(tasks)),
         mp_context=multiprocessing.get_context("spawn"),
         initializer=_start_worker,
-        initargs=(prepared, fold_of),
+        initargs=(prepared, fold_of, log_level),
     ) as pool:
         futures = {pool.submit(_worker_fold, chosen[key], f): (key, f) for key, f in tasks}
         for future in as_completed(futures):
@@ -293,6 +304,7 @@ def cross_validate(
     candidates: Sequence[str] = CANDIDATES,
     options: CalibrationOptions = DEFAULT_OPTIONS,
     progress: Callable[[int, int], None] | None = None,
+    processes: int = 1,
 ) -> CrossValidation:
     """Score calibration candidates by K-fold cross-validation (module docstring).
 
@@ -303,9 +315,12 @@ def cross_validate(
         options: The options `handeye solve` would run with; the `bundle` candidate is exactly
             these, the others change the solver (and method) only.
         progress: Called with (done, total) fits.
+        processes: Worker processes for the fits (`handeye evaluate` passes `--workers`); 1 fits
+            in this process. More than 1 starts `spawn` processes, so a script that calls this
+            needs the usual `if __name__ == "__main__":` guard.
 
-    The fits run in `options.workers` processes (each with one BLAS thread); the scores do not
-    depend on the number.
+    Every fit runs on one BLAS thread, in this process or a worker, so the scores do not
+    depend on `processes`.
 
     Returns:
         The scores and the PnP floor.
@@ -339,7 +354,7 @@ def cross_validate(
         if progress is not None:
             progress(done, total)
 
-    fits = _run_folds(frames, chosen, fold_of, processes=options.workers, tick=tick)
+    fits = _run_folds(frames, chosen, fold_of, processes=processes, tick=tick)
     scores = []
     for key in chosen:
         sq = np.full(n, np.nan)

@@ -38,7 +38,8 @@ class CalibrationOptions:
             refining solver it is the start. None: every method of the family runs and the one
             closest to their consensus is taken.
         bundle: Noise levels and switches of the bundle adjustment (`solver` bundle).
-        workers: Detection threads, and the processes `handeye evaluate` fits its folds in.
+        workers: Detection threads (`handeye evaluate` also fits its folds in this many
+            processes).
 
     Raises:
         InvalidInputError: If the method belongs to the other closed-form family than the

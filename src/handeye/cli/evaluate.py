@@ -133,6 +133,7 @@ def run(args: argparse.Namespace) -> int:
         candidates=candidates,
         options=options,
         progress=progress_callback("fitting", args),
+        processes=options.workers,
     )
     document = result.as_dict()
     document["dataset"] = str(Path(args.dataset).resolve())

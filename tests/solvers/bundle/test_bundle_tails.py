@@ -29,6 +29,12 @@ def test_chi2_tail_stays_finite_and_ordered_far_out() -> None:
     assert ours[1] < ours[0] < -4900.0
 
 
+def test_chi2_tail_of_an_infinite_statistic_is_minus_infinity() -> None:
+    out = chi2_logsf_even(np.array([np.inf, 4.0]), 6)
+    assert np.isneginf(out[0])
+    assert out[1] == pytest.approx(stats.chi2.logsf(4.0, 6), rel=1e-10)
+
+
 def test_chi2_tail_takes_a_dof_per_element_and_refuses_odd_dof() -> None:
     x = np.array([3.0, 3.0, 50.0])
     dof = np.array([2, 8, 94])

@@ -133,9 +133,11 @@ def chi2_logsf_even(x: FloatArray, dof: int | IntArray) -> FloatArray:
         msg = f"chi-square tail: expected even dof >= 2, got {np.unique(dofs).tolist()}"
         raise ValueError(msg)
     half_dof, shape = np.broadcast_to(dofs // 2, x.shape).reshape(-1), x.shape
-    half_x = np.maximum(x.reshape(-1), 0.0) / 2.0
-    if half_x.size == 0:
+    flat = x.reshape(-1)
+    if flat.size == 0:
         return np.zeros(shape)
+    beyond = np.isposinf(flat)  # an infinite statistic is in the tail for sure: log 0
+    half_x = np.where(beyond, 0.0, np.maximum(flat, 0.0)) / 2.0
     j = np.arange(int(half_dof.max()))
     log_fact = np.concatenate([[0.0], np.cumsum(np.log(np.arange(1, len(j))))])
     with np.errstate(divide="ignore", invalid="ignore"):  # x = 0: log 0, and 0 * -inf unused
@@ -145,7 +147,7 @@ def chi2_logsf_even(x: FloatArray, dof: int | IntArray) -> FloatArray:
     terms = np.where(j[None, :] < half_dof[:, None], terms, -np.inf)
     top = terms.max(axis=1)
     log_sum = top + np.log(np.exp(terms - top[:, None]).sum(axis=1))
-    return np.asarray((log_sum - half_x).reshape(shape), dtype=np.float64)
+    return np.asarray(np.where(beyond, -np.inf, log_sum - half_x).reshape(shape), dtype=np.float64)
 
 
 def free_corrections(

@@ -345,8 +345,9 @@ def _pulled_intrinsics(fit: NoiseFit, start: FloatArray, image_std: Sequence[flo
     if fit.state.intrinsics is None:
         return ""
     shift = np.asarray(fit.state.intrinsics[:4]) - np.asarray(start[:4])
-    std = np.maximum(np.asarray(image_std, dtype=np.float64), 1e-9)
-    z = np.abs(shift) / std
+    std = np.asarray(image_std, dtype=np.float64)
+    # A std of 0 is a parameter the image-only calibration held fixed: nothing to compare.
+    z = np.where(std > 0.0, np.abs(shift) / np.where(std > 0.0, std, 1.0), 0.0)
     k = int(np.argmax(z))
     if z[k] <= INTRINSICS_MAX_SHIFT_SIGMA:
         return ""
