@@ -82,14 +82,28 @@ def test_crossval_leave_one_out_and_subsets_of_solvers() -> None:
         cv.score("bundle")
 
 
-def test_crossval_in_worker_processes_scores_exactly_as_in_one() -> None:
+def test_crossval_in_worker_processes_scores_exactly_as_in_one(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import handeye.evaluation as evaluation
+
     scene = make_scene(
         SceneConfig(n_frames=8, pixel_noise_px=0.3, robot_trans_noise_m=2e-4),
         rng=np.random.default_rng(6),
     )
     prepared = _prepared(scene)
+    in_this_process: list[int] = []
+    real = evaluation._fold_heldout
+
+    def counted(*args: object) -> object:
+        in_this_process.append(1)
+        return real(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(evaluation, "_fold_heldout", counted)
     docs = []
+    fits_here = []
     for workers in (1, 2):
+        in_this_process.clear()
         done: list[tuple[int, int]] = []
         cv = cross_validate(
             prepared,
@@ -101,6 +115,8 @@ def test_crossval_in_worker_processes_scores_exactly_as_in_one() -> None:
         assert done[-1] == (8, 8)
         assert [d for d, _ in done] == list(range(1, 9))
         docs.append(cv.as_dict())
+        fits_here.append(len(in_this_process))
+    assert fits_here == [8, 0]  # two processes: no fit ran in this one
     assert docs[0] == docs[1]
     assert np.isfinite(docs[0]["solvers"]["bundle"]["heldout_rmse_px"])
 

@@ -193,3 +193,30 @@ def test_setup_names_read_the_mount_and_refuse_the_other_setup(prepared) -> None
     with pytest.raises(InvalidInputError, match=r"^flange_T_target: not defined for an eye-in-h"):
         _ = cal.flange_T_target
     assert "camera pose of an eye-in-hand" in (type(cal).flange_T_camera.__doc__ or "")
+
+
+def test_closed_form_starts_use_at_most_start_max_frames_and_results_use_all() -> None:
+    from handeye.solvers.chain import START_MAX_FRAMES, spread_indices
+
+    assert spread_indices(5, 10) == [0, 1, 2, 3, 4]
+    spread = spread_indices(1000)
+    assert len(spread) == START_MAX_FRAMES
+    assert spread[0] == 0
+    assert spread[-1] == 999
+    assert max(np.diff(spread)) - min(np.diff(spread)) <= 1  # evenly spread
+    big = make_scene(SceneConfig(n_frames=130, pixel_noise_px=0.3), rng=np.random.default_rng(9))
+    frames = prepare_frames(
+        setup=big.setup,
+        target=Chessboard((9, 6), 0.03),
+        camera=big.camera,
+        base_T_flange=big.base_T_flange,
+        corners=big.detections,
+    )
+    # A refining solver starts from closed forms on 100 frames, then refines on all 130.
+    hybrid = fit_prepared(frames, CalibrationOptions(solver=Solver.HYBRID))
+    assert hybrid.comparison.n_frames == START_MAX_FRAMES
+    assert sum(hybrid.in_fit) == 130
+    assert hybrid.mount.translation_distance_to(big.mount) < 1e-3
+    # A closed form that is the result uses every frame.
+    park = fit_prepared(frames, CalibrationOptions(solver=Solver.OPENCV, method=Method.PARK))
+    assert park.comparison.n_frames == 130

@@ -297,6 +297,22 @@ def _parse_options(text: str, where: str) -> Options:
     return options
 
 
+def _with_output(
+    lines: Sequence[str], first: int, start: int, k: int, source: list[str], prompt: str
+) -> tuple[Command, int]:
+    """The command whose source ends before line `k`, with its output up to the next prompt."""
+    out_start = k
+    while k < len(lines) and not lines[k].startswith(prompt):
+        k += 1
+    command = Command(
+        source="\n".join(source),
+        line=first + start,
+        output_line=first + out_start,
+        expected=_trim(lines[out_start:k]),
+    )
+    return command, k
+
+
 def _shell_commands(lines: Sequence[str], first: int, where: str) -> tuple[Command, ...]:
     commands: list[Command] = []
     k = 0
@@ -311,17 +327,8 @@ def _shell_commands(lines: Sequence[str], first: int, where: str) -> tuple[Comma
             k += 1
             source.append(lines[k])
         k += 1
-        out_start = k
-        while k < len(lines) and not lines[k].startswith(_SHELL_PROMPT):
-            k += 1
-        commands.append(
-            Command(
-                source="\n".join(source),
-                line=first + start,
-                output_line=first + out_start,
-                expected=_trim(lines[out_start:k]),
-            )
-        )
+        command, k = _with_output(lines, first, start, k, source, _SHELL_PROMPT)
+        commands.append(command)
     return tuple(commands)
 
 
@@ -341,17 +348,8 @@ def _python_commands(lines: Sequence[str], first: int, where: str) -> tuple[Comm
         while k < len(lines) and lines[k].startswith(_PY_MORE):
             source.append(lines[k][len(_PY_MORE) :])
             k += 1
-        out_start = k
-        while k < len(lines) and not lines[k].startswith(_PY_PROMPT):
-            k += 1
-        commands.append(
-            Command(
-                source="\n".join(source),
-                line=first + start,
-                output_line=first + out_start,
-                expected=_trim(lines[out_start:k]),
-            )
-        )
+        command, k = _with_output(lines, first, start, k, source, _PY_PROMPT)
+        commands.append(command)
     return tuple(commands)
 
 

@@ -66,6 +66,13 @@ def _poses(rng: np.random.Generator, n: int) -> list[Pose]:
     return [Pose.from_rotvec(rng.normal(size=3), rng.uniform(-0.5, 0.5, 3)) for _ in range(n)]
 
 
+def _press(config: CaptureConfig, robot: list[Pose], tracked: list[Pose], keys: str) -> int:
+    """A pose-only capture driven by `keys` (Enter saves a sample, q quits), output dropped."""
+    return run_capture(
+        config, FakeTf(robot, tracked), images=None, stdin=io.StringIO(keys), stdout=io.StringIO()
+    )
+
+
 def _config(tmp_path: Path, **more: object) -> CaptureConfig:
     return CaptureConfig(
         out_dir=tmp_path / "set",
@@ -150,21 +157,9 @@ def test_capture_refuses_an_existing_set_unless_appending(
     tmp_path: Path, rng: np.random.Generator
 ) -> None:
     robot, tracked = _poses(rng, 3), _poses(rng, 3)
-    run_capture(
-        _config(tmp_path),
-        FakeTf(robot, tracked),
-        images=None,
-        stdin=io.StringIO("\nq\n"),
-        stdout=io.StringIO(),
-    )
+    _press(_config(tmp_path), robot, tracked, "\nq\n")
     with pytest.raises(InvalidInputError, match="already holds a data set; pass --append"):
-        run_capture(
-            _config(tmp_path),
-            FakeTf(robot, tracked),
-            images=None,
-            stdin=io.StringIO("\n"),
-            stdout=io.StringIO(),
-        )
+        _press(_config(tmp_path), robot, tracked, "\n")
     tf = FakeTf(robot[1:], tracked[1:])
     out = io.StringIO()
     run_capture(
@@ -302,13 +297,7 @@ def test_capture_takes_the_calibration_flags_and_solves(
     config = config_from_args(args)
     options = solve_options(args, config)
     assert (options.solver.value, options.method_name) == ("opencv", "PARK")
-    run_capture(
-        config,
-        FakeTf(robot, tracked),
-        images=None,
-        stdin=io.StringIO("\n" * 6),
-        stdout=io.StringIO(),
-    )
+    _press(config, robot, tracked, "\n" * 6)
     out = io.StringIO()
     doc = solve_session(config.out_dir, options, out)
     assert "verdict:" in out.getvalue()
@@ -332,13 +321,7 @@ def test_capture_session_resumes_through_calibrate(
 
     scene, robot, tracked = _sim_samples(rng, 6)
     folder = tmp_path / "set"
-    run_capture(
-        _config(tmp_path),
-        FakeTf(robot, tracked),
-        images=None,
-        stdin=io.StringIO("\n\nq\n"),
-        stdout=io.StringIO(),
-    )
+    _press(_config(tmp_path), robot, tracked, "\n\nq\n")
     assert load_session(folder).meta["backend"] == "ros"
     closed: list[bool] = []
 
@@ -375,13 +358,7 @@ def test_capture_session_resume_without_ros_2_is_one_line(
     if importlib.util.find_spec("rclpy") is not None:
         pytest.skip("rclpy is installed here; the no-ROS message cannot be checked")
     robot, tracked = _poses(rng, 1), _poses(rng, 1)
-    run_capture(
-        _config(tmp_path),
-        FakeTf(robot, tracked),
-        images=None,
-        stdin=io.StringIO("\n"),
-        stdout=io.StringIO(),
-    )
+    _press(_config(tmp_path), robot, tracked, "\n")
     if "calibrate" not in cli_main.COMMANDS:
         monkeypatch.setattr(cli_main, "COMMANDS", (*cli_main.COMMANDS, "calibrate"))
     assert cli_main.main(["-q", "calibrate", "--resume", str(tmp_path / "set")]) == 1
