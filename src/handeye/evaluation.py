@@ -4,7 +4,8 @@ Protocol: the frames with corners are split into K folds (frame i in fold `i mod
 leave-one-out). Each candidate is fitted on the other folds with `handeye.calibration.
 fit_prepared` - the very call `handeye solve` makes, with that candidate's options - and then
 predicts the held-out frames' corners through their measured robot poses,
-`C_i = X^-1 G_i^-1 Y` (no correction). The score is the held-out reprojection RMS per
+`C_i = X^-1 G_i^-1 Y` (no per-pose correction; a candidate that calibrated the arm's
+kinematics moves the held-out poses with it, from their joints, as a user's controller would). The score is the held-out reprojection RMS per
 coordinate over all held-out corners, beside the PnP floor (each frame's own best pose).
 
 Candidates: the seven closed-form methods (as `opencv` / `robot-world` results), `hybrid`
@@ -38,6 +39,7 @@ from handeye.calibration import (
     fit_prepared,
 )
 from handeye.calibration.doctor import examine
+from handeye.calibration.fit import robot_poses
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.pipeline import PreparedFrames, subset
 from handeye.setup import Setup
@@ -221,7 +223,7 @@ def _fold_heldout(
         setup=prepared.setup,
         mount=fit.mount,
         target_pose=fit.target_pose,
-        base_T_flange=[prepared.base_T_flange[i] for i in test],
+        base_T_flange=list(robot_poses(fit, subset(prepared, test.tolist()))),
         detections=[dets[i] for i in test],
         camera=camera,
     ).squared_errors()

@@ -26,6 +26,7 @@ from handeye.diagnosis import Code, Finding, Level
 from handeye.errors import HandEyeError, InputMistakeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.intrinsics import MIN_VIEWS, IntrinsicsResult, calibrate_intrinsics, select_views
+from handeye.kinematics.arm import ArmModel
 from handeye.setup import Setup
 from handeye.solvers import pnp_candidates, resolve_pnp, resolve_symmetric_flips
 from handeye.solvers.pnp import PnPCandidates
@@ -71,6 +72,8 @@ class PreparedFrames:
 
     Sequences `indices`, `base_T_flange`, `camera_T_target`, `detections` and `pnp_rms_px`
     are parallel (one entry per usable frame); `detections[i]` is None for pose-only frames.
+    `robot` is the arm's nominal model when the data set names one; `joints_rad` then holds
+    the joint positions of every usable frame (None where not recorded), else it is empty.
     """
 
     setup: Setup
@@ -85,6 +88,8 @@ class PreparedFrames:
     status: tuple[FrameStatus, ...]
     image_paths: tuple[Path | None, ...] = ()
     warnings: tuple[str, ...] = ()
+    robot: ArmModel | None = None
+    joints_rad: tuple[tuple[float, ...] | None, ...] = ()
 
     @property
     def n_used(self) -> int:
@@ -376,6 +381,8 @@ def prepare_frames(
     workers: int = 2,
     progress: Progress | None = None,
     cache_folder: Path | None = None,
+    robot: ArmModel | None = None,
+    joints_rad: Sequence[Sequence[float] | None] | None = None,
 ) -> PreparedFrames:
     """Detect, calibrate intrinsics if needed, and estimate `camera_T_target` per frame.
 
@@ -383,6 +390,8 @@ def prepare_frames(
     `poses[i]` (a tracker's `camera_T_target`). Stages: frame kinds -> detection (board layout
     checked first; from the detection cache of `cache_folder` where it has them) -> camera
     model -> symmetric-board numbering -> PnP with the planar ambiguity resolved across frames.
+    `robot` and `joints_rad` (one entry per frame, None where not recorded) pass through to
+    the solvers for kinematic calibration.
 
     Raises:
         InputMistakeError: If the images show another chessboard layout than the target's.
@@ -390,6 +399,12 @@ def prepare_frames(
             camera cannot be calibrated (fewer than 3 usable views) or is needed but unknown.
     """
     setup = Setup.parse(setup)
+    if joints_rad is not None and len(joints_rad) != len(base_T_flange):
+        msg = (
+            f"joints_rad: expected one entry per frame ({len(base_T_flange)}), "
+            f"got {len(joints_rad)}"
+        )
+        raise InvalidInputError(msg)
     kinds, sources = _frame_kinds(
         len(base_T_flange), {"images": images, "corners": corners, "poses": poses}
     )
@@ -430,7 +445,17 @@ def prepare_frames(
         status=status,
         image_paths=tuple(image_paths[i] if image_paths is not None else None for i in used),
         warnings=found.warnings,
+        robot=robot,
+        joints_rad=_used_joints(robot, joints_rad, used),
     )
+
+
+def _used_joints(
+    robot: ArmModel | None, joints_rad: Sequence[Sequence[float] | None] | None, used: list[int]
+) -> tuple[tuple[float, ...] | None, ...]:
+    if robot is None or joints_rad is None:
+        return ()
+    return tuple(None if (j := joints_rad[i]) is None else tuple(float(v) for v in j) for i in used)
 
 
 def prepare_dataset(
@@ -464,6 +489,8 @@ def prepare_dataset(
         workers=workers,
         progress=progress,
         cache_folder=dataset.root,
+        robot=dataset.robot.arm() if dataset.robot is not None else None,
+        joints_rad=[f.joints_rad for f in dataset.frames],
     )
 
 
@@ -491,6 +518,8 @@ def subset(prepared: PreparedFrames, keep: Sequence[int]) -> PreparedFrames:
         status=prepared.status,
         image_paths=pick(prepared.image_paths) if prepared.image_paths else (),
         warnings=prepared.warnings,
+        robot=prepared.robot,
+        joints_rad=pick(prepared.joints_rad) if prepared.joints_rad else (),
     )
 
 

@@ -175,6 +175,8 @@ def _bundle(
         init_target=start.target_pose,
         camera_T_target=prepared.camera_T_target,
         options=_bundle_options(prepared, options),
+        robot=prepared.robot,
+        joints_rad=prepared.joints_rad or None,
     )
     rejected = {prepared.indices[f.index]: f.message for f in bundle.frames if not f.used}
     status = tuple(
@@ -239,4 +241,22 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
     )
 
 
-__all__ = ["POSE_ONLY_CAMERA", "Fit", "fit_prepared"]
+def robot_poses(fit: Fit, prepared: PreparedFrames) -> tuple[Pose, ...]:
+    """Each frame's flange pose under the fit's kinematics (the reported pose without them).
+
+    With a kinematic calibration (`BundleResult.robot_calibration`) and the frames' joints,
+    the reported `base_T_flange` moves to where the corrected arm model puts it: the poses
+    the fit's mount and target pose are consistent with. `prepared` may hold other frames
+    than the fit's (held-out frames of a cross-validation).
+    """
+    ref = fit.refinement
+    calibration = ref.robot_calibration if isinstance(ref, BundleResult) else None
+    if calibration is None or not calibration.parameters or not prepared.joints_rad:
+        return prepared.base_T_flange
+    return tuple(
+        pose if joints is None else calibration.corrected_flange(pose, joints)
+        for pose, joints in zip(prepared.base_T_flange, prepared.joints_rad, strict=True)
+    )
+
+
+__all__ = ["POSE_ONLY_CAMERA", "Fit", "fit_prepared", "robot_poses"]

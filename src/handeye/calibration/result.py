@@ -18,7 +18,7 @@ from typing import Any, overload
 import numpy as np
 
 from handeye.calibration.doctor import Examination, Finding, Level, worst_level
-from handeye.calibration.fit import Fit
+from handeye.calibration.fit import Fit, robot_poses
 from handeye.calibration.options import CalibrationOptions, Solver
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
@@ -315,7 +315,7 @@ def _chain_rmse(
         camera=camera,
         mount=fit.mount,
         target_pose=fit.target_pose,
-        base_T_flange=prepared.base_T_flange,
+        base_T_flange=robot_poses(fit, prepared),
         detections=prepared.detections,
     )
     pooled = [
@@ -342,7 +342,7 @@ def assess(
     """
     findings = () if examination is None else examination.findings
     residuals = target_residuals(
-        prepared.base_T_flange, prepared.camera_T_target, setup=prepared.setup, mount=fit.mount
+        robot_poses(fit, prepared), prepared.camera_T_target, setup=prepared.setup, mount=fit.mount
     )
     diversity = compute_pose_diversity(prepared.base_T_flange)
     rmse, per_frame = _chain_rmse(prepared, fit, fit.camera)

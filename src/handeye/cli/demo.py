@@ -8,6 +8,12 @@ deviation where it has one. The folder ends with `dataset.json` + `images/` (re-
 `handeye solve handeye-demo`), `session.json`, `truth.json` (the true mount, written only
 here and never read by a solver), `result.json` and `report.html`.
 
+The arm has a fixed DH error. Part of it no data can separate from the mount (the first
+link's parameters before its joint and the last link's after it,
+`handeye.kinematics.calibration.determined_split`): `truth.json` holds the physical mount
+and, under `determined`, the mount and target pose with that part folded in. The table
+scores against the determined mount, the one a user's controller needs.
+
 `--synthetic` keeps the quick in-memory variant: corners projected with Gaussian noise,
 no images, nothing written.
 """
@@ -149,10 +155,34 @@ def _prepare_folder(out: Path) -> None:
             images.rmdir()
 
 
-def _truth_document(setup: Any, mount: Pose) -> dict[str, Any]:
+def _truth_document(scene: Any) -> dict[str, Any]:
+    """The physical mount, and the mount and target pose the data determine."""
     from handeye.io.export import pose_to_list
+    from handeye.sim.cells import determined_truth
 
-    return {"setup": setup.value, setup.mount_name: pose_to_list(mount)}
+    setup = scene.setup
+    robot = scene.robot
+    mount, target = determined_truth(
+        setup, robot.model, robot.true_model, scene.mount, scene.target_pose
+    )
+    return {
+        "setup": setup.value,
+        setup.mount_name: pose_to_list(scene.mount),
+        "determined": {
+            setup.mount_name: pose_to_list(mount),
+            setup.target_name: pose_to_list(target),
+        },
+    }
+
+
+def determined_mount(scene: Any) -> Pose:
+    """The mount the simulated data determine (`handeye.sim.cells.determined_truth`)."""
+    from handeye.sim.cells import determined_truth
+
+    robot = scene.robot
+    return determined_truth(
+        scene.setup, robot.model, robot.true_model, scene.mount, scene.target_pose
+    )[0]
 
 
 def _rss(values: Any) -> float:
@@ -204,12 +234,32 @@ def comparison_rows(
         notes = ["solver"]
         if cal.method is not None and cal.covariance is None:
             notes.append(f"picked {cal.method.value}")
+        kinematics = _kinematics_note(cal)
+        if kinematics:
+            notes.append(kinematics)
         if name == result_solver:
             notes.append("<- result.json")
         rows.append([name, *_errors(cal.mount, truth), std, ", ".join(notes)])
     # format_table right-aligns every column after the first: pad the notes to read left.
     width = max((len(r[-1]) for r in rows), default=0)
     return [[*r[:-1], r[-1].ljust(width)] for r in rows]
+
+
+def _kinematics_note(cal: Calibration) -> str:
+    """What the bundle did with the joints ("" for other solvers)."""
+    from handeye.solvers.bundle import BundleResult
+
+    ref = cal.refinement
+    if not isinstance(ref, BundleResult) or ref.robot_calibration is None:
+        return ""
+    rc = ref.robot_calibration
+    if not rc.parameters:
+        return "nominal kinematics"
+    return f"kinematics calibrated: {rc.kind.value}, {len(rc.parameters)} entries"
+
+
+NOMINAL_ROW = "bundle, nominal kinematics"
+"""The table row of the bundle solved without the joints (what a pose-only data set gets)."""
 
 
 def _write_report(folder: Path, doc: dict[str, Any], dataset: Any, prepared: Any) -> str:
@@ -257,7 +307,7 @@ def _capture(args: argparse.Namespace, out: Path, n_poses: int, note: Any) -> tu
         )
     )
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "truth.json", _truth_document(backend.setup, backend.scene.mount))
+    atomic_write_json(out / "truth.json", _truth_document(backend.scene))
     max_attempts = ATTEMPTS_PER_POSE * n_poses
     note(f"{backend.describe()}")
     note(f"capturing {n_poses} poses ({args.plan} plan) into {out}/ ...")
@@ -287,6 +337,8 @@ def _solve_all(prepared: Any, note: Any) -> tuple[dict[str, Any], str, Calibrati
     Raises:
         InvalidInputError: If every solver failed.
     """
+    import dataclasses
+
     from handeye.calibration import DEFAULT_SOLVER, CalibrationOptions, Solver, calibrate_prepared
     from handeye.errors import HandEyeError, InvalidInputError
 
@@ -300,6 +352,15 @@ def _solve_all(prepared: Any, note: Any) -> tuple[dict[str, Any], str, Calibrati
             cals[solver.value] = calibrate_prepared(prepared, CalibrationOptions(solver=solver))
         except HandEyeError as err:
             cals[solver.value] = " ".join(str(err).split())
+    if prepared.robot is not None and prepared.joints_rad:
+        nominal = CalibrationOptions(solver=Solver.BUNDLE)
+        nominal = dataclasses.replace(
+            nominal, bundle=dataclasses.replace(nominal.bundle, kinematics="none")
+        )
+        try:
+            cals[NOMINAL_ROW] = calibrate_prepared(prepared, nominal)
+        except HandEyeError as err:
+            cals[NOMINAL_ROW] = " ".join(str(err).split())
     result_solver = DEFAULT_SOLVER.value if DEFAULT_SOLVER.value in cals else names[0]
     result = cals[result_solver]
     if isinstance(result, str):
@@ -318,13 +379,15 @@ def _print_comparison(backend: Any, cals: dict[str, Any], result_solver: str) ->
     from handeye.cli._common import format_table
     from handeye.units import deg_from_rad, mm_from_m
 
-    truth = backend.scene.mount
+    truth = determined_mount(backend.scene)
+    physical = backend.scene.mount
     t = [mm_from_m(float(v)) for v in truth.translation]
     o = sys.stdout
     o.write(
         f"true {backend.setup.mount_name}: translation ({t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f}) mm, "
         f"rotation {deg_from_rad(float(np.linalg.norm(truth.rotvec))):.3f} deg "
-        f"(truth.json)\n\n"
+        f"(truth.json, determined: {mm_from_m(truth.translation_distance_to(physical)):.3f} mm "
+        f"from the physical mount)\n\n"
     )
     rows = comparison_rows(cals, truth, result_solver=result_solver)
     o.write(
@@ -340,10 +403,11 @@ def _print_comparison(backend: Any, cals: dict[str, Any], result_solver: str) ->
         )
     )
     o.write(
-        "\n(errors against the true mount; 1-sigma: root sum of the per-axis std devs. The\n"
-        " simulated arm has a fixed kinematic (DH) error: the part of it shared by all poses\n"
-        " moves every solver's mount alike and no data-driven 1-sigma can see it; see\n"
-        " docs/estimator.md, 'What the error bar cannot see'.)\n\n"
+        "\n(errors against the determined mount; 1-sigma: root sum of the per-axis std devs.\n"
+        " The simulated arm has a fixed kinematic (DH) error. The bundle calibrates it from\n"
+        " the recorded joints; its first link's error before the joint and its last link's\n"
+        " after it are constant transforms no data separate from the mount, so the truth\n"
+        " folds them in; see docs/estimator.md, 'Kinematic calibration'.)\n\n"
     )
 
 

@@ -206,6 +206,29 @@ def _std_block(covariance: Any) -> dict[str, Any]:
     }
 
 
+def _robot_calibration_block(ref: BundleResult) -> dict[str, Any]:
+    """`robot_calibration`: the kinematic corrections and the held-out scores behind them."""
+    calibration = ref.robot_calibration
+    if calibration is None:  # pragma: no cover - the caller checks
+        return {}
+    out = calibration.as_dict()
+    selection = ref.kinematics
+    out["candidates"] = (
+        []
+        if selection is None
+        else [
+            {
+                "kinematics": c.kind.value,
+                "parameters": len(c.parameters),
+                "heldout_rmse_px": c.heldout_rmse_px,
+                "gain": c.gain,
+            }
+            for c in selection.candidates
+        ]
+    )
+    return out
+
+
 def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[str, Any]:
     """`std`, `covariance`, `refinement`, `noise`, `robot_model` and per-frame evidence."""
     ref = cal.refinement
@@ -252,6 +275,8 @@ def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[s
             for c in selection.candidates
         ],
     }
+    if ref.robot_calibration is not None:
+        out["robot_calibration"] = _robot_calibration_block(ref)
     out["intrinsics_refined"] = ref.intrinsics_refined
     out["covariance_inflation"] = {
         "rotation": ref.covariance_inflation[0],

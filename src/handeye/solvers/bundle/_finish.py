@@ -15,6 +15,7 @@ import numpy as np
 from handeye._types import FloatArray
 from handeye.errors import SolverError
 from handeye.geometry import Pose
+from handeye.kinematics.calibration import RobotCalibration
 from handeye.solvers.bundle._honesty import honest_covariance
 from handeye.solvers.bundle._lm import covariance_blocks, frame_reduced_blocks
 from handeye.solvers.bundle._model import camera_of, linearize
@@ -145,8 +146,10 @@ def _final_tests(progress: Progress, fit: NoiseFit) -> FrameTests:
     return fit_frame_tests(fit, progress.pnp_local, progress.last_tests)
 
 
-def _covariances(fit: NoiseFit) -> tuple[FloatArray, FloatArray, tuple[float, float], float]:
-    """Mount covariance, target covariance, jackknife inflation and pixel RMSE of a fit.
+def _covariances(
+    fit: NoiseFit,
+) -> tuple[FloatArray, FloatArray, tuple[float, float], float, FloatArray]:
+    """Mount covariance, target covariance, jackknife inflation, pixel RMSE, kinematic covariance.
 
     Raises:
         SolverError: If the data do not constrain the mount.
@@ -169,14 +172,36 @@ def _covariances(fit: NoiseFit) -> tuple[FloatArray, FloatArray, tuple[float, fl
             *inflation,
         )
     rmse = float(np.sqrt(np.mean(lin.pix_res**2))) if fit.data.n_corners else 0.0
-    return cov, s_inv[6:12, 6:12], inflation, rmse
+    k = fit.state.kin_slice
+    return cov, s_inv[6:12, 6:12], inflation, rmse, s_inv[k, k]
+
+
+def _robot_calibration(
+    progress: Progress, fit: NoiseFit, kin_cov: FloatArray
+) -> RobotCalibration | None:
+    """The kinematic corrections (an empty set when the choice kept the nominal model).
+
+    None when the fit had no joints and arm model.
+    """
+    kin = fit.data.kin
+    selection = progress.kinematics
+    if kin is None or selection is None:
+        return None
+    return RobotCalibration(
+        model=kin.arm,
+        kind=selection.chosen,
+        parameters=fit.state.kin_free,
+        values=fit.state.kin,
+        covariance=kin_cov,
+        reason=selection.reason,
+    )
 
 
 def finish(progress: Progress) -> BundleResult:
     """Stage 6: final fit, covariance and per-frame evidence of the solve."""
     problem = progress.problem
     fit = run_fit(progress.fit, problem.options.max_iterations, final=True)
-    cov, target_cov, inflation, rmse = _covariances(fit)
+    cov, target_cov, inflation, rmse, kin_cov = _covariances(fit)
     info = fit.info
     if info is not None and not info.success:
         progress = progress.warned(f"final fit did not converge: {info.message}")
@@ -208,6 +233,8 @@ def finish(progress: Progress) -> BundleResult:
         camera=camera_of(fit.data, fit.state),
         intrinsics_refined=progress.intrinsics_refined,
         covariance_inflation=inflation,
+        robot_calibration=_robot_calibration(progress, fit, kin_cov),
+        kinematics=progress.kinematics,
     )
     logger.info(
         "bundle (%s): %d/%d frames, rmse %.3f px, robot model %s",

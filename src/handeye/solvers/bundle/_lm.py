@@ -102,13 +102,30 @@ def huber_cost(norms: FloatArray, threshold: float) -> FloatArray:
     )
 
 
+def global_prior(data: ModelData, state: ModelState) -> tuple[FloatArray, FloatArray]:
+    """Prior information (ng,) of the global parameters and its gradient half at `state`.
+
+    Only the kinematic corrections carry a prior (zero mean, `handeye.kinematics.calibration`
+    standard deviations); the other entries are zero.
+    """
+    info = np.zeros(state.n_global)
+    grad = np.zeros(state.n_global)
+    if data.kin is not None and state.kin_free:
+        k = state.kin_slice
+        info[k] = data.kin.prior_information(state.kin_free)
+        grad[k] = info[k] * state.kin
+    return info, grad
+
+
 def cost(data: ModelData, state: ModelState, lin: Linearization, weights: Weights) -> float:
-    """Total objective: robust pixel cost + pose cost + robot prior (all divided by variances)."""
+    """Total objective: robust pixel cost + pose cost + robot and kinematic priors (whitened)."""
     norms = np.linalg.norm(lin.pix_res, axis=1)
     total = float(huber_cost(norms, weights.huber_threshold_px).sum()) / weights.pixel_sigma_px**2
     if lin.pose_res.size:
         total += float(np.sum(lin.pose_res**2 * weights.pose_info))
     total += float(np.sum(state.delta**2 * weights.prior_info))
+    if state.kin_free and data.kin is not None:
+        total += float(np.sum(state.kin**2 * data.kin.prior_information(state.kin_free)))
     return total
 
 
@@ -124,6 +141,8 @@ class NormalEquations:
         bl: Local gradient halves, (n, 6).
         pixel_weights: Robust weight of every corner (without 1/sigma^2), (Nc,).
         free: Mask of estimated correction components, (6,).
+        prior_info: The global prior's information (in `U`), (ng,).
+        prior_grad: Its gradient half (in `bg`), (ng,).
     """
 
     U: FloatArray
@@ -133,6 +152,8 @@ class NormalEquations:
     bl: FloatArray
     pixel_weights: FloatArray
     free: FloatArray
+    prior_info: FloatArray
+    prior_grad: FloatArray
 
 
 def normal_equations(
@@ -170,13 +191,26 @@ def normal_equations(
         np.add.at(W, pf, np.matmul(np.transpose(pjg_w, (0, 2, 1)), pjl))
         np.add.at(V, pf, np.matmul(np.transpose(pjl_w, (0, 2, 1)), pjl))
         np.add.at(bl, pf, np.einsum("pik,pi->pk", pjl_w, lin.pose_res))
+    g_info, g_grad = global_prior(data, state)
+    U = U + np.diag(g_info)
+    bg = bg + g_grad
     prior = weights.prior_info
     idx = np.arange(6)
     V[:, idx, idx] += np.where(free, prior, 1.0)
     bl = (bl + state.delta * prior) * free
     if n == 0:
         W = np.zeros((0, ng, 6))
-    return NormalEquations(U=U, W=W, V=V, bg=bg, bl=bl, pixel_weights=rw, free=free)
+    return NormalEquations(
+        U=U,
+        W=W,
+        V=V,
+        bg=bg,
+        bl=bl,
+        pixel_weights=rw,
+        free=free,
+        prior_info=g_info,
+        prior_grad=g_grad,
+    )
 
 
 def frame_reduced_blocks(
@@ -186,7 +220,9 @@ def frame_reduced_blocks(
 
     `S_i = U_i - W_i V_i^-1 W_i^T` and `b_i = bg_i - W_i V_i^-1 bl_i`, with `U_i`, `bg_i` the
     frame's own part of the global block and gradient; `sum_i S_i = S` and `sum_i b_i` is the
-    reduced gradient. Removing frames from a fit removes exactly their terms.
+    reduced gradient. Removing frames from a fit removes exactly their terms. The global prior
+    (kinematic corrections, `global_prior`) is shared evenly among the frames, so a fit
+    without some frames keeps the rest of it (it is weak: the difference is small).
     """
     if lin.pix_jg is None or lin.pose_jg is None:
         msg = "frame blocks need a linearisation with Jacobians"
@@ -205,6 +241,10 @@ def frame_reduced_blocks(
     wv = neq.W @ v_inv
     si = ui - wv @ np.transpose(neq.W, (0, 2, 1))
     bi = bgi - np.einsum("ngk,nk->ng", wv, neq.bl)
+    n = si.shape[0]
+    if n:
+        si = si + np.diag(neq.prior_info)[None] / n
+        bi = bi + neq.prior_grad[None] / n
     if si.shape[1:] != (ng, ng):
         msg = "frame blocks: inconsistent global dimension"
         raise SolverError(msg)
@@ -314,16 +354,16 @@ def levenberg_marquardt(
     message = f"reached the iteration limit ({max_iterations})"
     success = False
     it = 0
-    intr_scale = (
-        np.maximum(np.abs(state.intrinsics), 1.0) if state.intrinsics is not None else np.ones(0)
-    )
+    # Step sizes: poses and kinematic corrections in rad / m, intrinsics relative.
+    step_scale = np.ones(state.n_global)
+    if state.intrinsics is not None:
+        step_scale[state.intrinsics_slice] = np.maximum(np.abs(state.intrinsics), 1.0)
     for it in range(1, max_iterations + 1):
         neq = normal_equations(data, state, lin, weights)
         dg, dl = solve_step(neq, lam)
         step = max(
-            float(np.max(np.abs(dg[:12]))),
+            float(np.max(np.abs(dg) / step_scale)),
             float(np.max(np.abs(dl))) if dl.size else 0.0,
-            float(np.max(np.abs(dg[12:]) / intr_scale)) if dg.size > 12 else 0.0,
         )
         if step < STEP_TOL:
             message = "converged (step below tolerance)"
@@ -377,6 +417,7 @@ __all__ = [
     "cost",
     "covariance_blocks",
     "frame_reduced_blocks",
+    "global_prior",
     "huber_cost",
     "huber_weights",
     "levenberg_marquardt",

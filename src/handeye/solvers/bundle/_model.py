@@ -43,6 +43,14 @@ from handeye._types import FloatArray, IntArray
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
+from handeye.kinematics.arm import ArmModel
+from handeye.kinematics.calibration import (
+    body_twists,
+    corrected_model,
+    parameter_axes,
+    prior_std,
+    rotational_mask,
+)
 from handeye.setup import Setup
 from handeye.solvers.bundle._so3 import (
     adjoint,
@@ -61,6 +69,78 @@ N_INTRINSICS = 9
 
 # ---- data and state ---------------------------------------------------------------------------
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class KinematicData:
+    """What kinematic calibration needs of every frame: the joints and the constant tool.
+
+    Attributes:
+        arm: The nominal model (`base_T_flange` is its forward kinematics, up to a tool).
+        joints: Joint positions per frame, radians, (n, joints).
+        tool: `T_i = FK_nom(q_i)^-1 M_i` per frame, (n, 4, 4) (identity when `base_T_flange`
+            is the nominal forward kinematics itself).
+    """
+
+    arm: ArmModel
+    joints: FloatArray
+    tool: FloatArray
+
+    def subset(self, frames: IntArray) -> KinematicData:
+        """The same for some frames, in the given order."""
+        return KinematicData(arm=self.arm, joints=self.joints[frames], tool=self.tool[frames])
+
+    def poses(
+        self, full_delta: FloatArray, *, jacobian: bool, free: Sequence[int]
+    ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+        """Corrected measured poses `FK(q_i; nominal + delta) T_i` and their parameter twists.
+
+        Returns:
+            (rotations (n, 3, 3), translations (n, 3), body twists (n, 6, len(free)) of the
+            free entries at those poses, or None without `jacobian`).
+        """
+        arm = corrected_model(self.arm, full_delta)
+        n = self.joints.shape[0]
+        m_R = np.empty((n, 3, 3))
+        m_t = np.empty((n, 3))
+        twists = np.empty((n, 6, len(free))) if jacobian else None
+        rot = rotational_mask(arm.n_joints)[list(free)]
+        for i in range(n):
+            if jacobian:
+                axes, points, tip = parameter_axes(arm, self.joints[i])
+            else:
+                tip = arm.flange_matrix(self.joints[i])
+            pose = tip @ self.tool[i]
+            m_R[i], m_t[i] = pose[:3, :3], pose[:3, 3]
+            if twists is not None:
+                idx = list(free)
+                twists[i] = body_twists(axes[idx], points[idx], rot, m_R[i], m_t[i])
+        return m_R, m_t, twists
+
+    def prior_information(self, free: Sequence[int]) -> FloatArray:
+        """Prior information (inverse variance) of the free entries, (len(free),)."""
+        return np.asarray(1.0 / prior_std(self.arm.n_joints)[list(free)] ** 2)
+
+
+def kinematic_data(
+    arm: ArmModel, joints: Sequence[Sequence[float]], base_T_flange: Sequence[Pose]
+) -> KinematicData:
+    """Joints and tools of every frame (tools from the reported poses).
+
+    Raises:
+        InvalidInputError: If the counts differ or a frame's joints do not fit the arm.
+    """
+    require_equal_lengths(base_T_flange, joints, other_name="joints_rad")
+    q = np.array([arm.checked_joints(j) for j in joints], dtype=np.float64).reshape(
+        -1, arm.n_joints
+    )
+    tool = np.array(
+        [
+            np.linalg.inv(arm.flange_matrix(qi)) @ m.as_matrix()
+            for qi, m in zip(q, base_T_flange, strict=True)
+        ]
+    ).reshape(-1, 4, 4)
+    return KinematicData(arm=arm, joints=q, tool=tool)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class ModelData:
     """Observations of the active frames (frames are numbered 0 .. n_frames - 1 here).
 
@@ -75,6 +155,7 @@ class ModelData:
         pose_R: Observed `camera_T_target` rotations, (Np, 3, 3).
         pose_t: Observed `camera_T_target` translations, metres, (Np, 3).
         camera: Camera model (fixed intrinsics, or the starting point of their refinement).
+        kin: Joints and tools for kinematic calibration (None: no joints).
     """
 
     setup: Setup
@@ -87,6 +168,7 @@ class ModelData:
     pose_R: FloatArray
     pose_t: FloatArray
     camera: CameraModel
+    kin: KinematicData | None = None
     _pixel_frames: IntArray = field(init=False, repr=False)
     _corner_starts: IntArray = field(init=False, repr=False)
     _slot: tuple[IntArray, IntArray, int, bool] = field(init=False, repr=False)
@@ -201,6 +283,7 @@ class ModelData:
             pose_R=self.pose_R[keep_p],
             pose_t=self.pose_t[keep_p],
             camera=self.camera,
+            kin=None if self.kin is None else self.kin.subset(frames),
         )
 
 
@@ -209,8 +292,9 @@ def build_data(
     base_T_flange: Sequence[Pose],
     observations: Sequence[Detection | Pose],
     camera: CameraModel,
+    kin: KinematicData | None = None,
 ) -> ModelData:
-    """Pack poses and observations into the model's arrays.
+    """Pack poses and observations into the model's arrays (and the joints, if given).
 
     Raises:
         InvalidInputError: If the lengths differ or an observation has the wrong type.
@@ -255,6 +339,7 @@ def build_data(
         pose_R=np.asarray(pr, dtype=np.float64).reshape(-1, 3, 3),
         pose_t=np.asarray(pt, dtype=np.float64).reshape(-1, 3),
         camera=camera,
+        kin=kin,
     )
 
 
@@ -267,6 +352,9 @@ class ModelState:
         y_R, y_t: Rotation (3, 3) and translation (3,) of Y.
         delta: Robot corrections (rotation rad, translation m), (n, 6).
         intrinsics: fx, fy, cx, cy, k1, k2, p1, p2, k3 when refined, else None.
+        kin_free: Entries of the full kinematic correction vector that are estimated
+            (`handeye.kinematics.calibration`); empty: none.
+        kin: Their values (rad, m), (len(kin_free),).
     """
 
     x_R: FloatArray
@@ -275,6 +363,8 @@ class ModelState:
     y_t: FloatArray
     delta: FloatArray
     intrinsics: FloatArray | None = None
+    kin_free: tuple[int, ...] = ()
+    kin: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     @classmethod
     def from_poses(
@@ -301,14 +391,31 @@ class ModelState:
         return Pose(self.y_R, self.y_t)
 
     @property
+    def intrinsics_slice(self) -> slice:
+        """Where the intrinsics sit among the global parameters (empty when fixed)."""
+        return slice(12, 12 if self.intrinsics is None else 12 + N_INTRINSICS)
+
+    @property
+    def kin_slice(self) -> slice:
+        """Where the kinematic corrections sit among the global parameters (after the rest)."""
+        start = self.intrinsics_slice.stop
+        return slice(start, start + len(self.kin_free))
+
+    @property
     def n_global(self) -> int:
-        """Number of global parameters (12, or 21 with intrinsics)."""
-        return 12 if self.intrinsics is None else 12 + N_INTRINSICS
+        """Number of global parameters: 12, + 9 with intrinsics, + the kinematic entries."""
+        return int(self.kin_slice.stop)
+
+    def full_kin(self, n_joints: int) -> FloatArray:
+        """The full kinematic correction vector (4 n_joints,), zero where not estimated."""
+        out = np.zeros(4 * n_joints)
+        out[list(self.kin_free)] = self.kin
+        return out
 
     def retract(self, step_global: FloatArray, step_local: FloatArray) -> ModelState:
-        """Apply a step (global (12 [+9]), local (n, 6)) on the manifold."""
+        """Apply a step (global (n_global,), local (n, 6)) on the manifold."""
         g = np.asarray(step_global, dtype=np.float64)
-        intr = None if self.intrinsics is None else self.intrinsics + g[12:]
+        intr = None if self.intrinsics is None else self.intrinsics + g[self.intrinsics_slice]
         return ModelState(
             x_R=so3_exp(g[0:3]) @ self.x_R,
             x_t=self.x_t + g[3:6],
@@ -316,6 +423,8 @@ class ModelState:
             y_t=self.y_t + g[9:12],
             delta=self.delta + step_local,
             intrinsics=intr,
+            kin_free=self.kin_free,
+            kin=self.kin + g[self.kin_slice],
         )
 
     def with_delta(self, delta: FloatArray) -> ModelState:
@@ -325,6 +434,12 @@ class ModelState:
     def with_intrinsics(self, intrinsics: FloatArray | None) -> ModelState:
         """Same poses and corrections, intrinsics refined from `intrinsics` (None: fixed)."""
         return dataclasses.replace(self, intrinsics=intrinsics)
+
+    def with_kinematics(self, free: Sequence[int], full: FloatArray | None = None) -> ModelState:
+        """Same poses, the kinematic entries `free` estimated (from `full`, default zero)."""
+        idx = list(free)
+        values = np.zeros(len(idx)) if full is None else np.asarray(full, dtype=np.float64)[idx]
+        return dataclasses.replace(self, kin_free=tuple(idx), kin=values)
 
 
 def intrinsics_vector(camera: CameraModel) -> FloatArray:
@@ -362,13 +477,30 @@ class Chain:
     t_x: FloatArray  # (6, 6) twist Jacobian of X (same for every frame)
     t_y: FloatArray  # (n, 6, 6)
     t_d: FloatArray  # (n, 6, 6)
+    t_k: FloatArray  # (n, 6, k) kinematic corrections (k = 0 without)
+
+
+def measured(
+    data: ModelData, state: ModelState, *, jacobian: bool = False
+) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """The measured flange poses under the state's kinematic corrections (the data's without).
+
+    Returns:
+        (rotations (n, 3, 3), translations (n, 3), body twists (n, 6, k) of the free kinematic
+        entries with `jacobian` and kinematic corrections, else None).
+    """
+    if data.kin is None or not state.kin_free:
+        return data.meas_R, data.meas_t, None
+    full = state.full_kin(data.kin.arm.n_joints)
+    return data.kin.poses(full, jacobian=jacobian, free=state.kin_free)
 
 
 def chain(data: ModelData, state: ModelState, *, jacobian: bool = True) -> Chain:
     """Evaluate `C_i = X^-1 G_i^-1 Y` and (with `jacobian`) its twist Jacobians per frame."""
+    m_R, m_t, twists = measured(data, state, jacobian=jacobian)
     e_r = so3_exp(state.delta[:, :3])
-    h_R = data.meas_R @ e_r  # true base_T_flange
-    h_t = data.meas_t + np.einsum("nij,nj->ni", data.meas_R, state.delta[:, 3:])
+    h_R = m_R @ e_r  # true base_T_flange
+    h_t = m_t + np.einsum("nij,nj->ni", m_R, state.delta[:, 3:])
     xi_R = state.x_R.T
     xi_t = -xi_R @ state.x_t
     if data.setup is Setup.EYE_IN_HAND:
@@ -382,7 +514,9 @@ def chain(data: ModelData, state: ModelState, *, jacobian: bool = True) -> Chain
     c_t = np.einsum("nij,j->ni", z_R, state.y_t) + z_t
     if not jacobian:
         none = np.zeros((0, 6, 6))
-        return Chain(c_R=c_R, c_t=c_t, t_x=np.zeros((6, 6)), t_y=none, t_d=none)
+        return Chain(
+            c_R=c_R, c_t=c_t, t_x=np.zeros((6, 6)), t_y=none, t_d=none, t_k=np.zeros((0, 6, 0))
+        )
     t_x = np.zeros((6, 6))
     t_x[:3, :3] = -xi_R
     t_x[3:, 3:] = -xi_R
@@ -394,8 +528,18 @@ def chain(data: ModelData, state: ModelState, *, jacobian: bool = True) -> Chain
     d = np.zeros((n, 6, 6))
     d[:, :3, :3] = right_jacobian(state.delta[:, :3])
     d[:, 3:, 3:] = np.transpose(e_r, (0, 2, 1))
-    t_d = -adjoint(xi_R, xi_t) @ d if data.setup is Setup.EYE_IN_HAND else adjoint(z_R, z_t) @ d
-    return Chain(c_R=c_R, c_t=c_t, t_x=t_x, t_y=t_y, t_d=t_d)
+    # A body twist of the true flange pose moves the camera by `to_camera` (per frame).
+    to_camera = -adjoint(xi_R, xi_t) if data.setup is Setup.EYE_IN_HAND else adjoint(z_R, z_t)
+    t_d = to_camera @ d
+    if twists is None:
+        t_k = np.zeros((n, 6, 0))
+    else:
+        # A twist of the measured pose M is, after the correction (Exp(d_r), d_t), the body
+        # twist Ad((Exp(d_r), d_t)^-1) of the true pose.
+        e_rt = np.transpose(e_r, (0, 2, 1))
+        through = adjoint(e_rt, -np.einsum("nij,nj->ni", e_rt, state.delta[:, 3:]))
+        t_k = to_camera @ through @ twists
+    return Chain(c_R=c_R, c_t=c_t, t_x=t_x, t_y=t_y, t_d=t_d, t_k=t_k)
 
 
 # ---- linearisation ----------------------------------------------------------------------------
@@ -458,7 +602,9 @@ def linearize(data: ModelData, state: ModelState, *, jacobian: bool = True) -> L
         pix_jg[:, :, :6] = (jc.reshape(-1, 6) @ ch.t_x).reshape(-1, 2, 6)
         pix_jg[:, :, 6:12] = data.frame_apply(jc, ch.t_y)
         if state.intrinsics is not None:
-            pix_jg[:, :, 12:] = jac[:, :, 6 : 6 + N_INTRINSICS]
+            pix_jg[:, :, state.intrinsics_slice] = jac[:, :, 6 : 6 + N_INTRINSICS]
+        if state.kin_free:
+            pix_jg[:, :, state.kin_slice] = data.frame_apply(jc, ch.t_k)
         pix_jl = data.frame_apply(jc, ch.t_d)
     # Pose observations.
     pf = data.pose_frame
@@ -488,6 +634,8 @@ def linearize(data: ModelData, state: ModelState, *, jacobian: bool = True) -> L
         pose_jg = np.zeros((len(pf), 6, ng))
         pose_jg[:, :, :6] = je @ ch.t_x
         pose_jg[:, :, 6:12] = je @ ch.t_y[pf]
+        if state.kin_free:
+            pose_jg[:, :, state.kin_slice] = je @ ch.t_k[pf]
         pose_jl = je @ ch.t_d[pf]
     return Linearization(
         pix_res=pix_res,
@@ -539,8 +687,9 @@ def corrections_from_poses(
         a_t = np.einsum("ij,nj->ni", state.x_R, c_t) + state.x_t
         h_R = a_R @ yi_R
         h_t = np.einsum("nij,j->ni", a_R, yi_t) + a_t
-    m_R = data.meas_R[frames]
-    m_t = data.meas_t[frames]
+    meas_R, meas_t, _ = measured(data, state)
+    m_R = meas_R[frames]
+    m_t = meas_t[frames]
     rel_R = np.transpose(m_R, (0, 2, 1)) @ h_R
     d_t = np.einsum("nji,nj->ni", m_R, h_t - m_t)
     return np.concatenate([so3_log(rel_R), d_t], axis=1)
@@ -549,6 +698,7 @@ def corrections_from_poses(
 __all__ = [
     "N_INTRINSICS",
     "Chain",
+    "KinematicData",
     "Linearization",
     "ModelData",
     "ModelState",
@@ -558,7 +708,9 @@ __all__ = [
     "chain",
     "corrections_from_poses",
     "intrinsics_vector",
+    "kinematic_data",
     "linearize",
+    "measured",
     "predicted_pixels",
     "project",
 ]

@@ -20,9 +20,16 @@ import numpy as np
 from handeye._types import FloatArray, IntArray, Mat6
 from handeye.camera import CameraModel
 from handeye.geometry import Pose
+from handeye.kinematics.arm import ArmModel
 from handeye.setup import Setup
 from handeye.solvers.bundle._lm import normal_equations, reduced_system, solve_spd
-from handeye.solvers.bundle._model import ModelData, ModelState, build_data, linearize
+from handeye.solvers.bundle._model import (
+    ModelData,
+    ModelState,
+    build_data,
+    kinematic_data,
+    linearize,
+)
 from handeye.solvers.bundle._types import NoiseLevels
 from handeye.targets.base import Detection
 
@@ -38,6 +45,10 @@ class ChainAt:
         base_T_flange: Robot flange poses, one per frame.
         detections: The corners of every frame (their pixels set the residuals).
         camera: Camera model used for the prediction.
+        robot: The arm's nominal model, for a model with kinematic corrections.
+        joints_rad: Joint positions per frame (with `robot`).
+        kinematics: Entries of the full kinematic correction vector in the model
+            (`handeye.kinematics.calibration`; evaluated at zero correction), () for none.
     """
 
     setup: Setup
@@ -46,10 +57,19 @@ class ChainAt:
     base_T_flange: Sequence[Pose]
     detections: Sequence[Detection]
     camera: CameraModel
+    robot: ArmModel | None = None
+    joints_rad: Sequence[Sequence[float]] | None = None
+    kinematics: Sequence[int] = ()
 
     def _model(self) -> tuple[ModelData, ModelState]:
-        data = build_data(self.setup, self.base_T_flange, self.detections, self.camera)
-        return data, ModelState.from_poses(self.mount, self.target_pose, data.n_frames)
+        kin = None
+        if self.robot is not None and self.joints_rad is not None:
+            kin = kinematic_data(self.robot, self.joints_rad, self.base_T_flange)
+        data = build_data(self.setup, self.base_T_flange, self.detections, self.camera, kin)
+        state = ModelState.from_poses(self.mount, self.target_pose, data.n_frames)
+        if kin is not None and self.kinematics:
+            state = state.with_kinematics(tuple(self.kinematics))
+        return data, state
 
     def squared_errors(self) -> tuple[FloatArray, IntArray]:
         """Squared pixel errors of the corners predicted through the measured robot poses.
@@ -66,7 +86,7 @@ class ChainAt:
         return data.frame_sums(np.sum(lin.pix_res**2, axis=1)), data.corners_per_frame()
 
     def reduced_information(self, noise: NoiseLevels) -> FloatArray:
-        """Fisher information of (X, Y) with every frame's robot correction marginalised, 12x12.
+        """Fisher information of (X, Y [, kinematics]), every robot correction marginalised.
 
         The normal equations at these poses (zero corrections, no robust loss), with the pixel
         noise and the robot noise as a prior on each correction (robot noise 0: exact); the
@@ -76,7 +96,8 @@ class ChainAt:
             noise: Noise levels.
 
         Returns:
-            The symmetric information matrix, order (w_X, v_X, w_Y, v_Y) (rad^-2, m^-2).
+            The symmetric information matrix, order (w_X, v_X, w_Y, v_Y, kinematic entries)
+            (rad^-2, m^-2), 12x12 without kinematics; the kinematic prior included.
 
         Raises:
             InvalidInputError: If the lengths differ or an element has the wrong type.

@@ -16,14 +16,16 @@ from dataclasses import dataclass, field
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
+from handeye.kinematics.arm import ArmModel
 from handeye.setup import Setup
 from handeye.solvers._common import check_motion
-from handeye.solvers.bundle._model import ModelData, build_data
+from handeye.solvers.bundle._model import ModelData, build_data, kinematic_data
 from handeye.solvers.bundle._noise import NoiseFit
 from handeye.solvers.bundle._robust import FrameTests
 from handeye.solvers.bundle._types import (
     BundleOptions,
     FrameReason,
+    KinematicSelection,
     ModelSelection,
     RobotModel,
 )
@@ -101,6 +103,7 @@ class Progress:
         intrinsics_refined: Whether the fit refines the intrinsics.
         selection: Evidence of the robot-noise model choice (None: not cross-validated).
         robot_model: The robot-noise model of the fit.
+        kinematics: Evidence of the kinematic-set choice (None: no joints).
         warnings: Degraded-result notes so far.
     """
 
@@ -115,6 +118,7 @@ class Progress:
     intrinsics_refined: bool = False
     selection: ModelSelection | None = None
     robot_model: RobotModel = RobotModel.GIVEN
+    kinematics: KinematicSelection | None = None
     warnings: tuple[str, ...] = ()
 
     @property
@@ -205,8 +209,13 @@ def prepare_problem(
     init_target: Pose | None,
     camera_T_target: Sequence[Pose | None] | None,
     options: BundleOptions,
+    robot: ArmModel | None = None,
+    joints_rad: Sequence[Sequence[float] | None] | None = None,
 ) -> Problem:
     """Validate the inputs of `solve_bundle`, find the PnP poses and the starting target pose.
+
+    Joint positions for every frame and an arm model make the kinematic corrections available
+    to the fit; with some frames' joints missing they are not used (logged).
 
     Raises:
         InvalidInputError: If the inputs are malformed.
@@ -220,7 +229,14 @@ def prepare_problem(
         camera_T_target,
         {"init_mount": init_mount, "init_target": init_target},
     )
-    data_all = build_data(setup, base_T_flange, observations, camera)
+    kin = None
+    if robot is not None and joints_rad is not None and options.kinematics != "none":
+        if all(j is not None for j in joints_rad):
+            kin = kinematic_data(robot, [j for j in joints_rad if j is not None], base_T_flange)
+        else:
+            missing = sum(j is None for j in joints_rad)
+            logger.info("kinematics: %d frames without joints; not calibrated", missing)
+    data_all = build_data(setup, base_T_flange, observations, camera, kin)
     empty = tuple(
         i for i, obs in enumerate(observations) if isinstance(obs, Detection) and len(obs) == 0
     )

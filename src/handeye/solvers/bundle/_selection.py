@@ -89,7 +89,7 @@ def _unscored(spec: CandidateSpec, pixel_noise_px: float) -> ModelCandidate:
     )
 
 
-def _fold_assignment(data: ModelData, cv_folds: int) -> tuple[IntArray, int]:
+def fold_assignment(data: ModelData, cv_folds: int) -> tuple[IntArray, int]:
     """Fold of every frame (-1: not held out, no corners) and the number of folds."""
     pix = data.pixel_frames
     folds = min(cv_folds, len(pix))
@@ -193,7 +193,7 @@ def select_robot_model(
             candidates=tuple(_unscored(spec, levels.pixel_noise_px) for spec in specs),
             reason=f"too few corner frames for cross-validation ({len(pix)} < {MIN_CV_FRAMES})",
         )
-    fold_of, folds = _fold_assignment(fit.data, cv_folds)
+    fold_of, folds = fold_assignment(fit.data, cv_folds)
     fits = [fit] + [_candidate_fit(fit, spec, max_iterations) for spec in specs[1:]]
     mse = [cv_scores(f, fold_of, folds)[pix] for f in fits]
     candidates = [_scored(s, f, m, mse[0]) for s, f, m in zip(specs, fits, mse, strict=True)]
@@ -225,7 +225,7 @@ def selection_score(fit: NoiseFit, selection: ModelSelection, *, cv_folds: int) 
     pix = fit.data.pixel_frames
     if len(pix) < MIN_CV_FRAMES:
         return float("inf")
-    fold_of, folds = _fold_assignment(fit.data, cv_folds)
+    fold_of, folds = fold_assignment(fit.data, cv_folds)
     return float(np.sqrt(np.mean(cv_scores(fit, fold_of, folds)[pix])))
 
 
@@ -270,6 +270,7 @@ __all__ = [
     "SELECTION_MIN_GAIN_EXACT",
     "SELECTION_Z",
     "cv_scores",
+    "fold_assignment",
     "select_robot_model",
     "selection_score",
 ]

@@ -6,8 +6,10 @@ from collections.abc import Sequence
 
 from handeye.camera import CameraModel
 from handeye.geometry import Pose
+from handeye.kinematics.arm import ArmModel
 from handeye.setup import Setup
 from handeye.solvers.bundle._finish import finish
+from handeye.solvers.bundle._kinematics import choose_kinematics
 from handeye.solvers.bundle._problem import prepare_problem
 from handeye.solvers.bundle._stages import (
     add_intrinsics,
@@ -34,6 +36,8 @@ def solve_bundle(
     init_target: Pose | None = None,
     camera_T_target: Sequence[Pose | None] | None = None,
     options: BundleOptions = DEFAULT_OPTIONS,
+    robot: ArmModel | None = None,
+    joints_rad: Sequence[Sequence[float] | None] | None = None,
 ) -> BundleResult:
     """Solve the hand-eye calibration by bundle adjustment with robot-pose noise.
 
@@ -48,6 +52,8 @@ def solve_bundle(
         camera_T_target: Per-frame PnP poses if already known (else computed for corner
             frames); used for the start and the free fits.
         options: Noise levels and algorithm switches.
+        robot: The arm's nominal kinematic model (with `joints_rad`: kinematic calibration).
+        joints_rad: Joint positions the controller reported, one per frame (None: unknown).
 
     Returns:
         The mount, target pose, covariance, noise levels, robot model and per-frame evidence.
@@ -67,8 +73,11 @@ def solve_bundle(
         init_target=init_target,
         camera_T_target=camera_T_target,
         options=options,
+        robot=robot,
+        joints_rad=joints_rad,
     )
     progress = robust_start(problem)
+    progress = choose_kinematics(progress)
     progress = screen_frames(progress)
     progress = fit_variance_components(progress)
     progress = recheck_frames(progress)

@@ -323,7 +323,7 @@ def recheck_frames(progress: Progress) -> Progress:
 # ---- 4. intrinsics ----------------------------------------------------------------------------
 def _undetermined_intrinsics(fit: NoiseFit, s_inv: FloatArray, start: FloatArray) -> str:
     """Why refined intrinsics are not determined by the views ("" when they are)."""
-    std = np.sqrt(np.maximum(np.diag(s_inv)[12:], 0.0))
+    std = np.sqrt(np.maximum(np.diag(s_inv)[fit.state.intrinsics_slice], 0.0))
     values = fit.state.intrinsics if fit.state.intrinsics is not None else start
     rel_f = float(np.max(std[:2] / np.abs(values[:2])))
     rel_c = max(std[2] / fit.data.camera.width, std[3] / fit.data.camera.height)

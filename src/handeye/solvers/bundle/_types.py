@@ -20,6 +20,7 @@ from handeye._types import Mat6, Vec3
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
+from handeye.kinematics.calibration import KinematicSet, RobotCalibration
 from handeye.setup import Setup
 from handeye.solvers.bundle._lm import Weights
 
@@ -153,6 +154,41 @@ class ModelSelection:
     reason: str
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class KinematicCandidate:
+    """One candidate set of kinematic corrections, scored on held-out frames.
+
+    Attributes:
+        kind: Which set.
+        parameters: The entries it estimates (indices of the full correction vector).
+        heldout_rmse_px: Held-out corner RMS per coordinate (NaN: not scored).
+        gain: Relative reduction of the held-out MSE against the set before it in the
+            choice (0 for the first).
+    """
+
+    kind: KinematicSet
+    parameters: tuple[int, ...]
+    heldout_rmse_px: float
+    gain: float
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class KinematicSelection:
+    """Outcome of the kinematic-set choice.
+
+    Attributes:
+        chosen: The set of the final fit.
+        candidates: Every candidate scored.
+        folds: Cross-validation folds (0: none ran).
+        reason: One-line explanation.
+    """
+
+    chosen: KinematicSet
+    candidates: tuple[KinematicCandidate, ...]
+    folds: int
+    reason: str
+
+
 class FrameReason(str, Enum):
     """Why a frame is (not) used."""
 
@@ -216,6 +252,9 @@ class BundleOptions:
         intrinsics_std: Standard deviations of the given fx, fy, cx, cy (pixels) when they come
             from an image-only calibration of the same views; refined values further from
             them than `INTRINSICS_MAX_SHIFT_SIGMA` of these are refused. None: not checked.
+        kinematics: With joint positions and an arm model: "auto" (the kinematic corrections
+            the held-out frames support, `._kinematics`), or "none", "joint-offsets", "dh"
+            (`handeye.kinematics.calibration.KinematicSet`).
         max_iterations: Levenberg-Marquardt iterations per fit.
         max_vce_iterations: Variance-component iterations per stage.
     """
@@ -231,6 +270,7 @@ class BundleOptions:
     cv_folds: int = 5
     refine_intrinsics: bool = False
     intrinsics_std: tuple[float, float, float, float] | None = None
+    kinematics: str = "auto"
     max_iterations: int = 100
     max_vce_iterations: int = 40
 
@@ -258,6 +298,12 @@ class BundleOptions:
             msg = (
                 "bundle options: expected intrinsics_std None or 4 finite values >= 0 "
                 f"(fx, fy, cx, cy), got {std!r}"
+            )
+            raise InvalidInputError(msg)
+        kinds = ("auto", *(k.value for k in KinematicSet))
+        if self.kinematics not in kinds:
+            msg = (
+                f"bundle options: expected kinematics one of {list(kinds)}, got {self.kinematics!r}"
             )
             raise InvalidInputError(msg)
         if self.max_iterations < 1 or self.max_vce_iterations < 1:
@@ -297,6 +343,9 @@ class BundleResult:
         intrinsics_refined: Whether the intrinsics were estimated.
         covariance_inflation: Factors (rotation, translation) by which the frame jackknife
             scaled the model-based mount variances (`handeye.solvers.bundle._honesty`; 1: none).
+        robot_calibration: The estimated kinematic corrections (None: no joints, or none
+            chosen).
+        kinematics: Evidence of the kinematic-set choice (None: no joints and arm model).
     """
 
     setup: Setup
@@ -322,6 +371,8 @@ class BundleResult:
     )
     intrinsics_refined: bool = False
     covariance_inflation: tuple[float, float] = (1.0, 1.0)
+    robot_calibration: RobotCalibration | None = None
+    kinematics: KinematicSelection | None = None
 
     def __post_init__(self) -> None:
         for name in ("covariance", "target_covariance", "std_rot_rad", "std_trans_m"):

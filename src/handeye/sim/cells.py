@@ -1,0 +1,133 @@
+"""Corner-level simulated cells with a real arm: joints, DH error, and the determined truth.
+
+`kinematic_cell` drives a `SimRobot` (nominal controller model, true perturbed model) through
+reachable views of a simulated cell and projects the target's corners from the true flange
+pose with Gaussian pixel noise: the images are skipped, everything else (joints, reported
+poses, kinematic error, repeatability) is as in `handeye demo`. Tests and benchmarks use it
+to score solvers against the mount the data determine (`determined_truth`).
+
+Conventions:
+    The determined mount and target pose fold in the parts of the DH error no hand-eye data
+    can separate from them (`handeye.kinematics.calibration.determined_split`: true
+    `FK(q) = B FK_g(q) E`): eye-in-hand `flange_T_camera = E @ mount`, `base_T_target =
+    B^-1 @ target`; eye-to-hand `base_T_camera = B^-1 @ mount`, `flange_T_target = E @ target`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from handeye.camera import CameraModel
+from handeye.geometry import Pose
+from handeye.kinematics.arm import ArmModel
+from handeye.kinematics.calibration import determined_split
+from handeye.setup import Setup
+from handeye.sim.noise import RobotNoise
+from handeye.sim.scene import SimScene, make_sim_scene, sample_views
+from handeye.targets.base import Detection
+
+
+def determined_truth(
+    setup: Setup, nominal: ArmModel, true: ArmModel, mount: Pose, target_pose: Pose
+) -> tuple[Pose, Pose]:
+    """The mount and target pose the data determine (module docstring).
+
+    Returns:
+        (mount, target pose), same frames as the physical ones.
+    """
+    before, after, _ = determined_split(nominal, true)
+    if setup is Setup.EYE_IN_HAND:
+        return after @ mount, before.inverse() @ target_pose
+    return before.inverse() @ mount, after @ target_pose
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class KinematicCell:
+    """A simulated capture at corner level, with its truth.
+
+    Attributes:
+        scene: The simulated cell (robot with its true model, camera, target, true mount).
+        base_T_flange: The poses the controller reported, one per frame.
+        joints_rad: The joint positions it reported, one (n,) array per frame.
+        true_base_T_flange: Where the flange really was.
+        detections: Projected corners with pixel noise.
+        mount: The mount the data determine.
+        target_pose: The target pose the data determine.
+    """
+
+    scene: SimScene
+    base_T_flange: tuple[Pose, ...]
+    joints_rad: tuple[np.ndarray, ...]
+    true_base_T_flange: tuple[Pose, ...]
+    detections: tuple[Detection, ...]
+    mount: Pose
+    target_pose: Pose
+
+    @property
+    def setup(self) -> Setup:
+        """Eye-in-hand or eye-to-hand."""
+        return self.scene.setup
+
+    @property
+    def camera(self) -> CameraModel:
+        """The camera's intrinsics."""
+        return self.scene.camera_model
+
+
+def kinematic_cell(
+    *,
+    rng: np.random.Generator,
+    setup: Setup = Setup.EYE_IN_HAND,
+    robot_model: ArmModel,
+    n_poses: int = 20,
+    pixel_noise_px: float = 0.02,
+    robot_noise: RobotNoise | None = None,
+) -> KinematicCell:
+    """Simulate a capture of `n_poses` reachable views (module docstring).
+
+    Args:
+        rng: Source of the cell, the arm's DH error, the views and all noise.
+        setup: Eye-in-hand or eye-to-hand.
+        robot_model: The arm's nominal model.
+        n_poses: Views to capture.
+        pixel_noise_px: Corner noise per coordinate, pixels.
+        robot_noise: The arm's error model (default `RobotNoise()`: DH error and repeatability).
+
+    Raises:
+        InvalidInputError: If too few reachable views are found.
+    """
+    scene = make_sim_scene(rng=rng, setup=setup, robot_model=robot_model, robot_noise=robot_noise)
+    views = sample_views(scene, n_poses, rng=rng)
+    robot = scene.robot
+    ids = np.arange(scene.target.n_corners)
+    object_points = scene.target.object_points(ids)
+    reported: list[Pose] = []
+    joints: list[np.ndarray] = []
+    true: list[Pose] = []
+    detections: list[Detection] = []
+    for flange in views:
+        robot.move_to_pose(flange)
+        reported.append(robot.measured_flange_pose())
+        joints.append(robot.measured_joints_rad)
+        at = robot.true_flange_pose()
+        true.append(at)
+        pixels = scene.camera_model.project_target(scene.camera_T_target_at(at), object_points)
+        pixels = pixels + rng.normal(0.0, pixel_noise_px, pixels.shape)
+        detections.append(Detection(ids, pixels, object_points))
+    mount, target_pose = determined_truth(
+        setup, robot.model, robot.true_model, scene.mount, scene.target_pose
+    )
+    return KinematicCell(
+        scene=scene,
+        base_T_flange=tuple(reported),
+        joints_rad=tuple(joints),
+        true_base_T_flange=tuple(true),
+        detections=tuple(detections),
+        mount=mount,
+        target_pose=target_pose,
+    )
+
+
+__all__ = ["KinematicCell", "determined_truth", "kinematic_cell"]

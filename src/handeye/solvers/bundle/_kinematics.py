@@ -1,0 +1,185 @@
+"""Kinematic calibration inside the bundle: which DH corrections to estimate, by held-out frames.
+
+With joint positions and the arm's model (`ModelData.kin`), the measured flange pose of frame
+i becomes `FK(q_i; nominal + delta) T_i` (`._model.measured`) and the corrections `delta`
+join the global parameters with a weak zero-mean prior (`._lm.global_prior`). Candidate sets
+(`handeye.kinematics.calibration.KinematicSet`): none, the joint zeros, every DH entry; each
+restricted to the entries the frames identify (`identifiable`: the first link's pre-joint and
+the last link's post-joint entries trade exactly against the target pose and the mount, and
+parallel axes against each other).
+
+Choice (`choose_kinematics`, right after the robust start, so that the outlier tests and the
+noise levels already see the calibrated arm): every candidate is fitted on all frames with its
+own variance components, then scored by the internal K-fold cross-validation of
+`._selection.cv_scores` (held-out corners predicted through the joints and the corrected
+model). A set qualifies when it predicts clearly better than the nominal kinematics, by
+`SELECTION_MIN_GAIN` of the mean squared error and `SELECTION_Z` standard errors of the
+paired per-frame differences; of the qualified sets the smallest whose score is within
+`SELECTION_MIN_GAIN` of the best is chosen. Random robot noise leaves the corrections at zero
+and gives no gain; a kinematic error of 0.1 mm / 0.01 deg per entry gives 15-95 %.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+
+import numpy as np
+
+from handeye._types import FloatArray
+from handeye.errors import SolverError
+from handeye.kinematics.calibration import KinematicSet, candidate_parameters, identifiable
+from handeye.solvers.bundle._noise import NoiseFit, iterate_variance_components
+from handeye.solvers.bundle._problem import Progress
+from handeye.solvers.bundle._selection import (
+    MIN_CV_FRAMES,
+    SELECTION_MIN_GAIN,
+    SELECTION_Z,
+    cv_scores,
+    fold_assignment,
+)
+from handeye.solvers.bundle._types import KinematicCandidate, KinematicSelection
+
+logger = logging.getLogger(__name__)
+
+MIN_REDUNDANCY_PER_PARAMETER = 2.0
+"""A set is tried only with at least this many robot-pose constraints (6 per frame, less the
+mount's and the target's 12) per kinematic entry."""
+
+
+def _fitted(fit: NoiseFit, free: tuple[int, ...], progress: Progress) -> NoiseFit:
+    """A candidate's fit on all frames from the robust start, its noise levels re-estimated."""
+    options = progress.problem.options
+    start = dataclasses.replace(fit, state=fit.state.with_kinematics(free))
+    return iterate_variance_components(
+        start,
+        robust=True,
+        max_vce=options.max_vce_iterations,
+        max_iterations=options.max_iterations,
+    )
+
+
+def _candidate_sets(progress: Progress) -> list[tuple[KinematicSet, tuple[int, ...]]]:
+    data = progress.fit.data
+    kin = data.kin
+    if kin is None:
+        return []
+    requested = progress.problem.options.kinematics
+    kinds = (
+        [KinematicSet.JOINT_OFFSETS, KinematicSet.DH]
+        if requested == "auto"
+        else [KinematicSet(requested)]
+    )
+    budget = (6 * data.n_frames - 12) / MIN_REDUNDANCY_PER_PARAMETER
+    out: list[tuple[KinematicSet, tuple[int, ...]]] = []
+    for kind in kinds:
+        if kind is KinematicSet.NONE:
+            continue
+        free = identifiable(kin.arm, list(kin.joints), candidate_parameters(kind, kin.arm.n_joints))
+        if not free or (out and free == out[-1][1]):
+            continue
+        if requested == "auto" and len(free) > budget:
+            logger.info(
+                "kinematics: %s (%d entries) not tried with %d frames",
+                kind.value,
+                len(free),
+                data.n_frames,
+            )
+            continue
+        out.append((kind, free))
+    return out
+
+
+def _paired(mse: FloatArray, base: FloatArray) -> tuple[float, float]:
+    """Mean and standard error of the per-frame MSE difference `mse - base`."""
+    diff = mse - base
+    se = float(np.std(diff, ddof=1) / math.sqrt(len(diff))) if len(diff) > 1 else 0.0
+    return float(np.mean(diff)), se
+
+
+def choose_kinematics(progress: Progress) -> Progress:
+    """Estimate the kinematic corrections the held-out frames support (module docstring)."""
+    sets = _candidate_sets(progress)
+    if not sets:
+        return progress
+    fit = progress.fit
+    pix = fit.data.pixel_frames
+    requested = progress.problem.options.kinematics
+    if requested != "auto" or len(pix) < MIN_CV_FRAMES:
+        kind, free = sets[-1] if requested != "auto" else sets[0]
+        chosen_fit = _fitted(fit, free, progress)
+        why = (
+            f"{kind.value} requested"
+            if requested != "auto"
+            else f"too few corner frames to cross-validate ({len(pix)} < {MIN_CV_FRAMES})"
+        )
+        selection = KinematicSelection(
+            chosen=kind,
+            candidates=(
+                KinematicCandidate(
+                    kind=kind, parameters=free, heldout_rmse_px=float("nan"), gain=0.0
+                ),
+            ),
+            folds=0,
+            reason=why,
+        )
+        return dataclasses.replace(progress, fit=chosen_fit, kinematics=selection)
+    fold_of, folds = fold_assignment(fit.data, progress.problem.options.cv_folds)
+    base_fit = _fitted(fit, (), progress)
+    base_mse = cv_scores(base_fit, fold_of, folds)[pix]
+    base = float(np.mean(base_mse))
+    candidates = [
+        KinematicCandidate(
+            kind=KinematicSet.NONE,
+            parameters=(),
+            heldout_rmse_px=math.sqrt(base),
+            gain=0.0,
+        )
+    ]
+    fits: list[tuple[NoiseFit, float]] = []  # (fit, held-out MSE) of the qualified sets
+    spent = base_fit.iterations - fit.iterations
+    for kind, free in sets:
+        try:
+            trial = _fitted(fit, free, progress)
+            mse = cv_scores(trial, fold_of, folds)[pix]
+        except SolverError as err:
+            logger.info("kinematics: %s failed: %s", kind.value, err)
+            continue
+        spent += trial.iterations - fit.iterations
+        diff, se = _paired(mse, base_mse)
+        gain = -diff / base if base > 0.0 else 0.0
+        candidates.append(
+            KinematicCandidate(
+                kind=kind,
+                parameters=free,
+                heldout_rmse_px=float(np.sqrt(np.mean(mse))),
+                gain=gain,
+            )
+        )
+        if gain >= SELECTION_MIN_GAIN and -diff > SELECTION_Z * se:
+            fits.append((trial, float(np.mean(mse))))
+    chosen, current = KinematicSet.NONE, base_fit
+    reason = "no kinematic correction predicts held-out corners clearly better"
+    if fits:
+        best = min(score for _, score in fits)
+        # The smallest qualified set whose score is within SELECTION_MIN_GAIN of the best.
+        pick = next(
+            i for i, (_, score) in enumerate(fits) if score * (1.0 - SELECTION_MIN_GAIN) <= best
+        )
+        current = fits[pick][0]
+        entry = next(c for c in candidates if c.parameters == current.state.kin_free)
+        chosen = entry.kind
+        reason = (
+            f"{chosen.value} ({len(entry.parameters)} entries) predicts held-out corners "
+            f"{100 * entry.gain:.0f} % better (MSE) than the nominal kinematics"
+        )
+    logger.info("kinematics: %s (%s)", chosen.value, reason)
+    selection = KinematicSelection(
+        chosen=chosen, candidates=tuple(candidates), folds=folds, reason=reason
+    )
+    current = dataclasses.replace(current, iterations=fit.iterations + spent)
+    return dataclasses.replace(progress, fit=current, kinematics=selection)
+
+
+__all__ = ["MIN_REDUNDANCY_PER_PARAMETER", "choose_kinematics"]
