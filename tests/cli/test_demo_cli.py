@@ -12,13 +12,19 @@ import pytest
 import handeye.cli.main as cli_main
 from handeye.calibration import Solver
 from handeye.dataset import load_dataset
+from handeye.cli.demo import NOMINAL_ROW
 from handeye.geometry import Pose
+from handeye.kinematics.calibration import determined_split
 from handeye.setup import Setup
 from handeye.sim.backend import SimBackend, SimSettings
 from handeye.solvers import Method
 
-BUNDLE_MAX_TRANS_MM = 0.5
-BUNDLE_MAX_ROT_DEG = 0.05
+BUNDLE_MAX_TRANS_MM = 0.15
+"""The demo's kinematically calibrated bundle, against the determined mount (measured 0.046 mm;
+the seven closed forms and the bundle with nominal kinematics are at 0.16-0.27 mm)."""
+
+BUNDLE_MAX_ROT_DEG = 0.005
+"""The same for rotation (measured 0.0015 deg; closed forms 0.011-0.015 deg)."""
 
 
 def _main(argv: Sequence[str]) -> int:
@@ -51,10 +57,15 @@ def test_demo_simulated_run_writes_a_data_set_truth_and_results(
     assert len(dataset.frames) == 20
     assert len(list((out / "images").glob("*.png"))) == 20
     truth_doc = json.loads((out / "truth.json").read_text())
-    assert set(truth_doc) == {"setup", "flange_T_camera"}
+    assert set(truth_doc) == {"setup", "flange_T_camera", "determined"}
     truth = Pose.from_matrix(truth_doc["flange_T_camera"])
-    expected = SimBackend(SimSettings(setup=Setup.EYE_IN_HAND, robot="ur5e", seed=0)).scene.mount
-    assert truth.is_close(expected, rot_tol_rad=1e-12, trans_tol_m=1e-12)
+    scene = SimBackend(SimSettings(setup=Setup.EYE_IN_HAND, robot="ur5e", seed=0)).scene
+    assert truth.is_close(scene.mount, rot_tol_rad=1e-12, trans_tol_m=1e-12)
+    # The determined mount folds in the last link's DH error: E @ physical mount.
+    _, after, _ = determined_split(scene.robot.model, scene.robot.true_model)
+    determined = Pose.from_matrix(truth_doc["determined"]["flange_T_camera"])
+    assert determined.is_close(after @ scene.mount, rot_tol_rad=1e-12, trans_tol_m=1e-12)
+    assert set(truth_doc["determined"]) == {"flange_T_camera", "base_T_target"}
     result = json.loads((out / "result.json").read_text())
     assert result["format"] == "handeye.result/1"
     assert len(result["frames"]) == 20
@@ -69,11 +80,20 @@ def test_demo_simulated_run_writes_a_data_set_truth_and_results(
         rot_deg, trans_mm = (float(v) for v in rows[method.value][:2])
         assert rot_deg < 0.2
         assert trans_mm < 2.0
-    if "bundle" in rows:
-        rot_deg, trans_mm, std = rows["bundle"][:3]
-        assert float(rot_deg) <= BUNDLE_MAX_ROT_DEG
-        assert float(trans_mm) <= BUNDLE_MAX_TRANS_MM
-        assert std != "-"
+    rot_deg, trans_mm, std, kind = rows["bundle"][:4]
+    assert float(rot_deg) <= BUNDLE_MAX_ROT_DEG
+    assert float(trans_mm) <= BUNDLE_MAX_TRANS_MM
+    assert "kinematics calibrated" in kind
+    # The reported 1-sigma covers the error of the kinematically calibrated bundle.
+    std_deg, std_mm = (float(v) for v in std.split(" / "))
+    assert float(trans_mm) <= 2.0 * std_mm
+    assert float(rot_deg) <= 2.0 * std_deg
+    # Without the joints the same bundle is several times further off.
+    nominal_mm = float(rows[NOMINAL_ROW][1])
+    assert nominal_mm > 3.0 * float(trans_mm)
+    assert result["robot_calibration"]["kinematics"] in ("joint-offsets", "dh")
+    # No good frame is rejected.
+    assert all(f["bundle"]["used"] for f in result["frames"])
     assert "next, on your own robot:" in stdout
     assert f"handeye solve {out}" in stdout
 

@@ -52,6 +52,12 @@ LOOSE_STD_M = 0.002
 LOOSE_STD_RAD = float(np.deg2rad(0.2))
 """A mount rotation 1-sigma above this makes the verdict ask for better poses."""
 
+HELDOUT_AGREEMENT_MAX = 3.0
+"""Largest ratio of the held-out corner MSE to what the bundle's noise model and covariance
+predict for it (`BundleResult.expected_heldout_rmse_px`) for a GOOD verdict. Simulated arms
+with random robot error give 0.97-1.11, with a calibrated DH error 0.9-2.1; an unmodelled
+error the robot-noise model cannot absorb gives tens."""
+
 
 class _SetupNamed:
     """`mount` or `target_pose` under the name its setup gives it (`flange_T_camera`, ...).
@@ -281,10 +287,38 @@ def _bundle_verdict(
         f"mount known to {trans:.2f} mm / {rot:.3f} deg (1 sigma); {n_used}/{n_total} frames "
         f"used{fit}"
     )
+    observed, expected = bundle.heldout_rmse_px, bundle.expected_heldout_rmse_px
+    agrees = True
+    if math.isfinite(observed) and math.isfinite(expected) and expected > 0.0:
+        ratio = (observed / expected) ** 2
+        share = min(1.0, 1.0 / ratio)
+        facts += (
+            f"; held-out corners {observed:.2f} px, the noise model and error bar explain "
+            f"{100 * share:.0f} % of it ({expected:.2f} px)"
+        )
+        agrees = ratio <= HELDOUT_AGREEMENT_MAX
+    calibration = bundle.robot_calibration
+    if (calibration is None or not calibration.parameters) and not bundle.noise.robot_exact:
+        facts += (
+            "; robot error modelled as independent per pose: a kinematic error the poses share "
+            "is not in the 1 sigma"
+            + (
+                " (record the joints and the robot model to calibrate it)"
+                if calibration is None
+                else ""
+            )
+        )
+    elif calibration is not None and calibration.parameters:
+        facts += f"; arm kinematics calibrated ({calibration.kind.value}, {len(calibration.parameters)} entries)"
     if not bundle.success:
         return Level.CHECK, f"the bundle adjustment did not converge ({bundle.message}); {facts}"
     if trans > LOOSE_STD_M * 1000.0 or rot > np.degrees(LOOSE_STD_RAD):
         return Level.CHECK, f"{facts}; add poses with larger rotations about different axes"
+    if not agrees:
+        return Level.CHECK, (
+            f"{facts}; held-out frames disagree more than the error bar allows: an error the "
+            "model does not describe (robot kinematics, intrinsics, image/pose pairing)"
+        )
     if rejected:
         return Level.CHECK, f"{facts}; {rejected} frame(s) not used, see their reasons"
     if n_used < RECOMMENDED_FRAMES or warnings:

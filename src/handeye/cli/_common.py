@@ -199,6 +199,13 @@ def add_calibration_flags(
         help="bundle: do not reject inconsistent frames",
     )
     group.add_argument(
+        "--kinematics",
+        default=None,
+        choices=("auto", "none", "joint-offsets", "dh"),
+        help="bundle, with joints and a robot model in the data set: calibrate the arm's "
+        "kinematics (default auto: the corrections held-out frames support)",
+    )
+    group.add_argument(
         "--workers",
         type=int,
         default=2,

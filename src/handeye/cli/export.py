@@ -2,7 +2,8 @@
 
 Formats: urdf, viam-frame, json, ros-static-tf (static_transform_publisher arguments, the ROS 2
 command, optionally a ROS 2 launch file), easy-handeye-yaml, moveit-samples (the data set's
-robot and target poses in moveit_calibration's samples YAML).
+robot and target poses in moveit_calibration's samples YAML), urdf-calibration (the arm's
+kinematic calibration as URDF joint origins; `ur_description`'s calibration YAML for UR arms).
 """
 
 from __future__ import annotations
@@ -21,9 +22,18 @@ EPILOG = """examples:
   handeye export result.json --format easy-handeye-yaml --tracking-marker-frame tag_20
   handeye export result.json --format moveit-samples > samples.yaml
   handeye export my-set/ --format moveit-samples > samples.yaml
+  handeye export result.json --format urdf-calibration > my_robot_calibration.yaml
 """
 
-FORMATS = ("urdf", "viam-frame", "json", "ros-static-tf", "easy-handeye-yaml", "moveit-samples")
+FORMATS = (
+    "urdf",
+    "viam-frame",
+    "json",
+    "ros-static-tf",
+    "easy-handeye-yaml",
+    "moveit-samples",
+    "urdf-calibration",
+)
 
 
 FORMAT_ONLY_FLAGS = (
@@ -133,6 +143,23 @@ def _moveit_samples(args: argparse.Namespace) -> str:
     return moveit_samples_yaml(robot, tracked)
 
 
+def _urdf_calibration(args: argparse.Namespace) -> str:
+    from handeye.errors import InvalidInputError
+    from handeye.io.export import load_result
+    from handeye.io.export_kinematics import calibrated_arm, kinematics_yaml
+
+    doc = load_result(args.result)
+    block = doc.raw.get("robot_calibration")
+    if block is None:
+        msg = (
+            f"result file '{args.result}': no robot_calibration (the data set needs a 'robot' "
+            "and every frame's 'joints_rad', solved with --solver bundle)"
+        )
+        raise InvalidInputError(msg)
+    arm = calibrated_arm(block, where=f"result file '{args.result}': robot_calibration")
+    return kinematics_yaml(arm, model_name=str(block.get("model", "arm")), source=str(args.result))
+
+
 def run(args: argparse.Namespace) -> int:
     """Print the export."""
     from handeye.cli._common import print_json
@@ -147,6 +174,9 @@ def run(args: argparse.Namespace) -> int:
         check_output_file(args.launch_file, name="--launch-file")
     if args.format == "moveit-samples":
         sys.stdout.write(_moveit_samples(args))
+        return 0
+    if args.format == "urdf-calibration":
+        sys.stdout.write(_urdf_calibration(args))
         return 0
 
     from handeye.io.export import (

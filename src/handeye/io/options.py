@@ -11,6 +11,7 @@ Every front end accepts the same option names, in the units a person types:
 | `pixel_noise_px`    | pixels (None: estimated)           | `BundleOptions.pixel_noise_px`         |
 | `refine_intrinsics` | bool                               | `BundleOptions.refine_intrinsics`      |
 | `keep_outliers`     | bool                               | `not BundleOptions.reject_outliers`    |
+| `kinematics`        | auto, none, joint-offsets, dh      | `BundleOptions.kinematics`             |
 | `workers`           | detection threads, fold processes  | `CalibrationOptions.workers`           |
 
 CLI flags are the kebab-case keys (`--robot-noise-mm`); Viam attributes and ROS parameters the
@@ -35,8 +36,12 @@ BUNDLE_KEYS = (
     "pixel_noise_px",
     "refine_intrinsics",
     "keep_outliers",
+    "kinematics",
 )
 """Option keys that set the bundle adjustment."""
+
+KINEMATICS_CHOICES = ("auto", "none", "joint-offsets", "dh")
+"""Values of `kinematics` (`BundleOptions.kinematics`)."""
 
 OPTION_KEYS = ("solver", "method", *BUNDLE_KEYS, "workers")
 """Every option key, in the order of the module docstring's table."""
@@ -91,7 +96,20 @@ def bundle_options_from_values(values: Mapping[str, Any], *, name: Namer = _plai
         robot_rot_noise_rad=None if rot_deg is None else rad_from_deg(rot_deg),
         refine_intrinsics=_flag(values, "refine_intrinsics", name),
         reject_outliers=not _flag(values, "keep_outliers", name),
+        kinematics=_kinematics(values, name),
     )
+
+
+def _kinematics(values: Mapping[str, Any], name: Namer) -> str:
+    value = values.get("kinematics")
+    if value is None:
+        return "auto"
+    if value not in KINEMATICS_CHOICES:
+        msg = (
+            f"{name('kinematics')}: expected one of {', '.join(KINEMATICS_CHOICES)}, got {value!r}"
+        )
+        raise InvalidInputError(msg)
+    return str(value)
 
 
 def options_from_values(
@@ -146,12 +164,14 @@ def options_to_values(options: CalibrationOptions) -> dict[str, Any]:
         "pixel_noise_px": bundle.pixel_noise_px,
         "refine_intrinsics": bundle.refine_intrinsics,
         "keep_outliers": not bundle.reject_outliers,
+        "kinematics": bundle.kinematics,
         "workers": options.workers,
     }
 
 
 __all__ = [
     "BUNDLE_KEYS",
+    "KINEMATICS_CHOICES",
     "OPTION_KEYS",
     "bundle_options_from_values",
     "flag_name",

@@ -331,9 +331,14 @@ class RobotCalibration:
         return values, std
 
     def as_dict(self) -> dict[str, Any]:
-        """The result JSON's `robot_calibration` object (radians and metres)."""
+        """The result JSON's `robot_calibration` object (radians and metres).
+
+        `dh` is the corrected table, rows `[a_m, alpha_rad, d_m, theta_offset_rad]` as in the
+        data set's `robot` (with `convention` and `flange`).
+        """
         offsets, offsets_std = self.per_joint("theta_offset_rad")
         sd = self.std
+        corrected = self.corrected_model()
         return {
             "model": self.model.name,
             "kinematics": self.kind.value,
@@ -344,6 +349,18 @@ class RobotCalibration:
                 for name, v, s in zip(self.names, self.values, sd, strict=True)
             ],
             "reason": self.reason,
+            "dh": [
+                [float(r) for r in row]
+                for row in zip(
+                    corrected.a_m,
+                    corrected.alpha_rad,
+                    corrected.d_m,
+                    corrected.theta_offset_rad,
+                    strict=True,
+                )
+            ],
+            "convention": corrected.convention.value,
+            "flange": corrected.flange.as_matrix().tolist(),
         }
 
 

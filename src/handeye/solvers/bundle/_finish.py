@@ -9,6 +9,7 @@ the noise model predicts (`._honesty`).
 from __future__ import annotations
 
 import logging
+import math
 
 import numpy as np
 
@@ -146,9 +147,32 @@ def _final_tests(progress: Progress, fit: NoiseFit) -> FrameTests:
     return fit_frame_tests(fit, progress.pnp_local, progress.last_tests)
 
 
+def expected_heldout_rmse_px(fit: NoiseFit, s_inv: FloatArray, folds: int) -> float:
+    """The held-out corner RMS the fitted model predicts for its own cross-validation.
+
+    A held-out corner, predicted through its frame's measured robot pose, is off by the pixel
+    noise, the frame's robot noise (`J_d diag(s_robot^2) J_d^T`) and the training fit's
+    parameter uncertainty (`J_g S^-1 J_g^T`, scaled by `K / (K - 1)` for the frames a fold
+    leaves out); the mean over corners, per coordinate. NaN without corners.
+    """
+    if fit.data.n_corners == 0:
+        return float("nan")
+    weights = fit.levels.weights(fit.huber_k)
+    lin = linearize(fit.data, fit.state)
+    if lin.pix_jl is None or lin.pix_jg is None:  # pragma: no cover - jacobian requested
+        return float("nan")
+    robot_var = np.asarray(weights.robot_sigma) ** 2
+    robot = np.einsum("cik,k,cik->", lin.pix_jl, robot_var, lin.pix_jl)
+    scale = folds / (folds - 1.0) if folds > 1 else 1.0
+    params = scale * np.einsum("cig,gh,cih->", lin.pix_jg, s_inv, lin.pix_jg)
+    n = lin.pix_res.shape[0]
+    mse = weights.pixel_sigma_px**2 + float(robot + params) / (2.0 * n)
+    return math.sqrt(mse)
+
+
 def _covariances(
     fit: NoiseFit,
-) -> tuple[FloatArray, FloatArray, tuple[float, float], float, FloatArray]:
+) -> tuple[FloatArray, FloatArray, tuple[float, float], float, FloatArray, FloatArray]:
     """Mount covariance, target covariance, jackknife inflation, pixel RMSE, kinematic covariance.
 
     Raises:
@@ -173,7 +197,7 @@ def _covariances(
         )
     rmse = float(np.sqrt(np.mean(lin.pix_res**2))) if fit.data.n_corners else 0.0
     k = fit.state.kin_slice
-    return cov, s_inv[6:12, 6:12], inflation, rmse, s_inv[k, k]
+    return cov, s_inv[6:12, 6:12], inflation, rmse, s_inv[k, k], s_inv
 
 
 def _robot_calibration(
@@ -201,7 +225,19 @@ def finish(progress: Progress) -> BundleResult:
     """Stage 6: final fit, covariance and per-frame evidence of the solve."""
     problem = progress.problem
     fit = run_fit(progress.fit, problem.options.max_iterations, final=True)
-    cov, target_cov, inflation, rmse, kin_cov = _covariances(fit)
+    cov, target_cov, inflation, rmse, kin_cov, s_inv = _covariances(fit)
+    selection = progress.selection
+    observed = float("nan")
+    if selection is not None and selection.folds > 0:
+        observed = next(
+            (c.heldout_rmse_px for c in selection.candidates if c.model is selection.chosen),
+            float("nan"),
+        )
+    expected = (
+        expected_heldout_rmse_px(fit, s_inv, selection.folds)
+        if selection is not None and selection.folds > 0
+        else float("nan")
+    )
     info = fit.info
     if info is not None and not info.success:
         progress = progress.warned(f"final fit did not converge: {info.message}")
@@ -234,6 +270,8 @@ def finish(progress: Progress) -> BundleResult:
         intrinsics_refined=progress.intrinsics_refined,
         covariance_inflation=inflation,
         robot_calibration=_robot_calibration(progress, fit, kin_cov),
+        heldout_rmse_px=observed,
+        expected_heldout_rmse_px=expected,
         kinematics=progress.kinematics,
     )
     logger.info(

@@ -13,8 +13,11 @@ noise levels already see the calibrated arm): every candidate is fitted on all f
 own variance components, then scored by the internal K-fold cross-validation of
 `._selection.cv_scores` (held-out corners predicted through the joints and the corrected
 model). A set qualifies when it predicts clearly better than the nominal kinematics, by
-`SELECTION_MIN_GAIN` of the mean squared error and `SELECTION_Z` standard errors of the
-paired per-frame differences; of the qualified sets the smallest whose score is within
+`SELECTION_MIN_GAIN` of the mean squared error and either `SELECTION_Z` standard errors of the
+paired per-frame differences or a sign statistic above `SELECTION_Z` (most frames better: one
+frame far off in every model inflates the standard error, and leaving a real kinematic error
+unmodelled gives an error bar several times too small), or a gain of `STRONG_GAIN` alone;
+of the qualified sets the smallest whose score is within
 `SELECTION_MIN_GAIN` of the best is chosen. Random robot noise leaves the corrections at zero
 and gives no gain; a kinematic error of 0.1 mm / 0.01 deg per entry gives 15-95 %.
 """
@@ -42,6 +45,13 @@ from handeye.solvers.bundle._selection import (
 from handeye.solvers.bundle._types import KinematicCandidate, KinematicSelection
 
 logger = logging.getLogger(__name__)
+
+STRONG_GAIN = 0.25
+"""A set whose held-out MSE gain reaches this qualifies without the significance tests. On 16
+simulated cells without kinematic error (UR5e eye-in-hand, Panda eye-to-hand, 20 poses) the
+largest gain of any set was 6 % and the DH set's was always negative; with the default DH
+error, gains of 50-90 % failed both tests on a few seeds (the per-frame differences are
+heavy-tailed), and nominal kinematics then reported a 1-sigma 4-12x too small."""
 
 MIN_REDUNDANCY_PER_PARAMETER = 2.0
 """A set is tried only with at least this many robot-pose constraints (6 per frame, less the
@@ -91,11 +101,17 @@ def _candidate_sets(progress: Progress) -> list[tuple[KinematicSet, tuple[int, .
     return out
 
 
-def _paired(mse: FloatArray, base: FloatArray) -> tuple[float, float]:
-    """Mean and standard error of the per-frame MSE difference `mse - base`."""
+def _paired(mse: FloatArray, base: FloatArray) -> tuple[float, float, float]:
+    """Mean and standard error of the per-frame MSE difference `mse - base`, and the sign z.
+
+    The sign statistic `(better - worse) / sqrt(n)` counts the frames the candidate predicts
+    better; it does not let one frame far off in both models (a candidate outlier) hide a gain
+    every other frame shows, as it does to the standard error.
+    """
     diff = mse - base
     se = float(np.std(diff, ddof=1) / math.sqrt(len(diff))) if len(diff) > 1 else 0.0
-    return float(np.mean(diff)), se
+    sign = float(np.sum(diff < 0.0) - np.sum(diff > 0.0)) / math.sqrt(max(len(diff), 1))
+    return float(np.mean(diff)), se, sign
 
 
 def choose_kinematics(progress: Progress) -> Progress:
@@ -147,7 +163,7 @@ def choose_kinematics(progress: Progress) -> Progress:
             logger.info("kinematics: %s failed: %s", kind.value, err)
             continue
         spent += trial.iterations - fit.iterations
-        diff, se = _paired(mse, base_mse)
+        diff, se, sign = _paired(mse, base_mse)
         gain = -diff / base if base > 0.0 else 0.0
         candidates.append(
             KinematicCandidate(
@@ -157,7 +173,8 @@ def choose_kinematics(progress: Progress) -> Progress:
                 gain=gain,
             )
         )
-        if gain >= SELECTION_MIN_GAIN and -diff > SELECTION_Z * se:
+        significant = -diff > SELECTION_Z * se or sign > SELECTION_Z
+        if gain >= STRONG_GAIN or (gain >= SELECTION_MIN_GAIN and significant):
             fits.append((trial, float(np.mean(mse))))
     chosen, current = KinematicSet.NONE, base_fit
     reason = "no kinematic correction predicts held-out corners clearly better"

@@ -346,6 +346,11 @@ class BundleResult:
         robot_calibration: The estimated kinematic corrections (None: no joints, or none
             chosen).
         kinematics: Evidence of the kinematic-set choice (None: no joints and arm model).
+        heldout_rmse_px: Held-out corner RMS of the chosen robot-noise model in the internal
+            cross-validation (NaN: none ran).
+        expected_heldout_rmse_px: What the fitted noise model and covariance predict for it
+            (`._finish.expected_heldout_rmse_px`); far below `heldout_rmse_px`, the frames
+            disagree by more than the error bar allows (an error the model cannot see).
     """
 
     setup: Setup
@@ -373,6 +378,8 @@ class BundleResult:
     covariance_inflation: tuple[float, float] = (1.0, 1.0)
     robot_calibration: RobotCalibration | None = None
     kinematics: KinematicSelection | None = None
+    heldout_rmse_px: float = float("nan")
+    expected_heldout_rmse_px: float = float("nan")
 
     def __post_init__(self) -> None:
         for name in ("covariance", "target_covariance", "std_rot_rad", "std_trans_m"):
