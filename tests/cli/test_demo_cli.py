@@ -11,8 +11,8 @@ import pytest
 
 import handeye.cli.main as cli_main
 from handeye.calibration import Solver
-from handeye.dataset import load_dataset
 from handeye.cli.demo import NOMINAL_ROW
+from handeye.dataset import load_dataset
 from handeye.geometry import Pose
 from handeye.kinematics.calibration import determined_split
 from handeye.setup import Setup

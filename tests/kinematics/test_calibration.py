@@ -58,7 +58,9 @@ def test_identifiable_entries_leave_out_the_gauge_and_parallel_axis_trade_offs()
     assert len(free) == 16
     offsets = identifiable(UR5E, joints, candidate_parameters(KinematicSet.JOINT_OFFSETS, 6))
     assert [names[k] for k in offsets] == [f"joint{j}.theta_offset_rad" for j in (2, 3, 4, 5)]
-    panda = identifiable(PANDA, _random_joints(PANDA, rng, 20), candidate_parameters(KinematicSet.DH, 7))
+    panda = identifiable(
+        PANDA, _random_joints(PANDA, rng, 20), candidate_parameters(KinematicSet.DH, 7)
+    )
     assert len(panda) == 4 * 7 - 6  # no parallel axes: only the six gauge entries go
 
 
@@ -77,7 +79,9 @@ def test_determined_split_reproduces_the_true_arm(arm: ArmModel) -> None:
 
 def test_corrected_flange_keeps_a_tool_offset_on_top_of_the_reported_pose() -> None:
     rng = np.random.default_rng(3)
-    free = identifiable(UR5E, _random_joints(UR5E, rng, 20), candidate_parameters(KinematicSet.DH, 6))
+    free = identifiable(
+        UR5E, _random_joints(UR5E, rng, 20), candidate_parameters(KinematicSet.DH, 6)
+    )
     values = rng.normal(0.0, 1e-3, len(free))
     calibration = RobotCalibration(
         model=UR5E,
@@ -94,9 +98,11 @@ def test_corrected_flange_keeps_a_tool_offset_on_top_of_the_reported_pose() -> N
         expected, rot_tol_rad=1e-12, trans_tol_m=1e-12
     )
     doc = calibration.as_dict()
-    assert doc["joint_offsets_rad"][0] == 0.0 and doc["std_rad"][0] is None
+    assert doc["joint_offsets_rad"][0] == 0.0
+    assert doc["std_rad"][0] is None
     assert doc["joint_offsets_rad"][1] == pytest.approx(values[0])
-    assert len(doc["dh"]) == 6 and doc["convention"] == "standard"
+    assert len(doc["dh"]) == 6
+    assert doc["convention"] == "standard"
 
 
 @pytest.mark.parametrize("arm", ARMS, ids=lambda a: a.name)
@@ -108,9 +114,7 @@ def test_urdf_joint_origins_compose_to_the_forward_kinematics(arm: ArmModel) -> 
         pose = Pose.identity()
         for origin, angle in zip(origins, q, strict=True):
             pose = pose @ origin @ Pose.from_rotvec([0.0, 0.0, angle], [0.0, 0.0, 0.0])
-        assert (pose @ flange).is_close(
-            model.flange_pose(q), rot_tol_rad=1e-12, trans_tol_m=1e-12
-        )
+        assert (pose @ flange).is_close(model.flange_pose(q), rot_tol_rad=1e-12, trans_tol_m=1e-12)
 
 
 def test_ur_calibration_yaml_uses_ur_description_names_and_nominal_values() -> None:
@@ -125,4 +129,5 @@ def test_ur_calibration_yaml_uses_ur_description_names_and_nominal_values() -> N
     assert lines[forearm + 1] == "    x: -0.425"
     assert any(line.startswith("  hash: calib_handeye_") for line in lines)
     panda = kinematics_yaml(PANDA, model_name="panda", source="test")
-    assert "  joint7:" in panda and "  flange:" in panda
+    assert "  joint7:" in panda
+    assert "  flange:" in panda

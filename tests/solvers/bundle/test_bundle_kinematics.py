@@ -83,7 +83,8 @@ def test_held_out_frames_choose_the_kinematics_and_a_random_only_robot_gets_none
     result = _solve(cell, joints=True)
     assert result.kinematics is not None
     assert result.kinematics.chosen is KinematicSet.NONE
-    assert result.robot_calibration is not None and result.robot_calibration.parameters == ()
+    assert result.robot_calibration is not None
+    assert result.robot_calibration.parameters == ()
     scores = {c.kind: c.heldout_rmse_px for c in result.kinematics.candidates}
     assert set(scores) == {KinematicSet.NONE, KinematicSet.JOINT_OFFSETS, KinematicSet.DH}
 
@@ -92,7 +93,8 @@ def test_a_requested_set_is_fitted_and_missing_joints_turn_calibration_off(
     dh_cell: KinematicCell,
 ) -> None:
     offsets = _solve(dh_cell, joints=True, kinematics="joint-offsets")
-    assert offsets.kinematics is not None and offsets.kinematics.folds == 0
+    assert offsets.kinematics is not None
+    assert offsets.kinematics.folds == 0
     assert offsets.robot_calibration is not None
     assert offsets.robot_calibration.names == tuple(
         f"joint{j}.theta_offset_rad" for j in (2, 3, 4, 5)
@@ -108,4 +110,5 @@ def test_a_requested_set_is_fitted_and_missing_joints_turn_calibration_off(
         robot=UR5E,
         joints_rad=joints,
     )
-    assert result.robot_calibration is None and result.kinematics is None
+    assert result.robot_calibration is None
+    assert result.kinematics is None

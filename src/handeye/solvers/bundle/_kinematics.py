@@ -110,7 +110,7 @@ def _paired(mse: FloatArray, base: FloatArray) -> tuple[float, float, float]:
     """
     diff = mse - base
     se = float(np.std(diff, ddof=1) / math.sqrt(len(diff))) if len(diff) > 1 else 0.0
-    sign = float(np.sum(diff < 0.0) - np.sum(diff > 0.0)) / math.sqrt(max(len(diff), 1))
+    sign = (int(np.sum(diff < 0.0)) - int(np.sum(diff > 0.0))) / math.sqrt(max(len(diff), 1))
     return float(np.mean(diff)), se, sign
 
 
