@@ -12,6 +12,7 @@ HERE = Path(__file__).resolve().parent
 ORDER = (
     "bench_detection",
     "bench_accuracy",
+    "bench_kinematics",
     "bench_realdata",
     "bench_speed",
     "bench_render",

@@ -4,6 +4,10 @@ The robot alternates still phases (at one of the simulator's views) and smooth m
 next view. TF: `/tf_static` base_link -> base_link_inertia and flange -> tool0, `/tf`
 base_link_inertia -> flange at 50 Hz, so `base_link -> tool0` needs the chain lookup. Images
 at 4 Hz through the whole run, or a tracker's `/tf` camera_optical_frame -> tag_20 at 10 Hz.
+With `joints`, `/joint_states` at 50 Hz: at each view the arm's IK solution (names in
+`JOINT_NAMES` reversed, so an importer must reorder them), linearly interpolated in joint space
+during the moves (those samples are moving and never imported), and a second message per
+tick for a gripper joint alone.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import numpy as np
 
 from handeye.camera import CameraModel
 from handeye.geometry import Pose, matrix_from_rpy
+from handeye.kinematics import solve_ik
 from handeye.setup import Setup
 from handeye.sim import SimScene, make_sim_scene, render_target, sample_views
 from handeye.targets import Chessboard
@@ -35,6 +40,14 @@ CAMERA = CameraModel.from_focal(
     640, 480, 520.0, 520.0, 319.5, 239.5, dist=[-0.05, 0.02, 0.0002, -0.0001, 0.0]
 )
 TARGET = Chessboard((7, 5), 0.03)
+JOINT_NAMES = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
 
 
 @dataclass
@@ -45,6 +58,7 @@ class SimBag:
     n_images: int
     n_tracker: int
     end_s: float
+    joints: tuple[np.ndarray, ...] = ()
 
 
 def _interp(a: Pose, b: Pose, alpha: float) -> Pose:
@@ -66,6 +80,20 @@ def flange_pose(views: tuple[Pose, ...], time_s: float) -> Pose:
     if phase <= STILL_S:
         return views[k]
     return _interp(views[k], views[k + 1], (phase - STILL_S) / MOVE_S)
+
+
+def joints_at(joints: tuple[np.ndarray, ...], time_s: float) -> np.ndarray:
+    """The joint positions at time_s (views' IK solutions, linear during the moves)."""
+    cycle = STILL_S + MOVE_S
+    local = time_s - T0_S
+    k = math.floor(local / cycle) if local > 0 else 0
+    if k >= len(joints) - 1:
+        return joints[-1]
+    phase = local - k * cycle
+    if phase <= STILL_S:
+        return joints[k]
+    alpha = (phase - STILL_S) / MOVE_S
+    return (1.0 - alpha) * joints[k] + alpha * joints[k + 1]
 
 
 def is_still_phase(time_s: float, n_views: int) -> bool:
@@ -176,6 +204,19 @@ class _Writer:
         )
         self.write(topic, "sensor_msgs/msg/Image", msg, time_s)
 
+    def joint_state(
+        self, topic: str, names: list[str], positions: np.ndarray, time_s: float
+    ) -> None:
+        types = self.ts.types
+        msg = types["sensor_msgs/msg/JointState"](
+            header=self.header(time_s, ""),
+            name=names,
+            position=np.ascontiguousarray(positions, dtype=np.float64),
+            velocity=np.zeros(0),
+            effort=np.zeros(0),
+        )
+        self.write(topic, "sensor_msgs/msg/JointState", msg, time_s)
+
     def camera_info(self, topic: str, camera: CameraModel, time_s: float) -> None:
         types = self.ts.types
         p = np.zeros((3, 4))
@@ -212,10 +253,20 @@ def write_sim_bag(
     encoding: str | None = "mono8",
     tracker: bool = False,
     setup: Setup = Setup.EYE_IN_HAND,
+    joints: bool = False,
 ) -> SimBag:
     """Write a bag of `n_moments` still phases (images with `encoding`, or tracker TF)."""
     scene = make_sim_scene(rng=rng, camera=CAMERA, target=TARGET, setup=setup)
     views = sample_views(scene, n_moments, rng=rng)
+    solutions: tuple[np.ndarray, ...] = ()
+    if joints:
+        seeds: list[np.ndarray] = []
+        for view in views:
+            q = solve_ik(
+                scene.robot.model, view, seeds=seeds[-1:] or [scene.robot.model.home_rad], rng=rng
+            ).joints_rad
+            seeds.append(np.array(q))
+        solutions = tuple(seeds)
     end_s = T0_S + (n_moments - 1) * (STILL_S + MOVE_S) + STILL_S
     n_images = 0
     n_tracker = 0
@@ -254,6 +305,10 @@ def write_sim_bag(
                     [w.transform("base_link_inertia", "flange", inertia_T_flange, time_s)],
                     time_s,
                 )
+                if solutions:
+                    q = joints_at(solutions, time_s)
+                    w.joint_state("/joint_states", list(JOINT_NAMES[::-1]), q[::-1], time_s)
+                    w.joint_state("/joint_states", ["gripper_joint"], np.zeros(1), time_s)
             elif kind == "info":
                 w.camera_info("/camera/camera_info", CAMERA, time_s)
             elif kind == "image":
@@ -266,7 +321,13 @@ def write_sim_bag(
                 w.tf("/tf", [w.transform("camera_optical_frame", "tag_20", view, time_s)], time_s)
                 n_tracker += 1
     return SimBag(
-        path=path, scene=scene, views=views, n_images=n_images, n_tracker=n_tracker, end_s=end_s
+        path=path,
+        scene=scene,
+        views=views,
+        n_images=n_images,
+        n_tracker=n_tracker,
+        end_s=end_s,
+        joints=solutions,
     )
 
 

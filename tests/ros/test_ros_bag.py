@@ -19,6 +19,7 @@ from handeye.ros.bag import RosbagOptions, StillnessCriteria, import_rosbag
 from helpers import assert_pose_close
 from helpers.rosbag_sim import (
     CAMERA,
+    JOINT_NAMES,
     STILL_S,
     T0_S,
     TARGET,
@@ -114,6 +115,45 @@ def test_rosbag_tracker_tf_gives_exact_pose_only_frames(tmp_path: Path) -> None:
         )
     cal = calibrate_prepared(prepare_dataset(dataset))
     assert_pose_close(cal.mount, bag.scene.mount, rot_tol_rad=1e-8, trans_tol_m=1e-8)
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_rosbag_joint_states_become_the_frames_joints_and_name_the_arm(
+    tmp_path: Path, version: int
+) -> None:
+    bag = write_sim_bag(
+        tmp_path / _bag_name(version),
+        version=version,
+        rng=np.random.default_rng(12),
+        n_moments=5,
+        encoding=None,
+        tracker=True,
+        joints=True,
+    )
+    options = RosbagOptions(
+        base_frame="base_link",
+        flange_frame="tool0",
+        tracker_frame="camera_optical_frame",
+        target_frame="tag_20",
+        joint_states_topic="/joint_states",
+        joint_names=JOINT_NAMES,
+        robot_model="ur5e",
+    )
+    dataset = import_rosbag(bag.path, tmp_path / "set", options=options)
+    assert dataset.robot is not None
+    assert dataset.robot.model == "ur5e"
+    model = dataset.robot.arm()
+    for frame in dataset.frames:
+        # The bag lists the joints in reverse; the frame holds them in kinematic order, and
+        # the gripper's own messages are left out.
+        assert frame.joints_rad is not None
+        fk = model.flange_pose(np.array(frame.joints_rad))
+        assert fk.is_close(frame.base_T_flange, rot_tol_rad=1e-9, trans_tol_m=1e-9)
+    assert "joints" not in " ".join(dataset.meta.get("warnings", []))
+    with pytest.raises(InvalidInputError, match="joint_names needs joint_states_topic"):
+        RosbagOptions(base_frame="b", flange_frame="f", image_topic="/i", joint_names=("a",))
+    with pytest.raises(InvalidInputError, match="robot: expected one of"):
+        RosbagOptions(base_frame="b", flange_frame="f", image_topic="/i", robot_model="ur99")
 
 
 @pytest.fixture(scope="module")

@@ -107,7 +107,35 @@ def render_table(document: dict[str, Any]) -> str:
         f"cross-validation (held-out corners predicted through the measured robot poses)\n"
     )
     table = format_table(["solver", "held-out RMS (px)", "x PnP floor", "failed folds"], rows)
-    return head + table + f"\nPnP floor (each frame's own pose): {floor:.3f} px\n"
+    return (
+        head
+        + table
+        + f"\nPnP floor (each frame's own pose): {floor:.3f} px\n"
+        + _standing(document)
+    )
+
+
+def _standing(document: dict[str, Any]) -> str:
+    """Which candidate predicted best, and how the default stands against the closed forms."""
+    from handeye.evaluation import CLASSIC_CANDIDATES
+
+    scores = {
+        name: float(entry["heldout_rmse_px"])
+        for name, entry in document["solvers"].items()
+        if entry["heldout_rmse_px"] is not None
+        and entry["heldout_rmse_px"] == entry["heldout_rmse_px"]
+    }
+    if not scores:
+        return ""
+    best = min(scores, key=lambda name: scores[name])
+    line = f"best: {best} ({scores[best]:.3f} px)"
+    default = document.get("default")
+    closed = {n: v for n, v in scores.items() if n in CLASSIC_CANDIDATES}
+    if default in scores and closed:
+        top = min(closed, key=lambda name: closed[name])
+        ratio = scores[default] / closed[top] if closed[top] > 0 else float("nan")
+        line += f"; the default ({default}) is {ratio:.2f}x the best closed form ({top}, {closed[top]:.3f} px)"
+    return line + "\n"
 
 
 def run(args: argparse.Namespace) -> int:

@@ -112,6 +112,19 @@ def _add_rosbag_arguments(sub: argparse.ArgumentParser) -> None:
         "--tracker-frame", help="tracker camera frame for pose-only frames, e.g. camera_optical"
     )
     frames.add_argument("--target-frame", help="frame the tracker publishes, e.g. tag_20")
+    joints = sub.add_argument_group("joints (for kinematic calibration)")
+    joints.add_argument(
+        "--joint-states-topic", help="sensor_msgs/JointState topic, e.g. /joint_states"
+    )
+    joints.add_argument(
+        "--joint-names",
+        help="comma-separated joint names in kinematic order (default: the messages' order)",
+    )
+    joints.add_argument(
+        "--robot-model",
+        choices=("ur3e", "ur5e", "ur10e", "ur16e", "panda"),
+        help="the arm, stored as the data set's robot",
+    )
     still = sub.add_argument_group("stillness (only still moments are imported)")
     still.add_argument(
         "--still-speed-mm-s",
@@ -155,6 +168,11 @@ def _rosbag_options(args: argparse.Namespace) -> Any:
             window_s=args.still_window_s,
         ),
         one_per_still_moment=not args.all_still_frames,
+        joint_states_topic=args.joint_states_topic,
+        joint_names=None
+        if not args.joint_names
+        else tuple(n.strip() for n in args.joint_names.split(",") if n.strip()),
+        robot_model=args.robot_model,
     )
 
 

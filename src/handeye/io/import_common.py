@@ -12,6 +12,7 @@ from handeye.dataset import Dataset, Frame, save_dataset, stored_image_path
 from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.files import atomic_copy_file
 from handeye.geometry import Pose
+from handeye.kinematics import RobotDescription
 from handeye.setup import Setup
 from handeye.targets import Target
 
@@ -118,6 +119,7 @@ def write_dataset(
     frames: list[Frame],
     camera: CameraModel | None = None,
     meta: Mapping[str, Any] | None = None,
+    robot: RobotDescription | None = None,
 ) -> Dataset:
     """Build the data set rooted at `out_dir`, save it atomically and return it."""
     out = Path(out_dir)
@@ -133,6 +135,7 @@ def write_dataset(
         frames=tuple(frames),
         root=out,
         meta=meta or {},
+        robot=robot,
     )
     path = save_dataset(dataset, out)
     logger.info("wrote %d frames to %s", len(frames), path)

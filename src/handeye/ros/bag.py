@@ -11,6 +11,12 @@ below `StillnessCriteria` (default 1 mm/s and 0.1 deg/s) over +- `window_s` (0.2
 its time; the others are counted as moving. Consecutive still samples with no motion between
 them form one still moment, and by default one sample (the middle one) is kept per moment.
 
+Joint positions (`--joint-states-topic`, `sensor_msgs/JointState`) are interpolated linearly
+at each kept sample's time between the two messages around it (at most `JOINT_MAX_GAP_S`
+apart) and stored as the frame's `joints_rad`, in `joint_names` order (the messages' order
+when not given); with `robot_model` the data set names the arm, so that `handeye solve`
+calibrates its kinematics.
+
 Conventions:
     Sample times are the messages' `header.stamp` (the bag's receive time when a stamp is
     zero), seconds. `base_T_flange` is tf's `base -> flange` transform (pose of the flange in
@@ -20,6 +26,7 @@ Conventions:
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -33,6 +40,7 @@ from handeye.dataset import Dataset, Frame
 from handeye.errors import InvalidInputError
 from handeye.files import atomic_write_bytes
 from handeye.io.import_common import IMAGES_DIR, import_meta, resolve_setup, write_dataset
+from handeye.kinematics import RobotDescription
 from handeye.ros.images import camera_from_info, png_from_message
 from handeye.ros.stillness import Sample, Selection, StillnessCriteria, select_still
 from handeye.ros.tf import DEFAULT_MAX_GAP_S, TfBuffer, TransformUnavailableError, frame_name
@@ -46,6 +54,10 @@ KIND = "rosbag"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
+JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
+
+JOINT_MAX_GAP_S = 0.5
+"""Longest gap between joint-state messages interpolated at a sample's time, seconds."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -64,6 +76,9 @@ class RosbagOptions:
         tf_topics: Topics with dynamic transforms.
         tf_static_topics: Topics with static transforms.
         max_gap_s: Longest gap between TF samples that is interpolated, seconds.
+        joint_states_topic: `sensor_msgs/JointState` topic (None: no joints recorded).
+        joint_names: Joint names in kinematic order (None: the messages' order).
+        robot_model: Built-in arm model stored as the data set's `robot` (e.g. "ur5e").
     """
 
     base_frame: str
@@ -77,8 +92,16 @@ class RosbagOptions:
     tf_topics: tuple[str, ...] = ("/tf",)
     tf_static_topics: tuple[str, ...] = ("/tf_static",)
     max_gap_s: float = DEFAULT_MAX_GAP_S
+    joint_states_topic: str | None = None
+    joint_names: tuple[str, ...] | None = None
+    robot_model: str | None = None
 
     def __post_init__(self) -> None:
+        if self.robot_model is not None:
+            RobotDescription(model=self.robot_model)  # validates the name
+        if self.joint_names is not None and self.joint_states_topic is None:
+            msg = f"{KIND}: joint_names needs joint_states_topic"
+            raise InvalidInputError(msg)
         for name in ("base_frame", "flange_frame"):
             if not isinstance(getattr(self, name), str) or not frame_name(getattr(self, name)):
                 msg = f"{KIND}: {name}: expected a TF frame name, got {getattr(self, name)!r}"
@@ -164,6 +187,43 @@ class _BagContents:
         self.zero_stamps = 0
         self.bad_transforms = 0
         self.info_changed = False
+        self.joint_times: list[float] = []
+        self.joint_values: list[np.ndarray] = []
+        self.joint_names: tuple[str, ...] | None = None
+
+    def add_joints(self, msg: Any, received_s: float, names: tuple[str, ...] | None) -> None:
+        """Record one `JointState` (positions in `names` order; the first message's order)."""
+        given = tuple(str(n) for n in msg.name)
+        order = names or self.joint_names or given
+        if self.joint_names is None:
+            self.joint_names = order
+        position = np.asarray(msg.position, dtype=np.float64)
+        index = {n: k for k, n in enumerate(given)}
+        if any(n not in index for n in order) or len(position) != len(given):
+            return  # a message for other joints (e.g. a gripper's): not this arm's
+        self.joint_times.append(_stamp_s(msg.header) or received_s)
+        self.joint_values.append(position[[index[n] for n in order]])
+
+    def joints_at(self, time_s: float) -> tuple[float, ...] | None:
+        """Joint positions interpolated at `time_s` (None: no messages close enough)."""
+        if not self.joint_times:
+            return None
+        times = np.asarray(self.joint_times)
+        order = np.argsort(times, kind="stable")
+        times = times[order]
+        k = int(np.searchsorted(times, time_s))
+        if k == 0 or k == len(times):
+            edge = 0 if k == 0 else len(times) - 1
+            if abs(times[edge] - time_s) > JOINT_MAX_GAP_S / 2:
+                return None
+            return tuple(float(v) for v in self.joint_values[int(order[edge])])
+        t0, t1 = times[k - 1], times[k]
+        if t1 - t0 > JOINT_MAX_GAP_S:
+            return None
+        a = self.joint_values[int(order[k - 1])]
+        b = self.joint_values[int(order[k])]
+        w = 0.0 if t1 == t0 else (time_s - t0) / (t1 - t0)
+        return tuple(float(v) for v in (1.0 - w) * a + w * b)
 
 
 def _add_transform(
@@ -208,15 +268,23 @@ def _read_first_pass(reader: Any, options: RosbagOptions) -> _BagContents:
         if options.camera_info_topic is not None
         else []
     )
+    joint_conns = (
+        _pick(connections, options.joint_states_topic, (JOINT_STATE_TYPE,), "joint_states")
+        if options.joint_states_topic is not None
+        else []
+    )
     static_ids = {id(c) for c in static_conns}
     image_ids = {id(c) for c in image_conns}
     info_ids = {id(c) for c in info_conns}
-    wanted = [*tf_conns, *static_conns, *image_conns, *info_conns]
+    joint_ids = {id(c) for c in joint_conns}
+    wanted = [*tf_conns, *static_conns, *image_conns, *info_conns, *joint_conns]
     first_info: tuple[Any, Any] | None = None
     for connection, bag_time, raw in reader.messages(connections=wanted):
         msg = reader.deserialize(raw, connection.msgtype)
         received_s = bag_time * 1e-9
-        if id(connection) in image_ids:
+        if id(connection) in joint_ids:
+            contents.add_joints(msg, received_s, options.joint_names)
+        elif id(connection) in image_ids:
             stamp = _stamp_s(msg.header)
             contents.zero_stamps += stamp <= 0.0
             contents.image_times.append(stamp if stamp > 0.0 else received_s)
@@ -361,6 +429,7 @@ def import_rosbag(
                 )
                 raise InvalidInputError(msg)
             frames = _build_frames(reader, tf, options, selection, out)
+            frames = _with_joints(frames, contents, options)
     except errors as err:
         msg = f"{KIND}: cannot read {path}: {err}"
         raise InvalidInputError(msg) from None
@@ -393,9 +462,41 @@ def import_rosbag(
             "counts": counts.as_dict(),
         },
     )
+    robot = None if options.robot_model is None else RobotDescription(model=options.robot_model)
     return write_dataset(
-        out, setup=chosen_setup, target=target, frames=frames, camera=contents.camera, meta=meta
+        out,
+        setup=chosen_setup,
+        target=target,
+        frames=frames,
+        camera=contents.camera,
+        meta=meta,
+        robot=robot,
     )
+
+
+def _with_joints(
+    frames: list[Frame], contents: _BagContents, options: RosbagOptions
+) -> list[Frame]:
+    """The frames with their joint positions at their times (`joints_rad`)."""
+    if options.joint_states_topic is None:
+        return frames
+    out: list[Frame] = []
+    missing = 0
+    for frame in frames:
+        joints = contents.joints_at(float(frame.time_s or 0.0))
+        missing += joints is None
+        out.append(frame if joints is None else dataclasses.replace(frame, joints_rad=joints))
+    if not contents.joint_times:
+        contents.warnings.append(
+            f"no joint states on {options.joint_states_topic} for the joints "
+            f"{list(options.joint_names or ())}; frames have no joints_rad"
+        )
+    elif missing:
+        contents.warnings.append(
+            f"{missing} frame(s) have no joint state within {JOINT_MAX_GAP_S / 2:g} s; "
+            "they have no joints_rad"
+        )
+    return out
 
 
 def _tracker_check(tf: TfBuffer, options: RosbagOptions) -> Callable[[float], bool] | None:

@@ -57,8 +57,9 @@ class ViamCell:
 
     @property
     def robot_description(self) -> RobotDescription | None:
-        """Unknown: Viam does not name the arm's kinematic model."""
-        return None
+        """The `robot_model` attribute's arm (Viam itself does not name the kinematic model)."""
+        model = self.config.robot_model
+        return None if model is None else RobotDescription(model=model)
 
     @property
     def settings(self) -> CaptureSettings:

@@ -232,6 +232,19 @@ def test_config_hand_eye_bundle_options_are_the_cli_options():
         HandEyeConfig.from_struct(_hand_eye(keep_outliers="yes"))
 
 
+def test_config_hand_eye_robot_model_and_kinematics():
+    config = HandEyeConfig.from_struct(
+        _hand_eye(solver="bundle", robot_model="ur5e", kinematics="joint-offsets")
+    )
+    assert config.robot_model == "ur5e"
+    assert config.calibration_options.bundle.kinematics == "joint-offsets"
+    assert HandEyeConfig.from_struct(_hand_eye()).robot_model is None
+    with pytest.raises(ConfigError, match=r"^'robot_model' must be one of \['ur3e'"):
+        HandEyeConfig.from_struct(_hand_eye(robot_model="ur99"))
+    with pytest.raises(ConfigError, match=r"^'kinematics': expected one of auto, none"):
+        HandEyeConfig.from_struct(_hand_eye(kinematics="all"))
+
+
 def test_config_hand_eye_defaults_follow_the_reference_module():
     attrs = _hand_eye()
     for key in ("sleep_seconds", "camera_retry_sleep_seconds"):

@@ -386,10 +386,21 @@ def test_hand_eye_run_records_the_arm_joints_and_a_resumable_session(eye_in_hand
         assert len(frame.joints_rad) == 6
         fk = model.flange_pose(np.array(frame.joints_rad))
         assert fk.is_close(frame.base_T_flange, rot_tol_rad=1e-9, trans_tol_m=1e-9)
+    # Without `robot_model` the data set names no arm; with it, the capture names the arm.
+    assert load_dataset(folder).robot is None
     meta = load_session(folder).meta
     assert meta["backend"] == "viam"
     assert meta["viam"]["config"]["arm_name"] == ARM
     assert meta["viam"]["config"]["pose_tracker"] == TRACKER
+
+
+def test_hand_eye_run_with_robot_model_names_the_arm_for_kinematic_calibration(eye_in_hand):
+    cell = eye_in_hand
+    result = _run(_service(cell, motion=MOTION, robot_model=cell.scene.robot.model.name))
+    dataset = load_dataset(Path(result["session_dir"]))
+    assert dataset.robot is not None
+    assert dataset.robot.model == cell.scene.robot.model.name
+    assert all(frame.joints_rad is not None for frame in dataset.frames)
 
 
 def test_hand_eye_run_resumes_an_interrupted_session(eye_in_hand, monkeypatch, data_dir):

@@ -203,6 +203,20 @@ def _motion(a: Mapping[str, Any], selection: PoseSelection) -> tuple[str | None,
     return motion, use_motion
 
 
+def _robot_model(a: Mapping[str, Any]) -> str | None:
+    """The optional `robot_model` attribute, a built-in arm name."""
+    from handeye.kinematics import ArmName
+
+    value = a.get("robot_model")
+    if value is None:
+        return None
+    names = [n.value for n in ArmName]
+    if value not in names:
+        msg = f"'robot_model' must be one of {names}, got {value!r}"
+        raise ConfigError(msg)
+    return str(value)
+
+
 def _timing(a: Mapping[str, Any]) -> tuple[float, int, float]:
     sleep = number(a, "sleep_seconds", default=DEFAULT_SLEEP_SECONDS, minimum=0.0, unit="seconds")
     retries = integer(
@@ -246,6 +260,9 @@ class HandEyeConfig(AdapterConfig):
         use_motion_service_for_poses: Read the achieved pose with `motion.get_pose`.
         camera_retry_attempts: Tries of each observation before a pose is skipped.
         camera_retry_sleep_seconds: Wait between those tries, seconds.
+        robot_model: The arm's built-in kinematic model (`ur5e`, `panda`, ...; attribute
+            `robot_model`): captures then name it, and `bundle` calibrates the arm's
+            kinematics from the recorded joint positions. None: not named.
         attributes: The attributes as given (plain JSON), recorded in session folders.
     """
 
@@ -266,6 +283,7 @@ class HandEyeConfig(AdapterConfig):
     use_motion_service_for_poses: bool
     camera_retry_attempts: int
     camera_retry_sleep_seconds: float
+    robot_model: str | None = None
     attributes: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     @classmethod
@@ -284,6 +302,7 @@ class HandEyeConfig(AdapterConfig):
             raise ConfigError(msg)
         motion, use_motion = _motion(a, selection)
         sleep, retries, retry_sleep = _timing(a)
+        robot_model = _robot_model(a)
         block = a.get("pose_sampling")
         return cls(
             arm_name=arm,
@@ -298,6 +317,7 @@ class HandEyeConfig(AdapterConfig):
             pose_sampling=sampling,
             pose_sampling_block=dict(block) if isinstance(block, Mapping) else None,
             motion=motion,
+            robot_model=robot_model,
             sleep_seconds=sleep,
             body_name=body,
             use_motion_service_for_poses=use_motion,
