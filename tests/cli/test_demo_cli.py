@@ -83,7 +83,7 @@ def test_demo_simulated_run_writes_a_data_set_truth_and_results(
     rot_deg, trans_mm, std, kind = rows["bundle"][:4]
     assert float(rot_deg) <= BUNDLE_MAX_ROT_DEG
     assert float(trans_mm) <= BUNDLE_MAX_TRANS_MM
-    assert "kinematics calibrated" in kind
+    assert "calibrated (" in kind
     # The reported 1-sigma covers the error of the kinematically calibrated bundle.
     std_deg, std_mm = (float(v) for v in std.split(" / "))
     assert float(trans_mm) <= 2.0 * std_mm

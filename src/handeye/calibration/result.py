@@ -293,8 +293,8 @@ def _bundle_verdict(
         ratio = (observed / expected) ** 2
         share = min(1.0, 1.0 / ratio)
         facts += (
-            f"; held-out corners {observed:.2f} px, the noise model and error bar explain "
-            f"{100 * share:.0f} % of it ({expected:.2f} px)"
+            f"; held-out corners {observed:.2f} px, {100 * share:.0f} % of it explained by the "
+            "noise model"
         )
         agrees = ratio <= HELDOUT_AGREEMENT_MAX
     calibration = bundle.robot_calibration
@@ -309,7 +309,7 @@ def _bundle_verdict(
             )
         )
     elif calibration is not None and calibration.parameters:
-        facts += f"; arm kinematics calibrated ({calibration.kind.value}, {len(calibration.parameters)} entries)"
+        facts += f"; arm kinematics calibrated ({calibration.kind.value})"
     if not bundle.success:
         return Level.CHECK, f"the bundle adjustment did not converge ({bundle.message}); {facts}"
     if trans > LOOSE_STD_M * 1000.0 or rot > np.degrees(LOOSE_STD_RAD):

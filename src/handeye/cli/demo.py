@@ -255,10 +255,10 @@ def _kinematics_note(cal: Calibration) -> str:
     rc = ref.robot_calibration
     if not rc.parameters:
         return "nominal kinematics"
-    return f"kinematics calibrated: {rc.kind.value}, {len(rc.parameters)} entries"
+    return f"{rc.kind.value} calibrated ({len(rc.parameters)})"
 
 
-NOMINAL_ROW = "bundle, nominal kinematics"
+NOMINAL_ROW = "bundle, no joints"
 """The table row of the bundle solved without the joints (what a pose-only data set gets)."""
 
 
@@ -403,11 +403,9 @@ def _print_comparison(backend: Any, cals: dict[str, Any], result_solver: str) ->
         )
     )
     o.write(
-        "\n(errors against the determined mount; 1-sigma: root sum of the per-axis std devs.\n"
-        " The simulated arm has a fixed kinematic (DH) error. The bundle calibrates it from\n"
-        " the recorded joints; its first link's error before the joint and its last link's\n"
-        " after it are constant transforms no data separate from the mount, so the truth\n"
-        " folds them in; see docs/estimator.md, 'Kinematic calibration'.)\n\n"
+        "\n(errors against the determined mount, which folds in the part of the arm's DH error\n"
+        " no data separate from it; 1-sigma: root sum of the per-axis std devs; the bundle\n"
+        " calibrates the DH error from the joints: docs/estimator.md, 'Kinematic calibration')\n\n"
     )
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -96,6 +97,7 @@ def _mount_lines(cal: Any, doc: dict[str, Any]) -> list[str]:
             f"{noise['robot_rotation_deg']:.4f} deg ({tag('robot_rot_noise_rad')}); robot model "
             f"{doc.get('robot_model', {}).get('chosen', '-')}"
         )
+    lines.extend(_kinematics_lines(doc.get("robot_calibration")))
     refinement = doc.get("refinement")
     if refinement:
         lines.append(
@@ -107,6 +109,29 @@ def _mount_lines(cal: Any, doc: dict[str, Any]) -> list[str]:
         if bundle and not bundle["used"]:
             lines.append(f"  rejected frame {frame['index']}: {bundle['message']}")
     return lines
+
+
+def _kinematics_lines(block: dict[str, Any] | None) -> list[str]:
+    """The arm's kinematic calibration (`robot_calibration`), in degrees and millimetres."""
+    if not block:
+        return []
+    params = block.get("parameters") or []
+    if not params:
+        return [f"  kinematics ({block['model']}): nominal kept: {block.get('reason', '')}"]
+    shown = []
+    for p in params:
+        joint, kind = p["name"].split(".", 1)
+        if kind.endswith("_rad"):
+            shown.append(
+                f"{joint} {kind[:-4]} {math.degrees(p['value']):+.4f} ± {math.degrees(p['std']):.4f} deg"
+            )
+        else:
+            shown.append(f"{joint} {kind[:-2]} {1e3 * p['value']:+.3f} ± {1e3 * p['std']:.3f} mm")
+    return [
+        f"  kinematics ({block['model']}): {block['kinematics']} calibrated, "
+        f"{len(params)} corrections ({block.get('reason', '')})",
+        *("    " + "; ".join(shown[k : k + 4]) for k in range(0, len(shown), 4)),
+    ]
 
 
 def render_table(cal: Any, doc: dict[str, Any]) -> str:
