@@ -165,22 +165,7 @@ def _solve_peer(cell: KinematicCell) -> dict[str, Any]:
     if not peer.available():
         return {"failed": f"{peer.PEER_DISTRIBUTION} not installed"}
     cam = cell.camera
-    out = peer.solve_peer(
-        cell.setup.value,
-        [g.as_matrix() for g in cell.base_T_flange],
-        [d.object_points for d in cell.detections],
-        [d.pixels for d in cell.detections],
-        {
-            "fx": cam.fx,
-            "fy": cam.fy,
-            "cx": cam.cx,
-            "cy": cam.cy,
-            "dist": cam.dist5.tolist(),
-            "width": cam.width,
-            "height": cam.height,
-        },
-        refine_intrinsics=True,
-    )
+    out = peer.solve_on_detections(cell.setup, cell.base_T_flange, cell.detections, cam)
     mount = Pose.from_matrix(out["mount"])
     raw = out["raw"]
     return {

@@ -190,22 +190,7 @@ def _peer_row(folder: Path) -> tuple[float, float, str, str]:
     dets = [d for d in prepared.detections if d is not None]
     camera = prepared.camera
     assert camera is not None
-    result = peer.solve_peer(
-        dataset.setup.value,
-        [g.as_matrix() for g in prepared.base_T_flange],
-        [d.object_points for d in dets],
-        [d.pixels for d in dets],
-        {
-            "fx": camera.fx,
-            "fy": camera.fy,
-            "cx": camera.cx,
-            "cy": camera.cy,
-            "dist": list(np.asarray(camera.dist).ravel()),
-            "width": camera.width,
-            "height": camera.height,
-        },
-        refine_intrinsics=True,
-    )
+    result = peer.solve_on_detections(dataset.setup, prepared.base_T_flange, dets, camera)
     t0 = time.perf_counter()
     ours = calibrate_dataset(
         dataset, CalibrationOptions(bundle=BundleOptions(refine_intrinsics=True))

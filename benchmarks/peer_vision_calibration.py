@@ -151,6 +151,28 @@ def _camera_dict(result_camera: Any, width: Any, height: Any) -> dict[str, Any]:
     }
 
 
+def solve_on_detections(
+    setup: Any, base_T_flange: Sequence[Pose], detections: Sequence[Any], camera: Any
+) -> dict[str, Any]:
+    """`solve_peer` on handeye values: flange poses, `Detection`s and the `CameraModel`."""
+    return solve_peer(
+        str(getattr(setup, "value", setup)),
+        [g.as_matrix() for g in base_T_flange],
+        [d.object_points for d in detections],
+        [d.pixels for d in detections],
+        {
+            "fx": camera.fx,
+            "fy": camera.fy,
+            "cx": camera.cx,
+            "cy": camera.cy,
+            "dist": camera.dist5.tolist(),
+            "width": camera.width,
+            "height": camera.height,
+        },
+        refine_intrinsics=True,
+    )
+
+
 def solve_peer(
     setup: str,
     base_T_flange: Sequence[np.ndarray],
@@ -300,22 +322,7 @@ def _self_check() -> None:
             )
             scene = make_scene(config, rng=np.random.default_rng(1))
             cam = scene.camera
-            out = solve_peer(
-                setup.value,
-                [p.as_matrix() for p in scene.base_T_flange],
-                [d.object_points for d in scene.detections],
-                [d.pixels for d in scene.detections],
-                {
-                    "fx": cam.fx,
-                    "fy": cam.fy,
-                    "cx": cam.cx,
-                    "cy": cam.cy,
-                    "dist": cam.dist5.tolist(),
-                    "width": cam.width,
-                    "height": cam.height,
-                },
-                refine_intrinsics=True,
-            )
+            out = solve_on_detections(setup, scene.base_T_flange, scene.detections, cam)
             mount_r, mount_t = _errors(out["mount"], scene.mount)
             target_r, target_t = _errors(out["target"], scene.target_pose)
             df = max(abs(v) for v in out["raw"]["intrinsics_delta"].values())

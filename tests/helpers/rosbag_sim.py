@@ -69,31 +69,27 @@ def _interp(a: Pose, b: Pose, alpha: float) -> Pose:
     return Pose(rotation, a.translation + s * (b.translation - a.translation))
 
 
-def flange_pose(views: tuple[Pose, ...], time_s: float) -> Pose:
-    """base_T_tool0 at time_s (still phases then moves; held before and after)."""
+def _phase(n_views: int, time_s: float) -> tuple[int, float | None]:
+    """(view k, None) while still at view k, or (k, alpha) on the move from k to k + 1."""
     cycle = STILL_S + MOVE_S
     local = time_s - T0_S
     k = math.floor(local / cycle) if local > 0 else 0
-    if k >= len(views) - 1:
-        return views[-1]
+    if k >= n_views - 1:
+        return n_views - 1, None
     phase = local - k * cycle
-    if phase <= STILL_S:
-        return views[k]
-    return _interp(views[k], views[k + 1], (phase - STILL_S) / MOVE_S)
+    return (k, None) if phase <= STILL_S else (k, (phase - STILL_S) / MOVE_S)
+
+
+def flange_pose(views: tuple[Pose, ...], time_s: float) -> Pose:
+    """base_T_tool0 at time_s (still phases then moves; held before and after)."""
+    k, alpha = _phase(len(views), time_s)
+    return views[k] if alpha is None else _interp(views[k], views[k + 1], alpha)
 
 
 def joints_at(joints: tuple[np.ndarray, ...], time_s: float) -> np.ndarray:
     """The joint positions at time_s (views' IK solutions, linear during the moves)."""
-    cycle = STILL_S + MOVE_S
-    local = time_s - T0_S
-    k = math.floor(local / cycle) if local > 0 else 0
-    if k >= len(joints) - 1:
-        return joints[-1]
-    phase = local - k * cycle
-    if phase <= STILL_S:
-        return joints[k]
-    alpha = (phase - STILL_S) / MOVE_S
-    return (1.0 - alpha) * joints[k] + alpha * joints[k + 1]
+    k, alpha = _phase(len(joints), time_s)
+    return joints[k] if alpha is None else (1.0 - alpha) * joints[k] + alpha * joints[k + 1]
 
 
 def is_still_phase(time_s: float, n_views: int) -> bool:
