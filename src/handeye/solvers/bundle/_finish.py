@@ -200,6 +200,25 @@ def _covariances(
     return cov, s_inv[6:12, 6:12], inflation, rmse, s_inv[k, k], s_inv
 
 
+def _heldout_score(progress: Progress) -> tuple[float, int]:
+    """The final model's internal held-out corner RMS and its folds ((NaN, 0): none ran).
+
+    The robot-noise model choice scored it; with the kinematics calibrated (no robot-noise
+    choice), the kinematic-set choice did.
+    """
+    selection = progress.selection
+    if selection is not None and selection.folds > 0:
+        for c in selection.candidates:
+            if c.model is selection.chosen:
+                return c.heldout_rmse_px, selection.folds
+    kinematics = progress.kinematics
+    if kinematics is not None and kinematics.folds > 0:
+        for k in kinematics.candidates:
+            if k.kind is kinematics.chosen:
+                return k.heldout_rmse_px, kinematics.folds
+    return float("nan"), 0
+
+
 def _robot_calibration(
     progress: Progress, fit: NoiseFit, kin_cov: FloatArray
 ) -> RobotCalibration | None:
@@ -226,18 +245,8 @@ def finish(progress: Progress) -> BundleResult:
     problem = progress.problem
     fit = run_fit(progress.fit, problem.options.max_iterations, final=True)
     cov, target_cov, inflation, rmse, kin_cov, s_inv = _covariances(fit)
-    selection = progress.selection
-    observed = float("nan")
-    if selection is not None and selection.folds > 0:
-        observed = next(
-            (c.heldout_rmse_px for c in selection.candidates if c.model is selection.chosen),
-            float("nan"),
-        )
-    expected = (
-        expected_heldout_rmse_px(fit, s_inv, selection.folds)
-        if selection is not None and selection.folds > 0
-        else float("nan")
-    )
+    observed, folds = _heldout_score(progress)
+    expected = expected_heldout_rmse_px(fit, s_inv, folds) if folds else float("nan")
     info = fit.info
     if info is not None and not info.success:
         progress = progress.warned(f"final fit did not converge: {info.message}")

@@ -50,7 +50,7 @@ from handeye.solvers.bundle._selection import (
     select_robot_model,
     selection_score,
 )
-from handeye.solvers.bundle._types import BundleOptions, NoiseLevels, RobotModel
+from handeye.solvers.bundle._types import BundleOptions, ModelSelection, NoiseLevels, RobotModel
 
 logger = logging.getLogger(__name__)
 
@@ -481,6 +481,21 @@ def choose_robot_model(progress: Progress) -> Progress:
         exact = progress.fit.levels.robot_exact
         model = RobotModel.EXACT if exact else RobotModel.ESTIMATED
         return dataclasses.replace(progress, robot_model=model)
+    if progress.fit.state.kin_free:
+        # The candidates other than the VCE estimate stand in for a systematic kinematic
+        # error; with the kinematics calibrated, what remains is the arm's repeatability, which
+        # the VCE estimates. Choosing among them anyway picked a deflated robot on 1 of 20
+        # simulated UR10e cells and moved the mount 3x its bound (bench_kinematics).
+        exact = progress.fit.levels.robot_exact
+        model = RobotModel.EXACT if exact else RobotModel.ESTIMATED
+        selection = ModelSelection(
+            chosen=model,
+            folds=0,
+            candidates=(),
+            reason="the arm's kinematics are calibrated: the variance-component estimate of "
+            "the remaining robot noise is kept",
+        )
+        return dataclasses.replace(progress, selection=selection, robot_model=model)
     fit, selection = select_robot_model(
         progress.fit, cv_folds=options.cv_folds, max_iterations=options.max_iterations
     )
