@@ -220,3 +220,39 @@ def test_closed_form_starts_use_at_most_start_max_frames_and_results_use_all() -
     # A closed form that is the result uses every frame.
     park = fit_prepared(frames, CalibrationOptions(solver=Solver.OPENCV, method=Method.PARK))
     assert park.comparison.n_frames == 130
+
+
+def test_verdict_checks_held_out_frames_against_the_error_bar() -> None:
+    """GOOD needs the held-out corners to agree with what the noise model predicts."""
+    from handeye.calibration import assess, fit_prepared
+    from handeye.calibration.result import HELDOUT_AGREEMENT_MAX
+
+    scene = make_scene(
+        SceneConfig(n_frames=12, pixel_noise_px=0.3, robot_trans_noise_m=2e-4),
+        rng=np.random.default_rng(3),
+    )
+    prepared = prepare_frames(
+        setup=scene.setup,
+        target=Chessboard((9, 6), 0.03),
+        camera=scene.camera,
+        base_T_flange=scene.base_T_flange,
+        corners=scene.detections,
+    )
+    fit = fit_prepared(prepared)
+    bundle = fit.refinement
+    # Random robot noise: the held-out corners agree with the prediction (a ratio near 1).
+    ratio = (bundle.heldout_rmse_px / bundle.expected_heldout_rmse_px) ** 2
+    assert 0.5 < ratio < 2.0
+    good = assess(prepared, fit)
+    assert "held-out corners" in good.verdict
+    assert "explained by the noise model" in good.verdict
+    # The pose-only robot noise model cannot see a shared kinematic error; the verdict says so.
+    assert "a kinematic error the poses share is not in the 1 sigma" in good.verdict
+    # Held-out corners far worse than predicted make the verdict CHECK.
+    worse = bundle.expected_heldout_rmse_px * math.sqrt(HELDOUT_AGREEMENT_MAX * 1.5)
+    bad_fit = dataclasses.replace(
+        fit, refinement=dataclasses.replace(bundle, heldout_rmse_px=worse)
+    )
+    bad = assess(prepared, bad_fit)
+    assert bad.verdict.startswith("CHECK")
+    assert "held-out frames disagree more than the error bar allows" in bad.verdict
