@@ -104,24 +104,91 @@ def parameter_axes(model: ArmModel, joints: Any) -> tuple[FloatArray, FloatArray
         (axes u (4n, 3), points o (4n, 3; unused for translations), base_T_flange 4x4), in
         the base frame; `ROTATIONAL_KINDS` say which entries are rotations.
     """
-    starts, joint_frames, tip = model.link_frames(joints)
-    n = model.n_joints
-    ends = np.empty_like(starts)
-    ends[:-1] = starts[1:]
-    ends[-1] = tip @ model.flange.inverse().as_matrix()
-    axes = np.zeros((4, n, 3))
-    points = np.zeros((4, n, 3))
+    axes, points, tips = parameter_axes_batch(model, np.asarray(model.checked_joints(joints))[None])
+    return axes[0], points[0], tips[0]
+
+
+def _link_batch(model: ArmModel, q: FloatArray) -> FloatArray:
+    """Every link's transform at joint angles `q` (m, n): (m, n, 4, 4)."""
+    theta = q + model.theta_offset_rad
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(model.alpha_rad), np.sin(model.alpha_rad)
+    a, d = model.a_m, model.d_m
+    out = np.zeros((*q.shape, 4, 4))
+    out[..., 3, 3] = 1.0
     if model.convention is DHConvention.STANDARD:
-        axes[0] = axes[1] = joint_frames[:, :3, 2]
-        points[0] = joint_frames[:, :3, 3]
-        axes[2] = axes[3] = ends[:, :3, 0]
-        points[3] = ends[:, :3, 3]
+        out[..., 0, 0], out[..., 0, 1], out[..., 0, 2], out[..., 0, 3] = (
+            ct,
+            -st * ca,
+            st * sa,
+            a * ct,
+        )
+        out[..., 1, 0], out[..., 1, 1], out[..., 1, 2], out[..., 1, 3] = (
+            st,
+            ct * ca,
+            -ct * sa,
+            a * st,
+        )
+        out[..., 2, 1], out[..., 2, 2], out[..., 2, 3] = sa, ca, d
     else:
-        axes[0] = axes[1] = joint_frames[:, :3, 2]
-        points[0] = joint_frames[:, :3, 3]
-        axes[2] = axes[3] = starts[:, :3, 0]
-        points[3] = starts[:, :3, 3]
-    return axes.reshape(-1, 3), points.reshape(-1, 3), tip
+        out[..., 0, 0], out[..., 0, 1], out[..., 0, 3] = ct, -st, a
+        out[..., 1, 0], out[..., 1, 1], out[..., 1, 2], out[..., 1, 3] = (
+            ca * st,
+            ca * ct,
+            -sa,
+            -sa * d,
+        )
+        out[..., 2, 0], out[..., 2, 1], out[..., 2, 2], out[..., 2, 3] = (
+            sa * st,
+            sa * ct,
+            ca,
+            ca * d,
+        )
+    return out
+
+
+def parameter_axes_batch(
+    model: ArmModel, joints: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """`parameter_axes` for m configurations at once, `joints` (m, n).
+
+    Returns:
+        (axes (m, 4n, 3), points (m, 4n, 3), base_T_flange (m, 4, 4)).
+    """
+    q = np.asarray(joints, dtype=np.float64).reshape(-1, model.n_joints)
+    m, n = q.shape
+    links = _link_batch(model, q)
+    starts = np.empty((m, n + 1, 4, 4))
+    starts[:, 0] = np.eye(4)
+    for i in range(n):
+        starts[:, i + 1] = starts[:, i] @ links[:, i]
+    ends = starts[:, 1:]
+    tips = ends[:, -1] @ model.flange.as_matrix()
+    if model.convention is DHConvention.STANDARD:
+        joint_frames = starts[:, :n]
+        turn = joint_frames  # theta and d act in the frame before the link
+        fixed = ends  # a and alpha act at the link's end
+    else:
+        # Modified DH: Rx(alpha) Tx(a) come first (in the link's start frame), then the joint.
+        fixed_part = links.copy()
+        ct = np.cos(q + model.theta_offset_rad)
+        st = np.sin(q + model.theta_offset_rad)
+        # start @ Rx(alpha) Tx(a) = start @ link @ (Rz(theta) Tz(d))^-1
+        undo = np.zeros((m, n, 4, 4))
+        undo[..., 0, 0], undo[..., 0, 1] = ct, st
+        undo[..., 1, 0], undo[..., 1, 1] = -st, ct
+        undo[..., 2, 2], undo[..., 3, 3] = 1.0, 1.0
+        undo[..., 2, 3] = -model.d_m
+        joint_frames = starts[:, :n] @ fixed_part @ undo
+        turn = joint_frames
+        fixed = starts[:, :n]
+    axes = np.zeros((m, 4, n, 3))
+    points = np.zeros((m, 4, n, 3))
+    axes[:, 0] = axes[:, 1] = turn[..., :3, 2]
+    points[:, 0] = turn[..., :3, 3]
+    axes[:, 2] = axes[:, 3] = fixed[..., :3, 0]
+    points[:, 3] = fixed[..., :3, 3]
+    return axes.reshape(m, -1, 3), points.reshape(m, -1, 3), tips
 
 
 _ROTATIONAL = np.array([kind in ROTATIONAL_KINDS for kind in KINDS])
@@ -139,13 +206,25 @@ def body_twists(
     pose_R: FloatArray,
     pose_t: FloatArray,
 ) -> FloatArray:
-    """Body twists (6, k) at a pose (R, t) of k parameters (module docstring)."""
-    out = np.zeros((6, axes.shape[0]))
-    moment = np.cross(axes, pose_t - points)
-    rot = rotational.astype(bool)
-    out[:3, rot] = pose_R.T @ axes[rot].T
-    out[3:, rot] = pose_R.T @ moment[rot].T
-    out[3:, ~rot] = pose_R.T @ axes[~rot].T
+    """Body twists of k parameters at poses (module docstring), batched over leading axes.
+
+    Args:
+        axes: Base-frame axes u, (..., k, 3).
+        points: Points o on the rotation axes, (..., k, 3).
+        rotational: Which parameters are rotations, (k,).
+        pose_R: Pose rotations, (..., 3, 3).
+        pose_t: Pose translations, (..., 3).
+
+    Returns:
+        (..., 6, k): rotation rows then translation rows.
+    """
+    rot = np.asarray(rotational, dtype=bool)
+    r_t = np.swapaxes(pose_R, -1, -2)
+    moment = np.cross(axes, pose_t[..., None, :] - points)
+    out = np.zeros((*axes.shape[:-2], 6, axes.shape[-2]))
+    out[..., :3, rot] = r_t @ np.swapaxes(axes[..., rot, :], -1, -2)
+    out[..., 3:, rot] = r_t @ np.swapaxes(moment[..., rot, :], -1, -2)
+    out[..., 3:, ~rot] = r_t @ np.swapaxes(axes[..., ~rot, :], -1, -2)
     return out
 
 
@@ -389,6 +468,7 @@ __all__ = [
     "identifiable",
     "max_flange_effect_m",
     "parameter_axes",
+    "parameter_axes_batch",
     "parameter_names",
     "prior_std",
     "rotational_mask",

@@ -47,7 +47,7 @@ from handeye.kinematics.arm import ArmModel
 from handeye.kinematics.calibration import (
     body_twists,
     corrected_model,
-    parameter_axes,
+    parameter_axes_batch,
     prior_std,
     rotational_mask,
 )
@@ -97,21 +97,14 @@ class KinematicData:
             free entries at those poses, or None without `jacobian`).
         """
         arm = corrected_model(self.arm, full_delta)
-        n = self.joints.shape[0]
-        m_R = np.empty((n, 3, 3))
-        m_t = np.empty((n, 3))
-        twists = np.empty((n, 6, len(free))) if jacobian else None
-        rot = rotational_mask(arm.n_joints)[list(free)]
-        for i in range(n):
-            if jacobian:
-                axes, points, tip = parameter_axes(arm, self.joints[i])
-            else:
-                tip = arm.flange_matrix(self.joints[i])
-            pose = tip @ self.tool[i]
-            m_R[i], m_t[i] = pose[:3, :3], pose[:3, 3]
-            if twists is not None:
-                idx = list(free)
-                twists[i] = body_twists(axes[idx], points[idx], rot, m_R[i], m_t[i])
+        idx = list(free)
+        axes, points, tips = parameter_axes_batch(arm, self.joints)
+        poses = tips @ self.tool
+        m_R, m_t = poses[:, :3, :3], poses[:, :3, 3]
+        if not jacobian:
+            return m_R, m_t, None
+        rot = rotational_mask(arm.n_joints)[idx]
+        twists = body_twists(axes[:, idx], points[:, idx], rot, m_R, m_t)
         return m_R, m_t, twists
 
     def prior_information(self, free: Sequence[int]) -> FloatArray:
