@@ -1,8 +1,8 @@
 """Kinematic calibration: the mount on arms with DH error, against the Cramér-Rao bound.
 
 Run: .venv/bin/python benchmarks/bench_kinematics.py [--seeds N] [--workers N] [--cells a,b]
-Prints a markdown section for benchmarks/RESULTS.md (`--write` also saves it as
-benchmarks/results/bench_kinematics.md); progress per seed goes to stderr.
+Writes the section benchmarks/results/bench_kinematics.md (`--no-write`: print only) and prints
+it; progress per seed goes to stderr.
 
 Each scene is a corner-level simulated cell (`handeye.sim.cells.kinematic_cell`, seed s:
 `default_rng(s)`): the arm's nominal model, a true model with a DH error drawn once
@@ -544,7 +544,9 @@ def main() -> int:
     )
     parser.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     parser.add_argument(
-        "--write", action="store_true", help=f"also write {RESULTS.relative_to(ROOT)}"
+        "--no-write",
+        action="store_true",
+        help=f"print only (default: also write {RESULTS.relative_to(ROOT)})",
     )
     args = parser.parse_args()
     cells = [c for c in args.cells.split(",") if c]
@@ -572,7 +574,7 @@ def main() -> int:
         seeds=args.seeds,
     )
     print(text)
-    if args.write:
+    if not args.no_write:
         RESULTS.write_text(text + "\n", encoding="utf-8")
     return 0
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from handeye.geometry import Pose
-from handeye.kinematics import UR5E
+from handeye.kinematics import UR5E, UR10E
 from handeye.kinematics.calibration import KinematicSet
 from handeye.setup import Setup
 from handeye.sim.cells import KinematicCell, kinematic_cell
@@ -112,3 +112,28 @@ def test_a_requested_set_is_fitted_and_missing_joints_turn_calibration_off(
     )
     assert result.robot_calibration is None
     assert result.kinematics is None
+
+
+def test_joints_that_do_not_give_the_reported_poses_are_refused_with_a_warning(
+    dh_cell: KinematicCell,
+) -> None:
+    # The wrong arm model, or the joints in another order: the tool between the model's
+    # forward kinematics and the reported pose varies from frame to frame.
+    for robot, joints in (
+        (UR10E, list(dh_cell.joints_rad)),
+        (UR5E, [q[::-1] for q in dh_cell.joints_rad]),
+    ):
+        result = solve_bundle(
+            setup=Setup.EYE_IN_HAND,
+            base_T_flange=dh_cell.base_T_flange,
+            observations=dh_cell.detections,
+            camera=dh_cell.camera,
+            init_mount=dh_cell.mount @ START_ERROR,
+            robot=robot,
+            joints_rad=joints,
+        )
+        assert result.kinematics is None
+        assert any(
+            w.startswith(f"kinematics not calibrated: base_T_flange is not the {robot.name} model")
+            for w in result.warnings
+        )

@@ -107,6 +107,14 @@ class KinematicData:
         twists = body_twists(axes[:, idx], points[:, idx], rot, m_R, m_t)
         return m_R, m_t, twists
 
+    def tool_spread(self) -> tuple[float, float]:
+        """Largest deviation of any frame's tool from the first's: (metres, radians)."""
+        first_inv = np.linalg.inv(self.tool[0])
+        rel = first_inv[None] @ self.tool
+        trans = float(np.max(np.linalg.norm(rel[:, :3, 3], axis=1)))
+        cos = np.clip((np.trace(rel[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+        return trans, float(np.max(np.arccos(cos)))
+
     def prior_information(self, free: Sequence[int]) -> FloatArray:
         """Prior information (inverse variance) of the free entries, (len(free),)."""
         return np.asarray(1.0 / prior_std(self.arm.n_joints)[list(free)] ** 2)

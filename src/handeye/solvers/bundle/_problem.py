@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -19,7 +20,7 @@ from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
 from handeye.setup import Setup
 from handeye.solvers._common import check_motion
-from handeye.solvers.bundle._model import ModelData, build_data, kinematic_data
+from handeye.solvers.bundle._model import KinematicData, ModelData, build_data, kinematic_data
 from handeye.solvers.bundle._noise import NoiseFit
 from handeye.solvers.bundle._robust import FrameTests
 from handeye.solvers.bundle._types import (
@@ -56,6 +57,7 @@ class Problem:
             or PnP of the corners).
         init_mount: Starting mount X.
         init_target: Starting target pose Y.
+        warnings: What the inputs made the solve leave out (unusable joints).
     """
 
     setup: Setup
@@ -66,6 +68,7 @@ class Problem:
     pnp: Mapping[int, Pose]
     init_mount: Pose
     init_target: Pose
+    warnings: tuple[str, ...] = ()
 
     @property
     def has_pixels(self) -> bool:
@@ -229,13 +232,7 @@ def prepare_problem(
         camera_T_target,
         {"init_mount": init_mount, "init_target": init_target},
     )
-    kin = None
-    if robot is not None and joints_rad is not None and options.kinematics != "none":
-        if all(j is not None for j in joints_rad):
-            kin = kinematic_data(robot, [j for j in joints_rad if j is not None], base_T_flange)
-        else:
-            missing = sum(j is None for j in joints_rad)
-            logger.info("kinematics: %d frames without joints; not calibrated", missing)
+    kin, kin_warning = _kinematics(robot, joints_rad, base_T_flange, options)
     data_all = build_data(setup, base_T_flange, observations, camera, kin)
     empty = tuple(
         i for i, obs in enumerate(observations) if isinstance(obs, Detection) and len(obs) == 0
@@ -268,7 +265,45 @@ def prepare_problem(
         pnp=pnp,
         init_mount=init_mount,
         init_target=init_target,
+        warnings=(kin_warning,) if kin_warning else (),
     )
+
+
+TOOL_MAX_SPREAD_M = 1e-4
+"""Largest spread (metres) of `FK_nom(q_i)^-1 base_T_flange_i` over the frames for the joints
+to be used: the reported pose is the nominal model applied to the reported joints, up to one
+constant tool, so a larger spread means another arm model or another joint order."""
+
+TOOL_MAX_SPREAD_RAD = 1e-3
+"""The same for rotation, radians."""
+
+
+def _kinematics(
+    robot: ArmModel | None,
+    joints_rad: Sequence[Sequence[float] | None] | None,
+    base_T_flange: Sequence[Pose],
+    options: BundleOptions,
+) -> tuple[KinematicData | None, str]:
+    """The frames' joints for kinematic calibration (None: not usable) and a warning why not."""
+    if robot is None or joints_rad is None or options.kinematics == "none":
+        return None, ""
+    missing = sum(j is None for j in joints_rad)
+    if missing:
+        logger.info("kinematics: %d frames without joints; not calibrated", missing)
+        return None, ""
+    kin = kinematic_data(robot, [j for j in joints_rad if j is not None], base_T_flange)
+    trans, rot = kin.tool_spread()
+    if trans > TOOL_MAX_SPREAD_M or rot > TOOL_MAX_SPREAD_RAD:
+        msg = (
+            f"kinematics not calibrated: base_T_flange is not the {robot.name} model applied to "
+            f"joints_rad (the tool between them varies by {1e3 * trans:.1f} mm / "
+            f"{math.degrees(rot):.2f} deg over the frames, expected <= {1e3 * TOOL_MAX_SPREAD_M:g} "
+            f"mm / {math.degrees(TOOL_MAX_SPREAD_RAD):.2f} deg); check the robot model and the "
+            "joint order"
+        )
+        logger.warning(msg)
+        return None, msg
+    return kin, ""
 
 
 __all__ = ["Problem", "Progress", "Rejection", "prepare_problem"]

@@ -213,7 +213,7 @@ def robust_start(problem: Problem) -> Progress:
         fit=fit,
         active=problem.usable,
         estimated=estimate,
-        warnings=(MIXED_FRAMES_WARNING,) if mixed else (),
+        warnings=(*problem.warnings, *((MIXED_FRAMES_WARNING,) if mixed else ())),
     )
 
 
