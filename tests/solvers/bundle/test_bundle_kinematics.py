@@ -137,3 +137,29 @@ def test_joints_that_do_not_give_the_reported_poses_are_refused_with_a_warning(
             w.startswith(f"kinematics not calibrated: base_T_flange is not the {robot.name} model")
             for w in result.warnings
         )
+
+
+def test_an_outlier_frame_does_not_switch_the_kinematic_calibration_off(
+    dh_cell: KinematicCell,
+) -> None:
+    # Frame 5's robot reading belongs to another instant than its image: its joints (and the
+    # pose the controller computes from them) moved 0.002 rad on joint 2.
+    joints = [np.array(q) for q in dh_cell.joints_rad]
+    joints[5] = joints[5] + np.array([0.0, 0.002, 0.0, 0.0, 0.0, 0.0])
+    poses = list(dh_cell.base_T_flange)
+    poses[5] = UR5E.flange_pose(joints[5])
+    result = solve_bundle(
+        setup=Setup.EYE_IN_HAND,
+        base_T_flange=poses,
+        observations=dh_cell.detections,
+        camera=dh_cell.camera,
+        init_mount=dh_cell.mount @ START_ERROR,
+        robot=UR5E,
+        joints_rad=joints,
+    )
+    assert 5 in result.rejected_frames
+    assert result.kinematics is not None
+    assert result.kinematics.chosen is not KinematicSet.NONE
+    err_mm, _ = _errors_mm_deg(result, dh_cell)
+    assert err_mm <= 0.15
+    assert err_mm <= 2.0 * 1e3 * float(np.linalg.norm(result.std_trans_m))

@@ -23,6 +23,7 @@ from handeye.solvers.bundle._model import camera_of, linearize
 from handeye.solvers.bundle._noise import NoiseFit, linearize_fit, run_fit
 from handeye.solvers.bundle._problem import Progress
 from handeye.solvers.bundle._robust import FrameTests, fit_frame_tests
+from handeye.solvers.bundle._selection import MIN_CV_FRAMES, cv_scores, fold_assignment
 from handeye.solvers.bundle._types import BundleResult, FrameReason, FrameStatus, RobotModel
 from handeye.units import deg_from_rad, mm_from_m
 
@@ -200,23 +201,26 @@ def _covariances(
     return cov, s_inv[6:12, 6:12], inflation, rmse, s_inv[k, k], s_inv
 
 
-def _heldout_score(progress: Progress) -> tuple[float, int]:
+def _heldout_score(progress: Progress, fit: NoiseFit) -> tuple[float, int]:
     """The final model's internal held-out corner RMS and its folds ((NaN, 0): none ran).
 
     The robot-noise model choice scored it; with the kinematics calibrated (no robot-noise
-    choice), the kinematic-set choice did.
+    choice) the final fit is cross-validated here, on the frames it kept.
     """
     selection = progress.selection
     if selection is not None and selection.folds > 0:
         for c in selection.candidates:
             if c.model is selection.chosen:
                 return c.heldout_rmse_px, selection.folds
-    kinematics = progress.kinematics
-    if kinematics is not None and kinematics.folds > 0:
-        for k in kinematics.candidates:
-            if k.kind is kinematics.chosen:
-                return k.heldout_rmse_px, kinematics.folds
-    return float("nan"), 0
+    pix = fit.data.pixel_frames
+    if not fit.state.kin_free or len(pix) < MIN_CV_FRAMES:
+        return float("nan"), 0
+    fold_of, folds = fold_assignment(fit.data, progress.problem.options.cv_folds)
+    try:
+        mse = cv_scores(fit, fold_of, folds)[pix]
+    except SolverError:
+        return float("nan"), 0
+    return float(np.sqrt(np.mean(mse))), folds
 
 
 def _robot_calibration(
@@ -245,7 +249,7 @@ def finish(progress: Progress) -> BundleResult:
     problem = progress.problem
     fit = run_fit(progress.fit, problem.options.max_iterations, final=True)
     cov, target_cov, inflation, rmse, kin_cov, s_inv = _covariances(fit)
-    observed, folds = _heldout_score(progress)
+    observed, folds = _heldout_score(progress, fit)
     expected = expected_heldout_rmse_px(fit, s_inv, folds) if folds else float("nan")
     info = fit.info
     if info is not None and not info.success:

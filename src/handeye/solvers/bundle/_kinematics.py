@@ -199,4 +199,20 @@ def choose_kinematics(progress: Progress) -> Progress:
     return dataclasses.replace(progress, fit=current, kinematics=selection)
 
 
-__all__ = ["MIN_REDUNDANCY_PER_PARAMETER", "choose_kinematics"]
+def rechoose_kinematics(progress: Progress) -> tuple[Progress, bool]:
+    """Choose the kinematic set again when outlier frames were rejected since the first choice.
+
+    The first choice ran on every frame: one frame whose robot reading belongs to another
+    instant than its image can make every set predict held-out frames alike, so that the nominal
+    kinematics stay (on simulated UR5e cells, a frame 0.002 rad off in its joints did on three
+    of four seeds, leaving the mount 2-5x its bound off).
+
+    Returns:
+        (the progress, whether the choice ran again).
+    """
+    if progress.kinematics is None or not progress.rejected:
+        return progress, False
+    return choose_kinematics(progress), True
+
+
+__all__ = ["MIN_REDUNDANCY_PER_PARAMETER", "choose_kinematics", "rechoose_kinematics"]

@@ -9,7 +9,7 @@ from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
 from handeye.setup import Setup
 from handeye.solvers.bundle._finish import finish
-from handeye.solvers.bundle._kinematics import choose_kinematics
+from handeye.solvers.bundle._kinematics import choose_kinematics, rechoose_kinematics
 from handeye.solvers.bundle._problem import prepare_problem
 from handeye.solvers.bundle._stages import (
     add_intrinsics,
@@ -81,6 +81,10 @@ def solve_bundle(
     progress = screen_frames(progress)
     progress = fit_variance_components(progress)
     progress = recheck_frames(progress)
+    progress, again = rechoose_kinematics(progress)
+    if again:
+        progress = fit_variance_components(progress)
+        progress = recheck_frames(progress)
     progress = add_intrinsics(progress)
     progress = choose_robot_model(progress)
     return finish(progress)

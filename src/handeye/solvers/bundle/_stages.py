@@ -316,6 +316,8 @@ def recheck_frames(progress: Progress) -> Progress:
         f"rejecting them would drop more than {cap} of {len(progress.problem.usable)} frames. "
         f"Check the robot-pose/image pairing, the intrinsics and the noise model"
     )
+    if msg in progress.warnings:  # a second check (after the kinematics changed) found the same
+        return progress
     logger.warning(msg)
     return progress.warned(msg)
 
@@ -438,9 +440,7 @@ def _keep_given_intrinsics(progress: Progress) -> Progress:
     selection = progress.selection
     if fixed_fit is None or selection is None:
         return progress
-    fixed_fit, fixed_selection = select_robot_model(
-        fixed_fit, cv_folds=options.cv_folds, max_iterations=options.max_iterations
-    )
+    fixed_fit, fixed_selection = _robot_selection(fixed_fit, options)
     # The chosen robot model can pull the intrinsics further than the tentative fit did
     # (trusting the robot more moves its error into the camera): check them again.
     start = intrinsics_vector(progress.fit.data.camera)
@@ -469,6 +469,28 @@ def _keep_given_intrinsics(progress: Progress) -> Progress:
     ).warned(msg)
 
 
+def _robot_selection(fit: NoiseFit, options: BundleOptions) -> tuple[NoiseFit, ModelSelection]:
+    """The robot-noise model by cross-validation, or the VCE estimate with the arm calibrated.
+
+    The candidates other than the VCE estimate stand in for a systematic kinematic error; with
+    the kinematics calibrated, what remains is the arm's repeatability, which the VCE
+    estimates. Choosing among them anyway picked a deflated robot on 1 of 20 simulated UR10e
+    cells and moved the mount 3x its bound (bench_kinematics).
+    """
+    if not fit.state.kin_free:
+        return select_robot_model(
+            fit, cv_folds=options.cv_folds, max_iterations=options.max_iterations
+        )
+    model = RobotModel.EXACT if fit.levels.robot_exact else RobotModel.ESTIMATED
+    return fit, ModelSelection(
+        chosen=model,
+        folds=0,
+        candidates=(),
+        reason="the arm's kinematics are calibrated: the variance-component estimate of the "
+        "remaining robot noise is kept",
+    )
+
+
 def choose_robot_model(progress: Progress) -> Progress:
     """Stage 5: the robot-noise model by cross-validation, unless the noise is given."""
     options = progress.problem.options
@@ -481,24 +503,7 @@ def choose_robot_model(progress: Progress) -> Progress:
         exact = progress.fit.levels.robot_exact
         model = RobotModel.EXACT if exact else RobotModel.ESTIMATED
         return dataclasses.replace(progress, robot_model=model)
-    if progress.fit.state.kin_free:
-        # The candidates other than the VCE estimate stand in for a systematic kinematic
-        # error; with the kinematics calibrated, what remains is the arm's repeatability, which
-        # the VCE estimates. Choosing among them anyway picked a deflated robot on 1 of 20
-        # simulated UR10e cells and moved the mount 3x its bound (bench_kinematics).
-        exact = progress.fit.levels.robot_exact
-        model = RobotModel.EXACT if exact else RobotModel.ESTIMATED
-        selection = ModelSelection(
-            chosen=model,
-            folds=0,
-            candidates=(),
-            reason="the arm's kinematics are calibrated: the variance-component estimate of "
-            "the remaining robot noise is kept",
-        )
-        return dataclasses.replace(progress, selection=selection, robot_model=model)
-    fit, selection = select_robot_model(
-        progress.fit, cv_folds=options.cv_folds, max_iterations=options.max_iterations
-    )
+    fit, selection = _robot_selection(progress.fit, options)
     progress = dataclasses.replace(
         progress, fit=fit, selection=selection, robot_model=selection.chosen
     )
