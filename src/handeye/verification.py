@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from handeye.calibration import DEFAULT_OPTIONS, CalibrationOptions, fit_prepared
+from handeye.calibration.fit import robot_poses
 from handeye.camera import CameraModel
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.evaluation import fold_assignment
@@ -182,8 +183,11 @@ def _predictions(
     mount: Pose,
     target_pose: Pose,
     camera: CameraModel | None,
+    base_T_flange: Sequence[Pose] | None = None,
 ) -> list[FramePrediction]:
-    chain = chain_poses(prepared.setup, [prepared.base_T_flange[k] for k in positions])
+    """Each frame predicted through its robot pose (`base_T_flange`: the corrected ones)."""
+    poses = prepared.base_T_flange if base_T_flange is None else base_T_flange
+    chain = chain_poses(prepared.setup, [poses[k] for k in positions])
     points = _target_points(prepared)
     out = []
     for g, k in zip(chain, positions, strict=True):
@@ -389,15 +393,23 @@ def _summarise(
 
 
 def verify_result(
-    prepared: PreparedFrames, *, mount: Pose, target_pose: Pose, camera: CameraModel | None
+    prepared: PreparedFrames,
+    *,
+    mount: Pose,
+    target_pose: Pose,
+    camera: CameraModel | None,
+    base_T_flange: Sequence[Pose] | None = None,
 ) -> Verification:
     """Predict every frame of a verification set with a calibration (module docstring).
+
+    `base_T_flange`: the frames' robot poses under the calibration's kinematics (None: as
+    reported; `handeye.io.export_kinematics.corrected_poses` makes them from a result).
 
     Raises:
         InvalidInputError: If no frame is usable.
     """
     positions = list(range(prepared.n_used))
-    frames = _predictions(prepared, positions, mount, target_pose, camera)
+    frames = _predictions(prepared, positions, mount, target_pose, camera, base_T_flange)
     return _summarise(prepared, positions, frames, heldout=False, folds=0, failed=())
 
 
@@ -431,7 +443,11 @@ def verify_heldout(
                 progress(f + 1, folds)
             continue
         for k, pred in zip(
-            test, _predictions(prepared, test, fit.mount, fit.target_pose, fit.camera), strict=True
+            test,
+            _predictions(
+                prepared, test, fit.mount, fit.target_pose, fit.camera, robot_poses(fit, prepared)
+            ),
+            strict=True,
         ):
             frames[k] = pred
         if progress is not None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import Counter
 from pathlib import Path
@@ -149,7 +150,26 @@ def test_rosbag_joint_states_become_the_frames_joints_and_name_the_arm(
         assert frame.joints_rad is not None
         fk = model.flange_pose(np.array(frame.joints_rad))
         assert fk.is_close(frame.base_T_flange, rot_tol_rad=1e-9, trans_tol_m=1e-9)
-    assert "joints" not in " ".join(dataset.meta.get("warnings", []))
+    assert "joint" not in " ".join(dataset.meta["import"].get("warnings", []))
+    # With the robot model, its ROS driver's joint names are the default order.
+    defaulted = import_rosbag(
+        bag.path,
+        tmp_path / "set2",
+        options=dataclasses.replace(options, joint_names=None),
+    )
+    for frame, expected in zip(defaulted.frames, dataset.frames, strict=True):
+        assert frame.joints_rad == pytest.approx(expected.joints_rad, abs=1e-12)
+    # A wrong order is caught at import: the joints do not give the poses.
+    wrong = import_rosbag(
+        bag.path,
+        tmp_path / "set3",
+        options=dataclasses.replace(options, joint_names=JOINT_NAMES[::-1]),
+    )
+    assert any(
+        "the joints do not give base_T_flange" in w for w in wrong.meta["import"]["warnings"]
+    )
+    with pytest.raises(InvalidInputError, match="joint_names: expected 6 names"):
+        dataclasses.replace(options, joint_names=("a", "b"))
     with pytest.raises(InvalidInputError, match="joint_names needs joint_states_topic"):
         RosbagOptions(base_frame="b", flange_frame="f", image_topic="/i", joint_names=("a",))
     with pytest.raises(InvalidInputError, match="robot: expected one of"):

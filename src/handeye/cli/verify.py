@@ -125,8 +125,19 @@ def run(args: argparse.Namespace) -> int:
         if result.target_pose is None:
             msg = f"{args.result}: no {result.setup.target_name} to predict the target with"
             raise InvalidInputError(msg)
+        from handeye.io.export_kinematics import corrected_poses
+
         verification = verify_result(
-            prepared, mount=result.mount, target_pose=result.target_pose, camera=prepared.camera
+            prepared,
+            mount=result.mount,
+            target_pose=result.target_pose,
+            camera=prepared.camera,
+            base_T_flange=corrected_poses(
+                result.raw.get("robot_calibration"),
+                prepared.robot,
+                prepared.base_T_flange,
+                prepared.joints_rad,
+            ),
         )
     doc = verification_document(verification)
     doc["result"] = str(Path(args.result).resolve())

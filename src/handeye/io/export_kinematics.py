@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -92,6 +92,32 @@ def calibrated_arm(robot_calibration: Mapping[str, Any], *, where: str) -> ArmMo
         ).arm()
 
 
+def corrected_poses(
+    robot_calibration: Mapping[str, Any] | None,
+    nominal: ArmModel | None,
+    base_T_flange: Sequence[Pose],
+    joints_rad: Sequence[Sequence[float] | None],
+) -> tuple[Pose, ...]:
+    """Reported flange poses moved to where a result's calibrated arm puts them.
+
+    `robot_calibration` is a result JSON's block (None or no corrections: the poses as they
+    are); `nominal` the data set's arm; frames without joints keep their reported pose.
+
+    Raises:
+        InvalidInputError: If the block has no valid `dh` table.
+    """
+    poses = tuple(base_T_flange)
+    if not robot_calibration or not robot_calibration.get("parameters") or nominal is None:
+        return poses
+    if not joints_rad:
+        return poses
+    arm = calibrated_arm(robot_calibration, where="result: robot_calibration")
+    return tuple(
+        pose if q is None else arm.flange_pose(q) @ (nominal.flange_pose(q).inverse() @ pose)
+        for pose, q in zip(poses, joints_rad, strict=True)
+    )
+
+
 def _number(value: float) -> str:
     text = f"{value:.12g}"
     return "0" if text in ("-0", "0") else text
@@ -136,4 +162,10 @@ def kinematics_yaml(model: ArmModel, *, model_name: str, source: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["UR_JOINT_NAMES", "calibrated_arm", "joint_origins", "kinematics_yaml"]
+__all__ = [
+    "UR_JOINT_NAMES",
+    "calibrated_arm",
+    "corrected_poses",
+    "joint_origins",
+    "kinematics_yaml",
+]

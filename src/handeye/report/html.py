@@ -32,6 +32,7 @@ from handeye.dataset import Dataset
 from handeye.errors import HandEyeError
 from handeye.geometry import Pose
 from handeye.io.export import ResultDocument, parse_result
+from handeye.io.export_kinematics import corrected_poses
 from handeye.io.results import verdict_of
 from handeye.pipeline import PreparedFrames, prepare_dataset
 from handeye.report._assets import SCRIPT, STYLE
@@ -75,6 +76,12 @@ def _overlays(
     max_images: int,
 ) -> list[FrameOverlay]:
     target = solution.target_pose
+    poses = corrected_poses(
+        solution.raw.get("robot_calibration"),
+        prepared.robot,
+        prepared.base_T_flange,
+        prepared.joints_rad,
+    )
     candidates = []
     for k, index in enumerate(prepared.indices):
         det = prepared.detections[k]
@@ -93,7 +100,7 @@ def _overlays(
                 camera=camera,
                 mount=solution.mount,
                 target_pose=target,
-                base_T_flange=prepared.base_T_flange[k],
+                base_T_flange=poses[k],
                 object_points=det.object_points,
             )
             # Per pixel coordinate, as the result document (`chain_reprojection_px`).

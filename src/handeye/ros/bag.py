@@ -59,6 +59,28 @@ JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 JOINT_MAX_GAP_S = 0.5
 """Longest gap between joint-state messages interpolated at a sample's time, seconds."""
 
+_UR_JOINTS = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
+DEFAULT_JOINT_NAMES = {
+    "ur3e": _UR_JOINTS,
+    "ur5e": _UR_JOINTS,
+    "ur10e": _UR_JOINTS,
+    "ur16e": _UR_JOINTS,
+    "panda": tuple(f"panda_joint{i}" for i in range(1, 8)),
+}
+"""Joint names in kinematic order of each built-in model's ROS driver (`--joint-names`
+default with `--robot-model`; UR's driver publishes them in alphabetical order)."""
+
+JOINT_TOOL_MAX_SPREAD_M = 1e-3
+"""At import, the joints are checked against the poses: the tool `FK(q)^-1 base_T_flange`
+of most frames must lie within this of the frames' median (else a wrong order or model)."""
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RosbagOptions:
@@ -102,6 +124,14 @@ class RosbagOptions:
         if self.joint_names is not None and self.joint_states_topic is None:
             msg = f"{KIND}: joint_names needs joint_states_topic"
             raise InvalidInputError(msg)
+        if self.joint_names is not None and self.robot_model is not None:
+            n = RobotDescription(model=self.robot_model).n_joints
+            if len(self.joint_names) != n:
+                msg = (
+                    f"{KIND}: joint_names: expected {n} names (the {self.robot_model}'s joints), "
+                    f"got {len(self.joint_names)}"
+                )
+                raise InvalidInputError(msg)
         for name in ("base_frame", "flange_frame"):
             if not isinstance(getattr(self, name), str) or not frame_name(getattr(self, name)):
                 msg = f"{KIND}: {name}: expected a TF frame name, got {getattr(self, name)!r}"
@@ -121,6 +151,15 @@ class RosbagOptions:
         if self.camera_info_topic is not None and self.image_topic is None:
             msg = f"{KIND}: camera_info_topic needs image_topic (intrinsics are for images)"
             raise InvalidInputError(msg)
+
+    @property
+    def arm_joint_names(self) -> tuple[str, ...] | None:
+        """The joints to record, in kinematic order (the model's defaults with robot_model)."""
+        if self.joint_names is not None:
+            return self.joint_names
+        if self.robot_model is not None:
+            return DEFAULT_JOINT_NAMES.get(self.robot_model)
+        return None
 
 
 def _bag_path(source: Path | str) -> Path:
@@ -192,8 +231,14 @@ class _BagContents:
         self.joint_names: tuple[str, ...] | None = None
 
     def add_joints(self, msg: Any, received_s: float, names: tuple[str, ...] | None) -> None:
-        """Record one `JointState` (positions in `names` order; the first message's order)."""
+        """Record one `JointState` in `names` order (None: the first arm message's order).
+
+        Messages without every one of those joints (a gripper's own) are left out; without
+        names, the order locks on the first message with at least three joints.
+        """
         given = tuple(str(n) for n in msg.name)
+        if names is None and self.joint_names is None and len(given) < 3:
+            return
         order = names or self.joint_names or given
         if self.joint_names is None:
             self.joint_names = order
@@ -283,7 +328,7 @@ def _read_first_pass(reader: Any, options: RosbagOptions) -> _BagContents:
         msg = reader.deserialize(raw, connection.msgtype)
         received_s = bag_time * 1e-9
         if id(connection) in joint_ids:
-            contents.add_joints(msg, received_s, options.joint_names)
+            contents.add_joints(msg, received_s, options.arm_joint_names)
         elif id(connection) in image_ids:
             stamp = _stamp_s(msg.header)
             contents.zero_stamps += stamp <= 0.0
@@ -474,6 +519,27 @@ def import_rosbag(
     )
 
 
+def _joint_check(frames: list[Frame], robot_model: str) -> list[str]:
+    """A warning when the joints do not give the poses through the arm (order or model)."""
+    arm = RobotDescription(model=robot_model).arm()
+    tools = [
+        (arm.flange_pose(f.joints_rad).inverse() @ f.base_T_flange).translation
+        for f in frames
+        if f.joints_rad is not None and len(f.joints_rad) == arm.n_joints
+    ]
+    if len(tools) < 2:
+        return []
+    spread = np.linalg.norm(np.asarray(tools) - np.median(tools, axis=0), axis=1)
+    if float(np.median(spread)) <= JOINT_TOOL_MAX_SPREAD_M:
+        return []
+    return [
+        f"the joints do not give base_T_flange through the {robot_model} model (the tool "
+        f"between them varies by {1e3 * float(np.median(spread)):.1f} mm, expected <= "
+        f"{1e3 * JOINT_TOOL_MAX_SPREAD_M:g} mm): check --joint-names (the kinematic order) and "
+        "--robot-model"
+    ]
+
+
 def _with_joints(
     frames: list[Frame], contents: _BagContents, options: RosbagOptions
 ) -> list[Frame]:
@@ -489,13 +555,16 @@ def _with_joints(
     if not contents.joint_times:
         contents.warnings.append(
             f"no joint states on {options.joint_states_topic} for the joints "
-            f"{list(options.joint_names or ())}; frames have no joints_rad"
+            f"{list(options.arm_joint_names or ())}; frames have no joints_rad"
         )
-    elif missing:
+        return out
+    if missing:
         contents.warnings.append(
             f"{missing} frame(s) have no joint state within {JOINT_MAX_GAP_S / 2:g} s; "
             "they have no joints_rad"
         )
+    if options.robot_model is not None:
+        contents.warnings.extend(_joint_check(out, options.robot_model))
     return out
 
 

@@ -163,3 +163,22 @@ def test_an_outlier_frame_does_not_switch_the_kinematic_calibration_off(
     err_mm, _ = _errors_mm_deg(result, dh_cell)
     assert err_mm <= 0.15
     assert err_mm <= 2.0 * 1e3 * float(np.linalg.norm(result.std_trans_m))
+
+
+def test_one_frame_whose_pose_disagrees_with_its_joints_is_named_not_fatal(
+    dh_cell: KinematicCell,
+) -> None:
+    poses = list(dh_cell.base_T_flange)
+    poses[7] = poses[7] @ Pose.from_rotvec([0.0, 0.0, 0.0], [3e-4, 0.0, 0.0])
+    result = solve_bundle(
+        setup=Setup.EYE_IN_HAND,
+        base_T_flange=poses,
+        observations=dh_cell.detections,
+        camera=dh_cell.camera,
+        init_mount=dh_cell.mount @ START_ERROR,
+        robot=UR5E,
+        joints_rad=dh_cell.joints_rad,
+    )
+    assert result.kinematics is not None
+    assert result.kinematics.chosen is not KinematicSet.NONE
+    assert any(w.startswith("frames 7: base_T_flange disagrees") for w in result.warnings)

@@ -107,13 +107,23 @@ class KinematicData:
         twists = body_twists(axes[:, idx], points[:, idx], rot, m_R, m_t)
         return m_R, m_t, twists
 
-    def tool_spread(self) -> tuple[float, float]:
-        """Largest deviation of any frame's tool from the first's: (metres, radians)."""
-        first_inv = np.linalg.inv(self.tool[0])
-        rel = first_inv[None] @ self.tool
-        trans = float(np.max(np.linalg.norm(rel[:, :3, 3], axis=1)))
-        cos = np.clip((np.trace(rel[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-        return trans, float(np.max(np.arccos(cos)))
+    def tool_deviations(self) -> tuple[FloatArray, FloatArray]:
+        """Each frame's tool against the frames' medoid tool: (metres (n,), radians (n,)).
+
+        The medoid (the tool closest to all others, over at most 50 evenly spread frames) is
+        robust to a few frames whose pose and joints were read at different instants.
+        """
+        n = len(self.tool)
+        sample = np.unique(np.linspace(0, n - 1, min(n, 50)).round().astype(int))
+
+        def distances(ref: FloatArray) -> tuple[FloatArray, FloatArray]:
+            rel = np.linalg.inv(ref)[None] @ self.tool
+            trans = np.linalg.norm(rel[:, :3, 3], axis=1)
+            cos = np.clip((np.trace(rel[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+            return trans, np.arccos(cos)
+
+        scores = [float(np.sum(sum(distances(self.tool[k])))) for k in sample]
+        return distances(self.tool[int(sample[int(np.argmin(scores))])])
 
     def prior_information(self, free: Sequence[int]) -> FloatArray:
         """Prior information (inverse variance) of the free entries, (len(free),)."""

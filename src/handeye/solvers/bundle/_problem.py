@@ -14,6 +14,8 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
@@ -270,9 +272,11 @@ def prepare_problem(
 
 
 TOOL_MAX_SPREAD_M = 1e-4
-"""Largest spread (metres) of `FK_nom(q_i)^-1 base_T_flange_i` over the frames for the joints
-to be used: the reported pose is the nominal model applied to the reported joints, up to one
-constant tool, so a larger spread means another arm model or another joint order."""
+"""Largest deviation (metres) of a frame's `FK_nom(q_i)^-1 base_T_flange_i` from the frames'
+medoid: the reported pose is the nominal model applied to the reported joints, up to one
+constant tool. Most frames beyond it mean another arm model, another joint order or a
+controller with its own calibrated kinematics (the joints are then not used); a few, a pose and
+joints read at different instants (warned; the outlier tests judge those frames)."""
 
 TOOL_MAX_SPREAD_RAD = 1e-3
 """The same for rotation, radians."""
@@ -292,17 +296,30 @@ def _kinematics(
         logger.info("kinematics: %d frames without joints; not calibrated", missing)
         return None, ""
     kin = kinematic_data(robot, [j for j in joints_rad if j is not None], base_T_flange)
-    trans, rot = kin.tool_spread()
-    if trans > TOOL_MAX_SPREAD_M or rot > TOOL_MAX_SPREAD_RAD:
+    trans, rot = kin.tool_deviations()
+    off = np.flatnonzero((trans > TOOL_MAX_SPREAD_M) | (rot > TOOL_MAX_SPREAD_RAD))
+    if 2 * len(off) > len(trans):
         msg = (
             f"kinematics not calibrated: base_T_flange is not the {robot.name} model applied to "
-            f"joints_rad (the tool between them varies by {1e3 * trans:.1f} mm / "
-            f"{math.degrees(rot):.2f} deg over the frames, expected <= {1e3 * TOOL_MAX_SPREAD_M:g} "
-            f"mm / {math.degrees(TOOL_MAX_SPREAD_RAD):.2f} deg); check the robot model and the "
-            "joint order"
+            f"joints_rad in {len(off)} of {len(trans)} frames (their tool differs from the "
+            f"others' by up to {1e3 * float(trans.max()):.1f} mm / "
+            f"{math.degrees(float(rot.max())):.2f} deg, expected <= "
+            f"{1e3 * TOOL_MAX_SPREAD_M:g} mm / {math.degrees(TOOL_MAX_SPREAD_RAD):.2f} deg); "
+            "check the robot model and the joint order, or give the controller's own calibrated "
+            "kinematics as the data set's robot.dh"
         )
         logger.warning(msg)
         return None, msg
+    if len(off):
+        shown = ", ".join(str(int(i)) for i in off[:10])
+        msg = (
+            f"frames {shown}: base_T_flange disagrees with the {robot.name} model applied to "
+            f"joints_rad by up to {1e3 * float(trans[off].max()):.2f} mm / "
+            f"{math.degrees(float(rot[off].max())):.3f} deg (pose and joints read at different "
+            "instants?); the outlier tests judge them"
+        )
+        logger.warning(msg)
+        return kin, msg
     return kin, ""
 
 
