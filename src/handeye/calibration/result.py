@@ -268,8 +268,12 @@ def _bundle_verdict(
     warnings: Sequence[str],
     *,
     chain_rmse_px: float | None,
+    has_joints: bool = False,
 ) -> tuple[Level, str]:
     """The bundle's verdict from its error bar: level and one line (mm and degrees).
+
+    `has_joints`: the frames carry joint positions and an arm model (so the note on an
+    uncalibrated kinematic error does not ask for them).
 
     The corner fit is stated both ways: through the measured robot poses (what a user of the
     calibration sees at new poses) and with each pose corrected (the bundle's own residual).
@@ -277,8 +281,11 @@ def _bundle_verdict(
     rot = float(np.degrees(np.sqrt(np.sum(bundle.std_rot_rad**2))))
     trans = float(np.sqrt(np.sum(bundle.std_trans_m**2))) * 1000.0
     rejected = n_total - n_used
+    calibration = bundle.robot_calibration
+    calibrated = calibration is not None and bool(calibration.parameters)
+    through = "the calibrated arm's robot poses" if calibrated else "the measured robot poses"
     fit = (
-        f"; corners fit to {chain_rmse_px:.2f} px through the measured robot poses "
+        f"; corners fit to {chain_rmse_px:.2f} px through {through} "
         f"({bundle.rmse_px:.2f} px with each pose corrected)"
         if chain_rmse_px is not None and math.isfinite(chain_rmse_px)
         else "; pose-only frames (no corners)"
@@ -297,18 +304,13 @@ def _bundle_verdict(
             "noise model"
         )
         agrees = ratio <= HELDOUT_AGREEMENT_MAX
-    calibration = bundle.robot_calibration
-    if (calibration is None or not calibration.parameters) and not bundle.noise.robot_exact:
+    if not calibrated and not bundle.noise.robot_exact:
         facts += (
             "; robot error modelled as independent per pose: a kinematic error the poses share "
             "is not in the 1 sigma"
-            + (
-                " (record the joints and the robot model to calibrate it)"
-                if calibration is None
-                else ""
-            )
+            + ("" if has_joints else " (record the joints and the robot model to calibrate it)")
         )
-    elif calibration is not None and calibration.parameters:
+    elif calibration is not None and calibrated:
         facts += f"; arm kinematics calibrated ({calibration.kind.value})"
     if not bundle.success:
         return Level.CHECK, f"the bundle adjustment did not converge ({bundle.message}); {facts}"
@@ -389,6 +391,7 @@ def assess(
             len(prepared.status),
             concerns,
             chain_rmse_px=rmse if any(d is not None for d in prepared.detections) else None,
+            has_joints=prepared.robot is not None and bool(prepared.joints_rad),
         )
     else:
         level, text = _verdict(concerns, fit.agreement, residuals, n_fit, len(prepared.status))

@@ -156,6 +156,12 @@ def _urdf_calibration(args: argparse.Namespace) -> str:
             "and every frame's 'joints_rad', solved with --solver bundle)"
         )
         raise InvalidInputError(msg)
+    if not block.get("parameters"):
+        msg = (
+            f"result file '{args.result}': robot_calibration kept the nominal kinematics "
+            f"({block.get('reason', 'no correction chosen')}); there is no calibration to export"
+        )
+        raise InvalidInputError(msg)
     arm = calibrated_arm(block, where=f"result file '{args.result}': robot_calibration")
     return kinematics_yaml(arm, model_name=str(block.get("model", "arm")), source=str(args.result))
 

@@ -97,6 +97,8 @@ def kinematic_cell(
 
     Raises:
         InvalidInputError: If too few reachable views are found.
+        UnreachablePoseError: If the nominal IK of a drawn view fails when the arm moves there
+            (rare; another seed draws other views).
     """
     scene = make_sim_scene(rng=rng, setup=setup, robot_model=robot_model, robot_noise=robot_noise)
     views = sample_views(scene, n_poses, rng=rng)

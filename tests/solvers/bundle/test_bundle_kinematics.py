@@ -13,12 +13,20 @@ import numpy as np
 import pytest
 
 from handeye.geometry import Pose
-from handeye.kinematics import UR5E, UR10E
-from handeye.kinematics.calibration import KinematicSet
+from handeye.kinematics import PANDA, UR5E, UR10E
+from handeye.kinematics.calibration import KinematicSet, prior_std
 from handeye.setup import Setup
 from handeye.sim.cells import KinematicCell, kinematic_cell
 from handeye.sim.noise import RobotNoise
 from handeye.solvers.bundle import BundleOptions, BundleResult, solve_bundle
+from handeye.solvers.bundle._lm import global_prior
+from handeye.solvers.bundle._model import (
+    ModelState,
+    build_data,
+    intrinsics_vector,
+    kinematic_data,
+    linearize,
+)
 
 START_ERROR = Pose.from_rotvec([0.01, -0.005, 0.0], [0.003, 0.0, -0.002])
 """The start is 0.6 deg and 4 mm off the truth (a closed form is closer)."""
@@ -182,3 +190,67 @@ def test_one_frame_whose_pose_disagrees_with_its_joints_is_named_not_fatal(
     assert result.kinematics is not None
     assert result.kinematics.chosen is not KinematicSet.NONE
     assert any(w.startswith("frames 7: base_T_flange disagrees") for w in result.warnings)
+
+
+@pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND], ids=lambda s: s.value)
+@pytest.mark.parametrize("arm", [UR5E, PANDA], ids=lambda a: a.name)
+def test_kinematic_columns_of_the_jacobian_match_finite_differences(arm, setup) -> None:  # type: ignore[no-untyped-def]
+    """Every global column (mount, target, intrinsics, DH entries) at a state with nonzero robot
+    corrections and kinematic values, through a tool offset on the reported poses."""
+    rng = np.random.default_rng(7)
+    cell = kinematic_cell(rng=rng, setup=setup, robot_model=arm, n_poses=6)
+    tool = Pose.from_rotvec([0.2, -0.1, 0.3], [0.01, 0.02, 0.12])
+    reported = [p @ tool for p in cell.base_T_flange]
+    data = build_data(
+        setup,
+        reported,
+        cell.detections,
+        cell.camera,
+        kinematic_data(arm, cell.joints_rad, reported),
+    )
+    state = (
+        ModelState.from_poses(
+            cell.mount, cell.target_pose, data.n_frames, intrinsics_vector(cell.camera)
+        )
+        .with_kinematics(range(4 * arm.n_joints), rng.normal(0.0, 2e-2, 4 * arm.n_joints))
+        .with_delta(rng.normal(0.0, 0.05, (data.n_frames, 6)))
+    )
+    lin = linearize(data, state)
+    assert lin.pix_jg is not None
+    assert state.kin_slice == slice(21, 21 + 4 * arm.n_joints)
+    zero_local = np.zeros_like(state.delta)
+    for j in range(state.n_global):
+        eps = 1e-4 if state.intrinsics_slice.start <= j < state.intrinsics_slice.stop else 1e-6
+        step = np.zeros(state.n_global)
+        step[j] = eps
+        plus = linearize(data, state.retract(step, zero_local), jacobian=False).pix_res
+        minus = linearize(data, state.retract(-step, zero_local), jacobian=False).pix_res
+        numeric = (plus - minus) / (2.0 * eps)
+        scale = max(float(np.max(np.abs(numeric))), 1e-9)
+        assert float(np.max(np.abs(numeric - lin.pix_jg[:, :, j]))) <= 1e-6 * scale, j
+
+
+def test_panda_eye_to_hand_calibrates_its_kinematics_and_the_prior_is_in_the_fit() -> None:
+    cell = kinematic_cell(
+        rng=np.random.default_rng(0), setup=Setup.EYE_TO_HAND, robot_model=PANDA, n_poses=20
+    )
+    nominal = _solve(cell, joints=False)
+    calibrated = _solve(cell, joints=True)
+    assert calibrated.kinematics is not None
+    assert calibrated.kinematics.chosen is KinematicSet.DH
+    err_mm, err_deg = _errors_mm_deg(calibrated, cell)
+    assert err_mm <= 0.1
+    assert err_deg <= 0.01
+    assert err_mm < 0.5 * _errors_mm_deg(nominal, cell)[0]
+    # The weak prior on the corrections is part of the objective and the normal equations.
+    rc = calibrated.robot_calibration
+    assert rc is not None
+    kin = kinematic_data(PANDA, cell.joints_rad, cell.base_T_flange)
+    data = build_data(cell.setup, cell.base_T_flange, cell.detections, cell.camera, kin)
+    state = ModelState.from_poses(
+        calibrated.mount, calibrated.target_pose, data.n_frames
+    ).with_kinematics(rc.parameters, rc.full_correction())
+    info, grad = global_prior(data, state)
+    expected = 1.0 / prior_std(PANDA.n_joints)[list(rc.parameters)] ** 2
+    assert np.allclose(info[state.kin_slice], expected)
+    assert np.allclose(grad[state.kin_slice], expected * rc.values)

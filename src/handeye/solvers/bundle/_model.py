@@ -41,7 +41,7 @@ import numpy as np
 
 from handeye._types import FloatArray, IntArray
 from handeye.camera import CameraModel
-from handeye.errors import InvalidInputError
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
 from handeye.kinematics.calibration import (
@@ -139,9 +139,11 @@ def kinematic_data(
         InvalidInputError: If the counts differ or a frame's joints do not fit the arm.
     """
     require_equal_lengths(base_T_flange, joints, other_name="joints_rad")
-    q = np.array([arm.checked_joints(j) for j in joints], dtype=np.float64).reshape(
-        -1, arm.n_joints
-    )
+    rows = []
+    for index, j in enumerate(joints):
+        with prefixed_errors(f"frame {index}: joints_rad"):
+            rows.append(arm.checked_joints(j))
+    q = np.array(rows, dtype=np.float64).reshape(-1, arm.n_joints)
     tool = np.array(
         [
             np.linalg.inv(arm.flange_matrix(qi)) @ m.as_matrix()

@@ -293,8 +293,12 @@ def _kinematics(
         return None, ""
     missing = sum(j is None for j in joints_rad)
     if missing:
-        logger.info("kinematics: %d frames without joints; not calibrated", missing)
-        return None, ""
+        msg = (
+            f"kinematics not calibrated: {missing} of {len(joints_rad)} frames have no "
+            "joints_rad (kinematic calibration needs every frame's joints)"
+        )
+        logger.warning(msg)
+        return None, msg
     kin = kinematic_data(robot, [j for j in joints_rad if j is not None], base_T_flange)
     trans, rot = kin.tool_deviations()
     off = np.flatnonzero((trans > TOOL_MAX_SPREAD_M) | (rot > TOOL_MAX_SPREAD_RAD))
