@@ -5,12 +5,14 @@ with the machine's camera (asking before each, so that the board can be moved; `
 takes them back to back), save them as JPEG (quality 95) to
 `calibration_images_<time>/image_NNN.jpg`, send them to the camera calibration service's
 `calibrate_camera` and print the intrinsics, including a `camera_intrinsics` block to paste
-into a pose tracker's configuration. `--from-dir DIR` sends saved images instead.
+into a pose tracker's configuration. `--from-dir DIR` sends saved images instead. Images
+already in `--out-dir` are kept: new ones are numbered after them (only this run's are sent).
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -100,6 +102,13 @@ async def _capture(camera: Any, args: argparse.Namespace, folder: Path) -> list[
     from handeye.viam.camera import capture_image
 
     folder.mkdir(parents=True, exist_ok=True)
+    # Never overwrite: a second run into the same folder numbers its images after the first's.
+    taken = [
+        int(m.group(1))
+        for p in folder.iterdir()
+        if (m := re.fullmatch(r"image_(\d+)\.jpg", p.name)) is not None
+    ]
+    first = max(taken, default=0)
     shots: list[bytes] = []
     for index in range(1, args.num_images + 1):
         if not args.yes:
@@ -114,7 +123,7 @@ async def _capture(camera: Any, args: argparse.Namespace, folder: Path) -> list[
             msg = "JPEG encoding of the captured image failed"
             raise InvalidInputError(msg)
         data = buffer.tobytes()
-        (folder / f"image_{index:03d}.jpg").write_bytes(data)
+        (folder / f"image_{first + index:03d}.jpg").write_bytes(data)
         shots.append(data)
         sys.stderr.write(f"captured image {index}/{args.num_images}\n")
     return shots

@@ -369,6 +369,15 @@ def test_capture_intrinsics_captures_saves_and_calibrates(tmp_path, monkeypatch,
     assert again["camera_matrix"]["fx"] == pytest.approx(document["camera_matrix"]["fx"], rel=1e-9)
     assert again["images_dir"] is None
 
+    # A second capture into the same folder keeps the first run's images.
+    first_bytes = (out / "image_001.jpg").read_bytes()
+    _, machine3 = _camcal_machine()
+    _connect_to(machine3, monkeypatch)
+    assert cli_main.main(argv) == 0
+    capsys.readouterr()
+    assert sorted(p.name for p in out.iterdir()) == [f"image_{i:03d}.jpg" for i in range(1, 11)]
+    assert (out / "image_001.jpg").read_bytes() == first_bytes
+
 
 @pytest.mark.parametrize(
     ("argv", "message"),
