@@ -30,13 +30,8 @@ from handeye.solvers.results import Method
 from handeye.targets import Chessboard
 
 
-@pytest.fixture(scope="module")
-def scene():  # type: ignore[no-untyped-def]
-    return make_scene(SceneConfig(n_frames=12, pixel_noise_px=0.3), rng=np.random.default_rng(8))
-
-
-@pytest.fixture(scope="module")
-def prepared(scene):  # type: ignore[no-untyped-def]
+def _prepared(scene):  # type: ignore[no-untyped-def]
+    """The corner frames of a synthetic scene (its 9x6 board of 30 mm squares)."""
     return prepare_frames(
         setup=scene.setup,
         target=Chessboard((9, 6), 0.03),
@@ -44,6 +39,16 @@ def prepared(scene):  # type: ignore[no-untyped-def]
         base_T_flange=scene.base_T_flange,
         corners=scene.detections,
     )
+
+
+@pytest.fixture(scope="module")
+def scene():  # type: ignore[no-untyped-def]
+    return make_scene(SceneConfig(n_frames=12, pixel_noise_px=0.3), rng=np.random.default_rng(8))
+
+
+@pytest.fixture(scope="module")
+def prepared(scene):  # type: ignore[no-untyped-def]
+    return _prepared(scene)
 
 
 def test_options_default_is_the_bundle_from_the_most_central_method() -> None:
@@ -205,13 +210,7 @@ def test_closed_form_starts_use_at_most_start_max_frames_and_results_use_all() -
     assert spread[-1] == 999
     assert max(np.diff(spread)) - min(np.diff(spread)) <= 1  # evenly spread
     big = make_scene(SceneConfig(n_frames=130, pixel_noise_px=0.3), rng=np.random.default_rng(9))
-    frames = prepare_frames(
-        setup=big.setup,
-        target=Chessboard((9, 6), 0.03),
-        camera=big.camera,
-        base_T_flange=big.base_T_flange,
-        corners=big.detections,
-    )
+    frames = _prepared(big)
     # A refining solver starts from closed forms on 100 frames, then refines on all 130.
     hybrid = fit_prepared(frames, CalibrationOptions(solver=Solver.HYBRID))
     assert hybrid.comparison.n_frames == START_MAX_FRAMES
@@ -224,20 +223,14 @@ def test_closed_form_starts_use_at_most_start_max_frames_and_results_use_all() -
 
 def test_verdict_checks_held_out_frames_against_the_error_bar() -> None:
     """GOOD needs the held-out corners to agree with what the noise model predicts."""
-    from handeye.calibration import assess, fit_prepared
+    from handeye.calibration import assess
     from handeye.calibration.result import HELDOUT_AGREEMENT_MAX
 
     scene = make_scene(
         SceneConfig(n_frames=12, pixel_noise_px=0.3, robot_trans_noise_m=2e-4),
         rng=np.random.default_rng(3),
     )
-    prepared = prepare_frames(
-        setup=scene.setup,
-        target=Chessboard((9, 6), 0.03),
-        camera=scene.camera,
-        base_T_flange=scene.base_T_flange,
-        corners=scene.detections,
-    )
+    prepared = _prepared(scene)
     fit = fit_prepared(prepared)
     bundle = fit.refinement
     # Random robot noise: the held-out corners agree with the prediction (a ratio near 1).

@@ -22,6 +22,7 @@ import numpy as np
 from handeye.camera import CameraModel
 from handeye.geometry import Pose, matrix_from_rpy
 from handeye.kinematics import solve_ik
+from handeye.ros.bag import DEFAULT_JOINT_NAMES
 from handeye.setup import Setup
 from handeye.sim import SimScene, make_sim_scene, render_target, sample_views
 from handeye.targets import Chessboard
@@ -40,14 +41,7 @@ CAMERA = CameraModel.from_focal(
     640, 480, 520.0, 520.0, 319.5, 239.5, dist=[-0.05, 0.02, 0.0002, -0.0001, 0.0]
 )
 TARGET = Chessboard((7, 5), 0.03)
-JOINT_NAMES = (
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-)
+JOINT_NAMES = DEFAULT_JOINT_NAMES["ur5e"]
 
 
 @dataclass

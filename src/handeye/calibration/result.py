@@ -56,7 +56,7 @@ HELDOUT_AGREEMENT_MAX = 3.0
 """Largest ratio of the held-out corner MSE to what the bundle's noise model and covariance
 predict for it (`BundleResult.expected_heldout_rmse_px`) for a GOOD verdict. Simulated arms
 with random robot error give 0.97-1.11, with a calibrated DH error 0.9-2.1; an unmodelled
-error the robot-noise model cannot absorb gives tens."""
+error the robot-noise model could not absorb gave 24 in the one case measured."""
 
 
 class _SetupNamed:

@@ -198,54 +198,36 @@ class ArmModel:
                 current = current @ link
         return frames, current @ self.flange.as_matrix()
 
-    def link_matrix(self, index: int, joint_rad: float) -> Mat4:
-        """Transform of link `index` (0-based) alone at joint angle `joint_rad`, 4x4.
+    def link_matrices(self, joints: Any) -> FloatArray:
+        """Every link's transform at m configurations `joints` (m, n): (m, n, 4, 4).
 
         Standard DH `Rz(theta) Tz(d) Tx(a) Rx(alpha)`, modified `Rx(alpha) Tx(a) Rz(theta)
-        Tz(d)`, with `theta = joint_rad + theta_offset`; the product over the links followed by
-        `flange` is `flange_matrix`.
+        Tz(d)`, with `theta = q + theta_offset`; their product followed by `flange` is
+        `flange_matrix`.
         """
-        theta = float(joint_rad) + float(self.theta_offset_rad[index])
-        ct, st = math.cos(theta), math.sin(theta)
-        alpha = float(self.alpha_rad[index])
-        ca, sa = math.cos(alpha), math.sin(alpha)
-        a, d = float(self.a_m[index]), float(self.d_m[index])
+        q = np.asarray(joints, dtype=np.float64).reshape(-1, self.n_joints)
+        theta = q + self.theta_offset_rad
+        ct, st = np.cos(theta), np.sin(theta)
+        ca, sa = np.cos(self.alpha_rad), np.sin(self.alpha_rad)
+        a, d = self.a_m, self.d_m
+        out = np.zeros((*q.shape, 4, 4))
+        out[..., 3, 3] = 1.0
+        zero = np.zeros_like(theta)
         if self.convention is DHConvention.STANDARD:
-            return np.array(
-                [
-                    [ct, -st * ca, st * sa, a * ct],
-                    [st, ct * ca, -ct * sa, a * st],
-                    [0.0, sa, ca, d],
-                    [0.0, 0.0, 0.0, 1.0],
-                ]
+            rows = (
+                (ct, -st * ca, st * sa, a * ct),
+                (st, ct * ca, -ct * sa, a * st),
+                (zero, sa + zero, ca + zero, d + zero),
             )
-        return np.array(
-            [
-                [ct, -st, 0.0, a],
-                [ca * st, ca * ct, -sa, -sa * d],
-                [sa * st, sa * ct, ca, ca * d],
-                [0.0, 0.0, 0.0, 1.0],
-            ]
-        )
-
-    def link_frames(self, joints: Any) -> tuple[FloatArray, FloatArray, Mat4]:
-        """Each link's start frame, the frame its joint turns in, and the flange, at `joints`.
-
-        Returns:
-            (starts (n, 4, 4): the frame before link i; joint frames (n, 4, 4): z is joint i's
-            axis, before its rotation; base_T_flange 4x4). Standard DH: the two coincide.
-        """
-        q = self.checked_joints(joints)
-        frames, tip = self._joint_frames(q)
-        joint_frames = np.array(frames)
-        if self.convention is DHConvention.STANDARD:
-            return joint_frames, joint_frames, tip
-        starts = np.empty_like(joint_frames)
-        current = np.eye(4)
-        for i in range(self.n_joints):
-            starts[i] = current
-            current = current @ self.link_matrix(i, float(q[i]))
-        return starts, joint_frames, tip
+        else:
+            rows = (
+                (ct, -st, zero, a + zero),
+                (ca * st, ca * ct, zero - sa, zero - sa * d),
+                (sa * st, sa * ct, ca + zero, ca * d + zero),
+            )
+        for i, row in enumerate(rows):
+            out[..., i, :] = np.stack(row, axis=-1)
+        return out
 
     def flange_matrix(self, joints: Any) -> Mat4:
         """Forward kinematics as a 4x4 matrix (fast path for inner loops)."""

@@ -29,7 +29,6 @@ finds every such dependence numerically.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
@@ -108,45 +107,6 @@ def parameter_axes(model: ArmModel, joints: Any) -> tuple[FloatArray, FloatArray
     return axes[0], points[0], tips[0]
 
 
-def _link_batch(model: ArmModel, q: FloatArray) -> FloatArray:
-    """Every link's transform at joint angles `q` (m, n): (m, n, 4, 4)."""
-    theta = q + model.theta_offset_rad
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = np.cos(model.alpha_rad), np.sin(model.alpha_rad)
-    a, d = model.a_m, model.d_m
-    out = np.zeros((*q.shape, 4, 4))
-    out[..., 3, 3] = 1.0
-    if model.convention is DHConvention.STANDARD:
-        out[..., 0, 0], out[..., 0, 1], out[..., 0, 2], out[..., 0, 3] = (
-            ct,
-            -st * ca,
-            st * sa,
-            a * ct,
-        )
-        out[..., 1, 0], out[..., 1, 1], out[..., 1, 2], out[..., 1, 3] = (
-            st,
-            ct * ca,
-            -ct * sa,
-            a * st,
-        )
-        out[..., 2, 1], out[..., 2, 2], out[..., 2, 3] = sa, ca, d
-    else:
-        out[..., 0, 0], out[..., 0, 1], out[..., 0, 3] = ct, -st, a
-        out[..., 1, 0], out[..., 1, 1], out[..., 1, 2], out[..., 1, 3] = (
-            ca * st,
-            ca * ct,
-            -sa,
-            -sa * d,
-        )
-        out[..., 2, 0], out[..., 2, 1], out[..., 2, 2], out[..., 2, 3] = (
-            sa * st,
-            sa * ct,
-            ca,
-            ca * d,
-        )
-    return out
-
-
 def parameter_axes_batch(
     model: ArmModel, joints: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -157,30 +117,24 @@ def parameter_axes_batch(
     """
     q = np.asarray(joints, dtype=np.float64).reshape(-1, model.n_joints)
     m, n = q.shape
-    links = _link_batch(model, q)
+    links = model.link_matrices(q)
     starts = np.empty((m, n + 1, 4, 4))
     starts[:, 0] = np.eye(4)
     for i in range(n):
         starts[:, i + 1] = starts[:, i] @ links[:, i]
-    ends = starts[:, 1:]
-    tips = ends[:, -1] @ model.flange.as_matrix()
+    tips = starts[:, -1] @ model.flange.as_matrix()
     if model.convention is DHConvention.STANDARD:
-        joint_frames = starts[:, :n]
-        turn = joint_frames  # theta and d act in the frame before the link
-        fixed = ends  # a and alpha act at the link's end
+        turn = starts[:, :n]  # theta and d act in the frame before the link
+        fixed = starts[:, 1:]  # a and alpha at its end
     else:
-        # Modified DH: Rx(alpha) Tx(a) come first (in the link's start frame), then the joint.
-        fixed_part = links.copy()
-        ct = np.cos(q + model.theta_offset_rad)
-        st = np.sin(q + model.theta_offset_rad)
-        # start @ Rx(alpha) Tx(a) = start @ link @ (Rz(theta) Tz(d))^-1
-        undo = np.zeros((m, n, 4, 4))
-        undo[..., 0, 0], undo[..., 0, 1] = ct, st
-        undo[..., 1, 0], undo[..., 1, 1] = -st, ct
-        undo[..., 2, 2], undo[..., 3, 3] = 1.0, 1.0
-        undo[..., 2, 3] = -model.d_m
-        joint_frames = starts[:, :n] @ fixed_part @ undo
-        turn = joint_frames
+        # Modified DH: Rx(alpha) Tx(a) act in the link's start frame, then the joint turns.
+        ca, sa = np.cos(model.alpha_rad), np.sin(model.alpha_rad)
+        before_joint = np.zeros((n, 4, 4))
+        before_joint[:, 0, 0] = before_joint[:, 3, 3] = 1.0
+        before_joint[:, 0, 3] = model.a_m
+        before_joint[:, 1, 1], before_joint[:, 1, 2] = ca, -sa
+        before_joint[:, 2, 1], before_joint[:, 2, 2] = sa, ca
+        turn = starts[:, :n] @ before_joint
         fixed = starts[:, :n]
     axes = np.zeros((m, 4, n, 3))
     points = np.zeros((m, 4, n, 3))
@@ -252,26 +206,21 @@ def identifiable(
     a combination of a constant base transform, a constant tool transform (the mount and the
     target pose absorb both) and the candidates kept before it.
     """
-    n = model.n_joints
-    rot = rotational_mask(n)
-    rows: list[FloatArray] = []
-    base_cols: list[FloatArray] = []
-    weight = np.array([LEVER_M] * 3 + [1.0] * 3)
-    for q in joints:
-        axes, points, tip = parameter_axes(model, q)
-        r, t = tip[:3, :3], tip[:3, 3]
-        rows.append(body_twists(axes, points, rot, r, t) * weight[:, None])
-        # A left perturbation (w, v) of the pose moves it by the body twist Ad(pose^-1) (w, v).
-        ad = np.zeros((6, 6))
-        ad[:3, :3] = r.T
-        ad[3:, 3:] = r.T
-        ad[3:, :3] = -r.T @ _hat(t)
-        base_cols.append(ad * weight[:, None])
-    if not rows:
+    if len(joints) == 0:
         return ()
-    params = np.concatenate(rows, axis=0)  # (6m, 4n)
+    axes, points, tips = parameter_axes_batch(model, np.asarray(joints, dtype=np.float64))
+    r, t = tips[:, :3, :3], tips[:, :3, 3]
+    weight = np.array([LEVER_M] * 3 + [1.0] * 3)[:, None]
+    m = len(tips)
+    params = (body_twists(axes, points, rotational_mask(model.n_joints), r, t) * weight).reshape(
+        6 * m, -1
+    )
+    # A constant base transform: rotations about and translations along the base axes; a
+    # constant tool transform: every body twist.
+    unit = np.broadcast_to(np.vstack([np.eye(3), np.eye(3)]), (m, 6, 3))
+    base = body_twists(unit, np.zeros((m, 6, 3)), np.array([True] * 3 + [False] * 3), r, t)
     gauge = np.concatenate(
-        [np.concatenate(base_cols, axis=0), np.tile(np.diag(weight), (len(rows), 1))], axis=1
+        [(base * weight).reshape(6 * m, 6), np.tile(np.diag(weight[:, 0]), (m, 1))], axis=1
     )
     basis, _ = np.linalg.qr(gauge)
     keep: list[int] = []
@@ -285,10 +234,6 @@ def identifiable(
             keep.append(k)
             basis = np.concatenate([basis, (residual / np.linalg.norm(residual))[:, None]], axis=1)
     return tuple(sorted(keep))
-
-
-def _hat(v: FloatArray) -> FloatArray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def _gauge_entries(model: ArmModel) -> tuple[tuple[str, int], ...]:
@@ -335,12 +280,11 @@ def determined_split(nominal: ArmModel, true: ArmModel) -> tuple[Pose, Pose, Arm
     for kind, joint in _gauge_entries(true):
         delta[KINDS.index(kind) * n + joint] = 0.0
     seen = dataclasses.replace(corrected_model(nominal, delta), flange=true.flange)
-    last = true.n_joints - 1
+    zero = np.zeros(n)
+    true_links, seen_links = true.link_matrices(zero)[0], seen.link_matrices(zero)[0]
     flange = true.flange.as_matrix()
-    before = true.link_matrix(0, 0.0) @ np.linalg.inv(seen.link_matrix(0, 0.0))
-    after = np.linalg.inv(seen.link_matrix(last, 0.0) @ flange) @ (
-        true.link_matrix(last, 0.0) @ flange
-    )
+    before = true_links[0] @ np.linalg.inv(seen_links[0])
+    after = np.linalg.inv(seen_links[-1] @ flange) @ (true_links[-1] @ flange)
     return Pose.from_matrix(before), Pose.from_matrix(after), seen
 
 
@@ -443,17 +387,6 @@ class RobotCalibration:
         }
 
 
-def max_flange_effect_m(model: ArmModel, joints: Sequence[Any], delta: Any) -> float:
-    """Largest flange displacement (position, metres) a correction causes over some poses."""
-    corrected = corrected_model(model, delta)
-    worst = 0.0
-    for q in joints:
-        a = model.flange_matrix(q)[:3, 3]
-        b = corrected.flange_matrix(q)[:3, 3]
-        worst = max(worst, float(np.linalg.norm(a - b)))
-    return worst if math.isfinite(worst) else float("inf")
-
-
 __all__ = [
     "IDENTIFIABLE_RTOL",
     "KINDS",
@@ -466,7 +399,6 @@ __all__ = [
     "corrected_model",
     "determined_split",
     "identifiable",
-    "max_flange_effect_m",
     "parameter_axes",
     "parameter_axes_batch",
     "parameter_names",

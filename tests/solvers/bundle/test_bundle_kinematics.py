@@ -9,11 +9,14 @@ of 0.07 mm / 0.005 deg; the Cramér-Rao bound of the model with kinematic entrie
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 import pytest
 
 from handeye.geometry import Pose
-from handeye.kinematics import PANDA, UR5E, UR10E
+from handeye.kinematics import PANDA, UR5E, UR10E, ArmModel
 from handeye.kinematics.calibration import KinematicSet, prior_std
 from handeye.setup import Setup
 from handeye.sim.cells import KinematicCell, kinematic_cell
@@ -32,16 +35,26 @@ START_ERROR = Pose.from_rotvec([0.01, -0.005, 0.0], [0.003, 0.0, -0.002])
 """The start is 0.6 deg and 4 mm off the truth (a closed form is closer)."""
 
 
-def _solve(cell: KinematicCell, *, joints: bool, kinematics: str = "auto") -> BundleResult:
+def _solve(
+    cell: KinematicCell,
+    *,
+    joints: bool,
+    kinematics: str = "auto",
+    poses: Sequence[Pose] | None = None,
+    robot: ArmModel | None = None,
+    joints_rad: Sequence[Any] | None = None,
+) -> BundleResult:
+    """The cell's bundle, with or without its joints; `poses`, `robot` and `joints_rad`
+    replace the cell's reported poses, its arm model and its joints."""
     return solve_bundle(
         setup=cell.setup,
-        base_T_flange=cell.base_T_flange,
+        base_T_flange=cell.base_T_flange if poses is None else poses,
         observations=cell.detections,
         camera=cell.camera,
         init_mount=cell.mount @ START_ERROR,
         options=BundleOptions(kinematics=kinematics),
-        robot=cell.scene.robot.model if joints else None,
-        joints_rad=cell.joints_rad if joints else None,
+        robot=(robot or cell.scene.robot.model) if joints else None,
+        joints_rad=(cell.joints_rad if joints_rad is None else joints_rad) if joints else None,
     )
 
 
@@ -109,15 +122,7 @@ def test_a_requested_set_is_fitted_and_missing_joints_turn_calibration_off(
     )
     joints = list(dh_cell.joints_rad)
     joints[3] = None  # type: ignore[call-overload]
-    result = solve_bundle(
-        setup=Setup.EYE_IN_HAND,
-        base_T_flange=dh_cell.base_T_flange,
-        observations=dh_cell.detections,
-        camera=dh_cell.camera,
-        init_mount=dh_cell.mount @ START_ERROR,
-        robot=UR5E,
-        joints_rad=joints,
-    )
+    result = _solve(dh_cell, joints=True, robot=UR5E, joints_rad=joints)
     assert result.robot_calibration is None
     assert result.kinematics is None
 
@@ -131,15 +136,7 @@ def test_joints_that_do_not_give_the_reported_poses_are_refused_with_a_warning(
         (UR10E, list(dh_cell.joints_rad)),
         (UR5E, [q[::-1] for q in dh_cell.joints_rad]),
     ):
-        result = solve_bundle(
-            setup=Setup.EYE_IN_HAND,
-            base_T_flange=dh_cell.base_T_flange,
-            observations=dh_cell.detections,
-            camera=dh_cell.camera,
-            init_mount=dh_cell.mount @ START_ERROR,
-            robot=robot,
-            joints_rad=joints,
-        )
+        result = _solve(dh_cell, joints=True, robot=robot, joints_rad=joints)
         assert result.kinematics is None
         assert any(
             w.startswith(f"kinematics not calibrated: base_T_flange is not the {robot.name} model")
@@ -156,15 +153,7 @@ def test_an_outlier_frame_does_not_switch_the_kinematic_calibration_off(
     joints[5] = joints[5] + np.array([0.0, 0.002, 0.0, 0.0, 0.0, 0.0])
     poses = list(dh_cell.base_T_flange)
     poses[5] = UR5E.flange_pose(joints[5])
-    result = solve_bundle(
-        setup=Setup.EYE_IN_HAND,
-        base_T_flange=poses,
-        observations=dh_cell.detections,
-        camera=dh_cell.camera,
-        init_mount=dh_cell.mount @ START_ERROR,
-        robot=UR5E,
-        joints_rad=joints,
-    )
+    result = _solve(dh_cell, joints=True, poses=poses, robot=UR5E, joints_rad=joints)
     assert 5 in result.rejected_frames
     assert result.kinematics is not None
     assert result.kinematics.chosen is not KinematicSet.NONE
@@ -178,15 +167,7 @@ def test_one_frame_whose_pose_disagrees_with_its_joints_is_named_not_fatal(
 ) -> None:
     poses = list(dh_cell.base_T_flange)
     poses[7] = poses[7] @ Pose.from_rotvec([0.0, 0.0, 0.0], [3e-4, 0.0, 0.0])
-    result = solve_bundle(
-        setup=Setup.EYE_IN_HAND,
-        base_T_flange=poses,
-        observations=dh_cell.detections,
-        camera=dh_cell.camera,
-        init_mount=dh_cell.mount @ START_ERROR,
-        robot=UR5E,
-        joints_rad=dh_cell.joints_rad,
-    )
+    result = _solve(dh_cell, joints=True, poses=poses, robot=UR5E)
     assert result.kinematics is not None
     assert result.kinematics.chosen is not KinematicSet.NONE
     assert any(w.startswith("frames 7: base_T_flange disagrees") for w in result.warnings)

@@ -59,7 +59,7 @@ mount's and the target's 12) per kinematic entry."""
 
 
 def _fitted(fit: NoiseFit, free: tuple[int, ...], progress: Progress) -> NoiseFit:
-    """A candidate's fit on all frames from the robust start, its noise levels re-estimated."""
+    """A candidate's fit on the current frames from the current fit, its noise levels re-estimated."""
     options = progress.problem.options
     start = dataclasses.replace(fit, state=fit.state.with_kinematics(free))
     return iterate_variance_components(
@@ -205,7 +205,7 @@ def rechoose_kinematics(progress: Progress) -> tuple[Progress, bool]:
     The first choice ran on every frame: one frame whose robot reading belongs to another
     instant than its image can make every set predict held-out frames alike, so that the nominal
     kinematics stay (on simulated UR5e cells, a frame 0.002 rad off in its joints did on three
-    of four seeds, leaving the mount 2-5x its bound off).
+    of four seeds, leaving the mount 0.14-0.57 mm off against 0.06-0.11 mm when calibrated).
 
     Returns:
         (the progress, whether the choice ran again).

@@ -234,7 +234,7 @@ def prepare_problem(
         camera_T_target,
         {"init_mount": init_mount, "init_target": init_target},
     )
-    kin, kin_warning = _kinematics(robot, joints_rad, base_T_flange, options)
+    kin, kin_warning = _usable_kinematics(robot, joints_rad, base_T_flange, options)
     data_all = build_data(setup, base_T_flange, observations, camera, kin)
     empty = tuple(
         i for i, obs in enumerate(observations) if isinstance(obs, Detection) and len(obs) == 0
@@ -282,7 +282,7 @@ TOOL_MAX_SPREAD_RAD = 1e-3
 """The same for rotation, radians."""
 
 
-def _kinematics(
+def _usable_kinematics(
     robot: ArmModel | None,
     joints_rad: Sequence[Sequence[float] | None] | None,
     base_T_flange: Sequence[Pose],
