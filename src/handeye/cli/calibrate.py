@@ -7,7 +7,8 @@ with realistic noise); `--viam CONFIG.json` drives a Viam machine
 the session in DIR with the backend recorded there, whichever front end wrote it (this
 command, the Viam hand-eye service, the ROS capture node). Capture is the engine of
 `handeye.session`, the solve `handeye.calibration.calibrate_dataset`; this module parses the
-flags and prints.
+flags and prints. `--until-sigma-mm` / `--until-sigma-deg` stop the capture once the solve of
+the frames kept so far meets the goal (`handeye.session.stopping`); that solve is the result.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from handeye.cli.solve import solve_folder, write_result
 
 if TYPE_CHECKING:
     from handeye.session import Backend, SessionProgress, SessionResult
+    from handeye.session.stopping import SigmaStopRule
 
 EPILOG = """examples:
   handeye calibrate --sim --out sim-run/
@@ -29,6 +31,7 @@ EPILOG = """examples:
   handeye calibrate --sim --setup eye-to-hand --robot panda --n-poses 20 --plan best --out e2h/
   handeye calibrate --resume sim-run/
   handeye calibrate --resume sim-run/ --n-poses 25      # extend a finished session
+  handeye calibrate --sim --plan best --until-sigma-mm 0.1 --until-sigma-deg 0.01 --out goal/
   handeye solve sim-run/
 """
 
@@ -36,6 +39,8 @@ PLANS = ("random", "best")
 """`--plan` values (`handeye.sim.backend.PlanKind`)."""
 
 DEFAULT_N_POSES = 15
+DEFAULT_GOAL_N_POSES = 30
+"""Default `--n-poses` (the cap) when a stopping goal is given."""
 ATTEMPTS_PER_POSE = 3
 """Default `--max-attempts` is this many times `--n-poses`."""
 
@@ -86,15 +91,22 @@ class SessionReporter:
         self.stream = sys.stderr
         self.skips = not quiet and is_terminal(self.stream)
         self.bar = ProgressBar(label, stream=self.stream, enabled=not quiet)
+        self.goals = not quiet
 
     def __call__(self, progress: SessionProgress) -> None:
-        """Show one progress report."""
+        """Show one progress report (and the stopping rule's answer, on and off a terminal)."""
         attempt = progress.attempt
         if attempt is not None and attempt.reason is not None and self.skips:
             self.stream.write(
                 f"\r  pose {attempt.plan_index}: skipped, {attempt.reason.value}: "
                 f"{attempt.detail[:70]}\x1b[K\n"
             )
+        if progress.goal is not None and self.goals:
+            end = "\x1b[K\n" if self.skips else "\n"
+            self.stream.write(
+                f"{chr(13) if self.skips else ''}  goal: {progress.goal.summary}{end}"
+            )
+            self.stream.flush()
         self.bar(progress.kept, progress.total)
 
 
@@ -117,6 +129,8 @@ def session_summary(result: SessionResult) -> str:
         lines.append(f"  skipped: {skipped}")
     if retried:
         lines.append(f"  camera retries: {retried} failed captures retried")
+    if result.goal_check is not None:
+        lines.append(f"  goal: {result.goal_check.summary}")
     return "\n".join(lines) + "\n"
 
 
@@ -139,6 +153,25 @@ def check_min_frames(result: SessionResult) -> None:
 
 
 # ---- command ----------------------------------------------------------------------------------
+
+
+def add_goal_flags(parser: argparse.ArgumentParser, *, cap: str) -> None:
+    """Add `--until-sigma-mm` and `--until-sigma-deg` (also the ROS capture node's)."""
+    parser.add_argument(
+        "--until-sigma-mm",
+        type=float,
+        default=None,
+        metavar="MM",
+        help="stop capturing once the mount's translation 1-sigma is at most MM on every axis "
+        f"(the solve of the frames kept so far, with its robot-noise model; {cap})",
+    )
+    parser.add_argument(
+        "--until-sigma-deg",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="the same for the mount's rotation 1-sigma, degrees",
+    )
 
 
 def add_parser(subparsers: Any) -> None:
@@ -205,6 +238,11 @@ def add_parser(subparsers: Any) -> None:
         metavar="M",
         help=f"planned poses to try at most (default {ATTEMPTS_PER_POSE} x N; with --resume: "
         "as stored)",
+    )
+    add_goal_flags(
+        parser,
+        cap=f"--n-poses then caps the frames, default {DEFAULT_GOAL_N_POSES}; with --resume: "
+        "as stored",
     )
     add_calibration_flags(parser, solver_default_help="default bundle; --viam: CONFIG's solver")
     parser.add_argument("--json", action="store_true", help="print one JSON result document")
@@ -282,11 +320,40 @@ def _solve_options(args: argparse.Namespace, backend: Backend) -> Any:
     return options
 
 
-def _capture(args: argparse.Namespace, backend: Backend) -> SessionResult:
+def stop_rule(
+    args: argparse.Namespace, options: Any, *, stored: Mapping[str, Any] | None = None
+) -> SigmaStopRule | None:
+    """The stopping rule of `--until-sigma-mm/-deg` (else of a resumed session's `stop_when`).
+
+    Raises:
+        InvalidInputError: If a goal is not a number > 0, or the solver reports no 1-sigma.
+    """
+    from handeye.session.goal import check_goal_value
+    from handeye.session.stopping import SigmaGoal, SigmaStopRule
+    from handeye.units import m_from_mm, rad_from_deg
+
+    mm = check_goal_value(args.until_sigma_mm, name="--until-sigma-mm")
+    deg = check_goal_value(args.until_sigma_deg, name="--until-sigma-deg")
+    if mm is None and deg is None:
+        if not stored:
+            return None
+        return SigmaStopRule(SigmaGoal.from_dict(stored, where="session stop_when"), options)
+    goal = SigmaGoal(
+        translation_m=None if mm is None else m_from_mm(mm),
+        rotation_rad=None if deg is None else rad_from_deg(deg),
+    )
+    return SigmaStopRule(goal, options)
+
+
+def _capture(
+    args: argparse.Namespace, backend: Backend, rule: SigmaStopRule | None
+) -> SessionResult:
     from handeye.session import resume_capture, start_capture
 
     if not getattr(args, "quiet", False):
         sys.stderr.write(backend.describe() + "\n")
+        if rule is not None:
+            sys.stderr.write(f"stopping when {rule.goal.describe()}\n")
     if args.resume is not None:
         return resume_capture(
             backend,
@@ -294,8 +361,11 @@ def _capture(args: argparse.Namespace, backend: Backend) -> SessionResult:
             n_poses=args.n_poses,
             max_attempts=args.max_attempts,
             progress=SessionReporter(args),
+            stop_rule=rule,
         )
     n_poses = args.n_poses
+    if n_poses is None and rule is not None:
+        n_poses = DEFAULT_GOAL_N_POSES
     if n_poses is None:
         n_poses = getattr(backend, "default_n_poses", DEFAULT_N_POSES)
     max_attempts = args.max_attempts
@@ -308,7 +378,25 @@ def _capture(args: argparse.Namespace, backend: Backend) -> SessionResult:
         n_poses=n_poses,
         max_attempts=max_attempts,
         progress=SessionReporter(args),
+        stop_rule=rule,
     )
+
+
+def goal_document(
+    result: SessionResult, cal: Any, rule: SigmaStopRule | None
+) -> dict[str, Any] | None:
+    """The result's `goal` key: the goal, whether it was reached, and the advice when not."""
+    from handeye.session.stopping import goal_report
+
+    if rule is None:
+        return None
+    return {"goal": goal_report(rule.goal, result.goal_check, cal, len(result.frames))}
+
+
+def goal_lines(doc: dict[str, Any]) -> str:
+    """How far a session that ended above its goal is, and which motion helps most."""
+    goal = doc.get("goal")
+    return "" if not goal else "".join(f"{line}\n" for line in goal["advice"])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -319,17 +407,26 @@ def run(args: argparse.Namespace) -> int:
     backend = _resumed_backend(args) if args.resume is not None else _new_backend(args)
     try:
         options = _solve_options(args, backend)
-        result = _capture(args, backend)
+        stored = getattr(backend, "stop_when", None)
+        if args.resume is not None:
+            from handeye.session import load_session
+
+            stored = load_session(args.resume).stop_when
+        rule = stop_rule(args, options, stored=stored)
+        result = _capture(args, backend, rule)
     finally:
         backend.close()
     check_min_frames(result)
-    cal = solve_folder(result.folder, options, progress=progress_callback("detecting", args))
-    doc = write_result(result.folder, cal)
+    cal = None if rule is None else rule.calibration_for(result.folder, len(result.frames))
+    if cal is None:
+        cal = solve_folder(result.folder, options, progress=progress_callback("detecting", args))
+    doc = write_result(result.folder, cal, extra=goal_document(result, cal, rule))
     if args.json:
         print_json(doc)
         return exit_status(cal)
     out = sys.stdout
     out.write(session_summary(result))
+    out.write(goal_lines(doc))
     out.write("\n")
     out.write(render_table(cal, doc))
     out.write(f"\nwrote {result.folder / 'result.json'}\n")
@@ -339,13 +436,18 @@ def run(args: argparse.Namespace) -> int:
 __all__ = [
     "ATTEMPTS_PER_POSE",
     "BACKENDS",
+    "DEFAULT_GOAL_N_POSES",
     "DEFAULT_N_POSES",
     "PLANS",
     "SessionReporter",
+    "add_goal_flags",
     "add_parser",
     "check_min_frames",
+    "goal_document",
+    "goal_lines",
     "run",
     "session_summary",
     "solve_folder",
+    "stop_rule",
     "write_result",
 ]

@@ -239,12 +239,18 @@ def solve_folder(
     return calibrate_dataset(load_dataset(folder), options, progress=progress)
 
 
-def write_result(folder: Path, cal: Any, *, path: Path | None = None) -> dict[str, Any]:
-    """Write the result document (default `folder/result.json`) and return it."""
+def write_result(
+    folder: Path, cal: Any, *, path: Path | None = None, extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Write the result document (default `folder/result.json`) and return it.
+
+    `extra` adds keys (e.g. a capture session's `goal`).
+    """
     from handeye.files import atomic_write_text, jsonable
     from handeye.io.results import calibration_document
 
     doc: dict[str, Any] = calibration_document(cal, dataset=str(folder.resolve()))
+    doc.update(extra or {})
     target = path if path is not None else folder / "result.json"
     atomic_write_text(target, json.dumps(jsonable(doc), indent=2) + "\n")
     return doc

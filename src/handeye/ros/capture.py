@@ -52,6 +52,7 @@ from handeye.session import (
     PoseObserver,
     SessionProgress,
     SessionResult,
+    StopRule,
     load_session,
     resume_capture,
     start_capture,
@@ -342,6 +343,9 @@ class _Printer:
             logger.warning("skipped a sample (%s): %s", attempt.reason.value, attempt.detail)
         else:
             self.stdout.write(f"saved sample {progress.kept} to {self.file}\n")
+        if progress.goal is not None:
+            done = " - enough samples, stopping" if progress.goal.reached else ""
+            self.stdout.write(f"goal: {progress.goal.summary}{done}\n")
         self.stdout.flush()
 
 
@@ -377,15 +381,22 @@ def check_out_dir(config: CaptureConfig) -> int:
     return 0
 
 
-def capture(backend: RosBackend, *, progress: Any = None) -> SessionResult:
-    """Start the session in the backend's folder, or continue it (`append`)."""
+def capture(
+    backend: RosBackend, *, progress: Any = None, stop_rule: StopRule | None = None
+) -> SessionResult:
+    """Start the session in the backend's folder, or continue it (`append`).
+
+    A stopping rule ends the loop once it says the samples are enough.
+    """
     folder = backend.config.out_dir
     if (folder / SESSION_FILE).exists():
-        return resume_capture(backend, folder, progress=progress)
-    return start_capture(backend, folder, n_poses=None, max_attempts=None, progress=progress)
+        return resume_capture(backend, folder, progress=progress, stop_rule=stop_rule)
+    return start_capture(
+        backend, folder, n_poses=None, max_attempts=None, progress=progress, stop_rule=stop_rule
+    )
 
 
-def record(backend: RosBackend) -> int:
+def record(backend: RosBackend, *, stop_rule: StopRule | None = None) -> int:
     """Run the interactive loop on a backend; return the samples saved in this run.
 
     Raises:
@@ -393,7 +404,8 @@ def record(backend: RosBackend) -> int:
     """
     config = backend.config
     before = check_out_dir(config)
-    result = capture(backend, progress=_Printer(backend.stdout, config.out_dir))
+    printer = _Printer(backend.stdout, config.out_dir)
+    result = capture(backend, progress=printer, stop_rule=stop_rule)
     total = len(result.frames)
     backend.stdout.write(
         f"saved {total - before} samples this run ({total} in {config.out_dir / DATASET_FILE})\n"

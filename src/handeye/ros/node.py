@@ -24,12 +24,14 @@ from handeye.ros.capture import (
     check_out_dir,
     record,
 )
+from handeye.session import SESSION_FILE, load_session
 from handeye.setup import Setup
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `handeye-ros2-capture`."""
     from handeye.cli._common import add_calibration_flags
+    from handeye.cli.calibrate import add_goal_flags
 
     parser = argparse.ArgumentParser(
         prog=PROG,
@@ -44,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
             "--target-frame tag_20\n"
             f"  {PROG} --out calib-set --image-topic /camera/image_raw "
             "--camera-info-topic /camera/camera_info --target chessboard:9x6:0.025 --solve\n"
+            f"  {PROG} --out calib-set ... --until-sigma-mm 0.1 --until-sigma-deg 0.01 --solve\n"
             f"  {PROG} --out calib-set --append ...   # continue the session\n"
             "  handeye solve calib-set/ --method all"
         ),
@@ -77,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--solve", action="store_true", help="solve the folder at the end and write result.json"
     )
+    add_goal_flags(parser, cap="the operator may still quit earlier")
     add_calibration_flags(parser)
     return parser
 
@@ -135,8 +139,27 @@ def solve_options(args: argparse.Namespace, config: CaptureConfig) -> Any:
     return options
 
 
-def solve_session(folder: Path, options: Any, stdout: TextIO) -> dict[str, Any]:
+def goal_rule(args: argparse.Namespace, config: CaptureConfig, options: Any) -> Any:
+    """The stopping rule of `--until-sigma-mm/-deg` (else an appended session's), or None.
+
+    Raises:
+        InvalidInputError: If a goal is invalid or the solver reports no 1-sigma.
+    """
+    from handeye.cli.calibrate import stop_rule
+
+    stored = None
+    if config.append and (config.out_dir / SESSION_FILE).exists():
+        stored = load_session(config.out_dir).stop_when
+    return stop_rule(args, options, stored=stored)
+
+
+def solve_session(
+    folder: Path, options: Any, stdout: TextIO, *, rule: Any = None
+) -> dict[str, Any]:
     """Solve the session folder through `calibrate_dataset` and write `result.json`.
+
+    With a stopping rule, its last solve of these frames is the result (and the result
+    says whether the goal was reached, with the advice when not).
 
     Raises:
         NotEnoughFramesError: With fewer than 3 samples.
@@ -144,24 +167,34 @@ def solve_session(folder: Path, options: Any, stdout: TextIO) -> dict[str, Any]:
     from handeye.calibration import require_frames
     from handeye.cli.solve import render_table, solve_folder, write_result
     from handeye.dataset import load_dataset
+    from handeye.session.stopping import goal_report
 
     n_frames = len(load_dataset(folder).frames)
     require_frames(n_frames, n_total=n_frames, what="samples")
-    cal = solve_folder(folder, options)
-    doc = write_result(folder, cal)
+    cal = None if rule is None else rule.calibration_for(folder, n_frames)
+    if cal is None:
+        cal = solve_folder(folder, options)
+    extra = None
+    if rule is not None:
+        check = load_session(folder).goal_check
+        extra = {"goal": goal_report(rule.goal, check, cal, n_frames)}
+        stdout.write("".join(f"{line}\n" for line in extra["goal"]["advice"]))
+    doc = write_result(folder, cal, extra=extra)
     stdout.write(render_table(cal, doc))
     stdout.write(f"wrote {folder / 'result.json'}\n")
     return doc
 
 
-def _run_node(config: CaptureConfig, options: Any, solve: bool) -> int:  # pragma: no cover - ROS
+def _run_node(  # pragma: no cover - ROS
+    config: CaptureConfig, options: Any, solve: bool, rule: Any
+) -> int:
     backend = RosBackend.open(config, stdin=sys.stdin, stdout=sys.stdout)
     try:
-        record(backend)
+        record(backend, stop_rule=rule)
     finally:
         backend.close()
     if solve:
-        solve_session(config.out_dir, options, sys.stdout)
+        solve_session(config.out_dir, options, sys.stdout, rule=rule)
     return 0
 
 
@@ -176,6 +209,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         config = config_from_args(args)
         options = solve_options(args, config)
         check_out_dir(config)
+        rule = goal_rule(args, config, options)
     except HandEyeError as err:
         sys.stderr.write(f"{PROG}: error: {' '.join(str(err).split())}\n")
         return 1
@@ -186,7 +220,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 1
     try:  # pragma: no cover - needs ROS
-        return _run_node(config, options, bool(args.solve))
+        return _run_node(config, options, bool(args.solve), rule)
     except HandEyeError as err:  # pragma: no cover - needs ROS
         sys.stderr.write(f"{PROG}: error: {' '.join(str(err).split())}\n")
         return 1
@@ -195,4 +229,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
-__all__ = ["build_parser", "config_from_args", "main", "solve_options", "solve_session"]
+__all__ = [
+    "build_parser",
+    "config_from_args",
+    "goal_rule",
+    "main",
+    "solve_options",
+    "solve_session",
+]

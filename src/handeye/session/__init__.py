@@ -10,8 +10,9 @@ result = resume_session("my-set", robot, ImageObserver(camera, board), plan)
 ```
 
 Modules: `devices` (Robot, Camera, errors, skip reasons), `observers` (images or tracked
-poses), `plan` (poses, joint targets, STAY), `state` (`session.json`), `store` (the folder,
-written frame by frame), `engine` (run and resume), `backend` (a cell the CLI re-creates).
+poses), `plan` (poses, joint targets, STAY), `goal` (the stopping rule's protocol), `state`
+(`session.json`), `store` (the folder, written frame by frame), `engine` (run and resume),
+`backend` (a cell the CLI re-creates).
 """
 
 from handeye.session.backend import Backend, resume_capture, start_capture
@@ -33,6 +34,7 @@ from handeye.session.engine import (
     resume_session,
     run_session,
 )
+from handeye.session.goal import GoalCheck, StopRule
 from handeye.session.observers import ImageObserver, Observation, Observer, PoseObserver, Tracker
 from handeye.session.plan import STAY, JointTarget, PlanEntry, Stay, move_to
 from handeye.session.state import (
@@ -54,6 +56,7 @@ __all__ = [
     "Camera",
     "CaptureError",
     "CaptureSettings",
+    "GoalCheck",
     "ImageObserver",
     "JointTarget",
     "MotionPlanningError",
@@ -73,6 +76,7 @@ __all__ = [
     "SessionStore",
     "SkipReason",
     "Stay",
+    "StopRule",
     "Tracker",
     "load_session",
     "move_to",

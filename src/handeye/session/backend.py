@@ -17,6 +17,7 @@ from typing import Any, Protocol
 from handeye.kinematics import RobotDescription
 from handeye.session.devices import Robot
 from handeye.session.engine import SessionCallback, SessionResult, resume_session, run_session
+from handeye.session.goal import StopRule
 from handeye.session.observers import Observer
 from handeye.session.plan import PlanEntry
 from handeye.session.state import CaptureSettings, read_state
@@ -86,6 +87,7 @@ def start_capture(
     progress: SessionCallback | None = None,
     meta: Mapping[str, Any] | None = None,
     sleep: Callable[[float], None] = time.sleep,
+    stop_rule: StopRule | None = None,
 ) -> SessionResult:
     """Run a new session on a backend into `folder` (`meta` adds to the backend's own)."""
     return run_session(
@@ -102,6 +104,7 @@ def start_capture(
         sleep=sleep,
         meta={**backend.meta(), **(meta or {})},
         dataset_meta=backend.dataset_meta(),
+        stop_rule=stop_rule,
     )
 
 
@@ -113,6 +116,7 @@ def resume_capture(
     max_attempts: int | None = None,
     progress: SessionCallback | None = None,
     sleep: Callable[[float], None] = time.sleep,
+    stop_rule: StopRule | None = None,
 ) -> SessionResult:
     """Continue the session in `folder` on a backend (limits None: as stored)."""
     stored = read_state(folder).max_attempts
@@ -126,6 +130,7 @@ def resume_capture(
         max_attempts=max_attempts,
         progress=progress,
         sleep=sleep,
+        stop_rule=stop_rule,
     )
 
 

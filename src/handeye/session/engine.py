@@ -6,7 +6,8 @@ them, joint positions), observes (`handeye.session.observers`: an image checked 
 target, or a tracked target pose; failed captures are retried) and either keeps the frame,
 written to the session folder at once (`handeye.session.store`), or records why the entry
 was skipped. It stops after `n_poses` kept frames, `max_attempts` plan entries, or at the
-end of the plan. The folder is a valid data set from the first kept frame on; an interrupted
+end of the plan, or earlier when its stopping rule (`handeye.session.goal.StopRule`, asked
+after every kept frame) says the frames kept so far are enough. The folder is a valid data set from the first kept frame on; an interrupted
 session continues with `resume_session` at the first plan entry without a recorded outcome.
 
 Resuming needs the plan again. By default it is the same plan from its start: the entries
@@ -40,6 +41,7 @@ from handeye.session.devices import (
     RobotStateError,
     SkipReason,
 )
+from handeye.session.goal import GoalCheck, StopRule
 from handeye.session.observers import Observation, Observer
 from handeye.session.plan import (
     PlanEntry,
@@ -70,6 +72,7 @@ class SessionProgress:
         attempts: Plan entries tried so far.
         max_attempts: Cap on plan entries (None: no cap).
         attempt: The attempt just finished; None for the report at the start.
+        goal: The stopping rule's answer when it was asked after this attempt, else None.
     """
 
     kept: int
@@ -77,6 +80,7 @@ class SessionProgress:
     attempts: int
     max_attempts: int | None
     attempt: Attempt | None = None
+    goal: GoalCheck | None = None
 
     @property
     def done(self) -> int:
@@ -104,6 +108,7 @@ class SessionResult:
         status: Why the session stopped.
         n_poses: Frames wanted (None: until the plan ended).
         max_attempts: Cap on plan entries (None: no cap).
+        goal_check: The stopping rule's last answer (None: no rule, or not asked yet).
     """
 
     folder: Path
@@ -113,6 +118,7 @@ class SessionResult:
     status: SessionStatus
     n_poses: int | None
     max_attempts: int | None
+    goal_check: GoalCheck | None = None
 
     @property
     def skipped(self) -> tuple[Attempt, ...]:
@@ -153,8 +159,9 @@ class _Engine:
     _: KW_ONLY
     progress: SessionCallback | None
     sleep: Callable[[float], None]
+    stop_rule: StopRule | None = None
 
-    def _report(self, attempt: Attempt | None) -> None:
+    def _report(self, attempt: Attempt | None, goal: GoalCheck | None = None) -> None:
         if self.progress is not None:
             state = self.store.state
             self.progress(
@@ -164,8 +171,36 @@ class _Engine:
                     attempts=len(state.attempts),
                     max_attempts=state.max_attempts,
                     attempt=attempt,
+                    goal=goal,
                 )
             )
+
+    def _ask_rule(self) -> GoalCheck | None:
+        """Ask the stopping rule about the frames kept so far (None: no rule, too few)."""
+        rule = self.stop_rule
+        if rule is None or len(self.store.frames) < rule.min_frames:
+            return None
+        check = rule.check(self.store.state.folder)
+        logger.info("stopping rule after %d frames: %s", check.n_frames, check.summary)
+        self.store.update(goal_check=check)
+        return check
+
+    def _start_rule(self) -> GoalCheck | None:
+        """Record the rule; judge the frames a resumed session already has (once)."""
+        rule = self.stop_rule
+        if rule is None:
+            return None
+        state = self.store.state
+        settings = rule.as_dict()
+        check = state.goal_check
+        fresh = (
+            check is not None
+            and state.stop_when == settings
+            and check.n_frames == len(self.store.frames)
+        )
+        if state.stop_when != settings:
+            self.store.update(stop_when=settings)
+        return check if fresh else self._ask_rule()
 
     def _move(self, entry: PlanEntry) -> None:
         try:
@@ -226,6 +261,14 @@ class _Engine:
 
     def _stop(self) -> SessionStatus | None:
         state = self.store.state
+        check = state.goal_check
+        if (
+            self.stop_rule is not None
+            and check is not None
+            and check.reached
+            and check.n_frames == len(self.store.frames)
+        ):
+            return SessionStatus.GOAL_REACHED
         if state.n_poses is not None and len(self.store.frames) >= state.n_poses:
             return SessionStatus.COMPLETE
         if state.max_attempts is not None and len(state.attempts) >= state.max_attempts:
@@ -234,14 +277,15 @@ class _Engine:
 
     def run(self, plan: Iterator[Any]) -> SessionResult:
         """Walk the plan from the store's next plan index until a limit or its end."""
-        self._report(None)
+        self._report(None, self._start_rule())
         while (status := self._stop()) is None:
             entry = next(plan, None)
             if entry is None:
                 status = SessionStatus.PLAN_EXHAUSTED
                 break
             plan_index = self.store.state.next_plan_index
-            self._report(self.attempt(plan_index, checked_entry(entry, plan_index)))
+            attempt = self.attempt(plan_index, checked_entry(entry, plan_index))
+            self._report(attempt, self._ask_rule() if attempt.kept else None)
         return self.finish(status)
 
     def finish(self, status: SessionStatus) -> SessionResult:
@@ -263,6 +307,7 @@ class _Engine:
             status=status,
             n_poses=state.n_poses,
             max_attempts=state.max_attempts,
+            goal_check=state.goal_check if self.stop_rule is not None else None,
         )
 
 
@@ -284,6 +329,7 @@ def run_session(
     sleep: Callable[[float], None] = time.sleep,
     meta: Mapping[str, Any] | None = None,
     dataset_meta: Mapping[str, Any] | None = None,
+    stop_rule: StopRule | None = None,
 ) -> SessionResult:
     """Capture a data set by walking a plan, persisting every kept frame as it is taken.
 
@@ -303,6 +349,8 @@ def run_session(
         meta: Free-form JSON-able block stored in `session.json` (e.g. how to re-create the
             backend for `resume_session`).
         dataset_meta: Merged into the data set's `meta`.
+        stop_rule: Asked after every kept frame; the session stops (`goal-reached`) when it
+            says the frames kept so far are enough (`n_poses` then caps the frames).
 
     Returns:
         The kept frames, every attempt with its outcome, and why the session stopped.
@@ -332,7 +380,8 @@ def run_session(
     )
     store = SessionStore.create(state)
     logger.info("session %s: %s poses wanted, %s attempts at most", folder, n_poses, max_attempts)
-    return _Engine(store, robot, observer, progress=progress, sleep=sleep).run(iter(plan))
+    engine = _Engine(store, robot, observer, progress=progress, sleep=sleep, stop_rule=stop_rule)
+    return engine.run(iter(plan))
 
 
 def _replayed(plan: Iterable[Any], attempts: tuple[Attempt, ...]) -> Iterator[Any]:
@@ -385,6 +434,7 @@ def resume_session(
     settings: CaptureSettings | None = None,
     progress: SessionCallback | None = None,
     sleep: Callable[[float], None] = time.sleep,
+    stop_rule: StopRule | None = None,
 ) -> SessionResult:
     """Continue an interrupted (or finished) session with the next untried plan entry.
 
@@ -403,6 +453,9 @@ def resume_session(
         settings: Settling and camera retries (None: as stored).
         progress: Called once at the start and after every attempt.
         sleep: The sleep function (injected for tests).
+        stop_rule: Asked after every kept frame, and once at the start when the session's
+            last answer is about other frames or another rule (None: no stopping rule; a
+            rule stored in the session is not applied, since only the front end can make it).
 
     Returns:
         The result over the whole session (frames and attempts of every run).
@@ -430,7 +483,7 @@ def resume_session(
         state.next_plan_index,
         len(store.frames),
     )
-    engine = _Engine(store, robot, observer, progress=progress, sleep=sleep)
+    engine = _Engine(store, robot, observer, progress=progress, sleep=sleep, stop_rule=stop_rule)
     return engine.run(remaining)
 
 

@@ -5,7 +5,9 @@
  "camera": {...} | null, "robot": {"model": "ur5e"} | null,
  "n_poses": 15 | null, "max_attempts": 45 | null,          # null: no limit
  "settle_s": 0.0, "camera_retries": 3, "retry_sleep_s": 0.0,
- "status": "in-progress" | "complete" | "attempts-exhausted" | "plan-exhausted",
+ "status": "in-progress" | "complete" | "goal-reached" | "attempts-exhausted" | "plan-exhausted",
+ "stop_when": {...} | null,          # the stopping rule's settings (null: none)
+ "goal_check": {"n_frames": 8, "reached": true, "summary": "...", ...} | null,  # its last answer
  "next_plan_index": 7, "n_kept": 5,
  "attempts": [{"plan_index": 0, "commanded_base_T_flange": 4x4 | "commanded_joints_rad": [...],
                "outcome": "kept" | reason, "frame": 0 | null, "detail": "...",
@@ -16,6 +18,8 @@
 
 An attempt without a commanded pose or joints is a `STAY` entry (observed where the arm was).
 `target` is null for tracked-pose sessions; `camera` is set with the first kept frame.
+`stop_when` and `goal_check` are absent from sessions written before the stopping rule
+(`handeye.session.goal`) and read as null.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.kinematics import RobotDescription, robot_from_dict
 from handeye.session.devices import SkipReason
+from handeye.session.goal import GoalCheck
 from handeye.session.plan import PlanEntry, entry_from_dict, entry_to_dict
 from handeye.setup import Setup
 from handeye.targets import Target, target_from_dict
@@ -51,6 +56,7 @@ class SessionStatus(str, Enum):
 
     IN_PROGRESS = "in-progress"
     COMPLETE = "complete"
+    GOAL_REACHED = "goal-reached"
     ATTEMPTS_EXHAUSTED = "attempts-exhausted"
     PLAN_EXHAUSTED = "plan-exhausted"
 
@@ -152,6 +158,8 @@ class SessionState:
         attempts: Every attempt, in plan order (`attempts[k].plan_index == k`).
         meta: The caller's free-form block (how to re-create the backend).
         dataset_meta: Merged into the data set's `meta` when it is created.
+        stop_when: The stopping rule's settings (`StopRule.as_dict`), or None.
+        goal_check: The stopping rule's last answer, or None.
     """
 
     folder: Path
@@ -166,6 +174,8 @@ class SessionState:
     attempts: tuple[Attempt, ...] = ()
     meta: Mapping[str, Any] = field(default_factory=dict)
     dataset_meta: Mapping[str, Any] = field(default_factory=dict)
+    stop_when: Mapping[str, Any] | None = None
+    goal_check: GoalCheck | None = None
 
     @property
     def next_plan_index(self) -> int:
@@ -212,6 +222,8 @@ def state_to_dict(state: SessionState) -> dict[str, Any]:
         "attempts": [_attempt_to_dict(a) for a in state.attempts],
         "meta": dict(state.meta),
         "dataset_meta": dict(state.dataset_meta),
+        "stop_when": None if state.stop_when is None else dict(state.stop_when),
+        "goal_check": None if state.goal_check is None else state.goal_check.as_dict(),
     }
 
 
@@ -326,6 +338,7 @@ def read_state(folder: Path | str) -> SessionState:
         msg = f"{where}: attempts: expected a list, got {type(attempts).__name__}"
         raise InvalidInputError(msg)
     target, camera, robot = data.get("target"), data.get("camera"), data.get("robot")
+    stop_when, check = data.get("stop_when"), data.get("goal_check")
     return SessionState(
         folder=root,
         setup=Setup.parse(_field(data, "setup", where), where=f"{where}: setup"),
@@ -339,6 +352,10 @@ def read_state(folder: Path | str) -> SessionState:
         attempts=tuple(_attempt_from_dict(a, i, where) for i, a in enumerate(attempts)),
         meta=_mapping(data, "meta", where),
         dataset_meta=_mapping(data, "dataset_meta", where),
+        stop_when=None if stop_when is None else _mapping(data, "stop_when", where),
+        goal_check=None
+        if check is None
+        else GoalCheck.from_dict(check, where=f"{where}: goal_check"),
     )
 
 

@@ -265,6 +265,12 @@ class ViamBackend(ViamCell):
         """CONFIG's `method`, if given (else every method is compared)."""
         return self.remote.method
 
+    @property
+    def stop_when(self) -> dict[str, Any] | None:
+        """CONFIG's `stop_when` goal (the default of `--until-sigma-mm/-deg`), if given."""
+        goal = self.remote.hand_eye.stop_when
+        return None if goal is None else goal.as_dict()
+
     def close(self) -> None:
         """Disconnect and stop the event loop thread."""
         machine = getattr(self, "machine", None)

@@ -24,10 +24,12 @@ from handeye.io.options import bundle_options_from_values
 from handeye.io.viam import check_millimetres, parse_pose_sampling
 from handeye.planning import PoseSamplingConfig, sampled_plan
 from handeye.session import CaptureSettings, JointTarget, PlanEntry
+from handeye.session.goal import check_goal_value
+from handeye.session.stopping import SigmaGoal, SigmaStopRule
 from handeye.setup import Setup
 from handeye.solvers.bundle import BundleOptions
 from handeye.solvers.results import Method
-from handeye.units import mm_from_m
+from handeye.units import m_from_mm, mm_from_m, rad_from_deg
 from handeye.viam.convert import pose_from_viam
 from handeye.viam.module._attrs import (
     boolean,
@@ -217,6 +219,28 @@ def _robot_model(a: Mapping[str, Any]) -> str | None:
     return str(value)
 
 
+def _stop_when(a: Mapping[str, Any]) -> SigmaGoal | None:
+    """The optional `stop_when` attribute: `{"sigma_mm": 0.1, "sigma_deg": 0.01}` (either)."""
+    value = a.get("stop_when")
+    if value is None:
+        return None
+    if not isinstance(value, Mapping) or not set(value) <= {"sigma_mm", "sigma_deg"}:
+        msg = (
+            "'stop_when' must be an object with 'sigma_mm' and/or 'sigma_deg' (the mount's "
+            f"1-sigma goal per axis), got {value!r}"
+        )
+        raise ConfigError(msg)
+    try:
+        mm = check_goal_value(value.get("sigma_mm"), name="'stop_when.sigma_mm'")
+        deg = check_goal_value(value.get("sigma_deg"), name="'stop_when.sigma_deg'")
+        return SigmaGoal(
+            translation_m=None if mm is None else m_from_mm(mm),
+            rotation_rad=None if deg is None else rad_from_deg(deg),
+        )
+    except InvalidInputError as err:
+        raise ConfigError(str(err)) from None
+
+
 def _timing(a: Mapping[str, Any]) -> tuple[float, int, float]:
     sleep = number(a, "sleep_seconds", default=DEFAULT_SLEEP_SECONDS, minimum=0.0, unit="seconds")
     retries = integer(
@@ -263,6 +287,8 @@ class HandEyeConfig(AdapterConfig):
         robot_model: The arm's built-in kinematic model (`ur5e`, `panda`, ...; attribute
             `robot_model`): captures then name it, and `bundle` calibrates the arm's
             kinematics from the recorded joint positions. None: not named.
+        stop_when: The capture stops once the mount's 1-sigma meets this goal (attribute
+            `stop_when`: `sigma_mm`, `sigma_deg`; the positions or `n_poses` then cap it).
         attributes: The attributes as given (plain JSON), recorded in session folders.
     """
 
@@ -284,6 +310,7 @@ class HandEyeConfig(AdapterConfig):
     camera_retry_attempts: int
     camera_retry_sleep_seconds: float
     robot_model: str | None = None
+    stop_when: SigmaGoal | None = None
     attributes: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     @classmethod
@@ -303,6 +330,7 @@ class HandEyeConfig(AdapterConfig):
         motion, use_motion = _motion(a, selection)
         sleep, retries, retry_sleep = _timing(a)
         robot_model = _robot_model(a)
+        stop_when = _stop_when(a)
         block = a.get("pose_sampling")
         return cls(
             arm_name=arm,
@@ -318,6 +346,7 @@ class HandEyeConfig(AdapterConfig):
             pose_sampling_block=dict(block) if isinstance(block, Mapping) else None,
             motion=motion,
             robot_model=robot_model,
+            stop_when=stop_when,
             sleep_seconds=sleep,
             body_name=body,
             use_motion_service_for_poses=use_motion,
@@ -345,6 +374,12 @@ class HandEyeConfig(AdapterConfig):
     def calibration_options(self) -> CalibrationOptions:
         """What `run_calibration` solves with (the same options as `handeye solve`)."""
         return CalibrationOptions(solver=self.solver, method=self.method, bundle=self.bundle)
+
+    def stop_rule(self) -> SigmaStopRule | None:
+        """The capture's stopping rule (`stop_when`, solved with `calibration_options`)."""
+        if self.stop_when is None:
+            return None
+        return SigmaStopRule(self.stop_when, self.calibration_options)
 
     @property
     def capture_settings(self) -> CaptureSettings:

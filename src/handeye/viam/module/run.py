@@ -39,6 +39,7 @@ from handeye.io.quality_json import residuals_to_dict
 from handeye.io.results import calibration_document
 from handeye.io.viam import viam_frame
 from handeye.session import SessionProgress, SessionResult, resume_capture, start_capture
+from handeye.session.stopping import SigmaStopRule, goal_report
 from handeye.setup import Setup
 from handeye.solvers.bundle import BundleResult
 from handeye.viam.cell import ViamCell
@@ -90,6 +91,7 @@ class RunStatus:
     started_s: float | None = None
     finished_s: float | None = None
     last_skip: dict[str, Any] | None = None
+    goal: str | None = None
     lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def update(self, **values: Any) -> None:
@@ -132,6 +134,7 @@ class CaptureRun:
         cancel: Set when the service closes.
         resume: Continue the session in `folder` instead of starting one.
         sleep: Sleep function (settling, camera retries).
+        stop_rule: The `stop_when` rule (made from `config` when not given; None: none).
     """
 
     config: HandEyeConfig
@@ -145,6 +148,11 @@ class CaptureRun:
     cancel: threading.Event
     resume: bool = False
     sleep: Callable[[float], None] = time.sleep
+    stop_rule: SigmaStopRule | None = None
+
+    def __post_init__(self) -> None:
+        if self.stop_rule is None:
+            object.__setattr__(self, "stop_rule", self.config.stop_rule())
 
     def _check_cancel(self) -> None:
         if self.cancel.is_set():
@@ -178,6 +186,9 @@ class CaptureRun:
                 progress.kept,
                 progress.total,
             )
+        if progress.goal is not None:
+            values["goal"] = progress.goal.summary
+            self.logger.info("stop_when: %s", progress.goal.summary)
         self.status.update(**values)
         self._check_cancel()
 
@@ -201,8 +212,11 @@ class CaptureRun:
         self.status.update(
             phase="capturing", n_poses=config.n_poses, max_attempts=config.max_attempts
         )
+        rule = self.stop_rule
         if self.resume:
-            return resume_capture(cell, self.folder, progress=self._progress, sleep=self.sleep)
+            return resume_capture(
+                cell, self.folder, progress=self._progress, sleep=self.sleep, stop_rule=rule
+            )
         return start_capture(
             cell,
             self.folder,
@@ -210,6 +224,7 @@ class CaptureRun:
             max_attempts=config.max_attempts,
             progress=self._progress,
             sleep=self.sleep,
+            stop_rule=rule,
         )
 
     # ---- solve ------------------------------------------------------------------------------
@@ -241,6 +256,13 @@ class CaptureRun:
                 )
             raise SolverError(msg + (f" ({reasons})" if reasons else ""))
         self.status.update(phase="solving")
+        solved = (
+            None
+            if self.stop_rule is None
+            else self.stop_rule.calibration_for(capture.folder, n_kept)
+        )
+        if solved is not None:
+            return solved
         self.logger.info(
             "solving %d frames of %s with %s (%s)",
             n_kept,
@@ -295,6 +317,10 @@ class CaptureRun:
             for a in capture.skipped
             if a.reason is not None
         ]
+        if self.stop_rule is not None:
+            reply["goal"] = goal_report(
+                self.stop_rule.goal, capture.goal_check, cal, len(capture.frames)
+            )
         reply["verdict"] = doc["verdict"]
         reply["diagnosis"] = doc["diagnosis"]
         reply["warnings"] = list(cal.warnings)

@@ -1,0 +1,452 @@
+"""Knowing when to stop: capture until the mount's 1-sigma reaches a goal.
+
+`SigmaStopRule` is the capture engine's stopping rule (`handeye.session.goal.StopRule`) for
+`--until-sigma-mm` / `--until-sigma-deg` (the Viam attribute `stop_when`, the ROS parameters
+`until_sigma_mm` / `until_sigma_deg`). After every kept frame it solves the session folder the
+way the front end will solve it at the end (`calibrate_dataset` with the same options), so the
+1-sigma it judges is the one the result reports: the bundle's covariance with its robot-noise
+model, kinematic calibration and jackknife inflation. The goal is reached when every axis of
+the mount's 1-sigma is at or below it (translation along x, y and z of the mount's parent
+frame; rotation about them) and the verdict is not FAIL. Because the front end reuses the
+solve that met the goal (`SigmaStopRule.calibration_for`), a session never stops above the
+requested 1-sigma.
+
+When a session ends without reaching the goal, `goal_advice` says how far it is, per axis, and
+which motion would help most: it predicts, with the estimator's Fisher information
+(`handeye.planning.nbv`) at the solved mount and the fitted noise levels, what one more view
+of each kind (tilted about the camera's x or y axis, rolled about the optical axis, closer,
+farther) would do to the worst axis, scaled by the ratio of the reported to the predicted
+1-sigma, and how many such views the goal needs.
+
+It lives in the capture layer, above the calibration it calls; the engine itself knows only
+the protocol.
+
+Conventions:
+    Metres and radians, also in `as_dict` (the `stop_when` block of `session.json`); the
+    messages print millimetres and degrees, like the flags, which are converted at the edges
+    (`handeye.cli.calibrate.stop_rule`, the Viam attribute `stop_when`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from handeye.calibration.doctor import Level
+from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions
+from handeye.calibration.result import Calibration
+from handeye.calibration.run import calibrate_dataset
+from handeye.errors import HandEyeError, InvalidInputError
+from handeye.geometry import Pose
+from handeye.session.goal import GoalCheck, check_goal_value
+from handeye.setup import Setup
+from handeye.solvers.bundle import BundleResult, NoiseLevels
+from handeye.units import deg_from_rad, mm_from_m
+
+logger = logging.getLogger(__name__)
+
+MIN_GOAL_FRAMES = 5
+"""Frames before the rule first solves: fewer give a noise estimate too rough to stop on."""
+
+RULE_NAME = "sigma"
+"""`stop_when.rule` in `session.json`."""
+
+AXES = ("x", "y", "z")
+
+TILT_RAD = math.radians(20.0)
+"""Tilt of the advised views about the camera's x or y axis, around the target centre."""
+
+ROLL_RAD = math.radians(45.0)
+"""Roll of the advised views about the optical axis."""
+
+DISTANCE_FACTORS = {"closer": 0.8, "farther": 1.25}
+"""Camera-to-target distance of the advised closer / farther views, relative to the frame's."""
+
+MAX_ADVISED_POSES = 60
+"""The advice stops counting views after this many (and says "more than")."""
+
+MAX_PREDICTION_SCALE = 3.0
+"""Above this ratio of reported to predicted 1-sigma the advice does not count views."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SigmaGoal:
+    """The requested 1-sigma of the mount, per axis (None: no goal on that quantity).
+
+    Attributes:
+        translation_m: Translation 1-sigma along each axis, metres.
+        rotation_rad: Rotation 1-sigma about each axis, radians.
+    """
+
+    translation_m: float | None = None
+    rotation_rad: float | None = None
+
+    def __post_init__(self) -> None:
+        t = check_goal_value(self.translation_m, name="until_sigma (translation, m)")
+        r = check_goal_value(self.rotation_rad, name="until_sigma (rotation, rad)")
+        if t is None and r is None:
+            msg = "stopping rule: expected a translation or rotation goal, got neither"
+            raise InvalidInputError(msg)
+        object.__setattr__(self, "translation_m", t)
+        object.__setattr__(self, "rotation_rad", r)
+
+    @classmethod
+    def from_dict(cls, data: Any, *, where: str) -> SigmaGoal:
+        """Read a `stop_when` block written by `as_dict`.
+
+        Raises:
+            InvalidInputError: Naming `where` when the block is not a sigma goal.
+        """
+        if not isinstance(data, Mapping) or data.get("rule") != RULE_NAME:
+            msg = f"{where}: expected a {RULE_NAME!r} stopping rule, got {data!r:.80}"
+            raise InvalidInputError(msg)
+        try:
+            return cls(
+                translation_m=data.get("translation_m"), rotation_rad=data.get("rotation_rad")
+            )
+        except InvalidInputError as err:
+            msg = f"{where}: {err}"
+            raise InvalidInputError(msg) from None
+
+    def as_dict(self) -> dict[str, Any]:
+        """The `stop_when` block: `{"rule": "sigma", "translation_m": ..., "rotation_rad": ...}`."""
+        return {
+            "rule": RULE_NAME,
+            "translation_m": self.translation_m,
+            "rotation_rad": self.rotation_rad,
+        }
+
+    def describe(self) -> str:
+        """E.g. `1-sigma <= 0.1 mm and 0.01 deg per axis`."""
+        parts = []
+        if self.translation_m is not None:
+            parts.append(f"{mm_from_m(self.translation_m):g} mm")
+        if self.rotation_rad is not None:
+            parts.append(f"{deg_from_rad(self.rotation_rad):g} deg")
+        return f"1-sigma <= {' and '.join(parts)} per axis"
+
+    def ratios(self, rotation_rad: np.ndarray, translation_m: np.ndarray) -> np.ndarray:
+        """1-sigma over goal per axis; a ratio <= 1 meets the goal.
+
+        Order: rotation about x, y, z, then translation along x, y, z; NaN where there is no
+        goal on that quantity.
+        """
+        out = np.full(6, np.nan)
+        if self.rotation_rad is not None:
+            out[:3] = np.asarray(rotation_rad, dtype=np.float64) / self.rotation_rad
+        if self.translation_m is not None:
+            out[3:] = np.asarray(translation_m, dtype=np.float64) / self.translation_m
+        return out
+
+
+def _sigma_words(goal: SigmaGoal, rotation_rad: np.ndarray, translation_m: np.ndarray) -> str:
+    parts = []
+    if goal.translation_m is not None:
+        worst, asked = mm_from_m(float(np.max(translation_m))), mm_from_m(goal.translation_m)
+        parts.append(f"{worst:.3g} mm (goal {asked:g})")
+    if goal.rotation_rad is not None:
+        worst, asked = deg_from_rad(float(np.max(rotation_rad))), deg_from_rad(goal.rotation_rad)
+        parts.append(f"{worst:.3g} deg (goal {asked:g})")
+    return ", ".join(parts)
+
+
+def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
+    """Judge a calibration against the goal (every axis at or below it, verdict not FAIL)."""
+    rot, trans = cal.std_rotation_rad, cal.std_translation_m
+    if rot is None or trans is None:
+        return GoalCheck(
+            n_frames=n_frames,
+            reached=False,
+            summary=f"after {n_frames} frames: the {cal.solver.value} solver reports no 1-sigma",
+        )
+    ratios = goal.ratios(rot, trans)
+    finite = bool(np.all(np.isfinite(ratios[~np.isnan(ratios)])))
+    met = finite and bool(np.nanmax(ratios) <= 1.0)
+    failed = cal.level is Level.FAIL
+    reached = met and not failed
+    state = "goal reached" if reached else ("verdict FAIL" if failed else "not yet")
+    return GoalCheck(
+        n_frames=n_frames,
+        reached=reached,
+        summary=f"after {n_frames} frames: 1-sigma {_sigma_words(goal, rot, trans)}: {state}",
+        values={
+            "translation_sigma_m": [float(v) for v in trans],
+            "rotation_sigma_rad": [float(v) for v in rot],
+            "level": cal.level.value,
+        },
+    )
+
+
+class SigmaStopRule:
+    """Stop capturing once the solve of the frames kept so far meets a `SigmaGoal`.
+
+    Implements `handeye.session.goal.StopRule`. Keeps the last solve so that the front end
+    reports exactly the calibration the rule judged (`calibration_for`).
+
+    Args:
+        goal: The requested 1-sigma.
+        options: The options the session will be solved with at the end.
+        min_frames: Frames before the first solve.
+
+    Raises:
+        InvalidInputError: If the solver reports no 1-sigma (the closed forms).
+    """
+
+    __slots__ = ("_last", "goal", "min_frames", "options")
+
+    def __init__(
+        self,
+        goal: SigmaGoal,
+        options: CalibrationOptions = DEFAULT_OPTIONS,
+        *,
+        min_frames: int = MIN_GOAL_FRAMES,
+    ) -> None:
+        if not options.solver.refines:
+            msg = (
+                f"--until-sigma: expected a solver that reports a 1-sigma (bundle, hybrid, "
+                f"reprojection), got {options.solver.value}"
+            )
+            raise InvalidInputError(msg)
+        self.goal = goal
+        self.options = options
+        self.min_frames = max(int(min_frames), 3)
+        self._last: tuple[Path, int, Calibration] | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        """The `stop_when` block of `session.json`."""
+        return self.goal.as_dict()
+
+    def check(self, folder: Path) -> GoalCheck:
+        """Solve the session folder as it is now and judge the mount's 1-sigma."""
+        from handeye.dataset import load_dataset
+
+        dataset = load_dataset(folder)
+        n = len(dataset.frames)
+        try:
+            cal = calibrate_dataset(dataset, self.options)
+        except HandEyeError as err:
+            self._last = None
+            text = " ".join(str(err).split())
+            return GoalCheck(
+                n_frames=n, reached=False, summary=f"after {n} frames: no solve yet ({text:.160})"
+            )
+        self._last = (Path(folder).resolve(), n, cal)
+        return sigma_check(cal, self.goal, n)
+
+    def calibration_for(self, folder: Path, n_frames: int) -> Calibration | None:
+        """The last solve when it was of this folder with this many frames, else None."""
+        if self._last is None:
+            return None
+        path, n, cal = self._last
+        return cal if path == Path(folder).resolve() and n == n_frames else None
+
+
+# ---- advice --------------------------------------------------------------------------------
+
+
+def _noise(cal: Calibration) -> NoiseLevels:
+    from handeye.planning.nbv import DEFAULT_NOISE
+
+    if isinstance(cal.refinement, BundleResult):
+        return cal.refinement.noise
+    rms = cal.reprojection_rmse_px
+    if rms is None or not math.isfinite(rms) or rms <= 0:
+        return DEFAULT_NOISE
+    return NoiseLevels(
+        pixel_noise_px=rms,
+        robot_trans_noise_m=DEFAULT_NOISE.robot_trans_noise_m,
+        robot_rot_noise_rad=DEFAULT_NOISE.robot_rot_noise_rad,
+    )
+
+
+def _flange_for_view(setup: Setup, mount: Pose, target_pose: Pose, view: Pose) -> Pose:
+    """The `base_T_flange` at which the camera sees the target at `view` (`camera_T_target`)."""
+    if setup is Setup.EYE_IN_HAND:
+        return target_pose @ view.inverse() @ mount.inverse()
+    return mount @ view @ target_pose.inverse()
+
+
+def _motions(view: Pose, centre: np.ndarray) -> dict[str, list[Pose]]:
+    """Views one motion away from `view`, by kind (rotations about the target centre)."""
+    p = view.apply(centre[None])[0]
+    around = Pose(np.eye(3), p)
+    back = Pose(np.eye(3), -p)
+
+    def turned(axis: Sequence[float], angle: float) -> Pose:
+        return (
+            around
+            @ Pose.from_rotvec(np.asarray(axis, dtype=np.float64) * angle, np.zeros(3))
+            @ back
+            @ view
+        )
+
+    out = {
+        "tilt-x": [turned((1, 0, 0), TILT_RAD), turned((1, 0, 0), -TILT_RAD)],
+        "tilt-y": [turned((0, 1, 0), TILT_RAD), turned((0, 1, 0), -TILT_RAD)],
+        "roll": [turned((0, 0, 1), ROLL_RAD), turned((0, 0, 1), -ROLL_RAD)],
+    }
+    for name, factor in DISTANCE_FACTORS.items():
+        out[name] = [Pose(np.eye(3), (factor - 1.0) * p) @ view]
+    return out
+
+
+def _motion_words(kind: str, setup: Setup) -> str:
+    thing = "the camera" if setup is Setup.EYE_IN_HAND else "the target"
+    tilt, roll = round(math.degrees(TILT_RAD)), round(math.degrees(ROLL_RAD))
+    return {
+        "tilt-x": f"views tilted about {tilt} deg about the camera's x axis, around the target",
+        "tilt-y": f"views tilted about {tilt} deg about the camera's y axis, around the target",
+        "roll": f"views rolled about {roll} deg about the optical axis",
+        "closer": f"views with {thing} about 20 % closer",
+        "farther": f"views with {thing} about 25 % farther",
+    }[kind]
+
+
+def _axis_words(goal: SigmaGoal, ratios: np.ndarray, rot: np.ndarray, trans: np.ndarray) -> str:
+    out = []
+    for k, ratio in enumerate(ratios):
+        if np.isnan(ratio) or ratio <= 1.0:
+            continue
+        if k < 3 and goal.rotation_rad is not None:
+            out.append(
+                f"rotation about {AXES[k]} {deg_from_rad(float(rot[k])):.3g} deg "
+                f"(goal {deg_from_rad(goal.rotation_rad):g}, {ratio:.2g}x)"
+            )
+        elif goal.translation_m is not None:
+            out.append(
+                f"translation along {AXES[k - 3]} {mm_from_m(float(trans[k - 3])):.3g} mm "
+                f"(goal {mm_from_m(goal.translation_m):g}, {ratio:.2g}x)"
+            )
+    return "; ".join(out)
+
+
+def _views_to_goal(worst: Callable[[np.ndarray], float], pool: list[np.ndarray]) -> int | None:
+    """Views greedily taken from `pool` (each at most once) until `worst` <= 1; None: never."""
+    chosen = np.zeros((12, 12))
+    left = list(pool)
+    for n in range(1, min(MAX_ADVISED_POSES, len(left)) + 1):
+        values = [worst(chosen + extra) for extra in left]
+        k = int(np.argmin(values))
+        chosen = chosen + left.pop(k)
+        if values[k] <= 1.0:
+            return n
+    return None
+
+
+def goal_advice(cal: Calibration, goal: SigmaGoal) -> tuple[str, ...]:
+    """Lines for a session that ended above its goal: how far, and which motion helps most.
+
+    Returns:
+        Empty when the goal is met; else one line per unmet axis group and, when the target's
+        corners and the camera are known, the motion whose next view the prediction favours
+        and how many such views the goal needs (reachability is the arm's to decide).
+    """
+    from handeye.planning.nbv import ViewGeometry, mount_covariance, view_information
+
+    rot, trans = cal.std_rotation_rad, cal.std_translation_m
+    if rot is None or trans is None:
+        return (f"the {cal.solver.value} solver reports no 1-sigma to compare with the goal",)
+    ratios = goal.ratios(rot, trans)
+    if bool(np.nanmax(ratios) <= 1.0):
+        return ()
+    lines = [f"goal not reached ({goal.describe()}): {_axis_words(goal, ratios, rot, trans)}"]
+    target, camera = cal.prepared.target, cal.camera
+    if target is None or camera is None:
+        return (*lines, "tracked poses only: add poses that rotate about the worst axis")
+    points = target.object_points(np.arange(target.n_corners))
+    geometry = ViewGeometry(
+        setup=cal.setup,
+        camera=camera,
+        object_points=points,
+        mount=cal.mount,
+        target_pose=cal.target_pose,
+    )
+    noise = _noise(cal)
+    frames = cal.prepared.base_T_flange
+    info = sum(
+        (view_information(geometry, b, noise=noise) for b in frames), start=np.zeros((12, 12))
+    )
+    predicted = np.sqrt(np.diag(mount_covariance(info)))
+    reported = np.concatenate([rot, trans])
+    scale = np.where(predicted > 0, reported / np.maximum(predicted, 1e-300), 1.0)
+    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+
+    def worst(extra: np.ndarray) -> float:
+        sigma = scale * np.sqrt(np.diag(mount_covariance(info + extra)))
+        return float(np.nanmax(goal.ratios(sigma[:3], sigma[3:])))
+
+    candidates: dict[str, list[np.ndarray]] = {}
+    for base_T_flange in frames:
+        view = geometry.camera_T_target(base_T_flange)
+        for kind, views in _motions(view, centre).items():
+            for moved in views:
+                flange = _flange_for_view(cal.setup, cal.mount, cal.target_pose, moved)
+                if geometry.sees_target(flange):
+                    extra = view_information(geometry, flange, noise=noise)
+                    candidates.setdefault(kind, []).append(extra)
+    if not candidates:
+        return (*lines, "no view one motion away from the kept ones keeps the target in the image")
+    now = float(np.nanmax(ratios))
+    best_kind, best_value = "", math.inf
+    for kind, infos in candidates.items():
+        for extra in infos:
+            value = worst(extra)
+            if value < best_value:
+                best_kind, best_value = kind, value
+    if float(np.max(scale)) > MAX_PREDICTION_SCALE:
+        count = (
+            f"how many views is not predicted: the reported 1-sigma is up to "
+            f"{float(np.max(scale)):.2g}x what pixel and robot noise alone predict (what the fit "
+            "estimates besides the mount, such as the arm's kinematic corrections, shares the "
+            "data), so varied poses help more than any one kind"
+        )
+    else:
+        pool = [extra for infos in candidates.values() for extra in infos]
+        n_more = _views_to_goal(worst, pool)
+        count = (
+            f"about {n_more} more view{'s' if n_more != 1 else ''} of these kinds predicted to "
+            "reach the goal"
+            if n_more is not None
+            else f"more than {MAX_ADVISED_POSES} more views of these kinds would be needed"
+        )
+    lines.append(
+        f"most help: {_motion_words(best_kind, cal.setup)} (one such view: worst axis "
+        f"{now:.2g}x -> {best_value:.2g}x the goal); {count}, where the arm reaches them"
+    )
+    return tuple(lines)
+
+
+def goal_report(
+    goal: SigmaGoal, check: GoalCheck | None, cal: Calibration, n_frames: int
+) -> dict[str, Any]:
+    """The `goal` block of a capture's result: the goal, whether it was reached, the advice.
+
+    Args:
+        goal: The goal the session ran with.
+        check: The rule's last answer (None: never asked, too few frames).
+        cal: The calibration of the session's frames.
+        n_frames: Frames the session kept.
+    """
+    reached = check is not None and check.reached and check.n_frames == n_frames
+    return {
+        **goal.as_dict(),
+        "reached": reached,
+        "n_frames": n_frames,
+        "advice": [] if reached else list(goal_advice(cal, goal)),
+    }
+
+
+__all__ = [
+    "MIN_GOAL_FRAMES",
+    "SigmaGoal",
+    "SigmaStopRule",
+    "goal_advice",
+    "goal_report",
+    "sigma_check",
+]
