@@ -162,8 +162,8 @@ def add_goal_flags(parser: argparse.ArgumentParser, *, cap: str) -> None:
         type=float,
         default=None,
         metavar="MM",
-        help="stop capturing once the mount's translation 1-sigma is at most MM on every axis "
-        f"(the solve of the frames kept so far, with its robot-noise model; {cap})",
+        help="stop capturing once the mount's translation 1-sigma (as the verdict prints it) is "
+        f"at most MM (the solve of the frames kept so far, with its robot-noise model; {cap})",
     )
     parser.add_argument(
         "--until-sigma-deg",

@@ -5,17 +5,18 @@
 `until_sigma_mm` / `until_sigma_deg`). After every kept frame it solves the session folder the
 way the front end will solve it at the end (`calibrate_dataset` with the same options), so the
 1-sigma it judges is the one the result reports: the bundle's covariance with its robot-noise
-model, kinematic calibration and jackknife inflation. The goal is reached when every axis of
-the mount's 1-sigma is at or below it (translation along x, y and z of the mount's parent
-frame; rotation about them) and the verdict is not FAIL. Because the front end reuses the
-solve that met the goal (`SigmaStopRule.calibration_for`), a session never stops above the
-requested 1-sigma.
+model, kinematic calibration and jackknife inflation. The 1-sigma is the one the verdict
+prints ("mount known to X mm / Y deg"): the root sum of squares of the per-axis 1-sigmas of
+the translation (along x, y and z of the mount's parent frame) and of the rotation (about
+them), so every axis is at or below it too. The goal is reached when both are at or below
+theirs and the verdict is not FAIL. Because the front end reuses the solve that met the goal
+(`SigmaStopRule.calibration_for`), a session never stops above the requested 1-sigma.
 
-When a session ends without reaching the goal, `goal_advice` says how far it is, per axis, and
-which motion would help most: it predicts, with the estimator's Fisher information
-(`handeye.planning.nbv`) at the solved mount and the fitted noise levels, what one more view
-of each kind (tilted about the camera's x or y axis, rolled about the optical axis, closer,
-farther) would do to the worst axis, scaled by the ratio of the reported to the predicted
+When a session ends without reaching the goal, `goal_advice` says how far it is, which axis
+dominates, and which motion would help most: it predicts, with the estimator's Fisher
+information (`handeye.planning.nbv`) at the solved mount and the fitted noise levels, what one
+more view of each kind (tilted about the camera's x or y axis, rolled about the optical axis,
+closer, farther) would do, scaled per axis by the ratio of the reported to the predicted
 1-sigma, and how many such views the goal needs.
 
 It lives in the capture layer, above the calibration it calls; the engine itself knows only
@@ -77,11 +78,13 @@ MAX_PREDICTION_SCALE = 3.0
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class SigmaGoal:
-    """The requested 1-sigma of the mount, per axis (None: no goal on that quantity).
+    """The requested 1-sigma of the mount (None: no goal on that quantity).
+
+    Each is the root sum of squares of the three per-axis 1-sigmas, as the verdict prints it.
 
     Attributes:
-        translation_m: Translation 1-sigma along each axis, metres.
-        rotation_rad: Rotation 1-sigma about each axis, radians.
+        translation_m: Translation 1-sigma, metres.
+        rotation_rad: Rotation 1-sigma, radians.
     """
 
     translation_m: float | None = None
@@ -123,41 +126,45 @@ class SigmaGoal:
         }
 
     def describe(self) -> str:
-        """E.g. `1-sigma <= 0.1 mm and 0.01 deg per axis`."""
+        """E.g. `1-sigma <= 0.1 mm and 0.01 deg`."""
         parts = []
         if self.translation_m is not None:
-            parts.append(f"{mm_from_m(self.translation_m):g} mm")
+            parts.append(f"{mm_from_m(self.translation_m):.3g} mm")
         if self.rotation_rad is not None:
-            parts.append(f"{deg_from_rad(self.rotation_rad):g} deg")
-        return f"1-sigma <= {' and '.join(parts)} per axis"
+            parts.append(f"{deg_from_rad(self.rotation_rad):.3g} deg")
+        return f"1-sigma <= {' and '.join(parts)}"
 
     def ratios(self, rotation_rad: np.ndarray, translation_m: np.ndarray) -> np.ndarray:
-        """1-sigma over goal per axis; a ratio <= 1 meets the goal.
+        """The 1-sigma over the goal, (rotation, translation); a ratio <= 1 meets the goal.
 
-        Order: rotation about x, y, z, then translation along x, y, z; NaN where there is no
-        goal on that quantity.
+        Each 1-sigma is the root sum of squares of its three per-axis values (the verdict's);
+        NaN where there is no goal on that quantity.
         """
-        out = np.full(6, np.nan)
+        out = np.full(2, np.nan)
         if self.rotation_rad is not None:
-            out[:3] = np.asarray(rotation_rad, dtype=np.float64) / self.rotation_rad
+            out[0] = _rss(rotation_rad) / self.rotation_rad
         if self.translation_m is not None:
-            out[3:] = np.asarray(translation_m, dtype=np.float64) / self.translation_m
+            out[1] = _rss(translation_m) / self.translation_m
         return out
+
+
+def _rss(values: np.ndarray) -> float:
+    return float(np.sqrt(np.sum(np.square(np.asarray(values, dtype=np.float64)))))
 
 
 def _sigma_words(goal: SigmaGoal, rotation_rad: np.ndarray, translation_m: np.ndarray) -> str:
     parts = []
     if goal.translation_m is not None:
-        worst, asked = mm_from_m(float(np.max(translation_m))), mm_from_m(goal.translation_m)
-        parts.append(f"{worst:.3g} mm (goal {asked:g})")
+        sigma, asked = mm_from_m(_rss(translation_m)), mm_from_m(goal.translation_m)
+        parts.append(f"{sigma:.3g} mm (goal {asked:.3g})")
     if goal.rotation_rad is not None:
-        worst, asked = deg_from_rad(float(np.max(rotation_rad))), deg_from_rad(goal.rotation_rad)
-        parts.append(f"{worst:.3g} deg (goal {asked:g})")
+        sigma, asked = deg_from_rad(_rss(rotation_rad)), deg_from_rad(goal.rotation_rad)
+        parts.append(f"{sigma:.3g} deg (goal {asked:.3g})")
     return ", ".join(parts)
 
 
 def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
-    """Judge a calibration against the goal (every axis at or below it, verdict not FAIL)."""
+    """Judge a calibration against the goal (the verdict's 1-sigma at or below it, not FAIL)."""
     rot, trans = cal.std_rotation_rad, cal.std_translation_m
     if rot is None or trans is None:
         return GoalCheck(
@@ -310,19 +317,20 @@ def _motion_words(kind: str, setup: Setup) -> str:
 
 def _axis_words(goal: SigmaGoal, ratios: np.ndarray, rot: np.ndarray, trans: np.ndarray) -> str:
     out = []
-    for k, ratio in enumerate(ratios):
-        if np.isnan(ratio) or ratio <= 1.0:
-            continue
-        if k < 3 and goal.rotation_rad is not None:
-            out.append(
-                f"rotation about {AXES[k]} {deg_from_rad(float(rot[k])):.3g} deg "
-                f"(goal {deg_from_rad(goal.rotation_rad):g}, {ratio:.2g}x)"
-            )
-        elif goal.translation_m is not None:
-            out.append(
-                f"translation along {AXES[k - 3]} {mm_from_m(float(trans[k - 3])):.3g} mm "
-                f"(goal {mm_from_m(goal.translation_m):g}, {ratio:.2g}x)"
-            )
+    if goal.translation_m is not None and ratios[1] > 1.0:
+        k = int(np.argmax(trans))
+        out.append(
+            f"translation {mm_from_m(_rss(trans)):.3g} mm (goal "
+            f"{mm_from_m(goal.translation_m):.3g}, {ratios[1]:.2g}x), mostly along "
+            f"{AXES[k]} ({mm_from_m(float(trans[k])):.3g} mm)"
+        )
+    if goal.rotation_rad is not None and ratios[0] > 1.0:
+        k = int(np.argmax(rot))
+        out.append(
+            f"rotation {deg_from_rad(_rss(rot)):.3g} deg (goal "
+            f"{deg_from_rad(goal.rotation_rad):.3g}, {ratios[0]:.2g}x), mostly about "
+            f"{AXES[k]} ({deg_from_rad(float(rot[k])):.3g} deg)"
+        )
     return "; ".join(out)
 
 
@@ -339,26 +347,55 @@ def _views_to_goal(worst: Callable[[np.ndarray], float], pool: list[np.ndarray])
     return None
 
 
-def goal_advice(cal: Calibration, goal: SigmaGoal) -> tuple[str, ...]:
-    """Lines for a session that ended above its goal: how far, and which motion helps most.
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MotionAdvice:
+    """The motion whose next view the prediction favours for an unmet goal.
+
+    Attributes:
+        kind: `tilt-x`, `tilt-y`, `roll`, `closer` or `farther`.
+        words: The motion in plain words.
+        base_T_flange: The best such view's flange pose (one motion away from a kept frame).
+        worst_ratio: The larger of the translation and rotation 1-sigma over its goal, now.
+        predicted_ratio: The same predicted after that one view.
+        scale: Largest ratio of reported to predicted 1-sigma over the axes (what the fit
+            estimates besides the mount, e.g. kinematic corrections, makes it exceed 1).
+        n_more: Views of these kinds (each at most once, greedily) predicted to reach the
+            goal; None when all of them (`n_candidates`, at most `MAX_ADVISED_POSES`) fall
+            short, or when not predicted (`scale` above `MAX_PREDICTION_SCALE`).
+        n_candidates: The views one motion away from the kept frames that keep the target
+            in the image.
+    """
+
+    kind: str
+    words: str
+    base_T_flange: Pose
+    worst_ratio: float
+    predicted_ratio: float
+    scale: float
+    n_more: int | None
+    n_candidates: int
+
+
+def advise(cal: Calibration, goal: SigmaGoal) -> MotionAdvice | None:
+    """Predict which one motion away from the kept frames most reduces the 1-sigma's excess.
+
+    The prediction is the estimator's Fisher information (`handeye.planning.nbv`) at the
+    solved mount and target pose with the fitted noise levels, per axis scaled by the ratio
+    of the reported to the predicted 1-sigma of the kept frames.
 
     Returns:
-        Empty when the goal is met; else one line per unmet axis group and, when the target's
-        corners and the camera are known, the motion whose next view the prediction favours
-        and how many such views the goal needs (reachability is the arm's to decide).
+        None when the goal is met, the solver reports no 1-sigma, the frames are tracked
+        poses only, or no moved view keeps the target in the image.
     """
     from handeye.planning.nbv import ViewGeometry, mount_covariance, view_information
 
     rot, trans = cal.std_rotation_rad, cal.std_translation_m
-    if rot is None or trans is None:
-        return (f"the {cal.solver.value} solver reports no 1-sigma to compare with the goal",)
-    ratios = goal.ratios(rot, trans)
-    if bool(np.nanmax(ratios) <= 1.0):
-        return ()
-    lines = [f"goal not reached ({goal.describe()}): {_axis_words(goal, ratios, rot, trans)}"]
     target, camera = cal.prepared.target, cal.camera
-    if target is None or camera is None:
-        return (*lines, "tracked poses only: add poses that rotate about the worst axis")
+    if rot is None or trans is None or target is None or camera is None:
+        return None
+    now = float(np.nanmax(goal.ratios(rot, trans)))
+    if now <= 1.0:
+        return None
     points = target.object_points(np.arange(target.n_corners))
     geometry = ViewGeometry(
         setup=cal.setup,
@@ -381,43 +418,75 @@ def goal_advice(cal: Calibration, goal: SigmaGoal) -> tuple[str, ...]:
         sigma = scale * np.sqrt(np.diag(mount_covariance(info + extra)))
         return float(np.nanmax(goal.ratios(sigma[:3], sigma[3:])))
 
-    candidates: dict[str, list[np.ndarray]] = {}
+    best: tuple[float, str, Pose] | None = None
+    pool: list[np.ndarray] = []
     for base_T_flange in frames:
         view = geometry.camera_T_target(base_T_flange)
         for kind, views in _motions(view, centre).items():
             for moved in views:
                 flange = _flange_for_view(cal.setup, cal.mount, cal.target_pose, moved)
-                if geometry.sees_target(flange):
-                    extra = view_information(geometry, flange, noise=noise)
-                    candidates.setdefault(kind, []).append(extra)
-    if not candidates:
+                if not geometry.sees_target(flange):
+                    continue
+                extra = view_information(geometry, flange, noise=noise)
+                pool.append(extra)
+                value = worst(extra)
+                if best is None or value < best[0]:
+                    best = (value, kind, flange)
+    if best is None:
+        return None
+    largest = float(np.max(scale))
+    n_more = None if largest > MAX_PREDICTION_SCALE else _views_to_goal(worst, pool)
+    return MotionAdvice(
+        kind=best[1],
+        words=_motion_words(best[1], cal.setup),
+        base_T_flange=best[2],
+        worst_ratio=now,
+        predicted_ratio=best[0],
+        scale=largest,
+        n_more=n_more,
+        n_candidates=len(pool),
+    )
+
+
+def goal_advice(cal: Calibration, goal: SigmaGoal) -> tuple[str, ...]:
+    """Lines for a session that ended above its goal: how far, and which motion helps most.
+
+    Returns:
+        Empty when the goal is met; else the unmet axes with their ratio to the goal and,
+        when the target's corners and the camera are known, the motion `advise` favours and
+        how many such views the goal needs (reachability is the arm's to decide).
+    """
+    rot, trans = cal.std_rotation_rad, cal.std_translation_m
+    if rot is None or trans is None:
+        return (f"the {cal.solver.value} solver reports no 1-sigma to compare with the goal",)
+    ratios = goal.ratios(rot, trans)
+    if bool(np.nanmax(ratios) <= 1.0):
+        return ()
+    lines = [f"goal not reached ({goal.describe()}): {_axis_words(goal, ratios, rot, trans)}"]
+    if cal.prepared.target is None or cal.camera is None:
+        return (*lines, "tracked poses only: add poses that rotate about the dominant axis")
+    advice = advise(cal, goal)
+    if advice is None:
         return (*lines, "no view one motion away from the kept ones keeps the target in the image")
-    now = float(np.nanmax(ratios))
-    best_kind, best_value = "", math.inf
-    for kind, infos in candidates.items():
-        for extra in infos:
-            value = worst(extra)
-            if value < best_value:
-                best_kind, best_value = kind, value
-    if float(np.max(scale)) > MAX_PREDICTION_SCALE:
+    if advice.scale > MAX_PREDICTION_SCALE:
         count = (
             f"how many views is not predicted: the reported 1-sigma is up to "
-            f"{float(np.max(scale)):.2g}x what pixel and robot noise alone predict (what the fit "
+            f"{advice.scale:.2g}x what pixel and robot noise alone predict (what the fit "
             "estimates besides the mount, such as the arm's kinematic corrections, shares the "
             "data), so varied poses help more than any one kind"
         )
-    else:
-        pool = [extra for infos in candidates.values() for extra in infos]
-        n_more = _views_to_goal(worst, pool)
+    elif advice.n_more is None:
+        tried = min(advice.n_candidates, MAX_ADVISED_POSES)
         count = (
-            f"about {n_more} more view{'s' if n_more != 1 else ''} of these kinds predicted to "
-            "reach the goal"
-            if n_more is not None
-            else f"more than {MAX_ADVISED_POSES} more views of these kinds would be needed"
+            f"even all {tried} views one motion away from the kept ones are predicted to fall "
+            "short, so poses farther from them are needed"
         )
+    else:
+        plural = "s" if advice.n_more != 1 else ""
+        count = f"about {advice.n_more} more view{plural} of these kinds predicted to reach it"
     lines.append(
-        f"most help: {_motion_words(best_kind, cal.setup)} (one such view: worst axis "
-        f"{now:.2g}x -> {best_value:.2g}x the goal); {count}, where the arm reaches them"
+        f"most help: {advice.words} (one such view: {advice.worst_ratio:.2g}x -> "
+        f"{advice.predicted_ratio:.2g}x the goal); {count}, where the arm reaches them"
     )
     return tuple(lines)
 
@@ -444,8 +513,10 @@ def goal_report(
 
 __all__ = [
     "MIN_GOAL_FRAMES",
+    "MotionAdvice",
     "SigmaGoal",
     "SigmaStopRule",
+    "advise",
     "goal_advice",
     "goal_report",
     "sigma_check",

@@ -227,7 +227,7 @@ def _stop_when(a: Mapping[str, Any]) -> SigmaGoal | None:
     if not isinstance(value, Mapping) or not set(value) <= {"sigma_mm", "sigma_deg"}:
         msg = (
             "'stop_when' must be an object with 'sigma_mm' and/or 'sigma_deg' (the mount's "
-            f"1-sigma goal per axis), got {value!r}"
+            f"1-sigma goal), got {value!r}"
         )
         raise ConfigError(msg)
     try:

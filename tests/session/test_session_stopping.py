@@ -1,0 +1,151 @@
+"""The 1-sigma stopping rule: it judges the solve the result reports, and its advice predicts."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from handeye.calibration import CalibrationOptions, Solver, calibrate_dataset
+from handeye.dataset import Dataset, Frame
+from handeye.errors import InvalidInputError
+from handeye.geometry import Pose
+from handeye.session import SessionStatus, start_capture
+from handeye.session.stopping import (
+    MIN_GOAL_FRAMES,
+    SigmaGoal,
+    SigmaStopRule,
+    advise,
+    goal_advice,
+    sigma_check,
+)
+from handeye.setup import Setup
+from handeye.sim.backend import PlanKind, SimBackend, SimSettings
+from handeye.sim.synthetic import SceneConfig, make_scene
+from handeye.targets import Detection, target_from_dict
+
+
+def _dataset(setup: Setup, seed: int = 1, n_frames: int = 8):
+    config = SceneConfig(
+        setup=setup,
+        n_frames=n_frames,
+        pixel_noise_px=0.3,
+        robot_trans_noise_m=5e-5,
+        robot_rot_noise_rad=1e-4,
+    )
+    scene = make_scene(config, rng=np.random.default_rng(seed))
+    frames = tuple(
+        Frame(base_T_flange=p, corners=d)
+        for p, d in zip(scene.base_T_flange, scene.detections, strict=True)
+    )
+    dataset = Dataset(
+        setup=setup, target=target_from_dict(scene.target_dict), camera=scene.camera, frames=frames
+    )
+    return scene, dataset
+
+
+def _observe(scene, base_T_flange: Pose, rng: np.random.Generator) -> Frame:
+    """A frame at a flange pose, observed through the scene's true mount and target pose."""
+    if scene.setup is Setup.EYE_IN_HAND:
+        view = (base_T_flange @ scene.mount).inverse() @ scene.target_pose
+    else:
+        view = scene.mount.inverse() @ base_T_flange @ scene.target_pose
+    pixels = scene.camera.project_target(view, scene.object_points)
+    pixels = pixels + rng.normal(0.0, 0.3, pixels.shape)
+    ids = np.arange(len(scene.object_points))
+    return Frame(base_T_flange=base_T_flange, corners=Detection(ids, pixels, scene.object_points))
+
+
+def _worst(cal, goal: SigmaGoal) -> float:
+    return float(np.nanmax(goal.ratios(cal.std_rotation_rad, cal.std_translation_m)))
+
+
+def test_stopping_goal_needs_a_number_above_zero():
+    with pytest.raises(InvalidInputError, match="expected a translation or rotation goal"):
+        SigmaGoal()
+    with pytest.raises(InvalidInputError, match=r"translation, m\): expected a number > 0, got -1"):
+        SigmaGoal(translation_m=-1.0)
+    with pytest.raises(InvalidInputError, match="expected a finite number > 0, got nan"):
+        SigmaGoal(rotation_rad=math.nan)
+    goal = SigmaGoal(translation_m=1e-4)
+    assert SigmaGoal.from_dict(goal.as_dict(), where="x") == goal
+    with pytest.raises(InvalidInputError, match="stop_when: expected a 'sigma' stopping rule"):
+        SigmaGoal.from_dict({"rule": "count"}, where="stop_when")
+
+
+def test_stopping_rule_refuses_solvers_without_a_one_sigma():
+    with pytest.raises(InvalidInputError, match=r"reports a 1-sigma .* got opencv"):
+        SigmaStopRule(SigmaGoal(translation_m=1e-4), CalibrationOptions(solver=Solver.OPENCV))
+
+
+@pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND])
+def test_stopping_check_compares_the_verdicts_one_sigma_with_the_goal(setup):
+    _scene, dataset = _dataset(setup)
+    cal = calibrate_dataset(dataset)
+    # The verdict's number: the root sum of squares over the axes.
+    worst_t = float(np.linalg.norm(cal.std_translation_m))
+    worst_r = float(np.linalg.norm(cal.std_rotation_rad))
+    assert f"mount known to {1000 * worst_t:.2f} mm" in cal.verdict
+    met = sigma_check(cal, SigmaGoal(translation_m=worst_t * 1.01, rotation_rad=worst_r * 1.01), 8)
+    assert met.reached
+    assert met.values["translation_sigma_m"] == pytest.approx(list(cal.std_translation_m))
+    # A goal just below the translation 1-sigma is not met, whatever the rotation.
+    short = sigma_check(cal, SigmaGoal(translation_m=worst_t * 0.99), 8)
+    assert not short.reached
+    assert "not yet" in short.summary
+    assert goal_advice(cal, SigmaGoal(translation_m=worst_t * 1.01)) == ()
+
+
+@pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND])
+def test_stopping_advice_predicts_what_the_advised_view_does(setup):
+    # 15 frames: with fewer, the fitted noise levels and the jackknife inflation of the
+    # reported 1-sigma move by more than one view changes it.
+    scene, dataset = _dataset(setup, n_frames=15)
+    cal = calibrate_dataset(dataset)
+    goal = SigmaGoal(
+        translation_m=0.5 * float(np.linalg.norm(cal.std_translation_m)),
+        rotation_rad=0.5 * float(np.linalg.norm(cal.std_rotation_rad)),
+    )
+    advice = advise(cal, goal)
+    assert advice is not None
+    assert advice.predicted_ratio < advice.worst_ratio
+    # Take the advised view (observed through the true cell) and solve again: the model's
+    # 1-sigma moves as predicted. The frame jackknife's inflation is not predicted (a view
+    # unlike the others can switch it on), so it is divided out here.
+    moved = dataclasses.replace(
+        dataset,
+        frames=(*dataset.frames, _observe(scene, advice.base_T_flange, np.random.default_rng(5))),
+    )
+    again = calibrate_dataset(moved)
+    rot_factor, trans_factor = again.refinement.covariance_inflation
+    model = goal.ratios(again.std_rotation_rad / rot_factor, again.std_translation_m / trans_factor)
+    assert float(np.nanmax(model)) == pytest.approx(advice.predicted_ratio, rel=0.1)
+    lines = goal_advice(cal, goal)
+    assert lines[0].startswith("goal not reached (1-sigma <= ")
+    assert lines[1].startswith(f"most help: {advice.words}")
+
+
+@pytest.mark.slow
+def test_stopping_sim_session_stops_at_the_goal_and_reports_that_solve(tmp_path):
+    backend = SimBackend(
+        SimSettings(setup=Setup.EYE_IN_HAND, robot="ur5e", seed=0, plan=PlanKind.BEST)
+    )
+    goal = SigmaGoal(translation_m=1e-4, rotation_rad=math.radians(0.01))
+    rule = SigmaStopRule(goal)
+    result = start_capture(backend, tmp_path / "s", n_poses=30, max_attempts=60, stop_rule=rule)
+    assert result.status is SessionStatus.GOAL_REACHED
+    n = len(result.frames)
+    assert MIN_GOAL_FRAMES <= n < 30
+    cal = rule.calibration_for(result.folder, n)
+    assert cal is not None
+    # Never above the goal: the reported solve meets it (the verdict's root sum of squares) ...
+    assert float(np.linalg.norm(cal.std_translation_m)) <= 1e-4
+    assert float(np.linalg.norm(cal.std_rotation_rad)) <= math.radians(0.01)
+    # ... and solving the folder again gives that same answer.
+    from handeye.dataset import load_dataset
+
+    again = calibrate_dataset(load_dataset(result.folder))
+    np.testing.assert_allclose(again.std_translation_m, cal.std_translation_m, rtol=1e-6)
+    np.testing.assert_allclose(again.mount.translation, cal.mount.translation, rtol=0, atol=1e-9)
