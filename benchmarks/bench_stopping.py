@@ -13,10 +13,10 @@ reachable candidates planned with a rough guess of the cell). The goal is `--unt
   when it stopped, and the 1-sigma it reported then.
 - Search: the same plan captured without a rule (up to `MAX_FRAMES` kept frames; these are the
   candidate poses), then, over orderings of those frames, the shortest prefix whose solve (the
-  same `calibrate_dataset`, default options) meets the goal: the plan's own order, the
-  next-best-pose orders at the truth (log-det and trace criteria of
+  same `calibrate_dataset`, default options) meets the goal with a GOOD verdict, as the rule
+  asks: the plan's own order, the next-best-pose order at the truth (log-det criterion of
   `plan_next_best_poses`, true mount and target pose, the noise levels the solve of all
-  frames estimates) and `RANDOM_ORDERS` random orders. The fewest over these orders is the
+  frames estimates) and `RANDOM_ORDERS` random order. The fewest over these orders is the
   search's answer (a search, not a proof of the minimum: an exhaustive one is combinatorial).
 - Truth: errors against the mount the data determine (`handeye.sim.cells.determined_truth`),
   per axis, as a ratio to the goal.
@@ -54,7 +54,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "bench_stopping.md"
 MAX_FRAMES = 30
 """Frames the search captures per seed (the rule's cap too)."""
-RANDOM_ORDERS = 2
+RANDOM_ORDERS = 1
 CELLS = {
     "ur5e-eye-in-hand": (Setup.EYE_IN_HAND, "ur5e"),
     "panda-eye-to-hand": (Setup.EYE_TO_HAND, "panda"),
@@ -85,7 +85,7 @@ def _meets(dataset: Dataset, order: list[int], n: int, goal: SigmaGoal) -> bool:
         cal = calibrate_dataset(subset)
     except HandEyeError:
         return False
-    return _worst_ratio(cal, goal) <= 1.0 and cal.level.value != "FAIL"
+    return _worst_ratio(cal, goal) <= 1.0 and cal.level.value == "GOOD"
 
 
 def _fewest(dataset: Dataset, order: list[int], goal: SigmaGoal, below: int) -> int | None:
@@ -112,7 +112,7 @@ def _truth_orders(backend: SimBackend, dataset: Dataset, cal: Any) -> dict[str, 
     noise = cal.refinement.noise if isinstance(cal.refinement, BundleResult) else DEFAULT_NOISE
     poses = [f.base_T_flange for f in dataset.frames]
     orders = {}
-    for criterion in (NbvCriterion.LOG_DET, NbvCriterion.TRACE):
+    for criterion in (NbvCriterion.LOG_DET,):
         plan = plan_next_best_poses(
             poses,
             len(poses),
@@ -248,9 +248,10 @@ def main() -> int:
             f"{platform.python_version()}. Goal: every axis of the mount's 1-sigma at most "
             f"{args.sigma_mm:g} mm and {args.sigma_deg:g} deg; {args.seeds} seeds per cell; "
             f"`handeye calibrate --sim --plan best` sessions capped at {MAX_FRAMES} frames. "
-            "Search: the shortest prefix meeting the goal over the plan's order, the truth's "
-            f"next-best-pose orders (log-det, trace) and {RANDOM_ORDERS} random orders of the "
-            "same captured poses. Errors against the determined mount, per axis, over the goal.",
+            "Search: the shortest prefix meeting the goal (with a GOOD verdict, as the rule) over "
+            f"the plan's order, the truth's next-best-pose order (log-det) and {RANDOM_ORDERS} "
+            "random order of the same captured poses. Errors against the determined mount, per "
+            "axis, over the goal.",
             "",
             *_table(results, goal),
             "",

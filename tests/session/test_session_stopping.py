@@ -82,8 +82,9 @@ def test_stopping_rule_refuses_solvers_without_a_one_sigma():
 
 @pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND])
 def test_stopping_check_compares_the_verdicts_one_sigma_with_the_goal(setup):
-    _scene, dataset = _dataset(setup)
+    _scene, dataset = _dataset(setup, n_frames=12)
     cal = calibrate_dataset(dataset)
+    assert cal.level.value == "GOOD"
     # The verdict's number: the root sum of squares over the axes.
     worst_t = float(np.linalg.norm(cal.std_translation_m))
     worst_r = float(np.linalg.norm(cal.std_rotation_rad))
@@ -96,6 +97,19 @@ def test_stopping_check_compares_the_verdicts_one_sigma_with_the_goal(setup):
     assert not short.reached
     assert "not yet" in short.summary
     assert goal_advice(cal, SigmaGoal(translation_m=worst_t * 1.01)) == ()
+
+
+@pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND])
+def test_stopping_check_waits_for_a_good_verdict(setup):
+    # 8 frames: the solve says CHECK (it doubts its answer), so a goal its 1-sigma meets is
+    # not reached yet.
+    _scene, dataset = _dataset(setup, n_frames=8)
+    cal = calibrate_dataset(dataset)
+    assert cal.level.value == "CHECK"
+    generous = SigmaGoal(translation_m=1.0, rotation_rad=1.0)
+    check = sigma_check(cal, generous, 8)
+    assert not check.reached
+    assert "the verdict is CHECK, not GOOD" in check.summary
 
 
 @pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND])

@@ -9,7 +9,13 @@ model, kinematic calibration and jackknife inflation. The 1-sigma is the one the
 prints ("mount known to X mm / Y deg"): the root sum of squares of the per-axis 1-sigmas of
 the translation (along x, y and z of the mount's parent frame) and of the rotation (about
 them), so every axis is at or below it too. The goal is reached when both are at or below
-theirs and the verdict is not FAIL. Because the front end reuses the solve that met the goal
+theirs and the verdict is GOOD: a CHECK means the solve itself doubts its answer. On the
+simulated UR5e with a DH error (`benchmarks/bench_stopping.py`), a 1-sigma judged at 5-7
+frames, where the held-out frames support at most the joint offsets and the verdict is
+CHECK, was up to 6 times smaller than the error. From 10 frames on (the whole DH table
+calibrated, verdict GOOD) it covered the error on two of three seeds; on the third the
+translation stayed 3-4 sigma off (an open bias of the kinematic calibration on rendered
+images, not of this rule). Because the front end reuses the solve that met the goal
 (`SigmaStopRule.calibration_for`), a session never stops above the requested 1-sigma.
 
 When a session ends without reaching the goal, `goal_advice` says how far it is, which axis
@@ -164,7 +170,7 @@ def _sigma_words(goal: SigmaGoal, rotation_rad: np.ndarray, translation_m: np.nd
 
 
 def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
-    """Judge a calibration against the goal (the verdict's 1-sigma at or below it, not FAIL)."""
+    """Judge a calibration against the goal (the verdict's 1-sigma at or below it, GOOD)."""
     rot, trans = cal.std_rotation_rad, cal.std_translation_m
     if rot is None or trans is None:
         return GoalCheck(
@@ -175,9 +181,14 @@ def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
     ratios = goal.ratios(rot, trans)
     finite = bool(np.all(np.isfinite(ratios[~np.isnan(ratios)])))
     met = finite and bool(np.nanmax(ratios) <= 1.0)
-    failed = cal.level is Level.FAIL
-    reached = met and not failed
-    state = "goal reached" if reached else ("verdict FAIL" if failed else "not yet")
+    good = cal.level is Level.GOOD
+    reached = met and good
+    if reached:
+        state = "goal reached"
+    elif met:
+        state = f"not yet (the verdict is {cal.level.value}, not GOOD)"
+    else:
+        state = "not yet"
     return GoalCheck(
         n_frames=n_frames,
         reached=reached,
