@@ -1,6 +1,6 @@
 """Knowing when to stop: the 1-sigma stopping rule against a search over the same poses.
 
-Run: .venv/bin/python benchmarks/bench_stopping.py [--seeds N] [--cells a,b] [--no-write]
+Run: .venv/bin/python benchmarks/bench_stopping.py [--seeds N,M] [--cells a,b] [--no-write]
 Writes benchmarks/results/bench_stopping.md (`--no-write`: print only); progress per seed on
 stderr.
 
@@ -213,7 +213,9 @@ def _table(results: list[SeedResult], goal: SigmaGoal) -> list[str]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=8)
+    parser.add_argument(
+        "--seeds", default="8,4", help="seeds per cell, in --cells order (one number: every cell)"
+    )
     parser.add_argument("--cells", default=",".join(CELLS))
     parser.add_argument("--sigma-mm", type=float, default=0.1)
     parser.add_argument("--sigma-deg", type=float, default=0.01)
@@ -222,10 +224,13 @@ def main() -> int:
     goal = SigmaGoal(
         translation_m=args.sigma_mm / 1000.0, rotation_rad=math.radians(args.sigma_deg)
     )
+    cells = args.cells.split(",")
+    counts = [int(n) for n in str(args.seeds).split(",")]
+    counts = counts * len(cells) if len(counts) == 1 else counts
     results: list[SeedResult] = []
     with tempfile.TemporaryDirectory() as tmp:
-        for cell in args.cells.split(","):
-            for seed in range(args.seeds):
+        for cell, n_seeds in zip(cells, counts, strict=True):
+            for seed in range(n_seeds):
                 r = run_seed(cell, seed, goal, Path(tmp))
                 results.append(r)
                 sys.stderr.write(
@@ -246,7 +251,7 @@ def main() -> int:
             "",
             f"`.venv/bin/python {command.strip()}` on {platform.machine()}, Python "
             f"{platform.python_version()}. Goal: every axis of the mount's 1-sigma at most "
-            f"{args.sigma_mm:g} mm and {args.sigma_deg:g} deg; {args.seeds} seeds per cell; "
+            f"{args.sigma_mm:g} mm and {args.sigma_deg:g} deg; seeds per cell {args.seeds}; "
             f"`handeye calibrate --sim --plan best` sessions capped at {MAX_FRAMES} frames. "
             "Search: the shortest prefix meeting the goal (with a GOOD verdict, as the rule) over "
             f"the plan's order, the truth's next-best-pose order (log-det) and {RANDOM_ORDERS} "
