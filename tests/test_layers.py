@@ -49,6 +49,7 @@ CORE = frozenset(
         "planning",
         "quality",
         "setup",
+        "streams",
         "solvers",
         "targets",
         "units",

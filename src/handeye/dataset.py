@@ -8,6 +8,8 @@ A data set is a folder holding `dataset.json` (and usually the images it names):
  "camera": {"width", "height", "K", "dist"},  # optional: then intrinsics are calibrated
  "robot": {"model": "ur5e"} | {"dh": [...], "convention": ..., "flange": 4x4},  # optional
  "meta": {...},                               # optional, free-form, preserved
+ "robot_stream": {"file": "robot_stream.csv", "estimate_time_offset": true,
+                  "max_gap_s": 0.1},          # optional: the robot's timestamped poses
  "frames": [{"base_T_flange": 4x4, "image": "images/000.png", "joints_rad": [q1, ...]},
             {"base_T_flange": 4x4, "corners": {"ids": [...], "pixels": [[u, v], ...]}},
             {"base_T_flange": 4x4, "camera_T_target": 4x4}]}
@@ -16,7 +18,11 @@ A data set is a folder holding `dataset.json` (and usually the images it names):
 Frames may also carry `name`, `time_s`, `joints_rad` (the joint positions the controller
 reported, radians) and `meta`; unknown keys (top level and per frame) are kept in `extra` and
 written back unchanged. `robot` names the arm (`handeye.kinematics.description`); with it,
-every frame's `joints_rad` must have one value per joint.
+every frame's `joints_rad` must have one value per joint. `robot_stream` names a CSV beside
+`dataset.json` with the robot's `base_T_flange` over time (`handeye.streams` layout); with
+`estimate_time_offset`, `handeye solve` estimates the camera-minus-robot clock offset and
+re-interpolates each frame's `base_T_flange` at `time_s - offset`
+(`handeye.calibration.time_offset`).
 
 Conventions:
     `base_T_flange` is the pose of the flange (or TCP) in the robot base, metres, as the
@@ -64,7 +70,7 @@ FORMAT_TAG = "handeye.dataset/1"
 DATASET_FILE = "dataset.json"
 MAX_TRANSLATION_M = 10.0
 """Largest accepted |translation| of a stored pose; beyond it the value is probably in mm."""
-_TOP_KEYS = ("format", "setup", "target", "camera", "robot", "meta", "frames")
+_TOP_KEYS = ("format", "setup", "target", "camera", "robot", "meta", "robot_stream", "frames")
 _FRAME_KEYS = (
     "name",
     "time_s",
@@ -183,6 +189,43 @@ class Frame:
         return FrameKind.CORNERS if self.corners is not None else FrameKind.POSE
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RobotStreamRef:
+    """The data set's robot pose stream (`robot_stream`).
+
+    Attributes:
+        file: CSV path, relative to the data set folder or absolute.
+        estimate_time_offset: Whether `solve` estimates the clock offset with the mount.
+        max_gap_s: Longest gap between stream samples that is interpolated, seconds.
+    """
+
+    file: str
+    estimate_time_offset: bool = False
+    max_gap_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        _expect(self.file, str, "robot_stream.file", "a path string")
+        _expect(self.estimate_time_offset, bool, "robot_stream.estimate_time_offset", "a bool")
+        gap = self.max_gap_s
+        if isinstance(gap, bool) or not isinstance(gap, int | float) or not gap > 0:
+            msg = f"robot_stream.max_gap_s: expected a positive number of seconds, got {gap!r}"
+            raise InvalidInputError(msg)
+
+    @classmethod
+    def from_dict(cls, value: Any, *, where: str) -> RobotStreamRef:
+        """Parse the `robot_stream` object."""
+        data = checked_mapping(value, where=where)
+        return cls(
+            file=data.get("file", ""),
+            estimate_time_offset=data.get("estimate_time_offset", False),
+            max_gap_s=data.get("max_gap_s", 0.1),
+        )
+
+    def as_dict(self) -> dict[str, Any]:
+        """The `robot_stream` object."""
+        return dataclasses.asdict(self)
+
+
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class Dataset:
     """A hand-eye data set: setup, target, optional intrinsics and frames.
@@ -194,6 +237,7 @@ class Dataset:
         frames: The robot stops, in capture order.
         robot: The arm (for kinematic calibration from `joints_rad`), or None.
         root: Folder that relative image paths are resolved against (None: not on disk).
+        robot_stream: The robot's timestamped pose stream (None: none kept).
         meta: The top-level free-form `meta` object.
         extra: Other top-level keys, kept verbatim for round trips.
     """
@@ -204,11 +248,13 @@ class Dataset:
     frames: tuple[Frame, ...] = ()
     robot: RobotDescription | None = None
     root: Path | None = None
+    robot_stream: RobotStreamRef | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "setup", Setup.parse(self.setup))
+        _expect(self.robot_stream, RobotStreamRef | None, "robot_stream", "a RobotStreamRef")
         _expect(self.target, Target | None, "target", "a Target")
         _expect(self.camera, CameraModel | None, "camera", "a CameraModel")
         _expect(self.robot, RobotDescription | None, "robot", "a RobotDescription")
@@ -258,6 +304,13 @@ class Dataset:
             msg = f"frame {index}: image {frame.image!r} is relative, but the data set has no root"
             raise InvalidInputError(msg)
         return self.root / path
+
+    def robot_stream_path(self) -> Path | None:
+        """The robot stream file resolved against `root` (None: the data set has none)."""
+        if self.robot_stream is None:
+            return None
+        path = Path(self.robot_stream.file)
+        return path if path.is_absolute() or self.root is None else self.root / path
 
 
 def _check_ids(ids: Any, target: Target, where: str) -> None:
@@ -390,6 +443,7 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
     target = _optional(data, "target", target_from_dict)
     camera = _optional(data, "camera", CameraModel.from_dict)
     robot = _optional(data, "robot", robot_from_dict)
+    robot_stream = _optional(data, "robot_stream", RobotStreamRef.from_dict)
     frames_data = data.get("frames")
     if not isinstance(frames_data, list) or not frames_data:
         got = "an empty list" if frames_data == [] else repr(frames_data)[:40]
@@ -415,6 +469,7 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
         frames=frames,
         robot=robot,
         root=Path(root) if root is not None else None,
+        robot_stream=robot_stream,
         meta=data.get("meta", {}),
         extra=extra,
     )
@@ -469,6 +524,8 @@ def dataset_to_dict(dataset: Dataset) -> dict[str, Any]:
         out["camera"] = dataset.camera.as_dict()
     if dataset.robot is not None:
         out["robot"] = dataset.robot.as_dict()
+    if dataset.robot_stream is not None:
+        out["robot_stream"] = dataset.robot_stream.as_dict()
     if dataset.meta:
         out["meta"] = copy.deepcopy(dict(dataset.meta))
     out.update(copy.deepcopy(dict(dataset.extra)))
@@ -549,7 +606,10 @@ def _rerooted(dataset: Dataset, folder: Path) -> Dataset:
             where = image if image.is_absolute() else root / image
             frame = dataclasses.replace(frame, image=stored_image_path(where, folder))
         frames.append(frame)
-    return dataclasses.replace(dataset, frames=tuple(frames))
+    stream = dataset.robot_stream
+    if stream is not None and not Path(stream.file).is_absolute():
+        stream = dataclasses.replace(stream, file=stored_image_path(root / stream.file, folder))
+    return dataclasses.replace(dataset, frames=tuple(frames), robot_stream=stream)
 
 
 def save_dataset(dataset: Dataset, folder: Path | str) -> Path:
@@ -602,6 +662,7 @@ __all__ = [
     "Dataset",
     "Frame",
     "FrameKind",
+    "RobotStreamRef",
     "append_frame",
     "dataset_from_dict",
     "dataset_to_dict",

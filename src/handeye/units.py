@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 MM_PER_M = 1000.0
+MS_PER_S = 1000.0
 
 
 def m_from_mm(value_mm: float) -> float:
@@ -27,4 +28,23 @@ def deg_from_rad(value_rad: float) -> float:
     return math.degrees(value_rad)
 
 
-__all__ = ["MM_PER_M", "deg_from_rad", "m_from_mm", "mm_from_m", "rad_from_deg"]
+def s_from_ms(value_ms: float) -> float:
+    """Convert milliseconds to seconds."""
+    return value_ms / MS_PER_S
+
+
+def ms_from_s(value_s: float) -> float:
+    """Convert seconds to milliseconds."""
+    return value_s * MS_PER_S
+
+
+__all__ = [
+    "MM_PER_M",
+    "MS_PER_S",
+    "deg_from_rad",
+    "m_from_mm",
+    "mm_from_m",
+    "ms_from_s",
+    "rad_from_deg",
+    "s_from_ms",
+]

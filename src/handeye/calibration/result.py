@@ -20,6 +20,7 @@ import numpy as np
 from handeye.calibration.doctor import Examination, Finding, Level, worst_level
 from handeye.calibration.fit import Fit, robot_poses
 from handeye.calibration.options import CalibrationOptions, Solver
+from handeye.calibration.time_offset import TimeOffset
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
@@ -128,6 +129,7 @@ class Calibration:
             verdict functions and the doctor's module docstring).
         examination: What the doctor found before the solve (None: not examined); see
             `diagnosis`, `target_scale`, `target_scale_std`.
+        time_offset: The estimated camera-minus-robot clock offset (None: not estimated).
     """
 
     setup: Setup
@@ -153,6 +155,7 @@ class Calibration:
     verdict: str = ""
     level: Level = Level.CHECK
     examination: Examination | None = None
+    time_offset: TimeOffset | None = None
 
     @property
     def diagnosis(self) -> tuple[Finding, ...]:

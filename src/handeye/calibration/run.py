@@ -15,11 +15,13 @@ on the same options.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 from handeye.calibration.doctor import Level, examine
 from handeye.calibration.fit import fit_prepared
 from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions
 from handeye.calibration.result import Calibration, assess
+from handeye.calibration.time_offset import prepared_at_time_offset, with_offset_covariance
 from handeye.dataset import Dataset
 from handeye.errors import HandEyeError, InputMistakeError
 from handeye.pipeline import PreparedFrames, prepare_dataset
@@ -63,13 +65,22 @@ def calibrate_dataset(
         options: Solver, method, bundle options, detection threads.
         progress: Called with (done, total) while images are detected.
 
+    With a data set `robot_stream` asking for it, the camera-minus-robot clock offset is
+    estimated first (`handeye.calibration.time_offset`); the result's `time_offset` holds it and
+    its covariance includes the offset's uncertainty.
+
     Raises:
         InvalidInputError: Unusable input, or too few usable frames.
         DegenerateMotionError: If the motions do not constrain the mount.
         SolverError: If no method produces a result.
     """
     prepared = prepare_dataset(dataset, workers=options.workers, progress=progress)
-    return calibrate_prepared(prepared, options)
+    prepared, offset = prepared_at_time_offset(dataset, prepared)
+    cal = calibrate_prepared(prepared, options)
+    if offset is None:
+        return cal
+    covariance = with_offset_covariance(cal.covariance, offset)
+    return replace(cal, time_offset=offset, covariance=covariance)
 
 
 __all__ = ["calibrate_dataset", "calibrate_prepared"]

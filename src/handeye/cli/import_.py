@@ -16,15 +16,19 @@ EPILOG = """examples:
   handeye import npz calib_samples.npz npz-set/
   handeye import industrial-calibration test_set_charuco/ ic-set/
   handeye import moveit-samples samples.yaml moveit-set/
+  handeye import streams hand.csv camera.csv stream-set/ --estimate-time-offset
   handeye import rosbag run.bag bag-set/ --base-frame base_link --flange-frame tool0 \
       --image-topic /camera/image_raw --camera-info-topic /camera/camera_info \
       --target chessboard:9x6:0.025
   handeye import rosbag run/ tag-set/ --base-frame base_link --flange-frame tool0 \
       --tracker-frame camera_optical_frame --target-frame tag_20
+  handeye import rosbag run.bag moving-set/ --base-frame base_link --flange-frame tool0 \
+      --image-topic /camera/image_raw --camera-info-topic /camera/camera_info \
+      --target chessboard:9x6:0.025 --estimate-time-offset --exposure-ms 8
   handeye solve my-set/
 """
 
-NO_COPY_IMAGES = ("npz", "rosbag", "moveit-samples")
+NO_COPY_IMAGES = ("npz", "rosbag", "moveit-samples", "streams")
 """Kinds without --copy-images (pose-only, or images always written by the importer)."""
 
 KINDS = {
@@ -34,6 +38,7 @@ KINDS = {
     "industrial-calibration": "ros-industrial industrial_calibration cal_data.yaml",
     "rosbag": "ROS 1 .bag or ROS 2 bag folder (TF + images or a tracker's TF); still moments",
     "moveit-samples": "moveit_calibration samples .yaml (pose-only samples)",
+    "streams": "two timestamped pose stream CSVs, robot and camera (t, x, y, z, qx, qy, qz, qw)",
 }
 
 
@@ -63,15 +68,20 @@ def add_parser(subparsers: Any) -> None:
             description=f"Import a {help_text}.",
             epilog=EPILOG,
         )
-        sub.add_argument("source", metavar="SOURCE", help="source folder or file")
+        if kind == "streams":
+            sub.add_argument("source", metavar="ROBOT.csv", help="robot pose stream CSV")
+            sub.add_argument("camera_csv", metavar="CAMERA.csv", help="camera pose stream CSV")
+        else:
+            sub.add_argument("source", metavar="SOURCE", help="source folder or file")
         sub.add_argument("out_dir", metavar="OUT_DIR", help="folder to write dataset.json into")
-        sub.add_argument(
-            "--target",
-            required=kind == "rwhe",
-            metavar="T",
-            help="target spec where the source does not say (overrides it otherwise), "
-            "e.g. chessboard:9x6:0.025",
-        )
+        if kind != "streams":
+            sub.add_argument(
+                "--target",
+                required=kind == "rwhe",
+                metavar="T",
+                help="target spec where the source does not say (overrides it otherwise), "
+                "e.g. chessboard:9x6:0.025",
+            )
         sub.add_argument(
             "--setup",
             choices=("eye-in-hand", "eye-to-hand"),
@@ -79,6 +89,16 @@ def add_parser(subparsers: Any) -> None:
         )
         if kind == "rosbag":
             _add_rosbag_arguments(sub)
+        if kind == "streams":
+            _add_streams_arguments(sub)
+        if kind in ("rosbag", "streams"):
+            sub.add_argument(
+                "--estimate-time-offset",
+                action="store_true",
+                help="keep the robot stream so that `handeye solve` estimates the clock offset "
+                "between robot and camera with the mount"
+                + ("" if kind == "streams" else "; frames taken while moving are kept too"),
+            )
         if kind not in NO_COPY_IMAGES:
             sub.add_argument(
                 "--copy-images",
@@ -151,6 +171,35 @@ def _add_rosbag_arguments(sub: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_streams_arguments(sub: argparse.ArgumentParser) -> None:
+    # Defaults are resolved in `run` (the importer's constants): `--help` loads no numpy.
+    sub.add_argument(
+        "--robot-stream",
+        choices=("base_T_flange", "flange_T_base"),
+        default="base_T_flange",
+        help="what the robot stream's poses are (default base_T_flange: the flange in the base)",
+    )
+    sub.add_argument(
+        "--camera-stream",
+        choices=("camera_T_target", "target_T_camera"),
+        default="target_T_camera",
+        help="what the camera stream's poses are (default target_T_camera: the camera in the "
+        "target frame, as in ETH ASL's hand_eye_calibration data)",
+    )
+    sub.add_argument(
+        "--max-frames",
+        type=int,
+        help="most frames imported; more camera rows are subsampled evenly, 0 keeps every "
+        "row (default 300)",
+    )
+    sub.add_argument(
+        "--max-gap-ms",
+        type=float,
+        help="longest robot stream gap interpolated over, ms; camera rows in longer gaps are "
+        "dropped (default 100)",
+    )
+
+
 def _rosbag_options(args: argparse.Namespace) -> Any:
     from handeye.ros.bag import RosbagOptions, StillnessCriteria
     from handeye.units import m_from_mm, rad_from_deg
@@ -217,10 +266,26 @@ def run(args: argparse.Namespace) -> int:
     copy_images = bool(getattr(args, "copy_images", False))
     rosbag = args.import_kind == "rosbag"
     options = _rosbag_options(args) if rosbag else None
-    target = parse_target(args.target) if args.target else None
+    target = parse_target(args.target) if getattr(args, "target", None) else None
     out_dir = Path(args.out_dir)
     check_out_dir(out_dir, force=args.force, writes_images=copy_images or rosbag)
-    if options is not None:
+    if args.import_kind == "streams":
+        from handeye.io.streams import DEFAULT_MAX_FRAMES, import_streams
+        from handeye.streams import DEFAULT_MAX_GAP_S
+        from handeye.units import s_from_ms
+
+        dataset = import_streams(
+            args.source,
+            args.camera_csv,
+            out_dir,
+            setup=args.setup,
+            robot_stream=args.robot_stream,
+            camera_stream=args.camera_stream,
+            estimate_time_offset=args.estimate_time_offset,
+            max_frames=DEFAULT_MAX_FRAMES if args.max_frames is None else args.max_frames,
+            max_gap_s=DEFAULT_MAX_GAP_S if args.max_gap_ms is None else s_from_ms(args.max_gap_ms),
+        )
+    elif options is not None:
         from handeye.ros.bag import import_rosbag  # the ROS layer: bags are not in handeye.io
 
         dataset = import_rosbag(
@@ -243,8 +308,8 @@ def run(args: argparse.Namespace) -> int:
         print_json(summary_document(dataset, args.import_kind, args.source, str(written)))
     else:
         text = summary_text(dataset, args.import_kind, args.source, str(written))
-        stillness = stillness_text(dataset)
-        sys.stdout.write(text + "\n" + (stillness + "\n" if stillness else ""))
+        counts = stillness_text(dataset) or streams_text(dataset)
+        sys.stdout.write(text + "\n" + (counts + "\n" if counts else ""))
     return 0
 
 
@@ -267,6 +332,28 @@ def stillness_text(dataset: Dataset) -> str:
         f"({per_moment}): skipped {n['moving']} while moving, {n['same_still_moment']} more of "
         f"the same still moments, {n['no_tf']} without TF around their time, "
         f"{n['undecodable']} undecodable."
+    )
+
+
+def streams_text(dataset: Dataset) -> str:
+    """The streams importer's row counts as one line ('' for other kinds)."""
+    from collections.abc import Mapping
+
+    info = dataset.meta.get("streams")
+    if not isinstance(info, Mapping) or "counts" not in info:
+        return ""
+    n = info["counts"]
+    offset = (
+        "the robot stream is kept in robot_stream.csv and `handeye solve` estimates the time offset"
+        if info.get("estimate_time_offset")
+        else "robot poses taken at the camera times as they are (no time offset estimated)"
+    )
+    return (
+        f"Camera rows: kept {n['kept']} of {n['camera_rows']}: {n['outside_robot_stream']} "
+        f"outside the robot stream's time span, {n['in_robot_gap']} in a robot stream gap "
+        f"over {1e3 * info['max_gap_s']:g} ms, {n['repeated_stamps']} repeating a time, "
+        f"{n['subsampled_out']} left out to keep at most {info['max_frames']} frames "
+        f"(--max-frames); {offset}."
     )
 
 
@@ -310,6 +397,7 @@ def summary_document(dataset: Dataset, kind: str, source: str, written: str) -> 
         "camera": dataset.camera.as_dict() if dataset.camera is not None else None,
         "warnings": list(dataset.meta.get("import", {}).get("warnings", [])),
         **({"rosbag": dataset.meta["rosbag"]} if "rosbag" in dataset.meta else {}),
+        **({"streams": dataset.meta["streams"]} if "streams" in dataset.meta else {}),
     }
 
 
@@ -335,6 +423,7 @@ __all__ = [
     "check_out_dir",
     "run",
     "stillness_text",
+    "streams_text",
     "summary_document",
     "summary_text",
 ]

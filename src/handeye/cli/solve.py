@@ -98,6 +98,13 @@ def _mount_lines(cal: Any, doc: dict[str, Any]) -> list[str]:
             f"{doc.get('robot_model', {}).get('chosen', '-')}"
         )
     lines.extend(_kinematics_lines(doc.get("robot_calibration")))
+    offset = doc.get("time_offset")
+    if offset:
+        lines.append(
+            f"  time offset (camera clock minus robot clock): {1e3 * offset['seconds']:+.2f} ± "
+            f"{1e3 * offset['std_seconds']:.2f} ms (robot poses at image time minus it; the "
+            "error bars above include it)"
+        )
     refinement = doc.get("refinement")
     if refinement:
         lines.append(

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from handeye.camera import CameraModel
-from handeye.dataset import Dataset, Frame, save_dataset, stored_image_path
+from handeye.dataset import Dataset, Frame, RobotStreamRef, save_dataset, stored_image_path
 from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.files import atomic_copy_file
 from handeye.geometry import Pose
@@ -120,6 +120,7 @@ def write_dataset(
     camera: CameraModel | None = None,
     meta: Mapping[str, Any] | None = None,
     robot: RobotDescription | None = None,
+    robot_stream: RobotStreamRef | None = None,
 ) -> Dataset:
     """Build the data set rooted at `out_dir`, save it atomically and return it."""
     out = Path(out_dir)
@@ -136,6 +137,7 @@ def write_dataset(
         root=out,
         meta=meta or {},
         robot=robot,
+        robot_stream=robot_stream,
     )
     path = save_dataset(dataset, out)
     logger.info("wrote %d frames to %s", len(frames), path)

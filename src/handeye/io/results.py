@@ -125,6 +125,11 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
         "verdict": {"level": cal.level.value, "text": cal.verdict},
         "diagnosis": diagnosis_to_list(cal.diagnosis),
     }
+    if cal.time_offset is not None:
+        doc["time_offset"] = {
+            "seconds": cal.time_offset.seconds,
+            "std_seconds": cal.time_offset.std_seconds,
+        }
     if cal.target_scale is not None:
         doc["target_scale"] = {"scale": cal.target_scale, "std": cal.target_scale_std}
     if dataset is not None:
