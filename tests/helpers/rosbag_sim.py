@@ -244,8 +244,13 @@ def write_sim_bag(
     tracker: bool = False,
     setup: Setup = Setup.EYE_IN_HAND,
     joints: bool = False,
+    camera_time_offset_s: float = 0.0,
 ) -> SimBag:
-    """Write a bag of `n_moments` still phases (images with `encoding`, or tracker TF)."""
+    """Write a bag of `n_moments` still phases (images with `encoding`, or tracker TF).
+
+    The images' (or the tracker's) stamps are `camera_time_offset_s` later than the robot
+    clock's time of what they show (camera clock minus robot clock).
+    """
     scene = make_sim_scene(rng=rng, camera=CAMERA, target=TARGET, setup=setup)
     views = sample_views(scene, n_moments, rng=rng)
     solutions: tuple[np.ndarray, ...] = ()
@@ -304,11 +309,13 @@ def write_sim_bag(
             elif kind == "image":
                 view = scene.camera_T_target_at(base_T_tool0)
                 image = render_target(TARGET, CAMERA, view, rng=rng)
-                w.image("/camera/image_raw", image, encoding or "mono8", time_s)
+                stamp_s = time_s + camera_time_offset_s
+                w.image("/camera/image_raw", image, encoding or "mono8", stamp_s)
                 n_images += 1
             else:
                 view = scene.camera_T_target_at(base_T_tool0)
-                w.tf("/tf", [w.transform("camera_optical_frame", "tag_20", view, time_s)], time_s)
+                stamp_s = time_s + camera_time_offset_s
+                w.tf("/tf", [w.transform("camera_optical_frame", "tag_20", view, stamp_s)], stamp_s)
                 n_tracker += 1
     return SimBag(
         path=path,

@@ -169,6 +169,28 @@ def _add_rosbag_arguments(sub: argparse.ArgumentParser) -> None:
         action="store_true",
         help="keep every still sample (default: one per still moment)",
     )
+    moving = sub.add_argument_group(
+        "moving frames (with --estimate-time-offset every frame with TF is kept, unless blurred)"
+    )
+    moving.add_argument(
+        "--exposure-ms",
+        type=float,
+        help="the camera's exposure time, ms: a frame is dropped when its corners move more "
+        "than --max-blur-px during it (image speed estimated as focal length x (flange angular "
+        "speed + flange speed / --target-distance-m)); default: no blur limit",
+    )
+    moving.add_argument(
+        "--max-blur-px",
+        type=float,
+        default=1.0,
+        help="largest corner motion during the exposure, px (default 1)",
+    )
+    moving.add_argument(
+        "--target-distance-m",
+        type=float,
+        default=0.5,
+        help="camera-to-target distance of the blur estimate, m (default 0.5)",
+    )
 
 
 def _add_streams_arguments(sub: argparse.ArgumentParser) -> None:
@@ -202,7 +224,7 @@ def _add_streams_arguments(sub: argparse.ArgumentParser) -> None:
 
 def _rosbag_options(args: argparse.Namespace) -> Any:
     from handeye.ros.bag import RosbagOptions, StillnessCriteria
-    from handeye.units import m_from_mm, rad_from_deg
+    from handeye.units import m_from_mm, rad_from_deg, s_from_ms
 
     return RosbagOptions(
         base_frame=args.base_frame,
@@ -222,6 +244,10 @@ def _rosbag_options(args: argparse.Namespace) -> Any:
         if not args.joint_names
         else tuple(n.strip() for n in args.joint_names.split(",") if n.strip()),
         robot_model=args.robot_model,
+        estimate_time_offset=args.estimate_time_offset,
+        exposure_s=None if args.exposure_ms is None else s_from_ms(args.exposure_ms),
+        max_blur_px=args.max_blur_px,
+        target_distance_m=args.target_distance_m,
     )
 
 
@@ -323,6 +349,23 @@ def stillness_text(dataset: Dataset) -> str:
     if not isinstance(info, Mapping) or "counts" not in info:
         return ""
     crit, n = info["stillness"], info["counts"]
+    if info.get("estimate_time_offset"):
+        blur = info.get("blur")
+        limit = (
+            f"blurred frames dropped: corners moving over {blur['max_blur_px']:g} px in "
+            f"{1e3 * blur['exposure_s']:g} ms, i.e. over "
+            f"{deg_from_rad(blur['max_blur_px'] / blur['exposure_s'] / blur['focal_px']):.3g} "
+            f"deg/s of rotation or "
+            f"{mm_from_m(blur['max_blur_px'] / blur['exposure_s'] / blur['focal_px'] * blur['target_distance_m']):.3g} "
+            f"mm/s at {blur['target_distance_m']:g} m"
+            if blur
+            else "blur not checked (give --exposure-ms and a camera_info topic)"
+        )
+        return (
+            f"Moving frames kept (time offset to be estimated by `handeye solve`): kept "
+            f"{n['kept']} of {n['samples']} samples: {n['no_tf']} without TF around their time, "
+            f"{n['blurred']} blurred, {n['undecodable']} undecodable; {limit}."
+        )
     per_moment = "one per still moment" if info.get("one_per_still_moment") else "every still one"
     return (
         f"Still moments: {n['still_moments']} (flange below "

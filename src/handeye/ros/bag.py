@@ -11,6 +11,12 @@ below `StillnessCriteria` (default 1 mm/s and 0.1 deg/s) over +- `window_s` (0.2
 its time; the others are counted as moving. Consecutive still samples with no motion between
 them form one still moment, and by default one sample (the middle one) is kept per moment.
 
+With `estimate_time_offset`, frames taken while moving are kept too (the robot poses at the
+camera's stamps are then only as good as the clocks' agreement, which `handeye solve` estimates):
+every sample with TF around it, less those `BlurLimit` counts as blurred (with `exposure_s` and
+a camera model), and the robot's `base -> flange` transform at every TF stamp is written as the
+data set's robot stream (`robot_stream.csv`).
+
 Joint positions (`--joint-states-topic`, `sensor_msgs/JointState`) are interpolated linearly
 at each kept sample's time between the two messages around it (at most `JOINT_MAX_GAP_S`
 apart) and stored as the frame's `joints_rad`, in `joint_names` order (the messages' order
@@ -36,15 +42,26 @@ from typing import Any
 import numpy as np
 
 from handeye.camera import CameraModel
-from handeye.dataset import Dataset, Frame
+from handeye.dataset import Dataset, Frame, RobotStreamRef
 from handeye.errors import InvalidInputError
 from handeye.files import atomic_write_bytes
 from handeye.io.import_common import IMAGES_DIR, import_meta, resolve_setup, write_dataset
+from handeye.io.streams import ROBOT_STREAM_FILE
 from handeye.kinematics import RobotDescription
 from handeye.ros.images import camera_from_info, png_from_message
-from handeye.ros.stillness import Sample, Selection, StillnessCriteria, select_still
+from handeye.ros.stillness import (
+    DEFAULT_MAX_BLUR_PX,
+    DEFAULT_TARGET_DISTANCE_M,
+    BlurLimit,
+    Sample,
+    Selection,
+    StillnessCriteria,
+    select_moving,
+    select_still,
+)
 from handeye.ros.tf import DEFAULT_MAX_GAP_S, TfBuffer, TransformUnavailableError, frame_name
 from handeye.setup import Setup
+from handeye.streams import PoseStream, write_pose_stream
 from handeye.targets import Target
 
 logger = logging.getLogger(__name__)
@@ -101,6 +118,10 @@ class RosbagOptions:
         joint_states_topic: `sensor_msgs/JointState` topic (None: no joints recorded).
         joint_names: Joint names in kinematic order (None: the messages' order).
         robot_model: Built-in arm model stored as the data set's `robot` (e.g. "ur5e").
+        estimate_time_offset: Keep moving frames and the robot stream for the offset estimate.
+        exposure_s: The camera's exposure time, seconds, for the blur limit (None: no limit).
+        max_blur_px: Largest corner motion during the exposure, pixels.
+        target_distance_m: Camera-to-target distance of the blur estimate, metres.
     """
 
     base_frame: str
@@ -117,8 +138,15 @@ class RosbagOptions:
     joint_states_topic: str | None = None
     joint_names: tuple[str, ...] | None = None
     robot_model: str | None = None
+    estimate_time_offset: bool = False
+    exposure_s: float | None = None
+    max_blur_px: float = DEFAULT_MAX_BLUR_PX
+    target_distance_m: float = DEFAULT_TARGET_DISTANCE_M
 
     def __post_init__(self) -> None:
+        if self.exposure_s is not None and not self.estimate_time_offset:
+            msg = f"{KIND}: exposure_s: only applies with estimate_time_offset (moving frames)"
+            raise InvalidInputError(msg)
         if self.robot_model is not None:
             RobotDescription(model=self.robot_model)  # validates the name
         if self.joint_names is not None and self.joint_states_topic is None:
@@ -151,6 +179,17 @@ class RosbagOptions:
         if self.camera_info_topic is not None and self.image_topic is None:
             msg = f"{KIND}: camera_info_topic needs image_topic (intrinsics are for images)"
             raise InvalidInputError(msg)
+
+    def blur_limit(self, camera: CameraModel | None) -> BlurLimit | None:
+        """The blur limit for this camera (None: no exposure given, or no camera model)."""
+        if self.exposure_s is None or camera is None:
+            return None
+        return BlurLimit(
+            exposure_s=self.exposure_s,
+            focal_px=max(camera.fx, camera.fy),
+            max_blur_px=self.max_blur_px,
+            target_distance_m=self.target_distance_m,
+        )
 
     @property
     def arm_joint_names(self) -> tuple[str, ...] | None:
@@ -398,11 +437,14 @@ def _image_messages(reader: Any, topic: str) -> Iterator[tuple[int, Any, bytes]]
         yield index, connection, raw
 
 
-def _frame_meta(speeds: tuple[float, float]) -> dict[str, Any]:
-    return {
+def _frame_meta(speeds: tuple[float, float], blur: BlurLimit | None = None) -> dict[str, Any]:
+    meta = {
         "flange_speed_m_per_s": speeds[0],
         "flange_angular_speed_rad_per_s": speeds[1],
     }
+    if blur is not None:
+        meta["corner_speed_px_per_s"] = blur.corner_speed_px_per_s(speeds)
+    return meta
 
 
 def import_rosbag(
@@ -413,7 +455,7 @@ def import_rosbag(
     target: Target | None = None,
     setup: Setup | str | None = None,
 ) -> Dataset:
-    """Import the still moments of a ROS 1 or ROS 2 bag as a data set in `out_dir`.
+    """Import the still moments (or, to estimate the time offset, every sharp frame) of a bag.
 
     Args:
         source: A ROS 1 `.bag` file or a ROS 2 bag folder (or its .db3 / .mcap file).
@@ -428,7 +470,7 @@ def import_rosbag(
 
     Raises:
         InvalidInputError: If the bag, a topic or a frame is missing, the options conflict,
-            or no still sample remains.
+            or no still (or, estimating the time offset, no usable) sample remains.
     """
     path = _bag_path(source)
     if options.image_topic is not None and target is None:
@@ -454,16 +496,38 @@ def import_rosbag(
                     )
                     raise InvalidInputError(msg)
                 candidates = [Sample(index=i, time_s=float(t)) for i, t in enumerate(stamps)]
-            selection = select_still(
-                tf,
-                candidates,
-                base_frame=options.base_frame,
-                flange_frame=options.flange_frame,
-                criteria=options.stillness,
-                one_per_moment=options.one_per_still_moment,
-                available=_tracker_check(tf, options),
-            )
+            blur = options.blur_limit(contents.camera)
+            if options.exposure_s is not None and blur is None:
+                contents.warnings.append(
+                    "no camera model (camera_info), so the blur limit was not applied"
+                )
+            if options.estimate_time_offset:
+                selection = select_moving(
+                    tf,
+                    candidates,
+                    base_frame=options.base_frame,
+                    flange_frame=options.flange_frame,
+                    step_s=options.stillness.step_s,
+                    blur=blur,
+                    available=_tracker_check(tf, options),
+                )
+            else:
+                selection = select_still(
+                    tf,
+                    candidates,
+                    base_frame=options.base_frame,
+                    flange_frame=options.flange_frame,
+                    criteria=options.stillness,
+                    one_per_moment=options.one_per_still_moment,
+                    available=_tracker_check(tf, options),
+                )
             counts = selection.counts
+            if not selection.chosen and options.estimate_time_offset:
+                msg = (
+                    f"{KIND}: no usable sample among {counts.samples} ({counts.no_tf} without TF "
+                    f"around their time, {counts.blurred} blurred)"
+                )
+                raise InvalidInputError(msg)
             if not selection.chosen:
                 msg = (
                     f"{KIND}: no still sample among {counts.samples} ({counts.moving} moving, "
@@ -473,8 +537,9 @@ def import_rosbag(
                     f"+-{options.stillness.window_s:g} s of a sample"
                 )
                 raise InvalidInputError(msg)
-            frames = _build_frames(reader, tf, options, selection, out)
+            frames = _build_frames(reader, tf, options, selection, out, blur)
             frames = _with_joints(frames, contents, options)
+            stream = _write_robot_stream(tf, options, out) if options.estimate_time_offset else None
     except errors as err:
         msg = f"{KIND}: cannot read {path}: {err}"
         raise InvalidInputError(msg) from None
@@ -504,6 +569,8 @@ def import_rosbag(
             "target_frame": options.target_frame,
             "stillness": options.stillness.as_dict(),
             "one_per_still_moment": options.one_per_still_moment,
+            "estimate_time_offset": options.estimate_time_offset,
+            "blur": None if blur is None else blur.as_dict(),
             "counts": counts.as_dict(),
         },
     )
@@ -516,6 +583,29 @@ def import_rosbag(
         camera=contents.camera,
         meta=meta,
         robot=robot,
+        robot_stream=stream,
+    )
+
+
+def _write_robot_stream(tf: TfBuffer, options: RosbagOptions, out: Path) -> RobotStreamRef:
+    """Write `base -> flange` at every TF stamp of its chain as the data set's robot stream."""
+    times, translations, quats = [], [], []
+    for time_s in tf.stamps(options.base_frame, options.flange_frame):
+        try:
+            pose = tf.lookup(options.base_frame, options.flange_frame, float(time_s))
+        except TransformUnavailableError:
+            continue  # a stamp of one edge where another has a gap
+        times.append(float(time_s))
+        translations.append(pose.translation)
+        quats.append(pose.quat_xyzw)
+    stream = PoseStream(
+        times_s=np.asarray(times),
+        translations=np.asarray(translations),
+        quat_xyzw=np.asarray(quats),
+    )
+    write_pose_stream(stream, out / ROBOT_STREAM_FILE)
+    return RobotStreamRef(
+        file=ROBOT_STREAM_FILE, estimate_time_offset=True, max_gap_s=options.max_gap_s
     )
 
 
@@ -585,7 +675,12 @@ def _tracker_check(tf: TfBuffer, options: RosbagOptions) -> Callable[[float], bo
 
 
 def _build_frames(
-    reader: Any, tf: TfBuffer, options: RosbagOptions, selection: Selection, out: Path
+    reader: Any,
+    tf: TfBuffer,
+    options: RosbagOptions,
+    selection: Selection,
+    out: Path,
+    blur: BlurLimit | None = None,
 ) -> list[Frame]:
     chosen, speeds, counts = selection.chosen, selection.speeds, selection.counts
     poses = {c.index: tf.lookup(options.base_frame, options.flange_frame, c.time_s) for c in chosen}
@@ -623,16 +718,17 @@ def _build_frames(
                 image=relative,
                 name=name,
                 time_s=times[index],
-                meta=_frame_meta(speeds[index]),
+                meta=_frame_meta(speeds[index], blur),
             )
         )
     if not frames:
-        msg = f"{KIND}: none of the {len(chosen)} still images could be decoded"
+        msg = f"{KIND}: none of the {len(chosen)} chosen images could be decoded"
         raise InvalidInputError(msg)
     return frames
 
 
 __all__ = [
+    "BlurLimit",
     "RosbagOptions",
     "StillnessCriteria",
     "import_rosbag",

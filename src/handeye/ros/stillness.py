@@ -5,6 +5,14 @@ A sample is still when the flange's linear and angular speed in the base frame s
 poses `step_s` apart, see `TfBuffer.max_speeds`). Consecutive still samples with the robot
 still between them form one still moment; `select_still` keeps the middle sample of each
 moment (or every still sample) and counts what it skipped.
+
+With the time offset estimated (`select_moving`), moving samples are kept too, except those
+whose image would be blurred: `BlurLimit` estimates the image speed of the target's corners as
+`f (w + v / d)` (focal length f px, the flange's angular speed w rad/s and linear speed v m/s,
+d the camera-to-target distance) and drops a sample when that speed times the exposure exceeds
+`max_blur_px`. For example 8 ms of exposure, f = 600 px and a 1 px limit allow 0.21 rad/s
+(12 deg/s) of rotation, or 0.10 m/s of translation at 0.5 m. The speeds are the flange's (the
+camera's differ by the unknown lever arm), so this is an estimate, not a bound.
 """
 
 from __future__ import annotations
@@ -66,6 +74,49 @@ class StillnessCriteria:
         return asdict(self)
 
 
+DEFAULT_TARGET_DISTANCE_M = 0.5
+"""Blur estimate: camera-to-target distance used for the linear speed's share, metres."""
+
+DEFAULT_MAX_BLUR_PX = 1.0
+"""Blur estimate: largest image motion of the corners during the exposure, pixels."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BlurLimit:
+    """When a frame taken while moving is too blurred to use.
+
+    Attributes:
+        exposure_s: The camera's exposure time, seconds.
+        focal_px: Focal length, pixels.
+        max_blur_px: Largest corner motion during the exposure, pixels.
+        target_distance_m: Camera-to-target distance, metres.
+    """
+
+    exposure_s: float
+    focal_px: float
+    max_blur_px: float = DEFAULT_MAX_BLUR_PX
+    target_distance_m: float = DEFAULT_TARGET_DISTANCE_M
+
+    def __post_init__(self) -> None:
+        for name in ("exposure_s", "focal_px", "max_blur_px", "target_distance_m"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value <= 0.0:
+                msg = f"blur.{name}: expected a positive number, got {value!r}"
+                raise InvalidInputError(msg)
+
+    def corner_speed_px_per_s(self, speeds: tuple[float, float]) -> float:
+        """Image speed of the corners for (m/s, rad/s) flange speeds, pixels per second."""
+        return self.focal_px * (speeds[1] + speeds[0] / self.target_distance_m)
+
+    def is_blurred(self, speeds: tuple[float, float]) -> bool:
+        """True when the corners move more than `max_blur_px` during the exposure."""
+        return self.corner_speed_px_per_s(speeds) * self.exposure_s > self.max_blur_px
+
+    def as_dict(self) -> dict[str, float]:
+        """The limit as JSON (the field names, which carry the SI units)."""
+        return asdict(self)
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Sample:
     """A candidate sample: its position in the source (image or stamp index) and its time."""
@@ -88,6 +139,7 @@ class SelectionCounts:
     same_moment: int = 0
     undecodable: int = 0
     moments: int = 0
+    blurred: int = 0
     kept: int = 0
 
     def as_dict(self) -> dict[str, int]:
@@ -175,14 +227,58 @@ def select_still(
     return Selection(chosen=tuple(chosen), speeds=speeds, counts=counts)
 
 
+def select_moving(
+    tf: TfBuffer,
+    samples: Sequence[Sample],
+    *,
+    base_frame: str,
+    flange_frame: str,
+    step_s: float = DEFAULT_STEP_S,
+    blur: BlurLimit | None = None,
+    available: Callable[[float], bool] | None = None,
+) -> Selection:
+    """Keep every sample with TF around its time, still or moving, unless blurred.
+
+    Args:
+        tf: The recorded transforms.
+        samples: Candidate samples (any order).
+        base_frame: Robot base TF frame.
+        flange_frame: Robot tool TF frame.
+        step_s: The speeds are the largest over +- `step_s` around each sample.
+        blur: When a moving sample is too blurred (None: no sample is).
+        available: Extra check per sample time; False counts the sample as without TF.
+
+    Returns:
+        The selection (time order); `counts.samples`, `no_tf` and `blurred` are set.
+    """
+    counts = SelectionCounts(samples=len(samples))
+    chosen: list[Sample] = []
+    speeds: dict[int, tuple[float, float]] = {}
+    for sample in sorted(samples, key=lambda s: s.time_s):
+        t = sample.time_s
+        result = _speeds(tf, base_frame, flange_frame, t - step_s, t + step_s, step_s)
+        if result is None or (available is not None and not available(t)):
+            counts.no_tf += 1
+        elif blur is not None and blur.is_blurred(result):
+            counts.blurred += 1
+        else:
+            chosen.append(sample)
+            speeds[sample.index] = result
+    return Selection(chosen=tuple(chosen), speeds=speeds, counts=counts)
+
+
 __all__ = [
     "DEFAULT_MAX_ANGULAR_SPEED_RAD_PER_S",
+    "DEFAULT_MAX_BLUR_PX",
     "DEFAULT_MAX_SPEED_M_PER_S",
     "DEFAULT_STEP_S",
+    "DEFAULT_TARGET_DISTANCE_M",
     "DEFAULT_WINDOW_S",
+    "BlurLimit",
     "Sample",
     "Selection",
     "SelectionCounts",
     "StillnessCriteria",
+    "select_moving",
     "select_still",
 ]
