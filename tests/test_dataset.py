@@ -604,3 +604,34 @@ def test_save_dataset_rejects_non_json_meta(tmp_path: Path) -> None:
         with pytest.raises(InvalidInputError, match=pattern):
             save_dataset(dataset, tmp_path)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_dataset_robot_stream_key_round_trip_and_moves(tmp_path: Path) -> None:
+    from handeye.dataset import RobotStreamRef, dataset_from_dict, dataset_to_dict, save_dataset
+
+    pose = Pose.from_rotvec([0.1, 0.2, 0.3], [0.1, 0.0, 0.2])
+    doc = {
+        "format": "handeye.dataset/1",
+        "setup": "eye-in-hand",
+        "robot_stream": {"file": "robot_stream.csv", "estimate_time_offset": True},
+        "frames": [
+            {
+                "time_s": 1.5,
+                "base_T_flange": pose.as_matrix().tolist(),
+                "camera_T_target": pose.as_matrix().tolist(),
+            }
+        ],
+    }
+    dataset = dataset_from_dict(doc, root=tmp_path / "a")
+    assert dataset.robot_stream == RobotStreamRef(
+        file="robot_stream.csv", estimate_time_offset=True
+    )
+    assert dataset.robot_stream_path() == tmp_path / "a" / "robot_stream.csv"
+    assert dataset_to_dict(dataset)["robot_stream"]["max_gap_s"] == 0.1
+    # Saved elsewhere, the data set still names the same stream file.
+    save_dataset(dataset, tmp_path / "b")
+    moved = load_dataset(tmp_path / "b")
+    assert moved.robot_stream_path() == (tmp_path / "a" / "robot_stream.csv").resolve()
+    bad = {**doc, "robot_stream": {"file": "s.csv", "max_gap_s": -1}}
+    with pytest.raises(InvalidInputError, match=r"robot_stream.max_gap_s: expected a positive"):
+        dataset_from_dict(bad, root=None)

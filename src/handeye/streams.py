@@ -105,9 +105,9 @@ class PoseStream:
         w = (query - times[k]) / dt
         valid = (w >= 0.0) & (w <= 1.0) & (dt <= max_gap_s)
         w = np.clip(w, 0.0, 1.0)
-        rots = self.rotations()
-        rel = (rots[k].inv() * rots[k + 1]).as_rotvec()
-        rotation = (rots[k] * Rotation.from_rotvec(w[:, None] * rel)).as_matrix()
+        before = Rotation.from_quat(self.quat_xyzw[k])
+        rel = (before.inv() * Rotation.from_quat(self.quat_xyzw[k + 1])).as_rotvec()
+        rotation = (before * Rotation.from_rotvec(w[:, None] * rel)).as_matrix()
         translation = (1.0 - w)[:, None] * self.translations[k] + w[:, None] * self.translations[
             k + 1
         ]

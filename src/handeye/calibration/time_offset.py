@@ -13,8 +13,9 @@ Two stages:
 2. Fine: one least-squares fit of the mount `X`, the target pose `Y` and `s` together, with
    residual `Y^-1 A_i(c_i - s) X B_i` per frame (eye-in-hand `A = base_T_flange`,
    `B = camera_T_target`, `X = flange_T_camera`, `Y = base_T_target`; eye-to-hand
-   `A = flange_T_base`, `X = base_T_camera`, `Y = flange_T_target`), rotation and translation
-   parts each divided by their own RMS, started from a closed form (Park) at the coarse offset;
+   `A = flange_T_base`, `X = base_T_camera`, `Y = flange_T_target`), whitened by the inverse
+   Cholesky factor of the residuals' 6x6 covariance (rotation and translation errors of a
+   tracked pose are correlated), started from a closed form (Park) at the coarse offset;
    frames with a residual beyond the chi-square 99.9 % point are dropped, twice.
 
 The offset's standard deviation comes from that fit's covariance (the inverse Gauss-Newton
@@ -121,29 +122,35 @@ def coarse_offset(
         InvalidInputError: If no offset in the search leaves enough frames in the stream.
     """
     camera_speed = rotation_speeds(camera_rotation, times_s)
+    needed = max(3.0, MIN_OVERLAP_FRACTION * len(camera_speed))
 
-    def score(offset_s: float) -> float:
-        robot_speed = stream.angular_speeds(times_s - offset_s, max_gap_s=max_gap_s)
-        ok = np.isfinite(robot_speed)
-        if ok.sum() < max(3, MIN_OVERLAP_FRACTION * len(camera_speed)):
-            return -math.inf
-        a, b = camera_speed[ok], robot_speed[ok]
-        if np.std(a) == 0.0 or np.std(b) == 0.0:
-            return -math.inf
-        return float(np.corrcoef(a, b)[0, 1])
+    def scores(offsets_s: FloatArray) -> FloatArray:
+        """Correlation at each offset (-inf where too few frames lie in the stream)."""
+        query = (times_s[None, :] - offsets_s[:, None]).reshape(-1)
+        rot, _, valid = stream.at(query, max_gap_s=max_gap_s)
+        n = len(times_s)
+        rot = rot.reshape(len(offsets_s), n, 3, 3)
+        cos = (np.einsum("gnij,gnij->gn", rot[:, :-1], rot[:, 1:]) - 1.0) / 2.0
+        robot_speed = np.arccos(np.clip(cos, -1.0, 1.0)) / np.diff(times_s)[None, :]
+        ok = valid.reshape(-1, n)[:, :-1] & valid.reshape(-1, n)[:, 1:]
+        out = np.full(len(offsets_s), -math.inf)
+        for g in np.flatnonzero(ok.sum(axis=1) >= needed):
+            a, b = camera_speed[ok[g]], robot_speed[g, ok[g]]
+            if np.std(a) > 0.0 and np.std(b) > 0.0:
+                out[g] = float(np.corrcoef(a, b)[0, 1])
+        return out
 
     grid = np.arange(-search_s, search_s + COARSE_STEP_S / 2, COARSE_STEP_S)
-    scores = np.array([score(s) for s in grid])
-    if not np.isfinite(scores).any():
+    coarse = scores(grid)
+    if not np.isfinite(coarse).any():
         msg = (
             f"time offset: expected the camera frames to overlap the robot stream for an "
             f"offset within +-{search_s:g} s, got no such offset"
         )
         raise InvalidInputError(msg)
-    best = float(grid[int(np.argmax(scores))])
+    best = float(grid[int(np.argmax(coarse))])
     fine = best + np.arange(-2 * COARSE_STEP_S, 2 * COARSE_STEP_S + FINE_STEP_S / 2, FINE_STEP_S)
-    fine_scores = np.array([score(s) for s in fine])
-    return float(fine[int(np.argmax(fine_scores))])
+    return float(fine[int(np.argmax(scores(fine)))])
 
 
 def _relative(stream: PoseStream, reference_s: float) -> PoseStream:
@@ -173,7 +180,7 @@ class _ChainFit:
         self.stream, self.times, self.setup, self.max_gap_s = stream, times_s, setup, max_gap_s
         self.b_rot, self.b_trans = _poses_arrays(camera_T_target)
         self.x0, self.y0, self.s0 = start
-        self.scale = np.ones(2)
+        self.whitening = np.eye(6)
 
     def robot(self, offset_s: float) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
         rot, trans, valid = self.stream.at(self.times - offset_s, max_gap_s=self.max_gap_s)
@@ -206,9 +213,18 @@ class _ChainFit:
         )
         return Rotation.from_matrix(rot).as_rotvec(), trans
 
+    def stacked(self, p: FloatArray) -> FloatArray:
+        """Per-frame residuals (N, 6): rotation rad, then translation m."""
+        return np.concatenate(self.raw(p), axis=1)
+
+    def whiten_at(self, p: FloatArray) -> None:
+        """Weight by the inverse Cholesky factor of the residuals' 6x6 covariance at `p`."""
+        r = self.stacked(p)
+        cov = r.T @ r / len(r) + np.eye(6) * 1e-18
+        self.whitening = np.linalg.inv(np.linalg.cholesky(cov))
+
     def weighted(self, p: FloatArray) -> FloatArray:
-        rot, trans = self.raw(p)
-        return np.concatenate([rot / self.scale[0], trans / self.scale[1]], axis=1).reshape(-1)
+        return np.asarray((self.stacked(p) @ self.whitening.T).reshape(-1), dtype=np.float64)
 
 
 def _start(
@@ -294,14 +310,11 @@ def estimate_time_offset(
             max_gap_s=max_gap_s,
         )
         p = np.zeros(13)
-        for _ in range(2):  # scales from the residuals, then a re-fit with them
-            rot, trans = fit.raw(p)
-            fit.scale = np.array([np.sqrt(np.mean(rot**2)), np.sqrt(np.mean(trans**2))])
-            fit.scale = np.maximum(fit.scale, 1e-12)
+        for _ in range(2):  # weights from the start's residuals, then from the fit's
+            fit.whiten_at(p)
             solution = least_squares(fit.weighted, p, method="lm", x_scale="jac")
             p = solution.x
-        rot, trans = fit.raw(p)
-        chi2 = (rot**2).sum(axis=1) / np.mean(rot**2) + (trans**2).sum(axis=1) / np.mean(trans**2)
+        chi2 = np.sum(fit.weighted(p).reshape(-1, 6) ** 2, axis=1)
         inliers = chi2 <= OUTLIER_CHI2_6DOF
         if inliers.all() or inliers.sum() < MIN_FRAMES:
             break
@@ -309,11 +322,10 @@ def estimate_time_offset(
     if not solution.success:
         msg = f"time offset: the joint fit did not converge: {solution.message}"
         raise SolverError(msg)
-    rot, trans = fit.raw(p)
     jac = np.asarray(solution.jac, dtype=np.float64)
     dof = max(solution.fun.size - p.size, 1)
     covariance = np.linalg.pinv(jac.T @ jac) * float(solution.fun @ solution.fun) / dof
-    rho = _lag1_autocorrelation(np.concatenate([rot, trans], axis=1))
+    rho = _lag1_autocorrelation(fit.weighted(p).reshape(-1, 6))
     covariance *= (1.0 + rho) / (1.0 - rho)
     var_s = float(covariance[12, 12])
     sensitivity = covariance[0:6, 12] / var_s if var_s > 0 else np.zeros(6)

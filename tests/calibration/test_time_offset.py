@@ -1,0 +1,116 @@
+"""Time offset between a robot stream and camera frames: recovery, honesty of the std, real data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from handeye.calibration.time_offset import (
+    TimeOffset,
+    estimate_time_offset,
+    with_offset_covariance,
+)
+from handeye.geometry import Pose
+from handeye.setup import Setup
+from handeye.streams import PoseStream, inverted, read_pose_stream
+from helpers import shared_data
+from helpers.streams_sim import make_streams
+
+RECOVERY_TOL_S = 2e-3
+"""The issue's bar: an offset added to one stream's stamps is recovered within 2 ms."""
+
+SIM_TOL_S = 1e-3
+"""Simulated streams (1 mrad / 1 mm tracker noise, 10 Hz over 20 s): within 1 ms."""
+
+ETH = "eth_asl_streams"
+ETH_SIM = ("robot_arm_sim/robot_arm_sim_hand.csv", "robot_arm_sim/robot_arm_sim_camera.csv")
+ETH_REAL = (
+    "robot_arm_real/robot_arm_complete_bag_color_and_ir_base_link_sr300_hinge.csv",
+    "robot_arm_real/robot_arm_complete_bag_color_and_ir_target_ir.csv",
+)
+ETH_STEP = 4
+"""Every 4th camera row (about 7.5 Hz), as `handeye import streams` keeps about 300 frames."""
+
+
+def _eth(files: tuple[str, str]) -> tuple[PoseStream, np.ndarray, list[Pose]]:
+    root = shared_data(ETH)
+    robot = read_pose_stream(root / files[0])
+    camera = inverted(read_pose_stream(root / files[1]))  # the files hold target_T_camera
+    rows = np.arange(0, len(camera), ETH_STEP)
+    poses = [Pose.from_quat_xyzw(camera.quat_xyzw[i], camera.translations[i]) for i in rows]
+    return robot, camera.times_s[rows], poses
+
+
+@pytest.mark.parametrize(
+    ("setup", "offset_s"), [(Setup.EYE_IN_HAND, 0.063), (Setup.EYE_TO_HAND, -0.041)]
+)
+def test_time_offset_recovered_on_simulated_streams(
+    rng: np.random.Generator, setup: Setup, offset_s: float
+) -> None:
+    sim = make_streams(rng=rng, offset_s=offset_s, setup=setup)
+    found = estimate_time_offset(sim.robot, sim.camera.times_s, sim.camera_T_target, setup=setup)
+    assert abs(found.seconds - offset_s) < SIM_TOL_S
+    assert abs(found.seconds - offset_s) < 5 * found.std_seconds
+    assert abs(found.coarse_seconds - offset_s) < 0.01  # the correlation's peak is close already
+    assert found.n_frames >= 0.95 * len(sim.camera_T_target)
+
+
+def test_time_offset_coarse_search_finds_large_offsets(rng: np.random.Generator) -> None:
+    # 0.45 s is several robot-motion time scales: a local search from 0 would lock elsewhere.
+    sim = make_streams(rng=rng, offset_s=0.45)
+    found = estimate_time_offset(
+        sim.robot, sim.camera.times_s, sim.camera_T_target, setup=Setup.EYE_IN_HAND
+    )
+    assert abs(found.seconds - 0.45) < SIM_TOL_S
+
+
+@pytest.mark.slow
+def test_time_offset_std_is_honest_monte_carlo() -> None:
+    z = []
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        offset_s = float(rng.uniform(-0.1, 0.1))
+        sim = make_streams(rng=rng, offset_s=offset_s)  # 194 frames (fewer: see the bench)
+        found = estimate_time_offset(
+            sim.robot, sim.camera.times_s, sim.camera_T_target, setup=Setup.EYE_IN_HAND
+        )
+        z.append((found.seconds - offset_s) / found.std_seconds)
+    # mean of 8 squared standard normals: 99 % within [0.17, 2.51]
+    assert 0.17 < float(np.mean(np.square(z))) < 2.5
+
+
+def test_time_offset_covariance_adds_the_offsets_share() -> None:
+    g = (0.1, 0.0, 0.0, 0.0, 0.2, 0.0)
+    offset = TimeOffset(
+        seconds=0.01, std_seconds=0.002, coarse_seconds=0.0, n_frames=10, mount_sensitivity=g
+    )
+    base = np.eye(6) * 1e-8
+    total = with_offset_covariance(base, offset)
+    assert total is not None
+    assert np.allclose(total - base, np.outer(g, g) * 0.002**2)
+    assert with_offset_covariance(None, offset) is None
+
+
+@pytest.mark.slow
+def test_time_offset_eth_sim_recovers_added_offsets() -> None:
+    robot, times, poses = _eth(ETH_SIM)
+    found = {
+        shift: estimate_time_offset(robot, times + shift, poses, setup=Setup.EYE_IN_HAND).seconds
+        for shift in (-0.1, -0.05, 0.0, 0.05, 0.1)
+    }
+    # The simulated pair is synchronised to about a millisecond (the estimate is -1.1 ms).
+    assert abs(found[0.0]) < RECOVERY_TOL_S
+    for shift, seconds in found.items():
+        assert abs(seconds - found[0.0] - shift) < RECOVERY_TOL_S, (shift, seconds)
+
+
+@pytest.mark.slow
+def test_time_offset_eth_real_arm_offset_and_std() -> None:
+    robot, times, poses = _eth(ETH_REAL)
+    found = estimate_time_offset(robot, times, poses, setup=Setup.EYE_IN_HAND)
+    # Golden from this data (every 4th row): 16.2 ms +- 0.4 ms; halves of the run give 15.3
+    # and 16.7 ms (benchmarks/bench_streams.py).
+    assert 0.012 < found.seconds < 0.020
+    assert 1e-4 < found.std_seconds < 2e-3
+    shifted = estimate_time_offset(robot, times + 0.05, poses, setup=Setup.EYE_IN_HAND)
+    assert abs(shifted.seconds - found.seconds - 0.05) < RECOVERY_TOL_S
