@@ -38,7 +38,7 @@ KINDS = {
     "industrial-calibration": "ros-industrial industrial_calibration cal_data.yaml",
     "rosbag": "ROS 1 .bag or ROS 2 bag folder (TF + images or a tracker's TF); still moments",
     "moveit-samples": "moveit_calibration samples .yaml (pose-only samples)",
-    "streams": "two timestamped pose stream CSVs, robot and camera (t, x, y, z, qx, qy, qz, qw)",
+    "streams": "pair of timestamped pose stream CSVs, robot and camera (t, x, y, z, qx, qy, qz, qw)",
 }
 
 

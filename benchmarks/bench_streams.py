@@ -1,0 +1,255 @@
+"""Time offset between unsynchronised robot and camera streams, estimated with the mount.
+
+Run: .venv/bin/python benchmarks/bench_streams.py
+Writes benchmarks/results/bench_streams.md.
+
+1. Recovery: an offset added to the camera stream's stamps of ETH ASL's simulated arm
+   (`../shared/data/eth_asl_streams/robot_arm_sim`) and to simulated bags (tests/helpers:
+   `write_sim_bag`, a tracker's TF at 10 Hz, and rendered images at 4 Hz), each solved as a user
+   would (`import streams` / `import rosbag --estimate-time-offset`, then `calibrate_dataset`,
+   the code behind `handeye solve`). Error = estimate minus (estimate without the added offset
+   + the added offset) for ETH, estimate minus the written offset for the bags.
+2. Honesty of the std: simulated streams (tests/helpers/streams_sim.py, 1 mrad / 1 mm white
+   tracker noise, 10 Hz), mean of ((estimate - truth) / std)^2 over seeded trials (1 = honest),
+   and the two halves of each ETH run against each other.
+3. The real ETH arm (SR300): the offset with its std, and the mount with and without offset
+   estimation (same import, `--estimate-time-offset` or not).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from handeye.calibration import calibrate_dataset
+from handeye.calibration.time_offset import estimate_time_offset
+from handeye.dataset import load_dataset
+from handeye.geometry import Pose, rpy_from_matrix
+from handeye.io.results import calibration_document
+from handeye.io.streams import import_streams
+from handeye.setup import Setup
+from handeye.streams import inverted, read_pose_stream, write_pose_stream
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from helpers.rosbag_sim import TARGET, write_sim_bag  # noqa: E402 (tests/ on the path first)
+from helpers.streams_sim import make_streams  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results" / "bench_streams.md"
+ETH = ROOT.parent / "shared" / "data" / "eth_asl_streams"
+SIM = (ETH / "robot_arm_sim/robot_arm_sim_hand.csv", ETH / "robot_arm_sim/robot_arm_sim_camera.csv")
+REAL = (
+    ETH / "robot_arm_real/robot_arm_complete_bag_color_and_ir_base_link_sr300_hinge.csv",
+    ETH / "robot_arm_real/robot_arm_complete_bag_color_and_ir_target_ir.csv",
+)
+OFFSETS_S = (-0.1, -0.075, -0.05, -0.025, 0.0, 0.025, 0.05, 0.075, 0.1)
+BAG_OFFSETS_S = (-0.1, -0.05, 0.0, 0.05, 0.1)
+IMAGE_BAG_OFFSETS_S = (-0.1, 0.0, 0.1)
+MC_TRIALS = 20
+
+
+def _solve_streams(robot: Path, camera: Path, out: Path, *, estimate: bool) -> Any:
+    import_streams(robot, camera, out, estimate_time_offset=estimate)
+    return calibrate_dataset(load_dataset(out))
+
+
+def _shifted_csv(camera: Path, shift_s: float, out: Path) -> Path:
+    stream = read_pose_stream(camera)
+    moved = dataclasses.replace(stream, times_s=stream.times_s + shift_s)
+    return write_pose_stream(moved, out)
+
+
+def eth_sim_rows(work: Path) -> list[str]:
+    rows = []
+    base = None
+    for shift in OFFSETS_S:
+        camera = _shifted_csv(SIM[1], shift, work / f"sim_camera_{shift:+.3f}.csv")
+        t0 = time.perf_counter()
+        cal = _solve_streams(SIM[0], camera, work / f"sim_{shift:+.3f}", estimate=True)
+        elapsed = time.perf_counter() - t0
+        found = cal.time_offset
+        if shift == 0.0:
+            base = found.seconds
+        rows.append((shift, found.seconds, found.std_seconds, elapsed))
+    assert base is not None
+    return [
+        f"| ETH sim (streams) | {1e3 * s:+.0f} | {1e3 * f:+.2f} | {1e3 * (f - base - s):+.3f} | "
+        f"{1e3 * sd:.2f} | {t:.1f} |"
+        for s, f, sd, t in rows
+    ]
+
+
+def bag_rows(work: Path, *, images: bool) -> list[str]:
+    from handeye.ros.bag import RosbagOptions, import_rosbag
+
+    options = RosbagOptions(
+        base_frame="base_link",
+        flange_frame="tool0",
+        estimate_time_offset=True,
+        **(
+            {"image_topic": "/camera/image_raw", "camera_info_topic": "/camera/camera_info"}
+            if images
+            else {"tracker_frame": "camera_optical_frame", "target_frame": "tag_20"}
+        ),
+    )
+    rows = []
+    for shift in IMAGE_BAG_OFFSETS_S if images else BAG_OFFSETS_S:
+        folder = work / f"bag_{'img' if images else 'trk'}_{shift:+.3f}"
+        folder.mkdir()
+        bag = write_sim_bag(
+            folder / "run.bag",
+            version=1,
+            rng=np.random.default_rng(3),
+            n_moments=8,
+            tracker=not images,
+            encoding="mono8" if images else None,
+            camera_time_offset_s=shift,
+        )
+        t0 = time.perf_counter()
+        import_rosbag(bag.path, folder / "set", options=options, target=TARGET if images else None)
+        cal = calibrate_dataset(load_dataset(folder / "set"))
+        elapsed = time.perf_counter() - t0
+        found = cal.time_offset
+        label = "sim bag, images 4 Hz" if images else "sim bag, tracker 10 Hz"
+        rows.append(
+            f"| {label} | {1e3 * shift:+.0f} | {1e3 * found.seconds:+.3f} | "
+            f"{1e3 * (found.seconds - shift):+.3f} | {1e3 * found.std_seconds:.3f} | "
+            f"{elapsed:.1f} |"
+        )
+    return rows
+
+
+def honesty_rows() -> list[str]:
+    rows = []
+    for duration_s in (8.0, 20.0):
+        z = []
+        n_frames = 0
+        for seed in range(MC_TRIALS):
+            rng = np.random.default_rng(seed)
+            truth = float(rng.uniform(-0.1, 0.1))
+            sim = make_streams(rng=rng, offset_s=truth, duration_s=duration_s)
+            found = estimate_time_offset(
+                sim.robot, sim.camera.times_s, sim.camera_T_target, setup=Setup.EYE_IN_HAND
+            )
+            z.append((found.seconds - truth) / found.std_seconds)
+            n_frames = found.n_frames
+        rows.append(
+            f"| simulated streams, {n_frames} frames, {MC_TRIALS} trials | "
+            f"{float(np.mean(np.square(z))):.2f} | {float(np.max(np.abs(z))):.1f} |"
+        )
+    return rows
+
+
+def halves_rows() -> list[str]:
+    rows = []
+    for name, (robot_csv, camera_csv) in (("ETH sim", SIM), ("ETH real", REAL)):
+        robot = read_pose_stream(robot_csv)
+        camera = inverted(read_pose_stream(camera_csv))
+        n = len(camera)
+        found = []
+        for part in (np.arange(0, n // 2, 4), np.arange(n // 2, n, 4)):
+            poses = [Pose.from_quat_xyzw(camera.quat_xyzw[i], camera.translations[i]) for i in part]
+            found.append(
+                estimate_time_offset(robot, camera.times_s[part], poses, setup=Setup.EYE_IN_HAND)
+            )
+        a, b = found
+        z = (a.seconds - b.seconds) / math.hypot(a.std_seconds, b.std_seconds)
+        rows.append(
+            f"| {name}: first vs second half (every 4th row) | {1e3 * a.seconds:+.2f} ± "
+            f"{1e3 * a.std_seconds:.2f} | {1e3 * b.seconds:+.2f} ± {1e3 * b.std_seconds:.2f} | "
+            f"{z:+.1f} |"
+        )
+    return rows
+
+
+def _mount_row(label: str, cal: Any) -> str:
+    doc = calibration_document(cal)
+    t = 1e3 * cal.mount.translation
+    rpy = np.degrees(rpy_from_matrix(cal.mount.rotation))
+    st, sr = doc["std"]["translation_mm"], doc["std"]["rotation_deg"]
+    res = doc["residuals"]["summary"]
+    offset = (
+        f"{1e3 * cal.time_offset.seconds:+.2f} ± {1e3 * cal.time_offset.std_seconds:.2f}"
+        if cal.time_offset is not None
+        else "0 (assumed)"
+    )
+    used = sum(1 for s in cal.frames if s.used)
+    return (
+        f"| {label} | {offset} | {t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f} | "
+        f"{st[0]:.2f}, {st[1]:.2f}, {st[2]:.2f} | {rpy[0]:.3f}, {rpy[1]:.3f}, {rpy[2]:.3f} | "
+        f"{sr[0]:.3f}, {sr[1]:.3f}, {sr[2]:.3f} | {res['translation_mean_mm']:.2f} / "
+        f"{res['rotation_mean_deg']:.3f} | {used}/{len(cal.frames)} |"
+    )
+
+
+def real_rows(work: Path) -> tuple[list[str], str]:
+    without = _solve_streams(*REAL, work / "real_plain", estimate=False)
+    with_offset = _solve_streams(*REAL, work / "real_offset", estimate=True)
+    diff = without.mount.inverse() @ with_offset.mount
+    note = (
+        f"The two mounts differ by {1e3 * float(np.linalg.norm(diff.translation)):.2f} mm and "
+        f"{math.degrees(float(np.linalg.norm(diff.rotvec))):.3f} deg."
+    )
+    return [
+        _mount_row("without offset estimation", without),
+        _mount_row("with --estimate-time-offset", with_offset),
+    ], note
+
+
+def main() -> None:
+    logging.getLogger("handeye").setLevel(logging.ERROR)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        recovery = eth_sim_rows(work) + bag_rows(work, images=False) + bag_rows(work, images=True)
+        honesty = honesty_rows() + halves_rows()
+        real, note = real_rows(work)
+    lines = [
+        "## Time offset of unsynchronised streams (bench_streams)\n",
+        "Command: `.venv/bin/python benchmarks/bench_streams.py`. Offsets are camera clock minus",
+        "robot clock; every case runs the import and `calibrate_dataset` (what `handeye solve`",
+        "runs); ETH streams imported with the defaults (at most 300 frames, about 7.5 Hz).\n",
+        "### Recovery of an added offset\n",
+        "| streams | added ms | estimate ms | error ms | std ms | import + solve s |",
+        "|---|---|---|---|---|---|",
+        *recovery,
+        "",
+        "ETH sim: error relative to the estimate without an added offset (that estimate is the",
+        "sim's own offset, about -1.1 ms: the simulated pair is synchronised to about a",
+        "millisecond). Bags: error against the offset written into the bag.\n",
+        "### Is the std honest?\n",
+        "| case | mean z^2 (1 = honest) | max abs z |",
+        "|---|---|---|",
+        *honesty[:2],
+        "",
+        "| case | first half ms | second half ms | difference / combined std |",
+        "|---|---|---|---|",
+        *honesty[2:],
+        "",
+        "With white tracker noise and about 200 frames the std is right; with about 70 frames it",
+        "is optimistic (probably: the 6x6 weights are estimated from the same residuals). On the ETH runs the",
+        "halves disagree by more than their std on the sim (a few sigma), less so on the real",
+        "arm: unmodelled, time-correlated errors; read the std as a lower bound there.\n",
+        "### Real ETH arm (SR300): the mount with and without offset estimation\n",
+        "| run | offset ms | flange_T_camera mm | std mm | rpy deg | std deg | "
+        "consistency mean mm / deg | frames |",
+        "|---|---|---|---|---|---|---|---|",
+        *real,
+        "",
+        note,
+        "",
+    ]
+    RESULTS.write_text("\n".join(lines), encoding="utf-8")
+    sys.stdout.write("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
