@@ -59,9 +59,9 @@ def test_import_streams_drops_rows_outside_the_robot_stream(tmp_path: Path) -> N
     assert counts["kept"] == 194 - expected
 
 
-def test_import_streams_keeps_the_robot_stream_and_solve_estimates_the_offset(
-    streams_dir: Path, tmp_path: Path
-) -> None:
+@pytest.fixture
+def offset_set(streams_dir: Path, tmp_path: Path) -> Path:
+    """The simulated streams imported with --estimate-time-offset."""
     out = tmp_path / "out"
     import_streams(
         streams_dir / "robot.csv",
@@ -70,6 +70,13 @@ def test_import_streams_keeps_the_robot_stream_and_solve_estimates_the_offset(
         camera_stream="camera_T_target",
         estimate_time_offset=True,
     )
+    return out
+
+
+def test_import_streams_keeps_the_robot_stream_and_solve_estimates_the_offset(
+    offset_set: Path,
+) -> None:
+    out = offset_set
     doc = json.loads((out / "dataset.json").read_text())
     assert doc["robot_stream"] == {
         "file": ROBOT_STREAM_FILE,
@@ -87,22 +94,12 @@ def test_import_streams_keeps_the_robot_stream_and_solve_estimates_the_offset(
     assert any("time offset was not estimated" in w for w in plain.warnings)
 
 
-def test_import_streams_offset_widens_the_mount_error_bar(
-    streams_dir: Path, tmp_path: Path
-) -> None:
+def test_import_streams_offset_widens_the_mount_error_bar(offset_set: Path) -> None:
     from handeye.calibration import calibrate_prepared
     from handeye.calibration.time_offset import prepared_at_time_offset
     from handeye.pipeline import prepare_dataset
 
-    out = tmp_path / "out"
-    import_streams(
-        streams_dir / "robot.csv",
-        streams_dir / "camera.csv",
-        out,
-        camera_stream="camera_T_target",
-        estimate_time_offset=True,
-    )
-    dataset = load_dataset(out)
+    dataset = load_dataset(offset_set)
     cal = calibrate_dataset(dataset)
     moved, _ = prepared_at_time_offset(dataset, prepare_dataset(dataset))
     fixed = calibrate_prepared(moved)  # the same fit with the offset taken as known

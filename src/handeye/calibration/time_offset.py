@@ -300,7 +300,7 @@ def estimate_time_offset(
         raise InvalidInputError(msg)
     x0, y0 = _start(stream, times[keep], [poses[i] for i in keep], setup=setup, offset_s=coarse)
     start = (x0, y0, coarse)
-    for _ in range(3):
+    for attempt in range(3):
         fit = _ChainFit(
             stream,
             times[keep],
@@ -316,7 +316,7 @@ def estimate_time_offset(
             p = solution.x
         chi2 = np.sum(fit.weighted(p).reshape(-1, 6) ** 2, axis=1)
         inliers = chi2 <= OUTLIER_CHI2_6DOF
-        if inliers.all() or inliers.sum() < MIN_FRAMES:
+        if inliers.all() or inliers.sum() < MIN_FRAMES or attempt == 2:
             break
         keep, start = keep[inliers], fit.unpack(p)
     if not solution.success:
@@ -335,14 +335,14 @@ def estimate_time_offset(
         seconds,
         math.sqrt(max(var_s, 0.0)),
         coarse,
-        len(keep),
+        len(fit.times),
         rho,
     )
     return TimeOffset(
         seconds=seconds,
         std_seconds=math.sqrt(max(var_s, 0.0)),
         coarse_seconds=coarse,
-        n_frames=len(keep),
+        n_frames=len(fit.times),
         mount_sensitivity=tuple(float(v) for v in sensitivity),
     )
 

@@ -36,7 +36,8 @@ KINDS = {
     "rwhe": "RWHE-Calib / KUKA folder (RobotPosesVec.txt, NN.png); needs --target",
     "npz": "arm-demos calib_samples.npz (pose-only samples)",
     "industrial-calibration": "ros-industrial industrial_calibration cal_data.yaml",
-    "rosbag": "ROS 1 .bag or ROS 2 bag folder (TF + images or a tracker's TF); still moments",
+    "rosbag": "ROS 1 .bag or ROS 2 bag folder (TF + images or a tracker's TF); still moments, "
+    "or all sharp frames with --estimate-time-offset",
     "moveit-samples": "moveit_calibration samples .yaml (pose-only samples)",
     "streams": "pair of timestamped pose stream CSVs, robot and camera (t, x, y, z, qx, qy, qz, qw)",
 }
@@ -145,7 +146,9 @@ def _add_rosbag_arguments(sub: argparse.ArgumentParser) -> None:
         choices=("ur3e", "ur5e", "ur10e", "ur16e", "panda"),
         help="the arm, stored as the data set's robot",
     )
-    still = sub.add_argument_group("stillness (only still moments are imported)")
+    still = sub.add_argument_group(
+        "stillness (without --estimate-time-offset only still moments are imported)"
+    )
     still.add_argument(
         "--still-speed-mm-s",
         type=float,
