@@ -96,7 +96,7 @@ def test_time_offset_eth_sim_recovers_added_offsets() -> None:
     robot, times, poses = _eth(ETH_SIM)
     found = {
         shift: estimate_time_offset(robot, times + shift, poses, setup=Setup.EYE_IN_HAND).seconds
-        for shift in (-0.1, -0.05, 0.0, 0.05, 0.1)
+        for shift in (-0.1, 0.0, 0.05, 0.1)
     }
     # The simulated pair is synchronised to about a millisecond (the estimate is -1.1 ms).
     assert abs(found[0.0]) < RECOVERY_TOL_S

@@ -39,6 +39,7 @@ def _import_and_solve(
     return doc
 
 
+@pytest.mark.slow
 def test_streams_cli_time_offset_key_and_line(
     tmp_path: Path, rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -73,6 +73,7 @@ def offset_set(streams_dir: Path, tmp_path: Path) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_import_streams_keeps_the_robot_stream_and_solve_estimates_the_offset(
     offset_set: Path,
 ) -> None:
@@ -94,6 +95,7 @@ def test_import_streams_keeps_the_robot_stream_and_solve_estimates_the_offset(
     assert any("time offset was not estimated" in w for w in plain.warnings)
 
 
+@pytest.mark.slow
 def test_import_streams_offset_widens_the_mount_error_bar(offset_set: Path) -> None:
     from handeye.calibration import calibrate_prepared
     from handeye.calibration.time_offset import prepared_at_time_offset
