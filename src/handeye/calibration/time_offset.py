@@ -18,9 +18,12 @@ Two stages:
    tracked pose are correlated), started from a closed form (Park) at the coarse offset;
    frames with a residual beyond the chi-square 99.9 % point are dropped, twice.
 
-The offset's standard deviation comes from that fit's covariance (the inverse Gauss-Newton
-information), inflated by `(1 + rho) / (1 - rho)` where `rho` is the residuals' lag-1
-autocorrelation in time order (stream residuals are rarely independent from frame to frame).
+The offset's standard deviation is the larger of two: that fit's covariance (the inverse
+Gauss-Newton information), inflated by `(1 + rho) / (1 - rho)` where `rho` is the residuals'
+lag-1 autocorrelation in time order (stream residuals are rarely independent from frame to
+frame), and a delete-a-block jackknife over `JACKKNIFE_BLOCKS` contiguous spans of time, which
+sees errors correlated over seconds (on the ETH streams the two halves of a run disagreed by
+several times the first alone).
 The solve then runs the ordinary pipeline with the robot poses at `c_i - s`, and the mount's
 covariance gains `g g^T var(s)` with `g = Cov(mount, s) / var(s)` from the joint fit: the
 mount's sensitivity to the offset times the offset's variance, which is what the joint
@@ -38,6 +41,7 @@ import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -75,6 +79,9 @@ OUTLIER_CHI2_6DOF = 22.46
 
 MIN_FRAMES = 6
 """Fewest frames inside the robot stream for an offset estimate."""
+
+JACKKNIFE_BLOCKS = 8
+"""Contiguous time blocks of the delete-a-block jackknife of the offset's variance."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -256,6 +263,57 @@ def _lag1_autocorrelation(residuals: FloatArray) -> float:
     return min(max(rho, 0.0), 0.95)
 
 
+def _fit(
+    stream: PoseStream,
+    times: FloatArray,
+    poses: Sequence[Pose],
+    setup: Setup,
+    start: tuple[Pose, Pose, float],
+    max_gap_s: float,
+) -> tuple[_ChainFit, FloatArray, Any]:
+    """One whitened joint fit of mount, target pose and offset from `start`."""
+    fit = _ChainFit(stream, times, poses, setup=setup, start=start, max_gap_s=max_gap_s)
+    p = np.zeros(13)
+    solution = None
+    for _ in range(2):  # weights from the start's residuals, then from the fit's
+        fit.whiten_at(p)
+        solution = least_squares(fit.weighted, p, method="lm", x_scale="jac")
+        p = np.asarray(solution.x, dtype=np.float64)
+    return fit, p, solution
+
+
+def _block_jackknife_variance(
+    stream: PoseStream,
+    times: FloatArray,
+    poses: Sequence[Pose],
+    setup: Setup,
+    start: tuple[Pose, Pose, float],
+    max_gap_s: float,
+) -> float:
+    """The offset's variance from a delete-a-block jackknife over spans of time.
+
+    `JACKKNIFE_BLOCKS` contiguous blocks, each left out once: errors correlated over seconds,
+    which the lag-1 inflation misses, move the refits apart. 0 with too few frames or fits.
+    """
+    n = len(times)
+    if n < JACKKNIFE_BLOCKS * MIN_FRAMES // 2:
+        return 0.0
+    blocks = np.array_split(np.arange(n), JACKKNIFE_BLOCKS)
+    offsets = []
+    for block in blocks:
+        rest = np.setdiff1d(np.arange(n), block)
+        _, p, solution = _fit(
+            stream, times[rest], [poses[i] for i in rest], setup, start, max_gap_s
+        )
+        if solution.success:
+            offsets.append(start[2] + float(p[12]))
+    k = len(offsets)
+    if k < JACKKNIFE_BLOCKS // 2:
+        return 0.0
+    values = np.asarray(offsets)
+    return float((k - 1) / k * np.sum((values - values.mean()) ** 2))
+
+
 def estimate_time_offset(
     stream: PoseStream,
     times_s: Sequence[float] | FloatArray,
@@ -301,19 +359,9 @@ def estimate_time_offset(
     x0, y0 = _start(stream, times[keep], [poses[i] for i in keep], setup=setup, offset_s=coarse)
     start = (x0, y0, coarse)
     for attempt in range(3):
-        fit = _ChainFit(
-            stream,
-            times[keep],
-            [poses[i] for i in keep],
-            setup=setup,
-            start=start,
-            max_gap_s=max_gap_s,
+        fit, p, solution = _fit(
+            stream, times[keep], [poses[i] for i in keep], setup, start, max_gap_s
         )
-        p = np.zeros(13)
-        for _ in range(2):  # weights from the start's residuals, then from the fit's
-            fit.whiten_at(p)
-            solution = least_squares(fit.weighted, p, method="lm", x_scale="jac")
-            p = solution.x
         chi2 = np.sum(fit.weighted(p).reshape(-1, 6) ** 2, axis=1)
         inliers = chi2 <= OUTLIER_CHI2_6DOF
         if inliers.all() or inliers.sum() < MIN_FRAMES or attempt == 2:
@@ -327,16 +375,23 @@ def estimate_time_offset(
     covariance = np.linalg.pinv(jac.T @ jac) * float(solution.fun @ solution.fun) / dof
     rho = _lag1_autocorrelation(fit.weighted(p).reshape(-1, 6))
     covariance *= (1.0 + rho) / (1.0 - rho)
-    var_s = float(covariance[12, 12])
-    sensitivity = covariance[0:6, 12] / var_s if var_s > 0 else np.zeros(6)
     seconds = fit.unpack(p)[2]
+    var_fit = float(covariance[12, 12])
+    var_blocks = _block_jackknife_variance(
+        stream, times[keep], [poses[i] for i in keep], setup, fit.unpack(p), max_gap_s
+    )
+    var_s = max(var_fit, var_blocks)
+    sensitivity = covariance[0:6, 12] / var_fit if var_fit > 0 else np.zeros(6)
     logger.info(
-        "time offset %+.4f s +- %.4f s (coarse %+.4f s, %d frames, lag-1 autocorrelation %.2f)",
+        "time offset %+.4f s +- %.4f s (fit %.4f s with lag-1 autocorrelation %.2f, time-block "
+        "jackknife %.4f s; coarse %+.4f s, %d frames)",
         seconds,
         math.sqrt(max(var_s, 0.0)),
+        math.sqrt(max(var_fit, 0.0)),
+        rho,
+        math.sqrt(max(var_blocks, 0.0)),
         coarse,
         len(fit.times),
-        rho,
     )
     return TimeOffset(
         seconds=seconds,
