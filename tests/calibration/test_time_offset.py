@@ -108,7 +108,7 @@ def test_time_offset_eth_sim_recovers_added_offsets() -> None:
 def test_time_offset_eth_real_arm_offset_and_std() -> None:
     robot, times, poses = _eth(ETH_REAL)
     found = estimate_time_offset(robot, times, poses, setup=Setup.EYE_IN_HAND)
-    # Golden from this data (every 4th row): 16.2 ms +- 0.4 ms; halves of the run give 15.3
+    # Golden from this data (every 4th row): 16.2 ms +- 0.9 ms; halves of the run give 15.3
     # and 16.7 ms (benchmarks/bench_streams.py).
     assert 0.012 < found.seconds < 0.020
     assert 1e-4 < found.std_seconds < 2e-3
