@@ -63,10 +63,12 @@ def test_calibrate_degenerate_motion_raises_with_remedy():
     base = scene.base_T_flange[0]
     poses = [handeye.Pose.from_rotvec([0, 0, a], [0, 0, 0]) @ base for a in np.linspace(0, 1.0, 6)]
     cams = [(scene.mount.inverse() @ p.inverse() @ scene.target_pose) for p in poses]
+    # The closed forms cannot solve one-axis motions; the bundle solves them (test_motion.py).
     with pytest.raises(handeye.DegenerateMotionError) as info:
-        handeye.calibrate(base_T_flange=poses, camera_T_target=cams)
+        handeye.calibrate(base_T_flange=poses, camera_T_target=cams, solver="opencv")
     assert info.value.n_pairs >= 1
     assert "axis" in str(info.value)
+    assert "--solver bundle" in str(info.value)
 
 
 def test_calibrate_too_few_frames_is_clear():

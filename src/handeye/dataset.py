@@ -7,6 +7,8 @@ A data set is a folder holding `dataset.json` (and usually the images it names):
  "target": {"type": "chessboard", ...},       # optional only if every frame is pose-only
  "camera": {"width", "height", "K", "dist"},  # optional: then intrinsics are calibrated
  "robot": {"model": "ur5e"} | {"dh": [...], "convention": ..., "flange": 4x4},  # optional
+ "priors": [{"parameter": "base_T_target.translation_z", "value_m": 0.012, "std_m": 0.0005}],
+                                              # optional (handeye.solvers.priors)
  "meta": {...},                               # optional, free-form, preserved
  "frames": [{"base_T_flange": 4x4, "image": "images/000.png", "joints_rad": [q1, ...]},
             {"base_T_flange": 4x4, "corners": {"ids": [...], "pixels": [[u, v], ...]}},
@@ -53,6 +55,12 @@ from handeye.errors import InputMistakeError, InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 from handeye.kinematics.description import RobotDescription, robot_from_dict
 from handeye.setup import Setup
+from handeye.solvers.priors import (
+    ParameterPrior,
+    check_unique,
+    prior_to_dict,
+    priors_from_values,
+)
 from handeye.targets import Target, target_from_dict
 from handeye.targets.base import Detection
 
@@ -64,7 +72,7 @@ FORMAT_TAG = "handeye.dataset/1"
 DATASET_FILE = "dataset.json"
 MAX_TRANSLATION_M = 10.0
 """Largest accepted |translation| of a stored pose; beyond it the value is probably in mm."""
-_TOP_KEYS = ("format", "setup", "target", "camera", "robot", "meta", "frames")
+_TOP_KEYS = ("format", "setup", "target", "camera", "robot", "meta", "frames", "priors")
 _FRAME_KEYS = (
     "name",
     "time_s",
@@ -196,6 +204,7 @@ class Dataset:
         root: Folder that relative image paths are resolved against (None: not on disk).
         meta: The top-level free-form `meta` object.
         extra: Other top-level keys, kept verbatim for round trips.
+        priors: Priors on mount or target-pose parameters (`handeye.solvers.priors`).
     """
 
     setup: Setup
@@ -206,9 +215,15 @@ class Dataset:
     root: Path | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
     extra: Mapping[str, Any] = field(default_factory=dict)
+    priors: tuple[ParameterPrior, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "setup", Setup.parse(self.setup))
+        priors = tuple(self.priors)
+        for index, prior in enumerate(priors):
+            _expect(prior, ParameterPrior, f"priors[{index}]", "a ParameterPrior")
+        check_unique(priors)
+        object.__setattr__(self, "priors", priors)
         _expect(self.target, Target | None, "target", "a Target")
         _expect(self.camera, CameraModel | None, "camera", "a CameraModel")
         _expect(self.robot, RobotDescription | None, "robot", "a RobotDescription")
@@ -417,6 +432,7 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
         root=Path(root) if root is not None else None,
         meta=data.get("meta", {}),
         extra=extra,
+        priors=priors_from_values(data.get("priors", []), where="priors"),
     )
     _check_images(dataset)
     return dataset
@@ -471,6 +487,8 @@ def dataset_to_dict(dataset: Dataset) -> dict[str, Any]:
         out["robot"] = dataset.robot.as_dict()
     if dataset.meta:
         out["meta"] = copy.deepcopy(dict(dataset.meta))
+    if dataset.priors:
+        out["priors"] = [prior_to_dict(p) for p in dataset.priors]
     out.update(copy.deepcopy(dict(dataset.extra)))
     out["frames"] = [_frame_to_dict(f) for f in dataset.frames]
     return out

@@ -28,7 +28,10 @@ quaternion in the other order, tracker poses inverted) and FAIL when one explain
 by where the solved transforms lie: solved that way, a mount closer to its frame than the target
 is to its own is an eye-in-hand mount (a camera on the flange, a target out in the cell), the
 reverse an eye-to-hand one. The scale of the best interpretation measures the
-target against the robot's metres.
+target against the robot's metres. The convention and scale tests fit a 6-DOF chain: on a
+one-axis or translation-only pose set (a SCARA arm, a gantry: `handeye.solvers.motion`) the
+chain leaves a translation open and the fit cannot tell conventions or scale apart, so they
+are skipped there (the pairing and duplicate tests still run).
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ from handeye.diagnosis import Code, Finding, Level, worst_level
 from handeye.geometry.rotations import matrices_from_quats_xyzw, quats_xyzw_from_matrices
 from handeye.pipeline import PreparedFrames
 from handeye.setup import Setup
+from handeye.solvers.motion import classify_motion
 from handeye.targets import Chessboard, Target
 
 MIN_FRAMES_FOR_CONVENTIONS = 5
@@ -548,7 +552,11 @@ class Examination:
 def examine(prepared: PreparedFrames) -> Examination:
     """Look for the user's mistakes in prepared frames (module docstring)."""
     prepared, findings = _duplicates(prepared)
-    conventions, fit = _conventions(prepared)
+    degenerate = (
+        prepared.n_used >= 2
+        and classify_motion(prepared.setup, prepared.base_T_flange).motion_class.degenerate
+    )
+    conventions, fit = ([], None) if degenerate else _conventions(prepared)
     findings.extend(conventions)
     if not conventions:
         findings.extend(_pairing(prepared))

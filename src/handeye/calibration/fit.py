@@ -19,10 +19,11 @@ from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
 from handeye.pipeline import FrameStatus, PreparedFrames
-from handeye.quality import MethodAgreement, compare_methods
+from handeye.quality import MethodAgreement, compare_methods, skipped_agreement
 from handeye.solvers import MethodComparison, solve_all
 from handeye.solvers.bundle import BundleOptions, BundleResult, solve_bundle
 from handeye.solvers.chain import spread_indices
+from handeye.solvers.motion import ClassStart, class_start, classify_motion, skipped_comparison
 from handeye.solvers.refine import RefineSolver, refine_reprojection
 from handeye.solvers.results import HandEyeResult, Method, MethodFamily
 from handeye.targets import Detection
@@ -40,7 +41,7 @@ class Fit:
     Attributes:
         options: The options it ran with.
         method: The closed-form method taken (the result of a closed-form solver, the start
-            of a refining one).
+            of a refining one); None when the motion class skips them (`handeye.solvers.motion`).
         mount: The solver's `flange_T_camera` / `base_T_camera`.
         target_pose: The solver's `base_T_target` / `flange_T_target`.
         camera: The camera model of the result (refined intrinsics when the bundle kept them).
@@ -54,7 +55,7 @@ class Fit:
     """
 
     options: CalibrationOptions
-    method: Method
+    method: Method | None
     mount: Pose
     target_pose: Pose
     camera: CameraModel | None
@@ -129,7 +130,7 @@ def _closed_forms(
 
 
 def _hybrid(
-    prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult
+    prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult | ClassStart
 ) -> tuple[Any, tuple[bool, ...], tuple[FrameStatus, ...]]:
     detections = prepared.detections
     if prepared.camera is None or any(d is None for d in detections):
@@ -160,7 +161,7 @@ def _bundle_options(prepared: PreparedFrames, options: CalibrationOptions) -> Bu
 
 
 def _bundle(
-    prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult
+    prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult | ClassStart
 ) -> tuple[BundleResult, tuple[bool, ...], tuple[FrameStatus, ...]]:
     observations: list[Detection | Pose] = [
         d if d is not None else c
@@ -204,7 +205,20 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
         ],
         hint="capture more poses with the target fully in view",
     )
-    comparison, agreement, method, start = _closed_forms(prepared, options)
+    motion = classify_motion(prepared.setup, prepared.base_T_flange)
+    if motion.motion_class.degenerate and options.solver is Solver.BUNDLE:
+        start: HandEyeResult | ClassStart = class_start(
+            prepared.setup,
+            prepared.base_T_flange,
+            prepared.camera_T_target,
+            motion,
+            options.bundle.priors,
+        )
+        comparison = skipped_comparison(prepared.setup, prepared.n_used, motion)
+        agreement = skipped_agreement(comparison, start.mount)
+        method: Method | None = None
+    else:
+        comparison, agreement, method, start = _closed_forms(prepared, options)
     closed_form = Fit(
         options=options,
         method=method,

@@ -15,6 +15,7 @@ on the same options.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 from handeye.calibration.doctor import Level, examine
 from handeye.calibration.fit import fit_prepared
@@ -23,6 +24,7 @@ from handeye.calibration.result import Calibration, assess
 from handeye.dataset import Dataset
 from handeye.errors import HandEyeError, InputMistakeError
 from handeye.pipeline import PreparedFrames, prepare_dataset
+from handeye.solvers.priors import merge_priors
 
 Progress = Callable[[int, int], None]
 
@@ -60,7 +62,8 @@ def calibrate_dataset(
 
     Args:
         dataset: The data set (images resolved against its folder).
-        options: Solver, method, bundle options, detection threads.
+        options: Solver, method, bundle options, detection threads. The data set's priors
+            are added to the bundle's (`with_dataset_priors`).
         progress: Called with (done, total) while images are detected.
 
     Raises:
@@ -69,7 +72,15 @@ def calibrate_dataset(
         SolverError: If no method produces a result.
     """
     prepared = prepare_dataset(dataset, workers=options.workers, progress=progress)
-    return calibrate_prepared(prepared, options)
+    return calibrate_prepared(prepared, with_dataset_priors(options, dataset))
 
 
-__all__ = ["calibrate_dataset", "calibrate_prepared"]
+def with_dataset_priors(options: CalibrationOptions, dataset: Dataset) -> CalibrationOptions:
+    """The options with the data set's priors added; the options' own win on the same name."""
+    if not dataset.priors:
+        return options
+    priors = merge_priors(dataset.priors, options.bundle.priors)
+    return replace(options, bundle=replace(options.bundle, priors=priors))
+
+
+__all__ = ["calibrate_dataset", "calibrate_prepared", "with_dataset_priors"]

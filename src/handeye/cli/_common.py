@@ -206,6 +206,16 @@ def add_calibration_flags(
         "kinematics (default auto: the corrections held-out frames support)",
     )
     group.add_argument(
+        "--prior",
+        dest="priors",
+        action="append",
+        default=None,
+        metavar="NAME=VALUE+-STD",
+        help="bundle: a Gaussian prior on one mount or target-pose parameter, e.g. "
+        "base_T_target.translation_z=0.012+-0.0005 (metres; degrees for rotations; repeatable; "
+        "overrides the data set's prior of the same name)",
+    )
+    group.add_argument(
         "--workers",
         type=int,
         default=2,

@@ -12,10 +12,14 @@ Every front end accepts the same option names, in the units a person types:
 | `refine_intrinsics` | bool                               | `BundleOptions.refine_intrinsics`      |
 | `keep_outliers`     | bool                               | `not BundleOptions.reject_outliers`    |
 | `kinematics`        | auto, none, joint-offsets, dh      | `BundleOptions.kinematics`             |
+| `priors`            | `NAME=VALUE+-STD` strings or       | `BundleOptions.priors`                 |
+|                     | `{"parameter", "value_m", "std_m"}`|                                        |
 | `workers`           | detection threads, fold processes  | `CalibrationOptions.workers`           |
 
 CLI flags are the kebab-case keys (`--robot-noise-mm`); Viam attributes and ROS parameters the
-keys themselves. Millimetres and degrees are converted here and nowhere else.
+keys themselves (the CLI spells `priors` as the repeatable `--prior NAME=VALUE+-STD`: metres for
+translations, degrees for rotations; `handeye.solvers.priors`). Millimetres and degrees are
+converted here and nowhere else; the priors' own degrees in `handeye.solvers.priors`.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from handeye._arrays import checked_integer
 from handeye.calibration import DEFAULT_SOLVER, CalibrationOptions, Solver, parse_method
 from handeye.errors import InvalidInputError
 from handeye.solvers.bundle import BundleOptions
+from handeye.solvers.priors import prior_to_dict, priors_from_values
 from handeye.units import deg_from_rad, m_from_mm, mm_from_m, rad_from_deg
 
 BUNDLE_KEYS = (
@@ -37,6 +42,7 @@ BUNDLE_KEYS = (
     "refine_intrinsics",
     "keep_outliers",
     "kinematics",
+    "priors",
 )
 """Option keys that set the bundle adjustment."""
 
@@ -97,6 +103,7 @@ def bundle_options_from_values(values: Mapping[str, Any], *, name: Namer = _plai
         refine_intrinsics=_flag(values, "refine_intrinsics", name),
         reject_outliers=not _flag(values, "keep_outliers", name),
         kinematics=_kinematics(values, name),
+        priors=priors_from_values(values.get("priors"), where=name("prior")),
     )
 
 
@@ -165,6 +172,7 @@ def options_to_values(options: CalibrationOptions) -> dict[str, Any]:
         "refine_intrinsics": bundle.refine_intrinsics,
         "keep_outliers": not bundle.reject_outliers,
         "kinematics": bundle.kinematics,
+        "priors": [prior_to_dict(p) for p in bundle.priors],
         "workers": options.workers,
     }
 

@@ -10,8 +10,12 @@ solver; `start_method` is set only then), `result` (a label such as `bundle` or
 `agreement`, `reprojection_rmse_px`, `warnings`, `verdict` (`{"level": "GOOD" | "CHECK" |
 "FAIL", "text": ...}`) and `diagnosis` (the doctor's findings: `code`, `level`, `message`,
 `fix`, `frames`), plus `target_scale` (`scale`, `std`: the target's size measured against the
-robot, 1 = as given) when measured. Refining solvers add their own blocks (`std`,
-`covariance`, `noise`, `refinement`, ...).
+robot, 1 = as given) when measured, `motion_class` (`6-dof`, `one-axis`, `translation-only`:
+what the robot's rotations determine, `handeye.solvers.motion`) and `unobservable` (the
+parameters the data leave open: `parameter`, `why`, `fix`, `moves_with`, `held_at` in metres
+or degrees; empty for 6-DOF data). Refining solvers add their own blocks (`std`,
+`covariance`, `noise`, `refinement`, ...); an unobservable mount parameter's `std` entry and
+its covariance row and column are null (held by a gauge, not measured).
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from handeye.io.export import RESULT_FORMAT, pose_to_list
 from handeye.io.options import options_to_values
 from handeye.io.quality_json import diversity_to_dict, residuals_to_dict
 from handeye.solvers.bundle import BundleResult
+from handeye.solvers.motion import classify_motion
+from handeye.solvers.priors import is_rotation, parameter_names
 from handeye.solvers.refine import RefinementResult
 from handeye.units import deg_from_rad, mm_from_m
 from handeye.verification import Verification
@@ -127,6 +133,7 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
     }
     if cal.target_scale is not None:
         doc["target_scale"] = {"scale": cal.target_scale, "std": cal.target_scale_std}
+    doc.update(_motion_blocks(cal))
     if dataset is not None:
         doc["dataset"] = dataset
     doc.update(_refinement_blocks(cal, doc["frames"]))
@@ -198,6 +205,34 @@ def verification_document(verification: Verification) -> dict[str, Any]:
     }
 
 
+def _motion_blocks(cal: Calibration) -> dict[str, Any]:
+    """`motion_class` and `unobservable` (parameters the data leave open, each held by a gauge)."""
+    ref = cal.refinement
+    unobservable = ref.unobservable if isinstance(ref, BundleResult) else ()
+    return {
+        "motion_class": classify_motion(cal.setup, cal.prepared.base_T_flange).motion_class.value,
+        "unobservable": [
+            {
+                "parameter": u.parameter,
+                "why": u.why,
+                "fix": u.fix,
+                "moves_with": list(u.moves_with),
+                "held_at": deg_from_rad(u.value) if is_rotation(u.parameter) else u.value,
+            }
+            for u in unobservable
+        ],
+    }
+
+
+def _unmeasured(cal: Calibration) -> list[int]:
+    """Mount covariance indices (w, v) held by a gauge: their std is null, not measured."""
+    ref = cal.refinement
+    if not isinstance(ref, BundleResult):
+        return []
+    names = parameter_names(cal.setup)
+    return [names.index(u.parameter) for u in ref.unobservable if names.index(u.parameter) < 6]
+
+
 def _std_block(covariance: Any) -> dict[str, Any]:
     diag = np.sqrt(np.maximum(np.diag(np.asarray(covariance)), 0.0))
     return {
@@ -234,9 +269,12 @@ def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[s
     ref = cal.refinement
     if ref is None or cal.covariance is None:
         return {}
+    covariance = np.array(cal.covariance, dtype=np.float64)
+    for k in _unmeasured(cal):
+        covariance[k, :] = covariance[:, k] = np.nan
     out: dict[str, Any] = {
-        "std": _std_block(cal.covariance),
-        "covariance": np.asarray(cal.covariance).tolist(),
+        "std": _std_block(covariance),
+        "covariance": covariance.tolist(),
         "covariance_order": ["rx_rad", "ry_rad", "rz_rad", "tx_m", "ty_m", "tz_m"],
     }
     if isinstance(ref, RefinementResult):

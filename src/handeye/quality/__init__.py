@@ -5,7 +5,12 @@ the rest of what a user needs to trust a result (`handeye.evaluation` cross-vali
 the calibration path).
 """
 
-from handeye.quality.comparison import MethodAgreement, MethodDeviation, compare_methods
+from handeye.quality.comparison import (
+    MethodAgreement,
+    MethodDeviation,
+    compare_methods,
+    skipped_agreement,
+)
 from handeye.quality.covariance import MountCovariance, fisher_information
 from handeye.quality.diversity import DiversityReport, compute_pose_diversity
 from handeye.quality.residuals import (
@@ -37,6 +42,7 @@ __all__ = [
     "compute_pose_diversity",
     "fisher_information",
     "result_residuals",
+    "skipped_agreement",
     "target_consistency",
     "target_residuals",
 ]

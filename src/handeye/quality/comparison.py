@@ -136,10 +136,27 @@ def compare_methods(
     )
 
 
+def skipped_agreement(comparison: MethodComparison, mount: Pose) -> MethodAgreement:
+    """The agreement of a comparison whose methods were all skipped (a degenerate motion class).
+
+    No method ran, so there is no spread; `median_mount` is the start the solver used.
+    """
+    return MethodAgreement(
+        setup=comparison.setup,
+        deviations=(),
+        failed=comparison.failed,
+        median_mount=mount,
+        max_pairwise_rotation_rad=0.0,
+        max_pairwise_translation_m=0.0,
+        warnings=(),
+    )
+
+
 __all__ = [
     "AGREEMENT_ROT_WARN_RAD",
     "AGREEMENT_TRANS_WARN_M",
     "MethodAgreement",
     "MethodDeviation",
     "compare_methods",
+    "skipped_agreement",
 ]

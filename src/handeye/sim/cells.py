@@ -20,13 +20,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from handeye.camera import CameraModel
+from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.kinematics.arm import ArmModel
+from handeye.kinematics.arm import ArmModel, UnreachablePoseError
 from handeye.kinematics.calibration import determined_split
+from handeye.kinematics.scara import FLANGE_DOWN, GantryModel, ScaraModel
 from handeye.setup import Setup
 from handeye.sim.noise import RobotNoise
-from handeye.sim.scene import SimScene, make_sim_scene, sample_views
+from handeye.sim.scene import SimScene, default_camera, make_sim_scene, sample_views
 from handeye.targets.base import Detection
+from handeye.targets.chessboard import Chessboard
 
 
 def determined_truth(
@@ -132,4 +135,166 @@ def kinematic_cell(
     )
 
 
-__all__ = ["KinematicCell", "determined_truth", "kinematic_cell"]
+SCARA_REPEATABILITY_M = 0.01e-3 / 3.0
+"""Per-move random flange translation of the simulated SCARA and gantry, metres per axis
+(a +-0.01 mm repeatability as a 3-sigma bound)."""
+
+SCARA_ROT_NOISE_RAD = float(np.deg2rad(0.01))
+"""Per-move random flange rotation (tilt of the shaft included), radians per axis."""
+
+VIEW_RADIUS_M = 0.06
+"""Horizontal spread of the flange positions about the nominal view, metres."""
+
+MOTION_TILT_RAD = 0.12
+"""Largest tilt of the simulated camera (or held target) away from the flange axis."""
+
+MAX_DRAWS_PER_VIEW = 200
+"""Draws per wanted view before a motion cell gives up."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
+class MotionCell:
+    """A corner-level capture with a SCARA arm or a gantry, and its truth.
+
+    Attributes:
+        setup: Eye-in-hand or eye-to-hand.
+        camera: The camera's intrinsics.
+        base_T_flange: The poses the controller reported (its kinematics at the joints).
+        joints: The joints per frame (SCARA q1, q2 rad, d3 m, q4 rad; gantry x, y, z m).
+        true_base_T_flange: Where the flange really was (reported pose with repeatability).
+        detections: Projected corners with pixel noise.
+        mount: The true `flange_T_camera` / `base_T_camera`.
+        target_pose: The true `base_T_target` / `flange_T_target`.
+    """
+
+    setup: Setup
+    camera: CameraModel
+    base_T_flange: tuple[Pose, ...]
+    joints: tuple[np.ndarray, ...]
+    true_base_T_flange: tuple[Pose, ...]
+    detections: tuple[Detection, ...]
+    mount: Pose
+    target_pose: Pose
+
+
+def _tilt(rng: np.random.Generator, max_angle_rad: float) -> np.ndarray:
+    axis = np.array([*rng.normal(size=2), 0.0])
+    axis /= np.linalg.norm(axis)
+    return Pose.from_rotvec(axis * rng.uniform(0.3, 1.0) * max_angle_rad, np.zeros(3)).rotation
+
+
+def _motion_geometry(
+    rng: np.random.Generator, setup: Setup, board: Chessboard, centre_xy: np.ndarray
+) -> tuple[Pose, Pose]:
+    """The true mount and target pose of a motion cell (camera looking along base z)."""
+    cols, rows = board.inner_corners
+    half = np.array(
+        [(cols - 1) * board.square_size_m / 2.0, (rows - 1) * board.square_size_m / 2.0, 0.0]
+    )
+    if setup is Setup.EYE_IN_HAND:
+        # Camera beside the shaft, 6 cm below the flange, looking down; board on the table.
+        mount = Pose(
+            _tilt(rng, MOTION_TILT_RAD), np.array([0.04, 0.01, 0.06]) + rng.uniform(-0.01, 0.01, 3)
+        )
+        rotation = (
+            FLANGE_DOWN
+            @ Pose.from_rotvec([0.0, 0.0, rng.uniform(-np.pi, np.pi)], np.zeros(3)).rotation
+        )
+        height = rng.uniform(0.0, 0.02)
+        target = Pose(rotation, np.array([*centre_xy, height]) - rotation @ half)
+        return mount, target
+    # Board held 3 cm below the flange facing down; camera on the table looking up at it.
+    rotation = FLANGE_DOWN @ _tilt(rng, MOTION_TILT_RAD)
+    target = Pose(
+        rotation, np.array([0.0, 0.0, 0.03]) + rng.uniform(-0.01, 0.01, 3) - rotation @ half
+    )
+    cam_rotation = np.diag([1.0, -1.0, -1.0]) @ FLANGE_DOWN @ _tilt(rng, MOTION_TILT_RAD)
+    mount = Pose(cam_rotation, np.array([*centre_xy, 0.0]))
+    return mount, target
+
+
+def motion_cell(
+    *,
+    rng: np.random.Generator,
+    setup: Setup = Setup.EYE_IN_HAND,
+    robot: ScaraModel | GantryModel,
+    n_poses: int = 20,
+    pixel_noise_px: float = 0.05,
+    repeatability_m: float = SCARA_REPEATABILITY_M,
+    rot_noise_rad: float = SCARA_ROT_NOISE_RAD,
+) -> MotionCell:
+    """Simulate a SCARA or gantry capture at corner level (flange z always along base -z).
+
+    Eye-in-hand: the camera looks down at a 7x5 chessboard of 20 mm squares lying on the table
+    (its origin 0-2 cm above the base plane); eye-to-hand: the board is held under the flange
+    and a camera on the table looks up at it. The views are drawn around the board (flange
+    within `VIEW_RADIUS_M`, anywhere in the upper two thirds of the stroke; the SCARA's yaw
+    within +-90 deg) and kept when every corner is in the image.
+
+    Raises:
+        InvalidInputError: If too few views with the whole board in the image are found.
+    """
+    board = Chessboard((7, 5), 0.02)
+    camera = default_camera()
+    scara = isinstance(robot, ScaraModel)
+    centre_xy = np.array([0.25, 0.0])
+    mount, target = _motion_geometry(rng, setup, board, centre_xy)
+    ids = np.arange(board.n_corners)
+    object_points = board.object_points(ids)
+    z_low, z_high = robot.z_range_m
+    z_low = z_high - 2.0 * (z_high - z_low) / 3.0
+    reported: list[Pose] = []
+    true: list[Pose] = []
+    joints: list[np.ndarray] = []
+    detections: list[Detection] = []
+    for _ in range(MAX_DRAWS_PER_VIEW * n_poses):
+        if len(reported) == n_poses:
+            break
+        xy = centre_xy + rng.uniform(-VIEW_RADIUS_M, VIEW_RADIUS_M, 2)
+        z = rng.uniform(z_low, z_high)
+        yaw = rng.uniform(-np.pi / 2, np.pi / 2) if scara else 0.0
+        try:
+            q = robot.inverse(float(xy[0]), float(xy[1]), z, yaw)
+        except UnreachablePoseError:
+            continue
+        flange = robot.flange_pose(q)
+        noise = Pose.from_rotvec(
+            rng.normal(0.0, rot_noise_rad, 3), rng.normal(0.0, repeatability_m, 3)
+        )
+        at = flange @ noise
+        if setup is Setup.EYE_IN_HAND:
+            camera_T_target = (at @ mount).inverse() @ target
+        else:
+            camera_T_target = mount.inverse() @ at @ target
+        points = camera_T_target.apply(object_points)
+        if np.any(points[:, 2] < 0.05):
+            continue
+        pixels = camera.project_target(camera_T_target, object_points)
+        width, height = camera.width, camera.height
+        if (
+            np.any(pixels < 0.0)
+            or np.any(pixels[:, 0] > width - 1)
+            or np.any(pixels[:, 1] > height - 1)
+        ):
+            continue
+        pixels = pixels + rng.normal(0.0, pixel_noise_px, pixels.shape)
+        reported.append(flange)
+        true.append(at)
+        joints.append(q)
+        detections.append(Detection(ids, pixels, object_points))
+    if len(reported) < n_poses:
+        msg = f"motion cell: expected {n_poses} views with the whole board in the image, got {len(reported)}"
+        raise InvalidInputError(msg)
+    return MotionCell(
+        setup=setup,
+        camera=camera,
+        base_T_flange=tuple(reported),
+        joints=tuple(joints),
+        true_base_T_flange=tuple(true),
+        detections=tuple(detections),
+        mount=mount,
+        target_pose=target,
+    )
+
+
+__all__ = ["KinematicCell", "MotionCell", "determined_truth", "kinematic_cell", "motion_cell"]

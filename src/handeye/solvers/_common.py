@@ -159,7 +159,8 @@ def check_motion(setup: Setup, chain: Sequence[Pose]) -> MotionStats:
         msg = (
             f"expected relative robot rotations >= {MIN_ROTATION_ANGLE_RAD:.3f} rad, got at most "
             f"{stats.max_angle_rad:.3g} rad over {stats.n_pairs} pairs (near-pure translations); "
-            f"add poses rotated about two non-parallel axes"
+            f"add poses rotated about two non-parallel axes (a gantry? --solver bundle solves the "
+            f"mount rotation and names the translations it cannot determine)"
         )
         raise DegenerateMotionError(
             msg, rotation_spread_rad=stats.max_angle_rad, n_pairs=stats.n_pairs
@@ -170,7 +171,8 @@ def check_motion(setup: Setup, chain: Sequence[Pose]) -> MotionStats:
             f"expected relative rotation axes spread >= {MIN_AXIS_SPREAD_RAD:.3f} rad, got "
             f"{stats.axis_spread_rad:.3g} rad over {stats.n_pairs} pairs (all rotations about one "
             f"axis, [{ax}] in the {frame} frame); add poses rotated about an axis perpendicular "
-            f"to [{ax}]"
+            f"to [{ax}] (a SCARA or 4-axis arm? --solver bundle solves all but the translation "
+            f"along the axis and names it)"
         )
         raise DegenerateMotionError(
             msg, rotation_spread_rad=stats.axis_spread_rad, n_pairs=stats.n_pairs

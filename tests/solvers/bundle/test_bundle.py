@@ -326,23 +326,6 @@ def test_bundle_too_few_frames_raise_degenerate() -> None:
     assert info.value.n_pairs == 1
 
 
-def test_bundle_single_rotation_axis_raises_degenerate() -> None:
-    scene = _scene(Setup.EYE_IN_HAND, 72, n_frames=6, pixel_noise_px=0.0)
-    base = scene.base_T_flange_true[0]
-    flange = [base @ Pose.from_rotvec([0.0, 0.0, 0.2 * k], [0.01 * k, 0.0, 0.0]) for k in range(6)]
-    with pytest.raises(DegenerateMotionError, match="one") as info:
-        solve_bundle(
-            setup=Setup.EYE_IN_HAND,
-            base_T_flange=flange,
-            observations=list(scene.detections),
-            camera=scene.camera,
-            init_mount=scene.mount,
-            init_target=scene.target_pose,
-        )
-    assert info.value.rotation_spread_rad < np.deg2rad(2.0)
-    assert info.value.n_pairs == 15
-
-
 def test_bundle_rejects_malformed_inputs() -> None:
     scene = _scene(Setup.EYE_IN_HAND, 73, n_frames=5, pixel_noise_px=0.5)
     kwargs = {

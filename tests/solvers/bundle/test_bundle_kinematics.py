@@ -233,5 +233,6 @@ def test_panda_eye_to_hand_calibrates_its_kinematics_and_the_prior_is_in_the_fit
     ).with_kinematics(rc.parameters, rc.full_correction())
     info, grad = global_prior(data, state)
     expected = 1.0 / prior_std(PANDA.n_joints)[list(rc.parameters)] ** 2
-    assert np.allclose(info[state.kin_slice], expected)
+    k = state.kin_slice
+    assert np.allclose(info[k, k], np.diag(expected))
     assert np.allclose(grad[state.kin_slice], expected * rc.values)

@@ -79,6 +79,7 @@ from handeye.solvers.bundle._types import (
     ModelSelection,
     NoiseLevels,
     RobotModel,
+    Unobservable,
 )
 from handeye.solvers.pnp import pnp_pose
 
@@ -94,6 +95,7 @@ __all__ = [
     "ModelSelection",
     "NoiseLevels",
     "RobotModel",
+    "Unobservable",
     "mount_covariance_from_information",
     "pnp_pose",
     "solve_bundle",

@@ -25,6 +25,7 @@ from handeye.solvers.bundle._problem import Progress
 from handeye.solvers.bundle._robust import FrameTests, fit_frame_tests
 from handeye.solvers.bundle._selection import MIN_CV_FRAMES, cv_scores, fold_assignment
 from handeye.solvers.bundle._types import BundleResult, FrameReason, FrameStatus, RobotModel
+from handeye.solvers.priors import parameter_names
 from handeye.units import deg_from_rad, mm_from_m
 
 logger = logging.getLogger(__name__)
@@ -260,14 +261,19 @@ def finish(progress: Progress) -> BundleResult:
         d = fit.state.delta[k]
         corrections[i] = Pose.from_rotvec(d[:3], d[3:])
     levels = fit.levels if problem.has_pixels else fit.levels.replace(pixel_noise_px=0.0)
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    names = parameter_names(problem.setup)
+    for u in problem.unobservable:
+        if names.index(u.parameter) < 6:
+            std[names.index(u.parameter)] = np.nan
     result = BundleResult(
         setup=problem.setup,
         mount=fit.state.mount,
         target_pose=fit.state.target_pose,
         covariance=cov,
         target_covariance=target_cov,
-        std_rot_rad=np.sqrt(np.maximum(np.diag(cov)[:3], 0.0)),
-        std_trans_m=np.sqrt(np.maximum(np.diag(cov)[3:6], 0.0)),
+        std_rot_rad=std[:3],
+        std_trans_m=std[3:6],
         noise=levels,
         noise_estimated=tuple(sorted(progress.estimated)),
         robot_model=progress.robot_model,
@@ -286,6 +292,9 @@ def finish(progress: Progress) -> BundleResult:
         heldout_rmse_px=observed,
         expected_heldout_rmse_px=expected,
         kinematics=progress.kinematics,
+        motion_class=problem.motion_class,
+        unobservable=problem.unobservable,
+        priors=problem.options.priors,
     )
     logger.info(
         "bundle (%s): %d/%d frames, rmse %.3f px, robot model %s",

@@ -25,7 +25,13 @@ import numpy as np
 
 from handeye._types import FloatArray
 from handeye.errors import SolverError
-from handeye.solvers.bundle._model import Linearization, ModelData, ModelState, linearize
+from handeye.solvers.bundle._model import (
+    Linearization,
+    ModelData,
+    ModelState,
+    linearize,
+    prior_terms,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -103,17 +109,25 @@ def huber_cost(norms: FloatArray, threshold: float) -> FloatArray:
 
 
 def global_prior(data: ModelData, state: ModelState) -> tuple[FloatArray, FloatArray]:
-    """Prior information (ng,) of the global parameters and its gradient half at `state`.
+    """Prior information (ng, ng) of the global parameters and its gradient half at `state`.
 
-    Only the kinematic corrections carry a prior (zero mean, `handeye.kinematics.calibration`
-    standard deviations); the other entries are zero.
+    The kinematic corrections carry a zero-mean prior (`handeye.kinematics.calibration`
+    standard deviations); single mount and target-pose parameters carry the data's priors
+    (`ModelData.priors`: the user's and the gauges, `._model.prior_terms`).
     """
-    info = np.zeros(state.n_global)
+    info = np.zeros((state.n_global, state.n_global))
     grad = np.zeros(state.n_global)
     if data.kin is not None and state.kin_free:
         k = state.kin_slice
-        info[k] = data.kin.prior_information(state.kin_free)
-        grad[k] = info[k] * state.kin
+        kin_info = data.kin.prior_information(state.kin_free)
+        info[k, k] = np.diag(kin_info)
+        grad[k] = kin_info * state.kin
+    if data.priors:
+        pose_info, pose_grad, _ = prior_terms(
+            data.priors, state.x_R, state.x_t, state.y_R, state.y_t
+        )
+        info[:12, :12] += pose_info
+        grad[:12] += pose_grad
     return info, grad
 
 
@@ -126,6 +140,8 @@ def cost(data: ModelData, state: ModelState, lin: Linearization, weights: Weight
     total += float(np.sum(state.delta**2 * weights.prior_info))
     if state.kin_free and data.kin is not None:
         total += float(np.sum(state.kin**2 * data.kin.prior_information(state.kin_free)))
+    if data.priors:
+        total += prior_terms(data.priors, state.x_R, state.x_t, state.y_R, state.y_t)[2]
     return total
 
 
@@ -141,7 +157,7 @@ class NormalEquations:
         bl: Local gradient halves, (n, 6).
         pixel_weights: Robust weight of every corner (without 1/sigma^2), (Nc,).
         free: Mask of estimated correction components, (6,).
-        prior_info: The global prior's information (in `U`), (ng,).
+        prior_info: The global prior's information (in `U`), (ng, ng).
         prior_grad: Its gradient half (in `bg`), (ng,).
     """
 
@@ -192,7 +208,7 @@ def normal_equations(
         np.add.at(V, pf, np.matmul(np.transpose(pjl_w, (0, 2, 1)), pjl))
         np.add.at(bl, pf, np.einsum("pik,pi->pk", pjl_w, lin.pose_res))
     g_info, g_grad = global_prior(data, state)
-    U = U + np.diag(g_info)
+    U = U + g_info
     bg = bg + g_grad
     prior = weights.prior_info
     idx = np.arange(6)
@@ -243,7 +259,7 @@ def frame_reduced_blocks(
     bi = bgi - np.einsum("ngk,nk->ng", wv, neq.bl)
     n = si.shape[0]
     if n:
-        si = si + np.diag(neq.prior_info)[None] / n
+        si = si + neq.prior_info[None] / n
         bi = bi + neq.prior_grad[None] / n
     if si.shape[1:] != (ng, ng):
         msg = "frame blocks: inconsistent global dimension"

@@ -153,6 +153,62 @@ def kinematic_data(
     return KinematicData(arm=arm, joints=q, tool=tool)
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class IndexedPrior:
+    """A Gaussian prior on one global pose parameter (`handeye.solvers.priors`).
+
+    Attributes:
+        index: Global parameter index, 0-11 (mount `(w, v)`, target pose `(w, v)`).
+        value: Prior mean: a translation component (m), or a rotation-vector component (rad)
+            for indices 0-2 and 6-8.
+        std: Standard deviation, same unit (> 0).
+    """
+
+    index: int
+    value: float
+    std: float
+
+    @property
+    def is_rotation(self) -> bool:
+        """Whether the parameter is a rotation-vector component."""
+        return self.index % 6 < 3
+
+
+def prior_terms(
+    priors: Sequence[IndexedPrior],
+    x_R: FloatArray,
+    x_t: FloatArray,
+    y_R: FloatArray,
+    y_t: FloatArray,
+) -> tuple[FloatArray, FloatArray, float]:
+    """Information (12, 12), gradient half (12,) and whitened cost of pose-parameter priors.
+
+    A translation prior's residual is the component itself (Jacobian 1 on its `v`); a rotation
+    prior's is the rotation-vector component `log(R)_k`, whose Jacobian with respect to the
+    left perturbation `w` is row k of `J_l^-1(log R) = J_r^-1(-log R)`.
+    """
+    info = np.zeros((12, 12))
+    grad = np.zeros(12)
+    total = 0.0
+    rotations = (x_R, y_R)
+    translations = (x_t, y_t)
+    for prior in priors:
+        block, k = divmod(prior.index, 6)
+        row = np.zeros(12)
+        if k < 3:
+            phi = so3_log(rotations[block])
+            row[6 * block : 6 * block + 3] = right_jacobian_inv(-phi)[k]
+            residual = float(phi[k]) - prior.value
+        else:
+            row[prior.index] = 1.0
+            residual = float(translations[block][k - 3]) - prior.value
+        weight = 1.0 / prior.std**2
+        info += weight * np.outer(row, row)
+        grad += weight * residual * row
+        total += weight * residual**2
+    return info, grad, total
+
+
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class ModelData:
     """Observations of the active frames (frames are numbered 0 .. n_frames - 1 here).
@@ -169,6 +225,7 @@ class ModelData:
         pose_t: Observed `camera_T_target` translations, metres, (Np, 3).
         camera: Camera model (fixed intrinsics, or the starting point of their refinement).
         kin: Joints and tools for kinematic calibration (None: no joints).
+        priors: Priors on pose parameters (the user's and the gauges of open directions).
     """
 
     setup: Setup
@@ -182,6 +239,7 @@ class ModelData:
     pose_t: FloatArray
     camera: CameraModel
     kin: KinematicData | None = None
+    priors: tuple[IndexedPrior, ...] = ()
     _pixel_frames: IntArray = field(init=False, repr=False)
     _corner_starts: IntArray = field(init=False, repr=False)
     _slot: tuple[IntArray, IntArray, int, bool] = field(init=False, repr=False)
@@ -297,6 +355,7 @@ class ModelData:
             pose_t=self.pose_t[keep_p],
             camera=self.camera,
             kin=None if self.kin is None else self.kin.subset(frames),
+            priors=self.priors,
         )
 
 

@@ -21,8 +21,14 @@ from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
 from handeye.setup import Setup
-from handeye.solvers._common import check_motion
-from handeye.solvers.bundle._model import KinematicData, ModelData, build_data, kinematic_data
+from handeye.solvers.bundle._gauge import gauge_open_directions, resolve_priors
+from handeye.solvers.bundle._model import (
+    KinematicData,
+    ModelData,
+    ModelState,
+    build_data,
+    kinematic_data,
+)
 from handeye.solvers.bundle._noise import NoiseFit
 from handeye.solvers.bundle._robust import FrameTests
 from handeye.solvers.bundle._types import (
@@ -31,14 +37,15 @@ from handeye.solvers.bundle._types import (
     KinematicSelection,
     ModelSelection,
     RobotModel,
+    Unobservable,
 )
 from handeye.solvers.chain import (
-    chain_poses,
     consensus_pose,
     require_equal_lengths,
     require_frames,
     target_poses,
 )
+from handeye.solvers.motion import MotionClass, classify_motion
 from handeye.solvers.pnp import MIN_PNP_CORNERS, pnp_pose
 from handeye.targets.base import Detection
 
@@ -59,7 +66,10 @@ class Problem:
             or PnP of the corners).
         init_mount: Starting mount X.
         init_target: Starting target pose Y.
-        warnings: What the inputs made the solve leave out (unusable joints).
+        warnings: What the inputs made the solve leave out (unusable joints), and the
+            parameters the data leave open.
+        motion_class: What the robot's rotations determine.
+        unobservable: The parameters the data leave open (held by gauges in `data_all`).
     """
 
     setup: Setup
@@ -71,6 +81,8 @@ class Problem:
     init_mount: Pose
     init_target: Pose
     warnings: tuple[str, ...] = ()
+    motion_class: MotionClass = MotionClass.SIX_DOF
+    unobservable: tuple[Unobservable, ...] = ()
 
     @property
     def has_pixels(self) -> bool:
@@ -224,8 +236,9 @@ def prepare_problem(
 
     Raises:
         InvalidInputError: If the inputs are malformed.
-        DegenerateMotionError: Fewer than `MIN_FRAMES` usable frames, pure translations or
-            rotations about one axis.
+        DegenerateMotionError: Fewer than `MIN_FRAMES` usable frames. Pure translations and
+            rotations about one axis are solved: what they leave open is held by gauges and
+            named in `Problem.unobservable`.
     """
     setup = Setup.parse(setup)
     _check_inputs(
@@ -246,7 +259,7 @@ def prepare_problem(
         context="bundle adjustment",
         hint="add views rotated about two non-parallel axes",
     )
-    check_motion(setup, chain_poses(setup, [base_T_flange[i] for i in usable]))
+    motion = classify_motion(setup, [base_T_flange[i] for i in usable])
     pnp = _pnp_poses(camera, observations, camera_T_target, usable)
     if init_target is None:
         keys = sorted(pnp)
@@ -258,16 +271,32 @@ def prepare_problem(
                 setup, [base_T_flange[i] for i in keys], [pnp[i] for i in keys], init_mount
             )
         )
+    priors = resolve_priors(setup, options.priors)
+    unobservable: tuple[Unobservable, ...] = ()
+    if motion.motion_class.degenerate:
+        start = ModelState.from_poses(init_mount, init_target, data_all.n_frames)
+        gauges, unobservable = gauge_open_directions(
+            setup, data_all.subset(list(usable)), start, priors, motion
+        )
+        priors = (*priors, *gauges)
+    warnings = [kin_warning] if kin_warning else []
+    warnings += [
+        f"{u.parameter} is not determined by the data ({motion.motion_class.value} motion); "
+        f"fix: {u.fix}"
+        for u in unobservable
+    ]
     return Problem(
         setup=setup,
         options=options,
-        data_all=data_all,
+        data_all=dataclasses.replace(data_all, priors=priors),
         empty=empty,
         usable=usable,
         pnp=pnp,
         init_mount=init_mount,
         init_target=init_target,
-        warnings=(kin_warning,) if kin_warning else (),
+        warnings=tuple(warnings),
+        motion_class=motion.motion_class,
+        unobservable=unobservable,
     )
 
 

@@ -23,6 +23,8 @@ from handeye.geometry import Pose
 from handeye.kinematics.calibration import KinematicSet, RobotCalibration
 from handeye.setup import Setup
 from handeye.solvers.bundle._lm import Weights
+from handeye.solvers.motion import MotionClass
+from handeye.solvers.priors import ParameterPrior, check_unique
 
 NOISE_FIELDS = (
     "pixel_noise_px",
@@ -257,6 +259,8 @@ class BundleOptions:
             (`handeye.kinematics.calibration.KinematicSet`).
         max_iterations: Levenberg-Marquardt iterations per fit.
         max_vce_iterations: Variance-component iterations per stage.
+        priors: Gaussian priors on single mount or target-pose parameters
+            (`handeye.solvers.priors`), at most one per parameter.
     """
 
     pixel_noise_px: float | None = None
@@ -273,8 +277,14 @@ class BundleOptions:
     kinematics: str = "auto"
     max_iterations: int = 100
     max_vce_iterations: int = 40
+    priors: tuple[ParameterPrior, ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "priors", tuple(self.priors))
+        if not all(isinstance(p, ParameterPrior) for p in self.priors):
+            msg = "bundle options: expected priors to be ParameterPrior values"
+            raise InvalidInputError(msg)
+        check_unique(self.priors, where="bundle options: priors")
         for name in NOISE_FIELDS:
             value = getattr(self, name)
             if value is not None and (not math.isfinite(float(value)) or float(value) < 0.0):
@@ -315,6 +325,25 @@ class BundleOptions:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class Unobservable:
+    """A mount or target-pose parameter the data do not determine (and no prior fixes).
+
+    Attributes:
+        parameter: Its name (`handeye.solvers.priors`), e.g. `flange_T_camera.translation_z`.
+        why: Which motion leaves it open and what moves with it, in plain words.
+        fix: What to measure and the exact `--prior ...` to pass.
+        moves_with: The other parameters that move with it along the open direction.
+        value: The value it was held at (metres or radians): the start's, by a gauge.
+    """
+
+    parameter: str
+    why: str
+    fix: str
+    moves_with: tuple[str, ...] = ()
+    value: float = 0.0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class BundleResult:
     """Result of `solve_bundle` (module docstring for conventions).
 
@@ -326,7 +355,9 @@ class BundleResult:
         covariance: 6x6 covariance of the mount, (w rad, v m).
         target_covariance: 6x6 covariance of the target pose, same convention.
         std_rot_rad: Rotation standard deviation per axis of the mount, (3,).
-        std_trans_m: Translation standard deviation per axis of the mount, (3,).
+        std_trans_m: Translation standard deviation per axis of the mount, (3,); NaN for a
+            parameter in `unobservable` (held by a gauge, not measured; `covariance` then has
+            the gauge's ~0 variance there).
         noise: Noise levels of the final fit.
         noise_estimated: Names of the `NoiseLevels` fields estimated from the data.
         robot_model: The robot-noise model of the final fit.
@@ -351,6 +382,9 @@ class BundleResult:
         expected_heldout_rmse_px: What the fitted noise model and covariance predict for it
             (`._finish.expected_heldout_rmse_px`); far below `heldout_rmse_px`, the frames
             disagree by more than the error bar allows (an error the model cannot see).
+        motion_class: What the robot's rotations determine (`handeye.solvers.motion`).
+        unobservable: The parameters the data leave open, each held by a gauge.
+        priors: The priors the fit used.
     """
 
     setup: Setup
@@ -380,6 +414,9 @@ class BundleResult:
     kinematics: KinematicSelection | None = None
     heldout_rmse_px: float = float("nan")
     expected_heldout_rmse_px: float = float("nan")
+    motion_class: MotionClass = MotionClass.SIX_DOF
+    unobservable: tuple[Unobservable, ...] = ()
+    priors: tuple[ParameterPrior, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("covariance", "target_covariance", "std_rot_rad", "std_trans_m"):

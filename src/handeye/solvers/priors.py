@@ -1,0 +1,281 @@
+"""Priors on single pose parameters of the solve: `base_T_target.translation_z = 0.012 +- 0.0005`.
+
+A prior is a Gaussian term on one parameter of the mount or the target pose, in the frame of
+that transform's parent. It fixes what the robot's motions leave undetermined (a SCARA arm's
+rotations about one axis leave one translation along it open, `handeye.solvers.motion`) and
+pulls, with its weight, where the data determine the parameter too. The bundle adjustment adds
+it to its cost (`handeye.solvers.bundle`), so the reported standard deviations include it.
+
+Conventions:
+    Names are `<transform>.translation_x|y|z` or `<transform>.rotation_x|y|z`, transforms
+    `flange_T_camera`, `base_T_target` (eye-in-hand) and `base_T_camera`, `flange_T_target`
+    (eye-to-hand). `translation_k` is component k of the translation (metres, parent frame);
+    `rotation_k` is component k of the rotation vector (axis times angle, radians, parent
+    frame). The global parameter index of a name is that of the bundle's perturbation vector:
+    mount `(w, v)` 0-5, target pose `(w, v)` 6-11.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from handeye.errors import InvalidInputError
+from handeye.setup import Setup
+from handeye.units import deg_from_rad, rad_from_deg
+
+TRANSFORMS: dict[Setup, tuple[str, str]] = {
+    Setup.EYE_IN_HAND: ("flange_T_camera", "base_T_target"),
+    Setup.EYE_TO_HAND: ("base_T_camera", "flange_T_target"),
+}
+"""The (mount, target pose) transform names of each setup."""
+
+QUANTITIES = ("rotation", "translation")
+"""The two kinds of pose parameter, in the order of the perturbation vector `(w, v)`."""
+
+AXES = ("x", "y", "z")
+"""Axis suffixes of the parameter names."""
+
+
+def _all_transforms() -> tuple[str, ...]:
+    return tuple(name for pair in TRANSFORMS.values() for name in pair)
+
+
+def parameter_names(setup: Setup) -> tuple[str, ...]:
+    """Every parameter name of a setup, in global index order (mount first)."""
+    return tuple(
+        f"{transform}.{quantity}_{axis}"
+        for transform in TRANSFORMS[setup]
+        for quantity in QUANTITIES
+        for axis in AXES
+    )
+
+
+def check_parameter_name(name: object, *, where: str = "parameter") -> str:
+    """Refuse a name that is not `<transform>.translation|rotation_x|y|z`.
+
+    Raises:
+        InvalidInputError: Naming `where`, the expected form and what was given.
+    """
+    transform, _, rest = str(name).partition(".")
+    quantity, _, axis = rest.rpartition("_")
+    if (
+        not isinstance(name, str)
+        or transform not in _all_transforms()
+        or quantity not in QUANTITIES
+        or axis not in AXES
+    ):
+        msg = (
+            f"{where}: expected <transform>.translation_x|y|z or <transform>.rotation_x|y|z "
+            f"with transform one of {', '.join(_all_transforms())}, got {name!r}"
+        )
+        raise InvalidInputError(msg)
+    return name
+
+
+def parameter_index(setup: Setup, name: str, *, where: str = "parameter") -> int:
+    """The global parameter index of a name (module docstring) in a setup.
+
+    Raises:
+        InvalidInputError: If the name is malformed or names a transform of the other setup.
+    """
+    check_parameter_name(name, where=where)
+    names = parameter_names(setup)
+    if name not in names:
+        transform = name.partition(".")[0]
+        msg = (
+            f"{where}: {transform} is not solved in a {setup.value} calibration (it solves "
+            f"{' and '.join(TRANSFORMS[setup])}), got {name!r}"
+        )
+        raise InvalidInputError(msg)
+    return names.index(name)
+
+
+def is_rotation(name: str) -> bool:
+    """Whether a (valid) parameter name is a rotation component."""
+    return name.partition(".")[2].startswith("rotation")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ParameterPrior:
+    """A Gaussian prior on one pose parameter (module docstring).
+
+    Attributes:
+        parameter: The parameter's name, e.g. `base_T_target.translation_z`.
+        value: Its prior mean: metres for translations, radians for rotations.
+        std: Its standard deviation (> 0), same unit.
+
+    Raises:
+        InvalidInputError: If the name is malformed, the value is not finite or the standard
+            deviation is missing, not finite or not positive.
+    """
+
+    parameter: str
+    value: float
+    std: float
+
+    def __post_init__(self) -> None:
+        check_parameter_name(self.parameter, where="prior parameter")
+        for field_name in ("value", "std"):
+            raw = getattr(self, field_name)
+            if isinstance(raw, bool) or not isinstance(raw, int | float) or not math.isfinite(raw):
+                msg = f"prior {self.parameter}: expected a finite {field_name}, got {raw!r}"
+                raise InvalidInputError(msg)
+            object.__setattr__(self, field_name, float(raw))
+        if self.std <= 0.0:
+            msg = f"prior {self.parameter}: expected std > 0, got {self.std!r}"
+            raise InvalidInputError(msg)
+
+    @property
+    def is_rotation(self) -> bool:
+        """Whether the prior is on a rotation component (radians)."""
+        return is_rotation(self.parameter)
+
+
+def _keys(rotation: bool) -> tuple[str, str]:
+    return ("value_deg", "std_deg") if rotation else ("value_m", "std_m")
+
+
+def prior_from_dict(data: object, *, where: str = "priors[0]") -> ParameterPrior:
+    """Parse `{"parameter": ..., "value_m": ..., "std_m": ...}` (rotations `value_deg`, `std_deg`).
+
+    Raises:
+        InvalidInputError: Naming `where` and the key: unknown parameter, a missing, non-finite
+            or non-positive std, a value in the other unit, unknown keys.
+    """
+    if not isinstance(data, Mapping):
+        msg = f"{where}: expected an object with parameter, value and std, got {data!r}"
+        raise InvalidInputError(msg)
+    name = check_parameter_name(data.get("parameter"), where=f"{where}.parameter")
+    rotation = is_rotation(name)
+    value_key, std_key = _keys(rotation)
+    allowed = {"parameter", value_key, std_key}
+    unknown = sorted(set(map(str, data)) - allowed)
+    if unknown:
+        msg = (
+            f"{where}: expected keys parameter, {value_key}, {std_key} for {name} "
+            f"({'degrees' if rotation else 'metres'}), got unknown {', '.join(unknown)}"
+        )
+        raise InvalidInputError(msg)
+    for key in (value_key, std_key):
+        raw = data.get(key)
+        if raw is None:
+            msg = f"{where}.{key}: missing; expected a number for the prior on {name}"
+            raise InvalidInputError(msg)
+        if isinstance(raw, bool) or not isinstance(raw, int | float) or not math.isfinite(raw):
+            msg = f"{where}.{key}: expected a finite number, got {raw!r}"
+            raise InvalidInputError(msg)
+    value, std = float(data[value_key]), float(data[std_key])
+    if std <= 0.0:
+        msg = f"{where}.{std_key}: expected > 0, got {std!r}"
+        raise InvalidInputError(msg)
+    if rotation:
+        value, std = rad_from_deg(value), rad_from_deg(std)
+    return ParameterPrior(parameter=name, value=value, std=std)
+
+
+def prior_to_dict(prior: ParameterPrior) -> dict[str, Any]:
+    """The data set / result form of a prior (metres, or degrees for rotations)."""
+    value_key, std_key = _keys(prior.is_rotation)
+    if prior.is_rotation:
+        return {
+            "parameter": prior.parameter,
+            value_key: deg_from_rad(prior.value),
+            std_key: deg_from_rad(prior.std),
+        }
+    return {"parameter": prior.parameter, value_key: prior.value, std_key: prior.std}
+
+
+_TEXT = re.compile(r"^\s*([A-Za-z_.]+)\s*=\s*([^+]*?)\s*\+-\s*(.*?)\s*$")
+
+
+def prior_from_text(text: str, *, where: str = "--prior") -> ParameterPrior:
+    """Parse `NAME=VALUE+-STD` (metres for translations, degrees for rotations).
+
+    Raises:
+        InvalidInputError: Naming `where`, the expected form and what was given.
+    """
+    match = _TEXT.match(str(text))
+    if match is None:
+        msg = (
+            f"{where}: expected NAME=VALUE+-STD (e.g. base_T_target.translation_z=0.012+-0.0005, "
+            f"metres; degrees for rotations), got {text!r}"
+        )
+        raise InvalidInputError(msg)
+    name, value_text, std_text = match.groups()
+    name = check_parameter_name(name, where=where)
+    numbers = []
+    for part, label in ((value_text, "VALUE"), (std_text, "STD")):
+        try:
+            numbers.append(float(part))
+        except ValueError:
+            msg = f"{where}: expected a number for {label} in {text!r}, got {part!r}"
+            raise InvalidInputError(msg) from None
+    value_key, std_key = _keys(is_rotation(name))
+    return prior_from_dict(
+        {"parameter": name, value_key: numbers[0], std_key: numbers[1]}, where=where
+    )
+
+
+def priors_from_values(values: object, *, where: str = "priors") -> tuple[ParameterPrior, ...]:
+    """Priors from a list of objects (data set form) or `NAME=VALUE+-STD` strings (CLI form).
+
+    Raises:
+        InvalidInputError: For a malformed entry or two priors on one parameter.
+    """
+    if values is None:
+        return ()
+    if isinstance(values, str | Mapping) or not isinstance(values, Sequence):
+        msg = f"{where}: expected a list of priors, got {values!r}"
+        raise InvalidInputError(msg)
+    out = tuple(
+        prior_from_text(v, where=f"{where}[{i}]")
+        if isinstance(v, str)
+        else prior_from_dict(v, where=f"{where}[{i}]")
+        for i, v in enumerate(values)
+    )
+    check_unique(out, where=where)
+    return out
+
+
+def merge_priors(
+    base: tuple[ParameterPrior, ...], override: tuple[ParameterPrior, ...]
+) -> tuple[ParameterPrior, ...]:
+    """`base` with every prior of the same name replaced by `override`'s, the rest appended."""
+    names = {p.parameter for p in override}
+    return (*(p for p in base if p.parameter not in names), *override)
+
+
+def check_unique(priors: tuple[ParameterPrior, ...], *, where: str = "priors") -> None:
+    """Refuse two priors on the same parameter.
+
+    Raises:
+        InvalidInputError: Naming the repeated parameter.
+    """
+    seen: set[str] = set()
+    for p in priors:
+        if p.parameter in seen:
+            msg = f"{where}: expected one prior per parameter, got {p.parameter} twice"
+            raise InvalidInputError(msg)
+        seen.add(p.parameter)
+
+
+__all__ = [
+    "AXES",
+    "QUANTITIES",
+    "TRANSFORMS",
+    "ParameterPrior",
+    "check_parameter_name",
+    "check_unique",
+    "is_rotation",
+    "merge_priors",
+    "parameter_index",
+    "parameter_names",
+    "prior_from_dict",
+    "prior_from_text",
+    "prior_to_dict",
+    "priors_from_values",
+]
