@@ -142,7 +142,7 @@ SCARA_REPEATABILITY_M = 0.01e-3 / 3.0
 SCARA_ROT_NOISE_RAD = float(np.deg2rad(0.01))
 """Per-move random flange rotation (tilt of the shaft included), radians per axis."""
 
-VIEW_RADIUS_M = 0.06
+VIEW_RADIUS_M = 0.10
 """Horizontal spread of the flange positions about the nominal view, metres."""
 
 MOTION_TILT_RAD = 0.12
@@ -209,7 +209,7 @@ def _motion_geometry(
         rotation, np.array([0.0, 0.0, 0.03]) + rng.uniform(-0.01, 0.01, 3) - rotation @ half
     )
     cam_rotation = np.diag([1.0, -1.0, -1.0]) @ FLANGE_DOWN @ _tilt(rng, MOTION_TILT_RAD)
-    mount = Pose(cam_rotation, np.array([*centre_xy, 0.0]))
+    mount = Pose(cam_rotation, np.array([*centre_xy, rng.uniform(0.0, 0.04)]))
     return mount, target
 
 
