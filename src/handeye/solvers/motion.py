@@ -234,7 +234,7 @@ def _translation_mount(
         msg = (
             f"translation-only motions: expected robot translations spanning two directions "
             f"(> {MIN_TRANSLATION_SPREAD_M * 1e3:.1f} mm RMS each), got "
-            f"{(spread[1] if len(spread) > 1 else 0.0) / np.sqrt(len(d)) * 1e3:.3g} mm in the "
+            f"{(spread[1] if len(spread) > 1 else 0.0) / np.sqrt(len(d)) * 1e3:.2f} mm in the "
             "second; move the robot along two directions"
         )
         raise DegenerateMotionError(
