@@ -6,7 +6,7 @@ progress per case goes to stderr.
 
 Each scene is a corner-level simulated cell (`handeye.sim.cells.motion_cell`, seed s:
 `default_rng(s)`): an Epson GX4-C351S SCARA (`handeye.kinematics.scara`) or a desktop Cartesian
-gantry, 20 views of a 7x5 chessboard (20 mm squares) with the whole board in the image, 0.05 px
+gantry, 20 views of a 8x5 chessboard (20 mm squares) with the whole board in the image, 0.05 px
 corner noise, robot repeatability 0.0033 mm and 0.01 deg per axis per move. The default solve
 runs (`prepare_frames` then `fit_prepared`, solver bundle): the motion class is detected, the
 closed forms are skipped, the bundle starts from the class's own solution and holds what the
@@ -45,9 +45,9 @@ from handeye.kinematics.scara import DESKTOP_GANTRY, EPSON_GX4_C351S, GantryMode
 from handeye.pipeline import prepare_frames
 from handeye.setup import Setup
 from handeye.sim.cells import motion_cell
+from handeye.sim.planar import planar_board
 from handeye.solvers.bundle import BundleOptions, BundleResult
 from handeye.solvers.priors import ParameterPrior, parameter_names
-from handeye.targets.chessboard import Chessboard
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "bench_scara.md"
@@ -141,7 +141,7 @@ def run_seed(case: Case, seed: int) -> Outcome:
     )
     prepared = prepare_frames(
         setup=case.setup,
-        target=Chessboard((7, 5), 0.02),
+        target=planar_board(),
         camera=cell.camera,
         base_T_flange=cell.base_T_flange,
         corners=cell.detections,

@@ -1,7 +1,7 @@
 """Motion classes, unobservable parameters and priors on simulated SCARA and gantry cells.
 
 Cells come from `handeye.sim.cells.motion_cell` (Epson GX4-C351S SCARA or a desktop gantry,
-20 views of a 7x5 chessboard, 0.05 px corners, repeatability 0.0033 mm / 0.01 deg per axis).
+20 views of a 8x5 chessboard, 0.05 px corners, repeatability 0.0033 mm / 0.01 deg per axis).
 Measured at the commit of this test over 20 seeds (`benchmarks/bench_scara.py`): SCARA
 eye-in-hand determined translations 0.03 / 0.06 mm RMS, rotation 0.013 deg; eye-to-hand 0.02 mm
 / 0.004 deg. Tolerances below are a few times those (one seed each), in physical units.
@@ -24,12 +24,12 @@ from handeye.io.results import calibration_document
 from handeye.kinematics.scara import DESKTOP_GANTRY, EPSON_GX4_C351S, GantryModel, ScaraModel
 from handeye.setup import Setup
 from handeye.sim.cells import MotionCell, motion_cell
+from handeye.sim.planar import planar_board
 from handeye.solvers.bundle import BundleOptions, BundleResult
 from handeye.solvers.motion import MotionClass, classify_motion
 from handeye.solvers.priors import ParameterPrior, prior_from_text, priors_from_values
-from handeye.targets.chessboard import Chessboard
 
-BOARD = Chessboard((7, 5), 0.02)
+BOARD = planar_board()
 
 
 def _cell(setup: Setup, robot: ScaraModel | GantryModel, seed: int = 0) -> MotionCell:

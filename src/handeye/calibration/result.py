@@ -278,8 +278,9 @@ def _bundle_verdict(
     The corner fit is stated both ways: through the measured robot poses (what a user of the
     calibration sees at new poses) and with each pose corrected (the bundle's own residual).
     """
-    rot = float(np.degrees(np.sqrt(np.sum(bundle.std_rot_rad**2))))
-    trans = float(np.sqrt(np.sum(bundle.std_trans_m**2))) * 1000.0
+    # NaN: a parameter the data leave open (`BundleResult.unobservable`), not measured.
+    rot = float(np.degrees(np.sqrt(np.nansum(bundle.std_rot_rad**2))))
+    trans = float(np.sqrt(np.nansum(bundle.std_trans_m**2))) * 1000.0
     rejected = n_total - n_used
     calibration = bundle.robot_calibration
     calibrated = calibration is not None and bool(calibration.parameters)
@@ -290,9 +291,12 @@ def _bundle_verdict(
         if chain_rmse_px is not None and math.isfinite(chain_rmse_px)
         else "; pose-only frames (no corners)"
     )
+    open_ = ", ".join(u.parameter for u in bundle.unobservable)
     facts = (
-        f"mount known to {trans:.2f} mm / {rot:.3f} deg (1 sigma); {n_used}/{n_total} frames "
-        f"used{fit}"
+        f"mount known to {'(no axis)' if np.all(np.isnan(bundle.std_trans_m)) else f'{trans:.2f}'}"
+        f" mm / {rot:.3f} deg (1 sigma"
+        f"{f'; {open_} not determined by the data' if open_ else ''}); {n_used}/{n_total} "
+        f"frames used{fit}"
     )
     observed, expected = bundle.heldout_rmse_px, bundle.expected_heldout_rmse_px
     agrees = True

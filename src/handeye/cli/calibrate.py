@@ -181,7 +181,10 @@ def add_parser(subparsers: Any) -> None:
         "--setup", default="eye-in-hand", choices=("eye-in-hand", "eye-to-hand"), help="(--sim)"
     )
     parser.add_argument(
-        "--robot", default="ur5e", choices=("ur5e", "ur10e", "panda"), help="(--sim)"
+        "--robot",
+        default="ur5e",
+        choices=("ur5e", "ur10e", "panda", "scara", "gantry"),
+        help="(--sim)",
     )
     parser.add_argument("--seed", type=int, default=0, help="random seed (--sim, default 0)")
     parser.add_argument(

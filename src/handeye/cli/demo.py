@@ -14,6 +14,12 @@ link's parameters before its joint and the last link's after it,
 and, under `determined`, the mount and target pose with that part folded in. The table
 scores against the determined mount, the one a user's controller needs.
 
+`--robot scara` (an Epson GX4-C351S) and `--robot gantry` simulate robots whose flange only
+turns about base z, or not at all (`handeye.sim.planar`; no DH model, so the determined mount
+is the physical one). The data then leave part of the mount open: the demo prints which part
+and the `--prior` that fixes it; `--prior` on the demo (or on `handeye solve` of its folder)
+gives the full mount. The table's translation errors then count the determined axes only.
+
 `--synthetic` keeps the quick in-memory variant: corners projected with Gaussian noise,
 no images, nothing written.
 """
@@ -34,6 +40,8 @@ EPILOG = """examples:
   handeye demo
   handeye demo --setup eye-to-hand --robot panda --n-poses 25 --seed 3
   handeye demo --plan best --out /tmp/demo
+  handeye demo --robot scara
+  handeye demo --robot scara --prior base_T_target.translation_z=0.012+-0.0005
   handeye solve handeye-demo
   handeye demo --synthetic --setup eye-to-hand --n-poses 20 --seed 3
 """
@@ -63,7 +71,19 @@ def add_parser(subparsers: Any) -> None:
     )
     parser.add_argument("--setup", default="eye-in-hand", choices=("eye-in-hand", "eye-to-hand"))
     parser.add_argument(
-        "--robot", default="ur5e", choices=("ur5e", "ur10e", "panda"), help="simulated arm"
+        "--robot",
+        default="ur5e",
+        choices=("ur5e", "ur10e", "panda", "scara", "gantry"),
+        help="simulated arm (scara: an Epson GX4-C351S; gantry: 3 linear axes)",
+    )
+    parser.add_argument(
+        "--prior",
+        dest="priors",
+        action="append",
+        default=None,
+        metavar="NAME=VALUE+-STD",
+        help="a prior on one mount or target-pose parameter for the bundle, e.g. "
+        "base_T_target.translation_z=0.012+-0.0005 (metres; degrees for rotations; repeatable)",
     )
     parser.add_argument(
         "--n-poses",
@@ -155,16 +175,25 @@ def _prepare_folder(out: Path) -> None:
             images.rmdir()
 
 
+def _determined(scene: Any) -> tuple[Pose, Pose]:
+    """The mount and target pose the data determine (the physical ones without a DH model)."""
+    from handeye.kinematics.arm import ArmModel
+    from handeye.sim.cells import determined_truth
+
+    robot = scene.robot
+    if not isinstance(robot.model, ArmModel):
+        return scene.mount, scene.target_pose
+    return determined_truth(
+        scene.setup, robot.model, robot.true_model, scene.mount, scene.target_pose
+    )
+
+
 def _truth_document(scene: Any) -> dict[str, Any]:
     """The physical mount, and the mount and target pose the data determine."""
     from handeye.io.export import pose_to_list
-    from handeye.sim.cells import determined_truth
 
     setup = scene.setup
-    robot = scene.robot
-    mount, target = determined_truth(
-        setup, robot.model, robot.true_model, scene.mount, scene.target_pose
-    )
+    mount, target = _determined(scene)
     return {
         "setup": setup.value,
         setup.mount_name: pose_to_list(scene.mount),
@@ -177,12 +206,7 @@ def _truth_document(scene: Any) -> dict[str, Any]:
 
 def determined_mount(scene: Any) -> Pose:
     """The mount the simulated data determine (`handeye.sim.cells.determined_truth`)."""
-    from handeye.sim.cells import determined_truth
-
-    robot = scene.robot
-    return determined_truth(
-        scene.setup, robot.model, robot.true_model, scene.mount, scene.target_pose
-    )[0]
+    return _determined(scene)[0]
 
 
 def _rss(values: Any) -> float:
@@ -191,12 +215,31 @@ def _rss(values: Any) -> float:
     return float(np.sqrt(np.sum(np.square(np.asarray(values, dtype=np.float64)))))
 
 
-def _errors(pose: Pose, truth: Pose) -> tuple[str, str]:
+def _errors(pose: Pose, truth: Pose, open_axes: tuple[int, ...] = ()) -> tuple[str, str]:
+    """Rotation and translation error; the translation without the `open_axes` components."""
+    import numpy as np
+
     from handeye.units import deg_from_rad, mm_from_m
 
+    difference = np.array(pose.translation - truth.translation)
+    difference[list(open_axes)] = 0.0
     return (
         f"{deg_from_rad(pose.rotation_angle_to(truth)):.4f}",
-        f"{mm_from_m(pose.translation_distance_to(truth)):.3f}",
+        f"{mm_from_m(float(np.linalg.norm(difference))):.3f}",
+    )
+
+
+def _open_axes(cal: Calibration) -> tuple[int, ...]:
+    """The mount translation axes a bundle result leaves open (`unobservable`)."""
+    from handeye.solvers.bundle import BundleResult
+    from handeye.solvers.priors import parameter_names
+
+    ref = cal.refinement
+    if not isinstance(ref, BundleResult):
+        return ()
+    names = parameter_names(cal.setup)
+    return tuple(
+        names.index(u.parameter) - 3 for u in ref.unobservable if 3 <= names.index(u.parameter) < 6
     )
 
 
@@ -226,12 +269,13 @@ def comparison_rows(
             rows.append([name, "-", "-", "-", f"failed: {cal[:60]}"])
             continue
         std = "-"
+        open_axes = _open_axes(cal)
         if cal.covariance is not None:
-            std = (
-                f"{deg_from_rad(_rss(cal.std_rotation_rad)):.4f} / "
-                f"{mm_from_m(_rss(cal.std_translation_m)):.3f}"
-            )
+            std_t = [v for k, v in enumerate(cal.std_translation_m) if k not in open_axes]
+            std = f"{deg_from_rad(_rss(cal.std_rotation_rad)):.4f} / {mm_from_m(_rss(std_t)):.3f}"
         notes = ["solver"]
+        if open_axes:
+            notes.append("t" + "".join("xyz"[k] for k in open_axes) + " not determined")
         if cal.method is not None and cal.covariance is None:
             notes.append(f"picked {cal.method.value}")
         kinematics = _kinematics_note(cal)
@@ -239,7 +283,7 @@ def comparison_rows(
             notes.append(kinematics)
         if name == result_solver:
             notes.append("<- result.json")
-        rows.append([name, *_errors(cal.mount, truth), std, ", ".join(notes)])
+        rows.append([name, *_errors(cal.mount, truth, open_axes), std, ", ".join(notes)])
     # format_table right-aligns every column after the first: pad the notes to read left.
     width = max((len(r[-1]) for r in rows), default=0)
     return [[*r[:-1], r[-1].ljust(width)] for r in rows]
@@ -328,7 +372,9 @@ def _capture(args: argparse.Namespace, out: Path, n_poses: int, note: Any) -> tu
     return backend, session
 
 
-def _solve_all(prepared: Any, note: Any) -> tuple[dict[str, Any], str, Calibration]:
+def _solve_all(
+    prepared: Any, note: Any, priors: tuple[Any, ...] = ()
+) -> tuple[dict[str, Any], str, Calibration]:
     """Calibrate with every solver (a failure becomes its one-line message).
 
     Returns:
@@ -341,6 +387,7 @@ def _solve_all(prepared: Any, note: Any) -> tuple[dict[str, Any], str, Calibrati
 
     from handeye.calibration import DEFAULT_SOLVER, CalibrationOptions, Solver, calibrate_prepared
     from handeye.errors import HandEyeError, InvalidInputError
+    from handeye.solvers.bundle import BundleOptions
 
     # `reprojection` is the seed's second name for `hybrid` (same computation): solve it once.
     solvers = [s for s in Solver if s is not Solver.REPROJECTION]
@@ -349,7 +396,8 @@ def _solve_all(prepared: Any, note: Any) -> tuple[dict[str, Any], str, Calibrati
     cals: dict[str, Any] = {}
     for solver in solvers:
         try:
-            cals[solver.value] = calibrate_prepared(prepared, CalibrationOptions(solver=solver))
+            options = CalibrationOptions(solver=solver, bundle=BundleOptions(priors=priors))
+            cals[solver.value] = calibrate_prepared(prepared, options)
         except HandEyeError as err:
             cals[solver.value] = " ".join(str(err).split())
     if prepared.robot is not None and prepared.joints_rad:
@@ -409,6 +457,19 @@ def _print_comparison(backend: Any, cals: dict[str, Any], result_solver: str) ->
     )
 
 
+def _unobservable_text(cal: Calibration) -> str:
+    """What the data leave open and how to fix it ("" when they determine the whole mount)."""
+    from handeye.solvers.bundle import BundleResult
+
+    ref = cal.refinement
+    if not isinstance(ref, BundleResult) or not ref.unobservable:
+        return ""
+    lines = [f"motion class {ref.motion_class.value}: the data do not determine"]
+    for u in ref.unobservable:
+        lines += [f"  {u.parameter}: {u.why}", f"    fix: {u.fix}"]
+    return "\n".join(lines) + "\n\n"
+
+
 def run_simulated(args: argparse.Namespace) -> int:
     """Capture a simulated data set through the session loop, solve it with every solver."""
     from handeye.cli._common import progress_callback
@@ -417,6 +478,7 @@ def run_simulated(args: argparse.Namespace) -> int:
     from handeye.errors import InvalidInputError
     from handeye.files import check_output_folder
     from handeye.pipeline import prepare_dataset
+    from handeye.solvers.priors import priors_from_values
 
     started = time.perf_counter()
     quiet = bool(getattr(args, "quiet", False))
@@ -438,7 +500,8 @@ def run_simulated(args: argparse.Namespace) -> int:
 
     dataset = load_dataset(out)
     prepared = prepare_dataset(dataset, progress=progress_callback("detecting", args))
-    cals, result_solver, result = _solve_all(prepared, note)
+    priors = priors_from_values(args.priors or [], where="--prior")
+    cals, result_solver, result = _solve_all(prepared, note, priors)
     doc = write_result(out, result)
     report_line = _write_report(out, doc, dataset, prepared)
     solved = time.perf_counter()
@@ -447,6 +510,7 @@ def run_simulated(args: argparse.Namespace) -> int:
     o.write(backend.describe() + "\n")
     o.write(session_summary(session))
     _print_comparison(backend, cals, result_solver)
+    o.write(_unobservable_text(result))
     o.write(f"verdict of the {result_solver} result: {result.verdict}\n")
     o.write(f"files: {out}/dataset.json + images/, truth.json, result.json\n")
     o.write(report_line + "\n")

@@ -71,13 +71,21 @@ def _mount_lines(cal: Any, doc: dict[str, Any]) -> list[str]:
     rpy = np.degrees(rpy_from_matrix(cal.mount.rotation))
     std = doc.get("std")
     if std:
-        st, sr = std["translation_mm"], std["rotation_deg"]
+        # A null std: the parameter is not determined by the data (`unobservable`).
+        st = [f"± {v:.2f}" if v is not None else "(not determined)" for v in std["translation_mm"]]
+        sr = [f"{v:.3f}" if v is not None else "-" for v in std["rotation_deg"]]
         lines = [
             f"{setup.mount_name} ({cal.solver.value}): translation mm "
-            f"x {t_mm[0]:.2f} ± {st[0]:.2f}, y {t_mm[1]:.2f} ± {st[1]:.2f}, z {t_mm[2]:.2f} ± {st[2]:.2f}",
+            f"x {t_mm[0]:.2f} {st[0]}, y {t_mm[1]:.2f} {st[1]}, z {t_mm[2]:.2f} {st[2]}",
             f"  rotation rpy deg {rpy[0]:.3f}, {rpy[1]:.3f}, {rpy[2]:.3f}; 1-sigma about x, y, z "
-            f"{sr[0]:.3f}, {sr[1]:.3f}, {sr[2]:.3f} deg",
+            f"{sr[0]}, {sr[1]}, {sr[2]} deg",
         ]
+        for u in doc.get("unobservable", []):
+            lines += [
+                f"  not determined by the data ({doc.get('motion_class')} motion): "
+                f"{u['parameter']}",
+                f"    fix: {u['fix']}",
+            ]
     else:
         lines = [
             f"{setup.mount_name} ({cal.solver.value}): translation mm "

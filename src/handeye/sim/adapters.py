@@ -17,7 +17,7 @@ from handeye.camera import CameraModel
 from handeye.geometry import Pose
 from handeye.kinematics.arm import UnreachablePoseError, UnreachableReason
 from handeye.session.devices import CaptureError, MotionPlanningError, PoseUnreachableError
-from handeye.sim.robot import SimRobot
+from handeye.sim.robot import SimulatedArm
 from handeye.sim.scene import CaptureFailedError, SimCamera, SimScene
 
 
@@ -36,7 +36,7 @@ class SimRobotAdapter:
             instead of in joint space (`move_to_pose`).
     """
 
-    def __init__(self, robot: SimRobot, *, linear: bool = False) -> None:
+    def __init__(self, robot: SimulatedArm, *, linear: bool = False) -> None:
         self.robot = robot
         self.linear = linear
 

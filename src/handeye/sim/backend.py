@@ -9,7 +9,10 @@ off by a few millimetres and degrees, as a tape measure would give), so a few po
 target, as on a real cell.
 
 Frames record the measured flange pose and encoder readings; the data set names the arm
-(`robot: {"model": ...}`).
+(`robot: {"model": ...}`). The robots `scara` and `gantry` (`handeye.sim.planar`) have no DH
+model: their data sets name no arm (kinematic calibration does not apply to them), and their
+poses come from `planar_views` (their flange only turns about base z, or not at all) for
+either plan kind.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from handeye.session import CaptureSettings, ImageObserver
 from handeye.setup import Setup
 from handeye.sim.adapters import SimCameraAdapter, SimRobotAdapter, scene_devices
 from handeye.sim.noise import ImageNoise, RobotNoise
+from handeye.sim.planar import PLANAR_ROBOTS, make_planar_scene, planar_views
 from handeye.sim.scene import SimScene, make_sim_scene, target_outline
 from handeye.targets import Target
 
@@ -135,15 +139,27 @@ class SimBackend:
     def __init__(self, settings: SimSettings) -> None:
         self.sim_settings = settings
         scene_seq, plan_seq, guess_seq = np.random.SeedSequence(settings.seed).spawn(3)
-        self.scene: SimScene = make_sim_scene(
-            rng=np.random.default_rng(scene_seq),
-            setup=settings.setup,
-            robot_model=arm_model(settings.robot),
-            robot_noise=RobotNoise() if settings.realistic_noise else RobotNoise.none(),
-            image_noise=ImageNoise.realistic() if settings.realistic_noise else None,
-            view_distance_m=settings.view_distance_m,
-            fail_first=settings.fail_first,
-        )
+        image_noise = ImageNoise.realistic() if settings.realistic_noise else None
+        self.scene: SimScene
+        if settings.robot in PLANAR_ROBOTS:
+            self.scene = make_planar_scene(
+                rng=np.random.default_rng(scene_seq),
+                setup=settings.setup,
+                robot_model=PLANAR_ROBOTS[settings.robot],
+                realistic_noise=settings.realistic_noise,
+                image_noise=image_noise,
+                fail_first=settings.fail_first,
+            )
+        else:
+            self.scene = make_sim_scene(
+                rng=np.random.default_rng(scene_seq),
+                setup=settings.setup,
+                robot_model=arm_model(settings.robot),
+                robot_noise=RobotNoise() if settings.realistic_noise else RobotNoise.none(),
+                image_noise=image_noise,
+                view_distance_m=settings.view_distance_m,
+                fail_first=settings.fail_first,
+            )
         self._plan_seed = plan_seq
         guess_rng = np.random.default_rng(guess_seq)
         scene = self.scene
@@ -183,9 +199,14 @@ class SimBackend:
         return self.sim_settings.setup
 
     @property
-    def robot_description(self) -> RobotDescription:
-        """The simulated arm's model (the controller's nominal kinematics)."""
-        return RobotDescription(model=self.sim_settings.robot)
+    def planar(self) -> bool:
+        """Whether the robot is a SCARA or a gantry (`handeye.sim.planar`)."""
+        return self.sim_settings.robot in PLANAR_ROBOTS
+
+    @property
+    def robot_description(self) -> RobotDescription | None:
+        """The simulated arm's model (None for a SCARA or gantry: no DH model)."""
+        return None if self.planar else RobotDescription(model=self.sim_settings.robot)
 
     @property
     def settings(self) -> CaptureSettings:
@@ -208,6 +229,8 @@ class SimBackend:
             if s.realistic_noise
             else "no noise"
         )
+        if self.planar and s.realistic_noise:
+            noise = "realistic image noise and robot repeatability (no DH model)"
         cam = self.scene.camera_model
         return (
             f"simulated {s.setup.value} cell: {s.robot} arm, {self.target.describe()}, "
@@ -222,6 +245,8 @@ class SimBackend:
         predicted-visible, reachable candidates.
         """
         rng = np.random.default_rng(self._plan_seed)
+        if self.planar:
+            return planar_views(self.geometry, PLANAR_ROBOTS[self.sim_settings.robot], rng)
         if self.sim_settings.plan is PlanKind.RANDOM:
             return self.planner.views(rng)
         return self.planner.best_plan(

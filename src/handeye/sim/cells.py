@@ -24,12 +24,19 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel, UnreachablePoseError
 from handeye.kinematics.calibration import determined_split
-from handeye.kinematics.scara import FLANGE_DOWN, GantryModel, ScaraModel
+from handeye.kinematics.scara import GantryModel, ScaraModel
 from handeye.setup import Setup
 from handeye.sim.noise import RobotNoise
+from handeye.sim.planar import (
+    BOARD_CENTRE_XY_M,
+    SCARA_REPEATABILITY_M,
+    SCARA_ROT_NOISE_RAD,
+    VIEW_RADIUS_M,
+    planar_board,
+    planar_geometry,
+)
 from handeye.sim.scene import SimScene, default_camera, make_sim_scene, sample_views
 from handeye.targets.base import Detection
-from handeye.targets.chessboard import Chessboard
 
 
 def determined_truth(
@@ -135,19 +142,6 @@ def kinematic_cell(
     )
 
 
-SCARA_REPEATABILITY_M = 0.01e-3 / 3.0
-"""Per-move random flange translation of the simulated SCARA and gantry, metres per axis
-(a +-0.01 mm repeatability as a 3-sigma bound)."""
-
-SCARA_ROT_NOISE_RAD = float(np.deg2rad(0.01))
-"""Per-move random flange rotation (tilt of the shaft included), radians per axis."""
-
-VIEW_RADIUS_M = 0.10
-"""Horizontal spread of the flange positions about the nominal view, metres."""
-
-MOTION_TILT_RAD = 0.12
-"""Largest tilt of the simulated camera (or held target) away from the flange axis."""
-
 MAX_DRAWS_PER_VIEW = 200
 """Draws per wanted view before a motion cell gives up."""
 
@@ -177,42 +171,6 @@ class MotionCell:
     target_pose: Pose
 
 
-def _tilt(rng: np.random.Generator, max_angle_rad: float) -> np.ndarray:
-    axis = np.array([*rng.normal(size=2), 0.0])
-    axis /= np.linalg.norm(axis)
-    return Pose.from_rotvec(axis * rng.uniform(0.3, 1.0) * max_angle_rad, np.zeros(3)).rotation
-
-
-def _motion_geometry(
-    rng: np.random.Generator, setup: Setup, board: Chessboard, centre_xy: np.ndarray
-) -> tuple[Pose, Pose]:
-    """The true mount and target pose of a motion cell (camera looking along base z)."""
-    cols, rows = board.inner_corners
-    half = np.array(
-        [(cols - 1) * board.square_size_m / 2.0, (rows - 1) * board.square_size_m / 2.0, 0.0]
-    )
-    if setup is Setup.EYE_IN_HAND:
-        # Camera beside the shaft, 6 cm below the flange, looking down; board on the table.
-        mount = Pose(
-            _tilt(rng, MOTION_TILT_RAD), np.array([0.04, 0.01, 0.06]) + rng.uniform(-0.01, 0.01, 3)
-        )
-        rotation = (
-            FLANGE_DOWN
-            @ Pose.from_rotvec([0.0, 0.0, rng.uniform(-np.pi, np.pi)], np.zeros(3)).rotation
-        )
-        height = rng.uniform(0.0, 0.02)
-        target = Pose(rotation, np.array([*centre_xy, height]) - rotation @ half)
-        return mount, target
-    # Board held 3 cm below the flange facing down; camera on the table looking up at it.
-    rotation = FLANGE_DOWN @ _tilt(rng, MOTION_TILT_RAD)
-    target = Pose(
-        rotation, np.array([0.0, 0.0, 0.03]) + rng.uniform(-0.01, 0.01, 3) - rotation @ half
-    )
-    cam_rotation = np.diag([1.0, -1.0, -1.0]) @ FLANGE_DOWN @ _tilt(rng, MOTION_TILT_RAD)
-    mount = Pose(cam_rotation, np.array([*centre_xy, rng.uniform(0.0, 0.04)]))
-    return mount, target
-
-
 def motion_cell(
     *,
     rng: np.random.Generator,
@@ -225,7 +183,7 @@ def motion_cell(
 ) -> MotionCell:
     """Simulate a SCARA or gantry capture at corner level (flange z always along base -z).
 
-    Eye-in-hand: the camera looks down at a 7x5 chessboard of 20 mm squares lying on the table
+    Eye-in-hand: the camera looks down at a 8x5 chessboard (`handeye.sim.planar.planar_board`) of 20 mm squares lying on the table
     (its origin 0-2 cm above the base plane); eye-to-hand: the board is held under the flange
     and a camera on the table looks up at it. The views are drawn around the board (flange
     within `VIEW_RADIUS_M`, anywhere in the upper two thirds of the stroke; the SCARA's yaw
@@ -234,11 +192,11 @@ def motion_cell(
     Raises:
         InvalidInputError: If too few views with the whole board in the image are found.
     """
-    board = Chessboard((7, 5), 0.02)
+    board = planar_board()
     camera = default_camera()
     scara = isinstance(robot, ScaraModel)
-    centre_xy = np.array([0.25, 0.0])
-    mount, target = _motion_geometry(rng, setup, board, centre_xy)
+    centre_xy = np.array(BOARD_CENTRE_XY_M)
+    mount, target = planar_geometry(rng, setup, board)
     ids = np.arange(board.n_corners)
     object_points = board.object_points(ids)
     z_low, z_high = robot.z_range_m

@@ -11,7 +11,7 @@ Conventions:
 from __future__ import annotations
 
 import logging
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
@@ -40,6 +40,55 @@ MAX_JOINT_JUMP_RAD = 0.3
 
 JOINT_STEP_RAD = 0.05
 """Largest joint change between waypoints of a joint-space move, radians."""
+
+
+class SimulatedArm(Protocol):
+    """What the simulated cell, its camera and the session adapter need of a simulated robot.
+
+    `SimRobot` (a DH arm) and `handeye.sim.planar.PlanarSimRobot` (a SCARA or a gantry) are two.
+    """
+
+    model: Any
+    n_moves: int
+
+    @property
+    def joints_rad(self) -> Vector:
+        """Commanded joints."""
+        ...
+
+    @property
+    def measured_joints_rad(self) -> Vector:
+        """Joints the encoders report."""
+        ...
+
+    @property
+    def true_model(self) -> Any:
+        """The kinematics the arm really has."""
+        ...
+
+    def measured_flange_pose(self) -> Pose:
+        """`base_T_flange` as the controller reports it."""
+        ...
+
+    def true_flange_pose(self) -> Pose:
+        """`base_T_flange` where the flange really is."""
+        ...
+
+    def is_reachable(self, base_T_flange: Pose) -> bool:
+        """Whether the controller can reach a pose."""
+        ...
+
+    def move_to_pose(self, base_T_flange: Pose) -> Any:
+        """Move so that the controller reports `base_T_flange`."""
+        ...
+
+    def move_linear(self, base_T_flange: Pose) -> tuple[Vector, ...]:
+        """Move along a straight line to `base_T_flange`."""
+        ...
+
+    def move_to_joints(self, joints_rad: Any) -> tuple[Vector, ...]:
+        """Move in joint space."""
+        ...
 
 
 class SimRobot:
@@ -231,4 +280,4 @@ class SimRobot:
         return f"SimRobot({self.model.name}, joints={np.round(self._joints, 4).tolist()})"
 
 
-__all__ = ["SimRobot"]
+__all__ = ["SimRobot", "SimulatedArm"]

@@ -28,7 +28,7 @@ from handeye.planning.visibility import target_in_view
 from handeye.setup import Setup
 from handeye.sim.noise import ImageNoise, RobotNoise
 from handeye.sim.render import DEFAULT_BACKGROUND_LEVEL, DEFAULT_MARGIN_M, render_target
-from handeye.sim.robot import SimRobot
+from handeye.sim.robot import SimRobot, SimulatedArm
 from handeye.targets.base import Target
 from handeye.targets.chessboard import Chessboard
 from handeye.targets.render import target_extent_m
@@ -85,7 +85,7 @@ class SimCamera:
     def __init__(
         self,
         *,
-        robot: SimRobot,
+        robot: SimulatedArm,
         camera: CameraModel,
         target: Target,
         setup: Setup,
@@ -162,7 +162,7 @@ class SimScene:
     """
 
     setup: Setup
-    robot: SimRobot
+    robot: SimulatedArm
     camera: SimCamera
     target: Target
     mount: Pose

@@ -347,7 +347,10 @@ def skipped_comparison(
     setup: Setup, n_frames: int, classification: MotionClassification
 ) -> MethodComparison:
     """Every closed-form method as skipped for a degenerate motion class, with the reason."""
-    reason = f"skipped: {classification.reason}; closed forms need rotations about two axes"
+    reason = (
+        f"skipped: {classification.motion_class.value} motion (closed forms need rotations "
+        "about two axes)"
+    )
     return MethodComparison(
         setup=setup,
         n_frames=n_frames,

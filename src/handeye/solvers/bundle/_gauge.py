@@ -167,7 +167,11 @@ def _why(
 
 def _fix(name: str, partners: Sequence[str], value: float) -> str:
     unit = "degrees" if is_rotation(name) else "metres"
-    held = f"{math.degrees(value):.3f} deg" if is_rotation(name) else f"{value * 1e3:.1f} mm"
+    held = (
+        f"{math.degrees(value) + 0.0:.3f} deg"
+        if is_rotation(name)
+        else f"{round(value * 1e3, 1) + 0.0:.1f} mm"
+    )
     measurable = [p for p in partners if p in _DESCRIBE] or list(partners)
     options = [
         f"measure {_DESCRIBE.get(p, p)} and pass --prior {p}=VALUE+-STD ({unit})"
