@@ -27,14 +27,14 @@ import numpy as np
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics import RobotDescription, arm_model
-from handeye.planning import LookAtPlanner, ViewGeometry
+from handeye.planning import LookAtPlanner
 from handeye.planning.plans import BEST_CANDIDATES
 from handeye.session import CaptureSettings, ImageObserver
 from handeye.setup import Setup
 from handeye.sim.adapters import SimCameraAdapter, SimRobotAdapter, scene_devices
 from handeye.sim.noise import ImageNoise, RobotNoise
 from handeye.sim.planar import PLANAR_ROBOTS, make_planar_scene, planar_views
-from handeye.sim.scene import SimScene, make_sim_scene, target_outline
+from handeye.sim.scene import SimScene, make_sim_scene, target_outline, view_geometry
 from handeye.targets import Target
 
 BACKEND = "sim"
@@ -164,13 +164,10 @@ class SimBackend:
         guess_rng = np.random.default_rng(guess_seq)
         scene = self.scene
         target = scene.target
-        self.geometry = ViewGeometry(
-            setup=settings.setup,
-            camera=scene.camera_model,
-            object_points=target.object_points(np.arange(target.n_corners)),
+        self.geometry = view_geometry(
+            scene,
             mount=perturbed(scene.mount, guess_rng),
             target_pose=perturbed(scene.target_pose, guess_rng),
-            visibility_points=target_outline(target, margin_m=scene.camera.margin_m),
         )
         outline = target_outline(target)
         self.planner = LookAtPlanner(

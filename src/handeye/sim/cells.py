@@ -4,7 +4,8 @@
 reachable views of a simulated cell and projects the target's corners from the true flange
 pose with Gaussian pixel noise: the images are skipped, everything else (joints, reported
 poses, kinematic error, repeatability) is as in `handeye demo`. Tests and benchmarks use it
-to score solvers against the mount the data determine (`determined_truth`).
+to score solvers against the mount the data determine (`determined_truth`). `motion_cell` does
+the same with a SCARA arm or a gantry (`handeye.sim.planar`).
 
 Conventions:
     The determined mount and target pose fold in the parts of the DH error no hand-eye data
@@ -15,6 +16,8 @@ Conventions:
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,20 +25,13 @@ import numpy as np
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.kinematics.arm import ArmModel, UnreachablePoseError
+from handeye.kinematics.arm import ArmModel
 from handeye.kinematics.calibration import determined_split
 from handeye.kinematics.scara import GantryModel, ScaraModel
 from handeye.setup import Setup
 from handeye.sim.noise import RobotNoise
-from handeye.sim.planar import (
-    BOARD_CENTRE_XY_M,
-    SCARA_REPEATABILITY_M,
-    SCARA_ROT_NOISE_RAD,
-    VIEW_RADIUS_M,
-    planar_board,
-    planar_geometry,
-)
-from handeye.sim.scene import SimScene, default_camera, make_sim_scene, sample_views
+from handeye.sim.planar import make_planar_scene, planar_views
+from handeye.sim.scene import SimScene, make_sim_scene, sample_views, view_geometry
 from handeye.targets.base import Detection
 
 
@@ -113,6 +109,22 @@ def kinematic_cell(
     scene = make_sim_scene(rng=rng, setup=setup, robot_model=robot_model, robot_noise=robot_noise)
     views = sample_views(scene, n_poses, rng=rng)
     robot = scene.robot
+    mount, target_pose = determined_truth(
+        setup, robot.model, robot.true_model, scene.mount, scene.target_pose
+    )
+    return _captured(scene, views, rng, pixel_noise_px, mount, target_pose)
+
+
+def _captured(
+    scene: SimScene,
+    views: Sequence[Pose],
+    rng: np.random.Generator,
+    pixel_noise_px: float,
+    mount: Pose,
+    target_pose: Pose,
+) -> KinematicCell:
+    """Move the scene's robot through `views` and project the corners with pixel noise."""
+    robot = scene.robot
     ids = np.arange(scene.target.n_corners)
     object_points = scene.target.object_points(ids)
     reported: list[Pose] = []
@@ -128,9 +140,6 @@ def kinematic_cell(
         pixels = scene.camera_model.project_target(scene.camera_T_target_at(at), object_points)
         pixels = pixels + rng.normal(0.0, pixel_noise_px, pixels.shape)
         detections.append(Detection(ids, pixels, object_points))
-    mount, target_pose = determined_truth(
-        setup, robot.model, robot.true_model, scene.mount, scene.target_pose
-    )
     return KinematicCell(
         scene=scene,
         base_T_flange=tuple(reported),
@@ -142,35 +151,6 @@ def kinematic_cell(
     )
 
 
-MAX_DRAWS_PER_VIEW = 200
-"""Draws per wanted view before a motion cell gives up."""
-
-
-@dataclass(frozen=True, slots=True, kw_only=True, eq=False)
-class MotionCell:
-    """A corner-level capture with a SCARA arm or a gantry, and its truth.
-
-    Attributes:
-        setup: Eye-in-hand or eye-to-hand.
-        camera: The camera's intrinsics.
-        base_T_flange: The poses the controller reported (its kinematics at the joints).
-        joints: The joints per frame (SCARA q1, q2 rad, d3 m, q4 rad; gantry x, y, z m).
-        true_base_T_flange: Where the flange really was (reported pose with repeatability).
-        detections: Projected corners with pixel noise.
-        mount: The true `flange_T_camera` / `base_T_camera`.
-        target_pose: The true `base_T_target` / `flange_T_target`.
-    """
-
-    setup: Setup
-    camera: CameraModel
-    base_T_flange: tuple[Pose, ...]
-    joints: tuple[np.ndarray, ...]
-    true_base_T_flange: tuple[Pose, ...]
-    detections: tuple[Detection, ...]
-    mount: Pose
-    target_pose: Pose
-
-
 def motion_cell(
     *,
     rng: np.random.Generator,
@@ -178,81 +158,23 @@ def motion_cell(
     robot: ScaraModel | GantryModel,
     n_poses: int = 20,
     pixel_noise_px: float = 0.05,
-    repeatability_m: float = SCARA_REPEATABILITY_M,
-    rot_noise_rad: float = SCARA_ROT_NOISE_RAD,
-) -> MotionCell:
-    """Simulate a SCARA or gantry capture at corner level (flange z always along base -z).
+) -> KinematicCell:
+    """Simulate a SCARA or gantry capture at corner level (`handeye.sim.planar`'s cell).
 
-    Eye-in-hand: the camera looks down at a 8x5 chessboard (`handeye.sim.planar.planar_board`) of 20 mm squares lying on the table
-    (its origin 0-2 cm above the base plane); eye-to-hand: the board is held under the flange
-    and a camera on the table looks up at it. The views are drawn around the board (flange
-    within `VIEW_RADIUS_M`, anywhere in the upper two thirds of the stroke; the SCARA's yaw
-    within +-90 deg) and kept when every corner is in the image.
+    The views are `planar_views` of the true cell (the whole board in the image); the robot
+    has repeatability noise (`SCARA_REPEATABILITY_M`, `SCARA_ROT_NOISE_RAD`) and no DH model,
+    so the mount and target pose the data determine are the physical ones; `joints_rad` are
+    SCARA (q1, q2 rad, d3 m, q4 rad) or gantry (x, y, z m).
 
     Raises:
-        InvalidInputError: If too few views with the whole board in the image are found.
+        InvalidInputError: If fewer than `n_poses` views with the board in the image are found.
     """
-    board = planar_board()
-    camera = default_camera()
-    scara = isinstance(robot, ScaraModel)
-    centre_xy = np.array(BOARD_CENTRE_XY_M)
-    mount, target = planar_geometry(rng, setup, board)
-    ids = np.arange(board.n_corners)
-    object_points = board.object_points(ids)
-    z_low, z_high = robot.z_range_m
-    z_low = z_high - 2.0 * (z_high - z_low) / 3.0
-    reported: list[Pose] = []
-    true: list[Pose] = []
-    joints: list[np.ndarray] = []
-    detections: list[Detection] = []
-    for _ in range(MAX_DRAWS_PER_VIEW * n_poses):
-        if len(reported) == n_poses:
-            break
-        xy = centre_xy + rng.uniform(-VIEW_RADIUS_M, VIEW_RADIUS_M, 2)
-        z = rng.uniform(z_low, z_high)
-        yaw = rng.uniform(-np.pi / 2, np.pi / 2) if scara else 0.0
-        try:
-            q = robot.inverse(float(xy[0]), float(xy[1]), z, yaw)
-        except UnreachablePoseError:
-            continue
-        flange = robot.flange_pose(q)
-        noise = Pose.from_rotvec(
-            rng.normal(0.0, rot_noise_rad, 3), rng.normal(0.0, repeatability_m, 3)
-        )
-        at = flange @ noise
-        if setup is Setup.EYE_IN_HAND:
-            camera_T_target = (at @ mount).inverse() @ target
-        else:
-            camera_T_target = mount.inverse() @ at @ target
-        points = camera_T_target.apply(object_points)
-        if np.any(points[:, 2] < 0.05):
-            continue
-        pixels = camera.project_target(camera_T_target, object_points)
-        width, height = camera.width, camera.height
-        if (
-            np.any(pixels < 0.0)
-            or np.any(pixels[:, 0] > width - 1)
-            or np.any(pixels[:, 1] > height - 1)
-        ):
-            continue
-        pixels = pixels + rng.normal(0.0, pixel_noise_px, pixels.shape)
-        reported.append(flange)
-        true.append(at)
-        joints.append(q)
-        detections.append(Detection(ids, pixels, object_points))
-    if len(reported) < n_poses:
-        msg = f"motion cell: expected {n_poses} views with the whole board in the image, got {len(reported)}"
+    scene = make_planar_scene(rng=rng, setup=setup, robot_model=robot)
+    views = list(itertools.islice(planar_views(view_geometry(scene), robot, rng), n_poses))
+    if len(views) < n_poses:
+        msg = f"motion cell: expected {n_poses} views with the board in the image, got {len(views)}"
         raise InvalidInputError(msg)
-    return MotionCell(
-        setup=setup,
-        camera=camera,
-        base_T_flange=tuple(reported),
-        joints=tuple(joints),
-        true_base_T_flange=tuple(true),
-        detections=tuple(detections),
-        mount=mount,
-        target_pose=target,
-    )
+    return _captured(scene, views, rng, pixel_noise_px, scene.mount, scene.target_pose)
 
 
-__all__ = ["KinematicCell", "MotionCell", "determined_truth", "kinematic_cell", "motion_cell"]
+__all__ = ["KinematicCell", "determined_truth", "kinematic_cell", "motion_cell"]

@@ -37,7 +37,7 @@ from handeye.kinematics.scara import (
 from handeye.planning import ViewGeometry
 from handeye.setup import Setup
 from handeye.sim.noise import ImageNoise
-from handeye.sim.scene import SimCamera, SimScene, default_camera
+from handeye.sim.scene import SimScene, assemble_scene, default_camera
 from handeye.targets.chessboard import Chessboard
 
 logger = logging.getLogger(__name__)
@@ -271,27 +271,20 @@ def make_planar_scene(
         repeatability_m=SCARA_REPEATABILITY_M if realistic_noise else 0.0,
         rot_noise_rad=SCARA_ROT_NOISE_RAD if realistic_noise else 0.0,
     )
-    camera = SimCamera(
+    home = robot.measured_flange_pose()
+    return assemble_scene(
+        setup=setup,
         robot=robot,
         camera=default_camera(),
         target=board,
-        setup=setup,
         mount=mount,
         target_pose=target_pose,
         rng=rng,
-        noise=image_noise,
+        image_noise=image_noise,
         fail_first=fail_first,
-    )
-    home = robot.measured_flange_pose()
-    look_at = np.array([*BOARD_CENTRE_XY_M, 0.0])
-    return SimScene(
-        setup=setup,
-        robot=robot,
-        camera=camera,
-        target=board,
-        mount=mount,
-        target_pose=target_pose,
-        look_at_point=look_at if setup is Setup.EYE_IN_HAND else home.translation,
+        look_at_point=(
+            np.array([*BOARD_CENTRE_XY_M, 0.0]) if setup is Setup.EYE_IN_HAND else home.translation
+        ),
         nominal_flange_pose=home,
     )
 

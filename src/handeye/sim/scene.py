@@ -24,6 +24,7 @@ from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel, UnreachablePoseError
 from handeye.kinematics.models import UR5E
+from handeye.planning import ViewGeometry
 from handeye.planning.visibility import target_in_view
 from handeye.setup import Setup
 from handeye.sim.noise import ImageNoise, RobotNoise
@@ -304,10 +305,41 @@ def make_sim_scene(
         except UnreachablePoseError as err:
             msg = f"sim scene: the eye-to-hand presenting pose is unreachable for {robot_model.name}: {err}"
             raise InvalidInputError(msg) from err
-    sim_camera = SimCamera(
+    logger.info("sim scene: %s, %s, %s", setup.value, robot_model.name, board)
+    return assemble_scene(
+        setup=setup,
         robot=robot,
         camera=cam,
         target=board,
+        mount=mount,
+        target_pose=target_pose,
+        rng=rng,
+        image_noise=image_noise,
+        fail_first=fail_first,
+        look_at_point=look_at,
+        nominal_flange_pose=nominal,
+    )
+
+
+def assemble_scene(
+    *,
+    setup: Setup,
+    robot: SimulatedArm,
+    camera: CameraModel,
+    target: Target,
+    mount: Pose,
+    target_pose: Pose,
+    rng: np.random.Generator,
+    image_noise: ImageNoise | None,
+    fail_first: int,
+    look_at_point: Vec3,
+    nominal_flange_pose: Pose,
+) -> SimScene:
+    """A scene around a robot: its rendering camera (from the robot's true pose) and the truth."""
+    sim_camera = SimCamera(
+        robot=robot,
+        camera=camera,
+        target=target,
         setup=setup,
         mount=mount,
         target_pose=target_pose,
@@ -315,16 +347,36 @@ def make_sim_scene(
         noise=image_noise,
         fail_first=fail_first,
     )
-    logger.info("sim scene: %s, %s, %s", setup.value, robot_model.name, board)
     return SimScene(
         setup=setup,
         robot=robot,
         camera=sim_camera,
-        target=board,
+        target=target,
         mount=mount,
         target_pose=target_pose,
-        look_at_point=np.asarray(look_at, dtype=np.float64),
-        nominal_flange_pose=nominal,
+        look_at_point=np.asarray(look_at_point, dtype=np.float64),
+        nominal_flange_pose=nominal_flange_pose,
+    )
+
+
+def view_geometry(
+    scene: SimScene, *, mount: Pose | None = None, target_pose: Pose | None = None
+) -> ViewGeometry:
+    """The planner's view of a scene: its camera and target, with the true or a guessed mount.
+
+    Args:
+        scene: The cell.
+        mount: The mount to plan with (default the true one).
+        target_pose: The target pose to plan with (default the true one).
+    """
+    target = scene.target
+    return ViewGeometry(
+        setup=scene.setup,
+        camera=scene.camera_model,
+        object_points=target.object_points(np.arange(target.n_corners)),
+        mount=scene.mount if mount is None else mount,
+        target_pose=scene.target_pose if target_pose is None else target_pose,
+        visibility_points=target_outline(target, margin_m=scene.camera.margin_m),
     )
 
 
@@ -392,8 +444,10 @@ __all__ = [
     "CaptureFailedError",
     "SimCamera",
     "SimScene",
+    "assemble_scene",
     "default_camera",
     "make_sim_scene",
     "sample_views",
     "target_outline",
+    "view_geometry",
 ]

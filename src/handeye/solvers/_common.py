@@ -38,7 +38,7 @@ CT_WARN_THRESHOLD = 100.0
 """Translation condition number above which a solve carries a conditioning warning."""
 
 
-def _axis_text(axis: FloatArray) -> str:
+def axis_text(axis: FloatArray) -> str:
     """A unit axis as "+0.00, -0.71, +0.71" (round-off below 0.005 prints as +0.00, not -0.00)."""
     return ", ".join(f"{round(float(v), 2) + 0.0:+.2f}" for v in axis)
 
@@ -166,7 +166,7 @@ def check_motion(setup: Setup, chain: Sequence[Pose]) -> MotionStats:
             msg, rotation_spread_rad=stats.max_angle_rad, n_pairs=stats.n_pairs
         )
     if stats.axis_spread_rad < MIN_AXIS_SPREAD_RAD:
-        ax = _axis_text(stats.principal_axis)
+        ax = axis_text(stats.principal_axis)
         msg = (
             f"expected relative rotation axes spread >= {MIN_AXIS_SPREAD_RAD:.3f} rad, got "
             f"{stats.axis_spread_rad:.3g} rad over {stats.n_pairs} pairs (all rotations about one "
@@ -183,7 +183,7 @@ def check_motion(setup: Setup, chain: Sequence[Pose]) -> MotionStats:
 def conditioning_warnings(stats: MotionStats) -> tuple[str, ...]:
     """Warnings for a motion set that is solvable but poorly conditioned."""
     if stats.translation_condition_number > CT_WARN_THRESHOLD:
-        ax = _axis_text(stats.principal_axis)
+        ax = axis_text(stats.principal_axis)
         return (
             f"translation condition number is {stats.translation_condition_number:.1f} "
             f"(> {CT_WARN_THRESHOLD:.0f}): rotation axes cluster along [{ax}]; the mount "
@@ -222,6 +222,7 @@ __all__ = [
     "MIN_ROTATION_ANGLE_RAD",
     "TRIVIAL_ROTATION_RAD",
     "MotionStats",
+    "axis_text",
     "check_motion",
     "conditioning_warnings",
     "motion_stats",

@@ -47,6 +47,7 @@ from handeye.solvers._common import (
     MIN_ROTATION_ANGLE_RAD,
     TRIVIAL_ROTATION_RAD,
     MotionStats,
+    axis_text,
     motion_stats,
 )
 from handeye.solvers.chain import chain_poses, consensus_pose, spread_indices, target_poses
@@ -107,31 +108,26 @@ def classify_motion(setup: Setup, base_T_flange: Sequence[Pose]) -> MotionClassi
     frame = "flange" if setup is Setup.EYE_IN_HAND else "base"
     axis = np.asarray(stats.principal_axis, dtype=np.float64)
     if stats.max_angle_rad < MIN_ROTATION_ANGLE_RAD:
+        motion_class = MotionClass.TRANSLATION
         reason = (
             f"translation only: the largest relative rotation is "
             f"{np.degrees(stats.max_angle_rad):.3g} deg (< "
             f"{np.degrees(MIN_ROTATION_ANGLE_RAD):.1f} deg) over {stats.n_pairs} pairs"
         )
-        return MotionClassification(
-            motion_class=MotionClass.TRANSLATION, stats=stats, axis=axis, reason=reason
-        )
-    if stats.axis_spread_rad < MIN_AXIS_SPREAD_RAD:
-        ax = ", ".join(f"{round(float(v), 2) + 0.0:+.2f}" for v in axis)
+    elif stats.axis_spread_rad < MIN_AXIS_SPREAD_RAD:
+        motion_class = MotionClass.ONE_AXIS
         reason = (
-            f"rotation about one fixed axis ([{ax}] in the {frame} frame): the rotation axes "
-            f"spread {np.degrees(stats.axis_spread_rad):.3g} deg (< "
+            f"rotation about one fixed axis ([{axis_text(axis)}] in the {frame} frame): the "
+            f"rotation axes spread {np.degrees(stats.axis_spread_rad):.3g} deg (< "
             f"{np.degrees(MIN_AXIS_SPREAD_RAD):.1f} deg) over {stats.n_pairs} pairs"
         )
-        return MotionClassification(
-            motion_class=MotionClass.ONE_AXIS, stats=stats, axis=axis, reason=reason
+    else:
+        motion_class = MotionClass.SIX_DOF
+        reason = (
+            f"6-DOF: rotations up to {np.degrees(stats.max_angle_rad):.1f} deg about axes "
+            f"spread {np.degrees(stats.axis_spread_rad):.1f} deg"
         )
-    reason = (
-        f"6-DOF: rotations up to {np.degrees(stats.max_angle_rad):.1f} deg about axes spread "
-        f"{np.degrees(stats.axis_spread_rad):.1f} deg"
-    )
-    return MotionClassification(
-        motion_class=MotionClass.SIX_DOF, stats=stats, axis=axis, reason=reason
-    )
+    return MotionClassification(motion_class=motion_class, stats=stats, axis=axis, reason=reason)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -260,6 +260,13 @@ def prepare_problem(
         hint="add views rotated about two non-parallel axes",
     )
     motion = classify_motion(setup, [base_T_flange[i] for i in usable])
+    if motion.motion_class.degenerate and data_all.kin is not None:
+        kin_warning = (
+            f"kinematics not calibrated: {motion.motion_class.value} motions leave part of the "
+            "mount open, and the DH corrections are not identifiable from them"
+        )
+        logger.warning(kin_warning)
+        data_all = dataclasses.replace(data_all, kin=None)
     pnp = _pnp_poses(camera, observations, camera_T_target, usable)
     if init_target is None:
         keys = sorted(pnp)
