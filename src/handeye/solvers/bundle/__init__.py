@@ -2,7 +2,8 @@
 
 Modules: `_model` (measurement model, `_so3` helpers), `_lm` (normal equations, Schur
 complement, Levenberg-Marquardt), `_noise` (variance components), `_robust` (frame tests),
-`_selection` (robot-noise model), `_honesty` (covariance inflation), `_types` (values),
+`_selection` (robot-noise model), `_honesty` (covariance inflation), `_gauge` (what one-axis
+or translation-only motions leave open, and the gauge that holds it), `_types` (values),
 `_problem` / `_stages` / `_finish` (the stages), `_solve` (the driver), `_predict` (the model
 at given poses, for `handeye.quality`).
 
@@ -20,7 +21,12 @@ Model:
     translation noise. The estimate is the MAP over X (6), Y (6), every d_i (6) and optionally
     the intrinsics (fx, fy, cx, cy, k1, k2, p1, p2, k3):
 
-        min  sum_ij rho(|u_ij - u^_ij|) / s_px^2 + sum_i |pose res_i|^2_W + sum_i d_i^T P d_i.
+        min  sum_ij rho(|u_ij - u^_ij|) / s_px^2 + sum_i |pose res_i|^2_W + sum_i d_i^T P d_i
+         + sum_k (p_k(X, Y) - m_k)^2 / s_k^2,
+
+    the last sum over the priors on single mount or target-pose parameters
+    (`BundleOptions.priors`, `handeye.solvers.priors`) and the gauges of the directions the
+    motions leave open (`._gauge`).
 
     Solver: Levenberg-Marquardt on the manifold (`X <- (Exp(w) R_X, t_X + v)`) with analytic
     Jacobians and a Schur complement eliminating each frame's 6x6 correction block

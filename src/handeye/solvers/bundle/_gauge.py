@@ -36,7 +36,6 @@ from handeye.solvers.bundle._model import (
 from handeye.solvers.bundle._types import Unobservable
 from handeye.solvers.motion import MotionClassification
 from handeye.solvers.priors import (
-    TRANSFORMS,
     ParameterPrior,
     is_rotation,
     parameter_index,
@@ -46,9 +45,11 @@ from handeye.solvers.priors import (
 logger = logging.getLogger(__name__)
 
 NULL_EIG_RTOL = 1e-6
-"""Jacobi-scaled eigenvalue (relative to the largest) below which a direction is open. A
-direction constrained only through robot noise of 0.01 degree has ~1e-8; the weakest
-direction of a 6-DOF set rotated by 2 degrees about a second axis ~1e-3."""
+"""Jacobi-scaled eigenvalue (relative to the largest) below which a direction is open.
+Measured on the SCARA cell of `handeye.sim.cells.motion_cell` (seed 0, exact corners): 1e-18
+for the open direction with exact robot poses, 8e-8 with 0.01 degree of robot rotation noise;
+the smallest eigenvalue is 5e-4 once the flange also tilts by 1 degree (sigma) about x and y,
+and 6e-4 for the weakest determined direction of the SCARA set itself."""
 
 GAUGE_STD = 1e-9
 """Standard deviation of the gauge that holds an open parameter (metres or radians)."""
@@ -234,7 +235,6 @@ def gauge_open_directions(
 __all__ = [
     "GAUGE_STD",
     "NULL_EIG_RTOL",
-    "TRANSFORMS",
     "gauge_open_directions",
     "open_directions",
     "resolve_priors",

@@ -60,8 +60,9 @@ def solve_bundle(
 
     Raises:
         InvalidInputError: If the inputs are malformed.
-        DegenerateMotionError: Fewer than 3 usable frames, pure translations or rotations
-            about one axis.
+        DegenerateMotionError: Fewer than 3 usable frames. Pure translations and rotations
+            about one axis are solved: what they leave open is held by a gauge and named in
+            `BundleResult.unobservable` (`._gauge`).
         SolverError: If the data do not constrain the mount.
     """
     problem = prepare_problem(
