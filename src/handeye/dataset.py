@@ -7,6 +7,8 @@ A data set is a folder holding `dataset.json` (and usually the images it names):
  "target": {"type": "chessboard", ...},       # optional only if every frame is pose-only
  "camera": {"width", "height", "K", "dist"},  # optional: then intrinsics are calibrated
  "robot": {"model": "ur5e"} | {"dh": [...], "convention": ..., "flange": 4x4},  # optional
+ "priors": [{"parameter": "base_T_target.translation_z", "value_m": 0.012, "std_m": 0.0005}],
+                                              # optional (handeye.solvers.priors)
  "meta": {...},                               # optional, free-form, preserved
  "robot_stream": {"file": "robot_stream.csv", "estimate_time_offset": true,
                   "max_gap_s": 0.1},          # optional: the robot's timestamped poses
@@ -59,6 +61,12 @@ from handeye.errors import InputMistakeError, InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 from handeye.kinematics.description import RobotDescription, robot_from_dict
 from handeye.setup import Setup
+from handeye.solvers.priors import (
+    ParameterPrior,
+    check_unique,
+    prior_to_dict,
+    priors_from_values,
+)
 from handeye.targets import Target, target_from_dict
 from handeye.targets.base import Detection
 
@@ -70,7 +78,17 @@ FORMAT_TAG = "handeye.dataset/1"
 DATASET_FILE = "dataset.json"
 MAX_TRANSLATION_M = 10.0
 """Largest accepted |translation| of a stored pose; beyond it the value is probably in mm."""
-_TOP_KEYS = ("format", "setup", "target", "camera", "robot", "meta", "robot_stream", "frames")
+_TOP_KEYS = (
+    "format",
+    "setup",
+    "target",
+    "camera",
+    "robot",
+    "meta",
+    "robot_stream",
+    "frames",
+    "priors",
+)
 _FRAME_KEYS = (
     "name",
     "time_s",
@@ -240,6 +258,7 @@ class Dataset:
         robot_stream: The robot's timestamped pose stream (None: none kept).
         meta: The top-level free-form `meta` object.
         extra: Other top-level keys, kept verbatim for round trips.
+        priors: Priors on mount or target-pose parameters (`handeye.solvers.priors`).
     """
 
     setup: Setup
@@ -251,10 +270,16 @@ class Dataset:
     robot_stream: RobotStreamRef | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
     extra: Mapping[str, Any] = field(default_factory=dict)
+    priors: tuple[ParameterPrior, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "setup", Setup.parse(self.setup))
         _expect(self.robot_stream, RobotStreamRef | None, "robot_stream", "a RobotStreamRef")
+        priors = tuple(self.priors)
+        for index, prior in enumerate(priors):
+            _expect(prior, ParameterPrior, f"priors[{index}]", "a ParameterPrior")
+        check_unique(priors)
+        object.__setattr__(self, "priors", priors)
         _expect(self.target, Target | None, "target", "a Target")
         _expect(self.camera, CameraModel | None, "camera", "a CameraModel")
         _expect(self.robot, RobotDescription | None, "robot", "a RobotDescription")
@@ -472,6 +497,7 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
         robot_stream=robot_stream,
         meta=data.get("meta", {}),
         extra=extra,
+        priors=priors_from_values(data.get("priors", []), where="priors"),
     )
     _check_images(dataset)
     return dataset
@@ -528,6 +554,8 @@ def dataset_to_dict(dataset: Dataset) -> dict[str, Any]:
         out["robot_stream"] = dataset.robot_stream.as_dict()
     if dataset.meta:
         out["meta"] = copy.deepcopy(dict(dataset.meta))
+    if dataset.priors:
+        out["priors"] = [prior_to_dict(p) for p in dataset.priors]
     out.update(copy.deepcopy(dict(dataset.extra)))
     out["frames"] = [_frame_to_dict(f) for f in dataset.frames]
     return out

@@ -25,6 +25,7 @@ from handeye.calibration.time_offset import prepared_at_time_offset, with_offset
 from handeye.dataset import Dataset
 from handeye.errors import HandEyeError, InputMistakeError
 from handeye.pipeline import PreparedFrames, prepare_dataset
+from handeye.solvers.priors import merge_priors
 
 Progress = Callable[[int, int], None]
 
@@ -62,7 +63,8 @@ def calibrate_dataset(
 
     Args:
         dataset: The data set (images resolved against its folder).
-        options: Solver, method, bundle options, detection threads.
+        options: Solver, method, bundle options, detection threads. The data set's priors
+            are added to the bundle's (`with_dataset_priors`).
         progress: Called with (done, total) while images are detected.
 
     With a data set `robot_stream` asking for it, the camera-minus-robot clock offset is
@@ -76,11 +78,19 @@ def calibrate_dataset(
     """
     prepared = prepare_dataset(dataset, workers=options.workers, progress=progress)
     prepared, offset = prepared_at_time_offset(dataset, prepared)
-    cal = calibrate_prepared(prepared, options)
+    cal = calibrate_prepared(prepared, with_dataset_priors(options, dataset))
     if offset is None:
         return cal
     covariance = with_offset_covariance(cal.covariance, offset)
     return replace(cal, time_offset=offset, covariance=covariance)
 
 
-__all__ = ["calibrate_dataset", "calibrate_prepared"]
+def with_dataset_priors(options: CalibrationOptions, dataset: Dataset) -> CalibrationOptions:
+    """The options with the data set's priors added; the options' own win on the same name."""
+    if not dataset.priors:
+        return options
+    priors = merge_priors(dataset.priors, options.bundle.priors)
+    return replace(options, bundle=replace(options.bundle, priors=priors))
+
+
+__all__ = ["calibrate_dataset", "calibrate_prepared", "with_dataset_priors"]

@@ -4,7 +4,8 @@
 reachable views of a simulated cell and projects the target's corners from the true flange
 pose with Gaussian pixel noise: the images are skipped, everything else (joints, reported
 poses, kinematic error, repeatability) is as in `handeye demo`. Tests and benchmarks use it
-to score solvers against the mount the data determine (`determined_truth`).
+to score solvers against the mount the data determine (`determined_truth`). `motion_cell` does
+the same with a SCARA arm or a gantry (`handeye.sim.planar`).
 
 Conventions:
     The determined mount and target pose fold in the parts of the DH error no hand-eye data
@@ -15,17 +16,22 @@ Conventions:
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from handeye.camera import CameraModel
+from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
 from handeye.kinematics.calibration import determined_split
+from handeye.kinematics.scara import GantryModel, ScaraModel
 from handeye.setup import Setup
 from handeye.sim.noise import RobotNoise
-from handeye.sim.scene import SimScene, make_sim_scene, sample_views
+from handeye.sim.planar import make_planar_scene, planar_views
+from handeye.sim.scene import SimScene, make_sim_scene, sample_views, view_geometry
 from handeye.targets.base import Detection
 
 
@@ -103,6 +109,22 @@ def kinematic_cell(
     scene = make_sim_scene(rng=rng, setup=setup, robot_model=robot_model, robot_noise=robot_noise)
     views = sample_views(scene, n_poses, rng=rng)
     robot = scene.robot
+    mount, target_pose = determined_truth(
+        setup, robot.model, robot.true_model, scene.mount, scene.target_pose
+    )
+    return _captured(scene, views, rng, pixel_noise_px, mount, target_pose)
+
+
+def _captured(
+    scene: SimScene,
+    views: Sequence[Pose],
+    rng: np.random.Generator,
+    pixel_noise_px: float,
+    mount: Pose,
+    target_pose: Pose,
+) -> KinematicCell:
+    """Move the scene's robot through `views` and project the corners with pixel noise."""
+    robot = scene.robot
     ids = np.arange(scene.target.n_corners)
     object_points = scene.target.object_points(ids)
     reported: list[Pose] = []
@@ -118,9 +140,6 @@ def kinematic_cell(
         pixels = scene.camera_model.project_target(scene.camera_T_target_at(at), object_points)
         pixels = pixels + rng.normal(0.0, pixel_noise_px, pixels.shape)
         detections.append(Detection(ids, pixels, object_points))
-    mount, target_pose = determined_truth(
-        setup, robot.model, robot.true_model, scene.mount, scene.target_pose
-    )
     return KinematicCell(
         scene=scene,
         base_T_flange=tuple(reported),
@@ -132,4 +151,30 @@ def kinematic_cell(
     )
 
 
-__all__ = ["KinematicCell", "determined_truth", "kinematic_cell"]
+def motion_cell(
+    *,
+    rng: np.random.Generator,
+    setup: Setup = Setup.EYE_IN_HAND,
+    robot: ScaraModel | GantryModel,
+    n_poses: int = 20,
+    pixel_noise_px: float = 0.05,
+) -> KinematicCell:
+    """Simulate a SCARA or gantry capture at corner level (`handeye.sim.planar`'s cell).
+
+    The views are `planar_views` of the true cell (the whole board in the image); the robot
+    has repeatability noise (`SCARA_REPEATABILITY_M`, `SCARA_ROT_NOISE_RAD`) and no DH model,
+    so the mount and target pose the data determine are the physical ones; `joints_rad` are
+    SCARA (q1, q2 rad, d3 m, q4 rad) or gantry (x, y, z m).
+
+    Raises:
+        InvalidInputError: If fewer than `n_poses` views with the board in the image are found.
+    """
+    scene = make_planar_scene(rng=rng, setup=setup, robot_model=robot)
+    views = list(itertools.islice(planar_views(view_geometry(scene), robot, rng), n_poses))
+    if len(views) < n_poses:
+        msg = f"motion cell: expected {n_poses} views with the board in the image, got {len(views)}"
+        raise InvalidInputError(msg)
+    return _captured(scene, views, rng, pixel_noise_px, scene.mount, scene.target_pose)
+
+
+__all__ = ["KinematicCell", "determined_truth", "kinematic_cell", "motion_cell"]
