@@ -163,3 +163,32 @@ def test_stopping_sim_session_stops_at_the_goal_and_reports_that_solve(tmp_path)
     again = calibrate_dataset(load_dataset(result.folder))
     np.testing.assert_allclose(again.std_translation_m, cal.std_translation_m, rtol=1e-6)
     np.testing.assert_allclose(again.mount.translation, cal.mount.translation, rtol=0, atol=1e-9)
+
+
+def test_stopping_goal_is_not_reached_while_a_mount_parameter_is_open():
+    # A SCARA (rotations about one axis only) leaves flange_T_camera.translation_z open: its
+    # 1-sigma is not finite, so no goal on the translation can be met, however generous.
+    from handeye.kinematics.scara import EPSON_GX4_C351S
+    from handeye.sim.cells import motion_cell
+    from handeye.sim.planar import planar_board
+
+    cell = motion_cell(rng=np.random.default_rng(0), setup=Setup.EYE_IN_HAND, robot=EPSON_GX4_C351S)
+    frames = tuple(
+        Frame(base_T_flange=p, corners=d)
+        for p, d in zip(cell.base_T_flange, cell.detections, strict=True)
+    )
+    dataset = Dataset(setup=cell.setup, target=planar_board(), camera=cell.camera, frames=frames)
+    cal = calibrate_dataset(dataset)
+    generous = SigmaGoal(translation_m=1.0)
+    check = sigma_check(cal, generous, len(frames))
+    assert not check.reached
+    assert "leave a mount parameter open" in check.summary
+    lines = goal_advice(cal, generous)
+    assert "flange_T_camera.translation_z" in lines[0]
+    assert lines[1].startswith("fix: ")
+    assert "--prior base_T_target.translation_z=" in lines[1]
+    # A rotation-only goal does not depend on the open translation.
+    assert (
+        sigma_check(cal, SigmaGoal(rotation_rad=1.0), len(frames)).values["level"]
+        == cal.level.value
+    )

@@ -184,19 +184,34 @@ class Calibration:
             return self.solver.value
         return f"{self.method.value} ({self.solver.value})"
 
-    @property
-    def std_rotation_rad(self) -> Any:
-        """Standard deviation of the mount rotation about each parent axis (3,), or None."""
+    def _std(self) -> Any:
+        """Per-axis 1-sigma (rotation, translation), NaN where the data leave the axis open."""
         if self.covariance is None:
             return None
-        return np.sqrt(np.diag(np.asarray(self.covariance))[:3])
+        std = np.sqrt(np.diag(np.asarray(self.covariance, dtype=np.float64)))
+        ref = self.refinement
+        if isinstance(ref, BundleResult):  # its gauge holds an open axis: no measured std
+            open_ = ~np.isfinite(np.concatenate([ref.std_rot_rad, ref.std_trans_m]))
+            std = np.where(open_, np.nan, std)
+        return std
+
+    @property
+    def std_rotation_rad(self) -> Any:
+        """Standard deviation of the mount rotation about each parent axis (3,), or None.
+
+        NaN about an axis the data leave open (`BundleResult.unobservable`).
+        """
+        std = self._std()
+        return None if std is None else std[:3]
 
     @property
     def std_translation_m(self) -> Any:
-        """Standard deviation of the mount translation along each parent axis (3,), or None."""
-        if self.covariance is None:
-            return None
-        return np.sqrt(np.diag(np.asarray(self.covariance))[3:])
+        """Standard deviation of the mount translation along each parent axis (3,), or None.
+
+        NaN along an axis the data leave open (`BundleResult.unobservable`).
+        """
+        std = self._std()
+        return None if std is None else std[3:]
 
     flange_T_camera = _SetupNamed(Setup.EYE_IN_HAND, "mount")
     base_T_target = _SetupNamed(Setup.EYE_IN_HAND, "target_pose")

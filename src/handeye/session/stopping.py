@@ -144,13 +144,16 @@ class SigmaGoal:
         """The 1-sigma over the goal, (rotation, translation); a ratio <= 1 meets the goal.
 
         Each 1-sigma is the root sum of squares of its three per-axis values (the verdict's);
-        NaN where there is no goal on that quantity.
+        NaN where there is no goal on that quantity, infinity where an axis has no finite
+        1-sigma (a parameter the data leave open, `BundleResult.unobservable`).
         """
         out = np.full(2, np.nan)
         if self.rotation_rad is not None:
             out[0] = _rss(rotation_rad) / self.rotation_rad
         if self.translation_m is not None:
             out[1] = _rss(translation_m) / self.translation_m
+        goals = np.array([self.rotation_rad is not None, self.translation_m is not None])
+        out[goals & ~np.isfinite(out)] = np.inf
         return out
 
 
@@ -179,14 +182,15 @@ def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
             summary=f"after {n_frames} frames: the {cal.solver.value} solver reports no 1-sigma",
         )
     ratios = goal.ratios(rot, trans)
-    finite = bool(np.all(np.isfinite(ratios[~np.isnan(ratios)])))
-    met = finite and bool(np.nanmax(ratios) <= 1.0)
+    met = bool(np.nanmax(ratios) <= 1.0)
     good = cal.level is Level.GOOD
     reached = met and good
     if reached:
         state = "goal reached"
     elif met:
         state = f"not yet (the verdict is {cal.level.value}, not GOOD)"
+    elif bool(np.any(np.isinf(ratios))):
+        state = "not reachable: the data leave a mount parameter open (see unobservable)"
     else:
         state = "not yet"
     return GoalCheck(
@@ -405,7 +409,7 @@ def advise(cal: Calibration, goal: SigmaGoal) -> MotionAdvice | None:
     if rot is None or trans is None or target is None or camera is None:
         return None
     now = float(np.nanmax(goal.ratios(rot, trans)))
-    if now <= 1.0:
+    if now <= 1.0 or not math.isfinite(now):
         return None
     points = target.object_points(np.arange(target.n_corners))
     geometry = ViewGeometry(
@@ -473,6 +477,13 @@ def goal_advice(cal: Calibration, goal: SigmaGoal) -> tuple[str, ...]:
     ratios = goal.ratios(rot, trans)
     if bool(np.nanmax(ratios) <= 1.0):
         return ()
+    if bool(np.any(np.isinf(ratios))):
+        open_ = cal.refinement.unobservable if isinstance(cal.refinement, BundleResult) else ()
+        lines = [
+            f"goal not reachable with these motions ({goal.describe()}): the data leave "
+            f"{', '.join(u.parameter for u in open_) or 'a mount parameter'} open"
+        ]
+        return (*lines, *(f"fix: {u.fix}" for u in open_))
     lines = [f"goal not reached ({goal.describe()}): {_axis_words(goal, ratios, rot, trans)}"]
     if cal.prepared.target is None or cal.camera is None:
         return (*lines, "tracked poses only: add poses that rotate about the dominant axis")
