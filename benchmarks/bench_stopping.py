@@ -7,7 +7,7 @@ stderr.
 Each seed is a simulated session (`handeye calibrate --sim --plan best`: `SimBackend`, rendered
 images, realistic image noise, repeatability and a DH error, the next-best-pose plan over 240
 reachable candidates planned with a rough guess of the cell). The goal is `--until-sigma-mm`
-/ `--until-sigma-deg` (every axis of the mount's 1-sigma at or below it).
+/ `--until-sigma-deg` (the mount's 1-sigma as the verdict prints it, with a GOOD verdict).
 
 - Rule: the session with `SigmaStopRule` (`handeye.session.stopping`): the frames it kept
   when it stopped, and the 1-sigma it reported then.
@@ -250,7 +250,8 @@ def main() -> int:
             "## Stopping rule (bench_stopping)",
             "",
             f"`.venv/bin/python {command.strip()}` on {platform.machine()}, Python "
-            f"{platform.python_version()}. Goal: every axis of the mount's 1-sigma at most "
+            f"{platform.python_version()}. Goal: the mount's 1-sigma as the verdict prints it "
+            "(root sum of squares over the axes) at most "
             f"{args.sigma_mm:g} mm and {args.sigma_deg:g} deg; seeds per cell {args.seeds}; "
             f"`handeye calibrate --sim --plan best` sessions capped at {MAX_FRAMES} frames. "
             "Search: the shortest prefix meeting the goal (with a GOOD verdict, as the rule) over "
