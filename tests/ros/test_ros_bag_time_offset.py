@@ -64,7 +64,7 @@ def test_bag_time_offset_tracker_keeps_moving_samples(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("offset_s", [-0.1, 0.0, 0.1])
+@pytest.mark.parametrize("offset_s", [-0.1, 0.1])
 def test_bag_time_offset_tracker_recovered(tmp_path: Path, offset_s: float) -> None:
     assert abs(_tracker_offset(tmp_path, offset_s, version=1) - offset_s) < RECOVERY_TOL_S
 

@@ -271,11 +271,15 @@ def _fit(
     start: tuple[Pose, Pose, float],
     max_gap_s: float,
 ) -> tuple[_ChainFit, FloatArray, Any]:
-    """One whitened joint fit of mount, target pose and offset from `start`."""
+    """One whitened joint fit of mount, target pose and offset from `start`.
+
+    Two passes: weights from the start's residuals, then from the fit's (one pass leaves the
+    jackknife's refits too close together: the ETH sim halves then differ by 4.0 sigma, not 2.9).
+    """
     fit = _ChainFit(stream, times, poses, setup=setup, start=start, max_gap_s=max_gap_s)
     p = np.zeros(13)
     solution = None
-    for _ in range(2):  # weights from the start's residuals, then from the fit's
+    for _ in range(2):
         fit.whiten_at(p)
         solution = least_squares(fit.weighted, p, method="lm", x_scale="jac")
         p = np.asarray(solution.x, dtype=np.float64)
