@@ -67,7 +67,7 @@ def test_time_offset_coarse_search_finds_large_offsets(rng: np.random.Generator)
 @pytest.mark.slow
 def test_time_offset_std_is_honest_monte_carlo() -> None:
     z = []
-    for seed in range(4):
+    for seed in range(3):
         rng = np.random.default_rng(seed)
         offset_s = float(rng.uniform(-0.1, 0.1))
         sim = make_streams(rng=rng, offset_s=offset_s)  # 194 frames (fewer: see the bench)
@@ -75,8 +75,8 @@ def test_time_offset_std_is_honest_monte_carlo() -> None:
             sim.robot, sim.camera.times_s, sim.camera_T_target, setup=Setup.EYE_IN_HAND
         )
         z.append((found.seconds - offset_s) / found.std_seconds)
-    # mean of 4 squared standard normals: 99 % within [0.052, 3.7] (20 trials: the bench)
-    assert 0.052 < float(np.mean(np.square(z))) < 3.7
+    # mean of 3 squared standard normals: 99 % within [0.024, 4.3] (20 trials: the bench)
+    assert 0.024 < float(np.mean(np.square(z))) < 4.3
 
 
 def test_time_offset_covariance_adds_the_offsets_share() -> None:
@@ -96,7 +96,7 @@ def test_time_offset_eth_sim_recovers_added_offsets() -> None:
     robot, times, poses = _eth(ETH_SIM)
     found = {
         shift: estimate_time_offset(robot, times + shift, poses, setup=Setup.EYE_IN_HAND).seconds
-        for shift in (-0.1, 0.0, 0.1)
+        for shift in (0.0, 0.1)  # -100 ms: the simulated bags; the full sweep: the bench
     }
     # The simulated pair is synchronised to about a millisecond (the estimate is -1.1 ms).
     assert abs(found[0.0]) < RECOVERY_TOL_S

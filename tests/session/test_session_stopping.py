@@ -14,7 +14,6 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.session import SessionStatus, start_capture
 from handeye.session.stopping import (
-    MIN_GOAL_FRAMES,
     SigmaGoal,
     SigmaStopRule,
     advise,
@@ -147,11 +146,13 @@ def test_stopping_sim_session_stops_at_the_goal_and_reports_that_solve(tmp_path)
         SimSettings(setup=Setup.EYE_IN_HAND, robot="ur5e", seed=0, plan=PlanKind.BEST)
     )
     goal = SigmaGoal(translation_m=1e-4, rotation_rad=math.radians(0.01))
-    rule = SigmaStopRule(goal)
+    # From 10 frames on: with fewer the verdict is CHECK here (docs/cli.md), so no earlier
+    # frame count could stop the session; asking there only costs solves.
+    rule = SigmaStopRule(goal, min_frames=10)
     result = start_capture(backend, tmp_path / "s", n_poses=30, max_attempts=60, stop_rule=rule)
     assert result.status is SessionStatus.GOAL_REACHED
     n = len(result.frames)
-    assert MIN_GOAL_FRAMES <= n < 30
+    assert 10 <= n < 30
     cal = rule.calibration_for(result.folder, n)
     assert cal is not None
     # Never above the goal: the reported solve meets it (the verdict's root sum of squares) ...
