@@ -138,6 +138,23 @@ def test_calibrate_sim_eye_to_hand_with_the_best_plan(
         (["calibrate", "--sim"], "--out: expected the session folder"),
         (["calibrate", "--resume", "{tmp}/none"], "no session.json"),
         (["calibrate", "--resume", "{tmp}", "--out", "{tmp}/x"], "--out: the resumed session"),
+        (
+            ["calibrate", "--sim", "--out", "{tmp}/g", "--until-sigma-mm", "-1"],
+            "--until-sigma-mm: expected a number > 0, got -1.0",
+        ),
+        (
+            [
+                "calibrate",
+                "--sim",
+                "--out",
+                "{tmp}/g",
+                "--until-sigma-deg",
+                "0.01",
+                "--solver",
+                "opencv",
+            ],
+            "--until-sigma: expected a solver that reports a 1-sigma",
+        ),
     ],
 )
 def test_calibrate_reports_user_errors_in_one_line(
@@ -452,3 +469,25 @@ def test_calibrate_resume_continues_a_session_the_viam_module_wrote(
         mount = Pose.from_matrix(document["flange_T_camera"])
         assert mount.translation_distance_to(cell.scene.mount) < 5e-4
         assert all(f.joints_rad is not None for f in load_dataset(folder).frames)
+
+
+def test_calibrate_goal_from_the_flags_else_from_the_resumed_session() -> None:
+    import argparse
+    import math
+
+    from handeye.calibration import CalibrationOptions
+    from handeye.cli.calibrate import stop_rule
+    from handeye.session.stopping import SigmaGoal
+
+    options = CalibrationOptions()
+    stored = SigmaGoal(translation_m=2e-4).as_dict()
+    none = argparse.Namespace(until_sigma_mm=None, until_sigma_deg=None)
+    assert stop_rule(none, options) is None
+    kept = stop_rule(none, options, stored=stored)
+    assert kept is not None
+    assert kept.goal == SigmaGoal(translation_m=2e-4)
+    flags = argparse.Namespace(until_sigma_mm=0.1, until_sigma_deg=0.01)
+    given = stop_rule(flags, options, stored=stored)
+    assert given is not None
+    assert given.goal.translation_m == pytest.approx(1e-4)
+    assert given.goal.rotation_rad == pytest.approx(math.radians(0.01))

@@ -365,3 +365,54 @@ def test_capture_session_resume_without_ros_2_is_one_line(
     err = capsys.readouterr().err
     assert err.startswith("handeye: error: rclpy is not available; source your ROS 2 setup")
     assert err.count("\n") == 1
+
+
+def test_capture_stops_when_the_goal_is_reached(tmp_path: Path, rng: np.random.Generator) -> None:
+    from handeye.session import GoalCheck
+
+    class EnoughAtThree:
+        min_frames = 2
+
+        def as_dict(self) -> dict[str, object]:
+            return {"rule": "count", "enough": 3}
+
+        def check(self, folder: Path) -> GoalCheck:
+            n = len(load_dataset(folder).frames)
+            return GoalCheck(n_frames=n, reached=n >= 3, summary=f"{n} samples")
+
+    robot, tracked = _poses(rng, 6), _poses(rng, 6)
+    out = io.StringIO()
+    saved = run_capture(
+        _config(tmp_path),
+        FakeTf(robot, tracked),
+        images=None,
+        stdin=io.StringIO("\n" * 6),
+        stdout=out,
+        stop_rule=EnoughAtThree(),
+    )
+    assert saved == 3  # the operator pressed Enter six times; the goal ended it at three
+    text = out.getvalue()
+    assert "goal: 2 samples\n" in text
+    assert "goal: 3 samples - enough samples, stopping\n" in text
+    assert load_session(tmp_path / "set").status.value == "goal-reached"
+    # The node's flags make the sigma rule (the solver must report a 1-sigma).
+    from handeye.ros.node import goal_rule
+
+    args = build_parser().parse_args(
+        [
+            "--out",
+            str(tmp_path / "other"),
+            "--tracker-frame",
+            "c",
+            "--target-frame",
+            "t",
+            "--until-sigma-mm",
+            "0.2",
+            "--solver",
+            "bundle",
+        ]
+    )
+    config = config_from_args(args)
+    rule = goal_rule(args, config, solve_options(args, config))
+    assert rule is not None
+    assert rule.goal.translation_m == pytest.approx(2e-4)

@@ -422,8 +422,12 @@ def run_capture(
     joints: JointSource | None = None,
     stdin: TextIO,
     stdout: TextIO,
+    stop_rule: StopRule | None = None,
 ) -> int:
     """Run the interactive loop: Enter saves a sample, `q` quits (so does end of input).
+
+    A stopping rule (`--until-sigma-mm/-deg`) also ends it, once it says the samples are
+    enough.
 
     Args:
         config: Frames, topics, output folder, setup and target.
@@ -432,6 +436,7 @@ def run_capture(
         joints: Latest joint states (None: no joints recorded).
         stdin: Where the key presses come from.
         stdout: Where the prompts and confirmations go.
+        stop_rule: Asked after every saved sample (None: only the operator stops).
 
     Returns:
         The number of samples saved in this run.
@@ -442,7 +447,7 @@ def run_capture(
     """
     check_out_dir(config)
     sources = RosSources(tf=tf, images=images, joints=joints)
-    return record(RosBackend(config, sources, stdin=stdin, stdout=stdout))
+    return record(RosBackend(config, sources, stdin=stdin, stdout=stdout), stop_rule=stop_rule)
 
 
 __all__ = [

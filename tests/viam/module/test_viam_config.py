@@ -450,3 +450,42 @@ def test_config_hand_eye_poses_in_metres_are_named():
         ConfigError, match=r"'poses': every value is within 0.3 mm of zero; these look like metres"
     ):
         HandEyeConfig.from_struct(hand_eye_attributes(poses=metres))
+
+
+def test_config_hand_eye_stop_when_is_the_cli_goal():
+    config = HandEyeConfig.from_struct(
+        _hand_eye(solver="bundle", stop_when={"sigma_mm": 0.1, "sigma_deg": 0.01})
+    )
+    assert config.stop_when is not None
+    assert config.stop_when.translation_m == pytest.approx(1e-4)
+    assert config.stop_when.rotation_rad == pytest.approx(math.radians(0.01))
+    rule = config.stop_rule()
+    assert rule is not None
+    assert rule.options == config.calibration_options
+    assert HandEyeConfig.from_struct(_hand_eye()).stop_rule() is None
+    only_mm = HandEyeConfig.from_struct(_hand_eye(solver="bundle", stop_when={"sigma_mm": 0.2}))
+    assert only_mm.stop_when is not None
+    assert only_mm.stop_when.rotation_rad is None
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"stop_when": {"sigma_mm": 0.1}}, r"'stop_when' needs a solver .* got solver 'opencv'"),
+        (
+            {"solver": "bundle", "stop_when": {"sigma_mm": -1}},
+            r"'stop_when.sigma_mm': expected a number > 0, got -1",
+        ),
+        (
+            {"solver": "bundle", "stop_when": {"mm": 0.1}},
+            r"'stop_when' must be an object with 'sigma_mm'",
+        ),
+        (
+            {"solver": "bundle", "stop_when": {}},
+            r"at least one goal|expected a translation or rotation goal",
+        ),
+    ],
+)
+def test_config_hand_eye_stop_when_rejects(change, match):
+    with pytest.raises(ConfigError, match=match):
+        HandEyeConfig.from_struct(_hand_eye(**change))

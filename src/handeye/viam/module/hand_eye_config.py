@@ -331,6 +331,12 @@ class HandEyeConfig(AdapterConfig):
         sleep, retries, retry_sleep = _timing(a)
         robot_model = _robot_model(a)
         stop_when = _stop_when(a)
+        if stop_when is not None and not solver.refines:
+            msg = (
+                "'stop_when' needs a solver that reports a 1-sigma ('hybrid', 'reprojection' or "
+                f"'bundle'), got solver {solver.value!r}"
+            )
+            raise ConfigError(msg)
         block = a.get("pose_sampling")
         return cls(
             arm_name=arm,
