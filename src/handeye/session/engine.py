@@ -7,8 +7,9 @@ target, or a tracked target pose; failed captures are retried) and either keeps 
 written to the session folder at once (`handeye.session.store`), or records why the entry
 was skipped. It stops after `n_poses` kept frames, `max_attempts` plan entries, or at the
 end of the plan, or earlier when its stopping rule (`handeye.session.goal.StopRule`, asked
-after every kept frame) says the frames kept so far are enough. The folder is a valid data set from the first kept frame on; an interrupted
-session continues with `resume_session` at the first plan entry without a recorded outcome.
+after every kept frame) says the frames kept so far are enough. The folder is a valid data
+set from the first kept frame on; an interrupted session continues with `resume_session` at
+the first plan entry without a recorded outcome.
 
 Resuming needs the plan again. By default it is the same plan from its start: the entries
 already tried are taken from it and compared with the recorded ones. A plan made as it goes
