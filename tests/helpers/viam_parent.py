@@ -90,6 +90,7 @@ class ModuleProcess:
         env["VIAM_MODULE_DATA"] = str(data_dir)
         env["VIAM_MODULE_NAME"] = "handeye-test"
         env["PYTHONPATH"] = str(REPO / "src")
+        env["PYTHONFAULTHANDLER"] = "1"  # a crash leaves its traceback in the output
         env.update(extra_env or {})
         self._log = tempfile.TemporaryFile()  # noqa: SIM115 - open while the module runs; close() closes it
         self.process = subprocess.Popen(
@@ -117,7 +118,9 @@ class ModuleProcess:
 
     def output(self) -> str:
         self._log.seek(0)
-        return self._log.read().decode(errors="replace")[-4000:]
+        text = self._log.read().decode(errors="replace")[-4000:]
+        code = self.process.poll()
+        return text if code is None else f"{text}\n(module exited with status {code})"
 
     def close(self) -> str:
         """Stop the module (once); return the tail of its output."""

@@ -3,10 +3,17 @@
 `SimArm` (Arm), `SimCameraResource` (Camera) and `SimMotion` (Motion) share one simulated
 cell: the camera renders the target from the arm's current true pose. Unimplemented
 abstract methods are stubbed with `viam.resource.easy_resource.stub_model`.
+
+Rendering and inverse kinematics run in a worker thread (`asyncio.to_thread`), as a real
+viam-server answers while a component works: the module's connection to its parent checks it
+every 10 s with a 1 s timeout and exits when three checks fail. With the work on the event loop,
+a loaded machine (the full suite on 2 cores) blocked it long enough for that, and the module
+process exited silently mid-session.
 """
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -64,13 +71,13 @@ class SimArm(Arm):
         self, pose: Any, *, extra: Any = None, timeout: Any = None, **kwargs: Any
     ):
         self.moves.append("pose")
-        self.scene.robot.move_to_pose(pose_from_viam(pose))
+        await asyncio.to_thread(self.scene.robot.move_to_pose, pose_from_viam(pose))
 
     async def move_to_joint_positions(
         self, positions: JointPositions, *, extra: Any = None, timeout: Any = None, **kwargs: Any
     ):
         self.moves.append("joints")
-        self.scene.robot.move_to_joints(np.deg2rad(list(positions.values)))
+        await asyncio.to_thread(self.scene.robot.move_to_joints, np.deg2rad(list(positions.values)))
 
     async def get_joint_positions(self, *, extra: Any = None, timeout: Any = None, **kwargs: Any):
         return JointPositions(values=np.rad2deg(self.scene.robot.measured_joints_rad).tolist())
@@ -122,7 +129,7 @@ class SimCameraResource(Camera):
             self.fail_remaining = max(0, self.fail_remaining - 1)
             msg = "simulated camera drop-out"
             raise RuntimeError(msg)
-        image = self.scene.camera.capture()
+        image = await asyncio.to_thread(self.scene.camera.capture)
         ok, buffer = cv2.imencode(".png", image)
         assert ok
         return [NamedImage("color", buffer.tobytes(), CameraMimeType.PNG)], ResponseMetadata()
@@ -185,7 +192,7 @@ class SimMotion(Motion):
         assert component_name == self.arm_name
         assert destination.reference_frame == f"{self.arm_name}_origin"
         self.moves += 1
-        self.scene.robot.move_to_pose(pose_from_viam(destination.pose))
+        await asyncio.to_thread(self.scene.robot.move_to_pose, pose_from_viam(destination.pose))
         return True
 
     async def get_pose(
