@@ -74,3 +74,27 @@ def test_gantry_demo_and_scara_capture(tmp_path: Path, capsys: pytest.CaptureFix
     assert "base_T_camera.translation_z" in capsys.readouterr().out
     dataset = json.loads((sim / "dataset.json").read_text())
     assert "robot" not in dataset  # no DH model: kinematic calibration does not apply
+
+
+def test_scara_capture_with_a_goal_ends_without_it_and_says_why(tmp_path, capsys) -> None:
+    # The SCARA leaves flange_T_camera.translation_z open: its 1-sigma is not finite, so a
+    # translation goal cannot be met; the session must still run to its cap and keep every
+    # frame (session.json holds the open axis as null).
+    import json
+
+    from handeye.cli.main import main
+    from handeye.session import load_session
+
+    out = tmp_path / "scara-goal"
+    argv = ["-q", "calibrate", "--sim", "--robot", "scara", "--until-sigma-mm", "1"]
+    main([*argv, "--n-poses", "6", "--out", str(out)])
+    state = load_session(out)
+    assert state.status.value == "complete"
+    assert state.n_kept == 6
+    assert state.goal_check is not None
+    assert not state.goal_check.reached
+    assert "leave a mount parameter open" in state.goal_check.summary
+    assert None in state.goal_check.values["translation_sigma_m"]
+    goal = json.loads((out / "result.json").read_text())["goal"]
+    assert goal["reached"] is False
+    assert any("flange_T_camera.translation_z" in line for line in goal["advice"])

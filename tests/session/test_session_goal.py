@@ -160,3 +160,18 @@ def test_goal_check_block_errors_name_the_field(block, message):
 def test_goal_check_round_trips():
     check = GoalCheck(n_frames=7, reached=False, summary="not yet", values={"level": "GOOD"})
     assert GoalCheck.from_dict(check.as_dict(), where="x") == check
+
+
+def test_goal_of_another_rule_is_not_taken_for_this_one(tmp_path, board_image):
+    # Rule A is reached at 4 frames; rule B (asked from 6 frames on) must not stop on A's answer.
+    first, _reports, robot, camera = _run(tmp_path, board_image, CountingRule(4))
+    assert first.status is SessionStatus.GOAL_REACHED
+    other = CountingRule(8, min_frames=6, name="other")
+    result = resume_session(
+        tmp_path / "s", robot, ImageObserver(camera, BOARD), _plan(12), stop_rule=other
+    )
+    assert other.asked == [6, 7, 8]
+    assert result.status is SessionStatus.GOAL_REACHED
+    assert len(result.frames) == 8
+    assert result.goal_check is not None
+    assert result.goal_check.summary == "8 of 8"

@@ -340,7 +340,9 @@ def stop_rule(
     if mm is None and deg is None:
         if not stored:
             return None
-        return SigmaStopRule(SigmaGoal.from_dict(stored, where="session stop_when"), options)
+        where = "the session's stored stop_when (give --until-sigma-mm/-deg to replace it)"
+        goal = SigmaGoal.from_dict(stored, where=where)
+        return SigmaStopRule(goal, options, where=where)
     goal = SigmaGoal(
         translation_m=None if mm is None else m_from_mm(mm),
         rotation_rad=None if deg is None else rad_from_deg(deg),

@@ -199,8 +199,8 @@ class _Engine:
             and state.stop_when == settings
             and check.n_frames == len(self.store.frames)
         )
-        if state.stop_when != settings:
-            self.store.update(stop_when=settings)
+        if state.stop_when != settings:  # another goal or options: the old answer is not theirs
+            self.store.update(stop_when=settings, goal_check=None)
         return check if fresh else self._ask_rule()
 
     def _move(self, entry: PlanEntry) -> None:

@@ -172,6 +172,11 @@ def _sigma_words(goal: SigmaGoal, rotation_rad: np.ndarray, translation_m: np.nd
     return ", ".join(parts)
 
 
+def _finite_or_none(value: Any) -> float | None:
+    number = float(value)
+    return number if math.isfinite(number) else None
+
+
 def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
     """Judge a calibration against the goal (the verdict's 1-sigma at or below it, GOOD)."""
     rot, trans = cal.std_rotation_rad, cal.std_translation_m
@@ -197,9 +202,9 @@ def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
         n_frames=n_frames,
         reached=reached,
         summary=f"after {n_frames} frames: 1-sigma {_sigma_words(goal, rot, trans)}: {state}",
-        values={
-            "translation_sigma_m": [float(v) for v in trans],
-            "rotation_sigma_rad": [float(v) for v in rot],
+        values={  # null for an axis the data leave open (session.json holds finite numbers)
+            "translation_sigma_m": [_finite_or_none(v) for v in trans],
+            "rotation_sigma_rad": [_finite_or_none(v) for v in rot],
             "level": cal.level.value,
         },
     )
@@ -228,10 +233,11 @@ class SigmaStopRule:
         options: CalibrationOptions = DEFAULT_OPTIONS,
         *,
         min_frames: int = MIN_GOAL_FRAMES,
+        where: str = "--until-sigma",
     ) -> None:
         if not options.solver.refines:
             msg = (
-                f"--until-sigma: expected a solver that reports a 1-sigma (bundle, hybrid, "
+                f"{where}: expected a solver that reports a 1-sigma (bundle, hybrid, "
                 f"reprojection), got {options.solver.value}"
             )
             raise InvalidInputError(msg)
@@ -241,8 +247,15 @@ class SigmaStopRule:
         self._last: tuple[Path, int, Calibration] | None = None
 
     def as_dict(self) -> dict[str, Any]:
-        """The `stop_when` block of `session.json`."""
-        return self.goal.as_dict()
+        """The `stop_when` block of `session.json`: the goal and a key of the solve options.
+
+        A stored answer is only reused for the same goal and options (`options_key`: a digest
+        of the options' repr; other options may judge the same frames otherwise).
+        """
+        import hashlib
+
+        key = hashlib.sha256(repr(self.options).encode()).hexdigest()[:16]
+        return {**self.goal.as_dict(), "options_key": key}
 
     def check(self, folder: Path) -> GoalCheck:
         """Solve the session folder as it is now and judge the mount's 1-sigma."""
@@ -252,7 +265,10 @@ class SigmaStopRule:
         n = len(dataset.frames)
         try:
             cal = calibrate_dataset(dataset, self.options)
-        except HandEyeError as err:
+        except (HandEyeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as err:
+            # a solve that fails now (too few or degenerate frames) is no reason to stop the
+            # capture; the final solve reports it
+            logger.info("stopping rule: no solve of %d frames: %s", n, err)
             self._last = None
             text = " ".join(str(err).split())
             return GoalCheck(
@@ -524,7 +540,13 @@ def goal_report(
         cal: The calibration of the session's frames.
         n_frames: Frames the session kept.
     """
-    reached = check is not None and check.reached and check.n_frames == n_frames
+    # Judged again on the calibration reported (a resumed session may solve with other options).
+    reached = (
+        check is not None
+        and check.reached
+        and check.n_frames == n_frames
+        and sigma_check(cal, goal, n_frames).reached
+    )
     return {
         **goal.as_dict(),
         "reached": reached,
