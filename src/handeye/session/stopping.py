@@ -1,8 +1,8 @@
 """Knowing when to stop: capture until the mount's 1-sigma reaches a goal.
 
 `SigmaStopRule` is the capture engine's stopping rule (`handeye.session.goal.StopRule`) for
-`--until-sigma-mm` / `--until-sigma-deg` (the Viam attribute `stop_when`, the ROS parameters
-`until_sigma_mm` / `until_sigma_deg`). After every kept frame it solves the session folder the
+`--until-sigma-mm` / `--until-sigma-deg` (the same flags on the ROS capture node
+`handeye-ros2-capture`, the Viam attribute `stop_when`). After every kept frame it solves the session folder the
 way the front end will solve it at the end (`calibrate_dataset` with the same options), so the
 1-sigma it judges is the one the result reports: the bundle's covariance with its robot-noise
 model, kinematic calibration and jackknife inflation. The 1-sigma is the one the verdict
