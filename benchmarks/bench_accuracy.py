@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from handeye.choices import Setup
 from handeye.errors import HandEyeError
 from handeye.quality.covariance import MountCovariance, fisher_information
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import NoiseLevels, pnp_pose, solve_bundle
 from handeye.solvers.classic import solve_classic

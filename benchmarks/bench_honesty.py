@@ -39,11 +39,11 @@ MARGIN_ABS_M = 0.05e-3
 
 def capture(setup_name: str, seed: int, folder: Path) -> tuple[Any, Any]:
     """Capture one demo cell into `folder`; return (prepared frames, true mount)."""
+    from handeye.calibration.prepare import prepare_dataset
+    from handeye.choices import Setup
     from handeye.cli.calibrate import ATTEMPTS_PER_POSE
-    from handeye.dataset import load_dataset
-    from handeye.pipeline import prepare_dataset
+    from handeye.data import load_dataset
     from handeye.session import start_capture
-    from handeye.setup import Setup
     from handeye.sim.backend import PlanKind, SimBackend, SimSettings
 
     backend = SimBackend(

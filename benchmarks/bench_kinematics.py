@@ -51,13 +51,13 @@ import numpy as np
 import peer_vision_calibration as peer
 
 from handeye.calibration import fit_prepared
+from handeye.calibration.prepare import prepare_frames
+from handeye.choices import Setup
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics import PANDA, UR5E, UR10E
 from handeye.kinematics.arm import ArmModel
-from handeye.kinematics.calibration import KinematicSet, candidate_parameters, identifiable
-from handeye.pipeline import prepare_frames
-from handeye.setup import Setup
+from handeye.kinematics.corrections import KinematicSet, candidate_parameters, identifiable
 from handeye.sim.cells import KinematicCell, kinematic_cell
 from handeye.sim.noise import RobotNoise
 from handeye.solvers.bundle import ChainAt, NoiseLevels, mount_covariance_from_information
@@ -179,7 +179,7 @@ def _solve_peer(cell: KinematicCell) -> dict[str, Any]:
 
 def _start_worker() -> None:
     # One BLAS thread per process: the processes fill the cores, and the bundle's small
-    # matrices run no faster on several (as `handeye.evaluation` does for its fold processes).
+    # matrices run no faster on several (as `handeye.validation.crossval` does for its fold processes).
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=1, user_api="blas")

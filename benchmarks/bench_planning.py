@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handeye.choices import Setup
 from handeye.geometry import Pose
 from handeye.planning import (
     ViewGeometry,
@@ -31,7 +32,6 @@ from handeye.planning import (
     sample_pose_set,
 )
 from handeye.planning.nbv import DEFAULT_NOISE
-from handeye.setup import Setup
 from handeye.sim import make_sim_scene, target_outline
 from handeye.solvers.bundle import BundleOptions, solve_bundle
 from handeye.targets.base import Detection

@@ -4,7 +4,7 @@
 - `industrial_calibration_charuco_eye_to_hand` (eye-to-hand, 16 frames), leave-one-out.
 
 Each data set is imported into a temporary folder, its corners detected and the intrinsics
-calibrated from its own images (`handeye.pipeline`), then `handeye.evaluation.cross_validate`
+calibrated from its own images (`handeye.calibration.prepare`), then `handeye.validation.crossval.cross_validate`
 (what `handeye evaluate` runs) fits every candidate on the training frames and predicts the
 held-out frames' corners through their measured robot poses. Also reported: the default
 bundle's choice on all frames (noise levels, robot model, rejected frames), as `handeye solve`
@@ -25,11 +25,11 @@ import numpy as np
 
 from handeye.calibration import fit_prepared
 from handeye.calibration.doctor import examine
-from handeye.evaluation import cross_validate
+from handeye.calibration.prepare import prepare_dataset
 from handeye.io.importers import import_dataset
-from handeye.pipeline import prepare_dataset
 from handeye.solvers.bundle import BundleResult
 from handeye.targets.base import Detection
+from handeye.validation.crossval import cross_validate
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 SETS = (

@@ -40,14 +40,14 @@ from pathlib import Path
 import numpy as np
 
 from handeye.calibration import CalibrationOptions, fit_prepared
+from handeye.calibration.prepare import prepare_frames
+from handeye.choices import Setup
+from handeye.data.priors import ParameterPrior, parameter_names
 from handeye.geometry import Pose
 from handeye.kinematics.scara import DESKTOP_GANTRY, EPSON_GX4_C351S, GantryModel, ScaraModel
-from handeye.pipeline import prepare_frames
-from handeye.setup import Setup
 from handeye.sim.cells import motion_cell
 from handeye.sim.planar import planar_board
 from handeye.solvers.bundle import BundleOptions, BundleResult
-from handeye.solvers.priors import ParameterPrior, parameter_names
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "bench_scara.md"

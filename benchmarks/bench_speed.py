@@ -39,10 +39,10 @@ import peer_vision_calibration as peer
 
 from handeye.calibration import DEFAULT_OPTIONS
 from handeye.calibration import fit as fit_module
+from handeye.calibration.assess import assess
 from handeye.calibration.doctor import examine
-from handeye.calibration.result import assess
-from handeye.dataset import Dataset, Frame, load_dataset, save_dataset
-from handeye.pipeline import prepare_dataset
+from handeye.calibration.prepare import prepare_dataset
+from handeye.data import Dataset, Frame, load_dataset, save_dataset
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import BundleOptions, NoiseLevels, _lm, pnp_pose, solve_bundle
 from handeye.solvers.bundle import _model as bm

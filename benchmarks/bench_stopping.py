@@ -38,14 +38,15 @@ from typing import Any
 import numpy as np
 
 from handeye.calibration import calibrate_dataset
-from handeye.dataset import Dataset, load_dataset
+from handeye.choices import Setup
+from handeye.data import Dataset, load_dataset
 from handeye.errors import HandEyeError
 from handeye.geometry import Pose
 from handeye.planning import ViewGeometry, plan_next_best_poses
+from handeye.planning.advice import SigmaGoal
 from handeye.planning.nbv import DEFAULT_NOISE, NbvCriterion
 from handeye.session import SessionStatus, start_capture
-from handeye.session.stopping import SigmaGoal, SigmaStopRule
-from handeye.setup import Setup
+from handeye.session.stopping import SigmaStopRule
 from handeye.sim.backend import PlanKind, SimBackend, SimSettings
 from handeye.sim.cells import determined_truth
 from handeye.solvers.bundle import BundleResult

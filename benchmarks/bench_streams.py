@@ -30,13 +30,13 @@ from typing import Any
 import numpy as np
 
 from handeye.calibration import calibrate_dataset
-from handeye.calibration.time_offset import estimate_time_offset
-from handeye.dataset import load_dataset
+from handeye.choices import Setup
+from handeye.data import load_dataset
+from handeye.data.streams import inverted, read_pose_stream, write_pose_stream
 from handeye.geometry import Pose, rpy_from_matrix
+from handeye.io.importers.streams import import_streams
 from handeye.io.results import calibration_document
-from handeye.io.streams import import_streams
-from handeye.setup import Setup
-from handeye.streams import inverted, read_pose_stream, write_pose_stream
+from handeye.solvers.time_offset import estimate_time_offset
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))

@@ -299,7 +299,7 @@ def _errors(estimate: np.ndarray, truth: Pose) -> tuple[float, float]:
 
 
 def _self_check() -> None:
-    from handeye.setup import Setup
+    from handeye.choices import Setup
     from handeye.sim.synthetic import SceneConfig, make_scene
 
     if not available():

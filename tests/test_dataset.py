@@ -16,12 +16,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from handeye.camera import CameraModel
-from handeye.dataset import (
+from handeye.choices import FrameKind, Setup
+from handeye.data import (
     DATASET_FILE,
     FORMAT_TAG,
     Dataset,
     Frame,
-    FrameKind,
     append_frame,
     dataset_from_dict,
     dataset_to_dict,
@@ -31,7 +31,6 @@ from handeye.dataset import (
 )
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.targets import Chessboard
 from helpers import assert_pose_close
 
@@ -607,7 +606,7 @@ def test_save_dataset_rejects_non_json_meta(tmp_path: Path) -> None:
 
 
 def test_dataset_robot_stream_key_round_trip_and_moves(tmp_path: Path) -> None:
-    from handeye.dataset import RobotStreamRef, dataset_from_dict, dataset_to_dict, save_dataset
+    from handeye.data import RobotStreamRef, dataset_from_dict, dataset_to_dict, save_dataset
 
     pose = Pose.from_rotvec([0.1, 0.2, 0.3], [0.1, 0.0, 0.2])
     doc = {

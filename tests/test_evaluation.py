@@ -1,4 +1,4 @@
-"""K-fold cross-validation through the calibration path (`handeye.evaluation`)."""
+"""K-fold cross-validation through the calibration path (`handeye.validation.crossval`)."""
 
 from __future__ import annotations
 
@@ -8,19 +8,14 @@ import numpy as np
 import pytest
 
 from handeye.calibration import CalibrationOptions, Solver
+from handeye.calibration.prepare import PreparedFrames, prepare_frames
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
-from handeye.evaluation import (
-    CANDIDATES,
-    FORMAT_TAG,
-    candidate_options,
-    cross_validate,
-    fold_assignment,
-)
-from handeye.pipeline import PreparedFrames, prepare_frames
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers.bundle import BundleOptions
 from handeye.targets import Chessboard
+from handeye.validation.crossval import CANDIDATES, FORMAT_TAG, candidate_options, cross_validate
+from handeye.validation.folds import fold_assignment
 
 
 def _prepared(scene: SyntheticScene, n: int | None = None) -> PreparedFrames:
@@ -85,7 +80,7 @@ def test_crossval_leave_one_out_and_subsets_of_solvers() -> None:
 def test_crossval_in_worker_processes_scores_exactly_as_in_one(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import handeye.evaluation as evaluation
+    import handeye.validation.crossval as evaluation
 
     scene = make_scene(
         SceneConfig(n_frames=8, pixel_noise_px=0.3, robot_trans_noise_m=2e-4),
@@ -141,7 +136,7 @@ def test_crossval_bundle_candidate_is_what_solve_runs() -> None:
 
 
 def test_crossval_fits_folds_through_the_calibration_path(monkeypatch: pytest.MonkeyPatch) -> None:
-    import handeye.evaluation as evaluation
+    import handeye.validation.crossval as evaluation
 
     seen: list[tuple[int, CalibrationOptions]] = []
     real = evaluation.fit_prepared

@@ -1,4 +1,4 @@
-"""Tests of handeye.intrinsics: synthetic recovery, validation, and OpenCV's published results."""
+"""Tests of handeye.camera.intrinsics: synthetic recovery, validation, and OpenCV's published results."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from handeye.camera import CameraModel
+from handeye.camera.intrinsics import IntrinsicsResult, calibrate_intrinsics, select_views
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.intrinsics import IntrinsicsResult, calibrate_intrinsics, select_views
 from handeye.targets.base import Detection
 from helpers import assert_pose_close, shared_data
 

@@ -1,19 +1,21 @@
-"""Dependencies point downward (ARCHITECTURE.md): the core never imports an edge.
+"""Dependencies point downward (docs/design.md, "The map"): each layer imports only those below it.
 
-The core is the library every front end shares; the edges sit above it and may import it,
-never the reverse. `io` counts as an edge of the core (file formats, units of other tools:
-ARCHITECTURE puts it above planning, sim and session), and `io` itself imports none of the
-front ends (`ros`, `cli`, `viam`, `session`, `report`): ROS bags are read by `handeye.ros`,
-which uses `io`'s helpers, not the other way round.
+The core is a stack of tiers (`TIERS`, bottom first): foundations, geometry, targets and
+kinematics, the camera, what comes in (`data`), the solvers, the quality of one fit, the one
+path (`calibration`), held-out checks (`validation`), planning, capture (`session`), file
+formats (`io`). A module may import its own tier and the tiers below, never one above. Above
+the core stand the front ends side by side (`FRONT_ENDS`: report, sim, ros, viam and the Python
+facade `api`); none of them imports another or the CLI, which alone may import them all.
 
 Two checks, each naming the module and what it imports:
 
 - static: every module is parsed with `ast`; every `import`, `from ... import` (also inside
   functions and `if TYPE_CHECKING:` blocks, relative ones resolved) and
   `importlib.import_module("...")` with a constant name counts;
-- dynamic: a fresh interpreter imports every core module and must not end with an edge module
-  in `sys.modules` (which also catches imports the parser cannot see); an import hook names,
-  for each edge module loaded, the nearest core module (and line) on the call stack.
+- dynamic: a fresh interpreter imports every module of a layer and must not end with a module
+  of a layer it may not import in `sys.modules` (which also catches imports the parser cannot
+  see); an import hook names, for each such module loaded, the nearest module of the layer
+  (and line) on the call stack.
 """
 
 from __future__ import annotations
@@ -26,46 +28,63 @@ import sys
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
+import pytest
+
 SRC = Path(__file__).resolve().parents[1] / "src" / "handeye"
 
-CORE = frozenset(
-    {
-        "__init__",
-        "_arrays",
-        "_lazy",
-        "_types",
-        "calibration",
-        "camera",
-        "choices",
-        "dataset",
-        "diagnosis",
-        "errors",
-        "evaluation",
-        "files",
-        "geometry",
-        "intrinsics",
-        "kinematics",
-        "pipeline",
-        "planning",
-        "quality",
-        "setup",
-        "streams",
-        "solvers",
-        "targets",
-        "units",
-        "verification",
-    }
+TIERS: tuple[frozenset[str], ...] = (
+    frozenset(
+        {
+            "__init__",
+            "_arrays",
+            "_lazy",
+            "_types",
+            "choices",
+            "errors",
+            "files",
+            "findings",
+            "units",
+        }
+    ),
+    frozenset({"geometry"}),
+    frozenset({"targets", "kinematics"}),
+    frozenset({"camera"}),
+    frozenset({"data"}),
+    frozenset({"solvers"}),
+    frozenset({"quality"}),
+    frozenset({"calibration"}),
+    frozenset({"validation"}),
+    frozenset({"planning"}),
+    frozenset({"session"}),
+    frozenset({"io"}),
 )
-"""Top-level modules and packages of the core (the package root is imported with any of them)."""
+"""The core's tiers, bottom first (the package root is imported with any of them)."""
 
-EDGES = frozenset({"api", "cli", "io", "report", "ros", "session", "sim", "viam"})
-"""What the core must not import: the front ends, the simulator, file formats and the facade."""
+CORE = frozenset().union(*TIERS)
+"""Every top-level module and package of the core."""
 
-IO_MUST_NOT_IMPORT = frozenset({"cli", "report", "ros", "session", "viam"})
-"""The layers above `io`."""
+FRONT_ENDS = frozenset({"api", "report", "ros", "sim", "viam"})
+"""Above the core, side by side: none imports another or the CLI."""
 
-ENTRY_POINTS = frozenset({"__main__"})
-"""Top-level modules outside both lists (`python -m handeye` runs the CLI)."""
+SHELL = frozenset({"cli", "__main__"})
+"""The command line (and `python -m handeye`), which may import everything."""
+
+EDGES = FRONT_ENDS | SHELL
+"""What the core must not import."""
+
+
+def tier_of(unit: str) -> int:
+    """The index of a core unit's tier in `TIERS`."""
+    return next(k for k, tier in enumerate(TIERS) if unit in tier)
+
+
+def above(unit: str) -> frozenset[str]:
+    """What `unit` must not import: higher tiers and every edge (core), or the other edges."""
+    if unit in CORE:
+        return frozenset().union(*TIERS[tier_of(unit) + 1 :]) | EDGES
+    if unit in FRONT_ENDS:
+        return (FRONT_ENDS - {unit}) | SHELL
+    return frozenset()
 
 
 def top_level(module: str) -> str | None:
@@ -126,42 +145,52 @@ def _files(units: Iterable[str]) -> list[Path]:
     return files
 
 
-def violations(units: Iterable[str], forbidden: frozenset[str]) -> list[str]:
+def source_violations(source: str, module: str, *, is_package: bool, where: str) -> list[str]:
+    """The forbidden imports of one module's source (`above` its unit)."""
+    banned = above(top_level(module) or "")
+    return [
+        f"{module} ({where}:{line}) imports {imported}"
+        for line, imported in imported_modules(source, module, is_package=is_package)
+        if top_level(imported) in banned
+    ]
+
+
+def violations(units: Iterable[str]) -> list[str]:
     """`handeye.x (src/handeye/x.py:12) imports handeye.io.options` for each forbidden import."""
     found = []
     for path in _files(units):
-        module = module_name(path)
-        source = path.read_text(encoding="utf-8")
-        for line, imported in imported_modules(
-            source, module, is_package=path.name == "__init__.py"
-        ):
-            if top_level(imported) in forbidden:
-                where = f"{path.relative_to(SRC.parent.parent)}:{line}"
-                found.append(f"{module} ({where}) imports {imported}")
+        found += source_violations(
+            path.read_text(encoding="utf-8"),
+            module_name(path),
+            is_package=path.name == "__init__.py",
+            where=str(path.relative_to(SRC.parent.parent)),
+        )
     return sorted(set(found))
 
 
 _SPY = """
 import importlib, json, sys
 
-EDGES = set(json.loads(sys.argv[1]))
+LAYERS = [set(layer) for layer in json.loads(sys.argv[1])]  # imported in this order
+BANNED = [set(b) for b in json.loads(sys.argv[2])]  # what each layer must not load
 
 
-def is_edge(name):
+def unit(name):
     parts = name.split(".")
-    return parts[0] == "handeye" and len(parts) > 1 and parts[1] in EDGES
+    return parts[1] if parts[0] == "handeye" and len(parts) > 1 else None
 
 
 class Spy:
-    # Sees each module's first import; blames the nearest core module on the call stack.
+    # Sees each module's first import; blames the nearest module of the layer being imported.
+    layer = 0
     loads = []
 
     def find_spec(self, name, path=None, target=None):
-        if is_edge(name):
+        if unit(name) in BANNED[Spy.layer]:
             frame = sys._getframe(1)
             while frame is not None:
                 module = frame.f_globals.get("__name__", "")
-                if (module == "handeye" or module.startswith("handeye.")) and not is_edge(module):
+                if unit(module) in LAYERS[Spy.layer] or module == "handeye.probe":
                     Spy.loads.append(f"{module} (line {frame.f_lineno}) loads {name}")
                     break
                 frame = frame.f_back
@@ -169,23 +198,36 @@ class Spy:
 
 
 sys.meta_path.insert(0, Spy())
-for name in json.loads(sys.argv[2]):
-    importlib.import_module(name)
-if len(sys.argv) > 3:  # the spy's own test: code run as if it were the core module handeye.probe
-    exec(compile(sys.argv[3], "probe.py", "exec"), {"__name__": "handeye.probe"})
-loaded = sorted(m for m in sys.modules if is_edge(m))
-print(json.dumps({"loaded": loaded, "loads": sorted(set(Spy.loads))}))
+modules = json.loads(sys.argv[3])
+loaded = []
+for k, layer in enumerate(LAYERS):
+    Spy.layer = k
+    for name in modules:
+        if unit(name) in layer or (name == "handeye" and "__init__" in layer):
+            importlib.import_module(name)
+    if len(sys.argv) > 4 and k == len(LAYERS) - 1:  # the spy's own test: a probe module's code
+        exec(compile(sys.argv[4], "probe.py", "exec"), {"__name__": "handeye.probe"})
+    loaded += [m for m in sys.modules if unit(m) in BANNED[k]]
+print(json.dumps({"loaded": sorted(set(loaded)), "loads": sorted(set(Spy.loads))}))
 """
 
 
-def _fresh_import(modules: list[str], *, probe: str | None = None) -> tuple[list[str], list[str]]:
-    """Import `modules` in a fresh interpreter: edge modules loaded, and who loaded each."""
+def _fresh_import(
+    layers: list[frozenset[str]],
+    banned: list[frozenset[str]],
+    *,
+    probe: str | None = None,
+) -> tuple[list[str], list[str]]:
+    """Import each layer's modules in turn in a fresh interpreter; after each, what it loaded
+    of what it must not (`banned[k]`), and who loaded each."""
+    modules = sorted({module_name(p) for p in _files(frozenset().union(*layers))})
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(SRC.parent), env.get("PYTHONPATH", "")])
-    argv = [sys.executable, "-c", _SPY, json.dumps(sorted(EDGES)), json.dumps(modules)]
+    argv = [sys.executable, "-c", _SPY, json.dumps([sorted(x) for x in layers])]
+    argv += [json.dumps([sorted(x) for x in banned]), json.dumps(modules)]
     argv += [probe] if probe is not None else []
     done = subprocess.run(argv, capture_output=True, text=True, env=env, check=False)
-    assert done.returncode == 0, f"importing the core failed:\n{done.stderr}"
+    assert done.returncode == 0, f"importing the modules failed:\n{done.stderr}"
     result = json.loads(done.stdout)
     return list(result["loaded"]), list(result["loads"])
 
@@ -209,7 +251,7 @@ def test_layers_checker_sees_every_kind_of_import():
     found = {
         (line, name)
         for line, name in imported_modules(source, "handeye.solvers.x", is_package=False)
-        if top_level(name) in EDGES
+        if top_level(name) in above("solvers")
     }
     assert found == {
         (1, "handeye.cli.main"),
@@ -225,49 +267,84 @@ def test_layers_checker_sees_every_kind_of_import():
     }
 
 
+@pytest.mark.parametrize(
+    ("module", "source", "seen"),
+    [
+        ("handeye.ros.node", "from handeye.cli.flags import add_calibration_flags\n", True),
+        ("handeye.ros.node", "def f():\n    import handeye.viam.convert\n", True),
+        ("handeye.sim.x", "from handeye.report import render_report\n", True),
+        ("handeye.viam.x", "from handeye import api\n", True),
+        ("handeye.report.x", "from handeye.io.results import load_result\n", False),
+        ("handeye.data.x", "from handeye.solvers import chain\n", True),
+        ("handeye.solvers.x", "from handeye.data import Dataset\n", False),
+        ("handeye.quality.x", "from handeye.calibration import Calibration\n", True),
+        ("handeye.session.x", "from handeye.io.options import options_from_values\n", True),
+        ("handeye.cli.x", "import handeye.viam.module\nimport handeye.ros.bag\n", False),
+    ],
+)
+def test_layers_checker_names_an_import_against_the_order(module: str, source: str, seen: bool):
+    # A front end importing another or the CLI, and a core tier importing a higher one, are
+    # named; an import downward is not.
+    found = source_violations(source, module, is_package=False, where="probe.py")
+    assert bool(found) is seen, found
+
+
 def test_layers_every_top_level_module_is_classified():
     names = {p.stem for p in SRC.glob("*.py")} | {
         p.name for p in SRC.iterdir() if p.is_dir() and (p / "__init__.py").is_file()
     }
+    assert sum(len(tier) for tier in TIERS) == len(CORE)  # each core unit in one tier
     assert CORE.isdisjoint(EDGES)
-    unclassified = sorted(names - CORE - EDGES - ENTRY_POINTS)
-    assert not unclassified, f"classify these as core or edge in {__file__}: {unclassified}"
+    unclassified = sorted(names - CORE - EDGES)
+    assert not unclassified, f"give these a tier or a place in {__file__}: {unclassified}"
+    assert not sorted((CORE | EDGES) - names), "a classified unit does not exist"
+
+
+def test_layers_package_root_holds_at_most_12_modules():
+    root = sorted(p.name for p in SRC.glob("*.py"))
+    assert len(root) <= 12, f"{len(root)} modules at the package root: {root}"
 
 
 # ---- the rules --------------------------------------------------------------------------------
 
 
-def test_layers_core_imports_no_edge_statically():
+def test_layers_core_imports_upward_nothing_statically():
     files = _files(CORE)
-    assert SRC / "pipeline.py" in files
+    assert SRC / "calibration" / "prepare.py" in files
     assert SRC / "solvers" / "bundle" / "_solve.py" in files
-    found = violations(CORE, EDGES)
-    assert not found, f"the core imports an edge ({', '.join(sorted(EDGES))}):\n" + "\n".join(found)
-
-
-def test_layers_io_imports_no_front_end_statically():
-    found = violations({"io"}, IO_MUST_NOT_IMPORT)
-    assert not found, (
-        f"io imports a layer above it ({', '.join(sorted(IO_MUST_NOT_IMPORT))}):\n"
-        + "\n".join(found)
+    found = violations(CORE)
+    assert not found, "a core module imports a tier above its own or a front end:\n" + "\n".join(
+        found
     )
 
 
-def test_layers_core_imports_no_edge_at_run_time():
-    modules = sorted({module_name(p) for p in _files(CORE)})
-    assert "handeye.pipeline" in modules
-    loaded, loads = _fresh_import(modules)
-    assert not loaded, "the core loads edge modules in a fresh interpreter:\n" + "\n".join(
+def test_layers_front_ends_import_no_other_front_end_or_the_cli_statically():
+    found = violations(FRONT_ENDS)
+    assert not found, "a front end imports another front end or the CLI:\n" + "\n".join(found)
+
+
+def test_layers_core_tiers_load_nothing_above_at_run_time():
+    banned = [above(next(iter(tier))) for tier in TIERS]
+    loaded, loads = _fresh_import(list(TIERS), banned)
+    assert not loaded, "a core tier loads modules above it in a fresh interpreter:\n" + "\n".join(
+        loads or loaded
+    )
+
+
+@pytest.mark.parametrize("front_end", sorted(FRONT_ENDS))
+def test_layers_front_end_loads_no_other_front_end_at_run_time(front_end: str):
+    loaded, loads = _fresh_import([frozenset({front_end})], [above(front_end)])
+    assert not loaded, f"{front_end} loads another front end or the CLI:\n" + "\n".join(
         loads or loaded
     )
 
 
 def test_layers_run_time_check_names_who_loads_an_edge():
-    # Edges imported by the test's own interpreter blame no core module; an edge imported
-    # from a core module's code (here a probe running as `handeye.probe`) is named with it.
+    # Modules the layers may import blame no one; a module above loaded from a layer's code
+    # (here a probe running as `handeye.probe`) is named with it.
     probe = "import handeye.camera\n\ndef later():\n    import handeye.io.options\n\nlater()\n"
-    loaded, loads = _fresh_import(["handeye.cli.main"], probe=probe)
-    assert {"handeye.cli.main", "handeye.io", "handeye.io.options"} <= set(loaded)
+    loaded, loads = _fresh_import([TIERS[0], TIERS[1]], [above("geometry")] * 2, probe=probe)
+    assert {"handeye.io", "handeye.io.options"} <= set(loaded)
     assert [line for line in loads if "handeye.io.options" in line] == [
         "handeye.probe (line 4) loads handeye.io.options"
     ]

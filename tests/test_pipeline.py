@@ -1,4 +1,4 @@
-"""The data path's frame preparation (`handeye.pipeline`): sources, views kept, camera, numbering."""
+"""The data path's frame preparation (`handeye.calibration.prepare`): sources, views kept, camera, numbering."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import handeye.targets.cache as cache
+from handeye.calibration.prepare import prepare_frames
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.pipeline import prepare_frames
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.targets import Chessboard, DetectionOutcome
 from handeye.targets.base import Detection

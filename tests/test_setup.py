@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
-from handeye.setup import Setup
 
 
 def test_parse_names_the_field_and_the_choices() -> None:

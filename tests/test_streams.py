@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from handeye.data.streams import PoseStream, inverted, read_pose_stream, write_pose_stream
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.streams import PoseStream, inverted, read_pose_stream, write_pose_stream
 
 
 def _two_samples() -> PoseStream:

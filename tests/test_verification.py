@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from handeye.calibration import calibrate_prepared
+from handeye.calibration.prepare import PreparedFrames, prepare_frames
 from handeye.cli.main import main as cli_main
-from handeye.dataset import Dataset, Frame, save_dataset
+from handeye.data import Dataset, Frame, save_dataset
 from handeye.geometry import Pose
-from handeye.pipeline import PreparedFrames, prepare_frames
 from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.targets import Chessboard
-from handeye.verification import verify_heldout, verify_result
+from handeye.validation.verify import verify_heldout, verify_result
 
 BOARD = Chessboard((9, 6), 0.03)
 
@@ -154,6 +154,6 @@ def test_cli_verify_held_out_and_on_new_poses(
 
 def test_cli_verify_default_folds_match_the_library() -> None:
     from handeye.cli import verify as cli_verify
-    from handeye.verification import DEFAULT_FOLDS
+    from handeye.validation.verify import DEFAULT_FOLDS
 
     assert cli_verify.DEFAULT_FOLDS == DEFAULT_FOLDS

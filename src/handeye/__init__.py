@@ -1,8 +1,9 @@
 """handeye: hand-eye calibration for robot arms with cameras."""
 
 import logging
+import sys
 
-from handeye._lazy import lazy_attribute
+from handeye._lazy import MovedModules, lazy_attribute
 from handeye.errors import (
     ConfigError,
     DegenerateMotionError,
@@ -15,6 +16,9 @@ from handeye.errors import (
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
+if not any(isinstance(f, MovedModules) for f in sys.meta_path):  # old import paths, one release
+    sys.meta_path.append(MovedModules())
+
 __version__ = "0.1.0"
 
 _LAZY = {
@@ -25,7 +29,7 @@ _LAZY = {
     "compare_methods": "handeye.api",
     "rotation_variety": "handeye.api",
     "Calibration": "handeye.calibration",
-    "Setup": "handeye.setup",
+    "Setup": "handeye.choices",
 }
 
 

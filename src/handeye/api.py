@@ -25,13 +25,12 @@ from handeye.calibration import (
     calibrate_prepared,
     parse_method,
 )
+from handeye.calibration.prepare import ImageSource, prepare_frames
 from handeye.camera import CameraModel
+from handeye.choices import MethodFamily, Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.pipeline import ImageSource, prepare_frames
 from handeye.quality import MethodAgreement, RotationVariety, analyze_rotation_variety
-from handeye.setup import Setup
-from handeye.solvers.results import MethodFamily
 from handeye.targets import Detection, Target, parse_target, target_from_dict
 
 

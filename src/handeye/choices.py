@@ -7,12 +7,8 @@ help without loading OpenCV or SciPy (`handeye --help` starts in a fraction of a
 from __future__ import annotations
 
 from enum import Enum
-from typing import TYPE_CHECKING
 
 from handeye.errors import InvalidInputError
-
-if TYPE_CHECKING:
-    from handeye.solvers.results import MethodFamily
 
 
 class Solver(str, Enum):
@@ -42,8 +38,6 @@ class Solver(str, Enum):
     @property
     def family(self) -> MethodFamily | None:
         """The closed-form family whose result this solver returns (None: a refining solver)."""
-        from handeye.solvers.results import MethodFamily
-
         if self is Solver.OPENCV:
             return MethodFamily.HAND_EYE
         if self is Solver.ROBOT_WORLD:
@@ -70,4 +64,140 @@ class Solver(str, Enum):
 DEFAULT_SOLVER = Solver.BUNDLE
 """The solver `handeye solve DATASET` runs with no flags."""
 
-__all__ = ["DEFAULT_SOLVER", "Solver"]
+
+class Setup(str, Enum):
+    """Where the camera is.
+
+    EYE_IN_HAND: camera on the flange, target fixed in the world; solves `flange_T_camera`
+    (and `base_T_target`). EYE_TO_HAND: camera fixed, target on the flange; solves
+    `base_T_camera` (and `flange_T_target`).
+    """
+
+    EYE_IN_HAND = "eye-in-hand"
+    EYE_TO_HAND = "eye-to-hand"
+
+    @classmethod
+    def parse(cls, value: str | Setup, *, where: str = "setup") -> Setup:
+        """Parse a setup name, naming `where` in the error."""
+        if isinstance(value, Setup):
+            return value
+        try:
+            return cls(str(value))
+        except ValueError:
+            msg = f"{where}: expected 'eye-in-hand' or 'eye-to-hand', got {value!r}"
+            raise InvalidInputError(msg) from None
+
+    def require(self, given: Setup, *, where: str, because: str) -> None:
+        """Raise unless `given` is this setup: `where: setup: expected <this> (because), got ...`.
+
+        Args:
+            given: The setup found in the input.
+            where: What holds `given` (a file, a session, a data set).
+            because: Why this setup is expected (e.g. "as the result was solved").
+        """
+        if given is not self:
+            msg = f"{where}: setup: expected {self.value} ({because}), got {given.value}"
+            raise InvalidInputError(msg)
+
+    @property
+    def mount_name(self) -> str:
+        """Name of the solved camera mount: `flange_T_camera` or `base_T_camera`."""
+        return "flange_T_camera" if self is Setup.EYE_IN_HAND else "base_T_camera"
+
+    @property
+    def target_name(self) -> str:
+        """Name of the solved target pose: `base_T_target` or `flange_T_target`."""
+        return "base_T_target" if self is Setup.EYE_IN_HAND else "flange_T_target"
+
+
+class MethodFamily(str, Enum):
+    """Which problem a closed-form method solves.
+
+    HAND_EYE: `AX = XB` on relative motions (OpenCV `calibrateHandEye`); the target pose is
+    averaged afterwards. ROBOT_WORLD: `AX = ZB` on absolute poses (OpenCV
+    `calibrateRobotWorldHandEye`), solving the mount and the target pose together.
+    """
+
+    HAND_EYE = "hand-eye"
+    ROBOT_WORLD = "robot-world"
+
+
+_OPENCV_PREFIX = {
+    MethodFamily.HAND_EYE: "CALIB_HAND_EYE_",
+    MethodFamily.ROBOT_WORLD: "CALIB_ROBOT_WORLD_HAND_EYE_",
+}
+
+
+class Method(str, Enum):
+    """Closed-form hand-eye methods (all computed by OpenCV)."""
+
+    TSAI = "TSAI"
+    PARK = "PARK"
+    HORAUD = "HORAUD"
+    ANDREFF = "ANDREFF"
+    DANIILIDIS = "DANIILIDIS"
+    SHAH = "SHAH"
+    LI = "LI"
+
+    @property
+    def family(self) -> MethodFamily:
+        """`hand-eye` for the five `calibrateHandEye` methods, `robot-world` for SHAH and LI."""
+        if self in (Method.SHAH, Method.LI):
+            return MethodFamily.ROBOT_WORLD
+        return MethodFamily.HAND_EYE
+
+    @property
+    def opencv_name(self) -> str:
+        """OpenCV constant name, e.g. `CALIB_HAND_EYE_TSAI`."""
+        return _OPENCV_PREFIX[self.family] + self.value
+
+    @property
+    def opencv_flag(self) -> int:
+        """OpenCV constant value (pass it as `method=`, never positionally)."""
+        import cv2  # here, so that `handeye --help` loads no OpenCV
+
+        return int(getattr(cv2, self.opencv_name))
+
+    @classmethod
+    def parse(cls, name: str | Method, *, where: str = "method") -> Method:
+        """Parse a method name, case-insensitively; OpenCV constant names are accepted too.
+
+        Args:
+            name: `"park"`, `"PARK"`, `"CALIB_HAND_EYE_PARK"`, `"CALIB_ROBOT_WORLD_HAND_EYE_SHAH"`
+                or a `Method`.
+            where: Field name used in the error message.
+
+        Raises:
+            InvalidInputError: If the name is unknown; the message lists the valid names.
+        """
+        if isinstance(name, Method):
+            return name
+        key = str(name).strip().upper()
+        for prefix in _OPENCV_PREFIX.values():
+            if key.startswith(prefix):
+                key = key[len(prefix) :]
+                break
+        try:
+            return cls(key)
+        except ValueError:
+            valid = ", ".join(m.value for m in cls)
+            msg = f"{where}: expected one of {valid} (or OpenCV CALIB_* names), got {name!r}"
+            raise InvalidInputError(msg) from None
+
+
+class FrameKind(str, Enum):
+    """What a frame carries besides the robot pose."""
+
+    IMAGE = "image"
+    CORNERS = "corners"
+    POSE = "pose"
+
+
+__all__ = [
+    "DEFAULT_SOLVER",
+    "FrameKind",
+    "Method",
+    "MethodFamily",
+    "Setup",
+    "Solver",
+]

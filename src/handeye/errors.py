@@ -34,7 +34,7 @@ class SolverError(HandEyeError):
 class InputMistakeError(InvalidInputError):
     """The doctor found a mistake in the input that makes any result wrong (CLI exit 3).
 
-    `findings` holds the doctor's findings (`handeye.diagnosis.Finding`).
+    `findings` holds the doctor's findings (`handeye.findings.Finding`).
     """
 
     def __init__(self, msg: str, *, findings: tuple[object, ...]) -> None:

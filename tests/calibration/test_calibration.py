@@ -19,14 +19,14 @@ from handeye.calibration import (
     fit_prepared,
     require_frames,
 )
-from handeye.dataset import Dataset, Frame
+from handeye.calibration.prepare import prepare_frames
+from handeye.choices import Method
+from handeye.data import Dataset, Frame
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.io.options import flag_name, options_from_values, options_to_values
 from handeye.io.results import calibration_document
-from handeye.pipeline import prepare_frames
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import BundleOptions
-from handeye.solvers.results import Method
 from handeye.targets import Chessboard
 
 
@@ -224,7 +224,7 @@ def test_closed_form_starts_use_at_most_start_max_frames_and_results_use_all() -
 def test_verdict_checks_held_out_frames_against_the_error_bar() -> None:
     """GOOD needs the held-out corners to agree with what the noise model predicts."""
     from handeye.calibration import assess
-    from handeye.calibration.result import HELDOUT_AGREEMENT_MAX
+    from handeye.calibration.assess import HELDOUT_AGREEMENT_MAX
 
     scene = make_scene(
         SceneConfig(n_frames=12, pixel_noise_px=0.3, robot_trans_noise_m=2e-4),

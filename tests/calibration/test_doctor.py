@@ -12,12 +12,12 @@ import pytest
 
 from handeye.calibration import calibrate_prepared
 from handeye.calibration.doctor import Code, Level, examine, find_duplicates
+from handeye.calibration.prepare import PreparedFrames, prepare_frames
+from handeye.choices import Setup
 from handeye.cli.main import main as cli_main
-from handeye.dataset import Dataset, Frame, save_dataset
+from handeye.data import Dataset, Frame, save_dataset
 from handeye.errors import InputMistakeError, SolverError
 from handeye.geometry import Pose
-from handeye.pipeline import PreparedFrames, prepare_frames
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.targets import Chessboard
 

@@ -5,14 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from handeye.calibration.time_offset import (
-    TimeOffset,
-    estimate_time_offset,
-    with_offset_covariance,
-)
+from handeye.calibration.prepare import with_offset_covariance
+from handeye.choices import Setup
+from handeye.data.streams import PoseStream, inverted, read_pose_stream
 from handeye.geometry import Pose
-from handeye.setup import Setup
-from handeye.streams import PoseStream, inverted, read_pose_stream
+from handeye.solvers.time_offset import TimeOffset, estimate_time_offset
 from helpers import shared_data
 from helpers.streams_sim import make_streams
 

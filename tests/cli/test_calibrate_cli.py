@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 import handeye.cli.main as cli_main
-from handeye.dataset import load_dataset
+from handeye.choices import Setup
+from handeye.data import load_dataset
 from handeye.geometry import Pose
 from handeye.session import load_session
-from handeye.setup import Setup
 from handeye.sim.adapters import SimCameraAdapter
 from handeye.sim.backend import PlanKind, SimBackend, SimSettings
 
@@ -477,7 +477,7 @@ def test_calibrate_goal_from_the_flags_else_from_the_resumed_session() -> None:
 
     from handeye.calibration import CalibrationOptions
     from handeye.cli.calibrate import stop_rule
-    from handeye.session.stopping import SigmaGoal
+    from handeye.planning.advice import SigmaGoal
 
     options = CalibrationOptions()
     stored = SigmaGoal(translation_m=2e-4).as_dict()

@@ -11,13 +11,12 @@ import pytest
 
 import handeye.cli.main as cli_main
 from handeye.calibration import Solver
+from handeye.choices import Method, Setup
 from handeye.cli.demo import NOMINAL_ROW
-from handeye.dataset import load_dataset
+from handeye.data import load_dataset
 from handeye.geometry import Pose
-from handeye.kinematics.calibration import determined_split
-from handeye.setup import Setup
+from handeye.kinematics.corrections import determined_split
 from handeye.sim.backend import SimBackend, SimSettings
-from handeye.solvers import Method
 
 BUNDLE_MAX_TRANS_MM = 0.15
 """The demo's kinematically calibrated bundle, against the determined mount (measured 0.046 mm;

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.cli import evaluate as evaluate_cli
-from handeye.dataset import Dataset, Frame, save_dataset
+from handeye.data import Dataset, Frame, save_dataset
 from handeye.errors import InvalidInputError
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.targets.chessboard import Chessboard
 

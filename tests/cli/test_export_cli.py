@@ -11,7 +11,8 @@ import pytest
 
 from handeye.cli.main import main
 from handeye.geometry import Pose, matrix_from_orientation_vector, matrix_from_rpy
-from handeye.io.export import RESULT_FORMAT, optical_to_body, pose_to_list
+from handeye.io.exporters.urdf import optical_to_body
+from handeye.io.results import RESULT_FORMAT, pose_to_list
 
 MOUNT = Pose.from_rotvec([0.1, -0.2, 0.3], [0.032, -0.011, 0.048])
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import handeye.cli.main as cli_main
-from handeye.dataset import load_dataset
+from handeye.data import load_dataset
 from handeye.geometry import Pose
 from helpers import shared_data
 
@@ -158,7 +158,7 @@ def test_import_cli_help_ends_with_examples(capsys: pytest.CaptureFixture[str]) 
 def test_import_cli_moveit_samples_round_trip(
     tmp_path: Path, rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from handeye.io.export_ros import moveit_samples_yaml
+    from handeye.io.exporters.ros import moveit_samples_yaml
 
     robot = [Pose.from_rotvec(rng.uniform(-1, 1, 3), rng.uniform(-0.5, 0.5, 3)) for _ in range(5)]
     tracked = [Pose.from_rotvec(rng.uniform(-1, 1, 3), rng.uniform(-0.5, 0.5, 3)) for _ in range(5)]

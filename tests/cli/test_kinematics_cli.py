@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import handeye.cli.main as cli_main
-from handeye.dataset import load_dataset
+from handeye.data import load_dataset
 from handeye.geometry import Pose, matrix_from_rpy
-from handeye.io.export_kinematics import UR_JOINT_NAMES
+from handeye.io.exporters.kinematics import UR_JOINT_NAMES
 from handeye.kinematics import RobotDescription
-from handeye.kinematics.calibration import KinematicSet, RobotCalibration
+from handeye.kinematics.corrections import KinematicSet, RobotCalibration
 
 
 def _main(argv: Sequence[str]) -> int:

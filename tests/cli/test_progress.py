@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from handeye.cli._common import ProgressBar
+from handeye.cli.progress import ProgressBar
 
 
 class _Clock:

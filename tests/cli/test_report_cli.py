@@ -11,13 +11,13 @@ from pathlib import Path
 import pytest
 
 from handeye.calibration import calibrate_prepared
+from handeye.calibration.prepare import prepare_dataset
 from handeye.cli import report
-from handeye.dataset import load_dataset, save_dataset
+from handeye.data import load_dataset, save_dataset
 from handeye.errors import InvalidInputError
 from handeye.files import jsonable
 from handeye.io.importers import import_dataset
 from handeye.io.results import calibration_document
-from handeye.pipeline import prepare_dataset
 from helpers import shared_data
 
 

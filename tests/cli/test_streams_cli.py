@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import handeye.cli.main as cli_main
-from handeye.streams import write_pose_stream
+from handeye.data.streams import write_pose_stream
 from helpers.streams_sim import make_streams, write_streams
 
 SHIFT_S = 0.05

@@ -16,12 +16,12 @@ import cv2
 import numpy as np
 
 from handeye.calibration import calibrate_prepared
-from handeye.dataset import Dataset, Frame
+from handeye.calibration.prepare import PreparedFrames, prepare_dataset
+from handeye.choices import Setup
+from handeye.data import Dataset, Frame
 from handeye.files import jsonable
 from handeye.io.importers import import_dataset
 from handeye.io.results import calibration_document
-from handeye.pipeline import PreparedFrames, prepare_dataset
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.targets import target_from_dict
 from helpers import shared_data

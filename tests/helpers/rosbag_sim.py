@@ -20,10 +20,10 @@ import cv2
 import numpy as np
 
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.geometry import Pose, matrix_from_rpy
 from handeye.kinematics import solve_ik
 from handeye.ros.bag import DEFAULT_JOINT_NAMES
-from handeye.setup import Setup
 from handeye.sim import SimScene, make_sim_scene, render_target, sample_views
 from handeye.targets import Chessboard
 

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from handeye.choices import Setup
+from handeye.data.streams import PoseStream, write_pose_stream
 from handeye.geometry import Pose
-from handeye.setup import Setup
-from handeye.streams import PoseStream, write_pose_stream
 
 MOUNT = Pose.from_rotvec([0.1, -0.2, 1.5], [0.03, -0.05, 0.08])
 TARGET_EYE_IN_HAND = Pose.from_rotvec([3.0, 0.1, 0.0], [0.6, 0.1, -0.1])

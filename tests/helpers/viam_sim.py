@@ -31,9 +31,9 @@ from viam.resource.easy_resource import stub_model
 from viam.services.motion import Motion
 from viam.utils import dict_to_struct
 
+from handeye.choices import Setup
 from handeye.geometry import Pose
 from handeye.io.viam import pose_from_viam_frame
-from handeye.setup import Setup
 from handeye.sim import RobotNoise, SimScene, make_sim_scene, sample_views
 from handeye.viam.convert import pose_from_viam, pose_to_viam, viam_pose_dict
 

@@ -9,7 +9,8 @@ import pytest
 from PIL import Image
 from scipy.spatial.transform import Rotation
 
-from handeye.dataset import DATASET_FILE, load_dataset
+from handeye.choices import Setup
+from handeye.data import DATASET_FILE, load_dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.io import (
@@ -19,9 +20,8 @@ from handeye.io import (
     import_rwhe,
     import_tabb,
 )
-from handeye.io.import_industrial import ARUCO_DICTIONARIES, dictionary_name
-from handeye.io.import_tabb import parse_calibration_object
-from handeye.setup import Setup
+from handeye.io.importers.industrial import ARUCO_DICTIONARIES, dictionary_name
+from handeye.io.importers.tabb import parse_calibration_object
 from handeye.targets import Charuco, Chessboard
 from helpers import assert_pose_close, shared_data
 

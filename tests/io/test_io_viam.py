@@ -113,8 +113,8 @@ def test_pose_sampling_viam_dict_round_trips_the_pose() -> None:
 
 
 def test_io_viam_refuses_metres_where_millimetres_belong() -> None:
-    from handeye.diagnosis import Code
     from handeye.errors import InputMistakeError
+    from handeye.findings import Code
     from handeye.io.viam import check_millimetres, parse_pose_sampling, poses_from_viam_dicts
 
     metres = [{"x": 0.4, "y": 0.1, "z": 0.3, "o_x": 0, "o_y": 0, "o_z": 1, "theta": 0}] * 3

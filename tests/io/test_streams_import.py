@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from handeye.calibration import calibrate_dataset
-from handeye.dataset import load_dataset
+from handeye.choices import Setup
+from handeye.data import load_dataset
 from handeye.errors import InvalidInputError
-from handeye.io.streams import ROBOT_STREAM_FILE, import_streams
-from handeye.setup import Setup
+from handeye.io.importers.streams import ROBOT_STREAM_FILE, import_streams
 from helpers import assert_pose_close
 from helpers.streams_sim import MOUNT, flange_pose, make_streams, write_streams
 
@@ -98,8 +98,7 @@ def test_import_streams_keeps_the_robot_stream_and_solve_estimates_the_offset(
 @pytest.mark.slow
 def test_import_streams_offset_widens_the_mount_error_bar(offset_set: Path) -> None:
     from handeye.calibration import calibrate_prepared
-    from handeye.calibration.time_offset import prepared_at_time_offset
-    from handeye.pipeline import prepare_dataset
+    from handeye.calibration.prepare import prepare_dataset, prepared_at_time_offset
 
     dataset = load_dataset(offset_set)
     cal = calibrate_dataset(dataset)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from handeye.geometry import Pose
-from handeye.io.export_kinematics import joint_origins, kinematics_yaml
+from handeye.io.exporters.kinematics import joint_origins, kinematics_yaml
 from handeye.kinematics import PANDA, UR5E, ArmModel
-from handeye.kinematics.calibration import (
+from handeye.kinematics.corrections import (
     KinematicSet,
     RobotCalibration,
     body_twists,

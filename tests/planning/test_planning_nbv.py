@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.planning import (
@@ -20,7 +21,6 @@ from handeye.planning import (
 )
 from handeye.planning.nbv import sigmas
 from handeye.quality.covariance import MountCovariance, fisher_information
-from handeye.setup import Setup
 from handeye.sim import make_sim_scene, sample_views
 from handeye.solvers.bundle import NoiseLevels
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.planning import (
@@ -15,7 +16,6 @@ from handeye.planning import (
     sample_from_config,
     sampled_plan,
 )
-from handeye.setup import Setup
 from handeye.sim import make_sim_scene, target_outline
 
 

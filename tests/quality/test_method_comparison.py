@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from handeye.choices import Method, Setup
 from handeye.errors import SolverError
 from handeye.geometry import Pose
 from handeye.quality import compare_methods
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
-from handeye.solvers import Method, MethodComparison, MethodOutcome, pnp_candidates, solve_all
+from handeye.solvers import MethodComparison, MethodOutcome, pnp_candidates, solve_all
 from handeye.solvers.results import EyeInHandResult
 
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from handeye.choices import Method, Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality import result_residuals, target_residuals
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
-from handeye.solvers import Method, pnp_candidates, solve_classic
+from handeye.solvers import pnp_candidates, solve_classic
 
 
 @pytest.mark.parametrize("setup", list(Setup))

@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.geometry import Pose
 from handeye.io.quality_json import diversity_to_dict, residuals_to_dict
 from handeye.quality import compute_pose_diversity, target_residuals
-from handeye.setup import Setup
 
 CONTRACT_KEYS = [
     "n_poses",

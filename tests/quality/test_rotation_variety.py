@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality import analyze_rotation_variety, target_consistency, target_residuals
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 
 

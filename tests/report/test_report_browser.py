@@ -15,8 +15,8 @@ import cv2
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.report import write_report
-from handeye.setup import Setup
 from helpers.report_cases import Case, mount_translation_text, solve_case, tabb_dataset
 
 CHROMIUM_CANDIDATES = ("/usr/bin/chromium", "chromium", "chromium-browser")

@@ -12,10 +12,10 @@ import cv2
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.report import render_report, write_report
 from handeye.report.html import script_json
-from handeye.setup import Setup
 from helpers.report_cases import (
     NETWORK_REFERENCE,
     TABB_FRAMES,

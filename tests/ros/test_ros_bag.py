@@ -12,10 +12,10 @@ import pytest
 
 import handeye.cli.main as cli_main
 from handeye.calibration import calibrate_prepared
-from handeye.dataset import load_dataset
+from handeye.calibration.prepare import prepare_dataset
+from handeye.data import load_dataset
 from handeye.errors import InvalidInputError
 from handeye.io import import_dataset
-from handeye.pipeline import prepare_dataset
 from handeye.ros.bag import RosbagOptions, StillnessCriteria, import_rosbag
 from helpers import assert_pose_close
 from helpers.rosbag_sim import (

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from handeye.calibration import calibrate_dataset
-from handeye.dataset import load_dataset
-from handeye.io.streams import ROBOT_STREAM_FILE
+from handeye.data import load_dataset
+from handeye.io.importers.streams import ROBOT_STREAM_FILE
 from handeye.ros.bag import RosbagOptions, import_rosbag
 from handeye.ros.stillness import BlurLimit
 from helpers import assert_pose_close

@@ -12,13 +12,19 @@ import numpy as np
 import pytest
 
 from handeye.camera import CameraModel
-from handeye.dataset import load_dataset
+from handeye.choices import Setup
+from handeye.cli.ros_capture import (
+    build_parser,
+    config_from_args,
+    main,
+    solve_options,
+    solve_session,
+)
+from handeye.data import load_dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.ros.capture import CaptureConfig, CaptureUnavailableError, run_capture
-from handeye.ros.node import build_parser, config_from_args, main, solve_options, solve_session
 from handeye.session import SkipReason, load_session
-from handeye.setup import Setup
 from handeye.sim import render_target
 from handeye.targets import Chessboard
 
@@ -396,7 +402,7 @@ def test_capture_stops_when_the_goal_is_reached(tmp_path: Path, rng: np.random.G
     assert "goal: 3 samples - enough samples, stopping\n" in text
     assert load_session(tmp_path / "set").status.value == "goal-reached"
     # The node's flags make the sigma rule (the solver must report a 1-sigma).
-    from handeye.ros.node import goal_rule
+    from handeye.cli.ros_capture import goal_rule
 
     args = build_parser().parse_args(
         [

@@ -12,12 +12,12 @@ import pytest
 
 import handeye.cli.main as cli_main
 from handeye.calibration import calibrate_prepared
-from handeye.dataset import load_dataset
+from handeye.calibration.prepare import prepare_dataset
+from handeye.data import load_dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose, matrix_from_rpy
-from handeye.io.export import optical_to_body, pose_to_list
-from handeye.io.results import calibration_document
-from handeye.pipeline import prepare_dataset
+from handeye.io.exporters.urdf import optical_to_body
+from handeye.io.results import calibration_document, pose_to_list
 from handeye.ros.urdf import urdf_report
 from handeye.sim.synthetic import SceneConfig, make_scene
 from helpers import assert_pose_close

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from handeye.camera import CameraModel
-from handeye.dataset import load_dataset
+from handeye.choices import Setup
+from handeye.data import load_dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics import RobotDescription, arm_model
@@ -29,7 +30,6 @@ from handeye.session import (
     resume_session,
     run_session,
 )
-from handeye.setup import Setup
 from handeye.sim import RobotNoise, make_sim_scene, render_target, sample_views
 from handeye.sim.adapters import SimCameraAdapter, SimRobotAdapter, scene_devices
 from handeye.targets import Chessboard
@@ -436,7 +436,7 @@ def test_session_sim_adapters_translate_failures() -> None:
 
 def test_session_with_the_simulator_recovers_the_mount(tmp_path) -> None:
     from handeye.calibration import calibrate_prepared
-    from handeye.pipeline import prepare_dataset
+    from handeye.calibration.prepare import prepare_dataset
 
     rng = np.random.default_rng(21)
     scene = make_sim_scene(rng=rng, robot_noise=RobotNoise.none(), fail_first=2)

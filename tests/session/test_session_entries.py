@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from handeye.dataset import load_dataset
+from handeye.data import load_dataset
 from handeye.errors import InvalidInputError, TargetNotFoundError
 from handeye.geometry import Pose
 from handeye.session import (

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from test_session_engine import BOARD, SMALL_CAMERA, FakeCamera, FakeRobot, _plan
 
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.session import (
@@ -22,7 +23,6 @@ from handeye.session import (
     resume_session,
     run_session,
 )
-from handeye.setup import Setup
 from handeye.sim import render_target
 
 

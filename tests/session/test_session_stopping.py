@@ -9,18 +9,13 @@ import numpy as np
 import pytest
 
 from handeye.calibration import CalibrationOptions, Solver, calibrate_dataset
-from handeye.dataset import Dataset, Frame
+from handeye.choices import Setup
+from handeye.data import Dataset, Frame
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
+from handeye.planning.advice import SigmaGoal, advise, goal_advice
 from handeye.session import SessionStatus, start_capture
-from handeye.session.stopping import (
-    SigmaGoal,
-    SigmaStopRule,
-    advise,
-    goal_advice,
-    sigma_check,
-)
-from handeye.setup import Setup
+from handeye.session.stopping import SigmaStopRule, sigma_check
 from handeye.sim.backend import PlanKind, SimBackend, SimSettings
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.targets import Detection, target_from_dict
@@ -159,7 +154,7 @@ def test_stopping_sim_session_stops_at_the_goal_and_reports_that_solve(tmp_path)
     assert float(np.linalg.norm(cal.std_translation_m)) <= 1e-4
     assert float(np.linalg.norm(cal.std_rotation_rad)) <= math.radians(0.01)
     # ... and solving the folder again gives that same answer.
-    from handeye.dataset import load_dataset
+    from handeye.data import load_dataset
 
     again = calibrate_dataset(load_dataset(result.folder))
     np.testing.assert_allclose(again.std_translation_m, cal.std_translation_m, rtol=1e-6)

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from handeye.dataset import load_dataset
+from handeye.choices import Setup
+from handeye.data import load_dataset
 from handeye.errors import InvalidInputError
 from handeye.session import Backend, load_session, resume_capture, start_capture
-from handeye.setup import Setup
 from handeye.sim.backend import PlanKind, SimBackend, SimSettings, perturbed
 
 

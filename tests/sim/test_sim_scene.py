@@ -6,10 +6,10 @@ import cv2
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics import PANDA, UR5E
-from handeye.setup import Setup
 from handeye.sim import (
     CaptureFailedError,
     RobotNoise,

@@ -7,9 +7,9 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers import (
     MIN_FRAMES,

@@ -9,15 +9,13 @@ import numpy as np
 import pytest
 
 from handeye.camera import CameraModel
+from handeye.choices import Method, MethodFamily, Setup
 from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
 from handeye.geometry import Pose, project_to_rotation
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers import (
     EyeInHandResult,
     EyeToHandResult,
-    Method,
-    MethodFamily,
     classic,
     pnp_candidates,
     solve_all,

@@ -18,18 +18,24 @@ import pytest
 
 from handeye.calibration import CalibrationOptions, calibrate_dataset
 from handeye.calibration.run import with_dataset_priors
-from handeye.dataset import Dataset, Frame, dataset_from_dict, dataset_to_dict
+from handeye.choices import Setup
+from handeye.data import Dataset, Frame, dataset_from_dict, dataset_to_dict
+from handeye.data.priors import ParameterPrior
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.io.options import flag_name, options_from_values, options_to_values
+from handeye.io.options import (
+    flag_name,
+    options_from_values,
+    options_to_values,
+    prior_from_text,
+    priors_from_values,
+)
 from handeye.io.results import calibration_document
 from handeye.kinematics.scara import DESKTOP_GANTRY, EPSON_GX4_C351S, GantryModel, ScaraModel
-from handeye.setup import Setup
 from handeye.sim.cells import KinematicCell, motion_cell
 from handeye.sim.planar import planar_board
 from handeye.solvers.bundle import BundleOptions, BundleResult
 from handeye.solvers.motion import MotionClass, classify_motion
-from handeye.solvers.priors import ParameterPrior, prior_from_text, priors_from_values
 
 BOARD = planar_board()
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import pnp_pose
 from handeye.solvers.classic import solve_classic

@@ -6,17 +6,11 @@ import cv2
 import numpy as np
 import pytest
 
+from handeye.choices import Method, Setup
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
-from handeye.solvers import (
-    EyeInHandResult,
-    EyeToHandResult,
-    Method,
-    pnp_candidates,
-    solve_robot_world,
-)
+from handeye.solvers import EyeInHandResult, EyeToHandResult, pnp_candidates, solve_robot_world
 from handeye.solvers.robot_world import robot_world_chain
 from helpers import assert_pose_close
 

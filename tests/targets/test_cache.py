@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import handeye.targets.cache as cache
+from handeye.calibration.prepare import prepare_dataset
 from handeye.cli.main import main as cli_main
-from handeye.dataset import load_dataset, save_dataset
-from handeye.pipeline import prepare_dataset
+from handeye.data import load_dataset, save_dataset
 from handeye.targets import Chessboard
 
 

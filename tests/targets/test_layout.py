@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from handeye.calibration.prepare import check_board_layout
 from handeye.cli.main import main as cli_main
 from handeye.errors import InputMistakeError
-from handeye.pipeline import check_board_layout
 from handeye.targets import Chessboard
 from handeye.targets.layout import probe_chessboard_layout
 from helpers import shared_data

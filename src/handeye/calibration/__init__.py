@@ -4,6 +4,7 @@
 (`options.py`) are what every front end builds; `Calibration` (`result.py`) is the frozen result.
 """
 
+from handeye.calibration.assess import RECOMMENDED_FRAMES, assess, chain_reprojection_px
 from handeye.calibration.fit import POSE_ONLY_CAMERA, Fit, fit_prepared
 from handeye.calibration.options import (
     ALL_METHODS,
@@ -16,12 +17,7 @@ from handeye.calibration.options import (
     parse_method,
     require_frames,
 )
-from handeye.calibration.result import (
-    RECOMMENDED_FRAMES,
-    Calibration,
-    assess,
-    chain_reprojection_px,
-)
+from handeye.calibration.result import Calibration
 from handeye.calibration.run import calibrate_dataset, calibrate_prepared
 
 __all__ = [

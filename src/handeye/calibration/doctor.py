@@ -18,7 +18,7 @@ a stable `code`, a level and a fix in plain words:
 | `units_m_as_mm` | FAIL | robot translations are 1000x too small (metres given where millimetres were expected) |
 | `target_scale` | FAIL / CHECK | the target measures another size than given (scale off by more than `SCALE_FAIL` / `SCALE_CHECK` and by more than 5 / 3 standard deviations) |
 
-Method (`handeye.calibration._consistency`): the pairing test compares the rotation angle of
+Method (`handeye.solvers.scaled_chain`): the pairing test compares the rotation angle of
 every robot motion with that of the camera motion (independent of the mount, of the setup and of
 the pose conventions). The convention tests fit the chain with a free camera-side scale under
 each interpretation (as given, poses inverted = the other setup, rotations transposed, the
@@ -44,12 +44,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from handeye.calibration._consistency import ChainFit, Mats, fit_chain
-from handeye.diagnosis import Code, Finding, Level, worst_level
+from handeye.calibration.prepare import PreparedFrames
+from handeye.choices import Setup
+from handeye.findings import Code, Finding, Level, worst_level
 from handeye.geometry.rotations import matrices_from_quats_xyzw, quats_xyzw_from_matrices
-from handeye.pipeline import PreparedFrames
-from handeye.setup import Setup
 from handeye.solvers.motion import classify_motion
+from handeye.solvers.scaled_chain import ChainFit, Mats, fit_chain
 from handeye.targets import Chessboard, Target
 
 MIN_FRAMES_FOR_CONVENTIONS = 5

@@ -15,17 +15,18 @@ from typing import Any
 import numpy as np
 
 from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions, Solver, require_frames
+from handeye.calibration.prepare import FrameStatus, PreparedFrames
 from handeye.camera import CameraModel
+from handeye.choices import Method, MethodFamily
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
-from handeye.pipeline import FrameStatus, PreparedFrames
 from handeye.quality import MethodAgreement, compare_methods, skipped_agreement
 from handeye.solvers import MethodComparison, solve_all
 from handeye.solvers.bundle import BundleOptions, BundleResult, solve_bundle
 from handeye.solvers.chain import spread_indices
 from handeye.solvers.motion import ClassStart, class_start, classify_motion, skipped_comparison
 from handeye.solvers.refine import RefineSolver, refine_reprojection
-from handeye.solvers.results import HandEyeResult, Method, MethodFamily
+from handeye.solvers.results import HandEyeResult
 from handeye.targets import Detection
 
 logger = logging.getLogger(__name__)

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from handeye.choices import DEFAULT_SOLVER, Solver
+from handeye.choices import DEFAULT_SOLVER, Method, Solver
 from handeye.errors import InvalidInputError, NotEnoughFramesError
 from handeye.solvers.bundle import BundleOptions
 from handeye.solvers.chain import MIN_FRAMES, require_frames
-from handeye.solvers.results import Method
 
 ALL_METHODS = "all"
 """The method name that runs every closed-form method and takes the most central one."""

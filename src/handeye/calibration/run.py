@@ -2,13 +2,13 @@
 
 Stages, each a function of the previous stage's frozen value:
 
-    prepare  (`handeye.pipeline`: detect, intrinsics, PnP)       ->  PreparedFrames
+    prepare  (`handeye.calibration.prepare`: detect, intrinsics, PnP)       ->  PreparedFrames
     examine  (`handeye.calibration.doctor`: the user's mistakes)  ->  Examination
     fit      (`handeye.calibration.fit`: closed forms, solver)     ->  Fit
     assess   (`handeye.calibration.result`: quality, verdict)      ->  Calibration
 
 The CLI (`solve`, `calibrate`, `demo`, `report`), the Viam services, ROS and the Python facade
-all come through here; cross-validation (`handeye.evaluation`) fits its folds with `fit_prepared`
+all come through here; cross-validation (`handeye.validation.crossval`) fits its folds with `fit_prepared`
 on the same options.
 """
 
@@ -17,15 +17,20 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 
+from handeye.calibration.assess import assess
 from handeye.calibration.doctor import Level, examine
 from handeye.calibration.fit import fit_prepared
 from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions
-from handeye.calibration.result import Calibration, assess
-from handeye.calibration.time_offset import prepared_at_time_offset, with_offset_covariance
-from handeye.dataset import Dataset
+from handeye.calibration.prepare import (
+    PreparedFrames,
+    prepare_dataset,
+    prepared_at_time_offset,
+    with_offset_covariance,
+)
+from handeye.calibration.result import Calibration
+from handeye.data import Dataset
+from handeye.data.priors import merge_priors
 from handeye.errors import HandEyeError, InputMistakeError
-from handeye.pipeline import PreparedFrames, prepare_dataset
-from handeye.solvers.priors import merge_priors
 
 Progress = Callable[[int, int], None]
 
@@ -68,7 +73,7 @@ def calibrate_dataset(
         progress: Called with (done, total) while images are detected.
 
     With a data set `robot_stream` asking for it, the camera-minus-robot clock offset is
-    estimated first (`handeye.calibration.time_offset`); the result's `time_offset` holds it and
+    estimated first (`handeye.solvers.time_offset`); the result's `time_offset` holds it and
     its covariance includes the offset's uncertainty.
 
     Raises:

@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from handeye.cli.solve import solve_folder, write_result
+from handeye.cli.solve import solve_folder
 
 if TYPE_CHECKING:
     from handeye.session import Backend, SessionProgress, SessionResult
@@ -45,36 +45,6 @@ ATTEMPTS_PER_POSE = 3
 """Default `--max-attempts` is this many times `--n-poses`."""
 
 
-def _sim_from_meta(meta: Mapping[str, Any], *, where: str) -> Backend:
-    from handeye.sim.backend import SimBackend
-
-    return SimBackend.from_meta(meta, where=where)
-
-
-def _viam_from_meta(meta: Mapping[str, Any], *, where: str) -> Backend:
-    from handeye.viam.client.backend import ViamBackend
-
-    return ViamBackend.from_meta(meta, where=where)
-
-
-def _ros_from_meta(meta: Mapping[str, Any], *, where: str) -> Backend:
-    from handeye.ros.capture import RosBackend
-
-    return RosBackend.from_meta(meta, where=where)
-
-
-BACKENDS: dict[str, Callable[..., Backend]] = {
-    "sim": _sim_from_meta,
-    "viam": _viam_from_meta,
-    "ros": _ros_from_meta,
-}
-"""Backend name (`meta.backend` in `session.json`) -> `from_meta(meta, *, where)` constructor.
-
-Optional backend members the command uses when present: `default_n_poses` /
-`default_max_attempts`, `solver` / `method` (preferences for the solve).
-"""
-
-
 # ---- progress -------------------------------------------------------------------------------
 
 
@@ -85,7 +55,7 @@ class SessionReporter:
     """
 
     def __init__(self, args: argparse.Namespace, *, label: str = "capturing") -> None:
-        from handeye.cli._common import ProgressBar, is_terminal
+        from handeye.cli.progress import ProgressBar, is_terminal
 
         quiet = bool(getattr(args, "quiet", False))
         self.stream = sys.stderr
@@ -176,7 +146,7 @@ def add_goal_flags(parser: argparse.ArgumentParser, *, cap: str) -> None:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `calibrate` subcommand."""
-    from handeye.cli._common import add_calibration_flags
+    from handeye.cli.flags import add_calibration_flags
 
     parser = subparsers.add_parser(
         "calibrate",
@@ -268,7 +238,7 @@ def _new_backend(args: argparse.Namespace) -> Backend:
         from handeye.viam.client.backend import ViamBackend
 
         return ViamBackend.from_config_file(args.viam)
-    from handeye.setup import Setup
+    from handeye.choices import Setup
     from handeye.sim.backend import PlanKind, SimBackend, SimSettings
 
     settings = SimSettings(
@@ -281,6 +251,7 @@ def _resumed_backend(args: argparse.Namespace) -> Backend:
     """The backend recorded in the session folder `--resume` names."""
     from handeye.errors import InvalidInputError
     from handeye.session import SESSION_FILE, load_session
+    from handeye.session.backend import backend_from_meta
 
     folder: Path = args.resume
     if args.out is not None:
@@ -288,12 +259,7 @@ def _resumed_backend(args: argparse.Namespace) -> Backend:
         raise InvalidInputError(msg)
     state = load_session(folder)
     where = str(folder / SESSION_FILE)
-    name = state.meta.get("backend")
-    if name not in BACKENDS:
-        known = ", ".join(sorted(BACKENDS))
-        msg = f"{where}: meta.backend: expected one of {known}, got {name!r}"
-        raise InvalidInputError(msg)
-    backend = BACKENDS[name](state.meta, where=where)
+    backend = backend_from_meta(state.meta, where=where)
     if not getattr(args, "quiet", False):
         sys.stderr.write(
             f"resuming {folder}: {state.n_kept} frames kept, continuing at planned pose "
@@ -308,7 +274,7 @@ def _solve_options(args: argparse.Namespace, backend: Backend) -> Any:
     Raises:
         InvalidInputError: If the solver needs corners and the backend observes poses only.
     """
-    from handeye.cli._common import calibration_options
+    from handeye.cli.flags import calibration_options
     from handeye.errors import InvalidInputError
 
     preferred = {k: getattr(backend, k, None) for k in ("solver", "method")}
@@ -331,8 +297,8 @@ def stop_rule(
     Raises:
         InvalidInputError: If a goal is not a number > 0, or the solver reports no 1-sigma.
     """
-    from handeye.session.goal import check_goal_value
-    from handeye.session.stopping import SigmaGoal, SigmaStopRule
+    from handeye.planning.advice import SigmaGoal, check_goal_value
+    from handeye.session.stopping import SigmaStopRule
     from handeye.units import m_from_mm, rad_from_deg
 
     mm = check_goal_value(args.until_sigma_mm, name="--until-sigma-mm")
@@ -406,8 +372,10 @@ def goal_lines(doc: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Capture (or resume), solve, print the result and write `result.json`."""
-    from handeye.cli._common import exit_status, print_json, progress_callback
+    from handeye.cli.output import exit_status, print_json
+    from handeye.cli.progress import progress_callback
     from handeye.cli.solve import render_table
+    from handeye.io.results import write_result
 
     backend = _resumed_backend(args) if args.resume is not None else _new_backend(args)
     try:
@@ -440,7 +408,6 @@ def run(args: argparse.Namespace) -> int:
 
 __all__ = [
     "ATTEMPTS_PER_POSE",
-    "BACKENDS",
     "DEFAULT_GOAL_N_POSES",
     "DEFAULT_N_POSES",
     "PLANS",
@@ -454,5 +421,4 @@ __all__ = [
     "session_summary",
     "solve_folder",
     "stop_rule",
-    "write_result",
 ]

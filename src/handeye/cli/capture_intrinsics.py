@@ -30,7 +30,7 @@ IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 
 def add_parser(subparsers: Any) -> None:
     """Register the `capture-intrinsics` subcommand."""
-    from handeye.cli._common import add_command
+    from handeye.cli.flags import add_command
 
     parser = add_command(
         subparsers,
@@ -167,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
     import json
     from datetime import datetime
 
-    from handeye.cli._common import print_json
+    from handeye.cli.output import print_json
     from handeye.errors import HandEyeError
     from handeye.files import check_output_folder
 

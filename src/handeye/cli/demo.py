@@ -10,7 +10,7 @@ here and never read by a solver), `result.json` and `report.html`.
 
 The arm has a fixed DH error. Part of it no data can separate from the mount (the first
 link's parameters before its joint and the last link's after it,
-`handeye.kinematics.calibration.determined_split`): `truth.json` holds the physical mount
+`handeye.kinematics.corrections.determined_split`): `truth.json` holds the physical mount
 and, under `determined`, the mount and target pose with that part folded in. The table
 scores against the determined mount, the one a user's controller needs.
 
@@ -55,7 +55,7 @@ DEMO_FILES = ("truth.json", "session.json", "dataset.json", "result.json", "repo
 
 def add_parser(subparsers: Any) -> None:
     """Register the `demo` subcommand."""
-    from handeye.cli._common import add_command
+    from handeye.cli.flags import add_command
 
     parser = add_command(
         subparsers,
@@ -190,7 +190,7 @@ def _determined(scene: Any) -> tuple[Pose, Pose]:
 
 def _truth_document(scene: Any) -> dict[str, Any]:
     """The physical mount, and the mount and target pose the data determine."""
-    from handeye.io.export import pose_to_list
+    from handeye.io.results import pose_to_list
 
     setup = scene.setup
     mount, target = _determined(scene)
@@ -231,8 +231,8 @@ def _errors(pose: Pose, truth: Pose, open_axes: tuple[int, ...] = ()) -> tuple[s
 
 def _open_axes(cal: Calibration) -> tuple[int, ...]:
     """The mount translation axes a bundle result leaves open (`unobservable`)."""
+    from handeye.data.priors import parameter_names
     from handeye.solvers.bundle import BundleResult
-    from handeye.solvers.priors import parameter_names
 
     ref = cal.refinement
     if not isinstance(ref, BundleResult):
@@ -335,11 +335,11 @@ def _capture(args: argparse.Namespace, out: Path, n_poses: int, note: Any) -> tu
     Returns:
         (the `SimBackend`, the `SessionResult`).
     """
+    from handeye.choices import Setup
     from handeye.cli.calibrate import ATTEMPTS_PER_POSE, SessionReporter
     from handeye.errors import InvalidInputError
     from handeye.files import atomic_write_json
     from handeye.session import start_capture
-    from handeye.setup import Setup
     from handeye.sim.backend import PlanKind, SimBackend, SimSettings
 
     backend = SimBackend(
@@ -424,7 +424,7 @@ def _print_comparison(backend: Any, cals: dict[str, Any], result_solver: str) ->
     """The true mount, then every method's and solver's error against it (stdout)."""
     import numpy as np
 
-    from handeye.cli._common import format_table
+    from handeye.cli.output import format_table
     from handeye.units import deg_from_rad, mm_from_m
 
     truth = determined_mount(backend.scene)
@@ -472,13 +472,14 @@ def _unobservable_text(cal: Calibration) -> str:
 
 def run_simulated(args: argparse.Namespace) -> int:
     """Capture a simulated data set through the session loop, solve it with every solver."""
-    from handeye.cli._common import progress_callback
-    from handeye.cli.calibrate import session_summary, write_result
-    from handeye.dataset import load_dataset
+    from handeye.calibration.prepare import prepare_dataset
+    from handeye.cli.calibrate import session_summary
+    from handeye.cli.progress import progress_callback
+    from handeye.data import load_dataset
     from handeye.errors import InvalidInputError
     from handeye.files import check_output_folder
-    from handeye.pipeline import prepare_dataset
-    from handeye.solvers.priors import priors_from_values
+    from handeye.io.options import priors_from_values
+    from handeye.io.results import write_result
 
     started = time.perf_counter()
     quiet = bool(getattr(args, "quiet", False))
@@ -530,9 +531,9 @@ def run_synthetic(args: argparse.Namespace) -> int:
     import numpy as np
 
     from handeye.calibration import calibrate_prepared
-    from handeye.cli._common import format_table
-    from handeye.pipeline import prepare_frames
-    from handeye.setup import Setup
+    from handeye.calibration.prepare import prepare_frames
+    from handeye.choices import Setup
+    from handeye.cli.output import format_table
     from handeye.sim.synthetic import SceneConfig, make_scene
     from handeye.targets import Chessboard
     from handeye.units import m_from_mm, rad_from_deg

@@ -20,7 +20,7 @@ EPILOG = """examples:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `diagnose` subcommand."""
-    from handeye.cli._common import add_command
+    from handeye.cli.flags import add_command
 
     parser = add_command(
         subparsers,
@@ -39,7 +39,7 @@ def add_parser(subparsers: Any) -> None:
 
 def load_poses(source: str) -> list[Any]:
     """Robot poses of a data set, or of a JSON list of Viam poses (`[...]` or `{"poses": [...]}`)."""
-    from handeye.dataset import load_dataset
+    from handeye.data import load_dataset
 
     path = Path(source)
     if path.is_dir() or path.name == "dataset.json":
@@ -66,7 +66,7 @@ def load_poses(source: str) -> list[Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Print the diagnostics."""
-    from handeye.cli._common import print_json
+    from handeye.cli.output import print_json
     from handeye.io.quality_json import diversity_to_dict
     from handeye.quality import compute_pose_diversity
 

@@ -22,7 +22,7 @@ DEFAULT_FOLDS = 5
 
 def add_parser(subparsers: Any) -> None:
     """Register the `evaluate` subcommand."""
-    from handeye.cli._common import add_calibration_flags, add_command
+    from handeye.cli.flags import add_calibration_flags, add_command
 
     parser = add_command(
         subparsers,
@@ -64,7 +64,7 @@ def parse_solvers(text: str) -> tuple[str, ...]:
         InvalidInputError: If a name is unknown.
     """
     from handeye.errors import InvalidInputError
-    from handeye.evaluation import CANDIDATES, CLASSIC_CANDIDATES
+    from handeye.validation.crossval import CANDIDATES, CLASSIC_CANDIDATES
 
     if text.strip().lower() == "all":
         return CANDIDATES
@@ -87,7 +87,7 @@ def parse_solvers(text: str) -> tuple[str, ...]:
 
 def render_table(document: dict[str, Any]) -> str:
     """Human-readable table of an evaluation document."""
-    from handeye.cli._common import format_table
+    from handeye.cli.output import format_table
 
     floor = document["pnp_floor_rmse_px"]
     rows = []
@@ -117,7 +117,7 @@ def render_table(document: dict[str, Any]) -> str:
 
 def _standing(document: dict[str, Any]) -> str:
     """Which candidate predicted best, and how the default stands against the closed forms."""
-    from handeye.evaluation import CLASSIC_CANDIDATES
+    from handeye.validation.crossval import CLASSIC_CANDIDATES
 
     scores = {
         name: float(entry["heldout_rmse_px"])
@@ -142,11 +142,13 @@ def run(args: argparse.Namespace) -> int:
     """Cross-validate the candidates on a data set and print the table or JSON."""
     from pathlib import Path
 
-    from handeye.cli._common import calibration_options, print_json, progress_callback
-    from handeye.dataset import load_dataset
-    from handeye.evaluation import cross_validate
+    from handeye.calibration.prepare import prepare_dataset
+    from handeye.cli.flags import calibration_options
+    from handeye.cli.output import print_json
+    from handeye.cli.progress import progress_callback
+    from handeye.data import load_dataset
     from handeye.files import jsonable
-    from handeye.pipeline import prepare_dataset
+    from handeye.validation.crossval import cross_validate
 
     candidates = parse_solvers(args.solvers)
     options = calibration_options(args)

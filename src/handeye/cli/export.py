@@ -48,7 +48,7 @@ FORMAT_ONLY_FLAGS = (
 
 def add_parser(subparsers: Any) -> None:
     """Register the `export` subcommand."""
-    from handeye.cli._common import add_command, add_optical_to_body_flag
+    from handeye.cli.flags import add_command, add_optical_to_body_flag
 
     parser = add_command(
         subparsers,
@@ -115,11 +115,12 @@ def _is_dataset(path: Path) -> bool:
 
 
 def _moveit_samples(args: argparse.Namespace) -> str:
-    from handeye.dataset import FrameKind, load_dataset
+    from handeye.calibration.prepare import prepare_dataset
+    from handeye.choices import FrameKind
+    from handeye.data import load_dataset
     from handeye.errors import InvalidInputError
-    from handeye.io.export import load_result
-    from handeye.io.export_ros import moveit_samples_yaml
-    from handeye.pipeline import prepare_dataset
+    from handeye.io.exporters.ros import moveit_samples_yaml
+    from handeye.io.results import load_result
 
     source = Path(args.result)
     if args.dataset:
@@ -145,8 +146,8 @@ def _moveit_samples(args: argparse.Namespace) -> str:
 
 def _urdf_calibration(args: argparse.Namespace) -> str:
     from handeye.errors import InvalidInputError
-    from handeye.io.export import load_result
-    from handeye.io.export_kinematics import calibrated_arm, kinematics_yaml
+    from handeye.io.exporters.kinematics import calibrated_arm, kinematics_yaml
+    from handeye.io.results import load_result
 
     doc = load_result(args.result)
     block = doc.raw.get("robot_calibration")
@@ -168,7 +169,7 @@ def _urdf_calibration(args: argparse.Namespace) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Print the export."""
-    from handeye.cli._common import print_json
+    from handeye.cli.output import print_json
     from handeye.errors import InvalidInputError
     from handeye.files import atomic_write_text, check_output_file
 
@@ -185,21 +186,16 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(_urdf_calibration(args))
         return 0
 
-    from handeye.io.export import (
-        load_result,
-        optical_to_body,
-        pose_json,
-        urdf_joint,
-        urdf_origin,
-    )
-    from handeye.io.export_ros import (
+    from handeye.choices import Setup
+    from handeye.io.exporters.ros import (
         easy_handeye_yaml,
         ros2_static_transform_command,
         ros2_static_transform_launch,
         static_transform_arguments,
     )
+    from handeye.io.exporters.urdf import optical_to_body, pose_json, urdf_joint, urdf_origin
+    from handeye.io.results import load_result
     from handeye.io.viam import viam_frame
-    from handeye.setup import Setup
 
     doc = load_result(args.result)
     mount = optical_to_body(doc.mount) if args.optical_to_body else doc.mount

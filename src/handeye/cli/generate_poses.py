@@ -74,7 +74,7 @@ def _add_numbers(
 
 def add_parser(subparsers: Any) -> None:
     """Register the `generate-poses` subcommand."""
-    from handeye.cli._common import add_command
+    from handeye.cli.flags import add_command
 
     parser = add_command(
         subparsers,
@@ -192,11 +192,11 @@ def _load_camera(path: Path | None) -> Any:
 def _best_plan(args: argparse.Namespace, config: Any) -> tuple[list[Any], dict[str, Any]]:
     import numpy as np
 
+    from handeye.choices import Setup
     from handeye.errors import InvalidInputError
     from handeye.geometry import Pose
     from handeye.planning.nbv import ViewGeometry, plan_next_best_poses
     from handeye.planning.sampler import sample_from_config
-    from handeye.setup import Setup
     from handeye.units import deg_from_rad, m_from_mm, mm_from_m
 
     n_candidates = args.max_attempts if args.max_attempts is not None else max(60, 10 * int(args.n))
@@ -237,7 +237,7 @@ def _best_plan(args: argparse.Namespace, config: Any) -> tuple[list[Any], dict[s
 
 def run(args: argparse.Namespace) -> int:
     """Run `handeye generate-poses`; return the exit code."""
-    from handeye.cli._common import format_table, print_json
+    from handeye.cli.output import format_table, print_json
     from handeye.errors import InvalidInputError
     from handeye.io.viam import parse_pose_sampling, poses_response
     from handeye.planning.sampler import sample_from_config

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from handeye.dataset import Dataset
+    from handeye.data import Dataset
 
 EPILOG = """examples:
   handeye import tabb DS1/ my-set/
@@ -45,7 +45,7 @@ KINDS = {
 
 def add_parser(subparsers: Any) -> None:
     """Register the `import` subcommand and its `tabb`, `rwhe`, `npz`, ... sub-subcommands."""
-    from handeye.cli._common import add_command
+    from handeye.cli.flags import add_command
 
     parser = add_command(
         subparsers,
@@ -261,10 +261,10 @@ def check_out_dir(out_dir: Path, *, force: bool, writes_images: bool) -> None:
         InvalidInputError: If OUT_DIR (or its `images/`, when images are written) cannot be
             written, or it is a non-empty folder and `force` is not given.
     """
-    from handeye.dataset import DATASET_FILE
+    from handeye.data import DATASET_FILE
     from handeye.errors import InvalidInputError
     from handeye.files import check_output_folder
-    from handeye.io.import_common import IMAGES_DIR
+    from handeye.io.importers.common import IMAGES_DIR
 
     check_output_folder(out_dir, name="OUT_DIR")
     if writes_images:
@@ -289,7 +289,7 @@ def check_out_dir(out_dir: Path, *, force: bool, writes_images: bool) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run `handeye import`; return the exit code."""
-    from handeye.cli._common import print_json
+    from handeye.cli.output import print_json
     from handeye.targets import parse_target
 
     copy_images = bool(getattr(args, "copy_images", False))
@@ -299,8 +299,8 @@ def run(args: argparse.Namespace) -> int:
     out_dir = Path(args.out_dir)
     check_out_dir(out_dir, force=args.force, writes_images=copy_images or rosbag)
     if args.import_kind == "streams":
-        from handeye.io.streams import DEFAULT_MAX_FRAMES, import_streams
-        from handeye.streams import DEFAULT_MAX_GAP_S
+        from handeye.data.streams import DEFAULT_MAX_GAP_S
+        from handeye.io.importers.streams import DEFAULT_MAX_FRAMES, import_streams
         from handeye.units import s_from_ms
 
         dataset = import_streams(

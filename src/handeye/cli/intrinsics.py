@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from handeye.intrinsics import IntrinsicsResult
+    from handeye.camera.intrinsics import IntrinsicsResult
 
 EPILOG = """examples:
   handeye intrinsics left*.jpg --target chessboard:9x6:0.025
@@ -21,7 +21,7 @@ DIST_NAMES = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", 
 
 def add_parser(subparsers: Any) -> None:
     """Register the `intrinsics` subcommand."""
-    from handeye.cli._common import add_command
+    from handeye.cli.flags import add_command
 
     parser = add_command(
         subparsers,
@@ -56,14 +56,15 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run `handeye intrinsics`; return the exit code."""
-    from handeye.cli._common import format_table, print_json, progress_callback
-    from handeye.errors import InvalidInputError
-    from handeye.intrinsics import (
+    from handeye.camera.intrinsics import (
         MIN_CORNERS_PER_VIEW,
         MIN_VIEWS,
         calibrate_intrinsics,
         select_views,
     )
+    from handeye.cli.output import format_table, print_json
+    from handeye.cli.progress import progress_callback
+    from handeye.errors import InvalidInputError
     from handeye.targets import detect_images, parse_target
 
     quiet = bool(getattr(args, "quiet", False))

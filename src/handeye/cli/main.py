@@ -75,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except InputMistakeError as err:
-        from handeye.cli._common import FAIL_EXIT, diagnosis_lines
+        from handeye.cli.output import FAIL_EXIT, diagnosis_lines
 
         for line in diagnosis_lines(err.findings):
             sys.stderr.write(f"handeye: {line}\n")

@@ -18,7 +18,7 @@ DEFAULT_OUT = "report.html"
 
 def add_parser(subparsers: Any) -> None:
     """Register the `report` subcommand."""
-    from handeye.cli._common import add_calibration_flags, add_command
+    from handeye.cli.flags import add_calibration_flags, add_command
 
     parser = add_command(
         subparsers,
@@ -85,15 +85,21 @@ def _is_result_file(path: Path) -> bool:
 def run(args: argparse.Namespace) -> int:
     """Build the report and print where it was written."""
     from handeye.calibration import calibrate_dataset
-    from handeye.cli._common import FAIL_EXIT, calibration_options, progress_callback
-    from handeye.dataset import Dataset, load_dataset
+    from handeye.calibration.prepare import PreparedFrames, prepare_dataset
+    from handeye.cli.flags import calibration_options
+    from handeye.cli.output import FAIL_EXIT
+    from handeye.cli.progress import progress_callback
+    from handeye.data import Dataset, load_dataset
     from handeye.errors import HandEyeError, InvalidInputError
     from handeye.files import check_output_file
-    from handeye.io.export import load_result
-    from handeye.io.results import calibration_document, verdict_of, verification_document
-    from handeye.pipeline import PreparedFrames, prepare_dataset
+    from handeye.io.results import (
+        calibration_document,
+        load_result,
+        verdict_of,
+        verification_document,
+    )
     from handeye.report import write_report
-    from handeye.verification import verify_heldout
+    from handeye.validation.verify import verify_heldout
 
     if args.max_images < 0:
         msg = f"--max-images: expected an integer >= 0, got {args.max_images}"

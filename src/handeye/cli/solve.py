@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Callable
@@ -22,7 +21,7 @@ EPILOG = """examples:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `solve` subcommand."""
-    from handeye.cli._common import add_calibration_flags, add_command, add_optical_to_body_flag
+    from handeye.cli.flags import add_calibration_flags, add_command, add_optical_to_body_flag
 
     parser = add_command(
         subparsers,
@@ -151,10 +150,10 @@ def _kinematics_lines(block: dict[str, Any] | None) -> list[str]:
 
 def render_table(cal: Any, doc: dict[str, Any]) -> str:
     """Human-readable report of a calibration."""
-    from handeye.cli._common import format_table
+    from handeye.cli.output import format_table
 
     setup = cal.setup
-    from handeye.cli._common import diagnosis_lines
+    from handeye.cli.output import diagnosis_lines
 
     start = cal.start_method
     lines = []
@@ -249,26 +248,9 @@ def solve_folder(
         The calibration.
     """
     from handeye.calibration import calibrate_dataset
-    from handeye.dataset import load_dataset
+    from handeye.data import load_dataset
 
     return calibrate_dataset(load_dataset(folder), options, progress=progress)
-
-
-def write_result(
-    folder: Path, cal: Any, *, path: Path | None = None, extra: dict[str, Any] | None = None
-) -> dict[str, Any]:
-    """Write the result document (default `folder/result.json`) and return it.
-
-    `extra` adds keys (e.g. a capture session's `goal`).
-    """
-    from handeye.files import atomic_write_text, jsonable
-    from handeye.io.results import calibration_document
-
-    doc: dict[str, Any] = calibration_document(cal, dataset=str(folder.resolve()))
-    doc.update(extra or {})
-    target = path if path is not None else folder / "result.json"
-    atomic_write_text(target, json.dumps(jsonable(doc), indent=2) + "\n")
-    return doc
 
 
 def dataset_folder(value: str | Path) -> Path:
@@ -279,14 +261,11 @@ def dataset_folder(value: str | Path) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Solve a data set and print the table or JSON."""
-    from handeye.cli._common import (
-        calibration_options,
-        exit_status,
-        print_json,
-        progress_callback,
-    )
+    from handeye.cli.flags import calibration_options
+    from handeye.cli.output import exit_status, print_json
+    from handeye.cli.progress import progress_callback
     from handeye.files import check_output_file
-    from handeye.io.results import calibration_document
+    from handeye.io.results import calibration_document, write_result
 
     folder = dataset_folder(args.dataset)
     options = calibration_options(args)
@@ -306,3 +285,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(render_table(cal, doc))
     return exit_status(cal)
+
+
+__all__ = []

@@ -71,7 +71,7 @@ def _add_output_options(parser: argparse.ArgumentParser) -> None:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `target` subcommand."""
-    from handeye.cli._common import add_command
+    from handeye.cli.flags import add_command
 
     parser = add_command(
         subparsers,
@@ -159,7 +159,7 @@ def _target_from_args(args: argparse.Namespace) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     """Run `handeye target`; return the exit code."""
-    from handeye.cli._common import print_json
+    from handeye.cli.output import print_json
     from handeye.files import check_output_file
     from handeye.targets import format_target, write_printable
     from handeye.units import mm_from_m

@@ -34,7 +34,7 @@ EPILOG = """examples:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `touch-test` subcommand."""
-    from handeye.cli._common import add_command
+    from handeye.cli.flags import add_command
 
     parser = add_command(
         subparsers,
@@ -184,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the touch test and print one line (or JSON) per body."""
     import asyncio
 
-    from handeye.cli._common import format_table, print_json
+    from handeye.cli.output import format_table, print_json
     from handeye.viam.client.touch import summary
 
     options = _options(args)

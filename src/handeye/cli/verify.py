@@ -4,7 +4,7 @@ On another data set (verification poses) every frame's target is predicted throu
 measured robot pose with the result; on the result's own data set the frames are predicted
 honestly, each fold from a fit of the other folds with the result's options. The table shows
 each frame's error in pixels and millimetres, then what the errors look like and what that
-usually means (`handeye.verification`).
+usually means (`handeye.validation.verify`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 DEFAULT_FOLDS = 5
-"""Folds on the result's own data set (`handeye.verification.DEFAULT_FOLDS`, not imported here:
+"""Folds on the result's own data set (`handeye.validation.verify.DEFAULT_FOLDS`, not imported here:
 building the parser must stay light)."""
 
 EPILOG = """examples:
@@ -27,7 +27,7 @@ EPILOG = """examples:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `verify` subcommand."""
-    from handeye.cli._common import add_command
+    from handeye.cli.flags import add_command
 
     parser = add_command(
         subparsers,
@@ -56,7 +56,7 @@ def add_parser(subparsers: Any) -> None:
 
 def render_table(doc: dict[str, Any]) -> str:
     """Human-readable verification."""
-    from handeye.cli._common import format_table
+    from handeye.cli.output import format_table
 
     def num(value: Any, fmt: str) -> str:
         return "-" if value is None else format(value, fmt)
@@ -98,15 +98,15 @@ def render_table(doc: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Verify a result on a data set and print the table or JSON."""
-    from handeye.cli._common import print_json, progress_callback
+    from handeye.calibration.prepare import prepare_dataset
+    from handeye.cli.output import print_json
+    from handeye.cli.progress import progress_callback
     from handeye.cli.solve import dataset_folder
-    from handeye.dataset import load_dataset
+    from handeye.data import load_dataset
     from handeye.errors import InvalidInputError
-    from handeye.io.export import load_result
     from handeye.io.options import options_from_values
-    from handeye.io.results import verification_document
-    from handeye.pipeline import prepare_dataset
-    from handeye.verification import verify_heldout, verify_result
+    from handeye.io.results import load_result, verification_document
+    from handeye.validation.verify import verify_heldout, verify_result
 
     result = load_result(args.result)
     folder = dataset_folder(args.dataset)
@@ -125,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         if result.target_pose is None:
             msg = f"{args.result}: no {result.setup.target_name} to predict the target with"
             raise InvalidInputError(msg)
-        from handeye.io.export_kinematics import corrected_poses
+        from handeye.io.exporters.kinematics import corrected_poses
 
         verification = verify_result(
             prepared,

@@ -18,21 +18,30 @@ Every front end accepts the same option names, in the units a person types:
 
 CLI flags are the kebab-case keys (`--robot-noise-mm`); Viam attributes and ROS parameters the
 keys themselves (the CLI spells `priors` as the repeatable `--prior NAME=VALUE+-STD`: metres for
-translations, degrees for rotations; `handeye.solvers.priors`). Millimetres and degrees are
-converted here and nowhere else; the priors' own degrees in `handeye.solvers.priors`.
+translations, degrees for rotations; `handeye.data.priors`). Millimetres and degrees are
+converted here and nowhere else; the priors' own degrees in `handeye.data.priors`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+import re
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from handeye._arrays import checked_integer
 from handeye.calibration import DEFAULT_SOLVER, CalibrationOptions, Solver, parse_method
+from handeye.data.priors import (
+    ParameterPrior,
+    check_parameter_name,
+    check_unique,
+    is_rotation,
+    prior_from_dict,
+    prior_keys,
+    prior_to_dict,
+)
 from handeye.errors import InvalidInputError
 from handeye.solvers.bundle import BundleOptions
-from handeye.solvers.priors import prior_to_dict, priors_from_values
 from handeye.units import deg_from_rad, m_from_mm, mm_from_m, rad_from_deg
 
 BUNDLE_KEYS = (
@@ -177,6 +186,58 @@ def options_to_values(options: CalibrationOptions) -> dict[str, Any]:
     }
 
 
+_TEXT = re.compile(r"^\s*([A-Za-z_.]+)\s*=\s*([^+]*?)\s*\+-\s*(.*?)\s*$")
+
+
+def prior_from_text(text: str, *, where: str = "--prior") -> ParameterPrior:
+    """Parse `NAME=VALUE+-STD` (metres for translations, degrees for rotations).
+
+    Raises:
+        InvalidInputError: Naming `where`, the expected form and what was given.
+    """
+    match = _TEXT.match(str(text))
+    if match is None:
+        msg = (
+            f"{where}: expected NAME=VALUE+-STD (e.g. base_T_target.translation_z=0.012+-0.0005, "
+            f"metres; degrees for rotations), got {text!r}"
+        )
+        raise InvalidInputError(msg)
+    name, value_text, std_text = match.groups()
+    name = check_parameter_name(name, where=where)
+    numbers = []
+    for part, label in ((value_text, "VALUE"), (std_text, "STD")):
+        try:
+            numbers.append(float(part))
+        except ValueError:
+            msg = f"{where}: expected a number for {label} in {text!r}, got {part!r}"
+            raise InvalidInputError(msg) from None
+    value_key, std_key = prior_keys(is_rotation(name))
+    return prior_from_dict(
+        {"parameter": name, value_key: numbers[0], std_key: numbers[1]}, where=where
+    )
+
+
+def priors_from_values(values: object, *, where: str = "priors") -> tuple[ParameterPrior, ...]:
+    """Priors from a list of objects (data set form) or `NAME=VALUE+-STD` strings (CLI form).
+
+    Raises:
+        InvalidInputError: For a malformed entry or two priors on one parameter.
+    """
+    if values is None:
+        return ()
+    if isinstance(values, str | Mapping) or not isinstance(values, Sequence):
+        msg = f"{where}: expected a list of priors, got {values!r}"
+        raise InvalidInputError(msg)
+    out = tuple(
+        prior_from_text(v, where=f"{where}[{i}]")
+        if isinstance(v, str)
+        else prior_from_dict(v, where=f"{where}[{i}]")
+        for i, v in enumerate(values)
+    )
+    check_unique(out, where=where)
+    return out
+
+
 __all__ = [
     "BUNDLE_KEYS",
     "KINEMATICS_CHOICES",
@@ -185,4 +246,6 @@ __all__ = [
     "flag_name",
     "options_from_values",
     "options_to_values",
+    "prior_from_text",
+    "priors_from_values",
 ]

@@ -20,23 +20,126 @@ its covariance row and column are null (held by a gauge, not measured).
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from handeye._arrays import checked_mapping
 from handeye.calibration import Calibration
 from handeye.calibration.doctor import Finding
+from handeye.camera import CameraModel
+from handeye.choices import Setup
+from handeye.data.priors import is_rotation, parameter_names
+from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.files import jsonable
-from handeye.io.export import RESULT_FORMAT, pose_to_list
+from handeye.geometry import (
+    Pose,
+)
 from handeye.io.options import options_to_values
 from handeye.io.quality_json import diversity_to_dict, residuals_to_dict
 from handeye.solvers.bundle import BundleResult
 from handeye.solvers.motion import classify_motion
-from handeye.solvers.priors import is_rotation, parameter_names
 from handeye.solvers.refine import RefinementResult
 from handeye.units import deg_from_rad, mm_from_m
-from handeye.verification import Verification
+from handeye.validation.verify import Verification
+
+RESULT_FORMAT = "handeye.result/1"
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ResultDocument:
+    """The parts of a result document that exports need."""
+
+    setup: Setup
+    mount: Pose
+    target_pose: Pose | None
+    solver: str
+    method: str | None
+    camera: CameraModel | None
+    raw: Mapping[str, Any]
+
+
+def pose_to_list(pose: Pose) -> list[list[float]]:
+    """Serialise a pose as a nested 4x4 list (metres)."""
+    return [[float(v) for v in row] for row in pose.as_matrix()]
+
+
+def _pose_at(data: Mapping[str, Any], key: str, where: str) -> Pose:
+    with prefixed_errors(f"{where}.{key}"):
+        return Pose.from_matrix(data[key])
+
+
+def parse_result(data: Mapping[str, Any], *, where: str = "result") -> ResultDocument:
+    """Parse a `handeye.result/1` document.
+
+    Raises:
+        InvalidInputError: If the format tag, setup or mount is missing or malformed.
+    """
+    data = checked_mapping(data, where=where, expected="a JSON object")
+    if data.get("format") != RESULT_FORMAT:
+        msg = f"{where}.format: expected '{RESULT_FORMAT}', got {data.get('format')!r}"
+        raise InvalidInputError(msg)
+    setup = Setup.parse(data.get("setup", ""), where=f"{where}.setup")
+    if setup.mount_name not in data:
+        msg = f"{where}.{setup.mount_name}: missing (required for a {setup.value} result)"
+        raise InvalidInputError(msg)
+    mount = _pose_at(data, setup.mount_name, where)
+    target = None
+    if data.get(setup.target_name) is not None:
+        target = _pose_at(data, setup.target_name, where)
+    camera = None
+    if data.get("camera") is not None:
+        camera = CameraModel.from_dict(data["camera"], where=f"{where}.camera")
+    return ResultDocument(
+        setup=setup,
+        mount=mount,
+        target_pose=target,
+        solver=str(data.get("solver", "")),
+        method=None if data.get("method") is None else str(data.get("method")),
+        camera=camera,
+        raw=data,
+    )
+
+
+def load_result(path: str | Path) -> ResultDocument:
+    """Read a result JSON file.
+
+    Raises:
+        InvalidInputError: If the file is missing, not JSON, or not a result document.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        msg = f"result file '{p}': not found"
+        raise InvalidInputError(msg) from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as err:
+        msg = f"result file '{p}': invalid JSON at line {err.lineno} column {err.colno}: {err.msg}"
+        raise InvalidInputError(msg) from None
+    return parse_result(data, where=f"result file '{p}'")
+
+
+def write_result(
+    folder: Path, cal: Any, *, path: Path | None = None, extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Write the result document (default `folder/result.json`) and return it.
+
+    `extra` adds keys (e.g. a capture session's `goal`).
+    """
+    from handeye.files import atomic_write_text, jsonable
+    from handeye.io.results import calibration_document
+
+    doc: dict[str, Any] = calibration_document(cal, dataset=str(folder.resolve()))
+    doc.update(extra or {})
+    target = path if path is not None else folder / "result.json"
+    atomic_write_text(target, json.dumps(jsonable(doc), indent=2) + "\n")
+    return doc
 
 
 def _frames(cal: Calibration) -> list[dict[str, Any]]:
@@ -346,9 +449,14 @@ def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[s
 
 
 __all__ = [
+    "RESULT_FORMAT",
     "VERIFICATION_FORMAT",
+    "ResultDocument",
     "calibration_document",
     "diagnosis_to_list",
+    "load_result",
+    "parse_result",
+    "pose_to_list",
     "verdict_of",
     "verification_document",
 ]

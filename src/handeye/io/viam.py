@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from handeye.diagnosis import Code, input_mistake
 from handeye.errors import ConfigError, InvalidInputError
+from handeye.findings import Code, input_mistake
 from handeye.geometry import Pose, matrix_from_orientation_vector, orientation_vector_from_matrix
 from handeye.planning.sampler import (
     DEFAULT_MAX_ATTEMPTS,

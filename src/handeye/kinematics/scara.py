@@ -1,7 +1,7 @@
 """Arms that rotate the flange about one axis or not at all: a SCARA arm and a Cartesian gantry.
 
 Neither fits `ArmModel`'s revolute-only DH chain (each has a prismatic joint), and the
-kinematic calibration of `handeye.kinematics.calibration` does not apply to them; their
+kinematic calibration of `handeye.kinematics.corrections` does not apply to them; their
 forward and inverse kinematics are closed forms.
 
 `ScaraModel` (RRPR): joint 1 and 2 revolute about base z (arm #1 and arm #2 in the horizontal

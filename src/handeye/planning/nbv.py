@@ -29,11 +29,11 @@ import numpy as np
 
 from handeye._types import FloatArray, Mat6, Points3
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.planning.visibility import target_in_view
 from handeye.quality.covariance import fisher_information
-from handeye.setup import Setup
 from handeye.solvers.bundle import NoiseLevels
 
 logger = logging.getLogger(__name__)

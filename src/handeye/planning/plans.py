@@ -24,11 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from handeye._types import Vec3
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.planning.nbv import ViewGeometry, plan_next_best_poses
 from handeye.planning.sampler import PoseSamplingConfig, WorkspaceBounds, sample_look_at_pose
-from handeye.setup import Setup
 
 PLAN_MARGIN_PX = 40.0
 """Predicted distance of the target from the image border that a planned view keeps, pixels."""

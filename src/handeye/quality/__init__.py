@@ -1,7 +1,7 @@
 """Quality of a calibration and of its data.
 
 Residuals, pose diversity, method agreement, predicted covariance (Fisher information) and
-the rest of what a user needs to trust a result (`handeye.evaluation` cross-validates through
+the rest of what a user needs to trust a result (`handeye.validation.crossval` cross-validates through
 the calibration path).
 """
 

@@ -18,12 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handeye.choices import Method, Setup
 from handeye.errors import SolverError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.solvers.chain import median_pose
 from handeye.solvers.classic import MethodComparison, MethodOutcome
-from handeye.solvers.results import Method
 
 logger = logging.getLogger(__name__)
 

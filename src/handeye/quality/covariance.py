@@ -24,9 +24,9 @@ import numpy as np
 from handeye._arrays import readonly
 from handeye._types import FloatArray, Mat6, Points3, Vec3
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.solvers.bundle import ChainAt, NoiseLevels, mount_covariance_from_information
 from handeye.solvers.chain import camera_T_target_from_chain, mean_pose, target_poses
 from handeye.solvers.classic import solve_classic

@@ -17,8 +17,8 @@ from typing import Protocol
 import numpy as np
 
 from handeye._types import Vector
+from handeye.choices import Setup
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.solvers.chain import mean_pose, target_poses, validate_frames
 
 

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from handeye._types import Vec3
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality.residuals import PoseResiduals
-from handeye.setup import Setup
 from handeye.solvers.chain import chain_poses, relative_axis_angles, require_poses
 
 

@@ -29,9 +29,9 @@ import numpy as np
 
 from handeye._types import Points2, Points3
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.geometry import Pose
-from handeye.io.export import ResultDocument
-from handeye.setup import Setup
+from handeye.io.results import ResultDocument
 from handeye.solvers import chain_poses
 from handeye.targets import Detection
 

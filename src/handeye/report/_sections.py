@@ -15,11 +15,11 @@ from typing import Any
 
 import numpy as np
 
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose, rpy_from_matrix
 from handeye.io.results import verdict_of
 from handeye.report._figures import residual_chart
-from handeye.setup import Setup
 from handeye.units import deg_from_rad, mm_from_m
 
 _KNOWN_KEYS = frozenset(

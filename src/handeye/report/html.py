@@ -27,14 +27,13 @@ import numpy as np
 
 from handeye import __version__
 from handeye._arrays import checked_integer
+from handeye.calibration.prepare import PreparedFrames, prepare_dataset
 from handeye.camera import CameraModel
-from handeye.dataset import Dataset
+from handeye.data import Dataset
 from handeye.errors import HandEyeError
 from handeye.geometry import Pose
-from handeye.io.export import ResultDocument, parse_result
-from handeye.io.export_kinematics import corrected_poses
-from handeye.io.results import verdict_of
-from handeye.pipeline import PreparedFrames, prepare_dataset
+from handeye.io.exporters.kinematics import corrected_poses
+from handeye.io.results import ResultDocument, parse_result, verdict_of
 from handeye.report._assets import SCRIPT, STYLE
 from handeye.report._figures import (
     FrameOverlay,

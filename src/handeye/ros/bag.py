@@ -42,11 +42,13 @@ from typing import Any
 import numpy as np
 
 from handeye.camera import CameraModel
-from handeye.dataset import Dataset, Frame, RobotStreamRef
+from handeye.choices import Setup
+from handeye.data import Dataset, Frame, RobotStreamRef
+from handeye.data.streams import PoseStream, write_pose_stream
 from handeye.errors import InvalidInputError
 from handeye.files import atomic_write_bytes
-from handeye.io.import_common import IMAGES_DIR, import_meta, resolve_setup, write_dataset
-from handeye.io.streams import ROBOT_STREAM_FILE
+from handeye.io.importers.common import IMAGES_DIR, import_meta, resolve_setup, write_dataset
+from handeye.io.importers.streams import ROBOT_STREAM_FILE
 from handeye.kinematics import RobotDescription
 from handeye.ros.images import camera_from_info, png_from_message
 from handeye.ros.stillness import (
@@ -60,8 +62,6 @@ from handeye.ros.stillness import (
     select_still,
 )
 from handeye.ros.tf import DEFAULT_MAX_GAP_S, TfBuffer, TransformUnavailableError, frame_name
-from handeye.setup import Setup
-from handeye.streams import PoseStream, write_pose_stream
 from handeye.targets import Target
 
 logger = logging.getLogger(__name__)

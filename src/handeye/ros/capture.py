@@ -1,6 +1,6 @@
 """The ROS 2 capture node's capture: a session folder recorded with the engine (no ROS needed).
 
-The node (`handeye.ros.node`, `handeye-ros2-capture`) runs the capture engine
+The node (`handeye.cli.ros_capture`, `handeye-ros2-capture`) runs the capture engine
 (`handeye.session`) on a `RosBackend`, with a plan made of the operator's key presses (Enter
 gives a `STAY` entry: the arm is where the operator moved it; `q` ends the plan). Each sample
 is the robot pose (TF `base -> flange`), the joint positions (`sensor_msgs/JointState` on
@@ -31,7 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from handeye.dataset import DATASET_FILE
+from handeye.choices import Setup
+from handeye.data import DATASET_FILE
 from handeye.errors import InvalidInputError
 from handeye.kinematics import RobotDescription
 from handeye.ros.devices import RosRobot, TfTracker, TopicCamera, TrackedImageObserver
@@ -57,7 +58,6 @@ from handeye.session import (
     resume_capture,
     start_capture,
 )
-from handeye.setup import Setup
 from handeye.targets import Target, target_from_dict
 
 logger = logging.getLogger(__name__)

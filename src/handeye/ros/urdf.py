@@ -10,7 +10,7 @@ that agree to a few millimetres and tenths of a degree indicate a sound data set
 Conventions:
     The tags give the mount (`flange_T_camera`, or `base_T_camera` eye-to-hand) in metres and
     URDF fixed-axis roll/pitch/yaw in radians. With `optical_to_body` the camera body frame
-    (x forward, y left, z up) replaces the optical frame (`handeye.io.export.optical_to_body`);
+    (x forward, y left, z up) replaces the optical frame (`handeye.io.exporters.urdf.optical_to_body`);
     the spread is the same in both (a fixed rotation on the right preserves it).
 """
 
@@ -23,11 +23,12 @@ from typing import Any
 import numpy as np
 
 from handeye._arrays import checked_mapping
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose, chordal_mean
-from handeye.io.export import optical_to_body as to_body
-from handeye.io.export import parse_result, urdf_origin
-from handeye.setup import Setup
+from handeye.io.exporters.urdf import optical_to_body as to_body
+from handeye.io.exporters.urdf import urdf_origin
+from handeye.io.results import parse_result
 from handeye.units import deg_from_rad, mm_from_m
 
 AGREEMENT_TRANSLATION_M = 0.003

@@ -9,11 +9,15 @@ folder names (`meta["backend"]`) to resume it, whichever front end wrote the fol
 
 from __future__ import annotations
 
+import importlib
 import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Protocol
 
+from handeye.choices import Setup
+from handeye.errors import InvalidInputError
 from handeye.kinematics import RobotDescription
 from handeye.session.devices import Robot
 from handeye.session.engine import SessionCallback, SessionResult, resume_session, run_session
@@ -21,7 +25,6 @@ from handeye.session.goal import StopRule
 from handeye.session.observers import Observer
 from handeye.session.plan import PlanEntry
 from handeye.session.state import CaptureSettings, read_state
-from handeye.setup import Setup
 
 
 class Backend(Protocol):
@@ -134,4 +137,41 @@ def resume_capture(
     )
 
 
-__all__ = ["Backend", "resume_capture", "start_capture"]
+BACKENDS: Mapping[str, str] = MappingProxyType(
+    {
+        "sim": "handeye.sim.backend:SimBackend",
+        "viam": "handeye.viam.client.backend:ViamBackend",
+        "ros": "handeye.ros.capture:RosBackend",
+    }
+)
+"""Backend name (`meta.backend` in `session.json`) -> `module:Class` with a `from_meta(meta, *,
+where)` constructor. Names, not imports: the session layer loads no front end until a session
+asks for it.
+
+Optional backend members the command uses when present: `default_n_poses` /
+`default_max_attempts`, `solver` / `method` (preferences for the solve).
+"""
+
+
+def backend_from_meta(meta: Mapping[str, Any], *, where: str) -> Backend:
+    """Re-create the backend a session's meta names (`meta["backend"]`).
+
+    Raises:
+        InvalidInputError: If the backend name is unknown.
+    """
+    name = meta.get("backend")
+    if name not in BACKENDS:
+        known = ", ".join(sorted(BACKENDS))
+        msg = f"{where}: meta.backend: expected one of {known}, got {name!r}"
+        raise InvalidInputError(msg)
+    module, _, cls = BACKENDS[str(name)].partition(":")
+    backend: Backend = getattr(importlib.import_module(module), cls).from_meta(meta, where=where)
+    return backend
+
+
+__all__ = [
+    "BACKENDS",
+    "Backend",
+    "resume_capture",
+    "start_capture",
+]

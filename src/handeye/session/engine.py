@@ -30,7 +30,8 @@ from pathlib import Path
 from typing import Any
 
 from handeye.camera import CameraModel
-from handeye.dataset import DATASET_FILE, Frame
+from handeye.choices import Setup
+from handeye.data import DATASET_FILE, Frame
 from handeye.errors import InvalidInputError, TargetNotFoundError
 from handeye.geometry import Pose
 from handeye.kinematics import RobotDescription
@@ -58,7 +59,6 @@ from handeye.session.state import (
     check_limits,
 )
 from handeye.session.store import SessionStore
-from handeye.setup import Setup
 
 logger = logging.getLogger(__name__)
 

@@ -12,7 +12,6 @@ protocol, so the capture layer does not depend on the solvers.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -88,21 +87,7 @@ class StopRule(Protocol):
         ...
 
 
-def check_goal_value(value: Any, *, name: str) -> float | None:
-    """A goal number: None (no goal on this quantity) or a finite number > 0.
-
-    Raises:
-        InvalidInputError: Naming the setting, the expected and the given value.
-    """
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        msg = f"{name}: expected a finite number > 0, got {value!r}"
-        raise InvalidInputError(msg)
-    if value <= 0:
-        msg = f"{name}: expected a number > 0, got {value!r}"
-        raise InvalidInputError(msg)
-    return float(value)
-
-
-__all__ = ["GoalCheck", "StopRule", "check_goal_value"]
+__all__ = [
+    "GoalCheck",
+    "StopRule",
+]

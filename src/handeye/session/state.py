@@ -37,12 +37,12 @@ import numpy as np
 
 from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.kinematics import RobotDescription, robot_from_dict
 from handeye.session.devices import SkipReason
 from handeye.session.goal import GoalCheck
 from handeye.session.plan import PlanEntry, entry_from_dict, entry_to_dict
-from handeye.setup import Setup
 from handeye.targets import Target, target_from_dict
 
 SESSION_FILE = "session.json"

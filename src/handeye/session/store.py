@@ -25,14 +25,7 @@ from typing import Any
 from handeye._arrays import checked_integer
 from handeye._types import Image
 from handeye.camera import CameraModel
-from handeye.dataset import (
-    DATASET_FILE,
-    Dataset,
-    Frame,
-    append_frame,
-    load_dataset,
-    save_dataset,
-)
+from handeye.data import DATASET_FILE, Dataset, Frame, append_frame, load_dataset, save_dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.session.devices import SkipReason

@@ -24,13 +24,13 @@ from typing import Any
 
 import numpy as np
 
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics import RobotDescription, arm_model
 from handeye.planning import LookAtPlanner
 from handeye.planning.plans import BEST_CANDIDATES
 from handeye.session import CaptureSettings, ImageObserver
-from handeye.setup import Setup
 from handeye.sim.adapters import SimCameraAdapter, SimRobotAdapter, scene_devices
 from handeye.sim.noise import ImageNoise, RobotNoise
 from handeye.sim.planar import PLANAR_ROBOTS, make_planar_scene, planar_views

@@ -9,7 +9,7 @@ the same with a SCARA arm or a gantry (`handeye.sim.planar`).
 
 Conventions:
     The determined mount and target pose fold in the parts of the DH error no hand-eye data
-    can separate from them (`handeye.kinematics.calibration.determined_split`: true
+    can separate from them (`handeye.kinematics.corrections.determined_split`: true
     `FK(q) = B FK_g(q) E`): eye-in-hand `flange_T_camera = E @ mount`, `base_T_target =
     B^-1 @ target`; eye-to-hand `base_T_camera = B^-1 @ mount`, `flange_T_target = E @ target`.
 """
@@ -23,12 +23,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
-from handeye.kinematics.calibration import determined_split
+from handeye.kinematics.corrections import determined_split
 from handeye.kinematics.scara import GantryModel, ScaraModel
-from handeye.setup import Setup
 from handeye.sim.noise import RobotNoise
 from handeye.sim.planar import make_planar_scene, planar_views
 from handeye.sim.scene import SimScene, make_sim_scene, sample_views, view_geometry

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from handeye._types import Vector
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics.arm import UnreachablePoseError, UnreachableReason
@@ -35,7 +36,6 @@ from handeye.kinematics.scara import (
     ScaraModel,
 )
 from handeye.planning import ViewGeometry
-from handeye.setup import Setup
 from handeye.sim.noise import ImageNoise
 from handeye.sim.scene import SimScene, assemble_scene, default_camera
 from handeye.targets.chessboard import Chessboard

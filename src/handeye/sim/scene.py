@@ -20,13 +20,13 @@ import numpy as np
 
 from handeye._types import Image, Vec3
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel, UnreachablePoseError
 from handeye.kinematics.models import UR5E
 from handeye.planning import ViewGeometry
 from handeye.planning.visibility import target_in_view
-from handeye.setup import Setup
 from handeye.sim.noise import ImageNoise, RobotNoise
 from handeye.sim.render import DEFAULT_BACKGROUND_LEVEL, DEFAULT_MARGIN_M, render_target
 from handeye.sim.robot import SimRobot, SimulatedArm

@@ -20,9 +20,9 @@ import numpy as np
 
 from handeye._types import Points3
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.targets.base import Detection
 
 DEFAULT_TILT_MAX_RAD = np.deg2rad(35.0)

@@ -6,6 +6,7 @@ adjustment (the subpackage `bundle`). All share the robot chain, the pose means 
 "at least `MIN_FRAMES` frames" rule of `chain`.
 """
 
+from handeye.choices import Method, MethodFamily
 from handeye.solvers.bundle import (
     BundleOptions,
     BundleResult,
@@ -32,13 +33,7 @@ from handeye.solvers.pnp import (
     resolve_symmetric_flips,
 )
 from handeye.solvers.refine import RefinementResult, RefineSolver, refine_reprojection
-from handeye.solvers.results import (
-    EyeInHandResult,
-    EyeToHandResult,
-    HandEyeResult,
-    Method,
-    MethodFamily,
-)
+from handeye.solvers.results import EyeInHandResult, EyeToHandResult, HandEyeResult
 from handeye.solvers.robot_world import solve_robot_world
 
 __all__ = [

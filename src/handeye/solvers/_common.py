@@ -17,11 +17,11 @@ import cv2
 import numpy as np
 
 from handeye._types import FloatArray, Mat3, Vec3
+from handeye.choices import Method, Setup
 from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.solvers.chain import relative_axis_angles
-from handeye.solvers.results import HandEyeResult, Method, make_result
+from handeye.solvers.results import HandEyeResult, make_result
 
 logger = logging.getLogger(__name__)
 

@@ -23,10 +23,10 @@ from collections.abc import Sequence, Sized
 import numpy as np
 
 from handeye._types import FloatArray, Mat3
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError, NotEnoughFramesError
 from handeye.geometry import Pose, chordal_mean
 from handeye.geometry.rotations import rotvecs_from_matrices
-from handeye.setup import Setup
 
 MIN_FRAMES = 3
 """Fewest frames (robot pose + target observation) any solver accepts."""

@@ -30,9 +30,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from handeye.choices import Method, MethodFamily, Setup
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.solvers._common import (
     MotionStats,
     check_motion,
@@ -41,13 +41,7 @@ from handeye.solvers._common import (
     solved_result,
 )
 from handeye.solvers.chain import chain_poses, mean_pose, median_pose, validate_frames
-from handeye.solvers.results import (
-    EyeInHandResult,
-    EyeToHandResult,
-    HandEyeResult,
-    Method,
-    MethodFamily,
-)
+from handeye.solvers.results import EyeInHandResult, EyeToHandResult, HandEyeResult
 from handeye.solvers.robot_world import robot_world_chain
 
 logger = logging.getLogger(__name__)

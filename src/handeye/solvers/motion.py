@@ -38,10 +38,11 @@ from enum import Enum
 import numpy as np
 
 from handeye._types import FloatArray, Vec3
+from handeye.choices import Method, Setup
+from handeye.data.priors import ParameterPrior, parameter_index
 from handeye.errors import DegenerateMotionError
 from handeye.geometry import Pose
 from handeye.geometry.rotations import rotvecs_from_matrices
-from handeye.setup import Setup
 from handeye.solvers._common import (
     MIN_AXIS_SPREAD_RAD,
     MIN_ROTATION_ANGLE_RAD,
@@ -52,8 +53,6 @@ from handeye.solvers._common import (
 )
 from handeye.solvers.chain import chain_poses, consensus_pose, spread_indices, target_poses
 from handeye.solvers.classic import MethodComparison, MethodOutcome
-from handeye.solvers.priors import ParameterPrior, parameter_index
-from handeye.solvers.results import Method
 
 logger = logging.getLogger(__name__)
 

@@ -29,9 +29,9 @@ import numpy as np
 
 from handeye._types import Points2, Points3
 from handeye.camera import CameraModel
+from handeye.choices import Method, Setup
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.solvers.chain import (
     MIN_FRAMES,
     chain_poses,
@@ -41,7 +41,6 @@ from handeye.solvers.chain import (
     spread_indices,
 )
 from handeye.solvers.classic import solve_chain
-from handeye.solvers.results import Method
 from handeye.targets.base import Detection
 from handeye.units import deg_from_rad, mm_from_m
 

@@ -34,9 +34,9 @@ import numpy as np
 from handeye._arrays import readonly
 from handeye._types import FloatArray, Mat6, Vec3
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.solvers.bundle import mount_covariance_from_information
 from handeye.solvers.bundle._model import ModelData, ModelState, build_data, linearize
 from handeye.solvers.bundle._so3 import right_jacobian

@@ -7,88 +7,10 @@ solved camera pose) and `target_pose` so generic code need not branch on the set
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
 from typing import ClassVar, TypeAlias
 
-import cv2
-
-from handeye.errors import InvalidInputError
+from handeye.choices import Method, MethodFamily, Setup
 from handeye.geometry import Pose
-from handeye.setup import Setup
-
-
-class MethodFamily(str, Enum):
-    """Which problem a closed-form method solves.
-
-    HAND_EYE: `AX = XB` on relative motions (OpenCV `calibrateHandEye`); the target pose is
-    averaged afterwards. ROBOT_WORLD: `AX = ZB` on absolute poses (OpenCV
-    `calibrateRobotWorldHandEye`), solving the mount and the target pose together.
-    """
-
-    HAND_EYE = "hand-eye"
-    ROBOT_WORLD = "robot-world"
-
-
-_OPENCV_PREFIX = {
-    MethodFamily.HAND_EYE: "CALIB_HAND_EYE_",
-    MethodFamily.ROBOT_WORLD: "CALIB_ROBOT_WORLD_HAND_EYE_",
-}
-
-
-class Method(str, Enum):
-    """Closed-form hand-eye methods (all computed by OpenCV)."""
-
-    TSAI = "TSAI"
-    PARK = "PARK"
-    HORAUD = "HORAUD"
-    ANDREFF = "ANDREFF"
-    DANIILIDIS = "DANIILIDIS"
-    SHAH = "SHAH"
-    LI = "LI"
-
-    @property
-    def family(self) -> MethodFamily:
-        """`hand-eye` for the five `calibrateHandEye` methods, `robot-world` for SHAH and LI."""
-        if self in (Method.SHAH, Method.LI):
-            return MethodFamily.ROBOT_WORLD
-        return MethodFamily.HAND_EYE
-
-    @property
-    def opencv_name(self) -> str:
-        """OpenCV constant name, e.g. `CALIB_HAND_EYE_TSAI`."""
-        return _OPENCV_PREFIX[self.family] + self.value
-
-    @property
-    def opencv_flag(self) -> int:
-        """OpenCV constant value (pass it as `method=`, never positionally)."""
-        return int(getattr(cv2, self.opencv_name))
-
-    @classmethod
-    def parse(cls, name: str | Method, *, where: str = "method") -> Method:
-        """Parse a method name, case-insensitively; OpenCV constant names are accepted too.
-
-        Args:
-            name: `"park"`, `"PARK"`, `"CALIB_HAND_EYE_PARK"`, `"CALIB_ROBOT_WORLD_HAND_EYE_SHAH"`
-                or a `Method`.
-            where: Field name used in the error message.
-
-        Raises:
-            InvalidInputError: If the name is unknown; the message lists the valid names.
-        """
-        if isinstance(name, Method):
-            return name
-        key = str(name).strip().upper()
-        for prefix in _OPENCV_PREFIX.values():
-            if key.startswith(prefix):
-                key = key[len(prefix) :]
-                break
-        try:
-            return cls(key)
-        except ValueError:
-            valid = ", ".join(m.value for m in cls)
-            msg = f"{where}: expected one of {valid} (or OpenCV CALIB_* names), got {name!r}"
-            raise InvalidInputError(msg) from None
-
 
 HAND_EYE_METHODS = tuple(m for m in Method if m.family is MethodFamily.HAND_EYE)
 ROBOT_WORLD_METHODS = tuple(m for m in Method if m.family is MethodFamily.ROBOT_WORLD)
@@ -187,7 +109,5 @@ __all__ = [
     "EyeInHandResult",
     "EyeToHandResult",
     "HandEyeResult",
-    "Method",
-    "MethodFamily",
     "make_result",
 ]

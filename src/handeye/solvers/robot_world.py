@@ -22,12 +22,12 @@ from collections.abc import Sequence
 
 import cv2
 
+from handeye.choices import Method, MethodFamily, Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.solvers._common import check_motion, opencv_solve, pose_from_rt, solved_result
 from handeye.solvers.chain import chain_poses, validate_frames
-from handeye.solvers.results import HandEyeResult, Method, MethodFamily
+from handeye.solvers.results import HandEyeResult
 
 
 def robot_world_chain(

@@ -12,9 +12,9 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+from handeye.choices import Setup
 from handeye.kinematics import RobotDescription
 from handeye.session import CaptureSettings, Observer, PlanEntry
-from handeye.setup import Setup
 from handeye.targets import Target
 from handeye.viam.devices import ViamRobot
 from handeye.viam.module.hand_eye_config import SESSION_BACKEND, HandEyeConfig, session_meta

@@ -30,7 +30,7 @@ from viam.proto.common import Pose as ViamPose
 from viam.proto.component.arm import JointPositions
 
 from handeye._types import FloatArray, Image
-from handeye.camera import DIST_LENGTHS, CameraModel
+from handeye.camera.model import DIST_LENGTHS, CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.io.viam import POSE_KEYS, pose_from_viam_dict, pose_to_viam_dict

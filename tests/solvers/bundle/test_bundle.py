@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers.bundle import (
     BundleOptions,

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.quality.covariance import MountCovariance, fisher_information
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers.bundle import BundleOptions, NoiseLevels, solve_bundle
 from handeye.solvers.bundle._so3 import so3_log

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from test_bundle import _scene, _solve
 
+from handeye.choices import Setup
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.solvers.bundle._honesty import (
     JACKKNIFE_MIN_RATIO,
     MIN_JACKKNIFE_FRAMES,

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.geometry import Pose
 from handeye.kinematics import PANDA, UR5E, UR10E, ArmModel
-from handeye.kinematics.calibration import KinematicSet, prior_std
-from handeye.setup import Setup
+from handeye.kinematics.corrections import KinematicSet, prior_std
 from handeye.sim.cells import KinematicCell, kinematic_cell
 from handeye.sim.noise import RobotNoise
 from handeye.solvers.bundle import BundleOptions, BundleResult, solve_bundle

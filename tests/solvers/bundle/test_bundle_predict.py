@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from handeye.choices import Setup
 from handeye.errors import SolverError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import ChainAt, NoiseLevels, mount_covariance_from_information
 from handeye.solvers.bundle import _model as bm

@@ -8,9 +8,8 @@ from typing import Any
 import pytest
 
 from handeye.calibration import Solver
+from handeye.choices import Method, Setup
 from handeye.errors import ConfigError
-from handeye.setup import Setup
-from handeye.solvers.results import Method
 from handeye.viam.module.hand_eye_config import HandEyeConfig, PoseSelection
 from handeye.viam.module.service import (
     CameraCalibration,

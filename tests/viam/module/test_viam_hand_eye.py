@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import handeye.cli.main as cli_main
-from handeye.dataset import load_dataset
+from handeye.choices import Setup
+from handeye.data import load_dataset
 from handeye.errors import ConfigError, HandEyeError, SolverError
 from handeye.geometry import Pose
-from handeye.setup import Setup
 from handeye.viam.convert import pose_to_viam, viam_pose_dict
 from handeye.viam.module.run import RESULT_FILE, CalibrationCancelledError
 from handeye.viam.module.service import ChessboardTracker, HandEyeCalibration

@@ -24,8 +24,8 @@ from grpclib import GRPCError
 from viam.proto.module import ModuleServiceStub
 from viam.services.generic import GenericClient
 
-from handeye.dataset import load_dataset
-from handeye.setup import Setup
+from handeye.choices import Setup
+from handeye.data import load_dataset
 from helpers.viam_parent import (
     ModuleProcess,
     ModuleTrackerProxy,

@@ -25,7 +25,7 @@ Model:
          + sum_k (p_k(X, Y) - m_k)^2 / s_k^2,
 
     the last sum over the priors on single mount or target-pose parameters
-    (`BundleOptions.priors`, `handeye.solvers.priors`) and the gauges of the directions the
+    (`BundleOptions.priors`, `handeye.data.priors`) and the gauges of the directions the
     motions leave open (`._gauge`).
 
     Solver: Levenberg-Marquardt on the manifold (`X <- (Exp(w) R_X, t_X + v)`) with analytic

@@ -14,9 +14,10 @@ import math
 import numpy as np
 
 from handeye._types import FloatArray
+from handeye.data.priors import parameter_names
 from handeye.errors import SolverError
 from handeye.geometry import Pose
-from handeye.kinematics.calibration import RobotCalibration
+from handeye.kinematics.corrections import RobotCalibration
 from handeye.solvers.bundle._honesty import honest_covariance
 from handeye.solvers.bundle._lm import covariance_blocks, frame_reduced_blocks
 from handeye.solvers.bundle._model import camera_of, linearize
@@ -25,7 +26,6 @@ from handeye.solvers.bundle._problem import Progress
 from handeye.solvers.bundle._robust import FrameTests, fit_frame_tests
 from handeye.solvers.bundle._selection import MIN_CV_FRAMES, cv_scores, fold_assignment
 from handeye.solvers.bundle._types import BundleResult, FrameReason, FrameStatus, RobotModel
-from handeye.solvers.priors import parameter_names
 from handeye.units import deg_from_rad, mm_from_m
 
 logger = logging.getLogger(__name__)

@@ -3,7 +3,7 @@
 For a degenerate motion class (`handeye.solvers.motion`) some combinations of mount and target
 parameters move no observation: the information matrix of the 12 pose parameters (robot exact,
 unit noise, the user's priors added) has near-zero eigenvalues there. The test is numerical,
-like the identifiability test of `handeye.kinematics.calibration`: after Jacobi scaling, an
+like the identifiability test of `handeye.kinematics.corrections`: after Jacobi scaling, an
 eigenvalue below `NULL_EIG_RTOL` times the largest is a direction the data do not determine.
 
 Each open direction is named by the parameter that carries most of it, the mount's preferred
@@ -24,7 +24,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from handeye._types import FloatArray
-from handeye.setup import Setup
+from handeye.choices import Setup
+from handeye.data.priors import ParameterPrior, is_rotation, parameter_index, parameter_names
 from handeye.solvers.bundle._lm import Weights, normal_equations
 from handeye.solvers.bundle._model import (
     IndexedPrior,
@@ -35,12 +36,6 @@ from handeye.solvers.bundle._model import (
 )
 from handeye.solvers.bundle._types import Unobservable
 from handeye.solvers.motion import MotionClassification
-from handeye.solvers.priors import (
-    ParameterPrior,
-    is_rotation,
-    parameter_index,
-    parameter_names,
-)
 
 logger = logging.getLogger(__name__)
 

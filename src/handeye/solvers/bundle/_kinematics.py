@@ -3,7 +3,7 @@
 With joint positions and the arm's model (`ModelData.kin`), the measured flange pose of frame
 i becomes `FK(q_i; nominal + delta) T_i` (`._model.measured`) and the corrections `delta`
 join the global parameters with a weak zero-mean prior (`._lm.global_prior`). Candidate sets
-(`handeye.kinematics.calibration.KinematicSet`): none, the joint zeros, every DH entry; each
+(`handeye.kinematics.corrections.KinematicSet`): none, the joint zeros, every DH entry; each
 restricted to the entries the frames identify (`identifiable`: the first link's pre-joint and
 the last link's post-joint entries trade exactly against the target pose and the mount, and
 parallel axes against each other).
@@ -32,7 +32,7 @@ import numpy as np
 
 from handeye._types import FloatArray
 from handeye.errors import SolverError
-from handeye.kinematics.calibration import KinematicSet, candidate_parameters, identifiable
+from handeye.kinematics.corrections import KinematicSet, candidate_parameters, identifiable
 from handeye.solvers.bundle._noise import NoiseFit, iterate_variance_components
 from handeye.solvers.bundle._problem import Progress
 from handeye.solvers.bundle._selection import (

@@ -111,7 +111,7 @@ def huber_cost(norms: FloatArray, threshold: float) -> FloatArray:
 def global_prior(data: ModelData, state: ModelState) -> tuple[FloatArray, FloatArray]:
     """Prior information (ng, ng) of the global parameters and its gradient half at `state`.
 
-    The kinematic corrections carry a zero-mean prior (`handeye.kinematics.calibration`
+    The kinematic corrections carry a zero-mean prior (`handeye.kinematics.corrections`
     standard deviations); single mount and target-pose parameters carry the data's priors
     (`ModelData.priors`: the user's and the gauges, `._model.prior_terms`).
     """

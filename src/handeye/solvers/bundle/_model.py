@@ -41,17 +41,17 @@ import numpy as np
 
 from handeye._types import FloatArray, IntArray
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
-from handeye.kinematics.calibration import (
+from handeye.kinematics.corrections import (
     body_twists,
     corrected_model,
     parameter_axes_batch,
     prior_std,
     rotational_mask,
 )
-from handeye.setup import Setup
 from handeye.solvers.bundle._so3 import (
     adjoint,
     hat,
@@ -155,7 +155,7 @@ def kinematic_data(
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class IndexedPrior:
-    """A Gaussian prior on one global pose parameter (`handeye.solvers.priors`).
+    """A Gaussian prior on one global pose parameter (`handeye.data.priors`).
 
     Attributes:
         index: Global parameter index, 0-11 (mount `(w, v)`, target pose `(w, v)`).
@@ -425,7 +425,7 @@ class ModelState:
         delta: Robot corrections (rotation rad, translation m), (n, 6).
         intrinsics: fx, fy, cx, cy, k1, k2, p1, p2, k3 when refined, else None.
         kin_free: Entries of the full kinematic correction vector that are estimated
-            (`handeye.kinematics.calibration`); empty: none.
+            (`handeye.kinematics.corrections`); empty: none.
         kin: Their values (rad, m), (len(kin_free),).
     """
 

@@ -19,9 +19,9 @@ import numpy as np
 
 from handeye._types import FloatArray, IntArray, Mat6
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
-from handeye.setup import Setup
 from handeye.solvers.bundle._lm import normal_equations, reduced_system, solve_spd
 from handeye.solvers.bundle._model import (
     ModelData,
@@ -48,7 +48,7 @@ class ChainAt:
         robot: The arm's nominal model, for a model with kinematic corrections.
         joints_rad: Joint positions per frame (with `robot`).
         kinematics: Entries of the full kinematic correction vector in the model
-            (`handeye.kinematics.calibration`; evaluated at zero correction), () for none.
+            (`handeye.kinematics.corrections`; evaluated at zero correction), () for none.
     """
 
     setup: Setup

@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
-from handeye.setup import Setup
 from handeye.solvers.bundle._gauge import gauge_open_directions, resolve_priors
 from handeye.solvers.bundle._model import (
     KinematicData,

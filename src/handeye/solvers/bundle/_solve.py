@@ -5,9 +5,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from handeye.camera import CameraModel
+from handeye.choices import Setup
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
-from handeye.setup import Setup
 from handeye.solvers.bundle._finish import finish
 from handeye.solvers.bundle._kinematics import choose_kinematics, rechoose_kinematics
 from handeye.solvers.bundle._problem import prepare_problem

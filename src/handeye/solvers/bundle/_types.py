@@ -18,13 +18,13 @@ from enum import Enum
 from handeye._arrays import readonly
 from handeye._types import Mat6, Vec3
 from handeye.camera import CameraModel
+from handeye.choices import Setup
+from handeye.data.priors import ParameterPrior, check_unique
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.kinematics.calibration import KinematicSet, RobotCalibration
-from handeye.setup import Setup
+from handeye.kinematics.corrections import KinematicSet, RobotCalibration
 from handeye.solvers.bundle._lm import Weights
 from handeye.solvers.motion import MotionClass
-from handeye.solvers.priors import ParameterPrior, check_unique
 
 NOISE_FIELDS = (
     "pixel_noise_px",
@@ -256,11 +256,11 @@ class BundleOptions:
             them than `INTRINSICS_MAX_SHIFT_SIGMA` of these are refused. None: not checked.
         kinematics: With joint positions and an arm model: "auto" (the kinematic corrections
             the held-out frames support, `._kinematics`), or "none", "joint-offsets", "dh"
-            (`handeye.kinematics.calibration.KinematicSet`).
+            (`handeye.kinematics.corrections.KinematicSet`).
         max_iterations: Levenberg-Marquardt iterations per fit.
         max_vce_iterations: Variance-component iterations per stage.
         priors: Gaussian priors on single mount or target-pose parameters
-            (`handeye.solvers.priors`), at most one per parameter.
+            (`handeye.data.priors`), at most one per parameter.
     """
 
     pixel_noise_px: float | None = None
@@ -329,7 +329,7 @@ class Unobservable:
     """A mount or target-pose parameter the data do not determine (and no prior fixes).
 
     Attributes:
-        parameter: Its name (`handeye.solvers.priors`), e.g. `flange_T_camera.translation_z`.
+        parameter: Its name (`handeye.data.priors`), e.g. `flange_T_camera.translation_z`.
         why: Which motion leaves it open and what moves with it, in plain words.
         fix: What to measure and the exact `--prior ...` to pass.
         moves_with: The other parameters that move with it along the open direction.

@@ -2,7 +2,7 @@
 
 Images arrive as base64 strings (a `data:...;base64,` prefix is accepted). Each is decoded
 and searched for the chessboard; with at least 3 views the intrinsics are calibrated by
-`handeye.intrinsics.calibrate_intrinsics` (OpenCV, 5 distortion terms). The reply keeps the
+`handeye.camera.intrinsics.calibrate_intrinsics` (OpenCV, 5 distortion terms). The reply keeps the
 reference module's keys (top level, not nested under the command name) and adds
 `per_image_errors` and `failed_images`.
 """
@@ -13,8 +13,8 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+from handeye.camera.intrinsics import calibrate_intrinsics
 from handeye.errors import HandEyeError
-from handeye.intrinsics import calibrate_intrinsics
 from handeye.targets import Chessboard, Detection
 from handeye.viam.convert import decode_base64_image
 

@@ -18,17 +18,16 @@ from types import MappingProxyType
 from typing import Any
 
 from handeye.calibration import CalibrationOptions, Solver
+from handeye.choices import Method, Setup
 from handeye.errors import ConfigError, HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.io.options import bundle_options_from_values
 from handeye.io.viam import check_millimetres, parse_pose_sampling
 from handeye.planning import PoseSamplingConfig, sampled_plan
+from handeye.planning.advice import SigmaGoal, check_goal_value
 from handeye.session import CaptureSettings, JointTarget, PlanEntry
-from handeye.session.goal import check_goal_value
-from handeye.session.stopping import SigmaGoal, SigmaStopRule
-from handeye.setup import Setup
+from handeye.session.stopping import SigmaStopRule
 from handeye.solvers.bundle import BundleOptions
-from handeye.solvers.results import Method
 from handeye.units import m_from_mm, mm_from_m, rad_from_deg
 from handeye.viam.convert import pose_from_viam
 from handeye.viam.module._attrs import (

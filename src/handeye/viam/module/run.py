@@ -32,7 +32,8 @@ from pathlib import Path
 from typing import Any
 
 from handeye.calibration import MIN_FRAMES, Calibration, calibrate_dataset
-from handeye.dataset import load_dataset
+from handeye.choices import Setup
+from handeye.data import load_dataset
 from handeye.errors import HandEyeError, SolverError
 from handeye.files import atomic_write_text, jsonable
 from handeye.io.quality_json import residuals_to_dict
@@ -40,7 +41,6 @@ from handeye.io.results import calibration_document
 from handeye.io.viam import viam_frame
 from handeye.session import SessionProgress, SessionResult, resume_capture, start_capture
 from handeye.session.stopping import SigmaStopRule, goal_report
-from handeye.setup import Setup
 from handeye.solvers.bundle import BundleResult
 from handeye.viam.cell import ViamCell
 from handeye.viam.devices import Bridge, TrackerTarget, ViamRobot, tracker_observer

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from handeye.choices import Setup
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.ros.capture import (
     DEFAULT_JOINT_STATES_TOPIC,
@@ -25,13 +26,12 @@ from handeye.ros.capture import (
     record,
 )
 from handeye.session import SESSION_FILE, load_session
-from handeye.setup import Setup
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of `handeye-ros2-capture`."""
-    from handeye.cli._common import add_calibration_flags
     from handeye.cli.calibrate import add_goal_flags
+    from handeye.cli.flags import add_calibration_flags
 
     parser = argparse.ArgumentParser(
         prog=PROG,
@@ -127,7 +127,7 @@ def solve_options(args: argparse.Namespace, config: CaptureConfig) -> Any:
         InvalidInputError: If a flag is invalid, or the solver needs corners and the node
             records tracked poses only.
     """
-    from handeye.cli._common import calibration_options
+    from handeye.cli.flags import calibration_options
 
     options = calibration_options(args)
     if args.solve and options.solver.needs_corners and config.image_topic is None:
@@ -165,8 +165,9 @@ def solve_session(
         NotEnoughFramesError: With fewer than 3 samples.
     """
     from handeye.calibration import require_frames
-    from handeye.cli.solve import render_table, solve_folder, write_result
-    from handeye.dataset import load_dataset
+    from handeye.cli.solve import render_table, solve_folder
+    from handeye.data import load_dataset
+    from handeye.io.results import write_result
     from handeye.session.stopping import goal_report
 
     n_frames = len(load_dataset(folder).frames)

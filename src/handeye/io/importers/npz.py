@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from handeye.dataset import Dataset
+from handeye.choices import Setup
+from handeye.data import Dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.io.import_common import import_meta, make_frame, resolve_setup, write_dataset
-from handeye.setup import Setup
+from handeye.io.importers.common import import_meta, make_frame, resolve_setup, write_dataset
 from handeye.targets import Target
 
 logger = logging.getLogger(__name__)

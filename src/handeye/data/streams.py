@@ -8,7 +8,7 @@ linearly; times outside the stream, or inside a gap longer than `max_gap_s`, hav
 
 Conventions:
     The stream's poses are whatever `parent_T_child` the file holds; the importer
-    (`handeye.io.streams`) says which and inverts where needed. Rows must have increasing times:
+    (`handeye.io.importers.streams`) says which and inverts where needed. Rows must have increasing times:
     a row whose time is not later than the previous row's is dropped (recorders repeat stamps)
     and counted in `n_dropped`.
 """

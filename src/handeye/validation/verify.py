@@ -36,13 +36,13 @@ import numpy as np
 
 from handeye.calibration import DEFAULT_OPTIONS, CalibrationOptions, fit_prepared
 from handeye.calibration.fit import robot_poses
+from handeye.calibration.prepare import PreparedFrames, subset
 from handeye.camera import CameraModel
 from handeye.errors import HandEyeError, InvalidInputError
-from handeye.evaluation import fold_assignment
 from handeye.geometry import Pose
-from handeye.pipeline import PreparedFrames, subset
 from handeye.solvers.chain import MIN_FRAMES, chain_poses
 from handeye.targets.base import Detection
+from handeye.validation.folds import fold_assignment
 
 OFFSET_Z = 3.0
 """A mean error this many standard errors from zero is a common offset."""
@@ -403,7 +403,7 @@ def verify_result(
     """Predict every frame of a verification set with a calibration (module docstring).
 
     `base_T_flange`: the frames' robot poses under the calibration's kinematics (None: as
-    reported; `handeye.io.export_kinematics.corrected_poses` makes them from a result).
+    reported; `handeye.io.exporters.kinematics.corrected_poses` makes them from a result).
 
     Raises:
         InvalidInputError: If no frame is usable.

@@ -8,12 +8,12 @@ from pathlib import Path
 from typing import Any
 
 from handeye.camera import CameraModel
-from handeye.dataset import Dataset, Frame, RobotStreamRef, save_dataset, stored_image_path
+from handeye.choices import Setup
+from handeye.data import Dataset, Frame, RobotStreamRef, save_dataset, stored_image_path
 from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.files import atomic_copy_file
 from handeye.geometry import Pose
 from handeye.kinematics import RobotDescription
-from handeye.setup import Setup
 from handeye.targets import Target
 
 logger = logging.getLogger(__name__)
@@ -75,7 +75,7 @@ def make_frame(where: str, **fields: Any) -> Frame:
 def image_reference(image: Path, out_dir: Path, *, copy_images: bool) -> str:
     """Return how the data set in `out_dir` refers to `image`, copying it if asked.
 
-    Without copying, the data set's rule (`handeye.dataset.stored_image_path`): relative to
+    Without copying, the data set's rule (`handeye.data.stored_image_path`): relative to
     `out_dir` when the image is inside it, else absolute, so that moving the data set folder
     does not break it. With copying, the file is copied byte for byte to `out_dir/images/`
     and referenced there (a self-contained data set).

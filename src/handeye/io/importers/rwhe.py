@@ -14,11 +14,11 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-from handeye.dataset import Dataset
+from handeye.choices import Setup
+from handeye.data import Dataset
 from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
-from handeye.io import import_common as common
-from handeye.setup import Setup
+from handeye.io.importers import common
 from handeye.targets import Target
 
 logger = logging.getLogger(__name__)

@@ -17,14 +17,14 @@ from __future__ import annotations
 from enum import Enum
 from pathlib import Path
 
-from handeye.dataset import Dataset
+from handeye.choices import Setup
+from handeye.data import Dataset
 from handeye.errors import InvalidInputError
-from handeye.io.export_ros import import_moveit_samples
-from handeye.io.import_industrial import import_industrial_calibration
-from handeye.io.import_npz import import_npz
-from handeye.io.import_rwhe import import_rwhe
-from handeye.io.import_tabb import import_tabb
-from handeye.setup import Setup
+from handeye.io.importers.industrial import import_industrial_calibration
+from handeye.io.importers.moveit import import_moveit_samples
+from handeye.io.importers.npz import import_npz
+from handeye.io.importers.rwhe import import_rwhe
+from handeye.io.importers.tabb import import_tabb
 from handeye.targets import Target
 
 

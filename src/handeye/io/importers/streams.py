@@ -1,7 +1,7 @@
 """Import two timestamped pose streams (robot, camera) as a data set of pose-only frames.
 
 `handeye import streams ROBOT.csv CAMERA.csv OUT` reads two CSVs in the layout of
-`handeye.streams` (`t, x, y, z, qx, qy, qz, qw`, ETH ASL's hand_eye_calibration format) and
+`handeye.data.streams` (`t, x, y, z, qx, qy, qz, qw`, ETH ASL's hand_eye_calibration format) and
 writes one pose-only frame per kept camera row: `camera_T_target` from the row, `time_s` its
 camera time, `base_T_flange` the robot stream interpolated on SE(3) at that time. Camera rows
 outside the robot stream, or inside a gap of it longer than `max_gap_s`, are dropped and
@@ -10,7 +10,7 @@ counted; when more than `max_frames` rows remain, every k-th is kept (evenly in 
 With `estimate_time_offset`, the robot stream is also written beside `dataset.json`
 (`robot_stream.csv`, as `base_T_flange`) and the data set's `robot_stream` key asks
 `handeye solve` to estimate the clock offset with the mount
-(`handeye.calibration.time_offset`).
+(`handeye.solvers.time_offset`).
 
 Conventions:
     The robot stream holds `base_T_flange` (or `flange_T_base`, `RobotStreamDirection`); the
@@ -31,18 +31,18 @@ from typing import Any
 
 import numpy as np
 
-from handeye.dataset import Dataset, Frame, RobotStreamRef
-from handeye.errors import InvalidInputError
-from handeye.geometry import Pose
-from handeye.io.import_common import import_meta, make_frame, resolve_setup, write_dataset
-from handeye.setup import Setup
-from handeye.streams import (
+from handeye.choices import Setup
+from handeye.data import Dataset, Frame, RobotStreamRef
+from handeye.data.streams import (
     DEFAULT_MAX_GAP_S,
     PoseStream,
     inverted,
     read_pose_stream,
     write_pose_stream,
 )
+from handeye.errors import InvalidInputError
+from handeye.geometry import Pose
+from handeye.io.importers.common import import_meta, make_frame, resolve_setup, write_dataset
 
 logger = logging.getLogger(__name__)
 

@@ -18,13 +18,12 @@ Conventions:
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from handeye.choices import Setup
 from handeye.errors import InvalidInputError
-from handeye.setup import Setup
 from handeye.units import deg_from_rad, rad_from_deg
 
 TRANSFORMS: dict[Setup, tuple[str, str]] = {
@@ -135,7 +134,8 @@ class ParameterPrior:
         return is_rotation(self.parameter)
 
 
-def _keys(rotation: bool) -> tuple[str, str]:
+def prior_keys(rotation: bool) -> tuple[str, str]:
+    """The value and std keys of a prior's document: degrees for rotations, else metres."""
     return ("value_deg", "std_deg") if rotation else ("value_m", "std_m")
 
 
@@ -151,7 +151,7 @@ def prior_from_dict(data: object, *, where: str = "priors[0]") -> ParameterPrior
         raise InvalidInputError(msg)
     name = check_parameter_name(data.get("parameter"), where=f"{where}.parameter")
     rotation = is_rotation(name)
-    value_key, std_key = _keys(rotation)
+    value_key, std_key = prior_keys(rotation)
     allowed = {"parameter", value_key, std_key}
     unknown = sorted(set(map(str, data)) - allowed)
     if unknown:
@@ -179,7 +179,7 @@ def prior_from_dict(data: object, *, where: str = "priors[0]") -> ParameterPrior
 
 def prior_to_dict(prior: ParameterPrior) -> dict[str, Any]:
     """The data set / result form of a prior (metres, or degrees for rotations)."""
-    value_key, std_key = _keys(prior.is_rotation)
+    value_key, std_key = prior_keys(prior.is_rotation)
     if prior.is_rotation:
         return {
             "parameter": prior.parameter,
@@ -189,39 +189,8 @@ def prior_to_dict(prior: ParameterPrior) -> dict[str, Any]:
     return {"parameter": prior.parameter, value_key: prior.value, std_key: prior.std}
 
 
-_TEXT = re.compile(r"^\s*([A-Za-z_.]+)\s*=\s*([^+]*?)\s*\+-\s*(.*?)\s*$")
-
-
-def prior_from_text(text: str, *, where: str = "--prior") -> ParameterPrior:
-    """Parse `NAME=VALUE+-STD` (metres for translations, degrees for rotations).
-
-    Raises:
-        InvalidInputError: Naming `where`, the expected form and what was given.
-    """
-    match = _TEXT.match(str(text))
-    if match is None:
-        msg = (
-            f"{where}: expected NAME=VALUE+-STD (e.g. base_T_target.translation_z=0.012+-0.0005, "
-            f"metres; degrees for rotations), got {text!r}"
-        )
-        raise InvalidInputError(msg)
-    name, value_text, std_text = match.groups()
-    name = check_parameter_name(name, where=where)
-    numbers = []
-    for part, label in ((value_text, "VALUE"), (std_text, "STD")):
-        try:
-            numbers.append(float(part))
-        except ValueError:
-            msg = f"{where}: expected a number for {label} in {text!r}, got {part!r}"
-            raise InvalidInputError(msg) from None
-    value_key, std_key = _keys(is_rotation(name))
-    return prior_from_dict(
-        {"parameter": name, value_key: numbers[0], std_key: numbers[1]}, where=where
-    )
-
-
-def priors_from_values(values: object, *, where: str = "priors") -> tuple[ParameterPrior, ...]:
-    """Priors from a list of objects (data set form) or `NAME=VALUE+-STD` strings (CLI form).
+def priors_from_dicts(values: object, *, where: str = "priors") -> tuple[ParameterPrior, ...]:
+    """Priors from a list of objects (the data set's `priors`).
 
     Raises:
         InvalidInputError: For a malformed entry or two priors on one parameter.
@@ -231,12 +200,7 @@ def priors_from_values(values: object, *, where: str = "priors") -> tuple[Parame
     if isinstance(values, str | Mapping) or not isinstance(values, Sequence):
         msg = f"{where}: expected a list of priors, got {values!r}"
         raise InvalidInputError(msg)
-    out = tuple(
-        prior_from_text(v, where=f"{where}[{i}]")
-        if isinstance(v, str)
-        else prior_from_dict(v, where=f"{where}[{i}]")
-        for i, v in enumerate(values)
-    )
+    out = tuple(prior_from_dict(v, where=f"{where}[{i}]") for i, v in enumerate(values))
     check_unique(out, where=where)
     return out
 
@@ -275,7 +239,7 @@ __all__ = [
     "parameter_index",
     "parameter_names",
     "prior_from_dict",
-    "prior_from_text",
+    "prior_keys",
     "prior_to_dict",
-    "priors_from_values",
+    "priors_from_dicts",
 ]

@@ -2,7 +2,7 @@
 
 The camera frames carry camera-clock times `c_i`; the robot stream is on the robot's clock.
 The offset `s` (seconds, camera clock minus robot clock) puts frame i at robot time `c_i - s`,
-where the robot stream is interpolated on SE(3) (`handeye.streams.PoseStream.at`).
+where the robot stream is interpolated on SE(3) (`handeye.data.streams.PoseStream.at`).
 
 Two stages:
 
@@ -48,15 +48,12 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from handeye.dataset import Dataset
+from handeye.choices import Method, Setup
+from handeye.data.streams import DEFAULT_MAX_GAP_S, PoseStream, rotation_speeds
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
-from handeye.pipeline import PreparedFrames, subset
-from handeye.setup import Setup
 from handeye.solvers.chain import spread_indices
 from handeye.solvers.classic import solve_classic
-from handeye.solvers.results import Method
-from handeye.streams import DEFAULT_MAX_GAP_S, PoseStream, read_pose_stream, rotation_speeds
 
 logger = logging.getLogger(__name__)
 
@@ -406,95 +403,9 @@ def estimate_time_offset(
     )
 
 
-def frame_times(prepared: PreparedFrames, times_s: Sequence[float | None]) -> FloatArray:
-    """The camera time of each used frame (`times_s` per data set frame).
-
-    Raises:
-        InvalidInputError: If a used frame has no time.
-    """
-    out = []
-    for index in prepared.indices:
-        time_s = times_s[index]
-        if time_s is None:
-            msg = f"frame {index}: time_s: expected the camera time (to estimate the time offset)"
-            raise InvalidInputError(msg)
-        out.append(time_s)
-    return np.asarray(out, dtype=np.float64)
-
-
-def shifted(
-    prepared: PreparedFrames,
-    stream: PoseStream,
-    times_s: FloatArray,
-    offset_s: float,
-    *,
-    max_gap_s: float = DEFAULT_MAX_GAP_S,
-) -> PreparedFrames:
-    """The prepared frames with `base_T_flange` from the stream at `times_s - offset_s`.
-
-    Frames whose shifted time falls outside the stream (or in a gap) are no longer used.
-    """
-    rot, trans, valid = stream.at(times_s - offset_s, max_gap_s=max_gap_s)
-    poses = tuple(Pose(rot[i], trans[i]) for i in range(len(rot)))
-    dropped = {prepared.indices[i] for i in np.flatnonzero(~valid)}
-    reason = f"outside the robot stream at the time offset {offset_s:+.4f} s"
-    status = tuple(
-        dataclasses.replace(s, used=False, reason=reason) if s.index in dropped else s
-        for s in prepared.status
-    )
-    moved = dataclasses.replace(prepared, base_T_flange=poses, status=status)
-    return subset(moved, [int(i) for i in np.flatnonzero(valid)])
-
-
-def prepared_at_time_offset(
-    dataset: Dataset, prepared: PreparedFrames
-) -> tuple[PreparedFrames, TimeOffset | None]:
-    """Estimate the offset when the data set asks for it; move the frames' robot poses there.
-
-    A data set whose `robot_stream` file is missing still solves, at the stored robot poses
-    (the stream interpolated at the camera times, i.e. offset 0), with a warning that says so.
-
-    Returns:
-        The prepared frames (robot poses at `time_s - offset`) and the offset, or the frames
-        unchanged and None when the data set asks for no estimate.
-
-    Raises:
-        InvalidInputError: If the stream file is malformed or a used frame has no `time_s`.
-    """
-    ref, path = dataset.robot_stream, dataset.robot_stream_path()
-    if ref is None or not ref.estimate_time_offset or path is None:
-        return prepared, None
-    if not path.is_file():
-        warning = (
-            f"robot_stream: {path} not found, so the time offset was not estimated (the frames "
-            "keep the robot poses stored at their camera times)"
-        )
-        logger.warning("%s", warning)
-        return dataclasses.replace(prepared, warnings=(*prepared.warnings, warning)), None
-    stream = read_pose_stream(path)
-    times = frame_times(prepared, [f.time_s for f in dataset.frames])
-    offset = estimate_time_offset(
-        stream, times, prepared.camera_T_target, setup=prepared.setup, max_gap_s=ref.max_gap_s
-    )
-    moved = shifted(prepared, stream, times, offset.seconds, max_gap_s=ref.max_gap_s)
-    return moved, offset
-
-
-def with_offset_covariance(covariance: FloatArray | None, offset: TimeOffset) -> FloatArray | None:
-    """The mount covariance at a fixed offset plus the offset's share `g g^T var(s)`."""
-    if covariance is None:
-        return None
-    g = np.asarray(offset.mount_sensitivity, dtype=np.float64)
-    return np.asarray(covariance, dtype=np.float64) + np.outer(g, g) * offset.std_seconds**2
-
-
 __all__ = [
     "DEFAULT_SEARCH_S",
     "TimeOffset",
     "coarse_offset",
     "estimate_time_offset",
-    "frame_times",
-    "prepared_at_time_offset",
-    "shifted",
-    "with_offset_covariance",
 ]

@@ -19,17 +19,24 @@ from typing import Any
 
 import numpy as np
 
-from handeye._types import Image
+from handeye._types import FloatArray, Image
 from handeye.camera import CameraModel
-from handeye.dataset import Dataset, FrameKind
-from handeye.diagnosis import Code, Finding, Level
+from handeye.camera.intrinsics import (
+    MIN_VIEWS,
+    IntrinsicsResult,
+    calibrate_intrinsics,
+    select_views,
+)
+from handeye.choices import FrameKind, Setup
+from handeye.data import Dataset
+from handeye.data.streams import DEFAULT_MAX_GAP_S, PoseStream, read_pose_stream
 from handeye.errors import HandEyeError, InputMistakeError, InvalidInputError
+from handeye.findings import Code, Finding, Level
 from handeye.geometry import Pose
-from handeye.intrinsics import MIN_VIEWS, IntrinsicsResult, calibrate_intrinsics, select_views
 from handeye.kinematics.arm import ArmModel
-from handeye.setup import Setup
 from handeye.solvers import pnp_candidates, resolve_pnp, resolve_symmetric_flips
 from handeye.solvers.pnp import PnPCandidates
+from handeye.solvers.time_offset import TimeOffset, estimate_time_offset
 from handeye.targets import Chessboard, Detection, Target
 from handeye.targets.cache import cached_success, detect_images_cached
 from handeye.targets.images import load_image
@@ -523,11 +530,97 @@ def subset(prepared: PreparedFrames, keep: Sequence[int]) -> PreparedFrames:
     )
 
 
+def frame_times(prepared: PreparedFrames, times_s: Sequence[float | None]) -> FloatArray:
+    """The camera time of each used frame (`times_s` per data set frame).
+
+    Raises:
+        InvalidInputError: If a used frame has no time.
+    """
+    out = []
+    for index in prepared.indices:
+        time_s = times_s[index]
+        if time_s is None:
+            msg = f"frame {index}: time_s: expected the camera time (to estimate the time offset)"
+            raise InvalidInputError(msg)
+        out.append(time_s)
+    return np.asarray(out, dtype=np.float64)
+
+
+def shifted(
+    prepared: PreparedFrames,
+    stream: PoseStream,
+    times_s: FloatArray,
+    offset_s: float,
+    *,
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
+) -> PreparedFrames:
+    """The prepared frames with `base_T_flange` from the stream at `times_s - offset_s`.
+
+    Frames whose shifted time falls outside the stream (or in a gap) are no longer used.
+    """
+    rot, trans, valid = stream.at(times_s - offset_s, max_gap_s=max_gap_s)
+    poses = tuple(Pose(rot[i], trans[i]) for i in range(len(rot)))
+    dropped = {prepared.indices[i] for i in np.flatnonzero(~valid)}
+    reason = f"outside the robot stream at the time offset {offset_s:+.4f} s"
+    status = tuple(
+        dataclasses.replace(s, used=False, reason=reason) if s.index in dropped else s
+        for s in prepared.status
+    )
+    moved = dataclasses.replace(prepared, base_T_flange=poses, status=status)
+    return subset(moved, [int(i) for i in np.flatnonzero(valid)])
+
+
+def prepared_at_time_offset(
+    dataset: Dataset, prepared: PreparedFrames
+) -> tuple[PreparedFrames, TimeOffset | None]:
+    """Estimate the offset when the data set asks for it; move the frames' robot poses there.
+
+    A data set whose `robot_stream` file is missing still solves, at the stored robot poses
+    (the stream interpolated at the camera times, i.e. offset 0), with a warning that says so.
+
+    Returns:
+        The prepared frames (robot poses at `time_s - offset`) and the offset, or the frames
+        unchanged and None when the data set asks for no estimate.
+
+    Raises:
+        InvalidInputError: If the stream file is malformed or a used frame has no `time_s`.
+    """
+    ref, path = dataset.robot_stream, dataset.robot_stream_path()
+    if ref is None or not ref.estimate_time_offset or path is None:
+        return prepared, None
+    if not path.is_file():
+        warning = (
+            f"robot_stream: {path} not found, so the time offset was not estimated (the frames "
+            "keep the robot poses stored at their camera times)"
+        )
+        logger.warning("%s", warning)
+        return dataclasses.replace(prepared, warnings=(*prepared.warnings, warning)), None
+    stream = read_pose_stream(path)
+    times = frame_times(prepared, [f.time_s for f in dataset.frames])
+    offset = estimate_time_offset(
+        stream, times, prepared.camera_T_target, setup=prepared.setup, max_gap_s=ref.max_gap_s
+    )
+    moved = shifted(prepared, stream, times, offset.seconds, max_gap_s=ref.max_gap_s)
+    return moved, offset
+
+
+def with_offset_covariance(covariance: FloatArray | None, offset: TimeOffset) -> FloatArray | None:
+    """The mount covariance at a fixed offset plus the offset's share `g g^T var(s)`."""
+    if covariance is None:
+        return None
+    g = np.asarray(offset.mount_sensitivity, dtype=np.float64)
+    return np.asarray(covariance, dtype=np.float64) + np.outer(g, g) * offset.std_seconds**2
+
+
 __all__ = [
     "FrameStatus",
     "PreparedFrames",
     "check_board_layout",
+    "frame_times",
     "prepare_dataset",
     "prepare_frames",
+    "prepared_at_time_offset",
+    "shifted",
     "subset",
+    "with_offset_covariance",
 ]

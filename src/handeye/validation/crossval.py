@@ -40,12 +40,12 @@ from handeye.calibration import (
 )
 from handeye.calibration.doctor import examine
 from handeye.calibration.fit import robot_poses
+from handeye.calibration.prepare import PreparedFrames, subset
+from handeye.choices import Method, MethodFamily, Setup
 from handeye.errors import HandEyeError, InvalidInputError
-from handeye.pipeline import PreparedFrames, subset
-from handeye.setup import Setup
 from handeye.solvers.bundle import ChainAt
-from handeye.solvers.results import Method, MethodFamily
 from handeye.targets.base import Detection
+from handeye.validation.folds import fold_assignment
 
 logger = logging.getLogger(__name__)
 
@@ -168,18 +168,6 @@ class CrossValidation:
             "pnp_floor_rmse_px": self.pnp_floor_rmse_px,
             "frame_indices": list(self.frame_indices),
         }
-
-
-def fold_assignment(n_frames: int, folds: int) -> IntArray:
-    """Fold of every frame, `i mod folds`.
-
-    Raises:
-        InvalidInputError: If `folds` is not in 2 .. n_frames.
-    """
-    if not 2 <= folds <= n_frames:
-        msg = f"cross-validation: expected 2 <= folds <= {n_frames} frames, got {folds}"
-        raise InvalidInputError(msg)
-    return np.asarray(np.arange(n_frames) % folds, dtype=np.int64)
 
 
 def _pooled_rmse(sq: FloatArray, counts: IntArray) -> float:
@@ -311,7 +299,7 @@ def cross_validate(
     """Score calibration candidates by K-fold cross-validation (module docstring).
 
     Args:
-        prepared: Prepared frames (`handeye.pipeline`); frames without corners are left out.
+        prepared: Prepared frames (`handeye.calibration.prepare`); frames without corners are left out.
         folds: K; None for leave-one-out (K = number of frames).
         candidates: Keys among `CANDIDATES`.
         options: The options `handeye solve` would run with; the `bundle` candidate is exactly
@@ -399,5 +387,4 @@ __all__ = [
     "SolverScore",
     "candidate_options",
     "cross_validate",
-    "fold_assignment",
 ]

@@ -26,10 +26,11 @@ import yaml
 
 from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
-from handeye.dataset import Dataset
+from handeye.choices import Setup
+from handeye.data import Dataset
 from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
-from handeye.io.import_common import (
+from handeye.io.importers.common import (
     check_unique_names,
     image_frame,
     import_meta,
@@ -38,7 +39,6 @@ from handeye.io.import_common import (
     source_file,
     write_dataset,
 )
-from handeye.setup import Setup
 from handeye.targets import Charuco, Target
 
 logger = logging.getLogger(__name__)

@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from handeye.dataset import Dataset
+from handeye.choices import Setup
+from handeye.data import Dataset
 from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.geometry import Pose
-from handeye.io import import_common as common
-from handeye.setup import Setup
+from handeye.io.importers import common
 from handeye.targets import Chessboard, Target
 from handeye.units import MM_PER_M
 

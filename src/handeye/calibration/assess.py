@@ -1,0 +1,287 @@
+"""The assess stage: every quality measure of a fit, and the verdict a user can act on.
+
+`assess` takes the solve stage's `Fit` and adds what a user needs to trust it: per-frame
+target residuals, pose diversity, rotation variety, reprojection through the robot chain,
+warnings and a one-line verdict (GOOD, CHECK or FAIL, with the doctor's findings first).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from handeye.calibration.doctor import Examination, Finding, Level, worst_level
+from handeye.calibration.fit import Fit, robot_poses
+from handeye.calibration.prepare import PreparedFrames
+from handeye.calibration.result import Calibration
+from handeye.camera import CameraModel
+from handeye.choices import Setup
+from handeye.geometry import Pose
+from handeye.quality import (
+    MethodAgreement,
+    PoseResiduals,
+    analyze_rotation_variety,
+    compute_pose_diversity,
+    target_consistency,
+    target_residuals,
+)
+from handeye.solvers import chain_poses
+from handeye.solvers.bundle import BundleResult
+from handeye.targets import Detection
+
+RECOMMENDED_FRAMES = 10
+"""Fewer used frames than this makes the verdict ask for more poses."""
+
+
+LOOSE_STD_M = 0.002
+"""A mount translation 1-sigma above this makes the verdict ask for better poses."""
+
+
+LOOSE_STD_RAD = float(np.deg2rad(0.2))
+"""A mount rotation 1-sigma above this makes the verdict ask for better poses."""
+
+
+HELDOUT_AGREEMENT_MAX = 3.0
+"""Largest ratio of the held-out corner MSE to what the bundle's noise model and covariance
+predict for it (`BundleResult.expected_heldout_rmse_px`) for a GOOD verdict. Simulated arms
+with random robot error give 0.97-1.11, with a calibrated DH error 0.9-2.1; an unmodelled
+error the robot-noise model could not absorb gave 24 in the one case measured."""
+
+
+def chain_reprojection_px(
+    *,
+    setup: Setup,
+    camera: CameraModel,
+    mount: Pose,
+    target_pose: Pose,
+    base_T_flange: Sequence[Pose],
+    detections: Sequence[Detection | None],
+) -> tuple[float | None, tuple[float | None, ...]]:
+    """Corner RMSE when each frame's target pose is predicted through the robot chain.
+
+    `camera_T_target_i = inv(X) @ inv(G_i) @ Y` (one chain for both setups, see solvers).
+    RMSE is per pixel coordinate (the seed's `rmse_pixels` convention; a corner's 2-D error
+    is sqrt(2) times that on average).
+
+    Returns:
+        (overall RMSE over all corners or None, per-frame RMSE or None for pose-only frames).
+    """
+    chain = chain_poses(setup, base_T_flange)
+    x_inv = mount.inverse()
+    per_frame: list[float | None] = []
+    total_sq = 0.0
+    total_n = 0
+    for g, det in zip(chain, detections, strict=True):
+        if det is None:
+            per_frame.append(None)
+            continue
+        predicted = camera.project_target(x_inv @ g.inverse() @ target_pose, det.object_points)
+        sq = np.sum((predicted - det.pixels) ** 2, axis=1)
+        per_frame.append(float(np.sqrt(sq.mean() / 2.0)))
+        total_sq += float(sq.sum())
+        total_n += 2 * len(sq)
+    overall = float(np.sqrt(total_sq / total_n)) if total_n else None
+    return overall, tuple(per_frame)
+
+
+def _verdict(
+    cal_warnings: Sequence[str],
+    agreement: MethodAgreement,
+    residuals: PoseResiduals,
+    n_used: int,
+    n_total: int,
+) -> tuple[Level, str]:
+    """The closed-form verdict: level and one line a user can act on (mm and degrees)."""
+    scatter = residuals.summary.translation_max_m
+    spread_rad = agreement.max_pairwise_rotation_rad
+    spread_m = agreement.max_pairwise_translation_m
+    agree = (
+        f"methods agree within {np.degrees(spread_rad):.2f} deg / {spread_m * 1000.0:.1f} mm; "
+        if len(agreement.deviations) > 1
+        else "one method run (use --method all to compare); "
+    )
+    facts = f"{n_used}/{n_total} frames used; {agree}target scatter up to {scatter * 1000.0:.1f} mm"
+    if n_used < RECOMMENDED_FRAMES:
+        return Level.CHECK, f"only {facts}; capture at least {RECOMMENDED_FRAMES}-15 diverse poses"
+    if agreement.warnings or cal_warnings or len(agreement.deviations) < 2:
+        return Level.CHECK, f"{facts}; see the warnings and the pose diversity feedback"
+    return Level.GOOD, facts
+
+
+def _bundle_verdict(
+    bundle: BundleResult,
+    n_used: int,
+    n_total: int,
+    warnings: Sequence[str],
+    *,
+    chain_rmse_px: float | None,
+    has_joints: bool = False,
+) -> tuple[Level, str]:
+    """The bundle's verdict from its error bar: level and one line (mm and degrees).
+
+    `has_joints`: the frames carry joint positions and an arm model (so the note on an
+    uncalibrated kinematic error does not ask for them).
+
+    The corner fit is stated both ways: through the measured robot poses (what a user of the
+    calibration sees at new poses) and with each pose corrected (the bundle's own residual).
+    """
+    # NaN: a parameter the data leave open (`BundleResult.unobservable`), not measured.
+    rot = float(np.degrees(np.sqrt(np.nansum(bundle.std_rot_rad**2))))
+    trans = float(np.sqrt(np.nansum(bundle.std_trans_m**2))) * 1000.0
+    rejected = n_total - n_used
+    calibration = bundle.robot_calibration
+    calibrated = calibration is not None and bool(calibration.parameters)
+    through = "the calibrated arm's robot poses" if calibrated else "the measured robot poses"
+    fit = (
+        f"; corners fit to {chain_rmse_px:.2f} px through {through} "
+        f"({bundle.rmse_px:.2f} px with each pose corrected)"
+        if chain_rmse_px is not None and math.isfinite(chain_rmse_px)
+        else "; pose-only frames (no corners)"
+    )
+    open_ = ", ".join(u.parameter for u in bundle.unobservable)
+    facts = (
+        f"mount known to {'(no axis)' if np.all(np.isnan(bundle.std_trans_m)) else f'{trans:.2f}'}"
+        f" mm / {rot:.3f} deg (1 sigma"
+        f"{f'; {open_} not determined by the data' if open_ else ''}); {n_used}/{n_total} "
+        f"frames used{fit}"
+    )
+    observed, expected = bundle.heldout_rmse_px, bundle.expected_heldout_rmse_px
+    agrees = True
+    if math.isfinite(observed) and math.isfinite(expected) and expected > 0.0:
+        ratio = (observed / expected) ** 2
+        share = min(1.0, 1.0 / ratio)
+        facts += (
+            f"; held-out corners {observed:.2f} px, {100 * share:.0f} % of it explained by the "
+            "noise model"
+        )
+        agrees = ratio <= HELDOUT_AGREEMENT_MAX
+    if not calibrated and not bundle.noise.robot_exact:
+        facts += (
+            "; robot error modelled as independent per pose: a kinematic error the poses share "
+            "is not in the 1 sigma"
+            + ("" if has_joints else " (record the joints and the robot model to calibrate it)")
+        )
+    elif calibration is not None and calibrated:
+        facts += f"; arm kinematics calibrated ({calibration.kind.value})"
+    if not bundle.success:
+        return Level.CHECK, f"the bundle adjustment did not converge ({bundle.message}); {facts}"
+    if trans > LOOSE_STD_M * 1000.0 or rot > np.degrees(LOOSE_STD_RAD):
+        return Level.CHECK, f"{facts}; add poses with larger rotations about different axes"
+    if not agrees:
+        return Level.CHECK, (
+            f"{facts}; held-out frames disagree more than the error bar allows: an error the "
+            "model does not describe (robot kinematics, intrinsics, image/pose pairing)"
+        )
+    if rejected:
+        return Level.CHECK, f"{facts}; {rejected} frame(s) not used, see their reasons"
+    if n_used < RECOMMENDED_FRAMES or warnings:
+        return Level.CHECK, f"{facts}; see the warnings and the pose diversity feedback"
+    return Level.GOOD, facts
+
+
+def verdict_line(level: Level, text: str, findings: Sequence[Finding]) -> tuple[Level, str]:
+    """Combine the solver's verdict with the doctor's findings (a FAIL comes first)."""
+    worst = worst_level(findings)
+    if worst is Level.FAIL:
+        first = next(f for f in findings if f.level is Level.FAIL)
+        return Level.FAIL, f"FAIL: {first.message}; fix: {first.fix}"
+    notes = "; ".join(f.message for f in findings if f.level is Level.CHECK)
+    if notes:
+        return Level.CHECK, f"CHECK: {text}; {notes}"
+    return level, f"{level.value}: {text}"
+
+
+def _chain_rmse(
+    prepared: PreparedFrames, fit: Fit, camera: CameraModel | None
+) -> tuple[float | None, tuple[float | None, ...]]:
+    """Chain reprojection per used frame, and pooled over the final fit's frames."""
+    if camera is None:
+        return None, tuple(None for _ in prepared.indices)
+    _, per_frame = chain_reprojection_px(
+        setup=prepared.setup,
+        camera=camera,
+        mount=fit.mount,
+        target_pose=fit.target_pose,
+        base_T_flange=robot_poses(fit, prepared),
+        detections=prepared.detections,
+    )
+    pooled = [
+        (value**2, len(det))
+        for k, keep in enumerate(fit.in_fit)
+        if keep
+        and (det := prepared.detections[k]) is not None
+        and (value := per_frame[k]) is not None
+    ]
+    if not pooled:
+        return None, per_frame
+    return float(np.sqrt(sum(m * n for m, n in pooled) / sum(n for _, n in pooled))), per_frame
+
+
+def assess(
+    prepared: PreparedFrames, fit: Fit, examination: Examination | None = None
+) -> Calibration:
+    """Add every quality measure and the verdict to a fit.
+
+    Args:
+        prepared: The frames the fit solved (after the doctor's examination).
+        fit: The solve stage's result.
+        examination: The doctor's findings (None: not examined).
+    """
+    findings = () if examination is None else examination.findings
+    residuals = target_residuals(
+        robot_poses(fit, prepared), prepared.camera_T_target, setup=prepared.setup, mount=fit.mount
+    )
+    diversity = compute_pose_diversity(prepared.base_T_flange)
+    rmse, per_frame = _chain_rmse(prepared, fit, fit.camera)
+    n_fit = sum(fit.in_fit)
+    concerns = [*fit.warnings, *diversity.warnings]
+    if isinstance(fit.refinement, BundleResult):
+        level, text = _bundle_verdict(
+            fit.refinement,
+            n_fit,
+            len(prepared.status),
+            concerns,
+            chain_rmse_px=rmse if any(d is not None for d in prepared.detections) else None,
+            has_joints=prepared.robot is not None and bool(prepared.joints_rad),
+        )
+    else:
+        level, text = _verdict(concerns, fit.agreement, residuals, n_fit, len(prepared.status))
+    level, verdict = verdict_line(level, text, findings)
+    warnings = [*prepared.warnings, *fit.warnings, *fit.agreement.warnings, *diversity.warnings]
+    return Calibration(
+        setup=prepared.setup,
+        solver=fit.options.solver,
+        method=fit.method,
+        options=fit.options,
+        mount=fit.mount,
+        target_pose=fit.target_pose,
+        camera=fit.camera,
+        prepared=prepared,
+        comparison=fit.comparison,
+        agreement=fit.agreement,
+        residuals=residuals,
+        diversity=diversity,
+        variety=analyze_rotation_variety(prepared.base_T_flange, setup=prepared.setup),
+        consistency=target_consistency(residuals),
+        frames=fit.frames,
+        reprojection_rmse_px=rmse,
+        per_frame_rmse_px=per_frame,
+        covariance=fit.covariance,
+        refinement=fit.refinement,
+        warnings=tuple(dict.fromkeys(warnings)),
+        verdict=verdict,
+        level=level,
+        examination=examination,
+    )
+
+
+__all__ = [
+    "LOOSE_STD_M",
+    "LOOSE_STD_RAD",
+    "RECOMMENDED_FRAMES",
+    "assess",
+    "chain_reprojection_px",
+    "verdict_line",
+]
