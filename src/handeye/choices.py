@@ -1,4 +1,7 @@
-"""Closed choices every layer names: which solver makes the result.
+"""Closed choices every layer names: setup, solver, closed-form method, frame kind.
+
+"The reference module" in the docs is the public viam-labs/opencv Viam module, whose
+attributes, commands and `hybrid` / `reprojection` refinement handeye's Viam service keeps.
 
 Kept in a module with no heavy imports, so that the command line can list the solvers in its
 help without loading OpenCV or SciPy (`handeye --help` starts in a fraction of a second).
@@ -14,7 +17,7 @@ from handeye.errors import InvalidInputError
 class Solver(str, Enum):
     """Which estimate becomes the result.
 
-    OPENCV / ROBOT_WORLD: a closed-form method. HYBRID / REPROJECTION: the seed's corner
+    OPENCV / ROBOT_WORLD: a closed-form method. HYBRID / REPROJECTION: the reference module's corner
     reprojection refinement with the robot poses taken as exact. BUNDLE: the maximum-likelihood
     bundle adjustment with pixel and robot-pose noise, outlier frames and a covariance.
     """

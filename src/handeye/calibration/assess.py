@@ -62,7 +62,7 @@ def chain_reprojection_px(
     """Corner RMSE when each frame's target pose is predicted through the robot chain.
 
     `camera_T_target_i = inv(X) @ inv(G_i) @ Y` (one chain for both setups, see solvers).
-    RMSE is per pixel coordinate (the seed's `rmse_pixels` convention; a corner's 2-D error
+    RMSE is per pixel coordinate (the reference module's `rmse_pixels` convention; a corner's 2-D error
     is sqrt(2) times that on average).
 
     Returns:

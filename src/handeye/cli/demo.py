@@ -389,7 +389,7 @@ def _solve_all(
     from handeye.errors import HandEyeError, InvalidInputError
     from handeye.solvers.bundle import BundleOptions
 
-    # `reprojection` is the seed's second name for `hybrid` (same computation): solve it once.
+    # `reprojection` is the reference module's second name for `hybrid` (same computation): solve it once.
     solvers = [s for s in Solver if s is not Solver.REPROJECTION]
     names = [s.value for s in solvers]
     note(f"solving with every solver: {', '.join(names)} ...")

@@ -15,7 +15,7 @@ from typing import Any
 
 DEFAULT_TOUCH_PROBE_LENGTH_MM = 113.0
 DEFAULT_PRETOUCH_OFFSET_MM = 30.0
-"""The seed README's default (its code used 150 mm at the commit the contract describes)."""
+"""The reference module's README's default (its code used 150 mm at the commit the contract describes)."""
 DEFAULT_VELOCITY_NORMAL = 25.0
 DEFAULT_VELOCITY_SLOW = 10.0
 DEFAULT_WORLD_FRAME = "world"

@@ -162,7 +162,7 @@ def _frames(cal: Calibration) -> list[dict[str, Any]]:
 
 
 def _residuals(cal: Calibration) -> dict[str, Any]:
-    """The seed's residuals block; each per-pose entry also names its data set frame."""
+    """The reference module's residuals block; each per-pose entry also names its data set frame."""
     block = residuals_to_dict(cal.residuals)
     used = {s.index: s.used for s in cal.frames}
     for k, entry in enumerate(block.get("per_pose", [])):

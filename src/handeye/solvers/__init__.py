@@ -1,7 +1,7 @@
 """Hand-eye solvers.
 
 PnP with planar ambiguity (`pnp`), OpenCV's closed-form methods (`classic`) and SHAH/LI
-(`robot_world`), the seed's reprojection refinement (`refine`, `hybrid`) and the bundle
+(`robot_world`), the reference module's reprojection refinement (`refine`, `hybrid`) and the bundle
 adjustment (the subpackage `bundle`). All share the robot chain, the pose means and the
 "at least `MIN_FRAMES` frames" rule of `chain`.
 """

@@ -1,17 +1,17 @@
-"""The seed's `hybrid` / `reprojection` refinement: robot poses trusted, pixels minimised.
+"""The reference module's `hybrid` / `reprojection` refinement: robot poses trusted, pixels minimised.
 
 Behaviour (viam-labs/opencv, `hybrid` and `reprojection` are the same code there):
 
 1. A closed-form method gives `X_init`; `Y_init` is the consensus of the per-frame
-   `G_i X_init C_i` (the seed used frame 0 only; its later robust bootstrap uses a consensus).
+   `G_i X_init C_i` (the reference module used frame 0 only; its later robust bootstrap uses a consensus).
 2. Parameters (12): X and Y, each as a rotation vector and a translation, here as increments
    `(w, v)` about the start (`X = (Exp(w) R0, t0 + v)`), scaled by the Jacobian
-   (`x_scale="jac"`, the seed's fix for mixing radians and millimetres).
+   (`x_scale="jac"`, the reference module's fix for mixing radians and millimetres).
 3. Residuals: every corner's predicted minus detected pixel through `C_i = X^-1 G_i^-1 Y`
    with the measured robot pose (robot exact), both coordinates stacked.
 4. `scipy.optimize.least_squares(method="trf", loss="huber", f_scale=1 px)`; scipy's Huber acts
    on each scalar residual. Jacobians are analytic (the bundle model, `handeye.solvers.bundle`).
-5. Diagnostics as the seed's `refinement` block: `rmse_pixels` (RMS over all scalar residuals),
+5. Diagnostics as the reference module's `refinement` block: `rmse_pixels` (RMS over all scalar residuals),
    `per_pose_rmse_pixels`, `iterations` (function evaluations), `success`, `message`; plus the
    mount covariance of this model, `s^2 (J^T J)^-1` with `s^2 = SSR / (m - n)` (optimistic when
    the robot poses are noisy: it ignores robot noise).
@@ -53,17 +53,17 @@ from handeye.targets.base import Detection
 logger = logging.getLogger(__name__)
 
 HUBER_PX = 1.0
-"""The seed's Huber scale (`huber_pixels`), pixels."""
+"""The reference module's Huber scale (`huber_pixels`), pixels."""
 
 MAX_NFEV = 200
-"""The seed's evaluation limit."""
+"""The reference module's evaluation limit."""
 
 FRAME_WARN_FACTOR = 3.0
 """Frames whose reprojection RMS exceeds this multiple of the median get a warning."""
 
 
 class RefineSolver(str, Enum):
-    """The seed's two names for the same refinement."""
+    """The reference module's two names for the same refinement."""
 
     HYBRID = "hybrid"
     REPROJECTION = "reprojection"
@@ -71,7 +71,7 @@ class RefineSolver(str, Enum):
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RefinementResult:
-    """Result of the seed-style refinement.
+    """Result of the reference-module refinement.
 
     Attributes:
         setup: Eye-in-hand (`mount = flange_T_camera`) or eye-to-hand (`base_T_camera`).
@@ -79,9 +79,9 @@ class RefinementResult:
         mount: The refined camera pose X.
         target_pose: The refined target pose Y.
         init_mount: The closed-form start.
-        rmse_px: RMS over all scalar residuals (the seed's `rmse_pixels`).
+        rmse_px: RMS over all scalar residuals (the reference module's `rmse_pixels`).
         per_frame_rmse_px: RMS per frame over its 2N residuals.
-        iterations: Function evaluations (the seed's `iterations`).
+        iterations: Function evaluations (the reference module's `iterations`).
         success: scipy's `status > 0`.
         message: scipy's message.
         covariance: 6x6 mount covariance `s^2 (J^T J)^-1` block (w rad, v m).
@@ -110,7 +110,7 @@ class RefinementResult:
             object.__setattr__(self, name, readonly(getattr(self, name)))
 
     def refinement_dict(self) -> dict[str, Any]:
-        """The seed's `refinement` block (keys as in the Viam module's response)."""
+        """The reference module's `refinement` block (keys as in the Viam module's response)."""
         return {
             "rmse_pixels": self.rmse_px,
             "per_pose_rmse_pixels": list(self.per_frame_rmse_px),
@@ -245,7 +245,7 @@ def refine_reprojection(
         solver: Label of the result (`hybrid` or `reprojection`).
 
     Returns:
-        The refined poses with the seed's diagnostics and this model's covariance.
+        The refined poses with the reference module's diagnostics and this model's covariance.
 
     Raises:
         InvalidInputError: If the inputs are malformed.

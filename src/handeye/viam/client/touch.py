@@ -32,7 +32,7 @@ FORCE_OVERTRAVEL_MM = 10.0
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class TouchOptions:
-    """Settings of one touch test (the seed script's flags; defaults in `handeye.cli.touch_test`)."""
+    """Settings of one touch test (the reference module's touch-test script's flags; defaults in `handeye.cli.touch_test`)."""
 
     arm_name: str
     pose_tracker_name: str
