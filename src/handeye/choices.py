@@ -188,6 +188,31 @@ class Method(str, Enum):
             raise InvalidInputError(msg) from None
 
 
+class KinematicsMode(str, Enum):
+    """Which kinematic corrections the bundle may estimate from recorded joints.
+
+    AUTO: the set the held-out frames support (none, the joint offsets or the whole DH table);
+    the others ask for that set (NONE: the nominal kinematics, no calibration).
+    """
+
+    AUTO = "auto"
+    NONE = "none"
+    JOINT_OFFSETS = "joint-offsets"
+    DH = "dh"
+
+    @classmethod
+    def parse(cls, value: str | KinematicsMode, *, where: str = "kinematics") -> KinematicsMode:
+        """Parse a kinematics mode, naming `where` in the error."""
+        if isinstance(value, KinematicsMode):
+            return value
+        try:
+            return cls(str(value))
+        except ValueError:
+            names = ", ".join(m.value for m in cls)
+            msg = f"{where}: expected one of {names}, got {value!r}"
+            raise InvalidInputError(msg) from None
+
+
 class FrameKind(str, Enum):
     """What a frame carries besides the robot pose."""
 
@@ -199,6 +224,7 @@ class FrameKind(str, Enum):
 __all__ = [
     "DEFAULT_SOLVER",
     "FrameKind",
+    "KinematicsMode",
     "Method",
     "MethodFamily",
     "Setup",

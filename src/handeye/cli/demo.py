@@ -386,6 +386,7 @@ def _solve_all(
     import dataclasses
 
     from handeye.calibration import DEFAULT_SOLVER, CalibrationOptions, Solver, calibrate_prepared
+    from handeye.choices import KinematicsMode
     from handeye.errors import HandEyeError, InvalidInputError
     from handeye.solvers.bundle import BundleOptions
 
@@ -403,7 +404,7 @@ def _solve_all(
     if prepared.robot is not None and prepared.joints_rad:
         nominal = CalibrationOptions(solver=Solver.BUNDLE)
         nominal = dataclasses.replace(
-            nominal, bundle=dataclasses.replace(nominal.bundle, kinematics="none")
+            nominal, bundle=dataclasses.replace(nominal.bundle, kinematics=KinematicsMode.NONE)
         )
         try:
             cals[NOMINAL_ROW] = calibrate_prepared(prepared, nominal)

@@ -57,7 +57,7 @@ def add_calibration_flags(
         with_solver: Add `--solver` and `--method` (not for `evaluate`, which runs every
             candidate).
     """
-    from handeye.choices import Solver
+    from handeye.choices import KinematicsMode, Solver
 
     group = parser.add_argument_group("calibration options")
     if with_solver:
@@ -103,7 +103,7 @@ def add_calibration_flags(
     group.add_argument(
         "--kinematics",
         default=None,
-        choices=("auto", "none", "joint-offsets", "dh"),
+        choices=[m.value for m in KinematicsMode],
         help="bundle, with joints and a robot model in the data set: calibrate the arm's "
         "kinematics (default auto: the corrections held-out frames support)",
     )

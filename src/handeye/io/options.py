@@ -31,6 +31,7 @@ from typing import Any
 
 from handeye._arrays import checked_integer
 from handeye.calibration import DEFAULT_SOLVER, CalibrationOptions, Solver, parse_method
+from handeye.choices import KinematicsMode
 from handeye.data.priors import (
     ParameterPrior,
     check_parameter_name,
@@ -55,7 +56,7 @@ BUNDLE_KEYS = (
 )
 """Option keys that set the bundle adjustment."""
 
-KINEMATICS_CHOICES = ("auto", "none", "joint-offsets", "dh")
+KINEMATICS_CHOICES = tuple(m.value for m in KinematicsMode)
 """Values of `kinematics` (`BundleOptions.kinematics`)."""
 
 OPTION_KEYS = ("solver", "method", *BUNDLE_KEYS, "workers")
@@ -116,16 +117,11 @@ def bundle_options_from_values(values: Mapping[str, Any], *, name: Namer = _plai
     )
 
 
-def _kinematics(values: Mapping[str, Any], name: Namer) -> str:
+def _kinematics(values: Mapping[str, Any], name: Namer) -> KinematicsMode:
     value = values.get("kinematics")
     if value is None:
-        return "auto"
-    if value not in KINEMATICS_CHOICES:
-        msg = (
-            f"{name('kinematics')}: expected one of {', '.join(KINEMATICS_CHOICES)}, got {value!r}"
-        )
-        raise InvalidInputError(msg)
-    return str(value)
+        return KinematicsMode.AUTO
+    return KinematicsMode.parse(value, where=name("kinematics"))
 
 
 def options_from_values(
@@ -180,7 +176,7 @@ def options_to_values(options: CalibrationOptions) -> dict[str, Any]:
         "pixel_noise_px": bundle.pixel_noise_px,
         "refine_intrinsics": bundle.refine_intrinsics,
         "keep_outliers": not bundle.reject_outliers,
-        "kinematics": bundle.kinematics,
+        "kinematics": bundle.kinematics.value,
         "priors": [prior_to_dict(p) for p in bundle.priors],
         "workers": options.workers,
     }

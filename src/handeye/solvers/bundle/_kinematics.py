@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 from handeye._types import FloatArray
+from handeye.choices import KinematicsMode
 from handeye.errors import SolverError
 from handeye.kinematics.corrections import KinematicSet, candidate_parameters, identifiable
 from handeye.solvers.bundle._noise import NoiseFit, iterate_variance_components
@@ -78,8 +79,8 @@ def _candidate_sets(progress: Progress) -> list[tuple[KinematicSet, tuple[int, .
     requested = progress.problem.options.kinematics
     kinds = (
         [KinematicSet.JOINT_OFFSETS, KinematicSet.DH]
-        if requested == "auto"
-        else [KinematicSet(requested)]
+        if requested is KinematicsMode.AUTO
+        else [KinematicSet(requested.value)]
     )
     budget = (6 * data.n_frames - 12) / MIN_REDUNDANCY_PER_PARAMETER
     out: list[tuple[KinematicSet, tuple[int, ...]]] = []
@@ -89,7 +90,7 @@ def _candidate_sets(progress: Progress) -> list[tuple[KinematicSet, tuple[int, .
         free = identifiable(kin.arm, list(kin.joints), candidate_parameters(kind, kin.arm.n_joints))
         if not free or (out and free == out[-1][1]):
             continue
-        if requested == "auto" and len(free) > budget:
+        if requested is KinematicsMode.AUTO and len(free) > budget:
             logger.info(
                 "kinematics: %s (%d entries) not tried with %d frames",
                 kind.value,
@@ -122,12 +123,13 @@ def choose_kinematics(progress: Progress) -> Progress:
     fit = progress.fit
     pix = fit.data.pixel_frames
     requested = progress.problem.options.kinematics
-    if requested != "auto" or len(pix) < MIN_CV_FRAMES:
-        kind, free = sets[-1] if requested != "auto" else sets[0]
+    auto = requested is KinematicsMode.AUTO
+    if not auto or len(pix) < MIN_CV_FRAMES:
+        kind, free = sets[0] if auto else sets[-1]
         chosen_fit = _fitted(fit, free, progress)
         why = (
             f"{kind.value} requested"
-            if requested != "auto"
+            if not auto
             else f"too few corner frames to cross-validate ({len(pix)} < {MIN_CV_FRAMES})"
         )
         selection = KinematicSelection(

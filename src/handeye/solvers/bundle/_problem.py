@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from handeye.camera import CameraModel
-from handeye.choices import Setup
+from handeye.choices import KinematicsMode, Setup
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
@@ -325,7 +325,7 @@ def _usable_kinematics(
     options: BundleOptions,
 ) -> tuple[KinematicData | None, str]:
     """The frames' joints for kinematic calibration (None: not usable) and a warning why not."""
-    if robot is None or joints_rad is None or options.kinematics == "none":
+    if robot is None or joints_rad is None or options.kinematics is KinematicsMode.NONE:
         return None, ""
     missing = sum(j is None for j in joints_rad)
     if missing:

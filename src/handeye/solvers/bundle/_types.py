@@ -18,7 +18,7 @@ from enum import Enum
 from handeye._arrays import readonly
 from handeye._types import Mat6, Vec3
 from handeye.camera import CameraModel
-from handeye.choices import Setup
+from handeye.choices import KinematicsMode, Setup
 from handeye.data.priors import ParameterPrior, check_unique
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
@@ -254,9 +254,9 @@ class BundleOptions:
         intrinsics_std: Standard deviations of the given fx, fy, cx, cy (pixels) when they come
             from an image-only calibration of the same views; refined values further from
             them than `INTRINSICS_MAX_SHIFT_SIGMA` of these are refused. None: not checked.
-        kinematics: With joint positions and an arm model: "auto" (the kinematic corrections
-            the held-out frames support, `._kinematics`), or "none", "joint-offsets", "dh"
-            (`handeye.kinematics.corrections.KinematicSet`).
+        kinematics: With joint positions and an arm model: AUTO (the kinematic corrections
+            the held-out frames support, `._kinematics`), or the set to estimate
+            (`handeye.choices.KinematicsMode`; a string is parsed).
         max_iterations: Levenberg-Marquardt iterations per fit.
         max_vce_iterations: Variance-component iterations per stage.
         priors: Gaussian priors on single mount or target-pose parameters
@@ -274,7 +274,7 @@ class BundleOptions:
     cv_folds: int = 5
     refine_intrinsics: bool = False
     intrinsics_std: tuple[float, float, float, float] | None = None
-    kinematics: str = "auto"
+    kinematics: KinematicsMode = KinematicsMode.AUTO
     max_iterations: int = 100
     max_vce_iterations: int = 40
     priors: tuple[ParameterPrior, ...] = ()
@@ -310,12 +310,11 @@ class BundleOptions:
                 f"(fx, fy, cx, cy), got {std!r}"
             )
             raise InvalidInputError(msg)
-        kinds = ("auto", *(k.value for k in KinematicSet))
-        if self.kinematics not in kinds:
-            msg = (
-                f"bundle options: expected kinematics one of {list(kinds)}, got {self.kinematics!r}"
-            )
-            raise InvalidInputError(msg)
+        object.__setattr__(
+            self,
+            "kinematics",
+            KinematicsMode.parse(self.kinematics, where="bundle options: kinematics"),
+        )
         if self.max_iterations < 1 or self.max_vce_iterations < 1:
             msg = (
                 f"bundle options: expected max_iterations and max_vce_iterations >= 1, got "
