@@ -132,12 +132,8 @@ def test_doctor_measures_the_target_size() -> None:
     assert "not the 25.00 mm given" in finding.message
     assert "square_size_m" in finding.fix
     assert exam.scale == pytest.approx(1.2, abs=0.005)
-    clean = examine(prepared.__class__(**{**_fields(prepared), "target": BOARD}))
+    clean = examine(dataclasses.replace(prepared, target=BOARD))
     assert clean.scale == pytest.approx(1.0, abs=3.0 * clean.scale_std + 1e-3)
-
-
-def _fields(prepared: PreparedFrames) -> dict[str, object]:
-    return {f.name: getattr(prepared, f.name) for f in dataclasses.fields(prepared)}
 
 
 def test_doctor_counts_a_duplicate_once() -> None:

@@ -97,13 +97,16 @@ def test_import_streams_keeps_the_robot_stream_and_solve_estimates_the_offset(
 
 @pytest.mark.slow
 def test_import_streams_offset_widens_the_mount_error_bar(offset_set: Path) -> None:
+    from dataclasses import replace
+
     from handeye.calibration import calibrate_prepared
-    from handeye.calibration.prepare import prepare_dataset, prepared_at_time_offset
+    from handeye.calibration.prepare import prepare_dataset
 
     dataset = load_dataset(offset_set)
     cal = calibrate_dataset(dataset)
-    moved, _ = prepared_at_time_offset(dataset, prepare_dataset(dataset))
-    fixed = calibrate_prepared(moved)  # the same fit with the offset taken as known
+    moved = prepare_dataset(dataset)
+    assert moved.time_offset is not None
+    fixed = calibrate_prepared(replace(moved, alignment=None))  # the offset taken as known
     assert cal.covariance is not None
     assert fixed.covariance is not None
     assert np.all(np.diag(cal.covariance) >= np.diag(fixed.covariance))

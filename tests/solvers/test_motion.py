@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from handeye.calibration import CalibrationOptions, calibrate_dataset
-from handeye.calibration.run import with_dataset_priors
+from handeye.calibration.fit import fit_options
+from handeye.calibration.prepare import prepare_dataset
 from handeye.choices import Setup
 from handeye.data import Dataset, Frame, dataset_from_dict, dataset_to_dict
 from handeye.data.priors import ParameterPrior
@@ -270,7 +271,9 @@ def test_priors_in_the_data_set_and_on_the_command_line() -> None:
     options = options_from_values(
         {"priors": ["base_T_target.translation_z=0.012+-0.0005"]}, name=flag_name
     )
-    merged = with_dataset_priors(options, back).bundle.priors
+    prepared = prepare_dataset(back)
+    assert prepared.priors == given
+    merged = fit_options(prepared, options).bundle.priors
     assert [(p.parameter, p.value) for p in merged] == [
         ("base_T_target.translation_x", 0.2),
         ("base_T_target.translation_z", 0.012),

@@ -14,7 +14,7 @@ import numpy as np
 
 from handeye.calibration.doctor import Examination, Finding, Level, worst_level
 from handeye.calibration.fit import Fit, robot_poses
-from handeye.calibration.prepare import PreparedFrames
+from handeye.calibration.prepare import PreparedFrames, with_offset_covariance
 from handeye.calibration.result import Calibration
 from handeye.camera import CameraModel
 from handeye.choices import Setup
@@ -237,9 +237,9 @@ def assess(
     rmse, per_frame = _chain_rmse(prepared, fit, fit.camera)
     n_fit = sum(fit.in_fit)
     concerns = [*fit.warnings, *diversity.warnings]
-    if isinstance(fit.refinement, BundleResult):
+    if fit.bundle is not None:
         level, text = _bundle_verdict(
-            fit.refinement,
+            fit.bundle,
             n_fit,
             len(prepared.status),
             concerns,
@@ -268,8 +268,9 @@ def assess(
         frames=fit.frames,
         reprojection_rmse_px=rmse,
         per_frame_rmse_px=per_frame,
-        covariance=fit.covariance,
+        covariance=with_offset_covariance(fit.covariance, prepared.time_offset),
         refinement=fit.refinement,
+        time_offset=prepared.time_offset,
         warnings=tuple(dict.fromkeys(warnings)),
         verdict=verdict,
         level=level,

@@ -10,22 +10,23 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
-from typing import Any
 
 import numpy as np
 
+from handeye._types import FloatArray
 from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions, Solver, require_frames
 from handeye.calibration.prepare import FrameStatus, PreparedFrames
 from handeye.camera import CameraModel
 from handeye.choices import Method, MethodFamily
+from handeye.data.priors import merge_priors
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
 from handeye.quality import MethodAgreement, compare_methods, skipped_agreement
 from handeye.solvers import MethodComparison, solve_all
 from handeye.solvers.bundle import BundleOptions, BundleResult, solve_bundle
 from handeye.solvers.chain import spread_indices
-from handeye.solvers.motion import ClassStart, class_start, classify_motion, skipped_comparison
-from handeye.solvers.refine import RefineSolver, refine_reprojection
+from handeye.solvers.motion import ClassStart, class_start, skipped_comparison
+from handeye.solvers.refine import RefinementResult, RefineSolver, refine_reprojection
 from handeye.solvers.results import HandEyeResult
 from handeye.targets import Detection
 
@@ -49,7 +50,8 @@ class Fit:
         comparison: Every closed-form method's outcome.
         agreement: Their spread.
         covariance: 6x6 mount covariance (None for closed forms).
-        refinement: The refining solver's own result (None for closed forms).
+        refinement: The refining solver's own result (None for closed forms): a
+            `BundleResult` (`bundle`) or a `RefinementResult` (`hybrid`).
         in_fit: Per used frame, whether the final fit kept it.
         frames: Status of every input frame (rejections by the solver included).
         warnings: The solver's warnings.
@@ -62,11 +64,16 @@ class Fit:
     camera: CameraModel | None
     comparison: MethodComparison
     agreement: MethodAgreement
-    covariance: Any = None
-    refinement: Any = None
+    covariance: FloatArray | None = None
+    refinement: BundleResult | RefinementResult | None = None
     in_fit: tuple[bool, ...] = ()
     frames: tuple[FrameStatus, ...] = ()
     warnings: tuple[str, ...] = ()
+
+    @property
+    def bundle(self) -> BundleResult | None:
+        """The bundle adjustment's result (None for other solvers)."""
+        return self.refinement if isinstance(self.refinement, BundleResult) else None
 
 
 def _choose_method(
@@ -132,7 +139,7 @@ def _closed_forms(
 
 def _hybrid(
     prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult | ClassStart
-) -> tuple[Any, tuple[bool, ...], tuple[FrameStatus, ...]]:
+) -> tuple[RefinementResult, tuple[bool, ...], tuple[FrameStatus, ...]]:
     detections = prepared.detections
     if prepared.camera is None or any(d is None for d in detections):
         msg = (
@@ -188,8 +195,19 @@ def _bundle(
     return bundle, tuple(f.used for f in bundle.frames), status
 
 
+def fit_options(prepared: PreparedFrames, options: CalibrationOptions) -> CalibrationOptions:
+    """The options with the frames' (the data set's) priors added; the options' own win."""
+    if not prepared.priors:
+        return options
+    priors = merge_priors(prepared.priors, options.bundle.priors)
+    return replace(options, bundle=replace(options.bundle, priors=priors))
+
+
 def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT_OPTIONS) -> Fit:
     """Solve prepared frames with the configured solver.
+
+    The frames' priors (the data set's, `PreparedFrames.priors`) are added to the options'
+    (`fit_options`): the solve and every cross-validation fold fit the same problem.
 
     Raises:
         NotEnoughFramesError: With fewer than 3 usable frames.
@@ -206,7 +224,11 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
         ],
         hint="capture more poses with the target fully in view",
     )
-    motion = classify_motion(prepared.setup, prepared.base_T_flange)
+    options = fit_options(prepared, options)
+    motion = prepared.motion
+    if motion is None:  # pragma: no cover - require_frames guarantees >= 3 frames
+        msg = "fit: expected >= 2 usable frames to classify the motion"
+        raise InvalidInputError(msg)
     if motion.motion_class.degenerate and options.solver is Solver.BUNDLE:
         start: HandEyeResult | ClassStart = class_start(
             prepared.setup,
@@ -236,10 +258,12 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
     if not solver.refines:
         return closed_form
     camera = prepared.camera
+    refinement: BundleResult | RefinementResult
     if solver is Solver.BUNDLE:
-        refinement, in_fit, frames = _bundle(prepared, options, start)
-        if refinement.intrinsics_refined:
-            camera = refinement.camera
+        bundle, in_fit, frames = _bundle(prepared, options, start)
+        if bundle.intrinsics_refined:
+            camera = bundle.camera
+        refinement = bundle
     else:
         refinement, in_fit, frames = _hybrid(prepared, options, start)
     logger.info("%s solved %d of %d frames", solver.value, sum(in_fit), len(in_fit))
@@ -264,8 +288,7 @@ def robot_poses(fit: Fit, prepared: PreparedFrames) -> tuple[Pose, ...]:
     the fit's mount and target pose are consistent with. `prepared` may hold other frames
     than the fit's (held-out frames of a cross-validation).
     """
-    ref = fit.refinement
-    calibration = ref.robot_calibration if isinstance(ref, BundleResult) else None
+    calibration = None if fit.bundle is None else fit.bundle.robot_calibration
     if calibration is None or not calibration.parameters or not prepared.joints_rad:
         return prepared.base_T_flange
     return tuple(
@@ -274,4 +297,4 @@ def robot_poses(fit: Fit, prepared: PreparedFrames) -> tuple[Pose, ...]:
     )
 
 
-__all__ = ["POSE_ONLY_CAMERA", "Fit", "fit_prepared", "robot_poses"]
+__all__ = ["POSE_ONLY_CAMERA", "Fit", "fit_options", "fit_prepared", "robot_poses"]

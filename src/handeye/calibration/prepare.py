@@ -13,7 +13,7 @@ import dataclasses
 import logging
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -29,12 +29,14 @@ from handeye.camera.intrinsics import (
 )
 from handeye.choices import FrameKind, Setup
 from handeye.data import Dataset
+from handeye.data.priors import ParameterPrior
 from handeye.data.streams import DEFAULT_MAX_GAP_S, PoseStream, read_pose_stream
 from handeye.errors import HandEyeError, InputMistakeError, InvalidInputError
 from handeye.findings import Code, Finding, Level
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
 from handeye.solvers import pnp_candidates, resolve_pnp, resolve_symmetric_flips
+from handeye.solvers.motion import MotionClassification, classify_motion
 from handeye.solvers.pnp import PnPCandidates
 from handeye.solvers.time_offset import TimeOffset, estimate_time_offset
 from handeye.targets import Chessboard, Detection, Target
@@ -74,8 +76,31 @@ class FrameStatus:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class StreamAlignment:
+    """Where the frames' robot poses come from when a robot stream is aligned to the camera.
+
+    Attributes:
+        stream: The robot's timestamped pose stream.
+        times_s: Camera time of every data set frame (None where not recorded).
+        max_gap_s: Longest stream gap interpolated across.
+        offset: The camera-minus-robot clock offset the frames' `base_T_flange` are taken at
+            (the stream at `time_s - offset`), with its std and the mount's sensitivity to it.
+    """
+
+    stream: PoseStream
+    times_s: tuple[float | None, ...]
+    max_gap_s: float
+    offset: TimeOffset
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class PreparedFrames:
     """Solver inputs for the usable frames, plus the status of every input frame.
+
+    Everything `handeye solve` applies to a data set is here, so that every fit of these
+    frames (the solve, each cross-validation fold, each verification fold) fits the same
+    problem: the data set's `priors`, the robot stream `alignment` at the estimated clock
+    offset, and the `motion` class of the usable frames (computed once per set of frames).
 
     Sequences `indices`, `base_T_flange`, `camera_T_target`, `detections` and `pnp_rms_px`
     are parallel (one entry per usable frame); `detections[i]` is None for pose-only frames.
@@ -97,11 +122,23 @@ class PreparedFrames:
     warnings: tuple[str, ...] = ()
     robot: ArmModel | None = None
     joints_rad: tuple[tuple[float, ...] | None, ...] = ()
+    priors: tuple[ParameterPrior, ...] = ()
+    alignment: StreamAlignment | None = None
+    motion: MotionClassification | None = field(init=False, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        motion = classify_motion(self.setup, self.base_T_flange) if self.n_used >= 2 else None
+        object.__setattr__(self, "motion", motion)
 
     @property
     def n_used(self) -> int:
         """Number of frames that reach the solvers."""
         return len(self.indices)
+
+    @property
+    def time_offset(self) -> TimeOffset | None:
+        """The clock offset the robot poses are taken at (None: no stream aligned)."""
+        return None if self.alignment is None else self.alignment.offset
 
 
 ImageSource = str | Path | Image
@@ -468,10 +505,18 @@ def _used_joints(
 def prepare_dataset(
     dataset: Dataset, *, workers: int = 2, progress: Progress | None = None
 ) -> PreparedFrames:
-    """Run `prepare_frames` on a loaded data set (image paths resolved against its folder).
+    """Everything `handeye solve` applies to a data set, prepared once (the one door).
+
+    `prepare_frames` on the data set's frames (image paths resolved against its folder), with
+    the data set's priors attached and, when its `robot_stream` asks for it, the clock offset
+    estimated and the robot poses taken from the stream at that offset (`align_to_stream`).
 
     The data set's folder keeps the detection cache (`.handeye/detections.json`), so a second
     solve, a report or an evaluation of the same images detects nothing again.
+
+    Raises:
+        InvalidInputError: Unusable input, a malformed stream file, or a used frame without
+            `time_s` when the offset is to be estimated.
     """
     images: list[ImageSource | None] = []
     corners: list[Detection | None] = []
@@ -484,7 +529,7 @@ def prepare_dataset(
         paths.append(path)
         corners.append(frame.corners)
         poses.append(frame.camera_T_target)
-    return prepare_frames(
+    prepared = prepare_frames(
         setup=dataset.setup,
         target=dataset.target,
         camera=dataset.camera,
@@ -499,6 +544,7 @@ def prepare_dataset(
         robot=dataset.robot.arm() if dataset.robot is not None else None,
         joints_rad=[f.joints_rad for f in dataset.frames],
     )
+    return _with_stream(dataset, dataclasses.replace(prepared, priors=dataset.priors))
 
 
 def subset(prepared: PreparedFrames, keep: Sequence[int]) -> PreparedFrames:
@@ -527,6 +573,8 @@ def subset(prepared: PreparedFrames, keep: Sequence[int]) -> PreparedFrames:
         warnings=prepared.warnings,
         robot=prepared.robot,
         joints_rad=pick(prepared.joints_rad) if prepared.joints_rad else (),
+        priors=prepared.priors,
+        alignment=prepared.alignment,
     )
 
 
@@ -559,7 +607,9 @@ def shifted(
     Frames whose shifted time falls outside the stream (or in a gap) are no longer used.
     """
     rot, trans, valid = stream.at(times_s - offset_s, max_gap_s=max_gap_s)
-    poses = tuple(Pose(rot[i], trans[i]) for i in range(len(rot)))
+    poses = tuple(
+        Pose(rot[i], trans[i]) if valid[i] else prepared.base_T_flange[i] for i in range(len(rot))
+    )
     dropped = {prepared.indices[i] for i in np.flatnonzero(~valid)}
     reason = f"outside the robot stream at the time offset {offset_s:+.4f} s"
     status = tuple(
@@ -570,44 +620,85 @@ def shifted(
     return subset(moved, [int(i) for i in np.flatnonzero(valid)])
 
 
-def prepared_at_time_offset(
-    dataset: Dataset, prepared: PreparedFrames
-) -> tuple[PreparedFrames, TimeOffset | None]:
-    """Estimate the offset when the data set asks for it; move the frames' robot poses there.
+def _with_stream(dataset: Dataset, prepared: PreparedFrames) -> PreparedFrames:
+    """The frames aligned to the data set's robot stream when it asks for an offset estimate.
 
     A data set whose `robot_stream` file is missing still solves, at the stored robot poses
     (the stream interpolated at the camera times, i.e. offset 0), with a warning that says so.
-
-    Returns:
-        The prepared frames (robot poses at `time_s - offset`) and the offset, or the frames
-        unchanged and None when the data set asks for no estimate.
-
-    Raises:
-        InvalidInputError: If the stream file is malformed or a used frame has no `time_s`.
     """
     ref, path = dataset.robot_stream, dataset.robot_stream_path()
     if ref is None or not ref.estimate_time_offset or path is None:
-        return prepared, None
+        return prepared
     if not path.is_file():
         warning = (
             f"robot_stream: {path} not found, so the time offset was not estimated (the frames "
             "keep the robot poses stored at their camera times)"
         )
         logger.warning("%s", warning)
-        return dataclasses.replace(prepared, warnings=(*prepared.warnings, warning)), None
-    stream = read_pose_stream(path)
-    times = frame_times(prepared, [f.time_s for f in dataset.frames])
+        return dataclasses.replace(prepared, warnings=(*prepared.warnings, warning))
+    times = tuple(f.time_s for f in dataset.frames)
+    return align_to_stream(prepared, read_pose_stream(path), times, max_gap_s=ref.max_gap_s)
+
+
+def align_to_stream(
+    prepared: PreparedFrames,
+    stream: PoseStream,
+    times_s: Sequence[float | None],
+    *,
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
+) -> PreparedFrames:
+    """Estimate the clock offset from these frames; take their robot poses from the stream there.
+
+    Args:
+        prepared: The frames (their `camera_T_target` and camera times drive the estimate).
+        stream: The robot's pose stream.
+        times_s: Camera time of every data set frame (indexed like `prepared.indices`).
+        max_gap_s: Longest stream gap interpolated across.
+
+    A cross-validation fold calls this on its training frames, so each fold's offset is
+    estimated without its held-out frames.
+
+    Raises:
+        InvalidInputError: If a used frame has no time.
+    """
+    times = frame_times(prepared, times_s)
     offset = estimate_time_offset(
-        stream, times, prepared.camera_T_target, setup=prepared.setup, max_gap_s=ref.max_gap_s
+        stream, times, prepared.camera_T_target, setup=prepared.setup, max_gap_s=max_gap_s
     )
-    moved = shifted(prepared, stream, times, offset.seconds, max_gap_s=ref.max_gap_s)
-    return moved, offset
+    moved = shifted(prepared, stream, times, offset.seconds, max_gap_s=max_gap_s)
+    alignment = StreamAlignment(
+        stream=stream, times_s=tuple(times_s), max_gap_s=max_gap_s, offset=offset
+    )
+    return dataclasses.replace(moved, alignment=alignment)
 
 
-def with_offset_covariance(covariance: FloatArray | None, offset: TimeOffset) -> FloatArray | None:
+def realigned(prepared: PreparedFrames) -> PreparedFrames:
+    """The frames with the offset estimated again from them alone (unchanged without a stream)."""
+    a = prepared.alignment
+    if a is None:
+        return prepared
+    return align_to_stream(prepared, a.stream, a.times_s, max_gap_s=a.max_gap_s)
+
+
+def poses_at_offset(prepared: PreparedFrames, offset_s: float) -> tuple[Pose | None, ...]:
+    """Each used frame's robot pose from the aligned stream at `offset_s` (None: outside it).
+
+    Without a stream alignment the frames' own `base_T_flange`.
+    """
+    a = prepared.alignment
+    if a is None:
+        return prepared.base_T_flange
+    times = frame_times(prepared, a.times_s)
+    rot, trans, valid = a.stream.at(times - offset_s, max_gap_s=a.max_gap_s)
+    return tuple(Pose(rot[i], trans[i]) if valid[i] else None for i in range(len(times)))
+
+
+def with_offset_covariance(
+    covariance: FloatArray | None, offset: TimeOffset | None
+) -> FloatArray | None:
     """The mount covariance at a fixed offset plus the offset's share `g g^T var(s)`."""
-    if covariance is None:
-        return None
+    if covariance is None or offset is None:
+        return covariance
     g = np.asarray(offset.mount_sensitivity, dtype=np.float64)
     return np.asarray(covariance, dtype=np.float64) + np.outer(g, g) * offset.std_seconds**2
 
@@ -615,11 +706,14 @@ def with_offset_covariance(covariance: FloatArray | None, offset: TimeOffset) ->
 __all__ = [
     "FrameStatus",
     "PreparedFrames",
+    "StreamAlignment",
+    "align_to_stream",
     "check_board_layout",
     "frame_times",
+    "poses_at_offset",
     "prepare_dataset",
     "prepare_frames",
-    "prepared_at_time_offset",
+    "realigned",
     "shifted",
     "subset",
     "with_offset_covariance",

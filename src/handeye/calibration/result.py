@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import Any, overload
+from typing import overload
 
 import numpy as np
 
+from handeye._types import FloatArray
 from handeye.calibration.doctor import Examination, Finding, Level
 from handeye.calibration.options import CalibrationOptions, Solver
 from handeye.calibration.prepare import FrameStatus, PreparedFrames
@@ -28,7 +29,9 @@ from handeye.quality import (
     TargetConsistency,
 )
 from handeye.solvers import MethodComparison
-from handeye.solvers.bundle import BundleResult
+from handeye.solvers.bundle import BundleResult, Unobservable
+from handeye.solvers.motion import MotionClassification
+from handeye.solvers.refine import RefinementResult
 from handeye.solvers.time_offset import TimeOffset
 
 logger = logging.getLogger(__name__)
@@ -123,13 +126,38 @@ class Calibration:
     frames: tuple[FrameStatus, ...]
     reprojection_rmse_px: float | None
     per_frame_rmse_px: tuple[float | None, ...]
-    covariance: Any = None
-    refinement: Any = None
+    covariance: FloatArray | None = None
+    refinement: BundleResult | RefinementResult | None = None
     warnings: tuple[str, ...] = ()
     verdict: str = ""
     level: Level = Level.CHECK
     examination: Examination | None = None
     time_offset: TimeOffset | None = None
+
+    @property
+    def bundle(self) -> BundleResult | None:
+        """The bundle adjustment's result (None for other solvers)."""
+        return self.refinement if isinstance(self.refinement, BundleResult) else None
+
+    @property
+    def motion(self) -> MotionClassification | None:
+        """The motion class of the solved frames (computed once, with the frames)."""
+        return self.prepared.motion
+
+    @property
+    def unobservable(self) -> tuple[Unobservable, ...]:
+        """The mount and target-pose parameters the data leave open (the bundle's gauge)."""
+        return () if self.bundle is None else tuple(self.bundle.unobservable)
+
+    @property
+    def determined(self) -> tuple[bool, ...] | None:
+        """Per mount axis (rx, ry, rz, tx, ty, tz): whether the data determined it.
+
+        None without a covariance. An undetermined axis has no std and its value is the
+        prior's or the start's, not a measurement: consumers must not hand it on as one.
+        """
+        std = self._std()
+        return None if std is None else tuple(bool(np.isfinite(v)) for v in std)
 
     @property
     def diagnosis(self) -> tuple[Finding, ...]:
@@ -158,19 +186,19 @@ class Calibration:
             return self.solver.value
         return f"{self.method.value} ({self.solver.value})"
 
-    def _std(self) -> Any:
+    def _std(self) -> FloatArray | None:
         """Per-axis 1-sigma (rotation, translation), NaN where the data leave the axis open."""
         if self.covariance is None:
             return None
         std = np.sqrt(np.diag(np.asarray(self.covariance, dtype=np.float64)))
-        ref = self.refinement
-        if isinstance(ref, BundleResult):  # its gauge holds an open axis: no measured std
+        ref = self.bundle
+        if ref is not None:  # its gauge holds an open axis: no measured std
             open_ = ~np.isfinite(np.concatenate([ref.std_rot_rad, ref.std_trans_m]))
             std = np.where(open_, np.nan, std)
-        return std
+        return np.asarray(std, dtype=np.float64)
 
     @property
-    def std_rotation_rad(self) -> Any:
+    def std_rotation_rad(self) -> FloatArray | None:
         """Standard deviation of the mount rotation about each parent axis (3,), or None.
 
         NaN about an axis the data leave open (`BundleResult.unobservable`).
@@ -179,7 +207,7 @@ class Calibration:
         return None if std is None else std[:3]
 
     @property
-    def std_translation_m(self) -> Any:
+    def std_translation_m(self) -> FloatArray | None:
         """Standard deviation of the mount translation along each parent axis (3,), or None.
 
         NaN along an axis the data leave open (`BundleResult.unobservable`).

@@ -15,21 +15,14 @@ on the same options.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
 
 from handeye.calibration.assess import assess
 from handeye.calibration.doctor import Level, examine
 from handeye.calibration.fit import fit_prepared
 from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions
-from handeye.calibration.prepare import (
-    PreparedFrames,
-    prepare_dataset,
-    prepared_at_time_offset,
-    with_offset_covariance,
-)
+from handeye.calibration.prepare import PreparedFrames, prepare_dataset
 from handeye.calibration.result import Calibration
 from handeye.data import Dataset
-from handeye.data.priors import merge_priors
 from handeye.errors import HandEyeError, InputMistakeError
 
 Progress = Callable[[int, int], None]
@@ -39,6 +32,10 @@ def calibrate_prepared(
     prepared: PreparedFrames, options: CalibrationOptions = DEFAULT_OPTIONS
 ) -> Calibration:
     """Examine prepared frames for input mistakes, solve them and assess the result.
+
+    The frames carry the data set's priors and stream alignment (`prepare_dataset`); the fit
+    adds the priors to the options' (`handeye.calibration.fit.fit_options`) and the result's
+    covariance includes the clock offset's uncertainty.
 
     Raises:
         InputMistakeError: If the solve fails on data the doctor FAILs (the findings say why).
@@ -64,12 +61,12 @@ def calibrate_dataset(
     *,
     progress: Progress | None = None,
 ) -> Calibration:
-    """Calibrate a data set: detect, calibrate intrinsics if needed, solve, assess.
+    """Calibrate a data set: `calibrate_prepared(prepare_dataset(dataset), options)`.
 
     Args:
         dataset: The data set (images resolved against its folder).
         options: Solver, method, bundle options, detection threads. The data set's priors
-            are added to the bundle's (`with_dataset_priors`).
+            are added to the bundle's; the options' own win on the same parameter.
         progress: Called with (done, total) while images are detected.
 
     With a data set `robot_stream` asking for it, the camera-minus-robot clock offset is
@@ -82,20 +79,7 @@ def calibrate_dataset(
         SolverError: If no method produces a result.
     """
     prepared = prepare_dataset(dataset, workers=options.workers, progress=progress)
-    prepared, offset = prepared_at_time_offset(dataset, prepared)
-    cal = calibrate_prepared(prepared, with_dataset_priors(options, dataset))
-    if offset is None:
-        return cal
-    covariance = with_offset_covariance(cal.covariance, offset)
-    return replace(cal, time_offset=offset, covariance=covariance)
+    return calibrate_prepared(prepared, options)
 
 
-def with_dataset_priors(options: CalibrationOptions, dataset: Dataset) -> CalibrationOptions:
-    """The options with the data set's priors added; the options' own win on the same name."""
-    if not dataset.priors:
-        return options
-    priors = merge_priors(dataset.priors, options.bundle.priors)
-    return replace(options, bundle=replace(options.bundle, priors=priors))
-
-
-__all__ = ["calibrate_dataset", "calibrate_prepared", "with_dataset_priors"]
+__all__ = ["calibrate_dataset", "calibrate_prepared"]

@@ -270,9 +270,10 @@ def comparison_rows(
             continue
         std = "-"
         open_axes = _open_axes(cal)
-        if cal.covariance is not None:
-            std_t = [v for k, v in enumerate(cal.std_translation_m) if k not in open_axes]
-            std = f"{deg_from_rad(_rss(cal.std_rotation_rad)):.4f} / {mm_from_m(_rss(std_t)):.3f}"
+        std_trans, std_rot = cal.std_translation_m, cal.std_rotation_rad
+        if std_trans is not None and std_rot is not None:
+            std_t = [v for k, v in enumerate(std_trans) if k not in open_axes]
+            std = f"{deg_from_rad(_rss(std_rot)):.4f} / {mm_from_m(_rss(std_t)):.3f}"
         notes = ["solver"]
         if open_axes:
             notes.append("t" + "".join("xyz"[k] for k in open_axes) + " not determined")
