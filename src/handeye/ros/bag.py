@@ -57,6 +57,7 @@ from handeye.ros.stillness import (
     BlurLimit,
     Sample,
     Selection,
+    SelectionCounts,
     StillnessCriteria,
     select_moving,
     select_still,
@@ -484,59 +485,13 @@ def import_rosbag(
             contents = _read_first_pass(reader, options)
             _check_frames(contents.tf, options)
             tf = contents.tf
-            if options.image_topic is not None:
-                candidates = [Sample(index=i, time_s=t) for i, t in enumerate(contents.image_times)]
-            else:
-                tracker = (options.tracker_frame or "", options.target_frame or "")
-                stamps = tf.stamps(*tracker)
-                if stamps.size == 0:
-                    msg = (
-                        f"{KIND}: tracker {tracker[0]} -> {tracker[1]} is static in the bag; "
-                        "expected the tracker's detections on /tf"
-                    )
-                    raise InvalidInputError(msg)
-                candidates = [Sample(index=i, time_s=float(t)) for i, t in enumerate(stamps)]
             blur = options.blur_limit(contents.camera)
             if options.exposure_s is not None and blur is None:
                 contents.warnings.append(
                     "no camera model (camera_info), so the blur limit was not applied"
                 )
-            if options.estimate_time_offset:
-                selection = select_moving(
-                    tf,
-                    candidates,
-                    base_frame=options.base_frame,
-                    flange_frame=options.flange_frame,
-                    step_s=options.stillness.step_s,
-                    blur=blur,
-                    available=_tracker_check(tf, options),
-                )
-            else:
-                selection = select_still(
-                    tf,
-                    candidates,
-                    base_frame=options.base_frame,
-                    flange_frame=options.flange_frame,
-                    criteria=options.stillness,
-                    one_per_moment=options.one_per_still_moment,
-                    available=_tracker_check(tf, options),
-                )
+            selection = _select_samples(tf, _candidates(contents, options), options, blur)
             counts = selection.counts
-            if not selection.chosen and options.estimate_time_offset:
-                msg = (
-                    f"{KIND}: no usable sample among {counts.samples} ({counts.no_tf} without TF "
-                    f"around their time, {counts.blurred} blurred)"
-                )
-                raise InvalidInputError(msg)
-            if not selection.chosen:
-                msg = (
-                    f"{KIND}: no still sample among {counts.samples} ({counts.moving} moving, "
-                    f"{counts.no_tf} without TF around their time); expected the flange below "
-                    f"{options.stillness.max_speed_m_per_s:g} m/s and "
-                    f"{options.stillness.max_angular_speed_rad_per_s:g} rad/s within "
-                    f"+-{options.stillness.window_s:g} s of a sample"
-                )
-                raise InvalidInputError(msg)
             frames = _build_frames(reader, tf, options, selection, out, blur)
             frames = _with_joints(frames, contents, options)
             stream = _write_robot_stream(tf, options, out) if options.estimate_time_offset else None
@@ -556,24 +511,7 @@ def import_rosbag(
     warnings = list(contents.warnings)
     if counts.undecodable:
         warnings.append(f"{counts.undecodable} image(s) could not be decoded and were skipped")
-    meta = import_meta(
-        KIND,
-        path,
-        warnings,
-        rosbag={
-            "base_frame": frame_name(options.base_frame),
-            "flange_frame": frame_name(options.flange_frame),
-            "image_topic": options.image_topic,
-            "camera_info_topic": options.camera_info_topic,
-            "tracker_frame": options.tracker_frame,
-            "target_frame": options.target_frame,
-            "stillness": options.stillness.as_dict(),
-            "one_per_still_moment": options.one_per_still_moment,
-            "estimate_time_offset": options.estimate_time_offset,
-            "blur": None if blur is None else blur.as_dict(),
-            "counts": counts.as_dict(),
-        },
-    )
+    meta = import_meta(KIND, path, warnings, rosbag=_rosbag_meta(options, blur, counts))
     robot = None if options.robot_model is None else RobotDescription(model=options.robot_model)
     return write_dataset(
         out,
@@ -585,6 +523,87 @@ def import_rosbag(
         robot=robot,
         robot_stream=stream,
     )
+
+
+def _candidates(contents: _BagContents, options: RosbagOptions) -> list[Sample]:
+    """The candidate samples: every image, or every stamp of the tracker's transform."""
+    if options.image_topic is not None:
+        return [Sample(index=i, time_s=t) for i, t in enumerate(contents.image_times)]
+    tracker = (options.tracker_frame or "", options.target_frame or "")
+    stamps = contents.tf.stamps(*tracker)
+    if stamps.size == 0:
+        msg = (
+            f"{KIND}: tracker {tracker[0]} -> {tracker[1]} is static in the bag; "
+            "expected the tracker's detections on /tf"
+        )
+        raise InvalidInputError(msg)
+    return [Sample(index=i, time_s=float(t)) for i, t in enumerate(stamps)]
+
+
+def _select_samples(
+    tf: TfBuffer, candidates: list[Sample], options: RosbagOptions, blur: BlurLimit | None
+) -> Selection:
+    """The still samples (or, estimating the time offset, every sharp one with TF).
+
+    Raises:
+        InvalidInputError: If no sample is kept.
+    """
+    if options.estimate_time_offset:
+        selection = select_moving(
+            tf,
+            candidates,
+            base_frame=options.base_frame,
+            flange_frame=options.flange_frame,
+            step_s=options.stillness.step_s,
+            blur=blur,
+            available=_tracker_check(tf, options),
+        )
+    else:
+        selection = select_still(
+            tf,
+            candidates,
+            base_frame=options.base_frame,
+            flange_frame=options.flange_frame,
+            criteria=options.stillness,
+            one_per_moment=options.one_per_still_moment,
+            available=_tracker_check(tf, options),
+        )
+    counts = selection.counts
+    if not selection.chosen and options.estimate_time_offset:
+        msg = (
+            f"{KIND}: no usable sample among {counts.samples} ({counts.no_tf} without TF "
+            f"around their time, {counts.blurred} blurred)"
+        )
+        raise InvalidInputError(msg)
+    if not selection.chosen:
+        msg = (
+            f"{KIND}: no still sample among {counts.samples} ({counts.moving} moving, "
+            f"{counts.no_tf} without TF around their time); expected the flange below "
+            f"{options.stillness.max_speed_m_per_s:g} m/s and "
+            f"{options.stillness.max_angular_speed_rad_per_s:g} rad/s within "
+            f"+-{options.stillness.window_s:g} s of a sample"
+        )
+        raise InvalidInputError(msg)
+    return selection
+
+
+def _rosbag_meta(
+    options: RosbagOptions, blur: BlurLimit | None, counts: SelectionCounts
+) -> dict[str, Any]:
+    """The data set's `meta["rosbag"]`: what was read, the criteria and the counts."""
+    return {
+        "base_frame": frame_name(options.base_frame),
+        "flange_frame": frame_name(options.flange_frame),
+        "image_topic": options.image_topic,
+        "camera_info_topic": options.camera_info_topic,
+        "tracker_frame": options.tracker_frame,
+        "target_frame": options.target_frame,
+        "stillness": options.stillness.as_dict(),
+        "one_per_still_moment": options.one_per_still_moment,
+        "estimate_time_offset": options.estimate_time_offset,
+        "blur": None if blur is None else blur.as_dict(),
+        "counts": counts.as_dict(),
+    }
 
 
 def _write_robot_stream(tf: TfBuffer, options: RosbagOptions, out: Path) -> RobotStreamRef:
