@@ -246,15 +246,7 @@ def compute_pose_diversity(
             warnings=("not enough non-trivial rotations to evaluate axis spread",),
             feedback=FEEDBACK_NEAR_ZERO,
         )
-    weights = 2.0 * (1.0 - np.cos(angles_nz))
-    h = float(weights.sum()) * np.eye(3) - np.einsum("k,ki,kj->ij", weights, axes_nz, axes_nz)
-    eigvals, eigvecs = np.linalg.eigh(h)
-    mu_min, mu_max = float(eigvals[0]), float(eigvals[-1])
-    c_t = mu_max / mu_min if mu_min > _MU_MIN_FLOOR else float("inf")
-    direction = eigvecs[:, 0].copy()
-    if direction[int(np.argmax(np.abs(direction)))] < 0:
-        direction = -direction
-    direction.setflags(write=False)
+    c_t, direction = _translation_conditioning(axes_nz, angles_nz)
 
     pair_mean, pair_min, pair_max, densities, sample_size = _axis_pair_stats(
         axes_nz, density_bandwidth_rad
@@ -263,6 +255,44 @@ def compute_pose_diversity(
     max_density = float(np.max(densities))
     ratio = max_density / mean_density if mean_density > 0 else float("inf")
 
+    warnings, feedback = _advice(mean_angle, c_t, direction, ratio)
+    return replace(
+        base,
+        translation_condition_number=c_t,
+        clustered_axis_direction=direction,
+        mean_axis_pair_angle_rad=pair_mean,
+        min_axis_pair_angle_rad=pair_min,
+        max_axis_pair_angle_rad=pair_max,
+        mean_axis_density=mean_density,
+        max_axis_density=max_density,
+        axis_density_ratio=ratio,
+        axis_sample_size=sample_size,
+        warnings=tuple(warnings),
+        feedback=" ".join(feedback),
+    )
+
+
+def _translation_conditioning(axes: np.ndarray, angles: np.ndarray) -> tuple[float, Vec3]:
+    """The translation condition number `c_t` and the clustered axis direction (read-only).
+
+    Over the non-trivial pairs' axes and angles; see the module's conventions.
+    """
+    weights = 2.0 * (1.0 - np.cos(angles))
+    h = float(weights.sum()) * np.eye(3) - np.einsum("k,ki,kj->ij", weights, axes, axes)
+    eigvals, eigvecs = np.linalg.eigh(h)
+    mu_min, mu_max = float(eigvals[0]), float(eigvals[-1])
+    c_t = mu_max / mu_min if mu_min > _MU_MIN_FLOOR else float("inf")
+    direction = eigvecs[:, 0].copy()
+    if direction[int(np.argmax(np.abs(direction)))] < 0:
+        direction = -direction
+    direction.setflags(write=False)
+    return c_t, direction
+
+
+def _advice(
+    mean_angle: float, c_t: float, direction: Vec3, ratio: float
+) -> tuple[list[str], list[str]]:
+    """The warnings and the feedback sentences for a set with an axis analysis."""
     warnings: list[str] = []
     feedback: list[str] = []
     if mean_angle < TSAI_MIN_MEAN_ANGLE_RAD:
@@ -288,20 +318,7 @@ def compute_pose_diversity(
         feedback.append(FEEDBACK_DENSITY)
     if not feedback:
         feedback.append(FEEDBACK_OK)
-    return replace(
-        base,
-        translation_condition_number=c_t,
-        clustered_axis_direction=direction,
-        mean_axis_pair_angle_rad=pair_mean,
-        min_axis_pair_angle_rad=pair_min,
-        max_axis_pair_angle_rad=pair_max,
-        mean_axis_density=mean_density,
-        max_axis_density=max_density,
-        axis_density_ratio=ratio,
-        axis_sample_size=sample_size,
-        warnings=tuple(warnings),
-        feedback=" ".join(feedback),
-    )
+    return warnings, feedback
 
 
 __all__ = [
