@@ -27,6 +27,7 @@ import numpy as np
 
 from handeye import __version__
 from handeye._arrays import checked_integer
+from handeye._types import Points3
 from handeye.calibration.prepare import PreparedFrames, prepare_dataset
 from handeye.camera import CameraModel
 from handeye.data import Dataset
@@ -176,33 +177,16 @@ def render_report(
         except HandEyeError as err:
             image_note = f"Could not detect the target in the data set's images again: {err}"
     camera = parsed.camera if parsed.camera is not None else (prepared.camera if prepared else None)
-    figures: list[str] = []
-    if prepared is not None:
-        for overlay in _overlays(
-            prepared, dataset=dataset, solution=parsed, camera=camera, max_images=max_images
-        ):
-            figure = image_figure(overlay)
-            if figure is not None:
-                figures.append(figure)
-        if not figures and image_note is None:
-            image_note = "None of the used frames has an image with detected corners."
-    elif image_note is None:
-        image_note = (
-            "No data set available (the result names none, or it could not be read): "
-            "images are not shown."
-        )
+    figures, image_note = _image_figures(
+        prepared, dataset, parsed, camera=camera, max_images=max_images, note=image_note
+    )
     flanges, used = _flange_poses(document, dataset, prepared)
-    outline = None
-    if prepared is not None and prepared.target is not None:
-        outline = board_outline_from_points(
-            prepared.target.object_points(np.arange(prepared.target.n_corners))
-        )
-    elif dataset is not None and dataset.target is not None:
-        outline = board_outline_from_points(
-            dataset.target.object_points(np.arange(dataset.target.n_corners))
-        )
     scene = scene_data(
-        parsed, base_T_flange=flanges, used=used, camera=camera, board_outline=outline
+        parsed,
+        base_T_flange=flanges,
+        used=used,
+        camera=camera,
+        board_outline=_board_outline(prepared, dataset),
     )
     scene_note = (
         None
@@ -226,6 +210,55 @@ def render_report(
         ]
     )
     title = f"Hand-eye calibration — {setup.value} — {verdict_of(document)[1]}"
+    return _page(title, body)
+
+
+def _image_figures(
+    prepared: PreparedFrames | None,
+    dataset: Dataset | None,
+    parsed: ResultDocument,
+    *,
+    camera: CameraModel | None,
+    max_images: int,
+    note: str | None,
+) -> tuple[list[str], str | None]:
+    """The frames' image figures with their corner overlays, and the images section's note.
+
+    The note stays `note` unless that is None and there is something to say.
+    """
+    figures: list[str] = []
+    if prepared is not None:
+        for overlay in _overlays(
+            prepared, dataset=dataset, solution=parsed, camera=camera, max_images=max_images
+        ):
+            figure = image_figure(overlay)
+            if figure is not None:
+                figures.append(figure)
+        if not figures and note is None:
+            note = "None of the used frames has an image with detected corners."
+    elif note is None:
+        note = (
+            "No data set available (the result names none, or it could not be read): "
+            "images are not shown."
+        )
+    return figures, note
+
+
+def _board_outline(prepared: PreparedFrames | None, dataset: Dataset | None) -> Points3 | None:
+    """The target's outline for the 3-D scene (None: no target known)."""
+    if prepared is not None and prepared.target is not None:
+        return board_outline_from_points(
+            prepared.target.object_points(np.arange(prepared.target.n_corners))
+        )
+    if dataset is not None and dataset.target is not None:
+        return board_outline_from_points(
+            dataset.target.object_points(np.arange(dataset.target.n_corners))
+        )
+    return None
+
+
+def _page(title: str, body: str) -> str:
+    """The self-contained HTML page around the report's body."""
     return (
         "<!DOCTYPE html>\n"
         '<html lang="en"><head><meta charset="utf-8">'
