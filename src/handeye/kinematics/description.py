@@ -68,6 +68,11 @@ class RobotDescription:
             object.__setattr__(self, "dh", rows)
         object.__setattr__(self, "convention", DHConvention(self.convention))
 
+    @classmethod
+    def of_model(cls, model: str | None) -> RobotDescription | None:
+        """The built-in arm `model` (None when no model is named)."""
+        return None if model is None else cls(model=model)
+
     @property
     def n_joints(self) -> int:
         """Number of joints."""

@@ -512,7 +512,6 @@ def import_rosbag(
     if counts.undecodable:
         warnings.append(f"{counts.undecodable} image(s) could not be decoded and were skipped")
     meta = import_meta(KIND, path, warnings, rosbag=_rosbag_meta(options, blur, counts))
-    robot = None if options.robot_model is None else RobotDescription(model=options.robot_model)
     return write_dataset(
         out,
         setup=chosen_setup,
@@ -520,7 +519,7 @@ def import_rosbag(
         frames=frames,
         camera=contents.camera,
         meta=meta,
-        robot=robot,
+        robot=RobotDescription.of_model(options.robot_model),
         robot_stream=stream,
     )
 

@@ -289,8 +289,7 @@ class RosBackend:
     @property
     def robot_description(self) -> RobotDescription | None:
         """`--robot-model`, when given."""
-        model = self.config.robot_model
-        return None if model is None else RobotDescription(model=model)
+        return RobotDescription.of_model(self.config.robot_model)
 
     @property
     def settings(self) -> CaptureSettings:

@@ -37,6 +37,7 @@ from handeye.kinematics.scara import (
 )
 from handeye.planning import ViewGeometry
 from handeye.sim.noise import ImageNoise
+from handeye.sim.robot import SimArmBase
 from handeye.sim.scene import SimScene, assemble_scene, default_camera
 from handeye.targets.chessboard import Chessboard
 
@@ -77,7 +78,7 @@ def planar_board() -> Chessboard:
     return Chessboard((8, 5), 0.02)
 
 
-class PlanarSimRobot:
+class PlanarSimRobot(SimArmBase):
     """A simulated SCARA or gantry with the `SimRobot` interface (module docstring).
 
     Args:
@@ -86,6 +87,8 @@ class PlanarSimRobot:
         repeatability_m: Per-move flange translation noise per axis, metres.
         rot_noise_rad: Per-move flange rotation noise per axis, radians.
     """
+
+    model: ScaraModel | GantryModel
 
     def __init__(
         self,
@@ -118,14 +121,6 @@ class PlanarSimRobot:
         """What the encoders report (the commanded joints), a copy."""
         return np.array(self._joints)
 
-    def measured_flange_pose(self) -> Pose:
-        """`base_T_flange` as the controller reports it."""
-        return self.model.flange_pose(self._joints)
-
-    def true_flange_pose(self) -> Pose:
-        """`base_T_flange` where the flange really is (ground truth)."""
-        return self.model.flange_pose(self._joints) @ self._repeat
-
     def solve(self, base_T_flange: Pose) -> Vector:
         """Joints that reach a flange pose (its z axis must point down, base -z).
 
@@ -148,14 +143,6 @@ class PlanarSimRobot:
                 raise UnreachablePoseError(msg, reason=UnreachableReason.NO_SOLUTION)
             yaw = 0.0
         return self.model.inverse(x, y, z, yaw)
-
-    def is_reachable(self, base_T_flange: Pose) -> bool:
-        """Return True when the pose is reachable."""
-        try:
-            self.solve(base_T_flange)
-        except UnreachablePoseError:
-            return False
-        return True
 
     def move_to_pose(self, base_T_flange: Pose) -> Vector:
         """Move so that the controller reports `base_T_flange`; returns the joints.

@@ -91,7 +91,62 @@ class SimulatedArm(Protocol):
         ...
 
 
-class SimRobot:
+class FlangeKinematics(Protocol):
+    """A kinematic model: the flange pose of a joint vector."""
+
+    def flange_pose(self, joints: Vector, /) -> Pose:
+        """`base_T_flange` at `joints`."""
+        ...
+
+
+class SimArmBase:
+    """The flange poses and the reachability test of a simulated robot, from its state.
+
+    `SimRobot` and `handeye.sim.planar.PlanarSimRobot` set `model` (the controller's
+    kinematics), `_joints` (the commanded joints) and `_repeat` (the last move's repeatability
+    error, in the flange frame), and provide `true_model`, `measured_joints_rad` and `solve`.
+    """
+
+    model: FlangeKinematics
+    _joints: Vector
+    _repeat: Pose
+
+    @property
+    def true_model(self) -> FlangeKinematics:
+        """The kinematics the arm really has."""
+        raise NotImplementedError
+
+    @property
+    def measured_joints_rad(self) -> Vector:
+        """Joints the encoders report."""
+        raise NotImplementedError
+
+    def solve(self, base_T_flange: Pose) -> Any:
+        """The controller's joints for a flange pose, without moving.
+
+        Raises:
+            UnreachablePoseError: If the pose cannot be reached.
+        """
+        raise NotImplementedError
+
+    def measured_flange_pose(self) -> Pose:
+        """`base_T_flange` as the controller reports it (its model's FK of the encoders)."""
+        return self.model.flange_pose(self.measured_joints_rad)
+
+    def true_flange_pose(self) -> Pose:
+        """`base_T_flange` where the flange really is (ground truth)."""
+        return self.true_model.flange_pose(self._joints) @ self._repeat
+
+    def is_reachable(self, base_T_flange: Pose) -> bool:
+        """Return True when `solve` finds joints for the pose."""
+        try:
+            self.solve(base_T_flange)
+        except UnreachablePoseError:
+            return False
+        return True
+
+
+class SimRobot(SimArmBase):
     """A simulated arm with a nominal controller model and a slightly different truth.
 
     Plain synchronous Python: every move completes before the call returns. Moves that fail
@@ -103,6 +158,8 @@ class SimRobot:
         noise: Repeatability, kinematic error and encoder noise.
         joints_rad: Start configuration (rad); the model's home when omitted.
     """
+
+    model: ArmModel
 
     def __init__(
         self,
@@ -147,14 +204,6 @@ class SimRobot:
         """The perturbed kinematics the arm really has (ground truth)."""
         return self._true_model
 
-    def measured_flange_pose(self) -> Pose:
-        """`base_T_flange` as the controller reports it (nominal FK of the encoders)."""
-        return self.model.flange_pose(self._measured)
-
-    def true_flange_pose(self) -> Pose:
-        """`base_T_flange` where the flange really is (ground truth)."""
-        return self._true_model.flange_pose(self._joints) @ self._repeat
-
     # ---- planning -----------------------------------------------------------------------
     def solve(self, base_T_flange: Pose) -> IKSolution:
         """Solve IK on the nominal model from the current configuration without moving.
@@ -165,14 +214,6 @@ class SimRobot:
         return solve_ik(
             self.model, base_T_flange, seeds=[self._joints, self.model.home_rad], rng=self._rng
         )
-
-    def is_reachable(self, base_T_flange: Pose) -> bool:
-        """Return True when the nominal IK finds a configuration within the limits."""
-        try:
-            self.solve(base_T_flange)
-        except UnreachablePoseError:
-            return False
-        return True
 
     # ---- motion -------------------------------------------------------------------------
     def move_to_pose(self, base_T_flange: Pose) -> IKSolution:
