@@ -18,7 +18,7 @@ camera's differ by the unknown lever arm), so this is an estimate, not a bound.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, fields
 
 import numpy as np
@@ -166,6 +166,31 @@ def _speeds(
         return None
 
 
+def _with_speeds(
+    tf: TfBuffer,
+    samples: Sequence[Sample],
+    *,
+    base_frame: str,
+    flange_frame: str,
+    half_window_s: float,
+    step_s: float,
+    available: Callable[[float], bool] | None,
+    counts: SelectionCounts,
+) -> Iterator[tuple[Sample, tuple[float, float]]]:
+    """Each sample (time order) with the flange's largest speeds over +- `half_window_s`.
+
+    Samples without TF over that window, or that fail `available`, are counted in
+    `counts.no_tf` and left out.
+    """
+    for sample in sorted(samples, key=lambda s: s.time_s):
+        t = sample.time_s
+        result = _speeds(tf, base_frame, flange_frame, t - half_window_s, t + half_window_s, step_s)
+        if result is None or (available is not None and not available(t)):
+            counts.no_tf += 1
+        else:
+            yield sample, result
+
+
 def select_still(
     tf: TfBuffer,
     samples: Sequence[Sample],
@@ -194,19 +219,17 @@ def select_still(
     counts = SelectionCounts(samples=len(samples))
     still: list[Sample] = []
     speeds: dict[int, tuple[float, float]] = {}
-    for sample in sorted(samples, key=lambda s: s.time_s):
-        t = sample.time_s
-        result = _speeds(
-            tf,
-            base_frame,
-            flange_frame,
-            t - criteria.window_s,
-            t + criteria.window_s,
-            criteria.step_s,
-        )
-        if result is None or (available is not None and not available(t)):
-            counts.no_tf += 1
-        elif not criteria.is_still(result):
+    for sample, result in _with_speeds(
+        tf,
+        samples,
+        base_frame=base_frame,
+        flange_frame=flange_frame,
+        half_window_s=criteria.window_s,
+        step_s=criteria.step_s,
+        available=available,
+        counts=counts,
+    ):
+        if not criteria.is_still(result):
             counts.moving += 1
         else:
             still.append(sample)
@@ -254,12 +277,17 @@ def select_moving(
     counts = SelectionCounts(samples=len(samples))
     chosen: list[Sample] = []
     speeds: dict[int, tuple[float, float]] = {}
-    for sample in sorted(samples, key=lambda s: s.time_s):
-        t = sample.time_s
-        result = _speeds(tf, base_frame, flange_frame, t - step_s, t + step_s, step_s)
-        if result is None or (available is not None and not available(t)):
-            counts.no_tf += 1
-        elif blur is not None and blur.is_blurred(result):
+    for sample, result in _with_speeds(
+        tf,
+        samples,
+        base_frame=base_frame,
+        flange_frame=flange_frame,
+        half_window_s=step_s,
+        step_s=step_s,
+        available=available,
+        counts=counts,
+    ):
+        if blur is not None and blur.is_blurred(result):
             counts.blurred += 1
         else:
             chosen.append(sample)

@@ -260,20 +260,45 @@ def _lag1_autocorrelation(residuals: FloatArray) -> float:
     return min(max(rho, 0.0), 0.95)
 
 
-def _fit(
-    stream: PoseStream,
-    times: FloatArray,
-    poses: Sequence[Pose],
-    setup: Setup,
-    start: tuple[Pose, Pose, float],
-    max_gap_s: float,
-) -> tuple[_ChainFit, FloatArray, Any]:
+@dataclass(frozen=True, slots=True, kw_only=True)
+class _Frames:
+    """What every fit of the offset reads: the robot stream, the frames and the setup.
+
+    Attributes:
+        stream: The robot stream (time relative to its start).
+        times: Camera time of each frame (relative to the stream's start), seconds.
+        poses: `camera_T_target` of each frame.
+        setup: Eye-in-hand or eye-to-hand.
+        max_gap_s: Longest robot stream gap bridged, seconds.
+    """
+
+    stream: PoseStream
+    times: FloatArray
+    poses: Sequence[Pose]
+    setup: Setup
+    max_gap_s: float
+
+    def subset(self, index: NDArray[np.intp]) -> _Frames:
+        """The frames at `index`, in its order."""
+        return dataclasses.replace(
+            self, times=self.times[index], poses=[self.poses[i] for i in index]
+        )
+
+
+def _fit(frames: _Frames, start: tuple[Pose, Pose, float]) -> tuple[_ChainFit, FloatArray, Any]:
     """One whitened joint fit of mount, target pose and offset from `start`.
 
     Two passes: weights from the start's residuals, then from the fit's (one pass leaves the
     jackknife's refits too close together: the ETH sim halves then differ by 4.0 sigma, not 2.9).
     """
-    fit = _ChainFit(stream, times, poses, setup=setup, start=start, max_gap_s=max_gap_s)
+    fit = _ChainFit(
+        frames.stream,
+        frames.times,
+        frames.poses,
+        setup=frames.setup,
+        start=start,
+        max_gap_s=frames.max_gap_s,
+    )
     p = np.zeros(13)
     solution = None
     for _ in range(2):
@@ -283,29 +308,20 @@ def _fit(
     return fit, p, solution
 
 
-def _block_jackknife_variance(
-    stream: PoseStream,
-    times: FloatArray,
-    poses: Sequence[Pose],
-    setup: Setup,
-    start: tuple[Pose, Pose, float],
-    max_gap_s: float,
-) -> float:
+def _block_jackknife_variance(frames: _Frames, start: tuple[Pose, Pose, float]) -> float:
     """The offset's variance from a delete-a-block jackknife over spans of time.
 
     `JACKKNIFE_BLOCKS` contiguous blocks, each left out once: errors correlated over seconds,
     which the lag-1 inflation misses, move the refits apart. 0 with too few frames or fits.
     """
-    n = len(times)
+    n = len(frames.times)
     if n < JACKKNIFE_BLOCKS * MIN_FRAMES // 2:
         return 0.0
     blocks = np.array_split(np.arange(n), JACKKNIFE_BLOCKS)
     offsets = []
     for block in blocks:
         rest = np.setdiff1d(np.arange(n), block)
-        _, p, solution = _fit(
-            stream, times[rest], [poses[i] for i in rest], setup, start, max_gap_s
-        )
+        _, p, solution = _fit(frames.subset(rest), start)
         if solution.success:
             offsets.append(start[2] + float(p[12]))
     k = len(offsets)
@@ -359,10 +375,9 @@ def estimate_time_offset(
         raise InvalidInputError(msg)
     x0, y0 = _start(stream, times[keep], [poses[i] for i in keep], setup=setup, offset_s=coarse)
     start = (x0, y0, coarse)
+    frames = _Frames(stream=stream, times=times, poses=poses, setup=setup, max_gap_s=max_gap_s)
     for attempt in range(3):
-        fit, p, solution = _fit(
-            stream, times[keep], [poses[i] for i in keep], setup, start, max_gap_s
-        )
+        fit, p, solution = _fit(frames.subset(keep), start)
         chi2 = np.sum(fit.weighted(p).reshape(-1, 6) ** 2, axis=1)
         inliers = chi2 <= OUTLIER_CHI2_6DOF
         if inliers.all() or inliers.sum() < MIN_FRAMES or attempt == 2:
@@ -378,9 +393,7 @@ def estimate_time_offset(
     covariance *= (1.0 + rho) / (1.0 - rho)
     seconds = fit.unpack(p)[2]
     var_fit = float(covariance[12, 12])
-    var_blocks = _block_jackknife_variance(
-        stream, times[keep], [poses[i] for i in keep], setup, fit.unpack(p), max_gap_s
-    )
+    var_blocks = _block_jackknife_variance(frames.subset(keep), fit.unpack(p))
     var_s = max(var_fit, var_blocks)
     sensitivity = covariance[0:6, 12] / var_fit if var_fit > 0 else np.zeros(6)
     logger.info(
