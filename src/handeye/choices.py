@@ -10,8 +10,20 @@ help without loading OpenCV or SciPy (`handeye --help` starts in a fraction of a
 from __future__ import annotations
 
 from enum import Enum
+from typing import TypeVar
 
 from handeye.errors import InvalidInputError
+
+_Choice = TypeVar("_Choice", bound=Enum)
+
+
+def _member(cls: type[_Choice], key: str, value: object, *, where: str, expected: str) -> _Choice:
+    """`cls(key)`, or an error naming `where`, the `expected` text and the given `value`."""
+    try:
+        return cls(key)
+    except ValueError:
+        msg = f"{where}: expected {expected}, got {value!r}"
+        raise InvalidInputError(msg) from None
 
 
 class Solver(str, Enum):
@@ -52,11 +64,8 @@ class Solver(str, Enum):
         """Parse a solver name, naming `where` in the error."""
         if isinstance(value, Solver):
             return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            msg = f"{where}: expected one of {', '.join(cls.names())}, got {value!r}"
-            raise InvalidInputError(msg) from None
+        expected = f"one of {', '.join(cls.names())}"
+        return _member(cls, str(value).lower(), value, where=where, expected=expected)
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -84,11 +93,8 @@ class Setup(str, Enum):
         """Parse a setup name, naming `where` in the error."""
         if isinstance(value, Setup):
             return value
-        try:
-            return cls(str(value))
-        except ValueError:
-            msg = f"{where}: expected 'eye-in-hand' or 'eye-to-hand', got {value!r}"
-            raise InvalidInputError(msg) from None
+        expected = "'eye-in-hand' or 'eye-to-hand'"
+        return _member(cls, str(value), value, where=where, expected=expected)
 
     def require(self, given: Setup, *, where: str, because: str) -> None:
         """Raise unless `given` is this setup: `where: setup: expected <this> (because), got ...`.
@@ -180,12 +186,9 @@ class Method(str, Enum):
             if key.startswith(prefix):
                 key = key[len(prefix) :]
                 break
-        try:
-            return cls(key)
-        except ValueError:
-            valid = ", ".join(m.value for m in cls)
-            msg = f"{where}: expected one of {valid} (or OpenCV CALIB_* names), got {name!r}"
-            raise InvalidInputError(msg) from None
+        valid = ", ".join(m.value for m in cls)
+        expected = f"one of {valid} (or OpenCV CALIB_* names)"
+        return _member(cls, key, name, where=where, expected=expected)
 
 
 class KinematicsMode(str, Enum):
@@ -205,12 +208,8 @@ class KinematicsMode(str, Enum):
         """Parse a kinematics mode, naming `where` in the error."""
         if isinstance(value, KinematicsMode):
             return value
-        try:
-            return cls(str(value))
-        except ValueError:
-            names = ", ".join(m.value for m in cls)
-            msg = f"{where}: expected one of {names}, got {value!r}"
-            raise InvalidInputError(msg) from None
+        expected = f"one of {', '.join(m.value for m in cls)}"
+        return _member(cls, str(value), value, where=where, expected=expected)
 
 
 class FrameKind(str, Enum):

@@ -18,7 +18,7 @@ Conventions:
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -189,8 +189,22 @@ def prior_to_dict(prior: ParameterPrior) -> dict[str, Any]:
     return {"parameter": prior.parameter, value_key: prior.value, std_key: prior.std}
 
 
-def priors_from_dicts(values: object, *, where: str = "priors") -> tuple[ParameterPrior, ...]:
+def _entry_from_dict(entry: object, where: str) -> ParameterPrior:
+    return prior_from_dict(entry, where=where)
+
+
+def priors_from_dicts(
+    values: object,
+    *,
+    where: str = "priors",
+    read_entry: Callable[[object, str], ParameterPrior] = _entry_from_dict,
+) -> tuple[ParameterPrior, ...]:
     """Priors from a list of objects (the data set's `priors`).
+
+    Args:
+        values: The list (None: no priors).
+        where: Names the list in errors; entry `i` is `where[i]`.
+        read_entry: Reads one entry, given it and its name (default: `prior_from_dict`).
 
     Raises:
         InvalidInputError: For a malformed entry or two priors on one parameter.
@@ -200,7 +214,7 @@ def priors_from_dicts(values: object, *, where: str = "priors") -> tuple[Paramet
     if isinstance(values, str | Mapping) or not isinstance(values, Sequence):
         msg = f"{where}: expected a list of priors, got {values!r}"
         raise InvalidInputError(msg)
-    out = tuple(prior_from_dict(v, where=f"{where}[{i}]") for i, v in enumerate(values))
+    out = tuple(read_entry(v, f"{where}[{i}]") for i, v in enumerate(values))
     check_unique(out, where=where)
     return out
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from handeye._arrays import checked_integer
@@ -35,11 +35,11 @@ from handeye.choices import KinematicsMode
 from handeye.data.priors import (
     ParameterPrior,
     check_parameter_name,
-    check_unique,
     is_rotation,
     prior_from_dict,
     prior_keys,
     prior_to_dict,
+    priors_from_dicts,
 )
 from handeye.errors import InvalidInputError
 from handeye.solvers.bundle import BundleOptions
@@ -213,25 +213,19 @@ def prior_from_text(text: str, *, where: str = "--prior") -> ParameterPrior:
     )
 
 
+def _prior_from_entry(entry: object, where: str) -> ParameterPrior:
+    if isinstance(entry, str):
+        return prior_from_text(entry, where=where)
+    return prior_from_dict(entry, where=where)
+
+
 def priors_from_values(values: object, *, where: str = "priors") -> tuple[ParameterPrior, ...]:
     """Priors from a list of objects (data set form) or `NAME=VALUE+-STD` strings (CLI form).
 
     Raises:
         InvalidInputError: For a malformed entry or two priors on one parameter.
     """
-    if values is None:
-        return ()
-    if isinstance(values, str | Mapping) or not isinstance(values, Sequence):
-        msg = f"{where}: expected a list of priors, got {values!r}"
-        raise InvalidInputError(msg)
-    out = tuple(
-        prior_from_text(v, where=f"{where}[{i}]")
-        if isinstance(v, str)
-        else prior_from_dict(v, where=f"{where}[{i}]")
-        for i, v in enumerate(values)
-    )
-    check_unique(out, where=where)
-    return out
+    return priors_from_dicts(values, where=where, read_entry=_prior_from_entry)
 
 
 __all__ = [

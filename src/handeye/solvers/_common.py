@@ -162,10 +162,8 @@ def check_motion(setup: Setup, chain: Sequence[Pose]) -> MotionStats:
             f"add poses rotated about two non-parallel axes (a gantry? --solver bundle solves the "
             f"mount rotation and names the translations it cannot determine)"
         )
-        raise DegenerateMotionError(
-            msg, rotation_spread_rad=stats.max_angle_rad, n_pairs=stats.n_pairs
-        )
-    if stats.axis_spread_rad < MIN_AXIS_SPREAD_RAD:
+        measured_rad = stats.max_angle_rad
+    elif stats.axis_spread_rad < MIN_AXIS_SPREAD_RAD:
         ax = axis_text(stats.principal_axis)
         msg = (
             f"expected relative rotation axes spread >= {MIN_AXIS_SPREAD_RAD:.3f} rad, got "
@@ -174,10 +172,10 @@ def check_motion(setup: Setup, chain: Sequence[Pose]) -> MotionStats:
             f"to [{ax}] (a SCARA or 4-axis arm? --solver bundle solves all but the translation "
             f"along the axis and names it)"
         )
-        raise DegenerateMotionError(
-            msg, rotation_spread_rad=stats.axis_spread_rad, n_pairs=stats.n_pairs
-        )
-    return stats
+        measured_rad = stats.axis_spread_rad
+    else:
+        return stats
+    raise DegenerateMotionError(msg, rotation_spread_rad=measured_rad, n_pairs=stats.n_pairs)
 
 
 def conditioning_warnings(stats: MotionStats) -> tuple[str, ...]:
