@@ -80,7 +80,7 @@ def test_crossval_leave_one_out_and_subsets_of_solvers() -> None:
 def test_crossval_in_worker_processes_scores_exactly_as_in_one(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import handeye.validation.crossval as evaluation
+    import handeye.validation.folds as evaluation
 
     scene = make_scene(
         SceneConfig(n_frames=8, pixel_noise_px=0.3, robot_trans_noise_m=2e-4),
@@ -88,13 +88,13 @@ def test_crossval_in_worker_processes_scores_exactly_as_in_one(
     )
     prepared = _prepared(scene)
     in_this_process: list[int] = []
-    real = evaluation._fold_heldout
+    real = evaluation.fit_fold
 
     def counted(*args: object) -> object:
         in_this_process.append(1)
         return real(*args)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(evaluation, "_fold_heldout", counted)
+    monkeypatch.setattr(evaluation, "fit_fold", counted)
     docs = []
     fits_here = []
     for workers in (1, 2):
@@ -122,7 +122,7 @@ def test_crossval_input_errors() -> None:
         cross_validate(_prepared(scene), candidates=("magic",))
     with pytest.raises(InvalidInputError, match="training frames"):
         cross_validate(_prepared(scene, 4), folds=2)
-    with pytest.raises(InvalidInputError, match=">= 3 frames with >= 4 corners"):
+    with pytest.raises(InvalidInputError, match=">= 3 frames"):
         cross_validate(_prepared(scene, 2), folds=2)
 
 
@@ -136,7 +136,7 @@ def test_crossval_bundle_candidate_is_what_solve_runs() -> None:
 
 
 def test_crossval_fits_folds_through_the_calibration_path(monkeypatch: pytest.MonkeyPatch) -> None:
-    import handeye.validation.crossval as evaluation
+    import handeye.validation.folds as evaluation
 
     seen: list[tuple[int, CalibrationOptions]] = []
     real = evaluation.fit_prepared

@@ -93,7 +93,8 @@ def test_evaluate_cli_table_and_leave_one_out(
     assert code == 0
     out = capsys.readouterr().out
     assert "12-fold cross-validation" in out
-    assert "held-out RMS (px)" in out
+    assert "held-out RMS (mm)" in out
+    assert "corners (px)" in out
     assert "TSAI" in out
     assert "hybrid" in out
     assert "PnP floor" in out
@@ -111,6 +112,6 @@ def test_evaluate_cli_rejects_too_many_folds(corner_dataset: Path) -> None:
 
 def test_evaluate_parse_solvers_is_case_insensitive_and_deduplicates() -> None:
     assert evaluate_cli.parse_solvers("park, PARK ,Bundle") == ("PARK", "bundle")
-    assert len(evaluate_cli.parse_solvers("all")) == 10
+    assert evaluate_cli.parse_solvers("all") == ()  # every candidate that applies
     with pytest.raises(InvalidInputError, match="at least one"):
         evaluate_cli.parse_solvers(" , ")

@@ -40,6 +40,49 @@ def test_export_urdf_round_trips_the_mount(tmp_path, capsys):
     assert '<child link="camera_optical_frame"/>' in out
 
 
+OPEN_Z = {
+    "parameter": "flange_T_camera.translation_z",
+    "why": "every rotation is about one axis",
+    "fix": "--prior base_T_target.translation_z=VALUE+-STD",
+    "moves_with": ["base_T_target.translation_z"],
+    "held_at": 0.0,
+}
+
+
+@pytest.mark.parametrize(
+    ("fmt", "mark"),
+    [
+        ("urdf", "<!-- flange_T_camera.translation_z was NOT DETERMINED"),
+        ("ros-static-tf", "# flange_T_camera.translation_z was NOT DETERMINED"),
+        ("easy-handeye-yaml", "# flange_T_camera.translation_z was NOT DETERMINED"),
+        ("json", '"undetermined": [\n    "flange_T_camera.translation_z"'),
+        ("viam-frame", None),
+    ],
+)
+def test_export_refuses_an_undetermined_mount_unless_allowed_and_marks_it(
+    tmp_path, capsys, fmt, mark
+):
+    path = write_result(tmp_path)
+    doc = json.loads(path.read_text())
+    path.write_text(json.dumps({**doc, "unobservable": [OPEN_Z]}))
+    assert main(["export", str(path), "--format", fmt]) == 3
+    refused = capsys.readouterr()
+    assert refused.out == ""
+    assert "flange_T_camera.translation_z was NOT DETERMINED" in refused.err
+    assert "fix: --prior base_T_target.translation_z=VALUE+-STD" in refused.err
+    assert main(["export", str(path), "--format", fmt, "--allow-undetermined"]) == 0
+    allowed = capsys.readouterr()
+    if mark is None:  # a Viam frame has no comment: the warning goes to stderr
+        assert "warning: flange_T_camera.translation_z was NOT DETERMINED" in allowed.err
+    else:
+        assert mark in allowed.out
+    # A target-pose parameter left open does not block the mount's export.
+    target_z = {**OPEN_Z, "parameter": "base_T_target.translation_z"}
+    path.write_text(json.dumps({**doc, "unobservable": [target_z]}))
+    assert main(["export", str(path), "--format", fmt]) == 0
+    assert "NOT DETERMINED" not in capsys.readouterr().out
+
+
 def test_export_optical_to_body_matches_hand_computed_case(tmp_path, capsys):
     # A camera whose optical axis (z) points along the flange x axis, image x along -y:
     # its body frame (x forward, y left, z up) is then aligned with the flange.

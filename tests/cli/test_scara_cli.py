@@ -44,6 +44,12 @@ def test_scara_demo_names_the_open_height_and_a_prior_fixes_it(
     mount = Pose.from_matrix(result["flange_T_camera"])
     assert np.all(np.abs(mount.translation[:2] - truth.translation[:2]) < 0.1e-3)
     assert np.degrees(mount.rotation_angle_to(truth)) < 0.05
+    # The open height is not handed on as a number: export refuses it (exit 3) with the fix.
+    assert _main(["export", str(out / "result.json"), "--format", "urdf"]) == 3
+    refused = capsys.readouterr()
+    assert refused.out == ""
+    assert "flange_T_camera.translation_z was NOT DETERMINED" in refused.err
+    assert "--prior base_T_target.translation_z=VALUE+-STD" in refused.err
 
     # The target's height, measured to 0.05 mm, fixes the mount's: solve the same folder.
     height = float(_truth(out, "base_T_target").translation[2])

@@ -232,14 +232,10 @@ def _errors(pose: Pose, truth: Pose, open_axes: tuple[int, ...] = ()) -> tuple[s
 def _open_axes(cal: Calibration) -> tuple[int, ...]:
     """The mount translation axes a bundle result leaves open (`unobservable`)."""
     from handeye.data.priors import parameter_names
-    from handeye.solvers.bundle import BundleResult
 
-    ref = cal.refinement
-    if not isinstance(ref, BundleResult):
-        return ()
     names = parameter_names(cal.setup)
     return tuple(
-        names.index(u.parameter) - 3 for u in ref.unobservable if 3 <= names.index(u.parameter) < 6
+        names.index(u.parameter) - 3 for u in cal.unobservable if 3 <= names.index(u.parameter) < 6
     )
 
 
@@ -292,10 +288,8 @@ def comparison_rows(
 
 def _kinematics_note(cal: Calibration) -> str:
     """What the bundle did with the joints ("" for other solvers)."""
-    from handeye.solvers.bundle import BundleResult
-
-    ref = cal.refinement
-    if not isinstance(ref, BundleResult) or ref.robot_calibration is None:
+    ref = cal.bundle
+    if ref is None or ref.robot_calibration is None:
         return ""
     rc = ref.robot_calibration
     if not rc.parameters:
@@ -461,10 +455,8 @@ def _print_comparison(backend: Any, cals: dict[str, Any], result_solver: str) ->
 
 def _unobservable_text(cal: Calibration) -> str:
     """What the data leave open and how to fix it ("" when they determine the whole mount)."""
-    from handeye.solvers.bundle import BundleResult
-
-    ref = cal.refinement
-    if not isinstance(ref, BundleResult) or not ref.unobservable:
+    ref = cal.bundle
+    if ref is None or not ref.unobservable:
         return ""
     lines = [f"motion class {ref.motion_class.value}: the data do not determine"]
     for u in ref.unobservable:

@@ -1,8 +1,10 @@
 """`handeye evaluate DATASET [--folds K | --leave-one-out] [--solvers LIST] [--json]`.
 
 K-fold cross-validation on a recorded data set: every solver is fitted on the training frames
-and predicts the held-out frames' corners through their measured robot poses; the table shows
-the held-out reprojection RMS per solver beside the PnP floor.
+(as `handeye solve` fits: the data set's priors, a robot stream's offset estimated on them) and
+predicts the held-out frames' target through their robot poses; the table shows the held-out
+target error per solver (mm, deg) and, for frames with corners, the reprojection RMS beside the
+PnP floor.
 """
 
 from __future__ import annotations
@@ -30,8 +32,9 @@ def add_parser(subparsers: Any) -> None:
         help="cross-validate the solvers on a recorded data set",
         description=(
             "K-fold cross-validation: fit each solver on the training frames, predict the "
-            "held-out frames' target corners through their measured robot poses and report "
-            "the held-out reprojection RMS (px) per solver beside the per-frame PnP floor."
+            "held-out frames' target through their robot poses and report the held-out "
+            "target error (mm, deg) per solver and, for frames with corners, the held-out "
+            "reprojection RMS (px) beside the per-frame PnP floor."
         ),
         epilog=EPILOG,
     )
@@ -50,7 +53,8 @@ def add_parser(subparsers: Any) -> None:
         "--solvers",
         default="all",
         help="comma-separated: TSAI, PARK, HORAUD, ANDREFF, DANIILIDIS, SHAH, LI, hybrid, bundle, "
-        "bundle-intrinsics (default all)",
+        "bundle-intrinsics (default all that apply: no hybrid or bundle-intrinsics on pose-only "
+        "data)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON document")
     add_calibration_flags(parser, with_solver=False)
@@ -58,7 +62,7 @@ def add_parser(subparsers: Any) -> None:
 
 
 def parse_solvers(text: str) -> tuple[str, ...]:
-    """Parse `--solvers` (case-insensitive for the closed-form names).
+    """Parse `--solvers` (case-insensitive for the closed-form names); `all` is () (all that apply).
 
     Raises:
         InvalidInputError: If a name is unknown.
@@ -67,7 +71,7 @@ def parse_solvers(text: str) -> tuple[str, ...]:
     from handeye.validation.crossval import CANDIDATES, CLASSIC_CANDIDATES
 
     if text.strip().lower() == "all":
-        return CANDIDATES
+        return ()
     out: list[str] = []
     for raw in text.split(","):
         name = raw.strip()
@@ -85,56 +89,68 @@ def parse_solvers(text: str) -> tuple[str, ...]:
     return tuple(out)
 
 
+def _finite(value: Any) -> bool:
+    return value is not None and value == value
+
+
 def render_table(document: dict[str, Any]) -> str:
     """Human-readable table of an evaluation document."""
     from handeye.cli.output import format_table
 
     floor = document["pnp_floor_rmse_px"]
+    corners = floor is not None
     rows = []
     for name, entry in document["solvers"].items():
-        rmse = entry["heldout_rmse_px"]
-        ok = rmse is not None and rmse == rmse
-        rows.append(
-            [
-                f"{name} (default)" if name == document.get("default") else name,
-                f"{rmse:.3f}" if ok else "failed",
-                f"{rmse / floor:.2f}" if ok and floor else "",
-                str(entry["failed_folds"]),
+        mm, deg, px = entry["heldout_rmse_mm"], entry["heldout_rmse_deg"], entry["heldout_rmse_px"]
+        ok = _finite(mm)
+        row = [
+            f"{name} (default)" if name == document.get("default") else name,
+            f"{mm:.3f}" if ok else "failed",
+            f"{deg:.4f}" if ok else "",
+        ]
+        if corners:
+            row += [
+                f"{px:.3f}" if _finite(px) else "",
+                f"{px / floor:.2f}" if _finite(px) and floor else "",
             ]
-        )
+        rows.append([*row, str(entry["failed_folds"])])
     head = (
         f"{document['setup']}: {document['n_frames']} frames, {document['folds']}-fold "
-        f"cross-validation (held-out corners predicted through the measured robot poses)\n"
+        "cross-validation (held-out targets predicted through the robot poses)\n"
     )
-    table = format_table(["solver", "held-out RMS (px)", "x PnP floor", "failed folds"], rows)
-    return (
-        head
-        + table
-        + f"\nPnP floor (each frame's own pose): {floor:.3f} px\n"
-        + _standing(document)
-    )
+    columns = ["solver", "held-out RMS (mm)", "(deg)"]
+    if corners:
+        columns += ["corners (px)", "x PnP floor"]
+    table = format_table([*columns, "failed folds"], rows)
+    tail = f"\nPnP floor (each frame's own pose): {floor:.3f} px\n" if corners else "\n"
+    return head + table + tail + _standing(document)
 
 
 def _standing(document: dict[str, Any]) -> str:
     """Which candidate predicted best, and how the default stands against the closed forms."""
     from handeye.validation.crossval import CLASSIC_CANDIDATES
 
+    key, unit = ("heldout_rmse_px", "px")
+    if document["pnp_floor_rmse_px"] is None:
+        key, unit = ("heldout_rmse_mm", "mm")
     scores = {
-        name: float(entry["heldout_rmse_px"])
+        name: float(entry[key])
         for name, entry in document["solvers"].items()
-        if entry["heldout_rmse_px"] is not None
-        and entry["heldout_rmse_px"] == entry["heldout_rmse_px"]
+        if _finite(entry[key])
     }
     if not scores:
         return ""
     best = min(scores, key=lambda name: scores[name])
-    line = f"best: {best} ({scores[best]:.3f} px)"
+    line = f"best: {best} ({scores[best]:.3f} {unit})"
     default = document.get("default")
     closed = {n: v for n, v in scores.items() if n in CLASSIC_CANDIDATES}
     if default in scores and closed:
         top = min(closed, key=lambda name: closed[name])
         ratio = scores[default] / closed[top] if closed[top] > 0 else float("nan")
-        line += f"; the default ({default}) is {ratio:.2f}x the best closed form ({top}, {closed[top]:.3f} px)"
+        line += (
+            f"; the default ({default}) is {ratio:.2f}x the best closed form "
+            f"({top}, {closed[top]:.3f} {unit})"
+        )
     return line + "\n"
 
 
@@ -160,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
     result = cross_validate(
         prepared,
         folds=None if args.leave_one_out else int(args.folds),
-        candidates=candidates,
+        candidates=candidates or None,
         options=options,
         progress=progress_callback("fitting", args),
         processes=options.workers,

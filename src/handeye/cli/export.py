@@ -4,6 +4,11 @@ Formats: urdf, viam-frame, json, ros-static-tf (static_transform_publisher argum
 command, optionally a ROS 2 launch file), easy-handeye-yaml, moveit-samples (the data set's
 robot and target poses in moveit_calibration's samples YAML), urdf-calibration (the arm's
 kinematic calibration as URDF joint origins; `ur_description`'s calibration YAML for UR arms).
+
+A mount parameter the data did not determine (the result's `unobservable`, e.g. a SCARA's
+height) is not handed on as a number: the export is refused with exit 3, naming it and its
+fix, unless `--allow-undetermined`; then URDF / ROS / YAML outputs carry a comment per
+parameter and `json` an `undetermined` list (viam-frame: a warning on stderr).
 """
 
 from __future__ import annotations
@@ -95,7 +100,45 @@ def add_parser(subparsers: Any) -> None:
         metavar="DIR",
         help="moveit-samples: the data set (default: the one the result names)",
     )
+    parser.add_argument(
+        "--allow-undetermined",
+        action="store_true",
+        help="export a mount the data did not fully determine (refused by default, exit 3); "
+        "the output marks the undetermined parameters",
+    )
     parser.set_defaults(func=run)
+
+
+def undetermined_mount(raw: Any, mount_name: str) -> list[dict[str, Any]]:
+    """The result's `unobservable` entries that are mount parameters (the data left them open)."""
+    entries = raw.get("unobservable") if isinstance(raw, dict) else None
+    return [
+        dict(u)
+        for u in entries or []
+        if isinstance(u, dict) and str(u.get("parameter", "")).startswith(f"{mount_name}.")
+    ]
+
+
+def _open_parameters(doc: Any, args: argparse.Namespace) -> list[str] | None:
+    """Lines naming the undetermined mount parameters; None when the export is refused.
+
+    Refused (the lines go to stderr) unless `--allow-undetermined`; then the lines mark them.
+    """
+    entries = undetermined_mount(dict(doc.raw), doc.setup.mount_name)
+    lines = [
+        f"{u['parameter']} was NOT DETERMINED by the data ({u.get('why', 'no motion fixes it')}); "
+        f"its value is held at {u.get('held_at')}, not measured; fix: {u.get('fix', '-')}"
+        for u in entries
+    ]
+    if lines and not args.allow_undetermined:
+        for line in lines:
+            sys.stderr.write(f"handeye: export refused: {line}\n")
+        sys.stderr.write(
+            "handeye: solve again with the fix, or pass --allow-undetermined to export the "
+            "mount with these parameters marked\n"
+        )
+        return None
+    return lines
 
 
 def _frames(args: argparse.Namespace, eye_in_hand: bool) -> tuple[str, str]:
@@ -169,7 +212,7 @@ def _urdf_calibration(args: argparse.Namespace) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Print the export."""
-    from handeye.cli.output import print_json
+    from handeye.cli.output import FAIL_EXIT, print_json
     from handeye.errors import InvalidInputError
     from handeye.files import atomic_write_text, check_output_file
 
@@ -198,6 +241,16 @@ def run(args: argparse.Namespace) -> int:
     from handeye.io.viam import viam_frame
 
     doc = load_result(args.result)
+    marks = _open_parameters(doc, args)
+    if marks is None:
+        return FAIL_EXIT
+    if marks and args.format in ("viam-frame", "json"):
+        for line in marks:
+            sys.stderr.write(f"handeye: warning: {line}\n")
+    elif marks:
+        prefix = "<!-- " if args.format == "urdf" else "# "
+        suffix = " -->" if args.format == "urdf" else ""
+        sys.stdout.write("".join(f"{prefix}{line}{suffix}\n" for line in marks))
     mount = optical_to_body(doc.mount) if args.optical_to_body else doc.mount
     eye_in_hand = doc.setup is Setup.EYE_IN_HAND
     if args.format == "urdf":
@@ -245,5 +298,10 @@ def run(args: argparse.Namespace) -> int:
             )
         )
     else:
-        print_json({"setup": doc.setup.value, doc.setup.mount_name: pose_json(mount)})
+        out: dict[str, Any] = {"setup": doc.setup.value, doc.setup.mount_name: pose_json(mount)}
+        if marks:
+            out["undetermined"] = [
+                u["parameter"] for u in undetermined_mount(dict(doc.raw), doc.setup.mount_name)
+            ]
+        print_json(out)
     return 0

@@ -133,7 +133,10 @@ def run(args: argparse.Namespace) -> int:
         prepared = cal.prepared
         document = calibration_document(cal, dataset=str(source.resolve()))
         verification = verify_heldout(
-            prepared, options, progress=progress_callback("verifying", args)
+            prepared,
+            options,
+            progress=progress_callback("verifying", args),
+            processes=options.workers,
         )
         document["verification"] = verification_document(verification)
     if args.verification:

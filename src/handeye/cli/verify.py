@@ -50,7 +50,9 @@ def add_parser(subparsers: Any) -> None:
         help=f"folds on the result's own data set (default {DEFAULT_FOLDS})",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON document")
-    parser.add_argument("--workers", type=int, default=2, help="detection threads (default 2)")
+    parser.add_argument(
+        "--workers", type=int, default=2, help="detection threads and fold processes (default 2)"
+    )
     parser.set_defaults(func=run)
 
 
@@ -119,7 +121,11 @@ def run(args: argparse.Namespace) -> int:
     if own is not None and Path(str(own)).resolve() == folder.resolve():
         options = options_from_values(dict(result.raw.get("options") or {}))
         verification = verify_heldout(
-            prepared, options, folds=int(args.folds), progress=progress_callback("verifying", args)
+            prepared,
+            options,
+            folds=int(args.folds),
+            progress=progress_callback("verifying", args),
+            processes=args.workers,
         )
     else:
         if result.target_pose is None:

@@ -315,10 +315,12 @@ def verification_document(verification: Verification) -> dict[str, Any]:
 
 def _motion_blocks(cal: Calibration) -> dict[str, Any]:
     """`motion_class` and `unobservable` (parameters the data leave open, each held by a gauge)."""
-    ref = cal.refinement
-    unobservable = ref.unobservable if isinstance(ref, BundleResult) else ()
+    motion = cal.motion
+    if motion is None:
+        motion = classify_motion(cal.setup, cal.prepared.base_T_flange)
+    unobservable = cal.unobservable
     return {
-        "motion_class": classify_motion(cal.setup, cal.prepared.base_T_flange).motion_class.value,
+        "motion_class": motion.motion_class.value,
         "unobservable": [
             {
                 "parameter": u.parameter,
@@ -334,11 +336,8 @@ def _motion_blocks(cal: Calibration) -> dict[str, Any]:
 
 def _unmeasured(cal: Calibration) -> list[int]:
     """Mount covariance indices (w, v) held by a gauge: their std is null, not measured."""
-    ref = cal.refinement
-    if not isinstance(ref, BundleResult):
-        return []
     names = parameter_names(cal.setup)
-    return [names.index(u.parameter) for u in ref.unobservable if names.index(u.parameter) < 6]
+    return [names.index(u.parameter) for u in cal.unobservable if names.index(u.parameter) < 6]
 
 
 def _std_block(covariance: Any) -> dict[str, Any]:

@@ -27,7 +27,7 @@ from handeye.calibration.result import Calibration
 from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.solvers.bundle import BundleResult, NoiseLevels
+from handeye.solvers.bundle import NoiseLevels
 from handeye.units import deg_from_rad, mm_from_m
 
 
@@ -168,8 +168,8 @@ def _rss(values: np.ndarray) -> float:
 def _noise(cal: Calibration) -> NoiseLevels:
     from handeye.planning.nbv import DEFAULT_NOISE
 
-    if isinstance(cal.refinement, BundleResult):
-        return cal.refinement.noise
+    if cal.bundle is not None:
+        return cal.bundle.noise
     rms = cal.reprojection_rmse_px
     if rms is None or not math.isfinite(rms) or rms <= 0:
         return DEFAULT_NOISE
@@ -371,7 +371,7 @@ def goal_advice(cal: Calibration, goal: SigmaGoal) -> tuple[str, ...]:
     if bool(np.nanmax(ratios) <= 1.0):
         return ()
     if bool(np.any(np.isinf(ratios))):
-        open_ = cal.refinement.unobservable if isinstance(cal.refinement, BundleResult) else ()
+        open_ = cal.unobservable
         lines = [
             f"goal not reachable with these motions ({goal.describe()}): the data leave "
             f"{', '.join(u.parameter for u in open_) or 'a mount parameter'} open"

@@ -1,21 +1,22 @@
-"""K-fold cross-validation of calibration candidates on held-out corners (`handeye evaluate`).
+"""K-fold cross-validation of calibration candidates on held-out frames (`handeye evaluate`).
 
-Protocol: the frames with corners are split into K folds (frame i in fold `i mod K`; K = n is
-leave-one-out). Each candidate is fitted on the other folds with `handeye.calibration.
-fit_prepared` - the very call `handeye solve` makes, with that candidate's options - and then
-predicts the held-out frames' corners through their measured robot poses,
-`C_i = X^-1 G_i^-1 Y` (no per-pose correction; a candidate that calibrated the arm's
-kinematics moves the held-out poses with it, from their joints, as a user's controller would). The score is the held-out reprojection RMS per
-coordinate over all held-out corners, beside the PnP floor (each frame's own best pose).
+Every candidate is fitted and scored by the one held-out loop (`handeye.validation.folds`):
+each fold's fit is `handeye.calibration.fit_prepared` on the other folds - the very call
+`handeye solve` makes, with the data set's priors and, for a robot stream, the clock offset
+estimated on the training frames - and it predicts the held-out frames through their robot
+poses, `C_i = X^-1 G_i^-1 Y` with no per-pose correction (a candidate that calibrated the arm's
+kinematics moves the held-out poses with it, from their joints, as a user's controller would).
+
+Scores per candidate: the held-out target pose error (origin distance in millimetres, angle in
+degrees, RMS over the held-out frames), which pose-only frames (a tracker, a stream without
+images) have too, and for frames with corners the held-out reprojection RMS per coordinate
+beside the PnP floor (each frame's own best pose).
 
 Candidates: the seven closed-form methods (as `opencv` / `robot-world` results), `hybrid`
 (robot-exact reprojection refinement), `bundle` (the default: exactly `handeye solve DATASET`
 with no flags) and `bundle-intrinsics` (the same with intrinsics refinement, predicting with
 its refined camera). A robot with systematic errors makes held-out frames disagree with any
 fixed (X, Y); the score measures what a user of the calibration sees when moving to new poses.
-
-This module sits above `handeye.calibration` (it fits through it); the held-out corners are
-scored by `handeye.solvers.bundle.ChainAt.squared_errors`.
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -36,16 +36,13 @@ from handeye.calibration import (
     MIN_FRAMES,
     CalibrationOptions,
     Solver,
-    fit_prepared,
 )
 from handeye.calibration.doctor import examine
-from handeye.calibration.fit import robot_poses
 from handeye.calibration.prepare import PreparedFrames, subset
 from handeye.choices import Method, MethodFamily, Setup
-from handeye.errors import HandEyeError, InvalidInputError
-from handeye.solvers.bundle import ChainAt
+from handeye.errors import InvalidInputError
 from handeye.targets.base import Detection
-from handeye.validation.folds import fold_assignment
+from handeye.validation.folds import HeldOut, counted, fold_assignment, run_folds
 
 logger = logging.getLogger(__name__)
 
@@ -97,18 +94,32 @@ class SolverScore:
     Attributes:
         name: Candidate key (`PARK`, ..., `hybrid`, `bundle`).
         heldout_rmse_px: RMS per coordinate over all held-out corners of the folds that
-            solved (NaN if none did).
-        per_frame_heldout_rmse_px: Held-out RMS of every input frame (NaN where its fold failed
-            or the frame was left out).
+            solved (NaN if none did; None for pose-only frames).
+        per_frame_heldout_rmse_px: Held-out RMS of every evaluated frame (NaN where its fold
+            failed or the frame could not be predicted, or it has no corners).
+        heldout_rmse_m: RMS over the held-out frames of the predicted target origin's distance
+            from the measured one (the camera frame), metres (NaN if no fold solved); the JSON
+            document gives it in millimetres, `heldout_rmse_mm`.
+        heldout_rmse_rad: RMS of the predicted target orientation's angle from the measured one,
+            radians (`heldout_rmse_deg` in the document).
+        per_frame_heldout_m: The origin distance of every evaluated frame, metres.
+        per_frame_heldout_rad: The orientation angle of every evaluated frame, radians.
         failed_folds: Folds in which the candidate raised.
         messages: The failures' messages.
+        time_offsets_s: The clock offset each fold estimated on its training frames (empty:
+            no robot stream; NaN where the fold failed).
     """
 
     name: str
-    heldout_rmse_px: float
+    heldout_rmse_px: float | None
     per_frame_heldout_rmse_px: tuple[float, ...]
+    heldout_rmse_m: float
+    heldout_rmse_rad: float
+    per_frame_heldout_m: tuple[float, ...]
+    per_frame_heldout_rad: tuple[float, ...]
     failed_folds: int
     messages: tuple[str, ...] = ()
+    time_offsets_s: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -122,8 +133,9 @@ class CrossValidation:
         frame_indices: Data set index of each evaluated frame.
         solvers: Scores, in the requested order.
         default: The key of the candidate `handeye solve` runs with these options.
-        pnp_floor_rmse_px: RMS per coordinate of every frame's own PnP fit, pooled.
-        per_frame_pnp_rmse_px: The same per evaluated frame.
+        pnp_floor_rmse_px: RMS per coordinate of every frame's own PnP fit, pooled (None:
+            no frame has corners).
+        per_frame_pnp_rmse_px: The same per evaluated frame (NaN for pose-only frames).
     """
 
     setup: Setup
@@ -132,7 +144,7 @@ class CrossValidation:
     frame_indices: tuple[int, ...]
     solvers: tuple[SolverScore, ...]
     default: str
-    pnp_floor_rmse_px: float
+    pnp_floor_rmse_px: float | None
     per_frame_pnp_rmse_px: tuple[float, ...]
 
     def score(self, name: str) -> SolverScore:
@@ -150,21 +162,28 @@ class CrossValidation:
 
     def as_dict(self) -> dict[str, Any]:
         """The evaluation JSON document (`handeye.evaluation/1`)."""
+        solvers = {}
+        for s in self.solvers:
+            entry: dict[str, Any] = {
+                "heldout_rmse_px": s.heldout_rmse_px,
+                "heldout_rmse_mm": 1000.0 * s.heldout_rmse_m,
+                "heldout_rmse_deg": math.degrees(s.heldout_rmse_rad),
+                "failed_folds": s.failed_folds,
+                "per_frame_heldout_rmse_px": list(s.per_frame_heldout_rmse_px),
+                "per_frame_heldout_mm": [1000.0 * v for v in s.per_frame_heldout_m],
+                "per_frame_heldout_deg": [math.degrees(v) for v in s.per_frame_heldout_rad],
+                "messages": list(s.messages),
+            }
+            if s.time_offsets_s:
+                entry["time_offsets_s"] = list(s.time_offsets_s)
+            solvers[s.name] = entry
         return {
             "format": FORMAT_TAG,
             "setup": self.setup.value,
             "folds": self.folds,
             "n_frames": self.n_frames,
             "default": self.default,
-            "solvers": {
-                s.name: {
-                    "heldout_rmse_px": s.heldout_rmse_px,
-                    "failed_folds": s.failed_folds,
-                    "per_frame_heldout_rmse_px": list(s.per_frame_heldout_rmse_px),
-                    "messages": list(s.messages),
-                }
-                for s in self.solvers
-            },
+            "solvers": solvers,
             "pnp_floor_rmse_px": self.pnp_floor_rmse_px,
             "frame_indices": list(self.frame_indices),
         }
@@ -177,121 +196,89 @@ def _pooled_rmse(sq: FloatArray, counts: IntArray) -> float:
     return math.sqrt(float(sq[ok].sum()) / (2.0 * float(counts[ok].sum())))
 
 
-def _corner_frames(prepared: PreparedFrames) -> PreparedFrames:
+def _rms(values: FloatArray) -> float:
+    ok = np.isfinite(values)
+    return float(np.sqrt(np.mean(values[ok] ** 2))) if ok.any() else float("nan")
+
+
+def _scored_frames(prepared: PreparedFrames) -> PreparedFrames:
+    """The frames a held-out score can use: pose-only frames, and frames with enough corners."""
     keep = [
         k
         for k, d in enumerate(prepared.detections)
-        if isinstance(d, Detection) and len(d) >= MIN_CORNERS
+        if d is None or (isinstance(d, Detection) and len(d) >= MIN_CORNERS)
     ]
-    if prepared.camera is None or len(keep) < MIN_FRAMES:
+    if len(keep) < MIN_FRAMES:
         msg = (
-            f"cross-validation: expected >= {MIN_FRAMES} frames with >= {MIN_CORNERS} corners and a camera "
-            f"model, got {len(keep)} corner frames"
+            f"cross-validation: expected >= {MIN_FRAMES} frames (pose-only, or with >= "
+            f"{MIN_CORNERS} corners), got {len(keep)}"
         )
         raise InvalidInputError(msg)
     return subset(prepared, keep)
 
 
-def _fold_heldout(
-    prepared: PreparedFrames, options: CalibrationOptions, fold_of: IntArray, fold: int
-) -> tuple[FloatArray | None, str | None]:
-    """One candidate's fit without `fold`: the held-out frames' squared errors, or the failure."""
-    test = np.flatnonzero(fold_of == fold)
-    train = np.flatnonzero(fold_of != fold)
-    try:
-        fit = fit_prepared(subset(prepared, train.tolist()), options)
-    except HandEyeError as err:
-        return None, f"fold {fold}: {err}"
-    camera = fit.camera if fit.camera is not None else prepared.camera
-    if camera is None:  # pragma: no cover - _corner_frames guarantees a camera
-        msg = "cross-validation: no camera model"
-        raise InvalidInputError(msg)
-    dets = [d for d in prepared.detections if d is not None]
-    squared, _ = ChainAt(
-        setup=prepared.setup,
-        mount=fit.mount,
-        target_pose=fit.target_pose,
-        base_T_flange=list(robot_poses(fit, subset(prepared, test.tolist()))),
-        detections=[dets[i] for i in test],
-        camera=camera,
-    ).squared_errors()
-    return squared, None
+def applicable_candidates(prepared: PreparedFrames) -> tuple[str, ...]:
+    """The candidates that can fit these frames: all with corners, no pixel refiner without."""
+    if any(d is not None for d in prepared.detections):
+        return CANDIDATES
+    return tuple(key for key in CANDIDATES if key not in _PIXEL_CANDIDATES)
 
 
-_WORKER: dict[str, Any] = {}
-"""A fold process's frames and fold assignment (set once by `_start_worker`)."""
+_PIXEL_CANDIDATES = ("hybrid", "bundle-intrinsics")
+"""Candidates that refine on corner pixels, so need frames with corners."""
 
 
-def _start_worker(prepared: PreparedFrames, fold_of: IntArray, log_level: int | None) -> None:
-    # One BLAS thread per process: the processes already fill the cores, and the bundle's
-    # small matrices run slower on several BLAS threads than on one (the in-process path
-    # runs on one too, so the numbers are the same either way).
-    from threadpoolctl import threadpool_limits
+def _score(key: str, frames: PreparedFrames, fits: Sequence[HeldOut]) -> SolverScore:
+    """One candidate's score from its fold fits."""
+    n = frames.n_used
+    sq, counts = np.full(n, np.nan), np.zeros(n, dtype=np.int64)
+    dist, angle = np.full(n, np.nan), np.full(n, np.nan)
+    failures = []
+    for held in fits:
+        if held.failure is not None:
+            failures.append(held.failure)
+            logger.info("%s %s failed", key, held.failure)
+        for k, f in zip(held.positions, held.frames, strict=True):
+            dist[k] = float(np.linalg.norm(f.error_m))
+            angle[k] = f.rotation_error_rad
+            if f.rmse_px is not None:
+                sq[k], counts[k] = 2.0 * f.n_corners * f.rmse_px**2, f.n_corners
+    has_corners = any(d is not None for d in frames.detections)
+    per_px = np.sqrt(sq / np.maximum(2.0 * counts, 1))
+    return SolverScore(
+        name=key,
+        heldout_rmse_px=_pooled_rmse(sq, counts) if has_corners else None,
+        per_frame_heldout_rmse_px=tuple(float(v) for v in per_px),
+        heldout_rmse_m=_rms(dist),
+        heldout_rmse_rad=_rms(angle),
+        per_frame_heldout_m=tuple(float(v) for v in dist),
+        per_frame_heldout_rad=tuple(float(v) for v in angle),
+        failed_folds=len(failures),
+        messages=tuple(failures),
+        time_offsets_s=()
+        if frames.alignment is None
+        else tuple(float("nan") if h.offset_s is None else h.offset_s for h in fits),
+    )
 
-    threadpool_limits(limits=1, user_api="blas")
-    if log_level is not None:  # the parent logs: so do the fold fits, to the same stderr
-        logging.basicConfig(
-            level=log_level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr
-        )
-    _WORKER.update(prepared=prepared, fold_of=fold_of)
 
-
-def _worker_fold(options: CalibrationOptions, fold: int) -> tuple[FloatArray | None, str | None]:
-    return _fold_heldout(_WORKER["prepared"], options, _WORKER["fold_of"], fold)
-
-
-FoldTask = tuple[str, int]
-"""(candidate key, fold)."""
-
-
-def _run_folds(
-    prepared: PreparedFrames,
-    chosen: dict[str, CalibrationOptions],
-    fold_of: IntArray,
-    *,
-    processes: int,
-    tick: Callable[[], None],
-) -> dict[FoldTask, tuple[FloatArray | None, str | None]]:
-    """Every (candidate, fold) fit, in `processes` worker processes (1: in this process).
-
-    The fits are independent, so the results do not depend on the order they finish in. The
-    refining candidates (seconds per fit) go first and the closed forms (milliseconds) fill in
-    behind them, so the processes finish together.
-    """
-    tasks = [(key, f) for key in chosen for f in range(int(fold_of.max()) + 1)]
-    tasks.sort(key=lambda task: task[0].upper() in CLASSIC_CANDIDATES)
-    results: dict[FoldTask, tuple[FloatArray | None, str | None]] = {}
-    if processes <= 1 or len(tasks) <= 1:
-        from threadpoolctl import threadpool_limits
-
-        with threadpool_limits(limits=1, user_api="blas"):
-            for key, f in tasks:
-                results[key, f] = _fold_heldout(prepared, chosen[key], fold_of, f)
-                tick()
-        return results
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    root = logging.getLogger()
-    log_level = root.getEffectiveLevel() if root.handlers else None
-    with ProcessPoolExecutor(
-        max_workers=min(processes, len(tasks)),
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=_start_worker,
-        initargs=(prepared, fold_of, log_level),
-    ) as pool:
-        futures = {pool.submit(_worker_fold, chosen[key], f): (key, f) for key, f in tasks}
-        for future in as_completed(futures):
-            results[futures[future]] = future.result()
-            tick()
-    return results
+def _pnp_floor(frames: PreparedFrames) -> tuple[FloatArray, IntArray]:
+    """Per-frame squared PnP residual sums and corner counts (NaN, 0 for pose-only frames)."""
+    sq, counts = [], []
+    for c, d in zip(frames.camera_T_target, frames.detections, strict=True):
+        if d is None or frames.camera is None:
+            sq.append(float("nan"))
+            counts.append(0)
+            continue
+        sq.append(float(np.sum((frames.camera.project_target(c, d.object_points) - d.pixels) ** 2)))
+        counts.append(len(d))
+    return np.asarray(sq, dtype=np.float64), np.asarray(counts, dtype=np.int64)
 
 
 def cross_validate(
     prepared: PreparedFrames,
     *,
     folds: int | None = 5,
-    candidates: Sequence[str] = CANDIDATES,
+    candidates: Sequence[str] | None = None,
     options: CalibrationOptions = DEFAULT_OPTIONS,
     progress: Callable[[int, int], None] | None = None,
     processes: int = 1,
@@ -299,18 +286,16 @@ def cross_validate(
     """Score calibration candidates by K-fold cross-validation (module docstring).
 
     Args:
-        prepared: Prepared frames (`handeye.calibration.prepare`); frames without corners are left out.
+        prepared: Prepared frames (`handeye.calibration.prepare_dataset`: with the data set's
+            priors and its robot stream); frames with too few corners are left out.
         folds: K; None for leave-one-out (K = number of frames).
-        candidates: Keys among `CANDIDATES`.
+        candidates: Keys among `CANDIDATES`; None for every candidate that applies to the
+            frames (`applicable_candidates`: no pixel refiner on pose-only frames).
         options: The options `handeye solve` would run with; the `bundle` candidate is exactly
             these, the others change the solver (and method) only.
         progress: Called with (done, total) fits.
         processes: Worker processes for the fits (`handeye evaluate` passes `--workers`); 1 fits
-            in this process. More than 1 starts `spawn` processes, so a script that calls this
-            needs the usual `if __name__ == "__main__":` guard.
-
-    Every fit runs on one BLAS thread, in this process or a worker, so the scores do not
-    depend on `processes`.
+            in this process (`handeye.validation.folds.run_folds`).
 
     Returns:
         The scores and the PnP floor.
@@ -318,54 +303,28 @@ def cross_validate(
     Raises:
         InvalidInputError: If a candidate is unknown or there are too few frames for the folds.
     """
-    chosen = {key: candidate_options(key, options) for key in candidates}
-    frames = _corner_frames(examine(prepared).prepared)  # a duplicate must not score itself
+    frames = _scored_frames(examine(prepared).prepared)  # a duplicate must not score itself
+    keys = applicable_candidates(frames) if candidates is None else tuple(candidates)
+    chosen = {key: candidate_options(key, options) for key in keys}
     n = frames.n_used
     folds = n if folds is None else folds
     fold_of = fold_assignment(n, folds)
     if n - int(np.max(np.bincount(fold_of))) < MIN_FRAMES:
         msg = f"cross-validation: expected >= {MIN_FRAMES} training frames per fold, got fewer"
         raise InvalidInputError(msg)
-    dets = [d for d in frames.detections if d is not None]
-    counts = np.array([len(d) for d in dets])
-    pnp_sq = np.array(
-        [
-            float(np.sum((frames.camera.project_target(c, d.object_points) - d.pixels) ** 2))
-            for c, d in zip(frames.camera_T_target, dets, strict=True)
-        ]
-        if frames.camera is not None
-        else []
+    fits = run_folds(
+        frames, chosen, fold_of, processes=processes, tick=counted(folds * len(chosen), progress)
     )
-    total, done = folds * len(chosen), 0
-
-    def tick() -> None:
-        nonlocal done
-        done += 1
-        if progress is not None:
-            progress(done, total)
-
-    fits = _run_folds(frames, chosen, fold_of, processes=processes, tick=tick)
     scores = []
     for key in chosen:
-        sq = np.full(n, np.nan)
-        failures = []
-        for f in range(folds):
-            squared, failure = fits[key, f]
-            if squared is None:
-                failures.append(str(failure))
-                logger.info("%s %s failed", key, failure)
-            else:
-                sq[fold_of == f] = squared
-        scores.append(
-            SolverScore(
-                name=key,
-                heldout_rmse_px=_pooled_rmse(sq, counts),
-                per_frame_heldout_rmse_px=tuple(float(v) for v in np.sqrt(sq / (2.0 * counts))),
-                failed_folds=len(failures),
-                messages=tuple(failures),
-            )
+        scores.append(_score(key, frames, [fits[key, f] for f in range(folds)]))
+        logger.info(
+            "%s: held-out RMS %.3g m, %.3g rad",
+            key,
+            scores[-1].heldout_rmse_m,
+            scores[-1].heldout_rmse_rad,
         )
-        logger.info("%s: held-out RMS %.3f px", key, scores[-1].heldout_rmse_px)
+    pnp_sq, counts = _pnp_floor(frames)
     return CrossValidation(
         setup=frames.setup,
         folds=folds,
@@ -373,8 +332,10 @@ def cross_validate(
         frame_indices=frames.indices,
         solvers=tuple(scores),
         default=DEFAULT_CANDIDATE,
-        pnp_floor_rmse_px=_pooled_rmse(pnp_sq, counts),
-        per_frame_pnp_rmse_px=tuple(float(v) for v in np.sqrt(pnp_sq / (2.0 * counts))),
+        pnp_floor_rmse_px=_pooled_rmse(pnp_sq, counts) if counts.any() else None,
+        per_frame_pnp_rmse_px=tuple(
+            float(v) for v in np.sqrt(pnp_sq / np.maximum(2.0 * counts, 1))
+        ),
     )
 
 
@@ -385,6 +346,7 @@ __all__ = [
     "FORMAT_TAG",
     "CrossValidation",
     "SolverScore",
+    "applicable_candidates",
     "candidate_options",
     "cross_validate",
 ]

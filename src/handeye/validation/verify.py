@@ -34,15 +34,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handeye.calibration import DEFAULT_OPTIONS, CalibrationOptions, fit_prepared
-from handeye.calibration.fit import robot_poses
-from handeye.calibration.prepare import PreparedFrames, subset
+from handeye.calibration import DEFAULT_OPTIONS, CalibrationOptions
+from handeye.calibration.prepare import PreparedFrames
 from handeye.camera import CameraModel
-from handeye.errors import HandEyeError, InvalidInputError
+from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.solvers.chain import MIN_FRAMES, chain_poses
-from handeye.targets.base import Detection
-from handeye.validation.folds import fold_assignment
+from handeye.solvers.chain import MIN_FRAMES
+from handeye.validation.folds import (
+    FramePrediction,
+    counted,
+    fold_assignment,
+    predictions,
+    run_folds,
+)
 
 OFFSET_Z = 3.0
 """A mean error this many standard errors from zero is a common offset."""
@@ -61,33 +65,6 @@ FLOOR_RATIO_OK = 2.0
 
 DEFAULT_FOLDS = 5
 """Folds of `verify_heldout`."""
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class FramePrediction:
-    """One frame's predicted target against its measured one.
-
-    Attributes:
-        index: Data set index.
-        rmse_px: Predicted corners against detected, RMS per coordinate (None: pose-only).
-        pnp_rmse_px: The frame's own PnP fit (the floor), RMS per coordinate.
-        error_m: Predicted minus measured target origin, camera frame, metres, shape (3,).
-        corner_error_m: Mean distance of predicted and measured target corners, metres.
-        rotation_error_rad: Angle between predicted and measured target orientation.
-        distance_m: Camera-target distance measured.
-        predicted_distance_m: The same predicted.
-        row_rms_px: Pixel error RMS along the image rows (u), across them (v): (u, v).
-    """
-
-    index: int
-    rmse_px: float | None
-    pnp_rmse_px: float | None
-    error_m: tuple[float, float, float]
-    corner_error_m: float
-    rotation_error_rad: float
-    distance_m: float
-    predicted_distance_m: float
-    row_rms_px: tuple[float, float] | None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -134,75 +111,6 @@ class Verification:
     pnp_floor_px: float | None
     corner_rms_m: float
     symptoms: tuple[Symptom, ...]
-
-
-def _predict_frame(
-    index: int,
-    predicted: Pose,
-    measured: Pose,
-    detection: Detection | None,
-    camera: CameraModel | None,
-    points: np.ndarray,
-) -> FramePrediction:
-    error = predicted.translation - measured.translation
-    corner = float(
-        np.mean(np.linalg.norm(predicted.apply(points) - measured.apply(points), axis=1))
-    )
-    rmse = pnp = None
-    rows = None
-    if detection is not None and camera is not None:
-        pred_px = camera.project_target(predicted, detection.object_points)
-        pnp_px = camera.project_target(measured, detection.object_points)
-        diff = pred_px - detection.pixels
-        rmse = float(np.sqrt(np.mean(diff**2)))
-        pnp = float(np.sqrt(np.mean((pnp_px - detection.pixels) ** 2)))
-        rows = (float(np.sqrt(np.mean(diff[:, 0] ** 2))), float(np.sqrt(np.mean(diff[:, 1] ** 2))))
-    return FramePrediction(
-        index=index,
-        rmse_px=rmse,
-        pnp_rmse_px=pnp,
-        error_m=(float(error[0]), float(error[1]), float(error[2])),
-        corner_error_m=corner,
-        rotation_error_rad=predicted.rotation_angle_to(measured),
-        distance_m=float(np.linalg.norm(measured.translation)),
-        predicted_distance_m=float(np.linalg.norm(predicted.translation)),
-        row_rms_px=rows,
-    )
-
-
-def _target_points(prepared: PreparedFrames) -> np.ndarray:
-    dets = [d for d in prepared.detections if d is not None]
-    if dets:
-        return np.asarray(dets[0].object_points)
-    return np.zeros((1, 3))
-
-
-def _predictions(
-    prepared: PreparedFrames,
-    positions: Sequence[int],
-    mount: Pose,
-    target_pose: Pose,
-    camera: CameraModel | None,
-    base_T_flange: Sequence[Pose] | None = None,
-) -> list[FramePrediction]:
-    """Each frame predicted through its robot pose (`base_T_flange`: the corrected ones)."""
-    poses = prepared.base_T_flange if base_T_flange is None else base_T_flange
-    chain = chain_poses(prepared.setup, [poses[k] for k in positions])
-    points = _target_points(prepared)
-    out = []
-    for g, k in zip(chain, positions, strict=True):
-        predicted = mount.inverse() @ g.inverse() @ target_pose
-        out.append(
-            _predict_frame(
-                prepared.indices[k],
-                predicted,
-                prepared.camera_T_target[k],
-                prepared.detections[k],
-                camera,
-                points,
-            )
-        )
-    return out
 
 
 def _spearman(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -369,7 +277,7 @@ def _summarise(
         raise InvalidInputError(msg)
     kept = list(positions)
     errors = np.array([f.error_m for f in frames])
-    counts = [len(d) if (d := prepared.detections[k]) is not None else 0 for k in kept]
+    counts = [f.n_corners for f in frames]
     rmse = _pooled([(f.rmse_px, n) for f, n in zip(frames, counts, strict=True)])
     floor = _pooled([(f.pnp_rmse_px, n) for f, n in zip(frames, counts, strict=True)])
     symptoms = (
@@ -408,9 +316,15 @@ def verify_result(
     Raises:
         InvalidInputError: If no frame is usable.
     """
+    frames = predictions(
+        prepared,
+        mount=mount,
+        target_pose=target_pose,
+        camera=camera,
+        base_T_flange=base_T_flange,
+    )
     positions = list(range(prepared.n_used))
-    frames = _predictions(prepared, positions, mount, target_pose, camera, base_T_flange)
-    return _summarise(prepared, positions, frames, heldout=False, folds=0, failed=())
+    return _summarise(prepared, positions, list(frames), heldout=False, folds=0, failed=())
 
 
 def verify_heldout(
@@ -419,10 +333,13 @@ def verify_heldout(
     *,
     folds: int = DEFAULT_FOLDS,
     progress: Callable[[int, int], None] | None = None,
+    processes: int = 1,
 ) -> Verification:
     """Predict each fold's frames from a fit of the other folds (module docstring).
 
-    `progress` is called with (folds fitted, folds).
+    The folds are those of `handeye evaluate` (`handeye.validation.folds`): each fit carries
+    the data set's priors and, for a robot stream, the offset estimated on its training frames.
+    `progress` is called with (folds fitted, folds); `processes` worker processes fit them.
 
     Raises:
         InvalidInputError: If there are too few frames for the folds.
@@ -430,28 +347,20 @@ def verify_heldout(
     n = prepared.n_used
     folds = min(folds, n)
     fold_of = fold_assignment(n, folds)
+    fits = run_folds(
+        prepared,
+        {"result": options},
+        fold_of,
+        processes=processes,
+        tick=counted(folds, progress),
+    )
     frames: dict[int, FramePrediction] = {}
-    failed: list[str] = []
+    failed = []
     for f in range(folds):
-        test = np.flatnonzero(fold_of == f).tolist()
-        train = np.flatnonzero(fold_of != f).tolist()
-        try:
-            fit = fit_prepared(subset(prepared, train), options)
-        except HandEyeError as err:
-            failed.append(f"fold {f}: {' '.join(str(err).split())}")
-            if progress is not None:
-                progress(f + 1, folds)
-            continue
-        for k, pred in zip(
-            test,
-            _predictions(
-                prepared, test, fit.mount, fit.target_pose, fit.camera, robot_poses(fit, prepared)
-            ),
-            strict=True,
-        ):
-            frames[k] = pred
-        if progress is not None:
-            progress(f + 1, folds)
+        held = fits["result", f]
+        if held.failure is not None:
+            failed.append(held.failure)
+        frames.update(zip(held.positions, held.frames, strict=True))
     positions = sorted(frames)
     return _summarise(
         prepared,
