@@ -23,7 +23,7 @@ def _member(cls: type[_Choice], key: str, value: object, *, where: str, expected
         return cls(key)
     except ValueError:
         msg = f"{where}: expected {expected}, got {value!r}"
-        raise InvalidInputError(msg) from None
+        raise InvalidInputError(msg, field=where) from None
 
 
 class Solver(str, Enum):

@@ -12,7 +12,15 @@ class HandEyeError(Exception):
 
 
 class InvalidInputError(HandEyeError, ValueError):
-    """A value has the wrong shape, type, range or meaning."""
+    """A value has the wrong shape, type, range or meaning.
+
+    `field` names the input the message is about (`method`, `solver`, a data set key), when the
+    raiser knows it: code that rewords or re-prefixes an error reads it, not the message text.
+    """
+
+    def __init__(self, msg: str = "", *, field: str | None = None) -> None:
+        super().__init__(msg)
+        self.field = field
 
 
 class FrameMismatchError(HandEyeError, ValueError):
@@ -89,6 +97,8 @@ def prefixed_errors(
         yield
     except catch as err:
         msg = f"{where}: {err}"
+        if issubclass(error, InvalidInputError):
+            raise error(msg, field=where) from None
         raise error(msg) from None
 
 

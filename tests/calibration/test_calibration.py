@@ -62,12 +62,16 @@ def test_options_default_is_the_bundle_from_the_most_central_method() -> None:
 
 
 def test_options_reject_a_method_of_the_other_family_and_bad_values() -> None:
-    with pytest.raises(InvalidInputError, match=r"^method: SHAH is a robot-world method, but"):
+    with pytest.raises(
+        InvalidInputError, match=r"^method: SHAH is a robot-world method, but"
+    ) as err:
         CalibrationOptions(solver="opencv", method="SHAH")
+    assert err.value.field == "method"
     with pytest.raises(InvalidInputError, match=r"^method: TSAI is a hand-eye method, but solver"):
         CalibrationOptions(solver="robot-world", method="TSAI")
-    with pytest.raises(InvalidInputError, match=r"^solver: expected one of bundle, opencv"):
+    with pytest.raises(InvalidInputError, match=r"^solver: expected one of bundle, opencv") as bad:
         CalibrationOptions(solver="magic")
+    assert bad.value.field == "solver"
     with pytest.raises(InvalidInputError, match=r"^workers: expected an integer >= 1, got 0"):
         CalibrationOptions(workers=0)
     assert Solver.names()[0] == "bundle"
@@ -100,8 +104,9 @@ def test_edge_options_convert_units_once_and_name_the_flag() -> None:
         options_from_values({"robot_noise_deg": "lots"}, name=flag_name)
     with pytest.raises(InvalidInputError, match=r"^--pixel-noise-px: expected > 0 pixels, got 0"):
         options_from_values({"pixel_noise_px": 0}, name=flag_name)
-    with pytest.raises(InvalidInputError, match=r"^--method: SHAH is a robot-world method"):
+    with pytest.raises(InvalidInputError, match=r"^--method: SHAH is a robot-world method") as err:
         options_from_values({"solver": "opencv", "method": "SHAH"}, name=flag_name)
+    assert err.value.field == "--method"
 
 
 def test_the_frame_rule_is_one_rule() -> None:

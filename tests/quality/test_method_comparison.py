@@ -8,7 +8,7 @@ import pytest
 from handeye.choices import Method, Setup
 from handeye.errors import SolverError
 from handeye.geometry import Pose
-from handeye.quality import compare_methods
+from handeye.quality import method_agreement
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers import MethodComparison, MethodOutcome, pnp_candidates, solve_all
 from handeye.solvers.results import EyeInHandResult
@@ -17,7 +17,7 @@ from handeye.solvers.results import EyeInHandResult
 def test_compare_methods_noise_free_agree_without_warnings() -> None:
     scene = make_scene(SceneConfig(pixel_noise_px=0.0), rng=np.random.default_rng(1))
     comparison = solve_all(scene.base_T_flange, scene.camera_T_target_true, setup=Setup.EYE_IN_HAND)
-    agreement = compare_methods(comparison)
+    agreement = method_agreement(comparison)
     assert len(agreement.deviations) == 7
     assert agreement.max_pairwise_rotation_rad < 1e-9
     assert agreement.max_pairwise_translation_m < 1e-9
@@ -29,7 +29,7 @@ def test_compare_methods_warns_when_methods_spread() -> None:
     scene = make_scene(SceneConfig(pixel_noise_px=1.0), rng=np.random.default_rng(3))
     cams = [pnp_candidates(scene.camera, d).best for d in scene.detections]
     comparison = solve_all(scene.base_T_flange, cams, setup=Setup.EYE_IN_HAND)
-    agreement = compare_methods(comparison, trans_warn_m=1e-4)
+    agreement = method_agreement(comparison, trans_warn_m=1e-4)
     assert agreement.max_pairwise_translation_m > 1e-4
     assert len(agreement.warnings) == 1
     assert agreement.warnings[0].startswith("methods disagree by up to")
@@ -61,7 +61,7 @@ def test_compare_methods_skips_failed_and_names_them() -> None:
             MethodOutcome(method=Method.LI, result=None, failed=True, reason="y"),
         ),
     )
-    agreement = compare_methods(comparison)
+    agreement = method_agreement(comparison)
     assert [d.method for d in agreement.deviations] == [Method.TSAI, Method.PARK]
     assert agreement.max_pairwise_rotation_rad == pytest.approx(0.001)
     assert agreement.warnings == ("methods marked failed: DANIILIDIS, LI",)
@@ -74,4 +74,4 @@ def test_compare_methods_without_success_raises() -> None:
         outcomes=(MethodOutcome(method=Method.LI, result=None, failed=True, reason="boom"),),
     )
     with pytest.raises(SolverError, match=r"expected at least one successful method.*LI: boom"):
-        compare_methods(comparison)
+        method_agreement(comparison)

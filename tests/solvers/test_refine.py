@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from handeye.choices import Setup
+from handeye.choices import Setup, Solver
 from handeye.errors import DegenerateMotionError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.solvers.bundle import pnp_pose
 from handeye.solvers.classic import solve_classic
-from handeye.solvers.refine import RefineSolver, refine_reprojection
+from handeye.solvers.refine import refine_reprojection
 from helpers import assert_pose_close
 
 REFINEMENT_KEYS = {"rmse_pixels", "per_pose_rmse_pixels", "iterations", "success", "message"}
@@ -44,7 +44,7 @@ def test_hybrid_diagnostics_have_the_seed_keys(setup: Setup) -> None:
         base_T_flange=scene.base_T_flange,
         detections=scene.detections,
         camera=scene.camera,
-        solver=RefineSolver.REPROJECTION,
+        solver=Solver.REPROJECTION,
     )
     block = result.refinement_dict()
     assert set(block) == REFINEMENT_KEYS
@@ -54,7 +54,7 @@ def test_hybrid_diagnostics_have_the_seed_keys(setup: Setup) -> None:
     assert isinstance(block["success"], bool)
     assert isinstance(block["message"], str)
     assert block["message"]
-    assert result.solver is RefineSolver.REPROJECTION
+    assert result.solver is Solver.REPROJECTION
     # rmse is the RMS over all scalar residuals (the per-frame values pool to it).
     per = np.array(block["per_pose_rmse_pixels"])
     assert abs(np.sqrt(np.mean(per**2)) - block["rmse_pixels"]) < 1e-9

@@ -21,12 +21,12 @@ from handeye.choices import Method, MethodFamily
 from handeye.data.priors import merge_priors
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
-from handeye.quality import MethodAgreement, compare_methods, skipped_agreement
+from handeye.quality import MethodAgreement, method_agreement, skipped_agreement
 from handeye.solvers import MethodComparison, solve_all
 from handeye.solvers.bundle import BundleOptions, BundleResult, solve_bundle
 from handeye.solvers.chain import spread_indices
 from handeye.solvers.motion import ClassStart, class_start, skipped_comparison
-from handeye.solvers.refine import RefinementResult, RefineSolver, refine_reprojection
+from handeye.solvers.refine import RefinementResult, refine_reprojection
 from handeye.solvers.results import HandEyeResult
 from handeye.targets import Detection
 
@@ -121,7 +121,7 @@ def _closed_forms(
         setup=prepared.setup,
         methods=methods,
     )
-    agreement = compare_methods(comparison)
+    agreement = method_agreement(comparison)
     if wanted is not None:
         outcome = comparison.outcome(wanted)
         if outcome.failed or outcome.result is None:
@@ -154,7 +154,7 @@ def _hybrid(
         camera=prepared.camera,
         init_mount=start.mount,
         camera_T_target=prepared.camera_T_target,
-        solver=RefineSolver(options.solver.value),
+        solver=options.solver,
     )
     return hybrid, (True,) * prepared.n_used, prepared.status
 

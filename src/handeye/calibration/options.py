@@ -59,7 +59,7 @@ class CalibrationOptions:
                 f"method: {self.method.value} is a {self.method.family.value} method, but solver "
                 f"{self.solver.value} takes {family.value} methods (or 'all')"
             )
-            raise InvalidInputError(msg)
+            raise InvalidInputError(msg, field="method")
         if not isinstance(self.bundle, BundleOptions):
             msg = f"bundle: expected BundleOptions, got {type(self.bundle).__name__}"
             raise InvalidInputError(msg)

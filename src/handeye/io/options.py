@@ -155,9 +155,9 @@ def options_from_values(
             workers=workers,
         )
     except InvalidInputError as err:
-        if str(err).startswith("method:"):
-            msg = f"{name('method')}{str(err)[len('method') :]}"
-            raise InvalidInputError(msg) from None
+        if err.field == "method":  # the options' own check, named as the edge names it
+            msg = f"{name('method')}{str(err).removeprefix('method')}"
+            raise InvalidInputError(msg, field=name("method")) from None
         raise
 
 

@@ -8,7 +8,7 @@ the calibration path).
 from handeye.quality.comparison import (
     MethodAgreement,
     MethodDeviation,
-    compare_methods,
+    method_agreement,
     skipped_agreement,
 )
 from handeye.quality.covariance import MountCovariance, fisher_information
@@ -38,9 +38,9 @@ __all__ = [
     "RotationVariety",
     "TargetConsistency",
     "analyze_rotation_variety",
-    "compare_methods",
     "compute_pose_diversity",
     "fisher_information",
+    "method_agreement",
     "result_residuals",
     "skipped_agreement",
     "target_consistency",

@@ -67,7 +67,7 @@ class MethodAgreement:
     warnings: tuple[str, ...] = ()
 
 
-def compare_methods(
+def method_agreement(
     comparison: MethodComparison,
     *,
     rot_warn_rad: float = AGREEMENT_ROT_WARN_RAD,
@@ -156,6 +156,6 @@ __all__ = [
     "AGREEMENT_TRANS_WARN_M",
     "MethodAgreement",
     "MethodDeviation",
-    "compare_methods",
+    "method_agreement",
     "skipped_agreement",
 ]

@@ -32,7 +32,7 @@ from handeye.solvers.pnp import (
     resolve_pnp,
     resolve_symmetric_flips,
 )
-from handeye.solvers.refine import RefinementResult, RefineSolver, refine_reprojection
+from handeye.solvers.refine import RefinementResult, refine_reprojection
 from handeye.solvers.results import EyeInHandResult, EyeToHandResult, HandEyeResult
 from handeye.solvers.robot_world import solve_robot_world
 
@@ -53,7 +53,6 @@ __all__ = [
     "NoiseLevels",
     "PnPCandidates",
     "PnPResolution",
-    "RefineSolver",
     "RefinementResult",
     "RobotModel",
     "chain_poses",

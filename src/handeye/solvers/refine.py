@@ -26,7 +26,6 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import Enum
 from typing import Any
 
 import numpy as np
@@ -34,7 +33,7 @@ import numpy as np
 from handeye._arrays import readonly
 from handeye._types import FloatArray, Mat6, Vec3
 from handeye.camera import CameraModel
-from handeye.choices import Setup
+from handeye.choices import Setup, Solver
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
 from handeye.solvers.bundle import mount_covariance_from_information
@@ -62,11 +61,8 @@ FRAME_WARN_FACTOR = 3.0
 """Frames whose reprojection RMS exceeds this multiple of the median get a warning."""
 
 
-class RefineSolver(str, Enum):
-    """The reference module's two names for the same refinement."""
-
-    HYBRID = "hybrid"
-    REPROJECTION = "reprojection"
+REFINE_SOLVERS = (Solver.HYBRID, Solver.REPROJECTION)
+"""The reference module's two names for the same refinement (the result's label)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -91,7 +87,7 @@ class RefinementResult:
     """
 
     setup: Setup
-    solver: RefineSolver
+    solver: Solver
     mount: Pose
     target_pose: Pose
     init_mount: Pose
@@ -225,7 +221,7 @@ def refine_reprojection(
     camera_T_target: Sequence[Pose] | None = None,
     huber_px: float = HUBER_PX,
     max_nfev: int = MAX_NFEV,
-    solver: RefineSolver = RefineSolver.HYBRID,
+    solver: Solver | str = Solver.HYBRID,
 ) -> RefinementResult:
     """Refine X and Y on corner reprojection with the robot poses taken as exact.
 
@@ -242,7 +238,7 @@ def refine_reprojection(
         camera_T_target: Per-frame PnP poses for that consensus (computed when missing).
         huber_px: Huber scale in pixels (scipy's per-residual Huber).
         max_nfev: Function-evaluation limit.
-        solver: Label of the result (`hybrid` or `reprojection`).
+        solver: Label of the result, `Solver.HYBRID` or `Solver.REPROJECTION`.
 
     Returns:
         The refined poses with the reference module's diagnostics and this model's covariance.
@@ -253,6 +249,10 @@ def refine_reprojection(
         SolverError: If the closed form or the least-squares problem fails.
     """
     setup = Setup.parse(setup)
+    solver = Solver.parse(solver)
+    if solver not in REFINE_SOLVERS:
+        msg = f"solver: expected hybrid or reprojection, got {solver.value!r}"
+        raise InvalidInputError(msg)
     if init_mount is None:
         if camera_T_target is None:
             camera_T_target = [pnp_pose(camera, d) for d in detections]
@@ -303,7 +303,7 @@ def refine_reprojection(
 __all__ = [
     "HUBER_PX",
     "MAX_NFEV",
-    "RefineSolver",
+    "REFINE_SOLVERS",
     "RefinementResult",
     "refine_reprojection",
 ]

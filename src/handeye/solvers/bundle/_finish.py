@@ -25,7 +25,7 @@ from handeye.solvers.bundle._noise import NoiseFit, linearize_fit, run_fit
 from handeye.solvers.bundle._problem import Progress
 from handeye.solvers.bundle._robust import FrameTests, fit_frame_tests
 from handeye.solvers.bundle._selection import MIN_CV_FRAMES, cv_scores, fold_assignment
-from handeye.solvers.bundle._types import BundleResult, FrameReason, FrameStatus, RobotModel
+from handeye.solvers.bundle._types import BundleResult, FrameEvidence, FrameReason, RobotModel
 from handeye.units import deg_from_rad, mm_from_m
 
 logger = logging.getLogger(__name__)
@@ -35,8 +35,8 @@ def _finite_or_none(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
 
 
-def _no_corners_status(index: int) -> FrameStatus:
-    return FrameStatus(
+def _no_corners_status(index: int) -> FrameEvidence:
+    return FrameEvidence(
         index=index,
         used=False,
         reason=FrameReason.NO_CORNERS,
@@ -60,7 +60,7 @@ def _tested_status(
     row: int,
     rmse_px: float | None,
     chain_rmse_px: float | None,
-) -> FrameStatus:
+) -> FrameEvidence:
     """A frame's status from row `row` of the frame tests that judged it."""
     d = tests.correction[row]
     corr_t = float(np.linalg.norm(d[3:]))
@@ -81,7 +81,7 @@ def _tested_status(
             f"{verb}: robot pose disagrees with the rest, needs a {mm_from_m(corr_t):.3g} mm / "
             f"{deg_from_rad(corr_r):.3g} deg correction (m^2 = {m2:.1f}, log p = {log_p:.1f})"
         )
-    return FrameStatus(
+    return FrameEvidence(
         index=index,
         used=used,
         reason=reason,
@@ -98,7 +98,7 @@ def _tested_status(
 
 def frame_statuses(
     progress: Progress, fit: NoiseFit, final_tests: FrameTests
-) -> tuple[FrameStatus, ...]:
+) -> tuple[FrameEvidence, ...]:
     """Status and evidence of every input frame under the final fit.
 
     Used frames are judged by `final_tests`, rejected ones by the tests that rejected them;
@@ -110,7 +110,7 @@ def frame_statuses(
     fit_rms = fit.data.frame_rms_px(linearize(fit.data, fit.state, jacobian=False).pix_res)
     row_of = {i: k for k, i in enumerate(progress.active)}
     suspects = dict(progress.suspects)
-    out: list[FrameStatus] = []
+    out: list[FrameEvidence] = []
     for i in range(data_all.n_frames):
         if i in progress.problem.empty:
             out.append(_no_corners_status(i))

@@ -202,7 +202,7 @@ class FrameReason(str, Enum):
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class FrameStatus:
+class FrameEvidence:
     """One frame's use and the evidence behind it.
 
     Attributes:
@@ -397,7 +397,7 @@ class BundleResult:
     noise_estimated: tuple[str, ...]
     robot_model: RobotModel
     model_selection: ModelSelection | None
-    frames: tuple[FrameStatus, ...]
+    frames: tuple[FrameEvidence, ...]
     robot_corrections: tuple[Pose, ...]
     rmse_px: float
     iterations: int
