@@ -5,9 +5,10 @@ command, optionally a ROS 2 launch file), easy-handeye-yaml, moveit-samples (the
 robot and target poses in moveit_calibration's samples YAML), urdf-calibration (the arm's
 kinematic calibration as URDF joint origins; `ur_description`'s calibration YAML for UR arms).
 
-A mount parameter the data did not determine (the result's `unobservable`, e.g. a SCARA's
-height) is not handed on as a number: the export is refused with exit 3, naming it and its
-fix, unless `--allow-undetermined`; then URDF / ROS / YAML outputs carry a comment per
+Outputs check what they hand on. A result whose verdict is FAIL is refused (exit 3) unless
+`--force`. A mount parameter the data did not determine (the result's `unobservable`, e.g. a
+SCARA's height) is not handed on as a number: the export is refused with exit 3, naming it and
+its fix, unless `--allow-undetermined`; then URDF / ROS / YAML outputs carry a comment per
 parameter and `json` an `undetermined` list (viam-frame: a warning on stderr).
 """
 
@@ -101,6 +102,11 @@ def add_parser(subparsers: Any) -> None:
         help="moveit-samples: the data set (default: the one the result names)",
     )
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="export a result whose verdict is FAIL (refused by default, exit 3)",
+    )
+    parser.add_argument(
         "--allow-undetermined",
         action="store_true",
         help="export a mount the data did not fully determine (refused by default, exit 3); "
@@ -117,6 +123,20 @@ def undetermined_mount(raw: Any, mount_name: str) -> list[dict[str, Any]]:
         for u in entries or []
         if isinstance(u, dict) and str(u.get("parameter", "")).startswith(f"{mount_name}.")
     ]
+
+
+def _refuses_fail(doc: Any, args: argparse.Namespace) -> bool:
+    """True (and says why on stderr) when the result's verdict is FAIL and `--force` is not given."""
+    verdict = doc.raw.get("verdict")
+    if args.force or not isinstance(verdict, dict) or verdict.get("level") != "FAIL":
+        return False
+    text = " ".join(str(verdict.get("text", "FAIL")).split())
+    sys.stderr.write(
+        f"handeye: export refused: the result's verdict is {text}\n"
+        "handeye: fix what the diagnosis names and solve again, or pass --force to export it "
+        "anyway\n"
+    )
+    return True
 
 
 def _open_parameters(doc: Any, args: argparse.Namespace) -> list[str] | None:
@@ -187,12 +207,14 @@ def _moveit_samples(args: argparse.Namespace) -> str:
     return moveit_samples_yaml(robot, tracked)
 
 
-def _urdf_calibration(args: argparse.Namespace) -> str:
+def _urdf_calibration(args: argparse.Namespace) -> str | None:
     from handeye.errors import InvalidInputError
     from handeye.io.exporters.kinematics import calibrated_arm, kinematics_yaml
     from handeye.io.results import load_result
 
     doc = load_result(args.result)
+    if _refuses_fail(doc, args):
+        return None
     block = doc.raw.get("robot_calibration")
     if block is None:
         msg = (
@@ -226,7 +248,10 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(_moveit_samples(args))
         return 0
     if args.format == "urdf-calibration":
-        sys.stdout.write(_urdf_calibration(args))
+        text = _urdf_calibration(args)
+        if text is None:
+            return FAIL_EXIT
+        sys.stdout.write(text)
         return 0
 
     from handeye.choices import Setup
@@ -241,7 +266,7 @@ def run(args: argparse.Namespace) -> int:
     from handeye.io.viam import viam_frame
 
     doc = load_result(args.result)
-    marks = _open_parameters(doc, args)
+    marks = None if _refuses_fail(doc, args) else _open_parameters(doc, args)
     if marks is None:
         return FAIL_EXIT
     if marks and args.format in ("viam-frame", "json"):

@@ -55,6 +55,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+RESULT_COMMANDS = ("handeye.cli.solve", "handeye.cli.calibrate")
+"""Commands whose `--json` prints a result document (also when the doctor refuses the solve)."""
+
+
+def _print_refused(args: argparse.Namespace, err: InputMistakeError) -> None:
+    """`--json`: the refused solve's result document (FAIL verdict, diagnosis, no mount)."""
+    from pathlib import Path
+
+    from handeye.cli.output import print_json
+    from handeye.findings import Finding
+    from handeye.io.results import refused_document
+
+    folder = getattr(args, "dataset", None) or getattr(args, "out", None)
+    dataset = str(Path(folder).resolve()) if isinstance(folder, str) else None
+    findings = tuple(f for f in err.findings if isinstance(f, Finding))
+    print_json(refused_document(findings, message=str(err), dataset=dataset))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code.
 
@@ -77,6 +95,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputMistakeError as err:
         from handeye.cli.output import FAIL_EXIT, diagnosis_lines
 
+        if getattr(args, "json", False) and args.func.__module__ in RESULT_COMMANDS:
+            _print_refused(args, err)  # a program reads the verdict and the diagnosis
         for line in diagnosis_lines(err.findings):
             sys.stderr.write(f"handeye: {line}\n")
         if err.__cause__ is not None:

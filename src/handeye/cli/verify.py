@@ -4,7 +4,9 @@ On another data set (verification poses) every frame's target is predicted throu
 measured robot pose with the result; on the result's own data set the frames are predicted
 honestly, each fold from a fit of the other folds with the result's options. The table shows
 each frame's error in pixels and millimetres, then what the errors look like and what that
-usually means (`handeye.validation.verify`).
+usually means (`handeye.validation.verify`), and a verdict: whether the errors are the size the
+result's own fit makes expect (GOOD / CHECK / FAIL; FAIL exits 3: the result does not describe
+these frames).
 """
 
 from __future__ import annotations
@@ -95,20 +97,22 @@ def render_table(doc: dict[str, Any]) -> str:
             lines.append(f"    likely: {symptom['cause']}")
             if symptom["action"] != "-":
                 lines.append(f"    do: {symptom['action']}")
+    if "verdict" in doc:
+        lines.extend(["", f"verdict: {doc['verdict']['text']}"])
     return "\n".join(lines) + "\n"
 
 
 def run(args: argparse.Namespace) -> int:
     """Verify a result on a data set and print the table or JSON."""
     from handeye.calibration.prepare import prepare_dataset
-    from handeye.cli.output import print_json
+    from handeye.cli.output import FAIL_EXIT, print_json
     from handeye.cli.progress import progress_callback
     from handeye.cli.solve import dataset_folder
     from handeye.data import load_dataset
     from handeye.errors import InvalidInputError
     from handeye.io.options import options_from_values
-    from handeye.io.results import load_result, verification_document
-    from handeye.validation.verify import verify_heldout, verify_result
+    from handeye.io.results import fitted_residuals, load_result, verification_document
+    from handeye.validation.verify import judge, verify_heldout, verify_result
 
     result = load_result(args.result)
     folder = dataset_folder(args.dataset)
@@ -145,14 +149,23 @@ def run(args: argparse.Namespace) -> int:
                 prepared.joints_rad,
             ),
         )
+    trans, rot = fitted_residuals(result.raw)
+    verdict = judge(verification, fitted_translation_m=trans, fitted_rotation_rad=rot)
     doc = verification_document(verification)
+    doc["verdict"] = {
+        "level": verdict.level.value,
+        "text": verdict.text,
+        "translation_ratio": verdict.translation_ratio,
+        "rotation_ratio": verdict.rotation_ratio,
+        "p_value": verdict.p_value,
+    }
     doc["result"] = str(Path(args.result).resolve())
     doc["dataset"] = str(folder.resolve())
     if args.json:
         print_json(doc)
     else:
         sys.stdout.write(render_table(doc))
-    return 0
+    return FAIL_EXIT if verdict.level.value == "FAIL" else 0
 
 
 __all__ = ["add_parser", "render_table", "run"]

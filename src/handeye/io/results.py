@@ -33,6 +33,7 @@ from handeye.calibration import Calibration
 from handeye.calibration.doctor import Finding
 from handeye.camera import CameraModel
 from handeye.choices import Setup
+from handeye.data.codec import FORMAT_TAG as DATASET_FORMAT
 from handeye.data.priors import is_rotation, parameter_names
 from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.files import jsonable
@@ -80,6 +81,17 @@ def parse_result(data: Mapping[str, Any], *, where: str = "result") -> ResultDoc
         InvalidInputError: If the format tag, setup or mount is missing or malformed.
     """
     data = checked_mapping(data, where=where, expected="a JSON object")
+    if data.get("format") == DATASET_FORMAT:
+        msg = (
+            f"{where}: is a data set ({DATASET_FORMAT}), expected a result ({RESULT_FORMAT}); "
+            "the arguments may be swapped (the result comes first)"
+        )
+        raise InvalidInputError(msg, field="result")
+    verdict = data.get("verdict")
+    level = verdict.get("level") if isinstance(verdict, Mapping) else None
+    if data.get("format") == RESULT_FORMAT and level == "FAIL" and data.get("refused"):
+        msg = f"{where}: holds no calibration: the solve was refused ({data['refused']})"
+        raise InvalidInputError(msg, field="result")
     if data.get("format") != RESULT_FORMAT:
         msg = f"{where}.format: expected '{RESULT_FORMAT}', got {data.get('format')!r}"
         raise InvalidInputError(msg)
@@ -112,11 +124,21 @@ def load_result(path: str | Path) -> ResultDocument:
         InvalidInputError: If the file is missing, not JSON, or not a result document.
     """
     p = Path(path)
+    if p.is_dir():
+        msg = (
+            f"result file '{p}': is a folder, expected a result JSON file (written by "
+            "`handeye solve DATASET --out result.json`); if it is the data set, the arguments "
+            "may be swapped (the result comes first)"
+        )
+        raise InvalidInputError(msg, field="result")
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         msg = f"result file '{p}': not found"
-        raise InvalidInputError(msg) from None
+        raise InvalidInputError(msg, field="result") from None
+    except (OSError, UnicodeDecodeError) as err:
+        msg = f"result file '{p}': cannot be read as text ({err})"
+        raise InvalidInputError(msg, field="result") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as err:
@@ -247,6 +269,47 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
     doc.update(_refinement_blocks(cal, doc["frames"]))
     cleaned: dict[str, Any] = jsonable(doc)
     return cleaned
+
+
+def fitted_residuals(raw: Mapping[str, Any]) -> tuple[list[float], list[float]]:
+    """The result's in-sample target residual per fitted frame: (metres, radians).
+
+    From `residuals.per_pose` (`translation_residual_mm`, `rotation_residual_deg`, the frames
+    `used_in_fit`); empty lists when the document has none.
+    """
+    block = raw.get("residuals")
+    rows = block.get("per_pose") if isinstance(block, Mapping) else None
+    trans: list[float] = []
+    rot: list[float] = []
+    for row in rows if isinstance(rows, list) else []:
+        if not isinstance(row, Mapping) or row.get("used_in_fit") is False:
+            continue
+        t, r = row.get("translation_residual_mm"), row.get("rotation_residual_deg")
+        if isinstance(t, int | float) and isinstance(r, int | float):
+            trans.append(float(t) / 1000.0)
+            rot.append(float(np.radians(r)))
+    return trans, rot
+
+
+def refused_document(
+    findings: Sequence[Finding], *, message: str, dataset: str | None = None
+) -> dict[str, Any]:
+    """The result document of a solve the doctor refused before a fit: no mount, a FAIL verdict.
+
+    Keys: `format`, `dataset` (when known), `refused` (why, one line), `verdict` (FAIL) and
+    `diagnosis` (the findings), so a program calling `handeye ... --json` reads the same keys
+    as for a result. `load_result` refuses it, naming the reason.
+    """
+    text = " ".join(message.split())
+    doc: dict[str, Any] = {"format": RESULT_FORMAT}
+    if dataset is not None:
+        doc["dataset"] = dataset
+    doc.update(
+        refused=text,
+        verdict={"level": "FAIL", "text": f"FAIL: no result: {text}"},
+        diagnosis=diagnosis_to_list(findings),
+    )
+    return doc
 
 
 def diagnosis_to_list(findings: Sequence[Finding]) -> list[dict[str, Any]]:
@@ -453,9 +516,11 @@ __all__ = [
     "ResultDocument",
     "calibration_document",
     "diagnosis_to_list",
+    "fitted_residuals",
     "load_result",
     "parse_result",
     "pose_to_list",
+    "refused_document",
     "verdict_of",
     "verification_document",
 ]

@@ -38,6 +38,7 @@ from handeye.calibration import DEFAULT_OPTIONS, CalibrationOptions
 from handeye.calibration.prepare import PreparedFrames
 from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
+from handeye.findings import Level
 from handeye.geometry import Pose
 from handeye.solvers.chain import MIN_FRAMES
 from handeye.validation.folds import (
@@ -300,6 +301,107 @@ def _summarise(
     )
 
 
+POSE_PARAMETERS = 12
+"""Parameters a hand-eye fit estimates from the frames it uses: the mount and the target pose."""
+
+FAIL_P = 1e-4
+"""A p-value below this: the frames' errors do not belong to the result's (FAIL)."""
+
+CHECK_P = 0.01
+"""A p-value below this (and not below `FAIL_P`): the errors are larger than the fit's (CHECK)."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Judgement:
+    """Whether the predicted frames' errors are the size the result's own fit makes expect.
+
+    The hypothesis "these frames belong to the result" says a frame's squared target error
+    (origin distance, orientation angle) is distributed as in the result's own fit, inflated
+    by prediction (`(1 + k/m) / (1 - k/m)`: k = 12 pose parameters, m = 6 per fitted frame, as
+    for a least-squares fit's out-of-sample against its in-sample error). The ratio of the mean
+    squared errors is F-distributed with one degree of freedom per frame (conservative: a
+    frame's error components are not independent); the smaller p of translation and rotation,
+    doubled for the two tests, gives the level.
+
+    Attributes:
+        level: GOOD, CHECK (p < 0.01) or FAIL (p < 1e-4).
+        text: The verdict in words.
+        translation_ratio: RMS target origin error over what the result's fit makes expect.
+        rotation_ratio: The same for the orientation.
+        p_value: The test's p-value (None: the result holds no in-sample residuals to compare).
+    """
+
+    level: Level
+    text: str
+    translation_ratio: float | None
+    rotation_ratio: float | None
+    p_value: float | None
+
+
+def _ratio_test(predicted: np.ndarray, fitted: np.ndarray) -> tuple[float, float]:
+    """(RMS ratio over the expected, one-sided p) of predicted against in-sample squared errors."""
+    from scipy.stats import f as fisher
+
+    m = 6 * len(fitted)
+    inflation = (1 + POSE_PARAMETERS / m) / (1 - POSE_PARAMETERS / m)
+    expected = float(np.mean(fitted**2)) * inflation
+    ratio = float(np.mean(predicted**2)) / max(expected, 1e-300)
+    return math.sqrt(ratio), float(fisher.sf(ratio, len(predicted), len(fitted)))
+
+
+def judge(
+    verification: Verification,
+    *,
+    fitted_translation_m: Sequence[float],
+    fitted_rotation_rad: Sequence[float],
+) -> Judgement:
+    """Judge the predictions against the result's own per-frame target residuals (`Judgement`).
+
+    Args:
+        verification: The predictions (`verify_result` or `verify_heldout`).
+        fitted_translation_m: The result's in-sample target origin residual per fitted frame
+            (the result document's `residuals.per_pose`), metres.
+        fitted_rotation_rad: The same for the orientation, radians.
+    """
+    fitted_t = np.asarray(fitted_translation_m, dtype=np.float64)
+    fitted_r = np.asarray(fitted_rotation_rad, dtype=np.float64)
+    if 6 * len(fitted_t) <= POSE_PARAMETERS or len(fitted_r) != len(fitted_t):
+        return Judgement(
+            level=Level.CHECK,
+            text="CHECK: the result holds too few in-sample residuals to judge the predictions by",
+            translation_ratio=None,
+            rotation_ratio=None,
+            p_value=None,
+        )
+    errors = np.array([np.linalg.norm(f.error_m) for f in verification.frames])
+    angles = np.array([f.rotation_error_rad for f in verification.frames])
+    t_ratio, t_p = _ratio_test(errors, fitted_t)
+    r_ratio, r_p = _ratio_test(angles, fitted_r)
+    p = min(1.0, 2.0 * min(t_p, r_p))
+    seen = (
+        f"target errors {t_ratio:.2g}x (translation) and {r_ratio:.2g}x (rotation) what the "
+        f"result's own fit makes expect (p = {p:.2g})"
+    )
+    if p < FAIL_P:
+        where = "its own data set's held-out frames" if verification.heldout else "these frames"
+        text = (
+            f"FAIL: the result does not predict {where}: {seen}; the frames belong to another "
+            "cell or camera, or the mount, the target or the TCP moved (see the symptoms)"
+        )
+        return Judgement(
+            level=Level.FAIL,
+            text=text,
+            translation_ratio=t_ratio,
+            rotation_ratio=r_ratio,
+            p_value=p,
+        )
+    level = Level.CHECK if p < CHECK_P else Level.GOOD
+    text = f"{level.value}: {seen}" + ("; check the symptoms" if level is Level.CHECK else "")
+    return Judgement(
+        level=level, text=text, translation_ratio=t_ratio, rotation_ratio=r_ratio, p_value=p
+    )
+
+
 def verify_result(
     prepared: PreparedFrames,
     *,
@@ -375,8 +477,10 @@ def verify_heldout(
 __all__ = [
     "DEFAULT_FOLDS",
     "FramePrediction",
+    "Judgement",
     "Symptom",
     "Verification",
+    "judge",
     "verify_heldout",
     "verify_result",
 ]

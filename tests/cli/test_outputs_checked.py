@@ -1,0 +1,98 @@
+"""Outputs check what they hand on: a refused solve still prints its JSON, FAIL is not exported,
+and a folder for a file or swapped arguments get one line, not a traceback."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from handeye.cli.main import main
+from handeye.data import Dataset, Frame, save_dataset
+from handeye.errors import SolverError
+from handeye.sim.synthetic import SceneConfig, make_scene
+from handeye.targets import Chessboard
+
+BOARD = Chessboard((9, 6), 0.03)
+
+
+@pytest.fixture
+def inverted_set(tmp_path: Path) -> Path:
+    """A data set whose robot poses are inverted (the doctor FAILs it: `poses_inverted`)."""
+    import numpy as np
+
+    scene = make_scene(SceneConfig(n_frames=12, pixel_noise_px=0.2), rng=np.random.default_rng(71))
+    frames = tuple(
+        Frame(base_T_flange=g.inverse(), corners=d)
+        for g, d in zip(scene.base_T_flange, scene.detections, strict=True)
+    )
+    folder = tmp_path / "inverted"
+    save_dataset(
+        Dataset(setup="eye-in-hand", target=BOARD, camera=scene.camera, frames=frames), folder
+    )
+    return folder
+
+
+def test_json_prints_the_refused_solve_with_its_verdict_and_diagnosis(
+    inverted_set: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import handeye.calibration.run as run
+
+    def fails(*_: object, **__: object) -> object:
+        msg = "the reduced normal matrix is not positive definite"
+        raise SolverError(msg)
+
+    monkeypatch.setattr(run, "fit_prepared", fails)  # the fit fails on the doctor's FAIL data
+    assert main(["solve", str(inverted_set), "--json"]) == 3
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    assert doc["format"] == "handeye.result/1"
+    assert doc["verdict"]["level"] == "FAIL"
+    assert [d["code"] for d in doc["diagnosis"]] == ["poses_inverted"]
+    assert "positive definite" in doc["refused"]
+    assert doc["dataset"] == str(inverted_set.resolve())
+    assert "FAIL poses_inverted" in captured.err  # the table's lines still go to stderr
+    # Handing the refused document on is refused too, naming why.
+    path = tmp_path / "refused.json"
+    path.write_text(captured.out)
+    assert main(["export", str(path), "--format", "urdf"]) == 1
+    err = capsys.readouterr().err
+    assert "holds no calibration: the solve was refused" in err
+
+
+def test_export_refuses_a_fail_result_unless_forced(
+    inverted_set: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "result.json"
+    assert main(["-q", "solve", str(inverted_set), "--out", str(out)]) == 3
+    capsys.readouterr()
+    assert json.loads(out.read_text())["verdict"]["level"] == "FAIL"
+    for fmt in ("urdf", "viam-frame", "json", "ros-static-tf"):
+        assert main(["export", str(out), "--format", fmt]) == 3
+        refused = capsys.readouterr()
+        assert refused.out == ""
+        assert "export refused: the result's verdict is FAIL" in refused.err
+        assert "--force" in refused.err
+    assert main(["export", str(out), "--format", "urdf", "--force"]) == 0
+    assert "<origin xyz=" in capsys.readouterr().out
+
+
+def test_a_folder_for_the_result_and_swapped_arguments_get_one_line(
+    inverted_set: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["export", str(inverted_set), "--format", "urdf"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "is a folder, expected a result JSON file" in err
+    assert main(["verify", str(inverted_set), str(inverted_set / "result.json")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "the arguments may be swapped" in err
+    assert main(["verify", str(inverted_set / "dataset.json"), str(inverted_set)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "is a data set (handeye.dataset/1), expected a result" in err
