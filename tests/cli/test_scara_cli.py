@@ -50,6 +50,13 @@ def test_scara_demo_names_the_open_height_and_a_prior_fixes_it(
     assert refused.out == ""
     assert "flange_T_camera.translation_z was NOT DETERMINED" in refused.err
     assert "--prior base_T_target.translation_z=VALUE+-STD" in refused.err
+    # The report shows it as not determined, not as a millimetre value.
+    page = tmp_path / "report.html"
+    assert _main(["report", str(out / "result.json"), "--out", str(page)]) == 0
+    capsys.readouterr()
+    text = page.read_text()
+    assert 'id="mount-tz">not determined' in text
+    assert 'id="mount-tx">not determined' not in text
 
     # The target's height, measured to 0.05 mm, fixes the mount's: solve the same folder.
     height = float(_truth(out, "base_T_target").translation[2])

@@ -103,15 +103,46 @@ def _axis_angle(pose: Pose) -> tuple[float, np.ndarray[Any, Any]]:
     return angle, axis
 
 
-def _pose_rows(pose: Pose, std: Mapping[str, Any] | None, *, prefix: str) -> str:
-    """Table rows: translation (mm, ± std), rotation as rpy and axis-angle (°), quaternion."""
+def _open_parameters(doc: Mapping[str, Any], name: str) -> tuple[str, ...]:
+    """The quantities of `name` (`translation_z`, ...) the result says the data left open."""
+    entries = doc.get("unobservable")
+    if not isinstance(entries, list):
+        return ()
+    names = [str(u.get("parameter", "")) for u in entries if isinstance(u, Mapping)]
+    return tuple(p.removeprefix(f"{name}.") for p in names if p.startswith(f"{name}."))
+
+
+def _translation_cell(value_mm: float, std_mm: float | None, *, open_: bool, cell_id: str) -> str:
+    """One translation cell; an axis the data left open shows no number as a measurement."""
+    if open_:
+        return (
+            f'<td class="num big undetermined" id="{cell_id}">not determined'
+            f' <span class="std">(held at {value_mm:.2f}, not measured)</span></td>'
+        )
+    spread = f' <span class="std">± {std_mm:.2f}</span>' if std_mm is not None else ""
+    return f'<td class="num big" id="{cell_id}">{value_mm:.2f}{spread}</td>'
+
+
+def _pose_rows(
+    pose: Pose, std: Mapping[str, Any] | None, *, prefix: str, open_: tuple[str, ...] = ()
+) -> str:
+    """Table rows: translation (mm, ± std), rotation as rpy and axis-angle (°), quaternion.
+
+    `open_`: the pose's parameters the data left open (`translation_z`, `rotation_x`, ...).
+    """
     trans = [mm_from_m(float(v)) for v in pose.translation]
-    trans_std = _triple(std.get("translation_mm")) if std else None
+    trans_std = [_finite(v) for v in std.get("translation_mm") or ()] if std else []
+    trans_std = trans_std if len(trans_std) == 3 else [None, None, None]
     rot_std = _triple(std.get("rotation_deg")) if std else None
-    cells = []
-    for k, name in enumerate("xyz"):
-        spread = f' <span class="std">± {trans_std[k]:.2f}</span>' if trans_std is not None else ""
-        cells.append(f'<td class="num big" id="{prefix}-t{name}">{trans[k]:.2f}{spread}</td>')
+    cells = [
+        _translation_cell(
+            trans[k],
+            trans_std[k],
+            open_=f"translation_{name}" in open_,
+            cell_id=f"{prefix}-t{name}",
+        )
+        for k, name in enumerate("xyz")
+    ]
     rpy = [deg_from_rad(float(v)) for v in rpy_from_matrix(pose.rotation)]
     angle, axis = _axis_angle(pose)
     quat = pose.quat_wxyz
@@ -130,6 +161,12 @@ def _pose_rows(pose: Pose, std: Mapping[str, Any] | None, *, prefix: str) -> str
             "<tr><th>rotation std (°, about x / y / z)</th>"
             + "".join(f'<td class="num std">± {v:.3f}</td>' for v in rot_std)
             + "</tr>"
+        )
+    rotations = [q.removeprefix("rotation_") for q in open_ if q.startswith("rotation_")]
+    if rotations:
+        rows.append(
+            '<tr class="undetermined"><th>not determined by the data</th>'
+            f'<td colspan="3">rotation about {", ".join(rotations)} (held, not measured)</td></tr>'
         )
     rows.append(
         "<tr><th>quaternion w x y z</th>"
@@ -202,13 +239,15 @@ def summary(doc: Mapping[str, Any], setup: Setup, mount: Pose, target: Pose | No
     cards = [
         f'<div class="card mount" id="mount"><h3>{_e(setup.mount_name)} '
         f'<span class="muted">({"camera on the flange" if setup is Setup.EYE_IN_HAND else "camera in the base frame"})</span></h3>'
-        + _pose_rows(mount, std, prefix="mount")
+        + _pose_rows(mount, std, prefix="mount", open_=_open_parameters(doc, setup.mount_name))
         + "</div>"
     ]
     if target is not None:
         cards.append(
             f'<div class="card" id="target-pose"><h3>{_e(setup.target_name)}</h3>'
-            + _pose_rows(target, None, prefix="target")
+            + _pose_rows(
+                target, None, prefix="target", open_=_open_parameters(doc, setup.target_name)
+            )
             + "</div>"
         )
     frames = doc.get("frames") or []
