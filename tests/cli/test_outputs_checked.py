@@ -96,3 +96,55 @@ def test_a_folder_for_the_result_and_swapped_arguments_get_one_line(
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert "is a data set (handeye.dataset/1), expected a result" in err
+
+
+def test_a_misspelt_key_is_warned_about_at_the_default_level_with_the_nearest_key(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import numpy as np
+
+    scene = make_scene(SceneConfig(n_frames=10, pixel_noise_px=0.2), rng=np.random.default_rng(72))
+    frames = tuple(
+        Frame(base_T_flange=g, corners=d)
+        for g, d in zip(scene.base_T_flange, scene.detections, strict=True)
+    )
+    folder = tmp_path / "typo"
+    save_dataset(
+        Dataset(setup="eye-in-hand", target=BOARD, camera=scene.camera, frames=frames), folder
+    )
+    doc = json.loads((folder / "dataset.json").read_text())
+    doc["camra"] = doc["camera"]  # the user's typo: the camera block is not read
+    doc["frames"][3]["joint_rad"] = [0.0] * 6
+    (folder / "dataset.json").write_text(json.dumps(doc))
+    main(["solve", str(folder)])
+    out = capsys.readouterr().out
+    assert (
+        "warning: data set: unknown top-level key 'camra' is not read (did you mean 'camera'?)"
+        in out
+    )
+    assert (
+        "warning: data set: unknown frame key 'joint_rad' (frames 3) is not read (did you mean "
+        "'joints_rad'?)" in out
+    )
+
+
+def test_a_size_or_prior_off_by_1000_is_refused_naming_the_units(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    page = tmp_path / "board.pdf"
+    flags = ["--cols", "9", "--rows", "6", "--square-size-mm", "0.025", "--out", str(page)]
+    assert main(["target", "chessboard", *flags]) == 1
+    err = capsys.readouterr().err
+    assert "--square-size-mm: expected millimetres" in err
+    assert "if that is metres, it is 25 mm" in err
+    assert not page.exists()
+    from handeye.data.priors import ParameterPrior
+    from handeye.errors import InvalidInputError
+
+    with pytest.raises(
+        InvalidInputError, match=r"-15.92 m; if that is millimetres, it is -0.01592 m"
+    ):
+        ParameterPrior(parameter="base_T_target.translation_z", value=-15.92, std=5e-4)
+    # A cell-sized prior, and any rotation, are as given.
+    assert ParameterPrior(parameter="base_T_camera.translation_x", value=2.5, std=0.01).value == 2.5
+    assert ParameterPrior(parameter="base_T_target.rotation_z", value=3.0, std=0.1).value == 3.0

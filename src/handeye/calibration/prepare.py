@@ -29,6 +29,7 @@ from handeye.camera.intrinsics import (
 )
 from handeye.choices import FrameKind, Setup
 from handeye.data import Dataset
+from handeye.data.codec import unknown_key_warnings
 from handeye.data.priors import ParameterPrior
 from handeye.data.streams import DEFAULT_MAX_GAP_S, PoseStream, read_pose_stream
 from handeye.errors import HandEyeError, InputMistakeError, InvalidInputError
@@ -544,7 +545,13 @@ def prepare_dataset(
         robot=dataset.robot.arm() if dataset.robot is not None else None,
         joints_rad=[f.joints_rad for f in dataset.frames],
     )
-    return _with_stream(dataset, dataclasses.replace(prepared, priors=dataset.priors))
+    unknown = unknown_key_warnings(dataset)  # shown with the result, not only with -v
+    for line in unknown:
+        logger.warning("%s", line)
+    prepared = dataclasses.replace(
+        prepared, priors=dataset.priors, warnings=(*unknown, *prepared.warnings)
+    )
+    return _with_stream(dataset, prepared)
 
 
 def subset(prepared: PreparedFrames, keep: Sequence[int]) -> PreparedFrames:

@@ -140,21 +140,45 @@ def _target_from_args(args: argparse.Namespace) -> Any:
     if spec is not None:
         return parse_target(spec)
     if kind == "chessboard":
-        return Chessboard((args.cols, args.rows), m_from_mm(args.square_size_mm))
+        return Chessboard(
+            (args.cols, args.rows), _printed_m(args.square_size_mm, "--square-size-mm")
+        )
     if kind == "charuco":
         return Charuco(
             (args.squares_x, args.squares_y),
-            m_from_mm(args.square_size_mm),
-            m_from_mm(args.marker_size_mm),
+            _printed_m(args.square_size_mm, "--square-size-mm"),
+            _printed_m(args.marker_size_mm, "--marker-size-mm"),
             args.dictionary,
             bool(args.legacy_pattern),
         )
     return AprilGrid(
         (args.tags_x, args.tags_y),
-        m_from_mm(args.tag_size_mm),
+        _printed_m(args.tag_size_mm, "--tag-size-mm"),
         m_from_mm(args.spacing_mm),
         args.family,
     )
+
+
+MIN_PRINTED_MM = 1.0
+"""The smallest square, marker or tag side a printed page is made with (a smaller one is metres)."""
+
+
+def _printed_m(value_mm: float, flag: str) -> float:
+    """A printed size in metres from its flag in millimetres; refuses a size in metres.
+
+    Raises:
+        InvalidInputError: Below `MIN_PRINTED_MM`, naming the flag and the reading in mm.
+    """
+    from handeye.errors import InvalidInputError
+    from handeye.units import m_from_mm
+
+    if 0.0 < value_mm < MIN_PRINTED_MM:
+        msg = (
+            f"{flag}: expected millimetres (at least {MIN_PRINTED_MM:g} mm for a printed "
+            f"target), got {value_mm:g}; if that is metres, it is {1000.0 * value_mm:g} mm"
+        )
+        raise InvalidInputError(msg, field=flag)
+    return m_from_mm(value_mm)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -91,6 +91,36 @@ _FRAME_KEYS = (
 )
 
 
+def _nearest(key: object, known: tuple[str, ...]) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(str(key), known, n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def unknown_key_warnings(dataset: Dataset) -> tuple[str, ...]:
+    """One line per key the format does not read (kept as is), with the nearest known key.
+
+    A misspelt key is not an error (other tools may add keys) but it changes what a solve
+    does: a `"camra"` block is not the camera, so the intrinsics are calibrated from the images.
+    """
+    lines = [
+        f"data set: unknown top-level key {key!r} is not read{_nearest(key, _TOP_KEYS)}"
+        for key in dataset.extra
+    ]
+    frames: dict[str, list[int]] = {}
+    for index, frame in enumerate(dataset.frames):
+        for key in frame.extra:
+            frames.setdefault(str(key), []).append(index)
+    for key, where in frames.items():
+        shown = ", ".join(map(str, where[:5])) + (", ..." if len(where) > 5 else "")
+        lines.append(
+            f"data set: unknown frame key {key!r} (frames {shown}) is not read"
+            f"{_nearest(key, _FRAME_KEYS)}"
+        )
+    return tuple(lines)
+
+
 def _pose_field(value: Any, where: str) -> Pose:
     try:
         matrix = np.asarray(value, dtype=np.float64)
@@ -225,7 +255,7 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
     frames = tuple(_frame_from_dict(f, target, i) for i, f in enumerate(frames_data))
     extra = {k: v for k, v in data.items() if k not in _TOP_KEYS}
     for key in extra:
-        logger.warning("data set: unrecognised top-level key %r kept as is", key)
+        logger.info("data set: unrecognised top-level key %r kept as is", key)
     dataset = Dataset(
         setup=setup,
         target=target,

@@ -36,6 +36,9 @@ QUANTITIES = ("rotation", "translation")
 """The two kinds of pose parameter, in the order of the perturbation vector `(w, v)`."""
 
 AXES = ("x", "y", "z")
+
+MAX_PRIOR_TRANSLATION_M = 10.0
+"""A mount or target translation beyond this is not a robot cell's: the value is in millimetres."""
 """Axis suffixes of the parameter names."""
 
 
@@ -127,6 +130,16 @@ class ParameterPrior:
         if self.std <= 0.0:
             msg = f"prior {self.parameter}: expected std > 0, got {self.std!r}"
             raise InvalidInputError(msg)
+        if not self.is_rotation:
+            for field_name in ("value", "std"):
+                value = getattr(self, field_name)
+                if abs(value) > MAX_PRIOR_TRANSLATION_M:
+                    msg = (
+                        f"prior {self.parameter}: expected a {field_name} in metres (at most "
+                        f"{MAX_PRIOR_TRANSLATION_M:g} m for a camera or target in a robot cell), "
+                        f"got {value:g} m; if that is millimetres, it is {value / 1000.0:g} m"
+                    )
+                    raise InvalidInputError(msg, field=f"prior {self.parameter}")
 
     @property
     def is_rotation(self) -> bool:
