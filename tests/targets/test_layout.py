@@ -45,6 +45,18 @@ def test_layout_probe_finds_the_layout_the_images_show(given: tuple[int, int]) -
         check_board_layout(Chessboard(given, 0.03), _views())
 
 
+@pytest.mark.parametrize("given", [(8, 6), (9, 5), (6, 8)])
+def test_layout_probe_finds_a_board_given_one_row_or_column_short(given: tuple[int, int]) -> None:
+    # The given layout may be found too (as part of the board): the larger board the classic
+    # detector confirms is the one printed.
+    probe = probe_chessboard_layout(Chessboard(given, 0.03), _views())
+    assert probe.found == ((9, 6) if given[0] >= given[1] else (6, 9))
+    assert probe.contains_given
+    assert probe.mismatch
+    with pytest.raises(InputMistakeError, match=r"^found a (9x6|6x9) board in 3 of 3 images"):
+        check_board_layout(Chessboard(given, 0.03), _views())
+
+
 def test_layout_probe_accepts_the_right_layout_in_either_orientation() -> None:
     for given in ((9, 6), (6, 9)):
         probe = probe_chessboard_layout(Chessboard(given, 0.03), _views())
@@ -60,20 +72,22 @@ def test_layout_probe_ignores_images_without_a_board() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("given", [(7, 5), (7, 6)])
 def test_solve_fails_fast_on_a_wrong_pattern_size(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], given: tuple[int, int]
 ) -> None:
     source = shared_data("tabb_rwhec_ds1")
     assert cli_main(["import", "tabb", str(source), str(tmp_path / "tabb")]) == 0
     path = tmp_path / "tabb" / "dataset.json"
     doc = json.loads(path.read_text())
-    doc["target"]["inner_corners"] = [7, 5]
+    doc["target"]["inner_corners"] = list(given)  # 7x6: one column short, found as a part
     path.write_text(json.dumps(doc))
     capsys.readouterr()
     assert cli_main(["solve", str(tmp_path / "tabb")]) == 3
     err = capsys.readouterr().err
+    said = "x".join(map(str, given))
     assert (
-        "FAIL pattern_size: found a 8x6 board in 5 of 5 images checked; the data set says 7x5"
+        f"FAIL pattern_size: found a 8x6 board in 5 of 5 images checked; the data set says {said}"
         in err
     )
     assert "inner_corners to [8, 6]" in err

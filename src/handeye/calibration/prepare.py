@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,7 +41,6 @@ from handeye.solvers.pnp import PnPCandidates
 from handeye.solvers.time_offset import TimeOffset, estimate_time_offset
 from handeye.targets import Chessboard, Detection, Target
 from handeye.targets.cache import cached_success, detect_images_cached
-from handeye.targets.images import load_image
 from handeye.targets.layout import probe_chessboard_layout
 
 logger = logging.getLogger(__name__)
@@ -157,37 +155,31 @@ def _camera_for_size(
     return camera.rescaled(*size)
 
 
-def _shows_given_board(target: Chessboard, image: ImageSource) -> bool:
-    """Whether one image shows the board as given (a cheap detection; errors count as no)."""
-    try:
-        source = load_image(image) if isinstance(image, str | os.PathLike) else image
-        target.detect(np.asarray(source))
-    except HandEyeError:
-        return False
-    return True
-
-
 def check_board_layout(target: Chessboard, images: Sequence[ImageSource]) -> None:
     """Fail at once when the first images show another chessboard layout than the given one.
 
-    The first image is detected with the given layout first (milliseconds); only when that
-    fails are the first images probed for the layout they show (a quarter of a second).
+    Every image data set is probed (`handeye.targets.layout`, about a quarter of a second): a
+    board given one column short is also found in the images, as part of the real one, so a
+    successful detection of the given layout does not settle it.
 
     Raises:
         InputMistakeError: With a `pattern_size` finding naming the layout found.
     """
-    if images and _shows_given_board(target, images[0]):
-        return
     probe = probe_chessboard_layout(target, images)
     if not probe.mismatch or probe.found is None:
         return
     (cols, rows), (gc, gr) = probe.found, probe.given
+    part = (
+        " (only part of the board: its corners would be matched to the wrong squares)"
+        if probe.n_given
+        else ""
+    )
     finding = Finding(
         code=Code.PATTERN_SIZE,
         level=Level.FAIL,
         message=(
             f"found a {cols}x{rows} board in {probe.n_found} of {probe.n_probed} images "
-            f"checked; the data set says {gc}x{gr}"
+            f"checked; the data set says {gc}x{gr}{part}"
         ),
         fix=(
             f"set the target's inner_corners to [{cols}, {rows}] (inner corners: one less than "

@@ -10,6 +10,7 @@ so at once ("found a 9x6 board in 3 of 3 images; the data set says 8x5").
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 from collections import Counter
@@ -55,6 +56,8 @@ class LayoutProbe:
         n_seen: Images showing some layout other than the given one.
         n_given: Images where the given layout was found.
         n_probed: Images looked at.
+        n_larger: Images where `found`, a larger board that contains the given one, is also
+            found by the classic detector (so the given layout is only part of the board).
     """
 
     given: tuple[int, int]
@@ -63,17 +66,31 @@ class LayoutProbe:
     n_seen: int
     n_given: int
     n_probed: int
+    n_larger: int = 0
+
+    @property
+    def contains_given(self) -> bool:
+        """Whether `found` is a larger board than the given one, which it contains."""
+        f, g = self.found, self.given
+        return f is not None and f != g and f[0] >= g[0] and f[1] >= g[1]
 
     @property
     def mismatch(self) -> bool:
-        """True when no image shows the given layout and most that show one agree on another."""
-        return (
+        """True when the images agree on another layout and the given one is absent or a part.
+
+        Most images that show a layout agree on another one than the given, and either none
+        shows the given one or the given one is only part of the board shown. A board of n columns also shows every smaller one, never a larger one: when both the
+        given layout and a larger one are found (and the larger one is confirmed by the
+        classic detector in at least two images), the larger one is the board.
+        """
+        agreed = (
             self.found is not None
             and sorted(self.found) != sorted(self.given)
-            and self.n_given == 0
             and self.n_found >= 2
             and 2 * self.n_found > self.n_seen
         )
+        part = self.contains_given and self.n_larger >= 2
+        return agreed and (self.n_given == 0 or part)
 
 
 def _grown_layout(gray: Any) -> tuple[int, int] | None:
@@ -153,6 +170,11 @@ def probe_chessboard_layout(
         n_given=n_given,
         n_probed=n_probed,
     )
+    if probe.contains_given and found is not None:  # confirm the larger board (no overshoot)
+        n_larger = sum(
+            1 for layout, small in grown if layout == found and _has_layout(small, found)
+        )
+        probe = dataclasses.replace(probe, n_larger=n_larger)
     logger.debug("chessboard layout probe: %s", probe)
     return probe
 
