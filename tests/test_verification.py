@@ -139,8 +139,10 @@ def test_cli_verify_held_out_and_on_new_poses(
         Dataset(setup="eye-in-hand", target=BOARD, camera=other.camera, frames=moved),
         tmp_path / "new",
     )
-    assert cli_main(["verify", str(tmp_path / "r.json"), str(tmp_path / "new"), "--json"]) == 0
+    # Another cell's frames (another mount, the flange 5 mm off): the verdict FAILs (exit 3).
+    assert cli_main(["verify", str(tmp_path / "r.json"), str(tmp_path / "new"), "--json"]) == 3
     doc = json.loads(capsys.readouterr().out)
+    assert doc["verdict"]["level"] == "FAIL"
     assert doc["format"] == "handeye.verification/1"
     assert doc["heldout"] is False
     assert len(doc["frames"]) == 16

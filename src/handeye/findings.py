@@ -41,6 +41,7 @@ class Code(str, Enum):
     PAIRING_SWAPPED = "pairing_swapped"
     DUPLICATE_FRAMES = "duplicate_frames"
     PATTERN_SIZE = "pattern_size"
+    UNEXPLAINED_FIT = "unexplained_fit"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

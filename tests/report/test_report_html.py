@@ -218,8 +218,10 @@ def test_render_report_shows_std_covariance_and_solver_blocks_when_present(tabb:
 
 
 def test_render_report_rejects_bad_input(tabb: Case):
-    with pytest.raises(InvalidInputError, match=r"format: expected 'handeye.result/1'"):
+    with pytest.raises(InvalidInputError, match=r"is a data set .*expected a result"):
         render_report({"format": "handeye.dataset/1"}, dataset=None)
+    with pytest.raises(InvalidInputError, match=r"format: expected 'handeye.result/1'"):
+        render_report({"format": "other/1"}, dataset=None)
     with pytest.raises(InvalidInputError, match=r"max_images: expected an integer >= 0, got -1"):
         render_report(tabb.document, dataset=None, max_images=-1)
 

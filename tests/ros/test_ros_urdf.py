@@ -137,5 +137,7 @@ def test_urdf_report_hand_computed_body_frame_and_pose_only_label() -> None:
 
 
 def test_urdf_report_rejects_a_non_result() -> None:
-    with pytest.raises(InvalidInputError, match=r"result\.format: expected 'handeye\.result/1'"):
+    with pytest.raises(InvalidInputError, match=r"result: is a data set .*expected a result"):
         urdf_report({"format": "handeye.dataset/1"}, optical_to_body=False)
+    with pytest.raises(InvalidInputError, match=r"result\.format: expected 'handeye\.result/1'"):
+        urdf_report({"format": "other/1"}, optical_to_body=False)

@@ -7,12 +7,13 @@ warnings and a one-line verdict (GOOD, CHECK or FAIL, with the doctor's findings
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
 import numpy as np
 
-from handeye.calibration.doctor import Examination, Finding, Level, worst_level
+from handeye.calibration.doctor import Code, Examination, Finding, Level, worst_level
 from handeye.calibration.fit import Fit, robot_poses
 from handeye.calibration.prepare import PreparedFrames, with_offset_covariance
 from handeye.calibration.result import Calibration
@@ -48,6 +49,14 @@ HELDOUT_AGREEMENT_MAX = 3.0
 predict for it (`BundleResult.expected_heldout_rmse_px`) for a GOOD verdict. Simulated arms
 with random robot error give 0.97-1.11, with a calibrated DH error 0.9-2.1; an unmodelled
 error the robot-noise model could not absorb gave 24 in the one case measured."""
+
+IMPLAUSIBLE_ERROR_M = 0.02
+"""A chain error at the target beyond this is no arm's, camera's or tracker's noise: a mistake.
+
+Robot arms position the flange to well under a centimetre of what their controller reports
+(ISO 9283 absolute accuracy of industrial arms: about 0.1 to 5 mm uncalibrated), and a detected
+corner or a tracker pose is far more precise than that.
+"""
 
 
 def chain_reprojection_px(
@@ -219,6 +228,55 @@ def _chain_rmse(
     return float(np.sqrt(sum(m * n for m, n in pooled) / sum(n for _, n in pooled))), per_frame
 
 
+def unexplained_fit(
+    prepared: PreparedFrames,
+    fit: Fit,
+    chain_rmse_px: float | None,
+    residuals_m: Sequence[float] | np.ndarray,
+) -> tuple[Finding, ...]:
+    """The catch-all: a fit far worse than any noise explains is a FAIL, named or not.
+
+    The corners' chain residual (through the measured robot poses) is turned into the error at
+    the target it stands for (pixels times distance over focal length); pose-only frames give
+    it directly (the target residual). Above `IMPLAUSIBLE_ERROR_M` no arm, camera or tracker
+    explains it, whatever the doctor's specific tests found.
+    """
+    camera = fit.camera if fit.camera is not None else prepared.camera
+    corners = [k for k, d in enumerate(prepared.detections) if d is not None and fit.in_fit[k]]
+    if corners and camera is not None and chain_rmse_px is not None:
+        distance = float(
+            np.median([np.linalg.norm(prepared.camera_T_target[k].translation) for k in corners])
+        )
+        error_m = chain_rmse_px * distance / float(camera.fx)
+        floor = [v for k in corners if (v := prepared.pnp_rms_px[k]) is not None]
+        seen = (
+            f"the corners miss their place predicted through the robot poses by "
+            f"{chain_rmse_px:.1f} px RMS, {1000.0 * error_m:.0f} mm at the target "
+            f"{distance:.2f} m away (the detector places them to "
+            f"{float(np.median(floor)) if floor else float('nan'):.2f} px)"
+        )
+    else:
+        error_m = float(np.sqrt(np.mean(np.square(residuals_m)))) if len(residuals_m) else 0.0
+        seen = f"the target poses disagree by {1000.0 * error_m:.0f} mm RMS through the robot poses"
+    if not math.isfinite(error_m) or error_m <= IMPLAUSIBLE_ERROR_M:
+        return ()
+    finding = Finding(
+        code=Code.UNEXPLAINED_FIT,
+        level=Level.FAIL,
+        message=(
+            f"the fit is far worse than any noise explains: {seen}; no robot arm, camera or "
+            f"tracker is {1000.0 * IMPLAUSIBLE_ERROR_M:.0f} mm off, so the input holds a mistake "
+            "the doctor could not name"
+        ),
+        fix=(
+            "check the robot pose convention (units, base_T_flange vs flange_T_base, "
+            "quaternion order), the setup, which image goes with which robot pose, the "
+            "target's layout and size, and the camera model"
+        ),
+    )
+    return (finding,)
+
+
 def assess(
     prepared: PreparedFrames, fit: Fit, examination: Examination | None = None
 ) -> Calibration:
@@ -248,6 +306,10 @@ def assess(
         )
     else:
         level, text = _verdict(concerns, fit.agreement, residuals, n_fit, len(prepared.status))
+    if worst_level(findings) is not Level.FAIL:
+        findings = (*findings, *unexplained_fit(prepared, fit, rmse, residuals.translation_m))
+        if examination is not None:
+            examination = dataclasses.replace(examination, findings=findings)
     level, verdict = verdict_line(level, text, findings)
     warnings = [*prepared.warnings, *fit.warnings, *fit.agreement.warnings, *diversity.warnings]
     return Calibration(

@@ -468,8 +468,8 @@ def _square_text(target: Target | None, scale: float, std: float) -> tuple[str, 
 
 def _scale(prepared: PreparedFrames, fit: ChainFit) -> list[Finding]:
     s, std = fit.scale, fit.scale_std
-    if not (math.isfinite(s) and s > 0.0):
-        return []
+    if not (math.isfinite(s) and s > 0.0) or not fit.scale_explains:
+        return []  # a scale that does not make the data fit is not their mistake
     spread = float(np.ptp(np.array([p.translation for p in prepared.base_T_flange]), axis=0).max())
     if s > UNIT_RATIO_MIN or s < 1.0 / UNIT_RATIO_MIN:
         if s > UNIT_RATIO_MIN:

@@ -112,15 +112,15 @@ def _open_parameters(doc: Mapping[str, Any], name: str) -> tuple[str, ...]:
     return tuple(p.removeprefix(f"{name}.") for p in names if p.startswith(f"{name}."))
 
 
-def _translation_cell(value_mm: float, std_mm: float | None, *, open_: bool, cell_id: str) -> str:
-    """One translation cell; an axis the data left open shows no number as a measurement."""
+def _translation_cell(shown: float, spread: float | None, *, open_: bool, cell_id: str) -> str:
+    """One translation cell (millimetres); an axis the data left open shows no measurement."""
     if open_:
         return (
             f'<td class="num big undetermined" id="{cell_id}">not determined'
-            f' <span class="std">(held at {value_mm:.2f}, not measured)</span></td>'
+            f' <span class="std">(held at {shown:.2f}, not measured)</span></td>'
         )
-    spread = f' <span class="std">± {std_mm:.2f}</span>' if std_mm is not None else ""
-    return f'<td class="num big" id="{cell_id}">{value_mm:.2f}{spread}</td>'
+    std = f' <span class="std">± {spread:.2f}</span>' if spread is not None else ""
+    return f'<td class="num big" id="{cell_id}">{shown:.2f}{std}</td>'
 
 
 def _pose_rows(

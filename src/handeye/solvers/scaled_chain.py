@@ -56,6 +56,9 @@ class ChainFit:
         rot_res_rad: Per-frame rotation residual, shape (n,).
         trans_res_m: Per-frame translation residual, shape (n,).
         score_m: RMS translation residual plus the lever times the RMS rotation residual.
+        unit_scale_trans_rms_m: RMS translation residual of the same frames with the scale
+            held at 1 (the data as given): how much of the misfit the free scale explains.
+        lever_m: The length the rotation residuals were weighed with.
     """
 
     rotation_x: Mats
@@ -67,6 +70,26 @@ class ChainFit:
     rot_res_rad: Mats
     trans_res_m: Mats
     score_m: float
+    unit_scale_trans_rms_m: float = float("nan")
+    lever_m: float = float("nan")
+
+    @property
+    def scale_explains(self) -> bool:
+        """Whether a wrong scale is what the data show: a misfit of the translations alone.
+
+        A scale acts on the camera-side translations only. It is the cause when freeing it
+        removes most of the translation misfit (the sum of squares halved or more) and the
+        rotations, which no scale touches, fit: their misfit at the lever is under half the
+        translations' at scale 1. Poses paired at random, say, misfit both, and a scale that
+        shrinks the camera's translations away would only seem to help.
+        """
+        n = len(self.trans_res_m)
+        held = self.unit_scale_trans_rms_m
+        if n == 0 or not math.isfinite(held) or not math.isfinite(self.lever_m):
+            return False
+        free = float(np.sum(self.trans_res_m**2))
+        rotations = self.lever_m * math.sqrt(float(np.mean(self.rot_res_rad**2)))
+        return 2.0 * free <= n * held**2 and 2.0 * rotations <= held
 
 
 def _pairs(n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -184,6 +207,11 @@ def fit_chain(g: Mats, c: Mats, *, lever_m: float, flip: Mats | None = None) -> 
         keep = trans_res <= cut
     kept = np.repeat(keep, 3)
     scale, scale_std = _scale_and_std(a[kept], (a @ sol - b)[kept], float(sol[6]))
+    unit = b - a[:, 6]  # the scale held at 1: the six translations alone
+    held = np.asarray(np.linalg.lstsq(a[kept, :6], unit[kept], rcond=None)[0], dtype=np.float64)
+    held_rms = float(
+        np.sqrt(np.mean(np.sum(((a[:, :6] @ held - unit).reshape(n, 3)) ** 2, axis=1)))
+    )
     score = math.sqrt(float(np.mean(trans_res**2)) + lever_m**2 * float(np.mean(rot_res**2)))
     return ChainFit(
         rotation_x=r_x,
@@ -195,6 +223,8 @@ def fit_chain(g: Mats, c: Mats, *, lever_m: float, flip: Mats | None = None) -> 
         rot_res_rad=rot_res,
         trans_res_m=trans_res,
         score_m=score,
+        unit_scale_trans_rms_m=held_rms,
+        lever_m=lever_m,
     )
 
 

@@ -1,0 +1,78 @@
+"""The catch-all and the scale hypothesis: a misfit no noise explains FAILs, and the square size is
+blamed only when a scale is what makes the data fit.
+
+Robot poses paired with the images at random misfit the rotations as much as the translations:
+no scale explains that, so the doctor must not print a square size, and the fit (tens of pixels,
+centimetres at the target) is FAIL as `unexplained_fit`. A board printed 4 % off misfits the
+translations only, and freeing the scale removes it: `target_scale`, with the size that fits.
+Seeds are used by no other test.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from handeye.calibration import calibrate_prepared
+from handeye.calibration.prepare import PreparedFrames, prepare_frames
+from handeye.choices import Setup
+from handeye.findings import Code, Level
+from handeye.geometry import Pose
+from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
+from handeye.targets import Chessboard
+from handeye.targets.base import Detection
+
+
+def _scene(seed: int, setup: Setup) -> SyntheticScene:
+    config = SceneConfig(
+        setup=setup, n_frames=15, pixel_noise_px=0.3, robot_trans_noise_m=3e-4,
+        robot_rot_noise_rad=5e-4,
+    )  # fmt: skip
+    return make_scene(config, rng=np.random.default_rng(seed))
+
+
+def _prepared(
+    scene: SyntheticScene, flange: list[Pose] | None = None, factor: float = 1.0
+) -> PreparedFrames:
+    """The frames as a user gives them; `factor`: the square size given, over the printed one."""
+    c = scene.config
+    corners = [
+        Detection(ids=d.ids, pixels=d.pixels, object_points=d.object_points * factor)
+        for d in scene.detections
+    ]
+    return prepare_frames(
+        setup=scene.setup,
+        target=Chessboard((c.board_cols, c.board_rows), c.square_size_m * factor),
+        camera=scene.camera,
+        base_T_flange=flange or list(scene.base_T_flange),
+        corners=corners,
+    )
+
+
+@pytest.mark.parametrize("seed", range(7401, 7407))
+def test_poses_paired_at_random_fail_as_unexplained_not_as_a_square_size(seed: int) -> None:
+    setup = Setup.EYE_TO_HAND if seed % 2 else Setup.EYE_IN_HAND
+    scene = _scene(seed, setup)
+    order = np.random.default_rng(seed).permutation(15)
+    clean = calibrate_prepared(_prepared(scene))
+    assert clean.level is Level.GOOD
+    assert clean.diagnosis == ()
+    cal = calibrate_prepared(_prepared(scene, [scene.base_T_flange[i] for i in order]))
+    assert cal.level is Level.FAIL
+    codes = [f.code for f in cal.diagnosis]
+    assert Code.TARGET_SCALE not in codes  # no square size "fixes" this
+    assert codes == [Code.UNEXPLAINED_FIT]
+    assert cal.verdict.startswith("FAIL: the fit is far worse than any noise explains")
+
+
+@pytest.mark.parametrize("seed", range(7411, 7415))
+def test_a_board_printed_4_percent_off_is_still_named_with_the_size_that_fits(seed: int) -> None:
+    setup = Setup.EYE_TO_HAND if seed % 2 else Setup.EYE_IN_HAND
+    scene = _scene(seed, setup)
+    cal = calibrate_prepared(_prepared(scene, factor=1.04))
+    (finding,) = [f for f in cal.diagnosis if f.code is Code.TARGET_SCALE]
+    assert finding.level is Level.FAIL
+    assert Code.UNEXPLAINED_FIT not in [f.code for f in cal.diagnosis]
+    # The fix names the printed size: 30 mm (the scene's), within the scale's precision.
+    fixed = float(finding.fix.split("set square_size_m to ")[1].rstrip(")"))
+    assert abs(fixed - scene.config.square_size_m) < 3e-4
