@@ -16,7 +16,11 @@ a stable `code`, a level and a fix in plain words:
 | `camera_poses_inverted` | FAIL | tracker poses fit only when inverted (target_T_camera given) |
 | `units_mm_as_m` | FAIL | robot translations are 1000x too large for the camera's view (millimetres given as metres) |
 | `units_m_as_mm` | FAIL | robot translations are 1000x too small (metres given where millimetres were expected) |
-| `target_scale` | FAIL / CHECK | the target measures another size than given (scale off by more than `SCALE_FAIL` / `SCALE_CHECK` and by more than 5 / 3 standard deviations) |
+| `target_scale` | FAIL / CHECK | the target measures another size than given (scale off by more than `SCALE_FAIL` / `SCALE_CHECK` and by more than 5 / 3 standard deviations), when a scale is what the data show (`ChainFit.scale_explains`) |
+
+After the fit, `handeye.calibration.assess.unexplained_fit` adds the catch-all
+`unexplained_fit` (FAIL) when no FAIL was found and the chain misfits by more than any noise
+explains.
 
 Method (`handeye.solvers.scaled_chain`): the pairing test compares the rotation angle of
 every robot motion with that of the camera motion (independent of the mount, of the setup and of
