@@ -6,9 +6,10 @@ import asyncio
 import logging
 
 from viam import logging as viam_logging
-from viam.module.module import Module
 
 import handeye.viam.module.service  # noqa: F401 - registers the models with the SDK
+from handeye.viam.module.host import HandEyeModule
+from handeye.viam.module.logs import forward_logs_on_module_loop
 
 
 def main() -> None:
@@ -16,7 +17,8 @@ def main() -> None:
     core = logging.getLogger("handeye")
     viam_logging.addHandlers(core)
     core.setLevel(logging.INFO)
-    asyncio.run(Module.run_from_registry())  # type: ignore[no-untyped-call]  # SDK method lacks annotations
+    forward_logs_on_module_loop()  # before the module connects to its parent
+    asyncio.run(HandEyeModule.run_from_registry())  # type: ignore[no-untyped-call]  # SDK method lacks annotations
 
 
 if __name__ == "__main__":

@@ -9,105 +9,35 @@ server does), and calls the hand-eye service through the SDK's generic-service c
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
-import shutil
-import sys
-import tempfile
-from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from grpclib import GRPCError
-from viam.proto.module import ModuleServiceStub
+from module_protocol import (
+    DEPS,
+    GENERIC_API,
+    HAND_EYE,
+    TRACKER,
+    add_tracker,
+    hand_eye_config,
+    module_and_parent,
+)
 from viam.services.generic import GenericClient
 
 from handeye.choices import Setup
 from handeye.data import load_dataset
 from helpers.viam_parent import (
-    ModuleProcess,
-    ModuleTrackerProxy,
-    ReadyRequest,
     ReconfigureResourceRequest,
     RemoveResourceRequest,
-    SimParent,
     ValidateConfigRequest,
     add_request,
 )
-from helpers.viam_sim import (
-    MOTION,
-    TRACKER,
-    SimCell,
-    component_config,
-    frame_pose,
-    hand_eye_attributes,
-    make_cell,
-    tracker_attributes,
-)
+from helpers.viam_sim import MOTION, component_config, frame_pose, make_cell
 
 pytestmark = pytest.mark.slow
-
-TRACKER_API = "rdk:component:pose_tracker"
-GENERIC_API = "rdk:service:generic"
-HAND_EYE = "hand-eye"
-DEPS = [
-    "rdk:component:arm/arm",
-    f"rdk:component:pose_tracker/{TRACKER}",
-    f"rdk:service:motion/{MOTION}",
-]
-
-
-@contextlib.asynccontextmanager
-async def module_and_parent(
-    cell: SimCell,
-) -> AsyncIterator[tuple[SimParent, ModuleProcess, ModuleServiceStub, Path]]:
-    """Start the parent and the module, send Ready; stop both afterwards."""
-    # Unix socket paths are limited to ~100 characters: keep them short.
-    folder = Path(tempfile.mkdtemp(prefix="he-", dir="/tmp"))
-    parent = SimParent([cell.arm, cell.camera, cell.motion], folder / "parent.sock")
-    await parent.start()
-    module = ModuleProcess(folder / "module.sock", data_dir=folder / "data")
-    output = ""
-    try:
-        stub = await module.connect()
-        ready = await stub.Ready(ReadyRequest(parent_address=str(parent.path)))
-        assert ready.ready
-        models = sorted(m for handler in ready.handlermap.handlers for m in handler.models)
-        assert models == [
-            "handeye:calibration:camera_calibration",
-            "handeye:calibration:charuco",
-            "handeye:calibration:chessboard",
-            "handeye:calibration:hand_eye_calibration",
-        ]
-        yield parent, module, stub, folder / "data"
-    except BaseException:
-        output = module.close()
-        sys.stderr.write(f"--- module output ---\n{output}\n")
-        raise
-    finally:
-        module.close()
-        await parent.stop()
-        shutil.rmtree(folder, ignore_errors=True)
-
-
-async def _add_tracker(parent: SimParent, module: ModuleProcess, stub: ModuleServiceStub) -> None:
-    config = component_config(
-        TRACKER, TRACKER_API, "handeye:calibration:chessboard", tracker_attributes()
-    )
-    validated = await stub.ValidateConfig(ValidateConfigRequest(config=config))
-    assert list(validated.dependencies) == ["cam"]
-    await stub.AddResource(add_request(config, ["rdk:component:camera/cam"]))
-    assert module.channel is not None
-    parent.add(ModuleTrackerProxy(TRACKER, module.channel))
-
-
-def _hand_eye_config(cell: SimCell, **attrs: Any) -> Any:
-    attributes = {k: v for k, v in hand_eye_attributes(cell, **attrs).items() if v is not None}
-    return component_config(
-        HAND_EYE, GENERIC_API, "handeye:calibration:hand_eye_calibration", attributes
-    )
 
 
 @pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND])
@@ -121,8 +51,8 @@ def test_module_protocol_run_calibration_recovers_the_true_mount(setup: Setup) -
 
     async def scenario() -> None:
         async with module_and_parent(cell) as (parent, module, stub, data_dir):
-            await _add_tracker(parent, module, stub)
-            config = _hand_eye_config(cell, calibration_type=setup.value, solver="bundle", **attrs)
+            await add_tracker(parent, module, stub)
+            config = hand_eye_config(cell, calibration_type=setup.value, solver="bundle", **attrs)
             validated = await stub.ValidateConfig(ValidateConfigRequest(config=config))
             assert list(validated.dependencies) == ["arm", TRACKER]
             assert list(validated.optional_dependencies) == ([MOTION] if "motion" in attrs else [])
@@ -174,19 +104,17 @@ def test_module_protocol_bad_config_reconfigure_and_remove() -> None:
 
     async def scenario() -> None:
         async with module_and_parent(cell) as (parent, module, stub, _):
-            bad = _hand_eye_config(cell, arm_name=None)
+            bad = hand_eye_config(cell, arm_name=None)
             with pytest.raises(GRPCError, match=r"Missing required arm_name attribute\."):
                 await stub.ValidateConfig(ValidateConfigRequest(config=bad))
-            await _add_tracker(parent, module, stub)
+            await add_tracker(parent, module, stub)
             with pytest.raises(GRPCError, match=r"'magic' is not a valid solver"):
-                await stub.AddResource(
-                    add_request(_hand_eye_config(cell, solver="magic"), DEPS[:2])
-                )
-            await stub.AddResource(add_request(_hand_eye_config(cell), DEPS[:2]))
+                await stub.AddResource(add_request(hand_eye_config(cell, solver="magic"), DEPS[:2]))
+            await stub.AddResource(add_request(hand_eye_config(cell), DEPS[:2]))
             assert module.channel is not None
             client = GenericClient(HAND_EYE, module.channel)
             assert (await client.get_status())["solver"] == "opencv"
-            changed = _hand_eye_config(cell, solver="hybrid", sleep_seconds=0.25)
+            changed = hand_eye_config(cell, solver="hybrid", sleep_seconds=0.25)
             await stub.ReconfigureResource(
                 ReconfigureResourceRequest(config=changed, dependencies=DEPS[:2])
             )
