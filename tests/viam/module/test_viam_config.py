@@ -244,6 +244,35 @@ def test_config_hand_eye_robot_model_and_kinematics():
         HandEyeConfig.from_struct(_hand_eye(kinematics="all"))
 
 
+@pytest.mark.parametrize("kinematics", ["auto", "none"])
+def test_config_hand_eye_kinematics_auto_or_none_need_no_robot_model(kinematics):
+    config = HandEyeConfig.from_struct(_hand_eye(solver="bundle", kinematics=kinematics))
+    assert config.calibration_options.bundle.kinematics == kinematics
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (
+            {"solver": "bundle", "kinematics": "dh"},
+            r"^'kinematics': 'dh' calibrates the arm's kinematics .* set 'robot_model' \(one of "
+            r"\['ur3e'.*got no 'robot_model'$",
+        ),
+        (
+            {"solver": "bundle", "kinematics": "joint-offsets"},
+            r"^'kinematics': 'joint-offsets' .* needs the arm's model",
+        ),
+        (
+            {"solver": "hybrid", "kinematics": "dh", "robot_model": "ur5e"},
+            r"^'kinematics': 'dh' is estimated by the 'bundle' solver, got solver 'hybrid'",
+        ),
+    ],
+)
+def test_config_hand_eye_kinematic_calibration_needs_robot_model_and_bundle(change, match):
+    with pytest.raises(ConfigError, match=match):
+        HandEyeConfig.from_struct(_hand_eye(**change))
+
+
 def test_config_hand_eye_defaults_follow_the_reference_module():
     attrs = _hand_eye()
     for key in ("sleep_seconds", "camera_retry_sleep_seconds"):
@@ -473,7 +502,25 @@ def test_config_hand_eye_stop_when_is_the_cli_goal():
         ({"stop_when": {"sigma_mm": 0.1}}, r"'stop_when' needs a solver .* got solver 'opencv'"),
         (
             {"solver": "bundle", "stop_when": {"sigma_mm": -1}},
-            r"'stop_when.sigma_mm': expected a number > 0, got -1",
+            r"'stop_when.sigma_mm': expected a number > 0, got -1 \(mm\)",
+        ),
+        (  # 0.1 mm written in metres
+            {"solver": "bundle", "stop_when": {"sigma_mm": 0.0001}},
+            r"^'stop_when.sigma_mm': expected a 1-sigma goal from 0.001 to 100 mm, got 0.0001 mm "
+            r"\(in metres\? 0.0001 m is 0.1 mm\)$",
+        ),
+        (
+            {"solver": "bundle", "stop_when": {"sigma_mm": 500}},
+            r"^'stop_when.sigma_mm': expected a 1-sigma goal from 0.001 to 100 mm, got 500 mm$",
+        ),
+        (  # 0.01 deg written in radians
+            {"solver": "bundle", "stop_when": {"sigma_deg": 0.000175}},
+            r"^'stop_when.sigma_deg': expected a 1-sigma goal from 0.0005 to 10 deg, got 0.000175 "
+            r"deg \(in radians\? 0.000175 rad is 0.01 deg\)$",
+        ),
+        (
+            {"solver": "bundle", "stop_when": {"sigma_mm": 0.1, "sigma_deg": 45}},
+            r"^'stop_when.sigma_deg': expected a 1-sigma goal from 0.0005 to 10 deg, got 45 deg$",
         ),
         (
             {"solver": "bundle", "stop_when": {"mm": 0.1}},
@@ -481,7 +528,7 @@ def test_config_hand_eye_stop_when_is_the_cli_goal():
         ),
         (
             {"solver": "bundle", "stop_when": {}},
-            r"at least one goal|expected a translation or rotation goal",
+            r"^'stop_when': expected 'sigma_mm' \(mm\) and/or 'sigma_deg' \(deg\)",
         ),
     ],
 )

@@ -18,7 +18,7 @@ from types import MappingProxyType
 from typing import Any
 
 from handeye.calibration import CalibrationOptions, Solver
-from handeye.choices import Method, Setup
+from handeye.choices import KinematicsMode, Method, Setup
 from handeye.errors import ConfigError, HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.io.options import bundle_options_from_values
@@ -28,7 +28,7 @@ from handeye.planning.advice import SigmaGoal, check_goal_value
 from handeye.session import CaptureSettings, JointTarget, PlanEntry
 from handeye.session.stopping import SigmaStopRule
 from handeye.solvers.bundle import BundleOptions
-from handeye.units import m_from_mm, mm_from_m, rad_from_deg
+from handeye.units import deg_from_rad, m_from_mm, mm_from_m, rad_from_deg
 from handeye.viam.convert import pose_from_viam
 from handeye.viam.module._attrs import (
     boolean,
@@ -218,26 +218,91 @@ def _robot_model(a: Mapping[str, Any]) -> str | None:
     return str(value)
 
 
+STOP_WHEN_KEYS = {"sigma_mm": "mm", "sigma_deg": "deg"}
+"""The `stop_when` keys and their units."""
+
+STOP_WHEN_RANGE = {"sigma_mm": (0.001, 100.0), "sigma_deg": (0.0005, 10.0)}
+"""Plausible 1-sigma goals of a mount, per `stop_when` key: (lowest, highest) in its unit.
+
+Below the lowest no camera measures a mount (0.001 mm, 0.0005 deg); above the highest the goal
+is reached by any data. A metre or radian value typed for millimetres or degrees falls outside
+(0.1 mm written as 0.0001), and the capture would otherwise run to the end of the plan.
+"""
+
+
+def _stop_when_value(value: Mapping[str, Any], key: str) -> float | None:
+    """One `stop_when` goal in its unit (None: not given), within `STOP_WHEN_RANGE`."""
+    unit = STOP_WHEN_KEYS[key]
+    name = f"'stop_when.{key}'"
+    try:
+        goal = check_goal_value(value.get(key), name=name)
+    except InvalidInputError as err:
+        raise ConfigError(f"{err} ({unit})") from None
+    low, high = STOP_WHEN_RANGE[key]
+    if goal is None or low <= goal <= high:
+        return goal
+    msg = f"{name}: expected a 1-sigma goal from {low:g} to {high:g} {unit}, got {goal:g} {unit}"
+    if goal < low:  # the SI value typed for the edge unit
+        si_unit, edge = ("m", mm_from_m(goal)) if key == "sigma_mm" else ("rad", deg_from_rad(goal))
+        msg += f" (in {'metres' if si_unit == 'm' else 'radians'}? {goal:g} {si_unit} is {edge:.3g} {unit})"
+    raise ConfigError(msg)
+
+
 def _stop_when(a: Mapping[str, Any]) -> SigmaGoal | None:
-    """The optional `stop_when` attribute: `{"sigma_mm": 0.1, "sigma_deg": 0.01}` (either)."""
+    """The optional `stop_when` attribute: `{"sigma_mm": 0.1, "sigma_deg": 0.01}` (either).
+
+    Raises:
+        ConfigError: Naming `stop_when` (and the key and unit) when it is not an object with
+            one or both goals, or a goal is outside `STOP_WHEN_RANGE`.
+    """
     value = a.get("stop_when")
     if value is None:
         return None
-    if not isinstance(value, Mapping) or not set(value) <= {"sigma_mm", "sigma_deg"}:
+    if not isinstance(value, Mapping) or not set(value) <= set(STOP_WHEN_KEYS):
         msg = (
             "'stop_when' must be an object with 'sigma_mm' and/or 'sigma_deg' (the mount's "
-            f"1-sigma goal), got {value!r}"
+            f"1-sigma goal in mm and deg), got {value!r}"
         )
         raise ConfigError(msg)
-    try:
-        mm = check_goal_value(value.get("sigma_mm"), name="'stop_when.sigma_mm'")
-        deg = check_goal_value(value.get("sigma_deg"), name="'stop_when.sigma_deg'")
-        return SigmaGoal(
-            translation_m=None if mm is None else m_from_mm(mm),
-            rotation_rad=None if deg is None else rad_from_deg(deg),
+    mm = _stop_when_value(value, "sigma_mm")
+    deg = _stop_when_value(value, "sigma_deg")
+    if mm is None and deg is None:
+        msg = (
+            "'stop_when': expected 'sigma_mm' (mm) and/or 'sigma_deg' (deg), the mount's "
+            f"1-sigma goal, got {dict(value)!r}"
         )
-    except InvalidInputError as err:
-        raise ConfigError(str(err)) from None
+        raise ConfigError(msg)
+    return SigmaGoal(
+        translation_m=None if mm is None else m_from_mm(mm),
+        rotation_rad=None if deg is None else rad_from_deg(deg),
+    )
+
+
+def _check_kinematics(solver: Solver, bundle: BundleOptions, robot_model: str | None) -> None:
+    """Refuse a kinematic calibration that cannot run: it needs `bundle` and `robot_model`.
+
+    Raises:
+        ConfigError: If `kinematics` asks for corrections (`joint-offsets`, `dh`) without a
+            `robot_model`, or with another solver than `bundle`.
+    """
+    mode = bundle.kinematics
+    if mode in (KinematicsMode.AUTO, KinematicsMode.NONE):
+        return
+    if robot_model is None:
+        from handeye.kinematics import ArmName
+
+        msg = (
+            f"'kinematics': {mode.value!r} calibrates the arm's kinematics from its joint "
+            "positions, which needs the arm's model: set 'robot_model' (one of "
+            f"{[n.value for n in ArmName]}) or 'kinematics': 'none'; got no 'robot_model'"
+        )
+        raise ConfigError(msg)
+    if solver is not Solver.BUNDLE:
+        msg = (
+            f"'kinematics': {mode.value!r} is estimated by the 'bundle' solver, got solver "
+            f"{solver.value!r} (set 'solver': 'bundle' or 'kinematics': 'none')"
+        )
+        raise ConfigError(msg)
 
 
 def _timing(a: Mapping[str, Any]) -> tuple[float, int, float]:
@@ -329,6 +394,7 @@ class HandEyeConfig(AdapterConfig):
         motion, use_motion = _motion(a, selection)
         sleep, retries, retry_sleep = _timing(a)
         robot_model = _robot_model(a)
+        _check_kinematics(solver, bundle, robot_model)
         stop_when = _stop_when(a)
         if stop_when is not None and not solver.refines:
             msg = (
@@ -484,6 +550,8 @@ __all__ = [
     "SESSION_BACKEND",
     "SESSION_META_VERSION",
     "SOLVERS",
+    "STOP_WHEN_KEYS",
+    "STOP_WHEN_RANGE",
     "HandEyeConfig",
     "PoseSelection",
     "attributes_from_session_meta",
