@@ -4,7 +4,8 @@ viam-sdk 0.85.1 turns an exception of a `DoCommand`, `AddResource` or `Reconfigu
 into `"<Class> - <message> - file_name='/abs/path.py' func_name=... line_num=..."`, and one of
 `validate_config` into `"<class 'type'>: <message>"`. A `GRPCError` passes through unchanged,
 so the module raises one itself: the message stands alone (STYLE section 7), with a status
-that says what kind of failure it is.
+that says what kind of failure it is, and a fix written for the CLI (`--solver bundle`) in the
+attribute syntax (`reply.attribute_syntax`).
 
 | raised                                  | status                | message              |
 |-----------------------------------------|-----------------------|----------------------|
@@ -23,6 +24,7 @@ from typing import Any, ParamSpec, TypeVar
 from grpclib import GRPCError, Status
 
 from handeye.errors import ConfigError, HandEyeError, InvalidInputError
+from handeye.viam.module.reply import attribute_syntax
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -32,7 +34,7 @@ def grpc_error(err: BaseException) -> GRPCError:
     """The `GRPCError` the module answers `err` with (see the module docstring)."""
     if isinstance(err, GRPCError):
         return err
-    text = str(err)
+    text = attribute_syntax(str(err))
     if isinstance(err, ConfigError | InvalidInputError):
         return GRPCError(Status.INVALID_ARGUMENT, text)
     if isinstance(err, HandEyeError):

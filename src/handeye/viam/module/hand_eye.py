@@ -39,6 +39,7 @@ from handeye.viam.devices import (
     with_retries,
 )
 from handeye.viam.module.hand_eye_config import HandEyeConfig, attributes_from_session_meta
+from handeye.viam.module.reply import diversity_reply
 from handeye.viam.module.run import CaptureRun, RunStatus, data_directory, new_session_folder
 
 NO_BODIES = "No tracked bodies found in image"
@@ -213,7 +214,7 @@ class HandEyeLogic:
             poses = list(self.settings.poses)
         if not poses:
             return {"error": NO_POSES_ERROR}
-        report = diversity_to_dict(compute_pose_diversity(poses))
+        report = diversity_reply(diversity_to_dict(compute_pose_diversity(poses)))
         self.logger.info("pose-set diagnostics: %s", report["feedback"])
         for warning in report["warnings"]:
             self.logger.warning("pose-set diagnostics: %s", warning)
@@ -231,6 +232,7 @@ class HandEyeLogic:
             reply = generate_poses(dict(value))
         except HandEyeError as err:
             return {"error": str(err)}
+        reply["diversity"] = diversity_reply(reply["diversity"])
         self.logger.info(
             "generated %d poses; diversity: %s",
             len(reply["poses"]),

@@ -237,7 +237,8 @@ def _stop_when_value(value: Mapping[str, Any], key: str) -> float | None:
     try:
         goal = check_goal_value(value.get(key), name=name)
     except InvalidInputError as err:
-        raise ConfigError(f"{err} ({unit})") from None
+        msg = f"{err} ({unit})"
+        raise ConfigError(msg) from None
     low, high = STOP_WHEN_RANGE[key]
     if goal is None or low <= goal <= high:
         return goal

@@ -9,11 +9,8 @@ Every frame records the arm's end-effector pose and its joint positions. The fol
 session folder like the CLI's: `handeye calibrate --resume FOLDER` continues it from a
 workstation, and `{"run_calibration": {"resume": FOLDER}}` continues it on the machine.
 
-Conventions:
-    The reply keeps the reference module's keys and units: `frame` in millimetres and an
-    orientation vector in degrees, residuals in mm / degrees with 1-based `pose_index` over
-    the frames used, `std` (solvers with a covariance: hybrid, reprojection, bundle) 1-sigma
-    per axis of the mount's parent frame in mm / degrees.
+The reply is built by `handeye.viam.module.reply` (the reference module's keys and units plus
+what `handeye solve` gives, with no nulls).
 """
 
 from __future__ import annotations
@@ -35,16 +32,13 @@ from handeye.calibration import MIN_FRAMES, Calibration, calibrate_dataset
 from handeye.choices import Setup
 from handeye.data import load_dataset
 from handeye.errors import HandEyeError, SolverError
-from handeye.files import atomic_write_text, jsonable
-from handeye.io.quality_json import residuals_to_dict
-from handeye.io.results import calibration_document
-from handeye.io.viam import viam_frame
+from handeye.files import atomic_write_text
 from handeye.session import SessionProgress, SessionResult, resume_capture, start_capture
-from handeye.session.stopping import SigmaStopRule, goal_report
-from handeye.solvers.bundle import BundleResult
+from handeye.session.stopping import SigmaStopRule
 from handeye.viam.cell import ViamCell
 from handeye.viam.devices import Bridge, TrackerTarget, ViamRobot, tracker_observer
 from handeye.viam.module.hand_eye_config import HandEyeConfig, PoseSelection
+from handeye.viam.module.reply import run_reply
 
 DATA_ENV = "VIAM_MODULE_DATA"
 """viam-server's per-module data directory (sessions are written below it)."""
@@ -272,61 +266,25 @@ class CaptureRun:
         )
         return calibrate_dataset(load_dataset(capture.folder), config.calibration_options)
 
-    def _refinement(self, cal: Calibration, doc: dict[str, Any]) -> dict[str, Any] | None:
-        if "refinement" not in doc:
-            return None
-        refinement = dict(doc["refinement"])
-        if isinstance(cal.refinement, BundleResult):
-            refinement["robot_model"] = cal.refinement.robot_model.value
-            refinement["rejected_pose_indices"] = [i + 1 for i in cal.refinement.rejected_frames]
-        return refinement
-
     def reply(self, capture: SessionResult, cal: Calibration) -> dict[str, Any]:
-        """The `run_calibration` reply (also written to the session folder)."""
+        """The `run_calibration` reply (`handeye.viam.module.reply`), also written to the folder."""
         config = self.config
         eye_in_hand = config.calibration_type is Setup.EYE_IN_HAND
-        parent = config.arm_name if eye_in_hand else f"{config.arm_name}_origin"
-        doc = calibration_document(cal, dataset=str(capture.folder))
-        reply: dict[str, Any] = {
-            "frame": viam_frame(cal.mount, parent=parent),
-            "residuals": residuals_to_dict(cal.residuals),
-            "solver": config.solver.value,
-        }
-        refinement = self._refinement(cal, doc)
-        if refinement is not None:
-            reply["refinement"] = refinement
-        if config.pose_selection is PoseSelection.AUTO and config.pose_sampling is not None:
-            reply["auto_sampling"] = {
-                "requested_n_poses": config.pose_sampling.n_poses,
-                "captured_n_poses": len(capture.frames),
-            }
-        if "std" in doc:
-            reply["std"] = {
-                "translation_mm": doc["std"]["translation_mm"],
-                "rotation_deg": doc["std"]["rotation_deg"],
-            }
-        if "noise" in doc:
-            reply["noise"] = doc["noise"]
-        reply["options"] = doc["options"]
-        reply["session_dir"] = str(capture.folder)
-        reply["calibration_type"] = config.calibration_type.value
-        reply["method"] = config.method_name
-        reply["n_poses_used"] = cal.prepared.n_used
-        reply["skipped"] = [
-            {"position": a.plan_index + 1, "reason": a.reason.value, "detail": a.detail}
-            for a in capture.skipped
-            if a.reason is not None
-        ]
-        if self.stop_rule is not None:
-            reply["goal"] = goal_report(
-                self.stop_rule.goal, capture.goal_check, cal, len(capture.frames)
-            )
-        reply["verdict"] = doc["verdict"]
-        reply["diagnosis"] = doc["diagnosis"]
-        reply["warnings"] = list(cal.warnings)
-        out = jsonable(reply)
+        sampling = config.pose_sampling
+        out = run_reply(
+            cal=cal,
+            capture=capture,
+            parent=config.arm_name if eye_in_hand else f"{config.arm_name}_origin",
+            solver=config.solver.value,
+            method=config.method_name,
+            calibration_type=config.calibration_type.value,
+            stop_rule=self.stop_rule,
+            auto_sampling=None
+            if config.pose_selection is not PoseSelection.AUTO or sampling is None
+            else {"requested_n_poses": sampling.n_poses, "captured_n_poses": len(capture.frames)},
+        )
         atomic_write_text(capture.folder / RESULT_FILE, json.dumps(out, indent=2) + "\n")
-        return out  # type: ignore[no-any-return]
+        return out
 
     def run(self) -> dict[str, Any]:
         """Capture, solve, reply."""
