@@ -99,6 +99,8 @@ def test_camera_calibration_rejects_bad_parameters(params, error):
 
 def test_camera_calibration_other_commands_are_not_supported():
     with answers_with(
-        NotImplementedError, Status.UNIMPLEMENTED, r"^command not supported: \['calibrate'\]"
+        NotImplementedError,
+        Status.UNKNOWN,
+        r"^NotImplementedError: command not supported: \['calibrate'\]",
     ):
         _run(_service(), {"calibrate": {}})

@@ -74,7 +74,8 @@ def _run(service: HandEyeCalibration) -> dict[str, Any]:
 
 
 def assert_plain_json(value: Any) -> None:
-    """Only dict/list/str/int/float/bool/None, no inf or NaN (what a Struct carries)."""
+    """Only dict/list/str/int/float/bool, no inf or NaN (what a Struct carries), and no None:
+    the SDK's client reads a Struct null as 0."""
     if isinstance(value, dict):
         for k, v in value.items():
             assert isinstance(k, str)
@@ -83,7 +84,7 @@ def assert_plain_json(value: Any) -> None:
         for v in value:
             assert_plain_json(v)
     else:
-        assert value is None or type(value) in (str, int, float, bool), type(value)
+        assert type(value) in (str, int, float, bool), type(value)
         assert not (isinstance(value, float) and not math.isfinite(value))
     json.dumps(value, allow_nan=False)
 
@@ -558,7 +559,9 @@ def test_hand_eye_unsupported_and_unimplemented_commands(eye_in_hand):
     assert _command(service, {}) == {"error": "no valid do_command submitted"}
     for key in ("move_arm", "auto_calibrate"):
         with answers_with(
-            NotImplementedError, Status.UNIMPLEMENTED, r"^This is not yet implemented$"
+            NotImplementedError,
+            Status.UNKNOWN,
+            r"^NotImplementedError: This is not yet implemented$",
         ):
             _command(service, {key: True})
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from grpclib import GRPCError
+from grpclib import GRPCError, Status
 from module_protocol import (
     DEPS,
     GENERIC_API,
@@ -143,5 +143,59 @@ def test_module_protocol_bad_config_reconfigure_and_remove() -> None:
                 "success": False,
                 "error": "At least one image is required for calibration.",
             }
+
+    asyncio.run(scenario())
+
+
+async def _refused(call: Any) -> GRPCError:
+    """The `GRPCError` an awaited module call fails with."""
+    with pytest.raises(GRPCError) as info:
+        await call
+    return info.value
+
+
+def test_module_protocol_refuses_units_and_kinematics_without_model_in_clean_errors() -> None:
+    cell = make_cell(seed=6, n_views=4)
+    metres = {"solver": "bundle", "stop_when": {"sigma_mm": 0.0001}}  # 0.1 mm written in metres
+    empty = {"solver": "bundle", "stop_when": {}}
+    no_model = {"solver": "bundle", "kinematics": "dh"}
+
+    async def scenario() -> None:
+        async with module_and_parent(cell) as (parent, module, stub, _):
+            await add_tracker(parent, module, stub)
+            checked = []
+            for attrs in (metres, empty, no_model):
+                config = hand_eye_config(cell, **attrs)
+                validated = await _refused(
+                    stub.ValidateConfig(ValidateConfigRequest(config=config))
+                )
+                added = await _refused(stub.AddResource(add_request(config, DEPS[:2])))
+                assert validated.status is added.status is Status.INVALID_ARGUMENT
+                assert validated.message == added.message  # no prefix, no source path
+                checked.append(validated.message)
+            assert checked[0] == (
+                "'stop_when.sigma_mm': expected a 1-sigma goal from 0.001 to 100 mm, got 0.0001 mm "
+                "(in metres? 0.0001 m is 0.1 mm)"
+            )
+            assert checked[1].startswith("'stop_when': expected 'sigma_mm' (mm) and/or 'sigma_deg'")
+            assert checked[2].startswith("'kinematics': 'dh' calibrates the arm's kinematics")
+            assert "set 'robot_model' (one of ['ur3e'" in checked[2]
+            # DoCommand errors: the message alone.
+            few = hand_eye_config(cell, poses=cell.pose_dicts[:2])
+            await stub.AddResource(add_request(few, DEPS[:2]))
+            assert module.channel is not None
+            client = GenericClient(HAND_EYE, module.channel)
+            unimplemented = await _refused(client.do_command({"move_arm": True}))
+            assert unimplemented.message == "NotImplementedError: This is not yet implemented"
+            too_few = await _refused(client.do_command({"run_calibration": True}))
+            assert too_few.status is Status.FAILED_PRECONDITION
+            assert too_few.message is not None
+            assert too_few.message.startswith(
+                "not enough valid measurements collected. Got 2, need at least 3."
+            )
+            for err in (unimplemented, too_few):
+                assert "file_name=" not in str(err.message)
+                assert "line_num=" not in str(err.message)
+                assert ".py" not in str(err.message)
 
     asyncio.run(scenario())

@@ -11,8 +11,10 @@ attribute syntax (`reply.attribute_syntax`).
 |-----------------------------------------|-----------------------|----------------------|
 | `ConfigError`, `InvalidInputError`      | `INVALID_ARGUMENT`    | the text             |
 | another `HandEyeError`                  | `FAILED_PRECONDITION` | the text             |
-| `NotImplementedError`                   | `UNIMPLEMENTED`       | the text             |
-| any other exception (a bug, a lost arm) | `UNKNOWN`             | `<Class>: <text>`    |
+| any other exception (a lost arm, a bug) | `UNKNOWN`             | `<Class>: <text>`    |
+
+`NotImplementedError` (`move_arm`) is one of the others: the SDK's Python client turns an
+`UNIMPLEMENTED` status into a `NotImplementedError` without the message.
 """
 
 from __future__ import annotations
@@ -39,8 +41,6 @@ def grpc_error(err: BaseException) -> GRPCError:
         return GRPCError(Status.INVALID_ARGUMENT, text)
     if isinstance(err, HandEyeError):
         return GRPCError(Status.FAILED_PRECONDITION, text)
-    if isinstance(err, NotImplementedError):
-        return GRPCError(Status.UNIMPLEMENTED, text or "not implemented")
     return GRPCError(
         Status.UNKNOWN, f"{type(err).__name__}: {text}" if text else type(err).__name__
     )
