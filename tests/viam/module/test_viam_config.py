@@ -244,6 +244,26 @@ def test_config_hand_eye_robot_model_and_kinematics():
         HandEyeConfig.from_struct(_hand_eye(kinematics="all"))
 
 
+def test_config_hand_eye_priors_take_the_cli_text_or_objects():
+    config = HandEyeConfig.from_struct(
+        _hand_eye(
+            solver="bundle",
+            priors=[
+                "flange_T_camera.translation_z=0.0303+-0.0005",
+                {"parameter": "base_T_target.rotation_x", "value_deg": 1.5, "std_deg": 0.2},
+            ],
+        )
+    )
+    (z, rx) = config.bundle.priors
+    assert (z.parameter, z.value, z.std) == ("flange_T_camera.translation_z", 0.0303, 0.0005)
+    assert rx.parameter == "base_T_target.rotation_x"
+    assert rx.value == pytest.approx(math.radians(1.5))
+    with pytest.raises(ConfigError, match=r"^'priors'\[0\]: expected NAME=VALUE\+-STD"):
+        HandEyeConfig.from_struct(_hand_eye(solver="bundle", priors=["camera height 3 cm"]))
+    with pytest.raises(ConfigError, match=r"^'priors': expected a list of priors"):
+        HandEyeConfig.from_struct(_hand_eye(solver="bundle", priors="x=1+-1"))
+
+
 @pytest.mark.parametrize("kinematics", ["auto", "none"])
 def test_config_hand_eye_kinematics_auto_or_none_need_no_robot_model(kinematics):
     config = HandEyeConfig.from_struct(_hand_eye(solver="bundle", kinematics=kinematics))

@@ -21,7 +21,7 @@ from handeye.calibration import CalibrationOptions, Solver
 from handeye.choices import KinematicsMode, Method, Setup
 from handeye.errors import ConfigError, HandEyeError, InvalidInputError
 from handeye.geometry import Pose
-from handeye.io.options import bundle_options_from_values
+from handeye.io.options import bundle_options_from_values, priors_from_values
 from handeye.io.viam import check_millimetres, parse_pose_sampling
 from handeye.planning import PoseSamplingConfig, sampled_plan
 from handeye.planning.advice import SigmaGoal, check_goal_value
@@ -179,6 +179,7 @@ def _choices(a: Mapping[str, Any]) -> tuple[Setup, Method, Solver, BundleOptions
         msg = f"'{solver}' is not a valid solver; must be one of {SOLVERS}."
         raise ConfigError(msg)
     try:
+        priors_from_values(a.get("priors"), where="'priors'")  # the attribute's name in errors
         bundle = bundle_options_from_values(a, name=lambda key: f"'{key}'")
     except InvalidInputError as err:
         raise ConfigError(str(err)) from None
