@@ -33,7 +33,7 @@ pytestmark = pytest.mark.slow
 N_RUNS = 5
 N_VIEWS = 8
 
-WIDER_RACE = '''
+WIDER_RACE = """
 import sys
 import time
 
@@ -51,7 +51,7 @@ def _begin_and_pause(conn, stream_id, allowed_ids):
 
 
 H2Connection._begin_new_stream = _begin_and_pause
-'''
+"""
 """The module's `sitecustomize`: a wider window between a stream's ID and its first frame."""
 
 

@@ -291,7 +291,9 @@ class CaptureRun:
         capture = self.capture()
         cal = self.solve(capture)
         out = self.reply(capture, cal)
-        self.logger.info("calibration done: %s (session %s)", cal.verdict, capture.folder)
+        self.logger.info(
+            "calibration done: %s (session %s)", out["verdict"]["text"], capture.folder
+        )
         return out
 
 
