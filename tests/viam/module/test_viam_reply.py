@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -59,19 +60,21 @@ def _offline_solve(folder: Path, capsys: pytest.CaptureFixture[str]) -> dict[str
     return json.loads(capsys.readouterr().out)  # type: ignore[no-any-return]
 
 
-def test_module_protocol_reply_carries_the_kinematic_calibration(capsys):
+def test_module_protocol_reply_carries_the_kinematic_calibration(capsys, tmp_path):
     cell = dh_error_cell()
+    session = tmp_path / "session"
 
-    async def scenario() -> tuple[dict[str, Any], list[str], dict[str, Any], dict[str, Any]]:
+    async def scenario() -> tuple[dict[str, Any], list[str]]:
         async with module_and_parent(cell) as (parent, module, stub, _):
             await hand_eye_client(parent, module, stub, cell, solver="bundle", robot_model="ur5e")
             reply, nulls = await _raw_command(module.channel, {"run_calibration": True})
-            run = reply["run_calibration"]
-            folder = Path(run["session_dir"])
-            stored = json.loads((folder / "calibration.json").read_text())
-            return run, nulls, stored, _offline_solve(folder, capsys)
+            # Kept for the offline solve (the parent's loop must not block while the module runs).
+            shutil.copytree(reply["run_calibration"]["session_dir"], session)
+            return reply["run_calibration"], nulls
 
-    run, nulls, stored, offline = asyncio.run(scenario())
+    run, nulls = asyncio.run(scenario())
+    stored = json.loads((session / "calibration.json").read_text())
+    offline = _offline_solve(session, capsys)
     assert nulls == []
     kinematic = run["robot_calibration"]
     assert kinematic["model"] == "ur5e"

@@ -39,7 +39,7 @@ from handeye.viam.devices import (
     with_retries,
 )
 from handeye.viam.module.hand_eye_config import HandEyeConfig, attributes_from_session_meta
-from handeye.viam.module.reply import diversity_reply
+from handeye.viam.module.reply import diversity_reply, without_nulls
 from handeye.viam.module.run import CaptureRun, RunStatus, data_directory, new_session_folder
 
 NO_BODIES = "No tracked bodies found in image"
@@ -323,7 +323,7 @@ class HandEyeLogic:
                 "sleep_seconds": settings.sleep_seconds,
             }
         )
-        return jsonable(out)  # type: ignore[no-any-return]
+        return without_nulls(jsonable(out))  # type: ignore[no-any-return]
 
     def cancel(self) -> None:
         """Ask a running calibration to stop at the next robot or camera call."""
