@@ -5,9 +5,6 @@
 does); `hand_eye_config` is the hand-eye service's ComponentConfig; `hand_eye_client` adds
 the service and returns the SDK's generic-service client.
 
-`answers_with` expects the error a client receives: the module's `GRPCError` with its
-status and the message alone, raised from the original error.
-
 `StreamOrder` checks what viam-server checks of the module's connection (RFC 9113 section
 5.1.1): every stream the module opens on a connection to the parent has a higher ID than the
 ones before it. `cpu_load` keeps the machine's cores busy with spinning processes.
@@ -17,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -26,8 +22,6 @@ from collections.abc import AsyncIterator, Iterator
 from pathlib import Path
 from typing import Any
 
-import pytest
-from grpclib import GRPCError, Status
 from h2.connection import H2Connection
 from viam.proto.module import ModuleServiceStub
 from viam.services.generic import GenericClient
@@ -120,22 +114,6 @@ async def hand_eye_client(
     return GenericClient(HAND_EYE, module.channel)
 
 
-@contextlib.contextmanager
-def answers_with(kind: type[BaseException], status: Status, match: str) -> Iterator[None]:
-    """Expect the block to raise the `GRPCError` the module answers a `kind` error with.
-
-    The status is `status`, the message matches `match` and carries no source path, and the
-    error was raised from a `kind` (the error the service's logic raised).
-    """
-    with pytest.raises(GRPCError) as info:
-        yield
-    err = info.value
-    assert err.status is status, err
-    assert re.search(match, err.message or ""), err.message
-    assert "file_name=" not in (err.message or ""), err.message
-    assert isinstance(err.__cause__, kind), repr(err.__cause__)
-
-
 class StreamOrder:
     """Record every stream a client opens on the parent's HTTP/2 connections.
 
@@ -188,7 +166,6 @@ __all__ = [
     "TRACKER_API",
     "StreamOrder",
     "add_tracker",
-    "answers_with",
     "cpu_load",
     "hand_eye_client",
     "hand_eye_config",

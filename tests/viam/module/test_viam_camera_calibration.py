@@ -9,8 +9,6 @@ from typing import Any
 import cv2
 import numpy as np
 import pytest
-from grpclib import Status
-from module_protocol import answers_with
 
 from handeye.viam.module.service import CameraCalibration
 from helpers.viam_sim import component_config, make_cell
@@ -98,9 +96,5 @@ def test_camera_calibration_rejects_bad_parameters(params, error):
 
 
 def test_camera_calibration_other_commands_are_not_supported():
-    with answers_with(
-        NotImplementedError,
-        Status.UNKNOWN,
-        r"^NotImplementedError: command not supported: \['calibrate'\]",
-    ):
+    with pytest.raises(NotImplementedError, match=r"command not supported: \['calibrate'\]"):
         _run(_service(), {"calibrate": {}})

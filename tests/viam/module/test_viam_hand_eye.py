@@ -10,13 +10,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-from grpclib import GRPCError, Status
-from module_protocol import answers_with
 
 import handeye.cli.main as cli_main
 from handeye.choices import Setup
 from handeye.data import load_dataset
-from handeye.errors import ConfigError, SolverError
+from handeye.errors import ConfigError, HandEyeError, SolverError
 from handeye.geometry import Pose
 from handeye.viam.convert import pose_to_viam, viam_pose_dict
 from handeye.viam.module.run import RESULT_FILE, CalibrationCancelledError
@@ -266,10 +264,8 @@ def test_hand_eye_run_skips_with_reasons_and_needs_three_frames():
     assert with_motion["skipped"][0]["reason"] == "planning-failed"
 
     service = _service(cell, poses=[FAR_POSE, *cell.pose_dicts[:2]])
-    with answers_with(
-        SolverError,
-        Status.FAILED_PRECONDITION,
-        r"^not enough valid measurements collected\. Got 2, need at least 3\.",
+    with pytest.raises(
+        SolverError, match=r"not enough valid measurements collected\. Got 2, need at least 3\."
     ):
         _run(service)
     status = _command(service, {"get_status": True})["get_status"]
@@ -290,15 +286,14 @@ def test_hand_eye_get_status_reports_progress_while_running(eye_in_hand):
             if status["state"] == "running" and not refused:
                 try:
                     await service.do_command({"run_calibration": True})
-                except GRPCError as err:
-                    cause = err.__cause__
-                    refused = f"{type(cause).__name__}: {err.message}"
+                except HandEyeError as err:
+                    refused = str(err)
             await asyncio.sleep(0.02)
         await task
         return refused
 
     refused = asyncio.run(scenario())
-    assert refused.startswith("HandEyeError: a calibration is already running")
+    assert "a calibration is already running" in refused
     running = [s for s in seen if s["state"] == "running"]
     assert running
     assert any(s.get("phase") == "capturing" for s in running)
@@ -319,9 +314,7 @@ def test_hand_eye_close_cancels_a_running_calibration(eye_in_hand):
         task = asyncio.create_task(service.do_command({"run_calibration": True}))
         await asyncio.sleep(0.15)
         await service.close()
-        with answers_with(
-            CalibrationCancelledError, Status.FAILED_PRECONDITION, r"^calibration cancelled"
-        ):
+        with pytest.raises(CalibrationCancelledError, match=r"calibration cancelled"):
             await task
 
     asyncio.run(scenario())
@@ -357,21 +350,19 @@ def test_hand_eye_run_with_a_pose_only_tracker(eye_in_hand):
 
 def test_hand_eye_pose_only_tracker_needs_one_body_and_a_pose_solver(eye_in_hand):
     foreign = ForeignTracker(TRACKER, _tracker(eye_in_hand))
-    with answers_with(SolverError, Status.FAILED_PRECONDITION, r"Got 0, need at least 3"):
+    with pytest.raises(SolverError, match=r"Got 0, need at least 3"):
         _run(_service(eye_in_hand, tracker=foreign))
     service = _service(eye_in_hand, tracker=foreign)
     status = _command(service, {"check_bodies": True})
     assert status["check_bodies"] == "Number of tracked bodies seen: 54"
-    with answers_with(
-        ConfigError, Status.INVALID_ARGUMENT, r"solver 'hybrid' needs corner observations"
-    ):
+    with pytest.raises(ConfigError, match=r"solver 'hybrid' needs corner observations"):
         _run(_service(eye_in_hand, tracker=foreign, solver="hybrid"))
 
 
 def test_hand_eye_pose_only_skip_message_names_the_bodies(eye_in_hand):
     foreign = ForeignTracker(TRACKER, _tracker(eye_in_hand))
     service = _service(eye_in_hand, tracker=foreign, poses=eye_in_hand.pose_dicts[:3])
-    with answers_with(SolverError, Status.FAILED_PRECONDITION, r"Got 0, need at least 3"):
+    with pytest.raises(SolverError):
         _run(service)
     assert (
         "more than 1 body detected was returned from the pose tracker"
@@ -417,9 +408,7 @@ def test_hand_eye_run_resumes_an_interrupted_session(eye_in_hand, monkeypatch, d
     cell = eye_in_hand
     reconnect = interrupt_move(monkeypatch, 4)
     service = _service(cell, motion=MOTION, solver="bundle")
-    with answers_with(
-        ConnectionError, Status.UNKNOWN, r"^ConnectionError: machine connection lost$"
-    ):
+    with pytest.raises(ConnectionError, match="connection lost"):
         _run(service)
     status = _command(service, {"get_status": True})["get_status"]
     folder = Path(status["session_dir"])
@@ -434,9 +423,7 @@ def test_hand_eye_run_resumes_an_interrupted_session(eye_in_hand, monkeypatch, d
     trans_mm, rot_deg = _error(reply, cell.scene.mount)
     assert trans_mm < 0.05
     assert rot_deg < 0.02
-    with answers_with(
-        ConfigError, Status.INVALID_ARGUMENT, r"^'resume': expected a session folder below"
-    ):
+    with pytest.raises(ConfigError, match="'resume': expected a session folder below"):
         _command(service, {"run_calibration": {"resume": str(data_dir.parent)}})
     from viam.components.arm import Arm
 
@@ -444,7 +431,7 @@ def test_hand_eye_run_resumes_an_interrupted_session(eye_in_hand, monkeypatch, d
     attributes = hand_eye_attributes(cell, motion=MOTION, arm_name="arm2")
     config = component_config("hand-eye", "rdk:service:generic", MODEL, attributes)
     other = HandEyeCalibration.new(config, deps)
-    with answers_with(ConfigError, Status.INVALID_ARGUMENT, "expected a session of arm 'arm2'"):
+    with pytest.raises(ConfigError, match="expected a session of arm 'arm2'"):
         _command(other, {"run_calibration": {"resume": str(folder)}})
 
 
@@ -558,11 +545,7 @@ def test_hand_eye_unsupported_and_unimplemented_commands(eye_in_hand):
     assert _command(service, {"dance": True}) == {"dance": "unsupported key"}
     assert _command(service, {}) == {"error": "no valid do_command submitted"}
     for key in ("move_arm", "auto_calibrate"):
-        with answers_with(
-            NotImplementedError,
-            Status.UNKNOWN,
-            r"^NotImplementedError: This is not yet implemented$",
-        ):
+        with pytest.raises(NotImplementedError, match=r"This is not yet implemented"):
             _command(service, {key: True})
 
 

@@ -185,17 +185,16 @@ def test_module_protocol_refuses_units_and_kinematics_without_model_in_clean_err
             await stub.AddResource(add_request(few, DEPS[:2]))
             assert module.channel is not None
             client = GenericClient(HAND_EYE, module.channel)
-            unimplemented = await _refused(client.do_command({"move_arm": True}))
-            assert unimplemented.message == "NotImplementedError: This is not yet implemented"
+            with pytest.raises(NotImplementedError):  # the SDK's service answers UNIMPLEMENTED
+                await client.do_command({"move_arm": True})
             too_few = await _refused(client.do_command({"run_calibration": True}))
             assert too_few.status is Status.FAILED_PRECONDITION
             assert too_few.message is not None
             assert too_few.message.startswith(
                 "not enough valid measurements collected. Got 2, need at least 3."
             )
-            for err in (unimplemented, too_few):
-                assert "file_name=" not in str(err.message)
-                assert "line_num=" not in str(err.message)
-                assert ".py" not in str(err.message)
+            assert "file_name=" not in too_few.message
+            assert "line_num=" not in too_few.message
+            assert ".py" not in too_few.message
 
     asyncio.run(scenario())

@@ -3,26 +3,25 @@
 - `start` records the module's main loop, from which every log record is sent to the parent
   (`handeye.viam.module.logs`: the SDK's own log thread races the module's calls on the
   parent connection, and the parent closes it);
-- `validate_config`, `add_resource` and `reconfigure_resource` answer with the error's own
-  message (`handeye.viam.module.errors`): no `<class 'type'>: ` prefix, no source path.
+- `validate_config` answers with the validator's own message (`handeye.viam.module.errors`,
+  which also cleans the errors of every other call): no `<class 'type'>: ` prefix.
 """
 
 from __future__ import annotations
 
 import asyncio
-from typing import Any
 
 from viam.module.module import Module
 from viam.proto.module import ValidateConfigRequest, ValidateConfigResponse
 from viam.resource.registry import Registry
 from viam.resource.types import API, Model
 
-from handeye.viam.module.errors import clean_errors, grpc_error
+from handeye.viam.module.errors import grpc_error
 from handeye.viam.module.logs import set_module_loop
 
 
 class HandEyeModule(Module):  # type: ignore[misc]  # the SDK's Module is untyped
-    """`Module` that logs from its own loop and returns clean error messages."""
+    """`Module` that logs from its own loop and answers `validate_config` cleanly."""
 
     async def start(self) -> None:
         """Record the running loop as the module's, then serve (the SDK's `start`)."""
@@ -44,16 +43,6 @@ class HandEyeModule(Module):  # type: ignore[misc]  # the SDK's Module is untype
         except Exception as err:
             raise grpc_error(err) from err
         return ValidateConfigResponse(dependencies=required, optional_dependencies=optional)
-
-    @clean_errors
-    async def add_resource(self, request: Any, **kwargs: Any) -> None:
-        """The SDK's `add_resource`, with clean errors."""
-        await super().add_resource(request, **kwargs)
-
-    @clean_errors
-    async def reconfigure_resource(self, request: Any) -> None:
-        """The SDK's `reconfigure_resource`, with clean errors."""
-        await super().reconfigure_resource(request)
 
 
 __all__ = ["HandEyeModule"]

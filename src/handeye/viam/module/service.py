@@ -35,7 +35,6 @@ from handeye.viam.module.config import (
     CharucoConfig,
     ChessboardConfig,
 )
-from handeye.viam.module.errors import clean_errors
 from handeye.viam.module.hand_eye import HandEyeLogic
 from handeye.viam.module.hand_eye_config import HandEyeConfig
 from handeye.viam.module.tracker import CharucoLogic, TrackerLogic
@@ -87,7 +86,6 @@ class HandEyeCalibration(Configured, HandEyeLogic, Generic, EasyResource):  # ty
     MODEL: ClassVar[Model] = Model(FAMILY, "hand_eye_calibration")
     SETTINGS = HandEyeConfig
 
-    @clean_errors
     async def do_command(
         self,
         command: Mapping[str, Any],
@@ -118,7 +116,6 @@ class CameraCalibration(Configured, Generic, EasyResource):  # type: ignore[misc
         """Take the parsed attributes (no dependencies)."""
         self.settings = settings
 
-    @clean_errors
     async def do_command(
         self,
         command: Mapping[str, Any],

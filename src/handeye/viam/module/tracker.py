@@ -41,7 +41,6 @@ from handeye.viam.camera import (
 from handeye.viam.convert import encode_png_base64, pose_to_viam
 from handeye.viam.devices import CAPTURE_IMAGE_KEY, GET_TARGET_KEY
 from handeye.viam.module.config import CharucoConfig, ChessboardConfig, TrackerConfig
-from handeye.viam.module.errors import clean_errors
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
@@ -249,7 +248,6 @@ class TrackerLogic:
             "camera_name": self.settings.camera_name,
         }
 
-    @clean_errors
     async def do_command(
         self,
         command: Mapping[str, Any],
