@@ -9,105 +9,35 @@ server does), and calls the hand-eye service through the SDK's generic-service c
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
-import shutil
-import sys
-import tempfile
-from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from grpclib import GRPCError
-from viam.proto.module import ModuleServiceStub
+from grpclib import GRPCError, Status
+from module_protocol import (
+    DEPS,
+    GENERIC_API,
+    HAND_EYE,
+    TRACKER,
+    add_tracker,
+    hand_eye_config,
+    module_and_parent,
+)
 from viam.services.generic import GenericClient
 
 from handeye.choices import Setup
 from handeye.data import load_dataset
 from helpers.viam_parent import (
-    ModuleProcess,
-    ModuleTrackerProxy,
-    ReadyRequest,
     ReconfigureResourceRequest,
     RemoveResourceRequest,
-    SimParent,
     ValidateConfigRequest,
     add_request,
 )
-from helpers.viam_sim import (
-    MOTION,
-    TRACKER,
-    SimCell,
-    component_config,
-    frame_pose,
-    hand_eye_attributes,
-    make_cell,
-    tracker_attributes,
-)
+from helpers.viam_sim import MOTION, component_config, frame_pose, make_cell
 
 pytestmark = pytest.mark.slow
-
-TRACKER_API = "rdk:component:pose_tracker"
-GENERIC_API = "rdk:service:generic"
-HAND_EYE = "hand-eye"
-DEPS = [
-    "rdk:component:arm/arm",
-    f"rdk:component:pose_tracker/{TRACKER}",
-    f"rdk:service:motion/{MOTION}",
-]
-
-
-@contextlib.asynccontextmanager
-async def module_and_parent(
-    cell: SimCell,
-) -> AsyncIterator[tuple[SimParent, ModuleProcess, ModuleServiceStub, Path]]:
-    """Start the parent and the module, send Ready; stop both afterwards."""
-    # Unix socket paths are limited to ~100 characters: keep them short.
-    folder = Path(tempfile.mkdtemp(prefix="he-", dir="/tmp"))
-    parent = SimParent([cell.arm, cell.camera, cell.motion], folder / "parent.sock")
-    await parent.start()
-    module = ModuleProcess(folder / "module.sock", data_dir=folder / "data")
-    output = ""
-    try:
-        stub = await module.connect()
-        ready = await stub.Ready(ReadyRequest(parent_address=str(parent.path)))
-        assert ready.ready
-        models = sorted(m for handler in ready.handlermap.handlers for m in handler.models)
-        assert models == [
-            "handeye:calibration:camera_calibration",
-            "handeye:calibration:charuco",
-            "handeye:calibration:chessboard",
-            "handeye:calibration:hand_eye_calibration",
-        ]
-        yield parent, module, stub, folder / "data"
-    except BaseException:
-        output = module.close()
-        sys.stderr.write(f"--- module output ---\n{output}\n")
-        raise
-    finally:
-        module.close()
-        await parent.stop()
-        shutil.rmtree(folder, ignore_errors=True)
-
-
-async def _add_tracker(parent: SimParent, module: ModuleProcess, stub: ModuleServiceStub) -> None:
-    config = component_config(
-        TRACKER, TRACKER_API, "handeye:calibration:chessboard", tracker_attributes()
-    )
-    validated = await stub.ValidateConfig(ValidateConfigRequest(config=config))
-    assert list(validated.dependencies) == ["cam"]
-    await stub.AddResource(add_request(config, ["rdk:component:camera/cam"]))
-    assert module.channel is not None
-    parent.add(ModuleTrackerProxy(TRACKER, module.channel))
-
-
-def _hand_eye_config(cell: SimCell, **attrs: Any) -> Any:
-    attributes = {k: v for k, v in hand_eye_attributes(cell, **attrs).items() if v is not None}
-    return component_config(
-        HAND_EYE, GENERIC_API, "handeye:calibration:hand_eye_calibration", attributes
-    )
 
 
 @pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND])
@@ -121,8 +51,8 @@ def test_module_protocol_run_calibration_recovers_the_true_mount(setup: Setup) -
 
     async def scenario() -> None:
         async with module_and_parent(cell) as (parent, module, stub, data_dir):
-            await _add_tracker(parent, module, stub)
-            config = _hand_eye_config(cell, calibration_type=setup.value, solver="bundle", **attrs)
+            await add_tracker(parent, module, stub)
+            config = hand_eye_config(cell, calibration_type=setup.value, solver="bundle", **attrs)
             validated = await stub.ValidateConfig(ValidateConfigRequest(config=config))
             assert list(validated.dependencies) == ["arm", TRACKER]
             assert list(validated.optional_dependencies) == ([MOTION] if "motion" in attrs else [])
@@ -174,19 +104,17 @@ def test_module_protocol_bad_config_reconfigure_and_remove() -> None:
 
     async def scenario() -> None:
         async with module_and_parent(cell) as (parent, module, stub, _):
-            bad = _hand_eye_config(cell, arm_name=None)
+            bad = hand_eye_config(cell, arm_name=None)
             with pytest.raises(GRPCError, match=r"Missing required arm_name attribute\."):
                 await stub.ValidateConfig(ValidateConfigRequest(config=bad))
-            await _add_tracker(parent, module, stub)
+            await add_tracker(parent, module, stub)
             with pytest.raises(GRPCError, match=r"'magic' is not a valid solver"):
-                await stub.AddResource(
-                    add_request(_hand_eye_config(cell, solver="magic"), DEPS[:2])
-                )
-            await stub.AddResource(add_request(_hand_eye_config(cell), DEPS[:2]))
+                await stub.AddResource(add_request(hand_eye_config(cell, solver="magic"), DEPS[:2]))
+            await stub.AddResource(add_request(hand_eye_config(cell), DEPS[:2]))
             assert module.channel is not None
             client = GenericClient(HAND_EYE, module.channel)
             assert (await client.get_status())["solver"] == "opencv"
-            changed = _hand_eye_config(cell, solver="hybrid", sleep_seconds=0.25)
+            changed = hand_eye_config(cell, solver="hybrid", sleep_seconds=0.25)
             await stub.ReconfigureResource(
                 ReconfigureResourceRequest(config=changed, dependencies=DEPS[:2])
             )
@@ -215,5 +143,58 @@ def test_module_protocol_bad_config_reconfigure_and_remove() -> None:
                 "success": False,
                 "error": "At least one image is required for calibration.",
             }
+
+    asyncio.run(scenario())
+
+
+async def _refused(call: Any) -> GRPCError:
+    """The `GRPCError` an awaited module call fails with."""
+    with pytest.raises(GRPCError) as info:
+        await call
+    return info.value
+
+
+def test_module_protocol_refuses_units_and_kinematics_without_model_in_clean_errors() -> None:
+    cell = make_cell(seed=6, n_views=4)
+    metres = {"solver": "bundle", "stop_when": {"sigma_mm": 0.0001}}  # 0.1 mm written in metres
+    empty = {"solver": "bundle", "stop_when": {}}
+    no_model = {"solver": "bundle", "kinematics": "dh"}
+
+    async def scenario() -> None:
+        async with module_and_parent(cell) as (parent, module, stub, _):
+            await add_tracker(parent, module, stub)
+            checked = []
+            for attrs in (metres, empty, no_model):
+                config = hand_eye_config(cell, **attrs)
+                validated = await _refused(
+                    stub.ValidateConfig(ValidateConfigRequest(config=config))
+                )
+                added = await _refused(stub.AddResource(add_request(config, DEPS[:2])))
+                assert validated.status is added.status is Status.INVALID_ARGUMENT
+                assert validated.message == added.message  # no prefix, no source path
+                checked.append(validated.message)
+            assert checked[0] == (
+                "'stop_when.sigma_mm': expected a 1-sigma goal from 0.001 to 100 mm, got 0.0001 mm "
+                "(in metres? 0.0001 m is 0.1 mm)"
+            )
+            assert checked[1].startswith("'stop_when': expected 'sigma_mm' (mm) and/or 'sigma_deg'")
+            assert checked[2].startswith("'kinematics': 'dh' calibrates the arm's kinematics")
+            assert "set 'robot_model' (one of ['ur3e'" in checked[2]
+            # DoCommand errors: the message alone.
+            few = hand_eye_config(cell, poses=cell.pose_dicts[:2])
+            await stub.AddResource(add_request(few, DEPS[:2]))
+            assert module.channel is not None
+            client = GenericClient(HAND_EYE, module.channel)
+            with pytest.raises(NotImplementedError):  # the SDK's service answers UNIMPLEMENTED
+                await client.do_command({"move_arm": True})
+            too_few = await _refused(client.do_command({"run_calibration": True}))
+            assert too_few.status is Status.FAILED_PRECONDITION
+            assert too_few.message is not None
+            assert too_few.message.startswith(
+                "not enough valid measurements collected. Got 2, need at least 3."
+            )
+            assert "file_name=" not in too_few.message
+            assert "line_num=" not in too_few.message
+            assert ".py" not in too_few.message
 
     asyncio.run(scenario())
