@@ -44,7 +44,7 @@ from handeye.viam.module.config import CharucoConfig, ChessboardConfig, TrackerC
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
-class Observation:
+class TrackedView:
     """One detection with its camera model and pose hypotheses."""
 
     captured: CapturedImage
@@ -128,7 +128,7 @@ class TrackerLogic:
             msg = f"{self.NOT_FOUND_MESSAGE} ({err})"
             raise TargetNotFoundError(msg) from None
 
-    async def observe(self) -> Observation:
+    async def observe(self) -> TrackedView:
         """Capture, detect and estimate the target pose once.
 
         Raises:
@@ -140,7 +140,7 @@ class TrackerLogic:
         camera = await self._camera_model(captured, detection)
         pnp = await asyncio.to_thread(pnp_candidates, camera, detection)
         self.logger.debug("detected %d corners", len(detection))
-        return Observation(captured=captured, camera=camera, detection=detection, pnp=pnp)
+        return TrackedView(captured=captured, camera=camera, detection=detection, pnp=pnp)
 
     # ---- PoseTracker ------------------------------------------------------------------------
 
@@ -294,6 +294,6 @@ def _config_mm(value_m: float) -> float:
 
 __all__ = [
     "CharucoLogic",
-    "Observation",
+    "TrackedView",
     "TrackerLogic",
 ]
