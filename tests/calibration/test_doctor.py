@@ -222,5 +222,9 @@ def test_a_failing_solve_on_failed_data_raises_the_mistake(
     with pytest.raises(InputMistakeError, match=r"paired with the wrong .*gave up") as info:
         calibrate_prepared(prepared)
     assert [f.code for f in info.value.findings] == [Code.PAIRING_SHIFTED]
-    with pytest.raises(SolverError, match="the solver gave up"):  # clean data: the plain error
+    # Data no test flagged: the numerical failure is a finding (exit 3 on the CLI), not a crash.
+    with pytest.raises(
+        InputMistakeError, match=r"the solve failed on these data \(the solver gave up\)"
+    ) as clean:
         calibrate_prepared(_prepared(_scene()))
+    assert [f.code for f in clean.value.findings] == [Code.UNEXPLAINED_FIT]

@@ -228,6 +228,14 @@ def _chain_rmse(
     return float(np.sqrt(sum(m * n for m, n in pooled) / sum(n for _, n in pooled))), per_frame
 
 
+UNEXPLAINED_FIX = (
+    "check the robot pose convention (units, base_T_flange vs flange_T_base, quaternion "
+    "order), the setup, which image goes with which robot pose, the target's layout and size, "
+    "and the camera model"
+)
+"""What to check when the data fit no hand-eye chain and no specific test names why."""
+
+
 def unexplained_fit(
     prepared: PreparedFrames,
     fit: Fit,
@@ -268,11 +276,7 @@ def unexplained_fit(
             f"tracker is {1000.0 * IMPLAUSIBLE_ERROR_M:.0f} mm off, so the input holds a mistake "
             "the doctor could not name"
         ),
-        fix=(
-            "check the robot pose convention (units, base_T_flange vs flange_T_base, "
-            "quaternion order), the setup, which image goes with which robot pose, the "
-            "target's layout and size, and the camera model"
-        ),
+        fix=UNEXPLAINED_FIX,
     )
     return (finding,)
 
@@ -341,10 +345,13 @@ def assess(
 
 
 __all__ = [
+    "IMPLAUSIBLE_ERROR_M",
     "LOOSE_STD_M",
     "LOOSE_STD_RAD",
     "RECOMMENDED_FRAMES",
+    "UNEXPLAINED_FIX",
     "assess",
     "chain_reprojection_px",
+    "unexplained_fit",
     "verdict_line",
 ]

@@ -16,14 +16,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from handeye.calibration.assess import assess
-from handeye.calibration.doctor import Level, examine
+from handeye.calibration.assess import UNEXPLAINED_FIX, assess
+from handeye.calibration.doctor import Code, Finding, Level, examine
 from handeye.calibration.fit import fit_prepared
 from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions
 from handeye.calibration.prepare import PreparedFrames, prepare_dataset
 from handeye.calibration.result import Calibration
 from handeye.data import Dataset
-from handeye.errors import HandEyeError, InputMistakeError
+from handeye.errors import DegenerateMotionError, HandEyeError, InputMistakeError, SolverError
 
 Progress = Callable[[int, int], None]
 
@@ -38,7 +38,8 @@ def calibrate_prepared(
     covariance includes the clock offset's uncertainty.
 
     Raises:
-        InputMistakeError: If the solve fails on data the doctor FAILs (the findings say why).
+        InputMistakeError: If the solve fails on data the doctor FAILs (the findings say why),
+            or fails numerically on data no test flagged (`unexplained_fit`).
         NotEnoughFramesError: With fewer than 3 usable frames.
         DegenerateMotionError: If the motions do not constrain the mount.
         SolverError: If no method produces a result.
@@ -47,11 +48,25 @@ def calibrate_prepared(
     try:
         fit = fit_prepared(examination.prepared, options)
     except HandEyeError as err:
-        if examination.level is not Level.FAIL:
-            raise
-        first = next(f for f in examination.findings if f.level is Level.FAIL)
-        msg = f"{first.message}; fix: {first.fix} (the solve failed too: {err})"
-        raise InputMistakeError(msg, findings=examination.findings) from err
+        if examination.level is Level.FAIL:
+            first = next(f for f in examination.findings if f.level is Level.FAIL)
+            msg = f"{first.message}; fix: {first.fix} (the solve failed too: {err})"
+            raise InputMistakeError(msg, findings=examination.findings) from err
+        if not isinstance(err, SolverError) or isinstance(err, DegenerateMotionError):
+            raise  # too few frames or too little motion: its own message says what to add
+        # A numerical failure on data no test flagged is a finding, not a crash.
+        finding = Finding(
+            code=Code.UNEXPLAINED_FIT,
+            level=Level.FAIL,
+            message=(
+                f"the solve failed on these data ({' '.join(str(err).split())}): they fit no "
+                "hand-eye chain and no test named why (or handeye has a bug: report it with the "
+                "data set)"
+            ),
+            fix=UNEXPLAINED_FIX,
+        )
+        msg = f"{finding.message}; fix: {finding.fix}"
+        raise InputMistakeError(msg, findings=(*examination.findings, finding)) from err
     return assess(examination.prepared, fit, examination)
 
 
