@@ -107,6 +107,24 @@ def _smaller_board(doc: Doc) -> Doc | None:
     return out
 
 
+def _one_column_short(doc: Doc) -> Doc | None:
+    if doc["target"]["type"] != "chessboard":
+        return None
+    out = copy.deepcopy(doc)
+    out["target"]["inner_corners"][0] -= 1  # the given board is then a part of the printed one
+    return out
+
+
+def _poses_shuffled(doc: Doc) -> Doc:
+    """The robot poses paired with the images at random (a fixed permutation, no shift)."""
+    out = copy.deepcopy(doc)
+    poses = [f["base_T_flange"] for f in out["frames"]]
+    order = np.random.default_rng(0).permutation(len(poses))
+    for frame, k in zip(out["frames"], order, strict=True):
+        frame["base_T_flange"] = poses[k]
+    return out
+
+
 MISTAKES: list[tuple[str, str, Callable[[Doc], Doc | None]]] = [
     ("square size 25 mm for a 30 mm board", "target_scale", _square_25_for_30),
     (
@@ -130,6 +148,8 @@ MISTAKES: list[tuple[str, str, Callable[[Doc], Doc | None]]] = [
     ("images paired with the next pose", "pairing_shifted", _shifted),
     ("every frame twice", "duplicate_frames", _doubled),
     ("chessboard one corner smaller each way", "pattern_size", _smaller_board),
+    ("chessboard one column short", "pattern_size", _one_column_short),
+    ("robot poses paired with the images at random", "unexplained_fit", _poses_shuffled),
 ]
 
 FAIL_CODES = {code for _, code, _ in MISTAKES} - {"duplicate_frames"}
@@ -221,6 +241,18 @@ def _edge_rows(work: Path) -> tuple[list[str], list[str]]:
     return rows, misses
 
 
+def _commit() -> str:
+    import subprocess
+
+    out = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    return out.stdout.strip() or "unknown"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--clean-seeds", type=int, default=20)
@@ -247,7 +279,8 @@ def main() -> None:
                     cells.append("n/a")
                     continue
                 code, level, codes, t = _solve(_with_doc(folder, mutated, work))
-                ok = expected in codes and (code == 3) == (expected in FAIL_CODES)
+                wrong = [c for c in codes if c != expected and c in FAIL_CODES]
+                ok = expected in codes and not wrong and (code == 3) == (expected in FAIL_CODES)
                 cells.append(f"{'yes' if ok else 'NO'} ({level}, exit {code}, {t:.1f} s)")
                 if not ok:
                     misses.append(f"{label} on {name}: got {codes} exit {code}")
@@ -269,11 +302,13 @@ def main() -> None:
     lines = [
         "## bench_doctor: the doctor on users' mistakes",
         "",
-        f"Command: `.venv/bin/python benchmarks/bench_doctor.py --clean-seeds {args.clean_seeds}`",
+        f"Command: `.venv/bin/python benchmarks/bench_doctor.py --clean-seeds {args.clean_seeds}`"
+        f" at commit {_commit()}",
         "",
         "Each mistake is made on each clean set's dataset.json and solved with `handeye solve "
-        "SET --json` (default solver). A cell reads: named with the right code (and exit 3 for a "
-        "FAIL code), the verdict level, the exit status, the wall time of the solve.",
+        "SET --json` (default solver). A cell reads: named with the right code and no other FAIL "
+        "code (and exit 3 for a FAIL code), the verdict level, the exit status, the wall time of "
+        "the solve.",
         "",
         "| mistake | code | " + " | ".join(names) + " |",
         "|---|---|" + "---|" * len(names),
