@@ -52,7 +52,6 @@ from handeye.calibration.prepare import PreparedFrames
 from handeye.choices import Setup
 from handeye.findings import Code, Finding, Level, worst_level
 from handeye.geometry.rotations import matrices_from_quats_xyzw, quats_xyzw_from_matrices
-from handeye.solvers.motion import classify_motion
 from handeye.solvers.scaled_chain import ChainFit, Mats, fit_chain
 from handeye.targets import Chessboard, Target
 
@@ -556,10 +555,7 @@ class Examination:
 def examine(prepared: PreparedFrames) -> Examination:
     """Look for the user's mistakes in prepared frames (module docstring)."""
     prepared, findings = _duplicates(prepared)
-    degenerate = (
-        prepared.n_used >= 2
-        and classify_motion(prepared.setup, prepared.base_T_flange).motion_class.degenerate
-    )
+    degenerate = prepared.motion is not None and prepared.motion.motion_class.degenerate
     conventions, fit = ([], None) if degenerate else _conventions(prepared)
     findings.extend(conventions)
     if not conventions:
