@@ -87,7 +87,9 @@ def test_calibrate_resume_continues_an_interrupted_session(
     monkeypatch.setattr(SimCameraAdapter, "capture", interrupted)
     argv = ["calibrate", "--sim", "--n-poses", "5", "--seed", "2", "--out", str(out)]
     assert _main(argv) == 130
-    assert "interrupted" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"interrupted; the frames taken so far are kept in {out}" in err
+    assert f"`handeye calibrate --resume {out}`" in err
     kept_before = _plan_indices(out)
     assert len(kept_before) == 3
     assert not (out / "result.json").exists()

@@ -148,3 +148,14 @@ def test_a_size_or_prior_off_by_1000_is_refused_naming_the_units(
     # A cell-sized prior, and any rotation, are as given.
     assert ParameterPrior(parameter="base_T_camera.translation_x", value=2.5, std=0.01).value == 2.5
     assert ParameterPrior(parameter="base_T_target.rotation_z", value=3.0, std=0.1).value == 3.0
+
+
+def test_quiet_and_verbose_work_after_the_subcommand_too() -> None:
+    from handeye.cli.main import build_parser
+
+    parser = build_parser()
+    assert parser.parse_args(["solve", "set", "-q"]).quiet is True
+    assert parser.parse_args(["-q", "solve", "set"]).quiet is True  # kept when not repeated
+    assert parser.parse_args(["solve", "set"]).quiet is False
+    assert parser.parse_args(["import", "tabb", "a", "b", "-vv"]).verbose == 2
+    assert parser.parse_args(["calibrate", "--sim", "-q"]).quiet is True

@@ -146,7 +146,7 @@ def add_goal_flags(parser: argparse.ArgumentParser, *, cap: str) -> None:
 
 def add_parser(subparsers: Any) -> None:
     """Register the `calibrate` subcommand."""
-    from handeye.cli.flags import add_calibration_flags
+    from handeye.cli.flags import add_calibration_flags, add_output_level_flags
 
     parser = subparsers.add_parser(
         "calibrate",
@@ -160,6 +160,7 @@ def add_parser(subparsers: Any) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    add_output_level_flags(parser)
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--sim", action="store_true", help="use the simulator")
     source.add_argument(

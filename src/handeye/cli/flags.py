@@ -26,7 +26,26 @@ def add_command(
         epilog=epilog,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    add_output_level_flags(parser)
     return parser
+
+
+def add_output_level_flags(parser: argparse.ArgumentParser) -> None:
+    """`-q` / `-v` after the subcommand too (`handeye solve DIR -q`), as before it.
+
+    The default is suppressed, so a flag given before the subcommand is kept when it is not
+    given again after it.
+    """
+    parser.add_argument(
+        "-v", "--verbose", action="count", default=argparse.SUPPRESS, help="more log output"
+    )
+    parser.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="no progress or log output",
+    )
 
 
 def add_optical_to_body_flag(

@@ -73,6 +73,19 @@ def _print_refused(args: argparse.Namespace, err: InputMistakeError) -> None:
     print_json(refused_document(findings, message=str(err), dataset=dataset))
 
 
+def _resume_hint(args: argparse.Namespace) -> str:
+    """How to go on after an interrupted capture (its frames so far are in the session folder)."""
+    if args.func.__module__ != "handeye.cli.calibrate":
+        return ""
+    folder = getattr(args, "resume", None) or getattr(args, "out", None)
+    if folder is None:
+        return ""
+    return (
+        f"; the frames taken so far are kept in {folder}: continue with "
+        f"`handeye calibrate --resume {folder}`"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code.
 
@@ -107,7 +120,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.write(f"handeye: error: {message}\n")
         return 1
     except KeyboardInterrupt:
-        sys.stderr.write("handeye: interrupted\n")
+        sys.stderr.write(f"handeye: interrupted{_resume_hint(args)}\n")
         return 130
 
 
