@@ -159,3 +159,18 @@ def test_quiet_and_verbose_work_after_the_subcommand_too() -> None:
     assert parser.parse_args(["solve", "set"]).quiet is False
     assert parser.parse_args(["import", "tabb", "a", "b", "-vv"]).verbose == 2
     assert parser.parse_args(["calibrate", "--sim", "-q"]).quiet is True
+
+
+def test_agreement_is_not_a_spread_when_one_method_produced_a_result() -> None:
+    from handeye.io.results import agreement_words
+
+    failed = ["TSAI", "HORAUD", "ANDREFF", "DANIILIDIS", "SHAH", "LI"]
+    block = {"max_rotation_spread_deg": 0.0, "max_translation_spread_mm": 0.0, "failed": failed}
+    words = agreement_words({**block, "n_methods": 1})
+    assert (
+        words
+        == f"only 1 method produced a result (6 failed: {', '.join(failed)}): no agreement to measure"
+    )
+    assert "0.000" not in words
+    two = {"max_rotation_spread_deg": 0.25, "max_translation_spread_mm": 1.5, "n_methods": 7}
+    assert agreement_words({**two, "failed": []}) == "methods within 0.250 deg and 1.50 mm"

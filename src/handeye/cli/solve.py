@@ -151,6 +151,7 @@ def _kinematics_lines(block: dict[str, Any] | None) -> list[str]:
 def render_table(cal: Any, doc: dict[str, Any]) -> str:
     """Human-readable report of a calibration."""
     from handeye.cli.output import format_table
+    from handeye.io.results import agreement_words
 
     setup = cal.setup
     from handeye.cli.output import diagnosis_lines
@@ -211,11 +212,7 @@ def render_table(cal: Any, doc: dict[str, Any]) -> str:
             rows,
         )
     )
-    agreement = doc["agreement"]
-    lines.append(
-        f"agreement: methods within {agreement['max_rotation_spread_deg']:.3f} deg and "
-        f"{agreement['max_translation_spread_mm']:.2f} mm"
-    )
+    lines.append(f"agreement: {agreement_words(doc['agreement'])}")
     summary = doc["residuals"]["summary"]
     lines.append(
         f"target consistency ({setup.target_name} per frame vs mean): translation mean "

@@ -246,6 +246,7 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
             "max_rotation_spread_deg": deg_from_rad(cal.agreement.max_pairwise_rotation_rad),
             "max_translation_spread_mm": mm_from_m(cal.agreement.max_pairwise_translation_m),
             "failed": [o.method.value for o in cal.agreement.failed],
+            "n_methods": len(cal.agreement.deviations),
         },
         "rotation_variety": {
             "axis_span_ratio": cal.variety.axis_span_ratio,
@@ -269,6 +270,20 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
     doc.update(_refinement_blocks(cal, doc["frames"]))
     cleaned: dict[str, Any] = jsonable(doc)
     return cleaned
+
+
+def agreement_words(block: Mapping[str, Any]) -> str:
+    """The `agreement` block in words: the spread, or why there is none to measure."""
+    failed = [str(m) for m in block.get("failed") or []]
+    n = block.get("n_methods")
+    if isinstance(n, int) and n < 2:
+        gone = f" ({len(failed)} failed: {', '.join(failed)})" if failed else ""
+        return f"only {n} method produced a result{gone}: no agreement to measure"
+    rot, trans = block.get("max_rotation_spread_deg"), block.get("max_translation_spread_mm")
+    if not isinstance(rot, int | float) or not isinstance(trans, int | float):
+        return "no agreement measured"
+    text = f"methods within {rot:.3f} deg and {trans:.2f} mm"
+    return text + (f" ({len(failed)} failed: {', '.join(failed)})" if failed else "")
 
 
 def fitted_residuals(raw: Mapping[str, Any]) -> tuple[list[float], list[float]]:
@@ -514,6 +529,7 @@ __all__ = [
     "RESULT_FORMAT",
     "VERIFICATION_FORMAT",
     "ResultDocument",
+    "agreement_words",
     "calibration_document",
     "diagnosis_to_list",
     "fitted_residuals",

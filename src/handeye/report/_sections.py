@@ -18,7 +18,7 @@ import numpy as np
 from handeye.choices import Setup
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose, rpy_from_matrix
-from handeye.io.results import verdict_of
+from handeye.io.results import agreement_words, verdict_of
 from handeye.report._figures import residual_chart
 from handeye.units import deg_from_rad, mm_from_m
 
@@ -265,10 +265,7 @@ def summary(doc: Mapping[str, Any], setup: Setup, mount: Pose, target: Pose | No
             "target scatter (rotation mean / max)",
             f"{_f(residuals.get('rotation_mean_deg'), 3)} / {_f(residuals.get('rotation_max_deg'), 3)}°",
         ),
-        (
-            "methods agree within",
-            f"{_f(agreement.get('max_rotation_spread_deg'), 3)}° / {_f(agreement.get('max_translation_spread_mm'), 2)} mm",
-        ),
+        ("closed-form methods", agreement_words(agreement)),
     ]
     camera = doc.get("camera")
     if isinstance(camera, Mapping) and camera.get("K") is not None:
