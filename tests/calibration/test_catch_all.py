@@ -76,3 +76,27 @@ def test_a_board_printed_4_percent_off_is_still_named_with_the_size_that_fits(se
     # The fix names the printed size: 30 mm (the scene's), within the scale's precision.
     fixed = float(finding.fix.split("set square_size_m to ")[1].rstrip(")"))
     assert abs(fixed - scene.config.square_size_m) < 3e-4
+
+
+def test_duplicates_are_dropped_with_their_joints() -> None:
+    """Frames taken twice on an arm with joints: the joints stay parallel to the frames."""
+    from handeye.calibration.doctor import examine
+    from handeye.kinematics.description import RobotDescription
+
+    scene = _scene(7421, Setup.EYE_IN_HAND)
+    c = scene.config
+    joints = [[0.1 * k, -1.0, 1.2, 0.3, 0.2, 0.1 * k] for k in range(15)]
+    prepared = prepare_frames(
+        setup=scene.setup,
+        target=Chessboard((c.board_cols, c.board_rows), c.square_size_m),
+        camera=scene.camera,
+        base_T_flange=[*scene.base_T_flange, *scene.base_T_flange[:5]],
+        corners=[*scene.detections, *scene.detections[:5]],
+        robot=RobotDescription(model="ur5e").arm(),
+        joints_rad=[*joints, *joints[:5]],
+    )
+    exam = examine(prepared)
+    assert [f.code for f in exam.findings] == [Code.DUPLICATE_FRAMES]
+    kept = exam.prepared
+    assert kept.n_used == 15
+    assert kept.joints_rad == tuple(tuple(j) for j in joints)

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from handeye.calibration.prepare import PreparedFrames
+from handeye.calibration.prepare import PreparedFrames, subset
 from handeye.choices import Setup
 from handeye.findings import Code, Finding, Level, worst_level
 from handeye.geometry.rotations import matrices_from_quats_xyzw, quats_xyzw_from_matrices
@@ -130,16 +130,8 @@ def drop_frames(prepared: PreparedFrames, reasons: dict[int, str]) -> PreparedFr
         for s in prepared.status
     )
 
-    return dataclasses.replace(
-        prepared,
-        indices=tuple(prepared.indices[k] for k in keep),
-        base_T_flange=tuple(prepared.base_T_flange[k] for k in keep),
-        camera_T_target=tuple(prepared.camera_T_target[k] for k in keep),
-        detections=tuple(prepared.detections[k] for k in keep),
-        pnp_rms_px=tuple(prepared.pnp_rms_px[k] for k in keep),
-        image_paths=tuple(prepared.image_paths[k] for k in keep) if prepared.image_paths else (),
-        status=status,
-    )
+    # `subset` keeps every per-frame sequence parallel (the joints too).
+    return subset(dataclasses.replace(prepared, status=status), keep)
 
 
 def _duplicates(prepared: PreparedFrames) -> tuple[PreparedFrames, list[Finding]]:
