@@ -154,3 +154,54 @@ def test_verify_of_a_stream_predicts_at_each_folds_offset(stream_sets: tuple[Pat
     assert aligned.failed_folds == ()
     assert aligned.rmse_px is None  # pose-only frames
     assert aligned.corner_rms_m < 0.5 * stored.corner_rms_m
+
+
+def test_evaluate_and_verify_fit_every_fold_with_the_priors_options_and_offset_solve_uses(
+    stream_sets: tuple[Path, Path],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Through the CLI, on one data set with a prior and a robot stream (in-process folds)."""
+    import json
+    import shutil
+
+    import handeye.validation.folds as folds
+    from handeye.cli.main import main
+
+    folder = tmp_path / "with-prior"
+    shutil.copytree(stream_sets[1], folder)
+    doc = json.loads((folder / "dataset.json").read_text())
+    prior = {"parameter": "flange_T_camera.translation_x", "value_m": 0.03, "std_m": 0.001}
+    doc["priors"] = [prior]
+    (folder / "dataset.json").write_text(json.dumps(doc))
+    seen: list[tuple[PreparedFrames, object]] = []
+    real = folds.fit_prepared
+
+    def spy(prepared: PreparedFrames, options: object) -> object:
+        seen.append((prepared, options))
+        return real(prepared, options)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(folds, "fit_prepared", spy)
+    whole = prepare_dataset(load_dataset(folder))
+    assert whole.time_offset is not None
+    flags = ["--workers", "1", "--robot-noise-mm", "0.05"]
+    assert main(["-q", "evaluate", str(folder), "--folds", "3", "--solvers", "bundle", *flags]) == 0
+    capsys.readouterr()
+    result = tmp_path / "result.json"
+    assert main(["-q", "solve", str(folder), "--out", str(result), *flags[2:]]) == 0
+    capsys.readouterr()
+    n_evaluate = len(seen)
+    code = main(["-q", "verify", str(result), str(folder), "--folds", "3", "--workers", "1"])
+    assert code in (0, 3)  # the verdict is judged elsewhere; here: what the folds were given
+    assert n_evaluate == 3
+    assert len(seen) == 6
+    for prepared, options in seen:
+        assert [p.parameter for p in prepared.priors] == ["flange_T_camera.translation_x"]
+        assert prepared.alignment is not None
+        offset = prepared.time_offset
+        assert offset is not None
+        assert offset.seconds != whole.time_offset.seconds  # estimated on the training frames
+        assert abs(offset.seconds - 0.04) < 1e-3
+        assert prepared.n_used < whole.n_used
+        assert options.bundle.robot_trans_noise_m == pytest.approx(5e-5)  # type: ignore[attr-defined]
