@@ -10,7 +10,7 @@ import pytest
 
 from handeye.calibration import CalibrationOptions, Solver, calibrate_dataset
 from handeye.choices import Setup
-from handeye.data import Dataset, Frame
+from handeye.data import Dataset, Frame, save_dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.planning.advice import SigmaGoal, advise, goal_advice
@@ -135,6 +135,37 @@ def test_stopping_advice_predicts_what_the_advised_view_does(setup):
     assert lines[1].startswith(f"most help: {advice.words}")
 
 
+def test_stopping_rule_answers_on_every_frame_count_and_stops_at_the_first_that_meets(tmp_path):
+    # Grow one session folder frame by frame (seed 2323, used by no other test) and ask the
+    # rule after each frame. Its answer must be the goal judged on a solve of those frames,
+    # on every count (not only on some), so the first "reached" is the first count whose
+    # reported 1-sigma meets the goal.
+    scene, dataset = _dataset(Setup.EYE_IN_HAND, seed=2323, n_frames=16)
+    counts = range(9, 17)
+    cals = {n: calibrate_dataset(dataclasses.replace(dataset, frames=dataset.frames[:n])) for n in counts}
+    rss = {n: float(np.linalg.norm(cal.std_translation_m)) for n, cal in cals.items()}
+    good = {n: cal.level.value == "GOOD" for n, cal in cals.items()}
+    # The goal lies between the 1-sigma at 14 frames and the best one before it.
+    before = min(rss[n] for n in counts if n < 14 and good[n])
+    assert rss[14] < before
+    goal = SigmaGoal(translation_m=0.5 * (rss[14] + before))
+    expected = {n: good[n] and rss[n] <= goal.translation_m for n in counts}
+    first = min(n for n in counts if expected[n])
+    assert first == 14
+    rule = SigmaStopRule(goal, min_frames=5)
+    answers = {}
+    for n in counts:
+        folder = tmp_path / f"n{n}"
+        save_dataset(dataclasses.replace(dataset, frames=dataset.frames[:n]), folder)
+        answers[n] = rule.check(folder).reached
+    assert answers == expected
+    # The stop's solve is the one the result reports, and it is right within its own 1-sigma.
+    cal = rule.calibration_for(tmp_path / "n16", 16)
+    assert cal is not None
+    err_m = np.linalg.norm(cal.mount.translation - scene.mount.translation)
+    assert err_m <= 3.0 * float(np.linalg.norm(cal.std_translation_m))
+
+
 @pytest.mark.slow
 def test_stopping_sim_session_stops_at_the_goal_and_reports_that_solve(tmp_path):
     backend = SimBackend(
@@ -156,7 +187,11 @@ def test_stopping_sim_session_stops_at_the_goal_and_reports_that_solve(tmp_path)
     # ... and solving the folder again gives that same answer.
     from handeye.data import load_dataset
 
-    again = calibrate_dataset(load_dataset(result.folder))
+    dataset = load_dataset(result.folder)
+    # The stop is the first count that meets the goal: one frame fewer did not.
+    fewer = calibrate_dataset(dataclasses.replace(dataset, frames=dataset.frames[: n - 1]))
+    assert not sigma_check(fewer, goal, n - 1).reached
+    again = calibrate_dataset(dataset)
     np.testing.assert_allclose(again.std_translation_m, cal.std_translation_m, rtol=1e-6)
     np.testing.assert_allclose(again.mount.translation, cal.mount.translation, rtol=0, atol=1e-9)
 
