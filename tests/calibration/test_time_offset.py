@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+from scipy import stats
 
 from handeye.calibration.prepare import with_offset_covariance
 from handeye.choices import Setup
@@ -47,7 +50,7 @@ def test_time_offset_recovered_on_simulated_streams(
     sim = make_streams(rng=rng, offset_s=offset_s, setup=setup)
     found = estimate_time_offset(sim.robot, sim.camera.times_s, sim.camera_T_target, setup=setup)
     assert abs(found.seconds - offset_s) < SIM_TOL_S
-    assert abs(found.seconds - offset_s) < 5 * found.std_seconds
+    assert abs(found.seconds - offset_s) < 3 * found.std_seconds
     assert abs(found.coarse_seconds - offset_s) < 0.01  # the correlation's peak is close already
     assert found.n_frames >= 0.95 * len(sim.camera_T_target)
 
@@ -61,19 +64,45 @@ def test_time_offset_coarse_search_finds_large_offsets(rng: np.random.Generator)
     assert abs(found.seconds - 0.45) < SIM_TOL_S
 
 
+MC_TRIALS = 12
+"""Trials of the std honesty check: enough for its 99 % band on mean z^2 to reject a std 3x too
+small or 3x too large with probability >= 0.99 (asserted in the test from the chi-square law)."""
+
+MC_SEEDS = range(2330, 2330 + MC_TRIALS)
+"""Seeds of the Monte Carlo (used by no other test)."""
+
+
+def _chi2_band(n: int, level: float = 0.99) -> tuple[float, float]:
+    """Band holding `level` of mean z^2 over n trials when z ~ N(0, 1) (chi-square n / n)."""
+    return (
+        float(stats.chi2.ppf((1 - level) / 2, n)) / n,
+        float(stats.chi2.ppf((1 + level) / 2, n)) / n,
+    )
+
+
+def test_time_offset_monte_carlo_band_tells_a_std_off_by_3x() -> None:
+    low, high = _chi2_band(MC_TRIALS)
+    # A std 3x too small multiplies z^2 by 9, one 3x too large divides it by 9.
+    assert stats.chi2.cdf(high * MC_TRIALS / 9.0, MC_TRIALS) < 0.01
+    assert stats.chi2.sf(low * MC_TRIALS * 9.0, MC_TRIALS) < 0.01
+
+
 @pytest.mark.slow
 def test_time_offset_std_is_honest_monte_carlo() -> None:
     z = []
-    for seed in range(3):
+    for seed in MC_SEEDS:
         rng = np.random.default_rng(seed)
         offset_s = float(rng.uniform(-0.1, 0.1))
-        sim = make_streams(rng=rng, offset_s=offset_s)  # 194 frames (fewer: see the bench)
+        # 8 s of streams (74 frames): shorter than the other tests', so 12 trials stay cheap
+        sim = make_streams(rng=rng, offset_s=offset_s, duration_s=8.0)
         found = estimate_time_offset(
             sim.robot, sim.camera.times_s, sim.camera_T_target, setup=Setup.EYE_IN_HAND
         )
         z.append((found.seconds - offset_s) / found.std_seconds)
-    # mean of 3 squared standard normals: 99 % within [0.024, 4.3] (20 trials: the bench)
-    assert 0.024 < float(np.mean(np.square(z))) < 4.3
+    low, high = _chi2_band(MC_TRIALS)
+    assert low < float(np.mean(np.square(z))) < high, z
+    # No bias: the mean z of honest trials is N(0, 1 / n); 3.3 sigma is its 99.9 % bound.
+    assert abs(float(np.mean(z))) < 3.3 / math.sqrt(MC_TRIALS), z
 
 
 def test_time_offset_covariance_adds_the_offsets_share() -> None:

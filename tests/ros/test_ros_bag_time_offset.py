@@ -14,12 +14,22 @@ from handeye.data import load_dataset
 from handeye.io.importers.streams import ROBOT_STREAM_FILE
 from handeye.ros.bag import RosbagOptions, import_rosbag
 from handeye.ros.stillness import BlurLimit
+from handeye.solvers.time_offset import TimeOffset
 from helpers import assert_pose_close
 from helpers.rosbag_sim import TARGET, write_sim_bag
 
 pytest.importorskip("rosbags")
 
 RECOVERY_TOL_S = 2e-3
+MAX_STD_S = 1e-4
+"""The simulated bags' offsets are known to 0.012-0.016 ms (one sigma); this is the ceiling."""
+
+
+def _assert_recovered(found: TimeOffset, offset_s: float) -> None:
+    """Within 3 of its own sigma of the offset written into the bag, and a sigma that small."""
+    assert found.std_seconds < MAX_STD_S, found
+    assert abs(found.seconds - offset_s) < 3.0 * found.std_seconds, (found, offset_s)
+    assert abs(found.seconds - offset_s) < RECOVERY_TOL_S
 N_MOMENTS = 8
 TRACKER = RosbagOptions(
     base_frame="base_link",
@@ -37,7 +47,7 @@ IMAGES = RosbagOptions(
 )
 
 
-def _tracker_offset(tmp_path: Path, offset_s: float, version: int) -> float:
+def _tracker_offset(tmp_path: Path, offset_s: float, version: int) -> TimeOffset:
     bag = write_sim_bag(
         tmp_path / ("run.bag" if version == 1 else "run"),
         version=version,
@@ -53,12 +63,11 @@ def _tracker_offset(tmp_path: Path, offset_s: float, version: int) -> float:
     cal = calibrate_dataset(load_dataset(tmp_path / "set"))
     assert cal.time_offset is not None
     assert_pose_close(cal.mount, bag.scene.mount, rot_tol_rad=1e-3, trans_tol_m=1e-3)
-    return cal.time_offset.seconds
+    return cal.time_offset
 
 
 def test_bag_time_offset_tracker_keeps_moving_samples(tmp_path: Path) -> None:
-    found = _tracker_offset(tmp_path, 0.06, version=2)
-    assert abs(found - 0.06) < RECOVERY_TOL_S
+    _assert_recovered(_tracker_offset(tmp_path, 0.06, version=2), 0.06)
     counts = load_dataset(tmp_path / "set").meta["rosbag"]["counts"]
     assert counts["kept"] == counts["samples"] - counts["no_tf"]  # moving ones included
 
@@ -66,7 +75,7 @@ def test_bag_time_offset_tracker_keeps_moving_samples(tmp_path: Path) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("offset_s", [-0.1, 0.1])
 def test_bag_time_offset_tracker_recovered(tmp_path: Path, offset_s: float) -> None:
-    assert abs(_tracker_offset(tmp_path, offset_s, version=1) - offset_s) < RECOVERY_TOL_S
+    _assert_recovered(_tracker_offset(tmp_path, offset_s, version=1), offset_s)
 
 
 @pytest.mark.slow
@@ -83,7 +92,7 @@ def test_bag_time_offset_images_recovered(tmp_path: Path) -> None:
     assert max(speeds) > 0.1  # frames taken while moving are in
     cal = calibrate_dataset(load_dataset(tmp_path / "set"))
     assert cal.time_offset is not None
-    assert abs(cal.time_offset.seconds - 0.07) < RECOVERY_TOL_S
+    _assert_recovered(cal.time_offset, 0.07)
     assert_pose_close(cal.mount, bag.scene.mount, rot_tol_rad=math.radians(0.1), trans_tol_m=1e-3)
 
 
