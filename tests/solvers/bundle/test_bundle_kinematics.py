@@ -236,3 +236,28 @@ def test_panda_eye_to_hand_calibrates_its_kinematics_and_the_prior_is_in_the_fit
     k = state.kin_slice
     assert np.allclose(info[k, k], np.diag(expected))
     assert np.allclose(grad[state.kin_slice], expected * rc.values)
+
+
+def test_the_dh_prior_is_weak_against_the_data() -> None:
+    # The prior only holds the corrections the data leave nearly open; it must not pull the
+    # fit. Every fitted correction's posterior std is below 0.1 of its prior std, i.e. the
+    # prior adds under 1 % of its information (measured: 0.003-0.010). A prior as tight as the
+    # arm's true DH error (0.1 mm / 0.01 deg) would not be. Seed 2361: no other test's.
+    cell = kinematic_cell(rng=np.random.default_rng(2361), robot_model=UR5E, n_poses=20)
+    fitted = solve_bundle(
+        setup=cell.setup,
+        base_T_flange=cell.base_T_flange,
+        observations=cell.detections,
+        camera=cell.camera,
+        init_mount=cell.mount @ START_ERROR,
+        options=BundleOptions(kinematics="dh", select_robot_model=False),
+        robot=cell.scene.robot.model,
+        joints_rad=cell.joints_rad,
+    )
+    rc = fitted.robot_calibration
+    assert rc is not None
+    assert len(rc.parameters) >= 12  # the identifiable DH entries of a 6-joint arm
+    ratio = rc.std / prior_std(UR5E.n_joints)[list(rc.parameters)]
+    assert np.all(ratio < 0.1), dict(zip(rc.names, ratio.round(3), strict=True))
+    err_m = fitted.mount.translation - cell.mount.translation
+    assert np.all(np.abs(err_m) < 4.0 * fitted.std_trans_m), err_m / fitted.std_trans_m
