@@ -6,6 +6,7 @@ import dataclasses
 import json
 from collections.abc import Callable
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -13,13 +14,14 @@ import pytest
 from handeye.calibration import calibrate_prepared
 from handeye.calibration.doctor import Code, Level, examine, find_duplicates
 from handeye.calibration.prepare import PreparedFrames, prepare_frames
+from handeye.camera import CameraModel
 from handeye.choices import Setup
 from handeye.cli.main import main as cli_main
 from handeye.data import Dataset, Frame, save_dataset
 from handeye.errors import InputMistakeError, SolverError
 from handeye.geometry import Pose
 from handeye.sim.synthetic import SceneConfig, make_scene
-from handeye.targets import Chessboard
+from handeye.targets import Chessboard, Detection
 
 BOARD = Chessboard((9, 6), 0.03)
 
@@ -113,6 +115,55 @@ def test_doctor_names_each_mistake(setup: Setup, mistake: str) -> None:
     exam = examine(make(_prepared(_scene(setup))))
     assert [(f.code, f.level) for f in exam.findings] == [(code, level)], exam.findings
     assert all(f.message and f.fix for f in exam.findings)
+
+
+def _small_motion_cell(rng: np.random.Generator) -> SimpleNamespace:
+    """An eye-in-hand cell written here, not by the simulator the doctor was developed on.
+
+    The flange tilts by at most 2 degrees about a downward pose and travels +-1 cm, so an
+    input mistake costs the chain only a little: measured for seed 2371, 12-13 mm of chain
+    residual as given (between the 2 mm FAIL floor and 10x it), about 9x the 1.4 mm of the
+    right interpretation (between `FAR_BETTER` = 4 and 10x it). Corners carry 0.3 px of noise,
+    the reported poses 0.2 mm / 0.3 mrad.
+    """
+    camera = CameraModel.from_focal(1280, 1024, 1000.0, 1000.0, 640.0, 512.0)
+    points = BOARD.object_points(np.arange(54))
+    down = Pose.from_rotvec([np.pi, 0.0, 0.0], [0.5, 0.1, 0.6])
+    mount = Pose.from_rotvec([0.02, -0.03, 0.01], [0.04, -0.05, 0.09])
+    base_T_target = down @ mount @ Pose.from_rotvec([0.0, 0.0, 0.0], [-0.12, -0.075, 0.5])
+    reported, detections = [], []
+    for _ in range(12):
+        tilt = rng.normal(size=3)
+        tilt *= np.deg2rad(2.0) * rng.uniform(0.3, 1.0) / np.linalg.norm(tilt)
+        flange = down @ Pose.from_rotvec(tilt, np.zeros(3))
+        flange = Pose(flange.rotation, flange.translation + rng.uniform(-0.01, 0.01, 3))
+        view = (flange @ mount).inverse() @ base_T_target
+        pixels = camera.project_target(view, points) + rng.normal(0.0, 0.3, (54, 2))
+        detections.append(Detection(np.arange(54), pixels, points))
+        noise = Pose.from_rotvec(rng.normal(0.0, 3e-4, 3), rng.normal(0.0, 2e-4, 3))
+        reported.append(flange @ noise)
+    return SimpleNamespace(
+        setup=Setup.EYE_IN_HAND,
+        camera=camera,
+        base_T_flange=tuple(reported),
+        detections=tuple(detections),
+    )
+
+
+@pytest.mark.parametrize(
+    "mistake", [None, "poses_inverted", "rotation_transposed", "quaternion_order"]
+)
+def test_doctor_names_a_mistake_that_costs_the_chain_little(mistake: str | None) -> None:
+    # Near the thresholds: a FAIL floor or a "fits better" factor 10x too strict misses these,
+    # and clean data whose chain residual sits just under the floor are not failed.
+    prepared = _prepared(_small_motion_cell(np.random.default_rng(2371)))
+    if mistake is None:
+        exam = examine(prepared)
+        assert exam.findings == ()
+        return
+    make, code, level = MISTAKES[mistake]
+    exam = examine(make(prepared))
+    assert [(f.code, f.level) for f in exam.findings] == [(code, level)], exam.findings
 
 
 def test_doctor_measures_the_target_size() -> None:
