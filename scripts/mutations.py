@@ -53,7 +53,13 @@ MUTATIONS: tuple[Mutation, ...] = (
     Mutation(
         "time_offset_bias_0.8ms",
         "time offset biased by +0.8 ms",
-        (("solvers/time_offset.py", "        seconds=seconds,\n", "        seconds=seconds + 8e-4,\n"),),
+        (
+            (
+                "solvers/time_offset.py",
+                "        seconds=seconds,\n",
+                "        seconds=seconds + 8e-4,\n",
+            ),
+        ),
         (_T, "tests/ros/test_ros_bag_time_offset.py"),
     ),
     Mutation(

@@ -30,6 +30,8 @@ def _assert_recovered(found: TimeOffset, offset_s: float) -> None:
     assert found.std_seconds < MAX_STD_S, found
     assert abs(found.seconds - offset_s) < 3.0 * found.std_seconds, (found, offset_s)
     assert abs(found.seconds - offset_s) < RECOVERY_TOL_S
+
+
 N_MOMENTS = 8
 TRACKER = RosbagOptions(
     base_frame="base_link",

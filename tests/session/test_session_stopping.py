@@ -142,7 +142,10 @@ def test_stopping_rule_answers_on_every_frame_count_and_stops_at_the_first_that_
     # reported 1-sigma meets the goal.
     scene, dataset = _dataset(Setup.EYE_IN_HAND, seed=2323, n_frames=16)
     counts = range(9, 17)
-    cals = {n: calibrate_dataset(dataclasses.replace(dataset, frames=dataset.frames[:n])) for n in counts}
+    cals = {
+        n: calibrate_dataset(dataclasses.replace(dataset, frames=dataset.frames[:n]))
+        for n in counts
+    }
     rss = {n: float(np.linalg.norm(cal.std_translation_m)) for n, cal in cals.items()}
     good = {n: cal.level.value == "GOOD" for n, cal in cals.items()}
     # The goal lies between the 1-sigma at 14 frames and the best one before it.
