@@ -14,7 +14,7 @@ the copy (checked by importing `handeye` from it first). Slow tests are included
 runs them. Before the mutations, the same tests run once on an unmodified copy; a mutation
 counts as caught only when a test that passes there fails on the mutant.
 
-The output is a table: mutation | tests that fail | caught.
+The output is a table: mutation | tests that fail (slow ones marked) | caught.
 """
 
 from __future__ import annotations
@@ -209,16 +209,28 @@ def _run_tests(src: Path, tests: tuple[str, ...], workers: int) -> tuple[set[str
     return set(_FAILED.findall(out.stdout)), summary
 
 
+def _slow_ids(src: Path, tests: tuple[str, ...]) -> set[str]:
+    """The ids of the tests marked slow (`make test` runs them too; the fast suite does not)."""
+    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-o", "addopts="]
+    command += ["--collect-only", "-m", "slow", *tests]
+    out = subprocess.run(command, env=_env(src), cwd=REPO, capture_output=True, text=True)
+    return {line.strip() for line in out.stdout.splitlines() if "::" in line}
+
+
 def _short(test_id: str) -> str:
     path, _, name = test_id.partition("::")
     return f"{Path(path).name}::{name}" if name else Path(path).name
 
 
-def _table(rows: list[tuple[str, list[str], bool]]) -> str:
+def _table(rows: list[tuple[str, list[str], bool]], slow: set[str]) -> str:
     out = ["| mutation | test(s) that fail | caught |", "|---|---|---|"]
     for what, failing, caught in rows:
-        names = "<br>".join(_short(t) for t in sorted(failing)) or "none"
-        out.append(f"| {what} | {names} | {'yes' if caught else 'no'} |")
+        names = [_short(t) + (" (slow)" if t in slow else "") for t in sorted(failing)]
+        if caught and all(t in slow for t in failing):
+            caught_text = "yes (slow tests only)"
+        else:
+            caught_text = "yes" if caught else "no"
+        out.append(f"| {what} | {'<br>'.join(names) or 'none'} | {caught_text} |")
     return "\n".join(out)
 
 
@@ -236,6 +248,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{m.name}: {m.what} -> {' '.join(m.tests)}")
         return 0
     baseline_failures: set[str] = set()
+    slow: set[str] = set()
     with tempfile.TemporaryDirectory(prefix="handeye-mutants-") as tmp:
         if not args.no_baseline:
             src = _patched_copy(None, Path(tmp) / "baseline")
@@ -248,13 +261,14 @@ def main(argv: list[str] | None = None) -> int:
             src = _patched_copy(m, Path(tmp) / m.name)
             _check_import(src)
             failing, summary = _run_tests(src, m.tests, args.workers)
+            slow |= _slow_ids(src, m.tests)
             print(f"{m.name}: {summary}", file=sys.stderr)
             new = sorted(failing - baseline_failures)
             rows.append((m.what, new, bool(new)))
             shutil.rmtree(src.parent)
     if baseline_failures:
         print("baseline failures (not counted): " + ", ".join(sorted(baseline_failures)))
-    print(_table(rows))
+    print(_table(rows, slow))
     return 0 if all(caught for _, _, caught in rows) else 1
 
 
