@@ -93,8 +93,8 @@ def test_time_offset_std_is_honest_monte_carlo() -> None:
     for seed in MC_SEEDS:
         rng = np.random.default_rng(seed)
         offset_s = float(rng.uniform(-0.1, 0.1))
-        # 8 s of streams (74 frames): shorter than the other tests', so 12 trials stay cheap
-        sim = make_streams(rng=rng, offset_s=offset_s, duration_s=8.0)
+        # 5 s of streams (44 frames): shorter than the other tests', so 12 trials stay cheap
+        sim = make_streams(rng=rng, offset_s=offset_s, duration_s=5.0)
         found = estimate_time_offset(
             sim.robot, sim.camera.times_s, sim.camera_T_target, setup=Setup.EYE_IN_HAND
         )

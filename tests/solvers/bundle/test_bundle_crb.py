@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 from handeye.choices import Setup
 from handeye.geometry import Pose
 from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
-from handeye.solvers.bundle import BundleOptions, solve_bundle
+from handeye.solvers.bundle import BundleOptions, BundleResult, solve_bundle
 from handeye.targets.base import Detection
 
 PIXEL_PX = 0.5
@@ -70,7 +70,7 @@ def _noisy_detections(scene: SyntheticScene, rng: np.random.Generator) -> list[D
     return dets
 
 
-def _solve(scene: SyntheticScene, dets: list[Detection]):  # type: ignore[no-untyped-def]
+def _solve(scene: SyntheticScene, dets: list[Detection]) -> BundleResult:
     return solve_bundle(
         setup=Setup.EYE_IN_HAND,
         base_T_flange=scene.base_T_flange_true,
