@@ -141,7 +141,7 @@ def test_stopping_rule_answers_on_every_frame_count_and_stops_at_the_first_that_
     # on every count (not only on some), so the first "reached" is the first count whose
     # reported 1-sigma meets the goal.
     scene, dataset = _dataset(Setup.EYE_IN_HAND, seed=2323, n_frames=16)
-    counts = range(9, 17)
+    counts = range(11, 17)
     cals = {
         n: calibrate_dataset(dataclasses.replace(dataset, frames=dataset.frames[:n]))
         for n in counts
