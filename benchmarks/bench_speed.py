@@ -265,10 +265,15 @@ def commands_section(repeat: int, work: Path) -> list[str]:
         "`handeye verify result.json DIR` (5 folds on its own set)",
         _process([HANDEYE, "verify", str(result), str(folder)]),
     )
+    # evaluate and the plain pipeline alternate too: the ratio is the median of the pairs.
+    evaluate_pairs = [
+        (_process([HANDEYE, "evaluate", str(folder)]), _process(plain_argv, 1)) for _ in range(3)
+    ]
+    evaluate_ratio = float(np.median([a / b for a, b in evaluate_pairs]))
     row(
         "`handeye evaluate DIR` (5 folds x 10 candidates)",
-        _process([HANDEYE, "evaluate", str(folder)]),
-        "<= 30 s",
+        float(np.median([a for a, _ in evaluate_pairs])),
+        "<= 8x plain OpenCV",
     )
     row(
         "`handeye report result.json` (from the solved set)",
@@ -302,7 +307,11 @@ def commands_section(repeat: int, work: Path) -> list[str]:
         f"pairs, each {min(a / b for a, b in pairs):.2f}-{max(a / b for a, b in pairs):.2f}x); "
         "it also calibrates the "
         "intrinsics, resolves PnP branches, runs the doctor, seven closed forms, the bundle "
-        "adjustment with its robot-model cross-validation, and every diagnostic.",
+        "adjustment with its robot-model cross-validation, and every diagnostic. "
+        f"`handeye evaluate` / plain = {evaluate_ratio:.2f}x (median of {len(evaluate_pairs)} "
+        f"alternating pairs, each {min(a / b for a, b in evaluate_pairs):.2f}-"
+        f"{max(a / b for a, b in evaluate_pairs):.2f}x; evaluate fits 50 folds in 2 processes, "
+        "the plain pipeline detects on 1 thread).",
     ]
     if peer.available():
         peer_s, ours_s, peer_off, ours_off = _peer_row(folder)
@@ -402,6 +411,16 @@ def scaling_section(sizes: tuple[int, ...], repeat: int, work: Path) -> list[str
     return [*lines, ""]
 
 
+def _commit() -> str:
+    out = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    return out.stdout.strip() or "unknown"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
@@ -426,7 +445,8 @@ def main(argv: list[str] | None = None) -> int:
     head = [
         "## bench_speed",
         "",
-        f"Command: `{cmd}`; {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+        f"Command: `{cmd}` at commit {_commit()}; {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} CPUs, "
         f"Python {platform.python_version()}, numpy {np.__version__}, load average at the end "
         f"{os.getloadavg()[0]:.1f} (other work on the machine slows the timings).",
         "",
