@@ -321,7 +321,7 @@ def run(args: argparse.Namespace) -> int:
             args.source, out_dir, options=options, target=target, setup=args.setup
         )
     else:
-        from handeye.io import import_dataset
+        from handeye.io.importers import import_dataset
 
         dataset = import_dataset(
             args.import_kind,

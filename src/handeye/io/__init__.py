@@ -9,14 +9,25 @@
 - `exporters/`: a result for URDF, ROS, Viam and a kinematics YAML.
 """
 
-from handeye.io.importers import (
-    ImportFormat,
-    import_dataset,
-    import_industrial_calibration,
-    import_npz,
-    import_rwhe,
-    import_tabb,
-)
+from handeye._lazy import lazy_attribute
+
+_LAZY = {
+    name: "handeye.io.importers"
+    for name in (
+        "ImportFormat",
+        "import_dataset",
+        "import_industrial_calibration",
+        "import_npz",
+        "import_rwhe",
+        "import_tabb",
+    )
+}
+"""Imported on first use: reading a result (`handeye export`) needs none of the importers."""
+
+
+def __getattr__(name: str) -> object:
+    return lazy_attribute(__name__, _LAZY, name)
+
 
 __all__ = [
     "ImportFormat",

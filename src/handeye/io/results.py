@@ -24,29 +24,28 @@ import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from handeye._arrays import checked_mapping
-from handeye.calibration import Calibration
-from handeye.calibration.doctor import Finding
 from handeye.camera import CameraModel
 from handeye.choices import Setup
-from handeye.data.codec import FORMAT_TAG as DATASET_FORMAT
-from handeye.data.priors import is_rotation, parameter_names
 from handeye.errors import InvalidInputError, prefixed_errors
 from handeye.files import jsonable
 from handeye.geometry import (
     Pose,
 )
-from handeye.io.options import options_to_values
-from handeye.io.quality_json import diversity_to_dict, residuals_to_dict
-from handeye.solvers.bundle import BundleResult
-from handeye.solvers.motion import classify_motion
-from handeye.solvers.refine import RefinementResult
 from handeye.units import deg_from_rad, mm_from_m
-from handeye.validation.verify import Verification
+
+if TYPE_CHECKING:  # the writer's types; the reader (`handeye export`) stays light without them
+    from handeye.calibration import Calibration
+    from handeye.findings import Finding
+    from handeye.solvers.bundle import BundleResult
+    from handeye.validation.verify import Verification
+
+DATASET_FORMAT = "handeye.dataset/1"
+"""The data set format's tag (`handeye.data.codec.FORMAT_TAG`), to name a swapped argument."""
 
 RESULT_FORMAT = "handeye.result/1"
 
@@ -185,6 +184,8 @@ def _frames(cal: Calibration) -> list[dict[str, Any]]:
 
 def _residuals(cal: Calibration) -> dict[str, Any]:
     """The reference module's residuals block; each per-pose entry also names its data set frame."""
+    from handeye.io.quality_json import residuals_to_dict
+
     block = residuals_to_dict(cal.residuals)
     used = {s.index: s.used for s in cal.frames}
     for k, entry in enumerate(block.get("per_pose", [])):
@@ -221,6 +222,9 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
         dataset: Path of the data set it was solved from (stored as `"dataset"`, so that
             reports can find the images), or None.
     """
+    from handeye.io.options import options_to_values
+    from handeye.io.quality_json import diversity_to_dict
+
     camera: dict[str, Any] | None = None
     if cal.camera is not None:
         camera = cal.camera.as_dict()
@@ -393,6 +397,9 @@ def verification_document(verification: Verification) -> dict[str, Any]:
 
 def _motion_blocks(cal: Calibration) -> dict[str, Any]:
     """`motion_class` and `unobservable` (parameters the data leave open, each held by a gauge)."""
+    from handeye.data.priors import is_rotation
+    from handeye.solvers.motion import classify_motion
+
     motion = cal.motion
     if motion is None:
         motion = classify_motion(cal.setup, cal.prepared.base_T_flange)
@@ -414,6 +421,8 @@ def _motion_blocks(cal: Calibration) -> dict[str, Any]:
 
 def _unmeasured(cal: Calibration) -> list[int]:
     """Mount covariance indices (w, v) held by a gauge: their std is null, not measured."""
+    from handeye.data.priors import parameter_names
+
     names = parameter_names(cal.setup)
     return [names.index(u.parameter) for u in cal.unobservable if names.index(u.parameter) < 6]
 
@@ -451,6 +460,9 @@ def _robot_calibration_block(ref: BundleResult) -> dict[str, Any]:
 
 def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[str, Any]:
     """`std`, `covariance`, `refinement`, `noise`, `robot_model` and per-frame evidence."""
+    from handeye.solvers.bundle import BundleResult
+    from handeye.solvers.refine import RefinementResult
+
     ref = cal.refinement
     if ref is None or cal.covariance is None:
         return {}
