@@ -295,7 +295,7 @@ def commands_section(repeat: int, work: Path) -> list[str]:
         "### Every command on Tabb DS1 (whole process, start-up included)",
         "",
         f"88 images 640x480 (`{TABB.name}`), eye-in-hand, 2 detection threads / fold processes "
-        f"(`--workers 2`, the default); median of {repeat} runs (1 for evaluate and report DIR).",
+        f"(`--workers 2`, the default); median of {repeat} runs (of 3 for evaluate, 1 for report DIR).",
         "",
         "| command | seconds | goal |",
         "|---|---:|---|",
