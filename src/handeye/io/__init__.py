@@ -9,18 +9,27 @@
 - `exporters/`: a result for URDF, ROS, Viam and a kinematics YAML.
 """
 
+from typing import TYPE_CHECKING
+
 from handeye._lazy import lazy_attribute
 
-_LAZY = {
-    name: "handeye.io.importers"
-    for name in (
-        "ImportFormat",
-        "import_dataset",
-        "import_industrial_calibration",
-        "import_npz",
-        "import_rwhe",
-        "import_tabb",
+if TYPE_CHECKING:
+    from handeye.io.importers import (
+        ImportFormat,
+        import_dataset,
+        import_industrial_calibration,
+        import_npz,
+        import_rwhe,
+        import_tabb,
     )
+
+_LAZY = {
+    "ImportFormat": "handeye.io.importers",
+    "import_dataset": "handeye.io.importers",
+    "import_industrial_calibration": "handeye.io.importers",
+    "import_npz": "handeye.io.importers",
+    "import_rwhe": "handeye.io.importers",
+    "import_tabb": "handeye.io.importers",
 }
 """Imported on first use: reading a result (`handeye export`) needs none of the importers."""
 
