@@ -2,11 +2,19 @@
 
 Each benchmark script writes `benchmarks/results/<script>.md` (with the command that made it);
 this script concatenates them in a fixed order. Run: `.venv/bin/python benchmarks/collect.py`.
+
+A section whose command line names the commit it ran at (`... at commit abc1234`) is marked
+stale when `src/` changed after that commit; a section that names no commit is marked as such.
+Either way the reader sees that its numbers may not be those of the code as it is.
 """
 
 from __future__ import annotations
 
+import re
+import subprocess
 from pathlib import Path
+
+STAMP = re.compile(r"at commit ([0-9a-f]{7,40})")
 
 HERE = Path(__file__).resolve().parent
 ORDER = (
@@ -22,6 +30,26 @@ ORDER = (
 )
 
 
+def freshness(text: str) -> str:
+    """One line: the commit the section ran at, and whether `src/` changed since."""
+    stamp = STAMP.search(text)
+    if stamp is None:
+        return "> Not stamped with a commit: measured before the benchmarks recorded one; may be stale."
+    commit = stamp.group(1)
+    out = subprocess.run(
+        ["git", "-C", str(HERE.parent), "rev-list", "--count", f"{commit}..HEAD", "--", "src"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if out.returncode != 0:
+        return f"> Measured at {commit}, a commit this checkout does not have: may be stale."
+    later = int(out.stdout.strip() or 0)
+    if later:
+        return f"> Stale: measured at {commit}; {later} later commit(s) changed src/."
+    return f"> Current: measured at {commit}; src/ unchanged since."
+
+
 def main() -> None:
     sections = {p.stem: p for p in (HERE / "results").glob("*.md")}
     names = [n for n in ORDER if n in sections] + sorted(set(sections) - set(ORDER))
@@ -32,7 +60,9 @@ def main() -> None:
         "this file with `.venv/bin/python benchmarks/collect.py` (or `make bench` for all).\n",
     ]
     for name in names:
-        parts.append(sections[name].read_text(encoding="utf-8").strip() + "\n")
+        text = sections[name].read_text(encoding="utf-8").strip()
+        head, _, rest = text.partition("\n")
+        parts.append(f"{head}\n\n{freshness(text)}\n{rest}\n")
     (HERE / "RESULTS.md").write_text("\n".join(parts), encoding="utf-8")
 
 
