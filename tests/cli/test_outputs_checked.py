@@ -174,3 +174,28 @@ def test_agreement_is_not_a_spread_when_one_method_produced_a_result() -> None:
     assert "0.000" not in words
     two = {"max_rotation_spread_deg": 0.25, "max_translation_spread_mm": 1.5, "n_methods": 7}
     assert agreement_words({**two, "failed": []}) == "methods within 0.250 deg and 1.50 mm"
+
+
+def test_the_report_states_the_estimated_time_offset(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import numpy as np
+
+    from handeye.io.importers.streams import import_streams
+    from helpers.streams_sim import make_streams, write_streams
+
+    sim = make_streams(rng=np.random.default_rng(73), offset_s=0.025, duration_s=8.0)
+    robot, camera = write_streams(sim, tmp_path / "src")
+    folder = tmp_path / "set"
+    import_streams(
+        robot, camera, folder, camera_stream="camera_T_target", estimate_time_offset=True
+    )
+    result = tmp_path / "result.json"
+    assert main(["-q", "solve", str(folder), "--out", str(result)]) == 0
+    seconds = json.loads(result.read_text())["time_offset"]["seconds"]
+    page = tmp_path / "report.html"
+    assert main(["-q", "report", str(result), "--out", str(page)]) == 0
+    capsys.readouterr()
+    text = page.read_text()
+    assert f"time offset (camera clock minus robot clock)</th><td>{1000 * seconds:.2f} ± " in text
+    assert abs(seconds - 0.025) < 1e-3

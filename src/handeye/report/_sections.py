@@ -267,6 +267,18 @@ def summary(doc: Mapping[str, Any], setup: Setup, mount: Pose, target: Pose | No
         ),
         ("closed-form methods", agreement_words(agreement)),
     ]
+    seconds, std_s = (
+        _block(doc, "time_offset").get("seconds"),
+        _block(doc, "time_offset").get("std_seconds"),
+    )
+    if isinstance(seconds, int | float):  # a robot stream aligned to the camera's clock
+        spread = _f(1000.0 * std_s, 2) if isinstance(std_s, int | float) else "–"
+        rows.append(
+            (
+                "time offset (camera clock minus robot clock)",
+                f"{_f(1000.0 * seconds, 2)} ± {spread} ms",
+            )
+        )
     camera = doc.get("camera")
     if isinstance(camera, Mapping) and camera.get("K") is not None:
         k = camera["K"]
