@@ -23,6 +23,7 @@ from handeye.errors import SolverError
 from handeye.geometry import Pose
 from handeye.solvers.chain import median_pose
 from handeye.solvers.classic import MethodComparison, MethodOutcome
+from handeye.units import deg_from_rad, mm_from_m
 
 logger = logging.getLogger(__name__)
 
@@ -115,9 +116,10 @@ def method_agreement(
     warnings: list[str] = []
     if max_rot > rot_warn_rad or max_trans > trans_warn_m:
         warnings.append(
-            f"methods disagree by up to {max_rot:.4f} rad and {max_trans:.4f} m on "
-            f"{comparison.setup.mount_name} (warning above {rot_warn_rad:.4f} rad or "
-            f"{trans_warn_m:.4f} m); the data limit the result more than the method does"
+            f"methods disagree by up to {deg_from_rad(max_rot):.2f} deg and "
+            f"{mm_from_m(max_trans):.1f} mm on {comparison.setup.mount_name} (warning above "
+            f"{deg_from_rad(rot_warn_rad):.2f} deg or {mm_from_m(trans_warn_m):.1f} mm); the data "
+            "limit the result more than the method does"
         )
     failed = comparison.failed
     if failed:

@@ -22,6 +22,7 @@ from handeye.errors import DegenerateMotionError, InvalidInputError, SolverError
 from handeye.geometry import Pose
 from handeye.solvers.chain import relative_axis_angles
 from handeye.solvers.results import HandEyeResult, make_result
+from handeye.units import deg_from_rad
 
 logger = logging.getLogger(__name__)
 
@@ -157,8 +158,9 @@ def check_motion(setup: Setup, chain: Sequence[Pose]) -> MotionStats:
     frame = "flange" if setup is Setup.EYE_IN_HAND else "base"
     if stats.max_angle_rad < MIN_ROTATION_ANGLE_RAD:
         msg = (
-            f"expected relative robot rotations >= {MIN_ROTATION_ANGLE_RAD:.3f} rad, got at most "
-            f"{stats.max_angle_rad:.3g} rad over {stats.n_pairs} pairs (near-pure translations); "
+            f"expected relative robot rotations >= {deg_from_rad(MIN_ROTATION_ANGLE_RAD):.1f} deg, "
+            f"got at most {deg_from_rad(stats.max_angle_rad):.3g} deg over {stats.n_pairs} pairs "
+            "(near-pure translations); "
             f"add poses rotated about two non-parallel axes (a gantry? --solver bundle solves the "
             f"mount rotation and names the translations it cannot determine)"
         )
@@ -166,8 +168,9 @@ def check_motion(setup: Setup, chain: Sequence[Pose]) -> MotionStats:
     elif stats.axis_spread_rad < MIN_AXIS_SPREAD_RAD:
         ax = axis_text(stats.principal_axis)
         msg = (
-            f"expected relative rotation axes spread >= {MIN_AXIS_SPREAD_RAD:.3f} rad, got "
-            f"{stats.axis_spread_rad:.3g} rad over {stats.n_pairs} pairs (all rotations about one "
+            f"expected relative rotation axes spread >= {deg_from_rad(MIN_AXIS_SPREAD_RAD):.1f} "
+            f"deg, got {deg_from_rad(stats.axis_spread_rad):.3g} deg over {stats.n_pairs} pairs "
+            "(all rotations about one "
             f"axis, [{ax}] in the {frame} frame); add poses rotated about an axis perpendicular "
             f"to [{ax}] (a SCARA or 4-axis arm? --solver bundle solves all but the translation "
             f"along the axis and names it)"

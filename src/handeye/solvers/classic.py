@@ -43,6 +43,7 @@ from handeye.solvers._common import (
 from handeye.solvers.chain import chain_poses, mean_pose, median_pose, validate_frames
 from handeye.solvers.results import EyeInHandResult, EyeToHandResult, HandEyeResult
 from handeye.solvers.robot_world import robot_world_chain
+from handeye.units import deg_from_rad, mm_from_m
 
 logger = logging.getLogger(__name__)
 
@@ -209,9 +210,9 @@ def _consensus_reasons(
         angle = result.mount.rotation_angle_to(centre)
         if angle > CONSENSUS_ROT_TOL_RAD or dist > trans_tol:
             reasons[method] = (
-                f"disagrees with the other methods: {result.setup.mount_name} is {angle:.3f} rad "
-                f"and {dist:.3f} m from their consensus (limits {CONSENSUS_ROT_TOL_RAD:.3f} rad, "
-                f"{trans_tol:.3f} m)"
+                f"disagrees with the other methods: {result.setup.mount_name} is "
+                f"{deg_from_rad(angle):.2f} deg and {mm_from_m(dist):.1f} mm from their consensus "
+                f"(limits {deg_from_rad(CONSENSUS_ROT_TOL_RAD):.2f} deg, {mm_from_m(trans_tol):.1f} mm)"
             )
     return reasons
 
