@@ -131,10 +131,18 @@ def test_render_report_eye_to_hand_industrial(industrial: Case):
         assert re.search(rf'id="mount-t{axis}">{re.escape(value)}\b', text)
     assert text.count('<rect class="bar') == 16
     assert len(DATA_URL.findall(text)) == 2
-    assert len(re.findall(r'<tr class="[a-z]*" data-method="', text)) == len(
-        industrial.document["methods"]
+    # Every closed form, and the bundle's result in a row of its own (the start is not it).
+    doc = industrial.document
+    assert doc["start_method"] == doc["method"]
+    assert len(re.findall(r'<tr class="[a-z]*" data-method="', text)) == len(doc["methods"]) + 1
+    assert (
+        f'class="chosen" data-method="{doc["result"]}"><td>{doc["result"]}</td><td><b>result</b>'
+        in text
     )
-    assert 'class="chosen" data-method="' + industrial.document["method"] + '"' in text
+    assert (
+        f'data-method="{doc["method"]}"><td>{doc["method"]}</td><td>start of the bundle</td>'
+        in text
+    )
     scene = scene_of(text)
     labels = [label[3] for label in scene["labels"]]
     assert labels.count("camera") == 1

@@ -425,8 +425,34 @@ def diversity_section(doc: Mapping[str, Any]) -> str:
     return "".join(parts)
 
 
+def _method_row(name: str, status: str, klass: str, entry: Mapping[str, Any], key: str) -> str:
+    """One row of the method table: the mount `entry[key]`, and its deviation from the median."""
+    pose = None
+    if entry.get(key) is not None:
+        try:
+            pose = Pose.from_matrix(entry[key])
+        except InvalidInputError:
+            pose = None
+    if pose is not None:
+        trans = "".join(f'<td class="num">{mm_from_m(float(v)):.2f}</td>' for v in pose.translation)
+        angle, axis = _axis_angle(pose)
+        rot = f'<td class="num">{deg_from_rad(angle):.3f}</td><td>({", ".join(f"{v:+.3f}" for v in axis)})</td>'
+    else:
+        trans = '<td class="num">–</td>' * 3
+        rot = '<td class="num">–</td><td></td>'
+    return (
+        f'<tr class="{klass}" data-method="{_e(name)}"><td>{_e(name)}</td><td>{status}</td>{trans}{rot}'
+        f'<td class="num">{_f(entry.get("rotation_from_median_deg"), 3)}</td>'
+        f'<td class="num">{_f(entry.get("translation_from_median_mm"), 2)}</td></tr>'
+    )
+
+
 def methods_section(doc: Mapping[str, Any], setup: Setup) -> str:
-    """Every closed-form method's mount and deviation from the median."""
+    """Every closed-form method's mount and deviation from the median, and the result's row.
+
+    With a refining solver the closed form it started from is marked as the start, and the
+    result (the solver's mount) has its own row.
+    """
     methods = _block(doc, "methods")
     chosen = doc.get("method")
     head = (
@@ -434,36 +460,23 @@ def methods_section(doc: Mapping[str, Any], setup: Setup) -> str:
         '<th class="num">z (mm)</th><th class="num">rotation (°)</th><th>axis</th>'
         '<th class="num">Δ rotation from median (°)</th><th class="num">Δ translation from median (mm)</th></tr></thead>'
     )
+    start = doc.get("start_method")  # set when a refining solver made the result from it
     rows = []
     for name, entry in methods.items():
         if not isinstance(entry, Mapping):
             continue
         failed = bool(entry.get("failed"))
-        pose = None
-        if entry.get(setup.mount_name) is not None:
-            try:
-                pose = Pose.from_matrix(entry[setup.mount_name])
-            except InvalidInputError:
-                pose = None
-        if pose is not None:
-            trans = "".join(
-                f'<td class="num">{mm_from_m(float(v)):.2f}</td>' for v in pose.translation
-            )
-            angle, axis = _axis_angle(pose)
-            rot = f'<td class="num">{deg_from_rad(angle):.3f}</td><td>({", ".join(f"{v:+.3f}" for v in axis)})</td>'
-        else:
-            trans = '<td class="num">–</td>' * 3
-            rot = '<td class="num">–</td><td></td>'
         if failed:
             status = f"failed: {_e(entry.get('reason') or 'no reason given')}"
+        elif start is not None and name == start:
+            status = f"start of the {_e(doc.get('solver', 'refinement'))}"
         else:
-            status = "<b>result</b>" if name == chosen else "ok"
-        klass = "failed" if failed else ("chosen" if name == chosen else "")
-        rows.append(
-            f'<tr class="{klass}" data-method="{_e(name)}"><td>{_e(name)}</td><td>{status}</td>{trans}{rot}'
-            f'<td class="num">{_f(entry.get("rotation_from_median_deg"), 3)}</td>'
-            f'<td class="num">{_f(entry.get("translation_from_median_mm"), 2)}</td></tr>'
-        )
+            status = "<b>result</b>" if start is None and name == chosen else "ok"
+        klass = "failed" if failed else ("chosen" if "result" in status else "")
+        rows.append(_method_row(name, status, klass, entry, setup.mount_name))
+    if start is not None and doc.get(setup.mount_name) is not None:
+        label = str(doc.get("result") or doc.get("solver") or "result")
+        rows.append(_method_row(label, "<b>result</b>", "chosen", doc, setup.mount_name))
     if not rows:
         return '<section id="methods"><h2>Method comparison</h2><p class="muted">The result lists no methods.</p></section>'
     return (
