@@ -49,7 +49,7 @@ def test_target_cli_chessboard_writes_a_pdf_and_reports_its_size(tmp_path, capsy
     assert out.read_bytes().startswith(b"%PDF")
     stdout = capsys.readouterr().out
     assert f"wrote {out}" in stdout
-    assert "page    270.0 x" in stdout
+    assert "page    270.0 x 211.7 mm (does not fit A4; fits US Letter landscape)" in stdout
     assert "chessboard 9x6 inner corners, 25 mm squares" in stdout
     assert "spec    chessboard:9x6:0.025" in stdout
 
@@ -183,3 +183,12 @@ def test_target_cli_help_ends_with_examples(capsys):
     text = capsys.readouterr().out
     assert text.rstrip().splitlines()[-1].strip().startswith("handeye target")
     assert "examples:" in text
+
+
+def test_paper_fit_names_the_smallest_sheet_in_either_orientation():
+    from handeye.cli.target import paper_fit
+
+    assert paper_fit(297.0, 210.0) == "fits A4 landscape"
+    assert paper_fit(200.0, 290.0) == "fits A4 portrait"
+    assert paper_fit(280.0, 400.0) == "does not fit A4; fits A3 portrait"
+    assert paper_fit(500.0, 300.0).startswith("does not fit A4 or A3")

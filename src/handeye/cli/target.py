@@ -163,6 +163,21 @@ MIN_PRINTED_MM = 1.0
 """The smallest square, marker or tag side a printed page is made with (a smaller one is metres)."""
 
 
+PAPERS_MM = (("A4", 210.0, 297.0), ("US Letter", 215.9, 279.4), ("A3", 297.0, 420.0))
+"""Sheets a page is checked against, smallest first (width, height in mm, portrait)."""
+
+
+def paper_fit(width_mm: float, height_mm: float) -> str:
+    """The smallest common sheet the page fits on at 100 %, and how to hold it."""
+    short, long_ = sorted((width_mm, height_mm))
+    first = PAPERS_MM[0][0]
+    for k, (name, w, h) in enumerate(PAPERS_MM):
+        if short <= w and long_ <= h:
+            way = "portrait" if width_mm <= height_mm else "landscape"
+            return f"fits {name} {way}" if k == 0 else f"does not fit {first}; fits {name} {way}"
+    return f"does not fit {first} or A3: print on a plotter, or choose smaller squares"
+
+
 def _printed_m(value_mm: float, flag: str) -> float:
     """A printed size in metres from its flag in millimetres; refuses a size in metres.
 
@@ -219,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
     resolution = "vector" if written.dpi is None else f"{written.dpi:g} dpi"
     rows = [
         ("format", f"{written.format.upper()}, {resolution}"),
-        ("page", f"{width_mm:.1f} x {height_mm:.1f} mm"),
+        ("page", f"{width_mm:.1f} x {height_mm:.1f} mm ({paper_fit(width_mm, height_mm)})"),
         ("target", target.describe()),
         ("spec", format_target(target)),
         (
