@@ -199,3 +199,25 @@ def test_the_report_states_the_estimated_time_offset(
     text = page.read_text()
     assert f"time offset (camera clock minus robot clock)</th><td>{1000 * seconds:.2f} ± " in text
     assert abs(seconds - 0.025) < 1e-3
+
+
+def test_stream_rows_out_of_time_order_are_refused_not_read_as_motion(tmp_path: Path) -> None:
+    import numpy as np
+
+    from handeye.data.streams import read_pose_stream
+    from handeye.errors import InvalidInputError
+
+    times = np.arange(40) * 0.1
+    rows = [f"{t:.1f}, {0.1 * t}, 0, 0, 0, 0, 0, 1" for t in times]
+    path = tmp_path / "robot.csv"
+    shuffled = [rows[k] for k in np.random.default_rng(74).permutation(40)]
+    path.write_text("\n".join(shuffled) + "\n")
+    with pytest.raises(
+        InvalidInputError, match=r"rows go back in time .*sort the file by its first"
+    ):
+        read_pose_stream(path)
+    # A late sample and a repeated stamp (a logger's) are dropped, not refused.
+    path.write_text("\n".join([*rows[:5], rows[3], rows[5], rows[5], *rows[6:]]) + "\n")
+    stream = read_pose_stream(path)
+    assert stream.n_dropped == 2
+    assert len(stream.times_s) == 40

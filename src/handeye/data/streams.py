@@ -161,13 +161,34 @@ def _row_values(line: str, path: Path, row: int) -> list[float]:
     return values
 
 
+def _check_time_order(times: FloatArray, file: Path) -> None:
+    """Refuse a file whose rows are mostly out of time order.
+
+    A logger's late sample (a row older than the one before it) or a repeated stamp is dropped
+    by `read_pose_stream`, and real recordings have some (the ETH simulated arm: 13 %). When
+    fewer than half the rows would be left in order, the file is not a stream in time order
+    (its rows were shuffled or merged): interpolating what is left would make up poses.
+    """
+    running = np.maximum.accumulate(times)
+    late = np.flatnonzero(times[1:] <= running[:-1]) + 1
+    if late.size and 2 * late.size > len(times):
+        k = int(late[0])
+        msg = (
+            f"{file}: {late.size} of {len(times)} rows go back in time (data row {k + 1} at "
+            f"t = {times[k]:.6f} s follows t = {running[k - 1]:.6f} s): expected rows in time "
+            "order; sort the file by its first column (time)"
+        )
+        raise InvalidInputError(msg)
+
+
 def read_pose_stream(path: Path | str) -> PoseStream:
     """Read a pose stream CSV (`t, x, y, z, qx, qy, qz, qw` per row, no header).
 
     Raises:
         InvalidInputError: If the file is missing or unreadable, a row has the wrong number of
             columns, a value is not a finite number (naming file, row and column), a quaternion
-            is not of unit norm, or fewer than 2 rows with increasing times remain.
+            is not of unit norm, most rows go back in time, or fewer than 2 rows with
+            increasing times remain (a row not later than every row before it is dropped).
     """
     file = Path(path)
     try:
@@ -181,6 +202,7 @@ def read_pose_stream(path: Path | str) -> PoseStream:
         if stripped:
             rows.append(_row_values(stripped, file, row))
     data = np.asarray(rows, dtype=np.float64).reshape(-1, len(COLUMNS))
+    _check_time_order(data[:, 0], file)
     keep = np.ones(len(data), dtype=bool)
     last = -math.inf
     for i, t in enumerate(data[:, 0]):
