@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+from stamp import commit
 
 from handeye.cli.main import main as cli_main
 
@@ -241,18 +242,6 @@ def _edge_rows(work: Path) -> tuple[list[str], list[str]]:
     return rows, misses
 
 
-def _commit() -> str:
-    import subprocess
-
-    out = subprocess.run(
-        ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    return out.stdout.strip() or "unknown"
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--clean-seeds", type=int, default=20)
@@ -303,7 +292,7 @@ def main() -> None:
         "## bench_doctor: the doctor on users' mistakes",
         "",
         f"Command: `.venv/bin/python benchmarks/bench_doctor.py --clean-seeds {args.clean_seeds}`"
-        f" at commit {_commit()}",
+        f" at commit {commit()}",
         "",
         "Each mistake is made on each clean set's dataset.json and solved with `handeye solve "
         "SET --json` (default solver). A cell reads: named with the right code and no other FAIL "

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 import peer_vision_calibration as peer
+from stamp import commit
 
 from handeye.calibration import DEFAULT_OPTIONS
 from handeye.calibration import fit as fit_module
@@ -411,16 +412,6 @@ def scaling_section(sizes: tuple[int, ...], repeat: int, work: Path) -> list[str
     return [*lines, ""]
 
 
-def _commit() -> str:
-    out = subprocess.run(
-        ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    return out.stdout.strip() or "unknown"
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
@@ -445,7 +436,7 @@ def main(argv: list[str] | None = None) -> int:
     head = [
         "## bench_speed",
         "",
-        f"Command: `{cmd}` at commit {_commit()}; {platform.processor() or platform.machine()}, "
+        f"Command: `{cmd}` at commit {commit()}; {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} CPUs, "
         f"Python {platform.python_version()}, numpy {np.__version__}, load average at the end "
         f"{os.getloadavg()[0]:.1f} (other work on the machine slows the timings).",

@@ -13,7 +13,7 @@ from handeye.choices import Setup
 from handeye.data import DATASET_FILE, load_dataset
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.io import (
+from handeye.io.importers import (
     import_dataset,
     import_industrial_calibration,
     import_npz,

@@ -15,7 +15,7 @@ from handeye.calibration import calibrate_prepared
 from handeye.calibration.prepare import prepare_dataset
 from handeye.data import load_dataset
 from handeye.errors import InvalidInputError
-from handeye.io import import_dataset
+from handeye.io.importers import import_dataset
 from handeye.ros.bag import RosbagOptions, StillnessCriteria, import_rosbag
 from helpers import assert_pose_close
 from helpers.rosbag_sim import (

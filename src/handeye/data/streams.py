@@ -161,26 +161,6 @@ def _row_values(line: str, path: Path, row: int) -> list[float]:
     return values
 
 
-def _check_time_order(times: FloatArray, file: Path) -> None:
-    """Refuse a file whose rows are mostly out of time order.
-
-    A logger's late sample (a row older than the one before it) or a repeated stamp is dropped
-    by `read_pose_stream`, and real recordings have some (the ETH simulated arm: 13 %). When
-    fewer than half the rows would be left in order, the file is not a stream in time order
-    (its rows were shuffled or merged): interpolating what is left would make up poses.
-    """
-    running = np.maximum.accumulate(times)
-    late = np.flatnonzero(times[1:] <= running[:-1]) + 1
-    if late.size and 2 * late.size > len(times):
-        k = int(late[0])
-        msg = (
-            f"{file}: {late.size} of {len(times)} rows go back in time (data row {k + 1} at "
-            f"t = {times[k]:.6f} s follows t = {running[k - 1]:.6f} s): expected rows in time "
-            "order; sort the file by its first column (time)"
-        )
-        raise InvalidInputError(msg)
-
-
 def read_pose_stream(path: Path | str) -> PoseStream:
     """Read a pose stream CSV (`t, x, y, z, qx, qy, qz, qw` per row, no header).
 
@@ -218,6 +198,26 @@ def read_pose_stream(path: Path | str) -> PoseStream:
         quat_xyzw=data[:, 4:8],
         n_dropped=int((~keep).sum()),
     )
+
+
+def _check_time_order(times: FloatArray, file: Path) -> None:
+    """Refuse a file whose rows are mostly out of time order.
+
+    A logger's late sample (a row older than the one before it) or a repeated stamp is dropped
+    by `read_pose_stream`, and real recordings have some (the ETH simulated arm: 13 %). When
+    fewer than half the rows would be left in order, the file is not a stream in time order
+    (its rows were shuffled or merged): interpolating what is left would make up poses.
+    """
+    running = np.maximum.accumulate(times)
+    late = np.flatnonzero(times[1:] <= running[:-1]) + 1
+    if late.size and 2 * late.size > len(times):
+        k = int(late[0])
+        msg = (
+            f"{file}: {late.size} of {len(times)} rows go back in time (data row {k + 1} at "
+            f"t = {times[k]:.6f} s follows t = {running[k - 1]:.6f} s): expected rows in time "
+            "order; sort the file by its first column (time)"
+        )
+        raise InvalidInputError(msg)
 
 
 def write_pose_stream(stream: PoseStream, path: Path | str) -> Path:
