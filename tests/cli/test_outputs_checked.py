@@ -221,3 +221,31 @@ def test_stream_rows_out_of_time_order_are_refused_not_read_as_motion(tmp_path: 
     stream = read_pose_stream(path)
     assert stream.n_dropped == 2
     assert len(stream.times_s) == 40
+
+
+def test_normalised_intrinsics_are_named_not_blamed_on_the_square_size(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import numpy as np
+
+    scene = make_scene(SceneConfig(n_frames=10, pixel_noise_px=0.2), rng=np.random.default_rng(75))
+    frames = tuple(
+        Frame(base_T_flange=g, corners=d)
+        for g, d in zip(scene.base_T_flange, scene.detections, strict=True)
+    )
+    folder = tmp_path / "normalised"
+    save_dataset(
+        Dataset(setup="eye-in-hand", target=BOARD, camera=scene.camera, frames=frames), folder
+    )
+    doc = json.loads((folder / "dataset.json").read_text())
+    k = np.array(doc["camera"]["K"])
+    k[0] /= doc["camera"]["width"]
+    k[1] /= doc["camera"]["height"]
+    doc["camera"]["K"] = k.tolist()
+    (folder / "dataset.json").write_text(json.dumps(doc))
+    assert main(["solve", str(folder)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "camera.K: expected pixels" in err
+    assert "normalised intrinsics" in err
+    assert "multiply fx and cx by 1280, fy and cy by 1024" in err

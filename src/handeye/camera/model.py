@@ -152,13 +152,36 @@ class CameraModel:
                 msg = f"{where}.{key}: missing (expected width, height, K and optional dist)"
                 raise InvalidInputError(msg)
         with prefixed_errors(where, catch=(TypeError, ValueError)):
-            return cls(int(data["width"]), int(data["height"]), data["K"], data.get("dist", []))
+            camera = cls(int(data["width"]), int(data["height"]), data["K"], data.get("dist", []))
+        _refuse_normalised(camera, where)
+        return camera
 
     def __repr__(self) -> str:
         return (
             f"CameraModel({self.width}x{self.height}, fx={self.fx:.2f}, fy={self.fy:.2f}, "
             f"cx={self.cx:.2f}, cy={self.cy:.2f}, dist={np.round(self.dist, 5).tolist()})"
         )
+
+
+def _refuse_normalised(camera: CameraModel, where: str) -> None:
+    """Refuse intrinsics given in image-size units: the principal point at the image's corner.
+
+    A lens's principal point lies near the image centre; at under 2 px from the corner of an
+    image over 100 px wide the K was normalised (divided by the image size), so it would make
+    every pose and the mount wrong by that factor.
+
+    Raises:
+        InvalidInputError: Naming `where.K`, the values and how to convert them.
+    """
+    w, h = camera.width, camera.height
+    if min(w, h) > 100 and camera.cx < 2.0 and camera.cy < 2.0:
+        msg = (
+            f"{where}.K: expected pixels, got fx {camera.fx:g}, fy {camera.fy:g}, cx "
+            f"{camera.cx:g}, cy {camera.cy:g} for a {w}x{h} image: normalised intrinsics (a "
+            f"principal point at the image's corner); multiply fx and cx by {w}, fy and cy by "
+            f"{h}"
+        )
+        raise InvalidInputError(msg, field=f"{where}.K")
 
 
 __all__ = ["CameraModel"]
