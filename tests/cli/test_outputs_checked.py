@@ -249,3 +249,26 @@ def test_normalised_intrinsics_are_named_not_blamed_on_the_square_size(
     assert "camera.K: expected pixels" in err
     assert "normalised intrinsics" in err
     assert "multiply fx and cx by 1280, fy and cy by 1024" in err
+
+
+def test_a_robot_stream_in_millimetres_is_named_not_the_camera_stream(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import dataclasses
+
+    import numpy as np
+
+    from handeye.data.streams import write_pose_stream
+    from helpers.streams_sim import make_streams, write_streams
+
+    sim = make_streams(rng=np.random.default_rng(76), offset_s=0.0, duration_s=5.0)
+    robot, camera = write_streams(sim, tmp_path / "src")
+    in_mm = dataclasses.replace(sim.robot, translations=sim.robot.translations * 1000.0)
+    write_pose_stream(in_mm, robot)
+    argv = ["import", "streams", str(robot), str(camera), str(tmp_path / "set")]
+    argv += ["--camera-stream", "camera_T_target"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert f"{robot}: row at t = " in err
+    assert "this file looks like millimetres" in err
+    assert str(camera) not in err

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from handeye.choices import Setup
-from handeye.data import Dataset, Frame, RobotStreamRef
+from handeye.data import MAX_TRANSLATION_M, Dataset, Frame, RobotStreamRef
 from handeye.data.streams import (
     DEFAULT_MAX_GAP_S,
     PoseStream,
@@ -122,6 +122,23 @@ def _kept_rows(
     return rows, (rotation[rows], translation[rows])
 
 
+def _check_metres(stream: PoseStream, path: Path | str) -> None:
+    """Refuse a stream whose translations are millimetres, naming its own file.
+
+    Raises:
+        InvalidInputError: If a translation is beyond `MAX_TRANSLATION_M` (no robot cell is).
+    """
+    norms = np.linalg.norm(stream.translations, axis=1)
+    k = int(np.argmax(norms))
+    if norms[k] > MAX_TRANSLATION_M:
+        msg = (
+            f"{KIND}: {path}: row at t = {stream.times_s[k]:.3f} s has a translation of "
+            f"{norms[k]:.1f} m; expected metres (at most {MAX_TRANSLATION_M:g} m): this file looks "
+            "like millimetres (divide its x, y, z by 1000)"
+        )
+        raise InvalidInputError(msg)
+
+
 def import_streams(
     robot_csv: Path | str,
     camera_csv: Path | str,
@@ -162,6 +179,8 @@ def import_streams(
     chosen_setup = resolve_setup(setup, Setup.EYE_IN_HAND, kind=KIND, source_says=False)
     robot = read_pose_stream(robot_csv)
     camera = read_pose_stream(camera_csv)
+    for stream, path in ((robot, robot_csv), (camera, camera_csv)):
+        _check_metres(stream, path)
     if robot_dir is RobotStreamDirection.FLANGE_T_BASE:
         robot = inverted(robot)
     if camera_dir is CameraStreamDirection.TARGET_T_CAMERA:
