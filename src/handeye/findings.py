@@ -42,6 +42,7 @@ class Code(str, Enum):
     DUPLICATE_FRAMES = "duplicate_frames"
     PATTERN_SIZE = "pattern_size"
     UNEXPLAINED_FIT = "unexplained_fit"
+    TARGET_DICTIONARY = "target_dictionary"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -39,8 +39,9 @@ from handeye.solvers import pnp_candidates, resolve_pnp, resolve_symmetric_flips
 from handeye.solvers.motion import MotionClassification, classify_motion
 from handeye.solvers.pnp import PnPCandidates
 from handeye.solvers.time_offset import TimeOffset, estimate_time_offset
-from handeye.targets import Chessboard, Detection, Target
+from handeye.targets import Charuco, Chessboard, Detection, Target
 from handeye.targets.cache import cached_success, detect_images_cached
+from handeye.targets.dictionary_probe import probe_dictionary
 from handeye.targets.layout import probe_chessboard_layout
 
 logger = logging.getLogger(__name__)
@@ -190,6 +191,29 @@ def check_board_layout(target: Chessboard, images: Sequence[ImageSource]) -> Non
     raise InputMistakeError(msg, findings=(finding,))
 
 
+def check_charuco_dictionary(target: Charuco, images: Sequence[ImageSource]) -> None:
+    """Fail when the images a ChArUco board was not found in show another marker family.
+
+    Raises:
+        InputMistakeError: With a `target_dictionary` finding naming the dictionary to use.
+    """
+    probe = probe_dictionary(target, images)
+    if not probe.mismatch or probe.found is None:
+        return
+    finding = Finding(
+        code=Code.TARGET_DICTIONARY,
+        level=Level.FAIL,
+        message=(
+            f"the ChArUco board was not found in most images: {probe.n_found} of "
+            f"{probe.n_probed} checked show markers of {probe.found}'s family, the data set "
+            f"says {probe.given}"
+        ),
+        fix=f"set the target's dictionary to {probe.found} (the one the board was printed with)",
+    )
+    msg = f"{finding.message}; fix: {finding.fix}"
+    raise InputMistakeError(msg, findings=(finding,))
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class _Found:
     """What the stages have found so far, by input frame index (each stage returns a new one)."""
@@ -274,6 +298,9 @@ def _detected(
                 detections[i] = outcome.detection
             if outcome.image_size is not None:
                 sizes[i] = outcome.image_size
+        if isinstance(target, Charuco) and 2 * len(reasons) > len(image_indices):
+            failed = [sources["images"][i] for i in image_indices if i in reasons]
+            check_charuco_dictionary(target, failed)
     for i, k in enumerate(kinds):
         if k == "corners":
             detections[i] = sources["corners"][i]
