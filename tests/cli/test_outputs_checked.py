@@ -17,6 +17,23 @@ from handeye.targets import Chessboard
 BOARD = Chessboard((9, 6), 0.03)
 
 
+def _clean_set(folder: Path, *, seed: int) -> tuple[Path, dict]:
+    """A clean 10-frame corner data set saved to `folder`, and its dataset.json to edit."""
+    import numpy as np
+
+    scene = make_scene(
+        SceneConfig(n_frames=10, pixel_noise_px=0.2), rng=np.random.default_rng(seed)
+    )
+    frames = tuple(
+        Frame(base_T_flange=g, corners=d)
+        for g, d in zip(scene.base_T_flange, scene.detections, strict=True)
+    )
+    save_dataset(
+        Dataset(setup="eye-in-hand", target=BOARD, camera=scene.camera, frames=frames), folder
+    )
+    return folder, json.loads((folder / "dataset.json").read_text())
+
+
 @pytest.fixture
 def inverted_set(tmp_path: Path) -> Path:
     """A data set whose robot poses are inverted (the doctor FAILs it: `poses_inverted`)."""
@@ -101,18 +118,7 @@ def test_a_folder_for_the_result_and_swapped_arguments_get_one_line(
 def test_a_misspelt_key_is_warned_about_at_the_default_level_with_the_nearest_key(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import numpy as np
-
-    scene = make_scene(SceneConfig(n_frames=10, pixel_noise_px=0.2), rng=np.random.default_rng(72))
-    frames = tuple(
-        Frame(base_T_flange=g, corners=d)
-        for g, d in zip(scene.base_T_flange, scene.detections, strict=True)
-    )
-    folder = tmp_path / "typo"
-    save_dataset(
-        Dataset(setup="eye-in-hand", target=BOARD, camera=scene.camera, frames=frames), folder
-    )
-    doc = json.loads((folder / "dataset.json").read_text())
+    folder, doc = _clean_set(tmp_path / "typo", seed=72)
     doc["camra"] = doc["camera"]  # the user's typo: the camera block is not read
     doc["frames"][3]["joint_rad"] = [0.0] * 6
     (folder / "dataset.json").write_text(json.dumps(doc))
@@ -228,16 +234,7 @@ def test_normalised_intrinsics_are_named_not_blamed_on_the_square_size(
 ) -> None:
     import numpy as np
 
-    scene = make_scene(SceneConfig(n_frames=10, pixel_noise_px=0.2), rng=np.random.default_rng(75))
-    frames = tuple(
-        Frame(base_T_flange=g, corners=d)
-        for g, d in zip(scene.base_T_flange, scene.detections, strict=True)
-    )
-    folder = tmp_path / "normalised"
-    save_dataset(
-        Dataset(setup="eye-in-hand", target=BOARD, camera=scene.camera, frames=frames), folder
-    )
-    doc = json.loads((folder / "dataset.json").read_text())
+    folder, doc = _clean_set(tmp_path / "normalised", seed=75)
     k = np.array(doc["camera"]["K"])
     k[0] /= doc["camera"]["width"]
     k[1] /= doc["camera"]["height"]

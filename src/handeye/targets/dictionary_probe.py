@@ -8,7 +8,6 @@ family, the caller can name it ("markers of the 5x5 family in 3 of 3 images").
 
 from __future__ import annotations
 
-import os
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -16,12 +15,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from handeye.errors import HandEyeError
 from handeye.targets import _aruco
-from handeye.targets._common import to_gray
 from handeye.targets.charuco import Charuco
 from handeye.targets.detect_many import ImageSource
-from handeye.targets.images import load_image
+from handeye.targets.images import readable_grays
 
 PROBE_IMAGES = 5
 """Images decoded with every family (the first ones that can be read)."""
@@ -99,14 +96,7 @@ def probe_dictionary(
     seen: Counter[str] = Counter()
     top_id: dict[str, int] = {}
     n_probed = 0
-    for source in images:
-        if n_probed >= max_images:
-            break
-        try:
-            image = load_image(source) if isinstance(source, str | os.PathLike) else source
-            gray = to_gray(np.asarray(image))
-        except HandEyeError:
-            continue
+    for gray in readable_grays(images, max_images):
         n_probed += 1
         for name in FAMILIES:
             ids = _ids(gray, name)

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -53,9 +55,31 @@ def load_image(path: str | os.PathLike[str]) -> Image:
     return np.asarray(image, dtype=np.uint8)
 
 
+def readable_grays(sources: Sequence[Any], limit: int) -> Iterator[np.ndarray]:
+    """The first `limit` sources (paths or arrays) that read as images, in grey.
+
+    A source that cannot be read (missing, not an image) is passed over: a probe looks at
+    the images there are.
+    """
+    from handeye.errors import HandEyeError
+    from handeye.targets._common import to_gray
+
+    n = 0
+    for source in sources:
+        if n >= limit:
+            return
+        try:
+            image = load_image(source) if isinstance(source, str | os.PathLike) else source
+            gray = to_gray(np.asarray(image))
+        except HandEyeError:
+            continue
+        n += 1
+        yield gray
+
+
 def image_size(image: Image) -> tuple[int, int]:
     """(width, height) of an image array, pixels."""
     return int(image.shape[1]), int(image.shape[0])
 
 
-__all__ = ["image_size", "load_image"]
+__all__ = ["image_size", "load_image", "readable_grays"]

@@ -12,20 +12,16 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import os
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import cv2
-import numpy as np
 
-from handeye.errors import HandEyeError
-from handeye.targets._common import to_gray
 from handeye.targets.chessboard import Chessboard
 from handeye.targets.detect_many import ImageSource
-from handeye.targets.images import load_image
+from handeye.targets.images import readable_grays
 
 logger = logging.getLogger(__name__)
 
@@ -136,14 +132,7 @@ def probe_chessboard_layout(
     given = target.inner_corners
     grown: list[tuple[tuple[int, int], Any]] = []
     n_given = n_probed = 0
-    for source in images:
-        if n_probed >= max_images:
-            break
-        try:
-            image = load_image(source) if isinstance(source, str | os.PathLike) else source
-            gray = to_gray(np.asarray(image))
-        except HandEyeError:
-            continue
+    for gray in readable_grays(images, max_images):
         n_probed += 1
         small = _reduced(gray)
         layout = _grown_layout(small)
