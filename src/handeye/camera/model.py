@@ -166,20 +166,22 @@ class CameraModel:
 def _refuse_normalised(camera: CameraModel, where: str) -> None:
     """Refuse intrinsics given in image-size units: the principal point at the image's corner.
 
-    A lens's principal point lies near the image centre; at under 2 px from the corner of an
-    image over 100 px wide the K was normalised (divided by the image size), so it would make
-    every pose and the mount wrong by that factor.
+    Normalised intrinsics (divided by the image size) have focal lengths of a few units and a
+    principal point near (0.5, 0.5). No lens over an image more than 100 px wide has a focal
+    length under 10 px (a field of view near 180 degrees), nor its principal point within 2 px
+    of the corner. Both together are refused, because they would scale every pose and the
+    mount by the image size.
 
     Raises:
         InvalidInputError: Naming `where.K`, the values and how to convert them.
     """
     w, h = camera.width, camera.height
-    if min(w, h) > 100 and camera.cx < 2.0 and camera.cy < 2.0:
+    tiny = max(camera.fx, camera.fy) < 10.0 and max(camera.cx, camera.cy) < 2.0
+    if min(w, h) > 100 and tiny:
         msg = (
             f"{where}.K: expected pixels, got fx {camera.fx:g}, fy {camera.fy:g}, cx "
-            f"{camera.cx:g}, cy {camera.cy:g} for a {w}x{h} image: normalised intrinsics (a "
-            f"principal point at the image's corner); multiply fx and cx by {w}, fy and cy by "
-            f"{h}"
+            f"{camera.cx:g}, cy {camera.cy:g} for a {w}x{h} image: normalised intrinsics (in "
+            f"units of the image size); multiply fx and cx by {w}, fy and cy by {h}"
         )
         raise InvalidInputError(msg, field=f"{where}.K")
 
