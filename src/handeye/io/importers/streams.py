@@ -139,6 +139,24 @@ def _check_metres(stream: PoseStream, path: Path | str) -> None:
         raise InvalidInputError(msg)
 
 
+def _read_streams(
+    robot_csv: Path | str,
+    camera_csv: Path | str,
+    robot_dir: RobotStreamDirection,
+    camera_dir: CameraStreamDirection,
+) -> tuple[PoseStream, PoseStream]:
+    """Both streams read, checked for metres, as `base_T_flange` and `camera_T_target`."""
+    robot = read_pose_stream(robot_csv)
+    camera = read_pose_stream(camera_csv)
+    for stream, path in ((robot, robot_csv), (camera, camera_csv)):
+        _check_metres(stream, path)
+    if robot_dir is RobotStreamDirection.FLANGE_T_BASE:
+        robot = inverted(robot)
+    if camera_dir is CameraStreamDirection.TARGET_T_CAMERA:
+        camera = inverted(camera)
+    return robot, camera
+
+
 def import_streams(
     robot_csv: Path | str,
     camera_csv: Path | str,
@@ -177,14 +195,7 @@ def import_streams(
         msg = f"{KIND}: max_frames: expected an integer >= 0 (0: every row), got {max_frames!r}"
         raise InvalidInputError(msg)
     chosen_setup = resolve_setup(setup, Setup.EYE_IN_HAND, kind=KIND, source_says=False)
-    robot = read_pose_stream(robot_csv)
-    camera = read_pose_stream(camera_csv)
-    for stream, path in ((robot, robot_csv), (camera, camera_csv)):
-        _check_metres(stream, path)
-    if robot_dir is RobotStreamDirection.FLANGE_T_BASE:
-        robot = inverted(robot)
-    if camera_dir is CameraStreamDirection.TARGET_T_CAMERA:
-        camera = inverted(camera)
+    robot, camera = _read_streams(robot_csv, camera_csv, robot_dir, camera_dir)
     counts = StreamCounts(
         camera_rows=len(camera) + camera.n_dropped,
         robot_rows=len(robot) + robot.n_dropped,
