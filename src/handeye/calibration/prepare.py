@@ -175,20 +175,15 @@ def check_board_layout(target: Chessboard, images: Sequence[ImageSource]) -> Non
         if probe.n_given
         else ""
     )
-    finding = Finding(
-        code=Code.PATTERN_SIZE,
-        level=Level.FAIL,
-        message=(
-            f"found a {cols}x{rows} board in {probe.n_found} of {probe.n_probed} images "
-            f"checked; the data set says {gc}x{gr}{part}"
-        ),
+    _refuse(
+        Code.PATTERN_SIZE,
+        f"found a {cols}x{rows} board in {probe.n_found} of {probe.n_probed} images checked; "
+        f"the data set says {gc}x{gr}{part}",
         fix=(
             f"set the target's inner_corners to [{cols}, {rows}] (inner corners: one less than "
             "the squares along each side)"
         ),
     )
-    msg = f"{finding.message}; fix: {finding.fix}"
-    raise InputMistakeError(msg, findings=(finding,))
 
 
 def check_charuco_dictionary(target: Charuco, images: Sequence[ImageSource]) -> None:
@@ -200,17 +195,18 @@ def check_charuco_dictionary(target: Charuco, images: Sequence[ImageSource]) -> 
     probe = probe_dictionary(target, images)
     if not probe.mismatch or probe.found is None:
         return
-    finding = Finding(
-        code=Code.TARGET_DICTIONARY,
-        level=Level.FAIL,
-        message=(
-            f"the ChArUco board was not found in most images: {probe.n_found} of "
-            f"{probe.n_probed} checked show markers of {probe.found}'s family, the data set "
-            f"says {probe.given}"
-        ),
+    _refuse(
+        Code.TARGET_DICTIONARY,
+        f"the ChArUco board was not found in most images: {probe.n_found} of {probe.n_probed} "
+        f"checked show markers of {probe.found}'s family, the data set says {probe.given}",
         fix=f"set the target's dictionary to {probe.found} (the one the board was printed with)",
     )
-    msg = f"{finding.message}; fix: {finding.fix}"
+
+
+def _refuse(code: Code, message: str, *, fix: str) -> None:
+    """Raise the FAIL finding of a check made before detecting every image (fix in the text)."""
+    finding = Finding(code=code, level=Level.FAIL, message=message, fix=fix)
+    msg = f"{message}; fix: {fix}"
     raise InputMistakeError(msg, findings=(finding,))
 
 

@@ -139,19 +139,21 @@ def _refuses_fail(doc: Any, args: argparse.Namespace) -> bool:
     return True
 
 
-def _open_parameters(doc: Any, args: argparse.Namespace) -> list[str] | None:
-    """Lines naming the undetermined mount parameters; None when the export is refused.
+def _open_parameters(doc: Any, args: argparse.Namespace) -> dict[str, str] | None:
+    """Each undetermined mount parameter and the line naming it; None when the export is refused.
 
     Refused (the lines go to stderr) unless `--allow-undetermined`; then the lines mark them.
     """
-    entries = undetermined_mount(dict(doc.raw), doc.setup.mount_name)
-    lines = [
-        f"{u['parameter']} was NOT DETERMINED by the data ({u.get('why', 'no motion fixes it')}); "
-        f"its value is held at {u.get('held_at')}, not measured; fix: {u.get('fix', '-')}"
-        for u in entries
-    ]
+    lines = {
+        str(u["parameter"]): (
+            f"{u['parameter']} was NOT DETERMINED by the data "
+            f"({u.get('why', 'no motion fixes it')}); its value is held at {u.get('held_at')}, "
+            f"not measured; fix: {u.get('fix', '-')}"
+        )
+        for u in undetermined_mount(dict(doc.raw), doc.setup.mount_name)
+    }
     if lines and not args.allow_undetermined:
-        for line in lines:
+        for line in lines.values():
             sys.stderr.write(f"handeye: export refused: {line}\n")
         sys.stderr.write(
             "handeye: solve again with the fix, or pass --allow-undetermined to export the "
@@ -270,12 +272,12 @@ def run(args: argparse.Namespace) -> int:
     if marks is None:
         return FAIL_EXIT
     if marks and args.format in ("viam-frame", "json"):
-        for line in marks:
+        for line in marks.values():
             sys.stderr.write(f"handeye: warning: {line}\n")
     elif marks:
         prefix = "<!-- " if args.format == "urdf" else "# "
         suffix = " -->" if args.format == "urdf" else ""
-        sys.stdout.write("".join(f"{prefix}{line}{suffix}\n" for line in marks))
+        sys.stdout.write("".join(f"{prefix}{line}{suffix}\n" for line in marks.values()))
     mount = optical_to_body(doc.mount) if args.optical_to_body else doc.mount
     eye_in_hand = doc.setup is Setup.EYE_IN_HAND
     if args.format == "urdf":
@@ -325,8 +327,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         out: dict[str, Any] = {"setup": doc.setup.value, doc.setup.mount_name: pose_json(mount)}
         if marks:
-            out["undetermined"] = [
-                u["parameter"] for u in undetermined_mount(dict(doc.raw), doc.setup.mount_name)
-            ]
+            out["undetermined"] = list(marks)
         print_json(out)
     return 0
