@@ -34,11 +34,14 @@ N_RUNS = 5
 N_VIEWS = 8
 
 WIDER_RACE = """
+import pathlib
 import sys
 import time
 
 from h2.connection import H2Connection
 
+MARKS = pathlib.Path(@MARKS@)
+(MARKS / "loaded").touch()  # the test checks that this patch ran in the module's process
 sys.setswitchinterval(5e-5)
 _begin_new_stream = H2Connection._begin_new_stream
 
@@ -46,6 +49,7 @@ _begin_new_stream = H2Connection._begin_new_stream
 def _begin_and_pause(conn, stream_id, allowed_ids):
     stream = _begin_new_stream(conn, stream_id, allowed_ids)
     if conn.config.client_side:  # a stream the module opens on its parent connection
+        (MARKS / "paused").touch()
         time.sleep(0.002)  # given its ID, its HEADERS frame not yet written
     return stream
 
@@ -58,7 +62,8 @@ H2Connection._begin_new_stream = _begin_and_pause
 def _wider_race(folder: Path) -> dict[str, str]:
     """The module's environment: `WIDER_RACE` as the `sitecustomize` on its path."""
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "sitecustomize.py").write_text(WIDER_RACE, encoding="utf-8")
+    text = WIDER_RACE.replace("@MARKS@", repr(str(folder)))
+    (folder / "sitecustomize.py").write_text(text, encoding="utf-8")
     return {"PYTHONPATH": os.pathsep.join([str(REPO / "src"), str(folder)])}
 
 
@@ -90,5 +95,8 @@ def test_five_runs_under_cpu_load_keep_the_parent_connection(tmp_path: Path) -> 
             asyncio.run(scenario())
         finally:  # shown with a failure: which stream came after a higher one
             print(f"streams opened: {order.opened}; out of order (id, after): {order.violations}")
+    # The widened race was in force: the patch loaded in the module and paused its streams.
+    assert (tmp_path / "site" / "loaded").is_file()
+    assert (tmp_path / "site" / "paused").is_file()
     assert order.opened > N_RUNS * N_VIEWS * 5  # every run's moves, reads, images and log lines
     assert order.violations == []
