@@ -41,7 +41,7 @@ from handeye.solvers.pnp import PnPCandidates
 from handeye.solvers.time_offset import TimeOffset, estimate_time_offset
 from handeye.targets import Charuco, Chessboard, Detection, Target
 from handeye.targets.cache import cached_success, detect_images_cached
-from handeye.targets.dictionary_probe import probe_dictionary
+from handeye.targets.dictionary_probe import probe_charuco_layout, probe_dictionary
 from handeye.targets.layout import probe_chessboard_layout
 
 logger = logging.getLogger(__name__)
@@ -186,20 +186,39 @@ def check_board_layout(target: Chessboard, images: Sequence[ImageSource]) -> Non
     )
 
 
-def check_charuco_dictionary(target: Charuco, images: Sequence[ImageSource]) -> None:
-    """Fail when the images a ChArUco board was not found in show another marker family.
+def check_charuco_board(target: Charuco, images: Sequence[ImageSource]) -> None:
+    """Fail when the images a ChArUco board was not found in show another board.
+
+    First the marker family (`target_dictionary`), then the layout: the squares the other way
+    round or the other square colouring (`pattern_size`).
 
     Raises:
-        InputMistakeError: With a `target_dictionary` finding naming the dictionary to use.
+        InputMistakeError: With the finding naming the field to change and its value.
     """
     probe = probe_dictionary(target, images)
-    if not probe.mismatch or probe.found is None:
+    if probe.mismatch and probe.found is not None:
+        _refuse(
+            Code.TARGET_DICTIONARY,
+            f"the ChArUco board was not found in most images: {probe.n_found} of "
+            f"{probe.n_probed} checked show markers of {probe.found}'s family, the data set "
+            f"says {probe.given}",
+            fix=f"set the target's dictionary to {probe.found} (the one the board was printed with)",
+        )
+    layout = probe_charuco_layout(target, images)
+    if not layout.mismatch or layout.found is None:
         return
+    found = layout.found
+    changes = []
+    if found.squares != target.squares:
+        changes.append(f"squares to [{found.cols}, {found.rows}]")
+    if found.legacy_pattern != target.legacy_pattern:
+        changes.append(f"legacy_pattern to {str(found.legacy_pattern).lower()}")
     _refuse(
-        Code.TARGET_DICTIONARY,
-        f"the ChArUco board was not found in most images: {probe.n_found} of {probe.n_probed} "
-        f"checked show markers of {probe.found}'s family, the data set says {probe.given}",
-        fix=f"set the target's dictionary to {probe.found} (the one the board was printed with)",
+        Code.PATTERN_SIZE,
+        f"the ChArUco board was not found in most images: {layout.n_found} of "
+        f"{layout.n_probed} checked show it as {found.describe()} (the data set says "
+        f"{target.describe()}: its markers decode but no corner lies between them)",
+        fix=f"set the target's {' and '.join(changes)}",
     )
 
 
@@ -296,7 +315,7 @@ def _detected(
                 sizes[i] = outcome.image_size
         if isinstance(target, Charuco) and 2 * len(reasons) > len(image_indices):
             failed = [sources["images"][i] for i in image_indices if i in reasons]
-            check_charuco_dictionary(target, failed)
+            check_charuco_board(target, failed)
     for i, k in enumerate(kinds):
         if k == "corners":
             detections[i] = sources["corners"][i]

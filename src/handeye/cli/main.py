@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -86,6 +87,18 @@ def _resume_hint(args: argparse.Namespace) -> str:
     )
 
 
+def quiet_opencv(verbose: int) -> None:
+    """Keep OpenCV's own log lines off a run's output unless -v or OPENCV_LOG_LEVEL asks.
+
+    OpenCV prints what its codecs meet ("[ERROR:0@0.457] ... IHDR chunk shall be first") to
+    stderr, also on runs that succeed. handeye reports every image it cannot use itself, in
+    its frame table. OpenCV reads the variable when it loads; an OpenCV already loaded in this
+    process (a caller's) is left as it is.
+    """
+    if "cv2" not in sys.modules:
+        os.environ.setdefault("OPENCV_LOG_LEVEL", "WARNING" if verbose else "SILENT")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code.
 
@@ -97,6 +110,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Warnings that matter are part of each command's output; -v shows the log as well.
     levels = (logging.ERROR, logging.WARNING, logging.INFO, logging.DEBUG)
     level = logging.ERROR if args.quiet else levels[min(args.verbose, 3)]
+    quiet_opencv(0 if args.quiet else args.verbose)
     logging.basicConfig(
         level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr
     )

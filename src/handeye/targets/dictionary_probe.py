@@ -1,13 +1,19 @@
-"""Find the ArUco dictionary a ChArUco board's images show when it is not the one given.
+"""Find the ChArUco board a data set's images show when it is not the one given.
 
 A ChArUco board given with the wrong dictionary decodes no marker in any image, so every frame
 fails and the solve asks for more poses. `probe_dictionary` decodes a few of those images with
 the largest dictionary of each marker family; when most of them show markers of one other
 family, the caller can name it ("markers of the 5x5 family in 3 of 3 images").
+
+A board given with its squares the other way round ([7, 5] for [5, 7]) or the other square
+colouring (`legacy_pattern`) decodes its markers but interpolates no corner between them.
+`probe_charuco_layout` detects a few of those images with each of these variants; when most of
+them show the board only in one variant, the caller names it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -15,6 +21,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from handeye.errors import TargetNotFoundError
 from handeye.targets import _aruco
 from handeye.targets.charuco import Charuco
 from handeye.targets.detect_many import ImageSource
@@ -115,4 +122,75 @@ def probe_dictionary(
     )
 
 
-__all__ = ["PROBE_IMAGES", "DictionaryProbe", "probe_dictionary"]
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CharucoLayoutProbe:
+    """What the layout probe saw.
+
+    Attributes:
+        found: The variant of the given board that most probed images show, or None.
+        n_found: Images where `found` was detected.
+        n_given: Images where the given board was detected.
+        n_probed: Images detected.
+    """
+
+    found: Charuco | None
+    n_found: int
+    n_given: int
+    n_probed: int
+
+    @property
+    def mismatch(self) -> bool:
+        """True when most probed images, at least two, show only the other variant."""
+        return (
+            self.found is not None
+            and self.n_found >= 2
+            and 2 * self.n_found > self.n_probed
+            and self.n_given < self.n_found
+        )
+
+
+def _variants(target: Charuco) -> list[Charuco]:
+    """The given board with its squares swapped, its other colouring, and both."""
+    swapped = (target.rows, target.cols)
+    return [
+        dataclasses.replace(target, squares=swapped),
+        dataclasses.replace(target, legacy_pattern=not target.legacy_pattern),
+        dataclasses.replace(target, squares=swapped, legacy_pattern=not target.legacy_pattern),
+    ]
+
+
+def _detects(target: Charuco, gray: np.ndarray) -> bool:
+    try:
+        target.detect(gray)
+    except TargetNotFoundError:
+        return False
+    return True
+
+
+def probe_charuco_layout(
+    target: Charuco, images: Sequence[ImageSource], *, max_images: int = PROBE_IMAGES
+) -> CharucoLayoutProbe:
+    """Detect the first readable images with the given board and its variants (docstring)."""
+    counts: Counter[int] = Counter()
+    n_given = n_probed = 0
+    variants = _variants(target)
+    for gray in readable_grays(images, max_images):
+        n_probed += 1
+        n_given += _detects(target, gray)
+        for k, variant in enumerate(variants):
+            counts[k] += _detects(variant, gray)
+    if not counts or counts.most_common(1)[0][1] == 0:
+        return CharucoLayoutProbe(found=None, n_found=0, n_given=n_given, n_probed=n_probed)
+    k, n_found = counts.most_common(1)[0]
+    return CharucoLayoutProbe(
+        found=variants[k], n_found=n_found, n_given=n_given, n_probed=n_probed
+    )
+
+
+__all__ = [
+    "PROBE_IMAGES",
+    "CharucoLayoutProbe",
+    "DictionaryProbe",
+    "probe_charuco_layout",
+    "probe_dictionary",
+]
