@@ -204,11 +204,31 @@ def check_millimetres(values_mm: Sequence[float], *, what: str) -> None:
     raise input_mistake(Code.UNITS_METRES_AS_MILLIMETRES, msg, fix=fix)
 
 
+def _check_complete(entry: Mapping[str, Any], where: str) -> None:
+    """Refuse a pose dict without a position or orientation component (`theta` may be absent).
+
+    The module's `poses` attribute fills missing keys with the reference module's defaults
+    (0, except `o_z` = 1), while a pose written as JSON from its proto leaves out the fields
+    that are zero (`o_z` = 0 among them). A file's dict that lacks one is read neither way:
+    each of x, y, z, o_x, o_y, o_z must be there. A missing `theta` is 0 both ways.
+    """
+    missing = [key for key in POSE_KEYS if key != "theta" and key not in entry]
+    if missing:
+        msg = (
+            f"{where}: missing {', '.join(missing)}; expected a Viam pose with x, y, z (mm) and "
+            f"o_x, o_y, o_z, theta (orientation vector, degrees), got {dict(entry)}"
+        )
+        raise InvalidInputError(msg)
+
+
 def poses_from_viam_dicts(entries: Any, *, what: str = "poses") -> list[Pose]:
     """Convert a list of Viam pose dicts (mm, degrees), refusing a list given in metres.
 
+    Unlike the module's `poses` attribute (whose missing keys take the reference module's
+    defaults), each entry must give its position and its orientation axis (`_check_complete`).
+
     Raises:
-        InvalidInputError: If an entry is malformed (naming it).
+        InvalidInputError: If an entry is malformed or incomplete (naming it).
         InputMistakeError: If every position is within a few millimetres of zero (metres).
     """
     if not isinstance(entries, Sequence) or isinstance(entries, str | bytes):
@@ -223,6 +243,7 @@ def poses_from_viam_dicts(entries: Any, *, what: str = "poses") -> list[Pose]:
         if unknown:
             msg = f"{what}[{i}]: unknown keys {unknown}; expected {', '.join(POSE_KEYS)}"
             raise InvalidInputError(msg)
+        _check_complete(entry, f"{what}[{i}]")
         poses.append(pose_from_viam_dict(entry, where=f"{what}[{i}]"))
     check_millimetres([mm_from_m(float(v)) for p in poses for v in p.translation], what=what)
     return poses
