@@ -111,3 +111,46 @@ def test_report_browser_screenshot_is_not_blank(tabb: Case, tmp_path):
     # Verdict banner (amber or green), blue residual bars and photos: far from uniform.
     assert float(np.std(image)) > 20.0
     assert len(np.unique(image.reshape(-1, 3) // 32, axis=0)) > 20
+
+
+_OVERFLOW_PROBE = """<script>
+window.addEventListener('load', () => setTimeout(() => {
+  const out = [];
+  document.querySelectorAll('.card').forEach(card => {
+    const box = card.getBoundingClientRect();
+    card.querySelectorAll('*').forEach(el => {
+      const r = el.getBoundingClientRect();
+      if (r.width > 0 && (r.right > box.right + 0.5 || r.left < box.left - 0.5)) {
+        out.push(card.id + ' ' + el.tagName + ' ' + el.textContent.trim().slice(0, 24));
+      }
+    });
+  });
+  document.body.setAttribute('data-overflow', out.length ? out.join(' | ') : 'none');
+}, 200));
+</script></body>"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("width", [1400, 1024])
+def test_report_browser_cards_hold_their_numbers(tabb: Case, tmp_path, width: int):
+    """No number, label or quaternion of the mount, target and quality cards crosses its card.
+
+    The pose cards are filled with wide values (hundreds of mm, two-digit stds) so that the
+    widest numbers a FAIL report prints are laid out.
+    """
+    chromium = find_chromium()
+    document = dict(tabb.document)
+    wide = np.asarray(document["flange_T_camera"], dtype=float)
+    wide[:3, 3] = [-0.44368, 0.73512, -0.98765]
+    document["flange_T_camera"] = wide.tolist()
+    document["std"] = {"translation_mm": [11.37, 10.25, 12.5], "rotation_deg": [1.5] * 3}
+    page = write_report(document, tmp_path / "report.html", dataset=tabb.dataset)
+    page.write_text(page.read_text().replace("</body>", _OVERFLOW_PROBE))
+    result = run_chromium(
+        chromium, tmp_path / "profile", f"--window-size={width},1000",
+        "--virtual-time-budget=5000", "--dump-dom", page.as_uri(),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-2000:]
+    found = re.search(r'data-overflow="([^"]*)"', result.stdout)
+    assert found is not None, result.stdout[:500]
+    assert found.group(1) == "none"

@@ -37,7 +37,10 @@ ul.diagnosis li.fail { color: #9b1c1c; }
 .cards { display: grid; grid-template-columns: repeat(auto-fit, minmax(500px, 1fr)); gap: 14px; }
 #quality { grid-column: 1 / -1; }
 table.pose th:first-child { width: 40%; }
-.card { background: var(--panel); border: 1px solid var(--line); border-radius: 6px; padding: 12px 14px; }
+.card { background: var(--panel); border: 1px solid var(--line); border-radius: 6px; padding: 12px 14px;
+  min-width: 0; overflow-x: auto; }
+table.pose th { white-space: normal; }
+table.pose td.quat { white-space: normal; text-align: left; word-spacing: 4px; }
 .card.mount { border-color: var(--accent); border-width: 2px; }
 table { border-collapse: collapse; width: 100%; }
 td, th { padding: 3px 8px 3px 0; text-align: left; vertical-align: top; }

@@ -170,7 +170,7 @@ def _pose_rows(
         )
     rows.append(
         "<tr><th>quaternion w x y z</th>"
-        f'<td class="num" colspan="3">{" ".join(f"{v:+.6f}" for v in quat)}</td></tr>'
+        f'<td class="num quat" colspan="3">{" ".join(f"{v:+.6f}" for v in quat)}</td></tr>'
     )
     return '<table class="pose">' + "".join(rows) + "</table>" + _matrix_details(pose)
 
