@@ -279,3 +279,28 @@ def test_a_failing_solve_on_failed_data_raises_the_mistake(
     ) as clean:
         calibrate_prepared(_prepared(_scene()))
     assert [f.code for f in clean.value.findings] == [Code.UNEXPLAINED_FIT]
+
+
+@pytest.mark.parametrize(
+    ("setup", "levers", "code", "both"),
+    [
+        (Setup.EYE_IN_HAND, (0.10, 0.80), Code.POSES_INVERTED, False),
+        (Setup.EYE_IN_HAND, (0.80, 0.10), Code.SETUP_SWAPPED, False),
+        (Setup.EYE_TO_HAND, (1.20, 0.15), Code.POSES_INVERTED, False),
+        (Setup.EYE_TO_HAND, (0.15, 1.20), Code.SETUP_SWAPPED, False),
+        (Setup.EYE_IN_HAND, (0.40, 0.55), Code.POSES_INVERTED, True),
+        (Setup.EYE_TO_HAND, (0.40, 0.55), Code.SETUP_SWAPPED, True),
+    ],
+)
+def test_inverted_poses_and_a_swapped_setup_are_told_apart_by_the_levers_or_both_named(
+    setup: Setup, levers: tuple[float, float], code: Code, both: bool
+) -> None:
+    from handeye.calibration.doctor import _inverted_or_swapped
+
+    fit = SimpleNamespace(t_x_m=np.array([levers[0], 0, 0]), t_y_m=np.array([0, levers[1], 0]))
+    got, message, fix = _inverted_or_swapped(setup, fit)  # type: ignore[arg-type]
+    assert got is code
+    assert ("cannot tell" in message) is both
+    other = "eye-to-hand" if setup is Setup.EYE_IN_HAND else "eye-in-hand"
+    assert ("invert every base_T_flange" in fix) is (both or code is Code.POSES_INVERTED)
+    assert (f"'{other}'" in fix) is (both or code is Code.SETUP_SWAPPED)

@@ -401,6 +401,50 @@ def _score_text(fit: ChainFit) -> str:
     return f"{trans:.1f} mm / {rot:.2f} deg"
 
 
+LEVER_RATIO_TELLS = 2.0
+"""Inverted robot poses and a mislabelled setup fit the chain equally; what tells them apart is
+which lever is short: a camera or target on the flange lies closer to it than the other end
+of the chain (target or camera) lies to the base. Levers within this ratio of each other
+cannot tell, and the finding names both readings."""
+
+
+def _inverted_or_swapped(setup: Setup, fit: ChainFit) -> tuple[Code, str, str]:
+    """Code, message and fix for data that fit only with the robot poses inverted.
+
+    Solved with inverted poses, the chain's `t_x` is the camera's lever and `t_y` the
+    target's. The shorter one is on the flange: a short camera lever reads as eye-in-hand. When
+    that reading is the labelled setup the poses are inverted, otherwise the setup is swapped.
+    """
+    other = Setup.EYE_TO_HAND if setup is Setup.EYE_IN_HAND else Setup.EYE_IN_HAND
+    x, y = float(np.linalg.norm(fit.t_x_m)), float(np.linalg.norm(fit.t_y_m))
+    reads_as = Setup.EYE_IN_HAND if x < y else Setup.EYE_TO_HAND
+    near, far = ("flange", "base") if reads_as is Setup.EYE_IN_HAND else ("base", "flange")
+    levers = (
+        f"solved that way the camera lies {x:.2f} m from the {near} and the target "
+        f"{y:.2f} m from the {far}"
+    )
+    code = Code.POSES_INVERTED if reads_as is setup else Code.SETUP_SWAPPED
+    swap_fix = f"{FIXES[Code.SETUP_SWAPPED][1]} '{other.value}'"
+    inverted_message, inverted_fix = FIXES[Code.POSES_INVERTED]
+    if max(x, y) < LEVER_RATIO_TELLS * min(x, y):
+        camera = "on the flange" if setup is Setup.EYE_IN_HAND else "fixed in the cell"
+        return (
+            code,
+            "the data fit only with the robot poses inverted: either they are flange_T_base "
+            f"(base_T_flange is expected) or the setup is {other.value}, not {setup.value}; "
+            f"the chain's lengths cannot tell which ({levers})",
+            f"if the camera is {camera}, {inverted_fix}; otherwise {swap_fix}",
+        )
+    if code is Code.POSES_INVERTED:
+        return code, f"{inverted_message} ({levers})", inverted_fix
+    return (
+        code,
+        f"the data fit {other.value}, not {setup.value} ({levers}; inverted robot poses fit "
+        "the same way but would put them the other way round)",
+        swap_fix,
+    )
+
+
 def _conventions(prepared: PreparedFrames) -> tuple[list[Finding], ChainFit | None]:
     """Findings of the convention tests, and the chain fit of the interpretation that won."""
     if prepared.n_used < MIN_FRAMES_FOR_CONVENTIONS:
@@ -424,18 +468,8 @@ def _conventions(prepared: PreparedFrames) -> tuple[list[Finding], ChainFit | No
         return [], given
     code, fit = best
     message, fix = FIXES[code]
-    eye_in_hand_like = np.linalg.norm(fit.t_x_m) < np.linalg.norm(fit.t_y_m)
-    if code is Code.POSES_INVERTED and eye_in_hand_like != (setup is Setup.EYE_IN_HAND):
-        other = Setup.EYE_TO_HAND if setup is Setup.EYE_IN_HAND else Setup.EYE_IN_HAND
-        code = Code.SETUP_SWAPPED
-        message = (
-            f"the data fit {other.value}, not {setup.value} (solved that way the camera lies "
-            f"{np.linalg.norm(fit.t_x_m):.2f} m from the {'flange' if eye_in_hand_like else 'base'}"
-            f" and the target {np.linalg.norm(fit.t_y_m):.2f} m from the "
-            f"{'base' if eye_in_hand_like else 'flange'}; inverted robot poses fit the same way "
-            "but would put them the other way round)"
-        )
-        fix = f"{FIXES[Code.SETUP_SWAPPED][1]} '{other.value}'"
+    if code is Code.POSES_INVERTED:
+        code, message, fix = _inverted_or_swapped(setup, fit)
     finding = Finding(
         code=code,
         level=Level.FAIL,
