@@ -217,6 +217,14 @@ def _peer_row(folder: Path) -> tuple[float, float, str, str]:
     return float(result["seconds"]), ours_s, off(theirs), ours_text
 
 
+def _ratio_text(pairs: list[tuple[float, float]]) -> str:
+    ratios = [a / b for a, b in pairs]
+    return (
+        f"{float(np.median(ratios)):.2f}x (median of {len(pairs)} alternating pairs, each "
+        f"{min(ratios):.2f}-{max(ratios):.2f}x)"
+    )
+
+
 def commands_section(repeat: int, work: Path) -> list[str]:
     """Whole-process times of every command on Tabb DS1, the plain pipeline, the peer."""
     folder = work / "tabb"
@@ -239,18 +247,25 @@ def commands_section(repeat: int, work: Path) -> list[str]:
     row("`handeye import tabb SRC DIR`", _process(imp, repeat, clean_import))
     plain_argv = [PYTHON, str(ROOT / "benchmarks" / "plain_opencv_pipeline.py"), str(folder)]
     # The first solve and the plain pipeline alternate, so that both see the same machine load;
-    # the ratio is the median of the pairs.
-    pairs = [
-        (
-            _process([HANDEYE, "solve", str(folder)], 1, drop_cache),
-            _process(plain_argv, 1),
-        )
-        for _ in range(max(5, repeat))
-    ]
+    # the ratio is the median of the pairs. Both sides detect on the same number of threads.
+    equal: dict[int, list[tuple[float, float]]] = {}
+    for workers in (1, 2):
+        equal[workers] = [
+            (
+                _process([HANDEYE, "solve", str(folder), "--workers", str(workers)], 1, drop_cache),
+                _process([*plain_argv, "--workers", str(workers)], 1),
+            )
+            for _ in range(max(5, repeat))
+        ]
+    pairs = equal[2]
     first = float(np.median([a for a, _ in pairs]))
-    plain = float(np.median([b for _, b in pairs]))
-    ratio = float(np.median([a / b for a, b in pairs]))
+    plain = float(np.median([b for _, b in equal[1]]))
     row("`handeye solve DIR` (first: detects 88 images)", first, "<= 2x plain OpenCV")
+    row(
+        "`handeye solve DIR --workers 1` (first, one detection thread)",
+        float(np.median([a for a, _ in equal[1]])),
+        "<= 2x plain OpenCV on 1 thread",
+    )
     row(
         "`handeye solve DIR --out result.json` (detections cached)",
         _process([HANDEYE, "solve", str(folder), "--out", str(result)], repeat),
@@ -268,7 +283,8 @@ def commands_section(repeat: int, work: Path) -> list[str]:
     )
     # evaluate and the plain pipeline alternate too: the ratio is the median of the pairs.
     evaluate_pairs = [
-        (_process([HANDEYE, "evaluate", str(folder)]), _process(plain_argv, 1)) for _ in range(3)
+        (_process([HANDEYE, "evaluate", str(folder)]), _process([*plain_argv, "--workers", "2"]))
+        for _ in range(3)
     ]
     evaluate_ratio = float(np.median([a / b for a, b in evaluate_pairs]))
     row(
@@ -288,7 +304,11 @@ def commands_section(repeat: int, work: Path) -> list[str]:
     for fmt in ("json", "urdf", "ros-static-tf", "viam-frame"):
         seconds = _process([HANDEYE, "export", str(result), "--format", fmt], repeat)
         row(f"`handeye export result.json --format {fmt}`", seconds, "<= 0.5 s")
-    row("plain OpenCV pipeline (own process: detect, calibrateCamera, PnP, PARK)", plain)
+    row("plain OpenCV pipeline (own process: detect, calibrateCamera, PnP, PARK), 1 thread", plain)
+    row(
+        "plain OpenCV pipeline, 2 detection threads",
+        float(np.median([b for _, b in equal[2]])),
+    )
     stages = json.loads(
         subprocess.run(plain_argv, capture_output=True, text=True, check=True).stdout
     )["seconds"]
@@ -302,17 +322,17 @@ def commands_section(repeat: int, work: Path) -> list[str]:
         "|---|---:|---|",
         *[f"| {label} | {seconds:.2f} | {goal} |" for label, seconds, goal in rows],
         "",
-        f"Plain pipeline stages: detect {stages['detect']:.2f} s (one thread), calibrateCamera "
+        f"Plain pipeline stages (one thread): detect {stages['detect']:.2f} s, calibrateCamera "
         f"{stages['calibrate_camera']:.2f} s, PnP + calibrateHandEye {stages['hand_eye']:.2f} s. "
-        f"`handeye solve` (first run) / plain = {ratio:.2f}x (median of {len(pairs)} alternating "
-        f"pairs, each {min(a / b for a, b in pairs):.2f}-{max(a / b for a, b in pairs):.2f}x); "
+        f"`handeye solve` (first run) / plain at equal threads: {_ratio_text(equal[1])} on one "
+        f"detection thread each, {_ratio_text(equal[2])} on two each; "
         "it also calibrates the "
         "intrinsics, resolves PnP branches, runs the doctor, seven closed forms, the bundle "
         "adjustment with its robot-model cross-validation, and every diagnostic. "
         f"`handeye evaluate` / plain = {evaluate_ratio:.2f}x (median of {len(evaluate_pairs)} "
         f"alternating pairs, each {min(a / b for a, b in evaluate_pairs):.2f}-"
         f"{max(a / b for a, b in evaluate_pairs):.2f}x; evaluate fits 50 folds in 2 processes, "
-        "the plain pipeline detects on 1 thread).",
+        "the plain pipeline detects on 2 threads).",
     ]
     if peer.available():
         peer_s, ours_s, peer_off, ours_off = _peer_row(folder)

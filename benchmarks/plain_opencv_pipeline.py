@@ -2,10 +2,11 @@
 
 Run as its own process (imports included in its wall time):
 
-    .venv/bin/python benchmarks/plain_opencv_pipeline.py DATASET_DIR
+    .venv/bin/python benchmarks/plain_opencv_pipeline.py DATASET_DIR [--workers N]
 
 It reads a chessboard data set (`handeye.dataset/1` JSON read with the json module, nothing
-else of handeye), then does what the usual script does, one image after the other:
+else of handeye), then does what the usual script does, one image after the other (or on N threads with
+`--workers N`, so that it can be timed at handeye's parallelism):
 `cv2.findChessboardCorners` (adaptive threshold + normalise) and `cv2.cornerSubPix`,
 `cv2.calibrateCamera`, one `cv2.solvePnP` per view and `cv2.calibrateHandEye` (PARK). It prints
 one JSON line: the mount (flange_T_camera, metres), the intrinsics RMS and the seconds of each
@@ -14,9 +15,11 @@ stage.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -26,7 +29,15 @@ FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
 SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)
 
 
-def main(folder: str) -> int:
+def _detect(path: Path, pattern: tuple[int, int]) -> tuple[np.ndarray | None, tuple[int, int]]:
+    gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    ok, corners = cv2.findChessboardCorners(gray, pattern, flags=FLAGS)
+    if ok:
+        corners = cv2.cornerSubPix(gray, corners, (5, 5), (-1, -1), SUBPIX)
+    return (corners if ok else None), gray.shape[::-1]
+
+
+def main(folder: str, workers: int = 1) -> int:
     t0 = time.perf_counter()
     root = Path(folder)
     doc = json.loads((root / "dataset.json").read_text())
@@ -38,15 +49,15 @@ def main(folder: str) -> int:
     square = float(target["square_size_m"])
     board = np.zeros((cols * rows, 3), np.float32)
     board[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * square
-    object_points, image_points, flanges, size = [], [], [], None
-    for frame in doc["frames"]:
-        path = Path(frame["image"])
-        gray = cv2.imread(str(path if path.is_absolute() else root / path), cv2.IMREAD_GRAYSCALE)
-        size = gray.shape[::-1]
-        ok, corners = cv2.findChessboardCorners(gray, (cols, rows), flags=FLAGS)
-        if not ok:
+    paths = [Path(f["image"]) for f in doc["frames"]]
+    paths = [p if p.is_absolute() else root / p for p in paths]
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        found = list(pool.map(lambda p: _detect(p, (cols, rows)), paths))
+    object_points, image_points, flanges = [], [], []
+    size = found[0][1]
+    for frame, (corners, _) in zip(doc["frames"], found, strict=True):
+        if corners is None:
             continue
-        corners = cv2.cornerSubPix(gray, corners, (5, 5), (-1, -1), SUBPIX)
         object_points.append(board)
         image_points.append(corners)
         flanges.append(np.asarray(frame["base_T_flange"], dtype=np.float64))
@@ -73,6 +84,7 @@ def main(folder: str) -> int:
         "detected": len(image_points),
         "intrinsics_rms_px": float(rms),
         "flange_T_camera": mount.tolist(),
+        "workers": workers,
         "seconds": {"detect": t1 - t0, "calibrate_camera": t2 - t1, "hand_eye": t3 - t2},
     }
     sys.stdout.write(json.dumps(out) + "\n")
@@ -80,4 +92,8 @@ def main(folder: str) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main(sys.argv[1]))
+    parser = argparse.ArgumentParser(description="the plain OpenCV hand-eye pipeline")
+    parser.add_argument("folder")
+    parser.add_argument("--workers", type=int, default=1, help="detection threads (default 1)")
+    args = parser.parse_args()
+    raise SystemExit(main(args.folder, args.workers))
