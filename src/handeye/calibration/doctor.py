@@ -398,7 +398,9 @@ FIXES = {
 def _score_text(fit: ChainFit) -> str:
     rot = math.degrees(math.sqrt(float(np.mean(fit.rot_res_rad**2))))
     trans = 1000.0 * math.sqrt(float(np.mean(fit.trans_res_m**2)))
-    return f"{trans:.1f} mm / {rot:.2f} deg"
+    kept = len(fit.trans_res_m)
+    left_out = f" over {kept} of {fit.n_frames} frames" if kept < fit.n_frames else ""
+    return f"{trans:.1f} mm / {rot:.2f} deg{left_out}"
 
 
 LEVER_RATIO_TELLS = 2.0

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import copy
 import logging
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -50,12 +50,14 @@ import numpy as np
 from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
 from handeye.choices import Setup
+from handeye.data.corner_layout import PROBE_FRAMES, probe_corner_layout
 from handeye.data.dataset import Dataset, Frame, RobotStreamRef, check_ids
 from handeye.data.priors import prior_to_dict, priors_from_dicts
 from handeye.errors import InputMistakeError, InvalidInputError, prefixed_errors
+from handeye.findings import Code, input_mistake
 from handeye.geometry import Pose
 from handeye.kinematics.description import robot_from_dict
-from handeye.targets import Target, target_from_dict
+from handeye.targets import Chessboard, Target, target_from_dict
 from handeye.targets.base import Detection
 
 logger = logging.getLogger(__name__)
@@ -210,6 +212,56 @@ def _optional(data: Mapping[str, Any], key: str, parse: Callable[..., T]) -> T |
     return None if value is None else parse(value, where=key)
 
 
+def _given_corners(frames_data: Sequence[Any]) -> list[tuple[list[int], list[Any]]]:
+    """The well-formed `corners` blocks of the frames, as given (the rest fail when parsed)."""
+    out = []
+    for frame in frames_data:
+        corners = frame.get("corners") if isinstance(frame, Mapping) else None
+        ids = corners.get("ids") if isinstance(corners, Mapping) else None
+        pixels = corners.get("pixels") if isinstance(corners, Mapping) else None
+        if not isinstance(ids, list) or not isinstance(pixels, list) or len(ids) != len(pixels):
+            continue
+        if ids and all(isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in ids):
+            try:
+                np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+            except (ValueError, TypeError):
+                continue
+            out.append((ids, pixels))
+    return out
+
+
+def check_corner_layout(
+    target: Chessboard, frames_data: Sequence[Any], camera: CameraModel | None
+) -> None:
+    """Refuse pre-detected chessboard corners that show another layout than the given one.
+
+    Raises:
+        InputMistakeError: With a `pattern_size` finding naming the layout the corners fit.
+    """
+    corners = _given_corners(frames_data)
+    if not corners:
+        return
+    probe = probe_corner_layout(target, corners, camera)
+    if not probe.mismatch or probe.found is None:
+        return
+    (cols, rows), (gc, gr) = probe.found, probe.given
+    given = (
+        f"whose columns fit them to {probe.given_rms_px:.1f} px"
+        if probe.given_rms_px is not None
+        else f"whose {gc * gr} corners cannot hold ids up to {probe.top_id}"
+    )
+    message = (
+        f"the corners' ids fit a {cols}x{rows} board (a plane through the corners of the "
+        f"{len(corners[:PROBE_FRAMES])} fullest frames to {probe.found_rms_px:.2f} px); the "
+        f"data set says {gc}x{gr}, {given}"
+    )
+    fix = (
+        f"set the target's inner_corners to [{cols}, {rows}] (inner corners: one less than the "
+        "squares along each side)"
+    )
+    raise input_mistake(Code.PATTERN_SIZE, message, fix=fix)
+
+
 def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
     """Parse and validate a `handeye.dataset/1` document.
 
@@ -252,6 +304,8 @@ def dataset_from_dict(data: Any, *, root: Path | str | None) -> Dataset:
                     f"(only pose-only data sets may omit it)"
                 )
                 raise InvalidInputError(msg)
+    if isinstance(target, Chessboard):
+        check_corner_layout(target, frames_data, camera)
     frames = tuple(_frame_from_dict(f, target, i) for i, f in enumerate(frames_data))
     extra = {k: v for k, v in data.items() if k not in _TOP_KEYS}
     for key in extra:

@@ -32,8 +32,8 @@ MAX_PAIRS = 3000
 """Relative motions used for the rotation fit (all pairs up to this many, else a fixed sample)."""
 
 OUTLIER_FACTOR = 5.0
-"""Frames whose translation residual exceeds this many times the median are left out of the
-translation and scale fit's second pass (their residuals still count in the score)."""
+"""Frames whose rotation (then translation) residual exceeds this many times the median are left
+out of the fit's second pass and of its score."""
 
 MIN_KEPT = 5
 """The second pass runs only if it keeps at least this many frames."""
@@ -53,12 +53,14 @@ class ChainFit:
         t_y_m: t_Y, metres, shape (3,).
         scale: s, the factor the camera-side translations need (1: consistent).
         scale_std: Its standard deviation from the residual scatter.
-        rot_res_rad: Per-frame rotation residual, shape (n,).
-        trans_res_m: Per-frame translation residual, shape (n,).
-        score_m: RMS translation residual plus the lever times the RMS rotation residual.
+        rot_res_rad: Rotation residual of each frame the fit kept, shape (n_kept,).
+        trans_res_m: Translation residual of each frame the fit kept, shape (n_kept,).
+        score_m: RMS translation residual plus the lever times the RMS rotation residual,
+            over the frames kept.
         unit_scale_trans_rms_m: RMS translation residual of the same frames with the scale
             held at 1 (the data as given): how much of the misfit the free scale explains.
         lever_m: The length the rotation residuals were weighed with.
+        n_frames: Frames fitted (those kept and those left out as far off).
     """
 
     rotation_x: Mats
@@ -72,6 +74,7 @@ class ChainFit:
     score_m: float
     unit_scale_trans_rms_m: float = float("nan")
     lever_m: float = float("nan")
+    n_frames: int = 0
 
     @property
     def scale_explains(self) -> bool:
@@ -166,8 +169,48 @@ def _flipped(c: Mats, rg: Mats, r_x: Mats, r_y: Mats, flip: Mats) -> Mats:
     return out
 
 
+def _rotations(
+    rg: Mats, c: Mats, keep: NDArray[np.bool_], flip: Mats | None
+) -> tuple[Mats, Mats, Mats]:
+    """R_X, R_Y and the camera-side poses (a symmetric board's numbering chosen) from the
+    frames in `keep`: a Kabsch fit of their relative motions, then R_Y as their consensus.
+    """
+    rc = c[:, :3, :3]
+    i, j = _pairs(len(rg))
+    both = keep[i] & keep[j]
+    i, j = i[both], j[both]
+    alpha, beta = _relative_rotvecs(rg, rc, i, j, symmetric=flip is not None)
+    # alpha = R_X beta: Kabsch.
+    r_x = _project(np.einsum("ka,kb->ab", alpha, beta))
+    if flip is not None:
+        r_y0 = _project(np.einsum("kab,bc,kcd->ad", rg[keep], r_x, rc[keep]))
+        c = _flipped(c, rg, r_x, r_y0, flip)
+        rc = c[:, :3, :3]
+    r_y = _project(np.einsum("kab,bc,kcd->ad", rg[keep], r_x, rc[keep]))
+    return r_x, r_y, c
+
+
+def _rotation_residuals(rg: Mats, rc: Mats, r_x: Mats, r_y: Mats) -> Mats:
+    chain_r = np.einsum("ab,kbc,cd,kde->kae", r_y.T, rg, r_x, rc)
+    return np.linalg.norm(rotvecs_from_matrices(chain_r), axis=1)
+
+
+def _inliers(residuals: Mats, keep: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """`keep` less the frames over OUTLIER_FACTOR times the median residual of the kept ones
+    (unchanged when that would leave fewer than MIN_KEPT frames).
+    """
+    cut = OUTLIER_FACTOR * float(np.median(residuals[keep]))
+    out = keep & (residuals <= cut)
+    return out if cut > 0.0 and out.sum() >= MIN_KEPT else keep
+
+
 def fit_chain(g: Mats, c: Mats, *, lever_m: float, flip: Mats | None = None) -> ChainFit:
     """Fit `Y = G_i X C_i` with a free camera-side translation scale (module docstring).
+
+    Rotations and translations are each fitted twice, the second time without the frames far
+    off the first fit (a wrong PnP branch, a frame paired with another pose): the score of an
+    interpretation is the misfit of the frames it explains, so a few bad frames do not hide
+    which interpretation the rest of the data follow.
 
     Args:
         g: Chain poses `G_i`, shape (n, 4, 4), n >= 3.
@@ -178,41 +221,35 @@ def fit_chain(g: Mats, c: Mats, *, lever_m: float, flip: Mats | None = None) -> 
             takes the numbering that fits.
     """
     n = len(g)
-    rg, tg, rc = g[:, :3, :3], g[:, :3, 3], c[:, :3, :3]
-    i, j = _pairs(n)
-    alpha, beta = _relative_rotvecs(rg, rc, i, j, symmetric=flip is not None)
-    # alpha = R_X beta: Kabsch.
-    r_x = _project(np.einsum("ka,kb->ab", alpha, beta))
-    if flip is not None:
-        c = _flipped(c, rg, r_x, _project(np.einsum("kab,bc,kcd->ad", rg, r_x, rc)), flip)
-        rc = c[:, :3, :3]
-    tc = c[:, :3, 3]
-    r_y = _project(np.einsum("kab,bc,kcd->ad", rg, r_x, rc))
-    chain_r = np.einsum("ab,kbc,cd,kde->kae", r_y.T, rg, r_x, rc)
-    rot_res = np.linalg.norm(rotvecs_from_matrices(chain_r), axis=1)
+    rg, tg = g[:, :3, :3], g[:, :3, 3]
+    keep = np.ones(n, dtype=bool)
+    r_x, r_y, c_used = _rotations(rg, c, keep, flip)
+    rot_res = _rotation_residuals(rg, c_used[:, :3, :3], r_x, r_y)
+    keep = _inliers(rot_res, keep)
+    if not keep.all():
+        r_x, r_y, c_used = _rotations(rg, c, keep, flip)
+        rot_res = _rotation_residuals(rg, c_used[:, :3, :3], r_x, r_y)
+    tc = c_used[:, :3, 3]
     a = np.zeros((3 * n, 7))
     a[:, :3] = rg.reshape(3 * n, 3)
     a[:, 3:6] = -np.tile(np.eye(3), (n, 1))
     a[:, 6] = np.einsum("kab,bc,kc->ka", rg, r_x, tc).reshape(3 * n)
     b = -tg.reshape(3 * n)
-    keep = np.ones(n, dtype=bool)
-    for _ in range(2):  # a second pass without the frames far off the first fit
+    for second in (False, True):  # the second pass without the frames far off the first fit
         rows = np.repeat(keep, 3)
         sol = np.asarray(np.linalg.lstsq(a[rows], b[rows], rcond=None)[0], dtype=np.float64)
         res = (a @ sol - b).reshape(n, 3)
         trans_res = np.linalg.norm(res, axis=1)
-        cut = OUTLIER_FACTOR * float(np.median(trans_res))
-        if keep.sum() - np.count_nonzero(trans_res > cut) < MIN_KEPT or cut <= 0.0:
-            break
-        keep = trans_res <= cut
+        if not second:
+            keep = _inliers(trans_res, keep)
     kept = np.repeat(keep, 3)
     scale, scale_std = _scale_and_std(a[kept], (a @ sol - b)[kept], float(sol[6]))
     unit = b - a[:, 6]  # the scale held at 1: the six translations alone
     held = np.asarray(np.linalg.lstsq(a[kept, :6], unit[kept], rcond=None)[0], dtype=np.float64)
-    held_rms = float(
-        np.sqrt(np.mean(np.sum(((a[:, :6] @ held - unit).reshape(n, 3)) ** 2, axis=1)))
+    held_res = np.sum(((a[:, :6] @ held - unit).reshape(n, 3)) ** 2, axis=1)
+    score = math.sqrt(
+        float(np.mean(trans_res[keep] ** 2)) + lever_m**2 * float(np.mean(rot_res[keep] ** 2))
     )
-    score = math.sqrt(float(np.mean(trans_res**2)) + lever_m**2 * float(np.mean(rot_res**2)))
     return ChainFit(
         rotation_x=r_x,
         rotation_y=r_y,
@@ -220,11 +257,12 @@ def fit_chain(g: Mats, c: Mats, *, lever_m: float, flip: Mats | None = None) -> 
         t_y_m=sol[3:6],
         scale=scale,
         scale_std=scale_std,
-        rot_res_rad=rot_res,
-        trans_res_m=trans_res,
+        rot_res_rad=rot_res[keep],
+        trans_res_m=trans_res[keep],
         score_m=score,
-        unit_scale_trans_rms_m=held_rms,
+        unit_scale_trans_rms_m=math.sqrt(float(np.mean(held_res[keep]))),
         lever_m=lever_m,
+        n_frames=n,
     )
 
 
