@@ -34,7 +34,7 @@ def _document(inner_corners: list[int]) -> dict:
         pixels = pixels.reshape(-1, 2) + rng.normal(0.0, NOISE_PX, (len(ids), 2))
         seen = rng.random(len(ids)) > 0.1  # a few corners missing, as a detector leaves them
         pose = np.eye(4)
-        pose[:3, 3] = rng.normal(0.0, 0.1, 3) + [0.4, 0.0, 0.3]
+        pose[:3, 3] = rng.normal(0.0, 0.1, 3) + np.array([0.4, 0.0, 0.3])
         frames.append(
             {
                 "base_T_flange": pose.tolist(),
