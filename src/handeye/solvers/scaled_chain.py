@@ -172,8 +172,10 @@ def _flipped(c: Mats, rg: Mats, r_x: Mats, r_y: Mats, flip: Mats) -> Mats:
 def _rotations(
     rg: Mats, c: Mats, keep: NDArray[np.bool_], flip: Mats | None
 ) -> tuple[Mats, Mats, Mats]:
-    """R_X, R_Y and the camera-side poses (a symmetric board's numbering chosen) from the
-    frames in `keep`: a Kabsch fit of their relative motions, then R_Y as their consensus.
+    """R_X, R_Y and the camera-side poses (a symmetric board's numbering chosen).
+
+    From the frames in `keep`: a Kabsch fit of their relative motions, then R_Y as their
+    consensus.
     """
     rc = c[:, :3, :3]
     i, j = _pairs(len(rg))
@@ -192,12 +194,13 @@ def _rotations(
 
 def _rotation_residuals(rg: Mats, rc: Mats, r_x: Mats, r_y: Mats) -> Mats:
     chain_r = np.einsum("ab,kbc,cd,kde->kae", r_y.T, rg, r_x, rc)
-    return np.linalg.norm(rotvecs_from_matrices(chain_r), axis=1)
+    return np.asarray(np.linalg.norm(rotvecs_from_matrices(chain_r), axis=1), dtype=np.float64)
 
 
 def _inliers(residuals: Mats, keep: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """`keep` less the frames over OUTLIER_FACTOR times the median residual of the kept ones
-    (unchanged when that would leave fewer than MIN_KEPT frames).
+    """`keep` less the frames over OUTLIER_FACTOR times the kept frames' median residual.
+
+    Unchanged when that would leave fewer than MIN_KEPT frames.
     """
     cut = OUTLIER_FACTOR * float(np.median(residuals[keep]))
     out = keep & (residuals <= cut)
