@@ -100,3 +100,34 @@ def test_duplicates_are_dropped_with_their_joints() -> None:
     kept = exam.prepared
     assert kept.n_used == 15
     assert kept.joints_rad == tuple(tuple(j) for j in joints)
+
+
+@pytest.mark.parametrize(
+    ("trans_mm", "rot_deg", "estimated", "fails"),
+    [
+        (12.8, 3.59, True, True),  # random pairing on 5 cm of travel, absorbed as robot noise
+        (25.0, 0.0, True, True),
+        (0.3, 0.05, True, False),  # a cobot's repeatability
+        (8.0, 1.0, True, False),  # 8 mm and 7.5 mm at the target: a bad arm, not a mistake
+        (12.8, 3.59, False, False),  # noise given by the user: not the fit's finding
+    ],
+)
+def test_a_robot_noise_the_fit_needs_beyond_any_arm_is_unexplained(
+    trans_mm: float, rot_deg: float, estimated: bool, fails: bool
+) -> None:
+    from types import SimpleNamespace
+
+    from handeye.calibration.assess import _implied_robot_error
+
+    noise = SimpleNamespace(
+        robot_trans_noise_m=trans_mm / 1000.0, robot_rot_noise_rad=np.radians(rot_deg)
+    )
+    names = ("pixel_noise_px", "robot_rot_noise_rad", "robot_trans_noise_m")
+    bundle = SimpleNamespace(noise=noise, noise_estimated=names if estimated else ())
+    prepared = SimpleNamespace(camera_T_target=[Pose.from_rotvec([0, 0, 0], [0, 0, 0.43])] * 5)
+    found = _implied_robot_error(prepared, SimpleNamespace(bundle=bundle))  # type: ignore[arg-type]
+    assert (found is not None) is fails
+    if found is not None:
+        expected = np.hypot(trans_mm / 1000.0, np.radians(rot_deg) * 0.43)
+        assert found[0] == pytest.approx(expected, rel=1e-12)
+        assert f"{1000.0 * expected:.0f} mm at the target 0.43 m away" in found[1]

@@ -166,6 +166,24 @@ def test_doctor_names_a_mistake_that_costs_the_chain_little(mistake: str | None)
     assert [(f.code, f.level) for f in exam.findings] == [(code, level)], exam.findings
 
 
+def test_doctor_measures_a_wrong_square_size_from_little_motion() -> None:
+    # +-1 cm of travel: the translations misfit by a few mm at scale 1, less than the rotations
+    # misfit at the lever (PnP noise); the rotations still fit as clean data do, so the scale
+    # that removes the translation misfit is the finding.
+    cell = _small_motion_cell(np.random.default_rng(2371))
+    prepared = _prepared(cell, target=Chessboard((9, 6), 0.025))
+    scaled = dataclasses.replace(
+        prepared,
+        camera_T_target=tuple(
+            Pose(c.rotation, c.translation * 25.0 / 30.0) for c in prepared.camera_T_target
+        ),
+    )
+    exam = examine(scaled)
+    assert [(f.code, f.level) for f in exam.findings] == [(Code.TARGET_SCALE, Level.FAIL)]
+    assert exam.scale is not None and exam.scale_std is not None
+    assert abs(exam.scale - 1.2) < 3.0 * exam.scale_std
+
+
 def test_doctor_measures_the_target_size() -> None:
     scene = _scene()
     wrong = Chessboard((9, 6), 0.025)  # the board has 30 mm squares

@@ -236,6 +236,33 @@ UNEXPLAINED_FIX = (
 """What to check when the data fit no hand-eye chain and no specific test names why."""
 
 
+def _implied_robot_error(prepared: PreparedFrames, fit: Fit) -> tuple[float, str] | None:
+    """The robot error the bundle's estimated noise model needs, at the target, when implausible.
+
+    A noise model estimated from the data can absorb a misfit that no noise explains: robot
+    poses "noisy" by centimetres and degrees let corners paired with the wrong poses fit. Its
+    robot noise, turned into the error it makes at the target (translation, and rotation times
+    the camera-target distance), is then beyond `IMPLAUSIBLE_ERROR_M` too.
+    """
+    bundle = fit.bundle
+    estimated = () if bundle is None else bundle.noise_estimated
+    if bundle is None or not {"robot_trans_noise_m", "robot_rot_noise_rad"} & set(estimated):
+        return None
+    distances = [p.translation for p in prepared.camera_T_target]
+    distance = float(np.median(np.linalg.norm(distances, axis=1))) if distances else 0.0
+    noise = bundle.noise
+    error_m = math.hypot(noise.robot_trans_noise_m, noise.robot_rot_noise_rad * distance)
+    if not math.isfinite(error_m) or error_m <= IMPLAUSIBLE_ERROR_M:
+        return None
+    seen = (
+        f"the noise model fits the data only with robot poses off by "
+        f"{1000.0 * noise.robot_trans_noise_m:.1f} mm and "
+        f"{math.degrees(noise.robot_rot_noise_rad):.2f} deg per axis (1 sigma), "
+        f"{1000.0 * error_m:.0f} mm at the target {distance:.2f} m away"
+    )
+    return error_m, seen
+
+
 def unexplained_fit(
     prepared: PreparedFrames,
     fit: Fit,
@@ -247,7 +274,8 @@ def unexplained_fit(
     The corners' chain residual (through the measured robot poses) is turned into the error at
     the target it stands for (pixels times distance over focal length); pose-only frames give
     it directly (the target residual). Above `IMPLAUSIBLE_ERROR_M` no arm, camera or tracker
-    explains it, whatever the doctor's specific tests found.
+    explains it, whatever the doctor's specific tests found. The same bound holds for the robot
+    noise a fit estimated (`_implied_robot_error`).
     """
     camera = fit.camera if fit.camera is not None else prepared.camera
     corners = [k for k, d in enumerate(prepared.detections) if d is not None and fit.in_fit[k]]
@@ -267,7 +295,10 @@ def unexplained_fit(
         error_m = float(np.sqrt(np.mean(np.square(residuals_m)))) if len(residuals_m) else 0.0
         seen = f"the target poses disagree by {1000.0 * error_m:.0f} mm RMS through the robot poses"
     if not math.isfinite(error_m) or error_m <= IMPLAUSIBLE_ERROR_M:
-        return ()
+        implied = _implied_robot_error(prepared, fit)
+        if implied is None:
+            return ()
+        error_m, seen = implied
     finding = Finding(
         code=Code.UNEXPLAINED_FIT,
         level=Level.FAIL,

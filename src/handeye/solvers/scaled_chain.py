@@ -76,15 +76,15 @@ class ChainFit:
     lever_m: float = float("nan")
     n_frames: int = 0
 
-    @property
-    def scale_explains(self) -> bool:
+    def scale_explains(self, clean_m: float = 0.0) -> bool:
         """Whether a wrong scale is what the data show: a misfit of the translations alone.
 
         A scale acts on the camera-side translations only. It is the cause when freeing it
         removes most of the translation misfit (the sum of squares halved or more) and the
         rotations, which no scale touches, fit: their misfit at the lever is under half the
-        translations' at scale 1. Poses paired at random, say, misfit both, and a scale that
-        shrinks the camera's translations away would only seem to help.
+        translations' at scale 1, or within `clean_m`, a misfit the caller counts as clean.
+        Poses paired at random, say, misfit both, and a scale that shrinks the camera's
+        translations away would only seem to help.
         """
         n = len(self.trans_res_m)
         held = self.unit_scale_trans_rms_m
@@ -92,7 +92,7 @@ class ChainFit:
             return False
         free = float(np.sum(self.trans_res_m**2))
         rotations = self.lever_m * math.sqrt(float(np.mean(self.rot_res_rad**2)))
-        return 2.0 * free <= n * held**2 and 2.0 * rotations <= held
+        return 2.0 * free <= n * held**2 and (2.0 * rotations <= held or rotations <= clean_m)
 
 
 def _pairs(n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
