@@ -13,7 +13,7 @@ geodesic rotation angle and the translation distance of the mount; "ratio" is th
 over the RMS bound (sqrt of the mean trace). For the bundle, "pred/obs" is the RMS of its
 reported standard deviations over its RMS error.
 
-Run: .venv/bin/python benchmarks/bench_accuracy.py [--scenes N]
+Run: .venv/bin/python benchmarks/bench_accuracy.py [--scenes N] [--seed S] [--out FILE]
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+from stamp import commit
 
 from handeye.choices import Setup
 from handeye.errors import HandEyeError
@@ -39,6 +40,7 @@ SOLVERS = (*CLASSIC, "hybrid", "bundle")
 ROBOT_T = 2e-4
 ROBOT_R = float(np.deg2rad(0.02))
 OUTLIERS = (3, 8, 15)
+RESULTS = Path(__file__).resolve().parent / "results" / "bench_accuracy.md"
 
 REGIMES: dict[str, dict[str, object]] = {
     "1 pixel 0.5 px": {"setup": Setup.EYE_IN_HAND},
@@ -165,7 +167,8 @@ def markdown(results: list[dict[str, object]], n_scenes: int, command: str, seco
     lines = [
         "## bench_accuracy",
         "",
-        f"Command: `{command}` ({n_scenes} seeded scenes per regime, {seconds:.0f} s).",
+        f"Command: `{command}` at commit {commit()} ({n_scenes} seeded scenes per regime, "
+        f"{seconds:.0f} s).",
         "",
         "Errors are RMS over scenes of the mount's rotation angle (deg) and translation distance "
         "(mm); `/CRB` is that RMS over the RMS Cramer-Rao bound of the same scenes (true poses, "
@@ -208,13 +211,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", type=int, default=50)
     parser.add_argument("--seed", type=int, default=2024)
-    parser.add_argument(
-        "--out", default=str(Path(__file__).parent / "results" / "bench_accuracy.md")
-    )
+    parser.add_argument("--out", default=str(RESULTS))
     args = parser.parse_args(argv)
-    command = "python benchmarks/bench_accuracy.py" + (
-        f" --scenes {args.scenes}" if args.scenes != 50 else ""
+    command = (
+        f".venv/bin/python benchmarks/bench_accuracy.py --scenes {args.scenes} --seed {args.seed}"
     )
+    if Path(args.out).resolve() != RESULTS.resolve():
+        command += f" --out {args.out}"
     t0 = time.perf_counter()
     results = []
     for k, (name, params) in enumerate(REGIMES.items()):

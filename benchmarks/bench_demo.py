@@ -1,7 +1,7 @@
 """Wall time of `handeye demo` (the one-command simulated run) as a user starts it.
 
-Run: .venv/bin/python benchmarks/bench_demo.py [--repeats N]
-Writes benchmarks/results/bench_demo.md.
+Run: .venv/bin/python benchmarks/bench_demo.py [--repeats N] [--out FILE]
+Writes benchmarks/results/bench_demo.md (or FILE).
 
 Each case runs `python -m handeye demo ... --out TMP` in a fresh process (interpreter start
 and imports included) and records the wall time; the table gives the median and the
@@ -21,6 +21,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from stamp import commit
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "bench_demo.md"
@@ -50,7 +52,11 @@ def run_demo(extra: list[str]) -> tuple[float, str]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=RESULTS, help="section to write")
     args = parser.parse_args()
+    command = f".venv/bin/python benchmarks/bench_demo.py --repeats {args.repeats}"
+    if args.out.resolve() != RESULTS.resolve():
+        command += f" --out {args.out}"
     rows = []
     default_output = ""
     for label, extra in CASES:
@@ -73,7 +79,7 @@ def main() -> int:
         [
             "# bench_demo: wall time of `handeye demo`",
             "",
-            f"Command: `.venv/bin/python benchmarks/bench_demo.py --repeats {args.repeats}`",
+            f"Command: `{command}` at commit {commit()}",
             "",
             f"Machine: {platform.machine()}, {cpus} CPUs, Python {platform.python_version()}; "
             f"each run is a fresh `python -m handeye demo` process (imports included), "
@@ -92,9 +98,9 @@ def main() -> int:
             "",
         ]
     )
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(text, encoding="utf-8")
-    print(f"wrote {RESULTS}", file=sys.stderr)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text, encoding="utf-8")
+    print(f"wrote {args.out}", file=sys.stderr)
     return 0
 
 

@@ -1,7 +1,7 @@
 """Detection speed: handeye targets against plain OpenCV, rejection cost, thread speed-up.
 
-Run: .venv/bin/python benchmarks/bench_detection.py [--repeats N]
-Writes benchmarks/results/bench_detection.md.
+Run: .venv/bin/python benchmarks/bench_detection.py [--repeats N] [--out FILE]
+Writes benchmarks/results/bench_detection.md (or FILE).
 
 Plain OpenCV baseline (chessboard): cv2.findChessboardCorners(gray, size,
 ADAPTIVE_THRESH | NORMALIZE_IMAGE) + cv2.cornerSubPix(11 x 11, 30 iterations, eps 0.001).
@@ -25,6 +25,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from stamp import commit
 
 from handeye.targets import Charuco, Chessboard, Target, detect_images, render_texture
 from handeye.targets.base import Detection
@@ -197,18 +198,19 @@ def workers_rows(repeats: int) -> list[str]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="timing repeats (default 5)")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="section to write")
     args = parser.parse_args()
     if not DATA.is_dir():
         sys.stderr.write(f"shared data not found at {DATA}\n")
         return 1
     repeats = args.repeats
+    command = f".venv/bin/python benchmarks/bench_detection.py --repeats {repeats}"
+    if args.out.resolve() != RESULTS.resolve():
+        command += f" --out {args.out}"
     lines = [
         "# bench_detection: target detection speed",
         "",
-        "Command:",
-        "",
-        "  .venv/bin/python benchmarks/bench_detection.py"
-        + (f" --repeats {repeats}" if repeats != 5 else ""),
+        f"Command: `{command}` at commit {commit()}",
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} CPUs, CPython {platform.python_version()}, "
         f"OpenCV {cv2.__version__} ({cv2.getNumThreads()} OpenCV threads). Per-image time = minimum of "
@@ -272,8 +274,8 @@ def main() -> int:
         "  ArUco detection already runs OpenCV's own worker threads, so a second Python worker adds",
         "  less there. Numbers vary with the machine's load (given above).",
     ]
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     sys.stdout.write("\n".join(lines) + "\n")
     return 0
 

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from stamp import commit
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "bench_honesty.md"
@@ -206,14 +207,14 @@ def main() -> int:
         )
         lines.append("")
     wall = time.perf_counter() - started
-    cmd = f".venv/bin/python benchmarks/bench_honesty.py --seeds {args.seeds}"
-    if args.setups != "eye-in-hand,eye-to-hand":
-        cmd += f" --setups {args.setups}"
+    cmd = (
+        f".venv/bin/python benchmarks/bench_honesty.py --seeds {args.seeds} --setups {args.setups}"
+    )
     text = "\n".join(
         [
             "# bench_honesty: reported uncertainty vs actual error on simulated cells",
             "",
-            f"Command: `{cmd}` (wall {wall:.0f} s; {platform.machine()}, {os.cpu_count()} CPUs, "
+            f"Command: `{cmd}` at commit {commit()} (wall {wall:.0f} s; {platform.machine()}, {os.cpu_count()} CPUs, "
             f"Python {platform.python_version()})",
             "",
             "Scenes: the `handeye demo` cell (UR5e, fixed DH error ~0.1-0.5 mm plus repeatability, "

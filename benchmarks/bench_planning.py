@@ -8,8 +8,8 @@ the predicted RMS mount error after n poses, how many poses each strategy needs 
 given predicted accuracy, and the actual RMS error of the bundle adjustment
 (`handeye.solvers.bundle.solve_bundle`) on corner-level simulations of both selections.
 
-Run: .venv/bin/python benchmarks/bench_planning.py [--trials N]
-Writes benchmarks/results/bench_planning.md.
+Run: .venv/bin/python benchmarks/bench_planning.py [--trials N] [--orderings N] [--out FILE]
+Writes benchmarks/results/bench_planning.md (or FILE).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from stamp import commit
 
 from handeye.choices import Setup
 from handeye.geometry import Pose
@@ -105,6 +106,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--trials", type=int, default=40, help="Monte-Carlo solves per set")
     parser.add_argument("--orderings", type=int, default=50, help="random orderings")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="section to write")
     args = parser.parse_args()
     rng = np.random.default_rng(2024)
     scene = make_sim_scene(rng=np.random.default_rng(0))
@@ -175,15 +177,17 @@ def main() -> int:
             file=sys.stderr,
         )
 
-    extra = f" --trials {args.trials}" if args.trials != 40 else ""
-    extra += f" --orderings {args.orderings}" if args.orderings != 50 else ""
+    command = (
+        f".venv/bin/python benchmarks/bench_planning.py --trials {args.trials} "
+        f"--orderings {args.orderings}"
+    )
+    if args.out.resolve() != RESULTS.resolve():
+        command += f" --out {args.out}"
     noise = DEFAULT_NOISE
     lines = [
         "# bench_planning: next-best-pose versus random selection",
         "",
-        "Command:",
-        "",
-        f"  .venv/bin/python benchmarks/bench_planning.py{extra}",
+        f"Command: `{command}` at commit {commit()}",
         "",
         f"Machine: {platform.machine()}, CPython {platform.python_version()}. Cell: eye-in-hand "
         f"UR5e (`make_sim_scene(rng=default_rng(0))`), 9x6 chessboard of 30 mm, 1280x720 camera; "
@@ -233,8 +237,8 @@ def main() -> int:
             f"{ract_t * 1e3:.3f} | {math.degrees(act_r):.4f} | {math.degrees(ract_r):.4f} |"
         )
     lines.append("")
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text("\n".join(lines), encoding="utf-8")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text("\n".join(lines), encoding="utf-8")
     sys.stdout.write("\n".join(lines))
     return 0
 

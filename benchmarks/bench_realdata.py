@@ -10,7 +10,7 @@ held-out frames' corners through their measured robot poses. Also reported: the 
 bundle's choice on all frames (noise levels, robot model, rejected frames), as `handeye solve`
 makes it.
 
-Run: .venv/bin/python benchmarks/bench_realdata.py
+Run: .venv/bin/python benchmarks/bench_realdata.py [--out FILE]
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from stamp import commit
 
 from handeye.calibration import fit_prepared
 from handeye.calibration.doctor import examine
@@ -32,6 +33,7 @@ from handeye.targets.base import Detection
 from handeye.validation.crossval import cross_validate
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+RESULTS = Path(__file__).resolve().parent / "results" / "bench_realdata.md"
 SETS = (
     ("tabb_rwhec_ds1", "tabb", 5),
     ("industrial_calibration_charuco_eye_to_hand", "industrial-calibration", 0),
@@ -110,14 +112,15 @@ def evaluate(name: str, kind: str, folds: int) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--out", default=str(Path(__file__).parent / "results" / "bench_realdata.md")
-    )
+    parser.add_argument("--out", default=str(RESULTS))
     args = parser.parse_args(argv)
+    command = ".venv/bin/python benchmarks/bench_realdata.py"
+    if Path(args.out).resolve() != RESULTS.resolve():
+        command += f" --out {args.out}"
     lines = [
         "## bench_realdata",
         "",
-        "Command: `python benchmarks/bench_realdata.py`. Held-out corners predicted through the "
+        f"Command: `{command}` at commit {commit()}. Held-out corners predicted through the "
         "measured robot poses; RMS per coordinate over all held-out corners.",
         "",
     ]

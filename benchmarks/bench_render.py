@@ -1,7 +1,7 @@
 """Render time of a 1280x720 frame for each target type (handeye.sim.render_target).
 
-Run: .venv/bin/python benchmarks/bench_render.py [--repeats N]
-Writes benchmarks/results/bench_render.md.
+Run: .venv/bin/python benchmarks/bench_render.py [--repeats N] [--out FILE]
+Writes benchmarks/results/bench_render.md (or FILE).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from stamp import commit
 
 from handeye.camera import CameraModel
 from handeye.errors import TargetNotFoundError
@@ -70,6 +71,7 @@ def _time(target: Target, views: list[Pose], noise: ImageNoise | None) -> tuple[
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=30, help="frames per target (default 30)")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="section to write")
     args = parser.parse_args()
     rng = np.random.default_rng(1)
     # Cold start: the first frame also undistorts every pixel of the camera (cached after).
@@ -97,15 +99,13 @@ def main() -> int:
     render_target(board, CAMERA, close[0], rng=rng)
     full_ms, _ = _time(board, close, None)
     full_noisy_ms, _ = _time(board, close, ImageNoise.realistic())
-    command = "  .venv/bin/python benchmarks/bench_render.py" + (
-        f" --repeats {args.repeats}" if args.repeats != 30 else ""
-    )
+    command = f".venv/bin/python benchmarks/bench_render.py --repeats {args.repeats}"
+    if args.out.resolve() != RESULTS.resolve():
+        command += f" --out {args.out}"
     lines = [
         "# bench_render: time to render one 1280x720 frame",
         "",
-        "Command:",
-        "",
-        command,
+        f"Command: `{command}` at commit {commit()}",
         "",
         f"Machine: {platform.machine()}, {platform.python_implementation()} "
         f"{platform.python_version()}, OpenCV {cv2.__version__}, {cv2.getNumThreads()} OpenCV "
@@ -129,8 +129,8 @@ def main() -> int:
         f"Load average during the run: {os.getloadavg()[0]:.1f} (other jobs share the CPUs).",
         "",
     ]
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text("\n".join(lines), encoding="utf-8")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text("\n".join(lines), encoding="utf-8")
     sys.stdout.write("\n".join(lines))
     return 0
 

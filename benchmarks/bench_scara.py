@@ -30,7 +30,6 @@ from __future__ import annotations
 import argparse
 import logging
 import platform
-import shlex
 import sys
 import time
 from collections import Counter
@@ -38,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from stamp import commit
 
 from handeye.calibration import CalibrationOptions, fit_prepared
 from handeye.calibration.prepare import prepare_frames
@@ -210,13 +210,11 @@ def main() -> int:
             outcomes.append(run_seed(case, seed))
             print(f"{case.label}: seed {seed + 1}/{args.seeds}", file=sys.stderr)
         rows.append(_row(case, outcomes))
-    command = "python benchmarks/bench_scara.py" + (
-        f" --seeds {args.seeds}" if args.seeds != 20 else ""
-    )
+    command = f".venv/bin/python benchmarks/bench_scara.py --seeds {args.seeds}"
     lines = [
         "## SCARA and gantry: one-axis and translation-only motions (bench_scara.py)",
         "",
-        f"Command: `{shlex.join(command.split())}` ({platform.python_version()}, "
+        f"Command: `{command}` at commit {commit()} ({platform.python_version()}, "
         f"{args.seeds} seeds per row). Cells, priors and columns: the script's docstring. "
         "Errors are RMS over the seeds of the mount parameters in the parent frame (flange for "
         "`flange_T_camera`, base for `base_T_camera`); tx, ty, tz in mm, rx, ry, rz in deg; "
