@@ -180,7 +180,8 @@ def test_doctor_measures_a_wrong_square_size_from_little_motion() -> None:
     )
     exam = examine(scaled)
     assert [(f.code, f.level) for f in exam.findings] == [(Code.TARGET_SCALE, Level.FAIL)]
-    assert exam.scale is not None and exam.scale_std is not None
+    assert exam.scale is not None
+    assert exam.scale_std is not None
     assert abs(exam.scale - 1.2) < 3.0 * exam.scale_std
 
 
