@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +11,7 @@ import pytest
 
 from handeye.errors import InvalidInputError
 from handeye.files import check_output_file, check_output_folder, jsonable
+from helpers.read_only import read_only_folder
 
 
 def test_jsonable_gives_plain_json_types():
@@ -42,16 +43,22 @@ def test_check_output_file_refuses_a_read_only_file_system() -> None:
         check_output_file("/proc/result.json", name="--out")
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
-def test_check_output_file_refuses_a_read_only_folder(tmp_path: Path) -> None:
+def test_check_output_file_refuses_a_read_only_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Writes below the folder fail with EACCES, as for a user in a read-only folder (and
+    # also when the suite runs as root, whom chmod does not stop).
     folder = tmp_path / "ro"
     folder.mkdir()
-    folder.chmod(0o500)
-    try:
-        with pytest.raises(InvalidInputError, match=r"permission denied"):
-            check_output_file(folder / "sub" / "x.json", name="--out")
-    finally:
-        folder.chmod(0o700)
+    refused = read_only_folder(monkeypatch, folder)
+    target = folder / "sub" / "x.json"
+    with pytest.raises(
+        InvalidInputError,
+        match=rf"^--out {re.escape(str(target))}: cannot write there \(permission denied\)$",
+    ):
+        check_output_file(target, name="--out")
+    assert refused
+    assert list(folder.iterdir()) == []
 
 
 def test_check_output_file_accepts_new_folders_and_leaves_nothing(tmp_path: Path) -> None:

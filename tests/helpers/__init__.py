@@ -7,7 +7,8 @@
 - `rosbag_sim`: ROS bags written from a simulated capture;
 - `report_cases`: solved cases the report tests render;
 - `target_views`: warped, textured views of the boards for the detector tests;
-- `docs_blocks`: the harness that re-runs the output blocks of README.md and docs/.
+- `docs_blocks`: the harness that re-runs the output blocks of README.md and docs/;
+- `read_only`: a folder that refuses writes (EACCES) as for a user, even as root.
 """
 
 from __future__ import annotations

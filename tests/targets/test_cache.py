@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import shutil
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from handeye.calibration.prepare import prepare_dataset
 from handeye.cli.main import main as cli_main
 from handeye.data import load_dataset, save_dataset
 from handeye.targets import Chessboard
+from helpers.read_only import read_only_folder
 
 
 @pytest.fixture(scope="module")
@@ -88,15 +88,17 @@ def test_cache_is_invalidated_by_a_changed_image_or_target(
     assert len(entries) == 5  # entries of the old target are dropped (images 2 and 3 are alike)
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
-def test_cache_goes_without_on_a_read_only_folder(demo_set: Path, tmp_path: Path) -> None:
+def test_cache_goes_without_on_a_read_only_folder(
+    demo_set: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # The folder refuses writes as a read-only one does for a user (EACCES), also when the
+    # suite runs as root (CI), whom chmod does not stop.
     folder = _copy(demo_set, tmp_path)
-    folder.chmod(0o555)
-    try:
-        prepared = prepare_dataset(load_dataset(folder))
-    finally:
-        folder.chmod(0o755)
+    dataset = load_dataset(folder)
+    refused = read_only_folder(monkeypatch, folder)
+    prepared = prepare_dataset(dataset)
     assert prepared.n_used == 6
+    assert refused  # the cache was tried, and refused
     assert not (folder / cache.CACHE_DIR).exists()
 
 
