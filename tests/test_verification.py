@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -53,20 +54,51 @@ def test_verify_result_on_clean_frames_sees_nothing_wrong() -> None:
     assert _seen(v) <= {"noise"}
 
 
+Z_BOUND = 3.3
+"""A measured number against its independent reference: within 3.3 of its standard errors
+(two-sided 0.1 %)."""
+
+
+def _numbers(text: str) -> list[float]:
+    return [float(x) for x in re.findall(r"[-+]?\d+\.\d+", text)]
+
+
+def _symptom(verification: object, name: str) -> object:
+    return next(s for s in verification.symptoms if s.name == name)  # type: ignore[attr-defined]
+
+
+def _errors_m(verification: object) -> np.ndarray:
+    return np.array([f.error_m for f in verification.frames])  # type: ignore[attr-defined]
+
+
 def test_verify_result_names_a_tcp_offset() -> None:
     scene = _scene()
-    offset = Pose.from_rotvec(np.zeros(3), [0.004, 0.0, 0.0])  # 4 mm TCP shift
-    moved = [g @ offset for g in scene.base_T_flange]
+    tcp = np.array([0.004, 0.0, 0.0])  # 4 mm TCP shift
+    moved = [g @ Pose.from_rotvec(np.zeros(3), tcp) for g in scene.base_T_flange]
     v = verify_result(
         _prepared(scene, moved),
         mount=scene.mount,
         target_pose=scene.target_pose,
         camera=scene.camera,
     )
-    assert "offset" in _seen(v)
-    offset_row = next(s for s in v.symptoms if s.name == "offset")
-    assert "TCP" in offset_row.cause
+    # The flange moved by o puts the camera at flange @ o @ mount: the predicted target origin
+    # moves by -R_mount^T o in the camera frame, the same in every frame.
+    expected_mm = -1000.0 * scene.mount.rotation.T @ tcp
+    offset_row = _symptom(v, "offset")
+    assert offset_row.seen  # type: ignore[attr-defined]
+    assert "TCP" in offset_row.cause  # type: ignore[attr-defined]
+    errors = _errors_m(v)
+    se_mm = 1000.0 * errors.std(axis=0, ddof=1) / np.sqrt(len(errors))
+    shown_mm = np.array(_numbers(offset_row.measured)[:3])  # type: ignore[attr-defined]
+    assert np.all(np.abs(shown_mm - expected_mm) <= Z_BOUND * se_mm + 0.005), (
+        shown_mm,
+        expected_mm,
+        se_mm,
+    )
     assert v.corner_rms_m == pytest.approx(0.004, rel=0.2)
+    # Not a scale, a workspace trend or a drift, and not noise. (The offset moves every corner
+    # along the camera's x axis, u 7.4 px against v 0.3 px, so 'rows' is seen too.)
+    assert not _seen(v) & {"scale", "workspace", "drift", "noise"}, _seen(v)
 
 
 def test_verify_result_names_a_scale_error() -> None:
@@ -78,14 +110,30 @@ def test_verify_result_names_a_scale_error() -> None:
         target_pose=scene.target_pose,
         camera=scene.camera,
     )
-    assert "scale" in _seen(v)
+    row = _symptom(v, "scale")
+    assert row.seen  # type: ignore[attr-defined]
+    # Robot translations 3 % long (about the base origin) do not scale the camera-target
+    # distance by 1.03: the factor each frame sees follows from the geometry, computed here from
+    # the reported poses, the true mount and target and the true camera-target distance.
+    predicted = [((g @ scene.mount).inverse() @ scene.target_pose).translation for g in scaled]
+    expected = np.mean(
+        [
+            np.linalg.norm(p) / np.linalg.norm(c.translation)
+            for p, c in zip(predicted, scene.camera_T_target_true, strict=True)
+        ]
+    )
+    mean, se = _numbers(row.measured)  # type: ignore[attr-defined]
+    assert abs(mean - expected) <= Z_BOUND * se + 1e-4, (mean, se, expected)
+    # Nothing trends over the workspace or the capture order, and it is not noise. (The longer
+    # translations move every camera the same way, so 'offset' is seen too, and 'rows'.)
+    assert not _seen(v) & {"workspace", "drift", "noise"}, _seen(v)
 
 
 def test_verify_result_names_drift() -> None:
     scene = _scene(n=20)
+    step = np.array([0.0002, -0.0001, 0.0])  # the flange creeps 0.22 mm per frame
     drifting = [
-        g @ Pose.from_rotvec([0.0, 0.0, 0.0], [0.0002 * k, -0.0001 * k, 0.0])
-        for k, g in enumerate(scene.base_T_flange)
+        g @ Pose.from_rotvec([0.0, 0.0, 0.0], step * k) for k, g in enumerate(scene.base_T_flange)
     ]
     v = verify_result(
         _prepared(scene, drifting),
@@ -93,7 +141,20 @@ def test_verify_result_names_drift() -> None:
         target_pose=scene.target_pose,
         camera=scene.camera,
     )
-    assert "drift" in _seen(v)
+    assert _symptom(v, "drift").seen  # type: ignore[attr-defined]
+    # The errors grow by -R_mount^T step per frame (camera frame): the least-squares slope of
+    # the errors over the frame index is that, within its standard error.
+    errors = _errors_m(v)
+    k = np.array([f.index for f in v.frames], dtype=float)
+    design = np.stack([np.ones_like(k), k], axis=1)
+    coef, *_ = np.linalg.lstsq(design, errors, rcond=None)
+    residual = errors - design @ coef
+    se_slope = np.sqrt((residual**2).sum(axis=0) / (len(k) - 2) / ((k - k.mean()) ** 2).sum())
+    expected = -scene.mount.rotation.T @ step
+    assert np.all(np.abs(coef[1] - expected) <= Z_BOUND * se_slope), (coef[1], expected, se_slope)
+    # Not a scale, a workspace trend or noise, and the pixels are not row-bound. (The mean of
+    # a drift is not zero, so 'offset' is seen too.)
+    assert not _seen(v) & {"scale", "workspace", "rows", "noise"}, _seen(v)
 
 
 def test_verify_heldout_predicts_every_frame_from_the_others() -> None:
