@@ -46,6 +46,10 @@ TRANS_TOL_M = 0.25e-3
 ROT_TOL_RAD = float(np.deg2rad(0.08))
 """Largest rotation error of one seed."""
 
+SIGMA_BOUND = 4.0
+"""An error against its own reported 1-sigma, per axis (a normal error exceeds 4 sigma with
+probability 6e-5)."""
+
 
 def _cell(setup: Setup, robot: ScaraModel | GantryModel, seed: int = 0) -> KinematicCell:
     return motion_cell(rng=np.random.default_rng(seed), setup=setup, robot=robot)
@@ -164,6 +168,8 @@ def test_gantry_names_every_mount_translation_and_solves_the_rotation() -> None:
     assert np.linalg.norm(w) < ROT_TOL_RAD
     assert np.all(np.isnan(ref.std_trans_m))
     assert np.all(np.isfinite(ref.std_rot_rad))
+    # The rotation is right within its own 1-sigma (measured 0.2-1.3 sigma per parent axis).
+    assert np.all(np.abs(w) < SIGMA_BOUND * cal.std_rotation_rad), w / cal.std_rotation_rad
     # Priors on the target's three translations fix the mount's.
     priors = tuple(
         ParameterPrior(
@@ -176,7 +182,10 @@ def test_gantry_names_every_mount_translation_and_solves_the_rotation() -> None:
     fixed = calibrate_dataset(_dataset(cell, priors))
     assert isinstance(fixed.refinement, BundleResult)
     assert fixed.refinement.unobservable == ()
-    assert np.linalg.norm(fixed.mount.translation - cell.mount.translation) < 2 * TRANS_TOL_M
+    # Each translation is right within 4 of its reported 1-sigma (0.07 / 0.16 / 0.06 mm: the
+    # prior's 0.05 mm and the rotation's lever; measured 0.24-0.32 sigma).
+    _, t = _errors(fixed.mount, cell.mount)
+    assert np.all(np.abs(t) < SIGMA_BOUND * fixed.std_translation_m), t / fixed.std_translation_m
 
 
 def test_a_prior_on_six_dof_data_pulls() -> None:
