@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pytest
 from test_bundle import _scene, _solve
 
 from handeye.choices import Setup
 from handeye.geometry import Pose
+from handeye.solvers.bundle import BundleResult
 from handeye.solvers.bundle._honesty import (
     JACKKNIFE_MIN_RATIO,
     MIN_JACKKNIFE_FRAMES,
@@ -87,15 +91,40 @@ def test_bundle_iid_noise_inflates_covariance_at_most_mildly() -> None:
     assert max(result.covariance_inflation) < 2.0
 
 
-def test_bundle_inflates_covariance_under_systematic_robot_error() -> None:
+def _scaled_workspace_fit() -> tuple[BundleResult, float, float, float]:
+    """The bundle on a cell whose reported flange positions are 1.5 % too far from the centre
+    of the poses (link lengths): the result, the mount translation error (m) and the RSS
+    1-sigma of the translation with and without the jackknife's inflation (m)."""
     scene = _scene(Setup.EYE_IN_HAND, 32, n_frames=25, pixel_noise_px=0.2)
     centre = np.mean([p.translation for p in scene.base_T_flange_true], axis=0)
-    # A configuration-dependent error: the workspace scaled about its centre (link lengths).
     flange = [
         Pose(p.rotation, p.translation + 0.015 * (p.translation - centre))
         for p in scene.base_T_flange_true
     ]
     result = _solve(scene, base_T_flange=flange)
-    # Whichever robot model the cross-validation picks, the error bar must grow.
+    err_m = result.mount.translation_distance_to(scene.mount)
+    inflated = float(np.sqrt(np.trace(result.covariance[3:, 3:])))
+    model = inflated / math.sqrt(result.covariance_inflation[1])
+    return result, err_m, inflated, model
+
+
+def test_bundle_inflates_covariance_under_systematic_robot_error() -> None:
+    result, err_m, inflated, model = _scaled_workspace_fit()
+    # Whichever robot model the cross-validation picks, the error bar must grow ...
     assert max(result.covariance_inflation) > JACKKNIFE_MIN_RATIO
     assert result.rejected_frames == ()
+    # ... because the model's own would be far too small: the error is many of its sigma
+    # (measured: 8.7 mm against 0.09 mm) and the jackknife's bar is larger (0.53 mm).
+    assert err_m > 2.0 * model, (err_m, model)
+    assert inflated > 2.0 * model, (inflated, model)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known gap: under a 1.5 % workspace scale the inflated 1-sigma (0.53 mm RSS) is "
+    "16x smaller than the mount's error (8.7 mm), and calibrate_dataset calls that result "
+    "GOOD (mount known to 0.53 mm)",
+)
+def test_bundle_inflated_covariance_covers_the_error_under_systematic_robot_error() -> None:
+    _, err_m, inflated, _ = _scaled_workspace_fit()
+    assert err_m <= 2.0 * inflated, (err_m, inflated)
