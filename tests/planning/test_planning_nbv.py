@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from handeye.camera import CameraModel
 from handeye.choices import Setup
@@ -20,9 +21,10 @@ from handeye.planning import (
     view_information,
 )
 from handeye.planning.nbv import sigmas
-from handeye.quality.covariance import MountCovariance, fisher_information
 from handeye.sim import make_sim_scene, sample_views
-from handeye.solvers.bundle import NoiseLevels
+from handeye.solvers.bundle import BundleOptions, NoiseLevels, solve_bundle
+from handeye.targets.base import Detection
+from helpers.crb import camera_T_target, mount_bound, mount_error
 
 CAMERA = CameraModel.from_focal(1280, 720, 900.0, 900.0, 639.5, 359.5, dist=[-0.05, 0.01, 0, 0, 0])
 CORNERS = np.array([[x * 0.03, y * 0.03, 0.0] for y in range(6) for x in range(9)])
@@ -52,6 +54,31 @@ def _candidates(n: int, seed: int) -> tuple[Pose, ...]:
     return tuple(p for p in poses if geometry.sees_target(p))
 
 
+NBV_TRIALS = 50
+"""Monte Carlo captures at the planned poses: chi-square with 6 x 50 = 300 degrees of freedom
+(its 99 % band rejects errors 1.25x the predicted sigma, either way; asserted in the test)."""
+
+
+def _capture(
+    setup: Setup, poses: list[Pose], mount: Pose, target: Pose, rng: np.random.Generator
+) -> tuple[list[Pose], list[Detection]]:
+    """Measured flange poses and corners at `poses` with the DEFAULT_NOISE levels (the
+    simulator's robot noise model: the measured pose moved in the flange frame)."""
+    noise = DEFAULT_NOISE
+    ids = np.arange(len(CORNERS))
+    measured, detections = [], []
+    for flange in poses:
+        uv = CAMERA.project_target(camera_T_target(setup, flange, mount, target), CORNERS)
+        uv = uv + rng.normal(0.0, noise.pixel_noise_px, uv.shape)
+        detections.append(Detection(ids, uv, CORNERS))
+        jitter = Pose.from_rotvec(
+            rng.normal(0.0, noise.robot_rot_noise_rad, 3),
+            rng.normal(0.0, noise.robot_trans_noise_m, 3),
+        )
+        measured.append(flange @ jitter)
+    return measured, detections
+
+
 @pytest.mark.parametrize("setup", list(Setup), ids=lambda s: s.value)
 def test_nbv_prediction_is_the_estimators_covariance(setup: Setup) -> None:
     scene = make_sim_scene(rng=np.random.default_rng(5), setup=setup)
@@ -64,19 +91,51 @@ def test_nbv_prediction_is_the_estimators_covariance(setup: Setup) -> None:
     )
     poses = list(sample_views(scene, 6, rng=np.random.default_rng(6)))
     ours = predicted_mount_covariance(geometry, poses, noise=DEFAULT_NOISE)
-    theirs = MountCovariance.from_information(
-        fisher_information(
-            setup=setup,
-            base_T_flange=poses,
-            camera=CAMERA,
-            object_points=CORNERS,
-            noise=DEFAULT_NOISE,
-            mount=geometry.mount,
-            target_pose=geometry.target_pose,
-        )
+    # The prediction is the Cramér-Rao bound of the noise model, computed independently of the
+    # planner and the bundle (helpers.crb), up to the weak prior (1 rad, 1 m) that keeps small
+    # sets invertible (measured: 5e-6).
+    bound = mount_bound(
+        setup,
+        CAMERA,
+        CORNERS,
+        poses,
+        geometry.mount,
+        geometry.target_pose,
+        pixel_px=DEFAULT_NOISE.pixel_noise_px,
+        robot_trans_m=DEFAULT_NOISE.robot_trans_noise_m,
+        robot_rot_rad=DEFAULT_NOISE.robot_rot_noise_rad,
     )
-    # Equal up to the weak prior (1 rad, 1 m) that keeps small sets invertible.
-    assert np.linalg.norm(ours - theirs.covariance) <= 1e-4 * np.linalg.norm(theirs.covariance)
+    assert np.linalg.norm(ours - bound) <= 1e-4 * np.linalg.norm(bound)
+    # And the estimator's errors over fresh captures at those poses follow the prediction:
+    # sum of z^2 is chi-square(6 x trials) (seed 2371: no other test's).
+    rng = np.random.default_rng(2371)
+    information = np.linalg.inv(ours)
+    z2 = 0.0
+    for _ in range(NBV_TRIALS):
+        measured, detections = _capture(setup, poses, scene.mount, scene.target_pose, rng)
+        result = solve_bundle(
+            setup=setup,
+            base_T_flange=measured,
+            observations=detections,
+            camera=CAMERA,
+            init_mount=scene.mount,
+            init_target=scene.target_pose,
+            options=BundleOptions(
+                pixel_noise_px=DEFAULT_NOISE.pixel_noise_px,
+                robot_trans_noise_m=DEFAULT_NOISE.robot_trans_noise_m,
+                robot_rot_noise_rad=DEFAULT_NOISE.robot_rot_noise_rad,
+                huber_k=np.inf,
+                reject_outliers=False,
+                select_robot_model=False,
+            ),
+        )
+        err = mount_error(result.mount, scene.mount)
+        z2 += float(err @ information @ err)
+    dof = 6 * NBV_TRIALS
+    low, high = stats.chi2.ppf([0.005, 0.995], dof)
+    assert stats.chi2.cdf(high / 1.25**2, dof) < 0.01  # errors 1.25x the prediction fail
+    assert stats.chi2.sf(low * 1.25**2, dof) < 0.01  # and 1/1.25x
+    assert low < z2 < high, (z2, low, high)
 
 
 def test_nbv_information_is_symmetric_and_positive_semidefinite() -> None:

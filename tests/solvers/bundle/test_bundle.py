@@ -17,13 +17,15 @@ from handeye.solvers.bundle import (
     pnp_pose,
     solve_bundle,
 )
-from handeye.solvers.bundle._so3 import so3_log
 from handeye.solvers.classic import solve_classic
 from handeye.targets.base import Detection
 from helpers import assert_pose_close
+from helpers.crb import mount_bound, mount_error
 
 ROBOT_T_M = 2e-4
 ROBOT_R_RAD = float(np.deg2rad(0.02))
+CHI2_6_999 = 22.458
+"""The 0.999 quantile of chi-square with 6 degrees of freedom."""
 
 
 def _scene(setup: Setup, seed: int, **kwargs: object) -> SyntheticScene:
@@ -91,17 +93,27 @@ def test_bundle_seeded_scene_with_robot_noise_within_tolerance(setup: Setup, see
         robot_rot_noise_rad=ROBOT_R_RAD,
     )
     result = _solve(scene)
-    assert_pose_close(
-        result.mount, scene.mount, rot_tol_rad=float(np.deg2rad(0.25)), trans_tol_m=1.5e-3
+    # The Cramér-Rao bound of the scene's true noise (computed in helpers.crb, not by the
+    # bundle): 0.05-0.08 deg / 0.33-0.50 mm RSS here, robot noise dominating. The error is
+    # within 2.5 of its RSS (measured 0.4-1.9) ...
+    bound = mount_bound(
+        setup,
+        scene.camera,
+        scene.object_points,
+        scene.base_T_flange_true,
+        scene.mount,
+        scene.target_pose,
+        pixel_px=0.5,
+        robot_trans_m=ROBOT_T_M,
+        robot_rot_rad=ROBOT_R_RAD,
     )
-    # The error is consistent with the reported covariance (chi-square 6, generous bound).
-    err = np.concatenate(
-        [
-            so3_log(scene.mount.rotation @ result.mount.rotation.T),
-            scene.mount.translation - result.mount.translation,
-        ]
-    )
-    assert float(err @ np.linalg.solve(result.covariance, err)) < 30.0
+    err = mount_error(result.mount, scene.mount)
+    assert np.linalg.norm(err[:3]) <= 2.5 * np.sqrt(np.trace(bound[:3, :3]))
+    assert np.linalg.norm(err[3:]) <= 2.5 * np.sqrt(np.trace(bound[3:, 3:]))
+    # ... and, in the bound's metric and in the reported covariance's, chi-square 6 below its
+    # 0.999 quantile (22.46; measured 1.2-18.7).
+    assert float(err @ np.linalg.solve(bound, err)) < CHI2_6_999
+    assert float(err @ np.linalg.solve(result.covariance, err)) < CHI2_6_999
     assert 0.4 < result.noise.pixel_noise_px < 0.6
 
 

@@ -13,6 +13,7 @@ from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers.bundle import BundleOptions, NoiseLevels, solve_bundle
 from handeye.solvers.bundle._so3 import so3_log
 from handeye.targets.base import Detection
+from helpers.crb import mount_bound
 
 PIXEL_PX = 0.5
 ROBOT_T_M = 3e-4
@@ -90,11 +91,14 @@ def test_bundle_covariance_matches_monte_carlo(setup: Setup) -> None:
     assert 0.7 < float(np.sqrt(np.sum(mc[3:] ** 2))) / bound.trans_rms_m < 1.3
 
 
-def test_bundle_covariance_equals_prediction_when_noise_is_given() -> None:
-    scene = make_scene(SceneConfig(n_frames=10, pixel_noise_px=0.0), rng=np.random.default_rng(11))
+@pytest.mark.parametrize("setup", list(Setup))
+def test_bundle_covariance_is_the_cramer_rao_bound_when_noise_is_given(setup: Setup) -> None:
+    scene = make_scene(
+        SceneConfig(setup=setup, n_frames=10, pixel_noise_px=0.0), rng=np.random.default_rng(11)
+    )
     noise = NoiseLevels(pixel_noise_px=0.5, robot_trans_noise_m=2e-4, robot_rot_noise_rad=3e-4)
     result = solve_bundle(
-        setup=Setup.EYE_IN_HAND,
+        setup=setup,
         base_T_flange=scene.base_T_flange,
         observations=scene.detections,
         camera=scene.camera,
@@ -108,9 +112,26 @@ def test_bundle_covariance_equals_prediction_when_noise_is_given() -> None:
             reject_outliers=False,
         ),
     )
+    # Correctness: the bound of the simulator's noise model computed independently of the
+    # bundle (finite differences of the projection, robot noise marginalised per frame in
+    # helpers.crb; measured agreement 3e-10).
+    bound = mount_bound(
+        setup,
+        scene.camera,
+        scene.object_points,
+        scene.base_T_flange,
+        scene.mount,
+        scene.target_pose,
+        pixel_px=0.5,
+        robot_trans_m=2e-4,
+        robot_rot_rad=3e-4,
+    )
+    np.testing.assert_allclose(result.covariance, bound, rtol=1e-6, atol=1e-6 * np.abs(bound).max())
+    # Plumbing: fisher_information is the bundle's own normal-equation code at these poses, so
+    # it agrees to rounding by construction.
     pred = MountCovariance.from_information(
         fisher_information(
-            setup=Setup.EYE_IN_HAND,
+            setup=setup,
             base_T_flange=scene.base_T_flange,
             camera=scene.camera,
             object_points=scene.object_points,

@@ -1,10 +1,10 @@
 """The bundle against a Cramér-Rao bound computed here, independently of the bundle's own code.
 
-The bound is the inverse Fisher information of the pixel measurements, from a central
-finite-difference Jacobian of the camera's projection of every corner (`CameraModel.project`)
-with respect to the mount and the target pose: none of the bundle's model, data packing or
-normal equations (`build_data`, `ChainAt`, `fisher_information`) is used. With an exact robot
-and the pixel noise given, the bundle is the maximum-likelihood estimator of this model, so
+The bound (`helpers.crb`) is the inverse Fisher information of the pixel measurements, from a
+central finite-difference Jacobian of the camera's projection of every corner
+(`CameraModel.project`) with respect to the mount and the target pose: none of the bundle's
+model, data packing or normal equations (`build_data`, `ChainAt`, `fisher_information`) is
+used. With an exact robot and the pixel noise given, the bundle is the maximum-likelihood estimator of this model, so
 its reported covariance must be the bound, and its errors over fresh noise must follow it.
 """
 
@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import stats
-from scipy.spatial.transform import Rotation
 
 from handeye.choices import Setup
-from handeye.geometry import Pose
 from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers.bundle import BundleOptions, BundleResult, solve_bundle
 from handeye.targets.base import Detection
+from helpers.crb import mount_bound, mount_error
 
 PIXEL_PX = 0.5
 N_FRAMES = 10
@@ -28,37 +27,6 @@ TRIALS = 10
 SCENE_SEED = 2351
 NOISE_SEED = 2352
 """Seeds used by no other test."""
-
-FD_STEP = 1e-6
-"""Finite-difference step, radians and metres."""
-
-
-def _perturbed(pose: Pose, delta: np.ndarray) -> Pose:
-    """The pose moved by a left rotation delta[:3] (rad) and a translation delta[3:] (m)."""
-    rotation = Rotation.from_rotvec(delta[:3]).as_matrix() @ pose.rotation
-    return Pose(rotation, pose.translation + delta[3:])
-
-
-def _pixels(scene: SyntheticScene, theta: np.ndarray) -> np.ndarray:
-    """Every corner's pixels, stacked, at mount and target pose moved by theta (12,)."""
-    mount, target = _perturbed(scene.mount, theta[:6]), _perturbed(scene.target_pose, theta[6:])
-    out = []
-    for flange in scene.base_T_flange_true:
-        camera_T_target = (flange @ mount).inverse() @ target
-        out.append(scene.camera.project(camera_T_target.apply(scene.object_points)))
-    return np.concatenate(out).reshape(-1)
-
-
-def _independent_mount_bound(scene: SyntheticScene) -> np.ndarray:
-    """The mount's 6x6 Cramér-Rao bound (rotation rad, translation m) of the pixel noise."""
-    columns = []
-    for k in range(12):
-        step = np.zeros(12)
-        step[k] = FD_STEP
-        columns.append((_pixels(scene, step) - _pixels(scene, -step)) / (2.0 * FD_STEP))
-    jac = np.stack(columns, axis=1)
-    information = jac.T @ jac / PIXEL_PX**2
-    return np.asarray(np.linalg.inv(information)[:6, :6])
 
 
 def _noisy_detections(scene: SyntheticScene, rng: np.random.Generator) -> list[Detection]:
@@ -89,16 +57,19 @@ def _solve(scene: SyntheticScene, dets: list[Detection]) -> BundleResult:
     )
 
 
-def _mount_error(estimate: Pose, truth: Pose) -> np.ndarray:
-    rot = Rotation.from_matrix(estimate.rotation @ truth.rotation.T).as_rotvec()
-    return np.concatenate([rot, estimate.translation - truth.translation])
-
-
 def test_bundle_errors_follow_an_independent_cramer_rao_bound() -> None:
     scene = make_scene(
         SceneConfig(n_frames=N_FRAMES, pixel_noise_px=0.0), rng=np.random.default_rng(SCENE_SEED)
     )
-    bound = _independent_mount_bound(scene)
+    bound = mount_bound(
+        Setup.EYE_IN_HAND,
+        scene.camera,
+        scene.object_points,
+        scene.base_T_flange_true,
+        scene.mount,
+        scene.target_pose,
+        pixel_px=PIXEL_PX,
+    )
     rng = np.random.default_rng(NOISE_SEED)
     info = np.linalg.inv(bound)
     z2 = []
@@ -111,7 +82,7 @@ def test_bundle_errors_follow_an_independent_cramer_rao_bound() -> None:
             model = result.covariance / np.outer(d, d)
             np.testing.assert_allclose(np.diag(model), np.diag(bound), rtol=0.01)
             np.testing.assert_allclose(model, bound, rtol=0.01, atol=1e-3 * float(bound.max()))
-        err = _mount_error(result.mount, scene.mount)
+        err = mount_error(result.mount, scene.mount)
         z2.append(float(err @ info @ err))
     # Sum of z^2 over the trials is chi-square with 6 x TRIALS dof when the errors follow the
     # bound. Its 99 % band rejects errors 2x the bound's sigma (z^2 x 4), as an estimator that
