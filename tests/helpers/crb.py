@@ -20,7 +20,7 @@ target translation.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -69,6 +69,53 @@ def _central(function: object, n: int) -> np.ndarray:
     return np.stack(columns, axis=1)
 
 
+def chain_information(
+    setup: Setup,
+    camera: CameraModel,
+    points: np.ndarray,
+    flanges: Sequence[Callable[[np.ndarray], Pose]],
+    n_extra: int,
+    mount: Pose,
+    target: Pose,
+    *,
+    pixel_px: float,
+    robot_trans_m: float = 0.0,
+    robot_rot_rad: float = 0.0,
+) -> np.ndarray:
+    """The (12 + n_extra)-square Fisher information of the mount, the target pose and
+    `n_extra` parameters of the flange poses: frame i's true flange is `flanges[i](extra)`
+    (before its robot noise), evaluated here at extra = 0."""
+    robot_var = np.array([robot_rot_rad**2] * 3 + [robot_trans_m**2] * 3)
+    n = 12 + n_extra
+    information = np.zeros((n, n))
+    for flange_of in flanges:
+        flange = flange_of(np.zeros(n_extra))
+
+        def pixels(
+            theta: np.ndarray, flange_of: Callable[[np.ndarray], Pose] = flange_of
+        ) -> np.ndarray:
+            return _frame_pixels(
+                setup,
+                camera,
+                points,
+                flange_of(theta[12:]),
+                perturbed(mount, theta[:6]),
+                perturbed(target, theta[6:12]),
+            )
+
+        def robot(delta: np.ndarray, flange: Pose = flange) -> np.ndarray:
+            moved = flange @ Pose.from_rotvec(delta[:3], delta[3:])
+            return _frame_pixels(setup, camera, points, moved, mount, target)
+
+        jac = _central(pixels, n)
+        cov = pixel_px**2 * np.eye(jac.shape[0])
+        if robot_var.any():
+            j_robot = _central(robot, 6)
+            cov += j_robot @ np.diag(robot_var) @ j_robot.T
+        information += jac.T @ np.linalg.solve(cov, jac)
+    return information
+
+
 def pose_information(
     setup: Setup,
     camera: CameraModel,
@@ -82,31 +129,18 @@ def pose_information(
     robot_rot_rad: float = 0.0,
 ) -> np.ndarray:
     """The 12x12 Fisher information of the mount and target pose (see the module docstring)."""
-    robot_var = np.array([robot_rot_rad**2] * 3 + [robot_trans_m**2] * 3)
-    information = np.zeros((12, 12))
-    for flange in base_T_flange:
-
-        def pixels(theta: np.ndarray, flange: Pose = flange) -> np.ndarray:
-            return _frame_pixels(
-                setup,
-                camera,
-                points,
-                flange,
-                perturbed(mount, theta[:6]),
-                perturbed(target, theta[6:]),
-            )
-
-        def robot(delta: np.ndarray, flange: Pose = flange) -> np.ndarray:
-            moved = flange @ Pose.from_rotvec(delta[:3], delta[3:])
-            return _frame_pixels(setup, camera, points, moved, mount, target)
-
-        jac = _central(pixels, 12)
-        cov = pixel_px**2 * np.eye(jac.shape[0])
-        if robot_var.any():
-            j_robot = _central(robot, 6)
-            cov += j_robot @ np.diag(robot_var) @ j_robot.T
-        information += jac.T @ np.linalg.solve(cov, jac)
-    return information
+    return chain_information(
+        setup,
+        camera,
+        points,
+        [lambda _, flange=flange: flange for flange in base_T_flange],
+        0,
+        mount,
+        target,
+        pixel_px=pixel_px,
+        robot_trans_m=robot_trans_m,
+        robot_rot_rad=robot_rot_rad,
+    )
 
 
 def mount_bound(
@@ -142,4 +176,11 @@ def mount_error(estimate: Pose, truth: Pose) -> np.ndarray:
     return np.concatenate([rot, estimate.translation - truth.translation])
 
 
-__all__ = ["camera_T_target", "mount_bound", "mount_error", "perturbed", "pose_information"]
+__all__ = [
+    "camera_T_target",
+    "chain_information",
+    "mount_bound",
+    "mount_error",
+    "perturbed",
+    "pose_information",
+]

@@ -9,16 +9,22 @@ of 0.07 mm / 0.005 deg; the Cramér-Rao bound of the model with kinematic entrie
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from handeye.choices import Setup
 from handeye.geometry import Pose
 from handeye.kinematics import PANDA, UR5E, UR10E, ArmModel
-from handeye.kinematics.corrections import KinematicSet, prior_std
+from handeye.kinematics.corrections import (
+    KinematicSet,
+    corrected_model,
+    determined_split,
+    prior_std,
+)
 from handeye.sim.cells import KinematicCell, kinematic_cell
 from handeye.sim.noise import RobotNoise
 from handeye.solvers.bundle import BundleOptions, BundleResult, solve_bundle
@@ -30,6 +36,10 @@ from handeye.solvers.bundle._model import (
     kinematic_data,
     linearize,
 )
+from helpers.crb import chain_information, mount_error
+
+PIXEL_PX = 0.02
+"""The cells' corner noise (kinematic_cell's default)."""
 
 START_ERROR = Pose.from_rotvec([0.01, -0.005, 0.0], [0.003, 0.0, -0.002])
 """The start is 0.6 deg and 4 mm off the truth (a closed form is closer)."""
@@ -65,6 +75,58 @@ def _errors_mm_deg(result: BundleResult, cell: KinematicCell) -> tuple[float, fl
     )
 
 
+PRIOR_STD = (1e-2, 5e-3)
+"""The bound's prior on the DH entries (rad, m): the documented weak prior, a constant here so
+that the bound does not move with the solver's own. It holds the two entries these poses leave
+open (of the 18 the truth moves, the bundle identifies 16; the bound over those 16 alone is the
+same, 0.078 mm RSS on the seed-0 cell)."""
+
+CHI2_6_999 = 22.458
+"""The 0.999 quantile of chi-square with 6 degrees of freedom."""
+
+
+def _kinematic_bound(cell: KinematicCell) -> np.ndarray:
+    """The mount's Cramér-Rao bound with the arm's DH entries estimated, computed in the test.
+
+    Finite differences of the corners' projection through the nominal arm's forward
+    kinematics with a DH correction (helpers.crb; none of the bundle's model code), at the
+    determined truth: the mount, the target pose and every DH entry the truth moves (all but
+    the gauge entries hand-eye data cannot separate from the mount and the target). Pixel
+    noise and repeatability are the cell's.
+    """
+    nominal, true = cell.scene.robot.model, cell.scene.robot.true_model
+    _, _, seen = determined_split(nominal, true)
+    kinds = ("theta_offset_rad", "d_m", "a_m", "alpha_rad")
+    truth = np.concatenate([getattr(seen, k) - getattr(nominal, k) for k in kinds])
+    free = np.flatnonzero(truth != 0.0)
+    n = nominal.n_joints
+    rotational = np.repeat([True, False, False, True], n)[free]
+
+    def flange_at(q: np.ndarray) -> Callable[[np.ndarray], Pose]:
+        def flange(extra: np.ndarray) -> Pose:
+            delta = truth.copy()
+            delta[free] += extra
+            return corrected_model(nominal, delta).flange_pose(q)
+
+        return flange
+
+    noise = RobotNoise()
+    information = chain_information(
+        cell.setup,
+        cell.camera,
+        np.asarray(cell.detections[0].object_points),
+        [flange_at(q) for q in cell.joints_rad],
+        len(free),
+        cell.mount,
+        cell.target_pose,
+        pixel_px=PIXEL_PX,
+        robot_trans_m=noise.repeatability_trans_sigma_m,
+        robot_rot_rad=noise.repeatability_rot_sigma_rad,
+    )
+    information[12:, 12:] += np.diag(1.0 / np.where(rotational, *PRIOR_STD) ** 2)
+    return np.asarray(np.linalg.inv(information)[:6, :6])
+
+
 @pytest.fixture(scope="module")
 def dh_cell() -> KinematicCell:
     return kinematic_cell(rng=np.random.default_rng(0), robot_model=UR5E, n_poses=20)
@@ -79,8 +141,14 @@ def test_joints_let_the_bundle_calibrate_the_arm_and_find_the_determined_mount(
     err_mm, err_deg = _errors_mm_deg(calibrated, dh_cell)
     assert calibrated.kinematics is not None
     assert calibrated.kinematics.chosen in (KinematicSet.JOINT_OFFSETS, KinematicSet.DH)
-    assert err_mm <= 0.15
-    assert err_deg <= 0.01
+    # Against the Cramér-Rao bound of the model with DH entries, computed in the test (0.078 mm
+    # / 0.006 deg RSS here): within 2 of its RSS (measured 1.15 / 1.05) and chi-square 6 in its
+    # metric below the 0.999 quantile (measured 8.2).
+    bound = _kinematic_bound(dh_cell)
+    err = mount_error(calibrated.mount, dh_cell.mount)
+    assert err_mm <= 2.0 * 1e3 * np.sqrt(np.trace(bound[3:, 3:]))
+    assert err_deg <= 2.0 * np.degrees(np.sqrt(np.trace(bound[:3, :3])))
+    assert float(err @ np.linalg.solve(bound, err)) < CHI2_6_999
     assert err_mm < 0.5 * nominal_mm
     # The reported 1-sigma (root sum of the axes) covers the error.
     assert err_mm <= 2.0 * 1e3 * float(np.linalg.norm(calibrated.std_trans_m))
@@ -92,6 +160,28 @@ def test_joints_let_the_bundle_calibrate_the_arm_and_find_the_determined_mount(
     assert "joint1.theta_offset_rad" not in rc.names
     assert "joint6.theta_offset_rad" not in rc.names
     assert np.all(rc.std > 0.0)
+
+
+HELD_OUT_SEEDS = range(100, 108)
+"""UR5e cells of no other test or benchmark seed range (the bench's are 0..19)."""
+
+
+@pytest.mark.slow
+def test_kinematic_calibration_errors_follow_the_cramer_rao_bound() -> None:
+    # Over 8 held-out cells, the errors in the bound's metric: the sum of z^2 is chi-square
+    # with 48 degrees of freedom when the bundle attains the bound (measured 53.3). Its 99 %
+    # band rejects errors 2x the bound's sigma with probability > 0.99 (asserted); a bundle
+    # that kept every 4th corner gave 91.6.
+    z2 = []
+    for seed in HELD_OUT_SEEDS:
+        cell = kinematic_cell(rng=np.random.default_rng(seed), robot_model=UR5E, n_poses=20)
+        result = _solve(cell, joints=True)
+        err = mount_error(result.mount, cell.mount)
+        z2.append(float(err @ np.linalg.solve(_kinematic_bound(cell), err)))
+    dof = 6 * len(HELD_OUT_SEEDS)
+    low, high = stats.chi2.ppf([0.005, 0.995], dof)
+    assert stats.chi2.cdf(high / 4.0, dof) < 0.01
+    assert low < sum(z2) < high, [round(v, 1) for v in z2]
 
 
 def test_held_out_frames_choose_the_kinematics_and_a_random_only_robot_gets_none() -> None:
