@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -139,5 +140,15 @@ def test_demo_synthetic_prints_the_truth_table(
     for cells in rows.values():
         assert float(cells[0]) < 0.5
         assert float(cells[1]) < 5.0
+    # The bundle refines: its translation error is below every closed form's (its start among
+    # them, so one that returned its start fails) and, like its rotation error, within 3 of the
+    # RSS 1-sigma its verdict reports (measured 0.140 mm against 0.11 mm, 0.0072 deg against
+    # 0.023 deg; the closed forms 0.99-2.85 mm).
+    closed = [float(cells[1]) for name, cells in rows.items() if name != "bundle"]
+    assert float(rows["bundle"][1]) < min(closed)
+    known = re.search(r"mount known to ([\d.]+) mm / ([\d.]+) deg \(1 sigma\)", stdout)
+    assert known is not None, stdout
+    assert float(rows["bundle"][1]) <= 3.0 * float(known[1])
+    assert float(rows["bundle"][0]) <= 3.0 * float(known[2])
     assert "verdict of the bundle result: " in stdout
     assert not any(tmp_path.iterdir())  # the synthetic variant writes nothing

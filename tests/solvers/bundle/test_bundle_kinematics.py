@@ -313,7 +313,9 @@ def test_panda_eye_to_hand_calibrates_its_kinematics_and_the_prior_is_in_the_fit
     assert err_mm <= 0.1
     assert err_deg <= 0.01
     assert err_mm < 0.5 * _errors_mm_deg(nominal, cell)[0]
-    # The weak prior on the corrections is part of the objective and the normal equations.
+    # Plumbing: the prior on the corrections is part of the objective and the normal
+    # equations (the same constant on both sides; that it is weak against the data is
+    # test_the_dh_prior_is_weak_against_the_data).
     rc = calibrated.robot_calibration
     assert rc is not None
     kin = kinematic_data(PANDA, cell.joints_rad, cell.base_T_flange)
