@@ -6,10 +6,13 @@ import json
 import shutil
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
+from handeye.calibration.prepare import prepare_dataset
 from handeye.cli.main import main
+from handeye.data import load_dataset
 from handeye.geometry import Pose
 from helpers import shared_data
 
@@ -42,8 +45,41 @@ def import_set(kind: str, source: Path, out: Path, capsys: pytest.CaptureFixture
     return out
 
 
+def _opencv_mounts(data: Path) -> dict[str, Pose]:
+    """Each closed form's flange_T_camera from OpenCV itself, called here with OpenCV's own
+    conventions on the frames the solve uses (its robot poses and PnP camera poses)."""
+    prepared = prepare_dataset(load_dataset(data))
+    flange, camera = list(prepared.base_T_flange), list(prepared.camera_T_target)
+
+    def rt(poses: list[Pose]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        return [p.rotation for p in poses], [p.translation.reshape(3, 1) for p in poses]
+
+    (r_g2b, t_g2b), (r_t2c, t_t2c) = rt(flange), rt(camera)
+    mounts = {}
+    for name in ("TSAI", "PARK", "HORAUD", "ANDREFF", "DANIILIDIS"):
+        r, t = cv2.calibrateHandEye(
+            R_gripper2base=r_g2b,
+            t_gripper2base=t_g2b,
+            R_target2cam=r_t2c,
+            t_target2cam=t_t2c,
+            method=getattr(cv2, f"CALIB_HAND_EYE_{name}"),
+        )
+        mounts[name] = Pose(r, t.ravel())  # cam2gripper
+    r_b2g, t_b2g = rt([p.inverse() for p in flange])
+    for name in ("SHAH", "LI"):
+        _, _, r, t = cv2.calibrateRobotWorldHandEye(
+            R_world2cam=r_t2c,
+            t_world2cam=t_t2c,
+            R_base2gripper=r_b2g,
+            t_base2gripper=t_b2g,
+            method=getattr(cv2, f"CALIB_ROBOT_WORLD_HAND_EYE_{name}"),
+        )
+        mounts[name] = Pose(r, t.ravel()).inverse()  # gripper2cam, inverted
+    return mounts
+
+
 @pytest.mark.slow
-def test_solve_tabb_all_methods_match_published_reference(tmp_path, capsys):
+def test_solve_tabb_all_methods_are_opencvs_on_the_same_frames(tmp_path, capsys):
     data = import_set("tabb", shared_data("tabb_rwhec_ds1"), tmp_path / "tabb", capsys)
     doc = run_json(
         capsys, ["-q", "solve", str(data), "--solver", "opencv", "--method", "all", "--json"]
@@ -51,14 +87,19 @@ def test_solve_tabb_all_methods_match_published_reference(tmp_path, capsys):
     assert doc["format"] == "handeye.result/1"
     assert doc["setup"] == "eye-in-hand"
     assert sum(f["used"] for f in doc["frames"]) == 88
-    reference = tabb_reference()
-    for name in ("TSAI", "PARK", "HORAUD"):
-        entry = doc["methods"][name]
-        assert entry["failed"] is False
-        mount = Pose.from_matrix(entry["flange_T_camera"])
-        assert np.degrees(mount.rotation_angle_to(reference)) <= 1.5
-        assert mount.translation_distance_to(reference) <= 0.100
     assert set(doc["methods"]) == {"TSAI", "PARK", "HORAUD", "ANDREFF", "DANIILIDIS", "SHAH", "LI"}
+    # Every method is OpenCV's on these frames (the mapping of frames, inversions and units is
+    # handeye's; the answer is determined by its input): equal to rounding.
+    reference = tabb_reference()
+    for name, expected in _opencv_mounts(data).items():
+        entry = doc["methods"][name]
+        assert entry["failed"] is False, name
+        mount = Pose.from_matrix(entry["flange_T_camera"])
+        assert mount.translation_distance_to(expected) <= 1e-9, name
+        assert mount.rotation_angle_to(expected) <= 1e-9, name
+        # The rotation is determined on this set (0.5-1.2 deg from the published one); the
+        # translation is not: the closed forms land 37-62 mm away (the bundle test's bound).
+        assert np.degrees(mount.rotation_angle_to(reference)) <= 1.5, name
     top = Pose.from_matrix(doc["flange_T_camera"])
     assert np.degrees(top.rotation_angle_to(reference)) <= 1.5
     assert doc["camera"]["calibrated_from_data"] is True
