@@ -172,8 +172,13 @@ def test_hand_eye_run_refining_solvers_report_refinement_and_std(eye_in_hand, so
     std = result["std"]
     assert len(std["translation_mm"]) == 3
     assert len(std["rotation_deg"]) == 3
-    assert 0.0 < max(std["translation_mm"]) < 0.1
+    # The cell's robot is exact, which is what hybrid's and reprojection's 1-sigma assume
+    # (docs/viam.md: robot poses exact): on it every refining solver's error is within 3 of its
+    # reported RSS 1-sigma (measured: hybrid and reprojection 0.004 mm against 0.0052 mm and
+    # 0.0031 deg against 0.0014 deg; bundle 0.002 mm / 0.0095 mm, 0.0024 / 0.0021 deg).
     trans_mm, rot_deg = _error(result, eye_in_hand.scene.mount)
+    assert 0.0 < trans_mm <= 3.0 * float(np.linalg.norm(std["translation_mm"]))
+    assert 0.0 < rot_deg <= 3.0 * float(np.linalg.norm(std["rotation_deg"]))
     assert trans_mm < 0.05
     assert rot_deg < 0.02
 
@@ -273,33 +278,63 @@ def test_hand_eye_run_skips_with_reasons_and_needs_three_frames():
     assert "Got 2, need at least 3" in status["error"]
 
 
-def test_hand_eye_get_status_reports_progress_while_running(eye_in_hand):
-    service = _service(eye_in_hand, sleep_seconds=0.05)
-    seen: list[dict[str, Any]] = []
+class _HeldCamera:
+    """The cell's camera, holding chosen captures until the test releases them.
 
-    async def scenario() -> str:
+    `get_images` call k (1-based) of a number in `holds` sets `reached[k]` and waits for
+    `release[k]` (asyncio events on the test's loop, where the run's camera calls are made),
+    so the run is at a known point while the test looks at it: no sleeps, no polling.
+    """
+
+    def __init__(self, camera: Any, monkeypatch: pytest.MonkeyPatch, holds: tuple[int, ...]):
+        self.real = camera.get_images
+        self.calls = 0
+        self.reached = {k: asyncio.Event() for k in holds}
+        self.release = {k: asyncio.Event() for k in holds}
+        monkeypatch.setattr(camera, "get_images", self.get_images)
+
+    async def get_images(self, *args: Any, **kwargs: Any) -> Any:
+        self.calls += 1
+        if self.calls in self.reached:
+            self.reached[self.calls].set()
+            await self.release[self.calls].wait()
+        return await self.real(*args, **kwargs)
+
+    async def held_at(self, k: int, run: asyncio.Task[Any]) -> None:
+        """Wait until the run is inside capture k; fail if it ended first."""
+        reached = asyncio.ensure_future(self.reached[k].wait())
+        await asyncio.wait({reached, run}, return_when=asyncio.FIRST_COMPLETED)
+        if not reached.done():
+            reached.cancel()
+            pytest.fail(f"the run ended before camera call {k}: {run.exception()!r}")
+
+
+# The first camera call describes the target (phase 'starting'); call k >= 2 captures
+# position k - 1, with k - 2 frames kept before it.
+
+
+def test_hand_eye_get_status_reports_progress_while_running(eye_in_hand, monkeypatch):
+    service = _service(eye_in_hand)
+
+    async def scenario() -> list[dict[str, Any]]:
+        held = _HeldCamera(eye_in_hand.camera, monkeypatch, holds=(3, 6))
         task = asyncio.create_task(service.do_command({"run_calibration": True}))
-        refused = ""
-        while not task.done():
-            status = dict(await service.get_status())
-            seen.append(status)
-            if status["state"] == "running" and not refused:
-                try:
+        seen = []
+        for k in (3, 6):
+            await held.held_at(k, task)
+            seen.append(dict(await service.get_status()))
+            if k == 3:
+                with pytest.raises(HandEyeError, match="a calibration is already running"):
                     await service.do_command({"run_calibration": True})
-                except HandEyeError as err:
-                    refused = str(err)
-            await asyncio.sleep(0.02)
+            held.release[k].set()
         await task
-        return refused
+        return seen
 
-    refused = asyncio.run(scenario())
-    assert "a calibration is already running" in refused
-    running = [s for s in seen if s["state"] == "running"]
-    assert running
-    assert any(s.get("phase") == "capturing" for s in running)
-    kept = [s["kept"] for s in running]
-    assert kept == sorted(kept)
-    assert max(kept) >= 1
+    at_3, at_6 = asyncio.run(scenario())
+    for status, kept in ((at_3, 1), (at_6, 4)):
+        assert (status["state"], status["phase"], status["kept"]) == ("running", "capturing", kept)
+        assert status["n_poses"] == 8
+        assert_plain_json(status)
     final = _command(service, {"get_status": True})["get_status"]
     assert final["state"] == "done"
     assert final["kept"] == 8
@@ -307,18 +342,28 @@ def test_hand_eye_get_status_reports_progress_while_running(eye_in_hand):
     assert_plain_json(final)
 
 
-def test_hand_eye_close_cancels_a_running_calibration(eye_in_hand):
-    service = _service(eye_in_hand, sleep_seconds=0.05)
+def test_hand_eye_close_cancels_a_running_calibration(eye_in_hand, monkeypatch):
+    cell = eye_in_hand
+    service = _service(cell)
 
-    async def scenario() -> None:
+    async def scenario() -> tuple[int, _HeldCamera]:
+        held = _HeldCamera(cell.camera, monkeypatch, holds=(4,))
         task = asyncio.create_task(service.do_command({"run_calibration": True}))
-        await asyncio.sleep(0.15)
+        await held.held_at(4, task)  # capturing position 3
+        moves = len(cell.arm.moves)
         await service.close()
+        held.release[4].set()
         with pytest.raises(CalibrationCancelledError, match=r"calibration cancelled"):
             await task
+        return moves, held
 
-    asyncio.run(scenario())
-    assert service.status_reply()["state"] == "failed"
+    moves, held = asyncio.run(scenario())
+    # Stopped at its next call: no move and no capture after the one in flight at close().
+    assert len(cell.arm.moves) == moves
+    assert held.calls == 4
+    status = service.status_reply()
+    assert status["state"] == "failed"
+    assert "calibration cancelled" in status["error"]
 
 
 def test_hand_eye_session_folder_solves_offline(eye_in_hand, capsys, monkeypatch):
