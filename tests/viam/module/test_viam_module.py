@@ -9,7 +9,9 @@ server does), and calls the hand-eye service through the SDK's generic-service c
 from __future__ import annotations
 
 import asyncio
+import json
 import math
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -27,8 +29,10 @@ from module_protocol import (
 )
 from viam.services.generic import GenericClient
 
+import handeye.cli.main as cli_main
 from handeye.choices import Setup
 from handeye.data import load_dataset
+from handeye.geometry import Pose
 from helpers.viam_parent import (
     ReconfigureResourceRequest,
     RemoveResourceRequest,
@@ -41,15 +45,18 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND])
-def test_module_protocol_run_calibration_recovers_the_true_mount(setup: Setup) -> None:
+def test_module_protocol_run_calibration_recovers_the_true_mount(
+    setup: Setup, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     cell = make_cell(seed=6 if setup is Setup.EYE_IN_HAND else 4, setup=setup, n_views=8)
+    copy = tmp_path / "session"
     if setup is Setup.EYE_IN_HAND:
         # Motion planning mode, with the bundle options the CLI also takes.
         attrs: dict[str, Any] = {"motion": MOTION, "robot_noise_mm": 0.05, "keep_outliers": True}
     else:
         attrs = {"poses": None, "joint_positions": cell.joint_positions}  # joint mode
 
-    async def scenario() -> None:
+    async def scenario() -> Pose:
         async with module_and_parent(cell) as (parent, module, stub, data_dir):
             await add_tracker(parent, module, stub)
             config = hand_eye_config(cell, calibration_type=setup.value, solver="bundle", **attrs)
@@ -61,9 +68,18 @@ def test_module_protocol_run_calibration_recovers_the_true_mount(setup: Setup) -
             client = GenericClient(HAND_EYE, module.channel)
             reply = await client.do_command({"run_calibration": True})
             result = reply["run_calibration"]
+            # Kept for the offline solve below (the module removes its data with the test's
+            # parent; solving here would block the parent's loop while the module runs).
+            shutil.copytree(result["session_dir"], copy)
             estimate = frame_pose(result["frame"])
-            assert estimate.translation_distance_to(cell.scene.mount) * 1000.0 <= 0.5
-            assert math.degrees(estimate.rotation_angle_to(cell.scene.mount)) <= 0.05
+            # Within 3 of its own RSS 1-sigma, and as close as the in-process bundle runs on
+            # such cells get (0.05 mm / 0.02 deg).
+            err_mm = estimate.translation_distance_to(cell.scene.mount) * 1000.0
+            err_deg = math.degrees(estimate.rotation_angle_to(cell.scene.mount))
+            assert err_mm <= 3.0 * float(np.linalg.norm(result["std"]["translation_mm"]))
+            assert err_deg <= 3.0 * float(np.linalg.norm(result["std"]["rotation_deg"]))
+            assert err_mm <= 0.05
+            assert err_deg <= 0.02
             expected_parent = "arm" if setup is Setup.EYE_IN_HAND else "arm_origin"
             assert result["frame"]["parent"] == expected_parent
             assert result["solver"] == "bundle"
@@ -95,8 +111,22 @@ def test_module_protocol_run_calibration_recovers_the_true_mount(setup: Setup) -
                     break
                 await asyncio.sleep(0.05)
             assert any("calibration done" in line for line in parent.logs)
+            return frame_pose(result["frame"])
 
-    asyncio.run(scenario())
+    online = asyncio.run(scenario())
+    # The module's answer is what `handeye solve` gives for its session folder with the options
+    # it ran with (the CLI does not read them from the folder: without the flags the eye-in-hand
+    # answer moves by 0.011 mm).
+    flags = ["--robot-noise-mm", "0.05", "--keep-outliers"] if "robot_noise_mm" in attrs else []
+    capsys.readouterr()
+    assert cli_main.main(["-q", "solve", str(copy), "--solver", "bundle", *flags, "--json"]) == 0
+    offline = Pose.from_matrix(
+        json.loads(capsys.readouterr().out)[
+            "flange_T_camera" if setup is Setup.EYE_IN_HAND else "base_T_camera"
+        ]
+    )
+    assert offline.translation_distance_to(online) < 1e-6
+    assert offline.rotation_angle_to(online) < 1e-6
 
 
 def test_module_protocol_bad_config_reconfigure_and_remove() -> None:
@@ -120,11 +150,11 @@ def test_module_protocol_bad_config_reconfigure_and_remove() -> None:
             )
             status = await client.get_status()
             assert (status["solver"], status["sleep_seconds"]) == ("hybrid", 0.25)
+            # At a view of the whole board (the arm moved through the module), every corner.
+            moved = await client.do_command({"move_arm_to_position": 0})
+            assert moved == {"move_arm_to_position": 54}
             reply = await client.do_command({"check_bodies": True})
-            assert (
-                reply["check_bodies"].startswith("Number of tracked bodies seen:")
-                or reply["check_bodies"] == "No tracked bodies found in image"
-            )
+            assert reply == {"check_bodies": "Number of tracked bodies seen: 54"}
             await stub.RemoveResource(RemoveResourceRequest(name=f"{GENERIC_API}/{HAND_EYE}"))
             with pytest.raises(GRPCError, match=r"No resource with name \"hand-eye\" found"):
                 await client.do_command({"get_status": True})
