@@ -3,21 +3,23 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy import stats
 
+from handeye.calibration import calibrate_dataset
 from handeye.calibration.prepare import with_offset_covariance
 from handeye.choices import Setup
+from handeye.data import load_dataset
 from handeye.data.streams import PoseStream, inverted, read_pose_stream
 from handeye.geometry import Pose
+from handeye.io.importers.streams import import_streams
+from handeye.io.results import calibration_document
 from handeye.solvers.time_offset import TimeOffset, estimate_time_offset
 from helpers import shared_data
 from helpers.streams_sim import make_streams
-
-RECOVERY_TOL_S = 2e-3
-"""The issue's bar: an offset added to one stream's stamps is recovered within 2 ms."""
 
 SIM_TOL_S = 1e-3
 """Simulated streams (1 mrad / 1 mm tracker noise, 10 Hz over 20 s): within 1 ms."""
@@ -117,26 +119,50 @@ def test_time_offset_covariance_adds_the_offsets_share() -> None:
     assert with_offset_covariance(None, offset) is None
 
 
+EQUIVARIANCE_TOL_S = 1e-5
+"""Shifting the camera stamps by s moves the estimate by s: to 0.01 ms (measured 1e-7 s; the
+estimate's own std is 0.3-0.9 ms)."""
+
+
 @pytest.mark.slow
-def test_time_offset_eth_sim_recovers_added_offsets() -> None:
+def test_time_offset_eth_sim_is_shift_equivariant() -> None:
+    # No truth ships with the ETH pair (SOURCE.md): the test is what the data determine, that
+    # an offset added to the camera stamps comes out added to the estimate. (The estimate
+    # itself, -1.1 +- 0.3 ms, is not checked: the pair is not known to be synchronised.)
     robot, times, poses = _eth(ETH_SIM)
     found = {
         shift: estimate_time_offset(robot, times + shift, poses, setup=Setup.EYE_IN_HAND).seconds
-        for shift in (0.0, 0.1)  # -100 ms: the simulated bags; the full sweep: the bench
+        # 103.7 ms: no multiple of either stream's period (20 ms robot, ~33 ms camera), so a
+        # pose read at the nearest robot sample instead of interpolated shows
+        for shift in (0.0, 0.1037)
     }
-    # The simulated pair is synchronised to about a millisecond (the estimate is -1.1 ms).
-    assert abs(found[0.0]) < RECOVERY_TOL_S
     for shift, seconds in found.items():
-        assert abs(seconds - found[0.0] - shift) < RECOVERY_TOL_S, (shift, seconds)
+        assert abs(seconds - found[0.0] - shift) < EQUIVARIANCE_TOL_S, (shift, seconds)
 
 
 @pytest.mark.slow
-def test_time_offset_eth_real_arm_offset_and_std() -> None:
+def test_time_offset_eth_real_arm_halves_agree_and_the_offset_makes_the_chain_consistent(
+    tmp_path: Path,
+) -> None:
+    # The real arm's offset is unknown; what the data determine: the two halves of the run
+    # estimate the same offset within their stds (measured 15.3 +- 1.2 and 17.2 +- 1.4 ms,
+    # z = -1.1), and the hand-eye chain fits better at the estimated offset than at none
+    # (consistency mean 3.24 against 3.90 mm).
     robot, times, poses = _eth(ETH_REAL)
-    found = estimate_time_offset(robot, times, poses, setup=Setup.EYE_IN_HAND)
-    # Golden from this data (every 4th row): 16.2 ms +- 0.9 ms; halves of the run give 15.3
-    # and 16.7 ms (benchmarks/bench_streams.py).
-    assert 0.012 < found.seconds < 0.020
-    assert 1e-4 < found.std_seconds < 2e-3
-    shifted = estimate_time_offset(robot, times + 0.05, poses, setup=Setup.EYE_IN_HAND)
-    assert abs(shifted.seconds - found.seconds - 0.05) < RECOVERY_TOL_S
+    half = len(times) // 2
+    first = estimate_time_offset(robot, times[:half], poses[:half], setup=Setup.EYE_IN_HAND)
+    second = estimate_time_offset(robot, times[half:], poses[half:], setup=Setup.EYE_IN_HAND)
+    combined = math.hypot(first.std_seconds, second.std_seconds)
+    assert abs(first.seconds - second.seconds) < 3.0 * combined, (first, second)
+    root = shared_data(ETH)
+    residual_mm = {}
+    for estimate in (False, True):
+        folder = tmp_path / f"estimate_{estimate}"
+        import_streams(
+            root / ETH_REAL[0], root / ETH_REAL[1], folder, estimate_time_offset=estimate
+        )
+        cal = calibrate_dataset(load_dataset(folder))
+        assert (cal.time_offset is not None) is estimate
+        summary = calibration_document(cal)["residuals"]["summary"]
+        residual_mm[estimate] = summary["translation_mean_mm"]
+    assert residual_mm[True] < residual_mm[False], residual_mm

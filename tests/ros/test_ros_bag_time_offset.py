@@ -49,11 +49,11 @@ IMAGES = RosbagOptions(
 )
 
 
-def _tracker_offset(tmp_path: Path, offset_s: float, version: int) -> TimeOffset:
+def _tracker_offset(tmp_path: Path, offset_s: float, version: int, seed: int) -> TimeOffset:
     bag = write_sim_bag(
         tmp_path / ("run.bag" if version == 1 else "run"),
         version=version,
-        rng=np.random.default_rng(3),
+        rng=np.random.default_rng(seed),
         n_moments=N_MOMENTS,
         tracker=True,
         encoding=None,
@@ -69,15 +69,16 @@ def _tracker_offset(tmp_path: Path, offset_s: float, version: int) -> TimeOffset
 
 
 def test_bag_time_offset_tracker_keeps_moving_samples(tmp_path: Path) -> None:
-    _assert_recovered(_tracker_offset(tmp_path, 0.06, version=2), 0.06)
+    _assert_recovered(_tracker_offset(tmp_path, 0.06, version=2, seed=3), 0.06)
     counts = load_dataset(tmp_path / "set").meta["rosbag"]["counts"]
     assert counts["kept"] == counts["samples"] - counts["no_tf"]  # moving ones included
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("offset_s", [-0.1, 0.1])
-def test_bag_time_offset_tracker_recovered(tmp_path: Path, offset_s: float) -> None:
-    _assert_recovered(_tracker_offset(tmp_path, offset_s, version=1), offset_s)
+@pytest.mark.parametrize(("offset_s", "seed"), [(-0.1, 2381), (0.1, 2382)])
+def test_bag_time_offset_tracker_recovered(tmp_path: Path, offset_s: float, seed: int) -> None:
+    # Each offset its own noise draw (seeds of no other test), so the recoveries are independent.
+    _assert_recovered(_tracker_offset(tmp_path, offset_s, version=1, seed=seed), offset_s)
 
 
 @pytest.mark.slow
@@ -85,7 +86,7 @@ def test_bag_time_offset_images_recovered(tmp_path: Path) -> None:
     bag = write_sim_bag(
         tmp_path / "run.bag",
         version=1,
-        rng=np.random.default_rng(3),
+        rng=np.random.default_rng(2383),
         n_moments=N_MOMENTS,
         camera_time_offset_s=0.07,
     )
