@@ -17,6 +17,7 @@ from handeye.planning.advice import SigmaGoal, advise, goal_advice
 from handeye.session import SessionStatus, start_capture
 from handeye.session.stopping import SigmaStopRule, sigma_check
 from handeye.sim.backend import PlanKind, SimBackend, SimSettings
+from handeye.sim.cells import determined_truth
 from handeye.sim.synthetic import SceneConfig, make_scene
 from handeye.targets import Detection, target_from_dict
 
@@ -197,6 +198,19 @@ def test_stopping_sim_session_stops_at_the_goal_and_reports_that_solve(tmp_path)
     again = calibrate_dataset(dataset)
     np.testing.assert_allclose(again.std_translation_m, cal.std_translation_m, rtol=1e-6)
     np.testing.assert_allclose(again.mount.translation, cal.mount.translation, rtol=0, atol=1e-9)
+    # The goal is met in fact, not only in the reported 1-sigma: against the mount the
+    # simulated data determine (the arm's DH error folded in), each axis is within 2x the goal
+    # and the error within 3 of its RSS 1-sigma.
+    scene = backend.scene
+    truth, _ = determined_truth(
+        scene.setup, scene.robot.model, scene.robot.true_model, scene.mount, scene.target_pose
+    )
+    err_m = cal.mount.translation - truth.translation
+    err_rad = Pose(cal.mount.rotation @ truth.rotation.T, np.zeros(3)).rotvec
+    assert np.all(np.abs(err_m) <= 2.0 * goal.translation_m), err_m
+    assert np.all(np.abs(err_rad) <= 2.0 * goal.rotation_rad), err_rad
+    assert np.linalg.norm(err_m) <= 3.0 * float(np.linalg.norm(cal.std_translation_m))
+    assert np.linalg.norm(err_rad) <= 3.0 * float(np.linalg.norm(cal.std_rotation_rad))
 
 
 def test_stopping_goal_is_not_reached_while_a_mount_parameter_is_open():
