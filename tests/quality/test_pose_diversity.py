@@ -104,6 +104,67 @@ def test_compute_pose_diversity_validates_inputs() -> None:
         compute_pose_diversity([Pose.identity()] * 3, density_bandwidth_rad=0.0)
 
 
+def test_compute_pose_diversity_quarter_turns_about_x_and_y_derived_by_hand() -> None:
+    # Identity, 90 deg about x, 90 deg about y, at (0,0,0), (0.3,0,0), (0,0.4,0) m. Every
+    # number below is derived on paper from the module's stated definitions, not by the code:
+    # - pairs: Rx(90) (axis x, 90 deg), Ry(90) (axis y, 90 deg) and Ry(90) Rx(90)^T, whose
+    #   trace is 0, so 120 deg, about vee(M - M^T) / (2 sin 120) = (-1, 1, 1) / sqrt 3;
+    # - distances 0.3, 0.4, 0.5 m;
+    # - H = 2 (I - x x^T) + 2 (I - y y^T) + 3 (I - u u^T) = [[4,1,1],[1,4,-1],[1,-1,6]], with
+    #   characteristic polynomial (l - 5)(l^2 - 9 l + 16): eigenvalues 5 and (9 +- sqrt 17)/2,
+    #   c_t = (9 + sqrt 17) / (9 - sqrt 17), the smallest one's eigenvector along
+    #   (-(1 + a), 1 + a, a^2 - 1) with a = (sqrt 17 - 1) / 2;
+    # - axis distances 90 deg (x, y) and arccos(1 / sqrt 3) twice (x or y against u);
+    # - densities with sigma 0.3 rad: 1 + g(90 deg) + g(d) for x and y, 1 + 2 g(d) for u,
+    #   g(t) = exp(-t^2 / (2 sigma^2)).
+    poses = [
+        Pose.identity(),
+        _about(0, 90.0, (0.3, 0.0, 0.0)),
+        _about(1, 90.0, (0.0, 0.4, 0.0)),
+    ]
+    report = diversity_to_dict(compute_pose_diversity(poses, density_bandwidth_rad=0.3))
+    r17 = math.sqrt(17.0)
+    a = (r17 - 1.0) / 2.0
+    direction = np.array([-(1.0 + a), 1.0 + a, a * a - 1.0])
+    direction /= np.linalg.norm(direction)
+    d = math.acos(1.0 / math.sqrt(3.0))
+
+    def g(t: float) -> float:
+        return math.exp(-(t**2) / (2.0 * 0.3**2))
+
+    density = [1.0 + g(math.pi / 2) + g(d)] * 2 + [1.0 + 2.0 * g(d)]
+    expected = {
+        "n_poses": 3,
+        "n_pairs": 3,
+        "mean_rotation_angle_deg": 100.0,
+        "min_rotation_angle_deg": 90.0,
+        "max_rotation_angle_deg": 120.0,
+        "mean_pair_translation_mm": 400.0,
+        "max_pair_translation_mm": 500.0,
+        "translation_condition_number": (9.0 + r17) / (9.0 - r17),
+        "mean_axis_pair_angle_deg": (90.0 + 2.0 * math.degrees(d)) / 3.0,
+        "min_axis_pair_angle_deg": math.degrees(d),
+        "max_axis_pair_angle_deg": 90.0,
+        "mean_axis_density": float(np.mean(density)),
+        "max_axis_density": max(density),
+        "axis_density_ratio": max(density) / float(np.mean(density)),
+    }
+    for key, value in expected.items():
+        if key.endswith("_deg"):
+            assert report[key] == pytest.approx(value, abs=DEG_TOL), key
+        elif key.endswith("_mm"):
+            assert report[key] == pytest.approx(value, abs=MM_TOL), key
+        else:
+            assert report[key] == pytest.approx(value, rel=1e-9), key
+    # x and y enter alike, so the eigenvector's two largest components tie and its sign is
+    # not determined: the axis, not its sign, is checked.
+    assert abs(float(np.dot(report["clustered_axis_direction"], direction))) == pytest.approx(
+        1.0, abs=UNIT_TOL
+    )
+    assert report["warnings"] == []
+    assert report["feedback"] == FEEDBACK_OK
+
+
 def test_compute_pose_diversity_frame_invariant_condition_number() -> None:
     rng = np.random.default_rng(5)
     poses = [Pose.from_rotvec(rng.normal(0, 0.6, 3), rng.uniform(-0.2, 0.2, 3)) for _ in range(10)]
