@@ -131,3 +131,36 @@ def test_a_robot_noise_the_fit_needs_beyond_any_arm_is_unexplained(
         expected = np.hypot(trans_mm / 1000.0, np.radians(rot_deg) * 0.43)
         assert found[0] == pytest.approx(expected, rel=1e-12)
         assert f"{1000.0 * expected:.0f} mm at the target 0.43 m away" in found[1]
+
+
+@pytest.mark.parametrize(
+    ("trans_mm", "rot_deg", "fails"),
+    [
+        (5.0, 12.0, True),  # Euler angles misread: the rotations fit no chain
+        (25.0, 0.0, True),
+        (2.0, 1.5, False),  # a small board's PnP tilt noise moves its corners ~3 mm
+        (0.5, 0.05, False),
+    ],
+)
+def test_target_poses_that_disagree_beyond_any_arm_are_unexplained(
+    trans_mm: float, rot_deg: float, fails: bool
+) -> None:
+    from types import SimpleNamespace
+
+    from handeye.calibration.assess import _target_pose_error
+
+    board = Chessboard((9, 6), 0.025)
+    detection = SimpleNamespace(object_points=board.object_points(np.arange(54)))
+    n = 12
+    prepared = SimpleNamespace(detections=[detection] * n)
+    fit = SimpleNamespace(in_fit=[True] * n)
+    residuals = SimpleNamespace(
+        translation_m=np.full(n, trans_mm / 1000.0), rotation_rad=np.full(n, np.radians(rot_deg))
+    )
+    found = _target_pose_error(prepared, fit, residuals)  # type: ignore[arg-type]
+    assert (found is not None) is fails
+    if found is not None:
+        extent = np.sqrt(np.mean(np.sum(board.object_points(np.arange(54)) ** 2, axis=1)))
+        expected = np.hypot(trans_mm / 1000.0, np.radians(rot_deg) * extent)
+        assert found[0] == pytest.approx(expected, rel=1e-12)
+        assert f"{1000.0 * expected:.0f} mm at the board's corners" in found[1]

@@ -263,19 +263,53 @@ def _implied_robot_error(prepared: PreparedFrames, fit: Fit) -> tuple[float, str
     return error_m, seen
 
 
+def _target_pose_error(
+    prepared: PreparedFrames, fit: Fit, residuals: PoseResiduals
+) -> tuple[float, str] | None:
+    """How far the corners' own target poses disagree through the robot poses, at the corners.
+
+    Each image frame's target pose (its PnP pose carried through the robot pose and the
+    mount) against their mean: a translation and a rotation, the rotation turned into the
+    displacement it gives the board's corners (times their RMS distance from the target's
+    origin). A fit can spread a misfit over the pixels of every frame; the poses show it whole.
+    """
+    frames = [
+        k
+        for k, d in enumerate(prepared.detections)
+        if d is not None and fit.in_fit[k] and k < len(residuals.translation_m)
+    ]
+    if not frames:
+        return None
+    points = np.concatenate([prepared.detections[k].object_points for k in frames[:1]])  # type: ignore[union-attr]
+    extent = float(np.sqrt(np.mean(np.sum(points**2, axis=1))))
+    trans = np.asarray(residuals.translation_m)[frames]
+    rot = np.asarray(residuals.rotation_rad)[frames]
+    error_m = float(np.sqrt(np.mean(trans**2 + (rot * extent) ** 2)))
+    if not math.isfinite(error_m) or error_m <= IMPLAUSIBLE_ERROR_M:
+        return None
+    seen = (
+        f"the target poses the corners give disagree through the robot poses by "
+        f"{1000.0 * float(np.sqrt(np.mean(trans**2))):.0f} mm and "
+        f"{math.degrees(float(np.sqrt(np.mean(rot**2)))):.1f} deg RMS, "
+        f"{1000.0 * error_m:.0f} mm at the board's corners"
+    )
+    return error_m, seen
+
+
 def unexplained_fit(
     prepared: PreparedFrames,
     fit: Fit,
     chain_rmse_px: float | None,
-    residuals_m: Sequence[float] | np.ndarray,
+    residuals: PoseResiduals,
 ) -> tuple[Finding, ...]:
     """The catch-all: a fit far worse than any noise explains is a FAIL, named or not.
 
     The corners' chain residual (through the measured robot poses) is turned into the error at
     the target it stands for (pixels times distance over focal length); pose-only frames give
     it directly (the target residual). Above `IMPLAUSIBLE_ERROR_M` no arm, camera or tracker
-    explains it, whatever the doctor's specific tests found. The same bound holds for the robot
-    noise a fit estimated (`_implied_robot_error`).
+    explains it, whatever the doctor's specific tests found. The same bound holds for the
+    corners' own target poses (`_target_pose_error`) and for the robot noise a fit estimated
+    (`_implied_robot_error`).
     """
     camera = fit.camera if fit.camera is not None else prepared.camera
     corners = [k for k, d in enumerate(prepared.detections) if d is not None and fit.in_fit[k]]
@@ -292,10 +326,12 @@ def unexplained_fit(
             f"{float(np.median(floor)) if floor else float('nan'):.2f} px)"
         )
     else:
+        residuals_m = residuals.translation_m
         error_m = float(np.sqrt(np.mean(np.square(residuals_m)))) if len(residuals_m) else 0.0
         seen = f"the target poses disagree by {1000.0 * error_m:.0f} mm RMS through the robot poses"
     if not math.isfinite(error_m) or error_m <= IMPLAUSIBLE_ERROR_M:
-        implied = _implied_robot_error(prepared, fit)
+        implied = _target_pose_error(prepared, fit, residuals) if corners else None
+        implied = implied or _implied_robot_error(prepared, fit)
         if implied is None:
             return ()
         error_m, seen = implied
@@ -342,7 +378,7 @@ def assess(
     else:
         level, text = _verdict(concerns, fit.agreement, residuals, n_fit, len(prepared.status))
     if worst_level(findings) is not Level.FAIL:
-        findings = (*findings, *unexplained_fit(prepared, fit, rmse, residuals.translation_m))
+        findings = (*findings, *unexplained_fit(prepared, fit, rmse, residuals))
         if examination is not None:
             examination = dataclasses.replace(examination, findings=findings)
     level, verdict = verdict_line(level, text, findings)
