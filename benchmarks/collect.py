@@ -30,6 +30,51 @@ ORDER = (
 )
 
 
+CLAIMS = (
+    (
+        "Kinematic calibration from joints reaches the Cramér-Rao bound",
+        "bench_kinematics",
+        "tests/solvers/bundle/test_bundle_kinematics.py::"
+        "test_kinematic_calibration_errors_follow_the_cramer_rao_bound (slow: 8 held-out seeds, "
+        "the bound from a finite-difference Fisher matrix of the pixels through the arm's "
+        "kinematics, not the estimator's information code)",
+    ),
+    (
+        "The doctor names every mistake with the right fix and FAILs no clean set",
+        "bench_doctor",
+        "tests/calibration/test_doctor.py (mistakes near the thresholds on a cell written apart "
+        "from the simulator), tests/calibration/test_catch_all.py, "
+        "tests/data/test_corner_layout.py, tests/targets/test_dictionary_probe.py; the other "
+        "generators and the real sets: measured only by the benchmark",
+    ),
+    (
+        "The stopping rule stops near the fewest frames that reach the goal",
+        "bench_stopping",
+        "measured only by the benchmark (the test, tests/session/test_session_stopping.py, holds "
+        "that the rule stops at the first count meeting the goal and that the stop's error "
+        "against the truth is within 2x the goal)",
+    ),
+    (
+        "The time offset is recovered to its stated std",
+        "bench_streams",
+        "tests/ros/test_ros_bag_time_offset.py and tests/calibration/test_time_offset.py "
+        "(against the true offset, within 3 of its std; a Monte Carlo tells a std 3x off)",
+    ),
+    (
+        "handeye solve against the plain OpenCV pipeline, at equal detection threads",
+        "bench_speed",
+        "measured only by the benchmark (timings are never asserted)",
+    ),
+)
+"""Each headline claim, the section that measures it and what holds it in `make test`."""
+
+
+def claims_table() -> list[str]:
+    """The headline claims as a table (claim, section, held by)."""
+    rows = [f"| {claim} | `{section}` | {held} |" for claim, section, held in CLAIMS]
+    return ["| claim | measured in | held by |", "|---|---|---|", *rows, ""]
+
+
 def freshness(text: str) -> str:
     """One line: the commit the section ran at, and whether `src/` changed since."""
     stamp = STAMP.search(text)
@@ -58,6 +103,8 @@ def main() -> None:
         "Latest numbers of every benchmark in this folder, each with the command that produced it.",
         "Regenerate a section by running its script (`.venv/bin/python benchmarks/<name>.py`), then",
         "this file with `.venv/bin/python benchmarks/collect.py` (or `make bench` for all).\n",
+        "Headline claims and the tests that hold them:\n",
+        *claims_table(),
     ]
     for name in names:
         text = sections[name].read_text(encoding="utf-8").strip()
