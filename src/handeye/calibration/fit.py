@@ -272,7 +272,9 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
         mount=refinement.mount,
         target_pose=refinement.target_pose,
         camera=camera,
-        covariance=np.asarray(refinement.covariance),
+        # The reprojection refinement trusts the robot poses: its pixel-only covariance leaves
+        # their error out (13 of its own sigma off on the demo's arm), so it gives no error bar.
+        covariance=np.asarray(refinement.covariance) if solver is Solver.BUNDLE else None,
         refinement=refinement,
         in_fit=in_fit,
         frames=frames,

@@ -273,7 +273,9 @@ def comparison_rows(
         notes = ["solver"]
         if open_axes:
             notes.append("t" + "".join("xyz"[k] for k in open_axes) + " not determined")
-        if cal.method is not None and cal.covariance is None:
+        if cal.refinement is not None and cal.covariance is None:
+            notes.append("robot poses trusted: no error bar")
+        elif cal.method is not None and cal.covariance is None:
             notes.append(f"picked {cal.method.value}")
         kinematics = _kinematics_note(cal)
         if kinematics:

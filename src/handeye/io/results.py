@@ -464,6 +464,8 @@ def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[s
     from handeye.solvers.refine import RefinementResult
 
     ref = cal.refinement
+    if isinstance(ref, RefinementResult):  # no error bar: it trusts the robot poses
+        return {"refinement": ref.refinement_dict()}
     if ref is None or cal.covariance is None:
         return {}
     covariance = np.array(cal.covariance, dtype=np.float64)
@@ -474,9 +476,6 @@ def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[s
         "covariance": covariance.tolist(),
         "covariance_order": ["rx_rad", "ry_rad", "rz_rad", "tx_m", "ty_m", "tz_m"],
     }
-    if isinstance(ref, RefinementResult):
-        out["refinement"] = ref.refinement_dict()
-        return out
     if not isinstance(ref, BundleResult):
         return out
     per_frame = ref.per_frame_rmse_px

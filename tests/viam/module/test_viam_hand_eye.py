@@ -158,7 +158,9 @@ def test_hand_eye_run_joint_position_mode(eye_in_hand):
 
 
 @pytest.mark.parametrize("solver", ["hybrid", "reprojection", "bundle"])
-def test_hand_eye_run_refining_solvers_report_refinement_and_std(eye_in_hand, solver):
+def test_hand_eye_run_refining_solvers_report_refinement_and_only_the_bundle_an_error_bar(
+    eye_in_hand, solver
+):
     result = _run(_service(eye_in_hand, solver=solver, motion=MOTION))
     assert_plain_json(result)
     assert result["solver"] == solver
@@ -169,18 +171,18 @@ def test_hand_eye_run_refining_solvers_report_refinement_and_std(eye_in_hand, so
     assert refinement["success"] is True
     assert refinement["rmse_pixels"] < 0.1
     assert len(refinement["per_pose_rmse_pixels"]) == 8
-    std = result["std"]
-    assert len(std["translation_mm"]) == 3
-    assert len(std["rotation_deg"]) == 3
-    # The cell's robot is exact, which is what hybrid's and reprojection's 1-sigma assume
-    # (docs/viam.md: robot poses exact): on it every refining solver's error is within 3 of its
-    # reported RSS 1-sigma (measured: hybrid and reprojection 0.004 mm against 0.0052 mm and
-    # 0.0031 deg against 0.0014 deg; bundle 0.002 mm / 0.0095 mm, 0.0024 / 0.0021 deg).
     trans_mm, rot_deg = _error(result, eye_in_hand.scene.mount)
-    assert 0.0 < trans_mm <= 3.0 * float(np.linalg.norm(std["translation_mm"]))
-    assert 0.0 < rot_deg <= 3.0 * float(np.linalg.norm(std["rotation_deg"]))
     assert trans_mm < 0.05
     assert rot_deg < 0.02
+    if solver != "bundle":
+        # hybrid and reprojection trust the robot poses: a 1-sigma of the pixels alone left
+        # their error out (13 of its own sigma off on the demo's arm), so none is given
+        assert "std" not in result
+        return
+    # measured: 0.002 mm against a 0.0095 mm RSS 1-sigma, 0.0024 / 0.0021 deg
+    std = result["std"]
+    assert 0.0 < trans_mm <= 3.0 * float(np.linalg.norm(std["translation_mm"]))
+    assert 0.0 < rot_deg <= 3.0 * float(np.linalg.norm(std["rotation_deg"]))
 
 
 @pytest.mark.parametrize("method", ["CALIB_HAND_EYE_TSAI", "CALIB_HAND_EYE_DANIILIDIS"])
