@@ -70,9 +70,12 @@ def test_stopping_goal_needs_a_number_above_zero():
         SigmaGoal.from_dict({"rule": "count"}, where="stop_when")
 
 
-def test_stopping_rule_refuses_solvers_without_a_one_sigma():
-    with pytest.raises(InvalidInputError, match=r"reports a 1-sigma .* got opencv"):
-        SigmaStopRule(SigmaGoal(translation_m=1e-4), CalibrationOptions(solver=Solver.OPENCV))
+@pytest.mark.parametrize("solver", [Solver.OPENCV, Solver.HYBRID, Solver.REPROJECTION])
+def test_stopping_rule_refuses_solvers_without_a_one_sigma(solver):
+    with pytest.raises(
+        InvalidInputError, match=rf"reports a 1-sigma \(bundle\), got {solver.value}"
+    ):
+        SigmaStopRule(SigmaGoal(translation_m=1e-4), CalibrationOptions(solver=solver))
 
 
 @pytest.mark.parametrize("setup", [Setup.EYE_IN_HAND, Setup.EYE_TO_HAND])

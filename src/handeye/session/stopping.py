@@ -28,6 +28,7 @@ from handeye.calibration.doctor import Level
 from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions
 from handeye.calibration.result import Calibration
 from handeye.calibration.run import calibrate_dataset
+from handeye.choices import Solver
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.planning.advice import SigmaGoal, goal_advice
 from handeye.session.goal import GoalCheck
@@ -101,10 +102,10 @@ class SigmaStopRule:
         min_frames: int = MIN_GOAL_FRAMES,
         where: str = "--until-sigma",
     ) -> None:
-        if not options.solver.refines:
+        if options.solver is not Solver.BUNDLE:
             msg = (
-                f"{where}: expected a solver that reports a 1-sigma (bundle, hybrid, "
-                f"reprojection), got {options.solver.value}"
+                f"{where}: expected a solver that reports a 1-sigma (bundle), got "
+                f"{options.solver.value}"
             )
             raise InvalidInputError(msg)
         self.goal = goal

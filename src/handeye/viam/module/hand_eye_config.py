@@ -398,10 +398,10 @@ class HandEyeConfig(AdapterConfig):
         robot_model = _robot_model(a)
         _check_kinematics(solver, bundle, robot_model)
         stop_when = _stop_when(a)
-        if stop_when is not None and not solver.refines:
+        if stop_when is not None and solver is not Solver.BUNDLE:
             msg = (
-                "'stop_when' needs a solver that reports a 1-sigma ('hybrid', 'reprojection' or "
-                f"'bundle'), got solver {solver.value!r}"
+                "'stop_when' needs a solver that reports a 1-sigma ('bundle'), got solver "
+                f"{solver.value!r}"
             )
             raise ConfigError(msg)
         block = a.get("pose_sampling")
