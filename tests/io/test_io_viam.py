@@ -139,22 +139,21 @@ def test_io_viam_refuses_metres_where_millimetres_belong() -> None:
 @pytest.mark.parametrize(
     ("entry", "missing"),
     [
-        ({"x": 1, "y": 2}, "missing z, o_x, o_y, o_z;"),
-        ({"x": 400.0, "y": 100.0, "o_x": 0, "o_y": 0, "o_z": 1, "theta": 30}, "missing z;"),
-        ({"x": 400.0, "y": 100.0, "z": 300.0, "o_x": 0, "o_y": 1, "theta": 30}, "missing o_z;"),
+        ({"x": 1, "y": 2}, "missing z, o_z;"),
+        ({"x": 400.0, "y": 100.0, "o_z": 1, "theta": 30}, "missing z;"),
+        ({"x": 400.0, "y": 100.0, "z": 300.0, "o_y": 1, "theta": 30}, "missing o_z;"),
     ],
 )
-def test_io_viam_pose_dicts_without_a_position_or_orientation_are_refused(
+def test_io_viam_pose_dicts_without_a_position_or_o_z_are_refused(
     entry: dict[str, float], missing: str
 ) -> None:
     from handeye.errors import InvalidInputError
     from handeye.io.viam import poses_from_viam_dicts
 
-    good = {"x": 400.0, "y": 100.0, "z": 300.0, "o_x": 0, "o_y": 0, "o_z": 1, "theta": 0}
+    good = {"x": 400.0, "y": 100.0, "z": 300.0, "o_z": 1, "theta": 0}
     with pytest.raises(InvalidInputError, match=rf"^poses\[1\]: {missing}") as info:
         poses_from_viam_dicts([good, entry, good])
     assert "x, y, z (mm) and o_x, o_y, o_z, theta" in str(info.value)
-    # theta absent is 0 however the dict was written
-    complete = {k: v for k, v in good.items() if k != "theta"}
-    pose = poses_from_viam_dicts([{**complete, "o_y": 1.0, "o_z": 0.0}])[0]
+    # what both readings fill alike is accepted: o_x, o_y and theta absent are 0
+    pose = poses_from_viam_dicts([{"x": 400.0, "y": 1.0, "z": 300.0, "o_y": 1.0, "o_z": 0.0}])[0]
     assert np.allclose(pose.rotation[:, 2], [0.0, 1.0, 0.0], atol=1e-12)

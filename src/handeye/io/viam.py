@@ -205,18 +205,20 @@ def check_millimetres(values_mm: Sequence[float], *, what: str) -> None:
 
 
 def _check_complete(entry: Mapping[str, Any], where: str) -> None:
-    """Refuse a pose dict without a position or orientation component (`theta` may be absent).
+    """Refuse a pose dict whose missing keys the two ways of reading it fill differently.
 
     The module's `poses` attribute fills missing keys with the reference module's defaults
-    (0, except `o_z` = 1), while a pose written as JSON from its proto leaves out the fields
-    that are zero (`o_z` = 0 among them). A file's dict that lacks one is read neither way:
-    each of x, y, z, o_x, o_y, o_z must be there. A missing `theta` is 0 both ways.
+    (0, except `o_z` = 1); a pose written as JSON from its proto leaves out the fields that are
+    zero (`o_z` = 0 among them). A missing `o_x`, `o_y` or `theta` is 0 either way and is
+    accepted. A missing `o_z`, or a missing position, is not read either way: a measured
+    position is never exactly zero, and a dict without `o_z` is an axis someone left unfinished.
     """
-    missing = [key for key in POSE_KEYS if key != "theta" and key not in entry]
+    missing = [key for key in ("x", "y", "z", "o_z") if key not in entry]
     if missing:
         msg = (
             f"{where}: missing {', '.join(missing)}; expected a Viam pose with x, y, z (mm) and "
-            f"o_x, o_y, o_z, theta (orientation vector, degrees), got {dict(entry)}"
+            f"o_x, o_y, o_z, theta (orientation vector, degrees; a missing o_x, o_y or theta is "
+            f"0), got {dict(entry)}"
         )
         raise InvalidInputError(msg)
 
