@@ -49,7 +49,7 @@ def test_target_cli_chessboard_writes_a_pdf_and_reports_its_size(tmp_path, capsy
     assert out.read_bytes().startswith(b"%PDF")
     stdout = capsys.readouterr().out
     assert f"wrote {out}" in stdout
-    assert "page    270.0 x 211.7 mm (does not fit A4; fits US Letter landscape)" in stdout
+    assert "page    262.0 x 203.6 mm (fits A4 landscape)" in stdout
     assert "chessboard 9x6 inner corners, 25 mm squares" in stdout
     assert "spec    chessboard:9x6:0.025" in stdout
 

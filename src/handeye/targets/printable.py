@@ -39,6 +39,10 @@ logger = logging.getLogger(__name__)
 METRES_PER_INCH = 0.0254
 MARGIN_M = 0.010
 """White border around the board and the footer."""
+MIN_MARGIN_M = 0.006
+"""The border may shrink to this (more than any office printer's unprintable edge) when that
+makes the page fit an A4 sheet it would otherwise just miss."""
+A4_M = (0.210, 0.297)
 FOOTER_GAP_M = 0.004
 """Space between the board and the footer text."""
 FONT_HEIGHT_M = 0.003
@@ -128,7 +132,21 @@ def _wrap(words: list[str], width_m: float, font_m: float) -> list[str]:
     return lines
 
 
+def _fits_a4(page: _Page) -> bool:
+    short, long = sorted((page.width_m, page.height_m))
+    return short <= A4_M[0] + 1e-9 and long <= A4_M[1] + 1e-9
+
+
 def _layout(target: Target) -> _Page:
+    """The page: the board, its footer and the margin (shrunk down to MIN_MARGIN_M to fit A4)."""
+    page = _layout_with(target, MARGIN_M)
+    if _fits_a4(page):
+        return page
+    smaller = _layout_with(target, MIN_MARGIN_M)
+    return smaller if _fits_a4(smaller) else page
+
+
+def _layout_with(target: Target, margin_m: float) -> _Page:
     (x0, y0, x1, y1), rects = board_rectangles(target)
     board_w, board_h = x1 - x0, y1 - y0
     inner_w = board_w
@@ -149,19 +167,19 @@ def _layout(target: Target) -> _Page:
         lines += _wrap(p.split(" "), inner_w, font)
     inner_w = max(inner_w, *(_text_width_m(line, font) for line in lines))
 
-    offset = (MARGIN_M - x0, MARGIN_M - y0)
+    offset = (margin_m - x0, margin_m - y0)
     board = rects + np.array([offset[0], offset[1], offset[0], offset[1]])
-    text_top = MARGIN_M + board_h + FOOTER_GAP_M
+    text_top = margin_m + board_h + FOOTER_GAP_M
     bar_top = text_top + len(lines) * font * LINE_SPACING + 0.5 * font
-    bar_rect = np.array([[MARGIN_M, bar_top, MARGIN_M + bar, bar_top + BAR_HEIGHT_M]])
+    bar_rect = np.array([[margin_m, bar_top, margin_m + bar, bar_top + BAR_HEIGHT_M]])
     return _Page(
-        width_m=inner_w + 2 * MARGIN_M,
-        height_m=bar_top + BAR_HEIGHT_M + MARGIN_M,
+        width_m=inner_w + 2 * margin_m,
+        height_m=bar_top + BAR_HEIGHT_M + margin_m,
         rects_m=np.concatenate([board, bar_rect]),
         board_offset_m=offset,
         lines=tuple(lines),
         font_m=font,
-        text_x_m=MARGIN_M,
+        text_x_m=margin_m,
         text_top_m=text_top,
         bar_m=bar,
     )
