@@ -323,3 +323,31 @@ def test_inverted_poses_and_a_swapped_setup_are_told_apart_by_the_levers_or_both
     other = "eye-to-hand" if setup is Setup.EYE_IN_HAND else "eye-in-hand"
     assert ("invert every base_T_flange" in fix) is (both or code is Code.POSES_INVERTED)
     assert (f"'{other}'" in fix) is (both or code is Code.SETUP_SWAPPED)
+
+
+@pytest.fixture(scope="module")
+def tabb_prepared(tmp_path_factory: pytest.TempPathFactory) -> PreparedFrames:
+    """20 of Tabb DS1's real frames (every 4th), detected once."""
+    from handeye.calibration.prepare import prepare_dataset
+    from handeye.io.importers import import_dataset
+    from helpers import shared_data
+
+    folder = tmp_path_factory.mktemp("doctor-tabb")
+    full = import_dataset("tabb", shared_data("tabb_rwhec_ds1"), folder / "tabb")
+    return prepare_dataset(dataclasses.replace(full, frames=full.frames[::4][:20]))
+
+
+@pytest.mark.parametrize(
+    "mistake", [None, "poses_inverted", "setup_swapped", "rotation_transposed", "quaternion_order"]
+)
+def test_doctor_names_each_mistake_on_real_frames(
+    tabb_prepared: PreparedFrames, mistake: str | None
+) -> None:
+    # Real robot and detector error (the clean chain misfits by about 1 mm), small rotations
+    # between Tabb's stations: the exact code, and nothing on the data as given.
+    if mistake is None:
+        assert examine(tabb_prepared).findings == ()
+        return
+    make, code, level = MISTAKES[mistake]
+    exam = examine(make(tabb_prepared))
+    assert [(f.code, f.level) for f in exam.findings] == [(code, level)], exam.findings
