@@ -69,6 +69,13 @@ def test_calibrate_sim_captures_solves_and_writes_the_result(
     meta = load_session(out).meta
     assert meta["backend"] == "sim"
     assert meta["sim"]["seed"] == 1
+    # The session records its truth, as `handeye demo` does, so anyone can score it.
+    truth_doc = json.loads((out / "truth.json").read_text())
+    assert truth_doc["setup"] == "eye-in-hand"
+    assert Pose.from_matrix(truth_doc["flange_T_camera"]).translation_distance_to(truth) < 1e-12
+    determined = Pose.from_matrix(truth_doc["determined"]["flange_T_camera"])
+    assert 0.0 < determined.translation_distance_to(truth) < 2e-3  # the DH error folded in
+    assert "base_T_target" in truth_doc["determined"]
 
 
 def test_calibrate_resume_continues_an_interrupted_session(

@@ -344,6 +344,12 @@ def _capture(
     if max_attempts is None:
         default = getattr(backend, "default_max_attempts", None)
         max_attempts = ATTEMPTS_PER_POSE * n_poses if default is None else max(default, n_poses)
+    truth = getattr(backend, "truth", None)
+    if callable(truth):  # a simulated session records what it should find, as the demo does
+        from handeye.files import atomic_write_json
+
+        args.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(args.out / "truth.json", truth())
     return start_capture(
         backend,
         args.out,

@@ -175,38 +175,11 @@ def _prepare_folder(out: Path) -> None:
             images.rmdir()
 
 
-def _determined(scene: Any) -> tuple[Pose, Pose]:
-    """The mount and target pose the data determine (the physical ones without a DH model)."""
-    from handeye.kinematics.arm import ArmModel
-    from handeye.sim.cells import determined_truth
-
-    robot = scene.robot
-    if not isinstance(robot.model, ArmModel):
-        return scene.mount, scene.target_pose
-    return determined_truth(
-        scene.setup, robot.model, robot.true_model, scene.mount, scene.target_pose
-    )
-
-
-def _truth_document(scene: Any) -> dict[str, Any]:
-    """The physical mount, and the mount and target pose the data determine."""
-    from handeye.io.results import pose_to_list
-
-    setup = scene.setup
-    mount, target = _determined(scene)
-    return {
-        "setup": setup.value,
-        setup.mount_name: pose_to_list(scene.mount),
-        "determined": {
-            setup.mount_name: pose_to_list(mount),
-            setup.target_name: pose_to_list(target),
-        },
-    }
-
-
 def determined_mount(scene: Any) -> Pose:
-    """The mount the simulated data determine (`handeye.sim.cells.determined_truth`)."""
-    return _determined(scene)[0]
+    """The mount the simulated data determine (`handeye.sim.cells.scene_truth`)."""
+    from handeye.sim.cells import scene_truth
+
+    return scene_truth(scene)[0]
 
 
 def _rss(values: Any) -> float:
@@ -348,7 +321,7 @@ def _capture(args: argparse.Namespace, out: Path, n_poses: int, note: Any) -> tu
         )
     )
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "truth.json", _truth_document(backend.scene))
+    atomic_write_json(out / "truth.json", backend.truth())
     max_attempts = ATTEMPTS_PER_POSE * n_poses
     note(f"{backend.describe()}")
     note(f"capturing {n_poses} poses ({args.plan} plan) into {out}/ ...")

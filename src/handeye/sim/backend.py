@@ -32,6 +32,7 @@ from handeye.planning import LookAtPlanner
 from handeye.planning.plans import BEST_CANDIDATES
 from handeye.session import CaptureSettings, ImageObserver
 from handeye.sim.adapters import SimCameraAdapter, SimRobotAdapter, scene_devices
+from handeye.sim.cells import truth_document
 from handeye.sim.noise import ImageNoise, RobotNoise
 from handeye.sim.planar import PLANAR_ROBOTS, make_planar_scene, planar_views
 from handeye.sim.scene import SimScene, make_sim_scene, target_outline, view_geometry
@@ -217,6 +218,10 @@ class SimBackend:
     def dataset_meta(self) -> dict[str, Any]:
         """Nothing beyond the session's own data set meta."""
         return {}
+
+    def truth(self) -> dict[str, Any]:
+        """The session's `truth.json` (`handeye.sim.cells.truth_document`)."""
+        return truth_document(self.scene)
 
     def describe(self) -> str:
         """One line about the cell."""

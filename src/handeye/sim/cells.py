@@ -19,6 +19,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +48,40 @@ def determined_truth(
     if setup is Setup.EYE_IN_HAND:
         return after @ mount, before.inverse() @ target_pose
     return before.inverse() @ mount, after @ target_pose
+
+
+def scene_truth(scene: SimScene) -> tuple[Pose, Pose]:
+    """The mount and target pose a simulated scene's data determine.
+
+    With an arm model, `determined_truth` of its nominal and true models (the part of the DH
+    error no data separate from the mount folded in); otherwise the physical ones.
+    """
+    robot = scene.robot
+    if not isinstance(robot.model, ArmModel) or not isinstance(robot.true_model, ArmModel):
+        return scene.mount, scene.target_pose
+    return determined_truth(
+        scene.setup, robot.model, robot.true_model, scene.mount, scene.target_pose
+    )
+
+
+def truth_document(scene: SimScene) -> dict[str, Any]:
+    """`truth.json` of a simulated session: the physical mount and what the data determine.
+
+    Keys: `setup`, the mount's name (`flange_T_camera` or `base_T_camera`, 4x4 rows, metres)
+    and `determined` with the mount and the target pose the data determine.
+    """
+    from handeye.io.results import pose_to_list
+
+    setup = scene.setup
+    mount, target = scene_truth(scene)
+    return {
+        "setup": setup.value,
+        setup.mount_name: pose_to_list(scene.mount),
+        "determined": {
+            setup.mount_name: pose_to_list(mount),
+            setup.target_name: pose_to_list(target),
+        },
+    }
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
@@ -177,4 +212,11 @@ def motion_cell(
     return _captured(scene, views, rng, pixel_noise_px, scene.mount, scene.target_pose)
 
 
-__all__ = ["KinematicCell", "determined_truth", "kinematic_cell", "motion_cell"]
+__all__ = [
+    "KinematicCell",
+    "determined_truth",
+    "kinematic_cell",
+    "motion_cell",
+    "scene_truth",
+    "truth_document",
+]
