@@ -7,7 +7,9 @@ progress per case goes to stderr.
 Each scene is a corner-level simulated cell (`handeye.sim.cells.motion_cell`, seed s:
 `default_rng(s)`): an Epson GX4-C351S SCARA (`handeye.kinematics.scara`) or a desktop Cartesian
 gantry, 20 views of a 8x5 chessboard (20 mm squares) with the whole board in the image, 0.05 px
-corner noise, robot repeatability 0.0033 mm and 0.01 deg per axis per move. The default solve
+corner noise, robot repeatability from the Epson datasheet (+-0.01 mm in the plane and along z,
++-0.005 deg about z; as 1-sigma 0.0031 mm in x, y, 0.0038 mm in z, 0.0019 deg per axis, ISO
+9283 3.2 and 2.6 sigma) per move. The default solve
 runs (`prepare_frames` then `fit_prepared`, solver bundle): the motion class is detected, the
 closed forms are skipped, the bundle starts from the class's own solution and holds what the
 data leave open by a gauge.

@@ -49,11 +49,21 @@ PLANAR_ROBOTS: dict[str, ScaraModel | GantryModel] = {
 }
 """The simulator's `--robot` names of the robots without a rotation about two axes."""
 
-SCARA_REPEATABILITY_M = 0.01e-3 / 3.0
-"""Per-move random flange translation, metres per axis (+-0.01 mm as a 3-sigma bound)."""
+ISO_PLANE_SIGMAS = 3.2
+"""An ISO 9283 +- repeatability in a plane is about this many sigma of each axis's error
+(the radius holding 99.7 % of a 2-D Gaussian)."""
 
-SCARA_ROT_NOISE_RAD = float(np.deg2rad(0.01))
-"""Per-move random flange rotation (the shaft's tilt included), radians per axis."""
+ISO_AXIS_SIGMAS = 2.6
+"""The same along one axis (the ISO 9283 figure of one coordinate)."""
+
+SCARA_REPEATABILITY_M = np.array([0.01e-3 / ISO_PLANE_SIGMAS] * 2 + [0.01e-3 / ISO_AXIS_SIGMAS])
+"""Per-move random flange translation, metres, per flange axis x, y, z: the Epson GX4-C351S
+datasheet's +-0.01 mm for joints 1 + 2 (in the plane) and +-0.01 mm for joint 3 (along z)."""
+
+SCARA_ROT_NOISE_RAD = np.full(3, float(np.deg2rad(0.005 / ISO_AXIS_SIGMAS)))
+"""Per-move random flange rotation, radians, per flange axis: the datasheet's +-0.005 deg for
+joint 4 (about z). The shaft's tilt (about x and y) has no datasheet figure; it is given the
+same (0.002 deg)."""
 
 FLANGE_DOWN_TOL_RAD = 1e-6
 """A commanded flange z axis further than this from base -z is unreachable."""
@@ -95,12 +105,15 @@ class PlanarSimRobot(SimArmBase):
         model: ScaraModel | GantryModel,
         *,
         rng: np.random.Generator,
-        repeatability_m: float = SCARA_REPEATABILITY_M,
-        rot_noise_rad: float = SCARA_ROT_NOISE_RAD,
+        repeatability_m: float | Vector = SCARA_REPEATABILITY_M,
+        rot_noise_rad: float | Vector = SCARA_ROT_NOISE_RAD,
     ) -> None:
         self.model = model
         self._rng = rng
-        self._sigma = (float(rot_noise_rad), float(repeatability_m))
+        self._sigma = (
+            np.broadcast_to(np.asarray(rot_noise_rad, dtype=np.float64), (3,)).copy(),
+            np.broadcast_to(np.asarray(repeatability_m, dtype=np.float64), (3,)).copy(),
+        )
         x, y = BOARD_CENTRE_XY_M
         self._joints = model.inverse(x, y, model.z_range_m[1], 0.0)
         self._repeat = Pose.identity()
@@ -182,8 +195,8 @@ class PlanarSimRobot(SimArmBase):
         self._joints = np.array(joints, dtype=np.float64)
         rot, trans = self._sigma
         self._repeat = Pose.from_rotvec(
-            self._rng.normal(0.0, rot, 3) if rot > 0 else np.zeros(3),
-            self._rng.normal(0.0, trans, 3) if trans > 0 else np.zeros(3),
+            self._rng.normal(0.0, 1.0, 3) * rot if np.any(rot > 0) else np.zeros(3),
+            self._rng.normal(0.0, 1.0, 3) * trans if np.any(trans > 0) else np.zeros(3),
         )
         self.n_moves += 1
 
