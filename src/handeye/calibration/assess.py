@@ -236,6 +236,11 @@ UNEXPLAINED_FIX = (
 """What to check when the data fit no hand-eye chain and no specific test names why."""
 
 
+def _implausible(error_m: float) -> bool:
+    """An error at the target beyond what any arm, camera or tracker gives."""
+    return math.isfinite(error_m) and error_m > IMPLAUSIBLE_ERROR_M
+
+
 def _implied_robot_error(prepared: PreparedFrames, fit: Fit) -> tuple[float, str] | None:
     """The robot error the bundle's estimated noise model needs, at the target, when implausible.
 
@@ -252,7 +257,7 @@ def _implied_robot_error(prepared: PreparedFrames, fit: Fit) -> tuple[float, str
     distance = float(np.median(np.linalg.norm(distances, axis=1))) if distances else 0.0
     noise = bundle.noise
     error_m = math.hypot(noise.robot_trans_noise_m, noise.robot_rot_noise_rad * distance)
-    if not math.isfinite(error_m) or error_m <= IMPLAUSIBLE_ERROR_M:
+    if not _implausible(error_m):
         return None
     seen = (
         f"the noise model fits the data only with robot poses off by "
@@ -285,7 +290,7 @@ def _target_pose_error(
     trans = np.asarray(residuals.translation_m)[frames]
     rot = np.asarray(residuals.rotation_rad)[frames]
     error_m = float(np.sqrt(np.mean(trans**2 + (rot * extent) ** 2)))
-    if not math.isfinite(error_m) or error_m <= IMPLAUSIBLE_ERROR_M:
+    if not _implausible(error_m):
         return None
     seen = (
         f"the target poses the corners give disagree through the robot poses by "
