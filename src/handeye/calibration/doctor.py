@@ -16,7 +16,7 @@ a stable `code`, a level and a fix in plain words:
 | `camera_poses_inverted` | FAIL | tracker poses fit only when inverted (target_T_camera given) |
 | `units_mm_as_m` | FAIL | robot translations are 1000x too large for the camera's view (millimetres given as metres) |
 | `units_m_as_mm` | FAIL | robot translations are 1000x too small (metres given where millimetres were expected) |
-| `target_scale` | FAIL / CHECK | the target measures another size than given (scale off by more than `SCALE_FAIL` / `SCALE_CHECK` and by more than 5 / 3 standard deviations), when a scale is what the data show (`ChainFit.scale_explains`: freeing it halves the translation misfit, and the rotations fit) |
+| `target_scale` | FAIL / CHECK | the target measures another size than given (scale off by more than `SCALE_FAIL` / `SCALE_CHECK` and by more than 5 / 3 standard deviations), when a scale is what the data show (`ChainFit.scale_explains`: freeing it halves the translation misfit, and the rotations fit far better than paired at random) |
 
 After the fit, `handeye.calibration.assess.unexplained_fit` adds the catch-all
 `unexplained_fit` (FAIL) when no FAIL was found and the chain misfits by more than any noise
@@ -499,7 +499,7 @@ def _square_text(target: Target | None, scale: float, std: float) -> tuple[str, 
 
 def _scale(prepared: PreparedFrames, fit: ChainFit) -> list[Finding]:
     s, std = fit.scale, fit.scale_std
-    if not (math.isfinite(s) and s > 0.0) or not fit.scale_explains(clean_m=MIN_BAD_SCORE_M):
+    if not (math.isfinite(s) and s > 0.0) or not fit.scale_explains():
         return []  # a scale that does not make the data fit is not their mistake
     spread = float(np.ptp(np.array([p.translation for p in prepared.base_T_flange]), axis=0).max())
     if s > UNIT_RATIO_MIN or s < 1.0 / UNIT_RATIO_MIN:

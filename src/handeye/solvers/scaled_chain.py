@@ -61,6 +61,7 @@ class ChainFit:
             held at 1 (the data as given): how much of the misfit the free scale explains.
         lever_m: The length the rotation residuals were weighed with.
         n_frames: Frames fitted (those kept and those left out as far off).
+        rot_spread_rad: RMS angle of the chain poses' rotations about their mean.
     """
 
     rotation_x: Mats
@@ -75,14 +76,16 @@ class ChainFit:
     unit_scale_trans_rms_m: float = float("nan")
     lever_m: float = float("nan")
     n_frames: int = 0
+    rot_spread_rad: float = 0.0
 
-    def scale_explains(self, clean_m: float = 0.0) -> bool:
+    def scale_explains(self) -> bool:
         """Whether a wrong scale is what the data show: a misfit of the translations alone.
 
         A scale acts on the camera-side translations only. It is the cause when freeing it
         removes most of the translation misfit (the sum of squares halved or more) and the
         rotations, which no scale touches, fit: their misfit at the lever is under half the
-        translations' at scale 1, or within `clean_m`, a misfit the caller counts as clean.
+        translations' at scale 1, or under a quarter of what the same rotations would misfit
+        paired at random (sqrt 2 times their spread about their mean: `rot_spread_rad`).
         Poses paired at random, say, misfit both, and a scale that shrinks the camera's
         translations away would only seem to help.
         """
@@ -91,8 +94,10 @@ class ChainFit:
         if n == 0 or not math.isfinite(held) or not math.isfinite(self.lever_m):
             return False
         free = float(np.sum(self.trans_res_m**2))
-        rotations = self.lever_m * math.sqrt(float(np.mean(self.rot_res_rad**2)))
-        return 2.0 * free <= n * held**2 and (2.0 * rotations <= held or rotations <= clean_m)
+        rot_rms = math.sqrt(float(np.mean(self.rot_res_rad**2)))
+        unpaired = math.sqrt(2.0) * self.rot_spread_rad
+        rotations_fit = 2.0 * self.lever_m * rot_rms <= held or 4.0 * rot_rms <= unpaired
+        return 2.0 * free <= n * held**2 and rotations_fit
 
 
 def _pairs(n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -192,6 +197,14 @@ def _rotations(
     return r_x, r_y, c
 
 
+def _spread(rotations: Mats) -> float:
+    """RMS angle of rotations about their chordal mean."""
+    mean = _project(np.sum(rotations, axis=0))
+    deviations = np.einsum("ba,kbc->kac", mean, rotations)
+    angles = np.linalg.norm(rotvecs_from_matrices(deviations), axis=1)
+    return math.sqrt(float(np.mean(angles**2)))
+
+
 def _rotation_residuals(rg: Mats, rc: Mats, r_x: Mats, r_y: Mats) -> Mats:
     chain_r = np.einsum("ab,kbc,cd,kde->kae", r_y.T, rg, r_x, rc)
     return np.asarray(np.linalg.norm(rotvecs_from_matrices(chain_r), axis=1), dtype=np.float64)
@@ -266,6 +279,7 @@ def fit_chain(g: Mats, c: Mats, *, lever_m: float, flip: Mats | None = None) -> 
         unit_scale_trans_rms_m=math.sqrt(float(np.mean(held_res[keep]))),
         lever_m=lever_m,
         n_frames=n,
+        rot_spread_rad=_spread(rg),
     )
 
 
