@@ -7,7 +7,7 @@ Clean sets: the simulated demo cell at seeds 0, 1, 2 (rendered images, UR5e with
 Tabb DS1 (88 real images, eye-in-hand), the industrial_calibration ChArUco set (16 real
 images, eye-to-hand) and the ETH ASL real arm's pose streams (tracker poses, no images), plus
 corner-level cells of two generators written apart from the doctor
-(`independent_scenes.py`, seeds from 11000: no test uses them, and the doctor was not
+(`independent_scenes.py`, seeds from 13000: no test uses them, and the doctor was not
 fixed on them). Each mistake is made on a copy of each set's dataset.json, which is then
 solved as a user would: `handeye solve SET --json` (in-process, default solver), recording the
 exit status, the verdict level and the diagnosis codes. A mistake counts as detected when the
@@ -215,10 +215,10 @@ FAIL_CODES = {code for _, code, _ in MISTAKES} - {"duplicate_frames"}
 ETH_FILES = ("base_link_sr300_hinge", "target_ir")
 """The ETH ASL real arm's robot and tracker streams."""
 
-INDEPENDENT_SEED0 = 11000
+INDEPENDENT_SEED0 = 13000
 """First seed of the independent generators' cells. No test uses seeds from here, and the
-doctor was never run on them before this table. Seeds 7000-7004 and 9000-9004, where its
-misses on these generators were found and fixed, are development seeds now."""
+doctor was never run on them before this table. Seeds 7000-7004, 9000-9004 and 11000-11004,
+where its misses on these generators were found and fixed, are development seeds now."""
 
 
 def _solve(folder: Path) -> tuple[int, str, list[str], float, list[str]]:

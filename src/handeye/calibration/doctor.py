@@ -50,8 +50,11 @@ from numpy.typing import NDArray
 
 from handeye.calibration.prepare import PreparedFrames, subset
 from handeye.choices import Setup
+from handeye.errors import HandEyeError
 from handeye.findings import Code, Finding, Level, worst_level
+from handeye.geometry import Pose
 from handeye.geometry.rotations import matrices_from_quats_xyzw, quats_xyzw_from_matrices
+from handeye.solvers.pnp import pnp_candidates
 from handeye.solvers.scaled_chain import ChainFit, Mats, fit_chain
 from handeye.targets import Chessboard, Target
 
@@ -447,6 +450,37 @@ def _inverted_or_swapped(setup: Setup, fit: ChainFit) -> tuple[Code, str, str]:
     )
 
 
+BRANCHES_APART_RAD = math.radians(1.0)
+"""A PnP branch is another reading of a frame when its rotation differs from the pose the solve
+chose by more than this (the two planar branches of a tilted board differ by about twice its
+tilt; a frontal board's are one pose up to noise)."""
+
+
+def _other_branches(prepared: PreparedFrames, c: Mats) -> Mats:
+    """Each frame's other planar PnP branch (its own pose where it has none).
+
+    The solve resolved the planar ambiguity through the robot poses as given; where their
+    convention is wrong, so is that choice in the ambiguous frames. Each interpretation is
+    fitted with both branches on offer (`fit_chain`'s `other`).
+    """
+    out = c.copy()
+    camera = prepared.camera
+    if camera is None:
+        return out
+    for k, detection in enumerate(prepared.detections):
+        if detection is None:
+            continue
+        try:
+            poses = pnp_candidates(camera, detection).candidates
+        except HandEyeError:
+            continue
+        given = Pose.from_matrix(c[k])
+        far = max(poses, key=lambda p: p.rotation_angle_to(given))
+        if far.rotation_angle_to(given) > BRANCHES_APART_RAD:
+            out[k] = far.as_matrix()
+    return out
+
+
 def _conventions(prepared: PreparedFrames) -> tuple[list[Finding], ChainFit | None]:
     """Findings of the convention tests, and the chain fit of the interpretation that won."""
     if prepared.n_used < MIN_FRAMES_FOR_CONVENTIONS:
@@ -456,14 +490,17 @@ def _conventions(prepared: PreparedFrames) -> tuple[list[Finding], ChainFit | No
     c = np.array([p.as_matrix() for p in prepared.camera_T_target])
     lever = float(np.median(np.linalg.norm(c[:, :3, 3], axis=1)))
     flip = _board_flip(prepared.target)
-    given = fit_chain(_chain(setup, b), c, lever_m=lever, flip=flip)
+    other = _other_branches(prepared, c)
+    given = fit_chain(_chain(setup, b), c, lever_m=lever, flip=flip, other=other)
     if given.score_m <= MIN_BAD_SCORE_M:
         return [], given
     pose_only = np.array([d is None for d in prepared.detections])
     best: tuple[Code, ChainFit] | None = None
     for code, interpret in _interpretations(pose_only):
         bb, cc = interpret(b, c)
-        fit = fit_chain(_chain(setup, bb), cc, lever_m=lever, flip=flip)
+        alternative = other.copy()
+        alternative[pose_only] = cc[pose_only]
+        fit = fit_chain(_chain(setup, bb), cc, lever_m=lever, flip=flip, other=alternative)
         if best is None or fit.score_m < best[1].score_m:
             best = (code, fit)
     if best is None or best[1].score_m * FAR_BETTER > given.score_m:

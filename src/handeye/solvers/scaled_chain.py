@@ -38,6 +38,9 @@ out of the fit's second pass and of its score."""
 MIN_KEPT = 5
 """The second pass runs only if it keeps at least this many frames."""
 
+BRANCH_PASSES = 4
+"""Rounds of choosing each frame's PnP branch and fitting again (it stops when no frame moves)."""
+
 NULL_SPACE_RTOL = 1e-9
 """Singular values of the translation design matrix below this (relative) span its null space."""
 
@@ -174,26 +177,47 @@ def _flipped(c: Mats, rg: Mats, r_x: Mats, r_y: Mats, flip: Mats) -> Mats:
     return out
 
 
+def _closer(c: Mats, other: Mats, rg: Mats, r_x: Mats, r_y: Mats) -> Mats:
+    """Each frame's camera-side pose or its other PnP branch, whichever the rotations fit."""
+
+    def angles(m: Mats) -> Mats:
+        return _rotation_residuals(rg, m[:, :3, :3], r_x, r_y)
+
+    use = angles(other) < angles(c)
+    out = c.copy()
+    out[use] = other[use]
+    return out
+
+
 def _rotations(
-    rg: Mats, c: Mats, keep: NDArray[np.bool_], flip: Mats | None
+    rg: Mats, c: Mats, keep: NDArray[np.bool_], flip: Mats | None, other: Mats | None = None
 ) -> tuple[Mats, Mats, Mats]:
     """R_X, R_Y and the camera-side poses (a symmetric board's numbering chosen).
 
     From the frames in `keep`: a Kabsch fit of their relative motions, then R_Y as their
-    consensus.
+    consensus. With `other` (each frame's other planar PnP branch), each frame then takes the
+    branch the rotations fit, and the fit is made again, until no frame changes branch.
     """
-    rc = c[:, :3, :3]
     i, j = _pairs(len(rg))
     both = keep[i] & keep[j]
     i, j = i[both], j[both]
-    alpha, beta = _relative_rotvecs(rg, rc, i, j, symmetric=flip is not None)
-    # alpha = R_X beta: Kabsch.
-    r_x = _project(np.einsum("ka,kb->ab", alpha, beta))
+
+    def kabsch(m: Mats) -> tuple[Mats, Mats]:
+        alpha, beta = _relative_rotvecs(rg, m[:, :3, :3], i, j, symmetric=flip is not None)
+        r_x = _project(np.einsum("ka,kb->ab", alpha, beta))  # alpha = R_X beta
+        return r_x, _project(np.einsum("kab,bc,kcd->ad", rg[keep], r_x, m[keep, :3, :3]))
+
+    r_x, r_y = kabsch(c)
+    given = c
+    for _ in range(BRANCH_PASSES if other is not None else 0):
+        chosen = _closer(given, other, rg, r_x, r_y)  # type: ignore[arg-type]
+        if np.array_equal(chosen, c):
+            break
+        c = chosen
+        r_x, r_y = kabsch(c)
     if flip is not None:
-        r_y0 = _project(np.einsum("kab,bc,kcd->ad", rg[keep], r_x, rc[keep]))
-        c = _flipped(c, rg, r_x, r_y0, flip)
-        rc = c[:, :3, :3]
-    r_y = _project(np.einsum("kab,bc,kcd->ad", rg[keep], r_x, rc[keep]))
+        c = _flipped(c, rg, r_x, r_y, flip)
+        r_y = _project(np.einsum("kab,bc,kcd->ad", rg[keep], r_x, c[keep, :3, :3]))
     return r_x, r_y, c
 
 
@@ -220,7 +244,9 @@ def _inliers(residuals: Mats, keep: NDArray[np.bool_]) -> NDArray[np.bool_]:
     return out if cut > 0.0 and out.sum() >= MIN_KEPT else keep
 
 
-def fit_chain(g: Mats, c: Mats, *, lever_m: float, flip: Mats | None = None) -> ChainFit:
+def fit_chain(
+    g: Mats, c: Mats, *, lever_m: float, flip: Mats | None = None, other: Mats | None = None
+) -> ChainFit:
     """Fit `Y = G_i X C_i` with a free camera-side translation scale (module docstring).
 
     Rotations and translations are each fitted twice, the second time without the frames far
@@ -235,15 +261,18 @@ def fit_chain(g: Mats, c: Mats, *, lever_m: float, flip: Mats | None = None) -> 
         flip: For a symmetric board, the 4x4 transform from its other numbering's target frame
             to the given one (a half turn about z plus the board's extent); each frame then
             takes the numbering that fits.
+        other: Each frame's other planar PnP branch, shape (n, 4, 4) (its own pose where it
+            has none): each frame takes the branch the rotations fit. The branch a solve chose
+            through the robot poses as given is wrong where their convention is.
     """
     n = len(g)
     rg, tg = g[:, :3, :3], g[:, :3, 3]
     keep = np.ones(n, dtype=bool)
-    r_x, r_y, c_used = _rotations(rg, c, keep, flip)
+    r_x, r_y, c_used = _rotations(rg, c, keep, flip, other)
     rot_res = _rotation_residuals(rg, c_used[:, :3, :3], r_x, r_y)
     keep = _inliers(rot_res, keep)
     if not keep.all():
-        r_x, r_y, c_used = _rotations(rg, c, keep, flip)
+        r_x, r_y, c_used = _rotations(rg, c, keep, flip, other)
         rot_res = _rotation_residuals(rg, c_used[:, :3, :3], r_x, r_y)
     tc = c_used[:, :3, 3]
     a = np.zeros((3 * n, 7))
