@@ -490,10 +490,11 @@ def _conventions(prepared: PreparedFrames) -> tuple[list[Finding], ChainFit | No
     c = np.array([p.as_matrix() for p in prepared.camera_T_target])
     lever = float(np.median(np.linalg.norm(c[:, :3, 3], axis=1)))
     flip = _board_flip(prepared.target)
-    other = _other_branches(prepared, c)
-    given = fit_chain(_chain(setup, b), c, lever_m=lever, flip=flip, other=other)
+    given = fit_chain(_chain(setup, b), c, lever_m=lever, flip=flip)
     if given.score_m <= MIN_BAD_SCORE_M:
         return [], given
+    other = _other_branches(prepared, c)  # each reading below is offered both branches
+    given = fit_chain(_chain(setup, b), c, lever_m=lever, flip=flip, other=other)
     pose_only = np.array([d is None for d in prepared.detections])
     best: tuple[Code, ChainFit] | None = None
     for code, interpret in _interpretations(pose_only):
