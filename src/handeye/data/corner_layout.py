@@ -6,7 +6,7 @@ pre-detected corners either exceed the board or land on the wrong squares. Each 
 column count is a hypothesis about the same data: the corners of a frame, undistorted, lie on
 a plane, so a homography maps the candidate's grid onto them up to the detector's noise when
 the candidate is right, and tens of pixels off when it is not. `probe_corner_layout` fits
-every candidate to a few frames and compares the fits.
+the column counts near the given ones (`NEAR`) to a few frames and compares the fits.
 """
 
 from __future__ import annotations
@@ -21,15 +21,16 @@ import numpy as np
 from handeye.camera import CameraModel
 from handeye.targets import Chessboard
 
-PROBE_FRAMES = 6
+PROBE_FRAMES = 4
 """Frames fitted (those with the most corners)."""
+
+NEAR = 3
+"""Column counts tried: within this of the given columns or of the given rows (a board given
+one or two corners short, or its two counts the other way round)."""
 
 FAR_BETTER = 4.0
 """Another layout is named when its fit is this many times better than the given one's (or
 when the given one cannot hold the ids) and this many times better than every other."""
-
-MAX_COLUMNS = 60
-"""Largest column count tried."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -91,7 +92,7 @@ def probe_corner_layout(
     corners: Sequence[tuple[Sequence[int], Sequence[Sequence[float]]]],
     camera: CameraModel | None,
 ) -> CornerLayoutProbe:
-    """Fit every column count to the frames with the most corners (module docstring).
+    """Fit the column counts near the given ones to the fullest frames (module docstring).
 
     Args:
         target: The data set's chessboard.
@@ -107,7 +108,13 @@ def probe_corner_layout(
             px = norm * np.array([camera.K[0, 0], camera.K[1, 1]]) + camera.K[:2, 2]
         frames.append((np.asarray(ids, dtype=np.int64).reshape(-1), px))
     top = max((int(ids.max()) for ids, _ in frames if len(ids)), default=0)
-    fits = {c: _fit(c, frames) for c in range(2, min(MAX_COLUMNS, top + 1) + 1)}
+    tried = {
+        c
+        for centre in (target.cols, target.rows)
+        for c in range(centre - NEAR, centre + NEAR + 1)
+        if 2 <= c <= top
+    }
+    fits = {c: _fit(c, frames) for c in sorted(tried)}
     given = (target.cols, target.rows)
     given_rms = _fit(target.cols, frames) if top < target.n_corners else None
     best = min(fits, key=lambda c: fits[c], default=None)
