@@ -72,7 +72,7 @@ from handeye.choices import Setup
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics import PANDA, UR5E, UR10E
-from handeye.kinematics.arm import ArmModel
+from handeye.kinematics.arm import ArmModel, UnreachablePoseError
 from handeye.kinematics.corrections import KinematicSet, candidate_parameters, identifiable
 from handeye.sim.cells import KinematicCell, kinematic_cell
 from handeye.sim.noise import RobotNoise
@@ -397,7 +397,7 @@ def run_seed(cell_name: str, seed: int, n_poses: int, group: str) -> dict[str, A
             robot_model=ARMS[arm_name],
             n_poses=n_poses,
         )
-    except InvalidInputError as err:
+    except (InvalidInputError, UnreachablePoseError) as err:  # no scene for this seed
         row["skipped"] = str(err)
         return row
     arm = cell.scene.robot.model
