@@ -79,3 +79,12 @@ def test_corners_given_another_layout_are_named_with_the_one_they_fit(
 @pytest.mark.parametrize("given", [[9, 6], [9, 7]])
 def test_the_printed_layout_or_more_rows_than_seen_loads(tmp_path: Path, given: list[int]) -> None:
     _load(tmp_path, given)  # extra rows hold no corner: the ids cannot tell them
+
+
+def test_frames_with_few_corners_are_not_probed(tmp_path: Path) -> None:
+    # 5 corners: a homography (8 parameters) fits any layout to them, so none is compared
+    doc = _document([9, 6])
+    for frame in doc["frames"]:
+        frame["corners"] = {k: v[:5] for k, v in frame["corners"].items()}
+    (tmp_path / "dataset.json").write_text(json.dumps(doc))
+    assert len(load_dataset(tmp_path).frames) == 8

@@ -50,7 +50,7 @@ import numpy as np
 from handeye._arrays import checked_mapping
 from handeye.camera import CameraModel
 from handeye.choices import Setup
-from handeye.data.corner_layout import PROBE_FRAMES, probe_corner_layout
+from handeye.data.corner_layout import probe_corner_layout
 from handeye.data.dataset import Dataset, Frame, RobotStreamRef, check_ids
 from handeye.data.priors import prior_to_dict, priors_from_dicts
 from handeye.errors import InputMistakeError, InvalidInputError, prefixed_errors
@@ -252,7 +252,7 @@ def check_corner_layout(
     )
     message = (
         f"the corners' ids fit a {cols}x{rows} board (a plane through the corners of the "
-        f"{len(corners[:PROBE_FRAMES])} fullest frames to {probe.found_rms_px:.2f} px); the "
+        f"{probe.n_frames} fullest frames to {probe.found_rms_px:.2f} px); the "
         f"data set says {gc}x{gr}, {given}"
     )
     fix = (

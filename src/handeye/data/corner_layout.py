@@ -24,6 +24,10 @@ from handeye.targets import Chessboard
 PROBE_FRAMES = 4
 """Frames fitted (those with the most corners)."""
 
+MIN_POINTS = 12
+"""Corners a frame needs to be probed: a homography has 8 parameters, so a layout is tested
+only by a frame with well more residuals than that (with 5 corners any layout fits)."""
+
 NEAR = 3
 """Column counts tried: within this of the given columns or of the given rows (a board given
 one or two corners short, or its two counts the other way round)."""
@@ -44,6 +48,7 @@ class CornerLayoutProbe:
         given_rms_px: The given layout's, or None when its ids exceed the given board.
         runner_up_rms_px: The best other column count's.
         top_id: The largest id probed.
+        n_frames: Frames probed.
     """
 
     given: tuple[int, int]
@@ -52,6 +57,7 @@ class CornerLayoutProbe:
     given_rms_px: float | None
     runner_up_rms_px: float
     top_id: int = 0
+    n_frames: int = 0
 
     @property
     def mismatch(self) -> bool:
@@ -99,7 +105,8 @@ def probe_corner_layout(
         corners: Each corner frame's ids and pixels, as given.
         camera: The data set's camera (its distortion removed before fitting), or None.
     """
-    chosen = sorted(corners, key=lambda f: -len(f[0]))[:PROBE_FRAMES]
+    full = [f for f in corners if len(f[0]) >= MIN_POINTS]
+    chosen = sorted(full, key=lambda f: -len(f[0]))[:PROBE_FRAMES]
     frames = []
     for ids, pixels in chosen:
         px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
@@ -126,6 +133,7 @@ def probe_corner_layout(
             given_rms_px=given_rms,
             runner_up_rms_px=math.inf,
             top_id=top,
+            n_frames=len(frames),
         )
     rows = max(target.rows if best == target.cols else 0, top // best + 1)
     others = [v for c, v in fits.items() if c != best]
@@ -136,6 +144,7 @@ def probe_corner_layout(
         given_rms_px=given_rms,
         runner_up_rms_px=min(others, default=math.inf),
         top_id=top,
+        n_frames=len(frames),
     )
 
 
