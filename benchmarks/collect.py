@@ -48,7 +48,8 @@ CLAIMS = (
         "generators and the real sets: measured only by the benchmark",
     ),
     (
-        "The stopping rule stops near the fewest frames that reach the goal",
+        "The stopping rule against a search over other orders of the same poses (the rule's "
+        "count within 1.2x of the best other order: see the section; not on every seed)",
         "bench_stopping",
         "measured only by the benchmark (the test, tests/session/test_session_stopping.py, holds "
         "that the rule stops at the first count meeting the goal and that the stop's error "
@@ -61,7 +62,8 @@ CLAIMS = (
         "(against the true offset, within 3 of its std; a Monte Carlo tells a std 3x off)",
     ),
     (
-        "handeye solve against the plain OpenCV pipeline, at equal detection threads",
+        "handeye solve against the plain OpenCV pipeline, at equal detection threads (goal "
+        "<= 2x; see the section for whether it is met)",
         "bench_speed",
         "measured only by the benchmark (timings are never asserted)",
     ),
