@@ -392,8 +392,14 @@ def main() -> None:
     parser.add_argument(
         "--independent-seeds", type=int, default=5, help="cells per generator and setup"
     )
+    parser.add_argument(
+        "--independent-seed0",
+        type=int,
+        default=INDEPENDENT_SEED0,
+        help="first seed of the independent cells (default: the table's fresh seeds)",
+    )
     args = parser.parse_args()
-    seeds = range(INDEPENDENT_SEED0, INDEPENDENT_SEED0 + args.independent_seeds)
+    seeds = range(args.independent_seed0, args.independent_seed0 + args.independent_seeds)
     rows: list[str] = []
     misses: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:

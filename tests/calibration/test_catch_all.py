@@ -108,7 +108,7 @@ def test_duplicates_are_dropped_with_their_joints() -> None:
         (12.8, 3.59, True, True),  # random pairing on 5 cm of travel, absorbed as robot noise
         (25.0, 0.0, True, True),
         (0.3, 0.05, True, False),  # a cobot's repeatability
-        (8.0, 1.0, True, False),  # 8 mm and 7.5 mm at the target: a bad arm, not a mistake
+        (8.0, 1.0, True, False),  # 19 mm at the target (3-D): a bad arm, not a mistake
         (12.8, 3.59, False, False),  # noise given by the user: not the fit's finding
     ],
 )
@@ -123,12 +123,14 @@ def test_a_robot_noise_the_fit_needs_beyond_any_arm_is_unexplained(
         robot_trans_noise_m=trans_mm / 1000.0, robot_rot_noise_rad=np.radians(rot_deg)
     )
     names = ("pixel_noise_px", "robot_rot_noise_rad", "robot_trans_noise_m")
-    bundle = SimpleNamespace(noise=noise, noise_estimated=names if estimated else ())
+    bundle = SimpleNamespace(
+        noise=noise, noise_estimated=names if estimated else (), model_selection=None
+    )
     prepared = SimpleNamespace(camera_T_target=[Pose.from_rotvec([0, 0, 0], [0, 0, 0.43])] * 5)
     found = _implied_robot_error(prepared, SimpleNamespace(bundle=bundle))  # type: ignore[arg-type]
     assert (found is not None) is fails
     if found is not None:
-        expected = np.hypot(trans_mm / 1000.0, np.radians(rot_deg) * 0.43)
+        expected = np.sqrt(3.0) * np.hypot(trans_mm / 1000.0, np.radians(rot_deg) * 0.43)
         assert found[0] == pytest.approx(expected, rel=1e-12)
         assert f"{1000.0 * expected:.0f} mm at the target 0.43 m away" in found[1]
 
@@ -164,3 +166,54 @@ def test_target_poses_that_disagree_beyond_any_arm_are_unexplained(
         expected = np.hypot(trans_mm / 1000.0, np.radians(rot_deg) * extent)
         assert found[0] == pytest.approx(expected, rel=1e-12)
         assert f"{1000.0 * expected:.0f} mm at the board's corners" in found[1]
+
+
+@pytest.mark.parametrize(
+    ("pixel_px", "vce_mm", "vce_deg", "fails"),
+    [
+        # Euler angles misread on 5.6 cm of travel: the robot-exact model needs 8.5 px, the
+        # variance components 6.5 mm / 2.2 deg per axis (28 mm at the target)
+        (8.5, 6.5, 2.2, True),
+        # Tabb: the robot-exact model needs 0.86 px, the variance components 2.5 mm / 0.045 deg
+        (0.86, 2.5, 0.045, False),
+        # the same robot noise with pixels the detector explains: nothing to hold it to
+        (0.7, 6.5, 2.2, False),
+    ],
+)
+def test_a_misfit_neither_the_pixels_nor_any_arm_explains_is_unexplained(
+    pixel_px: float, vce_mm: float, vce_deg: float, fails: bool
+) -> None:
+    """The noise model trusts the robot and puts the misfit into pixel noise the corners do not
+    show about their own frame's pose (0.37 px RMS over 54 corners: 0.27 px per coordinate);
+    the robot noise it would need instead is held to the bound at the target."""
+    from types import SimpleNamespace
+
+    from handeye.calibration.assess import _implied_robot_error
+    from handeye.solvers.bundle import RobotModel
+
+    n, corners, distance = 12, 54, 0.39
+    exact = SimpleNamespace(
+        pixel_noise_px=pixel_px, robot_trans_noise_m=0.0, robot_rot_noise_rad=0.0
+    )
+    vce = SimpleNamespace(
+        model=RobotModel.ESTIMATED,
+        robot_trans_noise_m=vce_mm / 1000.0,
+        robot_rot_noise_rad=np.radians(vce_deg),
+    )
+    names = ("pixel_noise_px", "robot_rot_noise_rad", "robot_trans_noise_m")
+    selection = SimpleNamespace(candidates=(vce,))
+    bundle = SimpleNamespace(noise=exact, noise_estimated=names, model_selection=selection)
+    prepared = SimpleNamespace(
+        camera_T_target=[Pose.from_rotvec([0, 0, 0], [0, 0, distance])] * n,
+        pnp_rms_px=[0.37] * n,
+        detections=[np.zeros((corners, 2))] * n,
+    )
+    fit = SimpleNamespace(bundle=bundle, in_fit=[True] * n)
+    found = _implied_robot_error(prepared, fit)  # type: ignore[arg-type]
+    assert (found is not None) is fails
+    if found is not None:
+        detector = 0.37 * np.sqrt(corners / (2 * corners - 6))
+        expected = np.sqrt(3.0) * np.hypot(vce_mm / 1000.0, np.radians(vce_deg) * distance)
+        assert found[0] == pytest.approx(expected, rel=1e-12)
+        assert f"the detector places them to {detector:.2f} px" in found[1]
+        assert f"{1000.0 * expected:.0f} mm at the target {distance:.2f} m away" in found[1]

@@ -29,7 +29,7 @@ from handeye.quality import (
     target_residuals,
 )
 from handeye.solvers import chain_poses
-from handeye.solvers.bundle import BundleResult
+from handeye.solvers.bundle import BundleResult, RobotModel
 from handeye.targets import Detection
 
 RECOMMENDED_FRAMES = 10
@@ -57,6 +57,12 @@ Robot arms position the flange to well under a centimetre of what their controll
 (ISO 9283 absolute accuracy of industrial arms: about 0.1 to 5 mm uncalibrated), and a detected
 corner or a tracker pose is far more precise than that.
 """
+
+PIXEL_NOISE_EXCESS = 3.0
+"""A noise model's pixel sigma more than this many times the detector's (the corners' scatter
+about each frame's own PnP pose) is a misfit the pixels do not show: the detector explains less
+than a ninth of its variance. The misfit must then be the robot poses', and the robot noise the
+variance components need for it is held to `IMPLAUSIBLE_ERROR_M` (`_pixels_or_robot`)."""
 
 
 def chain_reprojection_px(
@@ -241,13 +247,71 @@ def _implausible(error_m: float) -> bool:
     return math.isfinite(error_m) and error_m > IMPLAUSIBLE_ERROR_M
 
 
+def _at_target(trans_m: float, rot_rad: float, distance_m: float) -> float:
+    """The 3-D RMS displacement at the target of per-axis robot noise (sigmas per axis)."""
+    return math.sqrt(3.0) * math.hypot(trans_m, rot_rad * distance_m)
+
+
+def _robot_noise_text(trans_m: float, rot_rad: float, error_m: float, distance_m: float) -> str:
+    return (
+        f"robot poses off by {1000.0 * trans_m:.1f} mm and {math.degrees(rot_rad):.2f} deg per "
+        f"axis (1 sigma), {1000.0 * error_m:.0f} mm at the target {distance_m:.2f} m away"
+    )
+
+
+def _detector_sigma_px(prepared: PreparedFrames, fit: Fit) -> float | None:
+    """The corners' noise per coordinate about each frame's own PnP pose (pooled, 6 dof each)."""
+    pooled = [
+        (rms**2 * len(det), 2 * len(det) - 6)
+        for k, (rms, det) in enumerate(zip(prepared.pnp_rms_px, prepared.detections, strict=True))
+        if rms is not None and det is not None and len(det) > 3 and fit.in_fit[k]
+    ]
+    dof = sum(n for _, n in pooled)
+    return math.sqrt(sum(s for s, _ in pooled) / dof) if dof > 0 else None
+
+
+def _pixels_or_robot(
+    prepared: PreparedFrames, fit: Fit, distance_m: float
+) -> tuple[float, str] | None:
+    """Neither explanation of the misfit holds: the chosen pixel noise, nor the robot noise.
+
+    The robot-noise model chosen by cross-validation may trust the robot and put the chain's
+    misfit into the pixel noise. The corners' scatter about each frame's own pose measures the
+    detector: a pixel sigma `PIXEL_NOISE_EXCESS` times that is a noise the images do not have.
+    The other hypothesis, the robot noise the variance components estimate with the pixels at
+    their own noise, is then held to `IMPLAUSIBLE_ERROR_M` at the target.
+    """
+    bundle = fit.bundle
+    selection = None if bundle is None else bundle.model_selection
+    if bundle is None or selection is None or "pixel_noise_px" not in bundle.noise_estimated:
+        return None
+    detector = _detector_sigma_px(prepared, fit)
+    if detector is None or bundle.noise.pixel_noise_px <= PIXEL_NOISE_EXCESS * detector:
+        return None
+    vce = next((c for c in selection.candidates if c.model is RobotModel.ESTIMATED), None)
+    if vce is None:
+        return None
+    error_m = _at_target(vce.robot_trans_noise_m, vce.robot_rot_noise_rad, distance_m)
+    if not _implausible(error_m):
+        return None
+    seen = (
+        f"the noise model fits the data only with corners placed to "
+        f"{bundle.noise.pixel_noise_px:.2f} px (the detector places them to {detector:.2f} px "
+        f"about each frame's own pose) or with "
+        + _robot_noise_text(vce.robot_trans_noise_m, vce.robot_rot_noise_rad, error_m, distance_m)
+    )
+    return error_m, seen
+
+
 def _implied_robot_error(prepared: PreparedFrames, fit: Fit) -> tuple[float, str] | None:
     """The robot error the bundle's estimated noise model needs, at the target, when implausible.
 
     A noise model estimated from the data can absorb a misfit that no noise explains: robot
     poses "noisy" by centimetres and degrees let corners paired with the wrong poses fit. Its
-    robot noise, turned into the error it makes at the target (translation, and rotation times
-    the camera-target distance), is then beyond `IMPLAUSIBLE_ERROR_M` too.
+    robot noise, turned into the error it makes at the target (the 3-D displacement of a point
+    there: translation, and rotation times the camera-target distance), is then beyond
+    `IMPLAUSIBLE_ERROR_M` too. A model that trusts the robot and needs pixel noise the detector
+    does not show is held to the robot noise it would need instead (`_pixels_or_robot`).
     """
     bundle = fit.bundle
     estimated = () if bundle is None else bundle.noise_estimated
@@ -256,14 +320,11 @@ def _implied_robot_error(prepared: PreparedFrames, fit: Fit) -> tuple[float, str
     distances = [p.translation for p in prepared.camera_T_target]
     distance = float(np.median(np.linalg.norm(distances, axis=1))) if distances else 0.0
     noise = bundle.noise
-    error_m = math.hypot(noise.robot_trans_noise_m, noise.robot_rot_noise_rad * distance)
+    error_m = _at_target(noise.robot_trans_noise_m, noise.robot_rot_noise_rad, distance)
     if not _implausible(error_m):
-        return None
-    seen = (
-        f"the noise model fits the data only with robot poses off by "
-        f"{1000.0 * noise.robot_trans_noise_m:.1f} mm and "
-        f"{math.degrees(noise.robot_rot_noise_rad):.2f} deg per axis (1 sigma), "
-        f"{1000.0 * error_m:.0f} mm at the target {distance:.2f} m away"
+        return _pixels_or_robot(prepared, fit, distance)
+    seen = "the noise model fits the data only with " + _robot_noise_text(
+        noise.robot_trans_noise_m, noise.robot_rot_noise_rad, error_m, distance
     )
     return error_m, seen
 
