@@ -265,7 +265,7 @@ def _identifiable_columns(jac: np.ndarray, n_fixed: int) -> list[int]:
     return keep
 
 
-def _crb(cell: KinematicCell) -> dict[str, Any]:
+def _crb(cell: KinematicCell, pixel_noise_px: float = PIXEL_NOISE_PX) -> dict[str, Any]:
     """The mount's Cramér-Rao bound from a finite-difference Fisher matrix (module docstring)."""
     model = PixelModel(cell)
     jac = model.global_jacobian()
@@ -273,7 +273,7 @@ def _crb(cell: KinematicCell) -> dict[str, Any]:
     jac = jac[:, keep]
     sizes = [p.size for p in model.observed]
     rows = np.cumsum([0, *sizes])
-    var_px = PIXEL_NOISE_PX**2
+    var_px = pixel_noise_px**2
     info = np.zeros((len(keep), len(keep)))
     prior_info = np.diag(1.0 / model.prior_std**2)
     for i in range(len(sizes)):

@@ -179,7 +179,10 @@ def _bundle_verdict(
             + ("" if has_joints else " (record the joints and the robot model to calibrate it)")
         )
     elif calibration is not None and calibrated:
-        facts += f"; arm kinematics calibrated ({calibration.kind.value})"
+        facts += f"; arm kinematics calibrated ({calibration.kind.value}"
+        if calibration.joints_source == "inverse_kinematics":
+            facts += ", joints from the reported poses' inverse kinematics"
+        facts += ")"
     if not bundle.success:
         return Level.CHECK, f"the bundle adjustment did not converge ({bundle.message}); {facts}"
     if trans > LOOSE_STD_M * 1000.0 or rot > np.degrees(LOOSE_STD_RAD):

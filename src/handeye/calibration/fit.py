@@ -9,6 +9,7 @@ training folds through this same function, so a held-out score is the score of e
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -17,7 +18,7 @@ from handeye._types import FloatArray
 from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions, Solver, require_frames
 from handeye.calibration.prepare import FrameStatus, PreparedFrames
 from handeye.camera import CameraModel
-from handeye.choices import Method, MethodFamily
+from handeye.choices import KinematicsMode, Method, MethodFamily
 from handeye.data.priors import merge_priors
 from handeye.errors import InvalidInputError, SolverError
 from handeye.geometry import Pose
@@ -55,6 +56,8 @@ class Fit:
         in_fit: Per used frame, whether the final fit kept it.
         frames: Status of every input frame (rejections by the solver included).
         warnings: The solver's warnings.
+        joint_branch: Which of the frames' inverse-kinematics branches
+            (`PreparedFrames.joint_branches`) the fit's joints are (None: recorded or none).
     """
 
     options: CalibrationOptions
@@ -69,6 +72,7 @@ class Fit:
     in_fit: tuple[bool, ...] = ()
     frames: tuple[FrameStatus, ...] = ()
     warnings: tuple[str, ...] = ()
+    joint_branch: int | None = None
 
     @property
     def bundle(self) -> BundleResult | None:
@@ -195,6 +199,47 @@ def _bundle(
     return bundle, tuple(f.used for f in bundle.frames), status
 
 
+def _branch_bundle(
+    prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult | ClassStart
+) -> tuple[BundleResult, tuple[bool, ...], tuple[FrameStatus, ...], int | None, tuple[str, ...]]:
+    """The bundle on the joints of the branch whose calibrated arm predicts held-out frames best.
+
+    With recorded joints (or none, or the nominal kinematics asked for) it is `_bundle` on
+    them. With inverse-kinematics joints the arm is calibrated on each configuration branch
+    and the one with the smallest held-out corner RMS (`BundleResult.heldout_rmse_px`, frames
+    predicted through their measured poses and the branch's calibrated arm) is kept.
+    """
+    branches = prepared.joint_branches
+    if not branches or KinematicsMode.parse(options.bundle.kinematics) is KinematicsMode.NONE:
+        bundle, in_fit, frames = _bundle(prepared, options, start)
+        return bundle, in_fit, frames, None, ()
+    fits = [_bundle(replace(prepared, joints_rad=b.joints_rad), options, start) for b in branches]
+    scores = [h if math.isfinite(h := b.heldout_rmse_px) else math.inf for b, _, _ in fits]
+    best = int(np.argmin(scores))
+    bundle, in_fit, frames = fits[best]
+    calibration = bundle.robot_calibration
+    if calibration is not None:
+        calibration = replace(
+            calibration,
+            joints_source="inverse_kinematics",
+            branch_heldout_rmse_px=tuple(scores),
+            branch=best,
+        )
+        bundle = replace(bundle, robot_calibration=calibration)
+    logger.info(
+        "joints from the nominal inverse kinematics: branch %d of %d (held-out corners %s px)",
+        best + 1,
+        len(branches),
+        ", ".join(f"{v:.3f}" for v in scores),
+    )
+    notes = tuple(
+        f"frame {prepared.indices[k]}: the inverse kinematics passes near a singularity on the "
+        "way from the previous frame; its configuration may differ from the session's"
+        for k in branches[best].jumps
+    )
+    return bundle, in_fit, frames, best, notes
+
+
 def fit_options(prepared: PreparedFrames, options: CalibrationOptions) -> CalibrationOptions:
     """The options with the frames' (the data set's) priors added; the options' own win."""
     if not prepared.priors:
@@ -259,8 +304,10 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
         return closed_form
     camera = prepared.camera
     refinement: BundleResult | RefinementResult
+    branch: int | None = None
+    notes: tuple[str, ...] = ()
     if solver is Solver.BUNDLE:
-        bundle, in_fit, frames = _bundle(prepared, options, start)
+        bundle, in_fit, frames, branch, notes = _branch_bundle(prepared, options, start)
         if bundle.intrinsics_refined:
             camera = bundle.camera
         refinement = bundle
@@ -278,7 +325,8 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
         refinement=refinement,
         in_fit=in_fit,
         frames=frames,
-        warnings=(*start.warnings, *refinement.warnings),
+        warnings=(*start.warnings, *notes, *refinement.warnings),
+        joint_branch=branch,
     )
 
 
@@ -291,12 +339,21 @@ def robot_poses(fit: Fit, prepared: PreparedFrames) -> tuple[Pose, ...]:
     than the fit's (held-out frames of a cross-validation).
     """
     calibration = None if fit.bundle is None else fit.bundle.robot_calibration
-    if calibration is None or not calibration.parameters or not prepared.joints_rad:
+    joints = fit_joints(fit, prepared)
+    if calibration is None or not calibration.parameters or not joints:
         return prepared.base_T_flange
     return tuple(
-        pose if joints is None else calibration.corrected_flange(pose, joints)
-        for pose, joints in zip(prepared.base_T_flange, prepared.joints_rad, strict=True)
+        pose if q is None else calibration.corrected_flange(pose, q)
+        for pose, q in zip(prepared.base_T_flange, joints, strict=True)
     )
 
 
-__all__ = ["POSE_ONLY_CAMERA", "Fit", "fit_options", "fit_prepared", "robot_poses"]
+def fit_joints(fit: Fit, prepared: PreparedFrames) -> tuple[tuple[float, ...] | None, ...]:
+    """The frames' joints on the fit's branch (`Fit.joint_branch`), else their own."""
+    branches = prepared.joint_branches
+    if fit.joint_branch is not None and fit.joint_branch < len(branches):
+        return branches[fit.joint_branch].joints_rad
+    return prepared.joints_rad
+
+
+__all__ = ["POSE_ONLY_CAMERA", "Fit", "fit_joints", "fit_options", "fit_prepared", "robot_poses"]

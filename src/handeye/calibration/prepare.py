@@ -35,6 +35,12 @@ from handeye.errors import HandEyeError, InputMistakeError, InvalidInputError
 from handeye.findings import Code, Finding, Level
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
+from handeye.kinematics.branches import (
+    JointBranch,
+    joints_from_poses_reason,
+    matched_branches,
+    session_branches,
+)
 from handeye.solvers import pnp_candidates, resolve_pnp, resolve_symmetric_flips
 from handeye.solvers.motion import MotionClassification, classify_motion
 from handeye.solvers.pnp import PnPCandidates
@@ -106,6 +112,10 @@ class PreparedFrames:
     are parallel (one entry per usable frame); `detections[i]` is None for pose-only frames.
     `robot` is the arm's nominal model when the data set names one; `joints_rad` then holds
     the joint positions of every usable frame (None where not recorded), else it is empty.
+    When the data set names a 6-joint arm but records no joints, `joint_branches` holds the
+    joints of each configuration branch of the nominal inverse kinematics
+    (`handeye.kinematics.branches`), `joints_rad` the first branch's, and the fit chooses the
+    branch (`Fit.joint_branch`).
     """
 
     setup: Setup
@@ -122,6 +132,7 @@ class PreparedFrames:
     warnings: tuple[str, ...] = ()
     robot: ArmModel | None = None
     joints_rad: tuple[tuple[float, ...] | None, ...] = ()
+    joint_branches: tuple[JointBranch, ...] = ()
     priors: tuple[ParameterPrior, ...] = ()
     alignment: StreamAlignment | None = None
     motion: MotionClassification | None = field(init=False, compare=False, repr=False)
@@ -134,6 +145,13 @@ class PreparedFrames:
     def n_used(self) -> int:
         """Number of frames that reach the solvers."""
         return len(self.indices)
+
+    @property
+    def joints_source(self) -> str | None:
+        """Where `joints_rad` come from: "recorded", "inverse_kinematics" (None: no joints)."""
+        if self.joint_branches:
+            return "inverse_kinematics"
+        return "recorded" if any(j is not None for j in self.joints_rad) else None
 
     @property
     def time_offset(self) -> TimeOffset | None:
@@ -511,7 +529,7 @@ def prepare_frames(
         )
         for i, k in enumerate(kinds)
     )
-    return PreparedFrames(
+    prepared = PreparedFrames(
         setup=setup,
         target=target,
         camera=camera,
@@ -527,6 +545,38 @@ def prepare_frames(
         robot=robot,
         joints_rad=_used_joints(robot, joints_rad, used),
     )
+    return with_ik_joints(prepared)
+
+
+def with_ik_joints(prepared: PreparedFrames) -> PreparedFrames:
+    """The frames with joints from the nominal inverse kinematics, where none are recorded.
+
+    Only for a named arm with no recorded joints (`PreparedFrames.joint_branches`); frames
+    that already carry IK joints get them again for their (possibly moved) poses.
+    """
+    robot = prepared.robot
+    recorded = any(j is not None for j in prepared.joints_rad) and not prepared.joint_branches
+    if robot is None or recorded or prepared.n_used == 0:
+        return prepared
+    reason = joints_from_poses_reason(robot)
+    branches = () if reason is not None else session_branches(robot, prepared.base_T_flange)
+    if not branches:
+        why = reason or (
+            f"no configuration branch of the nominal {robot.name} reaches every frame within "
+            "its joint limits"
+        )
+        line = f"robot: joints_rad not recorded and not recovered: {why}; the poses are solved as given"
+        return dataclasses.replace(
+            prepared, joints_rad=(), joint_branches=(), warnings=(*prepared.warnings, line)
+        )
+    logger.info(
+        "%s: joints from the nominal inverse kinematics, %d configuration branch(es)",
+        robot.name,
+        len(branches),
+    )
+    if prepared.joint_branches:  # poses moved: keep each branch where it was (a fit's index)
+        branches = matched_branches(prepared.joint_branches, branches)
+    return dataclasses.replace(prepared, joints_rad=branches[0].joints_rad, joint_branches=branches)
 
 
 def _used_joints(
@@ -614,6 +664,14 @@ def subset(prepared: PreparedFrames, keep: Sequence[int]) -> PreparedFrames:
         warnings=prepared.warnings,
         robot=prepared.robot,
         joints_rad=pick(prepared.joints_rad) if prepared.joints_rad else (),
+        joint_branches=tuple(
+            dataclasses.replace(
+                b,
+                joints_rad=pick(b.joints_rad),
+                jumps=tuple(keep.index(k) for k in b.jumps if k in keep),
+            )
+            for b in prepared.joint_branches
+        ),
         priors=prepared.priors,
         alignment=prepared.alignment,
     )
@@ -658,7 +716,8 @@ def shifted(
         for s in prepared.status
     )
     moved = dataclasses.replace(prepared, base_T_flange=poses, status=status)
-    return subset(moved, [int(i) for i in np.flatnonzero(valid)])
+    kept = subset(moved, [int(i) for i in np.flatnonzero(valid)])
+    return with_ik_joints(kept) if kept.joint_branches else kept
 
 
 def _with_stream(dataset: Dataset, prepared: PreparedFrames) -> PreparedFrames:

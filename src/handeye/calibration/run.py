@@ -14,11 +14,12 @@ on the same options.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 from handeye.calibration.assess import UNEXPLAINED_FIX, assess
 from handeye.calibration.doctor import Code, Finding, Level, examine
-from handeye.calibration.fit import fit_prepared
+from handeye.calibration.fit import fit_joints, fit_prepared
 from handeye.calibration.options import DEFAULT_OPTIONS, CalibrationOptions
 from handeye.calibration.prepare import PreparedFrames, prepare_dataset
 from handeye.calibration.result import Calibration
@@ -67,7 +68,11 @@ def calibrate_prepared(
         )
         msg = f"{finding.message}; fix: {finding.fix}"
         raise InputMistakeError(msg, findings=(*examination.findings, finding)) from err
-    return assess(examination.prepared, fit, examination)
+    prepared = examination.prepared
+    if fit.joint_branch is not None:  # the branch the fit chose is the frames' joints from here
+        prepared = dataclasses.replace(prepared, joints_rad=fit_joints(fit, prepared))
+        examination = dataclasses.replace(examination, prepared=prepared)
+    return assess(prepared, fit, examination)
 
 
 def calibrate_dataset(

@@ -299,6 +299,11 @@ class RobotCalibration:
         values: Their estimates (rad or m), (k,).
         covariance: Their covariance, (k, k).
         reason: Why this set was chosen (one line).
+        joints_source: Where the joints came from: "recorded" or "inverse_kinematics" (of
+            the reported poses on the nominal model, `handeye.kinematics.branches`).
+        branch_heldout_rmse_px: With inverse kinematics, each configuration branch's held-out
+            corner RMS after calibrating the arm on it (the evidence of the choice).
+        branch: The branch chosen (the smallest of those), None with recorded joints.
     """
 
     model: ArmModel
@@ -307,6 +312,9 @@ class RobotCalibration:
     values: FloatArray
     covariance: FloatArray
     reason: str = ""
+    joints_source: str = "recorded"
+    branch_heldout_rmse_px: tuple[float, ...] = ()
+    branch: int | None = None
 
     def __post_init__(self) -> None:
         k = len(self.parameters)
@@ -372,6 +380,17 @@ class RobotCalibration:
                 for name, v, s in zip(self.names, self.values, sd, strict=True)
             ],
             "reason": self.reason,
+            "joints_source": self.joints_source,
+            **(
+                {
+                    "joints_branches": [
+                        {"heldout_rmse_px": v, "chosen": k == self.branch}
+                        for k, v in enumerate(self.branch_heldout_rmse_px)
+                    ]
+                }
+                if self.branch_heldout_rmse_px
+                else {}
+            ),
             "dh": [
                 [float(r) for r in row]
                 for row in zip(
