@@ -61,7 +61,8 @@ def test_one_branch_gives_back_the_recorded_joints_and_every_branch_the_poses() 
 
 def test_an_arm_with_more_than_six_joints_is_not_solved_from_its_poses() -> None:
     reason = joints_from_poses_reason(PANDA)
-    assert reason is not None and "7 joints" in reason
+    assert reason is not None
+    assert "7 joints" in reason
     assert session_branches(PANDA, [PANDA.flange_pose(PANDA.home_rad)]) == ()
     assert joints_from_poses_reason(UR5E) is None
 
@@ -93,11 +94,11 @@ def test_a_named_arm_without_joints_is_calibrated_as_with_recorded_joints() -> N
     assert prepared.joints_source == "inverse_kinematics"
     cal = calibrate_prepared(prepared)
     calibration = cal.bundle.robot_calibration
-    assert calibration is not None and calibration.joints_source == "inverse_kinematics"
+    assert calibration is not None
+    assert calibration.joints_source == "inverse_kinematics"
     scores = calibration.branch_heldout_rmse_px
-    assert calibration.branch == int(np.argmin(scores)) and len(scores) == len(
-        prepared.joint_branches
-    )
+    assert calibration.branch == int(np.argmin(scores))
+    assert len(scores) == len(prepared.joint_branches)
     # The chosen branch is the recorded one or a twin the corners cannot tell from it.
     sigma = np.sqrt(np.trace(np.asarray(recorded.covariance)[3:, 3:]))
     assert cal.mount.translation_distance_to(recorded.mount) < 0.5 * sigma
