@@ -131,3 +131,38 @@ def test_poses_from_a_controller_with_calibrated_kinematics_give_the_physical_mo
     sigma = np.sqrt(np.diag(np.asarray(fit.covariance)))
     error = fit.mount.translation - cell.scene.mount.translation
     assert np.all(np.abs(error) < 3.0 * sigma[3:])
+
+
+@pytest.mark.slow
+def test_verify_on_other_frames_of_a_named_arm_picks_their_branch() -> None:
+    """A result calibrated on IK joints, verified on other frames of the same arm and mount
+    (their branches found and numbered on their own): the branch that predicts the corners
+    best is used, and it predicts them to the calibration's own held-out level."""
+    from handeye.cli.verify import _verify_foreign
+    from handeye.io.results import parse_result
+
+    cell = _cell(7604, n=22)
+    frames = {
+        "setup": cell.setup,
+        "target": cell.scene.target,
+        "camera": cell.camera,
+        "robot": UR5E,
+    }
+    fit_part, check_part = slice(0, 16), slice(16, 22)
+    cal = calibrate_prepared(
+        prepare_frames(
+            **frames,
+            base_T_flange=list(cell.base_T_flange[fit_part]),
+            corners=list(cell.detections[fit_part]),
+        )
+    )
+    result = parse_result(calibration_document(cal))
+    other = prepare_frames(
+        **frames,
+        base_T_flange=list(cell.base_T_flange[check_part]),
+        corners=list(cell.detections[check_part]),
+    )
+    assert len(other.joint_branches) >= 2
+    verification = _verify_foreign(other, result)
+    assert verification.rmse_px is not None
+    assert verification.rmse_px <= 1.5 * cal.bundle.heldout_rmse_px

@@ -14,7 +14,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from handeye.calibration.prepare import PreparedFrames
+    from handeye.io.results import ResultDocument
+    from handeye.validation.verify import Verification
 
 DEFAULT_FOLDS = 5
 """Folds on the result's own data set (`handeye.validation.verify.DEFAULT_FOLDS`, not imported here:
@@ -112,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     from handeye.errors import InvalidInputError
     from handeye.io.options import options_from_values
     from handeye.io.results import fitted_residuals, load_result, verification_document
-    from handeye.validation.verify import judge, verify_heldout, verify_result
+    from handeye.validation.verify import judge, verify_heldout
 
     result = load_result(args.result)
     folder = dataset_folder(args.dataset)
@@ -135,20 +142,7 @@ def run(args: argparse.Namespace) -> int:
         if result.target_pose is None:
             msg = f"{args.result}: no {result.setup.target_name} to predict the target with"
             raise InvalidInputError(msg)
-        from handeye.io.exporters.kinematics import corrected_poses
-
-        verification = verify_result(
-            prepared,
-            mount=result.mount,
-            target_pose=result.target_pose,
-            camera=prepared.camera,
-            base_T_flange=corrected_poses(
-                result.raw.get("robot_calibration"),
-                prepared.robot,
-                prepared.base_T_flange,
-                prepared.joints_rad,
-            ),
-        )
+        verification = _verify_foreign(prepared, result)
     trans, rot = fitted_residuals(result.raw)
     verdict = judge(verification, fitted_translation_m=trans, fitted_rotation_rad=rot)
     doc = verification_document(verification)
@@ -166,6 +160,40 @@ def run(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(render_table(doc))
     return FAIL_EXIT if verdict.level.value == "FAIL" else 0
+
+
+def _verify_foreign(prepared: PreparedFrames, result: ResultDocument) -> Verification:
+    """Predict a data set's frames with a result fitted on other data.
+
+    The frames' robot poses go through the result's calibrated kinematics with their joints;
+    joints recovered by inverse kinematics (`PreparedFrames.joint_branches`) are tried on each
+    configuration branch and the branch that predicts the corners best is kept (branches are
+    numbered per data set, so the result's own choice does not carry over).
+    """
+    from handeye.io.exporters.kinematics import corrected_poses
+    from handeye.validation.verify import verify_result
+
+    assert result.target_pose is not None  # the caller checks
+    calibration = result.raw.get("robot_calibration")
+    candidates: list[Sequence[Sequence[float] | None]] = (
+        [b.joints_rad for b in prepared.joint_branches] if calibration else []
+    )
+    tried = [
+        verify_result(
+            prepared,
+            mount=result.mount,
+            target_pose=result.target_pose,
+            camera=prepared.camera,
+            base_T_flange=corrected_poses(
+                calibration, prepared.robot, prepared.base_T_flange, joints
+            ),
+        )
+        for joints in (candidates or [prepared.joints_rad])
+    ]
+    return min(
+        tried,
+        key=lambda v: v.rmse_px if v.rmse_px is not None else v.corner_rms_m,
+    )
 
 
 __all__ = ["add_parser", "render_table", "run"]
