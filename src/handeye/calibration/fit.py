@@ -201,7 +201,7 @@ def _bundle(
 
 def _branch_bundle(
     prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult | ClassStart
-) -> tuple[BundleResult, tuple[bool, ...], tuple[FrameStatus, ...], int | None, tuple[str, ...]]:
+) -> tuple[BundleResult, tuple[bool, ...], tuple[FrameStatus, ...], int | None]:
     """The bundle on the joints of the branch whose calibrated arm predicts held-out frames best.
 
     With recorded joints (or none, or the nominal kinematics asked for) it is `_bundle` on
@@ -212,7 +212,7 @@ def _branch_bundle(
     branches = prepared.joint_branches
     if not branches or KinematicsMode.parse(options.bundle.kinematics) is KinematicsMode.NONE:
         bundle, in_fit, frames = _bundle(prepared, options, start)
-        return bundle, in_fit, frames, None, ()
+        return bundle, in_fit, frames, None
     fits = [_bundle(replace(prepared, joints_rad=b.joints_rad), options, start) for b in branches]
     scores = [h if math.isfinite(h := b.heldout_rmse_px) else math.inf for b, _, _ in fits]
     best = int(np.argmin(scores))
@@ -232,12 +232,9 @@ def _branch_bundle(
         len(branches),
         ", ".join(f"{v:.3f}" for v in scores),
     )
-    notes = tuple(
-        f"frame {prepared.indices[k]}: the inverse kinematics passes near a singularity on the "
-        "way from the previous frame; its configuration may differ from the session's"
-        for k in branches[best].jumps
-    )
-    return bundle, in_fit, frames, best, notes
+    for k in branches[best].jumps:  # a fast joint turn on the way there: a wrist singularity
+        logger.info("frame %d: its joints came past a singularity", prepared.indices[k])
+    return bundle, in_fit, frames, best
 
 
 def fit_options(prepared: PreparedFrames, options: CalibrationOptions) -> CalibrationOptions:
@@ -305,9 +302,8 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
     camera = prepared.camera
     refinement: BundleResult | RefinementResult
     branch: int | None = None
-    notes: tuple[str, ...] = ()
     if solver is Solver.BUNDLE:
-        bundle, in_fit, frames, branch, notes = _branch_bundle(prepared, options, start)
+        bundle, in_fit, frames, branch = _branch_bundle(prepared, options, start)
         if bundle.intrinsics_refined:
             camera = bundle.camera
         refinement = bundle
@@ -325,7 +321,7 @@ def fit_prepared(prepared: PreparedFrames, options: CalibrationOptions = DEFAULT
         refinement=refinement,
         in_fit=in_fit,
         frames=frames,
-        warnings=(*start.warnings, *notes, *refinement.warnings),
+        warnings=(*start.warnings, *refinement.warnings),
         joint_branch=branch,
     )
 

@@ -106,21 +106,49 @@ def _between(a: Pose, b: Pose, steps: int) -> list[Pose]:
     ]
 
 
+def _step(model: ArmModel, goal: Pose, q: np.ndarray) -> np.ndarray | None:
+    """The solution nearest `q` of one pose: from `q` itself, else the nearest of fresh starts."""
+    try:
+        return np.asarray(solve_ik(model, goal, seeds=[q], rng=_NO_RESTARTS, restarts=0).joints_rad)
+    except UnreachablePoseError:
+        pass
+    found = _first_solutions(model, goal, np.random.default_rng(1))
+    if not found:
+        return None
+    return min(found, key=lambda s: float(np.sum(np.abs(_wrapped(s - q)))))
+
+
+_NO_RESTARTS = np.random.default_rng(0)
+"""The generator `solve_ik` asks for; with no restarts it draws nothing."""
+
+
 def _follow(model: ArmModel, poses: Sequence[Pose], start: np.ndarray) -> JointBranch | None:
-    """Follow one branch through the frames by continuation (None: it leaves the limits)."""
-    rng = np.random.default_rng(0)  # unused: no random restarts
+    """Follow one branch through the frames by continuation (None: a frame it cannot reach).
+
+    An interpolated pose the solver does not reach from the previous joints (outside the
+    limits, or at a singularity) is stepped over; a frame it does not reach from there takes
+    the nearest of its solutions, and counts as a jump.
+    """
     q = start
     joints = [tuple(float(v) for v in start)]
     jumps: list[int] = []
     for k in range(1, len(poses)):
         jumped = False
-        for goal in _between(poses[k - 1], poses[k], CONTINUATION_STEPS):
+        path = _between(poses[k - 1], poses[k], CONTINUATION_STEPS)
+        for goal in path[:-1]:
             try:
-                nxt = np.asarray(solve_ik(model, goal, seeds=[q], rng=rng, restarts=0).joints_rad)
+                nxt = np.asarray(
+                    solve_ik(model, goal, seeds=[q], rng=_NO_RESTARTS, restarts=0).joints_rad
+                )
             except UnreachablePoseError:
-                return None
+                continue
             jumped |= bool(np.max(np.abs(nxt - q)) > BRANCH_JUMP_RAD)
             q = nxt
+        reached = _step(model, path[-1], q)
+        if reached is None:
+            return None
+        jumped |= bool(np.max(np.abs(reached - q)) > BRANCH_JUMP_RAD)
+        q = reached
         joints.append(tuple(float(v) for v in q))
         if jumped:
             jumps.append(k)
