@@ -223,21 +223,41 @@ def _motion_words(kind: str, setup: Setup) -> str:
     }[kind]
 
 
+def _axis_phrase(
+    quantity: str,
+    sigma: np.ndarray,
+    goal: float,
+    ratio: float,
+    shown: Callable[[float], float],
+    label: str,
+    preposition: str,
+) -> str:
+    """E.g. `translation 0.2 mm (goal 0.1, 2x), mostly along z (0.18 mm)`.
+
+    `sigma` holds the per-axis 1-sigmas and `goal` the goal in SI units; `shown` converts
+    them for printing in `label` units.
+    """
+    k = int(np.argmax(sigma))
+    return (
+        f"{quantity} {shown(_rss(sigma)):.3g} {label} (goal "
+        f"{shown(goal):.3g}, {ratio:.2g}x), mostly {preposition} "
+        f"{AXES[k]} ({shown(float(sigma[k])):.3g} {label})"
+    )
+
+
 def _axis_words(goal: SigmaGoal, ratios: np.ndarray, rot: np.ndarray, trans: np.ndarray) -> str:
     out = []
     if goal.translation_m is not None and ratios[1] > 1.0:
-        k = int(np.argmax(trans))
         out.append(
-            f"translation {mm_from_m(_rss(trans)):.3g} mm (goal "
-            f"{mm_from_m(goal.translation_m):.3g}, {ratios[1]:.2g}x), mostly along "
-            f"{AXES[k]} ({mm_from_m(float(trans[k])):.3g} mm)"
+            _axis_phrase(
+                "translation", trans, goal.translation_m, ratios[1], mm_from_m, "mm", "along"
+            )
         )
     if goal.rotation_rad is not None and ratios[0] > 1.0:
-        k = int(np.argmax(rot))
         out.append(
-            f"rotation {deg_from_rad(_rss(rot)):.3g} deg (goal "
-            f"{deg_from_rad(goal.rotation_rad):.3g}, {ratios[0]:.2g}x), mostly about "
-            f"{AXES[k]} ({deg_from_rad(float(rot[k])):.3g} deg)"
+            _axis_phrase(
+                "rotation", rot, goal.rotation_rad, ratios[0], deg_from_rad, "deg", "about"
+            )
         )
     return "; ".join(out)
 
