@@ -9,6 +9,7 @@ help without loading OpenCV or SciPy (`handeye --help` starts in a fraction of a
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from enum import Enum
 from typing import TypeVar
 
@@ -17,10 +18,22 @@ from handeye.errors import InvalidInputError
 _Choice = TypeVar("_Choice", bound=Enum)
 
 
-def _member(cls: type[_Choice], key: str, value: object, *, where: str, expected: str) -> _Choice:
-    """`cls(key)`, or an error naming `where`, the `expected` text and the given `value`."""
+def _member(
+    cls: type[_Choice],
+    value: object,
+    *,
+    where: str,
+    expected: str,
+    key: Callable[[str], str] = str,
+) -> _Choice:
+    """`value` if already a member, else `cls(key(str(value)))`, or an error naming `where`.
+
+    The error names `where`, the `expected` text and the given `value`.
+    """
+    if isinstance(value, cls):
+        return value
     try:
-        return cls(key)
+        return cls(key(str(value)))
     except ValueError:
         msg = f"{where}: expected {expected}, got {value!r}"
         raise InvalidInputError(msg, field=where) from None
@@ -62,10 +75,8 @@ class Solver(str, Enum):
     @classmethod
     def parse(cls, value: str | Solver, *, where: str = "solver") -> Solver:
         """Parse a solver name, naming `where` in the error."""
-        if isinstance(value, Solver):
-            return value
         expected = f"one of {', '.join(cls.names())}"
-        return _member(cls, str(value).lower(), value, where=where, expected=expected)
+        return _member(cls, value, where=where, expected=expected, key=str.lower)
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -91,10 +102,7 @@ class Setup(str, Enum):
     @classmethod
     def parse(cls, value: str | Setup, *, where: str = "setup") -> Setup:
         """Parse a setup name, naming `where` in the error."""
-        if isinstance(value, Setup):
-            return value
-        expected = "'eye-in-hand' or 'eye-to-hand'"
-        return _member(cls, str(value), value, where=where, expected=expected)
+        return _member(cls, value, where=where, expected="'eye-in-hand' or 'eye-to-hand'")
 
     def require(self, given: Setup, *, where: str, because: str) -> None:
         """Raise unless `given` is this setup: `where: setup: expected <this> (because), got ...`.
@@ -179,16 +187,18 @@ class Method(str, Enum):
         Raises:
             InvalidInputError: If the name is unknown; the message lists the valid names.
         """
-        if isinstance(name, Method):
-            return name
-        key = str(name).strip().upper()
-        for prefix in _OPENCV_PREFIX.values():
-            if key.startswith(prefix):
-                key = key[len(prefix) :]
-                break
         valid = ", ".join(m.value for m in cls)
         expected = f"one of {valid} (or OpenCV CALIB_* names)"
-        return _member(cls, key, name, where=where, expected=expected)
+        return _member(cls, name, where=where, expected=expected, key=_method_key)
+
+
+def _method_key(name: str) -> str:
+    """`name` upper-cased, without an OpenCV `CALIB_*` prefix (`calib_hand_eye_park` -> `PARK`)."""
+    key = name.strip().upper()
+    for prefix in _OPENCV_PREFIX.values():
+        if key.startswith(prefix):
+            return key[len(prefix) :]
+    return key
 
 
 class KinematicsMode(str, Enum):
@@ -206,10 +216,8 @@ class KinematicsMode(str, Enum):
     @classmethod
     def parse(cls, value: str | KinematicsMode, *, where: str = "kinematics") -> KinematicsMode:
         """Parse a kinematics mode, naming `where` in the error."""
-        if isinstance(value, KinematicsMode):
-            return value
         expected = f"one of {', '.join(m.value for m in cls)}"
-        return _member(cls, str(value), value, where=where, expected=expected)
+        return _member(cls, value, where=where, expected=expected)
 
 
 class FrameKind(str, Enum):
