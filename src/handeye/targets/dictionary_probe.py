@@ -25,7 +25,7 @@ from handeye.errors import TargetNotFoundError
 from handeye.targets import _aruco
 from handeye.targets.charuco import Charuco
 from handeye.targets.detect_many import ImageSource
-from handeye.targets.images import readable_grays
+from handeye.targets.images import most_agree, readable_grays
 
 PROBE_IMAGES = 5
 """Images decoded with every family (the first ones that can be read)."""
@@ -70,8 +70,7 @@ class DictionaryProbe:
         return (
             self.found is not None
             and _family(self.found) != _family(self.given)
-            and self.n_found >= 2
-            and 2 * self.n_found > self.n_probed
+            and most_agree(self.n_found, self.n_probed)
         )
 
 
@@ -143,8 +142,7 @@ class CharucoLayoutProbe:
         """True when most probed images, at least two, show only the other variant."""
         return (
             self.found is not None
-            and self.n_found >= 2
-            and 2 * self.n_found > self.n_probed
+            and most_agree(self.n_found, self.n_probed)
             and self.n_given < self.n_found
         )
 

@@ -77,9 +77,14 @@ def readable_grays(sources: Sequence[Any], limit: int) -> Iterator[np.ndarray]:
         yield gray
 
 
+def most_agree(n_agreeing: int, n_probed: int) -> bool:
+    """True when at least two of the `n_probed` images a probe read, and more than half, agree."""
+    return n_agreeing >= 2 and 2 * n_agreeing > n_probed
+
+
 def image_size(image: Image) -> tuple[int, int]:
     """(width, height) of an image array, pixels."""
     return int(image.shape[1]), int(image.shape[0])
 
 
-__all__ = ["image_size", "load_image", "readable_grays"]
+__all__ = ["image_size", "load_image", "most_agree", "readable_grays"]

@@ -21,7 +21,7 @@ import cv2
 
 from handeye.targets.chessboard import Chessboard
 from handeye.targets.detect_many import ImageSource
-from handeye.targets.images import readable_grays
+from handeye.targets.images import most_agree, readable_grays
 
 logger = logging.getLogger(__name__)
 
@@ -82,8 +82,7 @@ class LayoutProbe:
         agreed = (
             self.found is not None
             and sorted(self.found) != sorted(self.given)
-            and self.n_found >= 2
-            and 2 * self.n_found > self.n_seen
+            and most_agree(self.n_found, self.n_seen)
         )
         part = self.contains_given and self.n_larger >= 2
         return agreed and (self.n_given == 0 or part)
