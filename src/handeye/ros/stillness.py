@@ -191,6 +191,27 @@ def _with_speeds(
             yield sample, result
 
 
+def _split(
+    with_speeds: Iterator[tuple[Sample, tuple[float, float]]],
+    keep: Callable[[tuple[float, float]], bool],
+) -> tuple[list[Sample], dict[int, tuple[float, float]], int]:
+    """Split samples with their speeds by `keep`.
+
+    Returns:
+        The kept samples (in order), their speeds by index, and how many were refused.
+    """
+    kept: list[Sample] = []
+    speeds: dict[int, tuple[float, float]] = {}
+    n_refused = 0
+    for sample, result in with_speeds:
+        if keep(result):
+            kept.append(sample)
+            speeds[sample.index] = result
+        else:
+            n_refused += 1
+    return kept, speeds, n_refused
+
+
 def select_still(
     tf: TfBuffer,
     samples: Sequence[Sample],
@@ -217,9 +238,7 @@ def select_still(
         The selection; `counts.samples`, `moving`, `no_tf`, `same_moment` and `moments` are set.
     """
     counts = SelectionCounts(samples=len(samples))
-    still: list[Sample] = []
-    speeds: dict[int, tuple[float, float]] = {}
-    for sample, result in _with_speeds(
+    with_speeds = _with_speeds(
         tf,
         samples,
         base_frame=base_frame,
@@ -228,12 +247,8 @@ def select_still(
         step_s=criteria.step_s,
         available=available,
         counts=counts,
-    ):
-        if not criteria.is_still(result):
-            counts.moving += 1
-        else:
-            still.append(sample)
-            speeds[sample.index] = result
+    )
+    still, speeds, counts.moving = _split(with_speeds, criteria.is_still)
     groups: list[list[Sample]] = []
     for sample in still:
         if groups:
@@ -275,9 +290,7 @@ def select_moving(
         The selection (time order); `counts.samples`, `no_tf` and `blurred` are set.
     """
     counts = SelectionCounts(samples=len(samples))
-    chosen: list[Sample] = []
-    speeds: dict[int, tuple[float, float]] = {}
-    for sample, result in _with_speeds(
+    with_speeds = _with_speeds(
         tf,
         samples,
         base_frame=base_frame,
@@ -286,12 +299,10 @@ def select_moving(
         step_s=step_s,
         available=available,
         counts=counts,
-    ):
-        if blur is not None and blur.is_blurred(result):
-            counts.blurred += 1
-        else:
-            chosen.append(sample)
-            speeds[sample.index] = result
+    )
+    chosen, speeds, counts.blurred = _split(
+        with_speeds, lambda result: blur is None or not blur.is_blurred(result)
+    )
     return Selection(chosen=tuple(chosen), speeds=speeds, counts=counts)
 
 
