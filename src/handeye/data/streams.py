@@ -24,10 +24,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from handeye._types import FloatArray
 from handeye.errors import InvalidInputError
 from handeye.files import atomic_write_text
-
-FloatArray = NDArray[np.float64]
 
 COLUMNS = ("t", "x", "y", "z", "qx", "qy", "qz", "qw")
 """The columns of a pose stream CSV row, in order."""

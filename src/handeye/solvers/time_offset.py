@@ -48,6 +48,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+from handeye._types import FloatArray
 from handeye.choices import Method, Setup
 from handeye.data.streams import DEFAULT_MAX_GAP_S, PoseStream, rotation_speeds
 from handeye.errors import InvalidInputError, SolverError
@@ -56,8 +57,6 @@ from handeye.solvers.chain import spread_indices
 from handeye.solvers.classic import solve_classic
 
 logger = logging.getLogger(__name__)
-
-FloatArray = NDArray[np.float64]
 
 DEFAULT_SEARCH_S = 1.0
 """Half-width of the coarse offset search, seconds."""
