@@ -97,7 +97,8 @@ def test_a_named_arm_without_joints_is_calibrated_as_with_recorded_joints() -> N
     assert calibration is not None
     assert calibration.joints_source == "inverse_kinematics"
     scores = calibration.branch_heldout_rmse_px
-    assert calibration.branch == int(np.argmin(scores))
+    assert calibration.branch == int(np.nanargmin(scores))
+    assert np.isfinite(calibration.branch_fit_rmse_px[calibration.branch])
     assert len(scores) == len(prepared.joint_branches)
     # The chosen branch is the recorded one or a twin the corners cannot tell from it.
     sigma = np.sqrt(np.trace(np.asarray(recorded.covariance)[3:, 3:]))

@@ -20,7 +20,7 @@ from handeye.calibration.prepare import FrameStatus, PreparedFrames
 from handeye.camera import CameraModel
 from handeye.choices import KinematicsMode, Method, MethodFamily
 from handeye.data.priors import merge_priors
-from handeye.errors import InvalidInputError, SolverError
+from handeye.errors import HandEyeError, InvalidInputError, SolverError
 from handeye.geometry import Pose
 from handeye.quality import MethodAgreement, method_agreement, skipped_agreement
 from handeye.solvers import MethodComparison, solve_all
@@ -199,30 +199,75 @@ def _bundle(
     return bundle, tuple(f.used for f in bundle.frames), status
 
 
+FULL_BRANCHES = 2
+"""Configuration branches calibrated in full (noise model, held-out corners); the others are
+left out by a plain least-squares calibration of the whole DH table first (their corners fit
+worse: a wrong branch's joints take the DH error where it is not)."""
+
+
+def _screened(
+    prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult | ClassStart
+) -> list[float]:
+    """Each branch's corner RMS after a plain least-squares DH calibration (robot trusted)."""
+    plain = replace(
+        options.bundle,
+        kinematics=KinematicsMode.DH,
+        select_robot_model=False,
+        reject_outliers=False,
+        pixel_noise_px=1.0,
+        robot_trans_noise_m=0.0,
+        robot_rot_noise_rad=0.0,
+        huber_k=math.inf,
+    )
+    quick = replace(options, bundle=plain)
+    scores = []
+    for branch in prepared.joint_branches:
+        try:
+            bundle, _, _ = _bundle(replace(prepared, joints_rad=branch.joints_rad), quick, start)
+        except HandEyeError:
+            scores.append(math.inf)
+            continue
+        scores.append(bundle.rmse_px if math.isfinite(bundle.rmse_px) else math.inf)
+    return scores
+
+
 def _branch_bundle(
     prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult | ClassStart
 ) -> tuple[BundleResult, tuple[bool, ...], tuple[FrameStatus, ...], int | None]:
     """The bundle on the joints of the branch whose calibrated arm predicts held-out frames best.
 
     With recorded joints (or none, or the nominal kinematics asked for) it is `_bundle` on
-    them. With inverse-kinematics joints the arm is calibrated on each configuration branch
-    and the one with the smallest held-out corner RMS (`BundleResult.heldout_rmse_px`, frames
-    predicted through their measured poses and the branch's calibrated arm) is kept.
+    them. With inverse-kinematics joints the `FULL_BRANCHES` branches whose plain DH
+    calibration fits the corners best are calibrated in full, and the one with the smallest
+    held-out corner RMS (`BundleResult.heldout_rmse_px`, frames predicted through their
+    measured poses and the branch's calibrated arm) is kept.
     """
     branches = prepared.joint_branches
     if not branches or KinematicsMode.parse(options.bundle.kinematics) is KinematicsMode.NONE:
         bundle, in_fit, frames = _bundle(prepared, options, start)
         return bundle, in_fit, frames, None
-    fits = [_bundle(replace(prepared, joints_rad=b.joints_rad), options, start) for b in branches]
-    scores = [h if math.isfinite(h := b.heldout_rmse_px) else math.inf for b, _, _ in fits]
-    best = int(np.argmin(scores))
+    screen = _screened(prepared, options, start) if len(branches) > FULL_BRANCHES else []
+    full = (
+        sorted(range(len(branches)), key=lambda k: screen[k])[:FULL_BRANCHES]
+        if screen
+        else list(range(len(branches)))
+    )
+    fits = {
+        k: _bundle(replace(prepared, joints_rad=branches[k].joints_rad), options, start)
+        for k in full
+    }
+    heldout = {
+        k: h if math.isfinite(h := f[0].heldout_rmse_px) else math.inf for k, f in fits.items()
+    }
+    best = min(full, key=lambda k: heldout[k])
     bundle, in_fit, frames = fits[best]
     calibration = bundle.robot_calibration
     if calibration is not None:
         calibration = replace(
             calibration,
             joints_source="inverse_kinematics",
-            branch_heldout_rmse_px=tuple(scores),
+            branch_heldout_rmse_px=tuple(heldout.get(k, math.nan) for k in range(len(branches))),
+            branch_fit_rmse_px=tuple(screen),
             branch=best,
         )
         bundle = replace(bundle, robot_calibration=calibration)
@@ -230,7 +275,7 @@ def _branch_bundle(
         "joints from the nominal inverse kinematics: branch %d of %d (held-out corners %s px)",
         best + 1,
         len(branches),
-        ", ".join(f"{v:.3f}" for v in scores),
+        ", ".join(f"{v:.3f}" for v in heldout.values()),
     )
     for k in branches[best].jumps:  # a fast joint turn on the way there: a wrist singularity
         logger.info("frame %d: its joints came past a singularity", prepared.indices[k])

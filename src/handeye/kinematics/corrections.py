@@ -29,6 +29,7 @@ finds every such dependence numerically.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
@@ -288,6 +289,10 @@ def determined_split(nominal: ArmModel, true: ArmModel) -> tuple[Pose, Pose, Arm
     return Pose.from_matrix(before), Pose.from_matrix(after), seen
 
 
+def _finite(value: float | None) -> float | None:
+    return value if value is not None and math.isfinite(value) else None
+
+
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
 class RobotCalibration:
     """The kinematic corrections a bundle adjustment estimated.
@@ -302,8 +307,10 @@ class RobotCalibration:
         joints_source: Where the joints came from: "recorded" or "inverse_kinematics" (of
             the reported poses on the nominal model, `handeye.kinematics.branches`).
         branch_heldout_rmse_px: With inverse kinematics, each configuration branch's held-out
-            corner RMS after calibrating the arm on it (the evidence of the choice).
-        branch: The branch chosen (the smallest of those), None with recorded joints.
+            corner RMS after calibrating the arm on it in full (NaN: left out by the screen).
+        branch_fit_rmse_px: Each branch's corner RMS after a plain least-squares calibration
+            of the DH table (the screen; empty when every branch was calibrated in full).
+        branch: The branch chosen (the smallest held-out RMS), None with recorded joints.
     """
 
     model: ArmModel
@@ -314,6 +321,7 @@ class RobotCalibration:
     reason: str = ""
     joints_source: str = "recorded"
     branch_heldout_rmse_px: tuple[float, ...] = ()
+    branch_fit_rmse_px: tuple[float, ...] = ()
     branch: int | None = None
 
     def __post_init__(self) -> None:
@@ -384,7 +392,13 @@ class RobotCalibration:
             **(
                 {
                     "joints_branches": [
-                        {"heldout_rmse_px": v, "chosen": k == self.branch}
+                        {
+                            "heldout_rmse_px": _finite(v),
+                            "fit_rmse_px": _finite(
+                                self.branch_fit_rmse_px[k] if self.branch_fit_rmse_px else None
+                            ),
+                            "chosen": k == self.branch,
+                        }
                         for k, v in enumerate(self.branch_heldout_rmse_px)
                     ]
                 }
