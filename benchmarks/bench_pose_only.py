@@ -120,7 +120,12 @@ def _sim_row(name: str, seed: int) -> dict[str, Any]:
         except HandEyeError as err:
             row[mode] = {"failed": f"{type(err).__name__}: {err}"}
             continue
-        extra = {"time": time.perf_counter() - t0, "branch": fit.joint_branch}
+        kin = fit.bundle.kinematics if fit.bundle is not None else None
+        extra = {
+            "time": time.perf_counter() - t0,
+            "branch": fit.joint_branch,
+            "kinematics": kin.chosen.value if kin is not None else "-",
+        }
         row[mode] = _score(fit.mount, fit.covariance, cell.mount, extra)
     return row
 
@@ -146,7 +151,12 @@ def _arm_row(setup: str, seed: int) -> dict[str, Any]:
             except HandEyeError as err:
                 row[mode] = {"failed": f"{type(err).__name__}: {err}"}
                 continue
-            extra = {"time": time.perf_counter() - t0, "level": cal.level.value}
+            kin = cal.bundle.kinematics if cal.bundle is not None else None
+            extra = {
+                "time": time.perf_counter() - t0,
+                "level": cal.level.value,
+                "kinematics": kin.chosen.value if kin is not None else "-",
+            }
             row[mode] = _score(cal.mount, cal.covariance, Pose.from_matrix(reference), extra)
     return row
 
@@ -266,7 +276,8 @@ def main() -> int:
                 f"{mode} FAILED"
                 if "failed" in r
                 else f"{mode} {1e3 * r['trans']:.3f}/{1e3 * r['sig_trans']:.3f} mm "
-                f"{np.degrees(r['rot']):.4f}/{np.degrees(r['sig_rot']):.4f} deg"
+                f"{np.degrees(r['rot']):.4f}/{np.degrees(r['sig_rot']):.4f} deg "
+                f"[{r['kinematics']}]"
             )
         print("; ".join(parts), flush=True)
 
