@@ -20,6 +20,13 @@ unmodelled gives an error bar several times too small), or a gain of `STRONG_GAI
 of the qualified sets the smallest whose score is within
 `SELECTION_MIN_GAIN` of the best is chosen. Random robot noise leaves the corrections at zero
 and gives no gain; a kinematic error of 0.1 mm / 0.01 deg per entry gives 15-95 %.
+
+A smaller set than the whole DH table is then tested against it (`_hausman`): if the smaller
+model were right, both mounts would estimate the same mount and their difference would have
+the covariance of the larger minus that of the smaller (Hausman's specification test). A
+difference beyond `HAUSMAN_ALPHA` rejects the smaller model and the DH table is estimated: at
+0.2 px a DH error of 0.2 mm / 0.02 deg per entry often fails the held-out tests while the joint
+zeros alone put the mount 4-5 sigma off.
 """
 
 from __future__ import annotations
@@ -29,12 +36,14 @@ import logging
 import math
 
 import numpy as np
+from scipy.stats import chi2
 
 from handeye._types import FloatArray
 from handeye.choices import KinematicsMode
 from handeye.errors import SolverError
 from handeye.kinematics.corrections import KinematicSet, candidate_parameters, identifiable
-from handeye.solvers.bundle._noise import NoiseFit, iterate_variance_components
+from handeye.solvers.bundle._lm import covariance_blocks
+from handeye.solvers.bundle._noise import NoiseFit, iterate_variance_components, linearize_fit
 from handeye.solvers.bundle._problem import Progress
 from handeye.solvers.bundle._selection import (
     MIN_CV_FRAMES,
@@ -43,6 +52,7 @@ from handeye.solvers.bundle._selection import (
     cv_scores,
     fold_assignment,
 )
+from handeye.solvers.bundle._so3 import so3_log
 from handeye.solvers.bundle._types import KinematicCandidate, KinematicSelection
 
 logger = logging.getLogger(__name__)
@@ -53,6 +63,10 @@ simulated cells without kinematic error (UR5e eye-in-hand, Panda eye-to-hand, 20
 largest gain of any set was 6 % and the DH set's was always negative; with the default DH
 error, gains of 50-90 % failed both tests on a few seeds (the per-frame differences are
 heavy-tailed), and nominal kinematics then reported a 1-sigma 4-12x too small."""
+
+HAUSMAN_ALPHA = 0.05
+"""Significance level of the test of a smaller kinematic set's mount against the DH table's
+(`_hausman`); a smaller set is rejected at most this often when it is the right one."""
 
 MIN_REDUNDANCY_PER_PARAMETER = 2.0
 """A set is tried only with at least this many robot-pose constraints (6 per frame, less the
@@ -115,6 +129,58 @@ def _paired(mse: FloatArray, base: FloatArray) -> tuple[float, float, float]:
     return float(np.mean(diff)), se, sign
 
 
+def _mount_covariance(fit: NoiseFit) -> FloatArray:
+    _, _, neq = linearize_fit(fit)
+    s_inv, _, _ = covariance_blocks(neq)
+    return np.asarray(s_inv[:6, :6])
+
+
+def _hausman(small: NoiseFit, large: NoiseFit) -> tuple[float, int]:
+    """Hausman's statistic of the smaller model's mount against the larger's, and its dof.
+
+    `d = mount_small - mount_large` (rotation left-perturbed, translation added, as the bundle
+    steps); `H = d' (C_large - C_small)^+ d` over the directions where the larger model is the
+    less precise (where the noise models make it the more precise, the difference says
+    nothing). Under the smaller model H is chi-square with that many degrees of freedom.
+    """
+    d = np.concatenate(
+        [so3_log(small.state.x_R @ large.state.x_R.T), small.state.x_t - large.state.x_t]
+    )
+    diff = _mount_covariance(large) - _mount_covariance(small)
+    values, vectors = np.linalg.eigh(0.5 * (diff + diff.T))
+    keep = values > 1e-9 * float(np.max(np.abs(values)))
+    if not np.any(keep):
+        return 0.0, 0
+    projected = vectors[:, keep].T @ d
+    return float(np.sum(projected**2 / values[keep])), int(np.sum(keep))
+
+
+def _tested_against_dh(
+    chosen: KinematicSet,
+    current: NoiseFit,
+    large: tuple[KinematicSet, NoiseFit] | None,
+    reason: str,
+) -> tuple[KinematicSet, NoiseFit, str]:
+    """The choice, or the DH table when the chosen smaller set's mount fails `_hausman`."""
+    if large is None or chosen is large[0]:
+        return chosen, current, reason
+    kind, fit = large
+    try:
+        statistic, dof = _hausman(current, fit)
+    except SolverError:
+        return chosen, current, reason
+    if dof == 0:
+        return chosen, current, reason
+    p_value = float(chi2.sf(statistic, dof))
+    if p_value >= HAUSMAN_ALPHA:
+        return chosen, current, reason
+    why = (
+        f"{kind.value}: {chosen.value}'s mount differs from the DH table's by more than their "
+        f"error bars allow (Hausman p = {p_value:.2g}), a kinematic error it does not model"
+    )
+    return kind, fit, why
+
+
 def choose_kinematics(progress: Progress) -> Progress:
     """Estimate the kinematic corrections the held-out frames support (module docstring)."""
     sets = _candidate_sets(progress)
@@ -157,6 +223,7 @@ def choose_kinematics(progress: Progress) -> Progress:
     ]
     fits: list[tuple[NoiseFit, float]] = []  # (fit, held-out MSE) of the qualified sets
     spent = base_fit.iterations - fit.iterations
+    largest: tuple[KinematicSet, NoiseFit] | None = None
     for kind, free in sets:
         try:
             trial = _fitted(fit, free, progress)
@@ -164,6 +231,8 @@ def choose_kinematics(progress: Progress) -> Progress:
         except SolverError as err:
             logger.info("kinematics: %s failed: %s", kind.value, err)
             continue
+        if kind is KinematicSet.DH:
+            largest = (kind, trial)
         spent += trial.iterations - fit.iterations
         diff, se, sign = _paired(mse, base_mse)
         gain = -diff / base if base > 0.0 else 0.0
@@ -193,6 +262,7 @@ def choose_kinematics(progress: Progress) -> Progress:
             f"{chosen.value} ({len(entry.parameters)} entries) predicts held-out corners "
             f"{100 * entry.gain:.0f} % better (MSE) than the nominal kinematics"
         )
+    chosen, current, reason = _tested_against_dh(chosen, current, largest, reason)
     logger.info("kinematics: %s (%s)", chosen.value, reason)
     selection = KinematicSelection(
         chosen=chosen, candidates=tuple(candidates), folds=folds, reason=reason
