@@ -124,14 +124,14 @@ def test_stopping_advice_predicts_what_the_advised_view_does(setup):
     assert advice is not None
     assert advice.predicted_ratio < advice.worst_ratio
     # Take the advised view (observed through the true cell) and solve again: the model's
-    # 1-sigma moves as predicted. The frame jackknife's inflation is not predicted (a view
-    # unlike the others can switch it on), so it is divided out here.
+    # 1-sigma moves as predicted. The jackknives' inflation is not predicted (a view unlike
+    # the others can switch it on), so it is divided out here (it scales the variances).
     moved = dataclasses.replace(
         dataset,
         frames=(*dataset.frames, _observe(scene, advice.base_T_flange, np.random.default_rng(5))),
     )
     again = calibrate_dataset(moved)
-    rot_factor, trans_factor = again.refinement.covariance_inflation
+    rot_factor, trans_factor = np.sqrt(again.refinement.covariance_inflation)
     model = goal.ratios(again.std_rotation_rad / rot_factor, again.std_translation_m / trans_factor)
     assert float(np.nanmax(model)) == pytest.approx(advice.predicted_ratio, rel=0.1)
     lines = goal_advice(cal, goal)

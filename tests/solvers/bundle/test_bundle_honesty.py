@@ -14,9 +14,12 @@ from handeye.solvers.bundle import BundleResult
 from handeye.solvers.bundle._honesty import (
     JACKKNIFE_MIN_RATIO,
     MIN_JACKKNIFE_FRAMES,
+    SPATIAL_BLOCKS,
+    block_jackknife_covariance,
     honest_covariance,
     inflation_factors,
     jackknife_covariance,
+    spatial_groups,
 )
 
 
@@ -37,6 +40,52 @@ def test_jackknife_covariance_matches_the_sandwich_of_a_linear_model(
     # Delete-one steps are b_i / (n - 1); their scatter is the sandwich up to (n/(n-1)).
     expected = bi.T @ bi / (n * (n - 1))
     np.testing.assert_allclose(jk, expected, rtol=1e-9, atol=1e-15)
+
+
+def test_block_jackknife_is_the_exact_delete_a_block_refit_of_a_linear_model(
+    rng: np.random.Generator,
+) -> None:
+    """Least squares y = A theta: deleting block G moves the fit exactly by (S - S_G)^-1 b_G
+    (b_i = -A_i^T r_i); the block jackknife is the scatter of those refits."""
+    n, rows, dim = 30, 8, 12
+    a = rng.standard_normal((n, rows, dim))
+    y = rng.standard_normal((n, rows))
+    theta, *_ = np.linalg.lstsq(a.reshape(-1, dim), y.reshape(-1), rcond=None)
+    residual = y - a @ theta
+    si = np.einsum("nri,nrj->nij", a, a)
+    bi = -np.einsum("nri,nr->ni", a, residual)
+    groups = rng.integers(0, 5, n)
+    refits = []
+    for g in np.unique(groups):
+        keep = groups != g
+        fit, *_ = np.linalg.lstsq(a[keep].reshape(-1, dim), y[keep].reshape(-1), rcond=None)
+        refits.append(fit - theta)
+    steps = np.array(refits)
+    m = len(steps)
+    expected = (m - 1) / m * (steps - steps.mean(0)).T @ (steps - steps.mean(0))
+    np.testing.assert_allclose(block_jackknife_covariance(si, bi, groups), expected, atol=1e-12)
+
+
+def test_spatial_blocks_see_an_error_shared_by_neighbouring_frames(
+    rng: np.random.Generator,
+) -> None:
+    """Frames in five regions, each region's gradients sharing one draw: one frame at a time
+    the scatter looks like the model's, a region at a time it does not."""
+    centres = rng.uniform(-1.0, 1.0, (SPATIAL_BLOCKS, 3)) * 5.0
+    region = np.repeat(np.arange(SPATIAL_BLOCKS), 8)
+    positions = centres[region] + 0.1 * rng.standard_normal((len(region), 3))
+    groups = spatial_groups(positions)
+    assert len(set(groups.tolist())) == SPATIAL_BLOCKS
+    assert all(len(set(groups[region == r].tolist())) == 1 for r in range(SPATIAL_BLOCKS))
+    si = np.repeat(np.eye(12)[None], len(region), axis=0)
+    shared = 3.0 * rng.standard_normal((SPATIAL_BLOCKS, 12))
+    bi = rng.standard_normal((len(region), 12)) + shared[region]
+    bi -= bi.mean(axis=0)
+    model = np.eye(6) / len(region)
+    _, frames_only = honest_covariance(model, (si, bi))
+    _, with_blocks = honest_covariance(model, (si, bi), positions)
+    assert with_blocks[0] > 2.0 * frames_only[0]
+    assert with_blocks[1] > 2.0 * frames_only[1]
 
 
 def test_honest_covariance_keeps_a_model_that_explains_the_scatter(

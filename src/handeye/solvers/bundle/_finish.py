@@ -191,7 +191,8 @@ def _covariances(
         blocks = frame_reduced_blocks(fit.data, lin, weights, neq)
     except SolverError:
         blocks = None
-    cov, inflation = honest_covariance(s_inv[:6, :6], blocks)
+    positions = None if fit.state.kin_free else fit.data.meas_t
+    cov, inflation = honest_covariance(s_inv[:6, :6], blocks, positions)
     if inflation != (1.0, 1.0):
         logger.info(
             "covariance scaled by the frame jackknife: rotation x%.2f, translation x%.2f (variance)",

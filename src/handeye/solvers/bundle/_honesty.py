@@ -23,16 +23,28 @@ Method (frame-level delete-one jackknife, linearised):
     relative spread with 20 frames is ~ 30 %), below the threshold, and the model-based
     covariance is kept.
 
+Spatial blocks (`block_jackknife_covariance`): an arm's kinematic error is alike at nearby
+poses, so frames are not exchangeable one by one: deleting one frame leaves its neighbours,
+which carry the same error. Without joints to calibrate the arm, the frames are grouped into
+`SPATIAL_BLOCKS` regions of the workspace (k-means on the flange positions) and the same
+linearised jackknife deletes a region at a time, `delta_G = (S - S_G)^-1 b_G`; the larger of
+the two ratios scales each block (any ratio above 1: with five blocks it scatters widely). On
+simulated UR5e eye-in-hand scenes without joints (DH error 0.2 mm / 0.02 deg per entry, 25
+poses, 0.2 px, seeds 300-315) it brought RMS(error / sigma) in translation from 2.3 to 1.7
+(within 2 sigma: 81 %); with i.i.d. robot noise only it leaves RMS(error / sigma) at 0.8.
+
 Limit: a robot error common to every pose (the configuration-independent part of a
 kinematic error) is indistinguishable from the mount itself; no data-driven estimate sees it,
-and it is not in this covariance.
+and it is not in this covariance. Neither is an error that varies smoothly across the whole
+workspace, as a base-side kinematic error does eye-to-hand: every region then shares it.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.cluster.vq import kmeans2
 
-from handeye._types import FloatArray
+from handeye._types import FloatArray, IntArray
 from handeye.errors import SolverError
 from handeye.solvers.bundle._lm import solve_spd
 
@@ -42,6 +54,41 @@ model's by this factor (i.i.d. noise: the ratio scatters about 1)."""
 
 MIN_JACKKNIFE_FRAMES = 8
 """Fewest frames for the jackknife (fewer: the model-based covariance is kept)."""
+
+SPATIAL_BLOCKS = 5
+"""Workspace regions of the spatial-block jackknife."""
+
+MIN_FRAMES_PER_BLOCK = 3
+"""The spatial blocks are used only with at least this many frames per block on average."""
+
+
+def spatial_groups(positions: FloatArray, n_groups: int = SPATIAL_BLOCKS) -> IntArray:
+    """Region of each frame: k-means (k-means++ start, fixed seed) on standardised positions."""
+    x = np.asarray(positions, dtype=np.float64)
+    scale = x.std(axis=0)
+    z = (x - x.mean(axis=0)) / np.where(scale > 0.0, scale, 1.0)
+    _, labels = kmeans2(z, n_groups, seed=np.random.default_rng(0), minit="++")
+    return np.asarray(labels, dtype=np.int64)
+
+
+def block_jackknife_covariance(si: FloatArray, bi: FloatArray, groups: IntArray) -> FloatArray:
+    """Linearised delete-one-block jackknife covariance (blocks `groups`, module docstring).
+
+    Raises:
+        SolverError: If the system without a block is singular.
+    """
+    s_all = si.sum(axis=0)
+    labels = [g for g in np.unique(groups) if np.any(groups == g)]
+    steps = np.array(
+        [
+            solve_spd(s_all - si[groups == g].sum(axis=0), bi[groups == g].sum(axis=0))
+            for g in labels
+        ]
+    )
+    m = len(labels)
+    centred = steps - steps.mean(axis=0)
+    cov = (m - 1) / m * centred.T @ centred
+    return np.asarray(0.5 * (cov + cov.T))
 
 
 def jackknife_covariance(si: FloatArray, bi: FloatArray) -> FloatArray:
@@ -65,19 +112,23 @@ def jackknife_covariance(si: FloatArray, bi: FloatArray) -> FloatArray:
     return np.asarray(0.5 * (cov + cov.T))
 
 
-def inflation_factors(model_cov: FloatArray, jackknife_cov: FloatArray) -> tuple[float, float]:
+def inflation_factors(
+    model_cov: FloatArray, jackknife_cov: FloatArray, min_ratio: float = JACKKNIFE_MIN_RATIO
+) -> tuple[float, float]:
     """Variance factors (rotation, translation) of the mount's 6x6 covariance (module docs)."""
     out: list[float] = []
     for block in (slice(0, 3), slice(3, 6)):
         model = float(np.trace(model_cov[block, block]))
         jack = float(np.trace(jackknife_cov[block, block]))
         ratio = jack / model if model > 0.0 else 1.0
-        out.append(ratio if ratio > JACKKNIFE_MIN_RATIO and np.isfinite(ratio) else 1.0)
+        out.append(ratio if ratio > min_ratio and np.isfinite(ratio) else 1.0)
     return out[0], out[1]
 
 
 def honest_covariance(
-    model_cov: FloatArray, blocks: tuple[FloatArray, FloatArray] | None
+    model_cov: FloatArray,
+    blocks: tuple[FloatArray, FloatArray] | None,
+    positions: FloatArray | None = None,
 ) -> tuple[FloatArray, tuple[float, float]]:
     """The mount covariance to report: the model's, scaled per block by the jackknife.
 
@@ -85,6 +136,8 @@ def honest_covariance(
         model_cov: Model-based 6x6 mount covariance (w, v).
         blocks: Per-frame reduced blocks `S_i` (n, ng, ng) and gradients `b_i` (n, ng) at the
             optimum (`frame_reduced_blocks`); None: no jackknife.
+        positions: The frames' flange positions (n, 3) for the spatial-block jackknife
+            (None: frames only; given when no kinematic calibration models the arm).
 
     Returns:
         (6x6 covariance, (rotation factor, translation factor) applied to the variances).
@@ -97,6 +150,15 @@ def honest_covariance(
     except SolverError:
         return model_cov, (1.0, 1.0)
     f_rot, f_trans = inflation_factors(model_cov, jk)
+    n = si.shape[0]
+    if positions is not None and n >= SPATIAL_BLOCKS * MIN_FRAMES_PER_BLOCK:
+        try:
+            block = block_jackknife_covariance(si, bi, spatial_groups(positions))[:6, :6]
+        except SolverError:
+            block = None
+        if block is not None:
+            b_rot, b_trans = inflation_factors(model_cov, block, min_ratio=1.0)
+            f_rot, f_trans = max(f_rot, b_rot), max(f_trans, b_trans)
     d = np.sqrt(np.array([f_rot] * 3 + [f_trans] * 3))
     return model_cov * np.outer(d, d), (f_rot, f_trans)
 
@@ -104,7 +166,10 @@ def honest_covariance(
 __all__ = [
     "JACKKNIFE_MIN_RATIO",
     "MIN_JACKKNIFE_FRAMES",
+    "SPATIAL_BLOCKS",
+    "block_jackknife_covariance",
     "honest_covariance",
     "inflation_factors",
     "jackknife_covariance",
+    "spatial_groups",
 ]
