@@ -355,12 +355,16 @@ def test_the_dh_prior_is_weak_against_the_data() -> None:
     assert np.all(np.abs(err_m) < 4.0 * fitted.std_trans_m), err_m / fitted.std_trans_m
 
 
-@pytest.mark.parametrize("seed", [7623, 7624])
-def test_a_smaller_set_whose_mount_the_dh_table_contradicts_is_not_kept(seed: int) -> None:
+@pytest.mark.parametrize(("seed", "why"), [(7623, "predicts held-out"), (7624, "Hausman")])
+def test_a_smaller_set_whose_mount_the_dh_table_contradicts_is_not_kept(
+    seed: int, why: str
+) -> None:
     """At 0.2 px a DH error of 0.2 mm / 0.02 deg per entry can fail the held-out tests: the
-    joint zeros alone (seed 7623) or the nominal arm (7624) predicted as well, and put the
-    mount 3.3 and 4.3 of their sigma off. Their mount differs from the DH table's by more than
-    the two error bars allow (Hausman), so the DH table is estimated, and its sigma covers."""
+    joint zeros alone (seed 7623: within 10 % of the DH table's held-out score) or the nominal
+    arm (7624: no set qualified) had been kept, and put the mount 3.3 and 4.3 of their sigma
+    off. The DH table predicts held-out corners best (7623), or the nominal arm's mount differs
+    from the DH table's by more than the two error bars allow (Hausman, 7624): the DH table is
+    estimated, and its sigma covers."""
     cell = kinematic_cell(
         rng=np.random.default_rng(seed),
         robot_model=UR5E,
@@ -371,6 +375,6 @@ def test_a_smaller_set_whose_mount_the_dh_table_contradicts_is_not_kept(seed: in
     result = _solve(cell, joints=True)
     assert result.kinematics is not None
     assert result.kinematics.chosen is KinematicSet.DH
-    assert "Hausman" in result.kinematics.reason
+    assert why in result.kinematics.reason
     error = result.mount.translation_distance_to(cell.mount)
     assert error <= 2.0 * float(np.sqrt(np.sum(result.std_trans_m**2)))

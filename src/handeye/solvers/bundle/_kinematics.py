@@ -17,8 +17,9 @@ model). A set qualifies when it predicts clearly better than the nominal kinemat
 paired per-frame differences or a sign statistic above `SELECTION_Z` (most frames better: one
 frame far off in every model inflates the standard error, and leaving a real kinematic error
 unmodelled gives an error bar several times too small), or a gain of `STRONG_GAIN` alone;
-of the qualified sets the smallest whose score is within
-`SELECTION_MIN_GAIN` of the best is chosen. Random robot noise leaves the corrections at zero
+of the qualified sets the one that predicts held-out corners best is chosen (a smaller one
+within a margin of it had been preferred: on UR10e eye-to-hand cells at 0.2 px the joint zeros
+then stood for a DH error and left the mount 5 of its sigma off). Random robot noise leaves the corrections at zero
 and gives no gain; a kinematic error of 0.1 mm / 0.01 deg per entry gives 15-95 %.
 
 A smaller set than the whole DH table is then tested against it (`_hausman`): if the smaller
@@ -250,11 +251,9 @@ def choose_kinematics(progress: Progress) -> Progress:
     chosen, current = KinematicSet.NONE, base_fit
     reason = "no kinematic correction predicts held-out corners clearly better"
     if fits:
-        best = min(score for _, score in fits)
-        # The smallest qualified set whose score is within SELECTION_MIN_GAIN of the best.
-        pick = next(
-            i for i, (_, score) in enumerate(fits) if score * (1.0 - SELECTION_MIN_GAIN) <= best
-        )
+        # The qualified set that predicts held-out corners best: a smaller set that predicts
+        # worse leaves part of a real kinematic error unmodelled, and its error bar too small.
+        pick = min(range(len(fits)), key=lambda i: fits[i][1])
         current = fits[pick][0]
         entry = next(c for c in candidates if c.parameters == current.state.kin_free)
         chosen = entry.kind
