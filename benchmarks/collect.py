@@ -21,6 +21,7 @@ ORDER = (
     "bench_detection",
     "bench_accuracy",
     "bench_kinematics",
+    "bench_pose_only",
     "bench_realdata",
     "bench_speed",
     "bench_render",
@@ -38,6 +39,16 @@ CLAIMS = (
         "test_kinematic_calibration_errors_follow_the_cramer_rao_bound (slow: 8 held-out seeds, "
         "the bound from a finite-difference Fisher matrix of the pixels through the arm's "
         "kinematics, not the estimator's information code)",
+    ),
+    (
+        "A named arm without recorded joints is calibrated as with them (joints by the nominal "
+        "inverse kinematics, the configuration branch chosen by held-out corners); without "
+        "an arm the error bar is still too small (see the section)",
+        "bench_pose_only",
+        "tests/kinematics/test_branches.py (the recorded joints among the branches, the mount "
+        "within half a sigma of the recorded joints' one, verify on other frames, a controller "
+        "with calibrated kinematics); tests/solvers/bundle/test_bundle_honesty.py (the spatial "
+        "block jackknife against exact refits)",
     ),
     (
         "The doctor names every mistake with the right fix and FAILs no clean set",
