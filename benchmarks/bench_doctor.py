@@ -215,9 +215,9 @@ FAIL_CODES = {code for _, code, _ in MISTAKES} - {"duplicate_frames"}
 ETH_FILES = ("base_link_sr300_hinge", "target_ir")
 """The ETH ASL real arm's robot and tracker streams."""
 
-INDEPENDENT_SEED0 = 13000
-"""First seed of the independent generators' cells. No test uses seeds from here, and the
-doctor was never run on them before this table. Seeds 7000-7004, 9000-9004 and 11000-11004,
+INDEPENDENT_SEED0 = 15000
+"""First seed of the independent cells. No test uses seeds from here, and no change to the doctor
+was made after its first run on them. Seeds 7000-7004, 9000-9004, 11000-11004 and 13000-13004,
 where its misses on these generators were found and fixed, are development seeds now."""
 
 
