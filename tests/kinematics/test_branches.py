@@ -167,3 +167,13 @@ def test_verify_on_other_frames_of_a_named_arm_picks_their_branch() -> None:
     verification = _verify_foreign(other, result)
     assert verification.rmse_px is not None
     assert verification.rmse_px <= 1.5 * cal.bundle.heldout_rmse_px
+
+
+def test_the_screen_calibrates_one_of_each_pair_of_twin_branches_in_full() -> None:
+    """A wrist turned half a turn each way fits alike: the second full calibration goes to the
+    next different branch, not to the twin."""
+    from handeye.calibration.fit import _distinct_best
+
+    twins = [0.4964, 0.4964, 0.4961, 0.4961 * (1 + 1e-13), 0.4954, 0.4954 * (1 - 1e-13)]
+    assert _distinct_best(twins) == [5, 2]
+    assert _distinct_best([float("inf"), 0.3]) == [1]

@@ -231,6 +231,24 @@ def _screened(
     return scores
 
 
+TWIN_RTOL = 1e-9
+"""Branches whose screen scores agree to this fraction are twins (a wrist turned half a turn
+each way gives the same flange poses and the same fit): one of them is calibrated in full."""
+
+
+def _distinct_best(screen: list[float]) -> list[int]:
+    """The `FULL_BRANCHES` best-screened branches, one of each set of twins."""
+    kept: list[int] = []
+    for k in sorted(range(len(screen)), key=lambda i: screen[i]):
+        if not math.isfinite(screen[k]):
+            break
+        if all(abs(screen[k] - screen[j]) > TWIN_RTOL * screen[j] for j in kept):
+            kept.append(k)
+        if len(kept) == FULL_BRANCHES:
+            break
+    return kept or [int(np.argmin(screen))]
+
+
 def _branch_bundle(
     prepared: PreparedFrames, options: CalibrationOptions, start: HandEyeResult | ClassStart
 ) -> tuple[BundleResult, tuple[bool, ...], tuple[FrameStatus, ...], int | None]:
@@ -247,11 +265,7 @@ def _branch_bundle(
         bundle, in_fit, frames = _bundle(prepared, options, start)
         return bundle, in_fit, frames, None
     screen = _screened(prepared, options, start) if len(branches) > FULL_BRANCHES else []
-    full = (
-        sorted(range(len(branches)), key=lambda k: screen[k])[:FULL_BRANCHES]
-        if screen
-        else list(range(len(branches)))
-    )
+    full = _distinct_best(screen) if screen else list(range(len(branches)))
     fits = {
         k: _bundle(replace(prepared, joints_rad=branches[k].joints_rad), options, start)
         for k in full
