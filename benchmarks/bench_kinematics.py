@@ -67,7 +67,7 @@ from scipy.spatial.transform import Rotation
 from stamp import commit
 
 from handeye.calibration import fit_prepared
-from handeye.calibration.prepare import prepare_frames
+from handeye.calibration.prepare import PreparedFrames, prepare_frames
 from handeye.choices import Setup
 from handeye.errors import HandEyeError, InvalidInputError
 from handeye.geometry import Pose
@@ -321,16 +321,22 @@ def _crb_package(cell: KinematicCell, arm: ArmModel) -> dict[str, Any]:
     return {"rot": rot, "trans": trans, "free": tuple(free)}
 
 
-def _solve(cell: KinematicCell, arm: ArmModel, *, joints: bool) -> dict[str, Any]:
-    extra: dict[str, Any] = {"robot": arm, "joints_rad": _joints(cell)} if joints else {}
-    prepared = prepare_frames(
+def cell_frames(cell: KinematicCell, **given: Any) -> PreparedFrames:
+    """The cell's reported poses and detections as `handeye solve` prepares them (`given`:
+    `robot`, `joints_rad`)."""
+    return prepare_frames(
         setup=cell.setup,
         target=cell.scene.target,
         camera=cell.camera,
         base_T_flange=list(cell.base_T_flange),
         corners=list(cell.detections),
-        **extra,
+        **given,
     )
+
+
+def _solve(cell: KinematicCell, arm: ArmModel, *, joints: bool) -> dict[str, Any]:
+    extra: dict[str, Any] = {"robot": arm, "joints_rad": _joints(cell)} if joints else {}
+    prepared = cell_frames(cell, **extra)
     start = time.perf_counter()
     fit = fit_prepared(prepared)
     elapsed = time.perf_counter() - start

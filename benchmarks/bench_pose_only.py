@@ -49,7 +49,6 @@ import bench_kinematics as bk
 import independent_scenes as ind
 
 from handeye.calibration import calibrate_dataset, fit_prepared
-from handeye.calibration.prepare import prepare_frames
 from handeye.choices import Setup
 from handeye.data import load_dataset
 from handeye.errors import HandEyeError
@@ -85,6 +84,24 @@ def _score(mount: Pose, cov: Any, truth: Pose, extra: dict[str, Any]) -> dict[st
     }
 
 
+def _scored(
+    solve: Callable[[], Any], truth: Pose, extra: Callable[[Any], dict[str, Any]]
+) -> dict[str, Any]:
+    """Time one solve (a `Fit` or a `Calibration`) and score its mount against `truth`."""
+    t0 = time.perf_counter()
+    try:
+        result = solve()
+    except HandEyeError as err:
+        return {"failed": f"{type(err).__name__}: {err}"}
+    kin = result.bundle.kinematics if result.bundle is not None else None
+    info = {
+        "time": time.perf_counter() - t0,
+        "kinematics": kin.chosen.value if kin is not None else "-",
+        **extra(result),
+    }
+    return _score(result.mount, result.covariance, truth, info)
+
+
 def _sim_row(name: str, seed: int) -> dict[str, Any]:
     setup, arm = SIM_CELLS[name]
     row: dict[str, Any] = {"group": f"sim {name}", "seed": seed}
@@ -106,27 +123,11 @@ def _sim_row(name: str, seed: int) -> dict[str, Any]:
         "not named": {},
     }
     for mode in MODES:
-        t0 = time.perf_counter()
-        try:
-            prepared = prepare_frames(
-                setup=cell.setup,
-                target=cell.scene.target,
-                camera=cell.camera,
-                base_T_flange=list(cell.base_T_flange),
-                corners=list(cell.detections),
-                **given[mode],
-            )
-            fit = fit_prepared(prepared)
-        except HandEyeError as err:
-            row[mode] = {"failed": f"{type(err).__name__}: {err}"}
-            continue
-        kin = fit.bundle.kinematics if fit.bundle is not None else None
-        extra = {
-            "time": time.perf_counter() - t0,
-            "branch": fit.joint_branch,
-            "kinematics": kin.chosen.value if kin is not None else "-",
-        }
-        row[mode] = _score(fit.mount, fit.covariance, cell.mount, extra)
+        row[mode] = _scored(
+            lambda g=given[mode]: fit_prepared(bk.cell_frames(cell, **g)),
+            cell.mount,
+            lambda fit: {"branch": fit.joint_branch},
+        )
     return row
 
 
@@ -145,19 +146,11 @@ def _arm_row(setup: str, seed: int) -> dict[str, Any]:
             folder = Path(tmp) / mode.replace(" ", "_")
             ind.write(folder, docs[mode])
             reference = truth["mount_physical" if mode != "not named" else "mount"]
-            t0 = time.perf_counter()
-            try:
-                cal = calibrate_dataset(load_dataset(folder))
-            except HandEyeError as err:
-                row[mode] = {"failed": f"{type(err).__name__}: {err}"}
-                continue
-            kin = cal.bundle.kinematics if cal.bundle is not None else None
-            extra = {
-                "time": time.perf_counter() - t0,
-                "level": cal.level.value,
-                "kinematics": kin.chosen.value if kin is not None else "-",
-            }
-            row[mode] = _score(cal.mount, cal.covariance, Pose.from_matrix(reference), extra)
+            row[mode] = _scored(
+                lambda f=folder: calibrate_dataset(load_dataset(f)),
+                Pose.from_matrix(reference),
+                lambda cal: {"level": cal.level.value},
+            )
     return row
 
 
