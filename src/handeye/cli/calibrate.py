@@ -32,10 +32,12 @@ EPILOG = """examples:
   handeye calibrate --resume sim-run/
   handeye calibrate --resume sim-run/ --n-poses 25      # extend a finished session
   handeye calibrate --sim --plan best --until-sigma-mm 0.1 --until-sigma-deg 0.01 --out goal/
+  handeye calibrate --sim --plan adaptive --until-sigma-mm 0.1 --until-sigma-deg 0.01 --out ada/
+  handeye calibrate --sim --plan adaptive --until-error-mm 0.2 --work-point-mm 0,0,400 --out wp/
   handeye solve sim-run/
 """
 
-PLANS = ("random", "best")
+PLANS = ("random", "best", "adaptive")
 """`--plan` values (`handeye.sim.backend.PlanKind`)."""
 
 DEFAULT_N_POSES = 15
@@ -142,6 +144,21 @@ def add_goal_flags(parser: argparse.ArgumentParser, *, cap: str) -> None:
         metavar="DEG",
         help="the same for the mount's rotation 1-sigma, degrees",
     )
+    parser.add_argument(
+        "--until-error-mm",
+        type=float,
+        default=None,
+        metavar="MM",
+        help="instead: stop once the predicted RMS error of the point --work-point-mm (as the "
+        "mount's reported covariance maps it) is at most MM",
+    )
+    parser.add_argument(
+        "--work-point-mm",
+        default=None,
+        metavar="X,Y,Z",
+        help="the point you work at, in the camera frame, millimetres (e.g. 0,0,400: on the "
+        "optical axis 400 mm out); with --until-error-mm",
+    )
 
 
 def add_parser(subparsers: Any) -> None:
@@ -195,7 +212,9 @@ def add_parser(subparsers: Any) -> None:
         "--plan",
         default="random",
         choices=PLANS,
-        help="random look-at poses or next-best-pose selection (--sim, default random)",
+        help="random look-at poses, next-best-pose selection made once from the cell's guess, "
+        "or adaptive: each next pose from the solve of the frames kept so far (needs a goal: "
+        "--until-sigma-mm/-deg or --until-error-mm) (--sim, default random)",
     )
     parser.add_argument(
         "--n-poses",
@@ -290,31 +309,91 @@ def _solve_options(args: argparse.Namespace, backend: Backend) -> Any:
     return options
 
 
+def _work_point_goal(args: argparse.Namespace) -> Any:
+    """The goal of `--until-error-mm` and `--work-point-mm` (None: no such goal).
+
+    Raises:
+        InvalidInputError: If one is given without the other, or a value is malformed.
+    """
+    from handeye.errors import InvalidInputError
+    from handeye.planning.advice import WorkPointGoal, check_goal_value
+    from handeye.units import m_from_mm
+
+    error = check_goal_value(getattr(args, "until_error_mm", None), name="--until-error-mm")
+    point = getattr(args, "work_point_mm", None)
+    if error is None and point is None:
+        return None
+    if error is None or point is None:
+        msg = (
+            "--until-error-mm and --work-point-mm: expected both (the goal and the camera-frame "
+            f"point it is measured at), got only {'--until-error-mm' if point is None else '--work-point-mm'}"
+        )
+        raise InvalidInputError(msg)
+    try:
+        xyz = [float(v) for v in str(point).split(",")]
+    except ValueError:
+        xyz = []
+    if len(xyz) != 3:
+        msg = f"--work-point-mm: expected X,Y,Z in millimetres (e.g. 0,0,400), got {point!r}"
+        raise InvalidInputError(msg)
+    x, y, z = (m_from_mm(v) for v in xyz)
+    return WorkPointGoal(error_m=m_from_mm(error), point_m=(x, y, z))
+
+
 def stop_rule(
     args: argparse.Namespace, options: Any, *, stored: Mapping[str, Any] | None = None
 ) -> SigmaStopRule | None:
-    """The stopping rule of `--until-sigma-mm/-deg` (else of a resumed session's `stop_when`).
+    """The rule of `--until-sigma-mm/-deg` or `--until-error-mm` (else a resumed `stop_when`).
 
     Raises:
-        InvalidInputError: If a goal is not a number > 0, or the solver reports no 1-sigma.
+        InvalidInputError: If a goal is not a number > 0, both kinds are given, or the solver
+            reports no 1-sigma.
     """
-    from handeye.planning.advice import SigmaGoal, check_goal_value
+    from handeye.errors import InvalidInputError
+    from handeye.planning.advice import SigmaGoal, check_goal_value, stop_goal_from_dict
     from handeye.session.stopping import SigmaStopRule
     from handeye.units import m_from_mm, rad_from_deg
 
     mm = check_goal_value(args.until_sigma_mm, name="--until-sigma-mm")
     deg = check_goal_value(args.until_sigma_deg, name="--until-sigma-deg")
+    work = _work_point_goal(args)
+    if work is not None and (mm is not None or deg is not None):
+        msg = (
+            "--until-error-mm: expected one kind of goal, got it with --until-sigma-mm/-deg "
+            "(the work point's error already combines the mount's rotation and translation)"
+        )
+        raise InvalidInputError(msg)
+    if work is not None:
+        return SigmaStopRule(work, options, where="--until-error-mm")
     if mm is None and deg is None:
         if not stored:
             return None
         where = "the session's stored stop_when (give --until-sigma-mm/-deg to replace it)"
-        goal = SigmaGoal.from_dict(stored, where=where)
-        return SigmaStopRule(goal, options, where=where)
+        return SigmaStopRule(stop_goal_from_dict(stored, where=where), options, where=where)
     goal = SigmaGoal(
         translation_m=None if mm is None else m_from_mm(mm),
         rotation_rad=None if deg is None else rad_from_deg(deg),
     )
     return SigmaStopRule(goal, options)
+
+
+def _plan(backend: Backend, rule: SigmaStopRule | None, max_attempts: int | None) -> Any:
+    """The adaptive plan of a backend that plans adaptively (None: the backend's own plan).
+
+    Raises:
+        InvalidInputError: If the plan is adaptive and the session has no goal.
+    """
+    if not getattr(backend, "adaptive", False):
+        return None
+    if rule is None:
+        from handeye.errors import InvalidInputError
+
+        msg = (
+            "--plan adaptive: expected a goal to plan towards (--until-sigma-mm/-deg or "
+            "--until-error-mm with --work-point-mm), got none"
+        )
+        raise InvalidInputError(msg)
+    return backend.adaptive_plan(rule.goal, rule.latest, max_poses=max_attempts)  # type: ignore[attr-defined]
 
 
 def _capture(
@@ -334,6 +413,7 @@ def _capture(
             max_attempts=args.max_attempts,
             progress=SessionReporter(args),
             stop_rule=rule,
+            plan=_plan(backend, rule, None),
         )
     n_poses = args.n_poses
     if n_poses is None and rule is not None:
@@ -344,6 +424,7 @@ def _capture(
     if max_attempts is None:
         default = getattr(backend, "default_max_attempts", None)
         max_attempts = ATTEMPTS_PER_POSE * n_poses if default is None else max(default, n_poses)
+    plan = _plan(backend, rule, max_attempts)  # before anything is written
     truth = getattr(backend, "truth", None)
     if callable(truth):  # a simulated session records what it should find, as the demo does
         from handeye.files import atomic_write_json
@@ -357,6 +438,7 @@ def _capture(
         max_attempts=max_attempts,
         progress=SessionReporter(args),
         stop_rule=rule,
+        plan=plan,
     )
 
 

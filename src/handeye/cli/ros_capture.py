@@ -22,7 +22,9 @@ from handeye.ros.capture import (
     PROG,
     CaptureConfig,
     RosBackend,
+    check_guided,
     check_out_dir,
+    guide,
     record,
 )
 from handeye.session import SESSION_FILE, load_session
@@ -79,6 +81,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--append", action="store_true", help="continue the session in --out")
     parser.add_argument(
         "--solve", action="store_true", help="solve the folder at the end and write result.json"
+    )
+    parser.add_argument(
+        "--plan",
+        choices=("operator", "adaptive"),
+        default="operator",
+        help="operator: you choose every pose; adaptive: before each prompt, print the pose "
+        "the adaptive plan suggests from the solve of the samples so far (needs a goal; "
+        "images of the target)",
     )
     add_goal_flags(parser, cap="the operator may still quit earlier")
     add_calibration_flags(parser)
@@ -187,10 +197,11 @@ def solve_session(
 
 
 def _run_node(  # pragma: no cover - ROS
-    config: CaptureConfig, options: Any, solve: bool, rule: Any
+    config: CaptureConfig, options: Any, solve: bool, rule: Any, guided: bool
 ) -> int:
     backend = RosBackend.open(config, stdin=sys.stdin, stdout=sys.stdout)
     try:
+        guide(backend, rule, guided)
         record(backend, stop_rule=rule)
     finally:
         backend.close()
@@ -211,6 +222,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = solve_options(args, config)
         check_out_dir(config)
         rule = goal_rule(args, config, options)
+        check_guided(rule, args.plan == "adaptive")
     except HandEyeError as err:
         sys.stderr.write(f"{PROG}: error: {' '.join(str(err).split())}\n")
         return 1
@@ -221,7 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 1
     try:  # pragma: no cover - needs ROS
-        return _run_node(config, options, bool(args.solve), rule)
+        return _run_node(config, options, bool(args.solve), rule, args.plan == "adaptive")
     except HandEyeError as err:  # pragma: no cover - needs ROS
         sys.stderr.write(f"{PROG}: error: {' '.join(str(err).split())}\n")
         return 1

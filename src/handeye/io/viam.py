@@ -37,6 +37,7 @@ from handeye.geometry import Pose, matrix_from_orientation_vector, orientation_v
 from handeye.planning.sampler import (
     DEFAULT_MAX_ATTEMPTS,
     DEFAULT_N_POSES,
+    SAMPLING_PLANS,
     PoseSamplingConfig,
     WorkspaceBounds,
     sample_from_config,
@@ -370,8 +371,17 @@ def parse_pose_sampling(sampling: Any) -> PoseSamplingConfig:
     roll_range = _roll_range_rad(sampling)
     reference = _roll_reference(sampling)
     n_poses, max_attempts = _counts(sampling)
+    plan = sampling.get("plan", "draws")
+    if plan not in SAMPLING_PLANS:
+        msg = (
+            f"'pose_sampling.plan' must be one of {', '.join(map(repr, SAMPLING_PLANS))} (the "
+            "draws in order, or each next pose chosen among them from the solve so far), got "
+            f"{plan!r}"
+        )
+        raise ConfigError(msg)
     try:
         return PoseSamplingConfig(
+            plan=str(plan),
             bounds=bounds,
             look_at_point_m=np.array([m_from_mm(v) for v in look_at]),
             n_poses=n_poses,

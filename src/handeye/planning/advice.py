@@ -144,6 +144,14 @@ class SigmaGoal:
             parts.append(f"{sigma:.3g} deg (goal {asked:.3g})")
         return ", ".join(parts)
 
+    def ratio(self, mount: Pose, covariance: np.ndarray) -> float:
+        """The worse of the predicted 1-sigmas over their goals (`covariance`: 6x6, w rad, v m).
+
+        The adaptive plan's objective (`handeye.planning.adaptive.PlanGoal`); `mount` unused.
+        """
+        sigma = np.sqrt(np.maximum(np.diag(np.asarray(covariance, dtype=np.float64)), 0.0))
+        return float(np.nanmax(self.ratios(sigma[:3], sigma[3:])))
+
     def ratios(self, rotation_rad: np.ndarray, translation_m: np.ndarray) -> np.ndarray:
         """The 1-sigma over the goal, (rotation, translation); a ratio <= 1 meets the goal.
 
@@ -159,6 +167,113 @@ class SigmaGoal:
         goals = np.array([self.rotation_rad is not None, self.translation_m is not None])
         out[goals & ~np.isfinite(out)] = np.inf
         return out
+
+
+WORK_POINT_RULE = "work_point"
+"""`stop_when.rule` of a `WorkPointGoal` in `session.json`."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class WorkPointGoal:
+    """A goal on the predicted error of a point the user works at.
+
+    The point is fixed in the camera frame (where the camera sees what the robot will pick);
+    its error is the 3-D RMS displacement the mount's uncertainty gives it in the mount's
+    parent frame (flange eye-in-hand, base eye-to-hand): `sqrt(trace(J C J^T))` with
+    `J = [-(R p)^, I]` for the mount's rotation `R`, the point `p` and the 6x6 covariance `C`
+    (w rad, v m). The same at any robot pose: moving the parent frame rotates, not stretches,
+    the error.
+
+    Attributes:
+        error_m: The goal on the point's RMS error, metres (> 0).
+        point_m: The point in the camera frame, metres (3,).
+    """
+
+    error_m: float
+    point_m: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        check_goal_value(self.error_m, name="until_error (m)")
+        point = np.asarray(self.point_m, dtype=np.float64).reshape(-1)
+        if point.shape != (3,) or not np.all(np.isfinite(point)):
+            msg = (
+                f"work point: expected 3 finite camera-frame coordinates (m), got {self.point_m!r}"
+            )
+            raise InvalidInputError(msg)
+        object.__setattr__(self, "error_m", float(self.error_m))
+        object.__setattr__(self, "point_m", (float(point[0]), float(point[1]), float(point[2])))
+
+    @classmethod
+    def from_dict(cls, data: Any, *, where: str) -> WorkPointGoal:
+        """Read a `stop_when` block written by `as_dict`.
+
+        Raises:
+            InvalidInputError: Naming `where` when the block is not a work-point goal.
+        """
+        if not isinstance(data, Mapping) or data.get("rule") != WORK_POINT_RULE:
+            msg = f"{where}: expected a {WORK_POINT_RULE!r} stopping rule, got {data!r:.80}"
+            raise InvalidInputError(msg)
+        try:
+            x, y, z = (float(v) for v in data.get("point_m") or ())
+            return cls(error_m=float(data.get("error_m")), point_m=(x, y, z))
+        except (InvalidInputError, TypeError, ValueError) as err:
+            msg = f"{where}: {err}"
+            raise InvalidInputError(msg) from None
+
+    def as_dict(self) -> dict[str, Any]:
+        """`{"rule": "work_point", "error_m": ..., "point_m": [x, y, z]}` (metres)."""
+        return {"rule": WORK_POINT_RULE, "error_m": self.error_m, "point_m": list(self.point_m)}
+
+    def _point_words(self) -> str:
+        return "(" + ", ".join(f"{mm_from_m(v):.4g}" for v in self.point_m) + ") mm"
+
+    def describe(self) -> str:
+        """E.g. `error at the work point (0, 0, 400) mm in the camera frame <= 0.2 mm`."""
+        return (
+            f"error at the work point {self._point_words()} in the camera frame <= "
+            f"{mm_from_m(self.error_m):.3g} mm"
+        )
+
+    def error(self, mount: Pose, covariance: np.ndarray) -> float:
+        """The point's predicted RMS error, metres (infinity when the covariance has no value)."""
+        cov = np.asarray(covariance, dtype=np.float64)
+        if not np.all(np.isfinite(cov)):
+            return math.inf
+        p = mount.rotation @ np.asarray(self.point_m)
+        skew = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+        jac = np.hstack([-skew, np.eye(3)])
+        return math.sqrt(max(float(np.trace(jac @ cov @ jac.T)), 0.0))
+
+    def ratio(self, mount: Pose, covariance: np.ndarray) -> float:
+        """The predicted error over the goal (the adaptive plan's objective)."""
+        return self.error(mount, covariance) / self.error_m
+
+    def error_of(self, cal: Calibration) -> float | None:
+        """The point's error under a calibration's reported covariance (None: it has none).
+
+        Infinity when the data leave a mount axis open.
+        """
+        if cal.covariance is None:
+            return None
+        rot, trans = cal.std_rotation_rad, cal.std_translation_m
+        if rot is not None and trans is not None and not np.all(np.isfinite([*rot, *trans])):
+            return math.inf
+        return self.error(cal.mount, np.asarray(cal.covariance))
+
+
+StopGoal = SigmaGoal | WorkPointGoal
+"""What a capture session stops on."""
+
+
+def stop_goal_from_dict(data: Any, *, where: str) -> StopGoal:
+    """The goal of a stored `stop_when` block (`rule` `sigma` or `work_point`).
+
+    Raises:
+        InvalidInputError: Naming `where` when the block is neither.
+    """
+    if isinstance(data, Mapping) and data.get("rule") == WORK_POINT_RULE:
+        return WorkPointGoal.from_dict(data, where=where)
+    return SigmaGoal.from_dict(data, where=where)
 
 
 def _rss(values: np.ndarray) -> float:
@@ -208,6 +323,38 @@ def _motions(view: Pose, centre: np.ndarray) -> dict[str, list[Pose]]:
     }
     for name, factor in DISTANCE_FACTORS.items():
         out[name] = [Pose(np.eye(3), (factor - 1.0) * p) @ view]
+    return out
+
+
+def one_motion_views(cal: Calibration) -> list[tuple[str, Pose]]:
+    """Flange poses one motion away from each kept frame (`_motions`), by kind.
+
+    Tilted about the camera's x or y axis or rolled about the optical axis around the target
+    centre, or closer or farther, at the solved mount and target pose; only those that keep
+    the target in the image. Empty without a target or camera.
+    """
+    from handeye.planning.nbv import ViewGeometry
+
+    target, camera = cal.prepared.target, cal.camera
+    if target is None or camera is None:
+        return []
+    points = target.object_points(np.arange(target.n_corners))
+    geometry = ViewGeometry(
+        setup=cal.setup,
+        camera=camera,
+        object_points=points,
+        mount=cal.mount,
+        target_pose=cal.target_pose,
+    )
+    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    out: list[tuple[str, Pose]] = []
+    for base_T_flange in cal.prepared.base_T_flange:
+        view = geometry.camera_T_target(base_T_flange)
+        for kind, views in _motions(view, centre).items():
+            for moved in views:
+                flange = _flange_for_view(cal.setup, cal.mount, cal.target_pose, moved)
+                if geometry.sees_target(flange):
+                    out.append((kind, flange))
     return out
 
 
@@ -340,7 +487,6 @@ def advise(cal: Calibration, goal: SigmaGoal) -> MotionAdvice | None:
     predicted = np.sqrt(np.diag(mount_covariance(info)))
     reported = np.concatenate([rot, trans])
     scale = np.where(predicted > 0, reported / np.maximum(predicted, 1e-300), 1.0)
-    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
 
     def worst(extra: np.ndarray) -> float:
         sigma = scale * np.sqrt(np.diag(mount_covariance(info + extra)))
@@ -348,18 +494,12 @@ def advise(cal: Calibration, goal: SigmaGoal) -> MotionAdvice | None:
 
     best: tuple[float, str, Pose] | None = None
     pool: list[np.ndarray] = []
-    for base_T_flange in frames:
-        view = geometry.camera_T_target(base_T_flange)
-        for kind, views in _motions(view, centre).items():
-            for moved in views:
-                flange = _flange_for_view(cal.setup, cal.mount, cal.target_pose, moved)
-                if not geometry.sees_target(flange):
-                    continue
-                extra = view_information(geometry, flange, noise=noise)
-                pool.append(extra)
-                value = worst(extra)
-                if best is None or value < best[0]:
-                    best = (value, kind, flange)
+    for kind, flange in one_motion_views(cal):
+        extra = view_information(geometry, flange, noise=noise)
+        pool.append(extra)
+        value = worst(extra)
+        if best is None or value < best[0]:
+            best = (value, kind, flange)
     if best is None:
         return None
     largest = float(np.max(scale))
@@ -427,9 +567,14 @@ def goal_advice(cal: Calibration, goal: SigmaGoal) -> tuple[str, ...]:
 
 
 __all__ = [
+    "WORK_POINT_RULE",
     "MotionAdvice",
     "SigmaGoal",
+    "StopGoal",
+    "WorkPointGoal",
     "advise",
     "check_goal_value",
     "goal_advice",
+    "one_motion_views",
+    "stop_goal_from_dict",
 ]

@@ -122,6 +122,16 @@ class LookAtPlanner:
             else:
                 return
 
+    def candidates(
+        self,
+        rng: np.random.Generator,
+        *,
+        reachable: Callable[[Pose], bool],
+        n_candidates: int = BEST_CANDIDATES,
+    ) -> tuple[Pose, ...]:
+        """`n_candidates` predicted-visible, reachable views (fewer when the draws run out)."""
+        return tuple(itertools.islice(self.views(rng, reachable=reachable), n_candidates))
+
     def best_plan(
         self,
         rng: np.random.Generator,
@@ -135,7 +145,7 @@ class LookAtPlanner:
         Returns:
             At most `n_poses` poses (fewer when fewer candidates were found).
         """
-        candidates = list(itertools.islice(self.views(rng, reachable=reachable), n_candidates))
+        candidates = self.candidates(rng, reachable=reachable, n_candidates=n_candidates)
         n = min(len(candidates), n_poses)
         if n < 1:
             return ()

@@ -49,6 +49,8 @@ ZERO_LENGTH_TOL_M = 1e-12
 DEFAULT_N_POSES = 20
 DEFAULT_MAX_ATTEMPTS = 60
 DEFAULT_ROLL_RANGE_RAD = (-math.pi, math.pi)
+SAMPLING_PLANS = ("draws", "adaptive")
+"""`pose_sampling.plan` values: the draws in order, or adaptive (`handeye.planning.adaptive`)."""
 
 
 def _vector3(value: Any, name: str) -> Vec3:
@@ -107,6 +109,9 @@ class PoseSamplingConfig:
         roll_range_rad: (lo, hi) roll about the look axis, radians, lo <= hi.
         roll_reference: Base-frame vector anchoring roll 0, or None for the per-pose rule.
         seed: Seed of `np.random.default_rng`, or None for fresh entropy.
+        plan: `draws` (the sampler's draws in order) or `adaptive` (each next pose chosen
+            among `max_attempts` draws from the solve of the frames kept so far,
+            `handeye.planning.adaptive`; needs a stopping goal).
     """
 
     bounds: WorkspaceBounds
@@ -116,11 +121,15 @@ class PoseSamplingConfig:
     roll_range_rad: tuple[float, float] = DEFAULT_ROLL_RANGE_RAD
     roll_reference: Vec3 | None = None
     seed: int | None = None
+    plan: str = "draws"
 
     def __post_init__(self) -> None:
         object.__setattr__(
             self, "look_at_point_m", _vector3(self.look_at_point_m, "look_at_point_m")
         )
+        if self.plan not in SAMPLING_PLANS:
+            msg = f"plan: expected one of {', '.join(SAMPLING_PLANS)}, got {self.plan!r}"
+            raise InvalidInputError(msg)
         if int(self.n_poses) < 1:
             msg = f"n_poses: expected >= 1, got {self.n_poses}"
             raise InvalidInputError(msg)

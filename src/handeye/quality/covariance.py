@@ -103,6 +103,50 @@ def _filled_poses(
     return mount, target_pose
 
 
+def predicted_detections(
+    setup: Setup,
+    mount: Pose,
+    target_pose: Pose,
+    base_T_flange: Sequence[Pose],
+    camera: CameraModel,
+    object_points: Points3,
+    *,
+    visible_only: bool = True,
+) -> list[Detection | None]:
+    """The corners each flange pose's view would show, projected exactly through the chain.
+
+    Args:
+        setup: Eye-in-hand or eye-to-hand.
+        mount: The mount X.
+        target_pose: The target pose Y.
+        base_T_flange: Robot flange poses.
+        camera: Camera model.
+        object_points: Target corners in the target frame, metres, (N, 3).
+        visible_only: Keep only corners inside the image (always only those in front).
+
+    Returns:
+        One detection per pose; None where no corner is kept.
+    """
+    points = np.asarray(object_points, dtype=np.float64).reshape(-1, 3)
+    ids = np.arange(len(points))
+    out: list[Detection | None] = []
+    for flange in base_T_flange:
+        p_cam = camera_T_target_from_chain(setup, mount, target_pose, flange).apply(points)
+        keep = p_cam[:, 2] > 1e-6
+        uv = np.zeros((len(points), 2))
+        if keep.any():
+            uv[keep] = camera.project(p_cam[keep])
+        if visible_only:
+            keep &= (
+                (uv[:, 0] >= 0)
+                & (uv[:, 1] >= 0)
+                & (uv[:, 0] <= camera.width - 1)
+                & (uv[:, 1] <= camera.height - 1)
+            )
+        out.append(Detection(ids[keep], uv[keep], points[keep]) if keep.any() else None)
+    return out
+
+
 def fisher_information(
     *,
     setup: Setup | str,
@@ -150,32 +194,19 @@ def fisher_information(
         missing = "a mount" if mount is None else "a target pose"
         msg = f"fisher information: expected {missing} or camera_T_target, got neither"
         raise InvalidInputError(msg)
-    detections: list[Detection] = []
-    ids = np.arange(len(points))
-    for index, flange in enumerate(base_T_flange):
-        c = camera_T_target_from_chain(setup, mount, target_pose, flange)
-        p_cam = c.apply(points)
-        keep = p_cam[:, 2] > 1e-6
-        uv = np.zeros((len(points), 2))
-        if keep.any():
-            uv[keep] = camera.project(p_cam[keep])
-        if visible_only:
-            keep &= (
-                (uv[:, 0] >= 0)
-                & (uv[:, 1] >= 0)
-                & (uv[:, 0] <= camera.width - 1)
-                & (uv[:, 1] <= camera.height - 1)
-            )
-        if not keep.any():
+    detections = predicted_detections(
+        setup, mount, target_pose, base_T_flange, camera, points, visible_only=visible_only
+    )
+    for index, detection in enumerate(detections):
+        if detection is None:
             msg = f"fisher information: frame {index} sees no corner of the target"
             raise InvalidInputError(msg)
-        detections.append(Detection(ids[keep], uv[keep], points[keep]))
     return ChainAt(
         setup=setup,
         mount=mount,
         target_pose=target_pose,
         base_T_flange=base_T_flange,
-        detections=detections,
+        detections=[d for d in detections if d is not None],
         camera=camera,
     ).reduced_information(noise)
 
@@ -183,4 +214,5 @@ def fisher_information(
 __all__ = [
     "MountCovariance",
     "fisher_information",
+    "predicted_detections",
 ]

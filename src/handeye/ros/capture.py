@@ -26,15 +26,16 @@ from __future__ import annotations
 
 import logging
 import sys
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from handeye.choices import Setup
 from handeye.data import DATASET_FILE
 from handeye.errors import InvalidInputError
 from handeye.kinematics import RobotDescription
+from handeye.planning.adaptive import PlanGoal, Suggestion, suggest
 from handeye.ros.devices import RosRobot, TfTracker, TopicCamera, TrackedImageObserver
 from handeye.ros.live import (
     CaptureUnavailableError,
@@ -43,6 +44,9 @@ from handeye.ros.live import (
     RosSources,
     TransformSource,
 )
+
+if TYPE_CHECKING:
+    from handeye.calibration.result import Calibration
 from handeye.session import (
     SESSION_FILE,
     STAY,
@@ -204,12 +208,24 @@ def observer_for(
     return observer if tracker is None else TrackedImageObserver(observer, tracker)
 
 
-def keypress_plan(stdin: TextIO, stdout: TextIO) -> Iterator[PlanEntry]:
-    """One `STAY` entry per Enter; `q` (or the end of input) ends the plan."""
+def keypress_plan(
+    stdin: TextIO, stdout: TextIO, *, guide: Callable[[], Suggestion | None] | None = None
+) -> Iterator[PlanEntry]:
+    """One `STAY` entry per Enter; `q` (or the end of input) ends the plan.
+
+    With `guide` (`--plan adaptive`), each prompt first prints the pose the adaptive plan
+    suggests from the solve of the samples so far (`handeye.planning.adaptive.suggest`); the
+    sample records where the operator put the arm, suggested or not.
+    """
     stdout.write("enter to save a sample, q to quit\n")
     stdout.flush()
-    for line in stdin:
-        if line.strip().lower() in QUIT_WORDS:
+    while True:
+        suggestion = guide() if guide is not None else None
+        if suggestion is not None:
+            stdout.write(suggestion.words() + "\n")
+            stdout.flush()
+        line = stdin.readline()
+        if not line or line.strip().lower() in QUIT_WORDS:
             return
         yield STAY
 
@@ -226,6 +242,13 @@ class RosBackend:
 
     name = BACKEND
     replays_plan = False
+
+    guide: Callable[[], Suggestion | None] | None = None
+    """Set by `guide_towards` (`--plan adaptive`): the suggestion before each prompt."""
+
+    def guide_towards(self, goal: PlanGoal, latest: Callable[[], Calibration | None]) -> None:
+        """Print, before each prompt, the view the adaptive plan suggests for `goal`."""
+        self.guide = lambda: suggest(latest(), goal)
 
     def __init__(
         self, config: CaptureConfig, sources: RosSources, *, stdin: TextIO, stdout: TextIO
@@ -297,8 +320,8 @@ class RosBackend:
         return CaptureSettings(camera_retries=0)
 
     def plan(self, *, max_attempts: int | None) -> Iterable[PlanEntry]:
-        """The operator's key presses."""
-        return keypress_plan(self.stdin, self.stdout)
+        """The operator's key presses (with the adaptive plan's suggestions when guided)."""
+        return keypress_plan(self.stdin, self.stdout, guide=self.guide)
 
     def meta(self) -> dict[str, Any]:
         """The block stored in `session.json` so that a resume re-creates the node's sources."""
@@ -422,11 +445,13 @@ def run_capture(
     stdin: TextIO,
     stdout: TextIO,
     stop_rule: StopRule | None = None,
+    guided: bool = False,
 ) -> int:
     """Run the interactive loop: Enter saves a sample, `q` quits (so does end of input).
 
-    A stopping rule (`--until-sigma-mm/-deg`) also ends it, once it says the samples are
-    enough.
+    A stopping rule (`--until-sigma-mm/-deg`, `--until-error-mm`) also ends it, once it says
+    the samples are enough; `guided` (`--plan adaptive`, needs that rule) prints before each
+    prompt the view the adaptive plan suggests from the rule's last solve.
 
     Args:
         config: Frames, topics, output folder, setup and target.
@@ -436,6 +461,7 @@ def run_capture(
         stdin: Where the key presses come from.
         stdout: Where the prompts and confirmations go.
         stop_rule: Asked after every saved sample (None: only the operator stops).
+        guided: Print the adaptive plan's suggestion before each prompt.
 
     Returns:
         The number of samples saved in this run.
@@ -446,7 +472,34 @@ def run_capture(
     """
     check_out_dir(config)
     sources = RosSources(tf=tf, images=images, joints=joints)
-    return record(RosBackend(config, sources, stdin=stdin, stdout=stdout), stop_rule=stop_rule)
+    backend = RosBackend(config, sources, stdin=stdin, stdout=stdout)
+    guide(backend, stop_rule, guided)
+    return record(backend, stop_rule=stop_rule)
+
+
+def check_guided(stop_rule: StopRule | None, guided: bool) -> None:
+    """Refuse `--plan adaptive` without a goal (checked before anything is recorded).
+
+    Raises:
+        InvalidInputError: If guided without a goal (the suggestions plan towards it).
+    """
+    if guided and (getattr(stop_rule, "goal", None) is None or not hasattr(stop_rule, "latest")):
+        msg = (
+            "--plan adaptive: expected a goal to plan towards (--until-sigma-mm/-deg or "
+            "--until-error-mm with --work-point-mm), got none"
+        )
+        raise InvalidInputError(msg)
+
+
+def guide(backend: RosBackend, stop_rule: StopRule | None, guided: bool) -> None:
+    """Guide the operator towards the rule's goal (`--plan adaptive`).
+
+    Raises:
+        InvalidInputError: If guided without a goal.
+    """
+    check_guided(stop_rule, guided)
+    if guided:
+        backend.guide_towards(stop_rule.goal, stop_rule.latest)  # type: ignore[union-attr]
 
 
 __all__ = [
@@ -459,7 +512,9 @@ __all__ = [
     "RosBackend",
     "TransformSource",
     "capture",
+    "check_guided",
     "check_out_dir",
+    "guide",
     "keypress_plan",
     "observer_for",
     "record",

@@ -91,12 +91,16 @@ def start_capture(
     meta: Mapping[str, Any] | None = None,
     sleep: Callable[[float], None] = time.sleep,
     stop_rule: StopRule | None = None,
+    plan: Iterable[PlanEntry] | None = None,
 ) -> SessionResult:
-    """Run a new session on a backend into `folder` (`meta` adds to the backend's own)."""
+    """Run a new session on a backend into `folder` (`meta` adds to the backend's own).
+
+    `plan` replaces the backend's own (an adaptive plan, `handeye.planning.adaptive`).
+    """
     return run_session(
         backend.robot,
         backend.observer,
-        backend.plan(max_attempts=max_attempts),
+        backend.plan(max_attempts=max_attempts) if plan is None else plan,
         setup=backend.setup,
         folder=folder,
         n_poses=n_poses,
@@ -120,15 +124,22 @@ def resume_capture(
     progress: SessionCallback | None = None,
     sleep: Callable[[float], None] = time.sleep,
     stop_rule: StopRule | None = None,
+    plan: Iterable[PlanEntry] | None = None,
 ) -> SessionResult:
-    """Continue the session in `folder` on a backend (limits None: as stored)."""
+    """Continue the session in `folder` on a backend (limits None: as stored).
+
+    `plan` replaces the backend's own; it is made as it goes (only the entries still to try).
+    """
     stored = read_state(folder).max_attempts
+    own = plan is None
     return resume_session(
         folder,
         backend.robot,
         backend.observer,
-        backend.plan(max_attempts=stored if max_attempts is None else max_attempts),
-        replay=backend.replays_plan,
+        backend.plan(max_attempts=stored if max_attempts is None else max_attempts)
+        if plan is None
+        else plan,
+        replay=backend.replays_plan and own,
         n_poses=n_poses,
         max_attempts=max_attempts,
         progress=progress,

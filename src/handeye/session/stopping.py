@@ -30,7 +30,7 @@ from handeye.calibration.result import Calibration
 from handeye.calibration.run import calibrate_dataset
 from handeye.choices import Solver
 from handeye.errors import HandEyeError, InvalidInputError
-from handeye.planning.advice import SigmaGoal, goal_advice
+from handeye.planning.advice import SigmaGoal, StopGoal, WorkPointGoal, goal_advice
 from handeye.session.goal import GoalCheck
 
 logger = logging.getLogger(__name__)
@@ -42,6 +42,44 @@ MIN_GOAL_FRAMES = 5
 def _finite_or_none(value: Any) -> float | None:
     number = float(value)
     return number if math.isfinite(number) else None
+
+
+def work_point_check(cal: Calibration, goal: WorkPointGoal, n_frames: int) -> GoalCheck:
+    """Judge a calibration against a work-point goal (the point's error at or below it, GOOD)."""
+    error = goal.error_of(cal)
+    if error is None:
+        return GoalCheck(
+            n_frames=n_frames,
+            reached=False,
+            summary=f"after {n_frames} frames: the {cal.solver.value} solver reports no 1-sigma",
+        )
+    met = error <= goal.error_m
+    reached = met and cal.level is Level.GOOD
+    if reached:
+        state = "goal reached"
+    elif met:
+        state = f"not yet (the verdict is {cal.level.value}, not GOOD)"
+    elif not math.isfinite(error):
+        state = "not reachable: the data leave a mount parameter open (see unobservable)"
+    else:
+        state = "not yet"
+    shown = f"{error * 1e3:.3g} mm" if math.isfinite(error) else "open"
+    return GoalCheck(
+        n_frames=n_frames,
+        reached=reached,
+        summary=(
+            f"after {n_frames} frames: work-point error {shown} "
+            f"(goal {goal.error_m * 1e3:.3g}): {state}"
+        ),
+        values={"work_point_error_m": _finite_or_none(error), "level": cal.level.value},
+    )
+
+
+def goal_check(cal: Calibration, goal: StopGoal, n_frames: int) -> GoalCheck:
+    """Judge a calibration against either kind of goal."""
+    if isinstance(goal, WorkPointGoal):
+        return work_point_check(cal, goal, n_frames)
+    return sigma_check(cal, goal, n_frames)
 
 
 def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
@@ -96,7 +134,7 @@ class SigmaStopRule:
 
     def __init__(
         self,
-        goal: SigmaGoal,
+        goal: StopGoal,
         options: CalibrationOptions = DEFAULT_OPTIONS,
         *,
         min_frames: int = MIN_GOAL_FRAMES,
@@ -142,7 +180,11 @@ class SigmaStopRule:
                 n_frames=n, reached=False, summary=f"after {n} frames: no solve yet ({text:.160})"
             )
         self._last = (Path(folder).resolve(), n, cal)
-        return sigma_check(cal, self.goal, n)
+        return goal_check(cal, self.goal, n)
+
+    def latest(self) -> Calibration | None:
+        """The last solve (None: none yet, or the last one failed); the adaptive plan's input."""
+        return None if self._last is None else self._last[2]
 
     def calibration_for(self, folder: Path, n_frames: int) -> Calibration | None:
         """The last solve when it was of this folder with this many frames, else None."""
@@ -156,7 +198,7 @@ class SigmaStopRule:
 
 
 def goal_report(
-    goal: SigmaGoal, check: GoalCheck | None, cal: Calibration, n_frames: int
+    goal: StopGoal, check: GoalCheck | None, cal: Calibration, n_frames: int
 ) -> dict[str, Any]:
     """The `goal` block of a capture's result: the goal, whether it was reached, the advice.
 
@@ -171,19 +213,24 @@ def goal_report(
         check is not None
         and check.reached
         and check.n_frames == n_frames
-        and sigma_check(cal, goal, n_frames).reached
+        and goal_check(cal, goal, n_frames).reached
     )
-    return {
-        **goal.as_dict(),
-        "reached": reached,
-        "n_frames": n_frames,
-        "advice": [] if reached else list(goal_advice(cal, goal)),
-    }
+    if reached:
+        advice: list[str] = []
+    elif isinstance(goal, WorkPointGoal):
+        advice = [
+            f"goal not reached ({goal.describe()}): {goal_check(cal, goal, n_frames).summary}"
+        ]
+    else:
+        advice = list(goal_advice(cal, goal))
+    return {**goal.as_dict(), "reached": reached, "n_frames": n_frames, "advice": advice}
 
 
 __all__ = [
     "MIN_GOAL_FRAMES",
     "SigmaStopRule",
+    "goal_check",
     "goal_report",
     "sigma_check",
+    "work_point_check",
 ]

@@ -17,10 +17,11 @@ either plan kind.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import itertools
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from enum import Enum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +30,8 @@ from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics import RobotDescription, arm_model
 from handeye.planning import LookAtPlanner
+from handeye.planning.adaptive import AdaptivePlan, PlanGoal
+from handeye.planning.nbv import plan_next_best_poses
 from handeye.planning.plans import BEST_CANDIDATES
 from handeye.session import CaptureSettings, ImageObserver
 from handeye.sim.adapters import SimCameraAdapter, SimRobotAdapter, scene_devices
@@ -37,6 +40,9 @@ from handeye.sim.noise import ImageNoise, RobotNoise
 from handeye.sim.planar import PLANAR_ROBOTS, make_planar_scene, planar_views
 from handeye.sim.scene import SimScene, make_sim_scene, target_outline, view_geometry
 from handeye.targets import Target
+
+if TYPE_CHECKING:
+    from handeye.calibration.result import Calibration
 
 BACKEND = "sim"
 """The backend's name in `session.json` (`meta.backend`)."""
@@ -55,6 +61,7 @@ class PlanKind(str, Enum):
 
     RANDOM = "random"
     BEST = "best"
+    ADAPTIVE = "adaptive"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -247,14 +254,48 @@ class SimBackend:
         predicted-visible, reachable candidates.
         """
         rng = np.random.default_rng(self._plan_seed)
-        if self.planar:
+        kind = self.sim_settings.plan
+        if kind is PlanKind.ADAPTIVE:
+            msg = "simulator: the adaptive plan needs its goal (SimBackend.adaptive_plan)"
+            raise InvalidInputError(msg)
+        if self.planar and kind is PlanKind.RANDOM:
             return planar_views(self.geometry, PLANAR_ROBOTS[self.sim_settings.robot], rng)
-        if self.sim_settings.plan is PlanKind.RANDOM:
+        if kind is PlanKind.RANDOM:
             return self.planner.views(rng)
-        return self.planner.best_plan(
-            rng,
-            reachable=self.scene.robot.is_reachable,
-            n_poses=max(BEST_CANDIDATES // 4, max_attempts or 0),
+        candidates = self._candidates(rng)
+        n = min(len(candidates), max(BEST_CANDIDATES // 4, max_attempts or 0))
+        if n < 1:
+            return ()
+        return plan_next_best_poses(
+            candidates, n, geometry=self.geometry, require_visible=False
+        ).poses
+
+    @property
+    def adaptive(self) -> bool:
+        """Whether the plan is made as the session goes (`adaptive_plan`, needs a goal)."""
+        return self.sim_settings.plan is PlanKind.ADAPTIVE
+
+    def _candidates(self, rng: np.random.Generator) -> tuple[Pose, ...]:
+        """The pool the best and adaptive plans choose from (reachable, predicted in view)."""
+        if self.planar:
+            views = planar_views(self.geometry, PLANAR_ROBOTS[self.sim_settings.robot], rng)
+            return tuple(itertools.islice(views, BEST_CANDIDATES))
+        return self.planner.candidates(rng, reachable=self.scene.robot.is_reachable)
+
+    def adaptive_plan(
+        self, goal: PlanGoal, latest: Callable[[], Calibration | None], *, max_poses: int | None
+    ) -> AdaptivePlan:
+        """The adaptive plan over the best plan's candidates (`handeye.planning.adaptive`).
+
+        Made as it goes: a resumed session continues from the solve of the frames it kept.
+        """
+        rng = np.random.default_rng(self._plan_seed)
+        return AdaptivePlan(
+            self._candidates(rng),
+            goal=goal,
+            latest=latest,
+            guess=self.geometry,
+            max_poses=max_poses,
         )
 
     def close(self) -> None:

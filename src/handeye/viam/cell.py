@@ -8,16 +8,22 @@ Both capture with the configured plan and settings and record the same `session.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from handeye.choices import Setup
+from handeye.errors import InvalidInputError
 from handeye.kinematics import RobotDescription
+from handeye.planning import sampled_plan
+from handeye.planning.adaptive import AdaptivePlan, PlanGoal
 from handeye.session import CaptureSettings, Observer, PlanEntry
 from handeye.targets import Target
 from handeye.viam.devices import ViamRobot
 from handeye.viam.module.hand_eye_config import SESSION_BACKEND, HandEyeConfig, session_meta
+
+if TYPE_CHECKING:
+    from handeye.calibration.result import Calibration
 
 
 @dataclass(kw_only=True, eq=False)
@@ -69,6 +75,27 @@ class ViamCell:
     def plan(self, *, max_attempts: int | None) -> Iterable[PlanEntry]:
         """The configured positions or the seeded sampler (the same on every call)."""
         return self.config.plan()
+
+    @property
+    def adaptive(self) -> bool:
+        """Whether `pose_sampling.plan` is `adaptive` (`adaptive_plan`)."""
+        sampling = self.config.pose_sampling
+        return sampling is not None and sampling.plan == "adaptive"
+
+    def adaptive_plan(
+        self, goal: PlanGoal, latest: Callable[[], Calibration | None], *, max_poses: int | None
+    ) -> AdaptivePlan:
+        """Each next pose among the seeded sampler's draws, from the solve so far.
+
+        Until the first solve the draws come in their order (no guess of the cell).
+        """
+        sampling = self.config.pose_sampling
+        if sampling is None:
+            msg = "adaptive plan: expected 'pose_sampling' (auto mode), got manual positions"
+            raise InvalidInputError(msg)
+        return AdaptivePlan(
+            list(sampled_plan(sampling)), goal=goal, latest=latest, max_poses=max_poses
+        )
 
     @property
     def default_n_poses(self) -> int:

@@ -18,7 +18,7 @@ from handeye.data.priors import parameter_names
 from handeye.errors import SolverError
 from handeye.geometry import Pose
 from handeye.kinematics.corrections import RobotCalibration
-from handeye.solvers.bundle._honesty import honest_covariance
+from handeye.solvers.bundle._honesty import honest_covariance, jackknife_ratios
 from handeye.solvers.bundle._lm import covariance_blocks, frame_reduced_blocks
 from handeye.solvers.bundle._model import camera_of, linearize
 from handeye.solvers.bundle._noise import NoiseFit, linearize_fit, run_fit
@@ -174,8 +174,12 @@ def expected_heldout_rmse_px(fit: NoiseFit, s_inv: FloatArray, folds: int) -> fl
 
 def _covariances(
     fit: NoiseFit,
-) -> tuple[FloatArray, FloatArray, tuple[float, float], float, FloatArray, FloatArray]:
-    """Mount covariance, target covariance, jackknife inflation, pixel RMSE, kinematic covariance.
+) -> tuple[
+    FloatArray, FloatArray, tuple[float, float], float, FloatArray, FloatArray, tuple[float, float]
+]:
+    """Mount and target covariance, inflation, pixel RMSE, kinematic covariance, S^-1, ratios.
+
+    The inflation is the jackknife's as applied; the ratios its raw variance ratios.
 
     Raises:
         SolverError: If the data do not constrain the mount.
@@ -200,7 +204,8 @@ def _covariances(
         )
     rmse = float(np.sqrt(np.mean(lin.pix_res**2))) if fit.data.n_corners else 0.0
     k = fit.state.kin_slice
-    return cov, s_inv[6:12, 6:12], inflation, rmse, s_inv[k, k], s_inv
+    ratios = jackknife_ratios(s_inv[:6, :6], blocks)
+    return cov, s_inv[6:12, 6:12], inflation, rmse, s_inv[k, k], s_inv, ratios
 
 
 def _heldout_score(progress: Progress, fit: NoiseFit) -> tuple[float, int]:
@@ -250,7 +255,7 @@ def finish(progress: Progress) -> BundleResult:
     """Stage 6: final fit, covariance and per-frame evidence of the solve."""
     problem = progress.problem
     fit = run_fit(progress.fit, problem.options.max_iterations, final=True)
-    cov, target_cov, inflation, rmse, kin_cov, s_inv = _covariances(fit)
+    cov, target_cov, inflation, rmse, kin_cov, s_inv, ratios = _covariances(fit)
     observed, folds = _heldout_score(progress, fit)
     expected = expected_heldout_rmse_px(fit, s_inv, folds) if folds else float("nan")
     info = fit.info
@@ -289,6 +294,7 @@ def finish(progress: Progress) -> BundleResult:
         camera=camera_of(fit.data, fit.state),
         intrinsics_refined=progress.intrinsics_refined,
         covariance_inflation=inflation,
+        jackknife_ratio=ratios,
         robot_calibration=_robot_calibration(progress, fit, kin_cov),
         heldout_rmse_px=observed,
         expected_heldout_rmse_px=expected,

@@ -41,6 +41,8 @@ workspace, as a base-side kinematic error does eye-to-hand: every region then sh
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
@@ -125,6 +127,25 @@ def inflation_factors(
     return out[0], out[1]
 
 
+def jackknife_ratios(
+    model_cov: FloatArray, blocks: tuple[FloatArray, FloatArray] | None
+) -> tuple[float, float]:
+    """Frame-jackknife over model variance (rotation, translation), before any threshold.
+
+    `tr(C_jk) / tr(C_model)` per block of the mount (module docstring); (NaN, NaN) when the
+    jackknife does not run (fewer than `MIN_JACKKNIFE_FRAMES`, or a singular system). A
+    planner compares it with what the model predicts for the jackknife of a design.
+    """
+    if blocks is None or blocks[0].shape[0] < MIN_JACKKNIFE_FRAMES:
+        return math.nan, math.nan
+    try:
+        jk = jackknife_covariance(*blocks)[:6, :6]
+    except SolverError:
+        return math.nan, math.nan
+    out = inflation_factors(model_cov, jk, min_ratio=-math.inf)
+    return float(out[0]), float(out[1])
+
+
 def honest_covariance(
     model_cov: FloatArray,
     blocks: tuple[FloatArray, FloatArray] | None,
@@ -171,5 +192,6 @@ __all__ = [
     "honest_covariance",
     "inflation_factors",
     "jackknife_covariance",
+    "jackknife_ratios",
     "spatial_groups",
 ]

@@ -22,7 +22,12 @@ from handeye.camera import CameraModel
 from handeye.choices import Setup
 from handeye.geometry import Pose
 from handeye.kinematics.arm import ArmModel
-from handeye.solvers.bundle._lm import normal_equations, reduced_system, solve_spd
+from handeye.solvers.bundle._lm import (
+    frame_reduced_blocks,
+    normal_equations,
+    reduced_system,
+    solve_spd,
+)
 from handeye.solvers.bundle._model import (
     ModelData,
     ModelState,
@@ -107,6 +112,34 @@ class ChainAt:
         neq = normal_equations(data, state, lin, noise.weights(math.inf))
         information, _, _, _ = reduced_system(neq, 0.0)
         return np.asarray(0.5 * (information + information.T), dtype=np.float64)
+
+    def frame_informations(self, noise: NoiseLevels) -> tuple[FloatArray, FloatArray]:
+        """Each frame's share of `reduced_information`, and the prior apart.
+
+        Because every frame's robot correction is its own, the information of a set of
+        frames is the prior plus the sum of its frames' terms; a planner adds and removes
+        views without linearising again.
+
+        Args:
+            noise: Noise levels.
+
+        Returns:
+            (per-frame information (n, p, p) without any prior; the prior (p, p): the
+            kinematic corrections' prior, zero without kinematics), order as
+            `reduced_information`.
+
+        Raises:
+            InvalidInputError: If the lengths differ or an element has the wrong type.
+        """
+        data, state = self._model()
+        lin = linearize(data, state)
+        weights = noise.weights(math.inf)
+        neq = normal_equations(data, state, lin, weights)
+        blocks, _ = frame_reduced_blocks(data, lin, weights, neq)
+        if len(blocks):
+            blocks = blocks - neq.prior_info[None] / len(blocks)
+        blocks = 0.5 * (blocks + np.transpose(blocks, (0, 2, 1)))
+        return np.asarray(blocks, dtype=np.float64), np.asarray(neq.prior_info, dtype=np.float64)
 
 
 def mount_covariance_from_information(information: FloatArray, *, scale: float = 1.0) -> Mat6:

@@ -373,6 +373,8 @@ class BundleResult:
         intrinsics_refined: Whether the intrinsics were estimated.
         covariance_inflation: Factors (rotation, translation) by which the frame jackknife
             scaled the model-based mount variances (`handeye.solvers.bundle._honesty`; 1: none).
+        jackknife_ratio: The frame jackknife's variance over the model's (rotation,
+            translation) before the threshold that makes it an inflation (NaN: no jackknife).
         robot_calibration: The estimated kinematic corrections (None: no joints, or none
             chosen).
         kinematics: Evidence of the kinematic-set choice (None: no joints and arm model).
@@ -409,6 +411,7 @@ class BundleResult:
     )
     intrinsics_refined: bool = False
     covariance_inflation: tuple[float, float] = (1.0, 1.0)
+    jackknife_ratio: tuple[float, float] = (math.nan, math.nan)
     robot_calibration: RobotCalibration | None = None
     kinematics: KinematicSelection | None = None
     heldout_rmse_px: float = float("nan")

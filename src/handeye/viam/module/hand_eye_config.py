@@ -404,6 +404,12 @@ class HandEyeConfig(AdapterConfig):
                 f"{solver.value!r}"
             )
             raise ConfigError(msg)
+        if sampling is not None and sampling.plan == "adaptive" and stop_when is None:
+            msg = (
+                "'pose_sampling.plan': 'adaptive' chooses each next pose towards a goal: set "
+                "'stop_when' (sigma_mm and/or sigma_deg), got none"
+            )
+            raise ConfigError(msg)
         block = a.get("pose_sampling")
         return cls(
             arm_name=arm,

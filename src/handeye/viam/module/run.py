@@ -207,9 +207,19 @@ class CaptureRun:
             phase="capturing", n_poses=config.n_poses, max_attempts=config.max_attempts
         )
         rule = self.stop_rule
+        plan = (
+            cell.adaptive_plan(rule.goal, rule.latest, max_poses=config.max_attempts)
+            if cell.adaptive and rule is not None
+            else None
+        )
         if self.resume:
             return resume_capture(
-                cell, self.folder, progress=self._progress, sleep=self.sleep, stop_rule=rule
+                cell,
+                self.folder,
+                progress=self._progress,
+                sleep=self.sleep,
+                stop_rule=rule,
+                plan=plan,
             )
         return start_capture(
             cell,
@@ -219,6 +229,7 @@ class CaptureRun:
             progress=self._progress,
             sleep=self.sleep,
             stop_rule=rule,
+            plan=plan,
         )
 
     # ---- solve ------------------------------------------------------------------------------
