@@ -215,8 +215,8 @@ class WorkPointGoal:
             raise InvalidInputError(msg)
         try:
             x, y, z = (float(v) for v in data.get("point_m") or ())
-            return cls(error_m=float(data.get("error_m")), point_m=(x, y, z))
-        except (InvalidInputError, TypeError, ValueError) as err:
+            return cls(error_m=float(data["error_m"]), point_m=(x, y, z))
+        except (InvalidInputError, KeyError, TypeError, ValueError) as err:
             msg = f"{where}: {err}"
             raise InvalidInputError(msg) from None
 

@@ -219,13 +219,14 @@ def keypress_plan(
     """
     stdout.write("enter to save a sample, q to quit\n")
     stdout.flush()
+    lines = iter(stdin)
     while True:
         suggestion = guide() if guide is not None else None
         if suggestion is not None:
             stdout.write(suggestion.words() + "\n")
             stdout.flush()
-        line = stdin.readline()
-        if not line or line.strip().lower() in QUIT_WORDS:
+        line = next(lines, None)
+        if line is None or line.strip().lower() in QUIT_WORDS:
             return
         yield STAY
 
