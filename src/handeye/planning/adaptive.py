@@ -147,21 +147,35 @@ def _block_traces(cov: FloatArray) -> FloatArray:
 
 
 def expected_jackknife(frames: FloatArray, total: FloatArray) -> FloatArray:
-    """Mount block of the delete-one-frame jackknife covariance the model predicts, (6, 6).
+    """Mount block of the delete-one-frame jackknife covariance the model predicts.
 
-    At the optimum a frame's reduced gradient has covariance `S_i - S_i S^-1 S_i` under the
-    model, so the linearised jackknife step `(S - S_i)^-1 b_i` contributes
-    `(S - S_i)^-1 S_i S^-1` on average: `S^-1` in all for small leverages, more where one
-    frame carries much of the information (the jackknife's own excess, not a misfit).
+    The bundle's jackknife (`handeye.solvers.bundle._honesty`) is
+    `C = (n-1)/n sum_i (d_i - mean)(d_i - mean)^T` with `d_i = (S - S_i)^-1 b_i`. Under the
+    model the frames' reduced gradients at the optimum have `E[b_i b_j^T] =
+    delta_ij S_i - S_i S^-1 S_j`, so with `A_i = (S - S_i)^-1` and `M = sum_i A_i S_i`:
+
+        E[C] = (n-1)/n [sum_i A_i S_i S^-1 - (sum_i A_i S_i A_i - M S^-1 M^T) / n].
+
+    For small leverages this is `S^-1`; where a frame carries much of the information it is
+    more: the jackknife's own excess, which a misfit multiplies.
 
     Args:
-        frames: Per-frame information `S_i`, (n, p, p).
-        total: `S` (their sum and the prior), (p, p).
+        frames: Per-frame information `S_i`, (..., n, p, p), n >= 2.
+        total: `S` (their sum, and a prior), (..., p, p).
+
+    Returns:
+        (..., 6, 6).
     """
+    n = frames.shape[-3]
     inv = np.linalg.inv(total)
-    left = np.linalg.inv(total[None] - frames)[:, :6, :]
-    out = np.einsum("nip,npq,qj->ij", left, frames, inv[:, :6])
-    return np.asarray(0.5 * (out + out.T))
+    a = np.linalg.inv(total[..., None, :, :] - frames)
+    a_s = a @ frames
+    first = np.einsum("...nip,...pj->...ij", a_s[..., :6, :], inv[..., :, :6])
+    second = np.einsum("...nip,...npj->...ij", a_s[..., :6, :], a[..., :, :6])
+    m = a_s.sum(axis=-3)[..., :6, :]
+    third = m @ inv @ np.swapaxes(m, -1, -2)
+    out = (n - 1) / n * (first - (second - third) / n)
+    return np.asarray(0.5 * (out + np.swapaxes(out, -1, -2)))
 
 
 def predicted_covariances(
@@ -192,12 +206,12 @@ def predicted_covariances(
     factor = np.ones((len(seen), 2))
     if len(kept_info) + 1 >= MIN_JACKKNIFE_FRAMES:
         misfit = np.asarray(estimate.misfit if estimate.misfit is not None else (1.0, 1.0))
-        # the kept frames' terms (S_c - S_i)^-1 S_i S_c^-1, and the candidate's own
-        left = np.linalg.inv(totals[:, None] - kept_info[None])[:, :, :6, :]
-        jk = np.einsum("mkip,kpq,mqj->mij", left, kept_info, inv[:, :, :6])
-        own = np.linalg.inv(base)[:6, :]
-        jk = jk + np.einsum("ip,mpq,mqj->mij", own, infos, inv[:, :, :6])
-        ratio = _block_traces(jk) / np.maximum(_block_traces(model), 1e-300)
+        frames = np.concatenate(
+            [np.broadcast_to(kept_info, (len(seen), *kept_info.shape)), infos[:, None]], axis=1
+        )
+        ratio = _block_traces(expected_jackknife(frames, totals)) / np.maximum(
+            _block_traces(model), 1e-300
+        )
         factor = np.maximum(1.0, misfit[None] * ratio)
     d = np.asarray(estimate.scale, dtype=np.float64)[None] * np.sqrt(np.repeat(factor, 3, axis=1))
     return np.asarray(model * d[:, :, None] * d[:, None, :]), seen
@@ -314,7 +328,6 @@ class AdaptivePlan:
         self.guess = guess
         self.max_poses = max_poses
         self._left = list(range(len(self.candidates)))
-        self._joints: dict[int, tuple[float, ...] | None] = {}
         self._dh: tuple[int, ...] | None = None
         self._opening = self._guess_order()
         self.yielded = 0
@@ -425,7 +438,9 @@ class AdaptivePlan:
         """The candidates left that the prediction can score, and their nominal IK joints.
 
         Without a calibrated arm: every candidate left, no joints. With one: the candidates
-        the nominal model reaches, their joints started at the last kept frame's (cached).
+        the nominal model reaches, their joints started at the last kept frame's, as a
+        controller moving from there would choose them (again at every step: a redundant
+        arm's choice depends on where it starts).
         """
         arm = estimate.arm
         if arm is None or not estimate.kept_joints:
@@ -435,16 +450,12 @@ class AdaptivePlan:
         left: list[int] = []
         out: list[tuple[float, ...]] = []
         for i in self._left:
-            if i not in self._joints:
-                try:
-                    q = solve_ik(arm, self.candidates[i], seeds=[seed], rng=rng).joints_rad
-                    self._joints[i] = tuple(float(v) for v in q)
-                except UnreachablePoseError:
-                    self._joints[i] = None
-            joints = self._joints[i]
-            if joints is not None:
-                left.append(i)
-                out.append(joints)
+            try:
+                q = solve_ik(arm, self.candidates[i], seeds=[seed], rng=rng).joints_rad
+            except UnreachablePoseError:
+                continue
+            left.append(i)
+            out.append(tuple(float(v) for v in q))
         return left, out
 
 
