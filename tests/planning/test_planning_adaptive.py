@@ -51,7 +51,9 @@ def test_frame_informations_add_up_to_the_reduced_information(
     backend, dataset = session
     cal = calibrate_dataset(_first(dataset, 12))
     estimate = adaptive.estimate_from(cal, backend.geometry)
-    assert estimate is not None and estimate.arm is not None and estimate.kinematics
+    assert estimate is not None
+    assert estimate.arm is not None
+    assert estimate.kinematics
     from handeye.quality.covariance import predicted_detections
     from handeye.solvers.bundle import ChainAt
 
@@ -110,7 +112,8 @@ def test_the_prediction_of_one_more_view_matches_the_solve(
 ) -> None:
     backend, dataset = session
     before, after = calibrate_dataset(_first(dataset, 12)), calibrate_dataset(_first(dataset, 13))
-    assert before.bundle is not None and after.bundle is not None
+    assert before.bundle is not None
+    assert after.bundle is not None
     kinds = {c.bundle.robot_calibration.kind for c in (before, after)}  # type: ignore[union-attr]
     assert len(kinds) == 1  # the same kinematic model on both sides
     estimate = adaptive.estimate_from(before, backend.geometry)
@@ -168,9 +171,11 @@ def test_adaptive_plan_reaches_the_goal_and_follows_the_solve(tmp_path: Path) ->
     )
     assert result.status.value == "goal-reached"
     cal = rule.latest()
-    assert cal is not None and cal.level.value == "GOOD"
+    assert cal is not None
+    assert cal.level.value == "GOOD"
     # every step after the first solve was predicted; the last prediction met the goal's scale
-    assert plan.last_predicted is not None and plan.last_predicted < 1.5
+    assert plan.last_predicted is not None
+    assert plan.last_predicted < 1.5
     # the plan is not the guess's fixed order: it left it once the solve came in
     best = SimBackend(
         SimSettings(setup=Setup.EYE_IN_HAND, robot="ur5e", seed=2, plan=PlanKind.BEST)
