@@ -141,6 +141,9 @@ def test_calibrate_sim_eye_to_hand_with_the_best_plan(
     assert Pose.from_matrix(document["base_T_camera"]).translation_distance_to(truth) < 3e-3
 
 
+WORK_GOAL = ["calibrate", "--sim", "--out", "{tmp}/g", "--until-error-mm", "0.2"]
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
@@ -164,6 +167,22 @@ def test_calibrate_sim_eye_to_hand_with_the_best_plan(
             ],
             "--until-sigma: expected a solver that reports a 1-sigma",
         ),
+        (
+            ["calibrate", "--sim", "--out", "{tmp}/g", "--plan", "adaptive"],
+            "--plan adaptive: expected a goal to plan towards",
+        ),
+        (
+            ["calibrate", "--sim", "--out", "{tmp}/g", "--until-error-mm", "0.2"],
+            "--until-error-mm and --work-point-mm: expected both",
+        ),
+        (
+            [*WORK_GOAL, "--work-point-mm", "0,400"],
+            "--work-point-mm: expected X,Y,Z in millimetres (e.g. 0,0,400), got '0,400'",
+        ),
+        (
+            [*WORK_GOAL, "--work-point-mm", "0,0,400", "--until-sigma-mm", "0.1"],
+            "--until-error-mm: expected one kind of goal",
+        ),
     ],
 )
 def test_calibrate_reports_user_errors_in_one_line(
@@ -173,6 +192,46 @@ def test_calibrate_reports_user_errors_in_one_line(
     err = capsys.readouterr().err
     assert err.startswith("handeye: error: ")
     assert message in err
+    assert not (tmp_path / "g").exists()  # refused before anything was written
+
+
+def test_calibrate_adaptive_plan_stops_on_the_work_point_error_and_resumes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "wp"
+    goal = ["--until-error-mm", "0.3", "--work-point-mm", "0,0,400"]
+    real_capture = SimCameraAdapter.capture
+    calls = {"n": 0}
+
+    def interrupted(self: SimCameraAdapter) -> np.ndarray:
+        calls["n"] += 1
+        if calls["n"] == 8:  # after the first solves: the plan has adapted
+            raise KeyboardInterrupt
+        return real_capture(self)
+
+    monkeypatch.setattr(SimCameraAdapter, "capture", interrupted)
+    argv = ["calibrate", "--sim", "--plan", "adaptive", "--seed", "3", "--out", str(out), *goal]
+    assert _main(argv) == 130
+    assert len(load_dataset(out).frames) == 7
+    assert (out / "truth.json").is_file()
+    monkeypatch.setattr(SimCameraAdapter, "capture", real_capture)
+    capsys.readouterr()
+    assert _main(["calibrate", "--resume", str(out), "--json"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    state = load_session(out)
+    assert state.meta["sim"]["plan"] == PlanKind.ADAPTIVE.value
+    assert state.status.value == "goal-reached"
+    assert document["goal"]["rule"] == "work_point"
+    assert document["goal"]["point_m"] == pytest.approx([0.0, 0.0, 0.4])
+    assert document["goal"]["reached"] is True
+    # The point's RMS error from the reported covariance, computed here: at most the goal.
+    cov = np.array(document["covariance"])
+    assert document["covariance_order"][:4] == ["rx_rad", "ry_rad", "rz_rad", "tx_m"]
+    p = Pose.from_matrix(document["flange_T_camera"]).rotation @ np.array([0.0, 0.0, 0.4])
+    jac = np.hstack([-np.array([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]]), np.eye(3)])
+    assert float(np.sqrt(np.trace(jac @ cov[:6, :6] @ jac.T))) <= 3e-4
+    indices = _plan_indices(out)
+    assert len(set(indices)) == len(indices)  # the resumed plan did not repeat a pose
 
 
 def test_calibrate_checks_the_out_folder_before_anything_moves(

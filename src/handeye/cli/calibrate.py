@@ -377,7 +377,12 @@ def stop_rule(
     return SigmaStopRule(goal, options)
 
 
-def _plan(backend: Backend, rule: SigmaStopRule | None, max_attempts: int | None) -> Any:
+def _plan(
+    backend: Backend,
+    rule: SigmaStopRule | None,
+    max_attempts: int | None,
+    resumed: Path | None = None,
+) -> Any:
     """The adaptive plan of a backend that plans adaptively (None: the backend's own plan).
 
     Raises:
@@ -393,7 +398,12 @@ def _plan(backend: Backend, rule: SigmaStopRule | None, max_attempts: int | None
             "--until-error-mm with --work-point-mm), got none"
         )
         raise InvalidInputError(msg)
-    return backend.adaptive_plan(rule.goal, rule.latest, max_poses=max_attempts)  # type: ignore[attr-defined]
+    from handeye.session import tried_poses
+
+    tried = tried_poses(resumed) if resumed is not None else ()
+    return backend.adaptive_plan(  # type: ignore[attr-defined]
+        rule.goal, rule.latest, max_poses=max_attempts, tried=tried
+    )
 
 
 def _capture(
@@ -413,7 +423,7 @@ def _capture(
             max_attempts=args.max_attempts,
             progress=SessionReporter(args),
             stop_rule=rule,
-            plan=_plan(backend, rule, None),
+            plan=_plan(backend, rule, None, resumed=args.resume),
         )
     n_poses = args.n_poses
     if n_poses is None and rule is not None:

@@ -308,6 +308,7 @@ class AdaptivePlan:
         latest: The solve of the frames kept so far (None: none yet).
         guess: The cell as guessed before any frame (None: the pool's order until a solve).
         max_poses: Poses yielded at most (None: until the pool is used up).
+        tried: Poses a resumed session already tried (their candidates are left out).
     """
 
     def __init__(
@@ -318,6 +319,7 @@ class AdaptivePlan:
         latest: Callable[[], Calibration | None],
         guess: ViewGeometry | None = None,
         max_poses: int | None = None,
+        tried: Sequence[Pose] = (),
     ) -> None:
         if not candidates:
             msg = "adaptive plan: expected at least one candidate pose, got none"
@@ -329,6 +331,7 @@ class AdaptivePlan:
         self.max_poses = max_poses
         self._left = list(range(len(self.candidates)))
         self._dh: tuple[int, ...] | None = None
+        self._drop_taken(tried)
         self._opening = self._guess_order()
         self.yielded = 0
         self.last_predicted: float | None = None

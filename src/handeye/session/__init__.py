@@ -33,6 +33,7 @@ from handeye.session.engine import (
     load_session,
     resume_session,
     run_session,
+    tried_poses,
 )
 from handeye.session.goal import GoalCheck, StopRule
 from handeye.session.observers import ImageObserver, Observation, Observer, PoseObserver, Tracker
@@ -84,4 +85,5 @@ __all__ = [
     "resume_session",
     "run_session",
     "start_capture",
+    "tried_poses",
 ]

@@ -412,6 +412,14 @@ def _check_observer(state: SessionState, observer: Observer) -> None:
         raise InvalidInputError(msg)
 
 
+def tried_poses(folder: Path | str) -> tuple[Pose, ...]:
+    """The commanded poses a session already tried, kept or skipped.
+
+    A plan made as it goes leaves them out when the session resumes.
+    """
+    return tuple(a.entry for a in load_session(folder).attempts if isinstance(a.entry, Pose))
+
+
 def load_session(folder: Path | str) -> SessionState:
     """Read a session folder's state (settings, attempts, caller meta) without moving anything.
 
@@ -495,4 +503,5 @@ __all__ = [
     "load_session",
     "resume_session",
     "run_session",
+    "tried_poses",
 ]

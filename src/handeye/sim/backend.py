@@ -18,7 +18,7 @@ either plan kind.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum
 from typing import TYPE_CHECKING, Any
@@ -283,11 +283,17 @@ class SimBackend:
         return self.planner.candidates(rng, reachable=self.scene.robot.is_reachable)
 
     def adaptive_plan(
-        self, goal: PlanGoal, latest: Callable[[], Calibration | None], *, max_poses: int | None
+        self,
+        goal: PlanGoal,
+        latest: Callable[[], Calibration | None],
+        *,
+        max_poses: int | None,
+        tried: Sequence[Pose] = (),
     ) -> AdaptivePlan:
         """The adaptive plan over the best plan's candidates (`handeye.planning.adaptive`).
 
-        Made as it goes: a resumed session continues from the solve of the frames it kept.
+        Made as it goes: a resumed session passes the poses it `tried` and continues from the
+        solve of the frames it kept.
         """
         rng = np.random.default_rng(self._plan_seed)
         return AdaptivePlan(
@@ -296,6 +302,7 @@ class SimBackend:
             latest=latest,
             guess=self.geometry,
             max_poses=max_poses,
+            tried=tried,
         )
 
     def close(self) -> None:

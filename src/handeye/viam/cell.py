@@ -8,12 +8,13 @@ Both capture with the configured plan and settings and record the same `session.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from handeye.choices import Setup
 from handeye.errors import InvalidInputError
+from handeye.geometry import Pose
 from handeye.kinematics import RobotDescription
 from handeye.planning import sampled_plan
 from handeye.planning.adaptive import AdaptivePlan, PlanGoal
@@ -83,18 +84,28 @@ class ViamCell:
         return sampling is not None and sampling.plan == "adaptive"
 
     def adaptive_plan(
-        self, goal: PlanGoal, latest: Callable[[], Calibration | None], *, max_poses: int | None
+        self,
+        goal: PlanGoal,
+        latest: Callable[[], Calibration | None],
+        *,
+        max_poses: int | None,
+        tried: Sequence[Pose] = (),
     ) -> AdaptivePlan:
         """Each next pose among the seeded sampler's draws, from the solve so far.
 
-        Until the first solve the draws come in their order (no guess of the cell).
+        Until the first solve the draws come in their order (no guess of the cell); a resumed
+        session passes the poses it `tried`.
         """
         sampling = self.config.pose_sampling
         if sampling is None:
             msg = "adaptive plan: expected 'pose_sampling' (auto mode), got manual positions"
             raise InvalidInputError(msg)
         return AdaptivePlan(
-            list(sampled_plan(sampling)), goal=goal, latest=latest, max_poses=max_poses
+            list(sampled_plan(sampling)),
+            goal=goal,
+            latest=latest,
+            max_poses=max_poses,
+            tried=tried,
         )
 
     @property

@@ -33,7 +33,13 @@ from handeye.choices import Setup
 from handeye.data import load_dataset
 from handeye.errors import HandEyeError, SolverError
 from handeye.files import atomic_write_text
-from handeye.session import SessionProgress, SessionResult, resume_capture, start_capture
+from handeye.session import (
+    SessionProgress,
+    SessionResult,
+    resume_capture,
+    start_capture,
+    tried_poses,
+)
 from handeye.session.stopping import SigmaStopRule
 from handeye.viam.cell import ViamCell
 from handeye.viam.devices import Bridge, TrackerTarget, ViamRobot, tracker_observer
@@ -207,11 +213,12 @@ class CaptureRun:
             phase="capturing", n_poses=config.n_poses, max_attempts=config.max_attempts
         )
         rule = self.stop_rule
-        plan = (
-            cell.adaptive_plan(rule.goal, rule.latest, max_poses=config.max_attempts)
-            if cell.adaptive and rule is not None
-            else None
-        )
+        plan = None
+        if cell.adaptive and rule is not None:
+            tried = tried_poses(self.folder) if self.resume else ()
+            plan = cell.adaptive_plan(
+                rule.goal, rule.latest, max_poses=config.max_attempts, tried=tried
+            )
         if self.resume:
             return resume_capture(
                 cell,
