@@ -422,3 +422,81 @@ def test_capture_stops_when_the_goal_is_reached(tmp_path: Path, rng: np.random.G
     rule = goal_rule(args, config, solve_options(args, config))
     assert rule is not None
     assert rule.goal.translation_m == pytest.approx(2e-4)
+
+
+def test_capture_guided_prints_the_adaptive_suggestion_before_each_prompt(
+    tmp_path: Path, rng: np.random.Generator, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import dataclasses
+
+    from handeye.calibration import calibrate_dataset
+    from handeye.planning.adaptive import suggest
+    from handeye.planning.advice import SigmaGoal
+    from handeye.session import GoalCheck, start_capture
+    from handeye.sim.backend import PlanKind, SimBackend, SimSettings
+
+    # The solve the node's rule would hold: a simulated eye-in-hand session of 8 frames.
+    sim = SimBackend(SimSettings(setup=Setup.EYE_IN_HAND, robot="ur5e", seed=5, plan=PlanKind.BEST))
+    start_capture(sim, tmp_path / "sim", n_poses=8, max_attempts=24)
+    dataset = load_dataset(tmp_path / "sim")
+    cal = calibrate_dataset(dataclasses.replace(dataset, frames=dataset.frames[:8]))
+    goal = SigmaGoal(translation_m=1e-5, rotation_rad=1e-5)  # far: every step has advice
+
+    class Holding:
+        min_frames = 100  # never solves here: `latest` is the solve above
+
+        def __init__(self) -> None:
+            self.goal = goal
+
+        def latest(self) -> object:
+            return cal
+
+        def as_dict(self) -> dict[str, object]:
+            return goal.as_dict()
+
+        def check(self, folder: Path) -> GoalCheck:
+            raise AssertionError
+
+    suggestion = suggest(cal, goal)
+    assert suggestion is not None
+    now = goal.ratio(cal.mount, np.asarray(cal.covariance))
+    assert suggestion.predicted_ratio < now  # the suggested view is predicted to help
+    robot, tracked = _poses(rng, 2), _poses(rng, 2)
+    out = io.StringIO()
+    saved = run_capture(
+        _config(tmp_path),
+        FakeTf(robot, tracked),
+        images=None,
+        stdin=io.StringIO("\n\n"),
+        stdout=out,
+        stop_rule=Holding(),  # type: ignore[arg-type]
+        guided=True,
+    )
+    assert saved == 2
+    assert out.getvalue().count(suggestion.words() + "\n") == 3  # before each of the 3 prompts
+    assert suggestion.words().startswith("suggested next: flange at (")
+    with pytest.raises(InvalidInputError, match=r"--plan adaptive: expected a goal to plan"):
+        run_capture(
+            _config(tmp_path, append=True),
+            FakeTf(robot, tracked),
+            images=None,
+            stdin=io.StringIO("\n"),
+            stdout=io.StringIO(),
+            guided=True,
+        )
+    assert (
+        main(
+            [
+                "--out",
+                str(tmp_path / "g"),
+                "--tracker-frame",
+                "c",
+                "--target-frame",
+                "t",
+                "--plan",
+                "adaptive",
+            ]
+        )
+        == 1
+    )
+    assert "--plan adaptive: expected a goal to plan towards" in capsys.readouterr().err

@@ -71,3 +71,30 @@ def test_sim_backend_guess_error_is_the_configured_size() -> None:
     moved = perturbed(pose, np.random.default_rng(0))
     assert moved.rotation_angle_to(pose) == pytest.approx(0.03)
     assert moved.translation_distance_to(pose) < 0.005 * np.sqrt(3) + 1e-12
+
+
+@pytest.mark.parametrize(
+    ("robot", "setup"), [("scara", Setup.EYE_IN_HAND), ("gantry", Setup.EYE_TO_HAND)]
+)
+def test_sim_backend_best_plan_of_a_planar_robot_beats_its_random_views(
+    robot: str, setup: Setup
+) -> None:
+    # SCARA and gantry sessions take the next-best-pose order over their planar views too:
+    # at the truth, 8 planned views predict a smaller mount covariance on the axes the motion
+    # determines than the first 8 random ones (the open axes keep the planner's weak prior).
+    from handeye.planning.nbv import predicted_mount_covariance
+    from handeye.sim.scene import view_geometry
+
+    best = _backend(robot=robot, setup=setup, plan=PlanKind.BEST)
+    random = _backend(robot=robot, setup=setup, plan=PlanKind.RANDOM)
+    planned = list(itertools.islice(best.plan(max_attempts=30), 8))
+    drawn = list(itertools.islice(random.plan(max_attempts=30), 8))
+    assert len(planned) == len(drawn) == 8
+    truth = view_geometry(best.scene)
+    with_plan = np.diag(predicted_mount_covariance(truth, planned))
+    with_draws = np.diag(predicted_mount_covariance(truth, drawn))
+    determined = with_draws < 1e-4  # rad^2 / m^2: the weak prior is 1
+    assert determined.sum() >= 3
+    assert np.sum(np.log(with_plan[determined])) < np.sum(np.log(with_draws[determined]))
+    with pytest.raises(InvalidInputError, match="the adaptive plan needs its goal"):
+        _backend(robot=robot, setup=setup, plan=PlanKind.ADAPTIVE).plan(max_attempts=5)

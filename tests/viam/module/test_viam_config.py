@@ -555,3 +555,32 @@ def test_config_hand_eye_stop_when_is_the_cli_goal():
 def test_config_hand_eye_stop_when_rejects(change, match):
     with pytest.raises(ConfigError, match=match):
         HandEyeConfig.from_struct(_hand_eye(**change))
+
+
+def test_config_hand_eye_adaptive_plan_needs_a_goal_and_a_known_plan():
+    def auto(plan: object, **more: Any) -> dict[str, Any]:
+        sampling = {**SAMPLING, "n_poses": 7, "seed": 3, "plan": plan}
+        return _without(
+            _hand_eye(pose_selection="auto", motion="motion", pose_sampling=sampling, **more),
+            "poses",
+        )
+
+    config = HandEyeConfig.from_struct(
+        auto("adaptive", solver="bundle", stop_when={"sigma_mm": 0.2})
+    )
+    assert config.pose_sampling is not None
+    assert config.pose_sampling.plan == "adaptive"
+    assert (
+        HandEyeConfig.from_struct(
+            _without(
+                _hand_eye(pose_selection="auto", motion="motion", pose_sampling=SAMPLING), "poses"
+            )
+        ).pose_sampling.plan
+        == "draws"
+    )  # type: ignore[union-attr]
+    with pytest.raises(ConfigError, match=r"^'pose_sampling.plan': 'adaptive' chooses each next"):
+        HandEyeConfig.from_struct(auto("adaptive", solver="bundle"))
+    with pytest.raises(
+        ConfigError, match=r"^'pose_sampling.plan' must be one of 'draws', 'adaptive'"
+    ):
+        _validate(HandEyeCalibration, auto("best"))

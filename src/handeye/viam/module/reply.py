@@ -124,7 +124,8 @@ def _goal(rule: SigmaStopRule, capture: SessionResult, cal: Calibration) -> dict
     """The `stop_when` block; an axis without a goal reads `NO_GOAL`."""
     report = goal_report(rule.goal, capture.goal_check, cal, len(capture.frames))
     for key in ("translation_m", "rotation_rad"):
-        report[key] = _or(report[key], NO_GOAL)
+        if key in report:  # a sigma goal's
+            report[key] = _or(report[key], NO_GOAL)
     return report
 
 
