@@ -29,6 +29,8 @@ reachable candidates planned with a rough guess of the cell). The goal is `--unt
   search's answer to each is the fewest frames over the other orders: a search, not the
   minimum over all subsets (that is combinatorial).
 - The plan's own order is scored by (b) too: the frames the rule's order needs by the truth.
+- Adaptive: the same rule on `handeye calibrate --sim --plan adaptive` (the same candidates,
+  each next pose from the solve so far), side by side with `--plan best` and the search.
 """
 
 from __future__ import annotations
@@ -92,6 +94,8 @@ class SeedResult:
     rule_error_ratio: tuple[float, float]
     """Rotation angle and translation distance at the rule's stop, over the goal."""
     seconds: float
+    adaptive: Stop
+    """The same rule on `--plan adaptive`."""
 
     def best(self, key: str) -> tuple[int | None, str]:
         """Fewest frames over the orders other than the plan's, and the order's name."""
@@ -180,27 +184,63 @@ def _truth_orders(backend: SimBackend, dataset: Dataset, cal: Any) -> dict[str, 
     return orders
 
 
+@dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
+class Stop:
+    """One session with the stopping rule: where it stopped and how it judged itself."""
+
+    n: int | None
+    """Frames kept when the goal was reached (None: not within `MAX_FRAMES`)."""
+    level: str
+    sigma_ratio: float
+    error_ratio: tuple[float, float]
+    seconds: float
+
+
+def _session(
+    cell: str, seed: int, goal: SigmaGoal, work: Path, kind: PlanKind, truth: Pose
+) -> Stop:
+    """`handeye calibrate --sim --plan KIND --until-sigma-...` capped at `MAX_FRAMES`."""
+    start = time.perf_counter()
+    setup, robot = CELLS[cell]
+    backend = SimBackend(SimSettings(setup=setup, robot=robot, seed=seed, plan=kind))
+    rule = SigmaStopRule(goal)
+    plan = (
+        backend.adaptive_plan(goal, rule.latest, max_poses=3 * MAX_FRAMES)
+        if kind is PlanKind.ADAPTIVE
+        else None
+    )
+    ruled = start_capture(
+        backend,
+        work / f"{cell}-{seed}-{kind.value}",
+        n_poses=MAX_FRAMES,
+        max_attempts=3 * MAX_FRAMES,
+        stop_rule=rule,
+        plan=plan,
+    )
+    stopped = rule.calibration_for(ruled.folder, len(ruled.frames))
+    if stopped is None:
+        stopped = calibrate_dataset(load_dataset(ruled.folder))
+    return Stop(
+        n=len(ruled.frames) if ruled.status is SessionStatus.GOAL_REACHED else None,
+        level=stopped.level.value,
+        sigma_ratio=_worst_ratio(stopped, goal),
+        error_ratio=_error_ratio(stopped, truth, goal),
+        seconds=time.perf_counter() - start,
+    )
+
+
 def run_seed(cell: str, seed: int, goal: SigmaGoal, work: Path, n_random: int) -> SeedResult:
     start = time.perf_counter()
     setup, robot = CELLS[cell]
     settings = SimSettings(setup=setup, robot=robot, seed=seed, plan=PlanKind.BEST)
-    rule = SigmaStopRule(goal)
-    ruled = start_capture(
-        SimBackend(settings),
-        work / f"{cell}-{seed}-rule",
-        n_poses=MAX_FRAMES,
-        max_attempts=3 * MAX_FRAMES,
-        stop_rule=rule,
-    )
-    n_rule = len(ruled.frames) if ruled.status is SessionStatus.GOAL_REACHED else None
-    stopped = rule.calibration_for(ruled.folder, len(ruled.frames))
-    if stopped is None:
-        stopped = calibrate_dataset(load_dataset(ruled.folder))
     backend = SimBackend(settings)
     scene = backend.scene
     truth = determined_truth(
         scene.setup, scene.robot.model, scene.robot.true_model, scene.mount, scene.target_pose
     )[0]
+    ruled = _session(cell, seed, goal, work, PlanKind.BEST, truth)
+    adaptive = _session(cell, seed, goal, work, PlanKind.ADAPTIVE, truth)
+    backend = SimBackend(settings)
     full = start_capture(
         backend, work / f"{cell}-{seed}-all", n_poses=MAX_FRAMES, max_attempts=3 * MAX_FRAMES
     )
@@ -214,11 +254,12 @@ def run_seed(cell: str, seed: int, goal: SigmaGoal, work: Path, n_random: int) -
     return SeedResult(
         cell=cell,
         seed=seed,
-        n_rule=n_rule,
+        n_rule=ruled.n,
         scans=scans,
-        rule_sigma_ratio=_worst_ratio(stopped, goal),
-        rule_error_ratio=_error_ratio(stopped, truth, goal),
+        rule_sigma_ratio=ruled.sigma_ratio,
+        rule_error_ratio=ruled.error_ratio,
         seconds=time.perf_counter() - start,
+        adaptive=adaptive,
     )
 
 
@@ -267,6 +308,62 @@ def _table(results: list[SeedResult]) -> list[str]:
             f"{max(r.rule_sigma_ratio for r in rows):.2f} | {rms[0]:.2f}, {rms[1]:.2f} |"
         )
     return lines
+
+
+def _frames(values: list[int | None]) -> str:
+    """Sum over the seeds, capped ones counted at the cap (and how many)."""
+    capped = sum(1 for v in values if v is None)
+    total = sum(MAX_FRAMES if v is None else v for v in values)
+    return f"{total}" + (f" ({capped} capped at {MAX_FRAMES})" if capped else "")
+
+
+def _adaptive_rows(label: str, rows: list[SeedResult]) -> str:
+    best = [r.n_rule for r in rows]
+    ada = [r.adaptive.n for r in rows]
+    total_best = sum(MAX_FRAMES if v is None else v for v in best)
+    total_ada = sum(MAX_FRAMES if v is None else v for v in ada)
+    search = [r.best("by_sigma")[0] for r in rows]
+    ratios = [(MAX_FRAMES if a is None else a) / s for a, s in zip(ada, search, strict=True) if s]
+    near = sum(1 for x in ratios if x <= 1.1)
+    good = sum(1 for r in rows if r.adaptive.n is not None and r.adaptive.level == "GOOD")
+    worst = np.max([r.adaptive.error_ratio for r in rows], axis=0)
+    within = sum(1 for r in rows if max(r.adaptive.error_ratio) <= 2.0)
+    return (
+        f"| {label} | {len(rows)} | {_frames(best)} | {_frames(ada)} | "
+        f"{total_ada / total_best:.2f} | {min(ratios):.2f}-{max(ratios):.2f} | "
+        f"{near}/{len(ratios)} | {good}/{len(rows)} | {within}/{len(rows)} | "
+        f"{worst[0]:.2f}, {worst[1]:.2f} |"
+    )
+
+
+def _adaptive_table(results: list[SeedResult]) -> list[str]:
+    lines = [
+        "| cells | seeds | frames to the goal, `--plan best` (sum) | frames, `--plan adaptive` "
+        "(sum) | adaptive / best, summed | adaptive / search by reported sigma, per seed "
+        "(min-max) | adaptive <= 1.1 x the search | adaptive stops GOOD at the goal | "
+        "adaptive stop within 2 x the goal of the truth | largest error / goal at the "
+        "adaptive stop (rotation, translation) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for cell in CELLS:
+        rows = [r for r in results if r.cell == cell]
+        if rows:
+            lines.append(_adaptive_rows(cell, rows))
+    if len({r.cell for r in results}) > 1:
+        lines.append(_adaptive_rows("all", results))
+    return lines
+
+
+def _adaptive_seed_row(r: SeedResult) -> str:
+    a = r.adaptive
+    n = f"> {MAX_FRAMES}" if a.n is None else str(a.n)
+    search = r.best("by_sigma")[0]
+    return (
+        f"| {r.cell} | {r.seed} | {r.n_rule if r.n_rule is not None else f'> {MAX_FRAMES}'} | "
+        f"{n} | {search if search is not None else f'> {MAX_FRAMES}'} | {a.level} | "
+        f"{a.sigma_ratio:.2f} | {a.error_ratio[0]:.2f} | {a.error_ratio[1]:.2f} | "
+        f"{a.seconds:.0f} |"
+    )
 
 
 def _seed_row(r: SeedResult) -> str:
@@ -321,7 +418,9 @@ def main() -> int:
                     f"{r.best('by_sigma')}, by error {r.best('by_error_settled')}, plan by "
                     f"error {r.scans['plan'].by_error_settled}, reported/goal "
                     f"{r.rule_sigma_ratio:.2f}, error/goal at stop "
-                    f"{r.rule_error_ratio[0]:.2f}, {r.rule_error_ratio[1]:.2f}, "
+                    f"{r.rule_error_ratio[0]:.2f}, {r.rule_error_ratio[1]:.2f}, adaptive "
+                    f"{r.adaptive.n} ({r.adaptive.level}, error/goal "
+                    f"{r.adaptive.error_ratio[0]:.2f}, {r.adaptive.error_ratio[1]:.2f}), "
                     f"{r.seconds:.0f} s\n"
                 )
     command = (
@@ -373,6 +472,26 @@ def main() -> int:
             "rotation error / goal at stop | translation error / goal at stop |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|",
             *(_seed_row(r) for r in results),
+            "",
+            "### The adaptive plan (`--plan adaptive`)",
+            "",
+            "The same cells, seeds and goal with `handeye calibrate --sim --plan adaptive`: the "
+            "same 240 candidates as `--plan best`, each next pose chosen from the solve of the "
+            "frames kept so far (`handeye.planning.adaptive`: the bundle's information at the "
+            "solved mount with the fitted noise, the DH entries the session can identify when "
+            "joints are recorded, and the frame jackknife's inflation the model predicts for "
+            "the design, scaled by the misfit the last jackknife measured). A session that "
+            f"does not reach the goal counts {MAX_FRAMES} frames. Error / goal: rotation angle "
+            "and translation distance to the mount the data determine over the goal (each "
+            "bounds every axis's error).",
+            "",
+            *_adaptive_table(results),
+            "",
+            "| cell | seed | frames, best | frames, adaptive | search by reported sigma | "
+            "adaptive verdict | reported 1-sigma / goal at stop | rotation error / goal | "
+            "translation error / goal | adaptive session, s |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+            *(_adaptive_seed_row(r) for r in results),
         ]
     )
     print(text)
