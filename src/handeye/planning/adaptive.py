@@ -255,19 +255,15 @@ def estimate_from(
     correction entries to predict with when the joints are recorded (default those the fit
     chose); the scale and the misfit are measured with the fit's own.
     """
-    bundle, target, camera = cal.bundle, cal.prepared.target, cal.camera
-    if bundle is None or target is None or camera is None:
+    from handeye.planning.advice import solved_geometry
+
+    bundle = cal.bundle
+    geometry = solved_geometry(
+        cal, visibility_points=None if guess is None else guess.visibility_points
+    )
+    if bundle is None or geometry is None:
         return None
     prepared = cal.prepared
-    points = target.object_points(np.arange(target.n_corners))
-    geometry = ViewGeometry(
-        setup=cal.setup,
-        camera=camera,
-        object_points=points,
-        mount=cal.mount,
-        target_pose=cal.target_pose,
-        visibility_points=None if guess is None else guess.visibility_points,
-    )
     used = [f.index for f in bundle.frames if f.used and f.index < prepared.n_used]
     kept = tuple(prepared.base_T_flange[i] for i in used)
     if not kept:

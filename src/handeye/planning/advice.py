@@ -326,6 +326,27 @@ def _motions(view: Pose, centre: np.ndarray) -> dict[str, list[Pose]]:
     return out
 
 
+def solved_geometry(cal: Calibration, *, visibility_points: Any = None) -> Any:
+    """The cell as a solve sees it (a `handeye.planning.nbv.ViewGeometry`).
+
+    Its camera, the target's corners, the solved mount and target pose; None without a
+    target or camera.
+    """
+    from handeye.planning.nbv import ViewGeometry
+
+    target, camera = cal.prepared.target, cal.camera
+    if target is None or camera is None:
+        return None
+    return ViewGeometry(
+        setup=cal.setup,
+        camera=camera,
+        object_points=target.object_points(np.arange(target.n_corners)),
+        mount=cal.mount,
+        target_pose=cal.target_pose,
+        visibility_points=visibility_points,
+    )
+
+
 def one_motion_views(cal: Calibration) -> list[tuple[str, Pose]]:
     """Flange poses one motion away from each kept frame (`_motions`), by kind.
 
@@ -333,19 +354,10 @@ def one_motion_views(cal: Calibration) -> list[tuple[str, Pose]]:
     centre, or closer or farther, at the solved mount and target pose; only those that keep
     the target in the image. Empty without a target or camera.
     """
-    from handeye.planning.nbv import ViewGeometry
-
-    target, camera = cal.prepared.target, cal.camera
-    if target is None or camera is None:
+    geometry = solved_geometry(cal)
+    if geometry is None:
         return []
-    points = target.object_points(np.arange(target.n_corners))
-    geometry = ViewGeometry(
-        setup=cal.setup,
-        camera=camera,
-        object_points=points,
-        mount=cal.mount,
-        target_pose=cal.target_pose,
-    )
+    points = geometry.object_points
     centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
     out: list[tuple[str, Pose]] = []
     for base_T_flange in cal.prepared.base_T_flange:
@@ -462,23 +474,15 @@ def advise(cal: Calibration, goal: SigmaGoal) -> MotionAdvice | None:
         None when the goal is met, the solver reports no 1-sigma, the frames are tracked
         poses only, or no moved view keeps the target in the image.
     """
-    from handeye.planning.nbv import ViewGeometry, mount_covariance, view_information
+    from handeye.planning.nbv import mount_covariance, view_information
 
     rot, trans = cal.std_rotation_rad, cal.std_translation_m
-    target, camera = cal.prepared.target, cal.camera
-    if rot is None or trans is None or target is None or camera is None:
+    geometry = solved_geometry(cal)
+    if rot is None or trans is None or geometry is None:
         return None
     now = float(np.nanmax(goal.ratios(rot, trans)))
     if now <= 1.0 or not math.isfinite(now):
         return None
-    points = target.object_points(np.arange(target.n_corners))
-    geometry = ViewGeometry(
-        setup=cal.setup,
-        camera=camera,
-        object_points=points,
-        mount=cal.mount,
-        target_pose=cal.target_pose,
-    )
     noise = _noise(cal)
     frames = cal.prepared.base_T_flange
     info = sum(
@@ -576,5 +580,6 @@ __all__ = [
     "check_goal_value",
     "goal_advice",
     "one_motion_views",
+    "solved_geometry",
     "stop_goal_from_dict",
 ]
