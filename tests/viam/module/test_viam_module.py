@@ -228,3 +228,46 @@ def test_module_protocol_refuses_units_and_kinematics_without_model_in_clean_err
             assert ".py" not in too_few.message
 
     asyncio.run(scenario())
+
+
+def test_module_protocol_runs_the_adaptive_plan_to_its_goal() -> None:
+    # pose_sampling.plan "adaptive" through viam-server's protocol: the module samples
+    # candidates, chooses each next pose from its solve so far, and stops at stop_when.
+    from module_protocol import hand_eye_client
+
+    cell = make_cell(seed=3, n_views=1)
+    look_at = cell.scene.look_at_point * 1000.0
+    home = cell.scene.nominal_flange_pose.translation * 1000.0
+    sampling = {
+        "workspace_bounds": {
+            axis: {"min": float(home[k] - 150.0), "max": float(home[k] + 150.0)}
+            for k, axis in enumerate("xyz")
+        },
+        "look_at_point": look_at.tolist(),
+        "n_poses": 14,
+        "max_attempts": 40,
+        "seed": 2,
+        "plan": "adaptive",
+    }
+    attrs: dict[str, Any] = {
+        "poses": None,
+        "pose_selection": "auto",
+        "pose_sampling": sampling,
+        "motion": MOTION,
+        "solver": "bundle",
+        "robot_model": "ur5e",
+        "stop_when": {"sigma_mm": 0.5, "sigma_deg": 0.05},
+    }
+
+    async def scenario() -> dict[str, Any]:
+        async with module_and_parent(cell) as (parent, module, stub, _):
+            client = await hand_eye_client(parent, module, stub, cell, **attrs)
+            reply = await client.do_command({"run_calibration": True})
+            return dict(reply["run_calibration"])
+
+    result = asyncio.run(scenario())
+    assert result["goal"]["reached"] is True
+    assert 5 <= result["goal"]["n_frames"] < 14
+    estimate = frame_pose(result["frame"])
+    err_mm = estimate.translation_distance_to(cell.scene.mount) * 1000.0
+    assert err_mm <= 3.0 * float(np.linalg.norm(result["std"]["translation_mm"]))
