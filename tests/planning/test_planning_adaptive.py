@@ -155,8 +155,14 @@ def test_work_point_error_is_the_rms_displacement_of_the_point() -> None:
     )
     with pytest.raises(InvalidInputError, match=r"work point: expected 3 finite"):
         WorkPointGoal(error_m=1e-4, point_m=(0.0, math.nan, 0.4))
-    with pytest.raises(InvalidInputError, match=r"w: until_error \(m\): expected a number > 0"):
+    with pytest.raises(
+        InvalidInputError, match=r"w: work point error \(m\): expected a number > 0"
+    ):
         stop_goal_from_dict({"rule": "work_point", "error_m": -1, "point_m": [0, 0, 1]}, where="w")
+    with pytest.raises(InvalidInputError, match=r"w: point_m: expected 3 numbers"):
+        stop_goal_from_dict({"rule": "work_point", "error_m": 1e-4, "point_m": "123"}, where="w")
+    with pytest.raises(InvalidInputError, match=r"work point error \(m\): expected a finite"):
+        WorkPointGoal(error_m=None, point_m=(0.0, 0.0, 0.4))  # type: ignore[arg-type]
 
 
 def test_adaptive_plan_reaches_the_goal_and_follows_the_solve(tmp_path: Path) -> None:
@@ -186,3 +192,16 @@ def test_adaptive_plan_reaches_the_goal_and_follows_the_solve(tmp_path: Path) ->
         not t.is_close(o, rot_tol_rad=1e-9, trans_tol_m=1e-9)
         for t, o in zip(taken, order, strict=False)
     )
+
+
+def test_a_failing_prediction_never_ends_the_capture(caplog: pytest.LogCaptureFixture) -> None:
+    poses = [Pose.from_rotvec([0.0, 0.0, 0.1 * k], [0.4, 0.0, 0.3]) for k in range(3)]
+
+    def broken() -> None:
+        msg = "solver exploded"
+        raise RuntimeError(msg)
+
+    plan = adaptive.AdaptivePlan(poses, goal=SigmaGoal(translation_m=1e-4), latest=broken)
+    taken = list(plan)
+    assert taken == poses  # the pool's order, every pose once
+    assert "prediction failed" in caplog.text

@@ -464,9 +464,9 @@ def test_capture_guided_prints_the_adaptive_suggestion_before_each_prompt(
     robot, tracked = _poses(rng, 2), _poses(rng, 2)
     out = io.StringIO()
     saved = run_capture(
-        _config(tmp_path),
+        _config(tmp_path, target=BOARD, image_topic="/camera/image_raw"),
         FakeTf(robot, tracked),
-        images=None,
+        images=FakeCamera(rng),
         stdin=io.StringIO("\n\n"),
         stdout=out,
         stop_rule=Holding(),  # type: ignore[arg-type]
@@ -475,6 +475,16 @@ def test_capture_guided_prints_the_adaptive_suggestion_before_each_prompt(
     assert saved == 2
     assert out.getvalue().count(suggestion.words() + "\n") == 3  # before each of the 3 prompts
     assert suggestion.words().startswith("suggested next: flange at (")
+    with pytest.raises(InvalidInputError, match=r"--plan adaptive: expected images of the target"):
+        run_capture(
+            _config(tmp_path / "poses"),
+            FakeTf(robot, tracked),
+            images=None,
+            stdin=io.StringIO("\n"),
+            stdout=io.StringIO(),
+            stop_rule=Holding(),  # type: ignore[arg-type]
+            guided=True,
+        )
     with pytest.raises(InvalidInputError, match=r"--plan adaptive: expected a goal to plan"):
         run_capture(
             _config(tmp_path, append=True),

@@ -98,3 +98,22 @@ def test_sim_backend_best_plan_of_a_planar_robot_beats_its_random_views(
     assert np.sum(np.log(with_plan[determined])) < np.sum(np.log(with_draws[determined]))
     with pytest.raises(InvalidInputError, match="the adaptive plan needs its goal"):
         _backend(robot=robot, setup=setup, plan=PlanKind.ADAPTIVE).plan(max_attempts=5)
+
+
+def test_sim_backend_planar_sessions_recorded_before_the_planned_best_replay_their_views() -> None:
+    settings = SimSettings(setup=Setup.EYE_IN_HAND, robot="scara", seed=5, plan=PlanKind.BEST)
+    meta = settings.to_meta()
+    assert meta["planar_best"] == "nbv"
+    old = {k: v for k, v in meta.items() if k != "planar_best"}
+    replayed = SimBackend(SimSettings.from_meta(old, where="session.json: meta.sim"))
+    assert replayed.sim_settings.planar_best == "views"
+    drawn = list(
+        itertools.islice(_backend(robot="scara", plan=PlanKind.RANDOM).plan(max_attempts=9), 6)
+    )
+    again = list(itertools.islice(replayed.plan(max_attempts=9), 6))
+    assert all(
+        a.is_close(b, rot_tol_rad=1e-12, trans_tol_m=1e-12)
+        for a, b in zip(drawn, again, strict=True)
+    )
+    with pytest.raises(InvalidInputError, match="planar_best: expected 'nbv' or 'views'"):
+        SimSettings(setup=Setup.EYE_IN_HAND, robot="scara", seed=5, planar_best="best")

@@ -368,7 +368,10 @@ def stop_rule(
     if mm is None and deg is None:
         if not stored:
             return None
-        where = "the session's stored stop_when (give --until-sigma-mm/-deg to replace it)"
+        where = (
+            "the session's stored stop_when (give --until-sigma-mm/-deg or --until-error-mm to "
+            "replace it)"
+        )
         return SigmaStopRule(stop_goal_from_dict(stored, where=where), options, where=where)
     goal = SigmaGoal(
         translation_m=None if mm is None else m_from_mm(mm),
@@ -381,9 +384,14 @@ def _plan(
     backend: Backend,
     rule: SigmaStopRule | None,
     max_attempts: int | None,
-    resumed: Path | None = None,
+    folder: Path,
+    *,
+    resumed: bool = False,
 ) -> Any:
     """The adaptive plan of a backend that plans adaptively (None: the backend's own plan).
+
+    It asks the rule for the solve of `folder` (the session's) before each pose; a `resumed`
+    session's tried poses leave its pool.
 
     Raises:
         InvalidInputError: If the plan is adaptive and the session has no goal.
@@ -400,9 +408,9 @@ def _plan(
         raise InvalidInputError(msg)
     from handeye.session import tried_poses
 
-    tried = tried_poses(resumed) if resumed is not None else ()
+    tried = tried_poses(folder) if resumed else ()
     return backend.adaptive_plan(  # type: ignore[attr-defined]
-        rule.goal, rule.latest, max_poses=max_attempts, tried=tried
+        rule.goal, lambda: rule.latest_for(folder), max_poses=max_attempts, tried=tried
     )
 
 
@@ -423,7 +431,7 @@ def _capture(
             max_attempts=args.max_attempts,
             progress=SessionReporter(args),
             stop_rule=rule,
-            plan=_plan(backend, rule, None, resumed=args.resume),
+            plan=_plan(backend, rule, None, args.resume, resumed=True),
         )
     n_poses = args.n_poses
     if n_poses is None and rule is not None:
@@ -434,7 +442,7 @@ def _capture(
     if max_attempts is None:
         default = getattr(backend, "default_max_attempts", None)
         max_attempts = ATTEMPTS_PER_POSE * n_poses if default is None else max(default, n_poses)
-    plan = _plan(backend, rule, max_attempts)  # before anything is written
+    plan = _plan(backend, rule, max_attempts, args.out)  # before anything is written
     truth = getattr(backend, "truth", None)
     if callable(truth):  # a simulated session records what it should find, as the demo does
         from handeye.files import atomic_write_json

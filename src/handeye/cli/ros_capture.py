@@ -150,7 +150,9 @@ def solve_options(args: argparse.Namespace, config: CaptureConfig) -> Any:
 
 
 def goal_rule(args: argparse.Namespace, config: CaptureConfig, options: Any) -> Any:
-    """The stopping rule of `--until-sigma-mm/-deg` (else an appended session's), or None.
+    """The rule of `--until-sigma-mm/-deg` or `--until-error-mm` (else an appended session's).
+
+    None without a goal.
 
     Raises:
         InvalidInputError: If a goal is invalid or the solver reports no 1-sigma.
@@ -222,7 +224,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = solve_options(args, config)
         check_out_dir(config)
         rule = goal_rule(args, config, options)
-        check_guided(rule, args.plan == "adaptive")
+        check_guided(rule, args.plan == "adaptive", images=config.image_topic is not None)
     except HandEyeError as err:
         sys.stderr.write(f"{PROG}: error: {' '.join(str(err).split())}\n")
         return 1

@@ -14,9 +14,13 @@ every predicted corner, robot noise as a prior on each frame's correction, and, 
 calibrated the arm from recorded joints, the kinematic corrections it chose as parameters (a
 candidate's joints from the nominal inverse kinematics, started at the last kept frame's). The
 per-axis ratio of the reported to the predicted 1-sigma of the kept frames scales every
-prediction, so what the fit adds besides (noise selection, the honesty checks' inflation)
-counts as it will at the stop. Before the first solve the plan follows the next-best-pose order
-of the guess (`handeye.planning.nbv`), or, without a guess, the pool's own order.
+prediction (what the fit adds besides: the noise selection, the spatial-block jackknife's
+inflation), and the frame jackknife's inflation is predicted for each design: the jackknife
+the model expects for it (large where one frame carries much of the information) times the
+misfit the last jackknife measured. Before the first solve the plan follows the next-best-pose
+order of the guess over its first `OPENING_POSES` picks (`handeye.planning.nbv`), then, or
+without a guess, the pool's own order. A prediction that fails is logged and the pool's next
+pose taken: the plan never ends a capture.
 
 Conventions:
     Poses `base_T_flange`, metres; covariances as `handeye.quality.covariance` (w rad, v m).
@@ -41,7 +45,7 @@ from handeye.kinematics.arm import ArmModel, UnreachablePoseError, solve_ik
 from handeye.kinematics.corrections import KinematicSet, candidate_parameters, identifiable
 from handeye.planning.nbv import DEFAULT_NOISE, ViewGeometry, plan_next_best_poses
 from handeye.quality.covariance import predicted_detections
-from handeye.solvers.bundle import MIN_JACKKNIFE_FRAMES, ChainAt, NoiseLevels
+from handeye.solvers.bundle import JACKKNIFE_MIN_RATIO, MIN_JACKKNIFE_FRAMES, ChainAt, NoiseLevels
 
 logger = logging.getLogger(__name__)
 
@@ -56,6 +60,9 @@ SAME_POSE_TRANS_M = 1e-3
 
 SAME_POSE_ROT_RAD = 1e-2
 """Rotation part of the same-pose test, radians."""
+
+OPENING_POSES = 12
+"""Poses of the guess's next-best-pose order the plan starts with (a solve needs 5 frames)."""
 
 IK_SEED = 0
 """Seed of the random restarts of the candidates' inverse kinematics (the plan is repeatable)."""
@@ -217,14 +224,30 @@ def predicted_covariances(
     return np.asarray(model * d[:, :, None] * d[:, None, :]), seen
 
 
+def _frame_share(applied: float, raw: float) -> float:
+    """The part of an applied variance inflation the frame jackknife accounts for."""
+    if math.isfinite(raw) and raw > JACKKNIFE_MIN_RATIO and applied >= raw:
+        return raw
+    return 1.0
+
+
 def _scale(cal: Calibration, predicted: FloatArray) -> FloatArray:
-    """Per-axis reported (before the jackknife's inflation) over predicted 1-sigma."""
+    """Per-axis reported over predicted 1-sigma, the frame jackknife's inflation taken out.
+
+    `predicted_covariances` predicts that inflation for each design; any other (the
+    spatial-block jackknife's, without a kinematic calibration) stays in the scale.
+    """
     rot, trans = cal.std_rotation_rad, cal.std_translation_m
     bundle = cal.bundle
     if rot is None or trans is None or bundle is None:
         return np.ones(6)
-    f_rot, f_trans = bundle.covariance_inflation
-    reported = np.concatenate([rot / math.sqrt(f_rot), trans / math.sqrt(f_trans)])
+    (f_rot, f_trans), (r_rot, r_trans) = bundle.covariance_inflation, bundle.jackknife_ratio
+    reported = np.concatenate(
+        [
+            rot / math.sqrt(_frame_share(f_rot, r_rot)),
+            trans / math.sqrt(_frame_share(f_trans, r_trans)),
+        ]
+    )
     sigma = np.sqrt(np.maximum(np.diag(predicted), 0.0))
     ok = np.isfinite(reported) & (sigma > 0)
     return np.where(ok, reported / np.where(ok, sigma, 1.0), 1.0)
@@ -341,7 +364,7 @@ class AdaptivePlan:
             return list(range(len(self.candidates)))
         plan = plan_next_best_poses(
             [self.candidates[i] for i in usable],
-            min(len(usable), 12),
+            min(len(usable), OPENING_POSES),
             geometry=geometry,
             noise=DEFAULT_NOISE,
             require_visible=False,
@@ -372,6 +395,19 @@ class AdaptivePlan:
                     self._left.remove(i)
 
     def _choose(self) -> int:
+        """The next candidate; the pool's next one when the prediction fails (logged).
+
+        A plan that cannot predict must not end the capture: the session keeps going.
+        """
+        try:
+            return self._predicted_choice()
+        except Exception:
+            logger.warning(
+                "adaptive plan: prediction failed; next pose in the pool's order", exc_info=True
+            )
+            return self._left[0]
+
+    def _predicted_choice(self) -> int:
         cal = self.latest()
         estimate = None
         if cal is not None:
@@ -429,7 +465,8 @@ class AdaptivePlan:
             self._dh = identifiable(arm, every, candidate_parameters(KinematicSet.DH, arm.n_joints))
         if set(self._dh) <= set(estimate.kinematics):
             return estimate
-        return estimate_from(cal, self.guess, kinematics=self._dh) or estimate
+        merged = tuple(sorted(set(self._dh) | set(estimate.kinematics)))
+        return estimate_from(cal, self.guess, kinematics=merged) or estimate
 
     def _candidate_joints(
         self, estimate: Estimate
@@ -473,7 +510,7 @@ class Suggestion:
     predicted_ratio: float
 
     def words(self) -> str:
-        """E.g. `move the flange to (412.1, -20.3, 388.0) mm, rotation vector (...) deg: ...`."""
+        """E.g. `suggested next: flange at (412.1, -20.3, 388.0) mm, rotation vector (...) deg ...`."""
         t = self.base_T_flange.translation * 1e3
         r = np.degrees(self.base_T_flange.rotvec)
         return (

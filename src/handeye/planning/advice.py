@@ -193,7 +193,9 @@ class WorkPointGoal:
     point_m: tuple[float, float, float]
 
     def __post_init__(self) -> None:
-        check_goal_value(self.error_m, name="until_error (m)")
+        if check_goal_value(self.error_m, name="work point error (m)") is None:
+            msg = "work point error (m): expected a finite number > 0, got None"
+            raise InvalidInputError(msg)
         point = np.asarray(self.point_m, dtype=np.float64).reshape(-1)
         if point.shape != (3,) or not np.all(np.isfinite(point)):
             msg = (
@@ -213,10 +215,19 @@ class WorkPointGoal:
         if not isinstance(data, Mapping) or data.get("rule") != WORK_POINT_RULE:
             msg = f"{where}: expected a {WORK_POINT_RULE!r} stopping rule, got {data!r:.80}"
             raise InvalidInputError(msg)
+        point, error = data.get("point_m"), data.get("error_m")
+        numbers = isinstance(point, list | tuple) and len(point) == 3
+        numbers = numbers and all(
+            isinstance(v, int | float) and not isinstance(v, bool)
+            for v in point  # type: ignore[union-attr]
+        )
+        if not numbers:
+            msg = f"{where}: point_m: expected 3 numbers (camera frame, m), got {point!r:.80}"
+            raise InvalidInputError(msg)
         try:
-            x, y, z = (float(v) for v in data.get("point_m") or ())
-            return cls(error_m=float(data["error_m"]), point_m=(x, y, z))
-        except (InvalidInputError, KeyError, TypeError, ValueError) as err:
+            x, y, z = (float(v) for v in point)  # type: ignore[union-attr]
+            return cls(error_m=error, point_m=(x, y, z))  # type: ignore[arg-type]  # checked
+        except InvalidInputError as err:
             msg = f"{where}: {err}"
             raise InvalidInputError(msg) from None
 

@@ -248,8 +248,19 @@ class RosBackend:
     """Set by `guide_towards` (`--plan adaptive`): the suggestion before each prompt."""
 
     def guide_towards(self, goal: PlanGoal, latest: Callable[[], Calibration | None]) -> None:
-        """Print, before each prompt, the view the adaptive plan suggests for `goal`."""
-        self.guide = lambda: suggest(latest(), goal)
+        """Print, before each prompt, the view the adaptive plan suggests for `goal`.
+
+        A suggestion that fails is logged and left out: the operator goes on.
+        """
+
+        def guide() -> Suggestion | None:
+            try:
+                return suggest(latest(), goal)
+            except Exception:
+                logger.warning("adaptive suggestion failed; none shown", exc_info=True)
+                return None
+
+        self.guide = guide
 
     def __init__(
         self, config: CaptureConfig, sources: RosSources, *, stdin: TextIO, stdout: TextIO
@@ -478,16 +489,25 @@ def run_capture(
     return record(backend, stop_rule=stop_rule)
 
 
-def check_guided(stop_rule: StopRule | None, guided: bool) -> None:
-    """Refuse `--plan adaptive` without a goal (checked before anything is recorded).
+def check_guided(stop_rule: StopRule | None, guided: bool, *, images: bool) -> None:
+    """Refuse `--plan adaptive` without a goal or images (checked before anything is recorded).
 
     Raises:
-        InvalidInputError: If guided without a goal (the suggestions plan towards it).
+        InvalidInputError: If guided without a goal (the suggestions plan towards it), or
+            without images of the target (a suggestion is a view of it).
     """
-    if guided and (getattr(stop_rule, "goal", None) is None or not hasattr(stop_rule, "latest")):
+    if not guided:
+        return
+    if getattr(stop_rule, "goal", None) is None or not hasattr(stop_rule, "latest"):
         msg = (
             "--plan adaptive: expected a goal to plan towards (--until-sigma-mm/-deg or "
             "--until-error-mm with --work-point-mm), got none"
+        )
+        raise InvalidInputError(msg)
+    if not images:
+        msg = (
+            "--plan adaptive: expected images of the target (--image-topic; a suggestion is a "
+            "view of it), got tracked poses only"
         )
         raise InvalidInputError(msg)
 
@@ -498,9 +518,14 @@ def guide(backend: RosBackend, stop_rule: StopRule | None, guided: bool) -> None
     Raises:
         InvalidInputError: If guided without a goal.
     """
-    check_guided(stop_rule, guided)
+    check_guided(stop_rule, guided, images=backend.config.image_topic is not None)
     if guided:
-        backend.guide_towards(stop_rule.goal, stop_rule.latest)  # type: ignore[union-attr]
+        folder = backend.config.out_dir
+        latest = getattr(stop_rule, "latest_for", None)
+        backend.guide_towards(
+            stop_rule.goal,  # type: ignore[union-attr]
+            (lambda: latest(folder)) if latest is not None else stop_rule.latest,  # type: ignore[union-attr]
+        )
 
 
 __all__ = [

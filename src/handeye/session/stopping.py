@@ -116,13 +116,16 @@ def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
 
 
 class SigmaStopRule:
-    """Stop capturing once the solve of the frames kept so far meets a `SigmaGoal`.
+    """Stop capturing once the solve of the frames kept so far meets a goal.
+
+    The goal is a `SigmaGoal` (the mount's 1-sigma) or a `WorkPointGoal` (the predicted
+    error of a camera-frame point).
 
     Implements `handeye.session.goal.StopRule`. Keeps the last solve so that the front end
     reports exactly the calibration the rule judged (`calibration_for`).
 
     Args:
-        goal: The requested 1-sigma.
+        goal: The requested 1-sigma, or the work point's error.
         options: The options the session will be solved with at the end.
         min_frames: Frames before the first solve.
 
@@ -163,7 +166,7 @@ class SigmaStopRule:
         return {**self.goal.as_dict(), "options_key": key}
 
     def check(self, folder: Path) -> GoalCheck:
-        """Solve the session folder as it is now and judge the mount's 1-sigma."""
+        """Solve the session folder as it is now and judge it against the goal."""
         from handeye.data import load_dataset
 
         dataset = load_dataset(folder)
@@ -183,8 +186,28 @@ class SigmaStopRule:
         return goal_check(cal, self.goal, n)
 
     def latest(self) -> Calibration | None:
-        """The last solve (None: none yet, or the last one failed); the adaptive plan's input."""
+        """The last solve (None: none yet, or the last one failed)."""
         return None if self._last is None else self._last[2]
+
+    def latest_for(self, folder: Path) -> Calibration | None:
+        """The solve of the frames in `folder` now: the last one, else solved here.
+
+        The adaptive plan's input. A resumed session whose stored answer was still fresh has
+        not solved yet; this solves it (None: fewer than `min_frames` frames, or no solve).
+        """
+        from handeye.data import DATASET_FILE, load_dataset
+
+        folder = Path(folder)
+        if not (folder / DATASET_FILE).is_file():
+            return None
+        n = len(load_dataset(folder).frames)
+        if n < self.min_frames:
+            return None
+        cal = self.calibration_for(folder, n)
+        if cal is None:
+            self.check(folder)
+            cal = self.calibration_for(folder, n)
+        return cal
 
     def calibration_for(self, folder: Path, n_frames: int) -> Calibration | None:
         """The last solve when it was of this folder with this many frames, else None."""

@@ -3,16 +3,18 @@
 `SimBackend(SimSettings(...))` builds a cell (`make_sim_scene`) and a pose plan from its
 settings alone, so that `handeye calibrate --resume` re-creates the same cell and plan from
 the settings stored in `session.json` (`meta.sim`). Poses come from the look-at planner
-around the target (`PlanKind.RANDOM`) or from next-best-pose selection over its candidates
-(`PlanKind.BEST`). Both plan with a rough guess of the cell (the true mount and target pose
-off by a few millimetres and degrees, as a tape measure would give), so a few poses miss the
-target, as on a real cell.
+around the target (`PlanKind.RANDOM`), from next-best-pose selection over its candidates
+(`PlanKind.BEST`), or, with a goal, chosen one by one from the solve so far among the same
+candidates (`PlanKind.ADAPTIVE`, `SimBackend.adaptive_plan`). They plan with a rough guess of
+the cell (the true mount and target pose off by a few millimetres and degrees, as a tape
+measure would give), so a few poses miss the target, as on a real cell.
 
 Frames record the measured flange pose and encoder readings; the data set names the arm
 (`robot: {"model": ...}`). The robots `scara` and `gantry` (`handeye.sim.planar`) have no DH
 model: their data sets name no arm (kinematic calibration does not apply to them), and their
-poses come from `planar_views` (their flange only turns about base z, or not at all) for
-either plan kind.
+poses come from `planar_views` (their flange only turns about base z, or not at all); the best
+plan orders those views by next-best-pose selection (sessions recorded before it did, whose
+`meta.sim` has no `planar_best`, replay the views in their drawn order).
 """
 
 from __future__ import annotations
@@ -77,6 +79,8 @@ class SimSettings:
         realistic_noise: Image blur/noise/vignetting and robot repeatability + DH error;
             False gives a perfect robot and sharp noise-free images.
         fail_first: The first captures that fail (tests the retries).
+        planar_best: SCARA and gantry `best` plans: `nbv` (next-best-pose order over the
+            planar views) or `views` (the views as drawn: sessions recorded before `nbv`).
     """
 
     setup: Setup
@@ -86,6 +90,12 @@ class SimSettings:
     view_distance_m: float = 0.42
     realistic_noise: bool = True
     fail_first: int = 0
+    planar_best: str = "nbv"
+
+    def __post_init__(self) -> None:
+        if self.planar_best not in ("nbv", "views"):
+            msg = f"simulator: planar_best: expected 'nbv' or 'views', got {self.planar_best!r}"
+            raise InvalidInputError(msg)
 
     def to_meta(self) -> dict[str, Any]:
         """The JSON block stored under `meta.sim`."""
@@ -98,6 +108,7 @@ class SimSettings:
             "view_distance_m": self.view_distance_m,
             "realistic_noise": self.realistic_noise,
             "fail_first": self.fail_first,
+            "planar_best": self.planar_best,
         }
 
     @classmethod
@@ -119,6 +130,7 @@ class SimSettings:
                 view_distance_m=float(data["view_distance_m"]),
                 realistic_noise=bool(data["realistic_noise"]),
                 fail_first=int(data["fail_first"]),
+                planar_best=str(data.get("planar_best", "views")),
             )
         except (KeyError, ValueError, TypeError) as err:
             msg = f"{where}: expected setup, robot, seed, plan, view_distance_m, realistic_noise, fail_first; {err!r}"
@@ -252,13 +264,16 @@ class SimBackend:
         Random: views the guess predicts in view (reachability is left to the robot, so some
         are skipped as unreachable). Best: the next-best-pose order over `BEST_CANDIDATES`
         predicted-visible, reachable candidates.
+
+        Raises:
+            InvalidInputError: For the adaptive plan (it needs a goal: `adaptive_plan`).
         """
         rng = np.random.default_rng(self._plan_seed)
         kind = self.sim_settings.plan
         if kind is PlanKind.ADAPTIVE:
             msg = "simulator: the adaptive plan needs its goal (SimBackend.adaptive_plan)"
             raise InvalidInputError(msg)
-        if self.planar and kind is PlanKind.RANDOM:
+        if self.planar and (kind is PlanKind.RANDOM or self.sim_settings.planar_best == "views"):
             return planar_views(self.geometry, PLANAR_ROBOTS[self.sim_settings.robot], rng)
         if kind is PlanKind.RANDOM:
             return self.planner.views(rng)

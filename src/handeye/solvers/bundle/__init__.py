@@ -72,7 +72,7 @@ Conventions:
     (w, v). `std_rot_rad`, `std_trans_m` are the square roots of the diagonal.
 """
 
-from handeye.solvers.bundle._honesty import MIN_JACKKNIFE_FRAMES
+from handeye.solvers.bundle._honesty import JACKKNIFE_MIN_RATIO, MIN_JACKKNIFE_FRAMES
 from handeye.solvers.bundle._predict import ChainAt, mount_covariance_from_information
 from handeye.solvers.bundle._solve import solve_bundle
 from handeye.solvers.bundle._types import (
@@ -91,6 +91,7 @@ from handeye.solvers.bundle._types import (
 from handeye.solvers.pnp import pnp_pose
 
 __all__ = [
+    "JACKKNIFE_MIN_RATIO",
     "MIN_JACKKNIFE_FRAMES",
     "BundleOptions",
     "BundleResult",

@@ -407,7 +407,8 @@ class HandEyeConfig(AdapterConfig):
         if sampling is not None and sampling.plan == "adaptive" and stop_when is None:
             msg = (
                 "'pose_sampling.plan': 'adaptive' chooses each next pose towards a goal: set "
-                "'stop_when' (sigma_mm and/or sigma_deg), got none"
+                "'stop_when' (sigma_mm and/or sigma_deg; handeye calibrate --viam's "
+                "--until-sigma-mm/-deg or --until-error-mm then replace it), got none"
             )
             raise ConfigError(msg)
         block = a.get("pose_sampling")

@@ -216,8 +216,12 @@ class CaptureRun:
         plan = None
         if cell.adaptive and rule is not None:
             tried = tried_poses(self.folder) if self.resume else ()
+            folder = self.folder
             plan = cell.adaptive_plan(
-                rule.goal, rule.latest, max_poses=config.max_attempts, tried=tried
+                rule.goal,
+                lambda: rule.latest_for(folder),
+                max_poses=config.max_attempts,
+                tried=tried,
             )
         if self.resume:
             return resume_capture(
