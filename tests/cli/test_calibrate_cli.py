@@ -232,6 +232,16 @@ def test_calibrate_adaptive_plan_stops_on_the_work_point_error_and_resumes(
     assert float(np.sqrt(np.trace(jac @ cov[:6, :6] @ jac.T))) <= 3e-4
     indices = _plan_indices(out)
     assert len(set(indices)) == len(indices)  # the resumed plan did not repeat a pose
+    # It is not the guess's fixed order: it left it once the solves came in.
+    best = SimBackend(
+        SimSettings(setup=Setup.EYE_IN_HAND, robot="ur5e", seed=3, plan=PlanKind.BEST)
+    )
+    order = list(best.plan(max_attempts=90))
+    taken = [a.entry for a in state.attempts]
+    assert any(
+        not t.is_close(o, rot_tol_rad=1e-9, trans_tol_m=1e-9)
+        for t, o in zip(taken, order, strict=False)
+    )
 
 
 def test_calibrate_checks_the_out_folder_before_anything_moves(

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +16,6 @@ from handeye.geometry import Pose
 from handeye.planning import adaptive
 from handeye.planning.advice import SigmaGoal, WorkPointGoal, stop_goal_from_dict
 from handeye.session import start_capture
-from handeye.session.stopping import SigmaStopRule
 from handeye.sim.backend import PlanKind, SimBackend, SimSettings
 from handeye.solvers.bundle._honesty import jackknife_covariance
 
@@ -163,35 +161,6 @@ def test_work_point_error_is_the_rms_displacement_of_the_point() -> None:
         stop_goal_from_dict({"rule": "work_point", "error_m": 1e-4, "point_m": "123"}, where="w")
     with pytest.raises(InvalidInputError, match=r"work point error \(m\): expected a finite"):
         WorkPointGoal(error_m=None, point_m=(0.0, 0.0, 0.4))  # type: ignore[arg-type]
-
-
-def test_adaptive_plan_reaches_the_goal_and_follows_the_solve(tmp_path: Path) -> None:
-    goal = SigmaGoal(translation_m=2e-4, rotation_rad=math.radians(0.02))
-    backend = SimBackend(
-        SimSettings(setup=Setup.EYE_IN_HAND, robot="ur5e", seed=2, plan=PlanKind.ADAPTIVE)
-    )
-    rule = SigmaStopRule(goal)
-    plan = backend.adaptive_plan(goal, rule.latest, max_poses=40)
-    result = start_capture(
-        backend, tmp_path / "s", n_poses=20, max_attempts=40, stop_rule=rule, plan=plan
-    )
-    assert result.status.value == "goal-reached"
-    cal = rule.latest()
-    assert cal is not None
-    assert cal.level.value == "GOOD"
-    # every step after the first solve was predicted; the last prediction met the goal's scale
-    assert plan.last_predicted is not None
-    assert plan.last_predicted < 1.5
-    # the plan is not the guess's fixed order: it left it once the solve came in
-    best = SimBackend(
-        SimSettings(setup=Setup.EYE_IN_HAND, robot="ur5e", seed=2, plan=PlanKind.BEST)
-    )
-    order = list(best.plan(max_attempts=40))
-    taken = [a.entry for a in result.attempts]
-    assert any(
-        not t.is_close(o, rot_tol_rad=1e-9, trans_tol_m=1e-9)
-        for t, o in zip(taken, order, strict=False)
-    )
 
 
 def test_a_failing_prediction_never_ends_the_capture(caplog: pytest.LogCaptureFixture) -> None:

@@ -238,51 +238,6 @@ def test_hand_eye_run_auto_mode_samples_reachable_visible_poses():
     assert status["pose_selection"] == "auto"
 
 
-def test_hand_eye_run_adaptive_auto_mode_stops_at_the_goal_off_the_draw_order(data_dir):
-    cell = make_cell(seed=3, n_views=1)
-    look_at = cell.scene.look_at_point * 1000.0
-    home = cell.scene.nominal_flange_pose.translation * 1000.0
-    sampling = {
-        "workspace_bounds": {
-            axis: {"min": float(home[k] - 150.0), "max": float(home[k] + 150.0)}
-            for k, axis in enumerate("xyz")
-        },
-        "look_at_point": look_at.tolist(),
-        "n_poses": 14,
-        "max_attempts": 40,
-        "seed": 2,
-        "plan": "adaptive",
-    }
-    service = _service(
-        cell,
-        poses=None,
-        pose_selection="auto",
-        pose_sampling=sampling,
-        motion=MOTION,
-        solver="bundle",
-        robot_model="ur5e",  # the arm reports its joints: the verdict can be GOOD
-        stop_when={"sigma_mm": 0.5, "sigma_deg": 0.05},
-    )
-    result = _run(service)
-    assert result["goal"]["reached"] is True
-    trans_mm, rot_deg = _error(result, cell.scene.mount)
-    assert trans_mm <= 3.0 * float(np.linalg.norm(result["std"]["translation_mm"]))
-    assert rot_deg <= 3.0 * float(np.linalg.norm(result["std"]["rotation_deg"]))
-    # The plan left the draws' order once the first solve came in (5 frames).
-    from handeye.planning import sampled_plan
-    from handeye.session import load_session
-
-    config = service.settings.pose_sampling
-    draws = list(sampled_plan(config))
-    tried = [a.entry for a in load_session(Path(result["session_dir"])).attempts]
-    indices = [
-        next(k for k, d in enumerate(draws) if d.is_close(t, rot_tol_rad=1e-9, trans_tol_m=1e-9))
-        for t in tried
-    ]
-    assert len(set(indices)) == len(indices)
-    assert indices != sorted(indices)
-
-
 def test_hand_eye_run_reads_poses_from_the_motion_service_when_asked(eye_in_hand, monkeypatch):
     calls = {"n": 0}
     real = type(eye_in_hand.motion).get_pose

@@ -259,15 +259,31 @@ def test_module_protocol_runs_the_adaptive_plan_to_its_goal() -> None:
         "stop_when": {"sigma_mm": 0.5, "sigma_deg": 0.05},
     }
 
-    async def scenario() -> dict[str, Any]:
+    async def scenario() -> tuple[dict[str, Any], list[Any]]:
+        from handeye.session import load_session
+
         async with module_and_parent(cell) as (parent, module, stub, _):
             client = await hand_eye_client(parent, module, stub, cell, **attrs)
             reply = await client.do_command({"run_calibration": True})
-            return dict(reply["run_calibration"])
+            result = dict(reply["run_calibration"])
+            attempts = load_session(Path(result["session_dir"])).attempts
+            return result, [a.entry for a in attempts]
 
-    result = asyncio.run(scenario())
+    result, tried = asyncio.run(scenario())
     assert result["goal"]["reached"] is True
     assert 5 <= result["goal"]["n_frames"] < 14
     estimate = frame_pose(result["frame"])
     err_mm = estimate.translation_distance_to(cell.scene.mount) * 1000.0
     assert err_mm <= 3.0 * float(np.linalg.norm(result["std"]["translation_mm"]))
+    # Each attempt is one of the seeded sampler's draws, each once, and the plan left the
+    # draws' order once the first solve came in (5 frames).
+    from handeye.io.viam import parse_pose_sampling
+    from handeye.planning import sampled_plan
+
+    draws = list(sampled_plan(parse_pose_sampling(sampling)))
+    indices = [
+        next(k for k, d in enumerate(draws) if d.is_close(t, rot_tol_rad=1e-9, trans_tol_m=1e-9))
+        for t in tried
+    ]
+    assert len(set(indices)) == len(indices)
+    assert indices != sorted(indices)
