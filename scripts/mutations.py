@@ -80,8 +80,8 @@ MUTATIONS: tuple[Mutation, ...] = (
         (
             (
                 "session/stopping.py",
-                "        return sigma_check(cal, self.goal, n)\n",
-                "        check = sigma_check(cal, self.goal, n)\n"
+                "        return goal_check(cal, self.goal, n)\n",
+                "        check = goal_check(cal, self.goal, n)\n"
                 "        return __import__('dataclasses').replace(\n"
                 "            check, reached=check.reached and n % 4 == 0\n"
                 "        )\n",
