@@ -260,6 +260,20 @@ class SimCell:
         return deps
 
 
+def sampling_around(cell: SimCell, margin_mm: float, **more: Any) -> dict[str, Any]:
+    """A `pose_sampling` block: a box of `margin_mm` around the cell's home flange position,
+    looking at its target (mm), with `more` keys (n_poses, seed, plan, ...)."""
+    home = cell.scene.nominal_flange_pose.translation * 1000.0
+    return {
+        "workspace_bounds": {
+            axis: {"min": float(home[k] - margin_mm), "max": float(home[k] + margin_mm)}
+            for k, axis in enumerate("xyz")
+        },
+        "look_at_point": (cell.scene.look_at_point * 1000.0).tolist(),
+        **more,
+    }
+
+
 def make_cell(
     *,
     seed: int = 3,

@@ -31,6 +31,7 @@ from helpers.viam_sim import (
     hand_eye_attributes,
     interrupt_move,
     make_cell,
+    sampling_around,
     tracker_attributes,
 )
 
@@ -206,19 +207,9 @@ def test_hand_eye_run_eye_to_hand_reports_the_camera_in_the_arm_base():
 
 def test_hand_eye_run_auto_mode_samples_reachable_visible_poses():
     cell = make_cell(seed=3, n_views=1)
-    look_at = cell.scene.look_at_point * 1000.0
-    home = cell.scene.nominal_flange_pose.translation * 1000.0
-    sampling = {
-        "workspace_bounds": {
-            axis: {"min": float(home[k] - 60.0), "max": float(home[k] + 60.0)}
-            for k, axis in enumerate("xyz")
-        },
-        "look_at_point": look_at.tolist(),
-        "n_poses": 6,
-        "max_attempts": 30,
-        "roll_range_deg": [-25, 25],
-        "seed": 1,
-    }
+    sampling = sampling_around(
+        cell, 60.0, n_poses=6, max_attempts=30, roll_range_deg=[-25, 25], seed=1
+    )
     service = _service(
         cell,
         poses=None,

@@ -235,20 +235,10 @@ def test_module_protocol_runs_the_adaptive_plan_to_its_goal() -> None:
     # candidates, chooses each next pose from its solve so far, and stops at stop_when.
     from module_protocol import hand_eye_client
 
+    from helpers.viam_sim import sampling_around
+
     cell = make_cell(seed=3, n_views=1)
-    look_at = cell.scene.look_at_point * 1000.0
-    home = cell.scene.nominal_flange_pose.translation * 1000.0
-    sampling = {
-        "workspace_bounds": {
-            axis: {"min": float(home[k] - 150.0), "max": float(home[k] + 150.0)}
-            for k, axis in enumerate("xyz")
-        },
-        "look_at_point": look_at.tolist(),
-        "n_poses": 14,
-        "max_attempts": 40,
-        "seed": 2,
-        "plan": "adaptive",
-    }
+    sampling = sampling_around(cell, 150.0, n_poses=14, max_attempts=40, seed=2, plan="adaptive")
     attrs: dict[str, Any] = {
         "poses": None,
         "pose_selection": "auto",
