@@ -41,7 +41,7 @@ from handeye.units import deg_from_rad, mm_from_m
 if TYPE_CHECKING:  # the writer's types; the reader (`handeye export`) stays light without them
     from handeye.calibration import Calibration
     from handeye.findings import Finding
-    from handeye.solvers.bundle import BundleResult
+    from handeye.solvers.bundle import BundleResult, CorrelatedNoise, NoiseLevels
     from handeye.validation.verify import Verification
 
 DATASET_FORMAT = "handeye.dataset/1"
@@ -435,6 +435,29 @@ def _std_block(covariance: Any) -> dict[str, Any]:
     }
 
 
+def _error_field_block(field: CorrelatedNoise | None, noise: NoiseLevels) -> dict[str, Any] | None:
+    """The robot error shared by nearby poses (`BundleResult.robot_error_field`), or None.
+
+    The independent part is null on an axis the fit held exact.
+    """
+    if field is None:
+        return None
+    rot = noise.robot_rot_noise_rad > 0.0
+    trans = noise.robot_trans_noise_m > 0.0
+    return {
+        "flange_mm": mm_from_m(field.flange_m) if trans else None,
+        "flange_deg": deg_from_rad(field.flange_rad) if rot else None,
+        "base_mm": mm_from_m(field.base_m),
+        "base_deg": deg_from_rad(field.base_rad),
+        "independent_mm": mm_from_m(field.independent_m) if trans else None,
+        "independent_deg": deg_from_rad(field.independent_rad) if rot else None,
+        "length_mm": mm_from_m(field.length_m),
+        "length_deg": deg_from_rad(field.length_rad),
+        "log_likelihood_gain": 0.5 * field.reml_gain,
+        "frames_fitted": field.frames_fitted,
+    }
+
+
 def _robot_calibration_block(ref: BundleResult) -> dict[str, Any]:
     """`robot_calibration`: the kinematic corrections and the held-out scores behind them."""
     calibration = ref.robot_calibration
@@ -516,6 +539,7 @@ def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[s
         "rotation": ref.covariance_inflation[0],
         "translation": ref.covariance_inflation[1],
     }
+    out["robot_error_field"] = _error_field_block(ref.robot_error_field, ref.noise)
     by_index = {f["index"]: f for f in frames}
     for status in ref.frames:
         entry = by_index.get(cal.prepared.indices[status.index])

@@ -2,7 +2,8 @@
 
 Modules: `_model` (measurement model, `_so3` helpers), `_lm` (normal equations, Schur
 complement, Levenberg-Marquardt), `_noise` (variance components), `_robust` (frame tests),
-`_selection` (robot-noise model), `_honesty` (covariance inflation), `_gauge` (what one-axis
+`_selection` (robot-noise model), `_correlated` (robot error shared by nearby poses),
+`_honesty` (covariance inflation), `_gauge` (what one-axis
 or translation-only motions leave open, and the gauge that holds it), `_types` (values),
 `_problem` / `_stages` / `_finish` (the stages), `_solve` (the driver), `_predict` (the model
 at given poses, for `handeye.quality`).
@@ -62,9 +63,12 @@ Stages of `solve_bundle`:
        in favour of trusting the robot more (the deflated model).
     6. Covariance of the fitted model: the mount block of the inverse reduced information
        matrix (Y, d and intrinsics marginalised by the Schur complement), with the estimated
-       noise levels and robot priors; its rotation / translation blocks are scaled up when a
-       frame-level jackknife shows the frames disagreeing more than the noise model predicts
-       (systematic robot errors; `._honesty`).
+       noise levels and robot priors. Without a kinematic model it is the covariance under a
+       Gaussian-process prior on the robot corrections whose variances and length scales the
+       data's restricted likelihood chose (an arm's error shared by nearby poses, including
+       the part that looks like a mount offset; `._correlated`). Its rotation / translation
+       blocks are scaled up when a frame-level jackknife shows the frames disagreeing more
+       than that model predicts (`._honesty`).
 
 Conventions:
     Covariances are of the perturbation `X_true = (Exp(w) R^, t^ + v)`: `w` in radians about the
@@ -72,6 +76,7 @@ Conventions:
     (w, v). `std_rot_rad`, `std_trans_m` are the square roots of the diagonal.
 """
 
+from handeye.solvers.bundle._correlated import CorrelatedNoise
 from handeye.solvers.bundle._honesty import JACKKNIFE_MIN_RATIO, MIN_JACKKNIFE_FRAMES
 from handeye.solvers.bundle._predict import ChainAt, mount_covariance_from_information
 from handeye.solvers.bundle._solve import solve_bundle
@@ -96,6 +101,7 @@ __all__ = [
     "BundleOptions",
     "BundleResult",
     "ChainAt",
+    "CorrelatedNoise",
     "FrameEvidence",
     "FrameReason",
     "KinematicCandidate",

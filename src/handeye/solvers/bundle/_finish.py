@@ -2,14 +2,17 @@
 
 The covariance is the mount block of the inverse reduced information matrix (target pose,
 robot corrections and intrinsics marginalised by the Schur complement) at the estimated noise
-levels, scaled up per block when the frame jackknife shows the frames disagreeing more than
-the noise model predicts (`._honesty`).
+levels. Without a kinematic model it also holds the robot error that nearby poses share
+(`._correlated`). It is scaled up per block when the frame jackknife shows the frames
+disagreeing more than that model predicts (`._honesty`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -18,14 +21,34 @@ from handeye.data.priors import parameter_names
 from handeye.errors import SolverError
 from handeye.geometry import Pose
 from handeye.kinematics.corrections import RobotCalibration
+from handeye.solvers.bundle._correlated import (
+    MIN_FRAMES,
+    CorrelatedNoise,
+    fit_correlated,
+    frame_terms,
+)
 from handeye.solvers.bundle._honesty import honest_covariance, jackknife_ratios
-from handeye.solvers.bundle._lm import covariance_blocks, frame_reduced_blocks
-from handeye.solvers.bundle._model import camera_of, linearize
+from handeye.solvers.bundle._lm import (
+    NormalEquations,
+    Weights,
+    covariance_blocks,
+    frame_global_blocks,
+    frame_reduced_blocks,
+    normal_equations,
+)
+from handeye.solvers.bundle._model import Linearization, camera_of, linearize
 from handeye.solvers.bundle._noise import NoiseFit, linearize_fit, run_fit
 from handeye.solvers.bundle._problem import Progress
 from handeye.solvers.bundle._robust import FrameTests, fit_frame_tests
 from handeye.solvers.bundle._selection import MIN_CV_FRAMES, cv_scores, fold_assignment
-from handeye.solvers.bundle._types import BundleResult, FrameEvidence, FrameReason, RobotModel
+from handeye.solvers.bundle._types import (
+    ROBOT_EXACT_ROT_RAD,
+    ROBOT_EXACT_TRANS_M,
+    BundleResult,
+    FrameEvidence,
+    FrameReason,
+    RobotModel,
+)
 from handeye.units import deg_from_rad, mm_from_m
 
 logger = logging.getLogger(__name__)
@@ -172,14 +195,58 @@ def expected_heldout_rmse_px(fit: NoiseFit, s_inv: FloatArray, folds: int) -> fl
     return math.sqrt(mse)
 
 
-def _covariances(
-    fit: NoiseFit,
-) -> tuple[
-    FloatArray, FloatArray, tuple[float, float], float, FloatArray, FloatArray, tuple[float, float]
-]:
+@dataclass(frozen=True, slots=True, kw_only=True)
+class _Covariances:
+    mount: FloatArray
+    target: FloatArray
+    inflation: tuple[float, float]
+    rmse_px: float
+    kinematic: FloatArray
+    s_inv: FloatArray
+    ratios: tuple[float, float]
+    field: CorrelatedNoise | None
+
+
+def _six(values: FloatArray) -> tuple[float, float, float, float, float, float]:
+    a, b, c, d, e, f = (float(x) for x in values)
+    return a, b, c, d, e, f
+
+
+def _error_field(
+    fit: NoiseFit, weights: Weights, lin: Linearization, neq: NormalEquations, s_inv: FloatArray
+) -> tuple[CorrelatedNoise, FloatArray] | None:
+    """The correlated robot-error model and its covariance, where no kinematic model is fitted.
+
+    None where the arm is calibrated (its error is then in the model), the robot is exact, or
+    the model cannot be fitted (too few frames; logged).
+    """
+    if fit.state.kin_free or not weights.robot_free.any() or fit.data.n_frames < MIN_FRAMES:
+        return None
+    sigma = np.asarray(weights.robot_sigma, dtype=np.float64)
+    try:
+        if not weights.robot_free.all():
+            # An axis held exact still has the arm's error: every axis is in the model, the
+            # exact ones with the floor's tight prior (the estimator's own, to first order).
+            floor = np.array([ROBOT_EXACT_ROT_RAD] * 3 + [ROBOT_EXACT_TRANS_M] * 3)
+            weights = dataclasses.replace(
+                weights, robot_sigma=_six(np.where(sigma > 0.0, sigma, floor))
+            )
+            neq = normal_equations(fit.data, fit.state, lin, weights)
+            s_inv, _, _ = covariance_blocks(neq)
+        own = frame_global_blocks(fit.data, lin, weights, neq)
+        terms = frame_terms(neq, weights, fit.state.delta, own)
+        return fit_correlated(terms, sigma, fit.data.meas_R, fit.data.meas_t, s_inv)
+    except SolverError as err:
+        logger.info("correlated robot errors not modelled: %s", err)
+        return None
+
+
+def _covariances(fit: NoiseFit) -> _Covariances:
     """Mount and target covariance, inflation, pixel RMSE, kinematic covariance, S^-1, ratios.
 
-    The inflation is the jackknife's as applied; the ratios its raw variance ratios.
+    Without a kinematic model the robot's error shared by nearby poses is in the covariance
+    (`._correlated`). The inflation is the jackknife's as applied (relative to that); the
+    ratios its raw variance ratios against the independent model.
 
     Raises:
         SolverError: If the data do not constrain the mount.
@@ -195,17 +262,28 @@ def _covariances(
         blocks = frame_reduced_blocks(fit.data, lin, weights, neq)
     except SolverError:
         blocks = None
-    positions = None if fit.state.kin_free else fit.data.meas_t
-    cov, inflation = honest_covariance(s_inv[:6, :6], blocks, positions)
+    field = _error_field(fit, weights, lin, neq, s_inv)
+    model = s_inv if field is None else field[1]
+    positions = None if fit.state.kin_free or field is not None else fit.data.meas_t
+    cov, inflation = honest_covariance(model[:6, :6], blocks, positions)
+    if field is not None:
+        logger.info("robot error shared by nearby poses: %s", field[0].describe())
     if inflation != (1.0, 1.0):
         logger.info(
             "covariance scaled by the frame jackknife: rotation x%.2f, translation x%.2f (variance)",
             *inflation,
         )
-    rmse = float(np.sqrt(np.mean(lin.pix_res**2))) if fit.data.n_corners else 0.0
     k = fit.state.kin_slice
-    ratios = jackknife_ratios(s_inv[:6, :6], blocks)
-    return cov, s_inv[6:12, 6:12], inflation, rmse, s_inv[k, k], s_inv, ratios
+    return _Covariances(
+        mount=cov,
+        target=model[6:12, 6:12],
+        inflation=inflation,
+        rmse_px=float(np.sqrt(np.mean(lin.pix_res**2))) if fit.data.n_corners else 0.0,
+        kinematic=s_inv[k, k],
+        s_inv=s_inv,
+        ratios=jackknife_ratios(s_inv[:6, :6], blocks),
+        field=None if field is None else field[0],
+    )
 
 
 def _heldout_score(progress: Progress, fit: NoiseFit) -> tuple[float, int]:
@@ -255,9 +333,10 @@ def finish(progress: Progress) -> BundleResult:
     """Stage 6: final fit, covariance and per-frame evidence of the solve."""
     problem = progress.problem
     fit = run_fit(progress.fit, problem.options.max_iterations, final=True)
-    cov, target_cov, inflation, rmse, kin_cov, s_inv, ratios = _covariances(fit)
+    covs = _covariances(fit)
+    cov = covs.mount
     observed, folds = _heldout_score(progress, fit)
-    expected = expected_heldout_rmse_px(fit, s_inv, folds) if folds else float("nan")
+    expected = expected_heldout_rmse_px(fit, covs.s_inv, folds) if folds else float("nan")
     info = fit.info
     if info is not None and not info.success:
         progress = progress.warned(f"final fit did not converge: {info.message}")
@@ -277,7 +356,7 @@ def finish(progress: Progress) -> BundleResult:
         mount=fit.state.mount,
         target_pose=fit.state.target_pose,
         covariance=cov,
-        target_covariance=target_cov,
+        target_covariance=covs.target,
         std_rot_rad=std[:3],
         std_trans_m=std[3:6],
         noise=levels,
@@ -286,16 +365,17 @@ def finish(progress: Progress) -> BundleResult:
         model_selection=progress.selection,
         frames=statuses,
         robot_corrections=tuple(corrections),
-        rmse_px=rmse,
+        rmse_px=covs.rmse_px,
         iterations=fit.iterations,
         success=bool(info.success) if info is not None else False,
         message=info.message if info is not None else "",
         warnings=progress.warnings,
         camera=camera_of(fit.data, fit.state),
         intrinsics_refined=progress.intrinsics_refined,
-        covariance_inflation=inflation,
-        jackknife_ratio=ratios,
-        robot_calibration=_robot_calibration(progress, fit, kin_cov),
+        covariance_inflation=covs.inflation,
+        jackknife_ratio=covs.ratios,
+        robot_error_field=covs.field,
+        robot_calibration=_robot_calibration(progress, fit, covs.kinematic),
         heldout_rmse_px=observed,
         expected_heldout_rmse_px=expected,
         kinematics=progress.kinematics,
@@ -308,7 +388,7 @@ def finish(progress: Progress) -> BundleResult:
         problem.setup.value,
         len(progress.active),
         problem.data_all.n_frames,
-        rmse,
+        covs.rmse_px,
         progress.robot_model.value,
     )
     return result

@@ -229,6 +229,31 @@ def normal_equations(
     )
 
 
+def frame_global_blocks(
+    data: ModelData, lin: Linearization, weights: Weights, neq: NormalEquations
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Each frame's own part of the global block, gradient and whitened sum of squares.
+
+    `U_i` (n, ng, ng) and `bg_i` (n, ng) without the global prior (`sum_i U_i + prior = U`),
+    and the frame's robust-weighted squared residuals over their variances (n,).
+    """
+    if lin.pix_jg is None or lin.pose_jg is None:
+        msg = "frame blocks need a linearisation with Jacobians"
+        raise SolverError(msg)
+    w = neq.pixel_weights / weights.pixel_sigma_px**2
+    jg_w = lin.pix_jg * w[:, None, None]
+    ui = data.frame_gram(jg_w, lin.pix_jg)
+    bgi = data.frame_sums(np.einsum("cig,ci->cg", jg_w, lin.pix_res))
+    ss = data.frame_sums(w * np.sum(lin.pix_res**2, axis=1))
+    if data.n_poses:
+        info = weights.pose_info
+        pjg_w = lin.pose_jg * info[None, :, None]
+        np.add.at(ui, data.pose_frame, np.matmul(np.transpose(pjg_w, (0, 2, 1)), lin.pose_jg))
+        np.add.at(bgi, data.pose_frame, np.einsum("pig,pi->pg", pjg_w, lin.pose_res))
+        np.add.at(ss, data.pose_frame, np.sum(lin.pose_res**2 * info[None, :], axis=1))
+    return ui, bgi, ss
+
+
 def frame_reduced_blocks(
     data: ModelData, lin: Linearization, weights: Weights, neq: NormalEquations
 ) -> tuple[FloatArray, FloatArray]:
@@ -240,19 +265,8 @@ def frame_reduced_blocks(
     (kinematic corrections, `global_prior`) is shared evenly among the frames, so a fit
     without some frames keeps the rest of it (it is weak: the difference is small).
     """
-    if lin.pix_jg is None or lin.pose_jg is None:
-        msg = "frame blocks need a linearisation with Jacobians"
-        raise SolverError(msg)
-    ng = lin.pix_jg.shape[2]
-    w = neq.pixel_weights / weights.pixel_sigma_px**2
-    jg_w = lin.pix_jg * w[:, None, None]
-    ui = data.frame_gram(jg_w, lin.pix_jg)
-    bgi = data.frame_sums(np.einsum("cig,ci->cg", jg_w, lin.pix_res))
-    if data.n_poses:
-        info = weights.pose_info
-        pjg_w = lin.pose_jg * info[None, :, None]
-        np.add.at(ui, data.pose_frame, np.matmul(np.transpose(pjg_w, (0, 2, 1)), lin.pose_jg))
-        np.add.at(bgi, data.pose_frame, np.einsum("pig,pi->pg", pjg_w, lin.pose_res))
+    ui, bgi, _ = frame_global_blocks(data, lin, weights, neq)
+    ng = ui.shape[1]
     v_inv = np.linalg.inv(neq.V)
     wv = neq.W @ v_inv
     si = ui - wv @ np.transpose(neq.W, (0, 2, 1))
@@ -432,6 +446,7 @@ __all__ = [
     "Weights",
     "cost",
     "covariance_blocks",
+    "frame_global_blocks",
     "frame_reduced_blocks",
     "global_prior",
     "huber_cost",

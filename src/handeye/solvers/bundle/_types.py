@@ -23,6 +23,7 @@ from handeye.data.priors import ParameterPrior, check_unique
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
 from handeye.kinematics.corrections import KinematicSet, RobotCalibration
+from handeye.solvers.bundle._correlated import CorrelatedNoise
 from handeye.solvers.bundle._lm import Weights
 from handeye.solvers.motion import MotionClass
 
@@ -375,6 +376,9 @@ class BundleResult:
             scaled the model-based mount variances (`handeye.solvers.bundle._honesty`; 1: none).
         jackknife_ratio: The frame jackknife's variance over the model's (rotation,
             translation) before the threshold that makes it an inflation (NaN: no jackknife).
+        robot_error_field: The robot error shared by nearby poses, as the data's likelihood
+            estimated it (`._correlated`; in the covariance); None where a kinematic model
+            was fitted, the robot is exact or there were too few frames.
         robot_calibration: The estimated kinematic corrections (None: no joints, or none
             chosen).
         kinematics: Evidence of the kinematic-set choice (None: no joints and arm model).
@@ -412,6 +416,7 @@ class BundleResult:
     intrinsics_refined: bool = False
     covariance_inflation: tuple[float, float] = (1.0, 1.0)
     jackknife_ratio: tuple[float, float] = (math.nan, math.nan)
+    robot_error_field: CorrelatedNoise | None = None
     robot_calibration: RobotCalibration | None = None
     kinematics: KinematicSelection | None = None
     heldout_rmse_px: float = float("nan")
