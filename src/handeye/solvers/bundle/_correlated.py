@@ -81,10 +81,10 @@ LENGTH_REACH = 10.0
 SIMPLEX_STEP = 0.7
 """Initial simplex of the likelihood search: each hyperparameter x2 (log 0.7)."""
 
-SEARCH_TOL = 0.01
+SEARCH_TOL = 0.05
 """The search stops when the hyperparameters (log) and -2 log likelihood move less than this."""
 
-MAX_EVALUATIONS = 1500
+MAX_EVALUATIONS = 1000
 """Most likelihood evaluations of one search."""
 
 
@@ -223,7 +223,7 @@ def frame_terms(
 class _System:
     """The likelihood's pieces for a set of frames (module docstring)."""
 
-    L: FloatArray  # block-diagonal square root of the data information V_d, (nf, nf)
+    roots: FloatArray  # per frame a square root of its data information V_d, (n, f, f)
     W: FloatArray  # stacked couplings W_i^T, (nf, ng)
     a: FloatArray  # J_l^T z, (nf,)
     gz: FloatArray  # J_g^T z, (ng,)
@@ -238,14 +238,11 @@ def _system(t: FrameTerms, frames: IntArray) -> _System:
     vd = V - np.eye(f)[None] * t.prior[None, :, None]
     lam, vec = np.linalg.eigh(0.5 * (vd + np.transpose(vd, (0, 2, 1))))
     roots = vec * np.sqrt(np.clip(lam, 0.0, None))[:, None, :]
-    root = np.zeros((n * f, n * f))
-    for k in range(n):
-        root[k * f : (k + 1) * f, k * f : (k + 1) * f] = roots[k]
     bl_raw = bl - d * t.prior
     zz = np.einsum("ni,nij,nj->", d, vd, d) - 2.0 * np.sum(d * bl_raw) + t.ss[frames].sum()
     bg = t.bg[frames].sum(axis=0) + t.global_grad
     return _System(
-        L=root,
+        roots=roots,
         W=np.transpose(W, (0, 2, 1)).reshape(n * f, -1),
         a=(np.einsum("nij,nj->ni", V, d) - bl).reshape(-1),
         gz=np.einsum("ngk,nk->g", W, d) - bg,
@@ -255,10 +252,17 @@ def _system(t: FrameTerms, frames: IntArray) -> _System:
     )
 
 
+def _times_roots(x: FloatArray, roots: FloatArray) -> FloatArray:
+    """`X L` for the block-diagonal `L` of `roots` (n, f, f); `x` (m, n f)."""
+    n, f, _ = roots.shape
+    blocks = np.matmul(x.reshape(-1, n, f).transpose(1, 0, 2), roots)
+    return np.asarray(blocks.transpose(1, 0, 2).reshape(x.shape[0], n * f))
+
+
 def _reml(K: FloatArray, sys: _System) -> float:
     """-2 log restricted likelihood (up to a constant) under the prior covariance `K`."""
-    kl = K @ sys.L
-    m = np.eye(K.shape[0]) + sys.L.T @ kl
+    kl = _times_roots(K, sys.roots)
+    m = np.eye(K.shape[0]) + _times_roots(kl.T, sys.roots)
     cm = cho_factor(m)
     x = np.column_stack([sys.W, sys.a])
     g = K @ x - kl @ cho_solve(cm, kl.T @ x)
@@ -292,18 +296,22 @@ class _Prior:
         self, meas_R: FloatArray, meas_t: FloatArray, free: FloatArray, maps: FloatArray
     ) -> None:
         n = meas_R.shape[0]
-        self.meas_R, self.meas_t, self.free, self.n = meas_R, meas_t, free, n
-        f = int(free.sum())
-        self.gram = [
-            np.einsum("iak,jbk->iajb", c, c).reshape(n * f, n * f) for c in _parts(maps, free)
-        ]
-        self.ones = np.ones((f, f))
+        self.free, self.n, self.f = free, n, int(free.sum())
+        dp, ang = _pose_distances(meas_R, meas_t)
+        self.dp2, self.ang2 = dp**2, ang**2
+        self.gram = np.array(
+            [np.einsum("iak,jbk->iajb", c, c) for c in _parts(maps, free)]
+        )  # (parts, n, f, n, f)
+        self.diag = np.arange(n * self.f)
 
     def __call__(self, p: FloatArray) -> FloatArray:
-        corr = pose_kernel(self.meas_R, self.meas_t, p[-2], p[-1])
-        mix = sum(sd**2 * g for sd, g in zip(p[:N_PARTS], self.gram, strict=True))
-        n2 = _scales(self.free, p[N_PARTS], p[N_PARTS + 1]) ** 2
-        return np.asarray(np.kron(corr, self.ones) * mix + np.kron(np.eye(self.n), np.diag(n2)))
+        corr = 1.0 / np.sqrt(1.0 + self.dp2 / p[-2] ** 2 + self.ang2 / p[-1] ** 2)
+        mix = np.tensordot(np.asarray(p[:N_PARTS]) ** 2, self.gram, axes=1)
+        k = (mix * corr[:, None, :, None]).reshape(self.n * self.f, self.n * self.f)
+        k[self.diag, self.diag] += np.tile(
+            _scales(self.free, p[N_PARTS], p[N_PARTS + 1]) ** 2, self.n
+        )
+        return np.asarray(k)
 
 
 def _parts(maps: FloatArray, free: FloatArray) -> list[FloatArray]:
