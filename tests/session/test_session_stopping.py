@@ -152,13 +152,20 @@ def test_stopping_rule_answers_on_every_frame_count_and_stops_at_the_first_that_
     }
     rss = {n: float(np.linalg.norm(cal.std_translation_m)) for n, cal in cals.items()}
     good = {n: cal.level.value == "GOOD" for n, cal in cals.items()}
-    # The goal lies between the 1-sigma at 14 frames and the best one before it.
-    before = min(rss[n] for n in counts if n < 14 and good[n])
-    assert rss[14] < before
-    goal = SigmaGoal(translation_m=0.5 * (rss[14] + before))
+
+    # The goal lies between the 1-sigma of the first GOOD count after the first that beats
+    # every GOOD count before it, and the best one before it.
+    def best_before(m: int) -> float:
+        return min((rss[n] for n in counts if n < m and good[n]), default=math.inf)
+
+    beats = [m for m in counts if m > counts[0] + 1 and good[m] and rss[m] < best_before(m)]
+    assert beats
+    assert math.isfinite(best_before(beats[0]))
+    target = beats[0]
+    goal = SigmaGoal(translation_m=0.5 * (rss[target] + best_before(target)))
     expected = {n: good[n] and rss[n] <= goal.translation_m for n in counts}
     first = min(n for n in counts if expected[n])
-    assert first == 14
+    assert first == target
     rule = SigmaStopRule(goal, min_frames=5)
     answers = {}
     for n in counts:

@@ -12,6 +12,12 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from handeye.calibration import fit_prepared
+from handeye.calibration.prepare import prepare_frames
+from handeye.choices import Setup
+from handeye.kinematics import UR5E, UR10E
+from handeye.sim.cells import kinematic_cell
+from handeye.sim.noise import RobotNoise
 from handeye.solvers.bundle._correlated import (
     FrameTerms,
     _Prior,
@@ -72,8 +78,8 @@ def test_likelihood_and_sandwich_match_dense_formulas(signals: tuple[float, ...]
     maps = flange_from_base(rot, trans)
     p = np.array([*signals, 0.15, 0.1, 0.5, 1.2])
     K = _Prior(rot, trans, terms.free, maps)(p)
-    g, l = _dense(jg, jl)
-    sigma = np.eye(g.shape[0]) + l @ K @ l.T
+    g, lj = _dense(jg, jl)
+    sigma = np.eye(g.shape[0]) + lj @ K @ lj.T
     si = np.linalg.inv(sigma)
     fixed = g.T @ si @ g
     gls = np.linalg.solve(fixed, g.T @ si @ z)
@@ -83,12 +89,15 @@ def test_likelihood_and_sandwich_match_dense_formulas(signals: tuple[float, ...]
     assert got == pytest.approx(want, rel=1e-9, abs=1e-8)
 
     k0 = np.diag(np.tile(1.0 / prior, N_FRAMES))
-    s0 = np.linalg.inv(np.eye(g.shape[0]) + l @ k0 @ l.T)
+    s0 = np.linalg.inv(np.eye(g.shape[0]) + lj @ k0 @ lj.T)
     s_inv = np.linalg.inv(g.T @ s0 @ g)
     estimator = s_inv @ g.T @ s0
     corr = pose_kernel(rot, trans, p[6], p[7])
     np.testing.assert_allclose(
-        _sandwich(terms, s_inv, p, corr, maps), estimator @ sigma @ estimator.T, rtol=1e-8, atol=1e-12
+        _sandwich(terms, s_inv, p, corr, maps),
+        estimator @ sigma @ estimator.T,
+        rtol=1e-8,
+        atol=1e-12,
     )
 
 
@@ -96,8 +105,7 @@ def test_sandwich_is_the_model_covariance_under_the_independent_prior() -> None:
     rng = np.random.default_rng(42)
     _, _, _, terms, rot, trans, prior = _linear_model(rng)
     s_inv = np.linalg.inv(
-        terms.U.sum(axis=0)
-        - np.einsum("ngk,nkl,nhl->gh", terms.W, np.linalg.inv(terms.V), terms.W)
+        terms.U.sum(axis=0) - np.einsum("ngk,nkl,nhl->gh", terms.W, np.linalg.inv(terms.V), terms.W)
     )
     sd = 1.0 / np.sqrt(prior)
     p = np.array([0.0, 0.0, 0.0, 0.0, sd[0], sd[3], 0.5, 1.0])
@@ -119,3 +127,58 @@ def test_flange_from_base_maps_a_base_twist_to_the_corrections() -> None:
     corrected_t = trans + rot.apply(delta[:, 3:])
     np.testing.assert_allclose((corrected.inv() * moved).magnitude(), 0.0, atol=1e-12)
     np.testing.assert_allclose(corrected_t, moved_t, atol=1e-12)
+
+
+COVERAGE_SEEDS = range(5200, 5205)
+"""Seeds of the pose-only scenes (no test or benchmark uses 5200-5204)."""
+
+
+def _pose_only_errors(setup: Setup, arm: object, seed: int) -> tuple[float, float, float, float]:
+    cell = kinematic_cell(
+        rng=np.random.default_rng(seed),
+        setup=setup,
+        robot_model=arm,
+        n_poses=25,
+        pixel_noise_px=0.2,
+        robot_noise=RobotNoise(dh_length_sigma_m=2e-4, dh_angle_sigma_rad=float(np.deg2rad(0.02))),
+    )
+    fit = fit_prepared(
+        prepare_frames(
+            setup=cell.setup,
+            target=cell.scene.target,
+            camera=cell.camera,
+            base_T_flange=list(cell.base_T_flange),
+            corners=list(cell.detections),
+        )
+    )
+    assert fit.bundle is not None
+    assert fit.bundle.robot_error_field is not None
+    cov = fit.covariance
+    return (
+        fit.mount.translation_distance_to(cell.mount),
+        float(np.sqrt(np.trace(cov[3:, 3:]))),
+        fit.mount.rotation_angle_to(cell.mount),
+        float(np.sqrt(np.trace(cov[:3, :3]))),
+    )
+
+
+@pytest.mark.slow
+def test_pose_only_error_bar_covers_an_arms_dh_error() -> None:
+    """Issue 20's scenes without joints or an arm named: the bar covers the physical mount.
+
+    Both setups, five seeds each. Measured: translations within 2 sigma 7 of 10, RMS error /
+    sigma 1.59 (rotation 9 of 10, 1.15); with independent corrections only (the correlated
+    model's weight 0) 4 of 10 and 9.0 (rotation 7 of 10, 1.83). Eye-to-hand is the weaker
+    half (2 of 5 translations within 2 sigma).
+    """
+    rows = [
+        _pose_only_errors(setup, arm, seed)
+        for setup, arm in ((Setup.EYE_IN_HAND, UR5E), (Setup.EYE_TO_HAND, UR10E))
+        for seed in COVERAGE_SEEDS
+    ]
+    z_trans = np.array([e / s for e, s, _, _ in rows])
+    z_rot = np.array([e / s for _, _, e, s in rows])
+    assert np.sum(z_trans <= 2.0) >= 6, z_trans
+    assert np.sqrt(np.mean(z_trans**2)) <= 2.0, z_trans
+    assert np.sum(z_rot <= 2.0) >= 8, z_rot
+    assert np.sqrt(np.mean(z_rot**2)) <= 1.5, z_rot

@@ -405,8 +405,8 @@ def _sandwich(
     b = np.einsum("ngk,nkl->ngl", t.W, np.linalg.inv(t.V)) * t.prior[None, None, :]
     extra = np.zeros((s_inv.shape[0],) * 2)
     for sd, cols in zip(p[:N_PARTS], _parts(maps, t.free), strict=True):
-        proj = np.einsum("ngk,nkc->ngc", b, cols)
-        extra += sd**2 * np.einsum("igc,ij,jhc->gh", proj, corr, proj)
+        proj = np.einsum("ngk,nkc->cng", b, cols)
+        extra += sd**2 * sum(pc.T @ (corr @ pc) for pc in proj)
     nugget = _scales(t.free, p[N_PARTS], p[N_PARTS + 1]) ** 2 - 1.0 / t.prior
     extra += np.einsum("ngk,k,nhk->gh", b, nugget, b)
     cov = s_inv + s_inv @ extra @ s_inv

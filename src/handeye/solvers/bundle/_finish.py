@@ -53,6 +53,8 @@ from handeye.units import deg_from_rad, mm_from_m
 
 logger = logging.getLogger(__name__)
 
+ROBOT_LEVELS = frozenset({"robot_rot_noise_rad", "robot_trans_noise_m"})
+
 
 def _finite_or_none(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
@@ -213,15 +215,25 @@ def _six(values: FloatArray) -> tuple[float, float, float, float, float, float]:
 
 
 def _error_field(
-    fit: NoiseFit, weights: Weights, lin: Linearization, neq: NormalEquations, s_inv: FloatArray
+    fit: NoiseFit,
+    estimated: frozenset[str],
+    linearised: tuple[Weights, Linearization, NormalEquations],
+    s_inv: FloatArray,
 ) -> tuple[CorrelatedNoise, FloatArray] | None:
     """The correlated robot-error model and its covariance, where no kinematic model is fitted.
 
-    None where the arm is calibrated (its error is then in the model), the robot is exact, or
-    the model cannot be fitted (too few frames; logged).
+    None where the arm is calibrated (its error is then in the model), where the user gave a
+    robot noise level (the noise model is then theirs), the robot is exact, or the model cannot
+    be fitted (too few frames; logged).
     """
-    if fit.state.kin_free or not weights.robot_free.any() or fit.data.n_frames < MIN_FRAMES:
+    if (
+        fit.state.kin_free
+        or not ROBOT_LEVELS.issubset(estimated)
+        or not linearised[0].robot_free.any()
+        or fit.data.n_frames < MIN_FRAMES
+    ):
         return None
+    weights, lin, neq = linearised
     sigma = np.asarray(weights.robot_sigma, dtype=np.float64)
     try:
         if not weights.robot_free.all():
@@ -241,11 +253,11 @@ def _error_field(
         return None
 
 
-def _covariances(fit: NoiseFit) -> _Covariances:
+def _covariances(fit: NoiseFit, estimated: frozenset[str]) -> _Covariances:
     """Mount and target covariance, inflation, pixel RMSE, kinematic covariance, S^-1, ratios.
 
-    Without a kinematic model the robot's error shared by nearby poses is in the covariance
-    (`._correlated`). The inflation is the jackknife's as applied (relative to that); the
+    Without a kinematic model, and with both robot noise levels `estimated` from the data, the
+    robot's error shared by nearby poses is in the covariance (`._correlated`). The inflation is the jackknife's as applied (relative to that); the
     ratios its raw variance ratios against the independent model.
 
     Raises:
@@ -262,7 +274,7 @@ def _covariances(fit: NoiseFit) -> _Covariances:
         blocks = frame_reduced_blocks(fit.data, lin, weights, neq)
     except SolverError:
         blocks = None
-    field = _error_field(fit, weights, lin, neq, s_inv)
+    field = _error_field(fit, estimated, (weights, lin, neq), s_inv)
     model = s_inv if field is None else field[1]
     positions = None if fit.state.kin_free or field is not None else fit.data.meas_t
     cov, inflation = honest_covariance(model[:6, :6], blocks, positions)
@@ -333,7 +345,7 @@ def finish(progress: Progress) -> BundleResult:
     """Stage 6: final fit, covariance and per-frame evidence of the solve."""
     problem = progress.problem
     fit = run_fit(progress.fit, problem.options.max_iterations, final=True)
-    covs = _covariances(fit)
+    covs = _covariances(fit, progress.estimated)
     cov = covs.mount
     observed, folds = _heldout_score(progress, fit)
     expected = expected_heldout_rmse_px(fit, covs.s_inv, folds) if folds else float("nan")
