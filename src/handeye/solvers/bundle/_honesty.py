@@ -25,18 +25,18 @@ Method (frame-level delete-one jackknife, linearised):
 
 Spatial blocks (`block_jackknife_covariance`): an arm's kinematic error is alike at nearby
 poses, so frames are not exchangeable one by one: deleting one frame leaves its neighbours,
-which carry the same error. Without joints to calibrate the arm, the frames are grouped into
+which carry the same error. Where no kinematic calibration models the arm and the correlated
+model (`._correlated`, which covers this case from the data's likelihood) does not run (a robot
+noise level given, or fewer than its minimum of frames), the frames are grouped into
 `SPATIAL_BLOCKS` regions of the workspace (k-means on the flange positions) and the same
 linearised jackknife deletes a region at a time, `delta_G = (S - S_G)^-1 b_G`; the larger of
-the two ratios scales each block (any ratio above 1: with five blocks it scatters widely). On
-simulated UR5e eye-in-hand scenes without joints (DH error 0.2 mm / 0.02 deg per entry, 25
-poses, 0.2 px, seeds 300-315) it brought RMS(error / sigma) in translation from 2.3 to 1.7
-(within 2 sigma: 81 %); with i.i.d. robot noise only it leaves RMS(error / sigma) at 0.8.
+the two ratios scales each block (any ratio above 1: with five blocks it scatters widely).
 
 Limit: a robot error common to every pose (the configuration-independent part of a
-kinematic error) is indistinguishable from the mount itself; no data-driven estimate sees it,
-and it is not in this covariance. Neither is an error that varies smoothly across the whole
-workspace, as a base-side kinematic error does eye-to-hand: every region then shares it.
+kinematic error) is indistinguishable from the mount itself; no jackknife sees it. Neither
+does it see an error that varies smoothly across the whole workspace, as a base-side kinematic
+error does eye-to-hand: every region then shares it. Only a prior on how the error varies
+(`._correlated`) carries that part into the error bar.
 """
 
 from __future__ import annotations
