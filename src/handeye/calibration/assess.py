@@ -29,7 +29,7 @@ from handeye.quality import (
     target_residuals,
 )
 from handeye.solvers import chain_poses
-from handeye.solvers.bundle import BundleResult, RobotModel
+from handeye.solvers.bundle import BundleResult, CorrelatedNoise, RobotModel
 from handeye.targets import Detection
 
 RECOMMENDED_FRAMES = 10
@@ -173,11 +173,7 @@ def _bundle_verdict(
         )
         agrees = ratio <= HELDOUT_AGREEMENT_MAX
     if not calibrated and not bundle.noise.robot_exact:
-        facts += (
-            "; robot error modelled as independent per pose: a kinematic error the poses share "
-            "is not in the 1 sigma"
-            + ("" if has_joints else " (record the joints and the robot model to calibrate it)")
-        )
+        facts += _robot_error_words(bundle.robot_error_field, has_joints=has_joints)
     elif calibration is not None and calibrated:
         facts += f"; arm kinematics calibrated ({calibration.kind.value}"
         if calibration.joints_source == "inverse_kinematics":
@@ -197,6 +193,31 @@ def _bundle_verdict(
     if n_used < RECOMMENDED_FRAMES or warnings:
         return Level.CHECK, f"{facts}; see the warnings and the pose diversity feedback"
     return Level.GOOD, facts
+
+
+def _robot_error_words(field: CorrelatedNoise | None, *, has_joints: bool) -> str:
+    """How the verdict's 1 sigma holds the robot's error when no kinematic model is fitted."""
+    fix = "" if has_joints else " (record the joints and the robot model to calibrate it)"
+    if field is None:
+        return (
+            "; robot error modelled as independent per pose: a kinematic error the poses share "
+            f"is not in the 1 sigma{fix}"
+        )
+    if field.weight < 0.5:
+        return (
+            "; robot error independent per pose as far as the poses show (none shared by "
+            f"neighbours); an error common to every pose would not show{fix}"
+        )
+    turn = (
+        "at every orientation"
+        if field.length_rad >= math.pi
+        else f"/ {np.degrees(field.length_rad):.0f} deg"
+    )
+    return (
+        "; robot error modelled as a field over the poses (correlated over "
+        f"{1e3 * field.length_m:.0f} mm {turn}): the part every pose shares is in the 1 sigma "
+        f"as that field extrapolates it{fix}"
+    )
 
 
 def verdict_line(level: Level, text: str, findings: Sequence[Finding]) -> tuple[Level, str]:

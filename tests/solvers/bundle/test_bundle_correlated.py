@@ -12,12 +12,14 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from handeye.calibration import fit_prepared
+from handeye.calibration import calibrate_prepared, fit_prepared
 from handeye.calibration.prepare import prepare_frames
 from handeye.choices import Setup
+from handeye.io.results import calibration_document
 from handeye.kinematics import UR5E, UR10E
 from handeye.sim.cells import kinematic_cell
 from handeye.sim.noise import RobotNoise
+from handeye.solvers.bundle import BundleResult
 from handeye.solvers.bundle._correlated import (
     FrameTerms,
     _Prior,
@@ -182,3 +184,33 @@ def test_pose_only_error_bar_covers_an_arms_dh_error() -> None:
     assert np.sqrt(np.mean(z_trans**2)) <= 2.0, z_trans
     assert np.sum(z_rot <= 2.0) >= 8, z_rot
     assert np.sqrt(np.mean(z_rot**2)) <= 1.5, z_rot
+
+
+def test_verdict_and_documents_say_the_robot_error_field_is_in_the_1_sigma() -> None:
+    cell = kinematic_cell(
+        rng=np.random.default_rng(5210),
+        setup=Setup.EYE_IN_HAND,
+        robot_model=UR5E,
+        n_poses=25,
+        pixel_noise_px=0.2,
+        robot_noise=RobotNoise(dh_length_sigma_m=2e-4, dh_angle_sigma_rad=float(np.deg2rad(0.02))),
+    )
+    prepared = prepare_frames(
+        setup=cell.setup,
+        target=cell.scene.target,
+        camera=cell.camera,
+        base_T_flange=list(cell.base_T_flange),
+        corners=list(cell.detections),
+    )
+    cal = calibrate_prepared(prepared)
+    bundle = cal.refinement
+    assert isinstance(bundle, BundleResult)
+    field = bundle.robot_error_field
+    assert field is not None
+    assert field.weight > 0.5
+    assert "robot error modelled as a field over the poses" in cal.verdict
+    doc = calibration_document(cal)
+    block = doc["robot_error_field"]
+    assert block["length_mm"] == pytest.approx(1e3 * field.length_m)
+    assert block["base_mm"] == pytest.approx(1e3 * field.base_m)
+    assert block["frames_fitted"] == sum(f.used for f in bundle.frames)

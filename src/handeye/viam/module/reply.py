@@ -1,7 +1,8 @@
 """The `run_calibration` reply: what `handeye solve` gives, in the module's keys, with no nulls.
 
 The reply (also `calibration.json` in the session folder) keeps the reference module's keys
-and adds the solve's: `std`, `noise`, `robot_calibration` (the arm's kinematic corrections,
+and adds the solve's: `std`, `noise`, `robot_error_field` (the robot error nearby poses share,
+"not estimated" where not modelled), `robot_calibration` (the arm's kinematic corrections,
 their std, the chosen set and the held-out scores behind it), `motion_class`, `unobservable`,
 `time_offset` (when the data set has one), `goal`, `verdict` and `diagnosis`.
 
@@ -138,6 +139,8 @@ def _solve_blocks(cal: Calibration, doc: Mapping[str, Any]) -> dict[str, Any]:
         out["std"] = _std(doc)
     if "noise" in doc:
         out["noise"] = doc["noise"]
+    if "robot_error_field" in doc:
+        out["robot_error_field"] = without_nulls(doc["robot_error_field"], NOT_ESTIMATED)
     if "robot_calibration" in doc:
         out["robot_calibration"] = _robot_calibration(doc)
     out["motion_class"] = doc["motion_class"]
