@@ -156,6 +156,24 @@ MUTATIONS: tuple[Mutation, ...] = (
         ),
         (_BUNDLE, "tests/solvers/bundle/test_bundle.py"),
     ),
+    Mutation(
+        "correlated_robot_error_off",
+        "the robot error nearby poses share left out of the covariance (weight 0)",
+        (("solvers/bundle/_correlated.py", "    weight = model.weight\n", "    weight = 0.0\n"),),
+        ("tests/solvers/bundle/test_bundle_correlated.py",),
+    ),
+    Mutation(
+        "correlated_base_frame_wrong_sign",
+        "the base-frame part maps a twist with the wrong lever sign",
+        (
+            (
+                "solvers/bundle/_correlated.py",
+                "    out[:, 3:, :3] = -rt @ hat\n",
+                "    out[:, 3:, :3] = rt @ hat\n",
+            ),
+        ),
+        ("tests/solvers/bundle/test_bundle_correlated.py",),
+    ),
 )
 
 
