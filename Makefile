@@ -25,9 +25,11 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
+# One BLAS thread per test worker: two workers on two cores, each with a threaded BLAS, spend
+# more time switching threads than computing on these small matrices (5:12 against 6:23 here).
 pytest: $(STAMP)
 	bash scripts/ensure-chromium.sh
-	$(BIN)/python -m pytest -n 2 -q
+	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest -n 2 -q
 
 test: lint typecheck pytest
 

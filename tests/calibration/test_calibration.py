@@ -244,8 +244,11 @@ def test_verdict_checks_held_out_frames_against_the_error_bar() -> None:
     good = assess(prepared, fit)
     assert "held-out corners" in good.verdict
     assert "explained by the noise model" in good.verdict
-    # The pose-only robot noise model cannot see a shared kinematic error; the verdict says so.
-    assert "a kinematic error the poses share is not in the 1 sigma" in good.verdict
+    # Independent robot noise: the correlated model finds no error shared by neighbours, and
+    # the verdict says that an error common to every pose would not show.
+    assert bundle.robot_error_field is not None
+    assert bundle.robot_error_field.weight < 0.5
+    assert "an error common to every pose would not show" in good.verdict
     # Held-out corners far worse than predicted make the verdict CHECK.
     worse = bundle.expected_heldout_rmse_px * math.sqrt(HELDOUT_AGREEMENT_MAX * 1.5)
     bad_fit = dataclasses.replace(
