@@ -22,6 +22,7 @@ from handeye.sim.noise import RobotNoise
 from handeye.solvers.bundle import BundleResult
 from handeye.solvers.bundle._correlated import (
     FrameTerms,
+    _pose_distances,
     _Prior,
     _reml,
     _sandwich,
@@ -79,7 +80,7 @@ def test_likelihood_and_sandwich_match_dense_formulas(signals: tuple[float, ...]
     jg, jl, z, terms, rot, trans, prior = _linear_model(rng)
     maps = flange_from_base(rot, trans)
     p = np.array([*signals, 0.15, 0.1, 0.5, 1.2])
-    K = _Prior(rot, trans, terms.free, maps)(p)
+    K = _Prior(_pose_distances(rot, trans), terms.free, maps)(p)
     g, lj = _dense(jg, jl)
     sigma = np.eye(g.shape[0]) + lj @ K @ lj.T
     si = np.linalg.inv(sigma)

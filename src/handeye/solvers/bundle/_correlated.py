@@ -138,11 +138,14 @@ def pose_kernel(
     meas_R: FloatArray, meas_t: FloatArray, length_m: float, length_rad: float
 ) -> FloatArray:
     """Correlation `(1 + d^2)^(-1/2)` between the frames' flange poses, (n, n)."""
-    dp = meas_t[:, None, :] - meas_t[None, :, :]
-    d2 = np.einsum("ijk,ijk->ij", dp, dp) / length_m**2
-    rel = np.einsum("iab,jac->ijbc", meas_R, meas_R)
-    cos = np.clip((np.einsum("ijbb->ij", rel) - 1.0) / 2.0, -1.0, 1.0)
-    d2 = d2 + (np.arccos(cos) / length_rad) ** 2
+    return _correlation(_pose_distances(meas_R, meas_t), length_m, length_rad)
+
+
+def _correlation(
+    dist: tuple[FloatArray, FloatArray], length_m: float, length_rad: float
+) -> FloatArray:
+    """`pose_kernel` from the poses' distances (metres, radians; `_pose_distances`)."""
+    d2 = (dist[0] / length_m) ** 2 + (dist[1] / length_rad) ** 2
     return np.asarray(1.0 / np.sqrt(1.0 + d2))
 
 
@@ -289,23 +292,21 @@ class _Prior:
 
     `p`: per part (flange frame, base frame) the signal's rotation and translation standard
     deviations, then the independent rotation and translation ones, then the length scales
-    (m, rad). `maps`: `flange_from_base` of the frames.
+    (m, rad). `dist`: the frames' `_pose_distances`; `maps`: their `flange_from_base`.
     """
 
     def __init__(
-        self, meas_R: FloatArray, meas_t: FloatArray, free: FloatArray, maps: FloatArray
+        self, dist: tuple[FloatArray, FloatArray], free: FloatArray, maps: FloatArray
     ) -> None:
-        n = meas_R.shape[0]
-        self.free, self.n, self.f = free, n, int(free.sum())
-        dp, ang = _pose_distances(meas_R, meas_t)
-        self.dp2, self.ang2 = dp**2, ang**2
+        n = dist[0].shape[0]
+        self.dist, self.free, self.n, self.f = dist, free, n, int(free.sum())
         self.gram = np.array(
             [np.einsum("iak,jbk->iajb", c, c) for c in _parts(maps, free)]
         )  # (parts, n, f, n, f)
         self.diag = np.arange(n * self.f)
 
     def __call__(self, p: FloatArray) -> FloatArray:
-        corr = 1.0 / np.sqrt(1.0 + self.dp2 / p[-2] ** 2 + self.ang2 / p[-1] ** 2)
+        corr = _correlation(self.dist, p[-2], p[-1])
         mix = np.tensordot(np.asarray(p[:N_PARTS]) ** 2, self.gram, axes=1)
         k = (mix * corr[:, None, :, None]).reshape(self.n * self.f, self.n * self.f)
         k[self.diag, self.diag] += np.tile(
@@ -455,7 +456,8 @@ def fit_correlated(
         msg = "correlated robot errors: the likelihood of the independent model is singular"
         raise SolverError(msg) from None
     maps = flange_from_base(meas_R, meas_t)
-    prior = _Prior(meas_R[sub], meas_t[sub], terms.free, maps[sub])
+    pair = np.ix_(sub, sub)
+    prior = _Prior((dist[0][pair], dist[1][pair]), terms.free, maps[sub])
 
     def objective(x: FloatArray) -> float:
         try:
@@ -477,7 +479,7 @@ def fit_correlated(
         reml_gain=max(0.0, independent - fun),
         frames_fitted=int(sub.size),
     )
-    corr = pose_kernel(meas_R, meas_t, p[-2], p[-1])
+    corr = _correlation(dist, p[-2], p[-1])
     weight = model.weight
     cov = weight * _sandwich(terms, s_inv, p, corr, maps) + (1.0 - weight) * s_inv
     return model, cov

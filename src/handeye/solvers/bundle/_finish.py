@@ -27,7 +27,7 @@ from handeye.solvers.bundle._correlated import (
     fit_correlated,
     frame_terms,
 )
-from handeye.solvers.bundle._honesty import honest_covariance, jackknife_ratios
+from handeye.solvers.bundle._honesty import frame_jackknife, honest_covariance, jackknife_ratios
 from handeye.solvers.bundle._lm import (
     NormalEquations,
     Weights,
@@ -257,8 +257,9 @@ def _covariances(fit: NoiseFit, estimated: frozenset[str]) -> _Covariances:
     """Mount and target covariance, inflation, pixel RMSE, kinematic covariance, S^-1, ratios.
 
     Without a kinematic model, and with both robot noise levels `estimated` from the data, the
-    robot's error shared by nearby poses is in the covariance (`._correlated`). The inflation is the jackknife's as applied (relative to that); the
-    ratios its raw variance ratios against the independent model.
+    robot's error shared by nearby poses is in the covariance (`._correlated`). The inflation
+    is the frame jackknife's as applied (relative to that); the ratios the same jackknife's
+    raw variance ratios against the independent model.
 
     Raises:
         SolverError: If the data do not constrain the mount.
@@ -277,7 +278,8 @@ def _covariances(fit: NoiseFit, estimated: frozenset[str]) -> _Covariances:
     field = _error_field(fit, estimated, (weights, lin, neq), s_inv)
     model = s_inv if field is None else field[1]
     positions = None if fit.state.kin_free or field is not None else fit.data.meas_t
-    cov, inflation = honest_covariance(model[:6, :6], blocks, positions)
+    jackknife = frame_jackknife(blocks)
+    cov, inflation = honest_covariance(model[:6, :6], blocks, positions, jackknife)
     if field is not None:
         logger.info("robot error shared by nearby poses: %s", field[0].describe())
     if inflation != (1.0, 1.0):
@@ -293,7 +295,7 @@ def _covariances(fit: NoiseFit, estimated: frozenset[str]) -> _Covariances:
         rmse_px=float(np.sqrt(np.mean(lin.pix_res**2))) if fit.data.n_corners else 0.0,
         kinematic=s_inv[k, k],
         s_inv=s_inv,
-        ratios=jackknife_ratios(s_inv[:6, :6], blocks),
+        ratios=jackknife_ratios(s_inv[:6, :6], jackknife),
         field=None if field is None else field[0],
     )
 

@@ -127,22 +127,29 @@ def inflation_factors(
     return out[0], out[1]
 
 
-def jackknife_ratios(
-    model_cov: FloatArray, blocks: tuple[FloatArray, FloatArray] | None
-) -> tuple[float, float]:
-    """Frame-jackknife over model variance (rotation, translation), before any threshold.
+def frame_jackknife(blocks: tuple[FloatArray, FloatArray] | None) -> FloatArray | None:
+    """The mount block (6x6) of the frame jackknife covariance, or None where it does not run.
 
-    `tr(C_jk) / tr(C_model)` per block of the mount (module docstring); (NaN, NaN) when the
-    jackknife does not run (fewer than `MIN_JACKKNIFE_FRAMES`, or a singular system). A
-    planner compares it with what the model predicts for the jackknife of a design.
+    None with fewer than `MIN_JACKKNIFE_FRAMES` frames, no blocks, or a singular system.
     """
     if blocks is None or blocks[0].shape[0] < MIN_JACKKNIFE_FRAMES:
-        return math.nan, math.nan
+        return None
     try:
-        jk = jackknife_covariance(*blocks)[:6, :6]
+        return jackknife_covariance(*blocks)[:6, :6]
     except SolverError:
+        return None
+
+
+def jackknife_ratios(model_cov: FloatArray, jackknife: FloatArray | None) -> tuple[float, float]:
+    """Frame-jackknife over model variance (rotation, translation), before any threshold.
+
+    `tr(C_jk) / tr(C_model)` per block of the mount (module docstring), `jackknife` from
+    `frame_jackknife`; (NaN, NaN) when it did not run. A planner compares it with what the
+    model predicts for the jackknife of a design.
+    """
+    if jackknife is None:
         return math.nan, math.nan
-    out = inflation_factors(model_cov, jk, min_ratio=-math.inf)
+    out = inflation_factors(model_cov, jackknife, min_ratio=-math.inf)
     return float(out[0]), float(out[1])
 
 
@@ -150,6 +157,7 @@ def honest_covariance(
     model_cov: FloatArray,
     blocks: tuple[FloatArray, FloatArray] | None,
     positions: FloatArray | None = None,
+    jackknife: FloatArray | None = None,
 ) -> tuple[FloatArray, tuple[float, float]]:
     """The mount covariance to report: the model's, scaled per block by the jackknife.
 
@@ -159,17 +167,15 @@ def honest_covariance(
             optimum (`frame_reduced_blocks`); None: no jackknife.
         positions: The frames' flange positions (n, 3) for the spatial-block jackknife
             (None: frames only; given when no kinematic calibration models the arm).
+        jackknife: `frame_jackknife(blocks)` when the caller has it already (None: computed).
 
     Returns:
         (6x6 covariance, (rotation factor, translation factor) applied to the variances).
     """
-    if blocks is None or blocks[0].shape[0] < MIN_JACKKNIFE_FRAMES:
+    jk = jackknife if jackknife is not None else frame_jackknife(blocks)
+    if blocks is None or jk is None:
         return model_cov, (1.0, 1.0)
     si, bi = blocks
-    try:
-        jk = jackknife_covariance(si, bi)[:6, :6]
-    except SolverError:
-        return model_cov, (1.0, 1.0)
     f_rot, f_trans = inflation_factors(model_cov, jk)
     n = si.shape[0]
     if positions is not None and n >= SPATIAL_BLOCKS * MIN_FRAMES_PER_BLOCK:
@@ -189,6 +195,7 @@ __all__ = [
     "MIN_JACKKNIFE_FRAMES",
     "SPATIAL_BLOCKS",
     "block_jackknife_covariance",
+    "frame_jackknife",
     "honest_covariance",
     "inflation_factors",
     "jackknife_covariance",
