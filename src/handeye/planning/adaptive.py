@@ -424,8 +424,8 @@ class AdaptivePlan:
         left, joints = self._candidate_joints(estimate)
         if not left:
             return self._left[0]
-        if estimate.arm is not None and joints is not None and cal is not None:
-            estimate = self._with_dh(cal, estimate, joints)
+        if estimate.arm is not None and joints is not None:
+            estimate = self._with_dh(estimate, joints)
         poses = [self.candidates[i] for i in left]
         try:
             covs, seen = predicted_covariances(estimate, poses, joints)
@@ -448,9 +448,7 @@ class AdaptivePlan:
         )
         return left[visible[best]]
 
-    def _with_dh(
-        self, cal: Calibration, estimate: Estimate, joints: Sequence[Sequence[float]]
-    ) -> Estimate:
+    def _with_dh(self, estimate: Estimate, joints: Sequence[Sequence[float]]) -> Estimate:
         """Predict with every DH entry the session can identify, not only those chosen so far.
 
         With few frames the fit calibrates fewer entries than it will at the stop; planning
@@ -466,7 +464,9 @@ class AdaptivePlan:
         if set(self._dh) <= set(estimate.kinematics):
             return estimate
         merged = tuple(sorted(set(self._dh) | set(estimate.kinematics)))
-        return estimate_from(cal, self.guess, kinematics=merged) or estimate
+        # The scale and the misfit stay those measured with the fit's own set (as
+        # `estimate_from(..., kinematics=merged)` would give, without linearising again).
+        return dataclasses.replace(estimate, kinematics=merged)
 
     def _candidate_joints(
         self, estimate: Estimate
