@@ -145,8 +145,14 @@ def _correlation(
     dist: tuple[FloatArray, FloatArray], length_m: float, length_rad: float
 ) -> FloatArray:
     """`pose_kernel` from the poses' distances (metres, radians; `_pose_distances`)."""
-    d2 = (dist[0] / length_m) ** 2 + (dist[1] / length_rad) ** 2
-    return np.asarray(1.0 / np.sqrt(1.0 + d2))
+    return _correlation_sq((dist[0] ** 2, dist[1] ** 2), length_m, length_rad)
+
+
+def _correlation_sq(
+    dist2: tuple[FloatArray, FloatArray], length_m: float, length_rad: float
+) -> FloatArray:
+    """`_correlation` from squared distances (the likelihood search keeps them squared)."""
+    return np.asarray(1.0 / np.sqrt(1.0 + dist2[0] / length_m**2 + dist2[1] / length_rad**2))
 
 
 def flange_from_base(meas_R: FloatArray, meas_t: FloatArray) -> FloatArray:
@@ -299,14 +305,15 @@ class _Prior:
         self, dist: tuple[FloatArray, FloatArray], free: FloatArray, maps: FloatArray
     ) -> None:
         n = dist[0].shape[0]
-        self.dist, self.free, self.n, self.f = dist, free, n, int(free.sum())
+        self.dist2 = (dist[0] ** 2, dist[1] ** 2)
+        self.free, self.n, self.f = free, n, int(free.sum())
         self.gram = np.array(
             [np.einsum("iak,jbk->iajb", c, c) for c in _parts(maps, free)]
         )  # (parts, n, f, n, f)
         self.diag = np.arange(n * self.f)
 
     def __call__(self, p: FloatArray) -> FloatArray:
-        corr = _correlation(self.dist, p[-2], p[-1])
+        corr = _correlation_sq(self.dist2, p[-2], p[-1])
         mix = np.tensordot(np.asarray(p[:N_PARTS]) ** 2, self.gram, axes=1)
         k = (mix * corr[:, None, :, None]).reshape(self.n * self.f, self.n * self.f)
         k[self.diag, self.diag] += np.tile(
