@@ -415,3 +415,37 @@ def test_calibrate_intrinsics_industrial_charuco_partial_views_near_repo_intrins
     assert result.camera.fy == pytest.approx(1356.14, abs=15.0)
     assert result.camera.cx == pytest.approx(789.67, abs=25.0)
     assert result.camera.cy == pytest.approx(627.30, abs=25.0)
+
+
+def test_intrinsics_covariance_diagonal_is_opencvs_std_and_its_correlation_is_the_scatter():
+    """The full covariance: OpenCV's std on its diagonal; fx-fy correlation as 40 runs scatter.
+
+    The reference for the diagonal is OpenCV's `stdDeviationsIntrinsics`; for the
+    off-diagonal the scatter of 40 independent noisy calibrations of the same views.
+    """
+    rng = np.random.default_rng(7301)
+    poses = _random_views(rng, 12)
+    result = calibrate_intrinsics(_detections(poses, rng, noise_px=0.3), (640, 480))
+    std = np.array([result.std.fx, result.std.fy, result.std.cx, result.std.cy, *result.std.dist])
+    np.testing.assert_allclose(np.sqrt(np.diag(result.covariance)), std, rtol=1e-4)
+    runs = np.array(
+        [
+            [c.fx, c.fy, c.cx, c.cy]
+            for c in (
+                calibrate_intrinsics(_detections(poses, rng, noise_px=0.3), (640, 480)).camera
+                for _ in range(40)
+            )
+        ]
+    )
+    cov = result.covariance[:4, :4]
+    model = cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1])
+    seen = float(np.corrcoef(runs[:, 0], runs[:, 1])[0, 1])
+    assert model > 0.5  # fx and fy move together (depth-focal ambiguity): not diagonal
+    # Fisher-z standard error of a correlation from 40 samples: 1 / sqrt(37).
+    assert abs(np.arctanh(seen) - np.arctanh(model)) < 3.0 / np.sqrt(37.0)
+    fixed = calibrate_intrinsics(
+        _detections(poses, rng, noise_px=0.3), (640, 480), fix_distortion=True
+    )
+    assert fixed.covariance.shape == (9, 9)
+    assert np.all(fixed.covariance[4:] == 0.0) and np.all(fixed.covariance[:, 4:] == 0.0)
+    assert np.all(np.diag(fixed.covariance)[:4] > 0.0)

@@ -106,6 +106,9 @@ class IntrinsicsResult:
         camera_T_target: Pose of the target in the camera frame for each view.
         n_images: Number of views used.
         n_points: Number of corners used over all views.
+        covariance: Covariance of fx, fy, cx, cy and the distortion coefficients (OpenCV
+            order), square of side 4 + len(camera.dist); zero rows and columns for a
+            parameter held fixed (`intrinsics_covariance`). Its diagonal is `std` squared.
     """
 
     camera: CameraModel
@@ -115,6 +118,7 @@ class IntrinsicsResult:
     camera_T_target: tuple[Pose, ...]
     n_images: int
     n_points: int
+    covariance: np.ndarray[Any, Any]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -325,6 +329,7 @@ def calibrate_intrinsics(
         dist=tuple(float(v) for v in s[4 : 4 + n_dist]),
     )
     logger.info("intrinsics: RMS %.4f px, %r", rms, camera)
+    free = np.asarray(s[: 4 + n_dist] > 0.0)
     return IntrinsicsResult(
         camera=camera,
         rms_px=float(rms),
@@ -333,7 +338,56 @@ def calibrate_intrinsics(
         camera_T_target=poses,
         n_images=len(poses),
         n_points=sum(len(d) for d in detections),
+        covariance=intrinsics_covariance(camera, poses, detections, free),
     )
+
+
+def intrinsics_covariance(
+    camera: CameraModel,
+    camera_T_target: Sequence[Pose],
+    detections: Sequence[Detection],
+    free: np.ndarray[Any, Any],
+) -> np.ndarray[Any, Any]:
+    """The full covariance of an image-only calibration's intrinsics, at its solution.
+
+    The Gauss-Newton information of fx, fy, cx, cy and the distortion (`free` of them, a mask
+    over that order) from every view's corners, each view's own pose eliminated (Schur
+    complement), times the residual variance per coordinate with the estimated parameters'
+    degrees of freedom removed: what OpenCV's `stdDeviationsIntrinsics` is the diagonal of,
+    with the correlations (fx with fy, a principal point with the views' rotations) kept.
+
+    Returns:
+        (4 + len(dist), 4 + len(dist)), zero where a parameter is not `free`.
+
+    Raises:
+        InvalidInputError: If the free intrinsics are not determined by the views.
+    """
+    n = 4 + camera.dist.size
+    idx = np.flatnonzero(free[:n])
+    info = np.zeros((n, n))
+    sq = 0.0
+    for pose, det in zip(camera_T_target, detections, strict=True):
+        obj = np.ascontiguousarray(det.object_points, dtype=np.float64)
+        img, jac = cv2.projectPoints(
+            obj, pose.rotvec, np.asarray(pose.translation), camera.K, camera.dist
+        )
+        sq += float(np.sum((img.reshape(-1, 2) - det.pixels) ** 2))
+        j_pose, j_cam = jac[:, :6], jac[:, 6 : 6 + n]
+        h_pp = j_pose.T @ j_pose
+        h_pc = j_pose.T @ j_cam
+        info += j_cam.T @ j_cam - h_pc.T @ np.linalg.solve(h_pp, h_pc)
+    dof = 2 * sum(len(d) for d in detections) - 6 * len(detections) - len(idx)
+    if dof <= 0:
+        msg = f"intrinsics: expected more corner coordinates than parameters, got {dof} spare"
+        raise InvalidInputError(msg)
+    cov = np.zeros((n, n))
+    sub = info[np.ix_(idx, idx)]
+    try:
+        cov[np.ix_(idx, idx)] = np.linalg.inv(sub) * (sq / dof)
+    except np.linalg.LinAlgError:
+        msg = "intrinsics: the views do not determine the free intrinsics (singular information)"
+        raise InvalidInputError(msg) from None
+    return 0.5 * (cov + cov.T)
 
 
 def _view_rms_px(camera: CameraModel, camera_T_target: Pose, detection: Detection) -> float:

@@ -92,7 +92,9 @@ def test_bundle_seeded_scene_with_robot_noise_within_tolerance(setup: Setup, see
         robot_trans_noise_m=ROBOT_T_M,
         robot_rot_noise_rad=ROBOT_R_RAD,
     )
-    result = _solve(scene)
+    # The target is exact, as the bound below has it (with a scale prior, seed 11
+    # eye-in-hand measures the size at 0.9978 +- 0.0007, a 3.3-sigma fluctuation).
+    result = _solve(scene, target_scale_std=0.0)
     # The Cramér-Rao bound of the scene's true noise (computed in helpers.crb, not by the
     # bundle): 0.05-0.08 deg / 0.33-0.50 mm RSS here, robot noise dominating. The error is
     # within 2.5 of its RSS (measured 0.4-1.9) ...

@@ -110,6 +110,7 @@ def test_bundle_covariance_is_the_cramer_rao_bound_when_noise_is_given(setup: Se
             robot_rot_noise_rad=3e-4,
             huber_k=np.inf,
             reject_outliers=False,
+            target_scale_std=0.0,  # the simulator's target is exact, as the bound has it
         ),
     )
     # Correctness: the bound of the simulator's noise model computed independently of the

@@ -53,6 +53,7 @@ def _solve(scene: SyntheticScene, dets: list[Detection]) -> BundleResult:
             huber_k=np.inf,
             reject_outliers=False,
             select_robot_model=False,
+            target_scale_std=0.0,  # the simulator's target is exact, as the bound has it
         ),
     )
 

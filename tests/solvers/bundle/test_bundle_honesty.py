@@ -140,7 +140,7 @@ def test_bundle_iid_noise_inflates_covariance_at_most_mildly() -> None:
     assert max(result.covariance_inflation) < 2.0
 
 
-def _scaled_workspace_fit() -> tuple[BundleResult, float, float, float]:
+def _scaled_workspace_fit(**options: object) -> tuple[BundleResult, float, float, float]:
     """The bundle on a cell whose reported flange positions are 1.5 % too far from the centre
     of the poses (link lengths): the result, the mount translation error (m) and the RSS
     1-sigma of the translation with and without the jackknife's inflation (m)."""
@@ -150,7 +150,7 @@ def _scaled_workspace_fit() -> tuple[BundleResult, float, float, float]:
         Pose(p.rotation, p.translation + 0.015 * (p.translation - centre))
         for p in scene.base_T_flange_true
     ]
-    result = _solve(scene, base_T_flange=flange)
+    result = _solve(scene, base_T_flange=flange, **options)
     err_m = result.mount.translation_distance_to(scene.mount)
     inflated = float(np.sqrt(np.trace(result.covariance[3:, 3:])))
     model = inflated / math.sqrt(result.covariance_inflation[1])
@@ -158,7 +158,8 @@ def _scaled_workspace_fit() -> tuple[BundleResult, float, float, float]:
 
 
 def test_bundle_inflates_covariance_under_systematic_robot_error() -> None:
-    result, err_m, inflated, model = _scaled_workspace_fit()
+    # With the target's size taken as exact, only the frames' disagreement can show the error.
+    result, err_m, inflated, model = _scaled_workspace_fit(target_scale_std=0.0)
     # Whichever robot model the cross-validation picks, the error bar must grow ...
     assert max(result.covariance_inflation) > JACKKNIFE_MIN_RATIO
     assert result.rejected_frames == ()
@@ -168,12 +169,14 @@ def test_bundle_inflates_covariance_under_systematic_robot_error() -> None:
     assert inflated > 2.0 * model, (inflated, model)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known gap: under a 1.5 % workspace scale the inflated 1-sigma (0.53 mm RSS) is "
-    "16x smaller than the mount's error (8.7 mm), and calibrate_dataset calls that result "
-    "GOOD (mount known to 0.53 mm)",
-)
-def test_bundle_inflated_covariance_covers_the_error_under_systematic_robot_error() -> None:
-    _, err_m, inflated, _ = _scaled_workspace_fit()
+def test_bundle_error_bar_covers_a_workspace_scale_the_target_size_conflicts_with() -> None:
+    # With a printed target's tolerance (0.2 %), the 1.5 % workspace scale is a scale the
+    # target and the robot disagree on, by more than the target can be off: the bar holds
+    # the whole difference (measured: error 2.4 mm, 1-sigma 6.5 mm RSS; 8.7 mm against
+    # 0.53 mm with the target taken as exact, above).
+    result, err_m, inflated, _ = _scaled_workspace_fit()
+    scale = result.target_scale
+    assert scale is not None and scale.conflicts_prior
+    assert abs(scale.measured - 1.015) < 3.0 * scale.measured_std + 0.001
     assert err_m <= 2.0 * inflated, (err_m, inflated)
+    assert any("robot's lengths may be" in w for w in result.warnings)

@@ -39,6 +39,13 @@ from handeye.solvers.bundle._lm import (
 from handeye.solvers.bundle._model import Linearization, camera_of, linearize
 from handeye.solvers.bundle._noise import NoiseFit, linearize_fit, run_fit
 from handeye.solvers.bundle._problem import Progress
+from handeye.solvers.bundle._scale import (
+    ScaleEvidence,
+    camera_term,
+    measure_scale,
+    scale_term,
+    share,
+)
 from handeye.solvers.bundle._robust import FrameTests, fit_frame_tests
 from handeye.solvers.bundle._selection import MIN_CV_FRAMES, cv_scores, fold_assignment
 from handeye.solvers.bundle._types import (
@@ -207,6 +214,7 @@ class _Covariances:
     s_inv: FloatArray
     ratios: tuple[float, float]
     field: CorrelatedNoise | None
+    camera_share: tuple[float, float]
 
 
 def _six(values: FloatArray) -> tuple[float, float, float, float, float, float]:
@@ -253,13 +261,21 @@ def _error_field(
         return None
 
 
-def _covariances(fit: NoiseFit, estimated: frozenset[str]) -> _Covariances:
+def _covariances(
+    fit: NoiseFit,
+    estimated: frozenset[str],
+    intrinsics_covariance: tuple[tuple[float, ...], ...] | None = None,
+    scale: ScaleEvidence | None = None,
+) -> _Covariances:
     """Mount and target covariance, inflation, pixel RMSE, kinematic covariance, S^-1, ratios.
 
     Without a kinematic model, and with both robot noise levels `estimated` from the data, the
     robot's error shared by nearby poses is in the covariance (`._correlated`). The inflation
     is the frame jackknife's as applied (relative to that); the ratios the same jackknife's
-    raw variance ratios against the independent model.
+    raw variance ratios against the independent model. Given intrinsics with a covariance
+    (`BundleOptions.intrinsics_covariance`) that the fit does not refine add their share
+    (`._scale.intrinsics_term`), and so does the target's size when the fit keeps the
+    nominal one (`scale.term`); an estimated scale is a parameter of the fit, in `S^-1`.
 
     Raises:
         SolverError: If the data do not constrain the mount.
@@ -280,6 +296,16 @@ def _covariances(fit: NoiseFit, estimated: frozenset[str]) -> _Covariances:
     positions = None if fit.state.kin_free or field is not None else fit.data.meas_t
     jackknife = frame_jackknife(blocks)
     cov, inflation = honest_covariance(model[:6, :6], blocks, positions, jackknife)
+    # What every frame shares (the camera model, the target's size) is after the jackknife:
+    # the frames' scatter cannot show it.
+    shared = np.zeros_like(model)
+    camera = camera_term(fit, weights, intrinsics_covariance)
+    if camera is not None:
+        shared += camera
+    if scale is not None:
+        shared += scale_term(scale, fit.state.target_scale, model)
+    cov = cov + shared[:6, :6]
+    model = model + shared
     if field is not None:
         logger.info("robot error shared by nearby poses: %s", field[0].describe())
     if inflation != (1.0, 1.0):
@@ -297,6 +323,7 @@ def _covariances(fit: NoiseFit, estimated: frozenset[str]) -> _Covariances:
         s_inv=s_inv,
         ratios=jackknife_ratios(s_inv[:6, :6], jackknife),
         field=None if field is None else field[0],
+        camera_share=(0.0, 0.0) if camera is None else share(camera, cov),
     )
 
 
@@ -347,7 +374,15 @@ def finish(progress: Progress) -> BundleResult:
     """Stage 6: final fit, covariance and per-frame evidence of the solve."""
     problem = progress.problem
     fit = run_fit(progress.fit, problem.options.max_iterations, final=True)
-    covs = _covariances(fit, progress.estimated)
+    scale = measure_scale(fit)
+    if scale is not None and scale.rejects_nominal:
+        # The data measure another size than the nominal one: estimate it (under its prior).
+        free = dataclasses.replace(fit, state=fit.state.with_target_scale(1.0))
+        fit = run_fit(free, problem.options.max_iterations, final=True)
+        progress = progress.warned(scale.finding)
+    covs = _covariances(fit, progress.estimated, problem.options.intrinsics_covariance, scale)
+    if scale is not None and fit.state.target_scale is not None:
+        scale = scale.estimated(fit.state.target_scale, covs.s_inv[-1, -1])
     cov = covs.mount
     observed, folds = _heldout_score(progress, fit)
     expected = expected_heldout_rmse_px(fit, covs.s_inv, folds) if folds else float("nan")
@@ -389,6 +424,8 @@ def finish(progress: Progress) -> BundleResult:
         covariance_inflation=covs.inflation,
         jackknife_ratio=covs.ratios,
         robot_error_field=covs.field,
+        target_scale=scale,
+        camera_share=covs.camera_share,
         robot_calibration=_robot_calibration(progress, fit, covs.kinematic),
         heldout_rmse_px=observed,
         expected_heldout_rmse_px=expected,

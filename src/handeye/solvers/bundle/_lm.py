@@ -113,7 +113,8 @@ def global_prior(data: ModelData, state: ModelState) -> tuple[FloatArray, FloatA
 
     The kinematic corrections carry a zero-mean prior (`handeye.kinematics.corrections`
     standard deviations); single mount and target-pose parameters carry the data's priors
-    (`ModelData.priors`: the user's and the gauges, `._model.prior_terms`).
+    (`ModelData.priors`: the user's and the gauges, `._model.prior_terms`); an estimated target
+    scale its nominal size's (mean 1, `ModelData.target_scale_std`).
     """
     info = np.zeros((state.n_global, state.n_global))
     grad = np.zeros(state.n_global)
@@ -128,6 +129,10 @@ def global_prior(data: ModelData, state: ModelState) -> tuple[FloatArray, FloatA
         )
         info[:12, :12] += pose_info
         grad[:12] += pose_grad
+    if state.target_scale is not None:
+        weight = 1.0 / data.target_scale_std**2
+        info[-1, -1] += weight
+        grad[-1] += weight * (state.target_scale - 1.0)
     return info, grad
 
 
@@ -142,6 +147,8 @@ def cost(data: ModelData, state: ModelState, lin: Linearization, weights: Weight
         total += float(np.sum(state.kin**2 * data.kin.prior_information(state.kin_free)))
     if data.priors:
         total += prior_terms(data.priors, state.x_R, state.x_t, state.y_R, state.y_t)[2]
+    if state.target_scale is not None:
+        total += (state.target_scale - 1.0) ** 2 / data.target_scale_std**2
     return total
 
 

@@ -226,6 +226,8 @@ class ModelData:
         camera: Camera model (fixed intrinsics, or the starting point of their refinement).
         kin: Joints and tools for kinematic calibration (None: no joints).
         priors: Priors on pose parameters (the user's and the gauges of open directions).
+        target_scale_std: Prior standard deviation of the target's scale factor (relative;
+            used when the state estimates it, `ModelState.target_scale`).
     """
 
     setup: Setup
@@ -240,6 +242,7 @@ class ModelData:
     camera: CameraModel
     kin: KinematicData | None = None
     priors: tuple[IndexedPrior, ...] = ()
+    target_scale_std: float = 0.0
     _pixel_frames: IntArray = field(init=False, repr=False)
     _corner_starts: IntArray = field(init=False, repr=False)
     _slot: tuple[IntArray, IntArray, int, bool] = field(init=False, repr=False)
@@ -356,6 +359,7 @@ class ModelData:
             camera=self.camera,
             kin=None if self.kin is None else self.kin.subset(frames),
             priors=self.priors,
+            target_scale_std=self.target_scale_std,
         )
 
 
@@ -427,6 +431,8 @@ class ModelState:
         kin_free: Entries of the full kinematic correction vector that are estimated
             (`handeye.kinematics.corrections`); empty: none.
         kin: Their values (rad, m), (len(kin_free),).
+        target_scale: The target's size over its nominal size when estimated (the corners'
+            target-frame positions are multiplied by it), else None (the nominal size).
     """
 
     x_R: FloatArray
@@ -437,6 +443,7 @@ class ModelState:
     intrinsics: FloatArray | None = None
     kin_free: tuple[int, ...] = ()
     kin: FloatArray = field(default_factory=lambda: np.zeros(0))
+    target_scale: float | None = None
 
     @classmethod
     def from_poses(
@@ -474,9 +481,15 @@ class ModelState:
         return slice(start, start + len(self.kin_free))
 
     @property
+    def scale_slice(self) -> slice:
+        """Where the target scale sits among the global parameters (last; empty when fixed)."""
+        start = self.kin_slice.stop
+        return slice(start, start + (self.target_scale is not None))
+
+    @property
     def n_global(self) -> int:
-        """Number of global parameters: 12, + 9 with intrinsics, + the kinematic entries."""
-        return int(self.kin_slice.stop)
+        """Number of global parameters: 12, + 9 with intrinsics, + kinematic entries, + scale."""
+        return int(self.scale_slice.stop)
 
     def full_kin(self, n_joints: int) -> FloatArray:
         """The full kinematic correction vector (4 n_joints,), zero where not estimated."""
@@ -497,6 +510,9 @@ class ModelState:
             intrinsics=intr,
             kin_free=self.kin_free,
             kin=self.kin + g[self.kin_slice],
+            target_scale=(
+                None if self.target_scale is None else self.target_scale + g[-1]
+            ),
         )
 
     def with_delta(self, delta: FloatArray) -> ModelState:
@@ -506,6 +522,10 @@ class ModelState:
     def with_intrinsics(self, intrinsics: FloatArray | None) -> ModelState:
         """Same poses and corrections, intrinsics refined from `intrinsics` (None: fixed)."""
         return dataclasses.replace(self, intrinsics=intrinsics)
+
+    def with_target_scale(self, scale: float | None) -> ModelState:
+        """Same poses and corrections, the target's scale estimated from `scale` (None: fixed)."""
+        return dataclasses.replace(self, target_scale=None if scale is None else float(scale))
 
     def with_kinematics(self, free: Sequence[int], full: FloatArray | None = None) -> ModelState:
         """Same poses, the kinematic entries `free` estimated (from `full`, default zero)."""
@@ -655,7 +675,9 @@ def linearize(data: ModelData, state: ModelState, *, jacobian: bool = True) -> L
     ch = chain(data, state, jacobian=jacobian)
     ng = state.n_global
     f = data.corner_frame
-    p = np.einsum("cij,cj->ci", ch.c_R[f], data.corner_obj) + ch.c_t[f]
+    obj = data.corner_obj if state.target_scale is None else state.target_scale * data.corner_obj
+    rotated = np.einsum("cij,cj->ci", ch.c_R[f], obj)
+    p = rotated + ch.c_t[f]
     k, dist = camera_matrices(data, state)
     uv, jac = project(p, k, dist, jacobian=jacobian)
     pix_res = uv - data.corner_uv
@@ -677,6 +699,8 @@ def linearize(data: ModelData, state: ModelState, *, jacobian: bool = True) -> L
             pix_jg[:, :, state.intrinsics_slice] = jac[:, :, 6 : 6 + N_INTRINSICS]
         if state.kin_free:
             pix_jg[:, :, state.kin_slice] = data.frame_apply(jc, ch.t_k)
+        if state.target_scale is not None:
+            pix_jg[:, :, -1] = np.einsum("cij,cj->ci", du_dp, rotated) / state.target_scale
         pix_jl = data.frame_apply(jc, ch.t_d)
     # Pose observations.
     pf = data.pose_frame

@@ -248,7 +248,10 @@ def prepare_problem(
         {"init_mount": init_mount, "init_target": init_target},
     )
     kin, kin_warning = _usable_kinematics(robot, joints_rad, base_T_flange, options)
-    data_all = build_data(setup, base_T_flange, observations, camera, kin)
+    data_all = dataclasses.replace(
+        build_data(setup, base_T_flange, observations, camera, kin),
+        target_scale_std=options.target_scale_std,
+    )
     empty = tuple(
         i for i, obs in enumerate(observations) if isinstance(obs, Detection) and len(obs) == 0
     )

@@ -15,6 +15,8 @@ import math
 from dataclasses import dataclass, field
 from enum import Enum
 
+import numpy as np
+
 from handeye._arrays import readonly
 from handeye._types import Mat6, Vec3
 from handeye.camera import CameraModel
@@ -25,6 +27,8 @@ from handeye.geometry import Pose
 from handeye.kinematics.corrections import KinematicSet, RobotCalibration
 from handeye.solvers.bundle._correlated import CorrelatedNoise
 from handeye.solvers.bundle._lm import Weights
+from handeye.solvers.bundle._model import N_INTRINSICS
+from handeye.solvers.bundle._scale import ScaleEvidence
 from handeye.solvers.motion import MotionClass
 
 NOISE_FIELDS = (
@@ -45,6 +49,11 @@ POSE_NOISE_FLOOR_RAD = 1e-10
 
 POSE_NOISE_FLOOR_M = 1e-10
 """Smallest translation noise of pose-only observations used in the weights."""
+
+TARGET_SCALE_STD = 0.002
+"""Default prior standard deviation of a target's size relative to its nominal size: a
+printed target is known to about 0.2 % (printer and paper scale); a measured or certified
+one is given as 0 (exact) or with its own figure."""
 
 ROBOT_EXACT_TRANS_M = 1e-7
 """Robot translation noise at or below this counts as exact (0.1 micrometre)."""
@@ -255,6 +264,13 @@ class BundleOptions:
         intrinsics_std: Standard deviations of the given fx, fy, cx, cy (pixels) when they come
             from an image-only calibration of the same views; refined values further from
             them than `INTRINSICS_MAX_SHIFT_SIGMA` of these are refused. None: not checked.
+        intrinsics_covariance: Covariance (9, 9) of the given camera's fx, fy, cx, cy, k1, k2,
+            p1, p2, k3 (pixels; zero where a parameter was held fixed) when it comes from an
+            image-only calibration. When the intrinsics are not refined, their uncertainty is
+            propagated into the mount covariance. None: the given camera is taken as exact.
+        target_scale_std: Prior standard deviation of the target's size relative to its
+            nominal size. With corner frames, the final fit estimates the scale under this
+            prior and its uncertainty is in the mount covariance. 0: the nominal size is exact.
         kinematics: With joint positions and an arm model: AUTO (the kinematic corrections
             the held-out frames support, `._kinematics`), or the set to estimate
             (`handeye.choices.KinematicsMode`; a string is parsed).
@@ -275,6 +291,8 @@ class BundleOptions:
     cv_folds: int = 5
     refine_intrinsics: bool = False
     intrinsics_std: tuple[float, float, float, float] | None = None
+    intrinsics_covariance: tuple[tuple[float, ...], ...] | None = None
+    target_scale_std: float = TARGET_SCALE_STD
     kinematics: KinematicsMode = KinematicsMode.AUTO
     max_iterations: int = 100
     max_vce_iterations: int = 40
@@ -311,6 +329,7 @@ class BundleOptions:
                 f"(fx, fy, cx, cy), got {std!r}"
             )
             raise InvalidInputError(msg)
+        self._check_scale_and_intrinsics()
         object.__setattr__(
             self,
             "kinematics",
@@ -322,6 +341,32 @@ class BundleOptions:
                 f"{self.max_iterations} and {self.max_vce_iterations}"
             )
             raise InvalidInputError(msg)
+
+
+    def _check_scale_and_intrinsics(self) -> None:
+        value = self.target_scale_std
+        if not (math.isfinite(float(value)) and 0.0 <= float(value) < 1.0):
+            msg = f"bundle options: expected target_scale_std in [0, 1), got {value!r}"
+            raise InvalidInputError(msg)
+        cov = self.intrinsics_covariance
+        if cov is None:
+            return
+        matrix = np.asarray(cov, dtype=np.float64)
+        if (
+            matrix.shape != (N_INTRINSICS, N_INTRINSICS)
+            or not np.all(np.isfinite(matrix))
+            or not np.allclose(matrix, matrix.T, rtol=1e-9, atol=0.0)
+            or np.linalg.eigvalsh(matrix).min() < -1e-9 * max(float(np.abs(matrix).max()), 1e-300)
+        ):
+            msg = (
+                "bundle options: expected intrinsics_covariance None or a symmetric positive "
+                f"semi-definite {N_INTRINSICS}x{N_INTRINSICS} matrix (fx, fy, cx, cy, k1, k2, "
+                f"p1, p2, k3), got shape {matrix.shape}"
+            )
+            raise InvalidInputError(msg)
+        object.__setattr__(
+            self, "intrinsics_covariance", tuple(tuple(float(v) for v in row) for row in matrix)
+        )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -381,6 +426,12 @@ class BundleResult:
             was fitted, the robot is exact or there were too few frames.
         robot_calibration: The estimated kinematic corrections (None: no joints, or none
             chosen).
+        target_scale: What the corners and the robot's motion say about the target's size
+            and what the fit used (`._scale.ScaleEvidence`; its uncertainty is in
+            `covariance`); None without corners or with the size given as exact.
+        camera_share: The fraction of the mount's rotation and translation variance that the
+            given intrinsics' uncertainty contributes (`BundleOptions.intrinsics_covariance`;
+            0: none given, or the intrinsics refined).
         kinematics: Evidence of the kinematic-set choice (None: no joints and arm model).
         heldout_rmse_px: Held-out corner RMS of the chosen robot-noise model in the internal
             cross-validation (NaN: none ran).
@@ -418,6 +469,8 @@ class BundleResult:
     jackknife_ratio: tuple[float, float] = (math.nan, math.nan)
     robot_error_field: CorrelatedNoise | None = None
     robot_calibration: RobotCalibration | None = None
+    target_scale: ScaleEvidence | None = None
+    camera_share: tuple[float, float] = (0.0, 0.0)
     kinematics: KinematicSelection | None = None
     heldout_rmse_px: float = float("nan")
     expected_heldout_rmse_px: float = float("nan")
