@@ -163,6 +163,30 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/solvers/bundle/test_bundle_correlated.py",),
     ),
     Mutation(
+        "target_scale_term_overstated",
+        "the nominal size's uncertainty enters the mount covariance 1.3x",
+        (
+            (
+                "solvers/bundle/_scale.py",
+                "    term = var * (gain @ gain.T)\n",
+                "    term = 1.3 * var * (gain @ gain.T)\n",
+            ),
+        ),
+        ("tests/solvers/bundle/test_bundle_scale.py",),
+    ),
+    Mutation(
+        "intrinsics_correlation_dropped",
+        "the intrinsics' covariance is propagated without its correlations (fx with fy)",
+        (
+            (
+                "solvers/bundle/_scale.py",
+                "    out = gain @ covariance @ gain.T\n",
+                "    out = gain @ np.diag(np.diag(covariance)) @ gain.T\n",
+            ),
+        ),
+        ("tests/solvers/bundle/test_bundle_scale.py",),
+    ),
+    Mutation(
         "correlated_base_frame_wrong_sign",
         "the base-frame part maps a twist with the wrong lever sign",
         (

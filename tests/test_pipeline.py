@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -143,3 +145,27 @@ def test_prepare_frames_numbers_a_symmetric_board_consistently() -> None:
     kept = prepare_frames(**common, base_T_flange=wrong)
     assert kept.n_used == 10
     assert any("symmetric board" in w for w in kept.warnings)
+
+
+def test_intrinsics_calibrated_from_the_views_carry_their_covariance_into_the_bundle(
+    monkeypatch: pytest.MonkeyPatch,
+):
+    from handeye.calibration.fit import _bundle_options
+    from handeye.calibration.options import DEFAULT_OPTIONS
+
+    scene = _scene_with_fake_images(monkeypatch, {}, few=set())
+    board = Chessboard((CONFIG.board_cols, CONFIG.board_rows), CONFIG.square_size_m)
+    prepared = prepare_frames(
+        setup=scene.setup,
+        target=board,
+        camera=None,
+        base_T_flange=scene.base_T_flange,
+        images=[Path(f"{i}.png") for i in range(CONFIG.n_frames)],
+    )
+    assert prepared.intrinsics is not None
+    cov = np.asarray(_bundle_options(prepared, DEFAULT_OPTIONS).intrinsics_covariance)
+    n = prepared.intrinsics.covariance.shape[0]
+    np.testing.assert_array_equal(cov[:n, :n], prepared.intrinsics.covariance)
+    assert np.all(cov[n:] == 0.0)
+    given = replace(prepared, intrinsics=None)
+    assert _bundle_options(given, DEFAULT_OPTIONS).intrinsics_covariance is None

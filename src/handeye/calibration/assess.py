@@ -179,6 +179,7 @@ def _bundle_verdict(
         if calibration.joints_source == "inverse_kinematics":
             facts += ", joints from the reported poses' inverse kinematics"
         facts += ")"
+    facts += _shared_words(bundle)
     if not bundle.success:
         return Level.CHECK, f"the bundle adjustment did not converge ({bundle.message}); {facts}"
     if trans > LOOSE_STD_M * 1000.0 or rot > np.degrees(LOOSE_STD_RAD):
@@ -193,6 +194,20 @@ def _bundle_verdict(
     if n_used < RECOMMENDED_FRAMES or warnings:
         return Level.CHECK, f"{facts}; see the warnings and the pose diversity feedback"
     return Level.GOOD, facts
+
+
+def _shared_words(bundle: BundleResult) -> str:
+    """What the 1 sigma holds of the errors every frame shares: target size, intrinsics."""
+    parts = []
+    scale = bundle.target_scale
+    if scale is not None:
+        parts.append(f"the target's size to {100 * scale.used_std:.2g} %")
+    if bundle.camera_share[1] > 0.0:
+        parts.append(
+            f"the camera calibration ({100 * bundle.camera_share[1]:.0f} % of the translation "
+            "variance)"
+        )
+    return f"; the 1 sigma holds {' and '.join(parts)}" if parts else ""
 
 
 def _robot_error_words(field: CorrelatedNoise | None, *, has_joints: bool) -> str:

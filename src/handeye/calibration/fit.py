@@ -164,12 +164,26 @@ def _hybrid(
 
 
 def _bundle_options(prepared: PreparedFrames, options: CalibrationOptions) -> BundleOptions:
-    """The bundle's options, with the image-only intrinsics' std when they were calibrated here."""
+    """The bundle's options, with the image-only intrinsics' uncertainty when they were
+    calibrated here: their covariance (propagated into the mount's when not refined) and,
+    with `refine_intrinsics`, their std (how far the refinement may pull them)."""
     bundle = options.bundle
-    if not bundle.refine_intrinsics or prepared.intrinsics is None or bundle.intrinsics_std:
+    intrinsics = prepared.intrinsics
+    if intrinsics is None:
         return bundle
-    std = prepared.intrinsics.std
+    if bundle.intrinsics_covariance is None and intrinsics.camera.dist.size <= N_DIST_PADDED:
+        n = intrinsics.covariance.shape[0]
+        cov = np.zeros((4 + N_DIST_PADDED, 4 + N_DIST_PADDED))
+        cov[:n, :n] = intrinsics.covariance
+        bundle = replace(bundle, intrinsics_covariance=tuple(tuple(row) for row in cov))
+    if not bundle.refine_intrinsics or bundle.intrinsics_std:
+        return bundle
+    std = intrinsics.std
     return replace(bundle, intrinsics_std=(std.fx, std.fy, std.cx, std.cy))
+
+
+N_DIST_PADDED = 5
+"""Distortion terms of the bundle's intrinsics vector (k1 k2 p1 p2 k3; `._model`)."""
 
 
 def _bundle(

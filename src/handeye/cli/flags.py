@@ -127,6 +127,12 @@ def add_calibration_flags(
         "kinematics (default auto: the corrections held-out frames support)",
     )
     group.add_argument(
+        "--target-scale-pct",
+        type=float,
+        help="bundle: how well the target's printed size is known, %% (1 sigma; default 0.2; "
+        "0: exact, e.g. a measured or certified target)",
+    )
+    group.add_argument(
         "--prior",
         dest="priors",
         action="append",

@@ -12,6 +12,9 @@ Every front end accepts the same option names, in the units a person types:
 | `refine_intrinsics` | bool                               | `BundleOptions.refine_intrinsics`      |
 | `keep_outliers`     | bool                               | `not BundleOptions.reject_outliers`    |
 | `kinematics`        | auto, none, joint-offsets, dh      | `BundleOptions.kinematics`             |
+| `target_scale_pct`  | % of the target's size, 1 sigma    | `BundleOptions.target_scale_std`       |
+|                     | (None: 0.2, a printed target; 0:   |                                        |
+|                     | exact)                             |                                        |
 | `priors`            | `NAME=VALUE+-STD` strings or       | `BundleOptions.priors`                 |
 |                     | `{"parameter", "value_m", "std_m"}`|                                        |
 | `workers`           | detection threads, fold processes  | `CalibrationOptions.workers`           |
@@ -42,7 +45,7 @@ from handeye.data.priors import (
     priors_from_dicts,
 )
 from handeye.errors import InvalidInputError
-from handeye.solvers.bundle import BundleOptions
+from handeye.solvers.bundle import TARGET_SCALE_STD, BundleOptions
 from handeye.units import deg_from_rad, m_from_mm, mm_from_m, rad_from_deg
 
 BUNDLE_KEYS = (
@@ -52,6 +55,7 @@ BUNDLE_KEYS = (
     "refine_intrinsics",
     "keep_outliers",
     "kinematics",
+    "target_scale_pct",
     "priors",
 )
 """Option keys that set the bundle adjustment."""
@@ -113,8 +117,19 @@ def bundle_options_from_values(values: Mapping[str, Any], *, name: Namer = _plai
         refine_intrinsics=_flag(values, "refine_intrinsics", name),
         reject_outliers=not _flag(values, "keep_outliers", name),
         kinematics=_kinematics(values, name),
+        target_scale_std=_scale_std(values, name),
         priors=priors_from_values(values.get("priors"), where=name("prior")),
     )
+
+
+def _scale_std(values: Mapping[str, Any], name: Namer) -> float:
+    pct = _number(values, "target_scale_pct", name, "% of the target's size")
+    if pct is None:
+        return TARGET_SCALE_STD
+    if pct >= 100.0:
+        msg = f"{name('target_scale_pct')}: expected a percentage below 100, got {pct!r}"
+        raise InvalidInputError(msg)
+    return pct / 100.0
 
 
 def _kinematics(values: Mapping[str, Any], name: Namer) -> KinematicsMode:
@@ -177,6 +192,7 @@ def options_to_values(options: CalibrationOptions) -> dict[str, Any]:
         "refine_intrinsics": bundle.refine_intrinsics,
         "keep_outliers": not bundle.reject_outliers,
         "kinematics": bundle.kinematics.value,
+        "target_scale_pct": 100.0 * bundle.target_scale_std,
         "priors": [prior_to_dict(p) for p in bundle.priors],
         "workers": options.workers,
     }

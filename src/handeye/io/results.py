@@ -10,7 +10,9 @@ solver; `start_method` is set only then), `result` (a label such as `bundle` or
 `agreement`, `reprojection_rmse_px`, `warnings`, `verdict` (`{"level": "GOOD" | "CHECK" |
 "FAIL", "text": ...}`) and `diagnosis` (the doctor's findings: `code`, `level`, `message`,
 `fix`, `frames`), plus `target_scale` (`scale`, `std`: the target's size measured against the
-robot, 1 = as given) when measured, `motion_class` (`6-dof`, `one-axis`, `translation-only`:
+robot, 1 = as given; from the bundle also `measured`, `measured_std` (its data-only estimate),
+`prior_std` (the size's tolerance), `used`, `used_std` (the scale the mount was solved with and
+the uncertainty of it that is in the mount's error bar)) when measured, `motion_class` (`6-dof`, `one-axis`, `translation-only`:
 what the robot's rotations determine, `handeye.solvers.motion`) and `unobservable` (the
 parameters the data leave open: `parameter`, `why`, `fix`, `moves_with`, `held_at` in metres
 or degrees; empty for 6-DOF data). Refining solvers add their own blocks (`std`,
@@ -266,14 +268,29 @@ def calibration_document(cal: Calibration, *, dataset: str | None = None) -> dic
             "seconds": cal.time_offset.seconds,
             "std_seconds": cal.time_offset.std_seconds,
         }
-    if cal.target_scale is not None:
-        doc["target_scale"] = {"scale": cal.target_scale, "std": cal.target_scale_std}
+    scale_block = _target_scale_block(cal)
+    if scale_block is not None:
+        doc["target_scale"] = scale_block
     doc.update(_motion_blocks(cal))
     if dataset is not None:
         doc["dataset"] = dataset
     doc.update(_refinement_blocks(cal, doc["frames"]))
     cleaned: dict[str, Any] = jsonable(doc)
     return cleaned
+
+
+def _target_scale_block(cal: Calibration) -> dict[str, Any] | None:
+    """`target_scale`: the doctor's closed-form measure, and the bundle's evidence."""
+    bundle = cal.bundle.target_scale if cal.bundle is not None else None
+    if cal.target_scale is None and bundle is None:
+        return None
+    block: dict[str, Any] = {"scale": cal.target_scale, "std": cal.target_scale_std}
+    if bundle is not None:
+        evidence = bundle.as_dict()
+        if cal.target_scale is None:
+            block = {"scale": evidence["measured"], "std": evidence["measured_std"]}
+        block.update(evidence)
+    return block
 
 
 def agreement_words(block: Mapping[str, Any]) -> str:
@@ -535,6 +552,10 @@ def _refinement_blocks(cal: Calibration, frames: list[dict[str, Any]]) -> dict[s
     if ref.robot_calibration is not None:
         out["robot_calibration"] = _robot_calibration_block(ref)
     out["intrinsics_refined"] = ref.intrinsics_refined
+    out["intrinsics_share"] = {
+        "rotation": ref.camera_share[0],
+        "translation": ref.camera_share[1],
+    }
     out["covariance_inflation"] = {
         "rotation": ref.covariance_inflation[0],
         "translation": ref.covariance_inflation[1],

@@ -79,8 +79,10 @@ Conventions:
 from handeye.solvers.bundle._correlated import CorrelatedNoise
 from handeye.solvers.bundle._honesty import JACKKNIFE_MIN_RATIO, MIN_JACKKNIFE_FRAMES
 from handeye.solvers.bundle._predict import ChainAt, mount_covariance_from_information
+from handeye.solvers.bundle._scale import ScaleEvidence
 from handeye.solvers.bundle._solve import solve_bundle
 from handeye.solvers.bundle._types import (
+    TARGET_SCALE_STD,
     BundleOptions,
     BundleResult,
     FrameEvidence,
@@ -98,6 +100,7 @@ from handeye.solvers.pnp import pnp_pose
 __all__ = [
     "JACKKNIFE_MIN_RATIO",
     "MIN_JACKKNIFE_FRAMES",
+    "TARGET_SCALE_STD",
     "BundleOptions",
     "BundleResult",
     "ChainAt",
@@ -110,6 +113,7 @@ __all__ = [
     "ModelSelection",
     "NoiseLevels",
     "RobotModel",
+    "ScaleEvidence",
     "Unobservable",
     "mount_covariance_from_information",
     "pnp_pose",
