@@ -35,12 +35,17 @@ def _first(dataset: Dataset, n: int) -> Dataset:
     return dataclasses.replace(dataset, frames=dataset.frames[:n])
 
 
-def _model_sigma(cal: object) -> np.ndarray:
-    """The solve's per-axis 1-sigma before the jackknife's inflation."""
+def _model_sigma(cal: object, *, own: bool = False) -> np.ndarray:
+    """The solve's per-axis 1-sigma before the jackknife's inflation (of the frames' part;
+    the part every frame shares, target size and intrinsics, is not inflated; `own`: left
+    out)."""
     bundle = cal.bundle  # type: ignore[attr-defined]
     f_rot, f_trans = bundle.covariance_inflation
-    std = np.sqrt(np.diag(np.asarray(bundle.covariance)))
-    return np.concatenate([std[:3] / math.sqrt(f_rot), std[3:] / math.sqrt(f_trans)])
+    own_only = own
+    shared = np.diag(np.asarray(bundle.shared_covariance))
+    own = np.diag(np.asarray(bundle.covariance)) - shared
+    factor = np.array([f_rot] * 3 + [f_trans] * 3)
+    return np.sqrt(own / factor + (0.0 if own_only else shared))
 
 
 def test_frame_informations_add_up_to_the_reduced_information(
@@ -121,9 +126,10 @@ def test_the_prediction_of_one_more_view_matches_the_solve(
     frame = dataset.frames[12]
     cov, seen = adaptive.predicted_covariances(estimate, [frame.base_T_flange], [frame.joints_rad])
     assert seen == [0]
-    predicted = np.sqrt(np.diag(cov[0]))
-    solved = _model_sigma(after)
-    now = _model_sigma(before)
+    # The frames' own part (the target size's share every frame has is added unchanged).
+    predicted = np.sqrt(np.diag(cov[0]) - np.diag(estimate.shared))
+    solved = _model_sigma(after, own=True)
+    now = _model_sigma(before, own=True)
     assert np.linalg.norm(solved[3:]) < 0.97 * np.linalg.norm(now[3:])  # the view helps
     np.testing.assert_allclose(np.linalg.norm(predicted[3:]), np.linalg.norm(solved[3:]), rtol=0.05)
     np.testing.assert_allclose(np.linalg.norm(predicted[:3]), np.linalg.norm(solved[:3]), rtol=0.05)

@@ -73,8 +73,11 @@ def chain_reprojection_px(
     target_pose: Pose,
     base_T_flange: Sequence[Pose],
     detections: Sequence[Detection | None],
+    target_scale: float = 1.0,
 ) -> tuple[float | None, tuple[float | None, ...]]:
     """Corner RMSE when each frame's target pose is predicted through the robot chain.
+
+    `target_scale`: the target's size over its nominal size that the mount was solved with.
 
     `camera_T_target_i = inv(X) @ inv(G_i) @ Y` (one chain for both setups, see solvers).
     RMSE is per pixel coordinate (the reference module's `rmse_pixels` convention; a corner's 2-D error
@@ -92,7 +95,9 @@ def chain_reprojection_px(
         if det is None:
             per_frame.append(None)
             continue
-        predicted = camera.project_target(x_inv @ g.inverse() @ target_pose, det.object_points)
+        predicted = camera.project_target(
+            x_inv @ g.inverse() @ target_pose, target_scale * det.object_points
+        )
         sq = np.sum((predicted - det.pixels) ** 2, axis=1)
         per_frame.append(float(np.sqrt(sq.mean() / 2.0)))
         total_sq += float(sq.sum())
@@ -260,6 +265,7 @@ def _chain_rmse(
         target_pose=fit.target_pose,
         base_T_flange=robot_poses(fit, prepared),
         detections=prepared.detections,
+        target_scale=fit.target_scale,
     )
     pooled = [
         (value**2, len(det))

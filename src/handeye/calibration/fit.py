@@ -79,6 +79,12 @@ class Fit:
         """The bundle adjustment's result (None for other solvers)."""
         return self.refinement if isinstance(self.refinement, BundleResult) else None
 
+    @property
+    def target_scale(self) -> float:
+        """The target's size over its nominal size that the mount was solved with (1: nominal)."""
+        bundle = self.bundle
+        return 1.0 if bundle is None or bundle.target_scale is None else bundle.target_scale.used
+
 
 def _choose_method(
     comparison: MethodComparison,

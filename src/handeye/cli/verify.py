@@ -187,6 +187,7 @@ def _verify_foreign(prepared: PreparedFrames, result: ResultDocument) -> Verific
             base_T_flange=corrected_poses(
                 calibration, prepared.robot, prepared.base_T_flange, joints
             ),
+            target_scale=result.target_scale,
         )
         for joints in (candidates or [prepared.joints_rad])
     ]

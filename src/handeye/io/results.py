@@ -64,6 +64,15 @@ class ResultDocument:
     camera: CameraModel | None
     raw: Mapping[str, Any]
 
+    @property
+    def target_scale(self) -> float:
+        """The target size (over the nominal) the mount was solved with (`target_scale.used`)."""
+        block = self.raw.get("target_scale")
+        used = block.get("used") if isinstance(block, Mapping) else None
+        if isinstance(used, int | float) and not isinstance(used, bool) and used > 0.0:
+            return float(used)
+        return 1.0
+
 
 def pose_to_list(pose: Pose) -> list[list[float]]:
     """Serialise a pose as a nested 4x4 list (metres)."""

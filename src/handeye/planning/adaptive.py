@@ -32,7 +32,7 @@ import dataclasses
 import logging
 import math
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -92,6 +92,9 @@ class Estimate:
         arm: The nominal arm, when the fit calibrated its kinematics from recorded joints.
         kept_joints: The kept frames' joints (with `arm`).
         kinematics: Entries of the kinematic correction vector in the prediction (with `arm`).
+        shared: The reported covariance's part that every frame shares (the target's size,
+            the intrinsics: `BundleResult.shared_covariance`), added to every prediction
+            unchanged: more views do not shrink it.
     """
 
     geometry: ViewGeometry
@@ -102,6 +105,7 @@ class Estimate:
     arm: ArmModel | None = None
     kept_joints: tuple[tuple[float, ...], ...] = ()
     kinematics: tuple[int, ...] = ()
+    shared: FloatArray = field(default_factory=lambda: np.zeros((6, 6)))
 
 
 def _weak_prior(size: int) -> FloatArray:
@@ -221,7 +225,7 @@ def predicted_covariances(
         )
         factor = np.maximum(1.0, misfit[None] * ratio)
     d = np.asarray(estimate.scale, dtype=np.float64)[None] * np.sqrt(np.repeat(factor, 3, axis=1))
-    return np.asarray(model * d[:, :, None] * d[:, None, :]), seen
+    return np.asarray(model * d[:, :, None] * d[:, None, :] + estimate.shared[None]), seen
 
 
 def _frame_share(applied: float, raw: float) -> float:
@@ -242,10 +246,16 @@ def _scale(cal: Calibration, predicted: FloatArray) -> FloatArray:
     if rot is None or trans is None or bundle is None:
         return np.ones(6)
     (f_rot, f_trans), (r_rot, r_trans) = bundle.covariance_inflation, bundle.jackknife_ratio
+    # The frames' own part: what every frame shares is added back unscaled by the prediction.
+    own = np.sqrt(
+        np.maximum(
+            np.concatenate([rot, trans]) ** 2 - np.diag(np.asarray(bundle.shared_covariance)), 0.0
+        )
+    )
     reported = np.concatenate(
         [
-            rot / math.sqrt(_frame_share(f_rot, r_rot)),
-            trans / math.sqrt(_frame_share(f_trans, r_trans)),
+            own[:3] / math.sqrt(_frame_share(f_rot, r_rot)),
+            own[3:] / math.sqrt(_frame_share(f_trans, r_trans)),
         ]
     )
     sigma = np.sqrt(np.maximum(np.diag(predicted), 0.0))
@@ -315,6 +325,7 @@ def estimate_from(
         scale=_scale(cal, np.linalg.inv(total)[:6, :6]),
         misfit=_misfit(cal, kept_info, total),
         kinematics=fitted.kinematics if kinematics is None or not recorded else kinematics,
+        shared=np.array(bundle.shared_covariance, dtype=np.float64),
     )
 
 

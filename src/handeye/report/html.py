@@ -101,7 +101,7 @@ def _overlays(
                 mount=solution.mount,
                 target_pose=target,
                 base_T_flange=poses[k],
-                object_points=det.object_points,
+                object_points=solution.target_scale * det.object_points,
             )
             # Per pixel coordinate, as the result document (`chain_reprojection_px`).
             rmse = float(np.sqrt(np.mean((predicted - det.pixels) ** 2)))

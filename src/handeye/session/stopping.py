@@ -82,6 +82,15 @@ def goal_check(cal: Calibration, goal: StopGoal, n_frames: int) -> GoalCheck:
     return sigma_check(cal, goal, n_frames)
 
 
+def _below_shared(cal: Calibration, goal: SigmaGoal) -> bool:
+    """Whether the goal is below the frames' shared 1-sigma (more frames cannot reach it)."""
+    bundle = cal.bundle
+    if bundle is None:
+        return False
+    shared = np.sqrt(np.maximum(np.diag(np.asarray(bundle.shared_covariance)), 0.0))
+    return bool(np.nanmax(goal.ratios(shared[:3], shared[3:])) > 1.0)
+
+
 def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
     """Judge a calibration against the goal (the verdict's 1-sigma at or below it, GOOD)."""
     rot, trans = cal.std_rotation_rad, cal.std_translation_m
@@ -101,6 +110,12 @@ def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
         state = f"not yet (the verdict is {cal.level.value}, not GOOD)"
     elif bool(np.any(np.isinf(ratios))):
         state = "not reachable: the data leave a mount parameter open (see unobservable)"
+    elif _below_shared(cal, goal):
+        state = (
+            "not reachable by more frames: the part of the 1-sigma every frame shares (the "
+            "target's size, the camera calibration) is above the goal (measure the target "
+            "and give its tolerance, --target-scale-pct, or relax the goal)"
+        )
     else:
         state = "not yet"
     return GoalCheck(

@@ -93,19 +93,24 @@ def predict_frame(
     detection: Detection | None,
     camera: CameraModel | None,
     points: np.ndarray,
+    target_scale: float = 1.0,
 ) -> FramePrediction:
     """Compare a predicted `camera_T_target` with the measured one (and the corners, if any).
 
     `points`: target points (metres, target frame) whose mean distance is `corner_error_m`.
+    `target_scale`: the target's size over its nominal size that the prediction was solved
+    with: its corners sit at `target_scale` times the nominal points, and the measured (PnP,
+    nominal-size) pose's translation is scaled to match.
     """
-    error = predicted.translation - measured.translation
+    s = target_scale
+    error = predicted.translation - s * measured.translation
     corner = float(
-        np.mean(np.linalg.norm(predicted.apply(points) - measured.apply(points), axis=1))
+        np.mean(np.linalg.norm(predicted.apply(s * points) - s * measured.apply(points), axis=1))
     )
     rmse = pnp = None
     rows = None
     if detection is not None and camera is not None:
-        pred_px = camera.project_target(predicted, detection.object_points)
+        pred_px = camera.project_target(predicted, s * detection.object_points)
         pnp_px = camera.project_target(measured, detection.object_points)
         diff = pred_px - detection.pixels
         rmse = float(np.sqrt(np.mean(diff**2)))
@@ -119,7 +124,7 @@ def predict_frame(
         error_m=(float(error[0]), float(error[1]), float(error[2])),
         corner_error_m=corner,
         rotation_error_rad=predicted.rotation_angle_to(measured),
-        distance_m=float(np.linalg.norm(measured.translation)),
+        distance_m=float(s * np.linalg.norm(measured.translation)),
         predicted_distance_m=float(np.linalg.norm(predicted.translation)),
         row_rms_px=rows,
     )
@@ -140,8 +145,12 @@ def predictions(
     target_pose: Pose,
     camera: CameraModel | None,
     base_T_flange: Sequence[Pose] | None = None,
+    target_scale: float = 1.0,
 ) -> tuple[FramePrediction, ...]:
-    """Every frame predicted through its robot pose (`base_T_flange`: other poses than its own)."""
+    """Every frame predicted through its robot pose (`base_T_flange`: other poses than its own).
+
+    `target_scale`: the target size the mount was solved with, over the nominal (`predict_frame`).
+    """
     poses = prepared.base_T_flange if base_T_flange is None else base_T_flange
     points = target_points(prepared)
     return tuple(
@@ -152,6 +161,7 @@ def predictions(
             prepared.detections[k],
             camera,
             points,
+            target_scale,
         )
         for k, g in enumerate(chain_poses(prepared.setup, poses))
     )
@@ -204,6 +214,7 @@ def fit_fold(
         target_pose=fit.target_pose,
         camera=fit.camera if fit.camera is not None else prepared.camera,
         base_T_flange=robot_poses(fit, held),
+        target_scale=fit.target_scale,
     )
     return HeldOut(
         key=key,

@@ -409,8 +409,11 @@ def verify_result(
     target_pose: Pose,
     camera: CameraModel | None,
     base_T_flange: Sequence[Pose] | None = None,
+    target_scale: float = 1.0,
 ) -> Verification:
     """Predict every frame of a verification set with a calibration (module docstring).
+
+    `target_scale`: the target size (over the nominal) the calibration was solved with.
 
     `base_T_flange`: the frames' robot poses under the calibration's kinematics (None: as
     reported; `handeye.io.exporters.kinematics.corrected_poses` makes them from a result).
@@ -424,6 +427,7 @@ def verify_result(
         target_pose=target_pose,
         camera=camera,
         base_T_flange=base_T_flange,
+        target_scale=target_scale,
     )
     positions = list(range(prepared.n_used))
     return _summarise(prepared, positions, list(frames), heldout=False, folds=0, failed=())

@@ -61,7 +61,7 @@ def test_bundle_covariance_matches_monte_carlo(setup: Setup) -> None:
             camera=scene.camera,
             init_mount=scene.mount,
             init_target=scene.target_pose,
-            options=BundleOptions(select_robot_model=False),
+            options=BundleOptions(select_robot_model=False, target_scale_std=0.0),
         )
         errors.append(_error(result.mount, scene.mount))
         predicted.append(np.diag(result.covariance))

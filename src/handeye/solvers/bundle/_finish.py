@@ -215,6 +215,7 @@ class _Covariances:
     ratios: tuple[float, float]
     field: CorrelatedNoise | None
     camera_share: tuple[float, float]
+    shared: FloatArray
 
 
 def _six(values: FloatArray) -> tuple[float, float, float, float, float, float]:
@@ -324,6 +325,7 @@ def _covariances(
         ratios=jackknife_ratios(s_inv[:6, :6], jackknife),
         field=None if field is None else field[0],
         camera_share=(0.0, 0.0) if camera is None else share(camera, cov),
+        shared=shared[:6, :6],
     )
 
 
@@ -425,6 +427,7 @@ def finish(progress: Progress) -> BundleResult:
         jackknife_ratio=covs.ratios,
         robot_error_field=covs.field,
         target_scale=scale,
+        shared_covariance=covs.shared,
         camera_share=covs.camera_share,
         robot_calibration=_robot_calibration(progress, fit, covs.kinematic),
         heldout_rmse_px=observed,

@@ -429,6 +429,9 @@ class BundleResult:
         target_scale: What the corners and the robot's motion say about the target's size
             and what the fit used (`._scale.ScaleEvidence`; its uncertainty is in
             `covariance`); None without corners or with the size given as exact.
+        shared_covariance: The part of `covariance` from errors every frame shares (the
+            target's size, the given intrinsics): it does not shrink with more frames, and the
+            frame jackknife does not scale it.
         camera_share: The fraction of the mount's rotation and translation variance that the
             given intrinsics' uncertainty contributes (`BundleOptions.intrinsics_covariance`;
             0: none given, or the intrinsics refined).
@@ -470,6 +473,7 @@ class BundleResult:
     robot_error_field: CorrelatedNoise | None = None
     robot_calibration: RobotCalibration | None = None
     target_scale: ScaleEvidence | None = None
+    shared_covariance: Mat6 = field(default_factory=lambda: np.zeros((6, 6)))
     camera_share: tuple[float, float] = (0.0, 0.0)
     kinematics: KinematicSelection | None = None
     heldout_rmse_px: float = float("nan")
@@ -479,7 +483,13 @@ class BundleResult:
     priors: tuple[ParameterPrior, ...] = ()
 
     def __post_init__(self) -> None:
-        for name in ("covariance", "target_covariance", "std_rot_rad", "std_trans_m"):
+        for name in (
+            "covariance",
+            "target_covariance",
+            "std_rot_rad",
+            "std_trans_m",
+            "shared_covariance",
+        ):
             object.__setattr__(self, name, readonly(getattr(self, name)))
 
     @property
