@@ -94,6 +94,12 @@ def test_module_protocol_reply_carries_the_kinematic_calibration(capsys, tmp_pat
         assert got["value"] == pytest.approx(want["value"], rel=1e-6, abs=1e-12)
     assert run["unobservable"] == offline["unobservable"] == []
     assert run["motion_class"] == "6-dof"
+    # The target's size: the one the mount used, and what the robot's motion measures of it
+    # (undetermined here, with the arm's lengths calibrated: a word, not a null).
+    scale = run["target_scale"]
+    assert scale["used"] == pytest.approx(offline["target_scale"]["used"], rel=1e-9)
+    assert scale["used_std"] == pytest.approx(offline["target_scale"]["used_std"], rel=1e-6)
+    assert all(v is not None for v in scale.values())
     assert run["verdict"] == offline["verdict"]
     assert run["diagnosis"] == offline["diagnosis"]
     assert "arm kinematics calibrated" in run["verdict"]["text"]

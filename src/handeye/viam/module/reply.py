@@ -2,7 +2,8 @@
 
 The reply (also `calibration.json` in the session folder) keeps the reference module's keys
 and adds the solve's: `std`, `noise`, `robot_error_field` (the robot error nearby poses share,
-"not estimated" where not modelled), `robot_calibration` (the arm's kinematic corrections,
+"not estimated" where not modelled), `target_scale` (the target's size the robot's motion
+measures and the one the mount used, "not estimated" where undetermined), `robot_calibration` (the arm's kinematic corrections,
 their std, the chosen set and the held-out scores behind it), `motion_class`, `unobservable`,
 `time_offset` (when the data set has one), `goal`, `verdict` and `diagnosis`.
 
@@ -141,6 +142,8 @@ def _solve_blocks(cal: Calibration, doc: Mapping[str, Any]) -> dict[str, Any]:
         out["noise"] = doc["noise"]
     if "robot_error_field" in doc:
         out["robot_error_field"] = without_nulls(doc["robot_error_field"], NOT_ESTIMATED)
+    if "target_scale" in doc:
+        out["target_scale"] = without_nulls(doc["target_scale"], NOT_ESTIMATED)
     if "robot_calibration" in doc:
         out["robot_calibration"] = _robot_calibration(doc)
     out["motion_class"] = doc["motion_class"]
