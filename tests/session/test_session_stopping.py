@@ -268,7 +268,7 @@ def test_a_goal_below_the_part_every_frame_shares_is_named_unreachable() -> None
     goal = SigmaGoal(translation_m=0.5 * float(np.linalg.norm(shared[3:])))
     check = sigma_check(cal, goal, 12)
     assert not check.reached
-    assert "not reachable by more frames" in check.summary
+    assert "not reachable while what every frame shares" in check.summary
     exact = dataclasses.replace(
         DEFAULT_OPTIONS, bundle=dataclasses.replace(DEFAULT_OPTIONS.bundle, target_scale_std=0.0)
     )

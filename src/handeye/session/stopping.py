@@ -83,7 +83,9 @@ def goal_check(cal: Calibration, goal: StopGoal, n_frames: int) -> GoalCheck:
 
 
 def _below_shared(cal: Calibration, goal: SigmaGoal) -> bool:
-    """Whether the goal is below the frames' shared 1-sigma (more frames cannot reach it)."""
+    """Whether the goal is below the frames' shared 1-sigma (as long as it stays: where the
+    data measure the target's size, more frames shrink it; where the arm's lengths are
+    calibrated, nothing but its tolerance does)."""
     bundle = cal.bundle
     if bundle is None:
         return False
@@ -112,9 +114,8 @@ def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
         state = "not reachable: the data leave a mount parameter open (see unobservable)"
     elif _below_shared(cal, goal):
         state = (
-            "not reachable by more frames: the part of the 1-sigma every frame shares (the "
-            "target's size, the camera calibration) is above the goal (measure the target "
-            "and give its tolerance, --target-scale-pct, or relax the goal)"
+            "not reachable while what every frame shares (the target's size, the camera "
+            "calibration) is above the goal: measure the target (--target-scale-pct)"
         )
     else:
         state = "not yet"

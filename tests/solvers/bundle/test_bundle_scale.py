@@ -89,8 +89,8 @@ def _two_sessions(seed: int, setup: Setup, *, shared_in_bar: bool) -> np.ndarray
     rng = np.random.default_rng(seed + 1)
     results = []
     for board in BOARDS:
-        camera, cov = _calibrated(_session(scene, board, rng, PIXEL_PX))
         dets = _session(scene, board, rng, PIXEL_PX)
+        camera, cov = _calibrated(dets)  # from the same images, as a session does
         options = {} if shared_in_bar else {"target_scale_std": 0.0}
         results.append(
             _solve(scene, dets, camera, intrinsics_covariance=cov if shared_in_bar else None, **options)
