@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from handeye.calibration import DEFAULT_OPTIONS
 from handeye.calibration.prepare import PreparedFrames, prepare_dataset, prepare_frames
 from handeye.choices import Setup
 from handeye.data import load_dataset
@@ -94,16 +95,21 @@ def test_crossval_and_verify_fit_every_fold_with_the_data_sets_priors() -> None:
     z = float(scene.mount.translation[2])
     wrong = ParameterPrior(parameter="flange_T_camera.translation_z", value=z + 0.004, std=1e-6)
     with_prior = dataclasses.replace(prepared, priors=(wrong,))
-    plain = cross_validate(prepared, folds=5, candidates=("bundle",)).score("bundle")
-    forced = cross_validate(with_prior, folds=5, candidates=("bundle",)).score("bundle")
+    # The target's size taken as exact: a free size would take up part of the 4 mm (a target
+    # scale moves the mount along the optical axis) and blur what this test checks.
+    exact = dataclasses.replace(
+        DEFAULT_OPTIONS, bundle=dataclasses.replace(DEFAULT_OPTIONS.bundle, target_scale_std=0.0)
+    )
+    plain = cross_validate(prepared, folds=5, candidates=("bundle",), options=exact)
+    forced = cross_validate(with_prior, folds=5, candidates=("bundle",), options=exact)
     # A mount forced 4 mm off in z predicts every held-out target millimetres off; without the
     # prior in the folds both runs would score the same sub-millimetre fit.
-    assert plain.heldout_rmse_m < 5e-4
-    assert forced.heldout_rmse_m > 2e-3
+    assert plain.score("bundle").heldout_rmse_m < 5e-4
+    assert forced.score("bundle").heldout_rmse_m > 2e-3
     assert (
-        verify_heldout(with_prior, folds=5).corner_rms_m
+        verify_heldout(with_prior, exact, folds=5).corner_rms_m
         > 2e-3
-        > 4 * (verify_heldout(prepared, folds=5).corner_rms_m)
+        > 4 * (verify_heldout(prepared, exact, folds=5).corner_rms_m)
     )
 
 
