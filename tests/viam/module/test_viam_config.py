@@ -229,6 +229,13 @@ def test_config_hand_eye_bundle_options_are_the_cli_options():
         HandEyeConfig.from_struct(_hand_eye(robot_noise_mm=-1))
     with pytest.raises(ConfigError, match=r"^'keep_outliers': expected true or false, got 'yes'"):
         HandEyeConfig.from_struct(_hand_eye(keep_outliers="yes"))
+    assert options.bundle.target_scale_std == pytest.approx(0.002)  # a printed target's
+    exact = HandEyeConfig.from_struct(_hand_eye(solver="bundle", target_scale_pct=0.05))
+    assert exact.calibration_options.bundle.target_scale_std == pytest.approx(5e-4)
+    with pytest.raises(ConfigError, match=r"^'target_scale_pct': expected a percentage below 100"):
+        HandEyeConfig.from_struct(_hand_eye(target_scale_pct=100))
+    with pytest.raises(ConfigError, match=r"^'target_scale_pct': expected >= 0 % of the target"):
+        HandEyeConfig.from_struct(_hand_eye(target_scale_pct=-1))
 
 
 def test_config_hand_eye_robot_model_and_kinematics():
