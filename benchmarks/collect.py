@@ -22,6 +22,7 @@ ORDER = (
     "bench_accuracy",
     "bench_kinematics",
     "bench_pose_only",
+    "bench_two_boards",
     "bench_realdata",
     "bench_speed",
     "bench_render",
@@ -49,6 +50,15 @@ CLAIMS = (
         "within half a sigma of the recorded joints' one, verify on other frames, a controller "
         "with calibrated kinematics); tests/solvers/bundle/test_bundle_honesty.py (the spatial "
         "block jackknife against exact refits)",
+    ),
+    (
+        "Two sessions of one mount with different boards agree within 2 combined sigma: the "
+        "target's size and the image-calibrated intrinsics are in the error bar",
+        "bench_two_boards",
+        "tests/solvers/bundle/test_bundle_scale.py (two sessions, one board printed 0.3 % "
+        "small; the shared terms against finite differences of whole solves; a board's size "
+        "measured and used), tests/test_intrinsics.py (the full intrinsics covariance against "
+        "OpenCV's std and the scatter of repeated calibrations)",
     ),
     (
         "The doctor names every mistake with the right fix and FAILs no clean set",

@@ -447,5 +447,6 @@ def test_intrinsics_covariance_diagonal_is_opencvs_std_and_its_correlation_is_th
         _detections(poses, rng, noise_px=0.3), (640, 480), fix_distortion=True
     )
     assert fixed.covariance.shape == (9, 9)
-    assert np.all(fixed.covariance[4:] == 0.0) and np.all(fixed.covariance[:, 4:] == 0.0)
+    assert np.all(fixed.covariance[4:] == 0.0)
+    assert np.all(fixed.covariance[:, 4:] == 0.0)
     assert np.all(np.diag(fixed.covariance)[:4] > 0.0)

@@ -208,9 +208,7 @@ def test_stopping_sim_session_stops_at_the_goal_and_reports_that_solve(tmp_path)
 
     dataset = load_dataset(result.folder)
     # The stop is the first count that meets the goal: one frame fewer did not.
-    fewer = calibrate_dataset(
-        dataclasses.replace(dataset, frames=dataset.frames[: n - 1]), exact
-    )
+    fewer = calibrate_dataset(dataclasses.replace(dataset, frames=dataset.frames[: n - 1]), exact)
     assert not sigma_check(fewer, goal, n - 1).reached
     again = calibrate_dataset(dataset, exact)
     np.testing.assert_allclose(again.std_translation_m, cal.std_translation_m, rtol=1e-6)

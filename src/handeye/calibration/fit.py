@@ -170,9 +170,11 @@ def _hybrid(
 
 
 def _bundle_options(prepared: PreparedFrames, options: CalibrationOptions) -> BundleOptions:
-    """The bundle's options, with the image-only intrinsics' uncertainty when they were
-    calibrated here: their covariance (propagated into the mount's when not refined) and,
-    with `refine_intrinsics`, their std (how far the refinement may pull them)."""
+    """The bundle's options, with the image-only intrinsics' uncertainty if calibrated here.
+
+    Their covariance (propagated into the mount's when not refined) and, with
+    `refine_intrinsics`, their std (how far the refinement may pull them).
+    """
     bundle = options.bundle
     intrinsics = prepared.intrinsics
     if intrinsics is None:

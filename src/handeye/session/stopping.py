@@ -83,9 +83,11 @@ def goal_check(cal: Calibration, goal: StopGoal, n_frames: int) -> GoalCheck:
 
 
 def _below_shared(cal: Calibration, goal: SigmaGoal) -> bool:
-    """Whether the goal is below the frames' shared 1-sigma (as long as it stays: where the
-    data measure the target's size, more frames shrink it; where the arm's lengths are
-    calibrated, nothing but its tolerance does)."""
+    """Whether the goal is below the frames' shared 1-sigma.
+
+    As long as it stays: where the data measure the target's size, more frames shrink it;
+    where the arm's lengths are calibrated, nothing but its tolerance does.
+    """
     bundle = cal.bundle
     if bundle is None:
         return False

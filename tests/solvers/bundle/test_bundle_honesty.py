@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 from test_bundle import _scene, _solve
 
 from handeye.choices import Setup
@@ -176,7 +175,8 @@ def test_bundle_error_bar_covers_a_workspace_scale_the_target_size_conflicts_wit
     # 0.53 mm with the target taken as exact, above).
     result, err_m, inflated, _ = _scaled_workspace_fit()
     scale = result.target_scale
-    assert scale is not None and scale.conflicts_prior
+    assert scale is not None
+    assert scale.conflicts_prior
     assert abs(scale.measured - 1.015) < 3.0 * scale.measured_std + 0.001
     assert err_m <= 2.0 * inflated, (err_m, inflated)
     assert any("robot's lengths may be" in w for w in result.warnings)

@@ -14,7 +14,6 @@ import pytest
 from handeye.camera import CameraModel
 from handeye.camera.intrinsics import calibrate_intrinsics
 from handeye.choices import Setup
-from handeye.geometry import Pose
 from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.solvers.bundle import BundleOptions, BundleResult, pnp_pose, solve_bundle
 from handeye.solvers.classic import solve_classic
@@ -56,7 +55,9 @@ def _session(
     out = []
     for pose in scene.camera_T_target_true:
         uv = CAMERA.project_target(pose, size * nominal + shift)
-        out.append(Detection(np.arange(len(nominal)), uv + rng.normal(0.0, px, uv.shape), nominal + shift))
+        out.append(
+            Detection(np.arange(len(nominal)), uv + rng.normal(0.0, px, uv.shape), nominal + shift)
+        )
     return out
 
 
@@ -93,7 +94,9 @@ def _two_sessions(seed: int, setup: Setup, *, shared_in_bar: bool) -> np.ndarray
         camera, cov = _calibrated(dets)  # from the same images, as a session does
         options = {} if shared_in_bar else {"target_scale_std": 0.0}
         results.append(
-            _solve(scene, dets, camera, intrinsics_covariance=cov if shared_in_bar else None, **options)
+            _solve(
+                scene, dets, camera, intrinsics_covariance=cov if shared_in_bar else None, **options
+            )
         )
     a, b = results
     diff = mount_error(a.mount, b.mount)
@@ -111,7 +114,9 @@ def test_two_boards_agree_within_two_combined_sigma() -> None:
 
 @pytest.mark.slow
 def test_two_boards_agreement_over_seeds() -> None:
-    z = np.array([_two_sessions(seed, s, shared_in_bar=True) for seed in range(9410, 9414) for s in Setup])
+    z = np.array(
+        [_two_sessions(seed, s, shared_in_bar=True) for seed in range(9410, 9414) for s in Setup]
+    )
     worst = z.max(axis=1)
     assert np.mean(worst <= 2.0) >= 0.75, worst
     assert 0.5 < np.sqrt(np.mean(z**2)) < 1.3, z
@@ -123,7 +128,9 @@ def test_a_board_printed_small_is_measured_and_used() -> None:
     dets = _session(scene, BOARDS[1], np.random.default_rng(5), 0.2)
     result = _solve(scene, dets, CAMERA, target_scale_std=0.002)
     scale = result.target_scale
-    assert scale is not None and scale.rejects_nominal and not scale.conflicts_prior
+    assert scale is not None
+    assert scale.rejects_nominal
+    assert not scale.conflicts_prior
     assert abs(scale.measured - 0.997) < 3.0 * scale.measured_std
     assert abs(scale.used - 0.997) < 3.0 * scale.used_std
     assert any("0.3" in w and "smaller" in w for w in result.warnings), result.warnings
@@ -144,8 +151,13 @@ def _noise_free(setup: Setup) -> tuple[SyntheticScene, list[Detection]]:
 def test_nominal_size_term_is_its_variance_through_the_solves_own_sensitivity(setup: Setup) -> None:
     """`g var g^T` against `g` from finite differences of whole solves (object points scaled)."""
     scene, dets = _noise_free(setup)
-    fixed = {"pixel_noise_px": 0.3, "robot_trans_noise_m": 1e-4, "robot_rot_noise_rad": 2e-4,
-             "reject_outliers": False, "select_robot_model": False}
+    fixed = {
+        "pixel_noise_px": 0.3,
+        "robot_trans_noise_m": 1e-4,
+        "robot_rot_noise_rad": 2e-4,
+        "reject_outliers": False,
+        "select_robot_model": False,
+    }
     base = _solve(scene, dets, CAMERA, target_scale_std=0.002, **fixed)
     exact = _solve(scene, dets, CAMERA, target_scale_std=0.0, **fixed)
     eps = 1e-4
@@ -154,7 +166,8 @@ def test_nominal_size_term_is_its_variance_through_the_solves_own_sensitivity(se
     # Nominal points shrunk by (1 + eps) is a target (1 + eps) larger than its nominal size.
     g = mount_error(moved.mount, exact.mount) / eps
     scale = base.target_scale
-    assert scale is not None and not scale.rejects_nominal
+    assert scale is not None
+    assert not scale.rejects_nominal
     expected = scale.used_std**2 * np.outer(g, g)
     np.testing.assert_allclose(
         base.covariance - exact.covariance, expected, rtol=0.02, atol=0.02 * np.abs(expected).max()
@@ -163,8 +176,14 @@ def test_nominal_size_term_is_its_variance_through_the_solves_own_sensitivity(se
 
 def test_intrinsics_term_is_their_covariance_through_the_solves_own_sensitivity() -> None:
     scene, dets = _noise_free(Setup.EYE_IN_HAND)
-    fixed = {"pixel_noise_px": 0.3, "robot_trans_noise_m": 1e-4, "robot_rot_noise_rad": 2e-4,
-             "reject_outliers": False, "select_robot_model": False, "target_scale_std": 0.0}
+    fixed = {
+        "pixel_noise_px": 0.3,
+        "robot_trans_noise_m": 1e-4,
+        "robot_rot_noise_rad": 2e-4,
+        "reject_outliers": False,
+        "select_robot_model": False,
+        "target_scale_std": 0.0,
+    }
     exact = _solve(scene, dets, CAMERA, **fixed)
     cov = np.zeros((9, 9))
     cov[0, 0], cov[1, 1], cov[0, 1] = 4.0, 4.0, 3.6  # fx, fy in px^2, correlated
@@ -181,6 +200,9 @@ def test_intrinsics_term_is_their_covariance_through_the_solves_own_sensitivity(
     g = np.array(gains).T
     expected = g @ cov[:4, :4] @ g.T
     np.testing.assert_allclose(
-        with_cov.covariance - exact.covariance, expected, rtol=0.03, atol=0.03 * np.abs(expected).max()
+        with_cov.covariance - exact.covariance,
+        expected,
+        rtol=0.03,
+        atol=0.03 * np.abs(expected).max(),
     )
     assert with_cov.camera_share[1] > 0.0

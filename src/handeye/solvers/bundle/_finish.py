@@ -39,6 +39,7 @@ from handeye.solvers.bundle._lm import (
 from handeye.solvers.bundle._model import Linearization, camera_of, linearize
 from handeye.solvers.bundle._noise import NoiseFit, linearize_fit, run_fit
 from handeye.solvers.bundle._problem import Progress
+from handeye.solvers.bundle._robust import FrameTests, fit_frame_tests
 from handeye.solvers.bundle._scale import (
     ScaleEvidence,
     camera_term,
@@ -46,7 +47,6 @@ from handeye.solvers.bundle._scale import (
     scale_term,
     share,
 )
-from handeye.solvers.bundle._robust import FrameTests, fit_frame_tests
 from handeye.solvers.bundle._selection import MIN_CV_FRAMES, cv_scores, fold_assignment
 from handeye.solvers.bundle._types import (
     ROBOT_EXACT_ROT_RAD,

@@ -510,9 +510,7 @@ class ModelState:
             intrinsics=intr,
             kin_free=self.kin_free,
             kin=self.kin + g[self.kin_slice],
-            target_scale=(
-                None if self.target_scale is None else self.target_scale + g[-1]
-            ),
+            target_scale=(None if self.target_scale is None else self.target_scale + g[-1]),
         )
 
     def with_delta(self, delta: FloatArray) -> ModelState:

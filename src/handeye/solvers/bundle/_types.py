@@ -342,7 +342,6 @@ class BundleOptions:
             )
             raise InvalidInputError(msg)
 
-
     def _check_scale_and_intrinsics(self) -> None:
         value = self.target_scale_std
         if not (math.isfinite(float(value)) and 0.0 <= float(value) < 1.0):
