@@ -56,6 +56,13 @@ are off by hundredths of a degree to a few tenths)."""
 PRIOR_STD_M = 0.005
 """Prior standard deviation of a length correction (5 mm: weak)."""
 
+ARM_SCALE_STD = 5e-4
+"""Prior standard deviation of the arm's common length scale (relative: 0.05 %, 0.2 mm over a
+0.4 m link). The independent length priors (`PRIOR_STD_M`) leave the arm's overall size free
+to about 1 %, but a manufactured arm's lengths are not all off by the same fraction: without
+this the arm's lengths and the target's size share one open scale, and the mount's translation
+is then known only to the target's print tolerance (`handeye.solvers.bundle._scale`)."""
+
 IDENTIFIABLE_RTOL = 1e-6
 """A parameter whose flange effect, over the frames, lies within this fraction of its norm in
 the span of the mount, the target pose and the parameters already taken is not identifiable."""
@@ -186,6 +193,29 @@ def body_twists(
 def prior_std(n_joints: int) -> FloatArray:
     """Prior standard deviation of every entry of the correction vector, (4n,)."""
     return np.where(rotational_mask(n_joints), PRIOR_STD_RAD, PRIOR_STD_M)
+
+
+def scale_direction(model: ArmModel, free: Sequence[int]) -> FloatArray:
+    """The arm's common length scale as a linear function of the free entries, (len(free),).
+
+    `s = w . delta` is the least-squares fraction by which the free length corrections scale
+    their nominal lengths (`delta_j = s L_j`); zero where no free length has a nominal length.
+    """
+    n = model.n_joints
+    nominal = np.concatenate(
+        [np.zeros(n), np.asarray(model.d_m), np.asarray(model.a_m), np.zeros(n)]
+    )[list(free)]
+    total = float(np.sum(nominal**2))
+    return nominal / total if total > 0.0 else np.zeros(len(nominal))
+
+
+def prior_matrix(model: ArmModel, free: Sequence[int]) -> FloatArray:
+    """Prior information of the free entries: independent (`prior_std`) plus the arm's common
+    length scale (`ARM_SCALE_STD`, `scale_direction`), (len(free), len(free))."""
+    idx = list(free)
+    w = scale_direction(model, idx)
+    info = np.diag(1.0 / prior_std(model.n_joints)[idx] ** 2)
+    return np.asarray(info + np.outer(w, w) / ARM_SCALE_STD**2)
 
 
 def candidate_parameters(kind: KinematicSet, n_joints: int) -> tuple[int, ...]:
@@ -423,6 +453,7 @@ class RobotCalibration:
 __all__ = [
     "IDENTIFIABLE_RTOL",
     "KINDS",
+    "ARM_SCALE_STD",
     "PRIOR_STD_M",
     "PRIOR_STD_RAD",
     "KinematicSet",
@@ -435,6 +466,8 @@ __all__ = [
     "parameter_axes",
     "parameter_axes_batch",
     "parameter_names",
+    "prior_matrix",
     "prior_std",
+    "scale_direction",
     "rotational_mask",
 ]

@@ -20,6 +20,7 @@ from handeye.choices import Setup
 from handeye.geometry import Pose
 from handeye.kinematics import PANDA, UR5E, UR10E, ArmModel
 from handeye.kinematics.corrections import (
+    ARM_SCALE_STD,
     KinematicSet,
     corrected_model,
     determined_split,
@@ -324,10 +325,17 @@ def test_panda_eye_to_hand_calibrates_its_kinematics_and_the_prior_is_in_the_fit
         calibrated.mount, calibrated.target_pose, data.n_frames
     ).with_kinematics(rc.parameters, rc.full_correction())
     info, grad = global_prior(data, state)
-    expected = 1.0 / prior_std(PANDA.n_joints)[list(rc.parameters)] ** 2
+    # Independent entries plus the arm's common length scale: s = sum(L_j d_j) / sum(L_j^2)
+    # over the free lengths L_j (nominal d and a), known to ARM_SCALE_STD.
+    free = list(rc.parameters)
+    n = PANDA.n_joints
+    lengths = np.concatenate([np.zeros(n), PANDA.d_m, PANDA.a_m, np.zeros(n)])[free]
+    w = lengths / np.sum(lengths**2)
+    expected = np.diag(1.0 / prior_std(n)[free] ** 2) + np.outer(w, w) / ARM_SCALE_STD**2
     k = state.kin_slice
-    assert np.allclose(info[k, k], np.diag(expected))
-    assert np.allclose(grad[state.kin_slice], expected * rc.values)
+    assert np.any(w != 0.0)
+    assert np.allclose(info[k, k], expected)
+    assert np.allclose(grad[state.kin_slice], expected @ rc.values)
 
 
 def test_the_dh_prior_is_weak_against_the_data() -> None:

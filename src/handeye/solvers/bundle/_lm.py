@@ -121,8 +121,8 @@ def global_prior(data: ModelData, state: ModelState) -> tuple[FloatArray, FloatA
     if data.kin is not None and state.kin_free:
         k = state.kin_slice
         kin_info = data.kin.prior_information(state.kin_free)
-        info[k, k] = np.diag(kin_info)
-        grad[k] = kin_info * state.kin
+        info[k, k] = kin_info
+        grad[k] = kin_info @ state.kin
     if data.priors:
         pose_info, pose_grad, _ = prior_terms(
             data.priors, state.x_R, state.x_t, state.y_R, state.y_t
@@ -144,7 +144,7 @@ def cost(data: ModelData, state: ModelState, lin: Linearization, weights: Weight
         total += float(np.sum(lin.pose_res**2 * weights.pose_info))
     total += float(np.sum(state.delta**2 * weights.prior_info))
     if state.kin_free and data.kin is not None:
-        total += float(np.sum(state.kin**2 * data.kin.prior_information(state.kin_free)))
+        total += float(state.kin @ data.kin.prior_information(state.kin_free) @ state.kin)
     if data.priors:
         total += prior_terms(data.priors, state.x_R, state.x_t, state.y_R, state.y_t)[2]
     if state.target_scale is not None:

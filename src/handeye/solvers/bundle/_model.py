@@ -49,7 +49,7 @@ from handeye.kinematics.corrections import (
     body_twists,
     corrected_model,
     parameter_axes_batch,
-    prior_std,
+    prior_matrix,
     rotational_mask,
 )
 from handeye.solvers.bundle._so3 import (
@@ -126,8 +126,8 @@ class KinematicData:
         return distances(self.tool[int(sample[int(np.argmin(scores))])])
 
     def prior_information(self, free: Sequence[int]) -> FloatArray:
-        """Prior information (inverse variance) of the free entries, (len(free),)."""
-        return np.asarray(1.0 / prior_std(self.arm.n_joints)[list(free)] ** 2)
+        """Prior information of the free entries (`corrections.prior_matrix`), (k, k)."""
+        return prior_matrix(self.arm, free)
 
 
 def kinematic_data(
