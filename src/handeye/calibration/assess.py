@@ -252,6 +252,20 @@ def verdict_line(level: Level, text: str, findings: Sequence[Finding]) -> tuple[
     return level, f"{level.value}: {text}"
 
 
+def metric_views(prepared: PreparedFrames, target_scale: float) -> tuple[Pose, ...]:
+    """Each frame's `camera_T_target` at the target size the mount was solved with.
+
+    A corner frame's pose is a PnP fit to the nominal points: at `target_scale` times that
+    size its translation is `target_scale` times as long. A pose-only frame's is as measured.
+    """
+    if target_scale == 1.0:
+        return tuple(prepared.camera_T_target)
+    return tuple(
+        Pose(c.rotation, target_scale * c.translation) if d is not None else c
+        for c, d in zip(prepared.camera_T_target, prepared.detections, strict=True)
+    )
+
+
 def _chain_rmse(
     prepared: PreparedFrames, fit: Fit, camera: CameraModel | None
 ) -> tuple[float | None, tuple[float | None, ...]]:
@@ -471,7 +485,10 @@ def assess(
     """
     findings = () if examination is None else examination.findings
     residuals = target_residuals(
-        robot_poses(fit, prepared), prepared.camera_T_target, setup=prepared.setup, mount=fit.mount
+        robot_poses(fit, prepared),
+        metric_views(prepared, fit.target_scale),
+        setup=prepared.setup,
+        mount=fit.mount,
     )
     diversity = compute_pose_diversity(prepared.base_T_flange)
     rmse, per_frame = _chain_rmse(prepared, fit, fit.camera)
@@ -530,6 +547,7 @@ __all__ = [
     "UNEXPLAINED_FIX",
     "assess",
     "chain_reprojection_px",
+    "metric_views",
     "unexplained_fit",
     "verdict_line",
 ]

@@ -210,8 +210,11 @@ def scale_direction(model: ArmModel, free: Sequence[int]) -> FloatArray:
 
 
 def prior_matrix(model: ArmModel, free: Sequence[int]) -> FloatArray:
-    """Prior information of the free entries: independent (`prior_std`) plus the arm's common
-    length scale (`ARM_SCALE_STD`, `scale_direction`), (len(free), len(free))."""
+    """Prior information of the free entries, (len(free), len(free)).
+
+    Independent per entry (`prior_std`), plus the arm's common length scale (`ARM_SCALE_STD`
+    on `scale_direction`).
+    """
     idx = list(free)
     w = scale_direction(model, idx)
     info = np.diag(1.0 / prior_std(model.n_joints)[idx] ** 2)
@@ -451,9 +454,9 @@ class RobotCalibration:
 
 
 __all__ = [
+    "ARM_SCALE_STD",
     "IDENTIFIABLE_RTOL",
     "KINDS",
-    "ARM_SCALE_STD",
     "PRIOR_STD_M",
     "PRIOR_STD_RAD",
     "KinematicSet",
@@ -468,6 +471,6 @@ __all__ = [
     "parameter_names",
     "prior_matrix",
     "prior_std",
-    "scale_direction",
     "rotational_mask",
+    "scale_direction",
 ]

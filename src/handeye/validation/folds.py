@@ -99,10 +99,12 @@ def predict_frame(
 
     `points`: target points (metres, target frame) whose mean distance is `corner_error_m`.
     `target_scale`: the target's size over its nominal size that the prediction was solved
-    with: its corners sit at `target_scale` times the nominal points, and the measured (PnP,
-    nominal-size) pose's translation is scaled to match.
+    with: its corners sit at `target_scale` times the nominal points, and a corner frame's
+    measured (PnP, nominal-size) pose's translation is scaled to match.
     """
-    s = target_scale
+    # A pose-only frame's measured pose is metric already; a corner frame's is PnP at the
+    # nominal size.
+    s = target_scale if detection is not None else 1.0
     error = predicted.translation - s * measured.translation
     corner = float(
         np.mean(np.linalg.norm(predicted.apply(s * points) - s * measured.apply(points), axis=1))

@@ -185,7 +185,9 @@ def _systematic_flange(scene: SyntheticScene, scale_error: float) -> list[Pose]:
 def test_bundle_chooses_robot_trusting_model_for_systematic_errors() -> None:
     scene = _scene(Setup.EYE_IN_HAND, 32, n_frames=25, pixel_noise_px=0.2)
     flange = _systematic_flange(scene, 0.015)
-    result = _solve(scene, base_T_flange=flange)
+    # The target's size taken as exact: a free size would take up this workspace scale (see
+    # test_bundle_honesty's conflict test) and leave no systematic error to choose by.
+    result = _solve(scene, base_T_flange=flange, target_scale_std=0.0)
     selection = result.model_selection
     assert selection is not None
     assert result.robot_model in (RobotModel.EXACT, RobotModel.DEFLATED)

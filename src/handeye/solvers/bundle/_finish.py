@@ -304,7 +304,7 @@ def _covariances(
     if camera is not None:
         shared += camera
     if scale is not None:
-        shared += scale_term(scale, fit.state.target_scale, model)
+        shared += scale_term(scale, fit.state.target_scale, s_inv)
     cov = cov + shared[:6, :6]
     model = model + shared
     if field is not None:
@@ -376,12 +376,8 @@ def finish(progress: Progress) -> BundleResult:
     """Stage 6: final fit, covariance and per-frame evidence of the solve."""
     problem = progress.problem
     fit = run_fit(progress.fit, problem.options.max_iterations, final=True)
-    scale = measure_scale(fit)
-    if scale is not None and scale.rejects_nominal:
-        # The data measure another size than the nominal one: estimate it (under its prior).
-        free = dataclasses.replace(fit, state=fit.state.with_target_scale(1.0))
-        fit = run_fit(free, problem.options.max_iterations, final=True)
-        progress = progress.warned(scale.finding)
+    # The nominal size kept: its uncertainty given the final fit's data (`._scale`).
+    scale = measure_scale(fit) if fit.state.target_scale is None else progress.scale
     covs = _covariances(fit, progress.estimated, problem.options.intrinsics_covariance, scale)
     if scale is not None and fit.state.target_scale is not None:
         scale = scale.estimated(fit.state.target_scale, covs.s_inv[-1, -1])

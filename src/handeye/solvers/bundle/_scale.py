@@ -176,6 +176,9 @@ def camera_term(
     """`intrinsics_term` where the intrinsics come with a covariance and are not refined."""
     if covariance is None or fit.state.intrinsics is not None or fit.data.n_corners == 0:
         return None
+    if fit.data.camera.dist.size > 5:  # the bundle's intrinsics vector has k1 k2 p1 p2 k3
+        logger.info("intrinsics' uncertainty not propagated: more than 5 distortion terms")
+        return None
     try:
         return intrinsics_term(fit, weights, np.asarray(covariance, dtype=np.float64))
     except SolverError as err:
@@ -231,18 +234,19 @@ def measure_scale(fit: NoiseFit) -> ScaleEvidence | None:
     )
 
 
-def scale_term(evidence: ScaleEvidence, estimate: float | None, model: FloatArray) -> FloatArray:
-    """What the target's size adds to the global covariance `model` of a fit (module doc).
+def scale_term(evidence: ScaleEvidence, estimate: float | None, s_inv: FloatArray) -> FloatArray:
+    """What the target's size adds to a fit's global covariance (module doc).
 
-    With the nominal size (`estimate` None): `evidence.term`. With an estimated scale (last
-    parameter of `model`) in a conflict: its distance from the nominal size as extra variance,
-    through the gain `model[:, s] / model[s, s]`; otherwise nothing (it is in `model`).
+    With the nominal size (`estimate` None): `evidence.term`. With an estimated scale (the last
+    parameter of the fit's `S^-1`) in a conflict: its distance from the nominal size as extra
+    variance, through the solve's sensitivity to it, `S^-1[:, s] / S^-1[s, s]`
+    (`= -S_aa^-1 S_as`); otherwise nothing (it is in `S^-1`).
     """
     if estimate is None:
-        return np.zeros_like(model) if evidence.term is None else evidence.term
-    if not evidence.conflicts_prior or not model[-1, -1] > 0.0:
-        return np.zeros_like(model)
-    gain = model[:, -1] / model[-1, -1]
+        return np.zeros_like(s_inv) if evidence.term is None else evidence.term
+    if not evidence.conflicts_prior or not s_inv[-1, -1] > 0.0:
+        return np.zeros_like(s_inv)
+    gain = s_inv[:, -1] / s_inv[-1, -1]
     return np.asarray((estimate - 1.0) ** 2 * np.outer(gain, gain))
 
 
