@@ -14,8 +14,8 @@ reachable candidates planned with a rough guess of the cell). The goal is `--unt
   when it stopped, the 1-sigma it reported then and its actual error.
 - Search (the reference): the same plan captured without a rule (up to `MAX_FRAMES` kept
   frames, the candidate poses), then every prefix (5 frames and more) of orderings of those
-  frames OTHER than the plan's own order, each solved with `calibrate_dataset` (`OPTIONS`):
-  `--random-orders` random orders (default 5; `default_rng(1000 + seed)`) and the
+  frames OTHER than the plan's own order, each solved with `calibrate_dataset` (default
+  options): `--random-orders` random orders (default 5; `default_rng(1000 + seed)`) and the
   next-best-pose order at the truth (log-det criterion of `plan_next_best_poses`, true mount
   and target pose, the noise levels the solve of all frames estimates). The plan's order is
   left out of the search: on it the rule and a search that asks the rule's question are the
@@ -31,11 +31,6 @@ reachable candidates planned with a rough guess of the cell). The goal is `--unt
 - The plan's own order is scored by (b) too: the frames the rule's order needs by the truth.
 - Adaptive: the same rule on `handeye calibrate --sim --plan adaptive` (the same candidates,
   each next pose from the solve so far), side by side with `--plan best` and the search.
-
-Every solve here takes the simulator's target as exact (`OPTIONS`: `target_scale_std` 0, what
-`--target-scale-pct 0` gives): with a printed target's default 0.2 % the translation 1-sigma of
-these DH-calibrated cells stays near 0.26 mm however many frames come in (the arm's lengths and
-the target's size share one scale), so a 0.1 mm goal is unreachable and the rule says so.
 """
 
 from __future__ import annotations
@@ -53,7 +48,7 @@ from typing import Any
 import numpy as np
 from stamp import commit
 
-from handeye.calibration import DEFAULT_OPTIONS, calibrate_dataset
+from handeye.calibration import calibrate_dataset
 from handeye.choices import Setup
 from handeye.data import Dataset, load_dataset
 from handeye.errors import HandEyeError
@@ -70,10 +65,6 @@ from handeye.solvers.bundle import BundleResult
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "bench_stopping.md"
 MAX_FRAMES = 30
-OPTIONS = dataclasses.replace(
-    DEFAULT_OPTIONS, bundle=dataclasses.replace(DEFAULT_OPTIONS.bundle, target_scale_std=0.0)
-)
-"""The simulator's target is exact (module docstring)."""
 """Frames the search captures per seed (the rule's cap too)."""
 RANDOM_ORDERS = 5
 """Random orders of the captured frames in the search (default of --random-orders)."""
@@ -147,7 +138,7 @@ def _scan(dataset: Dataset, order: list[int], goal: SigmaGoal, truth: Pose) -> O
     for n in range(MIN_PREFIX, len(order) + 1):
         subset = dataclasses.replace(dataset, frames=tuple(dataset.frames[i] for i in order[:n]))
         try:
-            cal = calibrate_dataset(subset, OPTIONS)
+            cal = calibrate_dataset(subset)
         except HandEyeError:
             sigma_ok.append(False)
             error_ok.append(False)
@@ -212,7 +203,7 @@ def _session(
     start = time.perf_counter()
     setup, robot = CELLS[cell]
     backend = SimBackend(SimSettings(setup=setup, robot=robot, seed=seed, plan=kind))
-    rule = SigmaStopRule(goal, options=OPTIONS)
+    rule = SigmaStopRule(goal)
     plan = (
         backend.adaptive_plan(goal, rule.latest, max_poses=3 * MAX_FRAMES)
         if kind is PlanKind.ADAPTIVE
@@ -228,7 +219,7 @@ def _session(
     )
     stopped = rule.calibration_for(ruled.folder, len(ruled.frames))
     if stopped is None:
-        stopped = calibrate_dataset(load_dataset(ruled.folder), OPTIONS)
+        stopped = calibrate_dataset(load_dataset(ruled.folder))
     return Stop(
         n=len(ruled.frames) if ruled.status is SessionStatus.GOAL_REACHED else None,
         level=stopped.level.value,
@@ -255,7 +246,7 @@ def run_seed(cell: str, seed: int, goal: SigmaGoal, work: Path, n_random: int) -
     )
     dataset = load_dataset(full.folder)
     orders = {"plan": list(range(len(dataset.frames)))}
-    orders.update(_truth_orders(backend, dataset, calibrate_dataset(dataset, OPTIONS)))
+    orders.update(_truth_orders(backend, dataset, calibrate_dataset(dataset)))
     rng = np.random.default_rng(1000 + seed)
     for k in range(n_random):
         orders[f"random-{k}"] = [int(i) for i in rng.permutation(len(dataset.frames))]

@@ -187,13 +187,8 @@ def test_stopping_sim_session_stops_at_the_goal_and_reports_that_solve(tmp_path)
     )
     goal = SigmaGoal(translation_m=1e-4, rotation_rad=math.radians(0.01))
     # From 10 frames on: with fewer the verdict is CHECK here (docs/cli.md), so no earlier
-    # frame count could stop the session; asking there only costs solves. The simulator's
-    # target is exact: with a printed target's 0.2 % the goal is below what its size allows
-    # (the DH calibration leaves arm and target scale to the target: ~0.26 mm).
-    exact = dataclasses.replace(
-        DEFAULT_OPTIONS, bundle=dataclasses.replace(DEFAULT_OPTIONS.bundle, target_scale_std=0.0)
-    )
-    rule = SigmaStopRule(goal, min_frames=10, options=exact)
+    # frame count could stop the session; asking there only costs solves.
+    rule = SigmaStopRule(goal, min_frames=10)
     result = start_capture(backend, tmp_path / "s", n_poses=30, max_attempts=60, stop_rule=rule)
     assert result.status is SessionStatus.GOAL_REACHED
     n = len(result.frames)
@@ -208,9 +203,9 @@ def test_stopping_sim_session_stops_at_the_goal_and_reports_that_solve(tmp_path)
 
     dataset = load_dataset(result.folder)
     # The stop is the first count that meets the goal: one frame fewer did not.
-    fewer = calibrate_dataset(dataclasses.replace(dataset, frames=dataset.frames[: n - 1]), exact)
+    fewer = calibrate_dataset(dataclasses.replace(dataset, frames=dataset.frames[: n - 1]))
     assert not sigma_check(fewer, goal, n - 1).reached
-    again = calibrate_dataset(dataset, exact)
+    again = calibrate_dataset(dataset)
     np.testing.assert_allclose(again.std_translation_m, cal.std_translation_m, rtol=1e-6)
     np.testing.assert_allclose(again.mount.translation, cal.mount.translation, rtol=0, atol=1e-9)
     # The goal is met in fact, not only in the reported 1-sigma: against the mount the
@@ -257,18 +252,26 @@ def test_stopping_goal_is_not_reached_while_a_mount_parameter_is_open():
     )
 
 
-def test_a_goal_below_the_part_every_frame_shares_is_named_unreachable() -> None:
+def test_a_goal_below_what_the_targets_tolerance_allows_is_named_unreachable() -> None:
+    # A target known to 0.01 %: the robot's motion measures its size far less well than that,
+    # so the size's share of the 1-sigma stays whatever frames come in.
     _, dataset = _dataset(Setup.EYE_IN_HAND, seed=2325, n_frames=12)
-    cal = calibrate_dataset(dataset)
+    tight = dataclasses.replace(
+        DEFAULT_OPTIONS, bundle=dataclasses.replace(DEFAULT_OPTIONS.bundle, target_scale_std=1e-4)
+    )
+    cal = calibrate_dataset(dataset, tight)
     assert cal.bundle is not None
+    assert cal.bundle.target_scale is not None
+    assert cal.bundle.target_scale.used_std > 0.9e-4
     shared = np.sqrt(np.diag(np.asarray(cal.bundle.shared_covariance)))
-    assert np.linalg.norm(shared[3:]) > 0.0  # the printed target's size tolerance
     goal = SigmaGoal(translation_m=0.5 * float(np.linalg.norm(shared[3:])))
     check = sigma_check(cal, goal, 12)
     assert not check.reached
-    assert "not reachable while what every frame shares" in check.summary
-    exact = dataclasses.replace(
-        DEFAULT_OPTIONS, bundle=dataclasses.replace(DEFAULT_OPTIONS.bundle, target_scale_std=0.0)
-    )
-    other = sigma_check(calibrate_dataset(dataset, exact), goal, 12)
-    assert "not reachable" not in other.summary
+    assert "not reachable while the target's size is known only to its tolerance" in check.summary
+    # A printed target's 0.2 %: the robot's motion measures the size better than that, and
+    # more frames shrink its share: the same goal is only "not yet".
+    other = calibrate_dataset(dataset)
+    assert other.bundle is not None
+    assert other.bundle.target_scale is not None
+    assert other.bundle.target_scale.used_std < 0.9 * 0.002
+    assert "not reachable" not in sigma_check(other, goal, 12).summary

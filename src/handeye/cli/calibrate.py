@@ -31,8 +31,8 @@ EPILOG = """examples:
   handeye calibrate --sim --setup eye-to-hand --robot panda --n-poses 20 --plan best --out e2h/
   handeye calibrate --resume sim-run/
   handeye calibrate --resume sim-run/ --n-poses 25      # extend a finished session
-  handeye calibrate --sim --plan best --until-sigma-mm 0.5 --until-sigma-deg 0.01 --out goal/
-  handeye calibrate --sim --plan adaptive --until-sigma-mm 0.1 --until-sigma-deg 0.01 --target-scale-pct 0 --out ada/
+  handeye calibrate --sim --plan best --until-sigma-mm 0.1 --until-sigma-deg 0.01 --out goal/
+  handeye calibrate --sim --plan adaptive --until-sigma-mm 0.1 --until-sigma-deg 0.01 --out ada/
   handeye calibrate --sim --plan adaptive --until-error-mm 0.2 --work-point-mm 0,0,400 --out wp/
   handeye solve sim-run/
 """

@@ -82,14 +82,20 @@ def goal_check(cal: Calibration, goal: StopGoal, n_frames: int) -> GoalCheck:
     return sigma_check(cal, goal, n_frames)
 
 
-def _below_shared(cal: Calibration, goal: SigmaGoal) -> bool:
-    """Whether the goal is below the frames' shared 1-sigma.
+PRIOR_LIMITED = 0.9
+"""The size's uncertainty at this fraction of its tolerance or more: the data hold under a
+quarter of the information about it that the tolerance does (0.9^-2 - 1 = 0.23)."""
 
-    As long as it stays: where the data measure the target's size, more frames shrink it;
-    where the arm's lengths are calibrated, nothing but its tolerance does.
+
+def _below_shared(cal: Calibration, goal: SigmaGoal) -> bool:
+    """Whether the goal is below the frames' shared 1-sigma while the target's size is known
+    only to its tolerance (the data barely measure it: more frames of the same kind do not).
+
+    Where the robot's motion measures the size, more frames shrink the shared part too.
     """
     bundle = cal.bundle
-    if bundle is None:
+    scale = None if bundle is None else bundle.target_scale
+    if bundle is None or scale is None or scale.used_std < PRIOR_LIMITED * scale.prior_std:
         return False
     shared = np.sqrt(np.maximum(np.diag(np.asarray(bundle.shared_covariance)), 0.0))
     return bool(np.nanmax(goal.ratios(shared[:3], shared[3:])) > 1.0)
@@ -116,8 +122,9 @@ def sigma_check(cal: Calibration, goal: SigmaGoal, n_frames: int) -> GoalCheck:
         state = "not reachable: the data leave a mount parameter open (see unobservable)"
     elif _below_shared(cal, goal):
         state = (
-            "not reachable while what every frame shares (the target's size, the camera "
-            "calibration) is above the goal: measure the target (--target-scale-pct)"
+            "not reachable while the target's size is known only to its tolerance (what every "
+            "frame shares is above the goal): measure the target (--target-scale-pct) or add "
+            "poses that move the camera further"
         )
     else:
         state = "not yet"

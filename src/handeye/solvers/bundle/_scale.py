@@ -13,12 +13,14 @@ Both are held at their given values by the fit; both are known only so well:
   the corners' data-only estimate `s_d +- sd_d` (the scale's reduced information and gradient
   at the fit, the prior left out). Two hypotheses are compared on the data, "the nominal
   size" and "another size": the nominal one is rejected when `|s_d - 1| > SCALE_FINDING_Z sd_d`
-  (a likelihood-ratio test at 0.3 %). Rejected, the fit estimates the scale under its prior,
+  (a likelihood-ratio test at 0.3 %). Rejected (`._stages.measure_target_scale`, after the
+  variance components), the solve estimates the scale under its prior from there on,
   and its uncertainty is in `S^-1` (a finding states the measured size). Kept, the fit uses
   the nominal size and its uncertainty enters like the intrinsics': `g var g^T`, with `var`
   the posterior's mean square distance from the nominal size, `sd_p^2 + (s_p - 1)^2`. Where
-  nothing but the prior fixes the scale (the arm's own lengths calibrated: a common scale of
-  arm and target is then open), that is the prior's variance.
+  nothing but the prior fixes the scale (motions too small to measure it), that is the
+  prior's variance. (With the arm's lengths calibrated, their common scale has its own prior,
+  `handeye.kinematics.corrections.ARM_SCALE_STD`, so the robot's metres still measure it.)
 - **A conflict**: the data's size further from the nominal one than the target's tolerance
   allows (`|s_d - 1| > SCALE_FINDING_Z sqrt(sd_d^2 + prior^2)`) is as well explained by a
   robot whose metres are off (link lengths) as by a target far outside its tolerance; which
