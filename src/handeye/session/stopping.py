@@ -88,9 +88,9 @@ quarter of the information about it that the tolerance does (0.9^-2 - 1 = 0.23).
 
 
 def _below_shared(cal: Calibration, goal: SigmaGoal) -> bool:
-    """Whether the goal is below the frames' shared 1-sigma while the target's size is known
-    only to its tolerance (the data barely measure it: more frames of the same kind do not).
+    """Whether the goal is below the frames' shared 1-sigma, the size known only to its tolerance.
 
+    The data then barely measure the target's size, and more frames of the same kind do not.
     Where the robot's motion measures the size, more frames shrink the shared part too.
     """
     bundle = cal.bundle
