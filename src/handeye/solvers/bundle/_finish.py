@@ -376,8 +376,17 @@ def finish(progress: Progress) -> BundleResult:
     """Stage 6: final fit, covariance and per-frame evidence of the solve."""
     problem = progress.problem
     fit = run_fit(progress.fit, problem.options.max_iterations, final=True)
-    # The nominal size kept: its uncertainty given the final fit's data (`._scale`).
-    scale = measure_scale(fit) if fit.state.target_scale is None else progress.scale
+    scale = measure_scale(fit)
+    if scale is not None and scale.rejects_nominal:
+        # The data measure another size than the nominal one: the final fit estimates it
+        # (under its prior). The noise levels and the robot model stay those chosen at the
+        # nominal size: re-estimating them with the size free can flip a real data set's
+        # noise regime (Tabb's: exact robot to deflated, the scale then moving against its
+        # own measurement); at the nominal size they hold the size's error, which only widens
+        # the bar.
+        free = dataclasses.replace(fit, state=fit.state.with_target_scale(1.0))
+        fit = run_fit(free, problem.options.max_iterations, final=True)
+        progress = progress.warned(scale.finding)
     covs = _covariances(fit, progress.estimated, problem.options.intrinsics_covariance, scale)
     if scale is not None and fit.state.target_scale is not None:
         scale = scale.estimated(fit.state.target_scale, covs.s_inv[-1, -1])

@@ -31,7 +31,6 @@ from handeye.solvers.bundle._model import (
 )
 from handeye.solvers.bundle._noise import NoiseFit
 from handeye.solvers.bundle._robust import FrameTests
-from handeye.solvers.bundle._scale import ScaleEvidence
 from handeye.solvers.bundle._types import (
     BundleOptions,
     FrameReason,
@@ -122,8 +121,6 @@ class Progress:
         selection: Evidence of the robot-noise model choice (None: not cross-validated).
         robot_model: The robot-noise model of the fit.
         kinematics: Evidence of the kinematic-set choice (None: no joints).
-        scale: The data's evidence on the target's size where it was measured, the scale
-            estimated from then on when the evidence rejected the nominal size.
         warnings: Degraded-result notes so far.
     """
 
@@ -139,7 +136,6 @@ class Progress:
     selection: ModelSelection | None = None
     robot_model: RobotModel = RobotModel.GIVEN
     kinematics: KinematicSelection | None = None
-    scale: ScaleEvidence | None = None
     warnings: tuple[str, ...] = ()
 
     @property

@@ -13,9 +13,9 @@ Both are held at their given values by the fit; both are known only so well:
   the corners' data-only estimate `s_d +- sd_d` (the scale's reduced information and gradient
   at the fit, the prior left out). Two hypotheses are compared on the data, "the nominal
   size" and "another size": the nominal one is rejected when `|s_d - 1| > SCALE_FINDING_Z sd_d`
-  (a likelihood-ratio test at 0.3 %). Rejected (`._stages.measure_target_scale`, after the
-  variance components), the solve estimates the scale under its prior from there on,
-  and its uncertainty is in `S^-1` (a finding states the measured size). Kept, the fit uses
+  (a likelihood-ratio test at 0.3 %). Rejected, the final fit estimates the scale under its
+  prior (the noise levels and robot model as chosen at the nominal size, `._finish`), and
+  its uncertainty is in `S^-1` (a finding states the measured size). Kept, the fit uses
   the nominal size and its uncertainty enters like the intrinsics': `g var g^T`, with `var`
   the posterior's mean square distance from the nominal size, `sd_p^2 + (s_p - 1)^2`. Where
   nothing but the prior fixes the scale (motions too small to measure it), that is the

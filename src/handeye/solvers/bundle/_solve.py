@@ -15,7 +15,6 @@ from handeye.solvers.bundle._stages import (
     add_intrinsics,
     choose_robot_model,
     fit_variance_components,
-    measure_target_scale,
     recheck_frames,
     robust_start,
     screen_frames,
@@ -82,7 +81,6 @@ def solve_bundle(
     progress = choose_kinematics(progress)
     progress = screen_frames(progress)
     progress = fit_variance_components(progress)
-    progress = measure_target_scale(progress)
     progress = recheck_frames(progress)
     progress, again = rechoose_kinematics(progress)
     if again:

@@ -7,8 +7,7 @@ Each stage takes the previous stage's `Progress` and returns a new one:
   rejected one at a time;
 - `fit_variance_components` (4): plain variance components on the kept frames, then
   `recheck_frames` (the last outlier check of 3, at those tighter levels) and
-  `measure_target_scale` (after the variance components: the target's size estimated where
-  the data reject the nominal one); `add_intrinsics` (4, with `refine_intrinsics`);
+  `add_intrinsics` (4, with `refine_intrinsics`);
 - `choose_robot_model` (5): the robot-noise model by internal cross-validation, and whether
   refined intrinsics predict held-out corners better than the given ones.
 
@@ -46,7 +45,6 @@ from handeye.solvers.bundle._robust import (
     pnp_corrections,
     screen_robot_noise,
 )
-from handeye.solvers.bundle._scale import measure_scale
 from handeye.solvers.bundle._selection import (
     SELECTION_MIN_GAIN,
     select_robot_model,
@@ -298,24 +296,6 @@ def fit_variance_components(progress: Progress) -> Progress:
         max_iterations=options.max_iterations,
     )
     return dataclasses.replace(progress, fit=fit)
-
-
-def measure_target_scale(progress: Progress) -> Progress:
-    """Stage 4b: the data's evidence on the target's size (`._scale.measure_scale`).
-
-    When it rejects the nominal size the scale is estimated from here on, and the noise levels
-    are estimated again with it (at the nominal size they took up the size's error).
-    """
-    evidence = measure_scale(progress.fit)
-    if evidence is None:
-        return progress
-    progress = dataclasses.replace(progress, scale=evidence)
-    if not evidence.rejects_nominal:
-        return progress
-    logger.info("%s", evidence.finding)
-    fit = progress.fit
-    free = dataclasses.replace(fit, state=fit.state.with_target_scale(1.0))
-    return fit_variance_components(dataclasses.replace(progress, fit=free)).warned(evidence.finding)
 
 
 def _tested(progress: Progress) -> tuple[Progress, FrameTests]:
