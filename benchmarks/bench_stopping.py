@@ -317,6 +317,11 @@ def _frames(values: list[int | None]) -> str:
     return f"{total}" + (f" ({capped} capped at {MAX_FRAMES})" if capped else "")
 
 
+def _span(values: list[float]) -> str:
+    """min-max, or "-" where no seed reached the goal (the search found no order either)."""
+    return f"{min(values):.2f}-{max(values):.2f}" if values else "-"
+
+
 def _adaptive_rows(label: str, rows: list[SeedResult]) -> str:
     best = [r.n_rule for r in rows]
     ada = [r.adaptive.n for r in rows]
@@ -330,7 +335,7 @@ def _adaptive_rows(label: str, rows: list[SeedResult]) -> str:
     within = sum(1 for r in rows if max(r.adaptive.error_ratio) <= 2.0)
     return (
         f"| {label} | {len(rows)} | {_frames(best)} | {_frames(ada)} | "
-        f"{total_ada / total_best:.2f} | {min(ratios):.2f}-{max(ratios):.2f} | "
+        f"{total_ada / total_best:.2f} | {_span(ratios)} | "
         f"{near}/{len(ratios)} | {good}/{len(rows)} | {within}/{len(rows)} | "
         f"{worst[0]:.2f}, {worst[1]:.2f} |"
     )
