@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 import handeye.targets.cache as cache
-from handeye.calibration.prepare import prepare_frames
+from handeye.calibration.prepare import PreparedFrames, prepare_frames
+from handeye.camera import CameraModel
 from handeye.errors import InvalidInputError
 from handeye.geometry import Pose
-from handeye.sim.synthetic import SceneConfig, make_scene
+from handeye.sim.synthetic import SceneConfig, SyntheticScene, make_scene
 from handeye.targets import Chessboard, DetectionOutcome
 from handeye.targets.base import Detection
 
@@ -38,19 +39,28 @@ def _scene_with_fake_images(
     return scene
 
 
+def _board() -> Chessboard:
+    return Chessboard((CONFIG.board_cols, CONFIG.board_rows), CONFIG.square_size_m)
+
+
+def _prepared(scene: SyntheticScene, camera: CameraModel | None) -> PreparedFrames:
+    """The scene's fake images prepared with `camera` (None: calibrated from the views)."""
+    return prepare_frames(
+        setup=scene.setup,
+        target=_board(),
+        camera=camera,
+        base_T_flange=scene.base_T_flange,
+        images=[Path(f"{i}.png") for i in range(CONFIG.n_frames)],
+    )
+
+
 def test_prepare_frames_leaves_out_too_few_corners_and_the_odd_image_size(
     monkeypatch: pytest.MonkeyPatch,
 ):
     scene = _scene_with_fake_images(monkeypatch, {2: (1280, 960)}, few={5})
-    board = Chessboard((CONFIG.board_cols, CONFIG.board_rows), CONFIG.square_size_m)
+    board = _board()
     for camera in (scene.camera, None):  # given, or calibrated from the same views
-        prepared = prepare_frames(
-            setup=scene.setup,
-            target=board,
-            camera=camera,
-            base_T_flange=scene.base_T_flange,
-            images=[Path(f"{i}.png") for i in range(CONFIG.n_frames)],
-        )
+        prepared = _prepared(scene, camera)
         reasons = {s.index: s.reason for s in prepared.status if not s.used}
         size = f"{scene.camera.width}x{scene.camera.height}"
         assert reasons == {
@@ -153,14 +163,7 @@ def test_intrinsics_calibrated_from_the_views_carry_their_covariance_into_the_bu
     from handeye.calibration.options import DEFAULT_OPTIONS
 
     scene = _scene_with_fake_images(monkeypatch, {}, few=set())
-    board = Chessboard((CONFIG.board_cols, CONFIG.board_rows), CONFIG.square_size_m)
-    prepared = prepare_frames(
-        setup=scene.setup,
-        target=board,
-        camera=None,
-        base_T_flange=scene.base_T_flange,
-        images=[Path(f"{i}.png") for i in range(CONFIG.n_frames)],
-    )
+    prepared = _prepared(scene, None)
     assert prepared.intrinsics is not None
     cov = np.asarray(_bundle_options(prepared, DEFAULT_OPTIONS).intrinsics_covariance)
     n = prepared.intrinsics.covariance.shape[0]

@@ -142,6 +142,17 @@ def test_a_board_printed_small_is_measured_and_used() -> None:
     assert np.max(np.abs(err) / np.sqrt(np.diag(exact.covariance))) > 4.0
 
 
+FIXED_NOISE: dict[str, object] = {
+    "pixel_noise_px": 0.3,
+    "robot_trans_noise_m": 1e-4,
+    "robot_rot_noise_rad": 2e-4,
+    "reject_outliers": False,
+    "select_robot_model": False,
+}
+"""Given noise levels and no data-driven choices: the covariance is a fixed function of the
+poses, so the finite differences below compare like with like."""
+
+
 def _noise_free(setup: Setup) -> tuple[SyntheticScene, list[Detection]]:
     scene = _scene(9430, setup, pixel_px=0.0)
     return scene, list(scene.detections)
@@ -151,13 +162,7 @@ def _noise_free(setup: Setup) -> tuple[SyntheticScene, list[Detection]]:
 def test_nominal_size_term_is_its_variance_through_the_solves_own_sensitivity(setup: Setup) -> None:
     """`g var g^T` against `g` from finite differences of whole solves (object points scaled)."""
     scene, dets = _noise_free(setup)
-    fixed = {
-        "pixel_noise_px": 0.3,
-        "robot_trans_noise_m": 1e-4,
-        "robot_rot_noise_rad": 2e-4,
-        "reject_outliers": False,
-        "select_robot_model": False,
-    }
+    fixed = FIXED_NOISE
     base = _solve(scene, dets, CAMERA, target_scale_std=0.002, **fixed)
     exact = _solve(scene, dets, CAMERA, target_scale_std=0.0, **fixed)
     eps = 1e-4
@@ -176,14 +181,7 @@ def test_nominal_size_term_is_its_variance_through_the_solves_own_sensitivity(se
 
 def test_intrinsics_term_is_their_covariance_through_the_solves_own_sensitivity() -> None:
     scene, dets = _noise_free(Setup.EYE_IN_HAND)
-    fixed = {
-        "pixel_noise_px": 0.3,
-        "robot_trans_noise_m": 1e-4,
-        "robot_rot_noise_rad": 2e-4,
-        "reject_outliers": False,
-        "select_robot_model": False,
-        "target_scale_std": 0.0,
-    }
+    fixed = {**FIXED_NOISE, "target_scale_std": 0.0}
     exact = _solve(scene, dets, CAMERA, **fixed)
     cov = np.zeros((9, 9))
     cov[0, 0], cov[1, 1], cov[0, 1] = 4.0, 4.0, 3.6  # fx, fy in px^2, correlated

@@ -30,6 +30,7 @@ Both are held at their given values by the fit; both are known only so well:
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -121,12 +122,8 @@ class ScaleEvidence:
         """
         if self.conflicts_prior:
             variance = variance + (value - 1.0) ** 2
-        return ScaleEvidence(
-            measured=self.measured,
-            measured_std=self.measured_std,
-            prior_std=self.prior_std,
-            used=float(value),
-            used_std=float(np.sqrt(max(variance, 0.0))),
+        return dataclasses.replace(
+            self, used=float(value), used_std=math.sqrt(max(variance, 0.0)), term=None
         )
 
     def as_dict(self) -> dict[str, float | None]:
