@@ -187,8 +187,9 @@ def _bundle_verdict(
     facts += _shared_words(bundle)
     if not bundle.success:
         return Level.CHECK, f"the bundle adjustment did not converge ({bundle.message}); {facts}"
-    if trans > LOOSE_STD_M * 1000.0 or rot > np.degrees(LOOSE_STD_RAD):
-        return Level.CHECK, f"{facts}; add poses with larger rotations about different axes"
+    loose = (rot > np.degrees(LOOSE_STD_RAD), trans > LOOSE_STD_M * 1000.0)
+    if any(loose):
+        return Level.CHECK, f"{facts}; {_loose_advice(bundle, loose)}"
     if not agrees:
         return Level.CHECK, (
             f"{facts}; held-out frames disagree more than the error bar allows: an error the "
@@ -199,6 +200,20 @@ def _bundle_verdict(
     if n_used < RECOMMENDED_FRAMES or warnings:
         return Level.CHECK, f"{facts}; see the warnings and the pose diversity feedback"
     return Level.GOOD, facts
+
+
+def _loose_advice(bundle: BundleResult, loose: tuple[bool, bool]) -> str:
+    """What narrows a loose error bar (`loose`: rotation, translation).
+
+    More camera views where the intrinsics hold most of the loose part
+    (`BundleResult.camera_share`), else more diverse poses.
+    """
+    if any(on and part >= 0.5 for on, part in zip(loose, bundle.camera_share, strict=True)):
+        return (
+            "most of the 1 sigma is the camera calibration's: calibrate the intrinsics from more "
+            "views that fill the whole image (handeye intrinsics), then solve again"
+        )
+    return "add poses with larger rotations about different axes"
 
 
 def _shared_words(bundle: BundleResult) -> str:

@@ -475,6 +475,8 @@ def _error_field_block(field: CorrelatedNoise | None, noise: NoiseLevels) -> dic
         "flange_deg": deg_from_rad(field.flange_rad) if rot else None,
         "base_mm": mm_from_m(field.base_m),
         "base_deg": deg_from_rad(field.base_rad),
+        "turning_mm": mm_from_m(field.turning_m),
+        "turning_deg": deg_from_rad(field.turning_rad),
         "independent_mm": mm_from_m(field.independent_m) if trans else None,
         "independent_deg": deg_from_rad(field.independent_rad) if rot else None,
         "length_mm": mm_from_m(field.length_m),

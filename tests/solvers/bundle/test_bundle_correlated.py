@@ -22,13 +22,13 @@ from handeye.sim.noise import RobotNoise
 from handeye.solvers.bundle import BundleResult
 from handeye.solvers.bundle._correlated import (
     FrameTerms,
-    _pose_distances,
     _Prior,
     _reml,
     _sandwich,
     _system,
     flange_from_base,
-    pose_kernel,
+    pose_geometry,
+    turning_frames,
 )
 
 N_FRAMES = 12
@@ -70,17 +70,57 @@ def _dense(jg, jl):
     return jg.reshape(m, NG), big_jl
 
 
+def _dense_prior(rot, trans, p, free):
+    """`K` element by element: per pair of frames, each part's kernel times its maps."""
+    phi = np.arctan2(trans[:, 1], trans[:, 0])
+    turn = Rotation.from_euler("z", phi[:, None])
+    back_r = (turn.inv() * Rotation.from_matrix(rot)).as_matrix()
+    back_t = turn.inv().apply(trans)
+    base = flange_from_base(rot, trans)
+    spin = np.zeros((len(phi), 6, 6))
+    spin[:, :3, :3] = spin[:, 3:, 3:] = turn.as_matrix()
+    maps = [np.broadcast_to(np.eye(6), base.shape), base, base @ spin]
+
+    def kernel(ra, ta, rb, tb):
+        ang = (Rotation.from_matrix(ra).inv() * Rotation.from_matrix(rb)).magnitude()
+        return (1.0 + np.sum((ta - tb) ** 2) / p[8] ** 2 + ang**2 / p[9] ** 2) ** -0.5
+
+    n, f = len(phi), int(free.sum())
+    K = np.zeros((n * f, n * f))
+    for i in range(n):
+        for j in range(n):
+            k_fixed = kernel(rot[i], trans[i], rot[j], trans[j])
+            k_turned = kernel(back_r[i], back_t[i], back_r[j], back_t[j])
+            block = np.zeros((6, 6))
+            for part in range(6):
+                frame, cols = divmod(part, 2)
+                k = k_turned if frame == 2 else k_fixed
+                mi = maps[frame][i][:, 3 * cols : 3 * cols + 3]
+                mj = maps[frame][j][:, 3 * cols : 3 * cols + 3]
+                block += p[part] ** 2 * k * mi @ mj.T
+            if i == j:
+                block += np.diag(np.repeat(p[6:8] ** 2, 3))
+            K[i * f : (i + 1) * f, j * f : (j + 1) * f] = block[free][:, free]
+    return K
+
+
 @pytest.mark.parametrize(
     "signals",
-    [(0.3, 0.2, 0.0, 0.0), (0.0, 0.0, 0.3, 0.2), (0.1, 0.25, 0.2, 0.05)],
-    ids=["flange", "base", "both"],
+    [
+        (0.3, 0.2, 0.0, 0.0, 0.0, 0.0),
+        (0.0, 0.0, 0.3, 0.2, 0.0, 0.0),
+        (0.0, 0.0, 0.0, 0.0, 0.3, 0.2),
+        (0.1, 0.25, 0.2, 0.05, 0.15, 0.1),
+    ],
+    ids=["flange", "base", "turning", "all"],
 )
 def test_likelihood_and_sandwich_match_dense_formulas(signals: tuple[float, ...]) -> None:
     rng = np.random.default_rng(41)
     jg, jl, z, terms, rot, trans, prior = _linear_model(rng)
-    maps = flange_from_base(rot, trans)
+    geometry = pose_geometry(rot, trans)
     p = np.array([*signals, 0.15, 0.1, 0.5, 1.2])
-    K = _Prior(_pose_distances(rot, trans), terms.free, maps)(p)
+    K = _Prior(geometry, terms.free)(p)
+    np.testing.assert_allclose(K, _dense_prior(rot, trans, p, terms.free), rtol=1e-10, atol=1e-14)
     g, lj = _dense(jg, jl)
     sigma = np.eye(g.shape[0]) + lj @ K @ lj.T
     si = np.linalg.inv(sigma)
@@ -95,9 +135,9 @@ def test_likelihood_and_sandwich_match_dense_formulas(signals: tuple[float, ...]
     s0 = np.linalg.inv(np.eye(g.shape[0]) + lj @ k0 @ lj.T)
     s_inv = np.linalg.inv(g.T @ s0 @ g)
     estimator = s_inv @ g.T @ s0
-    corr = pose_kernel(rot, trans, p[6], p[7])
+    corr = geometry.correlations(p[8], p[9])
     np.testing.assert_allclose(
-        _sandwich(terms, s_inv, p, corr, maps),
+        _sandwich(terms, s_inv, p, corr, geometry),
         estimator @ sigma @ estimator.T,
         rtol=1e-8,
         atol=1e-12,
@@ -111,10 +151,42 @@ def test_sandwich_is_the_model_covariance_under_the_independent_prior() -> None:
         terms.U.sum(axis=0) - np.einsum("ngk,nkl,nhl->gh", terms.W, np.linalg.inv(terms.V), terms.W)
     )
     sd = 1.0 / np.sqrt(prior)
-    p = np.array([0.0, 0.0, 0.0, 0.0, sd[0], sd[3], 0.5, 1.0])
-    corr = pose_kernel(rot, trans, p[6], p[7])
-    maps = flange_from_base(rot, trans)
-    np.testing.assert_allclose(_sandwich(terms, s_inv, p, corr, maps), s_inv, rtol=1e-10)
+    p = np.array([0.0] * 6 + [sd[0], sd[3], 0.5, 1.0])
+    geometry = pose_geometry(rot, trans)
+    corr = geometry.correlations(p[8], p[9])
+    np.testing.assert_allclose(_sandwich(terms, s_inv, p, corr, geometry), s_inv, rtol=1e-10)
+
+
+def test_turning_frame_follows_a_turn_about_the_base_z_axis() -> None:
+    """An error rigid with the links after the first joint: the same twist in the turning frame.
+
+    Two poses that differ only by a turn about the base z axis are at turned distance 0, and a
+    twist given in the turning frame reaches each pose turned with it.
+    """
+    rng = np.random.default_rng(44)
+    rot = Rotation.random(4, random_state=5)
+    trans = rng.uniform(0.2, 0.6, size=(4, 3))
+    turn = Rotation.from_euler("z", 0.8)
+    rot2, trans2 = turn * rot, turn.apply(trans)
+    geometry = pose_geometry(
+        np.concatenate([rot.as_matrix(), rot2.as_matrix()]), np.concatenate([trans, trans2])
+    )
+    for d in geometry.turned:
+        np.testing.assert_allclose(np.diag(d[:4, 4:]), 0.0, atol=1e-7)
+    assert np.all(np.diag(geometry.dist[0][:4, 4:]) > 0.1)
+    frames = turning_frames(trans)
+    np.testing.assert_allclose(
+        Rotation.from_matrix(frames).as_euler("xyz")[:, 2], np.arctan2(trans[:, 1], trans[:, 0])
+    )
+    # A twist stationary in the turning frame: the same correction as that twist turned into
+    # the base frame (`flange_from_base`).
+    xi = rng.normal(size=6)
+    spun = np.concatenate([frames @ xi[:3], frames @ xi[3:]], axis=1)
+    np.testing.assert_allclose(
+        np.einsum("nij,j->ni", geometry.maps[2, :4], xi),
+        np.einsum("nij,nj->ni", flange_from_base(rot.as_matrix(), trans), spun),
+        atol=1e-12,
+    )
 
 
 def test_flange_from_base_maps_a_base_twist_to_the_corrections() -> None:
@@ -169,10 +241,11 @@ def _pose_only_errors(setup: Setup, arm: object, seed: int) -> tuple[float, floa
 def test_pose_only_error_bar_covers_an_arms_dh_error() -> None:
     """Issue 20's scenes without joints or an arm named: the bar covers the physical mount.
 
-    Both setups, five seeds each. Measured: translations within 2 sigma 7 of 10, RMS error /
-    sigma 1.59 (rotation 9 of 10, 1.15); with independent corrections only (the correlated
-    model's weight 0) 4 of 10 and 9.0 (rotation 7 of 10, 1.83). Eye-to-hand is the weaker
-    half (2 of 5 translations within 2 sigma).
+    Both setups, five seeds each; issue 20's criterion (>= 80 % within 2 sigma, RMS error /
+    sigma 0.6-1.5). Measured: translations within 2 sigma 9 of 10, RMS error / sigma 1.15
+    (rotation 10 of 10, 0.94); before the turning frame 7 of 10 and 1.59 (rotation 9 of 10,
+    1.15); with independent corrections only (the correlated model's weight 0) 4 of 10 and 9.0
+    (rotation 7 of 10, 1.83).
     """
     rows = [
         _pose_only_errors(setup, arm, seed)
@@ -181,10 +254,9 @@ def test_pose_only_error_bar_covers_an_arms_dh_error() -> None:
     ]
     z_trans = np.array([e / s for e, s, _, _ in rows])
     z_rot = np.array([e / s for _, _, e, s in rows])
-    assert np.sum(z_trans <= 2.0) >= 6, z_trans
-    assert np.sqrt(np.mean(z_trans**2)) <= 2.0, z_trans
-    assert np.sum(z_rot <= 2.0) >= 8, z_rot
-    assert np.sqrt(np.mean(z_rot**2)) <= 1.5, z_rot
+    for z in (z_trans, z_rot):
+        assert np.sum(z <= 2.0) >= 8, z
+        assert 0.6 <= np.sqrt(np.mean(z**2)) <= 1.5, z
 
 
 def test_verdict_and_documents_say_the_robot_error_field_is_in_the_1_sigma() -> None:

@@ -204,3 +204,23 @@ def test_intrinsics_term_is_their_covariance_through_the_solves_own_sensitivity(
         atol=0.03 * np.abs(expected).max(),
     )
     assert with_cov.camera_share[1] > 0.0
+
+
+def test_verdict_asks_for_camera_views_when_the_intrinsics_hold_the_bar() -> None:
+    """A loose bar that is mostly the camera calibration's: more poses would not narrow it."""
+    from handeye.calibration.assess import _bundle_verdict
+
+    scene, dets = _noise_free(Setup.EYE_IN_HAND)
+    fixed = {**FIXED_NOISE, "target_scale_std": 0.0}
+    cov = np.zeros((9, 9))
+    cov[0, 0] = cov[1, 1] = 400.0  # 20 px focal length 1 sigma
+    cov[2, 2] = cov[3, 3] = 100.0
+    loose = _solve(scene, dets, CAMERA, intrinsics_covariance=tuple(map(tuple, cov)), **fixed)
+    assert loose.camera_share[1] > 0.5
+    n = len(loose.frames)
+    _, text = _bundle_verdict(loose, n, n, (), chain_rmse_px=None)
+    assert float(np.sqrt(np.sum(loose.std_trans_m**2))) > 0.002
+    assert "calibrate the intrinsics from more views" in text, text
+    # The same pose set without the camera's share: the bar is not loose.
+    tight = _solve(scene, dets, CAMERA, **fixed)
+    assert "calibrate the intrinsics" not in _bundle_verdict(tight, n, n, (), chain_rmse_px=None)[1]

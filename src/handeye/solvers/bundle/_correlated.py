@@ -17,13 +17,16 @@ with `e` the stacked corrections (rotation, translation per frame) and
 
 `k` is a rational-quadratic kernel with alpha = 1/2 over the flange position `p` and orientation
 `R`: heavy-tailed, so distant poses stay correlated, which is what carries the shared part. The
-four correlated parts are a rotation and a translation error stationary in the flange frame
-(`M` the identity's columns: what a tool-side kinematic error does) and a rotation and a
-translation stationary as a twist of the base frame (`M = flange_from_base`: a base-side
-error); `n` are the independent (repeatability) levels. The eight hyperparameters come from the
-data set's restricted (REML) likelihood. Where the data show no correlation, the correlated
-model loses on Akaike's criterion, and its weight (`CorrelatedNoise.weight`) returns the
-covariance to the independent model's.
+six correlated parts are a rotation and a translation error in each of three frames: stationary
+in the flange frame (`M` the identity's columns: what a tool-side kinematic error does), as a
+twist of the base frame (`M = flange_from_base`: a base-side error), and as a twist of the frame
+that turns about the base z axis with the flange (`turning_frames`: an error of the links after
+an arm's first joint, which turns with that joint). The turning parts' kernel is over the poses
+turned back by their azimuth, so two poses one turn of the first joint apart are fully
+correlated there. `n` are the independent (repeatability) levels. The ten hyperparameters come
+from the data set's restricted (REML) likelihood. Where the data show no correlation, the
+correlated model loses on Akaike's criterion, and its weight (`CorrelatedNoise.weight`) returns
+the covariance to the independent model's.
 
 Covariance: the bundle's estimate is linear in `z` (`dg = S^-1 T^T z`). Under the fitted prior
 its covariance is the sandwich
@@ -56,8 +59,12 @@ from handeye._types import FloatArray, IntArray
 from handeye.errors import SolverError
 from handeye.solvers.bundle._lm import NormalEquations, Weights
 
-N_PARTS = 4
-"""Correlated parts: rotation and translation, stationary in the flange and in the base frame."""
+N_PARTS = 6
+"""Correlated parts: rotation and translation, stationary in the flange frame, in the base frame
+and in the frame that turns about the base z axis with the flange (`turning_frames`)."""
+
+N_FRAMES = 3
+"""The frames the correlated parts are stationary in: flange, base, turning."""
 
 EXTRA_PARAMETERS = N_PARTS + 2
 """Hyperparameters the correlated model has beyond the independent one's two levels."""
@@ -97,6 +104,9 @@ class CorrelatedNoise:
         flange_m: Correlated translation error per axis stationary in the flange frame, metres.
         base_rad: The same stationary as a twist of the base frame, radians.
         base_m: Its translation, metres.
+        turning_rad: The same stationary in the frame that turns about the base z axis with
+            the flange (`turning_frames`), radians.
+        turning_m: Its translation, metres.
         independent_rad: Independent rotation error per axis, radians.
         independent_m: Independent translation error per axis, metres.
         length_m: Length scale over flange positions, metres.
@@ -110,6 +120,8 @@ class CorrelatedNoise:
     flange_m: float
     base_rad: float
     base_m: float
+    turning_rad: float
+    turning_m: float
     independent_rad: float
     independent_m: float
     length_m: float
@@ -128,7 +140,8 @@ class CorrelatedNoise:
         return (
             f"{1e3 * self.flange_m:.3f} mm / {math.degrees(self.flange_rad):.4f} deg in the "
             f"flange frame, {1e3 * self.base_m:.3f} mm / {math.degrees(self.base_rad):.4f} deg "
-            f"in the base frame, over {1e3 * self.length_m:.0f} mm / "
+            f"in the base frame, {1e3 * self.turning_m:.3f} mm / "
+            f"{math.degrees(self.turning_rad):.4f} deg turning with the arm, over {1e3 * self.length_m:.0f} mm / "
             f"{math.degrees(self.length_rad):.0f} deg; independent "
             f"{1e3 * self.independent_m:.3f} mm / {math.degrees(self.independent_rad):.4f} deg"
         )
@@ -287,47 +300,110 @@ def _scales(free: FloatArray, rot: float, trans: float) -> FloatArray:
     return np.asarray(np.where(np.arange(6) < 3, rot, trans)[free], dtype=np.float64)
 
 
-def _columns(maps: FloatArray | None, n: int, free: FloatArray) -> list[FloatArray]:
+def _columns(maps: FloatArray, free: FloatArray) -> list[FloatArray]:
     """Per part (rotation, translation), the maps' columns on the free components, (n, f, 3)."""
-    m = np.broadcast_to(np.eye(6), (n, 6, 6)) if maps is None else maps
-    return [m[:, free][:, :, part] for part in (slice(0, 3), slice(3, 6))]
+    return [maps[:, free][:, :, part] for part in (slice(0, 3), slice(3, 6))]
+
+
+@dataclass(frozen=True, slots=True)
+class PoseGeometry:
+    """What the prior needs of a set of flange poses.
+
+    Attributes:
+        maps: Per frame kind (flange, base, turning) and pose, the map of a twist stationary in
+            that frame to the pose's correction, (N_FRAMES, n, 6, 6).
+        dist: The poses' distances (metres, radians; `_pose_distances`).
+        turned: The same distances after each pose is turned back about the base z axis by its
+            azimuth: two poses that differ by a turn about that axis are at distance 0.
+    """
+
+    maps: FloatArray
+    dist: tuple[FloatArray, FloatArray]
+    turned: tuple[FloatArray, FloatArray]
+
+    def subset(self, frames: IntArray) -> PoseGeometry:
+        """The geometry of `frames` only."""
+        pair = np.ix_(frames, frames)
+        return PoseGeometry(
+            maps=self.maps[:, frames],
+            dist=(self.dist[0][pair], self.dist[1][pair]),
+            turned=(self.turned[0][pair], self.turned[1][pair]),
+        )
+
+    def correlations(self, length_m: float, length_rad: float) -> tuple[FloatArray, FloatArray]:
+        """The kernel over `dist` (flange and base parts) and over `turned` (turning parts)."""
+        return (
+            _correlation(self.dist, length_m, length_rad),
+            _correlation(self.turned, length_m, length_rad),
+        )
+
+    def parts(self, free: FloatArray) -> list[FloatArray]:
+        """The correlated parts' columns on the free components, each (n, f, 3).
+
+        In order: flange rotation, flange translation, base rotation, base translation,
+        turning rotation, turning translation.
+        """
+        return [c for maps in self.maps for c in _columns(maps, free)]
+
+
+def turning_frames(meas_t: FloatArray) -> FloatArray:
+    """Per pose the rotation about the base z axis by the flange's azimuth, (n, 3, 3).
+
+    An arm's first joint turns about its base's z axis (the DH convention and every common
+    arm), so an error of the links after it is stationary in this frame, not in the base's.
+    """
+    phi = np.arctan2(meas_t[:, 1], meas_t[:, 0])
+    c, s = np.cos(phi), np.sin(phi)
+    out = np.zeros((meas_t.shape[0], 3, 3))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = c, -s, s, c
+    out[:, 2, 2] = 1.0
+    return out
+
+
+def pose_geometry(meas_R: FloatArray, meas_t: FloatArray) -> PoseGeometry:
+    """`PoseGeometry` of the measured flange poses."""
+    n = meas_R.shape[0]
+    base = flange_from_base(meas_R, meas_t)
+    turn = turning_frames(meas_t)
+    spin = np.zeros((n, 6, 6))
+    spin[:, :3, :3] = turn
+    spin[:, 3:, 3:] = turn
+    back = np.transpose(turn, (0, 2, 1))
+    flange = np.broadcast_to(np.eye(6), (n, 6, 6))
+    return PoseGeometry(
+        maps=np.stack([flange, base, base @ spin]),
+        dist=_pose_distances(meas_R, meas_t),
+        turned=_pose_distances(back @ meas_R, np.einsum("nij,nj->ni", back, meas_t)),
+    )
 
 
 class _Prior:
     """The prior covariance `K` of a set of frames for hyperparameters `p`.
 
-    `p`: per part (flange frame, base frame) the signal's rotation and translation standard
-    deviations, then the independent rotation and translation ones, then the length scales
-    (m, rad). `dist`: the frames' `_pose_distances`; `maps`: their `flange_from_base`.
+    `p`: per part (`PoseGeometry.parts`) the signal's standard deviation, then the independent
+    rotation and translation ones, then the length scales (m, rad).
     """
 
-    def __init__(
-        self, dist: tuple[FloatArray, FloatArray], free: FloatArray, maps: FloatArray
-    ) -> None:
-        n = dist[0].shape[0]
-        self.dist2 = (dist[0] ** 2, dist[1] ** 2)
+    def __init__(self, geometry: PoseGeometry, free: FloatArray) -> None:
+        n = geometry.dist[0].shape[0]
+        self.dist2 = tuple((d[0] ** 2, d[1] ** 2) for d in (geometry.dist, geometry.turned))
         self.free, self.n, self.f = free, n, int(free.sum())
         self.gram = np.array(
-            [np.einsum("iak,jbk->iajb", c, c) for c in _parts(maps, free)]
+            [np.einsum("iak,jbk->iajb", c, c) for c in geometry.parts(free)]
         )  # (parts, n, f, n, f)
         self.diag = np.arange(n * self.f)
 
     def __call__(self, p: FloatArray) -> FloatArray:
-        corr = _correlation_sq(self.dist2, p[-2], p[-1])
-        mix = np.tensordot(np.asarray(p[:N_PARTS]) ** 2, self.gram, axes=1)
-        k = (mix * corr[:, None, :, None]).reshape(self.n * self.f, self.n * self.f)
+        sd2 = np.asarray(p[:N_PARTS]) ** 2
+        blocks = np.zeros((self.n, self.f, self.n, self.f))
+        for parts, dist2 in ((slice(0, 4), self.dist2[0]), (slice(4, 6), self.dist2[1])):
+            corr = _correlation_sq(dist2, p[-2], p[-1])
+            blocks += np.tensordot(sd2[parts], self.gram[parts], axes=1) * corr[:, None, :, None]
+        k = blocks.reshape(self.n * self.f, self.n * self.f)
         k[self.diag, self.diag] += np.tile(
             _scales(self.free, p[N_PARTS], p[N_PARTS + 1]) ** 2, self.n
         )
         return np.asarray(k)
-
-
-def _parts(maps: FloatArray, free: FloatArray) -> list[FloatArray]:
-    """The correlated parts' columns on the free components, each (n, f, 3).
-
-    In order: flange rotation, flange translation, base rotation, base translation.
-    """
-    return _columns(None, maps.shape[0], free) + _columns(maps, maps.shape[0], free)
 
 
 def _pose_distances(meas_R: FloatArray, meas_t: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -364,7 +440,7 @@ def _start(
         if not 0.0 < low < mid < high:
             low, mid, high = fallback / 10.0, fallback, fallback * 10.0
         lengths.append((low, mid, high))
-    start = np.log([rot0, trans0, rot0, trans0, rot0, trans0, lengths[0][1], lengths[1][1]])
+    start = np.log([rot0, trans0] * (N_FRAMES + 1) + [lengths[0][1], lengths[1][1]])
     bounds = [(float(x) - LOG_BOUND, float(x) + LOG_BOUND) for x in start[:-2]]
     bounds += [(math.log(low), math.log(high)) for low, _, high in lengths]
     return start, bounds
@@ -407,14 +483,22 @@ def _search(
 
 
 def _sandwich(
-    t: FrameTerms, s_inv: FloatArray, p: FloatArray, corr: FloatArray, maps: FloatArray
+    t: FrameTerms,
+    s_inv: FloatArray,
+    p: FloatArray,
+    corr: tuple[FloatArray, FloatArray],
+    geometry: PoseGeometry,
 ) -> FloatArray:
-    """`S^-1 + S^-1 B (K - K_0) B^T S^-1` over every frame, without forming `K`."""
+    """`S^-1 + S^-1 B (K - K_0) B^T S^-1` over every frame, without forming `K`.
+
+    `corr`: `PoseGeometry.correlations` at the length scales of `p`.
+    """
     b = np.einsum("ngk,nkl->ngl", t.W, np.linalg.inv(t.V)) * t.prior[None, None, :]
     extra = np.zeros((s_inv.shape[0],) * 2)
-    for sd, cols in zip(p[:N_PARTS], _parts(maps, t.free), strict=True):
+    for part, (sd, cols) in enumerate(zip(p[:N_PARTS], geometry.parts(t.free), strict=True)):
+        c = corr[0] if part < 4 else corr[1]
         proj = np.einsum("ngk,nkc->cng", b, cols)
-        extra += sd**2 * sum(pc.T @ (corr @ pc) for pc in proj)
+        extra += sd**2 * sum(pc.T @ (c @ pc) for pc in proj)
     nugget = _scales(t.free, p[N_PARTS], p[N_PARTS + 1]) ** 2 - 1.0 / t.prior
     extra += np.einsum("ngk,k,nhk->gh", b, nugget, b)
     cov = s_inv + s_inv @ extra @ s_inv
@@ -452,7 +536,8 @@ def fit_correlated(
     if not terms.free.any() or n < MIN_FRAMES:
         msg = "correlated robot errors: not fitted (no estimated correction, or too few frames)"
         raise SolverError(msg)
-    dist = _pose_distances(meas_R, meas_t)
+    geometry = pose_geometry(meas_R, meas_t)
+    dist = geometry.dist
     lever = max(float(np.median(np.linalg.norm(meas_t, axis=1))), MIN_LEVER_M)
     start, bounds = _start(np.asarray(robot_sigma, dtype=np.float64), dist, lever)
     sub = spread_frames(dist, (math.exp(start[-2]), math.exp(start[-1])), MAX_REML_FRAMES)
@@ -462,9 +547,7 @@ def fit_correlated(
     except np.linalg.LinAlgError:
         msg = "correlated robot errors: the likelihood of the independent model is singular"
         raise SolverError(msg) from None
-    maps = flange_from_base(meas_R, meas_t)
-    pair = np.ix_(sub, sub)
-    prior = _Prior((dist[0][pair], dist[1][pair]), terms.free, maps[sub])
+    prior = _Prior(geometry.subset(sub), terms.free)
 
     def objective(x: FloatArray) -> float:
         try:
@@ -479,16 +562,18 @@ def fit_correlated(
         flange_m=float(p[1]),
         base_rad=float(p[2]),
         base_m=float(p[3]),
-        independent_rad=float(p[4]),
-        independent_m=float(p[5]),
-        length_m=float(p[6]),
-        length_rad=float(p[7]),
+        turning_rad=float(p[4]),
+        turning_m=float(p[5]),
+        independent_rad=float(p[6]),
+        independent_m=float(p[7]),
+        length_m=float(p[8]),
+        length_rad=float(p[9]),
         reml_gain=max(0.0, independent - fun),
         frames_fitted=int(sub.size),
     )
-    corr = _correlation(dist, p[-2], p[-1])
+    corr = geometry.correlations(p[-2], p[-1])
     weight = model.weight
-    cov = weight * _sandwich(terms, s_inv, p, corr, maps) + (1.0 - weight) * s_inv
+    cov = weight * _sandwich(terms, s_inv, p, corr, geometry) + (1.0 - weight) * s_inv
     return model, cov
 
 
