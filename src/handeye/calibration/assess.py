@@ -37,11 +37,12 @@ RECOMMENDED_FRAMES = 10
 
 
 LOOSE_STD_M = 0.002
-"""A mount translation 1-sigma above this makes the verdict ask for better poses."""
+"""A mount translation 1-sigma above this makes the verdict CHECK (`_loose_advice` says what
+narrows it)."""
 
 
 LOOSE_STD_RAD = float(np.deg2rad(0.2))
-"""A mount rotation 1-sigma above this makes the verdict ask for better poses."""
+"""A mount rotation 1-sigma above this makes the verdict CHECK (`_loose_advice`)."""
 
 
 HELDOUT_AGREEMENT_MAX = 3.0
@@ -187,9 +188,8 @@ def _bundle_verdict(
     facts += _shared_words(bundle)
     if not bundle.success:
         return Level.CHECK, f"the bundle adjustment did not converge ({bundle.message}); {facts}"
-    loose = (rot > np.degrees(LOOSE_STD_RAD), trans > LOOSE_STD_M * 1000.0)
-    if any(loose):
-        return Level.CHECK, f"{facts}; {_loose_advice(bundle, loose)}"
+    if rot > np.degrees(LOOSE_STD_RAD) or trans > LOOSE_STD_M * 1000.0:
+        return Level.CHECK, f"{facts}; {_loose_advice(bundle, (rot, trans))}"
     if not agrees:
         return Level.CHECK, (
             f"{facts}; held-out frames disagree more than the error bar allows: an error the "
@@ -202,18 +202,30 @@ def _bundle_verdict(
     return Level.GOOD, facts
 
 
-def _loose_advice(bundle: BundleResult, loose: tuple[bool, bool]) -> str:
-    """What narrows a loose error bar (`loose`: rotation, translation).
+def _loose_advice(bundle: BundleResult, bar: tuple[float, float]) -> str:
+    """What narrows a loose error bar (`bar`: its rotation 1-sigma in degrees, translation in mm).
 
-    More camera views where the intrinsics hold most of the loose part
-    (`BundleResult.camera_share`), else more diverse poses.
+    Where the camera calibration holds at least half of a loose part's variance
+    (`BundleResult.camera_share`), more camera views; where that part stays loose without the
+    camera's share, more diverse poses too.
     """
-    if any(on and part >= 0.5 for on, part in zip(loose, bundle.camera_share, strict=True)):
-        return (
-            "most of the 1 sigma is the camera calibration's: calibrate the intrinsics from more "
-            "views that fill the whole image (handeye intrinsics), then solve again"
+    limits = (float(np.degrees(LOOSE_STD_RAD)), LOOSE_STD_M * 1000.0)
+    camera = poses = False
+    for value, limit, part in zip(bar, limits, bundle.camera_share, strict=True):
+        if value <= limit:
+            continue
+        part = part if math.isfinite(part) else 0.0
+        camera = camera or part >= 0.5
+        poses = poses or value * math.sqrt(max(0.0, 1.0 - part)) > limit
+    advice = []
+    if camera:
+        advice.append(
+            "most of the 1 sigma is the camera calibration's: calibrate the intrinsics from "
+            "more views that fill the whole image (handeye intrinsics), then solve again"
         )
-    return "add poses with larger rotations about different axes"
+    if poses or not camera:
+        advice.append("add poses with larger rotations about different axes")
+    return "; ".join(advice)
 
 
 def _shared_words(bundle: BundleResult) -> str:

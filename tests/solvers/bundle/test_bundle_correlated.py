@@ -8,6 +8,8 @@ pose-only scenes of an arm with a DH error.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -161,47 +163,74 @@ def test_turning_frame_follows_a_turn_about_the_base_z_axis() -> None:
     """An error rigid with the links after the first joint: the same twist in the turning frame.
 
     Two poses that differ only by a turn about the base z axis are at turned distance 0, and a
-    twist given in the turning frame reaches each pose turned with it.
+    twist given in the turning frame moves each pose as that twist conjugated by the pose's
+    turn about z (a finite motion, read back in the bundle's correction convention).
     """
     rng = np.random.default_rng(44)
-    rot = Rotation.random(4, random_state=5)
-    trans = rng.uniform(0.2, 0.6, size=(4, 3))
+    rot = Rotation.random(8, random_state=5)
+    azimuth = np.linspace(-3.0, 3.0, 8)  # every quadrant
+    radius, height = rng.uniform(0.2, 0.8, size=8), rng.uniform(-0.3, 0.6, size=8)
+    trans = np.column_stack([radius * np.cos(azimuth), radius * np.sin(azimuth), height])
     turn = Rotation.from_euler("z", 0.8)
     rot2, trans2 = turn * rot, turn.apply(trans)
     geometry = pose_geometry(
         np.concatenate([rot.as_matrix(), rot2.as_matrix()]), np.concatenate([trans, trans2])
     )
     for d in geometry.turned:
-        np.testing.assert_allclose(np.diag(d[:4, 4:]), 0.0, atol=1e-7)
-    assert np.all(np.diag(geometry.dist[0][:4, 4:]) > 0.1)
-    frames = turning_frames(trans)
+        np.testing.assert_allclose(np.diag(d[:8, 8:]), 0.0, atol=1e-7)
+    assert np.all(np.diag(geometry.dist[0][:8, 8:]) > 0.1)
     np.testing.assert_allclose(
-        Rotation.from_matrix(frames).as_euler("xyz")[:, 2], np.arctan2(trans[:, 1], trans[:, 0])
+        Rotation.from_matrix(turning_frames(trans)).as_euler("xyz")[:, 2], azimuth, atol=1e-12
     )
-    # A twist stationary in the turning frame: the same correction as that twist turned into
-    # the base frame (`flange_from_base`).
-    xi = rng.normal(size=6)
-    spun = np.concatenate([frames @ xi[:3], frames @ xi[3:]], axis=1)
-    np.testing.assert_allclose(
-        np.einsum("nij,j->ni", geometry.maps[2, :4], xi),
-        np.einsum("nij,nj->ni", flange_from_base(rot.as_matrix(), trans), spun),
-        atol=1e-12,
-    )
-
-
-def test_flange_from_base_maps_a_base_twist_to_the_corrections() -> None:
-    rng = np.random.default_rng(43)
-    rot = Rotation.random(5, random_state=3)
-    trans = rng.uniform(-0.5, 0.5, size=(5, 3))
     xi = 1e-6 * rng.normal(size=6)
-    moved = Rotation.from_rotvec(xi[:3]) * rot
-    moved_t = Rotation.from_rotvec(xi[:3]).apply(trans) + xi[3:]
-    delta = np.einsum("nij,j->ni", flange_from_base(rot.as_matrix(), trans), xi)
+    spin = Rotation.from_euler("z", azimuth[:, None])
+    # The motion: turn back by the azimuth, apply the twist about the base origin, turn again.
+    step = spin * Rotation.from_rotvec(xi[:3]) * spin.inv()
+    moved = step * rot
+    moved_t = step.apply(trans) + spin.apply(xi[3:])
     # The bundle's correction: R exp(w), t + R v.
-    corrected = rot * Rotation.from_rotvec(delta[:, :3])
-    corrected_t = trans + rot.apply(delta[:, 3:])
-    np.testing.assert_allclose((corrected.inv() * moved).magnitude(), 0.0, atol=1e-12)
-    np.testing.assert_allclose(corrected_t, moved_t, atol=1e-12)
+    w = (rot.inv() * moved).as_rotvec()
+    v = rot.inv().apply(moved_t - trans)
+    np.testing.assert_allclose(
+        np.einsum("nij,j->ni", geometry.maps[2, :8], xi),
+        np.column_stack([w, v]),
+        rtol=1e-5,
+        atol=1e-15,
+    )
+
+
+def test_loose_advice_names_what_narrows_the_bar() -> None:
+    """Camera views where the intrinsics hold most of a loose part; poses where the part stays
+    loose without them (1-sigma 2 mm / 0.2 deg is loose)."""
+    from handeye.calibration.assess import _loose_advice
+
+    scene = kinematic_cell(
+        rng=np.random.default_rng(5211),
+        setup=Setup.EYE_IN_HAND,
+        robot_model=UR5E,
+        n_poses=12,
+        pixel_noise_px=0.2,
+    )
+    fit = fit_prepared(
+        prepare_frames(
+            setup=scene.setup,
+            target=scene.scene.target,
+            camera=scene.camera,
+            base_T_flange=list(scene.base_T_flange),
+            corners=list(scene.detections),
+        )
+    )
+    assert fit.bundle is not None
+
+    def advice(share: tuple[float, float], bar: tuple[float, float]) -> tuple[bool, bool]:
+        text = _loose_advice(dataclasses.replace(fit.bundle, camera_share=share), bar)
+        return "calibrate the intrinsics" in text, "add poses" in text
+
+    assert advice((0.0, 0.9), (0.1, 5.0)) == (True, False)  # 5 mm x sqrt(0.1) = 1.6 mm
+    assert advice((0.0, 0.6), (0.1, 5.0)) == (True, True)  # 3.2 mm left without the camera
+    assert advice((0.1, 0.9), (0.5, 5.0)) == (True, True)  # the rotation is the poses'
+    assert advice((0.0, 0.2), (0.1, 5.0)) == (False, True)
+    assert advice((float("nan"), 0.0), (0.5, 1.0)) == (False, True)
 
 
 COVERAGE_SEEDS = range(5200, 5205)

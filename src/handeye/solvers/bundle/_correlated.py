@@ -141,23 +141,17 @@ class CorrelatedNoise:
             f"{1e3 * self.flange_m:.3f} mm / {math.degrees(self.flange_rad):.4f} deg in the "
             f"flange frame, {1e3 * self.base_m:.3f} mm / {math.degrees(self.base_rad):.4f} deg "
             f"in the base frame, {1e3 * self.turning_m:.3f} mm / "
-            f"{math.degrees(self.turning_rad):.4f} deg turning with the arm, over {1e3 * self.length_m:.0f} mm / "
+            f"{math.degrees(self.turning_rad):.4f} deg turning with the arm, over "
+            f"{1e3 * self.length_m:.0f} mm / "
             f"{math.degrees(self.length_rad):.0f} deg; independent "
             f"{1e3 * self.independent_m:.3f} mm / {math.degrees(self.independent_rad):.4f} deg"
         )
 
 
-def pose_kernel(
-    meas_R: FloatArray, meas_t: FloatArray, length_m: float, length_rad: float
-) -> FloatArray:
-    """Correlation `(1 + d^2)^(-1/2)` between the frames' flange poses, (n, n)."""
-    return _correlation(_pose_distances(meas_R, meas_t), length_m, length_rad)
-
-
 def _correlation(
     dist: tuple[FloatArray, FloatArray], length_m: float, length_rad: float
 ) -> FloatArray:
-    """`pose_kernel` from the poses' distances (metres, radians; `_pose_distances`)."""
+    """The kernel `(1 + d^2)^(-1/2)` at pose distances `dist` (m, rad), (n, n)."""
     return _correlation_sq((dist[0] ** 2, dist[1] ** 2), length_m, length_rad)
 
 
@@ -585,6 +579,5 @@ __all__ = [
     "fit_correlated",
     "flange_from_base",
     "frame_terms",
-    "pose_kernel",
     "spread_frames",
 ]
