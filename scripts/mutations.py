@@ -198,6 +198,30 @@ MUTATIONS: tuple[Mutation, ...] = (
         ),
         ("tests/solvers/bundle/test_bundle_correlated.py",),
     ),
+    Mutation(
+        "correlated_turning_frame_order",
+        "the turning part's twist turned after the base-frame map instead of before",
+        (
+            (
+                "solvers/bundle/_correlated.py",
+                "maps=np.stack([flange, base, base @ spin]),",
+                "maps=np.stack([flange, base, spin @ base]),",
+            ),
+        ),
+        ("tests/solvers/bundle/test_bundle_correlated.py",),
+    ),
+    Mutation(
+        "correlated_turning_unturned_distances",
+        "the turning part correlated over the poses' distances as they are, not turned back",
+        (
+            (
+                "solvers/bundle/_correlated.py",
+                "(slice(4, 6), self.dist2[1])",
+                "(slice(4, 6), self.dist2[0])",
+            ),
+        ),
+        ("tests/solvers/bundle/test_bundle_correlated.py",),
+    ),
 )
 
 
