@@ -222,6 +222,18 @@ MUTATIONS: tuple[Mutation, ...] = (
         ),
         ("tests/solvers/bundle/test_bundle_correlated.py",),
     ),
+    Mutation(
+        "correlated_rotation_lever_off",
+        "the covariance keeps the likelihood's rotation levels (no rotation from the lever)",
+        (
+            (
+                "solvers/bundle/_correlated.py",
+                "    q = lever_coupled(p, lever) if arm else p\n",
+                "    q = p\n",
+            ),
+        ),
+        ("tests/solvers/bundle/test_bundle_correlated.py",),
+    ),
 )
 
 

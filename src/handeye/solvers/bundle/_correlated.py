@@ -39,6 +39,11 @@ normal equations' blocks. With `K = K_0` it is `S^-1` exactly. The estimate itse
 All operations use `(K^-1 + V_d)^-1 = K - K L (I + L^T K L)^-1 L^T K` with `V_d = L L^T` the
 frames' data information, so `K` is never inverted (it is near-singular at long length scales).
 
+For an arm (`fit_correlated(arm=True)`: poses that turn about general axes) the covariance
+holds each part's rotation at no less than its translation over the lever, the flanges' median
+distance from the base (`lever_coupled`): an arm's translation error comes from angle errors
+times levers, and the pixels often resolve it in translation only.
+
 Limit: the prior's shape is an assumption. On simulated arms with a DH error (issue 20's
 scenes) it covers the truth in about 9 of 10 eye-in-hand scenes and 8 of 10 eye-to-hand ones;
 the mount itself stays as far off as the independent model's (joints or a named arm bring it
@@ -499,17 +504,36 @@ def _sandwich(
     return np.asarray(0.5 * (cov + cov.T))
 
 
+def lever_coupled(p: FloatArray, lever: float) -> FloatArray:
+    """The hyperparameters with each part's rotation at least its translation over `lever`.
+
+    An arm's translation error at the flange comes mostly from its joints' angle errors times
+    their levers, and an angle error turns the flange as much as it turns the lever. A field the
+    data show in translation only (its rotation below the pixels' resolution) still turns the
+    mount by about translation / lever: the covariance holds that much rotation, the
+    likelihood's levels are kept as fitted (`CorrelatedNoise`).
+    """
+    q = np.array(p, dtype=np.float64)
+    for k in range(0, N_PARTS, 2):
+        q[k] = max(q[k], q[k + 1] / lever)
+    return q
+
+
 def fit_correlated(
     terms: FrameTerms,
     robot_sigma: FloatArray,
     meas_R: FloatArray,
     meas_t: FloatArray,
     s_inv: FloatArray,
+    *,
+    arm: bool = True,
 ) -> tuple[CorrelatedNoise, FloatArray]:
     """REML fit of the correlated model and the sandwich covariance of the global parameters.
 
     The hyperparameters come from at most `MAX_REML_FRAMES` frames spread over the poses
-    (`spread_frames`); the covariance is over every frame.
+    (`spread_frames`); the covariance is over every frame. With `arm` (a robot that turns
+    about general axes) each part's rotation in the covariance is at least its translation over
+    the lever (`lever_coupled`).
 
     Args:
         terms: The bundle's per-frame terms at its optimum (`frame_terms`).
@@ -517,6 +541,8 @@ def fit_correlated(
         meas_R: Measured flange rotations, (n, 3, 3).
         meas_t: Measured flange translations, metres, (n, 3).
         s_inv: Inverse of its reduced information matrix, (ng, ng).
+        arm: Whether the robot's translation errors come with rotation errors (an arm; not a
+            gantry or a one-axis robot).
 
     Returns:
         (the model, the (ng, ng) covariance of the global parameters: the two models'
@@ -567,7 +593,8 @@ def fit_correlated(
     )
     corr = geometry.correlations(p[-2], p[-1])
     weight = model.weight
-    cov = weight * _sandwich(terms, s_inv, p, corr, geometry) + (1.0 - weight) * s_inv
+    q = lever_coupled(p, lever) if arm else p
+    cov = weight * _sandwich(terms, s_inv, q, corr, geometry) + (1.0 - weight) * s_inv
     return model, cov
 
 
@@ -579,5 +606,6 @@ __all__ = [
     "fit_correlated",
     "flange_from_base",
     "frame_terms",
+    "lever_coupled",
     "spread_frames",
 ]

@@ -56,6 +56,7 @@ from handeye.solvers.bundle._types import (
     FrameReason,
     RobotModel,
 )
+from handeye.solvers.motion import MotionClass
 from handeye.units import deg_from_rad, mm_from_m
 
 logger = logging.getLogger(__name__)
@@ -228,8 +229,12 @@ def _error_field(
     estimated: frozenset[str],
     linearised: tuple[Weights, Linearization, NormalEquations],
     s_inv: FloatArray,
+    arm: bool,
 ) -> tuple[CorrelatedNoise, FloatArray] | None:
     """The correlated robot-error model and its covariance, where no kinematic model is fitted.
+
+    `arm`: the poses turn about general axes (`MotionClass.SIX_DOF`): the covariance couples
+    rotation to translation (`._correlated.lever_coupled`).
 
     None where the arm is calibrated (its error is then in the model), where the user gave a
     robot noise level (the noise model is then theirs), the robot is exact, or the model cannot
@@ -256,7 +261,7 @@ def _error_field(
             s_inv, _, _ = covariance_blocks(neq)
         own = frame_global_blocks(fit.data, lin, weights, neq)
         terms = frame_terms(neq, weights, fit.state.delta, own)
-        return fit_correlated(terms, sigma, fit.data.meas_R, fit.data.meas_t, s_inv)
+        return fit_correlated(terms, sigma, fit.data.meas_R, fit.data.meas_t, s_inv, arm=arm)
     except SolverError as err:
         logger.info("correlated robot errors not modelled: %s", err)
         return None
@@ -267,6 +272,8 @@ def _covariances(
     estimated: frozenset[str],
     intrinsics_covariance: tuple[tuple[float, ...], ...] | None = None,
     scale: ScaleEvidence | None = None,
+    *,
+    arm: bool = True,
 ) -> _Covariances:
     """Mount and target covariance, inflation, pixel RMSE, kinematic covariance, S^-1, ratios.
 
@@ -292,7 +299,7 @@ def _covariances(
         blocks = frame_reduced_blocks(fit.data, lin, weights, neq)
     except SolverError:
         blocks = None
-    field = _error_field(fit, estimated, (weights, lin, neq), s_inv)
+    field = _error_field(fit, estimated, (weights, lin, neq), s_inv, arm)
     model = s_inv if field is None else field[1]
     positions = None if fit.state.kin_free or field is not None else fit.data.meas_t
     jackknife = frame_jackknife(blocks)
@@ -387,7 +394,13 @@ def finish(progress: Progress) -> BundleResult:
         free = dataclasses.replace(fit, state=fit.state.with_target_scale(1.0))
         fit = run_fit(free, problem.options.max_iterations, final=True)
         progress = progress.warned(scale.finding)
-    covs = _covariances(fit, progress.estimated, problem.options.intrinsics_covariance, scale)
+    covs = _covariances(
+        fit,
+        progress.estimated,
+        problem.options.intrinsics_covariance,
+        scale,
+        arm=problem.motion_class is MotionClass.SIX_DOF,
+    )
     if scale is not None and fit.state.target_scale is not None:
         scale = scale.estimated(fit.state.target_scale, covs.s_inv[-1, -1])
     cov = covs.mount
