@@ -272,9 +272,10 @@ def test_pose_only_error_bar_covers_an_arms_dh_error() -> None:
     """Issue 20's scenes without joints or an arm named: the bar covers the physical mount.
 
     Both setups, five seeds each; issue 20's criterion (>= 80 % within 2 sigma, RMS error /
-    sigma 0.6-1.5). Measured: translations within 2 sigma 9 of 10, RMS error / sigma 1.15
-    (rotation 10 of 10, 0.94); before the turning frame 7 of 10 and 1.59 (rotation 9 of 10,
-    1.15); with independent corrections only (the correlated model's weight 0) 4 of 10 and 9.0
+    sigma 0.6-1.5). Measured: translations within 2 sigma 10 of 10, RMS error / sigma 0.97
+    (rotation 10 of 10, 0.73); without the lever coupling 9 of 10 and 1.15 (rotation 10 of 10,
+    0.94); before the turning frame 7 of 10 and 1.59 (rotation 9 of 10, 1.15); with independent
+    corrections only (the correlated model's weight 0) 4 of 10 and 9.0
     (rotation 7 of 10, 1.83).
     """
     rows = [
