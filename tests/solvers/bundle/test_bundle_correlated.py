@@ -200,6 +200,17 @@ def test_turning_frame_follows_a_turn_about_the_base_z_axis() -> None:
     )
 
 
+def _prepared(cell):
+    """The frames of a simulated cell without joints (poses and detections only)."""
+    return prepare_frames(
+        setup=cell.setup,
+        target=cell.scene.target,
+        camera=cell.camera,
+        base_T_flange=list(cell.base_T_flange),
+        corners=list(cell.detections),
+    )
+
+
 def test_loose_advice_names_what_narrows_the_bar() -> None:
     """Camera views where the intrinsics hold most of a loose part; poses where the part stays
     loose without them (1-sigma 2 mm / 0.2 deg is loose)."""
@@ -212,15 +223,7 @@ def test_loose_advice_names_what_narrows_the_bar() -> None:
         n_poses=12,
         pixel_noise_px=0.2,
     )
-    fit = fit_prepared(
-        prepare_frames(
-            setup=scene.setup,
-            target=scene.scene.target,
-            camera=scene.camera,
-            base_T_flange=list(scene.base_T_flange),
-            corners=list(scene.detections),
-        )
-    )
+    fit = fit_prepared(_prepared(scene))
     assert fit.bundle is not None
 
     def advice(share: tuple[float, float], bar: tuple[float, float]) -> tuple[bool, bool]:
@@ -247,15 +250,7 @@ def _pose_only_errors(setup: Setup, arm: object, seed: int) -> tuple[float, floa
         pixel_noise_px=0.2,
         robot_noise=RobotNoise(dh_length_sigma_m=2e-4, dh_angle_sigma_rad=float(np.deg2rad(0.02))),
     )
-    fit = fit_prepared(
-        prepare_frames(
-            setup=cell.setup,
-            target=cell.scene.target,
-            camera=cell.camera,
-            base_T_flange=list(cell.base_T_flange),
-            corners=list(cell.detections),
-        )
-    )
+    fit = fit_prepared(_prepared(cell))
     assert fit.bundle is not None
     assert fit.bundle.robot_error_field is not None
     cov = fit.covariance
@@ -299,14 +294,7 @@ def test_verdict_and_documents_say_the_robot_error_field_is_in_the_1_sigma() -> 
         pixel_noise_px=0.2,
         robot_noise=RobotNoise(dh_length_sigma_m=2e-4, dh_angle_sigma_rad=float(np.deg2rad(0.02))),
     )
-    prepared = prepare_frames(
-        setup=cell.setup,
-        target=cell.scene.target,
-        camera=cell.camera,
-        base_T_flange=list(cell.base_T_flange),
-        corners=list(cell.detections),
-    )
-    cal = calibrate_prepared(prepared)
+    cal = calibrate_prepared(_prepared(cell))
     bundle = cal.refinement
     assert isinstance(bundle, BundleResult)
     field = bundle.robot_error_field
